@@ -1,0 +1,5 @@
+import sys
+
+from parc.cli import main
+
+sys.exit(main())

@@ -1,0 +1,203 @@
+"""Values passed between perception stages: :class:`Frame`, :class:`Detections`, :class:`Observation`.
+
+Conventions
+- ``Frame.color`` is H×W×3 ``uint8`` in **BGR** order (OpenCV's order; sources convert on reading).
+- ``Frame.depth`` is H×W, either ``uint16`` raw units with ``depth_scale`` metres per unit (RealSense:
+  0.001, TUM: 0.0002) or ``float32`` metres (``depth_scale`` ignored). 0 or NaN means "no reading".
+- Timestamps are integer nanoseconds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from parc.errors import PerceptionError
+
+__all__ = ["CameraIntrinsics", "Detections", "Frame", "Observation"]
+
+
+@dataclass(frozen=True, slots=True)
+class CameraIntrinsics:
+    """Pinhole intrinsics in pixels (``fx``, ``fy`` focal lengths; ``cx``, ``cy`` principal point)."""
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+    @classmethod
+    def default(cls, width: int = 640, height: int = 480) -> CameraIntrinsics:
+        """Intrinsics close to a RealSense D435 colour stream scaled to ``width``×``height``."""
+        f = 615.0 * width / 640.0
+        return cls(width, height, f, f * (height / 480.0) / (width / 640.0), width / 2, height / 2)
+
+
+@dataclass(frozen=True, eq=False)
+class Frame:
+    """One RGB-D frame.
+
+    >>> import numpy as np
+    >>> f = Frame(np.zeros((4, 6, 3), np.uint8), np.zeros((4, 6), np.uint16), timestamp_ns=0, index=0)
+    >>> f.size, f.has_depth
+    ((6, 4), True)
+    """
+
+    color: npt.NDArray[np.uint8]
+    depth: npt.NDArray[Any] | None = None
+    timestamp_ns: int = 0
+    index: int = 0
+    depth_scale: float = 0.001
+    intrinsics: CameraIntrinsics | None = None
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        c = self.color
+        if not isinstance(c, np.ndarray):
+            msg = f"Frame.color: expected a numpy array, found {type(c).__name__}"
+            raise PerceptionError(msg)
+        if c.ndim != 3 or c.shape[2] != 3 or c.shape[0] == 0 or c.shape[1] == 0:
+            msg = f"Frame.color: expected shape H×W×3 with H, W > 0, found {c.shape}"
+            raise PerceptionError(msg)
+        if c.dtype != np.uint8:
+            msg = f"Frame.color: expected dtype uint8, found {c.dtype}"
+            raise PerceptionError(msg)
+        d = self.depth
+        if d is not None:
+            if not isinstance(d, np.ndarray) or d.ndim != 2:
+                found = getattr(d, "shape", type(d).__name__)
+                msg = f"Frame.depth: expected an H×W array, found {found}"
+                raise PerceptionError(msg)
+            if d.shape != c.shape[:2]:
+                msg = f"Frame.depth: expected the colour's size {c.shape[:2]}, found {d.shape}"
+                raise PerceptionError(msg)
+            if d.dtype not in (np.uint16, np.float32, np.float64):
+                msg = f"Frame.depth: expected dtype uint16 or float32 metres, found {d.dtype}"
+                raise PerceptionError(msg)
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """(width, height) in pixels."""
+        return int(self.color.shape[1]), int(self.color.shape[0])
+
+    @property
+    def has_depth(self) -> bool:
+        return self.depth is not None
+
+    def depth_m(self) -> npt.NDArray[np.float32] | None:
+        """Depth in metres as float32 with NaN where there is no reading (None without depth)."""
+        if self.depth is None:
+            return None
+        if self.depth.dtype == np.uint16:
+            out = self.depth.astype(np.float32) * np.float32(self.depth_scale)
+            out[self.depth == 0] = np.nan
+            return out
+        out = self.depth.astype(np.float32, copy=True)
+        out[~(out > 0)] = np.nan
+        return out
+
+
+def _arr(x: Any, dtype: Any, name: str, shape_tail: tuple[int, ...], n: int | None) -> npt.NDArray[Any]:
+    a = np.asarray(x, dtype=dtype)
+    if a.size == 0:
+        a = a.reshape((0, *shape_tail))
+    if a.shape[1:] != shape_tail or (n is not None and a.shape[0] != n):
+        want = ("N" if n is None else str(n),) + tuple(str(s) for s in shape_tail)
+        msg = f"Detections.{name}: expected shape ({', '.join(want)}), found {a.shape}"
+        raise PerceptionError(msg)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class Detections:
+    """Detections in one frame as column arrays (after *supervision*).
+
+    ``xyxy`` (N×4 float32 pixels), ``confidence`` (N), ``class_id`` (N int), ``class_names`` (the
+    detector's whole class list, indexed by ``class_id``), ``depth`` (N float32 metres, NaN unknown; set by
+    the depth stage). Index with an integer array or a boolean mask.
+
+    >>> d = Detections([[0, 0, 10, 10], [5, 5, 9, 9]], [0.9, 0.4], [0, 1], ("hand", "mug"))
+    >>> len(d[d.confidence > 0.5]), d.names
+    (1, ['hand', 'mug'])
+    """
+
+    xyxy: npt.NDArray[np.float32]
+    confidence: npt.NDArray[np.float32]
+    class_id: npt.NDArray[np.int64]
+    class_names: tuple[str, ...] = ()
+    depth: npt.NDArray[np.float32] | None = None
+
+    def __init__(
+        self,
+        xyxy: Any,
+        confidence: Any,
+        class_id: Any,
+        class_names: Sequence[str] = (),
+        depth: Any = None,
+    ) -> None:
+        xy = _arr(xyxy, np.float32, "xyxy", (4,), None)
+        n = xy.shape[0]
+        object.__setattr__(self, "xyxy", xy)
+        object.__setattr__(self, "confidence", _arr(confidence, np.float32, "confidence", (), n))
+        cid = _arr(class_id, np.int64, "class_id", (), n)
+        names = tuple(class_names)
+        if names and n and (cid.min() < 0 or cid.max() >= len(names)):
+            msg = f"Detections.class_id: expected ids in [0, {len(names)}), found {cid.min()}..{cid.max()}"
+            raise PerceptionError(msg)
+        object.__setattr__(self, "class_id", cid)
+        object.__setattr__(self, "class_names", names)
+        object.__setattr__(self, "depth", None if depth is None else _arr(depth, np.float32, "depth", (), n))
+
+    @classmethod
+    def empty(cls, class_names: Sequence[str] = ()) -> Detections:
+        return cls(np.zeros((0, 4)), np.zeros(0), np.zeros(0, np.int64), class_names)
+
+    def __len__(self) -> int:
+        return int(self.xyxy.shape[0])
+
+    def __getitem__(self, index: Any) -> Detections:
+        idx = np.asarray(index)
+        if idx.dtype != bool:
+            idx = np.atleast_1d(idx).astype(np.int64)
+        d = None if self.depth is None else self.depth[idx]
+        return Detections(self.xyxy[idx], self.confidence[idx], self.class_id[idx], self.class_names, d)
+
+    @property
+    def names(self) -> list[str]:
+        """Class name of each detection."""
+        return [self.class_names[i] if self.class_names else str(i) for i in self.class_id.tolist()]
+
+    @property
+    def centers(self) -> npt.NDArray[np.float32]:
+        """N×2 box centres (x, y)."""
+        return np.stack([(self.xyxy[:, 0] + self.xyxy[:, 2]) / 2, (self.xyxy[:, 1] + self.xyxy[:, 3]) / 2], 1)
+
+    def with_depth(self, depth: Any) -> Detections:
+        return Detections(self.xyxy, self.confidence, self.class_id, self.class_names, depth)
+
+    def split(self, hand_classes: Sequence[str]) -> tuple[Detections, Detections]:
+        """(hands Hₜ, objects Oₜ) by class name."""
+        hands = np.array([n in hand_classes for n in self.names], dtype=bool).reshape(-1)
+        return self[hands], self[~hands]
+
+
+@dataclass(frozen=True, slots=True)
+class Observation:
+    """An activity sent to goal recognition: a terminal symbol of the plan library over a time span.
+
+    >>> Observation("Hold(mug)", 0, 10**9, 0.8).symbol
+    'Hold(mug)'
+    """
+
+    symbol: str
+    t_start_ns: int
+    t_end_ns: int
+    confidence: float = 1.0
+    frame_start: int = -1
+    frame_end: int = -1

@@ -1,0 +1,343 @@
+"""The execution model: how a plan of the library unfolds one terminal action at a time.
+
+This is the one generative model shared by the scenario sampler (:mod:`parc.synth.scenarios`), the
+particle filter and the exact recognizer (:mod:`parc.recognition`).
+
+Plan state
+    A partial plan tree is encoded as hashable tuples. A node of a non-terminal is ``NOT_STARTED`` (0),
+    ``DONE`` (1), or ``(rule_id, children)`` where ``rule_id`` indexes ``library.rules`` (the OR choice,
+    drawn from the decision model when the node is first expanded — paper eq. 3, delayed commitment) and
+    ``children`` holds one node per child of the rule. Terminal children go from 0 to 1 when performed.
+    A whole execution is an :data:`ExecState` ``(goal_index, root_node, pending)``; ``pending`` is the
+    index of a terminal that was performed but not yet emitted (after an extraneous observation), or -1.
+
+Next action (``mode="authors"``, the default, as the PARC authors' code)
+    At a started node, the *candidates* are the children that are not finished and whose predecessors
+    (by the rule's order pairs) are all finished — a started but unfinished child stays a candidate, so
+    unordered sub-plans interleave. One candidate is chosen uniformly and the choice descends into it
+    (drawing its rule first if it was not started) until a terminal is reached: one terminal per step.
+    A node is finished when all its children are finished.
+
+Next action (``mode="uniform"``)
+    Uniform over the allowed next terminals: every path (candidate choices down to a terminal, with the
+    decision-model rules drawn for new nodes) has a weight equal to the product of the rule probabilities
+    along it, and the weights are normalised over all paths.
+
+Observation (noise model, :mod:`parc.plan.noise`)
+    From a state, the next true action ``a`` is the pending one if any, else drawn as above. Then, with
+    the rates of ``a``: correct → emit ``a``; mislabeled → emit ``b`` from ``a``'s confusion distribution;
+    missing → emit nothing and draw again from the new state; extraneous → emit a symbol of the
+    extraneous distribution and keep ``a`` pending (it is emitted, again with noise, next time).
+
+After the end of a plan
+    Without ``sequential_goals`` a finished execution emits another observation only with probability
+    ``after_end`` (default 0.01, drawn from the extraneous distribution): the recogniser keeps finished
+    hypotheses but weighs them down if the person goes on. With ``sequential_goals`` a finished execution
+    starts a new goal drawn from the priors.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Literal, TypeAlias
+
+from parc.plan.library import PlanLibrary
+
+__all__ = [
+    "DONE",
+    "NOT_STARTED",
+    "ExecState",
+    "ExecutionModel",
+    "Node",
+    "Outcome",
+    "Step",
+]
+
+NOT_STARTED = 0
+DONE = 1
+Node: TypeAlias = int | tuple[int, tuple["Node", ...]]
+ExecState: TypeAlias = tuple[int, Node, int]
+Mode = Literal["authors", "uniform"]
+NoiseKind = Literal["correct", "mislabeled", "extraneous", "after_end"]
+
+
+@dataclass(frozen=True, slots=True)
+class Step:
+    """One possible next true action: its probability, terminal index, and the new root node."""
+
+    probability: float
+    action: int
+    node: Node
+
+
+@dataclass(frozen=True, slots=True)
+class Outcome:
+    """One possible next emission from an :data:`ExecState` (missing actions folded in).
+
+    ``symbol`` is the emitted terminal index, or -1 for "the stream ends" (after the end of a plan).
+    ``action`` is the true action behind it (-1 when it is an after-end emission). ``missed`` counts the
+    actions performed unobserved before it.
+    """
+
+    probability: float
+    symbol: int
+    action: int
+    kind: NoiseKind
+    state: ExecState
+    missed: int = 0
+
+
+def _add(
+    acc: dict[tuple[int, int, str, ExecState], list[float]],
+    key: tuple[int, int, str, ExecState],
+    p: float,
+    missed: int,
+) -> None:
+    """Merge identical outcomes; keep the smallest number of missed actions behind them."""
+    v = acc.get(key)
+    if v is None:
+        acc[key] = [p, float(missed)]
+    else:
+        v[0] += p
+        v[1] = min(v[1], float(missed))
+
+
+class ExecutionModel:
+    """The library compiled for execution: next-step enumeration with memoisation.
+
+    >>> from parc.plan.library import PlanLibrary, Rule
+    >>> lib = PlanLibrary(("a", "b"), ("G",), ("G",), (Rule("G", ("a", "b")),))
+    >>> em = ExecutionModel(lib)
+    >>> sorted((round(s.probability, 2), lib.terminals[s.action]) for s in em.next_steps(em.initial_state(0)))
+    [(0.5, 'a'), (0.5, 'b')]
+    """
+
+    def __init__(
+        self,
+        library: PlanLibrary,
+        *,
+        mode: Mode = "authors",
+        sequential_goals: bool = False,
+        after_end: float = 0.01,
+        max_missing_chain: int = 64,
+        cache_size: int = 200_000,
+    ) -> None:
+        if mode not in ("authors", "uniform"):
+            msg = f"execution mode: expected 'authors' or 'uniform', found {mode!r}"
+            raise ValueError(msg)
+        if not 0.0 <= after_end <= 1.0:
+            msg = f"after_end: expected a probability in [0, 1], found {after_end}"
+            raise ValueError(msg)
+        self.library = library
+        self.mode: Mode = mode
+        self.sequential_goals = sequential_goals
+        self.after_end = after_end
+        self.max_missing_chain = max_missing_chain
+        self.cache_size = cache_size
+        lib = library
+        self.terminals = lib.terminals
+        self.n_terminals = len(lib.terminals)
+        sym_index = {s: i for i, s in enumerate(lib.terminals)}
+        self._term_index = sym_index
+        rid = {id(r): k for k, r in enumerate(lib.rules)}
+        self._rules_of: dict[str, tuple[tuple[int, float], ...]] = {
+            nt: tuple((rid[id(r)], float(r.probability or 0.0)) for r in lib.rules_for(nt)) for nt in lib.nonterminals
+        }
+        self._children = [r.children for r in lib.rules]
+        self._preds = [r.pred_masks for r in lib.rules]
+        self._lhs = [r.lhs for r in lib.rules]
+        assert lib.goal_priors is not None
+        self.goal_priors = lib.goal_priors
+        self._expand_cache: dict[tuple[str, Node], tuple[tuple[float, int, Node], ...]] = {}
+        self._steps_cache: dict[ExecState, tuple[Step, ...]] = {}
+        self._outcome_cache: dict[ExecState, tuple[Outcome, ...]] = {}
+        self._noise_rows = self._compile_noise()
+
+    # -- states ---------------------------------------------------------------------------------
+    def initial_state(self, goal: int) -> ExecState:
+        return (goal, NOT_STARTED, -1)
+
+    def initial_states(self) -> list[tuple[float, ExecState]]:
+        """(prior, state) for every goal."""
+        return [(p, self.initial_state(g)) for g, p in enumerate(self.goal_priors) if p > 0]
+
+    @staticmethod
+    def is_finished(state: ExecState) -> bool:
+        return state[1] == DONE and state[2] < 0
+
+    def goal_name(self, state: ExecState) -> str:
+        return self.library.goals[state[0]]
+
+    # -- next true action -----------------------------------------------------------------------
+    def _expand(self, symbol: str, node: Node) -> tuple[tuple[float, int, Node], ...]:
+        """Paths from ``node`` of ``symbol`` to its next terminal: (weight, terminal, new node)."""
+        key = (symbol, node)
+        hit = self._expand_cache.get(key)
+        if hit is not None:
+            return hit
+        if symbol in self._term_index:
+            res: tuple[tuple[float, int, Node], ...] = ((1.0, self._term_index[symbol], DONE),)
+        elif node == NOT_STARTED:
+            acc: dict[tuple[int, Node], float] = {}
+            for r, q in self._rules_of[symbol]:
+                if q <= 0:
+                    continue
+                start: Node = (r, (NOT_STARTED,) * len(self._children[r]))
+                for w, a, nn in self._expand_started(start):
+                    acc[(a, nn)] = acc.get((a, nn), 0.0) + q * w
+            res = tuple((w, a, nn) for (a, nn), w in acc.items())
+        elif node == DONE:
+            res = ()
+        else:
+            res = self._expand_started(node)
+        if len(self._expand_cache) >= self.cache_size:
+            self._expand_cache.clear()
+        self._expand_cache[key] = res
+        return res
+
+    def _expand_started(self, node: Node) -> tuple[tuple[float, int, Node], ...]:
+        assert isinstance(node, tuple)
+        r, kids = node
+        done_mask = 0
+        for i, c in enumerate(kids):
+            if c == DONE:
+                done_mask |= 1 << i
+        preds = self._preds[r]
+        cands = [i for i, c in enumerate(kids) if c != DONE and (preds[i] & done_mask) == preds[i]]
+        share = 1.0 / len(cands) if self.mode == "authors" else 1.0
+        syms = self._children[r]
+        acc: dict[tuple[int, Node], float] = {}
+        for i in cands:
+            for w, a, child in self._expand(syms[i], kids[i]):
+                new_kids = kids[:i] + (child,) + kids[i + 1 :]
+                nn: Node = DONE if all(k == DONE for k in new_kids) else (r, new_kids)
+                acc[(a, nn)] = acc.get((a, nn), 0.0) + share * w
+        return tuple((w, a, nn) for (a, nn), w in acc.items())
+
+    def next_steps(self, state: ExecState) -> tuple[Step, ...]:
+        """Every possible next true action from ``state`` (ignoring ``pending`` and the end of plan).
+
+        Empty when the plan is finished (the caller decides what happens then).
+        """
+        key = (state[0], state[1], -1)
+        hit = self._steps_cache.get(key)
+        if hit is not None:
+            return hit
+        goal = self.library.goals[state[0]]
+        paths = self._expand(goal, state[1]) if state[1] != DONE else ()
+        total = sum(w for w, _, _ in paths)
+        steps = tuple(Step(w / total, a, nn) for w, a, nn in paths) if total > 0 else ()
+        if len(self._steps_cache) >= self.cache_size:
+            self._steps_cache.clear()
+        self._steps_cache[key] = steps
+        return steps
+
+    # -- emissions (noise model folded in) ------------------------------------------------------
+    def _compile_noise(
+        self,
+    ) -> list[tuple[float, float, float, float, tuple[tuple[int, float], ...]]]:
+        lib, nm = self.library, self.library.noise
+        rows = []
+        for a in lib.terminals:
+            s = nm.spec(a)
+            conf = tuple((self._term_index[b], p) for b, p in nm.confusion_for(a, lib.terminals).items())
+            rows.append((s.correct, s.mislabeled, s.missing, s.extraneous, conf))
+        self._extraneous = tuple((self._term_index[b], p) for b, p in nm.extraneous_for(lib.terminals).items())
+        return rows
+
+    def outcomes(self, state: ExecState) -> tuple[Outcome, ...]:
+        """The distribution of the next emission from ``state``: missing actions folded in, identical
+        (symbol, action, kind, state) outcomes merged. Probabilities sum to 1 (an after-end
+        "stream ends" outcome has ``symbol == -1``)."""
+        hit = self._outcome_cache.get(state)
+        if hit is not None:
+            return hit
+        acc: dict[tuple[int, int, str, ExecState], list[float]] = {}
+        self._emit(state, 1.0, 0, acc)
+        res = tuple(
+            Outcome(v[0], s, a, k, st, int(v[1]))  # type: ignore[arg-type]
+            for (s, a, k, st), v in acc.items()
+            if v[0] > 0
+        )
+        if len(self._outcome_cache) >= self.cache_size:
+            self._outcome_cache.clear()
+        self._outcome_cache[state] = res
+        return res
+
+    def _emit(
+        self,
+        state: ExecState,
+        weight: float,
+        missed: int,
+        acc: dict[tuple[int, int, str, ExecState], list[float]],
+    ) -> None:
+        goal, node, pending = state
+        if pending >= 0:
+            actions: Iterator[tuple[float, int, ExecState]] = iter([(1.0, pending, (goal, node, -1))])
+        elif node == DONE:
+            if self.sequential_goals:
+                for p, s0 in self.initial_states():
+                    self._emit(s0, weight * p, missed, acc)
+                return
+            if self.after_end > 0:
+                for b, q in self._extraneous:
+                    _add(acc, (b, -1, "after_end", state), weight * self.after_end * q, missed)
+            if self.after_end < 1:
+                _add(acc, (-1, -1, "after_end", state), weight * (1.0 - self.after_end), missed)
+            return
+        else:
+            actions = ((s.probability, s.action, (goal, s.node, -1)) for s in self.next_steps(state))
+        for p, a, nxt in actions:
+            w = weight * p
+            correct, mislabeled, missing, extraneous, conf = self._noise_rows[a]
+            if correct > 0:
+                _add(acc, (a, a, "correct", nxt), w * correct, missed)
+            if mislabeled > 0:
+                for b, q in conf:
+                    _add(acc, (b, a, "mislabeled", nxt), w * mislabeled * q, missed)
+            if extraneous > 0:
+                held = (nxt[0], nxt[1], a)
+                for b, q in self._extraneous:
+                    _add(acc, (b, a, "extraneous", held), w * extraneous * q, missed)
+            if missing > 0:
+                if missed + 1 >= self.max_missing_chain:
+                    continue  # truncated: mass below missing**max_missing_chain is dropped
+                self._emit(nxt, w * missing, missed + 1, acc)
+
+    # -- explanation ----------------------------------------------------------------------------
+    def describe(self, state: ExecState) -> str:
+        """A one-line partial plan tree: ``Tea[✓Hold(kettle) ▸Boil[…] ·Hold(mug)]``.
+
+        ✓ finished, ▸ started, · not started; a pending (performed, not yet observed) action is shown last.
+        """
+        goal, node, pending = state
+        text = self._describe(self.library.goals[goal], node)
+        if pending >= 0:
+            text += f" (pending {self.terminals[pending]})"
+        return text
+
+    def _describe(self, symbol: str, node: Node) -> str:
+        if node == DONE:
+            return f"✓{symbol}"
+        if node == NOT_STARTED:
+            return f"·{symbol}"
+        assert isinstance(node, tuple)
+        r, kids = node
+        inner = " ".join(self._describe(c, k) for c, k in zip(self._children[r], kids, strict=True))
+        return f"▸{symbol}[{inner}]"
+
+    def performed(self, state: ExecState) -> list[str]:
+        """Symbols of the finished terminal actions in a state's tree (in tree order)."""
+        out: list[str] = []
+
+        def walk(symbol: str, node: Node) -> None:
+            if node == DONE and symbol in self._term_index:
+                out.append(symbol)
+            elif isinstance(node, tuple):
+                r, kids = node
+                for c, k in zip(self._children[r], kids, strict=True):
+                    walk(c, k)
+
+        walk(self.library.goals[state[0]], state[1])
+        return out

@@ -1,0 +1,194 @@
+"""The observation noise model of a plan library (paper §III-B; Massardi et al.).
+
+When the observed person performs the true action ``a``, the observer sees:
+
+- ``a`` itself with probability ``correct = 1 − mislabeled − missing − extraneous``;
+- **mislabeled**: another terminal ``b`` drawn from the confusion distribution of ``a`` (uniform over
+  the other terminals by default, or given per action);
+- **missing**: nothing — ``a`` happens unobserved and the next action follows;
+- **extraneous**: a symbol drawn from the extraneous emission distribution (uniform over all terminals
+  by default) while ``a`` stays pending, to be emitted (again subject to noise) at the next step.
+
+Library-wide rates apply to every action unless an action has an override. The paper's experiment-2
+setting is one line: ``NoiseModel(mislabeled=0.3, missing=0.05, extraneous=0.05)``.
+
+>>> nm = NoiseModel(mislabeled=0.3, missing=0.05, extraneous=0.05)
+>>> round(nm.spec("a").correct, 2)
+0.6
+>>> nm.confusion_for("a", ("a", "b", "c"))
+{'b': 0.5, 'c': 0.5}
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from parc.errors import PlanLibraryError
+
+__all__ = ["NoiseModel", "NoiseSpec"]
+
+
+def _pairs(
+    d: Mapping[str, float] | Sequence[tuple[str, float]] | None,
+) -> tuple[tuple[str, float], ...] | None:
+    if d is None:
+        return None
+    items = d.items() if isinstance(d, Mapping) else d
+    return tuple((str(k), float(v)) for k, v in items)
+
+
+def _check_rate(where: str, value: float) -> None:
+    if not isinstance(value, (int, float)) or not math.isfinite(value) or not 0.0 <= value <= 1.0:
+        msg = f"{where}: expected a probability in [0, 1], found {value!r}"
+        raise PlanLibraryError(msg)
+
+
+def _check_dist(where: str, pairs: tuple[tuple[str, float], ...], terminals: Sequence[str]) -> None:
+    known = set(terminals)
+    total = 0.0
+    for k, (s, p) in enumerate(pairs):
+        if s not in known:
+            msg = f"{where}[{k}]: undefined terminal action {s!r} (expected one of the library's terminals)"
+            raise PlanLibraryError(msg)
+        if not math.isfinite(p) or p < 0:
+            msg = f"{where}[{s}]: expected a probability >= 0, found {p}"
+            raise PlanLibraryError(msg)
+        total += p
+    if pairs and total <= 0:
+        msg = f"{where}: expected probabilities with a positive sum, found all zero"
+        raise PlanLibraryError(msg)
+
+
+@dataclass(frozen=True)
+class NoiseSpec:
+    """Noise rates for one action (``correct`` is what is left)."""
+
+    mislabeled: float = 0.0
+    missing: float = 0.0
+    extraneous: float = 0.0
+    confusion: tuple[tuple[str, float], ...] | None = None
+
+    def __init__(
+        self,
+        mislabeled: float = 0.0,
+        missing: float = 0.0,
+        extraneous: float = 0.0,
+        confusion: Mapping[str, float] | Sequence[tuple[str, float]] | None = None,
+    ) -> None:
+        object.__setattr__(self, "mislabeled", float(mislabeled))
+        object.__setattr__(self, "missing", float(missing))
+        object.__setattr__(self, "extraneous", float(extraneous))
+        object.__setattr__(self, "confusion", _pairs(confusion))
+
+    @property
+    def correct(self) -> float:
+        return max(0.0, 1.0 - self.mislabeled - self.missing - self.extraneous)
+
+    @property
+    def is_clean(self) -> bool:
+        return self.mislabeled == 0 and self.missing == 0 and self.extraneous == 0
+
+    def check(self, where: str, terminals: Sequence[str]) -> None:
+        for name in ("mislabeled", "missing", "extraneous"):
+            _check_rate(f"{where}.{name}", getattr(self, name))
+        total = self.mislabeled + self.missing + self.extraneous
+        if total > 1.0 + 1e-9:
+            msg = f"{where}: expected mislabeled + missing + extraneous <= 1, found {total:g}"
+            raise PlanLibraryError(msg)
+        if self.missing >= 1.0:
+            msg = f"{where}.missing: expected < 1 (an action that is never observed cannot be recognised), found {self.missing}"
+            raise PlanLibraryError(msg)
+        if self.confusion is not None:
+            _check_dist(f"{where}.confusion", self.confusion, terminals)
+
+
+@dataclass(frozen=True)
+class NoiseModel:
+    """Library-wide noise rates, per-action overrides and the extraneous emission distribution."""
+
+    mislabeled: float = 0.0
+    missing: float = 0.0
+    extraneous: float = 0.0
+    extraneous_distribution: tuple[tuple[str, float], ...] | None = None
+    overrides: tuple[tuple[str, NoiseSpec], ...] = field(default=())
+
+    def __init__(
+        self,
+        mislabeled: float = 0.0,
+        missing: float = 0.0,
+        extraneous: float = 0.0,
+        extraneous_distribution: Mapping[str, float] | Sequence[tuple[str, float]] | None = None,
+        overrides: Mapping[str, NoiseSpec] | Sequence[tuple[str, NoiseSpec]] = (),
+    ) -> None:
+        object.__setattr__(self, "mislabeled", float(mislabeled))
+        object.__setattr__(self, "missing", float(missing))
+        object.__setattr__(self, "extraneous", float(extraneous))
+        object.__setattr__(self, "extraneous_distribution", _pairs(extraneous_distribution))
+        items: Any = overrides.items() if isinstance(overrides, Mapping) else overrides
+        object.__setattr__(self, "overrides", tuple((str(k), v) for k, v in items))
+
+    @property
+    def default(self) -> NoiseSpec:
+        return NoiseSpec(self.mislabeled, self.missing, self.extraneous)
+
+    @property
+    def is_clean(self) -> bool:
+        return self.default.is_clean and all(s.is_clean for _, s in self.overrides)
+
+    def spec(self, action: str) -> NoiseSpec:
+        """The noise rates that apply to ``action``."""
+        for name, s in self.overrides:
+            if name == action:
+                return s
+        return self.default
+
+    def confusion_for(self, action: str, terminals: Sequence[str]) -> dict[str, float]:
+        """Normalised distribution of the symbol seen instead of ``action`` when it is mislabeled."""
+        s = self.spec(action)
+        if s.confusion is not None:
+            pairs = [(k, p) for k, p in s.confusion if p > 0]
+        else:
+            others = [t for t in terminals if t != action]
+            pairs = [(t, 1.0) for t in others]
+        total = sum(p for _, p in pairs)
+        return {k: p / total for k, p in pairs} if total > 0 else {}
+
+    def extraneous_for(self, terminals: Sequence[str]) -> dict[str, float]:
+        """Normalised distribution of an extraneous symbol."""
+        pairs = list(self.extraneous_distribution) if self.extraneous_distribution else [(t, 1.0) for t in terminals]
+        total = sum(p for _, p in pairs)
+        return {k: p / total for k, p in pairs if p > 0}
+
+    def check(self, terminals: Sequence[str]) -> None:
+        """Raise :class:`PlanLibraryError` naming the field if the model is inconsistent with ``terminals``."""
+        self.default.check("noise", terminals)
+        if self.extraneous_distribution is not None:
+            _check_dist("noise.extraneous_distribution", self.extraneous_distribution, terminals)
+        known = set(terminals)
+        seen: set[str] = set()
+        for name, s in self.overrides:
+            if name not in known:
+                msg = f"noise.actions[{name}]: undefined terminal action {name!r} (expected one of the library's terminals)"
+                raise PlanLibraryError(msg)
+            if name in seen:
+                msg = f"noise.actions[{name}]: duplicate override"
+                raise PlanLibraryError(msg)
+            seen.add(name)
+            s.check(f"noise.actions[{name}]", terminals)
+            if s.mislabeled > 0 and not self.confusion_for(name, terminals):
+                msg = f"noise.actions[{name}].confusion: mislabeled > 0 needs at least one other symbol to confuse it with"
+                raise PlanLibraryError(msg)
+
+    def describe(self) -> str:
+        if self.is_clean:
+            return "none (perfect observations)"
+        d = self.default
+        text = (
+            f"mislabeled {d.mislabeled:g}, missing {d.missing:g}, extraneous {d.extraneous:g} (correct {d.correct:g})"
+        )
+        if self.overrides:
+            text += f"; {len(self.overrides)} per-action overrides"
+        return text

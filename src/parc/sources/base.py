@@ -1,0 +1,39 @@
+"""The :class:`Source` protocol: a context manager that yields :class:`~parc.perception.types.Frame`."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from types import TracebackType
+from typing import Protocol, runtime_checkable
+
+from parc.perception.types import Frame
+
+__all__ = ["Source"]
+
+
+@runtime_checkable
+class Source(Protocol):
+    """Frames from a camera, a recording, a folder, a video or the simulator.
+
+    ``length`` is the number of frames when known (recordings), else None (live). ``skipped`` lists
+    human-readable notes on what could not be read (the source goes on past bad items).
+    """
+
+    name: str
+
+    def __enter__(self) -> Source: ...
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None: ...
+
+    def __iter__(self) -> Iterator[Frame]: ...
+
+    @property
+    def length(self) -> int | None: ...
+
+    @property
+    def skipped(self) -> list[str]: ...
