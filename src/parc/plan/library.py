@@ -327,10 +327,10 @@ class PlanLibrary:
         while stack:
             sym = stack.pop()
             for i in by_lhs.get(sym, []):
-                for c in self.rules[i].children:
-                    if c not in reach:
-                        reach.add(c)
-                        stack.append(c)
+                for child_sym in self.rules[i].children:
+                    if child_sym not in reach:
+                        reach.add(child_sym)
+                        stack.append(child_sym)
         unreachable = [u for u in (*self.nonterminals, *self.terminals) if u not in reach]
         if unreachable:
             warnings.warn(
