@@ -1,1 +1,17 @@
-"""See docs/architecture.md."""
+"""Detectors: the :class:`Detector` protocol and a registry of plug-ins chosen by name.
+
+``marker`` (HSV colour markers, no weights), ``darknet`` (OpenCV DNN, YOLOv3 family from cfg + weights +
+names) and ``onnx`` (ONNX Runtime, YOLOv5/v8/v11-style exports with a class list). Heavy libraries are
+imported only when the plug-in is created.
+"""
+
+from parc.perception.detectors.base import (
+    Detector,
+    available_detectors,
+    create_detector,
+    nms,
+    read_class_names,
+    register_detector,
+)
+
+__all__ = ["Detector", "available_detectors", "create_detector", "nms", "read_class_names", "register_detector"]
