@@ -275,7 +275,9 @@ class PlanLibrary:
                         PlanLibraryWarning,
                         stacklevel=4,
                     )
-                vals = [f / total for f in fs]
+                # values that already sum to 1 (up to rounding) are kept as given, so that normalising is
+                # idempotent and a library written to a file and read back is equal to the original
+                vals = [f / total for f in fs] if abs(total - 1.0) > 1e-12 else fs
             for i, v in zip(idxs, vals, strict=True):
                 if rules[i].probability != v:
                     rules[i] = Rule(rules[i].lhs, rules[i].children, rules[i].order, v, rules[i].label)
@@ -302,7 +304,8 @@ class PlanLibrary:
                     PlanLibraryWarning,
                     stacklevel=4,
                 )
-            pri = tuple(p / total for p in pri)
+            if abs(total - 1.0) > 1e-12:  # idempotent, as for the decision probabilities
+                pri = tuple(p / total for p in pri)
         object.__setattr__(self, "goal_priors", pri)
         # recursion needs a way out: every non-terminal must derive a finite plan
         productive = set(self.terminals)
@@ -331,7 +334,10 @@ class PlanLibrary:
                     if child_sym not in reach:
                         reach.add(child_sym)
                         stack.append(child_sym)
-        unreachable = [u for u in (*self.nonterminals, *self.terminals) if u not in reach]
+        # a terminal named in an explicit extraneous distribution is a declared distractor (an object the
+        # observer may see although no plan uses it), not an unreachable symbol
+        distractors = {s for s, p in (self.noise.extraneous_distribution or ()) if p > 0}
+        unreachable = [u for u in (*self.nonterminals, *self.terminals) if u not in reach and u not in distractors]
         if unreachable:
             warnings.warn(
                 f"symbols unreachable from any goal: {', '.join(unreachable)}",

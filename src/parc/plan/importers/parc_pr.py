@@ -27,14 +27,15 @@ unless ``prune_unreachable=False``; terminals are always kept (they are the obse
 from __future__ import annotations
 
 import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 from parc.errors import PlanLibraryError
-from parc.plan.library import PlanLibrary, Rule
+from parc.plan.library import PlanLibrary, PlanLibraryWarning, Rule
 from parc.plan.noise import NoiseModel
 
-__all__ = ["COLOURS", "load_parc_pr", "loads_parc_pr", "terminal_name"]
+__all__ = ["COLOURS", "dumps_parc_pr", "load_parc_pr", "loads_parc_pr", "terminal_name"]
 
 COLOURS = ("blue", "red", "orange", "green", "yellow")
 _SHORT0, _LONG0 = 20, 25
@@ -335,3 +336,77 @@ def load_parc_pr(
         description=description,
         prune_unreachable=prune_unreachable,
     )
+
+
+def _ids(lib: PlanLibrary) -> dict[str, int]:
+    """Symbol ids: the importer's own names map back to their ids; anything else is numbered afresh."""
+    back: dict[str, int] = {}
+    for tid in range(_SHORT0, _LONG0 + len(COLOURS)):
+        for collapse in (True, False):
+            back.setdefault(terminal_name(tid, collapse=collapse), tid)
+    out: dict[str, int] = {}
+    for sym in lib.terminals:
+        m = re.fullmatch(r"Action(\d+)", sym)
+        out[sym] = int(m.group(1)) if m else back.get(sym, -2)
+    for sym in lib.nonterminals:
+        m = re.fullmatch(r"(?:Goal|Sub)(\d+)", sym)
+        out[sym] = int(m.group(1)) if m else -2
+    ids = [v for v in out.values() if v >= 0]
+    if -2 in out.values() or len(set(ids)) != len(ids):
+        ordered = [*lib.goals, *(n for n in lib.nonterminals if n not in lib.goals), *lib.terminals]
+        out = {sym: k for k, sym in enumerate(ordered)}
+    return out
+
+
+def dumps_parc_pr(lib: PlanLibrary) -> str:
+    """The library in the PARC authors' integer format (readable by their solvers and :func:`loads_parc_pr`).
+
+    The format has symbol ids only and no decision probabilities or noise model: names are replaced by
+    ids (the importer's own names ``Goal3``, ``Sub12``, ``Hold(red)`` … keep their ids), goal priors are kept
+    only when they are uniform, and a :class:`PlanLibraryWarning` says what was lost.
+    """
+    ids = _ids(lib)
+    lost = []
+    if any(not _uniform([r.probability or 0.0 for r in lib.rules_for(nt)]) for nt in lib.nonterminals):
+        lost.append("decision probabilities (the format has uniform OR choices)")
+    assert lib.goal_priors is not None
+    if not _uniform(list(lib.goal_priors)):
+        lost.append("goal priors (the format has a uniform prior)")
+    if lib.noise != NoiseModel():
+        lost.append("the noise model")
+    if lost:
+        warnings.warn(f"PARC-PR integer format: {', '.join(lost)} not written", PlanLibraryWarning, stacklevel=2)
+
+    def join(xs: list[int]) -> str:
+        return ",".join(str(x) for x in xs)
+
+    lines = [
+        f"Goals({join([ids[g] for g in lib.goals])}) ",
+        f"Terminals({join([ids[t] for t in lib.terminals])}) ",
+        f"NonTerminals({join([*(ids[n] for n in lib.nonterminals), -1, *(ids[t] for t in lib.terminals)])}) ",
+    ]
+    labels = [r.label for r in lib.rules]
+    use_labels = all(re.fullmatch(r"pr\d+", x) for x in labels) and len(set(labels)) == len(labels)
+    taken = {int(x[2:]) for x in labels} if use_labels else set()
+    next_id = 0
+
+    def fresh() -> int:
+        nonlocal next_id
+        while next_id in taken:
+            next_id += 1
+        taken.add(next_id)
+        return next_id
+
+    entries = []
+    for g in lib.goals:
+        entries.append(f"{fresh()}(-1({ids[g]}),())")
+    for r in lib.rules:
+        rid = int(r.label[2:]) if use_labels else fresh()
+        pairs = ",".join(f"({i},{j})" for i, j in r.order)
+        entries.append(f"{rid}({ids[r.lhs]}({join([ids[c] for c in r.children])}),({pairs}))")
+    lines.append("Rules(" + " \n".join(entries) + ")")
+    return "\n".join(lines) + "\n"
+
+
+def _uniform(values: list[float]) -> bool:
+    return all(abs(v - values[0]) <= 1e-12 for v in values)
