@@ -1,1 +1,31 @@
-"""See docs/architecture.md."""
+"""Simulated RGB-D tabletop scenes with ground truth: a :class:`SimSource` renders executions of a plan library.
+
+A person's gloved hand (marker colour) reaches for the library's objects (distinctly coloured solid shapes
+standing on a table), lifts and holds them and puts them back, in the order of a sampled plan — with the
+scenario's noise as missed, wrong or extra grasps — seen by a RealSense-like camera (depth noise and holes,
+optional egomotion with motion blur, lighting changes, distractors). See ``docs/simulator.md``.
+
+>>> src = SimSource("teadomain", 1, seed=0)
+>>> frame = next(iter(src))
+>>> frame.color.shape, frame.depth.dtype, sorted(frame.meta["ground_truth"])[:3]
+((480, 640, 3), dtype('uint16'), ['action', 'boxes', 'camera_offset'])
+"""
+
+from __future__ import annotations
+
+from parc.sources.sim.scene import DEFAULT_SUBJECTS, HAND_CLASS, Camera, SceneObject, Subject, objects_for_library
+from parc.sources.sim.script import Episode
+from parc.sources.sim.source import SimConfig, SimSequence, SimSource
+
+__all__ = [
+    "DEFAULT_SUBJECTS",
+    "HAND_CLASS",
+    "Camera",
+    "Episode",
+    "SceneObject",
+    "SimConfig",
+    "SimSequence",
+    "SimSource",
+    "Subject",
+    "objects_for_library",
+]
