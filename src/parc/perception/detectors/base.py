@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import inspect
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
@@ -99,11 +99,12 @@ def create_detector(name: str, **settings: Any) -> Detector:
     return factory(**settings)
 
 
-def read_class_names(names: str | Path | list[str] | tuple[str, ...], *, where: str = "names") -> tuple[str, ...]:
+def read_class_names(names: str | Path | Sequence[str], *, where: str = "names") -> tuple[str, ...]:
     """A class list given inline or as a file with one name per line (blank lines skipped)."""
-    if isinstance(names, list | tuple):
+    if not isinstance(names, str | Path):
         out = tuple(str(n) for n in names)
     else:
+        where = str(names)
         path = Path(names)
         try:
             text = path.read_text(encoding="utf-8")
