@@ -1,0 +1,190 @@
+"""``open_source(uri, **options)``: the right :class:`~parc.sources.base.Source` for a URI, path or suffix.
+
+==========================================  ===============================================================
+URI                                         source
+==========================================  ===============================================================
+``realsense://`` / ``realsense://SERIAL``   live RealSense camera (:mod:`parc.sources.realsense`)
+``PATH.bag`` / ``PATH.db3`` / ``PATH.mcap``  ROS 1 bag, ROS 2 SQLite / MCAP file (:mod:`parc.sources.bag`)
+ROS 2 bag folder (has ``metadata.yaml``)    ROS 2 bag (:mod:`parc.sources.bag`)
+TUM folder (``rgb/``, ``depth/``, lists)    TUM RGB-D sequence (:mod:`parc.sources.folder`)
+folder of numbered pairs                    colour/depth pairs (:mod:`parc.sources.folder`)
+``PATH.mp4`` ``.avi`` ``.mkv`` ``.mov`` …    video, colour only (:mod:`parc.sources.video`)
+``ros2://[DOMAIN]``                         live ROS 2 images over DDS (:mod:`parc.sinks.ros2`)
+``sim://LIB``                               the RGB-D simulator (:mod:`parc.sources.sim`)
+``bag:PATH`` ``tum:PATH`` ``folder:PATH``   force a kind regardless of the suffix
+``video:PATH``
+==========================================  ===============================================================
+
+Options come as keyword arguments or as a query string (``run.bag?color=/cam/rgb&tolerance_ms=30``);
+query values are parsed as int, float or boolean where they look like one. Short option names are accepted
+for bags (``color``, ``depth``, ``info``, ``tolerance_ms``). Other packages add schemes with
+:func:`register_source`.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+from urllib.parse import parse_qsl, unquote
+
+from parc.errors import ConfigError, SourceError
+from parc.sources.base import Source
+
+__all__ = ["SOURCE_SCHEMES", "open_source", "parse_options", "register_source"]
+
+SourceFactory = Callable[..., Source]
+_EXTRA: dict[str, SourceFactory] = {}
+
+_BAG_ALIASES = {
+    "color": "color_topic",
+    "colour": "color_topic",
+    "depth": "depth_topic",
+    "info": "camera_info_topic",
+    "camera_info": "camera_info_topic",
+    "tolerance_ms": "sync_tolerance_ms",
+    "tolerance": "sync_tolerance_ms",
+}
+
+SOURCE_SCHEMES = ("realsense://", "ros2://", "sim://", "bag:", "tum:", "folder:", "video:")
+
+
+def register_source(scheme: str, factory: SourceFactory) -> None:
+    """Make ``open_source("SCHEME://…")`` call ``factory(rest, **options)``."""
+    _EXTRA[scheme.rstrip(":/").lower()] = factory
+
+
+def _value(v: str) -> Any:
+    low = v.lower()
+    if low in ("true", "yes", "on"):
+        return True
+    if low in ("false", "no", "off"):
+        return False
+    if low in ("none", "null"):
+        return None
+    for cast in (int, float):
+        try:
+            return cast(v)
+        except ValueError:
+            pass
+    return v
+
+
+def parse_options(query: str) -> dict[str, Any]:
+    """``"a=1&b=x"`` → ``{"a": 1, "b": "x"}`` (ints, floats and booleans parsed)."""
+    return {k.replace("-", "_"): _value(v) for k, v in parse_qsl(query, keep_blank_values=True)}
+
+
+def _split(uri: str) -> tuple[str, dict[str, Any]]:
+    if "?" in uri:
+        base, query = uri.split("?", 1)
+        return base, parse_options(query)
+    return uri, {}
+
+
+def _bag(path: str, opts: dict[str, Any]) -> Source:
+    from parc.sources.bag import BagSource
+
+    kw = {_BAG_ALIASES.get(k, k): v for k, v in opts.items()}
+    try:
+        return BagSource(path, **kw)
+    except TypeError as err:
+        msg = f"bag source {path}: bad option ({err})"
+        raise ConfigError(msg) from err
+
+
+def _call(factory: Callable[..., Any], what: str, *args: Any, **kw: Any) -> Source:
+    try:
+        src: Source = factory(*args, **kw)
+    except TypeError as err:
+        msg = f"{what}: bad option ({err})"
+        raise ConfigError(msg) from err
+    return src
+
+
+def _sim(rest: str, opts: dict[str, Any]) -> Source:
+    try:
+        sim = importlib.import_module("parc.sources.sim")
+    except ModuleNotFoundError as err:
+        msg = "sim:// needs the simulator (parc.sources.sim), which this installation lacks"
+        raise SourceError(msg) from err
+    for attr in ("open_source", "open_sim", "SimSource"):
+        factory = getattr(sim, attr, None)
+        if callable(factory):
+            return _call(factory, f"sim://{rest}", rest, **opts)
+    msg = "sim://: parc.sources.sim provides no open_source/open_sim/SimSource entry point yet"
+    raise SourceError(msg)
+
+
+def open_source(uri: str | Path, **options: Any) -> Source:
+    """Open (but do not enter) the source named by ``uri``; keyword options override query options.
+
+    >>> open_source("nowhere.bag")
+    Traceback (most recent call last):
+    ...
+    parc.errors.SourceError: nowhere.bag: no such bag file or folder
+    """
+    text = str(uri)
+    base, opts = _split(text)
+    opts.update(options)
+    low = base.lower()
+    if "://" in low:
+        scheme, rest = base.split("://", 1)
+        scheme = scheme.lower()
+        rest = unquote(rest)
+        if scheme == "realsense":
+            from parc.sources.realsense import RealSenseSource
+
+            return _call(RealSenseSource, text, rest.strip("/") or None, **opts)
+        if scheme == "ros2":
+            from parc.sinks.ros2 import Ros2ImageSource
+
+            domain = int(rest.strip("/")) if rest.strip("/") else None
+            return _call(Ros2ImageSource, text, domain=domain, **opts)
+        if scheme == "sim":
+            return _sim(rest, opts)
+        if scheme == "file":
+            return open_source(rest, **opts)
+        if scheme in _EXTRA:
+            return _call(_EXTRA[scheme], text, rest, **opts)
+        msg = f"{text}: unknown source scheme {scheme!r}; expected one of {', '.join(SOURCE_SCHEMES)} or a path"
+        raise SourceError(msg)
+    for prefix in ("bag:", "tum:", "folder:", "video:"):
+        if low.startswith(prefix) and len(base) > len(prefix) + 1:  # not a Windows drive letter
+            return _by_kind(prefix[:-1], base[len(prefix) :], opts)
+    path = Path(base)
+    suffix = path.suffix.lower()
+    if suffix in (".bag", ".db3", ".mcap"):
+        return _bag(base, opts)
+    from parc.sources.video import VIDEO_SUFFIXES
+
+    if suffix in VIDEO_SUFFIXES:
+        return _by_kind("video", base, opts)
+    if path.is_dir():
+        if (path / "metadata.yaml").is_file() or any(path.glob("*.mcap")) or any(path.glob("*.db3")):
+            return _bag(base, opts)
+        from parc.sources.folder import open_folder
+
+        return _call(open_folder, text, path, **opts)
+    if not path.exists():
+        msg = (
+            f"{text}: no such file or folder (expected a bag, an image folder, a video, realsense://, ros2:// or "
+            "sim://LIB)"
+        )
+        raise SourceError(msg)
+    msg = f"{text}: unrecognised input (suffix {suffix or 'none'!r}); expected .bag, .db3, .mcap, a video or a folder"
+    raise SourceError(msg)
+
+
+def _by_kind(kind: str, path: str, opts: dict[str, Any]) -> Source:
+    if kind == "bag":
+        return _bag(path, opts)
+    if kind == "video":
+        from parc.sources.video import VideoSource
+
+        return _call(VideoSource, f"video:{path}", path, **opts)
+    from parc.sources.folder import PairFolderSource, TumFolderSource
+
+    cls = TumFolderSource if kind == "tum" else PairFolderSource
+    return _call(cls, f"{kind}:{path}", path, **opts)
