@@ -1,0 +1,101 @@
+"""Where trials run: in-process, on a process pool (default) or on a Dask distributed cluster.
+
+Every backend is a :class:`concurrent.futures.Executor`; results are put back in trial order, so the
+output is identical whatever the executor (each trial carries its own seed).
+
+>>> from parc.bench.executor import open_executor
+>>> with open_executor(workers=1) as ex:
+...     ex.submit(sum, [1, 2]).result()
+3
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import os
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from typing import Any, TypeVar
+
+from parc.bench.progress import Progress
+from parc.errors import ConfigError, require
+
+__all__ = ["SerialExecutor", "default_workers", "open_executor", "run_tasks"]
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+
+class SerialExecutor(cf.Executor):
+    """Runs each call at submit time in the calling process (``--workers 1``)."""
+
+    def submit(self, fn: Callable[..., R], /, *args: Any, **kwargs: Any) -> cf.Future[R]:
+        fut: cf.Future[R] = cf.Future()
+        try:
+            fut.set_result(fn(*args, **kwargs))
+        except BaseException as err:  # delivered by .result(), like any executor
+            fut.set_exception(err)
+        return fut
+
+
+def default_workers() -> int:
+    """One worker per CPU the process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+@contextmanager
+def open_executor(
+    *, workers: int | None = None, scheduler: str | None = None, connect_timeout_s: float = 10.0
+) -> Iterator[cf.Executor]:
+    """An executor: Dask cluster at ``scheduler``; else ``workers`` processes (1 → in-process)."""
+    if scheduler:
+        distributed: Any = require("distributed", "bench")
+        try:
+            client = distributed.Client(scheduler, timeout=f"{connect_timeout_s}s", set_as_default=False)
+        except (OSError, TimeoutError) as err:
+            msg = f"--scheduler {scheduler}: cannot connect to a Dask scheduler there ({err})"
+            raise ConfigError(msg) from err
+        try:
+            yield client.get_executor(pure=False)
+        finally:
+            client.close()
+        return
+    n = default_workers() if workers is None else workers
+    if n < 1:
+        msg = f"--workers: expected a number of worker processes >= 1, found {n}"
+        raise ConfigError(msg)
+    if n == 1:
+        yield SerialExecutor()
+        return
+    with cf.ProcessPoolExecutor(max_workers=n) as pool:
+        yield pool
+
+
+def run_tasks(
+    executor: cf.Executor,
+    fn: Callable[[T], list[R]],
+    tasks: Sequence[T],
+    *,
+    sizes: Sequence[int] | None = None,
+    progress: Progress | None = None,
+) -> list[R]:
+    """``fn`` over ``tasks`` on ``executor``; the concatenated results in task order.
+
+    ``sizes`` (trials per task) drives the progress bar; by default each task counts 1.
+    """
+    futures = {executor.submit(fn, t): i for i, t in enumerate(tasks)}
+    out: list[list[R] | None] = [None] * len(tasks)
+    try:
+        for fut in cf.as_completed(futures):
+            i = futures[fut]
+            out[i] = fut.result()
+            if progress is not None:
+                progress.update(sizes[i] if sizes is not None else 1)
+    except BaseException:
+        for fut in futures:
+            fut.cancel()
+        raise
+    return [r for part in out if part is not None for r in part]

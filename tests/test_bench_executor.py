@@ -1,0 +1,74 @@
+"""Executor equivalence: in-process, a process pool and a real Dask cluster give identical results."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from parc.bench import BenchConfig, run_fig7
+from parc.bench.aggregate import without_timings
+from parc.bench.executor import SerialExecutor, open_executor, run_tasks
+from parc.errors import ConfigError
+from test_bench_support import TOY
+
+
+def _double(xs: list[int]) -> list[int]:
+    return [2 * x for x in xs]
+
+
+def _config(tmp_path: Path, recognizers: str, **kw: object) -> BenchConfig:
+    return BenchConfig(
+        libraries=[TOY],
+        recognizers=[recognizers],
+        noise=["paper"],
+        trials=10,
+        seed=11,
+        out=tmp_path,
+        progress=False,
+        plots=False,
+        **kw,  # type: ignore[arg-type]
+    )
+
+
+def test_run_tasks_keeps_task_order() -> None:
+    with open_executor(workers=2) as ex:
+        assert run_tasks(ex, _double, [[1, 2], [3], [], [4, 5]]) == [2, 4, 6, 8, 10]
+    assert run_tasks(SerialExecutor(), _double, [[7]]) == [14]
+
+
+def test_serial_error_is_raised_from_result() -> None:
+    fut = SerialExecutor().submit(int, "x")
+    with pytest.raises(ValueError):
+        fut.result()
+
+
+def test_bad_workers() -> None:
+    with pytest.raises(ConfigError, match="workers"), open_executor(workers=0):
+        pass
+
+
+def test_serial_processes_and_dask_agree(tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    recs = "test_bench_support:toy"
+    if pytest.importorskip("parc.recognition.particle"):
+        recs += ",pf:30"  # a real particle filter, rebuilt with its own seed per trial
+    serial = run_fig7(_config(tmp_path / "s", recs, workers=1))
+    procs = run_fig7(_config(tmp_path / "p", recs, workers=2))
+    with distributed.LocalCluster(
+        processes=False, n_workers=1, threads_per_worker=1, dashboard_address=None
+    ) as cluster:
+        dask = run_fig7(_config(tmp_path / "d", recs, scheduler=cluster.scheduler_address))
+    ref = without_timings(serial.tables)
+    assert ref["fig7_summary"] and len(ref["fig7_summary"]) == len(recs.split(","))
+    assert without_timings(procs.tables) == ref
+    assert without_timings(dask.tables) == ref
+
+
+def test_unreachable_scheduler() -> None:
+    pytest.importorskip("distributed")
+    with (
+        pytest.raises(ConfigError, match="cannot connect"),
+        open_executor(scheduler="tcp://127.0.0.1:9", connect_timeout_s=0.5),
+    ):
+        pass
