@@ -1,5 +1,6 @@
 """Synthetic plan libraries (:mod:`parc.synth.generator`) and sampled scenarios (:mod:`parc.synth.scenarios`)."""
 
+from parc.synth.generator import PRESETS, GeneratorParams, generate_library, generate_preset
 from parc.synth.scenarios import (
     Scenario,
     ScenarioStep,
@@ -10,8 +11,12 @@ from parc.synth.scenarios import (
 )
 
 __all__ = [
+    "PRESETS",
+    "GeneratorParams",
     "Scenario",
     "ScenarioStep",
+    "generate_library",
+    "generate_preset",
     "load_scenarios",
     "sample_scenario",
     "sample_scenarios",

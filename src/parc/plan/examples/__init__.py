@@ -33,10 +33,8 @@ _FIXED: dict[str, str] = {
 
 
 def _presets() -> dict[str, str]:
-    try:
-        from parc.synth import generator
-    except ImportError:  # pragma: no cover - generator not built yet
-        return {}
+    from parc.synth import generator
+
     return {name: f"generated: {p.describe()} (seed 0)" for name, p in generator.PRESETS.items()}
 
 
@@ -88,10 +86,8 @@ def load_example(name: str) -> PlanLibrary:
                 + "; noise of the paper's experiment 2."
             ),
         )
-    try:
-        from parc.synth import generator
-    except ImportError:  # pragma: no cover - generator not built yet
-        raise _unknown(name) from None
+    from parc.synth import generator
+
     if name in generator.PRESETS:
         return generator.generate_preset(name, seed=0)
     raise _unknown(name)
