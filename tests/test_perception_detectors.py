@@ -17,7 +17,7 @@ from parc.perception.types import Frame
 
 def test_registry_lists_builtins_and_rejects_unknown() -> None:
     assert {"marker", "darknet", "onnx"} <= set(available_detectors())
-    with pytest.raises(ConfigError, match="unknown name 'yolo9'.*darknet"):
+    with pytest.raises(ConfigError, match=r"unknown name 'yolo9'.*darknet"):
         create_detector("yolo9")
     with pytest.raises(ConfigError, match=r"unknown settings \['colour'\]"):
         create_detector("marker", colour={"a": (0, 0, 255)})
@@ -142,7 +142,7 @@ def test_darknet_finds_bottles_on_tum(darknet_xl: Detector, shared_data: Path) -
 def test_darknet_bad_files(shared_data: Path, tmp_path: Path) -> None:
     pytest.importorskip("cv2")
     files = _yolo(shared_data)
-    with pytest.raises(PerceptionError, match="nope.weights: Darknet weights not found"):
+    with pytest.raises(PerceptionError, match=r"nope\.weights: Darknet weights not found"):
         create_detector("darknet", **{**files, "weights": tmp_path / "nope.weights"})
     trunc = tmp_path / "trunc.weights"
     trunc.write_bytes(files["weights"].read_bytes()[:100_000])
@@ -234,9 +234,9 @@ def test_onnx_errors(tmp_path: Path) -> None:
         create_detector("onnx", model=model, names=["hand", "mug", "kettle"])
     bad = tmp_path / "corrupt.onnx"
     bad.write_bytes(b"this is not a protobuf" * 10)
-    with pytest.raises(PerceptionError, match="corrupt.onnx: ONNX Runtime cannot load"):
+    with pytest.raises(PerceptionError, match=r"corrupt\.onnx: ONNX Runtime cannot load"):
         create_detector("onnx", model=bad, names=["hand", "mug"])
-    with pytest.raises(PerceptionError, match="missing.onnx: ONNX model not found"):
+    with pytest.raises(PerceptionError, match=r"missing\.onnx: ONNX model not found"):
         create_detector("onnx", model=tmp_path / "missing.onnx", names=["hand", "mug"])
     names = tmp_path / "names.txt"
     names.write_text("hand\nmug\n")

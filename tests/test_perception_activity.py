@@ -1,0 +1,309 @@
+"""Affordances (Eq. 1), segmentation with hysteresis, fusion (Eq. 2) and the ActivityRecognizer's degraded modes."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import pytest
+
+from parc.errors import ConfigError
+from parc.events import Affordance
+from parc.perception.activity import (
+    ActivityRecognizer,
+    ActivitySegmenter,
+    ActivityUpdate,
+    Fusion,
+    SegmenterConfig,
+)
+from parc.perception.affordance import AffordanceModel
+from parc.perception.mapping import ActionMapping
+from parc.perception.types import Detections, Frame, Observation
+from parc.recognition.belief import GoalBelief
+
+NAMES = ("hand", "mug", "kettle")
+MUG = [200.0, 200.0, 240.0, 250.0]
+KETTLE = [400.0, 200.0, 460.0, 260.0]
+FAR = [20.0, 400.0, 60.0, 440.0]  # hand resting far from everything
+FPS_NS = 33_333_333
+IMG = np.zeros((480, 640, 3), np.uint8)
+
+
+def _near(box: Sequence[float], dx: float = 0.0) -> list[float]:
+    """A hand box overlapping the given object box."""
+    return [box[0] - 20 + dx, box[1] + 10, box[0] + 20 + dx, box[1] + 50]
+
+
+def _dets(hands: Sequence[Sequence[float]], depth: Sequence[float] | None = None) -> Detections:
+    boxes = [*hands, MUG, KETTLE]
+    cid = [0] * len(hands) + [1, 2]
+    return Detections(boxes, [0.9] * len(boxes), cid, NAMES, depth)
+
+
+def _run(
+    rec: ActivityRecognizer, seq: Callable[[int], Detections], n: int, *, depth: bool = False
+) -> list[ActivityUpdate]:
+    out = []
+    for t in range(n):
+        dm = np.full((480, 640), 1.0, np.float32) if depth else None
+        out.append(rec.update(Frame(IMG, dm, timestamp_ns=t * FPS_NS, index=t), seq(t)))
+    return out
+
+
+def _obs(ups: Sequence[ActivityUpdate], rec: ActivityRecognizer | None = None) -> list[Observation]:
+    obs = [u.observation for u in ups if u.observation is not None]
+    if rec is not None:
+        last = rec.flush()
+        if last is not None:
+            obs.append(last)
+    return obs
+
+
+# ---------------------------------------------------------------------------------------------- Eq. 1
+
+
+def test_affordance_kernels() -> None:
+    model = AffordanceModel(sigma_2d=0.5, sigma_depth_m=0.1)
+    hand = Detections([[0, 0, 40, 40]], [1], [0], NAMES, depth=[1.0])
+    # gaps of 0, σ·s (= 20 px) and 2σ·s to the right of the hand; depths 1.0, 1.1, NaN
+    objs = Detections(
+        [[30, 0, 60, 40], [60, 0, 90, 40], [80, 0, 99, 40]], [1, 1, 1], [1, 1, 1], NAMES, [1.0, 1.1, np.nan]
+    )
+    p = model.pairs(hand, objs)[0]
+    assert p[0] == pytest.approx(1.0)
+    assert p[1] == pytest.approx(math.exp(-0.5) * math.exp(-0.5))
+    assert p[2] == pytest.approx(math.exp(-2.0))  # unknown depth: colour-only (factor 1)
+    assert AffordanceModel(unknown_depth=0.5).pairs(hand, objs[[2]])[0, 0] < p[2]
+    assert model.pairs(hand[[]], objs).shape == (0, 3)
+    with pytest.raises(ConfigError, match="sigma_2d"):
+        AffordanceModel(sigma_2d=0)
+    with pytest.raises(ConfigError, match=r"unknown keys \['sigma'\]"):
+        AffordanceModel.from_dict({"sigma": 1})
+
+
+# ---------------------------------------------------------------------------------------------- segmentation
+
+
+def test_one_grasp_one_observation_with_span() -> None:
+    rec = ActivityRecognizer(ActionMapping())
+    ups = _run(rec, lambda t: _dets([_near(MUG)] if 10 <= t < 40 else [FAR]), 60)
+    obs = _obs(ups)
+    assert [o.symbol for o in obs] == ["Hold(mug)"]
+    o = obs[0]
+    assert (o.frame_start, o.frame_end) == (10, 39)
+    assert (o.t_start_ns, o.t_end_ns) == (10 * FPS_NS, 39 * FPS_NS)
+    assert 0.9 < o.confidence <= 1.0
+    emitted_at = next(i for i, u in enumerate(ups) if u.observation)
+    assert 40 <= emitted_at <= 50  # after the release hysteresis
+    during = ups[20]
+    assert during.affordances[0] == Affordance(0, 1, pytest.approx(1.0), "Hold(mug)")  # type: ignore[arg-type]
+    assert during.candidates == {"Hold(mug)": pytest.approx(1.0)}
+
+
+def test_flicker_and_missed_detections_do_not_split_a_grasp() -> None:
+    rng = np.random.default_rng(1)
+    drop = rng.random(100) < 0.25  # a quarter of the frames miss the hand
+    drop[30:32] = True  # and two in a row
+
+    def seq(t: int) -> Detections:
+        if 10 <= t < 60 and not drop[t]:
+            return _dets([_near(MUG)])
+        return _dets([]) if 10 <= t < 60 else _dets([FAR])
+
+    rec = ActivityRecognizer(ActionMapping())
+    assert [o.symbol for o in _obs(_run(rec, seq, 100), rec)] == ["Hold(mug)"]
+
+
+def test_brief_touches_are_ignored() -> None:
+    rec = ActivityRecognizer(ActionMapping())
+    touches = {5, 20, 21, 40}
+    ups = _run(rec, lambda t: _dets([_near(MUG)] if t in touches else [FAR]), 60)
+    assert _obs(ups, rec) == []
+
+
+def test_consecutive_grasps_and_regrasp() -> None:
+    def seq(t: int) -> Detections:
+        if 5 <= t < 25:
+            return _dets([_near(MUG)])
+        if 27 <= t < 50:  # straight from the mug to the kettle
+            return _dets([_near(KETTLE)])
+        if 60 <= t < 80:  # the mug again
+            return _dets([_near(MUG)])
+        return _dets([FAR])
+
+    rec = ActivityRecognizer(ActionMapping())
+    obs = _obs(_run(rec, seq, 100), rec)
+    assert [o.symbol for o in obs] == ["Hold(mug)", "Hold(kettle)", "Hold(mug)"]
+    assert obs[0].frame_end < obs[1].frame_start and obs[1].frame_end < obs[2].frame_start
+
+
+def test_two_hands_holding_does_not_repeat() -> None:
+    def seq(t: int) -> Detections:
+        hands = [_near(MUG)] if 5 <= t < 70 else [FAR]  # left hand keeps the mug
+        if 30 <= t < 50:
+            hands.append(_near(KETTLE))  # right hand takes the kettle meanwhile
+        return _dets(hands)
+
+    rec = ActivityRecognizer(ActionMapping())
+    ups = _run(rec, seq, 90)
+    obs = _obs(ups, rec)
+    assert [o.symbol for o in obs] == ["Hold(mug)", "Hold(kettle)"]
+    assert obs[0].frame_start == 5 and obs[1].frame_start == 30
+
+
+def test_flush_emits_open_segment_and_onset_mode() -> None:
+    rec = ActivityRecognizer(ActionMapping())
+    ups = _run(rec, lambda t: _dets([_near(MUG)] if t >= 10 else [FAR]), 30)
+    assert _obs(ups) == []
+    last = rec.flush()
+    assert last is not None and last.symbol == "Hold(mug)" and last.frame_end == 29
+    assert rec.flush() is None
+    onset = ActivityRecognizer(ActionMapping(), segmenter={"emit": "onset", "min_frames": 3})
+    ups = _run(onset, lambda t: _dets([_near(MUG)] if 10 <= t < 40 else [FAR]), 60)
+    emitted = [(i, u.observation) for i, u in enumerate(ups) if u.observation]
+    assert len(emitted) == 1 and emitted[0][0] < 16 and emitted[0][1] is not None
+    assert emitted[0][1].symbol == "Hold(mug)"
+    assert onset.flush() is None
+
+
+def test_segmenter_config_errors() -> None:
+    with pytest.raises(ConfigError, match="exit ≤ enter"):
+        SegmenterConfig(enter=0.2, exit=0.4)
+    with pytest.raises(ConfigError, match=r"unknown keys \['enter_threshold'\]"):
+        ActivityRecognizer(segmenter={"enter_threshold": 0.5})
+    with pytest.raises(ConfigError, match="emit"):
+        SegmenterConfig(emit="later")
+    with pytest.raises(ConfigError, match="fusion"):
+        ActivityRecognizer(fusion="yes")  # type: ignore[arg-type]
+
+
+# ---------------------------------------------------------------------------------------------- depth in Eq. 1
+
+
+def test_depth_separates_a_hand_passing_in_front() -> None:
+    # the hand overlaps the mug in the image but is 0.5 m closer to the camera
+    def frame(t: int) -> tuple[Frame, Detections]:
+        depth = np.full((480, 640), 1.5, np.float32)
+        hb = [int(v) for v in _near(MUG)]
+        if 10 <= t < 40:
+            depth[hb[1] : hb[3], hb[0] : hb[2]] = 1.0
+            d = _dets([_near(MUG)])
+        else:
+            d = _dets([FAR])
+        return Frame(IMG, depth, timestamp_ns=t * FPS_NS, index=t), d
+
+    rec = ActivityRecognizer(ActionMapping())
+    ups = [rec.update(*frame(t)) for t in range(60)]
+    assert _obs(ups, rec) == []
+    assert ups[20].detections.depth is not None and ups[20].detections.depth[0] == pytest.approx(1.0)
+    colour_only = ActivityRecognizer(ActionMapping(), depth=False)
+    ups2 = [colour_only.update(*frame(t)) for t in range(60)]
+    assert [o.symbol for o in _obs(ups2, colour_only)] == ["Hold(mug)"]
+    assert "no_depth" in ups2[0].flags
+
+
+# ---------------------------------------------------------------------------------------------- fusion (Eq. 2)
+
+
+def test_fusion_posterior_bounds() -> None:
+    f = Fusion(0.2)
+    assert f.posterior({"a": 1.0, "b": 1.0}, {"b": 0.6, "a": 0.1})["b"] > 0.5
+    strong = f.posterior({"a": 1.3, "b": 1.0}, {"b": 1.0})  # evidence ratio 1.3 > 1/(1-λ) = 1.25
+    assert strong["a"] > strong["b"]
+    weak = f.posterior({"a": 1.2, "b": 1.0}, {"b": 1.0})  # 1.2 < 1.25: the prediction breaks the near-tie
+    assert weak["b"] > weak["a"]
+    assert f.posterior({"a": 1.0}, None) == {"a": 1.0}
+    assert f.posterior({}, {"a": 1.0}) == {}
+    with pytest.raises(ConfigError, match="λ"):
+        Fusion(1.0)
+
+
+def _between(t: int) -> Detections:
+    """A hand exactly between the mug and a second mug-sized kettle: equal evidence for both."""
+    if 10 <= t < 40:
+        gap_left, gap_right = MUG[2], MUG[2] + 60
+        return Detections(
+            [[gap_left + 5, 200, gap_right - 5, 250], MUG, [gap_right, 200, gap_right + 40, 250]],
+            [0.9] * 3,
+            [0, 1, 2],
+            NAMES,
+        )
+    return _dets([FAR])
+
+
+def test_predictions_break_ties_and_fusion_switch() -> None:
+    with_fusion = ActivityRecognizer(ActionMapping())
+    with_fusion.set_predictions(GoalBelief(("Tea",), (1.0,), (("Hold(kettle)", 0.7), ("Hold(mug)", 0.2))))
+    assert with_fusion.predictions == {"Hold(kettle)": 0.7, "Hold(mug)": 0.2}
+    assert [o.symbol for o in _obs(_run(with_fusion, _between, 60), with_fusion)] == ["Hold(kettle)"]
+    with_fusion.set_predictions([("Hold(mug)", 0.9)])
+    assert [o.symbol for o in _obs(_run(with_fusion, _between, 60), with_fusion)] == ["Hold(mug)"]
+    ablation = ActivityRecognizer(ActionMapping(), fusion=False)
+    ablation.set_predictions({"Hold(kettle)": 1.0})
+    obs = _obs(_run(ablation, _between, 60), ablation)
+    assert [o.symbol for o in obs] == ["Hold(kettle)"] or [o.symbol for o in obs] == ["Hold(mug)"]
+    assert 0.4 < obs[0].confidence <= 0.5  # a share of 0.5 each without fusion, × the peak evidence ≈ 0.96
+
+
+def test_predictions_never_override_strong_evidence() -> None:
+    rec = ActivityRecognizer(ActionMapping())
+    rec.set_predictions({"Hold(kettle)": 1.0})  # the plan expects the kettle, the hand grasps the mug
+
+    def seq(t: int) -> Detections:
+        if 10 <= t < 40:  # the hand on the mug, the kettle 15 px away: evidence ≈ 0.56 for it against 1.0
+            return Detections([_near(MUG, dx=40), MUG, [275, 200, 315, 250]], [0.9] * 3, [0, 1, 2], NAMES)
+        return _dets([FAR])
+
+    assert [o.symbol for o in _obs(_run(rec, seq, 60), rec)] == ["Hold(mug)"]
+
+
+def test_symbols_filter_to_library_terminals() -> None:
+    rec = ActivityRecognizer(ActionMapping(), symbols={"Hold(kettle)"})
+    ups = _run(rec, lambda t: _dets([_near(MUG)] if 10 <= t < 40 else [FAR]), 60)
+    assert _obs(ups, rec) == [] and ups[20].affordances == ()
+
+
+# ---------------------------------------------------------------------------------------------- degraded modes
+
+
+def test_degraded_modes_never_raise() -> None:
+    rec = ActivityRecognizer(ActionMapping())
+    nan_box = Detections([[np.nan, 0, 10, 10], [5, 5, 5, 9], MUG], [0.9, 0.9, 0.9], [0, 0, 1], NAMES)
+    up = rec.update(Frame(IMG, timestamp_ns=0, index=0), nan_box)
+    assert "bad_boxes" in up.flags and len(up.detections) == 1
+    invalid = np.zeros((480, 640), np.uint16)
+    up = rec.update(Frame(IMG, invalid, timestamp_ns=1, index=1), _dets([_near(MUG)]))
+    assert "depth_invalid" in up.flags and up.affordances  # colour-only on this frame
+    assert up.detections.depth is not None and np.isnan(up.detections.depth).all()
+    nan_depth = np.full((480, 640), np.nan, np.float32)
+    up = rec.update(Frame(IMG, nan_depth, timestamp_ns=2, index=2), _dets([_near(MUG)]))
+    assert "depth_invalid" in up.flags
+    up = rec.update(Frame(IMG, timestamp_ns=1, index=3), Detections.empty(NAMES))
+    assert "time_backwards" in up.flags and up.affordances == ()
+    no_names = Detections([[0, 0, 10, 10]], [0.9], [0])
+    assert rec.update(Frame(IMG, timestamp_ns=5, index=4), no_names).affordances == ()
+
+    class Broken:
+        def __call__(self, *args: object, **kwargs: object) -> None:
+            raise RuntimeError("boom")
+
+    rec.depth = Broken()  # type: ignore[assignment]
+    up = rec.update(Frame(IMG, np.ones((480, 640), np.float32), timestamp_ns=6, index=5), _dets([_near(MUG)]))
+    assert "depth_error" in up.flags and up.affordances
+
+
+def test_reset_forgets_everything() -> None:
+    rec = ActivityRecognizer(ActionMapping())
+    rec.set_predictions({"Hold(mug)": 1.0})
+    _run(rec, lambda t: _dets([_near(MUG)]), 10)
+    assert rec.segmenter.in_segment
+    rec.reset()
+    assert not rec.segmenter.in_segment and rec.predictions == {} and rec.flush() is None
+
+
+def test_segmenter_alone_doctest_like() -> None:
+    seg = ActivitySegmenter(SegmenterConfig(min_frames=2, release_frames=2))
+    out = [seg.step({"a": 0.9} if t in (3, 4, 5, 7, 8) else {}, t, t) for t in range(15)]
+    obs = [o for o in out if o]
+    assert len(obs) == 1 and (obs[0].frame_start, obs[0].frame_end) == (3, 8)
