@@ -1,0 +1,510 @@
+"""The execution model compiled into flat numpy tables, shared by both recognizers.
+
+:meth:`parc.plan.execution.ExecutionModel.outcomes` gives the next emission of a state with every chain
+of missing actions folded in. Folding is exact but the folded distribution of an early state can hold
+tens of thousands of entries (every state reachable by unobserved actions), which is far too slow to
+build and to draw from. This module keeps the *same law* in its step-wise form, the one the paper
+describes ("missing observation: we expand the particle to obtain the next low-level action"): from a
+state, one table row per possible next event,
+
+- an **emission** ``(symbol, true action, next state, probability)``: correct, mislabeled, extraneous
+  (the true action becomes ``pending``) or, after the end of a plan, an after-end emission (symbol = a
+  terminal, action = -1) or "the stream ends" (symbol :data:`END`);
+- a **silent** move ``(SILENT, action, next state, probability)``: the action happens unobserved
+  (missing), or — in ``sequential_goals`` mode — a finished plan hands over to a new goal drawn from
+  the priors.
+
+Folding the silent moves (``outcomes = emissions + Σ silent · outcomes(next)``) gives back
+``ExecutionModel.outcomes`` exactly (the test suite checks it), so the sampler, the particle filter and
+the exact recognizer follow one law. The next true actions come from :meth:`ExecutionModel.next_steps`
+(memoised there); the noise from the library's :class:`~parc.plan.noise.NoiseModel`, with the same
+rates, confusion and extraneous distributions as the execution model and the sampler.
+
+States are interned to integer ids; each compiled state owns one contiguous segment of the flat
+arrays ``sym``, ``act``, ``nxt``, ``prob`` (sorted by symbol) and ``key`` (the segment's cumulative
+distribution shifted by the segment's rank, so that one :func:`numpy.searchsorted` draws one event for
+every particle at once). States are compiled lazily, the first time they need to move.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from parc.plan.execution import DONE, ExecState, ExecutionModel
+from parc.recognition.belief import FLAG_FINISHED, GoalBelief, PlanHypothesis
+
+__all__ = [
+    "END",
+    "FLAG_UNEXPLAINED",
+    "SILENT",
+    "CompiledModel",
+    "RecognitionWarning",
+]
+
+END = -1  # "the stream ends" (after the end of a plan, without sequential goals)
+SILENT = -2  # a silent move: missing action, or hand-over to a new goal (sequential goals)
+
+FLAG_UNEXPLAINED = "unexplained"  # the observation has probability 0 under every hypothesis kept
+
+IntArray = npt.NDArray[np.int64]
+FloatArray = npt.NDArray[np.float64]
+
+
+class RecognitionWarning(UserWarning):
+    """A recognizer met input it can only work around (an unknown symbol, an impossible observation)."""
+
+
+def _grow(a: npt.NDArray[np.generic], need: int) -> npt.NDArray[np.generic]:
+    if need <= len(a):
+        return a
+    new = np.zeros(max(need, 2 * len(a), 64), dtype=a.dtype)
+    new[: len(a)] = a
+    return new
+
+
+class CompiledModel:
+    """An :class:`ExecutionModel` as lazily compiled event tables (see the module docstring).
+
+    ``max_states`` bounds the number of interned states: :meth:`over_capacity` tells the owner when to
+    call :meth:`rebuild` with the states it still needs (the particle filter does so between
+    observations), which keeps memory flat on unbounded (recursive, sequential) executions.
+
+    >>> from parc.plan.library import PlanLibrary, Rule
+    >>> lib = PlanLibrary(("a", "b"), ("G",), ("G",), (Rule("G", ("a", "b"), ((0, 1),)),))
+    >>> cm = CompiledModel(ExecutionModel(lib))
+    >>> s = cm.intern(cm.em.initial_state(0))
+    >>> cm.ensure(np.array([s]))
+    >>> [(lib.terminals[int(cm.sym[k])], float(cm.prob[k])) for k in cm.segment(s)]
+    [('a', 1.0)]
+    """
+
+    def __init__(self, execution: ExecutionModel, *, max_states: int = 200_000, max_chain: int | None = None) -> None:
+        self.em = execution
+        self.library = execution.library
+        self.n_terminals = execution.n_terminals
+        self.n_goals = len(self.library.goals)
+        self.max_states = max_states
+        self.max_chain = execution.max_missing_chain if max_chain is None else max_chain
+        lib = self.library
+        index = {t: i for i, t in enumerate(lib.terminals)}
+        self.symbol_index: dict[str, int] = index
+        nm = lib.noise
+        self._rows: list[tuple[float, float, float, float, tuple[tuple[int, float], ...]]] = []
+        for a in lib.terminals:
+            s = nm.spec(a)
+            conf = tuple((index[b], p) for b, p in nm.confusion_for(a, lib.terminals).items())
+            self._rows.append((s.correct, s.mislabeled, s.missing, s.extraneous, conf))
+        self._extraneous = tuple((index[b], p) for b, p in nm.extraneous_for(lib.terminals).items())
+        self._initial = [(p, s) for p, s in execution.initial_states()]
+        self._describe: dict[int, tuple[str, tuple[str, ...]]] = {}
+        self._init_tables()
+
+    # -- tables ---------------------------------------------------------------------------------
+    def _init_tables(self) -> None:
+        self._index: dict[ExecState, int] = {}
+        self.states: list[ExecState] = []
+        self.goal = np.zeros(64, dtype=np.int64)
+        self.finished = np.zeros(64, dtype=bool)
+        self.start = np.zeros(64, dtype=np.int64)
+        self.length = np.full(64, -1, dtype=np.int64)  # -1: not compiled yet
+        self.rank = np.zeros(64, dtype=np.float64)
+        self.n_compiled = 0
+        self.n_entries = 0
+        self.sym = np.zeros(256, dtype=np.int64)
+        self.act = np.zeros(256, dtype=np.int64)
+        self.nxt = np.zeros(256, dtype=np.int64)
+        self.prob = np.zeros(256, dtype=np.float64)
+        self.key = np.zeros(256, dtype=np.float64)
+        self.owner = np.zeros(256, dtype=np.int64)
+        self._describe.clear()
+        self.generation = getattr(self, "generation", -1) + 1
+
+    @property
+    def n_states(self) -> int:
+        return len(self.states)
+
+    def intern(self, state: ExecState) -> int:
+        sid = self._index.get(state)
+        if sid is None:
+            sid = len(self.states)
+            self._index[state] = sid
+            self.states.append(state)
+            if sid >= len(self.goal):
+                n = 2 * len(self.goal)
+                self.goal = _grow(self.goal, n)  # type: ignore[assignment]
+                self.finished = _grow(self.finished, n)  # type: ignore[assignment]
+                self.start = _grow(self.start, n)  # type: ignore[assignment]
+                self.rank = _grow(self.rank, n)  # type: ignore[assignment]
+                old = len(self.length)
+                self.length = _grow(self.length, n)  # type: ignore[assignment]
+                self.length[old:] = -1
+            self.goal[sid] = state[0]
+            self.finished[sid] = state[1] == DONE and state[2] < 0
+        return sid
+
+    def initial(self) -> tuple[IntArray, FloatArray]:
+        """Ids and priors of the initial states (one per goal with a positive prior)."""
+        ids = np.array([self.intern(s) for _, s in self._initial], dtype=np.int64)
+        return ids, np.array([p for p, _ in self._initial], dtype=np.float64)
+
+    def over_capacity(self) -> bool:
+        return len(self.states) > self.max_states
+
+    def rebuild(self, keep: Iterable[int]) -> dict[int, int]:
+        """Forget every table; re-intern the states ``keep`` (old ids) and return old id → new id."""
+        old = [(k, self.states[k]) for k in keep]
+        self._init_tables()
+        return {k: self.intern(s) for k, s in old}
+
+    # -- compilation ----------------------------------------------------------------------------
+    def _events(self, state: ExecState) -> list[tuple[int, int, int, float]]:
+        """(symbol, action, next id, probability) of every next event of ``state``, merged."""
+        goal, node, pending = state
+        acc: dict[tuple[int, int, int], float] = {}
+
+        def add(sym: int, act: int, nxt: ExecState, p: float) -> None:
+            if p > 0:
+                k = (sym, act, self.intern(nxt))
+                acc[k] = acc.get(k, 0.0) + p
+
+        if pending >= 0:
+            actions: list[tuple[float, int, ExecState]] = [(1.0, pending, (goal, node, -1))]
+        elif node == DONE:
+            if self.em.sequential_goals:
+                for p, s0 in self._initial:
+                    add(SILENT, -1, s0, p)
+            else:
+                ae = self.em.after_end
+                for b, q in self._extraneous:
+                    add(b, -1, state, ae * q)
+                add(END, -1, state, 1.0 - ae)
+            actions = []
+        else:
+            actions = [(s.probability, s.action, (goal, s.node, -1)) for s in self.em.next_steps(state)]
+        for p, a, nxt in actions:
+            correct, mislabeled, missing, extraneous, conf = self._rows[a]
+            add(a, a, nxt, p * correct)
+            if mislabeled > 0:
+                for b, q in conf:
+                    add(b, a, nxt, p * mislabeled * q)
+            if extraneous > 0:
+                held = (nxt[0], nxt[1], a)
+                for b, q in self._extraneous:
+                    add(b, a, held, p * extraneous * q)
+            add(SILENT, a, nxt, p * missing)
+        return sorted((s, a, n, p) for (s, a, n), p in acc.items())
+
+    def ensure(self, ids: IntArray) -> None:
+        """Compile the states among ``ids`` that are not compiled yet (``ids`` need not be unique)."""
+        if len(ids) == 0:
+            return
+        todo = ids[self.length[ids] < 0]
+        if len(todo) == 0:
+            return
+        for sid in np.unique(todo).tolist():
+            self._compile(int(sid))
+
+    def _compile(self, sid: int) -> None:
+        ev = self._events(self.states[sid])
+        m = len(ev)
+        n0 = self.n_entries
+        need = n0 + m
+        if need > len(self.sym):
+            n = max(need, 2 * len(self.sym))
+            self.sym = _grow(self.sym, n)  # type: ignore[assignment]
+            self.act = _grow(self.act, n)  # type: ignore[assignment]
+            self.nxt = _grow(self.nxt, n)  # type: ignore[assignment]
+            self.prob = _grow(self.prob, n)  # type: ignore[assignment]
+            self.key = _grow(self.key, n)  # type: ignore[assignment]
+            self.owner = _grow(self.owner, n)  # type: ignore[assignment]
+        rank = float(self.n_compiled)
+        if m:
+            arr = np.array(ev, dtype=np.float64)
+            self.sym[n0:need] = arr[:, 0]
+            self.act[n0:need] = arr[:, 1]
+            self.nxt[n0:need] = arr[:, 2]
+            p = arr[:, 3]
+            self.prob[n0:need] = p
+            c = np.cumsum(p)
+            c /= c[-1]
+            c[-1] = 1.0
+            self.key[n0:need] = rank + c
+            self.owner[n0:need] = sid
+        self.start[sid] = n0
+        self.length[sid] = m
+        self.rank[sid] = rank
+        self.n_compiled += 1
+        self.n_entries = need
+
+    def compile_all(self) -> None:
+        """Compile every state reachable from the initial states (the caller bounds their number)."""
+        self.initial()
+        i = 0
+        while i < self.n_states:
+            j = self.n_states
+            self.ensure(np.arange(i, j, dtype=np.int64))
+            i = j
+
+    def matrices(self) -> SparseModel:
+        """The compiled tables as sparse matrices over state ids (see :class:`SparseModel`)."""
+        return SparseModel(self)
+
+    def segment(self, sid: int) -> range:
+        """Flat indices of the events of a compiled state."""
+        s = int(self.start[sid])
+        return range(s, s + int(self.length[sid]))
+
+    # -- vectorised helpers ---------------------------------------------------------------------
+    def gather(self, ids: IntArray) -> tuple[IntArray, IntArray]:
+        """For compiled states ``ids``: (position in ``ids``, flat event index) of all their events."""
+        lens = self.length[ids]
+        total = int(lens.sum())
+        pos = np.repeat(np.arange(len(ids), dtype=np.int64), lens)
+        first = np.cumsum(lens) - lens
+        idx = self.start[ids][pos] + (np.arange(total, dtype=np.int64) - first[pos])
+        return pos, idx
+
+    def draw(self, ids: IntArray, rng: np.random.Generator) -> IntArray:
+        """One event per particle (compiled states ``ids``), silent moves *not* followed."""
+        u = rng.random(len(ids))
+        k: IntArray = np.searchsorted(self.key[: self.n_entries], self.rank[ids] + u, side="right")
+        return k
+
+    def advance(self, ids: IntArray, rng: np.random.Generator) -> IntArray:
+        """Draw every particle's next *emission* (flat event index), following silent moves.
+
+        A particle still silent after ``max_chain`` moves (only with extreme missing rates) gets -1:
+        it emits nothing and matches no observation (the folded law drops that mass too).
+        """
+        n = len(ids)
+        out = np.full(n, -1, dtype=np.int64)
+        cur = ids
+        live = np.arange(n, dtype=np.int64)
+        for _ in range(self.max_chain):
+            self.ensure(cur)
+            ev = self.draw(cur, rng)
+            silent = self.sym[ev] == SILENT
+            if not silent.any():
+                out[live] = ev
+                break
+            loud = ~silent
+            out[live[loud]] = ev[loud]
+            live = live[silent]
+            cur = self.nxt[ev[silent]]
+        return out
+
+    def aggregate(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray]:
+        """Sum weights of equal ids; returns sorted unique ids with positive weight."""
+        if len(ids) == 0:
+            return ids, w
+        n = len(self.states)
+        if n <= 8 * len(ids) + 4096:
+            acc = np.bincount(ids, weights=w, minlength=n)
+            nz = np.flatnonzero(acc > 0)
+            return nz.astype(np.int64), np.asarray(acc[nz], dtype=np.float64)
+        u, inv = np.unique(ids, return_inverse=True)
+        s = np.bincount(inv, weights=w)
+        keep = s > 0
+        return u[keep].astype(np.int64), np.asarray(s[keep], dtype=np.float64)
+
+    def closure(self, ids: IntArray, w: FloatArray, tol: float = 1e-13) -> tuple[IntArray, FloatArray]:
+        """Expected visits before the next emission: ``Σ_k S^k w`` (S = silent moves), aggregated.
+
+        Stops when the silent mass left is below ``tol`` times the start mass, or after ``max_chain``.
+        """
+        total = float(w.sum())
+        all_ids = [ids]
+        all_w = [w]
+        cur_ids, cur_w = ids, w
+        for _ in range(self.max_chain):
+            self.ensure(cur_ids)
+            pos, idx = self.gather(cur_ids)
+            m = self.sym[idx] == SILENT
+            if not m.any():
+                break
+            idx = idx[m]
+            nw = cur_w[pos[m]] * self.prob[idx]
+            cur_ids, cur_w = self.aggregate(self.nxt[idx], nw)
+            if cur_w.sum() <= tol * total:
+                break
+            all_ids.append(cur_ids)
+            all_w.append(cur_w)
+        if len(all_ids) == 1:
+            return ids, w
+        return self.aggregate(np.concatenate(all_ids), np.concatenate(all_w))
+
+    def emit(self, ids: IntArray, w: FloatArray, symbol: int) -> tuple[IntArray, FloatArray]:
+        """Unnormalised weights of the states after emitting ``symbol`` from occupancy ``(ids, w)``
+        (already closed under silent moves)."""
+        self.ensure(ids)
+        pos, idx = self.gather(ids)
+        m = self.sym[idx] == symbol
+        idx = idx[m]
+        return self.aggregate(self.nxt[idx], w[pos[m]] * self.prob[idx])
+
+    def predict(self, ids: IntArray, w: FloatArray) -> tuple[FloatArray, FloatArray, float]:
+        """From an occupancy closed under silent moves: mass per next observed symbol, per true action
+        behind it, and the mass of "the stream ends"."""
+        self.ensure(ids)
+        pos, idx = self.gather(ids)
+        sym = self.sym[idx]
+        m = sym != SILENT
+        idx = idx[m]
+        ww = w[pos[m]] * self.prob[idx]
+        t = self.n_terminals
+        by_sym = np.bincount(sym[m] + 1, weights=ww, minlength=t + 1)
+        by_act = np.bincount(self.act[idx] + 1, weights=ww, minlength=t + 1)
+        return np.asarray(by_sym[1:], dtype=np.float64), np.asarray(by_act[1:], dtype=np.float64), float(by_sym[0])
+
+    # -- explanations ---------------------------------------------------------------------------
+    def explain(self, sid: int) -> tuple[str, tuple[str, ...]]:
+        hit = self._describe.get(sid)
+        if hit is None:
+            st = self.states[sid]
+            try:
+                hit = (self.em.describe(st), tuple(self.em.performed(st)))
+            except RecursionError:  # a recursive plan nested deeper than Python's stack
+                hit = (f"{self.library.goals[st[0]]}[… plan tree too deep to describe]", ())
+            self._describe[sid] = hit
+        return hit
+
+
+class SparseModel:
+    """Transition matrices of all compiled states, in coordinate form grouped by symbol.
+
+    ``emit[o]`` = (rows, cols, vals): ``P(emit o, go to col | row)``; ``silent`` likewise for silent
+    moves; ``by_sym`` / ``by_act`` = (rows, cols, vals) of the mass of each next observed symbol / true
+    action behind it per state; ``end`` = mass of "the stream ends" per state. Dense vectors over state
+    ids are then moved with one gather and one :func:`numpy.bincount` per matrix.
+    """
+
+    def __init__(self, cm: CompiledModel) -> None:
+        n = cm.n_entries
+        self.n = cm.n_states
+        self.n_terminals = cm.n_terminals
+        sym, act, nxt, prob, own = cm.sym[:n], cm.act[:n], cm.nxt[:n], cm.prob[:n], cm.owner[:n]
+        order = np.argsort(sym, kind="stable")
+        ss = sym[order]
+        t = cm.n_terminals
+        bounds = np.searchsorted(ss, np.arange(SILENT, t + 1))
+        self.groups: dict[int, tuple[IntArray, IntArray, FloatArray]] = {}
+        for k, o in enumerate(range(SILENT, t)):
+            sel = order[bounds[k] : bounds[k + 1]]
+            self.groups[o] = (own[sel], nxt[sel], prob[sel])
+        loud = sym != SILENT
+        self.end = np.bincount(own[sym == END], weights=prob[sym == END], minlength=self.n)
+        self.by_sym = self._agg(own[loud & (sym >= 0)], sym[loud & (sym >= 0)], prob[loud & (sym >= 0)], t)
+        la = loud & (act >= 0)
+        self.by_act = self._agg(own[la], act[la], prob[la], t)
+
+    @staticmethod
+    def _agg(rows: IntArray, cols: IntArray, vals: FloatArray, t: int) -> tuple[IntArray, IntArray, FloatArray]:
+        key = rows * t + cols
+        u, inv = np.unique(key, return_inverse=True)
+        v = np.bincount(inv, weights=vals)
+        return u // t, u % t, np.asarray(v, dtype=np.float64)
+
+    def move(self, group: tuple[IntArray, IntArray, FloatArray], x: FloatArray) -> FloatArray:
+        rows, cols, vals = group
+        return np.asarray(np.bincount(cols, weights=vals * x[rows], minlength=self.n), dtype=np.float64)
+
+    def emit(self, x: FloatArray, symbol: int) -> FloatArray:
+        return self.move(self.groups[symbol], x)
+
+    def closure(self, x: FloatArray, tol: float, max_chain: int) -> FloatArray:
+        total = float(x.sum())
+        acc = x.copy()
+        cur = x
+        g = self.groups[SILENT]
+        for _ in range(max_chain):
+            if len(g[0]) == 0:
+                break
+            cur = self.move(g, cur)
+            s = float(cur.sum())
+            if s <= 0:
+                break
+            acc += cur
+            if s <= tol * total:
+                break
+        return acc
+
+    def predict(self, x: FloatArray) -> tuple[FloatArray, FloatArray, float]:
+        t = self.n_terminals
+        r, c, v = self.by_sym
+        by_sym = np.bincount(c, weights=v * x[r], minlength=t)
+        r, c, v = self.by_act
+        by_act = np.bincount(c, weights=v * x[r], minlength=t)
+        return np.asarray(by_sym, dtype=np.float64), np.asarray(by_act, dtype=np.float64), float(self.end @ x)
+
+
+def top_pairs(names: tuple[str, ...], mass: FloatArray, k: int) -> tuple[tuple[str, float], ...]:
+    """The ``k`` largest entries of ``mass`` (normalised to sum 1), best first, ties in index order."""
+    total = float(mass.sum())
+    if total <= 0 or k <= 0:
+        return ()
+    order = np.argsort(-mass, kind="stable")[:k]
+    return tuple((names[i], float(mass[i] / total)) for i in order.tolist() if mass[i] > 0)
+
+
+def make_belief(
+    cm: CompiledModel,
+    ids: IntArray,
+    w: FloatArray,
+    prediction: tuple[FloatArray, FloatArray, float],
+    *,
+    n_observations: int,
+    time_ns: int | None,
+    flags: frozenset[str],
+    info: dict[str, Any],
+    top_k: int,
+    explain_k: int,
+) -> GoalBelief:
+    """A :class:`GoalBelief` from weighted states ``(ids, w)`` and a prediction from :meth:`CompiledModel.predict`."""
+    total = float(w.sum())
+    g = np.bincount(cm.goal[ids], weights=w, minlength=cm.n_goals) / total
+    fin = float(w[cm.finished[ids]].sum()) / total
+    if fin > 0.5:
+        flags = flags | {FLAG_FINISHED}
+    by_sym, by_act, p_end = prediction
+    terms = cm.library.terminals
+    expl: list[PlanHypothesis] = []
+    if explain_k > 0 and len(ids):
+        k = min(explain_k, len(ids))
+        top = np.argpartition(-w, k - 1)[:k] if len(ids) > k else np.arange(len(ids))
+        top = top[np.lexsort((ids[top], -w[top]))]
+        for j in top.tolist():
+            sid = int(ids[j])
+            tree, done = cm.explain(sid)
+            expl.append(PlanHypothesis(cm.library.goals[int(cm.goal[sid])], float(w[j]) / total, tree, done))
+    pred_total = float(by_sym.sum()) + p_end
+    info = {**info, "p_finished": fin, "p_end": p_end / pred_total if pred_total > 0 else 0.0}
+    return GoalBelief(
+        goals=cm.library.goals,
+        probabilities=tuple(g.tolist()),
+        next_actions=top_pairs(terms, by_act, top_k),
+        n_observations=n_observations,
+        next_symbols=top_pairs(terms, by_sym, top_k),
+        time_ns=time_ns,
+        flags=flags,
+        explanations=tuple(expl),
+        info=info,
+    )
+
+
+def warn_unknown(symbol: str, seen: set[str], library_name: str) -> None:
+    """Warn once per unknown symbol (per recognizer)."""
+    if symbol in seen:
+        return
+    seen.add(symbol)
+    where = f"plan library {library_name!r}" if library_name else "the plan library"
+    warnings.warn(
+        f"observation {symbol!r} is not a terminal action of {where}: treated as uninformative "
+        "(belief carried over, flagged 'unknown_symbol')",
+        RecognitionWarning,
+        stacklevel=3,
+    )

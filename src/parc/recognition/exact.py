@@ -1,0 +1,189 @@
+"""The exact Bayesian goal recognizer: forward filtering over the distinct plan-execution states.
+
+Under the library's generative model (execution model, decision model, noise model — the one
+:class:`~parc.plan.execution.ExecutionModel` defines and the sampler and the particle filter follow),
+the belief after ``o_1..o_t`` is a distribution over the states ``x_t`` reached right after emitting
+``o_t``. One observation is one exact Bayes step::
+
+    c_{t-1}(x) = Σ_k S^k b_{t-1}(x)               (silent moves folded: missing actions, goal hand-over)
+    b_t(x')    ∝ Σ_x c_{t-1}(x) · P(emit o_t, go to x' | x)
+
+``P(goal | o_1..o_t)`` sums ``b_t`` per goal; the next observed symbols and the true actions behind them
+come from ``c_t``. Identical states are merged (they are interned), every table is memoised.
+
+State-space bound
+    Before the first observation the recognizer explores every reachable state (goal, partial plan
+    tree, pending action) with :meth:`ExecutionModel.next_steps`, stopping as soon as more than
+    ``max_states`` are found, and then raises :class:`~parc.errors.StateSpaceTooLarge`. Recursive
+    libraries (an unbounded state space) are always refused; large ones are refused in the time the
+    exploration of ``max_states`` states takes. After that, filtering can never meet a new state, so
+    memory is bounded by the tables of at most ``max_states`` states, however long the stream.
+
+>>> from parc.plan.library import PlanLibrary, Rule
+>>> lib = PlanLibrary(("a", "b", "c"), ("X", "Y"), ("X", "Y"),
+...                   (Rule("X", ("a", "b"), ((0, 1),)), Rule("Y", ("a", "c"), ((0, 1),))))
+>>> rec = ExactRecognizer(lib)
+>>> rec.observe("a").as_dict()
+{'X': 0.5, 'Y': 0.5}
+>>> rec.observe("c").top_goal
+'Y'
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from parc.errors import StateSpaceTooLarge
+from parc.plan.execution import DONE, ExecState, ExecutionModel
+from parc.plan.library import PlanLibrary
+from parc.recognition.belief import FLAG_FINISHED, FLAG_UNKNOWN_SYMBOL, GoalBelief
+from parc.recognition.compiled import FLAG_UNEXPLAINED, CompiledModel, make_belief, warn_unknown
+
+__all__ = ["ExactRecognizer", "count_states"]
+
+
+def count_states(execution: ExecutionModel, max_states: int) -> int:
+    """Number of reachable execution states; :class:`StateSpaceTooLarge` as soon as it exceeds ``max_states``.
+
+    A state is (goal, partial plan tree, pending action): every tree reachable by the execution model,
+    plus, for each action with an extraneous rate, the tree right after it with the action pending.
+    """
+    lib = execution.library
+    rows = [lib.noise.spec(a).extraneous > 0 for a in lib.terminals]
+    seen: set[tuple[int, object]] = set()
+    pending: set[tuple[int, object, int]] = set()
+    stack = [(s[0], s[1]) for _, s in execution.initial_states()]
+    for gn in stack:
+        seen.add(gn)
+    while stack:
+        g, node = stack.pop()
+        if node == DONE:
+            continue
+        state: ExecState = (g, node, -1)  # type: ignore[assignment]
+        for step in execution.next_steps(state):
+            nxt = (g, step.node)
+            if rows[step.action]:
+                pending.add((g, step.node, step.action))
+            if nxt not in seen:
+                seen.add(nxt)
+                stack.append(nxt)
+            if len(seen) + len(pending) > max_states:
+                name = f" {lib.name!r}" if lib.name else ""
+                msg = (
+                    f"plan library{name}: the exact recognizer explored more than {max_states} reachable "
+                    f"execution states ({len(seen)} partial plan trees, {len(pending)} with a pending action) "
+                    f"before filtering and stopped (bound max_states={max_states}"
+                    + ("; the library is recursive, so its state space is unbounded" if lib.is_recursive else "")
+                    + "): use ParticleFilterRecognizer, or raise max_states"
+                )
+                raise StateSpaceTooLarge(msg)
+    return len(seen) + len(pending)
+
+
+class ExactRecognizer:
+    """Exact ``P(goal | o_1..o_t)`` and next-action prediction by forward filtering (see the module doc).
+
+    Parameters
+        ``execution``: the execution model (default ``ExecutionModel(library,
+        sequential_goals=sequential_goals)``); ``max_states``: the state-space bound (refused up front
+        with :class:`StateSpaceTooLarge`); ``top_k``: how many next actions / symbols the belief lists;
+        ``explain_k``: how many partial plan trees explain it; ``tol``: relative silent mass below which
+        chains of missing actions are truncated (the folded model truncates at 64 actions).
+
+    Observations that are not terminals of the library are uninformative (belief carried over, flag
+    ``unknown_symbol``, one :class:`~parc.recognition.compiled.RecognitionWarning` per symbol). An
+    observation of probability 0 under every state (only possible without noise) leaves the belief as
+    it was, flagged ``unexplained``.
+    """
+
+    def __init__(
+        self,
+        library: PlanLibrary,
+        *,
+        execution: ExecutionModel | None = None,
+        max_states: int = 200_000,
+        top_k: int = 3,
+        explain_k: int = 3,
+        sequential_goals: bool = False,
+        tol: float = 1e-13,
+    ) -> None:
+        if execution is None:
+            execution = ExecutionModel(library, sequential_goals=sequential_goals)
+        elif execution.library is not library and execution.library != library:
+            msg = "ExactRecognizer: the execution model was built for another library"
+            raise ValueError(msg)
+        if max_states < 1:
+            msg = f"max_states: expected a positive bound, found {max_states}"
+            raise ValueError(msg)
+        self.library = library
+        self.execution = execution
+        self.top_k = top_k
+        self.explain_k = explain_k
+        self.tol = tol
+        self.max_states = max_states
+        self.n_reachable = count_states(execution, max_states)
+        self._cm = CompiledModel(execution, max_states=max_states + 1)
+        self._cm.compile_all()
+        self._sp = self._cm.matrices()
+        self._unknown: set[str] = set()
+        self.reset()
+
+    def reset(self) -> None:
+        cm = self._cm
+        ids, p = cm.initial()
+        self._b = np.zeros(cm.n_states, dtype=np.float64)
+        np.add.at(self._b, ids, p / p.sum())
+        self._occ = self._sp.closure(self._b, self.tol, cm.max_chain)
+        self._n = 0
+        self.log_evidence = 0.0
+        self._belief = self._make(None, frozenset())
+
+    @property
+    def belief(self) -> GoalBelief:
+        return self._belief
+
+    def state_distribution(self) -> list[tuple[ExecState, float]]:
+        """The current belief over execution states, most probable first."""
+        ids = np.flatnonzero(self._b)
+        order = np.argsort(-self._b[ids], kind="stable")
+        return [(self._cm.states[int(ids[j])], float(self._b[ids[j]])) for j in order.tolist()]
+
+    def _make(self, time_ns: int | None, flags: frozenset[str]) -> GoalBelief:
+        ids = np.flatnonzero(self._b)
+        return make_belief(
+            self._cm,
+            ids,
+            self._b[ids],
+            self._sp.predict(self._occ),
+            n_observations=self._n,
+            time_ns=time_ns,
+            flags=flags,
+            info={"recognizer": "exact", "n_states": len(ids), "log_evidence": self.log_evidence},
+            top_k=self.top_k,
+            explain_k=self.explain_k,
+        )
+
+    def observe(self, symbol: str, *, time_ns: int | None = None) -> GoalBelief:
+        cm = self._cm
+        self._n += 1
+        o = cm.symbol_index.get(symbol)
+        if o is None:
+            warn_unknown(symbol, self._unknown, self.library.name)
+            keep = self._belief.flags & {FLAG_FINISHED}
+            self._belief = dataclasses.replace(
+                self._belief, n_observations=self._n, time_ns=time_ns, flags=keep | {FLAG_UNKNOWN_SYMBOL}
+            )
+            return self._belief
+        w = self._sp.emit(self._occ, o)
+        z = float(w.sum())
+        if z <= 0 or not math.isfinite(z):
+            self._belief = self._make(time_ns, frozenset({FLAG_UNEXPLAINED}))
+            return self._belief
+        self.log_evidence += math.log(z)
+        self._b = w / z
+        self._occ = self._sp.closure(self._b, self.tol, cm.max_chain)
+        self._belief = self._make(time_ns, frozenset())
+        return self._belief
