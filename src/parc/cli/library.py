@@ -1,0 +1,256 @@
+"""``parc library show | validate | draw | convert | sample | generate | list``: plan libraries (docs/plan-library-format.md).
+
+LIB is a YAML file (``.yaml``/``.yml``), a PARC-PR integer file (``.txt``) or an example name
+(``parc library list``). Bad input exits with code 2 and a ``file:line`` message.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import warnings
+from pathlib import Path
+
+from parc.errors import ConfigError, PlanLibraryError
+from parc.plan.library import PlanLibrary
+
+__all__ = ["register"]
+
+_LIB_HELP = "a plan library: a .yaml/.yml file, a PARC-PR .txt file or an example name (see 'parc library list')"
+
+
+def _positive(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f"expected a whole number, found {text!r}") from err
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, found {v}")
+    return v
+
+
+def _prob(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f"expected a probability, found {text!r}") from err
+    if not 0.0 <= v <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a probability in [0, 1], found {v}")
+    return v
+
+
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = subparsers.add_parser(
+        "library",
+        help="show, validate, draw, convert, sample and generate plan libraries",
+        description="Work with plan libraries. LIB is " + _LIB_HELP + ". The file format is documented in "
+        "docs/plan-library-format.md.",
+    )
+
+    def usage(_: argparse.Namespace) -> int:
+        p.print_help()
+        return 2
+
+    p.set_defaults(func=usage)
+    sub = p.add_subparsers(dest="library_command", metavar="SUBCOMMAND")
+
+    s = sub.add_parser(
+        "show", help="print a library's goals, actions, rules and noise model", description="Print a library."
+    )
+    s.add_argument("lib", metavar="LIB", help=_LIB_HELP)
+    s.add_argument("--yaml", action="store_true", help="print the library in the YAML format instead of a summary")
+    s.set_defaults(func=_show)
+
+    s = sub.add_parser(
+        "validate",
+        help="check a library file; errors and warnings name file:line",
+        description="Check plan library files. Exit 0 when valid, 2 otherwise (each problem names file:line).",
+    )
+    s.add_argument("files", metavar="FILE", nargs="+", help=_LIB_HELP)
+    s.add_argument(
+        "--strict", action="store_true", help="treat warnings (normalised probabilities, unreachable symbols) as errors"
+    )
+    s.set_defaults(func=_validate)
+
+    s = sub.add_parser(
+        "draw",
+        help="draw the AND/OR trees (DOT; SVG/PNG/PDF with Graphviz)",
+        description="Draw a library's AND/OR trees as in the paper's Fig. 3. The DOT source is always written; "
+        ".svg, .png and .pdf need the Graphviz program 'dot'.",
+    )
+    s.add_argument("lib", metavar="LIB", help=_LIB_HELP)
+    s.add_argument("-o", "--output", required=True, type=Path, help="output file: .dot, .gv, .svg, .png or .pdf")
+    s.add_argument(
+        "--layout",
+        choices=("auto", "tree", "graph"),
+        default="auto",
+        help="tree per goal, shared graph, or auto (default)",
+    )
+    s.set_defaults(func=_draw)
+
+    s = sub.add_parser(
+        "convert",
+        help="convert between formats (YAML, PARC-PR .txt)",
+        description="Read IN (any LIB) and write OUT in the format its suffix names (.yaml/.yml, PARC-PR .txt).",
+    )
+    s.add_argument("input", metavar="IN", help=_LIB_HELP)
+    s.add_argument("output", metavar="OUT", type=Path, help="output file (.yaml, .yml or .txt)")
+    s.set_defaults(func=_convert)
+
+    s = sub.add_parser(
+        "sample",
+        help="sample scenarios (goal, true actions, noisy observations) as JSON lines",
+        description="Sample executions of a library with its noise model (docs/plan-library-format.md, 'Scenario sampler').",
+    )
+    s.add_argument("lib", metavar="LIB", help=_LIB_HELP)
+    s.add_argument("-n", type=_positive, default=10, help="number of scenarios (default 10)")
+    s.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    s.add_argument("-o", "--output", type=Path, help="write JSON lines here (default: standard output)")
+    s.add_argument(
+        "--mode", choices=("authors", "uniform"), default="authors", help="execution model (default: authors)"
+    )
+    s.add_argument("--clean", action="store_true", help="ignore the library's noise model (perfect observations)")
+    s.set_defaults(func=_sample)
+
+    from parc.synth.generator import PRESETS
+
+    s = sub.add_parser(
+        "generate",
+        help="generate a random library (Massardi et al.'s generator or alternating AND/OR trees)",
+        description="Generate a random plan library from a preset and/or explicit parameters. Presets: "
+        + "; ".join(f"{k} ({v.describe()})" for k, v in PRESETS.items()),
+    )
+    s.add_argument("--preset", choices=sorted(PRESETS), help="start from a named parameter set")
+    s.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    s.add_argument("-o", "--output", type=Path, help="output file (.yaml or .txt; default: YAML on standard output)")
+    s.add_argument("--actions", type=int, dest="n_actions", help="number of terminal actions (symbols per level)")
+    s.add_argument("--goals", type=int, dest="n_goals", help="number of goals")
+    s.add_argument("--depth", type=int, help="levels counting root, goal, sub-goals and actions (4 = 9-action plans)")
+    s.add_argument("--and", type=int, dest="and_branching", help="AND branching (children per rule)")
+    s.add_argument("--or", type=int, dest="or_branching", help="OR branching (rules per non-terminal)")
+    s.add_argument("--order-probability", type=_prob, help="probability that two siblings are ordered (default 1/3)")
+    s.add_argument("--family", choices=("massardi", "alternating"), help="generator family (default massardi)")
+    s.add_argument("--name", help="library name (default: the preset's name)")
+    s.set_defaults(func=_generate)
+
+    s = sub.add_parser("list", help="list the example libraries", description="List the example library names.")
+    s.set_defaults(func=_list)
+
+
+def _load(spec: str) -> PlanLibrary:
+    from parc.plan.io import load_library
+
+    return load_library(spec)
+
+
+def _show(args: argparse.Namespace) -> int:
+    lib = _load(args.lib)
+    if args.yaml:
+        from parc.plan.io import dump_library
+
+        sys.stdout.write(dump_library(lib))
+    else:
+        print(lib.summary())
+    return 0
+
+
+def _validate(args: argparse.Namespace) -> int:
+    from parc.plan.io import load_library
+    from parc.plan.library import PlanLibraryWarning
+
+    bad = 0
+    for f in args.files:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", PlanLibraryWarning)
+            try:
+                lib = load_library(f)
+            except PlanLibraryError as err:
+                print(f"parc: error: {err}", file=sys.stderr)
+                bad += 1
+                continue
+        for w in caught:
+            print(f"parc: warning: {w.message}", file=sys.stderr)
+        if caught and args.strict:
+            bad += 1
+            continue
+        print(
+            f"{f}: ok ({len(lib.goals)} goals, {len(lib.nonterminals)} non-terminals, "
+            f"{len(lib.terminals)} actions, {len(lib.rules)} rules)"
+        )
+    return 2 if bad else 0
+
+
+def _draw(args: argparse.Namespace) -> int:
+    from parc.plan.draw import draw
+
+    lib = _load(args.lib)
+    for p in draw(lib, args.output, layout=args.layout):
+        print(f"wrote {p}")
+    return 0
+
+
+def _convert(args: argparse.Namespace) -> int:
+    from parc.plan.io import save_library
+
+    lib = _load(args.input)
+    print(f"wrote {save_library(lib, args.output)}")
+    return 0
+
+
+def _sample(args: argparse.Namespace) -> int:
+    import json
+
+    from parc.plan.execution import ExecutionModel
+    from parc.plan.noise import NoiseModel
+    from parc.synth.scenarios import sample_scenarios, save_scenarios, scenario_to_dict
+
+    lib = _load(args.lib)
+    if args.clean:  # keep the extraneous distribution: it declares distractor actions (no rates: no effect)
+        lib = lib.with_noise(NoiseModel(extraneous_distribution=lib.noise.extraneous_distribution))
+    scen = sample_scenarios(
+        lib,
+        args.n,
+        seed=args.seed,
+        execution=ExecutionModel(lib, mode="uniform" if args.mode == "uniform" else "authors"),
+    )
+    if args.output is None:
+        for s in scen:
+            sys.stdout.write(json.dumps(scenario_to_dict(s), ensure_ascii=False, separators=(", ", ": ")) + "\n")
+    else:
+        save_scenarios(args.output, scen)
+        print(f"wrote {len(scen)} scenarios to {args.output}", file=sys.stderr)
+    return 0
+
+
+def _generate(args: argparse.Namespace) -> int:
+    from parc.plan.io import dump_library, save_library
+    from parc.synth.generator import generate_library, generate_preset
+
+    keys = ("n_actions", "n_goals", "depth", "and_branching", "or_branching", "order_probability", "family")
+    given = {k: getattr(args, k) for k in keys if getattr(args, k) is not None}
+    if args.preset:
+        lib = generate_preset(args.preset, seed=args.seed, **given)
+        if args.name:
+            lib = dataclasses.replace(lib, name=args.name)
+    else:
+        missing = [f"--{k.removeprefix('n_')}" for k in ("n_actions", "n_goals") if k not in given]
+        if missing:
+            msg = f"generate: expected --preset or both --actions and --goals; missing {' and '.join(missing)}"
+            raise ConfigError(msg)
+        lib = generate_library(seed=args.seed, name=args.name or "", **given)
+    if args.output is None:
+        sys.stdout.write(dump_library(lib))
+    else:
+        print(f"wrote {save_library(lib, args.output)}", file=sys.stderr)
+    return 0
+
+
+def _list(args: argparse.Namespace) -> int:
+    from parc.plan.io import example_description, list_examples
+
+    names = list_examples()
+    width = max(len(n) for n in names)
+    for n in names:
+        print(f"{n:<{width}}  {example_description(n)}")
+    return 0
