@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable, Sequence
 
@@ -307,3 +308,37 @@ def test_segmenter_alone_doctest_like() -> None:
     out = [seg.step({"a": 0.9} if t in (3, 4, 5, 7, 8) else {}, t, t) for t in range(15)]
     obs = [o for o in out if o]
     assert len(obs) == 1 and (obs[0].frame_start, obs[0].frame_end) == (3, 8)
+
+
+def test_hand_missing_for_a_few_frames_holds_the_segment() -> None:
+    def seq(t: int) -> Detections:
+        if 10 <= t < 60:
+            return _dets([]) if 30 <= t < 38 else _dets([_near(MUG)])  # the hand vanishes for 8 frames
+        return _dets([FAR])
+
+    rec = ActivityRecognizer(ActionMapping())
+    assert [o.symbol for o in _obs(_run(rec, seq, 90), rec)] == ["Hold(mug)"]
+    impatient = ActivityRecognizer(ActionMapping(), segmenter={"hold_missing": 0, "release_frames": 3})
+    assert [o.symbol for o in _obs(_run(impatient, seq, 90), impatient)] == ["Hold(mug)", "Hold(mug)"]
+
+
+def test_simulated_tabletop_end_to_end() -> None:
+    """Marker detector + ActivityRecognizer on the simulator's rendered RGB-D frames (issue 6's source)."""
+    sim = pytest.importorskip("parc.sources.sim")
+    from parc.perception.detectors import create_detector
+
+    plan = ["Hold(mug)", "Hold(milk)", "Hold(teabag)"]
+    src = sim.SimSource(plans=[plan], goals=["Snack"], seed=0)
+    det = create_detector("marker", **src.detector_settings())
+    rec = ActivityRecognizer(ActionMapping(actions=src.action_map(), default=None), symbols=src.terminals)
+    out = []
+    for frame in src:
+        up = rec.update(frame, det.detect(frame))
+        assert not (up.flags & {"depth_error", "bad_boxes"})
+        if up.observation is not None:
+            out.append(up.observation)
+    last = rec.flush()
+    if last is not None:
+        out.append(last)
+    assert [o.symbol for o in out] == plan
+    assert all(a.frame_end < b.frame_start for a, b in itertools.pairwise(out))

@@ -14,7 +14,9 @@
 Segmentation (:class:`ActivitySegmenter`): each action's per-frame probability (the best hand–object pair
 of that action) is smoothed, ``e ← (1−α)·e + α·p``. An action turns *on* after ``min_frames`` consecutive
 frames with ``e ≥ enter`` and *off* after ``release_frames`` consecutive frames with ``e < exit``
-(hysteresis: flicker and a few missed detections neither end nor start a segment). A segment starts when an
+(hysteresis: flicker and a few missed detections neither end nor start a segment; defaults for 30 fps:
+0.33 s to start, 0.27 s to end). Frames without any hand detection carry no evidence either way: for up to
+``hold_missing`` of them in a row the state is held. A segment starts when an
 action turns on (a new affordance); actions that turn on within ``merge_frames`` of the segment's start
 compete inside it (a hand between two objects), a later one closes it and starts the next segment. The
 segment ends when all its actions are off; one grasp gives one :class:`Observation`. An action still on
@@ -66,10 +68,11 @@ class SegmenterConfig:
 
     enter: float = 0.5
     exit: float = 0.25
-    min_frames: int = 3
-    release_frames: int = 5
+    min_frames: int = 10
+    release_frames: int = 8
     alpha: float = 0.5
     merge_frames: int = 5
+    hold_missing: int = 10
     emit: str = "release"  # "release": when the segment ends (full span); "onset": as soon as it is stable
 
     def __post_init__(self) -> None:
@@ -80,9 +83,10 @@ class SegmenterConfig:
             if int(getattr(self, name)) < 1:
                 msg = f"segmenter.{name}: expected an integer ≥ 1, found {getattr(self, name)!r}"
                 raise ConfigError(msg)
-        if int(self.merge_frames) < 0:
-            msg = f"segmenter.merge_frames: expected an integer ≥ 0, found {self.merge_frames!r}"
-            raise ConfigError(msg)
+        for name in ("merge_frames", "hold_missing"):
+            if int(getattr(self, name)) < 0:
+                msg = f"segmenter.{name}: expected an integer ≥ 0, found {getattr(self, name)!r}"
+                raise ConfigError(msg)
         if not (0 < self.alpha <= 1):
             msg = f"segmenter.alpha: expected a smoothing weight in (0, 1], found {self.alpha!r}"
             raise ConfigError(msg)
@@ -165,9 +169,9 @@ class ActivitySegmenter:
     """Turns per-frame action probabilities into activities (see the module docstring).
 
     >>> seg = ActivitySegmenter()
-    >>> out = [seg.step({"Hold(mug)": 0.9} if 2 <= t < 12 else {}, t * 10**8, t) for t in range(25)]
+    >>> out = [seg.step({"Hold(mug)": 0.9} if 2 <= t < 30 else {}, t * 10**8, t) for t in range(45)]
     >>> [(o.symbol, o.frame_start, o.frame_end) for o in out if o is not None]
-    [('Hold(mug)', 2, 11)]
+    [('Hold(mug)', 2, 29)]
     """
 
     def __init__(self, config: SegmenterConfig | None = None, *, fusion: Fusion | None = None) -> None:
@@ -180,6 +184,7 @@ class ActivitySegmenter:
         self._states: dict[str, _ActionState] = {}
         self._segment: _Segment | None = None
         self._last: tuple[int, int] | None = None
+        self._missing = 0
         self.last_posterior: dict[str, float] = {}
 
     @property
@@ -230,11 +235,22 @@ class ActivitySegmenter:
             return None
         return self._emit(seg, now)
 
-    def step(self, probabilities: Mapping[str, float], t_ns: int, frame: int) -> Observation | None:
-        """Feed one frame's action probabilities; returns an observation when one is emitted."""
+    def step(
+        self, probabilities: Mapping[str, float], t_ns: int, frame: int, *, observed: bool = True
+    ) -> Observation | None:
+        """Feed one frame's action probabilities; returns an observation when one is emitted.
+
+        ``observed=False`` says the frame could not show an affordance (no hand detected): for up to
+        ``hold_missing`` such frames in a row the state is held unchanged instead of decaying.
+        """
         cfg = self.config
         now = (int(t_ns), int(frame))
         self._last = now
+        if not observed and self._missing < cfg.hold_missing:
+            self._missing += 1
+            return None
+        if observed:
+            self._missing = 0
         for a in probabilities:
             if a not in self._states:
                 self._states[a] = _ActionState()
@@ -501,7 +517,8 @@ class ActivityRecognizer:
                     affs.append(Affordance(h, o, pv, a))
                     if pv > probs.get(a, 0.0):
                         probs[a] = pv
-        obs = self.segmenter.step(probs, frame.timestamp_ns, frame.index)
+        seen = bool(len(dets)) and bool(is_hand_cls[dets.class_id].any())
+        obs = self.segmenter.step(probs, frame.timestamp_ns, frame.index, observed=seen)
         return ActivityUpdate(
             detections=dets,
             affordances=tuple(affs),
