@@ -770,7 +770,7 @@ def run_ceiling(cfg: BenchConfig) -> ExperimentResult:
                     "library": lib_label,
                     "noise": cond.label,
                     "exact_final_top1": ex_top1,
-                    "smallest_n_within_1pt": best if best is not None else "none tested",
+                    "smallest_n_within_1pt": best if best is not None else "none of those tested",
                     "largest_n_tested": sel[-1]["n_particles"],
                 }
             )

@@ -94,7 +94,7 @@ def _add_common(p: argparse.ArgumentParser, name: str) -> None:
         f"(the library's own), or mislabeled=R,missing=R,extraneous=R (default: {' and '.join(d['noise'])})",
     )
     p.add_argument("--seed", type=int, default=0, help="experiment seed (default 0); same seed, same numbers")
-    p.add_argument("--out", type=Path, metavar="DIR", help=f"output folder (default bench-results/{name})")
+    p.add_argument("--out", type=Path, metavar="DIR", help=f"output folder (default parc-out/bench/{name})")
     p.add_argument(
         "--workers",
         type=_positive_int,
@@ -183,7 +183,7 @@ def _run(args: argparse.Namespace) -> int:
         noise=args.noise or d["noise"],
         trials=args.trials,
         seed=args.seed,
-        out=args.out if args.out is not None else Path("bench-results") / name,
+        out=args.out if args.out is not None else Path("parc-out") / "bench" / name,
         workers=args.workers,
         scheduler=args.scheduler,
         progress=not args.no_progress,
