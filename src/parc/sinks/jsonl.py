@@ -1,0 +1,296 @@
+"""JSON-lines event log: every observation and belief, append-only, one flushed line per event.
+
+Each line is one JSON object with a ``"type"``:
+
+``header``       first line of each run: ``schema`` (1), ``parc`` version, ``started_ns`` (wall clock), ``source``
+``observation``  an activity sent to goal recognition: ``frame``, ``t_ns``, ``symbol``, ``confidence``,
+                 ``t_start_ns``, ``t_end_ns``, ``frame_start``, ``frame_end``
+``belief``       a new goal belief: ``frame``, ``t_ns`` and :meth:`GoalBelief.to_dict` (``goals``, ``top_goal``,
+                 ``next_actions``, ``next_symbols``, ``n_observations``, ``flags``, ``explanations``, ``info``)
+``frame``        optional per-frame summary (``frames=True``): ``frame``, ``t_ns``, ``detections`` (class,
+                 confidence, box, depth), ``affordances``, ``timings_ms``, ``ground_truth``
+``end``          written by :meth:`JsonlSink.close`: ``frames``, ``observations``, ``beliefs``
+
+Every event is written with a single ``write`` call and flushed at once (``fsync=True`` also forces it to
+disk), so killing the process loses at most the line being written; :func:`read_events` reads such a log,
+drops a final partial line and says so. Non-finite floats become ``null``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+import warnings
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+from parc.errors import SinkError, TraceError
+from parc.events import FrameResult
+from parc.perception.types import Observation
+from parc.recognition.belief import GoalBelief
+
+__all__ = [
+    "SCHEMA_VERSION",
+    "EventLog",
+    "JsonlSink",
+    "TruncatedLogWarning",
+    "read_beliefs",
+    "read_event_log",
+    "read_events",
+    "read_observations",
+]
+
+SCHEMA_VERSION = 1
+
+
+class TruncatedLogWarning(UserWarning):
+    """The event log ends with a partial line (the writer was killed mid-write); that line was dropped."""
+
+
+def _clean(x: Any) -> Any:
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if x is None or isinstance(x, bool | int | str):
+        return x
+    if isinstance(x, dict):
+        return {str(k): _clean(v) for k, v in x.items()}
+    if isinstance(x, list | tuple | set | frozenset):
+        return [_clean(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _clean(x.tolist())
+    if isinstance(x, np.generic):
+        return _clean(x.item())
+    if hasattr(x, "to_dict"):
+        return _clean(x.to_dict())
+    if hasattr(x, "__dataclass_fields__"):
+        import dataclasses
+
+        return _clean(dataclasses.asdict(x))
+    return str(x)
+
+
+def observation_event(obs: Observation, *, frame: int, t_ns: int) -> dict[str, Any]:
+    return {
+        "type": "observation",
+        "frame": frame,
+        "t_ns": t_ns,
+        "symbol": obs.symbol,
+        "confidence": obs.confidence,
+        "t_start_ns": obs.t_start_ns,
+        "t_end_ns": obs.t_end_ns,
+        "frame_start": obs.frame_start,
+        "frame_end": obs.frame_end,
+    }
+
+
+def belief_event(belief: GoalBelief, *, frame: int, t_ns: int) -> dict[str, Any]:
+    return {"type": "belief", "frame": frame, "t_ns": t_ns, **belief.to_dict()}
+
+
+def frame_event(result: FrameResult) -> dict[str, Any]:
+    det = result.detections
+    names = det.names
+    depth = det.depth.tolist() if det.depth is not None else [None] * len(det)
+    return {
+        "type": "frame",
+        "frame": result.frame.index,
+        "t_ns": result.frame.timestamp_ns,
+        "detections": [
+            {"class": names[i], "confidence": float(det.confidence[i]), "xyxy": det.xyxy[i].tolist(), "depth": depth[i]}
+            for i in range(len(det))
+        ],
+        "affordances": [
+            {"hand": a.hand, "object": a.obj, "probability": a.probability, "action": a.action}
+            for a in result.affordances
+        ],
+        "activity": result.activity.symbol if result.activity is not None else None,
+        "top_goal": result.belief.top_goal if result.belief is not None else None,
+        "timings_ms": dict(result.timings_ms),
+        "ground_truth": result.ground_truth,
+    }
+
+
+class JsonlSink:
+    """Append events to a JSON-lines file (see the module docstring).
+
+    >>> import tempfile, pathlib
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "log.jsonl"
+    >>> sink = JsonlSink(p)
+    >>> sink.log({"type": "note", "text": "hello"})
+    >>> sink.close()
+    >>> [e["type"] for e in read_events(p)]
+    ['header', 'note', 'end']
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        frames: bool = False,
+        fsync: bool = False,
+        source: str | None = None,
+        truncate: bool = False,
+    ) -> None:
+        self.path = Path(path)
+        self.frames = frames
+        self.fsync = fsync
+        self._counts = {"frames": 0, "observations": 0, "beliefs": 0}
+        self._last_belief: GoalBelief | None = None
+        self._last_key: tuple[Any, ...] | None = None
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._fh: TextIO | None = self.path.open("w" if truncate else "a", encoding="utf-8", newline="\n")
+        except OSError as err:
+            msg = f"{self.path}: cannot open the event log for writing: {err}"
+            raise SinkError(msg) from err
+        from parc import __version__
+
+        self.log(
+            {
+                "type": "header",
+                "schema": SCHEMA_VERSION,
+                "parc": __version__,
+                "started_ns": time.time_ns(),
+                "source": source,
+            }
+        )
+
+    def log(self, event: dict[str, Any]) -> None:
+        """Append one event (a JSON-ready dict with a ``type``) and flush it."""
+        if self._fh is None:
+            msg = f"{self.path}: the event log is closed"
+            raise SinkError(msg)
+        line = json.dumps(_clean(event), separators=(",", ":"), ensure_ascii=False, allow_nan=False) + "\n"
+        try:
+            self._fh.write(line)
+            self._fh.flush()
+            if self.fsync:
+                os.fsync(self._fh.fileno())
+        except OSError as err:
+            msg = f"{self.path}: cannot write to the event log: {err}"
+            raise SinkError(msg) from err
+
+    def write(self, result: FrameResult) -> None:
+        frame, t = result.frame.index, result.frame.timestamp_ns
+        self._counts["frames"] += 1
+        if result.activity is not None:
+            self.log(observation_event(result.activity, frame=frame, t_ns=t))
+            self._counts["observations"] += 1
+        b = result.belief
+        if b is not None and b is not self._last_belief:
+            key = (b.n_observations, b.probabilities, b.next_actions, b.flags)
+            if result.activity is not None or key != self._last_key:
+                self.log(belief_event(b, frame=frame, t_ns=t))
+                self._counts["beliefs"] += 1
+            self._last_belief, self._last_key = b, key
+        if self.frames:
+            self.log(frame_event(result))
+
+    def close(self) -> None:
+        if self._fh is None:
+            return
+        try:
+            self.log({"type": "end", **self._counts})
+        finally:
+            fh, self._fh = self._fh, None
+            fh.close()
+
+    def __enter__(self) -> JsonlSink:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+@dataclass
+class EventLog:
+    """What :func:`read_event_log` found: the events, and whether the last line was cut off."""
+
+    path: Path
+    events: list[dict[str, Any]] = field(default_factory=list)
+    truncated: bool = False
+    partial_line: str | None = None
+
+    def __iter__(self) -> Iterator[dict[str, Any]]:
+        return iter(self.events)
+
+    def __len__(self) -> int:
+        return len(self.events)
+
+    def of_type(self, kind: str) -> list[dict[str, Any]]:
+        return [e for e in self.events if e.get("type") == kind]
+
+
+def read_event_log(path: str | Path) -> EventLog:
+    """Read a JSON-lines event log; a final partial line is dropped and flagged (no warning)."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as err:
+        msg = f"{path}: cannot read the event log: {err}"
+        raise TraceError(msg) from err
+    log = EventLog(path)
+    lines = data.split(b"\n")
+    last = lines.pop()  # after the final newline: b"" for a complete log
+    for n, raw in enumerate(lines, 1):
+        if not raw.strip():
+            continue
+        try:
+            ev = json.loads(raw)
+        except (json.JSONDecodeError, UnicodeDecodeError) as err:
+            msg = f"{path}:{n}: expected a JSON object per line, found {raw[:60]!r} ({err})"
+            raise TraceError(msg) from err
+        if not isinstance(ev, dict):
+            msg = f"{path}:{n}: expected a JSON object, found {type(ev).__name__}"
+            raise TraceError(msg)
+        log.events.append(ev)
+    if last.strip():
+        try:
+            ev = json.loads(last)
+            if isinstance(ev, dict):
+                log.events.append(ev)  # complete object, only its newline is missing
+            else:
+                raise ValueError
+        except (ValueError, UnicodeDecodeError):
+            log.truncated = True
+            log.partial_line = last.decode("utf-8", "replace")
+    return log
+
+
+def read_events(path: str | Path) -> list[dict[str, Any]]:
+    """The events of a log; warns :class:`TruncatedLogWarning` when a final partial line was dropped."""
+    log = read_event_log(path)
+    if log.truncated:
+        n = len(log.partial_line or "")
+        warnings.warn(
+            f"{log.path}: the last line is incomplete ({n} characters; the writer was interrupted) and was dropped",
+            TruncatedLogWarning,
+            stacklevel=2,
+        )
+    return log.events
+
+
+def read_observations(path: str | Path) -> list[Observation]:
+    """The observations of a log, as :class:`Observation` values (for replaying goal recognition)."""
+    return [
+        Observation(
+            e["symbol"],
+            int(e["t_start_ns"]),
+            int(e["t_end_ns"]),
+            float(e.get("confidence", 1.0)),
+            int(e.get("frame_start", -1)),
+            int(e.get("frame_end", -1)),
+        )
+        for e in read_event_log(path).of_type("observation")
+    ]
+
+
+def read_beliefs(path: str | Path) -> list[GoalBelief]:
+    """The beliefs of a log, as :class:`GoalBelief` values."""
+    return [GoalBelief.from_dict(e) for e in read_event_log(path).of_type("belief")]

@@ -1,0 +1,3 @@
+# The probability of one goal of the plan library.
+string goal
+float64 probability

@@ -1,0 +1,231 @@
+"""Rerun sink (``rerun-sdk``, extra ``rerun``): what PARC sees and believes, as time series.
+
+Entities (timelines ``frame`` = frame index and ``time`` = frame timestamp):
+
+=================================  ==================================================================
+``camera/image``                   colour image (BGR)
+``camera/depth``                   depth image (``meter`` set from the frame's depth scale)
+``camera/image/detections``        detection boxes, labelled ``class 0.87`` (class ids kept)
+``camera/image/affordances``       hand → object segments, labelled ``Hold(mug) 0.62``
+``goals/<goal>``                   P(goal) after each belief (one scalar series per goal)
+``next_actions``                   text log of the predicted next actions
+``activity``                       text log of each activity sent to goal recognition
+``timings_ms/<stage>``             per-stage latency
+=================================  ==================================================================
+
+Targets: ``rerun:PATH.rrd`` (or ``PATH.rrd``) saves a recording file; ``rerun:live`` streams to a viewer
+already running on this machine (``rerun`` listening on ``rerun+http://127.0.0.1:9876/proxy``);
+``rerun:live@HOST:PORT`` or ``rerun:rerun+http://…/proxy`` to another; ``rerun:spawn`` starts a viewer bound to
+127.0.0.1 and streams to it.
+
+Privacy: PARC sets ``TELEMETRY_ENABLED=false`` (Rerun's OpenTelemetry tracing) unless the user set it, never
+starts a server bound beyond 127.0.0.1, and starts a spawned viewer with a private configuration folder in
+which Rerun's anonymous usage analytics are disabled. Saving to a file starts no viewer and no server.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from parc.errors import SinkError, require
+from parc.events import FrameResult
+
+__all__ = ["RerunSink", "viewer_config_home"]
+
+
+def _rerun() -> Any:
+    os.environ.setdefault("TELEMETRY_ENABLED", "false")
+    return require("rerun", "rerun")
+
+
+def viewer_config_home() -> Path:
+    """A PARC-owned XDG config folder whose ``rerun/analytics.json`` disables Rerun's usage analytics."""
+    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "parc" / "rerun-viewer-config"
+    cfg = base / "rerun" / "analytics.json"
+    if not cfg.is_file():
+        cfg.parent.mkdir(parents=True, exist_ok=True)
+        cfg.write_text(json.dumps({"analytics_enabled": False, "analytics_id": "parc-disabled", "metadata": {}}))
+    return base
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class RerunSink:
+    """Log every :class:`FrameResult` to Rerun (see the module docstring for entities and targets).
+
+    ``images`` / ``depth`` turn the image entities off (a lighter recording); ``image_every`` logs one image
+    in N frames (boxes and beliefs are logged on every frame).
+    """
+
+    def __init__(
+        self,
+        target: str = "parc.rrd",
+        *,
+        application_id: str = "parc",
+        recording_id: str | None = None,
+        images: bool = True,
+        depth: bool = True,
+        image_every: int = 1,
+        spawn_timeout_s: float = 10.0,
+    ) -> None:
+        rr = _rerun()
+        self.rr = rr
+        self.images, self.depth = images, depth
+        self.image_every = max(1, int(image_every))
+        self._viewer: subprocess.Popen[bytes] | None = None
+        self._closed = False
+        self._last_belief: Any = None
+        self.target = target
+        try:
+            self.rec = rr.RecordingStream(application_id=application_id, recording_id=recording_id or str(uuid.uuid4()))
+        except Exception as err:
+            msg = f"rerun sink: cannot create a recording: {err}"
+            raise SinkError(msg) from err
+        try:
+            if target == "spawn":
+                port = _free_port()
+                self._viewer = self._spawn(port)
+                url = f"rerun+http://127.0.0.1:{port}/proxy"
+                self._wait_port(port, spawn_timeout_s)
+                self.rec.connect_grpc(url)
+                self.where = url
+            elif target == "live" or target.startswith(("live@", "rerun://", "rerun+http://", "rerun+https://")):
+                url = "rerun+http://127.0.0.1:9876/proxy"
+                if target.startswith("live@"):
+                    url = f"rerun+http://{target[5:]}/proxy"
+                elif target != "live":
+                    url = target
+                self.rec.connect_grpc(url)
+                self.where = url
+            else:
+                path = Path(target)
+                if path.suffix.lower() != ".rrd":
+                    msg = f"rerun sink: expected a .rrd path, 'live', 'live@HOST:PORT' or 'spawn', found {target!r}"
+                    raise SinkError(msg)
+                path.parent.mkdir(parents=True, exist_ok=True)
+                self.rec.save(str(path))
+                self.where = str(path)
+        except SinkError:
+            self.close()
+            raise
+        except Exception as err:
+            self.close()
+            msg = f"rerun sink {target!r}: {err}"
+            raise SinkError(msg) from err
+
+    def _spawn(self, port: int) -> subprocess.Popen[bytes]:
+        exe = shutil.which("rerun")
+        cmd = [exe] if exe else [sys.executable, "-m", "rerun"]
+        env = dict(os.environ, XDG_CONFIG_HOME=str(viewer_config_home()), TELEMETRY_ENABLED="false")
+        try:
+            return subprocess.Popen(
+                [*cmd, "--bind", "127.0.0.1", "--port", str(port)],
+                env=env,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
+        except OSError as err:
+            msg = f"rerun sink: cannot start the Rerun viewer ({err})"
+            raise SinkError(msg) from err
+
+    def _wait_port(self, port: int, timeout_s: float) -> None:
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            if self._viewer is not None and self._viewer.poll() is not None:
+                msg = f"rerun sink: the spawned viewer exited with code {self._viewer.returncode} (no display?)"
+                raise SinkError(msg)
+            with socket.socket() as s:
+                s.settimeout(0.2)
+                if s.connect_ex(("127.0.0.1", port)) == 0:
+                    return
+            time.sleep(0.1)
+        msg = f"rerun sink: the spawned viewer did not listen on 127.0.0.1:{port} within {timeout_s:g} s"
+        raise SinkError(msg)
+
+    def write(self, result: FrameResult) -> None:
+        if self._closed:
+            msg = "rerun sink: closed"
+            raise SinkError(msg)
+        rr, rec = self.rr, self.rec
+        fr = result.frame
+        try:
+            rec.set_time("frame", sequence=int(fr.index))
+            rec.set_time("time", timestamp=np.datetime64(int(fr.timestamp_ns), "ns"))
+            if self.images and fr.index % self.image_every == 0:
+                rec.log("camera/image", rr.Image(fr.color, color_model="BGR"))
+                if self.depth and fr.depth is not None:
+                    meter = 1.0 / fr.depth_scale if fr.depth.dtype == np.uint16 else 1.0
+                    rec.log("camera/depth", rr.DepthImage(fr.depth, meter=meter))
+            det = result.detections
+            if len(det):
+                names = det.names
+                labels = [f"{n} {c:.2f}" for n, c in zip(names, det.confidence.tolist(), strict=True)]
+                rec.log(
+                    "camera/image/detections",
+                    rr.Boxes2D(array=det.xyxy, array_format=rr.Box2DFormat.XYXY, labels=labels, class_ids=det.class_id),
+                )
+            else:
+                rec.log("camera/image/detections", rr.Clear(recursive=False))
+            if result.affordances and len(det):
+                centers = det.centers
+                strips = [
+                    [centers[a.hand].tolist(), centers[a.obj].tolist()]
+                    for a in result.affordances
+                    if 0 <= a.hand < len(det) and 0 <= a.obj < len(det)
+                ]
+                labels = [
+                    f"{a.action} {a.probability:.2f}"
+                    for a in result.affordances
+                    if 0 <= a.hand < len(det) and 0 <= a.obj < len(det)
+                ]
+                if strips:
+                    rec.log("camera/image/affordances", rr.LineStrips2D(strips, labels=labels))
+            if result.activity is not None:
+                a = result.activity
+                rec.log("activity", rr.TextLog(f"{a.symbol} ({a.confidence:.2f})", level="INFO"))
+            b = result.belief
+            if b is not None and b is not self._last_belief:
+                self._last_belief = b
+                for g, p in zip(b.goals, b.probabilities, strict=True):
+                    rec.log(f"goals/{rr.escape_entity_path_part(g)}", rr.Scalars(float(p)))
+                if b.next_actions:
+                    text = ", ".join(f"{s} {p:.2f}" for s, p in b.next_actions)
+                    rec.log("next_actions", rr.TextLog(text, level="INFO"))
+            for stage, ms in result.timings_ms.items():
+                rec.log(f"timings_ms/{rr.escape_entity_path_part(stage)}", rr.Scalars(float(ms)))
+        except Exception as err:
+            msg = f"rerun sink ({self.where}): cannot log frame {fr.index}: {err}"
+            raise SinkError(msg) from err
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        rec = getattr(self, "rec", None)
+        if rec is not None:
+            with contextlib.suppress(Exception):  # closing must not fail
+                rec.flush()
+            with contextlib.suppress(Exception):
+                rec.disconnect()
+
+    def __enter__(self) -> RerunSink:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
