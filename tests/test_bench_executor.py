@@ -50,9 +50,8 @@ def test_bad_workers() -> None:
 
 def test_serial_processes_and_dask_agree(tmp_path: Path) -> None:
     distributed = pytest.importorskip("distributed")
-    recs = "test_bench_support:toy"
-    if pytest.importorskip("parc.recognition.particle"):
-        recs += ",pf:30"  # a real particle filter, rebuilt with its own seed per trial
+    pytest.importorskip("parc.recognition.particle")
+    recs = "test_bench_support:toy,pf:30"  # the toy is reused (reset(seed=...)); pf:30 is rebuilt per trial
     serial = run_fig7(_config(tmp_path / "s", recs, workers=1))
     procs = run_fig7(_config(tmp_path / "p", recs, workers=2))
     with distributed.LocalCluster(
@@ -72,3 +71,16 @@ def test_unreachable_scheduler() -> None:
         open_executor(scheduler="tcp://127.0.0.1:9", connect_timeout_s=0.5),
     ):
         pass
+
+
+def test_dask_cluster_on_loopback_with_a_worker_process(tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    pytest.importorskip("parc.recognition.particle")
+    recs = "pf:30,exact"  # importable by a separate worker process (the toy recognizer lives in tests/)
+    serial = run_fig7(_config(tmp_path / "s", recs, workers=1))
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, host="127.0.0.1", dashboard_address=None, processes=True
+    ) as cluster:
+        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+        dask = run_fig7(_config(tmp_path / "d", recs, scheduler=cluster.scheduler_address))
+    assert without_timings(dask.tables) == without_timings(serial.tables)
