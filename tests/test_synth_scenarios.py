@@ -160,3 +160,9 @@ def test_load_errors_name_path_and_line(tmp_path: Path) -> None:
     path.write_text('{"goal": "G", "observed": [], "steps": []}\n')
     with pytest.raises(TraceError, match=r"bad\.jsonl:1: missing field 'actions'"):
         load_scenarios(path)
+
+
+def test_one_action_library_cannot_be_mislabeled() -> None:
+    lib = PlanLibrary(("a",), ("G",), ("G",), (Rule("G", ("a", "a")),), noise=NoiseModel(mislabeled=0.5, missing=0.1))
+    for s in sample_scenarios(lib, 50, seed=0):
+        assert s.noise_counts["mislabeled"] == 0 and s.actions == ("a", "a")

@@ -110,9 +110,11 @@ class _Noise:
         self.confusion: list[tuple[np.ndarray, np.ndarray]] = []
         for a in terms:
             s = nm.spec(a)
-            r = np.array([s.correct, s.mislabeled, s.missing, s.extraneous], dtype=float)
-            self.rates.append(r / r.sum())
             conf = nm.confusion_for(a, terms)
+            # with no symbol to confuse ``a`` with (a one-action library), mislabeling cannot happen: the
+            # other kinds keep their relative rates (ExecutionModel.outcomes, renormalised)
+            r = np.array([s.correct, s.mislabeled if conf else 0.0, s.missing, s.extraneous], dtype=float)
+            self.rates.append(r / r.sum())
             self.confusion.append(
                 (np.array([index[b] for b in conf], dtype=int), np.array(list(conf.values()), dtype=float))
             )
