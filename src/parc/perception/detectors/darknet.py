@@ -185,6 +185,7 @@ class DarknetDetector:
     def detect(self, frame: Frame) -> Detections:
         outs = self.raw_outputs(frame)
         rows = np.concatenate([o.reshape(-1, o.shape[-1]) for o in outs], 0)
+        rows = rows[rows[:, 4] >= max(self.confidence, 1e-6)]  # class confidence ≤ objectness: a cheap pre-filter
         return decode_rows(
             rows[:, :4],
             rows[:, 5:],
