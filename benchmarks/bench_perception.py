@@ -41,7 +41,7 @@ PAPER = {"darknet": (0.640, "83.7%", "4.9%"), "activity": (0.03, "0.01%", "0.3%"
 
 def _rss() -> int:
     try:
-        import psutil
+        import psutil  # type: ignore[import-untyped]
 
         return int(psutil.Process().memory_info().rss)
     except ImportError:  # pragma: no cover
@@ -89,8 +89,8 @@ def measure(name: str, build: Callable[[], Callable[[int], Any]], frames: int, w
 def tum_frame() -> Frame:
     import cv2
 
-    color = cv2.imread(str(shared_data("rgbd", "tum_color.png")))
-    depth = cv2.imread(str(shared_data("rgbd", "tum_depth.png")), cv2.IMREAD_UNCHANGED)
+    color: Any = cv2.imread(str(shared_data("rgbd", "tum_color.png")))
+    depth: Any = cv2.imread(str(shared_data("rgbd", "tum_depth.png")), cv2.IMREAD_UNCHANGED)
     return Frame(color, depth, depth_scale=1 / 5000, timestamp_ns=0, index=0)
 
 

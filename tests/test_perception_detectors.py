@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -129,7 +130,8 @@ def darknet_xl(shared_data: Path) -> Detector:
 def test_darknet_finds_bottles_on_tum(darknet_xl: Detector, shared_data: Path) -> None:
     import cv2
 
-    frame = Frame(cv2.imread(str(shared_data / "rgbd" / "tum_color.png")))
+    color: Any = cv2.imread(str(shared_data / "rgbd" / "tum_color.png"))
+    frame = Frame(color)
     d = darknet_xl.detect(frame)
     bottles = sorted(d.confidence[np.array(d.names) == "bottle"].tolist(), reverse=True)
     chairs = sorted(d.confidence[np.array(d.names) == "chair"].tolist(), reverse=True)
