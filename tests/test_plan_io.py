@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -19,6 +20,7 @@ from parc.plan.io import (
 )
 from parc.plan.library import PlanLibrary, PlanLibraryWarning, Rule
 from parc.plan.noise import NoiseModel, NoiseSpec
+from parc.synth.scenarios import scenario_from_dict
 
 HEAD = "terminals: [a, b, c]\ngoals: [G]\nrules:\n"
 
@@ -319,3 +321,14 @@ def test_load_library_errors(tmp_path: Path) -> None:
     bad.write_text(HEAD + "  G: a, zz\n")
     with pytest.raises(PlanLibraryError, match=r"bad\.yml:4: rules\.G: undefined symbol 'zz'"):
         load_library(bad)
+
+
+def test_documented_example_loads() -> None:
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "plan-library-format.md").read_text(encoding="utf-8")
+    block = doc.split("```yaml\n", 1)[1].split("```", 1)[0]
+    lib = loads_library(block, source="doc")
+    assert lib.name == "kitchen" and lib.is_recursive
+    assert lib.rules_for("Milk")[1].order == ((0, 2),) and lib.rules_for("Milk")[1].label == "milk first"
+    assert loads_library(dump_library(lib)) == lib
+    line = doc.split("```json\n", 1)[1].split("```", 1)[0]
+    assert scenario_from_dict(json.loads(line)).steps[1].noise == "missing"
