@@ -181,8 +181,7 @@ def is_tum_folder(folder: Path) -> bool:
         (folder / "rgb").is_dir()
         and (folder / "depth").is_dir()
         and (
-            (folder / "rgb.txt").is_file()
-            or any(re.fullmatch(r"\d+(\.\d+)?", p.stem) for p in (folder / "rgb").iterdir())
+            (folder / "rgb.txt").is_file() or any(re.fullmatch(r"\d+\.\d+", p.stem) for p in (folder / "rgb").iterdir())
         )
     )
 
