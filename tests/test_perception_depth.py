@@ -123,3 +123,12 @@ def test_tum_frame_with_detector_boxes(shared_data: Path) -> None:
     crop = depth[y0:y1, x0:x1].astype(np.float64) / 5000
     assert r.kept[chair].sum() < r.kept[chair].size
     assert r.depth[chair] < crop[crop > 0].mean() - 0.1
+
+
+def test_cell_boxes_tile_the_clipped_box() -> None:
+    r = depth_features(_wall_scene(), Detections([[70, 50, 210, 190], [-10, 0, 20, 30]], [1, 1], [0, 0]))
+    cells = r.cell_boxes()
+    assert cells.shape == (2, 5, 5, 4)
+    assert cells[0, 0, 0].tolist() == [70, 50, 98, 78]
+    assert cells[0, 4, 4].tolist() == [182, 162, 210, 190]
+    assert cells[1, 0, 0, 0] == 0  # clipped to the frame

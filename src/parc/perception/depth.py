@@ -53,6 +53,21 @@ class DepthResult:
     def known(self) -> npt.NDArray[np.bool_]:
         return np.isfinite(self.depth)
 
+    def cell_boxes(self) -> npt.NDArray[np.float32]:
+        """N×gy×gx×4 pixel rectangles (xyxy) of every cell, for drawing the kept / dropped cells."""
+        n, gy, gx = self.kept.shape
+        b = self.boxes.astype(np.float32)
+        fy = np.arange(gy + 1, dtype=np.float32) / gy
+        fx = np.arange(gx + 1, dtype=np.float32) / gx
+        ys = b[:, 1, None] + (b[:, 3] - b[:, 1])[:, None] * fy[None, :]  # N×(gy+1)
+        xs = b[:, 0, None] + (b[:, 2] - b[:, 0])[:, None] * fx[None, :]  # N×(gx+1)
+        out = np.empty((n, gy, gx, 4), np.float32)
+        out[..., 0] = xs[:, None, :-1]
+        out[..., 1] = ys[:, :-1, None]
+        out[..., 2] = xs[:, None, 1:]
+        out[..., 3] = ys[:, 1:, None]
+        return out
+
 
 class DepthFeatures:
     """Algorithm 1 with its settings fixed once (see the module docstring).

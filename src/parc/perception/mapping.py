@@ -124,7 +124,11 @@ class ActionMapping:
         if classes is not None:
             cls = list(classes)
             if not any(h in cls for h in self.hands):
-                msg = f"ActionMapping.hands: expected at least one of {list(self.hands)} among the detector's classes, found {cls[:20]}"
+                msg = (
+                    f"ActionMapping.hands: expected at least one of {list(self.hands)} among the detector's classes, "
+                    f"found {cls[:20]}{' …' if len(cls) > 20 else ''} (without a hand class no affordance can be seen: "
+                    f"set mapping.hands to the detector's hand class, e.g. [person] for a COCO model)"
+                )
                 raise ConfigError(msg)
             symbols = {}
             for c in cls:
