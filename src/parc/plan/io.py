@@ -599,6 +599,8 @@ def load_library(spec: str | Path | PlanLibrary) -> PlanLibrary:
             msg = f"{path}: cannot read the plan library ({err.strerror or err})"
             raise PlanLibraryError(msg) from err
         return loads_library(content, source=str(path))
+    if text in list_examples():
+        return load_example(text)
     if path.is_file():
         msg = f"{path}: unsupported plan library format {suffix or '(no extension)'!r} (expected .yaml, .yml or .txt)"
         raise PlanLibraryError(msg)
