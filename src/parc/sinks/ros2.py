@@ -30,6 +30,7 @@ from __future__ import annotations
 import contextlib
 import os
 import shutil
+import struct as _struct
 import threading
 import time
 from collections import deque
@@ -126,6 +127,7 @@ def idl_types() -> SimpleNamespace:
             "data": t.sequence[t.uint8],
         },
     )
+    _fast_image_cdr(image, header, time_)
     roi = struct(
         "RegionOfInterest_",
         "sensor_msgs/msg/RegionOfInterest",
@@ -196,6 +198,87 @@ def idl_types() -> SimpleNamespace:
         NextAction=next_action,
         Activity=activity,
     )
+
+
+def _fast_image_cdr(image: Any, header: Any, time_: Any) -> None:
+    """Give the Image type a CDR (XCDR1, little-endian) codec that handles ``data`` as one block of bytes.
+
+    cyclonedds' generic codec packs and unpacks ``sequence<uint8>`` one Python int per byte (a 640×480 colour
+    image is 921 600 of them); this one produces the same bytes (checked against rosbags in the tests).
+    """
+    generic_ser = image.serialize
+    generic_de = image.deserialize
+
+    def serialize(self: Any, buffer: Any = None, endianness: Any = None, use_version_2: bool | None = None) -> bytes:
+        if buffer is not None or endianness is not None or use_version_2:
+            return bytes(generic_ser(self, buffer=buffer, endianness=endianness, use_version_2=use_version_2))
+        out = bytearray(b"\x00\x01\x00\x00")
+
+        def align(n: int) -> None:
+            out.extend(b"\0" * ((-(len(out) - 4)) % n))
+
+        def u32(v: int) -> None:
+            align(4)
+            out.extend(_struct.pack("<I", v))
+
+        def string(text: str) -> None:
+            b = text.encode("utf-8") + b"\0"
+            u32(len(b))
+            out.extend(b)
+
+        st = self.header.stamp
+        out.extend(_struct.pack("<iI", int(st.sec), int(st.nanosec)))
+        string(self.header.frame_id)
+        u32(int(self.height))
+        u32(int(self.width))
+        string(self.encoding)
+        out.append(int(self.is_bigendian) & 0xFF)
+        u32(int(self.step))
+        data = self.data
+        raw = data if isinstance(data, bytes | bytearray | memoryview) else bytes(data)
+        u32(len(raw))
+        out.extend(raw)
+        return bytes(out)
+
+    def deserialize(cls: Any, data: bytes, has_header: bool = True, use_version_2: bool | None = None) -> Any:
+        if not has_header or use_version_2 or bytes(data[:2]) != b"\x00\x01":
+            return generic_de(data, has_header=has_header, use_version_2=use_version_2)
+        buf = memoryview(data)
+        pos = 4
+
+        def align(n: int) -> None:
+            nonlocal pos
+            pos += (-(pos - 4)) % n
+
+        def u32() -> int:
+            nonlocal pos
+            align(4)
+            (v,) = _struct.unpack_from("<I", buf, pos)
+            pos += 4
+            return int(v)
+
+        def string() -> str:
+            nonlocal pos
+            n = u32()
+            text = bytes(buf[pos : pos + n]).rstrip(b"\0").decode("utf-8", "replace")
+            pos += n
+            return text
+
+        sec, nsec = _struct.unpack_from("<iI", buf, pos)
+        pos += 8
+        frame_id = string()
+        height, width = u32(), u32()
+        encoding = string()
+        big = buf[pos]
+        pos += 1
+        step = u32()
+        n = u32()
+        payload = bytes(buf[pos : pos + n])
+        hdr = header(stamp=time_(sec=sec, nanosec=nsec), frame_id=frame_id)
+        return cls(header=hdr, height=height, width=width, encoding=encoding, is_bigendian=big, step=step, data=payload)
+
+    image.serialize = serialize
+    image.deserialize = classmethod(deserialize)
 
 
 def _time(ns: int) -> Any:
