@@ -386,3 +386,27 @@ def test_align_depth_identity_and_shift() -> None:
     assert out.shape == (12, 16) and out[6, 8] == 1000 and np.count_nonzero(out) == 1
     moved = align_depth_to_color(d, k, k, translation=np.array([0.1, 0.0, 0.0]))  # 0.1 m right at 1 m = 1 px
     assert moved[3, 5] == 1000
+
+
+@pytest.mark.parametrize("name", ["z.mcap", "z.bag", "zdir_sqlite"])
+def test_compressed_bags_round_trip_and_salvage(tmp_path: Path, name: str) -> None:
+    frames = make_frames(30)  # several zstd blocks, so a cut chunk still holds whole ones
+    path = tmp_path / name
+    write_bag(path, frames, compress=True, format="sqlite3" if "sqlite" in name else None)
+    with BagSource(path) as src:
+        got = list(src)
+    assert len(got) == 30
+    for a, b in zip(frames, got, strict=True):
+        assert_same(a, b)
+    if path.is_file():
+        data = path.read_bytes()
+        cut = tmp_path / f"cut_{name}"
+        cut.write_bytes(data[: len(data) * 2 // 3])
+        with BagSource(cut) as src:
+            part = list(src)
+            assert any("record by record" in n for n in src.skipped)
+        assert 0 < len(part) < 30
+        for b in part:
+            assert_same(frames[b.index], b)
+    with pytest.raises(SinkError, match=r"compressed single \.db3"):
+        write_bag(tmp_path / "c.db3", frames, compress=True)

@@ -25,16 +25,16 @@ import bz2
 import contextlib
 import json
 import math
+import mmap
 import shutil
 import struct
 import tempfile
 from collections import deque
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
-from io import BytesIO
 from pathlib import Path
 from types import TracebackType
-from typing import Any, BinaryIO, Literal
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -350,25 +350,6 @@ class _AnyReader(_Reader):
             self._reader.close()
 
 
-def _decompressor(name: str) -> Any:
-    name = name.lower()
-    if name in ("", "none"):
-        return lambda b: b
-    if name == "lz4":
-        lz4f: Any = require("lz4.frame", "ros")
-        return lz4f.decompress
-    if name == "bz2":
-        return bz2.decompress
-    if name == "zstd":
-        try:
-            from compression import zstd  # type: ignore[import-not-found]
-        except ImportError:
-            zstd = require("backports.zstd", "ros")
-        return zstd.decompress
-    msg = f"unsupported compression {name!r}"
-    raise SourceError(msg)
-
-
 def _partial_decompress(name: str, data: bytes) -> bytes:
     """As much of a cut-off compressed block as can be decoded."""
     name = name.lower()
@@ -388,33 +369,70 @@ def _partial_decompress(name: str, data: bytes) -> bytes:
     return b""
 
 
+class _Truncated(Exception):
+    pass
+
+
+def _ros1_fields(raw: bytes | memoryview) -> dict[str, bytes]:
+    out: dict[str, bytes] = {}
+    p = 0
+    while p + 4 <= len(raw):
+        (n,) = struct.unpack_from("<I", raw, p)
+        item = bytes(raw[p + 4 : p + 4 + n])
+        key, _, value = item.partition(b"=")
+        out[key.decode("utf-8", "replace")] = value
+        p += 4 + n
+    return out
+
+
 class _SalvageReader(_Reader):
-    """Sequential scan of an MCAP or ROS 1 file without trusting its index or summary."""
+    """Sequential scan of an MCAP or ROS 1 file that trusts neither its index nor its summary.
+
+    The scan keeps only offsets (the file is memory-mapped; chunks are decompressed again when read, the
+    last few kept in a small cache), so a damaged multi-gigabyte recording does not need that much memory.
+    """
 
     def __init__(self, path: Path, kind: Literal["mcap", "ros1"], why: str) -> None:
         ts: Any = require("rosbags.typesys", "ros")
         self.path = path
         self.kind = kind
         self.notes = [f"{path}: index unreadable ({why}); scanned the file record by record"]
-        self._records: list[tuple[str, int, bytes]] = []
+        # (topic, time, chunk id or -1 for the file itself, offset, length)
+        self._records: list[tuple[str, int, int, int, int]] = []
+        self._chunks: list[tuple[int, int, str]] = []  # (offset in file, compressed length, compression)
+        self._cache: dict[int, bytes] = {}
         self._types: dict[str, str] = {}  # topic -> msgtype
         self._typestore = ts.get_typestore(ts.Stores.EMPTY)
         self._fallback = ts.get_typestore(ts.Stores.ROS2_HUMBLE if kind == "mcap" else ts.Stores.ROS1_NOETIC)
         self._defs: dict[str, tuple[str, str]] = {}  # msgtype -> (format, text)
-        with path.open("rb") as f:
-            try:
-                if kind == "mcap":
-                    self._scan_mcap(f)
-                else:
-                    self._scan_ros1(f)
-            except _Truncated as err:
-                self.notes.append(f"{path}: {err}")
+        self._fh = path.open("rb")
+        try:
+            self._map: Any = mmap.mmap(self._fh.fileno(), 0, access=mmap.ACCESS_READ)
+        except ValueError:  # empty file
+            self._map = b""
+        try:
+            if kind == "mcap":
+                self._scan_mcap()
+            else:
+                self._scan_ros1()
+        except _Truncated as err:
+            self.notes.append(f"{path}: {err}")
+        except BaseException:
+            self.close()
+            raise
         self._register()
         counts: dict[str, int] = {}
-        for topic, _, _ in self._records:
-            counts[topic] = counts.get(topic, 0) + 1
+        for rec in self._records:
+            counts[rec[0]] = counts.get(rec[0], 0) + 1
         self.topics = {t: _Topic(t, self._types[t], counts.get(t, 0)) for t in self._types}
         self._records.sort(key=lambda r: r[1])
+
+    def close(self) -> None:
+        with contextlib.suppress(Exception):
+            if not isinstance(self._map, bytes):
+                self._map.close()
+        with contextlib.suppress(Exception):
+            self._fh.close()
 
     def _register(self) -> None:
         ts: Any = require("rosbags.typesys", "ros")
@@ -439,40 +457,56 @@ class _SalvageReader(_Reader):
         msg = f"no definition for message type {msgtype}"
         raise SourceError(msg)
 
+    def _chunk(self, cid: int) -> bytes:
+        got = self._cache.get(cid)
+        if got is None:
+            off, length, comp = self._chunks[cid]
+            got = _partial_decompress(comp, bytes(self._map[off : off + length]))
+            if len(self._cache) >= 4:
+                self._cache.pop(next(iter(self._cache)))
+            self._cache[cid] = got
+        return got
+
+    def _payload(self, cid: int, off: int, length: int) -> bytes:
+        if cid < 0:
+            return bytes(self._map[off : off + length])
+        return self._chunk(cid)[off : off + length]
+
     def messages(self, topics: set[str]) -> Iterator[tuple[str, int, Any]]:
-        for topic, t, raw in self._records:
+        for topic, t, cid, off, length in self._records:
             if topic not in topics:
                 continue
             try:
-                msg = self._deserialize(raw, self._types[topic])
+                msg = self._deserialize(self._payload(cid, off, length), self._types[topic])
             except Exception as err:
                 self.notes.append(f"{self.path}: {topic} message at t={t} ns could not be decoded: {err}")
                 continue
             yield topic, t, msg
 
     # -- MCAP ----------------------------------------------------------------------------------------------
-    def _scan_mcap(self, f: BinaryIO) -> None:
-        data = f.read()
-        if data[:8] != b"\x89MCAP0\r\n":
+    def _scan_mcap(self) -> None:
+        data = self._map
+        if bytes(data[:8]) != b"\x89MCAP0\r\n":
             msg = "not an MCAP file (bad magic)"
             raise SourceError(msg)
         schemas: dict[int, tuple[str, str, str]] = {}
         channels: dict[int, tuple[str, int]] = {}
-        self._mcap_records(data, 8, len(data), schemas, channels, top=True)
+        self._mcap_records(data, 8, len(data), -1, schemas, channels)
 
     def _mcap_records(
         self,
-        data: bytes,
+        data: Any,
         pos: int,
         end: int,
+        cid_now: int,
         schemas: dict[int, tuple[str, str, str]],
         channels: dict[int, tuple[str, int]],
-        *,
-        top: bool,
     ) -> None:
+        top = cid_now < 0
+
         def string(p: int) -> tuple[str, int]:
             (n,) = struct.unpack_from("<I", data, p)
-            return data[p + 4 : p + 4 + n].decode("utf-8", "replace"), p + 4 + n
+            return bytes(data[p + 4 : p + 4 + n]).decode("utf-8", "replace"), p + 4 + n
 
         while pos + 9 <= end:
             op = data[pos]
@@ -484,9 +518,7 @@ class _SalvageReader(_Reader):
                 if op == 0x06 and top:  # a cut chunk: read what its first part still holds
                     with contextlib.suppress(Exception):
                         comp, p = string(body + 28)
-                        inner = _partial_decompress(comp, data[p + 8 : end])
-                        with contextlib.suppress(_Truncated):
-                            self._mcap_records(inner, 0, len(inner), schemas, channels, top=False)
+                        self._mcap_chunk(p + 8, end - (p + 8), comp, schemas, channels)
                 raise _Truncated(msg)
             try:
                 if op == 0x03:  # Schema
@@ -494,123 +526,120 @@ class _SalvageReader(_Reader):
                     name, p = string(body + 2)
                     enc, p = string(p)
                     (n,) = struct.unpack_from("<I", data, p)
-                    schemas[sid] = (name, enc, data[p + 4 : p + 4 + n].decode("utf-8", "replace"))
+                    schemas[sid] = (name, enc, bytes(data[p + 4 : p + 4 + n]).decode("utf-8", "replace"))
                 elif op == 0x04:  # Channel
-                    cid, sid = struct.unpack_from("<HH", data, body)
+                    chan, sid = struct.unpack_from("<HH", data, body)
                     topic, _ = string(body + 4)
-                    channels[cid] = (topic, sid)
+                    channels[chan] = (topic, sid)
                     if sid in schemas:
                         name, enc, text = schemas[sid]
                         self._types[topic] = name
                         self._defs.setdefault(name, ("idl" if "idl" in enc else "msg", text))
                 elif op == 0x05:  # Message
-                    cid, _seq, log_time = struct.unpack_from("<HIQ", data, body)
-                    if cid in channels:
-                        topic = channels[cid][0]
-                        self._records.append((topic, int(log_time), data[body + 22 : body + length]))
-                elif op == 0x06:  # Chunk
-                    _, _, _usize, _crc = struct.unpack_from("<QQQI", data, body)
+                    chan, _seq, log_time = struct.unpack_from("<HIQ", data, body)
+                    if chan in channels:
+                        self._records.append((channels[chan][0], int(log_time), cid_now, body + 22, length - 22))
+                elif op == 0x06 and top:  # Chunk
                     comp, p = string(body + 28)
                     (clen,) = struct.unpack_from("<Q", data, p)
-                    inner = _decompressor(comp)(data[p + 8 : p + 8 + clen])
-                    try:
-                        self._mcap_records(inner, 0, len(inner), schemas, channels, top=False)
-                    except _Truncated as err:
-                        self.notes.append(f"{self.path}: chunk at byte {pos}: {err}")
+                    self._mcap_chunk(p + 8, clen, comp, schemas, channels)
                 elif op in (0x0F, 0x02):  # DataEnd, Footer
                     return
             except (struct.error, SourceError, OSError, ValueError) as err:
                 self.notes.append(f"{self.path}: record at byte {pos} (opcode 0x{op:02x}) is corrupt: {err}")
             pos = body + length
 
+    def _mcap_chunk(
+        self,
+        off: int,
+        length: int,
+        comp: str,
+        schemas: dict[int, tuple[str, str, str]],
+        channels: dict[int, tuple[str, int]],
+    ) -> None:
+        cid = len(self._chunks)
+        self._chunks.append((off, length, comp))
+        try:
+            inner = self._chunk(cid)
+        except Exception as err:
+            self.notes.append(f"{self.path}: chunk at byte {off} could not be decompressed ({err}); skipped")
+            return
+        try:
+            self._mcap_records(inner, 0, len(inner), cid, schemas, channels)
+        except _Truncated as err:
+            self.notes.append(f"{self.path}: chunk at byte {off}: {err}")
+        finally:
+            self._cache.pop(cid, None)
+
     # -- ROS 1 ---------------------------------------------------------------------------------------------
-    def _scan_ros1(self, f: BinaryIO) -> None:
-        if f.readline() != b"#ROSBAG V2.0\n":
+    def _scan_ros1(self) -> None:
+        data = self._map
+        magic = b"#ROSBAG V2.0\n"
+        if bytes(data[: len(magic)]) != magic:
             msg = "not a ROS 1 bag (expected '#ROSBAG V2.0')"
             raise SourceError(msg)
         conns: dict[int, str] = {}
-        self._ros1_records(f, conns, top=True)
+        self._ros1_records(data, len(magic), len(data), -1, conns)
 
-    def _ros1_records(self, f: BinaryIO, conns: dict[int, str], *, top: bool) -> None:
-        while True:
-            start = f.tell()
-            head = f.read(4)
-            if not head:
-                return
-            try:
-                header = _read_ros1_header(f, head)
-                (dlen,) = struct.unpack("<I", _exact(f, 4))
-                data = _exact(f, dlen)
-            except _Truncated as err:
-                where = "file" if top else "chunk"
-                msg = f"truncated {where}: record at byte {start} is cut off ({err}); the rest is lost"
-                if top:  # a cut chunk: read what its first part still holds
+    def _ros1_records(self, data: Any, pos: int, end: int, cid_now: int, conns: dict[int, str]) -> None:
+        top = cid_now < 0
+        where = "file" if top else "chunk"
+        while pos < end:
+            start = pos
+            if pos + 4 > end:
+                msg = f"truncated {where}: record at byte {start} is cut off; the rest is lost"
+                raise _Truncated(msg)
+            (hlen,) = struct.unpack_from("<I", data, pos)
+            if pos + 4 + hlen + 4 > end:
+                msg = f"truncated {where}: record at byte {start} is cut off (header); the rest is lost"
+                raise _Truncated(msg)
+            header = _ros1_fields(data[pos + 4 : pos + 4 + hlen])
+            (dlen,) = struct.unpack_from("<I", data, pos + 4 + hlen)
+            dpos = pos + 8 + hlen
+            op = header.get("op", b"\x00")[:1]
+            if dpos + dlen > end:
+                msg = (
+                    f"truncated {where}: record at byte {start} is cut off (needed {dlen} bytes of data, found "
+                    f"{end - dpos}); the rest is lost"
+                )
+                if top and op == b"\x05":  # a cut chunk: read what its first part still holds
                     with contextlib.suppress(Exception):
-                        f.seek(start)
-                        header = _read_ros1_header(f, f.read(4))
-                        if header.get("op", b"\x00")[0] == 0x05:
-                            f.read(4)
-                            inner = _partial_decompress(header.get("compression", b"none").decode(), f.read())
-                            with contextlib.suppress(_Truncated):
-                                self._ros1_records(BytesIO(inner), conns, top=False)
-                raise _Truncated(msg) from None
-            op = header.get("op", b"\x00")[0]
-            if op == 0x05:  # chunk
-                comp = header.get("compression", b"none").decode()
-                try:
-                    inner = _decompressor(comp)(data)
-                except Exception as err:
-                    self.notes.append(f"{self.path}: chunk at byte {start} could not be decompressed ({err}); skipped")
-                    continue
-                try:
-                    self._ros1_records(BytesIO(inner), conns, top=False)
-                except _Truncated as err:
-                    self.notes.append(f"{self.path}: chunk at byte {start}: {err}")
-            elif op == 0x07:  # connection
-                (cid,) = struct.unpack("<I", header["conn"])
-                topic = _normalize_topic(header["topic"].decode())
-                fields = _read_ros1_header(BytesIO(data), None)
-                msgtype = _normalize_msgtype(fields["type"].decode())
-                conns[cid] = topic
-                self._types[topic] = msgtype
-                self._defs.setdefault(msgtype, ("msg", fields.get("message_definition", b"").decode()))
-            elif op == 0x02:  # message data
-                (cid,) = struct.unpack("<I", header["conn"])
-                sec, nsec = struct.unpack("<II", header["time"])
-                if cid in conns:
-                    self._records.append((conns[cid], sec * 1_000_000_000 + nsec, data))
+                        self._ros1_chunk(dpos, end - dpos, header, conns)
+                raise _Truncated(msg)
+            pos = dpos + dlen
+            try:
+                if op == b"\x05" and top:  # chunk
+                    self._ros1_chunk(dpos, dlen, header, conns)
+                elif op == b"\x07":  # connection
+                    (cid,) = struct.unpack("<I", header["conn"])
+                    topic = _normalize_topic(header["topic"].decode())
+                    fields = _ros1_fields(data[dpos : dpos + dlen])
+                    msgtype = _normalize_msgtype(fields["type"].decode())
+                    conns[cid] = topic
+                    self._types[topic] = msgtype
+                    self._defs.setdefault(msgtype, ("msg", fields.get("message_definition", b"").decode()))
+                elif op == b"\x02":  # message data
+                    (cid,) = struct.unpack("<I", header["conn"])
+                    sec, nsec = struct.unpack("<II", header["time"])
+                    if cid in conns:
+                        self._records.append((conns[cid], sec * 1_000_000_000 + nsec, cid_now, dpos, dlen))
+            except (KeyError, struct.error, UnicodeDecodeError) as err:
+                self.notes.append(f"{self.path}: record at byte {start} is corrupt ({err}); skipped")
 
-
-class _Truncated(Exception):
-    pass
-
-
-def _exact(f: BinaryIO, n: int) -> bytes:
-    b = f.read(n)
-    if len(b) != n:
-        msg = f"needed {n} bytes, found {len(b)}"
-        raise _Truncated(msg)
-    return b
-
-
-def _read_ros1_header(f: BinaryIO, head: bytes | None) -> dict[str, bytes]:
-    if head is None:
-        raw = f.read()
-    else:
-        if len(head) != 4:
-            msg = "record length cut off"
-            raise _Truncated(msg)
-        (hlen,) = struct.unpack("<I", head)
-        raw = _exact(f, hlen)
-    out: dict[str, bytes] = {}
-    p = 0
-    while p + 4 <= len(raw):
-        (n,) = struct.unpack_from("<I", raw, p)
-        item = raw[p + 4 : p + 4 + n]
-        key, _, value = item.partition(b"=")
-        out[key.decode("utf-8", "replace")] = value
-        p += 4 + n
-    return out
+    def _ros1_chunk(self, off: int, length: int, header: dict[str, bytes], conns: dict[int, str]) -> None:
+        cid = len(self._chunks)
+        self._chunks.append((off, length, header.get("compression", b"none").decode()))
+        try:
+            inner = self._chunk(cid)
+        except Exception as err:
+            self.notes.append(f"{self.path}: chunk at byte {off} could not be decompressed ({err}); skipped")
+            return
+        try:
+            self._ros1_records(inner, 0, len(inner), cid, conns)
+        except _Truncated as err:
+            self.notes.append(f"{self.path}: chunk at byte {off}: {err}")
+        finally:
+            self._cache.pop(cid, None)
 
 
 def _normalize_topic(name: str) -> str:
@@ -1119,6 +1148,7 @@ def write_bag(
     frame_id: str = "camera_color_optical_frame",
     overwrite: bool = False,
     write_meta: bool = True,
+    compress: bool = False,
 ) -> int:
     """Write frames to a bag; returns the number of frames written.
 
@@ -1126,6 +1156,7 @@ def write_bag(
     else a ROS 2 bag folder (``metadata.yaml`` + storage file). ``format`` defaults from the suffix (folders:
     ``mcap``). ``topics`` overrides entries of :data:`DEFAULT_TOPICS` (keys ``color``, ``depth``,
     ``camera_info``, ``depth_scale``, ``meta``). Timestamps must increase from frame to frame.
+    ``compress`` uses zstd chunks (MCAP), LZ4 chunks (ROS 1) or zstd messages (SQLite bag folders).
     """
     ts_mod: Any = require("rosbags.typesys", "ros")
     path = Path(path)
@@ -1137,6 +1168,12 @@ def write_bag(
             msg = f"write_bag topics: unknown keys {sorted(unknown)}; expected some of {sorted(tp)}"
             raise SinkError(msg)
         tp.update(topics)
+    if compress and fmt == "sqlite3" and path.suffix == ".db3":
+        msg = (
+            f"{path}: a compressed single .db3 file cannot be read back without its metadata.yaml; write a bag "
+            "folder (a path without suffix) or use MCAP"
+        )
+        raise SinkError(msg)
     if path.exists():
         if not overwrite:
             msg = f"{path}: already exists (pass overwrite=True to replace it)"
@@ -1152,6 +1189,8 @@ def write_bag(
     if ros1:
         rb1: Any = require("rosbags.rosbag1", "ros")
         writer: Any = rb1.Writer(path)
+        if compress:
+            writer.set_compression(rb1.Writer.CompressionFormat.LZ4)
         bagdir = path
     else:
         rb2: Any = require("rosbags.rosbag2", "ros")
@@ -1163,6 +1202,9 @@ def write_bag(
         else:
             bagdir = path
         writer = rb2.Writer(bagdir, version=9, storage_plugin=plugin)
+        if compress:
+            mode = rb2.CompressionMode.STORAGE if fmt == "mcap" else rb2.CompressionMode.MESSAGE
+            writer.set_compression(mode, rb2.CompressionFormat.ZSTD)
     time_t = ts.types["builtin_interfaces/msg/Time"]
     header_t = ts.types["std_msgs/msg/Header"]
     image_t = ts.types[IMAGE]
