@@ -68,6 +68,14 @@ def test_schemes_and_errors(tmp_path: Path) -> None:
     assert open_source("realsense://").serial is None  # type: ignore[attr-defined]
     with pytest.raises(ConfigError, match="bad option"):
         open_source("realsense://?colour_depth=1")
+    pytest.importorskip("cyclonedds")
+    from parc.sinks.ros2 import Ros2ImageSource
+
+    r2 = open_source("ros2://42?color=/cam/rgb&depth=none&tolerance_ms=10")
+    assert isinstance(r2, Ros2ImageSource)
+    assert (r2.domain, r2.color_topic, r2.depth_topic, r2.tolerance_ns) == (42, "/cam/rgb", None, 10_000_000)
+    with pytest.raises(SourceError, match="ROS domain id"):
+        open_source("ros2://robot")
     with pytest.raises(SourceError, match="unknown source scheme 'http'"):
         open_source("http://example.org/x.bag")
     with pytest.raises(SourceError, match="no such file or folder"):

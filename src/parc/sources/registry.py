@@ -17,7 +17,7 @@ folder of numbered pairs                    colour/depth pairs (:mod:`parc.sourc
 
 Options come as keyword arguments or as a query string (``run.bag?color=/cam/rgb&tolerance_ms=30``);
 query values are parsed as int, float or boolean where they look like one. Short option names are accepted
-for bags (``color``, ``depth``, ``info``, ``tolerance_ms``). Other packages add schemes with
+for bags and ``ros2://`` (``color``, ``depth``, ``info``, ``tolerance_ms``). Other packages add schemes with
 :func:`register_source`.
 """
 
@@ -140,8 +140,13 @@ def open_source(uri: str | Path, **options: Any) -> Source:
         if scheme == "ros2":
             from parc.sinks.ros2 import Ros2ImageSource
 
-            domain = int(rest.strip("/")) if rest.strip("/") else None
-            return _call(Ros2ImageSource, text, domain=domain, **opts)
+            try:
+                domain = int(rest.strip("/")) if rest.strip("/") else None
+            except ValueError as err:
+                msg = f"{text}: expected ros2://DOMAIN with a ROS domain id (0..232), found {rest!r}"
+                raise SourceError(msg) from err
+            kw = {_BAG_ALIASES.get(k, k): v for k, v in opts.items()}
+            return _call(Ros2ImageSource, text, domain=domain, **kw)
         if scheme == "sim":
             return _sim(rest, opts)
         if scheme == "file":
