@@ -175,7 +175,7 @@ def test_state_space_bound_is_checked_up_front() -> None:
         ("Tea",),
         (Rule("Tea", ("pour", "Stir"), ((0, 1),)), Rule("Stir", ("stir", "Stir"), ((0, 1),)), Rule("Stir", ("stir",))),
     )
-    with pytest.raises(StateSpaceTooLarge, match="recursive"):
+    with pytest.raises(StateSpaceTooLarge, match="Stir -> Stir is a recursion"):
         ExactRecognizer(stir, max_states=1000)
     rec = ExactRecognizer(kitchen(NOISY))
     assert rec.n_reachable == rec._cm.n_states

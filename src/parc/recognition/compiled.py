@@ -395,12 +395,21 @@ class SparseModel:
         self.groups: dict[int, tuple[IntArray, IntArray, FloatArray]] = {}
         for k, o in enumerate(range(SILENT, t)):
             sel = order[bounds[k] : bounds[k + 1]]
-            self.groups[o] = (own[sel], nxt[sel], prob[sel])
+            self.groups[o] = self._agg(own[sel], nxt[sel], prob[sel], self.n)  # merge equal (row, col)
         loud = sym != SILENT
         self.end = np.bincount(own[sym == END], weights=prob[sym == END], minlength=self.n)
-        self.by_sym = self._agg(own[loud & (sym >= 0)], sym[loud & (sym >= 0)], prob[loud & (sym >= 0)], t)
+        ls = loud & (sym >= 0)
+        self.by_sym = self._agg(own[ls], sym[ls], prob[ls], t)
         la = loud & (act >= 0)
         self.by_act = self._agg(own[la], act[la], prob[la], t)
+        # small enough: dense (state x terminal) matrices, so that a prediction is two BLAS products
+        self._dense: tuple[FloatArray, FloatArray] | None = None
+        if self.n * t <= 4_000_000:
+            ds = np.zeros((t, self.n))
+            ds[self.by_sym[1], self.by_sym[0]] = self.by_sym[2]
+            da = np.zeros((t, self.n))
+            da[self.by_act[1], self.by_act[0]] = self.by_act[2]
+            self._dense = (ds, da)
 
     @staticmethod
     def _agg(rows: IntArray, cols: IntArray, vals: FloatArray, t: int) -> tuple[IntArray, IntArray, FloatArray]:
@@ -409,22 +418,26 @@ class SparseModel:
         v = np.bincount(inv, weights=vals)
         return u // t, u % t, np.asarray(v, dtype=np.float64)
 
-    def move(self, group: tuple[IntArray, IntArray, FloatArray], x: FloatArray) -> FloatArray:
-        rows, cols, vals = group
+    def move(self, o: int, x: FloatArray) -> FloatArray:
+        """``x`` moved by the matrix of symbol ``o`` (or :data:`SILENT`): ``y[col] = Σ x[row] · P(row → col)``.
+
+        One gather and one scatter over all the matrix's entries: the beliefs met in practice have almost
+        every state in their support, and a sparse path measured slower.
+        """
+        rows, cols, vals = self.groups[o]
         return np.asarray(np.bincount(cols, weights=vals * x[rows], minlength=self.n), dtype=np.float64)
 
     def emit(self, x: FloatArray, symbol: int) -> FloatArray:
-        return self.move(self.groups[symbol], x)
+        return self.move(symbol, x)
 
     def closure(self, x: FloatArray, tol: float, max_chain: int) -> FloatArray:
         total = float(x.sum())
         acc = x.copy()
         cur = x
-        g = self.groups[SILENT]
+        if len(self.groups[SILENT][0]) == 0:
+            return acc
         for _ in range(max_chain):
-            if len(g[0]) == 0:
-                break
-            cur = self.move(g, cur)
+            cur = self.move(SILENT, cur)
             s = float(cur.sum())
             if s <= 0:
                 break
@@ -435,6 +448,12 @@ class SparseModel:
 
     def predict(self, x: FloatArray) -> tuple[FloatArray, FloatArray, float]:
         t = self.n_terminals
+        if self._dense is not None:
+            ds, da = self._dense
+            # einsum, not BLAS: a threaded gemv stalls badly on a loaded machine
+            by_sym = np.einsum("ij,j->i", ds, x)
+            by_act = np.einsum("ij,j->i", da, x)
+            return by_sym, by_act, float(np.einsum("i,i->", self.end, x))
         r, c, v = self.by_sym
         by_sym = np.bincount(c, weights=v * x[r], minlength=t)
         r, c, v = self.by_act

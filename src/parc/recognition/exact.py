@@ -14,9 +14,9 @@ come from ``c_t``. Identical states are merged (they are interned), every table 
 State-space bound
     Before the first observation the recognizer explores every reachable state (goal, partial plan
     tree, pending action) with :meth:`ExecutionModel.next_steps`, stopping as soon as more than
-    ``max_states`` are found, and then raises :class:`~parc.errors.StateSpaceTooLarge`. Recursive
-    libraries (an unbounded state space) are always refused; large ones are refused in the time the
-    exploration of ``max_states`` states takes. After that, filtering can never meet a new state, so
+    ``max_states`` are found, and then raises :class:`~parc.errors.StateSpaceTooLarge`. Libraries with
+    a recursion reachable from a goal (an unbounded state space) are refused at once, naming the cycle;
+    large ones in the time the exploration of ``max_states`` states takes (a few seconds per 100,000 states). After that, filtering can never meet a new state, so
     memory is bounded by the tables of at most ``max_states`` states, however long the stream.
 
 >>> from parc.plan.library import PlanLibrary, Rule
@@ -52,6 +52,15 @@ def count_states(execution: ExecutionModel, max_states: int) -> int:
     plus, for each action with an extraneous rate, the tree right after it with the action pending.
     """
     lib = execution.library
+    name = f" {lib.name!r}" if lib.name else ""
+    cycle = _reachable_cycle(lib)
+    if cycle:
+        msg = (
+            f"plan library{name}: the exact recognizer needs a finite state space, but {' -> '.join(cycle)} is a "
+            f"recursion reachable from a goal, so the execution states are unbounded (bound max_states={max_states}): "
+            "use ParticleFilterRecognizer"
+        )
+        raise StateSpaceTooLarge(msg)
     rows = [lib.noise.spec(a).extraneous > 0 for a in lib.terminals]
     seen: set[tuple[int, object]] = set()
     pending: set[tuple[int, object, int]] = set()
@@ -71,16 +80,46 @@ def count_states(execution: ExecutionModel, max_states: int) -> int:
                 seen.add(nxt)
                 stack.append(nxt)
             if len(seen) + len(pending) > max_states:
-                name = f" {lib.name!r}" if lib.name else ""
                 msg = (
                     f"plan library{name}: the exact recognizer explored more than {max_states} reachable "
                     f"execution states ({len(seen)} partial plan trees, {len(pending)} with a pending action) "
-                    f"before filtering and stopped (bound max_states={max_states}"
-                    + ("; the library is recursive, so its state space is unbounded" if lib.is_recursive else "")
-                    + "): use ParticleFilterRecognizer, or raise max_states"
+                    f"before filtering and stopped (bound max_states={max_states}): "
+                    "use ParticleFilterRecognizer, or raise max_states"
                 )
                 raise StateSpaceTooLarge(msg)
     return len(seen) + len(pending)
+
+
+def _reachable_cycle(lib: PlanLibrary) -> list[str]:
+    """A recursion ``A -> … -> A`` through rules of positive probability reachable from a goal, or []."""
+    nts = set(lib.nonterminals)
+    succ = {
+        nt: sorted({c for r in lib.rules_for(nt) if (r.probability or 0) > 0 for c in r.children if c in nts})
+        for nt in lib.nonterminals
+    }
+    color: dict[str, int] = {}
+    path: list[str] = []
+
+    def visit(u: str) -> list[str]:
+        color[u] = 1
+        path.append(u)
+        for v in succ[u]:
+            if color.get(v) == 1:
+                return [*path[path.index(v) :], v]
+            if v not in color:
+                found = visit(v)
+                if found:
+                    return found
+        color[u] = 2
+        path.pop()
+        return []
+
+    for g in lib.goals:
+        if g not in color:
+            found = visit(g)
+            if found:
+                return found
+    return []
 
 
 class ExactRecognizer:

@@ -1,0 +1,212 @@
+"""``parc recognize LIB [INPUT]``: goal recognition over a stream of observed symbols.
+
+Input (a file, or standard input when INPUT is absent or ``-``), read line by line as it arrives:
+
+- plain text: one observed symbol per line (blank lines and lines starting with ``#`` are skipped);
+- JSON lines (the first non-blank line starts with ``{``): scenario records as written by
+  :func:`parc.synth.scenarios.save_scenarios` — each record is recognised from a fresh belief over its
+  ``observed`` list, and its true ``goal`` is reported next to the estimate.
+
+Output, per observation: the top goals with their probabilities and the most probable next actions;
+a table with bars on a terminal, one plain line otherwise, one JSON object (``GoalBelief.to_dict()`` plus
+``observation``, ``scenario`` and ``true_goal``) with ``--json``. Unknown symbols are uninformative
+(a warning on standard error, flag ``unknown_symbol``); an empty input prints nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO, Any, TextIO
+
+from parc.errors import SourceError, TraceError
+from parc.recognition.base import GoalRecognizer
+from parc.recognition.belief import GoalBelief
+
+__all__ = ["read_observations", "register"]
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text.replace("_", ""))
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f"expected a whole number, found {text!r}") from err
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a number >= 1, found {v}")
+    return v
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f"expected a number of milliseconds, found {text!r}") from err
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"expected a positive budget, found {v}")
+    return v
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "recognize",
+        help="recognise goals and predict next actions from observed symbols (one per line, or a scenario file)",
+        description="Goal recognition (paper §III-B) over observed symbols read one per line, or over the "
+        "scenarios of a JSON lines file from the sampler. Prints, per observation, the top goals and the next "
+        "actions. See docs/recognition.md.",
+    )
+    p.add_argument("library", metavar="LIB", help="plan library: a .yaml file, a PARC-PR .txt file or an example name")
+    p.add_argument("input", metavar="INPUT", nargs="?", default="-", help="input file (default: standard input)")
+    which = p.add_mutually_exclusive_group()
+    which.add_argument(
+        "--particles", "-n", type=_positive_int, default=1000, metavar="N", help="particle count (default 1000)"
+    )
+    which.add_argument("--exact", action="store_true", help="use the exact Bayesian recognizer")
+    p.add_argument(
+        "--budget-ms", type=_positive_float, metavar="B", help="per-observation time budget (adapts the particles)"
+    )
+    p.add_argument("--seed", type=int, default=None, metavar="S", help="random seed (particle filter)")
+    p.add_argument("--top", type=_positive_int, default=3, metavar="K", help="goals and next actions shown (3)")
+    p.add_argument("--sequential", action="store_true", help="sequential goals: a new plan may follow a finished one")
+    p.add_argument("--explain", action="store_true", help="also print the most probable partial plan trees")
+    p.add_argument("--json", action="store_true", help="one JSON object per observation")
+    p.set_defaults(func=run)
+
+
+def read_observations(stream: IO[str], where: str) -> Iterator[tuple[int | None, str | None, str]]:
+    """Yield ``(scenario index, true goal, symbol)`` for each observation of a plain or JSON lines input.
+
+    Plain input has scenario index None. A scenario with no observation yields ``(index, goal, "")``
+    once, so that its (prior) belief can still be reported.
+    """
+    from parc.synth.scenarios import scenario_from_dict
+
+    mode: str | None = None
+    count = 0
+    for lineno, raw in enumerate(stream, start=1):
+        line = raw.strip()
+        if not line or (mode != "json" and line.startswith("#")):
+            continue
+        if mode is None:
+            mode = "json" if line.startswith("{") else "plain"
+        if mode == "plain":
+            yield None, None, line
+            continue
+        try:
+            d = json.loads(line)
+        except json.JSONDecodeError as err:
+            msg = f"{where}:{lineno}: invalid JSON at column {err.colno}: {err.msg} (expected one scenario per line)"
+            raise TraceError(msg) from err
+        sc = scenario_from_dict(d, f"{where}:{lineno}")
+        idx = count
+        count += 1
+        if not sc.observed:
+            yield idx, sc.goal, ""
+        for s in sc.observed:
+            yield idx, sc.goal, s
+
+
+def _build(args: argparse.Namespace) -> GoalRecognizer:
+    from parc.plan.io import load_library
+
+    lib = load_library(args.library)
+    if args.exact:
+        from parc.recognition.exact import ExactRecognizer
+
+        return ExactRecognizer(lib, top_k=args.top, sequential_goals=args.sequential)
+    from parc.recognition.particle import ParticleFilterRecognizer
+
+    return ParticleFilterRecognizer(
+        lib,
+        n_particles=args.particles,
+        budget_ms=args.budget_ms,
+        seed=args.seed,
+        top_k=args.top,
+        sequential_goals=args.sequential,
+    )
+
+
+def _fmt_pairs(pairs: list[tuple[str, float]] | tuple[tuple[str, float], ...]) -> str:
+    return ", ".join(f"{s} {p:.3f}" for s, p in pairs) or "-"
+
+
+def _plain(b: GoalBelief, symbol: str, scenario: int | None, truth: str | None, k: int) -> str:
+    head = f"t={b.n_observations}" if scenario is None else f"#{scenario} t={b.n_observations}"
+    flags = f"  [{', '.join(sorted(b.flags))}]" if b.flags else ""
+    true = f"  (true {truth})" if truth is not None else ""
+    nxt = _fmt_pairs(b.next_actions) + _end_note(b)
+    return f"{head}  {symbol or '-'}  goals: {_fmt_pairs(b.ranking()[:k])}{true}  next: {nxt}{flags}"
+
+
+def _end_note(b: GoalBelief) -> str:
+    """Next actions are conditional on the plan going on; say how likely it is over."""
+    p = float(b.info.get("p_end", 0.0))
+    return f"  (plan over: {p:.2f})" if p >= 0.05 else ""
+
+
+def _table(b: GoalBelief, symbol: str, scenario: int | None, truth: str | None, k: int) -> str:
+    head = f"observation {b.n_observations}: {symbol or '-'}"
+    if scenario is not None:
+        head = f"scenario {scenario}, " + head + (f"   (true goal: {truth})" if truth else "")
+    if b.flags:
+        head += f"   [{', '.join(sorted(b.flags))}]"
+    rank = b.ranking()[:k]
+    w = max([len(g) for g, _ in rank] + [len(s) for s, _ in b.next_actions] + [4])
+    lines = [head, "  goal" + " " * (w - 2) + "P"]
+    for g, p in rank:
+        lines.append(f"  {g:<{w}}  {p:6.3f}  {'█' * round(p * 30)}")
+    lines.append("  next action" + " " * max(1, w - 9) + "P" + _end_note(b))
+    for s, p in b.next_actions:
+        lines.append(f"  {s:<{w}}  {p:6.3f}  {'█' * round(p * 30)}")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    rec = _build(args)
+    k = args.top
+    out: TextIO = sys.stdout
+    tty = out.isatty() and not args.json
+    if args.input == "-":
+        stream: IO[str] = sys.stdin
+        where = "<stdin>"
+    else:
+        path = Path(args.input)
+        try:
+            stream = path.open(encoding="utf-8")
+        except OSError as err:
+            msg = f"{path}: cannot read the observations ({err.strerror or err})"
+            raise SourceError(msg) from err
+        where = str(path)
+    live = tty and not sys.stdin.isatty()  # redraw one table in place (input is not typed on this terminal)
+    drawn = 0
+    current: int | None = None
+    try:
+        for scenario, truth, symbol in read_observations(stream, where):
+            if scenario != current:
+                rec.reset()
+                current = scenario
+            b = rec.observe(symbol) if symbol else rec.belief
+            if args.json:
+                d = b.to_dict()
+                d["observation"] = symbol or None
+                if scenario is not None:
+                    d["scenario"] = scenario
+                    d["true_goal"] = truth
+                if not args.explain:
+                    d.pop("explanations", None)
+                out.write(json.dumps(d, ensure_ascii=False) + "\n")
+            else:
+                text = _table(b, symbol, scenario, truth, k) if tty else _plain(b, symbol, scenario, truth, k)
+                if args.explain:
+                    text += "\n" + "\n".join("    " + line for line in b.explain().splitlines())
+                if live and drawn:
+                    out.write(f"\x1b[{drawn}F\x1b[J")  # back to the table's first line, clear below
+                out.write(text + ("\n" if live else "\n\n" if tty else "\n"))
+                drawn = text.count("\n") + 1
+            out.flush()
+    finally:
+        if stream is not sys.stdin:
+            stream.close()
+    return 0

@@ -1,0 +1,94 @@
+"""``parc recognize``: plain and JSON lines input, JSON output, unknown symbols, empty input, errors."""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+
+import pytest
+
+from parc.cli import main
+from parc.plan.io import dump_library, load_library
+from parc.plan.library import PlanLibrary, Rule
+from parc.synth.scenarios import sample_scenarios, save_scenarios
+
+
+def _run(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, argv: list[str], stdin: str = ""
+) -> tuple[int, str, str]:
+    monkeypatch.setattr("sys.stdin", io.StringIO(stdin))
+    rc = main(argv)
+    cap = capsys.readouterr()
+    return rc, cap.out, cap.err
+
+
+def test_plain_lines_one_per_observation(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    rc, out, err = _run(
+        capsys, monkeypatch, ["recognize", "exp2", "--seed", "1"], "Hold(red)\n\n# comment\nHold(blue)\n"
+    )
+    assert rc == 0 and err == ""
+    lines = out.splitlines()
+    assert len(lines) == 2 and lines[0].startswith("t=1  Hold(red)  goals: Goal") and "next: Hold(" in lines[0]
+
+
+@pytest.mark.filterwarnings("always::parc.recognition.compiled.RecognitionWarning")
+def test_json_output_and_unknown_symbol(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    rc, out, err = _run(
+        capsys, monkeypatch, ["recognize", "exp2", "--exact", "--json", "--top", "2"], "Hold(red)\nHold(purple)\n"
+    )
+    assert rc == 0
+    recs = [json.loads(line) for line in out.splitlines()]
+    assert [r["observation"] for r in recs] == ["Hold(red)", "Hold(purple)"]
+    assert len(recs[0]["goals"]) == 5 and abs(sum(recs[0]["goals"].values()) - 1) < 1e-9
+    assert len(recs[0]["next_actions"]) == 2 and recs[0]["info"]["recognizer"] == "exact"
+    assert recs[1]["flags"] == ["unknown_symbol"] and recs[1]["goals"] == recs[0]["goals"]
+    assert "Hold(purple)" in err and "warning" in err
+
+
+def test_empty_input_is_fine(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    rc, out, _ = _run(capsys, monkeypatch, ["recognize", "teadomain", "--json"], "")
+    assert rc == 0 and out == ""
+
+
+def test_scenario_file_resets_per_scenario(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    lib = load_library("teadomain")
+    scs = sample_scenarios(lib, 3, seed=2)
+    path = tmp_path / "s.jsonl"
+    save_scenarios(path, scs)
+    rc, out, _ = _run(capsys, monkeypatch, ["recognize", "teadomain", str(path), "--json", "--seed", "0", "-n", "300"])
+    assert rc == 0
+    recs = [json.loads(line) for line in out.splitlines()]
+    assert len(recs) == sum(max(1, len(s.observed)) for s in scs)
+    for k, s in enumerate(scs):
+        mine = [r for r in recs if r["scenario"] == k]
+        assert [r["n_observations"] for r in mine] == list(range(1, len(s.observed) + 1))
+        assert all(r["true_goal"] == s.goal for r in mine)
+    rc, out, _ = _run(capsys, monkeypatch, ["recognize", "teadomain", str(path), "--exact", "--explain"])
+    assert rc == 0 and "(true " in out and "▸" in out
+
+
+def test_errors_exit_2_without_traceback(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    rc, _, err = _run(capsys, monkeypatch, ["recognize", "exp2", str(tmp_path / "missing.txt")])
+    assert rc == 2 and "cannot read the observations" in err
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text('{"goal": "x"\n', encoding="utf-8")
+    rc, _, err = _run(capsys, monkeypatch, ["recognize", "exp2", str(bad)])
+    assert rc == 2 and "bad.jsonl:1" in err
+    stir = PlanLibrary(
+        ("stir", "pour"),
+        ("Tea", "Stir"),
+        ("Tea",),
+        (Rule("Tea", ("pour", "Stir"), ((0, 1),)), Rule("Stir", ("stir", "Stir"), ((0, 1),)), Rule("Stir", ("stir",))),
+        name="stir",
+    )
+    lib_path = tmp_path / "stir.yaml"
+    lib_path.write_text(dump_library(stir), encoding="utf-8")
+    rc, _, err = _run(capsys, monkeypatch, ["recognize", str(lib_path), "--exact"], "pour\n")
+    assert rc == 2 and "max_states" in err and "recursion" in err
+    rc, out, _ = _run(capsys, monkeypatch, ["recognize", str(lib_path), "--budget-ms", "5"], "pour\nstir\n")
+    assert rc == 0 and out.count("Tea") == 2
