@@ -205,14 +205,14 @@ class SequenceRenderer:
             p = self.positions[o.name]
             if st.held == o.name:
                 p = (p[0] + st.held_offset[0], p[1] + st.held_offset[1], p[2] + st.held_offset[2])
-            zc = self.camera.to_camera(p)[2]
+            zc = self._box_for(p, o.width, o.height)[4]
             items.append((zc, 0, (i, o, p)))
         hand_geo = None
         if st.hand is not None:
             hand_geo = self._hand_geometry(st.hand)
             (uh, vh, zh), axes, (ue, ve, za), width = hand_geo
             items.append((za, 1, None))
-            items.append((zh - 0.005, 2, None))
+            items.append((zh - 0.05, 2, None))  # the hand is in front of what it holds
         items.sort(key=lambda t: -t[0])
         drawn: dict[str, tuple[float, float, float, float, float, float]] = {}
         hide = ep is not None and ep.kind == "missed_hidden" and ep.contact - 3 <= k < ep.release + 3

@@ -32,6 +32,8 @@ __all__ = [
 ]
 
 HAND_CLASS = "hand"
+# horizontal distance (metres) of the single row, the front row and the back row
+ROW_Z = (0.8, 0.7, 1.04)
 BGR = tuple[int, int, int]
 Vec3 = tuple[float, float, float]
 
@@ -78,8 +80,8 @@ _SHAPES: tuple[tuple[str, str, float, float], ...] = (
     ("pitcher", "cylinder", 0.11, 0.2),
     ("teapot", "cylinder", 0.14, 0.13),
     ("pot", "cylinder", 0.14, 0.13),
-    ("teabag", "box", 0.07, 0.05),
-    ("bag", "box", 0.07, 0.05),
+    ("teabag", "box", 0.08, 0.06),
+    ("bag", "box", 0.08, 0.06),
     ("mug", "cylinder", 0.085, 0.1),
     ("cup", "cylinder", 0.085, 0.1),
     ("milk", "box", 0.075, 0.18),
@@ -132,8 +134,8 @@ class Camera:
     """Pinhole camera over the table (see the module docstring for the frames)."""
 
     intrinsics: CameraIntrinsics
-    height: float = 0.55
-    pitch_deg: float = 28.0
+    height: float = 0.6
+    pitch_deg: float = 25.0
     wall_distance: float = 1.8
     _cs: tuple[float, float] = field(init=False, repr=False)
 
@@ -187,32 +189,45 @@ def layout_objects(
     subject: Subject,
     rng: np.random.Generator,
     *,
-    jitter: float = 0.015,
+    camera: Camera | None = None,
+    jitter: float = 0.012,
 ) -> dict[str, Vec3]:
     """Resting positions (world x, 0, z of the base centre) of every object.
 
     Each subject has a fixed arrangement (a permutation from ``layout_seed``); every sequence adds a small
-    jitter. Up to 5 objects stand in one row; more go in two staggered rows.
+    jitter. Up to 5 objects stand in one row; more go in two staggered rows (tall objects at the back, which
+    holds the larger share because it is wider in view). A row is only as wide as keeps a lifted object
+    in view.
     """
+    cam = camera or Camera(CameraIntrinsics.default())
+    k = cam.intrinsics
     n = len(objects)
     perm = np.random.default_rng(1000 + subject.layout_seed).permutation(n)
     order = [objects[i] for i in perm]
-    rows = 1 if n <= 5 else 2
-    if rows == 2:  # tall objects at the back so that the front row does not hide them
+    if n <= 5:
+        rows = [(order, ROW_Z[0])]
+    else:
         order.sort(key=lambda o: -o.height)
+        n_back = math.ceil(0.6 * n)
+        back, front = order[:n_back], order[n_back:]
+        rng_sub = np.random.default_rng(2000 + subject.layout_seed)
+        back = [back[i] for i in rng_sub.permutation(len(back))]
+        front = [front[i] for i in rng_sub.permutation(len(front))]
+        rows = [(back, ROW_Z[2]), (front, ROW_Z[1])]
     out: dict[str, Vec3] = {}
-    per_row = math.ceil(n / rows)
-    for k, obj in enumerate(order):
-        r, i = divmod(k, per_row)
-        count = per_row if r == 0 else n - per_row
-        span = min(0.84, 0.17 * count)
-        x = -span / 2 + span * (i + 0.5) / count if count > 1 else 0.0
-        if rows == 2 and r == 1:
-            x += 0.25 * span / count
-        z = 0.66 if rows == 1 else (0.86 if r == 0 else 0.6)
-        x += float(rng.normal(0.0, jitter))
-        z += float(rng.normal(0.0, jitter))
-        out[obj.name] = (x, 0.0, z)
+    for r, (row, z0) in enumerate(rows):
+        count = len(row)
+        # keep a lifted object (raised, brought towards the camera) inside the image
+        zc = cam.to_camera((0.0, 0.17, z0 - 0.1))[2]
+        half = zc * min(k.cx, k.width - k.cx) / k.fx - 0.08
+        span = min(0.21 * count, 2.0 * half)
+        for i, obj in enumerate(row):
+            x = -span / 2 + span * (i + 0.5) / count if count > 1 else 0.0
+            if len(rows) == 2 and r == 1:
+                x += 0.25 * span / count
+            x += float(rng.normal(0.0, jitter))
+            z = z0 + float(rng.normal(0.0, jitter))
+            out[obj.name] = (x, 0.0, z)
     return out
 
 

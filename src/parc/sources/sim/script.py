@@ -88,6 +88,18 @@ def _lerp(a: Vec3, b: Vec3, t: float) -> Vec3:
     return (a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t, a[2] + (b[2] - a[2]) * t)
 
 
+def _path(a: Vec3, via: Vec3, b: Vec3, n: int, episode: int, phase: str) -> list[HandState]:
+    """``n`` hand positions from ``a`` through ``via`` to ``b`` (two eased legs)."""
+    n1 = max(1, round(0.55 * n))
+    n2 = max(1, n - n1)
+    out = []
+    for k in range(n1):
+        out.append(HandState(_lerp(a, via, _ease((k + 1) / n1)), None, (0.0, 0.0, 0.0), episode, phase))
+    for k in range(n2):
+        out.append(HandState(_lerp(via, b, _ease((k + 1) / n2)), None, (0.0, 0.0, 0.0), episode, phase))
+    return out
+
+
 def build_script(
     steps: Sequence[tuple[str | None, str, str | None]],
     positions: dict[str, Vec3],
@@ -106,6 +118,7 @@ def build_script(
     ``positions``: resting base positions of the objects; ``sizes``: (width, height) per object.
     """
     sp = max(speed * subject.speed, 0.05)
+    travel_height = max((h for _, h in sizes.values()), default=0.1) + 0.22
 
     def frames(seconds: float) -> int:
         return max(1, round(seconds * fps / sp))
@@ -134,23 +147,21 @@ def build_script(
             raise ValueError(msg)
         base = positions[obj]
         w, h = sizes[obj]
-        # grasp point: the object's side facing the person's hand, at mid height, slightly in front
-        grasp: Vec3 = (base[0] + side * (0.5 * w + 0.015), base[1] + 0.55 * h, base[2] - 0.01)
+        # grasp point: the hand closes over the top of the object, slightly in front of it
+        grasp: Vec3 = (base[0] + side * 0.1 * w, base[1] + h + 0.028, base[2] - 0.02)
+        # the hand travels high above the table, then comes down onto the object (and leaves the same way)
+        above: Vec3 = (grasp[0], travel_height, grasp[2] + 0.04)
         lift = 0.11 + 0.03 * float(rng.random())
-        toward = -0.06 - 0.03 * float(rng.random())  # lifted towards the camera a little
+        toward = -0.08 - 0.03 * float(rng.random())  # lifted towards the camera
         fast = kind == "missed_fast"
-        n_reach = frames(0.45 * (0.6 if fast else 1.0))
+        n_reach = frames(0.5 * (0.6 if fast else 1.0))
         n_lift = 1 if fast else frames(0.25)
         n_hold = 1 if fast else frames(float(rng.uniform(*hold_s)))
         n_put = 1 if fast else frames(0.25)
-        n_back = frames(0.4 * (0.6 if fast else 1.0))
+        n_back = frames(0.45 * (0.6 if fast else 1.0))
         n_gap = frames(float(rng.uniform(0.15, 0.35)))
         start = len(states)
-        for k in range(n_reach):
-            t = _ease((k + 1) / n_reach)
-            p = _lerp(rest, grasp, t)
-            bump = 0.08 * math.sin(math.pi * t)  # arc over the other objects
-            states.append(HandState((p[0], p[1] + bump, p[2]), None, (0.0, 0.0, 0.0), i, "reach"))
+        states.extend(_path(rest, above, grasp, n_reach, i, "reach"))
         contact = len(states)
         wob = float(rng.uniform(0.0, 2 * math.pi))
         for k in range(n_lift):
@@ -166,12 +177,7 @@ def build_script(
             off = (0.0, lift * t, toward * t)
             states.append(HandState((grasp[0], grasp[1] + off[1], grasp[2] + off[2]), obj, off, i, "put"))
         release = len(states)
-        for k in range(n_back):
-            t = _ease((k + 1) / n_back)
-            p = _lerp(grasp, rest, t)
-            states.append(
-                HandState((p[0], p[1] + 0.05 * math.sin(math.pi * t), p[2]), None, (0.0, 0.0, 0.0), i, "withdraw")
-            )
+        states.extend(_path(grasp, above, rest, n_back, i, "withdraw"))
         end = len(states)
         states.extend([HandState(None, None, (0.0, 0.0, 0.0), -1, "idle")] * n_gap)
         episodes.append(Episode(i, kind, action, performed, observed, obj, start, contact, release, end))

@@ -171,7 +171,8 @@ class SimSource:
     """Simulated RGB-D executions of a plan library: a :class:`~parc.sources.base.Source` with ground truth.
 
     Plans come from the scenario sampler (``library`` and ``n``), from given ``scenarios``, or from explicit
-    ``plans`` (lists of action symbols, with ``goals``). Every frame carries ``meta["ground_truth"]``
+    ``plans`` (lists of action symbols, with ``goals``); ``cycle_goals`` makes sampled execution ``i`` pursue
+    goal ``i mod |G|`` (tea, chocolate, coffee, tea, …). Every frame carries ``meta["ground_truth"]``
     (boxes of every visible object and of the hand, their depths, visible shares, the held object, the
     current action, the action the video shows, the episode and the goal), ``meta["sequence"]`` and
     ``meta["sequence_start"]`` (True on the first frame of each execution).
@@ -191,6 +192,7 @@ class SimSource:
         scenarios: Sequence[Any] | None = None,
         plans: Sequence[Sequence[str]] | None = None,
         goals: Sequence[str] | None = None,
+        cycle_goals: bool = False,
         **settings: Any,
     ) -> None:
         cfg = config or SimConfig()
@@ -228,7 +230,7 @@ class SimSource:
             if lib is None:
                 msg = "SimSource: expected a plan library (or scenarios, or plans), found none"
                 raise ConfigError(msg)
-            specs.extend(self._sample(lib, n, root))
+            specs.extend(self._sample(lib, n, root, cycle_goals=cycle_goals))
         terminals: list[str] = list(lib.terminals) if lib is not None else []
         for _, steps, _, _ in specs:
             for a, _, o in steps:
@@ -249,7 +251,7 @@ class SimSource:
             subject = cfg.subjects[i % len(cfg.subjects)]
             ego = math.floor((i + 1) * cfg.egomotion + 1e-9) > math.floor(i * cfg.egomotion + 1e-9)
             layout_ss, script_ss, render_ss = children[i].spawn(3)
-            positions = layout_objects(self.objects, subject, np.random.default_rng(layout_ss))
+            positions = layout_objects(self.objects, subject, np.random.default_rng(layout_ss), camera=self.camera)
             hold = cfg.hold_s
             if steps and all(a is None or _hold_range(a, hold) == hold for a, _, _ in steps):
                 script = build_script(
@@ -313,22 +315,33 @@ class SimSource:
         return Script(tuple(episodes), tuple(states))
 
     def _sample(
-        self, lib: PlanLibrary, n: int, root: np.random.SeedSequence
+        self, lib: PlanLibrary, n: int, root: np.random.SeedSequence, *, cycle_goals: bool = False
     ) -> list[tuple[str, tuple[StepT, ...], tuple[str, ...], tuple[str, ...]]]:
+        import warnings
+
+        from parc.plan.library import PlanLibraryWarning
         from parc.synth.scenarios import sample_scenario
 
         pn = self.config.plan_noise
-        if pn == "none":
-            lib_s = lib.with_noise(NoiseModel())
-        elif pn == "library":
-            lib_s = lib
-        else:
-            assert isinstance(pn, NoiseModel)
-            lib_s = lib.with_noise(pn)
+        with warnings.catch_warnings():  # the library was checked when loaded; its copy needs no second report
+            warnings.simplefilter("ignore", PlanLibraryWarning)
+            if pn == "none":
+                lib_s = lib.with_noise(NoiseModel())
+            elif pn == "library":
+                lib_s = lib
+            else:
+                assert isinstance(pn, NoiseModel)
+                lib_s = lib.with_noise(pn)
         rng = np.random.default_rng(root.spawn(1)[0])
         out = []
-        for _ in range(n):
+        for i in range(n):
             s = sample_scenario(lib_s, rng)
+            if cycle_goals:  # execution i pursues goal i mod |G| (redraw until it does)
+                want = lib.goals[i % len(lib.goals)]
+                for _ in range(1000):
+                    if s.goal == want:
+                        break
+                    s = sample_scenario(lib_s, rng)
             steps = tuple((st.action, str(st.noise), st.observed) for st in s.steps)
             out.append((s.goal, steps, tuple(s.actions), tuple(s.observed)))
         return out

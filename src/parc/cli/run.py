@@ -1,0 +1,254 @@
+"""``parc run``: the whole system on any source (camera, recording, folder, video, simulator).
+
+``parc run --config FILE`` or ``parc run --source URI --library LIB --detector NAME [--sink SPEC ...]``.
+On a terminal it shows a live view (current activity, goal probability bars, next actions, fps); otherwise it
+prints progress for recordings. It processes everything readable of a bad recording and reports what was
+skipped. Also home of :class:`LiveView`, shared with ``parc demo``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any, TextIO
+
+from parc.errors import ConfigError, ParcError
+
+__all__ = ["LiveView", "register"]
+
+
+class LiveView:
+    """A compact live view redrawn in place on a terminal (or a progress line on a non-terminal).
+
+    ``live``: redraw the panel (a TTY); otherwise ``progress`` prints one line every ``every_s`` seconds
+    to ``stream`` when the number of frames is known (recordings).
+    """
+
+    def __init__(
+        self,
+        *,
+        stream: TextIO | None = None,
+        live: bool | None = None,
+        progress: bool = True,
+        total: int | None = None,
+        every_s: float = 0.1,
+        title: str = "PARC",
+    ) -> None:
+        self.stream = stream or sys.stdout
+        self.live = self.stream.isatty() if live is None else live
+        self.progress = progress
+        self.total = total
+        self.every_s = every_s if self.live else 2.0
+        self.title = title
+        self._lines = 0
+        self._last = 0.0
+        self._activity: str | None = None
+        self._t0 = time.perf_counter()
+        self._n = 0
+        self.sequence_label = ""
+
+    def update(self, result: Any, *, force: bool = False) -> None:
+        self._n += 1
+        if result.activity is not None:
+            self._activity = result.activity.symbol
+        if result.frame.meta.get("sequence_start"):
+            self._activity = None
+        now = time.perf_counter()
+        if not force and now - self._last < self.every_s:
+            return
+        self._last = now
+        fps = self._n / max(now - self._t0, 1e-9)
+        if self.live:
+            self._draw(result, fps)
+        elif self.progress and self.total:
+            pct = 100.0 * self._n / self.total
+            print(f"parc: {self._n}/{self.total} frames ({pct:.0f} %), {fps:.1f} fps", file=self.stream, flush=True)
+
+    def _draw(self, result: Any, fps: float) -> None:
+        out: list[str] = []
+        frame = result.frame
+        total = f"/{self.total}" if self.total else ""
+        out.append(f"\x1b[1m{self.title}\x1b[0m  frame {frame.index + 1}{total}  {fps:5.1f} fps  {self.sequence_label}")
+        gt = result.ground_truth or {}
+        truth = gt.get("performed") or "-"
+        act = self._activity or "-"
+        out.append(f"activity: {act:<24}" + (f" (video shows: {truth}, true goal: {gt.get('goal')})" if gt else ""))
+        b = result.belief
+        if b is not None:
+            for g, p in b.ranking()[:6]:
+                n = round(30 * p)
+                out.append(f"  {g[:16]:<16} {'█' * n}{'·' * (30 - n)} {p:5.2f}")
+            nxt = ", ".join(f"{s} {p:.2f}" for s, p in b.next_actions[:3]) or "-"
+            out.append(f"next: {nxt}")
+        text = ""
+        if self._lines:
+            text += f"\x1b[{self._lines}F"
+        text += "".join(f"\x1b[2K{line}\n" for line in out)
+        self.stream.write(text)
+        self.stream.flush()
+        self._lines = len(out)
+
+    def finish(self, result: Any | None) -> None:
+        if result is not None and self.live:
+            self.update(result, force=True)
+        self._lines = 0
+
+
+def _stage_line(mean_ms: dict[str, float]) -> str:
+    return ", ".join(f"{k} {v:.2f}" for k, v in mean_ms.items())
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "run",
+        help="run PARC on a camera, recording, folder, video or the simulator",
+        description="Run the whole pipeline (detector → depth → affordances → activities → goal recognition) "
+        "on a source. Give --config FILE, or --source/--library/--detector. See docs/pipeline.md.",
+    )
+    p.add_argument("--config", type=Path, metavar="FILE", help="pipeline configuration (YAML)")
+    p.add_argument("--source", metavar="URI", help="realsense://, a .bag/.db3/.mcap, a folder, a video, sim://LIB")
+    p.add_argument("--library", metavar="LIB", help="plan library (example name or file)")
+    p.add_argument("--detector", metavar="NAME", help="detector (marker, darknet, onnx)")
+    p.add_argument(
+        "--detector-setting",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a detector setting (repeatable; values parsed as YAML), e.g. --detector-setting cfg=model.cfg",
+    )
+    p.add_argument("--recognizer", choices=("particle", "exact"), help="goal recognizer (default particle)")
+    p.add_argument("--particles", type=int, metavar="N", help="particles of the particle filter")
+    p.add_argument("--seed", type=int, help="recognizer seed")
+    p.add_argument(
+        "--sink",
+        action="append",
+        default=[],
+        metavar="SPEC",
+        help="an output (repeatable): events.jsonl, out.mp4, rerun:out.rrd, ros2, …",
+    )
+    p.add_argument("--max-frames", type=int, metavar="N", help="stop after N frames")
+    p.add_argument("--save-config", type=Path, metavar="FILE", help="write the effective configuration and exit")
+    p.add_argument("--no-live", action="store_true", help="no live view even on a terminal")
+    p.add_argument("--json", action="store_true", help="print one JSON line per observation on stdout")
+    p.set_defaults(func=_run)
+
+
+def _settings(items: list[str]) -> dict[str, Any]:
+    import yaml
+
+    out: dict[str, Any] = {}
+    for it in items:
+        key, sep, value = it.partition("=")
+        if not sep or not key:
+            msg = f"--detector-setting: expected KEY=VALUE, found {it!r}"
+            raise ConfigError(msg)
+        out[key.strip()] = yaml.safe_load(value)
+    return out
+
+
+def effective_config(args: argparse.Namespace) -> Any:
+    from parc.config import DetectorConfig, PipelineConfig, RecognizerConfig, load_config
+
+    cfg = load_config(args.config) if args.config else PipelineConfig()
+    if args.source:
+        cfg = replace(cfg, source=args.source)
+    if args.library:
+        cfg = replace(cfg, library=args.library)
+    if args.detector or args.detector_setting:
+        settings = {**(cfg.detector.settings if not args.detector else {}), **_settings(args.detector_setting)}
+        cfg = replace(cfg, detector=DetectorConfig(args.detector or cfg.detector.name, settings))
+    rec = cfg.recognizer
+    if args.recognizer or args.particles is not None or args.seed is not None:
+        settings = dict(rec.settings)
+        if args.particles is not None:
+            settings["n_particles"] = args.particles
+        rec = RecognizerConfig(args.recognizer or rec.type, args.seed if args.seed is not None else rec.seed, settings)
+        cfg = replace(cfg, recognizer=rec)
+    return cfg
+
+
+def _run(args: argparse.Namespace) -> int:
+    import json
+
+    from parc.config import save_config
+    from parc.pipeline import Pipeline
+
+    if not args.config and not args.source:
+        msg = "parc run: give --config FILE or --source URI (e.g. --source sim://teadomain --library teadomain)"
+        raise ConfigError(msg)
+    cfg = effective_config(args)
+    if args.save_config:
+        save_config(cfg, args.save_config)
+        print(f"parc: wrote {args.save_config}")
+        return 0
+    if not cfg.source:
+        msg = f"{args.config}: no source (add 'source: URI' to the file or pass --source)"
+        raise ConfigError(msg)
+    from parc.sources.registry import open_source
+
+    source = open_source(cfg.source)
+    extra_sinks = []
+    if args.sink:
+        from parc.sinks.registry import open_sink
+
+        extra_sinks = [open_sink(s) for s in args.sink]
+    lib = getattr(source, "library", None)  # the simulator knows its library
+    if lib is not None and not args.library and not args.config:
+        cfg = replace(cfg, library=lib.name)
+    use_lib = lib if lib is not None and lib.name == cfg.library else None
+    pipe = Pipeline.from_config(cfg, source=source, sinks=extra_sinks, library=use_lib)
+    view = LiveView(
+        live=False if args.no_live or args.json else None, total=source.length, stream=sys.stderr if args.json else None
+    )
+    last = None
+    t0 = time.perf_counter()
+    interrupted = False
+    try:
+        for r in pipe.run(source, max_frames=args.max_frames):
+            last = r
+            view.update(r)
+            if args.json and r.activity is not None:
+                rec = {"frame": r.frame.index, "symbol": r.activity.symbol, "confidence": r.activity.confidence}
+                if r.belief is not None:
+                    rec["belief"] = r.belief.to_dict()
+                print(json.dumps(rec), flush=True)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        view.finish(last)
+        try:
+            pipe.close()
+        except ParcError as err:
+            print(f"parc: warning: {err}", file=sys.stderr)
+    wall = time.perf_counter() - t0
+    st = pipe.stats
+    out = sys.stderr if args.json else sys.stdout
+    print(
+        f"parc: {st.frames} frames in {wall:.1f} s ({st.frames / max(wall, 1e-9):.1f} fps wall, pipeline {st.fps:.1f} fps); "
+        f"{st.observations} activities observed",
+        file=out,
+    )
+    print(f"parc: mean ms per stage: {_stage_line(st.mean_ms())}", file=out)
+    for seq in pipe.sequences:
+        if seq.belief is not None:
+            top = seq.belief.ranking()[0]
+            truth = f" (true goal {seq.true_goal}: {'correct' if seq.correct else 'wrong'})" if seq.true_goal else ""
+            label = f"sequence {seq.sequence}: " if seq.sequence is not None else ""
+            print(
+                f"parc: {label}recognised {top[0]} (P={top[1]:.2f}) after {len(seq.observations)} activities{truth}",
+                file=out,
+            )
+    skipped = list(getattr(source, "skipped", []) or [])
+    if skipped:
+        print(f"parc: warning: skipped {len(skipped)} unreadable item(s) of {cfg.source}:", file=sys.stderr)
+        for s in skipped[:20]:
+            print(f"  {s}", file=sys.stderr)
+        if len(skipped) > 20:
+            print(f"  … and {len(skipped) - 20} more", file=sys.stderr)
+    if interrupted:
+        print("parc: interrupted", file=sys.stderr)
+        return 130
+    return 0

@@ -1,0 +1,312 @@
+"""One YAML file describes a whole pipeline: :class:`PipelineConfig`.
+
+.. code-block:: yaml
+
+    source: sim:teadomain?n=3&seed=0      # a source URI (parc run); optional
+    library: teadomain                     # example name or plan library file
+    detector:
+      name: marker                         # marker | darknet | onnx | any registered detector
+      settings: {}                         # the detector's settings (marker + simulator: empty = the sim's colours)
+    mapping: {hands: [hand], actions: {}, default: "Hold({class})", ignore: []}
+    depth: {grid: 5, threshold_m: 0.5, samples_per_cell: 4}   # or false: colour only
+    affordance: {sigma_2d: 0.35, sigma_depth_m: 0.1}
+    segmenter: {min_frames: 3, release_frames: 5}
+    fusion: 0.2                            # Eq. 2 weight λ; false turns fusion off
+    recognizer:
+      type: particle                       # particle | exact
+      seed: 0
+      settings: {n_particles: 1000}
+    reset_on_sequence: true                # reset recognition when a source starts a new sequence
+    sinks:
+      - {type: jsonl, path: parc-out/run/events.jsonl}
+      - {type: video, path: parc-out/run/annotated.mp4}
+
+Unknown keys and wrong types raise :class:`~parc.errors.ConfigError` naming ``file:line`` and the field.
+:func:`load_config` and :func:`save_config` round-trip (``load_config(save_config(c)) == c``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from parc.errors import ConfigError, SinkError, SourceError
+
+__all__ = [
+    "DetectorConfig",
+    "PipelineConfig",
+    "RecognizerConfig",
+    "SinkConfig",
+    "dump_config",
+    "load_config",
+    "loads_config",
+    "save_config",
+]
+
+RECOGNIZER_TYPES = ("particle", "exact")
+
+
+@dataclass(frozen=True)
+class DetectorConfig:
+    name: str = "marker"
+    settings: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class RecognizerConfig:
+    type: str = "particle"
+    seed: int | None = 0
+    settings: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class SinkConfig:
+    """A sink by type (``jsonl``, ``video``, ``rerun``, ``ros2``, …) with its path and settings."""
+
+    type: str
+    path: str | None = None
+    settings: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """The whole pipeline (see the module docstring). ``depth`` / ``fusion`` accept ``False`` to turn off."""
+
+    library: str = "teadomain"
+    source: str | None = None
+    detector: DetectorConfig = field(default_factory=DetectorConfig)
+    mapping: dict[str, Any] = field(default_factory=dict)
+    depth: dict[str, Any] | bool = field(default_factory=dict)
+    affordance: dict[str, Any] = field(default_factory=dict)
+    segmenter: dict[str, Any] = field(default_factory=dict)
+    fusion: float | bool = 0.2
+    recognizer: RecognizerConfig = field(default_factory=RecognizerConfig)
+    reset_on_sequence: bool = True
+    sinks: tuple[SinkConfig, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "source": self.source,
+            "library": self.library,
+            "detector": {"name": self.detector.name, "settings": _plain(self.detector.settings)},
+            "mapping": _plain(self.mapping),
+            "depth": _plain(self.depth),
+            "affordance": _plain(self.affordance),
+            "segmenter": _plain(self.segmenter),
+            "fusion": self.fusion,
+            "recognizer": {
+                "type": self.recognizer.type,
+                "seed": self.recognizer.seed,
+                "settings": _plain(self.recognizer.settings),
+            },
+            "reset_on_sequence": self.reset_on_sequence,
+            "sinks": [
+                {"type": s.type, **({"path": s.path} if s.path is not None else {}), "settings": _plain(s.settings)}
+                for s in self.sinks
+            ],
+        }
+
+    @classmethod
+    def from_dict(
+        cls, data: Any, *, where: str = "config", lines: Mapping[tuple[str, ...], int] | None = None
+    ) -> PipelineConfig:
+        """Build from plain data; ``lines`` maps field paths to line numbers for messages (``where:line``)."""
+        return _Builder(where, lines or {}).pipeline(data)
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, Mapping):
+        return {str(k): _plain(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_plain(x) for x in v]
+    return v
+
+
+class _Builder:
+    def __init__(self, where: str, lines: Mapping[tuple[str, ...], int]) -> None:
+        self.where = where
+        self.lines = lines
+
+    def at(self, path: tuple[str, ...]) -> str:
+        """``file:line: field a.b`` for messages (the nearest known line)."""
+        p = path
+        while p and p not in self.lines:
+            p = p[:-1]
+        line = self.lines.get(p)
+        loc = f"{self.where}:{line}" if line is not None else self.where
+        name = ".".join(path) if path else "(top level)"
+        return f"{loc}: field {name}"
+
+    def fail(self, path: tuple[str, ...], expected: str, found: Any) -> ConfigError:
+        return ConfigError(f"{self.at(path)}: expected {expected}, found {found!r}")
+
+    def mapping(self, v: Any, path: tuple[str, ...], allowed: tuple[str, ...] | None = None) -> dict[str, Any]:
+        if v is None:
+            return {}
+        if not isinstance(v, Mapping):
+            raise self.fail(path, "a mapping", v)
+        d = {str(k): x for k, x in v.items()}
+        if allowed is not None:
+            extra = [k for k in d if k not in allowed]
+            if extra:
+                k = extra[0]
+                msg = f"{self.at((*path, k))}: unknown key {k!r}; expected some of {list(allowed)}"
+                raise ConfigError(msg)
+        return d
+
+    def string(self, v: Any, path: tuple[str, ...], *, optional: bool = False) -> Any:
+        if v is None and optional:
+            return None
+        if not isinstance(v, str) or not v:
+            raise self.fail(path, "a non-empty string", v)
+        return v
+
+    def pipeline(self, data: Any) -> PipelineConfig:
+        names = tuple(f.name for f in fields(PipelineConfig))
+        d = self.mapping(data, (), names)
+        kw: dict[str, Any] = {}
+        if "library" in d:
+            kw["library"] = self.string(d["library"], ("library",))
+        if "source" in d:
+            kw["source"] = self.string(d["source"], ("source",), optional=True)
+        if "detector" in d:
+            det = d["detector"]
+            if isinstance(det, str):
+                det = {"name": det}
+            dd = self.mapping(det, ("detector",), ("name", "settings"))
+            kw["detector"] = DetectorConfig(
+                self.string(dd.get("name", "marker"), ("detector", "name")),
+                self.mapping(dd.get("settings"), ("detector", "settings")),
+            )
+        for key in ("mapping", "affordance", "segmenter"):
+            if key in d:
+                kw[key] = self.mapping(d[key], (key,))
+        if "mapping" in kw:
+            from parc.perception.mapping import ActionMapping
+
+            try:
+                ActionMapping.from_dict(kw["mapping"], where=self.at(("mapping",)))
+            except ConfigError:
+                raise
+        if "depth" in d:
+            v = d["depth"]
+            if isinstance(v, bool):
+                if v:
+                    v = {}
+                kw["depth"] = v
+            else:
+                kw["depth"] = self.mapping(v, ("depth",), ("grid", "threshold_m", "samples_per_cell"))
+        if "fusion" in d:
+            v = d["fusion"]
+            if isinstance(v, bool):
+                kw["fusion"] = 0.2 if v else False
+            elif isinstance(v, int | float) and 0 <= v < 1:
+                kw["fusion"] = float(v)
+            else:
+                raise self.fail(("fusion",), "false or a weight λ in [0, 1)", v)
+        if "recognizer" in d:
+            r = d["recognizer"]
+            if isinstance(r, str):
+                r = {"type": r}
+            rd = self.mapping(r, ("recognizer",), ("type", "seed", "settings"))
+            typ = self.string(rd.get("type", "particle"), ("recognizer", "type"))
+            if typ not in RECOGNIZER_TYPES:
+                raise self.fail(("recognizer", "type"), f"one of {list(RECOGNIZER_TYPES)}", typ)
+            seed = rd.get("seed", 0)
+            if seed is not None and (not isinstance(seed, int) or isinstance(seed, bool)):
+                raise self.fail(("recognizer", "seed"), "an integer or null", seed)
+            kw["recognizer"] = RecognizerConfig(typ, seed, self.mapping(rd.get("settings"), ("recognizer", "settings")))
+        if "reset_on_sequence" in d:
+            v = d["reset_on_sequence"]
+            if not isinstance(v, bool):
+                raise self.fail(("reset_on_sequence",), "true or false", v)
+            kw["reset_on_sequence"] = v
+        if "sinks" in d:
+            raw = d["sinks"] or []
+            if not isinstance(raw, list):
+                raise self.fail(("sinks",), "a list of sinks", raw)
+            sinks = []
+            for i, s in enumerate(raw):
+                path = ("sinks", str(i))
+                if isinstance(s, str):
+                    s = {"type": s}
+                sd = self.mapping(s, path, ("type", "path", "settings"))
+                sinks.append(
+                    SinkConfig(
+                        self.string(sd.get("type"), (*path, "type")),
+                        self.string(sd.get("path"), (*path, "path"), optional=True),
+                        self.mapping(sd.get("settings"), (*path, "settings")),
+                    )
+                )
+            kw["sinks"] = tuple(sinks)
+        return PipelineConfig(**kw)
+
+
+def _compose_lines(text: str, where: str) -> tuple[Any, dict[tuple[str, ...], int]]:
+    """Parse YAML, returning the data and the line number of every mapping key / list item path."""
+    import yaml
+
+    try:
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        loc = f"{where}:{mark.line + 1}" if mark is not None else where
+        msg = f"{loc}: invalid YAML: {getattr(err, 'problem', None) or err}"
+        raise ConfigError(msg) from err
+    lines: dict[tuple[str, ...], int] = {}
+
+    def walk(n: Any, path: tuple[str, ...]) -> None:
+        if isinstance(n, yaml.MappingNode):
+            for k, v in n.value:
+                p = (*path, str(k.value))
+                lines[p] = k.start_mark.line + 1
+                walk(v, p)
+        elif isinstance(n, yaml.SequenceNode):
+            for i, v in enumerate(n.value):
+                p = (*path, str(i))
+                lines[p] = v.start_mark.line + 1
+                walk(v, p)
+
+    if node is not None:
+        lines[()] = node.start_mark.line + 1
+        walk(node, ())
+    return data, lines
+
+
+def loads_config(text: str, *, source: str = "<config>") -> PipelineConfig:
+    """Parse a pipeline configuration from YAML text (``source`` names it in messages)."""
+    data, lines = _compose_lines(text, source)
+    return PipelineConfig.from_dict(data if data is not None else {}, where=source, lines=lines)
+
+
+def load_config(path: str | Path) -> PipelineConfig:
+    """Read a pipeline configuration file."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as err:
+        msg = f"{p}: cannot read the configuration ({err.strerror or err})"
+        raise SourceError(msg) from err
+    return loads_config(text, source=str(p))
+
+
+def dump_config(config: PipelineConfig) -> str:
+    """YAML text of ``config`` (tidy, keys in a fixed order)."""
+    import yaml
+
+    header = "# PARC pipeline configuration (see docs/pipeline.md)\n"
+    return header + yaml.safe_dump(config.to_dict(), sort_keys=False, allow_unicode=True, default_flow_style=None)
+
+
+def save_config(config: PipelineConfig, path: str | Path) -> Path:
+    p = Path(path)
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(dump_config(config), encoding="utf-8")
+    except OSError as err:
+        msg = f"{p}: cannot write the configuration ({err.strerror or err})"
+        raise SinkError(msg) from err
+    return p

@@ -1,0 +1,534 @@
+"""The whole system: Source → detector → depth (Alg. 1) → affordances (Eq. 1) → activity (segmentation,
+Eq. 2) → goal recognizer → sinks, with the recognizer's predicted next actions fed back to activity fusion.
+
+Push one frame at a time with :meth:`Pipeline.update`, or pull from a source with :meth:`Pipeline.run`::
+
+    from parc.pipeline import Pipeline
+    from parc.sources.sim import SimSource
+
+    src = SimSource("teadomain", 3, seed=0)
+    pipe = Pipeline.for_simulator(src)
+    for result in pipe.run(src):          # FrameResult per frame
+        if result.activity:
+            print(result.activity.symbol, result.belief.top_goal)
+
+Every :class:`~parc.events.FrameResult` carries ``timings_ms`` per stage (``detect``, ``depth``,
+``activity``, ``recognize``, ``sinks``, ``total``; ``source`` in pull mode). When a source starts a new
+sequence (``frame.meta["sequence_start"]``, the simulator does) the open activity segment is closed and
+recognition starts afresh (``reset_on_sequence``).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from parc.config import PipelineConfig, SinkConfig
+from parc.errors import ConfigError, ParcError, SinkError
+from parc.events import FrameResult
+from parc.perception.types import Detections, Frame, Observation
+from parc.plan.library import PlanLibrary
+from parc.recognition.base import GoalRecognizer
+from parc.recognition.belief import GoalBelief
+from parc.sinks.base import Sink
+
+__all__ = ["EventLog", "Pipeline", "PipelineStats", "SequenceSummary", "make_recognizer", "make_sink"]
+
+STAGES = ("source", "detect", "depth", "activity", "recognize", "sinks", "total")
+
+
+@dataclass
+class PipelineStats:
+    """Running per-stage timing (ms) and counts over the frames processed so far."""
+
+    frames: int = 0
+    observations: int = 0
+    sum_ms: dict[str, float] = field(default_factory=dict)
+    max_ms: dict[str, float] = field(default_factory=dict)
+    wall_start: float = field(default_factory=time.perf_counter)
+    skipped_frames: int = 0
+
+    def add(self, timings: dict[str, float]) -> None:
+        self.frames += 1
+        for k, v in timings.items():
+            self.sum_ms[k] = self.sum_ms.get(k, 0.0) + v
+            self.max_ms[k] = max(self.max_ms.get(k, 0.0), v)
+
+    def mean_ms(self) -> dict[str, float]:
+        n = max(self.frames, 1)
+        return {k: self.sum_ms[k] / n for k in STAGES if k in self.sum_ms}
+
+    @property
+    def fps(self) -> float:
+        """Frames per second of the pipeline's own work (sum of its stages, source included in pull mode)."""
+        total = self.sum_ms.get("total", 0.0) + self.sum_ms.get("source", 0.0)
+        return 1000.0 * self.frames / total if total > 0 else 0.0
+
+    def wall_fps(self) -> float:
+        dt = time.perf_counter() - self.wall_start
+        return self.frames / dt if dt > 0 else 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "frames": self.frames,
+            "observations": self.observations,
+            "mean_ms": {k: round(v, 3) for k, v in self.mean_ms().items()},
+            "max_ms": {k: round(v, 3) for k, v in self.max_ms.items()},
+            "fps": round(self.fps, 1),
+            "skipped_frames": self.skipped_frames,
+        }
+
+
+@dataclass(frozen=True)
+class SequenceSummary:
+    """One sequence (execution) as the pipeline saw it: the true goal when the source knows it, the emitted
+    observations, the belief after each and the final belief."""
+
+    sequence: Any
+    true_goal: str | None
+    observations: tuple[Observation, ...]
+    belief: GoalBelief | None
+    beliefs: tuple[GoalBelief, ...]
+    frames: int
+
+    @property
+    def recognized_goal(self) -> str | None:
+        return self.belief.top_goal if self.belief is not None else None
+
+    @property
+    def correct(self) -> bool | None:
+        if self.true_goal is None or self.belief is None:
+            return None
+        return self.belief.top_goal == self.true_goal
+
+
+class EventLog:
+    """Minimal JSON-lines event log (one object per observation and per belief change, flushed per line).
+
+    Used when the I/O package's ``jsonl`` sink is not installed. Records: ``{"type": "observation", ...}``
+    and ``{"type": "belief", ...}`` (with :meth:`GoalBelief.to_dict`), ``{"type": "sequence", ...}`` at a
+    new sequence of a simulated source.
+    """
+
+    def __init__(self, path: str | Path, *, every_frame: bool = False) -> None:
+        self.path = Path(path)
+        self.every_frame = every_frame
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._f: Any = self.path.open("w", encoding="utf-8")
+        except OSError as err:
+            msg = f"{self.path}: cannot write the event log ({err.strerror or err})"
+            raise SinkError(msg) from err
+
+    def _line(self, rec: dict[str, Any]) -> None:
+        if self._f is None:
+            return
+        try:
+            self._f.write(json.dumps(rec, ensure_ascii=False, default=_json_default) + "\n")
+            self._f.flush()
+        except OSError as err:
+            msg = f"{self.path}: cannot write the event log ({err.strerror or err})"
+            raise SinkError(msg) from err
+
+    def write(self, result: FrameResult) -> None:
+        f = result.frame
+        if f.meta.get("sequence_start"):
+            self._line(
+                {"type": "sequence", "frame": f.index, "t_ns": f.timestamp_ns, "sequence": f.meta.get("sequence")}
+            )
+        if result.activity is not None:
+            o = result.activity
+            self._line(
+                {
+                    "type": "observation",
+                    "frame": f.index,
+                    "t_ns": f.timestamp_ns,
+                    "symbol": o.symbol,
+                    "t_start_ns": o.t_start_ns,
+                    "t_end_ns": o.t_end_ns,
+                    "confidence": o.confidence,
+                    "frame_start": o.frame_start,
+                    "frame_end": o.frame_end,
+                }
+            )
+            if result.belief is not None:
+                self._line({"type": "belief", "frame": f.index, "t_ns": f.timestamp_ns, **result.belief.to_dict()})
+        elif self.every_frame and result.belief is not None:
+            self._line({"type": "belief", "frame": f.index, "t_ns": f.timestamp_ns, **result.belief.to_dict()})
+
+    def close(self) -> None:
+        if self._f is not None:
+            self._f.close()
+            self._f = None
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, frozenset | set | tuple):
+        return list(o)
+    return str(o)
+
+
+def make_recognizer(
+    library: PlanLibrary, type_: str = "particle", *, seed: int | None = 0, **settings: Any
+) -> GoalRecognizer:
+    """A goal recognizer by type: ``particle`` (Massardi particle filter) or ``exact``."""
+    try:
+        if type_ == "particle":
+            from parc.recognition.particle import ParticleFilterRecognizer
+
+            return ParticleFilterRecognizer(library, seed=seed, **settings)
+        if type_ == "exact":
+            from parc.recognition.exact import ExactRecognizer
+
+            return ExactRecognizer(library, **settings)
+    except TypeError as err:
+        msg = f"recognizer {type_!r}: bad settings {sorted(settings)} ({err})"
+        raise ConfigError(msg) from err
+    except ValueError as err:
+        if isinstance(err, ParcError):
+            raise
+        msg = f"recognizer {type_!r}: {err}"
+        raise ConfigError(msg) from err
+    msg = f"recognizer.type: expected 'particle' or 'exact', found {type_!r}"
+    raise ConfigError(msg)
+
+
+def make_sink(cfg: SinkConfig) -> Sink:
+    """A sink from its configuration: ``video`` (annotated video), ``jsonl`` (event log), or any kind the I/O
+    package's registry provides (``rerun``, ``ros2``, …)."""
+    settings = dict(cfg.settings)
+    try:
+        from parc.sinks.registry import create_sink
+    except ImportError:  # the I/O package is not installed: video and a minimal event log only
+        if cfg.type == "video":
+            from parc.sinks.video import VideoSink
+
+            if cfg.path is None:
+                msg = "sinks: a 'video' sink needs a path (e.g. parc-out/run/annotated.mp4)"
+                raise ConfigError(msg) from None
+            return VideoSink(cfg.path, **settings)
+        if cfg.type == "jsonl":
+            if cfg.path is None:
+                msg = "sinks: a 'jsonl' sink needs a path (e.g. parc-out/run/events.jsonl)"
+                raise ConfigError(msg) from None
+            return EventLog(cfg.path, **settings)
+        msg = f"sinks: unknown sink type {cfg.type!r}; expected 'video' or 'jsonl'"
+        raise ConfigError(msg) from None
+    return create_sink(cfg.type, cfg.path, **settings)
+
+
+class Pipeline:
+    """PARC end to end (see the module docstring).
+
+    ``detector``: anything with ``detect(frame) -> Detections`` (see :mod:`parc.perception.detectors`);
+    ``activity``: a :class:`~parc.perception.activity.ActivityRecognizer`; ``recognizer``: a
+    :class:`~parc.recognition.base.GoalRecognizer` (None: activities only); ``sinks``: receive every result;
+    ``feedback``: feed the recognizer's next actions back to activity fusion (Eq. 2).
+    """
+
+    def __init__(
+        self,
+        detector: Any,
+        activity: Any,
+        recognizer: GoalRecognizer | None = None,
+        *,
+        sinks: Sequence[Sink] = (),
+        feedback: bool = True,
+        reset_on_sequence: bool = True,
+        library: PlanLibrary | None = None,
+    ) -> None:
+        from parc.perception.depth import DepthFeatures
+
+        self.detector = detector
+        self.activity = activity
+        # depth runs as its own stage (timed apart); the activity stage then uses the boxes' depth
+        self.depth: DepthFeatures | None = activity.depth
+        self._activity_has_depth = activity.depth is not None
+        activity.depth = None
+        self.recognizer = recognizer
+        self.sinks: list[Sink] = list(sinks)
+        self.feedback = feedback
+        self.reset_on_sequence = reset_on_sequence
+        self.library = library
+        self.stats = PipelineStats()
+        self.observations: list[Observation] = []
+        self.sequences: list[SequenceSummary] = []
+        self._beliefs: list[GoalBelief] = []
+        self._belief: GoalBelief | None = None
+        self._last_result: FrameResult | None = None
+        self._seq_frames = 0
+        self._closed = False
+        self.reset()
+
+    # -- construction -----------------------------------------------------------------------------
+    @classmethod
+    def from_config(
+        cls,
+        config: PipelineConfig,
+        *,
+        library: PlanLibrary | None = None,
+        source: Any = None,
+        sinks: Sequence[Sink] = (),
+    ) -> Pipeline:
+        """Build every stage from a :class:`~parc.config.PipelineConfig`.
+
+        With a simulated ``source`` and the ``marker`` detector without settings, the detector gets the
+        simulator's colours (:meth:`parc.sources.sim.SimSource.detector_settings`).
+        """
+        from parc.perception.activity import ActivityRecognizer
+        from parc.perception.detectors.base import create_detector
+        from parc.perception.mapping import ActionMapping
+        from parc.plan.io import load_library
+
+        lib = library if library is not None else load_library(config.library)
+        det_settings = dict(config.detector.settings)
+        if config.detector.name == "marker" and not det_settings and hasattr(source, "detector_settings"):
+            det_settings = source.detector_settings()
+        detector = create_detector(config.detector.name, **det_settings)
+        mapping = ActionMapping.from_dict(config.mapping) if config.mapping else ActionMapping()
+        mapping.check(lib, classes=detector.class_names)
+        depth: Any = False if config.depth is False else (config.depth if isinstance(config.depth, dict) else None)
+        activity = ActivityRecognizer(
+            mapping,
+            depth=depth,
+            affordance=config.affordance or None,
+            segmenter=config.segmenter or None,
+            fusion=config.fusion if config.fusion is not True else 0.2,
+            symbols=lib.terminals,
+        )
+        rec = make_recognizer(lib, config.recognizer.type, seed=config.recognizer.seed, **config.recognizer.settings)
+        all_sinks = [make_sink(s) for s in config.sinks] + list(sinks)
+        return cls(
+            detector,
+            activity,
+            rec,
+            sinks=all_sinks,
+            feedback=config.fusion is not False,
+            reset_on_sequence=config.reset_on_sequence,
+            library=lib,
+        )
+
+    @classmethod
+    def for_simulator(
+        cls,
+        source: Any,
+        *,
+        config: PipelineConfig | None = None,
+        sinks: Sequence[Sink] = (),
+    ) -> Pipeline:
+        """The default pipeline for a :class:`~parc.sources.sim.SimSource` (marker detector with its colours)."""
+        cfg = config or PipelineConfig(library=source.library.name if source.library is not None else "teadomain")
+        return cls.from_config(cfg, library=source.library, source=source, sinks=sinks)
+
+    # -- state ------------------------------------------------------------------------------------
+    @property
+    def belief(self) -> GoalBelief | None:
+        """The latest goal belief (the prior before any observation)."""
+        return self._belief
+
+    def reset(self) -> None:
+        """Start afresh: forget segments, observations and the goal belief (sinks stay open)."""
+        self.activity.reset()
+        self.observations = []
+        self._beliefs = []
+        if self.recognizer is not None:
+            self.recognizer.reset()
+            self._belief = self.recognizer.belief
+            if self.feedback:
+                self.activity.set_predictions(self._belief.next_actions)
+        else:
+            self._belief = None
+
+    def _observe(self, obs: Observation) -> GoalBelief | None:
+        self.observations.append(obs)
+        self.stats.observations += 1
+        if self.recognizer is None:
+            return None
+        belief = self.recognizer.observe(obs.symbol, time_ns=obs.t_end_ns)
+        self._belief = belief
+        self._beliefs.append(belief)
+        if self.feedback:
+            self.activity.set_predictions(belief.next_actions)
+        return belief
+
+    # -- push -------------------------------------------------------------------------------------
+    def update(self, frame: Frame, *, source_ms: float | None = None) -> FrameResult:
+        """Process one frame; returns its :class:`FrameResult` (also handed to every sink)."""
+        if self._closed:
+            msg = "Pipeline.update: the pipeline was closed"
+            raise SinkError(msg)
+        t0 = time.perf_counter()
+        timings: dict[str, float] = {}
+        if source_ms is not None:
+            timings["source"] = source_ms
+        extras: dict[str, Any] = {}
+        if self.reset_on_sequence and frame.meta.get("sequence_start") and self._last_result is not None:
+            self._end_sequence()
+            self.reset()
+        # detection
+        t = time.perf_counter()
+        try:
+            dets = self.detector.detect(frame)
+        except ParcError as err:
+            extras["error"] = f"detector: {err}"
+            dets = Detections.empty(getattr(self.detector, "class_names", ()))
+        timings["detect"] = (time.perf_counter() - t) * 1000.0
+        # depth (Algorithm 1)
+        t = time.perf_counter()
+        dres = None
+        flags: set[str] = set()
+        if self.depth is not None and frame.depth is not None and len(dets):
+            try:
+                dres = self.depth(frame, dets)
+                dets = dets.with_depth(dres.depth)
+            except Exception:  # degrade to colour-only on this frame, never die on one bad frame
+                flags.add("depth_error")
+                dres = None
+        elif frame.depth is None:
+            flags.add("no_depth")
+        timings["depth"] = (time.perf_counter() - t) * 1000.0
+        # affordances, segmentation, fusion
+        t = time.perf_counter()
+        up = self.activity.update(frame, dets)
+        timings["activity"] = (time.perf_counter() - t) * 1000.0
+        flags |= set(up.flags) - {"no_depth"}
+        # goal recognition
+        t = time.perf_counter()
+        belief = self._belief
+        if up.observation is not None:
+            belief = self._observe(up.observation)
+        timings["recognize"] = (time.perf_counter() - t) * 1000.0
+        extras["evidence"] = dict(up.evidence)
+        extras["candidates"] = dict(up.candidates)
+        if dres is not None:
+            extras["depth"] = dres
+        if flags:
+            extras["flags"] = sorted(flags)
+        gt = frame.meta.get("ground_truth")
+        result = FrameResult(
+            frame=frame,
+            detections=up.detections,
+            affordances=up.affordances,
+            activity=up.observation,
+            belief=belief,
+            timings_ms=timings,
+            ground_truth=gt if isinstance(gt, dict) else None,
+            extras=extras,
+        )
+        t = time.perf_counter()
+        self._write(result)
+        timings["sinks"] = (time.perf_counter() - t) * 1000.0
+        timings["total"] = (time.perf_counter() - t0) * 1000.0
+        self.stats.add(timings)
+        self._last_result = result
+        self._seq_frames += 1
+        return result
+
+    def _end_sequence(self) -> FrameResult | None:
+        """Close the open segment, record the sequence's summary; returns the extra final result, if any."""
+        last = self._last_result
+        if last is None:
+            return None
+        obs = self.activity.flush()
+        final: FrameResult | None = None
+        if obs is not None:
+            belief = self._observe(obs)
+            final = replace(last, activity=obs, belief=belief, extras={**last.extras, "final": True})
+            self._write(final)
+        gt = last.ground_truth or {}
+        self.sequences.append(
+            SequenceSummary(
+                sequence=last.frame.meta.get("sequence"),
+                true_goal=gt.get("goal"),
+                observations=tuple(self.observations),
+                belief=self._belief,
+                beliefs=tuple(self._beliefs),
+                frames=self._seq_frames,
+            )
+        )
+        self._last_result = None
+        self._seq_frames = 0
+        return final
+
+    def finish(self) -> FrameResult | None:
+        """End of stream: emit the activity of a segment still open (returned as a final
+        :class:`FrameResult` with ``extras["final"] = True``, also written to the sinks) and record the
+        sequence's :class:`SequenceSummary` in :attr:`sequences`."""
+        return self._end_sequence()
+
+    def _write(self, result: FrameResult) -> None:
+        for s in self.sinks:
+            s.write(result)
+
+    # -- pull -------------------------------------------------------------------------------------
+    def run(
+        self,
+        source: Iterable[Frame],
+        *,
+        max_frames: int | None = None,
+        on_result: Callable[[FrameResult], None] | None = None,
+    ) -> Iterator[FrameResult]:
+        """Iterate over ``source`` (entered as a context manager when it is one), yielding every result.
+
+        At the end of the stream the open segment is flushed: its activity is attached, with the final
+        belief, to a copy of the last result, yielded once more with ``extras["final"] = True``.
+        """
+        enter = getattr(source, "__enter__", None)
+        ctx = source.__enter__() if enter is not None else source  # type: ignore[attr-defined]
+        last: FrameResult | None = None
+        try:
+            it = iter(ctx)
+            n = 0
+            while max_frames is None or n < max_frames:
+                t = time.perf_counter()
+                try:
+                    frame = next(it)
+                except StopIteration:
+                    break
+                src_ms = (time.perf_counter() - t) * 1000.0
+                last = self.update(frame, source_ms=src_ms)
+                n += 1
+                if on_result is not None:
+                    on_result(last)
+                yield last
+        finally:
+            exit_ = getattr(ctx, "__exit__", None)
+            if exit_ is not None:
+                exit_(None, None, None)
+        final = self.finish()
+        if final is not None:
+            if on_result is not None:
+                on_result(final)
+            yield final
+
+    def process(self, source: Iterable[Frame], **kw: Any) -> list[FrameResult]:
+        """:meth:`run` to the end, returning the list of results."""
+        return list(self.run(source, **kw))
+
+    def close(self) -> None:
+        """Close every sink (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        errors = []
+        for s in self.sinks:
+            try:
+                s.close()
+            except ParcError as err:
+                errors.append(str(err))
+        if errors:
+            raise SinkError("; ".join(errors))
+
+    def __enter__(self) -> Pipeline:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
