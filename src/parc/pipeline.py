@@ -103,9 +103,9 @@ class SequenceSummary:
 
     @property
     def correct(self) -> bool | None:
-        if self.true_goal is None or self.belief is None:
+        if self.true_goal is None or self.belief is None or self.true_goal not in self.belief.goals:
             return None
-        return self.belief.top_goal == self.true_goal
+        return self.belief.rank_of_pessimistic(self.true_goal) == 1  # ranked first, not tied
 
 
 class EventLog:
@@ -281,7 +281,8 @@ class Pipeline:
         """Build every stage from a :class:`~parc.config.PipelineConfig`.
 
         With a simulated ``source`` and the ``marker`` detector without settings, the detector gets the
-        simulator's colours (:meth:`parc.sources.sim.SimSource.detector_settings`).
+        simulator's colours (:meth:`parc.sources.sim.SimSource.detector_settings`); the marker setting
+        ``palette: sim`` asks for them explicitly (recordings written by ``parc sim``).
         """
         from parc.perception.activity import ActivityRecognizer
         from parc.perception.detectors.base import create_detector
@@ -290,8 +291,14 @@ class Pipeline:
 
         lib = library if library is not None else load_library(config.library)
         det_settings = dict(config.detector.settings)
-        if config.detector.name == "marker" and not det_settings and hasattr(source, "detector_settings"):
-            det_settings = source.detector_settings()
+        if config.detector.name == "marker":
+            if not det_settings and hasattr(source, "detector_settings"):
+                det_settings = source.detector_settings()
+            elif det_settings.get("palette") == "sim":  # the simulator's colours for this library's objects
+                from parc.sources.sim import marker_classes_for
+
+                rest = {k: v for k, v in det_settings.items() if k != "palette"}
+                det_settings = {"classes": marker_classes_for(lib), **rest}
         detector = create_detector(config.detector.name, **det_settings)
         mapping = ActionMapping.from_dict(config.mapping) if config.mapping else ActionMapping()
         mapping.check(lib, classes=detector.class_names)

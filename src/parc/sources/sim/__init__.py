@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from parc.sources.sim.scene import DEFAULT_SUBJECTS, HAND_CLASS, Camera, SceneObject, Subject, objects_for_library
 from parc.sources.sim.script import Episode
-from parc.sources.sim.source import SimConfig, SimSequence, SimSource
+from parc.sources.sim.source import SimConfig, SimSequence, SimSource, marker_classes_for
 
 __all__ = [
     "DEFAULT_SUBJECTS",
@@ -27,5 +27,6 @@ __all__ = [
     "SimSequence",
     "SimSource",
     "Subject",
+    "marker_classes_for",
     "objects_for_library",
 ]

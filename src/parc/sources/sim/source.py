@@ -29,7 +29,7 @@ from parc.sources.sim.scene import (
 )
 from parc.sources.sim.script import Episode, Script, build_script
 
-__all__ = ["SimConfig", "SimSequence", "SimSource"]
+__all__ = ["SimConfig", "SimSequence", "SimSource", "marker_classes_for"]
 
 StepT = tuple[str | None, str, str | None]
 
@@ -349,13 +349,7 @@ class SimSource:
     # -- what perception needs to know --------------------------------------------------------------
     def marker_classes(self, *, hue_tolerance: int = 6) -> list[dict[str, Any]]:
         """Marker detector classes matching the rendered colours (``create_detector("marker", classes=...)``)."""
-        out: list[dict[str, Any]] = []
-        for o in self.objects:
-            lo, hi = (o.hue - hue_tolerance) % 180, (o.hue + hue_tolerance) % 180
-            out.append({"name": o.name, "hsv_low": [lo, 150, 60], "hsv_high": [hi, 255, 255], "min_area": 150})
-        lo, hi = HAND_HUE - 9, HAND_HUE + 9
-        out.append({"name": HAND_CLASS, "hsv_low": [lo, 110, 90], "hsv_high": [hi, 255, 255], "min_area": 300})
-        return out
+        return _marker_classes(self.objects, hue_tolerance)
 
     def detector_settings(self) -> dict[str, Any]:
         """Settings of the ``marker`` detector for this scene."""
@@ -450,6 +444,21 @@ class SimSource:
     def __iter__(self) -> Iterator[Frame]:
         for seq in self.sequences:
             yield from self.frames(seq)
+
+
+def _marker_classes(objects: Sequence[SceneObject], hue_tolerance: int = 6) -> list[dict[str, Any]]:
+    out: list[dict[str, Any]] = []
+    for o in objects:
+        lo, hi = (o.hue - hue_tolerance) % 180, (o.hue + hue_tolerance) % 180
+        out.append({"name": o.name, "hsv_low": [lo, 150, 60], "hsv_high": [hi, 255, 255], "min_area": 150})
+    lo, hi = HAND_HUE - 9, HAND_HUE + 9
+    out.append({"name": HAND_CLASS, "hsv_low": [lo, 110, 90], "hsv_high": [hi, 255, 255], "min_area": 300})
+    return out
+
+
+def marker_classes_for(library: PlanLibrary | Sequence[str], *, hue_tolerance: int = 6) -> list[dict[str, Any]]:
+    """The marker classes of the simulator's colours for a library's objects (and the hand)."""
+    return _marker_classes(objects_for_library(library), hue_tolerance)
 
 
 def _config_dict(cfg: SimConfig) -> dict[str, Any]:
