@@ -77,7 +77,7 @@ def test_config_errors_name_file_line_and_field(tmp_path: Path) -> None:
     p.write_text("library: [unclosed\n")
     with pytest.raises(ConfigError, match=r"bad\.yaml:\d+: invalid YAML"):
         load_config(p)
-    with pytest.raises(ConfigError, match="recognizer.type"):
+    with pytest.raises(ConfigError, match=r"recognizer\.type"):
         loads_config("recognizer: {type: magic}")
 
 
