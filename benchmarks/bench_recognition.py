@@ -1,0 +1,236 @@
+"""Goal recognition benchmark: time per observation, memory, and accuracy next to it.
+
+    python benchmarks/bench_recognition.py                      # the figures of docs/benchmarks.md
+    python benchmarks/bench_recognition.py --trials 50 --long 5000   # a quick look
+
+For each library (default: ``exp2``, the authors' experiment-2 file in its 5-action form, and the
+``paper-exp2`` generator preset) and each noise setting (``clean``; ``paper`` = 30 % mislabeled, 5 %
+missing, 5 % extraneous), it samples ``--trials`` scenarios with a fixed seed
+(:func:`parc.synth.scenarios.sample_scenarios`) and runs the exact recognizer and the particle filter at
+1,000 and 10,000 particles on the same scenarios, reporting:
+
+- time per observation (median and 95th percentile of every ``observe`` call; the recognizers are
+  built once per library and noise, so the particle filter's lazily compiled tables warm up during the
+  first scenarios) and the construction time;
+- final top-1 accuracy (top goal after the last observation = true goal; ties broken towards the goal
+  listed first, as ``GoalBelief.top_goal``), per-step top-1 (mean over every observation of every
+  scenario), "true goal ranked first at least once" by step 3, 6 and by the end (how the authors scored
+  their 70 %), and the next-action top-3 hit rate (the true action behind the next observation is among
+  the three predicted next actions);
+- peak traced memory (``tracemalloc``) of building a recognizer and running 30 scenarios;
+- memory flatness: resident memory (``/proc/self/statm``) along a stream of ``--long`` observations
+  (scenarios concatenated, recognizers in ``sequential_goals`` mode, never reset).
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import platform
+import statistics
+import sys
+import time
+import tracemalloc
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from parc.plan.io import load_library
+from parc.plan.library import PlanLibrary
+from parc.plan.noise import NoiseModel
+from parc.recognition import ExactRecognizer, GoalRecognizer, ParticleFilterRecognizer
+from parc.synth.scenarios import Scenario, sample_scenarios
+
+NOISE = {"clean": NoiseModel(), "paper": NoiseModel(mislabeled=0.3, missing=0.05, extraneous=0.05)}
+
+
+def make(kind: str, lib: PlanLibrary, seed: int, *, sequential: bool = False) -> GoalRecognizer:
+    if kind == "exact":
+        return ExactRecognizer(lib, sequential_goals=sequential)
+    return ParticleFilterRecognizer(lib, n_particles=int(kind.split(":")[1]), seed=seed, sequential_goals=sequential)
+
+
+def next_truths(s: Scenario) -> list[str | None]:
+    """For each observation, the true action behind the *next* observation (None after the last)."""
+    behind: list[str | None] = []
+    steps = s.steps
+    for k, st in enumerate(steps):
+        if st.observed is None:
+            continue
+        if st.noise == "extraneous":  # the pending action: the next step that performs one
+            nxt = next((x.action for x in steps[k + 1 :] if x.action is not None), None)
+            behind.append(nxt)
+        else:
+            behind.append(st.action)
+    return [*behind[1:], None]
+
+
+def run_accuracy(kind: str, lib: PlanLibrary, scenarios: list[Scenario], seed: int) -> dict[str, Any]:
+    t0 = time.perf_counter()
+    rec = make(kind, lib, seed)
+    build_s = time.perf_counter() - t0
+    times: list[float] = []
+    final = per_step = steps = 0
+    first_by = {3: 0, 6: 0, "end": 0}
+    hit = hit_n = 0
+    for s in scenarios:
+        rec.reset()
+        truths = next_truths(s)
+        ever: int | None = None
+        b = rec.belief
+        for t, (o, nxt) in enumerate(zip(s.observed, truths, strict=True), start=1):
+            t1 = time.perf_counter()
+            b = rec.observe(o)
+            times.append(time.perf_counter() - t1)
+            top = b.top_goal == s.goal
+            per_step += top
+            steps += 1
+            if top and ever is None:
+                ever = t
+            if nxt is not None:
+                hit_n += 1
+                hit += any(a == nxt for a, _ in b.next_actions[:3])
+        final += b.top_goal == s.goal
+        for k in (3, 6):
+            first_by[k] += ever is not None and ever <= k
+        first_by["end"] += ever is not None
+    n = len(scenarios)
+    return {
+        "recognizer": kind,
+        "build_s": build_s,
+        "median_ms": 1e3 * statistics.median(times),
+        "p95_ms": 1e3 * float(np.percentile(times, 95)),
+        "final_top1": final / n,
+        "per_step_top1": per_step / max(1, steps),
+        "first_by_3": first_by[3] / n,
+        "first_by_6": first_by[6] / n,
+        "first_ever": first_by["end"] / n,
+        "next3": hit / max(1, hit_n),
+        "n_observations": steps,
+    }
+
+
+def peak_memory(kind: str, lib: PlanLibrary, scenarios: list[Scenario], seed: int) -> float:
+    gc.collect()
+    tracemalloc.start()
+    rec = make(kind, lib, seed)
+    for s in scenarios:
+        rec.reset()
+        for o in s.observed:
+            rec.observe(o)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    del rec
+    return peak / 2**20
+
+
+def rss_mb() -> float:
+    try:
+        pages = int(Path("/proc/self/statm").read_text().split()[1])
+    except (OSError, ValueError, IndexError):
+        return float("nan")
+    import os
+
+    return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def flatness(kind: str, lib: PlanLibrary, n_obs: int, seed: int) -> list[tuple[int, float, float]]:
+    """(observations so far, resident MB, mean ms per observation since the last checkpoint)."""
+    stream: list[str] = []
+    k = 0
+    while len(stream) < n_obs:
+        stream += [o for s in sample_scenarios(lib, 200, seed=seed + k) for o in s.observed]
+        k += 1
+    stream = stream[:n_obs]
+    rec = make(kind, lib, seed, sequential=True)
+    marks = sorted({min(n_obs, m) for m in (1_000, 10_000, 25_000, 50_000, 75_000, n_obs)})
+    out: list[tuple[int, float, float]] = []
+    last, t_last = 0, time.perf_counter()
+    for m in marks:
+        for o in stream[last:m]:
+            rec.observe(o)
+        now = time.perf_counter()
+        gc.collect()
+        out.append((m, rss_mb(), 1e3 * (now - t_last) / max(1, m - last)))
+        last, t_last = m, time.perf_counter()
+    return out
+
+
+def table(rows: list[dict[str, Any]], cols: list[tuple[str, str, Callable[[Any], str]]]) -> str:
+    head = "| " + " | ".join(c[0] for c in cols) + " |"
+    sep = "| " + " | ".join("---" for _ in cols) + " |"
+    body = ["| " + " | ".join(f(r[k]) for _, k, f in cols) + " |" for r in rows]
+    return "\n".join([head, sep, *body])
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--libraries", default="exp2,paper-exp2", help="comma-separated library names or files")
+    ap.add_argument("--recognizers", default="exact,pf:1000,pf:10000")
+    ap.add_argument("--trials", type=int, default=300, help="scenarios per library and noise setting (300)")
+    ap.add_argument("--seed", type=int, default=2026)
+    ap.add_argument("--long", type=int, default=100_000, help="observations of the memory-flatness stream")
+    ap.add_argument("--json", type=Path, help="also write every figure to this JSON file")
+    args = ap.parse_args(argv)
+    kinds = [k.strip() for k in args.recognizers.split(",") if k.strip()]
+    print(f"# bench_recognition  python {platform.python_version()}  numpy {np.__version__}  {platform.machine()}")
+    print(f"# command: {' '.join([Path(sys.argv[0]).as_posix(), *(argv if argv is not None else sys.argv[1:])])}")
+    results: dict[str, Any] = {"args": {k: str(v) for k, v in vars(args).items()}, "libraries": {}}
+    fmt3: Callable[[Any], str] = lambda v: f"{v:.3f}"  # noqa: E731
+    fmt2: Callable[[Any], str] = lambda v: f"{v:.2f}"  # noqa: E731
+    for name in [x.strip() for x in args.libraries.split(",") if x.strip()]:
+        base = load_library(name)
+        res: dict[str, Any] = {}
+        for noise, nm in NOISE.items():
+            lib = base.with_noise(nm)
+            scenarios = sample_scenarios(lib, args.trials, seed=args.seed)
+            rows = [run_accuracy(k, lib, scenarios, args.seed) for k in kinds]
+            for r in rows:
+                r["peak_mb"] = peak_memory(r["recognizer"], lib, scenarios[:30], args.seed)
+            res[noise] = rows
+            mean_len = statistics.mean(len(s.observed) for s in scenarios)
+            print(f"\n## {name}, noise {noise} ({nm.describe()}), {args.trials} scenarios, {mean_len:.1f} obs each")
+            print(
+                table(
+                    rows,
+                    [
+                        ("recognizer", "recognizer", str),
+                        ("median ms/obs", "median_ms", fmt3),
+                        ("p95 ms/obs", "p95_ms", fmt3),
+                        ("build s", "build_s", fmt2),
+                        ("peak MB", "peak_mb", fmt2),
+                        ("final top-1", "final_top1", fmt3),
+                        ("per-step top-1", "per_step_top1", fmt3),
+                        ("first by 3", "first_by_3", fmt3),
+                        ("first by 6", "first_by_6", fmt3),
+                        ("first ever", "first_ever", fmt3),
+                        ("next-action top-3", "next3", fmt3),
+                    ],
+                )
+            )
+            sys.stdout.flush()
+        if args.long > 0:
+            lib = base  # the library's own noise (both examples carry the paper's)
+            flat: dict[str, Any] = {}
+            print(f"\n## {name}: memory along {args.long} observations (sequential goals, never reset)")
+            print("| recognizer | observations | resident MB | ms/obs since last |\n| --- | --- | --- | --- |")
+            for k in ("exact", "pf:1000"):
+                if k not in kinds:
+                    continue
+                pts = flatness(k, lib, args.long, args.seed)
+                flat[k] = pts
+                for m, mb, ms in pts:
+                    print(f"| {k} | {m} | {mb:.1f} | {ms:.3f} |")
+                sys.stdout.flush()
+            res["flatness"] = flat
+        results["libraries"][name] = res
+    if args.json:
+        args.json.write_text(json.dumps(results, indent=1), encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
