@@ -37,10 +37,11 @@ Unknown symbols (not terminals of the library) are uninformative: the belief is 
 ``unknown_symbol``, with one :class:`~parc.recognition.compiled.RecognitionWarning` per symbol.
 
 Anytime
-    With ``budget_ms``, ``n_particles`` is the maximum population. After every observation the filter
-    measures the wall time of that step and sets the population for the next one to
-    ``clamp(N · 0.8 · budget / elapsed, min_particles, n_particles)`` (at most doubling per step); the
-    population is resized during the refill (step 2). The counts used are in ``belief.info``. Timing
+    With ``budget_ms``, ``n_particles`` is the maximum population and the filter starts with
+    ``min(n_particles, 1000)``. After every observation it measures the wall time of that step and sets
+    the population for the next one to ``clamp(N · 0.8 · budget / elapsed, min_particles, n_particles)``
+    (at most doubling per step); the population is resized during the refill (step 2), and the adapted
+    size is kept across :meth:`reset`. The counts used are in ``belief.info``. Timing
     makes such runs non-reproducible; without ``budget_ms`` a seeded run is reproducible exactly.
 
 >>> from parc.plan.library import PlanLibrary, Rule
@@ -124,6 +125,9 @@ class ParticleFilterRecognizer:
         self._cm = CompiledModel(execution, max_states=max_cached_states)
         self._unknown: set[str] = set()
         self._rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        # with a budget, start from a modest population and let the measured step time adapt it; the
+        # adapted size survives reset() (it is a property of the machine, not of the observed person)
+        self._n_target = n_particles if budget_ms is None else min(n_particles, max(self.min_particles, 1000))
         self.reset()
 
     # -- public API -----------------------------------------------------------------------------
@@ -131,7 +135,7 @@ class ParticleFilterRecognizer:
         if not isinstance(self._seed, np.random.Generator):
             self._rng = np.random.default_rng(self._seed)
         cm = self._cm
-        n = self.n_particles
+        n = self._n_target
         ids, p = cm.initial()
         # stratified start: floor(N·prior) particles per goal, the remainder drawn from the priors
         base = np.floor(n * p).astype(np.int64)
@@ -139,7 +143,6 @@ class ParticleFilterRecognizer:
         if rest > 0:
             base += self._rng.multinomial(rest, p / p.sum())
         self._pop: IntArray = np.repeat(ids, base)
-        self._n_target = n
         self._n = 0
         self._drawn = cm.advance(self._pop, self._rng)
         self._belief = self._make(None, frozenset(), {"survivors": n})
