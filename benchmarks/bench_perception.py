@@ -209,7 +209,9 @@ def fusion_check(trials: int, seed: int) -> list[tuple[float, float, float]]:
     return out
 
 
-def sim_check(n: int, seed: int, segmenter: dict[str, Any] | None = None) -> dict[str, float]:
+def sim_check(
+    n: int, seed: int, segmenter: dict[str, Any] | None = None, sim_settings: dict[str, Any] | None = None
+) -> dict[str, float]:
     from parc.sources.sim import SimSource
 
     def lev(a: list[str], b: list[str]) -> int:
@@ -222,7 +224,7 @@ def sim_check(n: int, seed: int, segmenter: dict[str, Any] | None = None) -> dic
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        src = SimSource("teadomain", n, seed=seed)
+        src = SimSource("teadomain", n, seed=seed, **(sim_settings or {}))
     det = create_detector("marker", **src.detector_settings())
     mapping = ActionMapping(actions=src.action_map(), default=None)
     rec = ActivityRecognizer(mapping, symbols=src.terminals, segmenter=segmenter)
@@ -252,12 +254,17 @@ def sim_check(n: int, seed: int, segmenter: dict[str, Any] | None = None) -> dic
     return {"sequences": float(n), "activities": float(tot), "edit_rate": errs / max(tot, 1), "exact": exact / n}
 
 
+def _kv(text: str) -> dict[str, Any]:
+    return {k: float(v) if "." in v else int(v) for k, v in (kv.split("=") for kv in text.split(",") if kv)}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--frames", type=int, default=200, help="timed frames per stage (default 200)")
     ap.add_argument("--sim", type=int, default=0, help="also run activity recognition on N simulated executions")
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--segmenter", default="", help="segmenter settings for --sim, e.g. min_frames=3,release_frames=5")
+    ap.add_argument("--sim-settings", default="", help="SimSource settings for --sim, e.g. egomotion=0.5,speed=1.5")
     ap.add_argument("--only-sim", action="store_true", help="skip the timings")
     args = ap.parse_args()
     import cv2
@@ -265,11 +272,12 @@ def main() -> None:
     print(
         f"machine: {os.cpu_count()} CPUs, {_total_ram() / 2**30:.1f} GiB RAM; OpenCV {cv2.__version__} ({cv2.getNumThreads()} threads)"
     )
-    seg = {k: float(v) if "." in v else int(v) for k, v in (kv.split("=") for kv in args.segmenter.split(",") if kv)}
+    seg = _kv(args.segmenter)
+    sim_settings = _kv(args.sim_settings)
     if args.only_sim:
-        res = sim_check(args.sim, args.seed, seg)
+        res = sim_check(args.sim, args.seed, seg, sim_settings)
         print(
-            f"simulator ({args.sim} executions, seed {args.seed}, segmenter {seg}): edit rate {res['edit_rate']:.3f}, exact {res['exact']:.2f}"
+            f"simulator ({args.sim} executions, seed {args.seed}, segmenter {seg}, sim {sim_settings}): edit rate {res['edit_rate']:.3f}, exact {res['exact']:.2f}"
         )
         return
     rows = [
@@ -295,7 +303,7 @@ def main() -> None:
         print(f"  λ={lam:.1f}  accuracy {acc:.3f}  overrides {over:.4f}")
     if args.sim:
         t = time.perf_counter()
-        res = sim_check(args.sim, args.seed, seg)
+        res = sim_check(args.sim, args.seed, seg, sim_settings)
         print()
         print(
             f"simulator ({args.sim} teadomain executions, seed {args.seed}): {int(res['activities'])} activities, "
