@@ -232,6 +232,9 @@ class Pipeline:
     ``activity``: a :class:`~parc.perception.activity.ActivityRecognizer`; ``recognizer``: a
     :class:`~parc.recognition.base.GoalRecognizer` (None: activities only); ``sinks``: receive every result;
     ``feedback``: feed the recognizer's next actions back to activity fusion (Eq. 2).
+
+    The pipeline runs Algorithm 1 as its own (timed) stage: it takes over ``activity.depth`` and sets it to
+    None on the activity recognizer it was given.
     """
 
     def __init__(

@@ -84,6 +84,9 @@ def run_demo(
     # the configuration as a user would rerun it (marker colours of the simulator made explicit)
     save_config(replace(cfg, detector=replace(cfg.detector, settings=src.detector_settings())), out / "pipeline.yaml")
     view = LiveView(live=not headless and stream.isatty(), progress=False, total=src.length, stream=stream)
+    if not view.live:
+        goals = ", ".join(s.goal for s in src.sequences)
+        print(f"parc demo: {n} simulated execution(s) of {library!r} ({goals}), {src.length} frames …", file=stream)
     t0 = time.perf_counter()
     last = None
     seq_label = ""
