@@ -32,6 +32,7 @@ break ties but never override strong evidence. ``fusion=False`` turns it off (ab
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Collection, Iterable, Mapping
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -150,6 +151,7 @@ class _ActionState:
     latched: bool = False
     run_start: tuple[int, int] | None = None  # (t_ns, frame) where the raw probability first reached `exit`
     last_active: tuple[int, int] | None = None  # last (t_ns, frame) with raw probability ≥ exit
+    recent: deque[tuple[int, float]] = field(default_factory=deque)  # (frame, p) of the last frames
 
 
 @dataclass
@@ -253,7 +255,9 @@ class ActivitySegmenter:
             self._missing = 0
         for a in probabilities:
             if a not in self._states:
-                self._states[a] = _ActionState()
+                self._states[a] = _ActionState(
+                    recent=deque(maxlen=2 * cfg.min_frames + cfg.merge_frames + cfg.hold_missing)
+                )
         newly_on: list[str] = []
         drop: list[str] = []
         for a, st in self._states.items():
@@ -261,6 +265,7 @@ class ActivitySegmenter:
             if not math.isfinite(p):
                 p = 0.0
             st.evidence = (1.0 - cfg.alpha) * st.evidence + cfg.alpha * p
+            st.recent.append((int(frame), p))
             if p >= cfg.exit:
                 if st.run_start is None:
                     st.run_start = now
@@ -280,6 +285,7 @@ class ActivitySegmenter:
             if not st.on and st.evidence < 1e-3 and p == 0.0 and st.run_start is None:
                 drop.append(a)
         out: Observation | None = None
+        fresh = False
         if newly_on:
             seg = self._segment
             if seg is not None and frame - seg.on_frame > cfg.merge_frames and not set(newly_on) <= seg.members:
@@ -289,19 +295,17 @@ class ActivitySegmenter:
                 starts = [self._states[a].run_start or now for a in newly_on]
                 seg = _Segment(start=min(starts), on_frame=frame)
                 self._segment = seg
-                for a in newly_on:
-                    st = self._states[a]
-                    if st.run_start is not None:
-                        seg.first[a] = st.run_start
+                seg.members.update(newly_on)
+                self._seed(seg)  # the evidence since the segment's first affordance, this frame included
                 if cfg.emit == "onset":
-                    seg.members.update(newly_on)
-                    self._accumulate(seg, probabilities, now)
                     seg.emitted = True
                     return self._emit(seg, now)  # the previous segment was emitted at its onset
+                fresh = True
             seg.members.update(newly_on)
         seg = self._segment
         if seg is not None:
-            self._accumulate(seg, probabilities, now)
+            if not fresh:
+                self._accumulate(seg, probabilities, now)
             if not any(self._states[a].on for a in seg.members if a in self._states):
                 closed = self._close(now)
                 out = closed if out is None else out
@@ -309,6 +313,25 @@ class ActivitySegmenter:
             if not (self._segment is not None and a in self._segment.sums):
                 del self._states[a]
         return out
+
+    def _seed(self, seg: _Segment) -> None:
+        """A new segment starts with the evidence of the frames since its first affordance (Eq. 2's Σ)."""
+        first_frame = seg.start[1]
+        for a, st in self._states.items():
+            if st.latched and a not in seg.members:
+                continue
+            total = 0.0
+            for f, p in st.recent:
+                if f >= first_frame and p > 0:
+                    total += p
+            if total > 0:
+                seg.sums[a] = total
+                seg.peak[a] = st.evidence
+                if st.run_start is not None:
+                    seg.first[a] = st.run_start if st.run_start[1] >= first_frame else seg.start
+                if st.last_active is not None and st.last_active[1] >= first_frame:
+                    seg.last[a] = st.last_active
+        seg.n_frames = 1
 
     def _accumulate(self, seg: _Segment, probabilities: Mapping[str, float], now: tuple[int, int]) -> None:
         seg.n_frames += 1
