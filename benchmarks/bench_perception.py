@@ -2,8 +2,8 @@
 
 Stages timed one at a time, back to back, after a warm-up:
 - ``darknet``: Yolo-Fastest-1.1-XL (shared data) at 320×320 with OpenCV DNN on the TUM colour frame;
-- ``marker``: the HSV marker detector (OpenCV path and pure-numpy path) on a simulated tabletop frame
-  (falls back to a synthetic frame when the simulator is not available);
+- ``marker``: the HSV marker detector (OpenCV path and pure-numpy path) on a simulated teadomain tabletop
+  frame with 11 marker classes (falls back to a synthetic frame when the simulator is not available);
 - ``activity``: depth (Alg. 1) + affordances (Eq. 1) + segmentation + fusion (Eq. 2) with 10 detections
   (2 hands, 8 objects) on the TUM depth frame — what ``ActivityRecognizer.update`` costs per frame.
 
@@ -100,9 +100,8 @@ def sim_frame() -> tuple[Frame, dict[str, Any]]:
 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            src = SimSource(plans=[["Hold(mug)", "Hold(milk)", "Hold(teabag)"]], goals=["Snack"], seed=0)
-            it = iter(src)
-            frame = next(f for k, f in enumerate(it) if k == 60)  # the hand is on its way to the mug
+            src = SimSource("teadomain", 1, seed=3)  # 10 object colours + the glove: 11 marker classes
+            frame = next(f for k, f in enumerate(src) if k == 120)  # mid-plan: the hand and all objects in view
         return frame, src.detector_settings()
     except Exception:  # pragma: no cover - simulator not there
         img = np.full((480, 640, 3), 200, np.uint8)
