@@ -58,7 +58,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "command", None) or not hasattr(args, "func"):
         parser.print_help()
         return EXIT_BAD_INPUT
-    warnings.showwarning = _show_warning  # type: ignore[assignment]
+    with warnings.catch_warnings():  # restores the caller's warning state afterwards
+        warnings.simplefilter("default")
+        warnings.showwarning = _show_warning  # type: ignore[assignment]
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     try:
         return int(args.func(args) or 0)
     except ParcError as err:

@@ -242,7 +242,11 @@ class ExecutionModel:
         for a in lib.terminals:
             s = nm.spec(a)
             conf = tuple((self._term_index[b], p) for b, p in nm.confusion_for(a, lib.terminals).items())
-            rows.append((s.correct, s.mislabeled, s.missing, s.extraneous, conf))
+            if conf or s.mislabeled == 0:
+                rows.append((s.correct, s.mislabeled, s.missing, s.extraneous, conf))
+            else:  # nothing to confuse ``a`` with: the other kinds keep their relative rates (as the sampler)
+                k = 1.0 / (1.0 - s.mislabeled) if s.mislabeled < 1 else 0.0
+                rows.append((s.correct * k, 0.0, s.missing * k, s.extraneous * k, conf))
         self._extraneous = tuple((self._term_index[b], p) for b, p in nm.extraneous_for(lib.terminals).items())
         return rows
 
