@@ -171,6 +171,8 @@ class VideoSink:
             self._last_activity = result.activity.symbol
         if result.frame.meta.get("sequence_start"):
             self._last_activity = None
+        if result.extras.get("final"):  # an activity flushed at the end of a sequence: its frame was written
+            return
         self._count += 1
         if (self._count - 1) % self.every:
             return
