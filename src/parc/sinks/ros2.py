@@ -15,7 +15,7 @@ topic                  type                         when
 ``/parc/activity``     ``parc_msgs/msg/Activity``   every activity sent to goal recognition
 ====================== ============================ =====================================================
 
-The ``.msg`` definitions ship in ``parc/sinks/msg`` and as a buildable ROS 2 package
+The ``.msg`` definitions ship as a buildable ROS 2 package
 (:func:`export_msgs_package`). :class:`Ros2ImageSource` subscribes to ``sensor_msgs/msg/Image`` colour and
 depth topics (best effort, which matches both reliable and best-effort camera drivers) and
 ``CameraInfo``, pairing colour and depth by header stamp. :class:`Ros2ImagePublisher` publishes frames the
@@ -60,7 +60,7 @@ __all__ = [
     "loopback_config",
 ]
 
-MSG_DIR = Path(__file__).with_name("msg")
+MSG_DIR = Path(__file__).with_name("ros2_pkg") / "parc_msgs" / "msg"
 PKG_DIR = Path(__file__).with_name("ros2_pkg") / "parc_msgs"
 
 
