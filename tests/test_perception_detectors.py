@@ -246,3 +246,18 @@ def test_onnx_errors(tmp_path: Path) -> None:
     assert det.class_names == ("hand", "mug")
     with pytest.raises(ConfigError, match="input is fixed at 64×64"):
         create_detector("onnx", model=model, names=names, input_size=320)
+
+
+def test_onnx_end_to_end_layout(tmp_path: Path) -> None:
+    pytest.importorskip("onnxruntime")
+    rows = np.array([[10, 10, 30, 30, 0.9, 2], [0, 0, 5, 5, 0.1, 0], [40, 40, 60, 60, 0.8, 1]], np.float32)
+    model = _tiny_yolo_onnx(tmp_path / "e2e.onnx", rows, layout="v5")  # (1, K, 6): x1 y1 x2 y2 score class
+    det = create_detector("onnx", model=model, names=["hand", "mug", "kettle"])
+    assert det.layout == "e2e"  # type: ignore[attr-defined]
+    d = det.detect(Frame(np.zeros((128, 128, 3), np.uint8)))
+    assert d.names == ["kettle", "mug"]
+    assert d.xyxy.tolist() == [[20, 20, 60, 60], [80, 80, 120, 120]]
+    bad = _tiny_yolo_onnx(tmp_path / "bad.onnx", np.array([[1, 1, 9, 9, 0.9, 7]], np.float32), layout="v5")
+    det2 = create_detector("onnx", model=bad, names=["hand", "mug", "kettle"], layout="e2e")
+    with pytest.raises(PerceptionError, match="class id 7 in the output, but only 3 class names"):
+        det2.detect(Frame(np.zeros((64, 64, 3), np.uint8)))

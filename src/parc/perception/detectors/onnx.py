@@ -5,7 +5,9 @@ Output layouts (``layout="auto"`` tells them apart from the output shape and the
 
 - ``v8`` (YOLOv8 / YOLO11): ``1 × (4 + N) × K``, rows ``cx, cy, w, h, score_1..N`` in input pixels;
 - ``v5`` (YOLOv5 / YOLOv7): ``1 × K × (5 + N)``, rows ``cx, cy, w, h, objectness, p_1..N`` (score =
-  objectness × p).
+  objectness × p);
+- ``e2e`` (exports with NMS built in, YOLOv10 / ``nms=True``): ``1 × K × 6``, rows
+  ``x1, y1, x2, y2, score, class_id``; a class id outside the name list raises :class:`PerceptionError`.
 
 Pre-processing: the BGR frame is letterboxed (aspect kept, grey 114 padding, as Ultralytics does) to the
 model's input size, converted to RGB, scaled to [0, 1], CHW. Boxes are mapped back to frame pixels, then
@@ -58,7 +60,7 @@ class OnnxDetector:
 
     ``model`` (.onnx file), ``names`` (file or list, in the model's class order); ``input_size`` (int or
     (w, h); required only when the model's input size is dynamic, default 640); ``confidence``; ``nms`` (IoU);
-    ``layout`` (``auto`` | ``v5`` | ``v8``); ``keep_classes``; ``threads`` (ONNX Runtime intra-op threads).
+    ``layout`` (``auto`` | ``v5`` | ``v8`` | ``e2e``); ``keep_classes``; ``threads`` (ONNX Runtime intra-op threads).
     """
 
     def __init__(
@@ -76,8 +78,8 @@ class OnnxDetector:
     ) -> None:
         path = check_file(model, "ONNX model")
         self._names = read_class_names(names)
-        if layout not in ("auto", "v5", "v8"):
-            msg = f"onnx.layout: expected 'auto', 'v5' or 'v8', found {layout!r}"
+        if layout not in ("auto", "v5", "v8", "e2e"):
+            msg = f"onnx.layout: expected 'auto', 'v5', 'v8' or 'e2e', found {layout!r}"
             raise ConfigError(msg)
         if not (0 <= confidence <= 1) or not (0 < nms <= 1):
             msg = f"onnx: expected confidence in [0, 1] and nms in (0, 1], found confidence={confidence!r}, nms={nms!r}"
@@ -138,20 +140,19 @@ class OnnxDetector:
         n = len(self._names)
         shape = tuple(out.shape)
         if len(shape) == 3 and shape[0] == 1:
-            fits = {"v8": shape[1] == 4 + n, "v5": shape[2] == 5 + n}
+            fits = {"v8": shape[1] == 4 + n, "v5": shape[2] == 5 + n, "e2e": shape[2] == 6}
             if layout != "auto" and fits[layout]:
                 return layout
             if layout == "auto":
-                if fits["v8"] and not fits["v5"]:
-                    return "v8"
-                if fits["v5"] and not fits["v8"]:
-                    return "v5"
-                if fits["v8"] and fits["v5"]:
-                    msg = f"{self.model}: output {shape} fits both the v5 and the v8 layout for {n} classes: set layout"
+                which = [k for k, ok in fits.items() if ok]
+                if len(which) == 1:
+                    return which[0]
+                if len(which) > 1:
+                    msg = f"{self.model}: output {shape} fits the layouts {which} for {n} classes: set layout"
                     raise ConfigError(msg)
         msg = (
             f"{self.model}: output shape {shape} does not match {n} class names: expected (1, 4+{n}={4 + n}, K) "
-            f"(YOLOv8/11) or (1, K, 5+{n}={5 + n}) (YOLOv5){'' if layout == 'auto' else f' for layout {layout!r}'}"
+            f"(YOLOv8/11), (1, K, 5+{n}={5 + n}) (YOLOv5) or (1, K, 6) (with NMS){'' if layout == 'auto' else f' for layout {layout!r}'}"
         )
         raise PerceptionError(msg)
 
@@ -164,6 +165,8 @@ class OnnxDetector:
     def detect(self, frame: Frame) -> Detections:
         out = self._run(frame.color).astype(np.float32)
         n = len(self._names)
+        if self.layout == "e2e":
+            return self._end_to_end(out[0], frame)
         if self.layout == "v8":
             rows = out[0].T
             boxes, scores = rows[:, :4], rows[:, 4 : 4 + n]
@@ -196,6 +199,28 @@ class OnnxDetector:
         xyxy[:, [1, 3]] = np.clip(xyxy[:, [1, 3]], 0, h)
         idx = nms(xyxy, conf, self.nms, cid, max_detections=self.max_detections)
         return Detections(xyxy[idx], conf[idx], cid[idx], self._names)
+
+    def _end_to_end(self, rows: npt.NDArray[np.float32], frame: Frame) -> Detections:
+        conf = rows[:, 4]
+        cid = np.rint(rows[:, 5]).astype(np.int64)
+        sel = conf >= max(self.confidence, 1e-6)
+        if self._keep is not None:
+            sel &= self._keep[np.clip(cid, 0, len(self._names) - 1)]
+        if not sel.any():
+            return Detections.empty(self._names)
+        rows, conf, cid = rows[sel], conf[sel], cid[sel]
+        if cid.min() < 0 or cid.max() >= len(self._names):
+            msg = f"{self.model}: class id {int(cid.max())} in the output, but only {len(self._names)} class names were given"
+            raise PerceptionError(msg)
+        xyxy = rows[:, :4].astype(np.float64)
+        _unletterbox(xyxy, self._r, self._pad, frame.size)
+        order = np.argsort(-conf, kind="stable")[: self.max_detections]
+        return Detections(xyxy[order], conf[order], cid[order], self._names)
+
+
+def _unletterbox(xyxy: npt.NDArray[np.float64], r: float, pad: tuple[int, int], size: tuple[int, int]) -> None:
+    xyxy[:, [0, 2]] = np.clip((xyxy[:, [0, 2]] - pad[0]) / r, 0, size[0])
+    xyxy[:, [1, 3]] = np.clip((xyxy[:, [1, 3]] - pad[1]) / r, 0, size[1])
 
 
 def _size(s: int | tuple[int, int] | Sequence[int]) -> tuple[int, int]:
