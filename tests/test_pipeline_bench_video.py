@@ -29,7 +29,7 @@ def test_match_episodes_pairs_grasps_with_observations() -> None:
 def test_exp1_small_run(tmp_path: Path) -> None:
     from parc.bench.video import run_exp1
 
-    fig = run_exp1(out=tmp_path, n=1, conditions=("static",), progress=False, speed=1.6)
+    fig = run_exp1(out=tmp_path, n=1, conditions=("static",), progress=False, speed=2.5)
     st = fig["conditions"]["static"]
     assert st["sequences"] == 1 and 0.0 <= st["goal_accuracy"] <= 1.0 and st["grasps"] >= 3
     for name in ("activity_confusion_static.csv", "plan_confusion_static.csv", "sequences.csv", "summary.md"):
@@ -45,7 +45,7 @@ def test_exp1_small_run(tmp_path: Path) -> None:
 def test_exp2_small_run(tmp_path: Path) -> None:
     from parc.bench.video import run_exp2
 
-    fig = run_exp2(out=tmp_path, n=1, progress=False, speed=2.0, particles=200)
+    fig = run_exp2(out=tmp_path, n=1, progress=False, speed=2.5, particles=200)
     rows = fig["rows"]
     assert len(rows) == 11 and rows[0]["completion"] == 0 and rows[-1]["completion"] == 1
     assert rows[0]["parc_mean_rank"] == pytest.approx(rows[0]["alone_mean_rank"])  # both start from the prior

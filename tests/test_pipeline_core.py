@@ -34,7 +34,7 @@ def _src():  # type: ignore[no-untyped-def]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         lib = load_library("teadomain")
-    return SimSource(lib, plans=PLANS, goals=["ChocoMaking", "ChocoMaking"], seed=4, speed=1.6)
+    return SimSource(lib, plans=PLANS, goals=["ChocoMaking", "ChocoMaking"], seed=4, speed=2.2)
 
 
 def test_config_round_trip(tmp_path: Path) -> None:

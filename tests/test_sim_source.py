@@ -107,25 +107,30 @@ def test_hand_reaches_lifts_and_puts_back_in_plan_order(static_src: SimSource, s
 
 
 def test_seeded_and_reproducible() -> None:
+    from itertools import islice
+
+    def frame30(src: SimSource) -> Frame:
+        return list(islice(iter(src), 31))[30]
+
     a = SimSource(plans=PLANS[:1], seed=5)
     b = SimSource(plans=PLANS[:1], seed=5)
     c = SimSource(plans=PLANS[:1], seed=6)
-    fa, fb, fc = (list(s)[30] for s in (a, b, c))
+    fa, fb, fc = (frame30(s) for s in (a, b, c))
     assert np.array_equal(fa.color, fb.color) and np.array_equal(fa.depth, fb.depth)  # type: ignore[arg-type]
     assert not np.array_equal(fa.color, fc.color)
     # iterating twice gives the same frames
-    again = list(a)[30]
+    again = frame30(a)
     assert np.array_equal(fa.color, again.color)
 
 
 def test_egomotion_moves_the_boxes_and_blurs() -> None:
-    src = SimSource(plans=PLANS[:1], seed=1, egomotion=1.0, depth_noise=False)
+    src = SimSource(plans=[["Hold(mug)", "Hold(kettle)"]], seed=1, egomotion=1.0, depth_noise=False)
     assert src.sequences[0].egomotion
     frames = list(src)
     offs = np.array([f.meta["ground_truth"]["camera_offset"] for f in frames])
     assert np.abs(offs).max() > 10
     k = int(np.argmax(np.abs(offs[:, 0])))
-    still = list(SimSource(plans=PLANS[:1], seed=1, egomotion=0.0, depth_noise=False))
+    still = list(SimSource(plans=[["Hold(mug)", "Hold(kettle)"]], seed=1, egomotion=0.0, depth_noise=False))
     assert len(still) == len(frames)  # same script, same layout: only the camera moves
     moved, fixed = frames[k].meta["ground_truth"]["boxes"], still[k].meta["ground_truth"]["boxes"]
     n = 0
