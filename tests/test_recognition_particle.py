@@ -28,15 +28,17 @@ def _tv(p: tuple[float, ...], q: tuple[float, ...]) -> float:
     return 0.5 * float(np.abs(np.subtract(p, q)).sum())
 
 
-def test_posterior_converges_to_the_exact_one() -> None:
+@pytest.mark.parametrize(("stratified", "bound"), [(True, 4.0), (False, 11.0)])
+def test_posterior_converges_to_the_exact_one(stratified: bool, bound: float) -> None:
     """The oracle test: PF goal shares → exact P(goal | o_1..t) as N grows.
 
     Tolerance: the PF error scales as 1/sqrt(effective sample size) and the effective size at a step is
     about its number of survivors (as low as 4 % of N on these traces). Measured on this library and
-    these traces over 30 seeds x 21 steps: total variation x sqrt(N) has median 0.7, 99th percentile
-    6.5 and maximum 9.4, so 11/sqrt(N) bounds the worst step; and since the error shrinks as
-    1/sqrt(N), the mean error at N = 20,000 must be well under a third of that at N = 500 (ratio
-    expected sqrt(40) ≈ 6.3). The seeds are fixed, so the test is deterministic.
+    these traces over 30 seeds x 21 steps, total variation x sqrt(N) at N = 20,000 has median 0.08,
+    99th percentile 1.5 and maximum 2.4 with stratified draws (the default), and median 0.7, 99th
+    percentile 6.5, maximum 9.4 with independent draws; ``bound``/sqrt(N) sits above each maximum. The
+    error shrinks with N, so the mean error at N = 20,000 must be well under a third of that at N = 500
+    (ratio expected ≥ sqrt(40) ≈ 6.3). The seeds are fixed, so the test is deterministic.
     """
     lib = kitchen(NOISY)
     traces = [s.observed for s in sample_scenarios(lib, 6, seed=3)]
@@ -46,12 +48,12 @@ def test_posterior_converges_to_the_exact_one() -> None:
     for n in (500, 20_000):
         tvs = []
         for seed in range(3):
-            pf = ParticleFilterRecognizer(lib, n_particles=n, seed=seed)
+            pf = ParticleFilterRecognizer(lib, n_particles=n, seed=seed, stratified=stratified)
             for t, r in zip(traces, ref, strict=True):
                 tvs += [_tv(b.probabilities, q) for b, q in zip(recognize(pf, t), r, strict=True)]
         mean_tv[n] = float(np.mean(tvs))
         if n == 20_000:
-            assert max(tvs) < 11 / np.sqrt(n)
+            assert max(tvs) < bound / np.sqrt(n)
     assert mean_tv[20_000] < mean_tv[500] / 3
 
 

@@ -269,13 +269,29 @@ class CompiledModel:
         idx = self.start[ids][pos] + (np.arange(total, dtype=np.int64) - first[pos])
         return pos, idx
 
-    def draw(self, ids: IntArray, rng: np.random.Generator) -> IntArray:
-        """One event per particle (compiled states ``ids``), silent moves *not* followed."""
-        u = rng.random(len(ids))
+    def draw(self, ids: IntArray, rng: np.random.Generator, *, stratified: bool = False) -> IntArray:
+        """One event per particle (compiled states ``ids``), silent moves *not* followed.
+
+        ``stratified``: the ``c`` particles of one state get the uniforms ``(j + U_j) / c``, j = 0..c-1
+        instead of ``c`` independent ones: each particle's event still follows the
+        state's law exactly, but the counts per event are spread evenly (lower variance).
+        """
+        n = len(ids)
+        u = rng.random(n)
+        if stratified and n > 1:
+            order = np.argsort(ids, kind="stable")
+            s = ids[order]
+            start = np.flatnonzero(np.r_[True, s[1:] != s[:-1]])
+            cnt = np.diff(np.r_[start, n])
+            grp = np.repeat(np.arange(len(start)), cnt)
+            j = np.arange(n) - start[grp]
+            u_sorted = (j + u) / cnt[grp]
+            u = np.empty(n)
+            u[order] = u_sorted
         k: IntArray = np.searchsorted(self.key[: self.n_entries], self.rank[ids] + u, side="right")
         return k
 
-    def advance(self, ids: IntArray, rng: np.random.Generator) -> IntArray:
+    def advance(self, ids: IntArray, rng: np.random.Generator, *, stratified: bool = False) -> IntArray:
         """Draw every particle's next *emission* (flat event index), following silent moves.
 
         A particle still silent after ``max_chain`` moves (only with extreme missing rates) gets -1:
@@ -287,7 +303,7 @@ class CompiledModel:
         live = np.arange(n, dtype=np.int64)
         for _ in range(self.max_chain):
             self.ensure(cur)
-            ev = self.draw(cur, rng)
+            ev = self.draw(cur, rng, stratified=stratified)
             silent = self.sym[ev] == SILENT
             if not silent.any():
                 out[live] = ev
