@@ -406,6 +406,7 @@ def run_exp2(
     library: str = "exp2",
     bins: int = 10,
     egomotion: float = 0.0,
+    plan_noise: str = "none",
     progress: bool = True,
     command: str | None = None,
 ) -> dict[str, Any]:
@@ -416,7 +417,7 @@ def run_exp2(
         "n": n,
         "seed": seed,
         "egomotion": egomotion,
-        "plan_noise": "none",
+        "plan_noise": plan_noise,
         "speed": speed,
         "particles": particles,
         "condition": "static" if egomotion == 0 else f"egomotion {egomotion:g}",
@@ -544,6 +545,13 @@ def register(subparsers: Any) -> None:
     p2.add_argument("--library", default="exp2", help="plan library (default exp2, the paper's 5-action form)")
     p2.add_argument("--speed", type=float, default=1.5, help="speed factor of the simulated person (default 1.5)")
     p2.add_argument("--egomotion", type=float, default=0.0, metavar="SHARE", help="share filmed by a moving camera")
+    p2.add_argument(
+        "--plan-noise",
+        choices=("none", "library"),
+        default="none",
+        help="'library': the person also commits the library's noise (30/5/5 %% for exp2) as wrong, missed and "
+        "extra grasps; recognition alone still gets the true actions",
+    )
     p2.set_defaults(func=_cmd_exp2)
     for p, name in ((p1, "video-exp1"), (p2, "video-exp2")):
         p.add_argument("--seed", type=int, default=0)
