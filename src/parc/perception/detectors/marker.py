@@ -149,15 +149,22 @@ DEFAULT_MARKERS: tuple[MarkerClass, ...] = (
 
 def _runs_components(mask: npt.NDArray[np.bool_]) -> tuple[npt.NDArray[np.int64], int, npt.NDArray[np.int64]]:
     """8-connected components by row runs + union-find. Returns (stats N×5 [x0, y0, x1, y1, count], n, _)."""
-    h, w = mask.shape
-    padded = np.zeros((h, w + 2), np.int8)
-    padded[:, 1:-1] = mask
-    d = np.diff(padded, axis=1)
-    sr, sc = np.nonzero(d == 1)
-    _, ec = np.nonzero(d == -1)  # same row-major order as starts
-    nruns = int(sr.size)
-    if nruns == 0:
+    rows_any = mask.any(axis=1)
+    if not rows_any.any():
         return np.zeros((0, 5), np.int64), 0, np.zeros(0, np.int64)
+    ry = np.flatnonzero(rows_any)
+    cx = np.flatnonzero(mask[ry[0] : ry[-1] + 1].any(axis=0))
+    y_off, x_off = int(ry[0]), int(cx[0])
+    crop = mask[ry[0] : ry[-1] + 1, cx[0] : cx[-1] + 1]  # work on the bounding box of the mask only
+    h, w = crop.shape
+    padded = np.zeros((h, w + 2), np.int8)
+    padded[:, 1:-1] = crop
+    d = np.diff(padded, axis=1)
+    flat = np.flatnonzero(d)
+    sign = d.reshape(-1)[flat]
+    sr, sc = np.divmod(flat[sign == 1], w + 1)
+    ec = flat[sign == -1] % (w + 1)  # same row-major order as the starts
+    nruns = int(sr.size)
     parent = list(range(nruns))
 
     def find(a: int) -> int:
@@ -170,7 +177,9 @@ def _runs_components(mask: npt.NDArray[np.bool_]) -> tuple[npt.NDArray[np.int64]
     starts = sc.tolist()
     ends = ec.tolist()  # exclusive
     row_begin = np.searchsorted(sr, np.arange(h + 1)).tolist()
-    for r in range(1, h):
+    for r in sorted(set(rows)):  # only rows with runs whose previous row has runs too
+        if r == 0 or row_begin[r - 1] == row_begin[r]:
+            continue
         a0, a1 = row_begin[r - 1], row_begin[r]
         b0, b1 = row_begin[r], row_begin[r + 1]
         i, j = a0, b0
@@ -200,6 +209,8 @@ def _runs_components(mask: npt.NDArray[np.bool_]) -> tuple[npt.NDArray[np.int64]
     np.maximum.at(stats[:, 2], lab, e_arr)  # exclusive
     np.maximum.at(stats[:, 3], lab, r_arr + 1)  # exclusive
     stats[:, 4] = np.bincount(lab, weights=(e_arr - s_arr), minlength=n).astype(np.int64)
+    stats[:, [0, 2]] += x_off
+    stats[:, [1, 3]] += y_off
     return stats, n, lab
 
 
@@ -265,6 +276,24 @@ class MarkerDetector:
 
                     require("cv2", "vision")
         self.backend = "cv2" if self._cv2 is not None else "numpy"
+        # numpy path: one bit per marker range in three lookup tables (H, S, V), so one pass masks all classes
+        if len(self.markers) <= 64:
+            lut = tuple(np.zeros(n, np.uint64) for n in (180, 256, 256))
+            for k, m in enumerate(self.markers):
+                bit = np.uint64(1) << np.uint64(k)
+                lo, hi = m.hsv_low, m.hsv_high
+                hue = np.zeros(180, bool)
+                if lo[0] <= hi[0]:
+                    hue[lo[0] : hi[0] + 1] = True
+                else:
+                    hue[lo[0] :] = True
+                    hue[: hi[0] + 1] = True
+                lut[0][hue] |= bit
+                lut[1][lo[1] : hi[1] + 1] |= bit
+                lut[2][lo[2] : hi[2] + 1] |= bit
+            self._lut: tuple[npt.NDArray[np.uint64], ...] | None = lut
+        else:
+            self._lut = None
 
     @classmethod
     def from_colors(
@@ -309,7 +338,10 @@ class MarkerDetector:
         confs: list[npt.NDArray[np.float32]] = []
         cids: list[npt.NDArray[np.int64]] = []
         hsv = cv2.cvtColor(np.ascontiguousarray(small), cv2.COLOR_BGR2HSV) if cv2 is not None else bgr_to_hsv(small)
-        for m, cid in zip(self.markers, self._cid, strict=True):
+        bits = None
+        if cv2 is None and self._lut is not None:
+            bits = self._lut[0][hsv[..., 0]] & self._lut[1][hsv[..., 1]] & self._lut[2][hsv[..., 2]]
+        for k, (m, cid) in enumerate(zip(self.markers, self._cid, strict=True)):
             if cv2 is not None:
                 lo, hi = m.hsv_low, m.hsv_high
                 if lo[0] <= hi[0]:
@@ -320,7 +352,10 @@ class MarkerDetector:
                 st = st[1:n].astype(np.int64)
                 stats = np.stack([st[:, 0], st[:, 1], st[:, 0] + st[:, 2], st[:, 1] + st[:, 3], st[:, 4]], 1)
             else:
-                stats, _, _ = _runs_components(self._mask(hsv, m))
+                mask = self._mask(hsv, m) if bits is None else (bits & (np.uint64(1) << np.uint64(k))) != 0
+                if not mask.any():
+                    continue
+                stats, _, _ = _runs_components(mask)
             if stats.shape[0] == 0:
                 continue
             area = stats[:, 4] * step * step
