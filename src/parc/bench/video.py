@@ -599,6 +599,8 @@ def _cmd_exp2(args: argparse.Namespace) -> int:
         particles=args.particles,
         speed=args.speed,
         library=args.library,
+        egomotion=args.egomotion,
+        plan_noise=args.plan_noise,
         progress=not args.no_progress,
         command=_command(),
     )
