@@ -18,6 +18,8 @@ missing, 5 % extraneous), it samples ``--trials`` scenarios with a fixed seed
   their 70 %), and the next-action top-3 hit rate (the true action behind the next observation is among
   the three predicted next actions);
 - peak traced memory (``tracemalloc``) of building a recognizer and running 30 scenarios;
+- the spread of the particle filters' final top-1 over ``--seed-spread`` seeds, with their mean
+  total-variation distance to the exact final posterior;
 - memory flatness: resident memory (``/proc/self/statm``) along a stream of ``--long`` observations
   (scenarios concatenated, recognizers in ``sequential_goals`` mode, never reset).
 """
@@ -113,6 +115,40 @@ def run_accuracy(kind: str, lib: PlanLibrary, scenarios: list[Scenario], seed: i
     }
 
 
+def seed_spread(kind: str, lib: PlanLibrary, scenarios: list[Scenario], seeds: list[int]) -> dict[str, Any]:
+    """Final top-1 of a particle filter over several seeds, and its mean total-variation gap to the exact
+    final posterior (same scenarios)."""
+    ex = ExactRecognizer(lib)
+    ref = []
+    for s in scenarios:
+        ex.reset()
+        b = ex.belief
+        for o in s.observed:
+            b = ex.observe(o)
+        ref.append(b.probabilities)
+    accs, tvs = [], []
+    for seed in seeds:
+        rec = make(kind, lib, seed)
+        ok, tv = 0, 0.0
+        for s, r in zip(scenarios, ref, strict=True):
+            rec.reset()
+            b = rec.belief
+            for o in s.observed:
+                b = rec.observe(o)
+            ok += b.top_goal == s.goal
+            tv += 0.5 * float(np.abs(np.subtract(b.probabilities, r)).sum())
+        accs.append(ok / len(scenarios))
+        tvs.append(tv / len(scenarios))
+    return {
+        "recognizer": kind,
+        "seeds": f"{seeds[0]}..{seeds[-1]}",
+        "mean": statistics.mean(accs),
+        "min": min(accs),
+        "max": max(accs),
+        "tv": statistics.mean(tvs),
+    }
+
+
 def peak_memory(kind: str, lib: PlanLibrary, scenarios: list[Scenario], seed: int) -> float:
     gc.collect()
     tracemalloc.start()
@@ -173,6 +209,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--trials", type=int, default=300, help="scenarios per library and noise setting (300)")
     ap.add_argument("--seed", type=int, default=2026)
     ap.add_argument("--long", type=int, default=100_000, help="observations of the memory-flatness stream")
+    ap.add_argument("--seed-spread", type=int, default=5, help="particle-filter seeds for the spread table (5)")
     ap.add_argument("--json", type=Path, help="also write every figure to this JSON file")
     args = ap.parse_args(argv)
     kinds = [k.strip() for k in args.recognizers.split(",") if k.strip()]
@@ -211,6 +248,24 @@ def main(argv: list[str] | None = None) -> int:
                     ],
                 )
             )
+            if args.seed_spread > 1 and "exact" in kinds:
+                seeds = list(range(args.seed, args.seed + args.seed_spread))
+                spread = [seed_spread(k, lib, scenarios, seeds) for k in kinds if k.startswith("pf:")]
+                res[noise + "_seed_spread"] = spread
+                print(f"\nparticle filters over {len(seeds)} seeds (same scenarios): final top-1, and mean TV to exact")
+                print(
+                    table(
+                        spread,
+                        [
+                            ("recognizer", "recognizer", str),
+                            ("seeds", "seeds", str),
+                            ("final top-1 mean", "mean", fmt3),
+                            ("min", "min", fmt3),
+                            ("max", "max", fmt3),
+                            ("final TV to exact", "tv", fmt3),
+                        ],
+                    )
+                )
             sys.stdout.flush()
         if args.long > 0:
             lib = base  # the library's own noise (both examples carry the paper's)
