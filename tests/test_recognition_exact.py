@@ -200,3 +200,26 @@ def test_reset_and_batch_are_repeatable() -> None:
     assert a == b
     rec.reset()
     assert rec.belief.n_observations == 0 and rec.belief.probabilities == pytest.approx((0.5, 0.3, 0.2))
+
+
+def test_sampler_follows_the_law_the_recognizers_invert() -> None:
+    """The scenario sampler's first observation (and the true action behind it) has the distribution the
+    exact recognizer predicts before any observation. 3,000 samples: the standard error of each frequency
+    is ≤ 0.009, so a total variation above 0.04 would be a real disagreement."""
+    from parc.synth.scenarios import sample_scenarios
+
+    lib = kitchen(NOISY)
+    rec = ExactRecognizer(lib, top_k=len(lib.terminals))
+    scs = sample_scenarios(lib, 3000, seed=11)
+    first = [s.observed[0] for s in scs if s.observed]
+    emp = {t: first.count(t) / len(first) for t in lib.terminals}
+    pred = dict(rec.belief.next_symbols)
+    assert 0.5 * sum(abs(emp[t] - pred.get(t, 0.0)) for t in lib.terminals) < 0.04
+    behind = []
+    for s in scs:
+        k = next((i for i, x in enumerate(s.steps) if x.observed is not None), None)
+        if k is not None:  # the action behind the first observation (the pending one for an extraneous symbol)
+            behind.append(s.steps[k].action or next(x.action for x in s.steps[k:] if x.action is not None))
+    emp_a = {t: behind.count(t) / len(behind) for t in lib.terminals}
+    pred_a = dict(rec.belief.next_actions)
+    assert 0.5 * sum(abs(emp_a[t] - pred_a.get(t, 0.0)) for t in lib.terminals) < 0.04
