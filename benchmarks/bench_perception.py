@@ -254,7 +254,15 @@ def sim_check(
 
 
 def _kv(text: str) -> dict[str, Any]:
-    return {k: float(v) if "." in v else int(v) for k, v in (kv.split("=") for kv in text.split(",") if kv)}
+    def value(v: str) -> Any:
+        for conv in (int, float):
+            try:
+                return conv(v)
+            except ValueError:
+                pass
+        return v
+
+    return {k: value(v) for k, v in (kv.split("=", 1) for kv in text.split(",") if kv)}
 
 
 def main() -> None:
