@@ -49,10 +49,14 @@ from parc.synth.scenarios import Scenario, sample_scenarios
 NOISE = {"clean": NoiseModel(), "paper": NoiseModel(mislabeled=0.3, missing=0.05, extraneous=0.05)}
 
 
+STRATIFIED = True  # --iid sets False: the particle filters draw independently (the authors' scheme)
+
+
 def make(kind: str, lib: PlanLibrary, seed: int, *, sequential: bool = False) -> GoalRecognizer:
     if kind == "exact":
         return ExactRecognizer(lib, sequential_goals=sequential)
-    return ParticleFilterRecognizer(lib, n_particles=int(kind.split(":")[1]), seed=seed, sequential_goals=sequential)
+    n = int(kind.split(":")[1])
+    return ParticleFilterRecognizer(lib, n_particles=n, seed=seed, sequential_goals=sequential, stratified=STRATIFIED)
 
 
 def next_truths(s: Scenario) -> list[str | None]:
@@ -210,9 +214,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=2026)
     ap.add_argument("--long", type=int, default=100_000, help="observations of the memory-flatness stream")
     ap.add_argument("--seed-spread", type=int, default=5, help="particle-filter seeds for the spread table (5)")
+    ap.add_argument("--iid", action="store_true", help="particle filters with stratified=False (independent draws)")
     ap.add_argument("--json", type=Path, help="also write every figure to this JSON file")
     args = ap.parse_args(argv)
     kinds = [k.strip() for k in args.recognizers.split(",") if k.strip()]
+    global STRATIFIED
+    STRATIFIED = not args.iid
     print(f"# bench_recognition  python {platform.python_version()}  numpy {np.__version__}  {platform.machine()}")
     print(f"# command: {' '.join([Path(sys.argv[0]).as_posix(), *(argv if argv is not None else sys.argv[1:])])}")
     results: dict[str, Any] = {"args": {k: str(v) for k, v in vars(args).items()}, "libraries": {}}
