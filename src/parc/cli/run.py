@@ -189,6 +189,17 @@ def _run(args: argparse.Namespace) -> int:
         raise ConfigError(msg)
     from parc.sources.registry import open_source
 
+    src_path = Path(cfg.source.split("?", 1)[0])
+    if (
+        args.config
+        and not args.source
+        and not src_path.is_absolute()
+        and not src_path.exists()
+        and "://" not in cfg.source
+    ):
+        beside = args.config.parent / cfg.source  # a path relative to the configuration file
+        if (args.config.parent / src_path).exists():
+            cfg = replace(cfg, source=str(beside))
     source = open_source(cfg.source)
     extra_sinks = []
     if args.sink:

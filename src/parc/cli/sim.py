@@ -132,7 +132,7 @@ def _run(args: argparse.Namespace) -> int:
     total = src.length or 0
     kind = args.format or ("bag" if args.out.suffix.lower() in BAG_SUFFIXES else "folder")
     tty = sys.stderr.isatty()
-    step = max(1, total // 20)
+    step = max(1, total // (20 if tty else 4))
 
     def progress(i: int) -> None:
         if i % step == 0 or i == total:
@@ -165,7 +165,7 @@ def _run(args: argparse.Namespace) -> int:
     from parc.config import DetectorConfig, PipelineConfig, save_config
 
     lib_name = src.library.name if src.library is not None else args.library
-    first = args.out if kind == "bag" else args.out / "seq_000"
+    first = Path(args.out.name) if kind == "bag" else Path("seq_000")  # relative to the configuration file
     cfg_path = (
         args.out.with_name(args.out.name + ".pipeline.yaml")
         if kind == "bag" and args.out.suffix
