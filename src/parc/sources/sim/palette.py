@@ -61,7 +61,7 @@ def assign_hues(names: Sequence[str]) -> dict[str, int]:
     """A distinct marker hue per object name (colour names keep their colour).
 
     >>> assign_hues(["blue", "mug", "red"])
-    {'blue': 120, 'mug': 60, 'red': 0}
+    {'blue': 120, 'red': 0, 'mug': 60}
     """
     out: dict[str, int] = {}
     used: set[int] = set()
