@@ -216,3 +216,6 @@ def test_time_budget_adapts_the_population() -> None:
 def test_execution_model_must_match_the_library() -> None:
     with pytest.raises(ValueError, match="another library"):
         ParticleFilterRecognizer(kitchen(), execution=ExecutionModel(two_goals()))
+    lib = kitchen()
+    with pytest.raises(ValueError, match="sequential_goals=True"):
+        ExactRecognizer(lib, execution=ExecutionModel(lib), sequential_goals=True)

@@ -154,6 +154,12 @@ class ExactRecognizer:
         elif execution.library is not library and execution.library != library:
             msg = "ExactRecognizer: the execution model was built for another library"
             raise ValueError(msg)
+        elif sequential_goals and not execution.sequential_goals:
+            msg = (
+                "ExactRecognizer: sequential_goals=True, but the execution model given has sequential_goals=False "
+                "(set it on the ExecutionModel)"
+            )
+            raise ValueError(msg)
         if max_states < 1:
             msg = f"max_states: expected a positive bound, found {max_states}"
             raise ValueError(msg)

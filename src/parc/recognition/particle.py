@@ -119,6 +119,12 @@ class ParticleFilterRecognizer:
         elif execution.library is not library and execution.library != library:
             msg = "ParticleFilterRecognizer: the execution model was built for another library"
             raise ValueError(msg)
+        elif sequential_goals and not execution.sequential_goals:
+            msg = (
+                "ParticleFilterRecognizer: sequential_goals=True, but the execution model given has sequential_goals=False "
+                "(set it on the ExecutionModel)"
+            )
+            raise ValueError(msg)
         self.library = library
         self.execution = execution
         self.n_particles = n_particles
