@@ -29,6 +29,11 @@ Observation (noise model, :mod:`parc.plan.noise`)
     missing → emit nothing and draw again from the new state; extraneous → emit a symbol of the
     extraneous distribution and keep ``a`` pending (it is emitted, again with noise, next time).
 
+Limits
+    States are nested tuples and the expansion recurses once per tree level, so a recursive plan
+    ("stir again") can nest about 900 repetitions deep before Python's recursion limit; plans of daily
+    living are far shallower.
+
 After the end of a plan
     Without ``sequential_goals`` a finished execution emits another observation only with probability
     ``after_end`` (default 0.01, drawn from the extraneous distribution): the recogniser keeps finished
@@ -253,7 +258,12 @@ class ExecutionModel:
     def outcomes(self, state: ExecState) -> tuple[Outcome, ...]:
         """The distribution of the next emission from ``state``: missing actions folded in, identical
         (symbol, action, kind, state) outcomes merged. Probabilities sum to 1 (an after-end
-        "stream ends" outcome has ``symbol == -1``)."""
+        "stream ends" outcome has ``symbol == -1``).
+
+        This is the reference form of the law (the tests' oracle). Folding every chain of missed actions
+        makes it large on noisy libraries (tens of thousands of outcomes per state on ``exp2``), so the
+        recognizers compile the same law step by step instead (:mod:`parc.recognition.compiled`, checked
+        against this method state by state)."""
         hit = self._outcome_cache.get(state)
         if hit is not None:
             return hit
