@@ -55,8 +55,12 @@ STRATIFIED = True  # --iid sets False: the particle filters draw independently (
 def make(kind: str, lib: PlanLibrary, seed: int, *, sequential: bool = False) -> GoalRecognizer:
     if kind == "exact":
         return ExactRecognizer(lib, sequential_goals=sequential)
-    n = int(kind.split(":")[1])
-    return ParticleFilterRecognizer(lib, n_particles=n, seed=seed, sequential_goals=sequential, stratified=STRATIFIED)
+    parts = kind.split(":")  # pf:N or pf:N:PROPOSAL (bootstrap | adapted); pf:N uses the default proposal
+    n = int(parts[1])
+    extra: dict[str, Any] = {"proposal": parts[2]} if len(parts) > 2 else {}
+    return ParticleFilterRecognizer(
+        lib, n_particles=n, seed=seed, sequential_goals=sequential, stratified=STRATIFIED, **extra
+    )
 
 
 def next_truths(s: Scenario) -> list[str | None]:
@@ -209,7 +213,11 @@ def table(rows: list[dict[str, Any]], cols: list[tuple[str, str, Callable[[Any],
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--libraries", default="exp2,paper-exp2", help="comma-separated library names or files")
-    ap.add_argument("--recognizers", default="exact,pf:1000,pf:10000")
+    ap.add_argument(
+        "--recognizers",
+        default="exact,pf:1000:bootstrap,pf:10000:bootstrap,pf:1000:adapted,pf:10000:adapted",
+        help="comma-separated: exact, pf:N (default proposal) or pf:N:bootstrap / pf:N:adapted",
+    )
     ap.add_argument("--trials", type=int, default=300, help="scenarios per library and noise setting (300)")
     ap.add_argument("--seed", type=int, default=2026)
     ap.add_argument("--long", type=int, default=100_000, help="observations of the memory-flatness stream")
@@ -279,7 +287,7 @@ def main(argv: list[str] | None = None) -> int:
             flat: dict[str, Any] = {}
             print(f"\n## {name}: memory along {args.long} observations (sequential goals, never reset)")
             print("| recognizer | observations | resident MB | ms/obs since last |\n| --- | --- | --- | --- |")
-            for k in ("exact", "pf:1000"):
+            for k in ("exact", "pf:1000", "pf:1000:bootstrap", "pf:1000:adapted"):
                 if k not in kinds:
                     continue
                 pts = flatness(k, lib, args.long, args.seed)

@@ -33,6 +33,20 @@ No particle matches (flag ``rebuilt``)
     history. If ``o`` is impossible from every state (probability 0: only without noise), the
     population is kept, re-advanced, and the belief is flagged ``unexplained`` as well.
 
+Proposals (``proposal=``)
+    ``"bootstrap"`` is the paper's scheme above. ``"adapted"`` is the fully adapted (optimal-proposal)
+    particle filter of the same generative model: the compiled tables give every distinct state's exact
+    next-emission law, so instead of drawing one emission per particle and keeping the lucky ones, each
+    distinct state ``x`` of the population (with its share) is weighted by ``P(emit o | x)`` (missing chains
+    folded in: the emission is Rao-Blackwellised) and its successors by ``P(emit o, go to x' | x)``; ``N``
+    particles are then resampled from ``Σ_x share(x) · P(emit o, go to x' | x)`` (systematically with
+    ``stratified=True``, multinomially otherwise). This is exactly "resample the ancestors by ``P(o | x)``
+    and move each through the emission law conditioned on ``o``", with the ancestor summed out. ``P(goal)``
+    is read from those weights before resampling, and the next observed symbols / true actions from the
+    exact next-emission law of each particle's state, so only the resampling of states adds Monte Carlo
+    error. No particle can miss the observation, so ``rebuilt`` never occurs; an observation impossible from
+    every state keeps the population and flags ``unexplained``.
+
 Unknown symbols (not terminals of the library) are uninformative: the belief is carried over, flagged
 ``unknown_symbol``, with one :class:`~parc.recognition.compiled.RecognitionWarning` per symbol.
 
@@ -60,19 +74,27 @@ import dataclasses
 import time
 
 import numpy as np
+import numpy.typing as npt
 
 from parc.plan.execution import ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
 from parc.recognition.belief import FLAG_FINISHED, FLAG_REBUILT, FLAG_UNKNOWN_SYMBOL, GoalBelief
 from parc.recognition.compiled import (
     FLAG_UNEXPLAINED,
+    SILENT,
     CompiledModel,
+    FloatArray,
     IntArray,
     make_belief,
     warn_unknown,
 )
 
-__all__ = ["ParticleFilterRecognizer"]
+__all__ = ["PROPOSALS", "ParticleFilterRecognizer"]
+
+PROPOSALS = ("bootstrap", "adapted")
+CLOSURE_TOL = (
+    1e-6  # adapted proposal: relative silent (missing-chain) mass left out of a step, far below its Monte Carlo error
+)
 
 
 class ParticleFilterRecognizer:
@@ -90,7 +112,9 @@ class ParticleFilterRecognizer:
         emissions of the particles of one state stratified and the refill copies systematically — every
         particle still follows the model's law, with less Monte Carlo noise (measured: about 30 % lower
         posterior error at 1,000 particles on paper-exp2 with the paper's noise); False gives the plain
-        independent draws of the authors' scheme.
+        independent draws of the authors' scheme (and multinomial resampling with ``proposal="adapted"``);
+        ``proposal``: ``"bootstrap"`` (default: the paper's keep-the-matching-particles scheme,
+        unchanged) or ``"adapted"`` (the fully adapted filter, see the module docstring).
     """
 
     def __init__(
@@ -107,7 +131,11 @@ class ParticleFilterRecognizer:
         min_particles: int = 50,
         max_cached_states: int = 200_000,
         stratified: bool = True,
+        proposal: str = "bootstrap",
     ) -> None:
+        if proposal not in PROPOSALS:
+            msg = f"proposal: expected one of {', '.join(map(repr, PROPOSALS))}, found {proposal!r}"
+            raise ValueError(msg)
         if n_particles < 1:
             msg = f"n_particles: expected at least 1 particle, found {n_particles}"
             raise ValueError(msg)
@@ -133,8 +161,13 @@ class ParticleFilterRecognizer:
         self.top_k = top_k
         self.explain_k = explain_k
         self.stratified = stratified
+        self.proposal = proposal
         self._seed = seed
         self._cm = CompiledModel(execution, max_states=max_cached_states)
+        self._fold_gen = -1  # memo of the folded next-emission law per state (adapted proposal)
+        self._fold_sym: FloatArray = np.zeros((0, 0))
+        self._fold_act: FloatArray = np.zeros((0, 0))
+        self._fold_ok: npt.NDArray[np.bool_] = np.zeros(0, dtype=bool)
         self._unknown: set[str] = set()
         self._rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         # with a budget, start from a modest population and let the measured step time adapt it; the
@@ -156,6 +189,11 @@ class ParticleFilterRecognizer:
             base += self._rng.multinomial(rest, p / p.sum())
         self._pop: IntArray = np.repeat(ids, base)
         self._n = 0
+        if self.proposal == "adapted":
+            # the start is known exactly: weights = priors, prediction = their exact next-emission law
+            self._drawn = np.zeros(0, dtype=np.int64)
+            self._belief = self._make_adapted(None, frozenset(), {"survivors": n})
+            return
         self._drawn = cm.advance(self._pop, self._rng, stratified=self.stratified)
         self._belief = self._make(None, frozenset(), {"survivors": n})
 
@@ -182,6 +220,11 @@ class ParticleFilterRecognizer:
             self._belief = dataclasses.replace(
                 self._belief, n_observations=self._n, time_ns=time_ns, flags=keep | {FLAG_UNKNOWN_SYMBOL}
             )
+            return self._belief
+        if self.proposal == "adapted":
+            self._belief = self._observe_adapted(o, time_ns)
+            if self.budget_ms is not None:
+                self._adapt(time.perf_counter() - t0)
             return self._belief
         n = self._n_target
         drawn = self._drawn
@@ -212,6 +255,198 @@ class ParticleFilterRecognizer:
         return self._belief
 
     # -- internals ------------------------------------------------------------------------------
+    def _observe_adapted(self, o: int, time_ns: int | None) -> GoalBelief:
+        """One fully adapted step (see the module docstring)."""
+        cm = self._cm
+        n = self._n_target
+        ids, c = np.unique(self._pop, return_counts=True)
+        ids = ids.astype(np.int64)
+        fs, _, _ = self._folded(ids)
+        w = c * fs[:, o + 1]  # share(x) · P(emit o | x), missing chains folded in
+        total = float(w.sum())
+        if not total > 0:
+            # impossible from every state (only without noise): keep the population and its prediction
+            info = {"survivors": 0, "n_ancestors": 0}
+            return self._make_adapted(time_ns, frozenset({FLAG_UNEXPLAINED}), info)
+        keep = w > 0
+        ids, w = ids[keep], w[keep] / total
+        # systematic resampling over the ancestors sorted by goal: each goal gets floor or ceil of N·P(goal)
+        order = np.lexsort((ids, cm.goal[ids]))
+        anc = self._resample(ids[order], w[order], n)
+        pop = self._move(anc, o)
+        if cm.over_capacity():
+            u = np.unique(pop)
+            remap = cm.rebuild(u.tolist())
+            new = np.array([remap[k] for k in u.tolist()], dtype=np.int64)
+            pop = new[np.searchsorted(u, pop)]
+        self._pop = pop
+        info = {"survivors": len(pop), "n_ancestors": len(ids)}
+        return self._make_adapted(time_ns, frozenset(), info)
+
+    def _resample(self, ids: IntArray, w: FloatArray, n: int) -> IntArray:
+        """``n`` draws of ``ids`` with probabilities ``w`` (sum 1): systematic when stratified, else multinomial."""
+        if not self.stratified:
+            return np.repeat(ids, self._rng.multinomial(n, w))
+        c = np.cumsum(w)
+        c[-1] = 1.0
+        picks = np.searchsorted(c, (np.arange(n) + self._rng.random()) / n, side="right")
+        out: IntArray = ids[np.minimum(picks, len(ids) - 1)]
+        return out
+
+    def _move(self, anc: IntArray, o: int) -> IntArray:
+        """Move each particle (states ``anc``, all with ``P(emit o | x) > 0``) through the emission law
+        conditioned on ``o``: at each state an event is drawn with weight ``p`` if it emits ``o``,
+        ``p · P(emit o | next)`` if it is silent (then again from the next state), 0 otherwise."""
+        cm = self._cm
+        rng = self._rng
+        out = anc.copy()
+        cur = anc
+        live = np.arange(len(anc), dtype=np.int64)
+        for _ in range(cm.max_chain):
+            u_ids, inv = np.unique(cur, return_inverse=True)
+            u_ids = u_ids.astype(np.int64)
+            cm.ensure(u_ids)
+            pos, idx = cm.gather(u_ids)
+            sym = cm.sym[idx]
+            sil = sym == SILENT
+            wt = np.where(sym == o, cm.prob[idx], 0.0)
+            if sil.any():
+                fs, _, _ = self._folded(cm.nxt[idx[sil]])
+                wt[sil] = cm.prob[idx[sil]] * fs[:, o + 1]
+            ok = wt > 0
+            pos, idx, wt = pos[ok], idx[ok], wt[ok]
+            # per-state cumulative law, shifted by the state's rank in u_ids (as CompiledModel.draw)
+            csum = np.cumsum(wt)
+            seg_end = np.r_[pos[1:] != pos[:-1], True]
+            seg_tot = np.zeros(len(u_ids))
+            seg_tot[pos[seg_end]] = csum[seg_end]
+            seg_base = np.zeros(len(u_ids))
+            seg_base[1:] = seg_tot[:-1]
+            np.maximum.accumulate(seg_base, out=seg_base)
+            span = seg_tot - seg_base
+            cum = (csum - seg_base[pos]) / np.where(span[pos] > 0, span[pos], 1.0)
+            cum[seg_end] = 1.0
+            key = pos + cum
+            uni = rng.random(len(cur))
+            if self.stratified and len(cur) > 1:
+                o_ = np.argsort(inv, kind="stable")
+                g = inv[o_]
+                first = np.flatnonzero(np.r_[True, g[1:] != g[:-1]])
+                cnt = np.diff(np.r_[first, len(g)])
+                grp = np.repeat(np.arange(len(first)), cnt)
+                j = np.arange(len(g)) - first[grp]
+                strat = np.empty(len(g))
+                strat[o_] = (j + uni[o_]) / cnt[grp]
+                uni = strat
+            k = np.searchsorted(key, inv + uni, side="right")
+            ev = idx[np.minimum(k, len(idx) - 1)]
+            emitted = cm.sym[ev] == o
+            out[live[emitted]] = cm.nxt[ev[emitted]]
+            going = ~emitted
+            if not going.any():
+                break
+            live = live[going]
+            cur = cm.nxt[ev[going]]
+        return out
+
+    def _folded(self, ids: IntArray) -> tuple[FloatArray, FloatArray, IntArray]:
+        """Per state of ``ids``: the mass of each next observed symbol (column 0: the stream ends, then
+        symbol ``s`` at column ``s + 1``) and of each true action behind it, missing chains folded in
+        (to :data:`CLOSURE_TOL`), memoised per state; and ``ids`` itself."""
+        cm = self._cm
+        t = cm.n_terminals
+        if self._fold_gen != cm.generation:
+            self._fold_gen = cm.generation
+            self._fold_sym = np.zeros((0, t + 1))
+            self._fold_act = np.zeros((0, t))
+            self._fold_ok = np.zeros(0, dtype=bool)
+        ns = cm.n_states
+        if len(self._fold_ok) < ns:
+            m = max(ns, 2 * len(self._fold_ok), 64)
+            self._fold_sym = np.vstack((self._fold_sym, np.zeros((m - len(self._fold_sym), t + 1))))
+            self._fold_act = np.vstack((self._fold_act, np.zeros((m - len(self._fold_act), t))))
+            self._fold_ok = np.r_[self._fold_ok, np.zeros(m - len(self._fold_ok), dtype=bool)]
+        todo = np.unique(ids[~self._fold_ok[ids]]) if len(ids) else ids
+        if len(todo):
+            self._fold(todo.astype(np.int64))
+        return self._fold_sym[ids], self._fold_act[ids], ids
+
+    def _fold(self, todo: IntArray) -> None:
+        """Fill the memo of :meth:`_folded` for the (unique, not yet folded) states ``todo``: one batched
+        walk over the silent moves that tracks which state each mass came from."""
+        cm = self._cm
+        t = cm.n_terminals
+        k = len(todo)
+        acc_sym = np.zeros(k * (t + 1))
+        acc_act = np.zeros(k * (t + 1))
+        org = np.arange(k, dtype=np.int64)
+        cur, w = todo, np.ones(k)
+        for _ in range(cm.max_chain):
+            cm.ensure(cur)
+            pos, idx = cm.gather(cur)
+            sym = cm.sym[idx]
+            ww = w[pos] * cm.prob[idx]
+            o_ = org[pos]
+            loud = sym != SILENT
+            acc_sym += np.bincount(o_[loud] * (t + 1) + sym[loud] + 1, weights=ww[loud], minlength=k * (t + 1))
+            acc_act += np.bincount(o_[loud] * (t + 1) + cm.act[idx[loud]] + 1, weights=ww[loud], minlength=k * (t + 1))
+            sil = ~loud
+            if not sil.any():
+                break
+            nxt, o_, ww = cm.nxt[idx[sil]], o_[sil], ww[sil]
+            if len(self._fold_ok) < cm.n_states:  # the walk interned new states: grow the memo
+                self._folded(np.zeros(0, dtype=np.int64))
+            known = self._fold_ok[nxt]
+            if known.any():  # a folded successor: take its folded law at once
+                acc_sym += np.bincount(
+                    np.repeat(o_[known] * (t + 1), t + 1) + np.tile(np.arange(t + 1), int(known.sum())),
+                    weights=(ww[known][:, None] * self._fold_sym[nxt[known]]).ravel(),
+                    minlength=k * (t + 1),
+                )
+                fa = np.c_[np.zeros(int(known.sum())), self._fold_act[nxt[known]]]
+                acc_act += np.bincount(
+                    np.repeat(o_[known] * (t + 1), t + 1) + np.tile(np.arange(t + 1), int(known.sum())),
+                    weights=(ww[known][:, None] * fa).ravel(),
+                    minlength=k * (t + 1),
+                )
+                nxt, o_, ww = nxt[~known], o_[~known], ww[~known]
+            if ww.sum() <= CLOSURE_TOL * k or len(ww) == 0:
+                break
+            key = o_ * cm.n_states + nxt
+            uk, inv = np.unique(key, return_inverse=True)
+            w = np.bincount(inv, weights=ww).astype(np.float64)
+            org, cur = uk // cm.n_states, (uk % cm.n_states).astype(np.int64)
+        self._fold_sym[todo] = acc_sym.reshape(k, t + 1)
+        self._fold_act[todo] = acc_act.reshape(k, t + 1)[:, 1:]
+        self._fold_ok[todo] = True
+
+    def _make_adapted(self, time_ns: int | None, flags: frozenset[str], info: dict[str, int]) -> GoalBelief:
+        cm = self._cm
+        ids, c = np.unique(self._pop, return_counts=True)
+        ids = ids.astype(np.int64)
+        w = c.astype(np.float64)
+        fs, fa, _ = self._folded(ids)
+        by_sym = w @ fs
+        by_act = w @ fa
+        return make_belief(
+            cm,
+            ids,
+            w,
+            (by_sym[1:], by_act, float(by_sym[0])),
+            n_observations=self._n,
+            time_ns=time_ns,
+            flags=flags,
+            info={
+                "recognizer": "particle",
+                "proposal": "adapted",
+                "n_particles": len(self._pop),
+                "n_distinct": len(ids),
+                **info,
+            },
+            top_k=self.top_k,
+            explain_k=self.explain_k,
+        )
+
     def _refill(self, surv: IntArray, m: int, n: int, rng: np.random.Generator) -> IntArray:
         """Keep the ``m`` survivors and add ``n - m`` copies of them, each survivor equally likely."""
         if not self.stratified:
@@ -264,7 +499,7 @@ class ParticleFilterRecognizer:
             n_observations=self._n,
             time_ns=time_ns,
             flags=flags,
-            info={"recognizer": "particle", "n_particles": n, "n_distinct": len(ids), **info},
+            info={"recognizer": "particle", "proposal": "bootstrap", "n_particles": n, "n_distinct": len(ids), **info},
             top_k=self.top_k,
             explain_k=self.explain_k,
         )
