@@ -18,7 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import IO, Any, TextIO
 
@@ -49,6 +49,26 @@ def _positive_float(text: str) -> float:
     return v
 
 
+class _RecognizeParser(argparse.ArgumentParser):
+    """Accepts INPUT after the options too (``parc recognize exp2 --exact --json traces.jsonl``).
+
+    argparse matches the optional INPUT positional together with LIB, before any option, so a file named
+    after the options is left over as "unrecognized"; a single leftover that is not an option becomes INPUT
+    when INPUT was not given before the options.
+    """
+
+    def parse_known_args(  # type: ignore[override]
+        self, args: Sequence[str] | None = None, namespace: argparse.Namespace | None = None
+    ) -> tuple[argparse.Namespace, list[str]]:
+        ns, extras = super().parse_known_args(args, namespace)
+        if getattr(ns, "input", "-") is None:
+            if len(extras) == 1 and (extras[0] == "-" or not extras[0].startswith("-")):
+                ns.input, extras = extras[0], []
+            else:
+                ns.input = "-"
+        return ns, extras
+
+
 def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "recognize",
@@ -58,7 +78,8 @@ def register(subparsers: Any) -> None:
         "actions. See docs/recognition.md.",
     )
     p.add_argument("library", metavar="LIB", help="plan library: a .yaml file, a PARC-PR .txt file or an example name")
-    p.add_argument("input", metavar="INPUT", nargs="?", default="-", help="input file (default: standard input)")
+    p.__class__ = _RecognizeParser  # INPUT may follow the options (see _RecognizeParser)
+    p.add_argument("input", metavar="INPUT", nargs="?", default=None, help="input file (default: standard input)")
     which = p.add_mutually_exclusive_group()
     which.add_argument(
         "--particles", "-n", type=_positive_int, default=1000, metavar="N", help="particle count (default 1000)"
@@ -68,6 +89,13 @@ def register(subparsers: Any) -> None:
         "--budget-ms", type=_positive_float, metavar="B", help="per-observation time budget (adapts the particles)"
     )
     p.add_argument("--seed", type=int, default=None, metavar="S", help="random seed (particle filter)")
+    p.add_argument(
+        "--proposal",
+        choices=("bootstrap", "adapted"),
+        default=None,
+        help="particle-filter proposal: bootstrap (the paper's) or adapted (fully adapted; lower error at equal N); "
+        "default: the recognizer's",
+    )
     p.add_argument("--top", type=_positive_int, default=3, metavar="K", help="goals and next actions shown (3)")
     p.add_argument("--sequential", action="store_true", help="sequential goals: a new plan may follow a finished one")
     p.add_argument("--explain", action="store_true", help="also print the most probable partial plan trees")
@@ -118,8 +146,10 @@ def _build(args: argparse.Namespace) -> GoalRecognizer:
         return ExactRecognizer(lib, top_k=args.top, sequential_goals=args.sequential)
     from parc.recognition.particle import ParticleFilterRecognizer
 
+    extra: dict[str, Any] = {} if args.proposal is None else {"proposal": args.proposal}
     return ParticleFilterRecognizer(
         lib,
+        **extra,
         n_particles=args.particles,
         budget_ms=args.budget_ms,
         seed=args.seed,
@@ -168,7 +198,7 @@ def run(args: argparse.Namespace) -> int:
     k = args.top
     out: TextIO = sys.stdout
     tty = out.isatty() and not args.json
-    if args.input == "-":
+    if args.input in (None, "-"):
         stream: IO[str] = sys.stdin
         where = "<stdin>"
     else:
