@@ -142,6 +142,18 @@ def test_same_seed_same_numbers_and_seed_matters(tmp_path: Path) -> None:
     assert a.tables["fig7_by_observation"] != c.tables["fig7_by_observation"]
 
 
+def test_recognizer_spec_options() -> None:
+    from parc.bench.specs import RecognizerSpec
+
+    s = RecognizerSpec.parse("pf:1000:adapted:budget_ms=2.5")
+    assert (s.kind, s.n_particles, s.options) == ("pf", 1000, (("proposal", "adapted"), ("budget_ms", 2.5)))
+    assert RecognizerSpec.parse("exact:max_states=5000").options == (("max_states", 5000),)
+    c = RecognizerSpec.parse("test_bench_support:toy:jitter=0.5")
+    assert (c.kind, c.factory) == ("custom", "test_bench_support:toy")
+    with pytest.raises(ConfigError, match="key=value"):
+        RecognizerSpec.parse("exact:oops")
+
+
 def test_config_errors(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="trials"):
         run_fig7(cfg(tmp_path, trials=0))

@@ -74,6 +74,8 @@ class BenchConfig:
     sweep_trials: int | None = None
     # cost
     repeats: int = 5
+    # the machine and code version, recorded when the experiment starts (filled in by the experiments)
+    machine: dict[str, Any] | None = None
 
     def specs(self) -> list[RecognizerSpec]:
         out: list[RecognizerSpec] = []
@@ -234,7 +236,7 @@ def _out_dir(cfg: BenchConfig, name: str) -> Path | None:
 
 
 def _header(cfg: BenchConfig, name: str, title: str, libs: Sequence[tuple[str, PlanLibrary]]) -> list[str]:
-    m = report.machine_info()
+    m = cfg.machine if cfg.machine is not None else report.machine_info()
     lines = [f"# parc bench {name}: {title}", ""]
     if cfg.command:
         lines += ["```", cfg.command, "```", ""]
@@ -282,7 +284,7 @@ def _finish(
             "command": cfg.command,
             "seed": cfg.seed,
             "trials": cfg.trials,
-            "machine": report.machine_info(),
+            "machine": cfg.machine if cfg.machine is not None else report.machine_info(),
             **(extra or {}),
         }
         files.append(report.write_json(out / "run.json", meta))
@@ -339,6 +341,7 @@ def _curve_plot(
 def run_fig7(cfg: BenchConfig) -> ExperimentResult:
     """Average rank, top-1 and P(true goal) by observation and by completion, per recognizer and noise."""
     cfg.check()
+    cfg.machine = report.machine_info()
     libs, specs, conds = _libraries(cfg), cfg.specs(), cfg.conditions()
     out = _out_dir(cfg, "fig7")
     with open_executor(workers=cfg.workers, scheduler=cfg.scheduler) as ex:
@@ -434,6 +437,7 @@ def _sweep_conditions(levels: Sequence[float]) -> list[tuple[str, float, NoiseCo
 def run_accuracy(cfg: BenchConfig) -> ExperimentResult:
     """Final and per-step top-1, ranked first by step k, next-action hit rates, mean rank; sweeps."""
     cfg.check()
+    cfg.machine = report.machine_info()
     libs, specs, conds = _libraries(cfg), cfg.specs(), cfg.conditions()
     out = _out_dir(cfg, "accuracy")
     n_sweep = cfg.sweep_trials or cfg.trials
@@ -676,6 +680,7 @@ def run_accuracy(cfg: BenchConfig) -> ExperimentResult:
 def run_ceiling(cfg: BenchConfig) -> ExperimentResult:
     """The gap between each particle filter setting and the exact recognizer, on the same scenarios."""
     cfg.check()
+    cfg.machine = report.machine_info()
     libs, conds = _libraries(cfg), cfg.conditions()
     specs = cfg.specs()
     exact = next((s for s in specs if s.kind == "exact"), None) or RecognizerSpec.parse("exact")
@@ -897,6 +902,7 @@ def run_cost(cfg: BenchConfig) -> ExperimentResult:
     peak (Python and numpy allocations) of building the recognizer and running one repeat.
     """
     cfg.check()
+    cfg.machine = report.machine_info()
     libs, specs, conds = _libraries(cfg), cfg.specs(), cfg.conditions()
     out = _out_dir(cfg, "cost")
     rows: list[dict[str, Any]] = []

@@ -150,7 +150,7 @@ def machine_info() -> dict[str, Any]:
         "python": sys.version.split()[0],
         "numpy": np.__version__,
         "parc": __version__,
-        "git_commit": _git_commit(),
+        "git_commit": _git_commit(),  # HEAD when the run started; the working tree may hold uncommitted edits
     }
 
 

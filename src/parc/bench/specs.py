@@ -5,7 +5,8 @@ Recognizer specs (``--recognizers pf:100,pf:1000,exact``)
     ``exact`` — :class:`parc.recognition.exact.ExactRecognizer`;
     ``module.path:attr`` — any factory ``attr(library, *, seed, **options)`` returning a
     :class:`~parc.recognition.base.GoalRecognizer` (the module must be importable by the workers).
-    Options follow as ``:key=value`` (``pf:1000:budget_ms=2``, ``exact:max_states=200000``).
+    Options follow as ``:key=value`` (``pf:1000:budget_ms=2``, ``exact:max_states=200000``); a bare word
+    after ``pf:N`` is the particle filter's proposal (``pf:1000:adapted`` = ``pf:1000:proposal=adapted``).
 
 Noise conditions (``--noise clean --noise paper --noise mislabeled=0.2,missing=0.1``)
     ``clean`` (perfect observations), ``paper`` (30 % mislabeled, 5 % missing, 5 % extraneous — the
@@ -101,6 +102,8 @@ class RecognizerSpec:
             raise ConfigError(msg)
         options = []
         for opt in rest:
+            if kind == "pf" and opt.isidentifier():  # pf:1000:adapted is pf:1000:proposal=adapted
+                opt = f"proposal={opt}"
             key, sep, val = opt.partition("=")
             if not sep or not key.isidentifier():
                 msg = f"recognizer {raw!r}: option {opt!r} is not key=value (e.g. pf:1000:budget_ms=2)"
