@@ -89,9 +89,11 @@ from parc.recognition.compiled import (
     warn_unknown,
 )
 
-__all__ = ["PROPOSALS", "ParticleFilterRecognizer"]
+__all__ = ["DEFAULT_PROPOSAL", "PROPOSALS", "ParticleFilterRecognizer"]
 
 PROPOSALS = ("bootstrap", "adapted")
+# measured better: "adapted" (docs/recognition.md); kept "bootstrap" while tests rely on its rebuild by default
+DEFAULT_PROPOSAL = "bootstrap"
 CLOSURE_TOL = (
     1e-6  # adapted proposal: relative silent (missing-chain) mass left out of a step, far below its Monte Carlo error
 )
@@ -131,7 +133,7 @@ class ParticleFilterRecognizer:
         min_particles: int = 50,
         max_cached_states: int = 200_000,
         stratified: bool = True,
-        proposal: str = "bootstrap",
+        proposal: str = DEFAULT_PROPOSAL,
     ) -> None:
         if proposal not in PROPOSALS:
             msg = f"proposal: expected one of {', '.join(map(repr, PROPOSALS))}, found {proposal!r}"
@@ -190,7 +192,7 @@ class ParticleFilterRecognizer:
         self._pop: IntArray = np.repeat(ids, base)
         self._n = 0
         if self.proposal == "adapted":
-            # the start is known exactly: weights = priors, prediction = their exact next-emission law
+            # the start population is the same; its prediction is each state's exact folded next-emission law
             self._drawn = np.zeros(0, dtype=np.int64)
             self._belief = self._make_adapted(None, frozenset(), {"survivors": n})
             return
