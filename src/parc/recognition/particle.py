@@ -310,16 +310,19 @@ class ParticleFilterRecognizer:
             cm.ensure(u_ids)
             pos, idx = cm.gather(u_ids)
             sym = cm.sym[idx]
+            sel = (sym == o) | (sym == SILENT)
+            pos, idx, sym = pos[sel], idx[sel], sym[sel]
+            wt = cm.prob[idx]
             sil = sym == SILENT
-            wt = np.where(sym == o, cm.prob[idx], 0.0)
             if sil.any():
                 fs, _, _ = self._folded(cm.nxt[idx[sil]])
-                wt[sil] = cm.prob[idx[sil]] * fs[:, o + 1]
+                wt[sil] *= fs[:, o + 1]
             ok = wt > 0
             pos, idx, wt = pos[ok], idx[ok], wt[ok]
             # per-state cumulative law, shifted by the state's rank in u_ids (as CompiledModel.draw)
             csum = np.cumsum(wt)
-            seg_end = np.r_[pos[1:] != pos[:-1], True]
+            seg_end = np.ones(len(pos), dtype=bool)
+            np.not_equal(pos[1:], pos[:-1], out=seg_end[:-1])
             seg_tot = np.zeros(len(u_ids))
             seg_tot[pos[seg_end]] = csum[seg_end]
             seg_base = np.zeros(len(u_ids))
@@ -333,8 +336,10 @@ class ParticleFilterRecognizer:
             if self.stratified and len(cur) > 1:
                 o_ = np.argsort(inv, kind="stable")
                 g = inv[o_]
-                first = np.flatnonzero(np.r_[True, g[1:] != g[:-1]])
-                cnt = np.diff(np.r_[first, len(g)])
+                brk = np.ones(len(g), dtype=bool)
+                np.not_equal(g[1:], g[:-1], out=brk[1:])
+                first = np.flatnonzero(brk)
+                cnt = np.diff(np.append(first, len(g)))
                 grp = np.repeat(np.arange(len(first)), cnt)
                 j = np.arange(len(g)) - first[grp]
                 strat = np.empty(len(g))
@@ -367,7 +372,7 @@ class ParticleFilterRecognizer:
             m = max(ns, 2 * len(self._fold_ok), 64)
             self._fold_sym = np.vstack((self._fold_sym, np.zeros((m - len(self._fold_sym), t + 1))))
             self._fold_act = np.vstack((self._fold_act, np.zeros((m - len(self._fold_act), t))))
-            self._fold_ok = np.r_[self._fold_ok, np.zeros(m - len(self._fold_ok), dtype=bool)]
+            self._fold_ok = np.concatenate((self._fold_ok, np.zeros(m - len(self._fold_ok), dtype=bool)))
         todo = np.unique(ids[~self._fold_ok[ids]]) if len(ids) else ids
         if len(todo):
             self._fold(todo.astype(np.int64))
@@ -405,7 +410,7 @@ class ParticleFilterRecognizer:
                     weights=(ww[known][:, None] * self._fold_sym[nxt[known]]).ravel(),
                     minlength=k * (t + 1),
                 )
-                fa = np.c_[np.zeros(int(known.sum())), self._fold_act[nxt[known]]]
+                fa = np.hstack((np.zeros((int(known.sum()), 1)), self._fold_act[nxt[known]]))
                 acc_act += np.bincount(
                     np.repeat(o_[known] * (t + 1), t + 1) + np.tile(np.arange(t + 1), int(known.sum())),
                     weights=(ww[known][:, None] * fa).ravel(),
