@@ -7,7 +7,8 @@ For each library (default: ``exp2``, the authors' experiment-2 file in its 5-act
 ``paper-exp2`` generator preset) and each noise setting (``clean``; ``paper`` = 30 % mislabeled, 5 %
 missing, 5 % extraneous), it samples ``--trials`` scenarios with a fixed seed
 (:func:`parc.synth.scenarios.sample_scenarios`) and runs the exact recognizer and the particle filter at
-1,000 and 10,000 particles on the same scenarios, reporting:
+1,000 and 10,000 particles, with the paper's bootstrap proposal and the fully adapted one
+(``pf:N:bootstrap``, ``pf:N:adapted``; ``pf:N`` alone uses the library default), on the same scenarios, reporting:
 
 - time per observation (median and 95th percentile of every ``observe`` call; the recognizers are
   built once per library and noise, so the particle filter's lazily compiled tables warm up during the

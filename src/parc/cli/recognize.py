@@ -1,6 +1,7 @@
 """``parc recognize LIB [INPUT]``: goal recognition over a stream of observed symbols.
 
-Input (a file, or standard input when INPUT is absent or ``-``), read line by line as it arrives:
+Input (a file, or standard input when INPUT is absent or ``-``; INPUT may come before or after the options),
+read line by line as it arrives:
 
 - plain text: one observed symbol per line (blank lines and lines starting with ``#`` are skipped);
 - JSON lines (the first non-blank line starts with ``{``): scenario records as written by
