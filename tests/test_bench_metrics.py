@@ -161,3 +161,17 @@ def test_aggregates() -> None:
     assert comp[100]["top1"] == 1.0
     frf = aggregate.first_ranked_first([r1, r2])
     assert [r["ever_first"] for r in frf] == [0.5, 1.0, 1.0]
+
+
+def test_docstring_examples() -> None:
+    import doctest
+
+    import parc.bench.executor
+    import parc.bench.experiments
+    import parc.bench.metrics
+    import parc.bench.progress
+    import parc.bench.specs
+
+    for mod in (parc.bench.metrics, parc.bench.specs, parc.bench.progress, parc.bench.executor, parc.bench.experiments):
+        failed, _ = doctest.testmod(mod)
+        assert failed == 0, mod.__name__

@@ -13,7 +13,7 @@ which cannot tell goals apart is not rewarded by the order of the library:
 >>> b = GoalBelief(("A", "B", "C"), (0.5, 0.25, 0.25))
 >>> expected_rank(b, "B"), top1_credit(b, "A"), top1_credit(b, "B")
 (2.5, 1.0, 0.0)
->>> round(kl_divergence((0.5, 0.5), (0.9, 0.1)), 4)
+>>> round(kl_divergence((0.5, 0.5), (0.9, 0.1), eps=0), 4)
 0.5108
 """
 
