@@ -64,3 +64,25 @@ def test_bad_option_value_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
         main(["bench", "fig7", "--trials", "0"])
     assert exc.value.code == 2
     assert "expected a number >= 1" in capsys.readouterr().err
+
+
+def test_library_file_and_two_libraries(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from parc.plan.io import save_library
+    from test_bench_support import TOY
+
+    lib_file = save_library(TOY, tmp_path / "toy-lib.yaml")
+    out = tmp_path / "acc"
+    argv = [
+        "bench",
+        "accuracy",
+        "--library",
+        str(lib_file),
+        "--library",
+        "exp2",
+        "--recognizers",
+        "test_bench_support:toy",
+    ]
+    argv += ["--noise", "m=0.2,x=0.05", "--trials", "3", "--workers", "1", "--out", str(out), "--no-plots", "--quiet"]
+    assert main(argv) == 0
+    text = (out / "accuracy.csv").read_text(encoding="utf-8")
+    assert "toy-lib," in text and "exp2," in text and "mislabeled=0.2,extraneous=0.05" in text
