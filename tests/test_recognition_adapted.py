@@ -155,13 +155,15 @@ def test_adapted_seeding_and_reset_are_reproducible() -> None:
         assert [x.probabilities for x in a] != [x.probabilities for x in d]
 
 
-def test_bootstrap_is_the_default_and_unchanged() -> None:
+def test_adapted_is_the_default() -> None:
     lib = kitchen(NOISY)
     trace = ["e", "d", "c", "d", "a", "b"]
     a = recognize(ParticleFilterRecognizer(lib, n_particles=300, seed=2), trace)
-    b = recognize(ParticleFilterRecognizer(lib, n_particles=300, seed=2, proposal="bootstrap"), trace)
+    b = recognize(ParticleFilterRecognizer(lib, n_particles=300, seed=2, proposal="adapted"), trace)
     assert [x.to_dict() for x in a] == [x.to_dict() for x in b]
-    assert a[-1].info["proposal"] == "bootstrap"
+    assert a[-1].info["proposal"] == "adapted"
+    c = recognize(ParticleFilterRecognizer(lib, n_particles=300, seed=2, proposal="bootstrap"), trace)
+    assert c[-1].info["proposal"] == "bootstrap"
     with pytest.raises(ValueError, match="proposal"):
         ParticleFilterRecognizer(lib, proposal="optimal")
 

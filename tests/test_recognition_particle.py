@@ -109,7 +109,7 @@ def test_no_match_rebuilds_consistently_with_the_history() -> None:
     lib = kitchen(NoiseModel(mislabeled=0.2))
     ex = ExactRecognizer(lib)
     for seed in range(5):
-        pf = ParticleFilterRecognizer(lib, n_particles=1, seed=seed)
+        pf = ParticleFilterRecognizer(lib, n_particles=1, seed=seed, proposal="bootstrap")
         drawn = pf.belief.next_symbols[0][0]  # the one particle's emitted symbol
         other = next(t for t in lib.terminals if t != drawn)
         b = pf.observe(other)
@@ -118,12 +118,12 @@ def test_no_match_rebuilds_consistently_with_the_history() -> None:
         ((state, _),) = pf.population
         assert ex.belief.probability(lib.goals[state[0]]) > 0  # a state consistent with the history
     # with many particles the rebuilt population follows the conditioned law: mostly no rebuild at all
-    pf = ParticleFilterRecognizer(lib, n_particles=2000, seed=0)
+    pf = ParticleFilterRecognizer(lib, n_particles=2000, seed=0, proposal="bootstrap")
     assert FLAG_REBUILT not in pf.observe("b").flags
 
 
 def test_impossible_observation_keeps_the_population() -> None:
-    pf = ParticleFilterRecognizer(two_goals(), n_particles=100, seed=0)
+    pf = ParticleFilterRecognizer(two_goals(), n_particles=100, seed=0, proposal="bootstrap")
     b = pf.observe("c")
     assert {FLAG_REBUILT, FLAG_UNEXPLAINED} <= b.flags
     assert sum(b.probabilities) == pytest.approx(1.0)

@@ -95,7 +95,7 @@ def register(subparsers: Any) -> None:
         choices=("bootstrap", "adapted"),
         default=None,
         help="particle-filter proposal: bootstrap (the paper's) or adapted (fully adapted; lower error at equal N); "
-        "default: the recognizer's",
+        "default: adapted",
     )
     p.add_argument("--top", type=_positive_int, default=3, metavar="K", help="goals and next actions shown (3)")
     p.add_argument("--sequential", action="store_true", help="sequential goals: a new plan may follow a finished one")

@@ -93,7 +93,7 @@ __all__ = ["DEFAULT_PROPOSAL", "PROPOSALS", "ParticleFilterRecognizer"]
 
 PROPOSALS = ("bootstrap", "adapted")
 # measured better: "adapted" (docs/recognition.md); kept "bootstrap" while tests rely on its rebuild by default
-DEFAULT_PROPOSAL = "bootstrap"
+DEFAULT_PROPOSAL = "adapted"
 CLOSURE_TOL = (
     1e-6  # adapted proposal: relative silent (missing-chain) mass left out of a step, far below its Monte Carlo error
 )
