@@ -147,7 +147,7 @@ class ExactRecognizer:
         top_k: int = 3,
         explain_k: int = 3,
         sequential_goals: bool = False,
-        tol: float = 1e-13,
+        tol: float = 1e-10,
     ) -> None:
         if execution is None:
             execution = ExecutionModel(library, sequential_goals=sequential_goals)
