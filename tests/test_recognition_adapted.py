@@ -24,11 +24,7 @@ from parc.recognition import (
     recognize,
 )
 from parc.synth.scenarios import sample_scenarios
-from test_recognition_exact import NOISY, kitchen, two_goals
-
-
-def _tv(p: tuple[float, ...], q: tuple[float, ...]) -> float:
-    return 0.5 * float(np.abs(np.subtract(p, q)).sum())
+from test_recognition_exact import NOISY, kitchen, tv, two_goals
 
 
 @pytest.mark.parametrize(("stratified", "bound"), [(True, 1.0), (False, 7.0)])
@@ -53,7 +49,7 @@ def test_adapted_posterior_converges_to_the_exact_one(stratified: bool, bound: f
         for seed in range(3):
             pf = ParticleFilterRecognizer(lib, n_particles=n, seed=seed, stratified=stratified, proposal="adapted")
             for t, r in zip(traces, ref, strict=True):
-                tvs += [_tv(b.probabilities, q) for b, q in zip(recognize(pf, t), r, strict=True)]
+                tvs += [tv(b.probabilities, q) for b, q in zip(recognize(pf, t), r, strict=True)]
         mean_tv[n] = float(np.mean(tvs))
         if n == 20_000:
             assert max(tvs) < bound / np.sqrt(n)
@@ -74,7 +70,7 @@ def test_adapted_is_closer_to_exact_than_bootstrap_at_equal_n() -> None:
             for seed in range(3):
                 pf = ParticleFilterRecognizer(lib, n_particles=n, seed=seed, proposal=proposal)
                 for t, r in zip(traces, ref, strict=True):
-                    tvs += [_tv(b.probabilities, q) for b, q in zip(recognize(pf, t), r, strict=True)]
+                    tvs += [tv(b.probabilities, q) for b, q in zip(recognize(pf, t), r, strict=True)]
             err[proposal] = float(np.mean(tvs))
         assert err["adapted"] < 0.6 * err["bootstrap"], (n, err)
 
@@ -174,7 +170,7 @@ def test_adapted_sequential_goals_keep_the_filter_alive() -> None:
     beliefs = recognize(pf, ["a", "b", "b", "c", "a", "b"])
     assert [b.top_goal for b in beliefs] == ["X", "X", "Y", "Y", "X", "X"]
     ex = recognize(ExactRecognizer(lib, sequential_goals=True), ["a", "b", "b", "c", "a", "b"])
-    assert max(_tv(p.probabilities, q.probabilities) for p, q in zip(beliefs, ex, strict=True)) < 0.05
+    assert max(tv(p.probabilities, q.probabilities) for p, q in zip(beliefs, ex, strict=True)) < 0.05
 
 
 def test_adapted_memory_stays_bounded_on_an_endless_stream() -> None:

@@ -223,3 +223,8 @@ def test_sampler_follows_the_law_the_recognizers_invert() -> None:
     emp_a = {t: behind.count(t) / len(behind) for t in lib.terminals}
     pred_a = dict(rec.belief.next_actions)
     assert 0.5 * sum(abs(emp_a[t] - pred_a.get(t, 0.0)) for t in lib.terminals) < 0.04
+
+
+def tv(p: tuple[float, ...], q: tuple[float, ...]) -> float:
+    """Total-variation distance between two goal posteriors (shared by the particle-filter tests)."""
+    return 0.5 * float(np.abs(np.subtract(p, q)).sum())

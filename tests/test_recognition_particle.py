@@ -21,11 +21,7 @@ from parc.recognition import (
     recognize,
 )
 from parc.synth.scenarios import sample_scenarios
-from test_recognition_exact import NOISY, kitchen, two_goals
-
-
-def _tv(p: tuple[float, ...], q: tuple[float, ...]) -> float:
-    return 0.5 * float(np.abs(np.subtract(p, q)).sum())
+from test_recognition_exact import NOISY, kitchen, tv, two_goals
 
 
 @pytest.mark.parametrize(("stratified", "bound"), [(True, 4.0), (False, 11.0)])
@@ -50,7 +46,7 @@ def test_posterior_converges_to_the_exact_one(stratified: bool, bound: float) ->
         for seed in range(3):
             pf = ParticleFilterRecognizer(lib, n_particles=n, seed=seed, stratified=stratified)
             for t, r in zip(traces, ref, strict=True):
-                tvs += [_tv(b.probabilities, q) for b, q in zip(recognize(pf, t), r, strict=True)]
+                tvs += [tv(b.probabilities, q) for b, q in zip(recognize(pf, t), r, strict=True)]
         mean_tv[n] = float(np.mean(tvs))
         if n == 20_000:
             assert max(tvs) < bound / np.sqrt(n)

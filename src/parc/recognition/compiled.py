@@ -28,6 +28,7 @@ every particle at once). States are compiled lazily, the first time they need to
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from collections.abc import Iterable
 from typing import Any
@@ -36,7 +37,7 @@ import numpy as np
 import numpy.typing as npt
 
 from parc.plan.execution import DONE, ExecState, ExecutionModel
-from parc.recognition.belief import FLAG_FINISHED, GoalBelief, PlanHypothesis
+from parc.recognition.belief import FLAG_FINISHED, FLAG_UNKNOWN_SYMBOL, GoalBelief, PlanHypothesis
 
 __all__ = [
     "END",
@@ -542,4 +543,16 @@ def warn_unknown(symbol: str, seen: set[str], library_name: str) -> None:
         "(belief carried over, flagged 'unknown_symbol')",
         RecognitionWarning,
         stacklevel=3,
+    )
+
+
+def unknown_symbol_belief(
+    belief: GoalBelief, symbol: str, seen: set[str], library_name: str, n_observations: int, time_ns: int | None
+) -> GoalBelief:
+    """The belief after an observation that is not a terminal: carried over, flagged ``unknown_symbol``
+    (keeping ``finished``), with one :class:`RecognitionWarning` per symbol."""
+    warn_unknown(symbol, seen, library_name)
+    keep = belief.flags & {FLAG_FINISHED}
+    return dataclasses.replace(
+        belief, n_observations=n_observations, time_ns=time_ns, flags=keep | {FLAG_UNKNOWN_SYMBOL}
     )

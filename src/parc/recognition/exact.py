@@ -31,7 +31,6 @@ State-space bound
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -39,8 +38,8 @@ import numpy as np
 from parc.errors import StateSpaceTooLarge
 from parc.plan.execution import DONE, ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
-from parc.recognition.belief import FLAG_FINISHED, FLAG_UNKNOWN_SYMBOL, GoalBelief
-from parc.recognition.compiled import FLAG_UNEXPLAINED, CompiledModel, make_belief, warn_unknown
+from parc.recognition.belief import GoalBelief
+from parc.recognition.compiled import FLAG_UNEXPLAINED, CompiledModel, make_belief, unknown_symbol_belief
 
 __all__ = ["ExactRecognizer", "count_states"]
 
@@ -216,10 +215,8 @@ class ExactRecognizer:
         self._n += 1
         o = cm.symbol_index.get(symbol)
         if o is None:
-            warn_unknown(symbol, self._unknown, self.library.name)
-            keep = self._belief.flags & {FLAG_FINISHED}
-            self._belief = dataclasses.replace(
-                self._belief, n_observations=self._n, time_ns=time_ns, flags=keep | {FLAG_UNKNOWN_SYMBOL}
+            self._belief = unknown_symbol_belief(
+                self._belief, symbol, self._unknown, self.library.name, self._n, time_ns
             )
             return self._belief
         w = self._sp.emit(self._occ, o)

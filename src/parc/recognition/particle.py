@@ -70,7 +70,6 @@ True
 
 from __future__ import annotations
 
-import dataclasses
 import time
 
 import numpy as np
@@ -78,7 +77,7 @@ import numpy.typing as npt
 
 from parc.plan.execution import ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
-from parc.recognition.belief import FLAG_FINISHED, FLAG_REBUILT, FLAG_UNKNOWN_SYMBOL, GoalBelief
+from parc.recognition.belief import FLAG_REBUILT, GoalBelief
 from parc.recognition.compiled import (
     FLAG_UNEXPLAINED,
     SILENT,
@@ -86,13 +85,13 @@ from parc.recognition.compiled import (
     FloatArray,
     IntArray,
     make_belief,
-    warn_unknown,
+    unknown_symbol_belief,
 )
 
 __all__ = ["DEFAULT_PROPOSAL", "PROPOSALS", "ParticleFilterRecognizer"]
 
 PROPOSALS = ("bootstrap", "adapted")
-# measured better: "adapted" (docs/recognition.md); kept "bootstrap" while tests rely on its rebuild by default
+# "adapted" measured better at equal N and within the time targets (docs/recognition.md, docs/benchmarks.md)
 DEFAULT_PROPOSAL = "adapted"
 CLOSURE_TOL = (
     1e-6  # adapted proposal: relative silent (missing-chain) mass left out of a step, far below its Monte Carlo error
@@ -217,10 +216,8 @@ class ParticleFilterRecognizer:
         self._n += 1
         o = cm.symbol_index.get(symbol)
         if o is None:
-            warn_unknown(symbol, self._unknown, self.library.name)
-            keep = self._belief.flags & {FLAG_FINISHED}
-            self._belief = dataclasses.replace(
-                self._belief, n_observations=self._n, time_ns=time_ns, flags=keep | {FLAG_UNKNOWN_SYMBOL}
+            self._belief = unknown_symbol_belief(
+                self._belief, symbol, self._unknown, self.library.name, self._n, time_ns
             )
             return self._belief
         if self.proposal == "adapted":
