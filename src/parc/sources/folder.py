@@ -91,6 +91,14 @@ def _imread(path: Path, *, depth: bool) -> npt.NDArray[Any]:
     return np.ascontiguousarray(img)
 
 
+def _existing_folder(folder: str | Path) -> Path:
+    path = Path(folder)
+    if not path.is_dir():
+        msg = f"{path}: not a folder"
+        raise SourceError(msg)
+    return path
+
+
 class _FolderBase:
     name: str
 
@@ -206,10 +214,7 @@ class TumFolderSource(_FolderBase):
         depth_scale: float | None = None,
         intrinsics: CameraIntrinsics | None = None,
     ) -> None:
-        folder = Path(folder)
-        if not folder.is_dir():
-            msg = f"{folder}: not a folder"
-            raise SourceError(msg)
+        folder = _existing_folder(folder)
         super().__init__(folder, depth_scale=depth_scale, intrinsics=intrinsics)
         self.name = f"tum:{folder}"
         rgb = _tum_list(folder, "rgb")
@@ -306,10 +311,7 @@ class PairFolderSource(_FolderBase):
         depth_scale: float | None = None,
         intrinsics: CameraIntrinsics | None = None,
     ) -> None:
-        folder = Path(folder)
-        if not folder.is_dir():
-            msg = f"{folder}: not a folder"
-            raise SourceError(msg)
+        folder = _existing_folder(folder)
         if fps <= 0:
             msg = f"PairFolderSource fps: expected > 0, found {fps}"
             raise SourceError(msg)
