@@ -237,3 +237,53 @@ def test_cli_input_after_options_and_proposal(
         main(["recognize", "exp2", "--json", str(path), str(path)])
     with pytest.raises(SystemExit):
         main(["recognize", "exp2", "--proposal", "optimal"])
+
+
+# -- resampling="optimal" (Fearnhead-Clifford): the default of the adapted proposal -------------------------
+def test_optimal_resampling_is_closer_to_exact_than_systematic_at_equal_n() -> None:
+    """20 noisy scenarios x 3 seeds at N = 20 and 50 (fewer than the distinct successors a step reaches):
+    measured mean TV ratio optimal / systematic .30 and .26, every seed of "optimal" below every seed of
+    "systematic"; asserted: ratio below .5. Fixed seeds: deterministic."""
+    lib = kitchen(NOISY)
+    traces = [s.observed for s in sample_scenarios(lib, 20, seed=11)]
+    exact = ExactRecognizer(lib)
+    ref = [[b.probabilities for b in recognize(exact, t)] for t in traces]
+    for n in (20, 50):
+        err: dict[str, list[float]] = {}
+        for resampling in ("systematic", "optimal"):
+            per_seed = []
+            for seed in range(3):
+                pf = ParticleFilterRecognizer(lib, n_particles=n, seed=seed, resampling=resampling)
+                tvs = []
+                for t, r in zip(traces, ref, strict=True):
+                    tvs += [tv(b.probabilities, q) for b, q in zip(recognize(pf, t), r, strict=True)]
+                per_seed.append(float(np.mean(tvs)))
+            err[resampling] = per_seed
+        assert np.mean(err["optimal"]) < 0.5 * np.mean(err["systematic"]), (n, err)
+        assert max(err["optimal"]) < min(err["systematic"]), (n, err)
+
+
+def test_optimal_resampling_population_is_weighted_distinct_states() -> None:
+    lib = kitchen(NOISY)
+    trace = ["e", "d", "c", "d", "a", "b"]
+    pf = ParticleFilterRecognizer(lib, n_particles=30, seed=4)
+    assert pf.resampling == "optimal"
+    for s in trace:
+        b = pf.observe(s)
+        pop = pf.population
+        states = [x for x, _ in pop]
+        weights = [w for _, w in pop]
+        assert len(states) == len(set(states)) <= 30 and sum(weights) == pytest.approx(1.0)
+        assert weights == sorted(weights, reverse=True) and min(weights) > 0
+        assert b.info["resampling"] == "optimal" and b.info["n_particles"] == 30 and b.info["n_distinct"] == len(pop)
+        goal = {g: 0.0 for g in lib.goals}
+        for x, w in pop:
+            goal[lib.goals[x[0]]] += w
+        assert b.as_dict() == pytest.approx(goal)  # P(goal) is the weight share per goal
+    a = recognize(ParticleFilterRecognizer(lib, n_particles=30, seed=4), trace)
+    c = recognize(pf, trace)  # reset() restarts the seeded stream
+    assert [x.to_dict() for x in a] == [x.to_dict() for x in c]
+    sys_ = recognize(ParticleFilterRecognizer(lib, n_particles=30, seed=4, resampling="systematic"), trace)
+    assert sys_[-1].info["resampling"] == "systematic" and sys_[-1].info["n_particles"] == 30
+    with pytest.raises(ValueError, match="resampling"):
+        ParticleFilterRecognizer(lib, resampling="residual")

@@ -47,6 +47,15 @@ Proposals (``proposal=``)
     error. No particle can miss the observation, so ``rebuilt`` never occurs; an observation impossible from
     every state keeps the population and flags ``unexplained``.
 
+Resampling (``resampling=``, adapted proposal only)
+    ``"systematic"``: the population is ``N`` particles, as above. ``"optimal"`` (the default): the
+    population is at most ``N`` distinct states with weights (Fearnhead & Clifford 2003): the successors
+    of each weighted state by an event that emits ``o`` at once are enumerated exactly, the mass reaching
+    ``o`` after missed actions is drawn (``ceil(N · its share)`` particles moved as above), and the distinct
+    successors are cut back to ``N``: those with weight ``>= c`` (``Σ min(1, w/c) = N``) are kept with
+    their weight, the others resampled systematically (each at most once) with weight ``c``. ``P(goal)`` is
+    the weight share per goal. A step that reaches at most ``N`` distinct states is exact.
+
 Unknown symbols (not terminals of the library) are uninformative: the belief is carried over, flagged
 ``unknown_symbol``, with one :class:`~parc.recognition.compiled.RecognitionWarning` per symbol.
 
@@ -88,11 +97,14 @@ from parc.recognition.compiled import (
     unknown_symbol_belief,
 )
 
-__all__ = ["DEFAULT_PROPOSAL", "PROPOSALS", "ParticleFilterRecognizer"]
+__all__ = ["DEFAULT_PROPOSAL", "DEFAULT_RESAMPLING", "PROPOSALS", "RESAMPLINGS", "ParticleFilterRecognizer"]
 
 PROPOSALS = ("bootstrap", "adapted")
 # "adapted" measured better at equal N and within the time targets (docs/recognition.md, docs/benchmarks.md)
 DEFAULT_PROPOSAL = "adapted"
+RESAMPLINGS = ("systematic", "optimal")
+# "optimal" measured closer to exact at equal N and within the time targets (docs/recognition.md, "Resampling")
+DEFAULT_RESAMPLING = "optimal"
 CLOSURE_TOL = (
     1e-6  # adapted proposal: relative silent (missing-chain) mass left out of a step, far below its Monte Carlo error
 )
@@ -115,7 +127,9 @@ class ParticleFilterRecognizer:
         posterior error at 1,000 particles on paper-exp2 with the paper's noise); False gives the plain
         independent draws of the authors' scheme (and multinomial resampling with ``proposal="adapted"``);
         ``proposal``: ``"bootstrap"`` (default: the paper's keep-the-matching-particles scheme,
-        unchanged) or ``"adapted"`` (the fully adapted filter, see the module docstring).
+        unchanged) or ``"adapted"`` (the fully adapted filter, see the module docstring);
+        ``resampling``: ``"optimal"`` (default: weighted distinct states, Fearnhead-Clifford) or
+        ``"systematic"`` (``N`` equally weighted particles); used by ``proposal="adapted"`` only.
     """
 
     def __init__(
@@ -133,9 +147,13 @@ class ParticleFilterRecognizer:
         max_cached_states: int = 200_000,
         stratified: bool = True,
         proposal: str = DEFAULT_PROPOSAL,
+        resampling: str = DEFAULT_RESAMPLING,
     ) -> None:
         if proposal not in PROPOSALS:
             msg = f"proposal: expected one of {', '.join(map(repr, PROPOSALS))}, found {proposal!r}"
+            raise ValueError(msg)
+        if resampling not in RESAMPLINGS:
+            msg = f"resampling: expected one of {', '.join(map(repr, RESAMPLINGS))}, found {resampling!r}"
             raise ValueError(msg)
         if n_particles < 1:
             msg = f"n_particles: expected at least 1 particle, found {n_particles}"
@@ -163,6 +181,13 @@ class ParticleFilterRecognizer:
         self.explain_k = explain_k
         self.stratified = stratified
         self.proposal = proposal
+        self.resampling = resampling
+        # resampling="optimal" (adapted proposal only): the population is distinct states with weights
+        self._optimal = proposal == "adapted" and resampling == "optimal"
+        self._pop: IntArray = np.zeros(0, dtype=np.int64)
+        self._wts: FloatArray = np.zeros(0)
+        self._fs_pop: FloatArray = np.zeros((0, 0))  # folded laws of the population's states (optimal)
+        self._fs_gen = -1
         self._seed = seed
         self._cm = CompiledModel(execution, max_states=max_cached_states)
         self._fold_gen = -1  # memo of the folded next-emission law per state (adapted proposal)
@@ -183,12 +208,19 @@ class ParticleFilterRecognizer:
         cm = self._cm
         n = self._n_target
         ids, p = cm.initial()
+        if self._optimal:
+            self._n = 0
+            self._drawn = np.zeros(0, dtype=np.int64)
+            w = np.asarray(p, dtype=np.float64) / float(np.sum(p))
+            self._pop, self._wts = self._fc_resample(ids.astype(np.int64), w, n)
+            self._belief = self._make_adapted(None, frozenset(), {"survivors": n})
+            return
         # stratified start: floor(N·prior) particles per goal, the remainder drawn from the priors
         base = np.floor(n * p).astype(np.int64)
         rest = n - int(base.sum())
         if rest > 0:
             base += self._rng.multinomial(rest, p / p.sum())
-        self._pop: IntArray = np.repeat(ids, base)
+        self._pop = np.repeat(ids, base)
         self._n = 0
         if self.proposal == "adapted":
             # the start population is the same; its prediction is each state's exact folded next-emission law
@@ -203,8 +235,12 @@ class ParticleFilterRecognizer:
         return self._belief
 
     @property
-    def population(self) -> list[tuple[ExecState, int]]:
-        """Distinct states of the current population with their particle counts, largest first."""
+    def population(self) -> list[tuple[ExecState, float]]:
+        """Distinct states of the current population with their particle counts, largest first (with
+        ``resampling="optimal"``: their weights, summing to 1)."""
+        if self._optimal:
+            order = np.lexsort((self._pop, -self._wts))
+            return [(self._cm.states[int(self._pop[j])], float(self._wts[j])) for j in order.tolist()]
         u, c = np.unique(self._pop, return_counts=True)
         order = np.argsort(-c, kind="stable")
         return [(self._cm.states[int(u[j])], int(c[j])) for j in order.tolist()]
@@ -221,7 +257,7 @@ class ParticleFilterRecognizer:
             )
             return self._belief
         if self.proposal == "adapted":
-            self._belief = self._observe_adapted(o, time_ns)
+            self._belief = self._observe_optimal(o, time_ns) if self._optimal else self._observe_adapted(o, time_ns)
             if self.budget_ms is not None:
                 self._adapt(time.perf_counter() - t0)
             return self._belief
@@ -282,6 +318,84 @@ class ParticleFilterRecognizer:
         info = {"survivors": len(pop), "n_ancestors": len(ids)}
         return self._make_adapted(time_ns, frozenset(), info)
 
+    def _observe_optimal(self, o: int, time_ns: int | None) -> GoalBelief:
+        """One adapted step with Fearnhead-Clifford resampling (see the module docstring).
+
+        The weighted distinct states move through the emission law of ``o``: the successors by an event
+        that emits ``o`` at once are enumerated exactly (weight ``w(x) · p``); the mass that reaches ``o``
+        after missed actions (missing chains) is drawn, ``ceil(N · its share)`` particles of equal weight
+        moved as in :meth:`_move`. Then at most ``N`` distinct successors are kept, the heavy ones
+        deterministically, the light ones resampled (:meth:`_fc_resample`)."""
+        cm = self._cm
+        n = self._n_target
+        ids, w = self._pop, self._wts
+        fs = self._fs_pop if self._fs_gen == cm.generation else self._folded(ids)[0]
+        total = float(w @ fs[:, o + 1])
+        if not total > 0:
+            info = {"survivors": 0, "n_ancestors": 0}
+            return self._make_adapted(time_ns, frozenset({FLAG_UNEXPLAINED}), info)
+        cm.ensure(ids)
+        pos, idx = cm.gather(ids)
+        sym = cm.sym[idx]
+        d = np.flatnonzero(sym == o)
+        nxt_all = [cm.nxt[idx[d]]]
+        w_all = [w[pos[d]] * cm.prob[idx[d]]]
+        # mass reaching o after a missed action: P(emit o | x) minus its direct part, per ancestor
+        direct = np.bincount(pos[d], weights=cm.prob[idx[d]], minlength=len(ids))
+        silent = fs[:, o + 1] - direct
+        s_w = np.where(silent > 1e-9 * fs[:, o + 1], w * silent, 0.0)  # rounding error is not a chain
+        s_tot = float(s_w.sum())
+        if s_tot > 0:
+            k = max(1, int(np.ceil(n * s_tot / total)))
+            start = self._resample(ids, s_w / s_tot, k)
+            nxt_all.append(self._move(start, o, silent_first=True))
+            w_all.append(np.full(k, s_tot / k))
+        nxt, w2 = cm.aggregate(np.concatenate(nxt_all), np.concatenate(w_all))
+        n_succ = len(nxt)
+        pop, wts = self._fc_resample(nxt, w2 / float(w2.sum()), n)
+        if cm.over_capacity():
+            order = np.argsort(pop)
+            pop, wts = pop[order], wts[order]
+            remap = cm.rebuild(pop.tolist())
+            pop = np.array([remap[k] for k in pop.tolist()], dtype=np.int64)
+        self._pop, self._wts = pop, wts
+        info = {"survivors": n, "n_ancestors": len(ids), "n_successors": n_succ}  # no particle misses o
+        return self._make_adapted(time_ns, frozenset(), info)
+
+    def _fc_resample(self, ids: IntArray, w: FloatArray, n: int) -> tuple[IntArray, FloatArray]:
+        """Fearnhead-Clifford optimal resampling of the distinct states ``ids`` with weights ``w`` (sum 1)
+        down to at most ``n`` states: the threshold ``c`` solves ``Σ min(1, w/c) = n``; states with
+        ``w >= c`` are kept with their weight, the others are resampled systematically (each at most
+        once, sorted by goal) and get weight ``c``. Unbiased, and the minimum-variance such scheme."""
+        m = len(ids)
+        if m <= n:
+            return ids, w
+        # the threshold by fixed point: c_{j+1} = (mass of the light states) / (n - number of heavy states),
+        # increasing from 1/n and exact once the heavy set stops growing (at most n rounds, a few in practice)
+        heavy = np.zeros(m, dtype=bool)
+        c = 1.0 / n
+        for _ in range(n):
+            h = w >= c
+            if np.array_equal(h, heavy):
+                break
+            heavy = h
+            k = int(heavy.sum())
+            c = float(w[~heavy].sum()) / (n - k)
+        k = int(heavy.sum())
+        hv = np.flatnonzero(heavy)
+        rest = np.flatnonzero(~heavy)
+        rid, rw = ids[rest], w[rest]
+        so = np.argsort(self._cm.goal[rid], kind="stable")  # by goal (then id): per-goal counts floor/ceil
+        rid, rw = rid[so], rw[so]
+        cs = np.cumsum(rw)
+        pts = (np.arange(n - k) + self._rng.random()) * c
+        picks = np.minimum(np.searchsorted(cs, pts, side="right"), len(rid) - 1)  # sorted
+        picks = picks[np.append(True, picks[1:] != picks[:-1])]  # a light state is hit at most once
+        out_ids = np.concatenate((ids[hv], rid[picks])).astype(np.int64)
+        out_w = np.concatenate((w[hv], np.full(len(picks), c)))
+        out_w /= out_w.sum()
+        return out_ids, out_w
+
     def _resample(self, ids: IntArray, w: FloatArray, n: int) -> IntArray:
         """``n`` draws of ``ids`` with probabilities ``w`` (sum 1): systematic when stratified, else multinomial."""
         if not self.stratified:
@@ -292,22 +406,23 @@ class ParticleFilterRecognizer:
         out: IntArray = ids[np.minimum(picks, len(ids) - 1)]
         return out
 
-    def _move(self, anc: IntArray, o: int) -> IntArray:
+    def _move(self, anc: IntArray, o: int, *, silent_first: bool = False) -> IntArray:
         """Move each particle (states ``anc``, all with ``P(emit o | x) > 0``) through the emission law
         conditioned on ``o``: at each state an event is drawn with weight ``p`` if it emits ``o``,
-        ``p · P(emit o | next)`` if it is silent (then again from the next state), 0 otherwise."""
+        ``p · P(emit o | next)`` if it is silent (then again from the next state), 0 otherwise. With
+        ``silent_first``, the first event is a silent one (the law conditioned on "o after a missed action")."""
         cm = self._cm
         rng = self._rng
         out = anc.copy()
         cur = anc
         live = np.arange(len(anc), dtype=np.int64)
-        for _ in range(cm.max_chain):
+        for step in range(cm.max_chain):
             u_ids, inv = np.unique(cur, return_inverse=True)
             u_ids = u_ids.astype(np.int64)
             cm.ensure(u_ids)
             pos, idx = cm.gather(u_ids)
             sym = cm.sym[idx]
-            sel = (sym == o) | (sym == SILENT)
+            sel = (sym == SILENT) if silent_first and step == 0 else (sym == o) | (sym == SILENT)
             pos, idx, sym = pos[sel], idx[sel], sym[sel]
             wt = cm.prob[idx]
             sil = sym == SILENT
@@ -426,10 +541,15 @@ class ParticleFilterRecognizer:
 
     def _make_adapted(self, time_ns: int | None, flags: frozenset[str], info: dict[str, int]) -> GoalBelief:
         cm = self._cm
-        ids, c = np.unique(self._pop, return_counts=True)
-        ids = ids.astype(np.int64)
-        w = c.astype(np.float64)
+        if self._optimal:
+            ids, w = self._pop.astype(np.int64), self._wts
+        else:
+            ids, c = np.unique(self._pop, return_counts=True)
+            ids = ids.astype(np.int64)
+            w = c.astype(np.float64)
         fs, fa, _ = self._folded(ids)
+        if self._optimal:  # the next step's weights P(emit o | x) come from the same rows
+            self._fs_pop, self._fs_gen = fs, cm.generation
         by_sym = w @ fs
         by_act = w @ fa
         return make_belief(
@@ -443,7 +563,9 @@ class ParticleFilterRecognizer:
             info={
                 "recognizer": "particle",
                 "proposal": "adapted",
-                "n_particles": len(self._pop),
+                "resampling": self.resampling,
+                # with resampling="optimal", N bounds the distinct weighted states
+                "n_particles": self._n_target if self._optimal else len(self._pop),
                 "n_distinct": len(ids),
                 **info,
             },
