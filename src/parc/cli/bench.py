@@ -12,6 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from parc.cli._args import whole_number
 from parc.errors import ConfigError
 
 __all__ = ["register"]
@@ -35,14 +36,7 @@ _HELP = {
 }
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(f"expected a whole number, found {text!r}") from err
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a number >= 1, found {v}")
-    return v
+_positive_int = whole_number(1)
 
 
 def _floats(text: str) -> list[float]:

@@ -12,32 +12,15 @@ import sys
 import warnings
 from pathlib import Path
 
+from parc.cli._args import probability, whole_number
 from parc.errors import ConfigError, PlanLibraryError
 from parc.plan.library import PlanLibrary
 
 __all__ = ["register"]
 
+_count = whole_number(0)
+
 _LIB_HELP = "a plan library: a .yaml/.yml file, a PARC-PR .txt file or an example name (see 'parc library list')"
-
-
-def _positive(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(f"expected a whole number, found {text!r}") from err
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, found {v}")
-    return v
-
-
-def _prob(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(f"expected a probability, found {text!r}") from err
-    if not 0.0 <= v <= 1.0:
-        raise argparse.ArgumentTypeError(f"expected a probability in [0, 1], found {v}")
-    return v
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -104,7 +87,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         description="Sample executions of a library with its noise model (docs/plan-library-format.md, 'Scenario sampler').",
     )
     s.add_argument("lib", metavar="LIB", help=_LIB_HELP)
-    s.add_argument("-n", type=_positive, default=10, help="number of scenarios (default 10)")
+    s.add_argument("-n", type=_count, default=10, help="number of scenarios (default 10)")
     s.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     s.add_argument("-o", "--output", type=Path, help="write JSON lines here (default: standard output)")
     s.add_argument(
@@ -129,7 +112,9 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     s.add_argument("--depth", type=int, help="levels counting root, goal, sub-goals and actions (4 = 9-action plans)")
     s.add_argument("--and", type=int, dest="and_branching", help="AND branching (children per rule)")
     s.add_argument("--or", type=int, dest="or_branching", help="OR branching (rules per non-terminal)")
-    s.add_argument("--order-probability", type=_prob, help="probability that two siblings are ordered (default 1/3)")
+    s.add_argument(
+        "--order-probability", type=probability, help="probability that two siblings are ordered (default 1/3)"
+    )
     s.add_argument("--family", choices=("massardi", "alternating"), help="generator family (default massardi)")
     s.add_argument("--name", help="library name (default: the preset's name)")
     s.set_defaults(func=_generate)

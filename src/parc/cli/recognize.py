@@ -23,31 +23,15 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import IO, Any, TextIO
 
+from parc.cli._args import positive_float, whole_number
 from parc.errors import SourceError, TraceError
 from parc.recognition.base import GoalRecognizer
 from parc.recognition.belief import GoalBelief
 
 __all__ = ["read_observations", "register"]
 
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text.replace("_", ""))
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(f"expected a whole number, found {text!r}") from err
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a number >= 1, found {v}")
-    return v
-
-
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(f"expected a number of milliseconds, found {text!r}") from err
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"expected a positive budget, found {v}")
-    return v
+_positive_int = whole_number(1)
+_budget = positive_float("budget in milliseconds")
 
 
 class _RecognizeParser(argparse.ArgumentParser):
@@ -86,9 +70,7 @@ def register(subparsers: Any) -> None:
         "--particles", "-n", type=_positive_int, default=1000, metavar="N", help="particle count (default 1000)"
     )
     which.add_argument("--exact", action="store_true", help="use the exact Bayesian recognizer")
-    p.add_argument(
-        "--budget-ms", type=_positive_float, metavar="B", help="per-observation time budget (adapts the particles)"
-    )
+    p.add_argument("--budget-ms", type=_budget, metavar="B", help="per-observation time budget (adapts the particles)")
     p.add_argument("--seed", type=int, default=None, metavar="S", help="random seed (particle filter)")
     p.add_argument(
         "--proposal",
