@@ -37,6 +37,7 @@ import numpy as np
 import numpy.typing as npt
 
 from parc.plan.execution import DONE, ExecState, ExecutionModel
+from parc.plan.library import PlanLibrary
 from parc.recognition.belief import FLAG_FINISHED, FLAG_UNKNOWN_SYMBOL, GoalBelief, PlanHypothesis
 
 __all__ = [
@@ -556,3 +557,22 @@ def unknown_symbol_belief(
     return dataclasses.replace(
         belief, n_observations=n_observations, time_ns=time_ns, flags=keep | {FLAG_UNKNOWN_SYMBOL}
     )
+
+
+def resolve_execution(
+    library: PlanLibrary, execution: ExecutionModel | None, sequential_goals: bool, owner: str
+) -> ExecutionModel:
+    """The execution model a recognizer (named ``owner`` in errors) works with: the one given, checked
+    against ``library`` and ``sequential_goals``, or a new one."""
+    if execution is None:
+        return ExecutionModel(library, sequential_goals=sequential_goals)
+    if execution.library is not library and execution.library != library:
+        msg = f"{owner}: the execution model was built for another library"
+        raise ValueError(msg)
+    if sequential_goals and not execution.sequential_goals:
+        msg = (
+            f"{owner}: sequential_goals=True, but the execution model given has sequential_goals=False "
+            "(set it on the ExecutionModel)"
+        )
+        raise ValueError(msg)
+    return execution

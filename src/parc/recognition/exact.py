@@ -39,7 +39,13 @@ from parc.errors import StateSpaceTooLarge
 from parc.plan.execution import DONE, ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
 from parc.recognition.belief import GoalBelief
-from parc.recognition.compiled import FLAG_UNEXPLAINED, CompiledModel, make_belief, unknown_symbol_belief
+from parc.recognition.compiled import (
+    FLAG_UNEXPLAINED,
+    CompiledModel,
+    make_belief,
+    resolve_execution,
+    unknown_symbol_belief,
+)
 
 __all__ = ["ExactRecognizer", "count_states"]
 
@@ -148,17 +154,7 @@ class ExactRecognizer:
         sequential_goals: bool = False,
         tol: float = 1e-10,
     ) -> None:
-        if execution is None:
-            execution = ExecutionModel(library, sequential_goals=sequential_goals)
-        elif execution.library is not library and execution.library != library:
-            msg = "ExactRecognizer: the execution model was built for another library"
-            raise ValueError(msg)
-        elif sequential_goals and not execution.sequential_goals:
-            msg = (
-                "ExactRecognizer: sequential_goals=True, but the execution model given has sequential_goals=False "
-                "(set it on the ExecutionModel)"
-            )
-            raise ValueError(msg)
+        execution = resolve_execution(library, execution, sequential_goals, "ExactRecognizer")
         if max_states < 1:
             msg = f"max_states: expected a positive bound, found {max_states}"
             raise ValueError(msg)

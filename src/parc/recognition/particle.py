@@ -94,6 +94,7 @@ from parc.recognition.compiled import (
     FloatArray,
     IntArray,
     make_belief,
+    resolve_execution,
     unknown_symbol_belief,
 )
 
@@ -161,17 +162,7 @@ class ParticleFilterRecognizer:
         if budget_ms is not None and not budget_ms > 0:
             msg = f"budget_ms: expected a positive time budget in milliseconds, found {budget_ms}"
             raise ValueError(msg)
-        if execution is None:
-            execution = ExecutionModel(library, sequential_goals=sequential_goals)
-        elif execution.library is not library and execution.library != library:
-            msg = "ParticleFilterRecognizer: the execution model was built for another library"
-            raise ValueError(msg)
-        elif sequential_goals and not execution.sequential_goals:
-            msg = (
-                "ParticleFilterRecognizer: sequential_goals=True, but the execution model given has sequential_goals=False "
-                "(set it on the ExecutionModel)"
-            )
-            raise ValueError(msg)
+        execution = resolve_execution(library, execution, sequential_goals, "ParticleFilterRecognizer")
         self.library = library
         self.execution = execution
         self.n_particles = n_particles
