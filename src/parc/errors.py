@@ -12,6 +12,7 @@ built-in exception it resembles, so ``except ValueError`` keeps working for call
     ├── SourceError(ParcError, OSError)              a camera, recording or folder cannot be read
     ├── SinkError(ParcError, OSError)                an output cannot be written
     ├── ConfigError(ParcError, ValueError)           a pipeline / benchmark configuration is wrong
+    ├── AssetError(ParcError, OSError)               a model or data asset cannot be found or fetched
     └── MissingExtraError(ParcError, ImportError)    an optional dependency is not installed
 """
 
@@ -54,6 +55,10 @@ class ConfigError(ParcError, ValueError):
     """A pipeline or benchmark configuration is wrong."""
 
 
+class AssetError(ParcError, OSError):
+    """A model or data asset is unknown, missing offline, or fails its checksum; the message says how to fetch it."""
+
+
 class MissingExtraError(ParcError, ImportError):
     """An optional dependency is missing; the message names the extra to install."""
 
@@ -72,6 +77,6 @@ def require(module: str, extra: str) -> object:
     except ImportError as err:
         msg = (
             f"this feature needs the optional module {module!r}, which is not installed: "
-            f"install it with  pip install 'parc[{extra}]'"
+            f"install it with  pip install 'parc-robotics[{extra}]'"
         )
         raise MissingExtraError(msg) from err
