@@ -25,7 +25,7 @@ def test_readme_setup_is_exactly_two_commands() -> None:
     section = text.split("## Set-up", 1)[1].split("\n## ", 1)[0]
     (block,) = re.findall(r"```bash\n(.*?)```", section, flags=re.S)
     lines = [ln for ln in block.splitlines() if ln.strip()]
-    assert lines == ["scripts/setup && parc demo", "scripts/test"]
+    assert lines == ["scripts/setup && .venv/bin/parc demo", "scripts/test"]
     ci = (README.parent / ".ci" / "run").read_text(encoding="utf-8")
     assert "scripts/setup" in ci and "scripts/test" in ci
 
