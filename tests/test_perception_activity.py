@@ -9,7 +9,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import pytest
 
-from parc.errors import ConfigError
+from parc.errors import ConfigError, PerceptionError
 from parc.events import Affordance
 from parc.perception.activity import (
     ActivityRecognizer,
@@ -19,8 +19,9 @@ from parc.perception.activity import (
     SegmenterConfig,
 )
 from parc.perception.affordance import AffordanceModel
+from parc.perception.depth import DepthFeatures, DepthResult, measure_depth
 from parc.perception.mapping import ActionMapping
-from parc.perception.types import Detections, Frame, Observation
+from parc.perception.types import Detections, Frame, Observation, PredictedActions
 from parc.recognition.belief import GoalBelief
 
 NAMES = ("hand", "mug", "kettle")
@@ -342,3 +343,57 @@ def test_simulated_tabletop_end_to_end() -> None:
         out.append(last)
     assert [o.symbol for o in out] == plan
     assert all(a.frame_end < b.frame_start for a, b in itertools.pairwise(out))
+
+
+# ---------------------------------------------------------------------------------------------- one owner per stage
+
+
+def test_depth_measured_once_and_handed_to_update() -> None:
+    calls = []
+
+    class Counting(DepthFeatures):
+        def __call__(self, *args: object, **kwargs: object) -> DepthResult:  # type: ignore[override]
+            calls.append(1)
+            return super().__call__(*args, **kwargs)  # type: ignore[arg-type]
+
+    rec = ActivityRecognizer(ActionMapping(), depth=Counting())
+    invalid = np.zeros((480, 640), np.uint16)
+    frame = Frame(IMG, invalid, timestamp_ns=0, index=0)
+    dets = _dets([_near(MUG)])
+    m = rec.measure_depth(frame, dets)
+    up = rec.update(frame, dets, depth=m)
+    assert len(calls) == 1 and "depth_invalid" in m.flags and "depth_invalid" in up.flags
+    assert up.detections is m.detections and up.affordances  # colour-only affordances on this frame
+    with pytest.raises(PerceptionError, match="depth measured on these detections"):
+        rec.update(frame, _dets([_near(MUG)]), depth=m)
+    off = measure_depth(None, frame, dets)
+    assert off.result is None and off.flags == {"no_depth"} and off.detections.depth is None
+
+
+def test_predictions_from_any_object_with_next_actions() -> None:
+    class Belief:
+        next_actions = (("Hold(kettle)", 0.7), ("Hold(mug)", 0.0))
+
+    rec = ActivityRecognizer(ActionMapping())
+    rec.set_predictions(Belief())
+    assert rec.predictions == {"Hold(kettle)": 0.7}
+    assert isinstance(GoalBelief(("Tea",), (1.0,), ()), PredictedActions)  # a goal belief is one
+
+
+def test_perception_imports_nothing_above_itself() -> None:
+    import ast
+    from pathlib import Path
+
+    import parc.perception
+
+    root = Path(parc.perception.__file__).parent
+    above = ("parc.recognition", "parc.pipeline", "parc.events", "parc.sinks", "parc.sources", "parc.cli", "parc.bench")
+    found = []
+    for py in sorted(root.rglob("*.py")):
+        for node in ast.walk(ast.parse(py.read_text(encoding="utf-8"))):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else []
+            if isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module]
+            found += [f"{py.relative_to(root)}: {n}" for n in names if n.startswith(above)]
+    assert found == []
+    assert Affordance is parc.perception.Affordance  # parc.events re-exports perception's type

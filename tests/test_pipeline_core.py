@@ -138,3 +138,19 @@ def test_pipeline_never_dies_on_a_frame_without_depth() -> None:
     assert "no_depth" in r.extras.get("flags", [])
     r2 = pipe.update(Frame(np.zeros((480, 640, 3), np.uint8), timestamp_ns=1, index=1))
     assert len(r2.detections) == 0
+
+
+def test_pipeline_keeps_the_depth_flags_and_runs_depth_once() -> None:
+    from parc.perception.types import Frame
+    from parc.pipeline import Pipeline
+
+    src = _src()
+    pipe = Pipeline.for_simulator(src)
+    depth_stage = pipe.activity.depth
+    assert depth_stage is not None  # the pipeline leaves the activity stage's Algorithm 1 in place
+    f = next(iter(src))
+    r = pipe.update(Frame(f.color, np.zeros(f.color.shape[:2], np.uint16), timestamp_ns=0, index=0))
+    assert len(r.detections) and "depth_invalid" in r.extras["flags"]
+    assert r.detections.depth is not None and np.isnan(r.detections.depth).all()
+    r = pipe.update(Frame(f.color, f.depth, timestamp_ns=1, index=1))
+    assert "flags" not in r.extras and r.extras["depth"].known.all() and pipe.activity.depth is depth_stage

@@ -1,25 +1,17 @@
-"""What the pipeline hands to sinks for every frame: :class:`FrameResult`."""
+"""What the pipeline hands to sinks for every frame: :class:`FrameResult`.
+
+:class:`Affordance` is defined in :mod:`parc.perception.types` and re-exported here.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from typing import Any
 
-from parc.perception.types import Detections, Frame, Observation
+from parc.perception.types import Affordance, Detections, Frame, Observation
 from parc.recognition.belief import GoalBelief
 
 __all__ = ["Affordance", "FrameResult"]
-
-
-@dataclass(frozen=True)
-class Affordance:
-    """A hand–object affordance: detection indices (into ``FrameResult.detections``), its probability
-    (Eq. 1) and the action symbol it stands for (e.g. ``Hold(mug)``)."""
-
-    hand: int
-    obj: int
-    probability: float
-    action: str = ""
 
 
 @dataclass(frozen=True, eq=False)

@@ -20,14 +20,10 @@ recognition starts afresh (``reset_on_sequence``).
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from parc.config import PipelineConfig, SinkConfig
 from parc.errors import ConfigError, ParcError, SinkError
@@ -38,7 +34,7 @@ from parc.recognition.base import GoalRecognizer
 from parc.recognition.belief import GoalBelief
 from parc.sinks.base import Sink
 
-__all__ = ["EventLog", "Pipeline", "PipelineStats", "SequenceSummary", "make_recognizer", "make_sink"]
+__all__ = ["Pipeline", "PipelineStats", "SequenceSummary", "make_recognizer", "make_sink"]
 
 STAGES = ("source", "detect", "depth", "activity", "recognize", "sinks", "total")
 
@@ -108,74 +104,6 @@ class SequenceSummary:
         return self.belief.rank_of_pessimistic(self.true_goal) == 1  # ranked first, not tied
 
 
-class EventLog:
-    """Minimal JSON-lines event log (one object per observation and per belief change, flushed per line).
-
-    Used when the I/O package's ``jsonl`` sink is not installed. Records: ``{"type": "observation", ...}``
-    and ``{"type": "belief", ...}`` (with :meth:`GoalBelief.to_dict`), ``{"type": "sequence", ...}`` at a
-    new sequence of a simulated source.
-    """
-
-    def __init__(self, path: str | Path, *, every_frame: bool = False) -> None:
-        self.path = Path(path)
-        self.every_frame = every_frame
-        try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._f: Any = self.path.open("w", encoding="utf-8")
-        except OSError as err:
-            msg = f"{self.path}: cannot write the event log ({err.strerror or err})"
-            raise SinkError(msg) from err
-
-    def _line(self, rec: dict[str, Any]) -> None:
-        if self._f is None:
-            return
-        try:
-            self._f.write(json.dumps(rec, ensure_ascii=False, default=_json_default) + "\n")
-            self._f.flush()
-        except OSError as err:
-            msg = f"{self.path}: cannot write the event log ({err.strerror or err})"
-            raise SinkError(msg) from err
-
-    def write(self, result: FrameResult) -> None:
-        f = result.frame
-        if f.meta.get("sequence_start"):
-            self._line(
-                {"type": "sequence", "frame": f.index, "t_ns": f.timestamp_ns, "sequence": f.meta.get("sequence")}
-            )
-        if result.activity is not None:
-            o = result.activity
-            self._line(
-                {
-                    "type": "observation",
-                    "frame": f.index,
-                    "t_ns": f.timestamp_ns,
-                    "symbol": o.symbol,
-                    "t_start_ns": o.t_start_ns,
-                    "t_end_ns": o.t_end_ns,
-                    "confidence": o.confidence,
-                    "frame_start": o.frame_start,
-                    "frame_end": o.frame_end,
-                }
-            )
-            if result.belief is not None:
-                self._line({"type": "belief", "frame": f.index, "t_ns": f.timestamp_ns, **result.belief.to_dict()})
-        elif self.every_frame and result.belief is not None:
-            self._line({"type": "belief", "frame": f.index, "t_ns": f.timestamp_ns, **result.belief.to_dict()})
-
-    def close(self) -> None:
-        if self._f is not None:
-            self._f.close()
-            self._f = None
-
-
-def _json_default(o: Any) -> Any:
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, frozenset | set | tuple):
-        return list(o)
-    return str(o)
-
-
 def make_recognizer(
     library: PlanLibrary, type_: str = "particle", *, seed: int | None = 0, **settings: Any
 ) -> GoalRecognizer:
@@ -202,27 +130,11 @@ def make_recognizer(
 
 
 def make_sink(cfg: SinkConfig) -> Sink:
-    """A sink from its configuration: ``video`` (annotated video), ``jsonl`` (event log), or any kind the I/O
-    package's registry provides (``rerun``, ``ros2``, …)."""
-    settings = dict(cfg.settings)
-    try:
-        from parc.sinks.registry import create_sink
-    except ImportError:  # the I/O package is not installed: video and a minimal event log only
-        if cfg.type == "video":
-            from parc.sinks.video import VideoSink
+    """A sink from its configuration, by type: ``video`` (annotated video), ``jsonl`` (event log), ``rerun``,
+    ``ros2``, … (:func:`parc.sinks.registry.create_sink`)."""
+    from parc.sinks.registry import create_sink
 
-            if cfg.path is None:
-                msg = "sinks: a 'video' sink needs a path (e.g. parc-out/run/annotated.mp4)"
-                raise ConfigError(msg) from None
-            return VideoSink(cfg.path, **settings)
-        if cfg.type == "jsonl":
-            if cfg.path is None:
-                msg = "sinks: a 'jsonl' sink needs a path (e.g. parc-out/run/events.jsonl)"
-                raise ConfigError(msg) from None
-            return EventLog(cfg.path, **settings)
-        msg = f"sinks: unknown sink type {cfg.type!r}; expected 'video' or 'jsonl'"
-        raise ConfigError(msg) from None
-    return create_sink(cfg.type, cfg.path, **settings)
+    return create_sink(cfg.type, cfg.path, **dict(cfg.settings))
 
 
 class Pipeline:
@@ -233,8 +145,9 @@ class Pipeline:
     :class:`~parc.recognition.base.GoalRecognizer` (None: activities only); ``sinks``: receive every result;
     ``feedback``: feed the recognizer's next actions back to activity fusion (Eq. 2).
 
-    The pipeline runs Algorithm 1 as its own (timed) stage: it takes over ``activity.depth`` and sets it to
-    None on the activity recognizer it was given.
+    Algorithm 1 belongs to the activity stage (its ``depth`` settings): the pipeline calls its depth stage
+    (``activity.measure_depth``, timed as ``depth``) and hands the result to ``activity.update`` (timed as
+    ``activity``), so depth runs once per frame and its flags (``depth_invalid``, …) reach the result.
     """
 
     def __init__(
@@ -248,14 +161,8 @@ class Pipeline:
         reset_on_sequence: bool = True,
         library: PlanLibrary | None = None,
     ) -> None:
-        from parc.perception.depth import DepthFeatures
-
         self.detector = detector
         self.activity = activity
-        # depth runs as its own stage (timed apart); the activity stage then uses the boxes' depth
-        self.depth: DepthFeatures | None = activity.depth
-        self._activity_has_depth = activity.depth is not None
-        activity.depth = None
         self.recognizer = recognizer
         self.sinks: list[Sink] = list(sinks)
         self.feedback = feedback
@@ -391,25 +298,14 @@ class Pipeline:
             extras["error"] = f"detector: {err}"
             dets = Detections.empty(getattr(self.detector, "class_names", ()))
         timings["detect"] = (time.perf_counter() - t) * 1000.0
-        # depth (Algorithm 1)
+        # depth (Algorithm 1), then affordances, segmentation, fusion on its result
         t = time.perf_counter()
-        dres = None
-        flags: set[str] = set()
-        if self.depth is not None and frame.depth is not None and len(dets):
-            try:
-                dres = self.depth(frame, dets)
-                dets = dets.with_depth(dres.depth)
-            except Exception:  # degrade to colour-only on this frame, never die on one bad frame
-                flags.add("depth_error")
-                dres = None
-        elif frame.depth is None:
-            flags.add("no_depth")
+        measured = self.activity.measure_depth(frame, dets)
         timings["depth"] = (time.perf_counter() - t) * 1000.0
-        # affordances, segmentation, fusion
         t = time.perf_counter()
-        up = self.activity.update(frame, dets)
+        up = self.activity.update(frame, dets, depth=measured)
         timings["activity"] = (time.perf_counter() - t) * 1000.0
-        flags |= set(up.flags) - {"no_depth"}
+        flags = set(up.flags)
         # goal recognition
         t = time.perf_counter()
         belief = self._belief
@@ -418,8 +314,8 @@ class Pipeline:
         timings["recognize"] = (time.perf_counter() - t) * 1000.0
         extras["evidence"] = dict(up.evidence)
         extras["candidates"] = dict(up.candidates)
-        if dres is not None:
-            extras["depth"] = dres
+        if up.depth is not None:
+            extras["depth"] = up.depth
         if flags:
             extras["flags"] = sorted(flags)
         gt = frame.meta.get("ground_truth")

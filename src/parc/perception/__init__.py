@@ -1,7 +1,9 @@
 """Perception: frames, detectors, depth features (Alg. 1), affordances (Eq. 1), activities (segmentation, Eq. 2).
 
 See docs/perception.md. Names are loaded lazily (``parc.events`` imports ``parc.perception.types``, and
-nothing heavy is imported here: OpenCV / ONNX Runtime load with their detector).
+nothing heavy is imported here: OpenCV / ONNX Runtime load with their detector). Perception imports nothing
+above itself (no recognition, no pipeline): what Eq. 2 needs from goal recognition is the
+:class:`PredictedActions` protocol.
 """
 
 from __future__ import annotations
@@ -9,31 +11,36 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from parc.perception.types import CameraIntrinsics, Detections, Frame, Observation
+from parc.perception.types import (
+    Affordance,
+    CameraIntrinsics,
+    Detections,
+    Frame,
+    Observation,
+    PredictedActions,
+)
 
 if TYPE_CHECKING:
-    from parc.perception.activity import (
-        ActivityRecognizer,
-        ActivitySegmenter,
-        ActivityUpdate,
-        Fusion,
-        SegmenterConfig,
-    )
+    from parc.perception.activity import ActivityRecognizer, ActivityUpdate
     from parc.perception.affordance import AffordanceModel
-    from parc.perception.depth import DepthFeatures, DepthResult, depth_features
+    from parc.perception.depth import DepthFeatures, DepthMeasurement, DepthResult, depth_features, measure_depth
     from parc.perception.detectors import Detector, available_detectors, create_detector
+    from parc.perception.fusion import Fusion
     from parc.perception.mapping import ActionMapping, MappingReport
+    from parc.perception.segmentation import ActivitySegmenter, SegmenterConfig
 
 _LAZY = {
     "ActivityRecognizer": "activity",
-    "ActivitySegmenter": "activity",
+    "ActivitySegmenter": "segmentation",
     "ActivityUpdate": "activity",
-    "Fusion": "activity",
-    "SegmenterConfig": "activity",
+    "Fusion": "fusion",
+    "SegmenterConfig": "segmentation",
     "AffordanceModel": "affordance",
     "DepthFeatures": "depth",
+    "DepthMeasurement": "depth",
     "DepthResult": "depth",
     "depth_features": "depth",
+    "measure_depth": "depth",
     "Detector": "detectors",
     "available_detectors": "detectors",
     "create_detector": "detectors",
@@ -46,9 +53,11 @@ __all__ = [
     "ActivityRecognizer",
     "ActivitySegmenter",
     "ActivityUpdate",
+    "Affordance",
     "AffordanceModel",
     "CameraIntrinsics",
     "DepthFeatures",
+    "DepthMeasurement",
     "DepthResult",
     "Detections",
     "Detector",
@@ -56,10 +65,12 @@ __all__ = [
     "Fusion",
     "MappingReport",
     "Observation",
+    "PredictedActions",
     "SegmenterConfig",
     "available_detectors",
     "create_detector",
     "depth_features",
+    "measure_depth",
 ]
 
 

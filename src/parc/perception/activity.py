@@ -8,348 +8,59 @@
         up = rec.update(frame, dets)             # ActivityUpdate(affordances, observation | None, …)
         if up.observation is not None:
             belief = recognizer.observe(up.observation.symbol, time_ns=up.observation.t_end_ns)
-            rec.set_predictions(belief.next_actions)   # the feedback loop of Eq. 2
+            rec.set_predictions(belief)          # the feedback loop of Eq. 2 (anything with .next_actions)
     last = rec.flush()                            # close a segment still open at the end of the stream
 
-Segmentation (:class:`ActivitySegmenter`): each action's per-frame probability (the best hand–object pair
-of that action) is smoothed, ``e ← (1−α)·e + α·p``. An action turns *on* after ``min_frames`` consecutive
-frames with ``e ≥ enter`` and *off* after ``release_frames`` consecutive frames with ``e < exit``
-(hysteresis: flicker and a few missed detections neither end nor start a segment; defaults for 30 fps:
-0.33 s to start, 0.27 s to end). Frames without any hand detection carry no evidence either way: for up to
-``hold_missing`` of them in a row the state is held. A segment starts when an
-action turns on (a new affordance); actions that turn on within ``merge_frames`` of the segment's start
-compete inside it (a hand between two objects), a later one closes it and starts the next segment. The
-segment ends when all its actions are off; one grasp gives one :class:`Observation`. An action still on
-when its segment was closed is *latched*: it cannot start a segment again before it has turned off.
+``update`` runs the depth stage itself; a caller that times the stages apart (the pipeline) calls
+``m = rec.measure_depth(frame, dets)`` and then ``rec.update(frame, dets, depth=m)``: Algorithm 1 runs once,
+with this recognizer's settings, and its flags (``depth_invalid``, …) reach the update.
 
-Fusion (Eq. 2, :class:`Fusion`): over the segment's candidate actions, ``P(A|OA) ∝ Σ_frames p_a`` (the
-accumulated Eq. 1 evidence); the emitted action maximises ``P(A|OA) · (1 − λ + λ·q_a / max_b q_b)`` where
-``q`` are the goal recognizer's predicted next actions. The factor lies in [1 − λ, 1]: predictions can only
-flip a decision when the evidence ratio of the two actions is below 1 / (1 − λ) (λ = 0.2: 1.25), so they
-break ties but never override strong evidence. ``fusion=False`` turns it off (ablation).
+The parts live in their own modules: Algorithm 1 in :mod:`parc.perception.depth`, Eq. 1 in
+:mod:`parc.perception.affordance`, segmentation in :mod:`parc.perception.segmentation`, Eq. 2 in
+:mod:`parc.perception.fusion` (their names are re-exported here).
 """
 
 from __future__ import annotations
 
 import math
-from collections import deque
 from collections.abc import Collection, Iterable, Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-from parc.errors import ConfigError
-from parc.events import Affordance
+from parc.errors import ConfigError, PerceptionError
 from parc.perception.affordance import AffordanceModel
-from parc.perception.depth import DepthFeatures, DepthResult
+from parc.perception.depth import DepthFeatures, DepthMeasurement, DepthResult, measure_depth
+from parc.perception.fusion import Fusion
 from parc.perception.mapping import ActionMapping
-from parc.perception.types import Detections, Frame, Observation
-from parc.recognition.belief import GoalBelief
+from parc.perception.segmentation import ActivitySegmenter, SegmenterConfig
+from parc.perception.types import (
+    FLAG_BAD_BOXES,
+    FLAG_DEPTH_ERROR,
+    FLAG_DEPTH_INVALID,
+    FLAG_NO_DEPTH,
+    FLAG_TIME_BACKWARDS,
+    Affordance,
+    Detections,
+    Frame,
+    Observation,
+    PredictedActions,
+)
 
 __all__ = [
+    "FLAG_BAD_BOXES",
+    "FLAG_DEPTH_ERROR",
+    "FLAG_DEPTH_INVALID",
+    "FLAG_NO_DEPTH",
+    "FLAG_TIME_BACKWARDS",
     "ActivityRecognizer",
     "ActivitySegmenter",
     "ActivityUpdate",
     "Fusion",
     "SegmenterConfig",
 ]
-
-FLAG_NO_DEPTH = "no_depth"  # the frame has no depth stream: colour-only affordances
-FLAG_DEPTH_INVALID = "depth_invalid"  # no box got a valid depth reading: colour-only affordances
-FLAG_DEPTH_ERROR = "depth_error"  # the depth stage failed on this frame: colour-only affordances
-FLAG_BAD_BOXES = "bad_boxes"  # detections with non-finite or empty boxes were dropped
-FLAG_TIME_BACKWARDS = "time_backwards"  # the frame's timestamp is before the previous one
-
-
-@dataclass(frozen=True)
-class SegmenterConfig:
-    """Hysteresis settings of :class:`ActivitySegmenter` (frames are camera frames)."""
-
-    enter: float = 0.5
-    exit: float = 0.25
-    min_frames: int = 10
-    release_frames: int = 8
-    alpha: float = 0.5
-    merge_frames: int = 5
-    hold_missing: int = 10
-    emit: str = "release"  # "release": when the segment ends (full span); "onset": as soon as it is stable
-
-    def __post_init__(self) -> None:
-        if not (0 < self.exit <= self.enter <= 1):
-            msg = f"segmenter: expected 0 < exit ≤ enter ≤ 1, found exit={self.exit!r}, enter={self.enter!r}"
-            raise ConfigError(msg)
-        for name in ("min_frames", "release_frames"):
-            if int(getattr(self, name)) < 1:
-                msg = f"segmenter.{name}: expected an integer ≥ 1, found {getattr(self, name)!r}"
-                raise ConfigError(msg)
-        for name in ("merge_frames", "hold_missing"):
-            if int(getattr(self, name)) < 0:
-                msg = f"segmenter.{name}: expected an integer ≥ 0, found {getattr(self, name)!r}"
-                raise ConfigError(msg)
-        if not (0 < self.alpha <= 1):
-            msg = f"segmenter.alpha: expected a smoothing weight in (0, 1], found {self.alpha!r}"
-            raise ConfigError(msg)
-        if self.emit not in ("release", "onset"):
-            msg = f"segmenter.emit: expected 'release' or 'onset', found {self.emit!r}"
-            raise ConfigError(msg)
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any], *, where: str = "segmenter") -> SegmenterConfig:
-        out: SegmenterConfig = _from_dict(cls, d, where)
-        return out
-
-
-@dataclass(frozen=True)
-class Fusion:
-    """Eq. 2 mixture: ``weight`` λ in [0, 1) (0 = evidence only); see the module docstring."""
-
-    weight: float = 0.2
-
-    def __post_init__(self) -> None:
-        if not (0 <= self.weight < 1):
-            msg = f"fusion.weight: expected λ in [0, 1), found {self.weight!r}"
-            raise ConfigError(msg)
-
-    def posterior(self, evidence: Mapping[str, float], predictions: Mapping[str, float] | None) -> dict[str, float]:
-        """Normalised P(A | ω) over the candidates of ``evidence`` (accumulated Eq. 1 evidence per action)."""
-        total = sum(v for v in evidence.values() if v > 0)
-        if total <= 0:
-            return {}
-        p_obs = {a: v / total for a, v in evidence.items() if v > 0}
-        if not predictions or self.weight == 0:
-            return p_obs
-        q = {a: max(0.0, float(predictions.get(a, 0.0))) for a in p_obs}
-        qmax = max(q.values())
-        if qmax <= 0:
-            return p_obs
-        lam = self.weight
-        fused = {a: p * (1.0 - lam + lam * q[a] / qmax) for a, p in p_obs.items()}
-        z = sum(fused.values())
-        return {a: v / z for a, v in fused.items()}
-
-
-def _from_dict(cls: Any, d: Mapping[str, Any], where: str) -> Any:
-    if not isinstance(d, Mapping):
-        msg = f"{where}: expected a mapping, found {type(d).__name__}"
-        raise ConfigError(msg)
-    allowed = set(asdict(cls()))
-    extra = sorted(set(d) - allowed)
-    if extra:
-        msg = f"{where}: unknown keys {extra}; expected some of {sorted(allowed)}"
-        raise ConfigError(msg)
-    return cls(**d)
-
-
-@dataclass
-class _ActionState:
-    evidence: float = 0.0
-    on: bool = False
-    above: int = 0
-    below: int = 0
-    latched: bool = False
-    run_start: tuple[int, int] | None = None  # (t_ns, frame) where the raw probability first reached `exit`
-    last_active: tuple[int, int] | None = None  # last (t_ns, frame) with raw probability ≥ exit
-    recent: deque[tuple[int, float]] = field(default_factory=deque)  # (frame, p) of the last frames
-
-
-@dataclass
-class _Segment:
-    start: tuple[int, int]  # (t_ns, frame) of the first affordance
-    on_frame: int  # frame at which the segment became stable
-    members: set[str] = field(default_factory=set)
-    sums: dict[str, float] = field(default_factory=dict)
-    peak: dict[str, float] = field(default_factory=dict)
-    first: dict[str, tuple[int, int]] = field(default_factory=dict)
-    last: dict[str, tuple[int, int]] = field(default_factory=dict)
-    n_frames: int = 0
-    emitted: bool = False
-
-
-class ActivitySegmenter:
-    """Turns per-frame action probabilities into activities (see the module docstring).
-
-    >>> seg = ActivitySegmenter()
-    >>> out = [seg.step({"Hold(mug)": 0.9} if 2 <= t < 30 else {}, t * 10**8, t) for t in range(45)]
-    >>> [(o.symbol, o.frame_start, o.frame_end) for o in out if o is not None]
-    [('Hold(mug)', 2, 29)]
-    """
-
-    def __init__(self, config: SegmenterConfig | None = None, *, fusion: Fusion | None = None) -> None:
-        self.config = config or SegmenterConfig()
-        self.fusion = fusion
-        self.predictions: dict[str, float] = {}
-        self.reset()
-
-    def reset(self) -> None:
-        self._states: dict[str, _ActionState] = {}
-        self._segment: _Segment | None = None
-        self._last: tuple[int, int] | None = None
-        self._missing = 0
-        self.last_posterior: dict[str, float] = {}
-
-    @property
-    def evidence(self) -> dict[str, float]:
-        """Smoothed evidence per tracked action."""
-        return {a: s.evidence for a, s in self._states.items()}
-
-    @property
-    def active(self) -> tuple[str, ...]:
-        """Actions currently on."""
-        return tuple(a for a, s in self._states.items() if s.on)
-
-    @property
-    def in_segment(self) -> bool:
-        return self._segment is not None
-
-    def candidates(self) -> dict[str, float]:
-        """The open segment's current P(A | ω) (fused when fusion is on); empty without a segment."""
-        if self._segment is None:
-            return {}
-        return self._posterior(self._segment)
-
-    def _posterior(self, seg: _Segment) -> dict[str, float]:
-        if self.fusion is None:
-            return Fusion(0.0).posterior(seg.sums, None)
-        return self.fusion.posterior(seg.sums, self.predictions)
-
-    def _emit(self, seg: _Segment, now: tuple[int, int]) -> Observation | None:
-        post = self._posterior(seg)
-        if not post:
-            return None
-        best = max(sorted(post), key=lambda a: (post[a], seg.sums.get(a, 0.0), a in seg.members))
-        self.last_posterior = post
-        start = seg.first.get(best, seg.start)
-        end = seg.last.get(best, now)
-        conf = post[best] * seg.peak.get(best, 0.0)
-        return Observation(best, int(start[0]), int(end[0]), float(conf), int(start[1]), int(end[1]))
-
-    def _close(self, now: tuple[int, int]) -> Observation | None:
-        seg = self._segment
-        self._segment = None
-        if seg is None:
-            return None
-        for a, st in self._states.items():
-            if st.on and (a in seg.members or a in seg.sums):
-                st.latched = True
-        if seg.emitted:
-            return None
-        return self._emit(seg, now)
-
-    def step(
-        self, probabilities: Mapping[str, float], t_ns: int, frame: int, *, observed: bool = True
-    ) -> Observation | None:
-        """Feed one frame's action probabilities; returns an observation when one is emitted.
-
-        ``observed=False`` says the frame could not show an affordance (no hand detected): for up to
-        ``hold_missing`` such frames in a row the state is held unchanged instead of decaying.
-        """
-        cfg = self.config
-        now = (int(t_ns), int(frame))
-        self._last = now
-        if not observed and self._missing < cfg.hold_missing:
-            self._missing += 1
-            return None
-        if observed:
-            self._missing = 0
-        for a in probabilities:
-            if a not in self._states:
-                self._states[a] = _ActionState(
-                    recent=deque(maxlen=2 * cfg.min_frames + cfg.merge_frames + cfg.hold_missing)
-                )
-        newly_on: list[str] = []
-        drop: list[str] = []
-        for a, st in self._states.items():
-            p = float(probabilities.get(a, 0.0))
-            if not math.isfinite(p):
-                p = 0.0
-            st.evidence = (1.0 - cfg.alpha) * st.evidence + cfg.alpha * p
-            st.recent.append((int(frame), p))
-            if p >= cfg.exit:
-                if st.run_start is None:
-                    st.run_start = now
-                st.last_active = now
-            if not st.on:
-                st.above = st.above + 1 if st.evidence >= cfg.enter else 0
-                if st.evidence < cfg.exit and p < cfg.exit:
-                    st.run_start = None
-                if st.above >= cfg.min_frames:
-                    st.on, st.below = True, 0
-                    if not st.latched:
-                        newly_on.append(a)
-            else:
-                st.below = st.below + 1 if st.evidence < cfg.exit else 0
-                if st.below >= cfg.release_frames:
-                    st.on, st.above, st.latched, st.run_start = False, 0, False, None
-            if not st.on and st.evidence < 1e-3 and p == 0.0 and st.run_start is None:
-                drop.append(a)
-        out: Observation | None = None
-        fresh = False
-        if newly_on:
-            seg = self._segment
-            if seg is not None and frame - seg.on_frame > cfg.merge_frames and not set(newly_on) <= seg.members:
-                out = self._close(now)
-                seg = None
-            if seg is None:
-                starts = [self._states[a].run_start or now for a in newly_on]
-                seg = _Segment(start=min(starts), on_frame=frame)
-                self._segment = seg
-                seg.members.update(newly_on)
-                self._seed(seg)  # the evidence since the segment's first affordance, this frame included
-                if cfg.emit == "onset":
-                    seg.emitted = True
-                    return self._emit(seg, now)  # the previous segment was emitted at its onset
-                fresh = True
-            seg.members.update(newly_on)
-        seg = self._segment
-        if seg is not None:
-            if not fresh:
-                self._accumulate(seg, probabilities, now)
-            if not any(self._states[a].on for a in seg.members if a in self._states):
-                closed = self._close(now)
-                out = closed if out is None else out
-        for a in drop:
-            if not (self._segment is not None and a in self._segment.sums):
-                del self._states[a]
-        return out
-
-    def _seed(self, seg: _Segment) -> None:
-        """A new segment starts with the evidence of the frames since its first affordance (Eq. 2's Σ)."""
-        first_frame = seg.start[1]
-        for a, st in self._states.items():
-            if st.latched and a not in seg.members:
-                continue
-            total = 0.0
-            for f, p in st.recent:
-                if f >= first_frame and p > 0:
-                    total += p
-            if total > 0:
-                seg.sums[a] = total
-                seg.peak[a] = st.evidence
-                if st.run_start is not None:
-                    seg.first[a] = st.run_start if st.run_start[1] >= first_frame else seg.start
-                if st.last_active is not None and st.last_active[1] >= first_frame:
-                    seg.last[a] = st.last_active
-        seg.n_frames = 1
-
-    def _accumulate(self, seg: _Segment, probabilities: Mapping[str, float], now: tuple[int, int]) -> None:
-        seg.n_frames += 1
-        for a, p in probabilities.items():
-            st = self._states.get(a)
-            if st is None or (st.latched and a not in seg.members) or not (p > 0) or not math.isfinite(p):
-                continue
-            seg.sums[a] = seg.sums.get(a, 0.0) + float(p)
-            seg.peak[a] = max(seg.peak.get(a, 0.0), st.evidence)
-            if p >= self.config.exit:
-                seg.first.setdefault(a, st.run_start or now)
-                seg.last[a] = now
-
-    def flush(self) -> Observation | None:
-        """End of stream: close the open segment (if any) and return its observation."""
-        if self._segment is None or self._last is None:
-            return None
-        return self._close(self._last)
 
 
 @dataclass(frozen=True, eq=False)
@@ -451,12 +162,13 @@ class ActivityRecognizer:
 
     # -- feedback loop -------------------------------------------------------------------------------------
     def set_predictions(
-        self, next_actions: GoalBelief | Mapping[str, float] | Iterable[tuple[str, float]] | None
+        self, next_actions: PredictedActions | Mapping[str, float] | Iterable[tuple[str, float]] | None
     ) -> None:
-        """The goal recognizer's predicted next actions (``GoalBelief.next_actions``), used by Eq. 2 fusion."""
+        """The goal recognizer's predicted next actions, used by Eq. 2 fusion: a goal belief (anything with
+        ``next_actions``), a mapping symbol → probability or ``(symbol, probability)`` pairs."""
         if next_actions is None:
             preds: dict[str, float] = {}
-        elif isinstance(next_actions, GoalBelief):
+        elif isinstance(next_actions, PredictedActions):
             preds = {s: float(p) for s, p in next_actions.next_actions}
         elif isinstance(next_actions, Mapping):
             preds = {str(s): float(p) for s, p in next_actions.items()}
@@ -493,31 +205,28 @@ class ActivityRecognizer:
             self._class_cache = cache
         return cache[1], cache[2]
 
-    def update(self, frame: Frame, detections: Detections) -> ActivityUpdate:
-        """Process one frame with its detections (never raises on a bad frame: see ``ActivityUpdate.flags``)."""
-        flags: set[str] = set()
-        dets = detections
-        if len(dets):
-            b = dets.xyxy
-            good = np.isfinite(b).all(axis=1) & (b[:, 2] > b[:, 0]) & (b[:, 3] > b[:, 1])
-            if not good.all():
-                flags.add(FLAG_BAD_BOXES)
-                dets = dets[good]
+    def measure_depth(self, frame: Frame, detections: Detections) -> DepthMeasurement:
+        """The depth stage with this recognizer's Algorithm 1 settings (``depth=False``: none); never raises.
+        Hand the result to :meth:`update` (``depth=``) to time the stages apart without running it twice."""
+        return measure_depth(self.depth, frame, detections)
+
+    def update(self, frame: Frame, detections: Detections, *, depth: DepthMeasurement | None = None) -> ActivityUpdate:
+        """Process one frame with its detections (never raises on a bad frame: see ``ActivityUpdate.flags``).
+
+        ``depth``: the depth stage's result on these very ``detections`` (:meth:`measure_depth`); without it
+        the depth stage runs here.
+        """
+        if depth is None:
+            depth = self.measure_depth(frame, detections)
+        elif depth.input is not detections:
+            msg = "ActivityRecognizer.update: expected the depth measured on these detections, found another's"
+            raise PerceptionError(msg)
+        flags: set[str] = set(depth.flags)
+        dets = depth.detections
+        dres = depth.result
         if self._last_t is not None and frame.timestamp_ns < self._last_t:
             flags.add(FLAG_TIME_BACKWARDS)
         self._last_t = frame.timestamp_ns
-        dres: DepthResult | None = None
-        if self.depth is not None and frame.depth is not None and len(dets):
-            try:
-                dres = self.depth(frame, dets)
-                dets = dets.with_depth(dres.depth)
-                if not dres.known.any():
-                    flags.add(FLAG_DEPTH_INVALID)
-            except Exception:  # degrade to colour-only on this frame, never die on one bad frame
-                flags.add(FLAG_DEPTH_ERROR)
-                dres = None
-        elif frame.depth is None or self.depth is None:
-            flags.add(FLAG_NO_DEPTH)
         names = dets.class_names or tuple(str(i) for i in range(int(dets.class_id.max()) + 1 if len(dets) else 0))
         is_hand_cls, actions = self._classes(names)
         affs: list[Affordance] = []
@@ -551,3 +260,4 @@ class ActivityRecognizer:
             depth=dres,
             flags=frozenset(flags),
         )
+

@@ -11,6 +11,10 @@ pixel, repeats included), so the cost does not depend on the box sizes. A cell's
 valid samples (robust for cells straddling an object's edge); the box's depth is the mean of the kept
 cells' depths weighted by their numbers of valid samples. Boxes partly outside the frame are clipped; boxes entirely outside get NaN.
 
+Per frame, :func:`measure_depth` is the depth *stage*: it drops unusable boxes, runs Algorithm 1 and records
+the degraded modes met (``bad_boxes``, ``no_depth``, ``depth_invalid``, ``depth_error``) in a
+:class:`DepthMeasurement` that the activity stage consumes as is (the pipeline times the two stages apart).
+
 Readings: ``uint16`` depth × ``depth_scale`` (0 = no reading) or float metres (0, negative or NaN = no
 reading). When the centre cell has no valid reading, the reference is the median of the box's valid cells.
 
@@ -25,6 +29,7 @@ reading). When the centre cell has no valid reading, the reference is the median
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -32,9 +37,16 @@ import numpy as np
 import numpy.typing as npt
 
 from parc.errors import ConfigError, PerceptionError
-from parc.perception.types import Detections, Frame
+from parc.perception.types import (
+    FLAG_BAD_BOXES,
+    FLAG_DEPTH_ERROR,
+    FLAG_DEPTH_INVALID,
+    FLAG_NO_DEPTH,
+    Detections,
+    Frame,
+)
 
-__all__ = ["DepthFeatures", "DepthResult", "depth_features"]
+__all__ = ["DepthFeatures", "DepthMeasurement", "DepthResult", "depth_features", "measure_depth"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -202,3 +214,51 @@ def depth_features(
     return DepthFeatures(grid=grid, threshold_m=threshold_m, samples_per_cell=samples_per_cell)(
         frame, detections, depth_scale=depth_scale
     )
+
+
+@dataclass(frozen=True, eq=False)
+class DepthMeasurement:
+    """The depth stage's output on one frame (see :func:`measure_depth`).
+
+    ``input``: the detections it was given; ``detections``: those with usable boxes, with Algorithm 1's
+    depth filled in when measured; ``result``: Algorithm 1's per-box cells (None when depth was not
+    measured); ``flags``: degraded modes met.
+    """
+
+    input: Detections
+    detections: Detections
+    result: DepthResult | None
+    flags: frozenset[str]
+
+
+def measure_depth(
+    features: Callable[[Frame, Detections], DepthResult] | None, frame: Frame, detections: Detections
+) -> DepthMeasurement:
+    """The per-frame depth stage; never raises on a bad frame.
+
+    Boxes that are non-finite or empty are dropped (``bad_boxes``); without a depth stream or with
+    ``features=None`` (depth off) the boxes keep no depth (``no_depth``); when no box gets a valid reading
+    the frame is colour-only (``depth_invalid``); an exception inside Algorithm 1 degrades this frame to
+    colour-only (``depth_error``).
+    """
+    flags: set[str] = set()
+    dets = detections
+    if len(dets):
+        b = dets.xyxy
+        good = np.isfinite(b).all(axis=1) & (b[:, 2] > b[:, 0]) & (b[:, 3] > b[:, 1])
+        if not good.all():
+            flags.add(FLAG_BAD_BOXES)
+            dets = dets[good]
+    result: DepthResult | None = None
+    if features is not None and frame.depth is not None and len(dets):
+        try:
+            result = features(frame, dets)
+            dets = dets.with_depth(result.depth)
+            if not result.known.any():
+                flags.add(FLAG_DEPTH_INVALID)
+        except Exception:  # degrade to colour-only on this frame, never die on one bad frame
+            flags.add(FLAG_DEPTH_ERROR)
+            result = None
+    elif frame.depth is None or features is None:
+        flags.add(FLAG_NO_DEPTH)
+    return DepthMeasurement(detections, dets, result, frozenset(flags))

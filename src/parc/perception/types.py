@@ -1,4 +1,6 @@
-"""Values passed between perception stages: :class:`Frame`, :class:`Detections`, :class:`Observation`.
+"""Values passed between perception stages: :class:`Frame`, :class:`Detections`, :class:`Affordance`,
+:class:`Observation`, the per-frame degraded-mode flags and :class:`PredictedActions` (what Eq. 2 fusion
+needs from goal recognition, without importing it).
 
 Conventions
 - ``Frame.color`` is H×W×3 ``uint8`` in **BGR** order (OpenCV's order; sources convert on reading).
@@ -11,14 +13,33 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
 
 from parc.errors import PerceptionError
 
-__all__ = ["CameraIntrinsics", "Detections", "Frame", "Observation"]
+__all__ = [
+    "FLAG_BAD_BOXES",
+    "FLAG_DEPTH_ERROR",
+    "FLAG_DEPTH_INVALID",
+    "FLAG_NO_DEPTH",
+    "FLAG_TIME_BACKWARDS",
+    "Affordance",
+    "CameraIntrinsics",
+    "Detections",
+    "Frame",
+    "Observation",
+    "PredictedActions",
+]
+
+# Degraded modes met on one frame (``ActivityUpdate.flags``, ``FrameResult.extras["flags"]``).
+FLAG_NO_DEPTH = "no_depth"  # the frame has no depth stream (or depth is off): colour-only affordances
+FLAG_DEPTH_INVALID = "depth_invalid"  # no box got a valid depth reading: colour-only affordances
+FLAG_DEPTH_ERROR = "depth_error"  # the depth stage failed on this frame: colour-only affordances
+FLAG_BAD_BOXES = "bad_boxes"  # detections with non-finite or empty boxes were dropped
+FLAG_TIME_BACKWARDS = "time_backwards"  # the frame's timestamp is before the previous one
 
 
 @dataclass(frozen=True, slots=True)
@@ -201,3 +222,23 @@ class Observation:
     confidence: float = 1.0
     frame_start: int = -1
     frame_end: int = -1
+
+
+@dataclass(frozen=True)
+class Affordance:
+    """A hand–object affordance: detection indices (into the frame's detections), its probability (Eq. 1)
+    and the action symbol it stands for (e.g. ``Hold(mug)``)."""
+
+    hand: int
+    obj: int
+    probability: float
+    action: str = ""
+
+
+@runtime_checkable
+class PredictedActions(Protocol):
+    """Anything carrying the goal recognizer's predicted next actions, most probable first, as
+    ``(symbol, probability)`` pairs (a goal belief does). Perception reads only this attribute."""
+
+    @property
+    def next_actions(self) -> Sequence[tuple[str, float]]: ...
