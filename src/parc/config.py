@@ -8,6 +8,7 @@
       name: marker                         # marker | darknet | onnx | any registered detector
       settings: {}                         # the detector's settings (marker + simulator: empty = the sim's colours)
     mapping: {hands: [hand], actions: {}, default: "Hold({class})", ignore: []}
+    # or a shipped mapping / mapping file: `mapping: coco-kitchen`, `mapping: {from: my.map, actions: {...}}`
     depth: {grid: 5, threshold_m: 0.5, samples_per_cell: 4}   # or false: colour only
     affordance: {sigma_2d: 0.35, sigma_depth_m: 0.1}
     segmenter: {min_frames: 3, release_frames: 5}
@@ -163,6 +164,22 @@ class _Builder:
             raise self.fail(path, "a non-empty string", v)
         return v
 
+    def action_mapping(self, v: Any) -> dict[str, Any]:
+        """``mapping``: a mapping, or a shipped mapping name / mapping file (``from``); a relative file is
+        looked up beside the configuration file first. Checked (and a file read) here."""
+        from parc.perception.mapping_io import resolve_mapping
+
+        if isinstance(v, str):
+            v = {"from": v}
+        m = self.mapping(v, ("mapping",))
+        src = m.get("from")
+        here = Path(self.where).parent
+        beside = isinstance(src, str) and Path(self.where).is_file() and not Path(src).is_absolute()
+        if beside and (here / str(src)).is_file():
+            m["from"] = str(here / str(src))
+        resolve_mapping(m, where=self.at(("mapping",)))
+        return m
+
     def pipeline(self, data: Any) -> PipelineConfig:
         names = tuple(f.name for f in fields(PipelineConfig))
         d = self.mapping(data, (), names)
@@ -180,16 +197,11 @@ class _Builder:
                 self.string(dd.get("name", "marker"), ("detector", "name")),
                 self.mapping(dd.get("settings"), ("detector", "settings")),
             )
-        for key in ("mapping", "affordance", "segmenter"):
+        for key in ("affordance", "segmenter"):
             if key in d:
                 kw[key] = self.mapping(d[key], (key,))
-        if "mapping" in kw:
-            from parc.perception.mapping import ActionMapping
-
-            try:
-                ActionMapping.from_dict(kw["mapping"], where=self.at(("mapping",)))
-            except ConfigError:
-                raise
+        if "mapping" in d:
+            kw["mapping"] = self.action_mapping(d["mapping"])
         if "depth" in d:
             v = d["depth"]
             if isinstance(v, bool):

@@ -196,7 +196,7 @@ class Pipeline:
         """
         from parc.perception.activity import ActivityRecognizer
         from parc.perception.detectors.base import create_detector
-        from parc.perception.mapping import ActionMapping
+        from parc.perception.mapping_io import resolve_mapping
         from parc.plan.io import load_library
 
         lib = library if library is not None else load_library(config.library)
@@ -210,7 +210,7 @@ class Pipeline:
                 rest = {k: v for k, v in det_settings.items() if k != "palette"}
                 det_settings = {"classes": marker_classes_for(lib), **rest}
         detector = create_detector(config.detector.name, **det_settings)
-        mapping = ActionMapping.from_dict(config.mapping) if config.mapping else ActionMapping()
+        mapping = resolve_mapping(config.mapping or None)
         mapping.check(lib, classes=detector.class_names)
         depth: Any = False if config.depth is False else (config.depth if isinstance(config.depth, dict) else None)
         activity = ActivityRecognizer(

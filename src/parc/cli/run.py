@@ -119,6 +119,19 @@ def register(subparsers: Any) -> None:
         metavar="KEY=VALUE",
         help="a detector setting (repeatable; values parsed as YAML), e.g. --detector-setting cfg=model.cfg",
     )
+    p.add_argument(
+        "--map",
+        action="append",
+        default=[],
+        metavar="CLASS=ACTION",
+        help="map a detector class to a library action (repeatable), e.g. --map cup=Hold(cup)",
+    )
+    p.add_argument(
+        "--map-file",
+        metavar="FILE|NAME",
+        help="class → action mapping: a YAML file, a file of 'class = action' lines, or a shipped mapping "
+        "(coco-kitchen); --map items are added on top",
+    )
     p.add_argument("--recognizer", choices=("particle", "exact"), help="goal recognizer (default particle)")
     p.add_argument("--particles", type=int, metavar="N", help="particles of the particle filter")
     p.add_argument("--seed", type=int, help="recognizer seed")
@@ -151,6 +164,7 @@ def _settings(items: list[str]) -> dict[str, Any]:
 
 def effective_config(args: argparse.Namespace) -> Any:
     from parc.config import DetectorConfig, PipelineConfig, RecognizerConfig, load_config
+    from parc.perception.mapping_io import mapping_config
 
     cfg = load_config(args.config) if args.config else PipelineConfig()
     if args.source:
@@ -160,6 +174,8 @@ def effective_config(args: argparse.Namespace) -> Any:
     if args.detector or args.detector_setting:
         settings = {**(cfg.detector.settings if not args.detector else {}), **_settings(args.detector_setting)}
         cfg = replace(cfg, detector=DetectorConfig(args.detector or cfg.detector.name, settings))
+    if args.map_file or args.map:
+        cfg = replace(cfg, mapping=mapping_config(cfg.mapping, file=args.map_file, items=args.map))
     rec = cfg.recognizer
     if args.recognizer or args.particles is not None or args.seed is not None:
         settings = dict(rec.settings)

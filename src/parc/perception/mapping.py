@@ -19,7 +19,7 @@ from parc.errors import ConfigError
 
 __all__ = ["ActionMapping", "MappingReport"]
 
-_KEYS = ("hands", "actions", "default", "ignore")
+_KEYS = ("hands", "actions", "default", "ignore", "only")
 
 
 class _HasTerminals(Protocol):
@@ -50,19 +50,29 @@ class ActionMapping:
     - ``default``: template for classes not in ``actions``; ``{class}`` is replaced by the class name
       (``"Hold({class})"``). ``None``: only the classes listed in ``actions`` produce actions.
     - ``ignore``: object classes that never produce an action (``person``, ``chair``, ``dining table``).
+    - ``only``: when given, ``default`` applies to these classes only (an allow-list such as the COCO
+      classes a hand holds in a kitchen); a class of it whose action is not a terminal of the library is
+      simply never observed, while an explicit ``actions`` entry that is not a terminal is an error.
+    - ``origins``: where each entry of ``actions`` was written (``file:line``, ``--map``), for messages; not
+      part of the mapping's value (equality, ``to_dict``). See :mod:`parc.perception.mapping_io`.
     """
 
     hands: tuple[str, ...] = ("hand",)
     actions: Mapping[str, str] = field(default_factory=dict)
     default: str | None = "Hold({class})"
     ignore: tuple[str, ...] = ()
+    only: tuple[str, ...] | None = None
+    origins: Mapping[str, str] = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if isinstance(self.hands, str):
             object.__setattr__(self, "hands", (self.hands,))
         object.__setattr__(self, "hands", tuple(str(h) for h in self.hands))
         object.__setattr__(self, "ignore", tuple(str(h) for h in self.ignore))
+        if self.only is not None:
+            object.__setattr__(self, "only", tuple(str(c) for c in self.only))
         object.__setattr__(self, "actions", {str(k): str(v) for k, v in dict(self.actions).items()})
+        object.__setattr__(self, "origins", {str(k): str(v) for k, v in dict(self.origins).items()})
         if not self.hands:
             msg = "ActionMapping.hands: expected at least one hand class name, found none"
             raise ConfigError(msg)
@@ -84,7 +94,7 @@ class ActionMapping:
         sym = self.actions.get(class_name)
         if sym is not None:
             return sym
-        if self.default is None:
+        if self.default is None or (self.only is not None and class_name not in self.only):
             return None
         return self.default.replace("{class}", class_name)
 
@@ -113,7 +123,13 @@ class ActionMapping:
         """
         terminals = tuple(library.terminals) if hasattr(library, "terminals") else tuple(library)  # type: ignore[union-attr]
         tset = set(terminals)
-        unknown = sorted({f"{c} → {s}" for c, s in self.actions.items() if s not in tset})
+        unknown = sorted(
+            {
+                f"{c} → {s}" + (f" ({self.origins[c]})" if c in self.origins else "")
+                for c, s in self.actions.items()
+                if s not in tset
+            }
+        )
         if unknown:
             msg = (
                 f"ActionMapping.actions: expected symbols that are terminals of the plan library, found unknown "
@@ -146,7 +162,7 @@ class ActionMapping:
                 for t in terminals:
                     if t.startswith(head) and t.endswith(tail) and len(t) > len(head) + len(tail):
                         c = t[len(head) : len(t) - len(tail)]
-                        if c not in self.hands and c not in self.ignore and c not in self.actions:
+                        if self.action_for(c) == t and c not in self.actions:
                             symbols[c] = t
         produced = set(symbols.values())
         unmapped = tuple(t for t in terminals if t not in produced)
@@ -159,12 +175,15 @@ class ActionMapping:
         return MappingReport(symbols, tuple(ignored), unmapped)
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        out: dict[str, Any] = {
             "hands": list(self.hands),
             "actions": dict(self.actions),
             "default": self.default,
             "ignore": list(self.ignore),
         }
+        if self.only is not None:
+            out["only"] = list(self.only)
+        return out
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], *, where: str = "mapping") -> ActionMapping:
@@ -198,4 +217,10 @@ class ActionMapping:
         if not isinstance(ignore, list | tuple) or not all(isinstance(h, str) for h in ignore):
             msg = f"{where}.ignore: expected a list of class names, found {ignore!r}"
             raise ConfigError(msg)
-        return cls(tuple(hands), dict(actions), default, tuple(ignore))
+        only = data.get("only")
+        if isinstance(only, str):
+            only = [only]
+        if only is not None and (not isinstance(only, list | tuple) or not all(isinstance(c, str) for c in only)):
+            msg = f"{where}.only: expected a list of class names or null, found {only!r}"
+            raise ConfigError(msg)
+        return cls(tuple(hands), dict(actions), default, tuple(ignore), None if only is None else tuple(only))
