@@ -185,3 +185,17 @@ def test_run_command_line_map_flags(tmp_path: Path) -> None:
     assert cfg.mapping == {"from": "coco-kitchen", "actions": {"cup": "Hold(mug)", "jar": "Hold(jar)"}}
     args = build_parser().parse_args(["run", "--source", "x.mp4", "--map", "cup=Hold(cup)"])
     assert resolve_mapping(effective_config(args).mapping).actions == {"cup": "Hold(cup)"}
+
+
+def test_module_examples() -> None:
+    import doctest
+
+    import parc.perception.diagnostics
+    import parc.perception.fusion
+    import parc.perception.mapping_io
+    import parc.perception.segmentation
+
+    for mod in (parc.perception.mapping_io, parc.perception.diagnostics, parc.perception.fusion):
+        failed, tried = doctest.testmod(mod, optionflags=doctest.NORMALIZE_WHITESPACE)
+        assert failed == 0 and tried > 0, mod.__name__
+    assert doctest.testmod(parc.perception.segmentation).failed == 0

@@ -154,3 +154,29 @@ def test_pipeline_keeps_the_depth_flags_and_runs_depth_once() -> None:
     assert r.detections.depth is not None and np.isnan(r.detections.depth).all()
     r = pipe.update(Frame(f.color, f.depth, timestamp_ns=1, index=1))
     assert "flags" not in r.extras and r.extras["depth"].known.all() and pipe.activity.depth is depth_stage
+
+
+def test_no_silent_nothing_warnings(capsys: pytest.CaptureFixture[str]) -> None:
+    from parc.cli import main
+    from parc.pipeline import Pipeline
+
+    src = _src()
+    good = Pipeline.for_simulator(src)
+    good.process(src)
+    assert good.warnings == [] and good.stats.classes_seen["hand"] > 0
+    cfg = PipelineConfig(library="teadomain", mapping={"from": "coco-kitchen"})  # COCO names: no sim class maps
+    pipe = Pipeline.for_simulator(src, config=cfg)
+    (built,) = pipe.warnings
+    assert "no class of the detector maps to a terminal" in built
+    assert "'mug'" in built and "Hold(mug)" in built and "--map teakettle=Hold(teakettle)" in built
+    pipe.process(src, max_frames=40)
+    assert pipe.warnings[0] == built
+    ended = pipe.warnings[1]
+    assert ended.startswith("no activity observed in 40 frames: no detected object maps to a terminal")
+    assert "mug ×40 (no terminal)" in ended and "(hand)" in ended and "Hold(teakettle)" in ended
+    rc = main(["run", "--source", "sim://teadomain?n=1&seed=0", "--map-file", "coco-kitchen", "--no-live",
+               "--max-frames", "5"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert rc == 0
+    assert err.count("parc: warning: no class of the detector maps") == 1
+    assert "parc: warning: no activity observed in 5 frames" in err

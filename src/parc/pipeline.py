@@ -28,6 +28,7 @@ from typing import Any
 from parc.config import PipelineConfig, SinkConfig
 from parc.errors import ConfigError, ParcError, SinkError
 from parc.events import FrameResult
+from parc.perception.diagnostics import mapping_warning, no_activity_warning
 from parc.perception.types import Detections, Frame, Observation
 from parc.plan.library import PlanLibrary
 from parc.recognition.base import GoalRecognizer
@@ -49,6 +50,7 @@ class PipelineStats:
     max_ms: dict[str, float] = field(default_factory=dict)
     wall_start: float = field(default_factory=time.perf_counter)
     skipped_frames: int = 0
+    classes_seen: dict[str, int] = field(default_factory=dict)  # class name → detections over the run
 
     def add(self, timings: dict[str, float]) -> None:
         self.frames += 1
@@ -78,6 +80,7 @@ class PipelineStats:
             "max_ms": {k: round(v, 3) for k, v in self.max_ms.items()},
             "fps": round(self.fps, 1),
             "skipped_frames": self.skipped_frames,
+            "classes_seen": dict(self.classes_seen),
         }
 
 
@@ -176,6 +179,13 @@ class Pipeline:
         self._last_result: FrameResult | None = None
         self._seq_frames = 0
         self._closed = False
+        self._build_warnings: list[str] = []
+        classes = tuple(getattr(detector, "class_names", ()) or ())
+        mapping = getattr(activity, "mapping", None)
+        if library is not None and classes and mapping is not None:
+            w = mapping_warning(mapping, library.terminals, classes)
+            if w is not None:
+                self._build_warnings.append(w)
         self.reset()
 
     # -- construction -----------------------------------------------------------------------------
@@ -247,6 +257,19 @@ class Pipeline:
 
     # -- state ------------------------------------------------------------------------------------
     @property
+    def warnings(self) -> list[str]:
+        """Why no activity can be, or was, observed ("no silent nothing"; ``parc run`` prints them on stderr):
+        no class of the detector maps to a terminal of the library (known when the pipeline is built, with a
+        ``library``), and, once frames were processed, no activity observed (naming the classes seen). See
+        :mod:`parc.perception.diagnostics`."""
+        out = list(self._build_warnings)
+        mapping = getattr(self.activity, "mapping", None)
+        if self.stats.frames and not self.stats.observations and mapping is not None:
+            terms = self.library.terminals if self.library is not None else (self.activity.symbols or ())
+            out.append(no_activity_warning(mapping, terms, self.stats.classes_seen, self.stats.frames))
+        return out
+
+    @property
     def belief(self) -> GoalBelief | None:
         """The latest goal belief (the prior before any observation)."""
         return self._belief
@@ -298,6 +321,10 @@ class Pipeline:
             extras["error"] = f"detector: {err}"
             dets = Detections.empty(getattr(self.detector, "class_names", ()))
         timings["detect"] = (time.perf_counter() - t) * 1000.0
+        if len(dets):
+            seen = self.stats.classes_seen
+            for name in dets.names:
+                seen[name] = seen.get(name, 0) + 1
         # depth (Algorithm 1), then affordances, segmentation, fusion on its result
         t = time.perf_counter()
         measured = self.activity.measure_depth(frame, dets)

@@ -101,6 +101,14 @@ def _stage_line(mean_ms: dict[str, float]) -> str:
     return ", ".join(f"{k} {v:.2f}" for k, v in mean_ms.items())
 
 
+def _warn(messages: list[str], already: set[str]) -> set[str]:
+    """Print the pipeline's warnings not printed yet on stderr; returns every one printed so far."""
+    for w in messages:
+        if w not in already:
+            print(f"parc: warning: {w}", file=sys.stderr, flush=True)
+    return already | set(messages)
+
+
 def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "run",
@@ -227,6 +235,7 @@ def _run(args: argparse.Namespace) -> int:
         cfg = replace(cfg, library=lib.name)
     use_lib = lib if lib is not None and lib.name == cfg.library else None
     pipe = Pipeline.from_config(cfg, source=source, sinks=extra_sinks, library=use_lib)
+    warned = _warn(pipe.warnings, set())
     view = LiveView(
         live=False if args.no_live or args.json else None, total=source.length, stream=sys.stderr if args.json else None
     )
@@ -268,6 +277,7 @@ def _run(args: argparse.Namespace) -> int:
                 f"parc: {label}recognised {top[0]} (P={top[1]:.2f}) after {len(seq.observations)} activities{truth}",
                 file=out,
             )
+    _warn(pipe.warnings, warned)
     skipped = list(getattr(source, "skipped", []) or [])
     if skipped:
         print(f"parc: warning: skipped {len(skipped)} unreadable item(s) of {cfg.source}:", file=sys.stderr)
