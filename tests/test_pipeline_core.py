@@ -180,3 +180,80 @@ def test_no_silent_nothing_warnings(capsys: pytest.CaptureFixture[str]) -> None:
     assert rc == 0
     assert err.count("parc: warning: no class of the detector maps") == 1
     assert "parc: warning: no activity observed in 5 frames" in err
+
+
+# ---------------------------------------------------------------------------------------------- real-camera defaults
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "docs" / "examples" / "kitchen-coco.yaml"
+
+
+def _coco_lib():  # type: ignore[no-untyped-def]
+    from parc.plan.library import PlanLibrary, Rule
+
+    return PlanLibrary(
+        terminals=("Hold(bottle)", "Hold(cup)", "Hold(bowl)", "Hold(spoon)"),
+        nonterminals=("Drink", "Cereal"),
+        goals=("Drink", "Cereal"),
+        rules=(
+            Rule("Drink", ("Hold(bottle)", "Hold(cup)"), ((0, 1),)),
+            Rule("Cereal", ("Hold(bowl)", "Hold(spoon)"), ((0, 1),)),
+        ),
+    )
+
+
+def test_real_camera_defaults_are_chosen_by_library_and_source() -> None:
+    import warnings
+
+    from parc.pipeline import COCO_DETECTOR, resolve_defaults
+    from parc.plan.io import load_library
+
+    lib = _coco_lib()
+    auto = resolve_defaults(PipelineConfig(source="realsense://"), lib)
+    assert auto.detector == COCO_DETECTOR and auto.mapping == {"from": "coco-kitchen"}
+    assert COCO_DETECTOR.name == "darknet+mediapipe"
+    assert COCO_DETECTOR.settings == {"darknet": {"model": "yolo-fastest-1.1-xl", "input_size": 320}}
+    tuned = resolve_defaults(
+        PipelineConfig(detector=DetectorConfig("auto", {"darknet.confidence": 0.3}), mapping={"hands": ["glove"]}), lib
+    )
+    assert tuned.detector.settings == {**COCO_DETECTOR.settings, "darknet.confidence": 0.3}
+    assert tuned.mapping == {"hands": ["glove"]}  # a mapping given is kept
+    assert resolve_defaults(PipelineConfig(), lib, simulator=True).detector == DetectorConfig("marker")
+    explicit = PipelineConfig(detector=DetectorConfig("onnx", {"model": "m.onnx"}))
+    assert resolve_defaults(explicit, lib) == explicit
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        tea = load_library("teadomain")  # Hold(mug), Hold(teakettle), …: not COCO objects
+    assert resolve_defaults(PipelineConfig(), tea).detector == DetectorConfig("marker")
+    assert PipelineConfig().detector.name == "auto" and loads_config("detector: {settings: {}}").detector.name == "auto"
+
+
+def test_shipped_example_config_is_the_real_camera_default() -> None:
+    from parc.pipeline import COCO_DETECTOR, resolve_defaults
+
+    cfg = load_config(EXAMPLE)
+    assert cfg.source == "realsense://" and cfg.library == "kitchen-coco"
+    auto = resolve_defaults(PipelineConfig(library="kitchen-coco", source="realsense://"), _coco_lib())
+    assert cfg.detector == COCO_DETECTOR == auto.detector and cfg.mapping == auto.mapping
+
+
+def test_coco_defaults_end_to_end_with_a_stand_in_detector(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The wiring of the defaults (auto detector → COCO_DETECTOR, coco-kitchen mapping) on simulated frames of a
+    library over COCO objects, with the marker detector standing in for darknet+mediapipe."""
+    import parc.pipeline
+    from parc.pipeline import Pipeline
+    from parc.sources.sim import SimSource
+
+    lib = _coco_lib()
+    src = SimSource(lib, plans=[["Hold(bottle)", "Hold(cup)"]], goals=["Drink"], seed=1, speed=2.0)
+    stand_in = DetectorConfig("marker", src.detector_settings())
+    monkeypatch.setattr(parc.pipeline, "COCO_DETECTOR", stand_in)
+
+    class Camera:  # a real camera: no simulator settings, frames only
+        def __iter__(self):  # type: ignore[no-untyped-def]
+            return iter(src)
+
+    pipe = Pipeline.from_config(PipelineConfig(), library=lib, source=Camera())
+    assert pipe.activity.mapping.only is not None and "wine glass" in pipe.activity.mapping.only  # coco-kitchen
+    obs = [r.activity.symbol for r in pipe.run(Camera()) if r.activity is not None]
+    assert obs == ["Hold(bottle)", "Hold(cup)"] and pipe.warnings == []
+    assert pipe.belief is not None and pipe.belief.top_goal == "Drink"

@@ -5,7 +5,7 @@
     source: sim:teadomain?n=3&seed=0      # a source URI (parc run); optional
     library: teadomain                     # example name or plan library file
     detector:
-      name: marker                         # marker | darknet | onnx | any registered detector
+      name: auto                           # auto (default) | marker | darknet | onnx | darknet+mediapipe | …
       settings: {}                         # the detector's settings (marker + simulator: empty = the sim's colours)
     mapping: {hands: [hand], actions: {}, default: "Hold({class})", ignore: []}
     # or a shipped mapping / mapping file: `mapping: coco-kitchen`, `mapping: {from: my.map, actions: {...}}`
@@ -36,6 +36,7 @@ from typing import Any
 from parc.errors import ConfigError, SinkError, SourceError
 
 __all__ = [
+    "AUTO_DETECTOR",
     "DetectorConfig",
     "PipelineConfig",
     "RecognizerConfig",
@@ -49,9 +50,15 @@ __all__ = [
 RECOGNIZER_TYPES = ("particle", "exact")
 
 
+AUTO_DETECTOR = "auto"
+
+
 @dataclass(frozen=True)
 class DetectorConfig:
-    name: str = "marker"
+    """A detector by registered name with its settings. ``auto``: chosen when the pipeline is built, from the
+    source and the plan library (:func:`parc.pipeline.resolve_defaults`)."""
+
+    name: str = AUTO_DETECTOR
     settings: dict[str, Any] = field(default_factory=dict)
 
 
@@ -194,7 +201,7 @@ class _Builder:
                 det = {"name": det}
             dd = self.mapping(det, ("detector",), ("name", "settings"))
             kw["detector"] = DetectorConfig(
-                self.string(dd.get("name", "marker"), ("detector", "name")),
+                self.string(dd.get("name", AUTO_DETECTOR), ("detector", "name")),
                 self.mapping(dd.get("settings"), ("detector", "settings")),
             )
         for key in ("affordance", "segmenter"):

@@ -119,7 +119,11 @@ def register(subparsers: Any) -> None:
     p.add_argument("--config", type=Path, metavar="FILE", help="pipeline configuration (YAML)")
     p.add_argument("--source", metavar="URI", help="realsense://, a .bag/.db3/.mcap, a folder, a video, sim://LIB")
     p.add_argument("--library", metavar="LIB", help="plan library (example name or file)")
-    p.add_argument("--detector", metavar="NAME", help="detector (marker, darknet, onnx)")
+    p.add_argument(
+        "--detector",
+        metavar="NAME",
+        help="detector: auto (default: chosen from the source and the library), marker, darknet, onnx, darknet+mediapipe",
+    )
     p.add_argument(
         "--detector-setting",
         action="append",
