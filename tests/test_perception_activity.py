@@ -66,7 +66,7 @@ def _obs(ups: Sequence[ActivityUpdate], rec: ActivityRecognizer | None = None) -
 
 
 def test_affordance_kernels() -> None:
-    model = AffordanceModel(sigma_2d=0.5, sigma_depth_m=0.1)
+    model = AffordanceModel(sigma_2d=0.5, sigma_depth_m=0.1, grasp_overlap=0)  # the contact model
     hand = Detections([[0, 0, 40, 40]], [1], [0], NAMES, depth=[1.0])
     # gaps of 0, σ·s (= 20 px) and 2σ·s to the right of the hand; depths 1.0, 1.1, NaN
     objs = Detections(
@@ -84,6 +84,25 @@ def test_affordance_kernels() -> None:
         AffordanceModel.from_dict({"sigma": 1})
 
 
+def test_grasp_model_needs_overlap_and_ignores_scale() -> None:
+    model = AffordanceModel()  # grasp_overlap 0.1: half the evidence when a tenth of the smaller box is shared
+    hand = Detections([[0, 0, 40, 40]], [1], [0], NAMES)
+    # a mug half covered by the hand, one touching its edge, one sharing a 2 px sliver, one 10 px away
+    objs = Detections([[20, 0, 60, 40], [40, 0, 80, 40], [38, 0, 78, 40], [50, 0, 90, 40]], [1] * 4, [1] * 4, NAMES)
+    p = model.pairs(hand, objs)[0]
+    assert p[0] == pytest.approx(0.25 / (0.25 + 0.01))
+    assert p[1] == 0 and p[3] == 0 and p[2] == pytest.approx(0.0025 / (0.0025 + 0.01))  # a sliver: 0.2 < enter
+    for k in (0.25, 3.0):  # the same scene at another resolution or distance: the same evidence
+        scaled = model.pairs(
+            Detections(hand.xyxy * k, [1], [0], NAMES), Detections(objs.xyxy * k, [1] * 4, [1] * 4, NAMES)
+        )[0]
+        assert scaled == pytest.approx(p)
+    small = Detections([[10, 10, 20, 20]], [1], [1], NAMES)  # a small object inside the hand: fully covered
+    assert model.pairs(hand, small)[0, 0] == pytest.approx(1 / 1.01)
+    with pytest.raises(ConfigError, match="grasp_overlap"):
+        AffordanceModel(grasp_overlap=1.5)
+
+
 # ---------------------------------------------------------------------------------------------- segmentation
 
 
@@ -99,7 +118,8 @@ def test_one_grasp_one_observation_with_span() -> None:
     emitted_at = next(i for i, u in enumerate(ups) if u.observation)
     assert 40 <= emitted_at <= 50  # after the release hysteresis
     during = ups[20]
-    assert during.affordances[0] == Affordance(0, 1, pytest.approx(1.0), "Hold(mug)")  # type: ignore[arg-type]
+    grasp = 0.25 / (0.25 + 0.01)  # the hand covers half the mug's box
+    assert during.affordances[0] == Affordance(0, 1, pytest.approx(grasp), "Hold(mug)")  # type: ignore[arg-type]
     assert during.candidates == {"Hold(mug)": pytest.approx(1.0)}
 
 
@@ -222,11 +242,11 @@ def test_fusion_posterior_bounds() -> None:
 
 
 def _between(t: int) -> Detections:
-    """A hand exactly between the mug and a second mug-sized kettle: equal evidence for both."""
+    """A hand exactly between the mug and a second mug-sized kettle, on both: equal evidence for both."""
     if 10 <= t < 40:
         gap_left, gap_right = MUG[2], MUG[2] + 60
         return Detections(
-            [[gap_left + 5, 200, gap_right - 5, 250], MUG, [gap_right, 200, gap_right + 40, 250]],
+            [[gap_left - 10, 200, gap_right + 10, 250], MUG, [gap_right, 200, gap_right + 40, 250]],
             [0.9] * 3,
             [0, 1, 2],
             NAMES,
@@ -298,7 +318,7 @@ def test_degraded_modes_never_raise() -> None:
 def test_reset_forgets_everything() -> None:
     rec = ActivityRecognizer(ActionMapping())
     rec.set_predictions({"Hold(mug)": 1.0})
-    _run(rec, lambda t: _dets([_near(MUG)]), 10)
+    _run(rec, lambda t: _dets([_near(MUG)]), 12)
     assert rec.segmenter.in_segment
     rec.reset()
     assert not rec.segmenter.in_segment and rec.predictions == {} and rec.flush() is None
