@@ -10,7 +10,7 @@
     mapping: {hands: [hand], actions: {}, default: "Hold({class})", ignore: []}
     # or a shipped mapping / mapping file: `mapping: coco-kitchen`, `mapping: {from: my.map, actions: {...}}`
     depth: {grid: 5, threshold_m: 0.5, samples_per_cell: 4}   # or false: colour only
-    affordance: {sigma_2d: 0.35, sigma_depth_m: 0.1}
+    affordance: {grasp_overlap: 0.1, sigma_depth_m: 0.1}
     segmenter: {min_frames: 3, release_frames: 5}
     fusion: 0.2                            # Eq. 2 weight λ; false turns fusion off
     recognizer:
