@@ -239,14 +239,14 @@ def test_shipped_example_config_is_the_real_camera_default() -> None:
 def test_coco_defaults_end_to_end_with_a_stand_in_detector(monkeypatch: pytest.MonkeyPatch) -> None:
     """The wiring of the defaults (auto detector → COCO_DETECTOR, coco-kitchen mapping) on simulated frames of a
     library over COCO objects, with the marker detector standing in for darknet+mediapipe."""
-    import parc.pipeline
+    import parc.config
     from parc.pipeline import Pipeline
     from parc.sources.sim import SimSource
 
     lib = _coco_lib()
     src = SimSource(lib, plans=[["Hold(bottle)", "Hold(cup)"]], goals=["Drink"], seed=1, speed=2.0)
     stand_in = DetectorConfig("marker", src.detector_settings())
-    monkeypatch.setattr(parc.pipeline, "COCO_DETECTOR", stand_in)
+    monkeypatch.setattr(parc.config, "COCO_DETECTOR", stand_in)
 
     class Camera:  # a real camera: no simulator settings, frames only
         def __iter__(self):  # type: ignore[no-untyped-def]

@@ -25,7 +25,7 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from parc.config import AUTO_DETECTOR, DetectorConfig, PipelineConfig, SinkConfig
+from parc.config import COCO_DETECTOR, PipelineConfig, SinkConfig, resolve_defaults
 from parc.errors import ConfigError, ParcError, SinkError
 from parc.events import FrameResult
 from parc.perception.diagnostics import mapping_warning, no_activity_warning
@@ -146,49 +146,6 @@ def make_sink(cfg: SinkConfig) -> Sink:
     from parc.sinks.registry import create_sink
 
     return create_sink(cfg.type, cfg.path, **dict(cfg.settings))
-
-
-#: The real-camera default detector: COCO objects from Yolo-Fastest-1.1-XL at 320×320 (OpenCV's Darknet
-#: loader, the model fetched through :mod:`parc.assets`) plus MediaPipe hands (``hand``).
-COCO_DETECTOR = DetectorConfig("darknet+mediapipe", {"darknet": {"model": "yolo-fastest-1.1-xl", "input_size": 320}})
-COCO_MAPPING = "coco-kitchen"
-
-
-def resolve_defaults(config: PipelineConfig, library: PlanLibrary, *, simulator: bool = False) -> PipelineConfig:
-    """``config`` with its automatic choices made (the detector ``auto``, the empty mapping):
-
-    - a simulated source (``simulator``) → the ``marker`` detector (the simulator's colours);
-    - a library over COCO objects (at least half of its terminals are ``Hold(<COCO class>)`` of the shipped
-      ``coco-kitchen`` mapping) → :data:`COCO_DETECTOR` and, unless a mapping is given, ``coco-kitchen``;
-    - otherwise → ``marker``.
-
-    Settings given with ``auto`` are laid over the chosen detector's (nested or dotted for a composite).
-    A detector named explicitly is kept as it is.
-
-    >>> from parc.plan.library import PlanLibrary, Rule
-    >>> lib = PlanLibrary(("Hold(cup)", "Hold(bottle)"), ("Drink",), ("Drink",), (Rule("Drink", ("Hold(bottle)", "Hold(cup)")),))
-    >>> cfg = resolve_defaults(PipelineConfig(), lib)
-    >>> cfg.detector.name, cfg.mapping
-    ('darknet+mediapipe', {'from': 'coco-kitchen'})
-    >>> resolve_defaults(PipelineConfig(), lib, simulator=True).detector.name
-    'marker'
-    """
-    if config.detector.name != AUTO_DETECTOR:
-        return config
-    user = dict(config.detector.settings)
-    if not simulator and _over_coco(library):
-        merged = {**COCO_DETECTOR.settings, **user}
-        mapping = config.mapping or {"from": COCO_MAPPING}
-        return replace(config, detector=DetectorConfig(COCO_DETECTOR.name, merged), mapping=mapping)
-    return replace(config, detector=DetectorConfig("marker", user))
-
-
-def _over_coco(library: PlanLibrary) -> bool:
-    from parc.perception.mapping_io import named_mapping
-
-    terms = library.terminals
-    produced = set(named_mapping(COCO_MAPPING).check(terms).symbols.values())
-    return bool(terms) and 2 * len(produced) >= len(terms)
 
 
 class Pipeline:
