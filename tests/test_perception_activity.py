@@ -9,7 +9,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import pytest
 
-from parc.errors import ConfigError
+from parc.errors import ConfigError, PerceptionError
 from parc.events import Affordance
 from parc.perception.activity import (
     ActivityRecognizer,
@@ -19,8 +19,9 @@ from parc.perception.activity import (
     SegmenterConfig,
 )
 from parc.perception.affordance import AffordanceModel
+from parc.perception.depth import DepthFeatures, DepthResult, measure_depth
 from parc.perception.mapping import ActionMapping
-from parc.perception.types import Detections, Frame, Observation
+from parc.perception.types import Detections, Frame, Observation, PredictedActions
 from parc.recognition.belief import GoalBelief
 
 NAMES = ("hand", "mug", "kettle")
@@ -65,7 +66,7 @@ def _obs(ups: Sequence[ActivityUpdate], rec: ActivityRecognizer | None = None) -
 
 
 def test_affordance_kernels() -> None:
-    model = AffordanceModel(sigma_2d=0.5, sigma_depth_m=0.1)
+    model = AffordanceModel(sigma_2d=0.5, sigma_depth_m=0.1, grasp_overlap=0)  # the contact model
     hand = Detections([[0, 0, 40, 40]], [1], [0], NAMES, depth=[1.0])
     # gaps of 0, σ·s (= 20 px) and 2σ·s to the right of the hand; depths 1.0, 1.1, NaN
     objs = Detections(
@@ -83,6 +84,25 @@ def test_affordance_kernels() -> None:
         AffordanceModel.from_dict({"sigma": 1})
 
 
+def test_grasp_model_needs_overlap_and_ignores_scale() -> None:
+    model = AffordanceModel()  # grasp_overlap 0.1: half the evidence when a tenth of the smaller box is shared
+    hand = Detections([[0, 0, 40, 40]], [1], [0], NAMES)
+    # a mug half covered by the hand, one touching its edge, one sharing a 2 px sliver, one 10 px away
+    objs = Detections([[20, 0, 60, 40], [40, 0, 80, 40], [38, 0, 78, 40], [50, 0, 90, 40]], [1] * 4, [1] * 4, NAMES)
+    p = model.pairs(hand, objs)[0]
+    assert p[0] == pytest.approx(0.25 / (0.25 + 0.01))
+    assert p[1] == 0 and p[3] == 0 and p[2] == pytest.approx(0.0025 / (0.0025 + 0.01))  # a sliver: 0.2 < enter
+    for k in (0.25, 3.0):  # the same scene at another resolution or distance: the same evidence
+        scaled = model.pairs(
+            Detections(hand.xyxy * k, [1], [0], NAMES), Detections(objs.xyxy * k, [1] * 4, [1] * 4, NAMES)
+        )[0]
+        assert scaled == pytest.approx(p)
+    small = Detections([[10, 10, 20, 20]], [1], [1], NAMES)  # a small object inside the hand: fully covered
+    assert model.pairs(hand, small)[0, 0] == pytest.approx(1 / 1.01)
+    with pytest.raises(ConfigError, match="grasp_overlap"):
+        AffordanceModel(grasp_overlap=1.5)
+
+
 # ---------------------------------------------------------------------------------------------- segmentation
 
 
@@ -98,7 +118,8 @@ def test_one_grasp_one_observation_with_span() -> None:
     emitted_at = next(i for i, u in enumerate(ups) if u.observation)
     assert 40 <= emitted_at <= 50  # after the release hysteresis
     during = ups[20]
-    assert during.affordances[0] == Affordance(0, 1, pytest.approx(1.0), "Hold(mug)")  # type: ignore[arg-type]
+    grasp = 0.25 / (0.25 + 0.01)  # the hand covers half the mug's box
+    assert during.affordances[0] == Affordance(0, 1, pytest.approx(grasp), "Hold(mug)")  # type: ignore[arg-type]
     assert during.candidates == {"Hold(mug)": pytest.approx(1.0)}
 
 
@@ -221,11 +242,11 @@ def test_fusion_posterior_bounds() -> None:
 
 
 def _between(t: int) -> Detections:
-    """A hand exactly between the mug and a second mug-sized kettle: equal evidence for both."""
+    """A hand exactly between the mug and a second mug-sized kettle, on both: equal evidence for both."""
     if 10 <= t < 40:
         gap_left, gap_right = MUG[2], MUG[2] + 60
         return Detections(
-            [[gap_left + 5, 200, gap_right - 5, 250], MUG, [gap_right, 200, gap_right + 40, 250]],
+            [[gap_left - 10, 200, gap_right + 10, 250], MUG, [gap_right, 200, gap_right + 40, 250]],
             [0.9] * 3,
             [0, 1, 2],
             NAMES,
@@ -297,7 +318,7 @@ def test_degraded_modes_never_raise() -> None:
 def test_reset_forgets_everything() -> None:
     rec = ActivityRecognizer(ActionMapping())
     rec.set_predictions({"Hold(mug)": 1.0})
-    _run(rec, lambda t: _dets([_near(MUG)]), 10)
+    _run(rec, lambda t: _dets([_near(MUG)]), 12)
     assert rec.segmenter.in_segment
     rec.reset()
     assert not rec.segmenter.in_segment and rec.predictions == {} and rec.flush() is None
@@ -342,3 +363,57 @@ def test_simulated_tabletop_end_to_end() -> None:
         out.append(last)
     assert [o.symbol for o in out] == plan
     assert all(a.frame_end < b.frame_start for a, b in itertools.pairwise(out))
+
+
+# ---------------------------------------------------------------------------------------------- one owner per stage
+
+
+def test_depth_measured_once_and_handed_to_update() -> None:
+    calls = []
+
+    class Counting(DepthFeatures):
+        def __call__(self, *args: object, **kwargs: object) -> DepthResult:  # type: ignore[override]
+            calls.append(1)
+            return super().__call__(*args, **kwargs)  # type: ignore[arg-type]
+
+    rec = ActivityRecognizer(ActionMapping(), depth=Counting())
+    invalid = np.zeros((480, 640), np.uint16)
+    frame = Frame(IMG, invalid, timestamp_ns=0, index=0)
+    dets = _dets([_near(MUG)])
+    m = rec.measure_depth(frame, dets)
+    up = rec.update(frame, dets, depth=m)
+    assert len(calls) == 1 and "depth_invalid" in m.flags and "depth_invalid" in up.flags
+    assert up.detections is m.detections and up.affordances  # colour-only affordances on this frame
+    with pytest.raises(PerceptionError, match="depth measured on these detections"):
+        rec.update(frame, _dets([_near(MUG)]), depth=m)
+    off = measure_depth(None, frame, dets)
+    assert off.result is None and off.flags == {"no_depth"} and off.detections.depth is None
+
+
+def test_predictions_from_any_object_with_next_actions() -> None:
+    class Belief:
+        next_actions = (("Hold(kettle)", 0.7), ("Hold(mug)", 0.0))
+
+    rec = ActivityRecognizer(ActionMapping())
+    rec.set_predictions(Belief())
+    assert rec.predictions == {"Hold(kettle)": 0.7}
+    assert isinstance(GoalBelief(("Tea",), (1.0,), ()), PredictedActions)  # a goal belief is one
+
+
+def test_perception_imports_nothing_above_itself() -> None:
+    import ast
+    from pathlib import Path
+
+    import parc.perception
+
+    root = Path(parc.perception.__file__).parent
+    above = ("parc.recognition", "parc.pipeline", "parc.events", "parc.sinks", "parc.sources", "parc.cli", "parc.bench")
+    found = []
+    for py in sorted(root.rglob("*.py")):
+        for node in ast.walk(ast.parse(py.read_text(encoding="utf-8"))):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else []
+            if isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module]
+            found += [f"{py.relative_to(root)}: {n}" for n in names if n.startswith(above)]
+    assert found == []
+    assert Affordance is parc.perception.Affordance  # parc.events re-exports perception's type

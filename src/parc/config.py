@@ -5,11 +5,12 @@
     source: sim:teadomain?n=3&seed=0      # a source URI (parc run); optional
     library: teadomain                     # example name or plan library file
     detector:
-      name: marker                         # marker | darknet | onnx | any registered detector
+      name: auto                           # auto (default) | marker | darknet | onnx | darknet+mediapipe | …
       settings: {}                         # the detector's settings (marker + simulator: empty = the sim's colours)
     mapping: {hands: [hand], actions: {}, default: "Hold({class})", ignore: []}
+    # or a shipped mapping / mapping file: `mapping: coco-kitchen`, `mapping: {from: my.map, actions: {...}}`
     depth: {grid: 5, threshold_m: 0.5, samples_per_cell: 4}   # or false: colour only
-    affordance: {sigma_2d: 0.35, sigma_depth_m: 0.1}
+    affordance: {grasp_overlap: 0.1, sigma_depth_m: 0.1}
     segmenter: {min_frames: 3, release_frames: 5}
     fusion: 0.2                            # Eq. 2 weight λ; false turns fusion off
     recognizer:
@@ -28,13 +29,18 @@ Unknown keys and wrong types raise :class:`~parc.errors.ConfigError` naming ``fi
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from parc.errors import ConfigError, SinkError, SourceError
 
+if TYPE_CHECKING:
+    from parc.plan.library import PlanLibrary
+
 __all__ = [
+    "AUTO_DETECTOR",
+    "COCO_DETECTOR",
     "DetectorConfig",
     "PipelineConfig",
     "RecognizerConfig",
@@ -42,15 +48,22 @@ __all__ = [
     "dump_config",
     "load_config",
     "loads_config",
+    "resolve_defaults",
     "save_config",
 ]
 
 RECOGNIZER_TYPES = ("particle", "exact")
 
 
+AUTO_DETECTOR = "auto"
+
+
 @dataclass(frozen=True)
 class DetectorConfig:
-    name: str = "marker"
+    """A detector by registered name with its settings. ``auto``: chosen when the pipeline is built, from the
+    source and the plan library (:func:`resolve_defaults`)."""
+
+    name: str = AUTO_DETECTOR
     settings: dict[str, Any] = field(default_factory=dict)
 
 
@@ -163,6 +176,22 @@ class _Builder:
             raise self.fail(path, "a non-empty string", v)
         return v
 
+    def action_mapping(self, v: Any) -> dict[str, Any]:
+        """``mapping``: a mapping, or a shipped mapping name / mapping file (``from``); a relative file is
+        looked up beside the configuration file first. Checked (and a file read) here."""
+        from parc.perception.mapping_io import resolve_mapping
+
+        if isinstance(v, str):
+            v = {"from": v}
+        m = self.mapping(v, ("mapping",))
+        src = m.get("from")
+        here = Path(self.where).parent
+        beside = isinstance(src, str) and Path(self.where).is_file() and not Path(src).is_absolute()
+        if beside and (here / str(src)).is_file():
+            m["from"] = str(here / str(src))
+        resolve_mapping(m, where=self.at(("mapping",)))
+        return m
+
     def pipeline(self, data: Any) -> PipelineConfig:
         names = tuple(f.name for f in fields(PipelineConfig))
         d = self.mapping(data, (), names)
@@ -177,19 +206,14 @@ class _Builder:
                 det = {"name": det}
             dd = self.mapping(det, ("detector",), ("name", "settings"))
             kw["detector"] = DetectorConfig(
-                self.string(dd.get("name", "marker"), ("detector", "name")),
+                self.string(dd.get("name", AUTO_DETECTOR), ("detector", "name")),
                 self.mapping(dd.get("settings"), ("detector", "settings")),
             )
-        for key in ("mapping", "affordance", "segmenter"):
+        for key in ("affordance", "segmenter"):
             if key in d:
                 kw[key] = self.mapping(d[key], (key,))
-        if "mapping" in kw:
-            from parc.perception.mapping import ActionMapping
-
-            try:
-                ActionMapping.from_dict(kw["mapping"], where=self.at(("mapping",)))
-            except ConfigError:
-                raise
+        if "mapping" in d:
+            kw["mapping"] = self.action_mapping(d["mapping"])
         if "depth" in d:
             v = d["depth"]
             if isinstance(v, bool):
@@ -310,3 +334,46 @@ def save_config(config: PipelineConfig, path: str | Path) -> Path:
         msg = f"{p}: cannot write the configuration ({err.strerror or err})"
         raise SinkError(msg) from err
     return p
+
+
+#: The real-camera default detector: COCO objects from Yolo-Fastest-1.1-XL at 320×320 (OpenCV's Darknet
+#: loader, the model fetched through :mod:`parc.assets`) plus MediaPipe hands (``hand``).
+COCO_DETECTOR = DetectorConfig("darknet+mediapipe", {"darknet": {"model": "yolo-fastest-1.1-xl", "input_size": 320}})
+COCO_MAPPING = "coco-kitchen"
+
+
+def resolve_defaults(config: PipelineConfig, library: PlanLibrary, *, simulator: bool = False) -> PipelineConfig:
+    """``config`` with its automatic choices made (the detector ``auto``, the empty mapping):
+
+    - a simulated source (``simulator``) → the ``marker`` detector (the simulator's colours);
+    - a library over COCO objects (at least half of its terminals are ``Hold(<COCO class>)`` of the shipped
+      ``coco-kitchen`` mapping) → :data:`COCO_DETECTOR` and, unless a mapping is given, ``coco-kitchen``;
+    - otherwise → ``marker``.
+
+    Settings given with ``auto`` are laid over the chosen detector's (nested or dotted for a composite).
+    A detector named explicitly is kept as it is.
+
+    >>> from parc.plan.library import PlanLibrary, Rule
+    >>> lib = PlanLibrary(("Hold(cup)", "Hold(bottle)"), ("Drink",), ("Drink",), (Rule("Drink", ("Hold(bottle)", "Hold(cup)")),))
+    >>> cfg = resolve_defaults(PipelineConfig(), lib)
+    >>> cfg.detector.name, cfg.mapping
+    ('darknet+mediapipe', {'from': 'coco-kitchen'})
+    >>> resolve_defaults(PipelineConfig(), lib, simulator=True).detector.name
+    'marker'
+    """
+    if config.detector.name != AUTO_DETECTOR:
+        return config
+    user = dict(config.detector.settings)
+    if not simulator and _over_coco(library):
+        merged = {**COCO_DETECTOR.settings, **user}
+        mapping = config.mapping or {"from": COCO_MAPPING}
+        return replace(config, detector=DetectorConfig(COCO_DETECTOR.name, merged), mapping=mapping)
+    return replace(config, detector=DetectorConfig("marker", user))
+
+
+def _over_coco(library: PlanLibrary) -> bool:
+    from parc.perception.mapping_io import named_mapping
+
+    terms = library.terminals
+    produced = set(named_mapping(COCO_MAPPING).check(terms).symbols.values())
+    return bool(terms) and 2 * len(produced) >= len(terms)

@@ -20,25 +20,30 @@ recognition starts afresh (``reset_on_sequence``).
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from parc.config import PipelineConfig, SinkConfig
+from parc.config import COCO_DETECTOR, PipelineConfig, SinkConfig, resolve_defaults
 from parc.errors import ConfigError, ParcError, SinkError
 from parc.events import FrameResult
+from parc.perception.diagnostics import mapping_warning, no_activity_warning
 from parc.perception.types import Detections, Frame, Observation
 from parc.plan.library import PlanLibrary
 from parc.recognition.base import GoalRecognizer
 from parc.recognition.belief import GoalBelief
 from parc.sinks.base import Sink
 
-__all__ = ["EventLog", "Pipeline", "PipelineStats", "SequenceSummary", "make_recognizer", "make_sink"]
+__all__ = [
+    "COCO_DETECTOR",
+    "Pipeline",
+    "PipelineStats",
+    "SequenceSummary",
+    "make_recognizer",
+    "make_sink",
+    "resolve_defaults",
+]
 
 STAGES = ("source", "detect", "depth", "activity", "recognize", "sinks", "total")
 
@@ -53,6 +58,7 @@ class PipelineStats:
     max_ms: dict[str, float] = field(default_factory=dict)
     wall_start: float = field(default_factory=time.perf_counter)
     skipped_frames: int = 0
+    classes_seen: dict[str, int] = field(default_factory=dict)  # class name → detections over the run
 
     def add(self, timings: dict[str, float]) -> None:
         self.frames += 1
@@ -82,6 +88,7 @@ class PipelineStats:
             "max_ms": {k: round(v, 3) for k, v in self.max_ms.items()},
             "fps": round(self.fps, 1),
             "skipped_frames": self.skipped_frames,
+            "classes_seen": dict(self.classes_seen),
         }
 
 
@@ -106,74 +113,6 @@ class SequenceSummary:
         if self.true_goal is None or self.belief is None or self.true_goal not in self.belief.goals:
             return None
         return self.belief.rank_of_pessimistic(self.true_goal) == 1  # ranked first, not tied
-
-
-class EventLog:
-    """Minimal JSON-lines event log (one object per observation and per belief change, flushed per line).
-
-    Used when the I/O package's ``jsonl`` sink is not installed. Records: ``{"type": "observation", ...}``
-    and ``{"type": "belief", ...}`` (with :meth:`GoalBelief.to_dict`), ``{"type": "sequence", ...}`` at a
-    new sequence of a simulated source.
-    """
-
-    def __init__(self, path: str | Path, *, every_frame: bool = False) -> None:
-        self.path = Path(path)
-        self.every_frame = every_frame
-        try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._f: Any = self.path.open("w", encoding="utf-8")
-        except OSError as err:
-            msg = f"{self.path}: cannot write the event log ({err.strerror or err})"
-            raise SinkError(msg) from err
-
-    def _line(self, rec: dict[str, Any]) -> None:
-        if self._f is None:
-            return
-        try:
-            self._f.write(json.dumps(rec, ensure_ascii=False, default=_json_default) + "\n")
-            self._f.flush()
-        except OSError as err:
-            msg = f"{self.path}: cannot write the event log ({err.strerror or err})"
-            raise SinkError(msg) from err
-
-    def write(self, result: FrameResult) -> None:
-        f = result.frame
-        if f.meta.get("sequence_start"):
-            self._line(
-                {"type": "sequence", "frame": f.index, "t_ns": f.timestamp_ns, "sequence": f.meta.get("sequence")}
-            )
-        if result.activity is not None:
-            o = result.activity
-            self._line(
-                {
-                    "type": "observation",
-                    "frame": f.index,
-                    "t_ns": f.timestamp_ns,
-                    "symbol": o.symbol,
-                    "t_start_ns": o.t_start_ns,
-                    "t_end_ns": o.t_end_ns,
-                    "confidence": o.confidence,
-                    "frame_start": o.frame_start,
-                    "frame_end": o.frame_end,
-                }
-            )
-            if result.belief is not None:
-                self._line({"type": "belief", "frame": f.index, "t_ns": f.timestamp_ns, **result.belief.to_dict()})
-        elif self.every_frame and result.belief is not None:
-            self._line({"type": "belief", "frame": f.index, "t_ns": f.timestamp_ns, **result.belief.to_dict()})
-
-    def close(self) -> None:
-        if self._f is not None:
-            self._f.close()
-            self._f = None
-
-
-def _json_default(o: Any) -> Any:
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, frozenset | set | tuple):
-        return list(o)
-    return str(o)
 
 
 def make_recognizer(
@@ -202,27 +141,11 @@ def make_recognizer(
 
 
 def make_sink(cfg: SinkConfig) -> Sink:
-    """A sink from its configuration: ``video`` (annotated video), ``jsonl`` (event log), or any kind the I/O
-    package's registry provides (``rerun``, ``ros2``, …)."""
-    settings = dict(cfg.settings)
-    try:
-        from parc.sinks.registry import create_sink
-    except ImportError:  # the I/O package is not installed: video and a minimal event log only
-        if cfg.type == "video":
-            from parc.sinks.video import VideoSink
+    """A sink from its configuration, by type: ``video`` (annotated video), ``jsonl`` (event log), ``rerun``,
+    ``ros2``, … (:func:`parc.sinks.registry.create_sink`)."""
+    from parc.sinks.registry import create_sink
 
-            if cfg.path is None:
-                msg = "sinks: a 'video' sink needs a path (e.g. parc-out/run/annotated.mp4)"
-                raise ConfigError(msg) from None
-            return VideoSink(cfg.path, **settings)
-        if cfg.type == "jsonl":
-            if cfg.path is None:
-                msg = "sinks: a 'jsonl' sink needs a path (e.g. parc-out/run/events.jsonl)"
-                raise ConfigError(msg) from None
-            return EventLog(cfg.path, **settings)
-        msg = f"sinks: unknown sink type {cfg.type!r}; expected 'video' or 'jsonl'"
-        raise ConfigError(msg) from None
-    return create_sink(cfg.type, cfg.path, **settings)
+    return create_sink(cfg.type, cfg.path, **dict(cfg.settings))
 
 
 class Pipeline:
@@ -233,8 +156,9 @@ class Pipeline:
     :class:`~parc.recognition.base.GoalRecognizer` (None: activities only); ``sinks``: receive every result;
     ``feedback``: feed the recognizer's next actions back to activity fusion (Eq. 2).
 
-    The pipeline runs Algorithm 1 as its own (timed) stage: it takes over ``activity.depth`` and sets it to
-    None on the activity recognizer it was given.
+    Algorithm 1 belongs to the activity stage (its ``depth`` settings): the pipeline calls its depth stage
+    (``activity.measure_depth``, timed as ``depth``) and hands the result to ``activity.update`` (timed as
+    ``activity``), so depth runs once per frame and its flags (``depth_invalid``, …) reach the result.
     """
 
     def __init__(
@@ -248,14 +172,8 @@ class Pipeline:
         reset_on_sequence: bool = True,
         library: PlanLibrary | None = None,
     ) -> None:
-        from parc.perception.depth import DepthFeatures
-
         self.detector = detector
         self.activity = activity
-        # depth runs as its own stage (timed apart); the activity stage then uses the boxes' depth
-        self.depth: DepthFeatures | None = activity.depth
-        self._activity_has_depth = activity.depth is not None
-        activity.depth = None
         self.recognizer = recognizer
         self.sinks: list[Sink] = list(sinks)
         self.feedback = feedback
@@ -269,6 +187,13 @@ class Pipeline:
         self._last_result: FrameResult | None = None
         self._seq_frames = 0
         self._closed = False
+        self._build_warnings: list[str] = []
+        classes = tuple(getattr(detector, "class_names", ()) or ())
+        mapping = getattr(activity, "mapping", None)
+        if library is not None and classes and mapping is not None:
+            w = mapping_warning(mapping, library.terminals, classes)
+            if w is not None:
+                self._build_warnings.append(w)
         self.reset()
 
     # -- construction -----------------------------------------------------------------------------
@@ -283,16 +208,19 @@ class Pipeline:
     ) -> Pipeline:
         """Build every stage from a :class:`~parc.config.PipelineConfig`.
 
-        With a simulated ``source`` and the ``marker`` detector without settings, the detector gets the
+        The detector ``auto`` and the empty mapping are chosen by :func:`resolve_defaults` (real camera and
+        a library over COCO objects: COCO objects + MediaPipe hands + the ``coco-kitchen`` mapping). With a
+        simulated ``source`` and the ``marker`` detector without settings, the detector gets the
         simulator's colours (:meth:`parc.sources.sim.SimSource.detector_settings`); the marker setting
         ``palette: sim`` asks for them explicitly (recordings written by ``parc sim``).
         """
         from parc.perception.activity import ActivityRecognizer
         from parc.perception.detectors.base import create_detector
-        from parc.perception.mapping import ActionMapping
+        from parc.perception.mapping_io import resolve_mapping
         from parc.plan.io import load_library
 
         lib = library if library is not None else load_library(config.library)
+        config = resolve_defaults(config, lib, simulator=hasattr(source, "detector_settings"))
         det_settings = dict(config.detector.settings)
         if config.detector.name == "marker":
             if not det_settings and hasattr(source, "detector_settings"):
@@ -303,7 +231,7 @@ class Pipeline:
                 rest = {k: v for k, v in det_settings.items() if k != "palette"}
                 det_settings = {"classes": marker_classes_for(lib), **rest}
         detector = create_detector(config.detector.name, **det_settings)
-        mapping = ActionMapping.from_dict(config.mapping) if config.mapping else ActionMapping()
+        mapping = resolve_mapping(config.mapping or None)
         mapping.check(lib, classes=detector.class_names)
         depth: Any = False if config.depth is False else (config.depth if isinstance(config.depth, dict) else None)
         activity = ActivityRecognizer(
@@ -339,6 +267,19 @@ class Pipeline:
         return cls.from_config(cfg, library=source.library, source=source, sinks=sinks)
 
     # -- state ------------------------------------------------------------------------------------
+    @property
+    def warnings(self) -> list[str]:
+        """Why no activity can be, or was, observed ("no silent nothing"; ``parc run`` prints them on stderr):
+        no class of the detector maps to a terminal of the library (known when the pipeline is built, with a
+        ``library``), and, once frames were processed, no activity observed (naming the classes seen). See
+        :mod:`parc.perception.diagnostics`."""
+        out = list(self._build_warnings)
+        mapping = getattr(self.activity, "mapping", None)
+        if self.stats.frames and not self.stats.observations and mapping is not None:
+            terms = self.library.terminals if self.library is not None else (self.activity.symbols or ())
+            out.append(no_activity_warning(mapping, terms, self.stats.classes_seen, self.stats.frames))
+        return out
+
     @property
     def belief(self) -> GoalBelief | None:
         """The latest goal belief (the prior before any observation)."""
@@ -391,25 +332,18 @@ class Pipeline:
             extras["error"] = f"detector: {err}"
             dets = Detections.empty(getattr(self.detector, "class_names", ()))
         timings["detect"] = (time.perf_counter() - t) * 1000.0
-        # depth (Algorithm 1)
+        if len(dets):
+            seen = self.stats.classes_seen
+            for name in dets.names:
+                seen[name] = seen.get(name, 0) + 1
+        # depth (Algorithm 1), then affordances, segmentation, fusion on its result
         t = time.perf_counter()
-        dres = None
-        flags: set[str] = set()
-        if self.depth is not None and frame.depth is not None and len(dets):
-            try:
-                dres = self.depth(frame, dets)
-                dets = dets.with_depth(dres.depth)
-            except Exception:  # degrade to colour-only on this frame, never die on one bad frame
-                flags.add("depth_error")
-                dres = None
-        elif frame.depth is None:
-            flags.add("no_depth")
+        measured = self.activity.measure_depth(frame, dets)
         timings["depth"] = (time.perf_counter() - t) * 1000.0
-        # affordances, segmentation, fusion
         t = time.perf_counter()
-        up = self.activity.update(frame, dets)
+        up = self.activity.update(frame, dets, depth=measured)
         timings["activity"] = (time.perf_counter() - t) * 1000.0
-        flags |= set(up.flags) - {"no_depth"}
+        flags = set(up.flags)
         # goal recognition
         t = time.perf_counter()
         belief = self._belief
@@ -418,8 +352,8 @@ class Pipeline:
         timings["recognize"] = (time.perf_counter() - t) * 1000.0
         extras["evidence"] = dict(up.evidence)
         extras["candidates"] = dict(up.candidates)
-        if dres is not None:
-            extras["depth"] = dres
+        if up.depth is not None:
+            extras["depth"] = up.depth
         if flags:
             extras["flags"] = sorted(flags)
         gt = frame.meta.get("ground_truth")

@@ -101,6 +101,14 @@ def _stage_line(mean_ms: dict[str, float]) -> str:
     return ", ".join(f"{k} {v:.2f}" for k, v in mean_ms.items())
 
 
+def _warn(messages: list[str], already: set[str]) -> set[str]:
+    """Print the pipeline's warnings not printed yet on stderr; returns every one printed so far."""
+    for w in messages:
+        if w not in already:
+            print(f"parc: warning: {w}", file=sys.stderr, flush=True)
+    return already | set(messages)
+
+
 def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "run",
@@ -111,13 +119,30 @@ def register(subparsers: Any) -> None:
     p.add_argument("--config", type=Path, metavar="FILE", help="pipeline configuration (YAML)")
     p.add_argument("--source", metavar="URI", help="realsense://, a .bag/.db3/.mcap, a folder, a video, sim://LIB")
     p.add_argument("--library", metavar="LIB", help="plan library (example name or file)")
-    p.add_argument("--detector", metavar="NAME", help="detector (marker, darknet, onnx)")
+    p.add_argument(
+        "--detector",
+        metavar="NAME",
+        help="detector: auto (default: chosen from the source and the library), marker, darknet, onnx, darknet+mediapipe",
+    )
     p.add_argument(
         "--detector-setting",
         action="append",
         default=[],
         metavar="KEY=VALUE",
         help="a detector setting (repeatable; values parsed as YAML), e.g. --detector-setting cfg=model.cfg",
+    )
+    p.add_argument(
+        "--map",
+        action="append",
+        default=[],
+        metavar="CLASS=ACTION",
+        help="map a detector class to a library action (repeatable), e.g. --map cup=Hold(cup)",
+    )
+    p.add_argument(
+        "--map-file",
+        metavar="FILE|NAME",
+        help="class → action mapping: a YAML file, a file of 'class = action' lines, or a shipped mapping "
+        "(coco-kitchen); --map items are added on top",
     )
     p.add_argument("--recognizer", choices=("particle", "exact"), help="goal recognizer (default particle)")
     p.add_argument("--particles", type=int, metavar="N", help="particles of the particle filter")
@@ -151,6 +176,7 @@ def _settings(items: list[str]) -> dict[str, Any]:
 
 def effective_config(args: argparse.Namespace) -> Any:
     from parc.config import DetectorConfig, PipelineConfig, RecognizerConfig, load_config
+    from parc.perception.mapping_io import mapping_config
 
     cfg = load_config(args.config) if args.config else PipelineConfig()
     if args.source:
@@ -160,6 +186,8 @@ def effective_config(args: argparse.Namespace) -> Any:
     if args.detector or args.detector_setting:
         settings = {**(cfg.detector.settings if not args.detector else {}), **_settings(args.detector_setting)}
         cfg = replace(cfg, detector=DetectorConfig(args.detector or cfg.detector.name, settings))
+    if args.map_file or args.map:
+        cfg = replace(cfg, mapping=mapping_config(cfg.mapping, file=args.map_file, items=args.map))
     rec = cfg.recognizer
     if args.recognizer or args.particles is not None or args.seed is not None:
         settings = dict(rec.settings)
@@ -211,6 +239,7 @@ def _run(args: argparse.Namespace) -> int:
         cfg = replace(cfg, library=lib.name)
     use_lib = lib if lib is not None and lib.name == cfg.library else None
     pipe = Pipeline.from_config(cfg, source=source, sinks=extra_sinks, library=use_lib)
+    warned = _warn(pipe.warnings, set())
     view = LiveView(
         live=False if args.no_live or args.json else None, total=source.length, stream=sys.stderr if args.json else None
     )
@@ -252,6 +281,7 @@ def _run(args: argparse.Namespace) -> int:
                 f"parc: {label}recognised {top[0]} (P={top[1]:.2f}) after {len(seq.observations)} activities{truth}",
                 file=out,
             )
+    _warn(pipe.warnings, warned)
     skipped = list(getattr(source, "skipped", []) or [])
     if skipped:
         print(f"parc: warning: skipped {len(skipped)} unreadable item(s) of {cfg.source}:", file=sys.stderr)
