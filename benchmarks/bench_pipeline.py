@@ -29,8 +29,8 @@ def main() -> None:
     args = ap.parse_args()
 
     from parc.config import PipelineConfig, RecognizerConfig, SinkConfig
+    from parc.corpus import load_library
     from parc.pipeline import Pipeline
-    from parc.plan.io import load_library
     from parc.sources.sim import SimSource
 
     with warnings.catch_warnings():

@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from parc.plan.io import load_library
+from parc.corpus import load_library
 from parc.plan.library import PlanLibrary
 from parc.plan.noise import NoiseModel
 from parc.recognition import ExactRecognizer, GoalRecognizer, ParticleFilterRecognizer

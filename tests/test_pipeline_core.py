@@ -28,7 +28,7 @@ PLANS = [["Hold(mug)", "Hold(milk)", "Hold(chocolate)"], ["Hold(waterpitcher)", 
 def _src():  # type: ignore[no-untyped-def]
     import warnings
 
-    from parc.plan.io import load_library
+    from parc.corpus import load_library
     from parc.sources.sim import SimSource
 
     with warnings.catch_warnings():

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from parc.cli import main
-from parc.plan.io import load_library
+from parc.corpus import load_library
 from parc.synth.scenarios import load_scenarios
 
 

@@ -7,9 +7,10 @@ from pathlib import Path
 
 import pytest
 
+from parc.corpus import load_library
 from parc.errors import SinkError
 from parc.plan.draw import draw, to_dot
-from parc.plan.io import load_library, loads_library
+from parc.plan.io import loads_library
 
 
 def test_tree_layout_of_teadomain() -> None:

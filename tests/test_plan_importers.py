@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
+from parc.corpus import load_library
 from parc.errors import PlanLibraryError
 from parc.plan.importers.parc_pr import load_parc_pr, loads_parc_pr
-from parc.plan.io import load_library
 from parc.plan.library import PlanLibraryWarning
 
 COLOURS = ("blue", "red", "orange", "green", "yellow")
@@ -76,7 +76,7 @@ def test_txt_path(shared_data: Path) -> None:
         ("Goals(0)\nTerminals(5)\nRules(1(5(5),()))", r"src:3: rule 1 has terminal 5 as its left-hand side"),
         ("Goals(0)\nTerminals(5)\n\nRules(1(0(5),() x", r"src:4: expected '\)', found 'x'"),
         ("Goals(0)\nTerminals(5)\nRules(1(0(5];", r"src:3: unexpected character '\]'"),
-        ("Goals(0)\nRules()", r"src: missing section Terminals"),
+        ("Goals(0)\nRules()", r"src:2: missing section Terminals"),
         ("Goals(0)\nTerminals(5)\nFoo(1)", r"src:3: unknown section 'Foo'"),
         ("Goals(5)\nTerminals(5)\nRules()", r"src:1: goal 5 is listed in Terminals"),
     ],

@@ -8,18 +8,12 @@ from pathlib import Path
 import pytest
 import yaml
 
+from parc.corpus import list_examples, load_library, save_library
 from parc.errors import PlanLibraryError
-from parc.plan.io import (
-    dump_library,
-    format_rule_body,
-    list_examples,
-    load_library,
-    loads_library,
-    parse_body,
-    save_library,
-)
+from parc.plan.io import dump_library, loads_library
 from parc.plan.library import PlanLibrary, PlanLibraryWarning, Rule
 from parc.plan.noise import NoiseModel, NoiseSpec
+from parc.plan.notation import body_order, format_body, parse_body
 from parc.synth.scenarios import scenario_from_dict
 
 HEAD = "terminals: [a, b, c]\ngoals: [G]\nrules:\n"
@@ -32,12 +26,20 @@ def _err(text: str) -> str:
 
 
 # -- notation ----------------------------------------------------------------------------------------
+def _children_order(text: str) -> tuple[tuple[str, ...], tuple[tuple[int, int], ...]]:
+    from parc.plan.notation import compile_body
+
+    (alt,) = compile_body(parse_body(text), lhs="G").alternatives
+    return alt[0], alt[1]
+
+
 def test_body_notation() -> None:
-    assert parse_body("a, b, c") == [["a"], ["b"], ["c"]]
-    assert parse_body("<a, b>") == [["a", "b"]]
-    assert parse_body("<a, b>, c, <d, e>") == [["a", "b"], ["c"], ["d", "e"]]
-    assert parse_body("Pour(water, mug), Hold(x)") == [["Pour(water, mug)"], ["Hold(x)"]]
-    for bad in ("<a, <b>>", "a,, b", "<a, b", "a>", "<>", "<a> b", "a(", "a, "):
+    assert _children_order("a, b, c") == body_order([["a"], ["b"], ["c"]])
+    assert _children_order("<a, b>") == body_order([["a", "b"]])
+    assert _children_order("<a, b>, c, <d, e>") == body_order([["a", "b"], ["c"], ["d", "e"]])
+    assert _children_order("Pour(water, mug), Hold(x)") == (("Pour(water, mug)", "Hold(x)"), ((0, 1),))
+    assert _children_order("<a, <b>>") == (("a", "b"), ())  # groups nest
+    for bad in ("a,, b", "<a, b", "a>", "<>", "<a> b", "a(", "a, "):
         with pytest.raises(ValueError):
             parse_body(bad)
 
@@ -57,10 +59,10 @@ def test_mixed_body_gives_the_papers_order() -> None:
 def test_explicit_order_adds_to_the_notation() -> None:
     lib = loads_library(HEAD + "  G:\n    - body: <a, b, c>\n      order: [[0, 2], [1, 2]]\n")
     assert lib.rules[0].order == ((0, 2), (1, 2))
-    assert format_rule_body(lib.rules[0]) == ("<a, b>, c", ())
+    assert format_body(lib.rules[0].children, lib.rules[0].order) == ("<a, b>, c", ())
     lib = loads_library(HEAD + "  G:\n    - body: a, <b, c>\n      order: [[1, 2]]\n")
     assert lib.rules[0].order == ((0, 1), (0, 2), (1, 2))
-    assert format_rule_body(lib.rules[0]) == ("<a, b, c>", ((0, 1), (0, 2), (1, 2)))
+    assert format_body(lib.rules[0].children, lib.rules[0].order) == ("<a, b, c>", ((0, 1), (0, 2), (1, 2)))
 
 
 def test_full_example() -> None:
@@ -220,7 +222,7 @@ def test_unnormalised_probabilities_warn_and_normalise() -> None:
 
 def test_recursion_without_way_out() -> None:
     msg = _err("terminals: [a, b]\ngoals: [G]\nrules:\n  G: a, S\n  S: b, S\n")
-    assert msg.startswith("lib.yaml:4: rules: recursion with no way out for 'G', 'S'")
+    assert msg.startswith("lib.yaml:5: rules: recursion with no way out: 'S' -> 'S' (expected")
     # with a way out it is fine
     lib = loads_library("terminals: [a, b]\ngoals: [G]\nrules:\n  G: a, S\n  S:\n    - b, S\n    - b\n")
     assert lib.is_recursive
@@ -253,7 +255,8 @@ def test_missing_key() -> None:
 
 def test_unknown_keys() -> None:
     assert _err(HEAD + "  G: a\ncolour: red\n") == (
-        "lib.yaml:5: colour: unknown key 'colour' (expected one of: name, description, terminals, goals, rules, noise)"
+        "lib.yaml:5: colour: unknown key 'colour' (expected one of: name, description, terminals, distractors, goals, goal_prior, rules, noise, "
+        "after_end, mode)"
     )
     assert _err(HEAD + "  G: {body: a, prob: 1}\n").startswith("lib.yaml:4: rules.G.prob: unknown key 'prob'")
     assert _err(HEAD + "  G: a\nnoise: {mislabelled: 0.3}\n").startswith(
@@ -275,7 +278,7 @@ def test_unsafe_tags_are_refused() -> None:
     msg = _err("terminals: !!python/object:os.system [a]\ngoals: [G]\nrules:\n  G: a\n")
     assert msg.startswith("lib.yaml:1: terminals: unsupported YAML tag")
     msg = _err("terminals: [!!python/name:os.system a]\ngoals: [G]\nrules:\n  G: a\n")
-    assert msg.startswith("lib.yaml:1: value: cannot read this value")
+    assert msg.startswith("lib.yaml:1: cannot read the value !!python/name:os.system 'a' (could not determine")
 
 
 def test_unreachable_symbols_warn() -> None:

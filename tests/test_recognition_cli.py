@@ -9,7 +9,8 @@ from pathlib import Path
 import pytest
 
 from parc.cli import main
-from parc.plan.io import dump_library, load_library
+from parc.corpus import load_library
+from parc.plan.io import dump_library
 from parc.plan.library import PlanLibrary, Rule
 from parc.synth.scenarios import sample_scenarios, save_scenarios
 

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import pytest
 
+from parc.corpus import load_library
 from parc.errors import ConfigError
-from parc.plan.io import dump_library, load_library, loads_library
+from parc.plan.io import dump_library, loads_library
 from parc.plan.noise import NoiseModel
 from parc.synth.generator import PRESETS, generate_library, generate_preset
 from parc.synth.scenarios import sample_scenarios

@@ -27,9 +27,9 @@ _EXPORTS: dict[str, str] = {
     "NoiseModel": "parc.plan.noise",
     "NoiseSpec": "parc.plan.noise",
     "ExecutionModel": "parc.plan.execution",
-    "load_library": "parc.plan.io",
+    "load_library": "parc.corpus",
     "dump_library": "parc.plan.io",
-    "load_example": "parc.plan.examples",
+    "load_example": "parc.corpus",
     # recognition
     "GoalBelief": "parc.recognition.belief",
     "GoalRecognizer": "parc.recognition.base",

@@ -287,10 +287,10 @@ class Pipeline:
         simulator's colours (:meth:`parc.sources.sim.SimSource.detector_settings`); the marker setting
         ``palette: sim`` asks for them explicitly (recordings written by ``parc sim``).
         """
+        from parc.corpus import load_library
         from parc.perception.activity import ActivityRecognizer
         from parc.perception.detectors.base import create_detector
         from parc.perception.mapping import ActionMapping
-        from parc.plan.io import load_library
 
         lib = library if library is not None else load_library(config.library)
         det_settings = dict(config.detector.settings)

@@ -243,13 +243,13 @@ def parse_noise_list(items: Sequence[str] | None, default: Sequence[str] = ("cle
 
 
 def resolve_library(spec: str | Path | PlanLibrary) -> PlanLibrary:
-    """A library object from a name (``exp2``, ``paper-exp2``, any name ``parc.plan.io`` knows) or a path."""
+    """A library object from a name (``exp2``, ``paper-exp2``, any name ``parc.corpus`` knows) or a path."""
     if isinstance(spec, PlanLibrary):
         return spec
     try:
-        io = importlib.import_module("parc.plan.io")
+        io = importlib.import_module("parc.corpus")
     except ImportError as err:
-        msg = f"library {spec!s}: parc.plan.io (the plan library reader) is not available in this installation"
+        msg = f"library {spec!s}: parc.corpus (the plan library reader) is not available in this installation"
         raise ConfigError(msg) from err
     lib = io.load_library(str(spec))
     if not isinstance(lib, PlanLibrary):

@@ -89,8 +89,8 @@ def _run_sequences(job: dict[str, Any]) -> list[SeqResult]:
     """Worker: simulate and process the sequences ``job["indices"]`` of one condition."""
     from parc.bench.metrics import expected_rank, top1_credit
     from parc.config import PipelineConfig, RecognizerConfig
+    from parc.corpus import load_library
     from parc.pipeline import Pipeline, make_recognizer
-    from parc.plan.io import load_library
     from parc.sources.sim import SimSource
 
     with warnings.catch_warnings():
@@ -291,7 +291,7 @@ def run_exp1(
     command: str | None = None,
 ) -> dict[str, Any]:
     """Experiment 1 on ``n`` simulated Teadomain sequences per condition; writes into ``out``; returns figures."""
-    from parc.plan.io import load_library
+    from parc.corpus import load_library
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -57,9 +57,9 @@ def run_demo(
 
     from parc.cli.run import LiveView
     from parc.config import PipelineConfig, RecognizerConfig, SinkConfig, save_config
+    from parc.corpus import load_library
     from parc.errors import ConfigError
     from parc.pipeline import Pipeline
-    from parc.plan.io import load_library
     from parc.sources.sim import SimSource
 
     if n < 1:

@@ -124,7 +124,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 
 def _load(spec: str) -> PlanLibrary:
-    from parc.plan.io import load_library
+    from parc.corpus import load_library
 
     return load_library(spec)
 
@@ -141,7 +141,7 @@ def _show(args: argparse.Namespace) -> int:
 
 
 def _validate(args: argparse.Namespace) -> int:
-    from parc.plan.io import load_library
+    from parc.corpus import load_library
     from parc.plan.library import PlanLibraryWarning
 
     bad = 0
@@ -176,7 +176,7 @@ def _draw(args: argparse.Namespace) -> int:
 
 
 def _convert(args: argparse.Namespace) -> int:
-    from parc.plan.io import save_library
+    from parc.corpus import save_library
 
     lib = _load(args.input)
     print(f"wrote {save_library(lib, args.output)}")
@@ -209,7 +209,8 @@ def _sample(args: argparse.Namespace) -> int:
 
 
 def _generate(args: argparse.Namespace) -> int:
-    from parc.plan.io import dump_library, save_library
+    from parc.corpus import save_library
+    from parc.plan.io import dump_library
     from parc.synth.generator import generate_library, generate_preset
 
     keys = ("n_actions", "n_goals", "depth", "and_branching", "or_branching", "order_probability", "family")
@@ -232,7 +233,7 @@ def _generate(args: argparse.Namespace) -> int:
 
 
 def _list(args: argparse.Namespace) -> int:
-    from parc.plan.io import example_description, list_examples
+    from parc.corpus import example_description, list_examples
 
     names = list_examples()
     width = max(len(n) for n in names)

@@ -120,7 +120,7 @@ def read_observations(stream: IO[str], where: str) -> Iterator[tuple[int | None,
 
 
 def _build(args: argparse.Namespace) -> GoalRecognizer:
-    from parc.plan.io import load_library
+    from parc.corpus import load_library
 
     lib = load_library(args.library)
     if args.exact:

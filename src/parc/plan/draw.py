@@ -132,10 +132,10 @@ class _Dot:
     def graph(self) -> None:
         lib = self.lib
         ids = {s: self.symbol(s) for s in (*lib.nonterminals, *lib.terminals)}
-        from parc.plan.io import format_rule_body
+        from parc.plan.notation import format_body
 
         for r in lib.rules:
-            body, extra = format_rule_body(r)
+            body, extra = format_body(r.children, r.order)
             text = body if not extra else body + "\norder " + ", ".join(f"{i + 1}<{j + 1}" for i, j in extra)
             many = len(lib.rules_for(r.lhs)) > 1
             rid = self.node((f"p={r.probability:.3g}\n" if many else "") + text, shape="note", fontsize="9")

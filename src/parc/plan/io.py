@@ -1,9 +1,10 @@
-"""Reading and writing plan libraries (the YAML format of ``docs/plan-library-format.md``).
+"""Reading and writing plan libraries in YAML (the format of ``docs/plan-library-format.md``).
 
-:func:`load_library` accepts a YAML file (``.yaml``/``.yml``), a PARC-PR integer file (``.txt``,
-:mod:`parc.plan.importers.parc_pr`) or the name of an example (:func:`list_examples`).
+Loading by file suffix or example name is :func:`parc.corpus.load_library`; this module is the YAML
+format only: :func:`loads_library` (text), :func:`read_library` (a file), :func:`dump_library` (text) and
+:func:`write_library` (a file).
 
-The YAML format in brief (every field is documented in ``docs/plan-library-format.md``)::
+The format in brief (every field is documented in ``docs/plan-library-format.md``)::
 
     name: toy
     terminals: [Hold(kettle), Hold(mug), Hold(tea)]
@@ -12,9 +13,11 @@ The YAML format in brief (every field is documented in ``docs/plan-library-forma
       Tea: <Hold(kettle), Hold(mug)>, Hold(tea)     # 'a, b' sequence, '<a, b>' any order
     noise: {mislabeled: 0.3, missing: 0.05, extraneous: 0.05}
 
-Files are read with PyYAML's safe loader only. Every error names ``file:line``, the field and what was
-expected and found; non-fatal problems are :class:`~parc.plan.library.PlanLibraryWarning` with the same
-location. :func:`dump_library` writes a tidy file that reads back to an equal library.
+Rule bodies follow :mod:`parc.plan.notation` (optional ``[x]``, repeated ``x+``, nested groups). Files are
+read through :mod:`parc.safeyaml` (size limit, strict UTF-8, no alias blow-up, bounded nesting). Every
+error is a :class:`~parc.errors.PlanLibraryError` naming ``file:line``, the field and what was expected
+and found; non-fatal problems are :class:`~parc.plan.library.PlanLibraryWarning` with the same location.
+:func:`dump_library` writes a tidy file that reads back to an equal library.
 
 >>> lib = loads_library('''
 ... terminals: [a, b, c]
@@ -30,9 +33,6 @@ True
 
 from __future__ import annotations
 
-import itertools
-import json
-import math
 import re
 import warnings
 from collections.abc import Callable, Sequence
@@ -42,159 +42,62 @@ from typing import Any
 
 import yaml
 
-from parc.errors import PlanLibraryError, SinkError
-from parc.plan.examples import example_description, list_examples, load_example
-from parc.plan.library import PlanLibrary, PlanLibraryWarning, Rule
+from parc import safeyaml
+from parc.errors import PlanLibraryError
+from parc.plan.library import MODES, LibraryFieldError, PlanLibrary, PlanLibraryWarning, Rule
 from parc.plan.noise import NoiseModel, NoiseSpec
+from parc.plan.notation import compile_body, parse_body
+from parc.plan.writer import dump_library, write_library
 
 __all__ = [
-    "PARC_PR_SUFFIXES",
-    "YAML_SUFFIXES",
-    "body_order",
+    "ACTION_NOISE_KEYS",
+    "NOISE_KEYS",
+    "RULE_KEYS",
+    "TOP_KEYS",
     "dump_library",
-    "example_description",
-    "format_rule_body",
-    "list_examples",
-    "load_library",
     "loads_library",
-    "parse_body",
-    "save_library",
+    "read_library",
+    "write_library",
 ]
 
-YAML_SUFFIXES = (".yaml", ".yml")
-PARC_PR_SUFFIXES = (".txt",)
-
-TOP_KEYS = ("name", "description", "terminals", "goals", "rules", "noise")
+TOP_KEYS = (
+    "name",
+    "description",
+    "terminals",
+    "distractors",
+    "goals",
+    "goal_prior",
+    "rules",
+    "noise",
+    "after_end",
+    "mode",
+)
 RULE_KEYS = ("body", "order", "probability", "label")
 NOISE_KEYS = ("mislabeled", "missing", "extraneous", "extraneous_distribution", "actions")
 ACTION_NOISE_KEYS = ("mislabeled", "missing", "extraneous", "confusion")
 
-
-# -- rule bodies in the paper's notation ------------------------------------------------------------
-def parse_body(text: str) -> list[list[str]]:
-    """Split a rule body into blocks: ``"<a, b>, c"`` → ``[["a", "b"], ["c"]]``.
-
-    Blocks follow each other in order; the symbols inside ``< >`` may come in any order. Commas inside
-    parentheses belong to the symbol (``Pour(water, mug)``). Raises :class:`ValueError` with a short
-    reason on malformed text (the caller adds the location).
-
-    >>> parse_body("Pour(water, mug), <a, b>")
-    [['Pour(water, mug)'], ['a', 'b']]
-    """
-    blocks: list[list[str]] = []
-    group: list[str] | None = None
-    cur: list[str] = []
-    depth = 0
-    expect_sep = False  # right after a closing '>' only ',' or the end may follow
-
-    def end_symbol(final: bool) -> None:
-        nonlocal expect_sep
-        sym = "".join(cur).strip()
-        cur.clear()
-        if expect_sep:
-            if sym:
-                raise ValueError(f"expected ',' after '>', found {sym!r}")
-            expect_sep = False
-            return
-        if not sym:
-            raise ValueError("expected a symbol, found an empty item" + (" at the end" if final else ""))
-        if group is not None:
-            group.append(sym)
-        else:
-            blocks.append([sym])
-
-    for ch in text:
-        if depth == 0 and ch == "<":
-            if group is not None:
-                raise ValueError("nested '<' (groups cannot be nested; use explicit 'order:' pairs)")
-            if "".join(cur).strip() or expect_sep:
-                raise ValueError("expected ',' before '<'")
-            cur.clear()
-            group = []
-        elif depth == 0 and ch == ">":
-            if group is None:
-                raise ValueError("'>' without a matching '<'")
-            end_symbol(False)
-            if not group:
-                raise ValueError("empty group '<>'")
-            blocks.append(group)
-            group = None
-            expect_sep = True
-        elif depth == 0 and ch == ",":
-            end_symbol(False)
-        else:
-            if ch == "(":
-                depth += 1
-            elif ch == ")":
-                depth -= 1
-                if depth < 0:
-                    raise ValueError("')' without a matching '('")
-            cur.append(ch)
-    if depth:
-        raise ValueError("unbalanced '(' in a symbol")
-    if group is not None:
-        raise ValueError("'<' without a matching '>'")
-    if "".join(cur).strip() or not expect_sep:
-        end_symbol(True)
-    return blocks
+_PLAIN_TAGS = {"tag:yaml.org,2002:map", "tag:yaml.org,2002:seq", "tag:yaml.org,2002:omap"}
+_QUOTE_HINT = '; the body\'s commas split this { } mapping: quote the body, e.g. {body: "<a, b>", probability: 0.5}'
 
 
-def body_order(blocks: Sequence[Sequence[str]]) -> tuple[tuple[str, ...], tuple[tuple[int, int], ...]]:
-    """Children and order pairs of a block list: every child of a block precedes every child of the next."""
-    children: list[str] = []
-    spans: list[range] = []
-    for b in blocks:
-        spans.append(range(len(children), len(children) + len(b)))
-        children.extend(b)
-    pairs = sorted((i, j) for a, b in itertools.pairwise(spans) for i in a for j in b)
-    return tuple(children), tuple(pairs)
-
-
-def _blocks_of(rule: Rule) -> list[list[str]] | None:
-    """The block notation that gives exactly ``rule.order``, or None when there is none."""
-    n = len(rule.children)
-    order = set(rule.order)
-    preds: dict[int, set[int]] = {j: set() for j in range(n)}
-    for i, j in order:
-        preds[j].add(i)
-    sizes: list[int] = []
-    start, prev = 0, set[int]()
-    while start < n:
-        end = start
-        while end < n and preds[end] == prev:
-            end += 1
-        if end == start:
-            return None
-        sizes.append(end - start)
-        prev = set(range(start, end))
-        start = end
-    blocks, k = [], 0
-    for s in sizes:
-        blocks.append(list(rule.children[k : k + s]))
-        k += s
-    return blocks if set(body_order(blocks)[1]) == order else None
-
-
-def format_rule_body(rule: Rule) -> tuple[str, tuple[tuple[int, int], ...]]:
-    """The body text and the explicit order pairs (empty when the notation says it all) of ``rule``."""
-    blocks = _blocks_of(rule)
-    if blocks is not None:
-        return _join_blocks(blocks), ()
-    return "<" + ", ".join(rule.children) + ">", rule.order
-
-
-def _join_blocks(blocks: Sequence[Sequence[str]]) -> str:
-    return ", ".join(b[0] if len(b) == 1 else "<" + ", ".join(b) + ">" for b in blocks)
-
-
-# -- reading: YAML nodes with their lines -----------------------------------------------------------
 @dataclass
 class _Loc:
     line: int
     path: str
 
 
-_PLAIN_TAGS = {"tag:yaml.org,2002:map", "tag:yaml.org,2002:seq", "tag:yaml.org,2002:omap"}
+@dataclass
+class _Written:
+    """One rule body as written: where, its compiled alternatives and options."""
+
+    lhs: str
+    path: str
+    node: yaml.Node
+    alternatives: tuple[tuple[tuple[str, ...], tuple[tuple[int, int], ...], float], ...]
+    probability: float | None
+    label: str
+    prob_node: yaml.Node | None
+    order_node: yaml.Node | None
 
 
 class _Reader:
@@ -203,7 +106,6 @@ class _Reader:
     def __init__(self, source: str) -> None:
         self.source = source
         self.where: dict[str, _Loc] = {}
-        self._constructor = yaml.SafeLoader("")
 
     # errors and locations
     def err(self, node: yaml.Node | None, path: str, text: str) -> PlanLibraryError:
@@ -213,18 +115,19 @@ class _Reader:
     def note(self, model_path: str, node: yaml.Node, path: str) -> None:
         self.where[model_path] = _Loc(node.start_mark.line + 1, path)
 
-    # typed access
+    # typed access (scalars only: nothing here ever constructs or prints a whole collection)
     def value(self, node: yaml.Node) -> Any:
-        try:
-            return self._constructor.construct_object(node, deep=True)
-        except yaml.YAMLError as e:
-            raise self.err(node, "value", f"cannot read this value ({e})") from e
+        if not isinstance(node, yaml.ScalarNode):
+            return None
+        return safeyaml.construct(node, source=self.source, error=PlanLibraryError)
 
     def tag_ok(self, node: yaml.Node, path: str) -> None:
         if node.tag not in _PLAIN_TAGS:
             raise self.err(node, path or "library", f"unsupported YAML tag {node.tag!r} (expected plain YAML values)")
 
-    def mapping(self, node: yaml.Node, path: str, keys: Sequence[str] | None) -> list[tuple[str, yaml.Node, yaml.Node]]:
+    def mapping(
+        self, node: yaml.Node, path: str, keys: Sequence[str] | None, *, hint: str = ""
+    ) -> list[tuple[str, yaml.Node, yaml.Node]]:
         if not isinstance(node, yaml.MappingNode):
             raise self.err(node, path or "library", f"expected a mapping, found {_kind(node)}")
         self.tag_ok(node, path)
@@ -233,12 +136,15 @@ class _Reader:
         for k, v in node.value:
             key = self.value(k)
             if not isinstance(key, str):
-                raise self.err(k, path, f"expected a name as key, found {key!r}")
+                raise self.err(k, path or "library", f"expected a name as key, found {_show(self, k)}")
             if key in seen:
                 raise self.err(k, path, f"duplicate name {key!r} (already given on line {seen[key]})")
             if keys is not None and key not in keys:
+                extra = hint if hint and any(c in key for c in "<>[]()") else ""
                 raise self.err(
-                    k, f"{path}.{key}" if path else key, f"unknown key {key!r} (expected one of: {', '.join(keys)})"
+                    k,
+                    f"{path}.{key}" if path else key,
+                    f"unknown key {key!r} (expected one of: {', '.join(keys)}){extra}",
                 )
             seen[key] = k.start_mark.line + 1
             out.append((key, k, v))
@@ -251,13 +157,15 @@ class _Reader:
         return list(node.value)
 
     def string(self, node: yaml.Node, path: str) -> str:
-        v = self.value(node) if isinstance(node, yaml.ScalarNode) else None
+        v = self.value(node)
         if not isinstance(v, str) or not v.strip():
             raise self.err(node, path, f"expected a non-empty name, found {_show(self, node)}")
         return v.strip()
 
     def text(self, node: yaml.Node, path: str) -> str:
-        v = self.value(node) if isinstance(node, yaml.ScalarNode) else None
+        if not isinstance(node, yaml.ScalarNode):
+            raise self.err(node, path, f"expected text, found {_kind(node)}")
+        v = self.value(node)
         if v is None:
             return ""
         if not isinstance(v, str):
@@ -265,17 +173,23 @@ class _Reader:
         return v
 
     def number(self, node: yaml.Node, path: str, *, unit: bool = False) -> float:
-        v = self.value(node) if isinstance(node, yaml.ScalarNode) else None
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        v = self.value(node)
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise self.err(node, path, f"expected a number, found {_show(self, node)}")
-        if v < 0:
+        try:
+            f = float(v)
+        except OverflowError:
+            f = float("inf")
+        if f != f or f in (float("inf"), float("-inf")):
+            raise self.err(node, path, f"expected a finite number, found {_show(self, node)}")
+        if f < 0:
             raise self.err(node, path, f"expected a number >= 0, found {v!r} (negative)")
-        if unit and v > 1:
+        if unit and f > 1:
             raise self.err(node, path, f"expected a probability in [0, 1], found {v!r}")
-        return float(v)
+        return f
 
     def integer(self, node: yaml.Node, path: str) -> int:
-        v = self.value(node) if isinstance(node, yaml.ScalarNode) else None
+        v = self.value(node)
         if isinstance(v, bool) or not isinstance(v, int):
             raise self.err(node, path, f"expected a child index (an integer), found {_show(self, node)}")
         return v
@@ -294,72 +208,42 @@ class _Reader:
                 raise self.err(root, need, f"missing key {need!r} (expected terminals, goals and rules)")
         name = self.text(items["name"][1], "name") if "name" in items else ""
         description = self.text(items["description"][1], "description") if "description" in items else ""
-        # terminals
-        tnode = items["terminals"][1]
-        terminals: list[str] = []
-        for k, n in enumerate(self.seq(tnode, "terminals")):
-            t = self.string(n, f"terminals[{k}]")
-            if t in terminals:
-                first = self.where[f"terminals[{terminals.index(t)}]"].line
-                raise self.err(n, f"terminals[{k}]", f"duplicate name {t!r} (already declared on line {first})")
-            terminals.append(t)
-            self.note(f"terminals[{k}]", n, f"terminals[{k}]")
-            self.where.setdefault(f"decl:{terminals[-1]}", _Loc(n.start_mark.line + 1, f"terminals[{k}]"))
-        self.note("terminals", tnode, "terminals")
-        # goals
-        gnode = items["goals"][1]
-        self.note("goals", gnode, "goals")
-        self.note("goal_priors", gnode, "goals")
-        goals: list[str] = []
-        priors: list[float] | None = None
-        if isinstance(gnode, yaml.SequenceNode):
-            for k, n in enumerate(gnode.value):
-                goals.append(self.string(n, f"goals[{k}]"))
-                self.note(f"goals[{k}]", n, f"goals[{k}]")
-        else:
-            priors = []
-            for k, (g, kn, v) in enumerate(self.mapping(gnode, "goals", None)):
-                goals.append(g.strip())
-                priors.append(self.number(v, f"goals.{g}"))
-                self.note(f"goals[{k}]", kn, f"goals.{g}")
-                self.note(f"goals[{k}].prior", v, f"goals.{g}")
-        # rules
-        rnode = items["rules"][1]
-        self.note("rules", rnode, "rules")
-        self.note("nonterminals", rnode, "rules")
+        terminals = self.terminals(items["terminals"][1])
         tset = set(terminals)
-        nonterminals: list[str] = []
-        rules: list[Rule] = []
-        for lhs, kn, v in self.mapping(rnode, "rules", None):
-            lhs = lhs.strip()
-            if lhs in tset:
+        distractors: list[str] = []
+        if "distractors" in items:
+            dnode = items["distractors"][1]
+            self.note("distractors", dnode, "distractors")
+            for k, n in enumerate(self.seq(dnode, "distractors")):
+                d = self.string(n, f"distractors[{k}]")
+                self.note(f"distractors[{k}]", n, f"distractors[{k}]")
+                if d not in tset:  # a distractor is a terminal: declaring it here is enough
+                    terminals.append(d)
+                    tset.add(d)
+                    self.where.setdefault(f"decl:{d}", _Loc(n.start_mark.line + 1, f"distractors[{k}]"))
+                if d not in distractors:
+                    distractors.append(d)
+        goals, priors = self.goals(items["goals"][1])
+        if "goal_prior" in items:
+            if priors is not None:
                 raise self.err(
-                    kn,
-                    f"rules.{lhs}",
-                    f"expected a non-terminal, found terminal action {lhs!r} (terminals have no rules)",
+                    items["goal_prior"][0],
+                    "goal_prior",
+                    "the goals already have priors (expected either 'goals:' as a mapping or 'goal_prior:', not both)",
                 )
-            self.note(f"nonterminals[{len(nonterminals)}]", kn, f"rules.{lhs}")
-            self.where.setdefault(f"decl:{lhs}", _Loc(kn.start_mark.line + 1, f"rules.{lhs}"))
-            nonterminals.append(lhs)
-            alts = v.value if isinstance(v, yaml.SequenceNode) else [v]
-            if not alts:
-                raise self.err(v, f"rules.{lhs}", "expected at least one rule body, found an empty list")
-            for a, alt in enumerate(alts):
-                path = f"rules.{lhs}[{a}]" if isinstance(v, yaml.SequenceNode) else f"rules.{lhs}"
-                rules.append(self.rule(lhs, alt, path, len(rules)))
-        # every child must be declared: a terminal action or a non-terminal with rules
-        declared = tset | set(nonterminals)
-        for r, rule in enumerate(rules):
-            for c, child in enumerate(rule.children):
-                if child not in declared:
-                    loc = self.where[f"rules[{r}].children[{c}]"]
-                    msg = (
-                        f"{self.source}:{loc.line}: {loc.path}: undefined symbol {child!r} in the rule for {rule.lhs!r} "
-                        "(expected a terminal action listed in 'terminals' or a non-terminal with rules)"
-                    )
-                    raise PlanLibraryError(msg)
-        # noise
+            priors = self.goal_prior(items["goal_prior"][1], goals)
+        nonterminals, rules = self.rules(items["rules"][1], tset)
         noise = self.noise(items["noise"][1], tset) if "noise" in items else NoiseModel()
+        after_end = 0.01
+        if "after_end" in items:
+            after_end = self.number(items["after_end"][1], "after_end", unit=True)
+            self.note("after_end", items["after_end"][1], "after_end")
+        mode = "authors"
+        if "mode" in items:
+            mnode = items["mode"][1]
+            mode = self.text(mnode, "mode")
+            if mode not in MODES:
+                raise self.err(mnode, "mode", f"expected one of: {', '.join(MODES)}, found {_show(self, mnode)}")
         return self.build(
             lambda: PlanLibrary(
                 terminals=tuple(terminals),
@@ -370,73 +254,237 @@ class _Reader:
                 noise=noise,
                 name=name,
                 description=description,
-            ),
-            root,
+                after_end=after_end,
+                mode="uniform" if mode == "uniform" else "authors",
+                distractors=tuple(distractors),
+            )
         )
 
-    def rule(self, lhs: str, node: yaml.Node, path: str, r: int) -> Rule:
+    def terminals(self, tnode: yaml.Node) -> list[str]:
+        terminals: list[str] = []
+        first: dict[str, int] = {}
+        for k, n in enumerate(self.seq(tnode, "terminals")):
+            t = self.string(n, f"terminals[{k}]")
+            if t in first:
+                raise self.err(n, f"terminals[{k}]", f"duplicate name {t!r} (already declared on line {first[t]})")
+            first[t] = n.start_mark.line + 1
+            terminals.append(t)
+            self.note(f"terminals[{k}]", n, f"terminals[{k}]")
+            self.where.setdefault(f"decl:{t}", _Loc(n.start_mark.line + 1, f"terminals[{k}]"))
+        self.note("terminals", tnode, "terminals")
+        return terminals
+
+    def goals(self, gnode: yaml.Node) -> tuple[list[str], list[float] | None]:
+        self.note("goals", gnode, "goals")
+        self.note("goal_priors", gnode, "goals")
+        goals: list[str] = []
+        if isinstance(gnode, yaml.SequenceNode):
+            self.tag_ok(gnode, "goals")
+            for k, n in enumerate(gnode.value):
+                goals.append(self.string(n, f"goals[{k}]"))
+                self.note(f"goals[{k}]", n, f"goals[{k}]")
+            return goals, None
+        priors: list[float] = []
+        for k, (g, kn, v) in enumerate(self.mapping(gnode, "goals", None)):
+            goals.append(g.strip())
+            priors.append(self.number(v, f"goals.{g}"))
+            self.note(f"goals[{k}]", kn, f"goals.{g}")
+            self.note(f"goals[{k}].prior", v, f"goals.{g}")
+        return goals, priors
+
+    def goal_prior(self, pnode: yaml.Node, goals: list[str]) -> list[float]:
+        self.note("goal_priors", pnode, "goal_prior")
+        given: dict[str, float] = {}
+        for g, kn, v in self.mapping(pnode, "goal_prior", None):
+            g = g.strip()
+            if g not in goals:
+                raise self.err(kn, f"goal_prior.{g}", f"unknown goal {g!r} (expected one of: {', '.join(goals)})")
+            given[g] = self.number(v, f"goal_prior.{g}")
+            self.note(f"goals[{goals.index(g)}].prior", v, f"goal_prior.{g}")
+        missing = [g for g in goals if g not in given]
+        if missing:
+            raise self.err(
+                pnode, "goal_prior", f"missing prior for {', '.join(map(repr, missing))} (expected one per goal)"
+            )
+        return [given[g] for g in goals]
+
+    def rules(self, rnode: yaml.Node, tset: set[str]) -> tuple[list[str], list[Rule]]:
+        self.note("rules", rnode, "rules")
+        self.note("nonterminals", rnode, "rules")
+        entries = self.mapping(rnode, "rules", None)
+        known = set(tset)
+        for lhs, _, _ in entries:
+            known.add(lhs.strip())
+        nonterminals: list[str] = []
+        written: list[_Written] = []
+        generated: dict[
+            str, tuple[yaml.Node, str, tuple[tuple[tuple[str, ...], tuple[tuple[int, int], ...], float], ...]]
+        ] = {}
+        for lhs, kn, v in entries:
+            lhs = lhs.strip()
+            if lhs in tset:
+                raise self.err(
+                    kn,
+                    f"rules.{lhs}",
+                    f"expected a non-terminal, found terminal action {lhs!r} (terminals have no rules)",
+                )
+            self.where.setdefault(f"decl:{lhs}", _Loc(kn.start_mark.line + 1, f"rules.{lhs}"))
+            nonterminals.append(lhs)
+            alts = v.value if isinstance(v, yaml.SequenceNode) else [v]
+            if isinstance(v, yaml.SequenceNode):
+                self.tag_ok(v, f"rules.{lhs}")
+            if not alts:
+                raise self.err(v, f"rules.{lhs}", "expected at least one rule body, found an empty list")
+            for a, alt in enumerate(alts):
+                path = f"rules.{lhs}[{a}]" if isinstance(v, yaml.SequenceNode) else f"rules.{lhs}"
+                w, gen = self.rule(lhs, alt, path, known)
+                written.append(w)
+                for g, galts in gen.items():
+                    if g in known:
+                        raise self.err(
+                            w.node,
+                            path,
+                            f"the repeated item {g!r} has the name of a declared symbol (rename that symbol)",
+                        )
+                    generated.setdefault(g, (w.node, path, galts))
+        # the model rules: written ones (OR alternatives of optional items folded in), then generated ones
+        rules: list[Rule] = []
+        split = {w.lhs for w in written if len(w.alternatives) > 1}
+        count: dict[str, int] = {}
+        for w in written:
+            count[w.lhs] = count.get(w.lhs, 0) + 1
+        for w in written:
+            base = w.probability
+            if w.lhs in split and base is None:
+                base = 1.0 / count[w.lhs]
+            for children, order, weight in w.alternatives:
+                r = len(rules)
+                p = base if w.lhs not in split or base is None else base * weight
+                self.note(f"rules[{r}]", w.node, w.path)
+                self.note(f"rules[{r}].children", w.node, w.path)
+                for c in range(len(children)):
+                    self.note(f"rules[{r}].children[{c}]", w.node, w.path)
+                if w.prob_node is not None:
+                    self.note(f"rules[{r}].probability", w.prob_node, f"{w.path}.probability")
+                if w.order_node is not None:
+                    self.note(f"rules[{r}].order", w.order_node, f"{w.path}.order")
+                rules.append(self.make_rule(w.lhs, children, order, p, w.label, w.node, w.path, w.order_node))
+        for g, (node, path, galts) in generated.items():
+            nonterminals.append(g)
+            self.where.setdefault(f"decl:{g}", _Loc(node.start_mark.line + 1, path))
+            for children, order, weight in galts:
+                self.note(f"rules[{len(rules)}]", node, path)
+                rules.append(self.make_rule(g, children, order, weight, "", node, path, None))
+        # every child must be declared: a terminal action or a non-terminal with rules
+        declared = tset | set(nonterminals)
+        for r, rule in enumerate(rules):
+            for child in rule.children:
+                if child not in declared:
+                    loc = self.where[f"rules[{r}]"]
+                    msg = (
+                        f"{self.source}:{loc.line}: {loc.path}: undefined symbol {child!r} in the rule for {rule.lhs!r} "
+                        "(expected a terminal action listed in 'terminals' or a non-terminal with rules)"
+                    )
+                    raise PlanLibraryError(msg)
+        return nonterminals, rules
+
+    def make_rule(
+        self,
+        lhs: str,
+        children: tuple[str, ...],
+        order: tuple[tuple[int, int], ...],
+        probability: float | None,
+        label: str,
+        node: yaml.Node,
+        path: str,
+        order_node: yaml.Node | None,
+    ) -> Rule:
+        try:
+            return Rule(lhs, children, order, probability, label)
+        except LibraryFieldError as e:
+            on_order = order_node is not None and e.field is not None and ".order" in e.field
+            loc_node = order_node if on_order and order_node is not None else node
+            raise self.err(loc_node, f"{path}.order" if on_order else path, e.detail) from None
+
+    def rule(
+        self, lhs: str, node: yaml.Node, path: str, known: set[str]
+    ) -> tuple[_Written, dict[str, tuple[tuple[tuple[str, ...], tuple[tuple[int, int], ...], float], ...]]]:
         probability: float | None = None
         label = ""
-        extra: list[tuple[int, int]] = []
+        prob_node = None
+        order_node = None
         if isinstance(node, yaml.MappingNode):
-            items = {k: (kn, v) for k, kn, v in self.mapping(node, path, RULE_KEYS)}
+            items = {k: (kn, v) for k, kn, v in self.mapping(node, path, RULE_KEYS, hint=_QUOTE_HINT)}
             if "body" not in items:
                 raise self.err(node, path, "missing key 'body' (expected the rule's children, e.g. 'a, <b, c>')")
             body_node = items["body"][1]
             if "probability" in items:
-                pn = items["probability"][1]
-                probability = self.number(pn, f"{path}.probability")
-                self.note(f"rules[{r}].probability", pn, f"{path}.probability")
+                prob_node = items["probability"][1]
+                probability = self.number(prob_node, f"{path}.probability")
             if "label" in items:
                 label = self.text(items["label"][1], f"{path}.label")
             order_node = items["order"][1] if "order" in items else None
         else:
-            body_node, order_node = node, None
-        self.note(f"rules[{r}]", node, path)
+            body_node = node
         bpath = f"{path}.body" if body_node is not node else path
         if isinstance(body_node, yaml.SequenceNode):
-            # a YAML list of symbols is a sequence
-            blocks = [[self.string(n, f"{bpath}[{k}]")] for k, n in enumerate(body_node.value)]
-            if not blocks:
+            # a YAML list of items is a sequence
+            self.tag_ok(body_node, bpath)
+            if not body_node.value:
                 raise self.err(body_node, bpath, f"expected at least one child for {lhs!r}, found none")
+            if order_node is not None:
+                raise self.err(
+                    order_node,
+                    f"{path}.order",
+                    "a list body is already a sequence (each child before the next), so 'order:' cannot reorder it; "
+                    'to give the order yourself, write the body as text in any order, e.g. body: "<a, b, c>", '
+                    "with 'order:' pairs",
+                )
+            texts = [self.string(n, f"{bpath}[{k}]") for k, n in enumerate(body_node.value)]
+            text = ", ".join(t if t in known else f"({t})" for t in texts)
         else:
-            text = self.value(body_node) if isinstance(body_node, yaml.ScalarNode) else None
-            if not isinstance(text, str) or not text.strip():
+            v = self.value(body_node) if isinstance(body_node, yaml.ScalarNode) else None
+            if not isinstance(v, str) or not v.strip():
                 raise self.err(
                     body_node, bpath, f"expected a rule body such as 'a, <b, c>', found {_show(self, body_node)}"
                 )
-            try:
-                blocks = parse_body(text)
-            except ValueError as e:
-                raise self.err(body_node, bpath, f"malformed rule body {text!r}: {e}") from None
-        self.note(f"rules[{r}].children", body_node, bpath)
-        children, pairs = body_order(blocks)
-        for c in range(len(children)):
-            self.note(f"rules[{r}].children[{c}]", body_node, bpath)
-        if order_node is not None:
-            opath = f"{path}.order"
-            self.note(f"rules[{r}].order", order_node, opath)
-            n = len(children)
-            for k, pn in enumerate(self.seq(order_node, opath)):
-                pp = f"{opath}[{k}]"
-                if not isinstance(pn, yaml.SequenceNode) or len(pn.value) != 2:
-                    raise self.err(pn, pp, f"expected a pair [i, j] (child i before child j), found {_show(self, pn)}")
-                i, j = (self.integer(x, pp) for x in pn.value)
-                if not (0 <= i < n and 0 <= j < n):
-                    raise self.err(
-                        pn,
-                        pp,
-                        f"order pair out of range: expected child indices in 0..{n - 1} for {lhs!r}, found [{i}, {j}]",
-                    )
-                if i == j:
-                    raise self.err(pn, pp, f"a child cannot precede itself, found [{i}, {j}]")
-                extra.append((i, j))
+            text = v
         try:
-            return Rule(lhs, children, (*pairs, *extra), probability, label)
-        except PlanLibraryError as e:
-            loc_node = order_node if order_node is not None and "order" in str(e) else node
-            p = f"{path}.order" if loc_node is order_node else path
-            raise self.err(loc_node, p, _strip_path(str(e))) from None
+            compiled = compile_body(parse_body(text, known), lhs=lhs)
+        except ValueError as e:
+            hint = ""
+            if isinstance(node, yaml.MappingNode) and node.flow_style and "without a matching" in str(e):
+                hint = _QUOTE_HINT
+            raise self.err(body_node, bpath, f"malformed rule body {text!r}: {e}{hint}") from None
+        alternatives = compiled.alternatives
+        if order_node is not None:
+            if len(alternatives) > 1:
+                raise self.err(
+                    order_node, f"{path}.order", "'order:' cannot be combined with optional items (write two rules)"
+                )
+            children, pairs, weight = alternatives[0]
+            extra = self.order_pairs(order_node, f"{path}.order", len(children), lhs)
+            alternatives = ((children, tuple(sorted({*pairs, *extra})), weight),)
+        w = _Written(lhs, path, body_node, alternatives, probability, label, prob_node, order_node)
+        return w, compiled.generated
+
+    def order_pairs(self, order_node: yaml.Node, opath: str, n: int, lhs: str) -> list[tuple[int, int]]:
+        extra: list[tuple[int, int]] = []
+        for k, pn in enumerate(self.seq(order_node, opath)):
+            pp = f"{opath}[{k}]"
+            if not isinstance(pn, yaml.SequenceNode) or len(pn.value) != 2:
+                raise self.err(pn, pp, f"expected a pair [i, j] (child i before child j), found {_show(self, pn)}")
+            i, j = (self.integer(x, pp) for x in pn.value)
+            if not (0 <= i < n and 0 <= j < n):
+                raise self.err(
+                    pn,
+                    pp,
+                    f"order pair out of range: expected child indices in 0..{n - 1} for {lhs!r}, found [{i}, {j}]",
+                )
+            if i == j:
+                raise self.err(pn, pp, f"a child cannot precede itself, found [{i}, {j}]")
+            extra.append((i, j))
+        return extra
 
     def noise(self, node: yaml.Node, terminals: set[str]) -> NoiseModel:
         self.note("noise", node, "noise")
@@ -499,46 +547,47 @@ class _Reader:
         return tuple(out)
 
     # building the model, with its errors and warnings mapped back to lines
-    def build(self, make: Callable[[], PlanLibrary], root: yaml.Node) -> PlanLibrary:
+    def build(self, make: Callable[[], PlanLibrary]) -> PlanLibrary:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             try:
                 lib = make()
-            except PlanLibraryError as e:
-                raise PlanLibraryError(self.locate(str(e))) from None
+            except LibraryFieldError as e:
+                raise PlanLibraryError(self.locate(e.field, e.symbols, e.detail)) from None
+            except PlanLibraryError as e:  # the noise model's own checks (parc.plan.noise)
+                raise PlanLibraryError(self.locate_text(str(e))) from None
         for w in caught:
-            if issubclass(w.category, PlanLibraryWarning):
-                warnings.warn(self.locate(str(w.message)), PlanLibraryWarning, stacklevel=4)
+            m = w.message
+            if isinstance(m, PlanLibraryWarning):
+                warnings.warn(self.locate(m.field, m.symbols, m.detail), PlanLibraryWarning, stacklevel=4)
             else:  # pragma: no cover - not ours
-                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+                warnings.warn_explicit(m, w.category, w.filename, w.lineno)
         return lib
 
-    def locate(self, message: str) -> str:
-        """Prefix a model message (``rules[3].order[0]: …``) with ``file:line: yaml.path``."""
-        if message.startswith(("rules for ", "rules: recursion with no way out for ")):
-            m = re.search(r"'([^']*)'", message)
-            loc = self.where.get(f"decl:{m.group(1)}") if m else None
-            return f"{self.source}:{loc.line}: {message}" if loc else f"{self.source}: {message}"
-        if message.startswith("symbols unreachable from any goal: "):
-            tail = message.split(": ", 1)[1]
-            names = sorted((k[5:] for k in self.where if k.startswith("decl:")), key=len, reverse=True)
-            first = next((nm for nm in names if tail.startswith(nm)), None)
-            loc = self.where.get(f"decl:{first}") if first else None
-            return f"{self.source}:{loc.line}: {message}" if loc else f"{self.source}: {message}"
-        if message.startswith("goal priors") and "goals" in self.where:
-            return f"{self.source}:{self.where['goals'].line}: goals: {message}"
-        m = re.match(r"^([A-Za-z_]+(?:\[[^\]]*\]|\.[A-Za-z_]+)*): (.*)$", message, re.S)
-        if not m:
-            return f"{self.source}: {message}"
-        path, rest = m.group(1), m.group(2)
-        probe = path
+    def locate(self, field: str | None, symbols: Sequence[str], detail: str) -> str:
+        """``file:line: yaml.path: detail`` for a model field, or ``file:line: detail`` for symbols."""
+        if field is None or field == "rules":
+            loc = next((self.where[f"decl:{s}"] for s in symbols if f"decl:{s}" in self.where), None)
+            text = detail if field is None else f"{field}: {detail}"
+            return f"{self.source}:{loc.line}: {text}" if loc else f"{self.source}: {text}"
+        probe = field
         while probe:
             if probe in self.where:
                 loc = self.where[probe]
-                return f"{self.source}:{loc.line}: {loc.path}: {rest}"
+                return f"{self.source}:{loc.line}: {loc.path}: {detail}"
             cut = max(probe.rfind("."), probe.rfind("["))
             probe = probe[:cut] if cut > 0 else ""
-        return f"{self.source}: {path}: {rest}"
+        return f"{self.source}: {field}: {detail}"
+
+    def locate_text(self, message: str) -> str:
+        """Locate a message of the noise model, which names its field as a ``noise…:`` prefix."""
+        m = _FIELD.match(message)
+        if not m:
+            return f"{self.source}: {message}"
+        return self.locate(m.group(1), (), m.group(2))
+
+
+_FIELD = re.compile(r"^([A-Za-z_]+(?:\[[^\]]*\]|\.[A-Za-z_]+)*): (.*)$", re.S)
 
 
 def _kind(node: yaml.Node) -> str:
@@ -546,214 +595,31 @@ def _kind(node: yaml.Node) -> str:
         return "a mapping"
     if isinstance(node, yaml.SequenceNode):
         return "a list"
-    return f"{node.value!r}" if node.value != "" else "nothing"
+    v = str(node.value)
+    return repr(v[:60] + ("..." if len(v) > 60 else "")) if v != "" else "nothing"
 
 
 def _show(r: _Reader, node: yaml.Node) -> str:
     if not isinstance(node, yaml.ScalarNode):
         return _kind(node)
     v = r.value(node)
-    return "nothing" if v is None else repr(v)
-
-
-def _strip_path(message: str) -> str:
-    m = re.match(r"^[A-Za-z_]+(?:\[[^\]]*\]|\.[A-Za-z_]+)*: (.*)$", message, re.S)
-    return m.group(1) if m else message
+    if v is None:
+        return "nothing"
+    if isinstance(v, str):
+        return repr(v[:60] + ("..." if len(v) > 60 else ""))
+    if isinstance(v, int) and not isinstance(v, bool) and abs(v) > 10**60:
+        return "an integer of more than 60 digits"
+    return repr(v)
 
 
 def loads_library(text: str, *, source: str = "<string>") -> PlanLibrary:
     """Parse a plan library from YAML text; errors and warnings name ``source:line``."""
-    reader = _Reader(source)
-    try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
-    except yaml.MarkedYAMLError as e:
-        mark = e.problem_mark or e.context_mark
-        line = f"{mark.line + 1}:{mark.column + 1}" if mark is not None else "1"
-        what = " ".join(x for x in (e.context, e.problem) if x)
-        msg = f"{source}:{line}: YAML syntax error: {what}"
-        raise PlanLibraryError(msg) from None
-    except yaml.YAMLError as e:
-        msg = f"{source}: YAML syntax error: {e}"
-        raise PlanLibraryError(msg) from None
-    return reader.library(root)
+    root = safeyaml.compose(text, source=source, error=PlanLibraryError)
+    return _Reader(source).library(root)
 
 
-def load_library(spec: str | Path | PlanLibrary) -> PlanLibrary:
-    """Load a plan library from a file (``.yaml``/``.yml``, PARC-PR ``.txt``) or an example name.
-
-    A :class:`PlanLibrary` is returned as is. Errors name the file and line.
-    """
-    if isinstance(spec, PlanLibrary):
-        return spec
-    text = str(spec)
-    path = Path(text)
-    suffix = path.suffix.lower()
-    if suffix in PARC_PR_SUFFIXES:
-        from parc.plan.importers.parc_pr import load_parc_pr
-
-        return load_parc_pr(path)
-    if suffix in YAML_SUFFIXES:
-        try:
-            content = path.read_text(encoding="utf-8")
-        except OSError as err:
-            msg = f"{path}: cannot read the plan library ({err.strerror or err})"
-            raise PlanLibraryError(msg) from err
-        return loads_library(content, source=str(path))
-    if text in list_examples():
-        return load_example(text)
-    if path.is_file():
-        msg = f"{path}: unsupported plan library format {suffix or '(no extension)'!r} (expected .yaml, .yml or .txt)"
-        raise PlanLibraryError(msg)
-    return load_example(text)
-
-
-# -- writing ----------------------------------------------------------------------------------------
-_INDICATORS = set("-?:,[]{}#&*!|>'\"%@`")
-
-
-def _plain_ok(s: str, *, flow: bool) -> bool:
-    if not s or s != s.strip() or s[0] in _INDICATORS or ": " in s or " #" in s or s.endswith(":") or "\n" in s:
-        return False
-    if flow and any(c in s for c in ",[]{}"):
-        return False
-    try:
-        return bool(yaml.safe_load(s) == s)
-    except yaml.YAMLError:
-        return False
-
-
-def _q(s: str, *, flow: bool = False) -> str:
-    """A YAML scalar for ``s``: plain when unambiguous, else double-quoted (JSON strings are valid YAML)."""
-    return s if _plain_ok(s, flow=flow) else json.dumps(s, ensure_ascii=False)
-
-
-def _num(x: float) -> str:
-    """A float that PyYAML reads back exactly (YAML 1.1 floats need a dot and a signed exponent)."""
-    if x == int(x) and abs(x) < 1e15:
-        return str(int(x)) if x != 0 or math.copysign(1, x) > 0 else "0"
-    r = repr(float(x))
-    if "e" in r:
-        mant, exp = r.split("e")
-        if "." not in mant:
-            mant += ".0"
-        if exp[0] not in "+-":
-            exp = "+" + exp
-        r = f"{mant}e{exp}"
-    return r
-
-
-def _flow_list(items: Sequence[str]) -> str:
-    return "[" + ", ".join(_q(s, flow=True) for s in items) + "]"
-
-
-_WIDTH = 110
-
-
-def _list_field(key: str, items: Sequence[str]) -> list[str]:
-    line = f"{key}: {_flow_list(items)}"
-    return [line] if len(line) <= _WIDTH else [f"{key}:", *(f"  - {_q(s)}" for s in items)]
-
-
-def _flow_dist(pairs: Sequence[tuple[str, float]]) -> str:
-    return "{" + ", ".join(f"{_q(s, flow=True)}: {_num(p)}" for s, p in pairs) + "}"
-
-
-def _uniform(values: Sequence[float]) -> bool:
-    n = len(values)
-    return all(v == 1.0 / n for v in values)
-
-
-def dump_library(lib: PlanLibrary) -> str:
-    """The library as tidy YAML text that :func:`loads_library` reads back to an equal library.
-
-    Rules are written grouped by left-hand side, in the order of ``lib.nonterminals``; a library whose
-    rules are in another order reads back with the same rules in that grouped order.
-    """
-    out = ["# PARC plan library (format: docs/plan-library-format.md)"]
-    if lib.name:
-        out.append(f"name: {_q(lib.name)}")
-    if lib.description:
-        if "\n" in lib.description.rstrip("\n") or len(lib.description) > 100:
-            out.append("description: " + json.dumps(lib.description, ensure_ascii=False))
-        else:
-            out.append(f"description: {_q(lib.description)}")
-    out.extend(_list_field("terminals", lib.terminals))
-    assert lib.goal_priors is not None
-    if _uniform(lib.goal_priors):
-        out.extend(_list_field("goals", lib.goals))
-    else:
-        out.append("goals:")
-        out.extend(f"  {_q(g)}: {_num(p)}" for g, p in zip(lib.goals, lib.goal_priors, strict=True))
-    out.append("rules:")
-    for nt in lib.nonterminals:
-        rules = lib.rules_for(nt)
-        probs = [float(r.probability or 0.0) for r in rules]
-        show_p = not _uniform(probs)
-        lines = []
-        for r in rules:
-            body, order = format_rule_body(r)
-            if not show_p and not r.label and not order:
-                lines.append(_q(body))
-                continue
-            parts = [f"body: {json.dumps(body, ensure_ascii=False)}"]
-            if order:
-                parts.append("order: [" + ", ".join(f"[{i}, {j}]" for i, j in order) + "]")
-            if show_p:
-                parts.append(f"probability: {_num(float(r.probability or 0.0))}")
-            if r.label:
-                parts.append(f"label: {_q(r.label, flow=True)}")
-            lines.append("{" + ", ".join(parts) + "}")
-        if len(lines) == 1:
-            out.append(f"  {_q(nt)}: {lines[0]}")
-        else:
-            out.append(f"  {_q(nt)}:")
-            out.extend(f"    - {line}" for line in lines)
-    nm = lib.noise
-    if nm != NoiseModel():
-        rates = {k: getattr(nm, k) for k in ("mislabeled", "missing", "extraneous") if getattr(nm, k)}
-        if nm.extraneous_distribution is None and not nm.overrides:
-            out.append("noise: {" + ", ".join(f"{k}: {_num(v)}" for k, v in rates.items()) + "}")
-        else:
-            out.append("noise:")
-            out.extend(f"  {k}: {_num(v)}" for k, v in rates.items())
-            if nm.extraneous_distribution is not None:
-                line = f"  extraneous_distribution: {_flow_dist(nm.extraneous_distribution)}"
-                if len(line) <= _WIDTH:
-                    out.append(line)
-                else:
-                    out.append("  extraneous_distribution:")
-                    out.extend(f"    {_q(a)}: {_num(p)}" for a, p in nm.extraneous_distribution)
-            if nm.overrides:
-                out.append("  actions:")
-                d = nm.default
-                for a, s in nm.overrides:
-                    parts = [
-                        f"{k}: {_num(getattr(s, k))}"
-                        for k in ("mislabeled", "missing", "extraneous")
-                        if getattr(s, k) != getattr(d, k)
-                    ]
-                    if s.confusion is not None:
-                        parts.append(f"confusion: {_flow_dist(s.confusion)}")
-                    out.append(f"    {_q(a)}: {{{', '.join(parts)}}}")
-    return "\n".join(out) + "\n"
-
-
-def save_library(lib: PlanLibrary, path: str | Path) -> Path:
-    """Write ``lib`` to ``path`` in the format its suffix names (``.yaml``/``.yml``, or PARC-PR ``.txt``)."""
+def read_library(path: str | Path) -> PlanLibrary:
+    """Read a YAML plan library file (at most :func:`parc.safeyaml.max_input_bytes`, UTF-8)."""
     p = Path(path)
-    suffix = p.suffix.lower()
-    if suffix in YAML_SUFFIXES:
-        text = dump_library(lib)
-    elif suffix in PARC_PR_SUFFIXES:
-        from parc.plan.importers.parc_pr import dumps_parc_pr
-
-        text = dumps_parc_pr(lib)
-    else:
-        msg = f"{p}: unsupported output format {suffix or '(no extension)'!r} (expected .yaml, .yml or .txt)"
-        raise PlanLibraryError(msg)
-    try:
-        p.write_text(text, encoding="utf-8")
-    except OSError as err:
-        msg = f"{p}: cannot write the plan library ({err.strerror or err})"
-        raise SinkError(msg) from err
-    return p
+    text = safeyaml.read_text(p, error=PlanLibraryError, what="the plan library")
+    return loads_library(text, source=str(p))

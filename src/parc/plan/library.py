@@ -21,18 +21,24 @@ True
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Literal
 
-from parc.errors import PlanLibraryError
 from parc.plan.noise import NoiseModel
+from parc.plan.notation import format_body as _format_body
+from parc.plan.problems import LibraryFieldError, PlanLibraryWarning
 
 __all__ = [
+    "MODES",
     "ActionSignature",
+    "ExecutionMode",
+    "LibraryFieldError",
     "PlanLibrary",
     "PlanLibraryWarning",
     "Rule",
@@ -42,8 +48,9 @@ __all__ = [
 _ACTION_RE = re.compile(r"^\s*([A-Za-z_][\w.\-]*)\s*(?:\(\s*(.*?)\s*\))?\s*$")
 
 
-class PlanLibraryWarning(UserWarning):
-    """A plan library problem that is not fatal (normalised probabilities, unreachable symbols)."""
+ExecutionMode = Literal["authors", "uniform"]
+#: The execution models a library may ask for (``docs/plan-library-format.md``, "Execution options").
+MODES: tuple[ExecutionMode, ...] = ("authors", "uniform")
 
 
 @dataclass(frozen=True, slots=True)
@@ -118,26 +125,23 @@ class Rule:
     def check(self, where: str = "rule") -> None:
         """Raise :class:`PlanLibraryError` (naming ``where``) if the rule is malformed on its own."""
         if not self.lhs:
-            msg = f"{where}.lhs: expected a non-terminal name, found an empty string"
-            raise PlanLibraryError(msg)
+            raise LibraryFieldError(f"{where}.lhs", "expected a non-terminal name, found an empty string")
         if not self.children:
-            msg = f"{where}.children: expected at least one child for {self.lhs!r}, found none"
-            raise PlanLibraryError(msg)
+            detail = f"expected at least one child for {self.lhs!r}, found none"
+            raise LibraryFieldError(f"{where}.children", detail)
         n = len(self.children)
         for k, (i, j) in enumerate(self.order):
             if not (0 <= i < n and 0 <= j < n):
-                msg = f"{where}.order[{k}]: expected child indices in 0..{n - 1} for {self.lhs!r}, found ({i}, {j})"
-                raise PlanLibraryError(msg)
+                detail = f"expected child indices in 0..{n - 1} for {self.lhs!r}, found ({i}, {j})"
+                raise LibraryFieldError(f"{where}.order[{k}]", detail)
             if i == j:
-                msg = f"{where}.order[{k}]: a child cannot precede itself, found ({i}, {j})"
-                raise PlanLibraryError(msg)
+                raise LibraryFieldError(f"{where}.order[{k}]", f"a child cannot precede itself, found ({i}, {j})")
         if _has_cycle(n, self.order):
-            msg = f"{where}.order: expected an acyclic partial order for {self.lhs!r}, found a cycle in {list(self.order)}"
-            raise PlanLibraryError(msg)
+            detail = f"expected an acyclic partial order for {self.lhs!r}, found a cycle in {list(self.order)}"
+            raise LibraryFieldError(f"{where}.order", detail)
         p = self.probability
         if p is not None and (not math.isfinite(p) or p < 0):
-            msg = f"{where}.probability: expected a finite number >= 0, found {p}"
-            raise PlanLibraryError(msg)
+            raise LibraryFieldError(f"{where}.probability", f"expected a finite number >= 0, found {p}")
 
     def predecessors(self, j: int) -> tuple[int, ...]:
         """Children that must be finished before child ``j`` can start."""
@@ -149,15 +153,18 @@ class Rule:
 
     @cached_property
     def closure(self) -> frozenset[tuple[int, int]]:
-        reach = {(i, j) for i, j in self.order}
-        changed = True
-        while changed:
-            changed = False
-            for i, j in list(reach):
-                for k, m in list(reach):
-                    if j == k and (i, m) not in reach:
-                        reach.add((i, m))
-                        changed = True
+        succ: dict[int, list[int]] = {}
+        for i, j in self.order:
+            succ.setdefault(i, []).append(j)
+        reach: set[tuple[int, int]] = set()
+        for start in succ:
+            stack, seen = list(succ[start]), set[int]()
+            while stack:
+                k = stack.pop()
+                if k not in seen:
+                    seen.add(k)
+                    reach.add((start, k))
+                    stack.extend(succ.get(k, ()))
         return frozenset(reach)
 
     @cached_property
@@ -195,65 +202,73 @@ class PlanLibrary:
     noise: NoiseModel = field(default_factory=NoiseModel)
     name: str = ""
     description: str = ""
+    #: Execution options (``docs/plan-library-format.md``): the probability that a finished plan emits one
+    #: more observation, and the next-action law; the defaults are the execution model's.
+    after_end: float = 0.01
+    mode: ExecutionMode = "authors"
+    #: Terminals that no plan uses but the observer may see (distractors): no "unreachable" warning.
+    distractors: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        for attr in ("terminals", "nonterminals", "goals", "rules"):
+        for attr in ("terminals", "nonterminals", "goals", "rules", "distractors"):
             object.__setattr__(self, attr, tuple(getattr(self, attr)))
         self._validate()
 
     # -- validation -----------------------------------------------------------------------------
     def _validate(self) -> None:
         if not self.terminals and not self.nonterminals and not self.rules:
-            msg = "library: expected at least one goal, rule and terminal action, found an empty library"
-            raise PlanLibraryError(msg)
+            detail = "expected at least one goal, rule and terminal action, found an empty library"
+            raise LibraryFieldError("library", detail)
         seen: dict[str, str] = {}
         for kind in ("terminals", "nonterminals"):
             for k, s in enumerate(getattr(self, kind)):
                 if not isinstance(s, str) or not s.strip():
-                    msg = f"{kind}[{k}]: expected a non-empty symbol name, found {s!r}"
-                    raise PlanLibraryError(msg)
+                    raise LibraryFieldError(f"{kind}[{k}]", f"expected a non-empty symbol name, found {s!r}")
                 if s in seen:
-                    msg = f"{kind}[{k}]: duplicate name {s!r} (already declared in {seen[s]})"
-                    raise PlanLibraryError(msg)
+                    detail = f"duplicate name {s!r} (already declared in {seen[s]})"
+                    raise LibraryFieldError(f"{kind}[{k}]", detail, symbols=(s,))
                 seen[s] = kind
         if not self.goals:
-            msg = "goals: expected at least one goal, found none"
-            raise PlanLibraryError(msg)
+            raise LibraryFieldError("goals", "expected at least one goal, found none")
         if not self.terminals:
-            msg = "terminals: expected at least one terminal action, found none"
-            raise PlanLibraryError(msg)
+            raise LibraryFieldError("terminals", "expected at least one terminal action, found none")
         nts = set(self.nonterminals)
         gs: set[str] = set()
         for k, g in enumerate(self.goals):
             if g in gs:
-                msg = f"goals[{k}]: duplicate goal {g!r}"
-                raise PlanLibraryError(msg)
+                raise LibraryFieldError(f"goals[{k}]", f"duplicate goal {g!r}", symbols=(g,))
             gs.add(g)
             if g not in nts:
                 what = "a terminal action" if g in seen else "undefined"
-                msg = f"goals[{k}]: expected a non-terminal, found {g!r} ({what})"
-                raise PlanLibraryError(msg)
-        symbols = set(seen)
+                raise LibraryFieldError(f"goals[{k}]", f"expected a non-terminal, found {g!r} ({what})", symbols=(g,))
         for r, rule in enumerate(self.rules):
             rule.check(f"rules[{r}]")
             if rule.lhs not in nts:
                 if rule.lhs in seen:
-                    msg = f"rules[{r}].lhs: expected a non-terminal, found terminal action {rule.lhs!r} (terminals have no rules)"
+                    detail = f"expected a non-terminal, found terminal action {rule.lhs!r} (terminals have no rules)"
                 else:
-                    msg = f"rules[{r}].lhs: undefined symbol {rule.lhs!r} (expected a declared non-terminal)"
-                raise PlanLibraryError(msg)
+                    detail = f"undefined symbol {rule.lhs!r} (expected a declared non-terminal)"
+                raise LibraryFieldError(f"rules[{r}].lhs", detail, symbols=(rule.lhs,))
             for c, child in enumerate(rule.children):
-                if child not in symbols:
-                    msg = f"rules[{r}].children[{c}]: undefined symbol {child!r} in the rule for {rule.lhs!r}"
-                    raise PlanLibraryError(msg)
+                if child not in seen:
+                    detail = f"undefined symbol {child!r} in the rule for {rule.lhs!r}"
+                    raise LibraryFieldError(f"rules[{r}].children[{c}]", detail, symbols=(child,))
         by_lhs: dict[str, list[int]] = {}
         for r, rule in enumerate(self.rules):
             by_lhs.setdefault(rule.lhs, []).append(r)
         for nt in self.nonterminals:
             if nt not in by_lhs:
-                msg = f"nonterminals: {nt!r} has no rule (expected at least one rule 'α → S' for it)"
-                raise PlanLibraryError(msg)
-        # decision model: normalise per lhs
+                detail = f"{nt!r} has no rule (expected at least one rule 'α → S' for it)"
+                raise LibraryFieldError("nonterminals", detail, symbols=(nt,))
+        self._normalise_decisions(by_lhs)
+        self._normalise_priors()
+        self._check_recursion(by_lhs)
+        self.noise.check(self.terminals)
+        self._check_options(seen)
+        self._warn_unreachable(by_lhs)
+
+    def _normalise_decisions(self, by_lhs: Mapping[str, list[int]]) -> None:
+        """Decision model: normalise the probabilities of each left-hand side."""
         rules = list(self.rules)
         for lhs, idxs in by_lhs.items():
             ps = [rules[i].probability for i in idxs]
@@ -262,18 +277,20 @@ class PlanLibrary:
             else:
                 if any(p is None for p in ps):
                     bad = idxs[[p is None for p in ps].index(True)]
-                    msg = f"rules[{bad}].probability: expected a probability, since other rules for {lhs!r} have one; found none"
-                    raise PlanLibraryError(msg)
+                    detail = f"expected a probability, since other rules for {lhs!r} have one; found none"
+                    raise LibraryFieldError(f"rules[{bad}].probability", detail, symbols=(lhs,))
                 fs = [float(p) for p in ps if p is not None]
                 total = sum(fs)
                 if total <= 0:
-                    msg = f"rules[{idxs[0]}].probability: the decision probabilities of {lhs!r} are all zero (expected a positive sum)"
-                    raise PlanLibraryError(msg)
+                    detail = f"the decision probabilities of {lhs!r} are all zero (expected a positive sum)"
+                    raise LibraryFieldError(f"rules[{idxs[0]}].probability", detail, symbols=(lhs,))
                 if abs(total - 1.0) > 1e-6:
                     warnings.warn(
-                        f"rules for {lhs!r}: decision probabilities sum to {total:g}, normalised to 1",
-                        PlanLibraryWarning,
-                        stacklevel=4,
+                        PlanLibraryWarning(
+                            f"rules for {lhs!r}: decision probabilities sum to {total:g}, normalised to 1",
+                            symbols=(lhs,),
+                        ),
+                        stacklevel=5,
                     )
                 # values that already sum to 1 (up to rounding) are kept as given, so that normalising is
                 # idempotent and a library written to a file and read back is equal to the original
@@ -282,49 +299,106 @@ class PlanLibrary:
                 if rules[i].probability != v:
                     rules[i] = Rule(rules[i].lhs, rules[i].children, rules[i].order, v, rules[i].label)
         object.__setattr__(self, "rules", tuple(rules))
-        # goal priors
+
+    def _normalise_priors(self) -> None:
         if self.goal_priors is None:
             pri = tuple(1.0 / len(self.goals) for _ in self.goals)
         else:
             pri = tuple(float(p) for p in self.goal_priors)
             if len(pri) != len(self.goals):
-                msg = f"goal_priors: expected {len(self.goals)} values (one per goal), found {len(pri)}"
-                raise PlanLibraryError(msg)
+                detail = f"expected {len(self.goals)} values (one per goal), found {len(pri)}"
+                raise LibraryFieldError("goal_priors", detail)
             for k, p in enumerate(pri):
                 if not math.isfinite(p) or p < 0:
-                    msg = f"goals[{k}].prior: expected a number >= 0, found {p}"
-                    raise PlanLibraryError(msg)
+                    raise LibraryFieldError(f"goals[{k}].prior", f"expected a number >= 0, found {p}")
             total = sum(pri)
             if total <= 0:
-                msg = "goals: the goal priors are all zero (expected a positive sum)"
-                raise PlanLibraryError(msg)
+                raise LibraryFieldError("goals", "the goal priors are all zero (expected a positive sum)")
             if abs(total - 1.0) > 1e-6:
                 warnings.warn(
-                    f"goal priors sum to {total:g}, normalised to 1",
-                    PlanLibraryWarning,
-                    stacklevel=4,
+                    PlanLibraryWarning(f"goal priors sum to {total:g}, normalised to 1", field="goals"),
+                    stacklevel=5,
                 )
             if abs(total - 1.0) > 1e-12:  # idempotent, as for the decision probabilities
                 pri = tuple(p / total for p in pri)
         object.__setattr__(self, "goal_priors", pri)
-        # recursion needs a way out: every non-terminal must derive a finite plan
-        productive = set(self.terminals)
-        changed = True
-        while changed:
-            changed = False
-            for rule in self.rules:
-                if rule.lhs not in productive and all(c in productive for c in rule.children):
-                    productive.add(rule.lhs)
-                    changed = True
+
+    def _check_recursion(self, by_lhs: Mapping[str, list[int]]) -> None:
+        """Every non-terminal must derive a finite plan through alternatives of positive probability.
+
+        A worklist over rules (linear in the library size): a rule is productive when all its children are.
+        """
+        productive = self._productive(by_lhs, positive_only=True)
         stuck = [nt for nt in self.nonterminals if nt not in productive]
-        if stuck:
-            msg = (
-                f"rules: recursion with no way out for {', '.join(map(repr, stuck))} "
-                "(expected every recursive symbol to have an alternative that terminates)"
+        if not stuck:
+            return
+        stuck_set = set(stuck)
+        # follow stuck children until a symbol repeats: that is the cycle (every stuck symbol has one)
+        start = stuck[0]
+        path = [start]
+        index = {start: 0}
+        while True:
+            sym = path[-1]
+            nxt = next(
+                c
+                for i in by_lhs[sym]
+                if (self.rules[i].probability or 0.0) > 0
+                for c in self.rules[i].children
+                if c in stuck_set
             )
-            raise PlanLibraryError(msg)
-        self.noise.check(self.terminals)
-        # unreachable symbols are a warning
+            if nxt in index:
+                cycle = [*path[index[nxt] :], nxt]
+                break
+            index[nxt] = len(path)
+            path.append(nxt)
+        shown = " -> ".join(map(repr, cycle))
+        anywhere = self._productive(by_lhs, positive_only=False)
+        if all(nt in anywhere for nt in cycle):
+            detail = (
+                f"recursion whose way out has probability 0: {shown} (every alternative of positive probability "
+                "leads back into the cycle; expected an alternative that terminates with a probability > 0)"
+            )
+        else:
+            detail = (
+                f"recursion with no way out: {shown} (expected every recursive symbol to have an alternative "
+                "that terminates)"
+            )
+        raise LibraryFieldError("rules", detail, symbols=tuple(dict.fromkeys(cycle)))
+
+    def _productive(self, by_lhs: Mapping[str, list[int]], *, positive_only: bool) -> set[str]:
+        missing = [0] * len(self.rules)
+        users: dict[str, list[int]] = {}
+        queue: list[str] = list(self.terminals)
+        productive = set(self.terminals)
+        for r, rule in enumerate(self.rules):
+            if positive_only and not (rule.probability or 0.0) > 0:
+                missing[r] = -1
+                continue
+            missing[r] = len(rule.children)
+            for c in rule.children:
+                users.setdefault(c, []).append(r)
+        while queue:
+            sym = queue.pop()
+            for r in users.get(sym, ()):
+                missing[r] -= 1
+                lhs = self.rules[r].lhs
+                if missing[r] == 0 and lhs not in productive:
+                    productive.add(lhs)
+                    queue.append(lhs)
+        return productive
+
+    def _check_options(self, declared: Mapping[str, str]) -> None:
+        if not isinstance(self.after_end, int | float) or not 0.0 <= float(self.after_end) <= 1.0:
+            raise LibraryFieldError("after_end", f"expected a probability in [0, 1], found {self.after_end!r}")
+        if self.mode not in MODES:
+            detail = f"expected one of {', '.join(map(repr, MODES))}, found {self.mode!r}"
+            raise LibraryFieldError("mode", detail)
+        for k, d in enumerate(self.distractors):
+            if declared.get(d) != "terminals":
+                detail = f"expected a terminal action of the library, found {d!r}"
+                raise LibraryFieldError(f"distractors[{k}]", detail, symbols=(d,))
+
+    def _warn_unreachable(self, by_lhs: Mapping[str, list[int]]) -> None:
         reach = set(self.goals)
         stack = list(self.goals)
         while stack:
@@ -334,15 +408,16 @@ class PlanLibrary:
                     if child_sym not in reach:
                         reach.add(child_sym)
                         stack.append(child_sym)
-        # a terminal named in an explicit extraneous distribution is a declared distractor (an object the
-        # observer may see although no plan uses it), not an unreachable symbol
-        distractors = {s for s, p in (self.noise.extraneous_distribution or ()) if p > 0}
+        # a terminal named as a distractor or in an explicit extraneous distribution is an object the observer
+        # may see although no plan uses it, not an unreachable symbol
+        distractors = {s for s, p in (self.noise.extraneous_distribution or ()) if p > 0} | set(self.distractors)
         unreachable = [u for u in (*self.nonterminals, *self.terminals) if u not in reach and u not in distractors]
         if unreachable:
             warnings.warn(
-                f"symbols unreachable from any goal: {', '.join(unreachable)}",
-                PlanLibraryWarning,
-                stacklevel=4,
+                PlanLibraryWarning(
+                    f"symbols unreachable from any goal: {', '.join(unreachable)}", symbols=tuple(unreachable)
+                ),
+                stacklevel=5,
             )
 
     # -- queries --------------------------------------------------------------------------------
@@ -374,21 +449,53 @@ class PlanLibrary:
 
     @cached_property
     def is_recursive(self) -> bool:
-        """True when some symbol can derive itself (loops such as "stir again")."""
+        """True when some symbol can derive itself (loops such as "stir again"); linear in the library size."""
+        return bool(self.recursive_symbols)
+
+    @cached_property
+    def recursive_symbols(self) -> frozenset[str]:
+        """The non-terminals on a derivation cycle (strongly connected components with a cycle, Tarjan)."""
+        nts = set(self.nonterminals)
         graph = {
-            nt: {c for r in self.rules_for(nt) for c in r.children if c in self.nonterminals}
-            for nt in self.nonterminals
+            nt: sorted({c for r in self.rules_for(nt) for c in r.children if c in nts}) for nt in self.nonterminals
         }
-        for start in self.nonterminals:
-            stack, seen = list(graph[start]), set()
-            while stack:
-                s = stack.pop()
-                if s == start:
-                    return True
-                if s not in seen:
-                    seen.add(s)
-                    stack.extend(graph[s])
-        return False
+        index: dict[str, int] = {}
+        low: dict[str, int] = {}
+        on_stack: set[str] = set()
+        stack: list[str] = []
+        out: set[str] = set()
+        for root in self.nonterminals:
+            if root in index:
+                continue
+            work: list[tuple[str, int]] = [(root, 0)]
+            while work:
+                v, k = work.pop()
+                if k == 0:
+                    index[v] = low[v] = len(index)
+                    stack.append(v)
+                    on_stack.add(v)
+                if k < len(graph[v]):
+                    work.append((v, k + 1))
+                    w = graph[v][k]
+                    if w not in index:
+                        work.append((w, 0))
+                    elif w in on_stack:
+                        low[v] = min(low[v], index[w])
+                    continue
+                if low[v] == index[v]:
+                    comp = []
+                    while True:
+                        w = stack.pop()
+                        on_stack.discard(w)
+                        comp.append(w)
+                        if w == v:
+                            break
+                    if len(comp) > 1 or v in graph[v]:
+                        out.update(comp)
+                if work:
+                    parent = work[-1][0]
+                    low[parent] = min(low[parent], low[v])
+        return frozenset(out)
 
     def action_signatures(self) -> dict[str, ActionSignature]:
         """Each terminal parsed as ``Name(arg, …)``."""
@@ -396,16 +503,7 @@ class PlanLibrary:
 
     def with_noise(self, noise: NoiseModel) -> PlanLibrary:
         """The same library with another noise model."""
-        return PlanLibrary(
-            self.terminals,
-            self.nonterminals,
-            self.goals,
-            self.rules,
-            self.goal_priors,
-            noise,
-            self.name,
-            self.description,
-        )
+        return dataclasses.replace(self, noise=noise)
 
     def __hash__(self) -> int:
         return hash(
@@ -416,6 +514,9 @@ class PlanLibrary:
                 self.rules,
                 self.goal_priors,
                 self.noise,
+                self.after_end,
+                self.mode,
+                self.distractors,
             )
         )
 
@@ -431,6 +532,10 @@ class PlanLibrary:
         lines.append("goals: " + ", ".join(f"{g} ({p:.3g})" for g, p in zip(self.goals, self.goal_priors, strict=True)))
         lines.append("terminals: " + ", ".join(self.terminals))
         lines.append(f"noise: {self.noise.describe()}")
+        if self.distractors:
+            lines.append("distractors: " + ", ".join(self.distractors))
+        if (self.after_end, self.mode) != (0.01, "authors"):
+            lines.append(f"execution: mode {self.mode}, after_end {self.after_end:g}")
         lines.append("rules:")
         for rule in self.rules:
             lines.append(f"  {rule.lhs} -> {format_body(rule)}   [p={rule.probability:.3g}]")
@@ -438,14 +543,9 @@ class PlanLibrary:
 
 
 def format_body(rule: Rule) -> str:
-    """Rule body in the paper's notation when it has one (``a, b`` / ``<a, b>``), else with ``order``."""
-    kids = ", ".join(rule.children)
-    if len(rule.children) == 1 or (rule.is_sequence() and len(rule.order) == len(rule.children) - 1):
-        return kids
-    if rule.is_unordered():
-        return f"<{kids}>"
-    pairs = ", ".join(f"{i}<{j}" for i, j in rule.order)
-    return f"<{kids}> order {pairs}"
+    """Rule body in the paper's notation (``a, b`` / ``<a, b>, c``), with ``order`` pairs when it has none."""
+    text, pairs = _format_body(rule.children, rule.order)
+    return text + (" order " + ", ".join(f"{i}<{j}" for i, j in pairs) if pairs else "")
 
 
 def uniform(symbols: Sequence[str]) -> dict[str, float]:

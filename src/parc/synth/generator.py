@@ -73,7 +73,7 @@ class GeneratorParams:
         )
 
 
-#: Named parameter sets; each is also an example library name (seed 0) for :func:`parc.plan.io.load_library`.
+#: Named parameter sets; each is also an example library name (seed 0) for :func:`parc.corpus.load_library`.
 PRESETS: dict[str, GeneratorParams] = {
     # PARC paper, experiment 2: "five low-level actions, five goals, a depth of 4, a branching factor of 3
     # for AND rules, 2 for OR rules and a partial order at 33 %", with the experiment's noise

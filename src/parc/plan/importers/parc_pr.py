@@ -31,8 +31,9 @@ import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
+from parc import safeyaml
 from parc.errors import PlanLibraryError
-from parc.plan.library import PlanLibrary, PlanLibraryWarning, Rule
+from parc.plan.library import LibraryFieldError, PlanLibrary, PlanLibraryWarning, Rule
 from parc.plan.noise import NoiseModel
 
 __all__ = ["COLOURS", "dumps_parc_pr", "load_parc_pr", "loads_parc_pr", "terminal_name"]
@@ -86,7 +87,8 @@ class _Parser:
 
     def fail(self, expected: str) -> PlanLibraryError:
         t = self.tok
-        return PlanLibraryError(f"{self.source}:{t.line}: expected {expected}, found {t.text!r}")
+        shown = t.text if len(t.text) <= 40 else t.text[:40] + "..."
+        return PlanLibraryError(f"{self.source}:{t.line}: expected {expected}, found {shown!r}")
 
     def punct(self, ch: str) -> None:
         if self.tok.kind != "punct" or self.tok.text != ch:
@@ -99,6 +101,10 @@ class _Parser:
     def integer(self) -> int:
         if self.tok.kind != "int":
             raise self.fail("an integer symbol id")
+        if len(self.tok.text.lstrip("-")) > 18:
+            t = self.tok
+            msg = f"{self.source}:{t.line}: expected an integer symbol id, found a number of {len(t.text)} digits"
+            raise PlanLibraryError(msg)
         v = int(self.tok.text)
         self.i += 1
         return v
@@ -177,10 +183,10 @@ def _parse(text: str, source: str) -> tuple[dict[str, tuple[list[int], int]], li
             raise PlanLibraryError(msg)
     for need in ("Goals", "Terminals"):
         if need not in lists:
-            msg = f"{source}: missing section {need}(...) (expected Goals, Terminals, NonTerminals and Rules)"
+            msg = f"{source}:{p.tok.line}: missing section {need}(...) (expected Goals, Terminals, NonTerminals and Rules)"
             raise PlanLibraryError(msg)
     if not saw_rules:
-        msg = f"{source}: missing section Rules(...) (expected Goals, Terminals, NonTerminals and Rules)"
+        msg = f"{source}:{p.tok.line}: missing section Rules(...) (expected Goals, Terminals, NonTerminals and Rules)"
         raise PlanLibraryError(msg)
     return lists, rules
 
@@ -292,17 +298,59 @@ def loads_parc_pr(
     others = sorted(nt_ids - goal_set)
     nt_order = {s: k for k, s in enumerate([*goals_sorted, *others])}
     body = sorted((r for r in raw if r.lhs != -1), key=lambda r: (nt_order[r.lhs], r.rid))
-    rules = tuple(Rule(sym(r.lhs), tuple(sym(c) for c in r.children), r.order, None, f"pr{r.rid}") for r in body)
-    return PlanLibrary(
-        terminals=tuple(terminal_name(t, collapse=collapse) for t in terminal_syms),
-        nonterminals=tuple(sym(s) for s in [*goals_sorted, *others]),
-        goals=tuple(sym(g) for g in goals_sorted),
-        rules=rules,
-        goal_priors=tuple(weight[g] / sum(weight.values()) for g in goals_sorted),
-        noise=noise if noise is not None else NoiseModel(),
-        name=name,
-        description=description,
-    )
+    rules = []
+    for r in body:
+        try:
+            rules.append(Rule(sym(r.lhs), tuple(sym(c) for c in r.children), r.order, None, f"pr{r.rid}"))
+        except LibraryFieldError as e:
+            msg = f"{source}:{r.line}: rule {r.rid}: {e.detail}"
+            raise PlanLibraryError(msg) from None
+    decl: dict[str, int] = {sym(g): gline for g in goal_ids}
+    for r in raw:
+        if r.lhs != -1:
+            decl.setdefault(sym(r.lhs), r.line)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            lib = PlanLibrary(
+                terminals=tuple(terminal_name(t, collapse=collapse) for t in terminal_syms),
+                nonterminals=tuple(sym(s) for s in [*goals_sorted, *others]),
+                goals=tuple(sym(g) for g in goals_sorted),
+                rules=tuple(rules),
+                goal_priors=tuple(weight[g] / sum(weight.values()) for g in goals_sorted),
+                noise=noise if noise is not None else NoiseModel(),
+                name=name,
+                description=description,
+            )
+        except LibraryFieldError as e:
+            raise PlanLibraryError(_locate(source, e.field, e.symbols, str(e), body, decl, tline)) from None
+    for w in caught:
+        m = w.message
+        if isinstance(m, PlanLibraryWarning):
+            text = _locate(source, m.field, m.symbols, str(m), body, decl, tline)
+            warnings.warn(text, PlanLibraryWarning, stacklevel=3)
+        else:  # pragma: no cover - not ours
+            warnings.warn_explicit(m, w.category, w.filename, w.lineno)
+    return lib
+
+
+def _locate(
+    source: str,
+    field: str | None,
+    symbols: tuple[str, ...],
+    message: str,
+    body: list[_RawRule],
+    decl: dict[str, int],
+    tline: int,
+) -> str:
+    """``source:line: message`` for a model problem: the rule's line, else the first symbol's declaration."""
+    m = re.match(r"rules\[(\d+)\]", field or "")
+    if m and int(m.group(1)) < len(body):
+        return f"{source}:{body[int(m.group(1))].line}: {message}"
+    line = next((decl[s] for s in symbols if s in decl), None)
+    if line is None and (field or "").startswith(("terminals", "noise")):
+        line = tline
+    return f"{source}:{line}: {message}" if line is not None else f"{source}:1: {message}"
 
 
 def load_parc_pr(
@@ -322,11 +370,7 @@ def load_parc_pr(
     replacement); otherwise they are kept and :class:`~parc.plan.library.PlanLibraryWarning` says so.
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as err:
-        msg = f"{p}: cannot read the plan library ({err.strerror or err})"
-        raise PlanLibraryError(msg) from err
+    text = safeyaml.read_text(p, error=PlanLibraryError, what="the plan library")
     return loads_parc_pr(
         text,
         collapse=collapse,

@@ -201,7 +201,7 @@ class SimSource:
         self.config = cfg
         lib: PlanLibrary | None = None
         if isinstance(library, str):
-            from parc.plan.io import load_library
+            from parc.corpus import load_library
 
             lib = load_library(library)
         else:

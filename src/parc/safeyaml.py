@@ -1,0 +1,215 @@
+"""Reading untrusted text and YAML without blowing up: size limits, strict UTF-8, bounded YAML.
+
+Every file PARC reads can come from someone else (a recording folder carries a ``pipeline.yaml``), so:
+
+- :func:`read_text` reads at most :func:`max_input_bytes` bytes (environment variable
+  ``PARC_MAX_INPUT_BYTES``, default :data:`DEFAULT_MAX_INPUT_BYTES` = 64 MiB) and decodes strict UTF-8; a
+  bad byte is reported with its byte offset and line (``lib.yaml:3: invalid UTF-8 at byte 41 …``);
+- :func:`compose` parses one YAML document into its node tree with PyYAML's safe loader, but refuses
+  documents nested deeper than :data:`MAX_DEPTH` levels, aliases that point into themselves, and
+  documents whose aliases would expand to more than :data:`MAX_EXPANDED_NODES` nodes ("billion
+  laughs"), with ``source:line:column``. The node tree it returns can be walked, constructed or printed
+  without any risk of exponential work;
+- :func:`construct` turns a node of such a tree into plain Python values, with tag and range errors
+  (``!!int x``, integers over 4,300 digits, lone surrogates) reported at the node's line.
+
+Each function takes the :class:`~parc.errors.ParcError` subclass its caller raises (``PlanLibraryError``
+for libraries, ``ConfigError`` for configurations), so the messages stay in the caller's vocabulary.
+
+>>> from parc.errors import ConfigError
+>>> compose("a: &x [1, 2]\\nb: *x\\n", source="c.yaml", error=ConfigError).value[1][1].value[0].value
+'1'
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import yaml
+from yaml.events import AliasEvent
+
+from parc.errors import ParcError
+
+__all__ = [
+    "DEFAULT_MAX_INPUT_BYTES",
+    "MAX_DEPTH",
+    "MAX_EXPANDED_NODES",
+    "compose",
+    "construct",
+    "decode_utf8",
+    "has_surrogates",
+    "max_input_bytes",
+    "read_text",
+]
+
+#: Default limit on the size of a file PARC reads (64 MiB); ``PARC_MAX_INPUT_BYTES`` overrides it.
+DEFAULT_MAX_INPUT_BYTES = 64 * 1024 * 1024
+#: Deepest YAML nesting accepted (a plan library needs 5 levels, a pipeline configuration about 6).
+MAX_DEPTH = 64
+#: Most YAML nodes a document may stand for once every alias is expanded.
+MAX_EXPANDED_NODES = 200_000
+
+_ENV = "PARC_MAX_INPUT_BYTES"
+
+
+def max_input_bytes() -> int:
+    """The size limit for input files: ``PARC_MAX_INPUT_BYTES`` (bytes, ``k``/``M``/``G`` suffixes allowed)."""
+    raw = os.environ.get(_ENV, "").strip()
+    if not raw:
+        return DEFAULT_MAX_INPUT_BYTES
+    scale = {"k": 1024, "m": 1024**2, "g": 1024**3}.get(raw[-1].lower(), 1)
+    digits = raw[:-1] if scale > 1 else raw
+    if not digits.isdigit() or len(digits) > 18 or int(digits) <= 0:
+        msg = f"environment variable {_ENV}: expected a positive number of bytes (e.g. 1000000 or 64M), found {raw!r}"
+        raise ParcError(msg)
+    return int(digits) * scale
+
+
+def read_text(path: str | Path, *, error: type[ParcError], what: str = "the file") -> str:
+    """The UTF-8 text of ``path`` (at most :func:`max_input_bytes` bytes); ``error`` names the path and why."""
+    p = Path(path)
+    limit = max_input_bytes()
+    try:
+        with p.open("rb") as f:
+            data = f.read(limit + 1)
+    except OSError as err:
+        msg = f"{p}: cannot read {what} ({err.strerror or err})"
+        raise error(msg) from err
+    if len(data) > limit:
+        msg = f"{p}: {what} is larger than the input limit of {limit:,} bytes (set {_ENV} to read larger files)"
+        raise error(msg)
+    return decode_utf8(data, source=str(p), error=error)
+
+
+def decode_utf8(data: bytes, *, source: str, error: type[ParcError]) -> str:
+    """Strict UTF-8 decoding; a bad byte is reported as ``source:line: invalid UTF-8 at byte N``."""
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = data.count(b"\n", 0, err.start) + 1
+        bad = data[err.start : min(err.end, err.start + 4)]
+        msg = f"{source}:{line}: invalid UTF-8 at byte {err.start} ({bad!r}: {err.reason}); expected UTF-8 text"
+        raise error(msg) from None
+    return text.removeprefix("\ufeff")
+
+
+def has_surrogates(text: str) -> bool:
+    """True when ``text`` holds a lone surrogate (``"\\ud800"``), which no file or terminal can encode."""
+    return any("\ud800" <= c <= "\udfff" for c in text)
+
+
+class _BoundedLoader(yaml.SafeLoader):
+    """PyYAML's safe loader with a nesting limit and an alias-expansion budget (checked while composing)."""
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self.depth = 0
+        self.expanded = 0
+        self.sizes: dict[int, int] = {}
+        self.problem: tuple[str, yaml.Mark | None] | None = None
+
+    def fail(self, text: str, mark: yaml.Mark | None) -> None:
+        self.problem = (text, mark)
+        raise yaml.YAMLError(text)
+
+    def compose_node(self, parent: yaml.Node | None, index: Any) -> yaml.Node | None:
+        if self.check_event(AliasEvent):
+            event = self.peek_event()  # type: ignore[no-untyped-call]
+            node = super().compose_node(parent, index)
+            size = self.sizes.get(id(node))
+            if size is None:
+                self.fail(
+                    f"the alias *{event.anchor} refers to the node that contains it (a recursive alias)",
+                    event.start_mark,
+                )
+            self.expanded += size or 0
+            if self.expanded > MAX_EXPANDED_NODES:
+                self.fail(
+                    f"the aliases of this document expand to more than {MAX_EXPANDED_NODES:,} values "
+                    f"(the alias *{event.anchor} here); write the values out or use fewer aliases",
+                    event.start_mark,
+                )
+            return node
+        self.depth += 1
+        if self.depth > MAX_DEPTH:
+            self.fail(
+                f"nested more than {MAX_DEPTH} levels deep (expected a flatter document)",
+                self.peek_event().start_mark,  # type: ignore[no-untyped-call]
+            )
+        before = self.expanded
+        node = super().compose_node(parent, index)
+        self.depth -= 1
+        self.expanded += 1
+        self.sizes[id(node)] = self.expanded - before
+        if self.expanded > MAX_EXPANDED_NODES:
+            self.fail(f"more than {MAX_EXPANDED_NODES:,} values in one document", node.start_mark if node else None)
+        return node
+
+
+def _where(source: str, mark: yaml.Mark | None) -> str:
+    return f"{source}:{mark.line + 1}:{mark.column + 1}" if mark is not None else source
+
+
+def compose(text: str, *, source: str, error: type[ParcError], what: str = "YAML") -> yaml.Node | None:
+    """The node tree of the single YAML document ``text`` (None when empty), bounded as the module says.
+
+    Syntax errors and limits raise ``error`` with ``source:line:column``.
+    """
+    loader = _BoundedLoader(text)
+    try:
+        return loader.get_single_node()  # type: ignore[no-any-return]
+    except yaml.MarkedYAMLError as e:
+        mark = e.problem_mark or e.context_mark
+        detail = " ".join(x for x in (e.context, e.problem) if x)
+        msg = f"{_where(source, mark)}: {what} syntax error: {detail}"
+        raise error(msg) from None
+    except yaml.YAMLError as e:
+        if loader.problem is not None:
+            text_, mark = loader.problem
+            msg = f"{_where(source, mark)}: {what} rejected: {text_}"
+            raise error(msg) from None
+        if isinstance(e, yaml.reader.ReaderError):
+            line = text.count("\n", 0, e.position) + 1
+            msg = f"{source}:{line}: {what} cannot contain the character {chr(e.character)!r} (position {e.position})"
+            raise error(msg) from None
+        msg = f"{source}: {what} syntax error: {e}"
+        raise error(msg) from None
+    except RecursionError:  # pragma: no cover - MAX_DEPTH keeps the composer far from the limit
+        msg = f"{source}: {what} rejected: nested too deeply"
+        raise error(msg) from None
+    finally:
+        loader.dispose()
+
+
+_CONSTRUCTOR_ERRORS = (yaml.YAMLError, ValueError, TypeError, OverflowError, AttributeError, IndexError, KeyError)
+
+
+def construct(node: yaml.Node, *, source: str, error: type[ParcError]) -> Any:
+    """Plain Python values of ``node`` (a tree from :func:`compose`); bad tagged values name ``source:line``."""
+    constructor = yaml.SafeLoader("")
+    try:
+        value = constructor.construct_object(node, deep=True)
+    except _CONSTRUCTOR_ERRORS as e:
+        detail = str(e).splitlines()[0] if str(e) else type(e).__name__
+        if isinstance(e, yaml.MarkedYAMLError):
+            detail = " ".join(x for x in (e.context, e.problem) if x)
+        msg = f"{source}:{node.start_mark.line + 1}: cannot read the value {_preview(node)} ({detail})"
+        raise error(msg) from None
+    finally:
+        constructor.dispose()
+    if isinstance(node, yaml.ScalarNode) and isinstance(value, str) and has_surrogates(value):
+        msg = f"{source}:{node.start_mark.line + 1}: the text {_preview(node)} holds a lone surrogate (expected valid Unicode)"
+        raise error(msg)
+    return value
+
+
+def _preview(node: yaml.Node) -> str:
+    """A short printable form of a node, never expanding it."""
+    if isinstance(node, yaml.ScalarNode):
+        v = str(node.value)
+        shown = ascii(v[:60] + ("..." if len(v) > 60 else ""))
+        tag = node.tag.replace("tag:yaml.org,2002:", "!!")
+        return shown if tag == "!!str" else f"{tag} {shown}"
+    return "(a mapping)" if isinstance(node, yaml.MappingNode) else "(a list)"
