@@ -42,6 +42,7 @@ __all__ = [
     "dump_config",
     "load_config",
     "loads_config",
+    "parse_setting",
     "save_config",
 ]
 
@@ -245,34 +246,37 @@ class _Builder:
 
 
 def _compose_lines(text: str, where: str) -> tuple[Any, dict[tuple[str, ...], int]]:
-    """Parse YAML, returning the data and the line number of every mapping key / list item path."""
+    """Parse YAML (bounded: :mod:`parc.safeyaml`), returning the data and the line of every key / item path.
+
+    The walk records each node once: a node reached again through an alias is not walked again, so the
+    work is linear in the document's size whatever its aliases.
+    """
     import yaml
 
-    try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        loc = f"{where}:{mark.line + 1}" if mark is not None else where
-        msg = f"{loc}: invalid YAML: {getattr(err, 'problem', None) or err}"
-        raise ConfigError(msg) from err
-    lines: dict[tuple[str, ...], int] = {}
+    from parc import safeyaml
 
-    def walk(n: Any, path: tuple[str, ...]) -> None:
+    node = safeyaml.compose(text, source=where, error=ConfigError, syntax="invalid YAML", column=False)
+    if node is None:
+        return None, {}
+    data = safeyaml.construct(node, source=where, error=ConfigError)
+    lines: dict[tuple[str, ...], int] = {(): node.start_mark.line + 1}
+    walked: set[int] = set()
+    stack: list[tuple[yaml.Node, tuple[str, ...]]] = [(node, ())]
+    while stack:
+        n, path = stack.pop()
+        if id(n) in walked:
+            continue
+        walked.add(id(n))
         if isinstance(n, yaml.MappingNode):
             for k, v in n.value:
-                p = (*path, str(k.value))
+                p = (*path, str(k.value) if isinstance(k, yaml.ScalarNode) else "?")
                 lines[p] = k.start_mark.line + 1
-                walk(v, p)
+                stack.append((v, p))
         elif isinstance(n, yaml.SequenceNode):
             for i, v in enumerate(n.value):
                 p = (*path, str(i))
                 lines[p] = v.start_mark.line + 1
-                walk(v, p)
-
-    if node is not None:
-        lines[()] = node.start_mark.line + 1
-        walk(node, ())
+                stack.append((v, p))
     return data, lines
 
 
@@ -283,14 +287,35 @@ def loads_config(text: str, *, source: str = "<config>") -> PipelineConfig:
 
 
 def load_config(path: str | Path) -> PipelineConfig:
-    """Read a pipeline configuration file."""
+    """Read a pipeline configuration file (at most :func:`parc.safeyaml.max_input_bytes`, UTF-8)."""
+    from parc import safeyaml
+
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as err:
-        msg = f"{p}: cannot read the configuration ({err.strerror or err})"
-        raise SourceError(msg) from err
+        text = safeyaml.read_text(p, error=SourceError, what="the configuration")
+    except SourceError as err:
+        if isinstance(err.__cause__, OSError):
+            raise
+        raise ConfigError(str(err)) from None
     return loads_config(text, source=str(p))
+
+
+def parse_setting(text: str, *, where: str) -> Any:
+    """A setting value written as YAML on the command line (``--detector-setting key=VALUE``), bounded.
+
+    >>> parse_setting("[1, 2]", where="--detector-setting x")
+    [1, 2]
+    """
+    from parc import safeyaml
+
+    if len(text) > 100_000:
+        msg = f"{where}: expected a value of at most 100,000 characters, found {len(text):,}"
+        raise ConfigError(msg)
+    if safeyaml.has_surrogates(text):
+        msg = f"{where}: the value holds characters that are not valid Unicode (lone surrogates)"
+        raise ConfigError(msg)
+    node = safeyaml.compose(text, source=where, error=ConfigError, syntax="invalid YAML", column=False)
+    return None if node is None else safeyaml.construct(node, source=where, error=ConfigError)
 
 
 def dump_config(config: PipelineConfig) -> str:

@@ -148,39 +148,45 @@ class _BoundedLoader(yaml.SafeLoader):
         return node
 
 
-def _where(source: str, mark: yaml.Mark | None) -> str:
-    return f"{source}:{mark.line + 1}:{mark.column + 1}" if mark is not None else source
+def _where(source: str, mark: yaml.Mark | None, column: bool = True) -> str:
+    if mark is None:
+        return source
+    return f"{source}:{mark.line + 1}:{mark.column + 1}" if column else f"{source}:{mark.line + 1}"
 
 
-def compose(text: str, *, source: str, error: type[ParcError], what: str = "YAML") -> yaml.Node | None:
+def compose(
+    text: str, *, source: str, error: type[ParcError], syntax: str = "YAML syntax error", column: bool = True
+) -> yaml.Node | None:
     """The node tree of the single YAML document ``text`` (None when empty), bounded as the module says.
 
-    Syntax errors and limits raise ``error`` with ``source:line:column``.
+    Syntax errors and limits raise ``error`` with ``source:line:column`` (``source:line`` without ``column``).
     """
-    loader = _BoundedLoader(text)
+    loader: _BoundedLoader | None = None
     try:
+        loader = _BoundedLoader(text)
         return loader.get_single_node()  # type: ignore[no-any-return]
     except yaml.MarkedYAMLError as e:
         mark = e.problem_mark or e.context_mark
         detail = " ".join(x for x in (e.context, e.problem) if x)
-        msg = f"{_where(source, mark)}: {what} syntax error: {detail}"
+        msg = f"{_where(source, mark, column)}: {syntax}: {detail}"
         raise error(msg) from None
     except yaml.YAMLError as e:
-        if loader.problem is not None:
+        if loader is not None and loader.problem is not None:
             text_, mark = loader.problem
-            msg = f"{_where(source, mark)}: {what} rejected: {text_}"
+            msg = f"{_where(source, mark, column)}: YAML document refused: {text_}"
             raise error(msg) from None
         if isinstance(e, yaml.reader.ReaderError):
             line = text.count("\n", 0, e.position) + 1
-            msg = f"{source}:{line}: {what} cannot contain the character {chr(e.character)!r} (position {e.position})"
+            msg = f"{source}:{line}: {syntax}: the character {chr(e.character)!r} is not allowed in YAML (position {e.position})"
             raise error(msg) from None
-        msg = f"{source}: {what} syntax error: {e}"
+        msg = f"{source}: {syntax}: {e}"
         raise error(msg) from None
     except RecursionError:  # pragma: no cover - MAX_DEPTH keeps the composer far from the limit
-        msg = f"{source}: {what} rejected: nested too deeply"
+        msg = f"{source}: YAML document refused: nested too deeply"
         raise error(msg) from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
 
 
 _CONSTRUCTOR_ERRORS = (yaml.YAMLError, ValueError, TypeError, OverflowError, AttributeError, IndexError, KeyError)
@@ -192,7 +198,7 @@ def construct(node: yaml.Node, *, source: str, error: type[ParcError]) -> Any:
     try:
         value = constructor.construct_object(node, deep=True)
     except _CONSTRUCTOR_ERRORS as e:
-        detail = str(e).splitlines()[0] if str(e) else type(e).__name__
+        detail = str(e).splitlines()[0].split(";")[0] if str(e) else type(e).__name__
         if isinstance(e, yaml.MarkedYAMLError):
             detail = " ".join(x for x in (e.context, e.problem) if x)
         msg = f"{source}:{node.start_mark.line + 1}: cannot read the value {_preview(node)} ({detail})"

@@ -137,7 +137,7 @@ def register(subparsers: Any) -> None:
 
 
 def _settings(items: list[str]) -> dict[str, Any]:
-    import yaml
+    from parc.config import parse_setting
 
     out: dict[str, Any] = {}
     for it in items:
@@ -145,7 +145,7 @@ def _settings(items: list[str]) -> dict[str, Any]:
         if not sep or not key:
             msg = f"--detector-setting: expected KEY=VALUE, found {it!r}"
             raise ConfigError(msg)
-        out[key.strip()] = yaml.safe_load(value)
+        out[key.strip()] = parse_setting(value, where=f"--detector-setting {key.strip()}")
     return out
 
 

@@ -263,6 +263,7 @@ class PlanLibrary:
         self._normalise_decisions(by_lhs)
         self._normalise_priors()
         self._check_recursion(by_lhs)
+        self._warn_unbounded_recursion()
         self.noise.check(self.terminals)
         self._check_options(seen)
         self._warn_unreachable(by_lhs)
@@ -365,6 +366,41 @@ class PlanLibrary:
             )
         raise LibraryFieldError("rules", detail, symbols=tuple(dict.fromkeys(cycle)))
 
+    def _warn_unbounded_recursion(self) -> None:
+        """Warn when recursion grows on average (a branching process with mean >= 1): plans may never end.
+
+        For each set of mutually recursive symbols, ``M[x][y]`` is the expected number of ``y`` children an
+        ``x`` expands into; with a spectral radius >= 1 the expected plan length is infinite (and above 1 a
+        plan ends with probability < 1).
+        """
+        if not self.recursive_components:
+            return
+        import numpy as np
+
+        for comp in self.recursive_components:
+            if len(comp) > 400:  # pragma: no cover - far beyond hand-written libraries
+                continue
+            idx = {s: k for k, s in enumerate(comp)}
+            m = np.zeros((len(comp), len(comp)))
+            for x in comp:
+                for r in self.rules_for(x):
+                    for c in r.children:
+                        if c in idx:
+                            m[idx[x], idx[c]] += r.probability or 0.0
+            rho = float(max(abs(np.linalg.eigvals(m)))) if m.size else 0.0
+            if rho >= 1.0 - 1e-9:
+                names = ", ".join(map(repr, comp))
+                warnings.warn(
+                    PlanLibraryWarning(
+                        f"recursion through {names} expands on average into {rho:.3g} new copies of itself "
+                        "(expected < 1): plans may never end (samplers stop at their plan-length bound); "
+                        "give the way out a higher probability",
+                        field="rules",
+                        symbols=tuple(comp),
+                    ),
+                    stacklevel=5,
+                )
+
     def _productive(self, by_lhs: Mapping[str, list[int]], *, positive_only: bool) -> set[str]:
         missing = [0] * len(self.rules)
         users: dict[str, list[int]] = {}
@@ -454,7 +490,12 @@ class PlanLibrary:
 
     @cached_property
     def recursive_symbols(self) -> frozenset[str]:
-        """The non-terminals on a derivation cycle (strongly connected components with a cycle, Tarjan)."""
+        """The non-terminals on a derivation cycle."""
+        return frozenset(s for comp in self.recursive_components for s in comp)
+
+    @cached_property
+    def recursive_components(self) -> tuple[tuple[str, ...], ...]:
+        """Sets of mutually recursive non-terminals (strongly connected components with a cycle, Tarjan)."""
         nts = set(self.nonterminals)
         graph = {
             nt: sorted({c for r in self.rules_for(nt) for c in r.children if c in nts}) for nt in self.nonterminals
@@ -463,7 +504,8 @@ class PlanLibrary:
         low: dict[str, int] = {}
         on_stack: set[str] = set()
         stack: list[str] = []
-        out: set[str] = set()
+        out: list[tuple[str, ...]] = []
+        position = {s: k for k, s in enumerate(self.nonterminals)}
         for root in self.nonterminals:
             if root in index:
                 continue
@@ -491,11 +533,11 @@ class PlanLibrary:
                         if w == v:
                             break
                     if len(comp) > 1 or v in graph[v]:
-                        out.update(comp)
+                        out.append(tuple(sorted(comp, key=position.__getitem__)))
                 if work:
                     parent = work[-1][0]
                     low[parent] = min(low[parent], low[v])
-        return frozenset(out)
+        return tuple(out)
 
     def action_signatures(self) -> dict[str, ActionSignature]:
         """Each terminal parsed as ``Name(arg, …)``."""

@@ -309,6 +309,9 @@ def loads_parc_pr(
     for r in raw:
         if r.lhs != -1:
             decl.setdefault(sym(r.lhs), r.line)
+    nt_line = lists.get("NonTerminals", ([], 0))[1]
+    for nt in nt_ids:
+        decl.setdefault(sym(nt), nt_line or 1)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
