@@ -24,6 +24,24 @@ def test_list_and_show(capsys: pytest.CaptureFixture[str]) -> None:
     assert "3 goals" in out and "TeaMaking -> " in out
     assert main(["library", "show", "exp2", "--yaml"]) == 0
     assert "terminals: [Hold(blue), Hold(red)" in capsys.readouterr().out
+    assert main(["library", "show", "kitchen-coco"]) == 0
+    out = capsys.readouterr().out
+    assert "plan library kitchen-coco: 5 goals" in out and "Hold(wine glass)" in out
+
+
+def test_hostile_inputs_exit_2_with_a_location(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_bytes(b"terminals: [a]\ngoals: [G]\nrules:\n  G: a, \xff\n")
+    assert main(["library", "validate", str(bad)]) == 2
+    assert f"{bad}:4: invalid UTF-8 at byte 41" in capsys.readouterr().err
+    bomb = tmp_path / "bomb.yaml"
+    lines = ["terminals: [a]", "goals: [G]", "rules:", "  G: a", "  L0: &l0 [x, x, x, x, x, x, x, x, x, x]"]
+    lines += [f"  L{k}: &l{k} [" + ", ".join([f"*l{k - 1}"] * 10) + "]" for k in range(1, 9)]
+    bomb.write_text("\n".join([*lines, "  ? *l8", "  : a", ""]))
+    assert main(["library", "show", str(bomb)]) == 2
+    assert "YAML document refused: the aliases of this document expand" in capsys.readouterr().err
+    assert main(["run", "--source", "sim:teadomain?n=1", "--detector-setting", "x=[a", "--max-frames", "1"]) == 2
+    assert "--detector-setting x:1: invalid YAML" in capsys.readouterr().err
 
 
 def test_help_everywhere(capsys: pytest.CaptureFixture[str]) -> None:

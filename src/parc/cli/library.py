@@ -91,7 +91,10 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     s.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     s.add_argument("-o", "--output", type=Path, help="write JSON lines here (default: standard output)")
     s.add_argument(
-        "--mode", choices=("authors", "uniform"), default="authors", help="execution model (default: authors)"
+        "--mode",
+        choices=("authors", "uniform"),
+        default=None,
+        help="execution model (default: the library's 'mode:' field, else authors)",
     )
     s.add_argument("--clean", action="store_true", help="ignore the library's noise model (perfect observations)")
     s.set_defaults(func=_sample)
@@ -197,7 +200,7 @@ def _sample(args: argparse.Namespace) -> int:
         lib,
         args.n,
         seed=args.seed,
-        execution=ExecutionModel(lib, mode="uniform" if args.mode == "uniform" else "authors"),
+        execution=ExecutionModel(lib, mode="uniform" if (args.mode or lib.mode) == "uniform" else "authors"),
     )
     if args.output is None:
         for s in scen:

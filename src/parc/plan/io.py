@@ -33,6 +33,7 @@ True
 
 from __future__ import annotations
 
+import gc
 import re
 import warnings
 from collections.abc import Callable, Sequence
@@ -613,9 +614,19 @@ def _show(r: _Reader, node: yaml.Node) -> str:
 
 
 def loads_library(text: str, *, source: str = "<string>") -> PlanLibrary:
-    """Parse a plan library from YAML text; errors and warnings name ``source:line``."""
-    root = safeyaml.compose(text, source=source, error=PlanLibraryError)
-    return _Reader(source).library(root)
+    """Parse a plan library from YAML text; errors and warnings name ``source:line``.
+
+    The cyclic garbage collector is paused while the node tree is built and read (it creates only acyclic
+    objects): without the pause its full collections make reading superlinear in the file size.
+    """
+    paused = gc.isenabled()
+    gc.disable()
+    try:
+        root = safeyaml.compose(text, source=source, error=PlanLibraryError)
+        return _Reader(source).library(root)
+    finally:
+        if paused:
+            gc.enable()
 
 
 def read_library(path: str | Path) -> PlanLibrary:
