@@ -19,6 +19,10 @@ error is a :class:`~parc.errors.PlanLibraryError` naming ``file:line``, the fiel
 and found; non-fatal problems are :class:`~parc.plan.library.PlanLibraryWarning` with the same location.
 :func:`dump_library` writes a tidy file that reads back to an equal library.
 
+Size: one reader for one format (about 600 lines): its field readers share the table of source locations
+(``where``) that every error and warning is mapped through; the writer is already apart
+(:mod:`parc.plan.writer`), the notation too (:mod:`parc.plan.notation`).
+
 >>> lib = loads_library('''
 ... terminals: [a, b, c]
 ... goals: [G]

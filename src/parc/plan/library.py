@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Literal
 
+import parc.plan.recursion as recursion
 from parc.plan.noise import NoiseModel
 from parc.plan.notation import format_body as _format_body
 from parc.plan.problems import LibraryFieldError, PlanLibraryWarning
@@ -262,8 +263,9 @@ class PlanLibrary:
                 raise LibraryFieldError("nonterminals", detail, symbols=(nt,))
         self._normalise_decisions(by_lhs)
         self._normalise_priors()
-        self._check_recursion(by_lhs)
-        self._warn_unbounded_recursion()
+        recursion.check_way_out(self.terminals, self.nonterminals, self.rules, by_lhs)
+        for w in recursion.growth_warnings(self.recursive_components, self.rules_for):
+            warnings.warn(w, stacklevel=4)
         self.noise.check(self.terminals)
         self._check_options(seen)
         self._warn_unreachable(by_lhs)
@@ -323,105 +325,6 @@ class PlanLibrary:
             if abs(total - 1.0) > 1e-12:  # idempotent, as for the decision probabilities
                 pri = tuple(p / total for p in pri)
         object.__setattr__(self, "goal_priors", pri)
-
-    def _check_recursion(self, by_lhs: Mapping[str, list[int]]) -> None:
-        """Every non-terminal must derive a finite plan through alternatives of positive probability.
-
-        A worklist over rules (linear in the library size): a rule is productive when all its children are.
-        """
-        productive = self._productive(by_lhs, positive_only=True)
-        stuck = [nt for nt in self.nonterminals if nt not in productive]
-        if not stuck:
-            return
-        stuck_set = set(stuck)
-        # follow stuck children until a symbol repeats: that is the cycle (every stuck symbol has one)
-        start = stuck[0]
-        path = [start]
-        index = {start: 0}
-        while True:
-            sym = path[-1]
-            nxt = next(
-                c
-                for i in by_lhs[sym]
-                if (self.rules[i].probability or 0.0) > 0
-                for c in self.rules[i].children
-                if c in stuck_set
-            )
-            if nxt in index:
-                cycle = [*path[index[nxt] :], nxt]
-                break
-            index[nxt] = len(path)
-            path.append(nxt)
-        shown = " -> ".join(map(repr, cycle))
-        anywhere = self._productive(by_lhs, positive_only=False)
-        if all(nt in anywhere for nt in cycle):
-            detail = (
-                f"recursion whose way out has probability 0: {shown} (every alternative of positive probability "
-                "leads back into the cycle; expected an alternative that terminates with a probability > 0)"
-            )
-        else:
-            detail = (
-                f"recursion with no way out: {shown} (expected every recursive symbol to have an alternative "
-                "that terminates)"
-            )
-        raise LibraryFieldError("rules", detail, symbols=tuple(dict.fromkeys(cycle)))
-
-    def _warn_unbounded_recursion(self) -> None:
-        """Warn when recursion grows on average (a branching process with mean >= 1): plans may never end.
-
-        For each set of mutually recursive symbols, ``M[x][y]`` is the expected number of ``y`` children an
-        ``x`` expands into; with a spectral radius >= 1 the expected plan length is infinite (and above 1 a
-        plan ends with probability < 1).
-        """
-        if not self.recursive_components:
-            return
-        import numpy as np
-
-        for comp in self.recursive_components:
-            if len(comp) > 400:  # pragma: no cover - far beyond hand-written libraries
-                continue
-            idx = {s: k for k, s in enumerate(comp)}
-            m = np.zeros((len(comp), len(comp)))
-            for x in comp:
-                for r in self.rules_for(x):
-                    for c in r.children:
-                        if c in idx:
-                            m[idx[x], idx[c]] += r.probability or 0.0
-            rho = float(max(abs(np.linalg.eigvals(m)))) if m.size else 0.0
-            if rho >= 1.0 - 1e-9:
-                names = ", ".join(map(repr, comp))
-                warnings.warn(
-                    PlanLibraryWarning(
-                        f"recursion through {names} expands on average into {rho:.3g} new copies of itself "
-                        "(expected < 1): plans may never end (samplers stop at their plan-length bound); "
-                        "give the way out a higher probability",
-                        field="rules",
-                        symbols=tuple(comp),
-                    ),
-                    stacklevel=5,
-                )
-
-    def _productive(self, by_lhs: Mapping[str, list[int]], *, positive_only: bool) -> set[str]:
-        missing = [0] * len(self.rules)
-        users: dict[str, list[int]] = {}
-        queue: list[str] = list(self.terminals)
-        productive = set(self.terminals)
-        for r, rule in enumerate(self.rules):
-            if positive_only and not (rule.probability or 0.0) > 0:
-                missing[r] = -1
-                continue
-            missing[r] = len(rule.children)
-            for c in rule.children:
-                users.setdefault(c, []).append(r)
-        while queue:
-            sym = queue.pop()
-            for r in users.get(sym, ()):
-                missing[r] -= 1
-                lhs = self.rules[r].lhs
-                if missing[r] == 0 and lhs not in productive:
-                    productive.add(lhs)
-                    queue.append(lhs)
-        return productive
 
     def _check_options(self, declared: Mapping[str, str]) -> None:
         if not isinstance(self.after_end, int | float) or not 0.0 <= float(self.after_end) <= 1.0:
@@ -486,7 +389,7 @@ class PlanLibrary:
     @cached_property
     def is_recursive(self) -> bool:
         """True when some symbol can derive itself (loops such as "stir again"); linear in the library size."""
-        return bool(self.recursive_symbols)
+        return bool(self.recursive_components)
 
     @cached_property
     def recursive_symbols(self) -> frozenset[str]:
@@ -495,49 +398,8 @@ class PlanLibrary:
 
     @cached_property
     def recursive_components(self) -> tuple[tuple[str, ...], ...]:
-        """Sets of mutually recursive non-terminals (strongly connected components with a cycle, Tarjan)."""
-        nts = set(self.nonterminals)
-        graph = {
-            nt: sorted({c for r in self.rules_for(nt) for c in r.children if c in nts}) for nt in self.nonterminals
-        }
-        index: dict[str, int] = {}
-        low: dict[str, int] = {}
-        on_stack: set[str] = set()
-        stack: list[str] = []
-        out: list[tuple[str, ...]] = []
-        position = {s: k for k, s in enumerate(self.nonterminals)}
-        for root in self.nonterminals:
-            if root in index:
-                continue
-            work: list[tuple[str, int]] = [(root, 0)]
-            while work:
-                v, k = work.pop()
-                if k == 0:
-                    index[v] = low[v] = len(index)
-                    stack.append(v)
-                    on_stack.add(v)
-                if k < len(graph[v]):
-                    work.append((v, k + 1))
-                    w = graph[v][k]
-                    if w not in index:
-                        work.append((w, 0))
-                    elif w in on_stack:
-                        low[v] = min(low[v], index[w])
-                    continue
-                if low[v] == index[v]:
-                    comp = []
-                    while True:
-                        w = stack.pop()
-                        on_stack.discard(w)
-                        comp.append(w)
-                        if w == v:
-                            break
-                    if len(comp) > 1 or v in graph[v]:
-                        out.append(tuple(sorted(comp, key=position.__getitem__)))
-                if work:
-                    parent = work[-1][0]
-                    low[parent] = min(low[parent], low[v])
-        return tuple(out)
+        """Sets of mutually recursive non-terminals, each in declaration order (:mod:`parc.plan.recursion`)."""
+        return recursion.recursive_components(self.nonterminals, self.rules_for)
 
     def action_signatures(self) -> dict[str, ActionSignature]:
         """Each terminal parsed as ``Name(arg, …)``."""
