@@ -103,6 +103,7 @@ def test_notation_errors_and_hints() -> None:
     assert "the body's commas split this { } mapping: quote the body" in _err(
         HEAD + "  G: {body: <a, b>, probability: 1}\n"
     )
+    assert "a rule body that starts with '[', '{', '*', '&' or '!' must be quoted" in _err(HEAD + "  G: [x], a\n")
     msg = _err(HEAD + "  G: {body: [a, b], order: [[1, 0]]}\n")
     assert msg.startswith("lib.yaml:4: rules.G.order: a list body is already a sequence")
     assert _err(HEAD + "  G: '[a], [b]'\n").startswith(

@@ -24,6 +24,7 @@ for libraries, ``ConfigError`` for configurations), so the messages stay in the 
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -155,11 +156,18 @@ def _where(source: str, mark: yaml.Mark | None, column: bool = True) -> str:
 
 
 def compose(
-    text: str, *, source: str, error: type[ParcError], syntax: str = "YAML syntax error", column: bool = True
+    text: str,
+    *,
+    source: str,
+    error: type[ParcError],
+    syntax: str = "YAML syntax error",
+    column: bool = True,
+    hint: Callable[[int], str] | None = None,
 ) -> yaml.Node | None:
     """The node tree of the single YAML document ``text`` (None when empty), bounded as the module says.
 
-    Syntax errors and limits raise ``error`` with ``source:line:column`` (``source:line`` without ``column``).
+    Syntax errors and limits raise ``error`` with ``source:line:column`` (``source:line`` without ``column``);
+    ``hint(line)`` (0-based lines of the problem and its context) may add advice to a syntax error.
     """
     loader: _BoundedLoader | None = None
     try:
@@ -168,6 +176,9 @@ def compose(
     except yaml.MarkedYAMLError as e:
         mark = e.problem_mark or e.context_mark
         detail = " ".join(x for x in (e.context, e.problem) if x)
+        if hint is not None:
+            lines = {m.line for m in (e.context_mark, e.problem_mark) if m is not None}
+            detail += "".join(h for h in dict.fromkeys(hint(n) for n in sorted(lines)) if h)
         msg = f"{_where(source, mark, column)}: {syntax}: {detail}"
         raise error(msg) from None
     except yaml.YAMLError as e:

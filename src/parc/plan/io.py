@@ -617,6 +617,24 @@ def _show(r: _Reader, node: yaml.Node) -> str:
     return repr(v)
 
 
+_BRACKET_BODY = re.compile(r"^\s*(?:-\s+|[^\s:#-][^:#]*:\s+)[\[{<*&!].*[\]}>+*?)]\s*,")
+
+
+def _syntax_hint(text: str) -> Callable[[int], str]:
+    """Advice for a YAML syntax error on a line that looks like an unquoted rule body starting with ``[``."""
+
+    def hint(line: int) -> str:
+        lines = text.splitlines()
+        if 0 <= line < len(lines) and _BRACKET_BODY.match(lines[line]):
+            return (
+                "; a rule body that starts with '[', '{', '*', '&' or '!' must be quoted, "
+                "e.g. G: \"[x], a\" (YAML reads the bracket as its own list)"
+            )
+        return ""
+
+    return hint
+
+
 def loads_library(text: str, *, source: str = "<string>") -> PlanLibrary:
     """Parse a plan library from YAML text; errors and warnings name ``source:line``.
 
@@ -626,7 +644,7 @@ def loads_library(text: str, *, source: str = "<string>") -> PlanLibrary:
     paused = gc.isenabled()
     gc.disable()
     try:
-        root = safeyaml.compose(text, source=source, error=PlanLibraryError)
+        root = safeyaml.compose(text, source=source, error=PlanLibraryError, hint=_syntax_hint(text))
         return _Reader(source).library(root)
     finally:
         if paused:
