@@ -190,8 +190,8 @@ class Rule:
 class PlanLibrary:
     """A validated plan library ``(A, NT, G, R)`` with decision and noise models.
 
-    Build it directly, with :func:`parc.plan.io.load_library` from YAML, or from a named example with
-    :func:`parc.plan.examples.load_example`. Decision probabilities are normalised per non-terminal and
+    Build it directly, from YAML with :func:`parc.plan.io.loads_library`, or from a file or a named example with
+    :func:`parc.corpus.load_library`. Decision probabilities are normalised per non-terminal and
     goal priors are normalised (uniform by default).
     """
 
