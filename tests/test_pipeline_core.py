@@ -28,7 +28,7 @@ PLANS = [["Hold(mug)", "Hold(milk)", "Hold(chocolate)"], ["Hold(waterpitcher)", 
 def _src():  # type: ignore[no-untyped-def]
     import warnings
 
-    from parc.plan.io import load_library
+    from parc.corpus import load_library
     from parc.sources.sim import SimSource
 
     with warnings.catch_warnings():
@@ -205,7 +205,7 @@ def test_real_camera_defaults_are_chosen_by_library_and_source() -> None:
     import warnings
 
     from parc.pipeline import COCO_DETECTOR, resolve_defaults
-    from parc.plan.io import load_library
+    from parc.corpus import load_library
 
     lib = _coco_lib()
     auto = resolve_defaults(PipelineConfig(source="realsense://"), lib)

@@ -224,6 +224,7 @@ def status(name: str) -> dict[str, Path | None]:
 def _download(a: Asset, f: AssetFile, *, progress: bool | None) -> Path:
     import pooch
 
+    pooch.get_logger().setLevel("WARNING")  # PARC says what it downloads itself (one line, on stderr)
     dest = cache_root() / a.name
     if progress is None:
         progress = sys.stderr.isatty()

@@ -91,7 +91,10 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     s.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     s.add_argument("-o", "--output", type=Path, help="write JSON lines here (default: standard output)")
     s.add_argument(
-        "--mode", choices=("authors", "uniform"), default="authors", help="execution model (default: authors)"
+        "--mode",
+        choices=("authors", "uniform"),
+        default=None,
+        help="execution model (default: the library's 'mode:' field, else authors)",
     )
     s.add_argument("--clean", action="store_true", help="ignore the library's noise model (perfect observations)")
     s.set_defaults(func=_sample)
@@ -124,7 +127,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 
 def _load(spec: str) -> PlanLibrary:
-    from parc.plan.io import load_library
+    from parc.corpus import load_library
 
     return load_library(spec)
 
@@ -141,7 +144,7 @@ def _show(args: argparse.Namespace) -> int:
 
 
 def _validate(args: argparse.Namespace) -> int:
-    from parc.plan.io import load_library
+    from parc.corpus import load_library
     from parc.plan.library import PlanLibraryWarning
 
     bad = 0
@@ -176,7 +179,7 @@ def _draw(args: argparse.Namespace) -> int:
 
 
 def _convert(args: argparse.Namespace) -> int:
-    from parc.plan.io import save_library
+    from parc.corpus import save_library
 
     lib = _load(args.input)
     print(f"wrote {save_library(lib, args.output)}")
@@ -197,7 +200,7 @@ def _sample(args: argparse.Namespace) -> int:
         lib,
         args.n,
         seed=args.seed,
-        execution=ExecutionModel(lib, mode="uniform" if args.mode == "uniform" else "authors"),
+        execution=ExecutionModel(lib, mode="uniform" if (args.mode or lib.mode) == "uniform" else "authors"),
     )
     if args.output is None:
         for s in scen:
@@ -209,7 +212,8 @@ def _sample(args: argparse.Namespace) -> int:
 
 
 def _generate(args: argparse.Namespace) -> int:
-    from parc.plan.io import dump_library, save_library
+    from parc.corpus import save_library
+    from parc.plan.io import dump_library
     from parc.synth.generator import generate_library, generate_preset
 
     keys = ("n_actions", "n_goals", "depth", "and_branching", "or_branching", "order_probability", "family")
@@ -232,10 +236,17 @@ def _generate(args: argparse.Namespace) -> int:
 
 
 def _list(args: argparse.Namespace) -> int:
-    from parc.plan.io import example_description, list_examples
+    from parc.assets import is_present
+    from parc.corpus import example_description, list_examples
+    from parc.corpus.named import required_asset
 
     names = list_examples()
     width = max(len(n) for n in names)
     for n in names:
-        print(f"{n:<{width}}  {example_description(n)}")
+        asset = required_asset(n)
+        need = ""
+        if asset is not None:
+            state = "present" if is_present(asset) else "not fetched yet: parc models fetch " + asset
+            need = f"  [needs asset {asset}: {state}]"
+        print(f"{n:<{width}}  {example_description(n)}{need}")
     return 0
