@@ -36,7 +36,7 @@ def test_fig7_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert code == 0
     captured = capsys.readouterr()
     assert "# parc bench fig7" in captured.out
-    assert "wrote" in captured.err and "fig7 trials" in captured.err  # the progress bar
+    assert "wrote" in captured.err and "fig7 trials" not in captured.err  # no progress bar off a terminal
     assert (out / "fig7_by_completion.csv").is_file() and (out / "summary.md").is_file()
 
 

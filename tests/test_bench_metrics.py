@@ -166,12 +166,14 @@ def test_aggregates() -> None:
 def test_docstring_examples() -> None:
     import doctest
 
+    import parc.bench.config
     import parc.bench.executor
-    import parc.bench.experiments
     import parc.bench.metrics
     import parc.bench.progress
     import parc.bench.specs
+    import parc.bench.tables
 
-    for mod in (parc.bench.metrics, parc.bench.specs, parc.bench.progress, parc.bench.executor, parc.bench.experiments):
+    mods = (parc.bench.metrics, parc.bench.specs, parc.bench.progress, parc.bench.executor, parc.bench.config)
+    for mod in (*mods, parc.bench.tables):
         failed, _ = doctest.testmod(mod)
         assert failed == 0, mod.__name__

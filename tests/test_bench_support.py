@@ -87,3 +87,22 @@ def test_toy_recognizer_is_a_goal_recognizer() -> None:
     b = rec.observe("d")
     assert abs(sum(b.probabilities) - 1) < 1e-9
     assert b.top_goal in ("G2", "G3")
+
+
+INTERRUPT_AFTER = {"trials": -1}  # trials (resets with a seed) before the interrupting recognizer raises
+
+
+class InterruptingRecognizer(ToyRecognizer):
+    """The toy recognizer, but it raises KeyboardInterrupt (as Ctrl-C would) after ``INTERRUPT_AFTER`` trials."""
+
+    def reset(self, seed: int | None = None) -> None:
+        if seed is not None:
+            INTERRUPT_AFTER["trials"] -= 1
+            if INTERRUPT_AFTER["trials"] < 0:
+                raise KeyboardInterrupt
+        super().reset(seed)
+
+
+def interrupting(library: PlanLibrary, *, seed: int | None = None) -> ToyRecognizer:
+    """``test_bench_support:interrupting``: a toy recognizer interrupted part-way through a run."""
+    return InterruptingRecognizer(library, seed=seed)

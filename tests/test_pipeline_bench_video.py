@@ -40,6 +40,7 @@ def test_exp1_small_run(tmp_path: Path) -> None:
     goals = list(csv.reader((tmp_path / "plan_confusion_static.csv").read_text().splitlines()))
     assert [r[0] for r in goals[1:]] == ["TeaMaking", "ChocoMaking", "CoffeeMaking"]
     assert sum(int(x) for r in goals[1:] for x in r[1:]) == 1
+    assert "usable of" in fig["summary"] and "CPUs" in fig["summary"]  # the machine line keeps the CPU counts
 
 
 def test_exp2_small_run(tmp_path: Path) -> None:

@@ -27,13 +27,16 @@ R = TypeVar("R")
 
 
 class SerialExecutor(cf.Executor):
-    """Runs each call at submit time in the calling process (``--workers 1``)."""
+    """Runs each call at submit time in the calling process (``--workers 1``).
+
+    Errors are delivered by ``.result()``, like any executor's; an interrupt (Ctrl-C) stops at once.
+    """
 
     def submit(self, fn: Callable[..., R], /, *args: Any, **kwargs: Any) -> cf.Future[R]:
         fut: cf.Future[R] = cf.Future()
         try:
             fut.set_result(fn(*args, **kwargs))
-        except BaseException as err:  # delivered by .result(), like any executor
+        except Exception as err:
             fut.set_exception(err)
         return fut
 
@@ -81,17 +84,31 @@ def run_tasks(
     *,
     sizes: Sequence[int] | None = None,
     progress: Progress | None = None,
+    on_done: Callable[[int, list[R]], None] | None = None,
 ) -> list[R]:
     """``fn`` over ``tasks`` on ``executor``; the concatenated results in task order.
 
-    ``sizes`` (trials per task) drives the progress bar; by default each task counts 1.
+    ``sizes`` (trials per task) drives the progress bar; by default each task counts 1. ``on_done(i,
+    results)`` is called in this process as each task finishes (e.g. to save partial results).
     """
-    futures = {executor.submit(fn, t): i for i, t in enumerate(tasks)}
     out: list[list[R] | None] = [None] * len(tasks)
+    if isinstance(executor, SerialExecutor):  # one at a time, each reported as soon as it is done
+        for i, t in enumerate(tasks):
+            res = fn(t)
+            out[i] = res
+            if on_done is not None:
+                on_done(i, res)
+            if progress is not None:
+                progress.update(sizes[i] if sizes is not None else 1)
+        return [r for part in out if part is not None for r in part]
+    futures = {executor.submit(fn, t): i for i, t in enumerate(tasks)}
     try:
         for fut in cf.as_completed(futures):
             i = futures[fut]
-            out[i] = fut.result()
+            res = fut.result()
+            out[i] = res
+            if on_done is not None:
+                on_done(i, res)
             if progress is not None:
                 progress.update(sizes[i] if sizes is not None else 1)
     except BaseException:

@@ -1,11 +1,15 @@
-"""A simple progress bar on stderr (no dependency): redrawn in place on a terminal, a line per 10 % otherwise.
+"""A simple progress bar on stderr (no dependency), redrawn in place, and drawn only on a terminal.
+
+When the stream is not a terminal (a pipe, a file, a CI log) nothing is written: progress is for people
+watching; logs get the results. The estimate of the time left is the mean rate so far applied to what is
+left, so it holds when the work items cost about the same on average (the runner interleaves settings).
 
 >>> import io
 >>> buf = io.StringIO()
 >>> with Progress(4, "fig7", stream=buf) as bar:
 ...     bar.update(4)
->>> "4/4" in buf.getvalue()
-True
+>>> bar.done, buf.getvalue()
+(4, '')
 """
 
 from __future__ import annotations
@@ -39,7 +43,6 @@ class Progress:
         self.done = 0
         self.t0 = time.monotonic()
         self._last_draw = 0.0
-        self._last_decile = -1
         try:
             self._tty = bool(self.stream.isatty())
         except (AttributeError, ValueError):
@@ -64,20 +67,13 @@ class Progress:
 
     def update(self, n: int = 1) -> None:
         self.done = min(self.total, self.done + n)
-        if not self.enabled:
+        if not (self.enabled and self._tty):
             return
         now = time.monotonic()
-        if self._tty:
-            if now - self._last_draw >= 0.1 or self.done == self.total:
-                self.stream.write("\r" + self._line() + " ")
-                self.stream.flush()
-                self._last_draw = now
-        else:
-            decile = int(10 * self.done / self.total) if self.total else 10
-            if decile != self._last_decile:
-                self._last_decile = decile
-                self.stream.write(self._line() + "\n")
-                self.stream.flush()
+        if now - self._last_draw >= 0.1 or self.done == self.total:
+            self.stream.write("\r" + self._line() + " ")
+            self.stream.flush()
+            self._last_draw = now
 
     def close(self) -> None:
         if self.enabled and self._tty:

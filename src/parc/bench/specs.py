@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from parc.errors import ConfigError, ParcError
+from parc.plan.io import load_library
 from parc.plan.library import PlanLibrary
 from parc.plan.noise import NoiseModel
 from parc.recognition.base import GoalRecognizer
@@ -246,13 +247,4 @@ def resolve_library(spec: str | Path | PlanLibrary) -> PlanLibrary:
     """A library object from a name (``exp2``, ``paper-exp2``, any name ``parc.plan.io`` knows) or a path."""
     if isinstance(spec, PlanLibrary):
         return spec
-    try:
-        io = importlib.import_module("parc.plan.io")
-    except ImportError as err:
-        msg = f"library {spec!s}: parc.plan.io (the plan library reader) is not available in this installation"
-        raise ConfigError(msg) from err
-    lib = io.load_library(str(spec))
-    if not isinstance(lib, PlanLibrary):
-        msg = f"library {spec!s}: the reader returned {type(lib).__name__}, expected a PlanLibrary"
-        raise ConfigError(msg)
-    return lib
+    return load_library(str(spec))

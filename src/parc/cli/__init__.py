@@ -32,13 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"parc {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
-        try:
-            mod = importlib.import_module(f"parc.cli.{name}")
-        except ModuleNotFoundError as err:
-            if err.name == f"parc.cli.{name}":
-                continue  # command not built into this installation
-            raise
-        mod.register(sub)
+        importlib.import_module(f"parc.cli.{name}").register(sub)
     return parser
 
 

@@ -1,18 +1,20 @@
-"""``parc bench fig7 | accuracy | cost | ceiling``: the plan-recognition experiments (docs/bench.md).
+"""``parc bench fig7 | accuracy | cost | ceiling | video-exp1 | video-exp2``: the experiments (docs/bench.md).
 
-Extra subcommands (the simulated-video experiments) are added by :mod:`parc.bench.video` when present.
+Argument parsing and printing only; the experiments are :mod:`parc.bench` and :mod:`parc.bench.video`.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from parc.cli._args import whole_number
+from parc.bench import BenchConfig, ExperimentResult, run_accuracy, run_ceiling, run_cost, run_fig7
+from parc.bench.config import command_line
+from parc.bench.video import run_exp1, run_exp2
+from parc.cli._args import positive_float, whole_number
 from parc.errors import ConfigError
 
 __all__ = ["register"]
@@ -88,7 +90,7 @@ def _add_common(p: argparse.ArgumentParser, name: str) -> None:
         f"(the library's own), or mislabeled=R,missing=R,extraneous=R (default: {' and '.join(d['noise'])})",
     )
     p.add_argument("--seed", type=int, default=0, help="experiment seed (default 0); same seed, same numbers")
-    p.add_argument("--out", type=Path, metavar="DIR", help=f"output folder (default parc-out/bench/{name})")
+    p.add_argument("-o", "--out", type=Path, metavar="DIR", help=f"output folder (default parc-out/bench/{name})")
     p.add_argument(
         "--workers",
         type=_positive_int,
@@ -102,7 +104,12 @@ def _add_common(p: argparse.ArgumentParser, name: str) -> None:
         help="run the trials on an existing Dask distributed cluster (e.g. tcp://10.0.0.5:8786); needs parc[bench] "
         "on the workers",
     )
-    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="reuse the trials a previous (e.g. killed) run saved in --out and run only the rest",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (it is drawn only on a terminal)")
     p.add_argument("--no-plots", action="store_true", help="CSV and Markdown only")
     p.add_argument("--quiet", action="store_true", help="do not print the Markdown summary")
 
@@ -141,15 +148,7 @@ def register(subparsers: Any) -> None:
                 "--repeats", type=_positive_int, default=5, help="repeated runs; figures are their medians (default 5)"
             )
         sp.set_defaults(func=_run, bench_name=name)
-    try:
-        video = importlib.import_module("parc.bench.video")
-    except ModuleNotFoundError as err:
-        if err.name != "parc.bench.video":
-            raise
-    else:
-        reg = getattr(video, "register", None)
-        if callable(reg):
-            reg(sub)
+    _register_video(sub)
     p.set_defaults(func=_no_experiment(p))
 
 
@@ -163,9 +162,20 @@ def _no_experiment(p: argparse.ArgumentParser) -> Callable[[argparse.Namespace],
     return run
 
 
-def _run(args: argparse.Namespace) -> int:
-    from parc.bench.experiments import BenchConfig, command_line, run_accuracy, run_ceiling, run_cost, run_fig7
+_RUNNERS: dict[str, Callable[[BenchConfig], ExperimentResult]] = {
+    "fig7": run_fig7,
+    "accuracy": run_accuracy,
+    "cost": run_cost,
+    "ceiling": run_ceiling,
+}
 
+
+def _command() -> str | None:
+    """The command line as typed (recorded in the summaries), when run as ``parc``."""
+    return command_line(sys.argv[1:]) if sys.argv and Path(sys.argv[0]).name in ("parc", "__main__.py") else None
+
+
+def _run(args: argparse.Namespace) -> int:
     name: str = args.bench_name
     d = _DEFAULTS[name]
     if args.scheduler and args.workers:
@@ -182,7 +192,8 @@ def _run(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
         progress=not args.no_progress,
         plots=not args.no_plots,
-        command=command_line(sys.argv[1:]) if sys.argv and Path(sys.argv[0]).name in ("parc", "__main__.py") else None,
+        command=_command(),
+        resume=args.resume,
     )
     if name == "accuracy":
         cfg.noise_sweep = args.noise_sweep
@@ -192,9 +203,107 @@ def _run(args: argparse.Namespace) -> int:
         cfg.sweep_trials = args.sweep_trials
     if name == "cost":
         cfg.repeats = args.repeats
-    runner = {"fig7": run_fig7, "accuracy": run_accuracy, "cost": run_cost, "ceiling": run_ceiling}[name]
-    res = runner(cfg)
+    res = _RUNNERS[name](cfg)
     if not args.quiet:
         print(res.summary)
     print(f"parc bench {name}: wrote {len(res.files)} files to {res.out}", file=sys.stderr)
     return 0
+
+
+# -- the simulated-video experiments ------------------------------------------------------------------
+_speed = positive_float("speed factor")
+
+
+def _register_video(sub: Any) -> None:
+    p1 = sub.add_parser(
+        "video-exp1",
+        help="experiment 1 on simulated Teadomain video: activity and plan confusion matrices (Figs. 5, 6)",
+        description="Experiment 1 on simulated video (four subjects, static and moving camera). See docs/benchmarks.md.",
+    )
+    p1.add_argument("-n", "--trials", type=_positive_int, default=24, help="sequences per condition (default 24)")
+    p1.add_argument(
+        "--plan-noise",
+        choices=("none", "library"),
+        default="none",
+        help="'library': the person also makes the library's noise (missed, wrong, extra grasps)",
+    )
+    p1.add_argument("--conditions", default="static,egomotion", help="comma list of static, egomotion")
+    p1.add_argument("--speed", type=_speed, default=1.0, help="speed factor of the simulated people (default 1)")
+    p1.set_defaults(func=_cmd_exp1)
+    p2 = sub.add_parser(
+        "video-exp2",
+        help="experiment 2 on simulated video: PARC vs recognition alone by scenario completion (Fig. 7)",
+        description="Experiment 2 on simulated video (coloured balls). See docs/benchmarks.md.",
+    )
+    p2.add_argument(
+        "-n", "--trials", type=_positive_int, default=50, help="executions (default 50, as the paper's videos)"
+    )
+    p2.add_argument("--library", default="exp2", help="plan library (default exp2, the paper's 5-action form)")
+    p2.add_argument("--speed", type=_speed, default=1.5, help="speed factor of the simulated person (default 1.5)")
+    p2.add_argument("--egomotion", type=float, default=0.0, metavar="SHARE", help="share filmed by a moving camera")
+    p2.add_argument(
+        "--plan-noise",
+        choices=("none", "library"),
+        default="none",
+        help="'library': the person also commits the library's noise (30/5/5 %% for exp2) as wrong, missed and "
+        "extra grasps; recognition alone still gets the true actions",
+    )
+    p2.set_defaults(func=_cmd_exp2)
+    for p, name in ((p1, "video-exp1"), (p2, "video-exp2")):
+        p.add_argument("--seed", type=int, default=0)
+        p.add_argument(
+            "--particles", type=_positive_int, default=1000, help="particles of the particle filter (default 1000)"
+        )
+        p.add_argument("--workers", type=_positive_int, default=1, help="worker processes (default 1)")
+        p.add_argument("-o", "--out", type=Path, default=Path("bench-results") / name, help="output folder")
+        p.add_argument("--no-progress", action="store_true", help="no progress bar (it is drawn only on a terminal)")
+        p.add_argument("--quiet", action="store_true", help="do not print the Markdown summary")
+
+
+def _video_command() -> str:
+    return "parc " + " ".join(sys.argv[1:])
+
+
+def _print_video(args: argparse.Namespace, summary: str) -> int:
+    if not args.quiet:
+        print(summary)
+    print(f"parc bench: results in {args.out}", file=sys.stderr)
+    return 0
+
+
+def _cmd_exp1(args: argparse.Namespace) -> int:
+    conds = [c.strip() for c in args.conditions.split(",") if c.strip()]
+    bad = [c for c in conds if c not in ("static", "egomotion")]
+    if bad or not conds:
+        msg = f"--conditions: expected a comma list of static, egomotion; found {args.conditions!r}"
+        raise ConfigError(msg)
+    fig = run_exp1(
+        out=args.out,
+        n=args.trials,
+        seed=args.seed,
+        workers=args.workers,
+        particles=args.particles,
+        speed=args.speed,
+        plan_noise=args.plan_noise,
+        conditions=conds,
+        progress=not args.no_progress,
+        command=_video_command(),
+    )
+    return _print_video(args, fig["summary"])
+
+
+def _cmd_exp2(args: argparse.Namespace) -> int:
+    fig = run_exp2(
+        out=args.out,
+        n=args.trials,
+        seed=args.seed,
+        workers=args.workers,
+        particles=args.particles,
+        speed=args.speed,
+        library=args.library,
+        egomotion=args.egomotion,
+        plan_noise=args.plan_noise,
+        progress=not args.no_progress,
+        command=_video_command(),
+    )
+    return _print_video(args, fig["summary"])
