@@ -92,3 +92,24 @@ def test_errors_exit_2_without_traceback(
     assert rc == 2 and "max_states" in err and "recursion" in err
     rc, out, _ = _run(capsys, monkeypatch, ["recognize", str(lib_path), "--budget-ms", "5"], "pour\nstir\n")
     assert rc == 0 and out.count("Tea") == 2
+
+
+def test_read_observations_is_a_library_function(tmp_path: Path) -> None:
+    import doctest
+
+    import parc.recognition.traces
+    from parc.errors import TraceError
+    from parc.recognition.traces import read_observations
+
+    assert doctest.testmod(parc.recognition.traces).failed == 0
+    scen = sample_scenarios(load_library("teadomain"), 3, seed=1)
+    path = tmp_path / "s.jsonl"
+    save_scenarios(path, scen)
+    with path.open(encoding="utf-8") as fh:
+        got = list(read_observations(fh, str(path)))
+    want = []
+    for i, s in enumerate(scen):
+        want += [(i, s.goal, o) for o in s.observed] or [(i, s.goal, "")]
+    assert got == want
+    with pytest.raises(TraceError, match=r"<x>:2: invalid JSON"):
+        list(read_observations(io.StringIO(path.read_text(encoding="utf-8").splitlines()[0] + "\n{oops\n"), "<x>"))

@@ -12,12 +12,11 @@ timings, frames per second.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-import time
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
+
+from parc.demo import DemoRun
 
 __all__ = ["print_summary", "register", "run_demo"]
 
@@ -52,93 +51,28 @@ def run_demo(
     particles: int = 1000,
     stream: Any = None,
 ) -> dict[str, Any]:
-    """Run the demo; returns the summary (also written to ``out/summary.json``)."""
-    import warnings
-
+    """Run the demo (:class:`parc.demo.DemoRun`) with the live view; returns the summary (``out/summary.json``)."""
     from parc.cli.run import LiveView
-    from parc.config import PipelineConfig, RecognizerConfig, SinkConfig, save_config
-    from parc.errors import ConfigError
-    from parc.pipeline import Pipeline
-    from parc.plan.io import load_library
-    from parc.sources.sim import SimSource
 
-    if n < 1:
-        msg = f"parc demo -n: expected at least 1 execution, found {n}"
-        raise ConfigError(msg)
+    demo = DemoRun(out=out, library=library, n=n, seed=seed, video=video, egomotion=egomotion, particles=particles)
     stream = stream or sys.stdout
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # e.g. distractor terminals reported as unreachable
-        lib = load_library(library)
-    src = SimSource(lib, n, seed=seed, egomotion=egomotion, cycle_goals=True)
-    out.mkdir(parents=True, exist_ok=True)
-    sinks = [SinkConfig("jsonl", str(out / "events.jsonl"), {"truncate": True})]
-    if video:
-        sinks.append(SinkConfig("video", str(out / "annotated.mp4"), {}))
-    cfg = PipelineConfig(
-        library=library,
-        source=f"sim://{library}?n={n}&seed={seed}&cycle_goals=true" + (f"&egomotion={egomotion}" if egomotion else ""),
-        recognizer=RecognizerConfig("particle", seed, {"n_particles": particles}),
-        sinks=tuple(sinks),
-    )
-    pipe = Pipeline.from_config(cfg, library=lib, source=src)
-    # the configuration as a user would rerun it (marker colours of the simulator made explicit)
-    save_config(replace(cfg, detector=replace(cfg.detector, settings=src.detector_settings())), out / "pipeline.yaml")
-    view = LiveView(live=not headless and stream.isatty(), progress=False, total=src.length, stream=stream)
+    view = LiveView(live=not headless and stream.isatty(), progress=False, total=demo.length, stream=stream)
     if not view.live:
-        goals = ", ".join(s.goal for s in src.sequences)
-        print(f"parc demo: {n} simulated execution(s) of {library!r} ({goals}), {src.length} frames …", file=stream)
-    t0 = time.perf_counter()
+        goals = ", ".join(s.goal for s in demo.source.sequences)
+        print(f"parc demo: {n} simulated execution(s) of {library!r} ({goals}), {demo.length} frames …", file=stream)
     last = None
-    seq_label = ""
+    results = demo.results()
     try:
-        for r in pipe.run(src):
-            if r.frame.meta.get("sequence_start"):
-                k = int(r.frame.meta["sequence"])
-                seq_label = f"execution {k + 1}/{n} ({src.sequences[k].goal}, {src.sequences[k].subject.name})"
-                view.sequence_label = seq_label
+        for r in results:
+            label = demo.sequence_label(r)
+            if label is not None:
+                view.sequence_label = label
             view.update(r)
             last = r
     finally:
+        results.close()
         view.finish(last)
-        pipe.close()
-    wall = time.perf_counter() - t0
-    st = pipe.stats
-    rows: list[dict[str, Any]] = []
-    for seq, summ in zip(src.sequences, pipe.sequences, strict=False):
-        b = summ.belief
-        rows.append(
-            {
-                "execution": seq.index + 1,
-                "subject": seq.subject.name,
-                "true_goal": seq.goal,
-                "recognised_goal": summ.recognized_goal,
-                "probability": round(b.probability(summ.recognized_goal), 3)
-                if b is not None and summ.recognized_goal
-                else None,
-                "correct": bool(summ.correct),
-                "true_actions": list(seq.plan),
-                "observed_actions": [o.symbol for o in summ.observations],
-                "frames": seq.n_frames,
-            }
-        )
-    summary: dict[str, Any] = {
-        "library": library,
-        "seed": seed,
-        "executions": rows,
-        "accuracy": sum(r["correct"] for r in rows) / max(len(rows), 1),
-        "frames": st.frames,
-        "wall_s": round(wall, 2),
-        "wall_fps": round(st.frames / max(wall, 1e-9), 1),
-        "pipeline_fps": round(st.fps, 1),
-        "mean_ms": {k: round(v, 3) for k, v in st.mean_ms().items()},
-        "files": {
-            "video": str(out / "annotated.mp4") if video else None,
-            "events": str(out / "events.jsonl"),
-            "config": str(out / "pipeline.yaml"),
-        },
-    }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-    return summary
+    return demo.summary()
 
 
 def print_summary(summary: dict[str, Any], stream: Any = None) -> None:

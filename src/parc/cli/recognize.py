@@ -6,7 +6,8 @@ read line by line as it arrives:
 - plain text: one observed symbol per line (blank lines and lines starting with ``#`` are skipped);
 - JSON lines (the first non-blank line starts with ``{``): scenario records as written by
   :func:`parc.synth.scenarios.save_scenarios` — each record is recognised from a fresh belief over its
-  ``observed`` list, and its true ``goal`` is reported next to the estimate.
+  ``observed`` list, and its true ``goal`` is reported next to the estimate
+  (read by :func:`parc.recognition.traces.read_observations`).
 
 Output, per observation: the top goals with their probabilities and the most probable next actions;
 a table with bars on a terminal, one plain line otherwise, one JSON object (``GoalBelief.to_dict()`` plus
@@ -19,16 +20,17 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import IO, Any, TextIO
 
 from parc.cli._args import positive_float, whole_number
-from parc.errors import SourceError, TraceError
+from parc.errors import SourceError
 from parc.recognition.base import GoalRecognizer
 from parc.recognition.belief import GoalBelief
+from parc.recognition.traces import read_observations
 
-__all__ = ["read_observations", "register"]
+__all__ = ["register"]
 
 _positive_int = whole_number(1)
 _budget = positive_float("budget in milliseconds")
@@ -84,39 +86,6 @@ def register(subparsers: Any) -> None:
     p.add_argument("--explain", action="store_true", help="also print the most probable partial plan trees")
     p.add_argument("--json", action="store_true", help="one JSON object per observation")
     p.set_defaults(func=run)
-
-
-def read_observations(stream: IO[str], where: str) -> Iterator[tuple[int | None, str | None, str]]:
-    """Yield ``(scenario index, true goal, symbol)`` for each observation of a plain or JSON lines input.
-
-    Plain input has scenario index None. A scenario with no observation yields ``(index, goal, "")``
-    once, so that its (prior) belief can still be reported.
-    """
-    from parc.synth.scenarios import scenario_from_dict
-
-    mode: str | None = None
-    count = 0
-    for lineno, raw in enumerate(stream, start=1):
-        line = raw.strip()
-        if not line or (mode != "json" and line.startswith("#")):
-            continue
-        if mode is None:
-            mode = "json" if line.startswith("{") else "plain"
-        if mode == "plain":
-            yield None, None, line
-            continue
-        try:
-            d = json.loads(line)
-        except json.JSONDecodeError as err:
-            msg = f"{where}:{lineno}: invalid JSON at column {err.colno}: {err.msg} (expected one scenario per line)"
-            raise TraceError(msg) from err
-        sc = scenario_from_dict(d, f"{where}:{lineno}")
-        idx = count
-        count += 1
-        if not sc.observed:
-            yield idx, sc.goal, ""
-        for s in sc.observed:
-            yield idx, sc.goal, s
 
 
 def _build(args: argparse.Namespace) -> GoalRecognizer:

@@ -15,9 +15,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from parc.errors import ConfigError, SinkError, require
+from parc.errors import ConfigError, SinkError
+from parc.sources.sim.folders import sequence_record, write_folders
 
-__all__ = ["register", "write_folders"]
+__all__ = ["register"]
 
 BAG_SUFFIXES = (".mcap", ".db3", ".bag")
 
@@ -48,66 +49,6 @@ def register(subparsers: Any) -> None:
     p.add_argument("--cycle-goals", action="store_true", help="execution i pursues goal i mod |goals|")
     p.add_argument("--overwrite", action="store_true", help="replace an existing output")
     p.set_defaults(func=_run)
-
-
-def _seq_record(src: Any, seq: Any) -> dict[str, Any]:
-    rec: dict[str, Any] = seq.to_dict()
-    rec["library"] = src.library.name if src.library is not None else None
-    rec["objects"] = [{"name": o.name, "bgr": list(o.bgr), "shape": o.shape} for o in src.objects]
-    rec["marker_classes"] = src.marker_classes()
-    return rec
-
-
-def write_folders(src: Any, out: Path, *, overwrite: bool = False, progress: Any = None) -> int:
-    """Write every sequence of ``src`` as an image folder under ``out``; returns the number of frames."""
-    cv2: Any = require("cv2", "vision")
-    if out.exists() and any(out.iterdir()) and not overwrite:
-        msg = f"{out}: already exists and is not empty (pass --overwrite to replace its sequences)"
-        raise SinkError(msg)
-    n = 0
-    png = [cv2.IMWRITE_PNG_COMPRESSION, 1]
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        with (out / "sequences.jsonl").open("w", encoding="utf-8") as index:
-            for seq in src.sequences:
-                d = out / f"seq_{seq.index:03d}"
-                for sub in ("color", "depth", "gt"):
-                    (d / sub).mkdir(parents=True, exist_ok=True)
-                k = src.intrinsics
-                (d / "intrinsics.json").write_text(
-                    json.dumps(
-                        {
-                            "width": k.width,
-                            "height": k.height,
-                            "fx": k.fx,
-                            "fy": k.fy,
-                            "cx": k.cx,
-                            "cy": k.cy,
-                            "depth_scale": 0.001,
-                        }
-                    )
-                    + "\n"
-                )
-                rec = _seq_record(src, seq)
-                (d / "sequence.json").write_text(json.dumps(rec, indent=1) + "\n")
-                index.write(json.dumps({**rec, "folder": d.name}) + "\n")
-                with (d / "timestamps.txt").open("w") as ts:
-                    for f in src.frames(seq):
-                        i = f.meta["ground_truth"]["frame"]
-                        name = f"{i:06d}"
-                        if not cv2.imwrite(str(d / "color" / f"{name}.png"), f.color, png):
-                            msg = f"{d / 'color' / name}.png: OpenCV could not write the image"
-                            raise SinkError(msg)
-                        cv2.imwrite(str(d / "depth" / f"{name}.png"), f.depth, png)
-                        (d / "gt" / f"{name}.json").write_text(json.dumps(f.meta["ground_truth"]) + "\n")
-                        ts.write(f"{i} {f.timestamp_ns / 1e9:.6f}\n")
-                        n += 1
-                        if progress is not None:
-                            progress(n)
-    except OSError as err:
-        msg = f"{out}: cannot write the simulated sequences ({err.strerror or err})"
-        raise SinkError(msg) from err
-    return n
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -157,7 +98,7 @@ def _run(args: argparse.Namespace) -> int:
         )
         with side.open("w", encoding="utf-8") as fh:
             for seq in src.sequences:
-                fh.write(json.dumps(_seq_record(src, seq)) + "\n")
+                fh.write(json.dumps(sequence_record(src, seq)) + "\n")
     else:
         n = write_folders(src, args.out, overwrite=args.overwrite, progress=progress)
         side = args.out / "sequences.jsonl"
