@@ -18,17 +18,8 @@ def _double(xs: list[int]) -> list[int]:
 
 
 def _config(tmp_path: Path, recognizers: str, **kw: object) -> BenchConfig:
-    return BenchConfig(
-        libraries=[TOY],
-        recognizers=[recognizers],
-        noise=["paper"],
-        trials=10,
-        seed=11,
-        out=tmp_path,
-        progress=False,
-        plots=False,
-        **kw,  # type: ignore[arg-type]
-    )
+    base: dict[str, object] = {"trials": 10, "seed": 11, "out": tmp_path, "progress": False, "plots": False}
+    return BenchConfig(libraries=[TOY], recognizers=[recognizers], noise=["paper"], **{**base, **kw})  # type: ignore[arg-type]
 
 
 def test_run_tasks_keeps_task_order() -> None:
@@ -84,3 +75,13 @@ def test_dask_cluster_on_loopback_with_a_worker_process(tmp_path: Path) -> None:
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
         dask = run_fig7(_config(tmp_path / "d", recs, scheduler=cluster.scheduler_address))
     assert without_timings(dask.tables) == without_timings(serial.tables)
+
+
+def test_batches_of_a_shared_particle_filter_do_not_depend_on_the_workers(tmp_path: Path) -> None:
+    from parc.bench.trials import BATCH
+
+    recs = "pf:30"  # more trials than one batch: the batches share a filter, re-seeded per trial
+    serial = run_fig7(_config(tmp_path / "s", recs, workers=1, trials=BATCH + 5))
+    procs = run_fig7(_config(tmp_path / "p", recs, workers=2, trials=BATCH + 5))
+    assert without_timings(procs.tables) == without_timings(serial.tables)
+    assert serial.tables["fig7_summary"][0]["trials"] == BATCH + 5

@@ -46,7 +46,7 @@ def _trial_lines(path: Path) -> list[dict[str, object]]:
 
 def test_interrupted_run_leaves_its_trials_and_resume_completes_it(tmp_path: Path, no_interrupt: None) -> None:
     full = run_fig7(_cfg(tmp_path / "full"))
-    test_bench_support.INTERRUPT_AFTER["trials"] = 5
+    test_bench_support.INTERRUPT_AFTER["trials"] = 9  # inside the second batch (8 trials per batch here)
     with pytest.raises(KeyboardInterrupt):
         run_fig7(_cfg(tmp_path / "cut"))
     log = tmp_path / "cut" / "fig7_trials.jsonl"
@@ -60,20 +60,21 @@ def test_interrupted_run_leaves_its_trials_and_resume_completes_it(tmp_path: Pat
 
 
 def test_a_line_cut_short_by_a_kill_is_run_again(tmp_path: Path, no_interrupt: None) -> None:
-    full = run_fig7(_cfg(tmp_path))
+    full = run_fig7(_cfg(tmp_path, trials=24))  # batches of 20: 0-19 and 20-23 per noise condition
     log = tmp_path / "fig7_trials.jsonl"
     lines = log.read_text(encoding="utf-8").splitlines()
-    log.write_text("\n".join(lines[:5]) + "\n" + lines[5][:30], encoding="utf-8")  # as after SIGKILL mid-write
-    again = run_fig7(_cfg(tmp_path, resume=True))
-    assert again.resumed == 4
+    kept = "\n".join(lines[:26]) + "\n" + lines[26][:30]  # as after SIGKILL mid-write
+    log.write_text(kept, encoding="utf-8")
+    again = run_fig7(_cfg(tmp_path, trials=24, resume=True))
+    assert again.resumed == 20  # the first whole batch; the batch the cut line belongs to is run again
     assert without_timings(again.tables) == without_timings(full.tables)
 
 
 def test_resume_with_more_trials_reuses_the_first_ones(tmp_path: Path, no_interrupt: None) -> None:
-    run_fig7(_cfg(tmp_path, trials=4))
-    more = run_fig7(_cfg(tmp_path, trials=8, resume=True))
-    ref = run_fig7(_cfg(tmp_path / "ref", trials=8))
-    assert more.resumed == 8  # 4 trials × 2 noise conditions
+    run_fig7(_cfg(tmp_path, trials=20))
+    more = run_fig7(_cfg(tmp_path, trials=30, resume=True))
+    ref = run_fig7(_cfg(tmp_path / "ref", trials=30))
+    assert more.resumed == 40  # one whole batch of 20 trials × 2 noise conditions
     assert without_timings(more.tables) == without_timings(ref.tables)
 
 

@@ -15,7 +15,6 @@ from __future__ import annotations
 import concurrent.futures as cf
 import dataclasses
 import json
-import math
 import sys
 import zlib
 from collections.abc import Callable, Sequence
@@ -28,7 +27,7 @@ from parc.bench.config import BenchConfig, ExperimentResult
 from parc.bench.executor import default_workers, run_tasks
 from parc.bench.progress import Progress
 from parc.bench.specs import NoiseCondition, RecognizerSpec, resolve_library
-from parc.bench.trials import TrialResult, TrialTask, run_task, trial_seed
+from parc.bench.trials import BATCH, TrialResult, TrialTask, run_task, trial_seed
 from parc.errors import ConfigError, RecognitionError, SinkError
 from parc.plan.library import PlanLibrary
 from parc.synth.scenarios import Scenario, sample_scenarios
@@ -230,19 +229,22 @@ class Runner:
                         skipped.append(f"{self._probed[key]} (noise {cond.label})")
                         continue
                     todo = []
-                    for i in range(n):
-                        old = done.get((lib_label, cond.label, spec.label, scen[i].index))
-                        if old is not None:
-                            reused.append(dataclasses.replace(old, index=index + i))
-                        else:
+                    for start in range(0, n, BATCH):  # a batch is reused whole or run again whole
+                        ids = range(start, min(n, start + BATCH))
+                        old = [done.get((lib_label, cond.label, spec.label, scen[i].index)) for i in ids]
+                        if all(r is not None for r in old):
+                            reused += [
+                                dataclasses.replace(r, index=index + i) for i, r in zip(ids, old, strict=True) if r
+                            ]
+                            continue
+                        for i in ids:
                             seed = trial_seed(self.cfg.seed, lib_label, cond.label, spec.label, i)
                             todo.append((index + i, scen[i], seed))
                     index += n
-                    chunk = max(1, min(20, math.ceil(n / (8 * self.workers))))
                     per_setting.append(
                         [
-                            TrialTask(lib_c, lib_label, spec, cond.label, tuple(todo[j : j + chunk]), record_posteriors)
-                            for j in range(0, len(todo), chunk)
+                            TrialTask(lib_c, lib_label, spec, cond.label, tuple(batch), record_posteriors)
+                            for batch in _batches(todo, index - n)
                         ]
                     )
         # round robin over the settings: the rate seen so far is the rate of the whole grid (an honest ETA)
@@ -267,6 +269,14 @@ class Runner:
         if reused and log is not None:
             print(f"parc bench: {self.name} {label}: {len(reused)} trials reused from {log.path}", file=sys.stderr)
         return Grid(sorted(results + reused, key=lambda r: r.index), skipped, len(reused))
+
+
+def _batches(todo: list[tuple[int, Scenario, int]], first: int) -> list[list[tuple[int, Scenario, int]]]:
+    """``todo`` (trials of one setting, global indices from ``first``) cut at multiples of :data:`BATCH`."""
+    out: dict[int, list[tuple[int, Scenario, int]]] = {}
+    for t in todo:
+        out.setdefault((t[0] - first) // BATCH, []).append(t)
+    return list(out.values())
 
 
 def machine_line(m: dict[str, Any]) -> str:

@@ -31,6 +31,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from parc.errors import ConfigError, ParcError
 from parc.plan.io import load_library
 from parc.plan.library import PlanLibrary
@@ -139,8 +141,11 @@ class RecognizerSpec:
             raise ConfigError(msg)
         return fn  # type: ignore[no-any-return]
 
-    def build(self, library: PlanLibrary, seed: int | None) -> GoalRecognizer:
-        """A new recognizer for ``library`` seeded with ``seed`` (ignored by the exact recognizer)."""
+    def build(self, library: PlanLibrary, seed: int | np.random.Generator | None) -> GoalRecognizer:
+        """A new recognizer for ``library`` seeded with ``seed`` (ignored by the exact recognizer).
+
+        A :class:`numpy.random.Generator` is passed as is (the particle filter then draws from it).
+        """
         fn = self._factory()
         kwargs: dict[str, Any] = dict(self.options)
         if self.kind == "pf":

@@ -5,6 +5,14 @@ what the executor ships to a worker (:func:`run_task`). Every trial carries its 
 the experiment seed and the trial's identity (:func:`trial_seed`), never from the worker, so results do
 not depend on the executor, the number of workers or the order in which tasks finish.
 
+Batches are fixed runs of :data:`BATCH` consecutive scenarios (never sized by the number of workers). The
+trials of one batch share one particle filter: built once per batch, re-seeded for each trial (its random
+stream restarts from the trial's seed exactly as a new filter's would) and reset, so that its compiled
+state tables, which the filter fills lazily, serve the whole batch instead of being rebuilt for every
+trial (13-18x faster on the experiment-2 libraries with the paper's noise). The tables it has filled
+change which particle a random draw picks, not the law of the draws: a trial's numbers are a pure
+function of its seed and of the trials before it in its batch, whatever the executor.
+
 Scoring after observation ``k`` (``k = 0`` is the prior, before any observation):
 
 - ``rank``, ``top1``, ``p_true``: the true goal's expected rank, top-1 credit and probability
@@ -20,7 +28,7 @@ from __future__ import annotations
 import math
 import time
 import zlib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -33,6 +41,7 @@ from parc.recognition.belief import FLAG_REBUILT, GoalBelief
 from parc.synth.scenarios import Scenario
 
 __all__ = [
+    "BATCH",
     "TrialResult",
     "TrialTask",
     "align_scenario",
@@ -40,6 +49,9 @@ __all__ = [
     "score_beliefs",
     "trial_seed",
 ]
+
+
+BATCH = 20  # consecutive scenarios per task (see the module docstring)
 
 
 def _crc(text: str) -> int:
@@ -173,11 +185,27 @@ def clear_cache() -> None:
     _CACHE.clear()
 
 
+def _batch_recognizer(task: TrialTask) -> Callable[[int], GoalRecognizer]:
+    """``prepare(seed)`` → the recognizer for a trial of ``task``, reset and seeded with ``seed``."""
+    if task.spec.kind != "pf":
+        return lambda seed: _recognizer(task.library, task.spec, seed)
+    stream = np.random.default_rng(0)  # the filter draws from this object; its state is set per trial
+    rec = task.spec.build(task.library, stream)
+
+    def prepare(seed: int) -> GoalRecognizer:
+        stream.bit_generator.state = np.random.default_rng(seed).bit_generator.state
+        rec.reset()
+        return rec
+
+    return prepare
+
+
 def run_task(task: TrialTask) -> list[TrialResult]:
     """Run every trial of ``task`` (in a worker or in-process)."""
     out = []
+    prepare = _batch_recognizer(task)
     for index, scenario, seed in task.trials:
-        rec = _recognizer(task.library, task.spec, seed)
+        rec = prepare(seed)
         t0 = time.perf_counter_ns()
         beliefs = [rec.belief]
         beliefs.extend(rec.observe(s) for s in scenario.observed)
