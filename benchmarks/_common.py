@@ -16,7 +16,7 @@ def parser(description: str, *, trials: int) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: one per CPU)")
     p.add_argument("--scheduler", default=None, help="Dask scheduler address")
-    p.add_argument("--out", type=Path, default=Path("parc-out/bench"), help="output root (default parc-out/bench)")
+    p.add_argument("-o", "--out", type=Path, default=Path("parc-out/bench"), help="output root (default parc-out/bench)")
     p.add_argument("--quick", action="store_true", help="a tiny run to check the script works")
     return p
 

@@ -1,6 +1,6 @@
 """Fig. 7 of the paper on both experiment-2 libraries: rank / top-1 / P(true goal) by scenario completion.
 
-    python benchmarks/bench_fig7.py            # 300 trials per setting (~1 min on 2 vCPUs)
+    python benchmarks/bench_fig7.py            # 300 trials per setting (about 65 s of CPU: ~35 s on 2 idle cores)
     python benchmarks/bench_fig7.py --quick
 
 Equivalent to ``parc bench fig7 --library exp2 --library paper-exp2 --recognizers pf:1000,exact

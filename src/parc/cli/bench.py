@@ -14,8 +14,17 @@ from typing import Any
 from parc.bench import BenchConfig, ExperimentResult, run_accuracy, run_ceiling, run_cost, run_fig7
 from parc.bench.config import command_line
 from parc.bench.video import run_exp1, run_exp2
-from parc.cli._args import positive_float, whole_number
-from parc.errors import ConfigError
+from parc.cli._args import (
+    add_json,
+    add_out,
+    add_overwrite,
+    message,
+    positive_float,
+    print_json,
+    refuse_existing,
+    whole_number,
+)
+from parc.errors import ConfigError, ParcError
 
 __all__ = ["register"]
 
@@ -90,7 +99,7 @@ def _add_common(p: argparse.ArgumentParser, name: str) -> None:
         f"(the library's own), or mislabeled=R,missing=R,extraneous=R (default: {' and '.join(d['noise'])})",
     )
     p.add_argument("--seed", type=int, default=0, help="experiment seed (default 0); same seed, same numbers")
-    p.add_argument("-o", "--out", type=Path, metavar="DIR", help=f"output folder (default parc-out/bench/{name})")
+    add_out(p, f"output folder (default parc-out/bench/{name}, replaced on each run)", metavar="DIR")
     p.add_argument(
         "--workers",
         type=_positive_int,
@@ -112,6 +121,8 @@ def _add_common(p: argparse.ArgumentParser, name: str) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar (it is drawn only on a terminal)")
     p.add_argument("--no-plots", action="store_true", help="CSV and Markdown only")
     p.add_argument("--quiet", action="store_true", help="do not print the Markdown summary")
+    add_overwrite(p)
+    add_json(p, "print the tables, files and notes as JSON on standard output (instead of the Markdown summary)")
 
 
 def register(subparsers: Any) -> None:
@@ -181,6 +192,8 @@ def _run(args: argparse.Namespace) -> int:
     if args.scheduler and args.workers:
         msg = "--workers and --scheduler: give one (the Dask cluster has its own workers)"
         raise ConfigError(msg)
+    if args.out is not None and not args.resume:  # a folder the user named is kept unless asked
+        _refuse_previous(args.out, args.overwrite)
     cfg = BenchConfig(
         libraries=args.library or ["exp2"],
         recognizers=[args.recognizers],
@@ -204,10 +217,30 @@ def _run(args: argparse.Namespace) -> int:
     if name == "cost":
         cfg.repeats = args.repeats
     res = _RUNNERS[name](cfg)
-    if not args.quiet:
+    if args.json:
+        print_json(
+            {
+                "experiment": name,
+                "out": res.out,
+                "files": res.files,
+                "tables": res.tables,
+                "skipped": res.skipped,
+                "notes": res.notes,
+                "resumed": res.resumed,
+            }
+        )
+    elif not args.quiet:
         print(res.summary)
-    print(f"parc bench {name}: wrote {len(res.files)} files to {res.out}", file=sys.stderr)
+    message(f"bench {name}: wrote {len(res.files)} files to {res.out}")
     return 0
+
+
+def _refuse_previous(out: Path, overwrite: bool) -> None:
+    try:
+        refuse_existing(out, overwrite, what="results")
+    except ParcError as err:
+        msg = f"{err}, or --resume to go on with the trials it holds" if list(out.glob("*_trials*.jsonl")) else str(err)
+        raise type(err)(msg) from None
 
 
 # -- the simulated-video experiments ------------------------------------------------------------------
@@ -255,19 +288,32 @@ def _register_video(sub: Any) -> None:
             "--particles", type=_positive_int, default=1000, help="particles of the particle filter (default 1000)"
         )
         p.add_argument("--workers", type=_positive_int, default=1, help="worker processes (default 1)")
-        p.add_argument("-o", "--out", type=Path, default=Path("bench-results") / name, help="output folder")
+        add_out(p, f"output folder (default parc-out/bench/{name}, replaced on each run)", metavar="DIR")
+        add_overwrite(p)
         p.add_argument("--no-progress", action="store_true", help="no progress bar (it is drawn only on a terminal)")
         p.add_argument("--quiet", action="store_true", help="do not print the Markdown summary")
+        add_json(p, "print the figures as JSON on standard output (instead of the Markdown summary)")
+        p.set_defaults(video_name=name)
 
 
 def _video_command() -> str:
     return "parc " + " ".join(sys.argv[1:])
 
 
-def _print_video(args: argparse.Namespace, summary: str) -> int:
-    if not args.quiet:
-        print(summary)
-    print(f"parc bench: results in {args.out}", file=sys.stderr)
+def _video_out(args: argparse.Namespace) -> Path:
+    if args.out is None:
+        return Path("parc-out") / "bench" / str(args.video_name)
+    refuse_existing(args.out, args.overwrite, what="results")
+    out: Path = args.out
+    return out
+
+
+def _print_video(args: argparse.Namespace, out: Path, figures: dict[str, Any]) -> int:
+    if args.json:
+        print_json({k: v for k, v in figures.items() if k != "summary"})
+    elif not args.quiet:
+        print(figures["summary"])
+    message(f"bench: results in {out}")
     return 0
 
 
@@ -277,8 +323,9 @@ def _cmd_exp1(args: argparse.Namespace) -> int:
     if bad or not conds:
         msg = f"--conditions: expected a comma list of static, egomotion; found {args.conditions!r}"
         raise ConfigError(msg)
+    out = _video_out(args)
     fig = run_exp1(
-        out=args.out,
+        out=out,
         n=args.trials,
         seed=args.seed,
         workers=args.workers,
@@ -289,12 +336,13 @@ def _cmd_exp1(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         command=_video_command(),
     )
-    return _print_video(args, fig["summary"])
+    return _print_video(args, out, fig)
 
 
 def _cmd_exp2(args: argparse.Namespace) -> int:
+    out = _video_out(args)
     fig = run_exp2(
-        out=args.out,
+        out=out,
         n=args.trials,
         seed=args.seed,
         workers=args.workers,
@@ -306,4 +354,4 @@ def _cmd_exp2(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         command=_video_command(),
     )
-    return _print_video(args, fig["summary"])
+    return _print_video(args, out, fig)

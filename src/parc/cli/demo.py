@@ -16,9 +16,12 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from parc.cli._args import add_json, add_out, add_overwrite, print_json, refuse_existing, whole_number
 from parc.demo import DemoRun
 
 __all__ = ["print_summary", "register", "run_demo"]
+
+DEFAULT_OUT = Path("parc-out/demo")
 
 
 def register(subparsers: Any) -> None:
@@ -29,13 +32,17 @@ def register(subparsers: Any) -> None:
         "whole pipeline with the marker detector; writes an annotated video, a JSON-lines event log and a summary.",
     )
     p.add_argument("--headless", action="store_true", help="no live terminal view")
-    p.add_argument("--out", type=Path, default=Path("parc-out/demo"), help="output folder (default parc-out/demo)")
+    add_out(p, f"output folder (default {DEFAULT_OUT}, replaced on each run)", metavar="DIR")
+    add_overwrite(p)
+    add_json(p, "print the summary as JSON on standard output")
     p.add_argument("--seed", type=int, default=0, help="seed of the simulation and the recognizer (default 0)")
     p.add_argument("--library", default="teadomain", help="plan library (default teadomain)")
-    p.add_argument("-n", "--executions", type=int, default=3, metavar="N", help="executions to simulate (default 3)")
+    p.add_argument(
+        "-n", "--executions", type=whole_number(1), default=3, metavar="N", help="executions to simulate (default 3)"
+    )
     p.add_argument("--egomotion", type=float, default=0.0, metavar="SHARE", help="share filmed by a moving camera")
     p.add_argument("--no-video", action="store_true", help="do not write the annotated video (faster)")
-    p.add_argument("--particles", type=int, default=1000, metavar="N", help="particles (default 1000)")
+    p.add_argument("--particles", type=whole_number(1), default=1000, metavar="N", help="particles (default 1000)")
     p.set_defaults(func=_cmd)
 
 
@@ -51,11 +58,14 @@ def run_demo(
     particles: int = 1000,
     stream: Any = None,
 ) -> dict[str, Any]:
-    """Run the demo (:class:`parc.demo.DemoRun`) with the live view; returns the summary (``out/summary.json``)."""
+    """Run the demo (:class:`parc.demo.DemoRun`) with the live view; returns the summary (``out/summary.json``).
+
+    The live view and the messages go to ``stream`` (default stderr: they are for the person watching).
+    """
     from parc.cli.run import LiveView
 
     demo = DemoRun(out=out, library=library, n=n, seed=seed, video=video, egomotion=egomotion, particles=particles)
-    stream = stream or sys.stdout
+    stream = stream or sys.stderr
     view = LiveView(live=not headless and stream.isatty(), progress=False, total=demo.length, stream=stream)
     if not view.live:
         goals = ", ".join(s.goal for s in demo.source.sequences)
@@ -76,6 +86,7 @@ def run_demo(
 
 
 def print_summary(summary: dict[str, Any], stream: Any = None) -> None:
+    """The demo's results, for people (stdout by default; ``--json`` prints the summary itself)."""
     stream = stream or sys.stdout
 
     def p(text: str = "") -> None:
@@ -110,8 +121,10 @@ def print_summary(summary: dict[str, Any], stream: Any = None) -> None:
 
 
 def _cmd(args: argparse.Namespace) -> int:
+    if args.out is not None:  # a folder the user named is not replaced without --overwrite
+        refuse_existing(args.out, args.overwrite)
     summary = run_demo(
-        out=args.out,
+        out=args.out if args.out is not None else DEFAULT_OUT,
         library=args.library,
         n=args.executions,
         seed=args.seed,
@@ -120,5 +133,8 @@ def _cmd(args: argparse.Namespace) -> int:
         egomotion=args.egomotion,
         particles=args.particles,
     )
-    print_summary(summary)
+    if args.json:
+        print_json(summary)
+    else:
+        print_summary(summary)
     return 0

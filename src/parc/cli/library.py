@@ -12,7 +12,16 @@ import sys
 import warnings
 from pathlib import Path
 
-from parc.cli._args import probability, whole_number
+from parc.cli._args import (
+    add_json,
+    add_out,
+    add_overwrite,
+    message,
+    print_json,
+    probability,
+    refuse_existing,
+    whole_number,
+)
 from parc.errors import ConfigError, PlanLibraryError
 from parc.plan.library import PlanLibrary
 
@@ -43,6 +52,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     s.add_argument("lib", metavar="LIB", help=_LIB_HELP)
     s.add_argument("--yaml", action="store_true", help="print the library in the YAML format instead of a summary")
+    add_json(s, "print the library as JSON (the YAML format's structure)")
     s.set_defaults(func=_show)
 
     s = sub.add_parser(
@@ -54,6 +64,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     s.add_argument(
         "--strict", action="store_true", help="treat warnings (normalised probabilities, unreachable symbols) as errors"
     )
+    add_json(s, "one JSON object per file on standard output (ok, counts, errors, warnings)")
     s.set_defaults(func=_validate)
 
     s = sub.add_parser(
@@ -63,7 +74,8 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         ".svg, .png and .pdf need the Graphviz program 'dot'.",
     )
     s.add_argument("lib", metavar="LIB", help=_LIB_HELP)
-    s.add_argument("-o", "--output", required=True, type=Path, help="output file: .dot, .gv, .svg, .png or .pdf")
+    add_out(s, "output file: .dot, .gv, .svg, .png or .pdf", required=True, metavar="FILE", aliases=("--output",))
+    add_overwrite(s)
     s.add_argument(
         "--layout",
         choices=("auto", "tree", "graph"),
@@ -75,10 +87,14 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     s = sub.add_parser(
         "convert",
         help="convert between formats (YAML, PARC-PR .txt)",
-        description="Read IN (any LIB) and write OUT in the format its suffix names (.yaml/.yml, PARC-PR .txt).",
+        description="Read IN (any LIB) and write -o OUT in the format its suffix names (.yaml/.yml, PARC-PR .txt).",
     )
     s.add_argument("input", metavar="IN", help=_LIB_HELP)
-    s.add_argument("output", metavar="OUT", type=Path, help="output file (.yaml, .yml or .txt)")
+    s.add_argument(
+        "output", metavar="OUT", type=Path, nargs="?", help="(deprecated: use -o OUT) output file, positional"
+    )
+    add_out(s, "output file (.yaml, .yml or .txt)", metavar="OUT", aliases=("--output",))
+    add_overwrite(s)
     s.set_defaults(func=_convert)
 
     s = sub.add_parser(
@@ -89,11 +105,13 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     s.add_argument("lib", metavar="LIB", help=_LIB_HELP)
     s.add_argument("-n", type=_count, default=10, help="number of scenarios (default 10)")
     s.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    s.add_argument("-o", "--output", type=Path, help="write JSON lines here (default: standard output)")
+    add_out(s, "write JSON lines here (default: standard output)", metavar="FILE", aliases=("--output",))
+    add_overwrite(s)
     s.add_argument(
         "--mode", choices=("authors", "uniform"), default="authors", help="execution model (default: authors)"
     )
     s.add_argument("--clean", action="store_true", help="ignore the library's noise model (perfect observations)")
+    add_json(s, "JSON lines on standard output (the default output format; accepted for uniformity)")
     s.set_defaults(func=_sample)
 
     from parc.synth.generator import PRESETS
@@ -106,7 +124,8 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     s.add_argument("--preset", choices=sorted(PRESETS), help="start from a named parameter set")
     s.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    s.add_argument("-o", "--output", type=Path, help="output file (.yaml or .txt; default: YAML on standard output)")
+    add_out(s, "output file (.yaml or .txt; default: YAML on standard output)", metavar="FILE", aliases=("--output",))
+    add_overwrite(s)
     s.add_argument("--actions", type=int, dest="n_actions", help="number of terminal actions (symbols per level)")
     s.add_argument("--goals", type=int, dest="n_goals", help="number of goals")
     s.add_argument("--depth", type=int, help="levels counting root, goal, sub-goals and actions (4 = 9-action plans)")
@@ -117,9 +136,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     s.add_argument("--family", choices=("massardi", "alternating"), help="generator family (default massardi)")
     s.add_argument("--name", help="library name (default: the preset's name)")
+    add_json(s, "print the library as JSON (the YAML format's structure) instead of YAML")
     s.set_defaults(func=_generate)
 
     s = sub.add_parser("list", help="list the example libraries", description="List the example library names.")
+    add_json(s, "a JSON list of {name, description} on standard output")
     s.set_defaults(func=_list)
 
 
@@ -131,7 +152,13 @@ def _load(spec: str) -> PlanLibrary:
 
 def _show(args: argparse.Namespace) -> int:
     lib = _load(args.lib)
-    if args.yaml:
+    if args.json:
+        import yaml
+
+        from parc.plan.io import dump_library
+
+        print_json(yaml.safe_load(dump_library(lib)))
+    elif args.yaml:
         from parc.plan.io import dump_library
 
         sys.stdout.write(dump_library(lib))
@@ -153,16 +180,26 @@ def _validate(args: argparse.Namespace) -> int:
             except PlanLibraryError as err:
                 print(f"parc: error: {err}", file=sys.stderr)
                 bad += 1
+                if args.json:
+                    print_json({"file": f, "ok": False, "errors": [str(err)], "warnings": []})
                 continue
         for w in caught:
             print(f"parc: warning: {w.message}", file=sys.stderr)
-        if caught and args.strict:
-            bad += 1
-            continue
-        print(
-            f"{f}: ok ({len(lib.goals)} goals, {len(lib.nonterminals)} non-terminals, "
-            f"{len(lib.terminals)} actions, {len(lib.rules)} rules)"
-        )
+        ok = not (caught and args.strict)
+        bad += not ok
+        counts = {
+            "goals": len(lib.goals),
+            "nonterminals": len(lib.nonterminals),
+            "actions": len(lib.terminals),
+            "rules": len(lib.rules),
+        }
+        if args.json:
+            print_json({"file": f, "ok": ok, **counts, "errors": [], "warnings": [str(w.message) for w in caught]})
+        elif ok:
+            print(
+                f"{f}: ok ({counts['goals']} goals, {counts['nonterminals']} non-terminals, "
+                f"{counts['actions']} actions, {counts['rules']} rules)"
+            )
     return 2 if bad else 0
 
 
@@ -170,16 +207,27 @@ def _draw(args: argparse.Namespace) -> int:
     from parc.plan.draw import draw
 
     lib = _load(args.lib)
-    for p in draw(lib, args.output, layout=args.layout):
-        print(f"wrote {p}")
+    refuse_existing(args.out, args.overwrite)
+    for p in draw(lib, args.out, layout=args.layout):
+        message(f"wrote {p}")
     return 0
 
 
 def _convert(args: argparse.Namespace) -> int:
     from parc.plan.io import save_library
 
+    if args.output is not None and args.out is not None:
+        msg = f"convert: give the output once (-o {args.out}), not also as the positional OUT {args.output}"
+        raise ConfigError(msg)
+    if args.output is not None:
+        message("warning: the positional OUT of 'parc library convert' is deprecated; use -o OUT")
+    out = args.out if args.out is not None else args.output
+    if out is None:
+        msg = "convert: expected the output file (-o OUT, e.g. -o library.yaml)"
+        raise ConfigError(msg)
     lib = _load(args.input)
-    print(f"wrote {save_library(lib, args.output)}")
+    refuse_existing(out, args.overwrite)
+    message(f"wrote {save_library(lib, out)}")
     return 0
 
 
@@ -199,12 +247,13 @@ def _sample(args: argparse.Namespace) -> int:
         seed=args.seed,
         execution=ExecutionModel(lib, mode="uniform" if args.mode == "uniform" else "authors"),
     )
-    if args.output is None:
+    if args.out is None:
         for s in scen:
             sys.stdout.write(json.dumps(scenario_to_dict(s), ensure_ascii=False, separators=(", ", ": ")) + "\n")
     else:
-        save_scenarios(args.output, scen)
-        print(f"wrote {len(scen)} scenarios to {args.output}", file=sys.stderr)
+        refuse_existing(args.out, args.overwrite)
+        save_scenarios(args.out, scen)
+        message(f"wrote {len(scen)} scenarios to {args.out}")
     return 0
 
 
@@ -224,10 +273,15 @@ def _generate(args: argparse.Namespace) -> int:
             msg = f"generate: expected --preset or both --actions and --goals; missing {' and '.join(missing)}"
             raise ConfigError(msg)
         lib = generate_library(seed=args.seed, name=args.name or "", **given)
-    if args.output is None:
+    if args.out is None and args.json:
+        import yaml
+
+        print_json(yaml.safe_load(dump_library(lib)))
+    elif args.out is None:
         sys.stdout.write(dump_library(lib))
     else:
-        print(f"wrote {save_library(lib, args.output)}", file=sys.stderr)
+        refuse_existing(args.out, args.overwrite)
+        message(f"wrote {save_library(lib, args.out)}")
     return 0
 
 
@@ -235,6 +289,9 @@ def _list(args: argparse.Namespace) -> int:
     from parc.plan.io import example_description, list_examples
 
     names = list_examples()
+    if args.json:
+        print_json([{"name": n, "description": example_description(n)} for n in names])
+        return 0
     width = max(len(n) for n in names)
     for n in names:
         print(f"{n:<{width}}  {example_description(n)}")

@@ -15,6 +15,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any, TextIO
 
+from parc.cli._args import message, refuse_existing
 from parc.errors import ConfigError, ParcError
 
 __all__ = ["LiveView", "register"]
@@ -123,7 +124,10 @@ def register(subparsers: Any) -> None:
     p.add_argument("--particles", type=int, metavar="N", help="particles of the particle filter")
     p.add_argument("--seed", type=int, help="recognizer seed")
     p.add_argument(
+        "-o",
+        "--out",
         "--sink",
+        dest="sink",
         action="append",
         default=[],
         metavar="SPEC",
@@ -131,6 +135,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--max-frames", type=int, metavar="N", help="stop after N frames")
     p.add_argument("--save-config", type=Path, metavar="FILE", help="write the effective configuration and exit")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --save-config file")
     p.add_argument("--no-live", action="store_true", help="no live view even on a terminal")
     p.add_argument("--json", action="store_true", help="print one JSON line per observation on stdout")
     p.set_defaults(func=_run)
@@ -181,8 +186,9 @@ def _run(args: argparse.Namespace) -> int:
         raise ConfigError(msg)
     cfg = effective_config(args)
     if args.save_config:
+        refuse_existing(args.save_config, args.overwrite)
         save_config(cfg, args.save_config)
-        print(f"parc: wrote {args.save_config}")
+        message(f"wrote {args.save_config}")
         return 0
     if not cfg.source:
         msg = f"{args.config}: no source (add 'source: URI' to the file or pass --source)"
@@ -211,8 +217,11 @@ def _run(args: argparse.Namespace) -> int:
         cfg = replace(cfg, library=lib.name)
     use_lib = lib if lib is not None and lib.name == cfg.library else None
     pipe = Pipeline.from_config(cfg, source=source, sinks=extra_sinks, library=use_lib)
-    view = LiveView(
-        live=False if args.no_live or args.json else None, total=source.length, stream=sys.stderr if args.json else None
+    view = LiveView(  # for the person watching: on stderr, and only on a terminal (docs/cli.md)
+        live=False if args.no_live else None,
+        progress=sys.stderr.isatty(),
+        total=source.length,
+        stream=sys.stderr,
     )
     last = None
     t0 = time.perf_counter()

@@ -15,7 +15,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from parc.errors import ConfigError, SinkError
+from parc.cli._args import add_json, add_out, add_overwrite, message, print_json, refuse_existing, whole_number
+from parc.errors import SinkError
 from parc.sources.sim.folders import sequence_record, write_folders
 
 __all__ = ["register"]
@@ -30,8 +31,8 @@ def register(subparsers: Any) -> None:
         description="Simulate N executions of a plan library as RGB-D video with ground truth. See docs/simulator.md.",
     )
     p.add_argument("library", help="plan library (example name or file)")
-    p.add_argument("-n", type=int, default=1, metavar="N", help="executions (default 1)")
-    p.add_argument("--out", type=Path, required=True, help="output folder, or a .mcap/.db3/.bag file")
+    p.add_argument("-n", type=whole_number(1), default=1, metavar="N", help="executions (default 1)")
+    add_out(p, "output folder, or a .mcap/.db3/.bag file", required=True)
     p.add_argument("--format", choices=("folder", "bag"), help="force the output kind (default: from --out)")
     p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
     p.add_argument("--egomotion", type=float, default=0.0, metavar="SHARE", help="share of moving-camera executions")
@@ -47,16 +48,14 @@ def register(subparsers: Any) -> None:
     p.add_argument("--fps", type=float, default=30.0)
     p.add_argument("--distractors", type=int, default=2, help="unsaturated objects not in the library (default 2)")
     p.add_argument("--cycle-goals", action="store_true", help="execution i pursues goal i mod |goals|")
-    p.add_argument("--overwrite", action="store_true", help="replace an existing output")
+    add_overwrite(p)
+    add_json(p, "print what was written (frames, executions, files) as JSON on standard output")
     p.set_defaults(func=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
     from parc.sources.sim import SimSource
 
-    if args.n < 1:
-        msg = f"parc sim -n: expected at least 1 execution, found {args.n}"
-        raise ConfigError(msg)
     src = SimSource(
         args.library,
         args.n,
@@ -72,12 +71,12 @@ def _run(args: argparse.Namespace) -> int:
     )
     total = src.length or 0
     kind = args.format or ("bag" if args.out.suffix.lower() in BAG_SUFFIXES else "folder")
-    tty = sys.stderr.isatty()
-    step = max(1, total // (20 if tty else 4))
+    tty = sys.stderr.isatty()  # progress only for a person watching (docs/cli.md)
+    step = max(1, total // 20)
 
     def progress(i: int) -> None:
-        if i % step == 0 or i == total:
-            end = "\r" if tty and i < total else "\n"
+        if tty and (i % step == 0 or i == total):
+            end = "\r" if i < total else "\n"
             print(f"parc sim: {i}/{total} frames", end=end, file=sys.stderr, flush=True)
 
     if kind == "bag":
@@ -92,6 +91,7 @@ def _run(args: argparse.Namespace) -> int:
                 progress(i)
                 yield f
 
+        refuse_existing(args.out, args.overwrite, what="recording")
         n = write_bag(args.out, frames(), overwrite=args.overwrite)
         side = (
             args.out.with_name(args.out.name + ".sequences.jsonl") if args.out.suffix else args.out / "sequences.jsonl"
@@ -121,6 +121,16 @@ def _run(args: argparse.Namespace) -> int:
         cfg_path,
     )
     goals = ", ".join(s.goal for s in src.sequences)
-    print(f"parc sim: wrote {n} frames of {len(src.sequences)} execution(s) ({goals}) to {args.out}; plans in {side}")
-    print(f"parc sim: run PARC on it with: parc run --config {cfg_path}")
+    message(f"wrote {n} frames of {len(src.sequences)} execution(s) ({goals}) to {args.out}; plans in {side}")
+    message(f"run PARC on it with: parc run --config {cfg_path}")
+    if args.json:
+        print_json(
+            {
+                "frames": n,
+                "executions": [{"index": s.index, "goal": s.goal, "plan": list(s.plan)} for s in src.sequences],
+                "out": str(args.out),
+                "sequences": str(side),
+                "config": str(cfg_path),
+            }
+        )
     return 0

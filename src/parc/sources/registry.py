@@ -24,6 +24,7 @@ for bags and ``ros2://`` (``color``, ``depth``, ``info``, ``tolerance_ms``). Oth
 from __future__ import annotations
 
 import importlib
+import inspect
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -94,7 +95,28 @@ def _bag(path: str, opts: dict[str, Any]) -> Source:
         raise ConfigError(msg) from err
 
 
+def _check_numbers(factory: Callable[..., Any], what: str, kw: dict[str, Any]) -> None:
+    """A text value for a numeric parameter (``sim://lib?n=abc``) is bad input that names the option."""
+    try:
+        params = inspect.signature(factory).parameters
+    except (TypeError, ValueError):
+        return
+    for key, value in kw.items():
+        par = params.get(key)
+        if par is None or not isinstance(value, str):
+            continue
+        ann = par.annotation if isinstance(par.annotation, str) else getattr(par.annotation, "__name__", "")
+        default = par.default
+        numeric = (isinstance(default, int | float) and not isinstance(default, bool)) or (
+            "str" not in ann and ("int" in ann or "float" in ann)
+        )
+        if numeric:
+            msg = f"{what}: option {key}={value!r}: expected a number"
+            raise ConfigError(msg)
+
+
 def _call(factory: Callable[..., Any], what: str, *args: Any, **kw: Any) -> Source:
+    _check_numbers(factory, what, kw)
     try:
         src: Source = factory(*args, **kw)
     except TypeError as err:

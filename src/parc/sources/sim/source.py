@@ -95,6 +95,11 @@ class SimConfig:
             msg = f"{where}: unknown simulator setting(s) {unknown}; expected some of {sorted(names)}"
             raise ConfigError(msg)
         kw = dict(d)
+        for f in fields(cls):  # sim://lib?fps=abc: bad input that names the setting
+            v = kw.get(f.name)
+            if isinstance(v, str) and isinstance(f.default, int | float) and not isinstance(f.default, bool):
+                msg = f"{where}: {f.name}={v!r}: expected a number"
+                raise ConfigError(msg)
         if "subjects" in kw:
             subs = []
             for i, s in enumerate(kw["subjects"]):
