@@ -1,12 +1,21 @@
-"""Shared fixtures: the read-only shared data folder (never copied into the project)."""
+"""Shared fixtures and test libraries (import the plain ones with ``from conftest import …``).
+
+- ``shared_data``: the read-only shared data folder (never copied into the project);
+- ``two_goals``, ``kitchen``, ``NOISY``, ``tv``: small recognition libraries, a noise model and the
+  total-variation distance, shared by the exact and particle-filter tests;
+- ``TOY`` (also the ``toy_library`` fixture): the benchmark harness's toy library.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from parc.datasets import shared_data_or_none
+from parc.plan.library import PlanLibrary, Rule
+from parc.plan.noise import NoiseModel, NoiseSpec
 
 
 @pytest.fixture(scope="session")
@@ -15,3 +24,67 @@ def shared_data() -> Path:
     if root is None:
         pytest.fail("../shared/data not found (set PARC_SHARED_DATA)")
     return root
+
+
+# -- recognition test libraries -------------------------------------------------------------------
+def two_goals(noise: NoiseModel | None = None) -> PlanLibrary:
+    """X = a then b; Y = b then c."""
+    return PlanLibrary(
+        terminals=("a", "b", "c"),
+        nonterminals=("X", "Y"),
+        goals=("X", "Y"),
+        rules=(Rule("X", ("a", "b"), ((0, 1),)), Rule("Y", ("b", "c"), ((0, 1),))),
+        noise=noise or NoiseModel(),
+        name="two-goals",
+    )
+
+
+def kitchen(noise: NoiseModel | None = None) -> PlanLibrary:
+    """Three goals with OR choices, unordered and shared sub-plans (a small but not trivial state space)."""
+    return PlanLibrary(
+        terminals=("a", "b", "c", "d", "e"),
+        nonterminals=("Tea", "Coffee", "Choc", "Boil", "Cup"),
+        goals=("Tea", "Coffee", "Choc"),
+        rules=(
+            Rule("Tea", ("Boil", "Cup", "a"), ((0, 2), (1, 2))),
+            Rule("Coffee", ("Boil", "b", "Cup"), ((1, 2),), probability=0.5),
+            Rule("Coffee", ("d", "b", "e"), ((0, 1),), probability=0.5),
+            Rule("Choc", ("Cup", "e", "a")),
+            Rule("Boil", ("c", "d"), ((0, 1),), probability=0.7),
+            Rule("Boil", ("d",), probability=0.3),
+            Rule("Cup", ("e",)),
+        ),
+        goal_priors=(0.5, 0.3, 0.2),
+        noise=noise or NoiseModel(),
+        name="kitchen",
+    )
+
+
+NOISY = NoiseModel(mislabeled=0.2, missing=0.1, extraneous=0.1, overrides={"e": NoiseSpec(mislabeled=0.05)})
+
+
+def tv(p: tuple[float, ...], q: tuple[float, ...]) -> float:
+    """Total-variation distance between two goal posteriors (shared by the particle-filter tests)."""
+    return 0.5 * float(np.abs(np.subtract(p, q)).sum())
+
+
+# -- the benchmark harness's toy library ----------------------------------------------------------
+TOY = PlanLibrary(
+    terminals=("a", "b", "c", "d"),
+    nonterminals=("G1", "G2", "G3", "S"),
+    goals=("G1", "G2", "G3"),
+    rules=(
+        Rule("G1", ("a", "S"), ((0, 1),)),
+        Rule("G1", ("a", "c")),
+        Rule("S", ("b", "c")),
+        Rule("G2", ("b", "c", "d")),
+        Rule("G3", ("d", "a"), ((0, 1),)),
+    ),
+    name="toy",
+)
+
+
+@pytest.fixture
+def toy_library() -> PlanLibrary:
+    """The benchmark harness's toy library (3 goals, 4 actions)."""
+    return TOY

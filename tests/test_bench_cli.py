@@ -67,8 +67,8 @@ def test_bad_option_value_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_library_file_and_two_libraries(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from conftest import TOY
     from parc.plan.io import save_library
-    from test_bench_support import TOY
 
     lib_file = save_library(TOY, tmp_path / "toy-lib.yaml")
     out = tmp_path / "acc"

@@ -6,11 +6,11 @@ from pathlib import Path
 
 import pytest
 
+from conftest import TOY
 from parc.bench import BenchConfig, run_fig7
 from parc.bench.aggregate import without_timings
 from parc.bench.executor import SerialExecutor, open_executor, run_tasks
 from parc.errors import ConfigError
-from test_bench_support import TOY
 
 
 def _double(xs: list[int]) -> list[int]:
@@ -39,6 +39,7 @@ def test_bad_workers() -> None:
         pass
 
 
+@pytest.mark.dask
 def test_serial_processes_and_dask_agree(tmp_path: Path) -> None:
     distributed = pytest.importorskip("distributed")
     pytest.importorskip("parc.recognition.particle")
@@ -55,6 +56,7 @@ def test_serial_processes_and_dask_agree(tmp_path: Path) -> None:
     assert without_timings(dask.tables) == ref
 
 
+@pytest.mark.dask
 def test_unreachable_scheduler() -> None:
     pytest.importorskip("distributed")
     with (
@@ -64,6 +66,7 @@ def test_unreachable_scheduler() -> None:
         pass
 
 
+@pytest.mark.dask
 def test_dask_cluster_on_loopback_with_a_worker_process(tmp_path: Path) -> None:
     distributed = pytest.importorskip("distributed")
     pytest.importorskip("parc.recognition.particle")

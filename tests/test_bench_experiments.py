@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 
+from conftest import TOY
 from parc.bench import BenchConfig, run_accuracy, run_ceiling, run_cost, run_fig7
 from parc.bench.aggregate import without_timings
 from parc.errors import ConfigError
-from test_bench_support import TOY
 
 TOY_REC = "test_bench_support:toy"
 
@@ -41,6 +41,7 @@ def in_unit(v: float) -> bool:
     return -1e-9 <= v <= 1 + 1e-9
 
 
+@pytest.mark.slow
 def test_fig7(tmp_path: Path) -> None:
     res = run_fig7(cfg(tmp_path, recognizers=[f"{TOY_REC},{TOY_REC}:jitter=0.5"]))
     names = {f.name for f in res.files}
@@ -134,6 +135,7 @@ def test_ceiling(tmp_path: Path) -> None:
     assert "ceiling.png" in {f.name for f in res.files}
 
 
+@pytest.mark.slow
 def test_same_seed_same_numbers_and_seed_matters(tmp_path: Path) -> None:
     a = run_fig7(cfg(tmp_path / "a", noise=["paper"]))
     b = run_fig7(cfg(tmp_path / "b", noise=["paper"]))

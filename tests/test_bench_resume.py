@@ -9,12 +9,12 @@ from pathlib import Path
 import pytest
 
 import test_bench_support
+from conftest import TOY
 from parc.bench import BenchConfig, run_cost, run_fig7
 from parc.bench.aggregate import without_timings
 from parc.bench.report import machine_info
 from parc.bench.runner import machine_line
 from parc.errors import ConfigError
-from test_bench_support import TOY
 
 REC = "test_bench_support:interrupting"
 

@@ -8,23 +8,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from parc.plan.library import PlanLibrary, Rule
+from conftest import TOY
+from parc.plan.library import PlanLibrary
 from parc.recognition.base import GoalRecognizer
 from parc.recognition.belief import GoalBelief
 
-TOY = PlanLibrary(
-    terminals=("a", "b", "c", "d"),
-    nonterminals=("G1", "G2", "G3", "S"),
-    goals=("G1", "G2", "G3"),
-    rules=(
-        Rule("G1", ("a", "S"), ((0, 1),)),
-        Rule("G1", ("a", "c")),
-        Rule("S", ("b", "c")),
-        Rule("G2", ("b", "c", "d")),
-        Rule("G3", ("d", "a"), ((0, 1),)),
-    ),
-    name="toy",
-)
+__all__ = ["TOY", "InterruptingRecognizer", "ToyRecognizer", "interrupting", "toy"]
 
 
 def _reachable(lib: PlanLibrary, symbol: str) -> set[str]:

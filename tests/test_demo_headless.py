@@ -10,6 +10,7 @@ import pytest
 pytest.importorskip("cv2")
 
 
+@pytest.mark.slow
 def test_demo_headless_writes_video_log_and_recognises_the_goal(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -26,6 +26,7 @@ def test_match_episodes_pairs_grasps_with_observations() -> None:
     assert pairs == [("Hold(a)", "Hold(a)"), ("Hold(d)", "missed"), ("(none)", "Hold(x)")]
 
 
+@pytest.mark.slow
 def test_exp1_small_run(tmp_path: Path) -> None:
     from parc.bench.video import run_exp1
 
@@ -43,6 +44,7 @@ def test_exp1_small_run(tmp_path: Path) -> None:
     assert "usable of" in fig["summary"] and "CPUs" in fig["summary"]  # the machine line keeps the CPU counts
 
 
+@pytest.mark.slow
 def test_exp2_small_run(tmp_path: Path) -> None:
     from parc.bench.video import run_exp2
 

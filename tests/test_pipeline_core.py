@@ -81,6 +81,7 @@ def test_config_errors_name_file_line_and_field(tmp_path: Path) -> None:
         loads_config("recognizer: {type: magic}")
 
 
+@pytest.mark.slow
 def test_push_and_pull_agree_and_time_every_stage() -> None:
     from parc.pipeline import Pipeline
 

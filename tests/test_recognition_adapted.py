@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import NOISY, kitchen, tv, two_goals
 from parc.cli import main
 from parc.plan.library import PlanLibrary, Rule
 from parc.plan.noise import NoiseModel
@@ -24,7 +25,6 @@ from parc.recognition import (
     recognize,
 )
 from parc.synth.scenarios import sample_scenarios
-from test_recognition_exact import NOISY, kitchen, tv, two_goals
 
 
 @pytest.mark.parametrize(("stratified", "bound"), [(True, 1.0), (False, 7.0)])
@@ -173,6 +173,7 @@ def test_adapted_sequential_goals_keep_the_filter_alive() -> None:
     assert max(tv(p.probabilities, q.probabilities) for p, q in zip(beliefs, ex, strict=True)) < 0.05
 
 
+@pytest.mark.slow
 def test_adapted_memory_stays_bounded_on_an_endless_stream() -> None:
     """A recursive library in sequential mode: the tables (and the folded-law memo) are rebuilt."""
     lib = PlanLibrary(

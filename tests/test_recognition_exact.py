@@ -7,10 +7,11 @@ import warnings
 import numpy as np
 import pytest
 
+from conftest import NOISY, kitchen, two_goals
 from parc.errors import StateSpaceTooLarge
 from parc.plan.execution import ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary, Rule
-from parc.plan.noise import NoiseModel, NoiseSpec
+from parc.plan.noise import NoiseModel
 from parc.recognition import (
     FLAG_UNEXPLAINED,
     FLAG_UNKNOWN_SYMBOL,
@@ -20,42 +21,6 @@ from parc.recognition import (
     recognize,
 )
 from parc.recognition.compiled import SILENT, CompiledModel
-
-
-def two_goals(noise: NoiseModel | None = None) -> PlanLibrary:
-    """X = a then b; Y = b then c."""
-    return PlanLibrary(
-        terminals=("a", "b", "c"),
-        nonterminals=("X", "Y"),
-        goals=("X", "Y"),
-        rules=(Rule("X", ("a", "b"), ((0, 1),)), Rule("Y", ("b", "c"), ((0, 1),))),
-        noise=noise or NoiseModel(),
-        name="two-goals",
-    )
-
-
-def kitchen(noise: NoiseModel | None = None) -> PlanLibrary:
-    """Three goals with OR choices, unordered and shared sub-plans (a small but not trivial state space)."""
-    return PlanLibrary(
-        terminals=("a", "b", "c", "d", "e"),
-        nonterminals=("Tea", "Coffee", "Choc", "Boil", "Cup"),
-        goals=("Tea", "Coffee", "Choc"),
-        rules=(
-            Rule("Tea", ("Boil", "Cup", "a"), ((0, 2), (1, 2))),
-            Rule("Coffee", ("Boil", "b", "Cup"), ((1, 2),), probability=0.5),
-            Rule("Coffee", ("d", "b", "e"), ((0, 1),), probability=0.5),
-            Rule("Choc", ("Cup", "e", "a")),
-            Rule("Boil", ("c", "d"), ((0, 1),), probability=0.7),
-            Rule("Boil", ("d",), probability=0.3),
-            Rule("Cup", ("e",)),
-        ),
-        goal_priors=(0.5, 0.3, 0.2),
-        noise=noise or NoiseModel(),
-        name="kitchen",
-    )
-
-
-NOISY = NoiseModel(mislabeled=0.2, missing=0.1, extraneous=0.1, overrides={"e": NoiseSpec(mislabeled=0.05)})
 
 
 def test_hand_computed_posterior_with_mislabel_and_missing() -> None:
@@ -223,8 +188,3 @@ def test_sampler_follows_the_law_the_recognizers_invert() -> None:
     emp_a = {t: behind.count(t) / len(behind) for t in lib.terminals}
     pred_a = dict(rec.belief.next_actions)
     assert 0.5 * sum(abs(emp_a[t] - pred_a.get(t, 0.0)) for t in lib.terminals) < 0.04
-
-
-def tv(p: tuple[float, ...], q: tuple[float, ...]) -> float:
-    """Total-variation distance between two goal posteriors (shared by the particle-filter tests)."""
-    return 0.5 * float(np.abs(np.subtract(p, q)).sum())

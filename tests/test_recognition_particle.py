@@ -7,6 +7,7 @@ import warnings
 import numpy as np
 import pytest
 
+from conftest import NOISY, kitchen, tv, two_goals
 from parc.plan.execution import ExecutionModel
 from parc.plan.library import PlanLibrary, PlanLibraryWarning, Rule
 from parc.plan.noise import NoiseModel
@@ -21,7 +22,6 @@ from parc.recognition import (
     recognize,
 )
 from parc.synth.scenarios import sample_scenarios
-from test_recognition_exact import NOISY, kitchen, tv, two_goals
 
 
 @pytest.mark.parametrize(("stratified", "bound"), [(True, 4.0), (False, 11.0)])
@@ -158,6 +158,7 @@ def test_sequential_goals_keep_the_filter_alive() -> None:
     assert not any(FLAG_REBUILT in b.flags for b in beliefs)
 
 
+@pytest.mark.slow
 def test_memory_stays_bounded_on_an_endless_stream() -> None:
     """A recursive library in sequential mode has unboundedly many states: the tables are rebuilt."""
     lib = PlanLibrary(
@@ -182,6 +183,7 @@ def test_memory_stays_bounded_on_an_endless_stream() -> None:
     assert b.top_goal == "Tea" and sum(b.probabilities) == pytest.approx(1.0)
 
 
+@pytest.mark.slow
 def test_tables_saturate_on_a_finite_library() -> None:
     lib = kitchen(NOISY)
     pf = ParticleFilterRecognizer(lib, n_particles=300, seed=1, sequential_goals=True)

@@ -11,6 +11,7 @@ import pytest
 pytest.importorskip("cv2")
 
 
+@pytest.mark.slow
 def test_parc_sim_folder_round_trip(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from parc.cli import main
     from parc.config import load_config
@@ -40,6 +41,7 @@ def test_parc_sim_folder_round_trip(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert "already exists" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_parc_sim_bag_keeps_ground_truth(tmp_path: Path) -> None:
     pytest.importorskip("rosbags")
     from parc.cli import main

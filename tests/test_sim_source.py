@@ -123,6 +123,7 @@ def test_seeded_and_reproducible() -> None:
     assert np.array_equal(fa.color, again.color)
 
 
+@pytest.mark.slow
 def test_egomotion_moves_the_boxes_and_blurs() -> None:
     src = SimSource(plans=[["Hold(mug)", "Hold(kettle)"]], seed=1, egomotion=1.0, depth_noise=False)
     assert src.sequences[0].egomotion

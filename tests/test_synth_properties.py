@@ -9,6 +9,7 @@ from collections import Counter
 from collections.abc import Sequence
 from functools import cache
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -88,6 +89,7 @@ generated = st.builds(
 )
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(generated)
 def test_generated_libraries_validate_round_trip_and_respect_orders(params: dict[str, object]) -> None:
@@ -154,6 +156,7 @@ def libraries(draw: st.DrawFn) -> PlanLibrary:
         )
 
 
+@pytest.mark.slow
 @settings(max_examples=80, deadline=None)
 @given(libraries())
 def test_yaml_round_trip_is_exact(lib: PlanLibrary) -> None:
