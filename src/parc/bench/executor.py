@@ -73,8 +73,13 @@ def open_executor(
     if n == 1:
         yield SerialExecutor()
         return
-    with cf.ProcessPoolExecutor(max_workers=n) as pool:
+    pool = cf.ProcessPoolExecutor(max_workers=n)
+    try:
         yield pool
+    except BaseException:  # interrupted or failed: do not wait for the batches still running
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
 
 
 def run_tasks(

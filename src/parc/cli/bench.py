@@ -6,8 +6,10 @@ Argument parsing and printing only; the experiments are :mod:`parc.bench` and :m
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -173,6 +175,24 @@ def _no_experiment(p: argparse.ArgumentParser) -> Callable[[argparse.Namespace],
     return run
 
 
+@contextmanager
+def _stop_on_sigterm() -> Iterator[None]:
+    """``kill`` (SIGTERM) stops a run like Ctrl-C: the finished batches are kept, the workers let go."""
+
+    def stop(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    try:
+        old = signal.signal(signal.SIGTERM, stop)
+    except ValueError:  # not the main thread (an embedding application): leave signals alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
 _RUNNERS: dict[str, Callable[[BenchConfig], ExperimentResult]] = {
     "fig7": run_fig7,
     "accuracy": run_accuracy,
@@ -216,7 +236,8 @@ def _run(args: argparse.Namespace) -> int:
         cfg.sweep_trials = args.sweep_trials
     if name == "cost":
         cfg.repeats = args.repeats
-    res = _RUNNERS[name](cfg)
+    with _stop_on_sigterm():
+        res = _RUNNERS[name](cfg)
     if args.json:
         print_json(
             {
@@ -324,34 +345,36 @@ def _cmd_exp1(args: argparse.Namespace) -> int:
         msg = f"--conditions: expected a comma list of static, egomotion; found {args.conditions!r}"
         raise ConfigError(msg)
     out = _video_out(args)
-    fig = run_exp1(
-        out=out,
-        n=args.trials,
-        seed=args.seed,
-        workers=args.workers,
-        particles=args.particles,
-        speed=args.speed,
-        plan_noise=args.plan_noise,
-        conditions=conds,
-        progress=not args.no_progress,
-        command=_video_command(),
-    )
+    with _stop_on_sigterm():
+        fig = run_exp1(
+            out=out,
+            n=args.trials,
+            seed=args.seed,
+            workers=args.workers,
+            particles=args.particles,
+            speed=args.speed,
+            plan_noise=args.plan_noise,
+            conditions=conds,
+            progress=not args.no_progress,
+            command=_video_command(),
+        )
     return _print_video(args, out, fig)
 
 
 def _cmd_exp2(args: argparse.Namespace) -> int:
     out = _video_out(args)
-    fig = run_exp2(
-        out=out,
-        n=args.trials,
-        seed=args.seed,
-        workers=args.workers,
-        particles=args.particles,
-        speed=args.speed,
-        library=args.library,
-        egomotion=args.egomotion,
-        plan_noise=args.plan_noise,
-        progress=not args.no_progress,
-        command=_video_command(),
-    )
+    with _stop_on_sigterm():
+        fig = run_exp2(
+            out=out,
+            n=args.trials,
+            seed=args.seed,
+            workers=args.workers,
+            particles=args.particles,
+            speed=args.speed,
+            library=args.library,
+            egomotion=args.egomotion,
+            plan_noise=args.plan_noise,
+            progress=not args.no_progress,
+            command=_video_command(),
+        )
     return _print_video(args, out, fig)
