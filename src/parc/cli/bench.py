@@ -338,6 +338,20 @@ def _print_video(args: argparse.Namespace, out: Path, figures: dict[str, Any]) -
     return 0
 
 
+def _video_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The options both video experiments take."""
+    return {
+        "n": args.trials,
+        "seed": args.seed,
+        "workers": args.workers,
+        "particles": args.particles,
+        "speed": args.speed,
+        "plan_noise": args.plan_noise,
+        "progress": not args.no_progress,
+        "command": _video_command(),
+    }
+
+
 def _cmd_exp1(args: argparse.Namespace) -> int:
     conds = [c.strip() for c in args.conditions.split(",") if c.strip()]
     bad = [c for c in conds if c not in ("static", "egomotion")]
@@ -346,35 +360,12 @@ def _cmd_exp1(args: argparse.Namespace) -> int:
         raise ConfigError(msg)
     out = _video_out(args)
     with _stop_on_sigterm():
-        fig = run_exp1(
-            out=out,
-            n=args.trials,
-            seed=args.seed,
-            workers=args.workers,
-            particles=args.particles,
-            speed=args.speed,
-            plan_noise=args.plan_noise,
-            conditions=conds,
-            progress=not args.no_progress,
-            command=_video_command(),
-        )
+        fig = run_exp1(out=out, conditions=conds, **_video_options(args))
     return _print_video(args, out, fig)
 
 
 def _cmd_exp2(args: argparse.Namespace) -> int:
     out = _video_out(args)
     with _stop_on_sigterm():
-        fig = run_exp2(
-            out=out,
-            n=args.trials,
-            seed=args.seed,
-            workers=args.workers,
-            particles=args.particles,
-            speed=args.speed,
-            library=args.library,
-            egomotion=args.egomotion,
-            plan_noise=args.plan_noise,
-            progress=not args.no_progress,
-            command=_video_command(),
-        )
+        fig = run_exp2(out=out, library=args.library, egomotion=args.egomotion, **_video_options(args))
     return _print_video(args, out, fig)
