@@ -8,23 +8,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from parc.plan.library import PlanLibrary, Rule
+from conftest import TOY
+from parc.plan.library import PlanLibrary
 from parc.recognition.base import GoalRecognizer
 from parc.recognition.belief import GoalBelief
 
-TOY = PlanLibrary(
-    terminals=("a", "b", "c", "d"),
-    nonterminals=("G1", "G2", "G3", "S"),
-    goals=("G1", "G2", "G3"),
-    rules=(
-        Rule("G1", ("a", "S"), ((0, 1),)),
-        Rule("G1", ("a", "c")),
-        Rule("S", ("b", "c")),
-        Rule("G2", ("b", "c", "d")),
-        Rule("G3", ("d", "a"), ((0, 1),)),
-    ),
-    name="toy",
-)
+__all__ = ["TOY", "InterruptingRecognizer", "ToyRecognizer", "interrupting", "toy"]
 
 
 def _reachable(lib: PlanLibrary, symbol: str) -> set[str]:
@@ -87,3 +76,22 @@ def test_toy_recognizer_is_a_goal_recognizer() -> None:
     b = rec.observe("d")
     assert abs(sum(b.probabilities) - 1) < 1e-9
     assert b.top_goal in ("G2", "G3")
+
+
+INTERRUPT_AFTER = {"trials": -1}  # trials (resets with a seed) before the interrupting recognizer raises
+
+
+class InterruptingRecognizer(ToyRecognizer):
+    """The toy recognizer, but it raises KeyboardInterrupt (as Ctrl-C would) after ``INTERRUPT_AFTER`` trials."""
+
+    def reset(self, seed: int | None = None) -> None:
+        if seed is not None:
+            INTERRUPT_AFTER["trials"] -= 1
+            if INTERRUPT_AFTER["trials"] < 0:
+                raise KeyboardInterrupt
+        super().reset(seed)
+
+
+def interrupting(library: PlanLibrary, *, seed: int | None = None) -> ToyRecognizer:
+    """``test_bench_support:interrupting``: a toy recognizer interrupted part-way through a run."""
+    return InterruptingRecognizer(library, seed=seed)

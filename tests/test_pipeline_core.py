@@ -81,6 +81,7 @@ def test_config_errors_name_file_line_and_field(tmp_path: Path) -> None:
         loads_config("recognizer: {type: magic}")
 
 
+@pytest.mark.slow
 def test_push_and_pull_agree_and_time_every_stage() -> None:
     from parc.pipeline import Pipeline
 
@@ -204,8 +205,8 @@ def _coco_lib():  # type: ignore[no-untyped-def]
 def test_real_camera_defaults_are_chosen_by_library_and_source() -> None:
     import warnings
 
-    from parc.pipeline import COCO_DETECTOR, resolve_defaults
     from parc.corpus import load_library
+    from parc.pipeline import COCO_DETECTOR, resolve_defaults
 
     lib = _coco_lib()
     auto = resolve_defaults(PipelineConfig(source="realsense://"), lib)

@@ -31,6 +31,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from parc.corpus import load_library
 from parc.errors import ConfigError, ParcError
 from parc.plan.library import PlanLibrary
 from parc.plan.noise import NoiseModel
@@ -138,8 +141,11 @@ class RecognizerSpec:
             raise ConfigError(msg)
         return fn  # type: ignore[no-any-return]
 
-    def build(self, library: PlanLibrary, seed: int | None) -> GoalRecognizer:
-        """A new recognizer for ``library`` seeded with ``seed`` (ignored by the exact recognizer)."""
+    def build(self, library: PlanLibrary, seed: int | np.random.Generator | None) -> GoalRecognizer:
+        """A new recognizer for ``library`` seeded with ``seed`` (ignored by the exact recognizer).
+
+        A :class:`numpy.random.Generator` is passed as is (the particle filter then draws from it).
+        """
         fn = self._factory()
         kwargs: dict[str, Any] = dict(self.options)
         if self.kind == "pf":
@@ -246,13 +252,4 @@ def resolve_library(spec: str | Path | PlanLibrary) -> PlanLibrary:
     """A library object from a name (``exp2``, ``paper-exp2``, any name ``parc.corpus`` knows) or a path."""
     if isinstance(spec, PlanLibrary):
         return spec
-    try:
-        io = importlib.import_module("parc.corpus")
-    except ImportError as err:
-        msg = f"library {spec!s}: parc.corpus (the plan library reader) is not available in this installation"
-        raise ConfigError(msg) from err
-    lib = io.load_library(str(spec))
-    if not isinstance(lib, PlanLibrary):
-        msg = f"library {spec!s}: the reader returned {type(lib).__name__}, expected a PlanLibrary"
-        raise ConfigError(msg)
-    return lib
+    return load_library(str(spec))

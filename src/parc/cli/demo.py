@@ -12,14 +12,16 @@ timings, frames per second.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-import time
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from parc.cli._args import add_json, add_out, add_overwrite, print_json, refuse_existing, whole_number
+from parc.demo import DemoRun
+
 __all__ = ["print_summary", "register", "run_demo"]
+
+DEFAULT_OUT = Path("parc-out/demo")
 
 
 def register(subparsers: Any) -> None:
@@ -30,13 +32,17 @@ def register(subparsers: Any) -> None:
         "whole pipeline with the marker detector; writes an annotated video, a JSON-lines event log and a summary.",
     )
     p.add_argument("--headless", action="store_true", help="no live terminal view")
-    p.add_argument("--out", type=Path, default=Path("parc-out/demo"), help="output folder (default parc-out/demo)")
+    add_out(p, f"output folder (default {DEFAULT_OUT}, replaced on each run)", metavar="DIR")
+    add_overwrite(p)
+    add_json(p, "print the summary as JSON on standard output")
     p.add_argument("--seed", type=int, default=0, help="seed of the simulation and the recognizer (default 0)")
     p.add_argument("--library", default="teadomain", help="plan library (default teadomain)")
-    p.add_argument("-n", "--executions", type=int, default=3, metavar="N", help="executions to simulate (default 3)")
+    p.add_argument(
+        "-n", "--executions", type=whole_number(1), default=3, metavar="N", help="executions to simulate (default 3)"
+    )
     p.add_argument("--egomotion", type=float, default=0.0, metavar="SHARE", help="share filmed by a moving camera")
     p.add_argument("--no-video", action="store_true", help="do not write the annotated video (faster)")
-    p.add_argument("--particles", type=int, default=1000, metavar="N", help="particles (default 1000)")
+    p.add_argument("--particles", type=whole_number(1), default=1000, metavar="N", help="particles (default 1000)")
     p.set_defaults(func=_cmd)
 
 
@@ -52,96 +58,35 @@ def run_demo(
     particles: int = 1000,
     stream: Any = None,
 ) -> dict[str, Any]:
-    """Run the demo; returns the summary (also written to ``out/summary.json``)."""
-    import warnings
+    """Run the demo (:class:`parc.demo.DemoRun`) with the live view; returns the summary (``out/summary.json``).
 
+    The live view and the messages go to ``stream`` (default stderr: they are for the person watching).
+    """
     from parc.cli.run import LiveView
-    from parc.config import PipelineConfig, RecognizerConfig, SinkConfig, save_config
-    from parc.corpus import load_library
-    from parc.errors import ConfigError
-    from parc.pipeline import Pipeline
-    from parc.sources.sim import SimSource
 
-    if n < 1:
-        msg = f"parc demo -n: expected at least 1 execution, found {n}"
-        raise ConfigError(msg)
-    stream = stream or sys.stdout
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # e.g. distractor terminals reported as unreachable
-        lib = load_library(library)
-    src = SimSource(lib, n, seed=seed, egomotion=egomotion, cycle_goals=True)
-    out.mkdir(parents=True, exist_ok=True)
-    sinks = [SinkConfig("jsonl", str(out / "events.jsonl"), {"truncate": True})]
-    if video:
-        sinks.append(SinkConfig("video", str(out / "annotated.mp4"), {}))
-    cfg = PipelineConfig(
-        library=library,
-        source=f"sim://{library}?n={n}&seed={seed}&cycle_goals=true" + (f"&egomotion={egomotion}" if egomotion else ""),
-        recognizer=RecognizerConfig("particle", seed, {"n_particles": particles}),
-        sinks=tuple(sinks),
-    )
-    pipe = Pipeline.from_config(cfg, library=lib, source=src)
-    # the configuration as a user would rerun it (marker colours of the simulator made explicit)
-    save_config(replace(cfg, detector=replace(cfg.detector, settings=src.detector_settings())), out / "pipeline.yaml")
-    view = LiveView(live=not headless and stream.isatty(), progress=False, total=src.length, stream=stream)
+    demo = DemoRun(out=out, library=library, n=n, seed=seed, video=video, egomotion=egomotion, particles=particles)
+    stream = stream or sys.stderr
+    view = LiveView(live=not headless and stream.isatty(), progress=False, total=demo.length, stream=stream)
     if not view.live:
-        goals = ", ".join(s.goal for s in src.sequences)
-        print(f"parc demo: {n} simulated execution(s) of {library!r} ({goals}), {src.length} frames …", file=stream)
-    t0 = time.perf_counter()
+        goals = ", ".join(s.goal for s in demo.source.sequences)
+        print(f"parc demo: {n} simulated execution(s) of {library!r} ({goals}), {demo.length} frames …", file=stream)
     last = None
-    seq_label = ""
+    results = demo.results()
     try:
-        for r in pipe.run(src):
-            if r.frame.meta.get("sequence_start"):
-                k = int(r.frame.meta["sequence"])
-                seq_label = f"execution {k + 1}/{n} ({src.sequences[k].goal}, {src.sequences[k].subject.name})"
-                view.sequence_label = seq_label
+        for r in results:
+            label = demo.sequence_label(r)
+            if label is not None:
+                view.sequence_label = label
             view.update(r)
             last = r
     finally:
+        results.close()
         view.finish(last)
-        pipe.close()
-    wall = time.perf_counter() - t0
-    st = pipe.stats
-    rows: list[dict[str, Any]] = []
-    for seq, summ in zip(src.sequences, pipe.sequences, strict=False):
-        b = summ.belief
-        rows.append(
-            {
-                "execution": seq.index + 1,
-                "subject": seq.subject.name,
-                "true_goal": seq.goal,
-                "recognised_goal": summ.recognized_goal,
-                "probability": round(b.probability(summ.recognized_goal), 3)
-                if b is not None and summ.recognized_goal
-                else None,
-                "correct": bool(summ.correct),
-                "true_actions": list(seq.plan),
-                "observed_actions": [o.symbol for o in summ.observations],
-                "frames": seq.n_frames,
-            }
-        )
-    summary: dict[str, Any] = {
-        "library": library,
-        "seed": seed,
-        "executions": rows,
-        "accuracy": sum(r["correct"] for r in rows) / max(len(rows), 1),
-        "frames": st.frames,
-        "wall_s": round(wall, 2),
-        "wall_fps": round(st.frames / max(wall, 1e-9), 1),
-        "pipeline_fps": round(st.fps, 1),
-        "mean_ms": {k: round(v, 3) for k, v in st.mean_ms().items()},
-        "files": {
-            "video": str(out / "annotated.mp4") if video else None,
-            "events": str(out / "events.jsonl"),
-            "config": str(out / "pipeline.yaml"),
-        },
-    }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-    return summary
+    return demo.summary()
 
 
 def print_summary(summary: dict[str, Any], stream: Any = None) -> None:
+    """The demo's results, for people (stdout by default; ``--json`` prints the summary itself)."""
     stream = stream or sys.stdout
 
     def p(text: str = "") -> None:
@@ -176,8 +121,10 @@ def print_summary(summary: dict[str, Any], stream: Any = None) -> None:
 
 
 def _cmd(args: argparse.Namespace) -> int:
+    if args.out is not None:  # a folder the user named is not replaced without --overwrite
+        refuse_existing(args.out, args.overwrite)
     summary = run_demo(
-        out=args.out,
+        out=args.out if args.out is not None else DEFAULT_OUT,
         library=args.library,
         n=args.executions,
         seed=args.seed,
@@ -186,5 +133,8 @@ def _cmd(args: argparse.Namespace) -> int:
         egomotion=args.egomotion,
         particles=args.particles,
     )
-    print_summary(summary)
+    if args.json:
+        print_json(summary)
+    else:
+        print_summary(summary)
     return 0

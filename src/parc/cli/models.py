@@ -9,8 +9,10 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 from parc import assets
+from parc.errors import AssetError
 
 __all__ = ["register"]
 
@@ -36,12 +38,14 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
     s = sub.add_parser("fetch", help="download assets into the cache (or check the mirror's copies)")
     s.add_argument("names", metavar="NAME", nargs="+", help="asset names (see 'parc models list'), or 'all'")
+    s.add_argument("--json", action="store_true", help="print {asset: {file: path}} as JSON on stdout")
     s.set_defaults(func=_fetch)
 
     s = sub.add_parser("path", help="print the local path of an asset's files (fetching them when needed)")
     s.add_argument("name", metavar="NAME", help="asset name")
     s.add_argument("file", metavar="FILE", nargs="?", help="one file of the asset (default: every file)")
     s.add_argument("--no-fetch", action="store_true", help="fail instead of downloading a missing file")
+    s.add_argument("--json", action="store_true", help="print {file: path} as JSON on stdout")
     s.set_defaults(func=_path)
 
 
@@ -74,10 +78,14 @@ def _list(args: argparse.Namespace) -> int:
 
 def _fetch(args: argparse.Namespace) -> int:
     names = sorted(assets.ASSETS) if "all" in args.names else list(args.names)
+    got: dict[str, dict[str, str]] = {}
     for name in names:
         files = assets.fetch(name)
+        got[name] = {fname: str(path) for fname, path in files.items()}
         for fname, path in files.items():
             print(f"{name}: {fname} -> {path}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(got))
     return 0
 
 
@@ -85,19 +93,22 @@ def _path(args: argparse.Namespace) -> int:
     if args.no_fetch:
         st = assets.status(args.name)
         wanted = [args.file] if args.file else list(st)
+        found: dict[str, Path] = {}
         for fname in wanted:
             if fname not in st:
                 assets.ASSETS[args.name].file(fname)  # raises the "no such file" error
-            if st[fname] is None:
-                from parc.errors import AssetError
-
+            path = st[fname]
+            if path is None:
                 msg = f"asset {args.name!r} file {fname!r} is not present here (run `parc models fetch {args.name}`)"
                 raise AssetError(msg)
-            print(st[fname])
-        return 0
-    if args.file:
-        print(assets.fetch_file(args.name, args.file))
+            found[fname] = path
+    elif args.file:
+        found = {args.file: assets.fetch_file(args.name, args.file)}
     else:
-        for path in assets.fetch(args.name).values():
-            print(path)
+        found = assets.fetch(args.name)
+    if args.json:
+        print(json.dumps({f: str(p) for f, p in found.items()}))
+    else:
+        for p in found.values():
+            print(p)
     return 0
