@@ -30,7 +30,8 @@ def frames(n: int) -> list[Frame]:
 
 
 def bench_bags(fs: list[Frame], root: Path) -> None:
-    from parc.sources.bag import BagSource, write_bag
+    from parc.sinks.bag import write_bag
+    from parc.sources.bag import BagSource
 
     for name in ("run.mcap", "run.db3", "run.bag"):
         path = root / name
@@ -66,7 +67,8 @@ def bench_jsonl(root: Path, n: int = 5000) -> None:
 def bench_dds(fs: list[Frame]) -> None:
     import threading
 
-    from parc.sinks.ros2 import Ros2ImagePublisher, Ros2ImageSource
+    from parc.ros.camera import Ros2ImagePublisher
+    from parc.sources.ros2 import Ros2ImageSource
 
     domain = 150 + os.getpid() % 80
     n = len(fs)

@@ -16,17 +16,11 @@ pytest.importorskip("cyclonedds")
 pytest.importorskip("rosbags")
 
 from parc.errors import SourceError
-from parc.sinks.ros2 import (
-    MSG_DIR,
-    PKG_DIR,
-    Ros2ImageSource,
-    _participant,
-    _qos,
-    dds_topic,
-    dds_type_name,
-    export_msgs_package,
-    idl_types,
-)
+from parc.ros.dds import participant, qos
+from parc.ros.idl import idl_types
+from parc.ros.names import dds_topic, dds_type_name
+from parc.sinks.ros2 import MSG_DIR, PKG_DIR, export_msgs_package
+from parc.sources.ros2 import Ros2ImageSource
 
 
 def _typestore() -> object:
@@ -121,7 +115,8 @@ PUBLISHER = textwrap.dedent(
     from parc.events import FrameResult
     from parc.perception.types import CameraIntrinsics, Detections, Frame, Observation
     from parc.recognition.belief import GoalBelief
-    from parc.sinks.ros2 import Ros2ImagePublisher, Ros2Sink
+    from parc.ros.camera import Ros2ImagePublisher
+    from parc.sinks.ros2 import Ros2Sink
 
     domain = int(sys.argv[1])
     images = Ros2ImagePublisher(domain, loopback=True)
@@ -151,11 +146,11 @@ def test_publish_subscribe_between_processes_on_loopback() -> None:
     ty = idl_types()
     src = Ros2ImageSource(domain, loopback=True, first_timeout_s=25, idle_timeout_s=2.0, max_frames=4)
     with src:
-        part = _participant(domain, None, True)
-        qos = _qos(reliable=True, transient=True, depth=10)
-        beliefs = DataReader(part, Topic(part, dds_topic("/parc/goal_belief"), ty.GoalBelief), qos)
-        nexts = DataReader(part, Topic(part, dds_topic("/parc/next_action"), ty.NextAction), qos)
-        acts = DataReader(part, Topic(part, dds_topic("/parc/activity"), ty.Activity), qos)
+        part = participant(domain, None, True)
+        q = qos(reliable=True, transient=True, depth=10)
+        beliefs = DataReader(part, Topic(part, dds_topic("/parc/goal_belief"), ty.GoalBelief), q)
+        nexts = DataReader(part, Topic(part, dds_topic("/parc/next_action"), ty.NextAction), q)
+        acts = DataReader(part, Topic(part, dds_topic("/parc/activity"), ty.Activity), q)
         proc = subprocess.Popen([sys.executable, "-c", PUBLISHER, str(domain)])
         try:
             frames = list(src)

@@ -15,13 +15,9 @@ from parc.perception.types import CameraIntrinsics, Frame
 
 pytest.importorskip("rosbags")
 
-from parc.sources.bag import (
-    BagSource,
-    align_depth_to_color,
-    compressed_depth_to_array,
-    image_msg_to_array,
-    write_bag,
-)
+from parc.ros.images import compressed_depth_to_array, image_msg_to_array
+from parc.sinks.bag import write_bag
+from parc.sources.bag import BagSource, align_depth_to_color
 
 INTR = CameraIntrinsics(64, 48, 60.0, 61.0, 31.5, 23.5)
 

@@ -11,7 +11,8 @@ import pytest
 from parc.errors import ConfigError, SourceError
 from parc.perception.types import Frame
 from parc.sources.base import Source
-from parc.sources.registry import open_source, parse_options, register_source
+from parc.sources.registry import open_source, register_source
+from parc.uri import parse_options
 
 cv2 = pytest.importorskip("cv2")
 
@@ -29,7 +30,8 @@ def test_parse_options() -> None:
 
 def test_dispatch_by_suffix_and_folder(tmp_path: Path) -> None:
     pytest.importorskip("rosbags")
-    from parc.sources.bag import BagSource, write_bag
+    from parc.sinks.bag import write_bag
+    from parc.sources.bag import BagSource
     from parc.sources.folder import PairFolderSource, TumFolderSource
     from parc.sources.video import VideoSource
 
@@ -69,7 +71,7 @@ def test_schemes_and_errors(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="bad option"):
         open_source("realsense://?colour_depth=1")
     pytest.importorskip("cyclonedds")
-    from parc.sinks.ros2 import Ros2ImageSource
+    from parc.sources.ros2 import Ros2ImageSource
 
     r2 = open_source("ros2://42?color=/cam/rgb&depth=none&tolerance_ms=10")
     assert isinstance(r2, Ros2ImageSource)

@@ -4,7 +4,7 @@
 ``depth/000000.png`` in millimetres, ``gt/000000.json`` ground truth, ``intrinsics.json`` and
 ``sequence.json`` with the true plan), readable with ``parc run --source DIR/seq_000``, plus
 ``DIR/sequences.jsonl`` (one line per execution). ``--out run.mcap`` / ``.db3`` / ``.bag`` (or a folder
-with ``--format bag``) writes a ROS bag through :func:`parc.sources.bag.write_bag` instead.
+with ``--format bag``) writes a ROS bag through :func:`parc.sinks.bag.write_bag` instead.
 """
 
 from __future__ import annotations
@@ -141,9 +141,9 @@ def _run(args: argparse.Namespace) -> int:
 
     if kind == "bag":
         try:
-            from parc.sources.bag import write_bag
+            from parc.sinks.bag import write_bag
         except ImportError as err:
-            msg = "parc sim --out *.mcap/.db3/.bag needs the ROS bag writer (parc.sources.bag, extra 'ros')"
+            msg = "parc sim --out *.mcap/.db3/.bag needs the ROS bag writer (parc.sinks.bag, extra 'ros')"
             raise SinkError(msg) from err
 
         def frames() -> Any:

@@ -18,13 +18,12 @@ Options: keyword arguments, or a query string (``jsonl:run.jsonl?frames=true``,
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable
 from typing import Any
 
-from parc.errors import ConfigError, SinkError
+from parc.errors import ConfigError
 from parc.sinks.base import Sink
-from parc.sources.registry import parse_options
+from parc.uri import call_with_options, parse_options
 
 __all__ = ["SINK_KINDS", "create_sink", "open_sink", "register_sink"]
 
@@ -39,13 +38,8 @@ def register_sink(kind: str, factory: SinkFactory) -> None:
     _EXTRA[kind.lower()] = factory
 
 
-def _build(factory: Callable[..., Any], what: str, *args: Any, **kw: Any) -> Sink:
-    try:
-        sink: Sink = factory(*args, **kw)
-    except TypeError as err:
-        msg = f"sink {what}: bad option ({err})"
-        raise ConfigError(msg) from err
-    return sink
+def _build(factory: Callable[..., Sink], what: str, *args: Any, **kw: Any) -> Sink:
+    return call_with_options(factory, f"sink {what}", *args, **kw)
 
 
 def create_sink(kind: str, path: str | None = None, **settings: Any) -> Sink:
@@ -74,15 +68,12 @@ def create_sink(kind: str, path: str | None = None, **settings: Any) -> Sink:
                 raise ConfigError(msg) from err
         return _build(Ros2Sink, f"ros2:{path or ''}", domain, **settings)
     if kind == "video":
-        try:
-            video = importlib.import_module("parc.sinks.video")
-        except ModuleNotFoundError as err:
-            msg = "sink video: the annotated-video sink (parc.sinks.video) is not in this installation"
-            raise SinkError(msg) from err
+        from parc.sinks.video import VideoSink
+
         if not path:
             msg = "sink video: needs a path (video:PATH.mp4)"
             raise ConfigError(msg)
-        return _build(video.VideoSink, f"video:{path}", path, **settings)
+        return _build(VideoSink, f"video:{path}", path, **settings)
     if kind in _EXTRA:
         return _build(_EXTRA[kind], f"{kind}:{path}", path, **settings)
     msg = f"sink {kind!r}: unknown kind; expected one of {', '.join((*SINK_KINDS, *_EXTRA))}"

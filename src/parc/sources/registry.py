@@ -9,7 +9,7 @@ ROS 2 bag folder (has ``metadata.yaml``)    ROS 2 bag (:mod:`parc.sources.bag`)
 TUM folder (``rgb/``, ``depth/``, lists)    TUM RGB-D sequence (:mod:`parc.sources.folder`)
 folder of numbered pairs                    colour/depth pairs (:mod:`parc.sources.folder`)
 ``PATH.mp4`` ``.avi`` ``.mkv`` ``.mov`` …    video, colour only (:mod:`parc.sources.video`)
-``ros2://[DOMAIN]``                         live ROS 2 images over DDS (:mod:`parc.sinks.ros2`)
+``ros2://[DOMAIN]``                         live ROS 2 images over DDS (:mod:`parc.sources.ros2`)
 ``sim://LIB``                               the RGB-D simulator (:mod:`parc.sources.sim`)
 ``bag:PATH`` ``tum:PATH`` ``folder:PATH``   force a kind regardless of the suffix
 ``video:PATH``
@@ -23,16 +23,16 @@ for bags and ``ros2://`` (``color``, ``depth``, ``info``, ``tolerance_ms``). Oth
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
-from urllib.parse import parse_qsl, unquote
+from urllib.parse import unquote
 
-from parc.errors import ConfigError, SourceError
+from parc.errors import SourceError
 from parc.sources.base import Source
+from parc.uri import call_with_options, split_options
 
-__all__ = ["SOURCE_SCHEMES", "open_source", "parse_options", "register_source"]
+__all__ = ["SOURCE_SCHEMES", "open_source", "register_source"]
 
 SourceFactory = Callable[..., Source]
 _EXTRA: dict[str, SourceFactory] = {}
@@ -55,66 +55,21 @@ def register_source(scheme: str, factory: SourceFactory) -> None:
     _EXTRA[scheme.rstrip(":/").lower()] = factory
 
 
-def _value(v: str) -> Any:
-    low = v.lower()
-    if low in ("true", "yes", "on"):
-        return True
-    if low in ("false", "no", "off"):
-        return False
-    if low in ("none", "null"):
-        return None
-    for cast in (int, float):
-        try:
-            return cast(v)
-        except ValueError:
-            pass
-    return v
-
-
-def parse_options(query: str) -> dict[str, Any]:
-    """``"a=1&b=x"`` → ``{"a": 1, "b": "x"}`` (ints, floats and booleans parsed)."""
-    return {k.replace("-", "_"): _value(v) for k, v in parse_qsl(query, keep_blank_values=True)}
-
-
-def _split(uri: str) -> tuple[str, dict[str, Any]]:
-    if "?" in uri:
-        base, query = uri.split("?", 1)
-        return base, parse_options(query)
-    return uri, {}
-
-
 def _bag(path: str, opts: dict[str, Any]) -> Source:
     from parc.sources.bag import BagSource
 
     kw = {_BAG_ALIASES.get(k, k): v for k, v in opts.items()}
-    try:
-        return BagSource(path, **kw)
-    except TypeError as err:
-        msg = f"bag source {path}: bad option ({err})"
-        raise ConfigError(msg) from err
+    return _call(BagSource, f"bag source {path}", path, **kw)
 
 
-def _call(factory: Callable[..., Any], what: str, *args: Any, **kw: Any) -> Source:
-    try:
-        src: Source = factory(*args, **kw)
-    except TypeError as err:
-        msg = f"{what}: bad option ({err})"
-        raise ConfigError(msg) from err
-    return src
+def _call(factory: Callable[..., Source], what: str, *args: Any, **kw: Any) -> Source:
+    return call_with_options(factory, what, *args, **kw)
 
 
 def _sim(rest: str, opts: dict[str, Any]) -> Source:
-    try:
-        sim = importlib.import_module("parc.sources.sim")
-    except ModuleNotFoundError as err:
-        msg = "sim:// needs the simulator (parc.sources.sim), which this installation lacks"
-        raise SourceError(msg) from err
-    for attr in ("open_source", "open_sim", "SimSource"):
-        factory = getattr(sim, attr, None)
-        if callable(factory):
-            return _call(factory, f"sim://{rest}", rest, **opts)
-    msg = "sim://: parc.sources.sim provides no open_source/open_sim/SimSource entry point yet"
-    raise SourceError(msg)
+    from parc.sources.sim import SimSource
+
+    return _call(SimSource, f"sim://{rest}", rest, **opts)
 
 
 def open_source(uri: str | Path, **options: Any) -> Source:
@@ -126,7 +81,7 @@ def open_source(uri: str | Path, **options: Any) -> Source:
     parc.errors.SourceError: nowhere.bag: no such bag file or folder
     """
     text = str(uri)
-    base, opts = _split(text)
+    base, opts = split_options(text)
     opts.update(options)
     low = base.lower()
     if "://" in low:
@@ -138,7 +93,7 @@ def open_source(uri: str | Path, **options: Any) -> Source:
 
             return _call(RealSenseSource, text, rest.strip("/") or None, **opts)
         if scheme == "ros2":
-            from parc.sinks.ros2 import Ros2ImageSource
+            from parc.sources.ros2 import Ros2ImageSource
 
             try:
                 domain = int(rest.strip("/")) if rest.strip("/") else None

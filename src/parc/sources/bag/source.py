@@ -1,0 +1,320 @@
+"""Frames from ROS bags: :class:`BagSource` over ROS 1 ``.bag``, ROS 2 ``.db3`` / ``.mcap`` files and bag folders.
+
+Colour and depth topics are found automatically (:mod:`parc.sources.bag.topics`) or named; colour frames drive
+the output, each paired with the depth image of nearest stamp within ``sync_tolerance_ms``
+(:class:`parc.sources.sync.NearestStampSync`). Raw, compressed and ``compressedDepth`` images are decoded
+(:mod:`parc.ros.images`); intrinsics come from the colour stream's ``CameraInfo``; depth scale from a
+``*depth_scale`` Float topic, RealSense's ``Depth Units`` option or the ROS convention (16-bit depth in
+millimetres). A damaged bag is read as far as it goes (:mod:`parc.sources.bag.readers`) and what was lost is
+listed in :attr:`BagSource.skipped`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import TracebackType
+from typing import Any, Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from parc.errors import SourceError, require
+from parc.perception.types import CameraIntrinsics, Frame
+from parc.ros.camera_info import intrinsics_from_info
+from parc.ros.images import decode_image, stamp_ns
+from parc.ros.names import COMPRESSED, DEFAULT_TOPICS, IMAGE, STRING
+from parc.sources.bag.align import align_depth_to_color
+from parc.sources.bag.base import Reader
+from parc.sources.bag.readers import open_reader
+from parc.sources.bag.topics import pick, pick_info, pick_scale
+from parc.sources.sync import NearestStampSync
+
+__all__ = ["BagSource"]
+
+
+@dataclass
+class _Pending:
+    stamp: int
+    msg: Any
+    topic: str
+    log_time: int
+
+
+@dataclass
+class _State:
+    intrinsics: CameraIntrinsics | None = None
+    depth_intrinsics: CameraIntrinsics | None = None
+    depth_scale: float | None = None
+    meta: dict[int, dict[str, Any]] = field(default_factory=dict)
+
+
+class BagSource:
+    """Frames from a ROS 1 ``.bag``, a ROS 2 ``.db3`` / ``.mcap`` file or a ROS 2 bag folder.
+
+    >>> import numpy as np, tempfile, pathlib
+    >>> from parc.sinks.bag import write_bag
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> f = Frame(np.zeros((4, 6, 3), np.uint8), np.ones((4, 6), np.uint16), timestamp_ns=10**9)
+    >>> write_bag(d / "run.mcap", [f])
+    1
+    >>> with BagSource(d / "run.mcap") as src:
+    ...     [g.depth.sum() for g in src]
+    [np.uint64(24)]
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        color_topic: str | None = None,
+        depth_topic: str | None = None,
+        camera_info_topic: str | None = None,
+        sync_tolerance_ms: float = 20.0,
+        depth_scale: float | None = None,
+        unmatched: Literal["drop", "keep"] = "drop",
+        use_header_stamp: bool = True,
+        no_depth: bool = False,
+    ) -> None:
+        self.path = Path(path)
+        self.name = f"bag:{self.path}"
+        if not self.path.exists():
+            msg = f"{self.path}: no such bag file or folder"
+            raise SourceError(msg)
+        self._opts = dict(color=color_topic, depth=depth_topic, info=camera_info_topic)
+        self.tolerance_ns = int(sync_tolerance_ms * 1e6)
+        self._scale_override = depth_scale
+        if unmatched not in ("drop", "keep"):
+            msg = f"BagSource unmatched: expected 'drop' or 'keep', found {unmatched!r}"
+            raise SourceError(msg)
+        self.unmatched = unmatched
+        self.use_header_stamp = use_header_stamp
+        self.no_depth = no_depth
+        self._reader: Reader | None = None
+        self._skipped: list[str] = []
+        self.color_topic: str | None = None
+        self.depth_topic: str | None = None
+        self.camera_info_topic: str | None = None
+        self.depth_info_topic: str | None = None
+        self.depth_scale_topic: str | None = None
+        self.meta_topic: str | None = None
+        self._length: int | None = None
+
+    # -- protocol ------------------------------------------------------------------------------------------
+    def __enter__(self) -> BagSource:
+        self.open()
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
+
+    @property
+    def length(self) -> int | None:
+        return self._length
+
+    @property
+    def skipped(self) -> list[str]:
+        notes = list(self._reader.notes) if self._reader is not None else []
+        return notes + self._skipped
+
+    def topics(self) -> dict[str, tuple[str, int]]:
+        """Every topic of the bag: name → (message type, message count)."""
+        self._check_open()
+        assert self._reader is not None
+        return {t.name: (t.msgtype, t.count) for t in self._reader.topics.values()}
+
+    def open(self) -> None:
+        if self._reader is not None:
+            return
+        if not self.path.exists():
+            msg = f"{self.path}: no such bag file or folder"
+            raise SourceError(msg)
+        self._reader = open_reader(self.path)
+        try:
+            self._choose_topics()
+        except BaseException:
+            self.close()
+            raise
+
+    def close(self) -> None:
+        if self._reader is not None:
+            self._reader.close()
+
+    def _check_open(self) -> None:
+        if self._reader is None:
+            msg = f"{self.name}: the source is not open (use it in a with-block)"
+            raise SourceError(msg)
+
+    def _listing(self) -> str:
+        assert self._reader is not None
+        rows = [
+            f"  {t.name}  [{t.msgtype}, {t.count} messages]"
+            for t in sorted(self._reader.topics.values(), key=lambda t: t.name)
+        ]
+        return "\n".join(rows) if rows else "  (no topics)"
+
+    def _choose_topics(self) -> None:
+        r = self._reader
+        assert r is not None
+        for key in ("color", "depth", "info"):
+            want = self._opts[key]
+            if want is not None and want not in r.topics:
+                msg = f"{self.path}: topic {want!r} ({key}) is not in the bag; available topics:\n{self._listing()}"
+                raise SourceError(msg)
+            if want is not None and key != "info" and r.topics[want].msgtype not in (IMAGE, COMPRESSED):
+                msg = (
+                    f"{self.path}: topic {want!r} has type {r.topics[want].msgtype}; expected {IMAGE} or "
+                    f"{COMPRESSED}; available topics:\n{self._listing()}"
+                )
+                raise SourceError(msg)
+        color = self._opts["color"] or next(iter(pick(r, "color")), None)
+        if color is None:
+            msg = f"{self.path}: no colour image topic found (sensor_msgs/Image or CompressedImage); available topics:\n{self._listing()}"
+            raise SourceError(msg)
+        depth = None if self.no_depth else (self._opts["depth"] or next(iter(pick(r, "depth")), None))
+        self.color_topic, self.depth_topic = color, depth
+        self.camera_info_topic = self._opts["info"] or pick_info(r, color)
+        self.depth_info_topic = pick_info(r, depth) if depth else None
+        if self.depth_info_topic == self.camera_info_topic:
+            self.depth_info_topic = None
+        self.depth_scale_topic = pick_scale(r)
+        meta = DEFAULT_TOPICS["meta"]
+        self.meta_topic = meta if meta in r.topics and r.topics[meta].msgtype == STRING else None
+        self._length = r.topics[color].count
+
+    # -- iteration -----------------------------------------------------------------------------------------
+    def __iter__(self) -> Iterator[Frame]:
+        self._check_open()
+        r = self._reader
+        assert r is not None and self.color_topic is not None
+        self._skipped = []
+        state = _State(depth_scale=self._scale_override)
+        # settings read once, before the images, so the first frames get them
+        for topic, kind in (
+            (self.camera_info_topic, "info"),
+            (self.depth_info_topic, "dinfo"),
+            (self.depth_scale_topic, "scale"),
+        ):
+            if topic is None:
+                continue
+            with contextlib.suppress(Exception):
+                first = r.first(topic)
+                if first is not None:
+                    self._setting(kind, first, state)
+        wanted = {self.color_topic}
+        if self.depth_topic:
+            wanted.add(self.depth_topic)
+        if self.meta_topic:
+            wanted.add(self.meta_topic)
+        sync: NearestStampSync[_Pending, _Pending] = NearestStampSync(self.tolerance_ns, depth=bool(self.depth_topic))
+        unmatched = 0
+        index = 0
+
+        def frames(pairs: Iterator[tuple[int, _Pending, _Pending | None]]) -> Iterator[Frame]:
+            nonlocal index, unmatched
+            for _, c, d in pairs:
+                if self.depth_topic and d is None:
+                    unmatched += 1
+                    if self.unmatched == "drop":
+                        continue
+                frame = self._make(c, d, state, index)
+                if frame is not None:
+                    index += 1
+                    yield frame
+
+        for topic, t, msg in r.messages(wanted):
+            if topic == self.meta_topic:
+                try:
+                    rec = json.loads(msg.data)
+                    state.meta[int(rec["timestamp_ns"])] = rec
+                except Exception as err:
+                    self._skipped.append(f"{topic} at t={t}: unreadable frame metadata ({err})")
+                continue
+            stamp = stamp_ns(msg) if self.use_header_stamp else 0
+            if stamp == 0:
+                stamp = t
+            item = _Pending(stamp, msg, topic, t)
+            if topic == self.color_topic:
+                sync.add_color(stamp, item)
+            else:
+                sync.add_depth(stamp, item)
+            yield from frames(sync.ready())
+        yield from frames(sync.flush())
+        if unmatched:
+            what = "skipped" if self.unmatched == "drop" else "yielded without depth"
+            self._skipped.append(
+                f"{unmatched} colour frame(s) on {self.color_topic} had no depth image on "
+                f"{self.depth_topic} within {self.tolerance_ns / 1e6:g} ms ({what})"
+            )
+
+    def _setting(self, kind: str, msg: Any, state: _State) -> None:
+        if kind == "info":
+            state.intrinsics = intrinsics_from_info(msg)
+        elif kind == "dinfo":
+            state.depth_intrinsics = intrinsics_from_info(msg)
+        elif kind == "scale" and self._scale_override is None:
+            v = float(msg.data)
+            if v > 0 and math.isfinite(v):
+                state.depth_scale = v
+
+    def _decode(self, item: _Pending) -> tuple[str, npt.NDArray[Any]]:
+        return decode_image(item.msg, item.topic, where=f"{self.path}:{item.topic} t={item.log_time}")
+
+    def _make(self, c: _Pending, d: _Pending | None, state: _State, index: int) -> Frame | None:
+        try:
+            kind, color = self._decode(c)
+        except SourceError as err:
+            self._skipped.append(str(err))
+            return None
+        if kind != "color":
+            self._skipped.append(f"{self.path}:{c.topic}: holds depth images, not colour; pick color_topic=")
+            return None
+        depth: npt.NDArray[Any] | None = None
+        if d is not None:
+            try:
+                _, depth = self._decode(d)
+            except SourceError as err:
+                self._skipped.append(str(err))
+                return None
+            depth = self._fit_depth(depth, color, state)
+        meta_rec = state.meta.get(c.stamp)
+        meta: dict[str, Any] = {"topic": c.topic, "log_time_ns": c.log_time}
+        if meta_rec is not None:
+            meta = dict(meta_rec.get("meta", {}))
+            index = int(meta_rec.get("index", index))
+        scale = state.depth_scale if state.depth_scale is not None else 0.001
+        try:
+            return Frame(
+                color,
+                depth,
+                timestamp_ns=c.stamp,
+                index=index,
+                depth_scale=scale,
+                intrinsics=state.intrinsics,
+                meta=meta,
+            )
+        except Exception as err:
+            self._skipped.append(f"{self.path}:{c.topic} t={c.log_time}: {err}")
+            return None
+
+    def _fit_depth(self, depth: npt.NDArray[Any], color: npt.NDArray[np.uint8], state: _State) -> npt.NDArray[Any]:
+        h, w = color.shape[:2]
+        if depth.shape == (h, w):
+            return depth
+        note = f"depth {depth.shape[1]}×{depth.shape[0]} differs from colour {w}×{h}"
+        if state.depth_intrinsics is not None and state.intrinsics is not None:
+            if not any(note in s for s in self._skipped):
+                self._skipped.append(f"{note}: reprojected into the colour camera (no extrinsics: identity)")
+            return align_depth_to_color(
+                depth, state.depth_intrinsics, state.intrinsics, depth_scale=state.depth_scale or 0.001
+            )
+        cv2: Any = require("cv2", "vision")
+        if not any(note in s for s in self._skipped):
+            self._skipped.append(f"{note}: resized (nearest) without calibration — not a true alignment")
+        return np.ascontiguousarray(cv2.resize(depth, (w, h), interpolation=cv2.INTER_NEAREST))
