@@ -20,6 +20,7 @@ from parc.sinks.bag import write_bag
 from parc.sources.bag import BagSource, align_depth_to_color
 
 INTR = CameraIntrinsics(64, 48, 60.0, 61.0, 31.5, 23.5)
+LOSSLESS: dict[str, Any] = {"color_format": "png", "depth_format": "png"}  # the default colour is JPEG
 
 
 def make_frames(n: int, *, depth: str | None = "u16", seed: int = 0, meta: bool = True) -> list[Frame]:
@@ -64,10 +65,13 @@ def assert_same(a: Frame, b: Frame) -> None:
     [("run.mcap", None), ("run.db3", None), ("run.bag", None), ("bagdir", "mcap"), ("bagdir", "sqlite3")],
 )
 @pytest.mark.parametrize("depth", ["u16", "f32"])
-def test_round_trip_is_bit_exact(tmp_path: Path, name: str, fmt: Any, depth: str) -> None:
+@pytest.mark.parametrize("images", ["raw", "png"])
+def test_round_trip_is_bit_exact(tmp_path: Path, name: str, fmt: Any, depth: str, images: Any) -> None:
+    """Lossless encodings (raw, PNG colour, compressedDepth of uint16) give the frames back bit for bit."""
     frames = make_frames(6, depth=depth)
     path = tmp_path / name
-    assert write_bag(path, frames, format=fmt) == 6
+    depth_format = "png" if images == "png" and depth == "u16" else "raw"
+    assert write_bag(path, frames, format=fmt, color_format=images, depth_format=depth_format) == 6
     assert path.is_dir() == (name == "bagdir")
     with BagSource(path) as src:
         assert src.length == 6
@@ -81,7 +85,7 @@ def test_round_trip_is_bit_exact(tmp_path: Path, name: str, fmt: Any, depth: str
 
 def test_colour_only_frames_round_trip(tmp_path: Path) -> None:
     frames = make_frames(3, depth=None, meta=False)
-    write_bag(tmp_path / "c.mcap", frames)
+    write_bag(tmp_path / "c.mcap", frames, **LOSSLESS)
     with BagSource(tmp_path / "c.mcap") as src:
         assert src.depth_topic is None
         got = list(src)
@@ -108,7 +112,8 @@ def test_writer_refuses_bad_input(tmp_path: Path) -> None:
 
 def test_custom_topics_and_selection(tmp_path: Path) -> None:
     frames = make_frames(3)
-    write_bag(tmp_path / "t.bag", frames, topics={"color": "/rig/rgb/image_raw", "depth": "/rig/depth/image_raw"})
+    rig = {"color": "/rig/rgb/image_raw", "depth": "/rig/depth/image_raw"}
+    write_bag(tmp_path / "t.bag", frames, topics=rig, color_format="raw", depth_format="raw")
     with BagSource(tmp_path / "t.bag") as src:
         assert (src.color_topic, src.depth_topic) == ("/rig/rgb/image_raw", "/rig/depth/image_raw")
         assert len(list(src)) == 3
@@ -124,7 +129,7 @@ def test_custom_topics_and_selection(tmp_path: Path) -> None:
 def test_truncated_bag_reads_what_is_left(tmp_path: Path, name: str) -> None:
     frames = make_frames(12)
     path = tmp_path / name
-    write_bag(path, frames)
+    write_bag(path, frames, compress=False, **LOSSLESS)  # uncompressed chunks: a cut one keeps its whole records
     cut = tmp_path / f"cut_{name}"
     data = path.read_bytes()
     cut.write_bytes(data[: len(data) // 2])
@@ -388,7 +393,7 @@ def test_align_depth_identity_and_shift() -> None:
 def test_compressed_bags_round_trip_and_salvage(tmp_path: Path, name: str) -> None:
     frames = make_frames(30)  # several zstd blocks, so a cut chunk still holds whole ones
     path = tmp_path / name
-    write_bag(path, frames, compress=True, format="sqlite3" if "sqlite" in name else None)
+    write_bag(path, frames, compress=True, format="sqlite3" if "sqlite" in name else None, **LOSSLESS)
     with BagSource(path) as src:
         got = list(src)
     assert len(got) == 30

@@ -47,7 +47,38 @@ def register(subparsers: Any) -> None:
     p.add_argument("--distractors", type=int, default=2, help="unsaturated objects not in the library (default 2)")
     p.add_argument("--cycle-goals", action="store_true", help="execution i pursues goal i mod |goals|")
     p.add_argument("--overwrite", action="store_true", help="replace an existing output")
+    p.add_argument(
+        "--color-format",
+        choices=("jpeg", "png", "raw"),
+        default="jpeg",
+        help="bags: colour as CompressedImage JPEG (default), lossless PNG, or raw Image",
+    )
+    p.add_argument("--jpeg-quality", type=int, default=90, metavar="Q", help="bags: JPEG quality 1..100 (default 90)")
+    p.add_argument(
+        "--start-time",
+        type=_start_time,
+        metavar="TIME",
+        help="bags: time of the first frame, ISO 8601 (2025-01-31T12:00:00Z) or seconds since 1970 (default: now)",
+    )
     p.set_defaults(func=_run)
+
+
+def _start_time(text: str) -> int:
+    """``--start-time``: ISO 8601 (a time without zone is UTC) or seconds since 1970 → nanoseconds."""
+    import datetime as dt
+
+    try:
+        return round(float(text) * 1e9)
+    except ValueError:
+        pass
+    try:
+        when = dt.datetime.fromisoformat(text.replace("Z", "+00:00"))
+    except ValueError as err:
+        msg = f"expected ISO 8601 (2025-01-31T12:00:00Z) or seconds since 1970, found {text!r}"
+        raise argparse.ArgumentTypeError(msg) from err
+    if when.tzinfo is None:
+        when = when.replace(tzinfo=dt.UTC)
+    return round(when.timestamp() * 1e9)
 
 
 def _seq_record(src: Any, seq: Any) -> dict[str, Any]:
@@ -151,7 +182,16 @@ def _run(args: argparse.Namespace) -> int:
                 progress(i)
                 yield f
 
-        n = write_bag(args.out, frames(), overwrite=args.overwrite)
+        import time
+
+        n = write_bag(
+            args.out,
+            frames(),
+            overwrite=args.overwrite,
+            color_format=args.color_format,
+            jpeg_quality=args.jpeg_quality,
+            start_time_ns=time.time_ns() if args.start_time is None else args.start_time,
+        )
         side = (
             args.out.with_name(args.out.name + ".sequences.jsonl") if args.out.suffix else args.out / "sequences.jsonl"
         )

@@ -4,8 +4,11 @@ Pure functions on duck-typed messages (rosbags' dataclasses, cyclonedds' IDL str
 fields), used by the bag and ROS 2 sources and by the bag writer and ROS 2 publisher.
 
 Decoding gives ``("color", H×W×3 BGR uint8)`` or ``("depth", H×W)``: depth stays ``uint16`` for
-``16UC1``/``mono16`` and becomes ``float32`` metres for ``32FC1``/``64FC1``. Encoding
-(:func:`image_fields`) gives the fields of a raw ``Image``: colour ``bgr8``, depth ``16UC1`` or ``32FC1``.
+``16UC1``/``mono16`` and becomes ``float32`` metres for ``32FC1``/``64FC1``. Encoding: :func:`image_fields`
+gives the fields of a raw ``Image`` (colour ``bgr8``, depth ``16UC1`` or ``32FC1``); :func:`compress_color`
+and :func:`compress_depth` give those of a ``CompressedImage`` as image_transport's ``compressed`` (JPEG or PNG,
+format ``bgr8; jpeg compressed bgr8``) and ``compressedDepth`` (format ``16UC1; compressedDepth png``: a
+12-byte header ``int32 format, float32 depthQuantA, depthQuantB`` then a 16-bit PNG) plugins write them.
 """
 
 from __future__ import annotations
@@ -22,6 +25,8 @@ __all__ = [
     "COLOR_ENCODINGS",
     "DEPTH_ENCODINGS",
     "as_bytes",
+    "compress_color",
+    "compress_depth",
     "compressed_depth_to_array",
     "compressed_image_to_bgr",
     "decode_image",
@@ -51,6 +56,11 @@ COLOR_ENCODINGS = frozenset(
     }
 )
 DEPTH_ENCODINGS = frozenset({"16uc1", "mono16", "32fc1", "64fc1", "16sc1"})
+COLOR_FORMATS = ("jpeg", "png")
+
+# image_transport's compressedDepth defaults for float depth: inverse depth quantised up to 10 m
+_DEPTH_MAX_M = 10.0
+_DEPTH_QUANTIZATION = 100.0
 
 
 def as_bytes(data: Any) -> npt.NDArray[np.uint8]:
@@ -231,3 +241,74 @@ def image_fields(image: npt.NDArray[Any]) -> dict[str, Any]:
         "step": step,
         "data": arr.reshape(-1).view(np.uint8),
     }
+
+
+def _png_params(cv2: Any, level: int) -> list[int]:
+    """PNG settings: Paeth prediction and Huffman-only coding (as small as zlib's best on noisy sensor images, 3× faster)."""
+    if not 0 <= level <= 9:
+        msg = f"PNG compression level: expected 0..9, found {level}"
+        raise ValueError(msg)
+    if level == 0:
+        return [cv2.IMWRITE_PNG_COMPRESSION, 0]
+    return [
+        cv2.IMWRITE_PNG_COMPRESSION,
+        level,
+        cv2.IMWRITE_PNG_FILTER,
+        cv2.IMWRITE_PNG_FILTER_PAETH,
+        cv2.IMWRITE_PNG_STRATEGY,
+        cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY if level <= 3 else cv2.IMWRITE_PNG_STRATEGY_DEFAULT,
+    ]
+
+
+def compress_color(
+    color: npt.NDArray[np.uint8], fmt: str = "jpeg", *, jpeg_quality: int = 90, png_level: int = 1
+) -> dict[str, Any]:
+    """The ``format`` and ``data`` of a ``CompressedImage`` holding a BGR colour image (JPEG or PNG).
+
+    >>> import numpy as np
+    >>> m = compress_color(np.zeros((4, 6, 3), np.uint8), "png")
+    >>> m["format"], bytes(m["data"][:4])
+    ('bgr8; png compressed bgr8', b'\\x89PNG')
+    """
+    cv2: Any = require("cv2", "vision")
+    if fmt == "jpeg":
+        if not 1 <= jpeg_quality <= 100:
+            msg = f"JPEG quality: expected 1..100, found {jpeg_quality}"
+            raise ValueError(msg)
+        ok, buf = cv2.imencode(".jpg", color, [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)])
+    elif fmt == "png":
+        ok, buf = cv2.imencode(".png", color, _png_params(cv2, png_level))
+    else:
+        msg = f"colour compression: expected one of {', '.join(COLOR_FORMATS)}, found {fmt!r}"
+        raise ValueError(msg)
+    if not ok:
+        msg = f"OpenCV could not encode a {color.shape[1]}×{color.shape[0]} colour image as {fmt}"
+        raise ValueError(msg)
+    return {"format": f"bgr8; {fmt} compressed bgr8", "data": np.asarray(buf, np.uint8).reshape(-1)}
+
+
+def compress_depth(depth: npt.NDArray[Any], *, png_level: int = 1) -> dict[str, Any]:
+    """The ``format`` and ``data`` of an image_transport ``compressedDepth`` message (lossless for ``uint16``).
+
+    ``uint16`` depth is stored as it is (``16UC1``); float depth in metres as image_transport's quantised inverse
+    depth (``32FC1``, up to 10 m, lossy). Decoded by :func:`compressed_depth_to_array`.
+    """
+    cv2: Any = require("cv2", "vision")
+    qa = qb = 0.0
+    if depth.dtype == np.uint16:
+        enc, img = "16UC1", depth
+    else:
+        enc = "32FC1"
+        z = np.asarray(depth, np.float32)
+        qa = _DEPTH_QUANTIZATION * (_DEPTH_QUANTIZATION + 1.0)
+        qb = 1.0 - qa / _DEPTH_MAX_M
+        ok = np.isfinite(z) & (z > 0) & (z < _DEPTH_MAX_M)
+        inv = np.zeros(z.shape, np.float64)
+        inv[ok] = np.float32(qa) / z[ok] + np.float32(qb)
+        img = np.clip(inv, 0, 65535).astype(np.uint16)
+    ok_, buf = cv2.imencode(".png", np.ascontiguousarray(img), _png_params(cv2, png_level))
+    if not ok_:
+        msg = f"OpenCV could not encode a {img.shape[1]}×{img.shape[0]} depth image as PNG"
+        raise ValueError(msg)
+    header = np.frombuffer(struct.pack("<iff", 0, qa, qb), np.uint8)
+    return {"format": f"{enc}; compressedDepth png", "data": np.concatenate([header, np.asarray(buf, np.uint8).reshape(-1)])}

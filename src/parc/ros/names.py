@@ -11,10 +11,12 @@ from parc.errors import ConfigError
 __all__ = [
     "CAMERA_INFO",
     "COMPRESSED",
+    "COMPRESSED_SUFFIX",
     "DEFAULT_TOPICS",
     "FLOATS",
     "IMAGE",
     "STRING",
+    "TF_MESSAGE",
     "dds_topic",
     "dds_type_name",
 ]
@@ -24,16 +26,24 @@ COMPRESSED = "sensor_msgs/msg/CompressedImage"
 CAMERA_INFO = "sensor_msgs/msg/CameraInfo"
 FLOATS = ("std_msgs/msg/Float32", "std_msgs/msg/Float64")
 STRING = "std_msgs/msg/String"
+TF_MESSAGE = "tf2_msgs/msg/TFMessage"
 
 #: The topics PARC writes (keys: the ``topics=`` argument of :func:`parc.sinks.bag.write_bag`), laid out like
-#: the RealSense ROS 2 driver's.
+#: the RealSense ROS 2 driver's. Compressed images go to image_transport's sub-topics of ``color`` and ``depth``
+#: (:data:`COMPRESSED_SUFFIX`).
 DEFAULT_TOPICS: dict[str, str] = {
     "color": "/camera/color/image_raw",
     "depth": "/camera/aligned_depth_to_color/image_raw",
     "camera_info": "/camera/color/camera_info",
+    "depth_camera_info": "/camera/aligned_depth_to_color/camera_info",
     "depth_scale": "/camera/aligned_depth_to_color/depth_scale",
+    "tf_static": "/tf_static",
     "meta": "/parc/frame_meta",
 }
+
+
+#: image_transport's sub-topic for each compressed stream
+COMPRESSED_SUFFIX = {"color": "/compressed", "depth": "/compressedDepth"}
 
 
 def dds_topic(ros_topic: str) -> str:

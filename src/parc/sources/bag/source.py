@@ -27,7 +27,7 @@ from parc.errors import SourceError, require
 from parc.perception.types import CameraIntrinsics, Frame
 from parc.ros.camera_info import intrinsics_from_info
 from parc.ros.images import decode_image, stamp_ns
-from parc.ros.names import COMPRESSED, DEFAULT_TOPICS, IMAGE, STRING
+from parc.ros.names import COMPRESSED, COMPRESSED_SUFFIX, DEFAULT_TOPICS, IMAGE, STRING
 from parc.sources.bag.align import align_depth_to_color
 from parc.sources.bag.base import Reader
 from parc.sources.bag.readers import open_reader
@@ -164,6 +164,9 @@ class BagSource:
         assert r is not None
         for key in ("color", "depth", "info"):
             want = self._opts[key]
+            sub = COMPRESSED_SUFFIX.get(key)
+            if want is not None and want not in r.topics and sub and want.rstrip("/") + sub in r.topics:
+                want = self._opts[key] = want.rstrip("/") + sub  # the image_transport sub-topic of a raw name
             if want is not None and want not in r.topics:
                 msg = f"{self.path}: topic {want!r} ({key}) is not in the bag; available topics:\n{self._listing()}"
                 raise SourceError(msg)
