@@ -27,6 +27,7 @@ def test_jsonl_specs(tmp_path: Path) -> None:
         open_sink(f"jsonl:{tmp_path / 'e.jsonl'}?colour=1")
 
 
+@pytest.mark.dds
 def test_rerun_and_ros2_specs(tmp_path: Path) -> None:
     pytest.importorskip("rerun")
     from parc.sinks.rerun import RerunSink

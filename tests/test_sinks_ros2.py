@@ -138,6 +138,7 @@ PUBLISHER = textwrap.dedent(
 )
 
 
+@pytest.mark.dds
 def test_publish_subscribe_between_processes_on_loopback() -> None:
     from cyclonedds.sub import DataReader
     from cyclonedds.topic import Topic
@@ -181,6 +182,7 @@ def test_publish_subscribe_between_processes_on_loopback() -> None:
     assert [a.symbol for a in got_a] == ["Hold(mug)"] * 4
 
 
+@pytest.mark.dds
 def test_no_publisher_times_out_with_a_clear_message() -> None:
     domain = 150 + (os.getpid() + 40) % 80
     with (
@@ -188,3 +190,89 @@ def test_no_publisher_times_out_with_a_clear_message() -> None:
         pytest.raises(SourceError, match=r"no image on /camera/color/image_raw .* within 0.5 s"),
     ):
         list(src)
+
+
+def _own_udp_sockets() -> dict[str, tuple[str, int, bytes]]:
+    """This process's UDP sockets, read from /proc: inode → (bound IPv4/IPv6 address, port, SO_BINDTODEVICE)."""
+    import socket
+    import struct
+
+    fds = {}
+    for entry in Path("/proc/self/fd").iterdir():
+        try:
+            target = str(entry.readlink())
+        except OSError:
+            continue
+        if target.startswith("socket:["):
+            fds[target[8:-1]] = int(entry.name)
+    out = {}
+    for table in ("/proc/net/udp", "/proc/net/udp6"):
+        if not Path(table).exists():
+            continue
+        for line in Path(table).read_text().splitlines()[1:]:
+            cols = line.split()
+            if cols[9] not in fds:
+                continue
+            addr, port = cols[1].split(":")
+            if len(addr) == 8:
+                ip = socket.inet_ntoa(struct.pack("<I", int(addr, 16)))
+            else:
+                ip = "::1" if addr == "00000000000000000000000001000000" else ("::" if set(addr) == {"0"} else addr)
+            with socket.socket(fileno=os.dup(fds[cols[9]])) as dup:
+                device = dup.getsockopt(socket.SOL_SOCKET, socket.SO_BINDTODEVICE, 16).rstrip(b"\0")
+            out[cols[9]] = (ip, int(port, 16), device)
+    return out
+
+
+@pytest.mark.dds
+@pytest.mark.skipif(not Path("/proc/net/udp").exists(), reason="reads the sockets from Linux's /proc")
+def test_loopback_sink_binds_loopback_only(capsys: pytest.CaptureFixture[str]) -> None:
+    """Every UDP socket the loopback sink opens is bound to 127.0.0.1 or restricted to the lo device."""
+    from parc.sinks.ros2 import Ros2Sink
+
+    domain = 150 + (os.getpid() + 20) % 80
+    before = set(_own_udp_sockets())
+    sink = Ros2Sink(domain, loopback=True)
+    try:
+        opened = {k: v for k, v in _own_udp_sockets().items() if k not in before}
+        err = capsys.readouterr().err
+    finally:
+        sink.close()
+    assert opened, "the participant opened no UDP socket"
+    for ip, port, device in opened.values():
+        assert ip.startswith("127.") or ip == "::1" or device == b"lo", (ip, port, device)
+    ports = {port for _, port, _ in opened.values()}
+    assert not ports & {7400 + 250 * domain, 7401 + 250 * domain}  # no multicast discovery / data sockets
+    assert f"ROS 2 sink on DDS domain {domain}: loopback only" in err and "no multicast" in err
+    assert sink.reach is not None and sink.reach.loopback_only and not sink.reach.multicast
+
+
+@pytest.mark.dds
+def test_loopback_is_refused_on_a_domain_already_open_otherwise() -> None:
+    from parc.errors import SinkError
+    from parc.ros.dds import loopback_config
+
+    domain = 150 + (os.getpid() + 60) % 80
+    participant(domain, loopback_config(), False)  # loopback interface, but sockets open to every interface
+    with pytest.raises(SinkError, match=rf"DDS domain {domain}: loopback=true, but this process already uses"):
+        participant(domain, None, True, error=SinkError)
+
+
+def test_reach_in_words() -> None:
+    from parc.ros.reach import Reach, UdpSocket
+
+    lan = [
+        UdpSocket("1", 3, "0.0.0.0", 7400, None),
+        UdpSocket("2", 4, "0.0.0.0", 7401, None),
+        UdpSocket("3", 5, "0.0.0.0", 7410, None),
+        UdpSocket("4", 6, "192.0.2.9", 50000, None),
+    ]
+    r = Reach.of(0, lan, multicast_ports=(7400, 7401))
+    assert r.multicast and not r.loopback_only and r.send_from == ("192.0.2.9",)
+    text = r.describe()
+    assert "DDS domain 0" in text and "7400, 7401, 7410 of every interface" in text and "multicast on" in text
+    assert "reachable from the network" in text
+    lo = [UdpSocket("5", 3, "0.0.0.0", 7660, "lo"), UdpSocket("6", 4, "127.0.0.1", 40000, None)]
+    r = Reach.of(1, lo, multicast_ports=(7650, 7651))
+    assert r.loopback_only and "loopback only" in r.describe() and "no multicast" in r.describe()
+    assert "not inspected" in Reach.of(2, [], multicast_ports=(7900, 7901)).describe()

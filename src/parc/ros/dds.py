@@ -1,8 +1,14 @@
 """DDS plumbing over ``cyclonedds`` (extra ``ros``): domain ids, participants, QoS, loopback configuration.
 
 A participant follows ``CYCLONEDDS_URI`` as usual, unless ``config=`` (CycloneDDS XML text or a ``file://``
-URI) or ``loopback=True`` (:func:`loopback_config`) gives this domain its own configuration. The domain id is
-the argument, else ``ROS_DOMAIN_ID``, else 0.
+URI) or ``loopback=True`` gives this domain its own configuration. The domain id is the argument, else
+``ROS_DOMAIN_ID``, else 0.
+
+``loopback=True`` means loopback only, checked rather than hoped for: :func:`loopback_config` makes Cyclone
+send from 127.0.0.1 only, with no multicast and 127.0.0.1 as the only discovery peer; its receiving sockets,
+which Cyclone always binds to all interfaces, are then restricted to the loopback device
+(:mod:`parc.ros.reach`), and a participant whose sockets are not all on loopback is refused. What a domain's
+participants expose is :func:`domain_reach`.
 """
 
 from __future__ import annotations
@@ -12,11 +18,24 @@ import threading
 from typing import Any
 
 from parc.errors import ParcError, require
+from parc.ros.reach import Reach, restrict_to_loopback, udp_sockets
 
-__all__ = ["domain_id", "loopback_config", "participant", "qos"]
+__all__ = ["discovery_ports", "domain_id", "domain_reach", "loopback_config", "participant", "qos"]
 
 _DOMAINS: dict[tuple[int, str], Any] = {}
+_REACH: dict[int, Reach] = {}
 _LOCK = threading.Lock()
+
+
+def discovery_ports(domain: int) -> tuple[int, int]:
+    """The RTPS multicast ports of a domain (discovery, user data): ``7400 + 250 × domain`` and the next."""
+    base = 7400 + 250 * domain
+    return base, base + 1
+
+
+def domain_reach(domain: int | None) -> Reach | None:
+    """What this process's participants on ``domain`` expose (None before the first participant)."""
+    return _REACH.get(domain_id(domain))
 
 
 def domain_id(domain: int | None, *, error: type[ParcError] = ParcError) -> int:
@@ -53,14 +72,34 @@ def participant(
     dom: Any = require("cyclonedds.domain", "ros")
     did = domain_id(domain, error=error)
     cfg = loopback_config() if loopback and config is None else config
-    try:
-        with _LOCK:
+    with _LOCK:
+        before = {s.inode for s in udp_sockets()}
+        try:
             if cfg is not None and (did, cfg) not in _DOMAINS:
                 _DOMAINS[(did, cfg)] = dom.Domain(did, cfg)
-            return dom.DomainParticipant(did)
-    except Exception as err:
-        msg = f"DDS domain {did}: cannot create a participant ({err}); check CYCLONEDDS_URI / the config"
-        raise error(msg) from err
+            part = dom.DomainParticipant(did)
+        except Exception as err:
+            msg = f"DDS domain {did}: cannot create a participant ({err}); check CYCLONEDDS_URI / the config"
+            raise error(msg) from err
+        new = [s for s in udp_sockets() if s.inode not in before]
+        if new or did not in _REACH:  # the domain's first participant in this process opened its sockets
+            failures = restrict_to_loopback(new) if loopback else []
+            if failures:
+                msg = (
+                    f"DDS domain {did}: loopback=true, but the receiving sockets cannot be restricted to the "
+                    f"loopback device ({'; '.join(failures)}); this needs Linux 5.7 or later"
+                )
+                raise error(msg)
+            after = {s.inode: s for s in udp_sockets()}
+            _REACH[did] = Reach.of(did, [after.get(s.inode, s) for s in new], multicast_ports=discovery_ports(did))
+        reach = _REACH.get(did)
+    if loopback and reach is not None and reach.inspected and not reach.loopback_only:
+        msg = (
+            f"DDS domain {did}: loopback=true, but this process already uses the domain with another configuration "
+            f"({reach.describe()}); use loopback=true for every participant of the domain, or another domain"
+        )
+        raise error(msg)
+    return part
 
 
 def qos(*, reliable: bool, transient: bool, depth: int) -> Any:

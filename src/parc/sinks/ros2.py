@@ -18,13 +18,15 @@ topic                  type                         when
 The ``.msg`` definitions ship as a buildable ROS 2 package (:func:`export_msgs_package`).
 
 DDS configuration: ``CYCLONEDDS_URI`` as usual, or ``config=`` (XML text or a file URI) per sink;
-``loopback=True`` confines traffic to 127.0.0.1 (:func:`parc.ros.dds.loopback_config`).
+``loopback=True`` confines traffic to this machine (:mod:`parc.ros.dds`). On start the sink prints its reach on
+stderr — domain id, interfaces, UDP ports, multicast or not (:class:`parc.ros.reach.Reach`).
 """
 
 from __future__ import annotations
 
 import contextlib
 import shutil
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -32,7 +34,7 @@ from typing import Any
 from parc.errors import SinkError, require
 from parc.events import FrameResult
 from parc.recognition.belief import GoalBelief
-from parc.ros.dds import participant, qos
+from parc.ros.dds import domain_id, domain_reach, participant, qos
 from parc.ros.idl import header, idl_types, ros_time
 from parc.ros.names import dds_topic
 
@@ -60,7 +62,7 @@ class Ros2Sink:
     """Publish goal beliefs, next actions and activities to ROS 2 (see the module docstring).
 
     ``namespace`` prefixes the topics (``/parc``); ``frame_id`` fills the headers. Stamps are the frame's
-    timestamp.
+    timestamp. ``announce``: print the participant's reach (:attr:`reach`) on stderr.
     """
 
     def __init__(
@@ -71,6 +73,7 @@ class Ros2Sink:
         frame_id: str = "parc",
         config: str | None = None,
         loopback: bool = False,
+        announce: bool = True,
     ) -> None:
         topic_mod: Any = require("cyclonedds.topic", "ros")
         pub: Any = require("cyclonedds.pub", "ros")
@@ -78,6 +81,8 @@ class Ros2Sink:
         self.namespace = "/" + namespace.strip("/") if namespace.strip("/") else ""
         self.frame_id = frame_id
         self.participant = participant(domain, config, loopback, error=SinkError)
+        self.domain = domain_id(domain, error=SinkError)
+        self.reach = domain_reach(self.domain)
         q = qos(reliable=True, transient=True, depth=10)
         self.topics = {
             "goal_belief": f"{self.namespace}/goal_belief",
@@ -97,6 +102,9 @@ class Ros2Sink:
         except Exception as err:
             msg = f"ROS 2 sink: cannot create the DDS writers: {err}"
             raise SinkError(msg) from err
+        if announce:
+            where = self.reach.describe() if self.reach is not None else f"DDS domain {self.domain}"
+            print(f"parc: ROS 2 sink on {where}; topics {', '.join(self.topics.values())}", file=sys.stderr)
         self._last: GoalBelief | None = None
         self._last_key: tuple[Any, ...] | None = None
         self._closed = False
