@@ -31,7 +31,7 @@ def camera_info_fields(k: CameraIntrinsics, *, ros1: bool = False) -> dict[str, 
     ``float64`` arrays.
 
     >>> f = camera_info_fields(CameraIntrinsics(640, 480, 600.0, 600.0, 320.0, 240.0))
-    >>> f["k"].tolist(), f["p"][3], f["distortion_model"]
+    >>> f["k"].tolist(), float(f["p"][3]), f["distortion_model"]
     ([600.0, 0.0, 320.0, 0.0, 600.0, 240.0, 0.0, 0.0, 1.0], 0.0, 'plumb_bob')
     """
     kmat = np.array([k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1], np.float64)

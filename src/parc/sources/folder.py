@@ -28,7 +28,6 @@ import json
 import re
 from collections.abc import Iterator
 from pathlib import Path
-from types import TracebackType
 from typing import Any
 
 import numpy as np
@@ -36,6 +35,7 @@ import numpy.typing as npt
 
 from parc.errors import SourceError, require
 from parc.perception.types import CameraIntrinsics, Frame
+from parc.sources.base import SourceBase
 
 __all__ = ["PairFolderSource", "TumFolderSource", "is_pair_folder", "is_tum_folder", "open_folder"]
 
@@ -99,7 +99,7 @@ def _existing_folder(folder: str | Path) -> Path:
     return path
 
 
-class _FolderBase:
+class _FolderBase(SourceBase):
     name: str
 
     def __init__(self, folder: Path, *, depth_scale: float | None, intrinsics: CameraIntrinsics | None) -> None:
@@ -118,14 +118,6 @@ class _FolderBase:
     @property
     def skipped(self) -> list[str]:
         return self._notes + self._skipped
-
-    def __enter__(self) -> Any:
-        return self
-
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        return None
 
     def _scale(self) -> float:
         raise NotImplementedError

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Iterator
-from types import TracebackType
 from typing import Any
 
 import numpy as np
@@ -21,6 +20,7 @@ import numpy.typing as npt
 
 from parc.errors import MissingExtraError, SourceError
 from parc.perception.types import CameraIntrinsics, Frame
+from parc.sources.base import SourceBase
 
 __all__ = ["RealSenseSource", "frame_from_arrays", "import_pyrealsense2"]
 
@@ -98,7 +98,7 @@ def frame_from_arrays(
     )
 
 
-class RealSenseSource:
+class RealSenseSource(SourceBase):
     """A live RealSense RGB-D camera (D400 series and similar)."""
 
     def __init__(
@@ -127,19 +127,6 @@ class RealSenseSource:
     @property
     def length(self) -> int | None:
         return None
-
-    @property
-    def skipped(self) -> list[str]:
-        return list(self._skipped)
-
-    def __enter__(self) -> RealSenseSource:
-        self.open()
-        return self
-
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.close()
 
     def open(self) -> None:
         rs = import_pyrealsense2()

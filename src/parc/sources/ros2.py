@@ -10,7 +10,6 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Iterator
-from types import TracebackType
 from typing import Any
 
 from parc.errors import SourceError, require
@@ -20,12 +19,13 @@ from parc.ros.dds import participant, qos
 from parc.ros.idl import idl_types
 from parc.ros.images import image_msg_to_array, stamp_ns
 from parc.ros.names import DEFAULT_TOPICS, dds_topic
+from parc.sources.base import SourceBase
 from parc.sources.sync import NearestStampSync
 
 __all__ = ["Ros2ImageSource"]
 
 
-class Ros2ImageSource:
+class Ros2ImageSource(SourceBase):
     """Live frames from ROS 2 colour/depth ``sensor_msgs/Image`` topics over DDS (no rclpy).
 
     Colour frames are paired with the depth image of nearest header stamp within ``sync_tolerance_ms``.
@@ -65,11 +65,7 @@ class Ros2ImageSource:
     def length(self) -> int | None:
         return None
 
-    @property
-    def skipped(self) -> list[str]:
-        return list(self._skipped)
-
-    def __enter__(self) -> Ros2ImageSource:
+    def open(self) -> None:
         topic_mod: Any = require("cyclonedds.topic", "ros")
         sub: Any = require("cyclonedds.sub", "ros")
         ty = idl_types()
@@ -84,11 +80,8 @@ class Ros2ImageSource:
             self._readers["depth"] = reader(self.depth_topic, ty.Image)
         if self.camera_info_topic:
             self._readers["info"] = reader(self.camera_info_topic, ty.CameraInfo)
-        return self
 
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
+    def close(self) -> None:
         self._readers.clear()
 
     def _take(self, key: str) -> list[Any]:

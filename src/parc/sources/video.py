@@ -9,20 +9,20 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from pathlib import Path
-from types import TracebackType
 from typing import Any
 
 import numpy as np
 
 from parc.errors import SourceError, require
 from parc.perception.types import CameraIntrinsics, Frame
+from parc.sources.base import SourceBase
 
 __all__ = ["VIDEO_SUFFIXES", "VideoSource"]
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv", ".flv", ".ogv")
 
 
-class VideoSource:
+class VideoSource(SourceBase):
     """Colour frames from a video file.
 
     ``fps`` overrides the container's rate for timestamps; ``every`` keeps one frame in ``every``;
@@ -52,15 +52,6 @@ class VideoSource:
         self._count: int | None = None
         self._skipped: list[str] = []
 
-    def __enter__(self) -> VideoSource:
-        self.open()
-        return self
-
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.close()
-
     def open(self) -> None:
         cv2: Any = require("cv2", "vision")
         if not self.path.is_file():
@@ -87,10 +78,6 @@ class VideoSource:
             return None
         n = (self._count + self.every - 1) // self.every
         return min(n, self.max_frames) if self.max_frames is not None else n
-
-    @property
-    def skipped(self) -> list[str]:
-        return list(self._skipped)
 
     def __iter__(self) -> Iterator[Frame]:
         cv2: Any = require("cv2", "vision")

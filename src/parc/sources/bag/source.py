@@ -14,10 +14,11 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-from collections.abc import Iterator
+from collections import deque
+from collections.abc import Callable, Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import TracebackType
 from typing import Any, Literal
 
 import numpy as np
@@ -32,6 +33,7 @@ from parc.sources.bag.align import align_depth_to_color
 from parc.sources.bag.base import Reader
 from parc.sources.bag.readers import open_reader
 from parc.sources.bag.topics import pick, pick_info, pick_scale
+from parc.sources.base import SourceBase
 from parc.sources.sync import NearestStampSync
 
 __all__ = ["BagSource"]
@@ -53,8 +55,11 @@ class _State:
     meta: dict[int, dict[str, Any]] = field(default_factory=dict)
 
 
-class BagSource:
+class BagSource(SourceBase):
     """Frames from a ROS 1 ``.bag``, a ROS 2 ``.db3`` / ``.mcap`` file or a ROS 2 bag folder.
+
+    Options: see docs/io.md; ``decode_threads`` (2) decode the images of the next frames while the current one
+    is used (0: decode in the caller's thread).
 
     >>> import numpy as np, tempfile, pathlib
     >>> from parc.sinks.bag import write_bag
@@ -79,6 +84,7 @@ class BagSource:
         unmatched: Literal["drop", "keep"] = "drop",
         use_header_stamp: bool = True,
         no_depth: bool = False,
+        decode_threads: int = 2,
     ) -> None:
         self.path = Path(path)
         self.name = f"bag:{self.path}"
@@ -94,6 +100,7 @@ class BagSource:
         self.unmatched = unmatched
         self.use_header_stamp = use_header_stamp
         self.no_depth = no_depth
+        self.decode_threads = max(int(decode_threads), 0)
         self._reader: Reader | None = None
         self._skipped: list[str] = []
         self.color_topic: str | None = None
@@ -103,16 +110,6 @@ class BagSource:
         self.depth_scale_topic: str | None = None
         self.meta_topic: str | None = None
         self._length: int | None = None
-
-    # -- protocol ------------------------------------------------------------------------------------------
-    def __enter__(self) -> BagSource:
-        self.open()
-        return self
-
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.close()
 
     @property
     def length(self) -> int | None:
@@ -219,18 +216,53 @@ class BagSource:
         unmatched = 0
         index = 0
 
+        # images are decoded on a few threads (OpenCV releases the GIL), a few frames ahead of the consumer
+        pool = ThreadPoolExecutor(self.decode_threads) if self.decode_threads > 0 else None
+        decoding: deque[tuple[_Pending, Future[Any] | None, _Pending | None]] = deque()
+
+        def finish(keep: int) -> Iterator[Frame]:
+            nonlocal index
+            while len(decoding) > keep:
+                c, fut, d = decoding.popleft()
+                images = fut.result() if fut is not None else self._decode_pair(c, d, state)
+                frame = self._frame(c, images, state, index) if images is not None else None
+                if frame is not None:
+                    index += 1
+                    yield frame
+
         def frames(pairs: Iterator[tuple[int, _Pending, _Pending | None]]) -> Iterator[Frame]:
-            nonlocal index, unmatched
+            nonlocal unmatched
             for _, c, d in pairs:
                 if self.depth_topic and d is None:
                     unmatched += 1
                     if self.unmatched == "drop":
                         continue
-                frame = self._make(c, d, state, index)
-                if frame is not None:
-                    index += 1
-                    yield frame
+                fut = pool.submit(self._decode_pair, c, d, state) if pool is not None else None
+                decoding.append((c, fut, d))
+                yield from finish(2 * self.decode_threads)
 
+        try:
+            yield from self._frames(r, wanted, sync, state, frames)
+            yield from finish(0)
+        finally:
+            if pool is not None:
+                pool.shutdown(wait=True, cancel_futures=True)
+        if unmatched:
+            what = "skipped" if self.unmatched == "drop" else "yielded without depth"
+            self._skipped.append(
+                f"{unmatched} colour frame(s) on {self.color_topic} had no depth image on "
+                f"{self.depth_topic} within {self.tolerance_ns / 1e6:g} ms ({what})"
+            )
+
+    def _frames(
+        self,
+        r: Reader,
+        wanted: set[str],
+        sync: NearestStampSync[_Pending, _Pending],
+        state: _State,
+        frames: Callable[[Iterator[tuple[int, _Pending, _Pending | None]]], Iterator[Frame]],
+    ) -> Iterator[Frame]:
+        """The bag's messages in time order: metadata kept, images paired and handed to ``frames``."""
         for topic, t, msg in r.messages(wanted):
             if topic == self.meta_topic:
                 try:
@@ -249,12 +281,6 @@ class BagSource:
                 sync.add_depth(stamp, item)
             yield from frames(sync.ready())
         yield from frames(sync.flush())
-        if unmatched:
-            what = "skipped" if self.unmatched == "drop" else "yielded without depth"
-            self._skipped.append(
-                f"{unmatched} colour frame(s) on {self.color_topic} had no depth image on "
-                f"{self.depth_topic} within {self.tolerance_ns / 1e6:g} ms ({what})"
-            )
 
     def _setting(self, kind: str, msg: Any, state: _State) -> None:
         if kind == "info":
@@ -269,7 +295,10 @@ class BagSource:
     def _decode(self, item: _Pending) -> tuple[str, npt.NDArray[Any]]:
         return decode_image(item.msg, item.topic, where=f"{self.path}:{item.topic} t={item.log_time}")
 
-    def _make(self, c: _Pending, d: _Pending | None, state: _State, index: int) -> Frame | None:
+    def _decode_pair(
+        self, c: _Pending, d: _Pending | None, state: _State
+    ) -> tuple[npt.NDArray[np.uint8], npt.NDArray[Any] | None] | None:
+        """Colour and (fitted) depth of a pair; None, with a note, if either cannot be decoded."""
         try:
             kind, color = self._decode(c)
         except SourceError as err:
@@ -286,6 +315,16 @@ class BagSource:
                 self._skipped.append(str(err))
                 return None
             depth = self._fit_depth(depth, color, state)
+        return color, depth
+
+    def _frame(
+        self,
+        c: _Pending,
+        images: tuple[npt.NDArray[np.uint8], npt.NDArray[Any] | None],
+        state: _State,
+        index: int,
+    ) -> Frame | None:
+        color, depth = images
         meta_rec = state.meta.get(c.stamp)
         meta: dict[str, Any] = {"topic": c.topic, "log_time_ns": c.log_time}
         if meta_rec is not None:
