@@ -230,7 +230,7 @@ def test_loopback_sink_binds_loopback_only(capsys: pytest.CaptureFixture[str]) -
     """Every UDP socket the loopback sink opens is bound to 127.0.0.1 or restricted to the lo device."""
     from parc.sinks.ros2 import Ros2Sink
 
-    domain = 150 + (os.getpid() + 20) % 80
+    domain = 150 + (os.getpid() + 30) % 80  # a domain no other test of this process opens
     before = set(_own_udp_sockets())
     sink = Ros2Sink(domain, loopback=True)
     try:
