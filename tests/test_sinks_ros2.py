@@ -276,3 +276,16 @@ def test_reach_in_words() -> None:
     r = Reach.of(1, lo, multicast_ports=(7650, 7651))
     assert r.loopback_only and "loopback only" in r.describe() and "no multicast" in r.describe()
     assert "not inspected" in Reach.of(2, [], multicast_ports=(7900, 7901)).describe()
+
+
+@pytest.mark.dds
+@pytest.mark.skipif(not Path("/proc/net/udp").exists(), reason="reads the sockets from Linux's /proc")
+def test_ros_localhost_only_environment_means_loopback(monkeypatch: pytest.MonkeyPatch) -> None:
+    from parc.ros.dds import domain_reach
+
+    monkeypatch.delenv("CYCLONEDDS_URI", raising=False)
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    domain = 150 + (os.getpid() + 50) % 80  # a domain no other test of this process opens
+    participant(domain)
+    reach = domain_reach(domain)
+    assert reach is not None and reach.loopback_only and not reach.multicast

@@ -20,7 +20,15 @@ from typing import Any
 from parc.errors import ParcError, require
 from parc.ros.reach import Reach, restrict_to_loopback, udp_sockets
 
-__all__ = ["discovery_ports", "domain_id", "domain_reach", "loopback_config", "participant", "qos"]
+__all__ = [
+    "discovery_ports",
+    "domain_id",
+    "domain_reach",
+    "localhost_only_env",
+    "loopback_config",
+    "participant",
+    "qos",
+]
 
 _DOMAINS: dict[tuple[int, str], Any] = {}
 _REACH: dict[int, Reach] = {}
@@ -31,6 +39,17 @@ def discovery_ports(domain: int) -> tuple[int, int]:
     """The RTPS multicast ports of a domain (discovery, user data): ``7400 + 250 × domain`` and the next."""
     base = 7400 + 250 * domain
     return base, base + 1
+
+
+def localhost_only_env() -> bool:
+    """Whether ROS 2's environment asks for localhost-only traffic.
+
+    ``ROS_LOCALHOST_ONLY=1`` (Humble) or ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (Iron and later).
+    """
+    return (
+        os.environ.get("ROS_LOCALHOST_ONLY", "").strip() == "1"
+        or os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "").strip().upper() == "LOCALHOST"
+    )
 
 
 def domain_reach(domain: int | None) -> Reach | None:
@@ -68,9 +87,13 @@ def loopback_config(*, max_participants: int = 64) -> str:
 def participant(
     domain: int | None, config: str | None = None, loopback: bool = False, *, error: type[ParcError] = ParcError
 ) -> Any:
-    """A ``DomainParticipant`` on ``domain`` (see the module docstring); failures raise ``error``."""
+    """A ``DomainParticipant`` on ``domain`` (see the module docstring); failures raise ``error``.
+
+    Without ``config``, ROS 2's localhost-only environment (:func:`localhost_only_env`) implies ``loopback``.
+    """
     dom: Any = require("cyclonedds.domain", "ros")
     did = domain_id(domain, error=error)
+    loopback = loopback or (config is None and localhost_only_env())
     cfg = loopback_config() if loopback and config is None else config
     with _LOCK:
         before = {s.inode for s in udp_sockets()}
