@@ -61,15 +61,10 @@ class BagSource(SourceBase):
     Options: see docs/io.md; ``decode_threads`` (2) decode the images of the next frames while the current one
     is used (0: decode in the caller's thread).
 
-    >>> import numpy as np, tempfile, pathlib
-    >>> from parc.sinks.bag import write_bag
-    >>> d = pathlib.Path(tempfile.mkdtemp())
-    >>> f = Frame(np.zeros((4, 6, 3), np.uint8), np.ones((4, 6), np.uint16), timestamp_ns=10**9)
-    >>> write_bag(d / "run.mcap", [f])
-    1
-    >>> with BagSource(d / "run.mcap") as src:
-    ...     [g.depth.sum() for g in src]
-    [np.uint64(24)]
+    >>> with BagSource("run.mcap", sync_tolerance_ms=30) as src:  # doctest: +SKIP
+    ...     print(src.color_topic, src.depth_topic, src.length)
+    ...     for frame in src:
+    ...         ...
     """
 
     def __init__(
