@@ -4,7 +4,7 @@
 ``depth/000000.png`` in millimetres, ``gt/000000.json`` ground truth, ``intrinsics.json`` and
 ``sequence.json`` with the true plan), readable with ``parc run --source DIR/seq_000``, plus
 ``DIR/sequences.jsonl`` (one line per execution). ``--out run.mcap`` / ``.db3`` / ``.bag`` (or a folder
-with ``--format bag``) writes a ROS bag through :func:`parc.sources.bag.write_bag` instead.
+with ``--format bag``) writes a ROS bag through :func:`parc.sinks.bag.write_bag` instead.
 """
 
 from __future__ import annotations
@@ -48,9 +48,40 @@ def register(subparsers: Any) -> None:
     p.add_argument("--fps", type=float, default=30.0)
     p.add_argument("--distractors", type=int, default=2, help="unsaturated objects not in the library (default 2)")
     p.add_argument("--cycle-goals", action="store_true", help="execution i pursues goal i mod |goals|")
+    p.add_argument(
+        "--color-format",
+        choices=("jpeg", "png", "raw"),
+        default="jpeg",
+        help="bags: colour as CompressedImage JPEG (default), lossless PNG, or raw Image",
+    )
+    p.add_argument("--jpeg-quality", type=int, default=90, metavar="Q", help="bags: JPEG quality 1..100 (default 90)")
+    p.add_argument(
+        "--start-time",
+        type=_start_time,
+        metavar="TIME",
+        help="bags: time of the first frame, ISO 8601 (2025-01-31T12:00:00Z) or seconds since 1970 (default: now)",
+    )
     add_overwrite(p)
     add_json(p, "print what was written (frames, executions, files) as JSON on standard output")
     p.set_defaults(func=_run)
+
+
+def _start_time(text: str) -> int:
+    """``--start-time``: ISO 8601 (a time without zone is UTC) or seconds since 1970 → nanoseconds."""
+    import datetime as dt
+
+    try:
+        return round(float(text) * 1e9)
+    except ValueError:
+        pass
+    try:
+        when = dt.datetime.fromisoformat(text.replace("Z", "+00:00"))
+    except ValueError as err:
+        msg = f"expected ISO 8601 (2025-01-31T12:00:00Z) or seconds since 1970, found {text!r}"
+        raise argparse.ArgumentTypeError(msg) from err
+    if when.tzinfo is None:
+        when = when.replace(tzinfo=dt.UTC)
+    return round(when.timestamp() * 1e9)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -81,9 +112,9 @@ def _run(args: argparse.Namespace) -> int:
 
     if kind == "bag":
         try:
-            from parc.sources.bag import write_bag
+            from parc.sinks.bag import write_bag
         except ImportError as err:
-            msg = "parc sim --out *.mcap/.db3/.bag needs the ROS bag writer (parc.sources.bag, extra 'ros')"
+            msg = "parc sim --out *.mcap/.db3/.bag needs the ROS bag writer (parc.sinks.bag, extra 'ros')"
             raise SinkError(msg) from err
 
         def frames() -> Any:
@@ -91,8 +122,17 @@ def _run(args: argparse.Namespace) -> int:
                 progress(i)
                 yield f
 
+        import time
+
         refuse_existing(args.out, args.overwrite, what="recording")
-        n = write_bag(args.out, frames(), overwrite=args.overwrite)
+        n = write_bag(
+            args.out,
+            frames(),
+            overwrite=args.overwrite,
+            color_format=args.color_format,
+            jpeg_quality=args.jpeg_quality,
+            start_time_ns=time.time_ns() if args.start_time is None else args.start_time,
+        )
         side = (
             args.out.with_name(args.out.name + ".sequences.jsonl") if args.out.suffix else args.out / "sequences.jsonl"
         )
