@@ -21,12 +21,22 @@ recursive symbols, which is small in practice):
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 from parc.plan.problems import LibraryFieldError, PlanLibraryWarning
 
-if TYPE_CHECKING:
-    from parc.plan.library import Rule
+
+class Rule(Protocol):
+    """What the recursion checks read of a rule (:class:`parc.plan.library.Rule` has it; no import back)."""
+
+    @property
+    def lhs(self) -> str: ...
+
+    @property
+    def children(self) -> tuple[str, ...]: ...
+
+    @property
+    def probability(self) -> float | None: ...
 
 __all__ = ["check_way_out", "growth_warnings", "productive_symbols", "recursive_components"]
 
