@@ -18,7 +18,7 @@ from parc import __version__
 from parc.errors import ParcError
 
 # command modules, in the order `parc --help` lists them
-COMMANDS = ("demo", "run", "recognize", "library", "sim", "bench")
+COMMANDS = ("demo", "run", "recognize", "library", "sim", "bench", "eval")
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 

@@ -1,0 +1,99 @@
+"""``parc eval LIB TRACES``: score recognizers and data-driven baselines on labelled traces (docs/evaluation.md)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from parc.cli._args import positive_float, whole_number
+from parc.errors import ConfigError
+
+__all__ = ["register"]
+
+_LIB_HELP = "a plan library: a .yaml/.yml file, a PARC-PR .txt file or an example name (see 'parc library list')"
+_TRACES_HELP = (
+    "labelled traces: plain 'goal : a1 a2 ...' lines, the sampler's JSON lines (.jsonl) or a CSV of "
+    "'sequence, goal, action' rows (.csv)"
+)
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "eval",
+        help="score recognizers (and data-driven baselines) on labelled traces",
+        description="Score goal recognition on labelled traces: top-1 after 25/50/75/100 %% of each trace, ranked "
+        "first at least once, mean log P(true goal), next-action hit rates, confusion matrix, time per "
+        "observation; beside a per-goal Markov chain and a naive Bayes baseline trained on --train. Writes "
+        "summary.csv, summary.md, results.json, confusion_*.csv and summary.png into --out. See docs/evaluation.md.",
+    )
+    p.add_argument("lib", metavar="LIB", help=_LIB_HELP)
+    p.add_argument("traces", metavar="TRACES", type=Path, help=_TRACES_HELP)
+    p.add_argument(
+        "--recognizer",
+        action="append",
+        metavar="SPEC",
+        help="recognizer to score, repeatable: exact, pf:N[:proposal], options as :key=value (default: exact)",
+    )
+    p.add_argument("--train", type=Path, metavar="TRACES", help="labelled traces to train the baselines on")
+    p.add_argument(
+        "--smoothing",
+        type=positive_float("smoothing constant"),
+        default=1.0,
+        metavar="K",
+        help="add-k smoothing of the baselines (default 1)",
+    )
+    p.add_argument("--out", type=Path, metavar="DIR", help="output folder (default parc-out/eval)")
+    p.add_argument("--json", action="store_true", help="print the results as JSON instead of a table")
+    p.add_argument("--seed", type=int, default=0, help="seed of the particle filters (default 0)")
+    p.add_argument(
+        "--workers",
+        type=whole_number(1),
+        metavar="N",
+        help="worker processes (default: one per CPU; 1 runs in this process)",
+    )
+    p.add_argument("--scheduler", metavar="ADDR", help="run on an existing Dask cluster (e.g. tcp://host:8786)")
+    p.add_argument("--no-plots", action="store_true", help="CSV, Markdown and JSON only")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (shown only on a terminal)")
+    p.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from parc.evaluation.report import console_table, to_json, write_report
+    from parc.evaluation.scoring import evaluate
+    from parc.evaluation.traces import check_goals, load_traces
+    from parc.plan.io import load_library
+
+    if args.scheduler and args.workers:
+        msg = "--workers and --scheduler: give one (the Dask cluster has its own workers)"
+        raise ConfigError(msg)
+    lib = load_library(args.lib)
+    traces = load_traces(args.traces)
+    check_goals(traces, lib)
+    train = None
+    if args.train is not None:
+        train = load_traces(args.train)
+        check_goals(train, lib)
+    ev = evaluate(
+        lib,
+        traces,
+        args.recognizer or ["exact"],
+        train=train,
+        seed=args.seed,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        progress=not args.no_progress and sys.stderr.isatty(),
+        smoothing=args.smoothing,
+    )
+    out = args.out if args.out is not None else Path("parc-out") / "eval"
+    files = write_report(ev, out, plots=not args.no_plots)
+    if args.json:
+        print(json.dumps(to_json(ev), indent=2, default=str))
+    else:
+        print(console_table(ev))
+        for note in ev.notes:
+            print(f"note: {note}")
+    print(f"parc eval: wrote {len(files)} files to {out}", file=sys.stderr)
+    return 0
