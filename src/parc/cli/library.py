@@ -13,6 +13,7 @@ import warnings
 from pathlib import Path
 
 from parc.cli._args import probability, whole_number
+from parc.cli.fit import register as register_fit
 from parc.errors import ConfigError, PlanLibraryError
 from parc.plan.library import PlanLibrary
 
@@ -121,6 +122,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
     s = sub.add_parser("list", help="list the example libraries", description="List the example library names.")
     s.set_defaults(func=_list)
+    register_fit(sub)  # parc library fit (parc.cli.fit)
 
 
 def _load(spec: str) -> PlanLibrary:

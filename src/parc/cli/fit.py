@@ -1,0 +1,158 @@
+"""``parc library fit LIB TRAIN -o fitted.yaml``: maximum-likelihood probabilities by EM (docs/evaluation.md).
+
+Registered under ``parc library`` by :mod:`parc.cli.library`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from parc.cli._args import positive_float, whole_number
+
+__all__ = ["register"]
+
+_LIB_HELP = "a plan library: a .yaml/.yml file, a PARC-PR .txt file or an example name (see 'parc library list')"
+_TRACES = "labelled traces: plain 'goal : a1 a2 ...' lines, the sampler's JSON lines (.jsonl) or a CSV (.csv)"
+
+
+def register(sub: Any) -> None:
+    s = sub.add_parser(
+        "fit",
+        help="learn OR probabilities, goal prior and noise model from labelled traces (EM)",
+        description="Maximum-likelihood estimates, by EM with the exact forward-backward on the execution model, of "
+        "the OR probabilities, the goal prior and the noise model (optionally the confusion and extraneous "
+        "distributions) from labelled traces; writes a library YAML. See docs/evaluation.md.",
+    )
+    s.add_argument("lib", metavar="LIB", help=_LIB_HELP)
+    s.add_argument("train", metavar="TRAIN", type=Path, help=_TRACES)
+    s.add_argument("-o", "--output", type=Path, required=True, help="fitted library (.yaml or .yml)")
+    s.add_argument(
+        "--test", type=Path, metavar="TEST", help="held-out traces: log-likelihood and accuracy before/after"
+    )
+    s.add_argument("--confusion", action="store_true", help="also fit each action's mislabel confusion distribution")
+    s.add_argument("--extraneous-distribution", action="store_true", help="also fit the extraneous symbol distribution")
+    s.add_argument(
+        "--init",
+        choices=("library", "uniform"),
+        default="library",
+        help="start from the library's probabilities (default) or from uniform OR choices and goal prior",
+    )
+    s.add_argument(
+        "--likelihood",
+        choices=("complete", "prefix"),
+        default="complete",
+        help="complete (default): each trace is a whole execution that ends with its plan; prefix: traces may "
+        "stop before the plan ends",
+    )
+    s.add_argument("--no-rules", action="store_true", help="keep the OR probabilities")
+    s.add_argument("--no-priors", action="store_true", help="keep the goal prior")
+    s.add_argument("--no-noise", action="store_true", help="keep the noise rates")
+    s.add_argument("--max-iter", type=whole_number(1), default=100, help="EM iterations at most (default 100)")
+    s.add_argument(
+        "--tol",
+        type=positive_float("tolerance"),
+        default=1e-6,
+        help="stop when the log-likelihood per observation improves by less (default 1e-6)",
+    )
+    s.add_argument("--recognizer", default="exact", metavar="SPEC", help="recognizer of the --test accuracy (exact)")
+    s.add_argument("--workers", type=whole_number(1), metavar="N", help="worker processes of the --test scoring")
+    s.add_argument("--json", action="store_true", help="print the results as JSON")
+    s.set_defaults(func=_fit)
+
+
+def _per_obs(ll: float, n: int) -> float:
+    return ll / n if n else float("nan")
+
+
+def _fit(args: argparse.Namespace) -> int:
+    from parc.errors import PlanLibraryError
+    from parc.evaluation.fit import fit_library, log_likelihood, uniform_start
+    from parc.evaluation.scoring import evaluate
+    from parc.evaluation.traces import check_goals, load_traces
+    from parc.plan.io import YAML_SUFFIXES, load_library, save_library
+
+    if args.output.suffix.lower() not in YAML_SUFFIXES:
+        msg = f"-o {args.output}: expected a .yaml or .yml file for the fitted library"
+        raise PlanLibraryError(msg)
+    lib = load_library(args.lib)
+    train = load_traces(args.train)
+    check_goals(train, lib)
+    test = None
+    if args.test is not None:
+        test = load_traces(args.test)
+        check_goals(test, lib)
+    start = uniform_start(lib) if args.init == "uniform" else lib
+    tty = sys.stderr.isatty()
+
+    def progress(it: int, ll: float) -> None:
+        if tty:
+            print(
+                f"\rparc library fit: iteration {it}, log-likelihood {ll:.3f}   ", end="", file=sys.stderr, flush=True
+            )
+
+    res = fit_library(
+        start,
+        train,
+        likelihood=args.likelihood,
+        rules=not args.no_rules,
+        priors=not args.no_priors,
+        noise=not args.no_noise,
+        confusion=args.confusion,
+        extraneous_distribution=args.extraneous_distribution,
+        max_iter=args.max_iter,
+        tol=args.tol,
+        callback=progress,
+    )
+    if tty:
+        print(file=sys.stderr)
+    save_library(res.library, args.output)
+    load_library(args.output)  # the file must read back (it is a valid library)
+    out: dict[str, Any] = {
+        "output": str(args.output),
+        "iterations": res.iterations,
+        "converged": res.converged,
+        "train_traces": res.n_traces,
+        "train_observations": res.n_observations,
+        "train_log_likelihood_start": res.log_likelihood[0],
+        "train_log_likelihood_end": res.log_likelihood[-1],
+        "notes": res.notes,
+    }
+    if test is not None:
+        for name, model in (("before", start), ("after", res.library)):
+            ll, n, bad = log_likelihood(model, test, likelihood=args.likelihood)
+            ev = evaluate(model, test, [args.recognizer], workers=args.workers)
+            row = ev.rows[0]
+            out[f"test_{name}"] = {
+                "log_likelihood": ll,
+                "log_likelihood_per_obs": _per_obs(ll, n),
+                "impossible_traces": bad,
+                "top1_50": row["top1_50"],
+                "top1_100": row["top1_100"],
+                "ever_first": row["ever_first"],
+                "next1": row["next1"],
+            }
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    n = max(1, res.n_observations)
+    print(
+        f"EM: {res.iterations} iterations ({'converged' if res.converged else 'stopped at --max-iter'}), "
+        f"{res.n_traces} traces, {res.n_observations} observations; train log-likelihood per observation "
+        f"{res.log_likelihood[0] / n:.4f} -> {res.log_likelihood[-1] / n:.4f}"
+    )
+    for note in res.notes:
+        print(f"note: {note}")
+    if test is not None:
+        b, a = out["test_before"], out["test_after"]
+        print(f"held-out ({len(test)} traces)        before     after")
+        print(f"  log-likelihood / obs     {b['log_likelihood_per_obs']:9.4f} {a['log_likelihood_per_obs']:9.4f}")
+        for key, label in (("top1_50", "top-1 @50%"), ("top1_100", "top-1 @100%"), ("ever_first", "first once")):
+            print(f"  {label:<24} {b[key]:9.3f} {a[key]:9.3f}")
+        if b["impossible_traces"] or a["impossible_traces"]:
+            print(f"  impossible traces left out: {b['impossible_traces']} / {a['impossible_traces']}")
+    print(f"wrote {args.output}", file=sys.stderr)
+    return 0
