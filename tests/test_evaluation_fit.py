@@ -169,3 +169,12 @@ def test_cli_fit_rejects_a_non_yaml_output(tmp_path: Path, capsys: pytest.Captur
     p.write_text("Goal1 : Hold(red)\n", encoding="utf-8")
     assert main(["library", "fit", "exp2", str(p), "-o", str(tmp_path / "x.txt")]) == 2
     assert "expected a .yaml or .yml file" in capsys.readouterr().err
+
+
+def test_fit_on_worker_processes_gives_the_same_fit() -> None:
+    lib = loads_library(KNOWN)
+    tr = _traces(lib, 120, seed=13)
+    one = fit_library(uniform_start(lib), tr, likelihood="complete", max_iter=4, workers=1)
+    two = fit_library(uniform_start(lib), tr, likelihood="complete", max_iter=4, workers=2)
+    assert two.log_likelihood == pytest.approx(one.log_likelihood, rel=1e-12)
+    assert _probs(two.library) == pytest.approx(_probs(one.library), abs=1e-12)

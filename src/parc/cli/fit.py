@@ -59,7 +59,13 @@ def register(sub: Any) -> None:
         help="stop when the log-likelihood per observation improves by less (default 1e-6)",
     )
     s.add_argument("--recognizer", default="exact", metavar="SPEC", help="recognizer of the --test accuracy (exact)")
-    s.add_argument("--workers", type=whole_number(1), metavar="N", help="worker processes of the --test scoring")
+    s.add_argument(
+        "--workers",
+        type=whole_number(1),
+        metavar="N",
+        help="worker processes of the E-step and the --test scoring (default: one per CPU; 1 runs in this process)",
+    )
+    s.add_argument("--scheduler", metavar="ADDR", help="run the E-step on an existing Dask cluster")
     s.add_argument("--json", action="store_true", help="print the results as JSON")
     s.set_defaults(func=_fit)
 
@@ -106,6 +112,8 @@ def _fit(args: argparse.Namespace) -> int:
         max_iter=args.max_iter,
         tol=args.tol,
         callback=progress,
+        workers=args.workers,
+        scheduler=args.scheduler,
     )
     if tty:
         print(file=sys.stderr)

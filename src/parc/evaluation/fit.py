@@ -55,7 +55,7 @@ from parc.plan.execution import DONE, NOT_STARTED, ExecState, Node
 from parc.plan.library import PlanLibrary
 from parc.plan.noise import NoiseModel, NoiseSpec
 
-__all__ = ["FitResult", "FitStructure", "Likelihood", "fit_library", "log_likelihood", "uniform_start"]
+__all__ = ["CHUNK", "FitResult", "FitStructure", "Likelihood", "fit_library", "log_likelihood", "uniform_start"]
 
 Likelihood = Literal["prefix", "complete"]
 IntArray = npt.NDArray[np.int64]
@@ -283,7 +283,7 @@ def _bc(index: IntArray, weights: FloatArray, n: int) -> FloatArray:
 
 
 class _Engine:
-    def __init__(self, st: FitStructure, tb: _Tables, *, tol: float = 1e-12, max_chain: int = 64) -> None:
+    def __init__(self, st: FitStructure, tb: _Tables, *, tol: float = 1e-10, max_chain: int = 64) -> None:
         self.st, self.tb, self.tol, self.max_chain = st, tb, tol, max_chain
         self.ssrc = st.src[tb.sil]
         self.spost = st.post[tb.sil]
@@ -418,7 +418,7 @@ def log_likelihood(
     """(total log-likelihood, observations scored, impossible traces left out) of ``traces`` under ``library``."""
     complete = likelihood == "complete"
     ae = _check_mode(complete, after_end)
-    st = structure if structure is not None else FitStructure(library)
+    st = structure if structure is not None else _structure(library)
     pr = Params.of(library)
     eng = _Engine(st, _tables(st, pr, ae))
     obs, _ = _encode(traces, library)
@@ -553,6 +553,66 @@ def _library_of(lib: PlanLibrary, pr: Params, *, confusion: bool, extraneous: bo
     return dataclasses.replace(lib, rules=rules, goal_priors=tuple(pr.prior.tolist()), noise=noise)
 
 
+@dataclass(frozen=True)
+class _EStepTask:
+    """One chunk of traces for the E-step (run in a worker process or in-process)."""
+
+    library: PlanLibrary
+    params: Params
+    obs: tuple[IntArray, ...]
+    complete: bool
+    after_end: float
+
+
+_STRUCTURES: dict[PlanLibrary, FitStructure] = {}
+
+
+def _structure(library: PlanLibrary) -> FitStructure:
+    """The structure of ``library``, built once per process."""
+    st = _STRUCTURES.get(library)
+    if st is None:
+        if len(_STRUCTURES) >= 4:
+            _STRUCTURES.clear()
+        st = _STRUCTURES[library] = FitStructure(library)
+    return st
+
+
+def _new_stats(st: FitStructure, n_goals: int) -> _Stats:
+    return _Stats(
+        np.zeros((st.n_terminals, st.n_steps)),
+        np.zeros((st.n_terminals, len(st.has_pend))),
+        np.zeros(st.n_steps),
+        np.zeros(n_goals),
+    )
+
+
+def _e_step(task: _EStepTask) -> list[_Stats]:
+    st = _structure(task.library)
+    eng = _Engine(st, _tables(st, task.params, task.after_end))
+    stats = _new_stats(st, len(task.library.goals))
+    for o in task.obs:
+        if eng.run(o, task.params.prior, task.complete, stats, task.after_end > 0) is None:
+            stats.impossible += 1
+    return [stats]
+
+
+def _sum_stats(parts: Sequence[_Stats], st: FitStructure, n_goals: int) -> _Stats:
+    total = _new_stats(st, n_goals)
+    for s in parts:
+        total.m_post += s.m_post
+        total.m_pend += s.m_pend
+        total.m_miss += s.m_miss
+        total.goals += s.goals
+        total.log_lik += s.log_lik
+        total.n_traces += s.n_traces
+        total.n_obs += s.n_obs
+        total.impossible += s.impossible
+    return total
+
+
+CHUNK = 50  # traces per E-step task
+
+
 def fit_library(
     library: PlanLibrary,
     traces: Sequence[LabelledTrace],
@@ -567,55 +627,54 @@ def fit_library(
     max_iter: int = 100,
     tol: float = 1e-6,
     callback: Callable[[int, float], None] | None = None,
+    workers: int | None = 1,
+    scheduler: str | None = None,
 ) -> FitResult:
     """EM from ``library``'s current probabilities (see the module docstring); stops when the log-likelihood
-    per observation improves by less than ``tol`` or after ``max_iter`` iterations."""
+    per observation improves by less than ``tol`` or after ``max_iter`` iterations. The E-step runs on
+    ``workers`` processes (1: in this process) or a Dask cluster (``scheduler``), :data:`CHUNK` traces a task."""
+    from parc.bench.executor import open_executor, run_tasks
+
     if max_iter < 1:
         msg = f"max_iter: expected >= 1, found {max_iter}"
         raise ConfigError(msg)
     complete = likelihood == "complete"
     ae = _check_mode(complete, after_end)
-    st = FitStructure(library)
+    st = _structure(library)
     pr = Params.of(library)
     obs, dropped = _encode(traces, library)
+    chunks = [tuple(obs[i : i + CHUNK]) for i in range(0, len(obs), CHUNK)]
     hist: list[float] = []
     converged = False
     stats = None
     it = 0
-    for it in range(1, max_iter + 1):
-        tb = _tables(st, pr, ae)
-        eng = _Engine(st, tb)
-        stats = _Stats(
-            np.zeros((st.n_terminals, st.n_steps)),
-            np.zeros((st.n_terminals, len(st.has_pend))),
-            np.zeros(st.n_steps),
-            np.zeros(len(library.goals)),
-        )
-        for o in obs:
-            if eng.run(o, pr.prior, complete, stats, ae > 0) is None:
-                stats.impossible += 1
-        if stats.n_traces == 0:
-            msg = f"fit: every one of the {len(obs)} traces is impossible under the library " + (
-                "(likelihood 'complete': traces that do not end their plan? try 'prefix')" if complete else ""
+    with open_executor(workers=workers, scheduler=scheduler) as ex:
+        for it in range(1, max_iter + 1):
+            tb = _tables(st, pr, ae)
+            tasks = [_EStepTask(library, pr, c, complete, ae) for c in chunks]
+            stats = _sum_stats(run_tasks(ex, _e_step, tasks), st, len(library.goals))
+            if stats.n_traces == 0:
+                msg = f"fit: every one of the {len(obs)} traces is impossible under the library" + (
+                    " (likelihood 'complete': traces that do not end their plan? try 'prefix')" if complete else ""
+                )
+                raise ConfigError(msg)
+            hist.append(stats.log_lik)
+            if callback is not None:
+                callback(it, stats.log_lik)
+            if len(hist) > 1 and abs(hist[-1] - hist[-2]) <= tol * max(1, stats.n_obs):
+                converged = True
+                break
+            pr = _m_step(
+                st,
+                pr,
+                tb,
+                stats,
+                rules=rules,
+                priors=priors,
+                noise=noise,
+                confusion=confusion,
+                extraneous=extraneous_distribution,
             )
-            raise ConfigError(msg.rstrip())
-        hist.append(stats.log_lik)
-        if callback is not None:
-            callback(it, stats.log_lik)
-        if len(hist) > 1 and abs(hist[-1] - hist[-2]) <= tol * max(1, stats.n_obs):
-            converged = True
-            break
-        pr = _m_step(
-            st,
-            pr,
-            tb,
-            stats,
-            rules=rules,
-            priors=priors,
-            noise=noise,
-            confusion=confusion,
-            extraneous=extraneous_distribution,
-        )
     fitted = _library_of(library, pr, confusion=confusion, extraneous=extraneous_distribution)
     assert stats is not None
     notes = []
