@@ -4,6 +4,7 @@
 - :mod:`parc.evaluation.baselines` — data-driven baselines (per-goal Markov chain, unigram naive Bayes);
 - :mod:`parc.evaluation.scoring` — the metrics of ``parc eval`` and the runner;
 - :mod:`parc.evaluation.report` — CSV, Markdown, JSON and a plot;
+- :mod:`parc.evaluation.forward_backward` — the exact forward-backward on the execution model (the E-step);
 - :mod:`parc.evaluation.fit` — maximum-likelihood fitting by EM (``parc library fit``).
 """
 
