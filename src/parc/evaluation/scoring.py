@@ -60,13 +60,20 @@ LOG_FLOOR = 1e-6
 CHUNK = 50
 
 
-def make_recognizer(library: PlanLibrary, spec: str, *, seed: int | np.random.Generator | None) -> GoalRecognizer:
+def make_recognizer(
+    library: PlanLibrary, spec: str, *, seed: int | np.random.Generator | None, explain: bool = True
+) -> GoalRecognizer:
     """The one place ``parc eval`` and ``parc library fit`` build a recognizer from a spec string
     (``exact``, ``pf:N[:proposal]``, options as ``:key=value``) — today through
-    :class:`parc.bench.specs.RecognizerSpec`."""
+    :class:`parc.bench.specs.RecognizerSpec`. ``explain=False`` asks for no partial-plan explanations
+    (``explain_k=0``: scoring does not read them) unless the spec sets ``explain_k`` itself."""
+    import dataclasses
+
     from parc.bench.specs import RecognizerSpec
 
     rs = RecognizerSpec.parse(spec)
+    if not explain and rs.kind in ("pf", "exact") and "explain_k" not in dict(rs.options):
+        rs = dataclasses.replace(rs, options=(*rs.options, ("explain_k", 0)))
     return rs.build(library, seed if rs.kind != "exact" else None)  # type: ignore[arg-type]
 
 
@@ -130,9 +137,9 @@ def _recognizer(task: EvalTask) -> GoalRecognizer:
         if rec is None:
             if len(_CACHE) >= 8:
                 _CACHE.clear()
-            rec = _CACHE[key] = make_recognizer(task.library, task.label, seed=None)
+            rec = _CACHE[key] = make_recognizer(task.library, task.label, seed=None, explain=False)
         return rec
-    return make_recognizer(task.library, task.label, seed=np.random.default_rng(task.seed))
+    return make_recognizer(task.library, task.label, seed=np.random.default_rng(task.seed), explain=False)
 
 
 def run_eval_task(task: EvalTask) -> list[TraceScore]:
