@@ -105,3 +105,10 @@ def test_cli_eval_bad_trace_exits_2(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert main(["eval", "exp2", str(p), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "t.csv:1: expected 3 columns" in err and "Traceback" not in err
+
+
+def test_cli_eval_bad_recognizer_spec_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    p = tmp_path / "t.txt"
+    p.write_text("Goal1 : Hold(red)\n", encoding="utf-8")
+    assert main(["eval", "exp2", str(p), "--recognizer", "pf:lots", "--out", str(tmp_path / "o")]) == 2
+    assert "expected pf:N" in capsys.readouterr().err

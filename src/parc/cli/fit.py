@@ -39,7 +39,8 @@ def register(sub: Any) -> None:
         "--init",
         choices=("library", "uniform"),
         default="library",
-        help="start from the library's probabilities (default) or from uniform OR choices and goal prior",
+        help="start from the library's probabilities (default) or from uniform OR choices and goal prior, with "
+        "noise rates of 0 raised to 0.02 (EM keeps a zero at zero)",
     )
     s.add_argument(
         "--likelihood",

@@ -338,6 +338,11 @@ def fit_library(
     fitted = _library_of(library, pr, confusion=confusion, extraneous=extraneous_distribution)
     assert stats is not None
     notes = []
+    zero = [k for k in ("mislabeled", "missing", "extraneous") if noise and getattr(library.noise, k) == 0]
+    if zero:
+        notes.append(
+            f"{', '.join(zero)} started at 0 and EM keeps a zero at zero (start from uniform_start / --init uniform)"
+        )
     if stats.impossible:
         notes.append(f"{stats.impossible} traces are impossible under the library and were left out")
     if dropped:
