@@ -112,3 +112,22 @@ def test_cli_eval_bad_recognizer_spec_exits_2(tmp_path: Path, capsys: pytest.Cap
     p.write_text("Goal1 : Hold(red)\n", encoding="utf-8")
     assert main(["eval", "exp2", str(p), "--recognizer", "pf:lots", "--out", str(tmp_path / "o")]) == 2
     assert "expected pf:N" in capsys.readouterr().err
+
+
+@pytest.mark.dask
+def test_eval_and_fit_on_dask_agree_with_serial() -> None:
+    distributed = pytest.importorskip("distributed")
+    from parc.evaluation.fit import fit_library
+
+    lib = load_library("exp2")
+    tr = [LabelledTrace(s.goal, s.observed) for s in sample_scenarios(lib, 12, seed=6)]
+    serial = evaluate(lib, tr, ["exact", "pf:50"], seed=1, workers=1)
+    fit_serial = fit_library(lib, tr, max_iter=2, workers=1)
+    with distributed.LocalCluster(
+        processes=False, n_workers=1, threads_per_worker=1, dashboard_address=None
+    ) as cluster:
+        dask = evaluate(lib, tr, ["exact", "pf:50"], seed=1, scheduler=cluster.scheduler_address)
+        fit_dask = fit_library(lib, tr, max_iter=2, scheduler=cluster.scheduler_address, workers=None)
+    strip = [{k: v for k, v in r.items() if k != "ms_per_obs"} for r in serial.rows]
+    assert [{k: v for k, v in r.items() if k != "ms_per_obs"} for r in dask.rows] == strip
+    assert fit_dask.log_likelihood == pytest.approx(fit_serial.log_likelihood, rel=1e-12)
