@@ -37,6 +37,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--egomotion", type=float, default=0.0, metavar="SHARE", help="share filmed by a moving camera")
     p.add_argument("--no-video", action="store_true", help="do not write the annotated video (faster)")
     p.add_argument("--particles", type=int, default=1000, metavar="N", help="particles (default 1000)")
+    p.add_argument("--force", action="store_true", help="write into --out even if another PARC run writes there")
     p.set_defaults(func=_cmd)
 
 
@@ -55,11 +56,11 @@ def run_demo(
     """Run the demo; returns the summary (also written to ``out/summary.json``)."""
     import warnings
 
-    from parc.cli.run import LiveView
     from parc.config import PipelineConfig, RecognizerConfig, SinkConfig, save_config
     from parc.errors import ConfigError
     from parc.pipeline import Pipeline
     from parc.plan.io import load_library
+    from parc.sinks.terminal import LiveView
     from parc.sources.sim import SimSource
 
     if n < 1:
@@ -176,15 +177,25 @@ def print_summary(summary: dict[str, Any], stream: Any = None) -> None:
 
 
 def _cmd(args: argparse.Namespace) -> int:
-    summary = run_demo(
-        out=args.out,
-        library=args.library,
-        n=args.executions,
-        seed=args.seed,
-        headless=args.headless,
-        video=not args.no_video,
-        egomotion=args.egomotion,
-        particles=args.particles,
-    )
+    from parc.runtime import exit_code, lock_outputs, stop_signals
+
+    try:
+        with lock_outputs(folders=[args.out], force=args.force), stop_signals():
+            summary = run_demo(
+                out=args.out,
+                library=args.library,
+                n=args.executions,
+                seed=args.seed,
+                headless=args.headless,
+                video=not args.no_video,
+                egomotion=args.egomotion,
+                particles=args.particles,
+            )
+    except KeyboardInterrupt as err:
+        print(
+            f"parc demo: interrupted ({str(err) or 'SIGINT'}); outputs flushed and closed in {args.out}",
+            file=sys.stderr,
+        )
+        return exit_code(err)
     print_summary(summary)
     return 0

@@ -3,7 +3,7 @@
 ``parc run --config FILE`` or ``parc run --source URI --library LIB --detector NAME [--sink SPEC ...]``.
 On a terminal it shows a live view (current activity, goal probability bars, next actions, fps); otherwise it
 prints progress for recordings. It processes everything readable of a bad recording and reports what was
-skipped. Also home of :class:`LiveView`, shared with ``parc demo``.
+skipped. The live view is :class:`parc.sinks.terminal.LiveView` (shared with ``parc demo``).
 """
 
 from __future__ import annotations
@@ -13,88 +13,12 @@ import sys
 import time
 from dataclasses import replace
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any
 
 from parc.errors import ConfigError, ParcError
+from parc.sinks.terminal import LiveView
 
 __all__ = ["LiveView", "register"]
-
-
-class LiveView:
-    """A compact live view redrawn in place on a terminal (or a progress line on a non-terminal).
-
-    ``live``: redraw the panel (a TTY); otherwise ``progress`` prints one line every ``every_s`` seconds
-    to ``stream`` when the number of frames is known (recordings).
-    """
-
-    def __init__(
-        self,
-        *,
-        stream: TextIO | None = None,
-        live: bool | None = None,
-        progress: bool = True,
-        total: int | None = None,
-        every_s: float = 0.1,
-        title: str = "PARC",
-    ) -> None:
-        self.stream = stream or sys.stdout
-        self.live = self.stream.isatty() if live is None else live
-        self.progress = progress
-        self.total = total
-        self.every_s = every_s if self.live else 2.0
-        self.title = title
-        self._lines = 0
-        self._last = 0.0
-        self._activity: str | None = None
-        self._t0 = time.perf_counter()
-        self._n = 0
-        self.sequence_label = ""
-
-    def update(self, result: Any, *, force: bool = False) -> None:
-        self._n += 1
-        if result.activity is not None:
-            self._activity = result.activity.symbol
-        if result.frame.meta.get("sequence_start"):
-            self._activity = None
-        now = time.perf_counter()
-        if not force and now - self._last < self.every_s:
-            return
-        self._last = now
-        fps = self._n / max(now - self._t0, 1e-9)
-        if self.live:
-            self._draw(result, fps)
-        elif self.progress and self.total:
-            pct = 100.0 * self._n / self.total
-            print(f"parc: {self._n}/{self.total} frames ({pct:.0f} %), {fps:.1f} fps", file=self.stream, flush=True)
-
-    def _draw(self, result: Any, fps: float) -> None:
-        out: list[str] = []
-        frame = result.frame
-        total = f"/{self.total}" if self.total else ""
-        out.append(f"\x1b[1m{self.title}\x1b[0m  frame {frame.index + 1}{total}  {fps:5.1f} fps  {self.sequence_label}")
-        gt = result.ground_truth or {}
-        truth = gt.get("performed") or "-"
-        act = self._activity or "-"
-        out.append(f"activity: {act:<24}" + (f" (video shows: {truth}, true goal: {gt.get('goal')})" if gt else ""))
-        b = result.belief
-        if b is not None:
-            for g, p in b.ranking()[:6]:
-                n = round(30 * p)
-                out.append(f"  {g[:16]:<16} {'█' * n}{'·' * (30 - n)} {p:5.2f}")
-            nxt = ", ".join(f"{s} {p:.2f}" for s, p in b.next_actions[:3]) or "-"
-            out.append(f"next: {nxt}")
-        text = ""
-        if self._lines:
-            text += f"\x1b[{self._lines}F"
-        text += "".join(f"\x1b[2K{line}\n" for line in out)
-        self.stream.write(text)
-        self.stream.flush()
-        self._lines = len(out)
-
-    def finish(self, result: Any | None) -> None:
-        if result is not None and self.live:
-            self.update(result, force=True)
-        self._lines = 0
 
 
 def _stage_line(mean_ms: dict[str, float]) -> str:
@@ -133,6 +57,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--save-config", type=Path, metavar="FILE", help="write the effective configuration and exit")
     p.add_argument("--no-live", action="store_true", help="no live view even on a terminal")
     p.add_argument("--json", action="store_true", help="print one JSON line per observation on stdout")
+    p.add_argument("--force", action="store_true", help="write the outputs even if another PARC run writes them")
     p.set_defaults(func=_run)
 
 
@@ -171,6 +96,26 @@ def effective_config(args: argparse.Namespace) -> Any:
 
 
 def _run(args: argparse.Namespace) -> int:
+    """Hold the output locks and handle SIGTERM/SIGHUP like Ctrl-C around :func:`_run_pipeline`."""
+    from parc.runtime import exit_code, lock_outputs, sink_output_path, stop_signals
+
+    files = [p for p in (sink_output_path(s) for s in args.sink) if p is not None]
+    try:
+        files += [
+            Path(s.path) for s in effective_config(args).sinks if s.path and s.type in ("jsonl", "video", "rerun")
+        ]
+        files = [f for f in files if f.suffix]  # file targets only (not rerun:live)
+    except ParcError:
+        pass  # reported by _run_pipeline
+    try:
+        with lock_outputs(files=files, force=args.force), stop_signals():
+            return _run_pipeline(args)
+    except KeyboardInterrupt as err:
+        print(f"parc: interrupted ({str(err) or 'SIGINT'})", file=sys.stderr)
+        return exit_code(err)
+
+
+def _run_pipeline(args: argparse.Namespace) -> int:
     import json
 
     from parc.config import save_config
@@ -200,6 +145,8 @@ def _run(args: argparse.Namespace) -> int:
         beside = args.config.parent / cfg.source  # a path relative to the configuration file
         if (args.config.parent / src_path).exists():
             cfg = replace(cfg, source=str(beside))
+    elif args.config and not args.source and str(src_path) == "." and "://" not in cfg.source:
+        cfg = replace(cfg, source=str(args.config.parent))  # `source: .`: the folder of the configuration
     source = open_source(cfg.source)
     extra_sinks = []
     if args.sink:
@@ -210,6 +157,13 @@ def _run(args: argparse.Namespace) -> int:
     if lib is not None and not args.library and not args.config:
         cfg = replace(cfg, library=lib.name)
     use_lib = lib if lib is not None and lib.name == cfg.library else None
+    if cfg.detector.name == "marker" and not cfg.detector.settings and not hasattr(source, "detector_settings"):
+        from parc.sources.sim.recording import recorded_detector_settings
+
+        found = recorded_detector_settings(cfg.source)  # a recording of `parc sim` names its marker colours
+        if found is not None:
+            cfg = replace(cfg, detector=replace(cfg.detector, settings=found[0]))
+            print(f"parc: marker colours of the simulator from {found[1]}", file=sys.stderr)
     pipe = Pipeline.from_config(cfg, source=source, sinks=extra_sinks, library=use_lib)
     view = LiveView(
         live=False if args.no_live or args.json else None, total=source.length, stream=sys.stderr if args.json else None
@@ -260,6 +214,8 @@ def _run(args: argparse.Namespace) -> int:
         if len(skipped) > 20:
             print(f"  … and {len(skipped) - 20} more", file=sys.stderr)
     if interrupted:
-        print("parc: interrupted", file=sys.stderr)
-        return 130
+        from parc.runtime import exit_code, stop_reason
+
+        print(f"parc: interrupted ({stop_reason() or 'SIGINT'}); outputs flushed and closed", file=sys.stderr)
+        return exit_code()
     return 0

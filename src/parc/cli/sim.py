@@ -3,8 +3,12 @@
 ``--out DIR`` writes one image folder per execution (``DIR/seq_000/color/000000.png``, 16-bit
 ``depth/000000.png`` in millimetres, ``gt/000000.json`` ground truth, ``intrinsics.json`` and
 ``sequence.json`` with the true plan), readable with ``parc run --source DIR/seq_000``, plus
-``DIR/sequences.jsonl`` (one line per execution). ``--out run.mcap`` / ``.db3`` / ``.bag`` (or a folder
-with ``--format bag``) writes a ROS bag through :func:`parc.sources.bag.write_bag` instead.
+``DIR/sequences.jsonl`` (one line per execution) and ``DIR/pipeline.yaml``, a configuration whose source is the
+folder itself: ``parc run --config DIR/pipeline.yaml`` (or ``parc run --source DIR``) replays every execution with
+its true goal (:class:`parc.sources.sim.SimRecordingSource`). ``--out run.mcap`` / ``.db3`` / ``.bag`` (or a folder
+with ``--format bag``) writes a ROS bag through :func:`parc.sources.bag.write_bag` instead, plus
+``run.mcap.parc.yaml`` (library and marker colours, read by ``parc run --detector marker``),
+``run.mcap.sequences.jsonl`` and ``run.mcap.pipeline.yaml``. ``--png-compression`` sets the PNG level (0-9).
 """
 
 from __future__ import annotations
@@ -46,7 +50,16 @@ def register(subparsers: Any) -> None:
     p.add_argument("--fps", type=float, default=30.0)
     p.add_argument("--distractors", type=int, default=2, help="unsaturated objects not in the library (default 2)")
     p.add_argument("--cycle-goals", action="store_true", help="execution i pursues goal i mod |goals|")
+    p.add_argument(
+        "--png-compression",
+        type=int,
+        default=3,
+        choices=range(10),
+        metavar="0-9",
+        help="PNG compression level of image folders (0 none … 9 smallest and slowest; default 3)",
+    )
     p.add_argument("--overwrite", action="store_true", help="replace an existing output")
+    p.add_argument("--force", action="store_true", help="write even if another PARC run writes the same output")
     p.set_defaults(func=_run)
 
 
@@ -58,14 +71,21 @@ def _seq_record(src: Any, seq: Any) -> dict[str, Any]:
     return rec
 
 
-def write_folders(src: Any, out: Path, *, overwrite: bool = False, progress: Any = None) -> int:
-    """Write every sequence of ``src`` as an image folder under ``out``; returns the number of frames."""
+def write_folders(
+    src: Any, out: Path, *, overwrite: bool = False, progress: Any = None, png_compression: int = 3
+) -> int:
+    """Write every sequence of ``src`` as an image folder under ``out``; returns the number of frames.
+
+    ``png_compression``: OpenCV's PNG level, 0 (none, fastest) to 9 (smallest)."""
     cv2: Any = require("cv2", "vision")
-    if out.exists() and any(out.iterdir()) and not overwrite:
+    if not 0 <= int(png_compression) <= 9:
+        msg = f"png_compression: expected a level 0..9, found {png_compression}"
+        raise ConfigError(msg)
+    if out.exists() and any(p.name != ".parc-lock" for p in out.iterdir()) and not overwrite:
         msg = f"{out}: already exists and is not empty (pass --overwrite to replace its sequences)"
         raise SinkError(msg)
     n = 0
-    png = [cv2.IMWRITE_PNG_COMPRESSION, 1]
+    png = [cv2.IMWRITE_PNG_COMPRESSION, int(png_compression)]
     try:
         out.mkdir(parents=True, exist_ok=True)
         with (out / "sequences.jsonl").open("w", encoding="utf-8") as index:
@@ -98,7 +118,9 @@ def write_folders(src: Any, out: Path, *, overwrite: bool = False, progress: Any
                         if not cv2.imwrite(str(d / "color" / f"{name}.png"), f.color, png):
                             msg = f"{d / 'color' / name}.png: OpenCV could not write the image"
                             raise SinkError(msg)
-                        cv2.imwrite(str(d / "depth" / f"{name}.png"), f.depth, png)
+                        if not cv2.imwrite(str(d / "depth" / f"{name}.png"), f.depth, png):
+                            msg = f"{d / 'depth' / name}.png: OpenCV could not write the image"
+                            raise SinkError(msg)
                         (d / "gt" / f"{name}.json").write_text(json.dumps(f.meta["ground_truth"]) + "\n")
                         ts.write(f"{i} {f.timestamp_ns / 1e9:.6f}\n")
                         n += 1
@@ -111,6 +133,15 @@ def write_folders(src: Any, out: Path, *, overwrite: bool = False, progress: Any
 
 
 def _run(args: argparse.Namespace) -> int:
+    from parc.runtime import lock_outputs
+
+    kind = args.format or ("bag" if args.out.suffix.lower() in BAG_SUFFIXES else "folder")
+    target = {"folders": [args.out]} if kind == "folder" or not args.out.suffix else {"files": [args.out]}
+    with lock_outputs(**target, force=args.force):
+        return _write(args, kind)
+
+
+def _write(args: argparse.Namespace, kind: str) -> int:
     from parc.sources.sim import SimSource
 
     if args.n < 1:
@@ -130,7 +161,6 @@ def _run(args: argparse.Namespace) -> int:
         cycle_goals=args.cycle_goals,
     )
     total = src.length or 0
-    kind = args.format or ("bag" if args.out.suffix.lower() in BAG_SUFFIXES else "folder")
     tty = sys.stderr.isatty()
     step = max(1, total // (20 if tty else 4))
 
@@ -158,14 +188,26 @@ def _run(args: argparse.Namespace) -> int:
         with side.open("w", encoding="utf-8") as fh:
             for seq in src.sequences:
                 fh.write(json.dumps(_seq_record(src, seq)) + "\n")
+        from parc.sources.sim.recording import write_sidecar
+
+        write_sidecar(  # beside the bag: what `parc run --detector marker` needs (its colours)
+            args.out,
+            library=src.library.name if src.library is not None else args.library,
+            detector_settings=src.detector_settings(),
+            sequences=str(side.name),
+            goals=[s.goal for s in src.sequences],
+        )
     else:
-        n = write_folders(src, args.out, overwrite=args.overwrite, progress=progress)
+        n = write_folders(
+            src, args.out, overwrite=args.overwrite, progress=progress, png_compression=args.png_compression
+        )
         side = args.out / "sequences.jsonl"
     # a configuration to run PARC on what was written (marker colours of the simulator)
     from parc.config import DetectorConfig, PipelineConfig, save_config
 
     lib_name = src.library.name if src.library is not None else args.library
-    first = Path(args.out.name) if kind == "bag" else Path("seq_000")  # relative to the configuration file
+    # relative to the configuration file; "." is the folder itself: every execution with its true goal
+    first = Path(args.out.name) if kind == "bag" else Path()
     cfg_path = (
         args.out.with_name(args.out.name + ".pipeline.yaml")
         if kind == "bag" and args.out.suffix

@@ -9,7 +9,8 @@ Each line is one JSON object with a ``"type"``:
                  ``next_actions``, ``next_symbols``, ``n_observations``, ``flags``, ``explanations``, ``info``)
 ``frame``        optional per-frame summary (``frames=True``): ``frame``, ``t_ns``, ``detections`` (class,
                  confidence, box, depth), ``affordances``, ``timings_ms``, ``ground_truth``
-``end``          written by :meth:`JsonlSink.close`: ``frames``, ``observations``, ``beliefs``
+``end``          written by :meth:`JsonlSink.close`: ``frames``, ``observations``, ``beliefs``; ``stopped_by``
+                 (``SIGINT``, ``SIGTERM``, ``SIGHUP``) when a stop signal ended the run
 
 Every event is written with a single ``write`` call and flushed at once (``fsync=True`` also forces it to
 disk), so killing the process loses at most the line being written; :func:`read_events` reads such a log,
@@ -195,11 +196,18 @@ class JsonlSink:
     def close(self) -> None:
         if self._fh is None:
             return
+        from parc.runtime import stop_reason
+
+        reason = stop_reason()
         try:
-            self.log({"type": "end", **self._counts})
+            self.log({"type": "end", **self._counts, **({"stopped_by": reason} if reason else {})})
         finally:
             fh, self._fh = self._fh, None
-            fh.close()
+            try:
+                fh.close()
+            except OSError as err:
+                msg = f"{self.path}: cannot write to the event log: {err}"
+                raise SinkError(msg) from err
 
     def __enter__(self) -> JsonlSink:
         return self

@@ -167,6 +167,8 @@ def open_source(uri: str | Path, **options: Any) -> Source:
     if suffix in VIDEO_SUFFIXES:
         return _by_kind("video", base, opts)
     if path.is_dir():
+        if (path / "sequences.jsonl").is_file():  # written by `parc sim`: every execution, with its true goal
+            return _sim(base, opts)
         if (path / "metadata.yaml").is_file() or any(path.glob("*.mcap")) or any(path.glob("*.db3")):
             return _bag(base, opts)
         from parc.sources.folder import open_folder

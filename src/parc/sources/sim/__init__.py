@@ -13,6 +13,9 @@ optional egomotion with motion blur, lighting changes, distractors). See ``docs/
 
 from __future__ import annotations
 
+from typing import Any
+
+from parc.sources.sim.recording import SimRecordingSource, is_sim_recording
 from parc.sources.sim.scene import DEFAULT_SUBJECTS, HAND_CLASS, Camera, SceneObject, Subject, objects_for_library
 from parc.sources.sim.script import Episode
 from parc.sources.sim.source import SimConfig, SimSequence, SimSource, marker_classes_for
@@ -24,9 +27,19 @@ __all__ = [
     "Episode",
     "SceneObject",
     "SimConfig",
+    "SimRecordingSource",
     "SimSequence",
     "SimSource",
     "Subject",
     "marker_classes_for",
     "objects_for_library",
+    "open_sim",
 ]
+
+
+def open_sim(target: str, **options: Any) -> SimSource | SimRecordingSource:
+    """``sim://LIB?n=3`` → a live :class:`SimSource`; ``sim://DIR`` (a folder written by ``parc sim``) → a
+    :class:`SimRecordingSource` replaying every execution with its true goal."""
+    if is_sim_recording(target):
+        return SimRecordingSource(target, **options)
+    return SimSource(target, **options)

@@ -1,0 +1,261 @@
+"""Run lifetime: stop signals handled like Ctrl-C, and one writer per output (lock files).
+
+:func:`stop_signals` turns SIGTERM and SIGHUP (what systemd, docker, ``ros2 launch`` and a closed terminal send)
+into :class:`StopRequested`, a :class:`KeyboardInterrupt`, so the code that already cleans up after Ctrl-C
+(``finally`` blocks closing the sinks: the log's ``end`` event, the Rerun footer, the video's last segment)
+runs for them too. The first signal stops the run; later ones are ignored while it cleans up (``kill -9``
+still ends it at once). :func:`exit_code` gives the shell convention 128 + signal number (130 for Ctrl-C,
+143 for SIGTERM, 129 for SIGHUP) and :func:`stop_reason` the signal's name (the event log's ``end`` event
+records it).
+
+:class:`OutputLock` keeps two PARC runs from writing into the same output: an exclusive ``flock`` on a small
+hidden file (``DIR/.parc-lock`` for a folder, ``.NAME.parc-lock`` beside a file) that names the holder's
+pid, host, start time and command. The kernel releases the lock when the holder dies, even by ``kill -9``, so a
+stale file never blocks; ``force=True`` writes anyway (with a warning).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import socket
+import sys
+import time
+import warnings
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+from parc.errors import ParcError, SinkError
+
+__all__ = [
+    "OutputLock",
+    "OutputLockedError",
+    "StopRequested",
+    "exit_code",
+    "lock_outputs",
+    "sink_output_path",
+    "stop_reason",
+    "stop_signals",
+]
+
+STOP_SIGNALS: tuple[int, ...] = tuple(
+    s for s in (getattr(signal, "SIGTERM", None), getattr(signal, "SIGHUP", None)) if s is not None
+)
+
+_state: dict[str, Any] = {"signal": None, "stopping": False}
+
+
+class StopRequested(KeyboardInterrupt):
+    """A stop signal (SIGTERM, SIGHUP) arrived; handled like Ctrl-C. ``signum``: the signal's number."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+class OutputLockedError(ParcError, OSError):
+    """Another PARC run is writing into the same output (folder or file)."""
+
+
+def _handler(signum: int, frame: FrameType | None) -> None:
+    if _state["stopping"]:
+        return  # already cleaning up: let it finish (kill -9 ends it at once)
+    _state["stopping"] = True
+    _state["signal"] = signum
+    raise StopRequested(signum)
+
+
+def _sigint(signum: int, frame: FrameType | None) -> None:
+    if _state["stopping"]:
+        return
+    _state["stopping"] = True
+    _state["signal"] = signum
+    raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def stop_signals(signals: Iterable[int] = STOP_SIGNALS) -> Iterator[None]:
+    """Within the block, SIGTERM / SIGHUP raise :class:`StopRequested` (and Ctrl-C ``KeyboardInterrupt``) once;
+    further stop signals are ignored until the block ends. Outside the main thread it does nothing."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    _state["signal"], _state["stopping"] = None, False
+    old: dict[int, Any] = {}
+    for s in (*signals, signal.SIGINT):
+        try:
+            old[s] = signal.signal(s, _sigint if s == signal.SIGINT else _handler)
+        except (OSError, ValueError):  # pragma: no cover - not settable here
+            continue
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            with contextlib.suppress(OSError, ValueError, TypeError):
+                signal.signal(s, h)
+        _state["stopping"] = False
+
+
+def stop_reason() -> str | None:
+    """The name of the signal that stopped the current run (``SIGTERM``, ``SIGINT`` …), or None."""
+    s = _state["signal"]
+    return signal.Signals(s).name if s is not None else None
+
+
+def exit_code(err: BaseException | None = None) -> int:
+    """128 + the number of the signal that stopped the run (130 for a plain Ctrl-C)."""
+    if isinstance(err, StopRequested):
+        return 128 + err.signum
+    s = _state["signal"]
+    return 128 + (int(s) if s is not None else int(signal.SIGINT))
+
+
+def _lock_file(target: Path, *, folder: bool) -> Path:
+    return target / ".parc-lock" if folder else target.parent / f".{target.name}.parc-lock"
+
+
+class OutputLock:
+    """An exclusive lock on an output folder (``folder=True``) or file (see the module docstring).
+
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> with OutputLock(d, folder=True):
+    ...     try:
+    ...         OutputLock(d, folder=True).acquire()
+    ...     except OutputLockedError as err:
+    ...         print("locked")
+    locked
+    """
+
+    def __init__(self, target: str | Path, *, folder: bool = True, force: bool = False) -> None:
+        self.target = Path(target)
+        self.folder = folder
+        self.force = force
+        self.path = _lock_file(self.target, folder=folder)
+        self._fd: int | None = None
+
+    def acquire(self) -> OutputLock:
+        import fcntl
+
+        what = "folder" if self.folder else "file"
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            msg = f"{self.path.parent}: cannot create the output folder ({err.strerror or err})"
+            raise SinkError(msg) from err
+        for _ in range(5):
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError as err:
+                msg = f"{self.path}: cannot create the lock file of the output {what} ({err.strerror or err})"
+                raise SinkError(msg) from err
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                holder = _read_holder(fd)
+                os.close(fd)
+                if self.force:
+                    warnings.warn(
+                        f"{self.target}: another PARC run ({holder}) is writing into this output {what}; "
+                        "writing anyway (--force): the outputs may be mixed",
+                        stacklevel=2,
+                    )
+                    return self
+                msg = (
+                    f"{self.target}: another PARC run is writing into this output {what} ({holder}); "
+                    f"wait for it to end, choose another output, or pass --force to write anyway (lock: {self.path})"
+                )
+                raise OutputLockedError(msg) from None
+            try:  # the file we locked must still be the one at the path (a finishing holder removes it)
+                same = os.fstat(fd).st_ino == self.path.stat().st_ino
+            except FileNotFoundError:
+                same = False
+            if not same:
+                os.close(fd)
+                continue
+            info = {
+                "pid": os.getpid(),
+                "host": socket.gethostname(),
+                "started": time.strftime("%Y-%m-%d %H:%M:%S"),
+                "command": " ".join(sys.argv)[:300],
+            }
+            with contextlib.suppress(OSError):
+                os.ftruncate(fd, 0)
+                os.pwrite(fd, (json.dumps(info) + "\n").encode(), 0)
+            self._fd = fd
+            return self
+        msg = f"{self.path}: could not take the lock (it kept changing)"
+        raise OutputLockedError(msg)
+
+    def release(self) -> None:
+        fd, self._fd = self._fd, None
+        if fd is None:
+            return
+        with contextlib.suppress(OSError):
+            self.path.unlink()
+        with contextlib.suppress(OSError):
+            os.close(fd)
+
+    @property
+    def held(self) -> bool:
+        return self._fd is not None
+
+    def __enter__(self) -> OutputLock:
+        return self.acquire()
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+
+def _read_holder(fd: int) -> str:
+    try:
+        info = json.loads(os.pread(fd, 4096, 0).decode("utf-8", "replace") or "{}")
+    except (OSError, ValueError):
+        info = {}
+    if not isinstance(info, dict) or "pid" not in info:
+        return "holder unknown"
+    cmd = f", command: {info['command']}" if info.get("command") else ""
+    return f"pid {info['pid']} on {info.get('host', '?')}, since {info.get('started', '?')}{cmd}"
+
+
+_FILE_SINK_SUFFIXES = (".jsonl", ".rrd", ".mp4", ".avi", ".mkv", ".mov", ".m4v", ".webm")
+
+
+def sink_output_path(spec: str) -> Path | None:
+    """The file a sink spec (``events.jsonl``, ``jsonl:PATH``, ``video:PATH``, ``rerun:PATH.rrd``) writes, or None
+    (``ros2``, ``rerun:live`` …)."""
+    base = spec.partition("?")[0]
+    kind, sep, target = base.partition(":")
+    if sep and not (len(kind) == 1 and kind.isalpha()):
+        if kind.lower() not in ("jsonl", "video", "rerun") or not target:
+            return None
+        if kind.lower() == "rerun" and not target.lower().endswith(".rrd"):
+            return None
+        return Path(target)
+    return Path(base) if base.lower().endswith(_FILE_SINK_SUFFIXES) else None
+
+
+@contextlib.contextmanager
+def lock_outputs(
+    *, folders: Iterable[Path] = (), files: Iterable[Path] = (), force: bool = False
+) -> Iterator[list[OutputLock]]:
+    """Hold :class:`OutputLock` on every folder and file for the block (released at its end, in any case)."""
+    locks: list[OutputLock] = []
+    try:
+        seen: set[Path] = set()
+        for p, is_folder in [*((Path(f), True) for f in folders), *((Path(f), False) for f in files)]:
+            key = p.resolve()
+            if key in seen or str(key).startswith("/dev/"):
+                continue
+            seen.add(key)
+            locks.append(OutputLock(p, folder=is_folder, force=force).acquire())
+        yield locks
+    finally:
+        for lk in locks:
+            lk.release()
