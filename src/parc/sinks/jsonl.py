@@ -19,6 +19,7 @@ drops a final partial line and says so. Non-finite floats become ``null``.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -152,15 +153,19 @@ class JsonlSink:
             raise SinkError(msg) from err
         from parc import __version__
 
-        self.log(
-            {
-                "type": "header",
-                "schema": SCHEMA_VERSION,
-                "parc": __version__,
-                "started_ns": time.time_ns(),
-                "source": source,
-            }
-        )
+        try:
+            self.log(
+                {
+                    "type": "header",
+                    "schema": SCHEMA_VERSION,
+                    "parc": __version__,
+                    "started_ns": time.time_ns(),
+                    "source": source,
+                }
+            )
+        except SinkError:
+            self._abandon()
+            raise
 
     def log(self, event: dict[str, Any]) -> None:
         """Append one event (a JSON-ready dict with a ``type``) and flush it."""
@@ -206,8 +211,19 @@ class JsonlSink:
             try:
                 fh.close()
             except OSError as err:
+                self._fh = fh
+                self._abandon()
                 msg = f"{self.path}: cannot write to the event log: {err}"
                 raise SinkError(msg) from err
+
+    def _abandon(self) -> None:
+        """Close the file after a write error, dropping what could not be written."""
+        fh, self._fh = self._fh, None
+        if fh is not None:
+            with contextlib.suppress(OSError, ValueError, AttributeError):
+                fh.buffer.raw.close()  # type: ignore[attr-defined]
+            with contextlib.suppress(OSError, ValueError):
+                fh.close()
 
     def __enter__(self) -> JsonlSink:
         return self

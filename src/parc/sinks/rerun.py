@@ -3,8 +3,10 @@
 Entities (timelines ``frame`` = frame index and ``time`` = frame timestamp):
 
 =================================  ==================================================================
-``camera/image``                   colour image (BGR)
-``camera/depth``                   depth image (``meter`` set from the frame's depth scale)
+``camera``                         ``Pinhole`` with the frame's intrinsics (RDF camera axes): the depth shows in 3-D
+``camera/image``                   colour image, JPEG-encoded (``EncodedImage``; ``image_format="raw"``: BGR pixels)
+``camera/depth``                   depth, 16-bit PNG-encoded (``EncodedDepthImage``; ``DepthImage`` for float depth
+                                   or ``depth_format="raw"``), ``meter`` from the frame's depth scale
 ``camera/image/detections``        detection boxes, labelled ``class 0.87`` (class ids kept)
 ``camera/image/affordances``       hand → object segments, labelled ``Hold(mug) 0.62``
 ``goals/<goal>``                   P(goal) after each belief (one scalar series per goal)
@@ -70,7 +72,9 @@ class RerunSink:
     """Log every :class:`FrameResult` to Rerun (see the module docstring for entities and targets).
 
     ``images`` / ``depth`` turn the image entities off (a lighter recording); ``image_every`` logs one image
-    in N frames (boxes and beliefs are logged on every frame).
+    in N frames (boxes and beliefs are logged on every frame); ``image_format`` ``"jpeg"`` (default) or ``"raw"``,
+    ``jpeg_quality`` (default 85); ``depth_format`` ``"png"`` (default, lossless) or ``"raw"``; ``pinhole``: log
+    the camera intrinsics (default True; frames without intrinsics get the RealSense-like default for their size).
     """
 
     def __init__(
@@ -82,12 +86,29 @@ class RerunSink:
         images: bool = True,
         depth: bool = True,
         image_every: int = 1,
+        image_format: str = "jpeg",
+        jpeg_quality: int = 85,
+        depth_format: str = "png",
+        pinhole: bool = True,
         spawn_timeout_s: float = 10.0,
     ) -> None:
+        if image_format not in ("jpeg", "raw") or depth_format not in ("png", "raw"):
+            msg = (
+                f"rerun sink: expected image_format 'jpeg' or 'raw' and depth_format 'png' or 'raw', found "
+                f"{image_format!r} and {depth_format!r}"
+            )
+            raise SinkError(msg)
+        if not 1 <= int(jpeg_quality) <= 100:
+            msg = f"rerun sink: jpeg_quality: expected 1..100, found {jpeg_quality}"
+            raise SinkError(msg)
         rr = _rerun()
         self.rr = rr
         self.images, self.depth = images, depth
         self.image_every = max(1, int(image_every))
+        self.image_format, self.depth_format = image_format, depth_format
+        self.jpeg_quality = int(jpeg_quality)
+        self.pinhole = pinhole
+        self._intrinsics: Any = None
         self._viewer: subprocess.Popen[bytes] | None = None
         self._closed = False
         self._last_belief: Any = None
@@ -168,10 +189,7 @@ class RerunSink:
             rec.set_time("frame", sequence=int(fr.index))
             rec.set_time("time", timestamp=np.datetime64(int(fr.timestamp_ns), "ns"))
             if self.images and fr.index % self.image_every == 0:
-                rec.log("camera/image", rr.Image(fr.color, color_model="BGR"))
-                if self.depth and fr.depth is not None:
-                    meter = 1.0 / fr.depth_scale if fr.depth.dtype == np.uint16 else 1.0
-                    rec.log("camera/depth", rr.DepthImage(fr.depth, meter=meter))
+                self._log_images(fr)
             det = result.detections
             if len(det):
                 names = det.names
@@ -213,6 +231,52 @@ class RerunSink:
             msg = f"rerun sink ({self.where}): cannot log frame {fr.index}: {err}"
             raise SinkError(msg) from err
 
+    def _log_images(self, fr: Any) -> None:
+        rr, rec = self.rr, self.rec
+        if self.pinhole:
+            from parc.perception.types import CameraIntrinsics
+
+            h, w = fr.color.shape[:2]
+            k = fr.intrinsics or CameraIntrinsics.default(w, h)
+            if k != self._intrinsics:
+                self._intrinsics = k
+                rec.log(
+                    "camera",
+                    rr.Pinhole(
+                        focal_length=[float(k.fx), float(k.fy)],
+                        principal_point=[float(k.cx), float(k.cy)],
+                        width=int(k.width),
+                        height=int(k.height),
+                        camera_xyz=rr.ViewCoordinates.RDF,
+                        image_plane_distance=0.5,
+                    ),
+                )
+        if self.image_format == "jpeg":
+            cv2: Any = require("cv2", "vision")
+            ok, buf = cv2.imencode(".jpg", fr.color, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
+            if not ok:
+                msg = f"frame {fr.index}: OpenCV could not JPEG-encode the colour image"
+                raise SinkError(msg)
+            rec.log("camera/image", rr.EncodedImage(contents=buf.tobytes(), media_type="image/jpeg"))
+        else:
+            rec.log("camera/image", rr.Image(fr.color, color_model="BGR"))
+        if self.depth and fr.depth is not None:
+            if fr.depth.dtype == np.uint16 and self.depth_format == "png":
+                cv2 = require("cv2", "vision")
+                ok, buf = cv2.imencode(".png", fr.depth, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+                if not ok:
+                    msg = f"frame {fr.index}: OpenCV could not PNG-encode the depth image"
+                    raise SinkError(msg)
+                rec.log(
+                    "camera/depth",
+                    rr.EncodedDepthImage(
+                        blob=buf.tobytes(), media_type=rr.components.MediaType.PNG, meter=1.0 / fr.depth_scale
+                    ),
+                )
+            else:
+                meter = 1.0 / fr.depth_scale if fr.depth.dtype == np.uint16 else 1.0
+                rec.log("camera/depth", rr.DepthImage(fr.depth, meter=meter))
+
     def close(self) -> None:
         if self._closed:
             return
@@ -223,6 +287,17 @@ class RerunSink:
                 rec.flush()
             with contextlib.suppress(Exception):
                 rec.disconnect()
+        where = Path(getattr(self, "where", ""))
+        if rec is not None and where.suffix.lower() == ".rrd" and where.parent.is_dir():
+            try:
+                size = where.stat().st_size
+            except OSError as err:
+                msg = f"{where}: the Rerun recording was not written ({err.strerror or err})"
+                raise SinkError(msg) from err
+            if size == 0:
+                free = shutil.disk_usage(where.parent).free
+                msg = f"{where}: the Rerun recording is empty after closing (write error? {free} bytes free)"
+                raise SinkError(msg)
 
     def __enter__(self) -> RerunSink:
         return self

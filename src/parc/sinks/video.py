@@ -6,24 +6,25 @@ in red, as the paper's Fig. 2), the best hand–object affordance as a line with
 probability bars, the current activity, the predicted next actions (wrapped, never cut off) and, for simulated
 input, the ground truth.
 
-Crash safety (see ``docs/reliability.md``): frames are first written to a Matroska file of Motion-JPEG frames
-(``NAME.partial.mkv`` beside the target), a container that stays playable up to its last frame when the process
-is killed (``kill -9`` included). :meth:`VideoSink.close` (also run on Ctrl-C, SIGTERM and SIGHUP) then writes the
-target: H.264 through an installed ``ffmpeg`` binary (or OpenCV when its build has an H.264 encoder), else
-MPEG-4 Part 2 (``mp4v``, said once in a warning), and removes the partial file. ``.mkv`` and ``.avi`` targets
-are written directly (both read back after a kill). Write errors (full disk, read-only folder) raise
-:class:`~parc.errors.SinkError` naming the file: OpenCV's writer drops frames silently, so the sink checks that
-the file keeps growing.
+Crash safety (see ``docs/reliability.md``). An MP4 target is written
+
+- through an installed ``ffmpeg`` (``$PARC_FFMPEG``, ``ffmpeg`` on the PATH or the ``imageio-ffmpeg`` package) as
+  H.264 in *fragmented* MP4, one fragment per second, by an ffmpeg process of its own: it finishes the file even
+  when PARC is killed (``kill -9``), so the video plays up to the last frame written;
+- otherwise by OpenCV (H.264 when its build has an encoder, else MPEG-4 Part 2 ``mp4v``, said in a
+  :class:`VideoCodecWarning`), together with a Matroska copy ``NAME.partial.mkv`` that stays playable up to its
+  last frame when the process is killed; a clean close (also on Ctrl-C, SIGTERM and SIGHUP) removes the copy.
+
+``.mkv`` and ``.avi`` targets are written directly (both read back after a kill). Write errors (full disk,
+read-only folder) raise :class:`~parc.errors.SinkError` naming the file: OpenCV's writer drops frames silently,
+so the sink checks that the file keeps growing; ffmpeg's own errors are reported with its message.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
-import shutil
-import subprocess
 import warnings
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -32,8 +33,17 @@ import numpy.typing as npt
 
 from parc.errors import SinkError, require
 from parc.events import FrameResult
+from parc.sinks.video_files import (
+    CvVideoFile,
+    FfmpegVideoPipe,
+    ffmpeg_h264,
+    find_ffmpeg,
+    h264_available,
+    opencv_h264,
+    partial_path,
+)
 
-__all__ = ["VideoCodecWarning", "VideoSink", "annotate", "h264_available", "partial_path"]
+__all__ = ["VideoCodecWarning", "VideoSink", "annotate", "find_ffmpeg", "h264_available", "partial_path"]
 
 _HAND = (200, 60, 210)
 _OBJ = (60, 200, 60)
@@ -42,7 +52,6 @@ _DROPPED = (0, 0, 230)
 _TEXT = (255, 255, 255)
 _PANEL = (30, 30, 30)
 _AFF = (0, 255, 255)
-_STALL_FRAMES = 10  # frames written without the file growing before the sink reports a write error
 
 
 class VideoCodecWarning(UserWarning):
@@ -178,94 +187,16 @@ def annotate(
     return img
 
 
-def partial_path(path: str | Path) -> Path:
-    """The crash-safe working file of a video target: ``NAME.partial.mkv`` beside it."""
-    p = Path(path)
-    return p.with_name(p.stem + ".partial.mkv")
-
-
-@contextlib.contextmanager
-def _quiet_stderr() -> Iterator[None]:
-    """Silence C-level stderr (FFmpeg's encoder probing prints to fd 2)."""
-    try:
-        saved = os.dup(2)
-    except OSError:
-        yield
-        return
-    try:
-        with Path(os.devnull).open("w") as null:
-            os.dup2(null.fileno(), 2)
-            yield
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
-
-
-_PROBE: dict[str, Any] = {}
-
-
-def _ffmpeg_h264() -> tuple[str, str] | None:
-    """(ffmpeg binary, H.264 encoder name) when an installed ``ffmpeg`` can encode H.264."""
-    if "ffmpeg" not in _PROBE:
-        exe = shutil.which("ffmpeg")
-        found: tuple[str, str] | None = None
-        if exe:
-            try:
-                out = subprocess.run(
-                    [exe, "-hide_banner", "-encoders"], capture_output=True, text=True, timeout=20, check=False
-                ).stdout
-            except (OSError, subprocess.SubprocessError):
-                out = ""
-            for enc in ("libx264", "libopenh264", "h264_nvenc", "h264_vaapi"):
-                if f" {enc} " in out:
-                    found = (exe, enc)
-                    break
-        _PROBE["ffmpeg"] = found
-    value: tuple[str, str] | None = _PROBE["ffmpeg"]
-    return value
-
-
-def _opencv_h264(folder: Path) -> bool:
-    """Whether this OpenCV build opens an H.264 (``avc1``) MP4 writer (probed once, quietly)."""
-    if "opencv" not in _PROBE:
-        cv2 = _cv2()
-        probe = folder / f".parc-h264-probe-{os.getpid()}.mp4"
-        ok = False
-        try:
-            with _quiet_stderr():
-                wr = cv2.VideoWriter(str(probe), cv2.VideoWriter_fourcc(*"avc1"), 30.0, (64, 48))
-                ok = bool(wr.isOpened())
-                if ok:
-                    wr.write(np.zeros((48, 64, 3), np.uint8))
-                wr.release()
-            ok = ok and probe.is_file() and probe.stat().st_size > 0
-        except Exception:  # any failure of the probe means: no H.264 here
-            ok = False
-        finally:
-            with contextlib.suppress(OSError):
-                probe.unlink()
-        _PROBE["opencv"] = ok
-    return bool(_PROBE["opencv"])
-
-
-def h264_available(folder: str | Path = ".") -> str | None:
-    """How H.264 would be written here (``"ffmpeg libx264"``, ``"opencv"``) or None."""
-    ff = _ffmpeg_h264()
-    if ff is not None:
-        return f"ffmpeg {ff[1]}"
-    return "opencv" if _opencv_h264(Path(folder)) else None
-
-
 class VideoSink:
     """Writes every result as an annotated frame to ``path`` (see the module docstring).
 
-    ``fps``: frame rate of the file (default 30); ``codec``: a FourCC for the final file (default: H.264 where
-    available, else ``mp4v`` for ``.mp4``/``.mov``/``.m4v``; ``MJPG`` for ``.avi``/``.mkv``); ``every``: keep one
-    frame in ``every`` (smaller files); ``cells``/``bars``/``ground_truth``: what to draw; ``crash_safe``: write
-    through the ``.partial.mkv`` working file (default True for MP4 targets); ``quality``: JPEG quality of the
-    working file (default 90).
+    ``fps``: frame rate of the file (default 30); ``codec``: a FourCC for OpenCV (default for ``.mp4``/``.mov``/
+    ``.m4v``: H.264 through an installed ``ffmpeg``, else OpenCV's ``avc1`` when its build has it, else ``mp4v``;
+    ``MJPG`` for ``.avi``/``.mkv``); giving one uses OpenCV. ``every``: keep one frame in ``every`` (smaller files);
+    ``cells``/``bars``/``ground_truth``: what to draw; ``crash_safe``: for MP4 targets written by OpenCV, also keep
+    the playable ``NAME.partial.mkv`` copy while running (default True; removed at a clean close).
 
-    After :meth:`close`: ``frames_written``, ``codec_used`` (e.g. ``"h264 (ffmpeg libx264)"`` or ``"mp4v"``).
+    ``codec_used`` says what was written (e.g. ``"h264 (ffmpeg libx264, fragmented MP4)"`` or ``"mp4v"``).
     """
 
     def __init__(
@@ -279,31 +210,25 @@ class VideoSink:
         bars: bool = True,
         ground_truth: bool = True,
         crash_safe: bool = True,
-        quality: int = 90,
     ) -> None:
         self.path = Path(path)
         self.fps = float(fps)
         if not self.fps > 0:
             msg = f"VideoSink.fps: expected a frame rate > 0, found {fps}"
             raise SinkError(msg)
-        suffix = self.path.suffix.lower()
-        self.mp4 = suffix in (".mp4", ".m4v", ".mov")
+        self.mp4 = self.path.suffix.lower() in (".mp4", ".m4v", ".mov")
         if codec is not None and len(codec) != 4:
             msg = f"VideoSink.codec: expected a 4-character FourCC such as 'mp4v' or 'MJPG', found {codec!r}"
             raise SinkError(msg)
-        self.codec = codec or ("auto" if self.mp4 else "MJPG")
-        self.crash_safe = bool(crash_safe) and self.mp4
-        self.quality = int(quality)
+        self.codec = codec
+        self.crash_safe = bool(crash_safe)
         self.every = max(1, int(every))
         self.cells, self.bars, self.ground_truth = cells, bars, ground_truth
-        self.working = partial_path(self.path) if self.crash_safe else self.path
         self.codec_used: str | None = None
-        self._writer: Any = None
+        self._outs: list[CvVideoFile | FfmpegVideoPipe] = []
         self._size: tuple[int, int] | None = None
         self._count = 0
         self.frames_written = 0
-        self._last_size = 0
-        self._grown_at = 0
         self._last_activity: str | None = None
         self._closed = False
         try:
@@ -315,45 +240,40 @@ class VideoSink:
             msg = f"{self.path}: cannot write the video: the folder {self.path.parent} is not writable"
             raise SinkError(msg)
 
-    def _fourcc_direct(self) -> str:
-        return "mp4v" if self.codec == "auto" else self.codec
+    @property
+    def partial(self) -> Path | None:
+        """The crash-safe copy written alongside an MP4 target (None when there is none)."""
+        return partial_path(self.path) if len(self._outs) > 1 else None
 
     def _open(self, size: tuple[int, int]) -> None:
-        cv2 = _cv2()
-        fourcc = "MJPG" if self.crash_safe else self._fourcc_direct()
-        with contextlib.suppress(OSError):
-            self.working.unlink()  # a previous run's leftover (this run holds the output)
-        writer = cv2.VideoWriter(str(self.working), cv2.VideoWriter_fourcc(*fourcc), self.fps, size)
-        if not writer.isOpened():
-            msg = (
-                f"{self.working}: OpenCV cannot open a video writer with codec {fourcc!r} (try an .avi path with MJPG)"
-            )
-            raise SinkError(msg)
-        if self.crash_safe:
-            with contextlib.suppress(Exception):
-                writer.set(cv2.VIDEOWRITER_PROP_QUALITY, float(self.quality))
-        self._writer = writer
         self._size = size
-
-    def _check_growth(self) -> None:
-        """OpenCV's writer drops frames silently on a write error: the file must keep growing."""
-        try:
-            st = self.working.stat()
-        except OSError as err:
-            msg = f"{self.working}: the video file disappeared while writing ({err.strerror or err})"
-            raise SinkError(msg) from err
-        if not self.working.is_file():
-            return  # a device or pipe: nothing to measure
-        if st.st_size > self._last_size:
-            self._last_size, self._grown_at = st.st_size, self.frames_written
-        elif self.frames_written - self._grown_at >= _STALL_FRAMES:
-            free = shutil.disk_usage(self.working.parent).free
-            why = "no space left on the device" if free < 1 << 20 else "the writer stopped writing"
-            msg = (
-                f"{self.working}: cannot write the video ({why}: {self.frames_written - self._grown_at} frames "
-                f"written without the file growing past {st.st_size} bytes; {free} bytes free)"
-            )
-            raise SinkError(msg)
+        ff = ffmpeg_h264() if self.mp4 and self.codec is None else None
+        if ff is not None:
+            self._outs = [FfmpegVideoPipe(ff[0], ff[1], self.path, self.fps, size)]
+            self.codec_used = f"h264 (ffmpeg {ff[1]}, fragmented MP4)"
+            return
+        fourcc = self.codec or "MJPG"
+        if self.mp4 and self.codec is None:
+            fourcc = "avc1" if opencv_h264(self.path.parent) else "mp4v"
+            if fourcc == "mp4v":
+                warnings.warn(
+                    f"{self.path}: written as MPEG-4 Part 2 (mp4v): this OpenCV build has no H.264 encoder and no "
+                    "ffmpeg binary was found (install ffmpeg, or set PARC_FFMPEG, for H.264)",
+                    VideoCodecWarning,
+                    stacklevel=4,
+                )
+        self.codec_used = "h264 (opencv)" if fourcc == "avc1" else fourcc
+        if self.mp4 and self.crash_safe:
+            # an MP4 is unreadable until closed: write it under a hidden name, renamed at close, and keep a
+            # Matroska copy meanwhile (playable when the process is killed)
+            self._outs = [
+                CvVideoFile(
+                    self.path.with_name(f".{self.path.name}.writing{self.path.suffix}"), fourcc, self.fps, size
+                ),
+                CvVideoFile(partial_path(self.path), "mp4v", self.fps, size),
+            ]
+        else:
+            self._outs = [CvVideoFile(self.path, fourcc, self.fps, size)]
 
     def write(self, result: FrameResult) -> None:
         if self._closed:
@@ -372,93 +292,37 @@ class VideoSink:
             result, cells=self.cells, bars=self.bars, ground_truth=self.ground_truth, last_activity=self._last_activity
         )
         size = (img.shape[1], img.shape[0])
-        if self._writer is None:
+        if not self._outs:
             self._open(size)
         elif size != self._size:
             cv2 = _cv2()
             assert self._size is not None
             img = cv2.resize(img, self._size)
-        self._writer.write(img)
+        for out in self._outs:
+            out.write(img)
         self.frames_written += 1
-        self._check_growth()
 
     def close(self) -> None:
         if self._closed:
             return
         self._closed = True
-        if self._writer is None:
-            return
-        self._writer.release()
-        self._writer = None
-        if not self.working.is_file() or self.working.stat().st_size == 0:
-            msg = f"{self.working}: the video file is empty after writing {self.frames_written} frames (write error?)"
-            raise SinkError(msg)
-        if not self.crash_safe:
-            self.codec_used = self._fourcc_direct()
-            return
-        self._finalise()
-
-    def _finalise(self) -> None:
-        """Write the target from the working file, then remove the working file."""
-        tmp = self.path.with_name(f".{self.path.stem}.writing{self.path.suffix}")
-        try:
-            if self.codec == "auto" and _ffmpeg_h264() is not None:
-                self._ffmpeg(tmp)
-            else:
-                self._reencode(tmp)
-            tmp.replace(self.path)
-        except OSError as err:
+        outs, self._outs = self._outs, []
+        errors: list[str] = []
+        for k, out in enumerate(outs):
+            try:
+                if isinstance(out, CvVideoFile):
+                    out.close(verify=k == 0 and len(outs) > 1)  # an MP4 that OpenCV wrote: check it is whole
+                else:
+                    out.close()
+            except SinkError as err:
+                errors.append(str(err))
+        if errors:
+            raise SinkError("; ".join(errors))
+        if len(outs) > 1:  # the MP4 is complete: put it in place, drop the crash-safe copy
+            try:
+                outs[0].path.replace(self.path)
+            except OSError as err:
+                msg = f"{self.path}: cannot move the finished video into place ({err.strerror or err})"
+                raise SinkError(msg) from err
             with contextlib.suppress(OSError):
-                tmp.unlink()
-            msg = f"{self.path}: cannot write the video ({err.strerror or err}); the frames are kept in {self.working}"
-            raise SinkError(msg) from err
-        with contextlib.suppress(OSError):
-            self.working.unlink()
-
-    def _ffmpeg(self, tmp: Path) -> None:
-        ff = _ffmpeg_h264()
-        assert ff is not None
-        exe, enc = ff
-        cmd = [exe, "-nostdin", "-y", "-hide_banner", "-loglevel", "error", "-i", str(self.working), "-c:v", enc]
-        cmd += ["-pix_fmt", "yuv420p", "-movflags", "+faststart", str(tmp)]
-        res = subprocess.run(cmd, capture_output=True, text=True, check=False)
-        if res.returncode != 0 or not tmp.is_file():
-            msg = f"ffmpeg failed ({res.stderr.strip()[-300:]})"
-            raise OSError(msg)
-        self.codec_used = f"h264 (ffmpeg {enc})"
-
-    def _reencode(self, tmp: Path) -> None:
-        cv2 = _cv2()
-        assert self._size is not None
-        fourcc = self.codec
-        if fourcc == "auto":
-            fourcc = "avc1" if _opencv_h264(self.path.parent) else "mp4v"
-            if fourcc == "mp4v":
-                warnings.warn(
-                    f"{self.path}: written as MPEG-4 Part 2 (mp4v): this OpenCV build has no H.264 encoder and no "
-                    "ffmpeg binary with one is installed (install ffmpeg for H.264)",
-                    VideoCodecWarning,
-                    stacklevel=3,
-                )
-        cap = cv2.VideoCapture(str(self.working))
-        with _quiet_stderr() if fourcc == "avc1" else contextlib.nullcontext():
-            out = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*fourcc), self.fps, self._size)
-        if not out.isOpened():
-            cap.release()
-            msg = f"OpenCV cannot open a {fourcc!r} writer for {tmp}"
-            raise OSError(msg)
-        n = 0
-        try:
-            while True:
-                ok, img = cap.read()
-                if not ok:
-                    break
-                out.write(img)
-                n += 1
-        finally:
-            cap.release()
-            out.release()
-        if n == 0 or not tmp.is_file() or tmp.stat().st_size == 0:
-            msg = f"no frame could be written to {tmp} (write error?)"
-            raise OSError(msg)
-        self.codec_used = "h264 (opencv)" if fourcc == "avc1" else fourcc
+                outs[1].path.unlink()
