@@ -43,7 +43,7 @@ from parc.sinks.video_files import (
     partial_path,
 )
 
-__all__ = ["VideoCodecWarning", "VideoSink", "annotate", "find_ffmpeg", "h264_available", "partial_path"]
+__all__ = ["VideoCodecWarning", "VideoSink", "annotate", "find_ffmpeg", "h264_available", "partial_path", "wrap_text"]
 
 _HAND = (200, 60, 210)
 _OBJ = (60, 200, 60)
@@ -81,7 +81,7 @@ def _label(
     cv2.putText(img, text, (x + 2, y - 2), cv2.FONT_HERSHEY_SIMPLEX, scale, _contrast(bg), 1, cv2.LINE_AA)
 
 
-def _wrap(items: list[str], prefix: str, width_px: int, scale: float) -> list[str]:
+def wrap_text(items: list[str], prefix: str, width_px: int, scale: float) -> list[str]:
     """``prefix`` + the items joined by ", ", wrapped into lines no wider than ``width_px``."""
     cv2 = _cv2()
     lines: list[str] = []
@@ -158,8 +158,8 @@ def annotate(
         x0, y0, row = 8, 8, 18
         panel_w = min(w - 2 * x0, 300)
         act = result.activity.symbol if result.activity is not None else last_activity
-        act_lines = _wrap([act or "-"], "activity: ", panel_w - 8, 0.4)
-        nxt_lines = _wrap([s for s, _ in belief.next_actions[:3]], "next: ", panel_w - 8, 0.4)
+        act_lines = wrap_text([act or "-"], "activity: ", panel_w - 8, 0.4)
+        nxt_lines = wrap_text([s for s, _ in belief.next_actions[:3]], "next: ", panel_w - 8, 0.4)
         panel_h = row * (len(ranking) + len(act_lines) + len(nxt_lines)) + 10
         sub = img[y0 : min(h, y0 + panel_h), x0 : min(w, x0 + panel_w)]
         sub[:] = (sub.astype(np.uint16) * 1 // 4 + np.array(_PANEL, np.uint16) * 3 // 4).astype(np.uint8)
@@ -326,3 +326,9 @@ class VideoSink:
                 raise SinkError(msg) from err
             with contextlib.suppress(OSError):
                 outs[1].path.unlink()
+
+    def __enter__(self) -> VideoSink:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

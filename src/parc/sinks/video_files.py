@@ -66,7 +66,10 @@ _H264_ENCODERS = ("libx264", "libopenh264", "h264_nvenc", "h264_vaapi")
 
 def find_ffmpeg() -> str | None:
     """An ``ffmpeg`` binary: ``$PARC_FFMPEG``, then ``ffmpeg`` on the PATH, then the ``imageio-ffmpeg`` package's."""
-    exe = os.environ.get("PARC_FFMPEG") or shutil.which("ffmpeg")
+    env = os.environ.get("PARC_FFMPEG")
+    if env:  # set: that binary or none at all
+        return shutil.which(env)
+    exe = shutil.which("ffmpeg")
     if exe:
         return exe
     try:
