@@ -30,6 +30,7 @@ def test_demo_headless_writes_video_log_and_recognises_the_goal(
         n += 1
     cap.release()
     assert ok and img.shape == (480, 640, 3)
+    assert not (out / "annotated.partial.avi").exists() and not (out / ".parc-lock").exists()  # a clean end
     summary = json.loads((out / "summary.json").read_text())
     assert n == summary["frames"]
     (row,) = summary["executions"]

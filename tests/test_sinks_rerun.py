@@ -68,3 +68,42 @@ def test_bad_target_and_private_viewer_config(tmp_path: Path, monkeypatch: pytes
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     home = viewer_config_home()
     assert '"analytics_enabled": false' in (home / "rerun" / "analytics.json").read_text()
+
+
+def test_encoded_images_and_pinhole_for_the_3d_view(tmp_path: Path) -> None:
+    """Colour as JPEG, depth as a lossless 16-bit PNG, and the camera intrinsics as a Pinhole (depth in 3-D)."""
+    cv2 = pytest.importorskip("cv2")
+    from rerun.chunk import RrdReader
+
+    from parc.perception.types import CameraIntrinsics
+
+    rng = np.random.default_rng(0)
+    color = np.zeros((48, 64, 3), np.uint8)
+    color[:, :32] = (40, 120, 220)
+    depth = rng.integers(300, 3000, (48, 64), dtype=np.uint16)
+    k = CameraIntrinsics(64, 48, 52.0, 51.0, 31.5, 23.5)
+    path = tmp_path / "run.rrd"
+    with RerunSink(str(path), recording_id="enc") as sink:
+        for i in range(2):
+            sink.write(FrameResult(Frame(color, depth, index=i, intrinsics=k), Detections.empty(("hand",))))
+    chunks = RrdReader(path).stream().to_chunks()
+    by = {c.entity_path: c.to_record_batch() for c in chunks if c.entity_path.startswith("/camera")}
+    pin = by["/camera"]
+    mat = np.asarray(pin.column("Pinhole:image_from_camera").to_pylist()[0][0]).reshape(3, 3, order="F")
+    assert mat[0, 0] == pytest.approx(52.0) and mat[1, 1] == pytest.approx(51.0)
+    assert mat[0, 2] == pytest.approx(31.5) and mat[1, 2] == pytest.approx(23.5)
+    assert pin.column("Pinhole:resolution").to_pylist()[0][0] == [64.0, 48.0]
+    img = by["/camera/image"]
+    assert img.column("EncodedImage:media_type").to_pylist()[0] == ["image/jpeg"]
+    jpeg = bytes(img.column("EncodedImage:blob").to_pylist()[0][0])
+    back = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
+    assert back.shape == color.shape and np.abs(back.astype(int) - color).mean() < 4
+    dep = by["/camera/depth"]
+    png = bytes(dep.column("EncodedDepthImage:blob").to_pylist()[0][0])
+    assert np.array_equal(cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_UNCHANGED), depth)  # lossless
+    assert dep.column("EncodedDepthImage:meter").to_pylist()[0] == [pytest.approx(1000.0)]
+    # raw images on request; bad formats refused
+    with RerunSink(str(tmp_path / "raw.rrd"), image_format="raw", depth_format="raw") as sink:
+        sink.write(FrameResult(Frame(color, depth, index=0), Detections.empty(("hand",))))
+    with pytest.raises(SinkError, match="image_format"):
+        RerunSink(str(tmp_path / "x.rrd"), image_format="webp")

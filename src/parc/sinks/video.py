@@ -12,10 +12,12 @@ Crash safety (see ``docs/reliability.md``). An MP4 target is written
   H.264 in *fragmented* MP4, one fragment per second, by an ffmpeg process of its own: it finishes the file even
   when PARC is killed (``kill -9``), so the video plays up to the last frame written;
 - otherwise by OpenCV (H.264 when its build has an encoder, else MPEG-4 Part 2 ``mp4v``, said in a
-  :class:`VideoCodecWarning`), together with a Matroska copy ``NAME.partial.mkv`` that stays playable up to its
-  last frame when the process is killed; a clean close (also on Ctrl-C, SIGTERM and SIGHUP) removes the copy.
+  :class:`VideoCodecWarning`) under a hidden name, put in place at close, together with an AVI copy
+  ``NAME.partial.avi`` (MPEG-4 Part 2; AVI stores every frame as it comes, so the copy plays up to its last
+  frame when the process is killed); a clean close (also on Ctrl-C, SIGTERM and SIGHUP) removes the copy.
 
-``.mkv`` and ``.avi`` targets are written directly (both read back after a kill). Write errors (full disk,
+``.avi`` and ``.mkv`` targets are written directly (both read back after a kill; Matroska holds back up to a
+cluster, about 2 s). Write errors (full disk,
 read-only folder) raise :class:`~parc.errors.SinkError` naming the file: OpenCV's writer drops frames silently,
 so the sink checks that the file keeps growing; ffmpeg's own errors are reported with its message.
 """
@@ -194,7 +196,7 @@ class VideoSink:
     ``.m4v``: H.264 through an installed ``ffmpeg``, else OpenCV's ``avc1`` when its build has it, else ``mp4v``;
     ``MJPG`` for ``.avi``/``.mkv``); giving one uses OpenCV. ``every``: keep one frame in ``every`` (smaller files);
     ``cells``/``bars``/``ground_truth``: what to draw; ``crash_safe``: for MP4 targets written by OpenCV, also keep
-    the playable ``NAME.partial.mkv`` copy while running (default True; removed at a clean close).
+    the playable ``NAME.partial.avi`` copy while running (default True; removed at a clean close).
 
     ``codec_used`` says what was written (e.g. ``"h264 (ffmpeg libx264, fragmented MP4)"`` or ``"mp4v"``).
     """
@@ -265,7 +267,7 @@ class VideoSink:
         self.codec_used = "h264 (opencv)" if fourcc == "avc1" else fourcc
         if self.mp4 and self.crash_safe:
             # an MP4 is unreadable until closed: write it under a hidden name, renamed at close, and keep a
-            # Matroska copy meanwhile (playable when the process is killed)
+            # AVI copy meanwhile (it plays up to its last frame when the process is killed)
             self._outs = [
                 CvVideoFile(
                     self.path.with_name(f".{self.path.name}.writing{self.path.suffix}"), fourcc, self.fps, size

@@ -27,7 +27,7 @@ __all__ = [
     "partial_path",
 ]
 
-# frames written without the file growing before a write error is reported: the encoder and the Matroska muxer
+# frames written without the file growing before a write error is reported: the encoder and the muxer (a Matroska cluster)
 # buffer up to a few seconds of video (a cluster) before writing
 _STALL_FRAMES = 600
 _FULL_DISK_FRAMES = 30  # ... or this many when the disk has less than 64 KiB free
@@ -38,9 +38,9 @@ def _cv2() -> Any:
 
 
 def partial_path(path: str | Path) -> Path:
-    """The crash-safe copy of an MP4 target written alongside it by the OpenCV backend: ``NAME.partial.mkv``."""
+    """The crash-safe copy of an MP4 target written alongside it by the OpenCV backend: ``NAME.partial.avi``."""
     p = Path(path)
-    return p.with_name(p.stem + ".partial.mkv")
+    return p.with_name(p.stem + ".partial.avi")
 
 
 @contextlib.contextmanager
