@@ -57,6 +57,8 @@ def trial(sig: int, delay: float, work: Path, env: dict[str, str]) -> dict[str, 
     time.sleep(delay)
     proc.send_signal(sig)
     code = proc.wait(timeout=180)
+    if sig == signal.SIGKILL:
+        time.sleep(2.0)  # an ffmpeg child (H.264 path) finishes the file on its own after PARC died
     try:
         ev = read_event_log(log)
         readable, frames_logged = True, len(ev.of_type("frame"))
@@ -96,13 +98,16 @@ def main() -> None:
             with tempfile.TemporaryDirectory() as d:
                 rows.append(trial(sig, float(rng.uniform(a.min_s, a.max_s)), Path(d), env))
         lags = np.array([r["lag_frames"] for r in rows], float)
+        late = [r for r in rows if r["frames_logged"] >= 5 * fps]  # killed after 5 s of video or more
         name = signal.Signals(sig).name
         print(
             f"{name}: logs readable {sum(r['readable'] for r in rows)}/{len(rows)}, end events "
             f"{sum(r['ended'] for r in rows)}/{len(rows)}, videos playable {sum(r['video_frames'] > 0 for r in rows)}"
             f"/{len(rows)} ({', '.join(sorted({str(r['video']) for r in rows}))}), video lag behind the log "
             f"median {np.median(lags):.0f} / max {lags.max():.0f} frames ({lags.max() / fps:.2f} s), "
-            f"rerun readable {sum(r['rrd'] for r in rows)}/{len(rows)}, exit codes {sorted({r['code'] for r in rows})}"
+            f"rerun readable {sum(r['rrd'] for r in rows)}/{len(rows)}, exit codes {sorted({r['code'] for r in rows})}; "
+            f"killed after >= 5 s of video: {len(late)}, of which playable {sum(r['video_frames'] > 0 for r in late)}; "
+            f"frames logged at the kill: {sorted(r['frames_logged'] for r in rows)}"
         )
         sys.stdout.flush()
 

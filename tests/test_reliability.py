@@ -101,6 +101,8 @@ def test_kill_9_leaves_a_readable_log_and_a_playable_video(tmp_path: Path, ffmpe
         time.sleep(1.0)
         proc.send_signal(signal.SIGKILL)
         assert proc.wait(timeout=30) == -signal.SIGKILL
+    if ffmpeg:
+        time.sleep(2.0)  # the ffmpeg child finishes the file on its own once PARC is gone
     log = read_event_log(out / "events.jsonl")  # readable: at most a partial last line, dropped
     assert len(log.of_type("observation")) >= 2 and not log.of_type("end")
     video = out / "annotated.mp4" if ffmpeg else out / "annotated.partial.avi"
