@@ -53,10 +53,10 @@ def register(subparsers: Any) -> None:
     p.add_argument(
         "--png-compression",
         type=int,
-        default=3,
+        default=1,
         choices=range(10),
         metavar="0-9",
-        help="PNG compression level of image folders (0 none … 9 smallest and slowest; default 3)",
+        help="PNG compression level of image folders (0 none … 9 smallest, far slower; default 1)",
     )
     p.add_argument("--overwrite", action="store_true", help="replace an existing output")
     p.add_argument("--force", action="store_true", help="write even if another PARC run writes the same output")
@@ -72,7 +72,7 @@ def _seq_record(src: Any, seq: Any) -> dict[str, Any]:
 
 
 def write_folders(
-    src: Any, out: Path, *, overwrite: bool = False, progress: Any = None, png_compression: int = 3
+    src: Any, out: Path, *, overwrite: bool = False, progress: Any = None, png_compression: int = 1
 ) -> int:
     """Write every sequence of ``src`` as an image folder under ``out``; returns the number of frames.
 
