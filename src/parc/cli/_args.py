@@ -93,10 +93,10 @@ def add_json(p: argparse.ArgumentParser, help: str = "print the results as JSON 
 
 def refuse_existing(path: Path, overwrite: bool, *, what: str = "output") -> None:
     """Exit 2 (a :class:`~parc.errors.SinkError`) when ``path`` exists — a file, or a folder that is not
-    empty — and ``--overwrite`` was not given."""
+    empty (PARC's own lock file aside, :mod:`parc.runtime`) — and ``--overwrite`` was not given."""
     if overwrite or not path.exists():
         return
-    if path.is_dir() and not any(path.iterdir()):
+    if path.is_dir() and not any(p.name != ".parc-lock" for p in path.iterdir()):
         return
     kind = "folder" if path.is_dir() else "file"
     msg = f"{path}: the {what} {kind} already exists (pass --overwrite to replace it)"

@@ -3,8 +3,12 @@
 ``--out DIR`` writes one image folder per execution (``DIR/seq_000/color/000000.png``, 16-bit
 ``depth/000000.png`` in millimetres, ``gt/000000.json`` ground truth, ``intrinsics.json`` and
 ``sequence.json`` with the true plan), readable with ``parc run --source DIR/seq_000``, plus
-``DIR/sequences.jsonl`` (one line per execution). ``--out run.mcap`` / ``.db3`` / ``.bag`` (or a folder
-with ``--format bag``) writes a ROS bag through :func:`parc.sinks.bag.write_bag` instead.
+``DIR/sequences.jsonl`` (one line per execution) and ``DIR/pipeline.yaml``, a configuration whose source is the
+folder itself: ``parc run --config DIR/pipeline.yaml`` (or ``parc run --source DIR``) replays every execution with
+its true goal (:class:`parc.sources.sim.SimRecordingSource`). ``--out run.mcap`` / ``.db3`` / ``.bag`` (or a folder
+with ``--format bag``) writes a ROS bag through :func:`parc.sinks.bag.write_bag` instead, plus
+``run.mcap.parc.yaml`` (library and marker colours, read by ``parc run --detector marker``),
+``run.mcap.sequences.jsonl`` and ``run.mcap.pipeline.yaml``. ``--png-compression`` sets the PNG level (0-9).
 """
 
 from __future__ import annotations
@@ -61,7 +65,16 @@ def register(subparsers: Any) -> None:
         metavar="TIME",
         help="bags: time of the first frame, ISO 8601 (2025-01-31T12:00:00Z) or seconds since 1970 (default: now)",
     )
+    p.add_argument(
+        "--png-compression",
+        type=int,
+        default=1,
+        choices=range(10),
+        metavar="0-9",
+        help="PNG compression level of image folders (0 none … 9 smallest, far slower; default 1)",
+    )
     add_overwrite(p)
+    p.add_argument("--force", action="store_true", help="write even if another PARC run writes the same output")
     add_json(p, "print what was written (frames, executions, files) as JSON on standard output")
     p.set_defaults(func=_run)
 
@@ -85,6 +98,15 @@ def _start_time(text: str) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from parc.runtime import lock_outputs
+
+    kind = args.format or ("bag" if args.out.suffix.lower() in BAG_SUFFIXES else "folder")
+    target = {"folders": [args.out]} if kind == "folder" or not args.out.suffix else {"files": [args.out]}
+    with lock_outputs(**target, force=args.force):
+        return _write(args, kind)
+
+
+def _write(args: argparse.Namespace, kind: str) -> int:
     from parc.sources.sim import SimSource
 
     src = SimSource(
@@ -101,7 +123,6 @@ def _run(args: argparse.Namespace) -> int:
         cycle_goals=args.cycle_goals,
     )
     total = src.length or 0
-    kind = args.format or ("bag" if args.out.suffix.lower() in BAG_SUFFIXES else "folder")
     tty = sys.stderr.isatty()  # progress only for a person watching (docs/cli.md)
     step = max(1, total // 20)
 
@@ -139,14 +160,26 @@ def _run(args: argparse.Namespace) -> int:
         with side.open("w", encoding="utf-8") as fh:
             for seq in src.sequences:
                 fh.write(json.dumps(sequence_record(src, seq)) + "\n")
+        from parc.sources.sim.recording import write_sidecar
+
+        write_sidecar(  # beside the bag: what `parc run --detector marker` needs (its colours)
+            args.out,
+            library=src.library.name if src.library is not None else args.library,
+            detector_settings=src.detector_settings(),
+            sequences=str(side.name),
+            goals=[s.goal for s in src.sequences],
+        )
     else:
-        n = write_folders(src, args.out, overwrite=args.overwrite, progress=progress)
+        n = write_folders(
+            src, args.out, overwrite=args.overwrite, progress=progress, png_compression=args.png_compression
+        )
         side = args.out / "sequences.jsonl"
     # a configuration to run PARC on what was written (marker colours of the simulator)
     from parc.config import DetectorConfig, PipelineConfig, save_config
 
     lib_name = src.library.name if src.library is not None else args.library
-    first = Path(args.out.name) if kind == "bag" else Path("seq_000")  # relative to the configuration file
+    # relative to the configuration file; "." is the folder itself: every execution with its true goal
+    first = Path(args.out.name) if kind == "bag" else Path()
     cfg_path = (
         args.out.with_name(args.out.name + ".pipeline.yaml")
         if kind == "bag" and args.out.suffix

@@ -9,7 +9,8 @@ Each line is one JSON object with a ``"type"``:
                  ``next_actions``, ``next_symbols``, ``n_observations``, ``flags``, ``explanations``, ``info``)
 ``frame``        optional per-frame summary (``frames=True``): ``frame``, ``t_ns``, ``detections`` (class,
                  confidence, box, depth), ``affordances``, ``timings_ms``, ``ground_truth``
-``end``          written by :meth:`JsonlSink.close`: ``frames``, ``observations``, ``beliefs``
+``end``          written by :meth:`JsonlSink.close`: ``frames``, ``observations``, ``beliefs``; ``stopped_by``
+                 (``SIGINT``, ``SIGTERM``, ``SIGHUP``) when a stop signal ended the run
 
 Every event is written with a single ``write`` call and flushed at once (``fsync=True`` also forces it to
 disk), so killing the process loses at most the line being written; :func:`read_events` reads such a log,
@@ -18,6 +19,7 @@ drops a final partial line and says so. Non-finite floats become ``null``.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -151,15 +153,19 @@ class JsonlSink:
             raise SinkError(msg) from err
         from parc import __version__
 
-        self.log(
-            {
-                "type": "header",
-                "schema": SCHEMA_VERSION,
-                "parc": __version__,
-                "started_ns": time.time_ns(),
-                "source": source,
-            }
-        )
+        try:
+            self.log(
+                {
+                    "type": "header",
+                    "schema": SCHEMA_VERSION,
+                    "parc": __version__,
+                    "started_ns": time.time_ns(),
+                    "source": source,
+                }
+            )
+        except SinkError:
+            self._abandon()
+            raise
 
     def log(self, event: dict[str, Any]) -> None:
         """Append one event (a JSON-ready dict with a ``type``) and flush it."""
@@ -195,11 +201,29 @@ class JsonlSink:
     def close(self) -> None:
         if self._fh is None:
             return
+        from parc.runtime import stop_reason
+
+        reason = stop_reason()
         try:
-            self.log({"type": "end", **self._counts})
+            self.log({"type": "end", **self._counts, **({"stopped_by": reason} if reason else {})})
         finally:
             fh, self._fh = self._fh, None
-            fh.close()
+            try:
+                fh.close()
+            except OSError as err:
+                self._fh = fh
+                self._abandon()
+                msg = f"{self.path}: cannot write to the event log: {err}"
+                raise SinkError(msg) from err
+
+    def _abandon(self) -> None:
+        """Close the file after a write error, dropping what could not be written."""
+        fh, self._fh = self._fh, None
+        if fh is not None:
+            with contextlib.suppress(OSError, ValueError, AttributeError):
+                fh.buffer.raw.close()  # type: ignore[attr-defined]
+            with contextlib.suppress(OSError, ValueError):
+                fh.close()
 
     def __enter__(self) -> JsonlSink:
         return self

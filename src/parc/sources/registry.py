@@ -89,9 +89,12 @@ def _call(factory: Callable[..., Source], what: str, *args: Any, **kw: Any) -> S
 
 
 def _sim(rest: str, opts: dict[str, Any]) -> Source:
-    from parc.sources.sim import SimSource
+    """``sim://LIB`` (a live simulator) or ``sim://DIR`` (a folder written by ``parc sim``: every execution)."""
+    from parc.sources.sim import SimSource, open_sim
+    from parc.sources.sim.recording import is_sim_recording
 
-    return _call(SimSource, f"sim://{rest}", rest, **opts)
+    factory = open_sim if is_sim_recording(rest) else SimSource
+    return _call(factory, f"sim://{rest}", rest, **opts)
 
 
 def open_source(uri: str | Path, **options: Any) -> Source:
@@ -144,6 +147,8 @@ def open_source(uri: str | Path, **options: Any) -> Source:
     if suffix in VIDEO_SUFFIXES:
         return _by_kind("video", base, opts)
     if path.is_dir():
+        if (path / "sequences.jsonl").is_file():  # written by `parc sim`: every execution, with its true goal
+            return _sim(base, opts)
         if (path / "metadata.yaml").is_file() or any(path.glob("*.mcap")) or any(path.glob("*.db3")):
             return _bag(base, opts)
         from parc.sources.folder import open_folder

@@ -13,7 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from parc.errors import SinkError, require
+from parc.errors import ConfigError, SinkError, require
 from parc.sources.sim.source import SimSequence, SimSource
 
 __all__ = ["sequence_record", "write_folders"]
@@ -28,15 +28,25 @@ def sequence_record(src: SimSource, seq: SimSequence) -> dict[str, Any]:
 
 
 def write_folders(
-    src: SimSource, out: Path, *, overwrite: bool = False, progress: Callable[[int], None] | None = None
+    src: SimSource,
+    out: Path,
+    *,
+    overwrite: bool = False,
+    progress: Callable[[int], None] | None = None,
+    png_compression: int = 1,
 ) -> int:
-    """Write every sequence of ``src`` as an image folder under ``out``; returns the number of frames."""
+    """Write every sequence of ``src`` as an image folder under ``out``; returns the number of frames.
+
+    ``png_compression``: OpenCV's PNG level, 0 (none, fastest) to 9 (smallest)."""
     cv2: Any = require("cv2", "vision")
-    if out.exists() and any(out.iterdir()) and not overwrite:
+    if not 0 <= int(png_compression) <= 9:
+        msg = f"png_compression: expected a level 0..9, found {png_compression}"
+        raise ConfigError(msg)
+    if out.exists() and any(p.name != ".parc-lock" for p in out.iterdir()) and not overwrite:
         msg = f"{out}: already exists and is not empty (pass --overwrite to replace its sequences)"
         raise SinkError(msg)
     n = 0
-    png = [cv2.IMWRITE_PNG_COMPRESSION, 1]
+    png = [cv2.IMWRITE_PNG_COMPRESSION, int(png_compression)]
     try:
         out.mkdir(parents=True, exist_ok=True)
         with (out / "sequences.jsonl").open("w", encoding="utf-8") as index:
@@ -69,7 +79,9 @@ def write_folders(
                         if not cv2.imwrite(str(d / "color" / f"{name}.png"), f.color, png):
                             msg = f"{d / 'color' / name}.png: OpenCV could not write the image"
                             raise SinkError(msg)
-                        cv2.imwrite(str(d / "depth" / f"{name}.png"), f.depth, png)
+                        if not cv2.imwrite(str(d / "depth" / f"{name}.png"), f.depth, png):
+                            msg = f"{d / 'depth' / name}.png: OpenCV could not write the image"
+                            raise SinkError(msg)
                         (d / "gt" / f"{name}.json").write_text(json.dumps(f.meta["ground_truth"]) + "\n")
                         ts.write(f"{i} {f.timestamp_ns / 1e9:.6f}\n")
                         n += 1
