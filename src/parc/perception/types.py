@@ -122,6 +122,11 @@ class Detections:
     detector's whole class list, indexed by ``class_id``), ``depth`` (N float32 metres, NaN unknown; set by
     the depth stage). Index with an integer array or a boolean mask.
 
+    Optional hand columns (set by hand detectors such as ``mediapipe``; None when no detector gave them):
+    ``keypoints`` (N×K×3 float32, each point ``(x, y, v)`` in pixels with ``v`` > 0 where the point exists;
+    rows that have no keypoints, e.g. object boxes, are all zeros, never NaN — :attr:`has_keypoints` masks
+    them) and ``handedness`` (N strings: ``"left"``, ``"right"``, or ``""`` for rows that are not hands).
+
     >>> d = Detections([[0, 0, 10, 10], [5, 5, 9, 9]], [0.9, 0.4], [0, 1], ("hand", "mug"))
     >>> len(d[d.confidence > 0.5]), d.names
     (1, ['hand', 'mug'])
@@ -132,6 +137,8 @@ class Detections:
     class_id: npt.NDArray[np.int64]
     class_names: tuple[str, ...] = ()
     depth: npt.NDArray[np.float32] | None = None
+    keypoints: npt.NDArray[np.float32] | None = None
+    handedness: npt.NDArray[np.str_] | None = None
 
     def __init__(
         self,
@@ -140,6 +147,9 @@ class Detections:
         class_id: Any,
         class_names: Sequence[str] = (),
         depth: Any = None,
+        *,
+        keypoints: Any = None,
+        handedness: Any = None,
     ) -> None:
         xy = _arr(xyxy, np.float32, "xyxy", (4,), None)
         n = xy.shape[0]
@@ -153,6 +163,18 @@ class Detections:
         object.__setattr__(self, "class_id", cid)
         object.__setattr__(self, "class_names", names)
         object.__setattr__(self, "depth", None if depth is None else _arr(depth, np.float32, "depth", (), n))
+        kp = None
+        if keypoints is not None:
+            kp = np.asarray(keypoints, np.float32)
+            if kp.ndim != 3 or kp.shape[0] != n or kp.shape[2] != 3:
+                msg = f"Detections.keypoints: expected shape ({n}, K, 3), found {kp.shape}"
+                raise PerceptionError(msg)
+            if not np.isfinite(kp).all():
+                msg = "Detections.keypoints: expected finite values (zeros for rows without keypoints), found NaN/inf"
+                raise PerceptionError(msg)
+        object.__setattr__(self, "keypoints", kp)
+        hd = None if handedness is None else _arr(handedness, np.str_, "handedness", (), n)
+        object.__setattr__(self, "handedness", hd)
 
     @classmethod
     def empty(cls, class_names: Sequence[str] = ()) -> Detections:
@@ -166,7 +188,11 @@ class Detections:
         if idx.dtype != bool:
             idx = np.atleast_1d(idx).astype(np.int64)
         d = None if self.depth is None else self.depth[idx]
-        return Detections(self.xyxy[idx], self.confidence[idx], self.class_id[idx], self.class_names, d)
+        kp = None if self.keypoints is None else self.keypoints[idx]
+        hd = None if self.handedness is None else self.handedness[idx]
+        return Detections(
+            self.xyxy[idx], self.confidence[idx], self.class_id[idx], self.class_names, d, keypoints=kp, handedness=hd
+        )
 
     @property
     def names(self) -> list[str]:
@@ -178,8 +204,23 @@ class Detections:
         """N×2 box centres (x, y)."""
         return np.stack([(self.xyxy[:, 0] + self.xyxy[:, 2]) / 2, (self.xyxy[:, 1] + self.xyxy[:, 3]) / 2], 1)
 
+    @property
+    def has_keypoints(self) -> npt.NDArray[np.bool_]:
+        """N booleans: the row has at least one keypoint (all False without a keypoints column)."""
+        if self.keypoints is None or self.keypoints.shape[1] == 0:
+            return np.zeros(len(self), bool)
+        return np.asarray((self.keypoints[:, :, 2] > 0).any(axis=1), bool)
+
     def with_depth(self, depth: Any) -> Detections:
-        return Detections(self.xyxy, self.confidence, self.class_id, self.class_names, depth)
+        return Detections(
+            self.xyxy,
+            self.confidence,
+            self.class_id,
+            self.class_names,
+            depth,
+            keypoints=self.keypoints,
+            handedness=self.handedness,
+        )
 
     def split(self, hand_classes: Sequence[str]) -> tuple[Detections, Detections]:
         """(hands Hₜ, objects Oₜ) by class name."""

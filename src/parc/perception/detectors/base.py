@@ -42,6 +42,7 @@ _BUILTINS = {
     "marker": "parc.perception.detectors.marker",
     "darknet": "parc.perception.detectors.darknet",
     "onnx": "parc.perception.detectors.onnx",
+    "mediapipe": "parc.perception.detectors.mediapipe",
 }
 
 
