@@ -72,7 +72,8 @@ def _factory(name: str) -> DetectorFactory:
 
 
 def create_detector(name: str, **settings: Any) -> Detector:
-    """Create a detector by registered name (``marker``, ``darknet``, ``onnx``, …) with its settings.
+    """Create a detector by registered name (``marker``, ``darknet``, ``onnx``, ``mediapipe``, …) with its
+    settings, or a composite ``"darknet+mediapipe"`` (see :mod:`parc.perception.detectors.composite`).
 
     Unknown names or settings raise :class:`~parc.errors.ConfigError` listing what is accepted;
     unusable model files raise :class:`~parc.errors.PerceptionError`.
@@ -81,6 +82,10 @@ def create_detector(name: str, **settings: Any) -> Detector:
     >>> det.class_names
     ('ball', 'hand')
     """
+    if "+" in name:
+        from parc.perception.detectors.composite import create_composite
+
+        return create_composite(name, **settings)
     factory = _factory(name)
     try:
         sig = inspect.signature(factory)

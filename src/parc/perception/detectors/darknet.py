@@ -9,10 +9,15 @@ Pre-processing: the BGR frame is resized (stretched, as Darknet does) to ``input
 converted to RGB. A row's score is OpenCV's class confidence (objectness × class probability); boxes above
 ``confidence`` go through class-aware NMS with IoU ``nms``.
 
-Example (the shared Yolo-Fastest-XL COCO model)::
+Model files are given as paths (``cfg``, ``weights``, ``names``) or as an asset of :mod:`parc.assets`
+(``model="yolo-fastest-1.1-xl"``: cfg, weights and ``coco.names`` are fetched once into the user cache and
+reused; a path given as well overrides that file). With neither, ``model`` defaults to
+``yolo-fastest-1.1-xl`` (COCO, 80 classes), the real-camera default.
 
-    det = create_detector("darknet", cfg="yolo-fastest-1.1-xl.cfg", weights="yolo-fastest-1.1-xl.weights",
-                          names="coco.names", input_size=320, confidence=0.3)
+Example (Yolo-Fastest-XL on COCO, at the real-camera input size)::
+
+    det = create_detector("darknet", model="yolo-fastest-1.1-xl", input_size=320, confidence=0.3)
+    det = create_detector("darknet", cfg="my.cfg", weights="my.weights", names="my.names")
     dets = det.detect(frame)
 """
 
@@ -88,22 +93,35 @@ def darknet_weight_count(sections: list[tuple[str, dict[str, str]]]) -> int | No
 class DarknetDetector:
     """OpenCV-DNN Darknet detector (see the module docstring).
 
-    ``cfg``, ``weights``, ``names`` (file or list); ``input_size`` (int or (w, h), multiples of 32; default:
-    the cfg's); ``confidence`` threshold; ``nms`` IoU threshold; ``keep_classes``: only report these classes.
+    ``model`` (an asset name, see :mod:`parc.assets`) or ``cfg``, ``weights``, ``names`` (file or list);
+    ``input_size`` (int or (w, h), multiples of 32; default: the cfg's); ``confidence`` threshold; ``nms``
+    IoU threshold; ``keep_classes``: only report these classes.
     """
+
+    DEFAULT_MODEL = "yolo-fastest-1.1-xl"
 
     def __init__(
         self,
-        cfg: str | Path,
-        weights: str | Path,
-        names: str | Path | Sequence[str],
+        cfg: str | Path | None = None,
+        weights: str | Path | None = None,
+        names: str | Path | Sequence[str] | None = None,
         *,
+        model: str | None = None,
         input_size: int | tuple[int, int] | None = None,
         confidence: float = 0.25,
         nms: float = 0.45,
         keep_classes: Sequence[str] | None = None,
         max_detections: int = 100,
     ) -> None:
+        if model is None and cfg is None and weights is None:
+            model = self.DEFAULT_MODEL
+        if model is not None:
+            cfg, weights, names = _asset_files(model, cfg, weights, names)
+        if cfg is None or weights is None or names is None:
+            missing = [k for k, v in (("cfg", cfg), ("weights", weights), ("names", names)) if v is None]
+            msg = f"darknet: expected cfg, weights and names (or model=ASSET), missing {missing}"
+            raise ConfigError(msg)
+        self.model = model
         cfg_p = check_file(cfg, "Darknet cfg")
         w_p = check_file(weights, "Darknet weights")
         self._names = read_class_names(names)
@@ -196,6 +214,34 @@ class DarknetDetector:
             keep=self._keep,
             max_detections=self.max_detections,
         )
+
+
+def _asset_files(
+    model: str,
+    cfg: str | Path | None,
+    weights: str | Path | None,
+    names: str | Path | Sequence[str] | None,
+) -> tuple[str | Path, str | Path, str | Path | Sequence[str]]:
+    """cfg, weights and names of a model asset (``parc.assets``); files given explicitly win."""
+    from parc import assets
+
+    if model not in assets.ASSETS:
+        msg = f"darknet.model: unknown asset {model!r}; expected one of {sorted(assets.ASSETS)} (or give cfg/weights/names)"
+        raise ConfigError(msg)
+    files = {f.name for f in assets.ASSETS[model].files}
+
+    def pick(ext: str) -> Path:
+        found = sorted(f for f in files if f.endswith(ext))
+        if not found:
+            msg = f"darknet.model: asset {model!r} has no {ext} file (its files: {sorted(files)})"
+            raise ConfigError(msg)
+        return assets.fetch_file(model, found[0])
+
+    return (
+        cfg if cfg is not None else pick(".cfg"),
+        weights if weights is not None else pick(".weights"),
+        names if names is not None else pick(".names"),
+    )
 
 
 def decode_rows(

@@ -195,30 +195,43 @@ class MediaPipeHandDetector:
             out.append(_Hand(pts, float(cls.score), label))
         return out
 
-    def _tiles(self, rgb: npt.NDArray[np.uint8]) -> list[_Hand]:
-        h, w = rgb.shape[:2]
+    def _tile_boxes(self, w: int, h: int) -> list[tuple[int, int, int, int]]:
         n = self.tiles
+        if n < 2:
+            return []
         tw, th = min(w, round(1.2 * w / n)), min(h, round(1.2 * h / n))
-        xs = np.linspace(0, w - tw, n).round().astype(int)
-        ys = np.linspace(0, h - th, n).round().astype(int)
-        margin = 0.01 * max(tw, th)
+        xs = np.linspace(0, w - tw, n).round().astype(int).tolist()
+        ys = np.linspace(0, h - th, n).round().astype(int).tolist()
+        return [(x0, y0, x0 + tw, y0 + th) for y0 in ys for x0 in xs]
+
+    def _crops(self, rgb: npt.NDArray[np.uint8], crops: list[tuple[int, int, int, int]]) -> list[_Hand]:
+        """Hands found in each crop (x0, y0, x1, y1), except those cut by an edge of the crop inside the frame."""
+        h, w = rgb.shape[:2]
         out: list[_Hand] = []
-        for y0 in ys.tolist():
-            for x0 in xs.tolist():
-                tile = np.ascontiguousarray(rgb[y0 : y0 + th, x0 : x0 + tw])
-                for hand in self._run(self._static, tile, (x0, y0)):
-                    b = hand.box()
-                    cut = (
-                        (x0 > 0 and b[0] <= x0 + margin)
-                        or (y0 > 0 and b[1] <= y0 + margin)
-                        or (x0 + tw < w and b[2] >= x0 + tw - margin)
-                        or (y0 + th < h and b[3] >= y0 + th - margin)
-                    )
-                    if not cut:
-                        out.append(hand)
+        for x0, y0, x1, y1 in crops:
+            if x1 - x0 < 16 or y1 - y0 < 16:
+                continue
+            margin = 0.01 * max(x1 - x0, y1 - y0)
+            tile = np.ascontiguousarray(rgb[y0:y1, x0:x1])
+            for hand in self._run(self._static, tile, (x0, y0)):
+                b = hand.box()
+                cut = (
+                    (x0 > 0 and b[0] <= x0 + margin)
+                    or (y0 > 0 and b[1] <= y0 + margin)
+                    or (x1 < w and b[2] >= x1 - margin)
+                    or (y1 < h and b[3] >= y1 - margin)
+                )
+                if not cut:
+                    out.append(hand)
         return out
 
     def detect(self, frame: Frame) -> Detections:
+        """Hands in ``frame`` (image or video mode by the ``mode`` rule)."""
+        return self.detect_regions(frame, None)
+
+    def detect_regions(self, frame: Frame, regions: npt.NDArray[Any] | None) -> Detections:
+        """Like :meth:`detect`; in image mode also searches each region (xyxy pixels, e.g. person boxes),
+        enlarged by 10 % on every side. Regions are ignored while tracking (video mode)."""
         if self._static is None:
             msg = "mediapipe: the detector was closed"
             raise ConfigError(msg)
@@ -233,9 +246,16 @@ class MediaPipeHandDetector:
             if self._video is not None:  # a new stream (or a lone image): tracking starts afresh
                 self._video.close()
                 self._video = None
+            w, h = frame.size
             hands = self._run(self._static, rgb, (0, 0))
-            if self.tiles >= 2:
-                hands += self._tiles(rgb)
+            crops = self._tile_boxes(w, h)
+            if regions is not None:
+                for x0, y0, x1, y1 in np.asarray(regions, np.float64).reshape(-1, 4).tolist():
+                    m = 0.1 * max(x1 - x0, y1 - y0)
+                    box = (max(0, x0 - m), max(0, y0 - m), min(w, x1 + m), min(h, y1 + m))
+                    if (box[2] - box[0]) * (box[3] - box[1]) < 0.8 * w * h:  # not the whole frame again
+                        crops.append((round(box[0]), round(box[1]), round(box[2]), round(box[3])))
+            hands += self._crops(rgb, crops)
             self.frames_image += 1
         self._prev = (frame.size, frame.index, frame.timestamp_ns)
         if hands:

@@ -1,0 +1,254 @@
+"""Real photographs: hands, held objects and false ``Hold`` with the real-camera defaults; and their timings.
+
+Accuracy (``../shared/data/real-hands``: real photographs with ground truth in ``ground_truth.json``):
+each photograph is one frame in image mode through the real-camera defaults — ``darknet+mediapipe``
+(Yolo-Fastest-1.1-XL at 320×320 for COCO objects + MediaPipe hands) → Algorithm 1 → Eq. 1 → segmentation,
+the segmentation reduced to a single-frame decision (an action is on when its Eq. 1 probability reaches the
+segmenter's ``enter`` threshold on that frame; the best one is the ``Hold``). Photographs have no depth, so
+Algorithm 1 gives no depth and Eq. 1 runs on 2-D proximity alone (``distDepth`` = 1). Per image and in
+total: hands found vs true (the number of hand boxes, counted up to the true number; the ground truth has no
+boxes), the held object found vs true, false ``Hold`` (a ``Hold`` on an image where nothing is held, or of
+an object not held). For scale, MediaPipe Hands alone (full model, image mode, its default thresholds and
+two hands) runs on the same images in the same run.
+
+Timings (``--frames``, 640×480, the machine's cores): each photograph letterboxed to 640×480 becomes a
+"clip" of frames with a small camera shake (one pixel per frame), with the TUM depth frame attached so that
+Algorithm 1 does real work; every stage is run back to back on the same frames and reported as the median
+and 95th percentile ms per frame: MediaPipe hands lite / full in video mode (tracking) and in image mode
+(one pass, and the default image mode with tiles), Yolo-Fastest-XL@320, and the whole real-camera perception
+(composite detector + Algorithm 1 + Eq. 1 + segmentation) in video mode.
+
+Run:  python benchmarks/bench_real_hands.py [--frames 300] [--no-timing] [--json out.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from parc.datasets import shared_data
+from parc.perception import ActionMapping, ActivityRecognizer, Frame, create_detector
+from parc.perception.activity import SegmenterConfig
+
+# COCO classes a hand can hold (what the benchmark maps to Hold(class)); persons, furniture, vehicles,
+# animals and large appliances never produce an action.
+HANDHELD = (
+    "bottle", "wine glass", "cup", "fork", "knife", "spoon", "bowl", "banana", "apple", "sandwich", "orange",
+    "broccoli", "carrot", "hot dog", "pizza", "donut", "cake", "cell phone", "remote", "book", "scissors",
+    "toothbrush", "mouse", "teddy bear", "vase", "sports ball", "frisbee", "umbrella", "handbag",
+)  # fmt: skip
+SINGLE_FRAME = SegmenterConfig(min_frames=1, release_frames=1, alpha=1.0, merge_frames=0, hold_missing=0)
+REAL_CAMERA: dict[str, dict[str, Any]] = {
+    "darknet": {"model": "yolo-fastest-1.1-xl", "input_size": 320},
+    "mediapipe": {"model": "lite"},
+}
+
+
+def mapping() -> ActionMapping:
+    return ActionMapping(hands=("hand",), actions={c: f"Hold({c})" for c in HANDHELD}, default=None)
+
+
+def load_images() -> tuple[Path, dict[str, Any]]:
+    root = shared_data("real-hands")
+    gt = json.loads((root / "ground_truth.json").read_text(encoding="utf-8"))
+    return root, gt
+
+
+def read(path: Path) -> Any:
+    import cv2
+
+    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if img is None:
+        msg = f"{path}: cannot read the image"
+        raise SystemExit(msg)
+    return img
+
+
+def decide(det: Any, img: Any) -> tuple[int, str | None, list[str]]:
+    """(hands found, the Hold's object or None, object classes seen) for one photograph."""
+    rec = ActivityRecognizer(mapping(), segmenter=SINGLE_FRAME, fusion=False)
+    frame = Frame(img, timestamp_ns=0, index=0)
+    dets = det.detect(frame)
+    up = rec.update(frame, dets)
+    obs = up.observation or rec.flush()
+    held = obs.symbol[5:-1] if obs is not None else None
+    names = dets.names
+    return sum(n == "hand" for n in names), held, sorted({n for n in names if n != "hand"})
+
+
+def accuracy() -> dict[str, Any]:
+    root, gt = load_images()
+    composite = create_detector("darknet+mediapipe", **REAL_CAMERA, **{"mediapipe.mode": "image"})
+    alone = create_detector("mediapipe", model="full", mode="image", max_hands=2, tiles=0)
+    rows: list[dict[str, Any]] = []
+    for name, g in sorted(gt.items()):
+        img = read(root / name)
+        t = time.perf_counter()
+        n_hands, held, seen = decide(composite, img)
+        ms = (time.perf_counter() - t) * 1000
+        n_alone = len(alone.detect(Frame(img)))
+        truth = list(g["held"])
+        rows.append(
+            {
+                "image": name,
+                "kind": g["kind"],
+                "size": f"{img.shape[1]}×{img.shape[0]}",
+                "hands_true": int(g["hands"]),
+                "hands_found": n_hands,
+                "hands_mediapipe_alone": n_alone,
+                "held_true": truth,
+                "hold": held,
+                "held_right": bool(truth) and held in truth,
+                "false_hold": held is not None and held not in truth,
+                "objects_seen": seen,
+                "ms": round(ms, 1),
+            }
+        )
+    with_hands = [r for r in rows if r["hands_true"] > 0]
+    holding = [r for r in rows if r["held_true"]]
+    not_holding = [r for r in rows if not r["held_true"]]
+    free = [r for r in rows if r["hands_true"] == 0]
+
+    def share(xs: list[bool]) -> float:
+        return sum(xs) / max(len(xs), 1)
+
+    total = {
+        "images": len(rows),
+        "images_with_hand_found": share([r["hands_found"] > 0 for r in with_hands]),
+        "hands_found": sum(min(r["hands_found"], r["hands_true"]) for r in with_hands),
+        "hands_true": sum(r["hands_true"] for r in with_hands),
+        "false_hand_images": sum(r["hands_found"] > 0 for r in free),
+        "held_right": share([r["held_right"] for r in holding]),
+        "false_hold_not_holding": sum(r["false_hold"] for r in not_holding),
+        "false_hold_all": sum(r["false_hold"] for r in rows),
+        "alone_images_with_hand_found": share([r["hands_mediapipe_alone"] > 0 for r in with_hands]),
+        "alone_hands_found": sum(min(r["hands_mediapipe_alone"], r["hands_true"]) for r in with_hands),
+        "alone_false_hand_images": sum(r["hands_mediapipe_alone"] > 0 for r in free),
+        "n_with_hands": len(with_hands),
+        "n_holding": len(holding),
+        "n_not_holding": len(not_holding),
+        "n_hand_free": len(free),
+    }
+    return {"rows": rows, "total": total}
+
+
+def print_accuracy(res: dict[str, Any]) -> None:
+    print("| image | kind | size | hands found / true (MediaPipe alone) | Hold / held | objects seen |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for r in res["rows"]:
+        held = ", ".join(r["held_true"]) or "—"
+        mark = " ✓" if r["held_right"] else (" ✗ false" if r["false_hold"] else "")
+        print(
+            f"| {r['image']} | {r['kind']} | {r['size']} | {r['hands_found']} / {r['hands_true']} "
+            f"({r['hands_mediapipe_alone']}) | {r['hold'] or '—'}{mark} / {held} | {', '.join(r['objects_seen'])} |"
+        )
+    t = res["total"]
+    print()
+    print(
+        f"images with a hand found: {t['images_with_hand_found']:.0%} of {t['n_with_hands']} "
+        f"(MediaPipe alone {t['alone_images_with_hand_found']:.0%}); hands found {t['hands_found']} / "
+        f"{t['hands_true']} = {t['hands_found'] / max(t['hands_true'], 1):.0%} (alone {t['alone_hands_found']} = "
+        f"{t['alone_hands_found'] / max(t['hands_true'], 1):.0%}); hand-free images with a hand: "
+        f"{t['false_hand_images']} of {t['n_hand_free']} (alone {t['alone_false_hand_images']})"
+    )
+    print(
+        f"held object right: {t['held_right']:.0%} of {t['n_holding']} holding images; false Hold on images where "
+        f"nothing is held: {t['false_hold_not_holding']} of {t['n_not_holding']}; false Hold in all: {t['false_hold_all']}"
+    )
+
+
+# ------------------------------------------------------------------------------------------------- timing
+
+
+def clip_frames(n: int) -> list[Frame]:
+    """``n`` 640×480 frames: each photograph letterboxed, shaken by a pixel per frame, with the TUM depth."""
+    import cv2
+
+    from parc.perception.detectors.onnx import letterbox
+
+    root, gt = load_images()
+    depth: Any = cv2.imread(str(shared_data("rgbd", "tum_depth.png")), cv2.IMREAD_UNCHANGED)
+    photos = [letterbox(read(root / name), (640, 480), pad_value=0)[0] for name in sorted(gt)]
+    per = max(1, n // len(photos))
+    frames: list[Frame] = []
+    for k in range(n):
+        base = photos[(k // per) % len(photos)]
+        dx = (k % per) % 5 - 2
+        img = np.ascontiguousarray(np.roll(base, dx, axis=1))
+        meta = {"sequence_start": True} if k % per == 0 else {}
+        frames.append(Frame(img, depth, timestamp_ns=k * 33_333_333, index=k, depth_scale=1 / 5000, meta=meta))
+    return frames
+
+
+def time_stage(name: str, step: Any, frames: list[Frame], warmup: int = 5) -> dict[str, Any]:
+    for f in frames[:warmup]:
+        step(f)
+    wall: list[float] = []
+    c0 = time.process_time()
+    t0 = time.perf_counter()
+    for f in frames:
+        t = time.perf_counter()
+        step(f)
+        wall.append((time.perf_counter() - t) * 1000)
+    total = time.perf_counter() - t0
+    cpu = (time.process_time() - c0) / max(total, 1e-9)
+    q = statistics.quantiles(wall, n=20)
+    return {"stage": name, "median_ms": statistics.median(wall), "p95_ms": q[-1], "cpu_cores": cpu}
+
+
+def timing(n: int) -> list[dict[str, Any]]:
+    frames = clip_frames(n)
+    out: list[dict[str, Any]] = []
+    for model in ("lite", "full"):
+        det = create_detector("mediapipe", model=model, mode="auto")
+        out.append(time_stage(f"mediapipe {model}, video mode (tracking)", det.detect, frames))
+        det = create_detector("mediapipe", model=model, mode="image", tiles=0)
+        out.append(time_stage(f"mediapipe {model}, image mode, one pass", det.detect, frames))
+    det = create_detector("mediapipe", model="lite", mode="image")
+    out.append(time_stage("mediapipe lite, image mode, default (whole frame + 2×2 tiles)", det.detect, frames))
+    dk = create_detector("darknet", **REAL_CAMERA["darknet"])
+    out.append(time_stage("darknet Yolo-Fastest-XL @320", dk.detect, frames))
+    comp = create_detector("darknet+mediapipe", **REAL_CAMERA)
+    rec = ActivityRecognizer(mapping(), fusion=False)
+
+    def whole(f: Frame) -> Any:
+        return rec.update(f, comp.detect(f))
+
+    out.append(
+        time_stage("real-camera perception: darknet+mediapipe + Alg. 1 + Eq. 1 + segmentation", whole, frames)
+    )
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
+    ap.add_argument("--frames", type=int, default=300, help="frames per timed stage (default 300)")
+    ap.add_argument("--no-timing", action="store_true", help="accuracy only")
+    ap.add_argument("--json", type=Path, help="also write the results as JSON")
+    args = ap.parse_args()
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"# bench_real_hands: {os.cpu_count()} cores, load average {load:.1f}", file=sys.stderr)
+    res: dict[str, Any] = {"accuracy": accuracy()}
+    print_accuracy(res["accuracy"])
+    if not args.no_timing:
+        res["timing"] = timing(args.frames)
+        print()
+        print(f"timings, {args.frames} frames of 640×480 each, back to back in one run (load average {load:.1f}):")
+        print("| stage | median ms | p95 ms | CPU cores busy |")
+        print("| --- | --- | --- | --- |")
+        for r in res["timing"]:
+            print(f"| {r['stage']} | {r['median_ms']:.1f} | {r['p95_ms']:.1f} | {r['cpu_cores']:.2f} |")
+    if args.json:
+        args.json.write_text(json.dumps(res, indent=1, default=str), encoding="utf-8")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,240 @@
+"""Composite detectors: several detectors run on each frame, merged into one :class:`Detections`.
+
+The usual one is an object detector plus a hand detector — ``darknet+mediapipe`` (the real-camera default:
+COCO objects from Yolo-Fastest-XL, hands from MediaPipe), ``onnx+mediapipe``, ``marker+mediapipe``.
+
+Settings scheme (the same in Python, YAML and on the command line)
+- each part's settings under its name: ``create_detector("darknet+mediapipe", darknet={"input_size": 320},
+  mediapipe={"model": "lite"})``; in YAML ``settings: {darknet: {input_size: 320}, mediapipe: {...}}``;
+- or as dotted keys, ``{"darknet.input_size": 320}`` — what ``parc run --detector darknet+mediapipe
+  --detector-setting darknet.input_size=320`` passes (both spellings may be mixed; dotted keys win);
+- the composite's own settings without a prefix: ``overlap`` (IoU, 0.5), ``hand_regions``, ``hand_class``
+  (``hand``) and ``inside_hand`` (0.8).
+
+Merging: the class list is the parts' class lists joined in order, each name once (``hand`` from the hand
+detector is not added again when the object model already has a ``hand`` class; the ids are remapped).
+Where two parts report the same class, the **later** part wins: a box of that class from an earlier part
+is dropped when it overlaps one of the later part's boxes of that class with IoU > ``overlap``, and kept
+otherwise (so a hand the hand detector missed but the object model found still counts). Boxes of different
+parts and classes never suppress each other. ``keypoints`` and ``handedness`` are kept for the rows that
+have them (zeros / ``""`` for the others).
+
+Parts of a hand seen as objects: an object detector trained without a hand class readily sees curled
+fingers as a ``remote`` or a ``cell phone``, right inside the hand. An object box that lies more than
+``inside_hand`` (area share) within a ``hand_class`` box and is smaller than that box is dropped as such
+(``inside_hand: 1.0`` keeps everything). The price: an object entirely enclosed by the hand's box is lost —
+it is then mostly hidden by the hand anyway.
+
+``hand_regions`` (default ``["person"]``): classes of the earlier parts' boxes in which a later part that
+can search regions (``mediapipe``) looks once more for hands, on single images only (never in video
+tracking): a person far from the camera has hands too small for the palm detector on the whole frame.
+``[]`` turns it off.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from parc.errors import ConfigError
+from parc.perception.types import Detections, Frame
+
+__all__ = ["CompositeDetector", "create_composite", "split_settings"]
+
+OWN_SETTINGS = ("overlap", "hand_regions", "hand_class", "inside_hand")
+
+
+def split_settings(parts: Sequence[str], settings: Mapping[str, Any]) -> tuple[dict[str, dict[str, Any]], dict[str, Any]]:
+    """Per-part settings and the composite's own from nested (``{"darknet": {...}}``) and dotted
+    (``{"darknet.input_size": 320}``) keys."""
+    per: dict[str, dict[str, Any]] = {p: {} for p in parts}
+    own: dict[str, Any] = {}
+    dotted: list[tuple[str, str, Any]] = []
+    for key, value in settings.items():
+        head, dot, rest = key.partition(".")
+        if dot:
+            if head not in per or not rest:
+                msg = f"detector {'+'.join(parts)!r}: setting {key!r}: expected PART.KEY with PART one of {list(parts)}"
+                raise ConfigError(msg)
+            dotted.append((head, rest, value))
+        elif key in per:
+            if value is None:
+                continue
+            if not isinstance(value, Mapping):
+                msg = f"detector {'+'.join(parts)!r}: setting {key!r}: expected a mapping of {key}'s settings, found {value!r}"
+                raise ConfigError(msg)
+            per[key].update({str(k): v for k, v in value.items()})
+        elif key in OWN_SETTINGS:
+            own[key] = value
+        else:
+            msg = (
+                f"detector {'+'.join(parts)!r}: unknown setting {key!r}; expected one of {list(parts)} "
+                f"(a part's settings), PART.KEY, or {list(OWN_SETTINGS)}"
+            )
+            raise ConfigError(msg)
+    for head, rest, value in dotted:
+        per[head][rest] = value
+    return per, own
+
+
+def create_composite(spec: str, **settings: Any) -> CompositeDetector:
+    """Build ``"a+b[+c…]"`` from registered detectors (see the module docstring for the settings)."""
+    from parc.perception.detectors.base import create_detector
+
+    parts = [p.strip() for p in spec.split("+")]
+    if len(parts) < 2 or any(not p for p in parts):
+        msg = f"detector {spec!r}: expected NAME+NAME (e.g. darknet+mediapipe)"
+        raise ConfigError(msg)
+    if len(set(parts)) != len(parts):
+        msg = f"detector {spec!r}: each detector may appear once"
+        raise ConfigError(msg)
+    per, own = split_settings(parts, settings)
+    detectors = [create_detector(p, **per[p]) for p in parts]
+    return CompositeDetector(detectors, parts, **own)
+
+
+class CompositeDetector:
+    """Runs ``detectors`` in order and merges their detections (see the module docstring)."""
+
+    def __init__(
+        self,
+        detectors: Sequence[Any],
+        names: Sequence[str] | None = None,
+        *,
+        overlap: float = 0.5,
+        hand_regions: Sequence[str] = ("person",),
+        hand_class: str = "hand",
+        inside_hand: float = 0.8,
+    ) -> None:
+        if len(detectors) < 1:
+            msg = "CompositeDetector: expected at least one detector"
+            raise ConfigError(msg)
+        if not (isinstance(overlap, int | float) and 0 < overlap <= 1):
+            msg = f"composite.overlap: expected a number in (0, 1], found {overlap!r}"
+            raise ConfigError(msg)
+        if isinstance(hand_regions, str) or not all(isinstance(c, str) for c in hand_regions):
+            msg = f"composite.hand_regions: expected a list of class names, found {hand_regions!r}"
+            raise ConfigError(msg)
+        if not (isinstance(inside_hand, int | float) and 0 < inside_hand <= 1):
+            msg = f"composite.inside_hand: expected a number in (0, 1], found {inside_hand!r}"
+            raise ConfigError(msg)
+        self.hand_class = str(hand_class)
+        self.inside_hand = float(inside_hand)
+        self.detectors = list(detectors)
+        self.part_names = list(names) if names is not None else [type(d).__name__ for d in detectors]
+        self.overlap = float(overlap)
+        self.hand_regions = tuple(hand_regions)
+        classes: list[str] = []
+        for d in self.detectors:
+            for c in d.class_names:
+                if c not in classes:
+                    classes.append(c)
+        self._names = tuple(classes)
+        self._remap = [np.array([classes.index(c) for c in d.class_names], np.int64) for d in self.detectors]
+
+    @property
+    def class_names(self) -> tuple[str, ...]:
+        return self._names
+
+    def reset(self) -> None:
+        for d in self.detectors:
+            if hasattr(d, "reset"):
+                d.reset()
+
+    def close(self) -> None:
+        for d in self.detectors:
+            if hasattr(d, "close"):
+                d.close()
+
+    def detect(self, frame: Frame) -> Detections:
+        results: list[Detections] = []
+        for i, det in enumerate(self.detectors):
+            regions = self._regions(results) if self.hand_regions and hasattr(det, "detect_regions") else None
+            if regions is not None and len(regions):
+                results.append(det.detect_regions(frame, regions))
+            else:
+                results.append(det.detect(frame))
+            if results[-1].class_names != tuple(det.class_names):
+                msg = f"detector {self.part_names[i]!r}: its detections' classes differ from its class_names"
+                raise ConfigError(msg)
+        return self.merge(results)
+
+    def _regions(self, earlier: list[Detections]) -> npt.NDArray[np.float32]:
+        boxes = [d.xyxy[np.isin(np.array(d.names, dtype=object), self.hand_regions)] for d in earlier if len(d)]
+        return np.concatenate(boxes, 0) if boxes else np.zeros((0, 4), np.float32)
+
+    def _drop_hand_parts(
+        self, results: Sequence[Detections], ids: list[npt.NDArray[np.int64]], keep: list[npt.NDArray[np.bool_]]
+    ) -> None:
+        hid = self._names.index(self.hand_class)
+        hands = np.concatenate([r.xyxy[(i == hid) & m] for r, i, m in zip(results, ids, keep, strict=True)], 0)
+        if not len(hands):
+            return
+        hb = hands.astype(np.float64)[None]
+        h_area = _area(hands)[None]
+        for r, i, m in zip(results, ids, keep, strict=True):
+            obj = np.flatnonzero((i != hid) & m)
+            if not obj.size:
+                continue
+            ob = r.xyxy[obj].astype(np.float64)[:, None]
+            w = np.clip(np.minimum(ob[..., 2], hb[..., 2]) - np.maximum(ob[..., 0], hb[..., 0]), 0, None)
+            h = np.clip(np.minimum(ob[..., 3], hb[..., 3]) - np.maximum(ob[..., 1], hb[..., 1]), 0, None)
+            o_area = _area(r.xyxy[obj])[:, None]
+            inside = (w * h / np.maximum(o_area, 1e-12) > self.inside_hand) & (o_area < h_area)
+            m[obj[inside.any(axis=1)]] = False
+
+    def merge(self, results: Sequence[Detections]) -> Detections:
+        """One :class:`Detections` over the merged class list from each part's detections (in part order)."""
+        ids = [self._remap[i][r.class_id] for i, r in enumerate(results)]
+        keep = [np.ones(len(r), bool) for r in results]
+        for i, r in enumerate(results):  # a later part wins for a class both report
+            for j in range(i + 1, len(results)):
+                later = results[j]
+                for c in set(ids[i].tolist()) & set(ids[j].tolist()):
+                    a = np.flatnonzero(ids[i] == c)
+                    b = later.xyxy[ids[j] == c]
+                    iou = _iou(r.xyxy[a], b).max(axis=1)
+                    keep[i][a[iou > self.overlap]] = False
+        if self.inside_hand < 1 and self.hand_class in self._names:
+            self._drop_hand_parts(results, ids, keep)
+        k = max((r.keypoints.shape[1] for r in results if r.keypoints is not None), default=0)
+        any_kp = any(r.keypoints is not None for r in results)
+        any_hd = any(r.handedness is not None for r in results)
+        xyxy, conf, cid, kps, hds = [], [], [], [], []
+        for r, m, rid in zip(results, keep, ids, strict=True):
+            xyxy.append(r.xyxy[m])
+            conf.append(r.confidence[m])
+            cid.append(rid[m])
+            kp = np.zeros((int(m.sum()), k, 3), np.float32)
+            if r.keypoints is not None:
+                kp[:, : r.keypoints.shape[1]] = r.keypoints[m]
+            kps.append(kp)
+            hds.append(r.handedness[m] if r.handedness is not None else np.full(int(m.sum()), "", "<U5"))
+        return Detections(
+            np.concatenate(xyxy, 0),
+            np.concatenate(conf, 0),
+            np.concatenate(cid, 0),
+            self._names,
+            keypoints=np.concatenate(kps, 0) if any_kp else None,
+            handedness=np.concatenate(hds, 0) if any_hd else None,
+        )
+
+
+def _area(b: npt.NDArray[Any]) -> npt.NDArray[np.float64]:
+    b = b.astype(np.float64)
+    return np.asarray(np.clip(b[:, 2] - b[:, 0], 0, None) * np.clip(b[:, 3] - b[:, 1], 0, None), np.float64)
+
+
+def _iou(a: npt.NDArray[Any], b: npt.NDArray[Any]) -> npt.NDArray[np.float64]:
+    a = a.astype(np.float64)[:, None]
+    b = b.astype(np.float64)[None]
+    w = np.clip(np.minimum(a[..., 2], b[..., 2]) - np.maximum(a[..., 0], b[..., 0]), 0, None)
+    h = np.clip(np.minimum(a[..., 3], b[..., 3]) - np.maximum(a[..., 1], b[..., 1]), 0, None)
+    inter = w * h
+    area_a = (a[..., 2] - a[..., 0]) * (a[..., 3] - a[..., 1])
+    area_b = (b[..., 2] - b[..., 0]) * (b[..., 3] - b[..., 1])
+    out = inter / np.maximum(area_a + area_b - inter, 1e-12)
+    return np.asarray(out if out.shape[1] else np.zeros((out.shape[0], 1)), np.float64)
