@@ -165,6 +165,49 @@ def print_accuracy(res: dict[str, Any]) -> None:
     )
 
 
+# ------------------------------------------------------------------------------------------------- backends
+
+
+def _iou(a: Any, b: Any) -> float:
+    w = max(0.0, float(min(a[2], b[2]) - max(a[0], b[0])))
+    h = max(0.0, float(min(a[3], b[3]) - max(a[1], b[1])))
+    union = float((a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1])) - w * h
+    return w * h / max(union, 1e-9)
+
+
+def backend_agreement(tiles: int) -> dict[str, Any]:
+    """Hand boxes of the two backends (lite models, image mode) on every photograph: how many each finds,
+    how many pair up (greedy, IoU ≥ 0.5) and the pairs' mean IoU."""
+    root, gt = load_images()
+    mp = create_detector("mediapipe", mode="image", tiles=tiles)
+    lt = create_detector("mediapipe", mode="image", tiles=tiles, backend="litert")
+    n_mp = n_lt = pairs = 0
+    ious: list[float] = []
+    per: list[str] = []
+    for name in sorted(gt):
+        img = read(root / name)
+        a, b = mp.detect(Frame(img)).xyxy, lt.detect(Frame(img)).xyxy
+        n_mp += len(a)
+        n_lt += len(b)
+        used: set[int] = set()
+        for box in a:
+            cands = [(_iou(box, bb), j) for j, bb in enumerate(b) if j not in used]
+            best = max(cands, default=(0.0, -1))
+            if best[0] >= 0.5:
+                used.add(best[1])
+                ious.append(best[0])
+        pairs = len(ious)
+        per.append(f"{name}: {len(a)}/{len(b)}")
+    return {
+        "tiles": tiles,
+        "mediapipe_boxes": n_mp,
+        "litert_boxes": n_lt,
+        "pairs": pairs,
+        "mean_iou": float(np.mean(ious)) if ious else float("nan"),
+        "per_image": per,
+    }
+
+
 # ------------------------------------------------------------------------------------------------- timing
 
 
@@ -207,13 +250,14 @@ def time_stage(name: str, step: Any, frames: list[Frame], warmup: int = 5) -> di
 def timing(n: int) -> list[dict[str, Any]]:
     frames = clip_frames(n)
     out: list[dict[str, Any]] = []
-    for model in ("lite", "full"):
-        det = create_detector("mediapipe", model=model, mode="auto")
-        out.append(time_stage(f"mediapipe {model}, video mode (tracking)", det.detect, frames))
-        det = create_detector("mediapipe", model=model, mode="image", tiles=0)
-        out.append(time_stage(f"mediapipe {model}, image mode, one pass", det.detect, frames))
-    det = create_detector("mediapipe", model="lite", mode="image")
-    out.append(time_stage("mediapipe lite, image mode, default (whole frame + 2×2 tiles)", det.detect, frames))
+    for backend in ("mediapipe", "litert"):
+        for model in ("lite", "full"):
+            det = create_detector("mediapipe", model=model, mode="auto", backend=backend)
+            out.append(time_stage(f"hands {backend} {model}, video mode (tracking)", det.detect, frames))
+            det = create_detector("mediapipe", model=model, mode="image", tiles=0, backend=backend)
+            out.append(time_stage(f"hands {backend} {model}, image mode, one pass", det.detect, frames))
+        det = create_detector("mediapipe", model="lite", mode="image", backend=backend)
+        out.append(time_stage(f"hands {backend} lite, image mode default (frame + 2×2 tiles)", det.detect, frames))
     dk = create_detector("darknet", **REAL_CAMERA["darknet"])
     out.append(time_stage("darknet Yolo-Fastest-XL @320", dk.detect, frames))
     comp = create_detector("darknet+mediapipe", **REAL_CAMERA)
@@ -222,22 +266,30 @@ def timing(n: int) -> list[dict[str, Any]]:
     def whole(f: Frame) -> Any:
         return rec.update(f, comp.detect(f))
 
-    out.append(
-        time_stage("real-camera perception: darknet+mediapipe + Alg. 1 + Eq. 1 + segmentation", whole, frames)
-    )
+    out.append(time_stage("real-camera perception: darknet+mediapipe + Alg. 1 + Eq. 1 + segmentation", whole, frames))
     return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     ap.add_argument("--frames", type=int, default=300, help="frames per timed stage (default 300)")
-    ap.add_argument("--no-timing", action="store_true", help="accuracy only")
+    ap.add_argument("--no-timing", action="store_true", help="no timings")
+    ap.add_argument("--no-backends", action="store_true", help="no mediapipe / litert comparison")
     ap.add_argument("--json", type=Path, help="also write the results as JSON")
     args = ap.parse_args()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"# bench_real_hands: {os.cpu_count()} cores, load average {load:.1f}", file=sys.stderr)
     res: dict[str, Any] = {"accuracy": accuracy()}
     print_accuracy(res["accuracy"])
+    if not args.no_backends:
+        res["backends"] = [backend_agreement(0), backend_agreement(2)]
+        print()
+        for r in res["backends"]:
+            print(
+                f"backends, lite, image mode, tiles={r['tiles']}: mediapipe {r['mediapipe_boxes']} hand boxes, litert "
+                f"{r['litert_boxes']}, {r['pairs']} pairs with IoU ≥ 0.5 (mean IoU {r['mean_iou']:.3f}); per image "
+                f"mediapipe/litert: {'; '.join(r['per_image'])}"
+            )
     if not args.no_timing:
         res["timing"] = timing(args.frames)
         print()

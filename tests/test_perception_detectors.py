@@ -162,6 +162,23 @@ def test_darknet_bad_files(shared_data: Path, tmp_path: Path) -> None:
         create_detector("darknet", **files, input_size=300)
 
 
+def test_darknet_model_asset_resolves_files_and_finds_objects_on_tum(shared_data: Path) -> None:
+    cv2 = pytest.importorskip("cv2")
+    det: Any = create_detector("darknet", model="yolo-fastest-1.1-xl", input_size=320, confidence=0.3)
+    assert det.model == "yolo-fastest-1.1-xl" and det.cfg.name == "yolo-fastest-1.1-xl.cfg"
+    assert len(det.class_names) == 80 and det.class_names[0] == "person"
+    d = det.detect(Frame(cv2.imread(str(shared_data / "rgbd" / "tum_color.png"))))
+    assert sum(n == "bottle" for n in d.names) >= 3 and "chair" in d.names
+    default: Any = create_detector("darknet", input_size=320)  # no files and no model: the real-camera default
+    assert default.model == "yolo-fastest-1.1-xl"
+    small: Any = create_detector("darknet", model="yolo-fastest-1.1", names=["x"] * 80)  # a file given wins
+    assert small.cfg.name == "yolo-fastest-1.1.cfg" and small.class_names[0] == "x"
+    with pytest.raises(ConfigError, match=r"unknown asset 'yolo-huge'.*yolo-fastest-1.1-xl"):
+        create_detector("darknet", model="yolo-huge")
+    with pytest.raises(ConfigError, match=r"missing \['names'\]"):
+        create_detector("darknet", cfg=shared_data / "models" / "yolo-fastest-1.1.cfg", weights="w")
+
+
 # ---------------------------------------------------------------------------------------------- onnx
 
 

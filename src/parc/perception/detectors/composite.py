@@ -47,7 +47,9 @@ __all__ = ["CompositeDetector", "create_composite", "split_settings"]
 OWN_SETTINGS = ("overlap", "hand_regions", "hand_class", "inside_hand")
 
 
-def split_settings(parts: Sequence[str], settings: Mapping[str, Any]) -> tuple[dict[str, dict[str, Any]], dict[str, Any]]:
+def split_settings(
+    parts: Sequence[str], settings: Mapping[str, Any]
+) -> tuple[dict[str, dict[str, Any]], dict[str, Any]]:
     """Per-part settings and the composite's own from nested (``{"darknet": {...}}``) and dotted
     (``{"darknet.input_size": 320}``) keys."""
     per: dict[str, dict[str, Any]] = {p: {} for p in parts}

@@ -106,6 +106,10 @@ class MediaPipeHandDetector:
         tiles: int = 2,
         mirrored: bool = False,
         class_name: str = "hand",
+        backend: str = "mediapipe",
+        palm_model: str | None = None,
+        landmark_model: str | None = None,
+        threads: int | None = None,
     ) -> None:
         if model not in ("lite", "full"):
             msg = f"mediapipe.model: expected 'lite' or 'full', found {model!r}"
@@ -126,11 +130,33 @@ class MediaPipeHandDetector:
         if not (isinstance(tiles, int) and 0 <= tiles <= 4):
             msg = f"mediapipe.tiles: expected a whole number in [0, 4], found {tiles!r}"
             raise ConfigError(msg)
+        if backend not in ("mediapipe", "litert"):
+            msg = f"mediapipe.backend: expected 'mediapipe' or 'litert', found {backend!r}"
+            raise ConfigError(msg)
+        if backend == "mediapipe" and (palm_model or landmark_model or threads):
+            msg = "mediapipe: palm_model, landmark_model and threads are settings of backend: litert"
+            raise ConfigError(msg)
         if not class_name:
             msg = "mediapipe.class_name: expected a non-empty class name"
             raise ConfigError(msg)
-        self._mp: Any = require("mediapipe", "hands")
+        self.backend = backend
         self._cv2: Any = require("cv2", "hands")
+        self._litert: Any = None
+        self._mp: Any = None
+        if backend == "litert":
+            from parc.perception.detectors.hands_litert import LiteRTHands
+
+            self._litert = LiteRTHands(
+                model=model,
+                palm_model=palm_model,
+                landmark_model=landmark_model,
+                max_hands=max_hands,
+                confidence=confidence,
+                presence=presence,
+                threads=threads,
+            )
+        else:
+            self._mp = require("mediapipe", "hands")
         self.model = model
         self.mode = mode
         self.max_hands = int(max_hands)
@@ -142,12 +168,15 @@ class MediaPipeHandDetector:
         self._names = (class_name,)
         self._static = self._graph(static=True)  # loaded now: a broken install fails at construction
         self._video: Any = None
+        self._tracked: list[npt.NDArray[np.float64]] = []
         self._prev: tuple[tuple[int, int], int, int] | None = None
         self.frames_image = 0  # public counters: frames handled in image / video mode
         self.frames_video = 0
 
     # -- MediaPipe graphs -------------------------------------------------------------------------
     def _graph(self, *, static: bool) -> Any:
+        if self._litert is not None:
+            return "litert-static" if static else "litert-video"
         return self._mp.solutions.hands.Hands(
             static_image_mode=static,
             max_num_hands=self.max_hands,
@@ -159,15 +188,16 @@ class MediaPipeHandDetector:
     def close(self) -> None:
         """Release the MediaPipe graphs (the detector cannot be used afterwards)."""
         for g in (self._static, self._video):
-            if g is not None:
+            if g is not None and hasattr(g, "close"):
                 g.close()
         self._static = self._video = None
 
     def reset(self) -> None:
         """Forget tracked hands (the next frame starts afresh)."""
-        if self._video is not None:
+        if self._video is not None and hasattr(self._video, "close"):
             self._video.close()
         self._video = None
+        self._tracked = []
         self._prev = None
 
     @property
@@ -183,6 +213,15 @@ class MediaPipeHandDetector:
         return frame.size == size and frame.index == index + 1 and frame.timestamp_ns > t
 
     def _run(self, graph: Any, rgb: npt.NDArray[np.uint8], offset: tuple[int, int]) -> list[_Hand]:
+        if self._litert is not None:
+            hands = self._litert.process(rgb, self._tracked if graph == "litert-video" else None)
+            found = [_Hand(pts + np.asarray(offset, np.float64), score, side) for pts, score, side in hands]
+            if graph == "litert-video":
+                self._tracked = [hd.points for hd in found]
+            if not self.mirrored:  # the model names the side as seen in a mirror (selfie view)
+                for hd in found:
+                    hd.side = {"left": "right", "right": "left"}[hd.side]
+            return found
         res = graph.process(rgb)
         h, w = rgb.shape[:2]
         out: list[_Hand] = []
@@ -244,8 +283,10 @@ class MediaPipeHandDetector:
             self.frames_video += 1
         else:
             if self._video is not None:  # a new stream (or a lone image): tracking starts afresh
-                self._video.close()
+                if hasattr(self._video, "close"):
+                    self._video.close()
                 self._video = None
+                self._tracked = []
             w, h = frame.size
             hands = self._run(self._static, rgb, (0, 0))
             crops = self._tile_boxes(w, h)
@@ -257,6 +298,9 @@ class MediaPipeHandDetector:
                         crops.append((round(box[0]), round(box[1]), round(box[2]), round(box[3])))
             hands += self._crops(rgb, crops)
             self.frames_image += 1
+            if self._litert is not None and hands:  # tracking (litert) starts from this frame's hands
+                keep = merge_hands(np.stack([hd.points for hd in hands]))
+                self._tracked = [hands[i].points for i in keep.tolist()][: self.max_hands]
         self._prev = (frame.size, frame.index, frame.timestamp_ns)
         if hands:
             keep = merge_hands(np.stack([hd.points for hd in hands]))
