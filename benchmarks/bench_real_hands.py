@@ -258,6 +258,8 @@ def timing(n: int) -> list[dict[str, Any]]:
             out.append(time_stage(f"hands {backend} {model}, image mode, one pass", det.detect, frames))
         det = create_detector("mediapipe", model="lite", mode="image", backend=backend)
         out.append(time_stage(f"hands {backend} lite, image mode default (frame + 2×2 tiles)", det.detect, frames))
+    det = create_detector("mediapipe", model="lite", backend="litert", palm_every=5)
+    out.append(time_stage("hands litert lite, video mode, palm detection every 5th frame", det.detect, frames))
     dk = create_detector("darknet", **REAL_CAMERA["darknet"])
     out.append(time_stage("darknet Yolo-Fastest-XL @320", dk.detect, frames))
     comp = create_detector("darknet+mediapipe", **REAL_CAMERA)

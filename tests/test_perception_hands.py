@@ -306,3 +306,14 @@ def test_litert_backend_gives_mediapipes_boxes(real_hands: tuple[Path, dict[str,
     assert counts == [2, 2, 2, 2] and video.frames_image == 1 and video.frames_video == 3
     with pytest.raises(ConfigError, match="backend: litert"):
         create_detector("mediapipe", threads=2)
+
+
+def test_litert_palm_every_keeps_tracked_hands(real_hands: tuple[Path, dict[str, Any]]) -> None:
+    pytest.importorskip("ai_edge_litert")
+    root, _ = real_hands
+    img = _read(root / "two_open_hands.jpg")
+    det = create_detector("mediapipe", tiles=0, backend="litert", palm_every=4, threads=1)
+    counts = [len(det.detect(Frame(img, timestamp_ns=k, index=k))) for k in range(6)]
+    assert counts == [2] * 6 and det.frames_video == 5
+    with pytest.raises(ConfigError, match="palm_every"):
+        create_detector("mediapipe", backend="litert", palm_every=0)

@@ -238,10 +238,15 @@ class LiteRTHands:
         return pts, presence, "right" if hand < 0.5 else "left"
 
     def process(
-        self, rgb: npt.NDArray[np.uint8], tracked: list[npt.NDArray[np.float64]] | None = None
+        self,
+        rgb: npt.NDArray[np.uint8],
+        tracked: list[npt.NDArray[np.float64]] | None = None,
+        *,
+        palms: bool = True,
     ) -> list[tuple[npt.NDArray[np.float64], float, str]]:
         """Hands in ``rgb``; with ``tracked`` (landmarks of the previous frame) those hands are followed
-        first and palm detection runs only while fewer than ``max_hands`` are followed (video mode)."""
+        first and palm detection runs only while fewer than ``max_hands`` are followed (video mode), and
+        only when ``palms`` (or when no hand is followed)."""
         out: list[tuple[npt.NDArray[np.float64], float, str]] = []
         regions: list[tuple[float, float, float, float]] = []
         for prev in tracked or []:
@@ -250,7 +255,7 @@ class LiteRTHands:
             if found is not None:
                 out.append(found)
                 regions.append(region)
-        if len(out) >= self.max_hands:
+        if len(out) >= self.max_hands or (out and not palms):
             return out
         for box, _score, kp in self.palms(rgb):
             region = self.palm_region(box, kp)

@@ -23,14 +23,19 @@ Modes (``mode``)
   A folder of *unrelated* photographs is best run with ``mode: image``.
 
 Settings: ``model`` (``lite`` default: ≤ 15 ms per 640×480 frame on 2 cores, the real-time target;
-``full``: more accurate landmarks, ~1.5× slower), ``max_hands`` (4), ``confidence`` (palm-detection
+``full``: more accurate landmarks, ~1.7–2.6× slower), ``max_hands`` (4), ``confidence`` (palm-detection
 threshold, 0.5), ``presence`` (hand-presence threshold of the landmark model, which verifies every palm;
 0.5), ``padding`` (0.1), ``tiles`` (2; 0 or 1: whole frame only), ``mirrored`` (False: a normal camera,
 so MediaPipe's selfie-view "Left"/"Right" are swapped to the person's own left and right), ``class_name``
-("hand").
+("hand"), ``backend`` (``mediapipe``: the MediaPipe framework; ``litert``: the same two models run with
+``ai-edge-litert``, :mod:`parc.perception.detectors.hands_litert`). ``litert`` only: ``palm_model`` /
+``landmark_model`` (files; default: those of an installed ``mediapipe`` package), ``threads``, and
+``palm_every`` (1): while at least one hand is tracked, palm detection (which finds hands entering the
+view) runs on every n-th frame only; MediaPipe's graph runs it on every frame.
 
-``confidence`` of a box is MediaPipe's handedness score (the legacy solution exposes no palm or presence
-score; every box reported has passed both thresholds above).
+``confidence`` of a box: with ``backend: mediapipe`` MediaPipe's handedness score (its legacy solution
+exposes no palm or presence score; every box reported has passed both thresholds above); with ``litert``
+the hand-presence score.
 """
 
 from __future__ import annotations
@@ -107,6 +112,7 @@ class MediaPipeHandDetector:
         mirrored: bool = False,
         class_name: str = "hand",
         backend: str = "mediapipe",
+        palm_every: int = 1,
         palm_model: str | None = None,
         landmark_model: str | None = None,
         threads: int | None = None,
@@ -133,8 +139,11 @@ class MediaPipeHandDetector:
         if backend not in ("mediapipe", "litert"):
             msg = f"mediapipe.backend: expected 'mediapipe' or 'litert', found {backend!r}"
             raise ConfigError(msg)
-        if backend == "mediapipe" and (palm_model or landmark_model or threads):
-            msg = "mediapipe: palm_model, landmark_model and threads are settings of backend: litert"
+        if not (isinstance(palm_every, int) and palm_every >= 1):
+            msg = f"mediapipe.palm_every: expected a whole number ≥ 1, found {palm_every!r}"
+            raise ConfigError(msg)
+        if backend == "mediapipe" and (palm_model or landmark_model or threads or palm_every != 1):
+            msg = "mediapipe: palm_model, landmark_model, threads and palm_every are settings of backend: litert"
             raise ConfigError(msg)
         if not class_name:
             msg = "mediapipe.class_name: expected a non-empty class name"
@@ -165,6 +174,7 @@ class MediaPipeHandDetector:
         self.padding = float(padding)
         self.tiles = int(tiles)
         self.mirrored = bool(mirrored)
+        self.palm_every = int(palm_every)
         self._names = (class_name,)
         self._static = self._graph(static=True)  # loaded now: a broken install fails at construction
         self._video: Any = None
@@ -214,7 +224,9 @@ class MediaPipeHandDetector:
 
     def _run(self, graph: Any, rgb: npt.NDArray[np.uint8], offset: tuple[int, int]) -> list[_Hand]:
         if self._litert is not None:
-            hands = self._litert.process(rgb, self._tracked if graph == "litert-video" else None)
+            video = graph == "litert-video"
+            palms = not video or self.frames_video % self.palm_every == 0
+            hands = self._litert.process(rgb, self._tracked if video else None, palms=palms)
             found = [_Hand(pts + np.asarray(offset, np.float64), score, side) for pts, score, side in hands]
             if graph == "litert-video":
                 self._tracked = [hd.points for hd in found]
