@@ -14,7 +14,8 @@ two hands) runs on the same images in the same run.
 Timings (``--frames``, 640×480, the machine's cores): each photograph letterboxed to 640×480 becomes a
 "clip" of frames with a small camera shake (one pixel per frame), with the TUM depth frame attached so that
 Algorithm 1 does real work; every stage is run back to back on the same frames and reported as the median
-and 95th percentile ms per frame: MediaPipe hands lite / full in video mode (tracking) and in image mode
+and 95th percentile ms per frame, and the median CPU time per frame (all threads: less sensitive than wall
+time to other jobs on the cores): MediaPipe hands lite / full in video mode (tracking) and in image mode
 (one pass, and the default image mode with tiles), Yolo-Fastest-XL@320, and the whole real-camera perception
 (composite detector + Algorithm 1 + Eq. 1 + segmentation) in video mode.
 
@@ -235,16 +236,24 @@ def time_stage(name: str, step: Any, frames: list[Frame], warmup: int = 5) -> di
     for f in frames[:warmup]:
         step(f)
     wall: list[float] = []
+    cpu_ms: list[float] = []
     c0 = time.process_time()
     t0 = time.perf_counter()
     for f in frames:
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         step(f)
         wall.append((time.perf_counter() - t) * 1000)
+        cpu_ms.append((time.process_time() - c) * 1000)
     total = time.perf_counter() - t0
     cpu = (time.process_time() - c0) / max(total, 1e-9)
     q = statistics.quantiles(wall, n=20)
-    return {"stage": name, "median_ms": statistics.median(wall), "p95_ms": q[-1], "cpu_cores": cpu}
+    return {
+        "stage": name,
+        "median_ms": statistics.median(wall),
+        "p95_ms": q[-1],
+        "cpu_median_ms": statistics.median(cpu_ms),
+        "cpu_cores": cpu,
+    }
 
 
 def timing(n: int) -> list[dict[str, Any]]:
@@ -296,10 +305,13 @@ def main() -> None:
         res["timing"] = timing(args.frames)
         print()
         print(f"timings, {args.frames} frames of 640×480 each, back to back in one run (load average {load:.1f}):")
-        print("| stage | median ms | p95 ms | CPU cores busy |")
-        print("| --- | --- | --- | --- |")
+        print("| stage | median ms | p95 ms | CPU ms per frame (median, all threads) | CPU cores busy |")
+        print("| --- | --- | --- | --- | --- |")
         for r in res["timing"]:
-            print(f"| {r['stage']} | {r['median_ms']:.1f} | {r['p95_ms']:.1f} | {r['cpu_cores']:.2f} |")
+            print(
+                f"| {r['stage']} | {r['median_ms']:.1f} | {r['p95_ms']:.1f} | {r['cpu_median_ms']:.1f} | "
+                f"{r['cpu_cores']:.2f} |"
+            )
     if args.json:
         args.json.write_text(json.dumps(res, indent=1, default=str), encoding="utf-8")
 

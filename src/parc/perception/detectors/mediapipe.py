@@ -23,7 +23,7 @@ Modes (``mode``)
   A folder of *unrelated* photographs is best run with ``mode: image``.
 
 Settings: ``model`` (``lite`` default: ≤ 15 ms per 640×480 frame on 2 cores, the real-time target;
-``full``: more accurate landmarks, ~1.7–2.6× slower), ``max_hands`` (4), ``confidence`` (palm-detection
+``full``: more accurate landmarks, ~1.5× the CPU time), ``max_hands`` (4), ``confidence`` (palm-detection
 threshold, 0.5), ``presence`` (hand-presence threshold of the landmark model, which verifies every palm;
 0.5), ``padding`` (0.1), ``tiles`` (2; 0 or 1: whole frame only), ``mirrored`` (False: a normal camera,
 so MediaPipe's selfie-view "Left"/"Right" are swapped to the person's own left and right), ``class_name``
