@@ -199,6 +199,18 @@ def test_composite_merges_classes_and_columns() -> None:
     assert d.handedness is not None and d.handedness.tolist() == ["", "", "left"]
 
 
+def test_composite_parts_in_parallel_give_the_same_detections() -> None:
+    objects = _Fixed(names=("cup", "person"), boxes=[[100, 100, 120, 130], [0, 0, 200, 200]], ids=[0, 1])
+    hands = _FixedHands(names=("hand",), boxes=[[90, 90, 110, 110]], ids=[0])
+    both = [CompositeDetector([objects, hands], parallel=p) for p in (True, False)]
+    a, b = (c.detect(FRAME) for c in both)
+    assert a.names == b.names == ["cup", "person", "hand"]
+    assert np.array_equal(a.xyxy, b.xyxy) and a.keypoints is not None and b.keypoints is not None
+    assert np.array_equal(a.keypoints, b.keypoints)
+    for c in both:
+        c.close()
+
+
 def test_composite_does_not_duplicate_a_hand_class() -> None:
     objects = _Fixed(
         names=("hand", "cup"), boxes=[[10, 10, 40, 40], [200, 10, 230, 40], [100, 100, 150, 150]], ids=[0, 0, 1]

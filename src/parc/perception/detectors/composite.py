@@ -9,7 +9,9 @@ Settings scheme (the same in Python, YAML and on the command line)
 - or as dotted keys, ``{"darknet.input_size": 320}`` — what ``parc run --detector darknet+mediapipe
   --detector-setting darknet.input_size=320`` passes (both spellings may be mixed; dotted keys win);
 - the composite's own settings without a prefix: ``overlap`` (IoU, 0.5), ``hand_regions``, ``hand_class``
-  (``hand``) and ``inside_hand`` (0.8).
+  (``hand``), ``inside_hand`` (0.8) and ``parallel`` (True: the parts run at once, each in its own thread —
+  OpenCV DNN, MediaPipe and LiteRT release the GIL — unless a part searches the others' boxes on this frame,
+  as in image mode with ``hand_regions``; merging is the same either way).
 
 Merging: the class list is the parts' class lists joined in order, each name once (``hand`` from the hand
 detector is not added again when the object model already has a ``hand`` class; the ids are remapped).
@@ -44,7 +46,7 @@ from parc.perception.types import Detections, Frame
 
 __all__ = ["CompositeDetector", "create_composite", "split_settings"]
 
-OWN_SETTINGS = ("overlap", "hand_regions", "hand_class", "inside_hand")
+OWN_SETTINGS = ("overlap", "hand_regions", "hand_class", "inside_hand", "parallel")
 
 
 def split_settings(
@@ -110,6 +112,7 @@ class CompositeDetector:
         hand_regions: Sequence[str] = ("person",),
         hand_class: str = "hand",
         inside_hand: float = 0.8,
+        parallel: bool = True,
     ) -> None:
         if len(detectors) < 1:
             msg = "CompositeDetector: expected at least one detector"
@@ -123,6 +126,8 @@ class CompositeDetector:
         if not (isinstance(inside_hand, int | float) and 0 < inside_hand <= 1):
             msg = f"composite.inside_hand: expected a number in (0, 1], found {inside_hand!r}"
             raise ConfigError(msg)
+        self.parallel = bool(parallel)
+        self._pool: Any = None
         self.hand_class = str(hand_class)
         self.inside_hand = float(inside_hand)
         self.detectors = list(detectors)
@@ -147,20 +152,43 @@ class CompositeDetector:
                 d.reset()
 
     def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
         for d in self.detectors:
             if hasattr(d, "close"):
                 d.close()
 
+    def _needs_regions(self, frame: Frame) -> bool:
+        """Whether a part will search the earlier parts' boxes on this frame (then the parts run in order)."""
+        if not self.hand_regions:
+            return False
+        for det in self.detectors[1:]:
+            if hasattr(det, "detect_regions"):
+                tracks = getattr(det, "will_track", None)
+                if tracks is None or not tracks(frame):
+                    return True
+        return False
+
     def detect(self, frame: Frame) -> Detections:
-        results: list[Detections] = []
-        for i, det in enumerate(self.detectors):
-            regions = self._regions(results) if self.hand_regions and hasattr(det, "detect_regions") else None
-            if regions is not None and len(regions):
-                results.append(det.detect_regions(frame, regions))
-            else:
-                results.append(det.detect(frame))
-            if results[-1].class_names != tuple(det.class_names):
-                msg = f"detector {self.part_names[i]!r}: its detections' classes differ from its class_names"
+        if self.parallel and len(self.detectors) > 1 and not self._needs_regions(frame):
+            if self._pool is None:
+                from concurrent.futures import ThreadPoolExecutor
+
+                self._pool = ThreadPoolExecutor(len(self.detectors) - 1, thread_name_prefix="parc-detector")
+            futures = [self._pool.submit(det.detect, frame) for det in self.detectors[1:]]
+            results = [self.detectors[0].detect(frame)] + [f.result() for f in futures]
+        else:
+            results = []
+            for det in self.detectors:
+                regions = self._regions(results) if self.hand_regions and hasattr(det, "detect_regions") else None
+                if regions is not None and len(regions):
+                    results.append(det.detect_regions(frame, regions))
+                else:
+                    results.append(det.detect(frame))
+        for name, det, res in zip(self.part_names, self.detectors, results, strict=True):
+            if res.class_names != tuple(det.class_names):
+                msg = f"detector {name!r}: its detections' classes differ from its class_names"
                 raise ConfigError(msg)
         return self.merge(results)
 

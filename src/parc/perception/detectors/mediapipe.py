@@ -222,6 +222,10 @@ class MediaPipeHandDetector:
         size, index, t = self._prev
         return frame.size == size and frame.index == index + 1 and frame.timestamp_ns > t
 
+    def will_track(self, frame: Frame) -> bool:
+        """Whether ``frame`` will be handled in video mode (tracking: no region search)."""
+        return self.mode == "video" or (self.mode == "auto" and self.continues_stream(frame))
+
     def _run(self, graph: Any, rgb: npt.NDArray[np.uint8], offset: tuple[int, int]) -> list[_Hand]:
         if self._litert is not None:
             video = graph == "litert-video"
@@ -287,8 +291,7 @@ class MediaPipeHandDetector:
             msg = "mediapipe: the detector was closed"
             raise ConfigError(msg)
         rgb = np.ascontiguousarray(self._cv2.cvtColor(frame.color, self._cv2.COLOR_BGR2RGB))
-        video = self.mode == "video" or (self.mode == "auto" and self.continues_stream(frame))
-        if video:
+        if self.will_track(frame):
             if self._video is None:
                 self._video = self._graph(static=False)
             hands = self._run(self._video, rgb, (0, 0))
