@@ -17,8 +17,8 @@ Algorithm 1 does real work; every stage is run back to back on the same frames a
 and 95th percentile ms per frame, and the median CPU time per frame (all threads: less sensitive than wall
 time to other jobs on the cores): MediaPipe hands lite / full in video mode (tracking) and in image mode
 (one pass, and the default image mode with tiles), Yolo-Fastest-XL@320, and the whole real-camera perception
-(composite detector + Algorithm 1 + Eq. 1 + segmentation) in video mode, its parts in parallel (the
-default) and one after the other.
+(composite detector + Algorithm 1 + Eq. 1 + segmentation) in video mode, its parts in parallel and one
+after the other (the default).
 
 Run:  python benchmarks/bench_real_hands.py [--frames 300] [--no-timing] [--json out.json]
 """
@@ -272,20 +272,22 @@ def timing(n: int) -> list[dict[str, Any]]:
     out.append(time_stage("hands litert lite, video mode, palm detection every 5th frame", det.detect, frames))
     dk = create_detector("darknet", **REAL_CAMERA["darknet"])
     out.append(time_stage("darknet Yolo-Fastest-XL @320", dk.detect, frames))
-    comp = create_detector("darknet+mediapipe", **REAL_CAMERA)
+    comp = create_detector("darknet+mediapipe", **REAL_CAMERA, parallel=True)
     rec = ActivityRecognizer(mapping(), fusion=False)
 
     def whole(f: Frame) -> Any:
         return rec.update(f, comp.detect(f))
 
-    out.append(time_stage("real-camera perception: darknet+mediapipe + Alg. 1 + Eq. 1 + segmentation", whole, frames))
+    out.append(
+        time_stage("real-camera perception: darknet+mediapipe + Alg. 1 + Eq. 1 + segmentation, parallel", whole, frames)
+    )
     seq = create_detector("darknet+mediapipe", **REAL_CAMERA, parallel=False)
     rec_seq = ActivityRecognizer(mapping(), fusion=False)
 
     def whole_seq(f: Frame) -> Any:
         return rec_seq.update(f, seq.detect(f))
 
-    out.append(time_stage("real-camera perception, parts one after the other (parallel: false)", whole_seq, frames))
+    out.append(time_stage("real-camera perception, parts one after the other (the default)", whole_seq, frames))
     return out
 
 

@@ -9,9 +9,10 @@ Settings scheme (the same in Python, YAML and on the command line)
 - or as dotted keys, ``{"darknet.input_size": 320}`` — what ``parc run --detector darknet+mediapipe
   --detector-setting darknet.input_size=320`` passes (both spellings may be mixed; dotted keys win);
 - the composite's own settings without a prefix: ``overlap`` (IoU, 0.5), ``hand_regions``, ``hand_class``
-  (``hand``), ``inside_hand`` (0.8) and ``parallel`` (True: the parts run at once, each in its own thread —
-  OpenCV DNN, MediaPipe and LiteRT release the GIL — unless a part searches the others' boxes on this frame,
-  as in image mode with ``hand_regions``; merging is the same either way).
+  (``hand``), ``inside_hand`` (0.8) and ``parallel`` (False; True: the parts run at once, each in its own
+  thread — OpenCV DNN, MediaPipe and LiteRT release the GIL — unless a part searches the others' boxes on
+  this frame, as in image mode with ``hand_regions``; merging is the same either way. No gain measured on 2
+  shared cores, where OpenCV DNN already uses both; meant for machines with more cores).
 
 Merging: the class list is the parts' class lists joined in order, each name once (``hand`` from the hand
 detector is not added again when the object model already has a ``hand`` class; the ids are remapped).
@@ -112,7 +113,7 @@ class CompositeDetector:
         hand_regions: Sequence[str] = ("person",),
         hand_class: str = "hand",
         inside_hand: float = 0.8,
-        parallel: bool = True,
+        parallel: bool = False,
     ) -> None:
         if len(detectors) < 1:
             msg = "CompositeDetector: expected at least one detector"
