@@ -22,8 +22,8 @@ Modes (``mode``)
   frame, a lone image, a jump, a new sequence) is handled in image mode and restarts tracking.
   A folder of *unrelated* photographs is best run with ``mode: image``.
 
-Settings: ``model`` (``lite`` default: ≤ 15 ms per 640×480 frame on 2 cores, the real-time target;
-``full``: more accurate landmarks, ~1.5× the CPU time), ``max_hands`` (4), ``confidence`` (palm-detection
+Settings: ``model`` (``lite`` default: ≈ 13–15 ms per 640×480 frame on 2 lightly loaded cores;
+``full``: more accurate landmarks, ~1.4× the CPU time), ``max_hands`` (4), ``confidence`` (palm-detection
 threshold, 0.5), ``presence`` (hand-presence threshold of the landmark model, which verifies every palm;
 0.5), ``padding`` (0.1), ``tiles`` (2; 0 or 1: whole frame only), ``mirrored`` (False: a normal camera,
 so MediaPipe's selfie-view "Left"/"Right" are swapped to the person's own left and right), ``class_name``
