@@ -111,15 +111,13 @@ def register(subparsers: Any) -> None:
     p.add_argument("--config", type=Path, metavar="FILE", help="pipeline configuration (YAML)")
     p.add_argument("--source", metavar="URI", help="realsense://, a .bag/.db3/.mcap, a folder, a video, sim://LIB")
     p.add_argument("--library", metavar="LIB", help="plan library (example name or file)")
-    p.add_argument(
-        "--detector", metavar="NAME", help="detector (marker, darknet, onnx, mediapipe, or A+B: darknet+mediapipe)"
-    )
+    p.add_argument("--detector", metavar="NAME", help="detector (marker, darknet, onnx)")
     p.add_argument(
         "--detector-setting",
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="a detector setting (repeatable; values parsed as YAML), e.g. cfg=model.cfg, or PART.KEY for A+B: darknet.input_size=320",
+        help="a detector setting (repeatable; values parsed as YAML), e.g. --detector-setting cfg=model.cfg",
     )
     p.add_argument("--recognizer", choices=("particle", "exact"), help="goal recognizer (default particle)")
     p.add_argument("--particles", type=int, metavar="N", help="particles of the particle filter")
