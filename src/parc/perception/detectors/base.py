@@ -85,7 +85,7 @@ def create_detector(name: str, **settings: Any) -> Detector:
     if "+" in name:
         from parc.perception.detectors.composite import create_composite
 
-        return create_composite(name, **settings)
+        return create_composite(name, create_detector, **settings)
     factory = _factory(name)
     try:
         sig = inspect.signature(factory)

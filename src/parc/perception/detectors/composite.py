@@ -36,7 +36,7 @@ tracking): a person far from the camera has hands too small for the palm detecto
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -85,10 +85,9 @@ def split_settings(
     return per, own
 
 
-def create_composite(spec: str, **settings: Any) -> CompositeDetector:
-    """Build ``"a+b[+c…]"`` from registered detectors (see the module docstring for the settings)."""
-    from parc.perception.detectors.base import create_detector
-
+def create_composite(spec: str, create: Callable[..., Any], **settings: Any) -> CompositeDetector:
+    """Build ``"a+b[+c…]"``, each part made by ``create(name, **its settings)`` (``create_detector``; passed
+    in so that this module does not import the registry, which imports it). See the module docstring."""
     parts = [p.strip() for p in spec.split("+")]
     if len(parts) < 2 or any(not p for p in parts):
         msg = f"detector {spec!r}: expected NAME+NAME (e.g. darknet+mediapipe)"
@@ -97,7 +96,7 @@ def create_composite(spec: str, **settings: Any) -> CompositeDetector:
         msg = f"detector {spec!r}: each detector may appear once"
         raise ConfigError(msg)
     per, own = split_settings(parts, settings)
-    detectors = [create_detector(p, **per[p]) for p in parts]
+    detectors = [create(p, **per[p]) for p in parts]
     return CompositeDetector(detectors, parts, **own)
 
 
