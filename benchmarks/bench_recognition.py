@@ -44,7 +44,8 @@ import numpy as np
 from parc.plan.io import load_library
 from parc.plan.library import PlanLibrary
 from parc.plan.noise import NoiseModel
-from parc.recognition import ExactRecognizer, GoalRecognizer, ParticleFilterRecognizer
+from parc.recognition import ExactRecognizer, GoalRecognizer, recognize
+from parc.recognition.factory import build_recognizer
 from parc.synth.scenarios import Scenario, sample_scenarios
 
 NOISE = {"clean": NoiseModel(), "paper": NoiseModel(mislabeled=0.3, missing=0.05, extraneous=0.05)}
@@ -54,14 +55,185 @@ STRATIFIED = True  # --iid sets False: the particle filters draw independently (
 
 
 def make(kind: str, lib: PlanLibrary, seed: int, *, sequential: bool = False) -> GoalRecognizer:
-    if kind == "exact":
-        return ExactRecognizer(lib, sequential_goals=sequential)
-    parts = kind.split(":")  # pf:N or pf:N:PROPOSAL (bootstrap | adapted); pf:N uses the default proposal
-    n = int(parts[1])
-    extra: dict[str, Any] = {"proposal": parts[2]} if len(parts) > 2 else {}
-    return ParticleFilterRecognizer(
-        lib, n_particles=n, seed=seed, sequential_goals=sequential, stratified=STRATIFIED, **extra
-    )
+    """A recognizer from a spec of :mod:`parc.recognition.factory` (``exact``, ``auto``, ``pf:N[:proposal]``)."""
+    extra: dict[str, Any] = {} if STRATIFIED or not kind.startswith("pf") else {"stratified": False}
+    return build_recognizer(lib, kind, seed=seed, sequential_goals=sequential, **extra)
+
+
+# -- studies (--study): accuracy of the filter against the exact recognizer, the auto bound ---------------
+#: generated libraries for the TV study: (label, generate_library parameters); plans of 25 actions, so
+#: traces of ~30 observations; reachable states from ~400 to ~90k (counted by the study)
+TV_LIBRARIES: list[tuple[str, dict[str, Any]]] = [
+    (
+        "d3-ab22-s0",
+        {"n_actions": 8, "n_goals": 4, "depth": 3, "and_branching": 22, "order_probability": 0.9, "seed": 0},
+    ),
+    ("d4-ab5-o90-s2", {"n_actions": 8, "n_goals": 5, "and_branching": 5, "order_probability": 0.9, "seed": 2}),
+    ("d4-ab5-o85-s1", {"n_actions": 8, "n_goals": 5, "and_branching": 5, "order_probability": 0.85, "seed": 1}),
+    ("d4-ab5-o80-s1-a6", {"n_actions": 6, "n_goals": 3, "and_branching": 5, "order_probability": 0.8, "seed": 1}),
+    ("d4-ab5-o90-s0", {"n_actions": 8, "n_goals": 5, "and_branching": 5, "order_probability": 0.9, "seed": 0}),
+    ("d4-ab5-o85-s0", {"n_actions": 8, "n_goals": 5, "and_branching": 5, "order_probability": 0.85, "seed": 0}),
+    ("d4-ab5-o70-s1", {"n_actions": 8, "n_goals": 5, "and_branching": 5, "order_probability": 0.7, "seed": 1}),
+    ("d4-ab5-o60-s1-a10", {"n_actions": 10, "n_goals": 5, "and_branching": 5, "order_probability": 0.6, "seed": 1}),
+    ("d4-ab5-o70-s0", {"n_actions": 8, "n_goals": 5, "and_branching": 5, "order_probability": 0.7, "seed": 0}),
+]
+#: noise settings of the TV study: high extraneous rates (the issue's real-data setting first)
+TV_NOISE: dict[str, NoiseModel] = {
+    "m.04,s.02,x.19": NoiseModel(mislabeled=0.04, missing=0.02, extraneous=0.19),
+    "m.10,s.10,x.20": NoiseModel(mislabeled=0.1, missing=0.1, extraneous=0.2),
+    "m.30,s.05,x.05": NoiseModel(mislabeled=0.3, missing=0.05, extraneous=0.05),
+}
+
+
+def tv_study(specs: list[str], trials: int, seeds: int, seed: int, max_states: int) -> list[dict[str, Any]]:
+    """Largest and mean total variation to the exact posterior, over every step of ``trials`` traces x
+    ``seeds`` filter seeds, per generated library x noise setting x recognizer spec."""
+    from parc.plan.execution import ExecutionModel
+    from parc.recognition.exact import count_states
+    from parc.synth.generator import generate_library
+
+    rows = []
+    for label, params in TV_LIBRARIES:
+        for nlabel, nm in TV_NOISE.items():
+            lib = generate_library(noise=nm, name=label, **params)
+            n_states = count_states(ExecutionModel(lib), max_states)
+            t0 = time.perf_counter()
+            ex = ExactRecognizer(lib, max_states=max_states)
+            scen = sample_scenarios(lib, trials, seed=seed)
+            ref = [[b.probabilities for b in recognize(ex, s.observed)] for s in scen]
+            ex_s = time.perf_counter() - t0
+            for spec in specs:
+                tvs: list[float] = []
+                t1 = time.perf_counter()
+                for k in range(seeds):
+                    rec = make(spec, lib, seed + k)
+                    for s, r in zip(scen, ref, strict=True):
+                        got = recognize(rec, s.observed)
+                        tvs += [
+                            0.5 * float(np.abs(np.subtract(b.probabilities, q)).sum())
+                            for b, q in zip(got, r, strict=True)
+                        ]
+                row = {
+                    "library": label,
+                    "states": n_states,
+                    "noise": nlabel,
+                    "recognizer": spec,
+                    "obs": statistics.mean(len(s.observed) for s in scen),
+                    "max_tv": max(tvs),
+                    "mean_tv": float(np.mean(tvs)),
+                    "p99_tv": float(np.quantile(tvs, 0.99)),
+                    "s": time.perf_counter() - t1,
+                    "exact_s": ex_s,
+                }
+                rows.append(row)
+                print(
+                    f"| {label} | {n_states} | {nlabel} | {spec} | {row['obs']:.1f} | {row['max_tv']:.4f} | "
+                    f"{row['p99_tv']:.4f} | {row['mean_tv']:.5f} | {row['s']:.1f} |"
+                )
+                sys.stdout.flush()
+    return rows
+
+
+def auto_bound_study(seed: int, trials: int) -> list[dict[str, Any]]:
+    """Set-up time and ms per observation of the exact recognizer and of pf:1000 (default filter) on
+    libraries of growing reachable state spaces: where exact stops being the cheaper choice."""
+    from parc.plan.execution import ExecutionModel
+    from parc.recognition.exact import count_states
+    from parc.synth.generator import generate_library
+
+    rows = []
+    nm = NoiseModel(mislabeled=0.1, missing=0.05, extraneous=0.1)
+    for label, params in TV_LIBRARIES:
+        lib = generate_library(noise=nm, name=label, **params)
+        n_states = count_states(ExecutionModel(lib), 500_000)
+        scen = sample_scenarios(lib, trials, seed=seed)
+        row: dict[str, Any] = {"library": label, "states": n_states}
+        for spec in ("exact:max_states=500000", "pf:1000"):
+            t0 = time.perf_counter()
+            rec = make(spec, lib, seed)
+            build = time.perf_counter() - t0
+            times = []
+            for s in scen:
+                rec.reset()
+                for o in s.observed:
+                    t = time.perf_counter()
+                    rec.observe(o)
+                    times.append(time.perf_counter() - t)
+            key = spec.split(":")[0]
+            row[f"{key}_build_s"] = build
+            row[f"{key}_ms"] = 1000 * statistics.median(times)
+            row[f"{key}_mean_ms"] = 1000 * statistics.mean(times)
+        rows.append(row)
+        print(
+            f"| {label} | {n_states} | {row['exact_build_s']:.2f} | {row['exact_ms']:.3f} | {row['exact_mean_ms']:.3f} | "
+            f"{row['pf_build_s']:.2f} | {row['pf_ms']:.3f} | {row['pf_mean_ms']:.3f} |"
+        )
+        sys.stdout.flush()
+    return rows
+
+
+def default_vs_exact_study(trials: int, seed: int, seeds: int) -> list[dict[str, Any]]:
+    """Final top-1 of the default recognizer (``auto``) and of the default filter (``pf:1000``) against
+    the exact recognizer's, on every shipped example and generator preset (each with its own noise and
+    with the paper's), where exact runs."""
+    from parc.errors import StateSpaceTooLarge
+    from parc.plan.examples import list_examples
+
+    rows = []
+    for name in list_examples():
+        base = load_library(name)
+        for nlabel, lib in (("library", base), ("paper", base.with_noise(NOISE["paper"]))):
+            try:
+                ex = ExactRecognizer(lib, max_states=500_000)
+            except StateSpaceTooLarge:
+                print(f"| {name} | {nlabel} | exact does not run | | | |")
+                continue
+            scen = sample_scenarios(lib, trials, seed=seed)
+            fin = [recognize(ex, s.observed)[-1] if s.observed else ex.belief for s in scen]
+            ex_top1 = float(np.mean([b.top_goal == s.goal for b, s in zip(fin, scen, strict=True)]))
+            row: dict[str, Any] = {"library": name, "noise": nlabel, "states": ex.n_reachable, "exact": ex_top1}
+            for spec in ("auto", "pf:1000"):
+                accs, agree = [], []
+                for k in range(seeds):
+                    rec = make(spec, lib, seed + k)
+                    got = [recognize(rec, s.observed)[-1] if s.observed else rec.belief for s in scen]
+                    accs.append(float(np.mean([b.top_goal == s.goal for b, s in zip(got, scen, strict=True)])))
+                    agree.append(float(np.mean([b.top_goal == e.top_goal for b, e in zip(got, fin, strict=True)])))
+                row[spec] = float(np.mean(accs))
+                row[spec + "_maxdiff"] = max(abs(a - ex_top1) for a in accs)
+                row[spec + "_agree"] = min(agree)
+            rows.append(row)
+            print(
+                f"| {name} | {nlabel} | {row['states']} | {ex_top1:.3f} | {row['auto']:.3f} | "
+                f"{row['pf:1000']:.3f} | {row['pf:1000_maxdiff']:.3f} | {row['pf:1000_agree']:.3f} |"
+            )
+            sys.stdout.flush()
+    return rows
+
+
+def run_study(args: argparse.Namespace) -> int:
+    if args.study == "tv":
+        specs = [k.strip() for k in args.recognizers.split(",") if k.strip()]
+        print("| library | reachable states | noise | recognizer | obs/trace | max TV | p99 TV | mean TV | s |")
+        print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+        rows = tv_study(specs, args.trials, args.seed_spread, args.seed, 500_000)
+    elif args.study == "auto-bound":
+        print(
+            "| library | reachable states | exact build s | exact median ms | exact mean ms | pf:1000 build s | "
+            "pf median ms | pf mean ms |"
+        )
+        print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+        rows = auto_bound_study(args.seed, args.trials)
+    else:
+        print(
+            "| library | noise | reachable states | exact final top-1 | auto | pf:1000 | pf max abs diff | "
+            "pf top goal = exact's (worst seed) |"
+        )
+        print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+        rows = default_vs_exact_study(args.trials, args.seed, args.seed_spread)
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=1), encoding="utf-8")
+    return 0
 
 
 def next_truths(s: Scenario) -> list[str | None]:
@@ -225,9 +397,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed-spread", type=int, default=5, help="particle-filter seeds for the spread table (5)")
     ap.add_argument("--iid", action="store_true", help="particle filters with stratified=False (independent draws)")
     ap.add_argument("--json", type=Path, help="also write every figure to this JSON file")
+    ap.add_argument(
+        "--study",
+        choices=("tv", "auto-bound", "default-vs-exact"),
+        help="instead of the main tables: tv (filter vs exact over generated libraries x noise, long traces; "
+        "--recognizers, --trials traces, --seed-spread seeds), auto-bound (exact vs pf:1000 cost by state count), "
+        "default-vs-exact (final top-1 of auto and pf:1000 vs exact on every shipped library)",
+    )
     args = ap.parse_args(argv)
+    if args.study:
+        global STRATIFIED
+        STRATIFIED = not args.iid
+        return run_study(args)
     kinds = [k.strip() for k in args.recognizers.split(",") if k.strip()]
-    global STRATIFIED
     STRATIFIED = not args.iid
     print(f"# bench_recognition  python {platform.python_version()}  numpy {np.__version__}  {platform.machine()}")
     print(f"# command: {' '.join([Path(sys.argv[0]).as_posix(), *(argv if argv is not None else sys.argv[1:])])}")

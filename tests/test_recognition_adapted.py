@@ -1,59 +1,28 @@
-"""Particle filter with the fully adapted proposal: convergence, gain over bootstrap, flags, bounds; CLI."""
+"""The adapted filter (the default): exact where it fits, the issue-11 reproducers, long noisy traces on
+generated libraries against the exact recognizer, the resampling table, start_from; CLI."""
 
 from __future__ import annotations
 
 import io
 import json
-import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from parc.cli import main
-from parc.plan.library import PlanLibrary, Rule
+from parc.plan.library import PlanLibrary, PlanLibraryWarning, Rule
 from parc.plan.noise import NoiseModel
 from parc.recognition import (
     FLAG_REBUILT,
     FLAG_UNEXPLAINED,
-    FLAG_UNKNOWN_SYMBOL,
     ExactRecognizer,
     GoalRecognizer,
     ParticleFilterRecognizer,
-    RecognitionWarning,
     recognize,
 )
 from parc.synth.scenarios import sample_scenarios
 from test_recognition_exact import NOISY, kitchen, tv, two_goals
-
-
-@pytest.mark.parametrize(("stratified", "bound"), [(True, 1.0), (False, 7.0)])
-def test_adapted_posterior_converges_to_the_exact_one(stratified: bool, bound: float) -> None:
-    """The oracle test for proposal="adapted": goal shares → exact P(goal | o_1..t) as N grows.
-
-    Tolerance: every particle survives every step (no survivor bottleneck), so the error is the
-    resampling error of N draws, O(1/sqrt(N)) with multinomial draws and smaller with the systematic
-    resampling sorted by goal. Measured on this library and these traces over 30 seeds x 21 steps at
-    N = 20,000, total variation x sqrt(N) has median 0.009, 99th percentile 0.28, maximum 0.49
-    (stratified) and median 0.43, 99th percentile 3.0, maximum 4.2 (independent): ``bound``/sqrt(N)
-    sits about 2x and 1.7x above each maximum. The mean error must also shrink with N (sqrt(40) ≈ 6.3
-    expected from 500 to 20,000). Fixed seeds: deterministic.
-    """
-    lib = kitchen(NOISY)
-    traces = [s.observed for s in sample_scenarios(lib, 6, seed=3)]
-    exact = ExactRecognizer(lib)
-    ref = [[b.probabilities for b in recognize(exact, t)] for t in traces]
-    mean_tv = {}
-    for n in (500, 20_000):
-        tvs = []
-        for seed in range(3):
-            pf = ParticleFilterRecognizer(lib, n_particles=n, seed=seed, stratified=stratified, proposal="adapted")
-            for t, r in zip(traces, ref, strict=True):
-                tvs += [tv(b.probabilities, q) for b, q in zip(recognize(pf, t), r, strict=True)]
-        mean_tv[n] = float(np.mean(tvs))
-        if n == 20_000:
-            assert max(tvs) < bound / np.sqrt(n)
-    assert mean_tv[20_000] < mean_tv[500] / 3
 
 
 def test_adapted_is_closer_to_exact_than_bootstrap_at_equal_n() -> None:
@@ -108,8 +77,10 @@ def test_adapted_never_rebuilds_even_with_one_particle() -> None:
             assert not b.flags & {FLAG_REBUILT, FLAG_UNEXPLAINED}
             assert sum(b.probabilities) == pytest.approx(1.0) and b.info["proposal"] == "adapted"
             ex.observe(s)
-            ((state, _),) = pf.population
-            assert ex.belief.probability(lib.goals[state[0]]) > 0  # consistent with the history
+            pop = pf.population  # N = 1 state, or one per goal the history keeps (per-goal resampling)
+            assert 1 <= len(pop) <= len(lib.goals)
+            for state, _ in pop:
+                assert ex.belief.probability(lib.goals[state[0]]) > 0  # consistent with the history
         ex.reset()
 
 
@@ -120,35 +91,6 @@ def test_adapted_impossible_observation_keeps_the_population() -> None:
     assert FLAG_UNEXPLAINED in b.flags and FLAG_REBUILT not in b.flags
     assert pf.population == before and sum(b.probabilities) == pytest.approx(1.0)
     assert pf.observe("a").top_goal == "X"
-
-
-def test_adapted_unknown_symbol_is_uninformative() -> None:
-    pf = ParticleFilterRecognizer(kitchen(NOISY), n_particles=300, seed=0, proposal="adapted")
-    before = pf.observe("e")
-    with pytest.warns(RecognitionWarning, match="not a terminal"):
-        b = pf.observe("Hold(unicorn)")
-    assert FLAG_UNKNOWN_SYMBOL in b.flags and b.probabilities == before.probabilities
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        pf.observe("Hold(unicorn)")
-    assert FLAG_UNKNOWN_SYMBOL not in pf.observe("a").flags
-
-
-def test_adapted_seeding_and_reset_are_reproducible() -> None:
-    lib = kitchen(NOISY)
-    trace = ["e", "d", "c", "d", "a", "b"]
-    for stratified in (True, False):
-        a = recognize(
-            ParticleFilterRecognizer(lib, n_particles=400, seed=7, proposal="adapted", stratified=stratified), trace
-        )
-        pf = ParticleFilterRecognizer(lib, n_particles=400, seed=7, proposal="adapted", stratified=stratified)
-        b = recognize(pf, trace)
-        c = recognize(pf, trace)  # reset() restarts the seeded stream
-        assert [x.to_dict() for x in a] == [x.to_dict() for x in b] == [x.to_dict() for x in c]
-        d = recognize(
-            ParticleFilterRecognizer(lib, n_particles=400, seed=8, proposal="adapted", stratified=stratified), trace
-        )
-        assert [x.probabilities for x in a] != [x.probabilities for x in d]
 
 
 def test_adapted_is_the_default() -> None:
@@ -171,45 +113,6 @@ def test_adapted_sequential_goals_keep_the_filter_alive() -> None:
     assert [b.top_goal for b in beliefs] == ["X", "X", "Y", "Y", "X", "X"]
     ex = recognize(ExactRecognizer(lib, sequential_goals=True), ["a", "b", "b", "c", "a", "b"])
     assert max(tv(p.probabilities, q.probabilities) for p, q in zip(beliefs, ex, strict=True)) < 0.05
-
-
-def test_adapted_memory_stays_bounded_on_an_endless_stream() -> None:
-    """A recursive library in sequential mode: the tables (and the folded-law memo) are rebuilt."""
-    lib = PlanLibrary(
-        ("stir", "pour", "sip"),
-        ("Tea", "Stir"),
-        ("Tea",),
-        (
-            Rule("Tea", ("pour", "Stir", "sip"), ((0, 1), (1, 2))),
-            Rule("Stir", ("stir", "Stir"), ((0, 1),), probability=0.9),
-            Rule("Stir", ("stir",), probability=0.1),
-        ),
-        noise=NoiseModel(mislabeled=0.1, missing=0.05, extraneous=0.05),
-    )
-    pf = ParticleFilterRecognizer(
-        lib, n_particles=200, seed=0, sequential_goals=True, max_cached_states=300, proposal="adapted"
-    )
-    stream = ["pour"] + ["stir"] * 150 + ["sip"]
-    peak = memo = 0
-    for s in stream * 2:
-        b = pf.observe(s)
-        peak = max(peak, pf._cm.n_states)
-        memo = max(memo, len(pf._fold_ok))
-    assert peak < 300 + 200 * 40 and memo < 2 * (300 + 200 * 40)
-    assert pf._cm.generation > 0
-    assert b.top_goal == "Tea" and sum(b.probabilities) == pytest.approx(1.0)
-
-
-def test_adapted_time_budget_adapts_the_population() -> None:
-    lib = kitchen(NOISY)
-    pf = ParticleFilterRecognizer(lib, n_particles=5000, budget_ms=0.001, min_particles=40, seed=0, proposal="adapted")
-    for s in ["e", "d", "c", "a"]:
-        b = pf.observe(s)
-    assert b.info["n_particles"] == 40
-    big = ParticleFilterRecognizer(lib, n_particles=300, budget_ms=10_000.0, seed=0, proposal="adapted")
-    for s in ["e", "d", "c", "a"]:
-        b = big.observe(s)
-    assert b.info["n_particles"] == 300
 
 
 # -- parc recognize: --proposal, INPUT after the options ------------------------------------------------
@@ -287,3 +190,129 @@ def test_optimal_resampling_population_is_weighted_distinct_states() -> None:
     assert sys_[-1].info["resampling"] == "systematic" and sys_[-1].info["n_particles"] == 30
     with pytest.raises(ValueError, match="resampling"):
         ParticleFilterRecognizer(lib, resampling="residual")
+
+
+# -- exact wherever it fits (issue 11) ----------------------------------------------------------------------
+def six() -> PlanLibrary:
+    """The issue's 6-terminal reproducer (``y`` only as noise)."""
+    with pytest.warns(PlanLibraryWarning, match="unreachable"):
+        return PlanLibrary(
+            ("a", "b", "c", "d", "x", "y"),
+            ("G1", "G2"),
+            ("G1", "G2"),
+            (Rule("G1", ("a", "b", "c", "d"), ((0, 1), (1, 2), (2, 3))), Rule("G2", ("a", "x", "d"), ((0, 1), (1, 2)))),
+            noise=NoiseModel(mislabeled=0.05, missing=0.2, extraneous=0.05),
+            name="six",
+        )
+
+
+def test_missing_chains_are_enumerated_so_a_small_step_is_exact() -> None:
+    """The issue's reproducer: after a, d the exact posterior is [.2407, .7593] (16 states); the old default
+    gave .2448 / .2378 with seeds 1 / 2 at N = 1000 (chains of missing actions were sampled)."""
+    lib = six()
+    ex = recognize(ExactRecognizer(lib), ["a", "d"])[-1]
+    assert ex.probabilities[0] == pytest.approx(0.2407, abs=5e-5)
+    for seed in (0, 1, 2):
+        b = recognize(ParticleFilterRecognizer(lib, n_particles=1000, seed=seed), ["a", "d"])[-1]
+        assert b.probabilities == pytest.approx(ex.probabilities, abs=1e-12)
+        assert b.info["exact_step"] and b.info["n_sampled"] == 0
+        assert b.info["log_evidence"] == pytest.approx(ex.info["log_evidence"], abs=1e-9)
+
+
+def _generated(noise: NoiseModel, **params: object) -> PlanLibrary:
+    from parc.synth.generator import generate_library
+
+    return generate_library(noise=noise, **params)  # type: ignore[arg-type]
+
+
+HIGH_X = NoiseModel(mislabeled=0.04, missing=0.02, extraneous=0.19)  # the issue's real-data noise
+HEAVY = NoiseModel(mislabeled=0.1, missing=0.1, extraneous=0.2)
+
+
+def test_default_filter_is_the_exact_recognizer_on_a_library_of_at_most_n_states() -> None:
+    """431 reachable states, N = 1000, 4 traces of ~25 observations at 19-20 % extraneous noise: every step
+    exact (same posterior and evidence as the exact recognizer, to rounding)."""
+    for noise in (HIGH_X, HEAVY):
+        lib = _generated(noise, n_actions=8, n_goals=4, depth=3, and_branching=22, order_probability=0.9, seed=0)
+        ex = ExactRecognizer(lib)
+        assert ex.n_reachable <= 1000
+        pf = ParticleFilterRecognizer(lib, n_particles=1000, seed=0)
+        for s in sample_scenarios(lib, 4, seed=1):
+            assert len(s.observed) >= 18
+            for a, b in zip(recognize(ex, s.observed), recognize(pf, s.observed), strict=True):
+                assert tv(a.probabilities, b.probabilities) < 1e-9 and b.info["exact_step"]
+                assert b.info["log_evidence"] == pytest.approx(a.info["log_evidence"], abs=1e-6)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("params", "noise"),
+    [
+        ({"and_branching": 5, "order_probability": 0.85, "seed": 1}, HIGH_X),  # 3,352 states
+        ({"and_branching": 5, "order_probability": 0.85, "seed": 1}, HEAVY),
+        ({"and_branching": 5, "order_probability": 0.9, "seed": 0}, HIGH_X),  # 9,587 states
+    ],
+)
+def test_default_filter_stays_close_to_exact_on_long_noisy_traces(params: dict[str, object], noise: NoiseModel) -> None:
+    """Issue 11's target: TV <= .02 at N = 1000 on libraries of <= 10k states, traces of >= 25
+    observations with high extraneous rates (the study over 9 libraries x 3 noise settings:
+    ``benchmarks/bench_recognition.py --study tv``, docs/benchmarks.md)."""
+    lib = _generated(noise, n_actions=8, n_goals=5, depth=4, **params)
+    ex = ExactRecognizer(lib)
+    assert 1000 < ex.n_reachable <= 10_000
+    pf = ParticleFilterRecognizer(lib, n_particles=1000, seed=1)
+    worst = 0.0
+    for s in sample_scenarios(lib, 4, seed=1):
+        assert len(s.observed) >= 20
+        for a, b in zip(recognize(ex, s.observed), recognize(pf, s.observed), strict=True):
+            worst = max(worst, tv(a.probabilities, b.probabilities))
+    assert worst <= 0.02
+
+
+def test_optimal_resampling_never_loses_a_goal() -> None:
+    """Per-goal resampling keeps each goal's mass exactly: a goal the exact posterior keeps is kept
+    (the bootstrap filter loses goals for good, the paper's behaviour)."""
+    lib = kitchen(NOISY)
+    ex = ExactRecognizer(lib)
+    for s in sample_scenarios(lib, 10, seed=5):
+        pf = ParticleFilterRecognizer(lib, n_particles=3, seed=0)
+        for a, b in zip(recognize(ex, s.observed), recognize(pf, s.observed), strict=True):
+            assert all((p > 0) == (q > 0) for p, q in zip(a.probabilities, b.probabilities, strict=True))
+
+
+def test_start_from_a_weighted_belief() -> None:
+    lib = kitchen(NOISY)
+    ex = ExactRecognizer(lib)
+    recognize(ex, ["e", "c"])
+    pf = ParticleFilterRecognizer(lib, n_particles=1000, seed=0)
+    b = pf.start_from(ex.state_distribution(), n_observations=2)
+    assert b.n_observations == 2 and b.probabilities == pytest.approx(ex.belief.probabilities)
+    assert pf.observe("d").probabilities == pytest.approx(ex.observe("d").probabilities)
+    with pytest.raises(ValueError, match="adapted"):
+        ParticleFilterRecognizer(lib, proposal="bootstrap").start_from(ex.state_distribution())
+
+
+# -- the resampling table ------------------------------------------------------------------------------
+def test_resampling_schemes_are_unbiased_pure_functions() -> None:
+    from parc.recognition.resampling import RESAMPLINGS, resampler
+
+    rng = np.random.default_rng(0)
+    w = rng.random(60) ** 3
+    w /= w.sum()
+    strata = np.sort(rng.integers(0, 4, 60))
+    for name, fn in RESAMPLINGS.items():
+        assert resampler(name) is fn
+        acc = np.zeros(len(w))
+        reps = 3000
+        for _ in range(reps):
+            idx, wt = fn(w, 20, rng, strata)
+            assert wt.sum() == pytest.approx(1.0) and len(idx) <= 20
+            np.add.at(acc, idx, wt)
+        # unbiased: mean new weight = w (5 standard errors of a 1/20-weight Bernoulli mean, at worst)
+        assert np.abs(acc / reps - w).max() < 5 * np.sqrt(w.max() / 20 / reps) + 1e-3, name
+    idx, wt = RESAMPLINGS["optimal"](w, 20, rng, strata)
+    assert len(set(idx.tolist())) == len(idx)  # distinct entries
+    for g in range(4):  # every stratum keeps its mass exactly
+        assert wt[strata[idx] == g].sum() == pytest.approx(w[strata == g].sum())
+    with pytest.raises(ValueError, match="'systematic', 'multinomial', 'optimal'"):
+        resampler("residual")

@@ -27,7 +27,9 @@ def test_plain_lines_one_per_observation(capsys: pytest.CaptureFixture[str], mon
     rc, out, err = _run(
         capsys, monkeypatch, ["recognize", "exp2", "--seed", "1"], "Hold(red)\n\n# comment\nHold(blue)\n"
     )
-    assert rc == 0 and err == ""
+    # the default recognizer is auto: its choice is said once, on stderr
+    assert rc == 0 and err.count("auto recognizer: exact recognizer: 7981 reachable states") == 1
+    assert err.count("\n") == 1
     lines = out.splitlines()
     assert len(lines) == 2 and lines[0].startswith("t=1  Hold(red)  goals: Goal") and "next: Hold(" in lines[0]
 

@@ -178,7 +178,7 @@ def test_state_space_bound_is_checked_up_front() -> None:
     with pytest.raises(StateSpaceTooLarge, match="Stir -> Stir is a recursion"):
         ExactRecognizer(stir, max_states=1000)
     rec = ExactRecognizer(kitchen(NOISY))
-    assert rec.n_reachable == rec._cm.n_states
+    assert rec.n_reachable == rec.stats["n_states"]
 
 
 def test_sequential_goals_keep_recognising_after_a_plan() -> None:

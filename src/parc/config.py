@@ -13,9 +13,11 @@
     segmenter: {min_frames: 3, release_frames: 5}
     fusion: 0.2                            # Eq. 2 weight λ; false turns fusion off
     recognizer:
-      type: particle                       # particle | exact
+      type: auto                           # auto (default) | exact | pf:N[:proposal[:resampling]] | particle
       seed: 0
-      settings: {n_particles: 1000}
+      after_end: null                      # P(one more observation after a plan ends); null: the library's
+      mode: null                           # next-action law: authors | uniform; null: the library's
+      settings: {}                         # e.g. {n_particles: 1000, budget_ms: 5}
     reset_on_sequence: true                # reset recognition when a source starts a new sequence
     sinks:
       - {type: jsonl, path: parc-out/run/events.jsonl}
@@ -45,7 +47,7 @@ __all__ = [
     "save_config",
 ]
 
-RECOGNIZER_TYPES = ("particle", "exact")
+RECOGNIZER_TYPES = ("auto", "exact", "pf", "particle")  # heads of a spec (parc.recognition.factory)
 
 
 @dataclass(frozen=True)
@@ -56,9 +58,11 @@ class DetectorConfig:
 
 @dataclass(frozen=True)
 class RecognizerConfig:
-    type: str = "particle"
+    type: str = "auto"
     seed: int | None = 0
     settings: dict[str, Any] = field(default_factory=dict)
+    after_end: float | None = None
+    mode: str | None = None
 
 
 @dataclass(frozen=True)
@@ -100,6 +104,8 @@ class PipelineConfig:
                 "type": self.recognizer.type,
                 "seed": self.recognizer.seed,
                 "settings": _plain(self.recognizer.settings),
+                "after_end": self.recognizer.after_end,
+                "mode": self.recognizer.mode,
             },
             "reset_on_sequence": self.reset_on_sequence,
             "sinks": [
@@ -210,14 +216,34 @@ class _Builder:
             r = d["recognizer"]
             if isinstance(r, str):
                 r = {"type": r}
-            rd = self.mapping(r, ("recognizer",), ("type", "seed", "settings"))
-            typ = self.string(rd.get("type", "particle"), ("recognizer", "type"))
-            if typ not in RECOGNIZER_TYPES:
-                raise self.fail(("recognizer", "type"), f"one of {list(RECOGNIZER_TYPES)}", typ)
+            rd = self.mapping(r, ("recognizer",), ("type", "seed", "settings", "after_end", "mode"))
+            typ = self.string(rd.get("type", "auto"), ("recognizer", "type"))
+            from parc.recognition.factory import parse_spec
+
+            try:
+                parse_spec(typ)
+            except ConfigError:
+                raise self.fail(
+                    ("recognizer", "type"), f"a recognizer spec: {' | '.join(RECOGNIZER_TYPES)}, pf:N[:...]", typ
+                ) from None
+            after_end = rd.get("after_end")
+            if after_end is not None and (
+                isinstance(after_end, bool) or not isinstance(after_end, int | float) or not 0 <= after_end <= 1
+            ):
+                raise self.fail(("recognizer", "after_end"), "a probability in [0, 1] or null", after_end)
+            mode = rd.get("mode")
+            if mode is not None and mode not in ("authors", "uniform"):
+                raise self.fail(("recognizer", "mode"), "authors, uniform or null", mode)
             seed = rd.get("seed", 0)
             if seed is not None and (not isinstance(seed, int) or isinstance(seed, bool)):
                 raise self.fail(("recognizer", "seed"), "an integer or null", seed)
-            kw["recognizer"] = RecognizerConfig(typ, seed, self.mapping(rd.get("settings"), ("recognizer", "settings")))
+            kw["recognizer"] = RecognizerConfig(
+                typ,
+                seed,
+                self.mapping(rd.get("settings"), ("recognizer", "settings")),
+                None if after_end is None else float(after_end),
+                mode,
+            )
         if "reset_on_sequence" in d:
             v = d["reset_on_sequence"]
             if not isinstance(v, bool):

@@ -21,6 +21,7 @@ recognition starts afresh (``reset_on_sequence``).
 from __future__ import annotations
 
 import json
+import logging
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
@@ -177,28 +178,17 @@ def _json_default(o: Any) -> Any:
 
 
 def make_recognizer(
-    library: PlanLibrary, type_: str = "particle", *, seed: int | None = 0, **settings: Any
+    library: PlanLibrary, type_: str = "auto", *, seed: int | None = 0, **settings: Any
 ) -> GoalRecognizer:
-    """A goal recognizer by type: ``particle`` (Massardi particle filter) or ``exact``."""
-    try:
-        if type_ == "particle":
-            from parc.recognition.particle import ParticleFilterRecognizer
+    """A goal recognizer from a spec (``auto``, ``exact``, ``pf:N[:...]``, ``particle``): see
+    :func:`parc.recognition.factory.build_recognizer`; the ``auto`` choice is logged once."""
+    from parc.recognition.factory import build_recognizer
 
-            return ParticleFilterRecognizer(library, seed=seed, **settings)
-        if type_ == "exact":
-            from parc.recognition.exact import ExactRecognizer
-
-            return ExactRecognizer(library, **settings)
-    except TypeError as err:
-        msg = f"recognizer {type_!r}: bad settings {sorted(settings)} ({err})"
-        raise ConfigError(msg) from err
-    except ValueError as err:
-        if isinstance(err, ParcError):
-            raise
-        msg = f"recognizer {type_!r}: {err}"
-        raise ConfigError(msg) from err
-    msg = f"recognizer.type: expected 'particle' or 'exact', found {type_!r}"
-    raise ConfigError(msg)
+    rec = build_recognizer(library, type_, seed=seed, **settings)
+    reason = getattr(rec, "reason", None)
+    if reason:
+        logging.getLogger("parc").info("auto recognizer: %s", reason)
+    return rec
 
 
 def make_sink(cfg: SinkConfig) -> Sink:
@@ -314,7 +304,8 @@ class Pipeline:
             fusion=config.fusion if config.fusion is not True else 0.2,
             symbols=lib.terminals,
         )
-        rec = make_recognizer(lib, config.recognizer.type, seed=config.recognizer.seed, **config.recognizer.settings)
+        rc = config.recognizer
+        rec = make_recognizer(lib, rc.type, seed=rc.seed, after_end=rc.after_end, mode=rc.mode, **rc.settings)
         all_sinks = [make_sink(s) for s in config.sinks] + list(sinks)
         return cls(
             detector,

@@ -99,7 +99,7 @@ def kl_divergence(p: Sequence[float], q: Sequence[float], *, eps: float = 1e-4) 
         msg = f"kl_divergence: expected two distributions over the same goals, found lengths {len(p)} and {len(q)}"
         raise ValueError(msg)
     a, b = _normalised(p, eps), _normalised(q, eps)
-    return float(np.sum(a * np.log(a / b)))
+    return max(0.0, float(np.sum(a * np.log(a / b))))  # >= 0; rounding gives -1e-17 when q equals p
 
 
 def total_variation(p: Sequence[float], q: Sequence[float]) -> float:

@@ -1,12 +1,9 @@
 """What a benchmark runs: recognizer specs (``pf:1000``, ``exact``), noise conditions, libraries.
 
-Recognizer specs (``--recognizers pf:100,pf:1000,exact``)
-    ``pf:N`` — :class:`parc.recognition.particle.ParticleFilterRecognizer` with ``N`` particles;
-    ``exact`` — :class:`parc.recognition.exact.ExactRecognizer`;
-    ``module.path:attr`` — any factory ``attr(library, *, seed, **options)`` returning a
-    :class:`~parc.recognition.base.GoalRecognizer` (the module must be importable by the workers).
-    Options follow as ``:key=value`` (``pf:1000:budget_ms=2``, ``exact:max_states=200000``); a bare word
-    after ``pf:N`` is the particle filter's proposal (``pf:1000:adapted`` = ``pf:1000:proposal=adapted``).
+Recognizer specs (``--recognizers auto,pf:1000,exact``): the grammar of
+    :mod:`parc.recognition.factory` — ``auto``, ``exact``, ``pf:N[:proposal[:resampling]]``,
+    ``module.path:attr`` (any factory ``attr(library, *, seed, **options)``; the module must be
+    importable by the workers), options as ``:key=value`` (``pf:1000:budget_ms=2``).
 
 Noise conditions (``--noise clean --noise paper --noise mislabeled=0.2,missing=0.1``)
     ``clean`` (perfect observations), ``paper`` (30 % mislabeled, 5 % missing, 5 % extraneous — the
@@ -26,12 +23,12 @@ from __future__ import annotations
 
 import importlib
 import inspect
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from parc.errors import ConfigError, ParcError
+from parc.errors import ConfigError
 from parc.plan.library import PlanLibrary
 from parc.plan.noise import NoiseModel
 from parc.recognition.base import GoalRecognizer
@@ -56,21 +53,12 @@ _NOISE_KEYS = {
 }
 
 
-def _value(text: str) -> Any:
-    low = text.lower()
-    if low in ("true", "false"):
-        return low == "true"
-    for cast in (int, float):
-        try:
-            return cast(text)
-        except ValueError:
-            pass
-    return text
-
-
 @dataclass(frozen=True)
 class RecognizerSpec:
-    """A recognizer to benchmark: its label, kind (``pf``, ``exact`` or ``custom``) and settings."""
+    """A recognizer to benchmark: its label, kind (``auto``, ``pf``, ``exact`` or ``custom``) and settings.
+
+    Parsing and building are :mod:`parc.recognition.factory`'s (one vocabulary for the CLI, the pipeline
+    and the bench); this wrapper adds the label the bench's tables use."""
 
     label: str
     kind: str
@@ -80,80 +68,28 @@ class RecognizerSpec:
 
     @classmethod
     def parse(cls, text: str) -> RecognizerSpec:
-        """Parse ``pf:N[:k=v…]``, ``exact[:k=v…]`` or ``module.path:attr[:k=v…]``."""
-        raw = text.strip()
-        parts = [p.strip() for p in raw.split(":")]
-        head = parts[0].lower()
-        rest = parts[1:]
-        n: int | None = None
-        factory: str | None = None
-        if head in ("pf", "particle", "particles"):
-            if not rest or not rest[0].isdigit() or int(rest[0]) < 1:
-                msg = f"recognizer {raw!r}: expected pf:N with N a positive number of particles (e.g. pf:1000)"
-                raise ConfigError(msg)
-            n = int(rest[0])
-            kind, rest = "pf", rest[1:]
-        elif head == "exact":
-            kind = "exact"
-        elif parts[0].replace(".", "").replace("_", "").isalnum() and rest and rest[0].isidentifier():
-            kind, factory, rest = "custom", f"{parts[0]}:{rest[0]}", rest[1:]
-        else:
-            msg = f"recognizer {raw!r}: expected pf:N, exact or module.path:factory (e.g. pf:100,pf:1000,exact)"
-            raise ConfigError(msg)
-        options = []
-        for opt in rest:
-            if kind == "pf" and opt.isidentifier():  # pf:1000:adapted is pf:1000:proposal=adapted
-                opt = f"proposal={opt}"
-            key, sep, val = opt.partition("=")
-            if not sep or not key.isidentifier():
-                msg = f"recognizer {raw!r}: option {opt!r} is not key=value (e.g. pf:1000:budget_ms=2)"
-                raise ConfigError(msg)
-            options.append((key, _value(val)))
-        return cls(raw, kind, n, tuple(options), factory)
+        """Parse ``auto``, ``exact[:k=v…]``, ``pf:N[:proposal[:resampling]][:k=v…]`` or ``module.path:attr[:k=v…]``."""
+        from parc.recognition.factory import parse_spec
+
+        sp = parse_spec(text)
+        opts = tuple((k, v) for k, v in sp.options if k != "n_particles")
+        n = sp.n_particles
+        if sp.kind == "pf" and n is None:
+            n = 1000
+        return cls(sp.text, sp.kind, n, opts, sp.factory)
 
     @property
     def deterministic(self) -> bool:
         """Whether the recognizer's output does not depend on a seed (the exact recognizer)."""
         return self.kind == "exact"
 
-    def _factory(self) -> Callable[..., Any]:
-        if self.kind == "pf":
-            from parc.recognition.particle import ParticleFilterRecognizer
-
-            return ParticleFilterRecognizer
-        if self.kind == "exact":
-            from parc.recognition.exact import ExactRecognizer
-
-            return ExactRecognizer
-        assert self.factory is not None
-        mod_name, _, attr = self.factory.partition(":")
-        try:
-            mod = importlib.import_module(mod_name)
-        except ImportError as err:
-            msg = f"recognizer {self.label!r}: cannot import module {mod_name!r} ({err})"
-            raise ConfigError(msg) from err
-        fn = getattr(mod, attr, None)
-        if not callable(fn):
-            msg = f"recognizer {self.label!r}: module {mod_name!r} has no callable {attr!r}"
-            raise ConfigError(msg)
-        return fn  # type: ignore[no-any-return]
-
     def build(self, library: PlanLibrary, seed: int | None) -> GoalRecognizer:
         """A new recognizer for ``library`` seeded with ``seed`` (ignored by the exact recognizer)."""
-        fn = self._factory()
-        kwargs: dict[str, Any] = dict(self.options)
-        if self.kind == "pf":
-            kwargs["n_particles"] = self.n_particles
-        if self.kind != "exact":
-            kwargs["seed"] = seed
-        try:
-            rec = fn(library, **kwargs)
-        except ParcError:
-            raise
-        except TypeError as err:
-            msg = f"recognizer {self.label!r}: bad options {dict(self.options)} ({err})"
-            raise ConfigError(msg) from err
-        return rec  # type: ignore[no-any-return]
+        from parc.recognition.factory import RecognizerSpec as FactorySpec
+        from parc.recognition.factory import build_recognizer
+
+        opts = self.options if self.n_particles is None else (("n_particles", self.n_particles), *self.options)
+        return build_recognizer(library, FactorySpec(self.label, self.kind, opts, self.factory), seed=seed)
 
 
 def resettable_with_seed(recognizer: GoalRecognizer) -> bool:

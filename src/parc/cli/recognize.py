@@ -23,7 +23,7 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import IO, Any, TextIO
 
-from parc.cli._args import positive_float, whole_number
+from parc.cli._args import positive_float, probability, whole_number
 from parc.errors import SourceError, TraceError
 from parc.recognition.base import GoalRecognizer
 from parc.recognition.belief import GoalBelief
@@ -32,6 +32,7 @@ __all__ = ["read_observations", "register"]
 
 _positive_int = whole_number(1)
 _budget = positive_float("budget in milliseconds")
+_probability = probability
 
 
 class _RecognizeParser(argparse.ArgumentParser):
@@ -67,7 +68,15 @@ def register(subparsers: Any) -> None:
     p.add_argument("input", metavar="INPUT", nargs="?", default=None, help="input file (default: standard input)")
     which = p.add_mutually_exclusive_group()
     which.add_argument(
-        "--particles", "-n", type=_positive_int, default=1000, metavar="N", help="particle count (default 1000)"
+        "--recognizer",
+        "-r",
+        default=None,
+        metavar="SPEC",
+        help="auto (default: exact when the state space is small, else the particle filter), exact, or "
+        "pf:N[:proposal[:resampling]] (e.g. pf:1000, pf:1000:bootstrap)",
+    )
+    which.add_argument(
+        "--particles", "-n", type=_positive_int, default=None, metavar="N", help="the particle filter with N particles"
     )
     which.add_argument("--exact", action="store_true", help="use the exact Bayesian recognizer")
     p.add_argument("--budget-ms", type=_budget, metavar="B", help="per-observation time budget (adapts the particles)")
@@ -76,8 +85,27 @@ def register(subparsers: Any) -> None:
         "--proposal",
         choices=("bootstrap", "adapted"),
         default=None,
-        help="particle-filter proposal: bootstrap (the paper's) or adapted (fully adapted; lower error at equal N); "
-        "default: adapted",
+        help="particle-filter proposal: adapted (default; exact wherever it fits) or bootstrap (the paper's)",
+    )
+    p.add_argument(
+        "--resampling",
+        choices=("optimal", "systematic", "multinomial"),
+        default=None,
+        help="particle-filter resampling (adapted proposal): optimal (default), systematic or multinomial",
+    )
+    p.add_argument(
+        "--after-end",
+        type=_probability,
+        default=None,
+        metavar="P",
+        help="probability that a finished plan emits one more observation (default: the library's, else 0.01)",
+    )
+    p.add_argument(
+        "--mode",
+        choices=("authors", "uniform"),
+        default=None,
+        help="next-action law: authors (default: uniform over the allowed children) or uniform "
+        "(uniform over the next terminals, OR probabilities honoured)",
     )
     p.add_argument("--top", type=_positive_int, default=3, metavar="K", help="goals and next actions shown (3)")
     p.add_argument("--sequential", action="store_true", help="sequential goals: a new plan may follow a finished one")
@@ -121,24 +149,37 @@ def read_observations(stream: IO[str], where: str) -> Iterator[tuple[int | None,
 
 def _build(args: argparse.Namespace) -> GoalRecognizer:
     from parc.plan.io import load_library
+    from parc.recognition.factory import build_recognizer
 
     lib = load_library(args.library)
     if args.exact:
-        from parc.recognition.exact import ExactRecognizer
-
-        return ExactRecognizer(lib, top_k=args.top, sequential_goals=args.sequential)
-    from parc.recognition.particle import ParticleFilterRecognizer
-
-    extra: dict[str, Any] = {} if args.proposal is None else {"proposal": args.proposal}
-    return ParticleFilterRecognizer(
+        spec = "exact"
+    elif args.particles is not None:
+        spec = f"pf:{args.particles}"
+    elif args.recognizer:
+        spec = args.recognizer
+    else:  # a particle-filter option alone asks for the particle filter
+        spec = "pf:1000" if args.proposal or args.resampling else "auto"
+    extra: dict[str, Any] = {}
+    if args.proposal is not None:
+        extra["proposal"] = args.proposal
+    if args.resampling is not None:
+        extra["resampling"] = args.resampling
+    rec = build_recognizer(
         lib,
-        **extra,
-        n_particles=args.particles,
-        budget_ms=args.budget_ms,
+        spec,
         seed=args.seed,
-        top_k=args.top,
+        budget_ms=args.budget_ms,
+        after_end=args.after_end,
+        mode=args.mode,
         sequential_goals=args.sequential,
+        top_k=args.top,
+        **extra,
     )
+    reason = getattr(rec, "reason", None)
+    if reason:
+        print(f"parc recognize: auto recognizer: {reason}", file=sys.stderr)
+    return rec
 
 
 def _fmt_pairs(pairs: list[tuple[str, float]] | tuple[tuple[str, float], ...]) -> str:

@@ -19,9 +19,12 @@ Next action (``mode="authors"``, the default, as the PARC authors' code)
     A node is finished when all its children are finished.
 
 Next action (``mode="uniform"``)
-    Uniform over the allowed next terminals: every path (candidate choices down to a terminal, with the
-    decision-model rules drawn for new nodes) has a weight equal to the product of the rule probabilities
-    along it, and the weights are normalised over all paths.
+    Uniform over the allowed next terminals, with the decision model honoured: at a started node every
+    candidate child weighs as many units as it has next terminals (a not-started child: the *expected*
+    number ``Σ_r q_r · n_r`` over its rules), and a not-started node gives each rule ``r`` exactly the
+    share ``q_r`` of its weight (split evenly over that rule's next terminals). So a rule's probability is
+    never split by its number of first actions: with ``G -> a (0.5) | <b, c> (0.5)``, ``P(a first) = 1/2``,
+    ``P(b first) = P(c first) = 1/4``. With one rule per node this is plain "uniform over the next terminals".
 
 Observation (noise model, :mod:`parc.plan.noise`)
     From a state, the next true action ``a`` is the pending one if any, else drawn as above. Then, with
@@ -29,10 +32,16 @@ Observation (noise model, :mod:`parc.plan.noise`)
     missing → emit nothing and draw again from the new state; extraneous → emit a symbol of the
     extraneous distribution and keep ``a`` pending (it is emitted, again with noise, next time).
 
-Limits
-    States are nested tuples and the expansion recurses once per tree level, so a recursive plan
-    ("stir again") can nest about 900 repetitions deep before Python's recursion limit; plans of daily
-    living are far shallower.
+Recursive libraries (bounds, never a RecursionError)
+    A recursion with a way out (``G: ["G, a", b]``, ``G -> a G | b``, mutual or unordered) has infinitely many
+    plans. Two documented bounds keep every expansion finite: ``max_recursion`` (default 8) — a
+    not-started non-terminal is expanded at most that many times *inside its own expansion* (left, unit,
+    mutual recursion: the mass of deeper nestings, at most ``q^max_recursion`` for a recursive alternative of
+    probability ``q``, is dropped); ``max_depth`` (default 120) — a plan tree deeper than that is not
+    extended (right recursion: "stir again" more than ~``max_depth`` times). A state whose expansion was
+    cut is *truncated* (:meth:`ExecutionModel.is_truncated`, :attr:`ExecutionModel.n_truncated`); the
+    recognizers then flag their belief ``truncated``. The sampler stops with a clear error after
+    ``max_steps`` actions (:func:`parc.synth.scenarios.sample_scenario`).
 
 After the end of a plan
     Without ``sequential_goals`` a finished execution emits another observation only with probability
@@ -108,6 +117,54 @@ def _add(
         v[1] = min(v[1], float(missed))
 
 
+def _recursive_symbols(library: PlanLibrary) -> frozenset[str]:
+    """Non-terminals that can reach themselves through rules (left, right, unit, mutual recursion), found
+    iteratively (Tarjan's strongly connected components without recursion)."""
+    nts = set(library.nonterminals)
+    succ = {
+        nt: sorted({c for r in library.rules_for(nt) for c in r.children if c in nts}) for nt in library.nonterminals
+    }
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    out: set[str] = set()
+    counter = 0
+    for root in library.nonterminals:
+        if root in index:
+            continue
+        work = [(root, 0)]
+        while work:
+            v, i = work.pop()
+            if i == 0:
+                index[v] = low[v] = counter
+                counter += 1
+                stack.append(v)
+                on.add(v)
+            if i < len(succ[v]):
+                work.append((v, i + 1))
+                w = succ[v][i]
+                if w not in index:
+                    work.append((w, 0))
+                elif w in on:
+                    low[v] = min(low[v], index[w])
+                continue
+            if work:  # propagate low to the caller
+                u = work[-1][0]
+                low[u] = min(low[u], low[v])
+            if low[v] == index[v]:
+                comp = []
+                while True:
+                    w = stack.pop()
+                    on.discard(w)
+                    comp.append(w)
+                    if w == v:
+                        break
+                if len(comp) > 1 or v in succ[v]:
+                    out.update(comp)
+    return frozenset(out)
+
+
 class ExecutionModel:
     """The library compiled for execution: next-step enumeration with memoisation.
 
@@ -127,6 +184,8 @@ class ExecutionModel:
         after_end: float = 0.01,
         max_missing_chain: int = 64,
         cache_size: int = 200_000,
+        max_recursion: int = 8,
+        max_depth: int = 120,
     ) -> None:
         if mode not in ("authors", "uniform"):
             msg = f"execution mode: expected 'authors' or 'uniform', found {mode!r}"
@@ -140,6 +199,18 @@ class ExecutionModel:
         self.after_end = after_end
         self.max_missing_chain = max_missing_chain
         self.cache_size = cache_size
+        if max_recursion < 1 or max_depth < 2:
+            msg = f"max_recursion, max_depth: expected >= 1 and >= 2, found {max_recursion}, {max_depth}"
+            raise ValueError(msg)
+        self.max_recursion = max_recursion
+        self.max_depth = max_depth
+        self._recursive = _recursive_symbols(library)  # non-terminals on a cycle of the grammar
+        self._open: dict[str, int] = {}  # not-started expansions in progress, per recursive symbol
+        self._open_key: tuple[tuple[str, int], ...] = ()  # the same, hashable: part of the memo key
+        self._cuts = 0  # expansions cut by max_depth so far (taints the enclosing results: not memoised)
+        self._truncations = 0  # expansions cut by max_recursion so far (memoised: see _cut_keys)
+        self._cut_keys: set[tuple[str, Node, tuple[tuple[str, int], ...]]] = set()
+        self._truncated: set[ExecState] = set()
         lib = library
         self.terminals = lib.terminals
         self.n_terminals = len(lib.terminals)
@@ -154,7 +225,9 @@ class ExecutionModel:
         self._lhs = [r.lhs for r in lib.rules]
         assert lib.goal_priors is not None
         self.goal_priors = lib.goal_priors
-        self._expand_cache: dict[tuple[str, Node], tuple[tuple[float, int, Node], ...]] = {}
+        self._expand_cache: dict[
+            tuple[str, Node, tuple[tuple[str, int], ...]], tuple[tuple[float, int, Node], ...]
+        ] = {}
         self._steps_cache: dict[ExecState, tuple[Step, ...]] = {}
         self._outcome_cache: dict[ExecState, tuple[Outcome, ...]] = {}
         self._noise_rows = self._compile_noise()
@@ -175,33 +248,71 @@ class ExecutionModel:
         return self.library.goals[state[0]]
 
     # -- next true action -----------------------------------------------------------------------
-    def _expand(self, symbol: str, node: Node) -> tuple[tuple[float, int, Node], ...]:
-        """Paths from ``node`` of ``symbol`` to its next terminal: (weight, terminal, new node)."""
-        key = (symbol, node)
+    def _expand(self, symbol: str, node: Node, depth: int = 0) -> tuple[tuple[float, int, Node], ...]:
+        """Paths from ``node`` of ``symbol`` to its next terminal: (weight, terminal, new node).
+
+        Weights sum to 1 in ``mode="authors"``; in ``mode="uniform"`` to the node's number of next
+        terminals (expected over its rules when not started). ``depth``: tree level (``max_depth`` bound)."""
+        # the result depends on (symbol, node) and, in a recursive library, on how many expansions of
+        # each recursive symbol are open around it (the max_recursion bound): both are in the memo key
+        key = (symbol, node, self._open_key)
         hit = self._expand_cache.get(key)
         if hit is not None:
+            if key in self._cut_keys:  # a memoised result that max_recursion cut: still a cut
+                self._truncations += 1
             return hit
+        cuts, truncations = self._cuts, self._truncations
         if symbol in self._term_index:
             res: tuple[tuple[float, int, Node], ...] = ((1.0, self._term_index[symbol], DONE),)
-        elif node == NOT_STARTED:
-            acc: dict[tuple[int, Node], float] = {}
-            for r, q in self._rules_of[symbol]:
-                if q <= 0:
-                    continue
-                start: Node = (r, (NOT_STARTED,) * len(self._children[r]))
-                for w, a, nn in self._expand_started(start):
-                    acc[(a, nn)] = acc.get((a, nn), 0.0) + q * w
-            res = tuple((w, a, nn) for (a, nn), w in acc.items())
         elif node == DONE:
             res = ()
+        elif depth >= self.max_depth:
+            self._cuts += 1
+            return ()
+        elif node == NOT_STARTED and self._open.get(symbol, 0) >= self.max_recursion:
+            self._truncations += 1
+            res = ()
+        elif node == NOT_STARTED:
+            outer = self._open_key
+            if symbol in self._recursive:
+                self._open[symbol] = self._open.get(symbol, 0) + 1
+                self._open_key = tuple(sorted((k, v) for k, v in self._open.items() if v > 0))
+            try:
+                per_rule = []
+                for r, q in self._rules_of[symbol]:
+                    if q <= 0:
+                        continue
+                    start: Node = (r, (NOT_STARTED,) * len(self._children[r]))
+                    paths = self._expand_started(start, depth)
+                    n_r = sum(w for w, _, _ in paths)
+                    if n_r > 0:
+                        per_rule.append((q, n_r, paths))
+            finally:
+                if symbol in self._recursive:
+                    self._open[symbol] -= 1
+                    self._open_key = outer
+            # the node weighs Σ q_r·n_r units; rule r gets the share q_r of them (see the module docstring)
+            size = sum(q * n_r for q, n_r, _ in per_rule)
+            q_tot = sum(q for q, _, _ in per_rule)
+            acc: dict[tuple[int, Node], float] = {}
+            for q, n_r, paths in per_rule:
+                f = size * q / (q_tot * n_r)
+                for w, a, nn in paths:
+                    acc[(a, nn)] = acc.get((a, nn), 0.0) + f * w
+            res = tuple((w, a, nn) for (a, nn), w in acc.items())
         else:
-            res = self._expand_started(node)
+            res = self._expand_started(node, depth)
+        if self._cuts != cuts:
+            return res  # cut by max_depth somewhere below: depends on the depth here, not memoised
         if len(self._expand_cache) >= self.cache_size:
             self._expand_cache.clear()
+            self._cut_keys.clear()
+        if self._truncations != truncations:
+            self._cut_keys.add(key)
         self._expand_cache[key] = res
         return res
 
-    def _expand_started(self, node: Node) -> tuple[tuple[float, int, Node], ...]:
+    def _expand_started(self, node: Node, depth: int = 0) -> tuple[tuple[float, int, Node], ...]:
         assert isinstance(node, tuple)
         r, kids = node
         done_mask = 0
@@ -210,11 +321,13 @@ class ExecutionModel:
                 done_mask |= 1 << i
         preds = self._preds[r]
         cands = [i for i, c in enumerate(kids) if c != DONE and (preds[i] & done_mask) == preds[i]]
-        share = 1.0 / len(cands) if self.mode == "authors" else 1.0
         syms = self._children[r]
         acc: dict[tuple[int, Node], float] = {}
-        for i in cands:
-            for w, a, child in self._expand(syms[i], kids[i]):
+        per_cand = [(i, self._expand(syms[i], kids[i], depth + 1)) for i in cands]
+        live = [(i, paths) for i, paths in per_cand if paths]
+        share = 1.0 / len(live) if self.mode == "authors" and live else 1.0
+        for i, paths in live:
+            for w, a, child in paths:
                 new_kids = kids[:i] + (child,) + kids[i + 1 :]
                 nn: Node = DONE if all(k == DONE for k in new_kids) else (r, new_kids)
                 acc[(a, nn)] = acc.get((a, nn), 0.0) + share * w
@@ -230,13 +343,26 @@ class ExecutionModel:
         if hit is not None:
             return hit
         goal = self.library.goals[state[0]]
+        cuts = self._cuts + self._truncations
         paths = self._expand(goal, state[1]) if state[1] != DONE else ()
+        if self._cuts + self._truncations != cuts:
+            self._truncated.add(key)
         total = sum(w for w, _, _ in paths)
         steps = tuple(Step(w / total, a, nn) for w, a, nn in paths) if total > 0 else ()
         if len(self._steps_cache) >= self.cache_size:
             self._steps_cache.clear()
         self._steps_cache[key] = steps
         return steps
+
+    def is_truncated(self, state: ExecState) -> bool:
+        """Whether the next steps of ``state`` were cut by ``max_recursion`` / ``max_depth`` (recursive
+        libraries only; see the module docstring). Known once :meth:`next_steps` has run on it."""
+        return (state[0], state[1], -1) in self._truncated
+
+    @property
+    def n_truncated(self) -> int:
+        """How many distinct states had their next steps cut by a recursion bound so far."""
+        return len(self._truncated)
 
     # -- emissions (noise model folded in) ------------------------------------------------------
     def _compile_noise(

@@ -6,11 +6,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["FLAG_FINISHED", "FLAG_REBUILT", "FLAG_UNKNOWN_SYMBOL", "GoalBelief", "PlanHypothesis"]
+__all__ = ["FLAG_FINISHED", "FLAG_REBUILT", "FLAG_TRUNCATED", "FLAG_UNKNOWN_SYMBOL", "GoalBelief", "PlanHypothesis"]
 
 FLAG_REBUILT = "rebuilt"  # no particle matched the observation: the population was rebuilt
 FLAG_UNKNOWN_SYMBOL = "unknown_symbol"  # the observation is not a terminal of the library
 FLAG_FINISHED = "finished"  # the most probable hypotheses have completed their plan
+FLAG_TRUNCATED = "truncated"  # a recursive plan was cut by the execution model's recursion bounds
 
 
 @dataclass(frozen=True)

@@ -38,7 +38,7 @@ import numpy.typing as npt
 
 from parc.plan.execution import DONE, ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
-from parc.recognition.belief import FLAG_FINISHED, FLAG_UNKNOWN_SYMBOL, GoalBelief, PlanHypothesis
+from parc.recognition.belief import FLAG_FINISHED, FLAG_TRUNCATED, FLAG_UNKNOWN_SYMBOL, GoalBelief, PlanHypothesis
 
 __all__ = [
     "END",
@@ -52,6 +52,8 @@ END = -1  # "the stream ends" (after the end of a plan, without sequential goals
 SILENT = -2  # a silent move: missing action, or hand-over to a new goal (sequential goals)
 
 FLAG_UNEXPLAINED = "unexplained"  # the observation has probability 0 under every hypothesis kept
+FOLD_TOL = 1e-9  # folded laws: silent (missing-chain) mass per state left out, far below any Monte Carlo error
+FOLD_MAX_FRONTIER_PER_STATE = 8  # folded laws: bound on the states a fold walk may hold per folded state
 
 IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
@@ -114,6 +116,7 @@ class CompiledModel:
         self.finished = np.zeros(64, dtype=bool)
         self.start = np.zeros(64, dtype=np.int64)
         self.length = np.full(64, -1, dtype=np.int64)  # -1: not compiled yet
+        self.truncated = np.zeros(64, dtype=bool)  # next steps cut by a recursion bound (ExecutionModel)
         self.rank = np.zeros(64, dtype=np.float64)
         self.n_compiled = 0
         self.n_entries = 0
@@ -125,6 +128,10 @@ class CompiledModel:
         self.owner = np.zeros(256, dtype=np.int64)
         self._describe.clear()
         self.generation = getattr(self, "generation", -1) + 1
+        t = self.n_terminals
+        self._fold_sym: FloatArray = np.zeros((0, t + 1))  # memo of the folded next-emission law per state
+        self._fold_act: FloatArray = np.zeros((0, t))
+        self._fold_ok: npt.NDArray[np.bool_] = np.zeros(0, dtype=bool)
 
     @property
     def n_states(self) -> int:
@@ -142,6 +149,7 @@ class CompiledModel:
                 self.finished = _grow(self.finished, n)  # type: ignore[assignment]
                 self.start = _grow(self.start, n)  # type: ignore[assignment]
                 self.rank = _grow(self.rank, n)  # type: ignore[assignment]
+                self.truncated = _grow(self.truncated, n)  # type: ignore[assignment]
                 old = len(self.length)
                 self.length = _grow(self.length, n)  # type: ignore[assignment]
                 self.length[old:] = -1
@@ -212,7 +220,9 @@ class CompiledModel:
             self._compile(int(sid))
 
     def _compile(self, sid: int) -> None:
-        ev = self._events(self.states[sid])
+        st = self.states[sid]
+        ev = self._events(st)
+        self.truncated[sid] = self.em.is_truncated(st)
         m = len(ev)
         n0 = self.n_entries
         need = n0 + m
@@ -379,6 +389,219 @@ class CompiledModel:
         by_act = np.bincount(self.act[idx] + 1, weights=ww, minlength=t + 1)
         return np.asarray(by_sym[1:], dtype=np.float64), np.asarray(by_act[1:], dtype=np.float64), float(by_sym[0])
 
+    # -- primitives for the recognizers (they never read the tables themselves) -----------------
+    def symbol_id(self, symbol: str) -> int | None:
+        """The terminal index of an observed symbol, or None if it is not a terminal of the library."""
+        return self.symbol_index.get(symbol)
+
+    def state_of(self, sid: int) -> ExecState:
+        return self.states[sid]
+
+    def goals_of(self, ids: IntArray) -> IntArray:
+        """Goal index of each state id."""
+        out: IntArray = self.goal[ids]
+        return out
+
+    def any_truncated(self, ids: IntArray) -> bool:
+        """Whether a compiled state among ``ids`` had its next steps cut by a recursion bound."""
+        return bool(len(ids)) and bool(self.truncated[ids].any())
+
+    def event_fields(self, ev: IntArray) -> tuple[IntArray, IntArray, IntArray]:
+        """(symbol, true action, next state id) of flat event indices ``ev`` (from :meth:`advance`);
+        an index -1 (no emission) gives symbol -3, matching no observation."""
+        ok = ev >= 0
+        e = np.where(ok, ev, 0)
+        sym = np.where(ok, self.sym[e], -3)
+        return sym, np.where(ok, self.act[e], -1), np.where(ok, self.nxt[e], -1)
+
+    def compact(self, ids: IntArray) -> IntArray:
+        """When the tables are over capacity: rebuild them keeping only the states ``ids`` and return
+        ``ids`` renumbered (the same array otherwise). Memory stays flat on endless streams."""
+        if not self.over_capacity():
+            return ids
+        u = np.unique(ids)
+        remap = self.rebuild(u.tolist())
+        new = np.array([remap[k] for k in u.tolist()], dtype=np.int64)
+        out: IntArray = new[np.searchsorted(u, ids)]
+        return out
+
+    @property
+    def stats(self) -> dict[str, int]:
+        """Sizes of the compiled tables: interned and compiled states, event entries, folded laws
+        memoised, rebuilds so far (``generation``)."""
+        return {
+            "n_states": self.n_states,
+            "n_compiled": self.n_compiled,
+            "n_entries": self.n_entries,
+            "n_folded": int(self._fold_ok[: self.n_states].sum()),
+            "memo_rows": len(self._fold_ok),
+            "generation": self.generation,
+        }
+
+    def closure_bounded(
+        self, ids: IntArray, w: FloatArray, tol: float, max_states: int
+    ) -> tuple[IntArray, FloatArray, IntArray, FloatArray]:
+        """:meth:`closure` enumerated exactly while it fits: layers of silent moves are added while the
+        states visited stay within ``max_states``. Returns the occupancy ``(ids, w)`` of the enumerated
+        layers and the *residual* frontier ``(ids, w)`` (the mass after one more silent move, not
+        enumerated; empty when the closure converged to ``tol``)."""
+        total = float(w.sum())
+        all_ids, all_w = [ids], [w]
+        size = len(ids)
+        cur_ids, cur_w = ids, w
+        empty_i, empty_w = np.zeros(0, dtype=np.int64), np.zeros(0)
+        for _ in range(self.max_chain):
+            self.ensure(cur_ids)
+            pos, idx = self.gather(cur_ids)
+            m = self.sym[idx] == SILENT
+            if not m.any():
+                break
+            idx = idx[m]
+            nw = cur_w[pos[m]] * self.prob[idx]
+            cur_ids, cur_w = self.aggregate(self.nxt[idx], nw)
+            if cur_w.sum() <= tol * total:
+                break
+            if size + len(cur_ids) > max_states:
+                occ = self.aggregate(np.concatenate(all_ids), np.concatenate(all_w))
+                return occ[0], occ[1], cur_ids, cur_w
+            size += len(cur_ids)
+            all_ids.append(cur_ids)
+            all_w.append(cur_w)
+        if len(all_ids) == 1:
+            return ids, w, empty_i, empty_w
+        occ = self.aggregate(np.concatenate(all_ids), np.concatenate(all_w))
+        return occ[0], occ[1], empty_i, empty_w
+
+    def folded(self, ids: IntArray) -> tuple[FloatArray, FloatArray]:
+        """Per state of ``ids``: the mass of each next observed symbol (column 0: the stream ends, then
+        symbol ``s`` at column ``s + 1``) and of each true action behind it, missing chains folded in
+        (to :data:`FOLD_TOL`, or until the walk holds more than :data:`FOLD_MAX_FRONTIER_PER_STATE` states per
+        folded state, which only exploding chain spaces reach), memoised per state."""
+        self._grow_fold()
+        todo = np.unique(ids[~self._fold_ok[ids]]) if len(ids) else ids
+        if len(todo):
+            self._fold(todo.astype(np.int64))
+        return self._fold_sym[ids], self._fold_act[ids]
+
+    def _grow_fold(self) -> None:
+        t = self.n_terminals
+        ns = self.n_states
+        if len(self._fold_ok) < ns:
+            m = max(ns, 2 * len(self._fold_ok), 64)
+            self._fold_sym = np.vstack((self._fold_sym, np.zeros((m - len(self._fold_sym), t + 1))))
+            self._fold_act = np.vstack((self._fold_act, np.zeros((m - len(self._fold_act), t))))
+            self._fold_ok = np.concatenate((self._fold_ok, np.zeros(m - len(self._fold_ok), dtype=bool)))
+
+    def _fold(self, todo: IntArray) -> None:
+        """Fill the memo of :meth:`folded` for the (unique, not yet folded) states ``todo``: one batched
+        walk over the silent moves that tracks which state each mass came from."""
+        t = self.n_terminals
+        k = len(todo)
+        acc_sym = np.zeros(k * (t + 1))
+        acc_act = np.zeros(k * (t + 1))
+        org = np.arange(k, dtype=np.int64)
+        cur, w = todo, np.ones(k)
+        for _ in range(self.max_chain):
+            self.ensure(cur)
+            pos, idx = self.gather(cur)
+            sym = self.sym[idx]
+            ww = w[pos] * self.prob[idx]
+            o_ = org[pos]
+            loud = sym != SILENT
+            acc_sym += np.bincount(o_[loud] * (t + 1) + sym[loud] + 1, weights=ww[loud], minlength=k * (t + 1))
+            acc_act += np.bincount(
+                o_[loud] * (t + 1) + self.act[idx[loud]] + 1, weights=ww[loud], minlength=k * (t + 1)
+            )
+            sil = ~loud
+            if not sil.any():
+                break
+            nxt, o_, ww = self.nxt[idx[sil]], o_[sil], ww[sil]
+            self._grow_fold()  # the walk may have interned new states
+            known = self._fold_ok[nxt]
+            if known.any():  # a folded successor: take its folded law at once
+                nk = int(known.sum())
+                rows = np.repeat(o_[known] * (t + 1), t + 1) + np.tile(np.arange(t + 1), nk)
+                acc_sym += np.bincount(
+                    rows, weights=(ww[known][:, None] * self._fold_sym[nxt[known]]).ravel(), minlength=k * (t + 1)
+                )
+                fa = np.hstack((np.zeros((nk, 1)), self._fold_act[nxt[known]]))
+                acc_act += np.bincount(rows, weights=(ww[known][:, None] * fa).ravel(), minlength=k * (t + 1))
+                nxt, o_, ww = nxt[~known], o_[~known], ww[~known]
+            if len(ww) == 0 or ww.sum() <= FOLD_TOL * k:
+                break
+            key = o_ * self.n_states + nxt
+            uk, inv = np.unique(key, return_inverse=True)
+            if len(uk) > FOLD_MAX_FRONTIER_PER_STATE * k + 2000:
+                break  # an exploding chain space (unordered recursion): the silent mass left is dropped
+            w = np.bincount(inv, weights=ww).astype(np.float64)
+            org, cur = uk // self.n_states, (uk % self.n_states).astype(np.int64)
+        self._fold_sym[todo] = acc_sym.reshape(k, t + 1)
+        self._fold_act[todo] = acc_act.reshape(k, t + 1)[:, 1:]
+        self._fold_ok[todo] = True
+
+    def move_conditioned(
+        self, anc: IntArray, o: int, rng: np.random.Generator, *, stratified: bool = True, silent_first: bool = False
+    ) -> IntArray:
+        """Move each particle (states ``anc``, all with ``P(emit o | x) > 0``) through the emission law
+        conditioned on ``o``: at each state an event is drawn with weight ``p`` if it emits ``o``,
+        ``p · P(emit o | next)`` if it is silent (then again from the next state), 0 otherwise. With
+        ``silent_first``, the first event is a silent one (the law conditioned on "o after a missed
+        action"). Returns the state each particle reaches right after emitting ``o``."""
+        out = anc.copy()
+        cur = anc
+        live = np.arange(len(anc), dtype=np.int64)
+        for step in range(self.max_chain):
+            u_ids, inv = np.unique(cur, return_inverse=True)
+            u_ids = u_ids.astype(np.int64)
+            self.ensure(u_ids)
+            pos, idx = self.gather(u_ids)
+            sym = self.sym[idx]
+            sel = (sym == SILENT) if silent_first and step == 0 else (sym == o) | (sym == SILENT)
+            pos, idx, sym = pos[sel], idx[sel], sym[sel]
+            wt = self.prob[idx]
+            sil = sym == SILENT
+            if sil.any():
+                fs, _ = self.folded(self.nxt[idx[sil]])
+                wt[sil] *= fs[:, o + 1]
+            ok = wt > 0
+            pos, idx, wt = pos[ok], idx[ok], wt[ok]
+            # per-state cumulative law, shifted by the state's rank in u_ids (as draw)
+            csum = np.cumsum(wt)
+            seg_end = np.ones(len(pos), dtype=bool)
+            np.not_equal(pos[1:], pos[:-1], out=seg_end[:-1])
+            seg_tot = np.zeros(len(u_ids))
+            seg_tot[pos[seg_end]] = csum[seg_end]
+            seg_base = np.zeros(len(u_ids))
+            seg_base[1:] = seg_tot[:-1]
+            np.maximum.accumulate(seg_base, out=seg_base)
+            span = seg_tot - seg_base
+            cum = (csum - seg_base[pos]) / np.where(span[pos] > 0, span[pos], 1.0)
+            cum[seg_end] = 1.0
+            key = pos + cum
+            uni = rng.random(len(cur))
+            if stratified and len(cur) > 1:
+                o_ = np.argsort(inv, kind="stable")
+                g = inv[o_]
+                brk = np.ones(len(g), dtype=bool)
+                np.not_equal(g[1:], g[:-1], out=brk[1:])
+                first = np.flatnonzero(brk)
+                cnt = np.diff(np.append(first, len(g)))
+                grp = np.repeat(np.arange(len(first)), cnt)
+                j = np.arange(len(g)) - first[grp]
+                strat = np.empty(len(g))
+                strat[o_] = (j + uni[o_]) / cnt[grp]
+                uni = strat
+            k = np.searchsorted(key, inv + uni, side="right")
+            ev = idx[np.minimum(k, len(idx) - 1)]
+            emitted = self.sym[ev] == o
+            out[live[emitted]] = self.nxt[ev[emitted]]
+            going = ~emitted
+            if not going.any():
+                break
+            live = live[going]
+            cur = self.nxt[ev[going]]
+        return out
+
     # -- explanations ---------------------------------------------------------------------------
     def explain(self, sid: int) -> tuple[str, tuple[str, ...]]:
         hit = self._describe.get(sid)
@@ -507,6 +730,8 @@ def make_belief(
     fin = float(w[cm.finished[ids]].sum()) / total
     if fin > 0.5:
         flags = flags | {FLAG_FINISHED}
+    if cm.any_truncated(ids):
+        flags = flags | {FLAG_TRUNCATED}
     by_sym, by_act, p_end = prediction
     terms = cm.library.terminals
     expl: list[PlanHypothesis] = []

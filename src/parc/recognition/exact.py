@@ -185,11 +185,16 @@ class ExactRecognizer:
     def belief(self) -> GoalBelief:
         return self._belief
 
+    @property
+    def stats(self) -> dict[str, int]:
+        """Sizes of the compiled tables (:attr:`CompiledModel.stats`) and the reachable state count."""
+        return {"n_reachable": self.n_reachable, **self._cm.stats}
+
     def state_distribution(self) -> list[tuple[ExecState, float]]:
         """The current belief over execution states, most probable first."""
         ids = np.flatnonzero(self._b)
         order = np.argsort(-self._b[ids], kind="stable")
-        return [(self._cm.states[int(ids[j])], float(self._b[ids[j]])) for j in order.tolist()]
+        return [(self._cm.state_of(int(ids[j])), float(self._b[ids[j]])) for j in order.tolist()]
 
     def _make(self, time_ns: int | None, flags: frozenset[str]) -> GoalBelief:
         ids = np.flatnonzero(self._b)
@@ -209,7 +214,7 @@ class ExactRecognizer:
     def observe(self, symbol: str, *, time_ns: int | None = None) -> GoalBelief:
         cm = self._cm
         self._n += 1
-        o = cm.symbol_index.get(symbol)
+        o = cm.symbol_id(symbol)
         if o is None:
             self._belief = unknown_symbol_belief(
                 self._belief, symbol, self._unknown, self.library.name, self._n, time_ns

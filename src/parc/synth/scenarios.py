@@ -40,7 +40,7 @@ from typing import Any, Literal, cast
 
 import numpy as np
 
-from parc.errors import SinkError, SourceError, TraceError
+from parc.errors import PlanLibraryError, SinkError, SourceError, TraceError
 from parc.plan.execution import ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
 
@@ -134,7 +134,7 @@ def sample_scenario(
     rng: int | np.random.Generator | None = None,
     *,
     execution: ExecutionModel | None = None,
-    max_steps: int = 100_000,
+    max_steps: int = 10_000,
     _noise: _Noise | None = None,
     _seed: int | None = None,
     _index: int = 0,
@@ -142,7 +142,9 @@ def sample_scenario(
     """Sample one scenario (goal, true actions, noisy observations) from ``library``.
 
     ``execution`` chooses the execution model (default ``ExecutionModel(library)``, the authors'
-    process); it must be built on ``library``. ``max_steps`` guards against runaway recursive libraries.
+    process); it must be built on ``library``. ``max_steps`` bounds the number of steps (true actions and
+    extraneous emissions) of one scenario: a recursive library whose way out is rarely taken raises
+    :class:`~parc.errors.PlanLibraryError` saying so, instead of running on.
     """
     gen = _as_rng(rng)
     em = execution if execution is not None else ExecutionModel(library)
@@ -160,16 +162,25 @@ def sample_scenario(
     while not em.is_finished(state):
         if len(steps) >= max_steps:
             msg = (
-                f"sample_scenario: more than {max_steps} steps in one scenario (a recursive library that rarely ends?)"
+                f"sample_scenario: plan library {library.name or '(unnamed)'!r}, goal {library.goals[goal]!r}: "
+                f"the plan reached max_steps={max_steps} steps without finishing (a recursion whose way out is "
+                "rarely taken?): raise max_steps, or give the recursion's exit a larger probability"
             )
-            raise RuntimeError(msg)
+            raise PlanLibraryError(msg)
         g, node, pending = state
         if pending >= 0:
             a, nxt = pending, (g, node, -1)
         else:
             options = em.next_steps(state)
-            if not options:  # a started goal with nothing left to do cannot happen in a valid library
-                break
+            if not options:
+                if em.is_truncated(state):  # a plan tree deeper than the execution model's max_depth
+                    msg = (
+                        f"sample_scenario: plan library {library.name or '(unnamed)'!r}, goal {library.goals[goal]!r}: "
+                        f"the plan tree grew deeper than max_depth={em.max_depth} levels (a recursion repeated "
+                        "that often): build the ExecutionModel with a larger max_depth"
+                    )
+                    raise PlanLibraryError(msg)
+                break  # a started goal with nothing left to do cannot happen in a valid library
             step = options[_pick(gen, [o.probability for o in options])]
             a, nxt = step.action, (g, step.node, -1)
             actions.append(terms[a])

@@ -1,0 +1,210 @@
+"""The fully adapted particle filter (``proposal="adapted"``, the default), exact wherever it fits.
+
+The population is a set of distinct execution states with normalised weights ``w``. The compiled
+tables give every state's exact next-emission law, so nothing is drawn that can be enumerated:
+
+Per observation ``o``
+    1. **Missing-action chains, enumerated.** The population is closed under silent moves (missing
+       actions; goal hand-over with ``sequential_goals``) exactly as the exact recognizer does,
+       ``c = Σ_k S^k w`` (to a relative tolerance ``tol``), as long as the states visited stay within
+       ``max_enumerated`` (default ``max(4 N, 2000)``). Only the mass still silent past that bound
+       (the *residual*; none on libraries of up to that many states) is handled by Monte Carlo:
+       ``ceil(N · its share)`` particles drawn from it by ``P(emit o | x)`` (missing chains folded in)
+       and moved through the emission law conditioned on ``o``.
+    2. **Emission, enumerated.** The successors ``x'`` get ``Σ_x c(x) · P(emit o, go to x' | x)``;
+       ``P(goal)``, the plan explanations and the step's evidence are read from these weights.
+    3. **Resampling** (``resampling=``, :mod:`parc.recognition.resampling`) of the successors, ordered by
+       goal: ``"optimal"`` (default; Fearnhead-Clifford: at most ``N`` distinct weighted states, every
+       successor kept when there are at most ``N``), ``"systematic"`` or ``"multinomial"`` (``N`` equal
+       particles). The next observed symbols and the true actions behind them are predicted exactly from
+       the resampled population (its closure, as in step 1).
+
+So a step whose closure fits in ``max_enumerated`` and whose successors number at most ``N`` is exact
+(with ``"optimal"``): on a library of at most ``N`` reachable states the filter *is* the exact recognizer
+(``info["exact_step"]`` says so per step). Earlier versions enumerated only the direct emissions and
+sampled every chain of missing actions: that sampling error, injected at every step, is what made the
+filter drift from the exact posterior on long noisy traces (issue 11).
+
+Weights are renormalised at every step (they cannot underflow over a long stream); the evidence
+``log P(o_1..o_t)`` accumulates in log space (``info["log_evidence"]``, an estimate, exact when every
+step was). No particle can miss the observation, so ``rebuilt`` never occurs; an observation impossible
+from every state keeps the population and flags ``unexplained``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from parc.plan.execution import ExecState
+from parc.recognition.belief import GoalBelief
+from parc.recognition.compiled import FLAG_UNEXPLAINED, FloatArray, IntArray, make_belief
+from parc.recognition.filtering import ParticleFilterBase
+from parc.recognition.resampling import Resampler, multinomial, resampler, systematic
+
+__all__ = ["DEFAULT_RESAMPLING", "AdaptedFilter"]
+
+# "optimal" measured closer to exact at equal N and within the time targets (docs/recognition.md, "Resampling")
+DEFAULT_RESAMPLING = "optimal"
+
+
+class AdaptedFilter(ParticleFilterBase):
+    """The fully adapted filter over weighted distinct states (see the module docstring).
+
+    Extra parameters: ``resampling`` (a name of :data:`parc.recognition.resampling.RESAMPLINGS`;
+    ``"systematic"`` becomes ``"multinomial"`` with ``stratified=False``), ``max_enumerated`` (the bound
+    on the states an exact closure may visit per step), ``tol`` (relative silent mass left out).
+    """
+
+    proposal = "adapted"
+
+    def __init__(
+        self,
+        *args: Any,
+        resampling: str = DEFAULT_RESAMPLING,
+        max_enumerated: int | None = None,
+        tol: float = 1e-10,
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(*args, **kwargs)
+        if resampling == "systematic" and not self.stratified:
+            resampling = "multinomial"
+        self._resample: Resampler = resampler(resampling)
+        self.resampling = resampling
+        if max_enumerated is not None and max_enumerated < 1:
+            msg = f"max_enumerated: expected a positive number of states, found {max_enumerated}"
+            raise ValueError(msg)
+        self.max_enumerated = max_enumerated
+        self.tol = tol
+        self._ids: IntArray = np.zeros(0, dtype=np.int64)
+        self._w: FloatArray = np.zeros(0)
+        self._occ: tuple[IntArray, FloatArray] = (self._ids, self._w)
+        self._res: tuple[IntArray, FloatArray] = (self._ids, self._w)
+        self.reset()
+
+    # -- public ---------------------------------------------------------------------------------
+    @property
+    def population(self) -> list[tuple[ExecState, float]]:
+        """Distinct states of the population with their weights (sum 1), largest first."""
+        order = np.lexsort((self._ids, -self._w))
+        return [(self.model.state_of(int(self._ids[j])), float(self._w[j])) for j in order.tolist()]
+
+    def start_from(self, states: Sequence[tuple[ExecState, float]], *, n_observations: int = 0) -> GoalBelief:
+        """Continue from a given belief over execution states (e.g. the exact recognizer's, when the
+        ``auto`` recognizer switches to the filter): resampled down to ``N`` states, as after a step."""
+        cm = self.model
+        ids = np.array([cm.intern(s) for s, _ in states], dtype=np.int64)
+        w = np.array([p for _, p in states], dtype=np.float64)
+        ids, w = cm.aggregate(ids, w)
+        w = w / w.sum()
+        self._n = n_observations
+        self._set_population(*self._resampled(ids, w))
+        self._belief = self._make(self._ids, self._w, None, frozenset(), {"survivors": self._n_target})
+        return self._belief
+
+    @property
+    def stats(self) -> dict[str, Any]:
+        return {**super().stats, "n_distinct": len(self._ids), "n_enumerated": len(self._occ[0])}
+
+    # -- steps ----------------------------------------------------------------------------------
+    def _limit(self) -> int:
+        return self.max_enumerated if self.max_enumerated is not None else max(4 * self._n_target, 2000)
+
+    def _set_population(self, ids: IntArray, w: FloatArray) -> None:
+        self._ids, self._w = ids, w
+        occ_i, occ_w, res_i, res_w = self.model.closure_bounded(ids, w, self.tol, self._limit())
+        self._occ, self._res = (occ_i, occ_w), (res_i, res_w)
+
+    def _resampled(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray]:
+        cm = self.model
+        goals = cm.goals_of(ids)
+        order = np.lexsort((ids, goals))  # by goal: each goal gets floor/ceil of its share (systematic)
+        ids, w, goals = ids[order], w[order], goals[order]
+        idx, wts = self._resample(w, self._n_target, self._rng, goals)  # "optimal": per goal, mass kept
+        return cm.aggregate(ids[idx], wts)
+
+    def _start(self) -> GoalBelief:
+        ids, p = self.model.initial()
+        ids, w = self.model.aggregate(ids, np.asarray(p, dtype=np.float64) / float(np.sum(p)))
+        if len(ids) > self._n_target:  # more goals than particles; otherwise the prior is kept exactly
+            ids, w = self._resampled(ids, w)
+        self._set_population(ids, w)
+        return self._make(self._ids, self._w, None, frozenset(), {"survivors": self._n_target})
+
+    def _step(self, o: int, time_ns: int | None) -> GoalBelief:
+        cm, n = self.model, self._n_target
+        nxt, w = cm.emit(*self._occ, o)  # exact: every enumerated missing chain, then the emission of o
+        exact_part = float(w.sum())
+        res_i, res_w = self._res
+        sampled = 0
+        if len(res_i):  # the mass still silent past the enumeration bound: Monte Carlo
+            fs, _ = cm.folded(res_i)
+            rw = res_w * fs[:, o + 1]
+            r_tot = float(rw.sum())
+            if r_tot > 0:
+                sampled = max(1, math.ceil(n * r_tot / (exact_part + r_tot)))
+                draw = systematic if self.stratified else multinomial  # equal-weight particles
+                pick, _ = draw(rw / r_tot, sampled, self._rng, None)
+                moved = cm.move_conditioned(res_i[pick], o, self._rng, stratified=self.stratified)
+                nxt, w = cm.aggregate(
+                    np.concatenate((nxt, moved)), np.concatenate((w, np.full(sampled, r_tot / sampled)))
+                )
+        total = float(w.sum())
+        if not total > 0 or not math.isfinite(total):
+            # impossible from every state (only without noise): keep the population and its prediction
+            info = {"survivors": 0, "n_ancestors": 0}
+            return self._make(self._ids, self._w, time_ns, frozenset({FLAG_UNEXPLAINED}), info)
+        self.log_evidence += math.log(total)
+        w = w / total
+        n_succ = len(nxt)
+        pop, pw = self._resampled(nxt, w)
+        if cm.over_capacity():  # keep the successors (for the belief) and the new population
+            both = cm.compact(np.concatenate((nxt, pop)))
+            nxt, pop = both[:n_succ], both[n_succ:]
+        self._set_population(pop, pw)
+        info = {
+            "survivors": n,
+            "n_ancestors": len(self._occ[0]),
+            "n_successors": n_succ,
+            "n_sampled": sampled,
+            "exact_step": sampled == 0 and n_succ <= n and self.resampling == "optimal",
+        }
+        return self._make(nxt, w, time_ns, frozenset(), info)
+
+    def _prediction(self) -> tuple[FloatArray, FloatArray, float]:
+        cm = self.model
+        by_sym, by_act, p_end = cm.predict(*self._occ)
+        res_i, res_w = self._res
+        if len(res_i):
+            fs, fa = cm.folded(res_i)
+            s = res_w @ fs
+            by_sym, by_act, p_end = by_sym + s[1:], by_act + res_w @ fa, p_end + float(s[0])
+        return by_sym, by_act, p_end
+
+    def _make(
+        self, ids: IntArray, w: FloatArray, time_ns: int | None, flags: frozenset[str], info: dict[str, Any]
+    ) -> GoalBelief:
+        return make_belief(
+            self.model,
+            ids,
+            w,
+            self._prediction(),
+            n_observations=self._n,
+            time_ns=time_ns,
+            flags=flags,
+            info={
+                "recognizer": "particle",
+                "proposal": "adapted",
+                "resampling": self.resampling,
+                # with resampling="optimal", N bounds the distinct weighted states
+                "n_particles": self._n_target,
+                "n_distinct": len(self._ids),
+                "log_evidence": self.log_evidence,
+                **info,
+            },
+            top_k=self.top_k,
+            explain_k=self.explain_k,
+        )

@@ -1,0 +1,172 @@
+"""The ``auto`` recognizer (the default everywhere): exact where it is fast, the particle filter otherwise.
+
+Choice, made once per library before the first observation
+    The reachable execution states are counted (:func:`~parc.recognition.exact.count_states`) up to
+    ``max_states`` (default :data:`AUTO_MAX_STATES`, measured: ``benchmarks/bench_recognition.py
+    --auto-bound``, ``docs/benchmarks.md``). At most that many, and no recursion: the
+    :class:`~parc.recognition.exact.ExactRecognizer`. Otherwise (a larger or unbounded state space): the
+    default :class:`~parc.recognition.particle.ParticleFilterRecognizer` (adapted proposal, optimal
+    resampling) with ``n_particles``.
+
+Switch while running
+    With ``budget_ms``, an exact step slower than the budget ``patience`` times in a row (default 2)
+    hands over to the particle filter, started from the exact belief over execution states (resampled
+    down to ``N`` states), for the rest of the stream; :meth:`reset` goes back to the exact recognizer.
+
+Every belief's ``info`` holds ``auto`` (``"exact"`` or ``"particle"``) and ``auto_reason`` (a sentence);
+:attr:`AutoRecognizer.reason` is the same sentence, for a caller to print once.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import Any
+
+import numpy as np
+
+from parc.errors import StateSpaceTooLarge
+from parc.plan.execution import ExecutionModel
+from parc.plan.library import PlanLibrary
+from parc.recognition.belief import GoalBelief
+from parc.recognition.exact import ExactRecognizer, count_states
+from parc.recognition.particle import ParticleFilterRecognizer
+
+__all__ = ["AUTO_MAX_STATES", "AutoRecognizer"]
+
+#: Largest reachable state space for which ``auto`` picks the exact recognizer. Measured on 2 loaded cores
+#: (docs/benchmarks.md, "Recognition"): at 30k–90k states the exact recognizer's set-up takes seconds and
+#: its steps cost more than the default filter's at N = 1000, which is exact or within .01 there anyway.
+AUTO_MAX_STATES = 30_000
+
+
+class AutoRecognizer:
+    """Exact or particle filter, chosen by the size of the state space (see the module docstring).
+
+    ``pf_options`` go to the particle filter (``proposal``, ``resampling``, ``stratified``, ...).
+    """
+
+    def __init__(
+        self,
+        library: PlanLibrary,
+        *,
+        execution: ExecutionModel | None = None,
+        max_states: int = AUTO_MAX_STATES,
+        n_particles: int = 1000,
+        budget_ms: float | None = None,
+        patience: int = 2,
+        seed: int | np.random.Generator | None = None,
+        top_k: int = 3,
+        explain_k: int = 3,
+        sequential_goals: bool = False,
+        **pf_options: Any,
+    ) -> None:
+        self.library = library
+        self.execution = (
+            execution if execution is not None else ExecutionModel(library, sequential_goals=sequential_goals)
+        )
+        self.max_states = max_states
+        self.budget_ms = budget_ms
+        self.patience = patience
+        self._pf_kw: dict[str, Any] = {
+            "n_particles": n_particles,
+            "seed": seed,
+            "top_k": top_k,
+            "explain_k": explain_k,
+            "execution": self.execution,
+            "sequential_goals": sequential_goals,
+            **pf_options,
+        }
+        self._exact: ExactRecognizer | None = None
+        self._pf: ParticleFilterRecognizer | None = None
+        try:
+            n = count_states(self.execution, max_states)
+        except StateSpaceTooLarge as err:
+            self.initial_choice = "particle"
+            self._initial_reason = f"particle filter (N = {n_particles}): {_short(str(err))}"
+        else:
+            self.initial_choice = "exact"
+            self._initial_reason = f"exact recognizer: {n} reachable states <= auto bound {max_states}"
+            self._exact = ExactRecognizer(
+                library,
+                execution=self.execution,
+                max_states=max_states,
+                top_k=top_k,
+                explain_k=explain_k,
+                sequential_goals=sequential_goals,
+            )
+        self.reset()
+
+    @property
+    def choice(self) -> str:
+        """``"exact"`` or ``"particle"``: the recognizer in use now."""
+        return self._choice
+
+    @property
+    def reason(self) -> str:
+        """Why: one sentence (printed once by the CLI)."""
+        return self._reason
+
+    @property
+    def recognizer(self) -> ExactRecognizer | ParticleFilterRecognizer:
+        """The recognizer in use now."""
+        rec = self._exact if self._choice == "exact" else self._pf
+        assert rec is not None
+        return rec
+
+    def reset(self) -> None:
+        self._choice = self.initial_choice
+        self._reason = self._initial_reason
+        self._slow = 0
+        if self._choice == "exact":
+            assert self._exact is not None
+            self._exact.reset()
+        else:
+            self._pf = self._pf or ParticleFilterRecognizer(self.library, budget_ms=self.budget_ms, **self._pf_kw)
+            self._pf.reset()
+        self._belief = self._tag(self.recognizer.belief)
+
+    @property
+    def belief(self) -> GoalBelief:
+        return self._belief
+
+    def observe(self, symbol: str, *, time_ns: int | None = None) -> GoalBelief:
+        if self._choice == "particle":
+            assert self._pf is not None
+            self._belief = self._tag(self._pf.observe(symbol, time_ns=time_ns))
+            return self._belief
+        assert self._exact is not None
+        t0 = time.perf_counter()
+        b = self._exact.observe(symbol, time_ns=time_ns)
+        ms = (time.perf_counter() - t0) * 1000.0
+        if self.budget_ms is not None and ms > self.budget_ms:
+            self._slow += 1
+            if self._slow >= self.patience:
+                self._switch(b, ms)
+                return self._belief
+        else:
+            self._slow = 0
+        self._belief = self._tag(b)
+        return self._belief
+
+    def _switch(self, b: GoalBelief, ms: float) -> None:
+        assert self._exact is not None
+        kw = {**self._pf_kw, "proposal": "adapted"}
+        self._pf = ParticleFilterRecognizer(self.library, budget_ms=self.budget_ms, **kw)
+        self._pf.start_from(self._exact.state_distribution(), n_observations=b.n_observations)
+        self._choice = "particle"
+        self._reason = (
+            f"switched to the particle filter after observation {b.n_observations}: exact steps took "
+            f"{ms:.1f} ms > budget {self.budget_ms:g} ms {self.patience} times in a row"
+        )
+        # this observation's belief is the exact one (so tagged); the filter continues from it
+        self._belief = dataclasses.replace(b, info={**b.info, "auto": "exact", "auto_reason": self._reason})
+
+    def _tag(self, b: GoalBelief) -> GoalBelief:
+        return dataclasses.replace(b, info={**b.info, "auto": self._choice, "auto_reason": self._reason})
+
+
+def _short(text: str) -> str:
+    """The gist of a StateSpaceTooLarge message (without the advice meant for direct callers)."""
+    head = text.split(": use ParticleFilterRecognizer")[0]
+    return head.replace("the exact recognizer", "exact recognition")

@@ -1,0 +1,243 @@
+"""One place that builds goal recognizers from a spec: used by ``parc recognize``, the pipeline (YAML
+config) and the bench.
+
+Specs (case-insensitive head)
+    ``auto`` (the default) — :class:`~parc.recognition.auto.AutoRecognizer`: exact when the reachable
+    state space is small, the particle filter otherwise;
+    ``exact`` — :class:`~parc.recognition.exact.ExactRecognizer`;
+    ``pf:N[:proposal[:resampling]]`` — :class:`~parc.recognition.particle.ParticleFilterRecognizer` with
+    ``N`` particles (``pf`` alone: 1000; ``particle`` is an alias of ``pf``), e.g. ``pf:1000``,
+    ``pf:1000:bootstrap``, ``pf:500:adapted:systematic``;
+    ``module.path:attr`` — any callable ``attr(library, **options)`` returning a
+    :class:`~parc.recognition.base.GoalRecognizer` (it receives ``seed`` and the options given).
+    Options may follow as ``:key=value`` (``pf:1000:budget_ms=2``, ``exact:max_states=500000``,
+    ``auto:max_states=10000``); they override the keyword options of :func:`build_recognizer`.
+
+Options every built-in kind takes
+    ``seed`` (ignored by ``exact``), ``after_end`` and ``mode`` (the execution model's; default: the
+    library's own fields when it has them, else 0.01 and ``"authors"``), ``sequential_goals``,
+    ``top_k``, ``explain_k``, ``execution`` (a ready :class:`~parc.plan.execution.ExecutionModel`; then
+    ``after_end``/``mode`` must be left out). ``budget_ms`` applies to ``pf`` and ``auto``. Others per kind:
+    see :data:`KIND_OPTIONS`. Unknown options and bad values raise :class:`~parc.errors.ConfigError`
+    naming the valid ones.
+
+>>> parse_spec("pf:500:bootstrap").options
+(('n_particles', 500), ('proposal', 'bootstrap'))
+>>> parse_spec("auto").kind
+'auto'
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from parc.errors import ConfigError, ParcError
+from parc.plan.execution import ExecutionModel
+from parc.plan.library import PlanLibrary
+from parc.recognition.base import GoalRecognizer
+
+__all__ = ["DEFAULT_SPEC", "KIND_OPTIONS", "RecognizerSpec", "build_recognizer", "parse_spec"]
+
+DEFAULT_SPEC = "auto"
+_COMMON = ("seed", "after_end", "mode", "sequential_goals", "top_k", "explain_k", "execution")
+_PF = (
+    "n_particles",
+    "budget_ms",
+    "min_particles",
+    "max_cached_states",
+    "stratified",
+    "proposal",
+    "resampling",
+    "max_enumerated",
+)
+#: The options each built-in kind accepts (besides the common ones: seed, after_end, mode, ...).
+KIND_OPTIONS: dict[str, tuple[str, ...]] = {
+    "exact": ("max_states", "tol"),
+    "pf": _PF,
+    "auto": ("max_states", "patience", *_PF),
+}
+_ALIASES = {"pf": "pf", "particle": "pf", "particles": "pf", "exact": "exact", "auto": "auto"}
+
+
+def _value(text: str) -> Any:
+    low = text.lower()
+    if low in ("true", "false"):
+        return low == "true"
+    if low in ("none", "null"):
+        return None
+    for cast in (int, float):
+        try:
+            return cast(text)
+        except ValueError:
+            pass
+    return text
+
+
+@dataclass(frozen=True)
+class RecognizerSpec:
+    """A parsed spec: ``kind`` (``auto``, ``exact``, ``pf`` or ``custom``), options, the factory path
+    of a custom kind, and the text it came from."""
+
+    text: str
+    kind: str
+    options: tuple[tuple[str, Any], ...] = ()
+    factory: str | None = None
+
+    @property
+    def deterministic(self) -> bool:
+        """Whether the output does not depend on a seed (``exact``)."""
+        return self.kind == "exact"
+
+    @property
+    def n_particles(self) -> int | None:
+        return dict(self.options).get("n_particles") if self.kind in ("pf", "auto") else None
+
+
+def parse_spec(text: str) -> RecognizerSpec:
+    """Parse a spec (see the module docstring); :class:`ConfigError` with the grammar otherwise."""
+    raw = text.strip()
+    parts = [p.strip() for p in raw.split(":")]
+    head = parts[0].lower()
+    rest = parts[1:]
+    opts: list[tuple[str, Any]] = []
+    kind = _ALIASES.get(head)
+    factory: str | None = None
+    grammar = "auto, exact, pf:N[:proposal[:resampling]] or module.path:factory, options as :key=value"
+    if kind == "pf":
+        if rest and "=" not in rest[0]:
+            if not rest[0].isdigit() or int(rest[0]) < 1:
+                msg = f"recognizer {raw!r}: expected pf:N with N a positive number of particles (e.g. pf:1000)"
+                raise ConfigError(msg)
+            opts.append(("n_particles", int(rest[0])))
+            rest = rest[1:]
+        for key in ("proposal", "resampling"):  # bare words after N, in this order
+            if rest and "=" not in rest[0]:
+                opts.append((key, rest[0].lower()))
+                rest = rest[1:]
+    elif kind is None:
+        if parts[0].replace(".", "").replace("_", "").isalnum() and rest and rest[0].isidentifier():
+            kind, factory, rest = "custom", f"{parts[0]}:{rest[0]}", rest[1:]
+        else:
+            msg = f"recognizer {raw!r}: expected {grammar}"
+            raise ConfigError(msg)
+    for opt in rest:
+        key, sep, val = opt.partition("=")
+        if not sep or not key.strip().isidentifier():
+            msg = f"recognizer {raw!r}: option {opt!r} is not key=value (e.g. pf:1000:budget_ms=2); grammar: {grammar}"
+            raise ConfigError(msg)
+        opts.append((key.strip(), _value(val.strip())))
+    return RecognizerSpec(raw, kind, tuple(opts), factory)
+
+
+def _custom(spec: RecognizerSpec) -> Callable[..., Any]:
+    assert spec.factory is not None
+    mod_name, _, attr = spec.factory.partition(":")
+    try:
+        mod = importlib.import_module(mod_name)
+    except ImportError as err:
+        msg = f"recognizer {spec.text!r}: cannot import module {mod_name!r} ({err})"
+        raise ConfigError(msg) from err
+    fn = getattr(mod, attr, None)
+    if not callable(fn):
+        msg = f"recognizer {spec.text!r}: module {mod_name!r} has no callable {attr!r}"
+        raise ConfigError(msg)
+    return fn  # type: ignore[no-any-return]
+
+
+def build_recognizer(
+    library: PlanLibrary,
+    spec: str | RecognizerSpec = DEFAULT_SPEC,
+    *,
+    seed: int | None = None,
+    budget_ms: float | None = None,
+    after_end: float | None = None,
+    mode: str | None = None,
+    sequential_goals: bool = False,
+    **options: Any,
+) -> GoalRecognizer:
+    """A new recognizer for ``library`` from ``spec`` (a string or a parsed :class:`RecognizerSpec`).
+
+    ``None`` keyword values mean "the default". Options in the spec string override the keywords.
+    """
+    sp = parse_spec(spec) if isinstance(spec, str) else spec
+    merged: dict[str, Any] = {
+        "seed": seed,
+        "budget_ms": budget_ms,
+        "after_end": after_end,
+        "mode": mode,
+        "sequential_goals": sequential_goals,
+        **options,
+        **dict(sp.options),
+    }
+    if sp.kind == "custom":
+        kw = {k: v for k, v in merged.items() if v is not None and not (k == "sequential_goals" and v is False)}
+        return _call(sp, _custom(sp), library, kw)
+    allowed = set(_COMMON) | set(KIND_OPTIONS[sp.kind])
+    bad = sorted(k for k, v in merged.items() if k not in allowed and v is not None)
+    if bad:
+        msg = (
+            f"recognizer {sp.text!r}: unknown option(s) {', '.join(bad)} for {sp.kind!r} "
+            f"(expected: {', '.join(sorted(allowed))})"
+        )
+        raise ConfigError(msg)
+    merged["execution"] = _execution(library, sp, merged)
+    for key in ("after_end", "mode"):
+        merged.pop(key, None)
+    kw = {k: v for k, v in merged.items() if v is not None}
+    if sp.kind == "exact":
+        kw.pop("seed", None)
+        from parc.recognition.exact import ExactRecognizer
+
+        return _call(sp, ExactRecognizer, library, kw)
+    if sp.kind == "pf":
+        from parc.recognition.particle import ParticleFilterRecognizer
+
+        return _call(sp, ParticleFilterRecognizer, library, kw)
+    from parc.recognition.auto import AutoRecognizer
+
+    return _call(sp, AutoRecognizer, library, kw)
+
+
+def _execution(library: PlanLibrary, sp: RecognizerSpec, kw: Mapping[str, Any]) -> ExecutionModel:
+    """The execution model: the one given, or one with ``after_end``/``mode`` from the options, else
+    from the library's fields (when it has them), else the defaults."""
+    given = kw.get("execution")
+    if given is not None:
+        if kw.get("after_end") is not None or kw.get("mode") is not None:
+            msg = f"recognizer {sp.text!r}: give after_end/mode either on the ExecutionModel or as options, not both"
+            raise ConfigError(msg)
+        if not isinstance(given, ExecutionModel):
+            msg = f"recognizer {sp.text!r}: execution must be an ExecutionModel, found {type(given).__name__}"
+            raise ConfigError(msg)
+        return given
+    after_end = kw.get("after_end")
+    if after_end is None:
+        after_end = getattr(library, "after_end", None)
+    mode = kw.get("mode")
+    if mode is None:
+        mode = getattr(library, "mode", None)
+    settings: dict[str, Any] = {"sequential_goals": bool(kw.get("sequential_goals"))}
+    if after_end is not None:
+        settings["after_end"] = after_end
+    if mode is not None:
+        settings["mode"] = mode
+    try:
+        return ExecutionModel(library, **settings)
+    except (TypeError, ValueError) as err:
+        msg = f"recognizer {sp.text!r}: {err}"
+        raise ConfigError(msg) from err
+
+
+def _call(sp: RecognizerSpec, fn: Callable[..., Any], library: PlanLibrary, kw: dict[str, Any]) -> GoalRecognizer:
+    try:
+        rec = fn(library, **kw)
+    except ParcError:
+        raise
+    except (TypeError, ValueError) as err:
+        shown = {k: v for k, v in kw.items() if k != "execution"}
+        msg = f"recognizer {sp.text!r}: bad options {shown} ({err})"
+        raise ConfigError(msg) from err
+    return rec  # type: ignore[no-any-return]

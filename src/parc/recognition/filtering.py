@@ -1,0 +1,123 @@
+"""What the two particle filters share: settings, seeding, the anytime budget, unknown symbols, stats.
+
+:class:`~parc.recognition.bootstrap.BootstrapFilter` (the paper's) and
+:class:`~parc.recognition.adapted.AdaptedFilter` (the default) subclass :class:`ParticleFilterBase`;
+:class:`~parc.recognition.particle.ParticleFilterRecognizer` picks one by its ``proposal``.
+
+Anytime
+    With ``budget_ms``, ``n_particles`` is the maximum population and the filter starts with
+    ``min(n_particles, 1000)``. After every observation it measures the wall time of that step and sets
+    the population for the next one to ``clamp(N · 0.8 · budget / elapsed, min_particles, n_particles)``
+    (at most doubling per step); the adapted size is kept across :meth:`reset`. Timing makes such runs
+    non-reproducible; without ``budget_ms`` a seeded run is reproducible exactly.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from parc.plan.execution import ExecState, ExecutionModel
+from parc.plan.library import PlanLibrary
+from parc.recognition.belief import GoalBelief
+from parc.recognition.compiled import CompiledModel, resolve_execution, unknown_symbol_belief
+
+__all__ = ["ParticleFilterBase"]
+
+
+class ParticleFilterBase:
+    """Common state of the particle filters; subclasses implement :meth:`_start` and :meth:`_step`."""
+
+    proposal = ""
+
+    def __init__(
+        self,
+        library: PlanLibrary,
+        *,
+        n_particles: int = 1000,
+        budget_ms: float | None = None,
+        seed: int | np.random.Generator | None = None,
+        execution: ExecutionModel | None = None,
+        top_k: int = 3,
+        explain_k: int = 3,
+        sequential_goals: bool = False,
+        min_particles: int = 50,
+        max_cached_states: int = 200_000,
+        stratified: bool = True,
+    ) -> None:
+        if n_particles < 1:
+            msg = f"n_particles: expected at least 1 particle, found {n_particles}"
+            raise ValueError(msg)
+        if budget_ms is not None and not budget_ms > 0:
+            msg = f"budget_ms: expected a positive time budget in milliseconds, found {budget_ms}"
+            raise ValueError(msg)
+        execution = resolve_execution(library, execution, sequential_goals, "ParticleFilterRecognizer")
+        self.library = library
+        self.execution = execution
+        self.n_particles = n_particles
+        self.budget_ms = budget_ms
+        self.min_particles = max(1, min(min_particles, n_particles))
+        self.top_k = top_k
+        self.explain_k = explain_k
+        self.stratified = stratified
+        self.model = CompiledModel(execution, max_states=max_cached_states)
+        self._seed = seed
+        self._rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        self._unknown: set[str] = set()
+        self._n = 0
+        self.log_evidence = 0.0
+        # with a budget, start from a modest population and let the measured step time adapt it; the
+        # adapted size survives reset() (it is a property of the machine, not of the observed person)
+        self._n_target = n_particles if budget_ms is None else min(n_particles, max(self.min_particles, 1000))
+        self._belief: GoalBelief
+
+    # -- public API -----------------------------------------------------------------------------
+    def reset(self) -> None:
+        if not isinstance(self._seed, np.random.Generator):
+            self._rng = np.random.default_rng(self._seed)
+        self._n = 0
+        self.log_evidence = 0.0
+        self._belief = self._start()
+
+    @property
+    def belief(self) -> GoalBelief:
+        return self._belief
+
+    @property
+    def population(self) -> list[tuple[ExecState, float]]:
+        raise NotImplementedError
+
+    @property
+    def stats(self) -> dict[str, Any]:
+        """Public counters: the population size in use, and the compiled tables' sizes
+        (:attr:`CompiledModel.stats`)."""
+        return {"n_particles": self._n_target, "n_observations": self._n, **self.model.stats}
+
+    def observe(self, symbol: str, *, time_ns: int | None = None) -> GoalBelief:
+        t0 = time.perf_counter()
+        self._n += 1
+        o = self.model.symbol_id(symbol)
+        if o is None:
+            self._belief = unknown_symbol_belief(
+                self._belief, symbol, self._unknown, self.library.name, self._n, time_ns
+            )
+            return self._belief
+        self._belief = self._step(o, time_ns)
+        if self.budget_ms is not None:
+            self._adapt(time.perf_counter() - t0)
+        return self._belief
+
+    # -- subclasses -----------------------------------------------------------------------------
+    def _start(self) -> GoalBelief:
+        raise NotImplementedError
+
+    def _step(self, o: int, time_ns: int | None) -> GoalBelief:
+        raise NotImplementedError
+
+    def _adapt(self, elapsed_s: float) -> None:
+        assert self.budget_ms is not None
+        n = self._n_target
+        target = n * 0.8 * (self.budget_ms / 1000.0) / max(elapsed_s, 1e-9)
+        self._n_target = int(max(self.min_particles, min(self.n_particles, 2 * n, target)))
