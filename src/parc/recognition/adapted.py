@@ -83,6 +83,8 @@ class AdaptedFilter(ParticleFilterBase):
         self._w: FloatArray = np.zeros(0)
         self._occ: tuple[IntArray, FloatArray] = (self._ids, self._w)
         self._res: tuple[IntArray, FloatArray] = (self._ids, self._w)
+        self._occ_events: tuple[IntArray, IntArray] | None = None
+        self._occ_gen = -1
         self.reset()
 
     # -- public ---------------------------------------------------------------------------------
@@ -115,8 +117,12 @@ class AdaptedFilter(ParticleFilterBase):
 
     def _set_population(self, ids: IntArray, w: FloatArray) -> None:
         self._ids, self._w = ids, w
-        occ_i, occ_w, res_i, res_w = self.model.closure_bounded(ids, w, self.tol, self._limit())
+        cm = self.model
+        occ_i, occ_w, res_i, res_w = cm.closure_bounded(ids, w, self.tol, self._limit())
         self._occ, self._res = (occ_i, occ_w), (res_i, res_w)
+        cm.ensure(occ_i)
+        self._occ_events = cm.gather(occ_i)  # shared by the prediction and the next emission
+        self._occ_gen = cm.generation
 
     def _resampled(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray]:
         cm = self.model
@@ -136,7 +142,8 @@ class AdaptedFilter(ParticleFilterBase):
 
     def _step(self, o: int, time_ns: int | None) -> GoalBelief:
         cm, n = self.model, self._n_target
-        nxt, w = cm.emit(*self._occ, o)  # exact: every enumerated missing chain, then the emission of o
+        # exact: every enumerated missing chain, then the emission of o
+        nxt, w = cm.emit(*self._occ, o, self._events())
         exact_part = float(w.sum())
         res_i, res_w = self._res
         sampled = 0
@@ -174,9 +181,13 @@ class AdaptedFilter(ParticleFilterBase):
         }
         return self._make(nxt, w, time_ns, frozenset(), info)
 
+    def _events(self) -> tuple[IntArray, IntArray] | None:
+        """The gathered events of the occupancy, while the tables they index are current."""
+        return self._occ_events if self._occ_gen == self.model.generation else None
+
     def _prediction(self) -> tuple[FloatArray, FloatArray, float]:
         cm = self.model
-        by_sym, by_act, p_end = cm.predict(*self._occ)
+        by_sym, by_act, p_end = cm.predict(*self._occ, self._events())
         res_i, res_w = self._res
         if len(res_i):
             fs, fa = cm.folded(res_i)

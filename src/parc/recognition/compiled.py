@@ -366,20 +366,24 @@ class CompiledModel:
             return ids, w
         return self.aggregate(np.concatenate(all_ids), np.concatenate(all_w))
 
-    def emit(self, ids: IntArray, w: FloatArray, symbol: int) -> tuple[IntArray, FloatArray]:
+    def emit(
+        self, ids: IntArray, w: FloatArray, symbol: int, gathered: tuple[IntArray, IntArray] | None = None
+    ) -> tuple[IntArray, FloatArray]:
         """Unnormalised weights of the states after emitting ``symbol`` from occupancy ``(ids, w)``
-        (already closed under silent moves)."""
+        (already closed under silent moves). ``gathered``: :meth:`gather` of ``ids``, if already known."""
         self.ensure(ids)
-        pos, idx = self.gather(ids)
+        pos, idx = self.gather(ids) if gathered is None else gathered
         m = self.sym[idx] == symbol
         idx = idx[m]
         return self.aggregate(self.nxt[idx], w[pos[m]] * self.prob[idx])
 
-    def predict(self, ids: IntArray, w: FloatArray) -> tuple[FloatArray, FloatArray, float]:
+    def predict(
+        self, ids: IntArray, w: FloatArray, gathered: tuple[IntArray, IntArray] | None = None
+    ) -> tuple[FloatArray, FloatArray, float]:
         """From an occupancy closed under silent moves: mass per next observed symbol, per true action
-        behind it, and the mass of "the stream ends"."""
+        behind it, and the mass of "the stream ends". ``gathered``: as for :meth:`emit`."""
         self.ensure(ids)
-        pos, idx = self.gather(ids)
+        pos, idx = self.gather(ids) if gathered is None else gathered
         sym = self.sym[idx]
         m = sym != SILENT
         idx = idx[m]
