@@ -172,42 +172,70 @@ def auto_bound_study(seed: int, trials: int) -> list[dict[str, Any]]:
     return rows
 
 
-def default_vs_exact_study(trials: int, seed: int, seeds: int) -> list[dict[str, Any]]:
+def _study_libraries(generated: bool) -> list[tuple[str, str, PlanLibrary]]:
+    """(name, noise label, library): every shipped example and preset with its own noise and the paper's;
+    with ``generated``, the TV study's generated libraries above the auto bound instead (where ``auto``
+    runs the particle filter), with each TV noise setting."""
+    from parc.plan.examples import list_examples
+    from parc.plan.execution import ExecutionModel
+    from parc.recognition.auto import AUTO_MAX_STATES
+    from parc.recognition.exact import count_states
+    from parc.synth.generator import generate_library
+
+    out: list[tuple[str, str, PlanLibrary]] = []
+    if not generated:
+        for name in list_examples():
+            base = load_library(name)
+            out += [(name, "library", base), (name, "paper", base.with_noise(NOISE["paper"]))]
+        return out
+    for label, params in TV_LIBRARIES:
+        for nlabel, nm in TV_NOISE.items():
+            lib = generate_library(noise=nm, name=label, **params)
+            if count_states(ExecutionModel(lib), 500_000) > AUTO_MAX_STATES:
+                out.append((label, nlabel, lib))
+    return out
+
+
+def default_vs_exact_study(trials: int, seed: int, seeds: int, generated: bool = False) -> list[dict[str, Any]]:
     """Final top-1 of the default recognizer (``auto``) and of the default filter (``pf:1000``) against
     the exact recognizer's, on every shipped example and generator preset (each with its own noise and
-    with the paper's), where exact runs."""
+    with the paper's), where exact runs; ``generated``: on the generated libraries above the auto bound."""
     from parc.errors import StateSpaceTooLarge
-    from parc.plan.examples import list_examples
 
     rows = []
-    for name in list_examples():
-        base = load_library(name)
-        for nlabel, lib in (("library", base), ("paper", base.with_noise(NOISE["paper"]))):
-            try:
-                ex = ExactRecognizer(lib, max_states=500_000)
-            except StateSpaceTooLarge:
-                print(f"| {name} | {nlabel} | exact does not run | | | |")
+    for name, nlabel, lib in _study_libraries(generated):
+        try:
+            ex = ExactRecognizer(lib, max_states=500_000)
+        except StateSpaceTooLarge:
+            print(f"| {name} | {nlabel} | exact does not run | | | |")
+            continue
+        scen = sample_scenarios(lib, trials, seed=seed)
+        fin = [recognize(ex, s.observed)[-1] if s.observed else ex.belief for s in scen]
+        ex_top1 = float(np.mean([b.top_goal == s.goal for b, s in zip(fin, scen, strict=True)]))
+        row: dict[str, Any] = {"library": name, "noise": nlabel, "states": ex.n_reachable, "exact": ex_top1}
+        for spec in ("auto", "pf:1000"):
+            if generated and spec == "pf:1000":  # auto is pf:1000 there
+                row[spec], row[spec + "_maxdiff"], row[spec + "_agree"] = (
+                    row["auto"],
+                    row["auto_maxdiff"],
+                    row["auto_agree"],
+                )
                 continue
-            scen = sample_scenarios(lib, trials, seed=seed)
-            fin = [recognize(ex, s.observed)[-1] if s.observed else ex.belief for s in scen]
-            ex_top1 = float(np.mean([b.top_goal == s.goal for b, s in zip(fin, scen, strict=True)]))
-            row: dict[str, Any] = {"library": name, "noise": nlabel, "states": ex.n_reachable, "exact": ex_top1}
-            for spec in ("auto", "pf:1000"):
-                accs, agree = [], []
-                for k in range(seeds):
-                    rec = make(spec, lib, seed + k)
-                    got = [recognize(rec, s.observed)[-1] if s.observed else rec.belief for s in scen]
-                    accs.append(float(np.mean([b.top_goal == s.goal for b, s in zip(got, scen, strict=True)])))
-                    agree.append(float(np.mean([b.top_goal == e.top_goal for b, e in zip(got, fin, strict=True)])))
-                row[spec] = float(np.mean(accs))
-                row[spec + "_maxdiff"] = max(abs(a - ex_top1) for a in accs)
-                row[spec + "_agree"] = min(agree)
-            rows.append(row)
-            print(
-                f"| {name} | {nlabel} | {row['states']} | {ex_top1:.3f} | {row['auto']:.3f} | "
-                f"{row['pf:1000']:.3f} | {row['pf:1000_maxdiff']:.3f} | {row['pf:1000_agree']:.3f} |"
-            )
-            sys.stdout.flush()
+            accs, agree = [], []
+            for k in range(seeds):
+                rec = make(spec, lib, seed + k)
+                got = [recognize(rec, s.observed)[-1] if s.observed else rec.belief for s in scen]
+                accs.append(float(np.mean([b.top_goal == s.goal for b, s in zip(got, scen, strict=True)])))
+                agree.append(float(np.mean([b.top_goal == e.top_goal for b, e in zip(got, fin, strict=True)])))
+            row[spec] = float(np.mean(accs))
+            row[spec + "_maxdiff"] = max(abs(a - ex_top1) for a in accs)
+            row[spec + "_agree"] = min(agree)
+        rows.append(row)
+        print(
+            f"| {name} | {nlabel} | {row['states']} | {ex_top1:.3f} | {row['auto']:.3f} | "
+            f"{row['pf:1000']:.3f} | {row['pf:1000_maxdiff']:.3f} | {row['pf:1000_agree']:.3f} |"
+        )
+        sys.stdout.flush()
     return rows
 
 
@@ -230,7 +258,7 @@ def run_study(args: argparse.Namespace) -> int:
             "pf top goal = exact's (worst seed) |"
         )
         print("| --- | --- | --- | --- | --- | --- | --- | --- |")
-        rows = default_vs_exact_study(args.trials, args.seed, args.seed_spread)
+        rows = default_vs_exact_study(args.trials, args.seed, args.seed_spread, args.generated)
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1), encoding="utf-8")
     return 0
@@ -403,6 +431,9 @@ def main(argv: list[str] | None = None) -> int:
         help="instead of the main tables: tv (filter vs exact over generated libraries x noise, long traces; "
         "--recognizers, --trials traces, --seed-spread seeds), auto-bound (exact vs pf:1000 cost by state count), "
         "default-vs-exact (final top-1 of auto and pf:1000 vs exact on every shipped library)",
+    )
+    ap.add_argument(
+        "--generated", action="store_true", help="default-vs-exact: the generated libraries above the auto bound"
     )
     args = ap.parse_args(argv)
     if args.study:

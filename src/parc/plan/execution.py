@@ -33,15 +33,19 @@ Observation (noise model, :mod:`parc.plan.noise`)
     extraneous distribution and keep ``a`` pending (it is emitted, again with noise, next time).
 
 Recursive libraries (bounds, never a RecursionError)
-    A recursion with a way out (``G: ["G, a", b]``, ``G -> a G | b``, mutual or unordered) has infinitely many
-    plans. Two documented bounds keep every expansion finite: ``max_recursion`` (default 8) — a
-    not-started non-terminal is expanded at most that many times *inside its own expansion* (left, unit,
-    mutual recursion: the mass of deeper nestings, at most ``q^max_recursion`` for a recursive alternative of
-    probability ``q``, is dropped); ``max_depth`` (default 120) — a plan tree deeper than that is not
-    extended (right recursion: "stir again" more than ~``max_depth`` times). A state whose expansion was
-    cut is *truncated* (:meth:`ExecutionModel.is_truncated`, :attr:`ExecutionModel.n_truncated`); the
-    recognizers then flag their belief ``truncated``. The sampler stops with a clear error after
-    ``max_steps`` actions (:func:`parc.synth.scenarios.sample_scenario`).
+    A recursion with a way out (``G: ["G, a", b]``, ``G -> a G | b``, unit, mutual or unordered) has
+    infinitely many plans. Two documented bounds keep every expansion finite: ``max_recursion`` (default
+    8) — a not-started *recursive* non-terminal (one on a cycle of the grammar) is expanded at most that
+    many times inside its own expansion (left, unit, mutual, unordered recursion); the deeper nestings,
+    of probability at most ``q^max_recursion`` for a recursive alternative of probability ``q``, are cut
+    and their mass goes to the alternatives left; ``max_depth`` (default 120) — an expansion that is not
+    memoised does not descend more than that many tree levels (a plan tree that deep and not
+    self-similar). Right recursion ("stir again") needs neither: its expansions are memoised, so a plan may
+    repeat any number of times. A state whose expansion was cut is *truncated*
+    (:meth:`ExecutionModel.is_truncated`, :attr:`ExecutionModel.n_truncated`); once any was, the
+    recognizers flag their beliefs ``truncated``. Results cut by ``max_recursion`` are memoised per
+    context (the open recursive expansions are part of the memo key). The sampler stops with a clear
+    error after ``max_steps`` steps (:func:`parc.synth.scenarios.sample_scenario`).
 
 After the end of a plan
     Without ``sequential_goals`` a finished execution emits another observation only with probability

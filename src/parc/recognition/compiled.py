@@ -734,7 +734,7 @@ def make_belief(
     fin = float(w[cm.finished[ids]].sum()) / total
     if fin > 0.5:
         flags = flags | {FLAG_FINISHED}
-    if cm.any_truncated(ids):
+    if cm.em.n_truncated > 0:  # some plan of this (recursive) library was cut by the recursion bounds
         flags = flags | {FLAG_TRUNCATED}
     by_sym, by_act, p_end = prediction
     terms = cm.library.terminals
