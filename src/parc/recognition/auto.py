@@ -35,9 +35,12 @@ from parc.recognition.particle import ParticleFilterRecognizer
 __all__ = ["AUTO_MAX_STATES", "AutoRecognizer"]
 
 #: Largest reachable state space for which ``auto`` picks the exact recognizer. Measured on 2 loaded cores
-#: (docs/benchmarks.md, "Recognition"): at 30k–90k states the exact recognizer's set-up takes seconds and
-#: its steps cost more than the default filter's at N = 1000, which is exact or within .01 there anyway.
-AUTO_MAX_STATES = 30_000
+#: (docs/benchmarks.md, "Recognition (issue 11)", ``--study auto-bound``): the exact recognizer's steps cost
+#: no more than the default filter's at N = 1000 up to 66k states (and far less below 20k), and it is
+#: exact; what grows is its one-off set-up (2.6 s at 18.7k states, 15 s at 66k on the loaded machine). The
+#: bound keeps that set-up to seconds and covers every shipped library (the largest, paper-exp2-size10 with
+#: the paper's noise, has 30,630 states).
+AUTO_MAX_STATES = 50_000
 
 
 class AutoRecognizer:
