@@ -38,9 +38,9 @@ __all__ = ["AUTO_MAX_STATES", "AutoRecognizer"]
 #: (docs/benchmarks.md, "Recognition (issue 11)", ``--study auto-bound``): the exact recognizer's steps cost
 #: no more than the default filter's at N = 1000 up to 66k states (and far less below 20k), and it is
 #: exact; what grows is its one-off set-up (2.6 s at 18.7k states, 15 s at 66k on the loaded machine). The
-#: bound keeps that set-up to seconds and covers every shipped library (the largest, paper-exp2-size10 with
-#: the paper's noise, has 30,630 states).
-AUTO_MAX_STATES = 50_000
+#: bound keeps that set-up to seconds and covers every shipped library (the largest, icaps-100 with the paper's
+#: noise, has 50,716 states).
+AUTO_MAX_STATES = 60_000
 
 
 class AutoRecognizer:
