@@ -96,34 +96,33 @@ def count_states(execution: ExecutionModel, max_states: int) -> int:
 
 
 def _reachable_cycle(lib: PlanLibrary) -> list[str]:
-    """A recursion ``A -> … -> A`` through rules of positive probability reachable from a goal, or []."""
+    """A recursion ``A -> … -> A`` through rules of positive probability reachable from a goal, or [].
+
+    Iterative depth-first search (a chain of thousands of rules does not reach Python's recursion limit)."""
     nts = set(lib.nonterminals)
     succ = {
         nt: sorted({c for r in lib.rules_for(nt) if (r.probability or 0) > 0 for c in r.children if c in nts})
         for nt in lib.nonterminals
     }
     color: dict[str, int] = {}
-    path: list[str] = []
-
-    def visit(u: str) -> list[str]:
-        color[u] = 1
-        path.append(u)
-        for v in succ[u]:
+    for g in lib.goals:
+        if g in color:
+            continue
+        path: list[str] = [g]
+        color[g] = 1
+        work = [iter(succ[g])]
+        while work:
+            v = next(work[-1], None)
+            if v is None:
+                work.pop()
+                color[path.pop()] = 2
+                continue
             if color.get(v) == 1:
                 return [*path[path.index(v) :], v]
             if v not in color:
-                found = visit(v)
-                if found:
-                    return found
-        color[u] = 2
-        path.pop()
-        return []
-
-    for g in lib.goals:
-        if g not in color:
-            found = visit(g)
-            if found:
-                return found
+                color[v] = 1
+                path.append(v)
+                work.append(iter(succ[v]))
     return []
 
 
