@@ -6,7 +6,7 @@ and returns the files it wrote. Callers check :func:`parc.bench.report.plots_ava
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +35,19 @@ def _style(cond_labels: Sequence[str], rec_labels: Sequence[str], cond: str, rec
     ci = rec_labels.index(rec) % len(_COLOURS)
     si = cond_labels.index(cond) % len(_STYLES)
     return {"color": _COLOURS[ci], "linestyle": _STYLES[si], "marker": "o", "markersize": 3}
+
+
+def _by_condition(rows: Rows) -> Iterator[tuple[str, str, Rows, Rows]]:
+    """Per (library, noise) condition, in first-seen order: its colour (``C0``, ``C1``…), its label, its
+    particle-filter rows (``n_particles`` set) and its other recognizers' rows (reference lines)."""
+    for i, key in enumerate(dict.fromkeys((r["library"], r["noise"]) for r in rows)):
+        mine = [r for r in rows if (r["library"], r["noise"]) == key]
+        yield (
+            f"C{i}",
+            f"{key[0]} {key[1]}",
+            [r for r in mine if r["n_particles"] != ""],
+            [r for r in mine if r["n_particles"] == ""],
+        )
 
 
 def curves(rows: Rows, lib: str, x: str, xlabel: str, path: Path, title: str) -> Path:
@@ -140,23 +153,10 @@ def particle_sweep(rows: Rows, d: Path) -> list[Path]:
     """Final top-1 against the particle count; non-particle recognizers as dotted reference lines."""
     fig, axes = new_figure(1, width=6)
     ax = axes[0]
-    for i, key in enumerate(dict.fromkeys((r["library"], r["noise"]) for r in rows)):
-        pts = [r for r in rows if (r["library"], r["noise"]) == key and r["n_particles"] != ""]
-        line = ax.plot(
-            [r["n_particles"] for r in pts],
-            [r["final_top1"] for r in pts],
-            marker="o",
-            label=f"{key[0]} {key[1]}",
-            color=f"C{i}",
-        )
-        for r in rows:
-            if (r["library"], r["noise"]) == key and r["n_particles"] == "":
-                ax.axhline(
-                    r["final_top1"],
-                    color=line[0].get_color(),
-                    linestyle=":",
-                    label=f"{key[0]} {key[1]} {r['recognizer']}",
-                )
+    for c, label, pts, refs in _by_condition(rows):
+        ax.plot([r["n_particles"] for r in pts], [r["final_top1"] for r in pts], marker="o", label=label, color=c)
+        for r in refs:
+            ax.axhline(r["final_top1"], color=c, linestyle=":", label=f"{label} {r['recognizer']}")
     ax.set_xscale("log")
     ax.set_xlabel("particles")
     ax.set_ylabel("final top-1 accuracy")
@@ -170,15 +170,13 @@ def ceiling(rows: Rows, d: Path) -> list[Path]:
     if not any(r["n_particles"] != "" for r in rows):
         return []
     fig, axes = new_figure(2)
-    for i, key in enumerate(dict.fromkeys((r["library"], r["noise"]) for r in rows)):
-        pts = [r for r in rows if (r["library"], r["noise"]) == key and r["n_particles"] != ""]
+    for c, label, pts, _ in _by_condition(rows):
         if not pts:
             continue
-        c = f"C{i}"
         ns = [r["n_particles"] for r in pts]
-        axes[0].plot(ns, [r["pf_final_top1"] for r in pts], marker="o", color=c, label=f"{key[0]} {key[1]}")
+        axes[0].plot(ns, [r["pf_final_top1"] for r in pts], marker="o", color=c, label=label)
         axes[0].axhline(pts[0]["exact_final_top1"], color=c, linestyle=":")
-        axes[1].plot(ns, [r["mean_kl"] for r in pts], marker="o", color=c, label=f"{key[0]} {key[1]}")
+        axes[1].plot(ns, [r["mean_kl"] for r in pts], marker="o", color=c, label=label)
     for ax in axes:
         ax.set_xscale("log")
         ax.set_xlabel("particles")
@@ -194,17 +192,12 @@ def cost(rows: Rows, d: Path) -> list[Path]:
     if not any(r["n_particles"] != "" for r in rows):
         return []
     fig, axes = new_figure(2)
-    for i, key in enumerate(dict.fromkeys((r["library"], r["noise"]) for r in rows)):
-        pts = [r for r in rows if (r["library"], r["noise"]) == key and r["n_particles"] != ""]
-        c = f"C{i}"
+    for c, label, pts, refs in _by_condition(rows):
         ns = [r["n_particles"] for r in pts]
-        axes[0].plot(ns, [r["obs_median_ms"] for r in pts], marker="o", color=c, label=f"{key[0]} {key[1]}")
-        axes[1].plot(ns, [r["peak_mem_mb"] for r in pts], marker="o", color=c, label=f"{key[0]} {key[1]}")
-        for r in rows:
-            if (r["library"], r["noise"]) == key and r["n_particles"] == "":
-                axes[0].axhline(
-                    r["obs_median_ms"], color=c, linestyle=":", label=f"{key[0]} {key[1]} {r['recognizer']}"
-                )
+        axes[0].plot(ns, [r["obs_median_ms"] for r in pts], marker="o", color=c, label=label)
+        axes[1].plot(ns, [r["peak_mem_mb"] for r in pts], marker="o", color=c, label=label)
+        for r in refs:
+            axes[0].axhline(r["obs_median_ms"], color=c, linestyle=":", label=f"{label} {r['recognizer']}")
     for ax in axes:
         ax.set_xscale("log")
         ax.set_yscale("log")

@@ -38,6 +38,7 @@ from parc.errors import ConfigError, ParcError
 from parc.plan.library import PlanLibrary
 from parc.plan.noise import NoiseModel
 from parc.recognition.base import GoalRecognizer
+from parc.uri import parse_value
 
 __all__ = [
     "PAPER_NOISE",
@@ -57,18 +58,6 @@ _NOISE_KEYS = {
     "extraneous": "extraneous",
     "x": "extraneous",
 }
-
-
-def _value(text: str) -> Any:
-    low = text.lower()
-    if low in ("true", "false"):
-        return low == "true"
-    for cast in (int, float):
-        try:
-            return cast(text)
-        except ValueError:
-            pass
-    return text
 
 
 @dataclass(frozen=True)
@@ -111,7 +100,7 @@ class RecognizerSpec:
             if not sep or not key.isidentifier():
                 msg = f"recognizer {raw!r}: option {opt!r} is not key=value (e.g. pf:1000:budget_ms=2)"
                 raise ConfigError(msg)
-            options.append((key, _value(val)))
+            options.append((key, parse_value(val)))
         return cls(raw, kind, n, tuple(options), factory)
 
     @property
@@ -177,11 +166,7 @@ def parse_recognizers(text: str | Sequence[str]) -> list[RecognizerSpec]:
     if not specs:
         msg = "--recognizers: expected at least one recognizer (e.g. pf:1000,exact)"
         raise ConfigError(msg)
-    labels = [s.label for s in specs]
-    dup = sorted({x for x in labels if labels.count(x) > 1})
-    if dup:
-        msg = f"--recognizers: {', '.join(dup)} given more than once"
-        raise ConfigError(msg)
+    _refuse_repeats("--recognizers", [s.label for s in specs])
     return specs
 
 
@@ -240,12 +225,16 @@ class NoiseCondition:
 
 def parse_noise_list(items: Sequence[str] | None, default: Sequence[str] = ("clean", "paper")) -> list[NoiseCondition]:
     conds = [NoiseCondition.parse(x) for x in (items or default)]
-    labels = [c.label for c in conds]
+    _refuse_repeats("--noise", [c.label for c in conds])
+    return conds
+
+
+def _refuse_repeats(option: str, labels: Sequence[str]) -> None:
+    """A ``ConfigError`` naming ``option`` and the labels that stand in ``labels`` more than once."""
     dup = sorted({x for x in labels if labels.count(x) > 1})
     if dup:
-        msg = f"--noise: {', '.join(dup)} given more than once"
+        msg = f"{option}: {', '.join(dup)} given more than once"
         raise ConfigError(msg)
-    return conds
 
 
 def resolve_library(spec: str | Path | PlanLibrary) -> PlanLibrary:

@@ -17,15 +17,10 @@ from parc.cli._args import (
     refuse_existing,
     whole_number,
 )
+from parc.cli._shared import LIB_HELP, TRACES_HELP
 from parc.errors import ConfigError
 
 __all__ = ["register"]
-
-_LIB_HELP = "a plan library: a .yaml/.yml file, a PARC-PR .txt file or an example name (see 'parc library list')"
-_TRACES_HELP = (
-    "labelled traces: plain 'goal : a1 a2 ...' lines, the sampler's JSON lines (.jsonl) or a CSV of "
-    "'sequence, goal, action' rows (.csv)"
-)
 
 
 def register(subparsers: Any) -> None:
@@ -37,8 +32,8 @@ def register(subparsers: Any) -> None:
         "observation; beside a per-goal Markov chain and a naive Bayes baseline trained on --train. Writes "
         "summary.csv, summary.md, results.json, confusion_*.csv and summary.png into --out. See docs/evaluation.md.",
     )
-    p.add_argument("lib", metavar="LIB", help=_LIB_HELP)
-    p.add_argument("traces", metavar="TRACES", type=Path, help=_TRACES_HELP)
+    p.add_argument("lib", metavar="LIB", help=LIB_HELP)
+    p.add_argument("traces", metavar="TRACES", type=Path, help=TRACES_HELP)
     p.add_argument(
         "--recognizer",
         action="append",

@@ -20,11 +20,9 @@ from parc.cli._args import (
     refuse_existing,
     whole_number,
 )
+from parc.cli._shared import LIB_HELP, TRACES_HELP
 
 __all__ = ["register"]
-
-_LIB_HELP = "a plan library: a .yaml/.yml file, a PARC-PR .txt file or an example name (see 'parc library list')"
-_TRACES = "labelled traces: plain 'goal : a1 a2 ...' lines, the sampler's JSON lines (.jsonl) or a CSV (.csv)"
 
 
 def register(sub: Any) -> None:
@@ -35,8 +33,8 @@ def register(sub: Any) -> None:
         "the OR probabilities, the goal prior and the noise model (optionally the confusion and extraneous "
         "distributions) from labelled traces; writes a library YAML. See docs/evaluation.md.",
     )
-    s.add_argument("lib", metavar="LIB", help=_LIB_HELP)
-    s.add_argument("train", metavar="TRAIN", type=Path, help=_TRACES)
+    s.add_argument("lib", metavar="LIB", help=LIB_HELP)
+    s.add_argument("train", metavar="TRAIN", type=Path, help=TRACES_HELP)
     add_out(s, "fitted library (.yaml or .yml)", required=True, aliases=("--output",))
     add_overwrite(s)
     s.add_argument(

@@ -10,7 +10,9 @@ import argparse
 import dataclasses
 import sys
 import warnings
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from parc.cli._args import (
     add_json,
@@ -22,92 +24,108 @@ from parc.cli._args import (
     refuse_existing,
     whole_number,
 )
+from parc.cli._shared import LIB_HELP, add_group
 from parc.cli.fit import register as register_fit
 from parc.errors import ConfigError, PlanLibraryError
 from parc.plan.library import PlanLibrary
+
+if TYPE_CHECKING:
+    from parc.cli._shared import SubParsers
 
 __all__ = ["register"]
 
 _count = whole_number(0)
 
-_LIB_HELP = "a plan library: a .yaml/.yml file, a PARC-PR .txt file or an example name (see 'parc library list')"
+
+def _command(
+    sub: SubParsers, name: str, func: Callable[[argparse.Namespace], int], *, help: str, description: str
+) -> argparse.ArgumentParser:
+    s = sub.add_parser(name, help=help, description=description)
+    s.set_defaults(func=func)
+    return s
 
 
-def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    p = subparsers.add_parser(
+def _output(s: argparse.ArgumentParser, help: str, **kw: Any) -> None:
+    """``-o/--out`` (``--output`` its older spelling) and ``--overwrite``."""
+    add_out(s, help, aliases=("--output",), **kw)
+    add_overwrite(s)
+
+
+def register(subparsers: SubParsers) -> None:
+    sub = add_group(
+        subparsers,
         "library",
         help="show, validate, draw, convert, sample and generate plan libraries",
-        description="Work with plan libraries. LIB is " + _LIB_HELP + ". The file format is documented in "
+        description="Work with plan libraries. LIB is " + LIB_HELP + ". The file format is documented in "
         "docs/plan-library-format.md.",
+        dest="library_command",
     )
 
-    def usage(_: argparse.Namespace) -> int:
-        p.print_help()
-        return 2
-
-    p.set_defaults(func=usage)
-    sub = p.add_subparsers(dest="library_command", metavar="SUBCOMMAND")
-
-    s = sub.add_parser(
-        "show", help="print a library's goals, actions, rules and noise model", description="Print a library."
+    s = _command(
+        sub,
+        "show",
+        _show,
+        help="print a library's goals, actions, rules and noise model",
+        description="Print a library.",
     )
-    s.add_argument("lib", metavar="LIB", help=_LIB_HELP)
+    s.add_argument("lib", metavar="LIB", help=LIB_HELP)
     s.add_argument("--yaml", action="store_true", help="print the library in the YAML format instead of a summary")
     add_json(s, "print the library as JSON (the YAML format's structure)")
-    s.set_defaults(func=_show)
 
-    s = sub.add_parser(
+    s = _command(
+        sub,
         "validate",
+        _validate,
         help="check a library file; errors and warnings name file:line",
         description="Check plan library files. Exit 0 when valid, 2 otherwise (each problem names file:line).",
     )
-    s.add_argument("files", metavar="FILE", nargs="+", help=_LIB_HELP)
+    s.add_argument("files", metavar="FILE", nargs="+", help=LIB_HELP)
     s.add_argument(
         "--strict", action="store_true", help="treat warnings (normalised probabilities, unreachable symbols) as errors"
     )
     add_json(s, "one JSON object per file on standard output (ok, counts, errors, warnings)")
-    s.set_defaults(func=_validate)
 
-    s = sub.add_parser(
+    s = _command(
+        sub,
         "draw",
+        _draw,
         help="draw the AND/OR trees (DOT; SVG/PNG/PDF with Graphviz)",
         description="Draw a library's AND/OR trees as in the paper's Fig. 3. The DOT source is always written; "
         ".svg, .png and .pdf need the Graphviz program 'dot'.",
     )
-    s.add_argument("lib", metavar="LIB", help=_LIB_HELP)
-    add_out(s, "output file: .dot, .gv, .svg, .png or .pdf", required=True, metavar="FILE", aliases=("--output",))
-    add_overwrite(s)
+    s.add_argument("lib", metavar="LIB", help=LIB_HELP)
+    _output(s, "output file: .dot, .gv, .svg, .png or .pdf", required=True, metavar="FILE")
     s.add_argument(
         "--layout",
         choices=("auto", "tree", "graph"),
         default="auto",
         help="tree per goal, shared graph, or auto (default)",
     )
-    s.set_defaults(func=_draw)
 
-    s = sub.add_parser(
+    s = _command(
+        sub,
         "convert",
+        _convert,
         help="convert between formats (YAML, PARC-PR .txt)",
         description="Read IN (any LIB) and write -o OUT in the format its suffix names (.yaml/.yml, PARC-PR .txt).",
     )
-    s.add_argument("input", metavar="IN", help=_LIB_HELP)
+    s.add_argument("input", metavar="IN", help=LIB_HELP)
     s.add_argument(
         "output", metavar="OUT", type=Path, nargs="?", help="(deprecated: use -o OUT) output file, positional"
     )
-    add_out(s, "output file (.yaml, .yml or .txt)", metavar="OUT", aliases=("--output",))
-    add_overwrite(s)
-    s.set_defaults(func=_convert)
+    _output(s, "output file (.yaml, .yml or .txt)", metavar="OUT")
 
-    s = sub.add_parser(
+    s = _command(
+        sub,
         "sample",
+        _sample,
         help="sample scenarios (goal, true actions, noisy observations) as JSON lines",
         description="Sample executions of a library with its noise model (docs/plan-library-format.md, 'Scenario sampler').",
     )
-    s.add_argument("lib", metavar="LIB", help=_LIB_HELP)
+    s.add_argument("lib", metavar="LIB", help=LIB_HELP)
     s.add_argument("-n", type=_count, default=10, help="number of scenarios (default 10)")
     s.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    add_out(s, "write JSON lines here (default: standard output)", metavar="FILE", aliases=("--output",))
-    add_overwrite(s)
+    _output(s, "write JSON lines here (default: standard output)", metavar="FILE")
     s.add_argument(
         "--mode",
         choices=("authors", "uniform"),
@@ -116,20 +134,20 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     s.add_argument("--clean", action="store_true", help="ignore the library's noise model (perfect observations)")
     add_json(s, "JSON lines on standard output (the default output format; accepted for uniformity)")
-    s.set_defaults(func=_sample)
 
     from parc.synth.generator import PRESETS
 
-    s = sub.add_parser(
+    s = _command(
+        sub,
         "generate",
+        _generate,
         help="generate a random library (Massardi et al.'s generator or alternating AND/OR trees)",
         description="Generate a random plan library from a preset and/or explicit parameters. Presets: "
         + "; ".join(f"{k} ({v.describe()})" for k, v in PRESETS.items()),
     )
     s.add_argument("--preset", choices=sorted(PRESETS), help="start from a named parameter set")
     s.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    add_out(s, "output file (.yaml or .txt; default: YAML on standard output)", metavar="FILE", aliases=("--output",))
-    add_overwrite(s)
+    _output(s, "output file (.yaml or .txt; default: YAML on standard output)", metavar="FILE")
     s.add_argument("--actions", type=int, dest="n_actions", help="number of terminal actions (symbols per level)")
     s.add_argument("--goals", type=int, dest="n_goals", help="number of goals")
     s.add_argument("--depth", type=int, help="levels counting root, goal, sub-goals and actions (4 = 9-action plans)")
@@ -141,11 +159,9 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     s.add_argument("--family", choices=("massardi", "alternating"), help="generator family (default massardi)")
     s.add_argument("--name", help="library name (default: the preset's name)")
     add_json(s, "print the library as JSON (the YAML format's structure) instead of YAML")
-    s.set_defaults(func=_generate)
 
-    s = sub.add_parser("list", help="list the example libraries", description="List the example library names.")
+    s = _command(sub, "list", _list, help="list the example libraries", description="List the example library names.")
     add_json(s, "a JSON list of {name, description} on standard output")
-    s.set_defaults(func=_list)
     register_fit(sub)  # parc library fit (parc.cli.fit)
 
 
@@ -157,19 +173,31 @@ def _load(spec: str) -> PlanLibrary:
 
 def _show(args: argparse.Namespace) -> int:
     lib = _load(args.lib)
-    if args.json:
-        import yaml
-
-        from parc.plan.io import dump_library
-
-        print_json(yaml.safe_load(dump_library(lib)))
-    elif args.yaml:
-        from parc.plan.io import dump_library
-
-        sys.stdout.write(dump_library(lib))
+    if args.json or args.yaml:
+        _print_library(lib, as_json=args.json)
     else:
         print(lib.summary())
     return 0
+
+
+def _print_library(lib: PlanLibrary, *, as_json: bool) -> None:
+    """The library in the YAML format on standard output, or its structure as JSON."""
+    from parc.plan.io import dump_library
+
+    if as_json:
+        import yaml
+
+        print_json(yaml.safe_load(dump_library(lib)))
+    else:
+        sys.stdout.write(dump_library(lib))
+
+
+def _write_library(lib: PlanLibrary, out: Path, overwrite: bool) -> None:
+    """Write ``lib`` to ``out`` in the format its suffix names (an existing file only with --overwrite)."""
+    from parc.corpus import save_library
+
+    refuse_existing(out, overwrite)
+    message(f"wrote {save_library(lib, out)}")
 
 
 def _validate(args: argparse.Namespace) -> int:
@@ -219,8 +247,6 @@ def _draw(args: argparse.Namespace) -> int:
 
 
 def _convert(args: argparse.Namespace) -> int:
-    from parc.corpus import save_library
-
     if args.output is not None and args.out is not None:
         msg = f"convert: give the output once (-o {args.out}), not also as the positional OUT {args.output}"
         raise ConfigError(msg)
@@ -230,9 +256,7 @@ def _convert(args: argparse.Namespace) -> int:
     if out is None:
         msg = "convert: expected the output file (-o OUT, e.g. -o library.yaml)"
         raise ConfigError(msg)
-    lib = _load(args.input)
-    refuse_existing(out, args.overwrite)
-    message(f"wrote {save_library(lib, out)}")
+    _write_library(_load(args.input), out, args.overwrite)
     return 0
 
 
@@ -263,8 +287,6 @@ def _sample(args: argparse.Namespace) -> int:
 
 
 def _generate(args: argparse.Namespace) -> int:
-    from parc.corpus import save_library
-    from parc.plan.io import dump_library
     from parc.synth.generator import generate_library, generate_preset
 
     keys = ("n_actions", "n_goals", "depth", "and_branching", "or_branching", "order_probability", "family")
@@ -279,15 +301,10 @@ def _generate(args: argparse.Namespace) -> int:
             msg = f"generate: expected --preset or both --actions and --goals; missing {' and '.join(missing)}"
             raise ConfigError(msg)
         lib = generate_library(seed=args.seed, name=args.name or "", **given)
-    if args.out is None and args.json:
-        import yaml
-
-        print_json(yaml.safe_load(dump_library(lib)))
-    elif args.out is None:
-        sys.stdout.write(dump_library(lib))
+    if args.out is None:
+        _print_library(lib, as_json=args.json)
     else:
-        refuse_existing(args.out, args.overwrite)
-        message(f"wrote {save_library(lib, args.out)}")
+        _write_library(lib, args.out, args.overwrite)
     return 0
 
 

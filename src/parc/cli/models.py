@@ -12,25 +12,21 @@ import sys
 from pathlib import Path
 
 from parc import assets
+from parc.cli._shared import add_group
 from parc.errors import AssetError
 
 __all__ = ["register"]
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    p = subparsers.add_parser(
+    sub = add_group(
+        subparsers,
         "models",
         help="list, fetch and locate model weights and data assets",
         description="Model weights and third-party data PARC downloads instead of shipping (each file pinned by "
         "URL and sha256, cached in the user cache directory; PARC_ASSET_MIRROR=DIR uses a local folder instead).",
+        dest="models_command",
     )
-
-    def usage(_: argparse.Namespace) -> int:
-        p.print_help()
-        return 2
-
-    p.set_defaults(func=usage)
-    sub = p.add_subparsers(dest="models_command", metavar="SUBCOMMAND")
 
     s = sub.add_parser("list", help="every asset, its licence, size and whether it is present here")
     s.add_argument("--json", action="store_true", help="one JSON object per asset on stdout")

@@ -37,10 +37,6 @@ from parc.perception.fusion import Fusion
 from parc.perception.mapping import ActionMapping
 from parc.perception.segmentation import ActivitySegmenter, SegmenterConfig
 from parc.perception.types import (
-    FLAG_BAD_BOXES,
-    FLAG_DEPTH_ERROR,
-    FLAG_DEPTH_INVALID,
-    FLAG_NO_DEPTH,
     FLAG_TIME_BACKWARDS,
     Affordance,
     Detections,
@@ -49,12 +45,8 @@ from parc.perception.types import (
     PredictedActions,
 )
 
+# the FLAG_* names are perception's types (parc.perception.types), not re-exported here
 __all__ = [
-    "FLAG_BAD_BOXES",
-    "FLAG_DEPTH_ERROR",
-    "FLAG_DEPTH_INVALID",
-    "FLAG_NO_DEPTH",
-    "FLAG_TIME_BACKWARDS",
     "ActivityRecognizer",
     "ActivitySegmenter",
     "ActivityUpdate",
@@ -260,4 +252,3 @@ class ActivityRecognizer:
             depth=dres,
             flags=frozenset(flags),
         )
-

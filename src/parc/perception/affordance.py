@@ -31,7 +31,8 @@ colour-only mode). The accumulation over the frames of the current segment (Hᵗ
 ``docs/paper-notes.md`` (Activity recognition).
 
 >>> import numpy as np
->>> from parc.perception.types import Detections
+>>> from parc.perception.settings import settings_from_dict
+from parc.perception.types import Detections
 >>> d = Detections([[0, 0, 50, 50], [30, 20, 60, 60], [48, 48, 90, 90], [300, 300, 340, 340]], [1] * 4,
 ...                [0, 1, 1, 1], ("hand", "mug"), depth=[1.0, 1.02, 1.0, 1.0])
 >>> p = AffordanceModel().pairs(d[[0]], d[[1, 2, 3]])   # grasped (50 % of the mug covered), touching, far
@@ -43,6 +44,7 @@ colour-only mode). The accumulation over the frames of the current segment (Hᵗ
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -50,6 +52,7 @@ import numpy as np
 import numpy.typing as npt
 
 from parc.errors import ConfigError
+from parc.perception.settings import settings_from_dict
 from parc.perception.types import Detections
 
 __all__ = ["AffordanceModel"]
@@ -79,13 +82,8 @@ class AffordanceModel:
                 raise ConfigError(msg)
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any], *, where: str = "affordance") -> AffordanceModel:
-        allowed = set(asdict(cls()))
-        extra = sorted(set(d) - allowed)
-        if extra:
-            msg = f"{where}: unknown keys {extra}; expected some of {sorted(allowed)}"
-            raise ConfigError(msg)
-        return cls(**d)
+    def from_dict(cls, d: Mapping[str, Any], *, where: str = "affordance") -> AffordanceModel:
+        return settings_from_dict(cls, d, where)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

@@ -19,11 +19,12 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any
 
 from parc.errors import ConfigError
 from parc.perception.fusion import Fusion
+from parc.perception.settings import settings_from_dict
 from parc.perception.types import Observation
 
 __all__ = ["ActivitySegmenter", "SegmenterConfig"]
@@ -63,19 +64,7 @@ class SegmenterConfig:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], *, where: str = "segmenter") -> SegmenterConfig:
-        out: SegmenterConfig = _from_dict(cls, d, where)
-        return out
-
-def _from_dict(cls: Any, d: Mapping[str, Any], where: str) -> Any:
-    if not isinstance(d, Mapping):
-        msg = f"{where}: expected a mapping, found {type(d).__name__}"
-        raise ConfigError(msg)
-    allowed = set(asdict(cls()))
-    extra = sorted(set(d) - allowed)
-    if extra:
-        msg = f"{where}: unknown keys {extra}; expected some of {sorted(allowed)}"
-        raise ConfigError(msg)
-    return cls(**d)
+        return settings_from_dict(cls, d, where)
 
 
 @dataclass
@@ -286,5 +275,3 @@ class ActivitySegmenter:
         if self._segment is None or self._last is None:
             return None
         return self._close(self._last)
-
-
