@@ -79,6 +79,9 @@ def test_unknown_goal_names_the_trace(tmp_path: Path) -> None:
     p.write_text("Goal1 : Hold(red)\nTea : Hold(red)\n", encoding="utf-8")
     with pytest.raises(TraceError, match=r"t\.txt:2: goal 'Tea' is not a goal"):
         check_goals(load_traces(p), load_library("exp2"))
+    with pytest.raises(TraceError, match=r"t\.txt:2: goal 'Tea' is not a goal"):
+        load_traces(p, library=load_library("exp2"))
+    assert [t.goal for t in load_traces(p)] == ["Goal1", "Tea"]  # no library: no check
 
 
 def test_save_plain_round_trip(tmp_path: Path) -> None:

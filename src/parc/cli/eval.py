@@ -68,7 +68,7 @@ def _run(args: argparse.Namespace) -> int:
     from parc.corpus import load_library
     from parc.evaluation.report import console_table, to_json, write_report
     from parc.evaluation.scoring import evaluate
-    from parc.evaluation.traces import check_goals, load_traces
+    from parc.evaluation.traces import load_traces
 
     if args.scheduler and args.workers:
         msg = "--workers and --scheduler: give one (the Dask cluster has its own workers)"
@@ -77,12 +77,8 @@ def _run(args: argparse.Namespace) -> int:
     if args.out is not None:
         refuse_existing(out, args.overwrite, what="output folder")
     lib = load_library(args.lib)
-    traces = load_traces(args.traces)
-    check_goals(traces, lib)
-    train = None
-    if args.train is not None:
-        train = load_traces(args.train)
-        check_goals(train, lib)
+    traces = load_traces(args.traces, library=lib)
+    train = None if args.train is None else load_traces(args.train, library=lib)
     ev = evaluate(
         lib,
         traces,

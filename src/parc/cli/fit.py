@@ -87,19 +87,15 @@ def _fit(args: argparse.Namespace) -> int:
     from parc.errors import PlanLibraryError
     from parc.evaluation.fit import fit_library, log_likelihood, uniform_start
     from parc.evaluation.scoring import evaluate
-    from parc.evaluation.traces import check_goals, load_traces
+    from parc.evaluation.traces import load_traces
 
     if args.out.suffix.lower() not in YAML_SUFFIXES:
         msg = f"-o {args.out}: expected a .yaml or .yml file for the fitted library"
         raise PlanLibraryError(msg)
     refuse_existing(args.out, args.overwrite, what="fitted library")
     lib = load_library(args.lib)
-    train = load_traces(args.train)
-    check_goals(train, lib)
-    test = None
-    if args.test is not None:
-        test = load_traces(args.test)
-        check_goals(test, lib)
+    train = load_traces(args.train, library=lib)
+    test = None if args.test is None else load_traces(args.test, library=lib)
     start = uniform_start(lib) if args.init == "uniform" else lib
     tty = sys.stderr.isatty()
 

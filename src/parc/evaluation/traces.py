@@ -164,8 +164,18 @@ def _read_csv(text: str, name: str) -> list[LabelledTrace]:
     return [LabelledTrace(goals[s][0], tuple(symbols[s]), goals[s][1]) for s in order]
 
 
-def load_traces(path: str | Path, *, fmt: TraceFormat | None = None) -> list[LabelledTrace]:
-    """Read a trace file in any of the three formats (``fmt`` forces one)."""
+def load_traces(
+    path: str | Path, *, fmt: TraceFormat | None = None, library: PlanLibrary | None = None
+) -> list[LabelledTrace]:
+    """Read a trace file in any of the three formats (``fmt`` forces one); with ``library``, every trace's
+    goal must be one of its goals (:func:`check_goals`)."""
+    traces = _read(path, fmt)
+    if library is not None:
+        check_goals(traces, library)
+    return traces
+
+
+def _read(path: str | Path, fmt: TraceFormat | None) -> list[LabelledTrace]:
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
