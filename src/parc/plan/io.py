@@ -19,9 +19,10 @@ error is a :class:`~parc.errors.PlanLibraryError` naming ``file:line``, the fiel
 and found; non-fatal problems are :class:`~parc.plan.library.PlanLibraryWarning` with the same location.
 :func:`dump_library` writes a tidy file that reads back to an equal library.
 
-Size: one reader for one format (about 600 lines): its field readers share the table of source locations
-(``where``) that every error and warning is mapped through; the writer is already apart
-(:mod:`parc.plan.writer`), the notation too (:mod:`parc.plan.notation`).
+Size: the field readers of one format (about 540 lines: top keys, goals, rules, noise), which share the table
+of source locations (``where``) that every error and warning of the model is mapped back through; the typed
+node access is apart (:mod:`parc.plan.yaml_nodes`), and so are the writer (:mod:`parc.plan.writer`) and the
+rule-body notation (:mod:`parc.plan.notation`).
 
 >>> lib = loads_library('''
 ... terminals: [a, b, c]
@@ -43,7 +44,6 @@ import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import yaml
 
@@ -53,6 +53,7 @@ from parc.plan.library import MODES, LibraryFieldError, PlanLibrary, PlanLibrary
 from parc.plan.noise import NoiseModel, NoiseSpec
 from parc.plan.notation import compile_body, parse_body
 from parc.plan.writer import dump_library, write_library
+from parc.plan.yaml_nodes import Loc, NodeReader, show
 
 __all__ = [
     "ACTION_NOISE_KEYS",
@@ -81,14 +82,7 @@ RULE_KEYS = ("body", "order", "probability", "label")
 NOISE_KEYS = ("mislabeled", "missing", "extraneous", "extraneous_distribution", "actions")
 ACTION_NOISE_KEYS = ("mislabeled", "missing", "extraneous", "confusion")
 
-_PLAIN_TAGS = {"tag:yaml.org,2002:map", "tag:yaml.org,2002:seq", "tag:yaml.org,2002:omap"}
 _QUOTE_HINT = '; the body\'s commas split this { } mapping: quote the body, e.g. {body: "<a, b>", probability: 0.5}'
-
-
-@dataclass
-class _Loc:
-    line: int
-    path: str
 
 
 @dataclass
@@ -105,99 +99,8 @@ class _Written:
     order_node: yaml.Node | None
 
 
-class _Reader:
+class _Reader(NodeReader):
     """Turns a composed YAML node tree into model objects, remembering where each model field came from."""
-
-    def __init__(self, source: str) -> None:
-        self.source = source
-        self.where: dict[str, _Loc] = {}
-
-    # errors and locations
-    def err(self, node: yaml.Node | None, path: str, text: str) -> PlanLibraryError:
-        line = node.start_mark.line + 1 if node is not None else 1
-        return PlanLibraryError(f"{self.source}:{line}: {path}: {text}")
-
-    def note(self, model_path: str, node: yaml.Node, path: str) -> None:
-        self.where[model_path] = _Loc(node.start_mark.line + 1, path)
-
-    # typed access (scalars only: nothing here ever constructs or prints a whole collection)
-    def value(self, node: yaml.Node) -> Any:
-        if not isinstance(node, yaml.ScalarNode):
-            return None
-        return safeyaml.construct(node, source=self.source, error=PlanLibraryError)
-
-    def tag_ok(self, node: yaml.Node, path: str) -> None:
-        if node.tag not in _PLAIN_TAGS:
-            raise self.err(node, path or "library", f"unsupported YAML tag {node.tag!r} (expected plain YAML values)")
-
-    def mapping(
-        self, node: yaml.Node, path: str, keys: Sequence[str] | None, *, hint: str = ""
-    ) -> list[tuple[str, yaml.Node, yaml.Node]]:
-        if not isinstance(node, yaml.MappingNode):
-            raise self.err(node, path or "library", f"expected a mapping, found {_kind(node)}")
-        self.tag_ok(node, path)
-        out: list[tuple[str, yaml.Node, yaml.Node]] = []
-        seen: dict[str, int] = {}
-        for k, v in node.value:
-            key = self.value(k)
-            if not isinstance(key, str):
-                raise self.err(k, path or "library", f"expected a name as key, found {_show(self, k)}")
-            if key in seen:
-                raise self.err(k, path, f"duplicate name {key!r} (already given on line {seen[key]})")
-            if keys is not None and key not in keys:
-                extra = hint if hint and any(c in key for c in "<>[]()") else ""
-                raise self.err(
-                    k,
-                    f"{path}.{key}" if path else key,
-                    f"unknown key {key!r} (expected one of: {', '.join(keys)}){extra}",
-                )
-            seen[key] = k.start_mark.line + 1
-            out.append((key, k, v))
-        return out
-
-    def seq(self, node: yaml.Node, path: str) -> list[yaml.Node]:
-        if not isinstance(node, yaml.SequenceNode):
-            raise self.err(node, path, f"expected a list, found {_kind(node)}")
-        self.tag_ok(node, path)
-        return list(node.value)
-
-    def string(self, node: yaml.Node, path: str) -> str:
-        v = self.value(node)
-        if not isinstance(v, str) or not v.strip():
-            raise self.err(node, path, f"expected a non-empty name, found {_show(self, node)}")
-        return v.strip()
-
-    def text(self, node: yaml.Node, path: str) -> str:
-        if not isinstance(node, yaml.ScalarNode):
-            raise self.err(node, path, f"expected text, found {_kind(node)}")
-        v = self.value(node)
-        if v is None:
-            return ""
-        if not isinstance(v, str):
-            raise self.err(node, path, f"expected text, found {_show(self, node)}")
-        return v
-
-    def number(self, node: yaml.Node, path: str, *, unit: bool = False) -> float:
-        v = self.value(node)
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise self.err(node, path, f"expected a number, found {_show(self, node)}")
-        try:
-            f = float(v)
-        except OverflowError:
-            f = float("inf")
-        if f != f or f in (float("inf"), float("-inf")):
-            raise self.err(node, path, f"expected a finite number, found {_show(self, node)}")
-        if f < 0:
-            raise self.err(node, path, f"expected a number >= 0, found {v!r} (negative)")
-        if unit and f > 1:
-            raise self.err(node, path, f"expected a probability in [0, 1], found {v!r}")
-        return f
-
-    def integer(self, node: yaml.Node, path: str) -> int:
-        v = self.value(node)
-        if isinstance(v, bool) or not isinstance(v, int):
-            raise self.err(node, path, f"expected a child index (an integer), found {_show(self, node)}")
-        return v
 
     # the document
     def library(self, root: yaml.Node | None) -> PlanLibrary:
@@ -225,7 +128,7 @@ class _Reader:
                 if d not in tset:  # a distractor is a terminal: declaring it here is enough
                     terminals.append(d)
                     tset.add(d)
-                    self.where.setdefault(f"decl:{d}", _Loc(n.start_mark.line + 1, f"distractors[{k}]"))
+                    self.where.setdefault(f"decl:{d}", Loc(n.start_mark.line + 1, f"distractors[{k}]"))
                 if d not in distractors:
                     distractors.append(d)
         goals, priors = self.goals(items["goals"][1])
@@ -248,7 +151,7 @@ class _Reader:
             mnode = items["mode"][1]
             mode = self.text(mnode, "mode")
             if mode not in MODES:
-                raise self.err(mnode, "mode", f"expected one of: {', '.join(MODES)}, found {_show(self, mnode)}")
+                raise self.err(mnode, "mode", f"expected one of: {', '.join(MODES)}, found {show(self, mnode)}")
         return self.build(
             lambda: PlanLibrary(
                 terminals=tuple(terminals),
@@ -275,7 +178,7 @@ class _Reader:
             first[t] = n.start_mark.line + 1
             terminals.append(t)
             self.note(f"terminals[{k}]", n, f"terminals[{k}]")
-            self.where.setdefault(f"decl:{t}", _Loc(n.start_mark.line + 1, f"terminals[{k}]"))
+            self.where.setdefault(f"decl:{t}", Loc(n.start_mark.line + 1, f"terminals[{k}]"))
         self.note("terminals", tnode, "terminals")
         return terminals
 
@@ -333,7 +236,7 @@ class _Reader:
                     f"rules.{lhs}",
                     f"expected a non-terminal, found terminal action {lhs!r} (terminals have no rules)",
                 )
-            self.where.setdefault(f"decl:{lhs}", _Loc(kn.start_mark.line + 1, f"rules.{lhs}"))
+            self.where.setdefault(f"decl:{lhs}", Loc(kn.start_mark.line + 1, f"rules.{lhs}"))
             nonterminals.append(lhs)
             alts = v.value if isinstance(v, yaml.SequenceNode) else [v]
             if isinstance(v, yaml.SequenceNode):
@@ -376,7 +279,7 @@ class _Reader:
                 rules.append(self.make_rule(w.lhs, children, order, p, w.label, w.node, w.path, w.order_node))
         for g, (node, path, galts) in generated.items():
             nonterminals.append(g)
-            self.where.setdefault(f"decl:{g}", _Loc(node.start_mark.line + 1, path))
+            self.where.setdefault(f"decl:{g}", Loc(node.start_mark.line + 1, path))
             for children, order, weight in galts:
                 self.note(f"rules[{len(rules)}]", node, path)
                 rules.append(self.make_rule(g, children, order, weight, "", node, path, None))
@@ -451,7 +354,7 @@ class _Reader:
             v = self.value(body_node) if isinstance(body_node, yaml.ScalarNode) else None
             if not isinstance(v, str) or not v.strip():
                 raise self.err(
-                    body_node, bpath, f"expected a rule body such as 'a, <b, c>', found {_show(self, body_node)}"
+                    body_node, bpath, f"expected a rule body such as 'a, <b, c>', found {show(self, body_node)}"
                 )
             text = v
         try:
@@ -478,7 +381,7 @@ class _Reader:
         for k, pn in enumerate(self.seq(order_node, opath)):
             pp = f"{opath}[{k}]"
             if not isinstance(pn, yaml.SequenceNode) or len(pn.value) != 2:
-                raise self.err(pn, pp, f"expected a pair [i, j] (child i before child j), found {_show(self, pn)}")
+                raise self.err(pn, pp, f"expected a pair [i, j] (child i before child j), found {show(self, pn)}")
             i, j = (self.integer(x, pp) for x in pn.value)
             if not (0 <= i < n and 0 <= j < n):
                 raise self.err(
@@ -595,28 +498,6 @@ class _Reader:
 _FIELD = re.compile(r"^([A-Za-z_]+(?:\[[^\]]*\]|\.[A-Za-z_]+)*): (.*)$", re.S)
 
 
-def _kind(node: yaml.Node) -> str:
-    if isinstance(node, yaml.MappingNode):
-        return "a mapping"
-    if isinstance(node, yaml.SequenceNode):
-        return "a list"
-    v = str(node.value)
-    return repr(v[:60] + ("..." if len(v) > 60 else "")) if v != "" else "nothing"
-
-
-def _show(r: _Reader, node: yaml.Node) -> str:
-    if not isinstance(node, yaml.ScalarNode):
-        return _kind(node)
-    v = r.value(node)
-    if v is None:
-        return "nothing"
-    if isinstance(v, str):
-        return repr(v[:60] + ("..." if len(v) > 60 else ""))
-    if isinstance(v, int) and not isinstance(v, bool) and abs(v) > 10**60:
-        return "an integer of more than 60 digits"
-    return repr(v)
-
-
 _BRACKET_BODY = re.compile(r"^\s*(?:-\s+|[^\s:#-][^:#]*:\s+)[\[{<*&!].*[\]}>+*?)]\s*,")
 
 
@@ -628,7 +509,7 @@ def _syntax_hint(text: str) -> Callable[[int], str]:
         if 0 <= line < len(lines) and _BRACKET_BODY.match(lines[line]):
             return (
                 "; a rule body that starts with '[', '{', '*', '&' or '!' must be quoted, "
-                "e.g. G: \"[x], a\" (YAML reads the bracket as its own list)"
+                'e.g. G: "[x], a" (YAML reads the bracket as its own list)'
             )
         return ""
 
