@@ -35,6 +35,34 @@ FORBIDDEN = [
     ("plan", "perception"),
     ("ros", "sources"),
     ("ros", "sinks"),
+    # the data flow read downwards: a part never imports one that consumes its output
+    ("plan", "sources"),
+    ("plan", "sinks"),
+    ("plan", "pipeline"),
+    ("plan", "evaluation"),
+    ("synth", "recognition"),
+    ("synth", "perception"),
+    ("synth", "sources"),
+    ("synth", "sinks"),
+    ("synth", "pipeline"),
+    ("perception", "plan"),
+    ("perception", "synth"),
+    ("perception", "events"),
+    ("perception", "config"),
+    ("recognition", "ros"),
+    ("recognition", "evaluation"),
+    ("sources", "recognition"),
+    ("sources", "pipeline"),
+    ("sinks", "pipeline"),
+    ("ros", "recognition"),
+    ("ros", "plan"),
+    ("ros", "pipeline"),
+    ("evaluation", "perception"),
+    ("evaluation", "sources"),
+    ("evaluation", "sinks"),
+    ("evaluation", "pipeline"),
+    ("pipeline", "evaluation"),
+    ("pipeline", "demo"),
     *(
         (part, "cli")
         for part in (
@@ -59,6 +87,10 @@ FORBIDDEN = [
         for part in ("plan", "synth", "recognition", "perception", "sources", "sinks", "ros", "pipeline")
     ),
 ]
+
+
+#: Neutral modules every part may use: they import nothing of PARC but each other (``errors`` nothing at all).
+NEUTRAL = ("errors", "uri", "safeyaml", "datasets", "assets")
 
 
 def _module_name(path: Path) -> str:
@@ -171,6 +203,18 @@ def test_forbidden_import_never_appears(importer: str, imported: str) -> None:
         f"{m} imports {t}" for m, ts in GRAPH.items() for t in ts if _part(m) == importer and _part(t) == imported
     )
     assert not bad, f"forbidden arrow {importer} -> {imported}:\n" + "\n".join(bad)
+
+
+@pytest.mark.parametrize("neutral", NEUTRAL)
+def test_neutral_modules_import_only_neutral_modules(neutral: str) -> None:
+    allowed = set(NEUTRAL) - {neutral} if neutral != "errors" else set()
+    bad = sorted(
+        f"{m} imports {t}"
+        for m, ts in GRAPH.items()
+        for t in ts
+        if _part(m) == neutral and _part(t) != neutral and _part(t) not in allowed
+    )
+    assert not bad, f"{neutral} is neutral (imports only {sorted(allowed) or 'nothing of PARC'}):\n" + "\n".join(bad)
 
 
 def test_no_cycle_between_packages() -> None:
