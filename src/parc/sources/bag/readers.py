@@ -78,9 +78,6 @@ def open_reader(path: Path) -> Reader:
         raise SourceError(msg) from first
     try:
         return salvage(target, str(first))
-    except SourceError as err:
+    except Exception as err:  # the cause: the reader's own error when the scan's is ours, else the scan's
         msg = f"{path}: cannot read this bag: {first} (and a record-by-record scan failed: {err})"
-        raise SourceError(msg) from first
-    except Exception as err:
-        msg = f"{path}: cannot read this bag: {first} (and a record-by-record scan failed: {err})"
-        raise SourceError(msg) from err
+        raise SourceError(msg) from (first if isinstance(err, SourceError) else err)
