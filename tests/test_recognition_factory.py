@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import NOISY, kitchen, tv
 from parc.cli import main
 from parc.config import loads_config
 from parc.errors import ConfigError, PlanLibraryError
@@ -20,7 +21,6 @@ from parc.recognition import FLAG_TRUNCATED, ExactRecognizer, ParticleFilterReco
 from parc.recognition.auto import AutoRecognizer
 from parc.recognition.factory import build_recognizer, parse_spec
 from parc.synth.scenarios import sample_scenario, sample_scenarios
-from test_recognition_exact import NOISY, kitchen, tv
 
 
 def test_specs_build_the_right_recognizer() -> None:
@@ -118,7 +118,7 @@ def test_uniform_mode_honours_the_or_probabilities() -> None:
 def test_mode_and_after_end_are_cli_options(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from parc.plan.io import save_library
+    from parc.corpus import save_library
 
     path = tmp_path / "or.yaml"
     save_library(_or_library(), path)

@@ -112,11 +112,7 @@ def parse_recognizers(text: str | Sequence[str]) -> list[RecognizerSpec]:
     if not specs:
         msg = "--recognizers: expected at least one recognizer (e.g. pf:1000,exact)"
         raise ConfigError(msg)
-    labels = [s.label for s in specs]
-    dup = sorted({x for x in labels if labels.count(x) > 1})
-    if dup:
-        msg = f"--recognizers: {', '.join(dup)} given more than once"
-        raise ConfigError(msg)
+    _refuse_repeats("--recognizers", [s.label for s in specs])
     return specs
 
 
@@ -175,12 +171,16 @@ class NoiseCondition:
 
 def parse_noise_list(items: Sequence[str] | None, default: Sequence[str] = ("clean", "paper")) -> list[NoiseCondition]:
     conds = [NoiseCondition.parse(x) for x in (items or default)]
-    labels = [c.label for c in conds]
+    _refuse_repeats("--noise", [c.label for c in conds])
+    return conds
+
+
+def _refuse_repeats(option: str, labels: Sequence[str]) -> None:
+    """A ``ConfigError`` naming ``option`` and the labels that stand in ``labels`` more than once."""
     dup = sorted({x for x in labels if labels.count(x) > 1})
     if dup:
-        msg = f"--noise: {', '.join(dup)} given more than once"
+        msg = f"{option}: {', '.join(dup)} given more than once"
         raise ConfigError(msg)
-    return conds
 
 
 def resolve_library(spec: str | Path | PlanLibrary) -> PlanLibrary:

@@ -17,15 +17,10 @@ from parc.cli._args import (
     refuse_existing,
     whole_number,
 )
+from parc.cli._shared import LIB_HELP, TRACES_HELP
 from parc.errors import ConfigError
 
 __all__ = ["register"]
-
-_LIB_HELP = "a plan library: a .yaml/.yml file, a PARC-PR .txt file or an example name (see 'parc library list')"
-_TRACES_HELP = (
-    "labelled traces: plain 'goal : a1 a2 ...' lines, the sampler's JSON lines (.jsonl) or a CSV of "
-    "'sequence, goal, action' rows (.csv)"
-)
 
 
 def register(subparsers: Any) -> None:
@@ -37,8 +32,8 @@ def register(subparsers: Any) -> None:
         "observation; beside a per-goal Markov chain and a naive Bayes baseline trained on --train. Writes "
         "summary.csv, summary.md, results.json, confusion_*.csv and summary.png into --out. See docs/evaluation.md.",
     )
-    p.add_argument("lib", metavar="LIB", help=_LIB_HELP)
-    p.add_argument("traces", metavar="TRACES", type=Path, help=_TRACES_HELP)
+    p.add_argument("lib", metavar="LIB", help=LIB_HELP)
+    p.add_argument("traces", metavar="TRACES", type=Path, help=TRACES_HELP)
     p.add_argument(
         "--recognizer",
         action="append",
@@ -73,7 +68,7 @@ def _run(args: argparse.Namespace) -> int:
     from parc.corpus import load_library
     from parc.evaluation.report import console_table, to_json, write_report
     from parc.evaluation.scoring import evaluate
-    from parc.evaluation.traces import check_goals, load_traces
+    from parc.evaluation.traces import load_traces
 
     if args.scheduler and args.workers:
         msg = "--workers and --scheduler: give one (the Dask cluster has its own workers)"
@@ -82,12 +77,8 @@ def _run(args: argparse.Namespace) -> int:
     if args.out is not None:
         refuse_existing(out, args.overwrite, what="output folder")
     lib = load_library(args.lib)
-    traces = load_traces(args.traces)
-    check_goals(traces, lib)
-    train = None
-    if args.train is not None:
-        train = load_traces(args.train)
-        check_goals(train, lib)
+    traces = load_traces(args.traces, library=lib)
+    train = None if args.train is None else load_traces(args.train, library=lib)
     ev = evaluate(
         lib,
         traces,

@@ -20,11 +20,9 @@ from parc.cli._args import (
     refuse_existing,
     whole_number,
 )
+from parc.cli._shared import LIB_HELP, TRACES_HELP
 
 __all__ = ["register"]
-
-_LIB_HELP = "a plan library: a .yaml/.yml file, a PARC-PR .txt file or an example name (see 'parc library list')"
-_TRACES = "labelled traces: plain 'goal : a1 a2 ...' lines, the sampler's JSON lines (.jsonl) or a CSV (.csv)"
 
 
 def register(sub: Any) -> None:
@@ -35,8 +33,8 @@ def register(sub: Any) -> None:
         "the OR probabilities, the goal prior and the noise model (optionally the confusion and extraneous "
         "distributions) from labelled traces; writes a library YAML. See docs/evaluation.md.",
     )
-    s.add_argument("lib", metavar="LIB", help=_LIB_HELP)
-    s.add_argument("train", metavar="TRAIN", type=Path, help=_TRACES)
+    s.add_argument("lib", metavar="LIB", help=LIB_HELP)
+    s.add_argument("train", metavar="TRAIN", type=Path, help=TRACES_HELP)
     add_out(s, "fitted library (.yaml or .yml)", required=True, aliases=("--output",))
     add_overwrite(s)
     s.add_argument(
@@ -89,19 +87,15 @@ def _fit(args: argparse.Namespace) -> int:
     from parc.errors import PlanLibraryError
     from parc.evaluation.fit import fit_library, log_likelihood, uniform_start
     from parc.evaluation.scoring import evaluate
-    from parc.evaluation.traces import check_goals, load_traces
+    from parc.evaluation.traces import load_traces
 
     if args.out.suffix.lower() not in YAML_SUFFIXES:
         msg = f"-o {args.out}: expected a .yaml or .yml file for the fitted library"
         raise PlanLibraryError(msg)
     refuse_existing(args.out, args.overwrite, what="fitted library")
     lib = load_library(args.lib)
-    train = load_traces(args.train)
-    check_goals(train, lib)
-    test = None
-    if args.test is not None:
-        test = load_traces(args.test)
-        check_goals(test, lib)
+    train = load_traces(args.train, library=lib)
+    test = None if args.test is None else load_traces(args.test, library=lib)
     start = uniform_start(lib) if args.init == "uniform" else lib
     tty = sys.stderr.isatty()
 

@@ -24,6 +24,11 @@ States are interned to integer ids; each compiled state owns one contiguous segm
 arrays ``sym``, ``act``, ``nxt``, ``prob`` (sorted by symbol) and ``key`` (the segment's cumulative
 distribution shifted by the segment's rank, so that one :func:`numpy.searchsorted` draws one event for
 every particle at once). States are compiled lazily, the first time they need to move.
+
+Size: one data structure — the interned states and their flat event tables — with the primitives both
+recognizers use over it (draw, closure of the missing-action chains, folding, conditioned moves; issue 12 asks
+that nothing outside reads its arrays, so they live here), plus :class:`SparseModel`, its matrix view for the
+exact recognizer, and the few helpers that turn a population of its states into a belief.
 """
 
 from __future__ import annotations
