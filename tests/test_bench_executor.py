@@ -47,7 +47,7 @@ def test_serial_processes_and_dask_agree(tmp_path: Path) -> None:
     serial = run_fig7(_config(tmp_path / "s", recs, workers=1))
     procs = run_fig7(_config(tmp_path / "p", recs, workers=2))
     with distributed.LocalCluster(
-        processes=False, n_workers=1, threads_per_worker=1, dashboard_address=None
+        processes=False, n_workers=1, threads_per_worker=1, dashboard_address=":0"
     ) as cluster:
         dask = run_fig7(_config(tmp_path / "d", recs, scheduler=cluster.scheduler_address))
     ref = without_timings(serial.tables)
@@ -73,7 +73,7 @@ def test_dask_cluster_on_loopback_with_a_worker_process(tmp_path: Path) -> None:
     recs = "pf:30,exact"  # importable by a separate worker process (the toy recognizer lives in tests/)
     serial = run_fig7(_config(tmp_path / "s", recs, workers=1))
     with distributed.LocalCluster(
-        n_workers=1, threads_per_worker=1, host="127.0.0.1", dashboard_address=None, processes=True
+        n_workers=1, threads_per_worker=1, host="127.0.0.1", dashboard_address=":0", processes=True
     ) as cluster:
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
         dask = run_fig7(_config(tmp_path / "d", recs, scheduler=cluster.scheduler_address))

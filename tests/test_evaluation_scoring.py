@@ -124,7 +124,7 @@ def test_eval_and_fit_on_dask_agree_with_serial() -> None:
     serial = evaluate(lib, tr, ["exact", "pf:50"], seed=1, workers=1)
     fit_serial = fit_library(lib, tr, max_iter=2, workers=1)
     with distributed.LocalCluster(
-        processes=False, n_workers=1, threads_per_worker=1, dashboard_address=None
+        processes=False, n_workers=1, threads_per_worker=1, dashboard_address=":0"
     ) as cluster:
         dask = evaluate(lib, tr, ["exact", "pf:50"], seed=1, scheduler=cluster.scheduler_address)
         fit_dask = fit_library(lib, tr, max_iter=2, scheduler=cluster.scheduler_address, workers=None)
