@@ -22,33 +22,71 @@ __all__ = [
     "print_json",
     "probability",
     "refuse_existing",
+    "seed_number",
+    "shown",
+    "text_encoding",
     "whole_number",
 ]
 
+#: Largest seed accepted (numpy's generators take any non-negative integer; 2**64 - 1 keeps seeds printable
+#: and storable as unsigned 64-bit numbers in logs and bags).
+MAX_SEED = 2**64 - 1
 
-def whole_number(minimum: int) -> Callable[[str], int]:
-    """A whole number >= ``minimum`` (``10_000`` accepted)."""
+
+def shown(text: str, limit: int = 40) -> str:
+    """``text`` quoted for a message, cut to ``limit`` characters (a 5,000-digit number is not echoed whole)."""
+    return repr(text) if len(text) <= limit else repr(text[:limit]) + f"… ({len(text):,} characters)"
+
+
+def _to_int(text: str, what: str) -> int:
+    cleaned = text.strip().replace("_", "")
+    if len(cleaned.lstrip("+-")) > 30:  # far beyond any count or seed, and below int()'s 4,300-digit limit
+        raise argparse.ArgumentTypeError(f"expected {what}, found a {len(cleaned):,}-character number {shown(text)}")
+    try:
+        return int(cleaned)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f"expected {what}, found {shown(text)}") from err
+
+
+def _to_float(text: str, what: str) -> float:
+    if len(text) > 60:
+        raise argparse.ArgumentTypeError(f"expected {what}, found {shown(text)}")
+    try:
+        v = float(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f"expected {what}, found {shown(text)}") from err
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected {what} (a finite number), found {text.strip()!r}")
+    return v
+
+
+def whole_number(minimum: int, maximum: int | None = None) -> Callable[[str], int]:
+    """A whole number >= ``minimum`` (and <= ``maximum`` when given; ``10_000`` accepted)."""
 
     def parse(text: str) -> int:
-        try:
-            v = int(text.replace("_", ""))
-        except ValueError as err:
-            raise argparse.ArgumentTypeError(f"expected a whole number, found {text!r}") from err
+        v = _to_int(text, "a whole number")
         if v < minimum:
             raise argparse.ArgumentTypeError(f"expected a number >= {minimum}, found {v}")
+        if maximum is not None and v > maximum:
+            raise argparse.ArgumentTypeError(f"expected a number <= {maximum:,}, found {v:,}")
         return v
 
     return parse
 
 
+def seed_number(text: str) -> int:
+    """A random seed: a whole number in [0, 2**64 - 1] (numpy's generators refuse negative seeds)."""
+    v = _to_int(text, "a seed (a whole number >= 0)")
+    if not 0 <= v <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"expected a seed in [0, 2**64 - 1], found {v}")
+    return v
+
+
 def positive_float(what: str) -> Callable[[str], float]:
-    """A number > 0; ``what`` names it in the messages (e.g. "budget in milliseconds")."""
+    """A finite number > 0; ``what`` names it in the messages (e.g. "budget in milliseconds")."""
 
     def parse(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError as err:
-            raise argparse.ArgumentTypeError(f"expected a {what}, found {text!r}") from err
+        v = _to_float(text, f"a {what}")
         if not v > 0:
             raise argparse.ArgumentTypeError(f"expected a positive {what}, found {v}")
         return v
@@ -57,14 +95,28 @@ def positive_float(what: str) -> Callable[[str], float]:
 
 
 def probability(text: str) -> float:
-    """A probability in [0, 1]."""
-    try:
-        v = float(text)
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(f"expected a probability, found {text!r}") from err
+    """A probability in [0, 1] (NaN refused)."""
+    v = _to_float(text, "a probability")
     if not 0.0 <= v <= 1.0:
         raise argparse.ArgumentTypeError(f"expected a probability in [0, 1], found {v}")
     return v
+
+
+def text_encoding(text: str) -> str:
+    """The name of a text encoding Python knows (``utf-8``, ``latin-1``, ``cp1252``, ``utf-16``…)."""
+    import codecs
+
+    try:
+        info = codecs.lookup(text)
+    except LookupError as err:
+        raise argparse.ArgumentTypeError(
+            f"expected a text encoding (utf-8, latin-1, cp1252, utf-16, …), found {shown(text)}"
+        ) from err
+    try:
+        "a".encode(info.name)
+    except (UnicodeError, TypeError, LookupError) as err:  # binary codecs such as "hex" or "zlib"
+        raise argparse.ArgumentTypeError(f"expected a text encoding, found the codec {info.name!r}") from err
+    return info.name
 
 
 # -- the shared options of the convention (docs/cli.md) ------------------------------------------------

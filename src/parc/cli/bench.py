@@ -23,7 +23,9 @@ from parc.cli._args import (
     message,
     positive_float,
     print_json,
+    probability,
     refuse_existing,
+    seed_number,
     whole_number,
 )
 from parc.errors import ConfigError, ParcError
@@ -100,7 +102,7 @@ def _add_common(p: argparse.ArgumentParser, name: str) -> None:
         help="noise condition, repeatable: clean, paper (30%% mislabeled, 5%% missing, 5%% extraneous), library "
         f"(the library's own), or mislabeled=R,missing=R,extraneous=R (default: {' and '.join(d['noise'])})",
     )
-    p.add_argument("--seed", type=int, default=0, help="experiment seed (default 0); same seed, same numbers")
+    p.add_argument("--seed", type=seed_number, default=0, help="experiment seed (default 0); same seed, same numbers")
     add_out(p, f"output folder (default parc-out/bench/{name}, replaced on each run)", metavar="DIR")
     p.add_argument(
         "--workers",
@@ -294,7 +296,7 @@ def _register_video(sub: Any) -> None:
     )
     p2.add_argument("--library", default="exp2", help="plan library (default exp2, the paper's 5-action form)")
     p2.add_argument("--speed", type=_speed, default=1.5, help="speed factor of the simulated person (default 1.5)")
-    p2.add_argument("--egomotion", type=float, default=0.0, metavar="SHARE", help="share filmed by a moving camera")
+    p2.add_argument("--egomotion", type=probability, default=0.0, metavar="SHARE", help="share filmed by a moving camera")
     p2.add_argument(
         "--plan-noise",
         choices=("none", "library"),
@@ -304,7 +306,7 @@ def _register_video(sub: Any) -> None:
     )
     p2.set_defaults(func=_cmd_exp2)
     for p, name in ((p1, "video-exp1"), (p2, "video-exp2")):
-        p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--seed", type=seed_number, default=0)
         p.add_argument(
             "--particles", type=_positive_int, default=1000, help="particles of the particle filter (default 1000)"
         )

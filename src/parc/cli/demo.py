@@ -16,7 +16,16 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from parc.cli._args import add_json, add_out, add_overwrite, print_json, refuse_existing, whole_number
+from parc.cli._args import (
+    add_json,
+    add_out,
+    add_overwrite,
+    print_json,
+    probability,
+    refuse_existing,
+    seed_number,
+    whole_number,
+)
 from parc.demo import DemoRun
 
 __all__ = ["print_summary", "register", "run_demo"]
@@ -35,12 +44,12 @@ def register(subparsers: Any) -> None:
     add_out(p, f"output folder (default {DEFAULT_OUT}, replaced on each run)", metavar="DIR")
     add_overwrite(p)
     add_json(p, "print the summary as JSON on standard output")
-    p.add_argument("--seed", type=int, default=0, help="seed of the simulation and the recognizer (default 0)")
+    p.add_argument("--seed", type=seed_number, default=0, help="seed of the simulation and the recognizer (default 0)")
     p.add_argument("--library", default="teadomain", help="plan library (default teadomain)")
     p.add_argument(
         "-n", "--executions", type=whole_number(1), default=3, metavar="N", help="executions to simulate (default 3)"
     )
-    p.add_argument("--egomotion", type=float, default=0.0, metavar="SHARE", help="share filmed by a moving camera")
+    p.add_argument("--egomotion", type=probability, default=0.0, metavar="SHARE", help="share filmed by a moving camera")
     p.add_argument("--no-video", action="store_true", help="do not write the annotated video (faster)")
     p.add_argument("--particles", type=whole_number(1), default=1000, metavar="N", help="particles (default 1000)")
     p.set_defaults(func=_cmd)

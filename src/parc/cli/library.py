@@ -20,6 +20,7 @@ from parc.cli._args import (
     print_json,
     probability,
     refuse_existing,
+    seed_number,
     whole_number,
 )
 from parc.errors import ConfigError, PlanLibraryError
@@ -28,6 +29,7 @@ from parc.plan.library import PlanLibrary
 __all__ = ["register"]
 
 _count = whole_number(0)
+_positive = whole_number(1)
 
 _LIB_HELP = "a plan library: a .yaml/.yml file, a PARC-PR .txt file or an example name (see 'parc library list')"
 
@@ -104,7 +106,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     s.add_argument("lib", metavar="LIB", help=_LIB_HELP)
     s.add_argument("-n", type=_count, default=10, help="number of scenarios (default 10)")
-    s.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    s.add_argument("--seed", type=seed_number, default=0, help="random seed (default 0)")
     add_out(s, "write JSON lines here (default: standard output)", metavar="FILE", aliases=("--output",))
     add_overwrite(s)
     s.add_argument(
@@ -126,14 +128,14 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         + "; ".join(f"{k} ({v.describe()})" for k, v in PRESETS.items()),
     )
     s.add_argument("--preset", choices=sorted(PRESETS), help="start from a named parameter set")
-    s.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    s.add_argument("--seed", type=seed_number, default=0, help="random seed (default 0)")
     add_out(s, "output file (.yaml or .txt; default: YAML on standard output)", metavar="FILE", aliases=("--output",))
     add_overwrite(s)
-    s.add_argument("--actions", type=int, dest="n_actions", help="number of terminal actions (symbols per level)")
-    s.add_argument("--goals", type=int, dest="n_goals", help="number of goals")
-    s.add_argument("--depth", type=int, help="levels counting root, goal, sub-goals and actions (4 = 9-action plans)")
-    s.add_argument("--and", type=int, dest="and_branching", help="AND branching (children per rule)")
-    s.add_argument("--or", type=int, dest="or_branching", help="OR branching (rules per non-terminal)")
+    s.add_argument("--actions", type=_positive, dest="n_actions", help="number of terminal actions (symbols per level)")
+    s.add_argument("--goals", type=_positive, dest="n_goals", help="number of goals")
+    s.add_argument("--depth", type=_positive, help="levels counting root, goal, sub-goals and actions (4 = 9-action plans)")
+    s.add_argument("--and", type=_positive, dest="and_branching", help="AND branching (children per rule)")
+    s.add_argument("--or", type=_positive, dest="or_branching", help="OR branching (rules per non-terminal)")
     s.add_argument(
         "--order-probability", type=probability, help="probability that two siblings are ordered (default 1/3)"
     )

@@ -24,7 +24,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import IO, Any, TextIO
 
-from parc.cli._args import positive_float, whole_number
+from parc.cli._args import positive_float, seed_number, text_encoding, whole_number
 from parc.errors import SourceError
 from parc.recognition.base import GoalRecognizer
 from parc.recognition.belief import GoalBelief
@@ -73,7 +73,7 @@ def register(subparsers: Any) -> None:
     )
     which.add_argument("--exact", action="store_true", help="use the exact Bayesian recognizer")
     p.add_argument("--budget-ms", type=_budget, metavar="B", help="per-observation time budget (adapts the particles)")
-    p.add_argument("--seed", type=int, default=None, metavar="S", help="random seed (particle filter)")
+    p.add_argument("--seed", type=seed_number, default=None, metavar="S", help="random seed (particle filter)")
     p.add_argument(
         "--proposal",
         choices=("bootstrap", "adapted"),

@@ -15,7 +15,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any, TextIO
 
-from parc.cli._args import message, refuse_existing
+from parc.cli._args import message, refuse_existing, seed_number, whole_number
 from parc.errors import ConfigError, ParcError
 
 __all__ = ["LiveView", "register"]
@@ -146,8 +146,8 @@ def register(subparsers: Any) -> None:
         "(coco-kitchen); --map items are added on top",
     )
     p.add_argument("--recognizer", choices=("particle", "exact"), help="goal recognizer (default particle)")
-    p.add_argument("--particles", type=int, metavar="N", help="particles of the particle filter")
-    p.add_argument("--seed", type=int, help="recognizer seed")
+    p.add_argument("--particles", type=whole_number(1), metavar="N", help="particles of the particle filter")
+    p.add_argument("--seed", type=seed_number, help="recognizer seed")
     p.add_argument(
         "-o",
         "--out",
@@ -158,7 +158,7 @@ def register(subparsers: Any) -> None:
         metavar="SPEC",
         help="an output (repeatable): events.jsonl, out.mp4, rerun:out.rrd, ros2, …",
     )
-    p.add_argument("--max-frames", type=int, metavar="N", help="stop after N frames")
+    p.add_argument("--max-frames", type=whole_number(1), metavar="N", help="stop after N frames")
     p.add_argument("--save-config", type=Path, metavar="FILE", help="write the effective configuration and exit")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --save-config file")
     p.add_argument("--no-live", action="store_true", help="no live view even on a terminal")
