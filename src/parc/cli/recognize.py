@@ -21,14 +21,12 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
-from pathlib import Path
-from typing import IO, Any, TextIO
+from typing import Any, TextIO
 
 from parc.cli._args import positive_float, seed_number, text_encoding, whole_number
-from parc.errors import SourceError
 from parc.recognition.base import GoalRecognizer
 from parc.recognition.belief import GoalBelief
-from parc.recognition.traces import read_observations
+from parc.recognition.traces import open_observations, read_observations
 
 __all__ = ["register"]
 
@@ -85,6 +83,13 @@ def register(subparsers: Any) -> None:
     p.add_argument("--sequential", action="store_true", help="sequential goals: a new plan may follow a finished one")
     p.add_argument("--explain", action="store_true", help="also print the most probable partial plan trees")
     p.add_argument("--json", action="store_true", help="one JSON object per observation")
+    p.add_argument(
+        "--encoding",
+        type=text_encoding,
+        default="utf-8",
+        metavar="ENC",
+        help="text encoding of INPUT and standard input (default utf-8, whatever the locale; e.g. latin-1, utf-16)",
+    )
     p.set_defaults(func=run)
 
 
@@ -150,22 +155,13 @@ def run(args: argparse.Namespace) -> int:
     k = args.top
     out: TextIO = sys.stdout
     tty = out.isatty() and not args.json
-    if args.input in (None, "-"):
-        stream: IO[str] = sys.stdin
-        where = "<stdin>"
-    else:
-        path = Path(args.input)
-        try:
-            stream = path.open(encoding="utf-8")
-        except OSError as err:
-            msg = f"{path}: cannot read the observations ({err.strerror or err})"
-            raise SourceError(msg) from err
-        where = str(path)
     live = tty and not sys.stdin.isatty()  # redraw one table in place (input is not typed on this terminal)
     drawn = 0
     current: int | None = None
-    try:
-        for scenario, truth, symbol in read_observations(stream, where):
+    with open_observations(args.input, encoding=args.encoding) as (stream, where):
+        for scenario, truth, symbol in read_observations(
+            stream, where, encoding=args.encoding, total_limit=where != "<stdin>"
+        ):
             if scenario != current:
                 rec.reset()
                 current = scenario
@@ -188,7 +184,4 @@ def run(args: argparse.Namespace) -> int:
                 out.write(text + ("\n" if live else "\n\n" if tty else "\n"))
                 drawn = text.count("\n") + 1
             out.flush()
-    finally:
-        if stream is not sys.stdin:
-            stream.close()
     return 0

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import bisect
 import json
+import math
 import re
 from collections.abc import Iterator
 from pathlib import Path
@@ -35,6 +36,7 @@ import numpy.typing as npt
 
 from parc.errors import SourceError, require
 from parc.perception.types import CameraIntrinsics, Frame
+from parc.safeyaml import read_text
 from parc.sources.base import SourceBase
 
 __all__ = ["PairFolderSource", "TumFolderSource", "is_pair_folder", "is_tum_folder", "open_folder"]
@@ -45,21 +47,66 @@ COLOR_WORDS = ("color", "colour", "rgb", "image", "img", "frame")
 COLOR_DIRS = ("color", "colour", "rgb", "image", "images")
 
 
+def _read_json(p: Path) -> Any:
+    """The JSON value of ``p`` (read through :func:`parc.safeyaml.read_text`: size limit, strict UTF-8);
+    every failure, a hostile nesting included, is a :class:`SourceError` naming the file."""
+    text = read_text(p, error=SourceError, what="the JSON file")
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as err:
+        msg = f"{p}:{err.lineno}: invalid JSON at column {err.colno}: {err.msg}"
+        raise SourceError(msg) from None
+    except RecursionError:
+        msg = f"{p}: JSON nested too deeply (expected a flat object)"
+        raise SourceError(msg) from None
+    except ValueError as err:  # an integer of more than 4,300 digits
+        msg = f"{p}: unreadable JSON value: {str(err).split(';')[0]}"
+        raise SourceError(msg) from None
+
+
+def _number(d: dict[str, Any], key: str, p: Path, *, whole: bool = False) -> float:
+    v = d.get(key)
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0 or v > 1e9:
+        kind = "a positive whole number" if whole else "a positive number"
+        msg = f"{p}: field {key!r}: expected {kind}, found {str(v)[:40] if v is not None else 'nothing'}"
+        raise SourceError(msg)
+    if whole and v != int(v):
+        msg = f"{p}: field {key!r}: expected a whole number of pixels, found {v}"
+        raise SourceError(msg)
+    return float(v)
+
+
 def _read_intrinsics(folder: Path) -> tuple[CameraIntrinsics | None, float | None]:
     for name in ("intrinsics.json", "camera.json"):
         p = folder / name
         if p.is_file():
-            try:
-                d = json.loads(p.read_text())
-                intr = CameraIntrinsics(
-                    int(d["width"]), int(d["height"]), float(d["fx"]), float(d["fy"]), float(d["cx"]), float(d["cy"])
-                )
-            except (ValueError, KeyError, TypeError) as err:
-                msg = f"{p}: expected JSON with width, height, fx, fy, cx, cy; {err}"
-                raise SourceError(msg) from err
-            scale = d.get("depth_scale")
-            return intr, (float(scale) if scale is not None else None)
+            d = _read_json(p)
+            if not isinstance(d, dict):
+                msg = f"{p}: expected a JSON object with width, height, fx, fy, cx, cy; found {type(d).__name__}"
+                raise SourceError(msg)
+            w, h = (int(_number(d, k, p, whole=True)) for k in ("width", "height"))
+            fx, fy = (_number(d, k, p) for k in ("fx", "fy"))
+            cx, cy = (_number(d, k, p) if d.get(k) != 0 else 0.0 for k in ("cx", "cy"))
+            intr = CameraIntrinsics(w, h, fx, fy, cx, cy)
+            scale = _number(d, "depth_scale", p) if d.get("depth_scale") is not None else None
+            return intr, scale
     return None, None
+
+
+def _text_lines(p: Path) -> list[str]:
+    return read_text(p, error=SourceError, what="the list").splitlines()
+
+
+def _seconds(text: str, where: str, expected: str) -> float:
+    try:
+        t = float(text)
+    except ValueError as err:
+        msg = f"{where}: expected {expected}, found {text[:40]!r}"
+        raise SourceError(msg) from err
+    if not math.isfinite(t) or abs(t) > 1e10:  # NaN, inf, or beyond year 2286
+        msg = f"{where}: expected {expected} (a finite time in seconds), found {text[:40]!r}"
+        raise SourceError(msg)
+    return t
 
 
 def _imread(path: Path, *, depth: bool) -> npt.NDArray[Any]:
@@ -156,23 +203,24 @@ def _tum_list(folder: Path, sub: str) -> list[tuple[float, Path]]:
     listing = folder / f"{sub}.txt"
     out: list[tuple[float, Path]] = []
     if listing.is_file():
-        for n, line in enumerate(listing.read_text().splitlines(), 1):
+        for n, line in enumerate(_text_lines(listing), 1):
             line = line.strip()
             if not line or line.startswith("#"):
                 continue
             parts = line.split()
-            try:
-                out.append((float(parts[0]), folder / parts[1]))
-            except (ValueError, IndexError) as err:
-                msg = f"{listing}:{n}: expected 'timestamp filename', found {line!r}"
-                raise SourceError(msg) from err
+            if len(parts) < 2:
+                msg = f"{listing}:{n}: expected 'timestamp filename', found {line[:80]!r}"
+                raise SourceError(msg)
+            out.append((_seconds(parts[0], f"{listing}:{n}", "'timestamp filename'"), folder / parts[1]))
         return out
     for p in sorted((folder / sub).iterdir()):
         if p.suffix.lower() in IMAGE_EXT:
             try:
-                out.append((float(p.stem), p))
+                stamp = float(p.stem)
             except ValueError:
                 continue
+            if math.isfinite(stamp) and abs(stamp) <= 1e10:
+                out.append((stamp, p))
     return out
 
 
@@ -304,8 +352,8 @@ class PairFolderSource(_FolderBase):
         intrinsics: CameraIntrinsics | None = None,
     ) -> None:
         folder = _existing_folder(folder)
-        if fps <= 0:
-            msg = f"PairFolderSource fps: expected > 0, found {fps}"
+        if not (math.isfinite(fps) and fps > 0):
+            msg = f"PairFolderSource fps: expected a finite number > 0, found {fps}"
             raise SourceError(msg)
         super().__init__(folder, depth_scale=depth_scale, intrinsics=intrinsics)
         self.name = f"folder:{folder}"
@@ -319,15 +367,14 @@ class PairFolderSource(_FolderBase):
         stamps: dict[int, int] = {}
         tfile = folder / "timestamps.txt"
         if tfile.is_file():
-            for n, line in enumerate(tfile.read_text().splitlines(), 1):
+            for n, line in enumerate(_text_lines(tfile), 1):
                 parts = line.split()
                 if not parts or parts[0].startswith("#"):
                     continue
-                try:
-                    stamps[int(parts[0])] = round(float(parts[1]) * 1e9)
-                except (ValueError, IndexError) as err:
-                    msg = f"{tfile}:{n}: expected 'number timestamp_s', found {line!r}"
-                    raise SourceError(msg) from err
+                if len(parts) < 2 or not parts[0].isdecimal() or len(parts[0]) > 18:
+                    msg = f"{tfile}:{n}: expected 'number timestamp_s', found {line[:80]!r}"
+                    raise SourceError(msg)
+                stamps[int(parts[0])] = round(_seconds(parts[1], f"{tfile}:{n}", "'number timestamp_s'") * 1e9)
         missing_depth = 0
         for num in sorted(colors):
             d = depths.get(num)

@@ -43,6 +43,7 @@ import numpy as np
 from parc.errors import SinkError, SourceError, TraceError
 from parc.plan.execution import ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
+from parc.safeyaml import read_text
 
 __all__ = [
     "NOISE_KINDS",
@@ -332,11 +333,7 @@ def save_scenarios(path: str | Path, scenarios: Iterable[Scenario]) -> int:
 def load_scenarios(path: str | Path) -> list[Scenario]:
     """Read scenarios written by :func:`save_scenarios`; errors name ``path:line``. Blank lines are skipped."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as err:
-        msg = f"{p}: cannot read scenarios ({err.strerror or err})"
-        raise SourceError(msg) from err
+    text = read_text(p, error=SourceError, what="scenarios")  # size limit, strict UTF-8 with the byte offset
     out = []
     for lineno, line in enumerate(text.splitlines(), start=1):
         if not line.strip():
@@ -347,5 +344,8 @@ def load_scenarios(path: str | Path) -> list[Scenario]:
         except json.JSONDecodeError as err:
             msg = f"{where}: invalid JSON at column {err.colno}: {err.msg} (expected one scenario object per line)"
             raise TraceError(msg) from err
+        except (ValueError, RecursionError) as err:  # a 4,301-digit integer, a hostile nesting
+            msg = f"{where}: unreadable JSON ({str(err).split(';')[0] or 'nested too deeply'}; expected one scenario object per line)"
+            raise TraceError(msg) from None
         out.append(scenario_from_dict(d, where))
     return out
