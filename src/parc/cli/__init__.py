@@ -12,6 +12,7 @@ import argparse
 import importlib
 import io
 import os
+import re
 import sys
 import warnings
 from collections.abc import Sequence
@@ -51,6 +52,10 @@ def _show_warning(
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``parc`` console script."""
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    for a in argv[: argv.index("--") if "--" in argv else len(argv)]:
+        if re.fullmatch(r"--[\w-]+=--|-[a-zA-Z]--", a):  # argparse 3.11 would pass [] to the option, unchecked
+            parser.error(f"argument {a[:-3] if a.endswith('=--') else a[:2]}: expected a value, found '--'")
     args = parser.parse_args(argv)
     if not getattr(args, "command", None) or not hasattr(args, "func"):
         parser.print_help()

@@ -60,14 +60,18 @@ def _to_float(text: str, what: str) -> float:
     return v
 
 
-def whole_number(minimum: int, maximum: int | None = None) -> Callable[[str], int]:
-    """A whole number >= ``minimum`` (and <= ``maximum`` when given; ``10_000`` accepted)."""
+#: Largest count an option takes unless it says otherwise (beyond it, sizes no longer fit memory or C integers).
+MAX_COUNT = 10**9
+
+
+def whole_number(minimum: int, maximum: int = MAX_COUNT) -> Callable[[str], int]:
+    """A whole number in [``minimum``, ``maximum``] (``10_000`` accepted)."""
 
     def parse(text: str) -> int:
         v = _to_int(text, "a whole number")
         if v < minimum:
             raise argparse.ArgumentTypeError(f"expected a number >= {minimum}, found {v}")
-        if maximum is not None and v > maximum:
+        if v > maximum:
             raise argparse.ArgumentTypeError(f"expected a number <= {maximum:,}, found {v:,}")
         return v
 

@@ -31,6 +31,7 @@ from parc.recognition.traces import open_observations, read_observations
 __all__ = ["register"]
 
 _positive_int = whole_number(1)
+_particles = whole_number(1, 10_000_000)  # 10**7 particles are ~2 GB of beliefs
 _budget = positive_float("budget in milliseconds")
 
 
@@ -67,7 +68,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("input", metavar="INPUT", nargs="?", default=None, help="input file (default: standard input)")
     which = p.add_mutually_exclusive_group()
     which.add_argument(
-        "--particles", "-n", type=_positive_int, default=1000, metavar="N", help="particle count (default 1000)"
+        "--particles", "-n", type=_particles, default=1000, metavar="N", help="particle count (default 1000)"
     )
     which.add_argument("--exact", action="store_true", help="use the exact Bayesian recognizer")
     p.add_argument("--budget-ms", type=_budget, metavar="B", help="per-observation time budget (adapts the particles)")

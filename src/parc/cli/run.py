@@ -146,7 +146,7 @@ def register(subparsers: Any) -> None:
         "(coco-kitchen); --map items are added on top",
     )
     p.add_argument("--recognizer", choices=("particle", "exact"), help="goal recognizer (default particle)")
-    p.add_argument("--particles", type=whole_number(1), metavar="N", help="particles of the particle filter")
+    p.add_argument("--particles", type=whole_number(1, 10_000_000), metavar="N", help="particles of the particle filter")
     p.add_argument("--seed", type=seed_number, help="recognizer seed")
     p.add_argument(
         "-o",

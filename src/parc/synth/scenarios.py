@@ -43,7 +43,6 @@ import numpy as np
 from parc.errors import SinkError, SourceError, TraceError
 from parc.plan.execution import ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
-from parc.safeyaml import read_text
 
 __all__ = [
     "NOISE_KINDS",
@@ -333,6 +332,8 @@ def save_scenarios(path: str | Path, scenarios: Iterable[Scenario]) -> int:
 def load_scenarios(path: str | Path) -> list[Scenario]:
     """Read scenarios written by :func:`save_scenarios`; errors name ``path:line``. Blank lines are skipped."""
     p = Path(path)
+    from parc.safeyaml import read_text
+
     text = read_text(p, error=SourceError, what="scenarios")  # size limit, strict UTF-8 with the byte offset
     out = []
     for lineno, line in enumerate(text.splitlines(), start=1):
