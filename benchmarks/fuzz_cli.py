@@ -82,7 +82,7 @@ class Outcome:
 SNIPPETS = [
     b"&a ", b"*a", b"!!int ", b"!!float ", b"!!str ", b"!!binary ", b"!!python/object:os.system ",
     b'"\\ud800"', b'"\\udfff x"', b"9" * 4400, b"-" + b"9" * 4400, b"1e999", b".nan", b"-.inf", b"NaN",
-    b"[" * 80, b"{" * 80, b"[" * 3000, b"\xff", b"\xc3", b"\xed\xa0\x80", b"\x00", b"\x1b[2J", b"\ufeff",
+    b"[" * 80, b"{" * 80, b"[" * 3000, b"\xff", b"\xc3", b"\xed\xa0\x80", b"\x00", b"\x1b[2J", b"\xef\xbb\xbf",
     b"<", b">", b"[", b"]", b"{", b"}", b",", b": ", b"\n  ", b"\n    - ", b"- ", b"? ", b"#", b"'", b'"',
     b"|", b">-", b"\t", b"\r\n", b"~", b"null", b"true", b"order: [[0, 1]]", b"order: [[0, 0]]",
     b"probability: -1", b"probability: 1e400", b"probability: .nan", b"goal_prior: {G: 1}",
@@ -112,6 +112,26 @@ def mutate(data: bytes, rng: np.random.Generator, snippets: list[bytes] = SNIPPE
                 lines[i], lines[j] = lines[j], lines[i]
             b = bytearray(b"\n".join(lines))
     return bytes(b)
+
+
+_TOKEN = re.compile(rb"[A-Za-z_][\w()]*|\d+(?:\.\d+)?")
+_NUMBERS = [b"0", b"0.0", b"-0.0", b"1e-300", b"1e308", b"99999", b"1.5", b".nan", b"-1", b"2", b"100000000"]
+
+
+def mutate_tokens(data: bytes, rng: np.random.Generator) -> bytes:
+    """1-3 token swaps (a name for another name of the file, a number for a hostile number): libraries
+    that often still validate, so that the sampler, the recognizers and the simulator get to run on them."""
+    for _ in range(int(rng.integers(1, 4))):
+        tokens = list(_TOKEN.finditer(data))
+        if not tokens:
+            return data
+        t = tokens[int(rng.integers(0, len(tokens)))]
+        if rng.random() < 0.7:
+            new = tokens[int(rng.integers(0, len(tokens)))].group()
+        else:
+            new = _NUMBERS[int(rng.integers(0, len(_NUMBERS)))]
+        data = data[: t.start()] + new + data[t.end() :]
+    return data
 
 
 def library_seeds() -> list[tuple[str, bytes]]:
@@ -148,6 +168,12 @@ _LIB_COMMANDS: list[Callable[[str], list[str]]] = [
     lambda f: ["library", "draw", f, "-o", "{d}/out.dot"],
     lambda f: ["recognize", f, "{d}/trace.txt", "--particles", "50", "--seed", "0"],
     lambda f: ["recognize", f, "{d}/trace.txt", "--exact", "--json"],
+    lambda f: ["recognize", f, "{d}/trace.txt", "--particles", "30", "--sequential", "--explain"],
+    lambda f: ["sim", f, "-n", "1", "--width", "64", "--height", "48", "--fps", "5", "-o", "{d}/sim"],
+    lambda f: [
+        "run", "--source", f"sim://{f}?n=1&width=64&height=48&fps=5", "--library", f, "--max-frames", "30",
+        "--no-live", "--json",
+    ],
 ]
 
 TRACE = b"Hold(waterpitcher)\nHold(teakettle)\nHold(teabag)\nHold(mug)\n"
@@ -158,7 +184,8 @@ def library_cases(rng: np.random.Generator, n: int) -> Iterator[Case]:
     for k in range(n):
         suffix, data = seeds[k % len(seeds)]
         argv = _LIB_COMMANDS[int(rng.integers(0, len(_LIB_COMMANDS)))](f"{{d}}/lib.{suffix}")
-        yield Case("library", argv, {f"lib.{suffix}": mutate(data, rng), "trace.txt": TRACE})
+        mutated = mutate(data, rng) if rng.random() < 0.5 else mutate_tokens(data, rng)
+        yield Case("library", argv, {f"lib.{suffix}": mutated, "trace.txt": TRACE})
 
 
 _STREAM_SNIPPETS = [
