@@ -310,12 +310,77 @@ def folder_cases(rng: np.random.Generator, n: int) -> Iterator[Case]:
         yield Case("folder", argv, files)
 
 
+def billion_laughs(top: bytes = b"x: &l0 [a, a, a, a, a, a, a, a, a, a]\n") -> bytes:
+    """A ~500-byte YAML document whose aliases expand to 10**9 values."""
+    lines = [top.rstrip(b"\n")]
+    for k in range(1, 10):
+        lines.append(b"l%d: &l%d [" % (k, k) + b", ".join([b"*l%d" % (k - 1)] * 10) + b"]")
+    return b"\n".join(lines) + b"\n"
+
+
+_MAPPINGS = [
+    ("yaml", b"actions:\n  cup: Hold(mug)\n  bottle: Hold(milk)\ndefault: null\nignore: [person]\n"),
+    ("yaml", b"cup: Hold(mug)\nbottle: Hold(milk)\n"),
+    ("txt", b"cup = Hold(mug)\nbottle = Hold(milk)  # a comment\n"),
+]
+_SIM = "sim://teadomain?n=1&width=64&height=48&fps=5"
+
+
+def mapping_cases(rng: np.random.Generator, n: int) -> Iterator[Case]:
+    for _ in range(n):
+        suffix, data = _MAPPINGS[int(rng.integers(0, len(_MAPPINGS)))]
+        if rng.random() < 0.05:
+            suffix, data = "yaml", billion_laughs()
+        else:
+            data = mutate(data, rng) if rng.random() < 0.7 else mutate_tokens(data, rng)
+        argv = ["run", "--source", _SIM, "--library", "teadomain", "--map-file", f"{{d}}/m.{suffix}"]
+        argv += ["--save-config", "{d}/o.yaml"] if rng.random() < 0.5 else ["--max-frames", "3", "--no-live"]
+        yield Case("mapping", argv, {f"m.{suffix}": data})
+
+
+_QUERY = b"n=1&width=64&height=48&fps=5&seed=0&speed=1&egomotion=0&distractors=1"
+_QUERY_VALUES = [b"nan", b"inf", b"-inf", b"-1", b"0", b"1e309", b"9" * 5000, b"", b"abc", b"%ff", b"true", b"none"]
+
+
+def uri_cases(rng: np.random.Generator, n: int) -> Iterator[Case]:
+    """Hostile query values in ``--source sim://…?…`` and an image folder's ``?fps=…``."""
+    color, depth = _tiny_frames()
+    for _ in range(n):
+        if rng.random() < 0.2:
+            value = _QUERY_VALUES[int(rng.integers(0, len(_QUERY_VALUES)))].decode("latin-1")
+            files = {"f/color_000000.png": color, "f/depth_000000.png": depth}
+            argv = ["run", "--source", f"{{d}}/f?fps={value}", "--library", "teadomain", "--max-frames", "2"]
+            yield Case("uri", [*argv, "--no-live"], files)
+            continue
+        parts = _QUERY.split(b"&")
+        k = int(rng.integers(0, len(parts)))
+        key = parts[k].split(b"=")[0]
+        parts[k] = key + b"=" + _QUERY_VALUES[int(rng.integers(0, len(_QUERY_VALUES)))]
+        query = b"&".join(parts).decode("latin-1")
+        yield Case("uri", ["run", "--source", f"sim://teadomain?{query}", "--max-frames", "3", "--no-live"])
+
+
+_SETTINGS = ["min_area", "downscale", "max_per_class", "confidence_threshold", "tolerance", "backend", "colors", "x"]
+_SETTING_VALUES = ["nan", "-1", "0", ".inf", "9" * 5000, "[1, 2", "{a: *b}", "!!int x", "[]", "{}", "1e309", "'\ud800'"]
+
+
+def setting_cases(rng: np.random.Generator, n: int) -> Iterator[Case]:
+    for _ in range(n):
+        key = _SETTINGS[int(rng.integers(0, len(_SETTINGS)))]
+        value = _SETTING_VALUES[int(rng.integers(0, len(_SETTING_VALUES)))]
+        argv = ["run", "--source", _SIM, "--library", "teadomain", "--detector", "marker"]
+        yield Case("setting", [*argv, "--detector-setting", f"{key}={value}", "--max-frames", "3", "--no-live"])
+
+
 GENERATORS: dict[str, Callable[[np.random.Generator, int], Iterator[Case]]] = {
     "library": library_cases,
     "stream": stream_cases,
     "config": config_cases,
     "option": option_cases,
     "folder": folder_cases,
+    "mapping": mapping_cases,
+    "uri": uri_cases,
+    "setting": setting_cases,
 }
 
 # -- running and judging ------------------------------------------------------------------------------
@@ -355,7 +420,12 @@ def _stdin(stream: io.TextIOWrapper) -> Iterator[None]:
         sys.stdin = old
 
 
-_LOCATION = re.compile(r"<stdin>|<stdout>|argument -|(^|[\s(])--?[a-zA-Z]|^plan library '[^']+'")
+# What counts as a location besides the case's own paths: the standard streams, an option of the command
+# line, a URI and its option, a named field of a configuration, a named library or detector.
+_LOCATION = re.compile(
+    r"<stdin>|<stdout>|argument -|(^|[\s(])--?[a-zA-Z]|\w+://|option \w+=|field '\w+'"
+    r"|^plan library '[^']+'|^detector '[^']+'|^\w+ detector[.:]|^\w+Config[.:]|^\w+ '[^']+'\.\w+"
+)
 
 
 def problem(out: Outcome, d: Path) -> str | None:
@@ -489,6 +559,9 @@ def main() -> int:
     p.add_argument("--configs", type=int, default=300)
     p.add_argument("--options", type=int, default=300)
     p.add_argument("--folders", type=int, default=100)
+    p.add_argument("--mappings", type=int, default=200)
+    p.add_argument("--uris", type=int, default=200)
+    p.add_argument("--settings", type=int, default=100)
     p.add_argument("--seed", type=int, default=20261215)
     p.add_argument("--timeout", type=float, default=10.0, help="seconds per case before it counts as a hang (10)")
     p.add_argument("--mem-gb", type=float, default=6.0, help="address-space limit of the worker (GB; 0: none)")
@@ -496,7 +569,7 @@ def main() -> int:
     p.add_argument("--show", type=int, default=30, help="failing cases printed (30)")
     a = p.parse_args()
     counts = {"library": a.libraries, "stream": a.streams, "config": a.configs, "option": a.options,
-              "folder": a.folders}
+              "folder": a.folders, "mapping": a.mappings, "uri": a.uris, "setting": a.settings}
     return campaign(
         {k: v for k, v in counts.items() if v > 0}, seed=a.seed, timeout=a.timeout, mem_gb=a.mem_gb, keep=a.keep,
         show=a.show,

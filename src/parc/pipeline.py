@@ -230,7 +230,13 @@ class Pipeline:
 
                 rest = {k: v for k, v in det_settings.items() if k != "palette"}
                 det_settings = {"classes": marker_classes_for(lib), **rest}
-        detector = create_detector(config.detector.name, **det_settings)
+        try:
+            detector = create_detector(config.detector.name, **det_settings)
+        except (TypeError, ValueError, AttributeError, KeyError, IndexError, OverflowError) as err:
+            if isinstance(err, ParcError):
+                raise
+            msg = f"detector {config.detector.name!r}: a setting has the wrong type or value ({err}); settings given: {sorted(det_settings)}"
+            raise ConfigError(msg) from err
         mapping = resolve_mapping(config.mapping or None)
         mapping.check(lib, classes=detector.class_names)
         depth: Any = False if config.depth is False else (config.depth if isinstance(config.depth, dict) else None)

@@ -353,7 +353,7 @@ class PairFolderSource(_FolderBase):
     ) -> None:
         folder = _existing_folder(folder)
         if not (math.isfinite(fps) and fps > 0):
-            msg = f"PairFolderSource fps: expected a finite number > 0, found {fps}"
+            msg = f"{folder}: option fps={fps}: expected a finite number > 0"
             raise SourceError(msg)
         super().__init__(folder, depth_scale=depth_scale, intrinsics=intrinsics)
         self.name = f"folder:{folder}"

@@ -24,6 +24,7 @@ for bags and ``ros2://`` (``color``, ``depth``, ``info``, ``tolerance_ms``). Oth
 from __future__ import annotations
 
 import inspect
+import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -63,23 +64,52 @@ def _bag(path: str, opts: dict[str, Any]) -> Source:
     return _call(BagSource, f"bag source {path}", path, **kw)
 
 
-def _check_numbers(factory: Callable[..., Any], what: str, kw: dict[str, Any]) -> None:
-    """A text value for a numeric parameter (``sim://lib?n=abc``) is bad input that names the option."""
+def _parameters(factory: Callable[..., Any]) -> dict[str, tuple[str, Any]]:
+    """``{name: (annotation text, default)}`` of ``factory`` (and of the simulator's ``SimConfig`` fields)."""
+    out: dict[str, tuple[str, Any]] = {}
     try:
-        params = inspect.signature(factory).parameters
+        for name, par in inspect.signature(factory).parameters.items():
+            ann = par.annotation if isinstance(par.annotation, str) else getattr(par.annotation, "__name__", "")
+            out[name] = (ann, par.default)
     except (TypeError, ValueError):
-        return
+        return out
+    if getattr(factory, "__name__", "") == "SimSource":  # its **settings are SimConfig fields
+        import dataclasses
+
+        from parc.sources.sim import SimConfig
+
+        for f in dataclasses.fields(SimConfig):
+            out.setdefault(f.name, (f.type if isinstance(f.type, str) else "", f.default))
+    return out
+
+
+def _check_numbers(factory: Callable[..., Any], what: str, kw: dict[str, Any]) -> None:
+    """A value that cannot be a numeric parameter (``sim://lib?n=abc``, ``fps=nan``, ``width=1e309``,
+    ``n=none``, ``width=2.5``) is bad input that names the option."""
+    params = _parameters(factory)
     for key, value in kw.items():
-        par = params.get(key)
-        if par is None or not isinstance(value, str):
+        if key not in params:
             continue
-        ann = par.annotation if isinstance(par.annotation, str) else getattr(par.annotation, "__name__", "")
-        default = par.default
+        ann, default = params[key]
         numeric = (isinstance(default, int | float) and not isinstance(default, bool)) or (
             "str" not in ann and ("int" in ann or "float" in ann)
         )
-        if numeric:
-            msg = f"{what}: option {key}={value!r}: expected a number"
+        if not numeric or isinstance(value, list | tuple | dict):
+            continue
+        whole = "int" in ann and "float" not in ann if ann else isinstance(default, int)
+        expected = ""
+        if value is None:
+            expected = "" if default is None or "None" in ann else "a number"
+        elif isinstance(value, str | bool):
+            expected = "a number"
+        elif isinstance(value, float) and not math.isfinite(value):
+            expected = "a finite number"
+        elif whole and isinstance(value, float):
+            expected = "a whole number"
+        elif key == "seed" and value < 0:
+            expected = "a seed >= 0"
+        if expected:
+            msg = f"{what}: option {key}={value!r}: expected {expected}"
             raise ConfigError(msg)
 
 

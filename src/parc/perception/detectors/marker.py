@@ -262,7 +262,7 @@ class MarkerDetector:
         self._names = tuple(names)
         self._cid = [names.index(c.name) for c in cls_list]
         self.downscale = int(downscale)
-        self.max_per_class = max_per_class
+        self.max_per_class = None if max_per_class is None else int(max_per_class)  # a count (TypeError otherwise)
         self.confidence_threshold = float(confidence_threshold)
         self._cv2: Any = None
         if backend in ("auto", "cv2"):
