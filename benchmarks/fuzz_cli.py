@@ -318,6 +318,12 @@ def billion_laughs(top: bytes = b"x: &l0 [a, a, a, a, a, a, a, a, a, a]\n") -> b
     return b"\n".join(lines) + b"\n"
 
 
+def _inline_laughs() -> bytes:
+    parts = [b"&l0 [a, a, a, a, a, a, a, a, a, a]"]
+    parts += [b"&l%d [" % k + b", ".join([b"*l%d" % (k - 1)] * 10) + b"]" for k in range(1, 9)]
+    return b"actions: {cup: Hold(mug)}\nignore: [" + b", ".join(parts) + b"]\n"
+
+
 _MAPPINGS = [
     ("yaml", b"actions:\n  cup: Hold(mug)\n  bottle: Hold(milk)\ndefault: null\nignore: [person]\n"),
     ("yaml", b"cup: Hold(mug)\nbottle: Hold(milk)\n"),
@@ -329,8 +335,8 @@ _SIM = "sim://teadomain?n=1&width=64&height=48&fps=5"
 def mapping_cases(rng: np.random.Generator, n: int) -> Iterator[Case]:
     for _ in range(n):
         suffix, data = _MAPPINGS[int(rng.integers(0, len(_MAPPINGS)))]
-        if rng.random() < 0.05:
-            suffix, data = "yaml", billion_laughs()
+        if rng.random() < 0.05:  # an alias bomb, top level or inside one value
+            suffix, data = "yaml", billion_laughs() if rng.random() < 0.5 else _inline_laughs()
         else:
             data = mutate(data, rng) if rng.random() < 0.7 else mutate_tokens(data, rng)
         argv = ["run", "--source", _SIM, "--library", "teadomain", "--map-file", f"{{d}}/m.{suffix}"]
@@ -424,7 +430,7 @@ def _stdin(stream: io.TextIOWrapper) -> Iterator[None]:
 # line, a URI and its option, a named field of a configuration, a named library or detector.
 _LOCATION = re.compile(
     r"<stdin>|<stdout>|argument -|(^|[\s(])--?[a-zA-Z]|\w+://|option \w+=|field '\w+'"
-    r"|^plan library '[^']+'|^detector '[^']+'|^\w+ detector[.:]|^\w+Config[.:]|^\w+ '[^']+'\.\w+"
+    r"|^plan library '[^']+'|^detector '[^']+'|^\w+ detector[.:]|^[A-Z]\w+[.:]|^\w+ '[^']+'\.\w+"
 )
 
 

@@ -319,3 +319,38 @@ def test_load_scenarios_names_file_and_line(tmp_path: Path, data: bytes, expecte
     with pytest.raises(ParcError) as info:
         load_scenarios(f)
     assert str(info.value).startswith(str(f)) and expected in str(info.value), str(info.value)
+
+
+# -- other files and values the fuzzer reached ----------------------------------------------------------
+def test_an_alias_bomb_in_a_mapping_file_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    parts = ["&l0 [a, a, a, a, a, a, a, a, a, a]"] + [
+        f"&l{k} [" + ", ".join([f"*l{k - 1}"] * 10) + "]" for k in range(1, 9)
+    ]
+    f = tmp_path / "m.yaml"
+    f.write_text("actions: {cup: Hold(mug)}\nignore: [" + ", ".join(parts) + "]\n")
+    argv = ["run", "--source", "sim://teadomain?n=1&width=64&height=48&fps=5", "--library", "teadomain"]
+    line = _error(capsys, [*argv, "--map-file", str(f), "--max-frames", "2", "--no-live"])
+    assert f"{f}:2: YAML document refused: the aliases of this document expand to more than" in line, line
+
+
+@pytest.mark.parametrize(
+    ("query", "expected"),
+    [
+        ("fps=1e309", "option fps=inf: expected a finite number"),
+        ("width=none", "option width=None: expected a number"),
+        ("n=nan", "option n=nan: expected a finite number"),
+        ("width=64.5", "option width=64.5: expected a whole number"),
+        ("seed=-1", "option seed=-1: expected a seed >= 0"),
+        ("egomotion=true", "option egomotion=True: expected a number"),
+    ],
+)
+def test_hostile_uri_options_name_the_option(query: str, expected: str, capsys: pytest.CaptureFixture[str]) -> None:
+    line = _error(capsys, ["run", "--source", f"sim://teadomain?n=1&{query}", "--max-frames", "2", "--no-live"])
+    assert "sim://teadomain" in line and expected in line, line
+
+
+@pytest.mark.parametrize("setting", ["max_per_class={}", "downscale=[]", "confidence_threshold=[1]", "min_area=nan"])
+def test_detector_settings_of_the_wrong_type(setting: str, capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["run", "--source", "sim://teadomain?n=1&width=64&height=48&fps=5", "--library", "teadomain"]
+    line = _error(capsys, [*argv, "--detector", "marker", "--detector-setting", setting, "--max-frames", "2", "--no-live"])
+    assert "detector 'marker'" in line or "marker detector" in line, line

@@ -125,11 +125,9 @@ def load_mapping_file(name_or_path: str | Path, *, base_dir: Path | None = None)
             f"expected a file (YAML or 'class = action' lines) or one of {sorted(NAMED_MAPPINGS)}"
         )
         raise ConfigError(msg)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as err:
-        msg = f"{p}: cannot read the mapping file ({err})"
-        raise ConfigError(msg) from err
+    from parc.safeyaml import read_text
+
+    text = read_text(p, error=ConfigError, what="the mapping file")  # size limit, UTF-8 with the byte offset
     if p.suffix.lower() in _YAML_SUFFIXES:
         return _from_yaml(text, str(p))
     return _from_lines(text, str(p))
@@ -160,14 +158,10 @@ def _from_lines(text: str, where: str) -> ActionMapping:
 def _from_yaml(text: str, where: str) -> ActionMapping:
     import yaml
 
-    try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        loc = f"{where}:{mark.line + 1}" if mark is not None else where
-        msg = f"{loc}: invalid YAML: {getattr(err, 'problem', None) or err}"
-        raise ConfigError(msg) from err
+    from parc.safeyaml import compose, construct  # bounded: no alias bomb, no deep nesting (issue 14)
+
+    node = compose(text, source=where, error=ConfigError, syntax="invalid YAML", column=False)
+    data = construct(node, source=where, error=ConfigError) if node is not None else None
     if not isinstance(data, Mapping) or not data:
         msg = f"{where}: expected a mapping (class: action, or hands/actions/default/ignore), found {data!r}"
         raise ConfigError(msg)

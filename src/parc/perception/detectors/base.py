@@ -108,8 +108,8 @@ def read_class_names(names: str | Path | Sequence[str], *, where: str = "names")
         path = Path(names)
         try:
             text = path.read_text(encoding="utf-8")
-        except OSError as err:
-            msg = f"{where}: cannot read the class-name file {path}: {err.strerror or err}"
+        except (OSError, UnicodeDecodeError) as err:
+            msg = f"{where}: cannot read the class-name file {path}: {getattr(err, 'strerror', None) or err}"
             raise PerceptionError(msg) from err
         out = tuple(line.strip() for line in text.splitlines() if line.strip())
     if not out:
