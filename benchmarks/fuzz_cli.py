@@ -247,13 +247,16 @@ def stream_cases(rng: np.random.Generator, n: int) -> Iterator[Case]:
 def config_cases(rng: np.random.Generator, n: int) -> Iterator[Case]:
     from parc.config import PipelineConfig, dump_config
 
-    base = dump_config(PipelineConfig(source="sim://teadomain", library="teadomain")).encode()
+    base = dump_config(PipelineConfig(source="sim://teadomain?n=1&width=64&height=48&fps=5", library="teadomain"))
+    seeds = [base.encode(), base.replace("settings: {}", "settings: {n_particles: 100}").encode()]
     for _ in range(n):
-        yield Case(
-            "config",
-            ["run", "--config", "{d}/c.yaml", "--save-config", "{d}/out.yaml", "--overwrite"],
-            {"c.yaml": mutate(base, rng)},
-        )
+        data = seeds[int(rng.integers(0, 2))]
+        data = mutate(data, rng) if rng.random() < 0.5 else mutate_tokens(data, rng)
+        if rng.random() < 0.5:
+            argv = ["run", "--config", "{d}/c.yaml", "--save-config", "{d}/out.yaml", "--overwrite"]
+        else:  # the pipeline is built and run for a few frames
+            argv = ["run", "--config", "{d}/c.yaml", "--max-frames", "3", "--no-live"]
+        yield Case("config", argv, {"c.yaml": data})
 
 
 HOSTILE_NUMBERS = [
@@ -430,7 +433,7 @@ def _stdin(stream: io.TextIOWrapper) -> Iterator[None]:
 # line, a URI and its option, a named field of a configuration, a named library or detector.
 _LOCATION = re.compile(
     r"<stdin>|<stdout>|argument -|(^|[\s(])--?[a-zA-Z]|\w+://|option \w+=|field '\w+'"
-    r"|^plan library '[^']+'|^detector '[^']+'|^\w+ detector[.:]|^[A-Z]\w+[.:]|^\w+ '[^']+'\.\w+"
+    r"|^(plan library|detector|recognizer) '[^']+'|^\w+ detector[.:]|^[A-Z][a-z]+[A-Z]\w*[.:]|^\w+ '[^']+'\.\w+"
 )
 
 

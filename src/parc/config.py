@@ -240,8 +240,8 @@ class _Builder:
             if typ not in RECOGNIZER_TYPES:
                 raise self.fail(("recognizer", "type"), f"one of {list(RECOGNIZER_TYPES)}", typ)
             seed = rd.get("seed", 0)
-            if seed is not None and (not isinstance(seed, int) or isinstance(seed, bool)):
-                raise self.fail(("recognizer", "seed"), "an integer or null", seed)
+            if seed is not None and (not isinstance(seed, int) or isinstance(seed, bool) or seed < 0):
+                raise self.fail(("recognizer", "seed"), "an integer >= 0 or null", seed)
             kw["recognizer"] = RecognizerConfig(typ, seed, self.mapping(rd.get("settings"), ("recognizer", "settings")))
         if "reset_on_sequence" in d:
             v = d["reset_on_sequence"]

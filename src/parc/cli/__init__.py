@@ -16,6 +16,7 @@ import re
 import sys
 import warnings
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any, TextIO
 
 from parc import __version__
@@ -110,7 +111,7 @@ def _run(args: argparse.Namespace) -> int:
         sys.stdout.flush()  # a full disk or a closed pipe shows here, not as a lost write at exit
         return code
     except ParcError as err:
-        print(f"parc: error: {err}", file=sys.stderr)
+        print(f"parc: error: {err}{_context(args, str(err))}", file=sys.stderr)
         if guarded.failed:
             _drop_stdout(real)
         return EXIT_BAD_INPUT
@@ -135,6 +136,15 @@ def _run(args: argparse.Namespace) -> int:
     finally:
         if sys.stdout is guarded:  # type: ignore[comparison-overlap]
             sys.stdout = real
+
+
+def _context(args: argparse.Namespace, text: str) -> str:
+    """`` (in the configuration FILE)`` when a ``--config FILE`` value failed later, where only the value is
+    known (``unknown example library 'x'``): the person learns which file to fix."""
+    config = getattr(args, "config", None)
+    if isinstance(config, Path) and str(config) not in text:
+        return f" (in the configuration {config})"
+    return ""
 
 
 def _os_problem(err: OSError) -> str:

@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import unquote
 
-from parc.errors import ConfigError, SourceError
+from parc.errors import ConfigError, ParcError, SourceError
 from parc.sources.base import Source
 from parc.uri import call_with_options, split_options
 
@@ -115,7 +115,12 @@ def _check_numbers(factory: Callable[..., Any], what: str, kw: dict[str, Any]) -
 
 def _call(factory: Callable[..., Source], what: str, *args: Any, **kw: Any) -> Source:
     _check_numbers(factory, what, kw)
-    return call_with_options(factory, what, *args, **kw)
+    try:
+        return call_with_options(factory, what, *args, **kw)
+    except ParcError as err:  # name the source the error is about (``sim://lib: unknown setting …``)
+        if what in str(err) or str(args[0] if args else "") in str(err):
+            raise
+        raise type(err)(f"{what}: {err}") from err
 
 
 def _sim(rest: str, opts: dict[str, Any]) -> Source:
