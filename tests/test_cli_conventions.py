@@ -29,6 +29,8 @@ COMMANDS: dict[str, Conv] = {
     "demo": Conv(out=True, json=True, bad=("--library", "no-such-lib", "--headless", "-o", "{tmp}/d")),
     "run": Conv(out=True, json=True, bad=("--source", "sim://teadomain?n=abc", "--max-frames", "2")),
     "recognize": Conv(json=True, bad=("no-such-lib",)),
+    "eval": Conv(out=True, json=True, bad=("teadomain", "{tmp}/missing.txt", "-o", "{tmp}/e")),
+    "library fit": Conv(out=True, json=True, bad=("teadomain", "{tmp}/missing.txt", "-o", "{tmp}/f.yaml")),
     "library show": Conv(json=True, bad=("no-such-lib",)),
     "library validate": Conv(json=True, bad=("{tmp}/missing.yaml",)),
     "library draw": Conv(out=True, bad=("no-such-lib", "-o", "{tmp}/x.dot")),

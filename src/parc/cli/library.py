@@ -23,6 +23,7 @@ from parc.cli._args import (
     seed_number,
     whole_number,
 )
+from parc.cli.fit import register as register_fit
 from parc.errors import ConfigError, PlanLibraryError
 from parc.plan.library import PlanLibrary
 
@@ -147,6 +148,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     s = sub.add_parser("list", help="list the example libraries", description="List the example library names.")
     add_json(s, "a JSON list of {name, description} on standard output")
     s.set_defaults(func=_list)
+    register_fit(sub)  # parc library fit (parc.cli.fit)
 
 
 def _load(spec: str) -> PlanLibrary:
