@@ -25,8 +25,8 @@ import sys
 import time
 from pathlib import Path
 
-from parc.evaluation.traces import LabelledTrace, save_plain
 from parc.corpus import save_library
+from parc.evaluation.traces import LabelledTrace, save_plain
 from parc.plan.noise import NoiseModel
 from parc.recognition.exact import ExactRecognizer
 from parc.synth.generator import generate_library

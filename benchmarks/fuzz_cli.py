@@ -13,13 +13,17 @@ counted as a hang), over:
 - ``option``: hostile option values (``-1``, ``nan``, ``inf``, 5,000 digits, ``1e309``…) for every numeric
   option of ``recognize``, ``library sample/generate`` and ``run``;
 - ``folder``: image folders with a mutated ``intrinsics.json`` / ``timestamps.txt`` (or a damaged frame)
-  read by ``run --source DIR --max-frames 2``.
+  read by ``run --source DIR --max-frames 2``;
+- ``mapping``: mutated class → action mapping files (``--map-file``; alias bombs among them);
+- ``uri``: hostile query values in ``--source sim://…?…`` and ``DIR?fps=…``;
+- ``setting``: hostile ``--detector-setting KEY=VALUE`` values for the marker detector;
+- ``labelled``: mutated labelled traces (plain, CSV, JSON lines) for ``parc eval`` and ``parc library fit``.
 
 A case fails when it exits 1 (internal error), shows a traceback, lets an exception escape ``main``, runs
 past the timeout (hang), or exits 2 with an error that names no location (no input path, ``<stdin>``,
 ``<stdout>`` or option). Run::
 
-    python benchmarks/fuzz_cli.py --libraries 2000 --streams 1000 --configs 300 --options 300 --folders 100
+    python benchmarks/fuzz_cli.py   # 2,000 libraries, 1,000 streams, and 1,500 cases of the other kinds
 
 and it prints the counts per kind and each failing case (``--show N``); ``--keep DIR`` keeps the failing
 inputs. ``tests/test_cli_fuzz.py`` runs a small bounded slice of the same generators in the suite.
@@ -381,6 +385,30 @@ def setting_cases(rng: np.random.Generator, n: int) -> Iterator[Case]:
         yield Case("setting", [*argv, "--detector-setting", f"{key}={value}", "--max-frames", "3", "--no-live"])
 
 
+_LABELLED = [
+    ("txt", b"TeaMaking : Hold(waterpitcher) Hold(teakettle) Hold(teabag)\nCoffeeMaking : Hold(coffee) Hold(mug)\n"),
+    ("csv", b"sequence,goal,action\n1,TeaMaking,Hold(teabag)\n1,TeaMaking,Hold(mug)\n2,CoffeeMaking,Hold(coffee)\n"),
+]
+
+
+def labelled_cases(rng: np.random.Generator, n: int) -> Iterator[Case]:
+    """Labelled traces (plain, CSV, the sampler's JSON lines) for ``parc eval`` and ``parc library fit``."""
+    seeds = [*_LABELLED, ("jsonl", _sample_lines())]
+    for _ in range(n):
+        suffix, data = seeds[int(rng.integers(0, len(seeds)))]
+        if rng.random() < 0.1:
+            data = _garbage(rng, data)
+        else:
+            data = mutate(data, rng, _STREAM_SNIPPETS) if rng.random() < 0.6 else mutate_tokens(data, rng)
+        f = f"{{d}}/t.{suffix}"
+        if rng.random() < 0.5:
+            argv = ["eval", "teadomain", f, "--recognizer", "pf:50", "--workers", "1", "--no-plots", "-o", "{d}/ev"]
+            argv += ["--train", f] if rng.random() < 0.5 else []
+        else:
+            argv = ["library", "fit", "teadomain", f, "-o", "{d}/fit.yaml", "--max-iter", "2", "--workers", "1"]
+        yield Case("labelled", argv, {f"t.{suffix}": data})
+
+
 GENERATORS: dict[str, Callable[[np.random.Generator, int], Iterator[Case]]] = {
     "library": library_cases,
     "stream": stream_cases,
@@ -390,6 +418,7 @@ GENERATORS: dict[str, Callable[[np.random.Generator, int], Iterator[Case]]] = {
     "mapping": mapping_cases,
     "uri": uri_cases,
     "setting": setting_cases,
+    "labelled": labelled_cases,
 }
 
 # -- running and judging ------------------------------------------------------------------------------
@@ -571,6 +600,7 @@ def main() -> int:
     p.add_argument("--mappings", type=int, default=200)
     p.add_argument("--uris", type=int, default=200)
     p.add_argument("--settings", type=int, default=100)
+    p.add_argument("--labelled", type=int, default=300, help="labelled trace files for eval and library fit (300)")
     p.add_argument("--seed", type=int, default=20261215)
     p.add_argument("--timeout", type=float, default=10.0, help="seconds per case before it counts as a hang (10)")
     p.add_argument("--mem-gb", type=float, default=6.0, help="address-space limit of the worker (GB; 0: none)")
@@ -578,7 +608,8 @@ def main() -> int:
     p.add_argument("--show", type=int, default=30, help="failing cases printed (30)")
     a = p.parse_args()
     counts = {"library": a.libraries, "stream": a.streams, "config": a.configs, "option": a.options,
-              "folder": a.folders, "mapping": a.mappings, "uri": a.uris, "setting": a.settings}
+              "folder": a.folders, "mapping": a.mappings, "uri": a.uris, "setting": a.settings,
+              "labelled": a.labelled}
     return campaign(
         {k: v for k, v in counts.items() if v > 0}, seed=a.seed, timeout=a.timeout, mem_gb=a.mem_gb, keep=a.keep,
         show=a.show,

@@ -145,6 +145,7 @@ SEEDED = [
     ["sim", "teadomain", "-o", "x"],
     ["bench", "fig7"],
     ["bench", "video-exp1"],
+    ["eval", "teadomain", "t.txt"],
 ]
 
 
@@ -354,3 +355,23 @@ def test_detector_settings_of_the_wrong_type(setting: str, capsys: pytest.Captur
     argv = ["run", "--source", "sim://teadomain?n=1&width=64&height=48&fps=5", "--library", "teadomain"]
     line = _error(capsys, [*argv, "--detector", "marker", "--detector-setting", setting, "--max-frames", "2", "--no-live"])
     assert "detector 'marker'" in line or "marker detector" in line, line
+
+
+@pytest.mark.parametrize(
+    ("name", "data", "expected"),
+    [
+        ("t.txt", b"TeaMaking : Hold(mug)\n\xff\n", "t.txt:2: invalid UTF-8 at byte 22"),
+        ("t.jsonl", b'{"goal": ' + b"[" * 5000 + b"\n", "t.jsonl:1: unreadable JSON"),
+        ("t.jsonl", b'{"seed": ' + b"7" * 5000 + b"}\n", "t.jsonl:1: unreadable JSON (Exceeds the limit"),
+        ("t.csv", b'sequence,goal,action\n1,Tea,"' + b"x" * 200_000 + b'"\n', "t.csv:2: unreadable CSV row"),
+    ],
+)
+def test_labelled_traces_of_eval_and_fit(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], name: str, data: bytes, expected: str
+) -> None:
+    f = tmp_path / name
+    f.write_bytes(data)
+    line = _error(capsys, ["eval", "teadomain", str(f), "--workers", "1", "--no-plots", "-o", str(tmp_path / "ev")])
+    assert expected in line, line
+    line = _error(capsys, ["library", "fit", "teadomain", str(f), "-o", str(tmp_path / "f.yaml"), "--workers", "1"])
+    assert expected in line, line

@@ -15,6 +15,7 @@ from parc.cli._args import (
     positive_float,
     print_json,
     refuse_existing,
+    seed_number,
     whole_number,
 )
 from parc.errors import ConfigError
@@ -56,7 +57,7 @@ def register(subparsers: Any) -> None:
     add_out(p, "output folder (default parc-out/eval, replaced on each run)", metavar="DIR")
     add_overwrite(p)
     add_json(p, "print the results as JSON instead of a table")
-    p.add_argument("--seed", type=int, default=0, help="seed of the particle filters (default 0)")
+    p.add_argument("--seed", type=seed_number, default=0, help="seed of the particle filters (default 0)")
     p.add_argument(
         "--workers",
         type=whole_number(1),

@@ -25,13 +25,14 @@ from __future__ import annotations
 import csv
 import io
 import json
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
-from parc.errors import SourceError, TraceError
+from parc.errors import TraceError
 from parc.plan.library import PlanLibrary
+from parc.safeyaml import read_text
 
 __all__ = [
     "LabelledTrace",
@@ -127,6 +128,9 @@ def _read_jsonl(text: str, name: str) -> list[LabelledTrace]:
         except json.JSONDecodeError as err:
             msg = f"{where}: invalid JSON at column {err.colno}: {err.msg} (expected one scenario object per line)"
             raise TraceError(msg) from err
+        except (ValueError, RecursionError) as err:  # a 4,301-digit integer, a hostile nesting (issue 14)
+            msg = f"{where}: unreadable JSON ({str(err).split(';')[0]}; expected one scenario object per line)"
+            raise TraceError(msg) from None
         sc = scenario_from_dict(d, where)
         out.append(LabelledTrace(sc.goal, sc.observed, where, sc.actions))
     return out
@@ -137,7 +141,7 @@ def _read_csv(text: str, name: str) -> list[LabelledTrace]:
     order: list[str] = []
     goals: dict[str, tuple[str, str]] = {}
     symbols: dict[str, list[str]] = {}
-    for lineno, row in enumerate(rows, start=1):
+    for lineno, row in _csv_rows(rows, name):
         cells = [c.strip() for c in row]
         if not cells or all(not c for c in cells) or cells[0].startswith("#"):
             continue
@@ -164,17 +168,25 @@ def _read_csv(text: str, name: str) -> list[LabelledTrace]:
     return [LabelledTrace(goals[s][0], tuple(symbols[s]), goals[s][1]) for s in order]
 
 
+def _csv_rows(rows: Iterator[list[str]], name: str) -> Iterator[tuple[int, list[str]]]:
+    """``(line, row)``; a row the csv module refuses (a field over its size limit) is a :class:`TraceError`."""
+    lineno = 0
+    while True:
+        try:
+            row = next(rows)
+        except StopIteration:
+            return
+        except csv.Error as err:
+            msg = f"{name}:{lineno + 1}: unreadable CSV row ({err}); expected 'sequence, goal, action' rows"
+            raise TraceError(msg) from None
+        lineno += 1
+        yield lineno, row
+
+
 def load_traces(path: str | Path, *, fmt: TraceFormat | None = None) -> list[LabelledTrace]:
     """Read a trace file in any of the three formats (``fmt`` forces one)."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as err:
-        msg = f"{p}: cannot read traces ({err.strerror or err})"
-        raise SourceError(msg) from err
-    except UnicodeDecodeError as err:
-        msg = f"{p}: expected a UTF-8 text file of traces, found undecodable bytes at offset {err.start}"
-        raise TraceError(msg) from err
+    text = read_text(p, error=TraceError, what="traces")  # size limit, strict UTF-8 with line and byte offset
     first = next((ln for ln in text.splitlines() if ln.strip()), "")
     kind = fmt or detect_format(p, first)
     name = str(p)
