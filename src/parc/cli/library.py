@@ -30,7 +30,7 @@ from parc.plan.library import PlanLibrary
 __all__ = ["register"]
 
 _count = whole_number(0)
-_positive = whole_number(1)
+_dimension = whole_number(0)  # 0 reaches the generator, which names the parameter (n_actions: expected …)
 
 _LIB_HELP = "a plan library: a .yaml/.yml file, a PARC-PR .txt file or an example name (see 'parc library list')"
 
@@ -132,11 +132,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     s.add_argument("--seed", type=seed_number, default=0, help="random seed (default 0)")
     add_out(s, "output file (.yaml or .txt; default: YAML on standard output)", metavar="FILE", aliases=("--output",))
     add_overwrite(s)
-    s.add_argument("--actions", type=_positive, dest="n_actions", help="number of terminal actions (symbols per level)")
-    s.add_argument("--goals", type=_positive, dest="n_goals", help="number of goals")
-    s.add_argument("--depth", type=_positive, help="levels counting root, goal, sub-goals and actions (4 = 9-action plans)")
-    s.add_argument("--and", type=_positive, dest="and_branching", help="AND branching (children per rule)")
-    s.add_argument("--or", type=_positive, dest="or_branching", help="OR branching (rules per non-terminal)")
+    s.add_argument("--actions", type=_dimension, dest="n_actions", help="number of terminal actions (symbols per level)")
+    s.add_argument("--goals", type=_dimension, dest="n_goals", help="number of goals")
+    s.add_argument("--depth", type=_dimension, help="levels counting root, goal, sub-goals and actions (4 = 9-action plans)")
+    s.add_argument("--and", type=_dimension, dest="and_branching", help="AND branching (children per rule)")
+    s.add_argument("--or", type=_dimension, dest="or_branching", help="OR branching (rules per non-terminal)")
     s.add_argument(
         "--order-probability", type=probability, help="probability that two siblings are ordered (default 1/3)"
     )

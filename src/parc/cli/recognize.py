@@ -9,6 +9,10 @@ read line by line as it arrives:
   ``observed`` list, and its true ``goal`` is reported next to the estimate
   (read by :func:`parc.recognition.traces.read_observations`).
 
+Input is read as bytes and decoded with ``--encoding`` (default UTF-8, whatever the locale); a bad byte, a
+line over the input limit (``PARC_MAX_INPUT_BYTES``) or a malformed JSON line is exit 2 naming
+``file:line`` or ``<stdin>:line`` (and the byte offset), after the observations before it were printed.
+
 Output, per observation: the top goals with their probabilities and the most probable next actions;
 a table with bars on a terminal, one plain line otherwise, one JSON object (``GoalBelief.to_dict()`` plus
 ``observation``, ``scenario`` and ``true_goal``) with ``--json``. Unknown symbols are uninformative

@@ -114,6 +114,36 @@ def _check(n_actions: int, n_goals: int, depth: int, and_b: int, or_b: int, p: f
     if family not in ("massardi", "alternating"):
         msg = f"generate_library: family: expected 'massardi' or 'alternating', found {family!r}"
         raise ConfigError(msg)
+    if and_b > MAX_AND_BRANCHING:
+        msg = f"generate_library: and_branching: expected at most {MAX_AND_BRANCHING} children per rule, found {and_b}"
+        raise ConfigError(msg)
+    size = _size(n_actions, n_goals, depth, and_b, or_b, family)
+    if size > MAX_GENERATED_SYMBOLS:
+        msg = (
+            f"generate_library: the library would hold more than {MAX_GENERATED_SYMBOLS:,} rule children "
+            f"(n_actions={n_actions}, n_goals={n_goals}, depth={depth}, and_branching={and_b}, "
+            f"or_branching={or_b}); expected a smaller library"
+        )
+        raise ConfigError(msg)
+
+
+#: Bounds of :func:`generate_library` (a larger request would run for hours or exhaust memory).
+MAX_AND_BRANCHING = 64
+MAX_GENERATED_SYMBOLS = 2_000_000
+
+
+def _size(n_actions: int, n_goals: int, depth: int, and_b: int, or_b: int, family: str) -> int:
+    """Rule children the library would hold (stops counting past :data:`MAX_GENERATED_SYMBOLS`)."""
+    if family == "massardi":
+        return (n_goals + max(depth - 3, 0) * n_actions) * or_b * and_b
+    total, frontier = 0, n_goals
+    for lvl in range(depth - 2):
+        frontier_children = frontier * (and_b if lvl % 2 == 0 else or_b)
+        total += frontier_children
+        frontier = frontier_children
+        if total > MAX_GENERATED_SYMBOLS:
+            break
+    return total
 
 
 def generate_library(
