@@ -272,7 +272,7 @@ _OPTION_COMMANDS: list[tuple[list[str], list[str]]] = [
     (["library", "sample", "teadomain", "-o", "{d}/s.jsonl"], ["--seed", "-n"]),
     (
         ["library", "generate", "--actions", "4", "--goals", "2", "-o", "{d}/g.yaml"],
-        ["--seed", "--depth", "--and", "--or", "--order-probability"],
+        ["--seed", "--depth", "--and", "--or", "--order-probability", "--goals", "--actions"],
     ),
     (
         ["run", "--source", "sim://teadomain", "--save-config", "{d}/o.yaml", "--overwrite"],
@@ -462,7 +462,7 @@ def _stdin(stream: io.TextIOWrapper) -> Iterator[None]:
 # line, a URI and its option, a named field of a configuration, a named library or detector.
 _LOCATION = re.compile(
     r"<stdin>|<stdout>|argument -|(^|[\s(])--?[a-zA-Z]|\w+://|option \w+=|field '\w+'"
-    r"|^(plan library|detector|recognizer) '[^']+'|^\w+ detector[.:]|^[A-Z][a-z]+[A-Z]\w*[.:]|^\w+ '[^']+'\.\w+"
+    r"|^(plan library|detector|recognizer) '[^']+'|^\w+ detector[.:]|^[A-Z][a-z]+[A-Z]\w*[.:]|^\w+ '[^']+'\.\w+|^\w+: \w+: expected"
 )
 
 
