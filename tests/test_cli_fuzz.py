@@ -56,8 +56,9 @@ def _small_limit(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 def test_a_quick_slice_of_every_kind(tmp_path: Path) -> None:
-    counts = {"library": 30, "stream": 30, "config": 10, "option": 30, "folder": 4}
-    ran, failures = _campaign(tmp_path, counts, seed=1, budget_s=25)
+    counts = {"library": 30, "stream": 30, "config": 10, "option": 20, "folder": 4}
+    counts |= {"mapping": 6, "uri": 6, "setting": 6, "labelled": 10}
+    ran, failures = _campaign(tmp_path, counts, seed=1, budget_s=20)
     assert ran >= 40, ran
     assert not failures, "\n\n".join(failures[:5])
 
@@ -65,7 +66,8 @@ def test_a_quick_slice_of_every_kind(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_a_larger_slice(tmp_path: Path) -> None:
     counts = {"library": 150, "stream": 150, "config": 40, "option": 60, "folder": 10}
-    ran, failures = _campaign(tmp_path, counts, seed=2, budget_s=30)
+    counts |= {"mapping": 20, "uri": 20, "setting": 20, "labelled": 40}
+    ran, failures = _campaign(tmp_path, counts, seed=2, budget_s=25)
     assert ran >= 100, ran
     assert not failures, "\n\n".join(failures[:5])
 
