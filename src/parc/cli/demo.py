@@ -52,6 +52,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--egomotion", type=probability, default=0.0, metavar="SHARE", help="share filmed by a moving camera")
     p.add_argument("--no-video", action="store_true", help="do not write the annotated video (faster)")
     p.add_argument("--particles", type=whole_number(1), default=1000, metavar="N", help="particles (default 1000)")
+    p.add_argument("--force", action="store_true", help="write into --out even if another PARC run writes there")
     p.set_defaults(func=_cmd)
 
 
@@ -71,7 +72,7 @@ def run_demo(
 
     The live view and the messages go to ``stream`` (default stderr: they are for the person watching).
     """
-    from parc.cli.run import LiveView
+    from parc.sinks.terminal import LiveView
 
     demo = DemoRun(out=out, library=library, n=n, seed=seed, video=video, egomotion=egomotion, particles=particles)
     stream = stream or sys.stderr
@@ -130,18 +131,26 @@ def print_summary(summary: dict[str, Any], stream: Any = None) -> None:
 
 
 def _cmd(args: argparse.Namespace) -> int:
-    if args.out is not None:  # a folder the user named is not replaced without --overwrite
-        refuse_existing(args.out, args.overwrite)
-    summary = run_demo(
-        out=args.out if args.out is not None else DEFAULT_OUT,
-        library=args.library,
-        n=args.executions,
-        seed=args.seed,
-        headless=args.headless,
-        video=not args.no_video,
-        egomotion=args.egomotion,
-        particles=args.particles,
-    )
+    from parc.runtime import exit_code, lock_outputs, stop_signals
+
+    out = args.out if args.out is not None else DEFAULT_OUT
+    try:
+        with lock_outputs(folders=[out], force=args.force), stop_signals():
+            if args.out is not None:  # a folder the user named is not replaced without --overwrite
+                refuse_existing(args.out, args.overwrite)
+            summary = run_demo(
+                out=out,
+                library=args.library,
+                n=args.executions,
+                seed=args.seed,
+                headless=args.headless,
+                video=not args.no_video,
+                egomotion=args.egomotion,
+                particles=args.particles,
+            )
+    except KeyboardInterrupt as err:
+        print(f"parc demo: interrupted ({str(err) or 'SIGINT'}); outputs flushed and closed in {out}", file=sys.stderr)
+        return exit_code(err)
     if args.json:
         print_json(summary)
     else:

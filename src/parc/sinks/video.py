@@ -1,14 +1,32 @@
 """Annotated video writer: :class:`VideoSink` draws PARC's results over every frame and writes a video file.
 
-Drawn on each frame: the detection boxes (class and Algorithm 1 depth), the depth cells of each box
-(kept cells in blue, dropped ones in red, as the paper's Fig. 2), the best hand–object affordance as a
-line with its probability, the goal probability bars, the current activity, the predicted next actions and,
-for simulated input, the ground truth. Uses OpenCV's ``VideoWriter`` (``mp4v`` for ``.mp4``, ``MJPG`` for
-``.avi``; set ``codec`` to choose).
+Drawn on each frame: the detection boxes (class and Algorithm 1 depth, on a filled label in the box's colour
+with black or white text, whichever contrasts), the depth cells of each box (kept cells in blue, dropped ones
+in red, as the paper's Fig. 2), the best hand–object affordance as a line with its probability, the goal
+probability bars, the current activity, the predicted next actions (wrapped, never cut off) and, for simulated
+input, the ground truth.
+
+Crash safety (see ``docs/reliability.md``). An MP4 target is written
+
+- through an installed ``ffmpeg`` (``$PARC_FFMPEG``, ``ffmpeg`` on the PATH or the ``imageio-ffmpeg`` package) as
+  H.264 in *fragmented* MP4, one fragment per second, by an ffmpeg process of its own: it finishes the file even
+  when PARC is killed (``kill -9``), so the video plays up to the last frame written;
+- otherwise by OpenCV (H.264 when its build has an encoder, else MPEG-4 Part 2 ``mp4v``, said in a
+  :class:`VideoCodecWarning`) under a hidden name, put in place at close, together with an AVI copy
+  ``NAME.partial.avi`` (MPEG-4 Part 2; AVI stores every frame as it comes, so the copy plays up to its last
+  frame when the process is killed); a clean close (also on Ctrl-C, SIGTERM and SIGHUP) removes the copy.
+
+``.avi`` and ``.mkv`` targets are written directly (both read back after a kill; Matroska holds back up to a
+cluster, about 2 s). Write errors (full disk,
+read-only folder) raise :class:`~parc.errors.SinkError` naming the file: OpenCV's writer drops frames silently,
+so the sink checks that the file keeps growing; ffmpeg's own errors are reported with its message.
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -17,8 +35,17 @@ import numpy.typing as npt
 
 from parc.errors import SinkError, require
 from parc.events import FrameResult
+from parc.sinks.video_files import (
+    CvVideoFile,
+    FfmpegVideoPipe,
+    ffmpeg_h264,
+    find_ffmpeg,
+    h264_available,
+    opencv_h264,
+    partial_path,
+)
 
-__all__ = ["VideoSink", "annotate"]
+__all__ = ["VideoCodecWarning", "VideoSink", "annotate", "find_ffmpeg", "h264_available", "partial_path", "wrap_text"]
 
 _HAND = (200, 60, 210)
 _OBJ = (60, 200, 60)
@@ -26,10 +53,52 @@ _KEPT = (255, 140, 0)
 _DROPPED = (0, 0, 230)
 _TEXT = (255, 255, 255)
 _PANEL = (30, 30, 30)
+_AFF = (0, 255, 255)
+
+
+class VideoCodecWarning(UserWarning):
+    """The annotated video is written as MPEG-4 Part 2 (``mp4v``): no H.264 encoder is available."""
 
 
 def _cv2() -> Any:
     return require("cv2", "vision")
+
+
+def _contrast(bgr: tuple[int, int, int]) -> tuple[int, int, int]:
+    """Black or white, whichever reads better on ``bgr`` (relative luminance)."""
+    b, g, r = bgr
+    return (0, 0, 0) if 0.0722 * b + 0.7152 * g + 0.2126 * r > 140 else (255, 255, 255)
+
+
+def _label(
+    img: npt.NDArray[np.uint8], text: str, x: int, y: int, bg: tuple[int, int, int], scale: float = 0.45
+) -> None:
+    """``text`` on a filled ``bg`` rectangle whose bottom-left corner is near (x, y), moved inside the image."""
+    cv2 = _cv2()
+    h, w = img.shape[:2]
+    (tw, th), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
+    x = max(0, min(x, w - tw - 4))
+    y = max(th + 4, min(y, h - base - 2))
+    cv2.rectangle(img, (x, y - th - 4), (x + tw + 4, y + base), bg, -1)
+    cv2.putText(img, text, (x + 2, y - 2), cv2.FONT_HERSHEY_SIMPLEX, scale, _contrast(bg), 1, cv2.LINE_AA)
+
+
+def wrap_text(items: list[str], prefix: str, width_px: int, scale: float) -> list[str]:
+    """``prefix`` + the items joined by ", ", wrapped into lines no wider than ``width_px``."""
+    cv2 = _cv2()
+    lines: list[str] = []
+    cur = prefix
+    for k, it in enumerate(items):
+        piece = it if cur in (prefix, "  ") else f", {it}"
+        if (
+            cur not in (prefix, "  ")
+            and cv2.getTextSize(cur + piece, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)[0][0] > width_px
+        ):
+            lines.append(cur + ("," if k < len(items) else ""))
+            cur, piece = "  ", it
+        cur += piece
+    lines.append(cur if items else prefix + "-")
+    return lines
 
 
 def annotate(
@@ -73,7 +142,7 @@ def annotate(
         label = names[i]
         if depth is not None and np.isfinite(depth[i]):
             label += f" {float(depth[i]):.2f}m"
-        cv2.putText(img, label, (x1 + 2, max(12, y1 - 4)), font, 0.4, col, 1, cv2.LINE_AA)
+        _label(img, label, x1, y1 - 2 if y1 >= 18 else y1 + 18, col, 0.42)
     if result.affordances:
         a = result.affordances[0]
         if a.hand < len(det) and a.obj < len(det):
@@ -81,43 +150,55 @@ def annotate(
             p1 = (int(ctr[a.hand, 0]), int(ctr[a.hand, 1]))
             p2 = (int(ctr[a.obj, 0]), int(ctr[a.obj, 1]))
             thick = 1 + int(3 * a.probability)
-            cv2.line(img, p1, p2, (0, 255, 255), thick, cv2.LINE_AA)
+            cv2.line(img, p1, p2, (0, 0, 0), thick + 2, cv2.LINE_AA)
+            cv2.line(img, p1, p2, _AFF, thick, cv2.LINE_AA)
             mid = ((p1[0] + p2[0]) // 2 + 4, (p1[1] + p2[1]) // 2)
-            cv2.putText(img, f"{a.probability:.2f}", mid, font, 0.45, (0, 255, 255), 1, cv2.LINE_AA)
+            _label(img, f"{a.probability:.2f}", mid[0], mid[1], _AFF, 0.45)
     belief = result.belief
     if bars and belief is not None:
         ranking = belief.ranking()[:6]
-        panel_h = 18 * (len(ranking) + 3) + 8
-        x0, y0 = 8, 8
-        sub = img[y0 : min(h, y0 + panel_h), x0 : min(w, x0 + 250)]
-        sub[:] = (sub.astype(np.uint16) * 2 // 5 + np.array(_PANEL, np.uint16) * 3 // 5).astype(np.uint8)
-        y = y0 + 16
-        for g, p in ranking:
-            cv2.rectangle(img, (x0 + 92, y - 10), (x0 + 92 + int(120 * p), y), (0, 200, 255), -1)
-            cv2.putText(img, f"{g[:13]}", (x0 + 4, y), font, 0.4, _TEXT, 1, cv2.LINE_AA)
-            cv2.putText(img, f"{p:.2f}", (x0 + 216, y), font, 0.4, _TEXT, 1, cv2.LINE_AA)
-            y += 18
+        x0, y0, row = 8, 8, 18
+        panel_w = min(w - 2 * x0, 300)
         act = result.activity.symbol if result.activity is not None else last_activity
-        cv2.putText(img, f"activity: {act or '-'}", (x0 + 4, y), font, 0.4, (120, 255, 120), 1, cv2.LINE_AA)
-        y += 18
-        nxt = ", ".join(s for s, _ in belief.next_actions[:3]) or "-"
-        cv2.putText(img, f"next: {nxt}"[:44], (x0 + 4, y), font, 0.38, _TEXT, 1, cv2.LINE_AA)
+        act_lines = wrap_text([act or "-"], "activity: ", panel_w - 8, 0.4)
+        nxt_lines = wrap_text([s for s, _ in belief.next_actions[:3]], "next: ", panel_w - 8, 0.4)
+        panel_h = row * (len(ranking) + len(act_lines) + len(nxt_lines)) + 10
+        sub = img[y0 : min(h, y0 + panel_h), x0 : min(w, x0 + panel_w)]
+        sub[:] = (sub.astype(np.uint16) * 1 // 4 + np.array(_PANEL, np.uint16) * 3 // 4).astype(np.uint8)
+        y = y0 + 16
+        name_w = max(40, panel_w * 92 // 250)
+        bar_w = max(20, panel_w - name_w - 44)
+        for g, p in ranking:
+            cv2.rectangle(img, (x0 + name_w, y - 10), (x0 + name_w + int(bar_w * p), y), (0, 200, 255), -1)
+            chars = max(4, (name_w - 6) // 8)
+            cv2.putText(img, f"{g[:chars]}", (x0 + 4, y), font, 0.4, _TEXT, 1, cv2.LINE_AA)
+            cv2.putText(img, f"{p:.2f}", (x0 + name_w + bar_w + 4, y), font, 0.4, _TEXT, 1, cv2.LINE_AA)
+            y += row
+        for line in act_lines:
+            cv2.putText(img, line, (x0 + 4, y), font, 0.4, (120, 255, 120), 1, cv2.LINE_AA)
+            y += row
+        for line in nxt_lines:
+            cv2.putText(img, line, (x0 + 4, y), font, 0.4, _TEXT, 1, cv2.LINE_AA)
+            y += row
     gt = result.ground_truth
     if ground_truth and gt:
         txt = f"truth: {gt.get('goal', '?')} | {gt.get('performed') or gt.get('action') or '-'}"
         if gt.get("noise") not in (None, "grasp"):
             txt += f" ({gt['noise']})"
-        cv2.putText(img, txt, (8, h - 10), font, 0.45, (0, 0, 0), 3, cv2.LINE_AA)
-        cv2.putText(img, txt, (8, h - 10), font, 0.45, _TEXT, 1, cv2.LINE_AA)
+        _label(img, txt, 6, h - 8, (20, 20, 20), 0.45)
     return img
 
 
 class VideoSink:
     """Writes every result as an annotated frame to ``path`` (see the module docstring).
 
-    ``fps``: frame rate of the file (default 30); ``codec``: a FourCC (default ``mp4v`` for ``.mp4``/``.mov``,
-    ``MJPG`` otherwise); ``every``: keep one frame in ``every`` (smaller files); ``cells``/``bars``/
-    ``ground_truth``: what to draw.
+    ``fps``: frame rate of the file (default 30); ``codec``: a FourCC for OpenCV (default for ``.mp4``/``.mov``/
+    ``.m4v``: H.264 through an installed ``ffmpeg``, else OpenCV's ``avc1`` when its build has it, else ``mp4v``;
+    ``MJPG`` for ``.avi``/``.mkv``); giving one uses OpenCV. ``every``: keep one frame in ``every`` (smaller files);
+    ``cells``/``bars``/``ground_truth``: what to draw; ``crash_safe``: for MP4 targets written by OpenCV, also keep
+    the playable ``NAME.partial.avi`` copy while running (default True; removed at a clean close).
+
+    ``codec_used`` says what was written (e.g. ``"h264 (ffmpeg libx264, fragmented MP4)"`` or ``"mp4v"``).
     """
 
     def __init__(
@@ -130,17 +211,23 @@ class VideoSink:
         cells: bool = True,
         bars: bool = True,
         ground_truth: bool = True,
+        crash_safe: bool = True,
     ) -> None:
         self.path = Path(path)
         self.fps = float(fps)
-        suffix = self.path.suffix.lower()
-        self.codec = codec or ("mp4v" if suffix in (".mp4", ".m4v", ".mov") else "MJPG")
-        if len(self.codec) != 4:
-            msg = f"VideoSink.codec: expected a 4-character FourCC such as 'mp4v' or 'MJPG', found {self.codec!r}"
+        if not self.fps > 0:
+            msg = f"VideoSink.fps: expected a frame rate > 0, found {fps}"
             raise SinkError(msg)
+        self.mp4 = self.path.suffix.lower() in (".mp4", ".m4v", ".mov")
+        if codec is not None and len(codec) != 4:
+            msg = f"VideoSink.codec: expected a 4-character FourCC such as 'mp4v' or 'MJPG', found {codec!r}"
+            raise SinkError(msg)
+        self.codec = codec
+        self.crash_safe = bool(crash_safe)
         self.every = max(1, int(every))
         self.cells, self.bars, self.ground_truth = cells, bars, ground_truth
-        self._writer: Any = None
+        self.codec_used: str | None = None
+        self._outs: list[CvVideoFile | FfmpegVideoPipe] = []
         self._size: tuple[int, int] | None = None
         self._count = 0
         self.frames_written = 0
@@ -151,17 +238,44 @@ class VideoSink:
         except OSError as err:
             msg = f"{self.path}: cannot create the folder for the video ({err.strerror or err})"
             raise SinkError(msg) from err
+        if not os.access(self.path.parent, os.W_OK):
+            msg = f"{self.path}: cannot write the video: the folder {self.path.parent} is not writable"
+            raise SinkError(msg)
+
+    @property
+    def partial(self) -> Path | None:
+        """The crash-safe copy written alongside an MP4 target (None when there is none)."""
+        return partial_path(self.path) if len(self._outs) > 1 else None
 
     def _open(self, size: tuple[int, int]) -> None:
-        cv2 = _cv2()
-        writer = cv2.VideoWriter(str(self.path), cv2.VideoWriter_fourcc(*self.codec), self.fps, size)
-        if not writer.isOpened():
-            msg = (
-                f"{self.path}: OpenCV cannot open a video writer with codec {self.codec!r} (try an .avi path with MJPG)"
-            )
-            raise SinkError(msg)
-        self._writer = writer
         self._size = size
+        ff = ffmpeg_h264() if self.mp4 and self.codec is None else None
+        if ff is not None:
+            self._outs = [FfmpegVideoPipe(ff[0], ff[1], self.path, self.fps, size)]
+            self.codec_used = f"h264 (ffmpeg {ff[1]}, fragmented MP4)"
+            return
+        fourcc = self.codec or "MJPG"
+        if self.mp4 and self.codec is None:
+            fourcc = "avc1" if opencv_h264(self.path.parent) else "mp4v"
+            if fourcc == "mp4v":
+                warnings.warn(
+                    f"{self.path}: written as MPEG-4 Part 2 (mp4v): this OpenCV build has no H.264 encoder and no "
+                    "ffmpeg binary was found (install ffmpeg, or set PARC_FFMPEG, for H.264)",
+                    VideoCodecWarning,
+                    stacklevel=4,
+                )
+        self.codec_used = "h264 (opencv)" if fourcc == "avc1" else fourcc
+        if self.mp4 and self.crash_safe:
+            # an MP4 is unreadable until closed: write it under a hidden name, renamed at close, and keep a
+            # AVI copy meanwhile (it plays up to its last frame when the process is killed)
+            self._outs = [
+                CvVideoFile(
+                    self.path.with_name(f".{self.path.name}.writing{self.path.suffix}"), fourcc, self.fps, size
+                ),
+                CvVideoFile(partial_path(self.path), "mp4v", self.fps, size),
+            ]
+        else:
+            self._outs = [CvVideoFile(self.path, fourcc, self.fps, size)]
 
     def write(self, result: FrameResult) -> None:
         if self._closed:
@@ -180,19 +294,43 @@ class VideoSink:
             result, cells=self.cells, bars=self.bars, ground_truth=self.ground_truth, last_activity=self._last_activity
         )
         size = (img.shape[1], img.shape[0])
-        if self._writer is None:
+        if not self._outs:
             self._open(size)
         elif size != self._size:
             cv2 = _cv2()
             assert self._size is not None
             img = cv2.resize(img, self._size)
-        self._writer.write(img)
+        for out in self._outs:
+            out.write(img)
         self.frames_written += 1
 
     def close(self) -> None:
         if self._closed:
             return
         self._closed = True
-        if self._writer is not None:
-            self._writer.release()
-            self._writer = None
+        outs, self._outs = self._outs, []
+        errors: list[str] = []
+        for k, out in enumerate(outs):
+            try:
+                if isinstance(out, CvVideoFile):
+                    out.close(verify=k == 0 and len(outs) > 1)  # an MP4 that OpenCV wrote: check it is whole
+                else:
+                    out.close()
+            except SinkError as err:
+                errors.append(str(err))
+        if errors:
+            raise SinkError("; ".join(errors))
+        if len(outs) > 1:  # the MP4 is complete: put it in place, drop the crash-safe copy
+            try:
+                outs[0].path.replace(self.path)
+            except OSError as err:
+                msg = f"{self.path}: cannot move the finished video into place ({err.strerror or err})"
+                raise SinkError(msg) from err
+            with contextlib.suppress(OSError):
+                outs[1].path.unlink()
+
+    def __enter__(self) -> VideoSink:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -42,6 +42,7 @@ _BUILTINS = {
     "marker": "parc.perception.detectors.marker",
     "darknet": "parc.perception.detectors.darknet",
     "onnx": "parc.perception.detectors.onnx",
+    "mediapipe": "parc.perception.detectors.mediapipe",
 }
 
 
@@ -71,7 +72,8 @@ def _factory(name: str) -> DetectorFactory:
 
 
 def create_detector(name: str, **settings: Any) -> Detector:
-    """Create a detector by registered name (``marker``, ``darknet``, ``onnx``, …) with its settings.
+    """Create a detector by registered name (``marker``, ``darknet``, ``onnx``, ``mediapipe``, …) with its
+    settings, or a composite ``"darknet+mediapipe"`` (see :mod:`parc.perception.detectors.composite`).
 
     Unknown names or settings raise :class:`~parc.errors.ConfigError` listing what is accepted;
     unusable model files raise :class:`~parc.errors.PerceptionError`.
@@ -80,6 +82,10 @@ def create_detector(name: str, **settings: Any) -> Detector:
     >>> det.class_names
     ('ball', 'hand')
     """
+    if "+" in name:
+        from parc.perception.detectors.composite import create_composite
+
+        return create_composite(name, create_detector, **settings)
     factory = _factory(name)
     try:
         sig = inspect.signature(factory)
