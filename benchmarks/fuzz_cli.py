@@ -278,6 +278,14 @@ _OPTION_COMMANDS: list[tuple[list[str], list[str]]] = [
         ["run", "--source", "sim://teadomain", "--save-config", "{d}/o.yaml", "--overwrite"],
         ["--seed", "--particles", "--max-frames"],
     ),
+    (
+        ["sim", "teadomain", "-o", "{d}/s.mcap", "--width", "64", "--height", "48", "--fps", "5"],
+        ["--start-time", "--seed", "--jpeg-quality", "--distractors", "--speed", "--egomotion", "--png-compression"],
+    ),
+    (
+        ["eval", "teadomain", "{d}/trace.txt", "--workers", "1", "--no-plots", "-o", "{d}/ev"],
+        ["--seed", "--smoothing", "--workers"],
+    ),
 ]
 
 

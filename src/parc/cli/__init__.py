@@ -57,7 +57,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     for a in argv[: argv.index("--") if "--" in argv else len(argv)]:
         if re.fullmatch(r"--[\w-]+=--|-[a-zA-Z]--", a):  # argparse 3.11 would pass [] to the option, unchecked
             parser.error(f"argument {a[:-3] if a.endswith('=--') else a[:2]}: expected a value, found '--'")
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except ParcError as err:  # an argument type that raised PARC's own error
+        print(f"parc: error: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except Exception as err:  # an argument type that raised what argparse does not catch: never a traceback
+        if os.environ.get("PARC_DEBUG"):
+            raise
+        print(f"parc: internal error while reading the arguments: {type(err).__name__}: {err}", file=sys.stderr)
+        return EXIT_INTERNAL
     if not getattr(args, "command", None) or not hasattr(args, "func"):
         parser.print_help()
         return EXIT_BAD_INPUT

@@ -96,6 +96,9 @@ def _start_time(text: str) -> int:
 
     try:
         return round(float(text) * 1e9)
+    except OverflowError as err:  # inf, 1e309, 5,000 digits: argparse would let it through as a traceback
+        msg = f"expected a finite number of seconds since 1970 or ISO 8601, found {text[:40]!r}"
+        raise argparse.ArgumentTypeError(msg) from err
     except ValueError:
         pass
     try:
