@@ -375,3 +375,9 @@ def test_labelled_traces_of_eval_and_fit(
     assert expected in line, line
     line = _error(capsys, ["library", "fit", "teadomain", str(f), "-o", str(tmp_path / "f.yaml"), "--workers", "1"])
     assert expected in line, line
+
+
+@pytest.mark.parametrize("value", ["inf", "1e309", "9" * 5000, "nan", "2025-13-45"])
+def test_sim_start_time(value: str, capsys: pytest.CaptureFixture[str]) -> None:
+    line = _error(capsys, ["sim", "teadomain", "-o", "x.mcap", f"--start-time={value}"])
+    assert "argument --start-time: expected" in line and len(line) < 300, line
