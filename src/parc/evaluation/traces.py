@@ -183,8 +183,18 @@ def _csv_rows(rows: Iterator[list[str]], name: str) -> Iterator[tuple[int, list[
         yield lineno, row
 
 
-def load_traces(path: str | Path, *, fmt: TraceFormat | None = None) -> list[LabelledTrace]:
-    """Read a trace file in any of the three formats (``fmt`` forces one)."""
+def load_traces(
+    path: str | Path, *, fmt: TraceFormat | None = None, library: PlanLibrary | None = None
+) -> list[LabelledTrace]:
+    """Read a trace file in any of the three formats (``fmt`` forces one); with ``library``, every trace's
+    goal must be one of its goals (:func:`check_goals`)."""
+    traces = _read(path, fmt)
+    if library is not None:
+        check_goals(traces, library)
+    return traces
+
+
+def _read(path: str | Path, fmt: TraceFormat | None) -> list[LabelledTrace]:
     p = Path(path)
     text = read_text(p, error=TraceError, what="traces")  # size limit, strict UTF-8 with line and byte offset
     first = next((ln for ln in text.splitlines() if ln.strip()), "")
