@@ -260,8 +260,8 @@ class _Builder:
             if mode is not None and mode not in ("authors", "uniform"):
                 raise self.fail(("recognizer", "mode"), "authors, uniform or null", mode)
             seed = rd.get("seed", 0)
-            if seed is not None and (not isinstance(seed, int) or isinstance(seed, bool)):
-                raise self.fail(("recognizer", "seed"), "an integer or null", seed)
+            if seed is not None and (not isinstance(seed, int) or isinstance(seed, bool) or seed < 0):
+                raise self.fail(("recognizer", "seed"), "an integer >= 0 or null", seed)
             kw["recognizer"] = RecognizerConfig(
                 typ,
                 seed,

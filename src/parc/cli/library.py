@@ -22,6 +22,7 @@ from parc.cli._args import (
     print_json,
     probability,
     refuse_existing,
+    seed_number,
     whole_number,
 )
 from parc.cli._shared import LIB_HELP, add_group
@@ -35,6 +36,7 @@ if TYPE_CHECKING:
 __all__ = ["register"]
 
 _count = whole_number(0)
+_dimension = whole_number(0)  # 0 reaches the generator, which names the parameter (n_actions: expected …)
 
 
 def _command(
@@ -124,7 +126,7 @@ def register(subparsers: SubParsers) -> None:
     )
     s.add_argument("lib", metavar="LIB", help=LIB_HELP)
     s.add_argument("-n", type=_count, default=10, help="number of scenarios (default 10)")
-    s.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    s.add_argument("--seed", type=seed_number, default=0, help="random seed (default 0)")
     _output(s, "write JSON lines here (default: standard output)", metavar="FILE")
     s.add_argument(
         "--mode",
@@ -146,13 +148,13 @@ def register(subparsers: SubParsers) -> None:
         + "; ".join(f"{k} ({v.describe()})" for k, v in PRESETS.items()),
     )
     s.add_argument("--preset", choices=sorted(PRESETS), help="start from a named parameter set")
-    s.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    s.add_argument("--seed", type=seed_number, default=0, help="random seed (default 0)")
     _output(s, "output file (.yaml or .txt; default: YAML on standard output)", metavar="FILE")
-    s.add_argument("--actions", type=int, dest="n_actions", help="number of terminal actions (symbols per level)")
-    s.add_argument("--goals", type=int, dest="n_goals", help="number of goals")
-    s.add_argument("--depth", type=int, help="levels counting root, goal, sub-goals and actions (4 = 9-action plans)")
-    s.add_argument("--and", type=int, dest="and_branching", help="AND branching (children per rule)")
-    s.add_argument("--or", type=int, dest="or_branching", help="OR branching (rules per non-terminal)")
+    s.add_argument("--actions", type=_dimension, dest="n_actions", help="number of terminal actions (symbols per level)")
+    s.add_argument("--goals", type=_dimension, dest="n_goals", help="number of goals")
+    s.add_argument("--depth", type=_dimension, help="levels counting root, goal, sub-goals and actions (4 = 9-action plans)")
+    s.add_argument("--and", type=_dimension, dest="and_branching", help="AND branching (children per rule)")
+    s.add_argument("--or", type=_dimension, dest="or_branching", help="OR branching (rules per non-terminal)")
     s.add_argument(
         "--order-probability", type=probability, help="probability that two siblings are ordered (default 1/3)"
     )

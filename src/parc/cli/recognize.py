@@ -9,6 +9,10 @@ read line by line as it arrives:
   ``observed`` list, and its true ``goal`` is reported next to the estimate
   (read by :func:`parc.recognition.traces.read_observations`).
 
+Input is read as bytes and decoded with ``--encoding`` (default UTF-8, whatever the locale); a bad byte, a
+line over the input limit (``PARC_MAX_INPUT_BYTES``) or a malformed JSON line is exit 2 naming
+``file:line`` or ``<stdin>:line`` (and the byte offset), after the observations before it were printed.
+
 Output, per observation: the top goals with their probabilities and the most probable next actions;
 a table with bars on a terminal, one plain line otherwise, one JSON object (``GoalBelief.to_dict()`` plus
 ``observation``, ``scenario`` and ``true_goal``) with ``--json``. Unknown symbols are uninformative
@@ -21,18 +25,17 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
-from pathlib import Path
-from typing import IO, Any, TextIO
+from typing import Any, TextIO
 
-from parc.cli._args import positive_float, probability, whole_number
-from parc.errors import SourceError
+from parc.cli._args import positive_float, probability, seed_number, text_encoding, whole_number
 from parc.recognition.base import GoalRecognizer
 from parc.recognition.belief import GoalBelief
-from parc.recognition.traces import read_observations
+from parc.recognition.traces import open_observations, read_observations
 
 __all__ = ["register"]
 
 _positive_int = whole_number(1)
+_particles = whole_number(1, 10_000_000)  # 10**7 particles are ~2 GB of beliefs
 _budget = positive_float("budget in milliseconds")
 _probability = probability
 
@@ -78,11 +81,11 @@ def register(subparsers: Any) -> None:
         "pf:N[:proposal[:resampling]] (e.g. pf:1000, pf:1000:bootstrap)",
     )
     which.add_argument(
-        "--particles", "-n", type=_positive_int, default=None, metavar="N", help="the particle filter with N particles"
+        "--particles", "-n", type=_particles, default=None, metavar="N", help="the particle filter with N particles"
     )
     which.add_argument("--exact", action="store_true", help="use the exact Bayesian recognizer")
     p.add_argument("--budget-ms", type=_budget, metavar="B", help="per-observation time budget (adapts the particles)")
-    p.add_argument("--seed", type=int, default=None, metavar="S", help="random seed (particle filter)")
+    p.add_argument("--seed", type=seed_number, default=None, metavar="S", help="random seed (particle filter)")
     p.add_argument(
         "--proposal",
         choices=("bootstrap", "adapted"),
@@ -113,6 +116,13 @@ def register(subparsers: Any) -> None:
     p.add_argument("--sequential", action="store_true", help="sequential goals: a new plan may follow a finished one")
     p.add_argument("--explain", action="store_true", help="also print the most probable partial plan trees")
     p.add_argument("--json", action="store_true", help="one JSON object per observation")
+    p.add_argument(
+        "--encoding",
+        type=text_encoding,
+        default="utf-8",
+        metavar="ENC",
+        help="text encoding of INPUT and standard input (default utf-8, whatever the locale; e.g. latin-1, utf-16)",
+    )
     p.set_defaults(func=run)
 
 
@@ -191,22 +201,13 @@ def run(args: argparse.Namespace) -> int:
     k = args.top
     out: TextIO = sys.stdout
     tty = out.isatty() and not args.json
-    if args.input in (None, "-"):
-        stream: IO[str] = sys.stdin
-        where = "<stdin>"
-    else:
-        path = Path(args.input)
-        try:
-            stream = path.open(encoding="utf-8")
-        except OSError as err:
-            msg = f"{path}: cannot read the observations ({err.strerror or err})"
-            raise SourceError(msg) from err
-        where = str(path)
     live = tty and not sys.stdin.isatty()  # redraw one table in place (input is not typed on this terminal)
     drawn = 0
     current: int | None = None
-    try:
-        for scenario, truth, symbol in read_observations(stream, where):
+    with open_observations(args.input, encoding=args.encoding) as (stream, where):
+        for scenario, truth, symbol in read_observations(
+            stream, where, encoding=args.encoding, total_limit=where != "<stdin>"
+        ):
             if scenario != current:
                 rec.reset()
                 current = scenario
@@ -229,7 +230,4 @@ def run(args: argparse.Namespace) -> int:
                 out.write(text + ("\n" if live else "\n\n" if tty else "\n"))
                 drawn = text.count("\n") + 1
             out.flush()
-    finally:
-        if stream is not sys.stdin:
-            stream.close()
     return 0
