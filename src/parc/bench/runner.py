@@ -331,7 +331,7 @@ def finish(
                 for fn in plot_fns:
                     files.extend(fn(out))
             else:
-                notes.append("matplotlib is not installed: no PNG plots (pip install 'parc[bench]')")
+                notes.append("matplotlib is not installed: no PNG plots (pip install 'parc-robotics[bench]')")
         files.extend(trial_files)
         lines += ["## Files", "", *[f"- `{f.name}`" for f in files], ""]
         if notes:

@@ -39,7 +39,7 @@ def import_pyrealsense2() -> Any:
         else:
             msg = (
                 "the RealSense source needs the optional module 'pyrealsense2', which is not installed: "
-                "install it with  pip install 'parc[realsense]'"
+                "install it with  pip install 'parc-robotics[realsense]'"
             )
         raise MissingExtraError(msg) from err
     return rs
