@@ -31,8 +31,7 @@ colour-only mode). The accumulation over the frames of the current segment (Hᵗ
 ``docs/paper-notes.md`` (Activity recognition).
 
 >>> import numpy as np
->>> from parc.perception.settings import settings_from_dict
-from parc.perception.types import Detections
+>>> from parc.perception.types import Detections
 >>> d = Detections([[0, 0, 50, 50], [30, 20, 60, 60], [48, 48, 90, 90], [300, 300, 340, 340]], [1] * 4,
 ...                [0, 1, 1, 1], ("hand", "mug"), depth=[1.0, 1.02, 1.0, 1.0])
 >>> p = AffordanceModel().pairs(d[[0]], d[[1, 2, 3]])   # grasped (50 % of the mug covered), touching, far

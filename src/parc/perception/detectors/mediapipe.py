@@ -36,10 +36,17 @@ view) runs on every n-th frame only; MediaPipe's graph runs it on every frame.
 ``confidence`` of a box: with ``backend: mediapipe`` MediaPipe's handedness score (its legacy solution
 exposes no palm or presence score; every box reported has passed both thresholds above); with ``litert``
 the hand-presence score.
+
+MediaPipe's native code writes its own log lines (TensorFlow Lite delegates, absl warnings) straight to the
+process's stderr when its graphs start; PARC silences them while a graph is built and runs its first frame of each image size (set ``PARC_NATIVE_LOGS=1`` to see them).
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -54,6 +61,30 @@ __all__ = ["MODES", "MediaPipeHandDetector", "merge_hands"]
 
 MODES = ("auto", "image", "video")
 N_LANDMARKS = 21
+
+
+@contextlib.contextmanager
+def quiet_native_stderr() -> Iterator[None]:
+    """Send what native code writes to file descriptor 2 to /dev/null for the duration (Python's own
+    ``sys.stderr`` is flushed first and restored after); a no-op with ``PARC_NATIVE_LOGS=1`` or when fd 2
+    cannot be duplicated."""
+    if os.environ.get("PARC_NATIVE_LOGS"):
+        yield
+        return
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+        null = os.open(os.devnull, os.O_WRONLY)
+    except OSError:
+        yield
+        return
+    try:
+        os.dup2(null, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(null)
 
 
 @dataclass
@@ -176,6 +207,7 @@ class MediaPipeHandDetector:
         self.mirrored = bool(mirrored)
         self.palm_every = int(palm_every)
         self._names = (class_name,)
+        self._warm: set[tuple[int, tuple[int, ...]]] = set()  # (graph, image shape) pairs already run
         self._static = self._graph(static=True)  # loaded now: a broken install fails at construction
         self._video: Any = None
         self._tracked: list[npt.NDArray[np.float64]] = []
@@ -187,13 +219,19 @@ class MediaPipeHandDetector:
     def _graph(self, *, static: bool) -> Any:
         if self._litert is not None:
             return "litert-static" if static else "litert-video"
-        return self._mp.solutions.hands.Hands(
-            static_image_mode=static,
-            max_num_hands=self.max_hands,
-            model_complexity=0 if self.model == "lite" else 1,
-            min_detection_confidence=self.confidence,
-            min_tracking_confidence=self.presence,
-        )
+        with quiet_native_stderr():
+            graph = self._mp.solutions.hands.Hands(
+                static_image_mode=static,
+                max_num_hands=self.max_hands,
+                model_complexity=0 if self.model == "lite" else 1,
+                min_detection_confidence=self.confidence,
+                min_tracking_confidence=self.presence,
+            )
+            # one blank frame, waited for: the graph's threads finish starting (and logging) in here
+            graph.process(np.zeros((64, 64, 3), np.uint8))
+            if not static:
+                graph.reset()
+        return graph
 
     def close(self) -> None:
         """Release the MediaPipe graphs (the detector cannot be used afterwards)."""
@@ -238,7 +276,13 @@ class MediaPipeHandDetector:
                 for hd in found:
                     hd.side = {"left": "right", "right": "left"}[hd.side]
             return found
-        res = graph.process(rgb)
+        key = (id(graph), rgb.shape)
+        if key in self._warm:
+            res = graph.process(rgb)
+        else:  # a graph's first frame of a size is when its native code logs (see the module docstring)
+            with quiet_native_stderr():
+                res = graph.process(rgb)
+            self._warm.add(key)
         h, w = rgb.shape[:2]
         out: list[_Hand] = []
         for lms, hd in zip(res.multi_hand_landmarks or [], res.multi_handedness or [], strict=False):
