@@ -20,7 +20,7 @@ import numpy.typing as npt
 
 from parc.errors import StateSpaceTooLarge
 from parc.evaluation.traces import LabelledTrace
-from parc.plan.execution import DONE, NOT_STARTED, ExecState, Node
+from parc.plan.execution import DONE, NOT_STARTED, ExecState, ExecutionModel, Node
 from parc.plan.library import PlanLibrary
 
 __all__ = ["Engine", "FitStructure", "Likelihood", "Params", "Stats", "Tables", "encode", "make_tables"]
@@ -147,12 +147,7 @@ class FitStructure:
     def _started(self, node: Node) -> list[_Path]:
         assert isinstance(node, tuple)
         r, kids = node
-        done = 0
-        for i, c in enumerate(kids):
-            if c == DONE:
-                done |= 1 << i
-        preds = self._preds[r]
-        cands = [i for i, c in enumerate(kids) if c != DONE and (preds[i] & done) == preds[i]]
+        cands = ExecutionModel.candidate_children(kids, self._preds[r])
         share = 1.0 / len(cands)  # the authors' execution model: one candidate child, uniformly
         out: list[_Path] = []
         for i in cands:

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -115,21 +114,9 @@ def _read_plain(text: str, name: str) -> list[LabelledTrace]:
 
 
 def _read_jsonl(text: str, name: str) -> list[LabelledTrace]:
-    from parc.synth.scenarios import scenario_from_dict
+    from parc.synth.scenarios import loads_scenarios
 
-    out = []
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        if not line.strip():
-            continue
-        where = f"{name}:{lineno}"
-        try:
-            d = json.loads(line)
-        except json.JSONDecodeError as err:
-            msg = f"{where}: invalid JSON at column {err.colno}: {err.msg} (expected one scenario object per line)"
-            raise TraceError(msg) from err
-        sc = scenario_from_dict(d, where)
-        out.append(LabelledTrace(sc.goal, sc.observed, where, sc.actions))
-    return out
+    return [LabelledTrace(sc.goal, sc.observed, where, sc.actions) for where, sc in loads_scenarios(text, name)]
 
 
 def _read_csv(text: str, name: str) -> list[LabelledTrace]:

@@ -56,7 +56,7 @@ After the end of a plan
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Literal, TypeAlias
 
@@ -121,54 +121,6 @@ def _add(
         v[1] = min(v[1], float(missed))
 
 
-def _recursive_symbols(library: PlanLibrary) -> frozenset[str]:
-    """Non-terminals that can reach themselves through rules (left, right, unit, mutual recursion), found
-    iteratively (Tarjan's strongly connected components without recursion)."""
-    nts = set(library.nonterminals)
-    succ = {
-        nt: sorted({c for r in library.rules_for(nt) for c in r.children if c in nts}) for nt in library.nonterminals
-    }
-    index: dict[str, int] = {}
-    low: dict[str, int] = {}
-    stack: list[str] = []
-    on: set[str] = set()
-    out: set[str] = set()
-    counter = 0
-    for root in library.nonterminals:
-        if root in index:
-            continue
-        work = [(root, 0)]
-        while work:
-            v, i = work.pop()
-            if i == 0:
-                index[v] = low[v] = counter
-                counter += 1
-                stack.append(v)
-                on.add(v)
-            if i < len(succ[v]):
-                work.append((v, i + 1))
-                w = succ[v][i]
-                if w not in index:
-                    work.append((w, 0))
-                elif w in on:
-                    low[v] = min(low[v], index[w])
-                continue
-            if work:  # propagate low to the caller
-                u = work[-1][0]
-                low[u] = min(low[u], low[v])
-            if low[v] == index[v]:
-                comp = []
-                while True:
-                    w = stack.pop()
-                    on.discard(w)
-                    comp.append(w)
-                    if w == v:
-                        break
-                if len(comp) > 1 or v in succ[v]:
-                    out.update(comp)
-    return frozenset(out)
-
-
 class ExecutionModel:
     """The library compiled for execution: next-step enumeration with memoisation.
 
@@ -208,7 +160,7 @@ class ExecutionModel:
             raise ValueError(msg)
         self.max_recursion = max_recursion
         self.max_depth = max_depth
-        self._recursive = _recursive_symbols(library)  # non-terminals on a cycle of the grammar
+        self._recursive = library.recursive_symbols  # non-terminals on a cycle of the grammar
         self._open: dict[str, int] = {}  # not-started expansions in progress, per recursive symbol
         self._open_key: tuple[tuple[str, int], ...] = ()  # the same, hashable: part of the memo key
         self._cuts = 0  # expansions cut by max_depth so far (taints the enclosing results: not memoised)
@@ -316,15 +268,20 @@ class ExecutionModel:
         self._expand_cache[key] = res
         return res
 
+    @staticmethod
+    def candidate_children(kids: Sequence[Node], pred_masks: Sequence[int]) -> list[int]:
+        """The children of a started node that may act next: not done, and every child ordered before
+        them done (``pred_masks``: :attr:`parc.plan.library.Rule.pred_masks` of the node's rule)."""
+        done = 0
+        for i, c in enumerate(kids):
+            if c == DONE:
+                done |= 1 << i
+        return [i for i, c in enumerate(kids) if c != DONE and (pred_masks[i] & done) == pred_masks[i]]
+
     def _expand_started(self, node: Node, depth: int = 0) -> tuple[tuple[float, int, Node], ...]:
         assert isinstance(node, tuple)
         r, kids = node
-        done_mask = 0
-        for i, c in enumerate(kids):
-            if c == DONE:
-                done_mask |= 1 << i
-        preds = self._preds[r]
-        cands = [i for i, c in enumerate(kids) if c != DONE and (preds[i] & done_mask) == preds[i]]
+        cands = self.candidate_children(kids, self._preds[r])
         syms = self._children[r]
         acc: dict[tuple[int, Node], float] = {}
         per_cand = [(i, self._expand(syms[i], kids[i], depth + 1)) for i in cands]

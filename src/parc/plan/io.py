@@ -462,8 +462,6 @@ class _Reader(NodeReader):
                 lib = make()
             except LibraryFieldError as e:
                 raise PlanLibraryError(self.locate(e.field, e.symbols, e.detail)) from None
-            except PlanLibraryError as e:  # the noise model's own checks (parc.plan.noise)
-                raise PlanLibraryError(self.locate_text(str(e))) from None
         for w in caught:
             m = w.message
             if isinstance(m, PlanLibraryWarning):
@@ -486,16 +484,6 @@ class _Reader(NodeReader):
             cut = max(probe.rfind("."), probe.rfind("["))
             probe = probe[:cut] if cut > 0 else ""
         return f"{self.source}: {field}: {detail}"
-
-    def locate_text(self, message: str) -> str:
-        """Locate a message of the noise model, which names its field as a ``noise…:`` prefix."""
-        m = _FIELD.match(message)
-        if not m:
-            return f"{self.source}: {message}"
-        return self.locate(m.group(1), (), m.group(2))
-
-
-_FIELD = re.compile(r"^([A-Za-z_]+(?:\[[^\]]*\]|\.[A-Za-z_]+)*): (.*)$", re.S)
 
 
 _BRACKET_BODY = re.compile(r"^\s*(?:-\s+|[^\s:#-][^:#]*:\s+)[\[{<*&!].*[\]}>+*?)]\s*,")

@@ -26,7 +26,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from parc.errors import PlanLibraryError
+from parc.plan.problems import LibraryFieldError
 
 __all__ = ["NoiseModel", "NoiseSpec"]
 
@@ -42,8 +42,7 @@ def _pairs(
 
 def _check_rate(where: str, value: float) -> None:
     if not isinstance(value, (int, float)) or not math.isfinite(value) or not 0.0 <= value <= 1.0:
-        msg = f"{where}: expected a probability in [0, 1], found {value!r}"
-        raise PlanLibraryError(msg)
+        raise LibraryFieldError(where, f"expected a probability in [0, 1], found {value!r}")
 
 
 def _check_dist(where: str, pairs: tuple[tuple[str, float], ...], terminals: Sequence[str]) -> None:
@@ -51,24 +50,33 @@ def _check_dist(where: str, pairs: tuple[tuple[str, float], ...], terminals: Seq
     total = 0.0
     for k, (s, p) in enumerate(pairs):
         if s not in known:
-            msg = f"{where}[{k}]: undefined terminal action {s!r} (expected one of the library's terminals)"
-            raise PlanLibraryError(msg)
+            detail = f"undefined terminal action {s!r} (expected one of the library's terminals)"
+            raise LibraryFieldError(f"{where}[{k}]", detail)
         if not math.isfinite(p) or p < 0:
-            msg = f"{where}[{s}]: expected a probability >= 0, found {p}"
-            raise PlanLibraryError(msg)
+            raise LibraryFieldError(f"{where}[{s}]", f"expected a probability >= 0, found {p}")
         total += p
     if pairs and total <= 0:
-        msg = f"{where}: expected probabilities with a positive sum, found all zero"
-        raise PlanLibraryError(msg)
+        raise LibraryFieldError(where, "expected probabilities with a positive sum, found all zero")
 
 
 @dataclass(frozen=True)
-class NoiseSpec:
-    """Noise rates for one action (``correct`` is what is left)."""
+class _Rates:
+    """The three noise rates (``correct`` is what is left), stored as floats."""
 
     mislabeled: float = 0.0
     missing: float = 0.0
     extraneous: float = 0.0
+
+    def _set_rates(self, mislabeled: float, missing: float, extraneous: float) -> None:
+        object.__setattr__(self, "mislabeled", float(mislabeled))
+        object.__setattr__(self, "missing", float(missing))
+        object.__setattr__(self, "extraneous", float(extraneous))
+
+
+@dataclass(frozen=True)
+class NoiseSpec(_Rates):
+    """Noise rates for one action (``correct`` is what is left)."""
+
     confusion: tuple[tuple[str, float], ...] | None = None
 
     def __init__(
@@ -78,9 +86,7 @@ class NoiseSpec:
         extraneous: float = 0.0,
         confusion: Mapping[str, float] | Sequence[tuple[str, float]] | None = None,
     ) -> None:
-        object.__setattr__(self, "mislabeled", float(mislabeled))
-        object.__setattr__(self, "missing", float(missing))
-        object.__setattr__(self, "extraneous", float(extraneous))
+        self._set_rates(mislabeled, missing, extraneous)
         object.__setattr__(self, "confusion", _pairs(confusion))
 
     @property
@@ -96,22 +102,18 @@ class NoiseSpec:
             _check_rate(f"{where}.{name}", getattr(self, name))
         total = self.mislabeled + self.missing + self.extraneous
         if total > 1.0 + 1e-9:
-            msg = f"{where}: expected mislabeled + missing + extraneous <= 1, found {total:g}"
-            raise PlanLibraryError(msg)
+            raise LibraryFieldError(where, f"expected mislabeled + missing + extraneous <= 1, found {total:g}")
         if self.missing >= 1.0:
-            msg = f"{where}.missing: expected < 1 (an action that is never observed cannot be recognised), found {self.missing}"
-            raise PlanLibraryError(msg)
+            detail = f"expected < 1 (an action that is never observed cannot be recognised), found {self.missing}"
+            raise LibraryFieldError(f"{where}.missing", detail)
         if self.confusion is not None:
             _check_dist(f"{where}.confusion", self.confusion, terminals)
 
 
 @dataclass(frozen=True)
-class NoiseModel:
+class NoiseModel(_Rates):
     """Library-wide noise rates, per-action overrides and the extraneous emission distribution."""
 
-    mislabeled: float = 0.0
-    missing: float = 0.0
-    extraneous: float = 0.0
     extraneous_distribution: tuple[tuple[str, float], ...] | None = None
     overrides: tuple[tuple[str, NoiseSpec], ...] = field(default=())
 
@@ -123,9 +125,7 @@ class NoiseModel:
         extraneous_distribution: Mapping[str, float] | Sequence[tuple[str, float]] | None = None,
         overrides: Mapping[str, NoiseSpec] | Sequence[tuple[str, NoiseSpec]] = (),
     ) -> None:
-        object.__setattr__(self, "mislabeled", float(mislabeled))
-        object.__setattr__(self, "missing", float(missing))
-        object.__setattr__(self, "extraneous", float(extraneous))
+        self._set_rates(mislabeled, missing, extraneous)
         object.__setattr__(self, "extraneous_distribution", _pairs(extraneous_distribution))
         items: Any = overrides.items() if isinstance(overrides, Mapping) else overrides
         object.__setattr__(self, "overrides", tuple((str(k), v) for k, v in items))
@@ -163,7 +163,7 @@ class NoiseModel:
         return {k: p / total for k, p in pairs if p > 0}
 
     def check(self, terminals: Sequence[str]) -> None:
-        """Raise :class:`PlanLibraryError` naming the field if the model is inconsistent with ``terminals``."""
+        """Raise :class:`~parc.plan.problems.LibraryFieldError` (``field``: the ``noise…`` path) if the model is inconsistent with ``terminals``."""
         self.default.check("noise", terminals)
         if self.extraneous_distribution is not None:
             _check_dist("noise.extraneous_distribution", self.extraneous_distribution, terminals)
@@ -171,16 +171,15 @@ class NoiseModel:
         seen: set[str] = set()
         for name, s in self.overrides:
             if name not in known:
-                msg = f"noise.actions[{name}]: undefined terminal action {name!r} (expected one of the library's terminals)"
-                raise PlanLibraryError(msg)
+                detail = f"undefined terminal action {name!r} (expected one of the library's terminals)"
+                raise LibraryFieldError(f"noise.actions[{name}]", detail)
             if name in seen:
-                msg = f"noise.actions[{name}]: duplicate override"
-                raise PlanLibraryError(msg)
+                raise LibraryFieldError(f"noise.actions[{name}]", "duplicate override")
             seen.add(name)
             s.check(f"noise.actions[{name}]", terminals)
             if s.mislabeled > 0 and not self.confusion_for(name, terminals):
-                msg = f"noise.actions[{name}].confusion: mislabeled > 0 needs at least one other symbol to confuse it with"
-                raise PlanLibraryError(msg)
+                detail = "mislabeled > 0 needs at least one other symbol to confuse it with"
+                raise LibraryFieldError(f"noise.actions[{name}].confusion", detail)
 
     def describe(self) -> str:
         if self.is_clean:

@@ -41,7 +41,7 @@ import numpy as np
 
 from parc.plan.execution import ExecState
 from parc.recognition.belief import GoalBelief
-from parc.recognition.compiled import FLAG_UNEXPLAINED, FloatArray, IntArray, make_belief
+from parc.recognition.compiled import FLAG_UNEXPLAINED, FloatArray, IntArray
 from parc.recognition.filtering import ParticleFilterBase
 from parc.recognition.resampling import Resampler, multinomial, resampler, systematic
 
@@ -198,17 +198,13 @@ class AdaptedFilter(ParticleFilterBase):
     def _make(
         self, ids: IntArray, w: FloatArray, time_ns: int | None, flags: frozenset[str], info: dict[str, Any]
     ) -> GoalBelief:
-        return make_belief(
-            self.model,
+        return self._belief_of(
             ids,
             w,
             self._prediction(),
-            n_observations=self._n,
-            time_ns=time_ns,
-            flags=flags,
-            info={
-                "recognizer": "particle",
-                "proposal": "adapted",
+            time_ns,
+            flags,
+            {
                 "resampling": self.resampling,
                 # with resampling="optimal", N bounds the distinct weighted states
                 "n_particles": self._n_target,
@@ -216,6 +212,4 @@ class AdaptedFilter(ParticleFilterBase):
                 "log_evidence": self.log_evidence,
                 **info,
             },
-            top_k=self.top_k,
-            explain_k=self.explain_k,
         )

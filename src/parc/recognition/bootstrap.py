@@ -34,7 +34,7 @@ import numpy as np
 
 from parc.plan.execution import ExecState
 from parc.recognition.belief import FLAG_REBUILT, GoalBelief
-from parc.recognition.compiled import FLAG_UNEXPLAINED, IntArray, make_belief
+from parc.recognition.compiled import FLAG_UNEXPLAINED, IntArray
 from parc.recognition.filtering import ParticleFilterBase
 
 __all__ = ["BootstrapFilter"]
@@ -117,21 +117,11 @@ class BootstrapFilter(ParticleFilterBase):
         loud = sym >= -1  # an emission or "the stream ends"; -3: no emission drawn
         by_sym = np.bincount(sym[loud] + 1, minlength=t + 1).astype(np.float64)
         by_act = np.bincount(act[act >= 0], minlength=t).astype(np.float64)
-        return make_belief(
-            cm,
+        return self._belief_of(
             ids,
             w,
             (by_sym[1:], by_act, float(by_sym[0])),
-            n_observations=self._n,
-            time_ns=time_ns,
-            flags=flags,
-            info={
-                "recognizer": "particle",
-                "proposal": "bootstrap",
-                "n_particles": len(self._pop),
-                "n_distinct": len(ids),
-                **info,
-            },
-            top_k=self.top_k,
-            explain_k=self.explain_k,
+            time_ns,
+            flags,
+            {"n_particles": len(self._pop), "n_distinct": len(ids), **info},
         )

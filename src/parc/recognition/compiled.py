@@ -34,6 +34,7 @@ exact recognizer, and the few helpers that turn a population of its states into 
 from __future__ import annotations
 
 import dataclasses
+import sys
 import warnings
 from collections.abc import Iterable
 from typing import Any
@@ -348,28 +349,11 @@ class CompiledModel:
     def closure(self, ids: IntArray, w: FloatArray, tol: float = 1e-13) -> tuple[IntArray, FloatArray]:
         """Expected visits before the next emission: ``Σ_k S^k w`` (S = silent moves), aggregated.
 
-        Stops when the silent mass left is below ``tol`` times the start mass, or after ``max_chain``.
+        Stops when the silent mass left is below ``tol`` times the start mass, or after ``max_chain``
+        (:meth:`closure_bounded` with no bound on the states visited).
         """
-        total = float(w.sum())
-        all_ids = [ids]
-        all_w = [w]
-        cur_ids, cur_w = ids, w
-        for _ in range(self.max_chain):
-            self.ensure(cur_ids)
-            pos, idx = self.gather(cur_ids)
-            m = self.sym[idx] == SILENT
-            if not m.any():
-                break
-            idx = idx[m]
-            nw = cur_w[pos[m]] * self.prob[idx]
-            cur_ids, cur_w = self.aggregate(self.nxt[idx], nw)
-            if cur_w.sum() <= tol * total:
-                break
-            all_ids.append(cur_ids)
-            all_w.append(cur_w)
-        if len(all_ids) == 1:
-            return ids, w
-        return self.aggregate(np.concatenate(all_ids), np.concatenate(all_w))
+        occ_i, occ_w, _, _ = self.closure_bounded(ids, w, tol, sys.maxsize)
+        return occ_i, occ_w
 
     def emit(
         self, ids: IntArray, w: FloatArray, symbol: int, gathered: tuple[IntArray, IntArray] | None = None

@@ -11,7 +11,9 @@ Specs (case-insensitive head)
     ``module.path:attr`` — any callable ``attr(library, **options)`` returning a
     :class:`~parc.recognition.base.GoalRecognizer` (it receives ``seed`` and the options given).
     Options may follow as ``:key=value`` (``pf:1000:budget_ms=2``, ``exact:max_states=500000``,
-    ``auto:max_states=10000``); they override the keyword options of :func:`build_recognizer`.
+    ``auto:max_states=10000``; values read by :func:`parc.uri.parse_value`: numbers, ``true``/``false``
+    (also ``yes``/``no``, ``on``/``off``), ``none``, else text); they override the keyword options of
+    :func:`build_recognizer`.
 
 Options every built-in kind takes
     ``seed`` (ignored by ``exact``), ``after_end`` and ``mode`` (the execution model's; default: the
@@ -40,6 +42,7 @@ from parc.errors import ConfigError, ParcError
 from parc.plan.execution import ExecutionModel
 from parc.plan.library import PlanLibrary
 from parc.recognition.base import GoalRecognizer
+from parc.uri import parse_value
 
 __all__ = ["DEFAULT_SPEC", "KIND_OPTIONS", "RecognizerSpec", "build_recognizer", "parse_spec"]
 
@@ -62,20 +65,6 @@ KIND_OPTIONS: dict[str, tuple[str, ...]] = {
     "auto": ("max_states", "patience", *_PF),
 }
 _ALIASES = {"pf": "pf", "particle": "pf", "particles": "pf", "exact": "exact", "auto": "auto"}
-
-
-def _value(text: str) -> Any:
-    low = text.lower()
-    if low in ("true", "false"):
-        return low == "true"
-    if low in ("none", "null"):
-        return None
-    for cast in (int, float):
-        try:
-            return cast(text)
-        except ValueError:
-            pass
-    return text
 
 
 @dataclass(frozen=True)
@@ -130,7 +119,7 @@ def parse_spec(text: str) -> RecognizerSpec:
         if not sep or not key.strip().isidentifier():
             msg = f"recognizer {raw!r}: option {opt!r} is not key=value (e.g. pf:1000:budget_ms=2); grammar: {grammar}"
             raise ConfigError(msg)
-        opts.append((key.strip(), _value(val.strip())))
+        opts.append((key.strip(), parse_value(val.strip())))
     return RecognizerSpec(raw, kind, tuple(opts), factory)
 
 

@@ -15,16 +15,39 @@ Anytime
 from __future__ import annotations
 
 import time
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 
 from parc.plan.execution import ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
 from parc.recognition.belief import GoalBelief
-from parc.recognition.compiled import CompiledModel, resolve_execution, unknown_symbol_belief
+from parc.recognition.compiled import (
+    CompiledModel,
+    FloatArray,
+    IntArray,
+    make_belief,
+    resolve_execution,
+    unknown_symbol_belief,
+)
 
-__all__ = ["ParticleFilterBase"]
+__all__ = ["FilterOptions", "ParticleFilterBase"]
+
+
+class FilterOptions(TypedDict, total=False):
+    """The keyword options every particle filter takes (:class:`ParticleFilterBase`'s, with its defaults);
+    :class:`~parc.recognition.particle.ParticleFilterRecognizer` passes them on unchanged."""
+
+    n_particles: int
+    budget_ms: float | None
+    seed: int | np.random.Generator | None
+    execution: ExecutionModel | None
+    top_k: int
+    explain_k: int
+    sequential_goals: bool
+    min_particles: int
+    max_cached_states: int
+    stratified: bool
 
 
 class ParticleFilterBase:
@@ -115,6 +138,30 @@ class ParticleFilterBase:
 
     def _step(self, o: int, time_ns: int | None) -> GoalBelief:
         raise NotImplementedError
+
+    def _belief_of(
+        self,
+        ids: IntArray,
+        w: FloatArray,
+        prediction: tuple[FloatArray, FloatArray, float],
+        time_ns: int | None,
+        flags: frozenset[str],
+        info: dict[str, Any],
+    ) -> GoalBelief:
+        """The belief of the weighted states ``(ids, w)``: :func:`make_belief` with this filter's settings,
+        ``info`` after the keys every particle filter reports (``recognizer``, ``proposal``)."""
+        return make_belief(
+            self.model,
+            ids,
+            w,
+            prediction,
+            n_observations=self._n,
+            time_ns=time_ns,
+            flags=flags,
+            info={"recognizer": "particle", "proposal": self.proposal, **info},
+            top_k=self.top_k,
+            explain_k=self.explain_k,
+        )
 
     def _adapt(self, elapsed_s: float) -> None:
         assert self.budget_ms is not None

@@ -32,16 +32,14 @@ True
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
-
-import numpy as np
+from typing import Any, Unpack
 
 from parc.plan.execution import ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
 from parc.recognition.adapted import DEFAULT_RESAMPLING, AdaptedFilter
 from parc.recognition.belief import GoalBelief
 from parc.recognition.bootstrap import BootstrapFilter
-from parc.recognition.filtering import ParticleFilterBase
+from parc.recognition.filtering import FilterOptions, ParticleFilterBase
 from parc.recognition.resampling import RESAMPLINGS
 
 __all__ = ["DEFAULT_PROPOSAL", "DEFAULT_RESAMPLING", "PROPOSALS", "RESAMPLINGS", "ParticleFilterRecognizer"]
@@ -74,19 +72,10 @@ class ParticleFilterRecognizer:
         self,
         library: PlanLibrary,
         *,
-        n_particles: int = 1000,
-        budget_ms: float | None = None,
-        seed: int | np.random.Generator | None = None,
-        execution: ExecutionModel | None = None,
-        top_k: int = 3,
-        explain_k: int = 3,
-        sequential_goals: bool = False,
-        min_particles: int = 50,
-        max_cached_states: int = 200_000,
-        stratified: bool = True,
         proposal: str = DEFAULT_PROPOSAL,
         resampling: str = DEFAULT_RESAMPLING,
         max_enumerated: int | None = None,
+        **options: Unpack[FilterOptions],
     ) -> None:
         cls = PROPOSALS.get(proposal)
         if cls is None:
@@ -95,23 +84,11 @@ class ParticleFilterRecognizer:
         if resampling not in RESAMPLINGS:
             msg = f"resampling: expected one of {', '.join(map(repr, RESAMPLINGS))}, found {resampling!r}"
             raise ValueError(msg)
-        common: dict[str, Any] = {
-            "n_particles": n_particles,
-            "budget_ms": budget_ms,
-            "seed": seed,
-            "execution": execution,
-            "top_k": top_k,
-            "explain_k": explain_k,
-            "sequential_goals": sequential_goals,
-            "min_particles": min_particles,
-            "max_cached_states": max_cached_states,
-            "stratified": stratified,
-        }
         self.filter: ParticleFilterBase
         if cls is AdaptedFilter:
-            self.filter = AdaptedFilter(library, resampling=resampling, max_enumerated=max_enumerated, **common)
+            self.filter = AdaptedFilter(library, resampling=resampling, max_enumerated=max_enumerated, **options)
         else:
-            self.filter = BootstrapFilter(library, **common)
+            self.filter = BootstrapFilter(library, **options)
         self.library = library
         self.proposal = proposal
         self.resampling = getattr(self.filter, "resampling", resampling)

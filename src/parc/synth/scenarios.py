@@ -49,6 +49,7 @@ __all__ = [
     "Scenario",
     "ScenarioStep",
     "load_scenarios",
+    "loads_scenarios",
     "sample_scenario",
     "sample_scenarios",
     "save_scenarios",
@@ -348,15 +349,21 @@ def load_scenarios(path: str | Path) -> list[Scenario]:
     except OSError as err:
         msg = f"{p}: cannot read scenarios ({err.strerror or err})"
         raise SourceError(msg) from err
+    return [sc for _, sc in loads_scenarios(text, str(p))]
+
+
+def loads_scenarios(text: str, name: str) -> list[tuple[str, Scenario]]:
+    """Scenarios from JSON-lines ``text`` (one :func:`scenario_to_dict` object per line, blank lines
+    skipped), each with the ``name:line`` it was read from; errors (:class:`TraceError`) name that place."""
     out = []
     for lineno, line in enumerate(text.splitlines(), start=1):
         if not line.strip():
             continue
-        where = f"{p}:{lineno}"
+        where = f"{name}:{lineno}"
         try:
             d = json.loads(line)
         except json.JSONDecodeError as err:
             msg = f"{where}: invalid JSON at column {err.colno}: {err.msg} (expected one scenario object per line)"
             raise TraceError(msg) from err
-        out.append(scenario_from_dict(d, where))
+        out.append((where, scenario_from_dict(d, where)))
     return out

@@ -156,32 +156,32 @@ class Camera:
         z = max(z, 0.05)
         return k.cx + k.fx * x / z, k.cy + k.fy * y / z, z
 
-    def background_depth(self) -> npt.NDArray[np.float32]:
-        """Depth (metres, camera z) of the empty scene: the table plane, closed by the wall."""
+    def _ray_distances(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """Per image row: the distance along the camera ray (rx, ry, 1) to the table plane and to the wall
+        (``inf`` where the ray does not reach it)."""
         k = self.intrinsics
         c, s = self._cs
         v = (np.arange(k.height, dtype=np.float64) - k.cy) / k.fy
         # camera ray (rx, ry, 1): world y-direction = -ry*c - s; world z-direction = -ry*s + c
         down = v * c + s
+        fwd = c - v * s
         with np.errstate(divide="ignore"):
             t_table = np.where(down > 1e-6, self.height / np.maximum(down, 1e-6), np.inf)
-            fwd = c - v * s
             t_wall = np.where(fwd > 1e-6, self.wall_distance / np.maximum(fwd, 1e-6), np.inf)
+        return t_table, t_wall
+
+    def background_depth(self) -> npt.NDArray[np.float32]:
+        """Depth (metres, camera z) of the empty scene: the table plane, closed by the wall."""
+        t_table, t_wall = self._ray_distances()
         col = np.minimum(t_table, t_wall).astype(np.float32)
         col = np.minimum(col, 8.0)
-        return np.repeat(col[:, None], k.width, axis=1)
+        return np.repeat(col[:, None], self.intrinsics.width, axis=1)
 
     def table_mask(self) -> npt.NDArray[np.bool_]:
         """True where the background is the table (else wall)."""
-        k = self.intrinsics
-        c, s = self._cs
-        v = (np.arange(k.height, dtype=np.float64) - k.cy) / k.fy
-        down = v * c + s
-        with np.errstate(divide="ignore"):
-            t_table = np.where(down > 1e-6, self.height / np.maximum(down, 1e-6), np.inf)
-            t_wall = np.where(c - v * s > 1e-6, self.wall_distance / np.maximum(c - v * s, 1e-6), np.inf)
+        t_table, t_wall = self._ray_distances()
         rows = t_table <= t_wall
-        return np.repeat(rows[:, None], k.width, axis=1)
+        return np.repeat(rows[:, None], self.intrinsics.width, axis=1)
 
 
 def layout_objects(
