@@ -13,7 +13,9 @@ read (detected by suffix, then by content):
   names is optional); rows of one sequence need not be adjacent, the sequences keep the order of their
   first row, and a sequence's goal must not change.
 
-Every format error is a :class:`~parc.errors.TraceError` naming ``file:line`` and what was expected.
+Every format error is a :class:`~parc.errors.TraceError` naming ``file:line`` and what was expected; a file
+that cannot be read, is not UTF-8 or is over the input limit gives a :class:`~parc.errors.SourceError`
+(:func:`parc.safeyaml.read_text`).
 
 >>> t = parse_plain_line("Tea : Hold(kettle) Pour(water, mug)", "x.txt:1")
 >>> t.goal, t.observed
@@ -31,6 +33,7 @@ from typing import Literal
 
 from parc.errors import SourceError, TraceError
 from parc.plan.library import PlanLibrary
+from parc.safeyaml import read_text
 
 __all__ = [
     "LabelledTrace",
@@ -164,14 +167,7 @@ def load_traces(
 
 def _read(path: str | Path, fmt: TraceFormat | None) -> list[LabelledTrace]:
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as err:
-        msg = f"{p}: cannot read traces ({err.strerror or err})"
-        raise SourceError(msg) from err
-    except UnicodeDecodeError as err:
-        msg = f"{p}: expected a UTF-8 text file of traces, found undecodable bytes at offset {err.start}"
-        raise TraceError(msg) from err
+    text = read_text(p, error=SourceError, what="traces")
     first = next((ln for ln in text.splitlines() if ln.strip()), "")
     kind = fmt or detect_format(p, first)
     name = str(p)

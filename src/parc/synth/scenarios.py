@@ -43,6 +43,7 @@ import numpy as np
 from parc.errors import PlanLibraryError, SinkError, SourceError, TraceError
 from parc.plan.execution import ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
+from parc.safeyaml import read_text
 
 __all__ = [
     "NOISE_KINDS",
@@ -344,11 +345,7 @@ def save_scenarios(path: str | Path, scenarios: Iterable[Scenario]) -> int:
 def load_scenarios(path: str | Path) -> list[Scenario]:
     """Read scenarios written by :func:`save_scenarios`; errors name ``path:line``. Blank lines are skipped."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as err:
-        msg = f"{p}: cannot read scenarios ({err.strerror or err})"
-        raise SourceError(msg) from err
+    text = read_text(p, error=SourceError, what="scenarios")
     return [sc for _, sc in loads_scenarios(text, str(p))]
 
 
