@@ -13,7 +13,9 @@ read (detected by suffix, then by content):
   names is optional); rows of one sequence need not be adjacent, the sequences keep the order of their
   first row, and a sequence's goal must not change.
 
-Every format error is a :class:`~parc.errors.TraceError` naming ``file:line`` and what was expected.
+Every format error is a :class:`~parc.errors.TraceError` naming ``file:line`` and what was expected; a file
+that cannot be read, is not UTF-8 or is over the input limit gives a :class:`~parc.errors.SourceError`
+(:func:`parc.safeyaml.read_text`).
 
 >>> t = parse_plain_line("Tea : Hold(kettle) Pour(water, mug)", "x.txt:1")
 >>> t.goal, t.observed
@@ -24,7 +26,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -116,24 +117,9 @@ def _read_plain(text: str, name: str) -> list[LabelledTrace]:
 
 
 def _read_jsonl(text: str, name: str) -> list[LabelledTrace]:
-    from parc.synth.scenarios import scenario_from_dict
+    from parc.synth.scenarios import loads_scenarios
 
-    out = []
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        if not line.strip():
-            continue
-        where = f"{name}:{lineno}"
-        try:
-            d = json.loads(line)
-        except json.JSONDecodeError as err:
-            msg = f"{where}: invalid JSON at column {err.colno}: {err.msg} (expected one scenario object per line)"
-            raise TraceError(msg) from err
-        except (ValueError, RecursionError) as err:  # a 4,301-digit integer, a hostile nesting (issue 14)
-            msg = f"{where}: unreadable JSON ({str(err).split(';')[0]}; expected one scenario object per line)"
-            raise TraceError(msg) from None
-        sc = scenario_from_dict(d, where)
-        out.append(LabelledTrace(sc.goal, sc.observed, where, sc.actions))
-    return out
+    return [LabelledTrace(sc.goal, sc.observed, where, sc.actions) for where, sc in loads_scenarios(text, name)]
 
 
 def _read_csv(text: str, name: str) -> list[LabelledTrace]:

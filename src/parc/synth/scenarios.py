@@ -43,12 +43,14 @@ import numpy as np
 from parc.errors import PlanLibraryError, SinkError, SourceError, TraceError
 from parc.plan.execution import ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
+from parc.safeyaml import read_text
 
 __all__ = [
     "NOISE_KINDS",
     "Scenario",
     "ScenarioStep",
     "load_scenarios",
+    "loads_scenarios",
     "sample_scenario",
     "sample_scenarios",
     "save_scenarios",
@@ -343,14 +345,18 @@ def save_scenarios(path: str | Path, scenarios: Iterable[Scenario]) -> int:
 def load_scenarios(path: str | Path) -> list[Scenario]:
     """Read scenarios written by :func:`save_scenarios`; errors name ``path:line``. Blank lines are skipped."""
     p = Path(path)
-    from parc.safeyaml import read_text
+    text = read_text(p, error=SourceError, what="scenarios")
+    return [sc for _, sc in loads_scenarios(text, str(p))]
 
-    text = read_text(p, error=SourceError, what="scenarios")  # size limit, strict UTF-8 with the byte offset
+
+def loads_scenarios(text: str, name: str) -> list[tuple[str, Scenario]]:
+    """Scenarios from JSON-lines ``text`` (one :func:`scenario_to_dict` object per line, blank lines
+    skipped), each with the ``name:line`` it was read from; errors (:class:`TraceError`) name that place."""
     out = []
     for lineno, line in enumerate(text.splitlines(), start=1):
         if not line.strip():
             continue
-        where = f"{p}:{lineno}"
+        where = f"{name}:{lineno}"
         try:
             d = json.loads(line)
         except json.JSONDecodeError as err:
@@ -359,5 +365,5 @@ def load_scenarios(path: str | Path) -> list[Scenario]:
         except (ValueError, RecursionError) as err:  # a 4,301-digit integer, a hostile nesting
             msg = f"{where}: unreadable JSON ({str(err).split(';')[0] or 'nested too deeply'}; expected one scenario object per line)"
             raise TraceError(msg) from None
-        out.append(scenario_from_dict(d, where))
+        out.append((where, scenario_from_dict(d, where)))
     return out
