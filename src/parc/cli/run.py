@@ -191,12 +191,12 @@ def _run_pipeline(args: argparse.Namespace) -> int:
     if lib is not None and not args.library and not args.config:
         cfg = replace(cfg, library=lib.name)
     use_lib = lib if lib is not None and lib.name == cfg.library else None
-    if cfg.detector.name == "marker" and not cfg.detector.settings and not hasattr(source, "detector_settings"):
+    if cfg.detector.name in ("marker", "auto") and not cfg.detector.settings and not hasattr(source, "detector_settings"):
         from parc.sources.sim.recording import recorded_detector_settings
 
         found = recorded_detector_settings(cfg.source)  # a recording of `parc sim` names its marker colours
         if found is not None:
-            cfg = replace(cfg, detector=replace(cfg.detector, settings=found[0]))
+            cfg = replace(cfg, detector=replace(cfg.detector, name="marker", settings=found[0]))
             print(f"parc: marker colours of the simulator from {found[1]}", file=sys.stderr)
     pipe = Pipeline.from_config(cfg, source=source, sinks=extra_sinks, library=use_lib)
     warned = _warn(pipe.warnings, set())
