@@ -94,9 +94,33 @@ def test_cli_eval_writes_report(tmp_path: Path, capsys: pytest.CaptureFixture[st
     )
     assert rc == 0
     data = json.loads(capsys.readouterr().out)
-    assert [r["recognizer"] for r in data["recognizers"]] == ["exact", "markov", "naive-bayes"]
-    assert {p.name for p in out.iterdir()} >= {"summary.csv", "summary.md", "results.json", "confusion_exact.csv"}
-    assert "| exact |" in (out / "summary.md").read_text(encoding="utf-8")
+    assert [r["recognizer"] for r in data["recognizers"]] == ["auto", "markov", "naive-bayes"]  # auto: the default
+    assert {p.name for p in out.iterdir()} >= {"summary.csv", "summary.md", "results.json", "confusion_auto.csv"}
+    assert "| auto |" in (out / "summary.md").read_text(encoding="utf-8")
+
+
+def test_eval_auto_scores_as_exact_on_a_small_library() -> None:
+    """``auto`` is built by the recognizer factory; on exp2 (a small state space) it runs the exact
+    recognizer, so its scores equal ``exact``'s."""
+    lib = load_library("exp2")
+    tr = [LabelledTrace(s.goal, s.observed) for s in sample_scenarios(lib, 10, seed=6)]
+    ev = evaluate(lib, tr, ["auto", "exact"], seed=0, workers=1)
+    auto, exact = ev.rows[0], ev.rows[1]
+    assert auto["recognizer"] == "auto" and exact["recognizer"] == "exact"
+    for key in ("mean_log_p_true", "ever_first"):
+        assert auto[key] == pytest.approx(exact[key], abs=1e-9)
+
+
+def test_make_recognizer_accepts_every_factory_kind() -> None:
+    from parc.evaluation.scoring import make_recognizer
+    from parc.recognition.auto import AutoRecognizer
+    from parc.recognition.exact import ExactRecognizer
+    from parc.recognition.particle import ParticleFilterRecognizer
+
+    lib = load_library("exp2")
+    assert isinstance(make_recognizer(lib, "auto", seed=0), AutoRecognizer)
+    assert isinstance(make_recognizer(lib, "exact", seed=0, explain=False), ExactRecognizer)
+    assert isinstance(make_recognizer(lib, "pf:50:bootstrap", seed=1, explain=False), ParticleFilterRecognizer)
 
 
 def test_cli_eval_bad_trace_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

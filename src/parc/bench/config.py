@@ -30,7 +30,7 @@ class BenchConfig:
     """
 
     libraries: Sequence[str | Path | PlanLibrary] = ("exp2",)
-    recognizers: Sequence[str | RecognizerSpec] = ("pf:1000", "exact")
+    recognizers: Sequence[str | RecognizerSpec] = ("auto", "pf:1000", "exact")
     noise: Sequence[str | NoiseCondition] = ("clean", "paper")
     trials: int = 100
     seed: int = 0

@@ -31,11 +31,12 @@ from parc.errors import ConfigError, ParcError
 __all__ = ["register"]
 
 _DEFAULTS: dict[str, dict[str, Any]] = {
-    "fig7": {"recognizers": "pf:1000,exact", "trials": 100, "noise": ["clean", "paper"]},
-    "accuracy": {"recognizers": "pf:1000,exact", "trials": 100, "noise": ["clean", "paper"]},
-    "cost": {"recognizers": "pf:100,pf:1000,pf:10000,exact", "trials": 20, "noise": ["paper"]},
+    # auto (the default recognizer everywhere) first; pf:1000 is the paper's filter, exact the Bayes ceiling
+    "fig7": {"recognizers": "auto,pf:1000,exact", "trials": 100, "noise": ["clean", "paper"]},
+    "accuracy": {"recognizers": "auto,pf:1000,exact", "trials": 100, "noise": ["clean", "paper"]},
+    "cost": {"recognizers": "auto,pf:100,pf:1000,pf:10000,exact", "trials": 20, "noise": ["paper"]},
     "ceiling": {
-        "recognizers": "pf:100,pf:300,pf:1000,pf:3000,pf:10000,exact",
+        "recognizers": "auto,pf:100,pf:300,pf:1000,pf:3000,pf:10000,exact",
         "trials": 100,
         "noise": ["clean", "paper"],
     },
@@ -45,7 +46,7 @@ _HELP = {
     "fig7": "average rank, top-1 and P(true goal) by observation and by scenario completion (paper Fig. 7)",
     "accuracy": "final / per-step top-1, ranked first by step k, next-action hit rates; noise and particle sweeps",
     "cost": "time per observation (median, p95, max), initialisation time, peak memory (Table I row)",
-    "ceiling": "gap of each particle filter setting to the exact recognizer (accuracy, KL), smallest N within 1 point",
+    "ceiling": "gap of auto and each particle filter setting to the exact recognizer (accuracy, KL), smallest N within 1 point",
 }
 
 
@@ -90,7 +91,8 @@ def _add_common(p: argparse.ArgumentParser, name: str) -> None:
         "--recognizers",
         default=d["recognizers"],
         metavar="SPECS",
-        help="comma-separated: pf:N (particle filter, N particles), exact, or module:factory; options as "
+        help="comma-separated: auto (exact when the state space is small, else the particle filter), pf:N[:proposal"
+        "[:resampling]] (particle filter, N particles), exact, or module:factory; options as "
         f":key=value, e.g. pf:1000:budget_ms=2 (default {d['recognizers']})",
     )
     p.add_argument(

@@ -38,7 +38,8 @@ def register(subparsers: Any) -> None:
         "--recognizer",
         action="append",
         metavar="SPEC",
-        help="recognizer to score, repeatable: exact, pf:N[:proposal], options as :key=value (default: exact)",
+        help="recognizer to score, repeatable: auto, exact, pf:N[:proposal[:resampling]], module.path:factory, "
+        "options as :key=value (default: auto — exact when the state space is small, the particle filter otherwise)",
     )
     p.add_argument("--train", type=Path, metavar="TRACES", help="labelled traces to train the baselines on")
     p.add_argument(
@@ -82,7 +83,7 @@ def _run(args: argparse.Namespace) -> int:
     ev = evaluate(
         lib,
         traces,
-        args.recognizer or ["exact"],
+        args.recognizer or ["auto"],
         train=train,
         seed=args.seed,
         workers=args.workers,

@@ -64,17 +64,18 @@ def make_recognizer(
     library: PlanLibrary, spec: str, *, seed: int | np.random.Generator | None, explain: bool = True
 ) -> GoalRecognizer:
     """The one place ``parc eval`` and ``parc library fit`` build a recognizer from a spec string
-    (``exact``, ``pf:N[:proposal]``, options as ``:key=value``) — today through
-    :class:`parc.bench.specs.RecognizerSpec`. ``explain=False`` asks for no partial-plan explanations
-    (``explain_k=0``: scoring does not read them) unless the spec sets ``explain_k`` itself."""
-    import dataclasses
+    (``auto``, ``exact``, ``pf:N[:proposal[:resampling]]``, ``module.path:attr``, options as
+    ``:key=value``): :func:`parc.recognition.factory.build_recognizer`, the factory the CLI, the
+    pipeline and the bench use. ``explain=False`` asks for no partial-plan explanations (``explain_k=0``:
+    scoring does not read them) unless the spec sets ``explain_k`` itself; a custom factory is given no
+    such option. ``seed`` is ignored by ``exact``."""
+    from parc.recognition.factory import build_recognizer, parse_spec
 
-    from parc.bench.specs import RecognizerSpec
-
-    rs = RecognizerSpec.parse(spec)
-    if not explain and rs.kind in ("pf", "exact") and "explain_k" not in dict(rs.options):
-        rs = dataclasses.replace(rs, options=(*rs.options, ("explain_k", 0)))
-    return rs.build(library, seed if rs.kind != "exact" else None)  # type: ignore[arg-type]
+    sp = parse_spec(spec)
+    options: dict[str, Any] = {}
+    if not explain and sp.kind in ("auto", "pf", "exact") and "explain_k" not in dict(sp.options):
+        options["explain_k"] = 0
+    return build_recognizer(library, sp, seed=None if sp.kind == "exact" else seed, **options)
 
 
 @dataclass(frozen=True)
