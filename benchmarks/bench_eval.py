@@ -106,7 +106,7 @@ def main() -> None:
         f"{t_ref:.2f} s ({1000 * t_ref / n_obs:.3f} ms / observation); load average {os.getloadavg()[0]:.1f}"
     )
     if not args.skip_eval:
-        cmd = ["eval", str(lib_path), str(out / "test.txt"), "--train", str(out / "train.txt")]
+        cmd = ["eval", str(lib_path), str(out / "test.txt"), "--train", str(out / "train.txt"), "--recognizer", "exact"]
         cmd += ["--workers", str(args.workers), "--out", str(out / "eval"), "--no-plots"]
         dt = _run(cmd)
         print(
