@@ -107,3 +107,46 @@ def test_encoded_images_and_pinhole_for_the_3d_view(tmp_path: Path) -> None:
         sink.write(FrameResult(Frame(color, depth, index=0), Detections.empty(("hand",))))
     with pytest.raises(SinkError, match="image_format"):
         RerunSink(str(tmp_path / "x.rrd"), image_format="webp")
+
+
+def test_hand_keypoints_are_logged_as_points_with_the_skeleton(tmp_path: Path) -> None:
+    from rerun.chunk import RrdReader
+
+    from parc.sinks.keypoints import HAND_CONNECTIONS
+
+    kp = np.zeros((2, 21, 3), np.float32)
+    kp[0, :, 0] = np.arange(21) + 2.0
+    kp[0, :, 1] = 10.0
+    kp[0, :, 2] = 1.0
+    kp[0, 7, 2] = 0.0  # landmark 7 not visible: not logged
+    boxes = [[1, 1, 30, 20], [20, 2, 30, 8]]
+    det = Detections(boxes, [0.9, 0.6], [0, 1], ("hand", "cup"), keypoints=kp, handedness=["right", ""])
+    path = tmp_path / "hands.rrd"
+    with RerunSink(str(path), images=False) as sink:
+        for i in range(3):  # a hand on frames 0 and 1, none on frame 2 (its entity is cleared)
+            f = Frame(np.zeros((24, 32, 3), np.uint8), timestamp_ns=i * 33_000_000, index=i)
+            frame_det = det if i < 2 else det[np.array([1])]
+            sink.write(FrameResult(f, frame_det, (), None, None, {}))
+    chunks = RrdReader(path).stream().to_chunks()
+    hand = [c.to_record_batch() for c in chunks if c.entity_path == "/camera/image/hands/0"]
+    assert hand, {c.entity_path for c in chunks}
+    assert "/camera/image/hands/1" not in {c.entity_path for c in chunks}  # the cup row has no keypoints
+    cols = {name for rb in hand for name in rb.schema.names}
+    pos_col = next(n for n in cols if n.endswith("positions"))
+    ids_col = next(n for n in cols if n.endswith("keypoint_ids"))
+    points = [rb for rb in hand if pos_col in rb.schema.names]
+    positions = [v for rb in points for v in rb.column(pos_col).to_pylist() if v is not None]
+    ids = [v for rb in points for v in rb.column(ids_col).to_pylist() if v is not None]
+    assert len(positions) == 2 and len(ids) == 2  # frames 0 and 1
+    expected = [k for k in range(21) if k != 7]
+    assert ids[0] == expected
+    assert [p[0] for p in positions[0]] == pytest.approx([k + 2.0 for k in expected])
+    frames = [f for rb in hand for f in rb.column("frame").to_pylist()]
+    assert 2 in frames  # the Clear on the frame without a hand
+    ctx = [c.to_record_batch() for c in chunks if c.entity_path == "/camera/image/hands"]
+    ctx_col, ctx_rb = next((n, rb) for rb in ctx for n in rb.schema.names if "context" in n.lower())
+    desc = next(v for v in ctx_rb.column(ctx_col).to_pylist() if v)
+    hand_class = desc[0][0]["class_description"]  # one row: a list of (class id, description)
+    assert hand_class["info"]["label"] == "hand" and len(hand_class["keypoint_annotations"]) == 21
+    pairs = {(e["keypoint0"], e["keypoint1"]) for e in hand_class["keypoint_connections"]}
+    assert pairs == set(HAND_CONNECTIONS)

@@ -96,3 +96,44 @@ def test_read_only_folder_is_refused(tmp_path: Path) -> None:
             VideoSink(ro / "v.mp4")
     finally:
         ro.chmod(0o755)
+
+
+def _hand_keypoints() -> np.ndarray:
+    """A synthetic open hand: the wrist at (160, 210), five fingers fanning upward, 4 joints each 22 px apart."""
+    kp = np.zeros((21, 3), np.float32)
+    kp[0] = (160, 210, 1)
+    for f, angle in enumerate(np.deg2rad([-150, -115, -90, -65, -35])):
+        for j in range(4):
+            r = 40 + 22 * j
+            kp[1 + 4 * f + j] = (160 + r * np.cos(angle), 210 + r * np.sin(angle), 1)
+    return kp
+
+
+def _hand_result(kp: np.ndarray) -> FrameResult:
+    f = Frame(np.zeros((240, 320, 3), np.uint8), np.full((240, 320), 900, np.uint16), timestamp_ns=0, index=0)
+    keypoints = np.stack([kp, np.zeros_like(kp)])  # the mug row has no keypoints (all zeros)
+    det = Detections(
+        [[40, 40, 280, 235], [290, 200, 318, 238]], [0.9, 0.8], [0, 1], ("hand", "mug"), keypoints=keypoints
+    )
+    return FrameResult(f, det, (), None, None, {})
+
+
+def test_hand_keypoints_are_drawn_as_dots_and_skeleton() -> None:
+    kp = _hand_keypoints()
+    kp[20, 2] = 0.0  # the little fingertip is not visible: neither its dot nor its bone is drawn
+    img = annotate(_hand_result(kp), bars=False, cells=False, ground_truth=False)
+    plain = annotate(_hand_result(kp), bars=False, cells=False, ground_truth=False, keypoints=False)
+    for k in range(20):  # a white dot on every visible landmark
+        x, y = (round(float(v)) for v in kp[k, :2])
+        assert tuple(img[y, x]) == (255, 255, 255), k
+        assert tuple(plain[y, x]) == (0, 0, 0), k
+    x, y = (round(float(v)) for v in kp[20, :2])
+    assert tuple(img[y, x]) == (0, 0, 0)  # the hidden tip
+    for a, b in ((5, 6), (0, 17), (9, 13)):  # bones: a finger, from the wrist, across the palm
+        mx, my = (round(float(v)) for v in (kp[a, :2] + kp[b, :2]) / 2)
+        patch = img[my - 1 : my + 2, mx - 1 : mx + 2].reshape(-1, 3).astype(int)
+        assert (np.abs(patch - (230, 120, 240)).sum(axis=1) < 150).any(), (a, b)
+        assert not plain[my - 1 : my + 2, mx - 1 : mx + 2].any()
+    mx, my = (round(float(v)) for v in (kp[19, :2] + kp[20, :2]) / 2)
+    assert not img[my - 1 : my + 2, mx - 1 : mx + 2].any()  # no bone to the hidden tip
+    assert not img[0:3, 0:3].any()  # the mug row's zero keypoints draw nothing at (0, 0)

@@ -9,6 +9,9 @@ Entities (timelines ``frame`` = frame index and ``time`` = frame timestamp):
                                    or ``depth_format="raw"``), ``meter`` from the frame's depth scale
 ``camera/image/detections``        detection boxes, labelled ``class 0.87`` (class ids kept)
 ``camera/image/affordances``       hand → object segments, labelled ``Hold(mug) 0.62``
+``camera/image/hands/<k>``         the ``k``-th hand's keypoints (``Points2D``, one keypoint id per landmark;
+                                   the ``AnnotationContext`` on ``camera/image/hands`` names the 21 landmarks and
+                                   gives the skeleton's connections, which the viewer draws as lines)
 ``goals/<goal>``                   P(goal) after each belief (one scalar series per goal)
 ``next_actions``                   text log of the predicted next actions
 ``activity``                       text log of each activity sent to goal recognition
@@ -43,6 +46,7 @@ import numpy as np
 
 from parc.errors import SinkError, require
 from parc.events import FrameResult
+from parc.sinks.keypoints import HAND_CONNECTIONS, HAND_KEYPOINT_NAMES, keypoint_rows
 
 __all__ = ["RerunSink", "viewer_config_home"]
 
@@ -112,6 +116,8 @@ class RerunSink:
         self._viewer: subprocess.Popen[bytes] | None = None
         self._closed = False
         self._last_belief: Any = None
+        self._hands_logged = 0  # hand entities written on the previous frame (cleared when fewer now)
+        self._hands_context = False
         self.target = target
         try:
             self.rec = rr.RecordingStream(application_id=application_id, recording_id=recording_id or str(uuid.uuid4()))
@@ -214,6 +220,7 @@ class RerunSink:
                 ]
                 if strips:
                     rec.log("camera/image/affordances", rr.LineStrips2D(strips, labels=labels))
+            self._log_keypoints(result)
             if result.activity is not None:
                 a = result.activity
                 rec.log("activity", rr.TextLog(f"{a.symbol} ({a.confidence:.2f})", level="INFO"))
@@ -230,6 +237,37 @@ class RerunSink:
         except Exception as err:
             msg = f"rerun sink ({self.where}): cannot log frame {fr.index}: {err}"
             raise SinkError(msg) from err
+
+    def _log_keypoints(self, result: FrameResult) -> None:
+        """Each detection's keypoints as ``Points2D`` under ``camera/image/hands/<k>`` (see the module table)."""
+        rr, rec = self.rr, self.rec
+        rows = list(keypoint_rows(result.detections))
+        if rows and not self._hands_context:
+            self._hands_context = True
+            hand = rr.ClassDescription(
+                info=rr.AnnotationInfo(id=0, label="hand", color=(210, 60, 200)),
+                keypoint_annotations=[rr.AnnotationInfo(id=k, label=n) for k, n in enumerate(HAND_KEYPOINT_NAMES)],
+                keypoint_connections=list(HAND_CONNECTIONS),
+            )
+            rec.log("camera/image/hands", rr.AnnotationContext([hand]), static=True)
+        hd = result.detections.handedness
+        for k, (row, pts, visible) in enumerate(rows):
+            ids = np.flatnonzero(visible)
+            side = str(hd[row]) if hd is not None and hd[row] else ""
+            rec.log(
+                f"camera/image/hands/{k}",
+                rr.Points2D(
+                    pts[visible],
+                    radii=2.5,
+                    class_ids=np.zeros(len(ids), np.uint16),
+                    keypoint_ids=ids.astype(np.uint16),
+                    labels=[f"{side} hand".strip() if i == 0 else "" for i in ids] if side else None,
+                    show_labels=False,
+                ),
+            )
+        for k in range(len(rows), self._hands_logged):
+            rec.log(f"camera/image/hands/{k}", rr.Clear(recursive=False))
+        self._hands_logged = len(rows)
 
     def _log_images(self, fr: Any) -> None:
         rr, rec = self.rr, self.rec

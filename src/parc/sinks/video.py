@@ -2,7 +2,8 @@
 
 Drawn on each frame: the detection boxes (class and Algorithm 1 depth, on a filled label in the box's colour
 with black or white text, whichever contrasts), the depth cells of each box (kept cells in blue, dropped ones
-in red, as the paper's Fig. 2), the best hand–object affordance as a line with its probability, the goal
+in red, as the paper's Fig. 2), the hand keypoints (the 21 landmarks as small dots joined by the hand's
+skeleton, :mod:`parc.sinks.keypoints`), the best hand–object affordance as a line with its probability, the goal
 probability bars, the current activity, the predicted next actions (wrapped, never cut off) and, for simulated
 input, the ground truth.
 
@@ -35,6 +36,7 @@ import numpy.typing as npt
 
 from parc.errors import SinkError, require
 from parc.events import FrameResult
+from parc.sinks.keypoints import connections_for, keypoint_rows
 from parc.sinks.video_files import (
     CvVideoFile,
     FfmpegVideoPipe,
@@ -54,6 +56,8 @@ _DROPPED = (0, 0, 230)
 _TEXT = (255, 255, 255)
 _PANEL = (30, 30, 30)
 _AFF = (0, 255, 255)
+_BONE = (230, 120, 240)  # the hand skeleton (a lighter shade of the hand box colour)
+_JOINT = (255, 255, 255)  # the keypoints
 
 
 class VideoCodecWarning(UserWarning):
@@ -101,6 +105,25 @@ def wrap_text(items: list[str], prefix: str, width_px: int, scale: float) -> lis
     return lines
 
 
+def _draw_keypoints(img: npt.NDArray[np.uint8], result: FrameResult) -> None:
+    """Each detection's keypoints: the skeleton's bones (both ends visible) in the hand colour over a dark
+    outline, then the points as small filled dots."""
+    cv2 = _cv2()
+    for _, pts, visible in keypoint_rows(result.detections):
+        xy = np.round(pts).astype(np.int64)
+        span = float(np.ptp(pts[visible], axis=0).max()) if visible.sum() > 1 else 0.0
+        radius = 2 if span < 120 else 3
+        bones = [(a, b) for a, b in connections_for(len(pts)) if visible[a] and visible[b]]
+        for a, b in bones:
+            cv2.line(img, (int(xy[a, 0]), int(xy[a, 1])), (int(xy[b, 0]), int(xy[b, 1])), (0, 0, 0), 3, cv2.LINE_AA)
+        for a, b in bones:
+            cv2.line(img, (int(xy[a, 0]), int(xy[a, 1])), (int(xy[b, 0]), int(xy[b, 1])), _BONE, 1, cv2.LINE_AA)
+        for k in np.flatnonzero(visible).tolist():
+            c = (int(xy[k, 0]), int(xy[k, 1]))
+            cv2.circle(img, c, radius + 1, (0, 0, 0), -1, cv2.LINE_AA)
+            cv2.circle(img, c, radius, _JOINT, -1, cv2.LINE_AA)
+
+
 def annotate(
     result: FrameResult,
     *,
@@ -109,6 +132,7 @@ def annotate(
     ground_truth: bool = True,
     hand_classes: tuple[str, ...] = ("hand",),
     last_activity: str | None = None,
+    keypoints: bool = True,
 ) -> npt.NDArray[np.uint8]:
     """The frame's colour image with PARC's results drawn over it (a new array)."""
     cv2 = _cv2()
@@ -143,6 +167,8 @@ def annotate(
         if depth is not None and np.isfinite(depth[i]):
             label += f" {float(depth[i]):.2f}m"
         _label(img, label, x1, y1 - 2 if y1 >= 18 else y1 + 18, col, 0.42)
+    if keypoints:
+        _draw_keypoints(img, result)
     if result.affordances:
         a = result.affordances[0]
         if a.hand < len(det) and a.obj < len(det):
@@ -195,7 +221,7 @@ class VideoSink:
     ``fps``: frame rate of the file (default 30); ``codec``: a FourCC for OpenCV (default for ``.mp4``/``.mov``/
     ``.m4v``: H.264 through an installed ``ffmpeg``, else OpenCV's ``avc1`` when its build has it, else ``mp4v``;
     ``MJPG`` for ``.avi``/``.mkv``); giving one uses OpenCV. ``every``: keep one frame in ``every`` (smaller files);
-    ``cells``/``bars``/``ground_truth``: what to draw; ``crash_safe``: for MP4 targets written by OpenCV, also keep
+    ``cells``/``bars``/``ground_truth``/``keypoints``: what to draw; ``crash_safe``: for MP4 targets written by OpenCV, also keep
     the playable ``NAME.partial.avi`` copy while running (default True; removed at a clean close).
 
     ``codec_used`` says what was written (e.g. ``"h264 (ffmpeg libx264, fragmented MP4)"`` or ``"mp4v"``).
@@ -212,6 +238,7 @@ class VideoSink:
         bars: bool = True,
         ground_truth: bool = True,
         crash_safe: bool = True,
+        keypoints: bool = True,
     ) -> None:
         self.path = Path(path)
         self.fps = float(fps)
@@ -226,6 +253,7 @@ class VideoSink:
         self.crash_safe = bool(crash_safe)
         self.every = max(1, int(every))
         self.cells, self.bars, self.ground_truth = cells, bars, ground_truth
+        self.keypoints = bool(keypoints)
         self.codec_used: str | None = None
         self._outs: list[CvVideoFile | FfmpegVideoPipe] = []
         self._size: tuple[int, int] | None = None
@@ -291,7 +319,12 @@ class VideoSink:
         if (self._count - 1) % self.every:
             return
         img = annotate(
-            result, cells=self.cells, bars=self.bars, ground_truth=self.ground_truth, last_activity=self._last_activity
+            result,
+            cells=self.cells,
+            bars=self.bars,
+            ground_truth=self.ground_truth,
+            last_activity=self._last_activity,
+            keypoints=self.keypoints,
         )
         size = (img.shape[1], img.shape[0])
         if not self._outs:
