@@ -104,3 +104,15 @@ def test_legacy_frame_keys_are_frames_at_fps() -> None:
 def test_bad_durations_are_config_errors(settings: dict[str, float], needle: str) -> None:
     with pytest.raises(ConfigError, match=needle):
         SegmenterConfig.from_dict(settings)
+
+
+def test_a_gap_in_the_stream_does_not_make_one_frame_a_grasp() -> None:
+    """After a 2 s pause, a single frame near the mug lasts 3 frame intervals, not 2 s: no activity."""
+    seg = ActivitySegmenter()
+    out = [seg.step({}, k * 33_333_333, k) for k in range(30)]
+    t = 30 * 33_333_333 + 2_000_000_000
+    out.append(seg.step({"Hold(mug)": 1.0}, t, 30))
+    out += [seg.step({}, t + j * 33_333_333, 30 + j) for j in range(1, 30)]
+    out.append(seg.flush())
+    assert [o for o in out if o is not None] == []
+    assert seg.frame_interval_s == pytest.approx(1 / 30, rel=1e-6)

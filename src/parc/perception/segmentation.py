@@ -16,8 +16,8 @@ by Eq. 2 (:mod:`parc.perception.fusion`) over the evidence accumulated in the se
 
 Durations are measured on the frames' ``timestamp_ns``: a frame lasts the time since the previous frame;
 when timestamps are missing, constant, go backwards or step by less than 1 ms (frame counters, not clocks), a
-frame lasts ``1 / fps`` (the declared rate,
-default 30). A duration is reached by ``n`` frames when ``n·dt ≥ duration − dt/4`` (so timestamp jitter
+frame lasts ``1 / fps`` (the declared rate, default 30); a step longer than 3 typical intervals (a gap in the
+stream) counts as 3 intervals, so that one frame after a pause does not start or end an action. A duration is reached by ``n`` frames when ``n·dt ≥ duration − dt/4`` (so timestamp jitter
 does not add a frame). The frame-count keys of earlier versions (``min_frames``, ``release_frames``,
 ``merge_frames``, ``hold_missing``) are still accepted: they are frames at ``fps`` and are converted to
 seconds (``min_frames=10`` with ``fps=30`` is ``min_duration_s=1/3``); give one of a pair, not both.
@@ -40,6 +40,8 @@ __all__ = ["LEGACY_FRAME_KEYS", "REFERENCE_FPS", "ActivitySegmenter", "Segmenter
 
 
 MIN_STEP_NS = 1_000_000  #: timestamp steps under 1 ms (> 1000 fps: frame counters, not clocks) are not used
+GAP_FACTOR = 3.0  #: a frame lasts at most this many typical frame intervals (longer steps are gaps)
+MAX_FIRST_STEP_S = 1.0  #: before any interval is known, a frame lasts at most this long
 REFERENCE_FPS = 30.0  #: the frame rate at which ``alpha`` is the weight of one frame
 #: the legacy frame-count keys and the duration keys (seconds) they stand for
 LEGACY_FRAME_KEYS = {
@@ -209,7 +211,11 @@ class ActivitySegmenter:
         prev, self._prev_ns = self._prev_ns, t_ns
         if prev is not None and t_ns - prev >= MIN_STEP_NS:
             dt = (t_ns - prev) / 1e9
-            self._intervals.append(dt)
+            cap = GAP_FACTOR * self.frame_interval_s if self._intervals else MAX_FIRST_STEP_S
+            if dt > cap:  # a gap in the stream (dropped frames, a pause): one frame does not last it all
+                dt = cap
+            else:
+                self._intervals.append(dt)
         else:  # first frame, or missing / constant / backwards timestamps, or frame counters (< 1 ms a step)
             dt = self.frame_interval_s
         self._clock += dt
