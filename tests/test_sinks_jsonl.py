@@ -100,7 +100,7 @@ def test_log_survives_a_killed_writer(tmp_path: Path) -> None:
     try:
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline:
-            if path.exists() and path.read_bytes().count(b"\n") >= 50:
+            if path.exists() and path.read_bytes().count(b"\n") >= 51:  # the header and 50 notes
                 break
             time.sleep(0.02)
         os.kill(proc.pid, signal.SIGKILL)

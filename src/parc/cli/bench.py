@@ -116,7 +116,7 @@ def _add_common(p: argparse.ArgumentParser, name: str) -> None:
     p.add_argument(
         "--scheduler",
         metavar="ADDR",
-        help="run the trials on an existing Dask distributed cluster (e.g. tcp://10.0.0.5:8786); needs parc[bench] "
+        help="run the trials on an existing Dask distributed cluster (e.g. tcp://10.0.0.5:8786); needs parc-robotics[bench] "
         "on the workers",
     )
     p.add_argument(

@@ -77,7 +77,7 @@ def _run(args: argparse.Namespace) -> int:
         raise ConfigError(msg)
     out = args.out if args.out is not None else Path("parc-out") / "eval"
     if args.out is not None:
-        refuse_existing(out, args.overwrite, what="output folder")
+        refuse_existing(out, args.overwrite, what="output")
     lib = load_library(args.lib)
     traces = load_traces(args.traces, library=lib)
     train = None if args.train is None else load_traces(args.train, library=lib)

@@ -61,7 +61,7 @@ def register(subparsers: Any) -> None:
         action="append",
         default=[],
         metavar="CLASS=ACTION",
-        help="map a detector class to a library action (repeatable), e.g. --map cup=Hold(cup)",
+        help="map a detector class to a library action (repeatable), e.g. --map 'cup=Hold(cup)'",
     )
     p.add_argument(
         "--map-file",
@@ -69,7 +69,12 @@ def register(subparsers: Any) -> None:
         help="class → action mapping: a YAML file, a file of 'class = action' lines, or a shipped mapping "
         "(coco-kitchen); --map items are added on top",
     )
-    p.add_argument("--recognizer", choices=("particle", "exact"), help="goal recognizer (default particle)")
+    p.add_argument(
+        "--recognizer",
+        metavar="SPEC",
+        help="goal recognizer: auto (the default: exact when the library is small enough, else the particle "
+        "filter), exact, or pf:N[:proposal[:resampling]] (docs/recognition.md)",
+    )
     p.add_argument("--particles", type=whole_number(1, 10_000_000), metavar="N", help="particles of the particle filter")
     p.add_argument("--seed", type=seed_number, help="recognizer seed")
     p.add_argument(

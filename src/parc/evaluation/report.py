@@ -135,7 +135,7 @@ def write_report(ev: Evaluation, out: Path, *, plots: bool = True) -> list[Path]
     if plots and plots_available():
         files.append(_plot(ev, out / "summary.png"))
     elif plots:
-        ev.notes.append("matplotlib is not installed (pip install 'parc[bench]'): no plot")
+        ev.notes.append("matplotlib is not installed (pip install 'parc-robotics[bench]'): no plot")
     return files
 
 
