@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from parc.bench.metrics import edit_distance
 from parc.datasets import shared_data
 from parc.perception import ActionMapping, ActivityRecognizer, Detections, Frame, create_detector
 from parc.perception.affordance import AffordanceModel
@@ -64,7 +65,9 @@ def score_real(rows: list[tuple[str, dict[str, Any], Detections]], model: Afford
         pairs: list[tuple[float, str]] = []
         if hi.size and oi.size:
             p = model.pairs(d[hi], d[oi])
-            pairs = sorted(((float(p[a, b]), names[int(o)]) for a in range(hi.size) for b, o in enumerate(oi)), reverse=True)
+            pairs = sorted(
+                ((float(p[a, b]), names[int(o)]) for a in range(hi.size) for b, o in enumerate(oi)), reverse=True
+            )
         held = pairs[0][1] if pairs and pairs[0][0] >= ENTER else None
         truth = list(g["held"])
         per.append(
@@ -85,15 +88,6 @@ def score_real(rows: list[tuple[str, dict[str, Any], Detections]], model: Afford
         "false_hold": sum(r["hold"] is not None and r["hold"] not in r["held_true"] for r in per),
         "false_pairs_at_enter": sum(r["false_pairs_at_enter"] for r in per),
     }
-
-
-def _lev(a: list[str], b: list[str]) -> int:
-    d = list(range(len(b) + 1))
-    for i, x in enumerate(a, 1):
-        p, d[0] = d[0], i
-        for j, y in enumerate(b, 1):
-            p, d[j] = d[j], min(d[j] + 1, d[j - 1] + 1, p + (x != y))
-    return d[-1]
 
 
 def sim_cache(n: int, seed: int, **settings: Any) -> dict[str, Any]:
@@ -133,9 +127,9 @@ def sim_score(cache: dict[str, Any], model: AffordanceModel) -> tuple[float, flo
             got[seq].append(up.observation.symbol)
     if (last := rec.flush()) is not None:
         got[seq].append(last.symbol)
-    errs = sum(_lev(got.get(k, []), v) for k, v in cache["truth"].items())
+    errs = sum(edit_distance(got.get(k, []), v) for k, v in cache["truth"].items())
     total = sum(len(v) for v in cache["truth"].values())
-    exact = sum(_lev(got.get(k, []), v) == 0 for k, v in cache["truth"].items())
+    exact = sum(edit_distance(got.get(k, []), v) == 0 for k, v in cache["truth"].items())
     return errs / max(total, 1), exact / max(len(cache["truth"]), 1)
 
 

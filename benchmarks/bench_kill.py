@@ -23,16 +23,7 @@ from typing import Any
 
 import numpy as np
 
-
-def _frames(path: Path) -> int:
-    import cv2
-
-    cap = cv2.VideoCapture(str(path))
-    n = 0
-    while cap.read()[0]:
-        n += 1
-    cap.release()
-    return n
+from parc.sinks.video_files import count_frames
 
 
 def _rrd_ok(path: Path) -> bool:
@@ -65,8 +56,8 @@ def trial(sig: int, delay: float, work: Path, env: dict[str, str]) -> dict[str, 
         ended = bool(ev.of_type("end"))
     except Exception:
         readable, frames_logged, ended = False, 0, False
-    vid = video if video.exists() and _frames(video) > 0 else video.with_name("out.partial.avi")
-    n_video = _frames(vid) if vid.exists() else 0
+    vid = video if video.exists() and count_frames(video) > 0 else video.with_name("out.partial.avi")
+    n_video = count_frames(vid) if vid.exists() else 0
     return {
         "code": code,
         "readable": readable,

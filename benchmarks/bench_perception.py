@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from parc.bench.metrics import edit_distance
 from parc.datasets import shared_data
 from parc.perception import ActionMapping, ActivityRecognizer, Detections, Frame, Fusion, create_detector
 
@@ -213,14 +214,6 @@ def sim_check(
 ) -> dict[str, float]:
     from parc.sources.sim import SimSource
 
-    def lev(a: list[str], b: list[str]) -> int:
-        d = list(range(len(b) + 1))
-        for i, x in enumerate(a, 1):
-            p, d[0] = d[0], i
-            for j, y in enumerate(b, 1):
-                p, d[j] = d[j], min(d[j] + 1, d[j - 1] + 1, p + (x != y))
-        return d[-1]
-
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         src = SimSource("teadomain", n, seed=seed, **(sim_settings or {}))
@@ -246,7 +239,7 @@ def sim_check(
         got[seq].append(last.symbol)
     errs = tot = exact = 0
     for sq in src.sequences:
-        e = lev(got.get(sq.index, []), list(sq.observed))
+        e = edit_distance(got.get(sq.index, []), list(sq.observed))
         errs += e
         tot += len(sq.observed)
         exact += e == 0

@@ -23,6 +23,7 @@ import pytest
 
 from parc.runtime import OutputLock, OutputLockedError, sink_output_path
 from parc.sinks.jsonl import read_event_log
+from parc.sinks.video_files import count_frames
 
 cv2 = pytest.importorskip("cv2")
 
@@ -64,15 +65,6 @@ def _observations(log: Path) -> int:
         return 0
 
 
-def _frames(path: Path) -> int:
-    cap = cv2.VideoCapture(str(path))
-    n = 0
-    while cap.read()[0]:
-        n += 1
-    cap.release()
-    return n
-
-
 @contextlib.contextmanager
 def _reaped(proc: subprocess.Popen[str]) -> Iterator[subprocess.Popen[str]]:
     try:
@@ -106,7 +98,7 @@ def test_kill_9_leaves_a_readable_log_and_a_playable_video(tmp_path: Path, ffmpe
     log = read_event_log(out / "events.jsonl")  # readable: at most a partial last line, dropped
     assert len(log.of_type("observation")) >= 2 and not log.of_type("end")
     video = out / "annotated.mp4" if ffmpeg else out / "annotated.partial.avi"
-    assert _frames(video) >= 30  # plays up to (about) the kill: buffered frames only are lost
+    assert count_frames(video) >= 30  # plays up to (about) the kill: buffered frames only are lost
     if not ffmpeg:
         assert not (out / "annotated.mp4").exists()  # no unplayable MP4 at the promised path
 
@@ -129,7 +121,7 @@ def test_sigterm_flushes_every_sink_and_exits_143(tmp_path: Path) -> None:
     assert not events.truncated
     (end,) = events.of_type("end")
     assert end["stopped_by"] == "SIGTERM" and end["frames"] > 0
-    assert _frames(video) >= end["frames"] - 1 and not (tmp_path / "out.partial.avi").exists()
+    assert count_frames(video) >= end["frames"] - 1 and not (tmp_path / "out.partial.avi").exists()
     entities = {c.entity_path for c in RrdReader(rrd).stream().to_chunks()}
     assert "/camera/image" in entities and "/goals/TeaMaking" in entities
 

@@ -16,6 +16,7 @@ from parc.recognition.belief import GoalBelief
 cv2 = pytest.importorskip("cv2")
 
 from parc.sinks.video import VideoSink, annotate, find_ffmpeg, partial_path, wrap_text  # noqa: E402
+from parc.sinks.video_files import count_frames  # noqa: E402
 
 LONG = (("Hold(waterpitcher)", 0.4), ("Hold(coffeemaker)", 0.3), ("Hold(chocolate)", 0.2))
 
@@ -49,15 +50,6 @@ def test_next_actions_are_wrapped_not_cut() -> None:
         assert cv2.getTextSize(line, cv2.FONT_HERSHEY_SIMPLEX, 0.4, 1)[0][0] <= 200
 
 
-def _count(path: Path) -> int:
-    cap = cv2.VideoCapture(str(path))
-    n = 0
-    while cap.read()[0]:
-        n += 1
-    cap.release()
-    return n
-
-
 def test_mp4_keeps_a_playable_copy_until_closed(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("PARC_FFMPEG", str(tmp_path / "no-ffmpeg"))  # force the OpenCV path
     monkeypatch.setenv("PATH", "")
@@ -69,10 +61,10 @@ def test_mp4_keeps_a_playable_copy_until_closed(tmp_path: Path, monkeypatch: pyt
     assert sink.partial == partial_path(out) and sink.partial.is_file()
     assert not out.exists()  # the MP4 is only put in place once it is complete
     # while running, the copy already plays (what a killed run leaves behind)
-    assert _count(sink.partial) > 0
+    assert count_frames(sink.partial) > 0
     sink.close()
     assert out.is_file() and not partial_path(out).exists()
-    assert _count(out) == 40 and sink.codec_used in ("mp4v", "h264 (opencv)")
+    assert count_frames(out) == 40 and sink.codec_used in ("mp4v", "h264 (opencv)")
 
 
 @pytest.mark.skipif(find_ffmpeg() is None, reason="no ffmpeg binary installed (PARC_FFMPEG, PATH or imageio-ffmpeg)")
@@ -83,7 +75,7 @@ def test_ffmpeg_writes_fragmented_h264(tmp_path: Path) -> None:
             sink.write(_result(i))
         assert out.is_file()  # written in place: fragments are readable while running
     assert sink.codec_used is not None and sink.codec_used.startswith("h264")
-    assert _count(out) == 25
+    assert count_frames(out) == 25
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")

@@ -28,6 +28,7 @@ from parc.recognition.belief import GoalBelief
 
 __all__ = [
     "TIE_TOL",
+    "edit_distance",
     "expected_rank",
     "kl_divergence",
     "mean_and_se",
@@ -124,3 +125,17 @@ def percentile(values: Sequence[float], q: float) -> float:
     if len(values) == 0:
         return math.nan
     return float(np.percentile(np.asarray(values, dtype=float), q))
+
+
+def edit_distance(a: Sequence[str], b: Sequence[str]) -> int:
+    """Levenshtein distance between two symbol sequences (insertions, deletions, substitutions count 1).
+
+    >>> edit_distance(["Hold(mug)", "Hold(tea)"], ["Hold(mug)", "Hold(milk)", "Hold(tea)"])
+    1
+    """
+    d = list(range(len(b) + 1))
+    for i, x in enumerate(a, 1):
+        p, d[0] = d[0], i
+        for j, y in enumerate(b, 1):
+            p, d[j] = d[j], min(d[j] + 1, d[j - 1] + 1, p + (x != y))
+    return d[-1]

@@ -8,7 +8,6 @@ import contextlib
 import os
 import shutil
 import subprocess
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -16,10 +15,12 @@ import numpy as np
 import numpy.typing as npt
 
 from parc.errors import SinkError, require
+from parc.native import quiet_native_stderr
 
 __all__ = [
     "CvVideoFile",
     "FfmpegVideoPipe",
+    "count_frames",
     "ffmpeg_h264",
     "find_ffmpeg",
     "h264_available",
@@ -43,21 +44,17 @@ def partial_path(path: str | Path) -> Path:
     return p.with_name(p.stem + ".partial.avi")
 
 
-@contextlib.contextmanager
-def _quiet_stderr() -> Iterator[None]:
-    """Silence C-level stderr (FFmpeg's encoder probing prints to fd 2)."""
+def count_frames(path: str | Path) -> int:
+    """How many frames of the video file ``path`` decode (0 when it does not open): what "playable" means in
+    docs/reliability.md."""
+    cap = _cv2().VideoCapture(str(path))
+    n = 0
     try:
-        saved = os.dup(2)
-    except OSError:
-        yield
-        return
-    try:
-        with Path(os.devnull).open("w") as null:
-            os.dup2(null.fileno(), 2)
-            yield
+        while cap.read()[0]:
+            n += 1
     finally:
-        os.dup2(saved, 2)
-        os.close(saved)
+        cap.release()
+    return n
 
 
 _PROBE: dict[str, Any] = {}
@@ -110,7 +107,7 @@ def opencv_h264(folder: Path) -> bool:
         probe = folder / f".parc-h264-probe-{os.getpid()}.mp4"
         ok = False
         try:
-            with _quiet_stderr():
+            with quiet_native_stderr():
                 wr = cv2.VideoWriter(str(probe), cv2.VideoWriter_fourcc(*"avc1"), 30.0, (64, 48))
                 ok = bool(wr.isOpened())
                 if ok:
@@ -142,7 +139,7 @@ class CvVideoFile:
         self.path = path
         with contextlib.suppress(OSError):
             path.unlink()  # a previous run's leftover (this run holds the output)
-        with _quiet_stderr() if fourcc == "avc1" else contextlib.nullcontext():
+        with quiet_native_stderr() if fourcc == "avc1" else contextlib.nullcontext():
             self.writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*fourcc), fps, size)
         if not self.writer.isOpened():
             msg = f"{path}: OpenCV cannot open a video writer with codec {fourcc!r} (try an .avi path with MJPG)"
@@ -186,7 +183,7 @@ class CvVideoFile:
             raise SinkError(msg)
         if verify:
             cv2 = _cv2()
-            with _quiet_stderr():
+            with quiet_native_stderr():
                 cap = cv2.VideoCapture(str(self.path))
                 n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) if cap.isOpened() else 0
                 cap.release()

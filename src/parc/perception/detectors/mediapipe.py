@@ -43,10 +43,6 @@ process's stderr when its graphs start; PARC silences them while a graph is buil
 
 from __future__ import annotations
 
-import contextlib
-import os
-import sys
-from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -54,6 +50,7 @@ import numpy as np
 import numpy.typing as npt
 
 from parc.errors import ConfigError, require
+from parc.native import quiet_native_stderr
 from parc.perception.detectors.base import register_detector
 from parc.perception.types import Detections, Frame
 
@@ -61,30 +58,6 @@ __all__ = ["MODES", "MediaPipeHandDetector", "merge_hands"]
 
 MODES = ("auto", "image", "video")
 N_LANDMARKS = 21
-
-
-@contextlib.contextmanager
-def quiet_native_stderr() -> Iterator[None]:
-    """Send what native code writes to file descriptor 2 to /dev/null for the duration (Python's own
-    ``sys.stderr`` is flushed first and restored after); a no-op with ``PARC_NATIVE_LOGS=1`` or when fd 2
-    cannot be duplicated."""
-    if os.environ.get("PARC_NATIVE_LOGS"):
-        yield
-        return
-    try:
-        sys.stderr.flush()
-        saved = os.dup(2)
-        null = os.open(os.devnull, os.O_WRONLY)
-    except OSError:
-        yield
-        return
-    try:
-        os.dup2(null, 2)
-        yield
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
-        os.close(null)
 
 
 @dataclass
