@@ -125,11 +125,10 @@ def _call(factory: Callable[..., Source], what: str, *args: Any, **kw: Any) -> S
 
 def _sim(rest: str, opts: dict[str, Any]) -> Source:
     """``sim://LIB`` (a live simulator) or ``sim://DIR`` (a folder written by ``parc sim``: every execution)."""
-    from parc.sources.sim import SimSource, open_sim
-    from parc.sources.sim.recording import is_sim_recording
+    from parc.sources.sim import sim_source_class
 
-    factory = open_sim if is_sim_recording(rest) else SimSource
-    return _call(factory, f"sim://{rest}", rest, **opts)
+    # the class itself, not open_sim: _call checks numeric options against its signature
+    return _call(sim_source_class(rest), f"sim://{rest}", rest, **opts)
 
 
 def open_source(uri: str | Path, **options: Any) -> Source:

@@ -34,12 +34,17 @@ __all__ = [
     "marker_classes_for",
     "objects_for_library",
     "open_sim",
+    "sim_source_class",
 ]
+
+
+def sim_source_class(target: str) -> type[SimSource] | type[SimRecordingSource]:
+    """The source ``sim://TARGET`` names: :class:`SimRecordingSource` for a folder written by ``parc sim``,
+    else a live :class:`SimSource` of the library ``TARGET``."""
+    return SimRecordingSource if is_sim_recording(target) else SimSource
 
 
 def open_sim(target: str, **options: Any) -> SimSource | SimRecordingSource:
     """``sim://LIB?n=3`` → a live :class:`SimSource`; ``sim://DIR`` (a folder written by ``parc sim``) → a
     :class:`SimRecordingSource` replaying every execution with its true goal."""
-    if is_sim_recording(target):
-        return SimRecordingSource(target, **options)
-    return SimSource(target, **options)
+    return sim_source_class(target)(target, **options)
