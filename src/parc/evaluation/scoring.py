@@ -130,9 +130,9 @@ _CACHE: dict[tuple[PlanLibrary, str], GoalRecognizer] = {}
 def _recognizer(task: EvalTask) -> GoalRecognizer:
     if task.baseline is not None:
         return task.baseline  # type: ignore[no-any-return]
-    from parc.bench.specs import RecognizerSpec
+    from parc.recognition.factory import parse_spec
 
-    if RecognizerSpec.parse(task.label).deterministic:  # one per process, reset between traces
+    if parse_spec(task.label).deterministic:  # one per process, reset between traces
         key = (task.library, task.label)
         rec = _CACHE.get(key)
         if rec is None:
@@ -219,10 +219,10 @@ def evaluate(
     smoothing: float = 1.0,
 ) -> Evaluation:
     """Score every recognizer spec (and, with ``train``, the two baselines) on ``traces``."""
-    from parc.bench.specs import RecognizerSpec
+    from parc.recognition.factory import parse_spec
 
     for spec in recognizers:
-        RecognizerSpec.parse(spec)  # a bad spec fails before any work
+        parse_spec(spec)  # a bad spec fails before any work
     labels: list[tuple[str, Any]] = [(s, None) for s in recognizers]
     notes: list[str] = []
     if train is not None:
