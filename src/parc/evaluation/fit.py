@@ -115,8 +115,16 @@ def uniform_start(library: PlanLibrary, *, noise_floor: float = 0.02) -> PlanLib
     ``noise_floor`` (EM never moves a probability away from 0)."""
     rules = tuple(dataclasses.replace(r, probability=1.0 / len(library.rules_for(r.lhs))) for r in library.rules)
     nm = library.noise
-    raise_ = {k: max(getattr(nm, k), noise_floor) for k in ("mislabeled", "missing", "extraneous")}
-    noise = dataclasses.replace(nm, **raise_) if noise_floor > 0 else nm
+    noise = (
+        dataclasses.replace(
+            nm,
+            mislabeled=max(nm.mislabeled, noise_floor),
+            missing=max(nm.missing, noise_floor),
+            extraneous=max(nm.extraneous, noise_floor),
+        )
+        if noise_floor > 0
+        else nm
+    )
     return dataclasses.replace(library, rules=rules, goal_priors=None, noise=noise)
 
 
