@@ -1,5 +1,6 @@
-"""The architecture's rules, read from the code's imports (not from the docs): the forbidden arrows of
-docs/architecture.md never appear, packages form no cycle, and modules form no cycle.
+"""The architecture's rules, read from the code's imports: every import between two parts is an arrow drawn in
+the "Allowed arrows" block of docs/architecture.md (and every arrow drawn there is still made by some import),
+the forbidden arrows never appear, packages form no cycle, and modules form no cycle.
 
 Every ``import`` and ``from ... import`` in ``src/parc`` counts, including lazy ones inside functions and under
 ``TYPE_CHECKING`` (a type-only arrow is still an arrow between parts).
@@ -8,6 +9,7 @@ Every ``import`` and ``from ... import`` in ``src/parc`` counts, including lazy 
 from __future__ import annotations
 
 import ast
+import re
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -15,6 +17,7 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 ROOT = SRC / "parc"
+DOC = SRC.parent / "docs" / "architecture.md"
 
 #: (importer part, imported part) pairs that must never exist. A part is the first package level below parc
 #: (``plan``, ``sources``...) or a top-level module (``pipeline``).
@@ -232,6 +235,97 @@ def test_no_cycle_between_modules() -> None:
         for m, ts in graph.items()
     }
     assert _cycles(pruned) == []
+
+
+def _part_arrows() -> dict[str, set[str]]:
+    parts: dict[str, set[str]] = {}
+    for m, ts in _without_root_init(GRAPH).items():
+        parts.setdefault(_part(m), set()).update(_part(t) for t in ts if _part(t) != _part(m))
+    return parts
+
+
+def parse_allowed(text: str) -> tuple[tuple[str, ...], dict[str, set[str]], dict[str, set[str]]]:
+    """The ``## Allowed arrows`` block of the architecture page: (neutral modules, drawn arrows, permissions).
+
+    Drawn arrows are the explicit ``A → B, C`` lists (checked both ways); permissions add what ``everything
+    above`` grants (checked one way: the part may import them). Remarks in parentheses are ignored.
+    """
+    section = text[text.index("## Allowed arrows") :]
+    block = section[section.index("```") + 3 :]
+    block = block[block.index("\n") + 1 : block.index("```")]
+    neutral: tuple[str, ...] = ()
+    drawn: dict[str, set[str]] = {}
+    allowed: dict[str, set[str]] = {}
+    seen: list[str] = []
+    for raw in block.splitlines():
+        line = re.sub(r"\([^)]*\)", "", raw).strip()
+        if not line:
+            continue
+        if "=" in line and "→" not in line:
+            name, _, rest = line.partition("=")
+            assert name.strip() == "neutral", f"architecture.md: unknown definition {raw!r}"
+            neutral = tuple(x.strip() for x in rest.split(",") if x.strip())
+            seen.extend(neutral)
+            continue
+        assert "→" in line, f"architecture.md: an arrow line is 'A → B, C', not {raw!r}"
+        name, _, rest = (x.strip() for x in line.partition("→"))
+        assert name not in drawn, f"architecture.md: {name} has two arrow lines"
+        if rest == "everything above":
+            drawn[name] = set()
+            allowed[name] = set(seen)
+        else:
+            drawn[name] = {x.strip() for x in rest.split(",") if x.strip()}
+            allowed[name] = set(drawn[name])
+        seen.append(name)
+    for name in neutral:
+        drawn.setdefault(name, set())
+        allowed.setdefault(name, set())
+    for name in allowed:
+        allowed[name] |= set(neutral) - {name}
+    return neutral, drawn, allowed
+
+
+NEUTRAL_DRAWN, DRAWN, ALLOWED = parse_allowed(DOC.read_text(encoding="utf-8"))
+
+
+def test_the_block_is_parsed() -> None:
+    # the parser itself, on a small block
+    text = (
+        "## Allowed arrows\n```\nneutral = errors, uri\nplan → (neutral only)\n"
+        "synth → plan   (a remark, with commas)\ncli → everything above\n```\n"
+    )
+    neutral, drawn, allowed = parse_allowed(text)
+    assert neutral == ("errors", "uri")
+    assert drawn == {"plan": set(), "synth": {"plan"}, "cli": set(), "errors": set(), "uri": set()}
+    assert allowed["cli"] == {"errors", "plan", "synth", "uri"}
+    assert allowed["errors"] == {"uri"}
+
+
+def test_the_page_names_the_same_neutral_modules() -> None:
+    assert set(NEUTRAL_DRAWN) == set(NEUTRAL), "docs/architecture.md's 'neutral =' line and NEUTRAL disagree"
+
+
+def test_every_part_is_drawn() -> None:
+    missing = sorted(set(_part_arrows()) - set(ALLOWED))
+    assert not missing, f"parts with no line in docs/architecture.md's Allowed arrows: {missing}"
+
+
+def test_every_import_is_an_allowed_arrow() -> None:
+    bad = sorted(
+        f"{m} imports {t} ({_part(m)} → {_part(t)})"
+        for m, ts in _without_root_init(GRAPH).items()
+        for t in ts
+        if _part(t) != _part(m) and _part(t) not in ALLOWED.get(_part(m), set())
+    )
+    assert not bad, (
+        "arrows not drawn in docs/architecture.md (draw them, with a reason, or remove them):\n" + "\n".join(bad)
+    )
+
+
+def test_every_drawn_arrow_is_made_by_an_import() -> None:
+    actual = _part_arrows()
+    stale = sorted(f"{a} → {b}" for a, bs in DRAWN.items() for b in bs if b not in actual.get(a, set()))
+    assert not stale, "arrows drawn in docs/architecture.md that no import makes (erase them):\n" + "\n".join(stale)
 
 
 def test_the_graph_is_read_from_the_code() -> None:

@@ -88,9 +88,10 @@ class ActivityRecognizer:
     >>> from parc.perception.types import Detections, Frame
     >>> rec = ActivityRecognizer(ActionMapping(hands=("hand",)))
     >>> img = np.zeros((48, 64, 3), np.uint8)
-    >>> near = Detections([[0, 0, 10, 10], [8, 8, 20, 20]], [1, 1], [0, 1], ("hand", "mug"))
+    >>> near = Detections([[0, 0, 10, 10], [5, 5, 15, 15]], [1, 1], [0, 1], ("hand", "mug"))  # a quarter covered
     >>> far = Detections([[0, 0, 10, 10], [40, 30, 60, 45]], [1, 1], [0, 1], ("hand", "mug"))
-    >>> ups = [rec.update(Frame(img, timestamp_ns=t, index=t), near if 3 <= t < 15 else far) for t in range(30)]
+    >>> ns = 1_000_000_000 // 30  # 30 frames per second: the segmenter's durations are in seconds
+    >>> ups = [rec.update(Frame(img, timestamp_ns=t * ns, index=t), near if 3 <= t < 15 else far) for t in range(30)]
     >>> [u.observation.symbol for u in ups if u.observation]
     ['Hold(mug)']
     """
