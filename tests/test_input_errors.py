@@ -310,8 +310,8 @@ def test_hostile_intrinsics_through_the_cli(tmp_path: Path, capsys: pytest.Captu
     ("data", "expected"),
     [
         (b"\xff\n", ":1: invalid UTF-8 at byte 0"),
-        (b"[" * 100_000 + b"\n", ":1: unreadable JSON"),
-        (b'{"seed": ' + b"1" * 5000 + b"}\n", ":1: unreadable JSON (Exceeds the limit"),
+        (b"[" * 100_000 + b"\n", ":1: JSON nested too deeply"),
+        (b'{"seed": ' + b"1" * 5000 + b"}\n", ":1: unreadable JSON value: Exceeds the limit"),
     ],
 )
 def test_load_scenarios_names_file_and_line(tmp_path: Path, data: bytes, expected: str) -> None:
@@ -361,8 +361,8 @@ def test_detector_settings_of_the_wrong_type(setting: str, capsys: pytest.Captur
     ("name", "data", "expected"),
     [
         ("t.txt", b"TeaMaking : Hold(mug)\n\xff\n", "t.txt:2: invalid UTF-8 at byte 22"),
-        ("t.jsonl", b'{"goal": ' + b"[" * 5000 + b"\n", "t.jsonl:1: unreadable JSON"),
-        ("t.jsonl", b'{"seed": ' + b"7" * 5000 + b"}\n", "t.jsonl:1: unreadable JSON (Exceeds the limit"),
+        ("t.jsonl", b'{"goal": ' + b"[" * 5000 + b"\n", "t.jsonl:1: JSON nested too deeply"),
+        ("t.jsonl", b'{"seed": ' + b"7" * 5000 + b"}\n", "t.jsonl:1: unreadable JSON value: Exceeds the limit"),
         ("t.csv", b'sequence,goal,action\n1,Tea,"' + b"x" * 200_000 + b'"\n', "t.csv:2: unreadable CSV row"),
     ],
 )

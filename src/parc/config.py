@@ -35,6 +35,7 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from parc.defaults import FUSION_WEIGHT
 from parc.errors import ConfigError, SinkError, SourceError
 
 if TYPE_CHECKING:
@@ -99,7 +100,7 @@ class PipelineConfig:
     depth: dict[str, Any] | bool = field(default_factory=dict)
     affordance: dict[str, Any] = field(default_factory=dict)
     segmenter: dict[str, Any] = field(default_factory=dict)
-    fusion: float | bool = 0.2
+    fusion: float | bool = FUSION_WEIGHT
     recognizer: RecognizerConfig = field(default_factory=RecognizerConfig)
     reset_on_sequence: bool = True
     sinks: tuple[SinkConfig, ...] = ()
@@ -232,7 +233,7 @@ class _Builder:
         if "fusion" in d:
             v = d["fusion"]
             if isinstance(v, bool):
-                kw["fusion"] = 0.2 if v else False
+                kw["fusion"] = FUSION_WEIGHT if v else False
             elif isinstance(v, int | float) and 0 <= v < 1:
                 kw["fusion"] = float(v)
             else:

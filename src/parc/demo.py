@@ -26,6 +26,7 @@ from typing import Any
 
 from parc.config import PipelineConfig, RecognizerConfig, SinkConfig, save_config
 from parc.corpus import load_library
+from parc.defaults import PARTICLES
 from parc.errors import ConfigError, SinkError
 from parc.pipeline import Pipeline
 from parc.sources.sim import SimSource
@@ -72,7 +73,7 @@ class DemoRun:
         seed: int = 0,
         video: bool = True,
         egomotion: float = 0.0,
-        particles: int = 1000,
+        particles: int = PARTICLES,
     ) -> None:
         if n < 1:
             msg = f"parc demo -n: expected at least 1 execution, found {n}"

@@ -13,7 +13,21 @@ built-in exception it resembles, so ``except ValueError`` keeps working for call
     ├── SinkError(ParcError, OSError)                an output cannot be written
     ├── ConfigError(ParcError, ValueError)           a pipeline / benchmark configuration is wrong
     ├── AssetError(ParcError, OSError)               a model or data asset cannot be found or fetched
-    └── MissingExtraError(ParcError, ImportError)    an optional dependency is not installed
+    ├── MissingExtraError(ParcError, ImportError)    an optional dependency is not installed
+    └── OutputLockedError(ParcError, OSError)        another PARC run writes the same output
+    (PlanLibraryError) └── LibraryFieldError         ... about one model field (``field``, ``detail``, ``symbols``)
+
+Every warning PARC issues derives from :class:`ParcWarning` (a ``UserWarning``), so
+``warnings.simplefilter("ignore", ParcWarning)`` silences PARC and nothing else::
+
+    ParcWarning(UserWarning)
+    ├── PlanLibraryWarning      a plan library problem that is not fatal (``field``, ``detail``, ``symbols``)
+    ├── RecognitionWarning      a recognizer met input it can only work around
+    ├── TruncatedLogWarning     an event log ends with a partial line (dropped)
+    └── VideoCodecWarning       the annotated video falls back to MPEG-4 Part 2
+
+>>> issubclass(LibraryFieldError, PlanLibraryError), issubclass(RecognitionWarning, ParcWarning)
+(True, True)
 """
 
 from __future__ import annotations
@@ -61,6 +75,50 @@ class AssetError(ParcError, OSError):
 
 class MissingExtraError(ParcError, ImportError):
     """An optional dependency is missing; the message names the extra to install."""
+
+
+class OutputLockedError(ParcError, OSError):
+    """Another PARC run is writing into the same output (folder or file)."""
+
+
+def _message(field: str | None, detail: str) -> str:
+    return f"{field}: {detail}" if field else detail
+
+
+class LibraryFieldError(PlanLibraryError):
+    """A library model error about ``field`` (and/or ``symbols``); ``detail`` is the text after the field."""
+
+    def __init__(self, field: str | None, detail: str, *, symbols: tuple[str, ...] = ()) -> None:
+        super().__init__(_message(field, detail))
+        self.field = field
+        self.detail = detail
+        self.symbols = symbols
+
+
+class ParcWarning(UserWarning):
+    """Root of every warning PARC issues."""
+
+
+class PlanLibraryWarning(ParcWarning):
+    """A plan library problem that is not fatal (normalised probabilities, unreachable symbols)."""
+
+    def __init__(self, detail: str, *, field: str | None = None, symbols: tuple[str, ...] = ()) -> None:
+        super().__init__(_message(field, detail))
+        self.field = field
+        self.detail = detail
+        self.symbols = symbols
+
+
+class RecognitionWarning(ParcWarning):
+    """A recognizer met input it can only work around (an unknown symbol, an impossible observation)."""
+
+
+class TruncatedLogWarning(ParcWarning):
+    """The event log ends with a partial line (the writer was killed mid-write); that line was dropped."""
+
+
+class VideoCodecWarning(ParcWarning):
+    """The annotated video is written as MPEG-4 Part 2 (``mp4v``): no H.264 encoder is available."""
 
 
 def require(module: str, extra: str) -> object:

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from parc.config import COCO_DETECTOR, PipelineConfig, SinkConfig, resolve_defaults
+from parc.defaults import FUSION_WEIGHT
 from parc.errors import ConfigError, ParcError, SinkError
 from parc.events import FrameResult
 from parc.perception.diagnostics import mapping_warning, no_activity_warning
@@ -235,7 +236,7 @@ class Pipeline:
             depth=depth,
             affordance=config.affordance or None,
             segmenter=config.segmenter or None,
-            fusion=config.fusion if config.fusion is not True else 0.2,
+            fusion=config.fusion if config.fusion is not True else FUSION_WEIGHT,
             symbols=lib.terminals,
         )
         rc = config.recognizer

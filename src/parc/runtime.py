@@ -29,7 +29,8 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from parc.errors import ParcError, SinkError
+from parc.errors import OutputLockedError, SinkError
+from parc.media import FILE_SINK_SUFFIXES
 
 __all__ = [
     "OutputLock",
@@ -55,10 +56,6 @@ class StopRequested(KeyboardInterrupt):
     def __init__(self, signum: int) -> None:
         super().__init__(signal.Signals(signum).name)
         self.signum = signum
-
-
-class OutputLockedError(ParcError, OSError):
-    """Another PARC run is writing into the same output (folder or file)."""
 
 
 def _handler(signum: int, frame: FrameType | None) -> None:
@@ -224,7 +221,6 @@ def _read_holder(fd: int) -> str:
     return f"pid {info['pid']} on {info.get('host', '?')}, since {info.get('started', '?')}{cmd}"
 
 
-_FILE_SINK_SUFFIXES = (".jsonl", ".rrd", ".mp4", ".avi", ".mkv", ".mov", ".m4v", ".webm")
 
 
 def sink_output_path(spec: str) -> Path | None:
@@ -238,7 +234,7 @@ def sink_output_path(spec: str) -> Path | None:
         if kind.lower() == "rerun" and not target.lower().endswith(".rrd"):
             return None
         return Path(target)
-    return Path(base) if base.lower().endswith(_FILE_SINK_SUFFIXES) else None
+    return Path(base) if base.lower().endswith(FILE_SINK_SUFFIXES) else None
 
 
 @contextlib.contextmanager

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from parc.corpus import load_library
+from parc.defaults import PARTICLES
 from parc.errors import ConfigError
 from parc.plan.library import PlanLibrary
 from parc.plan.noise import NoiseModel
@@ -77,7 +78,7 @@ class RecognizerSpec:
         opts = tuple((k, v) for k, v in sp.options if k != "n_particles")
         n = sp.n_particles
         if sp.kind == "pf" and n is None:
-            n = 1000
+            n = PARTICLES
         return cls(sp.text, sp.kind, n, opts, sp.factory)
 
     @property

@@ -26,6 +26,7 @@ from parc.cli._args import (
     seed_number,
     whole_number,
 )
+from parc.defaults import PARTICLES
 from parc.demo import DemoRun
 
 __all__ = ["print_summary", "register", "run_demo"]
@@ -51,7 +52,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--egomotion", type=probability, default=0.0, metavar="SHARE", help="share filmed by a moving camera")
     p.add_argument("--no-video", action="store_true", help="do not write the annotated video (faster)")
-    p.add_argument("--particles", type=whole_number(1), default=1000, metavar="N", help="particles (default 1000)")
+    p.add_argument("--particles", type=whole_number(1), default=PARTICLES, metavar="N", help=f"particles (default {PARTICLES})")
     p.add_argument("--force", action="store_true", help="write into --out even if another PARC run writes there")
     p.set_defaults(func=_cmd)
 
@@ -65,7 +66,7 @@ def run_demo(
     headless: bool = True,
     video: bool = True,
     egomotion: float = 0.0,
-    particles: int = 1000,
+    particles: int = PARTICLES,
     stream: Any = None,
 ) -> dict[str, Any]:
     """Run the demo (:class:`parc.demo.DemoRun`) with the live view; returns the summary (``out/summary.json``).

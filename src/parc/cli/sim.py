@@ -32,11 +32,11 @@ from parc.cli._args import (
     whole_number,
 )
 from parc.errors import SinkError
+from parc.media import BAG_SUFFIXES
 from parc.sources.sim.folders import sequence_record, write_folders
 
 __all__ = ["register"]
 
-BAG_SUFFIXES = (".mcap", ".db3", ".bag")
 
 
 def register(subparsers: Any) -> None:

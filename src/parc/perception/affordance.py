@@ -51,6 +51,7 @@ import numpy as np
 import numpy.typing as npt
 
 from parc.errors import ConfigError
+from parc.perception.boxes import covered
 from parc.perception.settings import settings_from_dict
 from parc.perception.types import Detections
 
@@ -116,10 +117,6 @@ class AffordanceModel:
 
     def _grasp(self, hb: npt.NDArray[np.float64], ob: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """Nh×No grasp term: the share of the smaller box covered by the other, through the Hill curve."""
-        iw = np.maximum(0.0, np.minimum(hb[:, None, 2], ob[None, :, 2]) - np.maximum(hb[:, None, 0], ob[None, :, 0]))
-        ih = np.maximum(0.0, np.minimum(hb[:, None, 3], ob[None, :, 3]) - np.maximum(hb[:, None, 1], ob[None, :, 1]))
-        ah = np.maximum(hb[:, 2] - hb[:, 0], 1e-9) * np.maximum(hb[:, 3] - hb[:, 1], 1e-9)
-        ao = np.maximum(ob[:, 2] - ob[:, 0], 1e-9) * np.maximum(ob[:, 3] - ob[:, 1], 1e-9)
-        ov = iw * ih / np.minimum(ah[:, None], ao[None, :])
+        ov = covered(hb, ob)
         g2 = self.grasp_overlap**2
         return np.asarray(ov**2 / (ov**2 + g2), np.float64)

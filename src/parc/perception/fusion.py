@@ -16,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+from parc.defaults import FUSION_WEIGHT
 from parc.errors import ConfigError
 
 __all__ = ["Fusion"]
@@ -25,7 +26,7 @@ __all__ = ["Fusion"]
 class Fusion:
     """Eq. 2 mixture: ``weight`` λ in [0, 1) (0 = evidence only); see the module docstring."""
 
-    weight: float = 0.2
+    weight: float = FUSION_WEIGHT
 
     def __post_init__(self) -> None:
         if not (0 <= self.weight < 1):

@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from parc.errors import RecognitionWarning
 from parc.plan.execution import DONE, ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
 from parc.recognition.belief import FLAG_FINISHED, FLAG_TRUNCATED, FLAG_UNKNOWN_SYMBOL, GoalBelief, PlanHypothesis
@@ -63,10 +64,6 @@ FOLD_MAX_FRONTIER_PER_STATE = 8  # folded laws: bound on the states a fold walk 
 
 IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
-
-
-class RecognitionWarning(UserWarning):
-    """A recognizer met input it can only work around (an unknown symbol, an impossible observation)."""
 
 
 def _grow(a: npt.NDArray[np.generic], need: int) -> npt.NDArray[np.generic]:

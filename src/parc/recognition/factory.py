@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from parc.defaults import RECOGNIZER
 from parc.errors import ConfigError, ParcError
 from parc.plan.execution import ExecutionModel
 from parc.plan.library import PlanLibrary
@@ -46,7 +47,7 @@ from parc.uri import parse_value
 
 __all__ = ["DEFAULT_SPEC", "KIND_OPTIONS", "RecognizerSpec", "build_recognizer", "parse_spec"]
 
-DEFAULT_SPEC = "auto"
+DEFAULT_SPEC = RECOGNIZER
 _COMMON = ("seed", "after_end", "mode", "sequential_goals", "top_k", "explain_k", "execution")
 _PF = (
     "n_particles",

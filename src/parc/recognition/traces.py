@@ -25,7 +25,6 @@ parc.errors.TraceError: <stdin>:2: invalid utf-8 at byte 10 (b'\\xff': invalid s
 from __future__ import annotations
 
 import codecs
-import json
 import os
 import sys
 from collections.abc import Iterator
@@ -34,6 +33,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from parc.errors import SourceError, TraceError
+from parc.jsonlines import loads_json
 from parc.safeyaml import has_surrogates, max_input_bytes
 from parc.synth.scenarios import scenario_from_dict
 
@@ -124,19 +124,9 @@ def _text_lines(stream: IO[str], where: str, codec: str) -> Iterator[tuple[int, 
 
 
 def loads_json_line(line: str, where: str, *, expected: str = "one scenario per line") -> Any:
-    """``json.loads`` of one untrusted line; every failure is a :class:`TraceError` naming ``where``."""
-    try:
-        value = json.loads(line)
-    except json.JSONDecodeError as err:
-        msg = f"{where}: invalid JSON at column {err.colno}: {err.msg} (expected {expected})"
-        raise TraceError(msg) from None
-    except RecursionError:
-        msg = f"{where}: JSON nested too deeply (expected {expected})"
-        raise TraceError(msg) from None
-    except ValueError as err:  # e.g. an integer of more than 4,300 digits
-        msg = f"{where}: unreadable JSON value: {str(err).split(';')[0]} (expected {expected})"
-        raise TraceError(msg) from None
-    return value
+    """``json.loads`` of one untrusted line; every failure is a :class:`TraceError` naming ``where``
+    (:func:`parc.jsonlines.loads_json`)."""
+    return loads_json(line, where, error=TraceError, expected=expected)
 
 
 def read_observations(

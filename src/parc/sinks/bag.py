@@ -35,6 +35,7 @@ from typing import Any, Literal
 import numpy as np
 
 from parc.errors import SinkError, require
+from parc.media import BAG_FORMATS
 from parc.perception.types import Frame
 from parc.ros.camera_info import camera_info_fields
 from parc.ros.images import compress_color, compress_depth, image_fields
@@ -52,7 +53,7 @@ _TF_MSG = "geometry_msgs/TransformStamped[] transforms\n"
 
 def _fmt_for(path: Path, fmt: str | None) -> BagFormat:
     if fmt is None:
-        fmt = {".bag": "ros1", ".db3": "sqlite3", ".mcap": "mcap"}.get(path.suffix, "mcap")
+        fmt = BAG_FORMATS.get(path.suffix, "mcap")
     if fmt not in ("mcap", "sqlite3", "ros1"):
         msg = f"write_bag format: expected 'mcap', 'sqlite3' or 'ros1', found {fmt!r}"
         raise SinkError(msg)

@@ -32,7 +32,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from parc.errors import SinkError, TraceError
+from parc.errors import SinkError, TraceError, TruncatedLogWarning
 from parc.events import FrameResult
 from parc.perception.types import Observation
 from parc.recognition.belief import GoalBelief
@@ -49,10 +49,6 @@ __all__ = [
 ]
 
 SCHEMA_VERSION = 1
-
-
-class TruncatedLogWarning(UserWarning):
-    """The event log ends with a partial line (the writer was killed mid-write); that line was dropped."""
 
 
 def _clean(x: Any) -> Any:

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from parc.errors import SinkError, require
+from parc.errors import SinkError, VideoCodecWarning, require
 from parc.events import FrameResult
 from parc.sinks.keypoints import connections_for, keypoint_rows
 from parc.sinks.video_files import (
@@ -58,10 +58,6 @@ _PANEL = (30, 30, 30)
 _AFF = (0, 255, 255)
 _BONE = (230, 120, 240)  # the hand skeleton (a lighter shade of the hand box colour)
 _JOINT = (255, 255, 255)  # the keypoints
-
-
-class VideoCodecWarning(UserWarning):
-    """The annotated video is written as MPEG-4 Part 2 (``mp4v``): no H.264 encoder is available."""
 
 
 def _cv2() -> Any:

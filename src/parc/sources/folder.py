@@ -24,7 +24,6 @@ Both read an optional ``intrinsics.json`` (or ``camera.json``) in the folder: ``
 from __future__ import annotations
 
 import bisect
-import json
 import math
 import re
 from collections.abc import Iterator
@@ -35,14 +34,16 @@ import numpy as np
 import numpy.typing as npt
 
 from parc.errors import SourceError, require
+from parc.jsonlines import loads_json
+from parc.media import DEPTH_SUFFIXES, IMAGE_SUFFIXES
 from parc.perception.types import CameraIntrinsics, Frame
 from parc.safeyaml import read_text
 from parc.sources.base import SourceBase
 
 __all__ = ["PairFolderSource", "TumFolderSource", "is_pair_folder", "is_tum_folder", "open_folder"]
 
-IMAGE_EXT = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
-DEPTH_EXT = (".png", ".tif", ".tiff", ".npy", ".exr")
+IMAGE_EXT = IMAGE_SUFFIXES  # the tables are parc.media's
+DEPTH_EXT = DEPTH_SUFFIXES
 COLOR_WORDS = ("color", "colour", "rgb", "image", "img", "frame")
 COLOR_DIRS = ("color", "colour", "rgb", "image", "images")
 
@@ -51,17 +52,7 @@ def _read_json(p: Path) -> Any:
     """The JSON value of ``p`` (read through :func:`parc.safeyaml.read_text`: size limit, strict UTF-8);
     every failure, a hostile nesting included, is a :class:`SourceError` naming the file."""
     text = read_text(p, error=SourceError, what="the JSON file")
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as err:
-        msg = f"{p}:{err.lineno}: invalid JSON at column {err.colno}: {err.msg}"
-        raise SourceError(msg) from None
-    except RecursionError:
-        msg = f"{p}: JSON nested too deeply (expected a flat object)"
-        raise SourceError(msg) from None
-    except ValueError as err:  # an integer of more than 4,300 digits
-        msg = f"{p}: unreadable JSON value: {str(err).split(';')[0]}"
-        raise SourceError(msg) from None
+    return loads_json(text, str(p), error=SourceError, expected="a flat object", document=True)
 
 
 def _number(d: dict[str, Any], key: str, p: Path, *, whole: bool = False) -> float:

@@ -31,6 +31,7 @@ from typing import Any
 from urllib.parse import unquote
 
 from parc.errors import ConfigError, ParcError, SourceError
+from parc.media import BAG_SUFFIXES, VIDEO_READ_SUFFIXES
 from parc.sources.base import Source
 from parc.uri import call_with_options, split_options
 
@@ -174,11 +175,9 @@ def open_source(uri: str | Path, **options: Any) -> Source:
             return _by_kind(prefix[:-1], base[len(prefix) :], opts)
     path = Path(base)
     suffix = path.suffix.lower()
-    if suffix in (".bag", ".db3", ".mcap"):
+    if suffix in BAG_SUFFIXES:
         return _bag(base, opts)
-    from parc.sources.video import VIDEO_SUFFIXES
-
-    if suffix in VIDEO_SUFFIXES:
+    if suffix in VIDEO_READ_SUFFIXES:
         return _by_kind("video", base, opts)
     if path.is_dir():
         if (path / "sequences.jsonl").is_file():  # written by `parc sim`: every execution, with its true goal

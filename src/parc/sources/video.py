@@ -14,12 +14,13 @@ from typing import Any
 import numpy as np
 
 from parc.errors import SourceError, require
+from parc.media import VIDEO_READ_SUFFIXES
 from parc.perception.types import CameraIntrinsics, Frame
 from parc.sources.base import SourceBase
 
 __all__ = ["VIDEO_SUFFIXES", "VideoSource"]
 
-VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv", ".flv", ".ogv")
+VIDEO_SUFFIXES = VIDEO_READ_SUFFIXES  # the table is parc.media's
 
 
 class VideoSource(SourceBase):

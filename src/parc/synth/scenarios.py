@@ -41,6 +41,7 @@ from typing import Any, Literal, cast
 import numpy as np
 
 from parc.errors import PlanLibraryError, SinkError, SourceError, TraceError
+from parc.jsonlines import json_lines
 from parc.plan.execution import ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
 from parc.safeyaml import read_text
@@ -352,18 +353,5 @@ def load_scenarios(path: str | Path) -> list[Scenario]:
 def loads_scenarios(text: str, name: str) -> list[tuple[str, Scenario]]:
     """Scenarios from JSON-lines ``text`` (one :func:`scenario_to_dict` object per line, blank lines
     skipped), each with the ``name:line`` it was read from; errors (:class:`TraceError`) name that place."""
-    out = []
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        if not line.strip():
-            continue
-        where = f"{name}:{lineno}"
-        try:
-            d = json.loads(line)
-        except json.JSONDecodeError as err:
-            msg = f"{where}: invalid JSON at column {err.colno}: {err.msg} (expected one scenario object per line)"
-            raise TraceError(msg) from err
-        except (ValueError, RecursionError) as err:  # a 4,301-digit integer, a hostile nesting
-            msg = f"{where}: unreadable JSON ({str(err).split(';')[0] or 'nested too deeply'}; expected one scenario object per line)"
-            raise TraceError(msg) from None
-        out.append((where, scenario_from_dict(d, where)))
-    return out
+    lines = json_lines(text, name, error=TraceError, expected="one scenario object per line")
+    return [(where, scenario_from_dict(d, where)) for where, d in lines]

@@ -11,6 +11,7 @@ import numpy as np
 import numpy.typing as npt
 
 from parc.errors import ConfigError, PerceptionError
+from parc.perception.boxes import iou
 from parc.perception.types import Detections, Frame
 
 __all__ = [
@@ -152,17 +153,12 @@ def nms(
     if class_id is not None:  # offset boxes per class so they never overlap across classes
         span = float(boxes.max()) + 1.0
         boxes += (class_id.astype(np.float64) * span)[:, None]
-    x1, y1, x2, y2 = boxes[:, 0], boxes[:, 1], boxes[:, 2], boxes[:, 3]
-    area = np.maximum(x2 - x1, 0) * np.maximum(y2 - y1, 0)
     order = np.argsort(-scores, kind="stable")
     keep: list[int] = []
     while order.size and len(keep) < max_detections:
         i = int(order[0])
         keep.append(i)
         rest = order[1:]
-        w = np.clip(np.minimum(x2[i], x2[rest]) - np.maximum(x1[i], x1[rest]), 0, None)
-        h = np.clip(np.minimum(y2[i], y2[rest]) - np.maximum(y1[i], y1[rest]), 0, None)
-        inter = w * h
-        iou = inter / np.maximum(area[i] + area[rest] - inter, 1e-12)
-        order = rest[iou <= iou_threshold]
+        overlap = iou(boxes[[i]], boxes[rest])[0]
+        order = rest[overlap <= iou_threshold]
     return np.asarray(keep, np.int64)

@@ -43,6 +43,7 @@ import numpy as np
 import numpy.typing as npt
 
 from parc.errors import ConfigError
+from parc.perception.boxes import areas, intersections, iou
 from parc.perception.types import Detections, Frame
 
 __all__ = ["CompositeDetector", "create_composite", "split_settings"]
@@ -203,17 +204,14 @@ class CompositeDetector:
         hands = np.concatenate([r.xyxy[(i == hid) & m] for r, i, m in zip(results, ids, keep, strict=True)], 0)
         if not len(hands):
             return
-        hb = hands.astype(np.float64)[None]
-        h_area = _area(hands)[None]
+        h_area = areas(hands)[None]
         for r, i, m in zip(results, ids, keep, strict=True):
             obj = np.flatnonzero((i != hid) & m)
             if not obj.size:
                 continue
-            ob = r.xyxy[obj].astype(np.float64)[:, None]
-            w = np.clip(np.minimum(ob[..., 2], hb[..., 2]) - np.maximum(ob[..., 0], hb[..., 0]), 0, None)
-            h = np.clip(np.minimum(ob[..., 3], hb[..., 3]) - np.maximum(ob[..., 1], hb[..., 1]), 0, None)
-            o_area = _area(r.xyxy[obj])[:, None]
-            inside = (w * h / np.maximum(o_area, 1e-12) > self.inside_hand) & (o_area < h_area)
+            o_area = areas(r.xyxy[obj])[:, None]
+            inner = intersections(r.xyxy[obj], hands)
+            inside = (inner / np.maximum(o_area, 1e-12) > self.inside_hand) & (o_area < h_area)
             m[obj[inside.any(axis=1)]] = False
 
     def merge(self, results: Sequence[Detections]) -> Detections:
@@ -226,8 +224,9 @@ class CompositeDetector:
                 for c in set(ids[i].tolist()) & set(ids[j].tolist()):
                     a = np.flatnonzero(ids[i] == c)
                     b = later.xyxy[ids[j] == c]
-                    iou = _iou(r.xyxy[a], b).max(axis=1)
-                    keep[i][a[iou > self.overlap]] = False
+                    overlap = iou(r.xyxy[a], b)
+                    best = overlap.max(axis=1) if overlap.shape[1] else np.zeros(len(a))
+                    keep[i][a[best > self.overlap]] = False
         if self.inside_hand < 1 and self.hand_class in self._names:
             self._drop_hand_parts(results, ids, keep)
         k = max((r.keypoints.shape[1] for r in results if r.keypoints is not None), default=0)
@@ -251,20 +250,3 @@ class CompositeDetector:
             keypoints=np.concatenate(kps, 0) if any_kp else None,
             handedness=np.concatenate(hds, 0) if any_hd else None,
         )
-
-
-def _area(b: npt.NDArray[Any]) -> npt.NDArray[np.float64]:
-    b = b.astype(np.float64)
-    return np.asarray(np.clip(b[:, 2] - b[:, 0], 0, None) * np.clip(b[:, 3] - b[:, 1], 0, None), np.float64)
-
-
-def _iou(a: npt.NDArray[Any], b: npt.NDArray[Any]) -> npt.NDArray[np.float64]:
-    a = a.astype(np.float64)[:, None]
-    b = b.astype(np.float64)[None]
-    w = np.clip(np.minimum(a[..., 2], b[..., 2]) - np.maximum(a[..., 0], b[..., 0]), 0, None)
-    h = np.clip(np.minimum(a[..., 3], b[..., 3]) - np.maximum(a[..., 1], b[..., 1]), 0, None)
-    inter = w * h
-    area_a = (a[..., 2] - a[..., 0]) * (a[..., 3] - a[..., 1])
-    area_b = (b[..., 2] - b[..., 0]) * (b[..., 3] - b[..., 1])
-    out = inter / np.maximum(area_a + area_b - inter, 1e-12)
-    return np.asarray(out if out.shape[1] else np.zeros((out.shape[0], 1)), np.float64)

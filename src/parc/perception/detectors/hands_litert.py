@@ -26,6 +26,7 @@ import numpy as np
 import numpy.typing as npt
 
 from parc.errors import MissingExtraError, PerceptionError, require
+from parc.perception.boxes import iou as box_iou
 
 __all__ = ["LiteRTHands", "bundled_model", "palm_anchors"]
 
@@ -67,14 +68,9 @@ def _weighted_nms(
     """MediaPipe's weighted NMS: each kept detection is the score-weighted mean of those it suppresses."""
     order = np.argsort(-scores)
     out = []
-    x1, y1, x2, y2 = boxes[:, 0], boxes[:, 1], boxes[:, 2], boxes[:, 3]
-    area = np.clip(x2 - x1, 0, None) * np.clip(y2 - y1, 0, None)
     while order.size:
         i = order[0]
-        w = np.clip(np.minimum(x2[i], x2[order]) - np.maximum(x1[i], x1[order]), 0, None)
-        h = np.clip(np.minimum(y2[i], y2[order]) - np.maximum(y1[i], y1[order]), 0, None)
-        inter = w * h
-        ov = inter / np.maximum(area[i] + area[order] - inter, 1e-12)
+        ov = box_iou(boxes[[i]], boxes[order])[0]
         grp = order[ov > iou]
         wts = scores[grp][:, None]
         box = (boxes[grp] * wts).sum(0) / wts.sum()

@@ -25,6 +25,7 @@ from typing import Any
 import yaml
 
 from parc.errors import SourceError
+from parc.jsonlines import json_lines
 from parc.perception.types import Frame
 from parc.plan.library import PlanLibrary
 
@@ -56,20 +57,14 @@ def _read_index(folder: Path) -> list[dict[str, Any]]:
     except (OSError, UnicodeDecodeError) as err:
         msg = f"{index}: cannot read the index of the simulated executions ({err})"
         raise SourceError(msg) from err
-    for n, line in enumerate(text.splitlines(), 1):
-        if not line.strip():
-            continue
-        try:
-            rec = json.loads(line)
-        except json.JSONDecodeError as err:
-            msg = f"{index}:{n}: expected one JSON object per execution ({err.msg})"
-            raise SourceError(msg) from err
+    for at, rec in json_lines(text, str(index), error=SourceError, expected="one JSON object per execution"):
         if not isinstance(rec, dict) or not isinstance(rec.get("folder"), str):
-            msg = f"{index}:{n}: expected an object with a 'folder' (e.g. \"seq_000\"), found {line[:60]!r}"
+            line = json.dumps(rec)
+            msg = f"{at}: expected an object with a 'folder' (e.g. \"seq_000\"), found {line[:60]!r}"
             raise SourceError(msg)
         sub = Path(rec["folder"])
         if sub.is_absolute() or ".." in sub.parts:
-            msg = f"{index}:{n}: 'folder' must name a sub-folder of {folder}, found {rec['folder']!r}"
+            msg = f"{at}: 'folder' must name a sub-folder of {folder}, found {rec['folder']!r}"
             raise SourceError(msg)
         out.append(rec)
     if not out:
