@@ -93,7 +93,7 @@ FORBIDDEN = [
 
 
 #: Neutral modules every part may use: they import nothing of PARC but each other (``errors`` nothing at all).
-NEUTRAL = ("errors", "uri", "safeyaml", "jsonlines", "media", "defaults", "datasets", "assets", "native")
+NEUTRAL = ("errors", "uri", "safeyaml", "jsonlines", "media", "defaults", "registry", "datasets", "assets", "native")
 
 
 def _module_name(path: Path) -> str:

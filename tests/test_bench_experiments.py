@@ -148,7 +148,9 @@ def test_recognizer_spec_options() -> None:
     from parc.bench.specs import RecognizerSpec
 
     s = RecognizerSpec.parse("pf:1000:adapted:budget_ms=2.5")
-    assert (s.kind, s.n_particles, s.options) == ("pf", 1000, (("proposal", "adapted"), ("budget_ms", 2.5)))
+    assert (s.kind, s.n_particles, s.label) == ("pf", 1000, "pf:1000:adapted:budget_ms=2.5")
+    assert s.options == (("n_particles", 1000), ("proposal", "adapted"), ("budget_ms", 2.5))
+    assert RecognizerSpec.parse("pf").n_particles == 1000  # the default, written once (parc.defaults)
     assert RecognizerSpec.parse("exact:max_states=5000").options == (("max_states", 5000),)
     c = RecognizerSpec.parse("test_bench_support:toy:jitter=0.5")
     assert (c.kind, c.factory) == ("custom", "test_bench_support:toy")

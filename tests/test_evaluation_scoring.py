@@ -111,16 +111,17 @@ def test_eval_auto_scores_as_exact_on_a_small_library() -> None:
         assert auto[key] == pytest.approx(exact[key], abs=1e-9)
 
 
-def test_make_recognizer_accepts_every_factory_kind() -> None:
-    from parc.evaluation.scoring import make_recognizer
+def test_build_recognizer_accepts_every_factory_kind() -> None:
     from parc.recognition.auto import AutoRecognizer
     from parc.recognition.exact import ExactRecognizer
+    from parc.recognition.factory import build_recognizer as make_recognizer
     from parc.recognition.particle import ParticleFilterRecognizer
 
     lib = load_library("exp2")
     assert isinstance(make_recognizer(lib, "auto", seed=0), AutoRecognizer)
     assert isinstance(make_recognizer(lib, "exact", seed=0, explain=False), ExactRecognizer)
     assert isinstance(make_recognizer(lib, "pf:50:bootstrap", seed=1, explain=False), ParticleFilterRecognizer)
+    assert make_recognizer(lib, "exact:explain_k=2", explain=False).explain_k == 2  # the spec's own setting wins
 
 
 def test_cli_eval_bad_trace_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -139,9 +139,7 @@ def test_pipeline_config_fields() -> None:
         loads_config("library: teadomain\nrecognizer: {type: magic}\n")
     with pytest.raises(ConfigError, match=r"recognizer\.mode"):
         loads_config("library: teadomain\nrecognizer: {mode: random}\n")
-    from parc.pipeline import make_recognizer
-
-    rec = make_recognizer(kitchen(), cfg.recognizer.type, seed=0, after_end=0.0, mode="uniform")
+    rec = build_recognizer(kitchen(), cfg.recognizer.type, seed=0, after_end=0.0, mode="uniform")
     assert isinstance(rec, ParticleFilterRecognizer) and rec.execution.mode == "uniform"
     assert rec.execution.after_end == 0.0
 

@@ -20,7 +20,6 @@ recognition starts afresh (``reset_on_sequence``).
 
 from __future__ import annotations
 
-import logging
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
@@ -42,7 +41,6 @@ __all__ = [
     "Pipeline",
     "PipelineStats",
     "SequenceSummary",
-    "make_recognizer",
     "make_sink",
     "resolve_defaults",
 ]
@@ -115,20 +113,6 @@ class SequenceSummary:
         if self.true_goal is None or self.belief is None or self.true_goal not in self.belief.goals:
             return None
         return self.belief.rank_of_pessimistic(self.true_goal) == 1  # ranked first, not tied
-
-
-def make_recognizer(
-    library: PlanLibrary, type_: str = "auto", *, seed: int | None = 0, **settings: Any
-) -> GoalRecognizer:
-    """A goal recognizer from a spec (``auto``, ``exact``, ``pf:N[:...]``, ``particle``): see
-    :func:`parc.recognition.factory.build_recognizer`; the ``auto`` choice is logged once."""
-    from parc.recognition.factory import build_recognizer
-
-    rec = build_recognizer(library, type_, seed=seed, **settings)
-    reason = getattr(rec, "reason", None)
-    if reason:
-        logging.getLogger("parc").info("auto recognizer: %s", reason)
-    return rec
 
 
 def make_sink(cfg: SinkConfig) -> Sink:
@@ -209,6 +193,7 @@ class Pipeline:
         from parc.perception.activity import ActivityRecognizer
         from parc.perception.detectors.base import create_detector
         from parc.perception.mapping_io import resolve_mapping
+        from parc.recognition.factory import build_recognizer
 
         lib = library if library is not None else load_library(config.library)
         config = resolve_defaults(config, lib, simulator=hasattr(source, "detector_settings"))
@@ -240,7 +225,7 @@ class Pipeline:
             symbols=lib.terminals,
         )
         rc = config.recognizer
-        rec = make_recognizer(lib, rc.type, seed=rc.seed, after_end=rc.after_end, mode=rc.mode, **rc.settings)
+        rec = build_recognizer(lib, rc.type, seed=rc.seed, after_end=rc.after_end, mode=rc.mode, **rc.settings)
         all_sinks = [make_sink(s) for s in config.sinks] + list(sinks)
         return cls(
             detector,

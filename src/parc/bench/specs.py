@@ -25,16 +25,13 @@ import inspect
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
-
-import numpy as np
 
 from parc.corpus import load_library
-from parc.defaults import PARTICLES
 from parc.errors import ConfigError
 from parc.plan.library import PlanLibrary
 from parc.plan.noise import NoiseModel
 from parc.recognition.base import GoalRecognizer
+from parc.recognition.factory import RecognizerSpec
 
 __all__ = [
     "PAPER_NOISE",
@@ -54,48 +51,6 @@ _NOISE_KEYS = {
     "extraneous": "extraneous",
     "x": "extraneous",
 }
-
-
-@dataclass(frozen=True)
-class RecognizerSpec:
-    """A recognizer to benchmark: its label, kind (``auto``, ``pf``, ``exact`` or ``custom``) and settings.
-
-    Parsing and building are :mod:`parc.recognition.factory`'s (one vocabulary for the CLI, the pipeline
-    and the bench); this wrapper adds the label the bench's tables use."""
-
-    label: str
-    kind: str
-    n_particles: int | None = None
-    options: tuple[tuple[str, Any], ...] = ()
-    factory: str | None = None
-
-    @classmethod
-    def parse(cls, text: str) -> RecognizerSpec:
-        """Parse ``auto``, ``exact[:k=v…]``, ``pf:N[:proposal[:resampling]][:k=v…]`` or ``module.path:attr[:k=v…]``."""
-        from parc.recognition.factory import parse_spec
-
-        sp = parse_spec(text)
-        opts = tuple((k, v) for k, v in sp.options if k != "n_particles")
-        n = sp.n_particles
-        if sp.kind == "pf" and n is None:
-            n = PARTICLES
-        return cls(sp.text, sp.kind, n, opts, sp.factory)
-
-    @property
-    def deterministic(self) -> bool:
-        """Whether the recognizer's output does not depend on a seed (the exact recognizer)."""
-        return self.kind == "exact"
-
-    def build(self, library: PlanLibrary, seed: int | np.random.Generator | None) -> GoalRecognizer:
-        """A new recognizer for ``library`` seeded with ``seed`` (ignored by the exact recognizer).
-
-        A :class:`numpy.random.Generator` is passed as is (the particle filter then draws from it).
-        """
-        from parc.recognition.factory import RecognizerSpec as FactorySpec
-        from parc.recognition.factory import build_recognizer
-
-        opts = self.options if self.n_particles is None else (("n_particles", self.n_particles), *self.options)
-        return build_recognizer(library, FactorySpec(self.label, self.kind, opts, self.factory), seed=seed)
 
 
 def resettable_with_seed(recognizer: GoalRecognizer) -> bool:

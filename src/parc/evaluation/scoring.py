@@ -51,31 +51,12 @@ __all__ = [
     "Evaluation",
     "TraceScore",
     "evaluate",
-    "make_recognizer",
     "score_trace",
 ]
 
 FRACTIONS = (0.25, 0.5, 0.75, 1.0)
 LOG_FLOOR = 1e-6
 CHUNK = 50
-
-
-def make_recognizer(
-    library: PlanLibrary, spec: str, *, seed: int | np.random.Generator | None, explain: bool = True
-) -> GoalRecognizer:
-    """The one place ``parc eval`` and ``parc library fit`` build a recognizer from a spec string
-    (``auto``, ``exact``, ``pf:N[:proposal[:resampling]]``, ``module.path:attr``, options as
-    ``:key=value``): :func:`parc.recognition.factory.build_recognizer`, the factory the CLI, the
-    pipeline and the bench use. ``explain=False`` asks for no partial-plan explanations (``explain_k=0``:
-    scoring does not read them) unless the spec sets ``explain_k`` itself; a custom factory is given no
-    such option. ``seed`` is ignored by ``exact``."""
-    from parc.recognition.factory import build_recognizer, parse_spec
-
-    sp = parse_spec(spec)
-    options: dict[str, Any] = {}
-    if not explain and sp.kind in ("auto", "pf", "exact") and "explain_k" not in dict(sp.options):
-        options["explain_k"] = 0
-    return build_recognizer(library, sp, seed=None if sp.kind == "exact" else seed, **options)
 
 
 @dataclass(frozen=True)
@@ -130,7 +111,7 @@ _CACHE: dict[tuple[PlanLibrary, str], GoalRecognizer] = {}
 def _recognizer(task: EvalTask) -> GoalRecognizer:
     if task.baseline is not None:
         return task.baseline  # type: ignore[no-any-return]
-    from parc.recognition.factory import parse_spec
+    from parc.recognition.factory import build_recognizer, parse_spec
 
     if parse_spec(task.label).deterministic:  # one per process, reset between traces
         key = (task.library, task.label)
@@ -138,9 +119,9 @@ def _recognizer(task: EvalTask) -> GoalRecognizer:
         if rec is None:
             if len(_CACHE) >= 8:
                 _CACHE.clear()
-            rec = _CACHE[key] = make_recognizer(task.library, task.label, seed=None, explain=False)
+            rec = _CACHE[key] = build_recognizer(task.library, task.label, explain=False)
         return rec
-    return make_recognizer(task.library, task.label, seed=np.random.default_rng(task.seed), explain=False)
+    return build_recognizer(task.library, task.label, seed=np.random.default_rng(task.seed), explain=False)
 
 
 def run_eval_task(task: EvalTask) -> list[TraceScore]:

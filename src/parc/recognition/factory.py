@@ -32,13 +32,14 @@ Options every built-in kind takes
 from __future__ import annotations
 
 import importlib
+import logging
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from parc.defaults import RECOGNIZER
+from parc.defaults import PARTICLES, RECOGNIZER
 from parc.errors import ConfigError, ParcError
 from parc.plan.execution import ExecutionModel
 from parc.plan.library import PlanLibrary
@@ -71,12 +72,23 @@ _ALIASES = {"pf": "pf", "particle": "pf", "particles": "pf", "exact": "exact", "
 @dataclass(frozen=True)
 class RecognizerSpec:
     """A parsed spec: ``kind`` (``auto``, ``exact``, ``pf`` or ``custom``), options, the factory path
-    of a custom kind, and the text it came from."""
+    of a custom kind, and the text it came from (its ``label`` in tables and reports). The one spec type of
+    the CLI, the configuration, the pipeline, ``parc eval`` and the bench: parsed once, built many times."""
 
     text: str
     kind: str
     options: tuple[tuple[str, Any], ...] = ()
     factory: str | None = None
+
+    @classmethod
+    def parse(cls, text: str) -> RecognizerSpec:
+        """:func:`parse_spec`."""
+        return parse_spec(text)
+
+    @property
+    def label(self) -> str:
+        """The spec as written (``pf:1000``): what tables, reports and result files call the recognizer."""
+        return self.text
 
     @property
     def deterministic(self) -> bool:
@@ -85,7 +97,17 @@ class RecognizerSpec:
 
     @property
     def n_particles(self) -> int | None:
-        return dict(self.options).get("n_particles") if self.kind in ("pf", "auto") else None
+        """The particles of a ``pf`` (the default when the spec gives none) or ``auto`` spec, else None."""
+        if self.kind not in ("pf", "auto"):
+            return None
+        n = dict(self.options).get("n_particles")
+        return PARTICLES if n is None and self.kind == "pf" else n
+
+    def build(
+        self, library: PlanLibrary, seed: int | np.random.Generator | None = None, **options: Any
+    ) -> GoalRecognizer:
+        """A new recognizer for ``library`` (:func:`build_recognizer`); ``seed`` is ignored by ``exact``."""
+        return build_recognizer(library, self, seed=seed, **options)
 
 
 def parse_spec(text: str) -> RecognizerSpec:
@@ -148,13 +170,19 @@ def build_recognizer(
     after_end: float | None = None,
     mode: str | None = None,
     sequential_goals: bool = False,
+    explain: bool = True,
     **options: Any,
 ) -> GoalRecognizer:
     """A new recognizer for ``library`` from ``spec`` (a string or a parsed :class:`RecognizerSpec`).
 
     ``None`` keyword values mean "the default". Options in the spec string override the keywords.
+    ``explain=False``: no partial-plan explanations (``explain_k=0``, for scoring, which does not read
+    them) unless the spec sets ``explain_k`` itself; a custom factory is given no such option. The ``auto``
+    recognizer's choice is logged once (logger ``parc``, level INFO).
     """
     sp = parse_spec(spec) if isinstance(spec, str) else spec
+    if not explain and sp.kind != "custom":
+        options.setdefault("explain_k", 0)
     merged: dict[str, Any] = {
         "seed": seed,
         "budget_ms": budget_ms,
@@ -190,7 +218,11 @@ def build_recognizer(
         return _call(sp, ParticleFilterRecognizer, library, kw)
     from parc.recognition.auto import AutoRecognizer
 
-    return _call(sp, AutoRecognizer, library, kw)
+    rec = _call(sp, AutoRecognizer, library, kw)
+    reason = getattr(rec, "reason", None)
+    if reason:
+        logging.getLogger("parc").info("auto recognizer: %s", reason)
+    return rec
 
 
 def _execution(library: PlanLibrary, sp: RecognizerSpec, kw: Mapping[str, Any]) -> ExecutionModel:

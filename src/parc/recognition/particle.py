@@ -41,10 +41,14 @@ from parc.recognition.belief import GoalBelief
 from parc.recognition.bootstrap import BootstrapFilter
 from parc.recognition.filtering import FilterOptions, ParticleFilterBase
 from parc.recognition.resampling import RESAMPLINGS
+from parc.registry import Registry
 
 __all__ = ["DEFAULT_PROPOSAL", "DEFAULT_RESAMPLING", "PROPOSALS", "RESAMPLINGS", "ParticleFilterRecognizer"]
 
-PROPOSALS: dict[str, type[ParticleFilterBase]] = {"adapted": AdaptedFilter, "bootstrap": BootstrapFilter}
+#: the particle-filter proposals by name (a :class:`parc.registry.Registry`)
+PROPOSALS: Registry[ParticleFilterBase] = Registry("proposal", error=ValueError)
+PROPOSALS.register("adapted", AdaptedFilter)
+PROPOSALS.register("bootstrap", BootstrapFilter)
 # "adapted" measured better at equal N and within the time targets (docs/recognition.md, docs/benchmarks.md)
 DEFAULT_PROPOSAL = "adapted"
 
@@ -78,7 +82,7 @@ class ParticleFilterRecognizer:
         **options: Unpack[FilterOptions],
     ) -> None:
         cls = PROPOSALS.get(proposal)
-        if cls is None:
+        if cls is None or not isinstance(proposal, str):
             msg = f"proposal: expected one of {', '.join(map(repr, PROPOSALS))}, found {proposal!r}"
             raise ValueError(msg)
         if resampling not in RESAMPLINGS:

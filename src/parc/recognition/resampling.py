@@ -31,6 +31,8 @@ from collections.abc import Callable
 import numpy as np
 import numpy.typing as npt
 
+from parc.registry import Registry
+
 __all__ = ["RESAMPLINGS", "Resampler", "multinomial", "optimal", "resampler", "systematic"]
 
 IntArray = npt.NDArray[np.int64]
@@ -147,13 +149,15 @@ def _fc(w: FloatArray, n: int, rng: np.random.Generator) -> tuple[IntArray, Floa
     return idx, out / out.sum()
 
 
-RESAMPLINGS: dict[str, Resampler] = {"systematic": systematic, "multinomial": multinomial, "optimal": optimal}
+#: the resampling schemes by name (a :class:`parc.registry.Registry`: one way from a name to a plug-in)
+RESAMPLINGS: Registry[tuple[IntArray, FloatArray]] = Registry("resampling", error=ValueError)
+for _name, _fn in (("systematic", systematic), ("multinomial", multinomial), ("optimal", optimal)):
+    RESAMPLINGS.register(_name, _fn)
 
 
 def resampler(name: str) -> Resampler:
     """The scheme called ``name``; :class:`ValueError` listing the valid names otherwise."""
-    fn = RESAMPLINGS.get(name)
-    if fn is None:
+    if name not in RESAMPLINGS:
         msg = f"resampling: expected one of {', '.join(map(repr, RESAMPLINGS))}, found {name!r}"
         raise ValueError(msg)
-    return fn
+    return RESAMPLINGS[name]

@@ -22,71 +22,64 @@ from collections.abc import Callable
 from typing import Any
 
 from parc.errors import ConfigError
+from parc.media import VIDEO_WRITE_SUFFIXES
+from parc.registry import Registry
 from parc.sinks.base import Sink
-from parc.uri import call_with_options, parse_options
+from parc.uri import parse_options
 
-__all__ = ["SINK_KINDS", "create_sink", "open_sink", "register_sink"]
+__all__ = ["SINKS", "SINK_KINDS", "create_sink", "open_sink", "register_sink"]
 
 SinkFactory = Callable[..., Sink]
-_EXTRA: dict[str, SinkFactory] = {}
-SINK_KINDS = ("jsonl", "rerun", "ros2", "video")
-_VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov", ".webm")
+#: the sink kinds, each a class (or factory) called as ``factory(target, **options)``
+SINKS: Registry[Sink] = Registry("sink")
+SINKS.register("jsonl", "parc.sinks.jsonl:JsonlSink")
+SINKS.register("rerun", "parc.sinks.rerun:RerunSink")
+SINKS.register("ros2", "parc.sinks.ros2:Ros2Sink")
+SINKS.register("video", "parc.sinks.video:VideoSink")
+SINK_KINDS = SINKS.kinds()
 
 
 def register_sink(kind: str, factory: SinkFactory) -> None:
     """Make ``open_sink("KIND:…")`` / ``create_sink("KIND", …)`` call ``factory(path_or_None, **options)``."""
-    _EXTRA[kind.lower()] = factory
+    SINKS.register(kind, factory)
 
 
-def _build(factory: Callable[..., Sink], what: str, *args: Any, **kw: Any) -> Sink:
-    return call_with_options(factory, f"sink {what}", *args, **kw)
+def _target(kind: str, path: str | None) -> Any:
+    """The first argument of the built-in kinds' factories, from the spec's target."""
+    if kind in ("jsonl", "video") and not path:
+        example = "jsonl:PATH" if kind == "jsonl" else "video:PATH.mp4"
+        msg = f"sink {kind}: needs a path ({example})"
+        raise ConfigError(msg)
+    if kind == "rerun":
+        return path or "live"
+    if kind == "ros2":
+        if path in (None, ""):
+            return None
+        try:
+            return int(str(path))
+        except ValueError as err:
+            msg = f"sink ros2:{path}: expected a ROS domain id (0..232) after 'ros2:'"
+            raise ConfigError(msg) from err
+    return path
 
 
 def create_sink(kind: str, path: str | None = None, **settings: Any) -> Sink:
     """A sink by kind (``jsonl``, ``rerun``, ``ros2``, ``video`` or a registered one) and target."""
     kind = kind.lower()
-    if kind == "jsonl":
-        from parc.sinks.jsonl import JsonlSink
-
-        if not path:
-            msg = "sink jsonl: needs a path (jsonl:PATH)"
-            raise ConfigError(msg)
-        return _build(JsonlSink, f"jsonl:{path}", path, **settings)
-    if kind == "rerun":
-        from parc.sinks.rerun import RerunSink
-
-        return _build(RerunSink, f"rerun:{path}", path or "live", **settings)
-    if kind == "ros2":
-        from parc.sinks.ros2 import Ros2Sink
-
-        domain: int | None = None
-        if path not in (None, ""):
-            try:
-                domain = int(str(path))
-            except ValueError as err:
-                msg = f"sink ros2:{path}: expected a ROS domain id (0..232) after 'ros2:'"
-                raise ConfigError(msg) from err
-        return _build(Ros2Sink, f"ros2:{path or ''}", domain, **settings)
-    if kind == "video":
-        from parc.sinks.video import VideoSink
-
-        if not path:
-            msg = "sink video: needs a path (video:PATH.mp4)"
-            raise ConfigError(msg)
-        return _build(VideoSink, f"video:{path}", path, **settings)
-    if kind in _EXTRA:
-        return _build(_EXTRA[kind], f"{kind}:{path}", path, **settings)
-    msg = f"sink {kind!r}: unknown kind; expected one of {', '.join((*SINK_KINDS, *_EXTRA))}"
-    raise ConfigError(msg)
+    if kind not in SINKS:
+        raise SINKS.unknown(kind)
+    shown = (path or "") if kind == "ros2" else path
+    where = f"sink {kind}:{shown}"
+    return SINKS.create(kind, _target(kind, path), what=where, **settings)
 
 
 def open_sink(spec: str, **options: Any) -> Sink:
     """A sink from ``KIND:TARGET[?options]`` or a bare path whose suffix names the kind.
 
-    >>> open_sink("nonsense:x")
+    >>> open_sink("nonsense:x")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    parc.errors.ConfigError: sink 'nonsense': unknown kind; expected one of jsonl, rerun, ros2, video
+    parc.errors.ConfigError: sink 'nonsense': unknown kind; expected one of ...jsonl, rerun, ros2, video
     """
     base, _, query = spec.partition("?")
     opts = parse_options(query) if query else {}
@@ -98,7 +91,7 @@ def open_sink(spec: str, **options: Any) -> Sink:
             return create_sink("jsonl", base, **opts)
         if low.endswith(".rrd"):
             return create_sink("rerun", base, **opts)
-        if low.endswith(_VIDEO_SUFFIXES):
+        if low.endswith(VIDEO_WRITE_SUFFIXES):
             return create_sink("video", base, **opts)
         if low in ("ros2", "rerun"):
             return create_sink(low, None, **opts)
