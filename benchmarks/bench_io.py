@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from parc.events import FrameResult
-from parc.perception.types import CameraIntrinsics, Detections, Frame, Observation
+from parc.frames import CameraIntrinsics, Frame
+from parc.perception.types import Detections, Observation
 from parc.recognition.belief import GoalBelief
 
 

@@ -60,6 +60,9 @@ FORBIDDEN = [
     ("ros", "recognition"),
     ("ros", "plan"),
     ("ros", "pipeline"),
+    # Frame and CameraIntrinsics live in the neutral parc.frames: what produces frames never imports their consumer
+    ("sources", "perception"),
+    ("ros", "perception"),
     ("evaluation", "perception"),
     ("evaluation", "sources"),
     ("evaluation", "sinks"),
@@ -93,7 +96,7 @@ FORBIDDEN = [
 
 
 #: Neutral modules every part may use: they import nothing of PARC but each other (``errors`` nothing at all).
-NEUTRAL = ("errors", "uri", "safeyaml", "jsonlines", "media", "defaults", "registry", "datasets", "assets", "native")
+NEUTRAL = ("errors", "uri", "safeyaml", "jsonlines", "media", "defaults", "registry", "frames", "datasets", "assets", "native")
 
 
 def _module_name(path: Path) -> str:

@@ -11,6 +11,7 @@ import pytest
 
 from parc.errors import ConfigError, PerceptionError
 from parc.events import Affordance
+from parc.frames import Frame
 from parc.perception.activity import (
     ActivityRecognizer,
     ActivitySegmenter,
@@ -21,7 +22,7 @@ from parc.perception.activity import (
 from parc.perception.affordance import AffordanceModel
 from parc.perception.depth import DepthFeatures, DepthResult, measure_depth
 from parc.perception.mapping import ActionMapping
-from parc.perception.types import Detections, Frame, Observation, PredictedActions
+from parc.perception.types import Detections, Observation, PredictedActions
 from parc.recognition.belief import GoalBelief
 
 NAMES = ("hand", "mug", "kettle")

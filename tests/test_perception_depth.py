@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from parc.errors import ConfigError, PerceptionError
+from parc.frames import Frame
 from parc.perception.depth import DepthFeatures, depth_features
-from parc.perception.types import Detections, Frame
+from parc.perception.types import Detections
 
 
 def _wall_scene(dtype: type = np.float32) -> Frame:

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from parc.errors import ConfigError, PerceptionError
+from parc.frames import Frame
 from parc.perception.detectors import Detector, available_detectors, create_detector, nms
 from parc.perception.detectors.marker import DEFAULT_MARKERS, MarkerClass, MarkerDetector, bgr_to_hsv
-from parc.perception.types import Frame
 
 # ---------------------------------------------------------------------------------------------- registry
 

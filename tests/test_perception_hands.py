@@ -14,9 +14,10 @@ import numpy as np
 import pytest
 
 from parc.errors import ConfigError, PerceptionError
+from parc.frames import Frame
 from parc.perception.detectors import create_detector, register_detector
 from parc.perception.detectors.composite import CompositeDetector, split_settings
-from parc.perception.types import Detections, Frame
+from parc.perception.types import Detections
 
 # ---------------------------------------------------------------------------------------------- fixtures
 

@@ -129,7 +129,7 @@ def test_feedback_sets_the_predictions() -> None:
 
 
 def test_pipeline_never_dies_on_a_frame_without_depth() -> None:
-    from parc.perception.types import Frame
+    from parc.frames import Frame
     from parc.pipeline import Pipeline
 
     src = _src()
@@ -142,7 +142,7 @@ def test_pipeline_never_dies_on_a_frame_without_depth() -> None:
 
 
 def test_pipeline_keeps_the_depth_flags_and_runs_depth_once() -> None:
-    from parc.perception.types import Frame
+    from parc.frames import Frame
     from parc.pipeline import Pipeline
 
     src = _src()

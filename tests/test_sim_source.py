@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from parc.perception.types import Frame
+from parc.frames import Frame
 from parc.sources.base import Source
 from parc.sources.sim import HAND_CLASS, SimConfig, SimSource
 

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from parc.perception.types import CameraIntrinsics, Frame
+from parc.frames import CameraIntrinsics, Frame
 
 pytest.importorskip("rosbags")
 pytest.importorskip("cv2")

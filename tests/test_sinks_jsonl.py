@@ -16,7 +16,8 @@ import pytest
 
 from parc.errors import TraceError
 from parc.events import Affordance, FrameResult
-from parc.perception.types import Detections, Frame, Observation
+from parc.frames import Frame
+from parc.perception.types import Detections, Observation
 from parc.recognition.belief import GoalBelief
 from parc.sinks.jsonl import (
     JsonlSink,

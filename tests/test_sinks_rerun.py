@@ -9,7 +9,8 @@ import pytest
 
 from parc.errors import SinkError
 from parc.events import Affordance, FrameResult
-from parc.perception.types import Detections, Frame, Observation
+from parc.frames import Frame
+from parc.perception.types import Detections, Observation
 from parc.recognition.belief import GoalBelief
 
 pytest.importorskip("rerun")
@@ -75,7 +76,7 @@ def test_encoded_images_and_pinhole_for_the_3d_view(tmp_path: Path) -> None:
     cv2 = pytest.importorskip("cv2")
     from rerun.chunk import RrdReader
 
-    from parc.perception.types import CameraIntrinsics
+    from parc.frames import CameraIntrinsics
 
     rng = np.random.default_rng(0)
     color = np.zeros((48, 64, 3), np.uint8)

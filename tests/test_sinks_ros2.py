@@ -113,7 +113,8 @@ PUBLISHER = textwrap.dedent(
     import sys, time
     import numpy as np
     from parc.events import FrameResult
-    from parc.perception.types import CameraIntrinsics, Detections, Frame, Observation
+    from parc.frames import CameraIntrinsics, Frame
+    from parc.perception.types import Detections, Observation
     from parc.recognition.belief import GoalBelief
     from parc.ros.camera import Ros2ImagePublisher
     from parc.sinks.ros2 import Ros2Sink

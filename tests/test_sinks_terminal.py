@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from parc.events import FrameResult
-from parc.perception.types import Detections, Frame, Observation
+from parc.frames import Frame
+from parc.perception.types import Detections, Observation
 from parc.recognition.belief import GoalBelief
 from parc.sinks.terminal import LiveView, fit
 

@@ -10,7 +10,8 @@ import pytest
 
 from parc.errors import SinkError
 from parc.events import Affordance, FrameResult
-from parc.perception.types import Detections, Frame, Observation
+from parc.frames import Frame
+from parc.perception.types import Detections, Observation
 from parc.recognition.belief import GoalBelief
 
 cv2 = pytest.importorskip("cv2")

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from parc.errors import SinkError, SourceError
-from parc.perception.types import CameraIntrinsics, Frame
+from parc.frames import CameraIntrinsics, Frame
 
 pytest.importorskip("rosbags")
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from parc.errors import SourceError
-from parc.perception.types import CameraIntrinsics
+from parc.frames import CameraIntrinsics
 from parc.sources.folder import PairFolderSource, TumFolderSource, open_folder
 
 cv2 = pytest.importorskip("cv2")

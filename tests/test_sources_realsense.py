@@ -10,7 +10,7 @@ import pytest
 
 import parc.sources.realsense as rsmod
 from parc.errors import MissingExtraError, SourceError
-from parc.perception.types import CameraIntrinsics
+from parc.frames import CameraIntrinsics
 from parc.sources.realsense import RealSenseSource, frame_from_arrays
 
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from parc.errors import ConfigError, SourceError
-from parc.perception.types import Frame
+from parc.frames import Frame
 from parc.sources.base import Source
 from parc.sources.registry import open_source, register_source
 from parc.uri import parse_options

@@ -36,7 +36,7 @@ _EXPORTS: dict[str, str] = {
     "ParticleFilterRecognizer": "parc.recognition.particle",
     "ExactRecognizer": "parc.recognition.exact",
     # perception
-    "Frame": "parc.perception.types",
+    "Frame": "parc.frames",
     "Detections": "parc.perception.types",
     "Observation": "parc.perception.types",
     # pipeline

@@ -8,7 +8,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from parc.perception.types import Affordance, Detections, Frame, Observation
+from parc.frames import Frame
+from parc.perception.types import Affordance, Detections, Observation
 from parc.recognition.belief import GoalBelief
 
 __all__ = ["Affordance", "FrameResult"]

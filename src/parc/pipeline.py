@@ -29,8 +29,9 @@ from parc.config import COCO_DETECTOR, PipelineConfig, SinkConfig, resolve_defau
 from parc.defaults import FUSION_WEIGHT
 from parc.errors import ConfigError, ParcError, SinkError
 from parc.events import FrameResult
+from parc.frames import Frame
 from parc.perception.diagnostics import mapping_warning, no_activity_warning
-from parc.perception.types import Detections, Frame, Observation
+from parc.perception.types import Detections, Observation
 from parc.plan.library import PlanLibrary
 from parc.recognition.base import GoalRecognizer
 from parc.recognition.belief import GoalBelief

@@ -11,14 +11,8 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from parc.perception.types import (
-    Affordance,
-    CameraIntrinsics,
-    Detections,
-    Frame,
-    Observation,
-    PredictedActions,
-)
+from parc.frames import CameraIntrinsics, Frame
+from parc.perception.types import Affordance, Detections, Observation, PredictedActions
 
 if TYPE_CHECKING:
     from parc.perception.activity import ActivityRecognizer, ActivityUpdate

@@ -31,19 +31,13 @@ import numpy as np
 import numpy.typing as npt
 
 from parc.errors import ConfigError, PerceptionError
+from parc.frames import Frame
 from parc.perception.affordance import AffordanceModel
 from parc.perception.depth import DepthFeatures, DepthMeasurement, DepthResult, measure_depth
 from parc.perception.fusion import Fusion
 from parc.perception.mapping import ActionMapping
 from parc.perception.segmentation import ActivitySegmenter, SegmenterConfig
-from parc.perception.types import (
-    FLAG_TIME_BACKWARDS,
-    Affordance,
-    Detections,
-    Frame,
-    Observation,
-    PredictedActions,
-)
+from parc.perception.types import FLAG_TIME_BACKWARDS, Affordance, Detections, Observation, PredictedActions
 
 # the FLAG_* names are perception's types (parc.perception.types), not re-exported here
 __all__ = [
@@ -85,7 +79,8 @@ class ActivityRecognizer:
     or a float λ; ``symbols``: when given (the plan library's terminals), only these actions are recognised.
 
     >>> import numpy as np
-    >>> from parc.perception.types import Detections, Frame
+    >>> from parc.frames import Frame
+    >>> from parc.perception.types import Detections
     >>> rec = ActivityRecognizer(ActionMapping(hands=("hand",)))
     >>> img = np.zeros((48, 64, 3), np.uint8)
     >>> near = Detections([[0, 0, 10, 10], [5, 5, 15, 15]], [1, 1], [0, 1], ("hand", "mug"))  # a quarter covered

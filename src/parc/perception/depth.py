@@ -19,7 +19,8 @@ Readings: ``uint16`` depth × ``depth_scale`` (0 = no reading) or float metres (
 reading). When the centre cell has no valid reading, the reference is the median of the box's valid cells.
 
 >>> import numpy as np
->>> from parc.perception.types import Frame, Detections
+>>> from parc.frames import Frame
+>>> from parc.perception.types import Detections
 >>> depth = np.full((100, 100), 2.5, np.float32); depth[40:60, 40:60] = 1.0   # object in front of a wall
 >>> f = Frame(np.zeros((100, 100, 3), np.uint8), depth)
 >>> r = depth_features(f, Detections([[30, 30, 70, 70]], [1.0], [0]))
@@ -37,14 +38,8 @@ import numpy as np
 import numpy.typing as npt
 
 from parc.errors import ConfigError, PerceptionError
-from parc.perception.types import (
-    FLAG_BAD_BOXES,
-    FLAG_DEPTH_ERROR,
-    FLAG_DEPTH_INVALID,
-    FLAG_NO_DEPTH,
-    Detections,
-    Frame,
-)
+from parc.frames import Frame
+from parc.perception.types import FLAG_BAD_BOXES, FLAG_DEPTH_ERROR, FLAG_DEPTH_INVALID, FLAG_NO_DEPTH, Detections
 
 __all__ = ["DepthFeatures", "DepthMeasurement", "DepthResult", "depth_features", "measure_depth"]
 

@@ -11,7 +11,7 @@ import time
 from typing import Any
 
 from parc.errors import SinkError, require
-from parc.perception.types import Frame
+from parc.frames import Frame
 from parc.ros.camera_info import camera_info_fields
 from parc.ros.dds import participant, qos
 from parc.ros.idl import header, idl_types

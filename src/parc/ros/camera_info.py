@@ -1,4 +1,4 @@
-"""``sensor_msgs/CameraInfo`` ⇄ :class:`~parc.perception.types.CameraIntrinsics` (pinhole, no distortion)."""
+"""``sensor_msgs/CameraInfo`` ⇄ :class:`~parc.frames.CameraIntrinsics` (pinhole, no distortion)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from parc.perception.types import CameraIntrinsics
+from parc.frames import CameraIntrinsics
 
 __all__ = ["camera_info_fields", "intrinsics_from_info"]
 

@@ -35,8 +35,8 @@ from typing import Any, Literal
 import numpy as np
 
 from parc.errors import SinkError, require
+from parc.frames import Frame
 from parc.media import BAG_FORMATS
-from parc.perception.types import Frame
 from parc.ros.camera_info import camera_info_fields
 from parc.ros.images import compress_color, compress_depth, image_fields
 from parc.ros.names import CAMERA_INFO, COMPRESSED, COMPRESSED_SUFFIX, DEFAULT_TOPICS, IMAGE, STRING, TF_MESSAGE

@@ -272,7 +272,7 @@ class RerunSink:
     def _log_images(self, fr: Any) -> None:
         rr, rec = self.rr, self.rec
         if self.pinhole:
-            from parc.perception.types import CameraIntrinsics
+            from parc.frames import CameraIntrinsics
 
             h, w = fr.color.shape[:2]
             k = fr.intrinsics or CameraIntrinsics.default(w, h)

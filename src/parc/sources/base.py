@@ -1,4 +1,4 @@
-"""The :class:`Source` protocol: a context manager that yields :class:`~parc.perception.types.Frame`.
+"""The :class:`Source` protocol: a context manager that yields :class:`~parc.frames.Frame`.
 
 :class:`SourceBase` is the plumbing PARC's own sources share (a with-block opens and closes; ``skipped``).
 """
@@ -9,7 +9,7 @@ from collections.abc import Iterator
 from types import TracebackType
 from typing import Protocol, Self, runtime_checkable
 
-from parc.perception.types import Frame
+from parc.frames import Frame
 
 __all__ = ["Source", "SourceBase"]
 

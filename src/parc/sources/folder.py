@@ -34,9 +34,9 @@ import numpy as np
 import numpy.typing as npt
 
 from parc.errors import SourceError, require
+from parc.frames import CameraIntrinsics, Frame
 from parc.jsonlines import loads_json
 from parc.media import DEPTH_SUFFIXES, IMAGE_SUFFIXES
-from parc.perception.types import CameraIntrinsics, Frame
 from parc.safeyaml import read_text
 from parc.sources.base import SourceBase
 

@@ -1,7 +1,7 @@
 """Live Intel RealSense camera through ``pyrealsense2`` (extra ``realsense``; Debian needs ``libusb-1.0-0``).
 
 Depth is aligned to the colour stream on the host (``rs.align``); the depth scale and the colour intrinsics
-are read from the device, so every :class:`~parc.perception.types.Frame` carries ``depth`` in raw ``uint16``
+are read from the device, so every :class:`~parc.frames.Frame` carries ``depth`` in raw ``uint16``
 units with the device's ``depth_scale`` and the intrinsics of the (aligned) colour image. A camera that is
 missing, busy or unplugged mid-stream raises :class:`~parc.errors.SourceError` saying so.
 
@@ -19,7 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from parc.errors import MissingExtraError, SourceError
-from parc.perception.types import CameraIntrinsics, Frame
+from parc.frames import CameraIntrinsics, Frame
 from parc.sources.base import SourceBase
 
 __all__ = ["RealSenseSource", "frame_from_arrays", "import_pyrealsense2"]

@@ -13,7 +13,7 @@ from collections.abc import Iterator
 from typing import Any
 
 from parc.errors import SourceError, require
-from parc.perception.types import CameraIntrinsics, Frame
+from parc.frames import CameraIntrinsics, Frame
 from parc.ros.camera_info import intrinsics_from_info
 from parc.ros.dds import participant, qos
 from parc.ros.idl import idl_types

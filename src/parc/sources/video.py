@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 
 from parc.errors import SourceError, require
+from parc.frames import CameraIntrinsics, Frame
 from parc.media import VIDEO_READ_SUFFIXES
-from parc.perception.types import CameraIntrinsics, Frame
 from parc.sources.base import SourceBase
 
 __all__ = ["VIDEO_SUFFIXES", "VideoSource"]

@@ -11,8 +11,9 @@ import numpy as np
 import numpy.typing as npt
 
 from parc.errors import ConfigError, PerceptionError
+from parc.frames import Frame
 from parc.perception.boxes import iou
-from parc.perception.types import Detections, Frame
+from parc.perception.types import Detections
 
 __all__ = [
     "Detector",

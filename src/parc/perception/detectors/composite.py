@@ -43,8 +43,9 @@ import numpy as np
 import numpy.typing as npt
 
 from parc.errors import ConfigError
+from parc.frames import Frame
 from parc.perception.boxes import areas, intersections, iou
-from parc.perception.types import Detections, Frame
+from parc.perception.types import Detections
 
 __all__ = ["CompositeDetector", "create_composite", "split_settings"]
 

@@ -31,8 +31,9 @@ import numpy as np
 import numpy.typing as npt
 
 from parc.errors import ConfigError, PerceptionError, require
+from parc.frames import Frame
 from parc.perception.detectors.base import check_file, nms, read_class_names, register_detector
-from parc.perception.types import Detections, Frame
+from parc.perception.types import Detections
 
 __all__ = ["DarknetDetector", "darknet_weight_count", "parse_darknet_cfg"]
 

@@ -10,7 +10,7 @@ colour range (1 for a solid axis-aligned rectangle, ≈0.79 for a disc).
 Uses OpenCV when installed (``backend="auto"``), otherwise a pure-numpy path with the same results.
 
 >>> import numpy as np
->>> from parc.perception.types import Frame
+>>> from parc.frames import Frame
 >>> img = np.zeros((480, 640, 3), np.uint8); img[100:200, 300:380] = (0, 0, 255)  # a red square (BGR)
 >>> det = MarkerDetector.from_colors({"ball": (0, 0, 255)})
 >>> d = det.detect(Frame(img))
@@ -28,8 +28,9 @@ import numpy as np
 import numpy.typing as npt
 
 from parc.errors import ConfigError
+from parc.frames import Frame
 from parc.perception.detectors.base import register_detector
-from parc.perception.types import Detections, Frame
+from parc.perception.types import Detections
 
 __all__ = ["DEFAULT_MARKERS", "MarkerClass", "MarkerDetector", "bgr_to_hsv"]
 

@@ -50,9 +50,10 @@ import numpy as np
 import numpy.typing as npt
 
 from parc.errors import ConfigError, require
+from parc.frames import Frame
 from parc.native import quiet_native_stderr
 from parc.perception.detectors.base import register_detector
-from parc.perception.types import Detections, Frame
+from parc.perception.types import Detections
 
 __all__ = ["MODES", "MediaPipeHandDetector", "merge_hands"]
 

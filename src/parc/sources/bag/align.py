@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from parc.perception.types import CameraIntrinsics
+from parc.frames import CameraIntrinsics
 
 __all__ = ["align_depth_to_color"]
 

@@ -25,7 +25,7 @@ import numpy as np
 import numpy.typing as npt
 
 from parc.errors import SourceError, require
-from parc.perception.types import CameraIntrinsics, Frame
+from parc.frames import CameraIntrinsics, Frame
 from parc.ros.camera_info import intrinsics_from_info
 from parc.ros.images import decode_image, stamp_ns
 from parc.ros.names import COMPRESSED, COMPRESSED_SUFFIX, DEFAULT_TOPICS, IMAGE, STRING

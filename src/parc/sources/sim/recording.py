@@ -25,8 +25,8 @@ from typing import Any
 import yaml
 
 from parc.errors import SourceError
+from parc.frames import Frame
 from parc.jsonlines import json_lines
-from parc.perception.types import Frame
 from parc.plan.library import PlanLibrary
 
 __all__ = [

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from parc.perception.types import CameraIntrinsics
+from parc.frames import CameraIntrinsics
 from parc.plan.library import PlanLibrary, parse_action
 from parc.sources.sim.palette import DISTRACTOR_COLORS, HAND_HUE, assign_hues, hsv_to_bgr
 

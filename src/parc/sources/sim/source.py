@@ -11,7 +11,7 @@ from typing import Any, Literal
 import numpy as np
 
 from parc.errors import ConfigError
-from parc.perception.types import CameraIntrinsics, Frame
+from parc.frames import CameraIntrinsics, Frame
 from parc.plan.library import PlanLibrary, parse_action
 from parc.plan.noise import NoiseModel
 from parc.sources.sim.palette import HAND_HUE
