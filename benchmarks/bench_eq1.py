@@ -91,7 +91,7 @@ def score_real(rows: list[tuple[str, dict[str, Any], Detections]], model: Afford
 
 
 def sim_cache(n: int, seed: int, **settings: Any) -> dict[str, Any]:
-    from parc.sources.sim import SimSource
+    from parc.sim import SimSource
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

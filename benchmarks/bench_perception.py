@@ -97,7 +97,7 @@ def tum_frame() -> Frame:
 
 def sim_frame() -> tuple[Frame, dict[str, Any]]:
     try:
-        from parc.sources.sim import SimSource
+        from parc.sim import SimSource
 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -212,7 +212,7 @@ def fusion_check(trials: int, seed: int) -> list[tuple[float, float, float]]:
 def sim_check(
     n: int, seed: int, segmenter: dict[str, Any] | None = None, sim_settings: dict[str, Any] | None = None
 ) -> dict[str, float]:
-    from parc.sources.sim import SimSource
+    from parc.sim import SimSource
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

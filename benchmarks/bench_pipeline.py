@@ -31,7 +31,7 @@ def main() -> None:
     from parc.config import PipelineConfig, RecognizerConfig, SinkConfig
     from parc.corpus import load_library
     from parc.pipeline import Pipeline
-    from parc.sources.sim import SimSource
+    from parc.sim import SimSource
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

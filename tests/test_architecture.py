@@ -62,6 +62,12 @@ FORBIDDEN = [
     ("ros", "pipeline"),
     # Frame and CameraIntrinsics live in the neutral parc.frames: what produces frames never imports their consumer
     ("sources", "perception"),
+    # the simulator is its own part above the sources (it reads libraries and image folders); sources do not
+    # import it, nor the plan library's parts
+    ("sources", "sim"),
+    ("sources", "plan"),
+    ("sources", "synth"),
+    ("sources", "corpus"),
     ("ros", "perception"),
     ("evaluation", "perception"),
     ("evaluation", "sources"),
@@ -77,6 +83,7 @@ FORBIDDEN = [
             "recognition",
             "perception",
             "sources",
+            "sim",
             "sinks",
             "ros",
             "bench",
@@ -90,7 +97,7 @@ FORBIDDEN = [
     ),
     *(
         (part, "bench")
-        for part in ("plan", "synth", "recognition", "perception", "sources", "sinks", "ros", "pipeline")
+        for part in ("plan", "synth", "recognition", "perception", "sources", "sim", "sinks", "ros", "pipeline")
     ),
 ]
 

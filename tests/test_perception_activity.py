@@ -346,7 +346,7 @@ def test_hand_missing_for_a_few_frames_holds_the_segment() -> None:
 
 def test_simulated_tabletop_end_to_end() -> None:
     """Marker detector + ActivityRecognizer on the simulator's rendered RGB-D frames (issue 6's source)."""
-    sim = pytest.importorskip("parc.sources.sim")
+    sim = pytest.importorskip("parc.sim")
     from parc.perception.detectors import create_detector
 
     plan = ["Hold(mug)", "Hold(milk)", "Hold(teabag)"]

@@ -13,7 +13,7 @@ pytest.importorskip("cv2")
 def test_match_episodes_pairs_grasps_with_observations() -> None:
     from parc.bench.video import match_episodes
     from parc.perception.types import Observation
-    from parc.sources.sim.script import Episode
+    from parc.sim.script import Episode
 
     eps = [
         Episode(0, "grasp", "Hold(a)", "Hold(a)", "Hold(a)", "a", 0, 10, 30, 40),

@@ -29,7 +29,7 @@ def _src():  # type: ignore[no-untyped-def]
     import warnings
 
     from parc.corpus import load_library
-    from parc.sources.sim import SimSource
+    from parc.sim import SimSource
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -242,7 +242,7 @@ def test_coco_defaults_end_to_end_with_a_stand_in_detector(monkeypatch: pytest.M
     library over COCO objects, with the marker detector standing in for darknet+mediapipe."""
     import parc.config
     from parc.pipeline import Pipeline
-    from parc.sources.sim import SimSource
+    from parc.sim import SimSource
 
     lib = _coco_lib()
     src = SimSource(lib, plans=[["Hold(bottle)", "Hold(cup)"]], goals=["Drink"], seed=1, speed=2.0)

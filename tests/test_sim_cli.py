@@ -15,8 +15,8 @@ pytest.importorskip("cv2")
 def test_parc_sim_folder_round_trip(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from parc.cli import main
     from parc.config import load_config
+    from parc.sim import SimSource
     from parc.sources.registry import open_source
-    from parc.sources.sim import SimSource
 
     out = tmp_path / "sim"
     assert main(["sim", "exp2", "-n", "1", "--out", str(out), "--speed", "3", "--seed", "2"]) == 0
@@ -62,9 +62,9 @@ def test_parc_sim_folder_replays_every_execution_with_its_true_goal(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     from parc.cli import main
+    from parc.sim import SimRecordingSource
     from parc.sinks.jsonl import read_event_log
     from parc.sources.registry import open_source
-    from parc.sources.sim import SimRecordingSource
 
     out = tmp_path / "sim"
     args = ["sim", "teadomain", "-n", "2", "--cycle-goals", "--out", str(out), "--speed", "3", "--png-compression", "1"]
@@ -93,8 +93,8 @@ def test_sim_bag_carries_the_marker_colours(tmp_path: Path, capsys: pytest.Captu
     """The README command works as written on a recording of `parc sim` (no --detector-setting palette=sim)."""
     pytest.importorskip("rosbags")
     from parc.cli import main
+    from parc.sim.recording import read_sidecar, sidecar_path
     from parc.sinks.jsonl import read_event_log
-    from parc.sources.sim.recording import read_sidecar, sidecar_path
 
     bag = tmp_path / "run.mcap"
     assert main(["sim", "teadomain", "-n", "1", "--out", str(bag), "--speed", "3"]) == 0

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from parc.frames import Frame
+from parc.sim import HAND_CLASS, SimConfig, SimSource
 from parc.sources.base import Source
-from parc.sources.sim import HAND_CLASS, SimConfig, SimSource
 
 pytest.importorskip("cv2")
 

@@ -97,7 +97,7 @@ def test_register_source_and_sim() -> None:
     register_source("mine", factory)
     open_source("mine://thing?k=2")
     assert seen == [("thing", {"k": 2})]
-    sim = pytest.importorskip("parc.sources.sim")
+    sim = pytest.importorskip("parc.sim")
     with warnings.catch_warnings():  # the example library's own lint warnings are not this test's concern
         warnings.simplefilter("ignore")
         src = open_source("sim://teadomain?n=1&seed=3")

@@ -29,7 +29,7 @@ from parc.corpus import load_library
 from parc.defaults import PARTICLES
 from parc.errors import ConfigError, SinkError
 from parc.pipeline import Pipeline
-from parc.sources.sim import SimSource
+from parc.sim import SimSource
 
 __all__ = ["DemoRun", "score_executions"]
 

@@ -4,7 +4,7 @@ Eq. 2) → goal recognizer → sinks, with the recognizer's predicted next actio
 Push one frame at a time with :meth:`Pipeline.update`, or pull from a source with :meth:`Pipeline.run`::
 
     from parc.pipeline import Pipeline
-    from parc.sources.sim import SimSource
+    from parc.sim import SimSource
 
     src = SimSource("teadomain", 3, seed=0)
     pipe = Pipeline.for_simulator(src)
@@ -187,7 +187,7 @@ class Pipeline:
         The detector ``auto`` and the empty mapping are chosen by :func:`resolve_defaults` (real camera and
         a library over COCO objects: COCO objects + MediaPipe hands + the ``coco-kitchen`` mapping). With a
         simulated ``source`` and the ``marker`` detector without settings, the detector gets the
-        simulator's colours (:meth:`parc.sources.sim.SimSource.detector_settings`); the marker setting
+        simulator's colours (:meth:`parc.sim.SimSource.detector_settings`); the marker setting
         ``palette: sim`` asks for them explicitly (recordings written by ``parc sim``).
         """
         from parc.corpus import load_library
@@ -203,7 +203,7 @@ class Pipeline:
             if not det_settings and hasattr(source, "detector_settings"):
                 det_settings = source.detector_settings()
             elif det_settings.get("palette") == "sim":  # the simulator's colours for this library's objects
-                from parc.sources.sim import marker_classes_for
+                from parc.sim import marker_classes_for
 
                 rest = {k: v for k, v in det_settings.items() if k != "palette"}
                 det_settings = {"classes": marker_classes_for(lib), **rest}
@@ -246,7 +246,7 @@ class Pipeline:
         config: PipelineConfig | None = None,
         sinks: Sequence[Sink] = (),
     ) -> Pipeline:
-        """The default pipeline for a :class:`~parc.sources.sim.SimSource` (marker detector with its colours)."""
+        """The default pipeline for a :class:`~parc.sim.SimSource` (marker detector with its colours)."""
         cfg = config or PipelineConfig(library=source.library.name if source.library is not None else "teadomain")
         return cls.from_config(cfg, library=source.library, source=source, sinks=sinks)
 

@@ -5,7 +5,7 @@
 ``sequence.json`` with the true plan), readable with ``parc run --source DIR/seq_000``, plus
 ``DIR/sequences.jsonl`` (one line per execution) and ``DIR/pipeline.yaml``, a configuration whose source is the
 folder itself: ``parc run --config DIR/pipeline.yaml`` (or ``parc run --source DIR``) replays every execution with
-its true goal (:class:`parc.sources.sim.SimRecordingSource`). ``--out run.mcap`` / ``.db3`` / ``.bag`` (or a folder
+its true goal (:class:`parc.sim.SimRecordingSource`). ``--out run.mcap`` / ``.db3`` / ``.bag`` (or a folder
 with ``--format bag``) writes a ROS bag through :func:`parc.sinks.bag.write_bag` instead, plus
 ``run.mcap.parc.yaml`` (library and marker colours, read by ``parc run --detector marker``),
 ``run.mcap.sequences.jsonl`` and ``run.mcap.pipeline.yaml``. ``--png-compression`` sets the PNG level (0-9).
@@ -33,7 +33,7 @@ from parc.cli._args import (
 )
 from parc.errors import SinkError
 from parc.media import BAG_SUFFIXES
-from parc.sources.sim.folders import sequence_record, write_folders
+from parc.sim.folders import sequence_record, write_folders
 
 __all__ = ["register"]
 
@@ -121,7 +121,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _write(args: argparse.Namespace, kind: str) -> int:
-    from parc.sources.sim import SimSource
+    from parc.sim import SimSource
 
     src = SimSource(
         args.library,
@@ -174,7 +174,7 @@ def _write(args: argparse.Namespace, kind: str) -> int:
         with side.open("w", encoding="utf-8") as fh:
             for seq in src.sequences:
                 fh.write(json.dumps(sequence_record(src, seq)) + "\n")
-        from parc.sources.sim.recording import write_sidecar
+        from parc.sim.recording import write_sidecar
 
         write_sidecar(  # beside the bag: what `parc run --detector marker` needs (its colours)
             args.out,

@@ -10,7 +10,7 @@ TUM folder (``rgb/``, ``depth/``, lists)    TUM RGB-D sequence (:mod:`parc.sourc
 folder of numbered pairs                    colour/depth pairs (:mod:`parc.sources.folder`)
 ``PATH.mp4`` ``.avi`` ``.mkv`` ``.mov`` …    video, colour only (:mod:`parc.sources.video`)
 ``ros2://[DOMAIN]``                         live ROS 2 images over DDS (:mod:`parc.sources.ros2`)
-``sim://LIB``                               the RGB-D simulator (:mod:`parc.sources.sim`)
+``sim://LIB``                               the RGB-D simulator (:mod:`parc.sim`)
 ``bag:PATH`` ``tum:PATH`` ``folder:PATH``   force a kind regardless of the suffix
 ``video:PATH``
 ==========================================  ===============================================================
@@ -23,6 +23,7 @@ for bags and ``ros2://`` (``color``, ``depth``, ``info``, ``tolerance_ms``). Oth
 
 from __future__ import annotations
 
+import importlib
 import inspect
 import math
 from collections.abc import Callable
@@ -77,9 +78,7 @@ def _parameters(factory: Callable[..., Any]) -> dict[str, tuple[str, Any]]:
     if getattr(factory, "__name__", "") == "SimSource":  # its **settings are SimConfig fields
         import dataclasses
 
-        from parc.sources.sim import SimConfig
-
-        for f in dataclasses.fields(SimConfig):
+        for f in dataclasses.fields(_simulator("SimConfig")):
             out.setdefault(f.name, (f.type if isinstance(f.type, str) else "", f.default))
     return out
 
@@ -124,10 +123,18 @@ def _call(factory: Callable[..., Source], what: str, *args: Any, **kw: Any) -> S
         raise type(err)(f"{what}: {err}") from err
 
 
+#: the simulator is a source registered here by its module path (``sim://``): parc.sim stands above the sources
+#: (it reads image folders and plan libraries), so this floor names it without importing it
+SIMULATOR = "parc.sim"
+
+
+def _simulator(attr: str) -> Any:
+    return getattr(importlib.import_module(SIMULATOR), attr)
+
+
 def _sim(rest: str, opts: dict[str, Any]) -> Source:
     """``sim://LIB`` (a live simulator) or ``sim://DIR`` (a folder written by ``parc sim``: every execution)."""
-    from parc.sources.sim import sim_source_class
-
+    sim_source_class = _simulator("sim_source_class")
     # the class itself, not open_sim: _call checks numeric options against its signature
     return _call(sim_source_class(rest), f"sim://{rest}", rest, **opts)
 

@@ -75,7 +75,7 @@ def run_sequences(job: dict[str, Any]) -> list[SeqResult]:
     from parc.corpus import load_library
     from parc.pipeline import Pipeline
     from parc.recognition.factory import build_recognizer
-    from parc.sources.sim import SimSource
+    from parc.sim import SimSource
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

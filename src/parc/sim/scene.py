@@ -18,7 +18,7 @@ import numpy.typing as npt
 
 from parc.frames import CameraIntrinsics
 from parc.plan.library import PlanLibrary, parse_action
-from parc.sources.sim.palette import DISTRACTOR_COLORS, HAND_HUE, assign_hues, hsv_to_bgr
+from parc.sim.palette import DISTRACTOR_COLORS, HAND_HUE, assign_hues, hsv_to_bgr
 
 __all__ = [
     "DEFAULT_SUBJECTS",
@@ -121,7 +121,7 @@ def objects_for_library(library: PlanLibrary | Sequence[str]) -> list[SceneObjec
     hues = assign_hues(names)
     out = []
     for n in names:
-        from parc.sources.sim.palette import NAMED_HUES
+        from parc.sim.palette import NAMED_HUES
 
         named = any(w in NAMED_HUES for w in n.lower().replace("_", " ").replace("-", " ").split())
         shape, w, h = _shape_for(n, named)

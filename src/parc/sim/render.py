@@ -18,8 +18,8 @@ import numpy as np
 import numpy.typing as npt
 
 from parc.errors import require
-from parc.sources.sim.scene import HAND_CLASS, Camera, SceneObject, Subject, Vec3
-from parc.sources.sim.script import HandState, Script
+from parc.sim.scene import HAND_CLASS, Camera, SceneObject, Subject, Vec3
+from parc.sim.script import HandState, Script
 
 __all__ = ["RenderSettings", "SequenceRenderer"]
 

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from parc.errors import ConfigError, SinkError, require
-from parc.sources.sim.source import SimSequence, SimSource
+from parc.sim.source import SimSequence, SimSource
 
 __all__ = ["sequence_record", "write_folders"]
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from parc.sources.sim.scene import Subject, Vec3, object_for_action
+from parc.sim.scene import Subject, Vec3, object_for_action
 
 __all__ = ["Episode", "HandState", "Script", "build_script"]
 

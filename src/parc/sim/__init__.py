@@ -15,10 +15,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from parc.sources.sim.recording import SimRecordingSource, is_sim_recording
-from parc.sources.sim.scene import DEFAULT_SUBJECTS, HAND_CLASS, Camera, SceneObject, Subject, objects_for_library
-from parc.sources.sim.script import Episode
-from parc.sources.sim.source import SimConfig, SimSequence, SimSource, marker_classes_for
+from parc.sim.recording import SimRecordingSource, is_sim_recording
+from parc.sim.scene import DEFAULT_SUBJECTS, HAND_CLASS, Camera, SceneObject, Subject, objects_for_library
+from parc.sim.script import Episode
+from parc.sim.source import SimConfig, SimSequence, SimSource, marker_classes_for
 
 __all__ = [
     "DEFAULT_SUBJECTS",

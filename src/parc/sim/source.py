@@ -14,9 +14,9 @@ from parc.errors import ConfigError
 from parc.frames import CameraIntrinsics, Frame
 from parc.plan.library import PlanLibrary, parse_action
 from parc.plan.noise import NoiseModel
-from parc.sources.sim.palette import HAND_HUE
-from parc.sources.sim.render import RenderSettings, SequenceRenderer
-from parc.sources.sim.scene import (
+from parc.sim.palette import HAND_HUE
+from parc.sim.render import RenderSettings, SequenceRenderer
+from parc.sim.scene import (
     DEFAULT_SUBJECTS,
     HAND_CLASS,
     Camera,
@@ -27,7 +27,7 @@ from parc.sources.sim.scene import (
     object_for_action,
     objects_for_library,
 )
-from parc.sources.sim.script import Episode, Script, build_script
+from parc.sim.script import Episode, Script, build_script
 
 __all__ = ["SimConfig", "SimSequence", "SimSource", "marker_classes_for"]
 
