@@ -195,18 +195,13 @@ class Pipeline:
         from parc.perception.detectors.base import create_detector
         from parc.perception.mapping_io import resolve_mapping
         from parc.recognition.factory import build_recognizer
+        from parc.sim.capability import SimulatedSource, marker_settings
 
         lib = library if library is not None else load_library(config.library)
-        config = resolve_defaults(config, lib, simulator=hasattr(source, "detector_settings"))
+        config = resolve_defaults(config, lib, simulator=isinstance(source, SimulatedSource))
         det_settings = dict(config.detector.settings)
         if config.detector.name == "marker":
-            if not det_settings and hasattr(source, "detector_settings"):
-                det_settings = source.detector_settings()
-            elif det_settings.get("palette") == "sim":  # the simulator's colours for this library's objects
-                from parc.sim import marker_classes_for
-
-                rest = {k: v for k, v in det_settings.items() if k != "palette"}
-                det_settings = {"classes": marker_classes_for(lib), **rest}
+            det_settings = marker_settings(det_settings, lib, source)
         try:
             detector = create_detector(config.detector.name, **det_settings)
         except (TypeError, ValueError, AttributeError, KeyError, IndexError, OverflowError) as err:
@@ -340,7 +335,6 @@ class Pipeline:
             extras["depth"] = up.depth
         if flags:
             extras["flags"] = sorted(flags)
-        gt = frame.meta.get("ground_truth")
         result = FrameResult(
             frame=frame,
             detections=up.detections,
@@ -348,7 +342,7 @@ class Pipeline:
             activity=up.observation,
             belief=belief,
             timings_ms=timings,
-            ground_truth=gt if isinstance(gt, dict) else None,
+            ground_truth=frame.ground_truth,
             extras=extras,
         )
         t = time.perf_counter()

@@ -196,7 +196,9 @@ def _run_pipeline(args: argparse.Namespace) -> int:
     if lib is not None and not args.library and not args.config:
         cfg = replace(cfg, library=lib.name)
     use_lib = lib if lib is not None and lib.name == cfg.library else None
-    if cfg.detector.name in ("marker", "auto") and not cfg.detector.settings and not hasattr(source, "detector_settings"):
+    from parc.sim.capability import SimulatedSource
+
+    if cfg.detector.name in ("marker", "auto") and not cfg.detector.settings and not isinstance(source, SimulatedSource):
         from parc.sim.recording import recorded_detector_settings
 
         found = recorded_detector_settings(cfg.source)  # a recording of `parc sim` names its marker colours

@@ -7,7 +7,7 @@ optional egomotion with motion blur, lighting changes, distractors). See ``docs/
 
 >>> src = SimSource("teadomain", 1, seed=0)
 >>> frame = next(iter(src))
->>> frame.color.shape, frame.depth.dtype, sorted(frame.meta["ground_truth"])[:3]
+>>> frame.color.shape, frame.depth.dtype, sorted(frame.ground_truth)[:3]
 ((480, 640, 3), dtype('uint16'), ['action', 'boxes', 'camera_offset'])
 """
 
@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from parc.sim.capability import SimulatedSource, marker_settings
 from parc.sim.recording import SimRecordingSource, is_sim_recording
 from parc.sim.scene import DEFAULT_SUBJECTS, HAND_CLASS, Camera, SceneObject, Subject, objects_for_library
 from parc.sim.script import Episode
@@ -30,8 +31,10 @@ __all__ = [
     "SimRecordingSource",
     "SimSequence",
     "SimSource",
+    "SimulatedSource",
     "Subject",
     "marker_classes_for",
+    "marker_settings",
     "objects_for_library",
     "open_sim",
     "sim_source_class",

@@ -74,7 +74,8 @@ def write_folders(
                 index.write(json.dumps({**rec, "folder": d.name}) + "\n")
                 with (d / "timestamps.txt").open("w") as ts:
                     for f in src.frames(seq):
-                        i = f.meta["ground_truth"]["frame"]
+                        gt = f.ground_truth or {}
+                        i = gt["frame"]
                         name = f"{i:06d}"
                         if not cv2.imwrite(str(d / "color" / f"{name}.png"), f.color, png):
                             msg = f"{d / 'color' / name}.png: OpenCV could not write the image"
@@ -82,7 +83,7 @@ def write_folders(
                         if not cv2.imwrite(str(d / "depth" / f"{name}.png"), f.depth, png):
                             msg = f"{d / 'depth' / name}.png: OpenCV could not write the image"
                             raise SinkError(msg)
-                        (d / "gt" / f"{name}.json").write_text(json.dumps(f.meta["ground_truth"]) + "\n")
+                        (d / "gt" / f"{name}.json").write_text(json.dumps(gt) + "\n")
                         ts.write(f"{i} {f.timestamp_ns / 1e9:.6f}\n")
                         n += 1
                         if progress is not None:
