@@ -14,9 +14,7 @@ with ``--format bag``) writes a ROS bag through :func:`parc.sinks.bag.write_bag`
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-from pathlib import Path
 from typing import Any
 
 from parc.cli._args import (
@@ -31,9 +29,6 @@ from parc.cli._args import (
     seed_number,
     whole_number,
 )
-from parc.errors import SinkError
-from parc.media import BAG_SUFFIXES
-from parc.sim.folders import sequence_record, write_folders
 
 __all__ = ["register"]
 
@@ -113,8 +108,9 @@ def _start_time(text: str) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     from parc.runtime import lock_outputs
+    from parc.sim.writer import simulation_kind
 
-    kind = args.format or ("bag" if args.out.suffix.lower() in BAG_SUFFIXES else "folder")
+    kind = simulation_kind(args.out, args.format)
     target = {"folders": [args.out]} if kind == "folder" or not args.out.suffix else {"files": [args.out]}
     with lock_outputs(**target, force=args.force):
         return _write(args, kind)
@@ -122,6 +118,7 @@ def _run(args: argparse.Namespace) -> int:
 
 def _write(args: argparse.Namespace, kind: str) -> int:
     from parc.sim import SimSource
+    from parc.sim.writer import write_simulation
 
     src = SimSource(
         args.library,
@@ -146,78 +143,30 @@ def _write(args: argparse.Namespace, kind: str) -> int:
             print(f"parc sim: {i}/{total} frames", end=end, file=sys.stderr, flush=True)
 
     if kind == "bag":
-        try:
-            from parc.sinks.bag import write_bag
-        except ImportError as err:
-            msg = "parc sim --out *.mcap/.db3/.bag needs the ROS bag writer (parc.sinks.bag, extra 'ros')"
-            raise SinkError(msg) from err
-
-        def frames() -> Any:
-            for i, f in enumerate(src, start=1):
-                progress(i)
-                yield f
-
-        import time
-
         refuse_existing(args.out, args.overwrite, what="recording")
-        n = write_bag(
-            args.out,
-            frames(),
-            overwrite=args.overwrite,
-            color_format=args.color_format,
-            jpeg_quality=args.jpeg_quality,
-            start_time_ns=time.time_ns() if args.start_time is None else args.start_time,
-        )
-        side = (
-            args.out.with_name(args.out.name + ".sequences.jsonl") if args.out.suffix else args.out / "sequences.jsonl"
-        )
-        with side.open("w", encoding="utf-8") as fh:
-            for seq in src.sequences:
-                fh.write(json.dumps(sequence_record(src, seq)) + "\n")
-        from parc.sim.recording import write_sidecar
-
-        write_sidecar(  # beside the bag: what `parc run --detector marker` needs (its colours)
-            args.out,
-            library=src.library.name if src.library is not None else args.library,
-            detector_settings=src.detector_settings(),
-            sequences=str(side.name),
-            goals=[s.goal for s in src.sequences],
-        )
-    else:
-        n = write_folders(
-            src, args.out, overwrite=args.overwrite, progress=progress, png_compression=args.png_compression
-        )
-        side = args.out / "sequences.jsonl"
-    # a configuration to run PARC on what was written (marker colours of the simulator)
-    from parc.config import DetectorConfig, PipelineConfig, save_config
-
-    lib_name = src.library.name if src.library is not None else args.library
-    # relative to the configuration file; "." is the folder itself: every execution with its true goal
-    first = Path(args.out.name) if kind == "bag" else Path()
-    cfg_path = (
-        args.out.with_name(args.out.name + ".pipeline.yaml")
-        if kind == "bag" and args.out.suffix
-        else (args.out / "pipeline.yaml")
-    )
-    save_config(
-        PipelineConfig(
-            library=lib_name if lib_name else args.library,
-            source=str(first),
-            detector=DetectorConfig("marker", {"palette": "sim"}),
-        ),
-        cfg_path,
+    w = write_simulation(
+        src,
+        args.out,
+        kind=kind,
+        overwrite=args.overwrite,
+        progress=progress,
+        color_format=args.color_format,
+        jpeg_quality=args.jpeg_quality,
+        start_time_ns=args.start_time,
+        png_compression=args.png_compression,
+        library_name=args.library,
     )
     goals = ", ".join(s.goal for s in src.sequences)
-    message(f"wrote {n} frames of {len(src.sequences)} execution(s) ({goals}) to {args.out}; plans in {side}")
-    message(f"run PARC on it with: parc run --config {cfg_path}")
+    message(f"wrote {w.frames} frames of {len(src.sequences)} execution(s) ({goals}) to {args.out}; plans in {w.sequences}")
+    message(f"run PARC on it with: parc run --config {w.config}")
     if args.json:
         print_json(
             {
-                "frames": n,
+                "frames": w.frames,
                 "executions": [{"index": s.index, "goal": s.goal, "plan": list(s.plan)} for s in src.sequences],
                 "out": str(args.out),
-                "sequences": str(side),
-                "config": str(cfg_path),
+                "sequences": str(w.sequences),
+                "config": str(w.config),
             }
         )
     return 0
