@@ -53,6 +53,7 @@ FORBIDDEN = [
     ("perception", "events"),
     ("perception", "config"),
     ("recognition", "ros"),
+    ("recognition", "synth"),  # reading symbol traces is parc.traces', not recognition's
     ("recognition", "evaluation"),
     ("sources", "recognition"),
     ("sources", "pipeline"),

@@ -16,9 +16,9 @@ import pytest
 
 from parc.cli import main
 from parc.errors import ParcError, SourceError, TraceError
-from parc.recognition.traces import MAX_SYMBOL_CHARS, read_observations
 from parc.sources.folder import open_folder
 from parc.synth.scenarios import load_scenarios
+from parc.traces import MAX_SYMBOL_CHARS, read_observations
 
 TRACE = "Hold(waterpitcher)\nHold(teakettle)\nHold(teabag)\n"
 

@@ -100,11 +100,11 @@ def test_errors_exit_2_without_traceback(
 def test_read_observations_is_a_library_function(tmp_path: Path) -> None:
     import doctest
 
-    import parc.recognition.traces
+    import parc.traces
     from parc.errors import TraceError
-    from parc.recognition.traces import read_observations
+    from parc.traces import read_observations
 
-    assert doctest.testmod(parc.recognition.traces).failed == 0
+    assert doctest.testmod(parc.traces).failed == 0
     scen = sample_scenarios(load_library("teadomain"), 3, seed=1)
     path = tmp_path / "s.jsonl"
     save_scenarios(path, scen)

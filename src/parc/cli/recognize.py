@@ -7,7 +7,7 @@ read line by line as it arrives:
 - JSON lines (the first non-blank line starts with ``{``): scenario records as written by
   :func:`parc.synth.scenarios.save_scenarios` — each record is recognised from a fresh belief over its
   ``observed`` list, and its true ``goal`` is reported next to the estimate
-  (read by :func:`parc.recognition.traces.read_observations`).
+  (read by :func:`parc.traces.read_observations`).
 
 Input is read as bytes and decoded with ``--encoding`` (default UTF-8, whatever the locale); a bad byte, a
 line over the input limit (``PARC_MAX_INPUT_BYTES``) or a malformed JSON line is exit 2 naming
@@ -30,7 +30,7 @@ from typing import Any, TextIO
 from parc.cli._args import positive_float, probability, seed_number, text_encoding, whole_number
 from parc.recognition.base import GoalRecognizer
 from parc.recognition.belief import GoalBelief
-from parc.recognition.traces import open_observations, read_observations
+from parc.traces import open_observations, read_observations
 
 __all__ = ["register"]
 
