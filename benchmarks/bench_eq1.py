@@ -26,13 +26,13 @@ from typing import Any
 
 import numpy as np
 
-from parc.bench.metrics import edit_distance
 from parc.datasets import shared_data
 from parc.perception import ActionMapping, ActivityRecognizer, Detections, Frame, create_detector
 from parc.perception.affordance import AffordanceModel
 from parc.perception.depth import DepthFeatures, DepthMeasurement
 from parc.perception.mapping_io import named_mapping
 from parc.perception.segmentation import SegmenterConfig
+from parc.scoring.metrics import edit_distance
 
 ENTER = SegmenterConfig().enter
 

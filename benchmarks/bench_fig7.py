@@ -14,7 +14,8 @@ import time
 from pathlib import Path
 
 from _common import parser, show
-from parc.bench import BenchConfig, report, run_fig7
+from parc.bench import BenchConfig, run_fig7
+from parc.scoring import report
 
 
 def readme_plot(rows: list[dict[str, object]], path: Path, trials: int) -> None:

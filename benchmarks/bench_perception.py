@@ -33,9 +33,9 @@ from typing import Any
 
 import numpy as np
 
-from parc.bench.metrics import edit_distance
 from parc.datasets import shared_data
 from parc.perception import ActionMapping, ActivityRecognizer, Detections, Frame, Fusion, create_detector
+from parc.scoring.metrics import edit_distance
 
 PAPER = {"darknet": (0.640, "83.7%", "4.9%"), "activity": (0.03, "0.01%", "0.3%"), "plan": (0.025, "0.08%", "0.1%")}
 

@@ -98,13 +98,37 @@ FORBIDDEN = [
     ),
     *(
         (part, "bench")
-        for part in ("plan", "synth", "recognition", "perception", "sources", "sim", "sinks", "ros", "pipeline")
+        for part in (
+            "plan",
+            "synth",
+            "recognition",
+            "perception",
+            "sources",
+            "sim",
+            "sinks",
+            "ros",
+            "pipeline",
+            "evaluation",
+            "scoring",
+        )
     ),
 ]
 
 
 #: Neutral modules every part may use: they import nothing of PARC but each other (``errors`` nothing at all).
-NEUTRAL = ("errors", "uri", "safeyaml", "jsonlines", "media", "defaults", "registry", "frames", "datasets", "assets", "native")
+NEUTRAL = (
+    "errors",
+    "uri",
+    "safeyaml",
+    "jsonlines",
+    "media",
+    "defaults",
+    "registry",
+    "frames",
+    "datasets",
+    "assets",
+    "native",
+)
 
 
 def _module_name(path: Path) -> str:

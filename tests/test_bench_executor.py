@@ -9,8 +9,8 @@ import pytest
 from conftest import TOY
 from parc.bench import BenchConfig, run_fig7
 from parc.bench.aggregate import without_timings
-from parc.bench.executor import SerialExecutor, open_executor, run_tasks
 from parc.errors import ConfigError
+from parc.scoring.executor import SerialExecutor, open_executor, run_tasks
 
 
 def _double(xs: list[int]) -> list[int]:

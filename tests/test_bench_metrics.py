@@ -7,7 +7,9 @@ import math
 import pytest
 
 from parc.bench import aggregate
-from parc.bench.metrics import (
+from parc.bench.trials import TrialResult, align_scenario, score_beliefs, trial_seed
+from parc.recognition.belief import GoalBelief
+from parc.scoring.metrics import (
     expected_rank,
     kl_divergence,
     mean_and_se,
@@ -16,8 +18,6 @@ from parc.bench.metrics import (
     top1_credit,
     total_variation,
 )
-from parc.bench.trials import TrialResult, align_scenario, score_beliefs, trial_seed
-from parc.recognition.belief import GoalBelief
 from parc.synth.scenarios import Scenario, ScenarioStep
 
 G = ("A", "B", "C", "D")
@@ -167,13 +167,13 @@ def test_docstring_examples() -> None:
     import doctest
 
     import parc.bench.config
-    import parc.bench.executor
-    import parc.bench.metrics
-    import parc.bench.progress
     import parc.bench.specs
     import parc.bench.tables
+    import parc.scoring.executor
+    import parc.scoring.metrics
+    import parc.scoring.progress
 
-    mods = (parc.bench.metrics, parc.bench.specs, parc.bench.progress, parc.bench.executor, parc.bench.config)
+    mods = (parc.scoring.metrics, parc.bench.specs, parc.scoring.progress, parc.scoring.executor, parc.bench.config)
     for mod in (*mods, parc.bench.tables):
         failed, _ = doctest.testmod(mod)
         assert failed == 0, mod.__name__

@@ -12,9 +12,9 @@ import test_bench_support
 from conftest import TOY
 from parc.bench import BenchConfig, run_cost, run_fig7
 from parc.bench.aggregate import without_timings
-from parc.bench.report import machine_info
 from parc.bench.runner import machine_line
 from parc.errors import ConfigError
+from parc.scoring.report import machine_info
 
 REC = "test_bench_support:interrupting"
 

@@ -5,12 +5,13 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from parc.bench import aggregate, plots, report, tables
+from parc.bench import aggregate, plots, tables
 from parc.bench.config import BenchConfig, ExperimentResult
-from parc.bench.executor import open_executor
 from parc.bench.plots import NOISE_TYPES
 from parc.bench.runner import PlotFn, Runner, finish, header, libraries, out_dir
 from parc.bench.specs import NoiseCondition, RecognizerSpec
+from parc.scoring import report
+from parc.scoring.executor import open_executor
 
 __all__ = ["run_accuracy"]
 

@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from parc.bench.metrics import mean_and_se
 from parc.bench.trials import TrialResult
+from parc.scoring.metrics import mean_and_se
 
 __all__ = [
     "TIMING_COLUMNS",

@@ -7,15 +7,16 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from parc.bench import aggregate, plots, report, tables
+from parc.bench import aggregate, plots, tables
 from parc.bench.config import BenchConfig, ExperimentResult
-from parc.bench.executor import open_executor
-from parc.bench.metrics import kl_divergence, mean_and_se, total_variation
 from parc.bench.runner import Runner, finish, header, libraries, out_dir
 from parc.bench.specs import NoiseCondition, RecognizerSpec
 from parc.bench.trials import TrialResult
 from parc.errors import ConfigError
 from parc.plan.library import PlanLibrary
+from parc.scoring import report
+from parc.scoring.executor import open_executor
+from parc.scoring.metrics import kl_divergence, mean_and_se, total_variation
 
 __all__ = ["run_ceiling"]
 

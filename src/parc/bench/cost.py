@@ -17,15 +17,16 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from parc.bench import plots, report, tables
+from parc.bench import plots, tables
 from parc.bench.config import BenchConfig, ExperimentResult
-from parc.bench.metrics import percentile
-from parc.bench.progress import Progress
 from parc.bench.runner import finish, header, libraries, out_dir, probe
 from parc.bench.specs import RecognizerSpec
 from parc.bench.trials import trial_seed
 from parc.errors import SinkError
 from parc.plan.library import PlanLibrary
+from parc.scoring import report
+from parc.scoring.metrics import percentile
+from parc.scoring.progress import Progress
 from parc.synth.scenarios import Scenario, sample_scenarios
 
 __all__ = ["run_cost"]

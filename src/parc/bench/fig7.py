@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from parc.bench import aggregate, plots, report, tables
+from parc.bench import aggregate, plots, tables
 from parc.bench.config import BenchConfig, ExperimentResult
-from parc.bench.executor import open_executor
 from parc.bench.runner import Runner, finish, header, libraries, out_dir
+from parc.scoring import report
+from parc.scoring.executor import open_executor
 
 __all__ = ["run_fig7"]
 

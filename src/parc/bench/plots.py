@@ -1,7 +1,7 @@
-"""Every PNG plot of ``parc bench`` (matplotlib's object API, no pyplot; see :mod:`parc.bench.report`).
+"""Every PNG plot of ``parc bench`` (matplotlib's object API, no pyplot; see :mod:`parc.scoring.report`).
 
 Each function takes the rows of a table (as the experiments compute them) and a target path or folder,
-and returns the files it wrote. Callers check :func:`parc.bench.report.plots_available` first.
+and returns the files it wrote. Callers check :func:`parc.scoring.report.plots_available` first.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from parc.bench.report import new_figure, save_figure
+from parc.scoring.report import new_figure, save_figure
 
 __all__ = [
     "NOISE_TYPES",

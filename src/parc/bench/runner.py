@@ -22,14 +22,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from parc.bench import report
 from parc.bench.config import BenchConfig, ExperimentResult
-from parc.bench.executor import default_workers, run_tasks
-from parc.bench.progress import Progress
 from parc.bench.specs import NoiseCondition, RecognizerSpec, resolve_library
 from parc.bench.trials import BATCH, TrialResult, TrialTask, run_task, trial_seed
 from parc.errors import ConfigError, RecognitionError, SinkError
 from parc.plan.library import PlanLibrary
+from parc.scoring import report
+from parc.scoring.executor import default_workers, run_tasks
+from parc.scoring.progress import Progress
 from parc.synth.scenarios import Scenario, sample_scenarios
 
 __all__ = ["Grid", "Runner", "finish", "header", "libraries", "out_dir", "probe"]
@@ -280,7 +280,7 @@ def _batches(todo: list[tuple[int, Scenario, int]], first: int) -> list[list[tup
 
 
 def machine_line(m: dict[str, Any]) -> str:
-    """The machine and software versions in one line (from :func:`parc.bench.report.machine_info`)."""
+    """The machine and software versions in one line (from :func:`parc.scoring.report.machine_info`)."""
     return (
         f"{m['platform']}, {m['cpu']}, {m['usable_cpus']} usable of {m['cpu_count']} CPUs; "
         f"Python {m['python']}, numpy {m['numpy']}, parc {m['parc']}"

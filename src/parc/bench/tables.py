@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from parc.bench.report import markdown_table
+from parc.scoring.report import markdown_table
 
 __all__ = [
     "ACCURACY",

@@ -16,7 +16,7 @@ function of its seed and of the trials before it in its batch, whatever the exec
 Scoring after observation ``k`` (``k = 0`` is the prior, before any observation):
 
 - ``rank``, ``top1``, ``p_true``: the true goal's expected rank, top-1 credit and probability
-  (:mod:`parc.bench.metrics`, ties split fairly);
+  (:mod:`parc.scoring.metrics`, ties split fairly);
 - ``next1``, ``next3``: whether the next *true* action (the first action the person performs after the
   step that produced observation ``k`` — it may itself go unobserved) is the recognizer's most probable,
   or among its 3 most probable, next actions; NaN when the plan is over;
@@ -33,11 +33,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from parc.bench.metrics import expected_rank, next_action_hit, top1_credit
 from parc.bench.specs import RecognizerSpec, resettable_with_seed
 from parc.plan.library import PlanLibrary
 from parc.recognition.base import GoalRecognizer
 from parc.recognition.belief import FLAG_REBUILT, GoalBelief
+from parc.scoring.metrics import expected_rank, next_action_hit, top1_credit
 from parc.synth.scenarios import Scenario
 
 __all__ = [

@@ -301,7 +301,7 @@ def fit_library(
     """EM from ``library``'s current probabilities (see the module docstring); stops when the log-likelihood
     per observation improves by less than ``tol`` or after ``max_iter`` iterations. The E-step runs on
     ``workers`` processes (1: in this process) or a Dask cluster (``scheduler``), :data:`CHUNK` traces a task."""
-    from parc.bench.executor import open_executor, run_tasks
+    from parc.scoring.executor import open_executor, run_tasks
 
     if max_iter < 1:
         msg = f"max_iter: expected >= 1, found {max_iter}"

@@ -1,6 +1,6 @@
 """Writing an :class:`~parc.evaluation.scoring.Evaluation`: CSV, Markdown, JSON and a plot.
 
-Uses the harness's writers (:mod:`parc.bench.report`); the plot needs matplotlib (the ``bench`` extra) and
+Uses the harness's writers (:mod:`parc.scoring.report`); the plot needs matplotlib (the ``bench`` extra) and
 is skipped with a note without it.
 """
 
@@ -10,7 +10,8 @@ import re
 from pathlib import Path
 from typing import Any
 
-from parc.bench.report import (
+from parc.evaluation.scoring import FRACTIONS, LOG_FLOOR, Evaluation
+from parc.scoring.report import (
     fmt,
     markdown_table,
     new_figure,
@@ -20,7 +21,6 @@ from parc.bench.report import (
     write_json,
     write_text,
 )
-from parc.evaluation.scoring import FRACTIONS, LOG_FLOOR, Evaluation
 
 __all__ = ["COLUMNS", "HEADERS", "confusion_markdown", "summary_markdown", "to_json", "write_report"]
 

@@ -4,7 +4,7 @@ For each trace of ``T`` observations and each recognizer, the beliefs after ``0.
 scored against the trace's goal label:
 
 - **top-1 after 25/50/75/100 %**: the top-1 credit (1 if the true goal is the unique most probable goal,
-  ``1/t`` if it is one of ``t`` tied, else 0; :func:`parc.bench.metrics.top1_credit`) of the belief after
+  ``1/t`` if it is one of ``t`` tied, else 0; :func:`parc.scoring.metrics.top1_credit`) of the belief after
   ``ceil(f·T)`` observations (the prior for an empty trace);
 - **ranked first at least once**: the largest top-1 credit over the beliefs after 1..T observations;
 - **mean log P(true goal)**: the mean over every observation of every trace of
@@ -19,7 +19,7 @@ scored against the trace's goal label:
 - **time per observation**: wall time of ``observe`` summed over the traces of a recognizer, divided by
   the number of observations (measured inside the workers).
 
-Traces are cut into chunks of :data:`CHUNK` and run on :func:`parc.bench.executor.open_executor` (processes
+Traces are cut into chunks of :data:`CHUNK` and run on :func:`parc.scoring.executor.open_executor` (processes
 or a Dask cluster); a chunk's recognizer is seeded from ``(seed, recognizer, chunk)``, so the numbers do not
 depend on the number of workers.
 """
@@ -35,14 +35,14 @@ from typing import Any
 
 import numpy as np
 
-from parc.bench.executor import open_executor, run_tasks
-from parc.bench.metrics import mean_and_se, next_action_hit, top1_credit
-from parc.bench.progress import Progress
 from parc.evaluation.baselines import BASELINES, make_baseline
 from parc.evaluation.traces import LabelledTrace
 from parc.plan.library import PlanLibrary
 from parc.recognition.base import GoalRecognizer
 from parc.recognition.belief import GoalBelief
+from parc.scoring.executor import open_executor, run_tasks
+from parc.scoring.metrics import mean_and_se, next_action_hit, top1_credit
+from parc.scoring.progress import Progress
 
 __all__ = [
     "CHUNK",

@@ -5,7 +5,7 @@
 - :func:`run_exp2` (:mod:`.exp2`) — experiment 2, Fig. 7: PARC on simulated video against recognition
   alone on the true observations, by scenario completion.
 
-Each sequence is independent; ``workers`` runs them on the shared executor (:mod:`parc.bench.executor`),
+Each sequence is independent; ``workers`` runs them on the shared executor (:mod:`parc.scoring.executor`),
 one task per sequence. Everything is seeded.
 """
 

@@ -19,9 +19,9 @@ from pathlib import Path
 from typing import Any
 
 from parc.bench import plots, tables
-from parc.bench.report import machine_info, plots_available
 from parc.bench.runner import machine_line
 from parc.bench.video.sequences import confusion, run_jobs, short, write_matrix
+from parc.scoring.report import machine_info, plots_available
 
 __all__ = ["run_exp1"]
 

@@ -1,7 +1,7 @@
 """The simulated-video experiments' shared part: one sequence through the whole pipeline, scored.
 
 :func:`run_sequences` (a worker) simulates and processes sequences; :func:`run_jobs` runs them on the
-shared executor (:func:`parc.bench.executor.open_executor`), one task per sequence, with the shared
+shared executor (:func:`parc.scoring.executor.open_executor`), one task per sequence, with the shared
 progress bar; :func:`match_episodes` pairs shown grasps with emitted activities; :func:`confusion` counts.
 """
 
@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from parc.bench.executor import open_executor, run_tasks
-from parc.bench.progress import Progress
+from parc.scoring.executor import open_executor, run_tasks
+from parc.scoring.progress import Progress
 
 __all__ = ["SeqResult", "confusion", "match_episodes", "run_jobs", "run_sequences", "short", "write_matrix"]
 
@@ -70,11 +70,11 @@ def match_episodes(episodes: Sequence[Any], start_frame: int, observations: Sequ
 
 def run_sequences(job: dict[str, Any]) -> list[SeqResult]:
     """Worker: simulate and process the sequences ``job["indices"]`` of one condition."""
-    from parc.bench.metrics import expected_rank, top1_credit
     from parc.config import PipelineConfig, RecognizerConfig
     from parc.corpus import load_library
     from parc.pipeline import Pipeline
     from parc.recognition.factory import build_recognizer
+    from parc.scoring.metrics import expected_rank, top1_credit
     from parc.sim import SimSource
 
     with warnings.catch_warnings():

@@ -3,7 +3,7 @@
 Every backend is a :class:`concurrent.futures.Executor`; results are put back in trial order, so the
 output is identical whatever the executor (each trial carries its own seed).
 
->>> from parc.bench.executor import open_executor
+>>> from parc.scoring.executor import open_executor
 >>> with open_executor(workers=1) as ex:
 ...     ex.submit(sum, [1, 2]).result()
 3
@@ -17,8 +17,8 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any, TypeVar
 
-from parc.bench.progress import Progress
 from parc.errors import ConfigError, require
+from parc.scoring.progress import Progress
 
 __all__ = ["SerialExecutor", "default_workers", "open_executor", "run_tasks"]
 
