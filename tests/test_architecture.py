@@ -63,6 +63,12 @@ FORBIDDEN = [
     ("evaluation", "pipeline"),
     ("pipeline", "evaluation"),
     ("pipeline", "demo"),
+    # parc eval --videos: video_eval runs the pipeline and scores it; nothing below imports it
+    ("pipeline", "video_eval"),
+    ("evaluation", "video_eval"),
+    ("bench", "video_eval"),
+    ("perception", "video_eval"),
+    ("sources", "video_eval"),
     *(
         (part, "cli")
         for part in (
@@ -80,6 +86,7 @@ FORBIDDEN = [
             "corpus",
             "assets",
             "errors",
+            "video_eval",
         )
     ),
     *(

@@ -23,6 +23,7 @@ __all__ = [
     "fig7_video",
     "noise_sweep",
     "particle_sweep",
+    "video_timeline",
 ]
 
 Rows = Sequence[dict[str, Any]]
@@ -257,4 +258,34 @@ def fig7_video(rows: Rows, path: Path) -> Path:
     axes[1].set_xlabel("scenario completion (%)")
     axes[1].set_ylabel("top-1 accuracy")
     axes[1].set_ylim(0, 1.02)
+    return save_figure(fig, path)
+
+
+def video_timeline(
+    path: Path,
+    rows: Sequence[tuple[str, Sequence[tuple[float, float, str, str]]]],
+    duration_s: float,
+    title: str,
+) -> Path:
+    """Bars over time, one row per ``(row label, [(start_s, end_s, text, colour key), …])`` (top row first):
+    e.g. the labelled holds above PARC's; bars of one colour key share a colour, the text is written on the bar."""
+    fig, axes = new_figure(1, width=9.0, height=1.1 + 0.55 * len(rows))
+    ax = axes[0]
+    keys = list(dict.fromkeys(k for _, bars in rows for *_, k in bars))
+    colour = {k: _COLOURS[i % len(_COLOURS)] for i, k in enumerate(keys)}
+    n = len(rows)
+    for r, (_, bars) in enumerate(rows):
+        y = n - 1 - r
+        for start, end, text, key in bars:
+            ax.broken_barh([(start, max(end - start, 1e-3))], (y - 0.35, 0.7), facecolors=colour[key], alpha=0.85)
+            if end - start > 0.04 * max(duration_s, 1e-9):
+                ax.text((start + end) / 2, y, text, ha="center", va="center", fontsize=7, color="white", clip_on=True)
+    ax.set_yticks(range(n))
+    ax.set_yticklabels([label for label, _ in reversed(rows)], fontsize=8)
+    ax.set_ylim(-0.6, n - 0.4)
+    ax.set_xlim(0, max(duration_s, 1e-3))
+    ax.set_xlabel("time (s)", fontsize=8)
+    ax.set_title(title, fontsize=9)
+    ax.grid(True, axis="x", alpha=0.3)
+    ax.grid(False, axis="y")
     return save_figure(fig, path)

@@ -1,4 +1,5 @@
-"""``parc eval LIB TRACES``: score recognizers and data-driven baselines on labelled traces (docs/evaluation.md)."""
+"""``parc eval LIB TRACES``: score recognizers and data-driven baselines on labelled traces; ``parc eval --videos
+LABELS``: run the real-camera pipeline on labelled videos and score its holds (docs/evaluation.md)."""
 
 from __future__ import annotations
 
@@ -33,8 +34,8 @@ def register(subparsers: Any) -> None:
         "observation; beside a per-goal Markov chain and a naive Bayes baseline trained on --train. Writes "
         "summary.csv, summary.md, results.json, confusion_*.csv and summary.png into --out. See docs/evaluation.md.",
     )
-    p.add_argument("lib", metavar="LIB", help=LIB_HELP)
-    p.add_argument("traces", metavar="TRACES", type=Path, help=TRACES_HELP)
+    p.add_argument("lib", metavar="LIB", nargs="?", help=LIB_HELP)
+    p.add_argument("traces", metavar="TRACES", nargs="?", type=Path, help=TRACES_HELP)
     p.add_argument(
         "--recognizer",
         action="append",
@@ -63,10 +64,16 @@ def register(subparsers: Any) -> None:
     p.add_argument("--scheduler", metavar="ADDR", help="run on an existing Dask cluster (e.g. tcp://host:8786)")
     p.add_argument("--no-plots", action="store_true", help="CSV, Markdown and JSON only")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (shown only on a terminal)")
+    _add_video_options(p)
     p.set_defaults(func=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
+    if args.videos is not None:
+        return _run_videos(args)
+    if args.lib is None or args.traces is None:
+        msg = "parc eval: give LIB TRACES (labelled traces) or --videos LABELS (labelled videos)"
+        raise ConfigError(msg)
     from parc.corpus import load_library
     from parc.evaluation.report import console_table, to_json, write_report
     from parc.evaluation.scoring import evaluate
@@ -100,4 +107,101 @@ def _run(args: argparse.Namespace) -> int:
     for note in ev.notes:
         message(f"note: {note}")
     print(f"parc eval: wrote {len(files)} files to {out}", file=sys.stderr)
+    return 0
+
+
+# -- parc eval --videos LABELS ------------------------------------------------------------------------
+def _add_video_options(p: Any) -> None:
+    g = p.add_argument_group(
+        "labelled videos",
+        "parc eval --videos LABELS runs the real-camera pipeline (the defaults of parc run; --library, --detector, "
+        "--map as there) on every labelled video and writes videos.csv, holds.csv, confusion.csv, results.json, "
+        "summary.md and timeline_<video>.png into --out (default parc-out/eval-videos). The other options that "
+        "apply: --recognizer (one), --seed, --workers (default 1), --scheduler, --json, --no-plots, --no-progress.",
+    )
+    g.add_argument("--videos", type=Path, metavar="LABELS", help="label file of the videos (JSON, YAML or CSV)")
+    g.add_argument("--config", type=Path, metavar="FILE", help="pipeline configuration (YAML), as for parc run")
+    g.add_argument(
+        "--library", metavar="LIB", help="plan library (default: the label file's 'library', else kitchen-coco)"
+    )
+    g.add_argument("--detector", metavar="NAME", help="detector, as for parc run (default auto)")
+    g.add_argument(
+        "--detector-setting", action="append", default=[], metavar="KEY=VALUE", help="a detector setting (repeatable)"
+    )
+    g.add_argument("--map", action="append", default=[], metavar="CLASS=ACTION", help="class → action (repeatable)")
+    g.add_argument("--map-file", metavar="FILE|NAME", help="class → action mapping file or shipped name")
+    g.add_argument("--particles", type=whole_number(1, 10_000_000), metavar="N", help="particles of the filter")
+    g.add_argument(
+        "--max-seconds",
+        type=positive_float("seconds"),
+        metavar="S",
+        help="evaluate only the first S seconds of each video (labels cut there)",
+    )
+
+
+def _run_videos(args: argparse.Namespace) -> int:
+    from argparse import Namespace
+    from dataclasses import replace
+
+    from parc.cli.run import effective_config
+    from parc.corpus import load_library
+    from parc.evaluation.video_labels import load_video_labels
+    from parc.evaluation.video_report import console_table, to_json, write_report
+    from parc.video_eval import DEFAULT_LIBRARY, evaluate_videos
+
+    if args.traces is not None:
+        msg = f"parc eval --videos: a trace file ({args.traces}) and --videos: give one"
+        raise ConfigError(msg)
+    if args.lib and args.library and args.lib != args.library:
+        msg = f"parc eval --videos: two libraries ({args.lib!r} and --library {args.library!r}): give one"
+        raise ConfigError(msg)
+    if args.scheduler and args.workers:
+        msg = "--workers and --scheduler: give one (the Dask cluster has its own workers)"
+        raise ConfigError(msg)
+    if args.recognizer and len(args.recognizer) > 1:
+        msg = f"parc eval --videos: one --recognizer (the pipeline's), found {len(args.recognizer)}"
+        raise ConfigError(msg)
+    out = args.out if args.out is not None else Path("parc-out") / "eval-videos"
+    if args.out is not None:
+        refuse_existing(out, args.overwrite, what="output")
+    labels = load_video_labels(args.videos)  # format errors first, before any library or model is loaded
+    ns = Namespace(
+        config=args.config,
+        source=None,
+        library=args.lib or args.library,
+        detector=args.detector,
+        detector_setting=args.detector_setting,
+        map_file=args.map_file,
+        map=args.map,
+        recognizer=args.recognizer[0] if args.recognizer else None,
+        particles=args.particles,
+        seed=args.seed,
+    )
+    cfg = effective_config(ns)
+    if not ns.library and not args.config:
+        cfg = replace(cfg, library=labels.library or DEFAULT_LIBRARY)
+    lib = load_library(cfg.library)
+    labels = load_video_labels(args.videos, library=lib)  # goals and symbols against the library
+    rep = evaluate_videos(
+        labels,
+        cfg,
+        library=lib,
+        workers=args.workers or (None if args.scheduler else 1),
+        scheduler=args.scheduler,
+        progress=not args.no_progress and sys.stderr.isatty(),
+        max_seconds=args.max_seconds,
+    )
+    files = write_report(rep, out, plots=not args.no_plots)
+    if args.json:
+        print_json(to_json(rep))
+    else:
+        print(console_table(rep))
+    for note in rep.notes:
+        message(f"note: {note}")
+    failed = [r for r in rep.results if r.error]
+    print(f"parc eval: wrote {len(files)} files to {out}", file=sys.stderr)
+    if failed:
+        shown = "; ".join(f"{r.label.name}: {r.error}" for r in failed[:3])
+        msg = f"{len(failed)} of {len(rep.results)} video(s) could not be evaluated (the others are in {out}): {shown}"
+        raise ConfigError(msg)
     return 0
