@@ -46,6 +46,7 @@ SKIP: dict[str, str] = {
     "-o ros2": "publishes on the LAN over DDS",
     "parc eval exp2": "minutes on 2 cores (300 traces × pf:1000 and exact); its figures are benchmark output",
     "parc library fit exp2": "10 minutes on 2 cores (53 EM iterations); its figures are benchmark output",
+    "parc eval --videos": "the real-camera pipeline on six videos, minutes on 2 cores (tests/test_video_eval.py runs it)",
 }
 
 #: Only these opening sections of the perception and I/O pages (the rest are API references).
