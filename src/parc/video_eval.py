@@ -157,14 +157,22 @@ def evaluate_videos(
         for v in labels.videos
     ]
     t0 = time.perf_counter()
-    with (
-        open_executor(workers=workers, scheduler=scheduler) as ex,
-        Progress(len(tasks), "videos", enabled=progress) as bar,
-    ):
-        runs = run_tasks(ex, run_video, tasks, progress=bar)
+    done: dict[int, VideoRun] = {}
+    interrupted = False
+    try:
+        with (
+            open_executor(workers=workers, scheduler=scheduler) as ex,
+            Progress(len(tasks), "videos", enabled=progress) as bar,
+        ):
+            run_tasks(ex, run_video, tasks, progress=bar, on_done=lambda i, rs: done.__setitem__(i, rs[0]))
+    except KeyboardInterrupt:
+        interrupted = True  # the videos finished so far are scored and reported
     wall = time.perf_counter() - t0
     results: list[VideoResult] = []
-    for v, run in zip(labels.videos, runs, strict=True):
+    for i, v in enumerate(labels.videos):
+        if i not in done:
+            continue
+        run = done[i]
         # cut where the run stopped (the last frame processed lasts one frame period)
         truth = true_segments(v, run.aliases, max_seconds=run.duration_s if max_seconds is not None else None)
         observed = [observed_segment(s, e, sym) for s, e, sym, _ in run.observed]
@@ -186,6 +194,8 @@ def evaluate_videos(
         results.append(VideoResult(v, truth, observed, score, info))
     scored = [r.score for r in results if r.score is not None]
     notes = []
+    if interrupted:
+        notes.append(f"interrupted: {len(done)} of {len(tasks)} videos finished and scored, the others left out")
     for r in results:
         late = [s for s in r.truth if s.end_s > (r.score.duration_s if r.score else 0) + 0.5]
         if r.score is not None and late:
@@ -202,5 +212,6 @@ def evaluate_videos(
         "workers": workers,
         "max_seconds": max_seconds,
         "wall_s": round(wall, 1),
+        "interrupted": interrupted,
     }
     return VideoReport(results, total(scored), info, notes)

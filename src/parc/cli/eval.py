@@ -200,6 +200,8 @@ def _run_videos(args: argparse.Namespace) -> int:
         message(f"note: {note}")
     failed = [r for r in rep.results if r.error]
     print(f"parc eval: wrote {len(files)} files to {out}", file=sys.stderr)
+    if rep.info.get("interrupted"):
+        return 130
     if failed:
         shown = "; ".join(f"{r.label.name}: {r.error}" for r in failed[:3])
         msg = f"{len(failed)} of {len(rep.results)} video(s) could not be evaluated (the others are in {out}): {shown}"

@@ -246,18 +246,22 @@ def write_report(rep: VideoReport, out: Path, *, plots: bool = True) -> list[Pat
     if plots and plots_available():
         from parc.bench.plots import video_timeline
 
+        used: set[str] = set()
         for r in rep.results:
             if r.score is None:
                 continue
+            slug = _slug(r.label.name)
+            slug = (
+                next(f"{slug}_{k}" for k in range(len(used) + 1) if f"{slug}_{k}" not in used) if slug in used else slug
+            )
+            used.add(slug)
             sc = r.score
             f50 = sc.prf(0.5)[2]
             title = (
                 f"{r.label.name}: {sc.n_true} true, {sc.n_observed} found, F1@50 "
                 f"{'–' if math.isnan(f50) else f'{f50:.2f}'}"
             )
-            files.append(
-                video_timeline(out / f"timeline_{_slug(r.label.name)}.png", timeline_rows(r), sc.duration_s, title)
-            )
+            files.append(video_timeline(out / f"timeline_{slug}.png", timeline_rows(r), sc.duration_s, title))
     elif plots:
         rep.notes.append("matplotlib is not installed (pip install 'parc-robotics[bench]'): no timeline plots")
     files.append(write_text(out / "summary.md", summary_markdown(rep)))
