@@ -279,5 +279,9 @@ def test_cli_videos_argument_errors(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert "and --videos: give one" in capsys.readouterr().err
     assert main(["eval", "--videos", str(p), "--recognizer", "exact", "--recognizer", "auto"]) == 2
     assert "one --recognizer" in capsys.readouterr().err
+    assert main(["eval", "--videos", str(p), "--train", "t.txt"]) == 2
+    assert "--train and --smoothing apply to labelled traces" in capsys.readouterr().err
+    assert main(["eval", "exp2", "t.txt", "--detector", "marker"]) == 2
+    assert "--detector apply to labelled videos only" in capsys.readouterr().err
     assert main(["eval", "--videos", str(tmp_path / "none.json")]) == 2
     assert "none.json: cannot read video labels" in capsys.readouterr().err

@@ -74,6 +74,14 @@ def _run(args: argparse.Namespace) -> int:
     if args.lib is None or args.traces is None:
         msg = "parc eval: give LIB TRACES (labelled traces) or --videos LABELS (labelled videos)"
         raise ConfigError(msg)
+    video_only = [
+        f"--{k.replace('_', '-')}"
+        for k in ("config", "library", "detector", "map_file", "particles", "max_seconds")
+        if getattr(args, k) is not None
+    ] + [f"--{k.replace('_', '-')}" for k in ("detector_setting", "map") if getattr(args, k)]
+    if video_only:
+        msg = f"parc eval: {', '.join(video_only)} apply to labelled videos only (--videos LABELS)"
+        raise ConfigError(msg)
     from parc.corpus import load_library
     from parc.evaluation.report import console_table, to_json, write_report
     from parc.evaluation.scoring import evaluate
@@ -151,6 +159,9 @@ def _run_videos(args: argparse.Namespace) -> int:
 
     if args.traces is not None:
         msg = f"parc eval --videos: a trace file ({args.traces}) and --videos: give one"
+        raise ConfigError(msg)
+    if args.train is not None or args.smoothing != 1.0:
+        msg = "parc eval --videos: --train and --smoothing apply to labelled traces (the baselines), not to videos"
         raise ConfigError(msg)
     if args.lib and args.library and args.lib != args.library:
         msg = f"parc eval --videos: two libraries ({args.lib!r} and --library {args.library!r}): give one"
