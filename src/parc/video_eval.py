@@ -113,6 +113,19 @@ def run_video(task: dict[str, Any]) -> list[VideoRun]:
     return [run]
 
 
+def _frames(path: str) -> int:
+    """The frames a video announces (1 when it does not say): the progress bar's weight of its task."""
+    from parc.sources.registry import open_source
+
+    try:
+        src: Any = open_source(path)
+        with src:
+            n = src.length
+    except ParcError:
+        return 1
+    return max(1, int(n or 1))
+
+
 def _obs(o: Any, t0: int) -> tuple[float, float, str, float]:
     return ((o.t_start_ns - t0) / 1e9, (o.t_end_ns - t0) / 1e9, o.symbol, float(o.confidence))
 
@@ -156,15 +169,16 @@ def evaluate_videos(
         }
         for v in labels.videos
     ]
+    sizes = [_frames(str(v.path)) for v in labels.videos] if progress else None
     t0 = time.perf_counter()
     done: dict[int, VideoRun] = {}
     interrupted = False
     try:
         with (
             open_executor(workers=workers, scheduler=scheduler) as ex,
-            Progress(len(tasks), "videos", enabled=progress) as bar,
+            Progress(sum(sizes) if sizes else len(tasks), "video frames", enabled=progress) as bar,
         ):
-            run_tasks(ex, run_video, tasks, progress=bar, on_done=lambda i, rs: done.__setitem__(i, rs[0]))
+            run_tasks(ex, run_video, tasks, sizes=sizes, progress=bar, on_done=lambda i, rs: done.__setitem__(i, rs[0]))
     except KeyboardInterrupt:
         interrupted = True  # the videos finished so far are scored and reported
     wall = time.perf_counter() - t0
