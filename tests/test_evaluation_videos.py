@@ -186,6 +186,15 @@ def test_reads_parc_json_yaml_csv_and_the_shared_form(tmp_path: Path) -> None:
     assert load_video_labels(shared).videos[1].kind == "no_hold"
 
 
+def test_a_bare_list_of_entries_is_read(tmp_path: Path) -> None:
+    p = _write(
+        tmp_path, "b.yaml", "- video: x.mp4\n  holds:\n    - {start_s: 0, end_s: 1.5, object: cup}\n- {video: y.mp4}\n"
+    )
+    labels = load_video_labels(p, check_files=False)
+    assert [(v.name, len(v.holds)) for v in labels.videos] == [("x.mp4", 1), ("y.mp4", 0)]
+    assert labels.videos[0].holds[0].where == f"{p}:3"
+
+
 def test_json_indented_with_tabs_is_read(tmp_path: Path) -> None:
     p = _write(tmp_path, "t.json", '{\n\t"videos": [\n\t\t{"video": "x.mp4", "holds": []}\n\t]\n}\n')
     assert load_video_labels(p, check_files=False).videos[0].name == "x.mp4"

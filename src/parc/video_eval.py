@@ -109,6 +109,8 @@ def run_video(task: dict[str, Any]) -> list[VideoRun]:
         pipe.close()
     except ParcError as err:
         run.error = str(err)
+    except Exception as err:  # a failure on one video must not lose the others: reported with its type
+        run.error = f"{type(err).__name__}: {err}"
     run.wall_s = time.perf_counter() - t_wall
     return [run]
 

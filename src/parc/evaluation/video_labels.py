@@ -5,7 +5,8 @@ content, chosen by suffix (``.csv``; ``.json``; ``.yaml``/``.yml``), else by the
 
 - **JSON / YAML, PARC's form**: ``{"library": LIB?, "videos": [{"video": PATH, "goal": GOAL?, "holds":
   [{"start_s": S, "end_s": E, "object": "cup"} | {"start_s": S, "end_s": E, "symbol": "Hold(cup)"}, …]}, …]}``;
-  ``"videos"`` may also map each path to its entry (then ``"video"`` is left out);
+  ``"videos"`` may also map each path to its entry (then ``"video"`` is left out), and the top level may be the
+  list of entries itself;
 - **JSON / YAML, the shared data's form** (``../shared/data/real-video/ground_truth.json``): the top level maps
   each video path to its entry directly; keys starting with ``_`` are comments;
 - **CSV**: a header row naming the columns ``video, start_s, end_s, object`` (or ``symbol``; both may be given),
@@ -227,6 +228,9 @@ def _resolve(base: Path, name: str) -> Path:
 def _read_tree(text: str, name: str, suffix: str, base: Path) -> VideoLabelSet:
     data, lines = _parse_tree(text, name, suffix)
     doc = _Doc(name, lines)
+    if isinstance(data, list):  # a bare list of video entries
+        videos = [_video(doc, (i,), None, e, base) for i, e in enumerate(data)]
+        return VideoLabelSet(Path(name), tuple(videos))
     if not isinstance(data, dict):
         found = "nothing" if data is None else type(data).__name__
         raise doc.err((), f"expected a mapping with 'videos' (or video path → entry), found {found}")
