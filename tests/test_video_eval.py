@@ -97,3 +97,18 @@ def test_eval_videos_on_the_shared_six(tmp_path: Path, capsys: pytest.CaptureFix
     ]
     assert data["total"]["true_holds"] == 4 and all(v["error"] is None for v in data["videos"])
     assert len(list(out.glob("timeline_*.png"))) == 6
+
+
+def test_python_api_ignores_sinks_and_cuts_at_max_seconds(tmp_path: Path) -> None:
+    from parc.config import PipelineConfig, SinkConfig
+    from parc.evaluation.video_labels import load_video_labels
+    from parc.video_eval import evaluate_videos
+
+    labels = load_video_labels(_labels(tmp_path, ["intel_asl_eat.mkv"]))
+    events = tmp_path / "events.jsonl"
+    cfg = PipelineConfig(library="kitchen-coco", sinks=(SinkConfig("jsonl", str(events)),))
+    rep = evaluate_videos(labels, cfg, max_seconds=0.2)
+    assert not events.exists() and any("sink(s) are not used" in n for n in rep.notes)
+    (r,) = rep.results
+    assert r.error is None and r.score is not None and 5 <= r.info["frames"] <= 7
+    assert rep.info["detector"] == "darknet+mediapipe" and rep.total.videos == 1

@@ -161,6 +161,10 @@ def evaluate_videos(
 
     lib = library if library is not None else load_library(config.library)
     config = resolve_defaults(config, lib)
+    notes: list[str] = []
+    if config.sinks:  # every video would write to the same outputs: the report is the output here
+        notes.append(f"the configuration's {len(config.sinks)} sink(s) are not used by the video evaluation")
+        config = replace(config, sinks=())
     tasks = [
         {
             "name": v.name,
@@ -209,7 +213,6 @@ def evaluate_videos(
         score = score_video(v.name, truth, observed, run.duration_s, goal=v.goal, belief=run.belief)
         results.append(VideoResult(v, truth, observed, score, info))
     scored = [r.score for r in results if r.score is not None]
-    notes = []
     if interrupted:
         notes.append(f"interrupted: {len(done)} of {len(tasks)} videos finished and scored, the others left out")
     for r in results:
