@@ -197,7 +197,9 @@ def test_run_json_lines_on_stdout_only(tmp_path: Path, capsys: pytest.CaptureFix
     code, out, err = _run(argv, capsys)
     assert code == 0
     lines = [json.loads(line) for line in out.splitlines()]
-    assert lines and all("symbol" in d for d in lines)
+    assert lines[0]["type"] == "header" and lines[-1]["type"] == "end"  # the event records (docs/schema)
+    assert all(d["type"] in ("header", "observation", "belief", "end") for d in lines)
+    assert any(d["type"] == "observation" and "symbol" in d for d in lines)
     assert "frames in" in err  # the closing figures are messages when stdout carries JSON
 
 

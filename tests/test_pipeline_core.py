@@ -206,6 +206,7 @@ def test_real_camera_defaults_are_chosen_by_library_and_source() -> None:
     import warnings
 
     from parc.corpus import load_library
+    from parc.errors import ConfigError
     from parc.pipeline import COCO_DETECTOR, resolve_defaults
 
     lib = _coco_lib()
@@ -217,14 +218,16 @@ def test_real_camera_defaults_are_chosen_by_library_and_source() -> None:
         PipelineConfig(detector=DetectorConfig("auto", {"darknet.confidence": 0.3}), mapping={"hands": ["glove"]}), lib
     )
     assert tuned.detector.settings == {**COCO_DETECTOR.settings, "darknet.confidence": 0.3}
-    assert tuned.mapping == {"hands": ["glove"]}  # a mapping given is kept
+    assert tuned.mapping == {"hands": ["glove"], "from": "coco-kitchen"}  # laid over coco-kitchen
     assert resolve_defaults(PipelineConfig(), lib, simulator=True).detector == DetectorConfig("marker")
     explicit = PipelineConfig(detector=DetectorConfig("onnx", {"model": "m.onnx"}))
     assert resolve_defaults(explicit, lib) == explicit
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         tea = load_library("teadomain")  # Hold(mug), Hold(teakettle), …: not COCO objects
-    assert resolve_defaults(PipelineConfig(), tea).detector == DetectorConfig("marker")
+    assert resolve_defaults(PipelineConfig(), tea, simulator=True).detector == DetectorConfig("marker")
+    with pytest.raises(ConfigError, match="--detector"):
+        resolve_defaults(PipelineConfig(), tea)  # a real source, no detector: an error, not the marker detector
     assert PipelineConfig().detector.name == "auto" and loads_config("detector: {settings: {}}").detector.name == "auto"
 
 
@@ -240,14 +243,14 @@ def test_shipped_example_config_is_the_real_camera_default() -> None:
 def test_coco_defaults_end_to_end_with_a_stand_in_detector(monkeypatch: pytest.MonkeyPatch) -> None:
     """The wiring of the defaults (auto detector → COCO_DETECTOR, coco-kitchen mapping) on simulated frames of a
     library over COCO objects, with the marker detector standing in for darknet+mediapipe."""
-    import parc.config
+    import parc.defaults
     from parc.pipeline import Pipeline
     from parc.sources.sim import SimSource
 
     lib = _coco_lib()
     src = SimSource(lib, plans=[["Hold(bottle)", "Hold(cup)"]], goals=["Drink"], seed=1, speed=2.0)
     stand_in = DetectorConfig("marker", src.detector_settings())
-    monkeypatch.setattr(parc.config, "COCO_DETECTOR", stand_in)
+    monkeypatch.setattr(parc.defaults, "COCO_DETECTOR", stand_in)
 
     class Camera:  # a real camera: no simulator settings, frames only
         def __iter__(self):  # type: ignore[no-untyped-def]

@@ -57,7 +57,7 @@ def test_observations_and_beliefs_are_logged_once(tmp_path: Path) -> None:
     types = [e["type"] for e in events]
     assert types[0] == "header" and types[-1] == "end"
     assert types.count("observation") == 2 and types.count("belief") == 2 and types.count("frame") == 4
-    assert events[0]["source"] == "sim://teadomain" and events[0]["schema"] == 1
+    assert events[0]["source"] == "sim://teadomain" and events[0]["schema"] == 2
     assert events[-1] == {"type": "end", "frames": 4, "observations": 2, "beliefs": 2}
     frame_ev = next(e for e in events if e["type"] == "frame")
     assert frame_ev["detections"][1]["depth"] is None  # NaN → null: strict JSON

@@ -3,9 +3,9 @@
 .. code-block:: yaml
 
     source: sim:teadomain?n=3&seed=0      # a source URI (parc run); optional
-    library: teadomain                     # example name or plan library file
+    library: teadomain                     # example name or plan library file (a run needs one)
     detector:
-      name: auto                           # auto (default) | marker | darknet | onnx | darknet+mediapipe | …
+      name: auto                           # auto (default: parc.defaults) | marker | darknet | onnx | darknet+mediapipe | …
       settings: {}                         # the detector's settings (marker + simulator: empty = the sim's colours)
     mapping: {hands: [hand], actions: {}, default: "Hold({class})", ignore: []}
     # or a shipped mapping / mapping file: `mapping: coco-kitchen`, `mapping: {from: my.map, actions: {...}}`
@@ -31,18 +31,14 @@ Unknown keys and wrong types raise :class:`~parc.errors.ConfigError` naming ``fi
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from parc.errors import ConfigError, SinkError, SourceError
 
-if TYPE_CHECKING:
-    from parc.plan.library import PlanLibrary
-
 __all__ = [
     "AUTO_DETECTOR",
-    "COCO_DETECTOR",
     "DetectorConfig",
     "PipelineConfig",
     "RecognizerConfig",
@@ -51,7 +47,6 @@ __all__ = [
     "load_config",
     "loads_config",
     "parse_setting",
-    "resolve_defaults",
     "save_config",
 ]
 
@@ -64,7 +59,7 @@ AUTO_DETECTOR = "auto"
 @dataclass(frozen=True)
 class DetectorConfig:
     """A detector by registered name with its settings. ``auto``: chosen when the pipeline is built, from the
-    source and the plan library (:func:`resolve_defaults`)."""
+    source and the plan library (:func:`parc.defaults.choose_defaults`)."""
 
     name: str = AUTO_DETECTOR
     settings: dict[str, Any] = field(default_factory=dict)
@@ -90,9 +85,10 @@ class SinkConfig:
 
 @dataclass(frozen=True)
 class PipelineConfig:
-    """The whole pipeline (see the module docstring). ``depth`` / ``fusion`` accept ``False`` to turn off."""
+    """The whole pipeline (see the module docstring). ``depth`` / ``fusion`` accept ``False`` to turn off.
+    ``library``: None until one is named (a run needs one: ``--library``, ``library:``, or a simulated source's)."""
 
-    library: str = "teadomain"
+    library: str | None = None
     source: str | None = None
     detector: DetectorConfig = field(default_factory=DetectorConfig)
     mapping: dict[str, Any] = field(default_factory=dict)
@@ -204,7 +200,7 @@ class _Builder:
         d = self.mapping(data, (), names)
         kw: dict[str, Any] = {}
         if "library" in d:
-            kw["library"] = self.string(d["library"], ("library",))
+            kw["library"] = self.string(d["library"], ("library",), optional=True)
         if "source" in d:
             kw["source"] = self.string(d["source"], ("source",), optional=True)
         if "detector" in d:
@@ -385,46 +381,3 @@ def save_config(config: PipelineConfig, path: str | Path) -> Path:
         msg = f"{p}: cannot write the configuration ({err.strerror or err})"
         raise SinkError(msg) from err
     return p
-
-
-#: The real-camera default detector: COCO objects from Yolo-Fastest-1.1-XL at 320×320 (OpenCV's Darknet
-#: loader, the model fetched through :mod:`parc.assets`) plus MediaPipe hands (``hand``).
-COCO_DETECTOR = DetectorConfig("darknet+mediapipe", {"darknet": {"model": "yolo-fastest-1.1-xl", "input_size": 320}})
-COCO_MAPPING = "coco-kitchen"
-
-
-def resolve_defaults(config: PipelineConfig, library: PlanLibrary, *, simulator: bool = False) -> PipelineConfig:
-    """``config`` with its automatic choices made (the detector ``auto``, the empty mapping):
-
-    - a simulated source (``simulator``) → the ``marker`` detector (the simulator's colours);
-    - a library over COCO objects (at least half of its terminals are ``Hold(<COCO class>)`` of the shipped
-      ``coco-kitchen`` mapping) → :data:`COCO_DETECTOR` and, unless a mapping is given, ``coco-kitchen``;
-    - otherwise → ``marker``.
-
-    Settings given with ``auto`` are laid over the chosen detector's (nested or dotted for a composite).
-    A detector named explicitly is kept as it is.
-
-    >>> from parc.plan.library import PlanLibrary, Rule
-    >>> lib = PlanLibrary(("Hold(cup)", "Hold(bottle)"), ("Drink",), ("Drink",), (Rule("Drink", ("Hold(bottle)", "Hold(cup)")),))
-    >>> cfg = resolve_defaults(PipelineConfig(), lib)
-    >>> cfg.detector.name, cfg.mapping
-    ('darknet+mediapipe', {'from': 'coco-kitchen'})
-    >>> resolve_defaults(PipelineConfig(), lib, simulator=True).detector.name
-    'marker'
-    """
-    if config.detector.name != AUTO_DETECTOR:
-        return config
-    user = dict(config.detector.settings)
-    if not simulator and _over_coco(library):
-        merged = {**COCO_DETECTOR.settings, **user}
-        mapping = config.mapping or {"from": COCO_MAPPING}
-        return replace(config, detector=DetectorConfig(COCO_DETECTOR.name, merged), mapping=mapping)
-    return replace(config, detector=DetectorConfig("marker", user))
-
-
-def _over_coco(library: PlanLibrary) -> bool:
-    from parc.perception.mapping_io import named_mapping
-
-    terms = library.terminals
-    produced = set(named_mapping(COCO_MAPPING).check(terms).symbols.values())
-    return bool(terms) and 2 * len(produced) >= len(terms)

@@ -26,7 +26,15 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from parc.config import COCO_DETECTOR, PipelineConfig, SinkConfig, resolve_defaults
+from parc.config import PipelineConfig, SinkConfig
+from parc.defaults import (
+    COCO_DETECTOR,
+    Defaults,
+    choose_defaults,
+    missing_class_warning,
+    resolve_defaults,
+    source_facts,
+)
 from parc.errors import ConfigError, ParcError, SinkError
 from parc.events import FrameResult
 from parc.perception.diagnostics import mapping_warning, no_activity_warning
@@ -44,6 +52,7 @@ __all__ = [
     "make_recognizer",
     "make_sink",
     "resolve_defaults",
+    "source_facts",
 ]
 
 STAGES = ("source", "detect", "depth", "activity", "recognize", "sinks", "total")
@@ -178,6 +187,7 @@ class Pipeline:
         self._seq_frames = 0
         self._closed = False
         self._build_warnings: list[str] = []
+        self.choice: Defaults | None = None  # set by from_config: the automatic choices and why
         classes = tuple(getattr(detector, "class_names", ()) or ())
         mapping = getattr(activity, "mapping", None)
         if library is not None and classes and mapping is not None:
@@ -198,19 +208,28 @@ class Pipeline:
     ) -> Pipeline:
         """Build every stage from a :class:`~parc.config.PipelineConfig`.
 
-        The detector ``auto`` and the empty mapping are chosen by :func:`resolve_defaults` (real camera and
-        a library over COCO objects: COCO objects + MediaPipe hands + the ``coco-kitchen`` mapping). With a
-        simulated ``source`` and the ``marker`` detector without settings, the detector gets the
-        simulator's colours (:meth:`parc.sources.sim.SimSource.detector_settings`); the marker setting
-        ``palette: sim`` asks for them explicitly (recordings written by ``parc sim``).
+        The detector ``auto`` and the mapping's base are chosen by :func:`parc.defaults.choose_defaults` from
+        the library and the source (:func:`source_facts`); the choice is kept in :attr:`choice` (its
+        ``config``, the explicit configuration that builds this same pipeline again, and its ``reason``). With
+        a simulated ``source`` and the ``marker`` detector without settings, the detector gets the simulator's
+        colours (:meth:`parc.sources.sim.SimSource.detector_settings`); the marker setting ``palette: sim``
+        asks for them explicitly. A mapped class that the detector does not have is a warning
+        (:attr:`warnings`). No library (``library=`` or ``config.library``) is a :class:`ConfigError`.
         """
         from parc.corpus import load_library
         from parc.perception.activity import ActivityRecognizer
         from parc.perception.detectors.base import create_detector
         from parc.perception.mapping_io import resolve_mapping
 
-        lib = library if library is not None else load_library(config.library)
-        config = resolve_defaults(config, lib, simulator=hasattr(source, "detector_settings"))
+        if library is None and not config.library:
+            msg = "no plan library: give --library LIB (or 'library:' in the configuration file)"
+            raise ConfigError(msg)
+        lib = library if library is not None else load_library(str(config.library))
+        if not config.library:
+            config = replace(config, library=lib.name)
+        simulator, recorded = source_facts(config.source, source)
+        choice = choose_defaults(config, lib, simulator=simulator, recorded=recorded)
+        config = choice.config
         det_settings = dict(config.detector.settings)
         if config.detector.name == "marker":
             if not det_settings and hasattr(source, "detector_settings"):
@@ -229,6 +248,8 @@ class Pipeline:
             raise ConfigError(msg) from err
         mapping = resolve_mapping(config.mapping or None)
         mapping.check(lib, classes=detector.class_names)
+        classes = tuple(detector.class_names)
+        absent = sorted(c for c in mapping.actions if c not in classes)
         depth: Any = False if config.depth is False else (config.depth if isinstance(config.depth, dict) else None)
         activity = ActivityRecognizer(
             mapping,
@@ -241,7 +262,7 @@ class Pipeline:
         rc = config.recognizer
         rec = make_recognizer(lib, rc.type, seed=rc.seed, after_end=rc.after_end, mode=rc.mode, **rc.settings)
         all_sinks = [make_sink(s) for s in config.sinks] + list(sinks)
-        return cls(
+        pipe = cls(
             detector,
             activity,
             rec,
@@ -250,6 +271,10 @@ class Pipeline:
             reset_on_sequence=config.reset_on_sequence,
             library=lib,
         )
+        pipe.choice = choice
+        if absent:
+            pipe._build_warnings.append(missing_class_warning(absent, config.detector.name, classes))
+        return pipe
 
     @classmethod
     def for_simulator(
@@ -260,7 +285,7 @@ class Pipeline:
         sinks: Sequence[Sink] = (),
     ) -> Pipeline:
         """The default pipeline for a :class:`~parc.sources.sim.SimSource` (marker detector with its colours)."""
-        cfg = config or PipelineConfig(library=source.library.name if source.library is not None else "teadomain")
+        cfg = config or PipelineConfig(library=source.library.name if source.library is not None else None)
         return cls.from_config(cfg, library=source.library, source=source, sinks=sinks)
 
     # -- state ------------------------------------------------------------------------------------

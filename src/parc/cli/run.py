@@ -43,11 +43,14 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--config", type=Path, metavar="FILE", help="pipeline configuration (YAML)")
     p.add_argument("--source", metavar="URI", help="realsense://, a .bag/.db3/.mcap, a folder, a video, sim://LIB")
-    p.add_argument("--library", metavar="LIB", help="plan library (example name or file)")
+    p.add_argument(
+        "--library", metavar="LIB", help="plan library (example name or file); required unless the source is sim:LIB"
+    )
     p.add_argument(
         "--detector",
         metavar="NAME",
-        help="detector: auto (default: chosen from the source and the library), marker, darknet, onnx, darknet+mediapipe",
+        help="detector: auto (default: chosen from the source and the library, docs/pipeline.md), marker, darknet, "
+        "onnx, darknet+mediapipe",
     )
     p.add_argument(
         "--detector-setting",
@@ -61,7 +64,8 @@ def register(subparsers: Any) -> None:
         action="append",
         default=[],
         metavar="CLASS=ACTION",
-        help="map a detector class to a library action (repeatable), e.g. --map 'cup=Hold(cup)'",
+        help="map a detector class to a library action (repeatable), added to the chosen mapping (coco-kitchen for "
+        "a COCO detector), e.g. --map 'cup=Hold(mug)'",
     )
     p.add_argument(
         "--map-file",
@@ -88,10 +92,19 @@ def register(subparsers: Any) -> None:
         help="an output (repeatable): events.jsonl, out.mp4, rerun:out.rrd, ros2, …",
     )
     p.add_argument("--max-frames", type=whole_number(1), metavar="N", help="stop after N frames")
-    p.add_argument("--save-config", type=Path, metavar="FILE", help="write the effective configuration and exit")
-    p.add_argument("--overwrite", action="store_true", help="replace an existing --save-config file")
+    p.add_argument(
+        "--save-config",
+        type=Path,
+        metavar="FILE",
+        help="write the resolved configuration (the detector and mapping chosen, explicit) and exit",
+    )
+    p.add_argument("--overwrite", action="store_true", help="replace outputs (and a --save-config file) that exist")
     p.add_argument("--no-live", action="store_true", help="no live view even on a terminal")
-    p.add_argument("--json", action="store_true", help="print one JSON line per observation on stdout")
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="print the event records on stdout (header, observation, belief, end: docs/schema/events.schema.json)",
+    )
     p.add_argument("--force", action="store_true", help="write the outputs even if another PARC run writes them")
     p.set_defaults(func=_run)
 
@@ -110,7 +123,7 @@ def _settings(items: list[str]) -> dict[str, Any]:
 
 
 def effective_config(args: argparse.Namespace) -> Any:
-    from parc.config import DetectorConfig, PipelineConfig, RecognizerConfig, load_config
+    from parc.config import DetectorConfig, PipelineConfig, load_config
     from parc.perception.mapping_io import mapping_config
 
     cfg = load_config(args.config) if args.config else PipelineConfig()
@@ -128,25 +141,20 @@ def effective_config(args: argparse.Namespace) -> Any:
         settings = dict(rec.settings)
         if args.particles is not None:
             settings["n_particles"] = args.particles
-        rec = RecognizerConfig(args.recognizer or rec.type, args.seed if args.seed is not None else rec.seed, settings)
+        rec = replace(
+            rec, type=args.recognizer or rec.type, seed=args.seed if args.seed is not None else rec.seed, settings=settings
+        )
         cfg = replace(cfg, recognizer=rec)
     return cfg
 
 
 def _run(args: argparse.Namespace) -> int:
-    """Hold the output locks and handle SIGTERM/SIGHUP like Ctrl-C around :func:`_run_pipeline`."""
-    from parc.runtime import exit_code, lock_outputs, sink_output_path, stop_signals
+    """Handle SIGTERM/SIGHUP like Ctrl-C around :func:`_run_pipeline` (the output locks are taken by
+    :func:`parc.launch.open_run`, once the inputs are checked)."""
+    from parc.runtime import exit_code, stop_signals
 
-    files = [p for p in (sink_output_path(s) for s in args.sink) if p is not None]
     try:
-        files += [
-            Path(s.path) for s in effective_config(args).sinks if s.path and s.type in ("jsonl", "video", "rerun")
-        ]
-        files = [f for f in files if f.suffix]  # file targets only (not rerun:live)
-    except ParcError:
-        pass  # reported by _run_pipeline
-    try:
-        with lock_outputs(files=files, force=args.force), stop_signals():
+        with stop_signals():
             return _run_pipeline(args)
     except KeyboardInterrupt as err:
         print(f"parc: interrupted ({str(err) or 'SIGINT'})", file=sys.stderr)
@@ -154,56 +162,28 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _run_pipeline(args: argparse.Namespace) -> int:
-    import json
-
     from parc.config import save_config
-    from parc.pipeline import Pipeline
+    from parc.launch import open_run, plan_run
 
     if not args.config and not args.source:
         msg = "parc run: give --config FILE or --source URI (e.g. --source sim://teadomain --library teadomain)"
         raise ConfigError(msg)
     cfg = effective_config(args)
     if args.save_config:
+        plan = plan_run(cfg, config_file=args.config, outputs=args.sink)
+        message(f"chose {plan.reason}")
         refuse_existing(args.save_config, args.overwrite)
-        save_config(cfg, args.save_config)
+        save_config(plan.config, args.save_config)
         message(f"wrote {args.save_config}")
         return 0
-    if not cfg.source:
-        msg = f"{args.config}: no source (add 'source: URI' to the file or pass --source)"
-        raise ConfigError(msg)
-    from parc.sources.registry import open_source
+    plan = plan_run(cfg, config_file=args.config, outputs=args.sink, open=True)
+    message(f"chose {plan.reason}")
+    cfg = plan.config
+    with open_run(plan, overwrite=args.overwrite, force=args.force, json_stream=sys.stdout if args.json else None) as run:
+        return _loop(args, run.source, run.pipeline, cfg)
 
-    src_path = Path(cfg.source.split("?", 1)[0])
-    if (
-        args.config
-        and not args.source
-        and not src_path.is_absolute()
-        and not src_path.exists()
-        and "://" not in cfg.source
-    ):
-        beside = args.config.parent / cfg.source  # a path relative to the configuration file
-        if (args.config.parent / src_path).exists():
-            cfg = replace(cfg, source=str(beside))
-    elif args.config and not args.source and str(src_path) == "." and "://" not in cfg.source:
-        cfg = replace(cfg, source=str(args.config.parent))  # `source: .`: the folder of the configuration
-    source = open_source(cfg.source)
-    extra_sinks = []
-    if args.sink:
-        from parc.sinks.registry import open_sink
 
-        extra_sinks = [open_sink(s) for s in args.sink]
-    lib = getattr(source, "library", None)  # the simulator knows its library
-    if lib is not None and not args.library and not args.config:
-        cfg = replace(cfg, library=lib.name)
-    use_lib = lib if lib is not None and lib.name == cfg.library else None
-    if cfg.detector.name in ("marker", "auto") and not cfg.detector.settings and not hasattr(source, "detector_settings"):
-        from parc.sources.sim.recording import recorded_detector_settings
-
-        found = recorded_detector_settings(cfg.source)  # a recording of `parc sim` names its marker colours
-        if found is not None:
-            cfg = replace(cfg, detector=replace(cfg.detector, name="marker", settings=found[0]))
-            print(f"parc: marker colours of the simulator from {found[1]}", file=sys.stderr)
-    pipe = Pipeline.from_config(cfg, source=source, sinks=extra_sinks, library=use_lib)
+def _loop(args: argparse.Namespace, source: Any, pipe: Any, cfg: Any) -> int:
     warned = _warn(pipe.warnings, set())
     view = LiveView(  # for the person watching: on stderr, and only on a terminal (docs/cli.md)
         live=False if args.no_live else None,
@@ -218,11 +198,6 @@ def _run_pipeline(args: argparse.Namespace) -> int:
         for r in pipe.run(source, max_frames=args.max_frames):
             last = r
             view.update(r)
-            if args.json and r.activity is not None:
-                rec = {"frame": r.frame.index, "symbol": r.activity.symbol, "confidence": r.activity.confidence}
-                if r.belief is not None:
-                    rec["belief"] = r.belief.to_dict()
-                print(json.dumps(rec), flush=True)
     except KeyboardInterrupt:
         interrupted = True
     finally:

@@ -1,8 +1,12 @@
 """JSON-lines event log: every observation and belief, append-only, one flushed line per event.
 
-Each line is one JSON object with a ``"type"``:
+Each line is one JSON object with a ``"type"``; the records are those of :mod:`parc.events` (the same on
+``parc run --json`` and ``parc recognize --json``), described by ``docs/schema/events.schema.json``
+(schema version :data:`SCHEMA_VERSION`):
 
-``header``       first line of each run: ``schema`` (1), ``parc`` version, ``started_ns`` (wall clock), ``source``
+``header``       first line of each run: ``schema`` (2), ``parc`` version, ``started_ns`` (wall clock), ``source``;
+                 from ``parc run`` also ``library`` (``name``, ``sha256`` of its canonical YAML), ``detector``,
+                 ``mapping``, ``recognizer``, ``config`` (the full resolved configuration) and ``choice`` (why)
 ``observation``  an activity sent to goal recognition: ``frame``, ``t_ns``, ``symbol``, ``confidence``,
                  ``t_start_ns``, ``t_end_ns``, ``frame_start``, ``frame_end``
 ``belief``       a new goal belief: ``frame``, ``t_ns`` and :meth:`GoalBelief.to_dict` (``goals``, ``top_goal``,
@@ -14,7 +18,10 @@ Each line is one JSON object with a ``"type"``:
 
 Every event is written with a single ``write`` call and flushed at once (``fsync=True`` also forces it to
 disk), so killing the process loses at most the line being written; :func:`read_events` reads such a log,
-drops a final partial line and says so. Non-finite floats become ``null``.
+drops a final partial line and says so. Non-finite floats become ``null``. ``parc run`` never appends to an
+existing log (it is refused without ``--overwrite``, which replaces it); a log that several runs of the API
+appended to holds several headers, and :func:`read_observations` / :func:`read_beliefs` read the last run
+unless told which (``run=``).
 """
 
 from __future__ import annotations
@@ -23,9 +30,8 @@ import contextlib
 import json
 import math
 import os
-import time
 import warnings
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
@@ -33,7 +39,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from parc.errors import SinkError, TraceError
-from parc.events import FrameResult
+from parc.events import SCHEMA_VERSION, FrameResult, belief_record, header_record, observation_record
 from parc.perception.types import Observation
 from parc.recognition.belief import GoalBelief
 
@@ -48,7 +54,6 @@ __all__ = [
     "read_observations",
 ]
 
-SCHEMA_VERSION = 1
 
 
 class TruncatedLogWarning(UserWarning):
@@ -78,21 +83,11 @@ def _clean(x: Any) -> Any:
 
 
 def observation_event(obs: Observation, *, frame: int, t_ns: int) -> dict[str, Any]:
-    return {
-        "type": "observation",
-        "frame": frame,
-        "t_ns": t_ns,
-        "symbol": obs.symbol,
-        "confidence": obs.confidence,
-        "t_start_ns": obs.t_start_ns,
-        "t_end_ns": obs.t_end_ns,
-        "frame_start": obs.frame_start,
-        "frame_end": obs.frame_end,
-    }
+    return observation_record(obs.symbol, frame=frame, t_ns=t_ns, obs=obs)
 
 
 def belief_event(belief: GoalBelief, *, frame: int, t_ns: int) -> dict[str, Any]:
-    return {"type": "belief", "frame": frame, "t_ns": t_ns, **belief.to_dict()}
+    return belief_record(belief, frame=frame, t_ns=t_ns)
 
 
 def frame_event(result: FrameResult) -> dict[str, Any]:
@@ -119,7 +114,8 @@ def frame_event(result: FrameResult) -> dict[str, Any]:
 
 
 class JsonlSink:
-    """Append events to a JSON-lines file (see the module docstring).
+    """Append events to a JSON-lines file (see the module docstring); ``truncate=True`` replaces it instead.
+    ``run``: what the header records of the run besides the version (``source``, ``library``, ``config``, …).
 
     >>> import tempfile, pathlib
     >>> p = pathlib.Path(tempfile.mkdtemp()) / "log.jsonl"
@@ -132,37 +128,38 @@ class JsonlSink:
 
     def __init__(
         self,
-        path: str | Path,
+        path: str | Path | None = None,
         *,
+        stream: TextIO | None = None,
         frames: bool = False,
         fsync: bool = False,
         source: str | None = None,
         truncate: bool = False,
+        run: Mapping[str, Any] | None = None,
     ) -> None:
-        self.path = Path(path)
+        if (path is None) == (stream is None):
+            msg = "JsonlSink: expected a path or a stream (one of them)"
+            raise SinkError(msg)
+        self.path = Path(path) if path is not None else Path(getattr(stream, "name", "<stream>"))
+        self._own = stream is None  # a stream given (stdout) is flushed, never closed
         self.frames = frames
         self.fsync = fsync
         self._counts = {"frames": 0, "observations": 0, "beliefs": 0}
         self._last_belief: GoalBelief | None = None
         self._last_key: tuple[Any, ...] | None = None
         try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._fh: TextIO | None = self.path.open("w" if truncate else "a", encoding="utf-8", newline="\n")
+            if stream is not None:
+                self._fh: TextIO | None = stream
+            else:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                self._fh = self.path.open("w" if truncate else "a", encoding="utf-8", newline="\n")
         except OSError as err:
             msg = f"{self.path}: cannot open the event log for writing: {err}"
             raise SinkError(msg) from err
-        from parc import __version__
-
+        if run is not None and source is None:
+            source = run.get("source")
         try:
-            self.log(
-                {
-                    "type": "header",
-                    "schema": SCHEMA_VERSION,
-                    "parc": __version__,
-                    "started_ns": time.time_ns(),
-                    "source": source,
-                }
-            )
+            self.log(header_record(source=source, **{k: v for k, v in (run or {}).items() if k != "source"}))
         except SinkError:
             self._abandon()
             raise
@@ -209,7 +206,8 @@ class JsonlSink:
         finally:
             fh, self._fh = self._fh, None
             try:
-                fh.close()
+                if self._own:
+                    fh.close()
             except OSError as err:
                 self._fh = fh
                 self._abandon()
@@ -219,7 +217,7 @@ class JsonlSink:
     def _abandon(self) -> None:
         """Close the file after a write error, dropping what could not be written."""
         fh, self._fh = self._fh, None
-        if fh is not None:
+        if fh is not None and self._own:
             with contextlib.suppress(OSError, ValueError, AttributeError):
                 fh.buffer.raw.close()  # type: ignore[attr-defined]
             with contextlib.suppress(OSError, ValueError):
@@ -247,8 +245,19 @@ class EventLog:
     def __len__(self) -> int:
         return len(self.events)
 
-    def of_type(self, kind: str) -> list[dict[str, Any]]:
-        return [e for e in self.events if e.get("type") == kind]
+    def of_type(self, kind: str, *, run: int | None = None) -> list[dict[str, Any]]:
+        """The events of one type; ``run``: only those of that run (0-based, -1 the last)."""
+        events = self.events if run is None else self.runs()[run]
+        return [e for e in events if e.get("type") == kind]
+
+    def runs(self) -> list[list[dict[str, Any]]]:
+        """The events split into runs, each starting at a ``header`` (events before any header: a run of their own)."""
+        out: list[list[dict[str, Any]]] = []
+        for e in self.events:
+            if e.get("type") == "header" or not out:
+                out.append([])
+            out[-1].append(e)
+        return out or [[]]
 
 
 def read_event_log(path: str | Path) -> EventLog:
@@ -300,21 +309,27 @@ def read_events(path: str | Path) -> list[dict[str, Any]]:
     return log.events
 
 
-def read_observations(path: str | Path) -> list[Observation]:
-    """The observations of a log, as :class:`Observation` values (for replaying goal recognition)."""
+def _int(v: Any, default: int) -> int:
+    return default if v is None else int(v)
+
+
+def read_observations(path: str | Path, *, run: int = -1) -> list[Observation]:
+    """The observations of one run of a log (the last by default; ``run=0`` the first), as
+    :class:`Observation` values (for replaying goal recognition). Null span fields (records of ``parc
+    recognize``) become 0 / -1, a null confidence 1."""
     return [
         Observation(
             e["symbol"],
-            int(e["t_start_ns"]),
-            int(e["t_end_ns"]),
-            float(e.get("confidence", 1.0)),
-            int(e.get("frame_start", -1)),
-            int(e.get("frame_end", -1)),
+            _int(e.get("t_start_ns"), 0),
+            _int(e.get("t_end_ns"), 0),
+            1.0 if e.get("confidence") is None else float(e["confidence"]),
+            _int(e.get("frame_start"), -1),
+            _int(e.get("frame_end"), -1),
         )
-        for e in read_event_log(path).of_type("observation")
+        for e in read_event_log(path).of_type("observation", run=run)
     ]
 
 
-def read_beliefs(path: str | Path) -> list[GoalBelief]:
-    """The beliefs of a log, as :class:`GoalBelief` values."""
-    return [GoalBelief.from_dict(e) for e in read_event_log(path).of_type("belief")]
+def read_beliefs(path: str | Path, *, run: int = -1) -> list[GoalBelief]:
+    """The beliefs of one run of a log (the last by default), as :class:`GoalBelief` values."""
+    return [GoalBelief.from_dict(e) for e in read_event_log(path).of_type("belief", run=run)]

@@ -218,20 +218,31 @@ def annotate(
 class VideoSink:
     """Writes every result as an annotated frame to ``path`` (see the module docstring).
 
-    ``fps``: frame rate of the file (default 30); ``codec``: a FourCC for OpenCV (default for ``.mp4``/``.mov``/
+    ``fps``: frame rate of the file; None (the default): the source's, measured from the frames' timestamps
+    (the first interval, snapped to a common rate within 2 %: 15, 25, 29.97, 30 …; 30 when the frames have no
+    timestamps). Frames are placed by their timestamps: a gap in the source (dropped frames, a stalled camera;
+    at most :attr:`MAX_GAP_S` seconds) repeats the previous frame, so the video plays at the source's speed.
+    ``codec``: a FourCC for OpenCV (default for ``.mp4``/``.mov``/
     ``.m4v``: H.264 through an installed ``ffmpeg``, else OpenCV's ``avc1`` when its build has it, else ``mp4v``;
     ``MJPG`` for ``.avi``/``.mkv``); giving one uses OpenCV. ``every``: keep one frame in ``every`` (smaller files);
     ``cells``/``bars``/``ground_truth``/``keypoints``: what to draw; ``crash_safe``: for MP4 targets written by OpenCV, also keep
     the playable ``NAME.partial.avi`` copy while running (default True; removed at a clean close).
 
-    ``codec_used`` says what was written (e.g. ``"h264 (ffmpeg libx264, fragmented MP4)"`` or ``"mp4v"``).
+    ``codec_used`` says what was written (e.g. ``"h264 (ffmpeg libx264, fragmented MP4)"`` or ``"mp4v"``);
+    ``fps_used`` the rate written (None before the first frames).
     """
+
+    #: Longest gap between two frames' timestamps filled with repeated frames (seconds); beyond it the
+    #: video goes on from the next frame (a paused live camera does not make minutes of still video).
+    MAX_GAP_S = 10.0
+    #: Frame rates an estimate within 2 % snaps to.
+    COMMON_RATES = (5.0, 6.0, 10.0, 12.0, 15.0, 20.0, 23.976, 24.0, 25.0, 29.97, 30.0, 48.0, 50.0, 59.94, 60.0)
 
     def __init__(
         self,
         path: str | Path,
         *,
-        fps: float = 30.0,
+        fps: float | None = None,
         codec: str | None = None,
         every: int = 1,
         cells: bool = True,
@@ -241,10 +252,15 @@ class VideoSink:
         keypoints: bool = True,
     ) -> None:
         self.path = Path(path)
-        self.fps = float(fps)
-        if not self.fps > 0:
-            msg = f"VideoSink.fps: expected a frame rate > 0, found {fps}"
+        if fps is not None and (isinstance(fps, bool) or not isinstance(fps, int | float) or not fps > 0):
+            msg = f"VideoSink.fps: expected a frame rate > 0 (or none: the source's), found {fps!r}"
             raise SinkError(msg)
+        self.fps: float | None = float(fps) if fps is not None else None
+        self.fps_used: float | None = self.fps
+        self._pending: tuple[npt.NDArray[np.uint8], int] | None = None  # first frame, until the rate is known
+        self._t0: int | None = None  # timestamp of the file's first frame (ns)
+        self._slots = 0  # frames in the file (repeats included)
+        self._last_img: npt.NDArray[np.uint8] | None = None
         self.mp4 = self.path.suffix.lower() in (".mp4", ".m4v", ".mov")
         if codec is not None and len(codec) != 4:
             msg = f"VideoSink.codec: expected a 4-character FourCC such as 'mp4v' or 'MJPG', found {codec!r}"
@@ -275,11 +291,12 @@ class VideoSink:
         """The crash-safe copy written alongside an MP4 target (None when there is none)."""
         return partial_path(self.path) if len(self._outs) > 1 else None
 
-    def _open(self, size: tuple[int, int]) -> None:
+    def _open(self, size: tuple[int, int], fps: float) -> None:
         self._size = size
+        self.fps_used = fps
         ff = ffmpeg_h264() if self.mp4 and self.codec is None else None
         if ff is not None:
-            self._outs = [FfmpegVideoPipe(ff[0], ff[1], self.path, self.fps, size)]
+            self._outs = [FfmpegVideoPipe(ff[0], ff[1], self.path, fps, size)]
             self.codec_used = f"h264 (ffmpeg {ff[1]}, fragmented MP4)"
             return
         fourcc = self.codec or "MJPG"
@@ -288,7 +305,8 @@ class VideoSink:
             if fourcc == "mp4v":
                 warnings.warn(
                     f"{self.path}: written as MPEG-4 Part 2 (mp4v): this OpenCV build has no H.264 encoder and no "
-                    "ffmpeg binary was found (install ffmpeg, or set PARC_FFMPEG, for H.264)",
+                    "ffmpeg binary was found; for H.264 install the video extra (pip install 'parc-robotics[video]', an "
+                    "ffmpeg binary of its own), an ffmpeg on the PATH, or set PARC_FFMPEG",
                     VideoCodecWarning,
                     stacklevel=4,
                 )
@@ -297,13 +315,11 @@ class VideoSink:
             # an MP4 is unreadable until closed: write it under a hidden name, renamed at close, and keep a
             # AVI copy meanwhile (it plays up to its last frame when the process is killed)
             self._outs = [
-                CvVideoFile(
-                    self.path.with_name(f".{self.path.name}.writing{self.path.suffix}"), fourcc, self.fps, size
-                ),
-                CvVideoFile(partial_path(self.path), "mp4v", self.fps, size),
+                CvVideoFile(self.path.with_name(f".{self.path.name}.writing{self.path.suffix}"), fourcc, fps, size),
+                CvVideoFile(partial_path(self.path), "mp4v", fps, size),
             ]
         else:
-            self._outs = [CvVideoFile(self.path, fourcc, self.fps, size)]
+            self._outs = [CvVideoFile(self.path, fourcc, fps, size)]
 
     def write(self, result: FrameResult) -> None:
         if self._closed:
@@ -326,20 +342,69 @@ class VideoSink:
             last_activity=self._last_activity,
             keypoints=self.keypoints,
         )
-        size = (img.shape[1], img.shape[0])
+        t = int(result.frame.timestamp_ns)
         if not self._outs:
-            self._open(size)
-        elif size != self._size:
+            if self.fps is None and self._pending is None:
+                self._pending = (img, t)  # the rate comes from the next frame's timestamp
+                return
+            fps = self.fps if self.fps is not None else self._rate(self._pending, t)
+            self._open((img.shape[1], img.shape[0]), fps)
+            if self._pending is not None:
+                first, self._pending = self._pending, None
+                self._place(*first)
+        self._place(img, t)
+
+    def _rate(self, first: tuple[npt.NDArray[np.uint8], int] | None, t: int) -> float:
+        """The source's frame rate from two timestamps (30 without usable ones), snapped to a common rate."""
+        dt = t - first[1] if first is not None and first[1] >= 0 and t >= 0 else 0
+        if not 0 < dt < 10**10:
+            return 30.0
+        fps = 1e9 / dt
+        near = min(self.COMMON_RATES, key=lambda r: abs(r - fps))
+        return near if abs(near - fps) <= 0.02 * near else round(fps, 3)
+
+    def _place(self, img: npt.NDArray[np.uint8], t: int) -> None:
+        """Write ``img`` at its timestamp ``t``: repeat the previous frame over a gap first (see the class)."""
+        size = (img.shape[1], img.shape[0])
+        if size != self._size:
             cv2 = _cv2()
             assert self._size is not None
             img = cv2.resize(img, self._size)
+        fps = self.fps_used or 30.0
+        if t >= 0 and self._t0 is None:
+            self._t0 = t
+        if t >= 0 and self._t0 is not None and self._last_img is not None:
+            target = round((t - self._t0) * fps / 1e9)
+            gap = target - self._slots
+            if gap > fps * self.MAX_GAP_S or target < self._slots - 1:  # a long pause, or time went back
+                self._t0 = t - round(self._slots * 1e9 / fps)  # go on from here
+            else:
+                for _ in range(gap):
+                    self._emit(self._last_img)
+        self._emit(img)
+        self._last_img = img
+        self.frames_written += 1
+
+    def _emit(self, img: npt.NDArray[np.uint8]) -> None:
         for out in self._outs:
             out.write(img)
-        self.frames_written += 1
+        self._slots += 1
 
     def close(self) -> None:
         if self._closed:
             return
+        if self._pending is not None and not self._outs:  # one frame only: its rate cannot be measured
+            try:
+                img, t = self._pending
+                self._pending = None
+                self._open((img.shape[1], img.shape[0]), 30.0)
+                self._place(img, t)
+            except SinkError:
+                self._closed = True
+                for out in self._outs:
+                    with contextlib.suppress(SinkError, OSError):
+                        out.close()
+                raise
         self._closed = True
         outs, self._outs = self._outs, []
         errors: list[str] = []
