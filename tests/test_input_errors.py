@@ -81,10 +81,11 @@ def test_encoding_option(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys
     f.write_bytes("Hold(mug)\nHold(th\u00e9)\n".encode("latin-1"))
     assert _code(["recognize", "teadomain", str(f), "--encoding", "latin-1", "--json"]) == 0
     rows = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
-    assert [r["observation"] for r in rows] == ["Hold(mug)", "Hold(th\u00e9)"]
+    assert [r["symbol"] for r in rows if r["type"] == "observation"] == ["Hold(mug)", "Hold(th\u00e9)"]
     _stdin(monkeypatch, TRACE.encode("utf-16"))
     assert _code(["recognize", "teadomain", "--encoding", "utf-16", "--json"]) == 0
-    assert len(capsys.readouterr().out.splitlines()) == 3
+    rows = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
+    assert len([r for r in rows if r["type"] == "belief"]) == 3 and rows[0]["type"] == "header"
     assert "argument --encoding: expected a text encoding" in _error(capsys, ["recognize", "teadomain", "--encoding", "nope"])
     assert "found the codec 'hex'" in _error(capsys, ["recognize", "teadomain", "--encoding", "hex"])
 

@@ -128,13 +128,14 @@ def test_cli_input_after_options_and_proposal(
     path = tmp_path / "obs.txt"
     path.write_text("Hold(red)\nHold(blue)\n", encoding="utf-8")
     rc, out = _run(capsys, monkeypatch, ["recognize", "exp2", "--exact", "--json", str(path)])
-    assert rc == 0 and [json.loads(x)["observation"] for x in out.splitlines()] == ["Hold(red)", "Hold(blue)"]
+    obs = [r["symbol"] for x in out.splitlines() if (r := json.loads(x))["type"] == "observation"]
+    assert rc == 0 and obs == ["Hold(red)", "Hold(blue)"]
     rc, before = _run(capsys, monkeypatch, ["recognize", "exp2", str(path), "--exact", "--json"])
-    assert rc == 0 and before == out
+    assert rc == 0 and before.splitlines()[1:] == out.splitlines()[1:]  # the same records (the header's time aside)
     rc, out = _run(
         capsys, monkeypatch, ["recognize", "exp2", "--json", "--proposal", "adapted", "--seed", "1", str(path)]
     )
-    recs = [json.loads(x) for x in out.splitlines()]
+    recs = [r for x in out.splitlines() if (r := json.loads(x))["type"] == "belief"]
     assert rc == 0 and len(recs) == 2 and recs[0]["info"]["proposal"] == "adapted"
     with pytest.raises(SystemExit):
         main(["recognize", "exp2", "--json", str(path), str(path)])

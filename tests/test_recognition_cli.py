@@ -41,8 +41,10 @@ def test_json_output_and_unknown_symbol(capsys: pytest.CaptureFixture[str], monk
         capsys, monkeypatch, ["recognize", "exp2", "--exact", "--json", "--top", "2"], "Hold(red)\nHold(purple)\n"
     )
     assert rc == 0
-    recs = [json.loads(line) for line in out.splitlines()]
-    assert [r["observation"] for r in recs] == ["Hold(red)", "Hold(purple)"]
+    lines = [json.loads(line) for line in out.splitlines()]
+    assert lines[0]["type"] == "header" and lines[0]["library"]["name"] == "exp2"
+    assert [r["symbol"] for r in lines if r["type"] == "observation"] == ["Hold(red)", "Hold(purple)"]
+    recs = [r for r in lines if r["type"] == "belief"]
     assert len(recs[0]["goals"]) == 5 and abs(sum(recs[0]["goals"].values()) - 1) < 1e-9
     assert len(recs[0]["next_actions"]) == 2 and recs[0]["info"]["recognizer"] == "exact"
     assert recs[1]["flags"] == ["unknown_symbol"] and recs[1]["goals"] == recs[0]["goals"]
@@ -51,7 +53,7 @@ def test_json_output_and_unknown_symbol(capsys: pytest.CaptureFixture[str], monk
 
 def test_empty_input_is_fine(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
     rc, out, _ = _run(capsys, monkeypatch, ["recognize", "teadomain", "--json"], "")
-    assert rc == 0 and out == ""
+    assert rc == 0 and [json.loads(x)["type"] for x in out.splitlines()] == ["header"]
 
 
 def test_scenario_file_resets_per_scenario(
@@ -63,7 +65,7 @@ def test_scenario_file_resets_per_scenario(
     save_scenarios(path, scs)
     rc, out, _ = _run(capsys, monkeypatch, ["recognize", "teadomain", str(path), "--json", "--seed", "0", "-n", "300"])
     assert rc == 0
-    recs = [json.loads(line) for line in out.splitlines()]
+    recs = [r for line in out.splitlines() if (r := json.loads(line))["type"] == "belief"]
     assert len(recs) == sum(max(1, len(s.observed)) for s in scs)
     for k, s in enumerate(scs):
         mine = [r for r in recs if r["scenario"] == k]

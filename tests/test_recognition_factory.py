@@ -124,7 +124,7 @@ def test_mode_and_after_end_are_cli_options(
     save_library(_or_library(), path)
     monkeypatch.setattr("sys.stdin", io.StringIO("a\n"))
     assert main(["recognize", str(path), "--exact", "--json", "--mode", "uniform", "--after-end", "0"]) == 0
-    rec = json.loads(capsys.readouterr().out.splitlines()[0])
+    rec = next(r for x in capsys.readouterr().out.splitlines() if (r := json.loads(x))["type"] == "belief")
     assert rec["info"]["p_end"] == pytest.approx(1.0)  # after_end = 0: a finished plan emits nothing more
     monkeypatch.setattr("sys.stdin", io.StringIO(""))
     with pytest.raises(SystemExit):

@@ -14,8 +14,12 @@ line over the input limit (``PARC_MAX_INPUT_BYTES``) or a malformed JSON line is
 ``file:line`` or ``<stdin>:line`` (and the byte offset), after the observations before it were printed.
 
 Output, per observation: the top goals with their probabilities and the most probable next actions;
-a table with bars on a terminal, one plain line otherwise, one JSON object (``GoalBelief.to_dict()`` plus
-``observation``, ``scenario`` and ``true_goal``) with ``--json``. Unknown symbols are uninformative
+a table with bars on a terminal, one plain line otherwise; with ``--json`` the event records of
+:mod:`parc.events` (the same as ``parc run --json`` and ``events.jsonl``, docs/schema/events.schema.json): a
+``header`` (schema version, PARC version, input, library name and sha256, recognizer), then per observation an
+``observation`` record (``symbol``; ``frame`` and the time fields null) and a ``belief`` record
+(``GoalBelief.to_dict()``), both with ``scenario`` and ``true_goal`` for scenario input; ``explanations`` is
+empty without ``--explain``. Unknown symbols are uninformative
 (a warning on standard error, flag ``unknown_symbol``); an empty input prints nothing.
 """
 
@@ -115,7 +119,11 @@ def register(subparsers: Any) -> None:
     p.add_argument("--top", type=_positive_int, default=3, metavar="K", help="goals and next actions shown (3)")
     p.add_argument("--sequential", action="store_true", help="sequential goals: a new plan may follow a finished one")
     p.add_argument("--explain", action="store_true", help="also print the most probable partial plan trees")
-    p.add_argument("--json", action="store_true", help="one JSON object per observation")
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="the event records as JSON lines: a header, then an observation and a belief record per observation",
+    )
     p.add_argument(
         "--encoding",
         type=text_encoding,
@@ -131,6 +139,7 @@ def _build(args: argparse.Namespace) -> GoalRecognizer:
     from parc.recognition.factory import build_recognizer
 
     lib = load_library(args.library)
+    args.loaded_library = lib  # for the --json header
     if args.exact:
         spec = "exact"
     elif args.particles is not None:
@@ -159,6 +168,23 @@ def _build(args: argparse.Namespace) -> GoalRecognizer:
     if reason:
         print(f"parc recognize: auto recognizer: {reason}", file=sys.stderr)
     return rec
+
+
+def _header(args: argparse.Namespace, rec: GoalRecognizer, where: str) -> dict[str, Any]:
+    from parc.events import header_record
+    from parc.launch import library_digest
+
+    lib = args.loaded_library
+    info = rec.belief.info
+    return header_record(
+        source=where,
+        library={"name": lib.name, "sha256": library_digest(lib)},
+        recognizer={"type": str(info.get("recognizer", type(rec).__name__)), "seed": args.seed},
+    )
+
+
+def _write_json(out: TextIO, record: dict[str, Any]) -> None:
+    out.write(json.dumps(record, ensure_ascii=False, allow_nan=False, separators=(",", ":")) + "\n")
 
 
 def _fmt_pairs(pairs: list[tuple[str, float]] | tuple[tuple[str, float], ...]) -> str:
@@ -205,6 +231,8 @@ def run(args: argparse.Namespace) -> int:
     drawn = 0
     current: int | None = None
     with open_observations(args.input, encoding=args.encoding) as (stream, where):
+        if args.json:
+            _write_json(out, _header(args, rec, where))
         for scenario, truth, symbol in read_observations(
             stream, where, encoding=args.encoding, total_limit=where != "<stdin>"
         ):
@@ -213,14 +241,15 @@ def run(args: argparse.Namespace) -> int:
                 current = scenario
             b = rec.observe(symbol) if symbol else rec.belief
             if args.json:
-                d = b.to_dict()
-                d["observation"] = symbol or None
-                if scenario is not None:
-                    d["scenario"] = scenario
-                    d["true_goal"] = truth
+                from parc.events import belief_record, observation_record
+
+                extra: dict[str, Any] = {"scenario": scenario, "true_goal": truth} if scenario is not None else {}
+                if symbol:
+                    _write_json(out, observation_record(symbol, **extra))
+                d = belief_record(b, **extra)
                 if not args.explain:
-                    d.pop("explanations", None)
-                out.write(json.dumps(d, ensure_ascii=False) + "\n")
+                    d["explanations"] = []
+                _write_json(out, d)
             else:
                 text = _table(b, symbol, scenario, truth, k) if tty else _plain(b, symbol, scenario, truth, k)
                 if args.explain:
