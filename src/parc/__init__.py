@@ -5,7 +5,7 @@ The public API is re-exported here lazily, so ``import parc`` stays light (numpy
 
 >>> import parc
 >>> lib = parc.load_example("teadomain")
->>> "Tea-making" in lib.goals
+>>> "TeaMaking" in lib.goals
 True
 """
 

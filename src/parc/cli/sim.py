@@ -111,9 +111,21 @@ def _start_time(text: str) -> int:
     return round(when.timestamp() * 1e9)
 
 
+#: Suffixes of files ``parc sim`` does not write (it writes an image folder or a bag): refused for -o.
+NOT_WRITTEN_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov", ".m4v", ".webm", ".gif", ".png", ".jpg", ".jsonl", ".rrd")
+
+
 def _run(args: argparse.Namespace) -> int:
+    from parc.errors import ConfigError
     from parc.runtime import lock_outputs
 
+    if args.out.suffix.lower() in NOT_WRITTEN_SUFFIXES and args.format != "folder":
+        msg = (
+            f"-o {args.out}: parc sim writes an image folder or a bag ({', '.join(BAG_SUFFIXES)}), not a "
+            f"{args.out.suffix} file; for an annotated video of the simulator: parc run --source "
+            f"sim://{args.library or 'LIB'} -o {args.out} (or parc demo)"
+        )
+        raise ConfigError(msg)
     kind = args.format or ("bag" if args.out.suffix.lower() in BAG_SUFFIXES else "folder")
     target = {"folders": [args.out]} if kind == "folder" or not args.out.suffix else {"files": [args.out]}
     with lock_outputs(**target, force=args.force):
