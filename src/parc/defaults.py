@@ -3,7 +3,8 @@
 :func:`choose_defaults` states it, returns the choice with a one-line reason (``parc run`` prints it, the event
 log's header and ``--save-config`` record it). The rule, in order:
 
-1. **A detector named** (``--detector``, ``detector: {name: …}``) is kept as it is. ``marker`` without settings
+1. **A detector named** (``--detector``, ``detector: {name: …}``) is kept as it is (``darknet+mediapipe`` gets
+   :data:`COCO_DETECTOR`'s settings under the ones given, as ``auto`` would). ``marker`` without settings
    on a simulated source gets the simulator's colours (from a ``parc sim`` recording: the colours it recorded).
 2. **``auto`` on a simulated source** (``sim://…``, a folder or bag written by ``parc sim``) → ``marker`` with
    the simulator's colours.
@@ -175,7 +176,10 @@ def choose_defaults(
     user = dict(det.settings)
     why: str
     coco = False  # the automatic choice is the COCO detector
-    if det.name != AUTO_DETECTOR:
+    if det.name == COCO_DETECTOR.name:  # named or not, the real-camera default is one configuration
+        chosen = DetectorConfig(COCO_DETECTOR.name, {**COCO_DETECTOR.settings, **user})
+        why = "given"
+    elif det.name != AUTO_DETECTOR:
         chosen = det
         why = "given"
         if det.name == "marker" and not user and recorded is not None:

@@ -6,7 +6,8 @@ anything: a source is given, a plan library is named (``--library``, ``library:`
 names the ``--detector`` / ``--map`` to give). Its :class:`RunPlan` holds the resolved configuration
 (``--save-config`` writes it: it builds the same pipeline again) and the one-line reason.
 
-:func:`open_run` then, in this order: opens the source and builds the pipeline (detector and models included),
+:func:`open_run` then, in this order: builds the pipeline (detector and models included), enters the source (a
+missing or unreadable file fails here),
 refuses every output file that exists unless ``overwrite`` (then a log is replaced, never appended to), takes
 the output locks (:func:`parc.runtime.lock_outputs`), and only then opens the sinks: the event log's header
 records the PARC version, the source, the library (name and sha256 of its canonical YAML), the detector, the
@@ -176,13 +177,21 @@ def run_header(plan: RunPlan, *, detector_classes: Sequence[str] = ()) -> dict[s
 
 @dataclass
 class RunSession:
-    """An open run: ``source`` (opened, entered by :meth:`Pipeline.run`), ``pipeline`` with its sinks. Use it as a
-    context manager; :meth:`close` closes the sinks, the source and the locks (idempotent)."""
+    """An open run: ``source`` (opened and entered), ``pipeline`` with its sinks; run it with
+    ``pipeline.run(session.frames)``. Use it as a context manager; :meth:`close` closes the sinks, the source and
+    the locks (idempotent)."""
 
     plan: RunPlan
     source: Any
     pipeline: Pipeline
+    entered: Any = None  # the source entered (what it returned): iterate :attr:`frames`
     _stack: contextlib.ExitStack = field(default_factory=contextlib.ExitStack)
+
+    @property
+    def frames(self) -> Any:
+        """The frames of the entered source, for :meth:`Pipeline.run` (it does not enter them again; the
+        session exits the source)."""
+        return iter(self.entered if self.entered is not None else self.source)
 
     def close(self) -> None:
         self._stack.close()
@@ -238,6 +247,8 @@ def open_run(
         stack.callback(_close_quietly, source)
         pipe = Pipeline.from_config(replace(cfg, sinks=()), library=plan.library, source=source)
         stack.callback(_close_quietly, pipe)
+        enter = getattr(source, "__enter__", None)
+        frames = stack.enter_context(source) if enter is not None else source  # a missing file fails here
         _refuse_existing(files, overwrite)
         stack.enter_context(lock_outputs(files=files, force=force))
         created = [f for f in files if not f.exists()]
@@ -269,7 +280,7 @@ def open_run(
             with contextlib.suppress(OSError):
                 f.unlink()
         raise
-    return RunSession(plan, source, pipe, stack)
+    return RunSession(plan, source, pipe, frames, stack)
 
 
 def _spec_kind(spec: str) -> str | None:

@@ -180,10 +180,10 @@ def _run_pipeline(args: argparse.Namespace) -> int:
     message(f"chose {plan.reason}")
     cfg = plan.config
     with open_run(plan, overwrite=args.overwrite, force=args.force, json_stream=sys.stdout if args.json else None) as run:
-        return _loop(args, run.source, run.pipeline, cfg)
+        return _loop(args, run.source, run.frames, run.pipeline, cfg)
 
 
-def _loop(args: argparse.Namespace, source: Any, pipe: Any, cfg: Any) -> int:
+def _loop(args: argparse.Namespace, source: Any, frames: Any, pipe: Any, cfg: Any) -> int:
     warned = _warn(pipe.warnings, set())
     view = LiveView(  # for the person watching: on stderr, and only on a terminal (docs/cli.md)
         live=False if args.no_live else None,
@@ -195,7 +195,7 @@ def _loop(args: argparse.Namespace, source: Any, pipe: Any, cfg: Any) -> int:
     t0 = time.perf_counter()
     interrupted = False
     try:
-        for r in pipe.run(source, max_frames=args.max_frames):
+        for r in pipe.run(frames, max_frames=args.max_frames):
             last = r
             view.update(r)
     except KeyboardInterrupt:
