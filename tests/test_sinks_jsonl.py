@@ -130,3 +130,24 @@ def test_reader_rejects_a_corrupt_middle_line(tmp_path: Path) -> None:
     ok = tmp_path / "nonl.jsonl"
     ok.write_text('{"type":"header"}\n{"type":"end"}')  # complete object, final newline missing
     assert [e["type"] for e in read_events(ok)] == ["header", "end"]
+
+
+def test_a_log_of_several_runs_is_read_run_by_run(tmp_path: Path) -> None:
+    """0.2: read_observations mixed the observations of every run appended to a log."""
+    from parc.events import FrameResult
+    from parc.perception.types import Detections, Frame
+
+    path = tmp_path / "log.jsonl"
+    img = np.zeros((4, 4, 3), np.uint8)
+    for symbol in ("Hold(mug)", "Hold(kettle)"):
+        with JsonlSink(path, source=f"run of {symbol}") as sink:
+            obs = Observation(symbol, 0, 10, 0.9, 0, 1)
+            sink.write(FrameResult(Frame(img, None, 10, 1), Detections.empty(()), activity=obs))
+    assert [o.symbol for o in read_observations(path)] == ["Hold(kettle)"]  # the last run
+    assert [o.symbol for o in read_observations(path, run=0)] == ["Hold(mug)"]
+    log = read_event_log(path)
+    assert [r[0]["source"] for r in log.runs()] == ["run of Hold(mug)", "run of Hold(kettle)"]
+    with JsonlSink(path, truncate=True, run={"source": "s", "library": {"name": "x", "sha256": "0" * 64}}):
+        pass
+    (head,) = read_event_log(path).of_type("header")
+    assert head["source"] == "s" and head["library"]["name"] == "x" and head["schema"] == 2

@@ -1,5 +1,5 @@
 # PARC on a real camera in a real kitchen: what `parc run --source realsense:// --library kitchen-coco`
-# chooses by itself (parc.config.resolve_defaults), written out so that it can be changed.
+# chooses by itself (parc.defaults.choose_defaults), written out so that it can be changed.
 #   parc run --config docs/examples/kitchen-coco.yaml
 #   parc run --config docs/examples/kitchen-coco.yaml --source kitchen.mp4     # a video instead of the camera
 # Needs the hands extra (pip install 'parc-robotics[hands]'); the Yolo-Fastest model is fetched on first use

@@ -69,11 +69,12 @@ def _beside_config(source: str, config_file: Path | None) -> str:
     return source
 
 
-def _simulator_library(uri: str, opened: Any) -> PlanLibrary | None:
-    """The library a ``sim:`` source simulates (``opened``, or opened here and closed), or None for others."""
+def _simulator_library(uri: str, opened: Any, recording: bool) -> PlanLibrary | None:
+    """The library a ``sim:`` source or a recording of ``parc sim`` simulates (``opened``, or opened here and
+    closed), or None for other sources."""
     if opened is not None:
         return getattr(opened, "library", None)
-    if not uri.lower().startswith("sim:"):
+    if not (uri.lower().startswith("sim:") or recording):
         return None
     from parc.sources.registry import open_source
 
@@ -112,9 +113,10 @@ def _plan(config: PipelineConfig, config_file: Path | None, outputs: Sequence[st
 
         opened = open_source(source)
     try:
+        simulator, recorded = source_facts(source, opened)
         lib = None
         if not cfg.library:
-            lib = _simulator_library(source, opened)
+            lib = _simulator_library(source, opened, recorded is not None)
             if lib is None:
                 msg = (
                     f"parc run: no plan library for {source}: give --library LIB (a shipped example such as "
@@ -123,11 +125,10 @@ def _plan(config: PipelineConfig, config_file: Path | None, outputs: Sequence[st
                 raise ConfigError(msg)
             cfg = replace(cfg, library=lib.name)
         elif source.lower().startswith("sim:") or opened is not None:
-            sim_lib = _simulator_library(source, opened)
+            sim_lib = _simulator_library(source, opened, False)
             lib = sim_lib if sim_lib is not None and sim_lib.name == cfg.library else None
         if lib is None:
             lib = load_library(str(cfg.library))
-        simulator, recorded = source_facts(source, opened)
         choice = choose_defaults(cfg, lib, simulator=simulator, recorded=recorded)
     except BaseException:
         _close_quietly(opened)
