@@ -320,8 +320,8 @@ def folder_cases(rng: np.random.Generator, n: int) -> Iterator[Case]:
         files["f/timestamps.txt"] = mutate(stamps, rng) if pick == 2 else stamps
         if pick == 3:
             files["f/color_000001.png"] = mutate(color, rng)
-        argv = ["run", "--source", "{d}/f", "--library", "teadomain", "--max-frames", "2", "--no-live",
-                "-o", "{d}/ev.jsonl"]
+        argv = ["run", "--source", "{d}/f", "--library", "teadomain", "--detector", "marker", "--max-frames", "2",
+                "--no-live", "-o", "{d}/ev.jsonl"]
         yield Case("folder", argv, files)
 
 
@@ -370,7 +370,8 @@ def uri_cases(rng: np.random.Generator, n: int) -> Iterator[Case]:
         if rng.random() < 0.2:
             value = _QUERY_VALUES[int(rng.integers(0, len(_QUERY_VALUES)))].decode("latin-1")
             files = {"f/color_000000.png": color, "f/depth_000000.png": depth}
-            argv = ["run", "--source", f"{{d}}/f?fps={value}", "--library", "teadomain", "--max-frames", "2"]
+            argv = ["run", "--source", f"{{d}}/f?fps={value}", "--library", "teadomain", "--detector", "marker"]
+            argv += ["--max-frames", "2"]
             yield Case("uri", [*argv, "--no-live"], files)
             continue
         parts = _QUERY.split(b"&")

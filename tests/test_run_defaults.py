@@ -209,6 +209,7 @@ def test_the_header_records_the_run(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert head["choice"].startswith("detector marker")
     again = PipelineConfig.from_dict(head["config"])
     assert again.library == "teadomain" and again.detector.name == "marker" and again.mapping == head["mapping"]
+    assert [(s.type, s.path) for s in again.sinks] == [("jsonl", str(log))]  # the outputs too: the whole run
 
 
 @pytest.mark.subprocess

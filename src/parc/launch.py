@@ -26,7 +26,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
-from parc.config import PipelineConfig
+from parc.config import PipelineConfig, SinkConfig
 from parc.defaults import Defaults, choose_defaults, source_facts
 from parc.errors import ConfigError, ParcError, SinkError
 
@@ -133,7 +133,31 @@ def _plan(config: PipelineConfig, config_file: Path | None, outputs: Sequence[st
     except BaseException:
         _close_quietly(opened)
         raise
-    return RunPlan(choice.config, lib, choice, tuple(outputs), opened)
+    sinks, rest = _output_sinks(outputs)
+    resolved = replace(choice.config, sinks=(*choice.config.sinks, *sinks))
+    return RunPlan(resolved, lib, choice, rest, opened)
+
+
+def _output_sinks(specs: Sequence[str]) -> tuple[tuple[SinkConfig, ...], tuple[str, ...]]:
+    """``-o`` specs as configuration sinks (so ``--save-config`` and the log's header record them), and the
+    specs left as they are (a kind registered by another package, or one :func:`open_sink` will refuse)."""
+    from parc.uri import parse_options
+
+    sinks: list[SinkConfig] = []
+    rest: list[str] = []
+    for spec in specs:
+        base, _, query = spec.partition("?")
+        kind = _spec_kind(spec)
+        colon = ":" in base and not (len(base.partition(":")[0]) == 1 and base[0].isalpha())
+        target = base.partition(":")[2] if colon else base
+        if kind in ("jsonl", "video") or (kind == "rerun" and target) or (kind is None and base.lower().endswith(".rrd")):
+            sinks.append(SinkConfig(kind or "rerun", target or None, parse_options(query) if query else {}))
+        elif kind in ("ros2", "rerun") or base.lower() in ("ros2", "rerun"):
+            where = target if colon and target else None
+            sinks.append(SinkConfig(kind or base.lower(), where, parse_options(query) if query else {}))
+        else:
+            rest.append(spec)
+    return tuple(sinks), tuple(rest)
 
 
 def library_digest(library: PlanLibrary) -> str:
