@@ -58,7 +58,7 @@ def test_observations_and_beliefs_are_logged_once(tmp_path: Path) -> None:
     types = [e["type"] for e in events]
     assert types[0] == "header" and types[-1] == "end"
     assert types.count("observation") == 2 and types.count("belief") == 2 and types.count("frame") == 4
-    assert events[0]["source"] == "sim://teadomain" and events[0]["schema"] == 1
+    assert events[0]["source"] == "sim://teadomain" and events[0]["schema"] == 2
     assert events[-1] == {"type": "end", "frames": 4, "observations": 2, "beliefs": 2}
     frame_ev = next(e for e in events if e["type"] == "frame")
     assert frame_ev["detections"][1]["depth"] is None  # NaN → null: strict JSON
@@ -131,3 +131,25 @@ def test_reader_rejects_a_corrupt_middle_line(tmp_path: Path) -> None:
     ok = tmp_path / "nonl.jsonl"
     ok.write_text('{"type":"header"}\n{"type":"end"}')  # complete object, final newline missing
     assert [e["type"] for e in read_events(ok)] == ["header", "end"]
+
+
+def test_a_log_of_several_runs_is_read_run_by_run(tmp_path: Path) -> None:
+    """0.2: read_observations mixed the observations of every run appended to a log."""
+    from parc.events import FrameResult
+    from parc.frames import Frame
+    from parc.perception.types import Detections
+
+    path = tmp_path / "log.jsonl"
+    img = np.zeros((4, 4, 3), np.uint8)
+    for symbol in ("Hold(mug)", "Hold(kettle)"):
+        with JsonlSink(path, source=f"run of {symbol}") as sink:
+            obs = Observation(symbol, 0, 10, 0.9, 0, 1)
+            sink.write(FrameResult(Frame(img, None, 10, 1), Detections.empty(()), activity=obs))
+    assert [o.symbol for o in read_observations(path)] == ["Hold(kettle)"]  # the last run
+    assert [o.symbol for o in read_observations(path, run=0)] == ["Hold(mug)"]
+    log = read_event_log(path)
+    assert [r[0]["source"] for r in log.runs()] == ["run of Hold(mug)", "run of Hold(kettle)"]
+    with JsonlSink(path, truncate=True, run={"source": "s", "library": {"name": "x", "sha256": "0" * 64}}):
+        pass
+    (head,) = read_event_log(path).of_type("header")
+    assert head["source"] == "s" and head["library"]["name"] == "x" and head["schema"] == 2

@@ -5,7 +5,8 @@ must not import the pipeline (docs/architecture.md), and the pipeline must not i
 top-level module sits above both. Each video is one task on the shared executor
 (:func:`parc.scoring.executor.open_executor`: in-process, a process pool or Dask), with the shared progress bar.
 
->>> from parc.config import PipelineConfig, resolve_defaults
+>>> from parc.config import PipelineConfig
+>>> from parc.choices import resolve_defaults
 >>> from parc.evaluation.video_labels import VideoLabel, HoldLabel
 >>> v = VideoLabel("clip.mp4", Path("clip.mp4"), (HoldLabel(1.0, 3.0, "cup"), HoldLabel(4.5, 6.0, "bottle")))
 >>> [(s.start_s, s.end_s, s.label) for s in true_segments(v, {"cup": "Hold(cup)"}, max_seconds=5.0)]
@@ -21,8 +22,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from parc.config import PipelineConfig, resolve_defaults
-from parc.errors import ParcError
+from parc.choices import resolve_defaults
+from parc.config import PipelineConfig
+from parc.errors import ConfigError, ParcError
 from parc.evaluation.video_labels import VideoLabel, VideoLabelSet
 from parc.evaluation.video_report import VideoReport, VideoResult
 from parc.evaluation.video_scoring import Segment, observed_segment, score_video, total, true_segment
@@ -154,12 +156,15 @@ def evaluate_videos(
 ) -> VideoReport:
     """Run ``config``'s pipeline (its library, detector, mapping, recognizer) on every labelled video and score
     it (:mod:`parc.evaluation.video_scoring`). The detector ``auto`` and the empty mapping are resolved here
-    (:func:`parc.config.resolve_defaults`, as ``parc run`` does), so the workers and the report see the same
+    (:func:`parc.choices.resolve_defaults`, the rule ``parc run`` follows), so the workers and the report see the same
     choice. A video that cannot be read is reported in its result's ``error`` and left out of the total; the
     others are still scored."""
     from parc.corpus import load_library
 
-    lib = library if library is not None else load_library(config.library)
+    if library is None and not config.library:
+        msg = "no plan library: give --library LIB (or 'library:' in the configuration file)"
+        raise ConfigError(msg)
+    lib = library if library is not None else load_library(str(config.library))
     config = resolve_defaults(config, lib)
     notes: list[str] = []
     if config.sinks:  # every video would write to the same outputs: the report is the output here

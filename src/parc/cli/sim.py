@@ -110,7 +110,7 @@ def _run(args: argparse.Namespace) -> int:
     from parc.runtime import lock_outputs
     from parc.sim.writer import simulation_kind
 
-    kind = simulation_kind(args.out, args.format)
+    kind = simulation_kind(args.out, args.format, library=args.library)
     target = {"folders": [args.out]} if kind == "folder" or not args.out.suffix else {"files": [args.out]}
     with lock_outputs(**target, force=args.force):
         return _write(args, kind)

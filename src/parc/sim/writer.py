@@ -20,9 +20,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from parc.errors import SinkError
+from parc.errors import ConfigError, SinkError
 from parc.frames import Frame
-from parc.media import BAG_SUFFIXES
+from parc.media import BAG_SUFFIXES, FILE_SINK_SUFFIXES, IMAGE_SUFFIXES, VIDEO_READ_SUFFIXES
 from parc.sim.folders import sequence_record, write_folders
 from parc.sim.source import SimSource
 
@@ -41,8 +41,21 @@ class SimWritten:
     config: Path
 
 
-def simulation_kind(out: Path, kind: str | None = None) -> str:
-    """``bag`` for a ``.mcap``/``.db3``/``.bag`` output, else ``folder`` (``kind`` forces one)."""
+#: Suffixes of files ``parc sim`` does not write (it writes an image folder or a bag): refused for ``-o``.
+NOT_WRITTEN_SUFFIXES = tuple(dict.fromkeys((*VIDEO_READ_SUFFIXES, ".gif", *IMAGE_SUFFIXES, *FILE_SINK_SUFFIXES)))
+
+
+def simulation_kind(out: Path, kind: str | None = None, *, library: str | None = None) -> str:
+    """``bag`` for a ``.mcap``/``.db3``/``.bag`` output, else ``folder`` (``kind`` forces one). A file
+    ``parc sim`` does not write (a video, an image, an event log) is a :class:`~parc.errors.ConfigError`
+    naming the command that does, unless ``kind`` is ``folder`` (a folder may be named so on purpose)."""
+    if out.suffix.lower() in NOT_WRITTEN_SUFFIXES and kind != "folder":
+        msg = (
+            f"-o {out}: parc sim writes an image folder or a bag ({', '.join(BAG_SUFFIXES)}), not a "
+            f"{out.suffix} file; for an annotated video of the simulator: parc run --source "
+            f"sim://{library or 'LIB'} -o {out} (or parc demo)"
+        )
+        raise ConfigError(msg)
     return kind or ("bag" if out.suffix.lower() in BAG_SUFFIXES else "folder")
 
 
