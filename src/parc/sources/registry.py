@@ -8,7 +8,8 @@ URI                                         source
 ROS 2 bag folder (has ``metadata.yaml``)    ROS 2 bag (:mod:`parc.sources.bag`)
 TUM folder (``rgb/``, ``depth/``, lists)    TUM RGB-D sequence (:mod:`parc.sources.folder`)
 folder of numbered pairs                    colour/depth pairs (:mod:`parc.sources.folder`)
-``PATH.mp4`` ``.avi`` ``.mkv`` ``.mov`` …    video, colour only (:mod:`parc.sources.video`)
+``PATH.mp4`` ``.webm`` ``.gif`` …           video, colour only (:mod:`parc.sources.video`)
+any file FFmpeg decodes (by content)        video, whatever its name (magic bytes, then OpenCV tries it)
 ``ros2://[DOMAIN]``                         live ROS 2 images over DDS (:mod:`parc.sources.ros2`)
 ``sim://LIB``                               the RGB-D simulator (:mod:`parc.sources.sim`)
 ``bag:PATH`` ``tum:PATH`` ``folder:PATH``   force a kind regardless of the suffix
@@ -194,7 +195,14 @@ def open_source(uri: str | Path, **options: Any) -> Source:
             "sim://LIB)"
         )
         raise SourceError(msg)
-    msg = f"{text}: unrecognised input (suffix {suffix or 'none'!r}); expected .bag, .db3, .mcap, a video or a folder"
+    from parc.sources.video import is_video_file
+
+    if is_video_file(path):  # recognised by content: GIF, WebM, … under any name (parc.sources.video)
+        return _by_kind("video", base, opts)
+    msg = (
+        f"{text}: unrecognised input (suffix {suffix or 'none'!r}, and neither a known container's content nor "
+        "anything OpenCV/FFmpeg decodes); expected .bag, .db3, .mcap, a video or a folder"
+    )
     raise SourceError(msg)
 
 

@@ -1,5 +1,11 @@
 """Video files through OpenCV: colour only, so frames have ``depth=None`` (the pipeline's no-depth mode).
 
+Anything OpenCV's FFmpeg backend decodes is a video: MP4/MOV, AVI, Matroska/WebM, GIF (animated or not),
+MPEG-PS/TS, Ogg, FLV, ASF/WMV, Y4M, raw H.264/HEVC, … A file is recognised by its suffix
+(:data:`VIDEO_SUFFIXES`) or, whatever its name, by its content: :func:`sniff_video` reads the container's
+magic bytes, and :func:`is_video_file` falls back to asking OpenCV to decode a frame (so ``clip.gif``,
+``clip.webm`` and a download saved as ``clip.bin`` or without a suffix all open).
+
 Timestamps come from the container (``CAP_PROP_POS_MSEC``) when it gives increasing values, else
 ``index / fps``. A frame that fails to decode ends the video early; the note is in :attr:`VideoSource.skipped`
 when fewer frames were read than the container announced.
@@ -17,9 +23,89 @@ from parc.errors import SourceError, require
 from parc.perception.types import CameraIntrinsics, Frame
 from parc.sources.base import SourceBase
 
-__all__ = ["VIDEO_SUFFIXES", "VideoSource"]
+__all__ = ["VIDEO_SUFFIXES", "VideoSource", "is_video_file", "sniff_video"]
 
-VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv", ".flv", ".ogv")
+VIDEO_SUFFIXES = (
+    ".mp4", ".avi", ".mkv", ".mov", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv", ".flv", ".ogv", ".gif", ".ts",
+    ".mts", ".m2ts", ".3gp", ".3g2", ".ogg", ".asf", ".vob", ".dv", ".f4v", ".y4m", ".mjpeg", ".mjpg", ".h264",
+    ".264", ".h265", ".265", ".hevc", ".divx", ".xvid", ".rm", ".rmvb", ".nut",
+)  # fmt: skip
+#: still-image formats (magic bytes): never probed as videos (a folder of them is a source, one is not)
+_STILL_MAGIC = (b"\xff\xd8\xff", b"\x89PNG", b"BM", b"II*\x00", b"MM\x00*")
+
+
+def sniff_video(path: str | Path) -> str | None:
+    """The video container named by the first bytes of ``path`` (``"gif"``, ``"matroska"`` (WebM and MKV),
+    ``"mp4"`` (MP4, MOV, 3GP), ``"avi"``, ``"ogg"``, ``"mpeg-ps"``, ``"mpeg-ts"``, ``"flv"``, ``"asf"``,
+    ``"y4m"``), or None when they name none of these (or the file cannot be read)."""
+    try:
+        with Path(path).open("rb") as fh:
+            head = fh.read(400)
+    except OSError:
+        return None
+    if head[:6] in (b"GIF87a", b"GIF89a"):
+        return "gif"
+    if head[:4] == b"\x1a\x45\xdf\xa3":
+        return "matroska"
+    if head[4:8] in (b"ftyp", b"moov", b"mdat", b"wide", b"free", b"skip"):
+        return "mp4"
+    if head[:4] == b"RIFF" and head[8:12] in (b"AVI ", b"AVIX"):
+        return "avi"
+    if head[:4] == b"OggS":
+        return "ogg"
+    if head[:4] in (b"\x00\x00\x01\xba", b"\x00\x00\x01\xb3"):
+        return "mpeg-ps"
+    if len(head) >= 377 and head[0] == head[188] == head[376] == 0x47:
+        return "mpeg-ts"
+    if head[:3] == b"FLV":
+        return "flv"
+    if head[:8] == b"\x30\x26\xb2\x75\x8e\x66\xcf\x11":
+        return "asf"
+    if head[:9] == b"YUV4MPEG2":
+        return "y4m"
+    return None
+
+
+def _is_text(head: bytes) -> bool:
+    try:
+        text = head.decode("utf-8")
+    except UnicodeDecodeError:
+        try:  # a multi-byte character cut at the end of the sample
+            text = head[:-3].decode("utf-8")
+        except UnicodeDecodeError:
+            return False
+    return all(c.isprintable() or c in "\t\n\r\f\v" for c in text)
+
+
+def is_video_file(path: str | Path, *, probe: bool = True) -> bool:
+    """Whether ``path`` is a video file: a :data:`VIDEO_SUFFIXES` suffix, a container's magic bytes
+    (:func:`sniff_video`), or — with ``probe`` — OpenCV's FFmpeg backend decodes a frame of it (still
+    images and text files excepted: a single photograph is not a video)."""
+    p = Path(path)
+    if not p.is_file():
+        return False
+    if p.suffix.lower() in VIDEO_SUFFIXES or sniff_video(p) is not None:
+        return True
+    if not probe:
+        return False
+    try:
+        with p.open("rb") as fh:
+            head = fh.read(512)
+    except OSError:
+        return False
+    if not head or head.startswith(_STILL_MAGIC) or (head[:4] == b"RIFF" and head[8:12] == b"WEBP"):
+        return False
+    if _is_text(head):  # FFmpeg's "tty" demuxer renders any text file as a video: a text file is not one
+        return False
+    try:
+        import cv2
+    except ImportError:
+        return False
+    cap = cv2.VideoCapture(str(p), cv2.CAP_FFMPEG)
+    try:
+        return bool(cap.isOpened()) and bool(cap.read()[0])
+    finally:
+        cap.release()
 
 
 class VideoSource(SourceBase):
