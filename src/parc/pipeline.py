@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -29,6 +30,7 @@ from typing import Any
 from parc.config import COCO_DETECTOR, PipelineConfig, SinkConfig, resolve_defaults
 from parc.errors import ConfigError, ParcError, SinkError
 from parc.events import FrameResult
+from parc.pacing import RateAdvice, camera_rate, declared_fps, rate_advice
 from parc.perception.diagnostics import mapping_warning, no_activity_warning
 from parc.perception.types import Detections, Frame, Observation
 from parc.plan.library import PlanLibrary
@@ -60,9 +62,12 @@ class PipelineStats:
     wall_start: float = field(default_factory=time.perf_counter)
     skipped_frames: int = 0
     classes_seen: dict[str, int] = field(default_factory=dict)  # class name → detections over the run
+    timestamps_ns: deque[int] = field(default_factory=lambda: deque(maxlen=300))  # the last frames' stamps
 
-    def add(self, timings: dict[str, float]) -> None:
+    def add(self, timings: dict[str, float], timestamp_ns: int | None = None) -> None:
         self.frames += 1
+        if timestamp_ns is not None:
+            self.timestamps_ns.append(int(timestamp_ns))
         for k, v in timings.items():
             self.sum_ms[k] = self.sum_ms.get(k, 0.0) + v
             self.max_ms[k] = max(self.max_ms.get(k, 0.0), v)
@@ -177,6 +182,7 @@ class Pipeline:
         self._last_result: FrameResult | None = None
         self._seq_frames = 0
         self._closed = False
+        self.camera_fps: float | None = None  # the source's declared rate, seen by run()
         self._build_warnings: list[str] = []
         classes = tuple(getattr(detector, "class_names", ()) or ())
         mapping = getattr(activity, "mapping", None)
@@ -277,6 +283,15 @@ class Pipeline:
             out.append(no_activity_warning(mapping, terms, self.stats.classes_seen, self.stats.frames))
         return out
 
+    def rate_advice(self, camera_fps: float | None = None) -> RateAdvice | None:
+        """When the stream runs below the camera rate: the slowest stage and the settings that cut it
+        (:func:`parc.pacing.rate_advice`). The camera rate: ``camera_fps``, else the source's declared rate
+        (seen by :meth:`run`), else the frames' timestamps."""
+        fps = camera_rate(camera_fps or self.camera_fps, self.stats.timestamps_ns)
+        mean_parts = getattr(self.detector, "mean_part_ms", None)
+        parts = mean_parts() if callable(mean_parts) else None
+        return rate_advice(self.stats.mean_ms(), fps, detector=self.detector, part_ms=parts)
+
     @property
     def belief(self) -> GoalBelief | None:
         """The latest goal belief (the prior before any observation)."""
@@ -368,7 +383,7 @@ class Pipeline:
         self._write(result)
         timings["sinks"] = (time.perf_counter() - t) * 1000.0
         timings["total"] = (time.perf_counter() - t0) * 1000.0
-        self.stats.add(timings)
+        self.stats.add(timings, frame.timestamp_ns)
         self._last_result = result
         self._seq_frames += 1
         return result
@@ -424,6 +439,7 @@ class Pipeline:
         """
         enter = getattr(source, "__enter__", None)
         ctx = source.__enter__() if enter is not None else source  # type: ignore[attr-defined]
+        self.camera_fps = declared_fps(ctx)
         last: FrameResult | None = None
         try:
             it = iter(ctx)

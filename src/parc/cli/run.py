@@ -250,6 +250,9 @@ def _run_pipeline(args: argparse.Namespace) -> int:
                 file=out,
             )
     _warn(pipe.warnings, warned)
+    slow = pipe.rate_advice()  # below the camera rate: the slowest stage and the setting that cuts it
+    if slow is not None:
+        print(f"parc: warning: {slow.message()}", file=sys.stderr)
     skipped = list(getattr(source, "skipped", []) or [])
     if skipped:
         print(f"parc: warning: skipped {len(skipped)} unreadable item(s) of {cfg.source}:", file=sys.stderr)

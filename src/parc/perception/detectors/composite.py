@@ -36,6 +36,7 @@ tracking): a person far from the camera has hands too small for the palm detecto
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -140,6 +141,8 @@ class CompositeDetector:
                 if c not in classes:
                     classes.append(c)
         self._names = tuple(classes)
+        self.part_ms: dict[str, float] = {}  # part name → wall ms summed over the frames (mean_part_ms)
+        self.frames_timed = 0
         self._remap = [np.array([classes.index(c) for c in d.class_names], np.int64) for d in self.detectors]
 
     @property
@@ -170,22 +173,39 @@ class CompositeDetector:
                     return True
         return False
 
+    def mean_part_ms(self) -> dict[str, float]:
+        """Mean wall ms per frame of each part (``{"darknet": …, "mediapipe": …}``) over the frames so far:
+        what :func:`parc.pacing.rate_advice` reads to name the slowest part."""
+        n = self.frames_timed
+        return {k: v / n for k, v in self.part_ms.items()} if n else {}
+
+    def _timed(self, i: int, frame: Frame) -> Detections:
+        t = time.perf_counter()
+        out: Detections = self.detectors[i].detect(frame)
+        name = self.part_names[i]
+        self.part_ms[name] = self.part_ms.get(name, 0.0) + (time.perf_counter() - t) * 1000.0
+        return out
+
     def detect(self, frame: Frame) -> Detections:
         if self.parallel and len(self.detectors) > 1 and not self._needs_regions(frame):
             if self._pool is None:
                 from concurrent.futures import ThreadPoolExecutor
 
                 self._pool = ThreadPoolExecutor(len(self.detectors) - 1, thread_name_prefix="parc-detector")
-            futures = [self._pool.submit(det.detect, frame) for det in self.detectors[1:]]
-            results = [self.detectors[0].detect(frame)] + [f.result() for f in futures]
+            futures = [self._pool.submit(self._timed, i, frame) for i in range(1, len(self.detectors))]
+            results = [self._timed(0, frame)] + [f.result() for f in futures]
         else:
             results = []
-            for det in self.detectors:
+            for i, det in enumerate(self.detectors):
                 regions = self._regions(results) if self.hand_regions and hasattr(det, "detect_regions") else None
+                t = time.perf_counter()
                 if regions is not None and len(regions):
                     results.append(det.detect_regions(frame, regions))
                 else:
                     results.append(det.detect(frame))
+                name = self.part_names[i]
+                self.part_ms[name] = self.part_ms.get(name, 0.0) + (time.perf_counter() - t) * 1000.0
+        self.frames_timed += 1
         for name, det, res in zip(self.part_names, self.detectors, results, strict=True):
             if res.class_names != tuple(det.class_names):
                 msg = f"detector {name!r}: its detections' classes differ from its class_names"
