@@ -34,6 +34,7 @@ from parc.errors import ConfigError, PerceptionError
 from parc.perception.affordance import AffordanceModel
 from parc.perception.depth import DepthFeatures, DepthMeasurement, DepthResult, measure_depth
 from parc.perception.fusion import Fusion
+from parc.perception.holds import HoldEvidence, HoldTracker
 from parc.perception.mapping import ActionMapping
 from parc.perception.segmentation import ActivitySegmenter, SegmenterConfig
 from parc.perception.types import (
@@ -51,6 +52,7 @@ __all__ = [
     "ActivitySegmenter",
     "ActivityUpdate",
     "Fusion",
+    "HoldEvidence",
     "SegmenterConfig",
 ]
 
@@ -82,7 +84,9 @@ class ActivityRecognizer:
     ``mapping``: hands and class → action; ``depth``: a :class:`DepthFeatures`, a dict of its settings, or
     ``False`` to ignore depth (colour-only); ``affordance``: an :class:`AffordanceModel` or dict;
     ``segmenter``: a :class:`SegmenterConfig` or dict; ``fusion``: True (λ = 0.2), False, a :class:`Fusion`
-    or a float λ; ``symbols``: when given (the plan library's terminals), only these actions are recognised.
+    or a float λ; ``symbols``: when given (the plan library's terminals), only these actions are recognised;
+    ``holds``: a :class:`HoldEvidence` or dict (object tracks, class votes, motion agreement, the "no known
+    object" outcome: :mod:`parc.perception.holds`; ``False``: the per-frame labels of earlier versions).
 
     >>> import numpy as np
     >>> from parc.perception.types import Detections, Frame
@@ -104,6 +108,7 @@ class ActivityRecognizer:
         segmenter: SegmenterConfig | Mapping[str, Any] | None = None,
         fusion: bool | float | Fusion = True,
         symbols: Collection[str] | None = None,
+        holds: HoldEvidence | Mapping[str, Any] | bool | None = None,
     ) -> None:
         if mapping is None:
             mapping = ActionMapping()
@@ -149,6 +154,19 @@ class ActivityRecognizer:
         self.fusion = fus
         self.symbols = None if symbols is None else frozenset(symbols)
         self.segmenter = ActivitySegmenter(seg_cfg, fusion=fus)
+        if holds is None or holds is True:
+            hold_cfg = HoldEvidence()
+        elif holds is False:
+            hold_cfg = HoldEvidence(tracking=False)
+        elif isinstance(holds, HoldEvidence):
+            hold_cfg = holds
+        elif isinstance(holds, Mapping):
+            hold_cfg = HoldEvidence.from_dict(holds)
+        else:
+            msg = f"holds: expected HoldEvidence, a mapping of its settings, True or False, found {holds!r}"
+            raise ConfigError(msg)
+        self.holds = hold_cfg
+        self.tracker = HoldTracker(hold_cfg, self.affordance) if hold_cfg.tracking else None
         self._class_cache: tuple[tuple[str, ...], npt.NDArray[np.bool_], list[str | None]] | None = None
         self._last_t: int | None = None
 
@@ -177,6 +195,8 @@ class ActivityRecognizer:
         self.segmenter.reset()
         self.segmenter.predictions = {}
         self._last_t = None
+        if self.tracker is not None:
+            self.tracker.reset()
 
     def flush(self) -> Observation | None:
         """End of stream: emit the activity of a segment still open."""
@@ -196,6 +216,13 @@ class ActivityRecognizer:
             cache = (names, is_hand, actions)
             self._class_cache = cache
         return cache[1], cache[2]
+
+    def _action_of(self, name: str) -> str | None:
+        """The library action a class name stands for (None: a hand, unmapped, or not a library symbol)."""
+        if self.mapping.is_hand(name):
+            return None
+        a = self.mapping.action_for(name)
+        return None if a is None or (self.symbols is not None and a not in self.symbols) else a
 
     def measure_depth(self, frame: Frame, detections: Detections) -> DepthMeasurement:
         """The depth stage with this recognizer's Algorithm 1 settings (``depth=False``: none); never raises.
@@ -242,6 +269,9 @@ class ActivityRecognizer:
                     if pv > probs.get(a, 0.0):
                         probs[a] = pv
         seen = bool(len(dets)) and bool(is_hand_cls[dets.class_id].any())
+        if self.tracker is not None:  # the evidence of tracks: class votes, motion, no known object (holds.py)
+            is_hand = is_hand_cls[dets.class_id] if len(dets) else np.zeros(0, bool)
+            probs, _ = self.tracker.probabilities(dets, is_hand, self._action_of)
         obs = self.segmenter.step(probs, frame.timestamp_ns, frame.index, observed=seen)
         return ActivityUpdate(
             detections=dets,

@@ -6,6 +6,11 @@ evidence, summed by :class:`parc.perception.segmentation.ActivitySegmenter`); th
 factor lies in [1 − λ, 1]: predictions can only flip a decision when the evidence ratio of the two actions
 is below 1 / (1 − λ) (λ = 0.2: 1.25), so they break ties but never override strong evidence.
 
+The candidates may include :data:`UNKNOWN_OBJECT` (∅, "the hand holds something no known class explains",
+from :mod:`parc.perception.holds`): no plan predicts it, so with predictions its factor is ``1 − λ`` — the
+plan's expectations act as a prior over the library's symbols, and a near tie between ∅ and a predicted
+symbol goes to the symbol; against strong ∅ evidence (stirring with a spatula over a bowl) they cannot win.
+
 >>> post = Fusion(0.2).posterior({"Hold(mug)": 1.0, "Hold(kettle)": 1.0}, {"Hold(kettle)": 0.6})
 >>> max(post, key=post.get)
 'Hold(kettle)'
@@ -18,7 +23,10 @@ from dataclasses import dataclass
 
 from parc.errors import ConfigError
 
-__all__ = ["Fusion"]
+__all__ = ["UNKNOWN_OBJECT", "Fusion"]
+
+#: the pseudo-action "the hand holds something no known class explains" (never sent to goal recognition)
+UNKNOWN_OBJECT = "Hold(?)"
 
 
 @dataclass(frozen=True)
@@ -48,5 +56,3 @@ class Fusion:
         fused = {a: p * (1.0 - lam + lam * q[a] / qmax) for a, p in p_obs.items()}
         z = sum(fused.values())
         return {a: v / z for a, v in fused.items()}
-
-

@@ -12,7 +12,9 @@ human-object affordance"); actions that turn on within ``merge_s`` of the segmen
 (a hand between two objects), a later one closes it and starts the next segment. The segment ends when all
 its actions are off; one grasp gives one :class:`Observation`. An action still on when its segment was
 closed is *latched*: it cannot start a segment again before it has turned off. The emitted action is chosen
-by Eq. 2 (:mod:`parc.perception.fusion`) over the evidence accumulated in the segment.
+by Eq. 2 (:mod:`parc.perception.fusion`) over the evidence accumulated in the segment; a segment won by
+``UNKNOWN_OBJECT`` (the hand holds something no known class explains, :mod:`parc.perception.holds`) emits
+nothing and is recorded in :attr:`ActivitySegmenter.rejected`.
 
 Durations are measured on the frames' ``timestamp_ns``: a frame lasts the time since the previous frame;
 when timestamps are missing, constant, go backwards or step by less than 1 ms (frame counters, not clocks), a
@@ -32,7 +34,7 @@ from dataclasses import dataclass, field, fields
 from typing import Any
 
 from parc.errors import ConfigError
-from parc.perception.fusion import Fusion
+from parc.perception.fusion import UNKNOWN_OBJECT, Fusion
 from parc.perception.settings import settings_from_dict
 from parc.perception.types import Observation
 
@@ -184,6 +186,7 @@ class ActivitySegmenter:
         self._prev_ns: int | None = None
         self._intervals: deque[float] = deque(maxlen=9)
         self.last_posterior: dict[str, float] = {}
+        self.rejected: list[Observation] = []  # segments won by UNKNOWN_OBJECT (no observation emitted)
 
     @property
     def evidence(self) -> dict[str, float]:
@@ -241,7 +244,11 @@ class ActivitySegmenter:
         start = seg.first.get(best, seg.start)
         end = seg.last.get(best, now)
         conf = post[best] * seg.peak.get(best, 0.0)
-        return Observation(best, int(start[0]), int(end[0]), float(conf), int(start[1]), int(end[1]))
+        obs = Observation(best, int(start[0]), int(end[0]), float(conf), int(start[1]), int(end[1]))
+        if best == UNKNOWN_OBJECT:  # the hand held something no known class explains: nothing to recognise
+            self.rejected.append(obs)
+            return None
+        return obs
 
     def _close(self, now: tuple[int, int]) -> Observation | None:
         seg = self._segment
@@ -311,7 +318,8 @@ class ActivitySegmenter:
         if newly_on:
             seg = self._segment
             late = not _reached(cfg.merge_s, self._clock - seg.on_clock, dt) if seg is not None else False
-            if seg is not None and late and not set(newly_on) <= seg.members:
+            known = set(newly_on) - {UNKNOWN_OBJECT}  # ∅ competes inside a segment, never closes one
+            if seg is not None and late and known and not known <= seg.members:
                 out = self._close(now)
                 seg = None
             if seg is None:
