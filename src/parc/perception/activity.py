@@ -167,6 +167,9 @@ class ActivityRecognizer:
             raise ConfigError(msg)
         self.holds = hold_cfg
         self.tracker = HoldTracker(hold_cfg, self.affordance) if hold_cfg.tracking else None
+        if self.tracker is not None:
+            tracker = self.tracker
+            self.segmenter.revote = lambda ids: tracker.action_shares(ids, self._action_of)
         self._class_cache: tuple[tuple[str, ...], npt.NDArray[np.bool_], list[str | None]] | None = None
         self._last_t: int | None = None
 
@@ -269,10 +272,11 @@ class ActivityRecognizer:
                     if pv > probs.get(a, 0.0):
                         probs[a] = pv
         seen = bool(len(dets)) and bool(is_hand_cls[dets.class_id].any())
+        sources: dict[str, int] | None = None
         if self.tracker is not None:  # the evidence of tracks: class votes, motion, no known object (holds.py)
             is_hand = is_hand_cls[dets.class_id] if len(dets) else np.zeros(0, bool)
-            probs, _ = self.tracker.probabilities(dets, is_hand, self._action_of)
-        obs = self.segmenter.step(probs, frame.timestamp_ns, frame.index, observed=seen)
+            probs, _, sources = self.tracker.probabilities(dets, is_hand, self._action_of)
+        obs = self.segmenter.step(probs, frame.timestamp_ns, frame.index, observed=seen, sources=sources)
         return ActivityUpdate(
             detections=dets,
             affordances=tuple(affs),

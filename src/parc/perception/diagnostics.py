@@ -78,6 +78,4 @@ def no_activity_warning(
         why = "no detected object maps to a terminal of the library"
     else:
         why = "hands and mapped objects were seen but never close enough, or long enough, to make an activity"
-    return (
-        f"no activity observed in {frames} frames: {why}; {what}; the library's terminals are {_listed(terms)}"
-    )
+    return f"no activity observed in {frames} frames: {why}; {what}; the library's terminals are {_listed(terms)}"

@@ -10,16 +10,26 @@ actions. With tracks (the default), :class:`HoldTracker` follows object boxes an
   missed on this frame (for up to ``coast`` frames its last box still stands under the hand: a cup hidden
   by the fingers for a few frames is still held);
 - **class vote**: the track's class distribution ``s_c`` (its detector confidences summed per class over
-  every frame it was seen) gives ``p(Hold(c)) = P · m · s_c / max_c' s_c'`` — the track's majority class
-  gets the whole evidence (so the segmenter's thresholds act as before), the others in proportion, so the
-  segment's sums are the class scores accumulated over the whole hold and Eq. 2's predictions can settle a
-  near tie between two classes of the same track;
+  every frame it was seen) gives ``p(Hold(c)) = P · m · k · s_c / max_c' s_c'`` — the track's majority class
+  gets the whole evidence (so the segmenter's thresholds act as before), the others in proportion; when the
+  segment is decided, the segmenter re-weighs the actions of its tracks by their class votes over the
+  tracks' whole lives (:meth:`HoldTracker.action_shares`): a cup called ``bottle`` for its first second
+  and ``cup`` for the next two is one ``Hold(cup)``, and Eq. 2's predictions can settle a near tie between
+  two classes of the same track;
+- **known-ness** ``k = min(1, κ / known_confidence)``, κ the track's top class's mean confidence over
+  every frame it was seen (a frame without that label counts 0): an object the detector knows is called the
+  same with confidence on most frames (a mug: κ ≈ 0.85); one it does not know gets scattered low labels
+  (a gooseneck kettle: ``knife`` 0.3, ``hot dog`` 0.35, ``cell phone`` 0.3 in turn, κ ≈ 0.2).
+  ``known_confidence`` (0.5, twice the detectors' usual 0.25 threshold) is the κ at which a track counts as
+  fully known; the known evidence is multiplied by ``k``;
 - **motion agreement** ``m = exp(−½ (|Δh − Δo| / (motion_sigma · size_h))²)`` over the last
   ``motion_window`` frames (Δ: the centre's displacement; size: √(w·h) of the hand box): a held object moves
   with the hand; a hand that stirs, wipes or gestures over an object that stays put does not hold it.
   ``m = 1`` while either history is shorter (the first frames of a track) or the track coasts;
-- **no known object**: ``p(∅) = unknown · P · ((1 − m) + m · u / max_c s_c)``, with ``u`` the share of the
-  track's votes for classes that map to no action of the library. ∅ (:data:`UNKNOWN_OBJECT`) competes with
+- **no known object**: ``p(∅) = unknown · P · min(1, (1 − m) + m·(1 − k) + m·k·u / max_c s_c)``, with
+  ``u`` the share of the track's votes for classes that map to no action of the library: the part of the
+  pair's evidence that no known object explains (the hand moves apart from the box, the detector does not
+  know the box, or calls it something the library has no action for). ∅ (:data:`UNKNOWN_OBJECT`) competes with
   the actions inside the segment like any action, on the same scale (both are Eq. 1 probabilities times a
   share), so it wins exactly when the evidence is better explained by "the hand holds or handles something
   the detector does not know" than by any known object; a segment won by ∅ emits no observation
@@ -35,7 +45,7 @@ table or on a person's sleeve is no evidence of anything).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -63,6 +73,7 @@ class HoldEvidence:
     coast: int = 10
     coast_decay: float = 0.8
     iou: float = 0.3
+    known_confidence: float = 0.5
 
     def __post_init__(self) -> None:
         if not isinstance(self.tracking, bool):
@@ -78,7 +89,7 @@ class HoldEvidence:
         ):
             msg = f"holds.motion_sigma: expected a positive number (hand sizes), found {self.motion_sigma!r}"
             raise ConfigError(msg)
-        for name in ("unknown", "coast_decay", "iou"):
+        for name in ("unknown", "coast_decay", "iou", "known_confidence"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and 0 <= v <= 1):
                 msg = f"holds.{name}: expected a number in [0, 1], found {v!r}"
@@ -100,10 +111,32 @@ class HoldTracker:
         self.affordance = affordance
         self.objects = BoxTracker(iou=settings.iou, max_missed=settings.coast, window=settings.motion_window)
         self.hands = BoxTracker(iou=settings.iou, max_missed=2, window=settings.motion_window)
+        self._gone: dict[int, Track] = {}  # the last object tracks dropped (a segment may end after its track)
 
     def reset(self) -> None:
         self.objects.reset()
         self.hands.reset()
+        self._gone = {}
+
+    def action_shares(
+        self, track_ids: Collection[int], action_of: Callable[[str], str | None]
+    ) -> list[dict[str, float]]:
+        """Per object track, its class votes (summed over its whole life so far) per action, relative to its
+        best action (which is 1): the segment-level vote the segmenter applies when it decides."""
+        out: list[dict[str, float]] = []
+        for tid in sorted(track_ids):
+            t = self.objects.tracks.get(tid) or self._gone.get(tid)
+            if t is None:
+                continue
+            votes: dict[str, float] = {}
+            for c, v in t.votes.items():
+                a = action_of(c)
+                if a is not None:
+                    votes[a] = votes.get(a, 0.0) + v
+            top = max(votes.values(), default=0.0)
+            if top > 0:
+                out.append({a: v / top for a, v in votes.items()})
+        return out
 
     def _agreement(self, hand: Track | None, obj: Track) -> float:
         k = self.settings.motion_window
@@ -120,24 +153,31 @@ class HoldTracker:
         dets: Detections,
         is_hand: npt.NDArray[np.bool_],
         action_of: Callable[[str], str | None],
-    ) -> tuple[dict[str, float], npt.NDArray[np.int64]]:
-        """This frame's action probabilities (``UNKNOWN_OBJECT`` included) and each row's object track id
-        (−1 for hands and rows of no track). ``is_hand``: per row; ``action_of``: class name → action or None."""
+    ) -> tuple[dict[str, float], npt.NDArray[np.int64], dict[str, int]]:
+        """This frame's action probabilities (``UNKNOWN_OBJECT`` included), each row's object track id (−1 for
+        hands and rows of no track) and, per action, the track that gave its probability. ``is_hand``: per row;
+        ``action_of``: class name → action or None."""
         names = dets.names
         rows = np.arange(len(dets))
         hand_rows = rows[is_hand] if len(dets) else rows
         obj_rows = rows[~is_hand] if len(dets) else rows
         track_of = np.full(len(dets), -1, np.int64)
+        before = dict(self.objects.tracks)
         if len(obj_rows):
             track_of[obj_rows] = self.objects.update(
                 dets.xyxy[obj_rows], [names[i] for i in obj_rows.tolist()], dets.confidence[obj_rows]
             )
         else:
             self.objects.update(np.zeros((0, 4)), [], np.zeros(0))
+        for tid in set(before) - set(self.objects.tracks):
+            self._gone[tid] = before[tid]
+        while len(self._gone) > 64:
+            del self._gone[next(iter(self._gone))]
         hand_ids = self.hands.update(dets.xyxy[hand_rows], ["hand"] * len(hand_rows), dets.confidence[hand_rows])
         probs: dict[str, float] = {}
+        source: dict[str, int] = {}
         if not len(hand_rows):
-            return probs, track_of
+            return probs, track_of, source
         cand: list[tuple[Track, npt.NDArray[np.float32], float]] = []  # (track, box, depth)
         for t in self.objects.tracks.values():
             shares = t.shares()
@@ -151,7 +191,7 @@ class HoldTracker:
             elif t.missed <= self.settings.coast:
                 cand.append((t, t.box.astype(np.float32), math.nan))
         if not cand:
-            return probs, track_of
+            return probs, track_of, source
         objs = Detections(
             np.stack([c[1] for c in cand]),
             np.ones(len(cand)),
@@ -176,20 +216,24 @@ class HoldTracker:
                 m = self._agreement(hand, track)
                 shares = track.shares()
                 top = max(shares.values())
+                # how well the detector knows this track: its top class's mean confidence over the frames seen
+                known = min(1.0, max(track.votes.values()) / max(track.frames, 1) / s.known_confidence)
                 unmapped = 0.0
                 for c, share in shares.items():
                     a = action_of(c)
                     if a is None:
                         unmapped += share
                         continue
-                    v = p * m * share / top
+                    v = p * m * known * share / top
                     known_h = max(known_h, v)
                     if v > probs.get(a, 0.0):
                         probs[a] = v
+                        source[a] = track.id
                 if s.unknown > 0:
-                    unknown_h = max(unknown_h, s.unknown * p * ((1.0 - m) + m * unmapped / top))
+                    unexplained = (1.0 - m) + m * (1.0 - known) + m * known * unmapped / top
+                    unknown_h = max(unknown_h, s.unknown * p * min(unexplained, 1.0))
             if unknown_h > known_h:  # ∅ is this hand's best explanation (another hand's hold is its own)
                 unknown = max(unknown, unknown_h)
         if unknown > 0:
             probs[UNKNOWN_OBJECT] = min(unknown, 1.0)
-        return probs, track_of
+        return probs, track_of, source

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -160,6 +160,7 @@ class _Segment:
     last: dict[str, tuple[int, int]] = field(default_factory=dict)
     n_frames: int = 0
     emitted: bool = False
+    tracks: set[int] = field(default_factory=set)  # object tracks behind its members (when told)
 
 
 class ActivitySegmenter:
@@ -175,6 +176,8 @@ class ActivitySegmenter:
         self.config = config or SegmenterConfig()
         self.fusion = fusion
         self.predictions: dict[str, float] = {}
+        #: track ids → per track, action → class-vote share relative to its best (set by the activity stage)
+        self.revote: Callable[[set[int]], list[dict[str, float]]] | None = None
         self.reset()
 
     def reset(self) -> None:
@@ -231,9 +234,18 @@ class ActivitySegmenter:
         return self._posterior(self._segment)
 
     def _posterior(self, seg: _Segment) -> dict[str, float]:
+        evidence = seg.sums
+        if self.revote is not None and seg.tracks:  # the class votes of the segment's object tracks decide
+            revoted: dict[str, float] = {}
+            for shares in self.revote(seg.tracks):  # one track: its hold's mass spread by its votes
+                mass = max(seg.sums.get(a, 0.0) for a in shares)
+                for a, r in shares.items():
+                    revoted[a] = max(revoted.get(a, 0.0), mass * r)
+            if revoted:
+                evidence = {**seg.sums, **revoted}
         if self.fusion is None:
-            return Fusion(0.0).posterior(seg.sums, None)
-        return self.fusion.posterior(seg.sums, self.predictions)
+            return Fusion(0.0).posterior(evidence, None)
+        return self.fusion.posterior(evidence, self.predictions)
 
     def _emit(self, seg: _Segment, now: tuple[int, int]) -> Observation | None:
         post = self._posterior(seg)
@@ -244,6 +256,12 @@ class ActivitySegmenter:
         start = seg.first.get(best, seg.start)
         end = seg.last.get(best, now)
         conf = post[best] * seg.peak.get(best, 0.0)
+        if self.revote is not None and seg.tracks:  # one object under several labels: the span of them all
+            same = [a for shares in self.revote(seg.tracks) if best in shares for a in shares if a in seg.sums]
+            if best in same:
+                start = min((seg.first[a] for a in same if a in seg.first), default=start, key=lambda x: x[1])
+                end = max((seg.last[a] for a in same if a in seg.last), default=end, key=lambda x: x[1])
+                conf = post[best] * max(seg.peak.get(a, 0.0) for a in same)
         obs = Observation(best, int(start[0]), int(end[0]), float(conf), int(start[1]), int(end[1]))
         if best == UNKNOWN_OBJECT:  # the hand held something no known class explains: nothing to recognise
             self.rejected.append(obs)
@@ -263,12 +281,21 @@ class ActivitySegmenter:
         return self._emit(seg, now)
 
     def step(
-        self, probabilities: Mapping[str, float], t_ns: int, frame: int, *, observed: bool = True
+        self,
+        probabilities: Mapping[str, float],
+        t_ns: int,
+        frame: int,
+        *,
+        observed: bool = True,
+        sources: Mapping[str, int] | None = None,
     ) -> Observation | None:
         """Feed one frame's action probabilities; returns an observation when one is emitted.
 
         ``observed=False`` says the frame could not show an affordance (no hand detected): for up to
-        ``hold_missing`` such frames in a row the state is held unchanged instead of decaying.
+        ``hold_missing`` such frames in a row the state is held unchanged instead of decaying. ``sources``:
+        per action, the object track that gave its probability (:mod:`parc.perception.holds`): an action that
+        turns on late but comes from a track of the open segment's actions (the same box under the hand,
+        whose class vote changed its mind) joins that segment instead of starting a new one.
         """
         cfg = self.config
         now = (int(t_ns), int(frame))
@@ -319,6 +346,8 @@ class ActivitySegmenter:
             seg = self._segment
             late = not _reached(cfg.merge_s, self._clock - seg.on_clock, dt) if seg is not None else False
             known = set(newly_on) - {UNKNOWN_OBJECT}  # ∅ competes inside a segment, never closes one
+            if seg is not None and sources:  # the same object track as the segment's: the same hold
+                known = {a for a in known if sources.get(a, -1) not in seg.tracks}
             if seg is not None and late and known and not known <= seg.members:
                 out = self._close(now)
                 seg = None
@@ -334,6 +363,8 @@ class ActivitySegmenter:
                 fresh = True
             seg.members.update(newly_on)
         seg = self._segment
+        if seg is not None and sources:
+            seg.tracks.update(sources[a] for a in seg.members if a in sources and a != UNKNOWN_OBJECT)
         if seg is not None:
             if not fresh:
                 self._accumulate(seg, probabilities, now)

@@ -1,8 +1,9 @@
 """Box tracks across frames: the same object (or hand) keeps its identity while it stays in view.
 
 :class:`BoxTracker` associates each frame's boxes with the tracks of the previous frames, greedily by IoU
-(best first; a pair counts when IoU ≥ ``iou``, or when the centres lie within ``centre`` × the track box's
-size — a small object moved fast by the hand overlaps its previous box little). Association ignores the
+(best first; a pair counts when IoU ≥ ``iou``, or when the centres lie within ``centre`` × the smaller box's
+size and the sizes differ by less than 2× — a small object moved fast by the hand overlaps its previous box
+little, but a cup near the middle of a table is not the table). Association ignores the
 class label: an object detector that calls the same red cup ``bottle`` on one frame and ``cup`` on the next
 still sees one track. Boxes of one frame that overlap with IoU > ``same_box`` are one object seen under
 several labels (class-aware NMS keeps both): they join one track with their scores summed per class.
@@ -143,7 +144,10 @@ class BoxTracker:
             tc = np.stack([(tb[:, 0] + tb[:, 2]) / 2, (tb[:, 1] + tb[:, 3]) / 2], 1)
             dist = np.hypot(hc[:, None, 0] - tc[None, :, 0], hc[:, None, 1] - tc[None, :, 1])
             sizes = np.array([t.size for t in live])
-            near = dist < self.centre * sizes[None, :]
+            hs = np.sqrt(np.maximum(heads[:, 2] - heads[:, 0], 1.0) * np.maximum(heads[:, 3] - heads[:, 1], 1.0))
+            ratio = hs[:, None] / sizes[None, :]
+            # centres within `centre` × the smaller size, of boxes of similar size (a cup is never a table)
+            near = (dist < self.centre * np.minimum(hs[:, None], sizes[None, :])) & (ratio > 0.5) & (ratio < 2.0)
             for gi in range(len(groups)):
                 for ti in range(len(live)):
                     if ious[gi, ti] >= self.iou or near[gi, ti]:
