@@ -86,9 +86,11 @@ def decide(det: Any, img: Any) -> tuple[int, str | None, list[str]]:
     return sum(n == "hand" for n in names), held, sorted({n for n in names if n != "hand"})
 
 
-def accuracy() -> dict[str, Any]:
+def accuracy(tta: tuple[str, ...] = ()) -> dict[str, Any]:
     root, gt = load_images()
-    composite = create_detector("darknet+mediapipe", **REAL_CAMERA, **{"mediapipe.mode": "image"})
+    composite = create_detector(
+        "darknet+mediapipe", **REAL_CAMERA, **{"mediapipe.mode": "image", "mediapipe.tta": list(tta)}
+    )
     alone = create_detector("mediapipe", model="full", mode="image", max_hands=2, tiles=0)
     rows: list[dict[str, Any]] = []
     for name, g in sorted(gt.items()):
@@ -291,17 +293,104 @@ def timing(n: int) -> list[dict[str, Any]]:
     return out
 
 
+TTA_VARIANTS: tuple[tuple[str, ...], ...] = ((), ("pad",), ("mirror",), ("pad", "mirror"))
+
+
+def tta_comparison() -> list[dict[str, Any]]:
+    """The accuracy figures with each test-time augmentation of the hand detector (same photographs, one run)."""
+    out = []
+    for tta in TTA_VARIANTS:
+        res = accuracy(tta)
+        t = res["total"]
+        ms = statistics.median(r["ms"] for r in res["rows"])
+        out.append({"tta": "+".join(tta) or "none", **t, "median_ms_per_image": ms})
+    return out
+
+
+def border_cuts(fraction: float = 0.45) -> list[dict[str, Any]]:
+    """Hands cut by the image border, made from every photograph: for each hand the default detector finds on
+    the whole photograph, the photograph is cropped so that its left, right or top border cuts ``fraction``
+    of the hand's box away (an arm entering from the side or the top). A cut hand counts as found when a hand
+    box of the crop overlaps its visible part with IoU ≥ 0.3. Every variant sees the same crops."""
+    root, gt = load_images()
+    base = create_detector("mediapipe", model="lite", mode="image")
+    crops: list[tuple[Any, Any]] = []
+    for name in sorted(gt):
+        img = read(root / name)
+        h, w = img.shape[:2]
+        for b in base.detect(Frame(img)).xyxy.tolist():
+            x0, y0, x1, y1 = b
+            cx, cy = x0 + fraction * (x1 - x0), y0 + fraction * (y1 - y0)
+            rx = x1 - fraction * (x1 - x0)
+            for side, box in (
+                ("left", (round(cx), 0, w, h)),
+                ("right", (0, 0, round(rx), h)),
+                ("top", (0, round(cy), w, h)),
+            ):
+                c0, r0, c1, r1 = box
+                if c1 - c0 < 64 or r1 - r0 < 64:
+                    continue
+                vis = [max(x0, c0) - c0, max(y0, r0) - r0, min(x1, c1) - c0, min(y1, r1) - r0]
+                crops.append((np.ascontiguousarray(img[r0:r1, c0:c1]), vis))
+                del side
+    out = []
+    for tta in TTA_VARIANTS:
+        det = create_detector("mediapipe", model="lite", mode="image", tta=list(tta))
+        found = 0
+        times = []
+        for crop, vis in crops:
+            t = time.perf_counter()
+            boxes = det.detect(Frame(crop)).xyxy
+            times.append((time.perf_counter() - t) * 1000)
+            found += any(_iou(bb, vis) >= 0.3 for bb in boxes)
+        out.append(
+            {
+                "tta": "+".join(tta) or "none",
+                "cut_hands": len(crops),
+                "found": found,
+                "median_ms": statistics.median(times) if times else 0.0,
+            }
+        )
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     ap.add_argument("--frames", type=int, default=300, help="frames per timed stage (default 300)")
     ap.add_argument("--no-timing", action="store_true", help="no timings")
     ap.add_argument("--no-backends", action="store_true", help="no mediapipe / litert comparison")
     ap.add_argument("--json", type=Path, help="also write the results as JSON")
+    ap.add_argument("--no-tta", action="store_true", help="no test-time augmentation comparison")
     args = ap.parse_args()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"# bench_real_hands: {os.cpu_count()} cores, load average {load:.1f}", file=sys.stderr)
     res: dict[str, Any] = {"accuracy": accuracy()}
     print_accuracy(res["accuracy"])
+    if not args.no_tta:
+        res["tta"] = tta_comparison()
+        res["border_cuts"] = border_cuts()
+        print()
+        print("hand detector test-time augmentation (mediapipe.tta), real-camera defaults otherwise:")
+        print(
+            "| tta | images with a hand found | hands found | hand-free images with a hand | false Hold (not holding) | median ms per photograph |"
+        )
+        print("| --- | --- | --- | --- | --- | --- |")
+        for r in res["tta"]:
+            print(
+                f"| {r['tta']} | {r['images_with_hand_found']:.0%} of {r['n_with_hands']} | {r['hands_found']} / "
+                f"{r['hands_true']} | {r['false_hand_images']} of {r['n_hand_free']} | {r['false_hold_not_holding']} of "
+                f"{r['n_not_holding']} | {r['median_ms_per_image']:.0f} |"
+            )
+        print()
+        print(
+            "hands cut by the image border (crops of every photograph, 45 % of each found hand cut away; MediaPipe lite, image mode):"
+        )
+        print("| tta | cut hands found | median ms per crop |")
+        print("| --- | --- | --- |")
+        for r in res["border_cuts"]:
+            print(
+                f"| {r['tta']} | {r['found']} / {r['cut_hands']} = {r['found'] / max(r['cut_hands'], 1):.0%} | {r['median_ms']:.0f} |"
+            )
     if not args.no_backends:
         res["backends"] = [backend_agreement(0), backend_agreement(2)]
         print()

@@ -240,3 +240,15 @@ def test_the_unknown_outcome_is_no_symbol_of_the_plan() -> None:
 def test_hold_evidence_settings_round_trip() -> None:
     h = HoldEvidence.from_dict({"motion_window": 6, "unknown": 0.5})
     assert HoldEvidence.from_dict(json.loads(json.dumps(h.to_dict()))) == h
+
+
+def test_the_pipeline_configuration_carries_the_hold_settings() -> None:
+    from parc.config import dump_config, loads_config
+
+    cfg = loads_config("holds: {tracking: false}\n")
+    assert cfg.holds == {"tracking": False} and loads_config(dump_config(cfg)) == cfg
+    rec = ActivityRecognizer(_mapping(), holds=cfg.holds)
+    assert rec.tracker is None and not rec.holds.tracking
+    assert ActivityRecognizer(_mapping()).tracker is not None  # tracks are the default
+    with pytest.raises(ConfigError, match="trackin"):
+        ActivityRecognizer(_mapping(), holds={"trackin": False})

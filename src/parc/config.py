@@ -13,6 +13,7 @@
     affordance: {grasp_overlap: 0.1, sigma_depth_m: 0.1}
     segmenter: {min_frames: 3, release_frames: 5}
     fusion: 0.2                            # Eq. 2 weight λ; false turns fusion off
+    holds: {tracking: true, unknown: 1.0}  # hold evidence from tracks (parc.perception.holds); tracking: false = per-frame labels
     recognizer:
       type: auto                           # auto (default) | exact | pf:N[:proposal[:resampling]] | particle
       seed: 0
@@ -100,6 +101,7 @@ class PipelineConfig:
     affordance: dict[str, Any] = field(default_factory=dict)
     segmenter: dict[str, Any] = field(default_factory=dict)
     fusion: float | bool = 0.2
+    holds: dict[str, Any] = field(default_factory=dict)
     recognizer: RecognizerConfig = field(default_factory=RecognizerConfig)
     reset_on_sequence: bool = True
     sinks: tuple[SinkConfig, ...] = ()
@@ -114,6 +116,7 @@ class PipelineConfig:
             "affordance": _plain(self.affordance),
             "segmenter": _plain(self.segmenter),
             "fusion": self.fusion,
+            "holds": _plain(self.holds),
             "recognizer": {
                 "type": self.recognizer.type,
                 "seed": self.recognizer.seed,
@@ -216,7 +219,7 @@ class _Builder:
                 self.string(dd.get("name", AUTO_DETECTOR), ("detector", "name")),
                 self.mapping(dd.get("settings"), ("detector", "settings")),
             )
-        for key in ("affordance", "segmenter"):
+        for key in ("affordance", "segmenter", "holds"):
             if key in d:
                 kw[key] = self.mapping(d[key], (key,))
         if "mapping" in d:

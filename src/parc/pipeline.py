@@ -243,6 +243,7 @@ class Pipeline:
             segmenter=config.segmenter or None,
             fusion=config.fusion if config.fusion is not True else 0.2,
             symbols=lib.terminals,
+            holds=config.holds or None,
         )
         rc = config.recognizer
         rec = make_recognizer(lib, rc.type, seed=rc.seed, after_end=rc.after_end, mode=rc.mode, **rc.settings)

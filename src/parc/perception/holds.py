@@ -21,7 +21,9 @@ actions. With tracks (the default), :class:`HoldTracker` follows object boxes an
   same with confidence on most frames (a mug: κ ≈ 0.85); one it does not know gets scattered low labels
   (a gooseneck kettle: ``knife`` 0.3, ``hot dog`` 0.35, ``cell phone`` 0.3 in turn, κ ≈ 0.2).
   ``known_confidence`` (0.5, twice the detectors' usual 0.25 threshold) is the κ at which a track counts as
-  fully known; the known evidence is multiplied by ``k``;
+  fully known; the known evidence is multiplied by ``k``. It needs a stream: ``k = 1`` on the first
+  ``motion_window`` frames after a reset (a photograph is one frame: its decision is Eq. 1's alone); later,
+  a new track is judged from its first frame;
 - **motion agreement** ``m = exp(−½ (|Δh − Δo| / (motion_sigma · size_h))²)`` over the last
   ``motion_window`` frames (Δ: the centre's displacement; size: √(w·h) of the hand box): a held object moves
   with the hand; a hand that stirs, wipes or gestures over an object that stays put does not hold it.
@@ -112,11 +114,13 @@ class HoldTracker:
         self.objects = BoxTracker(iou=settings.iou, max_missed=settings.coast, window=settings.motion_window)
         self.hands = BoxTracker(iou=settings.iou, max_missed=2, window=settings.motion_window)
         self._gone: dict[int, Track] = {}  # the last object tracks dropped (a segment may end after its track)
+        self.frames = 0  # frames since the last reset
 
     def reset(self) -> None:
         self.objects.reset()
         self.hands.reset()
         self._gone = {}
+        self.frames = 0
 
     def action_shares(
         self, track_ids: Collection[int], action_of: Callable[[str], str | None]
@@ -161,6 +165,7 @@ class HoldTracker:
         rows = np.arange(len(dets))
         hand_rows = rows[is_hand] if len(dets) else rows
         obj_rows = rows[~is_hand] if len(dets) else rows
+        self.frames += 1
         track_of = np.full(len(dets), -1, np.int64)
         before = dict(self.objects.tracks)
         if len(obj_rows):
@@ -217,7 +222,9 @@ class HoldTracker:
                 shares = track.shares()
                 top = max(shares.values())
                 # how well the detector knows this track: its top class's mean confidence over the frames seen
-                known = min(1.0, max(track.votes.values()) / max(track.frames, 1) / s.known_confidence)
+                known = 1.0  # a stream too young to judge the detector by (a single photograph: one frame)
+                if self.frames > s.motion_window:
+                    known = min(1.0, max(track.votes.values()) / track.frames / s.known_confidence)
                 unmapped = 0.0
                 for c, share in shares.items():
                     a = action_of(c)

@@ -31,7 +31,12 @@ so MediaPipe's selfie-view "Left"/"Right" are swapped to the person's own left a
 ``ai-edge-litert``, :mod:`parc.perception.detectors.hands_litert`). ``litert`` only: ``palm_model`` /
 ``landmark_model`` (files; default: those of an installed ``mediapipe`` package), ``threads``, and
 ``palm_every`` (1): while at least one hand is tracked, palm detection (which finds hands entering the
-view) runs on every n-th frame only; MediaPipe's graph runs it on every frame.
+view) runs on every n-th frame only; MediaPipe's graph runs it on every frame. ``tta`` (``[]``): test-time
+augmentation in image mode — ``pad`` runs the model once more on the frame inside a black border of
+``tta_pad`` (0.25) × its longer side, so that a hand cut by the image border (an arm entering from the top
+or side, an egocentric hand) is no longer at the edge of the palm detector's input; ``mirror`` once more on
+the mirrored frame; the hands found are merged with the others by the landmark rule below. Each costs one
+more pass (measured in ``docs/benchmarks.md``, Perception: real photographs).
 
 ``confidence`` of a box: with ``backend: mediapipe`` MediaPipe's handedness score (its legacy solution
 exposes no palm or presence score; every box reported has passed both thresholds above); with ``litert``
@@ -43,6 +48,7 @@ process's stderr when its graphs start; PARC silences them while a graph is buil
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -57,6 +63,7 @@ from parc.perception.types import Detections, Frame
 __all__ = ["MODES", "MediaPipeHandDetector", "merge_hands"]
 
 MODES = ("auto", "image", "video")
+TTA = ("pad", "mirror")  #: test-time augmentations of image mode (``tta``)
 N_LANDMARKS = 21
 
 
@@ -120,7 +127,15 @@ class MediaPipeHandDetector:
         palm_model: str | None = None,
         landmark_model: str | None = None,
         threads: int | None = None,
+        tta: Sequence[str] = (),
+        tta_pad: float = 0.25,
     ) -> None:
+        if isinstance(tta, str) or not all(t in TTA for t in tta):
+            msg = f"mediapipe.tta: expected a list of {list(TTA)}, found {tta!r}"
+            raise ConfigError(msg)
+        if not (isinstance(tta_pad, int | float) and 0 < tta_pad <= 1):
+            msg = f"mediapipe.tta_pad: expected a share of the frame's longer side in (0, 1], found {tta_pad!r}"
+            raise ConfigError(msg)
         if model not in ("lite", "full"):
             msg = f"mediapipe.model: expected 'lite' or 'full', found {model!r}"
             raise ConfigError(msg)
@@ -179,6 +194,8 @@ class MediaPipeHandDetector:
         self.tiles = int(tiles)
         self.mirrored = bool(mirrored)
         self.palm_every = int(palm_every)
+        self.tta = tuple(dict.fromkeys(tta))
+        self.tta_pad = float(tta_pad)
         self._names = (class_name,)
         self._warm: set[tuple[int, tuple[int, ...]]] = set()  # (graph, image shape) pairs already run
         self._static = self._graph(static=True)  # loaded now: a broken install fails at construction
@@ -267,6 +284,24 @@ class MediaPipeHandDetector:
             out.append(_Hand(pts, float(cls.score), label))
         return out
 
+    def _augmented(self, rgb: npt.NDArray[np.uint8]) -> list[_Hand]:
+        """Test-time augmentation (image mode): the hands found on the frame padded with a black border
+        (``pad``: a hand cut by the image border is no longer at the edge of the palm detector's input) and on
+        the mirrored frame (``mirror``: the palm detector is not mirror-symmetric), in frame coordinates."""
+        h, w = rgb.shape[:2]
+        out: list[_Hand] = []
+        for aug in self.tta:
+            if aug == "pad":
+                m = max(1, round(self.tta_pad * max(w, h)))
+                padded = self._cv2.copyMakeBorder(rgb, m, m, m, m, self._cv2.BORDER_CONSTANT, value=(0, 0, 0))
+                out += self._run(self._static, np.ascontiguousarray(padded), (-m, -m))
+            elif aug == "mirror":
+                for hd in self._run(self._static, np.ascontiguousarray(rgb[:, ::-1]), (0, 0)):
+                    hd.points[:, 0] = (w - 1) - hd.points[:, 0]
+                    hd.side = {"left": "right", "right": "left"}.get(hd.side, hd.side)
+                    out.append(hd)
+        return out
+
     def _tile_boxes(self, w: int, h: int) -> list[tuple[int, int, int, int]]:
         n = self.tiles
         if n < 2:
@@ -329,6 +364,7 @@ class MediaPipeHandDetector:
                     if (box[2] - box[0]) * (box[3] - box[1]) < 0.8 * w * h:  # not the whole frame again
                         crops.append((round(box[0]), round(box[1]), round(box[2]), round(box[3])))
             hands += self._crops(rgb, crops)
+            hands += self._augmented(rgb)
             self.frames_image += 1
             if self._litert is not None and hands:  # tracking (litert) starts from this frame's hands
                 keep = merge_hands(np.stack([hd.points for hd in hands]))
