@@ -160,12 +160,13 @@ def ten_detections(frame: Frame) -> Detections:
     return Detections(boxes, [0.9] * 10, cid, names)
 
 
-def bench_activity(frames: int) -> dict[str, Any]:
+def bench_activity(frames: int, holds: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The activity stage; ``holds={"tracking": False}``: the per-frame labels of PARC ≤ 0.2 (the old path)."""
     frame0 = tum_frame()
     dets = ten_detections(frame0)
 
     def build() -> Callable[[int], Any]:
-        rec = ActivityRecognizer(ActionMapping(ignore=("chair",)))
+        rec = ActivityRecognizer(ActionMapping(ignore=("chair",)), holds=holds)
         rec.set_predictions([("Hold(bottle)", 0.5), ("Hold(cup)", 0.3)])
 
         def step(i: int) -> Any:
@@ -174,7 +175,8 @@ def bench_activity(frames: int) -> dict[str, Any]:
 
         return step
 
-    return measure("depth + affordance + activity (10 detections)", build, frames)
+    label = "tracks (default)" if holds is None else "per-frame labels (old path)"
+    return measure(f"depth + affordance + activity (10 dets), {label}", build, frames)
 
 
 def fusion_check(trials: int, seed: int) -> list[tuple[float, float, float]]:
@@ -285,6 +287,7 @@ def main() -> None:
         bench_marker(args.frames, "cv2"),
         bench_marker(args.frames, "numpy"),
         bench_activity(args.frames),
+        bench_activity(args.frames, {"tracking": False}),
     ]
     print()
     hdr = f"{'stage':48s} {'mean ms':>8s} {'median':>7s} {'p95':>7s} {'CPU ms':>7s} {'CPU share':>9s} {'@30fps':>7s} {'mem MB':>7s} {'mem %':>6s}"

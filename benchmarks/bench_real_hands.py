@@ -259,10 +259,10 @@ def time_stage(name: str, step: Any, frames: list[Frame], warmup: int = 5) -> di
     }
 
 
-def timing(n: int) -> list[dict[str, Any]]:
+def timing(n: int, whole_only: bool = False) -> list[dict[str, Any]]:
     frames = clip_frames(n)
     out: list[dict[str, Any]] = []
-    for backend in ("mediapipe", "litert"):
+    for backend in () if whole_only else ("mediapipe", "litert"):
         for model in ("lite", "full"):
             det = create_detector("mediapipe", model=model, mode="auto", backend=backend)
             out.append(time_stage(f"hands {backend} {model}, video mode (tracking)", det.detect, frames))
@@ -270,10 +270,11 @@ def timing(n: int) -> list[dict[str, Any]]:
             out.append(time_stage(f"hands {backend} {model}, image mode, one pass", det.detect, frames))
         det = create_detector("mediapipe", model="lite", mode="image", backend=backend)
         out.append(time_stage(f"hands {backend} lite, image mode default (frame + 2×2 tiles)", det.detect, frames))
-    det = create_detector("mediapipe", model="lite", backend="litert", palm_every=5)
-    out.append(time_stage("hands litert lite, video mode, palm detection every 5th frame", det.detect, frames))
-    dk = create_detector("darknet", **REAL_CAMERA["darknet"])
-    out.append(time_stage("darknet Yolo-Fastest-XL @320", dk.detect, frames))
+    if not whole_only:
+        det = create_detector("mediapipe", model="lite", backend="litert", palm_every=5)
+        out.append(time_stage("hands litert lite, video mode, palm detection every 5th frame", det.detect, frames))
+        dk = create_detector("darknet", **REAL_CAMERA["darknet"])
+        out.append(time_stage("darknet Yolo-Fastest-XL @320", dk.detect, frames))
     comp = create_detector("darknet+mediapipe", **REAL_CAMERA, parallel=True)
     rec = ActivityRecognizer(mapping(), fusion=False)
 
@@ -290,6 +291,15 @@ def timing(n: int) -> list[dict[str, Any]]:
         return rec_seq.update(f, seq.detect(f))
 
     out.append(time_stage("real-camera perception, parts one after the other (the default)", whole_seq, frames))
+    old = create_detector("darknet+mediapipe", **REAL_CAMERA, parallel=False)
+    rec_old = ActivityRecognizer(mapping(), fusion=False, holds={"tracking": False})
+
+    def whole_old(f: Frame) -> Any:
+        return rec_old.update(f, old.detect(f))
+
+    out.append(
+        time_stage("real-camera perception, default, per-frame labels (the old path, no tracks)", whole_old, frames)
+    )
     return out
 
 
@@ -361,11 +371,15 @@ def main() -> None:
     ap.add_argument("--no-backends", action="store_true", help="no mediapipe / litert comparison")
     ap.add_argument("--json", type=Path, help="also write the results as JSON")
     ap.add_argument("--no-tta", action="store_true", help="no test-time augmentation comparison")
+    ap.add_argument("--no-accuracy", action="store_true", help="no accuracy table (timings only)")
+    ap.add_argument("--whole-only", action="store_true", help="time only the whole real-camera perception rows")
     args = ap.parse_args()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"# bench_real_hands: {os.cpu_count()} cores, load average {load:.1f}", file=sys.stderr)
-    res: dict[str, Any] = {"accuracy": accuracy()}
-    print_accuracy(res["accuracy"])
+    res: dict[str, Any] = {}
+    if not args.no_accuracy:
+        res["accuracy"] = accuracy()
+        print_accuracy(res["accuracy"])
     if not args.no_tta:
         res["tta"] = tta_comparison()
         res["border_cuts"] = border_cuts()
@@ -401,7 +415,7 @@ def main() -> None:
                 f"mediapipe/litert: {'; '.join(r['per_image'])}"
             )
     if not args.no_timing:
-        res["timing"] = timing(args.frames)
+        res["timing"] = timing(args.frames, args.whole_only)
         print()
         print(f"timings, {args.frames} frames of 640×480 each, back to back in one run (load average {load:.1f}):")
         print("| stage | median ms | p95 ms | CPU ms per frame (median, all threads) | CPU cores busy |")
