@@ -28,8 +28,12 @@ __all__ = [
 
 #: videos the video writer produces (H.264 MP4 family through ffmpeg, else OpenCV's containers)
 VIDEO_WRITE_SUFFIXES = (".mp4", ".m4v", ".mov", ".avi", ".mkv", ".webm")
-#: videos the video source reads (everything FFmpeg/OpenCV opens by suffix)
-VIDEO_READ_SUFFIXES = (*VIDEO_WRITE_SUFFIXES, ".mpg", ".mpeg", ".wmv", ".flv", ".ogv")
+#: videos the video source reads by suffix (everything FFmpeg/OpenCV opens; others by content: sources/video.py)
+VIDEO_READ_SUFFIXES = (
+    *VIDEO_WRITE_SUFFIXES, ".mpg", ".mpeg", ".wmv", ".flv", ".ogv", ".gif", ".ts", ".mts", ".m2ts", ".3gp",
+    ".3g2", ".ogg", ".asf", ".vob", ".dv", ".f4v", ".y4m", ".mjpeg", ".mjpg", ".h264", ".264", ".h265", ".265",
+    ".hevc", ".divx", ".xvid", ".rm", ".rmvb", ".nut",
+)  # fmt: skip
 #: colour images of an image folder
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 #: depth images of an image folder (16-bit PNG/TIFF, NumPy arrays, OpenEXR)

@@ -225,6 +225,11 @@ def _loop(args: argparse.Namespace, source: Any, frames: Any, pipe: Any, cfg: An
                 file=out,
             )
     _warn(pipe.warnings, warned)
+    from parc.pacing import declared_fps
+
+    slow = pipe.rate_advice(declared_fps(source))  # below the camera rate: the slowest stage, the setting that cuts it
+    if slow is not None:
+        print(f"parc: warning: {slow.message()}", file=sys.stderr)
     skipped = list(getattr(source, "skipped", []) or [])
     if skipped:
         print(f"parc: warning: skipped {len(skipped)} unreadable item(s) of {cfg.source}:", file=sys.stderr)
