@@ -450,7 +450,7 @@ class _Reader(NodeReader):
             self.note(f"{model}[{s}]", v, f"{path}.{s}")
         if not out:
             raise self.err(node, path, "expected at least one symbol with a weight, found an empty mapping")
-        if sum(p for _, p in out) <= 0:
+        if max(p for _, p in out) <= 0:
             raise self.err(node, path, "expected weights with a positive sum, found all zero")
         return tuple(out)
 

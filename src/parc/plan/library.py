@@ -31,7 +31,7 @@ from functools import cached_property
 from typing import Literal
 
 import parc.plan.recursion as recursion
-from parc.plan.noise import NoiseModel
+from parc.plan.noise import NoiseModel, normalised
 from parc.plan.notation import format_body as _format_body
 from parc.plan.problems import LibraryFieldError, PlanLibraryWarning
 
@@ -283,21 +283,21 @@ class PlanLibrary:
                     detail = f"expected a probability, since other rules for {lhs!r} have one; found none"
                     raise LibraryFieldError(f"rules[{bad}].probability", detail, symbols=(lhs,))
                 fs = [float(p) for p in ps if p is not None]
-                total = sum(fs)
+                shares, total = normalised(fs)
                 if total <= 0:
                     detail = f"the decision probabilities of {lhs!r} are all zero (expected a positive sum)"
                     raise LibraryFieldError(f"rules[{idxs[0]}].probability", detail, symbols=(lhs,))
                 if abs(total - 1.0) > 1e-6:
                     warnings.warn(
                         PlanLibraryWarning(
-                            f"rules for {lhs!r}: decision probabilities sum to {total:g}, normalised to 1",
+                            f"rules for {lhs!r}: decision probabilities sum to {_shown_sum(total)}, normalised to 1",
                             symbols=(lhs,),
                         ),
                         stacklevel=5,
                     )
                 # values that already sum to 1 (up to rounding) are kept as given, so that normalising is
                 # idempotent and a library written to a file and read back is equal to the original
-                vals = [f / total for f in fs] if abs(total - 1.0) > 1e-12 else fs
+                vals = shares if abs(total - 1.0) > 1e-12 else fs
             for i, v in zip(idxs, vals, strict=True):
                 if rules[i].probability != v:
                     rules[i] = Rule(rules[i].lhs, rules[i].children, rules[i].order, v, rules[i].label)
@@ -314,16 +314,16 @@ class PlanLibrary:
             for k, p in enumerate(pri):
                 if not math.isfinite(p) or p < 0:
                     raise LibraryFieldError(f"goals[{k}].prior", f"expected a number >= 0, found {p}")
-            total = sum(pri)
+            shares, total = normalised(pri)
             if total <= 0:
                 raise LibraryFieldError("goals", "the goal priors are all zero (expected a positive sum)")
             if abs(total - 1.0) > 1e-6:
                 warnings.warn(
-                    PlanLibraryWarning(f"goal priors sum to {total:g}, normalised to 1", field="goals"),
+                    PlanLibraryWarning(f"goal priors sum to {_shown_sum(total)}, normalised to 1", field="goals"),
                     stacklevel=5,
                 )
             if abs(total - 1.0) > 1e-12:  # idempotent, as for the decision probabilities
-                pri = tuple(p / total for p in pri)
+                pri = tuple(shares)
         object.__setattr__(self, "goal_priors", pri)
 
     def _check_options(self, declared: Mapping[str, str]) -> None:
@@ -450,6 +450,10 @@ def format_body(rule: Rule) -> str:
     """Rule body in the paper's notation (``a, b`` / ``<a, b>, c``), with ``order`` pairs when it has none."""
     text, pairs = _format_body(rule.children, rule.order)
     return text + (" order " + ", ".join(f"{i}<{j}" for i, j in pairs) if pairs else "")
+
+
+def _shown_sum(total: float) -> str:
+    return f"{total:g}" if math.isfinite(total) else "more than the largest float (1.8e308)"
 
 
 def uniform(symbols: Sequence[str]) -> dict[str, float]:

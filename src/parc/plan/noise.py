@@ -28,7 +28,25 @@ from typing import Any
 
 from parc.plan.problems import LibraryFieldError
 
-__all__ = ["NoiseModel", "NoiseSpec"]
+__all__ = ["NoiseModel", "NoiseSpec", "normalised"]
+
+
+def normalised(weights: Sequence[float]) -> tuple[list[float], float]:
+    """``(weights / their sum, the sum)``, exact even when the sum overflows (weights of 1.7e308 each).
+
+    The weights are scaled by their largest value first, so the shares stay right; the sum returned may be
+    ``inf`` (for messages only). All-zero weights give zeros and a sum of 0.
+
+    >>> normalised([1.7e308, 1.7e308])
+    ([0.5, 0.5], inf)
+    """
+    top = max(weights, default=0.0)
+    if not top > 0:
+        return [0.0 for _ in weights], 0.0
+    scaled = [w / top for w in weights]
+    total = math.fsum(scaled)
+    with_scale = total * top
+    return [w / total for w in scaled], with_scale
 
 
 def _pairs(
@@ -54,7 +72,7 @@ def _check_dist(where: str, pairs: tuple[tuple[str, float], ...], terminals: Seq
             raise LibraryFieldError(f"{where}[{k}]", detail)
         if not math.isfinite(p) or p < 0:
             raise LibraryFieldError(f"{where}[{s}]", f"expected a probability >= 0, found {p}")
-        total += p
+        total = max(total, p)
     if pairs and total <= 0:
         raise LibraryFieldError(where, "expected probabilities with a positive sum, found all zero")
 
@@ -153,18 +171,25 @@ class NoiseModel(_Rates):
         else:
             others = [t for t in terminals if t != action]
             pairs = [(t, 1.0) for t in others]
-        total = sum(p for _, p in pairs)
-        return {k: p / total for k, p in pairs} if total > 0 else {}
+        shares, total = normalised([p for _, p in pairs])
+        return {k: q for (k, _), q in zip(pairs, shares, strict=True)} if total > 0 else {}
 
     def extraneous_for(self, terminals: Sequence[str]) -> dict[str, float]:
         """Normalised distribution of an extraneous symbol."""
         pairs = list(self.extraneous_distribution) if self.extraneous_distribution else [(t, 1.0) for t in terminals]
-        total = sum(p for _, p in pairs)
-        return {k: p / total for k, p in pairs if p > 0}
+        shares, _ = normalised([p for _, p in pairs])
+        return {k: q for (k, p), q in zip(pairs, shares, strict=True) if p > 0}
 
     def check(self, terminals: Sequence[str]) -> None:
         """Raise :class:`~parc.plan.problems.LibraryFieldError` (``field``: the ``noise…`` path) if the model is inconsistent with ``terminals``."""
         self.default.check("noise", terminals)
+        overridden = {name for name, _ in self.overrides}
+        if self.mislabeled > 0 and len(set(terminals)) < 2 and any(t not in overridden for t in terminals):
+            detail = (
+                f"mislabeled = {self.mislabeled:g} but the library has one terminal action only, so there is no "
+                "other action to mislabel it as (expected mislabeled: 0, or more terminal actions)"
+            )
+            raise LibraryFieldError("noise.mislabeled", detail)
         if self.extraneous_distribution is not None:
             _check_dist("noise.extraneous_distribution", self.extraneous_distribution, terminals)
         known = set(terminals)

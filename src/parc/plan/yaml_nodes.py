@@ -2,7 +2,8 @@
 
 :class:`NodeReader` is what the plan library reader (:mod:`parc.plan.io`) is built on: scalars are
 constructed through :mod:`parc.safeyaml` one at a time (nothing here constructs or prints a whole
-collection), mappings are checked for duplicate and unknown keys, numbers for being finite, non-negative
+collection), mapping keys are names stripped of surrounding spaces *before* they are checked for duplicates
+(``{G: 1, "G ": 0}`` is a duplicate, not two goals) and for being known, numbers for being finite, non-negative
 and (for probabilities) at most 1, and :meth:`NodeReader.note` remembers where each model field came from
 (``where``), so that a later error about a model field can be mapped back to its line.
 """
@@ -63,11 +64,15 @@ class NodeReader:
         out: list[tuple[str, yaml.Node, yaml.Node]] = []
         seen: dict[str, int] = {}
         for k, v in node.value:
-            key = self.value(k)
-            if not isinstance(key, str):
+            raw = self.value(k)
+            if not isinstance(raw, str):
                 raise self.err(k, path or "library", f"expected a name as key, found {show(self, k)}")
+            key = raw.strip()  # names are compared as the model stores them: without surrounding spaces
+            if not key:
+                raise self.err(k, path or "library", f"expected a non-empty name as key, found {show(self, k)}")
             if key in seen:
-                raise self.err(k, path, f"duplicate name {key!r} (already given on line {seen[key]})")
+                same = "" if raw == key else " once surrounding spaces are removed"
+                raise self.err(k, path or "library", f"duplicate name {key!r}{same} (already given on line {seen[key]})")
             if keys is not None and key not in keys:
                 extra = hint if hint and any(c in key for c in "<>[]()") else ""
                 raise self.err(

@@ -54,7 +54,11 @@ def _ascii_compatible(encoding: str) -> bool:
 def _decode(data: bytes, *, encoding: str, where: str, lineno: int, offset: int) -> str:
     try:
         return data.decode(encoding)
-    except UnicodeDecodeError as err:
+    except (UnicodeError, LookupError, ValueError, TypeError) as err:  # codecs such as punycode raise others
+        if not isinstance(err, UnicodeDecodeError):
+            reason = " ".join(str(err).split())
+            msg = f"{where}:{lineno}: cannot decode the text as {encoding} ({reason}); expected {encoding} text (--encoding names another)"
+            raise TraceError(msg) from None
         line = lineno + data.count(b"\n", 0, err.start)
         bad = data[err.start : min(err.end, err.start + 4)]
         msg = (
@@ -73,6 +77,21 @@ def read_lines(
     decode itself (its decoding errors are still reported with the line). Each line is at most
     :func:`~parc.safeyaml.max_input_bytes` bytes; with ``total_limit`` (a regular file) the whole input too.
     """
+    lineno = 0
+    for _, text in _raw_lines(stream, where, encoding=encoding, total_limit=total_limit):
+        # a line end is LF, CR LF or a lone CR (old Mac files, some serial loggers): each CR ends a line too
+        if "\r" in text:
+            for part in text.replace("\r\n", "\n").replace("\r", "\n").splitlines(keepends=True):
+                lineno += 1
+                yield lineno, part
+            continue
+        lineno += 1
+        yield lineno, text
+
+
+def _raw_lines(
+    stream: IO[bytes] | IO[str], where: str, *, encoding: str, total_limit: bool
+) -> Iterator[tuple[int, str]]:
     codec = codecs.lookup(encoding).name
     limit = max_input_bytes()
     if isinstance(stream.read(0), str):
@@ -85,7 +104,7 @@ def read_lines(
             msg = f"{where}: the observations are larger than the input limit of {limit:,} bytes (set PARC_MAX_INPUT_BYTES)"
             raise TraceError(msg)
         text = _decode(data, encoding=codec, where=where, lineno=1, offset=0)
-        yield from enumerate(text.removeprefix("\ufeff").splitlines(), start=1)
+        yield from enumerate(text.removeprefix("\ufeff").splitlines(keepends=True), start=1)
         return
     offset = 0
     lineno = 0
@@ -111,8 +130,9 @@ def _text_lines(stream: IO[str], where: str, codec: str) -> Iterator[tuple[int, 
     while True:
         try:
             text = stream.readline(limit + 1)
-        except UnicodeDecodeError as err:
-            msg = f"{where}:{lineno + 1}: invalid {err.encoding} ({err.reason}); expected {codec} text"
+        except (UnicodeError, LookupError, ValueError, TypeError) as err:
+            reason = err.reason if isinstance(err, UnicodeDecodeError) else str(err)
+            msg = f"{where}:{lineno + 1}: invalid {codec} ({reason}); expected {codec} text"
             raise TraceError(msg) from None
         if not text:
             return
