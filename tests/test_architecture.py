@@ -90,7 +90,7 @@ FORBIDDEN = [
 
 
 #: Neutral modules every part may use: they import nothing of PARC but each other (``errors`` nothing at all).
-NEUTRAL = ("errors", "uri", "safeyaml", "datasets", "assets", "native")
+NEUTRAL = ("errors", "uri", "safeyaml", "safeimage", "datasets", "assets", "native")
 
 
 def _module_name(path: Path) -> str:

@@ -147,3 +147,143 @@ def test_quick() -> None:  # the cases above are each a fraction of a second
     t0 = time.process_time()
     _load("terminals: [a, b]\ngoals: {G: 1.7e+308, H: 1.7e+308}\nrules:\n  G: a\n  H: b\n")
     assert time.process_time() - t0 < 2
+
+
+# -- 2. internal errors ------------------------------------------------------------------------------------
+def _nested(kind: str, n: int) -> str:
+    pairs = {"()": ["()"], "<>": ["<>"], "[]": ["[]"], "mixed": ["()", "<>", "[]"]}[kind]
+    opens = "".join(pairs[k % len(pairs)][0] for k in range(n))
+    closes = "".join(pairs[k % len(pairs)][1] for k in reversed(range(n)))
+    return opens + "a" + closes
+
+
+@pytest.mark.parametrize("kind", ["()", "<>", "[]", "mixed"])
+@pytest.mark.parametrize("command", [["library", "validate"], ["recognize"], ["sim", "-n", "1"]])
+def test_deeply_nested_bodies_are_refused_with_the_line(
+    kind: str, command: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    lib = _lib(tmp_path, f'terminals: [a, b]\ngoals: [G]\nrules:\n  G: "{_nested(kind, 450)}, b"\n')
+    argv = [*command, lib] + (["-o", str(tmp_path / "out")] if command[0] == "sim" else [])
+    code, _, err = _cli(argv, capsys, stdin=b"a\n")
+    assert code == 2, err
+    assert "lib.yaml:4: rules.G: malformed rule body" in err and "nested more than 32 levels" in err
+    assert len(err) < 2000  # the body is not printed whole
+
+
+def test_nesting_within_the_limit_still_reads() -> None:
+    from parc.plan.notation import MAX_NESTING, parse_body
+
+    assert parse_body(_nested("mixed", MAX_NESTING) + ", b").body_text().startswith("(<[")
+
+
+def _png_header(w: int, h: int) -> bytes:
+    import struct
+    import zlib
+
+    def chunk(t: bytes, d: bytes) -> bytes:
+        return struct.pack(">I", len(d)) + t + d + struct.pack(">I", zlib.crc32(t + d) & 0xFFFFFFFF)
+
+    ihdr = struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(b"\0" * 64)) + chunk(b"IEND", b"")
+
+
+def _jpeg_header(w: int, h: int) -> bytes:
+    import struct
+
+    app0 = b"\xff\xe0" + struct.pack(">H", 16) + b"JFIF\0\x01\x01\0\0\x01\0\x01\0\0"
+    sof = b"\xff\xc0" + struct.pack(">HBHHB", 11, 8, h, w, 1) + b"\x01\x11\x00"
+    return b"\xff\xd8" + app0 + sof + b"\xff\xd9"
+
+
+def test_image_size_is_read_from_the_header() -> None:
+    from parc.safeimage import image_size
+
+    cv2 = pytest.importorskip("cv2")
+    import numpy as np
+
+    for ext in (".png", ".jpg", ".bmp", ".tiff", ".webp", ".ppm"):
+        ok, buf = cv2.imencode(ext, np.zeros((37, 53, 3), np.uint8))
+        if ok:
+            assert image_size(buf.tobytes()) == (53, 37), ext
+    assert image_size(_png_header(65535, 65535)) == (65535, 65535)
+    assert image_size(_jpeg_header(65535, 65535)) == (65535, 65535)
+    assert image_size(b"\x89PNG") is None and image_size(b"") is None
+
+
+@pytest.mark.parametrize("header", [_png_header, _jpeg_header])
+def test_image_folder_with_a_huge_header_is_skipped_with_the_file(
+    header: object, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    cv2 = pytest.importorskip("cv2")
+    import numpy as np
+
+    from parc.sources.folder import open_folder
+
+    calls: list[int] = []
+    real = cv2.imdecode
+    monkeypatch.setattr(cv2, "imdecode", lambda *a: calls.append(len(a[0])) or real(*a))
+    monkeypatch.setattr(cv2, "imread", lambda *a: pytest.fail("cv2.imread must not run on an unchecked file"))
+    ok = cv2.imencode(".png", np.zeros((24, 32, 3), np.uint8))[1].tobytes()
+    depth = cv2.imencode(".png", np.zeros((24, 32), np.uint16))[1].tobytes()
+    ext = ".png" if header is _png_header else ".jpg"
+    for k in range(3):
+        (tmp_path / f"color_{k:06d}{ext}").write_bytes(header(65535, 65535) if k == 1 else ok)  # type: ignore[operator]
+        (tmp_path / f"depth_{k:06d}.png").write_bytes(depth)
+    src = open_folder(tmp_path)
+    frames = list(src)
+    assert len(frames) == 2
+    assert any("65535×65535" in s and f"color_000001{ext}" in s for s in src.skipped)
+    assert len(calls) == 4  # the huge one never reached the decoder
+
+
+def test_huge_compressed_ros_image_is_refused() -> None:
+    pytest.importorskip("cv2")
+    from types import SimpleNamespace
+
+    from parc.errors import SourceError
+    from parc.ros.images import compressed_image_to_bgr
+
+    with pytest.raises(SourceError, match=r"^/cam: the image header claims 65535×65535"):
+        compressed_image_to_bgr(SimpleNamespace(data=_png_header(65535, 65535), format="png"), where="/cam")
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("parc_recording: 1\nx: " + "[" * 100_000 + "]" * 100_000 + "\n", r"run\.mcap\.parc\.yaml:2: YAML document refused: nested"),
+        ("parc_recording: 1\nx: " + "7" * 5000 + "\n", r"run\.mcap\.parc\.yaml:2: cannot read the value"),
+        ("parc_recording: 1\nx: &a [*a]\n", r"run\.mcap\.parc\.yaml:2: YAML document refused"),
+        ("parc_recording: 1\nx: [\n", r"run\.mcap\.parc\.yaml:\d+: invalid YAML"),
+        ("parc_recording: 1\nx: \xff\n", None),
+    ],
+)
+def test_sidecars_are_read_through_safeyaml(text: str, expected: str | None, tmp_path: Path) -> None:
+    from parc.errors import SourceError
+    from parc.sources.sim.recording import read_sidecar, recorded_detector_settings
+
+    bag = tmp_path / "run.mcap"
+    bag.write_bytes(b"")
+    side = tmp_path / "run.mcap.parc.yaml"
+    if expected is None:
+        side.write_bytes(text.encode("latin-1"))
+        expected = r"run\.mcap\.parc\.yaml:2: invalid UTF-8"
+    else:
+        side.write_text(text, encoding="utf-8")
+    t0 = time.process_time()
+    with pytest.raises(SourceError, match=expected):
+        read_sidecar(bag)
+    with pytest.raises(SourceError, match=expected):
+        recorded_detector_settings(str(bag))
+    assert time.process_time() - t0 < 5
+
+
+def test_sim_index_with_hostile_json_is_a_located_error(tmp_path: Path) -> None:
+    from parc.errors import SourceError
+    from parc.sources.sim.recording import SimRecordingSource
+
+    (tmp_path / "sequences.jsonl").write_text("[" * 100_000 + "]" * 100_000 + "\n", encoding="utf-8")
+    with pytest.raises(SourceError, match=r"sequences\.jsonl:1: expected one JSON object"):
+        SimRecordingSource(tmp_path)
+    (tmp_path / "sequences.jsonl").write_text('{"folder": ' + "9" * 5000 + "}\n", encoding="utf-8")
+    with pytest.raises(SourceError, match=r"sequences\.jsonl:1: expected one JSON object"):
+        SimRecordingSource(tmp_path)

@@ -212,7 +212,8 @@ def construct(node: yaml.Node, *, source: str, error: type[ParcError]) -> Any:
         detail = str(e).splitlines()[0].split(";")[0] if str(e) else type(e).__name__
         if isinstance(e, yaml.MarkedYAMLError):
             detail = " ".join(x for x in (e.context, e.problem) if x)
-        msg = f"{source}:{node.start_mark.line + 1}: cannot read the value {_preview(node)} ({detail})"
+        at = _first_bad_scalar(node, constructor) if not isinstance(node, yaml.ScalarNode) else node
+        msg = f"{source}:{at.start_mark.line + 1}: cannot read the value {_preview(at)} ({detail})"
         raise error(msg) from None
     finally:
         constructor.dispose()
@@ -220,6 +221,26 @@ def construct(node: yaml.Node, *, source: str, error: type[ParcError]) -> Any:
         msg = f"{source}:{node.start_mark.line + 1}: the text {_preview(node)} holds a lone surrogate (expected valid Unicode)"
         raise error(msg)
     return value
+
+
+def _first_bad_scalar(node: yaml.Node, constructor: yaml.SafeLoader) -> yaml.Node:
+    """The first scalar under ``node`` that cannot be constructed (for the line of the message), else ``node``."""
+    stack, seen = [node], set[int]()
+    while stack:
+        n = stack.pop()
+        if id(n) in seen:
+            continue
+        seen.add(id(n))
+        if isinstance(n, yaml.ScalarNode):
+            try:
+                constructor.construct_object(n)
+            except _CONSTRUCTOR_ERRORS:
+                return n
+        elif isinstance(n, yaml.MappingNode):
+            stack.extend(x for kv in reversed(n.value) for x in reversed(kv))
+        elif isinstance(n, yaml.SequenceNode):
+            stack.extend(reversed(n.value))
+    return node
 
 
 def _preview(node: yaml.Node) -> str:

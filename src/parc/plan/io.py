@@ -363,7 +363,7 @@ class _Reader(NodeReader):
             hint = ""
             if isinstance(node, yaml.MappingNode) and node.flow_style and "without a matching" in str(e):
                 hint = _QUOTE_HINT
-            raise self.err(body_node, bpath, f"malformed rule body {text!r}: {e}{hint}") from None
+            raise self.err(body_node, bpath, f"malformed rule body {_short(text)}: {e}{hint}") from None
         alternatives = compiled.alternatives
         if order_node is not None:
             if len(alternatives) > 1:
@@ -484,6 +484,11 @@ class _Reader(NodeReader):
             cut = max(probe.rfind("."), probe.rfind("["))
             probe = probe[:cut] if cut > 0 else ""
         return f"{self.source}: {field}: {detail}"
+
+
+def _short(text: str, limit: int = 80) -> str:
+    """``repr`` of a body, cut to ``limit`` characters (a hostile body may be a megabyte long)."""
+    return repr(text) if len(text) <= limit else repr(text[:limit]) + f"... ({len(text):,} characters)"
 
 
 _BRACKET_BODY = re.compile(r"^\s*(?:-\s+|[^\s:#-][^:#]*:\s+)[\[{<*&!].*[\]}>+*?)]\s*,")

@@ -36,6 +36,7 @@ from typing import Literal
 
 __all__ = [
     "MAX_ALTERNATIVES",
+    "MAX_NESTING",
     "MAX_REPEAT",
     "REPEAT_BOUND",
     "Compiled",
@@ -56,6 +57,8 @@ REPEAT_BOUND = 3
 MAX_REPEAT = 20
 #: Most OR alternatives one written rule may compile to (optional items double them).
 MAX_ALTERNATIVES = 256
+#: Deepest nesting of groups ``( )``, ``< >``, ``[ ]`` in one body (hand-written bodies use 2 or 3 levels).
+MAX_NESTING = 32
 
 _OPEN = {"<": ">", "(": ")", "[": "]"}
 
@@ -113,6 +116,7 @@ class _Parser:
         self.s = text
         self.i = 0
         self.known = known
+        self.depth = 0
 
     def ws(self) -> None:
         while self.i < len(self.s) and self.s[self.i].isspace():
@@ -164,10 +168,18 @@ class _Parser:
         if c == "" or c == "," or c == closer:
             raise ValueError("expected a symbol, found an empty item" + (" at the end" if c == "" else ""))
         if c in _OPEN:
+            self.depth += 1
+            if self.depth > MAX_NESTING:
+                msg = (
+                    f"groups nested more than {MAX_NESTING} levels deep at character {self.i + 1} "
+                    "(expected a flatter body; move inner groups into sub-goals)"
+                )
+                raise ValueError(msg)
             self.i += 1
             close = _OPEN[c]
             inner = self.items(close)
             self.i += 1  # the closer
+            self.depth -= 1
             if c == "[":
                 unit: Symbol | Group = Group("seq", tuple(inner))
                 if self.peek() in ("+", "*", "?", "{"):

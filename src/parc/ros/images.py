@@ -20,6 +20,7 @@ import numpy as np
 import numpy.typing as npt
 
 from parc.errors import SourceError, require
+from parc.safeimage import decode_image_bytes
 
 __all__ = [
     "COLOR_ENCODINGS",
@@ -163,7 +164,7 @@ def compressed_image_to_bgr(msg: Any, *, where: str = "image") -> npt.NDArray[np
     """Decode a ``sensor_msgs/CompressedImage`` (JPEG or PNG) into H×W×3 BGR ``uint8``."""
     cv2: Any = require("cv2", "vision")
     buf = as_bytes(msg.data)
-    img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+    img = decode_image_bytes(buf.tobytes(), cv2.IMREAD_UNCHANGED, where=where, error=SourceError)
     if img is None:
         m = f"{where}: could not decode the compressed image (format {getattr(msg, 'format', '?')!r}, {buf.size} bytes)"
         raise SourceError(m)
@@ -196,7 +197,7 @@ def compressed_depth_to_array(msg: Any, *, where: str = "depth") -> npt.NDArray[
     png = buf[header:]
     if png[:4].tobytes() != b"\x89PNG":  # some encoders omit the header
         png, qa, qb = buf, 0.0, 0.0
-    img = cv2.imdecode(png, cv2.IMREAD_UNCHANGED)
+    img = decode_image_bytes(png.tobytes(), cv2.IMREAD_UNCHANGED, where=where, error=SourceError)
     if img is None:
         m = f"{where}: could not decode the compressedDepth PNG (format {fmt!r})"
         raise SourceError(m)

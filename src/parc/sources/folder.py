@@ -36,6 +36,7 @@ import numpy.typing as npt
 
 from parc.errors import SourceError, require
 from parc.perception.types import CameraIntrinsics, Frame
+from parc.safeimage import decode_image_bytes
 from parc.safeyaml import read_text
 from parc.sources.base import SourceBase
 
@@ -121,7 +122,13 @@ def _imread(path: Path, *, depth: bool) -> npt.NDArray[Any]:
         return np.ascontiguousarray(a)
     cv2: Any = require("cv2", "vision")
     flag = cv2.IMREAD_UNCHANGED if depth else cv2.IMREAD_COLOR
-    img = cv2.imread(str(path), flag)
+    try:
+        data = path.read_bytes()
+    except OSError as err:
+        msg = f"{path}: cannot read the image ({err.strerror or err})"
+        raise SourceError(msg) from err
+    # the header's size is checked before OpenCV decodes anything (a 65535×65535 header must never reach it)
+    img = decode_image_bytes(data, flag, where=str(path), error=SourceError)
     if img is None:
         msg = f"{path}: could not be decoded as an image (truncated or not an image?)"
         raise SourceError(msg)

@@ -24,6 +24,7 @@ from typing import Any
 
 import yaml
 
+from parc import safeyaml
 from parc.errors import SourceError
 from parc.perception.types import Frame
 from parc.plan.library import PlanLibrary
@@ -51,19 +52,16 @@ def is_sim_recording(path: str | Path) -> bool:
 def _read_index(folder: Path) -> list[dict[str, Any]]:
     index = folder / INDEX_NAME
     out: list[dict[str, Any]] = []
-    try:
-        text = index.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as err:
-        msg = f"{index}: cannot read the index of the simulated executions ({err})"
-        raise SourceError(msg) from err
+    text = safeyaml.read_text(index, error=SourceError, what="the index of the simulated executions")
     for n, line in enumerate(text.splitlines(), 1):
         if not line.strip():
             continue
         try:
             rec = json.loads(line)
-        except json.JSONDecodeError as err:
-            msg = f"{index}:{n}: expected one JSON object per execution ({err.msg})"
-            raise SourceError(msg) from err
+        except (ValueError, RecursionError) as err:  # bad JSON, too deep, an integer of over 4,300 digits
+            detail = err.msg if isinstance(err, json.JSONDecodeError) else str(err).split(";")[0] or "nested too deeply"
+            msg = f"{index}:{n}: expected one JSON object per execution ({detail})"
+            raise SourceError(msg) from None
         if not isinstance(rec, dict) or not isinstance(rec.get("folder"), str):
             msg = f"{index}:{n}: expected an object with a 'folder' (e.g. \"seq_000\"), found {line[:60]!r}"
             raise SourceError(msg)
@@ -165,7 +163,7 @@ class SimRecordingSource:
                     try:
                         loaded = json.loads(gt_file.read_text(encoding="utf-8"))
                         gt = loaded if isinstance(loaded, dict) else {}
-                    except (OSError, ValueError) as err:
+                    except (OSError, ValueError, RecursionError) as err:
                         self._skipped.append(f"{gt_file}: unreadable ground truth ({err}); frame kept without it")
                 gt.setdefault("goal", rec.get("goal"))
                 gt.setdefault("sequence", k)
@@ -201,14 +199,16 @@ def write_sidecar(
 
 
 def read_sidecar(recording: str | Path) -> dict[str, Any] | None:
-    """The sidecar of a recording, or None when it has none (or it cannot be read)."""
+    """The sidecar of a recording, or None when it has none; a sidecar that cannot be read is a
+    :class:`~parc.errors.SourceError` naming it (``run.mcap.parc.yaml:3: …``)."""
     path = sidecar_path(recording)
-    if not path.is_file() or path.stat().st_size > 1 << 20:
+    if not path.is_file():
         return None
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, yaml.YAMLError):
-        return None
+    # read like every untrusted YAML (parc.safeyaml: size limit, strict UTF-8, bounded nesting and aliases,
+    # integers of at most 4,300 digits): a damaged sidecar is an error naming it, not a crash or a silent skip
+    text = safeyaml.read_text(path, error=SourceError, what="the recording's sidecar")
+    node = safeyaml.compose(text, source=str(path), error=SourceError, syntax="invalid YAML", column=False)
+    data = safeyaml.construct(node, source=str(path), error=SourceError) if node is not None else None
     return data if isinstance(data, dict) and data.get("parc_recording") else None
 
 
