@@ -173,7 +173,9 @@ def test_deeply_nested_bodies_are_refused_with_the_line(
 def test_nesting_within_the_limit_still_reads() -> None:
     from parc.plan.notation import MAX_NESTING, parse_body
 
-    assert parse_body(_nested("mixed", MAX_NESTING) + ", b").body_text().startswith("(<[")
+    assert parse_body(_nested("mixed", MAX_NESTING) + ", b").body_text().endswith("a]]]]]]]]]], b")
+    with pytest.raises(ValueError, match="nested more than"):
+        parse_body(_nested("mixed", MAX_NESTING + 1) + ", b")
 
 
 def _png_header(w: int, h: int) -> bytes:
@@ -287,3 +289,89 @@ def test_sim_index_with_hostile_json_is_a_located_error(tmp_path: Path) -> None:
     (tmp_path / "sequences.jsonl").write_text('{"folder": ' + "9" * 5000 + "}\n", encoding="utf-8")
     with pytest.raises(SourceError, match=r"sequences\.jsonl:1: expected one JSON object"):
         SimRecordingSource(tmp_path)
+
+
+# -- 3. hangs and memory: sizes estimated at validation ------------------------------------------------------
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        # a goal repeated inside its own body: the recursion branches at each of its levels
+        ('terminals: [a, b]\ngoals: [G0, G1]\nrules:\n  G0: ["G0{1,3}", a]\n  G1: b\n', r"^lib\.yaml:4: rules: .*'G0'.*next actions \(recursion through"),
+        ('terminals: [Boil, Tea]\ngoals: [TeaMaking]\nrules:\n  TeaMaking: ["((TeaMaking{2})+)", "Boil, Tea"]\n', r"^lib\.yaml:4: rules: .*recursion through 'TeaMaking'"),
+        ('terminals: [a, b]\ngoals: [G0, G2]\nrules:\n  G0: ["((G0{1,3}), G2?)", a]\n  G2: b\n', r"^lib\.yaml:4: rules: .*recursion through 'G0'"),
+        # expansion size computed before expanding
+        ('terminals: [a]\ngoals: [G]\nrules:\n  G: "((a{20}){20}){20}"\n', r"^lib\.yaml:4: rules: a plan of 'G' can have 8,000 steps"),
+        ("terminals: [a]\ngoals: [G]\nrules:\n  G: \"" + ", ".join(["a"] * 3000) + "\"\n", r"^lib\.yaml:4: rules: a plan of 'G' can have 3,000 steps"),
+        # a 5,000-item any-order body
+        (
+            "terminals: [" + ", ".join(f"t{k}" for k in range(5000)) + "]\ngoals: [G]\nrules:\n  G: \"<"
+            + ", ".join(f"t{k}" for k in range(5000)) + ">\"\n",
+            r"^lib\.yaml:4: rules: a plan of 'G' can have 5,000 steps",
+        ),
+        (
+            "terminals: [" + ", ".join(f"t{k}" for k in range(1500)) + "]\ngoals: [G]\nrules:\n  G: \"<"
+            + ", ".join(f"<t{k}, t{k + 1}>" for k in range(0, 1500, 2)) + ">\"\n",
+            None,  # 1,500 steps, 1,500 next actions from the start: within every limit
+        ),
+        # noise over 10^4 terminals: square tables
+        (
+            "terminals: [" + ", ".join(f"t{k}" for k in range(10_000)) + "]\ngoals: [G]\nrules:\n  G: t0, t1\n"
+            "noise: {mislabeled: 0.1}\n",
+            r"^lib\.yaml:1: terminals: 10,000 terminal actions with mislabeled or extraneous noise",
+        ),
+    ],
+)
+def test_sizes_are_bounded_at_validation(text: str, expected: str | None) -> None:
+    t0 = time.process_time()
+    if expected is None:
+        _load(text)
+    else:
+        with pytest.raises(PlanLibraryError, match=expected):
+            _load(text)
+    assert time.process_time() - t0 < 10
+
+
+def test_linear_recursion_and_repetition_still_validate_and_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    text = (
+        "terminals: [Boil, Tea, Hold(mug)]\ngoals: [G0]\nrules:\n"
+        '  G0: ["((Boil*, Tea)+, <Hold(mug)>*)", "(G0, Tea)"]\n'
+    )
+    lib = _lib(tmp_path, text)
+    t0 = time.monotonic()
+    code, out, err = _cli(["recognize", "--json", lib], capsys, stdin=b"Boil\nTea\nHold(mug)\nTea\n" * 5)
+    assert code == 0, err
+    assert len(out.splitlines()) == 20
+    assert time.monotonic() - t0 < 60  # generous on a loaded machine; seconds when quiet
+
+
+def test_clean_library_with_many_terminals_builds_no_square_table(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import tracemalloc
+
+    from parc.plan.execution import ExecutionModel
+
+    ts = [f"t{k}" for k in range(20_000)]
+    lib = _load("terminals: [" + ", ".join(ts) + "]\ngoals: [G, H]\nrules:\n  G: t0, t1\n  H: t2, t3\n")
+    tracemalloc.start()
+    ExecutionModel(lib)  # type: ignore[arg-type]
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 200e6  # 0.2 built 20,000 × 20,000 confusion entries
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        # one 2 kB body aliased by 10,000 rules; a 100k-character name aliased 5,000 times; a 1 MB label x 2,000
+        "terminals: [a]\ngoals: [R0]\nrules:\n  R0: &b \"" + ", ".join(["a"] * 700) + "\"\n"
+        + "".join(f"  R{k}: *b\n" for k in range(1, 10_000)),
+        "terminals: [&n " + "x" * 100_000 + "]\ngoals: [G]\nrules:\n  G: {body: a, label: *n}\n"
+        + "".join(f"  G{k}: {{body: *n}}\n" for k in range(5000)),
+        "terminals: [a, b]\ngoals: [G]\nrules:\n  G:\n    - {body: a, label: &l " + "y" * 1_000_000 + "}\n"
+        + "    - {body: b, label: *l}\n" * 2000,
+    ],
+)
+def test_alias_fan_out_is_bounded_by_the_text_it_stands_for(text: str) -> None:
+    t0 = time.process_time()
+    with pytest.raises(PlanLibraryError, match=r"^lib\.yaml:\d+:\d+: YAML document refused: the aliases of this document expand to more than 1,000,000 characters"):
+        _load(text)
+    assert time.process_time() - t0 < 10

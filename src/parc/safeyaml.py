@@ -29,12 +29,16 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from yaml.composer import Composer
+from yaml.constructor import SafeConstructor
 from yaml.events import AliasEvent
+from yaml.resolver import Resolver
 
 from parc.errors import ParcError
 
 __all__ = [
     "DEFAULT_MAX_INPUT_BYTES",
+    "MAX_ALIAS_CHARS",
     "MAX_DEPTH",
     "MAX_EXPANDED_NODES",
     "compose",
@@ -51,6 +55,9 @@ DEFAULT_MAX_INPUT_BYTES = 64 * 1024 * 1024
 MAX_DEPTH = 64
 #: Most YAML nodes a document may stand for once every alias is expanded.
 MAX_EXPANDED_NODES = 200_000
+#: Most characters of text that aliases may add to a document (each use of an alias counts its text again): a
+#: 2 kB body aliased by 50,000 rules or a 1 MB label aliased 2,000 times stands for gigabytes of work.
+MAX_ALIAS_CHARS = 1_000_000
 
 _ENV = "PARC_MAX_INPUT_BYTES"
 
@@ -101,14 +108,46 @@ def has_surrogates(text: str) -> bool:
     return any("\ud800" <= c <= "\udfff" for c in text)
 
 
-class _BoundedLoader(yaml.SafeLoader):
-    """PyYAML's safe loader with a nesting limit and an alias-expansion budget (checked while composing)."""
+_CParser: Any = getattr(yaml, "CParser", None)  # libyaml's parser: 30x faster than PyYAML's pure-Python scanner
+if _CParser is None:
+    try:
+        from yaml._yaml import CParser as _CParser
+    except ImportError:  # pragma: no cover - PyYAML built without libyaml
+        _CParser = None
+
+
+class _Events:
+    """The event stream of a document: libyaml's C parser when PyYAML has it, else PyYAML's own parser."""
 
     def __init__(self, stream: str) -> None:
-        super().__init__(stream)
+        self._p: Any = _CParser(stream) if _CParser is not None else yaml.SafeLoader(stream)
+
+    def check_event(self, *choices: Any) -> bool:
+        return bool(self._p.check_event(*choices))
+
+    def peek_event(self) -> Any:
+        return self._p.peek_event()
+
+    def get_event(self) -> Any:
+        return self._p.get_event()
+
+    def dispose(self) -> None:
+        self._p.dispose()
+
+
+class _BoundedLoader(_Events, Composer, SafeConstructor, Resolver):
+    """PyYAML's safe composer with a nesting limit and an alias-expansion budget (checked while composing)."""
+
+    def __init__(self, stream: str) -> None:
+        _Events.__init__(self, stream)
+        Composer.__init__(self)
+        SafeConstructor.__init__(self)
+        Resolver.__init__(self)
         self.depth = 0
         self.expanded = 0
-        self.sizes: dict[int, int] = {}
+        self.chars = 0  # characters of scalar text, aliases expanded
+        self.alias_chars = 0
+        self.sizes: dict[int, tuple[int, int]] = {}
         self.problem: tuple[str, yaml.Mark | None] | None = None
 
     def fail(self, text: str, mark: yaml.Mark | None) -> None:
@@ -119,13 +158,23 @@ class _BoundedLoader(yaml.SafeLoader):
         if self.check_event(AliasEvent):
             event = self.peek_event()  # type: ignore[no-untyped-call]
             node = super().compose_node(parent, index)
-            size = self.sizes.get(id(node))
-            if size is None:
+            known = self.sizes.get(id(node))
+            if known is None:
                 self.fail(
                     f"the alias *{event.anchor} refers to the node that contains it (a recursive alias)",
                     event.start_mark,
                 )
-            self.expanded += size or 0
+            size, chars = known or (0, 0)
+            self.expanded += size
+            self.chars += chars
+            self.alias_chars += chars
+            if self.alias_chars > MAX_ALIAS_CHARS:
+                self.fail(
+                    f"the aliases of this document expand to more than {MAX_ALIAS_CHARS:,} characters of text "
+                    f"(the alias *{event.anchor} here, {chars:,} characters each time); write the values out or "
+                    "use fewer aliases",
+                    event.start_mark,
+                )
             if self.expanded > MAX_EXPANDED_NODES:
                 self.fail(
                     f"the aliases of this document expand to more than {MAX_EXPANDED_NODES:,} values "
@@ -139,11 +188,13 @@ class _BoundedLoader(yaml.SafeLoader):
                 f"nested more than {MAX_DEPTH} levels deep (expected a flatter document)",
                 self.peek_event().start_mark,  # type: ignore[no-untyped-call]
             )
-        before = self.expanded
+        before, chars_before = self.expanded, self.chars
         node = super().compose_node(parent, index)
         self.depth -= 1
         self.expanded += 1
-        self.sizes[id(node)] = self.expanded - before
+        if isinstance(node, yaml.ScalarNode):
+            self.chars += len(node.value)
+        self.sizes[id(node)] = (self.expanded - before, self.chars - chars_before)
         if self.expanded > MAX_EXPANDED_NODES:
             self.fail(f"more than {MAX_EXPANDED_NODES:,} values in one document", node.start_mark if node else None)
         return node
@@ -175,6 +226,9 @@ def compose(
         return loader.get_single_node()  # type: ignore[no-any-return]
     except yaml.MarkedYAMLError as e:
         mark = e.problem_mark or e.context_mark
+        if "maximum nesting depth" in str(e.problem):  # libyaml's own limit (1,000 levels), met while scanning ahead
+            msg = f"{_where(source, mark, column)}: YAML document refused: nested more than {MAX_DEPTH} levels deep (expected a flatter document)"
+            raise error(msg) from None
         detail = " ".join(x for x in (e.context, e.problem) if x)
         if hint is not None:
             lines = {m.line for m in (e.context_mark, e.problem_mark) if m is not None}
@@ -205,7 +259,7 @@ _CONSTRUCTOR_ERRORS = (yaml.YAMLError, ValueError, TypeError, OverflowError, Att
 
 def construct(node: yaml.Node, *, source: str, error: type[ParcError]) -> Any:
     """Plain Python values of ``node`` (a tree from :func:`compose`); bad tagged values name ``source:line``."""
-    constructor = yaml.SafeLoader("")
+    constructor = SafeConstructor()  # no reader or scanner: cheap enough for one call per scalar
     try:
         value = constructor.construct_object(node, deep=True)
     except _CONSTRUCTOR_ERRORS as e:
@@ -215,15 +269,13 @@ def construct(node: yaml.Node, *, source: str, error: type[ParcError]) -> Any:
         at = _first_bad_scalar(node, constructor) if not isinstance(node, yaml.ScalarNode) else node
         msg = f"{source}:{at.start_mark.line + 1}: cannot read the value {_preview(at)} ({detail})"
         raise error(msg) from None
-    finally:
-        constructor.dispose()
     if isinstance(node, yaml.ScalarNode) and isinstance(value, str) and has_surrogates(value):
         msg = f"{source}:{node.start_mark.line + 1}: the text {_preview(node)} holds a lone surrogate (expected valid Unicode)"
         raise error(msg)
     return value
 
 
-def _first_bad_scalar(node: yaml.Node, constructor: yaml.SafeLoader) -> yaml.Node:
+def _first_bad_scalar(node: yaml.Node, constructor: SafeConstructor) -> yaml.Node:
     """The first scalar under ``node`` that cannot be constructed (for the line of the message), else ``node``."""
     stack, seen = [node], set[int]()
     while stack:

@@ -31,6 +31,7 @@ from functools import cached_property
 from typing import Literal
 
 import parc.plan.recursion as recursion
+import parc.plan.size as size
 from parc.plan.noise import NoiseModel, normalised
 from parc.plan.notation import format_body as _format_body
 from parc.plan.problems import LibraryFieldError, PlanLibraryWarning
@@ -267,6 +268,17 @@ class PlanLibrary:
         for w in recursion.growth_warnings(self.recursive_components, self.rules_for):
             warnings.warn(w, stacklevel=4)
         self.noise.check(self.terminals)
+        n = self.noise
+        noisy = (n.mislabeled > 0 or n.extraneous > 0 or any(s.mislabeled > 0 or s.extraneous > 0 for _, s in n.overrides))
+        size.check_size(
+            self.terminals,
+            self.nonterminals,
+            self.goals,
+            self.rules,
+            self.rules_for,
+            self.recursive_components,
+            noisy=noisy,
+        )
         self._check_options(seen)
         self._warn_unreachable(by_lhs)
 

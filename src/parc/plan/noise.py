@@ -164,8 +164,12 @@ class NoiseModel(_Rates):
         return self.default
 
     def confusion_for(self, action: str, terminals: Sequence[str]) -> dict[str, float]:
-        """Normalised distribution of the symbol seen instead of ``action`` when it is mislabeled."""
+        """Normalised distribution of the symbol seen instead of ``action`` when it is mislabeled; empty when
+        ``action`` is never mislabeled (its rate is 0: no table over the terminals is built, so a clean library
+        of 10^5 terminals costs no 10^10 entries)."""
         s = self.spec(action)
+        if s.mislabeled <= 0:
+            return {}
         if s.confusion is not None:
             pairs = [(k, p) for k, p in s.confusion if p > 0]
         else:
