@@ -20,6 +20,7 @@ recognition starts afresh (``reset_on_sequence``).
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -240,7 +241,16 @@ class Pipeline:
         )
         rc = config.recognizer
         rec = make_recognizer(lib, rc.type, seed=rc.seed, after_end=rc.after_end, mode=rc.mode, **rc.settings)
-        all_sinks = [make_sink(s) for s in config.sinks] + list(sinks)
+        all_sinks: list[Sink] = []
+        try:
+            for s in config.sinks:
+                all_sinks.append(make_sink(s))
+        except BaseException:  # a bad sink or a stop signal while opening: close the ones already open
+            for opened in all_sinks:
+                with contextlib.suppress(Exception):
+                    opened.close()
+            raise
+        all_sinks += list(sinks)
         return cls(
             detector,
             activity,

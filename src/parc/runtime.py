@@ -36,8 +36,10 @@ __all__ = [
     "OutputLockedError",
     "StopRequested",
     "exit_code",
+    "install_stop_handlers",
     "lock_outputs",
     "sink_output_path",
+    "stop_exit_code",
     "stop_reason",
     "stop_signals",
 ]
@@ -100,6 +102,24 @@ def stop_signals(signals: Iterable[int] = STOP_SIGNALS) -> Iterator[None]:
             with contextlib.suppress(OSError, ValueError, TypeError):
                 signal.signal(s, h)
         _state["stopping"] = False
+
+
+def install_stop_handlers(signals: Iterable[int] = STOP_SIGNALS) -> None:
+    """Handle SIGTERM / SIGHUP / SIGINT from process start (``parc.__main__`` calls it before importing the CLI):
+    the first raises :class:`StopRequested` (``KeyboardInterrupt`` for SIGINT), later ones are ignored, exactly as
+    inside :func:`stop_signals`, which takes over while a run writes its outputs. Main thread only."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return
+    for s in (*signals, signal.SIGINT):
+        with contextlib.suppress(OSError, ValueError):
+            signal.signal(s, _sigint if s == signal.SIGINT else _handler)
+
+
+def stop_exit_code(err: BaseException) -> int:
+    """128 + n for a :class:`StopRequested` of signal n, 130 for a plain ``KeyboardInterrupt``."""
+    return 128 + err.signum if isinstance(err, StopRequested) else 128 + int(signal.SIGINT)
 
 
 def stop_reason() -> str | None:

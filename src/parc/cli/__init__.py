@@ -124,9 +124,11 @@ def _run(args: argparse.Namespace) -> int:
         if guarded.failed:
             _drop_stdout(real)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("parc: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    except KeyboardInterrupt as err:  # Ctrl-C, or SIGTERM / SIGHUP (parc.runtime.StopRequested): 128 + n
+        from parc.runtime import stop_exit_code
+
+        print(f"parc: interrupted ({err or 'SIGINT'})", file=sys.stderr)
+        return stop_exit_code(err)
     except BrokenPipeError:  # `parc … | head`: the reader has gone, which is not an error
         _drop_stdout(real)
         return EXIT_OK

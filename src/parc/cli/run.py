@@ -9,6 +9,7 @@ skipped. The live view is :class:`parc.sinks.terminal.LiveView` (shared with ``p
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import time
 from dataclasses import replace
@@ -154,10 +155,8 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _run_pipeline(args: argparse.Namespace) -> int:
-    import json
 
     from parc.config import save_config
-    from parc.pipeline import Pipeline
 
     if not args.config and not args.source:
         msg = "parc run: give --config FILE or --source URI (e.g. --source sim://teadomain --library teadomain)"
@@ -187,11 +186,26 @@ def _run_pipeline(args: argparse.Namespace) -> int:
     elif args.config and not args.source and str(src_path) == "." and "://" not in cfg.source:
         cfg = replace(cfg, source=str(args.config.parent))  # `source: .`: the folder of the configuration
     source = open_source(cfg.source)
-    extra_sinks = []
+    extra_sinks: list[Any] = []
+    try:
+        return _run_with(args, cfg, source, extra_sinks)
+    except BaseException:  # a stop signal or an error before the pipeline took the sinks: close what is open
+        for sink in extra_sinks:
+            with contextlib.suppress(Exception):
+                sink.close()
+        raise
+
+
+def _run_with(args: argparse.Namespace, cfg: Any, source: Any, extra_sinks: list[Any]) -> int:
+    import json
+
+    from parc.pipeline import Pipeline
+
     if args.sink:
         from parc.sinks.registry import open_sink
 
-        extra_sinks = [open_sink(s) for s in args.sink]
+        for s in args.sink:
+            extra_sinks.append(open_sink(s))
     lib = getattr(source, "library", None)  # the simulator knows its library
     if lib is not None and not args.library and not args.config:
         cfg = replace(cfg, library=lib.name)
