@@ -1,0 +1,111 @@
+"""The grammar-aware fuzzer of issue 22 (``benchmarks/fuzz_grammar.py``) with a small budget in the suite: every
+family's strategy builds cases from PARC's grammars, each runs in-process through ``parc.cli.main``, and each
+outcome must keep its promise (exit 0, or exit 2 with a location; the family's oracle; a time limit). The large
+campaign (10,000 cases in forked workers under a memory limit) is ``python benchmarks/fuzz_grammar.py``."""
+
+from __future__ import annotations
+
+import importlib.util
+import signal
+import sys
+import tempfile
+import time
+from pathlib import Path
+from types import FrameType, ModuleType
+
+import pytest
+from hypothesis import HealthCheck, Phase, given, settings
+
+_SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "fuzz_grammar.py"
+
+
+def _load() -> ModuleType:
+    spec = importlib.util.spec_from_file_location("parc_fuzz_grammar", _SCRIPT)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+fg = _load()
+
+#: Examples per family in the suite (a few seconds in all for the cheap ones); the campaign runs thousands.
+BUDGET = {
+    "grammar": 8, "dup_names": 6, "one_action_noise": 3, "huge_numbers": 4, "line_ends": 6, "deep_bodies": 4,
+    "encodings": 6, "self_repetition": 4, "expansion": 2, "mutation": 6,
+}
+CASE_SECONDS = 20.0  # in-process, on a shared machine; the campaign uses 10 s in a forked worker
+
+
+def _alarm(signum: int, frame: FrameType | None) -> None:
+    raise TimeoutError("case ran too long")
+
+
+def _check(case: object) -> None:
+    d = Path(tempfile.mkdtemp(prefix="parc-fg-"))
+    old = signal.signal(signal.SIGALRM, _alarm)
+    signal.setitimer(signal.ITIMER_REAL, CASE_SECONDS)
+    try:
+        out = fg.run_in_process(case, d)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+    assert "TimeoutError" not in out.escaped, f"hang: parc {' '.join(case.argv)}"  # type: ignore[attr-defined]
+    prob = fg.problem(case, out, d)
+    assert prob is None, f"{prob}: parc {' '.join(a[:80] for a in case.argv)}\n{out.stderr[-1500:]}"  # type: ignore[attr-defined]
+
+
+@pytest.mark.parametrize("family", sorted(BUDGET))
+def test_family_keeps_its_promises(family: str) -> None:
+    @settings(max_examples=BUDGET[family], deadline=None, database=None, derandomize=True,
+              phases=[Phase.explicit, Phase.generate], suppress_health_check=list(HealthCheck))
+    @given(fg.FAMILIES[family]())
+    def run(case: object) -> None:
+        _check(case)
+
+    t0 = time.monotonic()
+    run()
+    assert time.monotonic() - t0 < 600
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("family", ["images", "sidecars", "aliases", "wide"])
+def test_expensive_family_keeps_its_promises(family: str) -> None:
+    pytest.importorskip("cv2")
+
+    @settings(max_examples=2, deadline=None, database=None, derandomize=True, phases=[Phase.generate],
+              suppress_health_check=list(HealthCheck))
+    @given(fg.FAMILIES[family]())
+    def run(case: object) -> None:
+        _check(case)
+
+    run()
+
+
+# -- every failure the fuzzer found, kept as a regression (found on PARC 0.2 by the families named) --------
+REGRESSIONS = [
+    fg.Case("dup_names", ["library", "validate", "{d}/lib.yaml"],
+            {"lib.yaml": b'terminals: [a, b]\ngoals: [G, H]\ngoal_prior: {G: 1, "G ": 0, H: 1}\nrules:\n  G: a\n  H: b\n'},
+            oracle="refuse"),
+    fg.Case("one_action_noise", ["library", "validate", "{d}/lib.yaml"],
+            {"lib.yaml": b"terminals: [a]\ngoals: [G]\nrules:\n  G: a\nnoise: {mislabeled: 1.0}\n"}, oracle="refuse"),
+    fg.Case("huge_numbers", ["library", "sample", "{d}/lib.yaml", "-n", "300", "--seed", "2"],
+            {"lib.yaml": b"terminals: [t0, t1]\ngoals: {G0: 1.7e+308, G1: 1.7e+308}\nrules:\n  G0: t0\n  G1: t1\n"},
+            oracle="goals=G0,G1"),
+    fg.Case("line_ends", ["recognize", "--json", "{d}/lib.yaml"],
+            {"lib.yaml": b"terminals: [a, b]\ngoals: [G, H]\nrules:\n  G: a, b\n  H: [b, a]\n"}, b"a\rb\r", oracle="lines=2"),
+    fg.Case("deep_bodies", ["recognize", "{d}/lib.yaml"],
+            {"lib.yaml": b'terminals: [a, b]\ngoals: [G]\nrules:\n  G: "' + b"(" * 450 + b"a" + b")" * 450 + b', b"\n'}, b"a\n"),
+    fg.Case("encodings", ["recognize", "--encoding", "punycode", "{d}/lib.yaml"],
+            {"lib.yaml": b"terminals: [a, b]\ngoals: [G]\nrules:\n  G: a, b\n"}, b"a\n"),
+    fg.Case("self_repetition", ["recognize", "{d}/lib.yaml"],
+            {"lib.yaml": b'terminals: [a, b]\ngoals: [G0, G1]\nrules:\n  G0: ["G0{1,3}", "a"]\n  G1: b\n'}, b"a\nb\na\n"),
+    fg.Case("expansion", ["recognize", "{d}/lib.yaml"],
+            {"lib.yaml": b'terminals: [a, b]\ngoals: [G]\nrules:\n  G: "((a{20}){20}){20}"\n'}, b"a\n"),
+]
+
+
+@pytest.mark.parametrize("case", REGRESSIONS, ids=lambda c: c.family)
+def test_found_failures_stay_fixed(case: object) -> None:
+    _check(case)
