@@ -135,6 +135,7 @@ NEUTRAL = (
     "datasets",
     "assets",
     "native",
+    "safeimage",
 )
 
 

@@ -1,0 +1,381 @@
+"""Issue 22 (hardening, round 2): each case the independent campaign found on PARC 0.2, as a one-line reproducer.
+
+Every test runs the real entry point ``parc.cli.main`` (or the public reader) on the case and checks the answer:
+exit 2 with a located ``parc: error: FILE:LINE: …`` message, or the right result, quickly.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import pytest
+
+from parc.cli import main
+from parc.errors import PlanLibraryError
+from parc.plan.io import loads_library
+from parc.plan.library import PlanLibraryWarning
+
+
+def _cli(argv: list[str], capsys: pytest.CaptureFixture[str], stdin: bytes | None = None) -> tuple[int, str, str]:
+    if stdin is not None:
+        old = sys.stdin
+        sys.stdin = io.TextIOWrapper(io.BytesIO(stdin))
+        try:
+            code = main(argv)
+        finally:
+            sys.stdin = old
+    else:
+        code = main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def _lib(tmp_path: Path, text: str, name: str = "lib.yaml") -> str:
+    p = tmp_path / name
+    p.write_text(text, encoding="utf-8")
+    return str(p)
+
+
+def _load(text: str) -> object:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PlanLibraryWarning)
+        return loads_library(text, source="lib.yaml")
+
+
+# -- 1. wrong answers with exit 0 -------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("text", "line"),
+    [
+        ('terminals: [a, b]\ngoals: [G, H]\ngoal_prior: {G: 1, "G ": 0, H: 1}\nrules:\n  G: a\n  H: b\n', 3),
+        ('terminals: [a, b]\ngoals: {G: 1, " G": 2}\nrules:\n  G: a\n', 2),
+        ('terminals: [a, b]\ngoals: [G]\nrules:\n  G: a\n  "G ": b\n', 5),
+        (
+            'terminals: [a, b]\ngoals: [G]\nrules:\n  G: a, b\n'
+            'noise:\n  mislabeled: 0.1\n  actions:\n    a: {confusion: {b: 1, "b ": 2}}\n',
+            8,
+        ),
+        ('terminals: [a, b]\ngoals: [G]\nrules:\n  G: a, b\nnoise:\n  extraneous_distribution: {a: 1, " a": 5}\n', 6),
+        ('terminals: [a, b]\ngoals: [G]\nrules:\n  G: a, b\nnoise:\n  actions: {a: {missing: 0.1}, "a ": {missing: 0.5}}\n', 6),
+    ],
+)
+def test_names_are_normalised_before_duplicates_are_checked(text: str, line: int) -> None:
+    with pytest.raises(PlanLibraryError, match=rf"^lib\.yaml:{line}: .*duplicate name"):
+        _load(text)
+
+
+def test_space_padded_goal_prior_does_not_silently_zero_a_goal(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    lib = _lib(tmp_path, 'terminals: [a, b]\ngoals: [G, H]\ngoal_prior: {G: 1, "G ": 0, H: 1}\nrules:\n  G: a\n  H: b\n')
+    code, out, err = _cli(["recognize", lib], capsys, stdin=b"a\n")
+    assert code == 2 and "lib.yaml:3: goal_prior: duplicate name 'G'" in err and out == ""
+
+
+def test_mislabeled_noise_needs_another_action(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    lib = _lib(tmp_path, "terminals: [a]\ngoals: [G]\nrules:\n  G: a\nnoise: {mislabeled: 1.0}\n")
+    code, _, err = _cli(["library", "validate", lib], capsys)
+    assert code == 2 and "lib.yaml:5: noise.mislabeled" in err and "no other action" in err
+    # with two actions it is fine
+    lib2 = _lib(tmp_path, "terminals: [a, b]\ngoals: [G]\nrules:\n  G: a, b\nnoise: {mislabeled: 1.0}\n", "l2.yaml")
+    assert _cli(["library", "validate", lib2], capsys)[0] == 0
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "terminals: [a, b]\ngoals: {G: 1.7e+308, H: 1.7e+308}\nrules:\n  G: a\n  H: b\n",
+        "terminals: [a, b]\ngoals: [G, H]\ngoal_prior: {G: 1.7e+308, H: 1.7e+308}\nrules:\n  G: a\n  H: b\n",
+    ],
+)
+def test_overflowing_priors_are_normalised_exactly(text: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    lib = _load(text)
+    assert lib.goal_priors == (0.5, 0.5)  # type: ignore[attr-defined]
+    path = _lib(tmp_path, text)
+    code, out, err = _cli(["recognize", "--json", path], capsys, stdin=b"a\n")
+    assert code == 0, err
+    belief = next(r for r in map(json.loads, out.splitlines()) if r.get("type") == "belief")
+    assert belief["goals"]["G"] == pytest.approx(1.0)
+    code, out, _ = _cli(["library", "sample", path, "-n", "200", "--seed", "1"], capsys)
+    goals = {json.loads(x)["goal"] for x in out.splitlines()}
+    assert code == 0 and goals == {"G", "H"}  # 0.2 drew one goal only
+
+
+def test_overflowing_or_probabilities_are_normalised_exactly(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    text = (
+        "terminals: [a, b]\ngoals: [G]\nrules:\n  G:\n    - {body: a, probability: 1.7e+308}\n"
+        "    - {body: b, probability: 1.7e+308}\nnoise:\n  mislabeled: 0.1\n"
+        "  extraneous_distribution: {a: 1.7e+308, b: 1.7e+308}\n"
+    )
+    lib = _load(text)
+    assert [r.probability for r in lib.rules] == [0.5, 0.5]  # type: ignore[attr-defined]
+    assert lib.noise.extraneous_for(lib.terminals) == {"a": 0.5, "b": 0.5}  # type: ignore[attr-defined]
+    code, _, err = _cli(["recognize", _lib(tmp_path, text)], capsys, stdin=b"a\n")
+    assert code == 0, err
+
+
+@pytest.mark.parametrize("data", [b"a\rb\r", b"a\rb", b"a\r\nb\r\n", b"# c\ra\r\rb\r"])
+def test_cr_only_line_ends_are_line_ends(data: bytes, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    lib = _lib(tmp_path, "terminals: [a, b]\ngoals: [G, H]\nrules:\n  G: a, b\n  H: b\n")
+    trace = tmp_path / "t.txt"
+    trace.write_bytes(data)
+    code, out, err = _cli(["recognize", "--json", lib, str(trace)], capsys)
+    assert code == 0, err
+    records = [json.loads(x) for x in out.splitlines()]
+    assert [r["symbol"] for r in records if r["type"] == "observation"] == ["a", "b"]
+
+
+@pytest.mark.parametrize("encoding", ["punycode", "idna", "utf-7", "raw_unicode_escape", "unicode_escape"])
+@pytest.mark.parametrize("data", [b"a\n", b"a\xff\n", b"\\N{x}\n", b"+\xff-\n"])
+def test_any_codec_error_is_a_located_input_error(
+    encoding: str, data: bytes, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    lib = _lib(tmp_path, "terminals: [a, b]\ngoals: [G]\nrules:\n  G: a, b\n")
+    for stdin in (True, False):
+        if stdin:
+            code, _, err = _cli(["recognize", "--encoding", encoding, lib], capsys, stdin=data)
+        else:
+            (tmp_path / "t.txt").write_bytes(data)
+            code, _, err = _cli(["recognize", "--encoding", encoding, lib, str(tmp_path / "t.txt")], capsys)
+        assert code in (0, 2), err
+        if code == 2:
+            errors = [x for x in err.splitlines() if x.startswith("parc: error:")]
+            assert len(errors) == 1 and ":1:" in errors[0] and "internal" not in err, err
+
+
+def test_quick() -> None:  # the cases above are each a fraction of a second
+    t0 = time.process_time()
+    _load("terminals: [a, b]\ngoals: {G: 1.7e+308, H: 1.7e+308}\nrules:\n  G: a\n  H: b\n")
+    assert time.process_time() - t0 < 2
+
+
+# -- 2. internal errors ------------------------------------------------------------------------------------
+def _nested(kind: str, n: int) -> str:
+    pairs = {"()": ["()"], "<>": ["<>"], "[]": ["[]"], "mixed": ["()", "<>", "[]"]}[kind]
+    opens = "".join(pairs[k % len(pairs)][0] for k in range(n))
+    closes = "".join(pairs[k % len(pairs)][1] for k in reversed(range(n)))
+    return opens + "a" + closes
+
+
+@pytest.mark.parametrize("kind", ["()", "<>", "[]", "mixed"])
+@pytest.mark.parametrize("command", [["library", "validate"], ["recognize"], ["sim", "-n", "1"]])
+def test_deeply_nested_bodies_are_refused_with_the_line(
+    kind: str, command: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    lib = _lib(tmp_path, f'terminals: [a, b]\ngoals: [G]\nrules:\n  G: "{_nested(kind, 450)}, b"\n')
+    argv = [*command, lib] + (["-o", str(tmp_path / "out")] if command[0] == "sim" else [])
+    code, _, err = _cli(argv, capsys, stdin=b"a\n")
+    assert code == 2, err
+    assert "lib.yaml:4: rules.G: malformed rule body" in err and "nested more than 32 levels" in err
+    assert len(err) < 2000  # the body is not printed whole
+
+
+def test_nesting_within_the_limit_still_reads() -> None:
+    from parc.plan.notation import MAX_NESTING, parse_body
+
+    assert parse_body(_nested("mixed", MAX_NESTING) + ", b").body_text().endswith("a]]]]]]]]]], b")
+    with pytest.raises(ValueError, match="nested more than"):
+        parse_body(_nested("mixed", MAX_NESTING + 1) + ", b")
+
+
+def _png_header(w: int, h: int) -> bytes:
+    import struct
+    import zlib
+
+    def chunk(t: bytes, d: bytes) -> bytes:
+        return struct.pack(">I", len(d)) + t + d + struct.pack(">I", zlib.crc32(t + d) & 0xFFFFFFFF)
+
+    ihdr = struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(b"\0" * 64)) + chunk(b"IEND", b"")
+
+
+def _jpeg_header(w: int, h: int) -> bytes:
+    import struct
+
+    app0 = b"\xff\xe0" + struct.pack(">H", 16) + b"JFIF\0\x01\x01\0\0\x01\0\x01\0\0"
+    sof = b"\xff\xc0" + struct.pack(">HBHHB", 11, 8, h, w, 1) + b"\x01\x11\x00"
+    return b"\xff\xd8" + app0 + sof + b"\xff\xd9"
+
+
+def test_image_size_is_read_from_the_header() -> None:
+    from parc.safeimage import image_size
+
+    cv2 = pytest.importorskip("cv2")
+    import numpy as np
+
+    for ext in (".png", ".jpg", ".bmp", ".tiff", ".webp", ".ppm"):
+        ok, buf = cv2.imencode(ext, np.zeros((37, 53, 3), np.uint8))
+        if ok:
+            assert image_size(buf.tobytes()) == (53, 37), ext
+    assert image_size(_png_header(65535, 65535)) == (65535, 65535)
+    assert image_size(_jpeg_header(65535, 65535)) == (65535, 65535)
+    assert image_size(b"\x89PNG") is None and image_size(b"") is None
+
+
+@pytest.mark.parametrize("header", [_png_header, _jpeg_header])
+def test_image_folder_with_a_huge_header_is_skipped_with_the_file(
+    header: object, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    cv2 = pytest.importorskip("cv2")
+    import numpy as np
+
+    from parc.sources.folder import open_folder
+
+    calls: list[int] = []
+    real = cv2.imdecode
+    monkeypatch.setattr(cv2, "imdecode", lambda *a: calls.append(len(a[0])) or real(*a))
+    monkeypatch.setattr(cv2, "imread", lambda *a: pytest.fail("cv2.imread must not run on an unchecked file"))
+    ok = cv2.imencode(".png", np.zeros((24, 32, 3), np.uint8))[1].tobytes()
+    depth = cv2.imencode(".png", np.zeros((24, 32), np.uint16))[1].tobytes()
+    ext = ".png" if header is _png_header else ".jpg"
+    for k in range(3):
+        (tmp_path / f"color_{k:06d}{ext}").write_bytes(header(65535, 65535) if k == 1 else ok)  # type: ignore[operator]
+        (tmp_path / f"depth_{k:06d}.png").write_bytes(depth)
+    src = open_folder(tmp_path)
+    frames = list(src)
+    assert len(frames) == 2
+    assert any("65535×65535" in s and f"color_000001{ext}" in s for s in src.skipped)
+    assert len(calls) == 4  # the huge one never reached the decoder
+
+
+def test_huge_compressed_ros_image_is_refused() -> None:
+    pytest.importorskip("cv2")
+    from types import SimpleNamespace
+
+    from parc.errors import SourceError
+    from parc.ros.images import compressed_image_to_bgr
+
+    with pytest.raises(SourceError, match=r"^/cam: the image header claims 65535×65535"):
+        compressed_image_to_bgr(SimpleNamespace(data=_png_header(65535, 65535), format="png"), where="/cam")
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("parc_recording: 1\nx: " + "[" * 100_000 + "]" * 100_000 + "\n", r"run\.mcap\.parc\.yaml:2: YAML document refused: nested"),
+        ("parc_recording: 1\nx: " + "7" * 5000 + "\n", r"run\.mcap\.parc\.yaml:2: cannot read the value"),
+        ("parc_recording: 1\nx: &a [*a]\n", r"run\.mcap\.parc\.yaml:2: YAML document refused"),
+        ("parc_recording: 1\nx: [\n", r"run\.mcap\.parc\.yaml:\d+: invalid YAML"),
+        ("parc_recording: 1\nx: \xff\n", None),
+    ],
+)
+def test_sidecars_are_read_through_safeyaml(text: str, expected: str | None, tmp_path: Path) -> None:
+    from parc.sim.recording import read_sidecar, recorded_detector_settings
+
+    from parc.errors import SourceError
+
+    bag = tmp_path / "run.mcap"
+    bag.write_bytes(b"")
+    side = tmp_path / "run.mcap.parc.yaml"
+    if expected is None:
+        side.write_bytes(text.encode("latin-1"))
+        expected = r"run\.mcap\.parc\.yaml:2: invalid UTF-8"
+    else:
+        side.write_text(text, encoding="utf-8")
+    t0 = time.process_time()
+    with pytest.raises(SourceError, match=expected):
+        read_sidecar(bag)
+    with pytest.raises(SourceError, match=expected):
+        recorded_detector_settings(str(bag))
+    assert time.process_time() - t0 < 5
+
+
+def test_sim_index_with_hostile_json_is_a_located_error(tmp_path: Path) -> None:
+    from parc.sim.recording import SimRecordingSource
+
+    from parc.errors import SourceError
+
+    (tmp_path / "sequences.jsonl").write_text("[" * 100_000 + "]" * 100_000 + "\n", encoding="utf-8")
+    with pytest.raises(SourceError, match=r"sequences\.jsonl:1: .*expected one JSON object"):
+        SimRecordingSource(tmp_path)
+    (tmp_path / "sequences.jsonl").write_text('{"folder": ' + "9" * 5000 + "}\n", encoding="utf-8")
+    with pytest.raises(SourceError, match=r"sequences\.jsonl:1: .*expected one JSON object"):
+        SimRecordingSource(tmp_path)
+
+
+# -- 3. hangs and memory: sizes estimated at validation ------------------------------------------------------
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        # a goal repeated inside its own body: the recursion branches at each of its levels
+        ('terminals: [a, b]\ngoals: [G0, G1]\nrules:\n  G0: ["G0{1,3}", a]\n  G1: b\n', r"^lib\.yaml:4: rules: .*'G0'.*next actions \(recursion through"),
+        ('terminals: [Boil, Tea]\ngoals: [TeaMaking]\nrules:\n  TeaMaking: ["((TeaMaking{2})+)", "Boil, Tea"]\n', r"^lib\.yaml:4: rules: .*recursion through 'TeaMaking'"),
+        ('terminals: [a, b]\ngoals: [G0, G2]\nrules:\n  G0: ["((G0{1,3}), G2?)", a]\n  G2: b\n', r"^lib\.yaml:4: rules: .*recursion through 'G0'"),
+        # expansion size computed before expanding
+        ('terminals: [a]\ngoals: [G]\nrules:\n  G: "((a{20}){20}){20}"\n', r"^lib\.yaml:4: rules: a plan of 'G' can have 8,000 steps"),
+        ("terminals: [a]\ngoals: [G]\nrules:\n  G: \"" + ", ".join(["a"] * 3000) + "\"\n", r"^lib\.yaml:4: rules: a plan of 'G' can have 3,000 steps"),
+        # a 5,000-item any-order body
+        (
+            "terminals: [" + ", ".join(f"t{k}" for k in range(5000)) + "]\ngoals: [G]\nrules:\n  G: \"<"
+            + ", ".join(f"t{k}" for k in range(5000)) + ">\"\n",
+            r"^lib\.yaml:4: rules: a plan of 'G' can have 5,000 steps",
+        ),
+        (
+            "terminals: [" + ", ".join(f"t{k}" for k in range(1500)) + "]\ngoals: [G]\nrules:\n  G: \"<"
+            + ", ".join(f"<t{k}, t{k + 1}>" for k in range(0, 1500, 2)) + ">\"\n",
+            None,  # 1,500 steps, 1,500 next actions from the start: within every limit
+        ),
+        # noise over 10^4 terminals: square tables
+        (
+            "terminals: [" + ", ".join(f"t{k}" for k in range(10_000)) + "]\ngoals: [G]\nrules:\n  G: t0, t1\n"
+            "noise: {mislabeled: 0.1}\n",
+            r"^lib\.yaml:1: terminals: 10,000 terminal actions with mislabeled or extraneous noise",
+        ),
+    ],
+)
+def test_sizes_are_bounded_at_validation(text: str, expected: str | None) -> None:
+    t0 = time.process_time()
+    if expected is None:
+        _load(text)
+    else:
+        with pytest.raises(PlanLibraryError, match=expected):
+            _load(text)
+    assert time.process_time() - t0 < 10
+
+
+def test_linear_recursion_and_repetition_still_validate_and_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    text = (
+        "terminals: [Boil, Tea, Hold(mug)]\ngoals: [G0]\nrules:\n"
+        '  G0: ["((Boil*, Tea)+, <Hold(mug)>*)", "(G0, Tea)"]\n'
+    )
+    lib = _lib(tmp_path, text)
+    t0 = time.monotonic()
+    code, out, err = _cli(["recognize", "--json", lib], capsys, stdin=b"Boil\nTea\nHold(mug)\nTea\n" * 5)
+    assert code == 0, err
+    assert sum(json.loads(x)["type"] == "belief" for x in out.splitlines()) == 20
+    assert time.monotonic() - t0 < 60  # generous on a loaded machine; seconds when quiet
+
+
+def test_clean_library_with_many_terminals_builds_no_square_table(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import tracemalloc
+
+    from parc.plan.execution import ExecutionModel
+
+    ts = [f"t{k}" for k in range(20_000)]
+    lib = _load("terminals: [" + ", ".join(ts) + "]\ngoals: [G, H]\nrules:\n  G: t0, t1\n  H: t2, t3\n")
+    tracemalloc.start()
+    ExecutionModel(lib)  # type: ignore[arg-type]
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 200e6  # 0.2 built 20,000 × 20,000 confusion entries
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        # one 2 kB body aliased by 10,000 rules; a 100k-character name aliased 5,000 times; a 1 MB label x 2,000
+        "terminals: [a]\ngoals: [R0]\nrules:\n  R0: &b \"" + ", ".join(["a"] * 700) + "\"\n"
+        + "".join(f"  R{k}: *b\n" for k in range(1, 10_000)),
+        "terminals: [&n " + "x" * 100_000 + "]\ngoals: [G]\nrules:\n  G: {body: a, label: *n}\n"
+        + "".join(f"  G{k}: {{body: *n}}\n" for k in range(5000)),
+        "terminals: [a, b]\ngoals: [G]\nrules:\n  G:\n    - {body: a, label: &l " + "y" * 1_000_000 + "}\n"
+        + "    - {body: b, label: *l}\n" * 2000,
+    ],
+)
+def test_alias_fan_out_is_bounded_by_the_text_it_stands_for(text: str) -> None:
+    t0 = time.process_time()
+    with pytest.raises(PlanLibraryError, match=r"^lib\.yaml:\d+:\d+: YAML document refused: the aliases of this document expand to more than 1,000,000 characters"):
+        _load(text)
+    assert time.process_time() - t0 < 10
