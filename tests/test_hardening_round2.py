@@ -262,9 +262,8 @@ def test_huge_compressed_ros_image_is_refused() -> None:
     ],
 )
 def test_sidecars_are_read_through_safeyaml(text: str, expected: str | None, tmp_path: Path) -> None:
-    from parc.sim.recording import read_sidecar, recorded_detector_settings
-
     from parc.errors import SourceError
+    from parc.sim.recording import read_sidecar, recorded_detector_settings
 
     bag = tmp_path / "run.mcap"
     bag.write_bytes(b"")
@@ -283,9 +282,8 @@ def test_sidecars_are_read_through_safeyaml(text: str, expected: str | None, tmp
 
 
 def test_sim_index_with_hostile_json_is_a_located_error(tmp_path: Path) -> None:
-    from parc.sim.recording import SimRecordingSource
-
     from parc.errors import SourceError
+    from parc.sim.recording import SimRecordingSource
 
     (tmp_path / "sequences.jsonl").write_text("[" * 100_000 + "]" * 100_000 + "\n", encoding="utf-8")
     with pytest.raises(SourceError, match=r"sequences\.jsonl:1: .*expected one JSON object"):
