@@ -136,7 +136,7 @@ def test_pipeline_never_dies_on_a_frame_without_depth() -> None:
     pipe = Pipeline.for_simulator(src)
     f = next(iter(src))
     r = pipe.update(Frame(f.color, None, timestamp_ns=0, index=0))
-    assert "no_depth" in r.extras.get("flags", [])
+    assert "no_depth" in r.flags
     r2 = pipe.update(Frame(np.zeros((480, 640, 3), np.uint8), timestamp_ns=1, index=1))
     assert len(r2.detections) == 0
 
@@ -151,10 +151,10 @@ def test_pipeline_keeps_the_depth_flags_and_runs_depth_once() -> None:
     assert depth_stage is not None  # the pipeline leaves the activity stage's Algorithm 1 in place
     f = next(iter(src))
     r = pipe.update(Frame(f.color, np.zeros(f.color.shape[:2], np.uint16), timestamp_ns=0, index=0))
-    assert len(r.detections) and "depth_invalid" in r.extras["flags"]
+    assert len(r.detections) and "depth_invalid" in r.flags
     assert r.detections.depth is not None and np.isnan(r.detections.depth).all()
     r = pipe.update(Frame(f.color, f.depth, timestamp_ns=1, index=1))
-    assert "flags" not in r.extras and r.extras["depth"].known.all() and pipe.activity.depth is depth_stage
+    assert not r.flags and r.depth is not None and r.depth.known.all() and pipe.activity.depth is depth_stage
 
 
 def test_no_silent_nothing_warnings(capsys: pytest.CaptureFixture[str]) -> None:

@@ -299,7 +299,7 @@ class Pipeline:
         timings: dict[str, float] = {}
         if source_ms is not None:
             timings["source"] = source_ms
-        extras: dict[str, Any] = {}
+        error: str | None = None
         if self.reset_on_sequence and frame.meta.get("sequence_start") and self._last_result is not None:
             self._end_sequence()
             self.reset()
@@ -308,7 +308,7 @@ class Pipeline:
         try:
             dets = self.detector.detect(frame)
         except ParcError as err:
-            extras["error"] = f"detector: {err}"
+            error = f"detector: {err}"
             dets = Detections.empty(getattr(self.detector, "class_names", ()))
         timings["detect"] = (time.perf_counter() - t) * 1000.0
         if len(dets):
@@ -329,12 +329,6 @@ class Pipeline:
         if up.observation is not None:
             belief = self._observe(up.observation)
         timings["recognize"] = (time.perf_counter() - t) * 1000.0
-        extras["evidence"] = dict(up.evidence)
-        extras["candidates"] = dict(up.candidates)
-        if up.depth is not None:
-            extras["depth"] = up.depth
-        if flags:
-            extras["flags"] = sorted(flags)
         result = FrameResult(
             frame=frame,
             detections=up.detections,
@@ -343,7 +337,11 @@ class Pipeline:
             belief=belief,
             timings_ms=timings,
             ground_truth=frame.ground_truth,
-            extras=extras,
+            evidence=dict(up.evidence),
+            candidates=dict(up.candidates),
+            depth=up.depth,
+            flags=tuple(sorted(flags)),
+            error=error,
         )
         t = time.perf_counter()
         self._write(result)
@@ -363,7 +361,7 @@ class Pipeline:
         final: FrameResult | None = None
         if obs is not None:
             belief = self._observe(obs)
-            final = replace(last, activity=obs, belief=belief, extras={**last.extras, "final": True})
+            final = replace(last, activity=obs, belief=belief, final=True)
             self._write(final)
         gt = last.ground_truth or {}
         self.sequences.append(
@@ -382,7 +380,7 @@ class Pipeline:
 
     def finish(self) -> FrameResult | None:
         """End of stream: emit the activity of a segment still open (returned as a final
-        :class:`FrameResult` with ``extras["final"] = True``, also written to the sinks) and record the
+        :class:`FrameResult` with ``final=True``, also written to the sinks) and record the
         sequence's :class:`SequenceSummary` in :attr:`sequences`."""
         return self._end_sequence()
 
@@ -401,7 +399,7 @@ class Pipeline:
         """Iterate over ``source`` (entered as a context manager when it is one), yielding every result.
 
         At the end of the stream the open segment is flushed: its activity is attached, with the final
-        belief, to a copy of the last result, yielded once more with ``extras["final"] = True``.
+        belief, to a copy of the last result, yielded once more with ``final=True``.
         """
         enter = getattr(source, "__enter__", None)
         ctx = source.__enter__() if enter is not None else source  # type: ignore[attr-defined]

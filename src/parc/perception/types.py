@@ -32,7 +32,7 @@ __all__ = [
     "PredictedActions",
 ]
 
-# Degraded modes met on one frame (``ActivityUpdate.flags``, ``FrameResult.extras["flags"]``).
+# Degraded modes met on one frame (``ActivityUpdate.flags``, ``FrameResult.flags``).
 FLAG_NO_DEPTH = "no_depth"  # the frame has no depth stream (or depth is off): colour-only affordances
 FLAG_DEPTH_INVALID = "depth_invalid"  # no box got a valid depth reading: colour-only affordances
 FLAG_DEPTH_ERROR = "depth_error"  # the depth stage failed on this frame: colour-only affordances

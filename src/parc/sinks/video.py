@@ -138,7 +138,7 @@ def annotate(
     det = result.detections
     names = det.names
     depth = det.depth
-    dres = result.extras.get("depth")
+    dres = result.depth
     if cells and dres is not None and len(dres.boxes) == len(det):
         gy, gx = dres.kept.shape[1:]
         show = {i for i, n in enumerate(names) if n in hand_classes} | {a.obj for a in result.affordances[:1]}
@@ -309,7 +309,7 @@ class VideoSink:
             self._last_activity = result.activity.symbol
         if result.frame.meta.get("sequence_start"):
             self._last_activity = None
-        if result.extras.get("final"):  # an activity flushed at the end of a sequence: its frame was written
+        if result.final:  # an activity flushed at the end of a sequence: its frame was written
             return
         self._count += 1
         if (self._count - 1) % self.every:
