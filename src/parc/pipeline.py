@@ -30,6 +30,8 @@ from parc.defaults import FUSION_WEIGHT
 from parc.errors import ConfigError, ParcError, SinkError
 from parc.events import FrameResult
 from parc.frames import Frame
+from parc.perception.activity import ActivityRecognizer
+from parc.perception.detectors.base import Detector
 from parc.perception.diagnostics import mapping_warning, no_activity_warning
 from parc.perception.types import Detections, Observation
 from parc.plan.library import PlanLibrary
@@ -127,7 +129,8 @@ def make_sink(cfg: SinkConfig) -> Sink:
 class Pipeline:
     """PARC end to end (see the module docstring).
 
-    ``detector``: anything with ``detect(frame) -> Detections`` (see :mod:`parc.perception.detectors`);
+    ``detector``: a :class:`~parc.perception.detectors.base.Detector` (``class_names`` and
+    ``detect(frame) -> Detections``, see :mod:`parc.perception.detectors`);
     ``activity``: a :class:`~parc.perception.activity.ActivityRecognizer`; ``recognizer``: a
     :class:`~parc.recognition.base.GoalRecognizer` (None: activities only); ``sinks``: receive every result;
     ``feedback``: feed the recognizer's next actions back to activity fusion (Eq. 2).
@@ -139,8 +142,8 @@ class Pipeline:
 
     def __init__(
         self,
-        detector: Any,
-        activity: Any,
+        detector: Detector,
+        activity: ActivityRecognizer,
         recognizer: GoalRecognizer | None = None,
         *,
         sinks: Sequence[Sink] = (),
@@ -164,8 +167,8 @@ class Pipeline:
         self._seq_frames = 0
         self._closed = False
         self._build_warnings: list[str] = []
-        classes = tuple(getattr(detector, "class_names", ()) or ())
-        mapping = getattr(activity, "mapping", None)
+        classes = tuple(detector.class_names or ())
+        mapping = activity.mapping
         if library is not None and classes and mapping is not None:
             w = mapping_warning(mapping, library.terminals, classes)
             if w is not None:
@@ -309,7 +312,7 @@ class Pipeline:
             dets = self.detector.detect(frame)
         except ParcError as err:
             error = f"detector: {err}"
-            dets = Detections.empty(getattr(self.detector, "class_names", ()))
+            dets = Detections.empty(self.detector.class_names)
         timings["detect"] = (time.perf_counter() - t) * 1000.0
         if len(dets):
             seen = self.stats.classes_seen
