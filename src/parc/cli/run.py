@@ -17,6 +17,8 @@ from typing import Any
 
 from parc.cli._args import message, refuse_existing, seed_number, whole_number
 from parc.errors import ConfigError, ParcError
+from parc.sinks.base import Sink
+from parc.sinks.stdout import ObservationPrinter
 from parc.sinks.terminal import LiveView
 
 __all__ = ["LiveView", "register"]
@@ -154,7 +156,6 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _run_pipeline(args: argparse.Namespace) -> int:
-    import json
 
     from parc.config import save_config
     from parc.pipeline import Pipeline
@@ -205,30 +206,23 @@ def _run_pipeline(args: argparse.Namespace) -> int:
         if found is not None:
             cfg = replace(cfg, detector=replace(cfg.detector, name="marker", settings=found[0]))
             print(f"parc: marker colours of the simulator from {found[1]}", file=sys.stderr)
-    pipe = Pipeline.from_config(cfg, source=source, sinks=extra_sinks, library=use_lib)
-    warned = _warn(pipe.warnings, set())
     view = LiveView(  # for the person watching: on stderr, and only on a terminal (docs/cli.md)
         live=False if args.no_live else None,
         progress=sys.stderr.isatty(),
         total=source.length,
         stream=sys.stderr,
     )
-    last = None
+    shown: list[Sink] = [view, ObservationPrinter()] if args.json else [view]
+    pipe = Pipeline.from_config(cfg, source=source, sinks=[*extra_sinks, *shown], library=use_lib)
+    warned = _warn(pipe.warnings, set())
     t0 = time.perf_counter()
     interrupted = False
     try:
-        for r in pipe.run(source, max_frames=args.max_frames):
-            last = r
-            view.update(r)
-            if args.json and r.activity is not None:
-                rec = {"frame": r.frame.index, "symbol": r.activity.symbol, "confidence": r.activity.confidence}
-                if r.belief is not None:
-                    rec["belief"] = r.belief.to_dict()
-                print(json.dumps(rec), flush=True)
+        for _ in pipe.run(source, max_frames=args.max_frames):
+            pass
     except KeyboardInterrupt:
         interrupted = True
     finally:
-        view.finish(last)
         try:
             pipe.close()
         except ParcError as err:

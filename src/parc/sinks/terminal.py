@@ -47,7 +47,8 @@ def fit(line: str, width: int) -> str:
 
 
 class LiveView:
-    """A compact live view redrawn in place on a terminal (or a progress line on a non-terminal).
+    """A compact live view redrawn in place on a terminal (or a progress line on a non-terminal); a sink
+    (:meth:`write` each result, :meth:`close` redraws the last one), so ``parc run`` hands it to the pipeline.
 
     ``live``: redraw the panel (a TTY); otherwise ``progress`` prints one line every ``every_s`` seconds
     to ``stream`` when the number of frames is known (recordings). ``width``: fixed width in columns
@@ -77,7 +78,17 @@ class LiveView:
         self._activity: str | None = None
         self._t0 = time.perf_counter()
         self._n = 0
+        self._latest: Any | None = None
         self.sequence_label = ""
+
+    def write(self, result: Any) -> None:
+        """The sink's call: :meth:`update` with ``result``."""
+        self._latest = result
+        self.update(result)
+
+    def close(self) -> None:
+        """The sink's end: :meth:`finish` with the last result written."""
+        self.finish(self._latest)
 
     def columns(self) -> int:
         """The width the panel is drawn to (one column is kept free so the cursor never wraps)."""
