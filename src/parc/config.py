@@ -40,6 +40,7 @@ from parc.errors import ConfigError, SinkError, SourceError
 
 if TYPE_CHECKING:
     from parc.plan.library import PlanLibrary
+    from parc.recognition.factory import RecognizerSpec
 
 __all__ = [
     "AUTO_DETECTOR",
@@ -73,11 +74,21 @@ class DetectorConfig:
 
 @dataclass(frozen=True)
 class RecognizerConfig:
+    """The goal recognizer: ``type`` is its spec as written (``auto``, ``pf:1000``…), parsed once, on
+    construction, into ``spec`` (a :class:`parc.recognition.factory.RecognizerSpec`, what the pipeline builds);
+    a bad spec is a :class:`ConfigError` here, not when the pipeline is built."""
+
     type: str = "auto"
     seed: int | None = 0
     settings: dict[str, Any] = field(default_factory=dict)
     after_end: float | None = None
     mode: str | None = None
+    spec: RecognizerSpec = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        from parc.recognition.factory import parse_spec
+
+        object.__setattr__(self, "spec", parse_spec(self.type))
 
 
 @dataclass(frozen=True)
@@ -244,14 +255,6 @@ class _Builder:
                 r = {"type": r}
             rd = self.mapping(r, ("recognizer",), ("type", "seed", "settings", "after_end", "mode"))
             typ = self.string(rd.get("type", "auto"), ("recognizer", "type"))
-            from parc.recognition.factory import parse_spec
-
-            try:
-                parse_spec(typ)
-            except ConfigError:
-                raise self.fail(
-                    ("recognizer", "type"), f"a recognizer spec: {' | '.join(RECOGNIZER_TYPES)}, pf:N[:...]", typ
-                ) from None
             after_end = rd.get("after_end")
             if after_end is not None and (
                 isinstance(after_end, bool) or not isinstance(after_end, int | float) or not 0 <= after_end <= 1
@@ -263,13 +266,15 @@ class _Builder:
             seed = rd.get("seed", 0)
             if seed is not None and (not isinstance(seed, int) or isinstance(seed, bool) or seed < 0):
                 raise self.fail(("recognizer", "seed"), "an integer >= 0 or null", seed)
-            kw["recognizer"] = RecognizerConfig(
-                typ,
-                seed,
-                self.mapping(rd.get("settings"), ("recognizer", "settings")),
-                None if after_end is None else float(after_end),
-                mode,
-            )
+            settings = self.mapping(rd.get("settings"), ("recognizer", "settings"))
+            try:  # the spec is parsed here, once: the pipeline builds config.recognizer.spec
+                kw["recognizer"] = RecognizerConfig(
+                    typ, seed, settings, None if after_end is None else float(after_end), mode
+                )
+            except ConfigError:
+                raise self.fail(
+                    ("recognizer", "type"), f"a recognizer spec: {' | '.join(RECOGNIZER_TYPES)}, pf:N[:...]", typ
+                ) from None
         if "reset_on_sequence" in d:
             v = d["reset_on_sequence"]
             if not isinstance(v, bool):

@@ -224,7 +224,7 @@ class Pipeline:
             symbols=lib.terminals,
         )
         rc = config.recognizer
-        rec = build_recognizer(lib, rc.type, seed=rc.seed, after_end=rc.after_end, mode=rc.mode, **rc.settings)
+        rec = build_recognizer(lib, rc.spec, seed=rc.seed, after_end=rc.after_end, mode=rc.mode, **rc.settings)
         all_sinks = [make_sink(s) for s in config.sinks] + list(sinks)
         return cls(
             detector,
