@@ -121,6 +121,7 @@ NEUTRAL = (
     "uri",
     "safeyaml",
     "jsonlines",
+    "yamllines",
     "media",
     "defaults",
     "registry",

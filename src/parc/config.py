@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING, Any
 
 from parc.defaults import FUSION_WEIGHT
 from parc.errors import ConfigError, SinkError, SourceError
+from parc.yamllines import load_with_lines
 
 if TYPE_CHECKING:
     from parc.plan.library import PlanLibrary
@@ -301,44 +302,9 @@ class _Builder:
         return PipelineConfig(**kw)
 
 
-def _compose_lines(text: str, where: str) -> tuple[Any, dict[tuple[str, ...], int]]:
-    """Parse YAML (bounded: :mod:`parc.safeyaml`), returning the data and the line of every key / item path.
-
-    The walk records each node once: a node reached again through an alias is not walked again, so the
-    work is linear in the document's size whatever its aliases.
-    """
-    import yaml
-
-    from parc import safeyaml
-
-    node = safeyaml.compose(text, source=where, error=ConfigError, syntax="invalid YAML", column=False)
-    if node is None:
-        return None, {}
-    data = safeyaml.construct(node, source=where, error=ConfigError)
-    lines: dict[tuple[str, ...], int] = {(): node.start_mark.line + 1}
-    walked: set[int] = set()
-    stack: list[tuple[yaml.Node, tuple[str, ...]]] = [(node, ())]
-    while stack:
-        n, path = stack.pop()
-        if id(n) in walked:
-            continue
-        walked.add(id(n))
-        if isinstance(n, yaml.MappingNode):
-            for k, v in n.value:
-                p = (*path, str(k.value) if isinstance(k, yaml.ScalarNode) else "?")
-                lines[p] = k.start_mark.line + 1
-                stack.append((v, p))
-        elif isinstance(n, yaml.SequenceNode):
-            for i, v in enumerate(n.value):
-                p = (*path, str(i))
-                lines[p] = v.start_mark.line + 1
-                stack.append((v, p))
-    return data, lines
-
-
 def loads_config(text: str, *, source: str = "<config>") -> PipelineConfig:
     """Parse a pipeline configuration from YAML text (``source`` names it in messages)."""
-    data, lines = _compose_lines(text, source)
+    data, lines = load_with_lines(text, source, error=ConfigError)
     return PipelineConfig.from_dict(data if data is not None else {}, where=source, lines=lines)
 
 

@@ -156,22 +156,18 @@ def _from_lines(text: str, where: str) -> ActionMapping:
 
 
 def _from_yaml(text: str, where: str) -> ActionMapping:
-    import yaml
+    from parc.yamllines import load_with_lines  # bounded: no alias bomb, no deep nesting (issue 14)
 
-    from parc.safeyaml import compose, construct  # bounded: no alias bomb, no deep nesting (issue 14)
-
-    node = compose(text, source=where, error=ConfigError, syntax="invalid YAML", column=False)
-    data = construct(node, source=where, error=ConfigError) if node is not None else None
+    data, paths = load_with_lines(text, where, error=ConfigError)
     if not isinstance(data, Mapping) or not data:
         msg = f"{where}: expected a mapping (class: action, or hands/actions/default/ignore), found {data!r}"
         raise ConfigError(msg)
     lines: dict[str, int] = {}  # top-level key → line, and "actions.<class>" → line
-    if isinstance(node, yaml.MappingNode):
-        for k, v in node.value:
-            lines[str(k.value)] = k.start_mark.line + 1
-            if str(k.value) == "actions" and isinstance(v, yaml.MappingNode):
-                for kk, _ in v.value:
-                    lines[f"actions.{kk.value}"] = kk.start_mark.line + 1
+    for p, line in paths.items():
+        if len(p) == 1:
+            lines[p[0]] = line
+        elif len(p) == 2 and p[0] == "actions" and isinstance(data.get("actions"), Mapping):
+            lines[f"actions.{p[1]}"] = line
     full_keys = {"hands", "actions", "default", "ignore", "only"}
     if set(map(str, data)) & full_keys:
         unknown = [str(k) for k in data if str(k) not in full_keys]
