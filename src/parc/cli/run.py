@@ -193,16 +193,14 @@ def _run_pipeline(args: argparse.Namespace) -> int:
         from parc.sinks.registry import open_sink
 
         extra_sinks = [open_sink(s) for s in args.sink]
-    lib = getattr(source, "library", None)  # the simulator knows its library
+    from parc.sim.capability import SimulatedSource, recorded_marker_settings
+
+    lib = source.library if isinstance(source, SimulatedSource) else None  # the simulator knows its library
     if lib is not None and not args.library and not args.config:
         cfg = replace(cfg, library=lib.name)
     use_lib = lib if lib is not None and lib.name == cfg.library else None
-    from parc.sim.capability import SimulatedSource
-
-    if cfg.detector.name in ("marker", "auto") and not cfg.detector.settings and not isinstance(source, SimulatedSource):
-        from parc.sim.recording import recorded_detector_settings
-
-        found = recorded_detector_settings(cfg.source)  # a recording of `parc sim` names its marker colours
+    if cfg.detector.name in ("marker", "auto") and not cfg.detector.settings and cfg.source:
+        found = recorded_marker_settings(cfg.source, source)  # a recording of `parc sim` names its marker colours
         if found is not None:
             cfg = replace(cfg, detector=replace(cfg.detector, name="marker", settings=found[0]))
             print(f"parc: marker colours of the simulator from {found[1]}", file=sys.stderr)

@@ -19,11 +19,12 @@ The live simulator (:class:`parc.sim.SimSource`) and the folders ``parc sim`` wr
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
 from parc.plan.library import PlanLibrary
 
-__all__ = ["SimulatedSource", "marker_settings"]
+__all__ = ["SimulatedSource", "marker_settings", "recorded_marker_settings"]
 
 
 @runtime_checkable
@@ -56,3 +57,13 @@ def marker_settings(settings: Mapping[str, Any], library: PlanLibrary, source: o
         rest = {k: v for k, v in given.items() if k != "palette"}
         return {"classes": marker_classes_for(library), **rest}
     return given
+
+
+def recorded_marker_settings(uri: str, source: object = None) -> tuple[dict[str, Any], Path] | None:
+    """The marker colours a recording of ``parc sim`` names (a folder it wrote, or a bag with its sidecar) and
+    the file they came from; None for a live simulated ``source`` (it knows its colours) and any other input."""
+    if isinstance(source, SimulatedSource):
+        return None
+    from parc.sim.recording import recorded_detector_settings
+
+    return recorded_detector_settings(uri)
