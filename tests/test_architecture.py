@@ -128,6 +128,7 @@ NEUTRAL = (
     "uri",
     "safeyaml",
     "jsonlines",
+    "yamllines",
     "media",
     "defaults",
     "registry",

@@ -34,10 +34,14 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from parc.defaults import FUSION_WEIGHT
 from parc.errors import ConfigError, SinkError, SourceError
+from parc.yamllines import load_with_lines
+
+if TYPE_CHECKING:
+    from parc.recognition.factory import RecognizerSpec
 
 __all__ = [
     "AUTO_DETECTOR",
@@ -69,11 +73,21 @@ class DetectorConfig:
 
 @dataclass(frozen=True)
 class RecognizerConfig:
+    """The goal recognizer: ``type`` is its spec as written (``auto``, ``pf:1000``…), parsed once, on
+    construction, into ``spec`` (a :class:`parc.recognition.factory.RecognizerSpec`, what the pipeline builds);
+    a bad spec is a :class:`ConfigError` here, not when the pipeline is built."""
+
     type: str = "auto"
     seed: int | None = 0
     settings: dict[str, Any] = field(default_factory=dict)
     after_end: float | None = None
     mode: str | None = None
+    spec: RecognizerSpec = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        from parc.recognition.factory import parse_spec
+
+        object.__setattr__(self, "spec", parse_spec(self.type))
 
 
 @dataclass(frozen=True)
@@ -243,14 +257,6 @@ class _Builder:
                 r = {"type": r}
             rd = self.mapping(r, ("recognizer",), ("type", "seed", "settings", "after_end", "mode"))
             typ = self.string(rd.get("type", "auto"), ("recognizer", "type"))
-            from parc.recognition.factory import parse_spec
-
-            try:
-                parse_spec(typ)
-            except ConfigError:
-                raise self.fail(
-                    ("recognizer", "type"), f"a recognizer spec: {' | '.join(RECOGNIZER_TYPES)}, pf:N[:...]", typ
-                ) from None
             after_end = rd.get("after_end")
             if after_end is not None and (
                 isinstance(after_end, bool) or not isinstance(after_end, int | float) or not 0 <= after_end <= 1
@@ -262,13 +268,15 @@ class _Builder:
             seed = rd.get("seed", 0)
             if seed is not None and (not isinstance(seed, int) or isinstance(seed, bool) or seed < 0):
                 raise self.fail(("recognizer", "seed"), "an integer >= 0 or null", seed)
-            kw["recognizer"] = RecognizerConfig(
-                typ,
-                seed,
-                self.mapping(rd.get("settings"), ("recognizer", "settings")),
-                None if after_end is None else float(after_end),
-                mode,
-            )
+            settings = self.mapping(rd.get("settings"), ("recognizer", "settings"))
+            try:  # the spec is parsed here, once: the pipeline builds config.recognizer.spec
+                kw["recognizer"] = RecognizerConfig(
+                    typ, seed, settings, None if after_end is None else float(after_end), mode
+                )
+            except ConfigError:
+                raise self.fail(
+                    ("recognizer", "type"), f"a recognizer spec: {' | '.join(RECOGNIZER_TYPES)}, pf:N[:...]", typ
+                ) from None
         if "reset_on_sequence" in d:
             v = d["reset_on_sequence"]
             if not isinstance(v, bool):
@@ -295,44 +303,9 @@ class _Builder:
         return PipelineConfig(**kw)
 
 
-def _compose_lines(text: str, where: str) -> tuple[Any, dict[tuple[str, ...], int]]:
-    """Parse YAML (bounded: :mod:`parc.safeyaml`), returning the data and the line of every key / item path.
-
-    The walk records each node once: a node reached again through an alias is not walked again, so the
-    work is linear in the document's size whatever its aliases.
-    """
-    import yaml
-
-    from parc import safeyaml
-
-    node = safeyaml.compose(text, source=where, error=ConfigError, syntax="invalid YAML", column=False)
-    if node is None:
-        return None, {}
-    data = safeyaml.construct(node, source=where, error=ConfigError)
-    lines: dict[tuple[str, ...], int] = {(): node.start_mark.line + 1}
-    walked: set[int] = set()
-    stack: list[tuple[yaml.Node, tuple[str, ...]]] = [(node, ())]
-    while stack:
-        n, path = stack.pop()
-        if id(n) in walked:
-            continue
-        walked.add(id(n))
-        if isinstance(n, yaml.MappingNode):
-            for k, v in n.value:
-                p = (*path, str(k.value) if isinstance(k, yaml.ScalarNode) else "?")
-                lines[p] = k.start_mark.line + 1
-                stack.append((v, p))
-        elif isinstance(n, yaml.SequenceNode):
-            for i, v in enumerate(n.value):
-                p = (*path, str(i))
-                lines[p] = v.start_mark.line + 1
-                stack.append((v, p))
-    return data, lines
-
-
 def loads_config(text: str, *, source: str = "<config>") -> PipelineConfig:
     """Parse a pipeline configuration from YAML text (``source`` names it in messages)."""
-    data, lines = _compose_lines(text, source)
+    data, lines = load_with_lines(text, source, error=ConfigError)
     return PipelineConfig.from_dict(data if data is not None else {}, where=source, lines=lines)
 
 

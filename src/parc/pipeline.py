@@ -41,6 +41,8 @@ from parc.errors import ConfigError, ParcError, SinkError
 from parc.events import FrameResult
 from parc.frames import Frame
 from parc.pacing import RateAdvice, camera_rate, declared_fps, rate_advice
+from parc.perception.activity import ActivityRecognizer
+from parc.perception.detectors.base import Detector
 from parc.perception.diagnostics import mapping_warning, no_activity_warning
 from parc.perception.types import Detections, Observation
 from parc.plan.library import PlanLibrary
@@ -142,7 +144,8 @@ def make_sink(cfg: SinkConfig) -> Sink:
 class Pipeline:
     """PARC end to end (see the module docstring).
 
-    ``detector``: anything with ``detect(frame) -> Detections`` (see :mod:`parc.perception.detectors`);
+    ``detector``: a :class:`~parc.perception.detectors.base.Detector` (``class_names`` and
+    ``detect(frame) -> Detections``, see :mod:`parc.perception.detectors`);
     ``activity``: a :class:`~parc.perception.activity.ActivityRecognizer`; ``recognizer``: a
     :class:`~parc.recognition.base.GoalRecognizer` (None: activities only); ``sinks``: receive every result;
     ``feedback``: feed the recognizer's next actions back to activity fusion (Eq. 2).
@@ -154,8 +157,8 @@ class Pipeline:
 
     def __init__(
         self,
-        detector: Any,
-        activity: Any,
+        detector: Detector,
+        activity: ActivityRecognizer,
         recognizer: GoalRecognizer | None = None,
         *,
         sinks: Sequence[Sink] = (),
@@ -181,8 +184,8 @@ class Pipeline:
         self.camera_fps: float | None = None  # the source's declared rate, seen by run()
         self._build_warnings: list[str] = []
         self.choice: Defaults | None = None  # set by from_config: the automatic choices and why
-        classes = tuple(getattr(detector, "class_names", ()) or ())
-        mapping = getattr(activity, "mapping", None)
+        classes = tuple(detector.class_names or ())
+        mapping = activity.mapping
         if library is not None and classes and mapping is not None:
             w = mapping_warning(mapping, library.terminals, classes)
             if w is not None:
@@ -250,7 +253,7 @@ class Pipeline:
             holds=config.holds or None,
         )
         rc = config.recognizer
-        rec = build_recognizer(lib, rc.type, seed=rc.seed, after_end=rc.after_end, mode=rc.mode, **rc.settings)
+        rec = build_recognizer(lib, rc.spec, seed=rc.seed, after_end=rc.after_end, mode=rc.mode, **rc.settings)
         all_sinks: list[Sink] = []
         try:
             for s in config.sinks:
@@ -350,7 +353,7 @@ class Pipeline:
         timings: dict[str, float] = {}
         if source_ms is not None:
             timings["source"] = source_ms
-        extras: dict[str, Any] = {}
+        error: str | None = None
         if self.reset_on_sequence and frame.meta.get("sequence_start") and self._last_result is not None:
             self._end_sequence()
             self.reset()
@@ -359,8 +362,8 @@ class Pipeline:
         try:
             dets = self.detector.detect(frame)
         except ParcError as err:
-            extras["error"] = f"detector: {err}"
-            dets = Detections.empty(getattr(self.detector, "class_names", ()))
+            error = f"detector: {err}"
+            dets = Detections.empty(self.detector.class_names)
         timings["detect"] = (time.perf_counter() - t) * 1000.0
         if len(dets):
             seen = self.stats.classes_seen
@@ -380,12 +383,6 @@ class Pipeline:
         if up.observation is not None:
             belief = self._observe(up.observation)
         timings["recognize"] = (time.perf_counter() - t) * 1000.0
-        extras["evidence"] = dict(up.evidence)
-        extras["candidates"] = dict(up.candidates)
-        if up.depth is not None:
-            extras["depth"] = up.depth
-        if flags:
-            extras["flags"] = sorted(flags)
         result = FrameResult(
             frame=frame,
             detections=up.detections,
@@ -394,7 +391,11 @@ class Pipeline:
             belief=belief,
             timings_ms=timings,
             ground_truth=frame.ground_truth,
-            extras=extras,
+            evidence=dict(up.evidence),
+            candidates=dict(up.candidates),
+            depth=up.depth,
+            flags=tuple(sorted(flags)),
+            error=error,
         )
         t = time.perf_counter()
         self._write(result)
@@ -414,7 +415,7 @@ class Pipeline:
         final: FrameResult | None = None
         if obs is not None:
             belief = self._observe(obs)
-            final = replace(last, activity=obs, belief=belief, extras={**last.extras, "final": True})
+            final = replace(last, activity=obs, belief=belief, final=True)
             self._write(final)
         gt = last.ground_truth or {}
         self.sequences.append(
@@ -433,7 +434,7 @@ class Pipeline:
 
     def finish(self) -> FrameResult | None:
         """End of stream: emit the activity of a segment still open (returned as a final
-        :class:`FrameResult` with ``extras["final"] = True``, also written to the sinks) and record the
+        :class:`FrameResult` with ``final=True``, also written to the sinks) and record the
         sequence's :class:`SequenceSummary` in :attr:`sequences`."""
         return self._end_sequence()
 
@@ -452,7 +453,7 @@ class Pipeline:
         """Iterate over ``source`` (entered as a context manager when it is one), yielding every result.
 
         At the end of the stream the open segment is flushed: its activity is attached, with the final
-        belief, to a copy of the last result, yielded once more with ``extras["final"] = True``.
+        belief, to a copy of the last result, yielded once more with ``final=True``.
         """
         enter = getattr(source, "__enter__", None)
         ctx = source.__enter__() if enter is not None else source  # type: ignore[attr-defined]

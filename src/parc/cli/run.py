@@ -191,17 +191,15 @@ def _loop(args: argparse.Namespace, source: Any, frames: Any, pipe: Any, cfg: An
         total=source.length,
         stream=sys.stderr,
     )
-    last = None
+    pipe.sinks.append(view)  # the live view is a sink like the outputs (--json's printer is one: parc.launch)
     t0 = time.perf_counter()
     interrupted = False
     try:
-        for r in pipe.run(frames, max_frames=args.max_frames):
-            last = r
-            view.update(r)
+        for _ in pipe.run(frames, max_frames=args.max_frames):
+            pass
     except KeyboardInterrupt:
         interrupted = True
     finally:
-        view.finish(last)
         try:
             pipe.close()
         except ParcError as err:
