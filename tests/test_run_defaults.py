@@ -230,7 +230,8 @@ def test_no_resource_warning_on_any_exit_path(tmp_path: Path) -> None:
             timeout=300,
         )
         assert r.returncode in (0, 2), r.stderr
-        assert "ResourceWarning" not in r.stderr and "Traceback" not in r.stderr, r.stderr
+        assert "ResourceWarning" not in r.stderr and "unclosed" not in r.stderr, r.stderr
+        assert "Traceback" not in r.stderr, r.stderr
 
 
 # -- video at the source's rate ----------------------------------------------------------------------------------
