@@ -127,7 +127,7 @@ def print_summary(summary: dict[str, Any], stream: Any = None) -> None:
     for k in ("video", "events", "config"):
         if files.get(k):
             p(f"  {k:<7} {files[k]}")
-    p("  rerun with: parc run --config " + str(files["config"]))
+    p("  rerun with: parc run --config " + str(files["config"]) + " --overwrite")
 
 
 def _cmd(args: argparse.Namespace) -> int:
