@@ -67,10 +67,14 @@ def test_auto_picks_exact_on_small_and_the_filter_on_large_state_spaces() -> Non
     ref = recognize(ExactRecognizer(lib), trace)
     assert [b.probabilities for b in got] == [b.probabilities for b in ref]
     assert got[-1].info["auto"] == "exact" and "50 reachable states" in got[-1].info["auto_reason"]
+    assert got[-1].info["auto_bound"] == 0.0
+    # above the bound (finite state space): the bounded exact recognizer (issue 21), with its error bound
     small = build_recognizer(lib, "auto:max_states=10", seed=0)
-    assert isinstance(small, AutoRecognizer) and small.choice == "particle"
+    assert isinstance(small, AutoRecognizer) and small.choice == "bounded"
     b = recognize(small, trace)[-1]
-    assert b.info["auto"] == "particle" and b.info["proposal"] == "adapted" and "more than 10" in small.reason
+    assert b.info["auto"] == "bounded" and "more than 10" in small.reason and "threshold 1e-06" in small.reason
+    assert b.info["auto_bound"] == b.info["error_bound"] and 0.0 <= b.info["auto_bound"] <= 1.0
+    assert tv(b.probabilities, got[-1].probabilities) <= b.info["auto_bound"] + 1e-12
 
 
 def test_auto_switches_to_the_filter_when_exact_steps_exceed_the_budget() -> None:

@@ -83,8 +83,6 @@ class AdaptedFilter(ParticleFilterBase):
         self._w: FloatArray = np.zeros(0)
         self._occ: tuple[IntArray, FloatArray] = (self._ids, self._w)
         self._res: tuple[IntArray, FloatArray] = (self._ids, self._w)
-        self._occ_events: tuple[IntArray, IntArray] | None = None
-        self._occ_gen = -1
         self.reset()
 
     # -- public ---------------------------------------------------------------------------------
@@ -121,13 +119,13 @@ class AdaptedFilter(ParticleFilterBase):
         occ_i, occ_w, res_i, res_w = cm.closure_bounded(ids, w, self.tol, self._limit())
         self._occ, self._res = (occ_i, occ_w), (res_i, res_w)
         cm.ensure(occ_i)
-        self._occ_events = cm.gather(occ_i)  # shared by the prediction and the next emission
-        self._occ_gen = cm.generation
 
     def _resampled(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray]:
         cm = self.model
         goals = cm.goals_of(ids)
-        order = np.lexsort((ids, goals))  # by goal: each goal gets floor/ceil of its share (systematic)
+        # by goal (each goal gets floor/ceil of its share), then by the states' canonical keys, not their
+        # ids: the draws do not depend on the order the tables met the states (same seed, same result)
+        order = np.lexsort((ids, cm.canonical_keys(ids), goals))
         ids, w, goals = ids[order], w[order], goals[order]
         idx, wts = self._resample(w, self._n_target, self._rng, goals)  # "optimal": per goal, mass kept
         return cm.aggregate(ids[idx], wts)
@@ -143,11 +141,13 @@ class AdaptedFilter(ParticleFilterBase):
     def _step(self, o: int, time_ns: int | None) -> GoalBelief:
         cm, n = self.model, self._n_target
         # exact: every enumerated missing chain, then the emission of o
-        nxt, w = cm.emit(*self._occ, o, self._events())
+        nxt, w = cm.emit_sparse(*self._occ, o)  # only the events that emit o
         exact_part = float(w.sum())
         res_i, res_w = self._res
         sampled = 0
         if len(res_i):  # the mass still silent past the enumeration bound: Monte Carlo
+            canon = cm.canonical_order(res_i)
+            res_i, res_w = res_i[canon], res_w[canon]
             fs, _ = cm.folded(res_i)
             rw = res_w * fs[:, o + 1]
             r_tot = float(rw.sum())
@@ -181,13 +181,9 @@ class AdaptedFilter(ParticleFilterBase):
         }
         return self._make(nxt, w, time_ns, frozenset(), info)
 
-    def _events(self) -> tuple[IntArray, IntArray] | None:
-        """The gathered events of the occupancy, while the tables they index are current."""
-        return self._occ_events if self._occ_gen == self.model.generation else None
-
     def _prediction(self) -> tuple[FloatArray, FloatArray, float]:
         cm = self.model
-        by_sym, by_act, p_end = cm.predict(*self._occ, self._events())
+        by_sym, by_act, p_end = cm.predict(*self._occ)
         res_i, res_w = self._res
         if len(res_i):
             fs, fa = cm.folded(res_i)

@@ -4,17 +4,24 @@ Choice, made once per library before the first observation
     The reachable execution states are counted (:func:`~parc.recognition.exact.count_states`) up to
     ``max_states`` (default :data:`AUTO_MAX_STATES`, measured: ``benchmarks/bench_recognition.py
     --auto-bound``, ``docs/benchmarks.md``). At most that many, and no recursion: the
-    :class:`~parc.recognition.exact.ExactRecognizer`. Otherwise (a larger or unbounded state space): the
-    default :class:`~parc.recognition.particle.ParticleFilterRecognizer` (adapted proposal, optimal
-    resampling) with ``n_particles``.
+    :class:`~parc.recognition.exact.ExactRecognizer`. A larger finite state space: the bounded
+    recognizer (:class:`~parc.recognition.bounded.BoundedRecognizer`, issue 21) with ``threshold``
+    (default :data:`AUTO_THRESHOLD`) and ``max_support``; its cost follows the posterior's support, not
+    the library, and every belief carries its error bound. A recursion reachable from a goal (unbounded
+    state space): the default :class:`~parc.recognition.particle.ParticleFilterRecognizer` (adapted
+    proposal, optimal resampling) with ``n_particles``.
 
 Switch while running
     With ``budget_ms``, an exact step slower than the budget ``patience`` times in a row (default 2)
     hands over to the particle filter, started from the exact belief over execution states (resampled
     down to ``N`` states), for the rest of the stream; :meth:`reset` goes back to the exact recognizer.
+    The bounded recognizer takes the budget itself: it raises its threshold when a step is slower than
+    the budget and lowers it again when steps are fast (never below ``threshold``).
 
-Every belief's ``info`` holds ``auto`` (``"exact"`` or ``"particle"``) and ``auto_reason`` (a sentence);
-:attr:`AutoRecognizer.reason` is the same sentence, for a caller to print once.
+Every belief's ``info`` holds ``auto`` (``"exact"``, ``"bounded"`` or ``"particle"``), ``auto_reason`` (a
+sentence) and ``auto_bound`` (an upper bound on the total-variation distance of this belief to the exact
+posterior: 0 for exact, the bounded recognizer's ``error_bound``, None for the particle filter, whose
+error is statistical); :attr:`AutoRecognizer.reason` is the sentence, for a caller to print once.
 """
 
 from __future__ import annotations
@@ -29,6 +36,7 @@ from parc.errors import StateSpaceTooLarge
 from parc.plan.execution import ExecutionModel
 from parc.plan.library import PlanLibrary
 from parc.recognition.belief import GoalBelief
+from parc.recognition.bounded import BoundedRecognizer
 from parc.recognition.exact import ExactRecognizer, count_states
 from parc.recognition.particle import ParticleFilterRecognizer
 
@@ -41,6 +49,9 @@ __all__ = ["AUTO_MAX_STATES", "AutoRecognizer"]
 #: bound keeps that set-up to seconds and covers every shipped library (the largest, icaps-100 with the paper's
 #: noise, has 50,716 states).
 AUTO_MAX_STATES = 60_000
+#: The bounded recognizer's threshold above that bound (normalised mass below which a state is dropped),
+#: measured with ``benchmarks/bench_scale.py`` (docs/benchmarks.md, "Recognition at scale (issue 21)").
+AUTO_THRESHOLD = 1e-6
 
 
 class AutoRecognizer:
@@ -62,6 +73,8 @@ class AutoRecognizer:
         top_k: int = 3,
         explain_k: int = 3,
         sequential_goals: bool = False,
+        threshold: float = AUTO_THRESHOLD,
+        max_support: int | None = None,
         **pf_options: Any,
     ) -> None:
         self.library = library
@@ -82,11 +95,32 @@ class AutoRecognizer:
         }
         self._exact: ExactRecognizer | None = None
         self._pf: ParticleFilterRecognizer | None = None
+        self._bounded: BoundedRecognizer | None = None
         try:
             n = count_states(self.execution, max_states)
         except StateSpaceTooLarge as err:
-            self.initial_choice = "particle"
-            self._initial_reason = f"particle filter (N = {n_particles}): {_short(str(err))}"
+            if "recursion reachable" in str(err):
+                self.initial_choice = "particle"
+                self._initial_reason = f"particle filter (N = {n_particles}): {_short(str(err))}"
+            else:
+                self.initial_choice = "bounded"
+                support = "" if max_support is None else f", at most {max_support} states"
+                self._initial_reason = (
+                    f"bounded exact recognizer (threshold {threshold:g}{support}"
+                    f"{'' if budget_ms is None else f', budget {budget_ms:g} ms'}): more than {max_states} "
+                    "reachable states (auto bound)"
+                )
+                self._bounded = BoundedRecognizer(
+                    library,
+                    execution=self.execution,
+                    threshold=threshold,
+                    max_support=max_support,
+                    budget_ms=budget_ms,
+                    top_k=top_k,
+                    explain_k=explain_k,
+                    sequential_goals=sequential_goals,
+                    **{k: v for k, v in pf_options.items() if k in ("max_cached_states",)},
+                )
         else:
             self.initial_choice = "exact"
             self._initial_reason = f"exact recognizer: {n} reachable states <= auto bound {max_states}"
@@ -102,7 +136,7 @@ class AutoRecognizer:
 
     @property
     def choice(self) -> str:
-        """``"exact"`` or ``"particle"``: the recognizer in use now."""
+        """``"exact"``, ``"bounded"`` or ``"particle"``: the recognizer in use now."""
         return self._choice
 
     @property
@@ -111,9 +145,10 @@ class AutoRecognizer:
         return self._reason
 
     @property
-    def recognizer(self) -> ExactRecognizer | ParticleFilterRecognizer:
+    def recognizer(self) -> ExactRecognizer | ParticleFilterRecognizer | BoundedRecognizer:
         """The recognizer in use now."""
-        rec = self._exact if self._choice == "exact" else self._pf
+        rec: ExactRecognizer | ParticleFilterRecognizer | BoundedRecognizer | None
+        rec = {"exact": self._exact, "bounded": self._bounded}.get(self._choice, self._pf)
         assert rec is not None
         return rec
 
@@ -124,6 +159,9 @@ class AutoRecognizer:
         if self._choice == "exact":
             assert self._exact is not None
             self._exact.reset()
+        elif self._choice == "bounded":
+            assert self._bounded is not None
+            self._bounded.reset()
         else:
             self._pf = self._pf or ParticleFilterRecognizer(self.library, budget_ms=self.budget_ms, **self._pf_kw)
             self._pf.reset()
@@ -134,6 +172,10 @@ class AutoRecognizer:
         return self._belief
 
     def observe(self, symbol: str, *, time_ns: int | None = None) -> GoalBelief:
+        if self._choice == "bounded":
+            assert self._bounded is not None
+            self._belief = self._tag(self._bounded.observe(symbol, time_ns=time_ns))
+            return self._belief
         if self._choice == "particle":
             assert self._pf is not None
             self._belief = self._tag(self._pf.observe(symbol, time_ns=time_ns))
@@ -163,10 +205,13 @@ class AutoRecognizer:
             f"{ms:.1f} ms > budget {self.budget_ms:g} ms {self.patience} times in a row"
         )
         # this observation's belief is the exact one (so tagged); the filter continues from it
-        self._belief = dataclasses.replace(b, info={**b.info, "auto": "exact", "auto_reason": self._reason})
+        info = {**b.info, "auto": "exact", "auto_reason": self._reason, "auto_bound": 0.0}
+        self._belief = dataclasses.replace(b, info=info)
 
     def _tag(self, b: GoalBelief) -> GoalBelief:
-        return dataclasses.replace(b, info={**b.info, "auto": self._choice, "auto_reason": self._reason})
+        bound = {"exact": 0.0, "bounded": b.info.get("error_bound")}.get(self._choice)
+        info = {**b.info, "auto": self._choice, "auto_reason": self._reason, "auto_bound": bound}
+        return dataclasses.replace(b, info=info)
 
 
 def _short(text: str) -> str:

@@ -93,7 +93,7 @@ class BootstrapFilter(ParticleFilterBase):
         if not self.stratified:
             return np.concatenate((surv, surv[rng.integers(0, m, n - m)]))
         # systematic: the copies are evenly spaced over the survivors (sorted, so equal states group)
-        surv = np.sort(surv)
+        surv = surv[self.model.canonical_order(surv)]  # by canonical key: independent of the ids
         picks = ((np.arange(n - m) + rng.random()) * (m / (n - m))).astype(np.int64)
         return np.concatenate((surv, surv[np.minimum(picks, m - 1)]))
 
@@ -102,6 +102,8 @@ class BootstrapFilter(ParticleFilterBase):
         ids, c = np.unique(self._pop, return_counts=True)
         occ = cm.closure(ids.astype(np.int64), c.astype(np.float64))
         nxt, w = cm.emit(*occ, o)
+        canon = cm.canonical_order(nxt)
+        nxt, w = nxt[canon], w[canon]
         total = float(w.sum())
         if total <= 0:
             return self._pop, frozenset({FLAG_REBUILT, FLAG_UNEXPLAINED})

@@ -59,6 +59,8 @@ SILENT = -2  # a silent move: missing action, or hand-over to a new goal (sequen
 
 FLAG_UNEXPLAINED = "unexplained"  # the observation has probability 0 under every hypothesis kept
 FOLD_TOL = 1e-9  # folded laws: silent (missing-chain) mass per state left out, far below any Monte Carlo error
+COMPACT_KEEP = 0.5  # past max_states, the tables keep the most recently used states up to this share of it
+PRED_ROWS_MAX = 64  # alphabets with 2 T + 1 <= this keep a prediction row per compiled state
 FOLD_MAX_FRONTIER_PER_STATE = 8  # folded laws: bound on the states a fold walk may hold per folded state
 
 IntArray = npt.NDArray[np.int64]
@@ -122,8 +124,17 @@ class CompiledModel:
         self.finished = np.zeros(64, dtype=bool)
         self.start = np.zeros(64, dtype=np.int64)
         self.length = np.full(64, -1, dtype=np.int64)  # -1: not compiled yet
+        self.n_silent = np.zeros(64, dtype=np.int64)  # silent events: the first ones of each segment
         self.truncated = np.zeros(64, dtype=bool)  # next steps cut by a recursion bound (ExecutionModel)
         self.rank = np.zeros(64, dtype=np.float64)
+        # a key of each state that does not depend on the order states were met (hash of the state:
+        # ints and tuples of ints, the same in every process): the filters order states by it before
+        # drawing, so a seeded run gives the same result whatever the tables held before (reset, rebuilds)
+        # (computed on demand: hashing a deep recursive state costs as much as interning it)
+        self.ckey = np.zeros(64, dtype=np.int64)
+        self._ck_ok = np.zeros(64, dtype=bool)
+        self.last_used = np.zeros(64, dtype=np.int64)  # tick of the last ensure() that asked for the state
+        self._tick = getattr(self, "_tick", 0)
         self.n_compiled = 0
         self.n_entries = 0
         self.sym = np.zeros(256, dtype=np.int64)
@@ -132,6 +143,18 @@ class CompiledModel:
         self.prob = np.zeros(256, dtype=np.float64)
         self.key = np.zeros(256, dtype=np.float64)
         self.owner = np.zeros(256, dtype=np.int64)
+        # (compile rank of the owner, symbol) of each event, one sorted key: the segments are laid out in
+        # compile order and sorted by symbol, so the events of a state for one symbol are one range
+        self.skey = np.zeros(256, dtype=np.int64)
+        # per compiled state, its next-emission law without the silent moves: [end, symbols, actions]
+        # (only for small alphabets: 2 T + 1 floats per state), so that a prediction is one product
+        self.pred_rows: FloatArray | None = (
+            np.zeros((64, 2 * self.n_terminals + 1)) if 2 * self.n_terminals + 1 <= PRED_ROWS_MAX else None
+        )
+        # and where each symbol's events start in its segment (offsets by symbol + 2, T + 3 of them)
+        self.sym_off: npt.NDArray[np.int32] | None = (
+            np.zeros((64, self.n_terminals + 3), dtype=np.int32) if self.pred_rows is not None else None
+        )
         self._describe.clear()
         self.generation = getattr(self, "generation", -1) + 1
         t = self.n_terminals
@@ -156,9 +179,19 @@ class CompiledModel:
                 self.start = _grow(self.start, n)  # type: ignore[assignment]
                 self.rank = _grow(self.rank, n)  # type: ignore[assignment]
                 self.truncated = _grow(self.truncated, n)  # type: ignore[assignment]
+                self.n_silent = _grow(self.n_silent, n)  # type: ignore[assignment]
+                self.ckey = _grow(self.ckey, n)  # type: ignore[assignment]
+                self._ck_ok = _grow(self._ck_ok, n)  # type: ignore[assignment]
+                self.last_used = _grow(self.last_used, n)  # type: ignore[assignment]
+                if self.pred_rows is not None:
+                    self.pred_rows = np.vstack((self.pred_rows, np.zeros((n - len(self.pred_rows), self.pred_rows.shape[1]))))
+                if self.sym_off is not None:
+                    extra = np.zeros((n - len(self.sym_off), self.sym_off.shape[1]), dtype=np.int32)
+                    self.sym_off = np.vstack((self.sym_off, extra))
                 old = len(self.length)
                 self.length = _grow(self.length, n)  # type: ignore[assignment]
                 self.length[old:] = -1
+            self.last_used[sid] = self._tick
             self.goal[sid] = state[0]
             self.finished[sid] = state[1] == DONE and state[2] < 0
         return sid
@@ -171,11 +204,80 @@ class CompiledModel:
     def over_capacity(self) -> bool:
         return len(self.states) > self.max_states
 
-    def rebuild(self, keep: Iterable[int]) -> dict[int, int]:
-        """Forget every table; re-intern the states ``keep`` (old ids) and return old id → new id."""
-        old = [(k, self.states[k]) for k in keep]
+    def tick(self) -> None:
+        """Advance the clock of :attr:`last_used` (the recognizers call it once per observation)."""
+        self._tick += 1
+
+    def canonical_keys(self, ids: IntArray) -> IntArray:
+        """The canonical key of each state of ``ids`` (independent of the ids, see :attr:`ckey`)."""
+        todo = ids[~self._ck_ok[ids]]
+        if len(todo):
+            for k in np.unique(todo).tolist():
+                self.ckey[k] = hash(self.states[k])
+            self._ck_ok[todo] = True
+        out: IntArray = self.ckey[ids]
+        return out
+
+    def canonical_order(self, ids: IntArray) -> IntArray:
+        """The permutation that sorts ``ids`` by their canonical key (ties: by id)."""
+        out: IntArray = np.lexsort((ids, self.canonical_keys(ids)))
+        return out
+
+    def _n_with_targets(self, ids: IntArray) -> int:
+        """How many states ``ids`` and the next states of the compiled ones among them make."""
+        done = ids[self.length[ids] >= 0]
+        lens = self.length[done]
+        idx = np.repeat(self.start[done], lens) + (np.arange(int(lens.sum())) - np.repeat(np.cumsum(lens) - lens, lens))
+        return len(np.union1d(ids, self.nxt[idx]))
+
+    def rebuild(self, keep: Iterable[int], *, recent: float = 0.0) -> dict[int, int]:
+        """Rebuild the tables with the states ``keep`` (old ids) and, with ``recent`` > 0, the most recently
+        used states up to that share of ``max_states`` (least recently used forgotten first); the compiled
+        tables of the states kept are *copied*, not compiled again. Returns old id → new id (of ``keep``
+        and of the recent states)."""
+        keep_l = list(dict.fromkeys(int(k) for k in keep))
+        n_old = self.n_states
+        if recent > 0 and n_old:
+            room = int(recent * self.max_states) - len(keep_l)
+            if room > 0:
+                lu = self.last_used[:n_old]
+                cand = np.flatnonzero(self.length[:n_old] >= 0)  # compiled states: worth keeping
+                cand = cand[np.argsort(-lu[cand], kind="stable")][:room]
+                # their next states are interned too: halve the recent set until everything fits the share
+                while len(cand) and self._n_with_targets(np.concatenate((np.array(keep_l, dtype=np.int64), cand))) > (
+                    recent * self.max_states
+                ):
+                    cand = cand[: len(cand) // 2]
+                have = set(keep_l)
+                keep_l += [k for k in np.sort(cand).tolist() if k not in have]
+        old_states = self.states
+        old = (self.start, self.length, self.sym, self.act, self.nxt, self.prob, self.truncated, self.last_used)
+        old_pred, old_off = self.pred_rows, self.sym_off
         self._init_tables()
-        return {k: self.intern(s) for k, s in old}
+        remap = {k: self.intern(old_states[k]) for k in keep_l}
+        o_start, o_len, o_sym, o_act, o_nxt, o_prob, o_trunc, o_lu = old
+        done = [k for k in keep_l if o_len[k] >= 0]
+        if done:  # the next states of the compiled segments kept: interned (compiled or not), once each
+            d = np.array(done, dtype=np.int64)
+            lens = o_len[d]
+            idx = np.repeat(o_start[d], lens) + (np.arange(int(lens.sum())) - np.repeat(np.cumsum(lens) - lens, lens))
+            targets = np.unique(o_nxt[idx])
+            new_of = np.zeros(n_old, dtype=np.int64)
+            new_of[targets] = [self.intern(old_states[j]) for j in targets.tolist()]
+        for k in done:  # copy the compiled segments
+            m = int(o_len[k])
+            sid = remap[k]
+            seg = slice(int(o_start[k]), int(o_start[k]) + m)
+            self._place(sid, o_sym[seg], o_act[seg], new_of[o_nxt[seg]], o_prob[seg])
+            self.truncated[sid] = o_trunc[k]
+            if old_pred is not None and self.pred_rows is not None:
+                self.pred_rows[sid] = old_pred[k]
+            if old_off is not None and self.sym_off is not None:
+                self.sym_off[sid] = old_off[k]
+            self.n_silent[sid] = int(np.count_nonzero(o_sym[seg] == SILENT))
+        for k in keep_l:
+            self.last_used[remap[k]] = o_lu[k]
+        return remap
 
     # -- compilation ----------------------------------------------------------------------------
     def _events(self, state: ExecState) -> list[tuple[int, int, int, float]]:
@@ -213,23 +315,24 @@ class CompiledModel:
                 for b, q in self._extraneous:
                     add(b, a, held, p * extraneous * q)
             add(SILENT, a, nxt, p * missing)
-        return sorted((s, a, n, p) for (s, a, n), p in acc.items())
+        # sorted by symbol and action, then in the order the events were generated (a function of the state
+        # only), not by the next state's id: a segment's order does not depend on the order states were met
+        return sorted(((s, a, n, p) for (s, a, n), p in acc.items()), key=lambda e: (e[0], e[1]))
 
     def ensure(self, ids: IntArray) -> None:
         """Compile the states among ``ids`` that are not compiled yet (``ids`` need not be unique)."""
         if len(ids) == 0:
             return
+        self.last_used[ids] = self._tick
         todo = ids[self.length[ids] < 0]
         if len(todo) == 0:
             return
         for sid in np.unique(todo).tolist():
             self._compile(int(sid))
 
-    def _compile(self, sid: int) -> None:
-        st = self.states[sid]
-        ev = self._events(st)
-        self.truncated[sid] = self.em.is_truncated(st)
-        m = len(ev)
+    def _place(self, sid: int, sym: IntArray, act: IntArray, nxt: IntArray, prob: FloatArray) -> None:
+        """Append the segment of a compiled state (events already sorted) to the flat tables."""
+        m = len(sym)
         n0 = self.n_entries
         need = n0 + m
         if need > len(self.sym):
@@ -240,24 +343,47 @@ class CompiledModel:
             self.prob = _grow(self.prob, n)  # type: ignore[assignment]
             self.key = _grow(self.key, n)  # type: ignore[assignment]
             self.owner = _grow(self.owner, n)  # type: ignore[assignment]
+            self.skey = _grow(self.skey, n)  # type: ignore[assignment]
         rank = float(self.n_compiled)
         if m:
-            arr = np.array(ev, dtype=np.float64)
-            self.sym[n0:need] = arr[:, 0]
-            self.act[n0:need] = arr[:, 1]
-            self.nxt[n0:need] = arr[:, 2]
-            p = arr[:, 3]
-            self.prob[n0:need] = p
-            c = np.cumsum(p)
+            self.sym[n0:need] = sym
+            self.act[n0:need] = act
+            self.nxt[n0:need] = nxt
+            self.prob[n0:need] = prob
+            c = np.cumsum(prob)
             c /= c[-1]
             c[-1] = 1.0
             self.key[n0:need] = rank + c
             self.owner[n0:need] = sid
+            self.skey[n0:need] = self.n_compiled * (self.n_terminals + 3) + self.sym[n0:need] + 2
         self.start[sid] = n0
         self.length[sid] = m
         self.rank[sid] = rank
         self.n_compiled += 1
         self.n_entries = need
+
+    def _compile(self, sid: int) -> None:
+        st = self.states[sid]
+        ev = self._events(st)
+        self.truncated[sid] = self.em.is_truncated(st)
+        if not ev:
+            z = np.zeros(0, dtype=np.int64)
+            self._place(sid, z, z, z, np.zeros(0))
+            return
+        arr = np.array(ev, dtype=np.float64)
+        sym = arr[:, 0].astype(np.int64)
+        p = arr[:, 3]
+        self._place(sid, sym, arr[:, 1].astype(np.int64), arr[:, 2].astype(np.int64), p)
+        ns = int(np.count_nonzero(sym == SILENT))  # sorted: SILENT is the smallest symbol
+        self.n_silent[sid] = ns
+        t = self.n_terminals
+        if self.pred_rows is not None:
+            self.pred_rows[sid, : t + 1] = np.bincount(sym[ns:] + 1, weights=p[ns:], minlength=t + 1)
+            acts = arr[ns:, 1].astype(np.int64)
+            la = acts >= 0
+            self.pred_rows[sid, t + 1 :] = np.bincount(acts[la], weights=p[ns:][la], minlength=t)
+        if self.sym_off is not None:
+            self.sym_off[sid, 1:] = np.cumsum(np.bincount(sym + 2, minlength=t + 2))
 
     def compile_all(self) -> None:
         """Compile every state reachable from the initial states (the caller bounds their number)."""
@@ -278,9 +404,10 @@ class CompiledModel:
         return range(s, s + int(self.length[sid]))
 
     # -- vectorised helpers ---------------------------------------------------------------------
-    def gather(self, ids: IntArray) -> tuple[IntArray, IntArray]:
-        """For compiled states ``ids``: (position in ``ids``, flat event index) of all their events."""
-        lens = self.length[ids]
+    def gather(self, ids: IntArray, *, silent: bool = False) -> tuple[IntArray, IntArray]:
+        """For compiled states ``ids``: (position in ``ids``, flat event index) of all their events (with
+        ``silent``: of their silent moves only, the first events of each segment)."""
+        lens = self.n_silent[ids] if silent else self.length[ids]
         total = int(lens.sum())
         pos = np.repeat(np.arange(len(ids), dtype=np.int64), lens)
         first = np.cumsum(lens) - lens
@@ -303,7 +430,7 @@ class CompiledModel:
             cnt = np.diff(np.r_[start, n])
             grp = np.repeat(np.arange(len(start)), cnt)
             j = np.arange(n) - start[grp]
-            u_sorted = (j + u) / cnt[grp]
+            u_sorted = (j + u[order]) / cnt[grp]  # each particle its own uniform: independent of the ids
             u = np.empty(n)
             u[order] = u_sorted
         k: IntArray = np.searchsorted(self.key[: self.n_entries], self.rank[ids] + u, side="right")
@@ -366,12 +493,42 @@ class CompiledModel:
         idx = idx[m]
         return self.aggregate(self.nxt[idx], w[pos[m]] * self.prob[idx])
 
+    def emit_sparse(self, ids: IntArray, w: FloatArray, symbol: int) -> tuple[IntArray, FloatArray]:
+        """As :meth:`emit`, reading only the events of ``ids`` that emit ``symbol`` (one binary search per
+        state in the sorted event keys): the cost follows the events that match, not all events."""
+        self.ensure(ids)
+        if self.sym_off is not None:
+            st = self.start[ids]
+            lo = st + self.sym_off[ids, symbol + 2]
+            hi = st + self.sym_off[ids, symbol + 3]
+            return self._ranges(ids, w, lo, hi)
+        n = self.n_entries
+        base = self.rank[ids].astype(np.int64) * (self.n_terminals + 3) + (symbol + 2)
+        order = np.argsort(base)  # sorted queries: the binary searches walk the keys in order (cache)
+        lo = np.empty(len(ids), dtype=np.int64)
+        hi = np.empty(len(ids), dtype=np.int64)
+        lo[order] = np.searchsorted(self.skey[:n], base[order], side="left")
+        hi[order] = np.searchsorted(self.skey[:n], base[order], side="right")
+        return self._ranges(ids, w, lo, hi)
+
+    def _ranges(self, ids: IntArray, w: FloatArray, lo: IntArray, hi: IntArray) -> tuple[IntArray, FloatArray]:
+        lens = hi - lo
+        total = int(lens.sum())
+        pos = np.repeat(np.arange(len(ids), dtype=np.int64), lens)
+        first = np.cumsum(lens) - lens
+        idx = lo[pos] + (np.arange(total, dtype=np.int64) - first[pos])
+        return self.aggregate(self.nxt[idx], w[pos] * self.prob[idx])
+
     def predict(
         self, ids: IntArray, w: FloatArray, gathered: tuple[IntArray, IntArray] | None = None
     ) -> tuple[FloatArray, FloatArray, float]:
         """From an occupancy closed under silent moves: mass per next observed symbol, per true action
         behind it, and the mass of "the stream ends". ``gathered``: as for :meth:`emit`."""
         self.ensure(ids)
+        if self.pred_rows is not None:
+            t = self.n_terminals
+            r = w @ self.pred_rows[ids]
+            return np.asarray(r[1 : t + 1]), np.asarray(r[t + 1 :]), float(r[0])
         pos, idx = self.gather(ids) if gathered is None else gathered
         sym = self.sym[idx]
         m = sym != SILENT
@@ -408,12 +565,14 @@ class CompiledModel:
         return sym, np.where(ok, self.act[e], -1), np.where(ok, self.nxt[e], -1)
 
     def compact(self, ids: IntArray) -> IntArray:
-        """When the tables are over capacity: rebuild them keeping only the states ``ids`` and return
-        ``ids`` renumbered (the same array otherwise). Memory stays flat on endless streams."""
+        """When the tables are over capacity: rebuild them keeping the states ``ids`` and the most recently
+        used ones (up to :data:`COMPACT_KEEP` of ``max_states``, their tables copied: an LRU, not a
+        cliff), and return ``ids`` renumbered (the same array otherwise). Memory stays flat on endless
+        streams."""
         if not self.over_capacity():
             return ids
         u = np.unique(ids)
-        remap = self.rebuild(u.tolist())
+        remap = self.rebuild(u.tolist(), recent=COMPACT_KEEP)
         new = np.array([remap[k] for k in u.tolist()], dtype=np.int64)
         out: IntArray = new[np.searchsorted(u, ids)]
         return out
@@ -445,12 +604,10 @@ class CompiledModel:
         empty_i, empty_w = np.zeros(0, dtype=np.int64), np.zeros(0)
         for _ in range(self.max_chain):
             self.ensure(cur_ids)
-            pos, idx = self.gather(cur_ids)
-            m = self.sym[idx] == SILENT
-            if not m.any():
+            pos, idx = self.gather(cur_ids, silent=True)  # the silent moves: the first events of each segment
+            if len(idx) == 0:
                 break
-            idx = idx[m]
-            nw = cur_w[pos[m]] * self.prob[idx]
+            nw = cur_w[pos] * self.prob[idx]
             cur_ids, cur_w = self.aggregate(self.nxt[idx], nw)
             if cur_w.sum() <= tol * total:
                 break
@@ -464,6 +621,66 @@ class CompiledModel:
             return ids, w, empty_i, empty_w
         occ = self.aggregate(np.concatenate(all_ids), np.concatenate(all_w))
         return occ[0], occ[1], empty_i, empty_w
+
+    def closure_exact(
+        self, ids: IntArray, w: FloatArray, tol: float, floor: float = 0.0
+    ) -> tuple[IntArray, FloatArray, float]:
+        """:meth:`SparseModel.closure` over the states ``ids`` only (compiled on demand): the same layers
+        and the same stopping rule (a layer is added, then the walk stops once its mass is at most ``tol``
+        times the start mass, or after ``max_chain`` layers), so the lazy exact recognizer gives the eager
+        one's belief to rounding. With ``floor > 0``, the states of a layer (after the first) whose mass is
+        below ``floor`` are dropped (with every chain through them); the third value is the mass dropped
+        (0 without ``floor``)."""
+        total = float(w.sum())
+        dropped = 0.0
+        parts_i, parts_w = [ids], [w]
+        cur_i, cur_w = ids, w
+        for _ in range(self.max_chain):
+            self.ensure(cur_i)
+            pos, idx = self.gather(cur_i, silent=True)
+            if len(idx) == 0:
+                break
+            cur_i, cur_w = self.aggregate(self.nxt[idx], cur_w[pos] * self.prob[idx])
+            if floor > 0:
+                light = cur_w < floor
+                if light.any():
+                    dropped += float(cur_w[light].sum())
+                    cur_i, cur_w = cur_i[~light], cur_w[~light]
+            s = float(cur_w.sum())
+            if s <= 0:
+                break
+            parts_i.append(cur_i)
+            parts_w.append(cur_w)
+            if s <= tol * total:
+                break
+        if len(parts_i) == 1:
+            return ids, w, dropped
+        occ_i, occ_w = self.aggregate(np.concatenate(parts_i), np.concatenate(parts_w))
+        return occ_i, occ_w, dropped
+
+    def emission_bound(self) -> FloatArray:
+        """``M[o]`` ≥ ``P(the next observed symbol is o | x)`` for *every* state ``x`` (reachable or not),
+        from the noise model alone: the next emission comes from one true action ``a`` (after any missed
+        ones), which shows ``o`` with probability ``(correct·[o = a] + mislabeled·confusion(o) +
+        extraneous·extraneous(o)) / (1 - missing)``, or, after the end of a plan, from the after-end law
+        (``after_end · extraneous(o)``); a mixture of these is at most their maximum. The bounded exact
+        recognizer uses it to bound the future evidence of the mass it discarded."""
+        t = self.n_terminals
+        out = np.zeros(t)
+        for a, (correct, mislabeled, missing, extraneous, conf) in enumerate(self._rows):
+            if missing >= 1.0:
+                continue
+            e = np.zeros(t)
+            e[a] += correct
+            for b, q in conf:
+                e[b] += mislabeled * q
+            for b, q in self._extraneous:
+                e[b] += extraneous * q
+            np.maximum(out, e / (1.0 - missing), out=out)
+        after = np.zeros(t)
+        for b, q in self._extraneous:
+            after[b] += self.em.after_end * q
+        return np.minimum(np.maximum(out, after), 1.0)
 
     def folded(self, ids: IntArray) -> tuple[FloatArray, FloatArray]:
         """Per state of ``ids``: the mass of each next observed symbol (column 0: the stream ends, then

@@ -4,7 +4,9 @@ config) and the bench.
 Specs (case-insensitive head)
     ``auto`` (the default) — :class:`~parc.recognition.auto.AutoRecognizer`: exact when the reachable
     state space is small, the particle filter otherwise;
-    ``exact`` — :class:`~parc.recognition.exact.ExactRecognizer`;
+    ``exact`` — :class:`~parc.recognition.exact.ExactRecognizer`; ``exact:lazy=true`` (lazy, nothing
+    counted up front) and ``exact:threshold=T`` / ``exact:max_support=K`` (bounded, with an error bound on
+    every belief) — :class:`~parc.recognition.bounded.BoundedRecognizer`;
     ``pf:N[:proposal[:resampling]]`` — :class:`~parc.recognition.particle.ParticleFilterRecognizer` with
     ``N`` particles (``pf`` alone: 1000; ``particle`` is an alias of ``pf``), e.g. ``pf:1000``,
     ``pf:1000:bootstrap``, ``pf:500:adapted:systematic``;
@@ -60,9 +62,9 @@ _PF = (
 )
 #: The options each built-in kind accepts (besides the common ones: seed, after_end, mode, ...).
 KIND_OPTIONS: dict[str, tuple[str, ...]] = {
-    "exact": ("max_states", "tol"),
+    "exact": ("max_states", "tol", "lazy", "threshold", "max_support"),
     "pf": _PF,
-    "auto": ("max_states", "patience", *_PF),
+    "auto": ("max_states", "patience", "threshold", "max_support", *_PF),
 }
 _ALIASES = {"pf": "pf", "particle": "pf", "particles": "pf", "exact": "exact", "auto": "auto"}
 
@@ -180,6 +182,12 @@ def build_recognizer(
     kw = {k: v for k, v in merged.items() if v is not None}
     if sp.kind == "exact":
         kw.pop("seed", None)
+        if kw.pop("lazy", False) or "threshold" in kw or "max_support" in kw:
+            # lazy exact (threshold 0) or bounded: recognition/bounded.py (no max_states: nothing is counted)
+            from parc.recognition.bounded import BoundedRecognizer
+
+            kw.pop("max_states", None)
+            return _call(sp, BoundedRecognizer, library, kw)
         from parc.recognition.exact import ExactRecognizer
 
         return _call(sp, ExactRecognizer, library, kw)

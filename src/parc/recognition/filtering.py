@@ -121,6 +121,7 @@ class ParticleFilterBase:
     def observe(self, symbol: str, *, time_ns: int | None = None) -> GoalBelief:
         t0 = time.perf_counter()
         self._n += 1
+        self.model.tick()
         o = self.model.symbol_id(symbol)
         if o is None:
             self._belief = unknown_symbol_belief(

@@ -118,7 +118,26 @@ def _threshold(w: FloatArray, n: int) -> float:
     """The ``c`` of ``Σ min(1, w/c) = n`` (``len(w) > n``), by fixed point: ``c_{j+1}`` = (mass of the
     light entries) / (n - number of heavy ones), increasing from 1/n and exact once the heavy set stops
     growing (a few rounds in practice)."""
-    heavy = np.zeros(len(w), dtype=bool)
+    # the fixed point read off the sorted weights at once (one sort instead of up to n passes): the
+    # smallest number k >= k0 of heavy entries with ws[k] < c_k = tail_k / (n - k), k0 = #(w >= 1/n);
+    # then c is recomputed from the heavy set exactly as the iteration does, and checked stable
+    k0 = int(np.count_nonzero(w >= 1.0 / n))
+    if k0 == 0:  # no heavy entry: the iteration stops at once
+        return 1.0 / n
+    if k0 < n:
+        ws = np.sort(w)[::-1]
+        tail = np.cumsum(ws[::-1])[::-1]  # tail[k] = Σ ws[k:]
+        ks = np.arange(k0, min(n, len(ws)))
+        ck = tail[ks] / (n - ks)
+        ok = np.flatnonzero(ws[ks] < ck)
+        if len(ok):
+            heavy = w >= ck[ok[0]]
+            k = int(heavy.sum())
+            if k < n:
+                c = float(w[~heavy].sum()) / (n - k)
+                if np.array_equal(w >= c, heavy):
+                    return c
+    heavy = np.zeros(len(w), dtype=bool)  # the iteration itself (ties, rounding at the boundary)
     c = 1.0 / n
     for _ in range(n):
         h = w >= c

@@ -1,0 +1,312 @@
+"""Recognition at scale (issue 21): ms per observation, memory and accuracy against the library's size.
+
+    python benchmarks/bench_scale.py                          # the curve of docs/benchmarks.md (50 scenarios)
+    python benchmarks/bench_scale.py --quick                  # 10 scenarios, no 1.2M-state library for exact
+    python benchmarks/bench_scale.py --plot docs/img/scale.png --json parc-out/bench/scale.json
+
+Libraries: ``parc library generate --preset paper-exp2 --seed 0`` with ``--order-probability 0.8``
+(863 reachable states), ``0.5`` (5,241), nothing (27,064), ``--or 4`` (234,384) and ``--and 4``
+(1,224,050), all with the paper's noise (30 % mislabeled, 5 % missing, 5 % extraneous), plus the real
+Breakfast library of the shared data (``breakfast-train/breakfast.yaml``, its own fitted noise) where
+present. ``--trials`` scenarios per library are sampled with a fixed seed
+(:func:`parc.synth.scenarios.sample_scenarios`).
+
+Every (library, recognizer) pair runs in its own subprocess, so its peak resident memory
+(``ru_maxrss``) is its own: build the recognizer, run every scenario once (warm-up, final posteriors A),
+then again (timed: ``observe`` calls, median ms per observation; final posteriors B). Reported: build
+time, ms/obs (median of the timed pass), peak RSS in MB, final top-1 against the true goal, total
+variation (TV) of the goal posterior to exact (mean over every observation of every scenario, and the
+largest), the largest reported error bound (``info["error_bound"]``, bounded recognizers), and
+``repro`` = the share of scenarios whose final posterior was identical in both passes (same seed,
+``reset()`` between scenarios).
+
+Exact is capped (``--exact-timeout`` seconds for its subprocess, ``--exact-mem-mb`` address space);
+where it does not finish, TV is left out. ``--quick`` skips the eager exact recognizer on the
+1.2M-state library (215 s, 5.4 GB in PARC 0.2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+LIBRARIES: list[tuple[str, dict[str, Any]]] = [
+    ("o0.8", {"order_probability": 0.8}),
+    ("o0.5", {"order_probability": 0.5}),
+    ("exp2", {}),
+    ("or4", {"or_branching": 4}),
+    ("and4", {"and_branching": 4}),
+]
+RECOGNIZERS = ["exact", "auto", "bounded", "pf:1000", "pf:1000:bootstrap", "pf:10000:bootstrap"]
+BREAKFAST = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "breakfast-train" / "breakfast.yaml"
+SHARED = Path("/work/shared/data/breakfast-train/breakfast.yaml")
+
+
+def _library(label: str) -> Any:
+    from parc.plan.io import read_library
+    from parc.plan.noise import NoiseModel
+    from parc.synth.generator import generate_preset
+
+    if label == "breakfast":
+        path = BREAKFAST if BREAKFAST.exists() else SHARED
+        return read_library(path)
+    kw = dict(LIBRARIES)[label]
+    return generate_preset("paper-exp2", seed=0, **kw).with_noise(
+        NoiseModel(mislabeled=0.3, missing=0.05, extraneous=0.05)
+    )
+
+
+def _spec(name: str) -> str:
+    if name == "exact":
+        return "exact:max_states=5000000"
+    return "exact:lazy=true:threshold=1e-5" if name == "bounded" else name
+
+
+def run_one(label: str, rec_name: str, trials: int, seed: int) -> dict[str, Any]:
+    """Child process: one recognizer on one library."""
+    import numpy as np
+
+    from parc.recognition.factory import build_recognizer
+    from parc.synth.scenarios import sample_scenarios
+
+    lib = _library(label)
+    scen = sample_scenarios(lib, trials, seed=seed)
+    t0 = time.perf_counter()
+    rec = build_recognizer(lib, _spec(rec_name), seed=seed)
+    build_s = time.perf_counter() - t0
+    goals = list(lib.goals)
+    passes: list[list[list[list[float]]]] = []
+    times: list[float] = []
+    bounds: list[float] = []
+    methods: set[str] = set()
+    for p in range(2):
+        post: list[list[list[float]]] = []
+        for s in scen:
+            rec.reset()
+            steps = []
+            for sym in s.observed:
+                t = time.perf_counter()
+                b = rec.observe(sym)
+                if p == 1:
+                    times.append(time.perf_counter() - t)
+                steps.append(list(b.probabilities))
+                if p == 1:
+                    eb = b.info.get("error_bound")
+                    if eb is not None:
+                        bounds.append(float(eb))
+                    m = b.info.get("auto_method") or b.info.get("auto")
+                    if m:
+                        methods.add(str(m))
+            post.append(steps)
+        passes.append(post)
+    a, bb = passes
+    final = [steps[-1] if steps else [] for steps in bb]
+    top1 = [bool(f) and goals[int(np.argmax(f))] == s.goal for f, s in zip(final, scen, strict=True)]
+    repro = [x[-1:] == y[-1:] for x, y in zip(a, bb, strict=True)]
+    return {
+        "library": label,
+        "recognizer": rec_name,
+        "build_s": build_s,
+        "ms_obs": 1000 * statistics.median(times) if times else float("nan"),
+        "n_obs": len(times),
+        "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "top1": float(np.mean(top1)),
+        "repro": float(np.mean(repro)),
+        "max_bound": max(bounds) if bounds else None,
+        "methods": sorted(methods),
+        "posteriors": bb,
+    }
+
+
+def _child(args: argparse.Namespace) -> None:
+    if args.mem_mb:
+        lim = args.mem_mb * 1024 * 1024
+        resource.setrlimit(resource.RLIMIT_AS, (lim, lim))
+    out = run_one(args.one, args.recognizer, args.trials, args.seed)
+    print("RESULT " + json.dumps(out))
+
+
+def _tv(p: list[float], q: list[float]) -> float:
+    return 0.5 * sum(abs(x - y) for x, y in zip(p, q, strict=True))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--trials", type=int, default=50)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--quick", action="store_true", help="10 scenarios; eager exact skipped on the 1.2M library")
+    ap.add_argument("--libraries", default=",".join([*(x for x, _ in LIBRARIES), "breakfast"]))
+    ap.add_argument("--recognizers", default=",".join(RECOGNIZERS))
+    ap.add_argument("--exact-timeout", type=float, default=900.0, help="seconds for exact's subprocess")
+    ap.add_argument("--exact-mem-mb", type=int, default=8000, help="address-space cap of exact's subprocess")
+    ap.add_argument("--timeout", type=float, default=1800.0, help="seconds for any other subprocess")
+    ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--plot", type=Path, default=None, help="write the log-log plot (PNG) here")
+    ap.add_argument("--one", help=argparse.SUPPRESS)
+    ap.add_argument("--recognizer", help=argparse.SUPPRESS)
+    ap.add_argument("--mem-mb", type=int, default=0, help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.one:
+        _child(args)
+        return
+    trials = 10 if args.quick and args.trials == 50 else args.trials
+    libs = [x for x in args.libraries.split(",") if x]
+    if "breakfast" in libs and not (BREAKFAST.exists() or SHARED.exists()):
+        print("breakfast-train not found: skipped", file=sys.stderr)
+        libs.remove("breakfast")
+    recs = [x for x in args.recognizers.split(",") if x]
+    print(f"# load average at start: {os.getloadavg()}; {trials} scenarios per library", flush=True)
+    rows: list[dict[str, Any]] = []
+    for lab in libs:
+        n_states = _count(lab)
+        exact_post = None
+        for rn in recs:
+            if rn == "exact" and args.quick and lab == "and4":
+                rows.append({"library": lab, "recognizer": rn, "states": n_states, "skipped": "quick mode"})
+                continue
+            cmd = [sys.executable, __file__, "--one", lab, "--recognizer", rn, "--trials", str(trials)]
+            cmd += ["--seed", str(args.seed)]
+            tmo = args.timeout
+            if rn == "exact":
+                cmd += ["--mem-mb", str(args.exact_mem_mb)]
+                tmo = args.exact_timeout
+            t0 = time.monotonic()
+            try:
+                cp = subprocess.run(cmd, capture_output=True, text=True, timeout=tmo, check=False)
+            except subprocess.TimeoutExpired:
+                rows.append({"library": lab, "recognizer": rn, "states": n_states, "skipped": f"> {tmo:g} s"})
+                print(f"{lab:10s} {rn:20s} timed out after {tmo:g} s", flush=True)
+                continue
+            line = [x for x in cp.stdout.splitlines() if x.startswith("RESULT ")]
+            if not line:
+                why = (cp.stderr.strip().splitlines() or ["no output"])[-1][:120]
+                rows.append({"library": lab, "recognizer": rn, "states": n_states, "skipped": why})
+                print(f"{lab:10s} {rn:20s} failed: {why}", flush=True)
+                continue
+            r = json.loads(line[0][7:])
+            r["states"] = n_states
+            r["wall_s"] = time.monotonic() - t0
+            post = r.pop("posteriors")
+            if rn == "exact":
+                exact_post = post
+            if exact_post is not None:
+                tvs = [_tv(p, q) for ps, qs in zip(post, exact_post, strict=True) for p, q in zip(ps, qs, strict=True)]
+                r["tv_mean"], r["tv_max"] = statistics.fmean(tvs), max(tvs)
+                e_fin = [qs[-1] for qs in exact_post]
+                r["top1_vs_exact"] = r["top1"] - _top1(e_fin, lab, trials, args.seed)
+            rows.append(r)
+            print(_fmt(r), flush=True)
+    print(f"# load average at end: {os.getloadavg()}")
+    print()
+    print(table(rows))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(rows, indent=1))
+    if args.plot:
+        plot(rows, args.plot)
+
+
+def _count(label: str) -> int | None:
+    from parc.errors import StateSpaceTooLarge
+    from parc.plan.execution import ExecutionModel
+    from parc.recognition.exact import count_states
+
+    known = {"o0.8": 863, "o0.5": 5241, "exp2": 27064, "or4": 234384, "and4": 1224050}
+    if label in known:  # counted once (count_states: 17 s at 234k, minutes at 1.2M)
+        return known[label]
+    try:
+        return count_states(ExecutionModel(_library(label)), 2_000_000)
+    except StateSpaceTooLarge:
+        return None
+
+
+def _top1(final: list[list[float]], label: str, trials: int, seed: int) -> float:
+    from parc.synth.scenarios import sample_scenarios
+
+    lib = _library(label)
+    scen = sample_scenarios(lib, trials, seed=seed)
+    goals = list(lib.goals)
+    hits = [
+        bool(f) and goals[max(range(len(f)), key=f.__getitem__)] == s.goal for f, s in zip(final, scen, strict=True)
+    ]
+    return sum(hits) / len(hits)
+
+
+def _fmt(r: dict[str, Any]) -> str:
+    tv = f"TV {r['tv_mean']:.4f} (max {r['tv_max']:.3f})" if "tv_mean" in r else "TV -"
+    bd = f" bound<= {r['max_bound']:.4f}" if r.get("max_bound") is not None else ""
+    return (
+        f"{r['library']:10s} {r['recognizer']:20s} {r['ms_obs']:9.3f} ms/obs  build {r['build_s']:7.2f} s  "
+        f"{r['peak_mb']:7.0f} MB  top1 {r['top1']:.2f}  {tv}{bd}  repro {r['repro']:.2f} {','.join(r['methods'])}"
+    )
+
+
+def table(rows: list[dict[str, Any]]) -> str:
+    recs = list(dict.fromkeys(r["recognizer"] for r in rows))
+    libs = list(dict.fromkeys(r["library"] for r in rows))
+    head = "| library (states) | " + " | ".join(f"`{x}`" for x in recs) + " |"
+    out = [head, "| --- " * (len(recs) + 1) + "|"]
+    for lab in libs:
+        cells = []
+        states = None
+        for rn in recs:
+            r = next((x for x in rows if x["library"] == lab and x["recognizer"] == rn), None)
+            if r is None:
+                cells.append("")
+                continue
+            states = r.get("states")
+            if "skipped" in r:
+                cells.append(f"— ({r['skipped']})")
+                continue
+            c = f"{r['ms_obs']:.2f} ms, {r['peak_mb']:.0f} MB, top-1 {r['top1']:.2f}"
+            if "tv_mean" in r and rn != "exact":
+                c += f", TV {r['tv_mean']:.3f}"
+            if r.get("max_bound") is not None:
+                c += f", bound ≤ {r['max_bound']:.3f}"
+            if r["repro"] < 1:
+                c += f", repro {r['repro']:.2f}"
+            if rn == "exact" or r["build_s"] > 1:
+                c += f", build {r['build_s']:.1f} s"
+            cells.append(c)
+        st = f"{states:,}" if isinstance(states, int) else "?"
+        out.append(f"| {lab} ({st}) | " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
+def plot(rows: list[dict[str, Any]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for rn in dict.fromkeys(r["recognizer"] for r in rows):
+        pts = sorted(
+            (r["states"], r["ms_obs"])
+            for r in rows
+            if r["recognizer"] == rn and "skipped" not in r and r.get("states") and r["library"] != "breakfast"
+        )
+        if pts:
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", label=rn)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("reachable execution states")
+    ax.set_ylabel("ms per observation (median, warm)")
+    ax.set_title("paper-exp2 family, paper noise")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+
+
+if __name__ == "__main__":
+    main()

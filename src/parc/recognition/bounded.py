@@ -1,0 +1,252 @@
+"""Exact recognition without enumerating the state space: lazy, and bounded-approximate beyond a budget.
+
+:class:`~parc.recognition.exact.ExactRecognizer` explores and compiles every reachable execution state
+before the first observation (16 s and 1 GB at 234k states, minutes at 10^6), then moves dense vectors
+over all of them. :class:`BoundedRecognizer` runs the same Bayes step over the states the stream
+reaches only: the belief is a sparse set of (state, mass), each state's event table is compiled the
+first time it carries mass (:class:`~parc.recognition.compiled.CompiledModel`, cached by state), so the
+cost of a step follows the posterior's support, not the library's size.
+
+Per observation ``o`` (as the exact recognizer)::
+
+    c(x)  = Σ_k S^k b(x)                      (missing actions folded in; same layers, same tolerance)
+    b'(x') ∝ Σ_x c(x) · P(emit o, go to x' | x)
+
+With ``threshold = 0`` (``exact:lazy=true``) nothing is dropped: the belief is the exact recognizer's to
+rounding (tested to 1e-12), on libraries of any size and without counting them first (recursive ones
+included, where the support stays finite along a stream).
+
+Bounded (``threshold > 0``, and/or ``max_support``)
+    After each step the states of normalised mass below ``threshold`` are dropped (and, with
+    ``max_support``, all but the ``max_support`` heaviest), the rest renormalised. The belief reports
+    ``info["discarded_mass"]`` (mass dropped at this step) and ``info["error_bound"]``, an **upper bound
+    on the total-variation distance between this belief over execution states and the exact one** (hence
+    also on P(goal)'s): with ``μ̃`` the unnormalised mass kept and ``δ ≥ 0`` the exact mass it lacks
+    (every dropped state's mass, carried forward by the model), ``TV ≤ |δ| / (|μ̃| + |δ|)``. ``|δ|`` is
+    bounded by the *ghost* ``G``: each step multiplies it by ``M[o]`` = the largest probability any
+    state can give to ``o`` (:meth:`CompiledModel.emission_bound`, from the noise model alone) and adds
+    the mass dropped at that step, so ``G ≥ |δ|`` always and ``error_bound = G / (|μ̃| + G)`` never
+    under-reports (tested against the exact recognizer on small libraries). It is pessimistic: the
+    dropped states would have to explain every later observation as well as the best state could.
+
+    ``budget_ms`` lets the recognizer choose the threshold from a time budget: a step slower than the
+    budget multiplies the threshold by 4 (from ``1e-8`` when it was 0), one faster than a quarter of it
+    halves it again (never below the ``threshold`` given). Timing makes such runs non-reproducible;
+    without a budget the recognizer is deterministic.
+
+Memory: ``max_cached_states`` bounds the compiled tables; past it they are rebuilt keeping the states
+still in use (:meth:`CompiledModel.compact`), between observations.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from parc.plan.execution import ExecState, ExecutionModel
+from parc.plan.library import PlanLibrary
+from parc.recognition.belief import GoalBelief
+from parc.recognition.compiled import (
+    FLAG_UNEXPLAINED,
+    CompiledModel,
+    FloatArray,
+    IntArray,
+    make_belief,
+    resolve_execution,
+    unknown_symbol_belief,
+)
+
+__all__ = ["BoundedRecognizer"]
+
+#: the threshold a time budget starts from when the recognizer was built exact (threshold 0)
+BUDGET_START_THRESHOLD = 1e-8
+#: the largest threshold a time budget may choose
+BUDGET_MAX_THRESHOLD = 1e-2
+
+
+class BoundedRecognizer:
+    """Lazy exact forward filtering over the states the stream reaches; bounded beyond a threshold.
+
+    Parameters
+        ``threshold``: normalised mass below which a state is dropped after a step (0: exact);
+        ``max_support``: keep at most that many states (the heaviest); ``budget_ms``: adapt the threshold
+        to a time budget per observation (see the module docstring); ``max_cached_states``: bound on the
+        compiled tables; ``tol``: as :class:`~parc.recognition.exact.ExactRecognizer`'s. ``top_k``,
+        ``explain_k``, ``sequential_goals``, ``execution``: as every recognizer's.
+    """
+
+    def __init__(
+        self,
+        library: PlanLibrary,
+        *,
+        execution: ExecutionModel | None = None,
+        threshold: float = 0.0,
+        max_support: int | None = None,
+        budget_ms: float | None = None,
+        max_cached_states: int = 200_000,
+        top_k: int = 3,
+        explain_k: int = 3,
+        sequential_goals: bool = False,
+        tol: float = 1e-10,
+    ) -> None:
+        if not 0.0 <= threshold < 1.0:
+            msg = f"threshold: expected a mass in [0, 1), found {threshold}"
+            raise ValueError(msg)
+        if max_support is not None and max_support < 1:
+            msg = f"max_support: expected a positive number of states, found {max_support}"
+            raise ValueError(msg)
+        if budget_ms is not None and not budget_ms > 0:
+            msg = f"budget_ms: expected a positive time budget in milliseconds, found {budget_ms}"
+            raise ValueError(msg)
+        self.library = library
+        self.execution = resolve_execution(library, execution, sequential_goals, "BoundedRecognizer")
+        self.base_threshold = threshold
+        self.threshold = threshold
+        self.max_support = max_support
+        self.budget_ms = budget_ms
+        self.top_k = top_k
+        self.explain_k = explain_k
+        self.tol = tol
+        self._cm = CompiledModel(self.execution, max_states=max_cached_states)
+        self._bound = self._cm.emission_bound()
+        self._unknown: set[str] = set()
+        self.reset()
+
+    @property
+    def exact(self) -> bool:
+        """Whether the recognizer never drops mass (threshold 0, no support bound, no budget)."""
+        return self.base_threshold == 0 and self.max_support is None and self.budget_ms is None
+
+    def reset(self) -> None:
+        cm = self._cm
+        ids, p = cm.initial()
+        self._ids, self._w = cm.aggregate(ids, np.asarray(p, dtype=np.float64) / float(np.sum(p)))
+        self._ghost = 0.0  # upper bound on the exact mass missing, relative to the mass kept
+        self._dropped = 0.0
+        self._n = 0
+        self.log_evidence = 0.0  # log of the evidence of the mass kept (exact when nothing was dropped)
+        self._close()
+        self._belief = self._make(None, frozenset())
+
+    @property
+    def belief(self) -> GoalBelief:
+        return self._belief
+
+    @property
+    def error_bound(self) -> float:
+        """Upper bound on the total-variation distance of the current belief to the exact one."""
+        g = self._ghost
+        return 1.0 if math.isinf(g) else g / (1.0 + g)
+
+    @property
+    def stats(self) -> dict[str, Any]:
+        return {"n_support": len(self._ids), "threshold": self.threshold, **self._cm.stats}
+
+    def state_distribution(self) -> list[tuple[ExecState, float]]:
+        """The current belief over execution states, most probable first."""
+        order = np.lexsort((self._ids, -self._w))
+        return [(self._cm.state_of(int(self._ids[j])), float(self._w[j])) for j in order.tolist()]
+
+    def observe(self, symbol: str, *, time_ns: int | None = None) -> GoalBelief:
+        t0 = time.perf_counter()
+        cm = self._cm
+        self._n += 1
+        cm.tick()
+        o = cm.symbol_id(symbol)
+        if o is None:
+            self._belief = unknown_symbol_belief(
+                self._belief, symbol, self._unknown, self.library.name, self._n, time_ns
+            )
+            return self._belief
+        nxt, w = cm.emit_sparse(*self._occ, o)
+        z = float(w.sum())
+        if not z > 0 or not math.isfinite(z):
+            if self._ghost > 0 or self._ghost_pending > 0:
+                self._ghost = math.inf  # the mass dropped may have explained it: no bound any more
+            self._belief = self._make(time_ns, frozenset({FLAG_UNEXPLAINED}))
+            return self._belief
+        self.log_evidence += math.log(z)
+        w = w / z
+        nxt, w, d = self._prune(nxt, w)
+        self._dropped = d
+        # the ghost: the exact mass missing (before this step's emission: the ghost itself and the chain
+        # states dropped from the occupancy), times at most M[o]; then this step's dropped successors
+        lost = (self._ghost + self._ghost_pending) * float(self._bound[o])
+        self._ghost = (lost / z + d) / (1.0 - d)
+        if d > 0:
+            self.log_evidence += math.log1p(-d)
+            w = w / w.sum()
+        if cm.over_capacity():
+            nxt = cm.compact(nxt)
+        self._ids, self._w = nxt, w
+        self._close()
+        self._belief = self._make(time_ns, frozenset())
+        if self.budget_ms is not None:
+            self._adapt((time.perf_counter() - t0) * 1000.0)
+        return self._belief
+
+    # -- internals ------------------------------------------------------------------------------
+    def _close(self) -> None:
+        """The occupancy of the belief (missing chains folded in); with a threshold, the chain states
+        lighter than it are dropped too, their mass added to the ghost (it can emit at most ``max M``)."""
+        occ_i, occ_w, v = self._cm.closure_exact(self._ids, self._w, self.tol, self.threshold)
+        self._occ: tuple[IntArray, FloatArray] = (occ_i, occ_w)
+        self._ghost_pending = v
+
+    def _prune(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray, float]:
+        """Drop the states below the threshold (and beyond ``max_support``); returns the mass dropped."""
+        keep = w >= self.threshold if self.threshold > 0 else None
+        if self.max_support is not None and len(w) > self.max_support:
+            k = self.max_support
+            top = np.zeros(len(w), dtype=bool)
+            top[np.argpartition(-w, k - 1)[:k]] = True
+            keep = top if keep is None else keep & top
+        if keep is None or keep.all():
+            return ids, w, 0.0
+        if not keep.any():  # never drop everything: keep the heaviest state
+            keep[int(np.argmax(w))] = True
+        d = float(w[~keep].sum())
+        return ids[keep], w[keep], min(d, 1.0 - 1e-300)
+
+    def _adapt(self, ms: float) -> None:
+        assert self.budget_ms is not None
+        if ms > self.budget_ms:
+            self.threshold = min(BUDGET_MAX_THRESHOLD, max(self.threshold * 4.0, BUDGET_START_THRESHOLD))
+        elif ms < self.budget_ms / 4 and self.threshold > self.base_threshold:
+            t = self.threshold / 2.0
+            self.threshold = self.base_threshold if t < max(self.base_threshold, BUDGET_START_THRESHOLD) else t
+
+    def _prediction(self) -> tuple[FloatArray, FloatArray, float]:
+        """Next symbols and actions from the occupancy; when bounded, from its states heavier than a
+        hundredth of the threshold (the rest carries too little mass to change a top-k list)."""
+        occ_i, occ_w = self._occ
+        if self.threshold > 0:
+            heavy = occ_w >= self.threshold * 0.01
+            occ_i, occ_w = occ_i[heavy], occ_w[heavy]
+        return self._cm.predict(occ_i, occ_w)
+
+    def _make(self, time_ns: int | None, flags: frozenset[str]) -> GoalBelief:
+        cm = self._cm
+        return make_belief(
+            cm,
+            self._ids,
+            self._w,
+            self._prediction(),
+            n_observations=self._n,
+            time_ns=time_ns,
+            flags=flags,
+            info={
+                "recognizer": "exact" if self.exact else "bounded",
+                "n_states": len(self._ids),
+                "n_enumerated": len(self._occ[0]),
+                "log_evidence": self.log_evidence,
+                "threshold": self.threshold,
+                "discarded_mass": self._dropped,
+                "error_bound": self.error_bound,
+            },
+            top_k=self.top_k,
+            explain_k=self.explain_k,
+        )

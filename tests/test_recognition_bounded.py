@@ -1,0 +1,181 @@
+"""The lazy / bounded exact recognizer (issue 21): lazy == eager exact, the error bound never under-reports,
+auto reports the method and bound it used, the spec options."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from conftest import NOISY, kitchen, tv
+from parc.errors import ConfigError
+from parc.plan.library import PlanLibrary
+from parc.plan.noise import NoiseModel
+from parc.recognition import ExactRecognizer, recognize
+from parc.recognition.auto import AutoRecognizer
+from parc.recognition.bounded import BoundedRecognizer
+from parc.recognition.factory import build_recognizer
+from parc.synth.generator import generate_library, generate_preset
+from parc.synth.scenarios import sample_scenarios
+
+PAPER = NoiseModel(mislabeled=0.3, missing=0.05, extraneous=0.05)
+HIGH = NoiseModel(mislabeled=0.2, missing=0.2, extraneous=0.2)
+
+
+def _libraries() -> list[tuple[str, PlanLibrary]]:
+    out = [("kitchen", kitchen(NOISY))]
+    for seed, noise in ((0, PAPER), (1, HIGH), (2, PAPER)):
+        lib = generate_library(
+            n_actions=5, n_goals=3, depth=3, and_branching=3, order_probability=0.4, seed=seed, noise=noise
+        )
+        out.append((f"gen{seed}", lib))
+    return out
+
+
+LIBRARIES = _libraries()
+
+
+def _state_tv(a: list[tuple[object, float]], b: list[tuple[object, float]]) -> float:
+    pa, pb = dict(a), dict(b)
+    return 0.5 * sum(abs(pa.get(k, 0.0) - pb.get(k, 0.0)) for k in set(pa) | set(pb))
+
+
+@pytest.mark.parametrize(("name", "lib"), LIBRARIES, ids=[n for n, _ in LIBRARIES])
+def test_lazy_exact_equals_eager_exact(name: str, lib: PlanLibrary) -> None:
+    eager, lazy = ExactRecognizer(lib), BoundedRecognizer(lib)
+    assert lazy.exact
+    for s in sample_scenarios(lib, 6, seed=5):
+        for e, z in zip(recognize(eager, s.observed), recognize(lazy, s.observed), strict=True):
+            assert np.allclose(e.probabilities, z.probabilities, rtol=0, atol=1e-12)
+            assert e.info["log_evidence"] == pytest.approx(z.info["log_evidence"], abs=1e-9)
+            assert [a for a, _ in e.next_actions] == [a for a, _ in z.next_actions]
+            assert np.allclose([p for _, p in e.next_actions], [p for _, p in z.next_actions], atol=1e-12)
+            assert z.info["error_bound"] == 0.0 and z.info["discarded_mass"] == 0.0
+            assert z.info["recognizer"] == "exact" and z.flags == e.flags
+        assert _state_tv(eager.state_distribution(), lazy.state_distribution()) < 1e-12
+
+
+@pytest.mark.parametrize(("name", "lib"), LIBRARIES, ids=[n for n, _ in LIBRARIES])
+@pytest.mark.parametrize("options", [{"threshold": 1e-3}, {"threshold": 1e-2}, {"max_support": 5}, {"threshold": 0.05}])
+def test_the_error_bound_never_under_reports(name: str, lib: PlanLibrary, options: dict[str, float]) -> None:
+    """error_bound >= TV(bounded, exact), over execution states (hence over goals), at every step."""
+    eager = ExactRecognizer(lib)
+    bounded = BoundedRecognizer(lib, **options)  # type: ignore[arg-type]
+    dropped_somewhere = False
+    for s in sample_scenarios(lib, 8, seed=11):
+        eager.reset()
+        bounded.reset()
+        for sym in s.observed:
+            e, b = eager.observe(sym), bounded.observe(sym)
+            bound = b.info["error_bound"]
+            assert tv(e.probabilities, b.probabilities) <= bound + 1e-9
+            assert _state_tv(eager.state_distribution(), bounded.state_distribution()) <= bound + 1e-9
+            assert 0.0 <= bound <= 1.0 and b.info["recognizer"] == "bounded"
+            dropped_somewhere |= b.info["discarded_mass"] > 0
+    assert dropped_somewhere  # the bound was exercised, not only 0 >= 0
+
+
+def test_emission_bound_dominates_every_state() -> None:
+    for _, lib in LIBRARIES:
+        rec = BoundedRecognizer(lib)
+        cm = rec._cm
+        cm.compile_all()
+        m = cm.emission_bound()
+        ids = np.arange(cm.n_states, dtype=np.int64)
+        fs, _ = cm.folded(ids)  # P(next observed symbol | state), missing chains folded in
+        assert (fs[:, 1:] <= m[None, :] + 1e-12).all()
+
+
+def test_auto_reports_method_and_bound() -> None:
+    lib = LIBRARIES[1][1]
+    exact = AutoRecognizer(lib)
+    b = exact.observe(lib.terminals[0])
+    assert (b.info["auto"], b.info["auto_bound"]) == ("exact", 0.0)
+    bounded = AutoRecognizer(lib, max_states=10, threshold=1e-3)
+    assert bounded.choice == "bounded" and "threshold 0.001" in bounded.reason
+    ref = ExactRecognizer(lib)
+    for s in sample_scenarios(lib, 3, seed=2):
+        for e, z in zip(recognize(ref, s.observed), recognize(bounded, s.observed), strict=True):
+            assert z.info["auto"] == "bounded" and z.info["auto_bound"] == z.info["error_bound"]
+            assert tv(e.probabilities, z.probabilities) <= z.info["auto_bound"] + 1e-9
+    # threshold 0: the lazy exact recognizer behind auto, bound 0
+    lazy = AutoRecognizer(lib, max_states=10, threshold=0.0)
+    s = sample_scenarios(lib, 1, seed=4)[0]
+    for e, z in zip(recognize(ref, s.observed), recognize(lazy, s.observed), strict=True):
+        assert np.allclose(e.probabilities, z.probabilities, atol=1e-12) and z.info["auto_bound"] == 0.0
+
+
+def test_budget_raises_the_threshold_and_is_reported() -> None:
+    lib = LIBRARIES[1][1]
+    rec = BoundedRecognizer(lib, budget_ms=1e-6)  # every step is over budget
+    s = sample_scenarios(lib, 1, seed=3)[0]
+    beliefs = recognize(rec, s.observed)
+    th = [b.info["threshold"] for b in beliefs]
+    assert th[0] == 0 and th[1] > 0 and all(b >= a for a, b in itertools.pairwise(th)) and not rec.exact
+
+
+def test_specs_and_bad_options() -> None:
+    lib = kitchen(NOISY)
+    assert isinstance(build_recognizer(lib, "exact:lazy=true"), BoundedRecognizer)
+    rec = build_recognizer(lib, "exact:threshold=1e-4")
+    assert isinstance(rec, BoundedRecognizer) and rec.threshold == 1e-4
+    rec = build_recognizer(lib, "exact:max_support=100")
+    assert isinstance(rec, BoundedRecognizer) and rec.max_support == 100
+    assert isinstance(build_recognizer(lib, "exact"), ExactRecognizer)  # eager, unchanged
+    with pytest.raises(ConfigError, match="threshold"):
+        build_recognizer(lib, "exact:threshold=2")
+    with pytest.raises(ConfigError, match="max_support"):
+        build_recognizer(lib, "exact:max_support=0")
+    auto = build_recognizer(lib, "auto:max_states=10:threshold=1e-3:max_support=50")
+    assert isinstance(auto, AutoRecognizer) and auto.choice == "bounded"
+
+
+# -- same seed, same posteriors, whatever the compiled tables held (issue 21) ---------------------------------
+@pytest.mark.parametrize("spec", ["pf:30:bootstrap", "pf:20", "pf:20:adapted:systematic"])
+def test_seeded_filters_reproducible_past_the_cache_bound(spec: str) -> None:
+    """A cache bound far below the states met (tables rebuilt dozens of times): two passes with reset(),
+    and a recognizer with an unbounded cache run in the reverse order, give the same final posteriors."""
+    lib = LIBRARIES[1][1]
+    scen = sample_scenarios(lib, 10, seed=1)
+    small = build_recognizer(lib, spec, seed=7, max_cached_states=40)
+    big = build_recognizer(lib, spec, seed=7)
+    a = [recognize(small, s.observed)[-1].probabilities for s in scen]
+    b = [recognize(small, s.observed)[-1].probabilities for s in scen]
+    c = [recognize(big, s.observed)[-1].probabilities for s in reversed(scen)][::-1]
+    assert small.stats["generation"] > 5  # the bound was passed, many times
+    assert np.allclose(a, b, rtol=0, atol=1e-12) and np.allclose(a, c, rtol=0, atol=1e-12)
+
+
+def test_compaction_keeps_the_recently_used_tables() -> None:
+    """Past max_cached_states the tables keep the recently used compiled states (an LRU), not nothing."""
+    lib = generate_preset("paper-exp2", seed=0, order_probability=0.8).with_noise(PAPER)  # 863 states
+    rec = BoundedRecognizer(lib, threshold=1e-3, max_cached_states=400)
+    ref = BoundedRecognizer(lib, threshold=1e-3)
+    gens = []
+    for s in sample_scenarios(lib, 8, seed=3):
+        got, want = recognize(rec, s.observed)[-1], recognize(ref, s.observed)[-1]
+        assert np.allclose(got.probabilities, want.probabilities, rtol=0, atol=1e-12)
+        gens.append(rec._cm.stats["generation"])
+    st = rec._cm.stats
+    assert gens[-1] >= 1 and st["n_compiled"] > 0 and st["n_states"] <= 863
+
+
+def test_threshold_fast_path_is_the_fixed_point() -> None:
+    from parc.recognition.resampling import _threshold
+
+    rng = np.random.default_rng(0)
+    for t in range(400):
+        m = int(rng.integers(2, 800))
+        n = int(rng.integers(1, m))
+        w = rng.pareto(rng.uniform(0.3, 3), m) + 1e-12
+        if t % 3 == 0:
+            w = np.round(w, 1) + 1e-3  # ties
+        w /= w.sum()
+        heavy, c = np.zeros(m, dtype=bool), 1.0 / n
+        for _ in range(n):  # the definition: iterate c = light mass / (n - heavy count) to its fixed point
+            h = w >= c
+            if np.array_equal(h, heavy):
+                break
+            heavy, c = h, float(w[~h].sum()) / (n - int(h.sum()))
+        assert _threshold(w, n) == c
