@@ -13,7 +13,8 @@ present. ``--trials`` scenarios per library are sampled with a fixed seed
 
 Every (library, recognizer) pair runs in its own subprocess, so its peak resident memory
 (``ru_maxrss``) is its own: build the recognizer, run every scenario once (warm-up, final posteriors A),
-then again (timed: ``observe`` calls, median ms per observation; final posteriors B). Reported: build
+then again (timed: ``observe`` calls, median wall ms per observation and median CPU ms of the process,
+which a loaded machine inflates less; final posteriors B). Reported: build
 time, ms/obs (median of the timed pass), peak RSS in MB, final top-1 against the true goal, total
 variation (TV) of the goal posterior to exact (mean over every observation of every scenario, and the
 largest), the largest reported error bound (``info["error_bound"]``, bounded recognizers), and
@@ -85,6 +86,7 @@ def run_one(label: str, rec_name: str, trials: int, seed: int) -> dict[str, Any]
     goals = list(lib.goals)
     passes: list[list[list[list[float]]]] = []
     times: list[float] = []
+    cpu: list[float] = []
     bounds: list[float] = []
     methods: set[str] = set()
     for p in range(2):
@@ -93,10 +95,11 @@ def run_one(label: str, rec_name: str, trials: int, seed: int) -> dict[str, Any]
             rec.reset()
             steps = []
             for sym in s.observed:
-                t = time.perf_counter()
+                t, c = time.perf_counter(), time.process_time()
                 b = rec.observe(sym)
                 if p == 1:
                     times.append(time.perf_counter() - t)
+                    cpu.append(time.process_time() - c)
                 steps.append(list(b.probabilities))
                 if p == 1:
                     eb = b.info.get("error_bound")
@@ -116,6 +119,7 @@ def run_one(label: str, rec_name: str, trials: int, seed: int) -> dict[str, Any]
         "recognizer": rec_name,
         "build_s": build_s,
         "ms_obs": 1000 * statistics.median(times) if times else float("nan"),
+        "cpu_ms_obs": 1000 * statistics.median(cpu) if cpu else float("nan"),
         "n_obs": len(times),
         "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "top1": float(np.mean(top1)),
@@ -244,7 +248,7 @@ def _fmt(r: dict[str, Any]) -> str:
     tv = f"TV {r['tv_mean']:.4f} (max {r['tv_max']:.3f})" if "tv_mean" in r else "TV -"
     bd = f" bound<= {r['max_bound']:.4f}" if r.get("max_bound") is not None else ""
     return (
-        f"{r['library']:10s} {r['recognizer']:20s} {r['ms_obs']:9.3f} ms/obs  build {r['build_s']:7.2f} s  "
+        f"{r['library']:10s} {r['recognizer']:20s} {r['ms_obs']:9.3f} ms/obs (cpu {r.get('cpu_ms_obs', 0):.3f})  build {r['build_s']:7.2f} s  "
         f"{r['peak_mb']:7.0f} MB  top1 {r['top1']:.2f}  {tv}{bd}  repro {r['repro']:.2f} {','.join(r['methods'])}"
     )
 
@@ -266,7 +270,7 @@ def table(rows: list[dict[str, Any]]) -> str:
             if "skipped" in r:
                 cells.append(f"— ({r['skipped']})")
                 continue
-            c = f"{r['ms_obs']:.2f} ms, {r['peak_mb']:.0f} MB, top-1 {r['top1']:.2f}"
+            c = f"{r['ms_obs']:.2f} ms (cpu {r.get('cpu_ms_obs', float('nan')):.2f}), {r['peak_mb']:.0f} MB, top-1 {r['top1']:.2f}"
             if "tv_mean" in r and rn != "exact":
                 c += f", TV {r['tv_mean']:.3f}"
             if r.get("max_bound") is not None:

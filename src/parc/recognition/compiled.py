@@ -839,6 +839,10 @@ class SparseModel:
         self.n = cm.n_states
         self.n_terminals = cm.n_terminals
         sym, act, nxt, prob, own = cm.sym[:n], cm.act[:n], cm.nxt[:n], cm.prob[:n], cm.owner[:n]
+        # entries by (state, symbol, action, next state): the summation order of every aggregate below is
+        # then the one of PARC 0.2 whatever the order of events within a segment (bit-for-bit results)
+        perm = np.lexsort((nxt, act, sym, own))
+        sym, act, nxt, prob, own = sym[perm], act[perm], nxt[perm], prob[perm], own[perm]
         order = np.argsort(sym, kind="stable")
         ss = sym[order]
         t = cm.n_terminals
