@@ -270,7 +270,9 @@ def table(rows: list[dict[str, Any]]) -> str:
             if "skipped" in r:
                 cells.append(f"— ({r['skipped']})")
                 continue
-            c = f"{r['ms_obs']:.2f} ms (cpu {r.get('cpu_ms_obs', float('nan')):.2f}), {r['peak_mb']:.0f} MB, top-1 {r['top1']:.2f}"
+            cpu = r.get("cpu_ms_obs")
+            c = f"{r['ms_obs']:.2f} ms" + (f" (cpu {cpu:.2f})" if cpu == cpu and cpu is not None else "")
+            c += f", {r['peak_mb']:.0f} MB, top-1 {r['top1']:.2f}"
             if "tv_mean" in r and rn != "exact":
                 c += f", TV {r['tv_mean']:.3f}"
             if r.get("max_bound") is not None:
