@@ -179,3 +179,17 @@ def test_threshold_fast_path_is_the_fixed_point() -> None:
                 break
             heavy, c = h, float(w[~h].sum()) / (n - int(h.sum()))
         assert _threshold(w, n) == c
+
+
+def test_large_alphabets_take_the_searchsorted_path() -> None:
+    """2 T + 1 > PRED_ROWS_MAX: no per-state rows or offsets; the binary-search emission and the gathered
+    prediction give the same results."""
+    lib = generate_library(
+        n_actions=40, n_goals=3, depth=3, and_branching=3, order_probability=0.5, seed=0, noise=PAPER
+    )
+    eager, lazy = ExactRecognizer(lib), BoundedRecognizer(lib)
+    assert lazy._cm.sym_off is None and lazy._cm.pred_rows is None
+    for s in sample_scenarios(lib, 4, seed=1):
+        for e, z in zip(recognize(eager, s.observed), recognize(lazy, s.observed), strict=True):
+            assert np.allclose(e.probabilities, z.probabilities, rtol=0, atol=1e-12)
+            assert np.allclose([p for _, p in e.next_symbols], [p for _, p in z.next_symbols], atol=1e-12)
