@@ -256,7 +256,7 @@ def test_missing_key() -> None:
 def test_unknown_keys() -> None:
     assert _err(HEAD + "  G: a\ncolour: red\n") == (
         "lib.yaml:5: colour: unknown key 'colour' (expected one of: name, description, terminals, distractors, goals, goal_prior, rules, noise, "
-        "after_end, mode)"
+        "after_end, mode, max_concurrent, start_probability, durations)"
     )
     assert _err(HEAD + "  G: {body: a, prob: 1}\n").startswith("lib.yaml:4: rules.G.prob: unknown key 'prob'")
     assert _err(HEAD + "  G: a\nnoise: {mislabelled: 0.3}\n").startswith(

@@ -44,11 +44,13 @@ import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import yaml
 
 from parc import safeyaml
 from parc.errors import PlanLibraryError
+from parc.plan.durations import DurationModel, durations_from_dict
 from parc.plan.library import MODES, LibraryFieldError, PlanLibrary, PlanLibraryWarning, Rule
 from parc.plan.noise import NoiseModel, NoiseSpec
 from parc.plan.notation import compile_body, parse_body
@@ -77,6 +79,9 @@ TOP_KEYS = (
     "noise",
     "after_end",
     "mode",
+    "max_concurrent",
+    "start_probability",
+    "durations",
 )
 RULE_KEYS = ("body", "order", "probability", "label")
 NOISE_KEYS = ("mislabeled", "missing", "extraneous", "extraneous_distribution", "actions")
@@ -152,6 +157,19 @@ class _Reader(NodeReader):
             mode = self.text(mnode, "mode")
             if mode not in MODES:
                 raise self.err(mnode, "mode", f"expected one of: {', '.join(MODES)}, found {show(self, mnode)}")
+        max_concurrent = 1
+        if "max_concurrent" in items:
+            max_concurrent = self.integer(items["max_concurrent"][1], "max_concurrent")
+            self.note("max_concurrent", items["max_concurrent"][1], "max_concurrent")
+        start_probability = 0.1
+        if "start_probability" in items:
+            start_probability = self.number(items["start_probability"][1], "start_probability", unit=True)
+            self.note("start_probability", items["start_probability"][1], "start_probability")
+        durations = None
+        if "durations" in items:
+            dnode = items["durations"][1]
+            plain = self.plain(dnode, "durations")
+            durations = self.build_part(lambda: durations_from_dict(plain))
         return self.build(
             lambda: PlanLibrary(
                 terminals=tuple(terminals),
@@ -165,8 +183,26 @@ class _Reader(NodeReader):
                 after_end=after_end,
                 mode="uniform" if mode == "uniform" else "authors",
                 distractors=tuple(distractors),
+                max_concurrent=max_concurrent,
+                start_probability=start_probability,
+                durations=durations,
             )
         )
+
+    def plain(self, node: yaml.Node, path: str) -> Any:
+        """A mapping/scalar subtree as plain values, every field's line noted (issue 20: durations)."""
+        self.note(path, node, path)
+        if isinstance(node, yaml.MappingNode):
+            return {k: self.plain(v, f"{path}.{k}") for k, _, v in self.mapping(node, path, None)}
+        if isinstance(node, yaml.SequenceNode):
+            return [self.plain(v, f"{path}[{i}]") for i, v in enumerate(self.seq(node, path))]
+        return self.value(node)
+
+    def build_part(self, make: Callable[[], DurationModel]) -> DurationModel:
+        try:
+            return make()
+        except LibraryFieldError as e:
+            raise PlanLibraryError(self.locate(e.field, e.symbols, e.detail)) from None
 
     def terminals(self, tnode: yaml.Node) -> list[str]:
         terminals: list[str] = []

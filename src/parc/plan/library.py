@@ -31,6 +31,7 @@ from functools import cached_property
 from typing import Literal
 
 import parc.plan.recursion as recursion
+from parc.plan.durations import DurationModel
 from parc.plan.noise import NoiseModel
 from parc.plan.notation import format_body as _format_body
 from parc.plan.problems import LibraryFieldError, PlanLibraryWarning
@@ -209,13 +210,31 @@ class PlanLibrary:
     mode: ExecutionMode = "authors"
     #: Terminals that no plan uses but the observer may see (distractors): no "unreachable" warning.
     distractors: tuple[str, ...] = ()
+    #: Concurrent goals (docs/time-and-concurrency.md): how many plans may be under way at once, and the
+    #: probability that a new plan starts before an observation while fewer are.
+    max_concurrent: int = 1
+    start_probability: float = 0.1
+    #: Duration laws of the actions and of the gaps between them (``parc.plan.durations``), or None.
+    durations: DurationModel | None = None
 
     def __post_init__(self) -> None:
         for attr in ("terminals", "nonterminals", "goals", "rules", "distractors"):
             object.__setattr__(self, attr, tuple(getattr(self, attr)))
         self._validate()
+        self._validate_time()
 
     # -- validation -----------------------------------------------------------------------------
+    def _validate_time(self) -> None:
+        """The concurrency and duration fields (issue 20)."""
+        k = self.max_concurrent
+        if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+            raise LibraryFieldError("max_concurrent", f"expected a number of plans >= 1, found {k!r}")
+        s = self.start_probability
+        if not isinstance(s, (int, float)) or not math.isfinite(s) or not 0.0 <= s < 1.0:
+            raise LibraryFieldError("start_probability", f"expected a probability in [0, 1), found {s!r}")
+        if self.durations is not None:
+            self.durations.check(self.terminals, self.goals)
+
     def _validate(self) -> None:
         if not self.terminals and not self.nonterminals and not self.rules:
             detail = "expected at least one goal, rule and terminal action, found an empty library"

@@ -19,6 +19,7 @@ from pathlib import Path
 import yaml
 
 from parc.errors import SinkError
+from parc.plan.durations import durations_to_dict
 from parc.plan.library import PlanLibrary
 from parc.plan.noise import NoiseModel
 from parc.plan.notation import format_body
@@ -158,7 +159,36 @@ def dump_library(lib: PlanLibrary) -> str:
         out.append(f"after_end: {_num(lib.after_end)}")
     if lib.mode != "authors":
         out.append(f"mode: {lib.mode}")
+    out.extend(_time_lines(lib))
     return "\n".join(out) + "\n"
+
+
+def _time_lines(lib: PlanLibrary) -> list[str]:
+    """Concurrency and duration fields (issue 20), only where they differ from the defaults."""
+    out: list[str] = []
+    if lib.max_concurrent != 1:
+        out.append(f"max_concurrent: {lib.max_concurrent}")
+    if lib.start_probability != 0.1:
+        out.append(f"start_probability: {_num(lib.start_probability)}")
+    if lib.durations is None:
+        return out
+    d = durations_to_dict(lib.durations)
+
+    def law(v: dict[str, float | int]) -> str:
+        return "{" + ", ".join(f"{k}: {_num(float(x)) if isinstance(x, float) else x}" for k, x in v.items()) + "}"
+
+    out.append("durations:")
+    if "actions" in d:
+        out.append("  actions:")
+        out.extend(f"    {_q(a)}: {law(v)}" for a, v in d["actions"].items())
+    if "goals" in d:
+        out.append("  goals:")
+        for g, m in d["goals"].items():
+            out.append(f"    {_q(g)}:")
+            out.extend(f"      {_q(a)}: {law(v)}" for a, v in m.items())
+    if "gap" in d:
+        out.append(f"  gap: {law(d['gap'])}")
+    return out
 
 
 def write_library(lib: PlanLibrary, path: str | Path) -> Path:
