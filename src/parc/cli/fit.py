@@ -58,6 +58,24 @@ def register(sub: Any) -> None:
     )
     s.add_argument("--no-rules", action="store_true", help="keep the OR probabilities")
     s.add_argument("--no-priors", action="store_true", help="keep the goal prior")
+    s.add_argument(
+        "--durations",
+        type=Path,
+        metavar="FILE",
+        help="also fit duration laws (log-normal per action, per goal and action, and the gap) from FILE: timed "
+        "JSON lines (symbol, t_start, t_end, goal) or a segments file like ../shared/data/breakfast-train",
+    )
+    s.add_argument(
+        "--durations-only",
+        action="store_true",
+        help="no EM: TRAIN is the timed file, and only the duration laws are fitted and written",
+    )
+    s.add_argument(
+        "--exclude-persons",
+        default="",
+        metavar="P1,P2",
+        help="persons of a segments file left out of the duration fit (held out for evaluation)",
+    )
     s.add_argument("--no-noise", action="store_true", help="keep the noise rates")
     s.add_argument("--max-iter", type=whole_number(1), default=100, help="EM iterations at most (default 100)")
     s.add_argument(
@@ -78,6 +96,40 @@ def register(sub: Any) -> None:
     s.set_defaults(func=_fit)
 
 
+def _with_durations(lib: Any, path: Path, exclude: str) -> Any:
+    import dataclasses
+
+    from parc.evaluation.timed import fit_durations, read_segments, read_timed_traces, split_by_person
+
+    with path.open("rb") as fh:
+        head = fh.readline()
+    traces = read_segments(path) if b'"segments"' in head else read_timed_traces(path)
+    if exclude:
+        traces, _ = split_by_person(traces, [p.strip() for p in exclude.split(",") if p.strip()])
+    return dataclasses.replace(lib, durations=fit_durations(traces, lib.terminals, lib.goals))
+
+
+def _fit_durations_only(args: argparse.Namespace, lib: Any) -> int:
+    from parc.corpus import load_library, save_library
+
+    new = _with_durations(lib, args.train, args.exclude_persons)
+    save_library(new, args.out)
+    load_library(args.out)
+    d = new.durations
+    out = {
+        "output": str(args.out),
+        "action_laws": len(d.actions),
+        "per_goal_laws": len(d.goals),
+        "gap": d.gap is not None,
+    }
+    if args.json:
+        print_json(out)
+    else:
+        print(f"durations: {len(d.actions)} action laws, {len(d.goals)} per-goal laws, gap law: {d.gap is not None}")
+        message(f"wrote {args.out}")
+    return 0
+
+
 def _per_obs(ll: float, n: int) -> float:
     return ll / n if n else float("nan")
 
@@ -94,6 +146,8 @@ def _fit(args: argparse.Namespace) -> int:
         raise PlanLibraryError(msg)
     refuse_existing(args.out, args.overwrite, what="fitted library")
     lib = load_library(args.lib)
+    if args.durations_only:
+        return _fit_durations_only(args, lib)
     train = load_traces(args.train, library=lib)
     test = None if args.test is None else load_traces(args.test, library=lib)
     start = uniform_start(lib) if args.init == "uniform" else lib
@@ -122,6 +176,8 @@ def _fit(args: argparse.Namespace) -> int:
     )
     if tty:
         print(file=sys.stderr)
+    if args.durations is not None:
+        res.library = _with_durations(res.library, args.durations, args.exclude_persons)
     save_library(res.library, args.out)
     load_library(args.out)  # the file must read back (it is a valid library)
     out: dict[str, Any] = {

@@ -114,6 +114,21 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--top", type=_positive_int, default=3, metavar="K", help="goals and next actions shown (3)")
     p.add_argument("--sequential", action="store_true", help="sequential goals: a new plan may follow a finished one")
+    p.add_argument(
+        "--concurrent",
+        type=_positive_int,
+        default=None,
+        metavar="N",
+        help="at most N goals under way at once (default: the library's max_concurrent, else 1): prints the "
+        "active goals, the attribution of each observation and the next actions of every plan "
+        "(docs/time-and-concurrency.md)",
+    )
+    p.add_argument(
+        "--durations",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="use the library's duration laws on timed input (t_start/t_end JSON lines); default: when it has them",
+    )
     p.add_argument("--explain", action="store_true", help="also print the most probable partial plan trees")
     p.add_argument("--json", action="store_true", help="one JSON object per observation")
     p.add_argument(
@@ -144,6 +159,10 @@ def _build(args: argparse.Namespace) -> GoalRecognizer:
         extra["proposal"] = args.proposal
     if args.resampling is not None:
         extra["resampling"] = args.resampling
+    if args.concurrent is not None:
+        extra["concurrent"] = args.concurrent
+    if args.durations is not None:
+        extra["durations"] = args.durations
     rec = build_recognizer(
         lib,
         spec,
@@ -157,7 +176,7 @@ def _build(args: argparse.Namespace) -> GoalRecognizer:
     )
     reason = getattr(rec, "reason", None)
     if reason:
-        print(f"parc recognize: auto recognizer: {reason}", file=sys.stderr)
+        print(f"parc recognize: {'' if reason.startswith('concurrent') else 'auto recognizer: '}{reason}", file=sys.stderr)
     return rec
 
 
@@ -170,6 +189,10 @@ def _plain(b: GoalBelief, symbol: str, scenario: int | None, truth: str | None, 
     flags = f"  [{', '.join(sorted(b.flags))}]" if b.flags else ""
     true = f"  (true {truth})" if truth is not None else ""
     nxt = _fmt_pairs(b.next_actions) + _end_note(b)
+    if "goal_set" in b.info:
+        from parc.cli.recognize_concurrent import concurrent_line
+
+        return concurrent_line(b, head, symbol, k) + true + flags
     return f"{head}  {symbol or '-'}  goals: {_fmt_pairs(b.ranking()[:k])}{true}  next: {nxt}{flags}"
 
 
@@ -198,6 +221,10 @@ def _table(b: GoalBelief, symbol: str, scenario: int | None, truth: str | None, 
 
 def run(args: argparse.Namespace) -> int:
     rec = _build(args)
+    from parc.cli.recognize_concurrent import is_timed, run_timed
+
+    if is_timed(args.input):
+        return run_timed(rec, args)
     k = args.top
     out: TextIO = sys.stdout
     tty = out.isatty() and not args.json

@@ -164,6 +164,11 @@ class ConcurrentRecognizer:
         return self._belief
 
     @property
+    def reason(self) -> str:
+        """How the recognizer was chosen (printed by ``parc recognize``)."""
+        return self.choice
+
+    @property
     def stats(self) -> dict[str, int]:
         return {"n_joint_states": len(self._b), "n_joint_bound": self.n_joint_bound, "n_plan_states": self.model.n}
 
@@ -257,6 +262,30 @@ class ConcurrentRecognizer:
         remap = np.full(len(js), -1, dtype=np.int64)
         remap[keep] = np.arange(len(keep))
         return JointSet(js.rows[keep], nw * tot, js.key[keep]), remap
+
+    def end_observation(self, t_end: float) -> GoalBelief:
+        """The last observed activity ended at ``t_end`` (seconds): its duration becomes evidence (online use,
+        where the symbol is known at its start and the end only later). Reweights the last step's moves by
+        the duration likelihood of their emitter and rebuilds the belief; a no-op without duration laws."""
+        sym, t0, _ = self._last
+        st = self._steps[-1] if self._steps else None
+        if sym is None or t0 is None or st is None or self.evidence is None:
+            self._last = (sym, t0, t_end)
+            return self._belief
+        self._last = (sym, t0, t_end)
+        o = self.model.cm.symbol_id(sym)
+        f = self.evidence.factors(o, t_end - t0) if o is not None else None
+        if f is not None:
+            st.em_p = st.em_p * f[st.emitter + 1]
+            w = np.bincount(st.em_dst, weights=st.alpha[st.em_src] * st.em_p, minlength=st.n_dst)
+            z = float(w.sum())
+            if z > 0:
+                self.log_evidence += math.log(z)
+                st.em_p = st.em_p / z
+                self._b = JointSet(self._b.rows, np.asarray(w / z, dtype=np.float64), self._b.key)
+        att = self._attribute(st, np.ones(st.n_dst))
+        self._belief = self._make(self._belief.time_ns, self._belief.flags, att)
+        return self._belief
 
     # -- attribution --------------------------------------------------------------------------------
     def _attribute(self, st: _Step, beta: FloatArray) -> dict[str, float]:

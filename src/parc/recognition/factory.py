@@ -47,7 +47,18 @@ from parc.uri import parse_value
 __all__ = ["DEFAULT_SPEC", "KIND_OPTIONS", "RecognizerSpec", "build_recognizer", "parse_spec"]
 
 DEFAULT_SPEC = "auto"
-_COMMON = ("seed", "after_end", "mode", "sequential_goals", "top_k", "explain_k", "execution")
+_COMMON = (
+    "seed",
+    "after_end",
+    "mode",
+    "sequential_goals",
+    "top_k",
+    "explain_k",
+    "execution",
+    "concurrent",  # issue 20: > 1 builds the ConcurrentRecognizer (exact / filter / auto after the kind)
+    "durations",
+    "start_probability",
+)
 _PF = (
     "n_particles",
     "budget_ms",
@@ -154,6 +165,12 @@ def build_recognizer(
     ``None`` keyword values mean "the default". Options in the spec string override the keywords.
     """
     sp = parse_spec(spec) if isinstance(spec, str) else spec
+    if sp.kind != "custom":
+        conc = _concurrent(library, sp, seed, {**options, **dict(sp.options)})
+        if conc is not None:
+            return conc
+    options.pop("concurrent", None)
+    options.pop("durations", None)
     merged: dict[str, Any] = {
         "seed": seed,
         "budget_ms": budget_ms,
@@ -175,7 +192,7 @@ def build_recognizer(
         )
         raise ConfigError(msg)
     merged["execution"] = _execution(library, sp, merged)
-    for key in ("after_end", "mode"):
+    for key in ("after_end", "mode", "concurrent", "durations", "start_probability"):
         merged.pop(key, None)
     kw = {k: v for k, v in merged.items() if v is not None}
     if sp.kind == "exact":
@@ -190,6 +207,30 @@ def build_recognizer(
     from parc.recognition.auto import AutoRecognizer
 
     return _call(sp, AutoRecognizer, library, kw)
+
+
+def _concurrent(
+    library: PlanLibrary, sp: RecognizerSpec, seed: int | np.random.Generator | None, opts: dict[str, Any]
+) -> GoalRecognizer | None:
+    """The concurrent-goals recognizer (issue 20) when ``concurrent`` (or the library's ``max_concurrent``) is
+    above 1 or ``durations`` is asked for; None otherwise (today's recognizers)."""
+    k = opts.get("concurrent")
+    k = library.max_concurrent if k is None else k
+    if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+        msg = f"recognizer {sp.text!r}: concurrent: expected a number of plans >= 1, found {k!r}"
+        raise ConfigError(msg)
+    dur = opts.get("durations")
+    if k == 1 and not dur:
+        return None
+    from parc.recognition.concurrent import ConcurrentRecognizer
+
+    method = {"exact": "exact", "pf": "filter", "auto": "auto"}[sp.kind]
+    kw: dict[str, Any] = {"max_concurrent": k, "method": method, "seed": seed}
+    allowed = {"top_k", "explain_k", "n_particles", "max_states", "tol", "start_probability", "window"}
+    kw.update({key: v for key, v in opts.items() if key in allowed and v is not None})
+    if dur is not None:
+        kw["durations"] = bool(dur)
+    return _call(sp, ConcurrentRecognizer, library, kw)
 
 
 def _execution(library: PlanLibrary, sp: RecognizerSpec, kw: Mapping[str, Any]) -> ExecutionModel:

@@ -11,9 +11,10 @@ Evidence
 Prediction (:func:`predict_times`)
     At time ``now`` with the current activity ``symbol`` under way since ``t_start`` (elapsed
     ``e = now − t_start``), attributed to goal ``g`` with probability ``π_g``:
-    the expected remaining time is ``Σ_g π_g · E[D − e | D > e]`` under the law of (symbol, g); the next
-    action starts after it ends and a gap ``G`` (the library's gap law): expected start
-    ``now + remaining + E[G]``, with an 80 % interval from the quantiles of remaining time and gap
+    the predicted remaining time is ``Σ_g π_g · median(D − e | D > e)`` under the law of (symbol, g) (the
+    conditional median: it minimises the absolute error; the mean residual life was measured worse); the next
+    action starts after it ends and a gap ``G`` (the library's gap law): predicted start
+    ``now + remaining + median(G)``, with an 80 % interval from the quantiles of remaining time and gap
     (their sum's interval taken as the sum of the 10 % and of the 90 % quantiles, a conservative bound).
 """
 
@@ -116,7 +117,9 @@ def predict_times(
                 rem = None
             else:
                 tot = sum(p for p, _ in mix)
-                rem = sum(p * law.expected_remaining(elapsed) for p, law in mix) / tot
+                # the conditional median (what minimises the absolute error; the mean residual life of a
+                # log-normal is pulled far up by its tail and measured worse on real Breakfast durations)
+                rem = sum(p * law.remaining_quantile(elapsed, 0.5) for p, law in mix) / tot
                 lo = sum(p * law.remaining_quantile(elapsed, 0.1) for p, law in mix) / tot
                 hi = sum(p * law.remaining_quantile(elapsed, 0.9) for p, law in mix) / tot
     gap = model.gap
@@ -125,9 +128,9 @@ def predict_times(
     if gap is None:
         nxt, nlo, nhi = rem, lo, hi
     else:
-        g_mean, g_lo, g_hi = gap.mean, gap.quantile(0.1), gap.quantile(0.9)
+        g_mean, g_lo, g_hi = gap.quantile(0.5), gap.quantile(0.1), gap.quantile(0.9)
         if ended:  # the gap is under way: condition it on having lasted since_end
-            g_mean = gap.expected_remaining(since_end) if since_end > 0 else g_mean
+            g_mean = gap.remaining_quantile(since_end, 0.5) if since_end > 0 else g_mean
             g_lo = gap.remaining_quantile(since_end, 0.1) if since_end > 0 else g_lo
             g_hi = gap.remaining_quantile(since_end, 0.9) if since_end > 0 else g_hi
         nxt, nlo, nhi = rem + g_mean, lo + g_lo, hi + g_hi

@@ -180,7 +180,9 @@ def read_observations(
 
 
 @contextmanager
-def open_observations(source: str | Path | None, *, encoding: str = "utf-8") -> Iterator[tuple[IO[bytes] | IO[str], str]]:
+def open_observations(
+    source: str | Path | None, *, encoding: str = "utf-8"
+) -> Iterator[tuple[IO[bytes] | IO[str], str]]:
     """``(stream, where)`` for ``source``: a file, or standard input for None or ``"-"`` (``<stdin>``).
 
     A file that cannot be opened is a :class:`~parc.errors.SourceError`, a regular file over the input
