@@ -50,6 +50,31 @@ IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
 
 
+def _fearnhead_clifford(w: FloatArray, n: int, rng: np.random.Generator) -> tuple[IntArray, FloatArray]:
+    """:func:`parc.recognition.resampling.optimal` without strata, its threshold found by one sort
+    (``c`` with ``Σ min(1, w/c) = n``: ``k`` heavy entries, ``c = (mass of the rest) / (n − k)``)."""
+    m = len(w)
+    if m <= n:
+        return np.arange(m, dtype=np.int64), w
+    order = np.argsort(-w, kind="stable")
+    ws = w[order]
+    tail = np.cumsum(ws[::-1])[::-1]  # tail[k] = Σ_{j >= k} ws[j]
+    k = np.arange(n)
+    c = tail[:n] / (n - k)
+    ok = ws[:n] < c  # the first k where entry k is light under its own threshold
+    kk = int(np.argmax(ok)) if ok.any() else n - 1
+    thr = float(c[kk])
+    heavy = order[:kk]
+    rest = order[kk:]
+    cs = np.cumsum(w[rest])
+    pts = (np.arange(n - kk) + rng.random()) * thr
+    picks = np.minimum(np.searchsorted(cs, pts, side="right"), len(rest) - 1)
+    picks = np.unique(picks)
+    idx = np.concatenate((heavy, rest[picks])).astype(np.int64)
+    out = np.concatenate((w[heavy], np.full(len(picks), thr)))
+    return idx, out / out.sum()
+
+
 def joint_bound(counts: Iterable[int], k: int) -> int:
     """Number of sets of at most ``k`` plan states of distinct goals (``counts``: states per goal)."""
     e = [1] + [0] * k
@@ -90,7 +115,7 @@ class ConcurrentRecognizer:
         max_concurrent: int | None = None,
         start_probability: float | None = None,
         method: str = "auto",
-        n_particles: int = 300,
+        n_particles: int = 100,
         max_states: int = 2_000_000,
         auto_bound: int = 60_000,
         execution: ExecutionModel | None = None,
@@ -252,12 +277,11 @@ class ConcurrentRecognizer:
         m = self.model
         tot = float(js.w.sum())
         live = np.flatnonzero(js.w > 0)
-        strata = m.keys(np.sort(m.slot_goals(js.rows[live]), axis=1))
-        try:
-            sub, nw = optimal(js.w[live] / tot, self.n_particles, self._rng, strata if self.stratified else None)
-        except ZeroDivisionError:  # exact ties at the threshold: keep the heaviest
-            sub = np.argsort(-js.w[live], kind="stable")[: self.n_particles]
-            nw = js.w[live][sub] / float(js.w[live][sub].sum())
+        if self.stratified:
+            strata = m.keys(np.sort(m.slot_goals(js.rows[live]), axis=1))
+            sub, nw = optimal(js.w[live] / tot, self.n_particles, self._rng, strata)
+        else:
+            sub, nw = _fearnhead_clifford(js.w[live] / tot, self.n_particles, self._rng)
         keep = live[sub]
         remap = np.full(len(js), -1, dtype=np.int64)
         remap[keep] = np.arange(len(keep))
@@ -342,13 +366,12 @@ class ConcurrentRecognizer:
         lib = self.library
         total = float(b.w.sum())
         gs = m.slot_goals(b.rows)
-        active = np.zeros(len(lib.goals))
-        done = np.zeros(len(lib.goals))
-        for k in range(m.K):
-            full = gs[:, k] >= 0
-            np.add.at(active, gs[full, k], b.w[full])
-            fin = full & m.finished[np.maximum(b.rows[:, k], 0)]
-            np.add.at(done, gs[fin, k], b.w[fin])
+        ng = len(lib.goals)
+        full = gs >= 0
+        fin = full & m.finished[np.maximum(b.rows, 0)]
+        wk = np.broadcast_to(b.w[:, None], gs.shape)
+        active = np.bincount(gs[full], weights=wk[full], minlength=ng).astype(np.float64)
+        done = np.bincount(gs[fin], weights=wk[fin], minlength=ng)
         active /= total
         sets, sw = self._sets()
         best = int(np.argmax(sw))

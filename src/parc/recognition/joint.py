@@ -42,10 +42,11 @@ FloatArray = npt.NDArray[np.float64]
 class JointSet:
     """Weighted joint states: ``rows`` (M × K state ids, -1 = empty slot), ``w`` (M), ``key`` (M)."""
 
-    __slots__ = ("key", "rows", "w")
+    __slots__ = ("key", "rows", "shares", "w")
 
     def __init__(self, rows: IntArray, w: FloatArray, key: IntArray) -> None:
         self.rows, self.w, self.key = rows, w, key
+        self.shares: tuple[FloatArray, FloatArray, FloatArray] | None = None  # memo of JointModel.shares
 
     def __len__(self) -> int:
         return len(self.w)
@@ -100,6 +101,8 @@ class JointModel:
         self.init_state = np.full(cm.n_goals, -1, dtype=np.int64)
         self.init_state[cm.goal[ids]] = ids
         self.pow = self.base ** np.arange(self.K, dtype=np.int64)
+        ip, _, sv, _ = self.csr[SILENT]
+        self.silent_out = np.add.reduceat(np.append(sv, 0.0), ip[:-1]) * (np.diff(ip) > 0)
         _, fold_act = cm.folded(np.arange(n, dtype=np.int64))
         tot = fold_act.sum(axis=1, keepdims=True)
         self.next_act = np.divide(fold_act, tot, out=np.zeros_like(fold_act), where=tot > 0)
@@ -146,13 +149,26 @@ class JointModel:
         act[none, 0] = 1.0 - sigma[none]
         return sigma, act, start
 
+    def shares_of(self, js: JointSet) -> tuple[FloatArray, FloatArray, FloatArray]:
+        if js.shares is None:
+            js.shares = self.shares(js.rows)
+        return js.shares
+
+    def silent_next(self, js: JointSet) -> float:
+        """The mass of the next silent layer of ``js`` (without building it)."""
+        _, act, start = self.shares_of(js)
+        full = js.rows >= 0
+        out = (act * np.where(full, self.silent_out[np.maximum(js.rows, 0)], 0.0)).sum(axis=1)
+        out += start @ self.silent_out[np.maximum(self.init_state, 0)]
+        return float(js.w @ out)
+
     # -- moves ------------------------------------------------------------------------------------
     def moves(self, js: JointSet, o: int) -> Moves:
         """Every event of the joint states ``js`` that emits symbol ``o`` (or is :data:`SILENT`): one gather
         of the single-goal rows over every (joint state, acting plan) pair, starts included."""
         indptr, cols, vals, noise = self.csr[o]
         rows = js.rows
-        _, act, start = self.shares(rows)
+        _, act, start = self.shares_of(js)
         j_act, k_act = np.nonzero(act)
         j_st, g_st = np.nonzero(start)
         who = np.concatenate((j_act, j_st))
@@ -185,20 +201,20 @@ class JointModel:
         """The next true action: overall law (over who acts next) and, per goal, the law of that goal's
         plan (goals × terminals, rows of inactive goals 0), each weighted by the joint weights."""
         rows = js.rows
-        _, act, start = self.shares(rows)
+        _, act, start = self.shares_of(js)
         t = self.cm.n_terminals
         overall = np.zeros(t)
         per_goal = np.zeros((self.cm.n_goals, t))
-        for k in range(self.K):
-            full = rows[:, k] >= 0
-            if not full.any():
-                continue
-            na = self.next_act[rows[full, k]]
-            w = js.w[full]
-            overall += (w * act[full, k]) @ na
-            np.add.at(per_goal, self.goal[rows[full, k]], w[:, None] * na)
+        full = rows >= 0
+        sids = rows[full]
+        na = self.next_act[sids]
+        wk = np.broadcast_to(js.w[:, None], rows.shape)[full]
+        overall += np.einsum("i,ij->j", wk * act[full], na)
+        onehot = np.zeros((len(sids), self.cm.n_goals))
+        onehot[np.arange(len(sids)), self.goal[sids]] = wk
+        per_goal += np.einsum("ig,ij->gj", onehot, na)
         init = self.next_act[np.maximum(self.init_state, 0)] * (self.init_state >= 0)[:, None]
-        overall += (js.w @ start) @ init
+        overall += np.einsum("g,gj->j", js.w @ start, init)
         return overall, per_goal
 
     def closure(
@@ -217,11 +233,11 @@ class JointModel:
         total = float(js.w.sum())
         cur = js
         for _ in range(max_chain):
+            if cap is not None and self.silent_next(cur) <= tol * total:
+                break  # the filter drops a silent layer lighter than tol (the exact recognizer keeps it)
             mv = self.moves(cur, SILENT)
             if len(mv.w) == 0 or float(mv.w.sum()) <= 0:
                 break
-            if cap is not None and float(mv.w.sum()) <= tol * total:
-                break  # the filter drops a silent layer lighter than tol (the exact recognizer keeps it)
             nxt, inv = self.merge(mv)
             p = mv.w / cur.w[mv.src]
             src = mv.src
