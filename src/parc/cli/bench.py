@@ -298,7 +298,9 @@ def _register_video(sub: Any) -> None:
     )
     p2.add_argument("--library", default="exp2", help="plan library (default exp2, the paper's 5-action form)")
     p2.add_argument("--speed", type=_speed, default=1.5, help="speed factor of the simulated person (default 1.5)")
-    p2.add_argument("--egomotion", type=probability, default=0.0, metavar="SHARE", help="share filmed by a moving camera")
+    p2.add_argument(
+        "--egomotion", type=probability, default=0.0, metavar="SHARE", help="share filmed by a moving camera"
+    )
     p2.add_argument(
         "--plan-noise",
         choices=("none", "library"),

@@ -49,7 +49,9 @@ def register(subparsers: Any) -> None:
     p.add_argument(
         "-n", "--executions", type=whole_number(1), default=3, metavar="N", help="executions to simulate (default 3)"
     )
-    p.add_argument("--egomotion", type=probability, default=0.0, metavar="SHARE", help="share filmed by a moving camera")
+    p.add_argument(
+        "--egomotion", type=probability, default=0.0, metavar="SHARE", help="share filmed by a moving camera"
+    )
     p.add_argument("--no-video", action="store_true", help="do not write the annotated video (faster)")
     p.add_argument("--particles", type=whole_number(1), default=1000, metavar="N", help="particles (default 1000)")
     p.add_argument("--force", action="store_true", help="write into --out even if another PARC run writes there")

@@ -62,8 +62,22 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--scheduler", metavar="ADDR", help="run on an existing Dask cluster (e.g. tcp://host:8786)")
     p.add_argument("--no-plots", action="store_true", help="CSV, Markdown and JSON only")
+    p.add_argument(
+        "--persons",
+        default="",
+        metavar="P1,P2",
+        help="timed TRACES given as a segments file: only these persons (and --train without them)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar (shown only on a terminal)")
     p.set_defaults(func=_run)
+
+
+def _is_segments(path: Path) -> bool:
+    try:
+        with path.open("rb") as fh:
+            return b'"segments"' in fh.readline()
+    except OSError:
+        return False
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -79,6 +93,12 @@ def _run(args: argparse.Namespace) -> int:
     if args.out is not None:
         refuse_existing(out, args.overwrite, what="output")
     lib = load_library(args.lib)
+    from parc.cli.recognize_concurrent import is_timed
+
+    if is_timed(args.traces) or _is_segments(args.traces):
+        from parc.cli.eval_timed import run_timed_eval
+
+        return run_timed_eval(args, lib, out)
     traces = load_traces(args.traces, library=lib)
     train = None if args.train is None else load_traces(args.train, library=lib)
     ev = evaluate(

@@ -99,13 +99,9 @@ def register(sub: Any) -> None:
 def _with_durations(lib: Any, path: Path, exclude: str) -> Any:
     import dataclasses
 
-    from parc.evaluation.timed import fit_durations, read_segments, read_timed_traces, split_by_person
+    from parc.evaluation.timed import fit_durations, load_timed
 
-    with path.open("rb") as fh:
-        head = fh.readline()
-    traces = read_segments(path) if b'"segments"' in head else read_timed_traces(path)
-    if exclude:
-        traces, _ = split_by_person(traces, [p.strip() for p in exclude.split(",") if p.strip()])
+    traces = load_timed(path, exclude_persons=[p.strip() for p in exclude.split(",") if p.strip()])
     return dataclasses.replace(lib, durations=fit_durations(traces, lib.terminals, lib.goals))
 
 

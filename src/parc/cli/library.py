@@ -150,9 +150,13 @@ def register(subparsers: SubParsers) -> None:
     s.add_argument("--preset", choices=sorted(PRESETS), help="start from a named parameter set")
     s.add_argument("--seed", type=seed_number, default=0, help="random seed (default 0)")
     _output(s, "output file (.yaml or .txt; default: YAML on standard output)", metavar="FILE")
-    s.add_argument("--actions", type=_dimension, dest="n_actions", help="number of terminal actions (symbols per level)")
+    s.add_argument(
+        "--actions", type=_dimension, dest="n_actions", help="number of terminal actions (symbols per level)"
+    )
     s.add_argument("--goals", type=_dimension, dest="n_goals", help="number of goals")
-    s.add_argument("--depth", type=_dimension, help="levels counting root, goal, sub-goals and actions (4 = 9-action plans)")
+    s.add_argument(
+        "--depth", type=_dimension, help="levels counting root, goal, sub-goals and actions (4 = 9-action plans)"
+    )
     s.add_argument("--and", type=_dimension, dest="and_branching", help="AND branching (children per rule)")
     s.add_argument("--or", type=_dimension, dest="or_branching", help="OR branching (rules per non-terminal)")
     s.add_argument(

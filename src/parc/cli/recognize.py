@@ -176,7 +176,9 @@ def _build(args: argparse.Namespace) -> GoalRecognizer:
     )
     reason = getattr(rec, "reason", None)
     if reason:
-        print(f"parc recognize: {'' if reason.startswith('concurrent') else 'auto recognizer: '}{reason}", file=sys.stderr)
+        print(
+            f"parc recognize: {'' if reason.startswith('concurrent') else 'auto recognizer: '}{reason}", file=sys.stderr
+        )
     return rec
 
 

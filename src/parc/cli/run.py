@@ -75,7 +75,9 @@ def register(subparsers: Any) -> None:
         help="goal recognizer: auto (the default: exact when the library is small enough, else the particle "
         "filter), exact, or pf:N[:proposal[:resampling]] (docs/recognition.md)",
     )
-    p.add_argument("--particles", type=whole_number(1, 10_000_000), metavar="N", help="particles of the particle filter")
+    p.add_argument(
+        "--particles", type=whole_number(1, 10_000_000), metavar="N", help="particles of the particle filter"
+    )
     p.add_argument("--seed", type=seed_number, help="recognizer seed")
     p.add_argument(
         "-o",
@@ -196,7 +198,11 @@ def _run_pipeline(args: argparse.Namespace) -> int:
     if lib is not None and not args.library and not args.config:
         cfg = replace(cfg, library=lib.name)
     use_lib = lib if lib is not None and lib.name == cfg.library else None
-    if cfg.detector.name in ("marker", "auto") and not cfg.detector.settings and not hasattr(source, "detector_settings"):
+    if (
+        cfg.detector.name in ("marker", "auto")
+        and not cfg.detector.settings
+        and not hasattr(source, "detector_settings")
+    ):
         from parc.sources.sim.recording import recorded_detector_settings
 
         found = recorded_detector_settings(cfg.source)  # a recording of `parc sim` names its marker colours

@@ -50,18 +50,24 @@ def register(subparsers: Any) -> None:
     add_out(p, "output folder, or a .mcap/.db3/.bag file", required=True)
     p.add_argument("--format", choices=("folder", "bag"), help="force the output kind (default: from --out)")
     p.add_argument("--seed", type=seed_number, default=0, help="seed (default 0)")
-    p.add_argument("--egomotion", type=probability, default=0.0, metavar="SHARE", help="share of moving-camera executions")
+    p.add_argument(
+        "--egomotion", type=probability, default=0.0, metavar="SHARE", help="share of moving-camera executions"
+    )
     p.add_argument(
         "--plan-noise",
         choices=("none", "library"),
         default="none",
         help="'library': the library's noise model adds missed, wrong and extra grasps (default none)",
     )
-    p.add_argument("--speed", type=positive_float("speed factor"), default=1.0, help="speed factor of the person (default 1)")
+    p.add_argument(
+        "--speed", type=positive_float("speed factor"), default=1.0, help="speed factor of the person (default 1)"
+    )
     p.add_argument("--width", type=whole_number(16, 8192), default=640)
     p.add_argument("--height", type=whole_number(16, 8192), default=480)
     p.add_argument("--fps", type=positive_float("frame rate"), default=30.0)
-    p.add_argument("--distractors", type=whole_number(0), default=2, help="unsaturated objects not in the library (default 2)")
+    p.add_argument(
+        "--distractors", type=whole_number(0), default=2, help="unsaturated objects not in the library (default 2)"
+    )
     p.add_argument("--cycle-goals", action="store_true", help="execution i pursues goal i mod |goals|")
     p.add_argument(
         "--color-format",
@@ -69,7 +75,13 @@ def register(subparsers: Any) -> None:
         default="jpeg",
         help="bags: colour as CompressedImage JPEG (default), lossless PNG, or raw Image",
     )
-    p.add_argument("--jpeg-quality", type=whole_number(1, 100), default=90, metavar="Q", help="bags: JPEG quality 1..100 (default 90)")
+    p.add_argument(
+        "--jpeg-quality",
+        type=whole_number(1, 100),
+        default=90,
+        metavar="Q",
+        help="bags: JPEG quality 1..100 (default 90)",
+    )
     p.add_argument(
         "--start-time",
         type=_start_time,

@@ -36,6 +36,7 @@ __all__ = [
     "TimedTrace",
     "fit_durations",
     "interleave",
+    "load_timed",
     "read_segments",
     "read_timed_traces",
     "split_by_person",
@@ -176,6 +177,23 @@ def write_timed_traces(traces: Iterable[TimedTrace], path: str | Path) -> Path:
                     rec["goal"] = o.goal
                 fh.write(json.dumps(rec) + "\n")
     return p
+
+
+def load_timed(
+    path: str | Path, *, exclude_persons: Iterable[str] = (), only_persons: Iterable[str] = ()
+) -> list[TimedTrace]:
+    """Timed traces from a segments file (first line has ``segments``) or timed JSON lines, optionally
+    without (``exclude_persons``) or only with (``only_persons``) some persons of a segments file."""
+    p = Path(path)
+    try:
+        with p.open("rb") as fh:
+            head = fh.readline()
+    except OSError as err:
+        msg = f"{p}: cannot read the timed traces ({err.strerror or err})"
+        raise TraceError(msg) from err
+    traces = read_segments(p) if b'"segments"' in head else read_timed_traces(p)
+    ex, only = set(exclude_persons), set(only_persons)
+    return [t for t in traces if t.person not in ex and (not only or t.person in only)]
 
 
 def read_timed_traces(path: str | Path) -> list[TimedTrace]:
