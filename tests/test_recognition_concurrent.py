@@ -211,3 +211,25 @@ def test_bound_and_auto_choice() -> None:
     with pytest.raises(ValueError, match="max_concurrent"):
         ConcurrentRecognizer(lib, max_concurrent=0)
     assert math.isfinite(f.observe("a").info["log_evidence"])
+
+
+def test_sampled_interleaved_scenarios_are_recognised() -> None:
+    from parc.synth.interleave import interleaved_records, sample_interleaved
+
+    lib = three_goals(NoiseModel(missing=0.01, extraneous=0.01, mislabeled=0.01))
+    scs = sample_interleaved(lib, 20, k=2, seed=0)
+    assert all(len(set(s.goals)) == 2 for s in scs)
+    recs = list(interleaved_records(scs[:1]))
+    assert len(recs) == len(scs[0].observed) and {r.get("goal") for r in recs} <= {*scs[0].goals, None}
+    cr = ConcurrentRecognizer(lib, max_concurrent=2, start_probability=0.2, method="exact")
+    hits = att = n = 0
+    for s in scs:
+        cr.reset()
+        for o in s.observed:
+            bel = cr.observe(o)
+        hits += {g for g, _ in bel.ranking()[:2]} == set(s.goals)
+        for a, g in zip(cr.attribution(), s.goal_of, strict=True):
+            if g is not None:
+                n += 1
+                att += max(a, key=lambda k_: a[k_]) == g
+    assert hits >= 12 and att / n >= 0.7

@@ -135,6 +135,14 @@ def register(subparsers: SubParsers) -> None:
         help="execution model (default: the library's 'mode:' field, else authors)",
     )
     s.add_argument("--clean", action="store_true", help="ignore the library's noise model (perfect observations)")
+    s.add_argument(
+        "--interleave",
+        type=_count,
+        default=None,
+        metavar="K",
+        help="K plans of distinct goals merged in random order, written as timed JSON lines with the goal of each "
+        "observation (docs/time-and-concurrency.md)",
+    )
     add_json(s, "JSON lines on standard output (the default output format; accepted for uniformity)")
 
     from parc.synth.generator import PRESETS
@@ -276,6 +284,8 @@ def _sample(args: argparse.Namespace) -> int:
     lib = _load(args.lib)
     if args.clean:  # keep the extraneous distribution: it declares distractor actions (no rates: no effect)
         lib = lib.with_noise(NoiseModel(extraneous_distribution=lib.noise.extraneous_distribution))
+    if args.interleave:
+        return _sample_interleaved(args, lib)
     scen = sample_scenarios(
         lib,
         args.n,
@@ -289,6 +299,25 @@ def _sample(args: argparse.Namespace) -> int:
         refuse_existing(args.out, args.overwrite)
         save_scenarios(args.out, scen)
         message(f"wrote {len(scen)} scenarios to {args.out}")
+    return 0
+
+
+def _sample_interleaved(args: argparse.Namespace, lib: Any) -> int:
+    import json
+
+    from parc.synth.interleave import interleaved_records, sample_interleaved
+
+    try:
+        scen = sample_interleaved(lib, args.n, k=args.interleave, seed=args.seed)
+    except ValueError as err:
+        raise ConfigError(f"--interleave {args.interleave}: {err}") from err
+    lines = [json.dumps(r, ensure_ascii=False) + "\n" for r in interleaved_records(scen)]
+    if args.out is None:
+        sys.stdout.writelines(lines)
+    else:
+        refuse_existing(args.out, args.overwrite)
+        args.out.write_text("".join(lines), encoding="utf-8")
+        message(f"wrote {len(scen)} interleaved scenarios to {args.out}")
     return 0
 
 
