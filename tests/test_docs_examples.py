@@ -46,6 +46,10 @@ SKIP: dict[str, str] = {
     "-o ros2": "publishes on the LAN over DDS",
     "parc eval exp2": "minutes on 2 cores (300 traces × pf:1000 and exact); its figures are benchmark output",
     "parc library fit exp2": "10 minutes on 2 cores (53 EM iterations); its figures are benchmark output",
+    "breakfast-train/": "reads ../shared/data relative to the clone (not this temporary folder); minutes on 2 cores, "
+    "its figures are benchmark output (docs/benchmarks.md, issue 20)",
+    "bench_concurrent.py": "a benchmark script over ../shared/data (minutes on 2 cores; docs/benchmarks.md)",
+    "parc-out/merged.jsonl --concurrent": "reads the merged traces the skipped benchmark line writes",
 }
 
 #: Only these opening sections of the perception and I/O pages (the rest are API references).
