@@ -26,6 +26,7 @@ Outputs (``GoalBelief``; ``info`` holds the concurrent parts)
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -217,21 +218,23 @@ class ConcurrentRecognizer:
         if o is None:
             self._steps.append(None)
             self._symbols.append(symbol)
-            self._belief = unknown_symbol_belief(
-                self._belief, symbol, self._unknown, self.library.name, self._n, time_ns
-            )
+            b = unknown_symbol_belief(self._belief, symbol, self._unknown, self.library.name, self._n, time_ns)
+            self._belief = dataclasses.replace(b, info={**b.info, "attribution": {}})
             return self._belief
         if self.method == "filter":
             layers = m.closure(self._b, self.filter_tol, m.cm.max_chain, self._cap)
         else:
             layers = m.closure(self._b, self.tol, m.cm.max_chain)
         offs = np.cumsum([0] + [len(js) for js, *_ in layers])
-        em_parts = [m.moves(js, o) for js, *_ in layers]
-        rows = np.concatenate([mv.rows for mv in em_parts])
-        w = np.concatenate([mv.w for mv in em_parts])
-        src = np.concatenate([mv.src + offs[i] for i, mv in enumerate(em_parts)])
-        emitter = np.concatenate([mv.emitter for mv in em_parts])
         alpha = np.concatenate([js.w for js, *_ in layers])
+        if len(layers) == 1:
+            every = layers[0][0]
+        else:  # the emission from every layer at once (node indices global over the layers)
+            every = JointSet(
+                np.concatenate([js.rows for js, *_ in layers]), alpha, np.zeros(len(alpha), dtype=np.int64)
+            )
+        mv = m.moves(every, o)
+        rows, w, src, emitter = mv.rows, mv.w, mv.src, mv.emitter
         if self.evidence is not None and t_start is not None and t_end is not None:
             f = self.evidence.factors(o, t_end - t_start)
             if f is not None:
