@@ -259,4 +259,8 @@ def run(args: argparse.Namespace) -> int:
                 out.write(text + ("\n" if live else "\n\n" if tty else "\n"))
                 drawn = text.count("\n") + 1
             out.flush()
+    if current is None and hasattr(rec, "attribution"):  # a plain stream with concurrent goals
+        from parc.cli.recognize_concurrent import print_attribution
+
+        print_attribution(rec, args.json, out)
     return 0

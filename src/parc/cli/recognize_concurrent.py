@@ -14,7 +14,7 @@ from typing import Any
 
 from parc.recognition.belief import GoalBelief
 
-__all__ = ["concurrent_line", "is_timed", "run_timed"]
+__all__ = ["concurrent_line", "is_timed", "print_attribution", "run_timed"]
 
 
 def _pairs(d: dict[str, float], k: int) -> str:
@@ -60,6 +60,18 @@ def is_timed(source: str | None) -> bool:
     return False
 
 
+def print_attribution(rec: Any, as_json: bool, out: Any, name: str | None = None) -> None:
+    """The smoothed attribution of every observation of the stream (one line, or one JSON object)."""
+    att = rec.attribution()
+    if not att:
+        return
+    if as_json:
+        out.write(json.dumps({"trace": name, "attribution_smoothed": att}) + "\n")
+    else:
+        shown = [max(a, key=lambda g: a[g]) if a else "?" for a in att]
+        out.write(f"{name + ' ' if name else ''}attribution (smoothed): " + " ".join(shown) + "\n")
+
+
 def run_timed(rec: Any, args: argparse.Namespace) -> int:
     from parc.evaluation.timed import read_timed_traces
 
@@ -86,11 +98,6 @@ def run_timed(rec: Any, args: argparse.Namespace) -> int:
                     goals = ", ".join(f"{g} {p:.3f}" for g, p in b.ranking()[: args.top])
                     out.write(f"{head}  {o.symbol}  goals: {goals}{true}\n")
         if hasattr(rec, "attribution"):
-            att = rec.attribution()
-            if args.json:
-                out.write(json.dumps({"trace": tr.name, "attribution_smoothed": att}) + "\n")
-            else:
-                shown = [max(a, key=lambda g: a[g]) if a else "?" for a in att]
-                out.write(f"{tr.name} attribution (smoothed): " + " ".join(shown) + "\n")
+            print_attribution(rec, args.json, out, tr.name)
         out.flush()
     return 0
