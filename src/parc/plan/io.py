@@ -169,7 +169,8 @@ class _Reader(NodeReader):
         if "durations" in items:
             dnode = items["durations"][1]
             plain = self.plain(dnode, "durations")
-            durations = self.build_part(lambda: durations_from_dict(plain))
+            if plain is not None:  # "durations:" with nothing under it: no laws
+                durations = self.build_part(lambda: durations_from_dict(plain))
         return self.build(
             lambda: PlanLibrary(
                 terminals=tuple(terminals),

@@ -173,6 +173,8 @@ def _time_lines(lib: PlanLibrary) -> list[str]:
     if lib.durations is None:
         return out
     d = durations_to_dict(lib.durations)
+    if not d:
+        return out
 
     def law(v: dict[str, float | int]) -> str:
         return "{" + ", ".join(f"{k}: {_num(float(x)) if isinstance(x, float) else x}" for k, x in v.items()) + "}"
