@@ -233,3 +233,17 @@ def test_sampled_interleaved_scenarios_are_recognised() -> None:
                 n += 1
                 att += max(a, key=lambda k_: a[k_]) == g
     assert hits >= 12 and att / n >= 0.7
+
+
+def test_fearnhead_clifford_reduction_is_unbiased() -> None:
+    from parc.recognition.concurrent import _fearnhead_clifford
+
+    w = np.array([0.5, 0.2, 0.1, 0.1, 0.05, 0.05])
+    acc = np.zeros(len(w))
+    for s in range(4000):
+        idx, nw = _fearnhead_clifford(w, 3, np.random.default_rng(s))
+        assert len(idx) <= 3 and len(set(idx.tolist())) == len(idx) and nw.sum() == pytest.approx(1.0)
+        acc[idx] += nw
+    np.testing.assert_allclose(acc / 4000, w, atol=0.01)
+    idx, nw = _fearnhead_clifford(w, 10, np.random.default_rng(0))
+    assert idx.tolist() == list(range(6)) and nw.tolist() == w.tolist()

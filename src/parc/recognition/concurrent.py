@@ -57,16 +57,20 @@ def _fearnhead_clifford(w: FloatArray, n: int, rng: np.random.Generator) -> tupl
     m = len(w)
     if m <= n:
         return np.arange(m, dtype=np.int64), w
-    order = np.argsort(-w, kind="stable")
-    ws = w[order]
-    tail = np.cumsum(ws[::-1])[::-1]  # tail[k] = Σ_{j >= k} ws[j]
+    top = np.argpartition(-w, n - 1)[:n]
+    top = top[np.argsort(-w[top], kind="stable")]  # the n heaviest, heaviest first: the heavy ones are among them
+    ws = w[top]
+    total = float(w.sum())
+    before = np.concatenate(([0.0], np.cumsum(ws)[:-1]))  # Σ_{j < k} ws[j]
     k = np.arange(n)
-    c = tail[:n] / (n - k)
-    ok = ws[:n] < c  # the first k where entry k is light under its own threshold
+    c = (total - before) / (n - k)
+    ok = ws < c  # the first k where entry k is light under its own threshold
     kk = int(np.argmax(ok)) if ok.any() else n - 1
     thr = float(c[kk])
-    heavy = order[:kk]
-    rest = order[kk:]
+    heavy = top[:kk]
+    mask = np.ones(m, dtype=bool)
+    mask[heavy] = False
+    rest = np.flatnonzero(mask)
     cs = np.cumsum(w[rest])
     pts = (np.arange(n - kk) + rng.random()) * thr
     picks = np.minimum(np.searchsorted(cs, pts, side="right"), len(rest) - 1)
@@ -389,7 +393,9 @@ class ConcurrentRecognizer:
         if float(b.w[all_fin].sum()) / total > 0.5:
             flags = flags | {FLAG_FINISHED}
         expl: list[PlanHypothesis] = []
-        for j in np.argsort(-b.w, kind="stable")[: self.explain_k].tolist():
+        kx = min(self.explain_k, len(b))
+        best_j = np.argpartition(-b.w, kx - 1)[:kx] if len(b) > kx else np.arange(len(b))
+        for j in best_j[np.argsort(-b.w[best_j], kind="stable")].tolist():
             parts = [m.cm.explain(int(s)) for s in b.rows[j] if s >= 0]
             names = [lib.goals[int(m.goal[int(s)])] for s in b.rows[j] if s >= 0]
             expl.append(

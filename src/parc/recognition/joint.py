@@ -191,8 +191,13 @@ class JointModel:
         if started.any() and self.K > 1:  # a new plan went to the last slot: restore the goal order
             sub = new[started]
             gk = np.where(sub >= 0, self.goal[np.maximum(sub, 0)], 1 << 30)
-            order = np.argsort(gk, axis=1, kind="stable")
-            new[started] = np.take_along_axis(sub, order, axis=1)
+            if self.K == 2:  # one comparison: the new plan goes first when its goal comes first
+                swap = gk[:, 1] < gk[:, 0]
+                sub[swap] = sub[swap][:, ::-1]
+                new[started] = sub
+            else:
+                order = np.argsort(gk, axis=1, kind="stable")
+                new[started] = np.take_along_axis(sub, order, axis=1)
         w = js.w[src] * share[pos] * vals[idx]
         emitter = np.where(noise[idx], NOISE, self.goal[sid[pos]])
         return Moves(new, w, src, emitter)
