@@ -41,21 +41,22 @@ def concurrent_line(b: GoalBelief, head: str, symbol: str, k: int) -> str:
     return text
 
 
-def is_timed(source: str | None) -> bool:
-    """Whether INPUT is a file of timed observations (its first non-blank line a JSON object with t_start)."""
+def is_timed(source: str | Path | None) -> bool:
+    """Whether INPUT is a file of timed observations: its first non-blank line (read as bytes, at most 64 kB,
+    never parsed here: the readers report malformed lines) is a JSON object naming ``symbol`` and ``t_start``."""
     if source in (None, "-"):
         return False
     p = Path(str(source))
     try:
         with p.open("rb") as fh:
-            for raw in fh:
+            for _ in range(10_000):
+                raw = fh.readline(65536)
+                if not raw:
+                    return False
                 line = raw.strip()
                 if line:
-                    if not line.startswith(b"{"):
-                        return False
-                    d = json.loads(line)
-                    return isinstance(d, dict) and "t_start" in d and "symbol" in d
-    except (OSError, ValueError):
+                    return line.startswith(b"{") and b'"t_start"' in line and b'"symbol"' in line
+    except OSError:
         return False
     return False
 
