@@ -5,7 +5,8 @@ are true goals), **attribution accuracy** (the most probable plan of each observ
 whole trace, is its true goal), **next-action top-3** on the merged stream (the next observed symbol is among
 the three most probable next actions), beside a **per-goal Markov baseline told the goal of each action**:
 bigrams per goal fitted on training traces; to predict observation t+1 it is told its goal g and ranks the
-successors of the last action of goal g (or the first actions of g).
+successors of the last action of goal g (or the first actions of g). ``parc_told_goal_top3`` is PARC on the same
+footing: the top 3 next actions of the plan of goal g (``info["next_by_goal"][g]``), g told.
 """
 
 from __future__ import annotations
@@ -54,6 +55,7 @@ class InterleavedScore:
     att_n: int = 0
     next_hits: int = 0
     base_hits: int = 0
+    told_hits: int = 0
     next_n: int = 0
     seconds: list[float] = field(default_factory=list)
 
@@ -65,6 +67,7 @@ class InterleavedScore:
             "attribution_accuracy": self.att_hits / max(self.att_n, 1),
             "next_top3": self.next_hits / max(self.next_n, 1),
             "markov_told_goal_top3": self.base_hits / max(self.next_n, 1),
+            "parc_told_goal_top3": self.told_hits / max(self.next_n, 1),
             "ms_per_observation_median": 1000 * ms[len(ms) // 2] if ms else float("nan"),
         }
 
@@ -92,6 +95,8 @@ def score_interleaved(
                 sc.next_hits += nxt.symbol in [s for s, _ in bel.next_actions[:3]]
                 if nxt.goal is not None:
                     sc.base_hits += nxt.symbol in baseline.top(nxt.goal, last.get(nxt.goal))
+                    plan = bel.info.get("next_by_goal", {}).get(nxt.goal, [])
+                    sc.told_hits += nxt.symbol in [s for s, _ in plan[:3]]
         sc.n_traces += 1
         top = {g for g, _ in bel.ranking()[: len(goals)]}
         sc.set_hits += top == goals
