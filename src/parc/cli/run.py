@@ -79,7 +79,9 @@ def register(subparsers: Any) -> None:
         help="goal recognizer: auto (the default: exact when the library is small enough, else the particle "
         "filter), exact, or pf:N[:proposal[:resampling]] (docs/recognition.md)",
     )
-    p.add_argument("--particles", type=whole_number(1, 10_000_000), metavar="N", help="particles of the particle filter")
+    p.add_argument(
+        "--particles", type=whole_number(1, 10_000_000), metavar="N", help="particles of the particle filter"
+    )
     p.add_argument("--seed", type=seed_number, help="recognizer seed")
     p.add_argument(
         "-o",
