@@ -212,7 +212,11 @@ def fusion_check(trials: int, seed: int) -> list[tuple[float, float, float]]:
 
 
 def sim_check(
-    n: int, seed: int, segmenter: dict[str, Any] | None = None, sim_settings: dict[str, Any] | None = None
+    n: int,
+    seed: int,
+    segmenter: dict[str, Any] | None = None,
+    sim_settings: dict[str, Any] | None = None,
+    holds: dict[str, Any] | None = None,
 ) -> dict[str, float]:
     from parc.sources.sim import SimSource
 
@@ -221,7 +225,7 @@ def sim_check(
         src = SimSource("teadomain", n, seed=seed, **(sim_settings or {}))
     det = create_detector("marker", **src.detector_settings())
     mapping = ActionMapping(actions=src.action_map(), default=None)
-    rec = ActivityRecognizer(mapping, symbols=src.terminals, segmenter=segmenter)
+    rec = ActivityRecognizer(mapping, symbols=src.terminals, segmenter=segmenter, holds=holds or None)
     got: dict[int, list[str]] = {}
     seq = -1
     for f in src:
@@ -250,6 +254,8 @@ def sim_check(
 
 def _kv(text: str) -> dict[str, Any]:
     def value(v: str) -> Any:
+        if v.lower() in ("true", "false"):
+            return v.lower() == "true"
         for conv in (int, float):
             try:
                 return conv(v)
@@ -268,6 +274,7 @@ def main() -> None:
     ap.add_argument("--segmenter", default="", help="segmenter settings for --sim, e.g. min_frames=3,release_frames=5")
     ap.add_argument("--sim-settings", default="", help="SimSource settings for --sim, e.g. egomotion=0.5,speed=1.5")
     ap.add_argument("--only-sim", action="store_true", help="skip the timings")
+    ap.add_argument("--holds", default="", help="hold-evidence settings for --sim, e.g. tracking=false (the old path)")
     args = ap.parse_args()
     import cv2
 
@@ -277,9 +284,10 @@ def main() -> None:
     seg = _kv(args.segmenter)
     sim_settings = _kv(args.sim_settings)
     if args.only_sim:
-        res = sim_check(args.sim, args.seed, seg, sim_settings)
+        holds = _kv(args.holds)
+        res = sim_check(args.sim, args.seed, seg, sim_settings, holds)
         print(
-            f"simulator ({args.sim} executions, seed {args.seed}, segmenter {seg}, sim {sim_settings}): edit rate {res['edit_rate']:.3f}, exact {res['exact']:.2f}"
+            f"simulator ({args.sim} executions, seed {args.seed}, segmenter {seg}, sim {sim_settings}, holds {holds}): edit rate {res['edit_rate']:.3f}, exact {res['exact']:.2f}"
         )
         return
     rows = [

@@ -50,7 +50,7 @@ def _iou(a: Any, b: Any) -> float:
 def test_augmented_passes_are_mapped_back_to_frame_coordinates(photo: Any, aug: str) -> None:
     pytest.importorskip("mediapipe")
     det = create_detector("mediapipe", mode="image", tiles=0, tta=[aug])
-    plain = create_detector("mediapipe", mode="image", tiles=0).detect(Frame(photo))
+    plain = create_detector("mediapipe", mode="image", tiles=0, tta=[]).detect(Frame(photo))
     rgb = np.ascontiguousarray(photo[:, :, ::-1])
     extra = det._augmented(rgb)  # the augmented pass alone
     assert len(plain) == 2 and len(extra) == 2
@@ -64,7 +64,8 @@ def test_augmented_passes_are_mapped_back_to_frame_coordinates(photo: Any, aug: 
 def test_tta_merges_instead_of_doubling_and_finds_a_hand_cut_by_the_border(photo: Any) -> None:
     pytest.importorskip("mediapipe")
     both = create_detector("mediapipe", mode="image", tta=["pad", "mirror"])
-    plain = create_detector("mediapipe", mode="image")
+    plain = create_detector("mediapipe", mode="image", tta=[])
+    assert create_detector("mediapipe", mode="image").tta == ("pad",)  # the default
     assert len(both.detect(Frame(photo))) == len(plain.detect(Frame(photo))) == 2  # merged, not 2 × 3
     # the left hand cut by the left border (45 % of its box away): the padded pass still sees it
     base = plain.detect(Frame(photo))

@@ -31,12 +31,14 @@ so MediaPipe's selfie-view "Left"/"Right" are swapped to the person's own left a
 ``ai-edge-litert``, :mod:`parc.perception.detectors.hands_litert`). ``litert`` only: ``palm_model`` /
 ``landmark_model`` (files; default: those of an installed ``mediapipe`` package), ``threads``, and
 ``palm_every`` (1): while at least one hand is tracked, palm detection (which finds hands entering the
-view) runs on every n-th frame only; MediaPipe's graph runs it on every frame. ``tta`` (``[]``): test-time
+view) runs on every n-th frame only; MediaPipe's graph runs it on every frame. ``tta`` (``[pad]``): test-time
 augmentation in image mode — ``pad`` runs the model once more on the frame inside a black border of
 ``tta_pad`` (0.25) × its longer side, so that a hand cut by the image border (an arm entering from the top
 or side, an egocentric hand) is no longer at the edge of the palm detector's input; ``mirror`` once more on
 the mirrored frame; the hands found are merged with the others by the landmark rule below. Each costs one
-more pass (measured in ``docs/benchmarks.md``, Perception: real photographs).
+more pass in image mode only (photographs, the first frame of a stream; never while tracking). ``pad`` is
+on by default (on the shared photographs 17 of 18 hands instead of 15; ``mirror`` found none more:
+``docs/benchmarks.md``, issue 17); ``tta: []`` turns it off.
 
 ``confidence`` of a box: with ``backend: mediapipe`` MediaPipe's handedness score (its legacy solution
 exposes no palm or presence score; every box reported has passed both thresholds above); with ``litert``
@@ -127,7 +129,7 @@ class MediaPipeHandDetector:
         palm_model: str | None = None,
         landmark_model: str | None = None,
         threads: int | None = None,
-        tta: Sequence[str] = (),
+        tta: Sequence[str] = ("pad",),
         tta_pad: float = 0.25,
     ) -> None:
         if isinstance(tta, str) or not all(t in TTA for t in tta):
