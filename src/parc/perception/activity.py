@@ -171,6 +171,7 @@ class ActivityRecognizer:
             tracker = self.tracker
             self.segmenter.revote = lambda ids: tracker.action_shares(ids, self._action_of)
         self._class_cache: tuple[tuple[str, ...], npt.NDArray[np.bool_], list[str | None]] | None = None
+        self._action_cache: dict[str, str | None] = {}
         self._last_t: int | None = None
 
     # -- feedback loop -------------------------------------------------------------------------------------
@@ -222,10 +223,12 @@ class ActivityRecognizer:
 
     def _action_of(self, name: str) -> str | None:
         """The library action a class name stands for (None: a hand, unmapped, or not a library symbol)."""
-        if self.mapping.is_hand(name):
-            return None
-        a = self.mapping.action_for(name)
-        return None if a is None or (self.symbols is not None and a not in self.symbols) else a
+        if name in self._action_cache:
+            return self._action_cache[name]
+        a = None if self.mapping.is_hand(name) else self.mapping.action_for(name)
+        out = None if a is None or (self.symbols is not None and a not in self.symbols) else a
+        self._action_cache[name] = out
+        return out
 
     def measure_depth(self, frame: Frame, detections: Detections) -> DepthMeasurement:
         """The depth stage with this recognizer's Algorithm 1 settings (``depth=False``: none); never raises.

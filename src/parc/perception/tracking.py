@@ -148,12 +148,10 @@ class BoxTracker:
             ratio = hs[:, None] / sizes[None, :]
             # centres within `centre` × the smaller size, of boxes of similar size (a cup is never a table)
             near = (dist < self.centre * np.minimum(hs[:, None], sizes[None, :])) & (ratio > 0.5) & (ratio < 2.0)
-            for gi in range(len(groups)):
-                for ti in range(len(live)):
-                    if ious[gi, ti] >= self.iou or near[gi, ti]:
-                        # IoU first; centre-only matches rank below any overlap, nearer first
-                        score = ious[gi, ti] if ious[gi, ti] > 0 else -dist[gi, ti] / max(sizes[ti], 1.0) - 1.0
-                        pairs.append((float(score), gi, ti))
+            # IoU first; centre-only matches rank below any overlap, nearer first
+            score = np.where(ious > 0, ious, -dist / np.maximum(sizes[None, :], 1.0) - 1.0)
+            gis, tis = np.nonzero((ious >= self.iou) | near)
+            pairs = [(float(score[g, t]), int(g), int(t)) for g, t in zip(gis.tolist(), tis.tolist(), strict=True)]
         pairs.sort(key=lambda p: -p[0])
         used_g: set[int] = set()
         used_t: set[int] = set()
