@@ -116,6 +116,8 @@ class BoxTracker:
 
     def _groups(self, xyxy: npt.NDArray[np.float64], conf: npt.NDArray[np.float64]) -> list[list[int]]:
         """Rows of one frame that are one object (IoU > same_box), the most confident row first."""
+        if len(xyxy) == 1:
+            return [[0]]
         order = np.argsort(-conf, kind="stable").tolist()
         ious = iou_matrix(xyxy, xyxy)
         taken: set[int] = set()
@@ -123,7 +125,8 @@ class BoxTracker:
         for i in order:
             if i in taken:
                 continue
-            g = [i] + [j for j in order if j not in taken and j != i and ious[i, j] > self.same_box]
+            same = np.nonzero(ious[i] > self.same_box)[0].tolist()
+            g = [i] + [j for j in same if j not in taken and j != i]
             taken.update(g)
             groups.append(g)
         return groups
