@@ -116,6 +116,8 @@ class BoxTracker:
 
     def _groups(self, xyxy: npt.NDArray[np.float64], conf: npt.NDArray[np.float64]) -> list[list[int]]:
         """Rows of one frame that are one object (IoU > same_box), the most confident row first."""
+        if len(xyxy) == 1:
+            return [[0]]
         order = np.argsort(-conf, kind="stable").tolist()
         ious = iou_matrix(xyxy, xyxy)
         taken: set[int] = set()
@@ -123,7 +125,8 @@ class BoxTracker:
         for i in order:
             if i in taken:
                 continue
-            g = [i] + [j for j in order if j not in taken and j != i and ious[i, j] > self.same_box]
+            same = np.nonzero(ious[i] > self.same_box)[0].tolist()
+            g = [i] + [j for j in same if j not in taken and j != i]
             taken.update(g)
             groups.append(g)
         return groups
@@ -148,12 +151,10 @@ class BoxTracker:
             ratio = hs[:, None] / sizes[None, :]
             # centres within `centre` × the smaller size, of boxes of similar size (a cup is never a table)
             near = (dist < self.centre * np.minimum(hs[:, None], sizes[None, :])) & (ratio > 0.5) & (ratio < 2.0)
-            for gi in range(len(groups)):
-                for ti in range(len(live)):
-                    if ious[gi, ti] >= self.iou or near[gi, ti]:
-                        # IoU first; centre-only matches rank below any overlap, nearer first
-                        score = ious[gi, ti] if ious[gi, ti] > 0 else -dist[gi, ti] / max(sizes[ti], 1.0) - 1.0
-                        pairs.append((float(score), gi, ti))
+            # IoU first; centre-only matches rank below any overlap, nearer first
+            score = np.where(ious > 0, ious, -dist / np.maximum(sizes[None, :], 1.0) - 1.0)
+            gis, tis = np.nonzero((ious >= self.iou) | near)
+            pairs = [(float(score[g, t]), int(g), int(t)) for g, t in zip(gis.tolist(), tis.tolist(), strict=True)]
         pairs.sort(key=lambda p: -p[0])
         used_g: set[int] = set()
         used_t: set[int] = set()
