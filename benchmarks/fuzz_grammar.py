@@ -605,6 +605,8 @@ def campaign(
             def one(case: Case) -> None:
                 out, prob = pool.run(k[0], case)
                 k[0] += 1
+                if k[0] % 100 == 0:  # a running tally, so that a campaign cut short still reports
+                    _table(tally, time.monotonic() - t0, k[0], sys.stderr)
                 tally[case.family]["cases"] += 1
                 tally[case.family][f"exit {out.code}"] += 1
                 if prob is not None:
@@ -625,20 +627,25 @@ def campaign(
         pool.close()
         shutil.rmtree(root, ignore_errors=True)
     wall = time.monotonic() - t0
-    print(f"fuzz_grammar: {k[0]} cases in {wall:.0f} s (seed {seed}, timeout {timeout:g} s, memory {mem_gb:g} GB)")
-    print(f"{'family':<17} {'cases':>6} {'exit 0':>7} {'exit 2':>7} {'internal':>9} {'hangs':>6} {'crash':>6} {'wrong':>6} {'other':>6}")
+    print(f"fuzz_grammar: seed {seed}, timeout {timeout:g} s, memory {mem_gb:g} GB")
+    _table(tally, wall, k[0], sys.stdout)
+    for case, out, prob in failures[:show]:
+        print(f"\n--- {case.family}: {prob}: parc {' '.join(a[:60] for a in case.argv)}")
+        print("    " + "\n    ".join((out.stderr.strip().splitlines() or [""])[-3:])[:800])
+    return 1 if failures else 0
+
+
+def _table(tally: dict[str, Counter[str]], wall: float, n: int, out: Any) -> None:
+    print(f"fuzz_grammar: {n} cases in {wall:.0f} s", file=out)
+    print(f"{'family':<17} {'cases':>6} {'exit 0':>7} {'exit 2':>7} {'internal':>9} {'hangs':>6} {'crash':>6} {'wrong':>6} {'other':>6}", file=out)
     found = 0
     for fam, c in tally.items():
         bad = sum(v for key, v in c.items() if key not in ("cases",) and not key.startswith("exit "))
         found += bad > 0
         other = bad - c["internal error"] - c["hang"] - c["crash"] - c["wrong answer"]
         print(f"{fam:<17} {c['cases']:>6} {c['exit 0']:>7} {c['exit 2']:>7} {c['internal error']:>9} {c['hang']:>6} "
-              f"{c['crash']:>6} {c['wrong answer']:>6} {other:>6}")
-    print(f"families with a failure: {found} of {len(tally)}")
-    for case, out, prob in failures[:show]:
-        print(f"\n--- {case.family}: {prob}: parc {' '.join(a[:60] for a in case.argv)}")
-        print("    " + "\n    ".join((out.stderr.strip().splitlines() or [""])[-3:])[:800])
-    return 1 if failures else 0
+              f"{c['crash']:>6} {c['wrong answer']:>6} {other:>6}", file=out)
+    print(f"families with a failure: {found} of {len(tally)}", file=out, flush=True)
 
 
 def main() -> int:

@@ -375,3 +375,110 @@ def test_alias_fan_out_is_bounded_by_the_text_it_stands_for(text: str) -> None:
     with pytest.raises(PlanLibraryError, match=r"^lib\.yaml:\d+:\d+: YAML document refused: the aliases of this document expand to more than 1,000,000 characters"):
         _load(text)
     assert time.process_time() - t0 < 10
+
+
+# -- 6. outputs: locks on the resolved file, folders owned by a command, dangling links, full disks --------------
+def test_a_symlink_or_hard_link_to_a_locked_file_is_refused(tmp_path: Path) -> None:
+    import os
+
+    from parc.runtime import OutputLock, OutputLockedError
+
+    log = tmp_path / "events.jsonl"
+    log.write_text("")
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "sym.jsonl").symlink_to(log)
+    os.link(log, other / "hard.jsonl")
+    with OutputLock(log, folder=False):
+        for alias in (other / "sym.jsonl", other / "hard.jsonl", tmp_path / "x" / ".." / "events.jsonl"):
+            with pytest.raises(OutputLockedError, match="another PARC run is writing"):
+                OutputLock(alias, folder=False).acquire()
+    with OutputLock(other / "hard.jsonl", folder=False):  # released: free again
+        pass
+    assert not list(tmp_path.glob(".*.parc-lock")) and not (tmp_path / ".parc-lock").exists()
+
+
+def test_event_log_through_a_hard_link_is_refused_by_the_open_file_lock(tmp_path: Path) -> None:
+    import os
+
+    from parc.errors import SinkError
+    from parc.sinks.jsonl import JsonlSink
+
+    first = JsonlSink(tmp_path / "a.jsonl")
+    os.link(tmp_path / "a.jsonl", tmp_path / "b.jsonl")
+    with pytest.raises(SinkError, match="another process is writing this event log"):
+        JsonlSink(tmp_path / "b.jsonl", truncate=True)
+    first.close()
+    lines = (tmp_path / "a.jsonl").read_text().splitlines()
+    assert json.loads(lines[0])["type"] == "header" and json.loads(lines[-1])["type"] == "end"  # nothing lost
+
+
+def test_a_folder_owned_by_a_command_excludes_a_file_run_in_it(tmp_path: Path) -> None:
+    from parc.runtime import OutputLock, OutputLockedError
+
+    d = tmp_path / "demo"
+    with OutputLock(d, folder=True):  # parc demo --out demo
+        with pytest.raises(OutputLockedError, match="its folder"):
+            OutputLock(d / "events.jsonl", folder=False).acquire()  # parc run --sink demo/events.jsonl
+    with OutputLock(d / "events.jsonl", folder=False):
+        with pytest.raises(OutputLockedError):
+            OutputLock(d, folder=True).acquire()
+        with OutputLock(d / "other.jsonl", folder=False):  # two files in one folder are fine
+            pass
+
+
+def test_outputs_through_a_dangling_symlink_are_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "elsewhere").mkdir()
+    link = tmp_path / "events.jsonl"
+    link.symlink_to(tmp_path / "elsewhere" / "missing.jsonl")
+    code, _, err = _cli(["run", "--source", "sim://teadomain?n=1", "--sink", str(link), "--no-live", "--max-frames", "2"], capsys)
+    assert code == 2 and "dangling symbolic link" in err and str(link) in err
+    assert not (tmp_path / "elsewhere" / "missing.jsonl").exists()
+
+
+def test_rerun_file_on_a_full_disk_is_an_error(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    pytest.importorskip("rerun")
+    import shutil
+    from collections import namedtuple
+
+    from parc.errors import SinkError
+    from parc.sinks.rerun import RerunSink
+
+    sink = RerunSink(str(tmp_path / "run.rrd"))
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: usage(10**9, 10**9, 0))  # what a full disk reports
+    with pytest.raises(SinkError, match=r"run\.rrd: cannot write the Rerun recording: the disk is full"):
+        sink.close()
+
+
+def test_rerun_file_on_a_real_full_tmpfs_exits_2(tmp_path: Path) -> None:
+    pytest.importorskip("rerun")
+    import subprocess
+
+    mnt = tmp_path / "small"
+    mnt.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=200k", "tmpfs", str(mnt)], capture_output=True).returncode:
+        pytest.skip("cannot mount a tmpfs here (needs root)")
+    try:
+        env = {**__import__("os").environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
+        proc = subprocess.run(
+            [sys.executable, "-m", "parc", "run", "--source", "sim://teadomain?n=1", "--sink", f"rerun:{mnt}/run.rrd",
+             "--no-live", "--max-frames", "60"],
+            capture_output=True, text=True, env=env, timeout=300,
+        )
+        assert proc.returncode == 2, proc.stderr[-2000:]
+        assert "run.rrd" in proc.stderr and "Traceback" not in proc.stderr
+    finally:
+        subprocess.run(["umount", str(mnt)], capture_output=True)
+
+
+def test_sim_bag_into_a_new_folder_is_readable_by_the_printed_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("rosbags")
+    out = tmp_path / "newbag"
+    for extra in ([], ["--overwrite"]):
+        code, _, err = _cli(["sim", "teadomain", "-o", str(out), "--format", "bag", "-n", "1", "--width", "64",
+                             "--height", "48", "--fps", "3", *extra], capsys)
+        assert code == 0, err
+        cmd = err.split("run PARC on it with: parc ", 1)[1].split("\n")[0].split()
+        code, _, err = _cli([*cmd, "--max-frames", "3", "--no-live"], capsys)
+        assert code == 0, err

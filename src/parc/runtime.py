@@ -38,6 +38,7 @@ __all__ = [
     "exit_code",
     "install_stop_handlers",
     "lock_outputs",
+    "resolved_output",
     "sink_output_path",
     "stop_exit_code",
     "stop_reason",
@@ -140,6 +141,30 @@ def _lock_file(target: Path, *, folder: bool) -> Path:
     return target / ".parc-lock" if folder else target.parent / f".{target.name}.parc-lock"
 
 
+def resolved_output(target: str | Path) -> Path:
+    """The file or folder an output path really names: symbolic links and ``..`` resolved, so that two paths to
+    one file take one lock. A dangling symbolic link is refused (writing through it would create a file in
+    another folder): :class:`~parc.errors.SinkError` naming both."""
+    p = Path(target)
+    if p.is_symlink() and not p.exists():
+        try:
+            dest = str(p.readlink())
+        except OSError:
+            dest = "?"
+        msg = (
+            f"{p}: the output is a dangling symbolic link (to {dest}); expected a file or folder, or a new path "
+            "(remove the link or point it at an existing file)"
+        )
+        raise SinkError(msg)
+    return Path(os.path.realpath(p))
+
+
+def _inode_lock_dir() -> Path:
+    import tempfile
+
+    return Path(tempfile.gettempdir()) / f"parc-locks-{os.getuid() if hasattr(os, 'getuid') else 0}"
+
+
 class OutputLock:
     """An exclusive lock on an output folder (``folder=True``) or file (see the module docstring).
 
@@ -157,8 +182,10 @@ class OutputLock:
         self.target = Path(target)
         self.folder = folder
         self.force = force
-        self.path = _lock_file(self.target, folder=folder)
+        self.real = resolved_output(self.target)
+        self.path = _lock_file(self.real, folder=folder)
         self._fd: int | None = None
+        self._extra: list[tuple[int, Path | None]] = []  # (fd, lock file to remove if last) of the extra locks
 
     def acquire(self) -> OutputLock:
         import fcntl
@@ -209,11 +236,71 @@ class OutputLock:
                 os.ftruncate(fd, 0)
                 os.pwrite(fd, (json.dumps(info) + "\n").encode(), 0)
             self._fd = fd
+            try:
+                self._extra_locks(fcntl)
+            except BaseException:
+                self.release()
+                raise
             return self
         msg = f"{self.path}: could not take the lock (it kept changing)"
         raise OutputLockedError(msg)
 
+    def _extra_locks(self, fcntl: Any) -> None:
+        """A file's lock also takes (1) a lock on its inode when it exists, so a hard link to a file another run
+        writes is refused, and (2) a shared lock on its folder's ``.parc-lock``, so a command that owns the
+        folder (``parc demo --out DIR``, ``parc sim --out DIR``) and a run writing a file in it exclude each
+        other; a folder's lock is exclusive, so it also waits for no shared holder."""
+        if self.folder or self.force:
+            return
+        if self.real.exists():
+            st = self.real.stat()
+            d = _inode_lock_dir()
+            with contextlib.suppress(OSError):
+                d.mkdir(mode=0o700, exist_ok=True)
+            ino = d / f"{st.st_dev}-{st.st_ino}.lock"
+            self._flock_extra(fcntl, ino, fcntl.LOCK_EX, f"the same file (hard link or other path: {self.real})")
+        folder_lock = self.real.parent / ".parc-lock"
+        self._flock_extra(fcntl, folder_lock, fcntl.LOCK_SH, f"its folder {self.real.parent}")
+
+    def _flock_extra(self, fcntl: Any, path: Path, mode: int, what: str) -> None:
+        for _ in range(5):
+            try:
+                fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError:
+                return  # a folder we cannot write a lock into: the file's own lock still holds
+            try:
+                fcntl.flock(fd, mode | fcntl.LOCK_NB)
+            except OSError:
+                holder = _read_holder(fd)
+                os.close(fd)
+                msg = (
+                    f"{self.target}: another PARC run is writing into {what} ({holder}); wait for it to end, "
+                    f"choose another output, or pass --force to write anyway (lock: {path})"
+                )
+                raise OutputLockedError(msg) from None
+            try:  # still the file at the path (its last holder may have just removed it)
+                same = os.fstat(fd).st_ino == path.stat().st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                self._extra.append((fd, path))
+                return
+            os.close(fd)
+
     def release(self) -> None:
+        for efd, epath in reversed(self._extra):
+            import fcntl
+
+            try:  # the last holder removes the extra lock file
+                fcntl.flock(efd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                if epath is not None:
+                    with contextlib.suppress(OSError):
+                        epath.unlink()
+            except OSError:
+                pass
+            with contextlib.suppress(OSError):
+                os.close(efd)
+        self._extra = []
         fd, self._fd = self._fd, None
         if fd is None:
             return
@@ -270,7 +357,7 @@ def lock_outputs(
     try:
         seen: set[Path] = set()
         for p, is_folder in [*((Path(f), True) for f in folders), *((Path(f), False) for f in files)]:
-            key = p.resolve()
+            key = resolved_output(p)
             if key in seen or str(key).startswith("/dev/"):
                 continue
             seen.add(key)

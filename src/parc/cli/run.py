@@ -228,6 +228,7 @@ def _run_with(args: argparse.Namespace, cfg: Any, source: Any, extra_sinks: list
     last = None
     t0 = time.perf_counter()
     interrupted = False
+    close_error: ParcError | None = None
     try:
         for r in pipe.run(source, max_frames=args.max_frames):
             last = r
@@ -243,8 +244,8 @@ def _run_with(args: argparse.Namespace, cfg: Any, source: Any, extra_sinks: list
         view.finish(last)
         try:
             pipe.close()
-        except ParcError as err:
-            print(f"parc: warning: {err}", file=sys.stderr)
+        except ParcError as err:  # an output that could not be finished (a full disk): exit 2 after the summary
+            close_error = err
     wall = time.perf_counter() - t0
     st = pipe.stats
     out = sys.stderr if args.json else sys.stdout
@@ -271,6 +272,10 @@ def _run_with(args: argparse.Namespace, cfg: Any, source: Any, extra_sinks: list
             print(f"  {s}", file=sys.stderr)
         if len(skipped) > 20:
             print(f"  … and {len(skipped) - 20} more", file=sys.stderr)
+    if close_error is not None:
+        if not interrupted:
+            raise close_error
+        print(f"parc: warning: {close_error}", file=sys.stderr)
     if interrupted:
         from parc.runtime import exit_code, stop_reason
 

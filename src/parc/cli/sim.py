@@ -115,7 +115,8 @@ def _run(args: argparse.Namespace) -> int:
     from parc.runtime import lock_outputs
 
     kind = args.format or ("bag" if args.out.suffix.lower() in BAG_SUFFIXES else "folder")
-    target = {"folders": [args.out]} if kind == "folder" or not args.out.suffix else {"files": [args.out]}
+    # a bag (a file, or a rosbag2 folder that write_bag creates) is locked beside it: the lock must not create it
+    target = {"folders": [args.out]} if kind == "folder" else {"files": [args.out]}
     with lock_outputs(**target, force=args.force):
         return _write(args, kind)
 
@@ -168,9 +169,7 @@ def _write(args: argparse.Namespace, kind: str) -> int:
             jpeg_quality=args.jpeg_quality,
             start_time_ns=time.time_ns() if args.start_time is None else args.start_time,
         )
-        side = (
-            args.out.with_name(args.out.name + ".sequences.jsonl") if args.out.suffix else args.out / "sequences.jsonl"
-        )
+        side = args.out.with_name(args.out.name + ".sequences.jsonl")  # beside the bag (file or folder)
         with side.open("w", encoding="utf-8") as fh:
             for seq in src.sequences:
                 fh.write(json.dumps(sequence_record(src, seq)) + "\n")
@@ -194,11 +193,7 @@ def _write(args: argparse.Namespace, kind: str) -> int:
     lib_name = src.library.name if src.library is not None else args.library
     # relative to the configuration file; "." is the folder itself: every execution with its true goal
     first = Path(args.out.name) if kind == "bag" else Path()
-    cfg_path = (
-        args.out.with_name(args.out.name + ".pipeline.yaml")
-        if kind == "bag" and args.out.suffix
-        else (args.out / "pipeline.yaml")
-    )
+    cfg_path = args.out.with_name(args.out.name + ".pipeline.yaml") if kind == "bag" else (args.out / "pipeline.yaml")
     save_config(
         PipelineConfig(
             library=lib_name if lib_name else args.library,

@@ -145,12 +145,24 @@ class JsonlSink:
         self._counts = {"frames": 0, "observations": 0, "beliefs": 0}
         self._last_belief: GoalBelief | None = None
         self._last_key: tuple[Any, ...] | None = None
+        from parc.runtime import resolved_output
+
+        resolved_output(self.path)  # a dangling symbolic link is refused (it would write into another folder)
+        fh: TextIO | None = None
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._fh: TextIO | None = self.path.open("w" if truncate else "a", encoding="utf-8", newline="\n")
+            # opened without truncating, locked, then truncated: another process's log (a hard link, another
+            # path to the same file) is refused before anything of it is lost
+            fh = self.path.open("a", encoding="utf-8", newline="\n")
+            _lock_open_file(fh, self.path)
+            if truncate:
+                fh.truncate(0)
         except OSError as err:
+            if fh is not None:
+                fh.close()
             msg = f"{self.path}: cannot open the event log for writing: {err}"
             raise SinkError(msg) from err
+        self._fh: TextIO | None = fh
         from parc import __version__
 
         try:
@@ -318,3 +330,24 @@ def read_observations(path: str | Path) -> list[Observation]:
 def read_beliefs(path: str | Path) -> list[GoalBelief]:
     """The beliefs of a log, as :class:`GoalBelief` values."""
     return [GoalBelief.from_dict(e) for e in read_event_log(path).of_type("belief")]
+
+
+def _lock_open_file(fh: TextIO, path: Path) -> None:
+    """An exclusive ``flock`` on the log's own inode (released when it is closed); held elsewhere: SinkError."""
+    import stat
+
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        return
+    if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
+        return  # /dev/full, a pipe: nothing to share
+    try:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        fh.close()
+        msg = (
+            f"{path}: another process is writing this event log (the same file, perhaps through a link); "
+            "choose another output"
+        )
+        raise SinkError(msg) from None

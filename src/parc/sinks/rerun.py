@@ -72,6 +72,10 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
+#: Free space under which a closed ``.rrd`` counts as cut short by a full disk (the SDK reports no write error).
+_FULL_DISK_BYTES = 256 * 1024
+
+
 class RerunSink:
     """Log every :class:`FrameResult` to Rerun (see the module docstring for entities and targets).
 
@@ -332,9 +336,15 @@ class RerunSink:
             except OSError as err:
                 msg = f"{where}: the Rerun recording was not written ({err.strerror or err})"
                 raise SinkError(msg) from err
+            free = shutil.disk_usage(where.parent).free
             if size == 0:
-                free = shutil.disk_usage(where.parent).free
                 msg = f"{where}: the Rerun recording is empty after closing (write error? {free} bytes free)"
+                raise SinkError(msg)
+            if free < _FULL_DISK_BYTES:  # the SDK writes in the background and reports no error: a full disk
+                msg = (
+                    f"{where}: cannot write the Rerun recording: the disk is full ({free:,} bytes free after "
+                    f"{size:,} bytes written), so the recording is probably truncated (No space left on device)"
+                )
                 raise SinkError(msg)
 
     def __enter__(self) -> RerunSink:
