@@ -482,3 +482,23 @@ def test_sim_bag_into_a_new_folder_is_readable_by_the_printed_command(tmp_path: 
         cmd = err.split("run PARC on it with: parc ", 1)[1].split("\n")[0].split()
         code, _, err = _cli([*cmd, "--max-frames", "3", "--no-live"], capsys)
         assert code == 0, err
+
+
+# -- 4. long inputs: a progress line on a terminal ---------------------------------------------------------------
+def test_recognize_progress_line(tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    import itertools
+
+    from parc.cli import recognize
+
+    trace = tmp_path / "t.txt"
+    trace.write_bytes(b"a\n" * 1024)
+    clock = itertools.count(0.0, 0.01)
+    monkeypatch.setattr(time, "monotonic", lambda: next(clock))
+    with trace.open("rb") as fh:
+        bar = recognize._Progress(fh, str(trace))
+        for _ in range(1024):
+            fh.readline()
+            bar.tick()
+        bar.finish()
+    err = capsys.readouterr().err
+    assert "parc recognize: 1,024 observations, 100% of" in err and err.endswith("\n")

@@ -205,9 +205,12 @@ def run(args: argparse.Namespace) -> int:
     drawn = 0
     current: int | None = None
     with open_observations(args.input, encoding=args.encoding) as (stream, where):
+        bar = _Progress(stream, where) if sys.stderr.isatty() and not live else None
         for scenario, truth, symbol in read_observations(
             stream, where, encoding=args.encoding, total_limit=where != "<stdin>"
         ):
+            if bar is not None:
+                bar.tick()
             if scenario != current:
                 rec.reset()
                 current = scenario
@@ -230,4 +233,47 @@ def run(args: argparse.Namespace) -> int:
                 out.write(text + ("\n" if live else "\n\n" if tty else "\n"))
                 drawn = text.count("\n") + 1
             out.flush()
+        if bar is not None:
+            bar.finish()
     return 0
+
+
+class _Progress:
+    """A one-line progress report on standard error (a terminal only): observations read, the share of the input
+    file, the rate; redrawn at most twice a second, so it costs nothing per observation."""
+
+    def __init__(self, stream: Any, where: str) -> None:
+        import os
+        import time
+
+        self.stream, self.where, self.n = stream, where, 0
+        self.t0 = self.last = time.monotonic()
+        try:
+            self.size = os.fstat(stream.fileno()).st_size if where != "<stdin>" else 0
+        except (OSError, AttributeError, ValueError):
+            self.size = 0
+        self.drawn = False
+
+    def tick(self) -> None:
+        self.n += 1
+        if self.n & 255:
+            return
+        import time
+
+        now = time.monotonic()
+        if now - self.last < 0.5:
+            return
+        self.last = now
+        share = ""
+        if self.size:
+            try:
+                share = f", {100 * self.stream.tell() / self.size:.0f}% of {self.where}"
+            except (OSError, ValueError):
+                share = ""
+        rate = self.n / max(now - self.t0, 1e-9)
+        print(f"\rparc recognize: {self.n:,} observations{share} ({rate:,.0f}/s)", end="", file=sys.stderr, flush=True)
+        self.drawn = True
+
+    def finish(self) -> None:
+        if self.drawn:
+            print(file=sys.stderr)

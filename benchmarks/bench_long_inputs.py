@@ -1,0 +1,81 @@
+"""Long inputs (issue 22): time and peak memory of ``parc recognize`` on one long trace and of ``parc eval`` on many.
+
+Each size runs in a fresh ``python -m parc`` process; its wall time and peak resident memory (``wait4``'s
+``ru_maxrss``) are printed with the cost per observation, so linear time shows as a flat µs/observation and flat
+memory as a flat peak. Run::
+
+    python benchmarks/bench_long_inputs.py                  # recognize 10^4, 10^5 observations; eval 10^3, 10^4 traces
+    python benchmarks/bench_long_inputs.py --full           # adds recognize 10^6 observations and eval 10^5 traces
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _run(argv: list[str]) -> tuple[float, float, int]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT / "src") + os.pathsep + env.get("PYTHONPATH", "")
+    t0 = time.monotonic()
+    proc = subprocess.Popen([sys.executable, "-m", "parc", *argv], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.monotonic() - t0
+    err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
+    code = os.waitstatus_to_exitcode(status)
+    if code != 0:
+        print(f"  exit {code}: {err.strip().splitlines()[-1:] if err.strip() else ''}", file=sys.stderr)
+    return wall, usage.ru_maxrss / 1024, code
+
+
+def _scenarios(n: int, seed: int = 1) -> list[str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT / "src") + os.pathsep + env.get("PYTHONPATH", "")
+    out = subprocess.run([sys.executable, "-m", "parc", "library", "sample", "teadomain", "-n", str(n), "--seed", str(seed)],
+                         capture_output=True, text=True, env=env, check=True)
+    return out.stdout.splitlines()
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
+    p.add_argument("--full", action="store_true", help="also 10^6 observations and 10^5 traces")
+    a = p.parse_args()
+    d = Path(tempfile.mkdtemp(prefix="parc-long-"))
+    print(f"load average {os.getloadavg()[0]:.1f} (2 cores shared)")
+    base = _scenarios(200)
+    plan = [s for line in base for s in json.loads(line)["observed"]]
+    print(f"{'command':<42} {'size':>10} {'wall s':>8} {'µs/obs':>8} {'peak MB':>8}")
+    sizes = [10_000, 100_000] + ([1_000_000] if a.full else [])
+    for n in sizes:
+        trace = d / f"trace{n}.txt"
+        with trace.open("w") as fh:
+            for k in range(n):
+                fh.write(plan[k % len(plan)] + "\n")
+        for spec in ("pf:200", "exact"):
+            wall, peak, code = _run(["recognize", "--json", "-r", spec, "teadomain", str(trace)])
+            tag = "" if code == 0 else f" (exit {code})"
+            print(f"{'recognize -r ' + spec + ' (one trace)':<42} {n:>10,} {wall:>8.1f} {1e6 * wall / n:>8.1f} {peak:>8.0f}{tag}")
+    for n in [1_000, 10_000] + ([100_000] if a.full else []):
+        traces = d / f"traces{n}.jsonl"
+        with traces.open("w") as fh:
+            for k in range(n):
+                fh.write(base[k % len(base)] + "\n")
+        obs = sum(len(json.loads(base[k % len(base)])["observed"]) for k in range(n))
+        out = d / f"eval{n}"
+        wall, peak, code = _run(["eval", "teadomain", str(traces), "-o", str(out), "--no-plots", "--no-progress",
+                                 "--recognizer", "exact", "--overwrite"])
+        tag = "" if code == 0 else f" (exit {code})"
+        print(f"{'eval --recognizer exact (traces)':<42} {n:>10,} {wall:>8.1f} {1e6 * wall / obs:>8.1f} {peak:>8.0f}{tag}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
