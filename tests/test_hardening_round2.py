@@ -417,9 +417,8 @@ def test_a_folder_owned_by_a_command_excludes_a_file_run_in_it(tmp_path: Path) -
     from parc.runtime import OutputLock, OutputLockedError
 
     d = tmp_path / "demo"
-    with OutputLock(d, folder=True):  # parc demo --out demo
-        with pytest.raises(OutputLockedError, match="its folder"):
-            OutputLock(d / "events.jsonl", folder=False).acquire()  # parc run --sink demo/events.jsonl
+    with OutputLock(d, folder=True), pytest.raises(OutputLockedError, match="its folder"):  # parc demo --out demo
+        OutputLock(d / "events.jsonl", folder=False).acquire()  # parc run --sink demo/events.jsonl
     with OutputLock(d / "events.jsonl", folder=False):
         with pytest.raises(OutputLockedError):
             OutputLock(d, folder=True).acquire()
@@ -492,7 +491,7 @@ def test_recognize_progress_line(tmp_path: Path, capsys: pytest.CaptureFixture[s
 
     trace = tmp_path / "t.txt"
     trace.write_bytes(b"a\n" * 1024)
-    clock = itertools.count(0.0, 0.01)
+    clock = itertools.count(0.0, 1.0)
     monkeypatch.setattr(time, "monotonic", lambda: next(clock))
     with trace.open("rb") as fh:
         bar = recognize._Progress(fh, str(trace))
