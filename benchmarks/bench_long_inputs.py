@@ -47,13 +47,15 @@ def _scenarios(n: int, seed: int = 1) -> list[str]:
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     p.add_argument("--full", action="store_true", help="also 10^6 observations and 10^5 traces")
+    p.add_argument("--sizes", default="10000,100000", help="observations of the one-trace runs (10000,100000)")
+    p.add_argument("--traces", default="1000,10000", help="traces of the eval runs (1000,10000)")
     a = p.parse_args()
     d = Path(tempfile.mkdtemp(prefix="parc-long-"))
     print(f"load average {os.getloadavg()[0]:.1f} (2 cores shared)")
     base = _scenarios(200)
     plan = [s for line in base for s in json.loads(line)["observed"]]
     print(f"{'command':<42} {'size':>10} {'wall s':>8} {'µs/obs':>8} {'peak MB':>8}")
-    sizes = [10_000, 100_000] + ([1_000_000] if a.full else [])
+    sizes = [int(x) for x in a.sizes.split(",") if x] + ([1_000_000] if a.full else [])
     for n in sizes:
         trace = d / f"trace{n}.txt"
         with trace.open("w") as fh:
@@ -63,7 +65,7 @@ def main() -> int:
             wall, peak, code = _run(["recognize", "--json", "-r", spec, "teadomain", str(trace)])
             tag = "" if code == 0 else f" (exit {code})"
             print(f"{'recognize -r ' + spec + ' (one trace)':<42} {n:>10,} {wall:>8.1f} {1e6 * wall / n:>8.1f} {peak:>8.0f}{tag}")
-    for n in [1_000, 10_000] + ([100_000] if a.full else []):
+    for n in [int(x) for x in a.traces.split(",") if x] + ([100_000] if a.full else []):
         traces = d / f"traces{n}.jsonl"
         with traces.open("w") as fh:
             for k in range(n):

@@ -200,10 +200,11 @@ class _BoundedLoader(_Events, Composer, SafeConstructor, Resolver):
         return node
 
 
-def _where(source: str, mark: yaml.Mark | None, column: bool = True) -> str:
+def _where(source: str, mark: yaml.Mark | None, column: bool = True, last_line: int | None = None) -> str:
     if mark is None:
         return source
-    return f"{source}:{mark.line + 1}:{mark.column + 1}" if column else f"{source}:{mark.line + 1}"
+    line = mark.line if last_line is None else min(mark.line, last_line)  # libyaml puts EOF a line further
+    return f"{source}:{line + 1}:{mark.column + 1}" if column else f"{source}:{line + 1}"
 
 
 def compose(
@@ -221,24 +222,25 @@ def compose(
     ``hint(line)`` (0-based lines of the problem and its context) may add advice to a syntax error.
     """
     loader: _BoundedLoader | None = None
+    last = text.count("\n")  # the last line (an end-of-input error is reported on it)
     try:
         loader = _BoundedLoader(text)
         return loader.get_single_node()  # type: ignore[no-any-return]
     except yaml.MarkedYAMLError as e:
         mark = e.problem_mark or e.context_mark
         if "maximum nesting depth" in str(e.problem):  # libyaml's own limit (1,000 levels), met while scanning ahead
-            msg = f"{_where(source, mark, column)}: YAML document refused: nested more than {MAX_DEPTH} levels deep (expected a flatter document)"
+            msg = f"{_where(source, mark, column, last)}: YAML document refused: nested more than {MAX_DEPTH} levels deep (expected a flatter document)"
             raise error(msg) from None
         detail = " ".join(x for x in (e.context, e.problem) if x)
         if hint is not None:
             lines = {m.line for m in (e.context_mark, e.problem_mark) if m is not None}
             detail += "".join(h for h in dict.fromkeys(hint(n) for n in sorted(lines)) if h)
-        msg = f"{_where(source, mark, column)}: {syntax}: {detail}"
+        msg = f"{_where(source, mark, column, last)}: {syntax}: {detail}"
         raise error(msg) from None
     except yaml.YAMLError as e:
         if loader is not None and loader.problem is not None:
             text_, mark = loader.problem
-            msg = f"{_where(source, mark, column)}: YAML document refused: {text_}"
+            msg = f"{_where(source, mark, column, last)}: YAML document refused: {text_}"
             raise error(msg) from None
         if isinstance(e, yaml.reader.ReaderError):
             line = text.count("\n", 0, e.position) + 1
