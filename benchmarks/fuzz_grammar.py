@@ -520,6 +520,7 @@ def problem(case: Case, out: Outcome, d: Path) -> str | None:
 
 
 def _worker(conn: Any, root: str, mem_bytes: int) -> None:
+    sys.setrecursionlimit(1000)  # Python's default: a worker forked inside Hypothesis would inherit its higher limit
     if mem_bytes:
         resource.setrlimit(resource.RLIMIT_AS, (mem_bytes, mem_bytes))
     while True:

@@ -45,12 +45,15 @@ def _alarm(signum: int, frame: FrameType | None) -> None:
 def _check(case: object) -> None:
     d = Path(tempfile.mkdtemp(prefix="parc-fg-"))
     old = signal.signal(signal.SIGALRM, _alarm)
+    limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(1000)  # Python's default (Hypothesis raises it while a test runs, hiding deep-nesting bugs)
     signal.setitimer(signal.ITIMER_REAL, CASE_SECONDS)
     try:
         out = fg.run_in_process(case, d)
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, old)
+        sys.setrecursionlimit(limit)
     assert "TimeoutError" not in out.escaped, f"hang: parc {' '.join(case.argv)}"  # type: ignore[attr-defined]
     prob = fg.problem(case, out, d)
     assert prob is None, f"{prob}: parc {' '.join(a[:80] for a in case.argv)}\n{out.stderr[-1500:]}"  # type: ignore[attr-defined]
