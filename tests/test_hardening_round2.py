@@ -309,9 +309,9 @@ def test_sim_index_with_hostile_json_is_a_located_error(tmp_path: Path) -> None:
             r"^lib\.yaml:4: rules: a plan of 'G' can have 5,000 steps",
         ),
         (
-            "terminals: [" + ", ".join(f"t{k}" for k in range(1500)) + "]\ngoals: [G]\nrules:\n  G: \"<"
-            + ", ".join(f"<t{k}, t{k + 1}>" for k in range(0, 1500, 2)) + ">\"\n",
-            None,  # 1,500 steps, 1,500 next actions from the start: within every limit
+            "terminals: [" + ", ".join(f"t{k}" for k in range(400)) + "]\ngoals: [G]\nrules:\n  G: \"<"
+            + ", ".join(f"<t{k}, t{k + 1}>" for k in range(0, 400, 2)) + ">\"\n",
+            None,  # 400 steps, 400 next actions from the start: within every limit
         ),
         # noise over 10^4 terminals: square tables
         (
@@ -372,7 +372,7 @@ def test_clean_library_with_many_terminals_builds_no_square_table(tmp_path: Path
 )
 def test_alias_fan_out_is_bounded_by_the_text_it_stands_for(text: str) -> None:
     t0 = time.process_time()
-    with pytest.raises(PlanLibraryError, match=r"^lib\.yaml:\d+:\d+: YAML document refused: the aliases of this document expand to more than 1,000,000 characters"):
+    with pytest.raises(PlanLibraryError, match=r"^lib\.yaml:\d+:\d+: YAML document refused: the aliases of this document expand to more than 250,000 characters"):
         _load(text)
     assert time.process_time() - t0 < 10
 

@@ -57,7 +57,7 @@ MAX_DEPTH = 64
 MAX_EXPANDED_NODES = 200_000
 #: Most characters of text that aliases may add to a document (each use of an alias counts its text again): a
 #: 2 kB body aliased by 50,000 rules or a 1 MB label aliased 2,000 times stands for gigabytes of work.
-MAX_ALIAS_CHARS = 1_000_000
+MAX_ALIAS_CHARS = 250_000
 
 _ENV = "PARC_MAX_INPUT_BYTES"
 

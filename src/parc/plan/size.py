@@ -46,7 +46,7 @@ MAX_STEP_WIDTH = 20_000
 #: (a goal repeated inside its own body, ``G0{1,3}``) multiplies them at each of the ``max_recursion`` levels.
 MAX_RECURSIVE_WIDTH = 1_000
 #: Most (alternative × node width) cells one step may build.
-MAX_STEP_CELLS = 4_000_000
+MAX_STEP_CELLS = 250_000
 #: Most terminal actions of a library with mislabeled or extraneous noise (the noise tables are square in them).
 MAX_NOISY_TERMINALS = 4_000
 
