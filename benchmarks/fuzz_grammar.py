@@ -335,7 +335,7 @@ def image_cases(draw: st.DrawFn) -> Case:
     w = draw(st.sampled_from([0, 1, 32, 65535, 40000, 2**31 - 1]))
     h = draw(st.sampled_from([0, 1, 24, 65535, 50000]))
     kind = draw(st.sampled_from(["png", "jpg"]))
-    bad = _png(w, h) if kind == "png" else _jpeg(w, h)
+    bad = _png(w, h) if kind == "png" else _jpeg(min(w, 65535), h)  # JPEG sizes are 16-bit
     files = {}
     for k in range(2):
         files[f"imgs/color_{k:06d}.{kind if k == 1 else 'png'}"] = bad if k == 1 else _tiny_png(False)
