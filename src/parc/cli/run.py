@@ -196,6 +196,7 @@ def _loop(args: argparse.Namespace, source: Any, frames: Any, pipe: Any, cfg: An
     pipe.sinks.append(view)  # the live view is a sink like the outputs (--json's printer is one: parc.launch)
     t0 = time.perf_counter()
     interrupted = False
+    close_error: ParcError | None = None
     try:
         for _ in pipe.run(frames, max_frames=args.max_frames):
             pass
@@ -204,8 +205,8 @@ def _loop(args: argparse.Namespace, source: Any, frames: Any, pipe: Any, cfg: An
     finally:
         try:
             pipe.close()
-        except ParcError as err:
-            print(f"parc: warning: {err}", file=sys.stderr)
+        except ParcError as err:  # an output that could not be finished (a full disk): exit 2 after the summary
+            close_error = err
     wall = time.perf_counter() - t0
     st = pipe.stats
     out = sys.stderr if args.json else sys.stdout
@@ -237,6 +238,10 @@ def _loop(args: argparse.Namespace, source: Any, frames: Any, pipe: Any, cfg: An
             print(f"  {s}", file=sys.stderr)
         if len(skipped) > 20:
             print(f"  … and {len(skipped) - 20} more", file=sys.stderr)
+    if close_error is not None:
+        if not interrupted:
+            raise close_error
+        print(f"parc: warning: {close_error}", file=sys.stderr)
     if interrupted:
         from parc.runtime import exit_code, stop_reason
 

@@ -123,7 +123,8 @@ def _run(args: argparse.Namespace) -> int:
     from parc.sim.writer import simulation_kind
 
     kind = simulation_kind(args.out, args.format, library=args.library)
-    target = {"folders": [args.out]} if kind == "folder" or not args.out.suffix else {"files": [args.out]}
+    # a bag (a file, or a rosbag2 folder that write_bag creates) is locked beside it: the lock must not create it
+    target = {"folders": [args.out]} if kind == "folder" else {"files": [args.out]}
     with lock_outputs(**target, force=args.force):
         return _write(args, kind)
 

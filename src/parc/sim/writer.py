@@ -100,7 +100,7 @@ def write_simulation(
             jpeg_quality=jpeg_quality,
             start_time_ns=time.time_ns() if start_time_ns is None else start_time_ns,
         )
-        side = out.with_name(out.name + ".sequences.jsonl") if out.suffix else out / "sequences.jsonl"
+        side = out.with_name(out.name + ".sequences.jsonl")  # beside the bag (a file or a rosbag2 folder)
         with side.open("w", encoding="utf-8") as fh:
             for seq in src.sequences:
                 fh.write(json.dumps(sequence_record(src, seq)) + "\n")
@@ -126,7 +126,7 @@ def _write_config(src: SimSource, out: Path, kind: str, fallback: str) -> Path:
     lib_name: Any = src.library.name if src.library is not None else fallback
     # relative to the configuration file; "." is the folder itself: every execution with its true goal
     first = Path(out.name) if kind == "bag" else Path()
-    cfg_path = out.with_name(out.name + ".pipeline.yaml") if kind == "bag" and out.suffix else (out / "pipeline.yaml")
+    cfg_path = out.with_name(out.name + ".pipeline.yaml") if kind == "bag" else (out / "pipeline.yaml")
     save_config(
         PipelineConfig(
             library=lib_name if lib_name else fallback,
