@@ -1,4 +1,4 @@
-"""ROS bags out: :func:`write_bag` writes frames as ROS 1 ``.bag``, ROS 2 ``.db3`` / MCAP files or bag folders.
+"""ROS bags out: :class:`BagWriter` (one frame at a time) and :func:`write_bag` (an iterable) write frames as ROS 1 ``.bag``, ROS 2 ``.db3`` / MCAP files or bag folders.
 
 What a recording holds, by default (the layout of the RealSense ROS 2 driver with image_transport):
 
@@ -27,7 +27,7 @@ import os
 import shutil
 import tempfile
 from collections import deque
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Iterable, Mapping
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any, Literal
@@ -42,7 +42,7 @@ from parc.ros.images import compress_color, compress_depth, image_fields
 from parc.ros.names import CAMERA_INFO, COMPRESSED, COMPRESSED_SUFFIX, DEFAULT_TOPICS, IMAGE, STRING, TF_MESSAGE
 from parc.ros.tf import camera_transforms
 
-__all__ = ["BagFormat", "ColorFormat", "DepthFormat", "write_bag"]
+__all__ = ["BagFormat", "BagWriter", "ColorFormat", "DepthFormat", "write_bag"]
 
 BagFormat = Literal["mcap", "sqlite3", "ros1"]
 ColorFormat = Literal["jpeg", "png", "raw"]
@@ -153,6 +153,243 @@ def _latched_qos() -> Any:
     )
 
 
+class BagWriter:
+    """Frames into a bag, one :meth:`write` at a time (see the module docstring and :func:`write_bag` for the
+    options); a context manager: leaving it normally finishes the bag (:meth:`close`), an exception removes
+    what was written (:meth:`abort`). ``count``: frames written so far.
+
+    Every failure is a :class:`SinkError` naming the bag (and the frame); Ctrl-C is passed on.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        format: BagFormat | None = None,
+        topics: Mapping[str, str] | None = None,
+        frame_id: str = "camera_color_optical_frame",
+        depth_frame_id: str = "camera_depth_optical_frame",
+        overwrite: bool = False,
+        write_meta: bool = True,
+        compress: bool | None = None,
+        color_format: ColorFormat = "jpeg",
+        jpeg_quality: int = 90,
+        depth_format: DepthFormat = "png",
+        png_level: int = 1,
+        start_time_ns: int | None = None,
+        static_tf: bool = True,
+        workers: int | None = None,
+    ) -> None:
+        ts_mod: Any = require("rosbags.typesys", "ros")
+        self.path = path = Path(path)
+        self.fmt = fmt = _fmt_for(path, format)
+        tp = dict(DEFAULT_TOPICS)
+        if topics:
+            unknown = set(topics) - set(tp)
+            if unknown:
+                msg = f"write_bag topics: unknown keys {sorted(unknown)}; expected some of {sorted(tp)}"
+                raise SinkError(msg)
+            tp.update(topics)
+        self._tp = tp
+        self._enc = _Encoding(color_format, depth_format, int(jpeg_quality), int(png_level))
+        self._enc.check()
+        if compress is None:
+            compress = fmt != "sqlite3"
+        if compress and fmt == "sqlite3" and path.suffix == ".db3":
+            msg = (
+                f"{path}: a compressed single .db3 file cannot be read back without its metadata.yaml; write a bag "
+                "folder (a path without suffix) or use MCAP"
+            )
+            raise SinkError(msg)
+        if path.exists():
+            if not overwrite:
+                msg = f"{path}: already exists (pass overwrite=True to replace it)"
+                raise SinkError(msg)
+            if path.is_dir():
+                shutil.rmtree(path)
+            else:
+                path.unlink()
+        self._ros1 = ros1 = fmt == "ros1"
+        ts = ts_mod.get_typestore(ts_mod.Stores.ROS1_NOETIC if ros1 else ts_mod.Stores.ROS2_HUMBLE)
+        if TF_MESSAGE not in ts.types:
+            ts.register(ts_mod.get_types_from_msg(_TF_MSG, TF_MESSAGE))
+        self._ts = ts
+        self._types = ts.types
+        self._serialize = ts.serialize_ros1 if ros1 else ts.serialize_cdr
+        self._roi = self._types["sensor_msgs/msg/RegionOfInterest"](
+            x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
+        )
+        self.frame_id, self.depth_frame_id = frame_id, depth_frame_id
+        self.write_meta, self.static_tf, self.start_time_ns = write_meta, static_tf, start_time_ns
+        self._writer, self._bagdir, self._tmpdir = _open_writer(path, fmt, compress)
+        self._conns: dict[str, Any] = {}
+        self._seq = 0
+        self._last_scale: float | None = None
+        self._workers = min(4, os.cpu_count() or 1) if workers is None else max(int(workers), 0)
+        self._pool: ThreadPoolExecutor | None = None
+        self._pending: deque[tuple[Frame, int, Future[Any] | None]] = deque()
+        self._offset: int | None = None
+        self._last_t: int | None = None
+        self._done = False
+        self.count = 0
+        try:
+            self._writer.open()
+            self._pool = ThreadPoolExecutor(self._workers) if self._workers else None
+        except BaseException as err:
+            self._fail(err)
+
+    # -- messages ---------------------------------------------------------------------------------
+    def _put(self, key: str, msgtype: str, t: int, msg: Any, *, topic: str | None = None, latched: bool = False) -> None:
+        name = topic or self._tp[key]
+        if name not in self._conns:
+            extra: dict[str, Any] = {}
+            if latched:
+                extra = {"latching": 1} if self._ros1 else {"offered_qos_profiles": [_latched_qos()]}
+            self._conns[name] = self._writer.add_connection(name, msgtype, typestore=self._ts, **extra)
+        self._writer.write(self._conns[name], t, self._serialize(msg, msgtype))
+
+    def _header(self, t: int, frame: str) -> Any:
+        stamp = self._types["builtin_interfaces/msg/Time"](sec=t // 1_000_000_000, nanosec=t % 1_000_000_000)
+        hdr_t = self._types["std_msgs/msg/Header"]
+        return hdr_t(seq=self._seq, stamp=stamp, frame_id=frame) if self._ros1 else hdr_t(stamp=stamp, frame_id=frame)
+
+    def _image(self, key: str, t: int, frame: str, fields: dict[str, Any]) -> None:
+        types = self._types
+        if "format" in fields:
+            msg = types[COMPRESSED](header=self._header(t, frame), format=fields["format"], data=fields["data"])
+            self._put(key, COMPRESSED, t, msg, topic=self._tp[key] + COMPRESSED_SUFFIX[key])
+        else:
+            self._put(key, IMAGE, t, types[IMAGE](header=self._header(t, frame), **fields))
+
+    def _write_tf(self, t: int, with_depth: bool) -> None:
+        g = self._types
+        tfs = [
+            g["geometry_msgs/msg/TransformStamped"](
+                header=self._header(t, s.parent),
+                child_frame_id=s.child,
+                transform=g["geometry_msgs/msg/Transform"](
+                    translation=g["geometry_msgs/msg/Vector3"](x=s.translation[0], y=s.translation[1], z=s.translation[2]),
+                    rotation=g["geometry_msgs/msg/Quaternion"](
+                        x=s.rotation[0], y=s.rotation[1], z=s.rotation[2], w=s.rotation[3]
+                    ),
+                ),
+            )
+            for s in camera_transforms(self.frame_id, self.depth_frame_id if with_depth else None)
+        ]
+        self._put("tf_static", TF_MESSAGE, t, g[TF_MESSAGE](transforms=tfs), latched=True)
+
+    def _emit(self, fr: Frame, t: int, encoded: tuple[dict[str, Any], dict[str, Any] | None]) -> None:
+        types = self._types
+        color, depth = encoded
+        if self._seq == 0 and self.static_tf:
+            self._write_tf(t, depth is not None)
+        if fr.intrinsics is not None:
+            info = camera_info_fields(fr.intrinsics, ros1=self._ros1)
+            hdr = self._header(t, self.frame_id)
+            self._put("camera_info", CAMERA_INFO, t, types[CAMERA_INFO](header=hdr, roi=self._roi, **info))
+            if depth is not None:
+                dinfo = types[CAMERA_INFO](header=self._header(t, self.depth_frame_id), roi=self._roi, **info)
+                self._put("depth_camera_info", CAMERA_INFO, t, dinfo)
+        if fr.depth is not None and fr.depth.dtype == np.uint16 and fr.depth_scale != self._last_scale:
+            scale = types["std_msgs/msg/Float64"](data=float(fr.depth_scale))
+            self._put("depth_scale", "std_msgs/msg/Float64", t, scale)
+            self._last_scale = fr.depth_scale
+        self._image("color", t, self.frame_id, color)
+        if depth is not None:
+            self._image("depth", t, self.depth_frame_id, depth)
+        if self.write_meta:
+            rec = {"timestamp_ns": t, "index": int(fr.index), "meta": _json_safe(dict(fr.meta))}
+            self._put("meta", STRING, t, types[STRING](data=json.dumps(rec, separators=(",", ":"))))
+        self._seq += 1
+
+    def _drain(self, keep: int) -> None:
+        while len(self._pending) > keep:
+            fr, t, fut = self._pending.popleft()
+            try:
+                encoded = fut.result() if fut is not None else self._enc.encode(fr)
+            except ValueError as err:
+                msg = f"write_bag frame {fr.index} (t={t} ns): {err}"
+                raise SinkError(msg) from err
+            self._emit(fr, t, encoded)
+
+    # -- the writer's calls ---------------------------------------------------------------------------
+    def write(self, fr: Frame) -> None:
+        """Add one frame (its images are encoded on the worker threads; written in order)."""
+        try:
+            if self._offset is None:
+                self._offset = 0 if self.start_time_ns is None else int(self.start_time_ns) - int(fr.timestamp_ns)
+            t = int(fr.timestamp_ns) + self._offset
+            if t < 0 or (self._ros1 and t >= 2**32 * 1_000_000_000):
+                msg = f"write_bag frame {self.count}: timestamp_ns {t} is outside the bag's time range"
+                raise SinkError(msg)
+            if self._last_t is not None and t <= self._last_t:
+                msg = (
+                    f"write_bag frame {self.count}: timestamp_ns {t} is not after the previous frame's {self._last_t}; "
+                    "bags pair colour and depth by time, so timestamps must increase"
+                )
+                raise SinkError(msg)
+            self._last_t = t
+            fut = self._pool.submit(self._enc.encode, fr) if self._pool is not None else None
+            self._pending.append((fr, t, fut))
+            self.count += 1
+            self._drain(2 * self._workers)
+        except BaseException as err:
+            self._fail(err)
+
+    def close(self) -> None:
+        """Write what is pending and finish the bag (idempotent)."""
+        if self._done:
+            return
+        try:
+            self._drain(0)
+            if self._pool is not None:
+                self._pool.shutdown(wait=True)
+            self._writer.close()
+        except BaseException as err:
+            self._fail(err)
+        self._done = True
+        tmpdir = self._tmpdir
+        if tmpdir is not None:
+            suffix = ".mcap" if self.fmt == "mcap" else ".db3"
+            files = list(self._bagdir.glob(f"*{suffix}"))
+            if len(files) != 1:
+                shutil.rmtree(tmpdir, ignore_errors=True)
+                msg = f"{self.path}: expected one {suffix} storage file from the writer, found {len(files)}"
+                raise SinkError(msg)
+            files[0].replace(self.path)
+            shutil.rmtree(tmpdir, ignore_errors=True)
+
+    def abort(self) -> None:
+        """Stop without finishing: close what is open and remove the temporary files (idempotent)."""
+        if self._done:
+            return
+        self._done = True
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+        with contextlib.suppress(Exception):
+            self._writer.close()
+        if self._tmpdir is not None:
+            shutil.rmtree(self._tmpdir, ignore_errors=True)
+
+    def _fail(self, err: BaseException) -> None:
+        self.abort()
+        if isinstance(err, SinkError | KeyboardInterrupt):
+            raise err
+        if isinstance(err, Exception):
+            msg = f"{self.path}: could not write the bag: {err}"
+            raise SinkError(msg) from err
+        raise err
+
+    def __enter__(self) -> BagWriter:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: object) -> None:
+        if exc is None:
+            self.close()
+        else:
+            self._fail(exc)
+
+
 def write_bag(
     path: str | Path,
     frames: Iterable[Frame],
@@ -172,7 +409,8 @@ def write_bag(
     static_tf: bool = True,
     workers: int | None = None,
 ) -> int:
-    """Write frames to a bag (see the module docstring); returns the number of frames written.
+    """Write frames to a bag (see the module docstring) through a :class:`BagWriter`; returns the number of
+    frames written.
 
     ``path`` ending in ``.mcap`` / ``.db3`` gives a single ROS 2 storage file, ``.bag`` a ROS 1 bag, anything
     else a ROS 2 bag folder (``metadata.yaml`` + storage file). ``format`` defaults from the suffix (folders:
@@ -187,167 +425,23 @@ def write_bag(
     frames' timestamps, which must increase from frame to frame. ``static_tf``: write ``/tf_static``.
     ``workers``: threads encoding images (None: up to 4; 0: none).
     """
-    ts_mod: Any = require("rosbags.typesys", "ros")
-    path = Path(path)
-    fmt = _fmt_for(path, format)
-    tp = dict(DEFAULT_TOPICS)
-    if topics:
-        unknown = set(topics) - set(tp)
-        if unknown:
-            msg = f"write_bag topics: unknown keys {sorted(unknown)}; expected some of {sorted(tp)}"
-            raise SinkError(msg)
-        tp.update(topics)
-    enc = _Encoding(color_format, depth_format, int(jpeg_quality), int(png_level))
-    enc.check()
-    if compress is None:
-        compress = fmt != "sqlite3"
-    if compress and fmt == "sqlite3" and path.suffix == ".db3":
-        msg = (
-            f"{path}: a compressed single .db3 file cannot be read back without its metadata.yaml; write a bag "
-            "folder (a path without suffix) or use MCAP"
-        )
-        raise SinkError(msg)
-    if path.exists():
-        if not overwrite:
-            msg = f"{path}: already exists (pass overwrite=True to replace it)"
-            raise SinkError(msg)
-        if path.is_dir():
-            shutil.rmtree(path)
-        else:
-            path.unlink()
-    ros1 = fmt == "ros1"
-    ts = ts_mod.get_typestore(ts_mod.Stores.ROS1_NOETIC if ros1 else ts_mod.Stores.ROS2_HUMBLE)
-    if TF_MESSAGE not in ts.types:
-        ts.register(ts_mod.get_types_from_msg(_TF_MSG, TF_MESSAGE))
-    types = ts.types
-    serialize = ts.serialize_ros1 if ros1 else ts.serialize_cdr
-    roi = types["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False)
-    writer, bagdir, tmpdir = _open_writer(path, fmt, compress)
-    conns: dict[str, Any] = {}
-    seq = 0
-
-    def put(key: str, msgtype: str, t: int, msg: Any, *, topic: str | None = None, latched: bool = False) -> None:
-        name = topic or tp[key]
-        if name not in conns:
-            extra: dict[str, Any] = {}
-            if latched:
-                extra = {"latching": 1} if ros1 else {"offered_qos_profiles": [_latched_qos()]}
-            conns[name] = writer.add_connection(name, msgtype, typestore=ts, **extra)
-        writer.write(conns[name], t, serialize(msg, msgtype))
-
-    def header(t: int, frame: str) -> Any:
-        stamp = types["builtin_interfaces/msg/Time"](sec=t // 1_000_000_000, nanosec=t % 1_000_000_000)
-        hdr_t = types["std_msgs/msg/Header"]
-        return hdr_t(seq=seq, stamp=stamp, frame_id=frame) if ros1 else hdr_t(stamp=stamp, frame_id=frame)
-
-    def image(key: str, t: int, frame: str, fields: dict[str, Any]) -> None:
-        if "format" in fields:
-            msg = types[COMPRESSED](header=header(t, frame), format=fields["format"], data=fields["data"])
-            put(key, COMPRESSED, t, msg, topic=tp[key] + COMPRESSED_SUFFIX[key])
-        else:
-            put(key, IMAGE, t, types[IMAGE](header=header(t, frame), **fields))
-
-    def write_tf(t: int, with_depth: bool) -> None:
-        g = types
-        tfs = [
-            g["geometry_msgs/msg/TransformStamped"](
-                header=header(t, s.parent),
-                child_frame_id=s.child,
-                transform=g["geometry_msgs/msg/Transform"](
-                    translation=g["geometry_msgs/msg/Vector3"](x=s.translation[0], y=s.translation[1], z=s.translation[2]),
-                    rotation=g["geometry_msgs/msg/Quaternion"](
-                        x=s.rotation[0], y=s.rotation[1], z=s.rotation[2], w=s.rotation[3]
-                    ),
-                ),
-            )
-            for s in camera_transforms(frame_id, depth_frame_id if with_depth else None)
-        ]
-        put("tf_static", TF_MESSAGE, t, g[TF_MESSAGE](transforms=tfs), latched=True)
-
-    last_scale: float | None = None
-
-    def emit(fr: Frame, t: int, encoded: tuple[dict[str, Any], dict[str, Any] | None]) -> None:
-        nonlocal seq, last_scale
-        color, depth = encoded
-        if seq == 0 and static_tf:
-            write_tf(t, depth is not None)
-        if fr.intrinsics is not None:
-            info = camera_info_fields(fr.intrinsics, ros1=ros1)
-            put("camera_info", CAMERA_INFO, t, types[CAMERA_INFO](header=header(t, frame_id), roi=roi, **info))
-            if depth is not None:
-                dinfo = types[CAMERA_INFO](header=header(t, depth_frame_id), roi=roi, **info)
-                put("depth_camera_info", CAMERA_INFO, t, dinfo)
-        if fr.depth is not None and fr.depth.dtype == np.uint16 and fr.depth_scale != last_scale:
-            put("depth_scale", "std_msgs/msg/Float64", t, types["std_msgs/msg/Float64"](data=float(fr.depth_scale)))
-            last_scale = fr.depth_scale
-        image("color", t, frame_id, color)
-        if depth is not None:
-            image("depth", t, depth_frame_id, depth)
-        if write_meta:
-            rec = {"timestamp_ns": t, "index": int(fr.index), "meta": _json_safe(dict(fr.meta))}
-            put("meta", STRING, t, types[STRING](data=json.dumps(rec, separators=(",", ":"))))
-        seq += 1
-
-    n_workers = min(4, os.cpu_count() or 1) if workers is None else max(int(workers), 0)
-    count = 0
-    try:
-        writer.open()
-        with contextlib.ExitStack() as stack:
-            pool = stack.enter_context(ThreadPoolExecutor(n_workers)) if n_workers else None
-            pending: deque[tuple[Frame, int, Future[Any] | None]] = deque()
-
-            def drain(keep: int) -> None:
-                while len(pending) > keep:
-                    fr, t, fut = pending.popleft()
-                    try:
-                        encoded = fut.result() if fut is not None else enc.encode(fr)
-                    except ValueError as err:
-                        msg = f"write_bag frame {fr.index} (t={t} ns): {err}"
-                        raise SinkError(msg) from err
-                    emit(fr, t, encoded)
-
-            submit: Callable[[Frame], Future[Any] | None] = (
-                (lambda fr: pool.submit(enc.encode, fr)) if pool is not None else (lambda fr: None)
-            )
-            offset: int | None = None
-            last_t: int | None = None
-            for fr in frames:
-                if offset is None:
-                    offset = 0 if start_time_ns is None else int(start_time_ns) - int(fr.timestamp_ns)
-                t = int(fr.timestamp_ns) + offset
-                if t < 0 or (ros1 and t >= 2**32 * 1_000_000_000):
-                    msg = f"write_bag frame {count}: timestamp_ns {t} is outside the bag's time range"
-                    raise SinkError(msg)
-                if last_t is not None and t <= last_t:
-                    msg = (
-                        f"write_bag frame {count}: timestamp_ns {t} is not after the previous frame's {last_t}; "
-                        "bags pair colour and depth by time, so timestamps must increase"
-                    )
-                    raise SinkError(msg)
-                last_t = t
-                pending.append((fr, t, submit(fr)))
-                count += 1
-                drain(2 * n_workers)
-            drain(0)
-        writer.close()
-    except BaseException as err:
-        with contextlib.suppress(Exception):
-            writer.close()
-        if tmpdir is not None:
-            shutil.rmtree(tmpdir, ignore_errors=True)
-        if isinstance(err, SinkError | KeyboardInterrupt):
-            raise
-        if isinstance(err, Exception):
-            msg = f"{path}: could not write the bag: {err}"
-            raise SinkError(msg) from err
-        raise
-    if tmpdir is not None:
-        suffix = ".mcap" if fmt == "mcap" else ".db3"
-        files = list(bagdir.glob(f"*{suffix}"))
-        if len(files) != 1:
-            shutil.rmtree(tmpdir, ignore_errors=True)
-            msg = f"{path}: expected one {suffix} storage file from the writer, found {len(files)}"
-            raise SinkError(msg)
-        files[0].replace(path)
-        shutil.rmtree(tmpdir, ignore_errors=True)
-    return count
+    with BagWriter(
+        path,
+        format=format,
+        topics=topics,
+        frame_id=frame_id,
+        depth_frame_id=depth_frame_id,
+        overwrite=overwrite,
+        write_meta=write_meta,
+        compress=compress,
+        color_format=color_format,
+        jpeg_quality=jpeg_quality,
+        depth_format=depth_format,
+        png_level=png_level,
+        start_time_ns=start_time_ns,
+        static_tf=static_tf,
+        workers=workers,
+    ) as writer:
+        for fr in frames:
+            writer.write(fr)
+    return writer.count
