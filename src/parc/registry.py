@@ -2,9 +2,10 @@
 ``"module:attribute"`` path, imported on first use), which checks the options against the factory's signature
 once and names the valid kinds when a kind is unknown.
 
-Used by the sinks (:data:`parc.sinks.registry.SINKS`), the particle filter's resamplings
-(:data:`parc.recognition.resampling.RESAMPLINGS`) and the plan library formats
-(:data:`parc.corpus.load.FORMATS`); the verb is ``create`` and the name of the kind field is ``kind``.
+Used by the sinks (:data:`parc.sinks.registry.SINKS`), the recognizers
+(:data:`parc.recognition.factory.RECOGNIZERS`), the particle filter's proposals and resamplings
+(:data:`parc.recognition.particle.PROPOSALS`, :data:`parc.recognition.resampling.RESAMPLINGS`); the verb is
+``create`` and the name of the kind field is ``kind``.
 
 >>> shapes = Registry("shape", error=ValueError)
 >>> shapes.register("square", lambda side=1.0: side * side)

@@ -44,9 +44,10 @@ from parc.errors import ConfigError, ParcError
 from parc.plan.execution import ExecutionModel
 from parc.plan.library import PlanLibrary
 from parc.recognition.base import GoalRecognizer
+from parc.registry import Registry
 from parc.uri import parse_value
 
-__all__ = ["DEFAULT_SPEC", "KIND_OPTIONS", "RecognizerSpec", "build_recognizer", "parse_spec"]
+__all__ = ["DEFAULT_SPEC", "KIND_OPTIONS", "RECOGNIZERS", "RecognizerSpec", "build_recognizer", "parse_spec"]
 
 DEFAULT_SPEC = RECOGNIZER
 _COMMON = ("seed", "after_end", "mode", "sequential_goals", "top_k", "explain_k", "execution")
@@ -66,6 +67,11 @@ KIND_OPTIONS: dict[str, tuple[str, ...]] = {
     "pf": _PF,
     "auto": ("max_states", "patience", *_PF),
 }
+#: the built-in recognizer kinds, each a class called as ``cls(library, **options)`` (imported on first use)
+RECOGNIZERS: Registry[GoalRecognizer] = Registry("recognizer")
+RECOGNIZERS.register("exact", "parc.recognition.exact:ExactRecognizer")
+RECOGNIZERS.register("pf", "parc.recognition.particle:ParticleFilterRecognizer")
+RECOGNIZERS.register("auto", "parc.recognition.auto:AutoRecognizer")
 _ALIASES = {"pf": "pf", "particle": "pf", "particles": "pf", "exact": "exact", "auto": "auto"}
 
 
@@ -209,16 +215,9 @@ def build_recognizer(
     kw = {k: v for k, v in merged.items() if v is not None}
     if sp.kind == "exact":
         kw.pop("seed", None)
-        from parc.recognition.exact import ExactRecognizer
-
-        return _call(sp, ExactRecognizer, library, kw)
-    if sp.kind == "pf":
-        from parc.recognition.particle import ParticleFilterRecognizer
-
-        return _call(sp, ParticleFilterRecognizer, library, kw)
-    from parc.recognition.auto import AutoRecognizer
-
-    rec = _call(sp, AutoRecognizer, library, kw)
+    rec = _call(sp, RECOGNIZERS.factory(sp.kind), library, kw)
+    if sp.kind != "auto":
+        return rec
     reason = getattr(rec, "reason", None)
     if reason:
         logging.getLogger("parc").info("auto recognizer: %s", reason)
