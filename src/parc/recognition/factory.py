@@ -46,9 +46,10 @@ from parc.errors import ConfigError, ParcError
 from parc.plan.execution import ExecutionModel
 from parc.plan.library import PlanLibrary
 from parc.recognition.base import GoalRecognizer
+from parc.registry import Registry
 from parc.uri import parse_value
 
-__all__ = ["DEFAULT_SPEC", "KIND_OPTIONS", "RecognizerSpec", "build_recognizer", "parse_spec"]
+__all__ = ["DEFAULT_SPEC", "KIND_OPTIONS", "RECOGNIZERS", "RecognizerSpec", "build_recognizer", "parse_spec"]
 
 DEFAULT_SPEC = RECOGNIZER
 _COMMON = (
@@ -79,6 +80,12 @@ KIND_OPTIONS: dict[str, tuple[str, ...]] = {
     "pf": _PF,
     "auto": ("max_states", "patience", "threshold", "max_support", *_PF),
 }
+#: the built-in recognizer kinds, each a class called as ``cls(library, **options)`` (imported on first use)
+RECOGNIZERS: Registry[GoalRecognizer] = Registry("recognizer")
+RECOGNIZERS.register("exact", "parc.recognition.exact:ExactRecognizer")
+RECOGNIZERS.register("pf", "parc.recognition.particle:ParticleFilterRecognizer")
+RECOGNIZERS.register("auto", "parc.recognition.auto:AutoRecognizer")
+RECOGNIZERS.register("bounded", "parc.recognition.bounded:BoundedRecognizer")  # exact: lazy / bounded options
 _ALIASES = {"pf": "pf", "particle": "pf", "particles": "pf", "exact": "exact", "auto": "auto"}
 
 
@@ -230,20 +237,11 @@ def build_recognizer(
         kw.pop("seed", None)
         if kw.pop("lazy", False) or "threshold" in kw or "max_support" in kw:
             # lazy exact (threshold 0) or bounded: recognition/bounded.py (no max_states: nothing is counted)
-            from parc.recognition.bounded import BoundedRecognizer
-
             kw.pop("max_states", None)
-            return _call(sp, BoundedRecognizer, library, kw)
-        from parc.recognition.exact import ExactRecognizer
-
-        return _call(sp, ExactRecognizer, library, kw)
-    if sp.kind == "pf":
-        from parc.recognition.particle import ParticleFilterRecognizer
-
-        return _call(sp, ParticleFilterRecognizer, library, kw)
-    from parc.recognition.auto import AutoRecognizer
-
-    rec = _call(sp, AutoRecognizer, library, kw)
+            return _call(sp, RECOGNIZERS.factory("bounded"), library, kw)
+    rec = _call(sp, RECOGNIZERS.factory(sp.kind), library, kw)
+    if sp.kind != "auto":
+        return rec
     reason = getattr(rec, "reason", None)
     if reason:
         logging.getLogger("parc").info("auto recognizer: %s", reason)
