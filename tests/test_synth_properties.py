@@ -102,7 +102,8 @@ def test_generated_libraries_validate_round_trip_and_respect_orders(params: dict
 @settings(max_examples=15, deadline=None)
 @given(generated, st.sampled_from(["authors", "uniform"]))
 def test_noisy_uniform_mode_executions_respect_orders(params: dict[str, object], mode: str) -> None:
-    lib = generate_library(**params, noise=NoiseModel(0.2, 0.1, 0.1))  # type: ignore[arg-type]
+    mislabeled = 0.2 if int(params["n_actions"]) > 1 else 0.0  # type: ignore[call-overload]  # one action: nothing to mislabel to
+    lib = generate_library(**params, noise=NoiseModel(mislabeled, 0.1, 0.1))  # type: ignore[arg-type]
     em = ExecutionModel(lib, mode="uniform" if mode == "uniform" else "authors")
     for s in sample_scenarios(lib, 5, seed=2, execution=em):
         assert derivable(lib, s.goal, s.actions)

@@ -163,6 +163,12 @@ def test_load_errors_name_path_and_line(tmp_path: Path) -> None:
 
 
 def test_one_action_library_cannot_be_mislabeled() -> None:
-    lib = PlanLibrary(("a",), ("G",), ("G",), (Rule("G", ("a", "a")),), noise=NoiseModel(mislabeled=0.5, missing=0.1))
+    """Mislabel noise needs another action to mislabel to: a one-action library refuses it (issue 22; PARC 0.2
+    accepted it and silently never mislabeled), and without it samples as before."""
+    from parc.errors import LibraryFieldError
+
+    with pytest.raises(LibraryFieldError, match=r"noise\.mislabeled"):
+        PlanLibrary(("a",), ("G",), ("G",), (Rule("G", ("a", "a")),), noise=NoiseModel(mislabeled=0.5, missing=0.1))
+    lib = PlanLibrary(("a",), ("G",), ("G",), (Rule("G", ("a", "a")),), noise=NoiseModel(missing=0.1))
     for s in sample_scenarios(lib, 50, seed=0):
         assert s.noise_counts["mislabeled"] == 0 and s.actions == ("a", "a")
