@@ -51,8 +51,9 @@ def test_stop_at_any_moment_after_exec(delay: float, sig: int, tmp_path: Path) -
     if code == 0:  # the run ended before the signal (a fast machine): nothing to check but the log
         assert json.loads(log.read_text().splitlines()[-1])["type"] == "end"
         return
-    if code == -sig:  # the signal came while the interpreter itself started, before any PARC code ran
-        assert delay < 0.2 and not log.exists(), err
+    if code == -sig:  # the signal came while the interpreter itself started, before any PARC code ran (how long
+        # that takes depends on the machine's load): the promise is that no output was opened yet
+        assert not log.exists(), err
         return
     assert code == 128 + sig, err
     if log.exists() and log.stat().st_size:

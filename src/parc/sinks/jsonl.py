@@ -30,6 +30,7 @@ import contextlib
 import json
 import math
 import os
+import stat
 import warnings
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
@@ -157,7 +158,7 @@ class JsonlSink:
                 # path to the same file) is refused before anything of it is lost
                 fh = self.path.open("a", encoding="utf-8", newline="\n")
                 _lock_open_file(fh, self.path)
-                if truncate:
+                if truncate and stat.S_ISREG(os.fstat(fh.fileno()).st_mode):  # /dev/full, a FIFO: nothing to cut
                     fh.truncate(0)
         except OSError as err:
             if fh is not None and stream is None:
