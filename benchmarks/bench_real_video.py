@@ -10,7 +10,7 @@ the activity stage (colour only: the videos have no depth) twice, in the same ru
   agreement of hand and object, the "no known object" outcome ``Hold(?)`` (reported, never observed).
 
 The class → action mapping is every hand-held COCO class → ``Hold(class)`` (as ``bench_real_hands.py``), no
-library (so Eq. 2 has no predictions; the prior is tested in ``tests/test_perception_holds.py``). A found
+library (so Eq. 2 has no predictions; the prior is tested in ``tests/perception/test_perception_holds.py``). A found
 hold is *right* when it overlaps a true hold of the same object with temporal IoU ≥ ``--iou`` (0.1, the
 loose F1@10 criterion: one true hold may be split or merged with another by either variant), *wrong* when it
 overlaps a true hold of another object, and *invented* otherwise. Also the activity stage's mean ms per

@@ -26,7 +26,7 @@ past the timeout (hang), or exits 2 with an error that names no location (no inp
     python benchmarks/fuzz_cli.py   # 2,000 libraries, 1,000 streams, and 1,500 cases of the other kinds
 
 and it prints the counts per kind and each failing case (``--show N``); ``--keep DIR`` keeps the failing
-inputs. ``tests/test_cli_fuzz.py`` runs a small bounded slice of the same generators in the suite.
+inputs. ``tests/cli/test_cli_fuzz.py`` runs a small bounded slice of the same generators in the suite.
 """
 
 from __future__ import annotations

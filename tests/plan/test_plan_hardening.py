@@ -248,7 +248,7 @@ def _mutate(data: bytes, rng: np.random.Generator) -> bytes:
 
 def _seeds() -> list[tuple[str, bytes]]:
     corpus = resources.files("parc.corpus")
-    docs = Path(__file__).resolve().parents[1] / "docs" / "plan-library-format.md"
+    docs = Path(__file__).resolve().parents[2] / "docs" / "plan-library-format.md"
     block = docs.read_text(encoding="utf-8").split("```yaml\n", 1)[1].split("```", 1)[0]
     return [
         ("yaml", corpus.joinpath("teadomain.yaml").read_bytes()),

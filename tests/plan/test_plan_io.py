@@ -327,7 +327,7 @@ def test_load_library_errors(tmp_path: Path) -> None:
 
 
 def test_documented_example_loads() -> None:
-    doc = (Path(__file__).resolve().parents[1] / "docs" / "plan-library-format.md").read_text(encoding="utf-8")
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "plan-library-format.md").read_text(encoding="utf-8")
     block = doc.split("```yaml\n", 1)[1].split("```", 1)[0]
     lib = loads_library(block, source="doc")
     assert lib.name == "kitchen" and lib.is_recursive

@@ -7,8 +7,8 @@ import json
 from pathlib import Path
 
 import pytest
-
 import test_bench_support
+
 from conftest import TOY
 from parc.bench import BenchConfig, run_cost, run_fig7
 from parc.bench.aggregate import without_timings

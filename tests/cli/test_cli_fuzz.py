@@ -16,7 +16,7 @@ from types import ModuleType
 import numpy as np
 import pytest
 
-_SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "fuzz_cli.py"
+_SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "fuzz_cli.py"
 
 
 def _load() -> ModuleType:
