@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from parc.defaults import PARTICLES
 from parc.errors import StateSpaceTooLarge
 from parc.plan.execution import ExecutionModel
 from parc.plan.library import PlanLibrary
@@ -66,7 +67,7 @@ class AutoRecognizer:
         *,
         execution: ExecutionModel | None = None,
         max_states: int = AUTO_MAX_STATES,
-        n_particles: int = 1000,
+        n_particles: int = PARTICLES,
         budget_ms: float | None = None,
         patience: int = 2,
         seed: int | np.random.Generator | None = None,

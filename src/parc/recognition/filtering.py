@@ -19,6 +19,7 @@ from typing import Any, TypedDict
 
 import numpy as np
 
+from parc.defaults import PARTICLES
 from parc.plan.execution import ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
 from parc.recognition.belief import GoalBelief
@@ -59,7 +60,7 @@ class ParticleFilterBase:
         self,
         library: PlanLibrary,
         *,
-        n_particles: int = 1000,
+        n_particles: int = PARTICLES,
         budget_ms: float | None = None,
         seed: int | np.random.Generator | None = None,
         execution: ExecutionModel | None = None,
