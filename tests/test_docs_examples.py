@@ -11,8 +11,8 @@ line of it must appear, in order, among the printed lines. Numbers must be equal
 range written ``a–b``; on lines that report timings (``ms``, ``fps``, ``… s``) numbers are not compared, since
 they depend on the machine (the README says so beside them).
 
-The real-camera examples read ``kitchen.mp4``: the test makes one from three of the real photographs of
-``../shared/data/real-hands`` (letterboxed to 640×480, 2 s each); a live camera (``realsense://``) cannot run here.
+The real-camera examples read ``kitchen.mp4``: the test makes one from the real video
+``../shared/data/real-video/sam2_04_coffee.mp4`` (every second frame, 15 fps); a live camera (``realsense://``) cannot run here.
 Nothing is copied from the shared data folder (it is found by :func:`parc.datasets.shared_data`), and the asset
 registry reads the models from its mirror there (``tests/conftest.py``), so nothing is downloaded.
 """
@@ -56,7 +56,7 @@ SKIP: dict[str, str] = {
 #: Only these opening sections of the perception and I/O pages (the rest are API references).
 OPENINGS = {"docs/perception.md": "Real camera in one command", "docs/io.md": "Real camera in one command"}
 
-PHOTOS = ("man_beer_bottle.jpg", "bartender_pour_bottle.jpg", "boy_donut.jpg")
+KITCHEN_CLIP = "sam2_04_coffee.mp4"
 NUM = r"-?\d+(?:\.\d+)?"
 TIMING = re.compile(r"\bms\b|\bfps\b|\d s\b")
 
@@ -212,27 +212,31 @@ def _documented_runs(path: Path, section: str | None, cwd: Path, done: set[str])
 
 @pytest.fixture
 def kitchen_video(tmp_path: Path) -> Path:
-    """``kitchen.mp4`` in ``tmp_path``: three real photographs, 2 s each, letterboxed to 640×480 at 15 fps."""
+    """``kitchen.mp4`` in ``tmp_path``: the real coffee-making video of ``../shared/data/real-video`` (a hand
+    holding a mug), every second frame at 15 fps (the README's clip; nothing is copied into the project)."""
     cv2 = pytest.importorskip("cv2")
-    import numpy as np
 
     from parc.datasets import shared_data_or_none
 
     root = shared_data_or_none()
-    if root is None or not all((root / "real-hands" / p).is_file() for p in PHOTOS):
-        pytest.skip(f"../shared/data/real-hands is missing ({', '.join(PHOTOS)}): the real-camera examples cannot run")
+    clip = None if root is None else root / "real-video" / KITCHEN_CLIP
+    if clip is None or not clip.is_file():
+        pytest.skip(f"../shared/data/real-video/{KITCHEN_CLIP} is missing: the real-camera examples cannot run")
     out = tmp_path / "kitchen.mp4"
-    writer = cv2.VideoWriter(str(out), cv2.VideoWriter_fourcc(*"mp4v"), 15, (640, 480))
-    for name in PHOTOS:
-        img = cv2.imread(str(root / "real-hands" / name))
-        h, w = img.shape[:2]
-        s = min(640 / w, 480 / h)
-        small = cv2.resize(img, (int(w * s), int(h * s)))
-        canvas = np.zeros((480, 640, 3), np.uint8)
-        y, x = (480 - small.shape[0]) // 2, (640 - small.shape[1]) // 2
-        canvas[y : y + small.shape[0], x : x + small.shape[1]] = small
-        for _ in range(30):
-            writer.write(canvas)
+    cap = cv2.VideoCapture(str(clip))
+    writer = None
+    i = 0
+    while True:
+        ok, img = cap.read()
+        if not ok:
+            break
+        if writer is None:
+            writer = cv2.VideoWriter(str(out), cv2.VideoWriter_fourcc(*"mp4v"), 15, (img.shape[1], img.shape[0]))
+        if i % 2 == 0:
+            writer.write(img)
+        i += 1
+    cap.release()
+    assert writer is not None, f"{clip}: no frame could be read"
     writer.release()
     return out
 

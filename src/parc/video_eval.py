@@ -186,7 +186,7 @@ def evaluate_videos(
     interrupted = False
     try:
         with (
-            open_executor(workers=workers, scheduler=scheduler) as ex,
+            open_executor(workers=workers, scheduler=scheduler, start_method="spawn") as ex,  # native threads: no fork
             Progress(sum(sizes) if sizes else len(tasks), "video frames", enabled=progress) as bar,
         ):
             run_tasks(ex, run_video, tasks, sizes=sizes, progress=bar, on_done=lambda i, rs: done.__setitem__(i, rs[0]))

@@ -106,6 +106,6 @@ def test_sim_bag_carries_the_marker_colours(tmp_path: Path, capsys: pytest.Captu
     cmd = ["run", "--source", str(bag), "--library", "teadomain", "--detector", "marker", "--sink", str(log)]
     assert main([*cmd, "--no-live"]) == 0
     captured = capsys.readouterr()
-    assert "marker colours of the simulator from" in captured.err and "run.mcap.parc.yaml" in captured.err
+    assert "the simulator's colours from" in captured.err and "run.mcap.parc.yaml" in captured.err  # the choice line
     observed = [e["symbol"] for e in read_event_log(log).of_type("observation")]
     assert len(observed) >= 3 and "0 activities observed" not in captured.out

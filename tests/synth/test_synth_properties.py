@@ -142,7 +142,9 @@ def libraries(draw: st.DrawFn) -> PlanLibrary:
         conf = draw(st.none() | st.dictionaries(st.sampled_from(terms), probs, min_size=1, max_size=2))
         overrides[t] = NoiseSpec(draw(rate), draw(rate), draw(rate), conf)
     ext = draw(st.none() | st.dictionaries(st.sampled_from(terms), probs, min_size=1, max_size=3))
-    noise = NoiseModel(draw(rate), draw(rate), draw(rate), ext, overrides)
+    # one terminal: nothing to mislabel it as, so no mislabel noise (refused since issue 22)
+    mislabeled = draw(rate) if len(terms) > 1 else 0.0
+    noise = NoiseModel(mislabeled, draw(rate), draw(rate), ext, overrides)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # unreachable symbols, normalised probabilities
         return PlanLibrary(

@@ -51,9 +51,16 @@ def default_workers() -> int:
 
 @contextmanager
 def open_executor(
-    *, workers: int | None = None, scheduler: str | None = None, connect_timeout_s: float = 10.0
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    connect_timeout_s: float = 10.0,
+    start_method: str | None = None,
 ) -> Iterator[cf.Executor]:
-    """An executor: Dask cluster at ``scheduler``; else ``workers`` processes (1 → in-process)."""
+    """An executor: Dask cluster at ``scheduler``; else ``workers`` processes (1 → in-process).
+
+    ``start_method``: how worker processes start (``"spawn"`` for work whose native libraries are not safe to
+    fork once loaded, e.g. MediaPipe and OpenCV's DNN threads in the video evaluation); None: the platform's."""
     if scheduler:
         distributed: Any = require("distributed", "bench")
         try:
@@ -73,7 +80,10 @@ def open_executor(
     if n == 1:
         yield SerialExecutor()
         return
-    pool = cf.ProcessPoolExecutor(max_workers=n)
+    import multiprocessing
+
+    ctx = multiprocessing.get_context(start_method) if start_method else None
+    pool = cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx)
     try:
         yield pool
     except BaseException:  # interrupted or failed: do not wait for the batches still running
