@@ -58,6 +58,7 @@ class InterleavedScore:
     told_hits: int = 0
     next_n: int = 0
     seconds: list[float] = field(default_factory=list)
+    cpu_seconds: list[float] = field(default_factory=list)
 
     def summary(self) -> dict[str, float]:
         ms = sorted(self.seconds)
@@ -69,6 +70,7 @@ class InterleavedScore:
             "markov_told_goal_top3": self.base_hits / max(self.next_n, 1),
             "parc_told_goal_top3": self.told_hits / max(self.next_n, 1),
             "ms_per_observation_median": 1000 * ms[len(ms) // 2] if ms else float("nan"),
+            "cpu_ms_per_observation_mean": 1000 * sum(self.cpu_seconds) / max(len(self.cpu_seconds), 1),
         }
 
 
@@ -84,9 +86,10 @@ def score_interleaved(
         goals = set(tr.goals)
         last: dict[str, str] = {}
         for t, o in enumerate(obs):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             bel = rec.observe(o.symbol, t_start=o.t_start if timed else None, t_end=o.t_end if timed else None)
             sc.seconds.append(time.perf_counter() - t0)
+            sc.cpu_seconds.append(time.process_time() - c0)
             if o.goal is not None:
                 last[o.goal] = o.symbol
             if t + 1 < len(obs):
