@@ -39,6 +39,7 @@ __all__ = [
     "LabelledTrace",
     "TraceFormat",
     "check_goals",
+    "csv_rows",
     "detect_format",
     "load_traces",
     "parse_plain_line",
@@ -127,7 +128,7 @@ def _read_csv(text: str, name: str) -> list[LabelledTrace]:
     order: list[str] = []
     goals: dict[str, tuple[str, str]] = {}
     symbols: dict[str, list[str]] = {}
-    for lineno, row in _csv_rows(rows, name):
+    for lineno, row in csv_rows(rows, name):
         cells = [c.strip() for c in row]
         if not cells or all(not c for c in cells) or cells[0].startswith("#"):
             continue
@@ -154,8 +155,11 @@ def _read_csv(text: str, name: str) -> list[LabelledTrace]:
     return [LabelledTrace(goals[s][0], tuple(symbols[s]), goals[s][1]) for s in order]
 
 
-def _csv_rows(rows: Iterator[list[str]], name: str) -> Iterator[tuple[int, list[str]]]:
-    """``(line, row)``; a row the csv module refuses (a field over its size limit) is a :class:`TraceError`."""
+def csv_rows(
+    rows: Iterator[list[str]], name: str, *, expected: str = "'sequence, goal, action' rows"
+) -> Iterator[tuple[int, list[str]]]:
+    """``(line, row)``; a row the csv module refuses (a field over its size limit) is a :class:`TraceError`
+    naming ``name:line`` and what was ``expected`` (shared by the trace and the video-label readers)."""
     lineno = 0
     while True:
         try:
@@ -163,7 +167,7 @@ def _csv_rows(rows: Iterator[list[str]], name: str) -> Iterator[tuple[int, list[
         except StopIteration:
             return
         except csv.Error as err:
-            msg = f"{name}:{lineno + 1}: unreadable CSV row ({err}); expected 'sequence, goal, action' rows"
+            msg = f"{name}:{lineno + 1}: unreadable CSV row ({err}); expected {expected}"
             raise TraceError(msg) from None
         lineno += 1
         yield lineno, row

@@ -33,7 +33,7 @@ import csv
 import io
 import json
 import math
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,6 +42,7 @@ import yaml
 
 from parc import safeyaml
 from parc.errors import TraceError
+from parc.evaluation.traces import csv_rows
 from parc.plan.library import PlanLibrary
 
 __all__ = ["HoldLabel", "VideoLabel", "VideoLabelSet", "load_video_labels"]
@@ -255,28 +256,15 @@ def _read_tree(text: str, name: str, suffix: str, base: Path) -> VideoLabelSet:
 
 
 # -- CSV ------------------------------------------------------------------------------------------
-def _csv_rows(text: str, name: str) -> Iterator[tuple[int, list[str]]]:
-    rows = csv.reader(io.StringIO(text, newline=""))
-    lineno = 0
-    while True:
-        try:
-            row = next(rows)
-        except StopIteration:
-            return
-        except csv.Error as err:
-            msg = f"{name}:{lineno + 1}: unreadable CSV row ({err})"
-            raise TraceError(msg) from None
-        lineno += 1
-        yield lineno, [c.strip() for c in row]
-
-
 def _read_csv(text: str, name: str, base: Path) -> VideoLabelSet:
     header: list[str] | None = None
     order: list[str] = []
     holds: dict[str, list[HoldLabel]] = {}
     goals: dict[str, tuple[str, str]] = {}
     first: dict[str, str] = {}
-    for lineno, cells in _csv_rows(text, name):
+    rows = csv.reader(io.StringIO(text, newline=""))
+    for lineno, raw in csv_rows(rows, name, expected="label rows (video, start_s, end_s, object or symbol, goal)"):
+        cells = [c.strip() for c in raw]
         where = f"{name}:{lineno}"
         if not cells or all(not c for c in cells) or cells[0].startswith("#"):
             continue
