@@ -513,19 +513,34 @@ def _worker(conn: Any, root: str, mem_bytes: int) -> None:
 
 
 class Pool:
-    """One forked worker at a time; a case past ``timeout`` s kills it (a hang) and a new one is forked."""
+    """One forked worker at a time; a case past ``timeout`` s kills it (a hang) and a new one is forked.
+
+    ``benchmarks/fuzz_grammar.py`` subclasses it: its own worker (:meth:`_target`), outcome type
+    (:meth:`_failed`), message for a dead worker (:attr:`died`) and a root cleaned on restart (:meth:`_reset`)."""
+
+    died = "crash (worker died)"
 
     def __init__(self, root: Path, timeout: float, mem_bytes: int) -> None:
         self.root, self.timeout, self.mem = root, timeout, mem_bytes
         self.ctx = mp.get_context("fork")
         self._start()
 
+    def _target(self) -> Callable[[Any, str, int], None]:
+        return _worker
+
+    def _failed(self, reason: str) -> Any:
+        """The outcome of a case whose worker died or hung (``reason``)."""
+        return Outcome(None, "", self.timeout, reason)
+
+    def _reset(self) -> None:
+        """Between a killed worker and its successor (nothing here)."""
+
     def _start(self) -> None:
         self.conn, child = self.ctx.Pipe()
-        self.proc = self.ctx.Process(target=_worker, args=(child, str(self.root), self.mem), daemon=True)
+        self.proc = self.ctx.Process(target=self._target(), args=(child, str(self.root), self.mem), daemon=True)
         self.proc.start()
 
-    def run(self, k: int, case: Case) -> tuple[Outcome, str | None]:
+    def run(self, k: int, case: Any) -> tuple[Any, str | None]:
         self.conn.send((k, case))
         if self.conn.poll(self.timeout):
             try:
@@ -534,13 +549,14 @@ class Pool:
             except EOFError:
                 pass  # the worker died (e.g. killed for memory)
             self._restart()
-            return Outcome(None, "", self.timeout, "worker died"), "crash (worker died)"
+            return self._failed("worker died"), self.died
         self._restart()
-        return Outcome(None, "", self.timeout, "timeout"), f"hang (> {self.timeout:g} s)"
+        return self._failed("timeout"), f"hang (> {self.timeout:g} s)"
 
     def _restart(self) -> None:
         self.proc.kill()
         self.proc.join()
+        self._reset()
         self._start()
 
     def close(self) -> None:

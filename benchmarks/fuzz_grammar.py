@@ -47,7 +47,6 @@ import contextlib
 import importlib.util
 import io
 import json
-import multiprocessing as mp
 import os
 import resource
 import shutil
@@ -546,45 +545,20 @@ def _worker(conn: Any, root: str, mem_bytes: int) -> None:
         shutil.rmtree(d, ignore_errors=True)
 
 
-class Pool:
-    """One forked worker; a case past ``timeout`` s kills it (a hang) and a new one is forked."""
+class Pool(fuzz_cli.Pool):
+    """fuzz_cli's forked worker, running this campaign's cases; the root is cleaned when a worker is replaced."""
 
-    def __init__(self, root: Path, timeout: float, mem_bytes: int) -> None:
-        self.root, self.timeout, self.mem = root, timeout, mem_bytes
-        self.ctx = mp.get_context("fork")
-        self._start()
+    died = "crash (worker died: memory?)"
 
-    def _start(self) -> None:
-        self.conn, child = self.ctx.Pipe()
-        self.proc = self.ctx.Process(target=_worker, args=(child, str(self.root), self.mem), daemon=True)
-        self.proc.start()
+    def _target(self) -> Callable[[Any, str, int], None]:
+        return _worker
 
-    def run(self, k: int, case: Case) -> tuple[Outcome, str | None]:
-        self.conn.send((k, case))
-        if self.conn.poll(self.timeout):
-            try:
-                _, out, prob = self.conn.recv()
-                return out, prob
-            except EOFError:
-                pass
-            self._restart()
-            return Outcome(None, "", "", self.timeout, "worker died"), "crash (worker died: memory?)"
-        self._restart()
-        return Outcome(None, "", "", self.timeout, "timeout"), f"hang (> {self.timeout:g} s)"
+    def _failed(self, reason: str) -> Outcome:
+        return Outcome(None, "", "", self.timeout, reason)
 
-    def _restart(self) -> None:
-        self.proc.kill()
-        self.proc.join()
+    def _reset(self) -> None:
         shutil.rmtree(self.root, ignore_errors=True)
         self.root.mkdir(parents=True, exist_ok=True)
-        self._start()
-
-    def close(self) -> None:
-        with contextlib.suppress(OSError):
-            self.conn.send(None)
-        self.proc.join(5)
-        if self.proc.is_alive():
-            self.proc.kill()
 
 
 def campaign(
