@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -127,13 +128,7 @@ def _run(args: argparse.Namespace) -> int:
         progress=not args.no_progress and sys.stderr.isatty(),
         smoothing=args.smoothing,
     )
-    files = write_report(ev, out, plots=not args.no_plots)
-    if args.json:
-        print_json(to_json(ev))
-    else:
-        print(console_table(ev))
-    for note in ev.notes:
-        message(f"note: {note}")
+    files = _show(args, ev, out, write_report, to_json, console_table)
     print(f"parc eval: wrote {len(files)} files to {out}", file=sys.stderr)
     return 0
 
@@ -222,13 +217,7 @@ def _run_videos(args: argparse.Namespace) -> int:
         progress=not args.no_progress and sys.stderr.isatty(),
         max_seconds=args.max_seconds,
     )
-    files = write_report(rep, out, plots=not args.no_plots)
-    if args.json:
-        print_json(to_json(rep))
-    else:
-        print(console_table(rep))
-    for note in rep.notes:
-        message(f"note: {note}")
+    files = _show(args, rep, out, write_report, to_json, console_table)
     failed = [r for r in rep.results if r.error]
     print(f"parc eval: wrote {len(files)} files to {out}", file=sys.stderr)
     if rep.info.get("interrupted"):
@@ -238,3 +227,23 @@ def _run_videos(args: argparse.Namespace) -> int:
         msg = f"{len(failed)} of {len(rep.results)} video(s) could not be evaluated (the others are in {out}): {shown}"
         raise ConfigError(msg)
     return 0
+
+
+def _show(
+    args: argparse.Namespace,
+    report: Any,
+    out: Path,
+    write: Callable[..., list[Path]],
+    to_json: Callable[[Any], Any],
+    table: Callable[[Any], str],
+) -> list[Path]:
+    """Write ``report``'s files into ``out``, print it (``--json`` or the table) and its notes: the same for the
+    trace and the video evaluation, each with its own report module's functions."""
+    files = write(report, out, plots=not args.no_plots)
+    if args.json:
+        print_json(to_json(report))
+    else:
+        print(table(report))
+    for note in report.notes:
+        message(f"note: {note}")
+    return files
