@@ -12,6 +12,7 @@ cache, so that no test downloads anything or writes to the user's cache.
 from __future__ import annotations
 
 import os
+import sys
 import tempfile
 from pathlib import Path
 
@@ -21,6 +22,11 @@ import pytest
 from parc.datasets import shared_data_or_none
 from parc.plan.library import PlanLibrary, Rule
 from parc.plan.noise import NoiseModel, NoiseSpec
+
+# The bench's toy recognizers are named by module in recognizer specs ("test_bench_support:toy"), by tests of
+# tests/bench and of tests/cli alike, and by the worker processes the harness forks: their folder is importable
+# whichever test runs first (since the tests mirror src/parc in folders).
+sys.path.insert(0, str(Path(__file__).resolve().parent / "bench"))
 
 
 @pytest.fixture(scope="session")
