@@ -2,7 +2,7 @@
 
 .. code-block:: yaml
 
-    source: sim:teadomain?n=3&seed=0      # a source URI (parc run); optional
+    source: sim://teadomain?n=3&seed=0    # a source URI (parc run); optional
     library: teadomain                     # example name or plan library file (a run needs one)
     detector:
       name: auto                           # auto (default: parc.choices) | marker | darknet | onnx | darknet+mediapipe | …

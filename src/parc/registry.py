@@ -2,10 +2,19 @@
 ``"module:attribute"`` path, imported on first use), which checks the options against the factory's signature
 once and names the valid kinds when a kind is unknown.
 
-Used by the sinks (:data:`parc.sinks.registry.SINKS`), the recognizers
-(:data:`parc.recognition.factory.RECOGNIZERS`), the particle filter's proposals and resamplings
-(:data:`parc.recognition.particle.PROPOSALS`, :data:`parc.recognition.resampling.RESAMPLINGS`); the verb is
-``create`` and the name of the kind field is ``kind``.
+Every plug-in kind of PARC is one: the sources (:data:`parc.sources.registry.SOURCES`), the sinks
+(:data:`parc.sinks.registry.SINKS`), the detectors (:data:`parc.perception.detectors.base.DETECTORS`), the
+recognizers (:data:`parc.recognition.factory.RECOGNIZERS`), the particle filter's proposals and resamplings
+(:data:`parc.recognition.particle.PROPOSALS`, :data:`parc.recognition.resampling.RESAMPLINGS`) and the plan
+library formats (:data:`parc.corpus.load.FORMATS`). The verb is ``create`` (``create_source``, ``create_sink``,
+``create_detector``, ``create_recognizer``), the name of the kind field is ``kind``; docs/plugins.md shows how a
+package adds its own.
+
+Options are checked once, before the factory runs (:func:`check_options`): a keyword the factory does not take
+is refused naming the ones it does, and a value that cannot be a numeric parameter (``"abc"``, ``nan``,
+``1e309``, ``2.5`` for an ``int``, ``None`` where no ``None`` is allowed, a negative ``seed``) is refused naming
+the option. The settings dataclasses of the perception stages are built by the same check
+(:func:`create_settings`).
 
 >>> shapes = Registry("shape", error=ValueError)
 >>> shapes.register("square", lambda side=1.0: side * side)
@@ -20,36 +29,139 @@ ValueError: shape 'circle': unknown kind; expected one of fraction, square
 Traceback (most recent call last):
 ...
 ValueError: shape 'square': bad option 'edge' (expected side)
+>>> shapes.create("square", side="wide")
+Traceback (most recent call last):
+...
+ValueError: shape 'square': option side='wide': expected a number
 """
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import inspect
+import math
+import re
 from collections.abc import Callable, Iterator, Mapping
 from typing import Any, TypeVar
 
 from parc.errors import ConfigError, ParcError
 
-__all__ = ["Registry", "check_options"]
+__all__ = ["Registry", "check_options", "create_settings", "parameters"]
 
 T = TypeVar("T")
+#: ``(annotation words, default)`` of one keyword option
+Parameter = tuple[frozenset[str], Any]
+_WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
-def check_options(fn: Callable[..., Any], what: str, options: Mapping[str, Any], *, error: type[Exception]) -> None:
-    """Raise ``error`` naming ``what`` when ``fn`` takes no keyword named like one of ``options``."""
+def _words(annotation: Any) -> frozenset[str]:
+    text = annotation if isinstance(annotation, str) else getattr(annotation, "__name__", "")
+    if annotation is inspect.Parameter.empty or annotation is dataclasses.MISSING:
+        text = ""
+    return frozenset(_WORD.findall(str(text)))
+
+
+def _load(path: str) -> Any:
+    module, _, attr = path.partition(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+def parameters(fn: Callable[..., Any], extra: type | None = None) -> tuple[dict[str, Parameter], bool] | None:
+    """The keyword options ``fn`` takes, ``{name: (annotation words, default)}``, and whether it takes any other
+    keyword (``**kwargs``) besides those; ``extra``: a dataclass whose fields ``fn`` takes through ``**kwargs``
+    (they count as its options, and then no other keyword is taken). None when ``fn`` has no signature."""
     try:
         params = inspect.signature(fn).parameters.values()
     except (TypeError, ValueError):  # a builtin without a signature: let the call decide
+        return None
+    out: dict[str, Parameter] = {}
+    open_ended = False
+    for p in params:
+        if p.kind is p.VAR_KEYWORD:
+            open_ended = True
+        elif p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY):
+            out[p.name] = (_words(p.annotation), p.default)
+    if extra is not None and dataclasses.is_dataclass(extra):
+        for f in dataclasses.fields(extra):
+            out.setdefault(f.name, (_words(f.type), f.default))
+        open_ended = False
+    return out, open_ended
+
+
+def _expected_value(key: str, value: Any, words: frozenset[str], default: Any) -> str:
+    """What a numeric option's ``value`` should have been (empty when it is fine or the option is not numeric)."""
+    if words & {"str", "Any", "object"} or isinstance(value, list | tuple | dict):
+        return ""
+    if words:
+        numeric = bool(words & {"int", "float"})
+        whole = "int" in words and "float" not in words
+    else:
+        numeric = isinstance(default, int | float) and not isinstance(default, bool)
+        whole = isinstance(default, int)
+    if not numeric:
+        return ""
+    if value is None:
+        return "" if default is None or words & {"None", "Optional"} else "a number"
+    if isinstance(value, str | bool):
+        return "a number"
+    if isinstance(value, float) and not math.isfinite(value):
+        return "a finite number"
+    if whole and isinstance(value, float):
+        return "a whole number"
+    if key == "seed" and isinstance(value, int | float) and value < 0:
+        return "a seed >= 0"
+    return ""
+
+
+def check_options(
+    fn: Callable[..., Any],
+    what: str,
+    options: Mapping[str, Any],
+    *,
+    error: type[Exception] = ConfigError,
+    extra: type | None = None,
+    values: bool = True,
+) -> None:
+    """Raise ``error`` naming ``what`` when ``fn`` takes no keyword named like one of ``options`` or (``values``)
+    when a value cannot be the numeric parameter it is given for; ``extra`` as in :func:`parameters`.
+
+    >>> def camera(width: int = 640, fps: float = 30.0, name: str = "cam") -> None: ...
+    >>> check_options(camera, "camera", {"width": 64.5})
+    Traceback (most recent call last):
+    ...
+    parc.errors.ConfigError: camera: option width=64.5: expected a whole number
+    """
+    found = parameters(fn, extra)
+    if found is None:
         return
-    if any(p.kind is p.VAR_KEYWORD for p in params):
+    params, open_ended = found
+    if not open_ended:
+        for key in options:
+            if key not in params:
+                valid = ", ".join(n for n in params if not n.startswith("_")) or "none"
+                msg = f"{what}: bad option {key!r} (expected {valid})"
+                raise error(msg)
+    if not values:
         return
-    names = [p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
-    for key in options:
-        if key not in names:
-            valid = ", ".join(n for n in names if not n.startswith("_")) or "none"
-            msg = f"{what}: bad option {key!r} (expected {valid})"
-            raise error(msg)
+    for key, value in options.items():
+        if key in params:
+            expected = _expected_value(key, value, *params[key])
+            if expected:
+                msg = f"{what}: option {key}={value!r}: expected {expected}"
+                raise error(msg)
+
+
+def create_settings(cls: type[T], d: Any, where: str, *, error: type[Exception] = ConfigError) -> T:
+    """``cls(**d)`` for a settings dataclass ``cls`` whose every field has a default (the perception stages'
+    :class:`~parc.perception.affordance.AffordanceModel`, :class:`~parc.perception.segmentation.SegmenterConfig`,
+    …): a key that is not a field is refused by :func:`check_options` (``where: bad option 'k' (expected …)``),
+    a ``d`` that is not a mapping by its type; the values are the dataclass's own to check."""
+    if not isinstance(d, Mapping):
+        msg = f"{where}: expected a mapping, found {type(d).__name__}"
+        raise error(msg)
+    check_options(cls, where, d, error=error, values=False)
+    return cls(**d)
 
 
 class Registry(Mapping[str, Callable[..., T]]):
@@ -63,10 +175,16 @@ class Registry(Mapping[str, Callable[..., T]]):
         self.what = what
         self.error = error
         self._entries: dict[str, Callable[..., T] | str] = {}
+        self._extra: dict[str, type | str] = {}
 
-    def register(self, kind: str, factory: Callable[..., T] | str) -> None:
-        """Add (or replace) ``kind``: a callable, or ``"package.module:attribute"`` imported on first use."""
+    def register(self, kind: str, factory: Callable[..., T] | str, *, options: type | str | None = None) -> None:
+        """Add (or replace) ``kind``: a callable, or ``"package.module:attribute"`` imported on first use.
+        ``options``: a dataclass (or its ``"module:attribute"`` path) whose fields the factory takes through
+        ``**kwargs`` (the simulator's :class:`~parc.sim.SimConfig`): they are checked like its own keywords."""
         self._entries[kind.lower()] = factory
+        self._extra.pop(kind.lower(), None)
+        if options is not None:
+            self._extra[kind.lower()] = options
 
     def __contains__(self, kind: object) -> bool:
         return isinstance(kind, str) and kind.lower() in self._entries
@@ -90,27 +208,41 @@ class Registry(Mapping[str, Callable[..., T]]):
         """The error for an unknown ``kind``, naming the valid ones."""
         return self.error(f"{self.what} {kind!r}: unknown kind; expected one of {', '.join(sorted(self._entries))}")
 
+    def _resolve(self, kind: str, entry: Any) -> Any:
+        if not isinstance(entry, str):
+            return entry
+        try:
+            return _load(entry)
+        except ParcError:
+            raise
+        except (ImportError, AttributeError) as err:
+            msg = f"{self.what} {kind!r}: cannot load {entry} ({err})"
+            raise self.error(msg) from err
+
     def factory(self, kind: str) -> Callable[..., T]:
         """The factory of ``kind`` (imported now if it was registered lazily)."""
-        entry = self._entries.get(kind.lower())
+        key = kind.lower()
+        entry = self._entries.get(key)
         if entry is None:
             raise self.unknown(kind)
-        if isinstance(entry, str):
-            module, _, attr = entry.partition(":")
-            try:
-                fn = getattr(importlib.import_module(module), attr)
-            except ParcError:
-                raise
-            except (ImportError, AttributeError) as err:
-                msg = f"{self.what} {kind!r}: cannot load {entry} ({err})"
-                raise self.error(msg) from err
-            self._entries[kind.lower()] = entry = fn
-        return entry
+        fn: Callable[..., T] = self._resolve(kind, entry)
+        self._entries[key] = fn
+        return fn
+
+    def options(self, kind: str) -> type | None:
+        """The dataclass of further options ``kind``'s factory takes through ``**kwargs`` (None: none declared)."""
+        key = kind.lower()
+        entry = self._extra.get(key)
+        if entry is None:
+            return None
+        cls: type = self._resolve(kind, entry)
+        self._extra[key] = cls
+        return cls
 
     def check(self, kind: str, options: Mapping[str, Any], what: str | None = None) -> Callable[..., T]:
-        """The factory of ``kind``, once ``options`` are known to be keywords it takes."""
+        """The factory of ``kind``, once ``options`` are known to be keywords it takes, with values it can take."""
         fn = self.factory(kind)
-        check_options(fn, what or f"{self.what} {kind!r}", options, error=self.error)
+        check_options(fn, what or f"{self.what} {kind!r}", options, error=self.error, extra=self.options(kind))
         return fn
 
     def create(self, kind: str, *args: Any, what: str | None = None, **options: Any) -> T:

@@ -7,15 +7,10 @@ keys become underscores (``max-frames`` → ``max_frames``).
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import Any
 from urllib.parse import parse_qsl
 
-from parc.errors import ConfigError
-
-__all__ = ["call_with_options", "parse_options", "parse_value", "split_options"]
-
-T = TypeVar("T")
+__all__ = ["parse_options", "parse_value", "split_options"]
 
 
 def parse_value(text: str) -> Any:
@@ -50,12 +45,3 @@ def split_options(uri: str) -> tuple[str, dict[str, Any]]:
         base, query = uri.split("?", 1)
         return base, parse_options(query)
     return uri, {}
-
-
-def call_with_options(factory: Callable[..., T], what: str, *args: Any, **options: Any) -> T:
-    """``factory(*args, **options)``, an unknown or missing option reported as ``ConfigError: WHAT: bad option (…)``."""
-    try:
-        return factory(*args, **options)
-    except TypeError as err:
-        msg = f"{what}: bad option ({err})"
-        raise ConfigError(msg) from err
