@@ -81,7 +81,7 @@ def test_affordance_kernels() -> None:
     assert model.pairs(hand[[]], objs).shape == (0, 3)
     with pytest.raises(ConfigError, match="sigma_2d"):
         AffordanceModel(sigma_2d=0)
-    with pytest.raises(ConfigError, match=r"unknown keys \['sigma'\]"):
+    with pytest.raises(ConfigError, match=r"affordance: bad option 'sigma' \(expected sigma_2d"):
         AffordanceModel.from_dict({"sigma": 1})
 
 
@@ -193,7 +193,7 @@ def test_flush_emits_open_segment_and_onset_mode() -> None:
 def test_segmenter_config_errors() -> None:
     with pytest.raises(ConfigError, match="exit ≤ enter"):
         SegmenterConfig(enter=0.2, exit=0.4)
-    with pytest.raises(ConfigError, match=r"unknown keys \['enter_threshold'\]"):
+    with pytest.raises(ConfigError, match=r"segmenter: bad option 'enter_threshold' \(expected "):
         ActivityRecognizer(segmenter={"enter_threshold": 0.5})
     with pytest.raises(ConfigError, match="emit"):
         SegmenterConfig(emit="later")

@@ -18,9 +18,9 @@ from parc.perception.detectors.marker import DEFAULT_MARKERS, MarkerClass, Marke
 
 def test_registry_lists_builtins_and_rejects_unknown() -> None:
     assert {"marker", "darknet", "onnx"} <= set(available_detectors())
-    with pytest.raises(ConfigError, match=r"unknown name 'yolo9'.*darknet"):
+    with pytest.raises(ConfigError, match=r"detector 'yolo9': unknown kind; expected one of darknet, marker"):
         create_detector("yolo9")
-    with pytest.raises(ConfigError, match=r"unknown settings \['colour'\]"):
+    with pytest.raises(ConfigError, match=r"detector 'marker': bad option 'colour' \(expected classes, colors"):
         create_detector("marker", colour={"a": (0, 0, 255)})
 
 

@@ -92,7 +92,7 @@ def test_mediapipe_settings_are_checked() -> None:
         create_detector("mediapipe", model="huge")
     with pytest.raises(ConfigError, match=r"mediapipe\.mode"):
         create_detector("mediapipe", mode="stream")
-    with pytest.raises(ConfigError, match="unknown settings"):
+    with pytest.raises(ConfigError, match="bad option 'treshold'"):
         create_detector("mediapipe", treshold=0.3)
 
 
@@ -244,9 +244,9 @@ def test_composite_settings_scheme_and_errors() -> None:
         create_detector("test-objects+test-hands", **{"yolo.input_size": 320})
     with pytest.raises(ConfigError, match="once"):
         create_detector("test-objects+test-objects")
-    with pytest.raises(ConfigError, match=r"unknown settings \['colour'\]"):
+    with pytest.raises(ConfigError, match=r"detector 'test-objects': bad option 'colour'"):
         create_detector("test-objects+test-hands", **{"test-objects.colour": 1})
-    with pytest.raises(ConfigError, match="unknown name"):
+    with pytest.raises(ConfigError, match="detector 'nothing': unknown kind"):
         create_detector("test-objects+nothing")
 
 

@@ -52,7 +52,7 @@ import numpy.typing as npt
 
 from parc.errors import ConfigError
 from parc.perception.boxes import covered
-from parc.perception.settings import settings_from_dict
+from parc.registry import create_settings
 from parc.perception.types import Detections
 
 __all__ = ["AffordanceModel"]
@@ -83,7 +83,7 @@ class AffordanceModel:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], *, where: str = "affordance") -> AffordanceModel:
-        return settings_from_dict(cls, d, where)
+        return create_settings(cls, d, where)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

@@ -57,7 +57,7 @@ import numpy.typing as npt
 from parc.errors import ConfigError
 from parc.perception.affordance import AffordanceModel
 from parc.perception.fusion import UNKNOWN_OBJECT
-from parc.perception.settings import settings_from_dict
+from parc.registry import create_settings
 from parc.perception.tracking import BoxTracker, Track
 from parc.perception.types import Detections
 
@@ -99,7 +99,7 @@ class HoldEvidence:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], *, where: str = "holds") -> HoldEvidence:
-        return settings_from_dict(cls, d, where)
+        return create_settings(cls, d, where)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

@@ -35,7 +35,7 @@ from typing import Any
 
 from parc.errors import ConfigError
 from parc.perception.fusion import UNKNOWN_OBJECT, Fusion
-from parc.perception.settings import settings_from_dict
+from parc.registry import create_settings
 from parc.perception.types import Observation
 
 __all__ = ["LEGACY_FRAME_KEYS", "REFERENCE_FPS", "ActivitySegmenter", "SegmenterConfig"]
@@ -118,7 +118,7 @@ class SegmenterConfig:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], *, where: str = "segmenter") -> SegmenterConfig:
-        return settings_from_dict(cls, d, where)
+        return create_settings(cls, d, where)
 
     def weight(self, dt: float) -> float:
         """The smoothing weight of a frame that lasts ``dt`` seconds (``alpha`` at 30 fps)."""

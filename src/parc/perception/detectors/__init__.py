@@ -8,6 +8,7 @@ the plug-in is created.
 """
 
 from parc.perception.detectors.base import (
+    DETECTORS,
     Detector,
     available_detectors,
     create_detector,
@@ -16,4 +17,12 @@ from parc.perception.detectors.base import (
     register_detector,
 )
 
-__all__ = ["Detector", "available_detectors", "create_detector", "nms", "read_class_names", "register_detector"]
+__all__ = [
+    "DETECTORS",
+    "Detector",
+    "available_detectors",
+    "create_detector",
+    "nms",
+    "read_class_names",
+    "register_detector",
+]

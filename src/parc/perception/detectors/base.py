@@ -1,8 +1,8 @@
-"""The :class:`Detector` protocol, the name → factory registry and shared post-processing (NMS)."""
+"""The :class:`Detector` protocol, the detector registry (:data:`DETECTORS`, a :class:`~parc.registry.Registry`)
+and shared post-processing (NMS)."""
 
 from __future__ import annotations
 
-import inspect
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
@@ -10,12 +10,14 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 import numpy.typing as npt
 
-from parc.errors import ConfigError, PerceptionError
+from parc.errors import PerceptionError
 from parc.frames import Frame
 from parc.perception.boxes import iou
 from parc.perception.types import Detections
+from parc.registry import Registry
 
 __all__ = [
+    "DETECTORS",
     "Detector",
     "available_detectors",
     "create_detector",
@@ -39,72 +41,52 @@ class Detector(Protocol):
 
 
 DetectorFactory = Callable[..., Detector]
-_REGISTRY: dict[str, DetectorFactory] = {}
-_BUILTINS = {
-    "marker": "parc.perception.detectors.marker",
-    "darknet": "parc.perception.detectors.darknet",
-    "onnx": "parc.perception.detectors.onnx",
-    "mediapipe": "parc.perception.detectors.mediapipe",
-}
+#: the detector kinds, each a class (or factory) called as ``factory(**settings)``; the built-ins are imported on
+#: first use (their heavy libraries with them), a plug-in adds itself with :func:`register_detector`
+DETECTORS: Registry[Detector] = Registry("detector")
+DETECTORS.register("marker", "parc.perception.detectors.marker:MarkerDetector")
+DETECTORS.register("darknet", "parc.perception.detectors.darknet:DarknetDetector")
+DETECTORS.register("onnx", "parc.perception.detectors.onnx:OnnxDetector")
+DETECTORS.register("mediapipe", "parc.perception.detectors.mediapipe:MediaPipeHandDetector")
 
 
 def register_detector(name: str) -> Callable[[DetectorFactory], DetectorFactory]:
-    """Decorator: make a detector factory (a class or function taking settings) available by ``name``."""
+    """Decorator: make a detector factory (a class or function taking settings) available by ``name``
+    (``DETECTORS.register(name, factory)``)."""
 
     def deco(factory: DetectorFactory) -> DetectorFactory:
-        _REGISTRY[name] = factory
+        DETECTORS.register(name, factory)
         return factory
 
     return deco
 
 
 def available_detectors() -> list[str]:
-    return sorted(set(_REGISTRY) | set(_BUILTINS))
-
-
-def _factory(name: str) -> DetectorFactory:
-    if name not in _REGISTRY and name in _BUILTINS:
-        import importlib
-
-        importlib.import_module(_BUILTINS[name])
-    if name not in _REGISTRY:
-        msg = f"detector: unknown name {name!r}; expected one of {available_detectors()}"
-        raise ConfigError(msg)
-    return _REGISTRY[name]
+    """The registered detector kinds, sorted."""
+    return sorted(DETECTORS)
 
 
 def create_detector(name: str, **settings: Any) -> Detector:
-    """Create a detector by registered name (``marker``, ``darknet``, ``onnx``, ``mediapipe``, …) with its
+    """Create a detector by registered kind (``marker``, ``darknet``, ``onnx``, ``mediapipe``, …) with its
     settings, or a composite ``"darknet+mediapipe"`` (see :mod:`parc.perception.detectors.composite`).
 
-    Unknown names or settings raise :class:`~parc.errors.ConfigError` listing what is accepted;
-    unusable model files raise :class:`~parc.errors.PerceptionError`.
+    Unknown kinds or settings raise :class:`~parc.errors.ConfigError` listing what is accepted (checked once,
+    against the factory's signature, by :data:`DETECTORS`); unusable model files raise
+    :class:`~parc.errors.PerceptionError`.
 
     >>> det = create_detector("marker", colors={"ball": (255, 0, 0), "hand": (80, 120, 200)})
     >>> det.class_names
     ('ball', 'hand')
+    >>> create_detector("marker", colour="red")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    parc.errors.ConfigError: detector 'marker': bad option 'colour' (expected classes, colors, ...)
     """
     if "+" in name:
         from parc.perception.detectors.composite import create_composite
 
         return create_composite(name, create_detector, **settings)
-    factory = _factory(name)
-    try:
-        sig = inspect.signature(factory)
-    except (TypeError, ValueError):  # pragma: no cover - builtins without signature
-        sig = None
-    if sig is not None and not any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values()):
-        allowed = [p.name for p in sig.parameters.values() if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)]
-        unknown = sorted(set(settings) - set(allowed))
-        if unknown:
-            msg = f"detector {name!r}: unknown settings {unknown}; expected some of {allowed}"
-            raise ConfigError(msg)
-        try:
-            sig.bind(**settings)
-        except TypeError as err:
-            msg = f"detector {name!r}: {err} (settings given: {sorted(settings)})"
-            raise ConfigError(msg) from err
-    return factory(**settings)
+    return DETECTORS.create(name, **settings)
 
 
 def read_class_names(names: str | Path | Sequence[str], *, where: str = "names") -> tuple[str, ...]:
