@@ -52,8 +52,8 @@ import numpy.typing as npt
 
 from parc.errors import ConfigError
 from parc.perception.boxes import covered
-from parc.registry import create_settings
 from parc.perception.types import Detections
+from parc.registry import create_settings
 
 __all__ = ["AffordanceModel"]
 

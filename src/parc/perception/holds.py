@@ -57,9 +57,9 @@ import numpy.typing as npt
 from parc.errors import ConfigError
 from parc.perception.affordance import AffordanceModel
 from parc.perception.fusion import UNKNOWN_OBJECT
-from parc.registry import create_settings
 from parc.perception.tracking import BoxTracker, Track
 from parc.perception.types import Detections
+from parc.registry import create_settings
 
 __all__ = ["UNKNOWN_OBJECT", "HoldEvidence", "HoldTracker"]
 

@@ -35,8 +35,8 @@ from typing import Any
 
 from parc.errors import ConfigError
 from parc.perception.fusion import UNKNOWN_OBJECT, Fusion
-from parc.registry import create_settings
 from parc.perception.types import Observation
+from parc.registry import create_settings
 
 __all__ = ["LEGACY_FRAME_KEYS", "REFERENCE_FPS", "ActivitySegmenter", "SegmenterConfig"]
 

@@ -38,6 +38,7 @@ class Rule(Protocol):
     @property
     def probability(self) -> float | None: ...
 
+
 __all__ = ["check_way_out", "growth_warnings", "productive_symbols", "recursive_components"]
 
 

@@ -56,7 +56,6 @@ __all__ = [
 ]
 
 
-
 def _clean(x: Any) -> Any:
     if isinstance(x, float):
         return x if math.isfinite(x) else None
