@@ -43,7 +43,7 @@ import inspect
 import math
 import re
 from collections.abc import Callable, Iterator, Mapping
-from typing import Any, TypeVar
+from typing import Any, TypeVar, is_typeddict
 
 from parc.errors import ConfigError, ParcError
 
@@ -56,9 +56,9 @@ _WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
 def _words(annotation: Any) -> frozenset[str]:
-    text = annotation if isinstance(annotation, str) else getattr(annotation, "__name__", "")
     if annotation is inspect.Parameter.empty or annotation is dataclasses.MISSING:
-        text = ""
+        return frozenset()
+    text = annotation.__name__ if isinstance(annotation, type) else str(annotation)
     return frozenset(_WORD.findall(str(text)))
 
 
@@ -67,25 +67,48 @@ def _load(path: str) -> Any:
     return getattr(importlib.import_module(module), attr)
 
 
-def parameters(fn: Callable[..., Any], extra: type | None = None) -> tuple[dict[str, Parameter], bool] | None:
+def _typed_dict(fn: Callable[..., Any], annotation: Any) -> Any:
+    """The ``TypedDict`` of a ``**kwargs: Unpack[Options]`` parameter of ``fn`` (None if it is not one)."""
+    text = annotation if isinstance(annotation, str) else repr(annotation)
+    found = re.search(r"Unpack\[([A-Za-z_][A-Za-z0-9_.]*)\]", text)
+    if found is None:
+        return None
+    target = getattr(fn, "__init__", fn) if isinstance(fn, type) else fn
+    scope = getattr(target, "__globals__", {})
+    value: Any = scope.get(found.group(1).split(".")[0])
+    for part in found.group(1).split(".")[1:]:
+        value = getattr(value, part, None)
+    return value if is_typeddict(value) else None
+
+
+def parameters(fn: Any, extra: Any = None) -> tuple[dict[str, Parameter], bool] | None:
     """The keyword options ``fn`` takes, ``{name: (annotation words, default)}``, and whether it takes any other
-    keyword (``**kwargs``) besides those; ``extra``: a dataclass whose fields ``fn`` takes through ``**kwargs``
-    (they count as its options, and then no other keyword is taken). None when ``fn`` has no signature."""
+    keyword besides those (a ``**kwargs`` that is not ``**kwargs: Unpack[SomeTypedDict]``, whose keys count).
+    ``extra``: what ``fn`` takes through its ``**kwargs`` (a dataclass: its fields; a ``TypedDict``: its keys; a
+    callable: its own options); then they count as ``fn``'s options and no other keyword is taken. None when
+    ``fn`` has no signature."""
+    out: dict[str, Parameter] = {}
+    open_ended = False
+    if is_typeddict(fn):  # its keys, none with a default
+        return {name: (_words(ann), None) for name, ann in fn.__annotations__.items()}, False
     try:
         params = inspect.signature(fn).parameters.values()
     except (TypeError, ValueError):  # a builtin without a signature: let the call decide
         return None
-    out: dict[str, Parameter] = {}
-    open_ended = False
     for p in params:
         if p.kind is p.VAR_KEYWORD:
-            open_ended = True
+            unpacked = _typed_dict(fn, p.annotation)
+            if unpacked is None:
+                open_ended = True
+            else:
+                out.update({k: v for k, v in (parameters(unpacked) or ({}, False))[0].items() if k not in out})
         elif p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY):
             out[p.name] = (_words(p.annotation), p.default)
-    if extra is not None and dataclasses.is_dataclass(extra):
-        for f in dataclasses.fields(extra):
-            out.setdefault(f.name, (_words(f.type), f.default))
-        open_ended = False
+    if extra is not None and open_ended:
+        more = parameters(extra)
+        if more is not None:
+            out.update({k: v for k, v in more[0].items() if k not in out})
+            open_ended = more[1]
     return out, open_ended
 
 
@@ -120,11 +143,13 @@ def check_options(
     options: Mapping[str, Any],
     *,
     error: type[Exception] = ConfigError,
-    extra: type | None = None,
+    extra: Any = None,
     values: bool = True,
+    positional: int = 0,
 ) -> None:
     """Raise ``error`` naming ``what`` when ``fn`` takes no keyword named like one of ``options`` or (``values``)
-    when a value cannot be the numeric parameter it is given for; ``extra`` as in :func:`parameters`.
+    when a value cannot be the numeric parameter it is given for; ``extra`` as in :func:`parameters`;
+    ``positional``: how many leading parameters the caller fills by position (not options, not listed).
 
     >>> def camera(width: int = 640, fps: float = 30.0, name: str = "cam") -> None: ...
     >>> check_options(camera, "camera", {"width": 64.5})
@@ -136,6 +161,8 @@ def check_options(
     if found is None:
         return
     params, open_ended = found
+    for name in list(params)[:positional]:
+        del params[name]
     if not open_ended:
         for key in options:
             if key not in params:
@@ -175,12 +202,14 @@ class Registry(Mapping[str, Callable[..., T]]):
         self.what = what
         self.error = error
         self._entries: dict[str, Callable[..., T] | str] = {}
-        self._extra: dict[str, type | str] = {}
+        self._extra: dict[str, Any] = {}
 
-    def register(self, kind: str, factory: Callable[..., T] | str, *, options: type | str | None = None) -> None:
+    def register(self, kind: str, factory: Callable[..., T] | str, *, options: Any = None) -> None:
         """Add (or replace) ``kind``: a callable, or ``"package.module:attribute"`` imported on first use.
-        ``options``: a dataclass (or its ``"module:attribute"`` path) whose fields the factory takes through
-        ``**kwargs`` (the simulator's :class:`~parc.sim.SimConfig`): they are checked like its own keywords."""
+        ``options``: what the factory takes through its ``**kwargs`` (or the ``"module:attribute"`` path of it): a
+        dataclass (the simulator's :class:`~parc.sim.SimConfig`), a ``TypedDict`` or a callable whose options they
+        are (the ``auto`` recognizer's, passed on to the particle filter); they are checked like its own keywords
+        (a ``**kwargs: Unpack[SomeTypedDict]`` needs no declaring: its keys are read from the signature)."""
         self._entries[kind.lower()] = factory
         self._extra.pop(kind.lower(), None)
         if options is not None:
@@ -229,25 +258,29 @@ class Registry(Mapping[str, Callable[..., T]]):
         self._entries[key] = fn
         return fn
 
-    def options(self, kind: str) -> type | None:
-        """The dataclass of further options ``kind``'s factory takes through ``**kwargs`` (None: none declared)."""
+    def options(self, kind: str) -> Any:
+        """What ``kind``'s factory takes through ``**kwargs``, as registered (None: nothing declared)."""
         key = kind.lower()
         entry = self._extra.get(key)
         if entry is None:
             return None
-        cls: type = self._resolve(kind, entry)
+        cls: Any = self._resolve(kind, entry)
         self._extra[key] = cls
         return cls
 
-    def check(self, kind: str, options: Mapping[str, Any], what: str | None = None) -> Callable[..., T]:
-        """The factory of ``kind``, once ``options`` are known to be keywords it takes, with values it can take."""
+    def check(
+        self, kind: str, options: Mapping[str, Any], what: str | None = None, *, positional: int = 0
+    ) -> Callable[..., T]:
+        """The factory of ``kind``, once ``options`` are known to be keywords it takes, with values it can take
+        (``positional``: how many leading arguments the caller passes by position)."""
         fn = self.factory(kind)
-        check_options(fn, what or f"{self.what} {kind!r}", options, error=self.error, extra=self.options(kind))
+        where = what or f"{self.what} {kind!r}"
+        check_options(fn, where, options, error=self.error, extra=self.options(kind), positional=positional)
         return fn
 
     def create(self, kind: str, *args: Any, what: str | None = None, **options: Any) -> T:
         """``factory(*args, **options)`` for ``kind``; a bad option value's ``TypeError`` names ``what``."""
-        fn = self.check(kind, options, what)
+        fn = self.check(kind, options, what, positional=len(args))
         try:
             return fn(*args, **options)
         except TypeError as err:  # a missing argument, a value the factory refuses by type

@@ -46,7 +46,7 @@ def test_bad_specs_and_options_name_what_is_valid() -> None:
         build_recognizer(lib, "magic")
     with pytest.raises(ConfigError, match="positive number of particles"):
         build_recognizer(lib, "pf:0")
-    with pytest.raises(ConfigError, match=r"unknown option\(s\) n_particles for 'exact' \(expected: .*max_states"):
+    with pytest.raises(ConfigError, match=r"recognizer 'exact': bad option 'n_particles' \(expected .*max_states"):
         build_recognizer(lib, "exact", n_particles=5)
     with pytest.raises(ConfigError, match="proposal: expected one of 'adapted', 'bootstrap'"):
         build_recognizer(lib, "pf:10:fancy")

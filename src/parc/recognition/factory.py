@@ -22,8 +22,9 @@ Options every built-in kind takes
     library's own fields when it has them, else 0.01 and ``"authors"``), ``sequential_goals``,
     ``top_k``, ``explain_k``, ``execution`` (a ready :class:`~parc.plan.execution.ExecutionModel`; then
     ``after_end``/``mode`` must be left out). ``budget_ms`` applies to ``pf`` and ``auto``. Others per kind:
-    see :data:`KIND_OPTIONS`. Unknown options and bad values raise :class:`~parc.errors.ConfigError`
-    naming the valid ones.
+    the keywords of its class in :data:`RECOGNIZERS`. Options are checked once, against the class's
+    signature, before anything is built: unknown options and bad values raise
+    :class:`~parc.errors.ConfigError` naming the valid ones.
 
 >>> parse_spec("pf:500:bootstrap").options
 (('n_particles', 500), ('proposal', 'bootstrap'))
@@ -46,45 +47,23 @@ from parc.errors import ConfigError, ParcError
 from parc.plan.execution import ExecutionModel
 from parc.plan.library import PlanLibrary
 from parc.recognition.base import GoalRecognizer
-from parc.registry import Registry
+from parc.registry import Registry, check_options
 from parc.uri import parse_value
 
-__all__ = ["DEFAULT_SPEC", "KIND_OPTIONS", "RECOGNIZERS", "RecognizerSpec", "build_recognizer", "parse_spec"]
+__all__ = ["DEFAULT_SPEC", "RECOGNIZERS", "RecognizerSpec", "build_recognizer", "parse_spec"]
 
 DEFAULT_SPEC = RECOGNIZER
-_COMMON = (
-    "seed",
-    "after_end",
-    "mode",
-    "sequential_goals",
-    "top_k",
-    "explain_k",
-    "execution",
-    "concurrent",  # issue 20: > 1 builds the ConcurrentRecognizer (exact / filter / auto after the kind)
-    "durations",
-    "start_probability",
-)
-_PF = (
-    "n_particles",
-    "budget_ms",
-    "min_particles",
-    "max_cached_states",
-    "stratified",
-    "proposal",
-    "resampling",
-    "max_enumerated",
-)
-#: The options each built-in kind accepts (besides the common ones: seed, after_end, mode, ...).
-KIND_OPTIONS: dict[str, tuple[str, ...]] = {
-    "exact": ("max_states", "tol", "lazy", "threshold", "max_support"),
-    "pf": _PF,
-    "auto": ("max_states", "patience", "threshold", "max_support", *_PF),
-}
+#: options :func:`build_recognizer` itself reads (the execution model's, the concurrent recognizer's) and does
+#: not pass on; every other option is checked against the chosen factory's signature (:data:`RECOGNIZERS`)
+_OWN = ("after_end", "mode", "concurrent", "durations", "start_probability")
 #: the built-in recognizer kinds, each a class called as ``cls(library, **options)`` (imported on first use)
 RECOGNIZERS: Registry[GoalRecognizer] = Registry("recognizer")
 RECOGNIZERS.register("exact", "parc.recognition.exact:ExactRecognizer")
 RECOGNIZERS.register("pf", "parc.recognition.particle:ParticleFilterRecognizer")
-RECOGNIZERS.register("auto", "parc.recognition.auto:AutoRecognizer")
+# auto passes its **pf_options on to the particle filter: they are checked as the filter's options
+RECOGNIZERS.register(
+    "auto", "parc.recognition.auto:AutoRecognizer", options="parc.recognition.particle:ParticleFilterRecognizer"
+)
 RECOGNIZERS.register("bounded", "parc.recognition.bounded:BoundedRecognizer")  # exact: lazy / bounded options
 _ALIASES = {"pf": "pf", "particle": "pf", "particles": "pf", "exact": "exact", "auto": "auto"}
 
@@ -220,26 +199,20 @@ def build_recognizer(
     }
     if sp.kind == "custom":
         kw = {k: v for k, v in merged.items() if v is not None and not (k == "sequential_goals" and v is False)}
-        return _call(sp, _custom(sp), library, kw)
-    allowed = set(_COMMON) | set(KIND_OPTIONS[sp.kind])
-    bad = sorted(k for k, v in merged.items() if k not in allowed and v is not None)
-    if bad:
-        msg = (
-            f"recognizer {sp.text!r}: unknown option(s) {', '.join(bad)} for {sp.kind!r} "
-            f"(expected: {', '.join(sorted(allowed))})"
-        )
-        raise ConfigError(msg)
-    merged["execution"] = _execution(library, sp, merged)
-    for key in ("after_end", "mode", "concurrent", "durations", "start_probability"):
-        merged.pop(key, None)
-    kw = {k: v for k, v in merged.items() if v is not None}
-    if sp.kind == "exact":
-        kw.pop("seed", None)
-        if kw.pop("lazy", False) or "threshold" in kw or "max_support" in kw:
+        fn = _custom(sp)
+        check_options(fn, f"recognizer {sp.text!r}", kw, positional=1)
+        return _call(sp, fn, library, kw)
+    given = {k: v for k, v in merged.items() if v is not None and k not in _OWN}
+    kind = sp.kind
+    if kind == "exact":
+        given.pop("seed", None)
+        if given.pop("lazy", False) or "threshold" in given or "max_support" in given:
             # lazy exact (threshold 0) or bounded: recognition/bounded.py (no max_states: nothing is counted)
-            kw.pop("max_states", None)
-            return _call(sp, RECOGNIZERS.factory("bounded"), library, kw)
-    rec = _call(sp, RECOGNIZERS.factory(sp.kind), library, kw)
+            kind = "bounded"
+            given.pop("max_states", None)
+    RECOGNIZERS.check(kind, given, f"recognizer {sp.text!r}", positional=1)  # options checked once, before any work
+    kw = {**given, "execution": _execution(library, sp, merged)}
+    rec = _call(sp, RECOGNIZERS.factory(kind), library, kw)
     if sp.kind != "auto":
         return rec
     reason = getattr(rec, "reason", None)

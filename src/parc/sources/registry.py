@@ -136,7 +136,7 @@ def create_source(uri: str | Path, **options: Any) -> Source:
     >>> create_source("realsense://?colour_depth=1")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    parc.errors.ConfigError: realsense://?colour_depth=1: bad option 'colour_depth' (expected serial, width, ...)
+    parc.errors.ConfigError: realsense://?colour_depth=1: bad option 'colour_depth' (expected width, height, ...)
     """
     text = str(uri)
     base, opts = split_options(text)
