@@ -151,7 +151,7 @@ def register(subparsers: Any) -> None:
 
 def _build(args: argparse.Namespace) -> GoalRecognizer:
     from parc.corpus import load_library
-    from parc.recognition.factory import build_recognizer
+    from parc.recognition.factory import create_recognizer
 
     lib = load_library(args.library)
     args.loaded_library = lib  # for the --json header
@@ -172,7 +172,7 @@ def _build(args: argparse.Namespace) -> GoalRecognizer:
         extra["concurrent"] = args.concurrent
     if args.durations is not None:
         extra["durations"] = args.durations
-    rec = build_recognizer(
+    rec = create_recognizer(
         lib,
         spec,
         seed=args.seed,

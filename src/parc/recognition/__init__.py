@@ -1,5 +1,5 @@
 """Goal recognition (paper §III-B): the Massardi particle filter, the exact Bayesian recognizer, and the
-``auto`` recognizer that picks one (the default), all built from a spec by :func:`build_recognizer`.
+``auto`` recognizer that picks one (the default), all built from a spec by :func:`create_recognizer`.
 
 They invert the generative model of :class:`parc.plan.execution.ExecutionModel` (decision model, execution
 model, noise model) and produce a :class:`GoalBelief` per observation. See ``docs/recognition.md``.
@@ -17,7 +17,7 @@ from parc.recognition.belief import (
 )
 from parc.recognition.compiled import FLAG_UNEXPLAINED, RecognitionWarning
 from parc.recognition.exact import ExactRecognizer
-from parc.recognition.factory import build_recognizer, parse_spec
+from parc.recognition.factory import build_recognizer, create_recognizer, parse_spec
 from parc.recognition.particle import ParticleFilterRecognizer
 
 __all__ = [
@@ -34,6 +34,7 @@ __all__ = [
     "PlanHypothesis",
     "RecognitionWarning",
     "build_recognizer",
+    "create_recognizer",
     "parse_spec",
     "recognize",
 ]

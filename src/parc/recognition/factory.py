@@ -15,7 +15,7 @@ Specs (case-insensitive head)
     Options may follow as ``:key=value`` (``pf:1000:budget_ms=2``, ``exact:max_states=500000``,
     ``auto:max_states=10000``; values read by :func:`parc.uri.parse_value`: numbers, ``true``/``false``
     (also ``yes``/``no``, ``on``/``off``), ``none``, else text); they override the keyword options of
-    :func:`build_recognizer`.
+    :func:`create_recognizer`.
 
 Options every built-in kind takes
     ``seed`` (ignored by ``exact``), ``after_end`` and ``mode`` (the execution model's; default: the
@@ -50,10 +50,10 @@ from parc.recognition.base import GoalRecognizer
 from parc.registry import Registry, check_options
 from parc.uri import parse_value
 
-__all__ = ["DEFAULT_SPEC", "RECOGNIZERS", "RecognizerSpec", "build_recognizer", "parse_spec"]
+__all__ = ["DEFAULT_SPEC", "RECOGNIZERS", "RecognizerSpec", "build_recognizer", "create_recognizer", "parse_spec"]
 
 DEFAULT_SPEC = RECOGNIZER
-#: options :func:`build_recognizer` itself reads (the execution model's, the concurrent recognizer's) and does
+#: options :func:`create_recognizer` itself reads (the execution model's, the concurrent recognizer's) and does
 #: not pass on; every other option is checked against the chosen factory's signature (:data:`RECOGNIZERS`)
 _OWN = ("after_end", "mode", "concurrent", "durations", "start_probability")
 #: the built-in recognizer kinds, each a class called as ``cls(library, **options)`` (imported on first use)
@@ -72,7 +72,7 @@ _ALIASES = {"pf": "pf", "particle": "pf", "particles": "pf", "exact": "exact", "
 class RecognizerSpec:
     """A parsed spec: ``kind`` (``auto``, ``exact``, ``pf`` or ``custom``), options, the factory path
     of a custom kind, and the text it came from (its ``label`` in tables and reports). The one spec type of
-    the CLI, the configuration, the pipeline, ``parc eval`` and the bench: parsed once, built many times."""
+    the CLI, the configuration, the pipeline, ``parc eval`` and the bench: parsed once, built many times (:meth:`create`)."""
 
     text: str
     kind: str
@@ -102,11 +102,17 @@ class RecognizerSpec:
         n = dict(self.options).get("n_particles")
         return PARTICLES if n is None and self.kind == "pf" else n
 
+    def create(
+        self, library: PlanLibrary, seed: int | np.random.Generator | None = None, **options: Any
+    ) -> GoalRecognizer:
+        """A new recognizer for ``library`` (:func:`create_recognizer`); ``seed`` is ignored by ``exact``."""
+        return create_recognizer(library, self, seed=seed, **options)
+
     def build(
         self, library: PlanLibrary, seed: int | np.random.Generator | None = None, **options: Any
     ) -> GoalRecognizer:
-        """A new recognizer for ``library`` (:func:`build_recognizer`); ``seed`` is ignored by ``exact``."""
-        return build_recognizer(library, self, seed=seed, **options)
+        """The older name of :meth:`create`."""
+        return self.create(library, seed, **options)
 
 
 def parse_spec(text: str) -> RecognizerSpec:
@@ -160,7 +166,7 @@ def _custom(spec: RecognizerSpec) -> Callable[..., Any]:
     return fn  # type: ignore[no-any-return]
 
 
-def build_recognizer(
+def create_recognizer(
     library: PlanLibrary,
     spec: str | RecognizerSpec = DEFAULT_SPEC,
     *,
@@ -219,6 +225,11 @@ def build_recognizer(
     if reason:
         logging.getLogger("parc").info("auto recognizer: %s", reason)
     return rec
+
+
+def build_recognizer(library: PlanLibrary, spec: str | RecognizerSpec = DEFAULT_SPEC, **options: Any) -> GoalRecognizer:
+    """The older name of :func:`create_recognizer` (kept for existing code; new code calls ``create_recognizer``)."""
+    return create_recognizer(library, spec, **options)
 
 
 def _concurrent(

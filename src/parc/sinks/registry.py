@@ -1,4 +1,4 @@
-"""``open_sink(spec, **options)``: a :class:`~parc.sinks.base.Sink` from a short spec (``--sink`` on the CLI).
+"""``create_sink(spec, **options)``: a :class:`~parc.sinks.base.Sink` from a short spec (``--sink`` on the CLI).
 
 ================================  ===========================================================
 spec                              sink
@@ -12,8 +12,10 @@ spec                              sink
 ================================  ===========================================================
 
 Options: keyword arguments, or a query string (``jsonl:run.jsonl?frames=true``,
-``ros2:7?namespace=/robot/parc&loopback=1``). :func:`create_sink` is the configuration-file form
-(``type``, ``path``, settings). Other packages add kinds with :func:`register_sink`.
+``ros2:7?namespace=/robot/parc&loopback=1``); ``create_sink(KIND, PATH, **settings)`` is the configuration-file
+form (``kind``, ``path``, settings). Every kind is a :class:`~parc.registry.Registry` entry of :data:`SINKS`, its
+options checked once against its signature. Other packages add kinds with :func:`register_sink`
+(docs/plugins.md). ``open_sink`` is the older name of :func:`create_sink`.
 """
 
 from __future__ import annotations
@@ -39,8 +41,9 @@ SINKS.register("video", "parc.sinks.video:VideoSink")
 SINK_KINDS = SINKS.kinds()
 
 
-def register_sink(kind: str, factory: SinkFactory) -> None:
-    """Make ``open_sink("KIND:…")`` / ``create_sink("KIND", …)`` call ``factory(path_or_None, **options)``."""
+def register_sink(kind: str, factory: SinkFactory | str) -> None:
+    """Make ``create_sink("KIND:…")`` / ``create_sink("KIND", PATH)`` call ``factory(path_or_None, **options)``;
+    ``factory`` may be a ``"package.module:attribute"`` path, imported on first use."""
     SINKS.register(kind, factory)
 
 
@@ -63,24 +66,31 @@ def _target(kind: str, path: str | None) -> Any:
     return path
 
 
-def create_sink(kind: str, path: str | None = None, **settings: Any) -> Sink:
-    """A sink by kind (``jsonl``, ``rerun``, ``ros2``, ``video`` or a registered one) and target."""
+def _create(kind: str, path: str | None, options: dict[str, Any]) -> Sink:
     kind = kind.lower()
     if kind not in SINKS:
         raise SINKS.unknown(kind)
     shown = (path or "") if kind == "ros2" else path
     where = f"sink {kind}:{shown}"
-    return SINKS.create(kind, _target(kind, path), what=where, **settings)
+    return SINKS.create(kind, _target(kind, path), what=where, **options)
 
 
-def open_sink(spec: str, **options: Any) -> Sink:
-    """A sink from ``KIND:TARGET[?options]`` or a bare path whose suffix names the kind.
+def create_sink(spec: str, path: str | None = None, **options: Any) -> Sink:
+    """A sink from ``KIND:TARGET[?options]``, a bare path whose suffix names the kind, or a kind (``jsonl``,
+    ``rerun``, ``ros2``, ``video`` or a registered one) and its ``path`` (the configuration-file form: ``kind``,
+    ``path``, settings). Options are checked once against the kind's signature.
 
-    >>> open_sink("nonsense:x")  # doctest: +ELLIPSIS
+    >>> create_sink("nonsense:x")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
     parc.errors.ConfigError: sink 'nonsense': unknown kind; expected one of ...jsonl, rerun, ros2, video
+    >>> create_sink("jsonl")
+    Traceback (most recent call last):
+    ...
+    parc.errors.ConfigError: sink jsonl: needs a path (jsonl:PATH)
     """
+    if path is not None:
+        return _create(spec, path, options)
     base, _, query = spec.partition("?")
     opts = parse_options(query) if query else {}
     opts.update(options)
@@ -88,16 +98,21 @@ def open_sink(spec: str, **options: Any) -> Sink:
     low = base.lower()
     if not sep or (len(kind) == 1 and kind.isalpha()):  # bare path (or a Windows drive letter)
         if low.endswith(".jsonl"):
-            return create_sink("jsonl", base, **opts)
+            return _create("jsonl", base, opts)
         if low.endswith(".rrd"):
-            return create_sink("rerun", base, **opts)
+            return _create("rerun", base, opts)
         if low.endswith(VIDEO_WRITE_SUFFIXES):
-            return create_sink("video", base, **opts)
-        if low in ("ros2", "rerun"):
-            return create_sink(low, None, **opts)
+            return _create("video", base, opts)
+        if low in SINKS:
+            return _create(low, None, opts)
         msg = (
             f"sink {spec!r}: expected KIND:TARGET (jsonl:PATH, rerun:PATH.rrd, rerun:live, ros2[:DOMAIN], "
             "video:PATH) or a path ending in .jsonl, .rrd or .mp4"
         )
         raise ConfigError(msg)
-    return create_sink(kind, target or None, **opts)
+    return _create(kind, target or None, opts)
+
+
+def open_sink(spec: str, **options: Any) -> Sink:
+    """The older name of :func:`create_sink` (kept for existing code; new code calls ``create_sink``)."""
+    return create_sink(spec, **options)
