@@ -5,7 +5,16 @@
 ('TeaMaking', 'ChocoMaking', 'CoffeeMaking')
 """
 
-from parc.corpus.load import FORMATS, PARC_PR_SUFFIXES, YAML_SUFFIXES, LibraryFormat, load_library, save_library
+from parc.corpus.load import (
+    FORMATS,
+    PARC_PR_SUFFIXES,
+    YAML_SUFFIXES,
+    LibraryFormat,
+    format_for,
+    load_library,
+    register_format,
+    save_library,
+)
 from parc.corpus.named import EXP2_NOISE, SHIPPED, example_description, list_examples, load_example
 
 __all__ = [
@@ -16,8 +25,10 @@ __all__ = [
     "YAML_SUFFIXES",
     "LibraryFormat",
     "example_description",
+    "format_for",
     "list_examples",
     "load_example",
     "load_library",
+    "register_format",
     "save_library",
 ]
