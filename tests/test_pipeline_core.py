@@ -72,7 +72,7 @@ def test_config_errors_name_file_line_and_field(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match=r"bad\.yaml:1: field fusion: expected false or a weight"):
         load_config(p)
     p.write_text("sinks:\n  - {type: jsonl}\n  - {path: x}\n")
-    with pytest.raises(ConfigError, match=r"bad\.yaml:3: field sinks\.1\.type"):
+    with pytest.raises(ConfigError, match=r"bad\.yaml:3: field sinks\.1\.kind"):
         load_config(p)
     p.write_text("library: [unclosed\n")
     with pytest.raises(ConfigError, match=r"bad\.yaml:\d+: invalid YAML"):

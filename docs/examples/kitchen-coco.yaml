@@ -7,12 +7,12 @@
 source: realsense://
 library: kitchen-coco                  # shipped library over COCO objects: Hold(cup), Hold(bottle), Hold(bowl), …
 detector:
-  name: darknet+mediapipe              # COCO objects (Yolo-Fastest-1.1-XL, OpenCV DNN) + MediaPipe hands
+  kind: darknet+mediapipe              # COCO objects (Yolo-Fastest-1.1-XL, OpenCV DNN) + MediaPipe hands
   settings:
     darknet: {model: yolo-fastest-1.1-xl, input_size: 320}
 mapping: coco-kitchen                  # hand = hand; cup → Hold(cup), wine glass → Hold(wine glass), …
 depth: {grid: 5, threshold_m: 0.5}     # Algorithm 1 (ignored without a depth stream: colour only)
 fusion: 0.2                            # Eq. 2 weight λ
-recognizer: {type: particle, seed: 0}
+recognizer: {kind: particle, seed: 0}
 sinks:
-  - {type: jsonl, path: parc-out/kitchen/events.jsonl}
+  - {kind: jsonl, path: parc-out/kitchen/events.jsonl}

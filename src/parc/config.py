@@ -5,7 +5,7 @@
     source: sim://teadomain?n=3&seed=0    # a source URI (parc run); optional
     library: teadomain                     # example name or plan library file (a run needs one)
     detector:
-      name: auto                           # auto (default: parc.choices) | marker | darknet | onnx | darknet+mediapipe | …
+      kind: auto                           # auto (default: parc.choices) | marker | darknet | onnx | darknet+mediapipe | …
       settings: {}                         # the detector's settings (marker + simulator: empty = the sim's colours)
     mapping: {hands: [hand], actions: {}, default: "Hold({class})", ignore: []}
     # or a shipped mapping / mapping file: `mapping: coco-kitchen`, `mapping: {from: my.map, actions: {...}}`
@@ -15,17 +15,21 @@
     fusion: 0.2                            # Eq. 2 weight λ; false turns fusion off
     holds: {tracking: true, unknown: 1.0}  # hold evidence from tracks (parc.perception.holds); tracking: false = per-frame labels
     recognizer:
-      type: auto                           # auto (default) | exact | pf:N[:proposal[:resampling]] | particle
+      kind: auto                           # auto (default) | exact | pf:N[:proposal[:resampling]] | particle
       seed: 0
       after_end: null                      # P(one more observation after a plan ends); null: the library's
       mode: null                           # next-action law: authors | uniform; null: the library's
       settings: {}                         # e.g. {n_particles: 1000, budget_ms: 5}
     reset_on_sequence: true                # reset recognition when a source starts a new sequence
     sinks:
-      - {type: jsonl, path: parc-out/run/events.jsonl}
-      - {type: video, path: parc-out/run/annotated.mp4}
+      - {kind: jsonl, path: parc-out/run/events.jsonl}
+      - {kind: video, path: parc-out/run/annotated.mp4}
 
-Unknown keys and wrong types raise :class:`~parc.errors.ConfigError` naming ``file:line`` and the field.
+Every plug-in is named by its ``kind`` (a :class:`~parc.registry.Registry` kind; files written before issue 19
+say ``name:`` for the detector and ``type:`` for the recognizer and the sinks, still read). Unknown keys and wrong
+types raise :class:`~parc.errors.ConfigError` naming ``file:line`` and the field; the recognizer's spec is parsed
+here, once (:attr:`RecognizerConfig.spec`, what the pipeline builds), and its options are checked here against
+the recognizer's signature.
 :func:`load_config` and :func:`save_config` round-trip (``load_config(save_config(c)) == c``).
 """
 
@@ -64,20 +68,25 @@ AUTO_DETECTOR = "auto"
 
 @dataclass(frozen=True)
 class DetectorConfig:
-    """A detector by registered name with its settings. ``auto``: chosen when the pipeline is built, from the
+    """A detector by registered kind with its settings. ``auto``: chosen when the pipeline is built, from the
     source and the plan library (:func:`parc.choices.choose_defaults`)."""
 
-    name: str = AUTO_DETECTOR
+    kind: str = AUTO_DETECTOR
     settings: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def name(self) -> str:
+        """The older name of :attr:`kind`."""
+        return self.kind
 
 
 @dataclass(frozen=True)
 class RecognizerConfig:
-    """The goal recognizer: ``type`` is its spec as written (``auto``, ``pf:1000``…), parsed once, on
+    """The goal recognizer: ``kind`` is its spec as written (``auto``, ``pf:1000``…), parsed once, on
     construction, into ``spec`` (a :class:`parc.recognition.factory.RecognizerSpec`, what the pipeline builds);
     a bad spec is a :class:`ConfigError` here, not when the pipeline is built."""
 
-    type: str = "auto"
+    kind: str = "auto"
     seed: int | None = 0
     settings: dict[str, Any] = field(default_factory=dict)
     after_end: float | None = None
@@ -87,16 +96,26 @@ class RecognizerConfig:
     def __post_init__(self) -> None:
         from parc.recognition.factory import parse_spec
 
-        object.__setattr__(self, "spec", parse_spec(self.type))
+        object.__setattr__(self, "spec", parse_spec(self.kind))
+
+    @property
+    def type(self) -> str:
+        """The older name of :attr:`kind`."""
+        return self.kind
 
 
 @dataclass(frozen=True)
 class SinkConfig:
-    """A sink by type (``jsonl``, ``video``, ``rerun``, ``ros2``, …) with its path and settings."""
+    """A sink by kind (``jsonl``, ``video``, ``rerun``, ``ros2``, …) with its path and settings."""
 
-    type: str
+    kind: str
     path: str | None = None
     settings: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def type(self) -> str:
+        """The older name of :attr:`kind`."""
+        return self.kind
 
 
 @dataclass(frozen=True)
@@ -121,7 +140,7 @@ class PipelineConfig:
         return {
             "source": self.source,
             "library": self.library,
-            "detector": {"name": self.detector.name, "settings": _plain(self.detector.settings)},
+            "detector": {"kind": self.detector.kind, "settings": _plain(self.detector.settings)},
             "mapping": _plain(self.mapping),
             "depth": _plain(self.depth),
             "affordance": _plain(self.affordance),
@@ -129,7 +148,7 @@ class PipelineConfig:
             "fusion": self.fusion,
             "holds": _plain(self.holds),
             "recognizer": {
-                "type": self.recognizer.type,
+                "kind": self.recognizer.kind,
                 "seed": self.recognizer.seed,
                 "settings": _plain(self.recognizer.settings),
                 "after_end": self.recognizer.after_end,
@@ -137,7 +156,7 @@ class PipelineConfig:
             },
             "reset_on_sequence": self.reset_on_sequence,
             "sinks": [
-                {"type": s.type, **({"path": s.path} if s.path is not None else {}), "settings": _plain(s.settings)}
+                {"kind": s.kind, **({"path": s.path} if s.path is not None else {}), "settings": _plain(s.settings)}
                 for s in self.sinks
             ],
         }
@@ -197,6 +216,24 @@ class _Builder:
             raise self.fail(path, "a non-empty string", v)
         return v
 
+    def kind(self, d: Mapping[str, Any], path: tuple[str, ...], old: str) -> str:
+        """The key ``d`` names its plug-in by: ``kind``, or its older name ``old`` (``name``, ``type``); both at
+        once is an error."""
+        if old not in d:
+            return "kind"
+        if "kind" in d:
+            msg = f"{self.at((*path, old))}: give kind or {old} (its older name), not both"
+            raise ConfigError(msg)
+        return old
+
+    def recognizer_options(self, rc: RecognizerConfig) -> None:
+        """The recognizer's settings checked here, once, against its kind's signature (``file:line`` named)."""
+        try:
+            rc.spec.check(seed=rc.seed, after_end=rc.after_end, mode=rc.mode, **rc.settings)
+        except ConfigError as err:
+            msg = f"{self.at(('recognizer', 'settings'))}: {err}"
+            raise ConfigError(msg) from None
+
     def action_mapping(self, v: Any) -> dict[str, Any]:
         """``mapping``: a mapping, or a shipped mapping name / mapping file (``from``); a relative file is
         looked up beside the configuration file first. Checked (and a file read) here."""
@@ -224,10 +261,11 @@ class _Builder:
         if "detector" in d:
             det = d["detector"]
             if isinstance(det, str):
-                det = {"name": det}
-            dd = self.mapping(det, ("detector",), ("name", "settings"))
+                det = {"kind": det}
+            dd = self.mapping(det, ("detector",), ("kind", "name", "settings"))
+            key = self.kind(dd, ("detector",), "name")
             kw["detector"] = DetectorConfig(
-                self.string(dd.get("name", AUTO_DETECTOR), ("detector", "name")),
+                self.string(dd.get(key, AUTO_DETECTOR), ("detector", key)),
                 self.mapping(dd.get("settings"), ("detector", "settings")),
             )
         for key in ("affordance", "segmenter", "holds"):
@@ -254,9 +292,10 @@ class _Builder:
         if "recognizer" in d:
             r = d["recognizer"]
             if isinstance(r, str):
-                r = {"type": r}
-            rd = self.mapping(r, ("recognizer",), ("type", "seed", "settings", "after_end", "mode"))
-            typ = self.string(rd.get("type", "auto"), ("recognizer", "type"))
+                r = {"kind": r}
+            rd = self.mapping(r, ("recognizer",), ("kind", "type", "seed", "settings", "after_end", "mode"))
+            key = self.kind(rd, ("recognizer",), "type")
+            typ = self.string(rd.get(key, "auto"), ("recognizer", key))
             after_end = rd.get("after_end")
             if after_end is not None and (
                 isinstance(after_end, bool) or not isinstance(after_end, int | float) or not 0 <= after_end <= 1
@@ -275,8 +314,9 @@ class _Builder:
                 )
             except ConfigError:
                 raise self.fail(
-                    ("recognizer", "type"), f"a recognizer spec: {' | '.join(RECOGNIZER_TYPES)}, pf:N[:...]", typ
+                    ("recognizer", key), f"a recognizer spec: {' | '.join(RECOGNIZER_TYPES)}, pf:N[:...]", typ
                 ) from None
+            self.recognizer_options(kw["recognizer"])
         if "reset_on_sequence" in d:
             v = d["reset_on_sequence"]
             if not isinstance(v, bool):
@@ -290,11 +330,12 @@ class _Builder:
             for i, s in enumerate(raw):
                 path = ("sinks", str(i))
                 if isinstance(s, str):
-                    s = {"type": s}
-                sd = self.mapping(s, path, ("type", "path", "settings"))
+                    s = {"kind": s}
+                sd = self.mapping(s, path, ("kind", "type", "path", "settings"))
+                key = self.kind(sd, path, "type")
                 sinks.append(
                     SinkConfig(
-                        self.string(sd.get("type"), (*path, "type")),
+                        self.string(sd.get(key), (*path, key)),
                         self.string(sd.get("path"), (*path, "path"), optional=True),
                         self.mapping(sd.get("settings"), (*path, "settings")),
                     )

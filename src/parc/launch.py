@@ -197,9 +197,13 @@ def run_header(plan: RunPlan, *, detector_classes: Sequence[str] = ()) -> dict[s
     return {
         "source": cfg.source,
         "library": library,
-        "detector": {"name": cfg.detector.name, "settings": cfg.to_dict()["detector"]["settings"]},
+        "detector": {"name": cfg.detector.kind, "settings": cfg.to_dict()["detector"]["settings"]},
         "mapping": cfg.to_dict()["mapping"],
-        "recognizer": cfg.to_dict()["recognizer"],
+        # the event schema's header names the recognizer's spec `type` (the configuration's `kind`)
+        "recognizer": {
+            "type": cfg.recognizer.kind,
+            **{k: v for k, v in cfg.to_dict()["recognizer"].items() if k != "kind"},
+        },
         "config": cfg.to_dict(),
         "choice": plan.reason,
         **({"detector_classes": list(detector_classes)} if detector_classes else {}),

@@ -135,7 +135,7 @@ def effective_config(args: argparse.Namespace) -> Any:
         cfg = replace(cfg, library=args.library)
     if args.detector or args.detector_setting:
         settings = {**(cfg.detector.settings if not args.detector else {}), **_settings(args.detector_setting)}
-        cfg = replace(cfg, detector=DetectorConfig(args.detector or cfg.detector.name, settings))
+        cfg = replace(cfg, detector=DetectorConfig(args.detector or cfg.detector.kind, settings))
     if args.map_file or args.map:
         cfg = replace(cfg, mapping=mapping_config(cfg.mapping, file=args.map_file, items=args.map))
     rec = cfg.recognizer
@@ -145,7 +145,7 @@ def effective_config(args: argparse.Namespace) -> Any:
             settings["n_particles"] = args.particles
         rec = replace(
             rec,
-            type=args.recognizer or rec.type,
+            kind=args.recognizer or rec.kind,
             seed=args.seed if args.seed is not None else rec.seed,
             settings=settings,
         )

@@ -102,6 +102,15 @@ class RecognizerSpec:
         n = dict(self.options).get("n_particles")
         return PARTICLES if n is None and self.kind == "pf" else n
 
+    def check(self, **options: Any) -> None:
+        """Refuse (:class:`ConfigError`) options this spec's recognizer does not take, as
+        :func:`create_recognizer` would, without a library (the configuration checks its settings so). The
+        concurrent recognizer's options (``concurrent``, ``durations``, ``window``, ``start_probability``) and
+        a custom factory's are left to :func:`create_recognizer`, which knows the library."""
+        if self.kind == "custom" or {"concurrent", "durations", "window", "start_probability"} & set(options):
+            return
+        _checked(self, {**options, **dict(self.options)})
+
     def create(
         self, library: PlanLibrary, seed: int | np.random.Generator | None = None, **options: Any
     ) -> GoalRecognizer:
@@ -208,15 +217,7 @@ def create_recognizer(
         fn = _custom(sp)
         check_options(fn, f"recognizer {sp.text!r}", kw, positional=1)
         return _call(sp, fn, library, kw)
-    given = {k: v for k, v in merged.items() if v is not None and k not in _OWN}
-    kind = sp.kind
-    if kind == "exact":
-        given.pop("seed", None)
-        if given.pop("lazy", False) or "threshold" in given or "max_support" in given:
-            # lazy exact (threshold 0) or bounded: recognition/bounded.py (no max_states: nothing is counted)
-            kind = "bounded"
-            given.pop("max_states", None)
-    RECOGNIZERS.check(kind, given, f"recognizer {sp.text!r}", positional=1)  # options checked once, before any work
+    kind, given = _checked(sp, merged)  # options checked once, before any work
     kw = {**given, "execution": _execution(library, sp, merged)}
     rec = _call(sp, RECOGNIZERS.factory(kind), library, kw)
     if sp.kind != "auto":
@@ -225,6 +226,21 @@ def create_recognizer(
     if reason:
         logging.getLogger("parc").info("auto recognizer: %s", reason)
     return rec
+
+
+def _checked(sp: RecognizerSpec, merged: Mapping[str, Any]) -> tuple[str, dict[str, Any]]:
+    """The kind a built-in spec builds (``exact`` with ``lazy``/``threshold``/``max_support``: ``bounded``) and
+    the options it is given, checked against that kind's signature."""
+    given = {k: v for k, v in merged.items() if v is not None and k not in _OWN}
+    kind = sp.kind
+    if kind == "exact":
+        given.pop("seed", None)
+        if given.pop("lazy", False) or "threshold" in given or "max_support" in given:
+            # lazy exact (threshold 0) or bounded: recognition/bounded.py (no max_states: nothing is counted)
+            kind = "bounded"
+            given.pop("max_states", None)
+    RECOGNIZERS.check(kind, given, f"recognizer {sp.text!r}", positional=1)
+    return kind, given
 
 
 def build_recognizer(library: PlanLibrary, spec: str | RecognizerSpec = DEFAULT_SPEC, **options: Any) -> GoalRecognizer:
