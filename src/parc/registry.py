@@ -215,6 +215,13 @@ class Registry(Mapping[str, Callable[..., T]]):
         if options is not None:
             self._extra[kind.lower()] = options
 
+    def unregister(self, kind: str) -> None:
+        """Remove ``kind`` (a plug-in's tests undo their registering so); an unknown kind is an error."""
+        if kind not in self:
+            raise self.unknown(kind)
+        del self._entries[kind.lower()]
+        self._extra.pop(kind.lower(), None)
+
     def __contains__(self, kind: object) -> bool:
         return isinstance(kind, str) and kind.lower() in self._entries
 
