@@ -76,9 +76,9 @@ def _simulator_library(uri: str, opened: Any, recording: bool) -> PlanLibrary | 
         return getattr(opened, "library", None)
     if not (uri.lower().startswith("sim:") or recording):
         return None
-    from parc.sources.registry import open_source
+    from parc.sources.registry import create_source
 
-    src = open_source(uri)
+    src = create_source(uri)
     try:
         return getattr(src, "library", None)
     finally:
@@ -111,9 +111,9 @@ def _plan(config: PipelineConfig, config_file: Path | None, outputs: Sequence[st
     cfg = replace(config, source=source)
     opened = None
     if open_:
-        from parc.sources.registry import open_source
+        from parc.sources.registry import create_source
 
-        opened = open_source(source)
+        opened = create_source(source)
     try:
         simulator, recorded = source_facts(source, opened)
         lib = None
@@ -142,7 +142,7 @@ def _plan(config: PipelineConfig, config_file: Path | None, outputs: Sequence[st
 
 def _output_sinks(specs: Sequence[str]) -> tuple[tuple[SinkConfig, ...], tuple[str, ...]]:
     """``-o`` specs as configuration sinks (so ``--save-config`` and the log's header record them), and the
-    specs left as they are (a kind registered by another package, or one :func:`open_sink` will refuse)."""
+    specs left as they are (a kind registered by another package, or one :func:`create_sink` will refuse)."""
     from parc.uri import parse_options
 
     sinks: list[SinkConfig] = []
@@ -267,8 +267,8 @@ def open_run(
     from parc.pipeline import Pipeline, make_sink
     from parc.runtime import lock_outputs
     from parc.sinks.jsonl import JsonlSink
-    from parc.sinks.registry import open_sink
-    from parc.sources.registry import open_source
+    from parc.sinks.registry import create_sink
+    from parc.sources.registry import create_source
 
     cfg = plan.config
     files = output_files(plan)
@@ -278,7 +278,7 @@ def open_run(
         if plan.source is not None:
             stack.callback(_close_quietly, plan.source)
         _refuse_existing(files, overwrite)  # before an output is opened: a refused run writes nothing
-        source = plan.source if plan.source is not None else open_source(str(cfg.source))
+        source = plan.source if plan.source is not None else create_source(str(cfg.source))
         stack.callback(_close_quietly, source)
         pipe = Pipeline.from_config(replace(cfg, sinks=()), library=plan.library, source=source)
         stack.callback(_close_quietly, pipe)
@@ -306,7 +306,7 @@ def open_run(
                 opts = {"truncate": True, "run": header}
             elif kind == "video" and fps is not None and "fps=" not in spec:
                 opts = {"fps": fps}
-            pipe.sinks.append(open_sink(spec, **opts))
+            pipe.sinks.append(create_sink(spec, **opts))
         if json_stream is not None:
             pipe.sinks.append(JsonlSink(stream=json_stream, run=header))
     except BaseException:
@@ -319,7 +319,7 @@ def open_run(
 
 
 def _spec_kind(spec: str) -> str | None:
-    """``jsonl`` / ``video`` / other kind of a sink spec (as :func:`parc.sinks.registry.open_sink` reads it)."""
+    """``jsonl`` / ``video`` / other kind of a sink spec (as :func:`parc.sinks.registry.create_sink` reads it)."""
     base = spec.partition("?")[0]
     kind, sep, _ = base.partition(":")
     if sep and not (len(kind) == 1 and kind.isalpha()):

@@ -146,10 +146,12 @@ def check_options(
     extra: Any = None,
     values: bool = True,
     positional: int = 0,
+    also: tuple[str, ...] = (),
 ) -> None:
     """Raise ``error`` naming ``what`` when ``fn`` takes no keyword named like one of ``options`` or (``values``)
     when a value cannot be the numeric parameter it is given for; ``extra`` as in :func:`parameters`;
-    ``positional``: how many leading parameters the caller fills by position (not options, not listed).
+    ``positional``: how many leading parameters the caller fills by position (not options, not listed);
+    ``also``: options the caller itself reads before calling ``fn`` (listed among the valid ones, never refused).
 
     >>> def camera(width: int = 640, fps: float = 30.0, name: str = "cam") -> None: ...
     >>> check_options(camera, "camera", {"width": 64.5})
@@ -165,8 +167,9 @@ def check_options(
         del params[name]
     if not open_ended:
         for key in options:
-            if key not in params:
-                valid = ", ".join(n for n in params if not n.startswith("_")) or "none"
+            if key not in params and key not in also:
+                names = [*params, *(n for n in also if n not in params)]
+                valid = ", ".join(n for n in names if not n.startswith("_")) or "none"
                 msg = f"{what}: bad option {key!r} (expected {valid})"
                 raise error(msg)
     if not values:
@@ -276,13 +279,20 @@ class Registry(Mapping[str, Callable[..., T]]):
         return cls
 
     def check(
-        self, kind: str, options: Mapping[str, Any], what: str | None = None, *, positional: int = 0
+        self,
+        kind: str,
+        options: Mapping[str, Any],
+        what: str | None = None,
+        *,
+        positional: int = 0,
+        also: tuple[str, ...] = (),
     ) -> Callable[..., T]:
         """The factory of ``kind``, once ``options`` are known to be keywords it takes, with values it can take
-        (``positional``: how many leading arguments the caller passes by position)."""
+        (``positional``, ``also``: as for :func:`check_options`)."""
         fn = self.factory(kind)
         where = what or f"{self.what} {kind!r}"
-        check_options(fn, where, options, error=self.error, extra=self.options(kind), positional=positional)
+        extra = self.options(kind)
+        check_options(fn, where, options, error=self.error, extra=extra, positional=positional, also=also)
         return fn
 
     def create(self, kind: str, *args: Any, what: str | None = None, **options: Any) -> T:

@@ -61,7 +61,7 @@ def run_video(task: dict[str, Any]) -> list[VideoRun]:
     """Worker: the pipeline of ``task["config"]`` over the video ``task["path"]`` (at most ``max_seconds``)."""
     from parc.corpus import load_library
     from parc.pipeline import Pipeline
-    from parc.sources.registry import open_source
+    from parc.sources.registry import create_source
 
     name, path, cfg = task["name"], Path(task["path"]), task["config"]
     max_s: float | None = task.get("max_seconds")
@@ -71,7 +71,7 @@ def run_video(task: dict[str, Any]) -> list[VideoRun]:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             lib = load_library(cfg.library)
-        source = open_source(str(path))
+        source = create_source(str(path))
         pipe = Pipeline.from_config(replace(cfg, source=str(path)), library=lib, source=source)
         mapping = getattr(pipe.activity, "mapping", None)
         if mapping is not None:
@@ -119,10 +119,10 @@ def run_video(task: dict[str, Any]) -> list[VideoRun]:
 
 def _frames(path: str) -> int:
     """The frames a video announces (1 when it does not say): the progress bar's weight of its task."""
-    from parc.sources.registry import open_source
+    from parc.sources.registry import create_source
 
     try:
-        src: Any = open_source(path)
+        src: Any = create_source(path)
         with src:
             n = src.length
     except ParcError:

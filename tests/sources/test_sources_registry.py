@@ -11,7 +11,7 @@ import pytest
 from parc.errors import ConfigError, SourceError
 from parc.frames import Frame
 from parc.sources.base import Source
-from parc.sources.registry import open_source, register_source
+from parc.sources.registry import SOURCES, create_source, open_source, register_source
 from parc.uri import parse_options
 
 cv2 = pytest.importorskip("cv2")
@@ -95,8 +95,13 @@ def test_register_source_and_sim() -> None:
         return open_source("realsense://")
 
     register_source("mine", factory)
-    open_source("mine://thing?k=2")
-    assert seen == [("thing", {"k": 2})]
+    try:
+        open_source("mine://thing?k=2")
+        create_source("mine:other")  # every kind is reachable as KIND:TARGET too
+    finally:
+        SOURCES.unregister("mine")  # leave the registry as the other tests expect it
+    assert seen == [("thing", {"k": 2}), ("other", {})]
+    assert open_source is not create_source and "mine" not in SOURCES
     sim = pytest.importorskip("parc.sim")
     with warnings.catch_warnings():  # the example library's own lint warnings are not this test's concern
         warnings.simplefilter("ignore")

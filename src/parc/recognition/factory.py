@@ -239,7 +239,8 @@ def _checked(sp: RecognizerSpec, merged: Mapping[str, Any]) -> tuple[str, dict[s
             # lazy exact (threshold 0) or bounded: recognition/bounded.py (no max_states: nothing is counted)
             kind = "bounded"
             given.pop("max_states", None)
-    RECOGNIZERS.check(kind, given, f"recognizer {sp.text!r}", positional=1)
+    routed = ("seed", "lazy", "threshold", "max_support") if sp.kind == "exact" else ()
+    RECOGNIZERS.check(kind, given, f"recognizer {sp.text!r}", positional=1, also=(*_OWN, *routed))
     return kind, given
 
 
