@@ -116,6 +116,8 @@ def _expected_value(key: str, value: Any, words: frozenset[str], default: Any) -
     """What a numeric option's ``value`` should have been (empty when it is fine or the option is not numeric)."""
     if words & {"str", "Any", "object"} or isinstance(value, list | tuple | dict):
         return ""
+    if (isinstance(value, bool) and "bool" in words) or (isinstance(value, str) and "Path" in words):
+        return ""
     if words:
         numeric = bool(words & {"int", "float"})
         whole = "int" in words and "float" not in words
