@@ -244,13 +244,7 @@ def kitchen_video(tmp_path: Path) -> Path:
 # -- fast checks on the text ----------------------------------------------------------------------
 def _all_lines() -> list[tuple[str, str]]:
     pages = [(README, None), *((ROOT / p, s) for p, s in OPENINGS.items())]
-    return [
-        (f"{p.name}:{b.line}", ln)
-        for p, s in pages
-        for b in blocks(p, s)
-        if b.lang == "bash"
-        for ln in command_lines(b)
-    ]
+    return [(f"{p.name}:{b.line}", ln) for p, s in pages for b in blocks(p, s) if b.lang == "bash" for ln in command_lines(b)]
 
 
 def test_readme_has_examples_and_every_line_runs_or_says_why_not() -> None:

@@ -32,16 +32,8 @@ fg = _load()
 
 #: Examples per family in the suite (a few seconds in all for the cheap ones); the campaign runs thousands.
 BUDGET = {
-    "grammar": 8,
-    "dup_names": 6,
-    "one_action_noise": 3,
-    "huge_numbers": 4,
-    "line_ends": 6,
-    "deep_bodies": 4,
-    "encodings": 6,
-    "self_repetition": 4,
-    "expansion": 2,
-    "mutation": 6,
+    "grammar": 8, "dup_names": 6, "one_action_noise": 3, "huge_numbers": 4, "line_ends": 6, "deep_bodies": 4,
+    "encodings": 6, "self_repetition": 4, "expansion": 2, "mutation": 6,
 }
 CASE_SECONDS = 20.0  # in-process, on a shared machine; the campaign uses 10 s in a forked worker
 
@@ -69,14 +61,8 @@ def _check(case: object) -> None:
 
 @pytest.mark.parametrize("family", sorted(BUDGET))
 def test_family_keeps_its_promises(family: str) -> None:
-    @settings(
-        max_examples=BUDGET[family],
-        deadline=None,
-        database=None,
-        derandomize=True,
-        phases=[Phase.explicit, Phase.generate],
-        suppress_health_check=list(HealthCheck),
-    )
+    @settings(max_examples=BUDGET[family], deadline=None, database=None, derandomize=True,
+              phases=[Phase.explicit, Phase.generate], suppress_health_check=list(HealthCheck))
     @given(fg.FAMILIES[family]())
     def run(case: object) -> None:
         _check(case)
@@ -91,14 +77,8 @@ def test_family_keeps_its_promises(family: str) -> None:
 def test_expensive_family_keeps_its_promises(family: str) -> None:
     pytest.importorskip("cv2")
 
-    @settings(
-        max_examples=2,
-        deadline=None,
-        database=None,
-        derandomize=True,
-        phases=[Phase.generate],
-        suppress_health_check=list(HealthCheck),
-    )
+    @settings(max_examples=2, deadline=None, database=None, derandomize=True, phases=[Phase.generate],
+              suppress_health_check=list(HealthCheck))
     @given(fg.FAMILIES[family]())
     def run(case: object) -> None:
         _check(case)
@@ -108,55 +88,24 @@ def test_expensive_family_keeps_its_promises(family: str) -> None:
 
 # -- every failure the fuzzer found, kept as a regression (found on PARC 0.2 by the families named) --------
 REGRESSIONS = [
-    fg.Case(
-        "dup_names",
-        ["library", "validate", "{d}/lib.yaml"],
-        {"lib.yaml": b'terminals: [a, b]\ngoals: [G, H]\ngoal_prior: {G: 1, "G ": 0, H: 1}\nrules:\n  G: a\n  H: b\n'},
-        oracle="refuse",
-    ),
-    fg.Case(
-        "one_action_noise",
-        ["library", "validate", "{d}/lib.yaml"],
-        {"lib.yaml": b"terminals: [a]\ngoals: [G]\nrules:\n  G: a\nnoise: {mislabeled: 1.0}\n"},
-        oracle="refuse",
-    ),
-    fg.Case(
-        "huge_numbers",
-        ["library", "sample", "{d}/lib.yaml", "-n", "300", "--seed", "2"],
-        {"lib.yaml": b"terminals: [t0, t1]\ngoals: {G0: 1.7e+308, G1: 1.7e+308}\nrules:\n  G0: t0\n  G1: t1\n"},
-        oracle="goals=G0,G1",
-    ),
-    fg.Case(
-        "line_ends",
-        ["recognize", "--json", "{d}/lib.yaml"],
-        {"lib.yaml": b"terminals: [a, b]\ngoals: [G, H]\nrules:\n  G: a, b\n  H: [b, a]\n"},
-        b"a\rb\r",
-        oracle="lines=2",
-    ),
-    fg.Case(
-        "deep_bodies",
-        ["recognize", "{d}/lib.yaml"],
-        {"lib.yaml": b'terminals: [a, b]\ngoals: [G]\nrules:\n  G: "' + b"(" * 450 + b"a" + b")" * 450 + b', b"\n'},
-        b"a\n",
-    ),
-    fg.Case(
-        "encodings",
-        ["recognize", "--encoding", "punycode", "{d}/lib.yaml"],
-        {"lib.yaml": b"terminals: [a, b]\ngoals: [G]\nrules:\n  G: a, b\n"},
-        b"a\n",
-    ),
-    fg.Case(
-        "self_repetition",
-        ["recognize", "{d}/lib.yaml"],
-        {"lib.yaml": b'terminals: [a, b]\ngoals: [G0, G1]\nrules:\n  G0: ["G0{1,3}", "a"]\n  G1: b\n'},
-        b"a\nb\na\n",
-    ),
-    fg.Case(
-        "expansion",
-        ["recognize", "{d}/lib.yaml"],
-        {"lib.yaml": b'terminals: [a, b]\ngoals: [G]\nrules:\n  G: "((a{20}){20}){20}"\n'},
-        b"a\n",
-    ),
+    fg.Case("dup_names", ["library", "validate", "{d}/lib.yaml"],
+            {"lib.yaml": b'terminals: [a, b]\ngoals: [G, H]\ngoal_prior: {G: 1, "G ": 0, H: 1}\nrules:\n  G: a\n  H: b\n'},
+            oracle="refuse"),
+    fg.Case("one_action_noise", ["library", "validate", "{d}/lib.yaml"],
+            {"lib.yaml": b"terminals: [a]\ngoals: [G]\nrules:\n  G: a\nnoise: {mislabeled: 1.0}\n"}, oracle="refuse"),
+    fg.Case("huge_numbers", ["library", "sample", "{d}/lib.yaml", "-n", "300", "--seed", "2"],
+            {"lib.yaml": b"terminals: [t0, t1]\ngoals: {G0: 1.7e+308, G1: 1.7e+308}\nrules:\n  G0: t0\n  G1: t1\n"},
+            oracle="goals=G0,G1"),
+    fg.Case("line_ends", ["recognize", "--json", "{d}/lib.yaml"],
+            {"lib.yaml": b"terminals: [a, b]\ngoals: [G, H]\nrules:\n  G: a, b\n  H: [b, a]\n"}, b"a\rb\r", oracle="lines=2"),
+    fg.Case("deep_bodies", ["recognize", "{d}/lib.yaml"],
+            {"lib.yaml": b'terminals: [a, b]\ngoals: [G]\nrules:\n  G: "' + b"(" * 450 + b"a" + b")" * 450 + b', b"\n'}, b"a\n"),
+    fg.Case("encodings", ["recognize", "--encoding", "punycode", "{d}/lib.yaml"],
+            {"lib.yaml": b"terminals: [a, b]\ngoals: [G]\nrules:\n  G: a, b\n"}, b"a\n"),
+    fg.Case("self_repetition", ["recognize", "{d}/lib.yaml"],
+            {"lib.yaml": b'terminals: [a, b]\ngoals: [G0, G1]\nrules:\n  G0: ["G0{1,3}", "a"]\n  G1: b\n'}, b"a\nb\na\n"),
+    fg.Case("expansion", ["recognize", "{d}/lib.yaml"],
+            {"lib.yaml": b'terminals: [a, b]\ngoals: [G]\nrules:\n  G: "((a{20}){20}){20}"\n'}, b"a\n"),
 ]
 
 

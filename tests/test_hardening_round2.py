@@ -55,15 +55,12 @@ def _load(text: str) -> object:
         ('terminals: [a, b]\ngoals: {G: 1, " G": 2}\nrules:\n  G: a\n', 2),
         ('terminals: [a, b]\ngoals: [G]\nrules:\n  G: a\n  "G ": b\n', 5),
         (
-            "terminals: [a, b]\ngoals: [G]\nrules:\n  G: a, b\n"
+            'terminals: [a, b]\ngoals: [G]\nrules:\n  G: a, b\n'
             'noise:\n  mislabeled: 0.1\n  actions:\n    a: {confusion: {b: 1, "b ": 2}}\n',
             8,
         ),
         ('terminals: [a, b]\ngoals: [G]\nrules:\n  G: a, b\nnoise:\n  extraneous_distribution: {a: 1, " a": 5}\n', 6),
-        (
-            'terminals: [a, b]\ngoals: [G]\nrules:\n  G: a, b\nnoise:\n  actions: {a: {missing: 0.1}, "a ": {missing: 0.5}}\n',
-            6,
-        ),
+        ('terminals: [a, b]\ngoals: [G]\nrules:\n  G: a, b\nnoise:\n  actions: {a: {missing: 0.1}, "a ": {missing: 0.5}}\n', 6),
     ],
 )
 def test_names_are_normalised_before_duplicates_are_checked(text: str, line: int) -> None:
@@ -71,12 +68,8 @@ def test_names_are_normalised_before_duplicates_are_checked(text: str, line: int
         _load(text)
 
 
-def test_space_padded_goal_prior_does_not_silently_zero_a_goal(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    lib = _lib(
-        tmp_path, 'terminals: [a, b]\ngoals: [G, H]\ngoal_prior: {G: 1, "G ": 0, H: 1}\nrules:\n  G: a\n  H: b\n'
-    )
+def test_space_padded_goal_prior_does_not_silently_zero_a_goal(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    lib = _lib(tmp_path, 'terminals: [a, b]\ngoals: [G, H]\ngoal_prior: {G: 1, "G ": 0, H: 1}\nrules:\n  G: a\n  H: b\n')
     code, out, err = _cli(["recognize", lib], capsys, stdin=b"a\n")
     assert code == 2 and "lib.yaml:3: goal_prior: duplicate name 'G'" in err and out == ""
 
@@ -97,9 +90,7 @@ def test_mislabeled_noise_needs_another_action(tmp_path: Path, capsys: pytest.Ca
         "terminals: [a, b]\ngoals: [G, H]\ngoal_prior: {G: 1.7e+308, H: 1.7e+308}\nrules:\n  G: a\n  H: b\n",
     ],
 )
-def test_overflowing_priors_are_normalised_exactly(
-    text: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
+def test_overflowing_priors_are_normalised_exactly(text: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     lib = _load(text)
     assert lib.goal_priors == (0.5, 0.5)  # type: ignore[attr-defined]
     path = _lib(tmp_path, text)
@@ -112,9 +103,7 @@ def test_overflowing_priors_are_normalised_exactly(
     assert code == 0 and goals == {"G", "H"}  # 0.2 drew one goal only
 
 
-def test_overflowing_or_probabilities_are_normalised_exactly(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
+def test_overflowing_or_probabilities_are_normalised_exactly(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     text = (
         "terminals: [a, b]\ngoals: [G]\nrules:\n  G:\n    - {body: a, probability: 1.7e+308}\n"
         "    - {body: b, probability: 1.7e+308}\nnoise:\n  mislabeled: 0.1\n"
@@ -265,10 +254,7 @@ def test_huge_compressed_ros_image_is_refused() -> None:
 @pytest.mark.parametrize(
     ("text", "expected"),
     [
-        (
-            "parc_recording: 1\nx: " + "[" * 100_000 + "]" * 100_000 + "\n",
-            r"run\.mcap\.parc\.yaml:2: YAML document refused: nested",
-        ),
+        ("parc_recording: 1\nx: " + "[" * 100_000 + "]" * 100_000 + "\n", r"run\.mcap\.parc\.yaml:2: YAML document refused: nested"),
         ("parc_recording: 1\nx: " + "7" * 5000 + "\n", r"run\.mcap\.parc\.yaml:2: cannot read the value"),
         ("parc_recording: 1\nx: &a [*a]\n", r"run\.mcap\.parc\.yaml:2: YAML document refused"),
         ("parc_recording: 1\nx: [\n", r"run\.mcap\.parc\.yaml:\d+: invalid YAML"),
@@ -312,42 +298,21 @@ def test_sim_index_with_hostile_json_is_a_located_error(tmp_path: Path) -> None:
     ("text", "expected"),
     [
         # a goal repeated inside its own body: the recursion branches at each of its levels
-        (
-            'terminals: [a, b]\ngoals: [G0, G1]\nrules:\n  G0: ["G0{1,3}", a]\n  G1: b\n',
-            r"^lib\.yaml:4: rules: .*'G0'.*next actions \(recursion through",
-        ),
-        (
-            'terminals: [Boil, Tea]\ngoals: [TeaMaking]\nrules:\n  TeaMaking: ["((TeaMaking{2})+)", "Boil, Tea"]\n',
-            r"^lib\.yaml:4: rules: .*recursion through 'TeaMaking'",
-        ),
-        (
-            'terminals: [a, b]\ngoals: [G0, G2]\nrules:\n  G0: ["((G0{1,3}), G2?)", a]\n  G2: b\n',
-            r"^lib\.yaml:4: rules: .*recursion through 'G0'",
-        ),
+        ('terminals: [a, b]\ngoals: [G0, G1]\nrules:\n  G0: ["G0{1,3}", a]\n  G1: b\n', r"^lib\.yaml:4: rules: .*'G0'.*next actions \(recursion through"),
+        ('terminals: [Boil, Tea]\ngoals: [TeaMaking]\nrules:\n  TeaMaking: ["((TeaMaking{2})+)", "Boil, Tea"]\n', r"^lib\.yaml:4: rules: .*recursion through 'TeaMaking'"),
+        ('terminals: [a, b]\ngoals: [G0, G2]\nrules:\n  G0: ["((G0{1,3}), G2?)", a]\n  G2: b\n', r"^lib\.yaml:4: rules: .*recursion through 'G0'"),
         # expansion size computed before expanding
-        (
-            'terminals: [a]\ngoals: [G]\nrules:\n  G: "((a{20}){20}){20}"\n',
-            r"^lib\.yaml:4: rules: a plan of 'G' can have 8,000 steps",
-        ),
-        (
-            'terminals: [a]\ngoals: [G]\nrules:\n  G: "' + ", ".join(["a"] * 3000) + '"\n',
-            r"^lib\.yaml:4: rules: a plan of 'G' can have 3,000 steps",
-        ),
+        ('terminals: [a]\ngoals: [G]\nrules:\n  G: "((a{20}){20}){20}"\n', r"^lib\.yaml:4: rules: a plan of 'G' can have 8,000 steps"),
+        ("terminals: [a]\ngoals: [G]\nrules:\n  G: \"" + ", ".join(["a"] * 3000) + "\"\n", r"^lib\.yaml:4: rules: a plan of 'G' can have 3,000 steps"),
         # a 5,000-item any-order body
         (
-            "terminals: ["
-            + ", ".join(f"t{k}" for k in range(5000))
-            + ']\ngoals: [G]\nrules:\n  G: "<'
-            + ", ".join(f"t{k}" for k in range(5000))
-            + '>"\n',
+            "terminals: [" + ", ".join(f"t{k}" for k in range(5000)) + "]\ngoals: [G]\nrules:\n  G: \"<"
+            + ", ".join(f"t{k}" for k in range(5000)) + ">\"\n",
             r"^lib\.yaml:4: rules: a plan of 'G' can have 5,000 steps",
         ),
         (
-            "terminals: ["
-            + ", ".join(f"t{k}" for k in range(400))
-            + ']\ngoals: [G]\nrules:\n  G: "<'
-            + ", ".join(f"<t{k}, t{k + 1}>" for k in range(0, 400, 2))
-            + '>"\n',
+            "terminals: [" + ", ".join(f"t{k}" for k in range(400)) + "]\ngoals: [G]\nrules:\n  G: \"<"
+            + ", ".join(f"<t{k}, t{k + 1}>" for k in range(0, 400, 2)) + ">\"\n",
             None,  # 400 steps, 400 next actions from the start: within every limit
         ),
         # noise over 10^4 terminals: square tables
@@ -368,11 +333,10 @@ def test_sizes_are_bounded_at_validation(text: str, expected: str | None) -> Non
     assert time.process_time() - t0 < 10
 
 
-def test_linear_recursion_and_repetition_still_validate_and_run(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
+def test_linear_recursion_and_repetition_still_validate_and_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     text = (
-        'terminals: [Boil, Tea, Hold(mug)]\ngoals: [G0]\nrules:\n  G0: ["((Boil*, Tea)+, <Hold(mug)>*)", "(G0, Tea)"]\n'
+        "terminals: [Boil, Tea, Hold(mug)]\ngoals: [G0]\nrules:\n"
+        '  G0: ["((Boil*, Tea)+, <Hold(mug)>*)", "(G0, Tea)"]\n'
     )
     lib = _lib(tmp_path, text)
     t0 = time.monotonic()
@@ -382,9 +346,7 @@ def test_linear_recursion_and_repetition_still_validate_and_run(
     assert time.monotonic() - t0 < 60  # generous on a loaded machine; seconds when quiet
 
 
-def test_clean_library_with_many_terminals_builds_no_square_table(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
+def test_clean_library_with_many_terminals_builds_no_square_table(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     import tracemalloc
 
     from parc.plan.execution import ExecutionModel
@@ -402,26 +364,17 @@ def test_clean_library_with_many_terminals_builds_no_square_table(
     "text",
     [
         # one 2 kB body aliased by 10,000 rules; a 100k-character name aliased 5,000 times; a 1 MB label x 2,000
-        'terminals: [a]\ngoals: [R0]\nrules:\n  R0: &b "'
-        + ", ".join(["a"] * 700)
-        + '"\n'
+        "terminals: [a]\ngoals: [R0]\nrules:\n  R0: &b \"" + ", ".join(["a"] * 700) + "\"\n"
         + "".join(f"  R{k}: *b\n" for k in range(1, 10_000)),
-        "terminals: [&n "
-        + "x" * 100_000
-        + "]\ngoals: [G]\nrules:\n  G: {body: a, label: *n}\n"
+        "terminals: [&n " + "x" * 100_000 + "]\ngoals: [G]\nrules:\n  G: {body: a, label: *n}\n"
         + "".join(f"  G{k}: {{body: *n}}\n" for k in range(5000)),
-        "terminals: [a, b]\ngoals: [G]\nrules:\n  G:\n    - {body: a, label: &l "
-        + "y" * 1_000_000
-        + "}\n"
+        "terminals: [a, b]\ngoals: [G]\nrules:\n  G:\n    - {body: a, label: &l " + "y" * 1_000_000 + "}\n"
         + "    - {body: b, label: *l}\n" * 2000,
     ],
 )
 def test_alias_fan_out_is_bounded_by_the_text_it_stands_for(text: str) -> None:
     t0 = time.process_time()
-    with pytest.raises(
-        PlanLibraryError,
-        match=r"^lib\.yaml:\d+:\d+: YAML document refused: the aliases of this document expand to more than 250,000 characters",
-    ):
+    with pytest.raises(PlanLibraryError, match=r"^lib\.yaml:\d+:\d+: YAML document refused: the aliases of this document expand to more than 250,000 characters"):
         _load(text)
     assert time.process_time() - t0 < 10
 
@@ -479,9 +432,7 @@ def test_outputs_through_a_dangling_symlink_are_refused(tmp_path: Path, capsys: 
     (tmp_path / "elsewhere").mkdir()
     link = tmp_path / "events.jsonl"
     link.symlink_to(tmp_path / "elsewhere" / "missing.jsonl")
-    code, _, err = _cli(
-        ["run", "--source", "sim://teadomain?n=1", "--sink", str(link), "--no-live", "--max-frames", "2"], capsys
-    )
+    code, _, err = _cli(["run", "--source", "sim://teadomain?n=1", "--sink", str(link), "--no-live", "--max-frames", "2"], capsys)
     assert code == 2 and "dangling symbolic link" in err and str(link) in err
     assert not (tmp_path / "elsewhere" / "missing.jsonl").exists()
 
@@ -512,23 +463,9 @@ def test_rerun_file_on_a_real_full_tmpfs_exits_2(tmp_path: Path) -> None:
     try:
         env = {**__import__("os").environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
         proc = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "parc",
-                "run",
-                "--source",
-                "sim://teadomain?n=1",
-                "--sink",
-                f"rerun:{mnt}/run.rrd",
-                "--no-live",
-                "--max-frames",
-                "60",
-            ],
-            capture_output=True,
-            text=True,
-            env=env,
-            timeout=300,
+            [sys.executable, "-m", "parc", "run", "--source", "sim://teadomain?n=1", "--sink", f"rerun:{mnt}/run.rrd",
+             "--no-live", "--max-frames", "60"],
+            capture_output=True, text=True, env=env, timeout=300,
         )
         assert proc.returncode == 2, proc.stderr[-2000:]
         assert "run.rrd" in proc.stderr and "Traceback" not in proc.stderr
@@ -536,32 +473,12 @@ def test_rerun_file_on_a_real_full_tmpfs_exits_2(tmp_path: Path) -> None:
         subprocess.run(["umount", str(mnt)], capture_output=True)
 
 
-def test_sim_bag_into_a_new_folder_is_readable_by_the_printed_command(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
+def test_sim_bag_into_a_new_folder_is_readable_by_the_printed_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     pytest.importorskip("rosbags")
     out = tmp_path / "newbag"
     for extra in ([], ["--overwrite"]):
-        code, _, err = _cli(
-            [
-                "sim",
-                "teadomain",
-                "-o",
-                str(out),
-                "--format",
-                "bag",
-                "-n",
-                "1",
-                "--width",
-                "64",
-                "--height",
-                "48",
-                "--fps",
-                "3",
-                *extra,
-            ],
-            capsys,
-        )
+        code, _, err = _cli(["sim", "teadomain", "-o", str(out), "--format", "bag", "-n", "1", "--width", "64",
+                             "--height", "48", "--fps", "3", *extra], capsys)
         assert code == 0, err
         cmd = err.split("run PARC on it with: parc ", 1)[1].split("\n")[0].split()
         code, _, err = _cli([*cmd, "--max-frames", "3", "--no-live"], capsys)
@@ -569,9 +486,7 @@ def test_sim_bag_into_a_new_folder_is_readable_by_the_printed_command(
 
 
 # -- 4. long inputs: a progress line on a terminal ---------------------------------------------------------------
-def test_recognize_progress_line(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
-) -> None:
+def test_recognize_progress_line(tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
     import itertools
 
     from parc.cli import recognize

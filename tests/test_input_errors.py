@@ -53,9 +53,7 @@ def test_invalid_utf8_in_a_trace_file_names_line_and_byte(tmp_path: Path, capsys
     assert f"{f}:2: invalid utf-8 at byte 10" in line and "--encoding" in line
 
 
-def test_invalid_utf8_on_stdin_names_stdin_and_byte(
-    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
-) -> None:
+def test_invalid_utf8_on_stdin_names_stdin_and_byte(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
     _stdin(monkeypatch, b"Hold(mug)\nHold(teabag)\n\xc3(\n")
     line = _error(capsys, ["recognize", "teadomain", "--json"])
     assert "<stdin>:3: invalid utf-8 at byte 23" in line
@@ -88,9 +86,7 @@ def test_encoding_option(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys
     assert _code(["recognize", "teadomain", "--encoding", "utf-16", "--json"]) == 0
     rows = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
     assert len([r for r in rows if r["type"] == "belief"]) == 3 and rows[0]["type"] == "header"
-    assert "argument --encoding: expected a text encoding" in _error(
-        capsys, ["recognize", "teadomain", "--encoding", "nope"]
-    )
+    assert "argument --encoding: expected a text encoding" in _error(capsys, ["recognize", "teadomain", "--encoding", "nope"])
     assert "found the codec 'hex'" in _error(capsys, ["recognize", "teadomain", "--encoding", "hex"])
 
 
@@ -112,10 +108,7 @@ def test_size_limits_for_files_and_stream_lines(
     [
         ('{"goal": ' + "[" * 5000, "JSON nested too deeply"),
         ('{"goal": "TeaMaking", "seed": ' + "9" * 5000 + "}", "unreadable JSON value: Exceeds the limit (4300 digits)"),
-        (
-            '{"library": "t", "goal": "TeaMaking", "actions": [], "observed": ["\\ud800"], "steps": []}',
-            "lone surrogate",
-        ),
+        ('{"library": "t", "goal": "TeaMaking", "actions": [], "observed": ["\\ud800"], "steps": []}', "lone surrogate"),
         ('{"library": "t", "goal": NaN, "actions": [], "observed": [], "steps": []}', ".goal: expected a string"),
         ('{"goal": "TeaMaking",', "invalid JSON at column"),
     ],
@@ -132,9 +125,7 @@ def test_hostile_json_lines_name_file_and_line(
 
 def test_a_line_that_is_not_a_symbol(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
     _stdin(monkeypatch, b"Hold(mug)\n" + b"[" * (MAX_SYMBOL_CHARS + 1) + b"\n")
-    assert "<stdin>:2: a line of 4,097 characters is not an observed symbol" in _error(
-        capsys, ["recognize", "teadomain"]
-    )
+    assert "<stdin>:2: a line of 4,097 characters is not an observed symbol" in _error(capsys, ["recognize", "teadomain"])
 
 
 def test_read_observations_reads_text_and_bytes() -> None:
@@ -213,10 +204,7 @@ def test_stdout_on_a_full_disk_is_exit_2(monkeypatch: pytest.MonkeyPatch, capsys
 def test_stdout_to_dev_full_and_a_closed_pipe() -> None:
     with Path("/dev/full").open("wb") as full:
         r = subprocess.run(
-            [sys.executable, "-m", "parc", "library", "show", "teadomain"],
-            stdout=full,
-            stderr=subprocess.PIPE,
-            timeout=120,
+            [sys.executable, "-m", "parc", "library", "show", "teadomain"], stdout=full, stderr=subprocess.PIPE, timeout=120
         )
     err = r.stderr.decode()
     assert r.returncode == 2 and "<stdout>: cannot write the output" in err and "Exception ignored" not in err, err
@@ -366,9 +354,7 @@ def test_hostile_uri_options_name_the_option(query: str, expected: str, capsys: 
 @pytest.mark.parametrize("setting", ["max_per_class={}", "downscale=[]", "confidence_threshold=[1]", "min_area=nan"])
 def test_detector_settings_of_the_wrong_type(setting: str, capsys: pytest.CaptureFixture[str]) -> None:
     argv = ["run", "--source", "sim://teadomain?n=1&width=64&height=48&fps=5", "--library", "teadomain"]
-    line = _error(
-        capsys, [*argv, "--detector", "marker", "--detector-setting", setting, "--max-frames", "2", "--no-live"]
-    )
+    line = _error(capsys, [*argv, "--detector", "marker", "--detector-setting", setting, "--max-frames", "2", "--no-live"])
     assert "detector 'marker'" in line or "marker detector" in line, line
 
 

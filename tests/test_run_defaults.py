@@ -180,10 +180,7 @@ def test_an_existing_video_is_refused(tmp_path: Path, capsys: pytest.CaptureFixt
 
 @pytest.mark.parametrize(
     "bad",
-    [
-        ["--source", "missing.mp4", "--library", "teadomain", "--detector", "marker"],
-        ["--source", SIM, "--library", "nolib"],
-    ],
+    [["--source", "missing.mp4", "--library", "teadomain", "--detector", "marker"], ["--source", SIM, "--library", "nolib"]],
 )
 def test_a_failed_run_writes_nothing(tmp_path: Path, capsys: pytest.CaptureFixture[str], bad: list[str]) -> None:
     """0.2: a bad source or an unknown library still created (or appended) a header."""
@@ -244,13 +241,7 @@ def test_annotated_video_at_the_source_frame_rate(tmp_path: Path, capsys: pytest
 
     out = tmp_path / "annotated.avi"
     src = "sim://teadomain?n=1&width=160&height=120&fps=15"
-    assert (
-        _run(
-            ["run", "--source", src, "--library", "teadomain", "--no-live", "--max-frames", "20", "-o", str(out)],
-            capsys,
-        )[0]
-        == 0
-    )
+    assert _run(["run", "--source", src, "--library", "teadomain", "--no-live", "--max-frames", "20", "-o", str(out)], capsys)[0] == 0
     cap = cv2.VideoCapture(str(out))
     try:
         assert cap.get(cv2.CAP_PROP_FPS) == pytest.approx(15.0, abs=0.01)

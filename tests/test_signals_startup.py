@@ -25,20 +25,8 @@ def _env() -> dict[str, str]:
 
 
 def _stop_after(delay: float, sig: int, log: Path) -> tuple[int, str]:
-    args = [
-        sys.executable,
-        "-m",
-        "parc",
-        "run",
-        "--source",
-        "sim://teadomain?n=1&seed=3",
-        "--sink",
-        str(log),
-        "--no-live",
-    ]
-    proc = subprocess.Popen(
-        args, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
-    )
+    args = [sys.executable, "-m", "parc", "run", "--source", "sim://teadomain?n=1&seed=3", "--sink", str(log), "--no-live"]
+    proc = subprocess.Popen(args, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
         time.sleep(delay)
         if proc.poll() is None:
@@ -54,15 +42,7 @@ def _stop_after(delay: float, sig: int, log: Path) -> tuple[int, str]:
 @pytest.mark.subprocess
 @pytest.mark.parametrize(
     ("delay", "sig"),
-    [
-        (0.0, signal.SIGTERM),
-        (0.02, signal.SIGTERM),
-        (0.15, signal.SIGHUP),
-        (0.4, signal.SIGINT),
-        (1.2, signal.SIGTERM),
-        (2.0, signal.SIGHUP),
-        (3.5, signal.SIGTERM),
-    ],
+    [(0.0, signal.SIGTERM), (0.02, signal.SIGTERM), (0.15, signal.SIGHUP), (0.4, signal.SIGINT), (1.2, signal.SIGTERM), (2.0, signal.SIGHUP), (3.5, signal.SIGTERM)],
 )
 def test_stop_at_any_moment_after_exec(delay: float, sig: int, tmp_path: Path) -> None:
     log = tmp_path / "events.jsonl"

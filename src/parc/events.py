@@ -48,6 +48,7 @@ class FrameResult:
     final: bool = False
 
 
+
 # -- the event records: one JSON shape per kind, whoever writes it (docs/schema/events.schema.json) ----------
 #: Version of the event records (``header.schema``); 2 since PARC 0.3 (one shape on stdout and in files).
 SCHEMA_VERSION = 2
@@ -82,8 +83,6 @@ def observation_record(
     }
 
 
-def belief_record(
-    belief: GoalBelief, *, frame: int | None = None, t_ns: int | None = None, **extra: Any
-) -> dict[str, Any]:
+def belief_record(belief: GoalBelief, *, frame: int | None = None, t_ns: int | None = None, **extra: Any) -> dict[str, Any]:
     """A new goal belief (:meth:`GoalBelief.to_dict`) with the frame and time it was reached."""
     return {"type": "belief", "frame": frame, "t_ns": t_ns, **belief.to_dict(), **extra}

@@ -101,10 +101,8 @@ def _plan(config: PipelineConfig, config_file: Path | None, outputs: Sequence[st
     from parc.corpus import load_library
 
     if not config.source:
-        where = (
-            f"{config_file}: no source (add 'source: URI' to the file or pass --source)"
-            if config_file
-            else ("parc run: give --source URI or --config FILE (e.g. --source sim://teadomain)")
+        where = f"{config_file}: no source (add 'source: URI' to the file or pass --source)" if config_file else (
+            "parc run: give --source URI or --config FILE (e.g. --source sim://teadomain)"
         )
         raise ConfigError(where)
     source = config.source if config_file is None else _beside_config(config.source, config_file)
@@ -152,11 +150,7 @@ def _output_sinks(specs: Sequence[str]) -> tuple[tuple[SinkConfig, ...], tuple[s
         kind = _spec_kind(spec)
         colon = ":" in base and not (len(base.partition(":")[0]) == 1 and base[0].isalpha())
         target = base.partition(":")[2] if colon else base
-        if (
-            kind in ("jsonl", "video")
-            or (kind == "rerun" and target)
-            or (kind is None and base.lower().endswith(".rrd"))
-        ):
+        if kind in ("jsonl", "video") or (kind == "rerun" and target) or (kind is None and base.lower().endswith(".rrd")):
             sinks.append(SinkConfig(kind or "rerun", target or None, parse_options(query) if query else {}))
         elif kind in ("ros2", "rerun") or base.lower() in ("ros2", "rerun"):
             where = target if colon and target else None
@@ -200,10 +194,7 @@ def run_header(plan: RunPlan, *, detector_classes: Sequence[str] = ()) -> dict[s
         "detector": {"name": cfg.detector.kind, "settings": cfg.to_dict()["detector"]["settings"]},
         "mapping": cfg.to_dict()["mapping"],
         # the event schema's header names the recognizer's spec `type` (the configuration's `kind`)
-        "recognizer": {
-            "type": cfg.recognizer.kind,
-            **{k: v for k, v in cfg.to_dict()["recognizer"].items() if k != "kind"},
-        },
+        "recognizer": {"type": cfg.recognizer.kind, **{k: v for k, v in cfg.to_dict()["recognizer"].items() if k != "kind"}},
         "config": cfg.to_dict(),
         "choice": plan.reason,
         **({"detector_classes": list(detector_classes)} if detector_classes else {}),

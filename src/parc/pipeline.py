@@ -60,7 +60,6 @@ __all__ = [
     "source_facts",
 ]
 
-
 def make_sink(cfg: SinkConfig) -> Sink:
     """A sink from its configuration, by type: ``video`` (annotated video), ``jsonl`` (event log), ``rerun``,
     ``ros2``, … (:func:`parc.sinks.registry.create_sink`)."""

@@ -328,6 +328,8 @@ def _read_holder(fd: int) -> str:
     return f"pid {info['pid']} on {info.get('host', '?')}, since {info.get('started', '?')}{cmd}"
 
 
+
+
 def sink_output_path(spec: str) -> Path | None:
     """The file a sink spec (``events.jsonl``, ``jsonl:PATH``, ``video:PATH``, ``rerun:PATH.rrd``) writes, or None
     (``ros2``, ``rerun:live`` …)."""

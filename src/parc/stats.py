@@ -85,3 +85,5 @@ class SequenceSummary:
         if self.true_goal is None or self.belief is None or self.true_goal not in self.belief.goals:
             return None
         return self.belief.rank_of_pessimistic(self.true_goal) == 1  # ranked first, not tied
+
+

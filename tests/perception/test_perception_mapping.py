@@ -144,11 +144,7 @@ def test_mapping_files_lines_and_yaml(tmp_path: Path) -> None:
     ("name", "text", "match"),
     [
         ("a.map", "cup = Hold(cup)\ncup: Hold(cup)\n", r"a\.map:2: expected a line 'class = action'"),
-        (
-            "a.map",
-            "cup = Hold(cup)\n\ncup = Hold(mug)\n",
-            r"a\.map:3: class 'cup' mapped twice \(first at .*a\.map:1\)",
-        ),
+        ("a.map", "cup = Hold(cup)\n\ncup = Hold(mug)\n", r"a\.map:3: class 'cup' mapped twice \(first at .*a\.map:1\)"),
         ("a.map", "# nothing\n", r"a\.map: expected at least one line"),
         ("a.yaml", "cup: Hold(cup)\nbottle: [1, 2]\n", r"a\.yaml:2: class 'bottle': expected an action symbol"),
         ("a.yaml", "hands: [hand]\nactons: {}\n", r"a\.yaml:2: unknown key 'actons'"),

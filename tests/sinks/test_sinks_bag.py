@@ -70,7 +70,7 @@ def test_default_recording_is_compressed_and_standard(tmp_path: Path) -> None:
         infos = msgs[topic]
         assert len(infos) == 5 and infos[0][1].header.frame_id == frame_id
         assert list(infos[0][1].k) == [60.0, 0.0, 31.5, 0.0, 61.0, 23.5, 0.0, 0.0, 1.0]
-    ((t_tf, tf),) = msgs["/tf_static"]
+    (t_tf, tf), = msgs["/tf_static"]
     assert t_tf == start
     pairs = [(x.header.frame_id, x.child_frame_id) for x in tf.transforms]
     assert pairs == [

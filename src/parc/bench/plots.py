@@ -258,3 +258,4 @@ def fig7_video(rows: Rows, path: Path) -> Path:
     axes[1].set_ylabel("top-1 accuracy")
     axes[1].set_ylim(0, 1.02)
     return save_figure(fig, path)
+

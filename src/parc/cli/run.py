@@ -144,10 +144,7 @@ def effective_config(args: argparse.Namespace) -> Any:
         if args.particles is not None:
             settings["n_particles"] = args.particles
         rec = replace(
-            rec,
-            kind=args.recognizer or rec.kind,
-            seed=args.seed if args.seed is not None else rec.seed,
-            settings=settings,
+            rec, kind=args.recognizer or rec.kind, seed=args.seed if args.seed is not None else rec.seed, settings=settings
         )
         cfg = replace(cfg, recognizer=rec)
     return cfg
@@ -184,9 +181,7 @@ def _run_pipeline(args: argparse.Namespace) -> int:
     plan = plan_run(cfg, config_file=args.config, outputs=args.sink, open=True)
     message(f"chose {plan.reason}")
     cfg = plan.config
-    with open_run(
-        plan, overwrite=args.overwrite, force=args.force, json_stream=sys.stdout if args.json else None
-    ) as run:
+    with open_run(plan, overwrite=args.overwrite, force=args.force, json_stream=sys.stdout if args.json else None) as run:
         return _loop(args, run.source, run.frames, run.pipeline, cfg)
 
 

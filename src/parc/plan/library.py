@@ -288,9 +288,7 @@ class PlanLibrary:
             warnings.warn(w, stacklevel=4)
         self.noise.check(self.terminals)
         n = self.noise
-        noisy = (
-            n.mislabeled > 0 or n.extraneous > 0 or any(s.mislabeled > 0 or s.extraneous > 0 for _, s in n.overrides)
-        )
+        noisy = (n.mislabeled > 0 or n.extraneous > 0 or any(s.mislabeled > 0 or s.extraneous > 0 for _, s in n.overrides))
         size.check_size(
             self.terminals,
             self.nonterminals,

@@ -38,7 +38,6 @@ class Rule(Protocol):
     @property
     def probability(self) -> float | None: ...
 
-
 __all__ = ["check_way_out", "growth_warnings", "productive_symbols", "recursive_components"]
 
 

@@ -72,9 +72,7 @@ class NodeReader:
                 raise self.err(k, path or "library", f"expected a non-empty name as key, found {show(self, k)}")
             if key in seen:
                 same = "" if raw == key else " once surrounding spaces are removed"
-                raise self.err(
-                    k, path or "library", f"duplicate name {key!r}{same} (already given on line {seen[key]})"
-                )
+                raise self.err(k, path or "library", f"duplicate name {key!r}{same} (already given on line {seen[key]})")
             if keys is not None and key not in keys:
                 extra = hint if hint and any(c in key for c in "<>[]()") else ""
                 raise self.err(

@@ -181,9 +181,7 @@ class CompiledModel:
                 self._ck_ok = _grow(self._ck_ok, n)  # type: ignore[assignment]
                 self.last_used = _grow(self.last_used, n)  # type: ignore[assignment]
                 if self.pred_rows is not None:
-                    self.pred_rows = np.vstack(
-                        (self.pred_rows, np.zeros((n - len(self.pred_rows), self.pred_rows.shape[1])))
-                    )
+                    self.pred_rows = np.vstack((self.pred_rows, np.zeros((n - len(self.pred_rows), self.pred_rows.shape[1]))))
                 if self.sym_off is not None:
                     extra = np.zeros((n - len(self.sym_off), self.sym_off.shape[1]), dtype=np.int32)
                     self.sym_off = np.vstack((self.sym_off, extra))

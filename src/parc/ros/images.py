@@ -312,7 +312,4 @@ def compress_depth(depth: npt.NDArray[Any], *, png_level: int = 1) -> dict[str, 
         msg = f"OpenCV could not encode a {img.shape[1]}×{img.shape[0]} depth image as PNG"
         raise ValueError(msg)
     header = np.frombuffer(struct.pack("<iff", 0, qa, qb), np.uint8)
-    return {
-        "format": f"{enc}; compressedDepth png",
-        "data": np.concatenate([header, np.asarray(buf, np.uint8).reshape(-1)]),
-    }
+    return {"format": f"{enc}; compressedDepth png", "data": np.concatenate([header, np.asarray(buf, np.uint8).reshape(-1)])}

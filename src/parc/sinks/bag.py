@@ -105,9 +105,7 @@ class _Encoding:
         if self.color_format == "raw":
             color = image_fields(fr.color)
         else:
-            color = compress_color(
-                fr.color, self.color_format, jpeg_quality=self.jpeg_quality, png_level=self.png_level
-            )
+            color = compress_color(fr.color, self.color_format, jpeg_quality=self.jpeg_quality, png_level=self.png_level)
         if fr.depth is None:
             return color, None
         if self.depth_format == "raw":
@@ -241,9 +239,7 @@ class BagWriter:
             self._fail(err)
 
     # -- messages ---------------------------------------------------------------------------------
-    def _put(
-        self, key: str, msgtype: str, t: int, msg: Any, *, topic: str | None = None, latched: bool = False
-    ) -> None:
+    def _put(self, key: str, msgtype: str, t: int, msg: Any, *, topic: str | None = None, latched: bool = False) -> None:
         name = topic or self._tp[key]
         if name not in self._conns:
             extra: dict[str, Any] = {}
@@ -272,9 +268,7 @@ class BagWriter:
                 header=self._header(t, s.parent),
                 child_frame_id=s.child,
                 transform=g["geometry_msgs/msg/Transform"](
-                    translation=g["geometry_msgs/msg/Vector3"](
-                        x=s.translation[0], y=s.translation[1], z=s.translation[2]
-                    ),
+                    translation=g["geometry_msgs/msg/Vector3"](x=s.translation[0], y=s.translation[1], z=s.translation[2]),
                     rotation=g["geometry_msgs/msg/Quaternion"](
                         x=s.rotation[0], y=s.rotation[1], z=s.rotation[2], w=s.rotation[3]
                     ),

@@ -56,6 +56,7 @@ __all__ = [
 ]
 
 
+
 def _clean(x: Any) -> Any:
     if isinstance(x, float):
         return x if math.isfinite(x) else None
