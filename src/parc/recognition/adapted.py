@@ -43,6 +43,8 @@ from parc.plan.execution import ExecState
 from parc.recognition.belief import GoalBelief
 from parc.recognition.compiled import FLAG_UNEXPLAINED, FloatArray, IntArray
 from parc.recognition.filtering import ParticleFilterBase
+from parc.recognition.kernels import enabled as kernels_enabled
+from parc.recognition.kernels import kernels
 from parc.recognition.resampling import Resampler, multinomial, resampler, systematic
 
 __all__ = ["DEFAULT_RESAMPLING", "AdaptedFilter"]
@@ -56,7 +58,9 @@ class AdaptedFilter(ParticleFilterBase):
 
     Extra parameters: ``resampling`` (a name of :data:`parc.recognition.resampling.RESAMPLINGS`;
     ``"systematic"`` becomes ``"multinomial"`` with ``stratified=False``), ``max_enumerated`` (the bound
-    on the states an exact closure may visit per step), ``tol`` (relative silent mass left out).
+    on the states an exact closure may visit per step), ``tol`` (relative silent mass left out),
+    ``fast`` (None: the compiled kernels of :mod:`parc.recognition.kernels` when numba imports; False: the
+    numpy path; both give the same beliefs to rounding).
     """
 
     proposal = "adapted"
@@ -67,6 +71,7 @@ class AdaptedFilter(ParticleFilterBase):
         resampling: str = DEFAULT_RESAMPLING,
         max_enumerated: int | None = None,
         tol: float = 1e-10,
+        fast: bool | None = None,
         **kwargs: Any,
     ) -> None:
         super().__init__(*args, **kwargs)
@@ -79,6 +84,8 @@ class AdaptedFilter(ParticleFilterBase):
             raise ValueError(msg)
         self.max_enumerated = max_enumerated
         self.tol = tol
+        # the compiled kernels (numba, the `fast` extra) where they import; the numpy path otherwise
+        self._fast = kernels_enabled() if fast is None else bool(fast) and kernels_enabled()
         self._ids: IntArray = np.zeros(0, dtype=np.int64)
         self._w: FloatArray = np.zeros(0)
         self._occ: tuple[IntArray, FloatArray] = (self._ids, self._w)
@@ -116,12 +123,15 @@ class AdaptedFilter(ParticleFilterBase):
     def _set_population(self, ids: IntArray, w: FloatArray) -> None:
         self._ids, self._w = ids, w
         cm = self.model
-        occ_i, occ_w, res_i, res_w = cm.closure_bounded(ids, w, self.tol, self._limit())
+        close = cm.closure_bounded_kernel if self._fast else cm.closure_bounded
+        occ_i, occ_w, res_i, res_w = close(ids, w, self.tol, self._limit())
         self._occ, self._res = (occ_i, occ_w), (res_i, res_w)
         cm.ensure(occ_i)
 
     def _resampled(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray]:
         cm = self.model
+        if self._fast and self.resampling == "optimal":
+            return self._resampled_kernel(ids, w)
         goals = cm.goals_of(ids)
         # by goal (each goal gets floor/ceil of its share), then by the states' canonical keys, not their
         # ids: the draws do not depend on the order the tables met the states (same seed, same result)
@@ -129,6 +139,23 @@ class AdaptedFilter(ParticleFilterBase):
         ids, w, goals = ids[order], w[order], goals[order]
         idx, wts = self._resample(w, self._n_target, self._rng, goals)  # "optimal": per goal, mass kept
         return cm.aggregate(ids[idx], wts)
+
+    def _resampled_kernel(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray]:
+        """:meth:`_resampled` with ``"optimal"`` through the compiled kernels: the same order (goal,
+        canonical key, id), the same slots per goal (the rule of :func:`~parc.recognition.resampling.optimal`)
+        and the same uniforms, one per goal that draws."""
+        cm, n = self.model, self._n_target
+        if len(ids) <= n:  # every successor kept: the step is exact
+            return cm.aggregate_kernel(ids, w)
+        k = kernels()
+        goals = cm.goals_of(ids)
+        order = k.sort_by_goal(ids, goals, cm.canonical_keys(ids), cm.n_goals)
+        ids, w, goals = ids[order], w[order], goals[order]
+        mass, count, expected = k.goal_shares(w, goals, n, cm.n_goals)
+        slots = k.allocate(expected, count, n)
+        draws = int(np.count_nonzero((slots > 0) & (mass > 0) & (count > slots)))
+        idx, wts = k.optimal_by_goal(w, goals, mass, slots, self._rng.random(draws))
+        return cm.aggregate_kernel(ids[idx], wts)
 
     def _start(self) -> GoalBelief:
         ids, p = self.model.initial()
@@ -141,7 +168,8 @@ class AdaptedFilter(ParticleFilterBase):
     def _step(self, o: int, time_ns: int | None) -> GoalBelief:
         cm, n = self.model, self._n_target
         # exact: every enumerated missing chain, then the emission of o
-        nxt, w = cm.emit_sparse(*self._occ, o)  # only the events that emit o
+        emit = cm.emit_sparse_kernel if self._fast else cm.emit_sparse
+        nxt, w = emit(*self._occ, o)  # only the events that emit o
         exact_part = float(w.sum())
         res_i, res_w = self._res
         sampled = 0
@@ -183,7 +211,7 @@ class AdaptedFilter(ParticleFilterBase):
 
     def _prediction(self) -> tuple[FloatArray, FloatArray, float]:
         cm = self.model
-        by_sym, by_act, p_end = cm.predict(*self._occ)
+        by_sym, by_act, p_end = (cm.predict_kernel if self._fast else cm.predict)(*self._occ)
         res_i, res_w = self._res
         if len(res_i):
             fs, fa = cm.folded(res_i)

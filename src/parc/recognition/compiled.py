@@ -821,6 +821,64 @@ class CompiledModel:
             self._describe[sid] = hit
         return hit
 
+    # -- the same primitives through the compiled kernels (parc.recognition.kernels) -------------
+    # (additive: the numpy methods above stay the reference; tests/recognition/test_kernels.py checks both)
+    def _scratch(self) -> tuple[FloatArray, npt.NDArray[np.int8]]:
+        """Zeroed per-state scratch (a sum and a mark per state id) for the kernels, which leave it zeroed."""
+        n = len(self.goal)  # the capacity of the state tables: every state id is below it
+        s: tuple[FloatArray, npt.NDArray[np.int8]] | None = getattr(self, "_kscratch", None)
+        if s is None or len(s[0]) < n:
+            s = (np.zeros(n), np.zeros(n, dtype=np.int8))
+            self._kscratch = s
+        return s
+
+    def closure_bounded_kernel(
+        self, ids: IntArray, w: FloatArray, tol: float, max_states: int
+    ) -> tuple[IntArray, FloatArray, IntArray, FloatArray]:
+        """:meth:`closure_bounded` in one compiled loop (the states it meets are compiled on demand)."""
+        from parc.recognition.kernels import kernels
+
+        k = kernels()
+        while True:
+            acc, mark = self._scratch()
+            status, a, b, c, d = k.closure(
+                ids, w, tol, max_states, self.max_chain, self.start, self.length, self.n_silent, self.nxt,
+                self.prob, acc, mark,
+            )
+            if status == 0:
+                return a, b, c, d
+            self.ensure(a)  # a layer with states not compiled yet: compile them, walk again
+
+    def emit_sparse_kernel(self, ids: IntArray, w: FloatArray, symbol: int) -> tuple[IntArray, FloatArray]:
+        """:meth:`emit_sparse` in one compiled loop."""
+        from parc.recognition.kernels import kernels
+
+        self.ensure(ids)
+        acc, mark = self._scratch()
+        out: tuple[IntArray, FloatArray] = kernels().emit(
+            ids, w, symbol, self.start, self.length, self.sym, self.nxt, self.prob, acc, mark
+        )
+        return out
+
+    def predict_kernel(self, ids: IntArray, w: FloatArray) -> tuple[FloatArray, FloatArray, float]:
+        """:meth:`predict` in one compiled loop (with per-state prediction rows; :meth:`predict` otherwise)."""
+        if self.pred_rows is None:
+            return self.predict(ids, w)
+        from parc.recognition.kernels import kernels
+
+        self.ensure(ids)
+        t = self.n_terminals
+        r = kernels().predict(ids, w, self.pred_rows)
+        return np.asarray(r[1 : t + 1]), np.asarray(r[t + 1 :]), float(r[0])
+
+    def aggregate_kernel(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray]:
+        """:meth:`aggregate` in one compiled loop."""
+        from parc.recognition.kernels import kernels
+
+        acc, mark = self._scratch()
+        out: tuple[IntArray, FloatArray] = kernels().aggregate(ids, w, acc, mark)
+        return out
+
 
 class SparseModel:
     """Transition matrices of all compiled states, in coordinate form grouped by symbol.

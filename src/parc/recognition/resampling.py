@@ -146,7 +146,10 @@ def _threshold(w: FloatArray, n: int) -> float:
         if np.array_equal(h, heavy):
             break
         heavy = h
-        c = float(w[~heavy].sum()) / (n - int(heavy.sum()))
+        k = int(heavy.sum())
+        if k >= n:  # n entries of weight >= c (exact ties, e.g. n equal weights and zeros): keep them all
+            return float(w[heavy].min())
+        c = float(w[~heavy].sum()) / (n - k)
     return c
 
 
@@ -159,8 +162,11 @@ def _fc(w: FloatArray, n: int, rng: np.random.Generator) -> tuple[IntArray, Floa
     k = int(heavy.sum())
     hv = np.flatnonzero(heavy)
     rest = np.flatnonzero(~heavy)
+    u = rng.random()
+    if k >= n or len(rest) == 0:  # exact ties: the n heavy entries are kept, nothing is drawn
+        return hv.astype(np.int64), w[hv] / w[hv].sum()
     cs = np.cumsum(w[rest])
-    pts = (np.arange(n - k) + rng.random()) * c
+    pts = (np.arange(n - k) + u) * c
     picks = np.minimum(np.searchsorted(cs, pts, side="right"), len(rest) - 1)  # sorted
     picks = picks[np.append(True, picks[1:] != picks[:-1])]  # a light entry is hit at most once
     idx = np.concatenate((hv, rest[picks])).astype(np.int64)
