@@ -184,7 +184,7 @@ class AdaptedFilter(ParticleFilterBase):
                 draw = systematic if self.stratified else multinomial  # equal-weight particles
                 pick, _ = draw(rw / r_tot, sampled, self._rng, None)
                 moved = cm.move_conditioned(res_i[pick], o, self._rng, stratified=self.stratified)
-                nxt, w = cm.aggregate(
+                nxt, w = (cm.aggregate_kernel if self._fast else cm.aggregate)(
                     np.concatenate((nxt, moved)), np.concatenate((w, np.full(sampled, r_tot / sampled)))
                 )
         total = float(w.sum())

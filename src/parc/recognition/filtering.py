@@ -68,7 +68,7 @@ class ParticleFilterBase:
         explain_k: int = 3,
         sequential_goals: bool = False,
         min_particles: int = 50,
-        max_cached_states: int = 200_000,
+        max_cached_states: int = 400_000,
         stratified: bool = True,
     ) -> None:
         if n_particles < 1:

@@ -64,7 +64,7 @@ class ParticleFilterRecognizer:
         stream, so ``recognize`` twice gives the same beliefs); ``execution``: the execution model
         (default ``ExecutionModel(library, sequential_goals=sequential_goals)``); ``top_k``,
         ``explain_k``: next actions / plan trees listed in the belief; ``max_cached_states``: bound on
-        the compiled state tables (rebuilt with the live states when exceeded, so memory stays flat on
+        the compiled state tables (default 400,000; rebuilt with the live states when exceeded, so memory stays flat on
         endless streams); ``stratified`` (default True): stratified / systematic draws (False: the
         plain independent draws, and multinomial resampling); ``proposal``: ``"adapted"`` (default) or
         ``"bootstrap"`` (the paper's); ``resampling``: ``"optimal"`` (default), ``"systematic"`` or
