@@ -1,0 +1,160 @@
+"""Same-run A/B of one recognizer between source trees (issue 21): CPU ms per observation and the posteriors.
+
+    python benchmarks/bench_filter_ab.py --library exp2 --spec pf:1000 --trials 40 --rounds 3 \\
+        --tree old=/tmp/parc-main/src --tree new=src --tree numpy=src:PARC_KERNELS=numpy
+
+Every (round, tree) runs in its own subprocess with ``PYTHONPATH`` set to the tree (``path:VAR=value`` adds
+an environment variable), the trees interleaved round by round, so that a loaded machine inflates them
+alike. A subprocess builds the recognizer (seed 0) on the library, runs every one of ``--trials`` sampled
+scenarios once to warm the lazily compiled tables (untimed), then again timed: the median and mean CPU time
+of the process per ``observe`` call (``time.process_time``, which the other jobs of a loaded machine inflate
+less than wall time) and the wall mean. Printed per tree: those figures per round, their medians, the ratio
+of medians to the first tree, and the largest difference of any goal posterior at any step from the first
+tree's (0 or rounding: the same seeded results; larger: the draws changed) with the share of scenarios
+whose final top-1 goal is the same.
+
+Libraries: a name or file (``parc.corpus.load_library``), or the generated curve of
+``benchmarks/bench_scale.py`` (``o0.8``, ``o0.5``, ``paper27`` = ``paper-exp2 --seed 0`` with 27,064 states,
+``or4``, ``and4``; the paper's noise).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+GENERATED = {
+    "o0.8": {"order_probability": 0.8},
+    "o0.5": {"order_probability": 0.5},
+    "paper27": {},
+    "or4": {"or_branching": 4},
+    "and4": {"and_branching": 4},
+}
+
+
+def _library(name: str) -> Any:
+    from parc.corpus.load import load_library
+
+    if name in GENERATED:
+        from parc.plan.noise import NoiseModel
+        from parc.synth.generator import generate_preset
+
+        noise = NoiseModel(mislabeled=0.3, missing=0.05, extraneous=0.05)
+        return generate_preset("paper-exp2", seed=0, **GENERATED[name]).with_noise(noise)  # type: ignore[arg-type]
+    return load_library(name)
+
+
+def child(library: str, spec: str, trials: int, out: Path) -> None:
+    from parc.recognition.factory import build_recognizer
+    from parc.synth.scenarios import sample_scenarios
+
+    lib = _library(library)
+    scen = sample_scenarios(lib, trials, seed=0)
+    rec = build_recognizer(lib, spec, seed=0)
+    for s in scen:  # warm-up pass: the tables fill
+        rec.reset()
+        for sym in s.observed:
+            rec.observe(sym)
+    cpu: list[float] = []
+    post: list[list[list[float]]] = []
+    w0 = time.perf_counter()
+    for s in scen:
+        rec.reset()
+        steps = []
+        for sym in s.observed:
+            c = time.process_time()
+            b = rec.observe(sym)
+            cpu.append(time.process_time() - c)
+            steps.append(list(b.probabilities))
+        post.append(steps)
+    wall = time.perf_counter() - w0
+    res = {
+        "cpu_median_ms": 1000 * statistics.median(cpu),
+        "cpu_mean_ms": 1000 * statistics.fmean(cpu),
+        "wall_mean_ms": 1000 * wall / max(1, len(cpu)),
+        "n_obs": len(cpu),
+        "posteriors": post,
+    }
+    out.write_text(json.dumps(res))
+
+
+def _top(p: list[float]) -> int:
+    return max(range(len(p)), key=p.__getitem__)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--library", default="exp2")
+    ap.add_argument("--spec", default="pf:1000")
+    ap.add_argument("--trials", type=int, default=40)
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--tree", action="append", default=[], help="LABEL=PATH[:VAR=VALUE...] (repeatable)")
+    ap.add_argument("--child", nargs=4, help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.child:
+        lib, spec, trials, out = args.child
+        child(lib, spec, int(trials), Path(out))
+        return
+    trees = args.tree or [f"this={Path(__file__).resolve().parents[1] / 'src'}"]
+    parsed: list[tuple[str, str, dict[str, str]]] = []
+    for t in trees:
+        label, _, rest = t.partition("=")
+        path, *env = rest.split(":")
+        parsed.append((label, str(Path(path).resolve()), dict(e.split("=", 1) for e in env)))
+    results: dict[str, list[dict[str, Any]]] = {label: [] for label, _, _ in parsed}
+    with tempfile.TemporaryDirectory() as tmp:
+        for r in range(args.rounds):
+            for label, path, env in parsed:
+                out = Path(tmp) / f"{label}-{r}.json"
+                e = {**os.environ, "PYTHONPATH": path, **env}
+                cmd = [sys.executable, __file__, "--child", args.library, args.spec, str(args.trials), str(out)]
+                subprocess.run(cmd, env=e, check=True)
+                res = json.loads(out.read_text())
+                results[label].append(res)
+                print(
+                    f"round {r + 1} {label:8s} cpu median {res['cpu_median_ms']:.3f} ms, mean {res['cpu_mean_ms']:.3f}, "
+                    f"wall mean {res['wall_mean_ms']:.3f} ({res['n_obs']} obs; load {os.getloadavg()[0]:.1f})",
+                    flush=True,
+                )
+    base_label = parsed[0][0]
+    base_med = statistics.median(x["cpu_median_ms"] for x in results[base_label])
+    base_post = results[base_label][0]["posteriors"]
+    print(
+        f"\n{args.spec} on {args.library}, {args.trials} scenarios, {args.rounds} rounds (CPU ms/obs, median of rounds)"
+    )
+    print(
+        "| tree | CPU ms/obs per round | median | × vs "
+        + base_label
+        + " | max abs diff of P(goal) | same final top-1 |"
+    )
+    print("| --- | --- | --- | --- | --- | --- |")
+    for label, _, _ in parsed:
+        meds = [x["cpu_median_ms"] for x in results[label]]
+        med = statistics.median(meds)
+        post = results[label][0]["posteriors"]
+        diff = max(
+            (
+                abs(a - b)
+                for x, y in zip(base_post, post, strict=True)
+                for p, q in zip(x, y, strict=True)
+                for a, b in zip(p, q, strict=True)
+            ),
+            default=0.0,
+        )
+        same = sum(_top(x[-1]) == _top(y[-1]) for x, y in zip(base_post, post, strict=True) if x)
+        n = sum(1 for x in base_post if x)
+        print(
+            f"| {label} | {' / '.join(f'{m:.2f}' for m in meds)} | {med:.2f} | {base_med / med:.2f} | {diff:.2g} | {same}/{n} |"
+        )
+
+
+if __name__ == "__main__":
+    main()
