@@ -137,3 +137,18 @@ def test_optimal_resampling_of_exact_ties_keeps_the_tied_entries(w: list[float],
     mass, _, _ = k.goal_shares(wa, goals, n, 1)
     kidx, kwt = k.optimal_by_goal(wa, goals, mass, np.array([n]), np.array([0.5]))
     assert sorted(kidx.tolist()) == sorted(idx.tolist()) and kwt == pytest.approx(wt)
+
+
+def test_kernels_that_fail_on_this_platform_fall_back_to_numpy_with_a_warning(monkeypatch: pytest.MonkeyPatch) -> None:
+    import types
+
+    from parc.errors import RecognitionWarning
+
+    def broken(*_: object) -> None:
+        raise RuntimeError("no machine code for this CPU")
+
+    monkeypatch.setattr(kmod, "_state", {})
+    monkeypatch.setattr(kmod, "_build", lambda: types.SimpleNamespace(aggregate=broken))
+    with pytest.warns(RecognitionWarning, match="numpy path"):
+        assert kmod.kernels() is None
+    assert not kmod.enabled() and not AdaptedFilter(kitchen(NOISY), seed=0)._fast

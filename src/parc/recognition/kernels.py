@@ -23,10 +23,13 @@ The kernels are compiled on first use and cached on disk by numba (``cache=True`
 from __future__ import annotations
 
 import os
+import warnings
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+
+from parc.errors import RecognitionWarning
 
 __all__ = ["enabled", "kernels"]
 
@@ -46,12 +49,26 @@ def enabled() -> bool:
 
 
 def kernels() -> Any:
-    """The module namespace of the compiled kernels (a :class:`types.SimpleNamespace`), or None without numba."""
+    """The module of the compiled kernels (:mod:`parc.recognition.kernels_numba`), or None without numba, or
+    when they fail to compile or to pass a small self-check on this platform (with a
+    :class:`~parc.errors.RecognitionWarning` naming the error: the numpy path then runs)."""
     if "k" not in _state:
         try:
-            _state["k"] = _build()
+            k = _build()
         except ImportError:
-            _state["k"] = None
+            k = None
+        else:
+            try:
+                _selfcheck(k)
+            except Exception as exc:  # a numba that cannot compile them here: say so, keep the numpy path
+                warnings.warn(
+                    f"the compiled kernels of the particle filter failed ({type(exc).__name__}: {exc}); "
+                    f"using the numpy path (same results, slower; set {ENV}=numpy to silence this)",
+                    RecognitionWarning,
+                    stacklevel=2,
+                )
+                k = None
+        _state["k"] = k
     return _state["k"]
 
 
@@ -59,3 +76,45 @@ def _build() -> Any:  # pragma: no cover - exercised through the filters when nu
     from parc.recognition import kernels_numba
 
     return kernels_numba
+
+
+def _selfcheck(k: Any) -> None:
+    """Every kernel once on a tiny input whose answer is known (compiles them, or loads numba's cache)."""
+    acc, mark = np.zeros(8), np.zeros(8, dtype=np.int8)
+    u, s = k.aggregate(np.array([3, 1, 3], dtype=np.int64), np.array([0.25, 0.5, 0.25]), acc, mark)
+    if u.tolist() != [1, 3] or s.tolist() != [0.5, 0.5] or acc.any() or mark.any():
+        msg = f"aggregate gave {u.tolist()}, {s.tolist()}"
+        raise RuntimeError(msg)
+    # one state (0) with a silent move to 1 (p .5) and an emission of symbol 0 to 2 (p .5); 1 emits 0 to 2
+    start = np.array([0, 2, 3], dtype=np.int64)
+    length = np.array([2, 1, 0], dtype=np.int64)
+    n_silent = np.array([1, 0, 0], dtype=np.int64)
+    sym = np.array([-2, 0, 0], dtype=np.int64)
+    nxt = np.array([1, 2, 2], dtype=np.int64)
+    prob = np.array([0.5, 0.5, 1.0])
+    ids, w = np.array([0], dtype=np.int64), np.array([1.0])
+    st, oi, ow, ri, _ = k.closure(ids, w, 1e-12, 100, 10, start, length, n_silent, nxt, prob, acc, mark)
+    ei, ew = k.emit(oi, ow, 0, start, length, sym, nxt, prob, acc, mark)
+    if (
+        st != 0
+        or oi.tolist() != [0, 1]
+        or ow.tolist() != [1.0, 0.5]
+        or len(ri)
+        or ei.tolist() != [2]
+        or ew.tolist() != [1.0]
+    ):
+        msg = f"closure / emit gave {oi.tolist()}, {ow.tolist()}, {ei.tolist()}, {ew.tolist()}"
+        raise RuntimeError(msg)
+    g = np.array([1, 0, 1, 0], dtype=np.int64)
+    order = k.sort_by_goal(np.arange(4, dtype=np.int64), g, np.array([5, -7, -9, 2], dtype=np.int64), 2)
+    if order.tolist() != [1, 3, 2, 0]:
+        msg = f"sort_by_goal gave {order.tolist()}"
+        raise RuntimeError(msg)
+    wt = np.array([0.4, 0.1, 0.3, 0.2])[order]
+    mass, count, expected = k.goal_shares(wt, g[order], 2, 2)
+    slots = k.allocate(expected, count, 2)
+    idx, out = k.optimal_by_goal(wt, g[order], mass, slots, np.array([0.5, 0.5]))
+    pred = k.predict(np.array([0], dtype=np.int64), np.array([2.0]), np.ones((1, 3)))
+    if abs(float(out.sum()) - 1.0) > 1e-12 or len(idx) > 2 or pred.tolist() != [2.0, 2.0, 2.0]:
+        msg = f"optimal_by_goal / predict gave {idx.tolist()}, {out.tolist()}, {pred.tolist()}"
+        raise RuntimeError(msg)
