@@ -176,8 +176,7 @@ class AdaptedFilter(ParticleFilterBase):
         if len(res_i):  # the mass still silent past the enumeration bound: Monte Carlo
             canon = cm.canonical_order(res_i)
             res_i, res_w = res_i[canon], res_w[canon]
-            fs, _ = cm.folded(res_i)
-            rw = res_w * fs[:, o + 1]
+            rw = res_w * (cm.folded_symbol(res_i, o) if self._fast else cm.folded(res_i)[0][:, o + 1])
             r_tot = float(rw.sum())
             if r_tot > 0:
                 sampled = max(1, math.ceil(n * r_tot / (exact_part + r_tot)))
@@ -214,9 +213,12 @@ class AdaptedFilter(ParticleFilterBase):
         by_sym, by_act, p_end = (cm.predict_kernel if self._fast else cm.predict)(*self._occ)
         res_i, res_w = self._res
         if len(res_i):
-            fs, fa = cm.folded(res_i)
-            s = res_w @ fs
-            by_sym, by_act, p_end = by_sym + s[1:], by_act + res_w @ fa, p_end + float(s[0])
+            if self._fast:
+                s, sa = cm.folded_mass_kernel(res_i, res_w)
+            else:
+                fs, fa = cm.folded(res_i)
+                s, sa = res_w @ fs, res_w @ fa
+            by_sym, by_act, p_end = by_sym + s[1:], by_act + sa, p_end + float(s[0])
         return by_sym, by_act, p_end
 
     def _make(

@@ -871,6 +871,27 @@ class CompiledModel:
         r = kernels().predict(ids, w, self.pred_rows)
         return np.asarray(r[1 : t + 1]), np.asarray(r[t + 1 :]), float(r[0])
 
+    def _folded_ready(self, ids: IntArray) -> None:
+        """Fill the folded-law memo for the states of ``ids`` not folded yet (as :meth:`folded` does)."""
+        self._grow_fold()
+        todo = np.unique(ids[~self._fold_ok[ids]]) if len(ids) else ids
+        if len(todo):
+            self._fold(todo.astype(np.int64))
+
+    def folded_symbol(self, ids: IntArray, symbol: int) -> FloatArray:
+        """``folded(ids)[0][:, symbol + 1]`` without gathering the other columns."""
+        self._folded_ready(ids)
+        out: FloatArray = self._fold_sym[ids, symbol + 1]
+        return out
+
+    def folded_mass_kernel(self, ids: IntArray, w: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """``(w @ folded(ids)[0], w @ folded(ids)[1])`` in one compiled loop each (no gather, no BLAS)."""
+        from parc.recognition.kernels import kernels
+
+        self._folded_ready(ids)
+        k = kernels()
+        return k.predict(ids, w, self._fold_sym), k.predict(ids, w, self._fold_act)
+
     def aggregate_kernel(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray]:
         """:meth:`aggregate` in one compiled loop."""
         from parc.recognition.kernels import kernels
