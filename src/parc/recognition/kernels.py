@@ -1,0 +1,120 @@
+"""Compiled kernels of the adapted particle filter's step (numba, the optional ``fast`` extra).
+
+The adapted filter (:mod:`parc.recognition.adapted`) spends its time in three loops over the population's
+distinct states, each a few thousand states and a few tens of events per state: the closure under the
+missing-action chains, the emission of the observed symbol, and the per-goal optimal resampling. In
+numpy each is a chain of some twenty array operations (gathers, sorts, ``bincount``, ``unique``) whose
+fixed costs dominate at these sizes; here each is one compiled loop over the flat event tables of
+:class:`~parc.recognition.compiled.CompiledModel`, which calls them through its ``*_kernel`` methods (the
+tables stay private to that module).
+
+The kernels compute what the numpy path computes, in the same order: sums over equal states are taken in
+the order of the events (as :func:`numpy.bincount` does), states come out sorted by id, the resampling
+sorts by (goal, canonical key, id) and consumes the same uniforms. The only difference is in how a
+few totals are rounded (a sequential sum here, numpy's pairwise sum there): posteriors agree to ~1e-15,
+and a seeded run draws the same states except when a uniform falls within rounding of a boundary
+(``tests/recognition/test_kernels.py`` checks both paths against each other).
+
+``numba`` is imported lazily, the first time a filter asks (:func:`enabled`); without it, or with the
+environment variable ``PARC_KERNELS=numpy``, the filter keeps its numpy path (same results, slower).
+The kernels are compiled on first use and cached on disk by numba (``cache=True``).
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from parc.errors import RecognitionWarning
+
+__all__ = ["enabled", "kernels"]
+
+IntArray = npt.NDArray[np.int64]
+FloatArray = npt.NDArray[np.float64]
+
+ENV = "PARC_KERNELS"  # "numpy": never use the compiled kernels; "numba" (or unset): use them when numba imports
+
+_state: dict[str, Any] = {}
+
+
+def enabled() -> bool:
+    """Whether the compiled kernels are in use: numba imports and ``PARC_KERNELS`` is not ``numpy``."""
+    if os.environ.get(ENV, "").strip().lower() in ("numpy", "python", "off", "0"):
+        return False
+    return kernels() is not None
+
+
+def kernels() -> Any:
+    """The module of the compiled kernels (:mod:`parc.recognition.kernels_numba`), or None without numba, or
+    when they fail to compile or to pass a small self-check on this platform (with a
+    :class:`~parc.errors.RecognitionWarning` naming the error: the numpy path then runs)."""
+    if "k" not in _state:
+        try:
+            k = _build()
+        except ImportError:
+            k = None
+        else:
+            try:
+                _selfcheck(k)
+            except Exception as exc:  # a numba that cannot compile them here: say so, keep the numpy path
+                warnings.warn(
+                    f"the compiled kernels of the particle filter failed ({type(exc).__name__}: {exc}); "
+                    f"using the numpy path (same results, slower; set {ENV}=numpy to silence this)",
+                    RecognitionWarning,
+                    stacklevel=2,
+                )
+                k = None
+        _state["k"] = k
+    return _state["k"]
+
+
+def _build() -> Any:  # pragma: no cover - exercised through the filters when numba is installed
+    from parc.recognition import kernels_numba
+
+    return kernels_numba
+
+
+def _selfcheck(k: Any) -> None:
+    """Every kernel once on a tiny input whose answer is known (compiles them, or loads numba's cache)."""
+    acc, mark = np.zeros(8), np.zeros(8, dtype=np.int8)
+    u, s = k.aggregate(np.array([3, 1, 3], dtype=np.int64), np.array([0.25, 0.5, 0.25]), acc, mark)
+    if u.tolist() != [1, 3] or s.tolist() != [0.5, 0.5] or acc.any() or mark.any():
+        msg = f"aggregate gave {u.tolist()}, {s.tolist()}"
+        raise RuntimeError(msg)
+    # one state (0) with a silent move to 1 (p .5) and an emission of symbol 0 to 2 (p .5); 1 emits 0 to 2
+    start = np.array([0, 2, 3], dtype=np.int64)
+    length = np.array([2, 1, 0], dtype=np.int64)
+    n_silent = np.array([1, 0, 0], dtype=np.int64)
+    sym = np.array([-2, 0, 0], dtype=np.int64)
+    nxt = np.array([1, 2, 2], dtype=np.int64)
+    prob = np.array([0.5, 0.5, 1.0])
+    ids, w = np.array([0], dtype=np.int64), np.array([1.0])
+    st, oi, ow, ri, _ = k.closure(ids, w, 1e-12, 100, 10, start, length, n_silent, nxt, prob, acc, mark)
+    ei, ew = k.emit(oi, ow, 0, start, length, sym, nxt, prob, acc, mark)
+    if (
+        st != 0
+        or oi.tolist() != [0, 1]
+        or ow.tolist() != [1.0, 0.5]
+        or len(ri)
+        or ei.tolist() != [2]
+        or ew.tolist() != [1.0]
+    ):
+        msg = f"closure / emit gave {oi.tolist()}, {ow.tolist()}, {ei.tolist()}, {ew.tolist()}"
+        raise RuntimeError(msg)
+    g = np.array([1, 0, 1, 0], dtype=np.int64)
+    order = k.sort_by_goal(np.arange(4, dtype=np.int64), g, np.array([5, -7, -9, 2], dtype=np.int64), 2)
+    if order.tolist() != [1, 3, 2, 0]:
+        msg = f"sort_by_goal gave {order.tolist()}"
+        raise RuntimeError(msg)
+    wt = np.array([0.4, 0.1, 0.3, 0.2])[order]
+    mass, count, expected = k.goal_shares(wt, g[order], 2, 2)
+    slots = k.allocate(expected, count, 2)
+    idx, out = k.optimal_by_goal(wt, g[order], mass, slots, np.array([0.5, 0.5]))
+    pred = k.predict(np.array([0], dtype=np.int64), np.array([2.0]), np.ones((1, 3)))
+    if abs(float(out.sum()) - 1.0) > 1e-12 or len(idx) > 2 or pred.tolist() != [2.0, 2.0, 2.0]:
+        msg = f"optimal_by_goal / predict gave {idx.tolist()}, {out.tolist()}, {pred.tolist()}"
+        raise RuntimeError(msg)
