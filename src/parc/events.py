@@ -7,6 +7,7 @@ in `events.jsonl` and from `parc recognize --json`, published as `docs/schema/ev
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -16,7 +17,17 @@ from parc.perception.depth import DepthResult
 from parc.perception.types import Affordance, Detections, Observation
 from parc.recognition.belief import GoalBelief
 
-__all__ = ["SCHEMA_VERSION", "Affordance", "FrameResult", "belief_record", "header_record", "observation_record"]
+__all__ = [
+    "SCHEMA_VERSION",
+    "Affordance",
+    "FrameResult",
+    "belief_line",
+    "belief_record",
+    "header_record",
+    "observation_line",
+    "observation_record",
+    "record_line",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,3 +97,81 @@ def observation_record(
 def belief_record(belief: GoalBelief, *, frame: int | None = None, t_ns: int | None = None, **extra: Any) -> dict[str, Any]:
     """A new goal belief (:meth:`GoalBelief.to_dict`) with the frame and time it was reached."""
     return {"type": "belief", "frame": frame, "t_ns": t_ns, **belief.to_dict(), **extra}
+
+
+# -- the same records as JSON lines, fast: one observation of a long trace costs microseconds, not tens --------
+def record_line(record: Mapping[str, Any]) -> str:
+    """One record as the JSON line every PARC writer emits (compact, UTF-8 text kept, NaN refused), newline included."""
+    return json.dumps(record, ensure_ascii=False, allow_nan=False, separators=(",", ":")) + "\n"
+
+
+_encode_str = json.encoder.encode_basestring  # the C encoder of json.dumps(ensure_ascii=False)
+_STR_CACHE: dict[str, str] = {}  # goal and action names, info keys: met once per record, encoded once
+_STR_CACHE_MAX = 65_536
+_BELIEF_KEYS = frozenset(
+    ("type", "frame", "t_ns", "n_observations", "time_ns", "goals", "top_goal", "next_actions", "next_symbols")
+) | frozenset(("flags", "explanations", "info"))
+_OBS_HEAD = '{"type":"observation","frame":'
+_OBS_TAIL = ',"confidence":null,"t_start_ns":null,"t_end_ns":null,"frame_start":null,"frame_end":null'
+
+
+def _s(text: str) -> str:
+    out = _STR_CACHE.get(text)
+    if out is None:
+        out = _encode_str(text)
+        if len(_STR_CACHE) < _STR_CACHE_MAX:
+            _STR_CACHE[text] = out
+    return out
+
+
+def _v(value: Any) -> str:
+    """``json.dumps(value)`` (the writers' options) of one value; the common scalars without the encoder."""
+    cls = type(value)
+    if cls is float:
+        if value - value == 0.0:  # finite (inf - inf and nan - nan are nan)
+            return float.__repr__(value)
+    elif cls is str:
+        return _s(value)
+    elif cls is int:
+        return int.__repr__(value)
+    elif value is None:
+        return "null"
+    return json.dumps(value, ensure_ascii=False, allow_nan=False, separators=(",", ":"))
+
+
+def _pairs(pairs: tuple[tuple[str, float], ...]) -> str:
+    return "[" + ",".join(f"[{_s(a)},{_v(p)}]" for a, p in pairs) + "]"
+
+
+def _extra(extra: Mapping[str, Any]) -> str:
+    return "".join(f",{_s(k)}:{_v(v)}" for k, v in extra.items())
+
+
+def observation_line(symbol: str, *, frame: int | None = None, t_ns: int | None = None, **extra: Any) -> str:
+    """``record_line(observation_record(symbol, frame=…, t_ns=…, **extra))`` (a bare symbol), built directly."""
+    if _BELIEF_KEYS.intersection(extra) or "symbol" in extra or type(symbol) is not str:
+        return record_line(observation_record(symbol, frame=frame, t_ns=t_ns, **extra))
+    return f"{_OBS_HEAD}{_v(frame)},\"t_ns\":{_v(t_ns)},\"symbol\":{_s(symbol)}{_OBS_TAIL}{_extra(extra)}}}\n"
+
+
+def belief_line(
+    belief: GoalBelief, *, frame: int | None = None, t_ns: int | None = None, explanations: bool = True, **extra: Any
+) -> str:
+    """``record_line(belief_record(belief, …))`` built directly, the same text (the test suite compares them);
+    ``explanations=False`` writes ``"explanations":[]``."""
+    b = belief
+    if _BELIEF_KEYS.intersection(extra):
+        d = belief_record(b, frame=frame, t_ns=t_ns, **extra)
+        if not explanations:
+            d["explanations"] = []
+        return record_line(d)
+    goals = ",".join(f"{_s(g)}:{_v(p)}" for g, p in zip(b.goals, b.probabilities, strict=True))
+    expl = _v([h.to_dict() for h in b.explanations]) if explanations and b.explanations else "[]"
+    flags = "[" + ",".join(_s(f) for f in sorted(b.flags)) + "]"
+    info = ",".join(f"{_s(k)}:{_v(v)}" for k, v in b.info.items())
+    return (
+        f'{{"type":"belief","frame":{_v(frame)},"t_ns":{_v(t_ns)},"n_observations":{_v(b.n_observations)},'
+        f'"time_ns":{_v(b.time_ns)},"goals":{{{goals}}},"top_goal":{_s(b.top_goal)},'
+        f'"next_actions":{_pairs(b.next_actions)},"next_symbols":{_pairs(b.next_symbols)},"flags":{flags},'
+        f'"explanations":{expl},"info":{{{info}}}{_extra(extra)}}}\n'
+    )

@@ -19,8 +19,12 @@ a table with bars on a terminal, one plain line otherwise; with ``--json`` the e
 ``header`` (schema version, PARC version, input, library name and sha256, recognizer), then per observation an
 ``observation`` record (``symbol``; ``frame`` and the time fields null) and a ``belief`` record
 (``GoalBelief.to_dict()``), both with ``scenario`` and ``true_goal`` for scenario input; ``explanations`` is
-empty without ``--explain``. Unknown symbols are uninformative
+empty without ``--explain`` (and not computed). Unknown symbols are uninformative
 (a warning on standard error, flag ``unknown_symbol``); an empty input prints nothing.
+
+Long inputs: memory is flat (observations are streamed, never held); standard input is answered observation by
+observation, a file's output is flushed every 0.1 s; on a terminal, a progress line on standard error. The cost
+per observation is in docs/benchmarks.md ("Long inputs").
 """
 
 from __future__ import annotations
@@ -181,6 +185,7 @@ def _build(args: argparse.Namespace) -> GoalRecognizer:
         mode=args.mode,
         sequential_goals=args.sequential,
         top_k=args.top,
+        explain=args.explain,  # explanations are only printed with --explain: not computed without it
         **extra,
     )
     reason = getattr(rec, "reason", None)
@@ -250,6 +255,7 @@ def _table(b: GoalBelief, symbol: str, scenario: int | None, truth: str | None, 
 def run(args: argparse.Namespace) -> int:
     rec = _build(args)
     from parc.cli.recognize_concurrent import is_timed, run_timed
+    from parc.events import belief_line, observation_line
 
     if is_timed(args.input):
         return run_timed(rec, args)
@@ -263,6 +269,10 @@ def run(args: argparse.Namespace) -> int:
         if args.json:
             _write_json(out, _header(args, rec, where))
         bar = _Progress(stream, where) if sys.stderr.isatty() and not live else None
+        # a stream (standard input) is answered observation by observation; a file's output is flushed
+        # every 0.1 s (a write per observation costs more than the recognition on a long trace)
+        live_input = where == "<stdin>"
+        flush = _Every(0.1)
         for scenario, truth, symbol in read_observations(
             stream, where, encoding=args.encoding, total_limit=where != "<stdin>"
         ):
@@ -273,15 +283,10 @@ def run(args: argparse.Namespace) -> int:
                 current = scenario
             b = rec.observe(symbol) if symbol else rec.belief
             if args.json:
-                from parc.events import belief_record, observation_record
-
                 extra: dict[str, Any] = {"scenario": scenario, "true_goal": truth} if scenario is not None else {}
                 if symbol:
-                    _write_json(out, observation_record(symbol, **extra))
-                d = belief_record(b, **extra)
-                if not args.explain:
-                    d["explanations"] = []
-                _write_json(out, d)
+                    out.write(observation_line(symbol, **extra))
+                out.write(belief_line(b, explanations=args.explain, **extra))
             else:
                 text = _table(b, symbol, scenario, truth, k) if tty else _plain(b, symbol, scenario, truth, k)
                 if args.explain:
@@ -290,7 +295,9 @@ def run(args: argparse.Namespace) -> int:
                     out.write(f"\x1b[{drawn}F\x1b[J")  # back to the table's first line, clear below
                 out.write(text + ("\n" if live else "\n\n" if tty else "\n"))
                 drawn = text.count("\n") + 1
-            out.flush()
+            if live_input or flush.due():
+                out.flush()
+        out.flush()
         if bar is not None:
             bar.finish()
     if current is None and hasattr(rec, "attribution"):  # a plain stream with concurrent goals
@@ -298,6 +305,23 @@ def run(args: argparse.Namespace) -> int:
 
         print_attribution(rec, args.json, out)
     return 0
+
+
+class _Every:
+    """``due()`` is true at most once per ``seconds``."""
+
+    def __init__(self, seconds: float) -> None:
+        import time
+
+        self.seconds, self.clock = seconds, time.monotonic
+        self.last = self.clock()
+
+    def due(self) -> bool:
+        now = self.clock()
+        if now - self.last < self.seconds:
+            return False
+        self.last = now
+        return True
 
 
 class _Progress:

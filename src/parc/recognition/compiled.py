@@ -68,6 +68,9 @@ IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
 
 
+_add_reduce = np.add.reduce  # what ndarray.sum computes on a 1-D array, without the Python wrapper
+
+
 def _grow(a: npt.NDArray[np.generic], need: int) -> npt.NDArray[np.generic]:
     if need <= len(a):
         return a
@@ -855,13 +858,14 @@ class SparseModel:
         la = loud & (act >= 0)
         self.by_act = self._agg(own[la], act[la], prob[la], t)
         # small enough: dense (state x terminal) matrices, so that a prediction is two BLAS products
-        self._dense: tuple[FloatArray, FloatArray] | None = None
+        # (one stacked matrix [symbols; actions; end]: one product per prediction, the same sums row by row)
+        self._dense: FloatArray | None = None
         if self.n * t <= 4_000_000:
-            ds = np.zeros((t, self.n))
-            ds[self.by_sym[1], self.by_sym[0]] = self.by_sym[2]
-            da = np.zeros((t, self.n))
-            da[self.by_act[1], self.by_act[0]] = self.by_act[2]
-            self._dense = (ds, da)
+            dense = np.zeros((2 * t + 1, self.n))
+            dense[self.by_sym[1], self.by_sym[0]] = self.by_sym[2]
+            dense[t + self.by_act[1], self.by_act[0]] = self.by_act[2]
+            dense[2 * t] = self.end
+            self._dense = dense
 
     @staticmethod
     def _agg(rows: IntArray, cols: IntArray, vals: FloatArray, t: int) -> tuple[IntArray, IntArray, FloatArray]:
@@ -877,35 +881,40 @@ class SparseModel:
         every state in their support, and a sparse path measured slower.
         """
         rows, cols, vals = self.groups[o]
-        return np.asarray(np.bincount(cols, weights=vals * x[rows], minlength=self.n), dtype=np.float64)
+        out: FloatArray = np.bincount(cols, weights=vals * x.take(rows), minlength=self.n)  # type: ignore[assignment]  # (float64 with weights)
+        return out
 
     def emit(self, x: FloatArray, symbol: int) -> FloatArray:
         return self.move(symbol, x)
 
     def closure(self, x: FloatArray, tol: float, max_chain: int) -> FloatArray:
-        total = float(x.sum())
+        """``Σ_k S^k x`` (silent moves folded), the chain cut once its mass is below ``tol`` of ``x``'s.
+
+        The per-observation hot path: the matrix products are :meth:`move`'s, inlined (the same gathers and
+        sums, so the same bits), and the masses are plain reductions (``ndarray.sum`` without its wrapper)."""
+        rows, cols, vals = self.groups[SILENT]
         acc = x.copy()
-        cur = x
-        if len(self.groups[SILENT][0]) == 0:
+        if len(rows) == 0:
             return acc
+        bound = tol * float(_add_reduce(x))
+        n = self.n
+        cur = x
         for _ in range(max_chain):
-            cur = self.move(SILENT, cur)
-            s = float(cur.sum())
+            cur = np.bincount(cols, weights=vals * cur.take(rows), minlength=n)  # type: ignore[assignment]
+            s = float(_add_reduce(cur))
             if s <= 0:
                 break
             acc += cur
-            if s <= tol * total:
+            if s <= bound:
                 break
         return acc
 
     def predict(self, x: FloatArray) -> tuple[FloatArray, FloatArray, float]:
         t = self.n_terminals
         if self._dense is not None:
-            ds, da = self._dense
             # einsum, not BLAS: a threaded gemv stalls badly on a loaded machine
-            by_sym = np.einsum("ij,j->i", ds, x)
-            by_act = np.einsum("ij,j->i", da, x)
-            return by_sym, by_act, float(np.einsum("i,i->", self.end, x))
+            r = np.einsum("ij,j->i", self._dense, x)
+            return r[:t], r[t : 2 * t], float(r[2 * t])
         r, c, v = self.by_sym
         by_sym = np.bincount(c, weights=v * x[r], minlength=t)
         r, c, v = self.by_act
@@ -913,13 +922,18 @@ class SparseModel:
         return np.asarray(by_sym, dtype=np.float64), np.asarray(by_act, dtype=np.float64), float(self.end @ x)
 
 
-def top_pairs(names: tuple[str, ...], mass: FloatArray, k: int) -> tuple[tuple[str, float], ...]:
-    """The ``k`` largest entries of ``mass`` (normalised to sum 1), best first, ties in index order."""
-    total = float(mass.sum())
+def top_pairs(
+    names: tuple[str, ...], mass: FloatArray, k: int, total: float | None = None
+) -> tuple[tuple[str, float], ...]:
+    """The ``k`` largest entries of ``mass`` (normalised to sum 1), best first, ties in index order
+    (``total``: ``mass.sum()`` where the caller has it already)."""
+    if total is None:
+        total = float(_add_reduce(mass))
     if total <= 0 or k <= 0:
         return ()
-    order = np.argsort(-mass, kind="stable")[:k]
-    return tuple((names[i], float(mass[i] / total)) for i in order.tolist() if mass[i] > 0)
+    order = (-mass).argsort(kind="stable")[:k].tolist()
+    m = mass.tolist()  # Python floats: the same quotients as numpy's, without a scalar object each
+    return tuple((names[i], m[i] / total) for i in order if m[i] > 0)
 
 
 def make_belief(
@@ -935,37 +949,44 @@ def make_belief(
     top_k: int,
     explain_k: int,
 ) -> GoalBelief:
-    """A :class:`GoalBelief` from weighted states ``(ids, w)`` and a prediction from :meth:`CompiledModel.predict`."""
-    total = float(w.sum())
+    """A :class:`GoalBelief` from weighted states ``(ids, w)`` and a prediction from :meth:`CompiledModel.predict`.
+
+    Called once per observation by every recognizer: plain reductions and list conversions rather than
+    numpy scalars (the same floating-point operations, so the same bits)."""
+    total = float(_add_reduce(w))
     g = np.bincount(cm.goal[ids], weights=w, minlength=cm.n_goals) / total
-    fin = float(w[cm.finished[ids]].sum()) / total
+    fin = float(_add_reduce(w[cm.finished[ids]])) / total
     if fin > 0.5:
         flags = flags | {FLAG_FINISHED}
     if cm.em.n_truncated > 0:  # some plan of this (recursive) library was cut by the recursion bounds
         flags = flags | {FLAG_TRUNCATED}
     by_sym, by_act, p_end = prediction
-    terms = cm.library.terminals
-    expl: list[PlanHypothesis] = []
+    lib = cm.library
+    terms = lib.terminals
+    expl: tuple[PlanHypothesis, ...] = ()
     if explain_k > 0 and len(ids):
         k = min(explain_k, len(ids))
         top = np.argpartition(-w, k - 1)[:k] if len(ids) > k else np.arange(len(ids))
         top = top[np.lexsort((ids[top], -w[top]))]
+        hyps = []
         for j in top.tolist():
             sid = int(ids[j])
             tree, done = cm.explain(sid)
-            expl.append(PlanHypothesis(cm.library.goals[int(cm.goal[sid])], float(w[j]) / total, tree, done))
-    pred_total = float(by_sym.sum()) + p_end
+            hyps.append(PlanHypothesis(lib.goals[int(cm.goal[sid])], float(w[j]) / total, tree, done))
+        expl = tuple(hyps)
+    sym_total = float(_add_reduce(by_sym))
+    pred_total = sym_total + p_end
     info = {**info, "p_finished": fin, "p_end": p_end / pred_total if pred_total > 0 else 0.0}
     return GoalBelief(
-        goals=cm.library.goals,
-        probabilities=tuple(g.tolist()),
-        next_actions=top_pairs(terms, by_act, top_k),
-        n_observations=n_observations,
-        next_symbols=top_pairs(terms, by_sym, top_k),
-        time_ns=time_ns,
-        flags=flags,
-        explanations=tuple(expl),
-        info=info,
+        lib.goals,
+        tuple(g.tolist()),
+        top_pairs(terms, by_act, top_k),
+        n_observations,
+        top_pairs(terms, by_sym, top_k, sym_total),
+        time_ns,
+        flags,
+        expl,
+        info,
     )
 
 

@@ -49,6 +49,8 @@ from parc.recognition.compiled import (
 
 __all__ = ["ExactRecognizer", "count_states"]
 
+_add_reduce = np.add.reduce  # ndarray.sum of a 1-D array without its Python wrapper (the same sum)
+
 
 def count_states(execution: ExecutionModel, max_states: int) -> int:
     """Number of reachable execution states; :class:`StateSpaceTooLarge` as soon as it exceeds ``max_states``.
@@ -220,7 +222,7 @@ class ExactRecognizer:
             )
             return self._belief
         w = self._sp.emit(self._occ, o)
-        z = float(w.sum())
+        z = float(_add_reduce(w))
         if z <= 0 or not math.isfinite(z):
             self._belief = self._make(time_ns, frozenset({FLAG_UNEXPLAINED}))
             return self._belief
