@@ -169,6 +169,7 @@ def _fit(args: argparse.Namespace) -> int:
         callback=progress,
         workers=args.workers,
         scheduler=args.scheduler,
+        progress=tty and len(train) >= 1000,  # a bar of the traces within each iteration on long inputs
     )
     if tty:
         print(file=sys.stderr)

@@ -45,6 +45,7 @@ import numpy as np
 
 from parc.errors import ConfigError
 from parc.evaluation.forward_backward import (
+    Confusion,
     Engine,
     FitStructure,
     IntArray,
@@ -141,16 +142,13 @@ def _m_step(
     extraneous: bool,
 ) -> Params:
     act, hp = st.act, st.has_pend
-    t = st.n_terminals
-    r = pr.rates[pr.group[act]]
-    corr = tb.step_p * r[:, 0] * stats.m_post[act, np.arange(st.n_steps)]
-    mis_sym = tb.step_p[None, :] * r[:, 1][None, :] * pr.confusion[act].T * stats.m_post  # symbol x step
-    ext_sym = tb.ex * stats.m_pend  # symbol x pending steps
+    r = tb.r
+    corr = tb.step_p * r[:, 0] * stats.m_corr
+    mis = tb.step_p * r[:, 1] * stats.m_mis
     miss = np.zeros(st.n_steps)
     miss[tb.sil] = tb.sp * stats.m_miss[tb.sil]
-    mis = mis_sym.sum(axis=0)
     ext = np.zeros(st.n_steps)
-    ext[hp] = ext_sym.sum(axis=0)
+    ext[hp] = tb.ex_base * stats.m_ext
     new = dataclasses.replace(pr)
     if noise:
         kinds = np.stack([corr, mis, miss, ext], axis=1)
@@ -161,13 +159,12 @@ def _m_step(
         tot = rates.sum(axis=1, keepdims=True)
         new.rates = np.where(tot > 0, rates / np.where(tot > 0, tot, 1.0), pr.rates)
     if confusion:
-        cc = np.zeros((t, t))
-        for o in range(t):
-            cc[:, o] = np.bincount(act, weights=mis_sym[o], minlength=t)
+        assert stats.m_conf is not None
+        cc = stats.m_conf
         tot = cc.sum(axis=1, keepdims=True)
-        new.confusion = np.where(tot > 0, cc / np.where(tot > 0, tot, 1.0), pr.confusion)
+        new.confusion = Confusion.from_dense(np.where(tot > 0, cc / np.where(tot > 0, tot, 1.0), pr.confusion.dense()))
     if extraneous:
-        ec = ext_sym.sum(axis=1)
+        ec = stats.m_ec
         if ec.sum() > 0:
             new.extraneous = ec / ec.sum()
     if rules:
@@ -204,11 +201,13 @@ def _library_of(lib: PlanLibrary, pr: Params, *, confusion: bool, extraneous: bo
     overrides: list[tuple[str, NoiseSpec]] = []
     over = dict(nm.overrides)
     for i, a in enumerate(t):
-        conf = tuple((t[j], float(pr.confusion[i, j])) for j in range(len(t)) if pr.confusion[i, j] > 0)
+        if a not in over and not confusion:
+            continue
+        conf = tuple((t[j], p) for j, p in pr.confusion.row(i)) if confusion else ()
         if a in over:
             keep = conf if confusion else over[a].confusion
             overrides.append((a, spec(int(pr.group[i]), keep)))
-        elif confusion and conf:
+        elif conf:
             overrides.append((a, spec(0, conf)))
     d = spec(0, None)
     if extraneous:
@@ -230,6 +229,7 @@ class _EStepTask:
     obs: tuple[IntArray, ...]
     complete: bool
     after_end: float
+    confusion: bool = False  # also the terminals x terminals mislabel counts
 
 
 _STRUCTURES: dict[PlanLibrary, FitStructure] = {}
@@ -245,40 +245,25 @@ def _structure(library: PlanLibrary) -> FitStructure:
     return st
 
 
-def _new_stats(st: FitStructure, n_goals: int) -> Stats:
-    return Stats(
-        np.zeros((st.n_terminals, st.n_steps)),
-        np.zeros((st.n_terminals, len(st.has_pend))),
-        np.zeros(st.n_steps),
-        np.zeros(n_goals),
-    )
-
-
 def _e_step(task: _EStepTask) -> list[Stats]:
     st = _structure(task.library)
     eng = Engine(st, make_tables(st, task.params, task.after_end))
-    stats = _new_stats(st, len(task.library.goals))
+    stats = Stats.empty(st, len(task.library.goals), confusion=task.confusion)
     for o in task.obs:
         if eng.run(o, task.params.prior, task.complete, stats, task.after_end > 0) is None:
             stats.impossible += 1
     return [stats]
 
 
-def _sum_stats(parts: Sequence[Stats], st: FitStructure, n_goals: int) -> Stats:
-    total = _new_stats(st, n_goals)
+def _sum_stats(parts: Sequence[Stats], st: FitStructure, n_goals: int, *, confusion: bool) -> Stats:
+    total = Stats.empty(st, n_goals, confusion=confusion)
     for s in parts:
-        total.m_post += s.m_post
-        total.m_pend += s.m_pend
-        total.m_miss += s.m_miss
-        total.goals += s.goals
-        total.log_lik += s.log_lik
-        total.n_traces += s.n_traces
-        total.n_obs += s.n_obs
-        total.impossible += s.impossible
+        total.add(s)
     return total
 
 
 CHUNK = 50  # traces per E-step task
+CONFUSION_MAX_CELLS = 4_000_000  # confusion fitting: terminals x terminals counts (32 MB), at most 2,000 terminals
 
 
 def fit_library(
@@ -297,14 +282,27 @@ def fit_library(
     callback: Callable[[int, float], None] | None = None,
     workers: int | None = 1,
     scheduler: str | None = None,
+    progress: bool = False,
 ) -> FitResult:
     """EM from ``library``'s current probabilities (see the module docstring); stops when the log-likelihood
     per observation improves by less than ``tol`` or after ``max_iter`` iterations. The E-step runs on
-    ``workers`` processes (1: in this process) or a Dask cluster (``scheduler``), :data:`CHUNK` traces a task."""
+    ``workers`` processes (1: in this process) or a Dask cluster (``scheduler``), :data:`CHUNK` traces a task;
+    ``progress``: a bar of the traces done per iteration on standard error (a terminal only). Memory: the
+    structure and O(steps + terminals) numbers per worker (no steps x terminals or terminals² table; the
+    confusion fit alone needs terminals², refused past :data:`CONFUSION_MAX_CELLS`)."""
     from parc.scoring.executor import open_executor, run_tasks
+    from parc.scoring.progress import Progress
 
     if max_iter < 1:
         msg = f"max_iter: expected >= 1, found {max_iter}"
+        raise ConfigError(msg)
+    n_t = len(library.terminals)
+    if confusion and n_t * n_t > CONFUSION_MAX_CELLS:
+        msg = (
+            f"fit: fitting the confusion distributions of {n_t:,} terminals means a table of {n_t:,}² = "
+            f"{n_t * n_t:,} numbers (at most {CONFUSION_MAX_CELLS:,}: {int(CONFUSION_MAX_CELLS**0.5):,} terminals); "
+            "fit without --confusion (the rates, rules and priors are fitted in memory linear in the terminals)"
+        )
         raise ConfigError(msg)
     complete = likelihood == "complete"
     ae = _check_mode(complete, after_end)
@@ -319,8 +317,11 @@ def fit_library(
     with open_executor(workers=workers, scheduler=scheduler) as ex:
         for it in range(1, max_iter + 1):
             tb = make_tables(st, pr, ae)
-            tasks = [_EStepTask(library, pr, c, complete, ae) for c in chunks]
-            stats = _sum_stats(run_tasks(ex, _e_step, tasks), st, len(library.goals))
+            tasks = [_EStepTask(library, pr, c, complete, ae, confusion) for c in chunks]
+            sizes = [len(c) for c in chunks]
+            with Progress(len(obs), f"parc library fit: iteration {it}", enabled=progress) as bar:
+                parts = run_tasks(ex, _e_step, tasks, sizes=sizes, progress=bar)
+            stats = _sum_stats(parts, st, len(library.goals), confusion=confusion)
             if stats.n_traces == 0:
                 msg = f"fit: every one of the {len(obs)} traces is impossible under the library" + (
                     " (likelihood 'complete': traces that do not end their plan? try 'prefix')" if complete else ""

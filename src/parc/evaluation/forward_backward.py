@@ -23,7 +23,7 @@ from parc.evaluation.traces import LabelledTrace
 from parc.plan.execution import DONE, NOT_STARTED, ExecState, ExecutionModel, Node
 from parc.plan.library import PlanLibrary
 
-__all__ = ["Engine", "FitStructure", "Likelihood", "Params", "Stats", "Tables", "encode", "make_tables"]
+__all__ = ["Confusion", "Engine", "FitStructure", "Likelihood", "Params", "Stats", "Tables", "encode", "make_tables"]
 
 Likelihood = Literal["prefix", "complete"]
 IntArray = npt.NDArray[np.int64]
@@ -158,6 +158,45 @@ class FitStructure:
         return out
 
 
+class Confusion:
+    """``conf[a, o]``, the share of symbol ``o`` when action ``a`` is mislabeled, in O(terminals + entries):
+    ``uniform[a] · [o ≠ a]`` (the default: any other terminal alike) plus explicit entries (a confusion given
+    in the library, or fitted). No terminals² table: a library of 10^4 terminals costs 10^4 numbers, not 10^8."""
+
+    def __init__(self, n: int, uniform: FloatArray, rows: IntArray, cols: IntArray, vals: FloatArray) -> None:
+        order = np.lexsort((rows, cols))
+        self.n, self.uniform = n, uniform
+        self.rows, self.cols, self.vals = rows[order], cols[order], vals[order]
+        self._ptr = np.searchsorted(self.cols, np.arange(n + 1))
+
+    def column(self, o: int) -> FloatArray:
+        """``conf[:, o]`` (over the actions)."""
+        c = self.uniform.copy()
+        c[o] = 0.0
+        lo, hi = int(self._ptr[o]), int(self._ptr[o + 1])
+        np.add.at(c, self.rows[lo:hi], self.vals[lo:hi])
+        return c
+
+    def dense(self) -> FloatArray:
+        """The terminals x terminals matrix (for fitting the confusion itself: terminals² numbers)."""
+        m = np.repeat(self.uniform[:, None], self.n, axis=1)
+        np.fill_diagonal(m, 0.0)
+        np.add.at(m, (self.rows, self.cols), self.vals)
+        return m
+
+    @classmethod
+    def from_dense(cls, m: FloatArray) -> Confusion:
+        r, c = np.nonzero(m)
+        return cls(len(m), np.zeros(len(m)), r.astype(np.int64), c.astype(np.int64), m[r, c].astype(np.float64))
+
+    def row(self, a: int) -> list[tuple[int, float]]:
+        """The positive entries of ``conf[a, :]``, by symbol."""
+        out = dict.fromkeys((j for j in range(self.n) if j != a), float(self.uniform[a])) if self.uniform[a] > 0 else {}
+        for j in np.flatnonzero(self.rows == a).tolist():
+            out[int(self.cols[j])] = out.get(int(self.cols[j]), 0.0) + float(self.vals[j])
+        return sorted((j, p) for j, p in out.items() if p > 0)
+
+
 @dataclass
 class Params:
     """The parameters EM moves (arrays aligned with the library's rules, goals, terminals, noise groups)."""
@@ -166,24 +205,40 @@ class Params:
     prior: FloatArray  # per goal
     rates: FloatArray  # per noise group: correct, mislabeled, missing, extraneous
     group: IntArray  # noise group of each terminal (0 = library-wide)
-    confusion: FloatArray  # terminals x terminals
+    confusion: Confusion  # terminals x terminals, sparse
     extraneous: FloatArray  # per terminal
 
     @classmethod
     def of(cls, lib: PlanLibrary) -> Params:
         t = lib.terminals
+        index = {a: i for i, a in enumerate(t)}
         nm = lib.noise
         over = [a for a, _ in nm.overrides]
-        group = np.array([1 + over.index(a) if a in over else 0 for a in t], dtype=np.int64)
+        pos = {a: k for k, a in enumerate(over)}
+        group = np.array([1 + pos[a] if a in pos else 0 for a in t], dtype=np.int64)
         specs = [nm.default, *(s for _, s in nm.overrides)]
         rates = np.array([[s.correct, s.mislabeled, s.missing, s.extraneous] for s in specs], dtype=np.float64)
-        conf = np.zeros((len(t), len(t)))
+        uniform = np.zeros(len(t))
+        rows: list[int] = []
+        cols: list[int] = []
+        vals: list[float] = []
         for i, a in enumerate(t):
+            sp = nm.spec(a)
+            if sp.mislabeled <= 0:
+                continue
+            if sp.confusion is None:  # any other terminal alike (NoiseModel.confusion_for, without its T entries)
+                uniform[i] = 1.0 / (len(t) - 1) if len(t) > 1 else 0.0
+                continue
             for b, p in nm.confusion_for(a, t).items():
-                conf[i, t.index(b)] = p
+                rows.append(i)
+                cols.append(index[b])
+                vals.append(p)
+        conf = Confusion(
+            len(t), uniform, np.array(rows, dtype=np.int64), np.array(cols, dtype=np.int64), np.array(vals, dtype=np.float64)
+        )
         ext = np.zeros(len(t))
         for b, p in nm.extraneous_for(t).items():
-            ext[t.index(b)] = p
+            ext[index[b]] = p
         assert lib.goal_priors is not None
         return cls(
             np.array([float(r.probability or 0.0) for r in lib.rules]),
@@ -195,49 +250,104 @@ class Params:
         )
 
 
-@dataclass
-class Tables:
-    """Per-iteration derived arrays: step probabilities and emission factors per symbol."""
+EP_CACHE_FLOATS = 4_000_000  # emission rows kept per iteration (32 MB), rebuilt on demand past that
 
-    path_w: FloatArray
-    step_p: FloatArray
-    ep: FloatArray  # symbol x step: P(step) * (correct [o == a] + mislabeled * confusion[a, o])
-    ex: FloatArray  # symbol x (steps with a pending target): P(step) * extraneous * e[o]
-    sp: FloatArray  # silent steps: P(step) * missing
-    sil: IntArray  # indices of the steps with a silent move
-    after_end: FloatArray  # per symbol: after_end * e[o] (emission of a finished plan)
+
+class Tables:
+    """Per-iteration derived arrays: step probabilities and, per symbol on demand, the emission factors.
+
+    ``ep(o)[s] = P(step s) · (correct [o == a_s] + mislabeled · confusion[a_s, o])``; the extraneous factor of
+    the steps with a pending target is ``ex_base · e[o]`` (``extraneous``). Rows are computed when a symbol
+    is met and kept up to :data:`EP_CACHE_FLOATS` numbers: memory grows with the steps, not steps x terminals.
+    """
+
+    def __init__(self, st: FitStructure, pr: Params, after_end: float) -> None:
+        with np.errstate(divide="ignore"):
+            logq = np.log(pr.q)
+        lw = st.p_logshare + np.bincount(st.pr_path, weights=logq[st.pr_rule], minlength=len(st.p_logshare))
+        self.path_w = np.exp(lw)
+        step_p = np.ones(st.n_steps)
+        step_p[st.real] = 0.0
+        step_p += np.bincount(st.p_step, weights=self.path_w, minlength=st.n_steps)
+        self.step_p = step_p
+        self.r = pr.rates[pr.group[st.act]]  # per step: correct, mislabeled, missing, extraneous
+        hp = st.has_pend
+        self.ex_base = step_p[hp] * self.r[hp, 3]  # ex[o] = ex_base * extraneous[o]
+        self.extraneous = pr.extraneous
+        sp_all = step_p * self.r[:, 2]
+        self.sil = np.flatnonzero(sp_all > 0)
+        self.sp = sp_all[self.sil]  # silent steps: P(step) * missing
+        self.after_end = after_end * pr.extraneous  # per symbol: emission of a finished plan
+        self._act = st.act
+        self._conf = pr.confusion
+        self._rows: dict[int, tuple[FloatArray, FloatArray]] = {}
+        self._room = max(1, EP_CACHE_FLOATS // max(1, 2 * st.n_steps))
+
+    def rows(self, o: int) -> tuple[FloatArray, FloatArray]:
+        """``(ep(o), confusion[a_s, o] per step)``."""
+        hit = self._rows.get(o)
+        if hit is None:
+            cact = self._conf.column(o)[self._act]
+            ep = self.step_p * (self.r[:, 0] * (self._act == o) + self.r[:, 1] * cact)
+            if len(self._rows) >= self._room:
+                self._rows.clear()
+            hit = self._rows[o] = (ep, cact)
+        return hit
+
+    def ep(self, o: int) -> FloatArray:
+        return self.rows(o)[0]
+
+    def ex(self, o: int) -> FloatArray:
+        out: FloatArray = self.ex_base * self.extraneous[o]
+        return out
 
 
 def make_tables(st: FitStructure, pr: Params, after_end: float) -> Tables:
-    with np.errstate(divide="ignore"):
-        logq = np.log(pr.q)
-    lw = st.p_logshare + np.bincount(st.pr_path, weights=logq[st.pr_rule], minlength=len(st.p_logshare))
-    path_w = np.exp(lw)
-    step_p = np.ones(st.n_steps)
-    step_p[st.real] = 0.0
-    step_p += np.bincount(st.p_step, weights=path_w, minlength=st.n_steps)
-    r = pr.rates[pr.group[st.act]]
-    terms = np.arange(st.n_terminals)
-    ep = step_p * (r[:, 0] * (st.act[None, :] == terms[:, None]) + r[:, 1] * pr.confusion[st.act].T)
-    hp = st.has_pend
-    ex = (step_p[hp] * r[hp, 3])[None, :] * pr.extraneous[:, None]
-    sp_all = step_p * r[:, 2]
-    sil = np.flatnonzero(sp_all > 0)
-    return Tables(path_w, step_p, ep, ex, sp_all[sil], sil, after_end * pr.extraneous)
+    return Tables(st, pr, after_end)
 
 
 @dataclass
 class Stats:
-    """Sufficient statistics of one E-step (summed over traces)."""
+    """Sufficient statistics of one E-step (summed over traces), in O(steps + terminals) numbers: the posterior
+    mass of each step emitting its own action (``m_corr``), a confusion of it (``m_mis``, weighted by the
+    confusion), an extraneous symbol (``m_ext``, weighted by the extraneous law) or nothing (``m_miss``); per
+    symbol, the extraneous mass (``m_ec``); and, only when the confusion is fitted, the terminals x terminals
+    mislabel counts (``m_conf``)."""
 
-    m_post: FloatArray  # symbol x step
-    m_pend: FloatArray  # symbol x (steps with a pending target)
+    m_corr: FloatArray  # per step
+    m_mis: FloatArray  # per step
+    m_ext: FloatArray  # per step with a pending target
+    m_ec: FloatArray  # per symbol
     m_miss: FloatArray  # per step
     goals: FloatArray
+    m_conf: FloatArray | None = None  # action x symbol (confusion fitting only)
     log_lik: float = 0.0
     n_traces: int = 0
     n_obs: int = 0
     impossible: int = 0
+
+    @classmethod
+    def empty(cls, st: FitStructure, n_goals: int, *, confusion: bool = False) -> Stats:
+        t = st.n_terminals
+        return cls(
+            np.zeros(st.n_steps),
+            np.zeros(st.n_steps),
+            np.zeros(len(st.has_pend)),
+            np.zeros(t),
+            np.zeros(st.n_steps),
+            np.zeros(n_goals),
+            np.zeros((t, t)) if confusion else None,
+        )
+
+    def add(self, other: Stats) -> None:
+        for k in ("m_corr", "m_mis", "m_ext", "m_ec", "m_miss", "goals"):
+            getattr(self, k)[...] += getattr(other, k)
+        if self.m_conf is not None and other.m_conf is not None:
+            self.m_conf += other.m_conf
+        self.log_lik += other.log_lik
+        self.n_traces += other.n_traces
+        self.n_obs += other.n_obs
+        self.impossible += other.impossible
 
 
 def _bc(index: IntArray, weights: FloatArray, n: int) -> FloatArray:
@@ -251,6 +361,10 @@ class Engine:
         self.ssrc = st.src[tb.sil]
         self.spost = st.post[tb.sil]
         self.fin = np.flatnonzero(st.finished)
+        # the steps of each action (CSR): where a step emits its own action
+        order = np.argsort(st.act, kind="stable")
+        self._by_act = order
+        self._act_ptr = np.searchsorted(st.act[order], np.arange(st.n_terminals + 1))
 
     def closure(self, x: FloatArray) -> FloatArray:
         """Expected visits before the next emission, from the post-emission distribution ``x``."""
@@ -301,8 +415,8 @@ class Engine:
             g = self.closure(a)
             gam.append(g)
             gs = g[st.src]
-            nxt = _bc(st.post, gs * tb.ep[o], n)
-            nxt += _bc(st.pend[hp], gs[hp] * tb.ex[o], n)
+            nxt = _bc(st.post, gs * tb.ep(o), n)
+            nxt += _bc(st.pend[hp], gs[hp] * tb.ex(o), n)
             if after_end:
                 nxt[self.fin] += g[self.fin] * tb.after_end[o]
             c = float(nxt.sum())
@@ -334,10 +448,19 @@ class Engine:
             gs = g[st.src] / c
             bp = beta[st.post]
             bq = beta[st.pend[hp]]
-            stats.m_post[o] += gs * bp
-            stats.m_pend[o] += gs[hp] * bq
-            e = _bc(st.src, tb.ep[o] * bp, n)
-            e += _bc(st.src[hp], tb.ex[o] * bq, n)
+            ep, cact = tb.rows(o)
+            post = gs * bp  # the posterior mass of each step emitting o (up to its emission factor)
+            own = self._by_act[int(self._act_ptr[o]) : int(self._act_ptr[o + 1])]
+            stats.m_corr[own] += post[own]
+            stats.m_mis += cact * post
+            if stats.m_conf is not None:
+                stats.m_conf[:, o] += _bc(st.act, tb.step_p * tb.r[:, 1] * cact * post, st.n_terminals)
+            pq = gs[hp] * bq
+            eo = float(tb.extraneous[o])
+            stats.m_ext += eo * pq
+            stats.m_ec[o] += eo * float(tb.ex_base @ pq)
+            e = _bc(st.src, ep * bp, n)
+            e += _bc(st.src[hp], tb.ex(o) * bq, n)
             if after_end:
                 e[self.fin] += tb.after_end[o] * beta[self.fin]
             e /= c
