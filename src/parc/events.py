@@ -139,10 +139,6 @@ def _v(value: Any) -> str:
     return json.dumps(value, ensure_ascii=False, allow_nan=False, separators=(",", ":"))
 
 
-def _pairs(pairs: tuple[tuple[str, float], ...]) -> str:
-    return "[" + ",".join(f"[{_s(a)},{_v(p)}]" for a, p in pairs) + "]"
-
-
 def _extra(extra: Mapping[str, Any]) -> str:
     return "".join(f",{_s(k)}:{_v(v)}" for k, v in extra.items())
 
@@ -154,24 +150,41 @@ def observation_line(symbol: str, *, frame: int | None = None, t_ns: int | None 
     return f"{_OBS_HEAD}{_v(frame)},\"t_ns\":{_v(t_ns)},\"symbol\":{_s(symbol)}{_OBS_TAIL}{_extra(extra)}}}\n"
 
 
+_frepr = float.__repr__  # what json.dumps writes for a finite float
+_KEYS: dict[tuple[str, ...], tuple[str, ...]] = {}  # goal names -> their encoded '"name":' prefixes
+
+
 def belief_line(
     belief: GoalBelief, *, frame: int | None = None, t_ns: int | None = None, explanations: bool = True, **extra: Any
 ) -> str:
     """``record_line(belief_record(belief, …))`` built directly, the same text (the test suite compares them);
     ``explanations=False`` writes ``"explanations":[]``."""
     b = belief
-    if _BELIEF_KEYS.intersection(extra):
+    probs, na, ns = b.probabilities, b.next_actions, b.next_symbols
+    try:  # the numbers of the record at once: finite reprs hold digits, '.', 'e', '+', '-' only
+        nums = list(map(_frepr, [*probs, *(p for _, p in na), *(p for _, p in ns)]))
+    except TypeError:  # a number that is not a float (an int, a numpy scalar): the encoder
+        nums = ["n"]
+    if _BELIEF_KEYS.intersection(extra) or "n" in "".join(nums) or len(probs) != len(b.goals):
         d = belief_record(b, frame=frame, t_ns=t_ns, **extra)
         if not explanations:
             d["explanations"] = []
-        return record_line(d)
-    goals = ",".join(f"{_s(g)}:{_v(p)}" for g, p in zip(b.goals, b.probabilities, strict=True))
+        return record_line(d)  # (refuses NaN and infinities, like every writer)
+    keys = _KEYS.get(b.goals)
+    if keys is None:
+        keys = tuple(_s(g) + ":" for g in b.goals)
+        if len(_KEYS) < 256:
+            _KEYS[b.goals] = keys
+    k, m = len(probs), len(probs) + len(na)
+    goals = ",".join([a + r for a, r in zip(keys, nums[:k], strict=True)])
+    acts = ",".join([f"[{_s(a)},{r}]" for (a, _), r in zip(na, nums[k:m], strict=True)])
+    syms = ",".join([f"[{_s(a)},{r}]" for (a, _), r in zip(ns, nums[m:], strict=True)])
     expl = _v([h.to_dict() for h in b.explanations]) if explanations and b.explanations else "[]"
-    flags = "[" + ",".join(_s(f) for f in sorted(b.flags)) + "]"
-    info = ",".join(f"{_s(k)}:{_v(v)}" for k, v in b.info.items())
+    flags = "[" + ",".join([_s(f) for f in sorted(b.flags)]) + "]" if b.flags else "[]"
+    info = ",".join([f"{_s(key)}:{_v(v)}" for key, v in b.info.items()])
     return (
         f'{{"type":"belief","frame":{_v(frame)},"t_ns":{_v(t_ns)},"n_observations":{_v(b.n_observations)},'
         f'"time_ns":{_v(b.time_ns)},"goals":{{{goals}}},"top_goal":{_s(b.top_goal)},'
-        f'"next_actions":{_pairs(b.next_actions)},"next_symbols":{_pairs(b.next_symbols)},"flags":{flags},'
-        f'"explanations":{expl},"info":{{{info}}}{_extra(extra)}}}\n'
+        f'"next_actions":[{acts}],"next_symbols":[{syms}],"flags":{flags},'
+        f'"explanations":{expl},"info":{{{info}}}{_extra(extra) if extra else ""}}}\n'
     )
