@@ -25,19 +25,18 @@ Scoring after observation ``k`` (``k = 0`` is the prior, before any observation)
 
 from __future__ import annotations
 
-import math
-import time
 import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from parc.bench.specs import RecognizerSpec, resettable_with_seed
+from parc.bench.specs import RecognizerSpec
 from parc.plan.library import PlanLibrary
 from parc.recognition.base import GoalRecognizer
 from parc.recognition.belief import FLAG_REBUILT, GoalBelief
-from parc.scoring.metrics import expected_rank, next_action_hit, top1_credit
+from parc.scoring.cache import CACHE
+from parc.scoring.trace import observe_trace, score_steps
 from parc.synth.scenarios import Scenario
 
 __all__ = [
@@ -139,58 +138,30 @@ def align_scenario(scenario: Scenario) -> tuple[list[float], list[str | None]]:
 def score_beliefs(
     beliefs: Sequence[GoalBelief], scenario: Scenario
 ) -> tuple[list[float], list[float], list[float], list[float], list[float], list[float]]:
-    """(rank, top1, p_true, next1, next3, completion) for the beliefs after observations 0..n."""
+    """(rank, top1, p_true, next1, next3, completion) for the beliefs after observations 0..n
+    (:func:`parc.scoring.trace.score_steps` against the next true actions)."""
     completion, nxt = align_scenario(scenario)
     if len(beliefs) != len(completion):
         msg = f"score_beliefs: expected {len(completion)} beliefs (prior + one per observation), found {len(beliefs)}"
         raise ValueError(msg)
-    g = scenario.goal
-    rank = [expected_rank(b, g) for b in beliefs]
-    top1 = [top1_credit(b, g) for b in beliefs]
-    p_true = [b.probability(g) for b in beliefs]
-    next1 = [
-        math.nan if a is None else next_action_hit(b.next_actions, a, 1) for b, a in zip(beliefs, nxt, strict=True)
-    ]
-    next3 = [
-        math.nan if a is None else next_action_hit(b.next_actions, a, 3) for b, a in zip(beliefs, nxt, strict=True)
-    ]
-    return rank, top1, p_true, next1, next3, completion
-
-
-# per-process cache of recognizers that can be reused across trials (deterministic, or reset(seed=...))
-_CACHE: dict[tuple[PlanLibrary, RecognizerSpec], GoalRecognizer] = {}
-_CACHE_MAX = 8
-
-
-def _recognizer(library: PlanLibrary, spec: RecognizerSpec, seed: int) -> GoalRecognizer:
-    key = (library, spec)
-    rec = _CACHE.get(key)
-    if rec is not None:
-        if spec.deterministic:
-            rec.reset()
-            return rec
-        rec.reset(seed=seed)  # type: ignore[call-arg]
-        return rec
-    rec = spec.build(library, seed)
-    if spec.deterministic or resettable_with_seed(rec):
-        if len(_CACHE) >= _CACHE_MAX:
-            _CACHE.clear()
-        _CACHE[key] = rec
-    rec.reset()
-    return rec
+    s = score_steps(beliefs, scenario.goal, nxt, predicted="actions")
+    return list(s.rank), list(s.top1), list(s.p_true), list(s.next1), list(s.next3), completion
 
 
 def clear_cache() -> None:
-    """Forget the recognizers kept for reuse in this process."""
-    _CACHE.clear()
+    """Forget the recognizers kept for reuse in this process (:data:`parc.scoring.cache.CACHE`)."""
+    CACHE.clear()
 
 
 def _batch_recognizer(task: TrialTask) -> Callable[[int], GoalRecognizer]:
     """``prepare(seed)`` → the recognizer for a trial of ``task``, reset and seeded with ``seed``."""
-    if task.spec.kind != "pf":
-        return lambda seed: _recognizer(task.library, task.spec, seed)
+    spec, library = task.spec, task.library
+    if spec.kind != "pf":
+        return lambda seed: CACHE.get(
+            (library, spec), lambda: spec.build(library, seed), deterministic=spec.deterministic, seed=seed
+        )
     stream = np.random.default_rng(0)  # the filter draws from this object; its state is set per trial
-    rec = task.spec.build(task.library, stream)
+    rec = spec.build(library, stream)
 
     def prepare(seed: int) -> GoalRecognizer:
         stream.bit_generator.state = np.random.default_rng(seed).bit_generator.state
@@ -205,11 +176,7 @@ def run_task(task: TrialTask) -> list[TrialResult]:
     out = []
     prepare = _batch_recognizer(task)
     for index, scenario, seed in task.trials:
-        rec = prepare(seed)
-        t0 = time.perf_counter_ns()
-        beliefs = [rec.belief]
-        beliefs.extend(rec.observe(s) for s in scenario.observed)
-        elapsed = time.perf_counter_ns() - t0
+        beliefs, elapsed = observe_trace(prepare(seed), scenario.observed)
         rank, top1, p_true, next1, next3, completion = score_beliefs(beliefs, scenario)
         rebuilt = sum(1 for b in beliefs if FLAG_REBUILT in b.flags)
         post = tuple(tuple(float(p) for p in b.probabilities) for b in beliefs) if task.record_posteriors else None

@@ -27,7 +27,6 @@ depend on the number of workers.
 from __future__ import annotations
 
 import math
-import time
 import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -40,9 +39,11 @@ from parc.evaluation.traces import LabelledTrace
 from parc.plan.library import PlanLibrary
 from parc.recognition.base import GoalRecognizer
 from parc.recognition.belief import GoalBelief
+from parc.scoring.cache import CACHE
 from parc.scoring.executor import open_executor, run_tasks
-from parc.scoring.metrics import mean_and_se, next_action_hit, top1_credit
+from parc.scoring.metrics import mean_and_se, top1_credit
 from parc.scoring.progress import Progress
+from parc.scoring.trace import observe_trace, score_steps
 
 __all__ = [
     "CHUNK",
@@ -77,18 +78,20 @@ class TraceScore:
 
 
 def score_trace(beliefs: Sequence[GoalBelief], trace: LabelledTrace, index: int = 0, elapsed_ns: int = 0) -> TraceScore:
-    """Score the beliefs after ``0..T`` observations of ``trace``."""
+    """Score the beliefs after ``0..T`` observations of ``trace`` (:func:`parc.scoring.trace.score_steps`
+    against the next observed symbols)."""
     t_len = len(trace.observed)
     if len(beliefs) != t_len + 1:
         msg = f"score_trace: expected {t_len + 1} beliefs (prior + one per observation), found {len(beliefs)}"
         raise ValueError(msg)
     g = trace.goal
-    credit = [top1_credit(b, g) for b in beliefs]
+    steps = score_steps(beliefs, g, [*trace.observed, None], predicted="symbols")
+    credit = steps.top1
     top1_at = tuple(credit[math.ceil(f * t_len - 1e-9)] for f in FRACTIONS)
     ever = max(credit[1:]) if t_len else credit[0]
-    log_p = sum(math.log(max(b.probability(g), LOG_FLOOR)) for b in beliefs[1:])
-    n1 = sum(next_action_hit(beliefs[t].next_symbols, trace.observed[t], 1) for t in range(t_len))
-    n3 = sum(next_action_hit(beliefs[t].next_symbols, trace.observed[t], 3) for t in range(t_len))
+    log_p = sum(math.log(max(p, LOG_FLOOR)) for p in steps.p_true[1:])
+    n1 = sum(steps.next1[:t_len])
+    n3 = sum(steps.next3[:t_len])
     final = beliefs[-1]
     final_credit = tuple(top1_credit(final, h) for h in final.goals)
     return TraceScore(index, g, t_len, top1_at, ever, log_p, n1, n3, t_len, final_credit, elapsed_ns)
@@ -105,23 +108,15 @@ class EvalTask:
     baseline: Any = None
 
 
-_CACHE: dict[tuple[PlanLibrary, str], GoalRecognizer] = {}
-
-
 def _recognizer(task: EvalTask) -> GoalRecognizer:
     if task.baseline is not None:
         return task.baseline  # type: ignore[no-any-return]
     from parc.recognition.factory import build_recognizer, parse_spec
 
-    if parse_spec(task.label).deterministic:  # one per process, reset between traces
-        key = (task.library, task.label)
-        rec = _CACHE.get(key)
-        if rec is None:
-            if len(_CACHE) >= 8:
-                _CACHE.clear()
-            rec = _CACHE[key] = build_recognizer(task.library, task.label, explain=False)
-        return rec
-    return build_recognizer(task.library, task.label, seed=np.random.default_rng(task.seed), explain=False)
+    library, label = task.library, task.label
+    if parse_spec(label).deterministic:  # one per process (:data:`parc.scoring.cache.CACHE`), reset between traces
+        return CACHE.get((library, label), lambda: build_recognizer(library, label, explain=False), deterministic=True)
+    return build_recognizer(library, label, seed=np.random.default_rng(task.seed), explain=False)
 
 
 def run_eval_task(task: EvalTask) -> list[TraceScore]:
@@ -136,10 +131,7 @@ def run_eval_task(task: EvalTask) -> list[TraceScore]:
         warnings.simplefilter("ignore", RecognitionWarning)  # unknown symbols: counted by the caller instead
         for index, trace in task.traces:
             rec.reset()
-            t0 = time.perf_counter_ns()
-            beliefs = [rec.belief]
-            beliefs.extend(rec.observe(s) for s in trace.observed)
-            elapsed = time.perf_counter_ns() - t0
+            beliefs, elapsed = observe_trace(rec, trace.observed)
             out.append(score_trace(beliefs, trace, index, elapsed))
     return out
 
