@@ -57,6 +57,13 @@ class Frame:
     depth_scale: float = 0.001
     intrinsics: CameraIntrinsics | None = None
     meta: dict[str, Any] = field(default_factory=dict)
+    ground_truth: dict[str, Any] | None = None
+    """What the frame truly shows, set by a source that knows it (the simulator and its recordings): the true
+    goal, action, boxes… (the keys of ``docs/formats.md``'s ``gt/*.json``); None from any other source.
+
+    >>> Frame(np.zeros((2, 2, 3), np.uint8), ground_truth={"goal": "Tea"}).ground_truth
+    {'goal': 'Tea'}
+    """
 
     def __post_init__(self) -> None:
         c = self.color
@@ -90,17 +97,6 @@ class Frame:
     @property
     def has_depth(self) -> bool:
         return self.depth is not None
-
-    @property
-    def ground_truth(self) -> dict[str, Any] | None:
-        """What the frame truly shows, from a source that knows it (the simulator, its recordings): the true
-        goal, action, boxes… (``meta["ground_truth"]``, where recordings carry it); None otherwise.
-
-        >>> Frame(np.zeros((2, 2, 3), np.uint8), meta={"ground_truth": {"goal": "Tea"}}).ground_truth
-        {'goal': 'Tea'}
-        """
-        gt = self.meta.get("ground_truth")
-        return gt if isinstance(gt, dict) else None
 
     def depth_m(self) -> npt.NDArray[np.float32] | None:
         """Depth in metres as float32 with NaN where there is no reading (None without depth)."""

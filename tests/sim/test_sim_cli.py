@@ -34,7 +34,7 @@ def test_parc_sim_folder_round_trip(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert frames[k].depth is not None and np.array_equal(frames[k].depth, ref[k].depth)
     assert frames[k].depth_scale == pytest.approx(0.001)
     gt = json.loads((seq / "gt" / f"{k:06d}.json").read_text())
-    assert gt == json.loads(json.dumps(ref[k].meta["ground_truth"]))
+    assert gt == json.loads(json.dumps(ref[k].ground_truth))
     cfg = load_config(out / "pipeline.yaml")
     assert cfg.source == "." and cfg.detector.settings == {"palette": "sim"}  # the folder: every execution
     assert main(["sim", "exp2", "-n", "1", "--out", str(out)]) == 2  # refuses to overwrite without --overwrite
@@ -54,7 +54,7 @@ def test_parc_sim_bag_keeps_ground_truth(tmp_path: Path) -> None:
         frames = list(src)
     starts = [f.meta.get("sequence_start") for f in frames]
     assert sum(bool(s) for s in starts) == 2
-    assert frames[0].meta["ground_truth"]["goal"]
+    assert frames[0].ground_truth["goal"]
 
 
 @pytest.mark.slow
@@ -75,8 +75,8 @@ def test_parc_sim_folder_replays_every_execution_with_its_true_goal(
     frames = list(src)
     assert len(frames) == src.length and [f.index for f in frames] == list(range(len(frames)))
     starts = [f for f in frames if f.meta["sequence_start"]]
-    assert [f.meta["ground_truth"]["goal"] for f in starts] == ["TeaMaking", "ChocoMaking"]
-    assert all(f.meta["ground_truth"]["goal"] == src.goals[f.meta["sequence"]] for f in frames)
+    assert [f.ground_truth["goal"] for f in starts] == ["TeaMaking", "ChocoMaking"]
+    assert all(f.ground_truth["goal"] == src.goals[f.meta["sequence"]] for f in frames)
     # the written configuration replays both executions, each scored against its own goal
     log = tmp_path / "events.jsonl"
     assert main(["run", "--config", str(out / "pipeline.yaml"), "--sink", str(log), "--no-live"]) == 0

@@ -46,7 +46,7 @@ def _colour_mask(frame: Frame, bgr: tuple[int, int, int], tol: int = 40) -> np.n
 
 def test_boxes_are_where_the_objects_are_drawn(static_src: SimSource, static_frames: list[Frame]) -> None:
     frame = static_frames[0]  # no hand yet: nothing occluded by it
-    gt = frame.meta["ground_truth"]
+    gt = frame.ground_truth
     checked = 0
     for obj in static_src.objects:
         if gt["visible"].get(obj.name, 0.0) < 0.95:
@@ -67,7 +67,7 @@ def test_boxes_are_where_the_objects_are_drawn(static_src: SimSource, static_fra
 
 def test_depth_inside_box_is_the_objects_depth(static_src: SimSource, static_frames: list[Frame]) -> None:
     frame = static_frames[0]
-    gt = frame.meta["ground_truth"]
+    gt = frame.ground_truth
     depth = frame.depth_m()
     assert depth is not None
     for obj in static_src.objects:
@@ -85,7 +85,7 @@ def test_depth_inside_box_is_the_objects_depth(static_src: SimSource, static_fra
 
 def test_hand_reaches_lifts_and_puts_back_in_plan_order(static_src: SimSource, static_frames: list[Frame]) -> None:
     seq = static_src.sequences[0]
-    gts = [f.meta["ground_truth"] for f in static_frames]
+    gts = [f.ground_truth for f in static_frames]
     held = [g["held"] for g in gts]
     order: list[str] = []
     for h in held:
@@ -128,12 +128,12 @@ def test_egomotion_moves_the_boxes_and_blurs() -> None:
     src = SimSource(plans=[["Hold(mug)", "Hold(kettle)"]], seed=1, egomotion=1.0, depth_noise=False)
     assert src.sequences[0].egomotion
     frames = list(src)
-    offs = np.array([f.meta["ground_truth"]["camera_offset"] for f in frames])
+    offs = np.array([f.ground_truth["camera_offset"] for f in frames])
     assert np.abs(offs).max() > 10
     k = int(np.argmax(np.abs(offs[:, 0])))
     still = list(SimSource(plans=[["Hold(mug)", "Hold(kettle)"]], seed=1, egomotion=0.0, depth_noise=False))
     assert len(still) == len(frames)  # same script, same layout: only the camera moves
-    moved, fixed = frames[k].meta["ground_truth"]["boxes"], still[k].meta["ground_truth"]["boxes"]
+    moved, fixed = frames[k].ground_truth["boxes"], still[k].ground_truth["boxes"]
     n = 0
     for name, b in fixed.items():
         m = moved.get(name)
@@ -190,7 +190,7 @@ def test_marker_detector_finds_the_objects(static_src: SimSource, static_frames:
     seq = static_src.sequences[0]
     e = seq.episodes[0]
     frame = static_frames[(e.contact + e.release) // 2]
-    gt = frame.meta["ground_truth"]
+    gt = frame.ground_truth
     d = det.detect(frame)
     found = dict(zip(d.names, d.xyxy.tolist(), strict=True))
     assert HAND_CLASS in found and e.obj in found

@@ -23,7 +23,7 @@ class _Tty(io.StringIO):
 
 
 def _result(i: int) -> FrameResult:
-    f = Frame(np.zeros((8, 8, 3), np.uint8), index=i, meta={"ground_truth": {"goal": "TeaMaking", "performed": "x"}})
+    f = Frame(np.zeros((8, 8, 3), np.uint8), index=i, ground_truth={"goal": "TeaMaking", "performed": "x"})
     goals = ("TeaMaking", "ChocoMaking", "CoffeeMaking-with-a-very-long-name")
     nxt = (("Hold(waterpitcher)", 0.4), ("Hold(coffeemaker)", 0.3), ("Hold(chocolate)", 0.2))
     b = GoalBelief(goals, (0.5, 0.3, 0.2), nxt, n_observations=1)

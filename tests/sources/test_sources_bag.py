@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import struct
+from dataclasses import replace
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -33,7 +34,8 @@ def make_frames(n: int, *, depth: str | None = "u16", seed: int = 0, meta: bool 
             d = rng.integers(0, 65535, (48, 64), dtype=np.uint16)
         elif depth == "f32":
             d = rng.random((48, 64), dtype=np.float32) * 4
-        m = {"ground_truth": {"goal": "Tea", "step": i, "boxes": [[1.5, 2, 3, 4]]}} if meta else {}
+        m = {"sequence": 0, "step": i} if meta else {}
+        gt = {"goal": "Tea", "step": i, "boxes": [[1.5, 2, 3, 4]]} if meta else None
         out.append(
             Frame(
                 c,
@@ -43,6 +45,7 @@ def make_frames(n: int, *, depth: str | None = "u16", seed: int = 0, meta: bool 
                 depth_scale=0.0002,
                 intrinsics=INTR,
                 meta=m,
+                ground_truth=gt,
             )
         )
     return out
@@ -80,7 +83,17 @@ def test_round_trip_is_bit_exact(tmp_path: Path, name: str, fmt: Any, depth: str
     assert len(got) == 6
     for a, b in zip(frames, got, strict=True):
         assert_same(a, b)
-        assert b.meta == a.meta
+        assert b.meta == a.meta and b.ground_truth == a.ground_truth
+
+
+def test_bags_written_before_ground_truth_was_a_field_still_read(tmp_path: Path) -> None:
+    """Bags of PARC 0.2 kept the ground truth inside each frame's ``meta``: it is read back as the field."""
+    old = [replace(f, meta={**f.meta, "ground_truth": f.ground_truth}, ground_truth=None) for f in make_frames(3)]
+    write_bag(tmp_path / "old.mcap", old, **LOSSLESS)
+    with BagSource(tmp_path / "old.mcap") as src:
+        got = list(src)
+    assert [g.ground_truth for g in got] == [{"goal": "Tea", "step": i, "boxes": [[1.5, 2, 3, 4]]} for i in range(3)]
+    assert all("ground_truth" not in g.meta for g in got)
 
 
 def test_colour_only_frames_round_trip(tmp_path: Path) -> None:

@@ -2,7 +2,7 @@
 
 ``parc sim LIB -n N --out DIR`` writes one image folder per execution (``DIR/seq_000`` …) and ``DIR/sequences.jsonl``
 (one line per execution: goal, plan, objects, marker classes). :class:`SimRecordingSource` plays every execution
-of such a folder in turn, each frame carrying its ground truth (``meta["ground_truth"]``, with the true goal),
+of such a folder in turn, each frame carrying its ground truth (``Frame.ground_truth``, with the true goal),
 ``meta["sequence"]`` and ``meta["sequence_start"]`` on the first frame of each execution, exactly like the live
 simulator, so goal recognition restarts per execution and each is scored against its own goal. It also knows the
 marker detector's colours (:meth:`SimRecordingSource.detector_settings`) and the library. Open it with
@@ -161,9 +161,9 @@ class SimRecordingSource:
                         self._skipped.append(f"{gt_file}: unreadable ground truth ({err}); frame kept without it")
                 gt.setdefault("goal", rec.get("goal"))
                 gt.setdefault("sequence", k)
-                meta = {**frame.meta, "ground_truth": gt, "sequence": k, "sequence_start": first}
+                meta = {**frame.meta, "sequence": k, "sequence_start": first}
                 first = False
-                yield replace(frame, index=index, meta=meta)
+                yield replace(frame, index=index, meta=meta, ground_truth=gt)
                 index += 1
 
 

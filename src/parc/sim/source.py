@@ -177,7 +177,7 @@ class SimSource:
 
     Plans come from the scenario sampler (``library`` and ``n``), from given ``scenarios``, or from explicit
     ``plans`` (lists of action symbols, with ``goals``); ``cycle_goals`` makes sampled execution ``i`` pursue
-    goal ``i mod |G|`` (tea, chocolate, coffee, tea, …). Every frame carries ``meta["ground_truth"]``
+    goal ``i mod |G|`` (tea, chocolate, coffee, tea, …). Every frame carries ``Frame.ground_truth``
     (boxes of every visible object and of the hand, their depths, visible shares, the held object, the
     current action, the action the video shows, the episode and the goal), ``meta["sequence"]`` and
     ``meta["sequence_start"]`` (True on the first frame of each execution).
@@ -434,7 +434,6 @@ class SimSource:
                 "sequence_end": k == seq.n_frames - 1,
                 "subject": seq.subject.name,
                 "egomotion": seq.egomotion,
-                "ground_truth": gt,
             }
             yield Frame(
                 color,
@@ -444,6 +443,7 @@ class SimSource:
                 depth_scale=0.001,
                 intrinsics=self.intrinsics,
                 meta=meta,
+                ground_truth=gt,
             )
 
     def __iter__(self) -> Iterator[Frame]:

@@ -9,8 +9,8 @@ What a recording holds, by default (the layout of the RealSense ROS 2 driver wit
   ``32FC1``);
 - ``CameraInfo`` with every frame, for colour and for the (aligned) depth camera;
 - a static ``/tf_static`` (``tf2_msgs/TFMessage``): ``camera_link`` → colour optical frame → depth optical frame;
-- a ``std_msgs/Float64`` depth-scale topic and a ``std_msgs/String`` JSON topic with each frame's index and
-  ``meta``, so that :class:`parc.sources.bag.BagSource` gives back the same frames (bit for bit with lossless
+- a ``std_msgs/Float64`` depth-scale topic and a ``std_msgs/String`` JSON topic with each frame's index,
+  ``meta`` and ``ground_truth``, so that :class:`parc.sources.bag.BagSource` gives back the same frames (bit for bit with lossless
   formats);
 - chunks compressed (MCAP: zstd, ROS 1: LZ4) unless ``compress=False``.
 
@@ -105,7 +105,9 @@ class _Encoding:
         if self.color_format == "raw":
             color = image_fields(fr.color)
         else:
-            color = compress_color(fr.color, self.color_format, jpeg_quality=self.jpeg_quality, png_level=self.png_level)
+            color = compress_color(
+                fr.color, self.color_format, jpeg_quality=self.jpeg_quality, png_level=self.png_level
+            )
         if fr.depth is None:
             return color, None
         if self.depth_format == "raw":
@@ -239,7 +241,9 @@ class BagWriter:
             self._fail(err)
 
     # -- messages ---------------------------------------------------------------------------------
-    def _put(self, key: str, msgtype: str, t: int, msg: Any, *, topic: str | None = None, latched: bool = False) -> None:
+    def _put(
+        self, key: str, msgtype: str, t: int, msg: Any, *, topic: str | None = None, latched: bool = False
+    ) -> None:
         name = topic or self._tp[key]
         if name not in self._conns:
             extra: dict[str, Any] = {}
@@ -268,7 +272,9 @@ class BagWriter:
                 header=self._header(t, s.parent),
                 child_frame_id=s.child,
                 transform=g["geometry_msgs/msg/Transform"](
-                    translation=g["geometry_msgs/msg/Vector3"](x=s.translation[0], y=s.translation[1], z=s.translation[2]),
+                    translation=g["geometry_msgs/msg/Vector3"](
+                        x=s.translation[0], y=s.translation[1], z=s.translation[2]
+                    ),
                     rotation=g["geometry_msgs/msg/Quaternion"](
                         x=s.rotation[0], y=s.rotation[1], z=s.rotation[2], w=s.rotation[3]
                     ),
@@ -298,7 +304,9 @@ class BagWriter:
         if depth is not None:
             self._image("depth", t, self.depth_frame_id, depth)
         if self.write_meta:
-            rec = {"timestamp_ns": t, "index": int(fr.index), "meta": _json_safe(dict(fr.meta))}
+            rec: dict[str, Any] = {"timestamp_ns": t, "index": int(fr.index), "meta": _json_safe(dict(fr.meta))}
+            if fr.ground_truth is not None:
+                rec["ground_truth"] = _json_safe(dict(fr.ground_truth))
             self._put("meta", STRING, t, types[STRING](data=json.dumps(rec, separators=(",", ":"))))
         self._seq += 1
 

@@ -322,9 +322,12 @@ class BagSource(SourceBase):
         color, depth = images
         meta_rec = state.meta.get(c.stamp)
         meta: dict[str, Any] = {"topic": c.topic, "log_time_ns": c.log_time}
+        truth: Any = None
         if meta_rec is not None:
             meta = dict(meta_rec.get("meta", {}))
             index = int(meta_rec.get("index", index))
+            # the frame's ground truth; bags written before it was a field of Frame kept it in the metadata
+            truth = meta_rec["ground_truth"] if "ground_truth" in meta_rec else meta.pop("ground_truth", None)
         scale = state.depth_scale if state.depth_scale is not None else 0.001
         try:
             return Frame(
@@ -335,6 +338,7 @@ class BagSource(SourceBase):
                 depth_scale=scale,
                 intrinsics=state.intrinsics,
                 meta=meta,
+                ground_truth=truth if isinstance(truth, dict) else None,
             )
         except Exception as err:
             self._skipped.append(f"{self.path}:{c.topic} t={c.log_time}: {err}")
