@@ -106,9 +106,9 @@ def _normal_md(data: bytes) -> bytes:
     for line in lines:
         if line.startswith("|"):
             cells = [c.strip() for c in line.strip("|").split("|")]
-            if not set("".join(cells)) <= set("-: "):
-                if not drop and any(VOLATILE.search(c.replace(" ", "_")) for c in cells):
-                    drop = [i for i, c in enumerate(cells) if VOLATILE.search(c.replace(" ", "_"))]
+            header = not set("".join(cells)) <= set("-: ")
+            if header and not drop and any(VOLATILE.search(c.replace(" ", "_")) for c in cells):
+                drop = [i for i, c in enumerate(cells) if VOLATILE.search(c.replace(" ", "_"))]
             out.append("|".join(c for i, c in enumerate(cells) if i not in drop))
         else:
             drop = []
