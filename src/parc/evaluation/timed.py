@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from parc.errors import TraceError
+from parc.jsonlines import json_lines
 from parc.plan.durations import DurationModel, LogNormal, fit_lognormal
 
 __all__ = [
@@ -75,16 +76,14 @@ def read_segments(path: str | Path, *, background: str = BACKGROUND) -> list[Tim
     except OSError as err:
         msg = f"{p}: cannot read the segments file ({err.strerror or err})"
         raise TraceError(msg) from err
-    for n, line in enumerate(lines, start=1):
-        if not line.strip():
-            continue
+    expected = "a JSON object with person, goal, fps and segments"
+    for where, d in json_lines("\n".join(lines), str(p), expected=expected):
         try:
-            d = json.loads(line)
             key = (str(d["person"]), str(d["goal"]))
             fps = float(d["fps"])
             segs = d["segments"]
         except (ValueError, KeyError, TypeError) as err:
-            msg = f"{p}:{n}: expected a JSON object with person, goal, fps and segments ({err})"
+            msg = f"{where}: expected {expected} ({err})"
             raise TraceError(msg) from err
         if key in seen:
             continue
@@ -206,11 +205,9 @@ def read_timed_traces(path: str | Path) -> list[TimedTrace]:
         raise TraceError(msg) from err
     order: list[str] = []
     by: dict[str, list[TimedObservation]] = {}
-    for n, line in enumerate(lines, start=1):
-        if not line.strip():
-            continue
+    expected = "a JSON object with symbol, t_start, t_end (seconds) and optionally trace, goal"
+    for where, d in json_lines("\n".join(lines), str(p), expected=expected):
         try:
-            d = json.loads(line)
             o = TimedObservation(
                 str(d["symbol"]),
                 float(d["t_start"]),
@@ -218,10 +215,10 @@ def read_timed_traces(path: str | Path) -> list[TimedTrace]:
                 None if d.get("goal") is None else str(d["goal"]),
             )
         except (ValueError, KeyError, TypeError) as err:
-            msg = f"{p}:{n}: expected a JSON object with symbol, t_start, t_end (seconds) and optionally trace, goal ({err})"
+            msg = f"{where}: expected {expected} ({err})"
             raise TraceError(msg) from err
         if not (math.isfinite(o.t_start) and math.isfinite(o.t_end)) or o.t_end < o.t_start:
-            msg = f"{p}:{n}: expected finite times with t_end >= t_start, found {o.t_start}, {o.t_end}"
+            msg = f"{where}: expected finite times with t_end >= t_start, found {o.t_start}, {o.t_end}"
             raise TraceError(msg)
         name = str(d.get("trace", ""))
         if name not in by:
