@@ -16,7 +16,7 @@ content, chosen by suffix (``.csv``; ``.json``; ``.yaml``/``.yml``), else by the
 An entry may also carry ``note``, ``kind``, ``hands`` and ``visible_not_held`` (kept, shown in the report).
 Paths are relative to the label file's folder. Times are seconds from the first frame, ``0 <= start_s < end_s``.
 Every problem is a :class:`~parc.errors.TraceError` naming ``file:line`` (JSON and YAML are read through
-:mod:`parc.safeyaml`, whose nodes know their lines) and the field; a file that cannot be read gives a
+:func:`parc.yamllines.load_with_lines`, which knows the line of every field) and the field; a file that cannot be read gives a
 :class:`~parc.errors.SourceError`.
 
 >>> import tempfile, pathlib
@@ -31,19 +31,18 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from parc import safeyaml
 from parc.errors import TraceError
 from parc.evaluation.traces import csv_rows
+from parc.jsonlines import loads_json
 from parc.plan.library import PlanLibrary
+from parc.yamllines import load_with_lines
 
 __all__ = ["HoldLabel", "VideoLabel", "VideoLabelSet", "load_video_labels"]
 
@@ -97,31 +96,15 @@ class VideoLabelSet:
 Path_ = tuple[Any, ...]
 
 
-def _lines(node: yaml.Node | None, at: Path_, out: dict[Path_, int]) -> None:
-    """Record the 1-based line of every value under ``node`` by its key path (bounded by safeyaml's limits)."""
-    if node is None:
-        return
-    out[at] = node.start_mark.line + 1
-    if isinstance(node, yaml.MappingNode):
-        for k, v in node.value:
-            key = k.value if isinstance(k, yaml.ScalarNode) else None
-            if key is not None:
-                out.setdefault((*at, key, "<key>"), k.start_mark.line + 1)
-                _lines(v, (*at, key), out)
-    elif isinstance(node, yaml.SequenceNode):
-        for i, v in enumerate(node.value):
-            _lines(v, (*at, i), out)
-
-
 class _Doc:
     """Errors at ``file:line: field``: the line of the nearest located value of the path."""
 
-    def __init__(self, name: str, lines: dict[Path_, int]) -> None:
+    def __init__(self, name: str, lines: dict[tuple[str, ...], int]) -> None:
         self.name = name
         self.lines = lines
 
     def where(self, at: Path_) -> str:
-        p = at
+        p = tuple(str(x) for x in at)  # parc.yamllines names list items by their index as text
         while p and p not in self.lines:
             p = p[:-1]
         line = self.lines.get(p)
@@ -138,24 +121,16 @@ def _show(at: Path_) -> str:
     return out or "(top level)"
 
 
-def _parse_tree(text: str, name: str, suffix: str) -> tuple[Any, dict[Path_, int]]:
-    """The document's values and their lines. JSON that YAML cannot read (tab indentation) is read with
-    :mod:`json`: its errors then name the field without a line."""
+def _parse_tree(text: str, name: str, suffix: str) -> tuple[Any, dict[tuple[str, ...], int]]:
+    """The document's values and the line of every field (:func:`parc.yamllines.load_with_lines`). JSON that
+    YAML cannot read (tab indentation) is read as JSON (:func:`parc.jsonlines.loads_json`): its errors then
+    name the field without a line."""
     try:
-        node = safeyaml.compose(text, source=name, error=TraceError, syntax="label file syntax error")
+        return load_with_lines(text, name, error=TraceError)
     except TraceError:
         if suffix != ".json":
             raise
-        try:
-            return json.loads(text), {}
-        except json.JSONDecodeError as err:
-            msg = f"{name}:{err.lineno}: JSON syntax error: {err.msg} (column {err.colno})"
-            raise TraceError(msg) from None
-    if node is None:
-        return None, {}
-    lines: dict[Path_, int] = {}
-    _lines(node, (), lines)
-    return safeyaml.construct(node, source=name, error=TraceError), lines
+        return loads_json(text, name, expected="a label file", document=True), {}
 
 
 # -- fields ---------------------------------------------------------------------------------------
