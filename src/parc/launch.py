@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 from parc.choices import Defaults, choose_defaults, source_facts
 from parc.config import PipelineConfig, SinkConfig
 from parc.errors import ConfigError, ParcError, SinkError
+from parc.media import VIDEO_WRITE_SUFFIXES
 
 if TYPE_CHECKING:
     from parc.pipeline import Pipeline
@@ -101,8 +102,10 @@ def _plan(config: PipelineConfig, config_file: Path | None, outputs: Sequence[st
     from parc.corpus import load_library
 
     if not config.source:
-        where = f"{config_file}: no source (add 'source: URI' to the file or pass --source)" if config_file else (
-            "parc run: give --source URI or --config FILE (e.g. --source sim://teadomain)"
+        where = (
+            f"{config_file}: no source (add 'source: URI' to the file or pass --source)"
+            if config_file
+            else ("parc run: give --source URI or --config FILE (e.g. --source sim://teadomain)")
         )
         raise ConfigError(where)
     source = config.source if config_file is None else _beside_config(config.source, config_file)
@@ -150,7 +153,11 @@ def _output_sinks(specs: Sequence[str]) -> tuple[tuple[SinkConfig, ...], tuple[s
         kind = _spec_kind(spec)
         colon = ":" in base and not (len(base.partition(":")[0]) == 1 and base[0].isalpha())
         target = base.partition(":")[2] if colon else base
-        if kind in ("jsonl", "video") or (kind == "rerun" and target) or (kind is None and base.lower().endswith(".rrd")):
+        if (
+            kind in ("jsonl", "video")
+            or (kind == "rerun" and target)
+            or (kind is None and base.lower().endswith(".rrd"))
+        ):
             sinks.append(SinkConfig(kind or "rerun", target or None, parse_options(query) if query else {}))
         elif kind in ("ros2", "rerun") or base.lower() in ("ros2", "rerun"):
             where = target if colon and target else None
@@ -317,6 +324,6 @@ def _spec_kind(spec: str) -> str | None:
     low = base.lower()
     if low.endswith(".jsonl"):
         return "jsonl"
-    if low.endswith((".mp4", ".avi", ".mkv", ".mov", ".webm")):
+    if low.endswith(VIDEO_WRITE_SUFFIXES):  # parc.media's table: the video sink writes exactly these
         return "video"
     return None

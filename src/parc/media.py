@@ -21,13 +21,16 @@ __all__ = [
     "DEPTH_SUFFIXES",
     "FILE_SINK_SUFFIXES",
     "IMAGE_SUFFIXES",
+    "MP4_SUFFIXES",
     "VIDEO_READ_SUFFIXES",
     "VIDEO_WRITE_SUFFIXES",
     "medium_of",
 ]
 
-#: videos the video writer produces (H.264 MP4 family through ffmpeg, else OpenCV's containers)
-VIDEO_WRITE_SUFFIXES = (".mp4", ".m4v", ".mov", ".avi", ".mkv", ".webm")
+#: the MP4 family (ISO base media files: H.264 through ffmpeg, fragmented so that a crash leaves them playable)
+MP4_SUFFIXES = (".mp4", ".m4v", ".mov")
+#: videos the video writer produces (the MP4 family, else OpenCV's containers)
+VIDEO_WRITE_SUFFIXES = (*MP4_SUFFIXES, ".avi", ".mkv", ".webm")
 #: videos the video source reads by suffix (everything FFmpeg/OpenCV opens; others by content: sources/video.py)
 VIDEO_READ_SUFFIXES = (
     *VIDEO_WRITE_SUFFIXES, ".mpg", ".mpeg", ".wmv", ".flv", ".ogv", ".gif", ".ts", ".mts", ".m2ts", ".3gp",

@@ -36,6 +36,7 @@ import numpy.typing as npt
 
 from parc.errors import SinkError, VideoCodecWarning, require
 from parc.events import FrameResult
+from parc.media import MP4_SUFFIXES
 from parc.sinks.keypoints import connections_for, keypoint_rows
 from parc.sinks.video_files import (
     CvVideoFile,
@@ -257,7 +258,7 @@ class VideoSink:
         self._t0: int | None = None  # timestamp of the file's first frame (ns)
         self._slots = 0  # frames in the file (repeats included)
         self._last_img: npt.NDArray[np.uint8] | None = None
-        self.mp4 = self.path.suffix.lower() in (".mp4", ".m4v", ".mov")
+        self.mp4 = self.path.suffix.lower() in MP4_SUFFIXES
         if codec is not None and len(codec) != 4:
             msg = f"VideoSink.codec: expected a 4-character FourCC such as 'mp4v' or 'MJPG', found {codec!r}"
             raise SinkError(msg)
