@@ -24,7 +24,9 @@ them (``ms``, ``elapsed``, ``seconds``, ``wall``, ``cpu``, ``time``, ``machine``
 command that fails in one tree and not the other is a difference; one that fails in the old tree because it
 did not exist there yet is reported as ``n/a (old)``.
 
-Prints one line per output (``same`` / ``DIFFERENT: …``) and exits 1 when anything differs.
+Prints one line per output: ``same``; ``format only: …`` (the same values, with fields added or gone, or a
+run header line: a format change, not a figure); ``DIFFERENT: …`` (values differ: how many, the first). Exits 1
+when any value differs.
 """
 
 from __future__ import annotations
@@ -211,7 +213,7 @@ def cases() -> list[Case]:
                 "--overwrite",
             ],
             ["events.jsonl"],
-            ["simrun"],
+            [],  # each tree runs on its own recording (the folders are compared above)
         ),
         Case(
             "sim -n 1 to a bag",
@@ -261,6 +263,71 @@ def first_difference(a: bytes, b: bytes) -> str:
     return f"{len(la)} vs {len(lb)} lines"
 
 
+def _records(name: str, data: bytes) -> list[dict[str, Any]] | None:
+    """The output as flat records (path → value), or None when it is not JSON or CSV."""
+    text = data.decode("utf-8", "replace")
+    if name.endswith(".csv"):
+        return [dict(r) for r in csv.DictReader(io.StringIO(text))]
+    if not (name.endswith((".json", ".jsonl")) or name.rpartition("/")[2] == "stdout"):
+        return None
+    try:
+        docs = [json.loads(text)]
+    except ValueError:
+        try:
+            docs = [json.loads(line) for line in text.splitlines() if line.strip()]
+        except ValueError:
+            return None
+    if len(docs) == 1 and isinstance(docs[0], list):
+        docs = docs[0]
+
+    def flat(x: Any, at: str, out: dict[str, Any]) -> dict[str, Any]:
+        if isinstance(x, dict) and x:
+            for k, v in x.items():
+                flat(v, f"{at}.{k}" if at else str(k), out)
+        elif isinstance(x, list) and x and all(isinstance(v, dict) for v in x):
+            for i, v in enumerate(x):
+                flat(v, f"{at}[{i}]", out)
+        else:
+            out[at] = x
+        return out
+
+    # a run header (new since 0.2 in parc recognize --json; richer in parc run's log) is a format, not a figure
+    return [flat(d, "", {}) for d in docs if not _is_header(d)]
+
+
+def _is_header(d: Any) -> bool:
+    return isinstance(d, dict) and (
+        d.get("type") == "header" or ({"parc", "library", "recognizer"} <= d.keys() and "goals" not in d)
+    )
+
+
+def describe(name: str, a: bytes, b: bytes) -> tuple[bool, str]:
+    """(do the *values* differ, what differs) for two normalised outputs."""
+    ra, rb = _records(name, a), _records(name, b)
+    if ra is None or rb is None:
+        return True, first_difference(a, b)
+    added: set[str] = set()
+    removed: set[str] = set()
+    diffs: list[str] = []
+    for i, (x, y) in enumerate(zip(ra, rb, strict=False)):
+        added |= {re.sub(r"\[\d+\]", "[]", k) for k in y.keys() - x.keys()}
+        removed |= {re.sub(r"\[\d+\]", "[]", k) for k in x.keys() - y.keys()}
+        for k in sorted(x.keys() & y.keys()):
+            if x[k] != y[k]:
+                row = ",".join(str(v) for v in list(x.values())[:3]) if name.endswith(".csv") else f"record {i + 1}"
+                diffs.append(f"{row}: {k} {x[k]!r} → {y[k]!r}")
+    parts = []
+    if len(ra) != len(rb):
+        parts.append(f"{len(ra)} vs {len(rb)} records")
+    if diffs:
+        parts.append(f"{len(diffs)} values differ (first: {diffs[0][:200]})")
+    if added:
+        parts.append("new fields: " + ", ".join(sorted(added)[:8]) + (" …" if len(added) > 8 else ""))
+    if removed:
+        parts.append("fields gone: " + ", ".join(sorted(removed)[:8]) + (" …" if len(removed) > 8 else ""))
+    return bool(diffs) or len(ra) != len(rb), "; ".join(parts) or "the same records (formatting only)"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--old", type=Path, required=True, help="the old checkout (its src/ is used)")
@@ -308,17 +375,22 @@ def main(argv: list[str] | None = None) -> int:
         if not names:
             differ += 1
             show(f"{case.name:36} DIFFERENT: no output found")
-        elif not bad:
+            continue
+        if not bad:
             show(f"{case.name:36} same ({len(names)} output{'s' if len(names) > 1 else ''})")
-        else:
-            differ += 1
-            for n in bad[:5]:
-                if n not in a or n not in b:
-                    show(f"{case.name:36} DIFFERENT: {n} only in the {'new' if n in b else 'old'} tree")
-                else:
-                    show(f"{case.name:36} DIFFERENT: {n}: {first_difference(a[n], b[n])}")
-            if len(bad) > 5:
-                show(f"{case.name:36} … and {len(bad) - 5} more outputs differ")
+            continue
+        values = False
+        for n in bad:
+            if n not in a or n not in b:
+                values = True
+                show(f"{case.name:36} DIFFERENT: {n} only in the {'new' if n in b else 'old'} tree")
+                continue
+            v, what = describe(n, a[n], b[n])
+            values |= v
+            show(f"{case.name:36} {'DIFFERENT' if v else 'format only'}: {n}: {what}")
+        if len(bad) < len(names):
+            show(f"{case.name:36} ({len(names) - len(bad)} other outputs the same)")
+        differ += values
     print(f"[outputs in {root}]", file=sys.stderr)
     return 1 if differ else 0
 
