@@ -21,6 +21,7 @@ from parc.cli._args import (
     whole_number,
 )
 from parc.cli._shared import LIB_HELP, TRACES_HELP
+from parc.defaults import RECOGNIZER
 from parc.errors import ConfigError
 
 __all__ = ["register"]
@@ -120,7 +121,7 @@ def _run(args: argparse.Namespace) -> int:
     ev = evaluate(
         lib,
         traces,
-        args.recognizer or ["auto"],
+        args.recognizer or [RECOGNIZER],
         train=train,
         seed=args.seed,
         workers=args.workers,

@@ -32,6 +32,7 @@ from collections.abc import Sequence
 from typing import Any, TextIO
 
 from parc.cli._args import positive_float, probability, seed_number, text_encoding, whole_number
+from parc.defaults import PARTICLES, RECOGNIZER
 from parc.recognition.base import GoalRecognizer
 from parc.recognition.belief import GoalBelief
 from parc.traces import open_observations, read_observations
@@ -162,7 +163,7 @@ def _build(args: argparse.Namespace) -> GoalRecognizer:
     elif args.recognizer:
         spec = args.recognizer
     else:  # a particle-filter option alone asks for the particle filter
-        spec = "pf:1000" if args.proposal or args.resampling else "auto"
+        spec = f"pf:{PARTICLES}" if args.proposal or args.resampling else RECOGNIZER
     extra: dict[str, Any] = {}
     if args.proposal is not None:
         extra["proposal"] = args.proposal
