@@ -70,7 +70,7 @@ def test_default_recording_is_compressed_and_standard(tmp_path: Path) -> None:
         infos = msgs[topic]
         assert len(infos) == 5 and infos[0][1].header.frame_id == frame_id
         assert list(infos[0][1].k) == [60.0, 0.0, 31.5, 0.0, 61.0, 23.5, 0.0, 0.0, 1.0]
-    (t_tf, tf), = msgs["/tf_static"]
+    ((t_tf, tf),) = msgs["/tf_static"]
     assert t_tf == start
     pairs = [(x.header.frame_id, x.child_frame_id) for x in tf.transforms]
     assert pairs == [
@@ -122,8 +122,27 @@ def test_bad_encoding_settings_are_refused(tmp_path: Path) -> None:
     for kw in ({"color_format": "webp"}, {"depth_format": "rvl"}, {"jpeg_quality": 0}, {"png_level": 10}):
         with pytest.raises(SinkError, match="write_bag"):
             write_bag(tmp_path / "x.mcap", frames, **kw)
+    with pytest.raises(
+        SinkError, match=r"write_bag: unknown option\(s\) \['colour_format'\]; expected some of \['format'"
+    ):
+        write_bag(tmp_path / "x.mcap", frames, colour_format="png")
     assert not (tmp_path / "x.mcap").exists()
     assert compress_color(frames[0].color, "png")["format"] == "bgr8; png compressed bgr8"
+
+
+def test_the_writer_class_writes_what_write_bag_writes(tmp_path: Path) -> None:
+    from parc.sinks.bag import BagWriter
+    from parc.sources.bag import BagSource
+
+    frames = smooth_frames(3)
+    with BagWriter(tmp_path / "w.mcap", color_format="png") as writer:
+        assert writer.write_all(frames[:2]) == 2
+        writer.write(frames[2])
+    assert write_bag(tmp_path / "f.mcap", frames, color_format="png") == 3
+    with BagSource(tmp_path / "w.mcap") as a, BagSource(tmp_path / "f.mcap") as b:
+        got_a, got_b = list(a), list(b)
+    assert len(got_a) == len(got_b) == 3
+    assert all((x.color == y.color).all() for x, y in zip(got_a, got_b, strict=True))
 
 
 def test_parc_sim_start_time_and_colour_format(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

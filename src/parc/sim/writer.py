@@ -81,7 +81,7 @@ def write_simulation(
     fallback = library_name or ""
     if kind == "bag":
         try:
-            from parc.sinks.bag import write_bag
+            from parc.sinks.bag import BagWriter
         except ImportError as err:
             msg = "parc sim --out *.mcap/.db3/.bag needs the ROS bag writer (parc.sinks.bag, extra 'ros')"
             raise SinkError(msg) from err
@@ -92,14 +92,14 @@ def write_simulation(
                     progress(i)
                 yield f
 
-        n = write_bag(
+        with BagWriter(
             out,
-            frames(),
             overwrite=overwrite,
             color_format=color_format,  # type: ignore[arg-type]
             jpeg_quality=jpeg_quality,
             start_time_ns=time.time_ns() if start_time_ns is None else start_time_ns,
-        )
+        ) as writer:
+            n = writer.write_all(frames())
         side = out.with_name(out.name + ".sequences.jsonl")  # beside the bag (a file or a rosbag2 folder)
         with side.open("w", encoding="utf-8") as fh:
             for seq in src.sequences:

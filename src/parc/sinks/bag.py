@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import inspect
 import json
 import math
 import os
@@ -156,9 +157,22 @@ def _latched_qos() -> Any:
 
 
 class BagWriter:
-    """Frames into a bag, one :meth:`write` at a time (see the module docstring and :func:`write_bag` for the
-    options); a context manager: leaving it normally finishes the bag (:meth:`close`), an exception removes
-    what was written (:meth:`abort`). ``count``: frames written so far.
+    """Frames into a bag, one :meth:`write` at a time or all of an iterable (:meth:`write_all`; :func:`write_bag`
+    is both in one call); a context manager: leaving it normally finishes the bag (:meth:`close`), an
+    exception removes what was written (:meth:`abort`). ``count``: frames written so far.
+
+    ``path`` ending in ``.mcap`` / ``.db3`` gives a single ROS 2 storage file, ``.bag`` a ROS 1 bag, anything
+    else a ROS 2 bag folder (``metadata.yaml`` + storage file). ``format`` defaults from the suffix (folders:
+    ``mcap``). ``topics`` overrides entries of :data:`~parc.ros.names.DEFAULT_TOPICS` (keys ``color``,
+    ``depth``, ``camera_info``, ``depth_camera_info``, ``depth_scale``, ``tf_static``, ``meta``); compressed
+    images go to image_transport's sub-topics (``…/compressed``, ``…/compressedDepth``).
+
+    ``color_format``: ``jpeg`` (``jpeg_quality``), ``png`` or ``raw``; ``depth_format``: ``png``
+    (compressedDepth) or ``raw``; ``png_level`` 0..9 (1: fast). ``compress``: chunk compression — zstd chunks
+    (MCAP), LZ4 chunks (ROS 1) or zstd messages (SQLite bag folders); None: on for MCAP and ROS 1.
+    ``start_time_ns``: the first frame's time in the bag (the others keep their spacing); None keeps the
+    frames' timestamps, which must increase from frame to frame. ``static_tf``: write ``/tf_static``.
+    ``workers``: threads encoding images (None: up to 4; 0: none).
 
     Every failure is a :class:`SinkError` naming the bag (and the frame); Ctrl-C is passed on.
     """
@@ -321,6 +335,12 @@ class BagWriter:
             self._emit(fr, t, encoded)
 
     # -- the writer's calls ---------------------------------------------------------------------------
+    def write_all(self, frames: Iterable[Frame]) -> int:
+        """:meth:`write` every frame of ``frames``; returns :attr:`count`."""
+        for fr in frames:
+            self.write(fr)
+        return self.count
+
     def write(self, fr: Frame) -> None:
         """Add one frame (its images are encoded on the worker threads; written in order)."""
         try:
@@ -398,58 +418,13 @@ class BagWriter:
             self._fail(exc)
 
 
-def write_bag(
-    path: str | Path,
-    frames: Iterable[Frame],
-    *,
-    format: BagFormat | None = None,
-    topics: Mapping[str, str] | None = None,
-    frame_id: str = "camera_color_optical_frame",
-    depth_frame_id: str = "camera_depth_optical_frame",
-    overwrite: bool = False,
-    write_meta: bool = True,
-    compress: bool | None = None,
-    color_format: ColorFormat = "jpeg",
-    jpeg_quality: int = 90,
-    depth_format: DepthFormat = "png",
-    png_level: int = 1,
-    start_time_ns: int | None = None,
-    static_tf: bool = True,
-    workers: int | None = None,
-) -> int:
-    """Write frames to a bag (see the module docstring) through a :class:`BagWriter`; returns the number of
-    frames written.
-
-    ``path`` ending in ``.mcap`` / ``.db3`` gives a single ROS 2 storage file, ``.bag`` a ROS 1 bag, anything
-    else a ROS 2 bag folder (``metadata.yaml`` + storage file). ``format`` defaults from the suffix (folders:
-    ``mcap``). ``topics`` overrides entries of :data:`~parc.ros.names.DEFAULT_TOPICS` (keys ``color``,
-    ``depth``, ``camera_info``, ``depth_camera_info``, ``depth_scale``, ``tf_static``, ``meta``); compressed
-    images go to image_transport's sub-topics (``…/compressed``, ``…/compressedDepth``).
-
-    ``color_format``: ``jpeg`` (``jpeg_quality``), ``png`` or ``raw``; ``depth_format``: ``png``
-    (compressedDepth) or ``raw``; ``png_level`` 0..9 (1: fast). ``compress``: chunk compression — zstd chunks
-    (MCAP), LZ4 chunks (ROS 1) or zstd messages (SQLite bag folders); None: on for MCAP and ROS 1.
-    ``start_time_ns``: the first frame's time in the bag (the others keep their spacing); None keeps the
-    frames' timestamps, which must increase from frame to frame. ``static_tf``: write ``/tf_static``.
-    ``workers``: threads encoding images (None: up to 4; 0: none).
-    """
-    with BagWriter(
-        path,
-        format=format,
-        topics=topics,
-        frame_id=frame_id,
-        depth_frame_id=depth_frame_id,
-        overwrite=overwrite,
-        write_meta=write_meta,
-        compress=compress,
-        color_format=color_format,
-        jpeg_quality=jpeg_quality,
-        depth_format=depth_format,
-        png_level=png_level,
-        start_time_ns=start_time_ns,
-        static_tf=static_tf,
-        workers=workers,
-    ) as writer:
-        for fr in frames:
-            writer.write(fr)
-    return writer.count
+def write_bag(path: str | Path, frames: Iterable[Frame], **options: Any) -> int:
+    """Write ``frames`` to a bag with a :class:`BagWriter` (``options``: its keyword arguments); returns the
+    number of frames written. An option :class:`BagWriter` does not take is a :class:`SinkError` naming it."""
+    unknown = sorted(set(options) - set(inspect.signature(BagWriter).parameters) - {"path"})
+    if unknown:
+        known = [p for p in inspect.signature(BagWriter).parameters if p != "path"]
+        msg = f"write_bag: unknown option(s) {unknown}; expected some of {known}"
+        raise SinkError(msg)
+    with BagWriter(path, **options) as writer:
+        return writer.write_all(frames)
