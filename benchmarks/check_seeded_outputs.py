@@ -301,6 +301,15 @@ def _is_header(d: Any) -> bool:
     )
 
 
+def _by_kind(records: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
+    """Records by kind (an event log's ``type``; a 0.2 ``parc recognize`` belief had none), in order."""
+    out: dict[str, list[dict[str, Any]]] = {}
+    for r in records:
+        kind = str(r.get("type") or ("belief" if any(k.startswith("goals") for k in r) else "record"))
+        out.setdefault(kind, []).append({k: v for k, v in r.items() if k != "type"})
+    return out
+
+
 def describe(name: str, a: bytes, b: bytes) -> tuple[bool, str]:
     """(do the *values* differ, what differs) for two normalised outputs."""
     ra, rb = _records(name, a), _records(name, b)
@@ -309,23 +318,27 @@ def describe(name: str, a: bytes, b: bytes) -> tuple[bool, str]:
     added: set[str] = set()
     removed: set[str] = set()
     diffs: list[str] = []
-    for i, (x, y) in enumerate(zip(ra, rb, strict=False)):
-        added |= {re.sub(r"\[\d+\]", "[]", k) for k in y.keys() - x.keys()}
-        removed |= {re.sub(r"\[\d+\]", "[]", k) for k in x.keys() - y.keys()}
-        for k in sorted(x.keys() & y.keys()):
-            if x[k] != y[k]:
-                row = ",".join(str(v) for v in list(x.values())[:3]) if name.endswith(".csv") else f"record {i + 1}"
-                diffs.append(f"{row}: {k} {x[k]!r} → {y[k]!r}")
-    parts = []
-    if len(ra) != len(rb):
-        parts.append(f"{len(ra)} vs {len(rb)} records")
+    kinds_a, kinds_b = _by_kind(ra), _by_kind(rb)
+    only = sorted(set(kinds_a) ^ set(kinds_b))  # a kind of record one tree writes and the other does not
+    for kind in sorted(set(kinds_a) & set(kinds_b)):
+        xs, ys = kinds_a[kind], kinds_b[kind]
+        if len(xs) != len(ys):
+            diffs.append(f"{len(xs)} vs {len(ys)} {kind} records")
+        for i, (x, y) in enumerate(zip(xs, ys, strict=False)):
+            added |= {re.sub(r"\[\d+\]", "[]", k) for k in y.keys() - x.keys()}
+            removed |= {re.sub(r"\[\d+\]", "[]", k) for k in x.keys() - y.keys()}
+            for k in sorted(x.keys() & y.keys()):
+                if x[k] != y[k]:
+                    row = ",".join(str(v) for v in list(x.values())[:3]) if name.endswith(".csv") else f"{kind} {i + 1}"
+                    diffs.append(f"{row}: {k} {x[k]!r} → {y[k]!r}")
+    parts = [f"records only in the {'new' if k in kinds_b else 'old'} tree: {k}" for k in only]
     if diffs:
         parts.append(f"{len(diffs)} values differ (first: {diffs[0][:200]})")
     if added:
         parts.append("new fields: " + ", ".join(sorted(added)[:8]) + (" …" if len(added) > 8 else ""))
     if removed:
         parts.append("fields gone: " + ", ".join(sorted(removed)[:8]) + (" …" if len(removed) > 8 else ""))
-    return bool(diffs) or len(ra) != len(rb), "; ".join(parts) or "the same records (formatting only)"
+    return bool(diffs), "; ".join(parts) or "the same records (formatting only)"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -358,6 +371,9 @@ def main(argv: list[str] | None = None) -> int:
             if src.exists():
                 shutil.copy2(src, dst)
         rc_new, out_new, err_new = run_tree(args.new, case, work["new"])
+        slug = re.sub(r"\W+", "-", case.name).strip("-")
+        (work["old"] / f"{slug}.stdout").write_bytes(out_old)  # kept with the outputs, for a closer look
+        (work["new"] / f"{slug}.stdout").write_bytes(out_new)
         if rc_old != 0 and rc_new == 0 and ("invalid choice" in err_old or "unrecognized arguments" in err_old):
             show(f"{case.name:36} n/a (old): {err_old.strip().splitlines()[-1][:120]}")
             continue

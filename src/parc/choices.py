@@ -231,7 +231,7 @@ def missing_class_warning(classes: Sequence[str], detector: str, known: Sequence
     )
 
 
-def source_facts(uri: str | None, source: Any = None) -> tuple[bool, tuple[dict[str, Any], str] | None]:
+def source_facts(uri: str | None, source: object = None) -> tuple[bool, tuple[dict[str, Any], str] | None]:
     """What the rule of defaults needs to know of a source: whether it is simulated (an open ``source`` that
     knows the simulator's colours, or a ``sim:`` URI), and the marker settings a recording of ``parc sim``
     names with the file they came from (None for any other source). Reads at most a small index file."""

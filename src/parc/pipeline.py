@@ -24,7 +24,7 @@ import contextlib
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from parc.choices import (
     COCO_DETECTOR,
@@ -49,6 +49,9 @@ from parc.recognition.base import GoalRecognizer
 from parc.recognition.belief import GoalBelief
 from parc.sinks.base import Sink
 from parc.stats import PipelineStats, SequenceSummary
+
+if TYPE_CHECKING:
+    from parc.sim.capability import SimulatedSource
 
 __all__ = [
     "COCO_DETECTOR",
@@ -126,7 +129,7 @@ class Pipeline:
         config: PipelineConfig,
         *,
         library: PlanLibrary | None = None,
-        source: Any = None,
+        source: Iterable[Frame] | None = None,
         sinks: Sequence[Sink] = (),
     ) -> Pipeline:
         """Build every stage from a :class:`~parc.config.PipelineConfig`.
@@ -208,7 +211,7 @@ class Pipeline:
     @classmethod
     def for_simulator(
         cls,
-        source: Any,
+        source: SimulatedSource,
         *,
         config: PipelineConfig | None = None,
         sinks: Sequence[Sink] = (),

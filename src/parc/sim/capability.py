@@ -18,10 +18,11 @@ The live simulator (:class:`parc.sim.SimSource`) and the folders ``parc sim`` wr
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
+from parc.frames import Frame
 from parc.plan.library import PlanLibrary
 
 __all__ = ["SimulatedSource", "marker_settings", "recorded_marker_settings"]
@@ -38,6 +39,10 @@ class SimulatedSource(Protocol):
 
     def detector_settings(self) -> dict[str, Any]:
         """Settings of the ``marker`` detector for the rendered colours (``{"classes": [...]}``)."""
+        ...
+
+    def __iter__(self) -> Iterator[Frame]:
+        """The frames, each with its :attr:`~parc.frames.Frame.ground_truth`."""
         ...
 
 
