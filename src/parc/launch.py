@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
@@ -84,6 +84,49 @@ def _simulator_library(uri: str, opened: Any, recording: bool) -> PlanLibrary | 
         return getattr(src, "library", None)
     finally:
         _close_quietly(src)
+
+
+def override_config(
+    config: PipelineConfig,
+    *,
+    source: str | None = None,
+    library: str | None = None,
+    detector: str | None = None,
+    detector_settings: Mapping[str, Any] | None = None,
+    map_file: str | None = None,
+    map_items: Sequence[str] = (),
+    recognizer: str | None = None,
+    particles: int | None = None,
+    seed: int | None = None,
+) -> PipelineConfig:
+    """``config`` with the command line's choices on top (``parc run``'s options): a new ``detector`` starts
+    from ``detector_settings`` alone, the same detector adds them to its settings; ``map_file`` / ``map_items``
+    add to the mapping (:func:`parc.perception.mapping_io.mapping_config`); ``particles`` and ``seed`` go to the
+    recognizer, whose spec ``recognizer`` replaces the configured one."""
+    from parc.config import DetectorConfig
+    from parc.perception.mapping_io import mapping_config
+
+    cfg = config
+    if source:
+        cfg = replace(cfg, source=source)
+    if library:
+        cfg = replace(cfg, library=library)
+    given = dict(detector_settings or {})
+    if detector or given:
+        settings = {**(cfg.detector.settings if not detector else {}), **given}
+        cfg = replace(cfg, detector=DetectorConfig(detector or cfg.detector.name, settings))
+    if map_file or map_items:
+        cfg = replace(cfg, mapping=mapping_config(cfg.mapping, file=map_file, items=list(map_items)))
+    rec = cfg.recognizer
+    if recognizer or particles is not None or seed is not None:
+        rec_settings = dict(rec.settings)
+        if particles is not None:
+            rec_settings["n_particles"] = particles
+        rec = replace(
+            rec, type=recognizer or rec.type, seed=seed if seed is not None else rec.seed, settings=rec_settings
+        )
+        cfg = replace(cfg, recognizer=rec)
+    return cfg
 
 
 def plan_run(

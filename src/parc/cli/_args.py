@@ -7,11 +7,11 @@ import argparse
 import json
 import math
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from parc.errors import SinkError
+from parc.errors import ConfigError, SinkError
 
 __all__ = [
     "add_json",
@@ -177,3 +177,17 @@ def _plain(data: Any) -> Any:
 def print_json(data: Any) -> None:
     """``data`` as one line of strict JSON on stdout (NaN as null; paths and other objects as text)."""
     sys.stdout.write(json.dumps(_plain(data), ensure_ascii=False, default=str, allow_nan=False) + "\n")
+
+
+def setting_items(items: Sequence[str], option: str) -> dict[str, Any]:
+    """``KEY=VALUE`` items of a repeatable option (values read as YAML: :func:`parc.config.parse_setting`)."""
+    from parc.config import parse_setting
+
+    out: dict[str, Any] = {}
+    for it in items:
+        key, sep, value = it.partition("=")
+        if not sep or not key:
+            msg = f"{option}: expected KEY=VALUE, found {it!r}"
+            raise ConfigError(msg)
+        out[key.strip()] = parse_setting(value, where=f"{option} {key.strip()}")
+    return out

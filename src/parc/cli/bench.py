@@ -313,7 +313,10 @@ def _register_video(sub: Any) -> None:
     for p, name in ((p1, "video-exp1"), (p2, "video-exp2")):
         p.add_argument("--seed", type=seed_number, default=0)
         p.add_argument(
-            "--particles", type=_positive_int, default=PARTICLES, help=f"particles of the particle filter (default {PARTICLES})"
+            "--particles",
+            type=_positive_int,
+            default=PARTICLES,
+            help=f"particles of the particle filter (default {PARTICLES})",
         )
         p.add_argument("--workers", type=_positive_int, default=1, help="worker processes (default 1)")
         add_out(p, f"output folder (default parc-out/bench/{name}, replaced on each run)", metavar="DIR")

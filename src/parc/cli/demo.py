@@ -54,7 +54,9 @@ def register(subparsers: Any) -> None:
         "--egomotion", type=probability, default=0.0, metavar="SHARE", help="share filmed by a moving camera"
     )
     p.add_argument("--no-video", action="store_true", help="do not write the annotated video (faster)")
-    p.add_argument("--particles", type=whole_number(1), default=PARTICLES, metavar="N", help=f"particles (default {PARTICLES})")
+    p.add_argument(
+        "--particles", type=whole_number(1), default=PARTICLES, metavar="N", help=f"particles (default {PARTICLES})"
+    )
     p.add_argument("--force", action="store_true", help="write into --out even if another PARC run writes there")
     p.set_defaults(func=_cmd)
 

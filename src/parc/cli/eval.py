@@ -164,13 +164,14 @@ def _add_video_options(p: Any) -> None:
 
 
 def _run_videos(args: argparse.Namespace) -> int:
-    from argparse import Namespace
     from dataclasses import replace
 
-    from parc.cli.run import effective_config
+    from parc.cli._args import setting_items
+    from parc.config import PipelineConfig, load_config
     from parc.corpus import load_library
     from parc.evaluation.video_labels import load_video_labels
     from parc.evaluation.video_report import console_table, to_json, write_report
+    from parc.launch import override_config
     from parc.video_eval import DEFAULT_LIBRARY, evaluate_videos
 
     if args.traces is not None:
@@ -192,22 +193,20 @@ def _run_videos(args: argparse.Namespace) -> int:
     if args.out is not None:
         refuse_existing(out, args.overwrite, what="output")
     labels = load_video_labels(args.videos)  # format errors first, before any library or model is loaded
-    ns = Namespace(
-        config=args.config,
-        source=None,
+    cfg = override_config(
+        load_config(args.config) if args.config else PipelineConfig(),
         library=args.lib or args.library,
         detector=args.detector,
-        detector_setting=args.detector_setting,
+        detector_settings=setting_items(args.detector_setting, "--detector-setting"),
         map_file=args.map_file,
-        map=args.map,
+        map_items=args.map,
         recognizer=args.recognizer[0] if args.recognizer else None,
         particles=args.particles,
         seed=args.seed,
     )
-    cfg = effective_config(ns)
-    if not ns.library and not args.config:
+    if not cfg.library:  # neither the options nor the configuration name one: the label file's, else the default
         cfg = replace(cfg, library=labels.library or DEFAULT_LIBRARY)
-    lib = load_library(cfg.library)
+    lib = load_library(cfg.library or DEFAULT_LIBRARY)
     labels = load_video_labels(args.videos, library=lib)  # goals and symbols against the library
     rep = evaluate_videos(
         labels,

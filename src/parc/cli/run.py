@@ -11,13 +11,15 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from parc.cli._args import message, refuse_existing, seed_number, whole_number
+from parc.cli._args import message, refuse_existing, seed_number, setting_items, whole_number
 from parc.errors import ConfigError, ParcError
 from parc.sinks.terminal import LiveView
+
+if TYPE_CHECKING:
+    from parc.config import PipelineConfig
 
 __all__ = ["LiveView", "register"]
 
@@ -111,43 +113,23 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=_run)
 
 
-def _settings(items: list[str]) -> dict[str, Any]:
-    from parc.config import parse_setting
+def effective_config(args: argparse.Namespace) -> PipelineConfig:
+    """The configuration ``parc run``'s arguments describe (:func:`parc.launch.override_config`)."""
+    from parc.config import PipelineConfig, load_config
+    from parc.launch import override_config
 
-    out: dict[str, Any] = {}
-    for it in items:
-        key, sep, value = it.partition("=")
-        if not sep or not key:
-            msg = f"--detector-setting: expected KEY=VALUE, found {it!r}"
-            raise ConfigError(msg)
-        out[key.strip()] = parse_setting(value, where=f"--detector-setting {key.strip()}")
-    return out
-
-
-def effective_config(args: argparse.Namespace) -> Any:
-    from parc.config import DetectorConfig, PipelineConfig, load_config
-    from parc.perception.mapping_io import mapping_config
-
-    cfg = load_config(args.config) if args.config else PipelineConfig()
-    if args.source:
-        cfg = replace(cfg, source=args.source)
-    if args.library:
-        cfg = replace(cfg, library=args.library)
-    if args.detector or args.detector_setting:
-        settings = {**(cfg.detector.settings if not args.detector else {}), **_settings(args.detector_setting)}
-        cfg = replace(cfg, detector=DetectorConfig(args.detector or cfg.detector.name, settings))
-    if args.map_file or args.map:
-        cfg = replace(cfg, mapping=mapping_config(cfg.mapping, file=args.map_file, items=args.map))
-    rec = cfg.recognizer
-    if args.recognizer or args.particles is not None or args.seed is not None:
-        settings = dict(rec.settings)
-        if args.particles is not None:
-            settings["n_particles"] = args.particles
-        rec = replace(
-            rec, type=args.recognizer or rec.type, seed=args.seed if args.seed is not None else rec.seed, settings=settings
-        )
-        cfg = replace(cfg, recognizer=rec)
-    return cfg
+    return override_config(
+        load_config(args.config) if args.config else PipelineConfig(),
+        source=args.source,
+        library=args.library,
+        detector=args.detector,
+        detector_settings=setting_items(args.detector_setting, "--detector-setting"),
+        map_file=args.map_file,
+        map_items=args.map,
+        recognizer=args.recognizer,
+        particles=args.particles,
+        seed=args.seed,
+    )
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -181,7 +163,9 @@ def _run_pipeline(args: argparse.Namespace) -> int:
     plan = plan_run(cfg, config_file=args.config, outputs=args.sink, open=True)
     message(f"chose {plan.reason}")
     cfg = plan.config
-    with open_run(plan, overwrite=args.overwrite, force=args.force, json_stream=sys.stdout if args.json else None) as run:
+    with open_run(
+        plan, overwrite=args.overwrite, force=args.force, json_stream=sys.stdout if args.json else None
+    ) as run:
         return _loop(args, run.source, run.frames, run.pipeline, cfg)
 
 

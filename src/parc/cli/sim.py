@@ -33,7 +33,6 @@ from parc.cli._args import (
 __all__ = ["register"]
 
 
-
 def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "sim",
@@ -170,7 +169,9 @@ def _write(args: argparse.Namespace, kind: str) -> int:
         library_name=args.library,
     )
     goals = ", ".join(s.goal for s in src.sequences)
-    message(f"wrote {w.frames} frames of {len(src.sequences)} execution(s) ({goals}) to {args.out}; plans in {w.sequences}")
+    message(
+        f"wrote {w.frames} frames of {len(src.sequences)} execution(s) ({goals}) to {args.out}; plans in {w.sequences}"
+    )
     message(f"run PARC on it with: parc run --config {w.config}")
     if args.json:
         print_json(
