@@ -217,7 +217,22 @@ def cases() -> list[Case]:
         ),
         Case(
             "sim -n 1 to a bag",
-            ["sim", "teadomain", "-n", "1", "--seed", "2", "--width", "160", "--height", "120", "-o", "run.mcap"]
+            [
+                "sim",
+                "teadomain",
+                "-n",
+                "1",
+                "--seed",
+                "2",
+                "--width",
+                "160",
+                "--height",
+                "120",
+                "-o",
+                "run.mcap",
+                "--start-time",
+                "2026-01-01T00:00:00Z",
+            ]
             + ["--overwrite"],
             ["run.mcap.sequences.jsonl", "run.mcap.parc.yaml"],
             [],

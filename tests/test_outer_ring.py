@@ -36,6 +36,29 @@ def test_every_error_and_warning_class_is_in_errors_py() -> None:
     assert not elsewhere, "error and warning classes belong in parc/errors.py:\n" + "\n".join(elsewhere)
 
 
+def test_every_warning_issued_has_a_parc_warning_class() -> None:
+    # warnings.warn("text") would be a bare UserWarning, which ParcWarning filters do not reach
+    bare = []
+    for path in sorted(ROOT.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Call) and ast.unparse(node.func) == "warnings.warn" and node.args:
+                first = node.args[0]
+                category = (
+                    node.args[1]
+                    if len(node.args) > 1
+                    else next((k.value for k in node.keywords if k.arg == "category"), None)
+                )
+                if category is not None:
+                    ok = ast.unparse(category).endswith("Warning")
+                else:  # a warning instance: built here from a Warning class, or a variable holding one
+                    ok = isinstance(first, ast.Name) or (
+                        isinstance(first, ast.Call) and ast.unparse(first.func).endswith("Warning")
+                    )
+                if not ok:
+                    bare.append(f"{path.relative_to(ROOT).as_posix()}:{node.lineno}")
+    assert not bare, "warnings.warn without a ParcWarning class: " + ", ".join(bare)
+
+
 def test_every_warning_derives_from_parc_warning() -> None:
     found = [getattr(errors, n) for _, n in _exception_classes() if n.endswith("Warning")]
     assert found and all(issubclass(w, ParcWarning) and issubclass(w, UserWarning) for w in found)

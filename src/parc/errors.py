@@ -21,6 +21,7 @@ Every warning PARC issues derives from :class:`ParcWarning` (a ``UserWarning``),
 ``warnings.simplefilter("ignore", ParcWarning)`` silences PARC and nothing else::
 
     ParcWarning(UserWarning)
+    ├── OutputLockWarning       --force: an output another PARC run holds is written anyway
     ├── PlanLibraryWarning      a plan library problem that is not fatal (``field``, ``detail``, ``symbols``)
     ├── RecognitionWarning      a recognizer met input it can only work around
     ├── TruncatedLogWarning     an event log ends with a partial line (dropped)
@@ -97,6 +98,10 @@ class LibraryFieldError(PlanLibraryError):
 
 class ParcWarning(UserWarning):
     """Root of every warning PARC issues."""
+
+
+class OutputLockWarning(ParcWarning):
+    """``--force``: another PARC run holds the lock of an output, which is written anyway."""
 
 
 class PlanLibraryWarning(ParcWarning):

@@ -29,7 +29,7 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from parc.errors import OutputLockedError, SinkError
+from parc.errors import OutputLockedError, OutputLockWarning, SinkError
 from parc.media import FILE_SINK_SUFFIXES
 
 __all__ = [
@@ -208,6 +208,7 @@ class OutputLock:
                     warnings.warn(
                         f"{self.target}: another PARC run ({holder}) is writing into this output {what}; "
                         "writing anyway (--force): the outputs may be mixed",
+                        OutputLockWarning,
                         stacklevel=2,
                     )
                     return self
