@@ -380,6 +380,11 @@ def main(argv: list[str] | None = None) -> int:
                 elif dst.exists():
                     dst.unlink()
                 (shutil.copytree if src.is_dir() else shutil.copy2)(src, dst)
+        for d in work.values():  # a fresh start: what an earlier run of this case wrote is removed first
+            for spec in case.outputs:
+                for p in [] if spec == "stdout" else d.glob(spec):
+                    if p.is_file():
+                        p.unlink()
         rc_old, out_old, err_old = run_tree(args.old, case, work["old"])
         for rel in case.inputs_from_old:  # both trees read the old tree's files (written by the old tree)
             src, dst = work["old"] / rel, work["new"] / rel
