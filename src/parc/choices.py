@@ -235,16 +235,10 @@ def source_facts(uri: str | None, source: object = None) -> tuple[bool, tuple[di
     """What the rule of defaults needs to know of a source: whether it is simulated (an open ``source`` that
     knows the simulator's colours, or a ``sim:`` URI), and the marker settings a recording of ``parc sim``
     names with the file they came from (None for any other source). Reads at most a small index file."""
-    from parc.sim.capability import SimulatedSource
+    from parc.sim.capability import SimulatedSource, recorded_marker_settings
 
     simulator = isinstance(source, SimulatedSource) or (
         source is None and uri is not None and uri.lower().startswith("sim:")
     )
-    recorded = None
-    if uri and not isinstance(source, SimulatedSource):
-        from parc.sim.recording import recorded_detector_settings
-
-        found = recorded_detector_settings(uri)
-        if found is not None:
-            recorded = (found[0], str(found[1]))
-    return simulator, recorded
+    found = recorded_marker_settings(uri, source) if uri else None
+    return simulator, None if found is None else (found[0], str(found[1]))
