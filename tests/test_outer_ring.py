@@ -16,7 +16,7 @@ from parc.registry import Registry
 ROOT = Path(__file__).resolve().parents[1] / "src" / "parc"
 
 #: exceptions that are control flow, not errors a user sees (a stop signal, a scan's internal "ran out")
-NOT_ERRORS = {"StopRequested", "Truncated"}
+NOT_ERRORS = {"Truncated"}  # salvage.py's private control-flow signal, never raised out of it
 
 
 def _exception_classes() -> list[tuple[str, str]]:

@@ -17,6 +17,8 @@ built-in exception it resembles, so ``except ValueError`` keeps working for call
     └── OutputLockedError(ParcError, OSError)        another PARC run writes the same output
     (PlanLibraryError) └── LibraryFieldError         ... about one model field (``field``, ``detail``, ``symbols``)
 
+Besides, :class:`StopRequested` (a ``KeyboardInterrupt``): SIGTERM or SIGHUP arrived, handled like Ctrl-C.
+
 Every warning PARC issues derives from :class:`ParcWarning` (a ``UserWarning``), so
 ``warnings.simplefilter("ignore", ParcWarning)`` silences PARC and nothing else::
 
@@ -94,6 +96,17 @@ class LibraryFieldError(PlanLibraryError):
         self.field = field
         self.detail = detail
         self.symbols = symbols
+
+
+class StopRequested(KeyboardInterrupt):
+    """A stop signal (SIGTERM, SIGHUP) arrived; handled like Ctrl-C (:func:`parc.runtime.stop_signals`).
+    ``signum``: the signal's number. Not a :class:`ParcError`: it ends a run, it is not bad input."""
+
+    def __init__(self, signum: int) -> None:
+        import signal
+
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
 
 
 class ParcWarning(UserWarning):

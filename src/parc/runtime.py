@@ -29,7 +29,7 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from parc.errors import OutputLockedError, OutputLockWarning, SinkError
+from parc.errors import OutputLockedError, OutputLockWarning, SinkError, StopRequested
 from parc.media import FILE_SINK_SUFFIXES
 
 __all__ = [
@@ -51,14 +51,6 @@ STOP_SIGNALS: tuple[int, ...] = tuple(
 )
 
 _state: dict[str, Any] = {"signal": None, "stopping": False}
-
-
-class StopRequested(KeyboardInterrupt):
-    """A stop signal (SIGTERM, SIGHUP) arrived; handled like Ctrl-C. ``signum``: the signal's number."""
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(signal.Signals(signum).name)
-        self.signum = signum
 
 
 def _handler(signum: int, frame: FrameType | None) -> None:
@@ -327,8 +319,6 @@ def _read_holder(fd: int) -> str:
         return "holder unknown"
     cmd = f", command: {info['command']}" if info.get("command") else ""
     return f"pid {info['pid']} on {info.get('host', '?')}, since {info.get('started', '?')}{cmd}"
-
-
 
 
 def sink_output_path(spec: str) -> Path | None:

@@ -6,10 +6,8 @@ Argument parsing and printing only; the experiments are :mod:`parc.bench` and :m
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +28,7 @@ from parc.cli._args import (
 )
 from parc.defaults import PARTICLES
 from parc.errors import ConfigError, ParcError
+from parc.runtime import stop_signals
 
 __all__ = ["register"]
 
@@ -180,24 +179,6 @@ def _no_experiment(p: argparse.ArgumentParser) -> Callable[[argparse.Namespace],
     return run
 
 
-@contextmanager
-def _stop_on_sigterm() -> Iterator[None]:
-    """``kill`` (SIGTERM) stops a run like Ctrl-C: the finished batches are kept, the workers let go."""
-
-    def stop(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt
-
-    try:
-        old = signal.signal(signal.SIGTERM, stop)
-    except ValueError:  # not the main thread (an embedding application): leave signals alone
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, old)
-
-
 _RUNNERS: dict[str, Callable[[BenchConfig], ExperimentResult]] = {
     "fig7": run_fig7,
     "accuracy": run_accuracy,
@@ -241,7 +222,7 @@ def _run(args: argparse.Namespace) -> int:
         cfg.sweep_trials = args.sweep_trials
     if name == "cost":
         cfg.repeats = args.repeats
-    with _stop_on_sigterm():
+    with stop_signals():  # SIGTERM / SIGHUP stop a run like Ctrl-C: finished batches are kept
         res = _RUNNERS[name](cfg)
     if args.json:
         print_json(
@@ -369,13 +350,13 @@ def _cmd_exp1(args: argparse.Namespace) -> int:
         msg = f"--conditions: expected a comma list of static, egomotion; found {args.conditions!r}"
         raise ConfigError(msg)
     out = _video_out(args)
-    with _stop_on_sigterm():
+    with stop_signals():  # SIGTERM / SIGHUP stop a run like Ctrl-C: finished batches are kept
         fig = run_exp1(out=out, conditions=conds, **_video_options(args))
     return _print_video(args, out, fig)
 
 
 def _cmd_exp2(args: argparse.Namespace) -> int:
     out = _video_out(args)
-    with _stop_on_sigterm():
+    with stop_signals():  # SIGTERM / SIGHUP stop a run like Ctrl-C: finished batches are kept
         fig = run_exp2(out=out, library=args.library, egomotion=args.egomotion, **_video_options(args))
     return _print_video(args, out, fig)
