@@ -16,7 +16,7 @@ from parc.registry import Registry
 ROOT = Path(__file__).resolve().parents[1] / "src" / "parc"
 
 #: exceptions that are control flow, not errors a user sees (a stop signal, a scan's internal "ran out")
-NOT_ERRORS = {"StopRequested", "Truncated"}
+NOT_ERRORS = {"Truncated"}  # salvage.py's private control-flow signal, never raised out of it
 
 
 def _exception_classes() -> list[tuple[str, str]]:
@@ -34,6 +34,29 @@ def _exception_classes() -> list[tuple[str, str]]:
 def test_every_error_and_warning_class_is_in_errors_py() -> None:
     elsewhere = sorted(f"{p}: {n}" for p, n in _exception_classes() if p != "errors.py" and n not in NOT_ERRORS)
     assert not elsewhere, "error and warning classes belong in parc/errors.py:\n" + "\n".join(elsewhere)
+
+
+def test_every_warning_issued_has_a_parc_warning_class() -> None:
+    # warnings.warn("text") would be a bare UserWarning, which ParcWarning filters do not reach
+    bare = []
+    for path in sorted(ROOT.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Call) and ast.unparse(node.func) == "warnings.warn" and node.args:
+                first = node.args[0]
+                category = (
+                    node.args[1]
+                    if len(node.args) > 1
+                    else next((k.value for k in node.keywords if k.arg == "category"), None)
+                )
+                if category is not None:
+                    ok = ast.unparse(category).endswith("Warning")
+                else:  # a warning instance: built here from a Warning class, or a variable holding one
+                    ok = isinstance(first, ast.Name) or (
+                        isinstance(first, ast.Call) and ast.unparse(first.func).endswith("Warning")
+                    )
+                if not ok:
+                    bare.append(f"{path.relative_to(ROOT).as_posix()}:{node.lineno}")
+    assert not bare, "warnings.warn without a ParcWarning class: " + ", ".join(bare)
 
 
 def test_every_warning_derives_from_parc_warning() -> None:

@@ -17,10 +17,13 @@ built-in exception it resembles, so ``except ValueError`` keeps working for call
     └── OutputLockedError(ParcError, OSError)        another PARC run writes the same output
     (PlanLibraryError) └── LibraryFieldError         ... about one model field (``field``, ``detail``, ``symbols``)
 
+Besides, :class:`StopRequested` (a ``KeyboardInterrupt``): SIGTERM or SIGHUP arrived, handled like Ctrl-C.
+
 Every warning PARC issues derives from :class:`ParcWarning` (a ``UserWarning``), so
 ``warnings.simplefilter("ignore", ParcWarning)`` silences PARC and nothing else::
 
     ParcWarning(UserWarning)
+    ├── OutputLockWarning       --force: an output another PARC run holds is written anyway
     ├── PlanLibraryWarning      a plan library problem that is not fatal (``field``, ``detail``, ``symbols``)
     ├── RecognitionWarning      a recognizer met input it can only work around
     ├── TruncatedLogWarning     an event log ends with a partial line (dropped)
@@ -95,8 +98,23 @@ class LibraryFieldError(PlanLibraryError):
         self.symbols = symbols
 
 
+class StopRequested(KeyboardInterrupt):
+    """A stop signal (SIGTERM, SIGHUP) arrived; handled like Ctrl-C (:func:`parc.runtime.stop_signals`).
+    ``signum``: the signal's number. Not a :class:`ParcError`: it ends a run, it is not bad input."""
+
+    def __init__(self, signum: int) -> None:
+        import signal
+
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
 class ParcWarning(UserWarning):
     """Root of every warning PARC issues."""
+
+
+class OutputLockWarning(ParcWarning):
+    """``--force``: another PARC run holds the lock of an output, which is written anyway."""
 
 
 class PlanLibraryWarning(ParcWarning):

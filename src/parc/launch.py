@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 from parc.choices import Defaults, choose_defaults, source_facts
 from parc.config import PipelineConfig, SinkConfig
 from parc.errors import ConfigError, ParcError, SinkError
+from parc.media import VIDEO_WRITE_SUFFIXES
 
 if TYPE_CHECKING:
     from parc.pipeline import Pipeline
@@ -85,6 +86,49 @@ def _simulator_library(uri: str, opened: Any, recording: bool) -> PlanLibrary | 
         _close_quietly(src)
 
 
+def override_config(
+    config: PipelineConfig,
+    *,
+    source: str | None = None,
+    library: str | None = None,
+    detector: str | None = None,
+    detector_settings: Mapping[str, Any] | None = None,
+    map_file: str | None = None,
+    map_items: Sequence[str] = (),
+    recognizer: str | None = None,
+    particles: int | None = None,
+    seed: int | None = None,
+) -> PipelineConfig:
+    """``config`` with the command line's choices on top (``parc run``'s options): a new ``detector`` starts
+    from ``detector_settings`` alone, the same detector adds them to its settings; ``map_file`` / ``map_items``
+    add to the mapping (:func:`parc.perception.mapping_io.mapping_config`); ``particles`` and ``seed`` go to the
+    recognizer, whose spec ``recognizer`` replaces the configured one."""
+    from parc.config import DetectorConfig
+    from parc.perception.mapping_io import mapping_config
+
+    cfg = config
+    if source:
+        cfg = replace(cfg, source=source)
+    if library:
+        cfg = replace(cfg, library=library)
+    given = dict(detector_settings or {})
+    if detector or given:
+        settings = {**(cfg.detector.settings if not detector else {}), **given}
+        cfg = replace(cfg, detector=DetectorConfig(detector or cfg.detector.kind, settings))
+    if map_file or map_items:
+        cfg = replace(cfg, mapping=mapping_config(cfg.mapping, file=map_file, items=list(map_items)))
+    rec = cfg.recognizer
+    if recognizer or particles is not None or seed is not None:
+        rec_settings = dict(rec.settings)
+        if particles is not None:
+            rec_settings["n_particles"] = particles
+        rec = replace(
+            rec, kind=recognizer or rec.kind, seed=seed if seed is not None else rec.seed, settings=rec_settings
+        )
+        cfg = replace(cfg, recognizer=rec)
+    return cfg
+
+
 def plan_run(
     config: PipelineConfig, *, config_file: Path | None = None, outputs: Sequence[str] = (), open: bool = False
 ) -> RunPlan:
@@ -101,8 +145,10 @@ def _plan(config: PipelineConfig, config_file: Path | None, outputs: Sequence[st
     from parc.corpus import load_library
 
     if not config.source:
-        where = f"{config_file}: no source (add 'source: URI' to the file or pass --source)" if config_file else (
-            "parc run: give --source URI or --config FILE (e.g. --source sim://teadomain)"
+        where = (
+            f"{config_file}: no source (add 'source: URI' to the file or pass --source)"
+            if config_file
+            else ("parc run: give --source URI or --config FILE (e.g. --source sim://teadomain)")
         )
         raise ConfigError(where)
     source = config.source if config_file is None else _beside_config(config.source, config_file)
@@ -150,7 +196,11 @@ def _output_sinks(specs: Sequence[str]) -> tuple[tuple[SinkConfig, ...], tuple[s
         kind = _spec_kind(spec)
         colon = ":" in base and not (len(base.partition(":")[0]) == 1 and base[0].isalpha())
         target = base.partition(":")[2] if colon else base
-        if kind in ("jsonl", "video") or (kind == "rerun" and target) or (kind is None and base.lower().endswith(".rrd")):
+        if (
+            kind in ("jsonl", "video")
+            or (kind == "rerun" and target)
+            or (kind is None and base.lower().endswith(".rrd"))
+        ):
             sinks.append(SinkConfig(kind or "rerun", target or None, parse_options(query) if query else {}))
         elif kind in ("ros2", "rerun") or base.lower() in ("ros2", "rerun"):
             where = target if colon and target else None
@@ -318,6 +368,6 @@ def _spec_kind(spec: str) -> str | None:
     low = base.lower()
     if low.endswith(".jsonl"):
         return "jsonl"
-    if low.endswith((".mp4", ".avi", ".mkv", ".mov", ".webm")):
+    if low.endswith(VIDEO_WRITE_SUFFIXES):  # parc.media's table: the video sink writes exactly these
         return "video"
     return None
