@@ -193,3 +193,27 @@ def test_large_alphabets_take_the_searchsorted_path() -> None:
         for e, z in zip(recognize(eager, s.observed), recognize(lazy, s.observed), strict=True):
             assert np.allclose(e.probabilities, z.probabilities, rtol=0, atol=1e-12)
             assert np.allclose([p for _, p in e.next_symbols], [p for _, p in z.next_symbols], atol=1e-12)
+
+
+@pytest.mark.parametrize("options", [{"threshold": 1e-3}, {"threshold": 0.0}, {"max_support": 20}])
+def test_bounded_bit_identical_past_the_cache_bound(options: dict[str, float]) -> None:
+    """The bounded recognizer draws nothing, so its beliefs must not depend on the tables' history at all:
+    a 60-state cache rebuilt many times, two passes with reset(), and an unbounded cache run in the reverse
+    order give *equal* floats (not close ones) at every observation."""
+    lib = generate_preset("paper-exp2", seed=0, order_probability=0.8).with_noise(PAPER)  # 863 states
+    scen = sample_scenarios(lib, 6, seed=2)
+    small = BoundedRecognizer(lib, max_cached_states=60, **options)  # type: ignore[arg-type]
+    big = BoundedRecognizer(lib, **options)  # type: ignore[arg-type]
+
+    def run(rec: BoundedRecognizer, order: list[int]) -> dict[int, list[tuple[float, ...]]]:
+        out = {}
+        for i in order:
+            rec.reset()
+            out[i] = [b.probabilities for b in recognize(rec, scen[i].observed)]
+        return out
+
+    fwd = list(range(len(scen)))
+    a, b, c = run(small, fwd), run(small, fwd), run(big, fwd[::-1])
+    assert small._cm.stats["generation"] > 5  # the bound was passed, many times
+    assert big._cm.stats["generation"] == 0
+    assert a == b == c

@@ -36,6 +36,13 @@ Bounded (``threshold > 0``, and/or ``max_support``)
 
 Memory: ``max_cached_states`` bounds the compiled tables; past it they are rebuilt keeping the states
 still in use (:meth:`CompiledModel.compact`), between observations.
+
+Same input, same output, whatever the tables held before: a rebuild renumbers the states, and a sum
+taken in id order would then run in another order (other last bits, and a state on the threshold's edge
+kept in one run, dropped in the other). The belief is therefore kept in *canonical* order (by a key of
+each state that does not depend on its id, :meth:`CompiledModel.canonical_order`), every layer of the
+closure and every emission result is put back in that order, and every sum runs over it: two runs give
+bit-identical posteriors whatever the cache bound, the rebuilds or the scenarios run before (tested).
 """
 
 from __future__ import annotations
@@ -123,7 +130,7 @@ class BoundedRecognizer:
     def reset(self) -> None:
         cm = self._cm
         ids, p = cm.initial()
-        self._ids, self._w = cm.aggregate(ids, np.asarray(p, dtype=np.float64) / float(np.sum(p)))
+        self._ids, self._w = cm.aggregate_canonical(ids, np.asarray(p, dtype=np.float64) / float(np.sum(p)))
         self._ghost = 0.0  # upper bound on the exact mass missing, relative to the mass kept
         self._dropped = 0.0
         self._n = 0
@@ -147,7 +154,7 @@ class BoundedRecognizer:
 
     def state_distribution(self) -> list[tuple[ExecState, float]]:
         """The current belief over execution states, most probable first."""
-        order = np.lexsort((self._ids, -self._w))
+        order = np.lexsort((self._cm.canonical_keys(self._ids), -self._w))
         return [(self._cm.state_of(int(self._ids[j])), float(self._w[j])) for j in order.tolist()]
 
     def observe(self, symbol: str, *, time_ns: int | None = None) -> GoalBelief:
@@ -162,6 +169,8 @@ class BoundedRecognizer:
             )
             return self._belief
         nxt, w = cm.emit_sparse(*self._occ, o)
+        canon = cm.canonical_order(nxt)  # canonical order: the sums below do not depend on the state ids
+        nxt, w = nxt[canon], w[canon]
         z = float(w.sum())
         if not z > 0 or not math.isfinite(z):
             if self._ghost > 0 or self._ghost_pending > 0:
@@ -192,7 +201,7 @@ class BoundedRecognizer:
     def _close(self) -> None:
         """The occupancy of the belief (missing chains folded in); with a threshold, the chain states
         lighter than it are dropped too, their mass added to the ghost (it can emit at most ``max M``)."""
-        occ_i, occ_w, v = self._cm.closure_exact(self._ids, self._w, self.tol, self.threshold)
+        occ_i, occ_w, v = self._cm.closure_exact(self._ids, self._w, self.tol, self.threshold, canonical=True)
         self._occ: tuple[IntArray, FloatArray] = (occ_i, occ_w)
         self._ghost_pending = v
 

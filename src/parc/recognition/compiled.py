@@ -470,6 +470,14 @@ class CompiledModel:
         keep = s > 0
         return u[keep].astype(np.int64), np.asarray(s[keep], dtype=np.float64)
 
+    def aggregate_canonical(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray]:
+        """:meth:`aggregate`, its result in canonical order (:meth:`canonical_order`) instead of by id: a
+        sum taken over it (or over what is moved from it, event by event) then runs in an order that does
+        not depend on how the states were numbered, so results do not depend on the tables' history."""
+        u, s = self.aggregate(ids, w)
+        order = self.canonical_order(u)
+        return u[order], s[order]
+
     def closure(self, ids: IntArray, w: FloatArray, tol: float = 1e-13) -> tuple[IntArray, FloatArray]:
         """Expected visits before the next emission: ``Σ_k S^k w`` (S = silent moves), aggregated.
 
@@ -620,14 +628,16 @@ class CompiledModel:
         return occ[0], occ[1], empty_i, empty_w
 
     def closure_exact(
-        self, ids: IntArray, w: FloatArray, tol: float, floor: float = 0.0
+        self, ids: IntArray, w: FloatArray, tol: float, floor: float = 0.0, *, canonical: bool = False
     ) -> tuple[IntArray, FloatArray, float]:
         """:meth:`SparseModel.closure` over the states ``ids`` only (compiled on demand): the same layers
         and the same stopping rule (a layer is added, then the walk stops once its mass is at most ``tol``
         times the start mass, or after ``max_chain`` layers), so the lazy exact recognizer gives the eager
         one's belief to rounding. With ``floor > 0``, the states of a layer (after the first) whose mass is
         below ``floor`` are dropped (with every chain through them); the third value is the mass dropped
-        (0 without ``floor``)."""
+        (0 without ``floor``). With ``canonical``, every layer and the result are in canonical order
+        (:meth:`aggregate_canonical`; ``ids`` should be too): the sums do not depend on the state ids."""
+        agg = self.aggregate_canonical if canonical else self.aggregate
         total = float(w.sum())
         dropped = 0.0
         parts_i, parts_w = [ids], [w]
@@ -637,7 +647,7 @@ class CompiledModel:
             pos, idx = self.gather(cur_i, silent=True)
             if len(idx) == 0:
                 break
-            cur_i, cur_w = self.aggregate(self.nxt[idx], cur_w[pos] * self.prob[idx])
+            cur_i, cur_w = agg(self.nxt[idx], cur_w[pos] * self.prob[idx])
             if floor > 0:
                 light = cur_w < floor
                 if light.any():
@@ -652,7 +662,7 @@ class CompiledModel:
                 break
         if len(parts_i) == 1:
             return ids, w, dropped
-        occ_i, occ_w = self.aggregate(np.concatenate(parts_i), np.concatenate(parts_w))
+        occ_i, occ_w = agg(np.concatenate(parts_i), np.concatenate(parts_w))
         return occ_i, occ_w, dropped
 
     def emission_bound(self) -> FloatArray:
