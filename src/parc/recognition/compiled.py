@@ -62,6 +62,7 @@ FLAG_UNEXPLAINED = "unexplained"  # the observation has probability 0 under ever
 FOLD_TOL = 1e-9  # folded laws: silent (missing-chain) mass per state left out, far below any Monte Carlo error
 COMPACT_KEEP = 0.5  # past max_states, the tables keep the most recently used states up to this share of it
 PRED_ROWS_MAX = 64  # alphabets with 2 T + 1 <= this keep a prediction row per compiled state
+COMPILE_CHUNK = 4096  # states compiled at once (bounds the padded matrix of their cumulative laws)
 FOLD_MAX_FRONTIER_PER_STATE = 8  # folded laws: bound on the states a fold walk may hold per folded state
 
 IntArray = npt.NDArray[np.int64]
@@ -111,6 +112,8 @@ class CompiledModel:
         self._extraneous = tuple((index[b], p) for b, p in nm.extraneous_for(lib.terminals).items())
         self._initial = [(p, s) for p, s in execution.initial_states()]
         self._describe: dict[int, tuple[str, tuple[str, ...]]] = {}
+        self._tpl: tuple[IntArray, IntArray, IntArray, IntArray, FloatArray] | None = None
+        self._tpl_flags: list[tuple[bool, bool, bool]] = []
         self._init_tables()
 
     # -- tables ---------------------------------------------------------------------------------
@@ -181,7 +184,9 @@ class CompiledModel:
                 self._ck_ok = _grow(self._ck_ok, n)  # type: ignore[assignment]
                 self.last_used = _grow(self.last_used, n)  # type: ignore[assignment]
                 if self.pred_rows is not None:
-                    self.pred_rows = np.vstack((self.pred_rows, np.zeros((n - len(self.pred_rows), self.pred_rows.shape[1]))))
+                    self.pred_rows = np.vstack(
+                        (self.pred_rows, np.zeros((n - len(self.pred_rows), self.pred_rows.shape[1])))
+                    )
                 if self.sym_off is not None:
                     extra = np.zeros((n - len(self.sym_off), self.sym_off.shape[1]), dtype=np.int32)
                     self.sym_off = np.vstack((self.sym_off, extra))
@@ -324,8 +329,186 @@ class CompiledModel:
         todo = ids[self.length[ids] < 0]
         if len(todo) == 0:
             return
-        for sid in np.unique(todo).tolist():
-            self._compile(int(sid))
+        todo_l = np.unique(todo).tolist()
+        for i in range(0, len(todo_l), COMPILE_CHUNK):
+            self._compile_many(todo_l[i : i + COMPILE_CHUNK])
+
+    def _templates(self) -> tuple[IntArray, IntArray, IntArray, IntArray, FloatArray]:
+        """Per true action ``a``, the events one step to ``a`` makes, in :meth:`_events`' order (flat, with
+        ``(start, length)`` per action): symbol, target kind (0: the next state, 1: it with ``a`` pending,
+        the extraneous emissions) and rates ``(r1, r2, r3, r4)``: an event of a step of probability ``p``
+        has probability ``(p·r1)·r2 + (p·r3)·r4`` — the very products and sum :meth:`_events` computes
+        (the correct emission and the mislabeling to ``a`` itself are one event, summed in that order)."""
+        if self._tpl is not None:
+            return self._tpl
+        sym: list[int] = []
+        kind: list[int] = []
+        rates: list[tuple[float, float, float, float]] = []
+        start, length = [], []
+
+        def event(b: int, k: int, rate: tuple[float, float, float, float]) -> None:
+            sym.append(b)
+            kind.append(k)
+            rates.append(rate)
+
+        for a, (correct, mislabeled, missing, extraneous, conf) in enumerate(self._rows):
+            start.append(len(sym))
+            qa = dict(conf).get(a, 0.0) if mislabeled > 0 else 0.0
+            event(a, 0, (correct, 1.0, mislabeled, qa))
+            if mislabeled > 0:
+                for b, q in conf:
+                    if b != a:
+                        event(b, 0, (mislabeled, q, 0.0, 0.0))
+            if extraneous > 0:
+                for b, q in self._extraneous:
+                    event(b, 1, (extraneous, q, 0.0, 0.0))
+            event(SILENT, 0, (missing, 1.0, 0.0, 0.0))
+            length.append(len(sym) - start[-1])
+        self._tpl = (
+            np.array(start, dtype=np.int64),
+            np.array(length, dtype=np.int64),
+            np.array(sym, dtype=np.int64),
+            np.array(kind, dtype=np.int64),
+            np.array(rates, dtype=np.float64).reshape(-1, 4),
+        )
+        # which targets a step to ``a`` interns, in :meth:`_events`' order: the next state (if the correct or
+        # a mislabeled emission has mass), the held state (extraneous), the next state (missing)
+        self._tpl_flags = [
+            (
+                correct > 0 or (mislabeled > 0 and any(q > 0 for _, q in conf)),
+                extraneous > 0 and any(q > 0 for _, q in self._extraneous),
+                missing > 0,
+            )
+            for correct, mislabeled, missing, extraneous, conf in self._rows
+        ]
+        return self._tpl
+
+    def _compile_many(self, sids: list[int]) -> None:
+        """Compile the states ``sids`` (ascending, not compiled yet) at once: the same tables, state ids and
+        floats as compiling them one by one with :meth:`_events` (tested), with the noise expanded by numpy
+        over every step of the batch instead of one Python call per event. The end of a plan (rare) takes
+        :meth:`_events` itself."""
+        t_start, t_len, t_sym, t_kind, t_rate = self._templates()
+        flags = self._tpl_flags
+        intern = self.intern
+        k = len(sids)
+        st_own: list[int] = []
+        st_p: list[float] = []
+        st_a: list[int] = []
+        st_nxt: list[int] = []
+        st_held: list[int] = []
+        sp_own: list[int] = []
+        sp_ev: list[tuple[int, int, int, float]] = []
+        trunc = np.zeros(k, dtype=bool)
+        for loc, sid in enumerate(sids):
+            st = self.states[sid]
+            goal, node, pending = st
+            if pending >= 0:
+                steps: list[tuple[float, int, ExecState]] = [(1.0, pending, (goal, node, -1))]
+            elif node == DONE:
+                ev = self._events(st)
+                sp_own += [loc] * len(ev)
+                sp_ev += ev
+                trunc[loc] = self.em.is_truncated(st)
+                continue
+            else:
+                steps = [(s.probability, s.action, (goal, s.node, -1)) for s in self.em.next_steps(st)]
+            trunc[loc] = self.em.is_truncated(st)
+            for p, a, nxt in steps:
+                if not p > 0:
+                    continue
+                early, held, silent = flags[a]
+                n_id = intern(nxt) if early else -1
+                h_id = intern((nxt[0], nxt[1], a)) if held else -1
+                if silent and n_id < 0:
+                    n_id = intern(nxt)
+                st_own.append(loc)
+                st_p.append(p)
+                st_a.append(a)
+                st_nxt.append(n_id)
+                st_held.append(h_id)
+        a_arr = np.array(st_a, dtype=np.int64)
+        rep = t_len[a_arr]
+        step_of = np.repeat(np.arange(len(a_arr), dtype=np.int64), rep)
+        first = np.cumsum(rep) - rep
+        ent = t_start[a_arr][step_of] + (np.arange(int(rep.sum()), dtype=np.int64) - first[step_of])
+        pp = np.array(st_p, dtype=np.float64)[step_of]
+        r = t_rate[ent]
+        val = (pp * r[:, 0]) * r[:, 1] + (pp * r[:, 2]) * r[:, 3]
+        tgt = np.where(
+            t_kind[ent] == 1, np.array(st_held, dtype=np.int64)[step_of], np.array(st_nxt, dtype=np.int64)[step_of]
+        )
+        own = np.array(st_own, dtype=np.int64)[step_of]
+        sym, act = t_sym[ent], a_arr[step_of]
+        pos = val > 0
+        own, sym, act, tgt, val = own[pos], sym[pos], act[pos], tgt[pos], val[pos]
+        if sp_ev:
+            sp = np.array(sp_ev, dtype=np.float64).reshape(-1, 4)
+            own = np.concatenate((own, np.array(sp_own, dtype=np.int64)))
+            sym = np.concatenate((sym, sp[:, 0].astype(np.int64)))
+            act = np.concatenate((act, sp[:, 1].astype(np.int64)))
+            tgt = np.concatenate((tgt, sp[:, 2].astype(np.int64)))
+            val = np.concatenate((val, sp[:, 3]))
+        # by state, then (symbol, action), then in the order the events were generated (as _events)
+        order = np.lexsort((np.arange(len(own)), act, sym, own))
+        own, sym, act, tgt, val = own[order], sym[order], act[order], tgt[order], val[order]
+        self._place_many(np.array(sids, dtype=np.int64), own, sym, act, tgt, val)
+        self.truncated[sids] = trunc
+
+    def _place_many(
+        self, sids: IntArray, own: IntArray, sym: IntArray, act: IntArray, nxt: IntArray, prob: FloatArray
+    ) -> None:
+        """Append the segments of the states ``sids`` (events grouped by ``own``, the position in ``sids``,
+        each group already sorted) to the flat tables: :meth:`_place` for each, in one go, same floats."""
+        k = len(sids)
+        t = self.n_terminals
+        m = len(own)
+        n0 = self.n_entries
+        need = n0 + m
+        if need > len(self.sym):
+            n = max(need, 2 * len(self.sym))
+            self.sym = _grow(self.sym, n)  # type: ignore[assignment]
+            self.act = _grow(self.act, n)  # type: ignore[assignment]
+            self.nxt = _grow(self.nxt, n)  # type: ignore[assignment]
+            self.prob = _grow(self.prob, n)  # type: ignore[assignment]
+            self.key = _grow(self.key, n)  # type: ignore[assignment]
+            self.owner = _grow(self.owner, n)  # type: ignore[assignment]
+            self.skey = _grow(self.skey, n)  # type: ignore[assignment]
+        lens = np.bincount(own, minlength=k).astype(np.int64)
+        first = np.cumsum(lens) - lens
+        rank = self.n_compiled + np.arange(k, dtype=np.int64)
+        sl = slice(n0, need)
+        self.sym[sl], self.act[sl], self.nxt[sl], self.prob[sl] = sym, act, nxt, prob
+        self.owner[sl] = sids[own]
+        self.skey[sl] = rank[own] * (t + 3) + sym + 2
+        if m:
+            # each segment's cumulative law, normalised: a sequential cumsum per row of a padded matrix
+            # (the floats of np.cumsum over the segment alone, unlike one cumsum over all segments)
+            col = np.arange(m, dtype=np.int64) - first[own]
+            mat = np.zeros((k, int(lens.max())))
+            mat[own, col] = prob
+            c = np.cumsum(mat, axis=1)
+            last = c[own, lens[own] - 1]
+            cc = c[own, col] / last
+            cc[first[lens > 0] + lens[lens > 0] - 1] = 1.0
+            self.key[sl] = rank[own].astype(np.float64) + cc
+        self.start[sids] = n0 + first
+        self.length[sids] = lens
+        self.rank[sids] = rank.astype(np.float64)
+        silent = sym == SILENT
+        self.n_silent[sids] = np.bincount(own[silent], minlength=k)
+        if self.pred_rows is not None:
+            loud = ~silent
+            rows = np.bincount(own[loud] * (t + 1) + sym[loud] + 1, weights=prob[loud], minlength=k * (t + 1))
+            self.pred_rows[sids, : t + 1] = rows.reshape(k, t + 1)
+            la = loud & (act >= 0)
+            rows = np.bincount(own[la] * t + act[la], weights=prob[la], minlength=k * t)
+            self.pred_rows[sids, t + 1 :] = rows.reshape(k, t)
+        if self.sym_off is not None:
+            cnt = np.bincount(own * (t + 2) + sym + 2, minlength=k * (t + 2)).reshape(k, t + 2)
+            self.sym_off[sids, 1:] = np.cumsum(cnt, axis=1)
+        self.n_compiled += k
+        self.n_entries = need
 
     def _place(self, sid: int, sym: IntArray, act: IntArray, nxt: IntArray, prob: FloatArray) -> None:
         """Append the segment of a compiled state (events already sorted) to the flat tables."""
@@ -358,29 +541,6 @@ class CompiledModel:
         self.rank[sid] = rank
         self.n_compiled += 1
         self.n_entries = need
-
-    def _compile(self, sid: int) -> None:
-        st = self.states[sid]
-        ev = self._events(st)
-        self.truncated[sid] = self.em.is_truncated(st)
-        if not ev:
-            z = np.zeros(0, dtype=np.int64)
-            self._place(sid, z, z, z, np.zeros(0))
-            return
-        arr = np.array(ev, dtype=np.float64)
-        sym = arr[:, 0].astype(np.int64)
-        p = arr[:, 3]
-        self._place(sid, sym, arr[:, 1].astype(np.int64), arr[:, 2].astype(np.int64), p)
-        ns = int(np.count_nonzero(sym == SILENT))  # sorted: SILENT is the smallest symbol
-        self.n_silent[sid] = ns
-        t = self.n_terminals
-        if self.pred_rows is not None:
-            self.pred_rows[sid, : t + 1] = np.bincount(sym[ns:] + 1, weights=p[ns:], minlength=t + 1)
-            acts = arr[ns:, 1].astype(np.int64)
-            la = acts >= 0
-            self.pred_rows[sid, t + 1 :] = np.bincount(acts[la], weights=p[ns:][la], minlength=t)
-        if self.sym_off is not None:
-            self.sym_off[sid, 1:] = np.cumsum(np.bincount(sym + 2, minlength=t + 2))
 
     def compile_all(self) -> None:
         """Compile every state reachable from the initial states (the caller bounds their number)."""

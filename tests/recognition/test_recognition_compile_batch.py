@@ -1,0 +1,94 @@
+"""The batched compilation of the event tables (issue 21): the same tables, state ids and floats as the
+one-state-at-a-time law (:meth:`CompiledModel._events`), on libraries with every kind of event."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import NOISY, kitchen
+from parc.plan.execution import ExecutionModel
+from parc.plan.library import PlanLibrary, Rule
+from parc.plan.noise import NoiseModel
+from parc.recognition.compiled import SILENT, CompiledModel
+from parc.synth.generator import generate_library
+
+PAPER = NoiseModel(mislabeled=0.3, missing=0.05, extraneous=0.05)
+ODD = NoiseModel(mislabeled=0.0, missing=0.3, extraneous=0.2)  # no mislabeling: the conf loop is skipped
+
+
+def _cases() -> list[tuple[str, ExecutionModel]]:
+    gen = {
+        seed: generate_library(
+            n_actions=n, n_goals=3, depth=3, and_branching=3, order_probability=0.4, seed=seed, noise=noise
+        )
+        for seed, n, noise in ((0, 5, PAPER), (1, 6, ODD), (2, 40, PAPER))  # 40 actions: no prediction rows
+    }
+    right = PlanLibrary(
+        ("a", "b"),
+        ("G",),
+        ("G",),
+        (Rule("G", ("a", "G"), ((0, 1),), probability=0.9), Rule("G", ("b",), probability=0.1)),
+        noise=NoiseModel(mislabeled=0.1, missing=0.05, extraneous=0.05),
+    )
+    return [
+        ("kitchen", ExecutionModel(kitchen(NOISY))),
+        ("kitchen-seq", ExecutionModel(kitchen(NOISY), sequential_goals=True)),
+        ("paper", ExecutionModel(gen[0])),
+        ("odd", ExecutionModel(gen[1])),
+        ("wide", ExecutionModel(gen[2])),
+        ("recursive-seq", ExecutionModel(right, sequential_goals=True)),
+    ]
+
+
+CASES = _cases()
+
+
+@pytest.mark.parametrize(("name", "em"), CASES, ids=[n for n, _ in CASES])
+def test_batched_compilation_is_the_one_state_law(name: str, em: ExecutionModel) -> None:
+    limit = 3000
+    ref = CompiledModel(em)  # states interned in the order _events meets them, one state after the other
+    ref.initial()
+    law = []
+    i = 0
+    while i < min(ref.n_states, limit):
+        law.append(ref._events(ref.states[i]))
+        i += 1
+    cm = CompiledModel(em)
+    cm.initial()
+    i = 0
+    while i < min(cm.n_states, limit):
+        j = min(cm.n_states, limit)
+        cm.ensure(np.arange(i, j, dtype=np.int64))
+        i = j
+    n = min(cm.n_states, limit)
+    assert n > 20 and cm.states[: ref.n_states] == ref.states[: cm.n_states]  # same ids
+    t = cm.n_terminals
+    for sid in range(n):
+        seg = list(cm.segment(sid))
+        got = [(int(cm.sym[k]), int(cm.act[k]), int(cm.nxt[k]), float(cm.prob[k])) for k in seg]
+        assert got == law[sid]  # same events, same order, same floats
+        p = np.array([e[3] for e in law[sid]])
+        sym = np.array([e[0] for e in law[sid]], dtype=np.int64)
+        assert int(cm.n_silent[sid]) == int(np.count_nonzero(sym == SILENT))
+        assert int(cm.rank[sid]) == sid and (cm.owner[seg] == sid).all()
+        assert (cm.skey[seg] == sid * (t + 3) + sym + 2).all()
+        if len(p):
+            c = np.cumsum(p)
+            c /= c[-1]
+            c[-1] = 1.0
+            assert np.array_equal(cm.key[seg], sid + c)
+        if cm.pred_rows is not None and cm.sym_off is not None:
+            loud = sym != SILENT
+            acts = np.array([e[1] for e in law[sid]], dtype=np.int64)
+            la = loud & (acts >= 0)
+            want = np.concatenate(
+                (
+                    np.bincount(sym[loud] + 1, weights=p[loud], minlength=t + 1),
+                    np.bincount(acts[la], weights=p[la], minlength=t),
+                )
+            )
+            assert np.array_equal(cm.pred_rows[sid], want)
+            assert np.array_equal(cm.sym_off[sid, 1:], np.cumsum(np.bincount(sym + 2, minlength=t + 2)))
+        else:
+            assert name == "wide"
