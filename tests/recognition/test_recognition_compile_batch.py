@@ -11,7 +11,7 @@ from parc.plan.execution import ExecutionModel
 from parc.plan.library import PlanLibrary, Rule
 from parc.plan.noise import NoiseModel
 from parc.recognition.compiled import SILENT, CompiledModel
-from parc.synth.generator import generate_library
+from parc.synth.generator import generate_library, generate_preset
 
 PAPER = NoiseModel(mislabeled=0.3, missing=0.05, extraneous=0.05)
 ODD = NoiseModel(mislabeled=0.0, missing=0.3, extraneous=0.2)  # no mislabeling: the conf loop is skipped
@@ -92,3 +92,23 @@ def test_batched_compilation_is_the_one_state_law(name: str, em: ExecutionModel)
             assert np.array_equal(cm.sym_off[sid, 1:], np.cumsum(np.bincount(sym + 2, minlength=t + 2)))
         else:
             assert name == "wide"
+
+
+def test_compaction_fills_its_share_with_the_most_recent_tables() -> None:
+    """Past max_states the rebuild keeps the states asked for and as many of the most recently used
+    compiled ones as fit COMPACT_KEEP of the bound with their next states (no more, and not far fewer)."""
+    lib = generate_preset("paper-exp2", seed=0, order_probability=0.8).with_noise(PAPER)  # 863 states
+    cm = CompiledModel(ExecutionModel(lib), max_states=400)
+    cm.compile_all()
+    cm.tick()
+    recent = np.arange(300, 340, dtype=np.int64)
+    cm.ensure(recent)  # used last
+    recent_names = {cm.states[k] for k in recent.tolist()}
+    assert cm.over_capacity()
+    keep = np.arange(10, 15, dtype=np.int64)
+    names = [cm.states[k] for k in keep.tolist()]
+    new = cm.compact(keep)
+    assert [cm.states[k] for k in new.tolist()] == names
+    assert 190 <= cm.n_states <= 200  # filled to its share (with next states), not left half empty
+    kept = {cm.states[k] for k in range(cm.n_states) if cm.length[k] >= 0}
+    assert recent_names <= kept and len(kept) > len(recent_names) + 5  # the most recent first, then others

@@ -225,12 +225,24 @@ class CompiledModel:
         out: IntArray = np.lexsort((ids, self.canonical_keys(ids)))
         return out
 
-    def _n_with_targets(self, ids: IntArray) -> int:
-        """How many states ``ids`` and the next states of the compiled ones among them make."""
-        done = ids[self.length[ids] >= 0]
-        lens = self.length[done]
-        idx = np.repeat(self.start[done], lens) + (np.arange(int(lens.sum())) - np.repeat(np.cumsum(lens) - lens, lens))
-        return len(np.union1d(ids, self.nxt[idx]))
+    def _fit_recent(self, keep: IntArray, cand: IntArray, budget: float) -> int:
+        """The largest ``m`` such that the states ``keep``, ``cand[:m]`` and the next states of the compiled
+        ones among them are at most ``budget`` (one pass: each state's first position in ``cand``)."""
+        first = np.full(self.n_states, len(cand), dtype=np.int64)  # len(cand): not met
+        kc = keep[self.length[keep] >= 0]
+        _, idx = self.gather(kc)
+        first[keep] = -1
+        first[self.nxt[idx]] = -1
+        pos, idx = self.gather(cand)
+        seen = np.concatenate((cand, self.nxt[idx]))
+        rank = np.concatenate((np.arange(len(cand), dtype=np.int64), pos))
+        order = np.argsort(rank, kind="stable")
+        u, at = np.unique(seen[order], return_index=True)  # first occurrence = smallest rank
+        np.minimum.at(first, u, rank[order][at])
+        n_fixed = int(np.count_nonzero(first < 0))
+        met = first[(first >= 0) & (first < len(cand))]
+        cum = np.cumsum(np.bincount(met, minlength=len(cand)))
+        return int(np.searchsorted(cum, budget - n_fixed, side="right"))
 
     def rebuild(self, keep: Iterable[int], *, recent: float = 0.0) -> dict[int, int]:
         """Rebuild the tables with the states ``keep`` (old ids) and, with ``recent`` > 0, the most recently
@@ -245,11 +257,8 @@ class CompiledModel:
                 lu = self.last_used[:n_old]
                 cand = np.flatnonzero(self.length[:n_old] >= 0)  # compiled states: worth keeping
                 cand = cand[np.argsort(-lu[cand], kind="stable")][:room]
-                # their next states are interned too: halve the recent set until everything fits the share
-                while len(cand) and self._n_with_targets(np.concatenate((np.array(keep_l, dtype=np.int64), cand))) > (
-                    recent * self.max_states
-                ):
-                    cand = cand[: len(cand) // 2]
+                # their next states are interned too: the most recent ones whose tables fit the share
+                cand = cand[: self._fit_recent(np.array(keep_l, dtype=np.int64), cand, recent * self.max_states)]
                 have = set(keep_l)
                 keep_l += [k for k in np.sort(cand).tolist() if k not in have]
         old_states = self.states
