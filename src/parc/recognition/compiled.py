@@ -263,7 +263,6 @@ class CompiledModel:
                 keep_l += [k for k in np.sort(cand).tolist() if k not in have]
         old_states = self.states
         old = (self.start, self.length, self.sym, self.act, self.nxt, self.prob, self.truncated, self.last_used)
-        old_pred, old_off = self.pred_rows, self.sym_off
         self._init_tables()
         remap = {k: self.intern(old_states[k]) for k in keep_l}
         o_start, o_len, o_sym, o_act, o_nxt, o_prob, o_trunc, o_lu = old
@@ -275,17 +274,12 @@ class CompiledModel:
             targets = np.unique(o_nxt[idx])
             new_of = np.zeros(n_old, dtype=np.int64)
             new_of[targets] = [self.intern(old_states[j]) for j in targets.tolist()]
-        for k in done:  # copy the compiled segments
-            m = int(o_len[k])
-            sid = remap[k]
-            seg = slice(int(o_start[k]), int(o_start[k]) + m)
-            self._place(sid, o_sym[seg], o_act[seg], new_of[o_nxt[seg]], o_prob[seg])
-            self.truncated[sid] = o_trunc[k]
-            if old_pred is not None and self.pred_rows is not None:
-                self.pred_rows[sid] = old_pred[k]
-            if old_off is not None and self.sym_off is not None:
-                self.sym_off[sid] = old_off[k]
-            self.n_silent[sid] = int(np.count_nonzero(o_sym[seg] == SILENT))
+            # copy the compiled segments, in one go (the prediction rows, offsets and cumulative laws are
+            # recomputed from the same events in the same order: the same floats as when compiled)
+            own = np.repeat(np.arange(len(d), dtype=np.int64), lens)
+            sids = np.array([remap[k] for k in done], dtype=np.int64)
+            self._place_many(sids, own, o_sym[idx], o_act[idx], new_of[o_nxt[idx]], o_prob[idx])
+            self.truncated[sids] = o_trunc[d]
         for k in keep_l:
             self.last_used[remap[k]] = o_lu[k]
         return remap
@@ -468,7 +462,7 @@ class CompiledModel:
         self, sids: IntArray, own: IntArray, sym: IntArray, act: IntArray, nxt: IntArray, prob: FloatArray
     ) -> None:
         """Append the segments of the states ``sids`` (events grouped by ``own``, the position in ``sids``,
-        each group already sorted) to the flat tables: :meth:`_place` for each, in one go, same floats."""
+        each group already sorted) to the flat tables, in one go."""
         k = len(sids)
         t = self.n_terminals
         m = len(own)
@@ -517,38 +511,6 @@ class CompiledModel:
             cnt = np.bincount(own * (t + 2) + sym + 2, minlength=k * (t + 2)).reshape(k, t + 2)
             self.sym_off[sids, 1:] = np.cumsum(cnt, axis=1)
         self.n_compiled += k
-        self.n_entries = need
-
-    def _place(self, sid: int, sym: IntArray, act: IntArray, nxt: IntArray, prob: FloatArray) -> None:
-        """Append the segment of a compiled state (events already sorted) to the flat tables."""
-        m = len(sym)
-        n0 = self.n_entries
-        need = n0 + m
-        if need > len(self.sym):
-            n = max(need, 2 * len(self.sym))
-            self.sym = _grow(self.sym, n)  # type: ignore[assignment]
-            self.act = _grow(self.act, n)  # type: ignore[assignment]
-            self.nxt = _grow(self.nxt, n)  # type: ignore[assignment]
-            self.prob = _grow(self.prob, n)  # type: ignore[assignment]
-            self.key = _grow(self.key, n)  # type: ignore[assignment]
-            self.owner = _grow(self.owner, n)  # type: ignore[assignment]
-            self.skey = _grow(self.skey, n)  # type: ignore[assignment]
-        rank = float(self.n_compiled)
-        if m:
-            self.sym[n0:need] = sym
-            self.act[n0:need] = act
-            self.nxt[n0:need] = nxt
-            self.prob[n0:need] = prob
-            c = np.cumsum(prob)
-            c /= c[-1]
-            c[-1] = 1.0
-            self.key[n0:need] = rank + c
-            self.owner[n0:need] = sid
-            self.skey[n0:need] = self.n_compiled * (self.n_terminals + 3) + self.sym[n0:need] + 2
-        self.start[sid] = n0
-        self.length[sid] = m
-        self.rank[sid] = rank
-        self.n_compiled += 1
         self.n_entries = need
 
     def compile_all(self) -> None:
