@@ -487,12 +487,19 @@ class CompiledModel:
         if m:
             # each segment's cumulative law, normalised: a sequential cumsum per row of a padded matrix
             # (the floats of np.cumsum over the segment alone, unlike one cumsum over all segments)
+            # (rows taken a chunk at a time: the padded matrix stays small)
             col = np.arange(m, dtype=np.int64) - first[own]
-            mat = np.zeros((k, int(lens.max())))
-            mat[own, col] = prob
-            c = np.cumsum(mat, axis=1)
-            last = c[own, lens[own] - 1]
-            cc = c[own, col] / last
+            cc = np.empty(m)
+            for r0 in range(0, k, COMPILE_CHUNK):
+                r1 = min(k, r0 + COMPILE_CHUNK)
+                e0, e1 = int(first[r0]), int(first[r1 - 1] + lens[r1 - 1])
+                if e1 == e0:
+                    continue
+                o_, c_ = own[e0:e1] - r0, col[e0:e1]
+                mat = np.zeros((r1 - r0, int(lens[r0:r1].max())))
+                mat[o_, c_] = prob[e0:e1]
+                c = np.cumsum(mat, axis=1)
+                cc[e0:e1] = c[o_, c_] / c[o_, lens[r0:r1][o_] - 1]
             cc[first[lens > 0] + lens[lens > 0] - 1] = 1.0
             self.key[sl] = rank[own].astype(np.float64) + cc
         self.start[sids] = n0 + first
