@@ -88,6 +88,7 @@ def run_one(label: str, rec_name: str, trials: int, seed: int) -> dict[str, Any]
     times: list[float] = []
     cpu: list[float] = []
     bounds: list[float] = []
+    discarded: list[float] = []
     methods: set[str] = set()
     for p in range(2):
         post: list[list[list[float]]] = []
@@ -105,6 +106,9 @@ def run_one(label: str, rec_name: str, trials: int, seed: int) -> dict[str, Any]
                     eb = b.info.get("error_bound")
                     if eb is not None:
                         bounds.append(float(eb))
+                    dt = b.info.get("discarded_total")
+                    if dt is not None:
+                        discarded.append(float(dt))
                     m = b.info.get("auto_method") or b.info.get("auto")
                     if m:
                         methods.add(str(m))
@@ -125,6 +129,7 @@ def run_one(label: str, rec_name: str, trials: int, seed: int) -> dict[str, Any]
         "top1": float(np.mean(top1)),
         "repro": float(np.mean(repro)),
         "max_bound": max(bounds) if bounds else None,
+        "max_discarded": max(discarded) if discarded else None,
         "methods": sorted(methods),
         "posteriors": bb,
     }
@@ -247,6 +252,8 @@ def _top1(final: list[list[float]], label: str, trials: int, seed: int) -> float
 def _fmt(r: dict[str, Any]) -> str:
     tv = f"TV {r['tv_mean']:.4f} (max {r['tv_max']:.3f})" if "tv_mean" in r else "TV -"
     bd = f" bound<= {r['max_bound']:.4f}" if r.get("max_bound") is not None else ""
+    if r.get("max_discarded") is not None:
+        bd += f" discarded<= {r['max_discarded']:.4f}"
     return (
         f"{r['library']:10s} {r['recognizer']:20s} {r['ms_obs']:9.3f} ms/obs (cpu {r.get('cpu_ms_obs', 0):.3f})  build {r['build_s']:7.2f} s  "
         f"{r['peak_mb']:7.0f} MB  top1 {r['top1']:.2f}  {tv}{bd}  repro {r['repro']:.2f} {','.join(r['methods'])}"
@@ -277,6 +284,8 @@ def table(rows: list[dict[str, Any]]) -> str:
                 c += f", TV {r['tv_mean']:.3f}"
             if r.get("max_bound") is not None:
                 c += f", bound ≤ {r['max_bound']:.3f}"
+            if r.get("max_discarded") is not None:
+                c += f", discarded ≤ {r['max_discarded']:.3f}"
             if r["repro"] < 1:
                 c += f", repro {r['repro']:.2f}"
             if rn == "exact" or r["build_s"] > 1:
@@ -296,7 +305,7 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for rn in dict.fromkeys(r["recognizer"] for r in rows):
         pts = sorted(
-            (r["states"], r["ms_obs"])
+            (r["states"], r.get("cpu_ms_obs", r["ms_obs"]))
             for r in rows
             if r["recognizer"] == rn and "skipped" not in r and r.get("states") and r["library"] != "breakfast"
         )
@@ -305,7 +314,7 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("reachable execution states")
-    ax.set_ylabel("ms per observation (median, warm)")
+    ax.set_ylabel("CPU ms per observation (median, warm)")
     ax.set_title("paper-exp2 family, paper noise")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)

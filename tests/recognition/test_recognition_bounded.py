@@ -51,7 +51,7 @@ def test_lazy_exact_equals_eager_exact(name: str, lib: PlanLibrary) -> None:
             assert e.info["log_evidence"] == pytest.approx(z.info["log_evidence"], abs=1e-9)
             assert [a for a, _ in e.next_actions] == [a for a, _ in z.next_actions]
             assert np.allclose([p for _, p in e.next_actions], [p for _, p in z.next_actions], atol=1e-12)
-            assert z.info["error_bound"] == 0.0 and z.info["discarded_mass"] == 0.0
+            assert z.info["error_bound"] == 0.0 and z.info["discarded_mass"] == 0.0 == z.info["discarded_total"]
             assert z.info["recognizer"] == "exact" and z.flags == e.flags
         assert _state_tv(eager.state_distribution(), lazy.state_distribution()) < 1e-12
 
@@ -66,9 +66,15 @@ def test_the_error_bound_never_under_reports(name: str, lib: PlanLibrary, option
     for s in sample_scenarios(lib, 8, seed=11):
         eager.reset()
         bounded.reset()
+        total = 0.0
         for sym in s.observed:
             e, b = eager.observe(sym), bounded.observe(sym)
             bound = b.info["error_bound"]
+            # the estimate: the share dropped so far, never decreasing along a stream
+            assert (
+                total <= b.info["discarded_total"] < 1 and b.info["discarded_mass"] <= b.info["discarded_total"] + 1e-12
+            )
+            total = b.info["discarded_total"]
             assert tv(e.probabilities, b.probabilities) <= bound + 1e-9
             assert _state_tv(eager.state_distribution(), bounded.state_distribution()) <= bound + 1e-9
             assert 0.0 <= bound <= 1.0 and b.info["recognizer"] == "bounded"

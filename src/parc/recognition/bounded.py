@@ -19,7 +19,10 @@ included, where the support stays finite along a stream).
 Bounded (``threshold > 0``, and/or ``max_support``)
     After each step the states of normalised mass below ``threshold`` are dropped (and, with
     ``max_support``, all but the ``max_support`` heaviest), the rest renormalised. The belief reports
-    ``info["discarded_mass"]`` (mass dropped at this step) and ``info["error_bound"]``, an **upper bound
+    ``info["discarded_mass"]`` (mass dropped at this step), ``info["discarded_total"]`` (the share of the
+    mass dropped over the whole stream, ``1 - Π (1 - dropped share)``, chain states dropped in the closure
+    included: an *estimate* of the error, exact if the states dropped would have explained the later
+    observations exactly as well as those kept — not a bound) and ``info["error_bound"]``, an **upper bound
     on the total-variation distance between this belief over execution states and the exact one** (hence
     also on P(goal)'s): with ``μ̃`` the unnormalised mass kept and ``δ ≥ 0`` the exact mass it lacks
     (every dropped state's mass, carried forward by the model), ``TV ≤ |δ| / (|μ̃| + |δ|)``. ``|δ|`` is
@@ -133,6 +136,7 @@ class BoundedRecognizer:
         self._ids, self._w = cm.aggregate_canonical(ids, np.asarray(p, dtype=np.float64) / float(np.sum(p)))
         self._ghost = 0.0  # upper bound on the exact mass missing, relative to the mass kept
         self._dropped = 0.0
+        self._kept_share = 1.0  # product over the steps of (1 - share of the mass dropped)
         self._n = 0
         self.log_evidence = 0.0  # log of the evidence of the mass kept (exact when nothing was dropped)
         self._close()
@@ -181,6 +185,7 @@ class BoundedRecognizer:
         w = w / z
         nxt, w, d = self._prune(nxt, w)
         self._dropped = d
+        self._kept_share *= (1.0 - d) * (1.0 - min(self._ghost_pending, 1.0))
         # the ghost: the exact mass missing (before this step's emission: the ghost itself and the chain
         # states dropped from the occupancy), times at most M[o]; then this step's dropped successors
         lost = (self._ghost + self._ghost_pending) * float(self._bound[o])
@@ -254,6 +259,7 @@ class BoundedRecognizer:
                 "log_evidence": self.log_evidence,
                 "threshold": self.threshold,
                 "discarded_mass": self._dropped,
+                "discarded_total": 1.0 - self._kept_share,
                 "error_bound": self.error_bound,
             },
             top_k=self.top_k,
