@@ -51,7 +51,7 @@ def test_lazy_exact_equals_eager_exact(name: str, lib: PlanLibrary) -> None:
             assert e.info["log_evidence"] == pytest.approx(z.info["log_evidence"], abs=1e-9)
             assert [a for a, _ in e.next_actions] == [a for a, _ in z.next_actions]
             assert np.allclose([p for _, p in e.next_actions], [p for _, p in z.next_actions], atol=1e-12)
-            assert z.info["error_bound"] == 0.0 and z.info["discarded_mass"] == 0.0
+            assert z.info["error_bound"] == 0.0 and z.info["discarded_mass"] == 0.0 == z.info["discarded_total"]
             assert z.info["recognizer"] == "exact" and z.flags == e.flags
         assert _state_tv(eager.state_distribution(), lazy.state_distribution()) < 1e-12
 
@@ -66,9 +66,15 @@ def test_the_error_bound_never_under_reports(name: str, lib: PlanLibrary, option
     for s in sample_scenarios(lib, 8, seed=11):
         eager.reset()
         bounded.reset()
+        total = 0.0
         for sym in s.observed:
             e, b = eager.observe(sym), bounded.observe(sym)
             bound = b.info["error_bound"]
+            # the estimate: the share dropped so far, never decreasing along a stream
+            assert (
+                total <= b.info["discarded_total"] < 1 and b.info["discarded_mass"] <= b.info["discarded_total"] + 1e-12
+            )
+            total = b.info["discarded_total"]
             assert tv(e.probabilities, b.probabilities) <= bound + 1e-9
             assert _state_tv(eager.state_distribution(), bounded.state_distribution()) <= bound + 1e-9
             assert 0.0 <= bound <= 1.0 and b.info["recognizer"] == "bounded"
@@ -193,3 +199,27 @@ def test_large_alphabets_take_the_searchsorted_path() -> None:
         for e, z in zip(recognize(eager, s.observed), recognize(lazy, s.observed), strict=True):
             assert np.allclose(e.probabilities, z.probabilities, rtol=0, atol=1e-12)
             assert np.allclose([p for _, p in e.next_symbols], [p for _, p in z.next_symbols], atol=1e-12)
+
+
+@pytest.mark.parametrize("options", [{"threshold": 1e-3}, {"threshold": 0.0}, {"max_support": 20}])
+def test_bounded_bit_identical_past_the_cache_bound(options: dict[str, float]) -> None:
+    """The bounded recognizer draws nothing, so its beliefs must not depend on the tables' history at all:
+    a 60-state cache rebuilt many times, two passes with reset(), and an unbounded cache run in the reverse
+    order give *equal* floats (not close ones) at every observation."""
+    lib = generate_preset("paper-exp2", seed=0, order_probability=0.8).with_noise(PAPER)  # 863 states
+    scen = sample_scenarios(lib, 6, seed=2)
+    small = BoundedRecognizer(lib, max_cached_states=60, **options)  # type: ignore[arg-type]
+    big = BoundedRecognizer(lib, **options)  # type: ignore[arg-type]
+
+    def run(rec: BoundedRecognizer, order: list[int]) -> dict[int, list[tuple[float, ...]]]:
+        out = {}
+        for i in order:
+            rec.reset()
+            out[i] = [b.probabilities for b in recognize(rec, scen[i].observed)]
+        return out
+
+    fwd = list(range(len(scen)))
+    a, b, c = run(small, fwd), run(small, fwd), run(big, fwd[::-1])
+    assert small._cm.stats["generation"] > 5  # the bound was passed, many times
+    assert big._cm.stats["generation"] == 0
+    assert a == b == c

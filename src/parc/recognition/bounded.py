@@ -19,7 +19,10 @@ included, where the support stays finite along a stream).
 Bounded (``threshold > 0``, and/or ``max_support``)
     After each step the states of normalised mass below ``threshold`` are dropped (and, with
     ``max_support``, all but the ``max_support`` heaviest), the rest renormalised. The belief reports
-    ``info["discarded_mass"]`` (mass dropped at this step) and ``info["error_bound"]``, an **upper bound
+    ``info["discarded_mass"]`` (mass dropped at this step), ``info["discarded_total"]`` (the share of the
+    mass dropped over the whole stream, ``1 - Π (1 - dropped share)``, chain states dropped in the closure
+    included: an *estimate* of the error, exact if the states dropped would have explained the later
+    observations exactly as well as those kept — not a bound) and ``info["error_bound"]``, an **upper bound
     on the total-variation distance between this belief over execution states and the exact one** (hence
     also on P(goal)'s): with ``μ̃`` the unnormalised mass kept and ``δ ≥ 0`` the exact mass it lacks
     (every dropped state's mass, carried forward by the model), ``TV ≤ |δ| / (|μ̃| + |δ|)``. ``|δ|`` is
@@ -36,6 +39,13 @@ Bounded (``threshold > 0``, and/or ``max_support``)
 
 Memory: ``max_cached_states`` bounds the compiled tables; past it they are rebuilt keeping the states
 still in use (:meth:`CompiledModel.compact`), between observations.
+
+Same input, same output, whatever the tables held before: a rebuild renumbers the states, and a sum
+taken in id order would then run in another order (other last bits, and a state on the threshold's edge
+kept in one run, dropped in the other). The belief is therefore kept in *canonical* order (by a key of
+each state that does not depend on its id, :meth:`CompiledModel.canonical_order`), every layer of the
+closure and every emission result is put back in that order, and every sum runs over it: two runs give
+bit-identical posteriors whatever the cache bound, the rebuilds or the scenarios run before (tested).
 """
 
 from __future__ import annotations
@@ -123,9 +133,10 @@ class BoundedRecognizer:
     def reset(self) -> None:
         cm = self._cm
         ids, p = cm.initial()
-        self._ids, self._w = cm.aggregate(ids, np.asarray(p, dtype=np.float64) / float(np.sum(p)))
+        self._ids, self._w = cm.aggregate_canonical(ids, np.asarray(p, dtype=np.float64) / float(np.sum(p)))
         self._ghost = 0.0  # upper bound on the exact mass missing, relative to the mass kept
         self._dropped = 0.0
+        self._kept_share = 1.0  # product over the steps of (1 - share of the mass dropped)
         self._n = 0
         self.log_evidence = 0.0  # log of the evidence of the mass kept (exact when nothing was dropped)
         self._close()
@@ -147,7 +158,7 @@ class BoundedRecognizer:
 
     def state_distribution(self) -> list[tuple[ExecState, float]]:
         """The current belief over execution states, most probable first."""
-        order = np.lexsort((self._ids, -self._w))
+        order = np.lexsort((self._cm.canonical_keys(self._ids), -self._w))
         return [(self._cm.state_of(int(self._ids[j])), float(self._w[j])) for j in order.tolist()]
 
     def observe(self, symbol: str, *, time_ns: int | None = None) -> GoalBelief:
@@ -162,6 +173,8 @@ class BoundedRecognizer:
             )
             return self._belief
         nxt, w = cm.emit_sparse(*self._occ, o)
+        canon = cm.canonical_order(nxt)  # canonical order: the sums below do not depend on the state ids
+        nxt, w = nxt[canon], w[canon]
         z = float(w.sum())
         if not z > 0 or not math.isfinite(z):
             if self._ghost > 0 or self._ghost_pending > 0:
@@ -172,6 +185,7 @@ class BoundedRecognizer:
         w = w / z
         nxt, w, d = self._prune(nxt, w)
         self._dropped = d
+        self._kept_share *= (1.0 - d) * (1.0 - min(self._ghost_pending, 1.0))
         # the ghost: the exact mass missing (before this step's emission: the ghost itself and the chain
         # states dropped from the occupancy), times at most M[o]; then this step's dropped successors
         lost = (self._ghost + self._ghost_pending) * float(self._bound[o])
@@ -192,7 +206,7 @@ class BoundedRecognizer:
     def _close(self) -> None:
         """The occupancy of the belief (missing chains folded in); with a threshold, the chain states
         lighter than it are dropped too, their mass added to the ghost (it can emit at most ``max M``)."""
-        occ_i, occ_w, v = self._cm.closure_exact(self._ids, self._w, self.tol, self.threshold)
+        occ_i, occ_w, v = self._cm.closure_exact(self._ids, self._w, self.tol, self.threshold, canonical=True)
         self._occ: tuple[IntArray, FloatArray] = (occ_i, occ_w)
         self._ghost_pending = v
 
@@ -245,6 +259,7 @@ class BoundedRecognizer:
                 "log_evidence": self.log_evidence,
                 "threshold": self.threshold,
                 "discarded_mass": self._dropped,
+                "discarded_total": 1.0 - self._kept_share,
                 "error_bound": self.error_bound,
             },
             top_k=self.top_k,

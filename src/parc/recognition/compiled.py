@@ -62,6 +62,7 @@ FLAG_UNEXPLAINED = "unexplained"  # the observation has probability 0 under ever
 FOLD_TOL = 1e-9  # folded laws: silent (missing-chain) mass per state left out, far below any Monte Carlo error
 COMPACT_KEEP = 0.5  # past max_states, the tables keep the most recently used states up to this share of it
 PRED_ROWS_MAX = 64  # alphabets with 2 T + 1 <= this keep a prediction row per compiled state
+COMPILE_CHUNK = 4096  # states compiled at once (bounds the padded matrix of their cumulative laws)
 FOLD_MAX_FRONTIER_PER_STATE = 8  # folded laws: bound on the states a fold walk may hold per folded state
 
 IntArray = npt.NDArray[np.int64]
@@ -114,6 +115,8 @@ class CompiledModel:
         self._extraneous = tuple((index[b], p) for b, p in nm.extraneous_for(lib.terminals).items())
         self._initial = [(p, s) for p, s in execution.initial_states()]
         self._describe: dict[int, tuple[str, tuple[str, ...]]] = {}
+        self._tpl: tuple[IntArray, IntArray, IntArray, IntArray, FloatArray] | None = None
+        self._tpl_flags: list[tuple[bool, bool, bool]] = []
         self._init_tables()
 
     # -- tables ---------------------------------------------------------------------------------
@@ -184,7 +187,9 @@ class CompiledModel:
                 self._ck_ok = _grow(self._ck_ok, n)  # type: ignore[assignment]
                 self.last_used = _grow(self.last_used, n)  # type: ignore[assignment]
                 if self.pred_rows is not None:
-                    self.pred_rows = np.vstack((self.pred_rows, np.zeros((n - len(self.pred_rows), self.pred_rows.shape[1]))))
+                    self.pred_rows = np.vstack(
+                        (self.pred_rows, np.zeros((n - len(self.pred_rows), self.pred_rows.shape[1])))
+                    )
                 if self.sym_off is not None:
                     extra = np.zeros((n - len(self.sym_off), self.sym_off.shape[1]), dtype=np.int32)
                     self.sym_off = np.vstack((self.sym_off, extra))
@@ -223,12 +228,24 @@ class CompiledModel:
         out: IntArray = np.lexsort((ids, self.canonical_keys(ids)))
         return out
 
-    def _n_with_targets(self, ids: IntArray) -> int:
-        """How many states ``ids`` and the next states of the compiled ones among them make."""
-        done = ids[self.length[ids] >= 0]
-        lens = self.length[done]
-        idx = np.repeat(self.start[done], lens) + (np.arange(int(lens.sum())) - np.repeat(np.cumsum(lens) - lens, lens))
-        return len(np.union1d(ids, self.nxt[idx]))
+    def _fit_recent(self, keep: IntArray, cand: IntArray, budget: float) -> int:
+        """The largest ``m`` such that the states ``keep``, ``cand[:m]`` and the next states of the compiled
+        ones among them are at most ``budget`` (one pass: each state's first position in ``cand``)."""
+        first = np.full(self.n_states, len(cand), dtype=np.int64)  # len(cand): not met
+        kc = keep[self.length[keep] >= 0]
+        _, idx = self.gather(kc)
+        first[keep] = -1
+        first[self.nxt[idx]] = -1
+        pos, idx = self.gather(cand)
+        seen = np.concatenate((cand, self.nxt[idx]))
+        rank = np.concatenate((np.arange(len(cand), dtype=np.int64), pos))
+        order = np.argsort(rank, kind="stable")
+        u, at = np.unique(seen[order], return_index=True)  # first occurrence = smallest rank
+        np.minimum.at(first, u, rank[order][at])
+        n_fixed = int(np.count_nonzero(first < 0))
+        met = first[(first >= 0) & (first < len(cand))]
+        cum = np.cumsum(np.bincount(met, minlength=len(cand)))
+        return int(np.searchsorted(cum, budget - n_fixed, side="right"))
 
     def rebuild(self, keep: Iterable[int], *, recent: float = 0.0) -> dict[int, int]:
         """Rebuild the tables with the states ``keep`` (old ids) and, with ``recent`` > 0, the most recently
@@ -243,16 +260,12 @@ class CompiledModel:
                 lu = self.last_used[:n_old]
                 cand = np.flatnonzero(self.length[:n_old] >= 0)  # compiled states: worth keeping
                 cand = cand[np.argsort(-lu[cand], kind="stable")][:room]
-                # their next states are interned too: halve the recent set until everything fits the share
-                while len(cand) and self._n_with_targets(np.concatenate((np.array(keep_l, dtype=np.int64), cand))) > (
-                    recent * self.max_states
-                ):
-                    cand = cand[: len(cand) // 2]
+                # their next states are interned too: the most recent ones whose tables fit the share
+                cand = cand[: self._fit_recent(np.array(keep_l, dtype=np.int64), cand, recent * self.max_states)]
                 have = set(keep_l)
                 keep_l += [k for k in np.sort(cand).tolist() if k not in have]
         old_states = self.states
         old = (self.start, self.length, self.sym, self.act, self.nxt, self.prob, self.truncated, self.last_used)
-        old_pred, old_off = self.pred_rows, self.sym_off
         self._init_tables()
         remap = {k: self.intern(old_states[k]) for k in keep_l}
         o_start, o_len, o_sym, o_act, o_nxt, o_prob, o_trunc, o_lu = old
@@ -264,17 +277,12 @@ class CompiledModel:
             targets = np.unique(o_nxt[idx])
             new_of = np.zeros(n_old, dtype=np.int64)
             new_of[targets] = [self.intern(old_states[j]) for j in targets.tolist()]
-        for k in done:  # copy the compiled segments
-            m = int(o_len[k])
-            sid = remap[k]
-            seg = slice(int(o_start[k]), int(o_start[k]) + m)
-            self._place(sid, o_sym[seg], o_act[seg], new_of[o_nxt[seg]], o_prob[seg])
-            self.truncated[sid] = o_trunc[k]
-            if old_pred is not None and self.pred_rows is not None:
-                self.pred_rows[sid] = old_pred[k]
-            if old_off is not None and self.sym_off is not None:
-                self.sym_off[sid] = old_off[k]
-            self.n_silent[sid] = int(np.count_nonzero(o_sym[seg] == SILENT))
+            # copy the compiled segments, in one go (the prediction rows, offsets and cumulative laws are
+            # recomputed from the same events in the same order: the same floats as when compiled)
+            own = np.repeat(np.arange(len(d), dtype=np.int64), lens)
+            sids = np.array([remap[k] for k in done], dtype=np.int64)
+            self._place_many(sids, own, o_sym[idx], o_act[idx], new_of[o_nxt[idx]], o_prob[idx])
+            self.truncated[sids] = o_trunc[d]
         for k in keep_l:
             self.last_used[remap[k]] = o_lu[k]
         return remap
@@ -327,12 +335,140 @@ class CompiledModel:
         todo = ids[self.length[ids] < 0]
         if len(todo) == 0:
             return
-        for sid in np.unique(todo).tolist():
-            self._compile(int(sid))
+        todo_l = np.unique(todo).tolist()
+        for i in range(0, len(todo_l), COMPILE_CHUNK):
+            self._compile_many(todo_l[i : i + COMPILE_CHUNK])
 
-    def _place(self, sid: int, sym: IntArray, act: IntArray, nxt: IntArray, prob: FloatArray) -> None:
-        """Append the segment of a compiled state (events already sorted) to the flat tables."""
-        m = len(sym)
+    def _templates(self) -> tuple[IntArray, IntArray, IntArray, IntArray, FloatArray]:
+        """Per true action ``a``, the events one step to ``a`` makes, in :meth:`_events`' order (flat, with
+        ``(start, length)`` per action): symbol, target kind (0: the next state, 1: it with ``a`` pending,
+        the extraneous emissions) and rates ``(r1, r2, r3, r4)``: an event of a step of probability ``p``
+        has probability ``(p·r1)·r2 + (p·r3)·r4`` — the very products and sum :meth:`_events` computes
+        (the correct emission and the mislabeling to ``a`` itself are one event, summed in that order)."""
+        if self._tpl is not None:
+            return self._tpl
+        sym: list[int] = []
+        kind: list[int] = []
+        rates: list[tuple[float, float, float, float]] = []
+        start, length = [], []
+
+        def event(b: int, k: int, rate: tuple[float, float, float, float]) -> None:
+            sym.append(b)
+            kind.append(k)
+            rates.append(rate)
+
+        for a, (correct, mislabeled, missing, extraneous, conf) in enumerate(self._rows):
+            start.append(len(sym))
+            qa = dict(conf).get(a, 0.0) if mislabeled > 0 else 0.0
+            event(a, 0, (correct, 1.0, mislabeled, qa))
+            if mislabeled > 0:
+                for b, q in conf:
+                    if b != a:
+                        event(b, 0, (mislabeled, q, 0.0, 0.0))
+            if extraneous > 0:
+                for b, q in self._extraneous:
+                    event(b, 1, (extraneous, q, 0.0, 0.0))
+            event(SILENT, 0, (missing, 1.0, 0.0, 0.0))
+            length.append(len(sym) - start[-1])
+        self._tpl = (
+            np.array(start, dtype=np.int64),
+            np.array(length, dtype=np.int64),
+            np.array(sym, dtype=np.int64),
+            np.array(kind, dtype=np.int64),
+            np.array(rates, dtype=np.float64).reshape(-1, 4),
+        )
+        # which targets a step to ``a`` interns, in :meth:`_events`' order: the next state (if the correct or
+        # a mislabeled emission has mass), the held state (extraneous), the next state (missing)
+        self._tpl_flags = [
+            (
+                correct > 0 or (mislabeled > 0 and any(q > 0 for _, q in conf)),
+                extraneous > 0 and any(q > 0 for _, q in self._extraneous),
+                missing > 0,
+            )
+            for correct, mislabeled, missing, extraneous, conf in self._rows
+        ]
+        return self._tpl
+
+    def _compile_many(self, sids: list[int]) -> None:
+        """Compile the states ``sids`` (ascending, not compiled yet) at once: the same tables, state ids and
+        floats as compiling them one by one with :meth:`_events` (tested), with the noise expanded by numpy
+        over every step of the batch instead of one Python call per event. The end of a plan (rare) takes
+        :meth:`_events` itself."""
+        t_start, t_len, t_sym, t_kind, t_rate = self._templates()
+        flags = self._tpl_flags
+        intern = self.intern
+        k = len(sids)
+        st_own: list[int] = []
+        st_p: list[float] = []
+        st_a: list[int] = []
+        st_nxt: list[int] = []
+        st_held: list[int] = []
+        sp_own: list[int] = []
+        sp_ev: list[tuple[int, int, int, float]] = []
+        trunc = np.zeros(k, dtype=bool)
+        for loc, sid in enumerate(sids):
+            st = self.states[sid]
+            goal, node, pending = st
+            if pending >= 0:
+                steps: list[tuple[float, int, ExecState]] = [(1.0, pending, (goal, node, -1))]
+            elif node == DONE:
+                ev = self._events(st)
+                sp_own += [loc] * len(ev)
+                sp_ev += ev
+                trunc[loc] = self.em.is_truncated(st)
+                continue
+            else:
+                steps = [(s.probability, s.action, (goal, s.node, -1)) for s in self.em.next_steps(st)]
+            trunc[loc] = self.em.is_truncated(st)
+            for p, a, nxt in steps:
+                if not p > 0:
+                    continue
+                early, held, silent = flags[a]
+                n_id = intern(nxt) if early else -1
+                h_id = intern((nxt[0], nxt[1], a)) if held else -1
+                if silent and n_id < 0:
+                    n_id = intern(nxt)
+                st_own.append(loc)
+                st_p.append(p)
+                st_a.append(a)
+                st_nxt.append(n_id)
+                st_held.append(h_id)
+        a_arr = np.array(st_a, dtype=np.int64)
+        rep = t_len[a_arr]
+        step_of = np.repeat(np.arange(len(a_arr), dtype=np.int64), rep)
+        first = np.cumsum(rep) - rep
+        ent = t_start[a_arr][step_of] + (np.arange(int(rep.sum()), dtype=np.int64) - first[step_of])
+        pp = np.array(st_p, dtype=np.float64)[step_of]
+        r = t_rate[ent]
+        val = (pp * r[:, 0]) * r[:, 1] + (pp * r[:, 2]) * r[:, 3]
+        tgt = np.where(
+            t_kind[ent] == 1, np.array(st_held, dtype=np.int64)[step_of], np.array(st_nxt, dtype=np.int64)[step_of]
+        )
+        own = np.array(st_own, dtype=np.int64)[step_of]
+        sym, act = t_sym[ent], a_arr[step_of]
+        pos = val > 0
+        own, sym, act, tgt, val = own[pos], sym[pos], act[pos], tgt[pos], val[pos]
+        if sp_ev:
+            sp = np.array(sp_ev, dtype=np.float64).reshape(-1, 4)
+            own = np.concatenate((own, np.array(sp_own, dtype=np.int64)))
+            sym = np.concatenate((sym, sp[:, 0].astype(np.int64)))
+            act = np.concatenate((act, sp[:, 1].astype(np.int64)))
+            tgt = np.concatenate((tgt, sp[:, 2].astype(np.int64)))
+            val = np.concatenate((val, sp[:, 3]))
+        # by state, then (symbol, action), then in the order the events were generated (as _events)
+        order = np.lexsort((np.arange(len(own)), act, sym, own))
+        own, sym, act, tgt, val = own[order], sym[order], act[order], tgt[order], val[order]
+        self._place_many(np.array(sids, dtype=np.int64), own, sym, act, tgt, val)
+        self.truncated[sids] = trunc
+
+    def _place_many(
+        self, sids: IntArray, own: IntArray, sym: IntArray, act: IntArray, nxt: IntArray, prob: FloatArray
+    ) -> None:
+        """Append the segments of the states ``sids`` (events grouped by ``own``, the position in ``sids``,
+        each group already sorted) to the flat tables, in one go."""
+        k = len(sids)
+        t = self.n_terminals
+        m = len(own)
         n0 = self.n_entries
         need = n0 + m
         if need > len(self.sym):
@@ -344,46 +480,48 @@ class CompiledModel:
             self.key = _grow(self.key, n)  # type: ignore[assignment]
             self.owner = _grow(self.owner, n)  # type: ignore[assignment]
             self.skey = _grow(self.skey, n)  # type: ignore[assignment]
-        rank = float(self.n_compiled)
+        lens = np.bincount(own, minlength=k).astype(np.int64)
+        first = np.cumsum(lens) - lens
+        rank = self.n_compiled + np.arange(k, dtype=np.int64)
+        sl = slice(n0, need)
+        self.sym[sl], self.act[sl], self.nxt[sl], self.prob[sl] = sym, act, nxt, prob
+        self.owner[sl] = sids[own]
+        self.skey[sl] = rank[own] * (t + 3) + sym + 2
         if m:
-            self.sym[n0:need] = sym
-            self.act[n0:need] = act
-            self.nxt[n0:need] = nxt
-            self.prob[n0:need] = prob
-            c = np.cumsum(prob)
-            c /= c[-1]
-            c[-1] = 1.0
-            self.key[n0:need] = rank + c
-            self.owner[n0:need] = sid
-            self.skey[n0:need] = self.n_compiled * (self.n_terminals + 3) + self.sym[n0:need] + 2
-        self.start[sid] = n0
-        self.length[sid] = m
-        self.rank[sid] = rank
-        self.n_compiled += 1
-        self.n_entries = need
-
-    def _compile(self, sid: int) -> None:
-        st = self.states[sid]
-        ev = self._events(st)
-        self.truncated[sid] = self.em.is_truncated(st)
-        if not ev:
-            z = np.zeros(0, dtype=np.int64)
-            self._place(sid, z, z, z, np.zeros(0))
-            return
-        arr = np.array(ev, dtype=np.float64)
-        sym = arr[:, 0].astype(np.int64)
-        p = arr[:, 3]
-        self._place(sid, sym, arr[:, 1].astype(np.int64), arr[:, 2].astype(np.int64), p)
-        ns = int(np.count_nonzero(sym == SILENT))  # sorted: SILENT is the smallest symbol
-        self.n_silent[sid] = ns
-        t = self.n_terminals
+            # each segment's cumulative law, normalised: a sequential cumsum per row of a padded matrix
+            # (the floats of np.cumsum over the segment alone, unlike one cumsum over all segments)
+            # (rows taken a chunk at a time: the padded matrix stays small)
+            col = np.arange(m, dtype=np.int64) - first[own]
+            cc = np.empty(m)
+            for r0 in range(0, k, COMPILE_CHUNK):
+                r1 = min(k, r0 + COMPILE_CHUNK)
+                e0, e1 = int(first[r0]), int(first[r1 - 1] + lens[r1 - 1])
+                if e1 == e0:
+                    continue
+                o_, c_ = own[e0:e1] - r0, col[e0:e1]
+                mat = np.zeros((r1 - r0, int(lens[r0:r1].max())))
+                mat[o_, c_] = prob[e0:e1]
+                c = np.cumsum(mat, axis=1)
+                cc[e0:e1] = c[o_, c_] / c[o_, lens[r0:r1][o_] - 1]
+            cc[first[lens > 0] + lens[lens > 0] - 1] = 1.0
+            self.key[sl] = rank[own].astype(np.float64) + cc
+        self.start[sids] = n0 + first
+        self.length[sids] = lens
+        self.rank[sids] = rank.astype(np.float64)
+        silent = sym == SILENT
+        self.n_silent[sids] = np.bincount(own[silent], minlength=k)
         if self.pred_rows is not None:
-            self.pred_rows[sid, : t + 1] = np.bincount(sym[ns:] + 1, weights=p[ns:], minlength=t + 1)
-            acts = arr[ns:, 1].astype(np.int64)
-            la = acts >= 0
-            self.pred_rows[sid, t + 1 :] = np.bincount(acts[la], weights=p[ns:][la], minlength=t)
+            loud = ~silent
+            rows = np.bincount(own[loud] * (t + 1) + sym[loud] + 1, weights=prob[loud], minlength=k * (t + 1))
+            self.pred_rows[sids, : t + 1] = rows.reshape(k, t + 1)
+            la = loud & (act >= 0)
+            rows = np.bincount(own[la] * t + act[la], weights=prob[la], minlength=k * t)
+            self.pred_rows[sids, t + 1 :] = rows.reshape(k, t)
         if self.sym_off is not None:
-            self.sym_off[sid, 1:] = np.cumsum(np.bincount(sym + 2, minlength=t + 2))
+            cnt = np.bincount(own * (t + 2) + sym + 2, minlength=k * (t + 2)).reshape(k, t + 2)
+            self.sym_off[sids, 1:] = np.cumsum(cnt, axis=1)
+        self.n_compiled += k
+        self.n_entries = need
 
     def compile_all(self) -> None:
         """Compile every state reachable from the initial states (the caller bounds their number)."""
@@ -472,6 +610,14 @@ class CompiledModel:
         s = np.bincount(inv, weights=w)
         keep = s > 0
         return u[keep].astype(np.int64), np.asarray(s[keep], dtype=np.float64)
+
+    def aggregate_canonical(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray]:
+        """:meth:`aggregate`, its result in canonical order (:meth:`canonical_order`) instead of by id: a
+        sum taken over it (or over what is moved from it, event by event) then runs in an order that does
+        not depend on how the states were numbered, so results do not depend on the tables' history."""
+        u, s = self.aggregate(ids, w)
+        order = self.canonical_order(u)
+        return u[order], s[order]
 
     def closure(self, ids: IntArray, w: FloatArray, tol: float = 1e-13) -> tuple[IntArray, FloatArray]:
         """Expected visits before the next emission: ``Σ_k S^k w`` (S = silent moves), aggregated.
@@ -623,14 +769,16 @@ class CompiledModel:
         return occ[0], occ[1], empty_i, empty_w
 
     def closure_exact(
-        self, ids: IntArray, w: FloatArray, tol: float, floor: float = 0.0
+        self, ids: IntArray, w: FloatArray, tol: float, floor: float = 0.0, *, canonical: bool = False
     ) -> tuple[IntArray, FloatArray, float]:
         """:meth:`SparseModel.closure` over the states ``ids`` only (compiled on demand): the same layers
         and the same stopping rule (a layer is added, then the walk stops once its mass is at most ``tol``
         times the start mass, or after ``max_chain`` layers), so the lazy exact recognizer gives the eager
         one's belief to rounding. With ``floor > 0``, the states of a layer (after the first) whose mass is
         below ``floor`` are dropped (with every chain through them); the third value is the mass dropped
-        (0 without ``floor``)."""
+        (0 without ``floor``). With ``canonical``, every layer and the result are in canonical order
+        (:meth:`aggregate_canonical`; ``ids`` should be too): the sums do not depend on the state ids."""
+        agg = self.aggregate_canonical if canonical else self.aggregate
         total = float(w.sum())
         dropped = 0.0
         parts_i, parts_w = [ids], [w]
@@ -640,7 +788,7 @@ class CompiledModel:
             pos, idx = self.gather(cur_i, silent=True)
             if len(idx) == 0:
                 break
-            cur_i, cur_w = self.aggregate(self.nxt[idx], cur_w[pos] * self.prob[idx])
+            cur_i, cur_w = agg(self.nxt[idx], cur_w[pos] * self.prob[idx])
             if floor > 0:
                 light = cur_w < floor
                 if light.any():
@@ -655,7 +803,7 @@ class CompiledModel:
                 break
         if len(parts_i) == 1:
             return ids, w, dropped
-        occ_i, occ_w = self.aggregate(np.concatenate(parts_i), np.concatenate(parts_w))
+        occ_i, occ_w = agg(np.concatenate(parts_i), np.concatenate(parts_w))
         return occ_i, occ_w, dropped
 
     def emission_bound(self) -> FloatArray:
