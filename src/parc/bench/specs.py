@@ -21,7 +21,6 @@ Noise conditions (``--noise clean --noise paper --noise mislabeled=0.2,missing=0
 
 from __future__ import annotations
 
-import inspect
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,7 +29,6 @@ from parc.corpus import load_library
 from parc.errors import ConfigError
 from parc.plan.library import PlanLibrary
 from parc.plan.noise import NoiseModel
-from parc.recognition.base import GoalRecognizer
 from parc.recognition.factory import RecognizerSpec
 
 __all__ = [
@@ -51,14 +49,6 @@ _NOISE_KEYS = {
     "extraneous": "extraneous",
     "x": "extraneous",
 }
-
-
-def resettable_with_seed(recognizer: GoalRecognizer) -> bool:
-    """Whether ``recognizer.reset`` accepts a ``seed`` keyword (so one instance can serve many trials)."""
-    try:
-        return "seed" in inspect.signature(recognizer.reset).parameters
-    except (TypeError, ValueError):
-        return False
 
 
 def parse_recognizers(text: str | Sequence[str]) -> list[RecognizerSpec]:
