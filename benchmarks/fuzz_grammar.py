@@ -30,9 +30,11 @@ family                    what is built (and the oracle beyond "exit 0, or exit 
 ``mutation``              byte-level mutations of valid built libraries and traces
 ========================  ==================================================================================
 
-Each case runs in a forked worker under an address-space limit (``resource.setrlimit``) and a per-case
-timeout; a case fails when it exits 1, shows a traceback, runs past the timeout, dies (memory), exits 2
-without a location, or breaks its family's oracle. Run::
+Each case runs in a forked worker under an address-space limit (``resource.setrlimit``); a case fails when it
+exits 1, shows a traceback, uses more than ``--timeout`` (10) CPU seconds (``slow``; CPU time because the machine
+is shared: its wall time is measured and tallied beside, ``>10s wall``), runs past ``--kill-after`` (60) wall
+seconds (``hang``: the worker is killed), dies (memory), exits 2 without a location, or breaks its family's
+oracle. Run::
 
     python benchmarks/fuzz_grammar.py --cases 10000            # the campaign of docs/benchmarks.md
     PYTHONPATH=/tmp/wt-old/src python benchmarks/fuzz_grammar.py --cases 600   # the same against PARC 0.2
@@ -105,6 +107,21 @@ class Outcome:
     stderr: str
     seconds: float
     escaped: str = ""
+    cpu: float = 0.0  # the case's CPU time (user + system, its child processes included), beside ``seconds`` (wall)
+
+
+def _cpu_now() -> float:
+    self_, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return self_.ru_utime + self_.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def _proc_cpu(pid: int) -> float:
+    """CPU seconds (user + system) a live process has used so far, from ``/proc`` (0 where unreadable)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return 0.0
 
 
 # -- strategies ---------------------------------------------------------------------------------------
@@ -487,7 +504,7 @@ def run_in_process(case: Case, d: Path) -> Outcome:
     out, err = io.StringIO(), io.StringIO()
     stdin = io.TextIOWrapper(io.BytesIO(case.stdin), encoding="utf-8", errors="strict")
     escaped = ""
-    t0 = time.monotonic()
+    t0, c0 = time.monotonic(), _cpu_now()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), fuzz_cli._stdin(stdin), warnings.catch_warnings():
         try:
             code: int | None = main(argv)
@@ -495,7 +512,7 @@ def run_in_process(case: Case, d: Path) -> Outcome:
             code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
         except BaseException as exc:
             code, escaped = None, f"{type(exc).__name__}: {exc}"
-    return Outcome(code, out.getvalue(), err.getvalue(), time.monotonic() - t0, escaped)
+    return Outcome(code, out.getvalue(), err.getvalue(), time.monotonic() - t0, escaped, _cpu_now() - c0)
 
 
 def _record_type(line: str) -> str | None:
@@ -508,8 +525,13 @@ def _record_type(line: str) -> str | None:
     return str(rec.get("type", "belief")) if isinstance(rec, dict) else None
 
 
-def problem(case: Case, out: Outcome, d: Path) -> str | None:
-    """None when the outcome keeps every promise; else what went wrong (the family's oracle included)."""
+def problem(case: Case, out: Outcome, d: Path, limit: float = 10.0) -> str | None:
+    """None when the outcome keeps every promise; else what went wrong (the family's oracle included).
+
+    A case that ended but used more than ``limit`` CPU seconds is ``slow (CPU ...)``: the target is judged on CPU
+    time, which the load of a shared machine does not inflate; wall time over ``limit`` is tallied apart."""
+    if out.code is not None and out.cpu > limit:
+        return f"slow (CPU {out.cpu:.1f} s > {limit:g} s; wall {out.seconds:.1f} s)"
     generic = fuzz_cli.problem(fuzz_cli.Outcome(out.code, out.stderr, out.seconds, out.escaped), d)
     if generic is not None:
         return generic
@@ -529,7 +551,7 @@ def problem(case: Case, out: Outcome, d: Path) -> str | None:
     return None
 
 
-def _worker(conn: Any, root: str, mem_bytes: int) -> None:
+def _worker(conn: Any, root: str, mem_bytes: int, limit: float = 10.0) -> None:
     sys.setrecursionlimit(1000)  # Python's default: a worker forked inside Hypothesis would inherit its higher limit
     if mem_bytes:
         resource.setrlimit(resource.RLIMIT_AS, (mem_bytes, mem_bytes))
@@ -541,20 +563,43 @@ def _worker(conn: Any, root: str, mem_bytes: int) -> None:
         d = Path(root) / f"c{k}"
         d.mkdir()
         out = run_in_process(case, d)
-        conn.send((k, out, problem(case, out, d)))
+        conn.send((k, out, problem(case, out, d, limit)))
         shutil.rmtree(d, ignore_errors=True)
 
 
 class Pool(fuzz_cli.Pool):
-    """fuzz_cli's forked worker, running this campaign's cases; the root is cleaned when a worker is replaced."""
+    """fuzz_cli's forked worker, running this campaign's cases; the root is cleaned when a worker is replaced.
+
+    ``timeout`` is the limit of the target (10 s), judged on each case's CPU time; a worker is killed only after
+    ``kill_after`` s of wall time (a hang), so that a case slowed by the machine's load is measured, not killed."""
 
     died = "crash (worker died: memory?)"
 
+    def __init__(self, root: Path, timeout: float, mem_bytes: int, kill_after: float | None = None) -> None:
+        self.kill_after = kill_after if kill_after is not None else 6 * timeout
+        super().__init__(root, timeout, mem_bytes)
+
     def _target(self) -> Callable[[Any, str, int], None]:
-        return _worker
+        return lambda conn, root, mem: _worker(conn, root, mem, self.timeout)
 
     def _failed(self, reason: str) -> Outcome:
-        return Outcome(None, "", "", self.timeout, reason)
+        return Outcome(None, "", "", self.kill_after, reason, self._cpu_at_kill)
+
+    def run(self, k: int, case: Any) -> tuple[Any, str | None]:
+        self._cpu_at_kill = 0.0
+        c0 = _proc_cpu(self.proc.pid)
+        self.conn.send((k, case))
+        if self.conn.poll(self.kill_after):
+            try:
+                _, out, prob = self.conn.recv()
+                return out, prob
+            except EOFError:
+                pass  # the worker died (e.g. killed for memory)
+            self._restart()
+            return self._failed("worker died"), self.died
+        self._cpu_at_kill = _proc_cpu(self.proc.pid) - c0
+        self._restart()
+        return self._failed("timeout"), f"hang (> {self.kill_after:g} s wall, CPU {self._cpu_at_kill:.1f} s)"
 
     def _reset(self) -> None:
         shutil.rmtree(self.root, ignore_errors=True)
@@ -562,7 +607,8 @@ class Pool(fuzz_cli.Pool):
 
 
 def campaign(
-    n_cases: int, *, seed: int, timeout: float, mem_gb: float, families: list[str], show: int, keep: Path | None
+    n_cases: int, *, seed: int, timeout: float, mem_gb: float, families: list[str], show: int, keep: Path | None,
+    kill_after: float | None = None,
 ) -> int:
     from hypothesis import seed as hseed
 
@@ -574,12 +620,13 @@ def campaign(
     if "images" in families:
         _tiny_png(False), _tiny_png(True)
     root = Path(tempfile.mkdtemp(prefix="parc-fuzzg-"))
-    pool = Pool(root, timeout, int(mem_gb * 1024**3))
+    pool = Pool(root, timeout, int(mem_gb * 1024**3), kill_after)
     tally: dict[str, Counter[str]] = {f: Counter() for f in families}
     failures: list[tuple[Case, Outcome, str]] = []
     total = sum(WEIGHTS[f] for f in families)
     t0 = time.monotonic()
     k = [0]
+    loads: list[float] = []
     try:
         for fam in families:
             n = max(1, round(n_cases * WEIGHTS[fam] / total))
@@ -592,9 +639,12 @@ def campaign(
                 out, prob = pool.run(k[0], case)
                 k[0] += 1
                 if k[0] % 100 == 0:  # a running tally, so that a campaign cut short still reports
-                    _table(tally, time.monotonic() - t0, k[0], sys.stderr)
+                    _table(tally, time.monotonic() - t0, k[0], sys.stderr, timeout, loads)
                 tally[case.family]["cases"] += 1
                 tally[case.family][f"exit {out.code}"] += 1
+                tally[case.family]["over cpu"] += out.cpu > timeout
+                tally[case.family]["over wall"] += out.seconds > timeout
+                loads.append(os.getloadavg()[0])
                 if prob is not None:
                     key = prob.split(" (")[0]
                     tally[case.family][key] += 1
@@ -613,24 +663,36 @@ def campaign(
         pool.close()
         shutil.rmtree(root, ignore_errors=True)
     wall = time.monotonic() - t0
-    print(f"fuzz_grammar: seed {seed}, timeout {timeout:g} s, memory {mem_gb:g} GB")
-    _table(tally, wall, k[0], sys.stdout)
+    print(f"fuzz_grammar: seed {seed}, limit {timeout:g} s (CPU), killed after {pool.kill_after:g} s wall, "
+          f"memory {mem_gb:g} GB")
+    _table(tally, wall, k[0], sys.stdout, timeout, loads)
     for case, out, prob in failures[:show]:
         print(f"\n--- {case.family}: {prob}: parc {' '.join(a[:60] for a in case.argv)}")
         print("    " + "\n    ".join((out.stderr.strip().splitlines() or [""])[-3:])[:800])
     return 1 if failures else 0
 
 
-def _table(tally: dict[str, Counter[str]], wall: float, n: int, out: Any) -> None:
-    print(f"fuzz_grammar: {n} cases in {wall:.0f} s", file=out)
-    print(f"{'family':<17} {'cases':>6} {'exit 0':>7} {'exit 2':>7} {'internal':>9} {'hangs':>6} {'crash':>6} {'wrong':>6} {'other':>6}", file=out)
+def _table(tally: dict[str, Counter[str]], wall: float, n: int, out: Any, limit: float = 10.0,
+           loads: list[float] | None = None) -> None:
+    """Counts per family: ``slow`` = ended over ``limit`` CPU seconds, ``hangs`` = killed; ``>cpu`` / ``>wall``
+    count every case over ``limit`` CPU / wall seconds (hangs included), so the machine's load shows apart."""
+    ls = sorted(loads or [0.0])
+    print(f"fuzz_grammar: {n} cases in {wall:.0f} s; load average (1 min) median {ls[len(ls) // 2]:.1f}, "
+          f"max {ls[-1]:.1f}", file=out)
+    print(f"{'family':<17} {'cases':>6} {'exit 0':>7} {'exit 2':>7} {'internal':>9} {'wrong':>6} {'crash':>6} "
+          f"{'hangs':>6} {'slow':>5} {'other':>6} {f'>{limit:g}s cpu':>10} {f'>{limit:g}s wall':>11}", file=out)
     found = 0
+    total: Counter[str] = Counter()
     for fam, c in tally.items():
-        bad = sum(v for key, v in c.items() if key not in ("cases",) and not key.startswith("exit "))
+        total.update(c)
+        bad = sum(v for key, v in c.items() if key not in ("cases", "over cpu", "over wall") and not key.startswith("exit "))
         found += bad > 0
-        other = bad - c["internal error"] - c["hang"] - c["crash"] - c["wrong answer"]
-        print(f"{fam:<17} {c['cases']:>6} {c['exit 0']:>7} {c['exit 2']:>7} {c['internal error']:>9} {c['hang']:>6} "
-              f"{c['crash']:>6} {c['wrong answer']:>6} {other:>6}", file=out)
+        other = bad - c["internal error"] - c["hang"] - c["crash"] - c["wrong answer"] - c["slow"]
+        print(f"{fam:<17} {c['cases']:>6} {c['exit 0']:>7} {c['exit 2']:>7} {c['internal error']:>9} {c['wrong answer']:>6} "
+              f"{c['crash']:>6} {c['hang']:>6} {c['slow']:>5} {other:>6} {c['over cpu']:>10} {c['over wall']:>11}", file=out)
+    c = total
+    print(f"{'all':<17} {c['cases']:>6} {c['exit 0']:>7} {c['exit 2']:>7} {c['internal error']:>9} {c['wrong answer']:>6} "
+          f"{c['crash']:>6} {c['hang']:>6} {c['slow']:>5} {'':>6} {c['over cpu']:>10} {c['over wall']:>11}", file=out)
     print(f"families with a failure: {found} of {len(tally)}", file=out, flush=True)
 
 
@@ -639,7 +701,9 @@ def main() -> int:
     p.add_argument("--cases", type=int, default=10_000, help="cases in all, shared by the families (10,000)")
     p.add_argument("--families", default=",".join(FAMILIES), help="comma-separated families (all)")
     p.add_argument("--seed", type=int, default=22)
-    p.add_argument("--timeout", type=float, default=10.0, help="seconds per case before it is a hang (10)")
+    p.add_argument("--timeout", type=float, default=10.0,
+                   help="CPU seconds per case over which it is slow, a failure (10); wall time over it is tallied apart")
+    p.add_argument("--kill-after", type=float, default=60.0, help="wall seconds after which a case is a hang (60)")
     p.add_argument("--mem-gb", type=float, default=2.0, help="address-space limit of the worker (2 GB)")
     p.add_argument("--show", type=int, default=40)
     p.add_argument("--keep", type=Path, help="write each failing case's inputs under this folder")
@@ -649,7 +713,8 @@ def main() -> int:
     if unknown:
         p.error(f"unknown families: {', '.join(unknown)} (expected some of {', '.join(FAMILIES)})")
     os.environ.setdefault("PARC_MAX_INPUT_BYTES", "8M")
-    return campaign(a.cases, seed=a.seed, timeout=a.timeout, mem_gb=a.mem_gb, families=fams, show=a.show, keep=a.keep)
+    return campaign(a.cases, seed=a.seed, timeout=a.timeout, mem_gb=a.mem_gb, families=fams, show=a.show, keep=a.keep,
+                    kill_after=a.kill_after)
 
 
 if __name__ == "__main__":

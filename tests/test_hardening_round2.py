@@ -311,14 +311,31 @@ def test_sim_index_with_hostile_json_is_a_located_error(tmp_path: Path) -> None:
             r"^lib\.yaml:4: rules: a plan of 'G' can have 5,000 steps",
         ),
         (
-            "terminals: [" + ", ".join(f"t{k}" for k in range(400)) + "]\ngoals: [G]\nrules:\n  G: \"<"
-            + ", ".join(f"<t{k}, t{k + 1}>" for k in range(0, 400, 2)) + ">\"\n",
-            None,  # 400 steps, 400 next actions from the start: within every limit
+            "terminals: [" + ", ".join(f"t{k}" for k in range(100)) + "]\ngoals: [G]\nrules:\n  G: \"<"
+            + ", ".join(f"<t{k}, t{k + 1}>" for k in range(0, 100, 2)) + ">\"\n",
+            None,  # 100 steps, 100 next actions from the start: within every limit
+        ),
+        # round 2: a 500-item any-order body validated, then took 11 CPU s and 1.1 GB to sample
+        (
+            "terminals: [" + ", ".join(f"t{k}" for k in range(500)) + "]\ngoals: [G]\nrules:\n  G: \"<"
+            + ", ".join(f"t{k}" for k in range(500)) + ">\"\n",
+            r"^lib\.yaml:4: rules: one execution state of 'G' can have up to 500 next actions .*62,500",
+        ),
+        # round 2: 4,000 terminals with mislabeled noise took 65 CPU s and 3.3 GB to recognize
+        (
+            "terminals: [" + ", ".join(f"t{k}" for k in range(4000)) + "]\ngoals: [G]\nrules:\n  G: t0, t1\n"
+            "noise: {mislabeled: 0.1}\n",
+            r"^lib\.yaml:1: terminals: 4,000 terminal actions with mislabeled noise.*at most 1,000",
+        ),
+        # round 2: 10^5 clean terminals took 18 CPU s to build a recognizer
+        (
+            "terminals: [" + ", ".join(f"t{k}" for k in range(100_000)) + "]\ngoals: [G]\nrules:\n  G: t0, t1\n",
+            r"^lib\.yaml:1: terminals: 100,000 terminal actions \(expected at most 30,000",
         ),
         # noise over 10^4 terminals: square tables
         (
             "terminals: [" + ", ".join(f"t{k}" for k in range(10_000)) + "]\ngoals: [G]\nrules:\n  G: t0, t1\n"
-            "noise: {mislabeled: 0.1}\n",
+            "noise: {extraneous: 0.1}\n",
             r"^lib\.yaml:1: terminals: 10,000 terminal actions with mislabeled or extraneous noise",
         ),
     ],

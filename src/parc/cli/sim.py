@@ -9,6 +9,11 @@ its true goal (:class:`parc.sim.SimRecordingSource`). ``--out run.mcap`` / ``.db
 with ``--format bag``) writes a ROS bag through :func:`parc.sinks.bag.write_bag` instead, plus
 ``run.mcap.parc.yaml`` (library and marker colours, read by ``parc run --detector marker``),
 ``run.mcap.sequences.jsonl`` and ``run.mcap.pipeline.yaml``. ``--png-compression`` sets the PNG level (0-9).
+
+Rendering costs a few milliseconds per frame (more at large sizes), and a small library can have very long
+plans (``((a){8}){19}`` is 152 actions, about 12,000 frames at 30 fps): before anything is rendered or opened,
+an execution of more than ``--max-frames`` frames (default :data:`MAX_FRAMES`) is refused with a message that
+names its length and the option that raises the limit.
 """
 
 from __future__ import annotations
@@ -30,8 +35,11 @@ from parc.cli._args import (
     whole_number,
 )
 
-__all__ = ["register"]
+__all__ = ["MAX_FRAMES", "register"]
 
+#: Default most frames of one execution (``--max-frames``): 67 s of video at 30 fps, about 25 actions, 2.5 times
+#: the longest execution of the shipped libraries; a few seconds of rendering at small sizes.
+MAX_FRAMES = 2_000
 
 
 def register(subparsers: Any) -> None:
@@ -62,6 +70,13 @@ def register(subparsers: Any) -> None:
     p.add_argument("--fps", type=positive_float("frame rate"), default=30.0)
     p.add_argument(
         "--distractors", type=whole_number(0), default=2, help="unsaturated objects not in the library (default 2)"
+    )
+    p.add_argument(
+        "--max-frames",
+        type=whole_number(1),
+        default=MAX_FRAMES,
+        metavar="N",
+        help=f"refuse, before rendering, an execution of more than N frames (default {MAX_FRAMES:,})",
     )
     p.add_argument("--cycle-goals", action="store_true", help="execution i pursues goal i mod |goals|")
     p.add_argument(
@@ -123,15 +138,17 @@ def _run(args: argparse.Namespace) -> int:
     from parc.sim.writer import simulation_kind
 
     kind = simulation_kind(args.out, args.format, library=args.library)
+    src = _source(args)  # plans and their frame counts first: a refused run opens no output
     # a bag (a file, or a rosbag2 folder that write_bag creates) is locked beside it: the lock must not create it
     target = {"folders": [args.out]} if kind == "folder" else {"files": [args.out]}
     with lock_outputs(**target, force=args.force):
-        return _write(args, kind)
+        return _write(args, kind, src)
 
 
-def _write(args: argparse.Namespace, kind: str) -> int:
+def _source(args: argparse.Namespace) -> Any:
+    """The simulated executions, refused (exit 2) when one has more than ``--max-frames`` frames."""
+    from parc.errors import ConfigError
     from parc.sim import SimSource
-    from parc.sim.writer import write_simulation
 
     src = SimSource(
         args.library,
@@ -146,6 +163,21 @@ def _write(args: argparse.Namespace, kind: str) -> int:
         distractors=args.distractors,
         cycle_goals=args.cycle_goals,
     )
+    longest = max(src.sequences, key=lambda s: s.n_frames, default=None)
+    if longest is not None and longest.n_frames > args.max_frames:
+        msg = (
+            f"{args.library}: execution {longest.index} ({longest.goal}, {len(longest.plan):,} actions) has "
+            f"{longest.n_frames:,} frames at {args.fps:g} fps, over --max-frames {args.max_frames:,} (about "
+            f"{longest.n_frames * 0.004:,.0f} s or more to render); pass --max-frames {longest.n_frames} to render it, "
+            "or lower --fps"
+        )
+        raise ConfigError(msg)
+    return src
+
+
+def _write(args: argparse.Namespace, kind: str, src: Any) -> int:
+    from parc.sim.writer import write_simulation
+
     total = src.length or 0
     tty = sys.stderr.isatty()  # progress only for a person watching (docs/cli.md)
     step = max(1, total // 20)

@@ -289,6 +289,7 @@ class PlanLibrary:
         self.noise.check(self.terminals)
         n = self.noise
         noisy = (n.mislabeled > 0 or n.extraneous > 0 or any(s.mislabeled > 0 or s.extraneous > 0 for _, s in n.overrides))
+        mislabeled = n.mislabeled > 0 or any(s.mislabeled > 0 for _, s in n.overrides)
         size.check_size(
             self.terminals,
             self.nonterminals,
@@ -297,6 +298,7 @@ class PlanLibrary:
             self.rules_for,
             self.recursive_components,
             noisy=noisy,
+            mislabeled=mislabeled,
         )
         self._check_options(seen)
         self._warn_unreachable(by_lhs)

@@ -13,11 +13,17 @@ library is refused at validation when one of these estimates is over its limit
   each rule's order, summed over the OR alternatives, recursion unrolled ``max_recursion`` times as the
   execution model does); at most :data:`MAX_STEP_WIDTH`, and its product with the widest rule (the size of
   the node each alternative copies) at most :data:`MAX_STEP_CELLS`;
-- the confusion and extraneous distributions of a noisy library are tables over the terminals: with noise,
-  at most :data:`MAX_NOISY_TERMINALS` terminals.
+- the confusion and extraneous distributions of a noisy library are tables over the terminals: with extraneous
+  noise at most :data:`MAX_NOISY_TERMINALS` terminals, with mislabeled noise (the recognizers' confusion
+  tables, square in the terminals) at most :data:`MAX_MISLABELED_TERMINALS`; any library at most
+  :data:`MAX_TERMINALS`.
 
-The limits are far above hand-written libraries (the shipped ones: plans of at most 30 steps, widths under 40)
-and keep one step of any recognizer within a few hundred megabytes.
+The limits are far above hand-written libraries (the shipped ones: plans of at most 30 steps, widths under 40,
+tens of terminals) and keep one step of any recognizer within a few hundred megabytes. They were set (issue 22,
+round 2) from measured costs so that building the recognizers and the sampler of a library at a limit takes a
+few CPU seconds, not minutes: 4,000 terminals with mislabeled noise took 65 CPU s and 3.3 GB to recognize and
+54 s to sample (1,000: 4.7 s, 250 MB); a 500-item any-order body 11 s and 1.1 GB to sample (250 items: 2.4 s);
+10^5 clean terminals 18 s to recognize (3·10^4: 5 s).
 """
 
 from __future__ import annotations
@@ -28,11 +34,13 @@ from typing import Protocol
 from parc.plan.problems import LibraryFieldError
 
 __all__ = [
+    "MAX_MISLABELED_TERMINALS",
     "MAX_NOISY_TERMINALS",
     "MAX_PLAN_STEPS",
     "MAX_RECURSIVE_WIDTH",
     "MAX_STEP_CELLS",
     "MAX_STEP_WIDTH",
+    "MAX_TERMINALS",
     "check_size",
     "longest_plan",
     "step_width",
@@ -45,10 +53,14 @@ MAX_STEP_WIDTH = 20_000
 #: Most next-step alternatives from one state when recursion contributes to them: a recursion that branches
 #: (a goal repeated inside its own body, ``G0{1,3}``) multiplies them at each of the ``max_recursion`` levels.
 MAX_RECURSIVE_WIDTH = 1_000
-#: Most (alternative × node width) cells one step may build.
-MAX_STEP_CELLS = 250_000
-#: Most terminal actions of a library with mislabeled or extraneous noise (the noise tables are square in them).
+#: Most (alternative × node width) cells one step may build (a 250-item any-order body is 62,500).
+MAX_STEP_CELLS = 62_500
+#: Most terminal actions of a library with extraneous noise (the extraneous distribution is a table over them).
 MAX_NOISY_TERMINALS = 4_000
+#: Most terminal actions of a library with mislabeled noise (the confusion tables are square in them).
+MAX_MISLABELED_TERMINALS = 1_000
+#: Most terminal actions of any library (every recognizer builds per-terminal tables).
+MAX_TERMINALS = 30_000
 
 _CAP = 1e30
 
@@ -188,8 +200,24 @@ def check_size(
     components: Sequence[Sequence[str]],
     *,
     noisy: bool,
+    mislabeled: bool = False,
 ) -> None:
-    """Raise :class:`LibraryFieldError` when a size estimate of the module docstring is over its limit."""
+    """Raise :class:`LibraryFieldError` when a size estimate of the module docstring is over its limit.
+
+    ``noisy``: the library has mislabeled or extraneous noise; ``mislabeled``: it has mislabeled noise."""
+    if len(terminals) > MAX_TERMINALS:
+        detail = (
+            f"{len(terminals):,} terminal actions (expected at most {MAX_TERMINALS:,}: every recognizer builds "
+            "tables over the terminals; list only the actions the goals use)"
+        )
+        raise LibraryFieldError("terminals", detail)
+    if mislabeled and len(terminals) > MAX_MISLABELED_TERMINALS:
+        detail = (
+            f"{len(terminals):,} terminal actions with mislabeled noise: the confusion tables would hold "
+            f"{len(terminals) ** 2:,} entries (expected at most {MAX_MISLABELED_TERMINALS:,} terminals in a library "
+            "with mislabeled noise, or noise given per action with a 'confusion:' list)"
+        )
+        raise LibraryFieldError("terminals", detail)
     if noisy and len(terminals) > MAX_NOISY_TERMINALS:
         detail = (
             f"{len(terminals):,} terminal actions with mislabeled or extraneous noise: the noise tables would hold "
