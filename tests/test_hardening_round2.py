@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import io
 import json
+import re
 import sys
 import time
 import warnings
@@ -415,6 +416,63 @@ def test_a_symlink_or_hard_link_to_a_locked_file_is_refused(tmp_path: Path) -> N
     with OutputLock(other / "hard.jsonl", folder=False):  # released: free again
         pass
     assert not list(tmp_path.glob(".*.parc-lock")) and not (tmp_path / ".parc-lock").exists()
+
+
+@pytest.mark.parametrize("written", ["out.mp4", ".out.mp4.writing.mp4", "out.partial.avi", "run.rrd", "events.jsonl"])
+def test_a_hard_link_to_a_file_created_after_the_lock_is_refused(tmp_path: Path, written: str) -> None:
+    """Round 2: run A locks a NEW output (no inode to lock yet), its sink creates the file (or, for a video, the
+    hidden MP4 and the crash-safe copy it writes meanwhile); a hard link to that file is then the output of run B."""
+    import os
+
+    from parc.runtime import OutputLock, OutputLockedError
+
+    target = tmp_path / ("out.mp4" if written.endswith((".mp4", ".avi")) else written)
+    other = tmp_path / "other"
+    other.mkdir()
+    with OutputLock(target, folder=False):
+        (tmp_path / written).write_bytes(b"frames")  # what the sink creates once the run has started
+        os.link(tmp_path / written, other / ("link" + Path(written).suffix))
+        with pytest.raises(OutputLockedError, match=r"same file \(hard link or other path: .*" + re.escape(written)):
+            OutputLock(other / ("link" + Path(written).suffix), folder=False).acquire()
+        with OutputLock(other / "unrelated.mp4", folder=False):  # an unrelated output is not refused
+            pass
+    with OutputLock(other / ("link" + Path(written).suffix), folder=False):  # A ended: free again
+        pass
+
+
+def test_a_hard_link_to_a_video_being_written_is_refused_from_the_cli(tmp_path: Path) -> None:
+    """End to end: ``parc run -o a.mp4`` runs; ``ln a-file link.mp4``; ``parc run -o link.mp4 --overwrite`` is
+    refused with exit 2 (it would have truncated the first run's video)."""
+    pytest.importorskip("cv2")
+    import os
+    import subprocess
+
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
+    first = subprocess.Popen(
+        [sys.executable, "-m", "parc", "run", "--source", "sim://teadomain?n=8&width=64&height=48", "-o",
+         str(tmp_path / "a.mp4"), "--no-live"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env,
+    )
+    try:
+        written: list[Path] = []
+        deadline = time.monotonic() + 120
+        while not written and time.monotonic() < deadline and first.poll() is None:
+            written = [p for p in tmp_path.iterdir() if p.suffix in (".mp4", ".avi") and p.stat().st_size > 0]
+            time.sleep(0.2)
+        if not written:
+            pytest.skip(f"the first run wrote no video in time (exit {first.poll()})")
+        os.link(written[0], tmp_path / "link.mp4")
+        second = subprocess.run(
+            [sys.executable, "-m", "parc", "run", "--source", "sim://teadomain?n=1&width=64&height=48", "-o",
+             str(tmp_path / "link.mp4"), "--overwrite", "--no-live", "--max-frames", "3"],
+            capture_output=True, text=True, env=env, timeout=300,
+        )
+        assert first.poll() is None, "the first run ended before the second started: nothing was tested"
+        assert second.returncode == 2, second.stderr[-2000:]
+        assert "another PARC run is writing into the same file" in second.stderr
+    finally:
+        first.terminate()
+        first.communicate(timeout=120)
 
 
 def test_event_log_through_a_hard_link_is_refused_by_the_open_file_lock(tmp_path: Path) -> None:

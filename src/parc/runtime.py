@@ -246,9 +246,11 @@ class OutputLock:
         """A file's lock also takes (1) a lock on its inode when it exists, so a hard link to a file another run
         writes is refused, and (2) a shared lock on its folder's ``.parc-lock``, so a command that owns the
         folder (``parc demo --out DIR``, ``parc sim --out DIR``) and a run writing a file in it exclude each
-        other; a folder's lock is exclusive, so it also waits for no shared holder."""
+        other; a folder's lock is exclusive, so it also waits for no shared holder. It is also registered
+        (:meth:`_register`), so that a hard link made later to the file this run creates is refused too."""
         if self.folder or self.force:
             return
+        self._register(fcntl)
         if self.real.exists():
             st = self.real.stat()
             d = _inode_lock_dir()
@@ -258,6 +260,57 @@ class OutputLock:
             self._flock_extra(fcntl, ino, fcntl.LOCK_EX, f"the same file (hard link or other path: {self.real})")
         folder_lock = self.real.parent / ".parc-lock"
         self._flock_extra(fcntl, folder_lock, fcntl.LOCK_SH, f"its folder {self.real.parent}")
+
+    def _register(self, fcntl: Any) -> None:
+        """Register the file's resolved path in the per-user registry of outputs being written
+        (``out-<hash>.lock`` under :func:`_inode_lock_dir`, locked for the run), then refuse when the target
+        exists and is the same file (device and inode) as an output another live run registered, or one of the
+        files its sink writes meanwhile (:func:`_companions`). The inode lock of :meth:`_extra_locks` covers a file
+        that existed when both runs started; this covers one that a run created after taking its lock (an event
+        log, a video) and that was then hard-linked to the path of a second run."""
+        import hashlib
+
+        d = _inode_lock_dir()
+        with contextlib.suppress(OSError):
+            d.mkdir(mode=0o700, exist_ok=True)
+        mine = d / f"out-{hashlib.sha1(str(self.real).encode()).hexdigest()[:20]}.lock"
+        try:
+            fd = os.open(mine, os.O_RDWR | os.O_CREAT, 0o600)
+        except OSError:
+            return  # no registry here: the path and inode locks still hold
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)  # the same path is registered by another run: its own lock refuses that case
+            return
+        info = {"path": str(self.real), "pid": os.getpid(), "host": socket.gethostname(),
+                "started": time.strftime("%Y-%m-%d %H:%M:%S"), "command": " ".join(sys.argv)[:300]}
+        with contextlib.suppress(OSError):
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, (json.dumps(info) + "\n").encode(), 0)
+        self._extra.append((fd, mine))
+        try:
+            st = self.real.stat()
+        except OSError:
+            return  # a new file: nothing can be linked to it yet
+        for entry in d.glob("out-*.lock"):
+            if entry == mine:
+                continue
+            other = _live_registration(fcntl, entry)
+            if other is None:
+                continue
+            for q in _companions(Path(other["path"])):
+                try:
+                    qs = q.stat()
+                except OSError:
+                    continue
+                if (qs.st_dev, qs.st_ino) == (st.st_dev, st.st_ino):
+                    holder = _holder_text(other)
+                    msg = (
+                        f"{self.target}: another PARC run is writing into the same file (hard link or other path: {q}) "
+                        f"({holder}); wait for it to end, choose another output, or pass --force to write anyway"
+                    )
+                    raise OutputLockedError(msg)
 
     def _flock_extra(self, fcntl: Any, path: Path, mode: int, what: str) -> None:
         for _ in range(5):
@@ -317,11 +370,45 @@ class OutputLock:
         self.release()
 
 
+def _companions(path: Path) -> list[Path]:
+    """The files a sink writes for the output ``path`` while it runs: the path itself, and for a video the hidden
+    MP4 renamed into place at the end (``.NAME.writing.mp4``) and its crash-safe copy (``STEM.partial.avi``), as
+    :mod:`parc.sinks.video` names them."""
+    out = [path]
+    if path.suffix.lower() in (".mp4", ".avi", ".mkv", ".mov", ".webm"):
+        out += [path.with_name(f".{path.name}.writing{path.suffix}"), path.with_name(path.stem + ".partial.avi")]
+    return out
+
+
+def _live_registration(fcntl: Any, entry: Path) -> dict[str, Any] | None:
+    """The registration in ``entry`` when a live run holds it (its flock is taken), else None."""
+    try:
+        fd = os.open(entry, os.O_RDONLY)
+    except OSError:
+        return None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except OSError:  # held: a live run
+            try:
+                info = json.loads(os.pread(fd, 4096, 0).decode("utf-8", "replace") or "{}")
+            except (OSError, ValueError):
+                return None
+            return info if isinstance(info, dict) and isinstance(info.get("path"), str) else None
+        return None  # nobody holds it: a run that ended (its file is removed by the last holder)
+    finally:
+        os.close(fd)
+
+
 def _read_holder(fd: int) -> str:
     try:
         info = json.loads(os.pread(fd, 4096, 0).decode("utf-8", "replace") or "{}")
     except (OSError, ValueError):
         info = {}
+    return _holder_text(info)
+
+
+def _holder_text(info: Any) -> str:
     if not isinstance(info, dict) or "pid" not in info:
         return "holder unknown"
     cmd = f", command: {info['command']}" if info.get("command") else ""
