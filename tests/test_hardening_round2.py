@@ -503,6 +503,30 @@ def test_a_folder_owned_by_a_command_excludes_a_file_run_in_it(tmp_path: Path) -
             pass
 
 
+@pytest.mark.parametrize("command", [["eval", "teadomain", "{t}", "--no-plots"], ["bench", "cost", "--trials", "1", "--no-plots"]])
+def test_eval_and_bench_report_folders_are_locked(tmp_path: Path, capsys: pytest.CaptureFixture[str], command: list[str]) -> None:
+    """Round 2: ``parc eval -o D`` / ``parc bench … -o D`` own D (their CSV and JSON reports): a second run into D
+    while one writes it is refused, before it writes anything; a refused run leaves no folder behind."""
+    from parc.runtime import OutputLock
+
+    trace = tmp_path / "t.txt"
+    trace.write_text("Hold(waterpitcher) Hold(teakettle) | TeaMaking\n", encoding="utf-8")
+    argv = [a.replace("{t}", str(trace)) for a in command]
+    d = tmp_path / "reports"
+    with OutputLock(d, folder=True):  # another run writing D
+        code, _, err = _cli([*argv, "-o", str(d)], capsys)
+    assert code == 2 and "another PARC run is writing into this output folder" in err, err
+    assert not [q.name for q in d.iterdir()]  # nothing written
+    with OutputLock(d / "summary.csv", folder=False):  # a run writing one file inside D excludes it too
+        code, _, err = _cli([*argv, "-o", str(d)], capsys)
+    assert code == 2 and "another PARC run" in err, err
+    new = tmp_path / "new"
+    trace.write_text("Hold(nothing) | NoSuchGoal\n", encoding="utf-8")
+    if argv[0] == "eval":  # refused after the lock (an unknown goal): the folder the lock made is removed
+        code, _, err = _cli([*argv, "-o", str(new)], capsys)
+        assert code == 2 and not new.exists(), err
+
+
 def test_outputs_through_a_dangling_symlink_are_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     (tmp_path / "elsewhere").mkdir()
     link = tmp_path / "events.jsonl"

@@ -435,8 +435,10 @@ def sink_output_path(spec: str) -> Path | None:
 def lock_outputs(
     *, folders: Iterable[Path] = (), files: Iterable[Path] = (), force: bool = False
 ) -> Iterator[list[OutputLock]]:
-    """Hold :class:`OutputLock` on every folder and file for the block (released at its end, in any case)."""
+    """Hold :class:`OutputLock` on every folder and file for the block (released at its end, in any case); a
+    folder that the lock itself created is removed at the end when the block left it empty (a refused run)."""
     locks: list[OutputLock] = []
+    made: list[Path] = []
     try:
         seen: set[Path] = set()
         for p, is_folder in [*((Path(f), True) for f in folders), *((Path(f), False) for f in files)]:
@@ -444,8 +446,13 @@ def lock_outputs(
             if key in seen or str(key).startswith("/dev/"):
                 continue
             seen.add(key)
+            if is_folder and not key.exists():
+                made.append(key)
             locks.append(OutputLock(p, folder=is_folder, force=force).acquire())
         yield locks
     finally:
         for lk in locks:
             lk.release()
+        for d in made:
+            with contextlib.suppress(OSError):
+                d.rmdir()  # only when empty

@@ -26,6 +26,7 @@ __all__ = [
     "shown",
     "text_encoding",
     "whole_number",
+    "with_folder_lock",
 ]
 
 #: Largest seed accepted (numpy's generators take any non-negative integer; 2**64 - 1 keeps seeds printable
@@ -157,6 +158,22 @@ def refuse_existing(path: Path, overwrite: bool, *, what: str = "output") -> Non
     kind = "folder" if path.is_dir() else "file"
     msg = f"{path}: the {what} {kind} already exists (pass --overwrite to replace it)"
     raise SinkError(msg)
+
+
+def with_folder_lock(
+    func: Callable[[argparse.Namespace], int], folder: Callable[[argparse.Namespace], Path]
+) -> Callable[[argparse.Namespace], int]:
+    """``func`` holding the output lock of the folder it owns (``folder(args)``), so that two runs never write
+    one report (``parc eval -o D``, ``parc bench … -o D``); a folder the lock created is removed when the run
+    leaves it empty (a refused run)."""
+
+    def run(args: argparse.Namespace) -> int:
+        from parc.runtime import lock_outputs
+
+        with lock_outputs(folders=[folder(args)], force=bool(getattr(args, "force", False))):
+            return func(args)
+
+    return run
 
 
 def message(text: str) -> None:

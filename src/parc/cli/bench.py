@@ -27,6 +27,7 @@ from parc.cli._args import (
     refuse_existing,
     seed_number,
     whole_number,
+    with_folder_lock,
 )
 from parc.defaults import PARTICLES
 from parc.errors import ConfigError, ParcError
@@ -165,9 +166,16 @@ def register(subparsers: Any) -> None:
             sp.add_argument(
                 "--repeats", type=_positive_int, default=5, help="repeated runs; figures are their medians (default 5)"
             )
-        sp.set_defaults(func=_run, bench_name=name)
+        sp.set_defaults(func=with_folder_lock(_run, _out_folder), bench_name=name)
     _register_video(sub)
     p.set_defaults(func=_no_experiment(p))
+
+
+def _out_folder(args: argparse.Namespace) -> Path:
+    """The folder this experiment writes (locked while it runs: two runs never write one table)."""
+    if args.out is not None:
+        return Path(args.out)
+    return Path("parc-out") / "bench" / str(getattr(args, "video_name", None) or args.bench_name)
 
 
 def _no_experiment(p: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
@@ -288,7 +296,7 @@ def _register_video(sub: Any) -> None:
     )
     p1.add_argument("--conditions", default="static,egomotion", help="comma list of static, egomotion")
     p1.add_argument("--speed", type=_speed, default=1.0, help="speed factor of the simulated people (default 1)")
-    p1.set_defaults(func=_cmd_exp1)
+    p1.set_defaults(func=with_folder_lock(_cmd_exp1, _out_folder))
     p2 = sub.add_parser(
         "video-exp2",
         help="experiment 2 on simulated video: PARC vs recognition alone by scenario completion (Fig. 7)",
@@ -309,7 +317,7 @@ def _register_video(sub: Any) -> None:
         help="'library': the person also commits the library's noise (30/5/5 %% for exp2) as wrong, missed and "
         "extra grasps; recognition alone still gets the true actions",
     )
-    p2.set_defaults(func=_cmd_exp2)
+    p2.set_defaults(func=with_folder_lock(_cmd_exp2, _out_folder))
     for p, name in ((p1, "video-exp1"), (p2, "video-exp2")):
         p.add_argument("--seed", type=seed_number, default=0)
         p.add_argument(

@@ -19,6 +19,7 @@ from parc.cli._args import (
     refuse_existing,
     seed_number,
     whole_number,
+    with_folder_lock,
 )
 from parc.cli._shared import LIB_HELP, TRACES_HELP
 from parc.errors import ConfigError
@@ -72,7 +73,14 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar (shown only on a terminal)")
     _add_video_options(p)
-    p.set_defaults(func=_run)
+    p.set_defaults(func=with_folder_lock(_run, _out_folder))
+
+
+def _out_folder(args: argparse.Namespace) -> Path:
+    """The folder this evaluation writes (locked while it runs: two evaluations never write one report)."""
+    if args.out is not None:
+        return Path(args.out)
+    return Path("parc-out") / ("eval-videos" if args.videos is not None else "eval")
 
 
 def _is_segments(path: Path) -> bool:
