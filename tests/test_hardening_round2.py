@@ -6,6 +6,7 @@ exit 2 with a located ``parc: error: FILE:LINE: …`` message, or the right resu
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import re
@@ -570,6 +571,66 @@ def test_rerun_file_on_a_real_full_tmpfs_exits_2(tmp_path: Path) -> None:
         assert "run.rrd" in proc.stderr and "Traceback" not in proc.stderr
     finally:
         subprocess.run(["umount", str(mnt)], capture_output=True)
+
+
+_FULL_DISK_COMMANDS = {
+    "event log": ["run", "--source", "sim://teadomain?n=1&width=64&height=48", "--sink", "{m}/events.jsonl", "--no-live"],
+    "sim folder": ["sim", "teadomain", "-o", "{m}/sim", "--width", "64", "--height", "48", "--fps", "5"],
+    "sim bag": ["sim", "teadomain", "-o", "{m}/run.mcap", "--width", "64", "--height", "48", "--fps", "5"],
+    "eval report": ["eval", "teadomain", "{t}", "--no-plots", "-o", "{m}/ev"],
+    "sampled scenarios": ["library", "sample", "teadomain", "-n", "3000", "-o", "{m}/s.jsonl"],
+    "converted library": ["library", "convert", "kitchen-coco", "-o", "{m}/lib.yaml"],
+}
+
+
+@pytest.mark.parametrize("sink", sorted(_FULL_DISK_COMMANDS))
+def test_every_sink_reports_a_full_disk_with_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str], sink: str) -> None:
+    """Round 2: a full disk (a 64 kB tmpfs filled up) is exit 2 with the path for every sink and report, never exit 0
+    or a traceback (the Rerun recording has its own tests above; the MP4/AVI video, tests/test_reliability.py)."""
+    import os
+    import subprocess
+
+    if sink == "sim bag":
+        pytest.importorskip("rosbags")
+    mnt = tmp_path / "full"
+    mnt.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mnt)], capture_output=True).returncode:
+        pytest.skip("cannot mount a tmpfs here (needs root)")
+    trace = tmp_path / "t.txt"
+    trace.write_text("TeaMaking : Hold(waterpitcher) Hold(teakettle)\n" * 20, encoding="utf-8")
+    try:
+        fd = os.open(mnt / "filler", os.O_WRONLY | os.O_CREAT)
+        with contextlib.suppress(OSError):
+            for _ in range(64):
+                os.write(fd, b"\0" * 4096)
+        os.close(fd)
+        argv = [a.replace("{m}", str(mnt)).replace("{t}", str(trace)) for a in _FULL_DISK_COMMANDS[sink]]
+        code, _, err = _cli(argv, capsys)
+    finally:
+        subprocess.run(["umount", str(mnt)], capture_output=True)
+    assert code == 2, err[-2000:]
+    assert "Traceback" not in err and "internal error" not in err, err[-2000:]
+    assert str(mnt) in err and re.search(r"no space left|disk is full", err, re.IGNORECASE), err[-2000:]
+
+
+def test_sim_refuses_a_long_execution_before_rendering(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Round 2: ``((a){8}){19}`` (152 actions, about 12,000 frames at 30 fps) rendered every frame for tens of
+    seconds; an execution over ``--max-frames`` (default 2,000) is refused before anything is opened or written,
+    naming its length and the option; a higher ``--max-frames`` renders it."""
+    lib = _lib(tmp_path, 'terminals: [a, b]\ngoals: [G]\nrules:\n  G: "((a){8}){19}"\n')
+    out = tmp_path / "out"
+    t0 = time.process_time()
+    code, _, err = _cli(["sim", lib, "-o", str(out), "--width", "64", "--height", "48"], capsys)
+    assert code == 2 and time.process_time() - t0 < 10
+    assert re.search(r"execution 0 \(G, 152 actions\) has [\d,]+ frames at 30 fps, over --max-frames 2,000", err), err
+    assert "pass --max-frames" in err and not out.exists()
+    small = _lib(tmp_path, 'terminals: [a, b]\ngoals: [G]\nrules:\n  G: "(a){3}"\n', "small.yaml")
+    code, _, err = _cli(["sim", small, "-o", str(out), "--width", "64", "--height", "48", "--fps", "5", "--max-frames", "10"], capsys)
+    assert code == 2 and "over --max-frames 10" in err, err
+    n = int(re.search(r"has ([\d,]+) frames", err).group(1).replace(",", ""))  # type: ignore[union-attr]
+    code, _, err = _cli(["sim", small, "-o", str(out), "--width", "64", "--height", "48", "--fps", "5",
+                         "--max-frames", str(n)], capsys)
+    assert code == 0 and f"wrote {n} frames" in err, err
 
 
 def test_sim_bag_into_a_new_folder_is_readable_by_the_printed_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -4,6 +4,7 @@ no ``ResourceWarning`` on any path."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -81,3 +82,31 @@ def test_entry_installs_the_handlers_before_importing_the_cli(monkeypatch: pytes
         for s, h in old.items():
             signal.signal(s, h)
     assert seen and seen[0] is runtime._handler
+
+
+_EXIT_PATHS = {
+    "exit 0": ["library", "validate", "teadomain"],
+    "exit 2, bad input": ["recognize", "teadomain", "{d}/missing.txt"],
+    "exit 2, event log on a full device": ["run", "--source", "sim://teadomain?n=1&width=64&height=48", "--sink",
+                                           "jsonl:/dev/full", "--no-live"],
+    "exit 2, locked output": ["run", "--source", "sim://teadomain?n=1&width=64&height=48", "--sink",
+                              "{d}/events.jsonl", "--no-live", "--max-frames", "5"],
+    "exit 2, bag refused by --max-frames": ["sim", "teadomain", "-o", "{d}/run.mcap", "--max-frames", "5"],
+    "exit 0, video and event log": ["run", "--source", "sim://teadomain?n=1&width=64&height=48", "--sink",
+                                    "{d}/events.jsonl", "-o", "{d}/out.avi", "--no-live", "--max-frames", "20"],
+}
+
+
+@pytest.mark.subprocess
+@pytest.mark.parametrize("path", sorted(_EXIT_PATHS))
+def test_no_resource_warning_on_any_exit_path(path: str, tmp_path: Path) -> None:
+    """Round 2: with every ResourceWarning shown (``PYTHONWARNINGS=always::ResourceWarning``), no exit path of the
+    CLI leaves a file, a socket or a subprocess unclosed (a success, an input error, a full device, a lock held by
+    another run, a refused simulation, a run writing a video)."""
+    from parc.runtime import OutputLock
+
+    args = [a.replace("{d}", str(tmp_path)) for a in _EXIT_PATHS[path]]
+    with OutputLock(tmp_path / "events.jsonl", folder=False) if "locked" in path else contextlib.nullcontext():
+        proc = subprocess.run([sys.executable, "-m", "parc", *args], env=_env(), capture_output=True, text=True, timeout=300)
+    assert proc.returncode == (0 if path.startswith("exit 0") else 2), proc.stderr[-2000:]
+    assert "ResourceWarning" not in proc.stderr and "Traceback" not in proc.stderr, proc.stderr[-2000:]

@@ -368,6 +368,7 @@ class BagWriter:
             self._pool.shutdown(wait=True, cancel_futures=True)
         with contextlib.suppress(Exception):
             self._writer.close()
+        _close_files(self._writer)  # a close that failed half-way (a full disk) leaves the storage file open
         if self._tmpdir is not None:
             shutil.rmtree(self._tmpdir, ignore_errors=True)
 
@@ -388,6 +389,20 @@ class BagWriter:
             self.close()
         else:
             self._fail(exc)
+
+
+def _close_files(writer: Any) -> None:
+    """Close the files a rosbags writer still holds after a failed ``close()`` (no ResourceWarning, no leaked
+    descriptor): its ROS 2 storage plugin's ``abort()``, and the ``bio`` of a ROS 1 writer or of the storage."""
+    storage = getattr(writer, "storage", None)
+    if storage is not None:
+        with contextlib.suppress(Exception):
+            storage.abort()
+    for owner in (writer, storage):
+        bio = getattr(owner, "bio", None)
+        if bio is not None and hasattr(bio, "close"):
+            with contextlib.suppress(Exception):
+                bio.close()
 
 
 def write_bag(
