@@ -35,7 +35,8 @@ BUDGET = {
     "grammar": 8, "dup_names": 6, "one_action_noise": 3, "huge_numbers": 4, "line_ends": 6, "deep_bodies": 4,
     "encodings": 6, "self_repetition": 4, "expansion": 2, "mutation": 6,
 }
-CASE_SECONDS = 20.0  # in-process, on a shared machine; the campaign uses 10 s in a forked worker
+CASE_SECONDS = 20.0  # CPU seconds, in-process (the load of a shared machine inflates wall time, not CPU time);
+# the campaign's limit is 10 CPU s in a forked worker
 
 
 def _alarm(signum: int, frame: FrameType | None) -> None:
@@ -44,15 +45,15 @@ def _alarm(signum: int, frame: FrameType | None) -> None:
 
 def _check(case: object) -> None:
     d = Path(tempfile.mkdtemp(prefix="parc-fg-"))
-    old = signal.signal(signal.SIGALRM, _alarm)
+    old = signal.signal(signal.SIGPROF, _alarm)
     limit = sys.getrecursionlimit()
     sys.setrecursionlimit(1000)  # Python's default (Hypothesis raises it while a test runs, hiding deep-nesting bugs)
-    signal.setitimer(signal.ITIMER_REAL, CASE_SECONDS)
+    signal.setitimer(signal.ITIMER_PROF, CASE_SECONDS)  # CPU time (user + system) of this process
     try:
         out = fg.run_in_process(case, d)
     finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, old)
+        signal.setitimer(signal.ITIMER_PROF, 0)
+        signal.signal(signal.SIGPROF, old)
         sys.setrecursionlimit(limit)
     assert "TimeoutError" not in out.escaped, f"hang: parc {' '.join(case.argv)}"  # type: ignore[attr-defined]
     prob = fg.problem(case, out, d)
@@ -106,6 +107,14 @@ REGRESSIONS = [
             {"lib.yaml": b'terminals: [a, b]\ngoals: [G0, G1]\nrules:\n  G0: ["G0{1,3}", "a"]\n  G1: b\n'}, b"a\nb\na\n"),
     fg.Case("expansion", ["recognize", "{d}/lib.yaml"],
             {"lib.yaml": b'terminals: [a, b]\ngoals: [G]\nrules:\n  G: "((a{20}){20}){20}"\n'}, b"a\n"),
+    # round 2 (issue 22), found on commit 85359fb by `fuzz_grammar.py --families expansion,wide --seed 5`:
+    # parc sim rendered a 1,200-action plan (93,000 frames) for minutes; now refused by --max-frames
+    fg.Case("expansion", ["sim", "{d}/lib.yaml", "-o", "{d}/out", "-n", "1", "--width", "64", "--height", "48"],
+            {"lib.yaml": b'terminals: [a, b]\ngoals: [G]\nrules:\n  G: "(((a){15}){8}){10}"\n'}, b"a\nb\n"),
+    # recognize on 10^5 terminals took 18.5 CPU s (building the recognizer's per-terminal tables); now refused
+    fg.Case("wide", ["recognize", "{d}/lib.yaml"],
+            {"lib.yaml": ("terminals: [" + ", ".join(f"t{k}" for k in range(100_000))
+                          + "]\ngoals: [G, H]\nrules:\n  G: t0, t1\n  H: t2, t3\n").encode()}, b"t0\nt1\n"),
 ]
 
 
