@@ -6,8 +6,10 @@ exit 2 with a located ``parc: error: FILE:LINE: …`` message, or the right resu
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
+import re
 import sys
 import time
 import warnings
@@ -311,14 +313,31 @@ def test_sim_index_with_hostile_json_is_a_located_error(tmp_path: Path) -> None:
             r"^lib\.yaml:4: rules: a plan of 'G' can have 5,000 steps",
         ),
         (
-            "terminals: [" + ", ".join(f"t{k}" for k in range(400)) + "]\ngoals: [G]\nrules:\n  G: \"<"
-            + ", ".join(f"<t{k}, t{k + 1}>" for k in range(0, 400, 2)) + ">\"\n",
-            None,  # 400 steps, 400 next actions from the start: within every limit
+            "terminals: [" + ", ".join(f"t{k}" for k in range(100)) + "]\ngoals: [G]\nrules:\n  G: \"<"
+            + ", ".join(f"<t{k}, t{k + 1}>" for k in range(0, 100, 2)) + ">\"\n",
+            None,  # 100 steps, 100 next actions from the start: within every limit
+        ),
+        # round 2: a 500-item any-order body validated, then took 11 CPU s and 1.1 GB to sample
+        (
+            "terminals: [" + ", ".join(f"t{k}" for k in range(500)) + "]\ngoals: [G]\nrules:\n  G: \"<"
+            + ", ".join(f"t{k}" for k in range(500)) + ">\"\n",
+            r"^lib\.yaml:4: rules: one execution state of 'G' can have up to 500 next actions .*62,500",
+        ),
+        # round 2: 4,000 terminals with mislabeled noise took 65 CPU s and 3.3 GB to recognize
+        (
+            "terminals: [" + ", ".join(f"t{k}" for k in range(4000)) + "]\ngoals: [G]\nrules:\n  G: t0, t1\n"
+            "noise: {mislabeled: 0.1}\n",
+            r"^lib\.yaml:1: terminals: 4,000 terminal actions with mislabeled noise.*at most 1,000",
+        ),
+        # round 2: 10^5 clean terminals took 18 CPU s to build a recognizer
+        (
+            "terminals: [" + ", ".join(f"t{k}" for k in range(100_000)) + "]\ngoals: [G]\nrules:\n  G: t0, t1\n",
+            r"^lib\.yaml:1: terminals: 100,000 terminal actions \(expected at most 30,000",
         ),
         # noise over 10^4 terminals: square tables
         (
             "terminals: [" + ", ".join(f"t{k}" for k in range(10_000)) + "]\ngoals: [G]\nrules:\n  G: t0, t1\n"
-            "noise: {mislabeled: 0.1}\n",
+            "noise: {extraneous: 0.1}\n",
             r"^lib\.yaml:1: terminals: 10,000 terminal actions with mislabeled or extraneous noise",
         ),
     ],
@@ -400,6 +419,63 @@ def test_a_symlink_or_hard_link_to_a_locked_file_is_refused(tmp_path: Path) -> N
     assert not list(tmp_path.glob(".*.parc-lock")) and not (tmp_path / ".parc-lock").exists()
 
 
+@pytest.mark.parametrize("written", ["out.mp4", ".out.mp4.writing.mp4", "out.partial.avi", "run.rrd", "events.jsonl"])
+def test_a_hard_link_to_a_file_created_after_the_lock_is_refused(tmp_path: Path, written: str) -> None:
+    """Round 2: run A locks a NEW output (no inode to lock yet), its sink creates the file (or, for a video, the
+    hidden MP4 and the crash-safe copy it writes meanwhile); a hard link to that file is then the output of run B."""
+    import os
+
+    from parc.runtime import OutputLock, OutputLockedError
+
+    target = tmp_path / ("out.mp4" if written.endswith((".mp4", ".avi")) else written)
+    other = tmp_path / "other"
+    other.mkdir()
+    with OutputLock(target, folder=False):
+        (tmp_path / written).write_bytes(b"frames")  # what the sink creates once the run has started
+        os.link(tmp_path / written, other / ("link" + Path(written).suffix))
+        with pytest.raises(OutputLockedError, match=r"same file \(hard link or other path: .*" + re.escape(written)):
+            OutputLock(other / ("link" + Path(written).suffix), folder=False).acquire()
+        with OutputLock(other / "unrelated.mp4", folder=False):  # an unrelated output is not refused
+            pass
+    with OutputLock(other / ("link" + Path(written).suffix), folder=False):  # A ended: free again
+        pass
+
+
+def test_a_hard_link_to_a_video_being_written_is_refused_from_the_cli(tmp_path: Path) -> None:
+    """End to end: ``parc run -o a.mp4`` runs; ``ln a-file link.mp4``; ``parc run -o link.mp4 --overwrite`` is
+    refused with exit 2 (it would have truncated the first run's video)."""
+    pytest.importorskip("cv2")
+    import os
+    import subprocess
+
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
+    first = subprocess.Popen(
+        [sys.executable, "-m", "parc", "run", "--source", "sim://teadomain?n=8&width=64&height=48", "-o",
+         str(tmp_path / "a.mp4"), "--no-live"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env,
+    )
+    try:
+        written: list[Path] = []
+        deadline = time.monotonic() + 120
+        while not written and time.monotonic() < deadline and first.poll() is None:
+            written = [p for p in tmp_path.iterdir() if p.suffix in (".mp4", ".avi") and p.stat().st_size > 0]
+            time.sleep(0.2)
+        if not written:
+            pytest.skip(f"the first run wrote no video in time (exit {first.poll()})")
+        os.link(written[0], tmp_path / "link.mp4")
+        second = subprocess.run(
+            [sys.executable, "-m", "parc", "run", "--source", "sim://teadomain?n=1&width=64&height=48", "-o",
+             str(tmp_path / "link.mp4"), "--overwrite", "--no-live", "--max-frames", "3"],
+            capture_output=True, text=True, env=env, timeout=300,
+        )
+        assert first.poll() is None, "the first run ended before the second started: nothing was tested"
+        assert second.returncode == 2, second.stderr[-2000:]
+        assert "another PARC run is writing into the same file" in second.stderr
+    finally:
+        first.terminate()
+        first.communicate(timeout=120)
+
+
 def test_event_log_through_a_hard_link_is_refused_by_the_open_file_lock(tmp_path: Path) -> None:
     import os
 
@@ -426,6 +502,30 @@ def test_a_folder_owned_by_a_command_excludes_a_file_run_in_it(tmp_path: Path) -
             OutputLock(d, folder=True).acquire()
         with OutputLock(d / "other.jsonl", folder=False):  # two files in one folder are fine
             pass
+
+
+@pytest.mark.parametrize("command", [["eval", "teadomain", "{t}", "--no-plots"], ["bench", "cost", "--trials", "1", "--no-plots"]])
+def test_eval_and_bench_report_folders_are_locked(tmp_path: Path, capsys: pytest.CaptureFixture[str], command: list[str]) -> None:
+    """Round 2: ``parc eval -o D`` / ``parc bench … -o D`` own D (their CSV and JSON reports): a second run into D
+    while one writes it is refused, before it writes anything; a refused run leaves no folder behind."""
+    from parc.runtime import OutputLock
+
+    trace = tmp_path / "t.txt"
+    trace.write_text("Hold(waterpitcher) Hold(teakettle) | TeaMaking\n", encoding="utf-8")
+    argv = [a.replace("{t}", str(trace)) for a in command]
+    d = tmp_path / "reports"
+    with OutputLock(d, folder=True):  # another run writing D
+        code, _, err = _cli([*argv, "-o", str(d)], capsys)
+    assert code == 2 and "another PARC run is writing into this output folder" in err, err
+    assert not [q.name for q in d.iterdir()]  # nothing written
+    with OutputLock(d / "summary.csv", folder=False):  # a run writing one file inside D excludes it too
+        code, _, err = _cli([*argv, "-o", str(d)], capsys)
+    assert code == 2 and "another PARC run" in err, err
+    new = tmp_path / "new"
+    trace.write_text("Hold(nothing) | NoSuchGoal\n", encoding="utf-8")
+    if argv[0] == "eval":  # refused after the lock (an unknown goal): the folder the lock made is removed
+        code, _, err = _cli([*argv, "-o", str(new)], capsys)
+        assert code == 2 and not new.exists(), err
 
 
 def test_outputs_through_a_dangling_symlink_are_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -471,6 +571,66 @@ def test_rerun_file_on_a_real_full_tmpfs_exits_2(tmp_path: Path) -> None:
         assert "run.rrd" in proc.stderr and "Traceback" not in proc.stderr
     finally:
         subprocess.run(["umount", str(mnt)], capture_output=True)
+
+
+_FULL_DISK_COMMANDS = {
+    "event log": ["run", "--source", "sim://teadomain?n=1&width=64&height=48", "--sink", "{m}/events.jsonl", "--no-live"],
+    "sim folder": ["sim", "teadomain", "-o", "{m}/sim", "--width", "64", "--height", "48", "--fps", "5"],
+    "sim bag": ["sim", "teadomain", "-o", "{m}/run.mcap", "--width", "64", "--height", "48", "--fps", "5"],
+    "eval report": ["eval", "teadomain", "{t}", "--no-plots", "-o", "{m}/ev"],
+    "sampled scenarios": ["library", "sample", "teadomain", "-n", "3000", "-o", "{m}/s.jsonl"],
+    "converted library": ["library", "convert", "kitchen-coco", "-o", "{m}/lib.yaml"],
+}
+
+
+@pytest.mark.parametrize("sink", sorted(_FULL_DISK_COMMANDS))
+def test_every_sink_reports_a_full_disk_with_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str], sink: str) -> None:
+    """Round 2: a full disk (a 64 kB tmpfs filled up) is exit 2 with the path for every sink and report, never exit 0
+    or a traceback (the Rerun recording has its own tests above; the MP4/AVI video, tests/test_reliability.py)."""
+    import os
+    import subprocess
+
+    if sink == "sim bag":
+        pytest.importorskip("rosbags")
+    mnt = tmp_path / "full"
+    mnt.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mnt)], capture_output=True).returncode:
+        pytest.skip("cannot mount a tmpfs here (needs root)")
+    trace = tmp_path / "t.txt"
+    trace.write_text("TeaMaking : Hold(waterpitcher) Hold(teakettle)\n" * 20, encoding="utf-8")
+    try:
+        fd = os.open(mnt / "filler", os.O_WRONLY | os.O_CREAT)
+        with contextlib.suppress(OSError):
+            for _ in range(64):
+                os.write(fd, b"\0" * 4096)
+        os.close(fd)
+        argv = [a.replace("{m}", str(mnt)).replace("{t}", str(trace)) for a in _FULL_DISK_COMMANDS[sink]]
+        code, _, err = _cli(argv, capsys)
+    finally:
+        subprocess.run(["umount", str(mnt)], capture_output=True)
+    assert code == 2, err[-2000:]
+    assert "Traceback" not in err and "internal error" not in err, err[-2000:]
+    assert str(mnt) in err and re.search(r"no space left|disk is full", err, re.IGNORECASE), err[-2000:]
+
+
+def test_sim_refuses_a_long_execution_before_rendering(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Round 2: ``((a){8}){19}`` (152 actions, about 12,000 frames at 30 fps) rendered every frame for tens of
+    seconds; an execution over ``--max-frames`` (default 2,000) is refused before anything is opened or written,
+    naming its length and the option; a higher ``--max-frames`` renders it."""
+    lib = _lib(tmp_path, 'terminals: [a, b]\ngoals: [G]\nrules:\n  G: "((a){8}){19}"\n')
+    out = tmp_path / "out"
+    t0 = time.process_time()
+    code, _, err = _cli(["sim", lib, "-o", str(out), "--width", "64", "--height", "48"], capsys)
+    assert code == 2 and time.process_time() - t0 < 10
+    assert re.search(r"execution 0 \(G, 152 actions\) has [\d,]+ frames at 30 fps, over --max-frames 2,000", err), err
+    assert "pass --max-frames" in err and not out.exists()
+    small = _lib(tmp_path, 'terminals: [a, b]\ngoals: [G]\nrules:\n  G: "(a){3}"\n', "small.yaml")
+    code, _, err = _cli(["sim", small, "-o", str(out), "--width", "64", "--height", "48", "--fps", "5", "--max-frames", "10"], capsys)
+    assert code == 2 and "over --max-frames 10" in err, err
+    n = int(re.search(r"has ([\d,]+) frames", err).group(1).replace(",", ""))  # type: ignore[union-attr]
+    code, _, err = _cli(["sim", small, "-o", str(out), "--width", "64", "--height", "48", "--fps", "5",
+                         "--max-frames", str(n)], capsys)
+    assert code == 0 and f"wrote {n} frames" in err, err
 
 
 def test_sim_bag_into_a_new_folder_is_readable_by_the_printed_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
