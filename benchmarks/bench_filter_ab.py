@@ -53,12 +53,12 @@ def _library(name: str) -> Any:
 
 
 def child(library: str, spec: str, trials: int, out: Path) -> None:
-    from parc.recognition.factory import build_recognizer
+    from parc.recognition.factory import create_recognizer
     from parc.synth.scenarios import sample_scenarios
 
     lib = _library(library)
     scen = sample_scenarios(lib, trials, seed=0)
-    rec = build_recognizer(lib, spec, seed=0)
+    rec = create_recognizer(lib, spec, seed=0)
     for s in scen:  # warm-up pass: the tables fill
         rec.reset()
         for sym in s.observed:

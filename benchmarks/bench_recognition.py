@@ -45,7 +45,7 @@ from parc.corpus import load_library
 from parc.plan.library import PlanLibrary
 from parc.plan.noise import NoiseModel
 from parc.recognition import ExactRecognizer, GoalRecognizer, recognize
-from parc.recognition.factory import build_recognizer
+from parc.recognition.factory import create_recognizer
 from parc.synth.scenarios import Scenario, sample_scenarios
 
 NOISE = {"clean": NoiseModel(), "paper": NoiseModel(mislabeled=0.3, missing=0.05, extraneous=0.05)}
@@ -57,7 +57,7 @@ STRATIFIED = True  # --iid sets False: the particle filters draw independently (
 def make(kind: str, lib: PlanLibrary, seed: int, *, sequential: bool = False) -> GoalRecognizer:
     """A recognizer from a spec of :mod:`parc.recognition.factory` (``exact``, ``auto``, ``pf:N[:proposal]``)."""
     extra: dict[str, Any] = {} if STRATIFIED or not kind.startswith("pf") else {"stratified": False}
-    return build_recognizer(lib, kind, seed=seed, sequential_goals=sequential, **extra)
+    return create_recognizer(lib, kind, seed=seed, sequential_goals=sequential, **extra)
 
 
 # -- studies (--study): accuracy of the filter against the exact recognizer, the auto bound ---------------

@@ -75,13 +75,13 @@ def run_one(label: str, rec_name: str, trials: int, seed: int) -> dict[str, Any]
     """Child process: one recognizer on one library."""
     import numpy as np
 
-    from parc.recognition.factory import build_recognizer
+    from parc.recognition.factory import create_recognizer
     from parc.synth.scenarios import sample_scenarios
 
     lib = _library(label)
     scen = sample_scenarios(lib, trials, seed=seed)
     t0 = time.perf_counter()
-    rec = build_recognizer(lib, _spec(rec_name), seed=seed)
+    rec = create_recognizer(lib, _spec(rec_name), seed=seed)
     build_s = time.perf_counter() - t0
     goals = list(lib.goals)
     passes: list[list[list[list[float]]]] = []

@@ -11,13 +11,13 @@ import pytest
 from parc.corpus import load_library
 from parc.events import belief_line, belief_record, observation_line, observation_record, record_line
 from parc.recognition.belief import GoalBelief, PlanHypothesis
-from parc.recognition.factory import build_recognizer
+from parc.recognition.factory import create_recognizer
 from parc.synth.scenarios import sample_scenarios
 
 
 def _beliefs(spec: str, lib_name: str = "teadomain") -> list[GoalBelief]:
     lib = load_library(lib_name)
-    rec = build_recognizer(lib, spec, seed=1)
+    rec = create_recognizer(lib, spec, seed=1)
     out = [rec.belief]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -305,7 +305,7 @@ def open_run(
     the file); ``force``: write even where another PARC run holds the lock; ``json_stream``: also write the
     event records there (``parc run --json``: standard output).
     """
-    from parc.pipeline import Pipeline, make_sink
+    from parc.pipeline import Pipeline
     from parc.runtime import lock_outputs
     from parc.sinks.jsonl import JsonlSink
     from parc.sinks.registry import create_sink
@@ -334,11 +334,11 @@ def open_run(
         sinks: list[Sink] = []
         for s in cfg.sinks:
             settings = dict(s.settings)
-            if s.type.lower() == "jsonl":
+            if s.kind.lower() == "jsonl":
                 settings = {"truncate": True, "run": header, **settings}
-            elif s.type.lower() == "video" and fps is not None:
+            elif s.kind.lower() == "video" and fps is not None:
                 settings.setdefault("fps", fps)
-            sinks.append(make_sink(replace(s, settings=settings)))
+            sinks.append(create_sink(s.kind, s.path, **settings))
             pipe.sinks.append(sinks[-1])
         for spec in plan.outputs:
             kind = _spec_kind(spec)

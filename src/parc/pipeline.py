@@ -34,7 +34,7 @@ from parc.choices import (
     resolve_defaults,
     source_facts,
 )
-from parc.config import PipelineConfig, SinkConfig
+from parc.config import PipelineConfig
 from parc.defaults import FUSION_WEIGHT
 from parc.errors import ConfigError, ParcError, SinkError
 from parc.events import FrameResult
@@ -58,18 +58,9 @@ __all__ = [
     "Pipeline",
     "PipelineStats",
     "SequenceSummary",
-    "make_sink",
     "resolve_defaults",
     "source_facts",
 ]
-
-def make_sink(cfg: SinkConfig) -> Sink:
-    """A sink from its configuration, by type: ``video`` (annotated video), ``jsonl`` (event log), ``rerun``,
-    ``ros2``, … (:func:`parc.sinks.registry.create_sink`)."""
-    from parc.sinks.registry import create_sink
-
-    return create_sink(cfg.type, cfg.path, **dict(cfg.settings))
-
 
 class Pipeline:
     """PARC end to end (see the module docstring).
@@ -146,7 +137,7 @@ class Pipeline:
         from parc.perception.activity import ActivityRecognizer
         from parc.perception.detectors.base import create_detector
         from parc.perception.mapping_io import resolve_mapping
-        from parc.recognition.factory import build_recognizer
+        from parc.recognition.factory import create_recognizer
         from parc.sim.capability import marker_settings
 
         if library is None and not config.library:
@@ -182,12 +173,14 @@ class Pipeline:
             symbols=lib.terminals,
             holds=config.holds or None,
         )
+        from parc.sinks.registry import create_sink
+
         rc = config.recognizer
-        rec = build_recognizer(lib, rc.spec, seed=rc.seed, after_end=rc.after_end, mode=rc.mode, **rc.settings)
+        rec = create_recognizer(lib, rc.spec, seed=rc.seed, after_end=rc.after_end, mode=rc.mode, **rc.settings)
         all_sinks: list[Sink] = []
         try:
             for s in config.sinks:
-                all_sinks.append(make_sink(s))
+                all_sinks.append(create_sink(s.kind, s.path, **dict(s.settings)))
         except BaseException:  # a bad sink or a stop signal while opening: close the ones already open
             for opened in all_sinks:
                 with contextlib.suppress(Exception):

@@ -114,7 +114,7 @@ def test_eval_auto_scores_as_exact_on_a_small_library() -> None:
 def test_build_recognizer_accepts_every_factory_kind() -> None:
     from parc.recognition.auto import AutoRecognizer
     from parc.recognition.exact import ExactRecognizer
-    from parc.recognition.factory import build_recognizer as make_recognizer
+    from parc.recognition.factory import create_recognizer as make_recognizer
     from parc.recognition.particle import ParticleFilterRecognizer
 
     lib = load_library("exp2")

@@ -15,7 +15,7 @@ from parc.plan.noise import NoiseModel
 from parc.recognition import ExactRecognizer, recognize
 from parc.recognition.auto import AutoRecognizer
 from parc.recognition.bounded import BoundedRecognizer
-from parc.recognition.factory import build_recognizer
+from parc.recognition.factory import create_recognizer
 from parc.synth.generator import generate_library, generate_preset
 from parc.synth.scenarios import sample_scenarios
 
@@ -123,17 +123,17 @@ def test_budget_raises_the_threshold_and_is_reported() -> None:
 
 def test_specs_and_bad_options() -> None:
     lib = kitchen(NOISY)
-    assert isinstance(build_recognizer(lib, "exact:lazy=true"), BoundedRecognizer)
-    rec = build_recognizer(lib, "exact:threshold=1e-4")
+    assert isinstance(create_recognizer(lib, "exact:lazy=true"), BoundedRecognizer)
+    rec = create_recognizer(lib, "exact:threshold=1e-4")
     assert isinstance(rec, BoundedRecognizer) and rec.threshold == 1e-4
-    rec = build_recognizer(lib, "exact:max_support=100")
+    rec = create_recognizer(lib, "exact:max_support=100")
     assert isinstance(rec, BoundedRecognizer) and rec.max_support == 100
-    assert isinstance(build_recognizer(lib, "exact"), ExactRecognizer)  # eager, unchanged
+    assert isinstance(create_recognizer(lib, "exact"), ExactRecognizer)  # eager, unchanged
     with pytest.raises(ConfigError, match="threshold"):
-        build_recognizer(lib, "exact:threshold=2")
+        create_recognizer(lib, "exact:threshold=2")
     with pytest.raises(ConfigError, match="max_support"):
-        build_recognizer(lib, "exact:max_support=0")
-    auto = build_recognizer(lib, "auto:max_states=10:threshold=1e-3:max_support=50")
+        create_recognizer(lib, "exact:max_support=0")
+    auto = create_recognizer(lib, "auto:max_states=10:threshold=1e-3:max_support=50")
     assert isinstance(auto, AutoRecognizer) and auto.choice == "bounded"
 
 
@@ -144,8 +144,8 @@ def test_seeded_filters_reproducible_past_the_cache_bound(spec: str) -> None:
     and a recognizer with an unbounded cache run in the reverse order, give the same final posteriors."""
     lib = LIBRARIES[1][1]
     scen = sample_scenarios(lib, 10, seed=1)
-    small = build_recognizer(lib, spec, seed=7, max_cached_states=40)
-    big = build_recognizer(lib, spec, seed=7)
+    small = create_recognizer(lib, spec, seed=7, max_cached_states=40)
+    big = create_recognizer(lib, spec, seed=7)
     a = [recognize(small, s.observed)[-1].probabilities for s in scen]
     b = [recognize(small, s.observed)[-1].probabilities for s in scen]
     c = [recognize(big, s.observed)[-1].probabilities for s in reversed(scen)][::-1]

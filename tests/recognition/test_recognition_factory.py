@@ -19,48 +19,48 @@ from parc.plan.library import PlanLibrary, Rule
 from parc.plan.noise import NoiseModel
 from parc.recognition import FLAG_TRUNCATED, ExactRecognizer, ParticleFilterRecognizer, recognize
 from parc.recognition.auto import AutoRecognizer
-from parc.recognition.factory import build_recognizer, parse_spec
+from parc.recognition.factory import create_recognizer, parse_spec
 from parc.synth.scenarios import sample_scenario, sample_scenarios
 
 
 def test_specs_build_the_right_recognizer() -> None:
     lib = kitchen(NOISY)
-    assert isinstance(build_recognizer(lib), AutoRecognizer)  # the default
-    assert isinstance(build_recognizer(lib, "exact"), ExactRecognizer)
-    pf = build_recognizer(lib, "pf:200:bootstrap", seed=3)
+    assert isinstance(create_recognizer(lib), AutoRecognizer)  # the default
+    assert isinstance(create_recognizer(lib, "exact"), ExactRecognizer)
+    pf = create_recognizer(lib, "pf:200:bootstrap", seed=3)
     assert isinstance(pf, ParticleFilterRecognizer) and pf.proposal == "bootstrap" and pf.n_particles == 200
-    pf = build_recognizer(lib, "pf:50:adapted:systematic")
+    pf = create_recognizer(lib, "pf:50:adapted:systematic")
     assert isinstance(pf, ParticleFilterRecognizer) and (pf.proposal, pf.resampling) == ("adapted", "systematic")
-    pf = build_recognizer(lib, "particle", budget_ms=5)
+    pf = create_recognizer(lib, "particle", budget_ms=5)
     assert isinstance(pf, ParticleFilterRecognizer) and pf.n_particles == 1000 and pf.budget_ms == 5
-    pf = build_recognizer(lib, "pf:100:budget_ms=2", budget_ms=9)  # the spec's options win
+    pf = create_recognizer(lib, "pf:100:budget_ms=2", budget_ms=9)  # the spec's options win
     assert isinstance(pf, ParticleFilterRecognizer) and pf.budget_ms == 2
     assert parse_spec("PF:10:Bootstrap").options == (("n_particles", 10), ("proposal", "bootstrap"))
-    custom = build_recognizer(lib, "parc.recognition.exact:ExactRecognizer:max_states=1000")
+    custom = create_recognizer(lib, "parc.recognition.exact:ExactRecognizer:max_states=1000")
     assert isinstance(custom, ExactRecognizer) and custom.max_states == 1000
 
 
 def test_bad_specs_and_options_name_what_is_valid() -> None:
     lib = kitchen()
     with pytest.raises(ConfigError, match="expected auto, exact, pf:N"):
-        build_recognizer(lib, "magic")
+        create_recognizer(lib, "magic")
     with pytest.raises(ConfigError, match="positive number of particles"):
-        build_recognizer(lib, "pf:0")
+        create_recognizer(lib, "pf:0")
     with pytest.raises(ConfigError, match=r"recognizer 'exact': bad option 'n_particles' \(expected .*max_states"):
-        build_recognizer(lib, "exact", n_particles=5)
+        create_recognizer(lib, "exact", n_particles=5)
     with pytest.raises(ConfigError, match="proposal: expected one of 'adapted', 'bootstrap'"):
-        build_recognizer(lib, "pf:10:fancy")
+        create_recognizer(lib, "pf:10:fancy")
     with pytest.raises(ConfigError, match="resampling: expected one of"):
-        build_recognizer(lib, "pf:10:adapted:residual")
+        create_recognizer(lib, "pf:10:adapted:residual")
     with pytest.raises(ConfigError, match="after_end"):
-        build_recognizer(lib, "exact", after_end=2.0)
+        create_recognizer(lib, "exact", after_end=2.0)
     with pytest.raises(ConfigError, match="not key=value"):
-        build_recognizer(lib, "pf:10:adapted:optimal:oops")
+        create_recognizer(lib, "pf:10:adapted:optimal:oops")
 
 
 def test_auto_picks_exact_on_small_and_the_filter_on_large_state_spaces() -> None:
     lib = kitchen(NOISY)
-    auto = build_recognizer(lib, "auto", seed=0)
+    auto = create_recognizer(lib, "auto", seed=0)
     assert isinstance(auto, AutoRecognizer) and auto.choice == "exact"
     trace = ["e", "c", "d"]
     got = recognize(auto, trace)
@@ -69,7 +69,7 @@ def test_auto_picks_exact_on_small_and_the_filter_on_large_state_spaces() -> Non
     assert got[-1].info["auto"] == "exact" and "50 reachable states" in got[-1].info["auto_reason"]
     assert got[-1].info["auto_bound"] == 0.0
     # above the bound (finite state space): the bounded exact recognizer (issue 21), with its error bound
-    small = build_recognizer(lib, "auto:max_states=10", seed=0)
+    small = create_recognizer(lib, "auto:max_states=10", seed=0)
     assert isinstance(small, AutoRecognizer) and small.choice == "bounded"
     b = recognize(small, trace)[-1]
     assert b.info["auto"] == "bounded" and "more than 10" in small.reason and "threshold 1e-06" in small.reason
@@ -105,7 +105,7 @@ def test_uniform_mode_honours_the_or_probabilities() -> None:
     sc = sample_scenarios(lib, 20_000, seed=0, execution=em)
     share = np.mean([s.actions[0] == "a" for s in sc])
     assert share == pytest.approx(0.5, abs=4 * np.sqrt(0.25 / 20_000))
-    ex = build_recognizer(lib, "exact", mode="uniform")
+    ex = create_recognizer(lib, "exact", mode="uniform")
     assert dict(ex.belief.next_actions) == pytest.approx({"a": 0.5, "b": 0.25, "c": 0.25})
     # with one rule per node, uniform is "uniform over the next terminals"; authors: uniform over children
     one = PlanLibrary(("a", "b", "c"), ("G", "H"), ("G",), (Rule("G", ("a", "H")), Rule("H", ("b", "c"))))
@@ -143,7 +143,7 @@ def test_pipeline_config_fields() -> None:
         loads_config("library: teadomain\nrecognizer: {type: magic}\n")
     with pytest.raises(ConfigError, match=r"recognizer\.mode"):
         loads_config("library: teadomain\nrecognizer: {mode: random}\n")
-    rec = build_recognizer(kitchen(), cfg.recognizer.type, seed=0, after_end=0.0, mode="uniform")
+    rec = create_recognizer(kitchen(), cfg.recognizer.type, seed=0, after_end=0.0, mode="uniform")
     assert isinstance(rec, ParticleFilterRecognizer) and rec.execution.mode == "uniform"
     assert rec.execution.after_end == 0.0
 
@@ -182,7 +182,7 @@ def test_recursive_libraries_run_everywhere_without_recursion_error(kind: str) -
     assert all(s.actions for s in scen)
     for spec in ("auto", "pf:100", "pf:100:bootstrap"):
         # max_enumerated: the unordered recursion's missing-action chains explode combinatorially
-        rec = build_recognizer(lib, spec, seed=0, max_enumerated=300)
+        rec = create_recognizer(lib, spec, seed=0, max_enumerated=300)
         for s in scen[:3]:
             for b in recognize(rec, s.observed):
                 assert sum(b.probabilities) == pytest.approx(1.0)

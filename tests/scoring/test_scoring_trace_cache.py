@@ -9,7 +9,7 @@ import numpy as np
 from parc.corpus import load_library
 from parc.recognition.base import GoalRecognizer
 from parc.recognition.belief import GoalBelief
-from parc.recognition.factory import build_recognizer
+from parc.recognition.factory import create_recognizer
 from parc.scoring.cache import RecognizerCache, resettable_with_seed
 from parc.scoring.trace import observe_trace, score_steps
 
@@ -27,10 +27,10 @@ def test_score_steps_uses_the_chosen_prediction_and_nan_without_target() -> None
 
 def test_observe_trace_gives_the_prior_and_one_belief_per_observation() -> None:
     lib = load_library("teadomain")
-    rec = build_recognizer(lib, "exact")
+    rec = create_recognizer(lib, "exact")
     beliefs, elapsed = observe_trace(rec, list(lib.terminals[:2]))
     assert len(beliefs) == 3 and elapsed >= 0
-    assert beliefs[0].probabilities == build_recognizer(lib, "exact").belief.probabilities
+    assert beliefs[0].probabilities == create_recognizer(lib, "exact").belief.probabilities
 
 
 def test_cache_keeps_deterministic_and_seed_resettable_recognizers_only() -> None:
@@ -40,11 +40,11 @@ def test_cache_keeps_deterministic_and_seed_resettable_recognizers_only() -> Non
 
     def build(spec: str, seed: int | None = None) -> GoalRecognizer:
         built.append(spec)
-        return build_recognizer(lib, spec, seed=None if seed is None else np.random.default_rng(seed))
+        return create_recognizer(lib, spec, seed=None if seed is None else np.random.default_rng(seed))
 
     a = cache.get("exact", lambda: build("exact"), deterministic=True)
     assert cache.get("exact", lambda: build("exact"), deterministic=True) is a
-    pf = build_recognizer(lib, "pf:50", seed=np.random.default_rng(0))
+    pf = create_recognizer(lib, "pf:50", seed=np.random.default_rng(0))
     no_seed = cache.get("pf", lambda: build("pf:50"), deterministic=False)
     assert cache.get("pf", lambda: build("pf:50"), deterministic=False) is not no_seed
     if resettable_with_seed(pf):

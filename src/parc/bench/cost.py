@@ -36,7 +36,7 @@ def _measure(
     spec: RecognizerSpec, library: PlanLibrary, scenarios: Sequence[Scenario], seed: int
 ) -> tuple[float, list[int]]:
     t0 = time.perf_counter_ns()
-    rec = spec.build(library, seed)
+    rec = spec.create(library, seed)
     rec.reset()
     init = time.perf_counter_ns() - t0
     times: list[int] = []
@@ -54,7 +54,7 @@ def _peak_memory(spec: RecognizerSpec, library: PlanLibrary, scenarios: Sequence
     try:
         tracemalloc.reset_peak()
         base = tracemalloc.get_traced_memory()[0]
-        rec = spec.build(library, seed)
+        rec = spec.create(library, seed)
         for s in scenarios:
             rec.reset()
             for sym in s.observed:

@@ -63,7 +63,7 @@ def libraries(cfg: BenchConfig) -> list[tuple[str, PlanLibrary]]:
 def probe(library: PlanLibrary, spec: RecognizerSpec, seed: int) -> str | None:
     """None if ``spec`` works on ``library``; else why not (e.g. the exact recognizer refuses it)."""
     try:
-        rec = spec.build(library, seed)
+        rec = spec.create(library, seed)
         rec.reset()
         _ = rec.belief
     except RecognitionError as err:

@@ -158,10 +158,10 @@ def _batch_recognizer(task: TrialTask) -> Callable[[int], GoalRecognizer]:
     spec, library = task.spec, task.library
     if spec.kind != "pf":
         return lambda seed: CACHE.get(
-            (library, spec), lambda: spec.build(library, seed), deterministic=spec.deterministic, seed=seed
+            (library, spec), lambda: spec.create(library, seed), deterministic=spec.deterministic, seed=seed
         )
     stream = np.random.default_rng(0)  # the filter draws from this object; its state is set per trial
-    rec = spec.build(library, stream)
+    rec = spec.create(library, stream)
 
     def prepare(seed: int) -> GoalRecognizer:
         stream.bit_generator.state = np.random.default_rng(seed).bit_generator.state

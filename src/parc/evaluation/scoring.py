@@ -30,7 +30,7 @@ import math
 import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -44,6 +44,9 @@ from parc.scoring.executor import open_executor, run_tasks
 from parc.scoring.metrics import mean_and_se, top1_credit
 from parc.scoring.progress import Progress
 from parc.scoring.trace import observe_trace, score_steps
+
+if TYPE_CHECKING:
+    from parc.recognition.factory import RecognizerSpec
 
 __all__ = [
     "CHUNK",
@@ -106,17 +109,19 @@ class EvalTask:
     traces: tuple[tuple[int, LabelledTrace], ...]
     seed: int
     baseline: Any = None
+    spec: RecognizerSpec | None = None  # parsed once by :func:`evaluate` (None for a baseline)
 
 
 def _recognizer(task: EvalTask) -> GoalRecognizer:
     if task.baseline is not None:
         return task.baseline  # type: ignore[no-any-return]
-    from parc.recognition.factory import build_recognizer, parse_spec
-
-    library, label = task.library, task.label
-    if parse_spec(label).deterministic:  # one per process (:data:`parc.scoring.cache.CACHE`), reset between traces
-        return CACHE.get((library, label), lambda: build_recognizer(library, label, explain=False), deterministic=True)
-    return build_recognizer(library, label, seed=np.random.default_rng(task.seed), explain=False)
+    spec, library = task.spec, task.library
+    if spec is None:
+        msg = f"evaluation task {task.label!r}: neither a recognizer spec nor a baseline"
+        raise ValueError(msg)
+    if spec.deterministic:  # one per process (:data:`parc.scoring.cache.CACHE`), reset between traces
+        return CACHE.get((library, task.label), lambda: spec.create(library, explain=False), deterministic=True)
+    return spec.create(library, np.random.default_rng(task.seed), explain=False)
 
 
 def run_eval_task(task: EvalTask) -> list[TraceScore]:
@@ -194,8 +199,7 @@ def evaluate(
     """Score every recognizer spec (and, with ``train``, the two baselines) on ``traces``."""
     from parc.recognition.factory import parse_spec
 
-    for spec in recognizers:
-        parse_spec(spec)  # a bad spec fails before any work
+    specs = {s: parse_spec(s) for s in recognizers}  # parsed once; a bad spec fails before any work
     labels: list[tuple[str, Any]] = [(s, None) for s in recognizers]
     notes: list[str] = []
     if train is not None:
@@ -208,7 +212,7 @@ def evaluate(
     for label, base in labels:
         for c in range(0, len(indexed), CHUNK):
             chunk = tuple(indexed[c : c + CHUNK])
-            tasks.append(EvalTask(library, label, chunk, _seed(seed, label, c // CHUNK), base))
+            tasks.append(EvalTask(library, label, chunk, _seed(seed, label, c // CHUNK), base, specs.get(label)))
     sizes = [len(t.traces) for t in tasks]
     with (
         Progress(sum(sizes), "parc eval", enabled=progress) as bar,

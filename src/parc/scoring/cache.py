@@ -7,11 +7,11 @@ that seed, its random stream restarting as a new recognizer's would); otherwise 
 At most ``size`` recognizers are kept (the cache empties when full: a worker moves from setting to setting).
 
 >>> from parc.corpus import load_library
->>> from parc.recognition.factory import build_recognizer
+>>> from parc.recognition.factory import create_recognizer
 >>> lib = load_library("teadomain")
 >>> cache = RecognizerCache()
->>> a = cache.get((lib, "exact"), lambda: build_recognizer(lib, "exact"), deterministic=True)
->>> a is cache.get((lib, "exact"), lambda: build_recognizer(lib, "exact"), deterministic=True)
+>>> a = cache.get((lib, "exact"), lambda: create_recognizer(lib, "exact"), deterministic=True)
+>>> a is cache.get((lib, "exact"), lambda: create_recognizer(lib, "exact"), deterministic=True)
 True
 """
 

@@ -73,7 +73,7 @@ def run_sequences(job: dict[str, Any]) -> list[SeqResult]:
     from parc.config import PipelineConfig, RecognizerConfig
     from parc.corpus import load_library
     from parc.pipeline import Pipeline
-    from parc.recognition.factory import build_recognizer
+    from parc.recognition.factory import create_recognizer
     from parc.scoring.metrics import expected_rank, top1_credit
     from parc.sim import SimSource
 
@@ -116,7 +116,7 @@ def run_sequences(job: dict[str, Any]) -> list[SeqResult]:
                     j += 1
                 beliefs_at.append(cur)
             beliefs_at[-1] = b  # the final belief includes a segment flushed at the end
-            alone = build_recognizer(lib, "particle", seed=job["seed"], n_particles=job["particles"])
+            alone = create_recognizer(lib, "particle", seed=job["seed"], n_particles=job["particles"])
             alone.reset()
             ref = [alone.belief] + [alone.observe(a) for a in seq.plan]
             for k in range(len(seq.plan) + 1):
