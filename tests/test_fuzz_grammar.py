@@ -123,10 +123,11 @@ def test_found_failures_stay_fixed(case: object) -> None:
     _check(case)
 
 
-# -- found by the round-2 campaign (seed 42, commit 66f2504) and NOT fixed: `recognize` (auto) on small grammar
-# libraries whose reachable state space is just under the auto bound (28,945 of 60,000 states) spends 14 CPU s
-# building the exact recognizer before the first observation (recognition/auto.py's AUTO_MAX_STATES; issue 21's
-# area). Kept here so that a fix shows as XPASS; slow (each case costs its 10-15 CPU s).
+# -- found by the round-2 campaign (seed 42, commit 66f2504): `recognize` (auto) on small grammar libraries whose
+# reachable state space is just under the auto bound (28,945 of 60,000 states) spent 14 CPU s building the exact
+# recognizer before the first observation. Fixed by issue 21's batched state compilation (CompiledModel.
+# _compile_many) and the cheaper exact step: 6.3 and 3.9 CPU s on the merged code (the machine under load).
+# Slow (each case costs its seconds).
 KNOWN_SLOW = {
     "seed42-437": b'terminals: ["mpt", "e(xoDb, rJWW1d)", "ITZ4jD(DAu, zqg)"]\ngoals: {G0: 2, G1: 1.7e+308}\nrules:\n  G0: ["ITZ4jD(DAu, zqg), [[ITZ4jD(DAu, zqg)]], <[<e(xoDb, rJWW1d), ITZ4jD(DAu, zqg), ITZ4jD(DAu, zqg)>], [(e(xoDb, rJWW1d), e(xoDb, rJWW1d))], (ITZ4jD(DAu, zqg))?, [ITZ4jD(DAu, zqg){1,3}]>, [[(<ITZ4jD(DAu, zqg), ITZ4jD(DAu, zqg), S0, S0>){3,5}]]", "ITZ4jD(DAu, zqg), (<e(xoDb, rJWW1d)+, S0>, [e(xoDb, rJWW1d)], (ITZ4jD(DAu, zqg)){20}, [<S0, ITZ4jD(DAu, zqg), mpt>]){3,5}", "S0, [(S0, mpt){1,20}], [<e(xoDb, rJWW1d), mpt, ITZ4jD(DAu, zqg)>]", "mpt"]\n  G1: ["S0, [[[<ITZ4jD(DAu, zqg), mpt, mpt, e(xoDb, rJWW1d)>]]]", "mpt"]\n  S0:\n    - {body: "e(xoDb, rJWW1d), [ITZ4jD(DAu, zqg)]", probability: 1.0e-05}\n    - {body: "mpt", probability: 0.7089932315040112}\n    - {body: "ITZ4jD(DAu, zqg)", probability: 1.7e+308}\n',
     "seed42-362": b'terminals: ["eZ(Z7q, GPx)", "LVR(i, eGz)"]\ngoals: {G0: 4.109548865451926e-297}\nrules:\n  G0:\n    - {body: "S0, [LVR(i, eGz){20}], ((LVR(i, eGz)+, (LVR(i, eGz), LVR(i, eGz), S1), eZ(Z7q, GPx), S0){20}, (S1, S0)), [(S1, eZ(Z7q, GPx))*]", probability: 3}\n    - {body: "LVR(i, eGz), LVR(i, eGz), (S0, eZ(Z7q, GPx), S0), [[(S0, S0, LVR(i, eGz), S0)*]]", probability: 1.7e+308}\n  S0: ["LVR(i, eGz)", "eZ(Z7q, GPx)"]\n  S1:\n    - {body: "eZ(Z7q, GPx), [(LVR(i, eGz)*, LVR(i, eGz))], eZ(Z7q, GPx){1,3}", probability: 1.7e+308}\n    - {body: "LVR(i, eGz), [[(eZ(Z7q, GPx), LVR(i, eGz)){20}]], [[[(LVR(i, eGz), eZ(Z7q, GPx)){2}]]]", probability: 1}\n    - {body: "eZ(Z7q, GPx)", probability: 2}\nnoise: {mislabeled: 0.0, missing: 0.03, extraneous: 0.221229454515601}\n',
@@ -134,7 +135,6 @@ KNOWN_SLOW = {
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="exact recognizer set-up of ~29k states costs > 10 CPU s (recognition/auto.py bound)", strict=False)
 @pytest.mark.parametrize("name", sorted(KNOWN_SLOW))
 def test_known_slow_auto_recognition(name: str) -> None:
     d = Path(tempfile.mkdtemp(prefix="parc-fg-"))

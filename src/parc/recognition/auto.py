@@ -132,6 +132,7 @@ class AutoRecognizer:
                 top_k=top_k,
                 explain_k=explain_k,
                 sequential_goals=sequential_goals,
+                n_reachable=n,
             )
         self.reset()
 

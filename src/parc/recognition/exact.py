@@ -136,7 +136,9 @@ class ExactRecognizer:
         sequential_goals=sequential_goals)``); ``max_states``: the state-space bound (refused up front
         with :class:`StateSpaceTooLarge`); ``top_k``: how many next actions / symbols the belief lists;
         ``explain_k``: how many partial plan trees explain it; ``tol``: relative silent mass below which
-        chains of missing actions are truncated (the folded model truncates at 64 actions).
+        chains of missing actions are truncated (the folded model truncates at 64 actions); ``n_reachable``:
+        the reachable state count of ``execution`` within ``max_states``, when the caller has just counted it
+        (:func:`count_states`), so that it is not counted twice.
 
     Observations that are not terminals of the library are uninformative (belief carried over, flag
     ``unknown_symbol``, one :class:`~parc.recognition.compiled.RecognitionWarning` per symbol). An
@@ -154,6 +156,7 @@ class ExactRecognizer:
         explain_k: int = 3,
         sequential_goals: bool = False,
         tol: float = 1e-10,
+        n_reachable: int | None = None,
     ) -> None:
         execution = resolve_execution(library, execution, sequential_goals, "ExactRecognizer")
         if max_states < 1:
@@ -165,7 +168,12 @@ class ExactRecognizer:
         self.explain_k = explain_k
         self.tol = tol
         self.max_states = max_states
-        self.n_reachable = count_states(execution, max_states)
+        # a caller that has just counted the same execution's states within the same bound (AutoRecognizer)
+        # passes the count: counting again would cost as much as the first count
+        if n_reachable is not None and 0 < n_reachable <= max_states:
+            self.n_reachable = n_reachable
+        else:
+            self.n_reachable = count_states(execution, max_states)
         self._cm = CompiledModel(execution, max_states=max_states + 1)
         self._cm.compile_all()
         self._sp = self._cm.matrices()
