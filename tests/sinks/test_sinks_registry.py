@@ -10,7 +10,7 @@ import pytest
 from parc.errors import ConfigError
 from parc.sinks.base import Sink
 from parc.sinks.jsonl import JsonlSink
-from parc.sinks.registry import create_sink, open_sink, register_sink
+from parc.sinks.registry import SINKS, create_sink, open_sink, register_sink
 
 
 def test_jsonl_specs(tmp_path: Path) -> None:
@@ -59,5 +59,8 @@ def test_unknown_and_registered_kinds(tmp_path: Path) -> None:
         return JsonlSink(tmp_path / "r.jsonl")
 
     register_sink("custom", factory)
-    open_sink("custom:target").close()
+    try:
+        open_sink("custom:target").close()
+    finally:
+        SINKS.unregister("custom")  # leave the registry as the other tests expect it
     assert made == ["target"]
