@@ -38,14 +38,15 @@ def test_the_sparse_confusion_is_the_noise_models_matrix() -> None:
 
 
 def test_statistics_and_tables_grow_with_the_steps_not_with_the_terminals() -> None:
-    lib = _chains(300, 10, NoiseModel(0.1, 0.05, 0.05))  # 3,000 terminals, every one confusable with all others
+    # 1,000 terminals (the validator's limit with mislabeled noise), every one confusable with all others
+    lib = _chains(100, 10, NoiseModel(0.1, 0.05, 0.05))
     st = FitStructure(lib)
     stats = Stats.empty(st, len(lib.goals))
     sizes = [a.size for a in (stats.m_corr, stats.m_mis, stats.m_ext, stats.m_ec, stats.m_miss, stats.goals)]
     assert max(sizes) <= max(st.n_steps, st.n_terminals) and stats.m_conf is None
     tb = make_tables(st, Params.of(lib), 0.0)
     assert all(v.size <= 4 * max(st.n_steps, st.n_terminals) for v in vars(tb).values() if isinstance(v, np.ndarray))
-    traces = [LabelledTrace(f"G{g}", tuple(f"a{10 * g + i}" for i in range(10))) for g in range(0, 300, 7)]
+    traces = [LabelledTrace(f"G{g}", tuple(f"a{10 * g + i}" for i in range(10))) for g in range(0, 100, 7)]
     res = fit_library(lib, traces, max_iter=2)
     assert res.n_traces == len(traces) and res.log_likelihood[1] >= res.log_likelihood[0] - 1e-9
 
