@@ -3,7 +3,8 @@
 - ``shared_data``: the read-only shared data folder (never copied into the project);
 - ``two_goals``, ``kitchen``, ``NOISY``, ``tv``: small recognition libraries, a noise model and the
   total-variation distance, shared by the exact and particle-filter tests;
-- ``TOY`` (also the ``toy_library`` fixture): the benchmark harness's toy library.
+- ``TOY`` (also the ``toy_library`` fixture): the benchmark harness's toy library;
+- ``tiny_tmpfs``: a small tmpfs mounted for a full-disk test (skips where mounting needs root), always unmounted.
 
 The asset registry (:mod:`parc.assets`) is pointed at the shared data folder as its mirror and at a temporary
 cache, so that no test downloads anything or writes to the user's cache.
@@ -11,9 +12,12 @@ cache, so that no test downloads anything or writes to the user's cache.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import subprocess
 import sys
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -42,6 +46,24 @@ def pytest_configure(config: pytest.Config) -> None:
     if root is not None:
         os.environ.setdefault("PARC_ASSET_MIRROR", str(root))
     os.environ.setdefault("PARC_CACHE_DIR", tempfile.mkdtemp(prefix="parc-test-cache-"))
+
+
+@contextlib.contextmanager
+def tiny_tmpfs(mnt: Path, size: str, *, ro: bool = False) -> Iterator[Path]:
+    """A ``size`` tmpfs mounted on the new folder ``mnt`` (skips the test where mounting needs root).
+
+    It is unmounted on every exit; when a file on it is still open (``EBUSY``) the unmount is lazy, so that no
+    mount is left under pytest's temporary folders (their clean-up fails on one, in a later run too).
+    """
+    mnt.mkdir()
+    opts = f"size={size}" + (",ro" if ro else "")
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", opts, "tmpfs", str(mnt)], capture_output=True, check=False).returncode:
+        pytest.skip("cannot mount a small tmpfs here (needs root): the full-disk case is not checked")
+    try:
+        yield mnt
+    finally:
+        if subprocess.run(["umount", str(mnt)], capture_output=True, check=False).returncode:
+            subprocess.run(["umount", "-l", str(mnt)], capture_output=True, check=False)
 
 
 # -- recognition test libraries -------------------------------------------------------------------

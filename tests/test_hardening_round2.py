@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 
+from conftest import tiny_tmpfs
 from parc.cli import main
 from parc.errors import PlanLibraryError
 from parc.plan.io import loads_library
@@ -556,11 +557,7 @@ def test_rerun_file_on_a_real_full_tmpfs_exits_2(tmp_path: Path) -> None:
     pytest.importorskip("rerun")
     import subprocess
 
-    mnt = tmp_path / "small"
-    mnt.mkdir()
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=200k", "tmpfs", str(mnt)], capture_output=True).returncode:
-        pytest.skip("cannot mount a tmpfs here (needs root)")
-    try:
+    with tiny_tmpfs(tmp_path / "small", "200k") as mnt:
         env = {**__import__("os").environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
         proc = subprocess.run(
             [sys.executable, "-m", "parc", "run", "--source", "sim://teadomain?n=1", "--sink", f"rerun:{mnt}/run.rrd",
@@ -569,8 +566,6 @@ def test_rerun_file_on_a_real_full_tmpfs_exits_2(tmp_path: Path) -> None:
         )
         assert proc.returncode == 2, proc.stderr[-2000:]
         assert "run.rrd" in proc.stderr and "Traceback" not in proc.stderr
-    finally:
-        subprocess.run(["umount", str(mnt)], capture_output=True)
 
 
 _FULL_DISK_COMMANDS = {
@@ -588,17 +583,12 @@ def test_every_sink_reports_a_full_disk_with_exit_2(tmp_path: Path, capsys: pyte
     """Round 2: a full disk (a 64 kB tmpfs filled up) is exit 2 with the path for every sink and report, never exit 0
     or a traceback (the Rerun recording has its own tests above; the MP4/AVI video, tests/test_reliability.py)."""
     import os
-    import subprocess
 
     if sink == "sim bag":
         pytest.importorskip("rosbags")
-    mnt = tmp_path / "full"
-    mnt.mkdir()
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mnt)], capture_output=True).returncode:
-        pytest.skip("cannot mount a tmpfs here (needs root)")
     trace = tmp_path / "t.txt"
     trace.write_text("TeaMaking : Hold(waterpitcher) Hold(teakettle)\n" * 20, encoding="utf-8")
-    try:
+    with tiny_tmpfs(tmp_path / "full", "64k") as mnt:
         fd = os.open(mnt / "filler", os.O_WRONLY | os.O_CREAT)
         with contextlib.suppress(OSError):
             for _ in range(64):
@@ -606,8 +596,6 @@ def test_every_sink_reports_a_full_disk_with_exit_2(tmp_path: Path, capsys: pyte
         os.close(fd)
         argv = [a.replace("{m}", str(mnt)).replace("{t}", str(trace)) for a in _FULL_DISK_COMMANDS[sink]]
         code, _, err = _cli(argv, capsys)
-    finally:
-        subprocess.run(["umount", str(mnt)], capture_output=True)
     assert code == 2, err[-2000:]
     assert "Traceback" not in err and "internal error" not in err, err[-2000:]
     assert str(mnt) in err and re.search(r"no space left|disk is full", err, re.IGNORECASE), err[-2000:]

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import pytest
 
+from conftest import tiny_tmpfs
 from parc.runtime import OutputLock, OutputLockedError, sink_output_path
 from parc.sinks.jsonl import read_event_log
 from parc.sinks.video_files import count_frames
@@ -147,25 +148,11 @@ def test_event_log_on_a_full_device_fails_with_the_path(tmp_path: Path) -> None:
     assert "Traceback" not in err and "internal error" not in err
 
 
-@contextlib.contextmanager
-def _tiny_tmpfs(tmp_path: Path, size: str, *, ro: bool = False) -> Iterator[Path]:
-    mnt = tmp_path / "mnt"
-    mnt.mkdir()
-    opts = f"size={size}" + (",ro" if ro else "")
-    res = subprocess.run(["mount", "-t", "tmpfs", "-o", opts, "tmpfs", str(mnt)], capture_output=True, check=False)
-    if res.returncode != 0:
-        pytest.skip("cannot mount a small tmpfs here (needs root): the full-disk video case is not checked")
-    try:
-        yield mnt
-    finally:
-        subprocess.run(["umount", str(mnt)], capture_output=True, check=False)
-
-
 @pytest.mark.subprocess
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["out.avi", "out.mp4"])
 def test_video_on_a_full_disk_fails_with_the_path(tmp_path: Path, name: str) -> None:
-    with _tiny_tmpfs(tmp_path, "300k") as mnt:
+    with tiny_tmpfs(tmp_path / "mnt", "300k") as mnt:
         proc = _parc("run", "--source", "sim://teadomain?n=1", "--sink", str(mnt / name), "--no-live")
         _, err = proc.communicate(timeout=180)
     assert proc.returncode == 2, err
@@ -174,7 +161,7 @@ def test_video_on_a_full_disk_fails_with_the_path(tmp_path: Path, name: str) -> 
 
 @pytest.mark.subprocess
 def test_read_only_output_folder_fails_with_the_path(tmp_path: Path) -> None:
-    with _tiny_tmpfs(tmp_path, "1m", ro=True) as mnt:
+    with tiny_tmpfs(tmp_path / "mnt", "1m", ro=True) as mnt:
         proc = _parc("demo", "--headless", "--out", str(mnt / "demo"), "-n", "1")
         _, err = proc.communicate(timeout=120)
     assert proc.returncode == 2 and str(mnt / "demo") in err and "Read-only" in err, err

@@ -81,7 +81,9 @@ def test_eval_videos_on_two_shared_videos(tmp_path: Path, capsys: pytest.Capture
 def test_eval_videos_on_the_shared_six(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert VIDEOS is not None
     out = tmp_path / "out"
-    rc = main(["eval", "--videos", str(VIDEOS / "ground_truth.json"), "--out", str(out), "--workers", "2"])
+    # the first 4 s of each video (the whole set is benchmarks/bench_video_eval.py's; CI is near its time cap)
+    argv = ["eval", "--videos", str(VIDEOS / "ground_truth.json"), "--out", str(out), "--workers", "2", "--max-seconds", "4"]
+    rc = main(argv)
     captured = capsys.readouterr()
     assert rc == 0, captured.err
     lines = captured.out.splitlines()
@@ -95,7 +97,9 @@ def test_eval_videos_on_the_shared_six(tmp_path: Path, capsys: pytest.CaptureFix
         "intel_asl_eat.mkv",
         "dexretarget_human_hand_video.mp4",
     ]
-    assert data["total"]["true_holds"] == 4 and all(v["error"] is None for v in data["videos"])
+    # holds that start within 4 s: two of sam2_02_cups (0.0 and 1.6 s), one of sam2_04_coffee
+    assert data["total"]["true_holds"] == 3 and all(v["error"] is None for v in data["videos"])
+    assert all(v["duration_s"] <= 4.1 for v in data["videos"])
     assert len(list(out.glob("timeline_*.png"))) == 6
 
 
