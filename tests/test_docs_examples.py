@@ -287,6 +287,7 @@ def test_quoted_output_matching_rules() -> None:
 # -- running them ---------------------------------------------------------------------------------
 @pytest.mark.slow
 @pytest.mark.subprocess
+@pytest.mark.timeout(600)  # every command of the README, each a fresh process: 300 s was too short at load 8
 def test_readme_and_real_camera_examples_run_as_written(tmp_path: Path, kitchen_video: Path) -> None:
     done: set[str] = set()
     skipped = _documented_runs(README, None, tmp_path, done)

@@ -32,13 +32,14 @@ fuzz = _load()
 
 
 def _campaign(tmp_path: Path, counts: dict[str, int], seed: int, budget_s: float) -> tuple[int, list[str]]:
-    """Run the cases in-process until done or ``budget_s`` is spent; the failures, each with its command."""
+    """Run the cases in-process until done or ``budget_s`` of this process's CPU time is spent (CPU, not wall
+    time: the count of cases run must not fall with the machine's load); the failures, each with its command."""
     rng = np.random.default_rng(seed)
-    deadline = time.monotonic() + budget_s
+    deadline = time.process_time() + budget_s
     ran, failures = 0, []
     for kind, n in counts.items():
         for k, case in enumerate(fuzz.GENERATORS[kind](rng, n)):
-            if time.monotonic() > deadline:
+            if time.process_time() > deadline:
                 break
             d = tmp_path / f"{kind}{k}"
             d.mkdir()
