@@ -259,12 +259,13 @@ def _seeds() -> list[tuple[str, bytes]]:
 
 
 def test_fuzzed_libraries_fail_with_a_location_or_load(tmp_path: Path) -> None:
-    """Seeded and bounded (at most 600 files or 40 s): every outcome is a library or a located PlanLibraryError."""
+    """Seeded and bounded (at most 600 files or 40 s of CPU time, so that the count does not fall with the load):
+    every outcome is a library or a located PlanLibraryError."""
     rng = np.random.default_rng(20261215)
     seeds = _seeds()
-    deadline = time.monotonic() + 40
+    deadline = time.process_time() + 40
     tried = failed = 0
-    while tried < 600 and time.monotonic() < deadline:
+    while tried < 600 and time.process_time() < deadline:
         suffix, data = seeds[tried % len(seeds)]
         path = tmp_path / f"m{tried}.{suffix}"
         path.write_bytes(_mutate(data, rng))
