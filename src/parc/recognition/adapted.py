@@ -147,15 +147,7 @@ class AdaptedFilter(ParticleFilterBase):
         cm, n = self.model, self._n_target
         if len(ids) <= n:  # every successor kept: the step is exact
             return cm.aggregate_kernel(ids, w)
-        k = kernels()
-        goals = cm.goals_of(ids)
-        order = k.sort_by_goal(ids, goals, cm.canonical_keys(ids), cm.n_goals)
-        ids, w, goals = ids[order], w[order], goals[order]
-        mass, count, expected = k.goal_shares(w, goals, n, cm.n_goals)
-        slots = k.allocate(expected, count, n)
-        draws = int(np.count_nonzero((slots > 0) & (mass > 0) & (count > slots)))
-        idx, wts = k.optimal_by_goal(w, goals, mass, slots, self._rng.random(draws))
-        return cm.aggregate_kernel(ids[idx], wts)
+        return cm.resample_optimal_kernel(ids, w, n, self._rng)
 
     def _start(self) -> GoalBelief:
         ids, p = self.model.initial()
@@ -166,34 +158,40 @@ class AdaptedFilter(ParticleFilterBase):
         return self._make(self._ids, self._w, None, frozenset(), {"survivors": self._n_target})
 
     def _step(self, o: int, time_ns: int | None) -> GoalBelief:
-        cm, n = self.model, self._n_target
+        cm, n, fast = self.model, self._n_target, self._fast
         # exact: every enumerated missing chain, then the emission of o
-        emit = cm.emit_sparse_kernel if self._fast else cm.emit_sparse
+        emit = cm.emit_sparse_kernel if fast else cm.emit_sparse
         nxt, w = emit(*self._occ, o)  # only the events that emit o
         exact_part = float(w.sum())
         res_i, res_w = self._res
         sampled = 0
         if len(res_i):  # the mass still silent past the enumeration bound: Monte Carlo
-            canon = cm.canonical_order(res_i)
+            canon = cm.canonical_order_kernel(res_i) if fast else cm.canonical_order(res_i)
             res_i, res_w = res_i[canon], res_w[canon]
-            rw = res_w * (cm.folded_symbol(res_i, o) if self._fast else cm.folded(res_i)[0][:, o + 1])
+            rw = res_w * (cm.folded_symbol(res_i, o) if fast else cm.folded(res_i)[0][:, o + 1])
             r_tot = float(rw.sum())
             if r_tot > 0:
                 sampled = max(1, math.ceil(n * r_tot / (exact_part + r_tot)))
                 draw = systematic if self.stratified else multinomial  # equal-weight particles
                 pick, _ = draw(rw / r_tot, sampled, self._rng, None)
-                moved = cm.move_conditioned(res_i[pick], o, self._rng, stratified=self.stratified)
-                nxt, w = (cm.aggregate_kernel if self._fast else cm.aggregate)(
+                move = cm.move_conditioned_kernel if fast else cm.move_conditioned
+                moved = move(res_i[pick], o, self._rng, stratified=self.stratified)
+                nxt, w = (cm.aggregate_kernel if fast else cm.aggregate)(
                     np.concatenate((nxt, moved)), np.concatenate((w, np.full(sampled, r_tot / sampled)))
                 )
-        total = float(w.sum())
+        if fast:
+            total, wn = kernels().normalise(w)  # float(w.sum()) and w / it, the same bits
+        else:
+            total = float(w.sum())
         if not total > 0 or not math.isfinite(total):
             # impossible from every state (only without noise): keep the population and its prediction
             info = {"survivors": 0, "n_ancestors": 0}
             return self._make(self._ids, self._w, time_ns, frozenset({FLAG_UNEXPLAINED}), info)
         self.log_evidence += math.log(total)
-        w = w / total
+        w = wn if fast else w / total
         n_succ = len(nxt)
+        # the belief's reductions now (a compaction below renumbers the states, not their order)
+        sums = cm.belief_sums_kernel(nxt, w, self.explain_k) if fast else None
         pop, pw = self._resampled(nxt, w)
         if cm.over_capacity():  # keep the successors (for the belief) and the new population
             both = cm.compact(np.concatenate((nxt, pop)))
@@ -206,7 +204,7 @@ class AdaptedFilter(ParticleFilterBase):
             "n_sampled": sampled,
             "exact_step": sampled == 0 and n_succ <= n and self.resampling == "optimal",
         }
-        return self._make(nxt, w, time_ns, frozenset(), info)
+        return self._make(nxt, w, time_ns, frozenset(), info, sums)
 
     def _prediction(self) -> tuple[FloatArray, FloatArray, float]:
         cm = self.model
@@ -222,7 +220,13 @@ class AdaptedFilter(ParticleFilterBase):
         return by_sym, by_act, p_end
 
     def _make(
-        self, ids: IntArray, w: FloatArray, time_ns: int | None, flags: frozenset[str], info: dict[str, Any]
+        self,
+        ids: IntArray,
+        w: FloatArray,
+        time_ns: int | None,
+        flags: frozenset[str],
+        info: dict[str, Any],
+        sums: tuple[float, FloatArray, float, IntArray] | None = None,
     ) -> GoalBelief:
         return self._belief_of(
             ids,
@@ -238,4 +242,5 @@ class AdaptedFilter(ParticleFilterBase):
                 "log_evidence": self.log_evidence,
                 **info,
             },
+            sums,
         )

@@ -136,6 +136,14 @@ class CompiledModel:
         # (computed on demand: hashing a deep recursive state costs as much as interning it)
         self.ckey = np.zeros(64, dtype=np.int64)
         self._ck_ok = np.zeros(64, dtype=bool)
+        # the canonical ranks of the keyed states (by (goal, key, id) and by (key, id)), so that the kernels
+        # order a population by a scan instead of a sort (:meth:`goal_order_kernel`); rebuilt as keys arrive
+        self._rank_g = np.zeros(0, dtype=np.int64)
+        self._rank_c = np.zeros(0, dtype=np.int64)
+        self._rank_slot = np.zeros(0, dtype=np.int64)
+        self._n_rank = 0
+        self._rank_pending = 0  # states keyed since the ranks were built
+        self._rank_miss = 0  # orders that needed a sort since then
         self.last_used = np.zeros(64, dtype=np.int64)  # tick of the last ensure() that asked for the state
         self._tick = getattr(self, "_tick", 0)
         self.n_compiled = 0
@@ -217,9 +225,11 @@ class CompiledModel:
         """The canonical key of each state of ``ids`` (independent of the ids, see :attr:`ckey`)."""
         todo = ids[~self._ck_ok[ids]]
         if len(todo):
-            for k in np.unique(todo).tolist():
+            u = np.unique(todo).tolist()
+            for k in u:
                 self.ckey[k] = hash(self.states[k])
             self._ck_ok[todo] = True
+            self._rank_pending += len(u)
         out: IntArray = self.ckey[ids]
         return out
 
@@ -1006,9 +1016,12 @@ class CompiledModel:
 
         self.ensure(ids)
         acc, mark = self._scratch()
-        out: tuple[IntArray, FloatArray] = kernels().emit(
-            ids, w, symbol, self.start, self.length, self.sym, self.nxt, self.prob, acc, mark
-        )
+        if self.sym_off is not None:
+            out: tuple[IntArray, FloatArray] = kernels().emit_offsets(
+                ids, w, symbol, self.start, self.sym_off, self.nxt, self.prob, acc, mark
+            )
+        else:
+            out = kernels().emit(ids, w, symbol, self.start, self.length, self.sym, self.nxt, self.prob, acc, mark)
         return out
 
     def predict_kernel(self, ids: IntArray, w: FloatArray) -> tuple[FloatArray, FloatArray, float]:
@@ -1042,6 +1055,104 @@ class CompiledModel:
         self._folded_ready(ids)
         k = kernels()
         return k.predict(ids, w, self._fold_sym), k.predict(ids, w, self._fold_act)
+
+    def _rank_missed(self) -> None:
+        """An order was sorted (some state not ranked): rebuild the ranks once enough keys are new (an eighth
+        of the ranked states, or, on tables of at most 65,536 states, after 16 such sorts: so that a stream
+        that stays among known states orders them by scans)."""
+        self._rank_miss += 1
+        p = self._rank_pending
+        if p and (8 * p >= self._n_rank or (self._rank_miss >= 16 and self._n_rank <= 65_536)):
+            keyed = np.flatnonzero(self._ck_ok[: self.n_states]).astype(np.int64)
+            ck = self.ckey[keyed]
+            n, cap = len(keyed), len(self.goal)
+            self._rank_g = np.full(cap, -1, dtype=np.int64)
+            self._rank_g[keyed[np.lexsort((keyed, ck, self.goal[keyed]))]] = np.arange(n)
+            self._rank_c = np.full(cap, -1, dtype=np.int64)
+            self._rank_c[keyed[np.lexsort((keyed, ck))]] = np.arange(n)
+            self._rank_slot = np.full(n, -1, dtype=np.int64)
+            self._n_rank, self._rank_pending, self._rank_miss = n, 0, 0
+
+    def goal_order_kernel(self, ids: IntArray) -> IntArray:
+        """The permutation sorting the distinct ``ids`` by (goal, canonical key, id) (``numpy.lexsort``'s): a
+        scan of the canonical ranks when every state is ranked, :func:`sort_by_goal` otherwise."""
+        from parc.recognition.kernels import kernels
+
+        k = kernels()
+        ok, order = k.rank_order(ids, self._rank_g, self._n_rank, self._rank_slot)
+        if not ok:
+            order = k.sort_by_goal(ids, self.goal[ids], self.canonical_keys(ids), self.n_goals)
+            self._rank_missed()
+        out: IntArray = order
+        return out
+
+    def canonical_order_kernel(self, ids: IntArray) -> IntArray:
+        """:meth:`canonical_order` of distinct ``ids`` through the canonical ranks where every state has one."""
+        from parc.recognition.kernels import kernels
+
+        ok, order = kernels().rank_order(ids, self._rank_c, self._n_rank, self._rank_slot)
+        if not ok:
+            order = self.canonical_order(ids)
+            self._rank_missed()
+        out: IntArray = order
+        return out
+
+    def resample_optimal_kernel(
+        self, ids: IntArray, w: FloatArray, n: int, rng: np.random.Generator
+    ) -> tuple[IntArray, FloatArray]:
+        """The per-goal optimal resampling of the distinct ``(ids, w)`` (``len(ids) > n``) down to ``n`` states,
+        in two compiled calls (the goals' uniforms drawn in between, one per goal that draws), aggregated."""
+        from parc.recognition.kernels import kernels
+
+        k = kernels()
+        order = self.goal_order_kernel(ids)
+        ids_s, w_s, g_s, mass, slots, draws = k.resample_plan(ids, w, order, self.goal, n, self.n_goals)
+        acc, mark = self._scratch()
+        out: tuple[IntArray, FloatArray] = k.resample_finish(
+            ids_s, w_s, g_s, mass, slots, rng.random(draws), acc, mark
+        )
+        return out
+
+    def belief_sums_kernel(self, ids: IntArray, w: FloatArray, k: int) -> tuple[float, FloatArray, float, IntArray]:
+        """:func:`make_belief`'s reductions of ``(ids, w)`` in one compiled loop (its ``sums``)."""
+        from parc.recognition.kernels import kernels
+
+        out: tuple[float, FloatArray, float, IntArray] = kernels().belief_sums(
+            ids, w, self.goal, self.finished, self.n_goals, max(k, 0)
+        )
+        return out
+
+    def move_conditioned_kernel(
+        self, anc: IntArray, o: int, rng: np.random.Generator, *, stratified: bool = True, silent_first: bool = False
+    ) -> IntArray:
+        """:meth:`move_conditioned` with each round in one compiled call (the same events, floats and uniforms)."""
+        from parc.recognition.kernels import kernels
+
+        k = kernels()
+        out = anc.copy()
+        cur = anc
+        live = np.arange(len(anc), dtype=np.int64)
+        for step in range(self.max_chain):
+            self.ensure(cur)
+            silent_only = silent_first and step == 0
+            uni = rng.random(len(cur))  # (folding draws nothing: the same stream as move_conditioned)
+            while True:
+                status, ev = k.move_step(
+                    cur, o, uni, stratified, silent_only, self.start, self.length, self.sym, self.nxt, self.prob,
+                    self._fold_sym, self._fold_ok,
+                )
+                if status == 0:
+                    break
+                self._folded_ready(ev)  # the folded laws of the silent moves' next states first
+            nx = self.nxt[ev]
+            emitted = self.sym[ev] == o
+            out[live[emitted]] = nx[emitted]
+            going = ~emitted
+            if not going.any():
+                break
+            live = live[going]
+            cur = nx[going]
+        return out
 
     def aggregate_kernel(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray]:
         """:meth:`aggregate` in one compiled loop."""
@@ -1175,14 +1286,20 @@ def make_belief(
     info: dict[str, Any],
     top_k: int,
     explain_k: int,
+    sums: tuple[float, FloatArray, float, IntArray] | None = None,
 ) -> GoalBelief:
     """A :class:`GoalBelief` from weighted states ``(ids, w)`` and a prediction from :meth:`CompiledModel.predict`.
 
     Called once per observation by every recognizer: plain reductions and list conversions rather than
-    numpy scalars (the same floating-point operations, so the same bits)."""
-    total = float(_add_reduce(w))
-    g = np.bincount(cm.goal[ids], weights=w, minlength=cm.n_goals) / total
-    fin = float(_add_reduce(w[cm.finished[ids]])) / total
+    numpy scalars (the same floating-point operations, so the same bits). ``sums``: those reductions already
+    taken (:meth:`CompiledModel.belief_sums_kernel`: total, P(goal), P(finished), the heaviest entries)."""
+    top: IntArray | None = None
+    if sums is None:
+        total = float(_add_reduce(w))
+        g = np.bincount(cm.goal[ids], weights=w, minlength=cm.n_goals) / total
+        fin = float(_add_reduce(w[cm.finished[ids]])) / total
+    else:
+        total, g, fin, top = sums
     if fin > 0.5:
         flags = flags | {FLAG_FINISHED}
     if cm.em.n_truncated > 0:  # some plan of this (recursive) library was cut by the recursion bounds
@@ -1192,9 +1309,10 @@ def make_belief(
     terms = lib.terminals
     expl: tuple[PlanHypothesis, ...] = ()
     if explain_k > 0 and len(ids):
-        k = min(explain_k, len(ids))
-        top = np.argpartition(-w, k - 1)[:k] if len(ids) > k else np.arange(len(ids))
-        top = top[np.lexsort((ids[top], -w[top]))]
+        if top is None:
+            k = min(explain_k, len(ids))
+            top = np.argpartition(-w, k - 1)[:k] if len(ids) > k else np.arange(len(ids))
+            top = top[np.lexsort((ids[top], -w[top]))]
         hyps = []
         for j in top.tolist():
             sid = int(ids[j])

@@ -149,9 +149,11 @@ class ParticleFilterBase:
         time_ns: int | None,
         flags: frozenset[str],
         info: dict[str, Any],
+        sums: tuple[float, FloatArray, float, IntArray] | None = None,
     ) -> GoalBelief:
         """The belief of the weighted states ``(ids, w)``: :func:`make_belief` with this filter's settings,
-        ``info`` after the keys every particle filter reports (``recognizer``, ``proposal``)."""
+        ``info`` after the keys every particle filter reports (``recognizer``, ``proposal``); ``sums``: its
+        reductions, where already taken."""
         return make_belief(
             self.model,
             ids,
@@ -163,6 +165,7 @@ class ParticleFilterBase:
             info={"recognizer": "particle", "proposal": self.proposal, **info},
             top_k=self.top_k,
             explain_k=self.explain_k,
+            sums=sums,
         )
 
     def _adapt(self, elapsed_s: float) -> None:

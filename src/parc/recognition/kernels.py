@@ -49,7 +49,8 @@ def enabled() -> bool:
 
 
 def kernels() -> Any:
-    """The module of the compiled kernels (:mod:`parc.recognition.kernels_numba`), or None without numba, or
+    """The module of the compiled kernels (:mod:`parc.recognition.kernels_step`, which holds those of
+    :mod:`parc.recognition.kernels_numba` too), or None without numba, or
     when they fail to compile or to pass a small self-check on this platform (with a
     :class:`~parc.errors.RecognitionWarning` naming the error: the numpy path then runs)."""
     if "k" not in _state:
@@ -73,9 +74,9 @@ def kernels() -> Any:
 
 
 def _build() -> Any:  # pragma: no cover - exercised through the filters when numba is installed
-    from parc.recognition import kernels_numba
+    from parc.recognition import kernels_step  # the fused kernels, and kernels_numba's under their names
 
-    return kernels_numba
+    return kernels_step
 
 
 def _selfcheck(k: Any) -> None:

@@ -441,3 +441,4 @@ def predict(ids: Any, w: Any, rows: Any) -> Any:
         for j in range(len(out)):
             out[j] += x * r[j]
     return out
+

@@ -1,0 +1,346 @@
+"""The fused kernels of the adapted filter's step (numba; issue 21, round 3), over those of
+:mod:`parc.recognition.kernels_numba` (imported only by :func:`parc.recognition.kernels.kernels`, which
+returns this module: every kernel, old and new, is an attribute of it).
+
+What each replaces, with the same floats (``tests/recognition/test_kernels_fused.py``): numpy's pairwise sum
+(:func:`psum`, :func:`normalise`), :func:`~parc.recognition.compiled.make_belief`'s reductions
+(:func:`belief_sums`), the sort of a population by (goal, canonical key, id) when every state has a canonical
+rank (:func:`rank_order`: a scan), the per-goal optimal resampling in two calls (:func:`resample_plan`,
+:func:`resample_finish`), the emission read through the per-state symbol offsets (:func:`emit_offsets`) and
+one round of the conditioned moves of the Monte Carlo residual (:func:`move_step`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from parc.recognition.kernels_numba import (  # noqa: F401  (re-exported: kernels() returns this module)
+    _flush,
+    _radix_order,
+    _sorted_ids,
+    _threshold,
+    aggregate,
+    allocate,
+    closure,
+    emit,
+    goal_shares,
+    njit,
+    optimal_by_goal,
+    predict,
+    sort_by_goal,
+)
+
+
+@njit  # type: ignore[misc]
+def _block(a: Any, lo: int, n: int) -> float:
+    """One leaf of numpy's pairwise sum (``n <= 128``): 8 accumulators, then the rest in order."""
+    if n < 8:
+        r = 0.0
+        for i in range(lo, lo + n):
+            r += a[i]
+        return r
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    m = n - (n % 8)
+    while i < m:
+        j = lo + i
+        r0 += a[j]
+        r1 += a[j + 1]
+        r2 += a[j + 2]
+        r3 += a[j + 3]
+        r4 += a[j + 4]
+        r5 += a[j + 5]
+        r6 += a[j + 6]
+        r7 += a[j + 7]
+        i += 8
+    r = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        r += a[lo + i]
+        i += 1
+    return float(r)
+
+
+@njit  # type: ignore[misc]
+def _pairwise(a: Any, lo: int, n: int) -> float:
+    """numpy's pairwise sum of ``a[lo:lo + n]`` (``DOUBLE_pairwise_sum``: leaves of at most 128 entries,
+    halves rounded to multiples of 8 above), so that a total computed here has the bits of ``ndarray.sum``.
+    Its recursion unrolled on explicit stacks (numba's cache does not keep recursive functions)."""
+    if n <= 128:
+        return _block(a, lo, n)
+    t_lo = np.empty(256, dtype=np.int64)  # tasks: (lo, n) to sum, or n = -1: add the two last values
+    t_n = np.empty(256, dtype=np.int64)
+    vals = np.empty(128)
+    nt, nv = 1, 0
+    t_lo[0], t_n[0] = lo, n
+    while nt > 0:
+        nt -= 1
+        a_lo, a_n = t_lo[nt], t_n[nt]
+        if a_n < 0:
+            nv -= 1
+            vals[nv - 1] = vals[nv - 1] + vals[nv]
+        elif a_n <= 128:
+            vals[nv] = _block(a, a_lo, a_n)
+            nv += 1
+        else:
+            n2 = a_n // 2
+            n2 -= n2 % 8
+            t_n[nt] = -1  # combine, after the right half, after the left half (on top)
+            t_lo[nt + 1], t_n[nt + 1] = a_lo + n2, a_n - n2
+            t_lo[nt + 2], t_n[nt + 2] = a_lo, n2
+            nt += 3
+    return float(vals[0])
+
+
+@njit  # type: ignore[misc]
+def psum(a: Any) -> float:
+    """``float(a.sum())`` of a 1-D float64 array, bit for bit (numpy's pairwise summation)."""
+    return 0.0 + _pairwise(a, 0, len(a))
+
+
+@njit  # type: ignore[misc]
+def normalise(w: Any) -> tuple[float, Any]:
+    """``(t, w / t)`` with ``t = float(w.sum())`` (the same bits as numpy's)."""
+    t = psum(w)
+    out = np.empty(len(w))
+    for i in range(len(w)):
+        out[i] = w[i] / t
+    return t, out
+
+
+@njit  # type: ignore[misc]
+def belief_sums(ids: Any, w: Any, goal: Any, finished: Any, n_goals: int, k: int) -> tuple[float, Any, float, Any]:
+    """The reductions :func:`parc.recognition.compiled.make_belief` takes of ``(ids, w)``, with its bits:
+    the total (pairwise), ``P(goal)`` (summed in array order, as ``numpy.bincount``, over the total), the
+    finished mass (pairwise over the finished entries, over the total) and the positions of the ``k``
+    heaviest entries, by weight (descending) then id."""
+    m = len(w)
+    total = psum(w)
+    g = np.zeros(n_goals)
+    fw = np.empty(m)
+    nf = 0
+    for i in range(m):
+        s = ids[i]
+        g[goal[s]] += w[i]
+        if finished[s]:
+            fw[nf] = w[i]
+            nf += 1
+    for j in range(n_goals):
+        g[j] = g[j] / total
+    fin = _pairwise(fw, 0, nf) / total
+    kk = min(k, m)
+    top = np.empty(kk, dtype=np.int64)
+    nt = 0
+    for i in range(m):  # insertion into the k best so far, by (-w, id)
+        x = w[i]
+        s = ids[i]
+        p = nt
+        while p > 0 and (w[top[p - 1]] < x or (w[top[p - 1]] == x and ids[top[p - 1]] > s)):
+            p -= 1
+        if p < kk:
+            q = min(nt, kk - 1)
+            while q > p:
+                top[q] = top[q - 1]
+                q -= 1
+            top[p] = i
+            if nt < kk:
+                nt += 1
+    return total, g, fin, top
+
+
+@njit  # type: ignore[misc]
+def rank_order(ids: Any, rank: Any, n_rank: int, slot: Any) -> tuple[bool, Any]:
+    """The permutation sorting the distinct ``ids`` by ``rank[ids]`` (distinct ranks below ``n_rank``; -1 or
+    past the end of ``rank``: not ranked, then ``(False, empty)``). A scan of ``slot`` (at least ``n_rank``
+    entries, all -1, left so) when the ids are many against ``n_rank``; a radix sort of the ranks otherwise."""
+    m = len(ids)
+    nr = len(rank)
+    for i in range(m):
+        s = ids[i]
+        if s >= nr or rank[s] < 0:
+            return False, np.zeros(0, dtype=np.int64)
+    if n_rank <= 8 * m + 2048:
+        for i in range(m):
+            slot[rank[ids[i]]] = i
+        out = np.empty(m, dtype=np.int64)
+        c = 0
+        for r in range(n_rank):
+            i = slot[r]
+            if i >= 0:
+                out[c] = i
+                c += 1
+                slot[r] = -1
+        return True, out
+    keys = np.empty(m, dtype=np.int64)
+    for i in range(m):
+        keys[i] = rank[ids[i]]
+    bits = 1
+    while (n_rank >> bits) > 0:
+        bits += 1
+    return True, _radix_order(keys, bits)
+
+
+@njit  # type: ignore[misc]
+def resample_plan(ids: Any, w: Any, order: Any, goal: Any, n: int, n_goals: int) -> tuple[Any, Any, Any, Any, Any, int]:
+    """The first half of the per-goal optimal resampling: the entries in ``order`` (goal, canonical key, id),
+    each goal's mass and slots (:func:`goal_shares`, :func:`allocate`) and the number of goals that draw
+    (one uniform each: with mass, slots and more entries than slots)."""
+    m = len(ids)
+    ids_s = np.empty(m, dtype=np.int64)
+    w_s = np.empty(m)
+    g_s = np.empty(m, dtype=np.int64)
+    for i in range(m):
+        j = order[i]
+        ids_s[i] = ids[j]
+        w_s[i] = w[j]
+        g_s[i] = goal[ids[j]]
+    mass, count, expected = goal_shares(w_s, g_s, n, n_goals)
+    slots = allocate(expected, count, n)
+    draws = 0
+    for g in range(n_goals):
+        if slots[g] > 0 and mass[g] > 0 and count[g] > slots[g]:
+            draws += 1
+    return ids_s, w_s, g_s, mass, slots, draws
+
+
+@njit  # type: ignore[misc]
+def resample_finish(
+    ids_s: Any, w_s: Any, g_s: Any, mass: Any, slots: Any, uniforms: Any, acc: Any, mark: Any
+) -> tuple[Any, Any]:
+    """The second half: :func:`optimal_by_goal` with the goals' uniforms, the kept states aggregated by id."""
+    idx, wts = optimal_by_goal(w_s, g_s, mass, slots, uniforms)
+    return aggregate(ids_s[idx], wts, acc, mark)
+
+
+@njit  # type: ignore[misc]
+def predict2(ids: Any, w: Any, rows: Any, res_i: Any, res_w: Any, fold_sym: Any, fold_act: Any) -> tuple[Any, Any, Any]:
+    """:func:`predict` of the occupancy and, over the residual, of its folded laws (both, in one call)."""
+    return predict(ids, w, rows), predict(res_i, res_w, fold_sym), predict(res_i, res_w, fold_act)
+
+
+@njit  # type: ignore[misc]
+def emit_offsets(
+    ids: Any, w: Any, o: int, start: Any, sym_off: Any, nxt: Any, prob: Any, acc: Any, mark: Any
+) -> tuple[Any, Any]:
+    """:func:`emit` with the per-state offsets of each symbol's events (``sym_off``, small alphabets) instead
+    of two binary searches per state: the same ranges, so the same sums."""
+    m = len(ids)
+    n_ev = 0
+    for k in range(m):
+        s = ids[k]
+        n_ev += sym_off[s, o + 3] - sym_off[s, o + 2]
+    touched = np.empty(n_ev, dtype=np.int64)
+    cnt = 0
+    for k in range(m):
+        s = ids[k]
+        ws = w[k]
+        b = start[s]
+        for ev in range(b + sym_off[s, o + 2], b + sym_off[s, o + 3]):
+            j = nxt[ev]
+            if mark[j] == 0:
+                mark[j] = 1
+                touched[cnt] = j
+                cnt += 1
+            acc[j] += ws * prob[ev]
+    return _flush(touched, cnt, acc, mark)
+
+
+@njit  # type: ignore[misc]
+def move_step(
+    cur: Any,
+    o: int,
+    uni: Any,
+    stratified: bool,
+    silent_only: bool,
+    start: Any,
+    length: Any,
+    sym: Any,
+    nxt: Any,
+    prob: Any,
+    fold_sym: Any,
+    fold_ok: Any,
+) -> tuple[int, Any]:
+    """One round of :meth:`CompiledModel.move_conditioned` for the particles at the (compiled) states
+    ``cur``, with its floats: per distinct state (ascending) the events that emit ``o`` or are silent
+    (silent ones only with ``silent_only``), weighted ``p`` or ``p · P(emit o | next)``, one cumulative sum
+    over them all, each state's share shifted by its rank, and one search per particle at its uniform
+    (stratified over the particles of one state). Returns ``(0, event drawn per particle)``, or ``(2, the
+    next states whose folded law is needed first)``."""
+    m = len(cur)
+    u_ids = np.unique(cur)
+    inv = np.searchsorted(u_ids, cur)
+    n_u = len(u_ids)
+    n_ev = 0
+    for a in range(n_u):
+        n_ev += length[u_ids[a]]
+    need = np.empty(n_ev, dtype=np.int64)
+    n_need = 0
+    nf = len(fold_ok)
+    for a in range(n_u):
+        b = start[u_ids[a]]
+        for e in range(b, b + length[u_ids[a]]):
+            if sym[e] == -2:
+                j = nxt[e]
+                if j >= nf or not fold_ok[j]:
+                    need[n_need] = j
+                    n_need += 1
+    if n_need:
+        return 2, need[:n_need]
+    pos = np.empty(n_ev, dtype=np.int64)
+    idx = np.empty(n_ev, dtype=np.int64)
+    csum = np.empty(n_ev)
+    c = 0
+    run = 0.0
+    for a in range(n_u):
+        b = start[u_ids[a]]
+        for e in range(b, b + length[u_ids[a]]):
+            s = sym[e]
+            if s == -2:
+                wt = prob[e] * fold_sym[nxt[e], o + 1]
+            elif s == o and not silent_only:
+                wt = prob[e]
+            else:
+                continue
+            if wt > 0:
+                run += wt
+                pos[c] = a
+                idx[c] = e
+                csum[c] = run
+                c += 1
+    seg_tot = np.zeros(n_u)
+    for i in range(c):
+        if i == c - 1 or pos[i + 1] != pos[i]:
+            seg_tot[pos[i]] = csum[i]
+    seg_base = np.zeros(n_u)
+    for a in range(1, n_u):
+        seg_base[a] = max(seg_base[a - 1], seg_tot[a - 1])
+    key = np.empty(c)
+    for i in range(c):
+        p = pos[i]
+        span = seg_tot[p] - seg_base[p]
+        cum = 1.0 if (i == c - 1 or pos[i + 1] != p) else (csum[i] - seg_base[p]) / (span if span > 0 else 1.0)
+        key[i] = p + cum
+    u = uni.copy()
+    if stratified and m > 1:
+        cnt = np.zeros(n_u, dtype=np.int64)
+        for t in range(m):
+            cnt[inv[t]] += 1
+        seen = np.zeros(n_u, dtype=np.int64)
+        for t in range(m):
+            g = inv[t]
+            u[t] = (seen[g] + uni[t]) / cnt[g]
+            seen[g] += 1
+    ev = np.empty(m, dtype=np.int64)
+    for t in range(m):
+        v = inv[t] + u[t]
+        lo, hi = 0, c  # searchsorted(key, v, side="right")
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if key[mid] <= v:
+                lo = mid + 1
+            else:
+                hi = mid
+        ev[t] = idx[min(lo, c - 1)]
+    return 0, ev

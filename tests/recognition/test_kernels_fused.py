@@ -1,0 +1,135 @@
+"""The adapted filter's fused kernels of issue 21's third round, each against the numpy code it replaces:
+bit for bit (the same sums in the same order), or, for the explanations' tie-break, as stated."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import NOISY, kitchen
+from parc.plan.noise import NoiseModel
+from parc.recognition.adapted import AdaptedFilter
+from parc.recognition.compiled import make_belief
+from parc.synth.scenarios import sample_scenarios
+
+numba = pytest.importorskip("numba", reason="the compiled kernels need numba (pip install 'parc-robotics[fast]')")
+
+from parc.recognition import kernels as kmod  # noqa: E402
+
+
+def _warm_filter() -> AdaptedFilter:
+    from parc.synth.generator import generate_library
+
+    noise = NoiseModel(mislabeled=0.3, missing=0.1, extraneous=0.1)
+    lib = generate_library(noise=noise, n_actions=6, n_goals=4, depth=3, and_branching=4, order_probability=0.5, seed=2)
+    f = AdaptedFilter(lib, seed=3, fast=True, n_particles=40, max_enumerated=60)
+    for s in sample_scenarios(lib, 6, seed=4):
+        f.reset()
+        for sym in s.observed:
+            f.observe(sym)
+    return f
+
+
+def test_pairwise_sum_and_normalise_have_numpys_bits() -> None:
+    k = kmod.kernels()
+    rng = np.random.default_rng(0)
+    for n in [*range(0, 300), 1000, 1023, 4096, 5233, 8191, 8192, 8193, 16385, 100_000]:
+        a = rng.random(n) ** 5
+        t, w = k.normalise(a)
+        assert k.psum(a) == float(a.sum()) == t
+        assert np.array_equal(w, a / float(a.sum()))
+
+
+def test_belief_sums_are_make_beliefs_reductions() -> None:
+    f = _warm_filter()
+    cm = f.model
+    rng = np.random.default_rng(1)
+    for m in sorted({1, 2, 3, 7, min(200, cm.n_states), cm.n_states}):
+        ids = np.sort(rng.choice(cm.n_states, m, replace=False)).astype(np.int64)
+        w = rng.random(m)
+        w[: m // 3] = w[0]  # exact ties too
+        w = w / w.sum()
+        total, g, fin, top = cm.belief_sums_kernel(ids, w, 3)
+        assert total == float(w.sum())
+        assert np.array_equal(g, np.bincount(cm.goal[ids], weights=w, minlength=cm.n_goals) / float(w.sum()))
+        assert fin == float(w[cm.finished[ids]].sum()) / float(w.sum())
+        # the k heaviest by (weight, then id): numpy's order, ties broken by the smaller id
+        assert top.tolist() == np.lexsort((ids, -w))[:3].tolist()
+        pred = f._prediction()
+        a = make_belief(cm, ids, w, pred, n_observations=1, time_ns=None, flags=frozenset(), info={}, top_k=3, explain_k=3)
+        b = make_belief(
+            cm, ids, w, pred, n_observations=1, time_ns=None, flags=frozenset(), info={}, top_k=3, explain_k=3,
+            sums=(total, g, fin, top),
+        )
+        assert a.probabilities == b.probabilities and a.info == b.info and a.next_actions == b.next_actions
+        if len(set(w.tolist())) == m or m <= 3:  # no tie at the boundary: the same explanations
+            assert a.explanations == b.explanations
+
+
+def test_rank_orders_are_lexsorts() -> None:
+    f = _warm_filter()
+    cm = f.model
+    rng = np.random.default_rng(2)
+    for _ in range(40):  # the first orders sort and build the ranks; later ones scan them
+        m = int(rng.integers(1, cm.n_states))
+        ids = np.sort(rng.choice(cm.n_states, m, replace=False)).astype(np.int64)
+        ck = cm.canonical_keys(ids)
+        assert np.array_equal(cm.goal_order_kernel(ids), np.lexsort((ids, ck, cm.goal[ids])))
+        assert np.array_equal(cm.canonical_order_kernel(ids), cm.canonical_order(ids))
+    assert cm._n_rank > 0  # the ranks were built and used
+    ok, _ = kmod.kernels().rank_order(ids, cm._rank_g, cm._n_rank, cm._rank_slot)
+    assert ok and (cm._rank_slot == -1).all()  # the scan leaves its scratch as it found it
+
+
+def test_emit_by_offsets_is_emit_by_search() -> None:
+    f = _warm_filter()
+    cm = f.model
+    assert cm.sym_off is not None
+    occ_i, occ_w = f._occ
+    k = kmod.kernels()
+    for o in range(cm.n_terminals):
+        acc, mark = cm._scratch()
+        a = k.emit(occ_i, occ_w, o, cm.start, cm.length, cm.sym, cm.nxt, cm.prob, acc, mark)
+        b = k.emit_offsets(occ_i, occ_w, o, cm.start, cm.sym_off, cm.nxt, cm.prob, acc, mark)
+        assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+        c = cm.emit_sparse(occ_i, occ_w, o)
+        assert np.array_equal(a[0], c[0]) and np.allclose(a[1], c[1], rtol=1e-14, atol=0)
+
+
+@pytest.mark.parametrize("stratified", [True, False])
+def test_move_conditioned_kernel_draws_what_numpy_draws(stratified: bool) -> None:
+    lib = kitchen(NOISY)
+    fa = AdaptedFilter(lib, seed=0, fast=True)
+    cm = fa.model
+    cm.compile_all()
+    rng = np.random.default_rng(5)
+    n_moved = 0
+    for _ in range(30):
+        o = int(rng.integers(0, cm.n_terminals))
+        folded = cm.folded(np.arange(cm.n_states, dtype=np.int64))[0][:, o + 1]
+        cand = np.flatnonzero(folded > 0)
+        if not len(cand):
+            continue
+        anc = rng.choice(cand, int(rng.integers(1, 40))).astype(np.int64)
+        seed = int(rng.integers(0, 2**31))
+        a = cm.move_conditioned(anc, o, np.random.default_rng(seed), stratified=stratified)
+        b = cm.move_conditioned_kernel(anc, o, np.random.default_rng(seed), stratified=stratified)
+        assert np.array_equal(a, b)
+        n_moved += len(anc)
+    assert n_moved > 100
+
+
+def test_fast_filter_is_unchanged_past_the_cache_bound() -> None:
+    """The ranks are rebuilt with the tables: a filter whose tables are rebuilt between observations gives the
+    numpy path's beliefs (to rounding) and, seeded, the same beliefs twice."""
+    lib = kitchen(NOISY)
+    runs = []
+    for fast in (True, True, False):
+        f = AdaptedFilter(lib, seed=7, fast=fast, n_particles=6, max_cached_states=40)
+        out = []
+        for s in sample_scenarios(lib, 6, seed=8):
+            f.reset()
+            out += [f.observe(sym).probabilities for sym in s.observed]
+        runs.append(out)
+    assert runs[0] == runs[1]
+    assert all(a == pytest.approx(b, abs=1e-12) for a, b in zip(runs[0], runs[2], strict=True))
