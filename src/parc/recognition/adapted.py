@@ -126,7 +126,7 @@ class AdaptedFilter(ParticleFilterBase):
         close = cm.closure_bounded_kernel if self._fast else cm.closure_bounded
         occ_i, occ_w, res_i, res_w = close(ids, w, self.tol, self._limit())
         self._occ, self._res = (occ_i, occ_w), (res_i, res_w)
-        cm.ensure(occ_i)
+        (cm.ensure_kernel if self._fast else cm.ensure)(occ_i)
 
     def _resampled(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray]:
         cm = self.model
@@ -208,14 +208,13 @@ class AdaptedFilter(ParticleFilterBase):
 
     def _prediction(self) -> tuple[FloatArray, FloatArray, float]:
         cm = self.model
-        by_sym, by_act, p_end = (cm.predict_kernel if self._fast else cm.predict)(*self._occ)
+        if self._fast:
+            return cm.prediction_kernel(*self._occ, *self._res)
+        by_sym, by_act, p_end = cm.predict(*self._occ)
         res_i, res_w = self._res
         if len(res_i):
-            if self._fast:
-                s, sa = cm.folded_mass_kernel(res_i, res_w)
-            else:
-                fs, fa = cm.folded(res_i)
-                s, sa = res_w @ fs, res_w @ fa
+            fs, fa = cm.folded(res_i)
+            s, sa = res_w @ fs, res_w @ fa
             by_sym, by_act, p_end = by_sym + s[1:], by_act + sa, p_end + float(s[0])
         return by_sym, by_act, p_end
 

@@ -993,6 +993,13 @@ class CompiledModel:
             self._kscratch = s
         return s
 
+    def ensure_kernel(self, ids: IntArray) -> None:
+        """:meth:`ensure` with its bookkeeping in one compiled loop (numpy only for states not compiled yet)."""
+        from parc.recognition.kernels import kernels
+
+        if len(ids) and kernels().touch(ids, self.last_used, self._tick, self.length):
+            self.ensure(ids)
+
     def closure_bounded_kernel(
         self, ids: IntArray, w: FloatArray, tol: float, max_states: int
     ) -> tuple[IntArray, FloatArray, IntArray, FloatArray]:
@@ -1014,7 +1021,7 @@ class CompiledModel:
         """:meth:`emit_sparse` in one compiled loop."""
         from parc.recognition.kernels import kernels
 
-        self.ensure(ids)
+        self.ensure_kernel(ids)
         acc, mark = self._scratch()
         if self.sym_off is not None:
             out: tuple[IntArray, FloatArray] = kernels().emit_offsets(
@@ -1030,10 +1037,33 @@ class CompiledModel:
             return self.predict(ids, w)
         from parc.recognition.kernels import kernels
 
-        self.ensure(ids)
+        self.ensure_kernel(ids)
         t = self.n_terminals
         r = kernels().predict(ids, w, self.pred_rows)
         return np.asarray(r[1 : t + 1]), np.asarray(r[t + 1 :]), float(r[0])
+
+    def prediction_kernel(
+        self, ids: IntArray, w: FloatArray, res_i: IntArray, res_w: FloatArray
+    ) -> tuple[FloatArray, FloatArray, float]:
+        """The adapted filter's prediction from its occupancy ``(ids, w)`` (closed) and residual frontier
+        ``(res_i, res_w)`` (folded laws) in one compiled call, with the floats of :meth:`predict_kernel` plus
+        :meth:`folded_mass_kernel`."""
+        from parc.recognition.kernels import kernels
+
+        k = kernels()
+        if self.pred_rows is None:
+            by_sym, by_act, p_end = self.predict(ids, w)
+            if len(res_i):
+                s, sa = self.folded_mass_kernel(res_i, res_w)
+                by_sym, by_act, p_end = by_sym + s[1:], by_act + sa, p_end + float(s[0])
+            return by_sym, by_act, p_end
+        self.ensure_kernel(ids)
+        if len(res_i) and k.n_unfolded(res_i, self._fold_ok):
+            self._folded_ready(res_i)
+        by_sym, by_act, p_end = k.prediction(
+            ids, w, self.pred_rows, res_i, res_w, self._fold_sym, self._fold_act, self.n_terminals
+        )
+        return by_sym, by_act, float(p_end)
 
     def _folded_ready(self, ids: IntArray) -> None:
         """Fill the folded-law memo for the states of ``ids`` not folded yet (as :meth:`folded` does)."""

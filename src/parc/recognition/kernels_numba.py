@@ -225,14 +225,14 @@ def _threshold(w: Any, lo: int, hi: int, n: int) -> float:
     k_prev = -1
     for _ in range(n + 1):
         k = 0
-        light = 0.0
-        for i in range(lo, hi):
-            if w[i] >= c:
-                k += 1
-            else:
-                light += w[i]
+        for i in range(lo, hi):  # the count first (no chain of sums: vectorised), the light mass if needed
+            k += w[i] >= c
         if k == k_prev:
             break
+        light = 0.0
+        for i in range(lo, hi):  # adding 0.0 for a heavy entry leaves the sum's bits as skipping it does
+            x = w[i]
+            light += 0.0 if x >= c else x
         k_prev = k
         if k >= n:  # n entries of weight >= c (exact ties): keep them, the smallest is the threshold
             c0 = c

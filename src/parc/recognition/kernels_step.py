@@ -344,3 +344,45 @@ def move_step(
                 hi = mid
         ev[t] = idx[min(lo, c - 1)]
     return 0, ev
+
+
+@njit  # type: ignore[misc]
+def touch(ids: Any, last_used: Any, tick: int, length: Any) -> int:
+    """``last_used[ids] = tick`` (what :meth:`CompiledModel.ensure` records) and the number of ``ids`` not
+    compiled yet (then ``ensure`` compiles them)."""
+    n = 0
+    for s in ids:
+        last_used[s] = tick
+        n += length[s] < 0
+    return n
+
+
+@njit  # type: ignore[misc]
+def n_unfolded(ids: Any, fold_ok: Any) -> int:
+    """How many of ``ids`` have no folded law memoised yet (ids past the memo count as such)."""
+    n = 0
+    nf = len(fold_ok)
+    for s in ids:
+        n += s >= nf or not fold_ok[s]
+    return n
+
+
+@njit  # type: ignore[misc]
+def prediction(
+    ids: Any, w: Any, rows: Any, res_i: Any, res_w: Any, fold_sym: Any, fold_act: Any, t: int
+) -> tuple[Any, Any, float]:
+    """The adapted filter's prediction in one call: :func:`predict` of the occupancy's rows ``[end, symbols,
+    actions]``, plus, with a residual, its folded laws' masses (the same products and additions as
+    ``AdaptedFilter._prediction``)."""
+    r = predict(ids, w, rows)
+    by_sym = r[1 : t + 1].copy()
+    by_act = r[t + 1 :].copy()
+    p_end = r[0]
+    if len(res_i):
+        s = predict(res_i, res_w, fold_sym)
+        sa = predict(res_i, res_w, fold_act)
+        for j in range(t):
+            by_sym[j] = by_sym[j] + s[j + 1]
+            by_act[j] = by_act[j] + sa[j]
+        p_end = p_end + s[0]
+    return by_sym, by_act, p_end
