@@ -48,13 +48,12 @@ def _sorted_ids(touched: Any, cnt: int, mark: Any) -> Any:
         if touched[k] > hi:
             hi = touched[k]
     if hi < 16 * cnt:
-        out = np.empty(cnt, dtype=np.int64)
+        out = np.empty(hi + 2, dtype=np.int64)
         m = 0
-        for j in range(hi + 1):
-            if mark[j] != 0:
-                out[m] = j
-                m += 1
-        return out
+        for j in range(hi + 1):  # branch-free: every id written, the count moves on at the marked ones
+            out[m] = j
+            m += mark[j] != 0
+        return out[:m]
     bits = 8
     while (hi >> bits) > 0:
         bits += 8
@@ -69,12 +68,11 @@ def _flush(touched: Any, cnt: int, acc: Any, mark: Any) -> tuple[Any, Any]:
     out_i = np.empty(cnt, dtype=np.int64)
     out_w = np.empty(cnt, dtype=np.float64)
     m = 0
-    for j in t:
+    for j in t:  # branch-free, as above
         v = acc[j]
-        if v > 0:
-            out_i[m] = j
-            out_w[m] = v
-            m += 1
+        out_i[m] = j
+        out_w[m] = v
+        m += v > 0
         acc[j] = 0.0
         mark[j] = 0
     return out_i[:m], out_w[:m]
