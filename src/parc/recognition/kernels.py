@@ -15,6 +15,11 @@ few totals are rounded (a sequential sum here, numpy's pairwise sum there): post
 and a seeded run draws the same states except when a uniform falls within rounding of a boundary
 (``tests/recognition/test_kernels.py`` checks both paths against each other).
 
+Since issue 21's third round the glue between those loops is compiled too (:mod:`parc.recognition.kernels_step`:
+the belief's reductions with numpy's pairwise sums, canonical ranks instead of re-sorting, the resampling in
+two calls, the residual's conditioned moves, the prediction), with the same posteriors bit for bit; every
+kernel passes a small self-check before the filter uses it.
+
 ``numba`` is imported lazily, the first time a filter asks (:func:`enabled`); without it, or with the
 environment variable ``PARC_KERNELS=numpy``, the filter keeps its numpy path (same results, slower).
 The kernels are compiled on first use and cached on disk by numba (``cache=True``).
@@ -118,4 +123,45 @@ def _selfcheck(k: Any) -> None:
     pred = k.predict(np.array([0], dtype=np.int64), np.array([2.0]), np.ones((1, 3)))
     if abs(float(out.sum()) - 1.0) > 1e-12 or len(idx) > 2 or pred.tolist() != [2.0, 2.0, 2.0]:
         msg = f"optimal_by_goal / predict gave {idx.tolist()}, {out.tolist()}, {pred.tolist()}"
+        raise RuntimeError(msg)
+    _selfcheck_fused(k, start, length, sym, nxt, prob, acc, mark)
+
+
+def _selfcheck_fused(k: Any, start: Any, length: Any, sym: Any, nxt: Any, prob: Any, acc: Any, mark: Any) -> None:
+    """The fused kernels of :mod:`parc.recognition.kernels_step` once each, on the tiny model above."""
+    x = np.arange(1.0, 301.0)
+    t, xn = k.normalise(x)
+    if t != float(x.sum()) or not np.array_equal(xn, x / t):
+        msg = f"normalise gave {t}"
+        raise RuntimeError(msg)
+    ids = np.array([0, 1, 2], dtype=np.int64)
+    w = np.array([0.25, 0.5, 0.25])
+    goal, fin = np.array([0, 1, 1], dtype=np.int64), np.array([False, False, True])
+    tot, g, f, top = k.belief_sums(ids, w, goal, fin, 2, 2)
+    ok, order = k.rank_order(ids, np.array([2, 0, 1], dtype=np.int64), 3, np.full(3, -1, dtype=np.int64))
+    plan = k.resample_plan(ids, w, order, goal, 2, 2)
+    pi, pw = k.resample_finish(*plan[:5], np.full(plan[5], 0.5), acc, mark)
+    sym_off = np.array([[0, 0, 1, 2, 2], [0, 0, 0, 1, 1], [0, 0, 0, 0, 0]], dtype=np.int32)  # T = 2
+    ei, ew = k.emit_offsets(np.array([0], dtype=np.int64), np.array([1.0]), 0, start, sym_off, nxt, prob, acc, mark)
+    fold = np.array([[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]])
+    st, ev = k.move_step(
+        np.array([0], dtype=np.int64), 0, np.array([0.75]), True, False, start, length, sym, nxt, prob, fold,
+        np.ones(3, dtype=np.bool_),
+    )
+    n_new = k.touch(ids, np.zeros(3, dtype=np.int64), 1, length) + k.n_unfolded(ids, np.ones(2, dtype=np.bool_))
+    by_sym, _, p_end = k.prediction(ids, w, np.ones((3, 5)), ids[:1], w[:1], np.ones((3, 3)), np.ones((3, 2)), 2)
+    if (
+        (tot, g.tolist(), f, top.tolist()) != (1.0, [0.25, 0.75], 0.25, [1, 0])
+        or not ok
+        or order.tolist() != [1, 2, 0]
+        or abs(float(pw.sum()) - 1.0) > 1e-12
+        or len(pi) > 3
+        or (ei.tolist(), ew.tolist()) != ([2], [0.5])
+        or st != 0
+        or ev.tolist() != [1]
+        or n_new != 1
+        or by_sym.tolist() != [1.25, 1.25]
+        or p_end != 1.25
+    ):
+        msg = "the fused kernels gave wrong answers on the self-check"
         raise RuntimeError(msg)
