@@ -48,13 +48,12 @@ def _sorted_ids(touched: Any, cnt: int, mark: Any) -> Any:
         if touched[k] > hi:
             hi = touched[k]
     if hi < 16 * cnt:
-        out = np.empty(cnt, dtype=np.int64)
+        out = np.empty(hi + 2, dtype=np.int64)
         m = 0
-        for j in range(hi + 1):
-            if mark[j] != 0:
-                out[m] = j
-                m += 1
-        return out
+        for j in range(hi + 1):  # branch-free: every id written, the count moves on at the marked ones
+            out[m] = j
+            m += mark[j] != 0
+        return out[:m]
     bits = 8
     while (hi >> bits) > 0:
         bits += 8
@@ -69,12 +68,11 @@ def _flush(touched: Any, cnt: int, acc: Any, mark: Any) -> tuple[Any, Any]:
     out_i = np.empty(cnt, dtype=np.int64)
     out_w = np.empty(cnt, dtype=np.float64)
     m = 0
-    for j in t:
+    for j in t:  # branch-free, as above
         v = acc[j]
-        if v > 0:
-            out_i[m] = j
-            out_w[m] = v
-            m += 1
+        out_i[m] = j
+        out_w[m] = v
+        m += v > 0
         acc[j] = 0.0
         mark[j] = 0
     return out_i[:m], out_w[:m]
@@ -225,14 +223,14 @@ def _threshold(w: Any, lo: int, hi: int, n: int) -> float:
     k_prev = -1
     for _ in range(n + 1):
         k = 0
-        light = 0.0
-        for i in range(lo, hi):
-            if w[i] >= c:
-                k += 1
-            else:
-                light += w[i]
+        for i in range(lo, hi):  # the count first (no chain of sums: vectorised), the light mass if needed
+            k += w[i] >= c
         if k == k_prev:
             break
+        light = 0.0
+        for i in range(lo, hi):  # adding 0.0 for a heavy entry leaves the sum's bits as skipping it does
+            x = w[i]
+            light += 0.0 if x >= c else x
         k_prev = k
         if k >= n:  # n entries of weight >= c (exact ties): keep them, the smallest is the threshold
             c0 = c
@@ -441,3 +439,4 @@ def predict(ids: Any, w: Any, rows: Any) -> Any:
         for j in range(len(out)):
             out[j] += x * r[j]
     return out
+
