@@ -8,6 +8,7 @@ in `events.jsonl` and from `parc recognize --json`, published as `docs/schema/ev
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -143,48 +144,86 @@ def _extra(extra: Mapping[str, Any]) -> str:
     return "".join(f",{_s(k)}:{_v(v)}" for k, v in extra.items())
 
 
+_OBS_LINES: dict[str, str] = {}  # symbol -> its observation line without frame, time or extras
+
+
 def observation_line(symbol: str, *, frame: int | None = None, t_ns: int | None = None, **extra: Any) -> str:
     """``record_line(observation_record(symbol, frame=…, t_ns=…, **extra))`` (a bare symbol), built directly."""
+    if not extra and frame is None and t_ns is None:
+        line = _OBS_LINES.get(symbol)
+        if line is not None:
+            return line
     if _BELIEF_KEYS.intersection(extra) or "symbol" in extra or type(symbol) is not str:
         return record_line(observation_record(symbol, frame=frame, t_ns=t_ns, **extra))
-    return f"{_OBS_HEAD}{_v(frame)},\"t_ns\":{_v(t_ns)},\"symbol\":{_s(symbol)}{_OBS_TAIL}{_extra(extra)}}}\n"
+    line = f"{_OBS_HEAD}{_v(frame)},\"t_ns\":{_v(t_ns)},\"symbol\":{_s(symbol)}{_OBS_TAIL}{_extra(extra)}}}\n"
+    if not extra and frame is None and t_ns is None and len(_OBS_LINES) < _STR_CACHE_MAX:
+        _OBS_LINES[symbol] = line
+    return line
 
 
 _frepr = float.__repr__  # what json.dumps writes for a finite float
-_KEYS: dict[tuple[str, ...], tuple[str, ...]] = {}  # goal names -> their encoded '"name":' prefixes
+_KEYS: dict[tuple[str, ...], tuple[str, ...]] = {}  # goal names (or info keys) -> their encoded '"name":' prefixes
+_PAIR: dict[str, str] = {}  # action name -> '["name",'
+_SCALAR = frozenset((float, int, str, type(None)))  # info values written here (others: the encoder)
+
+
+def _prefixes(names: tuple[str, ...]) -> tuple[str, ...]:
+    keys = _KEYS.get(names)
+    if keys is None:
+        keys = tuple(_s(g) + ":" for g in names)
+        if len(_KEYS) < 256:
+            _KEYS[names] = keys
+    return keys
+
+
+def _pairs(pairs: tuple[tuple[str, float], ...]) -> str:
+    out = []
+    for a, p in pairs:
+        head = _PAIR.get(a)
+        if head is None:
+            head = "[" + _s(a) + ","
+            if len(_PAIR) < _STR_CACHE_MAX:
+                _PAIR[a] = head
+        out.append(head + _frepr(p) + "]")
+    return ",".join(out)
 
 
 def belief_line(
     belief: GoalBelief, *, frame: int | None = None, t_ns: int | None = None, explanations: bool = True, **extra: Any
 ) -> str:
     """``record_line(belief_record(belief, …))`` built directly, the same text (the test suite compares them);
-    ``explanations=False`` writes ``"explanations":[]``."""
+    ``explanations=False`` writes ``"explanations":[]``.
+
+    The cost of one line is that of its float reprs (the shortest that reads back, as ``json.dumps``): the
+    names, keys and fixed parts are encoded once and cached; a record with anything unusual (a value that
+    is not a finite float, int, string or None, a key of the record among the extras) takes the encoder."""
     b = belief
-    probs, na, ns = b.probabilities, b.next_actions, b.next_symbols
-    try:  # the numbers of the record at once: finite reprs hold digits, '.', 'e', '+', '-' only
-        nums = list(map(_frepr, [*probs, *(p for _, p in na), *(p for _, p in ns)]))
-    except TypeError:  # a number that is not a float (an int, a numpy scalar): the encoder
-        nums = ["n"]
-    if _BELIEF_KEYS.intersection(extra) or "n" in "".join(nums) or len(probs) != len(b.goals):
+    probs, na, ns, info = b.probabilities, b.next_actions, b.next_symbols, b.info
+    vals = tuple(info.values())
+    try:  # every number a finite float (the sum of finite floats is finite but for an overflow: the encoder)
+        if not {type(p) for p in probs} <= {float} or not {type(p) for _, p in na} | {type(p) for _, p in ns} <= {float}:
+            raise TypeError
+        total = sum(probs) + sum(p for _, p in na) + sum(p for _, p in ns) + sum(v for v in vals if type(v) is float)
+    except TypeError:
+        total = math.nan
+    if (
+        total - total != 0.0
+        or not {type(v) for v in vals} <= _SCALAR
+        or len(probs) != len(b.goals)
+        or (extra and (_BELIEF_KEYS.intersection(extra) or not {type(v) for v in extra.values()} <= _SCALAR))
+    ):
         d = belief_record(b, frame=frame, t_ns=t_ns, **extra)
         if not explanations:
             d["explanations"] = []
         return record_line(d)  # (refuses NaN and infinities, like every writer)
-    keys = _KEYS.get(b.goals)
-    if keys is None:
-        keys = tuple(_s(g) + ":" for g in b.goals)
-        if len(_KEYS) < 256:
-            _KEYS[b.goals] = keys
-    k, m = len(probs), len(probs) + len(na)
-    goals = ",".join([a + r for a, r in zip(keys, nums[:k], strict=True)])
-    acts = ",".join([f"[{_s(a)},{r}]" for (a, _), r in zip(na, nums[k:m], strict=True)])
-    syms = ",".join([f"[{_s(a)},{r}]" for (a, _), r in zip(ns, nums[m:], strict=True)])
+    goals = ",".join(map(str.__add__, _prefixes(b.goals), map(_frepr, probs)))
+    top = b.goals[probs.index(max(probs))] if probs else b.top_goal  # (the first of the most probable)
     expl = _v([h.to_dict() for h in b.explanations]) if explanations and b.explanations else "[]"
     flags = "[" + ",".join([_s(f) for f in sorted(b.flags)]) + "]" if b.flags else "[]"
-    info = ",".join([f"{_s(key)}:{_v(v)}" for key, v in b.info.items()])
+    info_text = ",".join(map(str.__add__, _prefixes(tuple(info)), map(_v, vals)))
     return (
         f'{{"type":"belief","frame":{_v(frame)},"t_ns":{_v(t_ns)},"n_observations":{_v(b.n_observations)},'
-        f'"time_ns":{_v(b.time_ns)},"goals":{{{goals}}},"top_goal":{_s(b.top_goal)},'
-        f'"next_actions":[{acts}],"next_symbols":[{syms}],"flags":{flags},'
-        f'"explanations":{expl},"info":{{{info}}}{_extra(extra) if extra else ""}}}\n'
+        f'"time_ns":{_v(b.time_ns)},"goals":{{{goals}}},"top_goal":{_s(top)},'
+        f'"next_actions":[{_pairs(na)}],"next_symbols":[{_pairs(ns)}],"flags":{flags},'
+        f'"explanations":{expl},"info":{{{info_text}}}{_extra(extra) if extra else ""}}}\n'
     )

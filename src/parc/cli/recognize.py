@@ -256,15 +256,12 @@ def _table(b: GoalBelief, symbol: str, scenario: int | None, truth: str | None, 
 def run(args: argparse.Namespace) -> int:
     rec = _build(args)
     from parc.cli.recognize_concurrent import is_timed, run_timed
-    from parc.events import belief_line, observation_line
 
     if is_timed(args.input):
         return run_timed(rec, args)
-    k = args.top
     out: TextIO = sys.stdout
     tty = out.isatty() and not args.json
     live = tty and not sys.stdin.isatty()  # redraw one table in place (input is not typed on this terminal)
-    drawn = 0
     current: int | None = None
     with open_observations(args.input, encoding=args.encoding) as (stream, where):
         if args.json:
@@ -274,30 +271,34 @@ def run(args: argparse.Namespace) -> int:
         # every 0.1 s (a write per observation costs more than the recognition on a long trace)
         live_input = where == "<stdin>"
         flush = _Every(0.1)
-        for scenario, truth, symbol in read_observations(
-            stream, where, encoding=args.encoding, total_limit=where != "<stdin>"
-        ):
+        items = read_observations(stream, where, encoding=args.encoding, total_limit=not live_input)
+        # a file is read in blocks of observations, each recognised in one call (the exact recognizer's compiled
+        # step) and written at once; standard input is answered observation by observation
+        block = 1 if live_input else _BLOCK
+        pending: list[tuple[int | None, str | None, str]] = []
+        state: dict[str, Any] = {"current": None, "drawn": 0}
+        it = iter(items)
+        while True:
+            try:
+                item = next(it)
+            except StopIteration:
+                break
+            except BaseException:  # bad input (or a stop) while reading: what was read before it is answered
+                if pending:
+                    out.write(_answer(rec, pending, args, state, tty, live))
+                    out.flush()
+                raise
             if bar is not None:
                 bar.tick()
-            if scenario != current:
-                rec.reset()
-                current = scenario
-            b = rec.observe(symbol) if symbol else rec.belief
-            if args.json:
-                extra: dict[str, Any] = {"scenario": scenario, "true_goal": truth} if scenario is not None else {}
-                if symbol:
-                    out.write(observation_line(symbol, **extra))
-                out.write(belief_line(b, explanations=args.explain, **extra))
-            else:
-                text = _table(b, symbol, scenario, truth, k) if tty else _plain(b, symbol, scenario, truth, k)
-                if args.explain:
-                    text += "\n" + "\n".join("    " + line for line in b.explain().splitlines())
-                if live and drawn:
-                    out.write(f"\x1b[{drawn}F\x1b[J")  # back to the table's first line, clear below
-                out.write(text + ("\n" if live else "\n\n" if tty else "\n"))
-                drawn = text.count("\n") + 1
-            if live_input or flush.due():
-                out.flush()
+            pending.append(item)
+            if len(pending) >= block:
+                out.write(_answer(rec, pending, args, state, tty, live))
+                pending.clear()
+                if live_input or flush.due():
+                    out.flush()
+        if pending:
+            out.write(_answer(rec, pending, args, state, tty, live))
+        current = state["current"]
         out.flush()
         if bar is not None:
             bar.finish()
@@ -306,6 +307,58 @@ def run(args: argparse.Namespace) -> int:
 
         print_attribution(rec, args.json, out)
     return 0
+
+
+_BLOCK = 256  # observations of a file recognised per call (about 10 ms of work: the output still flows)
+
+
+def _answer(
+    rec: GoalRecognizer,
+    items: list[tuple[int | None, str | None, str]],
+    args: argparse.Namespace,
+    state: dict[str, Any],
+    tty: bool,
+    live: bool,
+) -> str:
+    """The output of a block of observations (scenario, true goal, symbol): each run of observations of one
+    scenario recognised by one ``observe_many`` where the recognizer has it (the same beliefs as one by one),
+    a new scenario starting from a fresh belief."""
+    from parc.events import belief_line, observation_line
+
+    parts: list[str] = []
+    many = getattr(rec, "observe_many", None)
+    i, n = 0, len(items)
+    while i < n:
+        scenario, truth, symbol = items[i]
+        if scenario != state["current"]:
+            rec.reset()
+            state["current"] = scenario
+        j = i + 1
+        if symbol:
+            while j < n and items[j][0] == scenario and items[j][2]:
+                j += 1
+            symbols = [it[2] for it in items[i:j]]
+            beliefs = many(symbols) if many is not None and j - i > 1 else [rec.observe(s) for s in symbols]
+        else:
+            symbols, beliefs = [symbol], [rec.belief]
+        if args.json:
+            extra: dict[str, Any] = {"scenario": scenario, "true_goal": truth} if scenario is not None else {}
+            for sym, b in zip(symbols, beliefs, strict=True):
+                if sym:
+                    parts.append(observation_line(sym, **extra))
+                parts.append(belief_line(b, explanations=args.explain, **extra))
+        else:
+            k = args.top
+            for sym, b in zip(symbols, beliefs, strict=True):
+                text = _table(b, sym, scenario, truth, k) if tty else _plain(b, sym, scenario, truth, k)
+                if args.explain:
+                    text += "\n" + "\n".join("    " + line for line in b.explain().splitlines())
+                if live and state["drawn"]:
+                    parts.append(f"\x1b[{state['drawn']}F\x1b[J")  # back to the table's first line, clear below
+                parts.append(text + ("\n" if live else "\n\n" if tty else "\n"))
+                state["drawn"] = text.count("\n") + 1
+        i = j
+    return "".join(parts)
 
 
 class _Every:

@@ -196,6 +196,17 @@ class AutoRecognizer:
         self._belief = self._tag(b)
         return self._belief
 
+    def observe_many(self, symbols: list[str] | tuple[str, ...]) -> list[GoalBelief]:
+        """:meth:`observe` of each symbol in turn (the same beliefs); the exact recognizer's compiled block step
+        where it runs and no budget is set (a budget times each step)."""
+        if self._choice == "exact" and self.budget_ms is None and self._exact is not None:
+            tags = {"auto": "exact", "auto_reason": self._reason, "auto_bound": 0.0}
+            out = self._exact.observe_many(symbols, extra_info=tags)
+            if out:
+                self._belief = out[-1]
+            return out
+        return [self.observe(s) for s in symbols]
+
     def _switch(self, b: GoalBelief, ms: float) -> None:
         assert self._exact is not None
         kw = {**self._pf_kw, "proposal": "adapted"}

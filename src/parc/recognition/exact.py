@@ -31,14 +31,18 @@ State-space bound
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
 from parc.errors import StateSpaceTooLarge
 from parc.plan.execution import DONE, ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
-from parc.recognition.belief import GoalBelief
+from parc.recognition import exact_kernel
+from parc.recognition.belief import FLAG_FINISHED, FLAG_TRUNCATED, GoalBelief
 from parc.recognition.compiled import (
     FLAG_UNEXPLAINED,
     CompiledModel,
@@ -46,8 +50,18 @@ from parc.recognition.compiled import (
     resolve_execution,
     unknown_symbol_belief,
 )
+from parc.recognition.exact_kernel import ExactTables
 
 __all__ = ["ExactRecognizer", "count_states"]
+
+_UNEXPLAINED = frozenset({FLAG_UNEXPLAINED})
+_FINISHED = frozenset({FLAG_FINISHED})
+_TRUNCATED = frozenset({FLAG_TRUNCATED})
+
+
+def exact_numba_module() -> Any:
+    """The compiled step's module (only called where :func:`parc.recognition.exact_kernel.enabled`)."""
+    return exact_kernel.kernel()
 
 _add_reduce = np.add.reduce  # ndarray.sum of a 1-D array without its Python wrapper (the same sum)
 
@@ -178,6 +192,8 @@ class ExactRecognizer:
         self._cm.compile_all()
         self._sp = self._cm.matrices()
         self._unknown: set[str] = set()
+        self._tables: ExactTables | None = None
+        self._seen = 0  # observations filtered since construction (resets included): when the compiled step pays
         self.reset()
 
     def reset(self) -> None:
@@ -220,7 +236,82 @@ class ExactRecognizer:
             explain_k=self.explain_k,
         )
 
+    def _kernel_tables(self) -> ExactTables | None:
+        """The compiled step's tables (built on first use), or None where the numpy path runs: without the
+        kernel (:func:`parc.recognition.exact_kernel.enabled`), with explanations (they read the states), or
+        without the dense prediction matrix (very large state spaces), and on a short stream
+        (:func:`parc.recognition.exact_kernel.wanted`: loading the compiled step costs more than it saves)."""
+        if self.explain_k > 0 or getattr(self._sp, "_dense", None) is None or not exact_kernel.wanted(self._seen):
+            return None
+        if self._tables is None:
+            cm = self._cm
+            self._tables = ExactTables(self._sp, cm.goal, cm.finished, cm.n_goals, self.top_k)
+        return self._tables
+
+    def observe_many(
+        self, symbols: Sequence[str], *, extra_info: Mapping[str, Any] | None = None, time_ns: int | None = None
+    ) -> list[GoalBelief]:
+        """:meth:`observe` of each symbol in turn, the beliefs in a list: the same beliefs (bit for bit), in one
+        call of the compiled step where it runs. ``extra_info``: entries appended to every belief's ``info``
+        (the ``auto`` recognizer's tags), as ``dataclasses.replace`` of each would; ``time_ns``: every belief's."""
+        tables = self._kernel_tables()
+        if tables is None:
+            out = [self._observe_numpy(s, time_ns) for s in symbols]
+            if extra_info:
+                out = [dataclasses.replace(b, info={**b.info, **extra_info}) for b in out]
+                self._belief = out[-1] if out else self._belief
+            return out
+        self._seen += len(symbols)
+        cm = self._cm
+        ids = cm.symbol_index
+        obs = np.fromiter((ids.get(s, -1) for s in symbols), dtype=np.int64, count=len(symbols))
+        m = tables.run(exact_numba_module(), obs, self._b, self._occ, self.tol, cm.max_chain)
+        lib = self.library
+        goals, terms, k = lib.goals, lib.terminals, tables.k
+        truncated = cm.em.n_truncated > 0
+        status, z = tables.status[:m].tolist(), tables.z[:m].tolist()
+        g, fin, nsup, pend = tables.g[:m].tolist(), tables.fin[:m].tolist(), tables.nsup[:m].tolist(), tables.pend[:m].tolist()
+        ai, av = tables.act_idx[:m].tolist(), tables.act_val[:m].tolist()
+        si, sv = tables.sym_idx[:m].tolist(), tables.sym_val[:m].tolist()
+        extra = dict(extra_info) if extra_info else {}
+        out = []
+        belief = self._belief
+        none: frozenset[str] = frozenset()
+        for j in range(m):
+            self._n += 1
+            st = status[j]
+            if st == 2:
+                belief = unknown_symbol_belief(belief, symbols[j], self._unknown, lib.name, self._n, time_ns)
+                if extra:
+                    belief = dataclasses.replace(belief, info={**belief.info, **extra})
+                out.append(belief)
+                continue
+            if st == 0:
+                self.log_evidence += math.log(z[j])
+                flags = none
+            else:
+                flags = _UNEXPLAINED
+            f = fin[j]
+            if f > 0.5:
+                flags = flags | _FINISHED
+            if truncated:
+                flags = flags | _TRUNCATED
+            acts = tuple([(terms[i], v) for i, v in zip(ai[j][:k], av[j][:k], strict=True) if i >= 0])
+            syms = tuple([(terms[i], v) for i, v in zip(si[j][:k], sv[j][:k], strict=True) if i >= 0])
+            info = {"recognizer": "exact", "n_states": nsup[j], "log_evidence": self.log_evidence,
+                    "p_finished": f, "p_end": pend[j], **extra}  # fmt: skip
+            belief = GoalBelief(goals, tuple(g[j]), acts, self._n, syms, time_ns, flags, (), info)
+            out.append(belief)
+        self._belief = belief
+        return out
+
     def observe(self, symbol: str, *, time_ns: int | None = None) -> GoalBelief:
+        if self._kernel_tables() is not None:
+            return self.observe_many((symbol,), time_ns=time_ns)[0]
+        return self._observe_numpy(symbol, time_ns)
+
+    def _observe_numpy(self, symbol: str, time_ns: int | None) -> GoalBelief:
+        self._seen += 1
         cm = self._cm
         self._n += 1
         o = cm.symbol_id(symbol)

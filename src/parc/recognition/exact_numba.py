@@ -1,0 +1,273 @@
+"""The exact recognizer's compiled step (numba; imported only by :func:`parc.recognition.exact_kernel.kernel`).
+
+See :mod:`parc.recognition.exact_kernel` for what it computes and how it is checked. Every sum is taken in
+the order numpy takes it, so that the numbers are the numpy path's bit for bit: :func:`numpy.bincount`'s
+sequential sums, ``numpy.add.reduce``'s pairwise sum (:func:`_sum`), and ``numpy.einsum("ij,j->i")``'s
+two-lane sum of products (:func:`_row_dot`, numpy's baseline SIMD loop); the loader checks the last two
+against numpy on this machine before using them. Module-level functions, so that numba caches their
+machine code on disk (``cache=True``) between processes.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numba  # type: ignore[import-untyped,import-not-found,unused-ignore]
+import numpy as np
+
+njit = numba.njit(cache=True, nogil=True)
+
+
+@njit  # type: ignore[misc]
+def _block_sum(a: Any, lo: int, n: int) -> float:
+    """numpy's ``pairwise_sum`` of ``a[lo:lo + n]`` for ``n <= 128`` (unit stride): a plain sum below 8
+    entries, else 8 partial sums added as a tree, then the rest."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    m = n - n % 8
+    while i < m:
+        j = lo + i
+        r0 += a[j]
+        r1 += a[j + 1]
+        r2 += a[j + 2]
+        r3 += a[j + 3]
+        r4 += a[j + 4]
+        r5 += a[j + 5]
+        r6 += a[j + 6]
+        r7 += a[j + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return float(res)
+
+
+@njit  # type: ignore[misc]
+def _pairwise(a: Any, lo: int, n: int) -> float:
+    """numpy's ``pairwise_sum`` of ``a[lo:lo + n]``: above 128 entries the sum of the two halves (the first cut
+    at a multiple of 8), each summed the same way. Without recursion (numba's disk cache and recursive
+    functions do not mix): an explicit stack of the halves, at most 64 deep."""
+    if n <= 128:
+        return _block_sum(a, lo, n)
+    s_lo = np.empty(64, dtype=np.int64)
+    s_n = np.empty(64, dtype=np.int64)
+    s_stage = np.empty(64, dtype=np.int64)
+    s_left = np.empty(64)
+    top = 0
+    s_lo[0], s_n[0], s_stage[0] = lo, n, 0
+    value = 0.0
+    while top >= 0:
+        fn = s_n[top]
+        if fn <= 128:
+            value = _block_sum(a, s_lo[top], fn)
+            top -= 1
+        elif s_stage[top] == 0:  # go down the left half
+            s_stage[top] = 1
+            half = fn // 2
+            half -= half % 8
+            top += 1
+            s_lo[top], s_n[top], s_stage[top] = s_lo[top - 1], half, 0
+            continue
+        elif s_stage[top] == 1:  # left half done: the right half
+            s_left[top] = value
+            s_stage[top] = 2
+            half = fn // 2
+            half -= half % 8
+            top += 1
+            s_lo[top], s_n[top], s_stage[top] = s_lo[top - 1] + half, fn - half, 0
+            continue
+        else:
+            value = s_left[top] + value
+            top -= 1
+    return value
+
+
+@njit  # type: ignore[misc]
+def _sum(a: Any, n: int) -> float:
+    """``numpy.add.reduce(a[:n])`` (a float64 vector, contiguous): the identity plus the pairwise sum."""
+    return 0.0 + _pairwise(a, 0, n)
+
+
+@njit  # type: ignore[misc]
+def _row_dot(d: Any, i: int, x: Any, n: int) -> float:
+    """Row ``i`` of ``numpy.einsum("ij,j->i", d, x)``: two lanes, blocks of 8 multiplied-and-added from the
+    last pair to the first, the lanes added at the end (numpy's ``contig_contig_outstride0_two`` loop)."""
+    a0 = 0.0
+    a1 = 0.0
+    j = 0
+    c = n
+    while c >= 8:
+        t0 = d[i, j + 6] * x[j + 6] + a0
+        t1 = d[i, j + 7] * x[j + 7] + a1
+        t0 = d[i, j + 4] * x[j + 4] + t0
+        t1 = d[i, j + 5] * x[j + 5] + t1
+        t0 = d[i, j + 2] * x[j + 2] + t0
+        t1 = d[i, j + 3] * x[j + 3] + t1
+        a0 = d[i, j] * x[j] + t0
+        a1 = d[i, j + 1] * x[j + 1] + t1
+        j += 8
+        c -= 8
+    while c > 0:
+        a0 = d[i, j] * x[j] + a0
+        if c >= 2:
+            a1 = d[i, j + 1] * x[j + 1] + a1
+        j += 2
+        c -= 2
+    return 0.0 + (a0 + a1)
+
+
+@njit  # type: ignore[misc]
+def sum_of(a: Any) -> float:
+    """:func:`_sum` of a whole vector (the loader's check)."""
+    return _sum(a, len(a))
+
+
+@njit  # type: ignore[misc]
+def einsum_rows(d: Any, x: Any) -> Any:
+    """``numpy.einsum("ij,j->i", d, x)`` row by row with :func:`_row_dot` (the loader's check)."""
+    out = np.empty(d.shape[0])
+    for i in range(d.shape[0]):
+        out[i] = _row_dot(d, i, x, d.shape[1])
+    return out
+
+
+@njit  # type: ignore[misc]
+def _top(mass: Any, lo: int, t: int, total: float, k: int, idx: Any, val: Any, s: int) -> None:
+    """``top_pairs``: the ``k`` largest of ``mass[lo:lo + t]`` (ties to the lower index: the stable argsort of
+    the negated masses), positive ones only, divided by ``total``; -1 where there are fewer."""
+    for r in range(k):
+        idx[s, r] = -1
+        val[s, r] = 0.0
+    if total <= 0:
+        return
+    for r in range(k):
+        best = -1
+        for i in range(t):
+            taken = False
+            for q in range(r):
+                if idx[s, q] == i:
+                    taken = True
+            if taken:
+                continue
+            if best < 0 or mass[lo + i] > mass[lo + best]:
+                best = i
+        if best < 0 or not mass[lo + best] > 0:
+            return
+        idx[s, r] = best
+        val[s, r] = mass[lo + best] / total
+
+
+@njit  # type: ignore[misc]
+def run_block(
+    obs: Any,
+    b: Any,
+    occ: Any,
+    estart: Any,
+    erow: Any,
+    ecol: Any,
+    evals: Any,
+    srow: Any,
+    scol: Any,
+    svals: Any,
+    tol: float,
+    max_chain: int,
+    goal: Any,
+    finished: Any,
+    dense: Any,
+    t: int,
+    k: int,
+    z_out: Any,
+    status: Any,
+    g_out: Any,
+    fin_out: Any,
+    nsup_out: Any,
+    pend_out: Any,
+    act_idx: Any,
+    act_val: Any,
+    sym_idx: Any,
+    sym_val: Any,
+    work: Any,
+) -> None:
+    """The exact filter over the observations ``obs`` (symbol ids; -1: not a terminal), updating the belief
+    ``b`` and its silent closure ``occ`` in place, and the numbers of every posterior into the ``*_out``
+    rows (see :meth:`parc.recognition.exact.ExactRecognizer.observe_many`). ``status``: 0 a Bayes step, 1
+    unexplained (the emission's mass is 0 or not finite: the belief is kept), 2 unknown symbol (skipped).
+    ``work``: a (4, n) scratch array."""
+    n = len(b)
+    n_goals = g_out.shape[1]
+    w = work[0]
+    cur = work[1]
+    nxt = work[2]
+    cw = work[3]
+    pred = np.empty(2 * t + 1)
+    for s in range(len(obs)):
+        o = obs[s]
+        if o < 0:
+            status[s] = 2
+            continue
+        for i in range(n):
+            w[i] = 0.0
+        for e in range(estart[o], estart[o + 1]):
+            w[ecol[e]] += evals[e] * occ[erow[e]]
+        z = _sum(w, n)
+        z_out[s] = z
+        if not (z > 0 and np.isfinite(z)):
+            status[s] = 1
+        else:
+            status[s] = 0
+            for i in range(n):
+                b[i] = w[i] / z
+                occ[i] = b[i]
+            if len(srow) > 0:
+                bound = tol * _sum(b, n)
+                for i in range(n):
+                    cur[i] = b[i]
+                for _ in range(max_chain):
+                    for i in range(n):
+                        nxt[i] = 0.0
+                    for e in range(len(srow)):
+                        nxt[scol[e]] += svals[e] * cur[srow[e]]
+                    mass = _sum(nxt, n)
+                    if mass <= 0:
+                        break
+                    for i in range(n):
+                        occ[i] += nxt[i]
+                    if mass <= bound:
+                        break
+                    cur, nxt = nxt, cur
+        # the posterior's numbers (make_belief's): support, goal masses, finished mass, prediction
+        m = 0
+        for i in range(n):
+            if b[i] != 0:
+                cw[m] = b[i]
+                m += 1
+        total = _sum(cw, m)
+        nsup_out[s] = m
+        for q in range(n_goals):
+            g_out[s, q] = 0.0
+        for i in range(n):
+            if b[i] != 0:
+                g_out[s, goal[i]] += b[i]
+        for q in range(n_goals):
+            g_out[s, q] = g_out[s, q] / total
+        f = 0
+        for i in range(n):
+            if b[i] != 0 and finished[i]:
+                nxt[f] = b[i]
+                f += 1
+        fin_out[s] = _sum(nxt, f) / total
+        for r in range(2 * t + 1):
+            pred[r] = _row_dot(dense, r, occ, n)
+        sym_total = _sum(pred, t)
+        pred_total = sym_total + pred[2 * t]
+        pend_out[s] = pred[2 * t] / pred_total if pred_total > 0 else 0.0
+        act_total = _sum(pred[t:], t)
+        _top(pred, t, t, act_total, k, act_idx, act_val, s)
+        _top(pred, 0, t, sym_total, k, sym_idx, sym_val, s)

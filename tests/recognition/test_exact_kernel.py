@@ -1,0 +1,173 @@
+"""The exact recognizer's compiled block step gives the numpy step's beliefs bit for bit (issue 22: 10^6
+observations through ``parc recognize``), one by one or in blocks, alone or inside ``auto``."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from parc.corpus import load_library
+from parc.recognition import exact_kernel
+from parc.recognition.auto import AutoRecognizer
+from parc.recognition.belief import GoalBelief
+from parc.recognition.exact import ExactRecognizer
+from parc.synth.scenarios import sample_scenarios
+
+needs_kernel = pytest.mark.skipif(not exact_kernel.enabled(), reason=f"compiled exact step off: {exact_kernel.why_not()}")
+
+
+def _stream(lib_name: str, n: int = 6, seed: int = 3) -> list[str]:
+    lib = load_library(lib_name)
+    out: list[str] = []
+    for k, sc in enumerate(sample_scenarios(lib, n, seed=seed)):
+        out += list(sc.observed)
+        if k == 2:
+            out.append("NotAnAction")  # an unknown symbol mid-stream: belief carried over, flagged
+    return out
+
+
+def _run(rec: ExactRecognizer | AutoRecognizer, stream: list[str], block: int) -> list[GoalBelief]:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        if block <= 1:
+            return [rec.observe(s) for s in stream]
+        out: list[GoalBelief] = []
+        for i in range(0, len(stream), block):
+            out += rec.observe_many(stream[i : i + block])
+        return out
+
+
+@needs_kernel
+@pytest.mark.parametrize(("lib_name", "seq"), [("teadomain", False), ("teadomain", True), ("kitchen-coco", False), ("kitchen-coco", True)])
+def test_compiled_step_gives_the_numpy_steps_beliefs(lib_name: str, seq: bool, monkeypatch: pytest.MonkeyPatch) -> None:
+    lib = load_library(lib_name)
+    stream = _stream(lib_name)
+    monkeypatch.setenv("PARC_KERNELS", "numpy")
+    ref_rec = ExactRecognizer(lib, explain_k=0, sequential_goals=seq)
+    ref = _run(ref_rec, stream, 1)
+    monkeypatch.setenv("PARC_KERNELS", "numba")
+    for block in (1, 7, 1000):
+        rec = ExactRecognizer(lib, explain_k=0, sequential_goals=seq)
+        got = _run(rec, stream, block)
+        assert got == ref, f"block {block}"  # dataclass equality: every float equal, every flag, every info value
+        assert rec.log_evidence == ref_rec.log_evidence
+        assert np.array_equal(rec._b, ref_rec._b) and np.array_equal(rec._occ, ref_rec._occ)
+    assert any("unknown_symbol" in b.flags for b in got) and any("finished" in b.flags for b in got)
+
+
+@needs_kernel
+def test_auto_block_equals_auto_one_by_one_and_reset_starts_afresh(monkeypatch: pytest.MonkeyPatch) -> None:
+    lib = load_library("teadomain")
+    stream = _stream("teadomain", n=4)
+    monkeypatch.setenv("PARC_KERNELS", "numpy")
+    one = _run(AutoRecognizer(lib, explain_k=0), stream, 1)
+    monkeypatch.setenv("PARC_KERNELS", "numba")
+    rec = AutoRecognizer(lib, explain_k=0)
+    assert _run(rec, stream, 5) == one
+    assert rec.belief == one[-1]
+    rec.reset()
+    assert _run(rec, stream[:9], 4) == one[:9]
+
+
+def test_numpy_fallback_of_observe_many_is_the_same(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("PARC_KERNELS", "numpy")
+    assert not exact_kernel.enabled() and "PARC_KERNELS" in exact_kernel.why_not()
+    lib = load_library("teadomain")
+    stream = _stream("teadomain", n=3)
+    one = _run(AutoRecognizer(lib), stream, 1)  # with explanations: always the numpy step
+    assert _run(AutoRecognizer(lib), stream, 4) == one
+
+
+@needs_kernel
+def test_kernel_sums_are_numpys_on_this_machine() -> None:
+    k = exact_kernel.kernel()
+    assert exact_kernel._mismatch(k) == ""
+    rng = np.random.default_rng(5)
+    x = rng.random(100_003)
+    assert k.sum_of(x) == float(np.add.reduce(x))
+    d = rng.random((9, 301))
+    assert np.array_equal(k.einsum_rows(d, x[:301]), np.einsum("ij,j->i", d, x[:301]))
+
+
+@needs_kernel
+def test_an_unexplained_observation_keeps_the_belief_like_the_numpy_step(monkeypatch: pytest.MonkeyPatch) -> None:
+    # without noise, an observation no state can emit: belief kept, flagged 'unexplained' (log evidence kept)
+    from parc.plan.library import PlanLibrary, Rule
+
+    lib = PlanLibrary(("a", "b", "c"), ("X", "Y"), ("X", "Y"), (Rule("X", ("a", "b"), ((0, 1),)), Rule("Y", ("a", "c"), ((0, 1),))))
+    stream = ["a", "a", "b", "c", "a"]
+    monkeypatch.setenv("PARC_KERNELS", "numpy")
+    ref = _run(ExactRecognizer(lib, explain_k=0), stream, 1)
+    monkeypatch.setenv("PARC_KERNELS", "numba")
+    got = _run(ExactRecognizer(lib, explain_k=0), stream, 3)
+    assert got == ref and "unexplained" in got[1].flags
+
+
+def _cli(capsys: pytest.CaptureFixture[str], argv: list[str]) -> tuple[int, str, str]:
+    from parc.cli import main
+
+    rc = main(argv)
+    cap = capsys.readouterr()
+    return rc, cap.out, cap.err
+
+
+def _no_start(text: str) -> str:
+    import re
+
+    return re.sub(r'"started_ns":\d+', '"started_ns":0', text)
+
+
+@pytest.mark.filterwarnings("ignore::parc.errors.RecognitionWarning")
+@pytest.mark.parametrize("form", ["text", "scenarios"])
+def test_recognize_output_is_the_same_with_and_without_the_compiled_step(
+    form: str, tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from parc.synth.scenarios import save_scenarios
+
+    lib = load_library("teadomain")
+    scs = sample_scenarios(lib, 40, seed=2)
+    path = tmp_path / ("t.txt" if form == "text" else "t.jsonl")
+    if form == "text":  # 600+ observations: several blocks of the CLI, an unknown symbol inside
+        syms = [s for sc in scs for s in sc.observed]
+        path.write_text("\n".join([*syms[:300], "NotAnAction", *syms[300:]]) + "\n", encoding="utf-8")
+    else:
+        save_scenarios(path, scs)
+    outs = {}
+    for mode in ("numpy", "numba"):
+        monkeypatch.setenv("PARC_KERNELS", mode)
+        for argv in (["--json"], []):
+            rc, out, _ = _cli(capsys, ["recognize", *argv, "teadomain", str(path)])
+            assert rc == 0
+            outs[mode, tuple(argv)] = _no_start(out)
+    assert outs["numpy", ("--json",)] == outs["numba", ("--json",)]
+    assert outs["numpy", ()] == outs["numba", ()]
+    assert outs["numpy", ("--json",)].count('"type":"belief"') >= 100
+
+
+def test_bad_input_inside_a_block_still_answers_the_lines_before_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "t.txt"
+    path.write_bytes(b"Hold(mug)\n" * 10 + b"\xff\xfe\n" + b"Hold(mug)\n")
+    rc, out, err = _cli(capsys, ["recognize", "--json", "teadomain", str(path)])
+    assert rc == 2 and f"{path}:11" in err
+    assert out.count('"type":"belief"') == 10 and out.count('"type":"observation"') == 10
+
+
+@needs_kernel
+def test_a_long_stream_turns_to_the_compiled_step_midway_with_the_same_numbers(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("PARC_KERNELS", raising=False)
+    monkeypatch.setattr(exact_kernel, "_state", {})  # as in a fresh process: not loaded yet
+    monkeypatch.setattr(exact_kernel, "LONG_STREAM", 12)
+    assert not exact_kernel.wanted(11) and "k" not in exact_kernel._state  # a short stream does not load numba
+    lib = load_library("kitchen-coco")
+    stream = _stream("kitchen-coco", n=8)
+    assert len(stream) > 24
+    rec = ExactRecognizer(lib, explain_k=0)
+    got = _run(rec, stream, 1)
+    assert rec._tables is not None  # the compiled step ran after the 12th observation
+    monkeypatch.setenv("PARC_KERNELS", "numpy")
+    assert got == _run(ExactRecognizer(lib, explain_k=0), stream, 1)
