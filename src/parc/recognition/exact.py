@@ -59,6 +59,10 @@ _FINISHED = frozenset({FLAG_FINISHED})
 _TRUNCATED = frozenset({FLAG_TRUNCATED})
 
 
+def _pairs(terms: tuple[str, ...], idx: list[int], val: list[float]) -> tuple[tuple[str, float], ...]:
+    return tuple([(terms[i], v) for i, v in zip(idx, val, strict=True) if i >= 0])
+
+
 def exact_numba_module() -> Any:
     """The compiled step's module (only called where :func:`parc.recognition.exact_kernel.enabled`)."""
     return exact_kernel.kernel()
@@ -277,17 +281,21 @@ class ExactRecognizer:
         out = []
         belief = self._belief
         none: frozenset[str] = frozenset()
+        name = terms.__getitem__
+        n0 = self._n
+        log_ev = self.log_evidence
+        log = math.log
         for j in range(m):
-            self._n += 1
             st = status[j]
             if st == 2:
-                belief = unknown_symbol_belief(belief, symbols[j], self._unknown, lib.name, self._n, time_ns)
+                self.log_evidence = log_ev
+                belief = unknown_symbol_belief(belief, symbols[j], self._unknown, lib.name, n0 + j + 1, time_ns)
                 if extra:
                     belief = dataclasses.replace(belief, info={**belief.info, **extra})
                 out.append(belief)
                 continue
             if st == 0:
-                self.log_evidence += math.log(z[j])
+                log_ev += log(z[j])
                 flags = none
             else:
                 flags = _UNEXPLAINED
@@ -296,12 +304,18 @@ class ExactRecognizer:
                 flags = flags | _FINISHED
             if truncated:
                 flags = flags | _TRUNCATED
-            acts = tuple([(terms[i], v) for i, v in zip(ai[j][:k], av[j][:k], strict=True) if i >= 0])
-            syms = tuple([(terms[i], v) for i, v in zip(si[j][:k], sv[j][:k], strict=True) if i >= 0])
-            info = {"recognizer": "exact", "n_states": nsup[j], "log_evidence": self.log_evidence,
+            if k == 0:
+                acts = syms = ()
+            else:  # (the kernel's -1: fewer than k positive masses)
+                ia, isy = ai[j], si[j]
+                acts = tuple(zip(map(name, ia), av[j])) if ia[-1] >= 0 else _pairs(terms, ia, av[j])
+                syms = tuple(zip(map(name, isy), sv[j])) if isy[-1] >= 0 else _pairs(terms, isy, sv[j])
+            info = {"recognizer": "exact", "n_states": nsup[j], "log_evidence": log_ev,
                     "p_finished": f, "p_end": pend[j], **extra}  # fmt: skip
-            belief = GoalBelief(goals, tuple(g[j]), acts, self._n, syms, time_ns, flags, (), info)
+            belief = GoalBelief(goals, tuple(g[j]), acts, n0 + j + 1, syms, time_ns, flags, (), info)
             out.append(belief)
+        self._n = n0 + m
+        self.log_evidence = log_ev
         self._belief = belief
         return out
 
