@@ -57,3 +57,19 @@ def test_unusual_values_take_the_encoder_and_non_finite_numbers_are_refused() ->
         belief_line(bad)
     with pytest.raises(ValueError, match="JSON"):
         record_line(belief_record(bad))
+
+
+def test_the_template_path_writes_what_json_dumps_writes() -> None:
+    # names with '%' and quotes, info values of every templated type, flags, fewer pairs than usual, ties
+    for b in (
+        GoalBelief(("G%d", 'H"%s'), (0.5, 0.5), (("a%", 0.25),), 3, (), None, frozenset({"finished", "x%"}),
+                   (), {"n": 7, "s": "r%s", "none": None, "f": 1e-300, "g": -0.0}),
+        GoalBelief(("A", "B", "C"), (0.1, 0.7, 0.2), (("a", 0.5), ("b", 0.5)), 1, (("c", 1.0),), info={}),
+        GoalBelief(("A",), (1.0,), (), 10**20, (), info={"big": 10**40}),
+    ):
+        for _ in range(2):  # the template is built, then reused
+            assert belief_line(b) == record_line(belief_record(b))
+            assert belief_line(b, explanations=False) == record_line({**belief_record(b), "explanations": []})
+    assert belief_line(GoalBelief(("A",), (1.0,), info={"b": True})) == record_line(belief_record(GoalBelief(("A",), (1.0,), info={"b": True})))
+    with pytest.raises(ValueError, match="JSON"):
+        belief_line(GoalBelief(("A", "B"), (0.5, 0.5), info={"x": math.inf}))

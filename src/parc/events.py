@@ -188,6 +188,60 @@ def _pairs(pairs: tuple[tuple[str, float], ...]) -> str:
     return ",".join(out)
 
 
+_TEMPLATES: dict[tuple[Any, ...], str] = {}  # the shape of a record -> its %-template ('' : not templated)
+_FLOAT = frozenset((float,))
+_SLOT = {float: "%r", int: "%d", str: "%s", type(None): "null"}  # info values in a template (%r of a float is its repr)
+
+
+def _esc(text: str) -> str:
+    return text.replace("%", "%%")
+
+
+def _template(b: GoalBelief, key: tuple[Any, ...]) -> str:
+    """The %-template of records shaped like ``b`` (its goals, flags, numbers of next actions and symbols, info keys
+    and value types): the fixed text encoded once, a slot per number and per name; '' when a value type has no slot."""
+    if not all(t in _SLOT for t in key[5]) or type(b.n_observations) is not int or any(type(k) is not str for k in b.info):
+        return ""
+    goals = ",".join(_esc(_s(g)) + ":%r" for g in b.goals)
+    flags = "[" + ",".join([_esc(_s(f)) for f in sorted(b.flags)]) + "]"
+    info = ",".join(_esc(_s(k)) + ":" + _SLOT[t] for k, t in zip(key[4], key[5], strict=True))
+    return (
+        '{"type":"belief","frame":null,"t_ns":null,"n_observations":%d,"time_ns":null,"goals":{' + goals + "},"
+        '"top_goal":%s,"next_actions":[' + ",".join(["[%s,%r]"] * key[2]) + '],"next_symbols":['
+        + ",".join(["[%s,%r]"] * key[3]) + '],"flags":' + flags + ',"explanations":[],"info":{' + info + "}}\n"
+    )
+
+
+def _template_line(b: GoalBelief) -> str | None:
+    """``belief_line(b)`` of a record without frame, times, extras or explanations, or None (not of that shape,
+    a number that is not a finite float): the caller's general path."""
+    probs, na, ns, info = b.probabilities, b.next_actions, b.next_symbols, b.info
+    if len(probs) != len(b.goals) or not probs:
+        return None
+    nums = [*probs, *[p for _, p in na], *[p for _, p in ns]]
+    vals = tuple(info.values())
+    if not _FLOAT.issuperset(map(type, nums)):
+        return None
+    key = (b.goals, b.flags, len(na), len(ns), tuple(info), tuple(map(type, vals)))
+    tmpl = _TEMPLATES.get(key)
+    if tmpl is None:
+        tmpl = _template(b, key)
+        if len(_TEMPLATES) < 4096:
+            _TEMPLATES[key] = tmpl
+    if not tmpl:
+        return None
+    total = sum(nums) + sum([v for v in vals if type(v) is float])
+    if total - total != 0.0:  # an infinity or a NaN (or finite numbers whose sum overflows): the encoder decides
+        return None
+    args: list[Any] = [b.n_observations, *probs, _s(b.goals[probs.index(max(probs))])]
+    for a, p in na:
+        args += (_s(a), p)
+    for a, p in ns:
+        args += (_s(a), p)
+    args += [_s(v) if type(v) is str else v for v in vals if v is not None]
+    return tmpl % tuple(args)
+
+
 def belief_line(
     belief: GoalBelief, *, frame: int | None = None, t_ns: int | None = None, explanations: bool = True, **extra: Any
 ) -> str:
@@ -198,6 +252,10 @@ def belief_line(
     names, keys and fixed parts are encoded once and cached; a record with anything unusual (a value that
     is not a finite float, int, string or None, a key of the record among the extras) takes the encoder."""
     b = belief
+    if frame is None and t_ns is None and not extra and b.time_ns is None and not (explanations and b.explanations):
+        line = _template_line(b)  # the common record of a bare stream: one %-format of a cached template
+        if line is not None:
+            return line
     probs, na, ns, info = b.probabilities, b.next_actions, b.next_symbols, b.info
     vals = tuple(info.values())
     try:  # every number a finite float (the sum of finite floats is finite but for an overflow: the encoder)

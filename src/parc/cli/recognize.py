@@ -23,8 +23,10 @@ empty without ``--explain`` (and not computed). Unknown symbols are uninformativ
 (a warning on standard error, flag ``unknown_symbol``); an empty input prints nothing.
 
 Long inputs: memory is flat (observations are streamed, never held); standard input is answered observation by
-observation, a file's output is flushed every 0.1 s; on a terminal, a progress line on standard error. The cost
-per observation is in docs/benchmarks.md ("Long inputs").
+observation; a file is read in blocks of 256 observations, each recognised in one call (the exact recognizer's
+compiled step, :mod:`parc.recognition.exact_kernel`: the same numbers) and written at once, its output flushed
+every 0.1 s; on a terminal, a progress line on standard error. The cost per observation is in docs/benchmarks.md
+("Long inputs").
 """
 
 from __future__ import annotations

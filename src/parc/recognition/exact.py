@@ -304,12 +304,12 @@ class ExactRecognizer:
                 flags = flags | _FINISHED
             if truncated:
                 flags = flags | _TRUNCATED
-            if k == 0:
-                acts = syms = ()
-            else:  # (the kernel's -1: fewer than k positive masses)
+            acts: tuple[tuple[str, float], ...] = ()
+            syms: tuple[tuple[str, float], ...] = ()
+            if k > 0:  # (the kernel's -1: fewer than k positive masses)
                 ia, isy = ai[j], si[j]
-                acts = tuple(zip(map(name, ia), av[j])) if ia[-1] >= 0 else _pairs(terms, ia, av[j])
-                syms = tuple(zip(map(name, isy), sv[j])) if isy[-1] >= 0 else _pairs(terms, isy, sv[j])
+                acts = tuple(zip(map(name, ia), av[j], strict=True)) if ia[-1] >= 0 else _pairs(terms, ia, av[j])
+                syms = tuple(zip(map(name, isy), sv[j], strict=True)) if isy[-1] >= 0 else _pairs(terms, isy, sv[j])
             info = {"recognizer": "exact", "n_states": nsup[j], "log_evidence": log_ev,
                     "p_finished": f, "p_end": pend[j], **extra}  # fmt: skip
             belief = GoalBelief(goals, tuple(g[j]), acts, n0 + j + 1, syms, time_ns, flags, (), info)
