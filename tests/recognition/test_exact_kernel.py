@@ -171,3 +171,14 @@ def test_a_long_stream_turns_to_the_compiled_step_midway_with_the_same_numbers(m
     assert rec._tables is not None  # the compiled step ran after the 12th observation
     monkeypatch.setenv("PARC_KERNELS", "numpy")
     assert got == _run(ExactRecognizer(lib, explain_k=0), stream, 1)
+
+
+@needs_kernel
+def test_the_sparse_prediction_adds_in_einsums_order() -> None:
+    k = exact_kernel.kernel()
+    rng = np.random.default_rng(11)
+    for n in (1, 7, 8, 9, 15, 16, 17, 64, 65, 130, 1001):
+        for density in (0.05, 0.5, 1.0):
+            d = rng.random((11, n)) * (rng.random((11, n)) < density)
+            x = rng.random(n) * rng.choice(np.array([1e-300, 1e-9, 1.0, 1e9]), size=n)
+            assert np.array_equal(k.sparse_rows(*exact_kernel._lanes(d), x), np.einsum("ij,j->i", d, x)), (n, density)

@@ -109,6 +109,25 @@ IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
 
 
+def _lanes(dense: FloatArray) -> tuple[IntArray, IntArray, FloatArray]:
+    """The nonzero entries of the prediction matrix, per row and per lane of einsum's loop (:func:`~parc.recognition.
+    exact_numba._row_dot`), in the order it adds them: within each block of 8 columns, lane 0 takes columns 6, 4, 2,
+    0 and lane 1 columns 7, 5, 3, 1; the tail past the last full block alternates, lane 0 first. Returns the
+    offsets of (row, lane) segments (``2 * rows + 1``), the columns and the values."""
+    rows, n = dense.shape
+    r, c = np.nonzero(dense)
+    n8 = n - n % 8
+    main = c < n8
+    block = np.where(main, c // 8, n8 // 8 + (c - n8) // 2)
+    lane = np.where(main, (c % 8) % 2, (c - n8) % 2)
+    within = np.where(main, 3 - (c % 8) // 2, 0)
+    perm = np.lexsort((within, block, lane, r))
+    seg = (2 * r + lane)[perm]
+    pstart = np.zeros(2 * rows + 1, dtype=np.int64)
+    pstart[1:] = np.cumsum(np.bincount(seg, minlength=2 * rows))
+    return pstart, np.ascontiguousarray(c[perm], np.int64), np.ascontiguousarray(dense[r[perm], c[perm]], np.float64)
+
+
 class ExactTables:
     """The flat tables :func:`~parc.recognition.exact_numba.run_block` reads, built once from the
     :class:`~parc.recognition.compiled.SparseModel` (its emission matrices by symbol, its silent moves, its
@@ -125,7 +144,7 @@ class ExactTables:
         srow, scol, sval = sp.groups[SILENT] if SILENT in sp.groups else (np.zeros(0), np.zeros(0), np.zeros(0))
         self.srow, self.scol = np.ascontiguousarray(srow, np.int64), np.ascontiguousarray(scol, np.int64)
         self.svals = np.ascontiguousarray(sval, np.float64)
-        self.dense = np.ascontiguousarray(sp._dense)
+        self.pstart, self.pc, self.pv = _lanes(np.ascontiguousarray(sp._dense))
         self.goal = np.ascontiguousarray(goal[: sp.n], np.int64)
         self.finished = np.ascontiguousarray(finished[: sp.n], np.bool_)
         self.n, self.t, self.n_goals, self.k = sp.n, t, n_goals, max(int(top_k), 0)
@@ -153,7 +172,7 @@ class ExactTables:
             self._grow(max(len(obs), 2 * self._size))
         k_mod.run_block(
             obs, b, occ, self.estart, self.erow, self.ecol, self.evals, self.srow, self.scol, self.svals,
-            float(tol), int(max_chain), self.goal, self.finished, self.dense, self.t, self.k,
+            float(tol), int(max_chain), self.goal, self.finished, self.pstart, self.pc, self.pv, self.t, self.k,
             self.z, self.status, self.g, self.fin, self.nsup, self.pend,
             self.act_idx, self.act_val, self.sym_idx, self.sym_val, self.work,
         )  # fmt: skip

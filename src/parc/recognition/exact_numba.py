@@ -124,6 +124,20 @@ def _row_dot(d: Any, i: int, x: Any, n: int) -> float:
 
 
 @njit  # type: ignore[misc]
+def _row_dot_sparse(pstart: Any, pc: Any, pv: Any, r: int, x: Any) -> float:
+    """:func:`_row_dot` over the row's nonzero entries only, listed per lane in the order that loop adds them
+    (:class:`~parc.recognition.exact_kernel.ExactTables`): a skipped entry adds an exact 0 to a non-negative
+    partial sum, so the result is the same bits at the cost of the nonzeros."""
+    a0 = 0.0
+    for e in range(pstart[2 * r], pstart[2 * r + 1]):
+        a0 = pv[e] * x[pc[e]] + a0
+    a1 = 0.0
+    for e in range(pstart[2 * r + 1], pstart[2 * r + 2]):
+        a1 = pv[e] * x[pc[e]] + a1
+    return 0.0 + (a0 + a1)
+
+
+@njit  # type: ignore[misc]
 def sum_of(a: Any) -> float:
     """:func:`_sum` of a whole vector (the loader's check)."""
     return _sum(a, len(a))
@@ -180,7 +194,9 @@ def run_block(
     max_chain: int,
     goal: Any,
     finished: Any,
-    dense: Any,
+    pstart: Any,
+    pc: Any,
+    pv: Any,
     t: int,
     k: int,
     z_out: Any,
@@ -264,10 +280,20 @@ def run_block(
                 f += 1
         fin_out[s] = _sum(nxt, f) / total
         for r in range(2 * t + 1):
-            pred[r] = _row_dot(dense, r, occ, n)
+            pred[r] = _row_dot_sparse(pstart, pc, pv, r, occ)
         sym_total = _sum(pred, t)
         pred_total = sym_total + pred[2 * t]
         pend_out[s] = pred[2 * t] / pred_total if pred_total > 0 else 0.0
         act_total = _sum(pred[t:], t)
         _top(pred, t, t, act_total, k, act_idx, act_val, s)
         _top(pred, 0, t, sym_total, k, sym_idx, sym_val, s)
+
+
+@njit  # type: ignore[misc]
+def sparse_rows(pstart: Any, pc: Any, pv: Any, x: Any) -> Any:
+    """Every row of :func:`_row_dot_sparse` (the tests compare it with ``numpy.einsum``)."""
+    rows = (len(pstart) - 1) // 2
+    out = np.empty(rows)
+    for r in range(rows):
+        out[r] = _row_dot_sparse(pstart, pc, pv, r, x)
+    return out
