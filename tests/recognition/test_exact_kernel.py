@@ -51,6 +51,9 @@ def test_compiled_step_gives_the_numpy_steps_beliefs(lib_name: str, seq: bool, m
     monkeypatch.setenv("PARC_KERNELS", "numba")
     for block in (1, 7, 1000):
         rec = ExactRecognizer(lib, explain_k=0, sequential_goals=seq)
+        tables = rec._kernel_tables()
+        assert tables is not None
+        tables.sparse = block == 7  # the prediction over the nonzeros alone (large, sparse libraries) gives the same
         got = _run(rec, stream, block)
         assert got == ref, f"block {block}"  # dataclass equality: every float equal, every flag, every info value
         assert rec.log_evidence == ref_rec.log_evidence

@@ -144,7 +144,10 @@ class ExactTables:
         srow, scol, sval = sp.groups[SILENT] if SILENT in sp.groups else (np.zeros(0), np.zeros(0), np.zeros(0))
         self.srow, self.scol = np.ascontiguousarray(srow, np.int64), np.ascontiguousarray(scol, np.int64)
         self.svals = np.ascontiguousarray(sval, np.float64)
-        self.pstart, self.pc, self.pv = _lanes(np.ascontiguousarray(sp._dense))
+        self.dense = np.ascontiguousarray(sp._dense)
+        self.pstart, self.pc, self.pv = _lanes(self.dense)
+        # the nonzeros alone where they are few (large libraries); the whole rows, unrolled, where they are not
+        self.sparse = bool(len(self.pv) * 4 < self.dense.size)
         self.goal = np.ascontiguousarray(goal[: sp.n], np.int64)
         self.finished = np.ascontiguousarray(finished[: sp.n], np.bool_)
         self.n, self.t, self.n_goals, self.k = sp.n, t, n_goals, max(int(top_k), 0)
@@ -172,7 +175,7 @@ class ExactTables:
             self._grow(max(len(obs), 2 * self._size))
         k_mod.run_block(
             obs, b, occ, self.estart, self.erow, self.ecol, self.evals, self.srow, self.scol, self.svals,
-            float(tol), int(max_chain), self.goal, self.finished, self.pstart, self.pc, self.pv, self.t, self.k,
+            float(tol), int(max_chain), self.goal, self.finished, self.dense, self.pstart, self.pc, self.pv, self.sparse, self.t, self.k,
             self.z, self.status, self.g, self.fin, self.nsup, self.pend,
             self.act_idx, self.act_val, self.sym_idx, self.sym_val, self.work,
         )  # fmt: skip

@@ -194,9 +194,11 @@ def run_block(
     max_chain: int,
     goal: Any,
     finished: Any,
+    dense: Any,
     pstart: Any,
     pc: Any,
     pv: Any,
+    sparse: bool,
     t: int,
     k: int,
     z_out: Any,
@@ -280,7 +282,7 @@ def run_block(
                 f += 1
         fin_out[s] = _sum(nxt, f) / total
         for r in range(2 * t + 1):
-            pred[r] = _row_dot_sparse(pstart, pc, pv, r, occ)
+            pred[r] = _row_dot_sparse(pstart, pc, pv, r, occ) if sparse else _row_dot(dense, r, occ, n)
         sym_total = _sum(pred, t)
         pred_total = sym_total + pred[2 * t]
         pend_out[s] = pred[2 * t] / pred_total if pred_total > 0 else 0.0
