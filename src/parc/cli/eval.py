@@ -35,7 +35,9 @@ def register(subparsers: Any) -> None:
         description="Score goal recognition on labelled traces: top-1 after 25/50/75/100 %% of each trace, ranked "
         "first at least once, mean log P(true goal), next-action hit rates, confusion matrix, time per "
         "observation; beside a per-goal Markov chain and a naive Bayes baseline trained on --train. Writes "
-        "summary.csv, summary.md, results.json, confusion_*.csv and summary.png into --out. See docs/evaluation.md.",
+        "summary.csv, summary.md, results.json, confusion_*.csv and summary.png into --out, and per_trace.csv (every "
+        "trace's scores, written as they come: the traces are streamed, in memory that does not grow with their "
+        "number). See docs/evaluation.md.",
     )
     p.add_argument("lib", metavar="LIB", nargs="?", help=LIB_HELP)
     p.add_argument("traces", metavar="TRACES", nargs="?", type=Path, help=TRACES_HELP)
@@ -108,8 +110,8 @@ def _run(args: argparse.Namespace) -> int:
         raise ConfigError(msg)
     from parc.corpus import load_library
     from parc.evaluation.report import console_table, to_json, write_report
-    from parc.evaluation.scoring import evaluate
-    from parc.evaluation.traces import load_traces
+    from parc.evaluation.scoring import PER_TRACE_FILE, evaluate
+    from parc.evaluation.traces import iter_traces, load_traces
 
     if args.scheduler and args.workers:
         msg = "--workers and --scheduler: give one (the Dask cluster has its own workers)"
@@ -124,20 +126,25 @@ def _run(args: argparse.Namespace) -> int:
         from parc.cli.eval_timed import run_timed_eval
 
         return run_timed_eval(args, lib, out)
-    traces = load_traces(args.traces, library=lib)
     train = None if args.train is None else load_traces(args.train, library=lib)
+    progress = not args.no_progress and sys.stderr.isatty()
+    # the traces are streamed (read as they are scored); a first pass reads them through, so that a format error
+    # anywhere stops the run before any work, and counts them for the bar (memory flat: nothing is kept)
+    total = sum(1 for _ in iter_traces(args.traces, library=lib))
     ev = evaluate(
         lib,
-        traces,
+        iter_traces(args.traces, library=lib),
         args.recognizer or [RECOGNIZER],
         train=train,
         seed=args.seed,
         workers=args.workers,
         scheduler=args.scheduler,
-        progress=not args.no_progress and sys.stderr.isatty(),
+        progress=progress,
         smoothing=args.smoothing,
+        per_trace=out / PER_TRACE_FILE,
+        total=total,
     )
-    files = _show(args, ev, out, write_report, to_json, console_table)
+    files = [out / PER_TRACE_FILE, *_show(args, ev, out, write_report, to_json, console_table)]
     print(f"parc eval: wrote {len(files)} files to {out}", file=sys.stderr)
     return 0
 

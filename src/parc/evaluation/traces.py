@@ -26,14 +26,15 @@ from __future__ import annotations
 
 import csv
 import io
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
+from itertools import chain
 from pathlib import Path
 from typing import Literal
 
-from parc.errors import TraceError
+from parc.errors import ParcError, TraceError
 from parc.plan.library import PlanLibrary
-from parc.safeyaml import read_text
+from parc.safeyaml import max_input_bytes, read_text
 
 __all__ = [
     "LabelledTrace",
@@ -41,6 +42,7 @@ __all__ = [
     "check_goals",
     "csv_rows",
     "detect_format",
+    "iter_traces",
     "load_traces",
     "parse_plain_line",
     "save_plain",
@@ -107,20 +109,33 @@ def detect_format(path: Path, first_line: str) -> TraceFormat:
     return "jsonl" if first_line.lstrip().startswith("{") else "plain"
 
 
-def _read_plain(text: str, name: str) -> list[LabelledTrace]:
-    out = []
-    for lineno, raw in enumerate(text.splitlines(), start=1):
+def _plain(lines: Iterable[tuple[int, str]], name: str) -> Iterator[LabelledTrace]:
+    for lineno, raw in lines:
         line = raw.strip()
         if not line or line.startswith("#"):
             continue
-        out.append(parse_plain_line(line, f"{name}:{lineno}"))
-    return out
+        yield parse_plain_line(line, f"{name}:{lineno}")
+
+
+def _jsonl(lines: Iterable[tuple[int, str]], name: str) -> Iterator[LabelledTrace]:
+    from parc.jsonlines import loads_json
+    from parc.synth.scenarios import scenario_from_dict
+
+    for lineno, line in lines:
+        if line.strip():
+            where = f"{name}:{lineno}"
+            sc = scenario_from_dict(
+                loads_json(line, where, error=TraceError, expected="one scenario object per line"), where
+            )
+            yield LabelledTrace(sc.goal, sc.observed, where, sc.actions)
+
+
+def _read_plain(text: str, name: str) -> list[LabelledTrace]:
+    return list(_plain(enumerate(text.splitlines(), start=1), name))
 
 
 def _read_jsonl(text: str, name: str) -> list[LabelledTrace]:
-    from parc.synth.scenarios import loads_scenarios
-
-    return [LabelledTrace(sc.goal, sc.observed, where, sc.actions) for where, sc in loads_scenarios(text, name)]
+    return list(_jsonl(enumerate(text.splitlines(), start=1), name))
 
 
 def _read_csv(text: str, name: str) -> list[LabelledTrace]:
@@ -197,8 +212,13 @@ def _read(path: str | Path, fmt: TraceFormat | None) -> list[LabelledTrace]:
     return _read_plain(text, name)
 
 
-def check_goals(traces: Sequence[LabelledTrace], library: PlanLibrary) -> None:
+def check_goals(traces: Iterable[LabelledTrace], library: PlanLibrary) -> None:
     """:class:`TraceError` naming ``file:line`` for the first trace whose goal the library does not have."""
+    for _ in _checked(traces, library):
+        pass
+
+
+def _checked(traces: Iterable[LabelledTrace], library: PlanLibrary) -> Iterator[LabelledTrace]:
     known = set(library.goals)
     for t in traces:
         if t.goal not in known:
@@ -208,6 +228,96 @@ def check_goals(traces: Sequence[LabelledTrace], library: PlanLibrary) -> None:
                 f"(expected one of {', '.join(library.goals)})"
             )
             raise TraceError(msg)
+        yield t
+
+
+# -- streaming: the traces of a file one at a time, in memory that does not grow with the file ----------------
+_BREAKS = tuple(bytes([c]) for c in b"\n\r\x0b\x0c\x1c\x1d\x1e")  # the one-byte line ends of str.splitlines
+BLOCK = 1 << 20  # bytes read at a time
+
+
+def text_lines(
+    path: str | Path, *, error: type[ParcError] = TraceError, what: str = "traces", block: int | None = None
+) -> Iterator[tuple[int, str]]:
+    """``(line number, line)`` of a UTF-8 file read :data:`BLOCK` bytes at a time: the lines (and numbers) of
+    ``read_text(path).splitlines()``, with its messages for a bad byte (``file:line: invalid UTF-8 at byte N``),
+    but no limit on the file's size: only a *line* longer than the input limit is refused."""
+    p = Path(path)
+    limit = max_input_bytes()
+    size = block or BLOCK
+    try:
+        fh = p.open("rb")
+    except OSError as err:
+        msg = f"{p}: cannot read {what} ({err.strerror or err})"
+        raise error(msg) from err
+    with fh:
+        carry, offset, newlines, lineno, first = b"", 0, 0, 0, True
+        while True:
+            try:
+                data = fh.read(size)
+            except OSError as err:
+                msg = f"{p}: cannot read {what} ({err.strerror or err})"
+                raise error(msg) from err
+            buf = carry + data
+            if data:
+                end = len(buf) - 1 if buf.endswith(b"\r") else len(buf)  # a CR may be the first half of CR LF
+                cut = max(buf.rfind(b, 0, end) for b in _BREAKS)
+                if cut < 0:
+                    if len(buf) > limit:
+                        msg = (
+                            f"{p}:{lineno + 1}: a line larger than the input limit of {limit:,} bytes "
+                            "(set PARC_MAX_INPUT_BYTES to read longer lines)"
+                        )
+                        raise error(msg)
+                    carry = buf
+                    continue
+                part, carry = buf[: cut + 1], buf[cut + 1 :]
+            else:
+                part, carry = buf, b""
+            try:
+                text = part.decode("utf-8")
+            except UnicodeDecodeError as err:
+                line = newlines + part.count(b"\n", 0, err.start) + 1
+                bad = part[err.start : min(err.end, err.start + 4)]
+                msg = f"{p}:{line}: invalid UTF-8 at byte {offset + err.start} ({bad!r}: {err.reason}); expected UTF-8 text"
+                raise error(msg) from None
+            if first:
+                text, first = text.removeprefix("\ufeff"), False
+            for line_text in text.splitlines():
+                lineno += 1
+                yield lineno, line_text
+            newlines += part.count(b"\n")
+            offset += len(part)
+            if not data:
+                return
+
+
+def iter_traces(
+    path: str | Path, *, fmt: TraceFormat | None = None, library: PlanLibrary | None = None
+) -> Iterator[LabelledTrace]:
+    """The traces of :func:`load_traces`, one at a time (the same traces, checks and messages). Plain and JSON
+    lines files are streamed (memory does not grow with the file, and its size is not limited, only a line's);
+    a CSV file is read whole (the rows of one sequence need not be adjacent), under the input limit."""
+    p = Path(path)
+    kind = fmt or ("csv" if p.suffix.lower() == ".csv" else None)
+    if kind == "csv":
+        traces: Iterable[LabelledTrace] = _read(p, "csv")
+    else:
+        lines = text_lines(p)
+        head = [(n, ln) for n, ln in _until_text(lines)]
+        first = head[-1][1] if head else ""
+        kind = kind or detect_format(p, first)
+        both = chain(head, lines)
+        traces = _jsonl(both, str(p)) if kind == "jsonl" else _plain(both, str(p))
+    return _checked(traces, library) if library is not None else iter(traces)
+
+
+def _until_text(lines: Iterator[tuple[int, str]]) -> Iterator[tuple[int, str]]:
+    """The lines up to and including the first one that is not blank."""
+    for n, ln in lines:
+        yield n, ln
+        if ln.strip():
+            return
 
 
 def save_plain(path: str | Path, traces: Sequence[LabelledTrace]) -> Path:

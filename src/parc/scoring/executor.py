@@ -13,14 +13,15 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import os
-from collections.abc import Callable, Iterator, Sequence
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any, TypeVar
 
 from parc.errors import ConfigError, require
 from parc.scoring.progress import Progress
 
-__all__ = ["SerialExecutor", "default_workers", "open_executor", "run_tasks"]
+__all__ = ["SerialExecutor", "default_workers", "open_executor", "run_tasks", "stream_tasks"]
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -131,3 +132,30 @@ def run_tasks(
             fut.cancel()
         raise
     return [r for part in out if part is not None for r in part]
+
+
+def stream_tasks(
+    executor: cf.Executor, fn: Callable[[T], R], tasks: Iterable[T], *, window: int = 8
+) -> Iterator[tuple[T, R]]:
+    """``(task, fn(task))`` for each of ``tasks`` in their order, with at most ``window`` tasks submitted and not
+    yet given back: ``tasks`` may be a generator (read as the work goes), and neither the tasks nor the results
+    pile up, whatever their number (memory bounded by ``window``). A task that finished early waits for the ones
+    before it, so the caller sees the order of ``tasks`` (what makes sums over the results reproducible). When
+    the caller stops (an error, an interrupt, ``close()``), the tasks still queued are cancelled."""
+    if isinstance(executor, SerialExecutor):  # nothing to overlap: one at a time, no future kept
+        for t in tasks:
+            yield t, fn(t)
+        return
+    pending: deque[tuple[T, cf.Future[R]]] = deque()
+    try:
+        for t in tasks:
+            pending.append((t, executor.submit(fn, t)))
+            if len(pending) >= max(1, window):
+                t0, fut = pending.popleft()
+                yield t0, fut.result()
+        while pending:
+            t0, fut = pending.popleft()
+            yield t0, fut.result()
+    finally:
+        for _, fut in pending:
+            fut.cancel()
