@@ -135,7 +135,7 @@ def _fit(args: argparse.Namespace) -> int:
     from parc.errors import PlanLibraryError
     from parc.evaluation.fit import fit_library, log_likelihood, uniform_start
     from parc.evaluation.scoring import evaluate
-    from parc.evaluation.traces import load_traces
+    from parc.evaluation.traces import iter_traces
 
     if args.out.suffix.lower() not in YAML_SUFFIXES:
         msg = f"-o {args.out}: expected a .yaml or .yml file for the fitted library"
@@ -144,8 +144,10 @@ def _fit(args: argparse.Namespace) -> int:
     lib = load_library(args.lib)
     if args.durations_only:
         return _fit_durations_only(args, lib)
-    train = load_traces(args.train, library=lib)
-    test = None if args.test is None else load_traces(args.test, library=lib)
+    # the traces are streamed (memory flat in their number); the held-out ones are read through once first, so
+    # that a format error in them stops the run before the fit
+    train = iter_traces(args.train, library=lib)
+    n_test = None if args.test is None else sum(1 for _ in iter_traces(args.test, library=lib))
     start = uniform_start(lib) if args.init == "uniform" else lib
     tty = sys.stderr.isatty()
 
@@ -169,7 +171,7 @@ def _fit(args: argparse.Namespace) -> int:
         callback=progress,
         workers=args.workers,
         scheduler=args.scheduler,
-        progress=tty and len(train) >= 1000,  # a bar of the traces within each iteration on long inputs
+        progress=tty,  # a bar of the traces within each iteration on long inputs (from 1,000 traces)
     )
     if tty:
         print(file=sys.stderr)
@@ -187,10 +189,10 @@ def _fit(args: argparse.Namespace) -> int:
         "train_log_likelihood_end": res.log_likelihood[-1],
         "notes": res.notes,
     }
-    if test is not None:
+    if args.test is not None:
         for name, model in (("before", start), ("after", res.library)):
-            ll, n, bad = log_likelihood(model, test, likelihood=args.likelihood)
-            ev = evaluate(model, test, [args.recognizer], workers=args.workers)
+            ll, n, bad = log_likelihood(model, iter_traces(args.test, library=lib), likelihood=args.likelihood)
+            ev = evaluate(model, iter_traces(args.test, library=lib), [args.recognizer], workers=args.workers)
             row = ev.rows[0]
             out[f"test_{name}"] = {
                 "log_likelihood": ll,
@@ -212,9 +214,9 @@ def _fit(args: argparse.Namespace) -> int:
     )
     for note in res.notes:
         print(f"note: {note}")
-    if test is not None:
+    if args.test is not None:
         b, a = out["test_before"], out["test_after"]
-        print(f"held-out ({len(test)} traces)        before     after")
+        print(f"held-out ({n_test} traces)        before     after")
         print(f"  log-likelihood / obs     {b['log_likelihood_per_obs']:9.4f} {a['log_likelihood_per_obs']:9.4f}")
         for key, label in (("top1_50", "top-1 @50%"), ("top1_100", "top-1 @100%"), ("ever_first", "first once")):
             print(f"  {label:<24} {b[key]:9.3f} {a[key]:9.3f}")

@@ -37,9 +37,12 @@ Likelihood of a trace
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
-from collections.abc import Callable, Sequence
+import tempfile
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
+from typing import IO
 
 import numpy as np
 
@@ -72,7 +75,7 @@ def _check_mode(complete: bool, after_end: float) -> float:
 
 def log_likelihood(
     library: PlanLibrary,
-    traces: Sequence[LabelledTrace],
+    traces: Iterable[LabelledTrace],
     *,
     likelihood: Likelihood = "prefix",
     after_end: float = 0.01,
@@ -84,9 +87,9 @@ def log_likelihood(
     st = structure if structure is not None else _structure(library)
     pr = Params.of(library)
     eng = Engine(st, make_tables(st, pr, ae))
-    obs, _ = encode(traces, library)
     total, n_obs, bad = 0.0, 0, 0
-    for o in obs:
+    for tr in traces:  # one at a time: ``traces`` may be a stream (:func:`parc.evaluation.traces.iter_traces`)
+        o = encode((tr,), library)[0][0]
         ll = eng.run(o, pr.prior, complete, None, ae > 0)
         if ll is None:
             bad += 1
@@ -255,20 +258,61 @@ def _e_step(task: _EStepTask) -> list[Stats]:
     return [stats]
 
 
-def _sum_stats(parts: Sequence[Stats], st: FitStructure, n_goals: int, *, confusion: bool) -> Stats:
-    total = Stats.empty(st, n_goals, confusion=confusion)
-    for s in parts:
-        total.add(s)
-    return total
+class _Spool:
+    """The training traces as terminal indices, in a temporary file read once per EM iteration: memory does not
+    grow with the number of traces (a chunk of :data:`CHUNK` traces at a time; 8 bytes an observation on disk).
+    A chunk is ``[n, n lengths, the observations]`` as int64."""
+
+    def __init__(self, traces: Iterable[LabelledTrace], library: PlanLibrary) -> None:
+        from parc.errors import SinkError
+
+        index = {t: i for i, t in enumerate(library.terminals)}
+        self.n_traces = self.n_obs = self.dropped = 0
+        try:
+            self.fh: IO[bytes] = tempfile.TemporaryFile()  # noqa: SIM115 (closed by close())
+            buf: list[list[int]] = []
+            for tr in traces:
+                ids = [index[s] for s in tr.observed if s in index]
+                self.dropped += len(tr.observed) - len(ids)
+                self.n_traces += 1
+                self.n_obs += len(ids)
+                buf.append(ids)
+                if len(buf) == CHUNK:
+                    self._write(buf)
+                    buf = []
+            if buf:
+                self._write(buf)
+            self.fh.flush()
+        except OSError as err:
+            msg = f"fit: cannot write the encoded traces to a temporary file ({err.strerror or err})"
+            raise SinkError(msg) from err
+
+    def _write(self, chunk: list[list[int]]) -> None:
+        head = np.array([len(chunk), *(len(c) for c in chunk)], dtype=np.int64)
+        self.fh.write(head.tobytes())
+        self.fh.write(np.fromiter((i for c in chunk for i in c), dtype=np.int64).tobytes())
+
+    def chunks(self) -> Iterator[tuple[IntArray, ...]]:
+        """The chunks in order, each a tuple of one int64 array per trace (as :func:`encode` gives them)."""
+        self.fh.seek(0)
+        while head := self.fh.read(8):
+            n = int(np.frombuffer(head, dtype=np.int64)[0])
+            lengths = np.frombuffer(self.fh.read(8 * n), dtype=np.int64)
+            data = np.frombuffer(self.fh.read(8 * int(lengths.sum())), dtype=np.int64)
+            yield tuple(np.split(data, np.cumsum(lengths)[:-1]))
+
+    def close(self) -> None:
+        self.fh.close()
 
 
 CHUNK = 50  # traces per E-step task
+PROGRESS_MIN_TRACES = 1000  # the bar of the traces within each iteration: on inputs at least this long
 CONFUSION_MAX_CELLS = 4_000_000  # confusion fitting: terminals x terminals counts (32 MB), at most 2,000 terminals
 
 
 def fit_library(
     library: PlanLibrary,
-    traces: Sequence[LabelledTrace],
+    traces: Iterable[LabelledTrace],
     *,
     likelihood: Likelihood = "prefix",
     after_end: float = 0.01,
@@ -287,10 +331,14 @@ def fit_library(
     """EM from ``library``'s current probabilities (see the module docstring); stops when the log-likelihood
     per observation improves by less than ``tol`` or after ``max_iter`` iterations. The E-step runs on
     ``workers`` processes (1: in this process) or a Dask cluster (``scheduler``), :data:`CHUNK` traces a task;
-    ``progress``: a bar of the traces done per iteration on standard error (a terminal only). Memory: the
-    structure and O(steps + terminals) numbers per worker (no steps x terminals or terminals² table; the
-    confusion fit alone needs terminals², refused past :data:`CONFUSION_MAX_CELLS`)."""
-    from parc.scoring.executor import open_executor, run_tasks
+    ``progress``: a bar of the traces done per iteration on standard error (a terminal only, from
+    :data:`PROGRESS_MIN_TRACES` traces). Memory: the structure and O(steps + terminals) numbers per worker (no
+    steps x terminals or terminals² table; the confusion fit alone needs terminals², refused past
+    :data:`CONFUSION_MAX_CELLS`), nothing per trace: ``traces`` is read once (it may be a stream such as
+    :func:`parc.evaluation.traces.iter_traces`) into a temporary file of terminal indices, which each iteration
+    reads again a chunk at a time, a few chunks a worker in flight; the statistics are summed in chunk order (the
+    same sums whatever the workers)."""
+    from parc.scoring.executor import default_workers, open_executor, stream_tasks
     from parc.scoring.progress import Progress
 
     if max_iter < 1:
@@ -308,22 +356,26 @@ def fit_library(
     ae = _check_mode(complete, after_end)
     st = _structure(library)
     pr = Params.of(library)
-    obs, dropped = encode(traces, library)
-    chunks = [tuple(obs[i : i + CHUNK]) for i in range(0, len(obs), CHUNK)]
+    spool = _Spool(traces, library)
+    n, dropped = spool.n_traces, spool.dropped
     hist: list[float] = []
     converged = False
     stats = None
     it = 0
-    with open_executor(workers=workers, scheduler=scheduler) as ex:
+    window = 64 if scheduler else 4 * (workers or default_workers())
+    with contextlib.closing(spool), open_executor(workers=workers, scheduler=scheduler) as ex:
         for it in range(1, max_iter + 1):
             tb = make_tables(st, pr, ae)
-            tasks = [_EStepTask(library, pr, c, complete, ae, confusion) for c in chunks]
-            sizes = [len(c) for c in chunks]
-            with Progress(len(obs), f"parc library fit: iteration {it}", enabled=progress) as bar:
-                parts = run_tasks(ex, _e_step, tasks, sizes=sizes, progress=bar)
-            stats = _sum_stats(parts, st, len(library.goals), confusion=confusion)
+            tasks = (_EStepTask(library, pr, c, complete, ae, confusion) for c in spool.chunks())
+            stats = Stats.empty(st, len(library.goals), confusion=confusion)
+            enabled = progress and n >= PROGRESS_MIN_TRACES
+            with Progress(n, f"parc library fit: iteration {it}", enabled=enabled) as bar:
+                for task, parts in stream_tasks(ex, _e_step, tasks, window=window):
+                    for part in parts:
+                        stats.add(part)
+                    bar.update(len(task.obs))
             if stats.n_traces == 0:
-                msg = f"fit: every one of the {len(obs)} traces is impossible under the library" + (
+                msg = f"fit: every one of the {n} traces is impossible under the library" + (
                     " (likelihood 'complete': traces that do not end their plan? try 'prefix')" if complete else ""
                 )
                 raise ConfigError(msg)
