@@ -8,6 +8,11 @@ printed before and after (the machine is shared: compare CPU time). Run::
     python benchmarks/bench_long_inputs.py                  # recognize 10^4, 10^5 observations; eval 10^3, 10^4 traces
     python benchmarks/bench_long_inputs.py --full           # adds recognize 10^6 observations and eval 10^5 traces
     python benchmarks/bench_long_inputs.py --sizes 1000000 --specs auto --traces ''   # the 10^6 row alone
+    python benchmarks/bench_long_inputs.py --sizes '' --traces 1000,100000 --fit-traces 1000,100000 \
+        --eval-baseline ../old/src     # eval and fit of 10^5 traces, each beside another checkout's (interleaved)
+
+The eval and fit rows add the CPU cost per trace; ``--eval-workers N`` runs them on N worker processes (peak
+memory is then the largest process's: the main one, or one worker).
 """
 
 from __future__ import annotations
@@ -52,6 +57,11 @@ def main() -> int:
     p.add_argument("--sizes", default="10000,100000", help="observations of the one-trace runs (10000,100000)")
     p.add_argument("--traces", default="1000,10000", help="traces of the eval runs (1000,10000)")
     p.add_argument("--specs", default="auto,exact,pf:200", help="recognizers of the one-trace runs (auto,exact,pf:200)")
+    p.add_argument("--fit-traces", default="1000,10000", help="traces of the library fit runs (1000,10000)")
+    p.add_argument("--fit-iter", type=int, default=3, help="EM iterations of the fit runs (3)")
+    p.add_argument("--eval-workers", type=int, default=1, help="--workers of the eval and fit runs (1)")
+    p.add_argument("--eval-baseline", type=Path, default=None, metavar="SRC",
+                   help="also run each eval and fit command with another checkout's src/ (interleaved), with the ratios")
     p.add_argument("--baseline", type=Path, default=None, metavar="SRC",
                    help="also run each one-trace command with another checkout's src/ (interleaved), with the CPU ratio")
     a = p.parse_args()
@@ -77,18 +87,37 @@ def main() -> int:
                 name = f"  baseline ({bcpu / cpu:.2f}x this CPU time)"
                 print(f"{name:<42} {n:>10,} {bwall:>8.1f} {bcpu:>8.1f} {1e6 * bcpu / n:>8.1f} {bpeak:>8.0f}{tag}", flush=True)
         trace.unlink()
-    for n in [int(x) for x in a.traces.split(",") if x] + ([100_000] if a.full else []):
+    def many(kind: str, n: int, argv: list[str], obs: int) -> None:
+        """One eval or fit command on ``n`` traces, and the same with ``--eval-baseline``'s code, interleaved."""
+        runs = [("", ROOT / "src")] + ([("  baseline", a.eval_baseline)] if a.eval_baseline is not None else [])
+        first = None
+        for tag, src in runs:
+            wall, cpu, peak, code = _run(argv, src)
+            note = "" if code == 0 else f" (exit {code})"
+            if first is None:
+                first = (cpu, peak)
+                name = f"{kind} ({obs:,} obs.)"
+            else:
+                name = f"{tag} ({cpu / first[0]:.2f}x CPU, {peak / first[1]:.2f}x peak)"
+            print(f"{name:<42} {n:>10,} {wall:>8.1f} {cpu:>8.1f} {1e6 * cpu / obs:>8.1f} {peak:>8.0f}"
+                  f" {1e6 * cpu / n:>10.0f} µs/trace{note}", flush=True)
+
+    workers = ["--workers", str(a.eval_workers)]
+    ev_sizes = [int(x) for x in a.traces.split(",") if x] + ([100_000] if a.full else [])
+    fit_sizes = [int(x) for x in a.fit_traces.split(",") if x] + ([100_000] if a.full else [])
+    for n in sorted(set(ev_sizes) | set(fit_sizes)):
         traces = d / f"traces{n}.jsonl"
         with traces.open("w") as fh:
             for k in range(n):
                 fh.write(base[k % len(base)] + "\n")
         obs = sum(len(json.loads(base[k % len(base)])["observed"]) for k in range(n))
-        out = d / f"eval{n}"
-        wall, cpu, peak, code = _run(["eval", "teadomain", str(traces), "-o", str(out), "--no-plots", "--no-progress",
-                                      "--recognizer", "exact", "--overwrite"])
-        tag = "" if code == 0 else f" (exit {code})"
-        name = f"eval --recognizer exact ({obs:,} obs.)"
-        print(f"{name:<42} {n:>10,} {wall:>8.1f} {cpu:>8.1f} {1e6 * cpu / obs:>8.1f} {peak:>8.0f}{tag}", flush=True)
+        if n in ev_sizes:
+            many("eval --recognizer exact", n, ["eval", "teadomain", str(traces), "-o", str(d / f"eval{n}"), "--no-plots",
+                                                "--no-progress", "--recognizer", "exact", "--overwrite", *workers], obs)
+        if n in fit_sizes:
+            many(f"library fit ({a.fit_iter} iterations)", n, ["library", "fit", "teadomain", str(traces), "-o",
+                 str(d / f"fit{n}.yaml"), "--overwrite", "--max-iter", str(a.fit_iter), *workers], obs)
+        traces.unlink()
     print(f"load average {os.getloadavg()[0]:.1f} (1 min), {os.getloadavg()[1]:.1f} (5 min) at the end")
     return 0
 
