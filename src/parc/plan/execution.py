@@ -283,16 +283,21 @@ class ExecutionModel:
         r, kids = node
         cands = self.candidate_children(kids, self._preds[r])
         syms = self._children[r]
-        acc: dict[tuple[int, Node], float] = {}
         per_cand = [(i, self._expand(syms[i], kids[i], depth + 1)) for i in cands]
         live = [(i, paths) for i, paths in per_cand if paths]
         share = 1.0 / len(live) if self.mode == "authors" and live else 1.0
+        # the node is done when the child moved is done and it was the only one left (a candidate is not done).
+        # No two paths give the same (terminal, node): a child's own paths are distinct, a step always changes
+        # the child it moves (a terminal goes from 0 to 1 inside it), and paths through different children
+        # differ in both. So nothing is merged (this was a dict of sums with one term each: the same floats)
+        # and no nested tuple is hashed here.
+        last = kids.count(DONE) == len(kids) - 1
+        res: list[tuple[float, int, Node]] = []
         for i, paths in live:
+            head, tail = kids[:i], kids[i + 1 :]
             for w, a, child in paths:
-                new_kids = kids[:i] + (child,) + kids[i + 1 :]
-                nn: Node = DONE if all(k == DONE for k in new_kids) else (r, new_kids)
-                acc[(a, nn)] = acc.get((a, nn), 0.0) + share * w
-        return tuple((w, a, nn) for (a, nn), w in acc.items())
+                res.append((share * w, a, DONE if last and child == DONE else (r, (*head, child, *tail))))
+        return tuple(res)
 
     def next_steps(self, state: ExecState) -> tuple[Step, ...]:
         """Every possible next true action from ``state`` (ignoring ``pending`` and the end of plan).

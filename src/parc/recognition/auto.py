@@ -3,7 +3,8 @@
 Choice, made once per library before the first observation
     The reachable execution states are counted (:func:`~parc.recognition.exact.count_states`) up to
     ``max_states`` (default :data:`AUTO_MAX_STATES`, measured: ``benchmarks/bench_recognition.py
-    --auto-bound``, ``docs/benchmarks.md``). At most that many, and no recursion: the
+    --auto-bound``, ``docs/benchmarks.md``); a library whose grammar alone proves more
+    (:mod:`~parc.recognition.state_bound`) is not enumerated: the same choice, deterministic, in milliseconds. At most that many, and no recursion: the
     :class:`~parc.recognition.exact.ExactRecognizer`. A larger finite state space: the bounded
     recognizer (:class:`~parc.recognition.bounded.BoundedRecognizer`, issue 21) with ``threshold``
     (default :data:`AUTO_THRESHOLD`) and ``max_support``; its cost follows the posterior's support, not
@@ -27,6 +28,7 @@ error is statistical); :attr:`AutoRecognizer.reason` is the sentence, for a call
 from __future__ import annotations
 
 import dataclasses
+import re
 import time
 from typing import Any
 
@@ -109,7 +111,7 @@ class AutoRecognizer:
                 self._initial_reason = (
                     f"bounded exact recognizer (threshold {threshold:g}{support}"
                     f"{'' if budget_ms is None else f', budget {budget_ms:g} ms'}): more than {max_states} "
-                    "reachable states (auto bound)"
+                    f"reachable states (auto bound{_proof(str(err))})"
                 )
                 self._bounded = BoundedRecognizer(
                     library,
@@ -220,3 +222,9 @@ def _short(text: str) -> str:
     """The gist of a StateSpaceTooLarge message (without the advice meant for direct callers)."""
     head = text.split(": use ParticleFilterRecognizer")[0]
     return head.replace("the exact recognizer", "exact recognition")
+
+
+def _proof(text: str) -> str:
+    """How the bound was found to be exceeded: the grammar's lower bound (no enumeration), or nothing."""
+    m = re.search(r"at least (\d+), counted from the grammar", text)
+    return f"; at least {m.group(1)} counted from the grammar" if m else ""

@@ -46,6 +46,7 @@ from parc.errors import RecognitionWarning
 from parc.plan.execution import DONE, ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
 from parc.recognition.belief import FLAG_FINISHED, FLAG_TRUNCATED, FLAG_UNKNOWN_SYMBOL, GoalBelief, PlanHypothesis
+from parc.recognition.gc_pause import gc_paused
 
 __all__ = [
     "END",
@@ -336,8 +337,9 @@ class CompiledModel:
         if len(todo) == 0:
             return
         todo_l = np.unique(todo).tolist()
-        for i in range(0, len(todo_l), COMPILE_CHUNK):
-            self._compile_many(todo_l[i : i + COMPILE_CHUNK])
+        with gc_paused():  # many tuples, no cycle (see parc.recognition.gc_pause)
+            for i in range(0, len(todo_l), COMPILE_CHUNK):
+                self._compile_many(todo_l[i : i + COMPILE_CHUNK])
 
     def _templates(self) -> tuple[IntArray, IntArray, IntArray, IntArray, FloatArray]:
         """Per true action ``a``, the events one step to ``a`` makes, in :meth:`_events`' order (flat, with

@@ -46,6 +46,8 @@ from parc.recognition.compiled import (
     resolve_execution,
     unknown_symbol_belief,
 )
+from parc.recognition.gc_pause import gc_paused
+from parc.recognition.state_bound import state_lower_bound
 
 __all__ = ["ExactRecognizer", "count_states"]
 
@@ -56,7 +58,9 @@ def count_states(execution: ExecutionModel, max_states: int) -> int:
     """Number of reachable execution states; :class:`StateSpaceTooLarge` as soon as it exceeds ``max_states``.
 
     A state is (goal, partial plan tree, pending action): every tree reachable by the execution model,
-    plus, for each action with an extraneous rate, the tree right after it with the action pending.
+    plus, for each action with an extraneous rate, the tree right after it with the action pending. A library
+    whose grammar alone proves more than ``max_states`` states
+    (:func:`~parc.recognition.state_bound.state_lower_bound`, milliseconds) is refused without enumerating any.
     """
     lib = execution.library
     name = f" {lib.name!r}" if lib.name else ""
@@ -68,6 +72,21 @@ def count_states(execution: ExecutionModel, max_states: int) -> int:
             "use ParticleFilterRecognizer"
         )
         raise StateSpaceTooLarge(msg)
+    # a library far over the bound is refused from its grammar, without enumerating the bound's states first
+    lower = state_lower_bound(execution)
+    if lower is not None and lower > max_states:
+        msg = (
+            f"plan library{name}: the exact recognizer needs more than {max_states} reachable execution states "
+            f"(at least {lower}, counted from the grammar) before filtering (bound max_states={max_states}): "
+            "use ParticleFilterRecognizer, or raise max_states"
+        )
+        raise StateSpaceTooLarge(msg)
+    with gc_paused():  # millions of tuples, no cycle: the collector's traversals were ~40 % of the time
+        return _enumerate(execution, max_states, name)
+
+
+def _enumerate(execution: ExecutionModel, max_states: int, name: str) -> int:
+    lib = execution.library
     rows = [lib.noise.spec(a).extraneous > 0 for a in lib.terminals]
     seen: set[tuple[int, object]] = set()
     pending: set[tuple[int, object, int]] = set()
@@ -83,8 +102,9 @@ def count_states(execution: ExecutionModel, max_states: int) -> int:
             nxt = (g, step.node)
             if rows[step.action]:
                 pending.add((g, step.node, step.action))
-            if nxt not in seen:
-                seen.add(nxt)
+            n_seen = len(seen)
+            seen.add(nxt)  # one hash of the (nested) tree, not two
+            if len(seen) != n_seen:
                 stack.append(nxt)
             if len(seen) + len(pending) > max_states:
                 msg = (
