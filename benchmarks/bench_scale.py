@@ -8,7 +8,8 @@ Libraries: ``parc library generate --preset paper-exp2 --seed 0`` with ``--order
 (863 reachable states), ``0.5`` (5,241), nothing (27,064), ``--or 4`` (234,384) and ``--and 4``
 (1,224,050), all with the paper's noise (30 % mislabeled, 5 % missing, 5 % extraneous), plus the real
 Breakfast library of the shared data (``breakfast-train/breakfast.yaml``, its own fitted noise) where
-present. ``--trials`` scenarios per library are sampled with a fixed seed
+present, and a KSCGR library (``kscgr/kscgr.yaml``, or any ``*.yaml`` in ``kscgr/``) where present (the
+shared data of this repository has none: the row is skipped with a message). ``--trials`` scenarios per library are sampled with a fixed seed
 (:func:`parc.synth.scenarios.sample_scenarios`).
 
 Every (library, recognizer) pair runs in its own subprocess, so its peak resident memory
@@ -49,6 +50,21 @@ LIBRARIES: list[tuple[str, dict[str, Any]]] = [
 RECOGNIZERS = ["exact", "auto", "bounded", "pf:1000", "pf:1000:bootstrap", "pf:10000:bootstrap"]
 BREAKFAST = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "breakfast-train" / "breakfast.yaml"
 SHARED = Path("/work/shared/data/breakfast-train/breakfast.yaml")
+KSCGR_DIRS = (Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "kscgr", Path("/work/shared/data/kscgr"))
+REAL = ("breakfast", "kscgr")
+
+
+def _real_path(label: str) -> Path | None:
+    """The real library of ``label`` in the shared data, or None where it is missing."""
+    if label == "breakfast":
+        return next((p for p in (BREAKFAST, SHARED) if p.exists()), None)
+    for d in KSCGR_DIRS:
+        if (d / "kscgr.yaml").exists():
+            return d / "kscgr.yaml"
+        found = sorted(d.glob("*.yaml")) if d.is_dir() else []
+        if found:
+            return found[0]
+    return None
 
 
 def _library(label: str) -> Any:
@@ -56,8 +72,9 @@ def _library(label: str) -> Any:
     from parc.plan.noise import NoiseModel
     from parc.synth.generator import generate_preset
 
-    if label == "breakfast":
-        path = BREAKFAST if BREAKFAST.exists() else SHARED
+    if label in REAL:
+        path = _real_path(label)
+        assert path is not None, label
         return read_library(path)
     kw = dict(LIBRARIES)[label]
     return generate_preset("paper-exp2", seed=0, **kw).with_noise(
@@ -152,7 +169,7 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=50)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--quick", action="store_true", help="10 scenarios; eager exact skipped on the 1.2M library")
-    ap.add_argument("--libraries", default=",".join([*(x for x, _ in LIBRARIES), "breakfast"]))
+    ap.add_argument("--libraries", default=",".join([*(x for x, _ in LIBRARIES), *REAL]))
     ap.add_argument("--recognizers", default=",".join(RECOGNIZERS))
     ap.add_argument("--exact-timeout", type=float, default=900.0, help="seconds for exact's subprocess")
     ap.add_argument("--exact-mem-mb", type=int, default=8000, help="address-space cap of exact's subprocess")
@@ -168,9 +185,11 @@ def main() -> None:
         return
     trials = 10 if args.quick and args.trials == 50 else args.trials
     libs = [x for x in args.libraries.split(",") if x]
-    if "breakfast" in libs and not (BREAKFAST.exists() or SHARED.exists()):
-        print("breakfast-train not found: skipped", file=sys.stderr)
-        libs.remove("breakfast")
+    for lab in REAL:
+        if lab in libs and _real_path(lab) is None:
+            where = "breakfast-train/breakfast.yaml" if lab == "breakfast" else "kscgr/*.yaml"
+            print(f"{lab}: {where} not found in the shared data: skipped", file=sys.stderr)
+            libs.remove(lab)
     recs = [x for x in args.recognizers.split(",") if x]
     print(f"# load average at start: {os.getloadavg()}; {trials} scenarios per library", flush=True)
     rows: list[dict[str, Any]] = []
@@ -307,7 +326,7 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
         pts = sorted(
             (r["states"], r.get("cpu_ms_obs", r["ms_obs"]))
             for r in rows
-            if r["recognizer"] == rn and "skipped" not in r and r.get("states") and r["library"] != "breakfast"
+            if r["recognizer"] == rn and "skipped" not in r and r.get("states") and r["library"] not in REAL
         )
         if pts:
             ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", label=rn)

@@ -42,6 +42,7 @@ from parc.recognition.belief import GoalBelief
 from parc.recognition.bounded import BoundedRecognizer
 from parc.recognition.exact import ExactRecognizer, count_states
 from parc.recognition.particle import ParticleFilterRecognizer
+from parc.recognition.state_bound import state_lower_bound
 
 __all__ = ["AUTO_MAX_STATES", "AutoRecognizer"]
 
@@ -55,6 +56,16 @@ AUTO_MAX_STATES = 60_000
 #: The bounded recognizer's threshold above that bound (normalised mass below which a state is dropped),
 #: measured with ``benchmarks/bench_scale.py`` (docs/benchmarks.md, "Recognition at scale (issue 21)").
 AUTO_THRESHOLD = 1e-6
+#: The bounded recognizer's table bound (``max_cached_states``) that ``auto`` gives it: the larger one where the
+#: grammar's lower bound on the states (:func:`~parc.recognition.state_bound.state_lower_bound`) is at most
+#: :data:`AUTO_CACHE_FITS_BELOW`, the bounded recognizer's default otherwise. Measured (docs/benchmarks.md,
+#: "Recognition at scale", round 3): on the 234,384-state library (lower bound 123,295) the tables overflowed
+#: 200,000 states and were rebuilt (LRU) step after step: 343 → 33 ms CPU per observation and 753 → 492 MB peak
+#: with 300,000 (nothing rebuilt); on the 1.2M-state library (lower bound 507,121) they overflow any bound that
+#: fits in memory, and a larger one only makes each rebuild dearer (400,000: 343 → 572 ms, 996 → 1,373 MB).
+#: The results are the same whatever the bound (the bounded recognizer works in canonical order, tested).
+AUTO_CACHE_LARGE = 300_000
+AUTO_CACHE_FITS_BELOW = 150_000
 
 
 class AutoRecognizer:
@@ -122,7 +133,7 @@ class AutoRecognizer:
                     top_k=top_k,
                     explain_k=explain_k,
                     sequential_goals=sequential_goals,
-                    **{k: v for k, v in pf_options.items() if k in ("max_cached_states",)},
+                    max_cached_states=pf_options.get("max_cached_states", _bounded_cache(self.execution)),
                 )
         else:
             self.initial_choice = "exact"
@@ -228,3 +239,11 @@ def _proof(text: str) -> str:
     """How the bound was found to be exceeded: the grammar's lower bound (no enumeration), or nothing."""
     m = re.search(r"at least (\d+), counted from the grammar", text)
     return f"; at least {m.group(1)} counted from the grammar" if m else ""
+
+
+def _bounded_cache(execution: ExecutionModel) -> int:
+    """``max_cached_states`` for the bounded recognizer of ``auto`` (see :data:`AUTO_CACHE_LARGE`)."""
+    lower = state_lower_bound(execution)
+    if lower is not None and lower <= AUTO_CACHE_FITS_BELOW:
+        return AUTO_CACHE_LARGE
+    return 200_000
