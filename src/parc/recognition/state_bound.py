@@ -39,8 +39,8 @@ __all__ = ["MAX_DOWNSETS", "state_lower_bound", "tree_state_lower_bound"]
 MAX_DOWNSETS = 200_000
 
 
-class _GiveUp(Exception):
-    """A condition of the count fails: no bound."""
+#: raised inside the count when one of its conditions fails (caught by the public functions: no bound)
+_GiveUp = ValueError
 
 
 def _downset_sum(preds: tuple[int, ...], x: list[int], budget: list[int]) -> int:
@@ -160,7 +160,7 @@ def tree_state_lower_bound(execution: ExecutionModel, *, max_downsets: int = MAX
         for g, p in enumerate(execution.goal_priors):
             if p > 0:
                 total += 2 + visit(lib.goals[g], 0)
-    except (_GiveUp, RecursionError):
+    except (_GiveUp, RecursionError):  # a condition failed: no bound
         return None
     return total
 
