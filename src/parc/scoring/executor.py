@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import os
+import threading
+import time
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import contextmanager
@@ -21,7 +23,7 @@ from typing import Any, TypeVar
 from parc.errors import ConfigError, require
 from parc.scoring.progress import Progress
 
-__all__ = ["SerialExecutor", "default_workers", "open_executor", "run_tasks", "stream_tasks"]
+__all__ = ["SerialExecutor", "default_workers", "exit_with_parent", "open_executor", "run_tasks", "stream_tasks"]
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -40,6 +42,23 @@ class SerialExecutor(cf.Executor):
         except Exception as err:
             fut.set_exception(err)
         return fut
+
+
+def exit_with_parent(parent: int, period_s: float = 1.0) -> None:
+    """Worker initializer: end this worker process once ``parent`` (the process that started it) is gone.
+
+    A pool's workers wait on their task queue, whose pipe they also hold open: when ``parc eval --workers 2`` is
+    killed (``kill -9``, or a crash that skips the pool's shutdown) they would wait there forever, each holding
+    its memory. A daemon thread checks the parent every ``period_s`` seconds (negligible work) and exits.
+    """
+
+    def watch() -> None:
+        while True:
+            time.sleep(period_s)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="parc-parent-watch", daemon=True).start()
 
 
 def default_workers() -> int:
@@ -84,7 +103,10 @@ def open_executor(
     import multiprocessing
 
     ctx = multiprocessing.get_context(start_method) if start_method else None
-    pool = cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx)
+    # each worker ends when this process is gone (kill -9 leaves no worker waiting on its queue)
+    pool = cf.ProcessPoolExecutor(
+        max_workers=n, mp_context=ctx, initializer=exit_with_parent, initargs=(os.getpid(),)
+    )
     try:
         yield pool
     except BaseException:  # interrupted or failed: do not wait for the batches still running
