@@ -1,0 +1,73 @@
+"""Compile the optional numba kernels once, so that no later run pays for it: ``python -m
+parc.recognition.warmup`` (``scripts/setup`` runs it after installing).
+
+With the ``fast`` extra, the particle filter's kernels and the exact recognizer's block step are compiled on their
+first use and cached on disk (numba's ``cache=True``, beside the modules); a cold cache costs the first run that
+uses them about 10 s (exact) to 45 s (particle filter) of CPU on a small machine. This runs a few observations
+of a small noisy library through both (the exact recognizer past :data:`~parc.recognition.exact_kernel.LONG_STREAM`
+observations, where it switches to its compiled step), and says how long each took.
+
+>>> from parc.recognition.warmup import warm_up
+>>> sorted(warm_up(n_particles=50))  # doctest: +SKIP
+['exact', 'pf']
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from parc.plan.io import loads_library
+from parc.recognition import exact_kernel, kernels
+from parc.recognition.factory import create_recognizer
+
+__all__ = ["main", "warm_up"]
+
+#: a small library with every kind of noise, so that each compiled path runs (the kernels are compiled for the
+#: argument types, not for a library: one library warms them for all)
+_LIBRARY = """
+terminals: [a, b, c, d]
+goals: [X, Y]
+rules:
+  X: a, <b, c>
+  Y: b, d
+noise: {mislabeled: 0.05, missing: 0.05, extraneous: 0.05}
+"""
+
+
+def warm_up(*, n_particles: int = 100) -> dict[str, float]:
+    """Run the compiled paths once; the CPU seconds each took, by name (empty without numba)."""
+    took: dict[str, float] = {}
+    t0 = time.process_time()
+    if not kernels.enabled():  # loads (compiles on a cold cache) and self-checks the filter's kernels
+        return took
+    library = loads_library(_LIBRARY)
+    symbols = list(library.terminals[:3])
+    pf = create_recognizer(library, f"pf:{n_particles}", seed=0)
+    for s in symbols:
+        pf.observe(s)
+    took["pf"] = time.process_time() - t0
+    if exact_kernel.enabled():
+        t0 = time.process_time()
+        exact = create_recognizer(library, "exact")
+        observe_many = getattr(exact, "observe_many", None)
+        if observe_many is not None:
+            stream = [symbols[i % len(symbols)] for i in range(exact_kernel.LONG_STREAM + 8)]
+            observe_many(stream)
+        took["exact"] = time.process_time() - t0
+    return took
+
+
+def main() -> int:
+    """``python -m parc.recognition.warmup``: warm the cache, print what it did."""
+    took = warm_up()
+    if not took:
+        print("parc: numba is not installed (the 'fast' extra) or its kernels are off: nothing to compile")
+        return 0
+    done = ", ".join(f"{name} {s:.1f} s CPU" for name, s in took.items())
+    print(f"parc: compiled kernels ready ({done}); later runs load them from numba's cache")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
