@@ -9,14 +9,14 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 from parc.frames import Frame
 from parc.perception.depth import DepthResult
 from parc.perception.types import Affordance, Detections, Observation
-from parc.recognition.belief import GoalBelief
+from parc.recognition.belief import BeliefBlock, GoalBelief
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -24,6 +24,7 @@ __all__ = [
     "FrameResult",
     "belief_line",
     "belief_record",
+    "block_lines",
     "header_record",
     "observation_line",
     "observation_record",
@@ -285,3 +286,134 @@ def belief_line(
         f'"next_actions":[{_pairs(na)}],"next_symbols":[{_pairs(ns)}],"flags":{flags},'
         f'"explanations":{expl},"info":{{{info_text}}}{_extra(extra) if extra else ""}}}\n'
     )
+
+
+# -- a block's lines from its columns (parc recognize --json on a long trace): no GoalBelief built --------------
+def block_lines(
+    symbols: Sequence[str], beliefs: Sequence[GoalBelief], *, explanations: bool = True, **extra: Any
+) -> str:
+    """The observation and belief lines of a block, in order: for each symbol ``observation_line(symbol, **extra)``
+    (none for an empty symbol), then ``belief_line(belief, explanations=…, **extra)`` — the same text. A
+    :class:`~parc.recognition.belief.BeliefBlock` is written from its columns, one %-format per record with
+    every name, key and constant pre-encoded (the test suite compares it with the per-belief path)."""
+    if isinstance(beliefs, BeliefBlock):
+        text = _columns_lines(symbols, beliefs, extra)
+        if text is not None:
+            return text
+    parts = []
+    for sym, b in zip(symbols, beliefs, strict=True):
+        if sym:
+            parts.append(observation_line(sym, **extra))
+        parts.append(belief_line(b, explanations=explanations, **extra))
+    return "".join(parts)
+
+
+_INFO_BASE = frozenset(("recognizer", "n_states", "log_evidence", "p_finished", "p_end"))
+_BLOCK_TEMPLATES: dict[tuple[Any, ...], str] = {}
+
+
+def _finite_scalars(values: Any) -> bool:
+    for v in values:
+        t = type(v)
+        if t is float:
+            if v - v != 0.0:
+                return False
+        elif t is not str and t is not int and v is not None:
+            return False
+    return True
+
+
+def _block_template(bb: BeliefBlock, code: int, head: str, tail: str) -> str:
+    """The %-template of one record pair of ``bb`` whose flags and present next actions / symbols ``code`` gives
+    (bit 0 unexplained, bit 1 finished, then one bit per action slot, then one per symbol slot): the observation
+    line's slot, then the belief record with a slot per number and per name, absent pairs as empty slots."""
+    key = (bb.goals, bb.recognizer, code, head, tail)
+    tmpl = _BLOCK_TEMPLATES.get(key)
+    if tmpl is not None:
+        return tmpl
+    k = bb.act_idx.shape[1]
+    flags = set()
+    if code & 1:
+        flags.add("unexplained")
+    if code & 2:
+        flags.add("finished")
+    if bb.truncated:
+        flags.add("truncated")
+
+    def pairs(bits: int) -> str:
+        out, first = "", True
+        for i in range(k):
+            if bits >> i & 1:
+                out += ("" if first else ",") + "[%s,%r]"
+                first = False
+            else:
+                out += "%.0s%.0s"  # an absent pair: its two arguments write nothing
+        return out
+
+    goals = ",".join(_esc(_s(g)) + ":%r" for g in bb.goals)
+    tmpl = (
+        '%s{"type":"belief","frame":null,"t_ns":null,"n_observations":%d,"time_ns":null,"goals":{' + goals + "},"
+        '"top_goal":%s,"next_actions":[' + pairs(code >> 2) + '],"next_symbols":[' + pairs(code >> (2 + k))
+        + '],"flags":[' + ",".join([_esc(_s(f)) for f in sorted(flags)]) + '],"explanations":[],"info":{'
+        + _esc('"recognizer":' + _s(bb.recognizer)) + ',"n_states":%d,"log_evidence":%r,"p_finished":%r,"p_end":%r'
+        + _esc(head) + "}" + _esc(tail) + "}\n"
+    )
+    if len(_BLOCK_TEMPLATES) < 4096:
+        _BLOCK_TEMPLATES[key] = tmpl
+    return tmpl
+
+
+def _columns_lines(symbols: Sequence[str], bb: BeliefBlock, extra: Mapping[str, Any]) -> str | None:
+    """The lines of ``bb`` from its columns, or None where a record is not of the common shape (a time, an empty
+    symbol, no goal, a number that is not finite, an unusual extra): the per-belief path then writes them."""
+    import numpy as np
+
+    m = len(bb)
+    info = bb.info_extra
+    if (
+        m != len(symbols)
+        or bb.time_ns is not None
+        or not bb.goals
+        or not all(symbols)
+        or _INFO_BASE.intersection(info)
+        or _BELIEF_KEYS.intersection(extra)
+        or "symbol" in extra
+        or not _finite_scalars(info.values())
+        or not _finite_scalars(extra.values())
+        or any(type(s) is not str for s in symbols)
+        or any(type(x) is not str for x in info)
+    ):
+        return None
+    floats = (bb.g, bb.act_val, bb.sym_val, bb.p_finished, bb.p_end, np.asarray(bb.log_evidence, dtype=float))
+    if not all(bool(np.isfinite(a).all()) for a in floats):
+        return None
+    k = bb.act_idx.shape[1]
+    code = bb.unexplained.astype(np.int64) + 2 * bb.finished.astype(np.int64)
+    if k:
+        w = np.int64(1) << np.arange(k, dtype=np.int64)
+        code += ((bb.act_idx >= 0) @ w) << 2
+        code += ((bb.sym_idx >= 0) @ w) << (2 + k)
+    head = "".join(f",{_s(key)}:{_v(v)}" for key, v in info.items())
+    tail = _extra(extra)
+    names = np.array([*[_s(t) for t in bb.terminals], ""], dtype=object)  # index -1: an absent pair's name
+    goal_names = np.array([_s(g) for g in bb.goals], dtype=object)
+    n_goals = len(bb.goals)
+    cols = 3 + n_goals + 4 * k + 4
+    args = np.empty((m, cols), dtype=object)
+    args[:, 0] = [observation_line(s, **extra) for s in symbols]
+    args[:, 1] = range(bb.n0 + 1, bb.n0 + m + 1)
+    args[:, 2 : 2 + n_goals] = bb.g
+    args[:, 2 + n_goals] = goal_names[np.argmax(bb.g, axis=1)]  # the first of the most probable
+    c = 3 + n_goals
+    args[:, c : c + 2 * k : 2] = names[bb.act_idx]
+    args[:, c + 1 : c + 2 * k : 2] = bb.act_val
+    c += 2 * k
+    args[:, c : c + 2 * k : 2] = names[bb.sym_idx]
+    args[:, c + 1 : c + 2 * k : 2] = bb.sym_val
+    c += 2 * k
+    args[:, c] = bb.n_states.tolist()
+    args[:, c + 1] = bb.log_evidence
+    args[:, c + 2] = bb.p_finished
+    args[:, c + 3] = bb.p_end
+    templates = {x: _block_template(bb, x, head, tail) for x in set(code.tolist())}
+    return "".join([templates[x] % tuple(row) for x, row in zip(code.tolist(), args.tolist(), strict=True)])

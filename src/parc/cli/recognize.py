@@ -325,10 +325,10 @@ def _answer(
     """The output of a block of observations (scenario, true goal, symbol): each run of observations of one
     scenario recognised by one ``observe_many`` where the recognizer has it (the same beliefs as one by one),
     a new scenario starting from a fresh belief."""
-    from parc.events import belief_line, observation_line
+    from parc.events import block_lines
 
     parts: list[str] = []
-    many = getattr(rec, "observe_many", None)
+    many = getattr(rec, "observe_block", None) or getattr(rec, "observe_many", None)
     i, n = 0, len(items)
     while i < n:
         scenario, truth, symbol = items[i]
@@ -345,10 +345,7 @@ def _answer(
             symbols, beliefs = [symbol], [rec.belief]
         if args.json:
             extra: dict[str, Any] = {"scenario": scenario, "true_goal": truth} if scenario is not None else {}
-            for sym, b in zip(symbols, beliefs, strict=True):
-                if sym:
-                    parts.append(observation_line(sym, **extra))
-                parts.append(belief_line(b, explanations=args.explain, **extra))
+            parts.append(block_lines(symbols, beliefs, explanations=args.explain, **extra))
         else:
             k = args.top
             for sym, b in zip(symbols, beliefs, strict=True):

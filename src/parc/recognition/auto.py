@@ -30,6 +30,7 @@ from __future__ import annotations
 import dataclasses
 import re
 import time
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -212,10 +213,16 @@ class AutoRecognizer:
     def observe_many(self, symbols: list[str] | tuple[str, ...]) -> list[GoalBelief]:
         """:meth:`observe` of each symbol in turn (the same beliefs); the exact recognizer's compiled block step
         where it runs and no budget is set (a budget times each step)."""
+        out = self.observe_block(symbols)
+        return out if isinstance(out, list) else list(out)
+
+    def observe_block(self, symbols: list[str] | tuple[str, ...]) -> Sequence[GoalBelief]:
+        """:meth:`observe_many`, as the exact recognizer's :meth:`~parc.recognition.exact.ExactRecognizer.observe_block`
+        where it runs (a :class:`~parc.recognition.belief.BeliefBlock`: the beliefs built when read), else a list."""
         if self._choice == "exact" and self.budget_ms is None and self._exact is not None:
             tags = {"auto": "exact", "auto_reason": self._reason, "auto_bound": 0.0}
-            out = self._exact.observe_many(symbols, extra_info=tags)
-            if out:
+            out = self._exact.observe_block(symbols, extra_info=tags)
+            if len(out):
                 self._belief = out[-1]
             return out
         return [self.observe(s) for s in symbols]

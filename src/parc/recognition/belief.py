@@ -1,12 +1,13 @@
-"""The output of goal recognition: :class:`GoalBelief` (frozen), with its explanation."""
+"""The output of goal recognition: :class:`GoalBelief` (frozen), with its explanation; :class:`BeliefBlock`, the
+beliefs of a block of observations kept as columns."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, overload
 
-__all__ = ["FLAG_FINISHED", "FLAG_REBUILT", "FLAG_TRUNCATED", "FLAG_UNKNOWN_SYMBOL", "GoalBelief", "PlanHypothesis"]
+__all__ = ["FLAG_FINISHED", "FLAG_REBUILT", "FLAG_TRUNCATED", "FLAG_UNKNOWN_SYMBOL", "BeliefBlock", "GoalBelief", "PlanHypothesis"]
 
 FLAG_REBUILT = "rebuilt"  # no particle matched the observation: the population was rebuilt
 FLAG_UNKNOWN_SYMBOL = "unknown_symbol"  # the observation is not a terminal of the library
@@ -119,3 +120,70 @@ class GoalBelief:
             ),
             dict(d.get("info", {})),
         )
+
+
+class BeliefBlock(Sequence[GoalBelief]):
+    """The beliefs after each observation of a block, kept as the compiled step's columns and built on access:
+    ``block[j]`` is the :class:`GoalBelief` ``observe`` would have returned (the same values; built once, kept).
+    A writer that only needs the numbers reads the columns (:func:`parc.events.block_lines`) and never builds
+    the objects. Made by :meth:`parc.recognition.exact.ExactRecognizer.observe_block`.
+
+    Columns, one row per observation: ``g`` (P(goal), rows × goals), ``act_idx``/``act_val`` and
+    ``sym_idx``/``sym_val`` (the top next actions and symbols: indices into ``terminals``, -1 where fewer
+    positive masses), ``unexplained`` and ``finished`` (bool flags), ``n_states`` (the posterior's support),
+    ``log_evidence``, ``p_finished``, ``p_end``; ``truncated`` (the flag on every row), ``n0`` (observations
+    before the first row), ``info_extra`` (appended to every belief's ``info``), ``recognizer`` (``info``'s name).
+    """
+
+    def __init__(self, **columns: Any) -> None:
+        self.goals: tuple[str, ...] = columns["goals"]
+        self.terminals: tuple[str, ...] = columns["terminals"]
+        self.recognizer: str = columns["recognizer"]
+        self.n0: int = columns["n0"]
+        self.time_ns: int | None = columns["time_ns"]
+        self.truncated: bool = columns["truncated"]
+        self.info_extra: Mapping[str, Any] = columns["info_extra"]
+        self.g, self.act_idx, self.act_val = columns["g"], columns["act_idx"], columns["act_val"]
+        self.sym_idx, self.sym_val = columns["sym_idx"], columns["sym_val"]
+        self.unexplained, self.finished = columns["unexplained"], columns["finished"]
+        self.n_states, self.p_finished, self.p_end = columns["n_states"], columns["p_finished"], columns["p_end"]
+        self.log_evidence: list[float] = columns["log_evidence"]
+        self._built: dict[int, GoalBelief] = {}
+
+    def __len__(self) -> int:
+        return len(self.log_evidence)
+
+    @overload
+    def __getitem__(self, j: int) -> GoalBelief: ...
+
+    @overload
+    def __getitem__(self, j: slice) -> list[GoalBelief]: ...
+
+    def __getitem__(self, j: int | slice) -> GoalBelief | list[GoalBelief]:
+        if isinstance(j, slice):
+            return [self[i] for i in range(*j.indices(len(self)))]
+        m = len(self)
+        if j < 0:
+            j += m
+        if not 0 <= j < m:
+            raise IndexError(j)
+        b = self._built.get(j)
+        if b is None:
+            b = self._built[j] = self._build(j)
+        return b
+
+    def _build(self, j: int) -> GoalBelief:
+        flags: frozenset[str] = frozenset()
+        if self.unexplained[j]:
+            flags = flags | {"unexplained"}
+        f = float(self.p_finished[j])
+        if f > 0.5:
+            flags = flags | {FLAG_FINISHED}
+        if self.truncated:
+            flags = flags | {FLAG_TRUNCATED}
+        terms = self.terminals
+        acts = tuple([(terms[i], v) for i, v in zip(self.act_idx[j].tolist(), self.act_val[j].tolist(), strict=True) if i >= 0])
+        syms = tuple([(terms[i], v) for i, v in zip(self.sym_idx[j].tolist(), self.sym_val[j].tolist(), strict=True) if i >= 0])
+        info = {"recognizer": self.recognizer, "n_states": int(self.n_states[j]), "log_evidence": self.log_evidence[j],
+                "p_finished": f, "p_end": float(self.p_end[j]), **self.info_extra}  # fmt: skip
+        return GoalBelief(self.goals, tuple(self.g[j].tolist()), acts, self.n0 + j + 1, syms, self.time_ns, flags, (), info)

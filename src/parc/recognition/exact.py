@@ -42,7 +42,7 @@ from parc.errors import StateSpaceTooLarge
 from parc.plan.execution import DONE, ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
 from parc.recognition import exact_kernel
-from parc.recognition.belief import FLAG_FINISHED, FLAG_TRUNCATED, GoalBelief
+from parc.recognition.belief import FLAG_FINISHED, FLAG_TRUNCATED, BeliefBlock, GoalBelief
 from parc.recognition.compiled import (
     FLAG_UNEXPLAINED,
     CompiledModel,
@@ -278,6 +278,15 @@ class ExactRecognizer:
         """:meth:`observe` of each symbol in turn, the beliefs in a list: the same beliefs (bit for bit), in one
         call of the compiled step where it runs. ``extra_info``: entries appended to every belief's ``info``
         (the ``auto`` recognizer's tags), as ``dataclasses.replace`` of each would; ``time_ns``: every belief's."""
+        out = self.observe_block(symbols, extra_info=extra_info, time_ns=time_ns)
+        return out if isinstance(out, list) else list(out)
+
+    def observe_block(
+        self, symbols: Sequence[str], *, extra_info: Mapping[str, Any] | None = None, time_ns: int | None = None
+    ) -> Sequence[GoalBelief]:
+        """:meth:`observe_many`, the beliefs as a :class:`~parc.recognition.belief.BeliefBlock` where the compiled
+        step ran and every symbol was a terminal (the columns of the step; each belief built when read, so a writer
+        of lines builds none: :func:`parc.events.block_lines`), else a list."""
         tables = self._kernel_tables()
         if tables is None:
             out = [self._observe_numpy(s, time_ns) for s in symbols]
@@ -290,7 +299,46 @@ class ExactRecognizer:
         ids = cm.symbol_index
         obs = np.fromiter((ids.get(s, -1) for s in symbols), dtype=np.int64, count=len(symbols))
         m = tables.run(exact_numba_module(), obs, self._b, self._occ, self.tol, cm.max_chain)
-        lib = self.library
+        status = tables.status[:m]
+        if m and not (status == 2).any():
+            block = self._block(tables, m, status, extra_info, time_ns)
+            self._belief = block[m - 1]
+            return block
+        return self._beliefs(symbols, tables, m, extra_info, time_ns)
+
+    def _block(
+        self, tables: ExactTables, m: int, status: Any, extra_info: Mapping[str, Any] | None, time_ns: int | None
+    ) -> BeliefBlock:
+        """The block's beliefs as columns (no unknown symbol among them); the evidence summed as :meth:`_beliefs` does."""
+        log_ev, log = self.log_evidence, math.log
+        evid = []
+        for st, z in zip(status.tolist(), tables.z[:m].tolist(), strict=True):
+            if st == 0:
+                log_ev += log(z)
+            evid.append(log_ev)
+        n0 = self._n
+        self._n = n0 + m
+        self.log_evidence = log_ev
+        k = tables.k
+        return BeliefBlock(
+            goals=self.library.goals, terminals=self.library.terminals, recognizer="exact", n0=n0, time_ns=time_ns,
+            truncated=self._cm.em.n_truncated > 0, info_extra=dict(extra_info) if extra_info else {},
+            g=tables.g[:m].copy(), act_idx=tables.act_idx[:m, :k].copy(), act_val=tables.act_val[:m, :k].copy(),
+            sym_idx=tables.sym_idx[:m, :k].copy(), sym_val=tables.sym_val[:m, :k].copy(), unexplained=status != 0,
+            finished=tables.fin[:m] > 0.5, n_states=tables.nsup[:m].copy(), p_finished=tables.fin[:m].copy(),
+            p_end=tables.pend[:m].copy(), log_evidence=evid,
+        )  # fmt: skip
+
+    def _beliefs(
+        self,
+        symbols: Sequence[str],
+        tables: ExactTables,
+        m: int,
+        extra_info: Mapping[str, Any] | None,
+        time_ns: int | None,
+    ) -> list[GoalBelief]:
+        """The block's beliefs built one by one (a block with an unknown symbol: its belief is the one before)."""
+        cm, lib = self._cm, self.library
         goals, terms, k = lib.goals, lib.terminals, tables.k
         truncated = cm.em.n_truncated > 0
         status, z = tables.status[:m].tolist(), tables.z[:m].tolist()
