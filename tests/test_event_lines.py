@@ -73,3 +73,89 @@ def test_the_template_path_writes_what_json_dumps_writes() -> None:
     assert belief_line(GoalBelief(("A",), (1.0,), info={"b": True})) == record_line(belief_record(GoalBelief(("A",), (1.0,), info={"b": True})))
     with pytest.raises(ValueError, match="JSON"):
         belief_line(GoalBelief(("A", "B"), (0.5, 0.5), info={"x": math.inf}))
+
+
+# -- a block's lines from the compiled step's columns (events.block_lines over a BeliefBlock) --------------------
+def _escaping_library() -> object:
+    from parc.plan.library import PlanLibrary, Rule
+
+    a, b, c = 'Hold("mug")', "back\\slash 50%", "thé\tnoir"
+    return PlanLibrary(
+        (a, b, c),
+        ('Goal "X"', "Y%s"),
+        ('Goal "X"', "Y%s"),
+        (Rule('Goal "X"', (a, b), ((0, 1),)), Rule("Y%s", (a, c), ((0, 1),))),
+    )
+
+
+def _reference(symbols: list[str], beliefs: list[GoalBelief], **extra: object) -> str:
+    out = []
+    for s, b in zip(symbols, beliefs, strict=True):
+        out.append(record_line(observation_record(s, **extra)))
+        d = belief_record(b, **extra)
+        d["explanations"] = []
+        out.append(record_line(d))
+    return "".join(out)
+
+
+@pytest.mark.parametrize("lib_name", ["teadomain", "kitchen-coco", "escaping"])
+@pytest.mark.parametrize("spec", ["exact", "auto"])
+def test_block_lines_from_columns_equal_the_per_belief_lines(
+    lib_name: str, spec: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from parc.events import block_lines
+    from parc.recognition import exact_kernel
+    from parc.recognition.belief import BeliefBlock
+
+    if not exact_kernel.enabled():
+        pytest.skip(f"compiled exact step off: {exact_kernel.why_not()}")
+    monkeypatch.setenv("PARC_KERNELS", "numba")
+    lib = _escaping_library() if lib_name == "escaping" else load_library(lib_name)
+    if lib_name == "escaping":  # no noise: an observation no state emits is 'unexplained'; unknown symbols too
+        t = lib.terminals  # type: ignore[attr-defined]
+        stream = [t[0], t[0], t[1], t[2], t[0], "Not\"known", t[0], t[2], t[2], t[0], t[1]] * 30
+    else:
+        stream = []
+        for k, sc in enumerate(sample_scenarios(lib, 12, seed=5)):
+            stream += list(sc.observed)
+            if k in (3, 7):
+                stream.append("NotAnAction")
+    blocks_seen, written = 0, []
+    for block in (1, 7, 256):
+        rec = create_recognizer(lib, spec, top_k=3, explain=False)  # type: ignore[arg-type]
+        ref_rec = create_recognizer(lib, spec, top_k=3, explain=False)  # type: ignore[arg-type]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            for i in range(0, len(stream), block):
+                part = stream[i : i + block]
+                extra = {"scenario": i, "true_goal": lib.goals[0]} if i % 2 else {}
+                beliefs = rec.observe_block(part)  # type: ignore[attr-defined]
+                blocks_seen += isinstance(beliefs, BeliefBlock)
+                got = block_lines(part, beliefs, explanations=False, **extra)
+                ref = ref_rec.observe_many(part)  # type: ignore[attr-defined]
+                assert got == _reference(part, ref, **extra)
+                written.append(got)
+                assert list(beliefs) == ref  # the beliefs built from the columns are the per-belief ones
+    assert blocks_seen > 0  # the column writer ran
+    if lib_name == "escaping":
+        text = "".join(written)
+        assert '"unexplained"' in text and '"unknown_symbol"' in text and '"Goal \\"X\\""' in text
+
+
+def test_block_lines_of_unusual_records_take_the_per_belief_path(monkeypatch: pytest.MonkeyPatch) -> None:
+    from parc.events import block_lines
+    from parc.recognition import exact_kernel
+    from parc.recognition.belief import BeliefBlock
+
+    if not exact_kernel.enabled():
+        pytest.skip(f"compiled exact step off: {exact_kernel.why_not()}")
+    monkeypatch.setenv("PARC_KERNELS", "numba")
+    lib = load_library("teadomain")
+    stream = list(sample_scenarios(lib, 3, seed=2)[0].observed)
+    rec = create_recognizer(lib, "exact", explain=False)
+    beliefs = rec.observe_block(stream)  # type: ignore[attr-defined]
+    assert isinstance(beliefs, BeliefBlock)
+    for extra in ({"flags": 1}, {"scenario": [1, 2]}, {"w": 1.5}, {"true_goal": None}):
+        assert block_lines(stream, beliefs, explanations=False, **extra) == _reference(stream, list(beliefs), **extra)
+    with pytest.raises(ValueError):  # a non-finite extra is refused, as by every writer
+        block_lines(stream, beliefs, explanations=False, w=math.inf)
