@@ -415,5 +415,6 @@ def _columns_lines(symbols: Sequence[str], bb: BeliefBlock, extra: Mapping[str, 
     args[:, c + 1] = bb.log_evidence
     args[:, c + 2] = bb.p_finished
     args[:, c + 3] = bb.p_end
-    templates = {x: _block_template(bb, x, head, tail) for x in set(code.tolist())}
-    return "".join([templates[x] % tuple(row) for x, row in zip(code.tolist(), args.tolist(), strict=True)])
+    codes = code.tolist()
+    templates = {x: _block_template(bb, x, head, tail) for x in set(codes)}
+    return "".join(map(templates.__getitem__, codes)) % tuple(args.ravel().tolist())  # one format for the block
