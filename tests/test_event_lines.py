@@ -159,3 +159,35 @@ def test_block_lines_of_unusual_records_take_the_per_belief_path(monkeypatch: py
         assert block_lines(stream, beliefs, explanations=False, **extra) == _reference(stream, list(beliefs), **extra)
     with pytest.raises(ValueError):  # a non-finite extra is refused, as by every writer
         block_lines(stream, beliefs, explanations=False, w=math.inf)
+
+
+def test_float_text_is_reprs_text_on_doubles_of_every_kind(monkeypatch: pytest.MonkeyPatch) -> None:
+    import numpy as np
+
+    from parc.recognition import float_text
+
+    rng = np.random.default_rng(11)
+    bits = rng.integers(0, 2**63, size=200_000, dtype=np.uint64) | (
+        rng.integers(0, 2, size=200_000, dtype=np.uint64) << np.uint64(63)
+    )
+    e = np.arange(-1074, 1024)
+    x = np.concatenate(
+        [
+            bits.view(np.float64),
+            rng.random(100_000) ** rng.integers(1, 60, 100_000),  # posteriors
+            -np.log(rng.random(50_000)) * 1e5,  # log evidences
+            np.arange(0.0, 50_000.0),
+            np.arange(1, 20_000) / 1000.0,
+            np.ldexp(1.0 + rng.integers(0, 2**52, (e.size, 10)) / 2.0**52, e[:, None]).ravel(),
+            np.nextafter(10.0 ** np.arange(-300, 300), np.inf),
+            np.nextafter(10.0 ** np.arange(-300, 300), -np.inf),
+            np.array([0.0, -0.0, 5e-324, 1e16, 9999999999999998.0, 1e-4, 1e-5, 0.1, 1.7976931348623157e308]),
+        ]
+    )
+    x = x[np.isfinite(x)]
+    expected = list(map(repr, x.tolist()))
+    assert float_text.reprs(x) == expected  # compiled where numba is installed
+    monkeypatch.setenv("PARC_KERNELS", "numpy")
+    assert not float_text.compiled()
+    assert float_text.reprs(x[:1000]) == expected[:1000]
+    assert float_text.reprs(np.zeros(0)) == []

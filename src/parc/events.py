@@ -17,6 +17,7 @@ from parc.frames import Frame
 from parc.perception.depth import DepthResult
 from parc.perception.types import Affordance, Detections, Observation
 from parc.recognition.belief import BeliefBlock, GoalBelief
+from parc.recognition.float_text import reprs
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -326,7 +327,7 @@ def _finite_scalars(values: Any) -> bool:
 def _block_template(bb: BeliefBlock, code: int, head: str, tail: str) -> str:
     """The %-template of one record pair of ``bb`` whose flags and present next actions / symbols ``code`` gives
     (bit 0 unexplained, bit 1 finished, then one bit per action slot, then one per symbol slot): the observation
-    line's slot, then the belief record with a slot per number and per name, absent pairs as empty slots."""
+    line's slot, then the belief record with a slot per number (its text) and per name, absent pairs as empty slots."""
     key = (bb.goals, bb.recognizer, code, head, tail)
     tmpl = _BLOCK_TEMPLATES.get(key)
     if tmpl is not None:
@@ -344,18 +345,18 @@ def _block_template(bb: BeliefBlock, code: int, head: str, tail: str) -> str:
         out, first = "", True
         for i in range(k):
             if bits >> i & 1:
-                out += ("" if first else ",") + "[%s,%r]"
+                out += ("" if first else ",") + "[%s,%s]"
                 first = False
             else:
                 out += "%.0s%.0s"  # an absent pair: its two arguments write nothing
         return out
 
-    goals = ",".join(_esc(_s(g)) + ":%r" for g in bb.goals)
+    goals = ",".join(_esc(_s(g)) + ":%s" for g in bb.goals)
     tmpl = (
         '%s{"type":"belief","frame":null,"t_ns":null,"n_observations":%d,"time_ns":null,"goals":{' + goals + "},"
         '"top_goal":%s,"next_actions":[' + pairs(code >> 2) + '],"next_symbols":[' + pairs(code >> (2 + k))
         + '],"flags":[' + ",".join([_esc(_s(f)) for f in sorted(flags)]) + '],"explanations":[],"info":{'
-        + _esc('"recognizer":' + _s(bb.recognizer)) + ',"n_states":%d,"log_evidence":%r,"p_finished":%r,"p_end":%r'
+        + _esc('"recognizer":' + _s(bb.recognizer)) + ',"n_states":%d,"log_evidence":%s,"p_finished":%s,"p_end":%s'
         + _esc(head) + "}" + _esc(tail) + "}\n"
     )
     if len(_BLOCK_TEMPLATES) < 4096:
@@ -399,22 +400,25 @@ def _columns_lines(symbols: Sequence[str], bb: BeliefBlock, extra: Mapping[str, 
     goal_names = np.array([_s(g) for g in bb.goals], dtype=object)
     n_goals = len(bb.goals)
     cols = 3 + n_goals + 4 * k + 4
+    # every number's text in one call (float_text: compiled where it can be, repr's text either way)
+    nums = np.concatenate(
+        [bb.g, bb.act_val, bb.sym_val, np.column_stack([bb.log_evidence, bb.p_finished, bb.p_end])], axis=1
+    )
+    text = np.array(reprs(nums.ravel()), dtype=object).reshape(m, nums.shape[1])
     args = np.empty((m, cols), dtype=object)
     args[:, 0] = [observation_line(s, **extra) for s in symbols]
     args[:, 1] = range(bb.n0 + 1, bb.n0 + m + 1)
-    args[:, 2 : 2 + n_goals] = bb.g
+    args[:, 2 : 2 + n_goals] = text[:, :n_goals]
     args[:, 2 + n_goals] = goal_names[np.argmax(bb.g, axis=1)]  # the first of the most probable
-    c = 3 + n_goals
+    c, t = 3 + n_goals, n_goals
     args[:, c : c + 2 * k : 2] = names[bb.act_idx]
-    args[:, c + 1 : c + 2 * k : 2] = bb.act_val
-    c += 2 * k
+    args[:, c + 1 : c + 2 * k : 2] = text[:, t : t + k]
+    c, t = c + 2 * k, t + k
     args[:, c : c + 2 * k : 2] = names[bb.sym_idx]
-    args[:, c + 1 : c + 2 * k : 2] = bb.sym_val
-    c += 2 * k
+    args[:, c + 1 : c + 2 * k : 2] = text[:, t : t + k]
+    c, t = c + 2 * k, t + k
     args[:, c] = bb.n_states.tolist()
-    args[:, c + 1] = bb.log_evidence
-    args[:, c + 2] = bb.p_finished
-    args[:, c + 3] = bb.p_end
+    args[:, c + 1 : c + 4] = text[:, t : t + 3]
     codes = code.tolist()
     templates = {x: _block_template(bb, x, head, tail) for x in set(codes)}
     return "".join(map(templates.__getitem__, codes)) % tuple(args.ravel().tolist())  # one format for the block

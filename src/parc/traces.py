@@ -167,9 +167,9 @@ def read_observations(
             continue
         if mode is None:
             mode = "json" if line.startswith("{") else "plain"
-        at = f"{where}:{lineno}"
         if mode == "plain":
             if len(line) > MAX_SYMBOL_CHARS:
+                at = f"{where}:{lineno}"
                 msg = (
                     f"{at}: a line of {len(line):,} characters is not an observed symbol (expected one symbol "
                     f"such as Hold(mug) per line, at most {MAX_SYMBOL_CHARS:,} characters)"
@@ -177,6 +177,7 @@ def read_observations(
                 raise TraceError(msg)
             yield None, None, line
             continue
+        at = f"{where}:{lineno}"
         sc = scenario_from_dict(loads_json_line(line, at), at)
         if any(has_surrogates(s) for s in (sc.goal, sc.library, *sc.observed)):
             msg = f"{at}: a lone surrogate (\\ud800-\\udfff) in a symbol (expected valid Unicode text)"
