@@ -53,19 +53,26 @@ STOP_SIGNALS: tuple[int, ...] = tuple(
 _state: dict[str, Any] = {"signal": None, "stopping": False}
 
 
+def _stopping(signum: int) -> None:
+    _state["stopping"] = True
+    _state["signal"] = signum
+    # A stop raised while Python's import machinery reads a module (a stop during start-up, or during a lazy
+    # import) can land between its open and its ``with``: that file, CPython's and not one of PARC's outputs, is
+    # then closed by the garbage collector with a ResourceWarning. Only that origin is silenced, only once stopping.
+    warnings.filterwarnings("ignore", category=ResourceWarning, module=r"importlib\._bootstrap")
+
+
 def _handler(signum: int, frame: FrameType | None) -> None:
     if _state["stopping"]:
         return  # already cleaning up: let it finish (kill -9 ends it at once)
-    _state["stopping"] = True
-    _state["signal"] = signum
+    _stopping(signum)
     raise StopRequested(signum)
 
 
 def _sigint(signum: int, frame: FrameType | None) -> None:
     if _state["stopping"]:
         return
-    _state["stopping"] = True
-    _state["signal"] = signum
+    _stopping(signum)
     raise KeyboardInterrupt
 
 
