@@ -15,84 +15,15 @@ from typing import Any
 import numba  # type: ignore[import-untyped,import-not-found,unused-ignore]
 import numpy as np
 
+from parc.recognition.numpy_sums import pairwise_sum
+
 njit = numba.njit(cache=True, nogil=True)
-
-
-@njit  # type: ignore[misc]
-def _block_sum(a: Any, lo: int, n: int) -> float:
-    """numpy's ``pairwise_sum`` of ``a[lo:lo + n]`` for ``n <= 128`` (unit stride): a plain sum below 8
-    entries, else 8 partial sums added as a tree, then the rest."""
-    if n < 8:
-        res = 0.0
-        for i in range(n):
-            res += a[lo + i]
-        return res
-    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
-    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
-    i = 8
-    m = n - n % 8
-    while i < m:
-        j = lo + i
-        r0 += a[j]
-        r1 += a[j + 1]
-        r2 += a[j + 2]
-        r3 += a[j + 3]
-        r4 += a[j + 4]
-        r5 += a[j + 5]
-        r6 += a[j + 6]
-        r7 += a[j + 7]
-        i += 8
-    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    while i < n:
-        res += a[lo + i]
-        i += 1
-    return float(res)
-
-
-@njit  # type: ignore[misc]
-def _pairwise(a: Any, lo: int, n: int) -> float:
-    """numpy's ``pairwise_sum`` of ``a[lo:lo + n]``: above 128 entries the sum of the two halves (the first cut
-    at a multiple of 8), each summed the same way. Without recursion (numba's disk cache and recursive
-    functions do not mix): an explicit stack of the halves, at most 64 deep."""
-    if n <= 128:
-        return _block_sum(a, lo, n)
-    s_lo = np.empty(64, dtype=np.int64)
-    s_n = np.empty(64, dtype=np.int64)
-    s_stage = np.empty(64, dtype=np.int64)
-    s_left = np.empty(64)
-    top = 0
-    s_lo[0], s_n[0], s_stage[0] = lo, n, 0
-    value = 0.0
-    while top >= 0:
-        fn = s_n[top]
-        if fn <= 128:
-            value = _block_sum(a, s_lo[top], fn)
-            top -= 1
-        elif s_stage[top] == 0:  # go down the left half
-            s_stage[top] = 1
-            half = fn // 2
-            half -= half % 8
-            top += 1
-            s_lo[top], s_n[top], s_stage[top] = s_lo[top - 1], half, 0
-            continue
-        elif s_stage[top] == 1:  # left half done: the right half
-            s_left[top] = value
-            s_stage[top] = 2
-            half = fn // 2
-            half -= half % 8
-            top += 1
-            s_lo[top], s_n[top], s_stage[top] = s_lo[top - 1] + half, fn - half, 0
-            continue
-        else:
-            value = s_left[top] + value
-            top -= 1
-    return value
 
 
 @njit  # type: ignore[misc]
 def _sum(a: Any, n: int) -> float:
     """``numpy.add.reduce(a[:n])`` (a float64 vector, contiguous): the identity plus the pairwise sum."""
-    return 0.0 + _pairwise(a, 0, n)
+    return 0.0 + pairwise_sum(a, 0, n)
 
 
 @njit  # type: ignore[misc]

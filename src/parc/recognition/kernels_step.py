@@ -31,73 +31,13 @@ from parc.recognition.kernels_numba import (  # noqa: F401  (re-exported: kernel
     predict,
     sort_by_goal,
 )
-
-
-@njit  # type: ignore[misc]
-def _block(a: Any, lo: int, n: int) -> float:
-    """One leaf of numpy's pairwise sum (``n <= 128``): 8 accumulators, then the rest in order."""
-    if n < 8:
-        r = 0.0
-        for i in range(lo, lo + n):
-            r += a[i]
-        return r
-    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
-    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
-    i = 8
-    m = n - (n % 8)
-    while i < m:
-        j = lo + i
-        r0 += a[j]
-        r1 += a[j + 1]
-        r2 += a[j + 2]
-        r3 += a[j + 3]
-        r4 += a[j + 4]
-        r5 += a[j + 5]
-        r6 += a[j + 6]
-        r7 += a[j + 7]
-        i += 8
-    r = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    while i < n:
-        r += a[lo + i]
-        i += 1
-    return float(r)
-
-
-@njit  # type: ignore[misc]
-def _pairwise(a: Any, lo: int, n: int) -> float:
-    """numpy's pairwise sum of ``a[lo:lo + n]`` (``DOUBLE_pairwise_sum``: leaves of at most 128 entries,
-    halves rounded to multiples of 8 above), so that a total computed here has the bits of ``ndarray.sum``.
-    Its recursion unrolled on explicit stacks (numba's cache does not keep recursive functions)."""
-    if n <= 128:
-        return _block(a, lo, n)
-    t_lo = np.empty(256, dtype=np.int64)  # tasks: (lo, n) to sum, or n = -1: add the two last values
-    t_n = np.empty(256, dtype=np.int64)
-    vals = np.empty(128)
-    nt, nv = 1, 0
-    t_lo[0], t_n[0] = lo, n
-    while nt > 0:
-        nt -= 1
-        a_lo, a_n = t_lo[nt], t_n[nt]
-        if a_n < 0:
-            nv -= 1
-            vals[nv - 1] = vals[nv - 1] + vals[nv]
-        elif a_n <= 128:
-            vals[nv] = _block(a, a_lo, a_n)
-            nv += 1
-        else:
-            n2 = a_n // 2
-            n2 -= n2 % 8
-            t_n[nt] = -1  # combine, after the right half, after the left half (on top)
-            t_lo[nt + 1], t_n[nt + 1] = a_lo + n2, a_n - n2
-            t_lo[nt + 2], t_n[nt + 2] = a_lo, n2
-            nt += 3
-    return float(vals[0])
+from parc.recognition.numpy_sums import pairwise_sum
 
 
 @njit  # type: ignore[misc]
 def psum(a: Any) -> float:
     """``float(a.sum())`` of a 1-D float64 array, bit for bit (numpy's pairwise summation)."""
-    return 0.0 + _pairwise(a, 0, len(a))
+    return 0.0 + pairwise_sum(a, 0, len(a))
 
 
 @njit  # type: ignore[misc]
@@ -129,7 +69,7 @@ def belief_sums(ids: Any, w: Any, goal: Any, finished: Any, n_goals: int, k: int
             nf += 1
     for j in range(n_goals):
         g[j] = g[j] / total
-    fin = _pairwise(fw, 0, nf) / total
+    fin = pairwise_sum(fw, 0, nf) / total
     kk = min(k, m)
     top = np.empty(kk, dtype=np.int64)
     nt = 0
