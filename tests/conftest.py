@@ -4,7 +4,8 @@
 - ``two_goals``, ``kitchen``, ``NOISY``, ``tv``: small recognition libraries, a noise model and the
   total-variation distance, shared by the exact and particle-filter tests;
 - ``TOY`` (also the ``toy_library`` fixture): the benchmark harness's toy library;
-- ``tiny_tmpfs``: a small tmpfs mounted for a full-disk test (skips where mounting needs root), always unmounted.
+- ``tiny_tmpfs``: a small tmpfs mounted for a full-disk test (skips where mounting needs root), always unmounted;
+- ``load_benchmark``: a script of ``benchmarks/`` as a module (the campaigns' generators and judges under test).
 
 The asset registry (:mod:`parc.assets`) is pointed at the shared data folder as its mirror and at a temporary
 cache, so that no test downloads anything or writes to the user's cache.
@@ -13,12 +14,14 @@ cache, so that no test downloads anything or writes to the user's cache.
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import os
 import subprocess
 import sys
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 import pytest
@@ -46,6 +49,20 @@ def pytest_configure(config: pytest.Config) -> None:
     if root is not None:
         os.environ.setdefault("PARC_ASSET_MIRROR", str(root))
     os.environ.setdefault("PARC_CACHE_DIR", tempfile.mkdtemp(prefix="parc-test-cache-"))
+
+
+def load_benchmark(stem: str) -> ModuleType:
+    """``benchmarks/STEM.py`` as the module ``parc_STEM``, loaded once per process (the scripts are not a package;
+    their dataclasses look their module up in ``sys.modules``, so it is registered there)."""
+    name = f"parc_{stem}"
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, Path(__file__).resolve().parents[1] / "benchmarks" / f"{stem}.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
 
 
 @contextlib.contextmanager

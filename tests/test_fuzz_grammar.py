@@ -5,30 +5,19 @@ campaign (10,000 cases in forked workers under a memory limit) is ``python bench
 
 from __future__ import annotations
 
-import importlib.util
 import signal
 import sys
 import tempfile
 import time
 from pathlib import Path
-from types import FrameType, ModuleType
+from types import FrameType
 
 import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 
-_SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "fuzz_grammar.py"
+from conftest import load_benchmark
 
-
-def _load() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("parc_fuzz_grammar", _SCRIPT)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
-    return mod
-
-
-fg = _load()
+fg = load_benchmark("fuzz_grammar")
 
 #: Examples per family in the suite (a few seconds in all for the cheap ones); the campaign runs thousands.
 BUDGET = {

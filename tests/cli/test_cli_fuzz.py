@@ -5,30 +5,18 @@ runs thousands of cases with a timeout each); here a seeded, bounded slice runs 
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import subprocess
 import sys
 import time
 from pathlib import Path
-from types import ModuleType
 
 import numpy as np
 import pytest
 
-_SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "fuzz_cli.py"
+from conftest import load_benchmark
 
-
-def _load() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("parc_fuzz_cli", _SCRIPT)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod  # dataclasses look their module up
-    spec.loader.exec_module(mod)
-    return mod
-
-
-fuzz = _load()
+fuzz = load_benchmark("fuzz_cli")
 
 
 def _campaign(tmp_path: Path, counts: dict[str, int], seed: int, budget_s: float) -> tuple[int, list[str]]:

@@ -9,23 +9,15 @@ libraries); here they are compared to 1e-12 (another CPU may round numpy's vecto
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from conftest import load_benchmark
+
 GOLDEN = Path(__file__).with_name("data") / "exact_golden.jsonl"
-
-
-def _bits() -> object:
-    spec = importlib.util.spec_from_file_location("exact_bits", ROOT / "benchmarks" / "exact_bits.py")
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def _close(a: float, b: float) -> bool:
@@ -39,7 +31,7 @@ def _same_pairs(got: tuple[tuple[str, float], ...], want: list[list[object]]) ->
 @pytest.mark.filterwarnings("ignore::parc.errors.RecognitionWarning", "ignore::parc.errors.PlanLibraryWarning")
 def test_exact_beliefs_match_the_golden_file() -> None:
     want = [json.loads(line) for line in GOLDEN.read_text(encoding="utf-8").splitlines()]
-    got = [(run, b) for run, b in _bits().beliefs(("teadomain", "kitchen-coco"), 2) if not isinstance(b, list)]  # type: ignore[attr-defined]
+    got = [(run, b) for run, b in load_benchmark("exact_bits").beliefs(("teadomain", "kitchen-coco"), 2) if not isinstance(b, list)]  # type: ignore[attr-defined]
     assert len(got) == len(want)
     for (run, b), w in zip(got, want, strict=True):
         where = f"{run} t={b.n_observations}"

@@ -3,14 +3,12 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 import warnings
-from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 
+from conftest import load_benchmark
 from parc.errors import ParcError, StateSpaceTooLarge
 from parc.plan.execution import DONE, ExecutionModel
 from parc.plan.io import loads_library
@@ -21,19 +19,7 @@ from parc.recognition.exact import count_states
 from parc.recognition.state_bound import state_lower_bound, tree_state_lower_bound
 from parc.synth.generator import generate_preset
 
-_SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "fuzz_grammar.py"
-
-
-def _fuzz() -> object:
-    spec = importlib.util.spec_from_file_location("parc_fuzz_grammar_sb", _SCRIPT)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
-    return mod
-
-
-fg = _fuzz()
+fg = load_benchmark("fuzz_grammar")
 
 
 def _trees(em: ExecutionModel) -> int:
