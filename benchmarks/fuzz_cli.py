@@ -516,7 +516,8 @@ class Pool:
     """One forked worker at a time; a case past ``timeout`` s kills it (a hang) and a new one is forked.
 
     ``benchmarks/fuzz_grammar.py`` subclasses it: its own worker (:meth:`_target`), outcome type
-    (:meth:`_failed`), message for a dead worker (:attr:`died`) and a root cleaned on restart (:meth:`_reset`)."""
+    (:meth:`_failed`), message for a dead worker (:attr:`died`), a root cleaned on restart (:meth:`_reset`), how
+    long a case may run (:meth:`_wait_s`) and what a hang measured (:meth:`_case_started`, :meth:`_hang`)."""
 
     died = "crash (worker died)"
 
@@ -540,9 +541,21 @@ class Pool:
         self.proc = self.ctx.Process(target=self._target(), args=(child, str(self.root), self.mem), daemon=True)
         self.proc.start()
 
+    def _wait_s(self) -> float:
+        """Seconds of wall time a case may take before its worker is killed as a hang."""
+        return self.timeout
+
+    def _case_started(self) -> None:
+        """Before each case is sent (nothing here)."""
+
+    def _hang(self) -> str:
+        """The problem of a case that ran past :meth:`_wait_s` (called before its worker is killed)."""
+        return f"hang (> {self.timeout:g} s)"
+
     def run(self, k: int, case: Any) -> tuple[Any, str | None]:
+        self._case_started()
         self.conn.send((k, case))
-        if self.conn.poll(self.timeout):
+        if self.conn.poll(self._wait_s()):
             try:
                 _, out, prob = self.conn.recv()
                 return out, prob
@@ -550,8 +563,9 @@ class Pool:
                 pass  # the worker died (e.g. killed for memory)
             self._restart()
             return self._failed("worker died"), self.died
+        problem = self._hang()
         self._restart()
-        return self._failed("timeout"), f"hang (> {self.timeout:g} s)"
+        return self._failed("timeout"), problem
 
     def _restart(self) -> None:
         self.proc.kill()

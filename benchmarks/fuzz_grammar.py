@@ -585,21 +585,16 @@ class Pool(fuzz_cli.Pool):
     def _failed(self, reason: str) -> Outcome:
         return Outcome(None, "", "", self.kill_after, reason, self._cpu_at_kill)
 
-    def run(self, k: int, case: Any) -> tuple[Any, str | None]:
+    def _wait_s(self) -> float:
+        return self.kill_after
+
+    def _case_started(self) -> None:
         self._cpu_at_kill = 0.0
-        c0 = _proc_cpu(self.proc.pid)
-        self.conn.send((k, case))
-        if self.conn.poll(self.kill_after):
-            try:
-                _, out, prob = self.conn.recv()
-                return out, prob
-            except EOFError:
-                pass  # the worker died (e.g. killed for memory)
-            self._restart()
-            return self._failed("worker died"), self.died
-        self._cpu_at_kill = _proc_cpu(self.proc.pid) - c0
-        self._restart()
-        return self._failed("timeout"), f"hang (> {self.kill_after:g} s wall, CPU {self._cpu_at_kill:.1f} s)"
+        self._cpu_at_start = _proc_cpu(self.proc.pid)
+
+    def _hang(self) -> str:
+        self._cpu_at_kill = _proc_cpu(self.proc.pid) - self._cpu_at_start
+        return f"hang (> {self.kill_after:g} s wall, CPU {self._cpu_at_kill:.1f} s)"
 
     def _reset(self) -> None:
         shutil.rmtree(self.root, ignore_errors=True)
