@@ -53,7 +53,14 @@ class RecognitionError(ParcError, RuntimeError):
 
 
 class StateSpaceTooLarge(RecognitionError):
-    """The exact recognizer's state space exceeds its configured bound."""
+    """The exact recognizer's state space exceeds its configured bound.
+
+    ``lower_bound``: the lower bound on the reachable states that was computed from the grammar before refusing
+    (:func:`parc.recognition.state_bound.state_lower_bound`), or None where none was (recursion, or no bound)."""
+
+    def __init__(self, *args: object, lower_bound: int | None = None) -> None:
+        super().__init__(*args)
+        self.lower_bound = lower_bound
 
 
 class PerceptionError(ParcError, ValueError):

@@ -28,7 +28,6 @@ error is statistical); :attr:`AutoRecognizer.reason` is the sentence, for a call
 from __future__ import annotations
 
 import dataclasses
-import re
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -43,7 +42,6 @@ from parc.recognition.belief import GoalBelief
 from parc.recognition.bounded import BoundedRecognizer
 from parc.recognition.exact import ExactRecognizer, count_states
 from parc.recognition.particle import ParticleFilterRecognizer
-from parc.recognition.state_bound import state_lower_bound
 
 __all__ = ["AUTO_MAX_STATES", "AutoRecognizer"]
 
@@ -123,7 +121,7 @@ class AutoRecognizer:
                 self._initial_reason = (
                     f"bounded exact recognizer (threshold {threshold:g}{support}"
                     f"{'' if budget_ms is None else f', budget {budget_ms:g} ms'}): more than {max_states} "
-                    f"reachable states (auto bound{_proof(str(err))})"
+                    f"reachable states (auto bound{_proof(err, max_states)})"
                 )
                 self._bounded = BoundedRecognizer(
                     library,
@@ -134,7 +132,7 @@ class AutoRecognizer:
                     top_k=top_k,
                     explain_k=explain_k,
                     sequential_goals=sequential_goals,
-                    max_cached_states=pf_options.get("max_cached_states", _bounded_cache(self.execution)),
+                    max_cached_states=pf_options.get("max_cached_states", _bounded_cache(err.lower_bound)),
                 )
         else:
             self.initial_choice = "exact"
@@ -253,15 +251,15 @@ def _short(text: str) -> str:
     return head.replace("the exact recognizer", "exact recognition")
 
 
-def _proof(text: str) -> str:
+def _proof(err: StateSpaceTooLarge, max_states: int) -> str:
     """How the bound was found to be exceeded: the grammar's lower bound (no enumeration), or nothing."""
-    m = re.search(r"at least (\d+), counted from the grammar", text)
-    return f"; at least {m.group(1)} counted from the grammar" if m else ""
+    lower = err.lower_bound
+    return f"; at least {lower} counted from the grammar" if lower is not None and lower > max_states else ""
 
 
-def _bounded_cache(execution: ExecutionModel) -> int:
-    """``max_cached_states`` for the bounded recognizer of ``auto`` (see :data:`AUTO_CACHE_LARGE`)."""
-    lower = state_lower_bound(execution)
+def _bounded_cache(lower: int | None) -> int:
+    """``max_cached_states`` for the bounded recognizer of ``auto`` (see :data:`AUTO_CACHE_LARGE`), from the
+    grammar's lower bound on the states that :func:`~parc.recognition.exact.count_states` computed."""
     if lower is not None and lower <= AUTO_CACHE_FITS_BELOW:
         return AUTO_CACHE_LARGE
     return 200_000

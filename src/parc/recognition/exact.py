@@ -98,9 +98,13 @@ def count_states(execution: ExecutionModel, max_states: int) -> int:
             f"(at least {lower}, counted from the grammar) before filtering (bound max_states={max_states}): "
             "use ParticleFilterRecognizer, or raise max_states"
         )
-        raise StateSpaceTooLarge(msg)
+        raise StateSpaceTooLarge(msg, lower_bound=lower)
     with gc_paused():  # millions of tuples, no cycle: the collector's traversals were ~40 % of the time
-        return _enumerate(execution, max_states, name)
+        try:
+            return _enumerate(execution, max_states, name)
+        except StateSpaceTooLarge as err:
+            err.lower_bound = lower
+            raise
 
 
 def _enumerate(execution: ExecutionModel, max_states: int, name: str) -> int:
