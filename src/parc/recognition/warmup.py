@@ -19,6 +19,7 @@ import time
 
 from parc.plan.io import loads_library
 from parc.recognition import exact_kernel, kernels
+from parc.recognition.exact import ExactRecognizer
 from parc.recognition.factory import create_recognizer
 
 __all__ = ["main", "warm_up"]
@@ -49,11 +50,8 @@ def warm_up(*, n_particles: int = 100) -> dict[str, float]:
     took["pf"] = time.process_time() - t0
     if exact_kernel.enabled():
         t0 = time.process_time()
-        exact = create_recognizer(library, "exact")
-        observe_many = getattr(exact, "observe_many", None)
-        if observe_many is not None:
-            stream = [symbols[i % len(symbols)] for i in range(exact_kernel.LONG_STREAM + 8)]
-            observe_many(stream)
+        stream = [symbols[i % len(symbols)] for i in range(exact_kernel.LONG_STREAM + 8)]
+        ExactRecognizer(library).observe_many(stream)
         took["exact"] = time.process_time() - t0
     return took
 
