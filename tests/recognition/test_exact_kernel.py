@@ -41,16 +41,21 @@ def _run(rec: ExactRecognizer | AutoRecognizer, stream: list[str], block: int) -
 
 
 @needs_kernel
+@pytest.mark.parametrize("explain_k", [0, 3])
 @pytest.mark.parametrize(("lib_name", "seq"), [("teadomain", False), ("teadomain", True), ("kitchen-coco", False), ("kitchen-coco", True)])
-def test_compiled_step_gives_the_numpy_steps_beliefs(lib_name: str, seq: bool, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_compiled_step_gives_the_numpy_steps_beliefs(
+    lib_name: str, seq: bool, explain_k: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The same beliefs, explanations included (the kernel's heaviest states, or numpy's pick on a tie at the
+    edge of the ``explain_k`` kept: both kinds of step occur in these streams)."""
     lib = load_library(lib_name)
     stream = _stream(lib_name)
     monkeypatch.setenv("PARC_KERNELS", "numpy")
-    ref_rec = ExactRecognizer(lib, explain_k=0, sequential_goals=seq)
+    ref_rec = ExactRecognizer(lib, explain_k=explain_k, sequential_goals=seq)
     ref = _run(ref_rec, stream, 1)
     monkeypatch.setenv("PARC_KERNELS", "numba")
     for block in (1, 7, 1000):
-        rec = ExactRecognizer(lib, explain_k=0, sequential_goals=seq)
+        rec = ExactRecognizer(lib, explain_k=explain_k, sequential_goals=seq)
         tables = rec._kernel_tables()
         assert tables is not None
         tables.sparse = block == 7  # the prediction over the nonzeros alone (large, sparse libraries) gives the same
@@ -59,6 +64,28 @@ def test_compiled_step_gives_the_numpy_steps_beliefs(lib_name: str, seq: bool, m
         assert rec.log_evidence == ref_rec.log_evidence
         assert np.array_equal(rec._b, ref_rec._b) and np.array_equal(rec._occ, ref_rec._occ)
     assert any("unknown_symbol" in b.flags for b in got) and any("finished" in b.flags for b in got)
+    if explain_k:
+        assert all(b.explanations for b in got)
+        tables = rec._kernel_tables()
+        assert tables is not None and tables.ek == explain_k
+
+
+@needs_kernel
+def test_a_large_library_loads_the_compiled_step_at_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Past :data:`~parc.recognition.exact_kernel.LARGE_LIBRARY` states the compiled step runs from the first
+    observation (its load is small beside the build); below it a short stream stays on numpy."""
+    monkeypatch.delenv("PARC_KERNELS", raising=False)
+    monkeypatch.setattr(exact_kernel, "_state", {})
+    assert not exact_kernel.wanted(0, exact_kernel.LARGE_LIBRARY - 1) and "k" not in exact_kernel._state
+    assert exact_kernel.wanted(0, exact_kernel.LARGE_LIBRARY)
+    monkeypatch.setattr(exact_kernel, "LARGE_LIBRARY", 50)
+    lib = load_library("teadomain")
+    rec = ExactRecognizer(lib)  # 65 states
+    stream = _stream("teadomain", n=3)
+    got = _run(rec, stream, 1)
+    assert rec._tables is not None
+    monkeypatch.setenv("PARC_KERNELS", "numpy")
+    assert got == _run(ExactRecognizer(lib), stream, 1)
 
 
 @needs_kernel

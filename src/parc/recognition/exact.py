@@ -42,7 +42,7 @@ from parc.errors import StateSpaceTooLarge
 from parc.plan.execution import DONE, ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
 from parc.recognition import exact_kernel
-from parc.recognition.belief import FLAG_FINISHED, FLAG_TRUNCATED, BeliefBlock, GoalBelief
+from parc.recognition.belief import FLAG_FINISHED, FLAG_TRUNCATED, BeliefBlock, GoalBelief, PlanHypothesis
 from parc.recognition.compiled import (
     FLAG_UNEXPLAINED,
     CompiledModel,
@@ -266,15 +266,38 @@ class ExactRecognizer:
 
     def _kernel_tables(self) -> ExactTables | None:
         """The compiled step's tables (built on first use), or None where the numpy path runs: without the
-        kernel (:func:`parc.recognition.exact_kernel.enabled`), with explanations (they read the states), or
-        without the dense prediction matrix (very large state spaces), and on a short stream
-        (:func:`parc.recognition.exact_kernel.wanted`: loading the compiled step costs more than it saves)."""
-        if self.explain_k > 0 or getattr(self._sp, "_dense", None) is None or not exact_kernel.wanted(self._seen):
+        kernel (:func:`parc.recognition.exact_kernel.enabled`), without the dense prediction matrix (very large
+        state spaces), and on a short stream over a small library (:func:`parc.recognition.exact_kernel.wanted`:
+        loading the compiled step would cost more than it saves). With explanations the kernel also finds the
+        heaviest states (:meth:`_explanations`: make_belief's, bit for bit)."""
+        if getattr(self._sp, "_dense", None) is None or not exact_kernel.wanted(self._seen, self.n_reachable):
             return None
         if self._tables is None:
             cm = self._cm
-            self._tables = ExactTables(self._sp, cm.goal, cm.finished, cm.n_goals, self.top_k)
+            self._tables = ExactTables(self._sp, cm.goal, cm.finished, cm.n_goals, self.top_k, self.explain_k)
         return self._tables
+
+    def _explanations(self, tables: ExactTables, j: int) -> tuple[PlanHypothesis, ...]:
+        """Row ``j``'s explanations, as :func:`~parc.recognition.compiled.make_belief` gives them: the kernel's
+        heaviest states, or, where states tie at the edge of the ``explain_k`` kept (``top_n``), numpy's choice
+        among them made as make_belief makes it, from the belief (so only for the last row of a block)."""
+        cm, lib = self._cm, self.library
+        total = float(tables.tot[j])
+        if int(tables.top_n[j]) > tables.ek:
+            ids = np.flatnonzero(self._b)
+            w = self._b[ids]
+            k = min(tables.ek, len(ids))
+            top = np.argpartition(-w, k - 1)[:k] if len(ids) > k else np.arange(len(ids))
+            top = top[np.lexsort((ids[top], -w[top]))]
+            pairs = [(int(ids[i]), float(w[i])) for i in top.tolist()]
+        else:
+            row_i, row_w = tables.top_ids[j].tolist(), tables.top_w[j].tolist()
+            pairs = [(i, v) for i, v in zip(row_i, row_w, strict=True) if i >= 0]
+        hyps = []
+        for sid, v in pairs:
+            tree, done = cm.explain(sid)
+            hyps.append(PlanHypothesis(lib.goals[int(cm.goal[sid])], v / total, tree, done))
+        return tuple(hyps)
 
     def observe_many(
         self, symbols: Sequence[str], *, extra_info: Mapping[str, Any] | None = None, time_ns: int | None = None
@@ -298,17 +321,23 @@ class ExactRecognizer:
                 out = [dataclasses.replace(b, info={**b.info, **extra_info}) for b in out]
                 self._belief = out[-1] if out else self._belief
             return out
-        self._seen += len(symbols)
-        cm = self._cm
-        ids = cm.symbol_index
-        obs = np.fromiter((ids.get(s, -1) for s in symbols), dtype=np.int64, count=len(symbols))
-        m = tables.run(exact_numba_module(), obs, self._b, self._occ, self.tol, cm.max_chain)
+        if self.explain_k > 0:  # one observation a call: a tie at the edge of the explanations reads the belief
+            return [self._beliefs((sym,), tables, self._run(tables, (sym,)), extra_info, time_ns)[0] for sym in symbols]
+        m = self._run(tables, symbols)
         status = tables.status[:m]
         if m and not (status == 2).any():
             block = self._block(tables, m, status, extra_info, time_ns)
             self._belief = block[m - 1]
             return block
         return self._beliefs(symbols, tables, m, extra_info, time_ns)
+
+    def _run(self, tables: ExactTables, symbols: Sequence[str]) -> int:
+        """The compiled step over ``symbols`` (the belief and its closure updated in place); the rows filled."""
+        self._seen += len(symbols)
+        cm = self._cm
+        ids = cm.symbol_index
+        obs = np.fromiter((ids.get(s, -1) for s in symbols), dtype=np.int64, count=len(symbols))
+        return tables.run(exact_numba_module(), obs, self._b, self._occ, self.tol, cm.max_chain)
 
     def _block(
         self, tables: ExactTables, m: int, status: Any, extra_info: Mapping[str, Any] | None, time_ns: int | None
@@ -384,7 +413,8 @@ class ExactRecognizer:
                 syms = tuple(zip(map(name, isy), sv[j], strict=True)) if isy[-1] >= 0 else _pairs(terms, isy, sv[j])
             info = {"recognizer": "exact", "n_states": nsup[j], "log_evidence": log_ev,
                     "p_finished": f, "p_end": pend[j], **extra}  # fmt: skip
-            belief = GoalBelief(goals, tuple(g[j]), acts, n0 + j + 1, syms, time_ns, flags, (), info)
+            expl = self._explanations(tables, j) if tables.ek > 0 else ()
+            belief = GoalBelief(goals, tuple(g[j]), acts, n0 + j + 1, syms, time_ns, flags, expl, info)
             out.append(belief)
         self._n = n0 + m
         self.log_evidence = log_ev

@@ -29,24 +29,29 @@ import numpy.typing as npt
 from parc.recognition.compiled import SILENT
 from parc.recognition.kernels import ENV
 
-__all__ = ["LONG_STREAM", "ExactTables", "enabled", "kernel", "wanted", "why_not"]
+__all__ = ["LARGE_LIBRARY", "LONG_STREAM", "ExactTables", "enabled", "kernel", "wanted", "why_not"]
 
 #: Observations a recognizer filters with numpy before it turns to the compiled step (unless ``PARC_KERNELS=numba``):
 #: loading numba and the step costs about 1.5 s of CPU (and compiling it, once per installation, about 10 s),
 #: more than a short stream's whole recognition; past this many observations the stream is long.
 LONG_STREAM = 4096
+#: Reachable states from which the compiled step is loaded at once, whatever the stream's length: building the
+#: eager tables of such a library takes seconds (1–5 s at 27,064 states, 4–13 s at 75,095), so the load is small
+#: beside it, and the step saves 1–2 ms per observation there (2.1 against 3.8 ms at 27,064 states).
+LARGE_LIBRARY = 20_000
 
 _state: dict[str, Any] = {}
 
 
-def wanted(n_seen: int) -> bool:
-    """Whether a recognizer that has filtered ``n_seen`` observations should use the compiled step now: always
-    with ``PARC_KERNELS=numba`` (where it runs), never with ``PARC_KERNELS=numpy``; otherwise once the stream
-    is long (:data:`LONG_STREAM`) or once the step is loaded in this process anyway."""
+def wanted(n_seen: int, n_states: int = 0) -> bool:
+    """Whether a recognizer that has filtered ``n_seen`` observations over ``n_states`` reachable states should
+    use the compiled step now: always with ``PARC_KERNELS=numba`` (where it runs), never with
+    ``PARC_KERNELS=numpy``; otherwise on a large library (:data:`LARGE_LIBRARY`), once the stream is long
+    (:data:`LONG_STREAM`) or once the step is loaded in this process anyway."""
     mode = os.environ.get(ENV, "").strip().lower()
     if mode in ("numpy", "python", "off", "0"):
         return False
-    if mode == "numba" or n_seen >= LONG_STREAM or "k" in _state:
+    if mode == "numba" or n_seen >= LONG_STREAM or n_states >= LARGE_LIBRARY or "k" in _state:
         return kernel() is not None
     return False
 
@@ -134,7 +139,9 @@ class ExactTables:
     dense prediction matrix) and the model's goal and finished flags per state, and the block's output
     arrays (grown to the longest block met)."""
 
-    def __init__(self, sp: Any, goal: IntArray, finished: npt.NDArray[np.bool_], n_goals: int, top_k: int) -> None:
+    def __init__(
+        self, sp: Any, goal: IntArray, finished: npt.NDArray[np.bool_], n_goals: int, top_k: int, explain_k: int = 0
+    ) -> None:
         t = sp.n_terminals
         parts = [sp.groups[o] for o in range(t)]
         self.estart = np.zeros(t + 1, dtype=np.int64)
@@ -151,6 +158,7 @@ class ExactTables:
         self.goal = np.ascontiguousarray(goal[: sp.n], np.int64)
         self.finished = np.ascontiguousarray(finished[: sp.n], np.bool_)
         self.n, self.t, self.n_goals, self.k = sp.n, t, n_goals, max(int(top_k), 0)
+        self.ek = max(int(explain_k), 0)
         self.work = np.zeros((4, max(self.n, 1)))
         self._size = 0
         self._grow(64)
@@ -167,6 +175,11 @@ class ExactTables:
         self.act_val = np.zeros((size, k))
         self.sym_idx = np.zeros((size, k), dtype=np.int64)
         self.sym_val = np.zeros((size, k))
+        ek = max(self.ek, 1)
+        self.top_ids = np.zeros((size, ek), dtype=np.int64)
+        self.top_w = np.zeros((size, ek))
+        self.top_n = np.zeros(size, dtype=np.int64)
+        self.tot = np.zeros(size)
         self._size = size
 
     def run(self, k_mod: Any, obs: IntArray, b: FloatArray, occ: FloatArray, tol: float, max_chain: int) -> int:
@@ -178,5 +191,6 @@ class ExactTables:
             float(tol), int(max_chain), self.goal, self.finished, self.dense, self.pstart, self.pc, self.pv, self.sparse, self.t, self.k,
             self.z, self.status, self.g, self.fin, self.nsup, self.pend,
             self.act_idx, self.act_val, self.sym_idx, self.sym_val, self.work,
+            self.ek, self.top_ids, self.top_w, self.top_n, self.tot,
         )  # fmt: skip
         return len(obs)

@@ -110,6 +110,40 @@ def _top(mass: Any, lo: int, t: int, total: float, k: int, idx: Any, val: Any, s
 
 
 @njit  # type: ignore[misc]
+def _heaviest(b: Any, ek: int, top_ids: Any, top_w: Any, s: int) -> int:
+    """The ``ek`` heaviest positive entries of ``b`` into row ``s`` (heaviest first, ties to the lower index; -1
+    past them), and how many positive entries weigh at least the last one kept: more than ``ek`` means a tie at
+    the edge, where ``numpy.argpartition`` (``make_belief``'s choice) may keep another of the tied states."""
+    filled = 0
+    for r in range(ek):
+        top_ids[s, r] = -1
+        top_w[s, r] = 0.0
+    for i in range(len(b)):
+        w = b[i]
+        if not w > 0:
+            continue
+        if filled == ek:
+            if w <= top_w[s, ek - 1]:  # (a later index loses a tie)
+                continue
+        else:
+            filled += 1
+        q = filled - 1
+        while q > 0 and top_w[s, q - 1] < w:
+            top_ids[s, q] = top_ids[s, q - 1]
+            top_w[s, q] = top_w[s, q - 1]
+            q -= 1
+        top_ids[s, q] = i
+        top_w[s, q] = w
+    if filled < ek:
+        return filled
+    last = top_w[s, ek - 1]
+    count = 0
+    for i in range(len(b)):
+        count += b[i] >= last
+    return count
+
+
+@njit  # type: ignore[misc]
 def run_block(
     obs: Any,
     b: Any,
@@ -143,12 +177,19 @@ def run_block(
     sym_idx: Any,
     sym_val: Any,
     work: Any,
+    ek: int,
+    top_ids: Any,
+    top_w: Any,
+    top_n: Any,
+    tot_out: Any,
 ) -> None:
     """The exact filter over the observations ``obs`` (symbol ids; -1: not a terminal), updating the belief
     ``b`` and its silent closure ``occ`` in place, and the numbers of every posterior into the ``*_out``
     rows (see :meth:`parc.recognition.exact.ExactRecognizer.observe_many`). ``status``: 0 a Bayes step, 1
     unexplained (the emission's mass is 0 or not finite: the belief is kept), 2 unknown symbol (skipped).
-    ``work``: a (4, n) scratch array."""
+    ``work``: a (4, n) scratch array. With ``ek > 0``, the explanations' states too (:func:`_heaviest`):
+    ``top_ids``/``top_w`` the ``ek`` heaviest, ``top_n`` how many states weigh at least the last of them,
+    ``tot_out`` the belief's total (``make_belief``'s divisor)."""
     n = len(b)
     n_goals = g_out.shape[1]
     w = work[0]
@@ -199,6 +240,9 @@ def run_block(
                 m += 1
         total = _sum(cw, m)
         nsup_out[s] = m
+        tot_out[s] = total
+        if ek > 0:
+            top_n[s] = _heaviest(b, ek, top_ids, top_w, s)
         for q in range(n_goals):
             g_out[s, q] = 0.0
         for i in range(n):
