@@ -44,6 +44,7 @@ LIBRARIES: list[tuple[str, dict[str, Any]]] = [
     ("o0.8", {"order_probability": 0.8}),
     ("o0.5", {"order_probability": 0.5}),
     ("exp2", {}),
+    ("or3", {"or_branching": 3}),
     ("or4", {"or_branching": 4}),
     ("and4", {"and_branching": 4}),
 ]
@@ -85,6 +86,8 @@ def _library(label: str) -> Any:
 def _spec(name: str) -> str:
     if name == "exact":
         return "exact:max_states=5000000"
+    if name == "pruned":
+        return "exact:pruned=true:threshold=1e-6:max_states=5000000"
     return "exact:lazy=true:threshold=1e-5" if name == "bounded" else name
 
 

@@ -38,10 +38,12 @@ from parc.defaults import PARTICLES
 from parc.errors import StateSpaceTooLarge
 from parc.plan.execution import ExecutionModel
 from parc.plan.library import PlanLibrary
+from parc.recognition import pruned
 from parc.recognition.belief import GoalBelief
 from parc.recognition.bounded import BoundedRecognizer
 from parc.recognition.exact import ExactRecognizer, count_states
 from parc.recognition.particle import ParticleFilterRecognizer
+from parc.recognition.pruned import PrunedRecognizer, probe_streams, probe_work
 
 __all__ = ["AUTO_MAX_STATES", "AutoRecognizer"]
 
@@ -65,6 +67,27 @@ AUTO_THRESHOLD = 1e-6
 #: The results are the same whatever the bound (the bounded recognizer works in canonical order, tested).
 AUTO_CACHE_LARGE = 300_000
 AUTO_CACHE_FITS_BELOW = 150_000
+#: The per-observation time budget ``auto`` chooses against when none is given (``budget_ms``), in ms of CPU.
+AUTO_BUDGET_MS = 1.0
+#: Largest reachable state space ``auto`` compiles eagerly where the pruned step can run (numba): up to it the
+#: exact recognizer's tables are built (4–13 s and ≈ 500 MB at 75,095 states) and the step is exact or pruned
+#: (:mod:`~parc.recognition.pruned`); above it (or without numba, above ``max_states``) the lazy bounded one.
+AUTO_EAGER_MAX_STATES = 120_000
+#: At most this many states, the exact recognizer is taken without estimating its step (≈ 0.8 ms of CPU per
+#: observation at most there: the compiled step at 7,981–8,997 states, docs/benchmarks.md), whatever the
+#: budget (a smaller one is then the switch to the filter's business, as before), and no compiled code is
+#: loaded for an estimate. Every shipped library is below.
+AUTO_EXACT_STATES = 10_000
+#: The thresholds the pruned step may use, smallest first: ``auto`` takes the smallest whose estimated step fits
+#: the budget, the largest where none does (TV to exact .008 mean at 3e-6 on the 27,064-state library).
+AUTO_PRUNE_THRESHOLDS = (1e-8, 3e-8, 1e-7, 3e-7, 1e-6, 3e-6)
+#: The estimate: a fixed cost per observation (the belief object, the calls) plus a cost per table entry or
+#: state the step visits (:func:`~parc.recognition.pruned.probe_work`, counted, not timed: the choice does not
+#: depend on the machine's load). Measured on the 2 cores of docs/benchmarks.md ("Round 4 (helper h26a)").
+AUTO_STEP_FIXED_MS = 0.12
+AUTO_STEP_NS_PER_ENTRY = 6.0
+#: The probe: this many streams sampled from the model with this seed, of at most this many observations.
+AUTO_PROBE = (3, 20261224, 12)
 
 
 class AutoRecognizer:
@@ -78,7 +101,7 @@ class AutoRecognizer:
         library: PlanLibrary,
         *,
         execution: ExecutionModel | None = None,
-        max_states: int = AUTO_MAX_STATES,
+        max_states: int | None = None,
         n_particles: int = PARTICLES,
         budget_ms: float | None = None,
         patience: int = 2,
@@ -90,6 +113,11 @@ class AutoRecognizer:
         max_support: int | None = None,
         **pf_options: Any,
     ) -> None:
+        if max_states is None:  # the default: eager to AUTO_EAGER_MAX_STATES where the pruned step can run
+            max_states = AUTO_MAX_STATES
+            eager = AUTO_EAGER_MAX_STATES if pruned.installed() else AUTO_MAX_STATES
+        else:
+            eager = max_states
         self.library = library
         self.execution = (
             execution if execution is not None else ExecutionModel(library, sequential_goals=sequential_goals)
@@ -109,8 +137,10 @@ class AutoRecognizer:
         self._exact: ExactRecognizer | None = None
         self._pf: ParticleFilterRecognizer | None = None
         self._bounded: BoundedRecognizer | None = None
+        self._pruned: PrunedRecognizer | None = None
+        self.estimates: dict[str, float] = {}  # estimated ms per observation: "exact", and per threshold tried
         try:
-            n = count_states(self.execution, max_states)
+            n = count_states(self.execution, eager)
         except StateSpaceTooLarge as err:
             if "recursion reachable" in str(err):
                 self.initial_choice = "particle"
@@ -120,8 +150,8 @@ class AutoRecognizer:
                 support = "" if max_support is None else f", at most {max_support} states"
                 self._initial_reason = (
                     f"bounded exact recognizer (threshold {threshold:g}{support}"
-                    f"{'' if budget_ms is None else f', budget {budget_ms:g} ms'}): more than {max_states} "
-                    f"reachable states (auto bound{_proof(err, max_states)})"
+                    f"{'' if budget_ms is None else f', budget {budget_ms:g} ms'}): more than {eager} "
+                    f"reachable states (auto bound{_proof(err, eager)})"
                 )
                 self._bounded = BoundedRecognizer(
                     library,
@@ -140,13 +170,45 @@ class AutoRecognizer:
             self._exact = ExactRecognizer(
                 library,
                 execution=self.execution,
-                max_states=max_states,
+                max_states=max(n, max_states),
                 top_k=top_k,
                 explain_k=explain_k,
                 sequential_goals=sequential_goals,
                 n_reachable=n,
             )
+            budget = AUTO_BUDGET_MS if budget_ms is None else budget_ms
+            if n > AUTO_EXACT_STATES and pruned.available():
+                self._choose_step(n, budget, top_k, explain_k, max_states)
+            elif n > max_states:
+                self._initial_reason = f"exact recognizer: {n} reachable states (pruned step unavailable: {pruned.why_not()})"
         self.reset()
+
+    def _choose_step(self, n: int, budget: float, top_k: int, explain_k: int, max_states: int) -> None:
+        """Exact or pruned, from the estimated cost of a step (:data:`AUTO_STEP_NS_PER_ENTRY`) on a few sampled
+        streams: the exact step where it fits ``budget``, else the pruned one with the smallest threshold of
+        :data:`AUTO_PRUNE_THRESHOLDS` that fits (the largest where none does)."""
+        assert self._exact is not None
+        rec = PrunedRecognizer(self.library, execution=self.execution, base=self._exact, threshold=0.0,
+                               top_k=top_k, explain_k=explain_k)  # fmt: skip
+        streams = probe_streams(rec, *AUTO_PROBE)
+        ths = (0.0, *AUTO_PRUNE_THRESHOLDS)
+        est = {th: AUTO_STEP_FIXED_MS + AUTO_STEP_NS_PER_ENTRY * w * 1e-6 for th, w in zip(ths, probe_work(rec, streams, ths), strict=True)}
+        self.estimates = {"exact": est[0.0], **{f"{th:g}": est[th] for th in AUTO_PRUNE_THRESHOLDS}}
+        if est[0.0] <= budget:
+            if n > max_states:
+                self._initial_reason = (f"exact recognizer: {n} reachable states, its step estimated at "
+                                        f"{est[0.0]:.2f} ms <= budget {budget:g} ms")  # fmt: skip
+            return
+        fits = [th for th in AUTO_PRUNE_THRESHOLDS if est[th] <= budget]
+        th = fits[0] if fits else AUTO_PRUNE_THRESHOLDS[-1]
+        rec.threshold = th
+        rec.reset()
+        self._pruned = rec
+        self.initial_choice = "pruned"
+        self._initial_reason = (
+            f"pruned exact step (threshold {th:g}, estimated {est[th]:.2f} ms "
+            f"{'<=' if fits else '>'} budget {budget:g} ms; the exact step {est[0.0]:.2f} ms): {n} reachable states"
+        )
 
     @property
     def choice(self) -> str:
@@ -159,10 +221,10 @@ class AutoRecognizer:
         return self._reason
 
     @property
-    def recognizer(self) -> ExactRecognizer | ParticleFilterRecognizer | BoundedRecognizer:
+    def recognizer(self) -> ExactRecognizer | ParticleFilterRecognizer | BoundedRecognizer | PrunedRecognizer:
         """The recognizer in use now."""
-        rec: ExactRecognizer | ParticleFilterRecognizer | BoundedRecognizer | None
-        rec = {"exact": self._exact, "bounded": self._bounded}.get(self._choice, self._pf)
+        rec: ExactRecognizer | ParticleFilterRecognizer | BoundedRecognizer | PrunedRecognizer | None
+        rec = {"exact": self._exact, "bounded": self._bounded, "pruned": self._pruned}.get(self._choice, self._pf)
         assert rec is not None
         return rec
 
@@ -176,6 +238,9 @@ class AutoRecognizer:
         elif self._choice == "bounded":
             assert self._bounded is not None
             self._bounded.reset()
+        elif self._choice == "pruned":
+            assert self._pruned is not None
+            self._pruned.reset()
         else:
             self._pf = self._pf or ParticleFilterRecognizer(self.library, budget_ms=self.budget_ms, **self._pf_kw)
             self._pf.reset()
@@ -189,6 +254,10 @@ class AutoRecognizer:
         if self._choice == "bounded":
             assert self._bounded is not None
             self._belief = self._tag(self._bounded.observe(symbol, time_ns=time_ns))
+            return self._belief
+        if self._choice == "pruned":
+            assert self._pruned is not None
+            self._belief = self._tag(self._pruned.observe(symbol, time_ns=time_ns))
             return self._belief
         if self._choice == "particle":
             assert self._pf is not None
@@ -240,7 +309,7 @@ class AutoRecognizer:
         self._belief = dataclasses.replace(b, info=info)
 
     def _tag(self, b: GoalBelief) -> GoalBelief:
-        bound = {"exact": 0.0, "bounded": b.info.get("error_bound")}.get(self._choice)
+        bound = {"exact": 0.0, "bounded": b.info.get("error_bound"), "pruned": b.info.get("error_bound")}.get(self._choice)
         info = {**b.info, "auto": self._choice, "auto_reason": self._reason, "auto_bound": bound}
         return dataclasses.replace(b, info=info)
 

@@ -6,7 +6,8 @@ Specs (case-insensitive head)
     state space is small, the particle filter otherwise;
     ``exact`` — :class:`~parc.recognition.exact.ExactRecognizer`; ``exact:lazy=true`` (lazy, nothing
     counted up front) and ``exact:threshold=T`` / ``exact:max_support=K`` (bounded, with an error bound on
-    every belief) — :class:`~parc.recognition.bounded.BoundedRecognizer`;
+    every belief) — :class:`~parc.recognition.bounded.BoundedRecognizer`; ``exact:pruned=true:threshold=T``
+    (the eager tables, each step pushed from the states kept; numba) — :class:`~parc.recognition.pruned.PrunedRecognizer`;
     ``pf:N[:proposal[:resampling]]`` — :class:`~parc.recognition.particle.ParticleFilterRecognizer` with
     ``N`` particles (``pf`` alone: 1000; ``particle`` is an alias of ``pf``), e.g. ``pf:1000``,
     ``pf:1000:bootstrap``, ``pf:500:adapted:systematic``;
@@ -65,6 +66,7 @@ RECOGNIZERS.register(
     "auto", "parc.recognition.auto:AutoRecognizer", options="parc.recognition.particle:ParticleFilterRecognizer"
 )
 RECOGNIZERS.register("bounded", "parc.recognition.bounded:BoundedRecognizer")  # exact: lazy / bounded options
+RECOGNIZERS.register("pruned", "parc.recognition.pruned:PrunedRecognizer")  # exact:pruned=true (eager tables)
 _ALIASES = {"pf": "pf", "particle": "pf", "particles": "pf", "exact": "exact", "auto": "auto"}
 
 
@@ -235,11 +237,13 @@ def _checked(sp: RecognizerSpec, merged: Mapping[str, Any]) -> tuple[str, dict[s
     kind = sp.kind
     if kind == "exact":
         given.pop("seed", None)
-        if given.pop("lazy", False) or "threshold" in given or "max_support" in given:
+        if given.pop("pruned", False):
+            kind = "pruned"  # the eager tables, the step pushed from the kept states: recognition/pruned.py
+        elif given.pop("lazy", False) or "threshold" in given or "max_support" in given:
             # lazy exact (threshold 0) or bounded: recognition/bounded.py (no max_states: nothing is counted)
             kind = "bounded"
             given.pop("max_states", None)
-    routed = ("seed", "lazy", "threshold", "max_support") if sp.kind == "exact" else ()
+    routed = ("seed", "lazy", "threshold", "max_support", "pruned") if sp.kind == "exact" else ()
     RECOGNIZERS.check(kind, given, f"recognizer {sp.text!r}", positional=1, also=(*_OWN, *routed))
     return kind, given
 

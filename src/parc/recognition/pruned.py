@@ -1,0 +1,401 @@
+"""The pruned exact step: the exact recognizer's eager tables, its Bayes step pushed from the kept support only.
+
+:class:`~parc.recognition.exact.ExactRecognizer` moves dense vectors over every reachable state at every
+observation (27,064 states: the emission's 104k entries, up to 64 silent passes over 52k, the prediction's
+174k), although with the paper's noise most of the belief's mass sits on a few thousand states and the rest
+is tiny. :class:`PrunedRecognizer` keeps the same compiled tables, in row-compressed form (one row of
+entries per state: :class:`PrunedTables`), and after each emission keeps only the states whose normalised
+mass is at least ``threshold``; the silent closure (its chain states below ``threshold`` dropped too), the
+next emission and the prediction then start from the kept states' rows, so a step's cost follows the
+support, not the library. The step is one compiled call (numba, the ``fast`` extra:
+:mod:`parc.recognition.pruned_numba`); without numba the class refuses, naming the extra, and ``auto``
+keeps the exact recognizer.
+
+What is dropped is reported as the bounded recognizer (:mod:`parc.recognition.bounded`) reports it, with the
+same ``info`` keys: ``discarded_mass`` (this step), ``discarded_total`` (``1 - Π (1 - dropped share)``, an
+estimate of the error), ``error_bound`` (a provable upper bound on the total-variation distance of the
+belief over execution states to the exact one: the *ghost* of the dropped mass, multiplied at each step by
+the largest probability any state gives to the symbol), and ``threshold``. With ``threshold = 0`` nothing is
+dropped and the belief is the exact recognizer's to rounding (the sums run in the support's order, not by
+state id; tested). Deterministic: the support's order is a function of the observations alone.
+
+:func:`probe_work` measures, on a few seeded sampled scenarios, the entries a step visits (per observation,
+for each threshold): ``auto`` turns it into an estimated cost against its time budget
+(:mod:`parc.recognition.auto`), without timing anything, so its choice does not depend on the machine's load.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from parc.plan.execution import ExecState, ExecutionModel
+from parc.plan.library import PlanLibrary
+from parc.recognition.belief import FLAG_FINISHED, FLAG_TRUNCATED, GoalBelief, PlanHypothesis
+from parc.recognition.compiled import (
+    FLAG_UNEXPLAINED,
+    SILENT,
+    CompiledModel,
+    SparseModel,
+    resolve_execution,
+    unknown_symbol_belief,
+)
+from parc.recognition.kernels import ENV
+
+if TYPE_CHECKING:
+    from parc.recognition.exact import ExactRecognizer
+
+__all__ = ["PrunedRecognizer", "PrunedTables", "available", "installed", "kernel", "probe_streams", "probe_work", "why_not"]
+
+IntArray = npt.NDArray[np.int64]
+FloatArray = npt.NDArray[np.float64]
+
+_state: dict[str, Any] = {}
+
+
+def kernel() -> Any:
+    """The compiled step's module (:mod:`parc.recognition.pruned_numba`), or None (no numba, or
+    ``PARC_KERNELS=numpy``: :func:`why_not` says which)."""
+    if os.environ.get(ENV, "").strip().lower() in ("numpy", "python", "off", "0"):
+        return None
+    if "k" not in _state:
+        try:
+            from parc.recognition import pruned_numba as k
+        except ImportError as exc:
+            _state["why"] = f"numba is not installed ({exc}; the 'fast' extra)"
+            _state["k"] = None
+        else:
+            _state["k"] = k
+    return _state["k"]
+
+
+def installed() -> bool:
+    """Whether the pruned step would run here, without importing numba (its module is found, and
+    ``PARC_KERNELS`` is not ``numpy``): what ``auto`` asks before it counts states."""
+    if os.environ.get(ENV, "").strip().lower() in ("numpy", "python", "off", "0"):
+        return False
+    if "k" in _state:
+        return _state["k"] is not None
+    import importlib.util
+
+    return importlib.util.find_spec("numba") is not None
+
+
+def available() -> bool:
+    """Whether the pruned step can run here (numba imports and ``PARC_KERNELS`` is not ``numpy``)."""
+    return kernel() is not None
+
+
+def why_not() -> str:
+    """Why the pruned step cannot run ('' when it can)."""
+    if os.environ.get(ENV, "").strip().lower() in ("numpy", "python", "off", "0"):
+        return f"{ENV}={os.environ[ENV]}"
+    kernel()
+    return str(_state.get("why", ""))
+
+
+def _csr(rows: IntArray, n: int) -> IntArray:
+    """Row pointers (``n + 1``) of entries sorted by row."""
+    out: IntArray = np.searchsorted(rows, np.arange(n + 1)).astype(np.int64)
+    return out
+
+
+class PrunedTables:
+    """The eager tables of a :class:`~parc.recognition.compiled.SparseModel`, one row of entries per state:
+    the emission of each symbol (``eptr[o, s]`` .. ``eptr[o, s + 1]`` into ``ecol``/``evals``), the silent
+    moves (``sptr``), and the prediction's entries per state (``pptr``: rows ``0..t-1`` the next symbols,
+    ``t..2t-1`` the true actions behind them, ``2t`` the end), with the per-state scratch of the step."""
+
+    def __init__(self, sp: SparseModel, goal: IntArray, finished: npt.NDArray[np.bool_]) -> None:
+        n, t = sp.n, sp.n_terminals
+        self.n, self.t = n, t
+        cols, vals, ptrs = [], [], []
+        offset = 0
+        for o in range(t):
+            r, c, v = sp.groups[o]  # sorted by (row, col): np.unique's order
+            ptrs.append(_csr(np.asarray(r, np.int64), n) + offset)
+            cols.append(c)
+            vals.append(v)
+            offset += len(r)
+        self.eptr = np.ascontiguousarray(np.stack(ptrs) if ptrs else np.zeros((0, n + 1)), np.int64)
+        self.ecol = np.ascontiguousarray(np.concatenate(cols) if cols else np.zeros(0), np.int64)
+        self.evals = np.ascontiguousarray(np.concatenate(vals) if vals else np.zeros(0), np.float64)
+        empty = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0))
+        sr, sc, sv = sp.groups.get(SILENT, empty)
+        self.sptr = _csr(np.asarray(sr, np.int64), n)
+        self.scol = np.ascontiguousarray(sc, np.int64)
+        self.svals = np.ascontiguousarray(sv, np.float64)
+        ends = np.flatnonzero(sp.end)
+        prow_state = np.concatenate([sp.by_sym[0], sp.by_act[0], ends]).astype(np.int64)
+        prow = np.concatenate([sp.by_sym[1], t + sp.by_act[1], np.full(len(ends), 2 * t)]).astype(np.int64)
+        pval = np.concatenate([sp.by_sym[2], sp.by_act[2], sp.end[ends]]).astype(np.float64)
+        order = np.lexsort((prow, prow_state))
+        self.pptr = _csr(prow_state[order], n)
+        self.prow = np.ascontiguousarray(prow[order])
+        self.pvals = np.ascontiguousarray(pval[order])
+        self.goal = np.ascontiguousarray(goal[:n], np.int64)
+        self.finished = np.ascontiguousarray(finished[:n], np.bool_)
+        self.nbytes = sum(
+            a.nbytes for a in (self.eptr, self.ecol, self.evals, self.sptr, self.scol, self.svals, self.pptr)
+        ) + self.prow.nbytes + self.pvals.nbytes  # fmt: skip
+
+    def scratch(self) -> dict[str, Any]:
+        """A fresh belief and scratch (the step leaves the sums and marks zeroed)."""
+        n = max(self.n, 1)
+        return {
+            "st": np.zeros(3, np.int64), "b_ids": np.zeros(n, np.int64), "b_w": np.zeros(n),
+            "occ_ids": np.zeros(n, np.int64), "occ_w": np.zeros(n), "acc": np.zeros(n),
+            "mark": np.zeros(n, np.int8), "lay": np.zeros(n), "lmark": np.zeros(n, np.int8),
+            "cur_ids": np.zeros(n, np.int64), "cur_w": np.zeros(n), "lst": np.zeros(n, np.int64),
+            "out": np.zeros(6),
+        }  # fmt: skip
+
+
+class PrunedRecognizer:
+    """Exact forward filtering over the eager tables, the states below ``threshold`` dropped after each step
+    (see the module docstring).
+
+    Parameters
+        ``threshold``: normalised mass below which a state is dropped (0: nothing dropped); ``base``: an
+        :class:`~parc.recognition.exact.ExactRecognizer` of the same execution whose compiled tables are
+        reused (``auto`` passes its own), else one is built (``max_states``, ``n_reachable`` as its);
+        ``tol``, ``top_k``, ``explain_k``, ``sequential_goals``, ``execution``: as every recognizer's.
+    """
+
+    def __init__(
+        self,
+        library: PlanLibrary,
+        *,
+        execution: ExecutionModel | None = None,
+        threshold: float = 1e-7,
+        max_states: int = 200_000,
+        top_k: int = 3,
+        explain_k: int = 3,
+        sequential_goals: bool = False,
+        tol: float = 1e-10,
+        n_reachable: int | None = None,
+        base: ExactRecognizer | None = None,
+        tables: PrunedTables | None = None,
+    ) -> None:
+        if not 0.0 <= threshold < 1.0:
+            msg = f"threshold: expected a mass in [0, 1), found {threshold}"
+            raise ValueError(msg)
+        k = kernel()
+        if k is None:
+            msg = f"the pruned exact step needs numba (the 'fast' extra: pip install 'parc[fast]'): {why_not()}"
+            raise ImportError(msg)
+        self._k = k
+        self.library = library
+        self.execution = resolve_execution(library, execution, sequential_goals, "PrunedRecognizer")
+        if base is None:
+            from parc.recognition.exact import ExactRecognizer
+
+            base = ExactRecognizer(
+                library, execution=self.execution, max_states=max_states, top_k=top_k, explain_k=0, tol=tol,
+                n_reachable=n_reachable,
+            )  # fmt: skip
+        self.n_reachable = base.n_reachable
+        self._cm: CompiledModel = base._cm
+        self.threshold = float(threshold)
+        self.top_k = max(int(top_k), 0)
+        self.explain_k = max(int(explain_k), 0)
+        self.tol = tol
+        self.tables = tables if tables is not None else PrunedTables(base._sp, self._cm.goal, self._cm.finished)
+        self._s = self.tables.scratch()
+        self._bound = self._cm.emission_bound()
+        cm = self._cm
+        t = cm.n_terminals
+        self._g = np.zeros(cm.n_goals)
+        self._pred = np.zeros(2 * t + 1)
+        kk = max(self.top_k, 1)
+        self._ai, self._av = np.zeros(kk, np.int64), np.zeros(kk)
+        self._si, self._sv = np.zeros(kk, np.int64), np.zeros(kk)
+        self._top = np.zeros(max(self.explain_k, 1), np.int64)
+        self._lanes = np.zeros(4 * max(cm.n_goals, 2 * t + 1))
+        self._unknown: set[str] = set()
+        self.reset()
+
+    # -- state ----------------------------------------------------------------------------------
+    def reset(self) -> None:
+        cm = self._cm
+        ids, p = cm.initial()
+        ids, w = cm.aggregate(ids, np.asarray(p, dtype=np.float64) / float(np.sum(p)))
+        s = self._s
+        s["st"][:] = 0
+        s["b_ids"][: len(ids)] = ids
+        s["b_w"][: len(ids)] = w
+        s["st"][0] = len(ids)
+        self._ghost = 0.0
+        self._pending = 0.0
+        self._dropped = 0.0
+        self._kept_share = 1.0
+        self._n = 0
+        self.log_evidence = 0.0
+        self._close()
+        self._belief = self._make(None, frozenset())
+
+    @property
+    def belief(self) -> GoalBelief:
+        return self._belief
+
+    @property
+    def error_bound(self) -> float:
+        """Upper bound on the total-variation distance of the current belief to the exact one."""
+        g = self._ghost
+        return 1.0 if math.isinf(g) else g / (1.0 + g)
+
+    @property
+    def n_support(self) -> int:
+        """States of the current belief."""
+        return int(self._s["st"][0])
+
+    @property
+    def work(self) -> int:
+        """Table entries and states visited since the last :meth:`reset` (the cost :func:`probe_work` reads)."""
+        return int(self._s["st"][2])
+
+    @property
+    def stats(self) -> dict[str, Any]:
+        return {"n_reachable": self.n_reachable, "n_support": self.n_support, "threshold": self.threshold,
+                **self._cm.stats}  # fmt: skip
+
+    def state_distribution(self) -> list[tuple[ExecState, float]]:
+        """The current belief over execution states, most probable first (ties: by state id)."""
+        nb = self.n_support
+        ids, w = self._s["b_ids"][:nb], self._s["b_w"][:nb]
+        order = np.lexsort((ids, -w))
+        return [(self._cm.state_of(int(ids[j])), float(w[j])) for j in order.tolist()]
+
+    # -- the step -------------------------------------------------------------------------------
+    def _close(self) -> None:
+        tb, s = self.tables, self._s
+        self._k.close(
+            self.threshold, self.tol, self._cm.max_chain, tb.sptr, tb.scol, tb.svals, s["st"], s["b_ids"],
+            s["b_w"], s["occ_ids"], s["occ_w"], s["acc"], s["mark"], s["lay"], s["lmark"], s["cur_ids"],
+            s["cur_w"], s["lst"], s["out"],
+        )  # fmt: skip
+        self._pending = float(s["out"][2])
+
+    def observe(self, symbol: str, *, time_ns: int | None = None) -> GoalBelief:
+        cm = self._cm
+        self._n += 1
+        o = cm.symbol_id(symbol)
+        if o is None:
+            self._belief = unknown_symbol_belief(self._belief, symbol, self._unknown, self.library.name, self._n, time_ns)
+            return self._belief
+        tb, s = self.tables, self._s
+        bad = self._k.emit_prune(
+            o, self.threshold, tb.eptr, tb.ecol, tb.evals, s["st"], s["b_ids"], s["b_w"], s["occ_ids"],
+            s["occ_w"], s["acc"], s["mark"], s["lst"], s["out"],
+        )  # fmt: skip
+        out = s["out"]
+        if bad:
+            if self._ghost > 0 or self._pending > 0:
+                self._ghost = math.inf  # the mass dropped may have explained it: no bound any more
+            self._belief = self._make(time_ns, frozenset({FLAG_UNEXPLAINED}))
+            return self._belief
+        z, d = float(out[0]), float(out[1])
+        self.log_evidence += math.log(z)
+        self._dropped = d
+        self._kept_share *= (1.0 - d) * (1.0 - min(self._pending, 1.0))
+        lost = (self._ghost + self._pending) * float(self._bound[o])
+        self._ghost = (lost / z + d) / (1.0 - d)
+        if d > 0:
+            self.log_evidence += math.log1p(-d)
+        self._close()
+        self._belief = self._make(time_ns, frozenset())
+        return self._belief
+
+    def observe_many(self, symbols: Sequence[str], *, time_ns: int | None = None) -> list[GoalBelief]:
+        """:meth:`observe` of each symbol in turn."""
+        return [self.observe(sym, time_ns=time_ns) for sym in symbols]
+
+    def _make(self, time_ns: int | None, flags: frozenset[str]) -> GoalBelief:
+        cm, tb, s = self._cm, self.tables, self._s
+        self._k.summarise(
+            tb.pptr, tb.prow, tb.pvals, tb.goal, tb.finished, tb.t, self.top_k, self.explain_k, s["st"],
+            s["b_ids"], s["b_w"], s["occ_ids"], s["occ_w"], s["out"], self._g, self._pred, self._ai, self._av,
+            self._si, self._sv, self._top, self._lanes,
+        )  # fmt: skip
+        out = s["out"]
+        fin, total = float(out[3]), float(out[5])
+        if fin > 0.5:
+            flags = flags | {FLAG_FINISHED}
+        if cm.em.n_truncated > 0:
+            flags = flags | {FLAG_TRUNCATED}
+        lib = self.library
+        terms = lib.terminals
+        expl: tuple[PlanHypothesis, ...] = ()
+        nb = self.n_support
+        if self.explain_k > 0:
+            hyps = []
+            ids, w = s["b_ids"], s["b_w"]
+            for j in self._top[: min(self.explain_k, nb)].tolist():
+                sid = int(ids[j])
+                tree, done = cm.explain(sid)
+                hyps.append(PlanHypothesis(lib.goals[int(cm.goal[sid])], float(w[j]) / total, tree, done))
+            expl = tuple(hyps)
+        k = self.top_k
+        acts = tuple((terms[i], v) for i, v in zip(self._ai[:k].tolist(), self._av[:k].tolist(), strict=True) if i >= 0)
+        syms = tuple((terms[i], v) for i, v in zip(self._si[:k].tolist(), self._sv[:k].tolist(), strict=True) if i >= 0)
+        info = {
+            "recognizer": "pruned",
+            "n_states": nb,
+            "n_enumerated": int(s["st"][1]),
+            "log_evidence": self.log_evidence,
+            "threshold": self.threshold,
+            "discarded_mass": self._dropped,
+            "discarded_total": 1.0 - self._kept_share,
+            "error_bound": self.error_bound,
+            "p_finished": fin,
+            "p_end": float(out[4]),
+        }
+        return GoalBelief(lib.goals, tuple(self._g.tolist()), acts, self._n, syms, time_ns, flags, expl, info)
+
+
+def probe_streams(rec: PrunedRecognizer, count: int, seed: int, length: int) -> list[list[str]]:
+    """``count`` observation streams of at most ``length`` symbols sampled from the recognizer's own model
+    (its compiled tables: the noise and the silent moves included), with ``seed``: what :func:`probe_work`
+    runs (``auto``'s estimate; recognition does not import the scenario sampler)."""
+    cm = rec._cm
+    rng = np.random.default_rng(seed)
+    ids, p = cm.initial()
+    terms = rec.library.terminals
+    out = []
+    for _ in range(count):
+        sid = int(ids[rng.choice(len(ids), p=p / p.sum())])
+        stream: list[str] = []
+        while len(stream) < length:
+            ev = int(cm.advance(np.array([sid], dtype=np.int64), rng)[0])
+            if ev < 0 or int(cm.sym[ev]) < 0:  # the stream ends (or stays silent)
+                break
+            stream.append(terms[int(cm.sym[ev])])
+            sid = int(cm.nxt[ev])
+        out.append(stream)
+    return out
+
+
+def probe_work(rec: PrunedRecognizer, streams: Sequence[Sequence[str]], thresholds: Sequence[float]) -> list[float]:
+    """Mean table entries and states a step visits per observation over ``streams`` (each from
+    :meth:`~PrunedRecognizer.reset`), for each threshold (the recognizer is left reset, at its own)."""
+    keep = rec.threshold
+    out = []
+    for th in thresholds:
+        rec.threshold = float(th)
+        work = steps = 0
+        for stream in streams:
+            rec.reset()
+            start = rec.work
+            for sym in stream:
+                rec.observe(sym)
+            work += rec.work - start
+            steps += len(stream)
+        out.append(work / max(steps, 1))
+    rec.threshold = keep
+    rec.reset()
+    return out

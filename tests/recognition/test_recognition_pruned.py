@@ -1,0 +1,153 @@
+"""The pruned exact step (issue 21): threshold 0 is the exact recognizer, the error bound never under-reports,
+the same stream gives the same bits, and ``auto`` chooses it (and says so) only where the exact step's estimate
+is over the budget."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import NOISY, kitchen, tv
+from parc.corpus import load_library
+from parc.plan.library import PlanLibrary
+from parc.plan.noise import NoiseModel
+from parc.recognition import ExactRecognizer, auto, pruned, recognize
+from parc.recognition.auto import AutoRecognizer
+from parc.recognition.factory import create_recognizer
+from parc.recognition.pruned import PrunedRecognizer, probe_work
+from parc.synth.generator import generate_library
+from parc.synth.scenarios import sample_scenarios
+
+needs_kernel = pytest.mark.skipif(not pruned.available(), reason=f"pruned step off: {pruned.why_not()}")
+pytestmark = needs_kernel
+
+PAPER = NoiseModel(mislabeled=0.3, missing=0.05, extraneous=0.05)
+HIGH = NoiseModel(mislabeled=0.2, missing=0.2, extraneous=0.2)
+
+
+def _libraries() -> list[tuple[str, PlanLibrary]]:
+    out = [("kitchen", kitchen(NOISY))]
+    for seed, noise in ((0, PAPER), (1, HIGH), (2, PAPER)):
+        lib = generate_library(
+            n_actions=5, n_goals=3, depth=3, and_branching=3, order_probability=0.4, seed=seed, noise=noise
+        )
+        out.append((f"gen{seed}", lib))
+    return out
+
+
+LIBRARIES = _libraries()
+
+
+def _state_tv(a: list[tuple[object, float]], b: list[tuple[object, float]]) -> float:
+    pa, pb = dict(a), dict(b)
+    return 0.5 * sum(abs(pa.get(k, 0.0) - pb.get(k, 0.0)) for k in set(pa) | set(pb))
+
+
+@pytest.mark.parametrize(("name", "lib"), LIBRARIES, ids=[n for n, _ in LIBRARIES])
+def test_threshold_zero_is_the_exact_recognizer(name: str, lib: PlanLibrary) -> None:
+    exact = ExactRecognizer(lib)
+    rec = PrunedRecognizer(lib, base=ExactRecognizer(lib), threshold=0.0)
+    for s in sample_scenarios(lib, 6, seed=5):
+        for e, z in zip(recognize(exact, s.observed), recognize(rec, s.observed), strict=True):
+            assert np.allclose(e.probabilities, z.probabilities, rtol=0, atol=1e-12)
+            assert e.info["log_evidence"] == pytest.approx(z.info["log_evidence"], abs=1e-9)
+            assert [a for a, _ in e.next_actions] == [a for a, _ in z.next_actions]
+            assert np.allclose([p for _, p in e.next_actions], [p for _, p in z.next_actions], atol=1e-12)
+            assert [a for a, _ in e.next_symbols] == [a for a, _ in z.next_symbols]
+            # the heaviest states' masses (which of two tied states is listed may differ)
+            assert np.allclose([h.probability for h in e.explanations], [h.probability for h in z.explanations], atol=1e-12)
+            assert z.info["error_bound"] == 0.0 and z.info["discarded_mass"] == 0.0 == z.info["discarded_total"]
+            assert z.flags == e.flags and z.info["p_end"] == pytest.approx(e.info["p_end"], abs=1e-12)
+        assert _state_tv(exact.state_distribution(), rec.state_distribution()) < 1e-12
+
+
+@pytest.mark.parametrize(("name", "lib"), LIBRARIES, ids=[n for n, _ in LIBRARIES])
+@pytest.mark.parametrize("threshold", [1e-3, 1e-2, 0.05])
+def test_the_error_bound_never_under_reports(name: str, lib: PlanLibrary, threshold: float) -> None:
+    """error_bound >= TV(pruned, exact), over execution states (hence over goals), at every step; the
+    estimate ``discarded_total`` never decreases along a stream."""
+    exact = ExactRecognizer(lib)
+    rec = PrunedRecognizer(lib, threshold=threshold)
+    dropped_somewhere = False
+    for s in sample_scenarios(lib, 8, seed=11):
+        exact.reset()
+        rec.reset()
+        total = 0.0
+        for sym in s.observed:
+            e, b = exact.observe(sym), rec.observe(sym)
+            bound = b.info["error_bound"]
+            assert total <= b.info["discarded_total"] < 1
+            assert b.info["discarded_mass"] <= b.info["discarded_total"] + 1e-12
+            total = b.info["discarded_total"]
+            assert tv(e.probabilities, b.probabilities) <= bound + 1e-9
+            assert _state_tv(exact.state_distribution(), rec.state_distribution()) <= bound + 1e-9
+            assert 0.0 <= bound <= 1.0 and b.info["recognizer"] == "pruned" and b.info["threshold"] == threshold
+            dropped_somewhere |= b.info["discarded_mass"] > 0
+    assert dropped_somewhere  # the bound was exercised, not only 0 >= 0
+
+
+def test_same_stream_same_bits_and_odd_symbols() -> None:
+    lib = LIBRARIES[1][1]
+    rec = PrunedRecognizer(lib, threshold=1e-3)
+    stream = [o for s in sample_scenarios(lib, 4, seed=7) for o in s.observed]
+    stream.insert(3, "NotAnAction")
+    with pytest.warns(Warning, match="not a terminal"):
+        first = recognize(rec, stream)
+    rec.reset()
+    assert recognize(rec, stream) == first  # every float equal (the support's order is the stream's)
+    assert "unknown_symbol" in first[3].flags and first[3].probabilities == first[2].probabilities
+    assert rec.work > 0 and rec.n_support >= 1
+
+
+def test_probe_work_falls_with_the_threshold() -> None:
+    lib = LIBRARIES[2][1]
+    rec = PrunedRecognizer(lib, threshold=0.0)
+    streams = [s.observed for s in sample_scenarios(lib, 3, seed=1)]
+    work = probe_work(rec, streams, (0.0, 1e-3, 1e-1))
+    assert work[0] >= work[1] >= work[2] > 0 and rec.threshold == 0.0
+
+
+def test_spec_and_options() -> None:
+    lib = kitchen(NOISY)
+    rec = create_recognizer(lib, "exact:pruned=true:threshold=1e-4")
+    assert isinstance(rec, PrunedRecognizer) and rec.threshold == 1e-4
+    with pytest.raises(Exception, match="bogus"):
+        create_recognizer(lib, "exact:pruned=true:bogus=1")
+    with pytest.raises(ValueError, match="threshold"):
+        PrunedRecognizer(lib, threshold=1.5)
+
+
+def test_auto_chooses_by_the_estimated_step(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Over the budget the pruned step (the smallest threshold that fits), reported in the reason and in every
+    belief (``auto`` "pruned", ``auto_bound`` = its error bound); within it, the exact recognizer as before."""
+    lib = LIBRARIES[1][1]
+    monkeypatch.setattr(auto, "AUTO_EXACT_STATES", 0)  # estimate even this small library
+    th = (1e-3, 1e-2, 5e-2)  # thresholds that drop states of this small library (the default ones do not)
+    monkeypatch.setattr(auto, "AUTO_PRUNE_THRESHOLDS", th)
+    exact = AutoRecognizer(lib, budget_ms=1e6)
+    assert exact.choice == "exact" and exact.estimates["exact"] <= 1e6
+    assert exact.reason.startswith("exact recognizer:")
+    work = exact.estimates
+    assert work["exact"] > work[f"{th[0]:g}"] > work[f"{th[-1]:g}"]
+    # a budget between the estimates of two thresholds: the smallest threshold under it is taken
+    budget = (work[f"{th[0]:g}"] + work[f"{th[-1]:g}"]) / 2
+    rec = AutoRecognizer(lib, budget_ms=budget)
+    assert rec.choice == "pruned" and isinstance(rec.recognizer, PrunedRecognizer)
+    fits = [t for t in th if rec.estimates[f"{t:g}"] <= budget]
+    assert fits and rec.recognizer.threshold == fits[0] and "pruned exact step" in rec.reason
+    ref = ExactRecognizer(lib)
+    for s in sample_scenarios(lib, 3, seed=2):
+        for e, z in zip(recognize(ref, s.observed), recognize(rec, s.observed), strict=True):
+            assert z.info["auto"] == "pruned" and z.info["auto_bound"] == z.info["error_bound"]
+            assert tv(e.probabilities, z.probabilities) <= z.info["auto_bound"] + 1e-9
+    # none fits: the largest threshold, said so
+    tiny = AutoRecognizer(lib, budget_ms=1e-9)
+    assert tiny.choice == "pruned" and tiny.recognizer.threshold == th[-1] and "> budget" in tiny.reason
+    monkeypatch.setenv("PARC_KERNELS", "numpy")  # without the compiled step: exact, as before
+    assert AutoRecognizer(lib, budget_ms=1e-9).choice == "exact"
+
+
+@pytest.mark.parametrize("name", ["teadomain", "kitchen-coco"])
+def test_auto_stays_exact_on_shipped_libraries(name: str) -> None:
+    rec = AutoRecognizer(load_library(name))
+    assert rec.choice == "exact" and rec.estimates == {}  # below AUTO_EXACT_STATES: not even estimated
