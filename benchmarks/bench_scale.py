@@ -5,8 +5,8 @@
     python benchmarks/bench_scale.py --plot docs/img/scale.png --json parc-out/bench/scale.json
 
 Libraries: ``parc library generate --preset paper-exp2 --seed 0`` with ``--order-probability 0.8``
-(863 reachable states), ``0.5`` (5,241), nothing (27,064), ``--or 4`` (234,384) and ``--and 4``
-(1,224,050), all with the paper's noise (30 % mislabeled, 5 % missing, 5 % extraneous), plus the real
+(863 reachable states), ``0.5`` (5,241), nothing (27,064), ``--or 3`` (75,095: the curve's point near
+10^5), ``--or 4`` (234,384) and ``--and 4`` (1,224,050), all with the paper's noise (30 % mislabeled, 5 % missing, 5 % extraneous), plus the real
 Breakfast library of the shared data (``breakfast-train/breakfast.yaml``, its own fitted noise) where
 present, and a KSCGR library (``kscgr/kscgr.yaml``, or any ``*.yaml`` in ``kscgr/``) where present (the
 shared data of this repository has none: the row is skipped with a message). ``--trials`` scenarios per library are sampled with a fixed seed
@@ -131,7 +131,8 @@ def run_one(label: str, rec_name: str, trials: int, seed: int) -> dict[str, Any]
                         discarded.append(float(dt))
                     m = b.info.get("auto_method") or b.info.get("auto")
                     if m:
-                        methods.add(str(m))
+                        th = b.info.get("threshold")
+                        methods.add(str(m) if th is None else f"{m} {th:g}")
             post.append(steps)
         passes.append(post)
     a, bb = passes
@@ -250,7 +251,7 @@ def _count(label: str) -> int | None:
     from parc.plan.execution import ExecutionModel
     from parc.recognition.exact import count_states
 
-    known = {"o0.8": 863, "o0.5": 5241, "exp2": 27064, "or4": 234384, "and4": 1224050}
+    known = {"o0.8": 863, "o0.5": 5241, "exp2": 27064, "or3": 75095, "or4": 234384, "and4": 1224050}
     if label in known:  # counted once (count_states: 17 s at 234k, minutes at 1.2M)
         return known[label]
     try:
@@ -308,8 +309,12 @@ def table(rows: list[dict[str, Any]]) -> str:
                 c += f", bound ≤ {r['max_bound']:.3f}"
             if r.get("max_discarded") is not None:
                 c += f", discarded ≤ {r['max_discarded']:.3f}"
+            if r.get("top1_vs_exact") is not None and rn != "exact":
+                c += f" ({r['top1_vs_exact']:+.2f} vs exact)"
             if r["repro"] < 1:
                 c += f", repro {r['repro']:.2f}"
+            if rn == "auto" and r.get("methods"):
+                c += f", ran {'/'.join(r['methods'])}"
             if rn == "exact" or r["build_s"] > 1:
                 c += f", build {r['build_s']:.1f} s"
             cells.append(c)

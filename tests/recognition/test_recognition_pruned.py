@@ -151,3 +151,18 @@ def test_auto_chooses_by_the_estimated_step(monkeypatch: pytest.MonkeyPatch) -> 
 def test_auto_stays_exact_on_shipped_libraries(name: str) -> None:
     rec = AutoRecognizer(load_library(name))
     assert rec.choice == "exact" and rec.estimates == {}  # below AUTO_EXACT_STATES: not even estimated
+
+
+def test_the_bitset_lists_states_in_order() -> None:
+    """The step collects the states it reaches from a bitset (de Bruijn's lowest-bit index), in state order."""
+    from parc.recognition import pruned_numba as k
+
+    rng = np.random.default_rng(0)
+    for n in (1, 63, 64, 65, 1000, 5000):
+        for density in (0.01, 0.5, 1.0):
+            ids = np.flatnonzero(rng.random(n) < density).astype(np.int64)
+            bits = np.zeros((n + 63) // 64, np.int64)
+            k.set_bits(bits, ids)
+            out = np.zeros(n, np.int64)
+            m = k.extract(bits, out)
+            assert m == len(ids) and np.array_equal(out[:m], ids) and not bits.any(), (n, density)

@@ -85,9 +85,9 @@ AUTO_PRUNE_THRESHOLDS = (1e-8, 3e-8, 1e-7, 3e-7, 1e-6, 3e-6)
 #: state the step visits (:func:`~parc.recognition.pruned.probe_work`, counted, not timed: the choice does not
 #: depend on the machine's load). Measured on the 2 cores of docs/benchmarks.md ("Round 4 (helper h26a)").
 AUTO_STEP_FIXED_MS = 0.12
-AUTO_STEP_NS_PER_ENTRY = 6.0
+AUTO_STEP_NS_PER_ENTRY = 5.0
 #: The probe: this many streams sampled from the model with this seed, of at most this many observations.
-AUTO_PROBE = (3, 20261224, 12)
+AUTO_PROBE = (3, 20261224, 16)
 
 
 class AutoRecognizer:

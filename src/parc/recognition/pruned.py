@@ -145,12 +145,12 @@ class PrunedTables:
         ) + self.prow.nbytes + self.pvals.nbytes  # fmt: skip
 
     def scratch(self) -> dict[str, Any]:
-        """A fresh belief and scratch (the step leaves the sums and marks zeroed)."""
+        """A fresh belief and scratch (the step leaves the sums and bits zeroed)."""
         n = max(self.n, 1)
         return {
             "st": np.zeros(3, np.int64), "b_ids": np.zeros(n, np.int64), "b_w": np.zeros(n),
             "occ_ids": np.zeros(n, np.int64), "occ_w": np.zeros(n), "acc": np.zeros(n),
-            "mark": np.zeros(n, np.int8), "lay": np.zeros(n), "lmark": np.zeros(n, np.int8),
+            "bits": np.zeros((n + 63) // 64, np.int64), "lay": np.zeros(n), "lbits": np.zeros((n + 63) // 64, np.int64),
             "cur_ids": np.zeros(n, np.int64), "cur_w": np.zeros(n), "lst": np.zeros(n, np.int64),
             "out": np.zeros(6),
         }  # fmt: skip
@@ -276,7 +276,7 @@ class PrunedRecognizer:
         tb, s = self.tables, self._s
         self._k.close(
             self.threshold, self.tol, self._cm.max_chain, tb.sptr, tb.scol, tb.svals, s["st"], s["b_ids"],
-            s["b_w"], s["occ_ids"], s["occ_w"], s["acc"], s["mark"], s["lay"], s["lmark"], s["cur_ids"],
+            s["b_w"], s["occ_ids"], s["occ_w"], s["acc"], s["bits"], s["lay"], s["lbits"], s["cur_ids"],
             s["cur_w"], s["lst"], s["out"],
         )  # fmt: skip
         self._pending = float(s["out"][2])
@@ -291,7 +291,7 @@ class PrunedRecognizer:
         tb, s = self.tables, self._s
         bad = self._k.emit_prune(
             o, self.threshold, tb.eptr, tb.ecol, tb.evals, s["st"], s["b_ids"], s["b_w"], s["occ_ids"],
-            s["occ_w"], s["acc"], s["mark"], s["lst"], s["out"],
+            s["occ_w"], s["acc"], s["bits"], s["lst"], s["out"],
         )  # fmt: skip
         out = s["out"]
         if bad:

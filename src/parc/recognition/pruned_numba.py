@@ -5,7 +5,7 @@ row-compressed form (one row of entries per state: :class:`~parc.recognition.pru
 its cost follows the belief's support, not the library: the emission of ``o`` from the states of the
 occupancy, the states below the threshold dropped, the silent closure from the states kept (its chain
 states below the threshold dropped too), the prediction from the occupancy's states. Per-state scratch
-(a sum and a mark per state id) is left zeroed after every call. Every sum runs in the order of the
+(a sum per state id, a bit per state in a bitset) is left zeroed after every call. Every sum runs in the order of the
 support, which is a function of the observations alone: the same stream gives the same bits.
 """
 
@@ -23,42 +23,67 @@ NB, NOCC, WORK = 0, 1, 2
 Z, DROPPED, PENDING, FIN, PEND, TOTAL = 0, 1, 2, 3, 4, 5
 
 
+#: de Bruijn's table: the index of the lowest set bit ``low`` of a word is ``_DEBRUIJN[(low * _K) >> 58 & 63]``
+_K = 0x03F79D71B4CB0A89
+_DEBRUIJN = np.array(
+    [0, 1, 48, 2, 57, 49, 28, 3, 61, 58, 50, 42, 38, 29, 17, 4, 62, 55, 59, 36, 53, 51, 43, 22, 45, 39, 33, 30,
+     24, 18, 12, 5, 63, 47, 56, 27, 60, 41, 37, 16, 54, 35, 52, 21, 44, 32, 23, 11, 46, 26, 40, 15, 34, 20, 31,
+     10, 25, 14, 19, 9, 13, 8, 7, 6],
+    dtype=np.int64,
+)  # fmt: skip
+
+
+@njit  # type: ignore[misc]
+def _extract(bits: Any, lst: Any, m: int) -> int:
+    """Append the set bits' indices to ``lst[m:]`` in increasing order, clearing ``bits``; the new length. The
+    states a step reaches are collected so, in state order (the tables' rows then read in order), at the cost
+    of one word per 64 states plus one per state: no sort, no scan of every state."""
+    for wi in range(len(bits)):
+        w = bits[wi]
+        if w != 0:
+            bits[wi] = 0
+            base = wi << 6
+            while w != 0:
+                low = w & -w
+                lst[m] = base + _DEBRUIJN[((low * _K) >> 58) & 63]
+                m += 1
+                w ^= low
+    return m
+
+
+@njit  # type: ignore[misc]
+def set_bits(bits: Any, ids: Any) -> None:
+    """The loader's and the tests' check of :func:`_extract`: set the bits of ``ids``."""
+    for c in ids:
+        bits[c >> 6] |= 1 << (c & 63)
+
+
+@njit  # type: ignore[misc]
+def extract(bits: Any, out: Any) -> int:
+    """:func:`_extract` from the start of ``out`` (the tests' check)."""
+    return _extract(bits, out, 0)
+
+
 @njit  # type: ignore[misc]
 def emit_prune(
     o: int, theta: float, eptr: Any, ecol: Any, evals: Any, st: Any, b_ids: Any, b_w: Any, occ_ids: Any,
-    occ_w: Any, acc: Any, mark: Any, lst: Any, out: Any,
+    occ_w: Any, acc: Any, bits: Any, lst: Any, out: Any,
 ) -> int:  # fmt: skip
     """The emission of ``o`` from the occupancy, normalised, the states below ``theta`` dropped (the heaviest
     kept if none is above it), the rest renormalised into ``(b_ids, b_w)``, in state order. Returns 0, or 1
     when the emission's mass is 0 or not finite (then the belief is left as it was)."""
-    n = len(acc)
     nocc = st[NOCC]
     work = 0
-    m = 0
-    for j in range(nocc):  # (counted apart: a counter in the loops below slows them down)
+    for j in range(nocc):  # (counted apart: a counter in the loop below slows it down)
         work += eptr[o, occ_ids[j] + 1] - eptr[o, occ_ids[j]]
-    if nocc * 8 > n:  # a large support: scattered into the dense sums, then one scan for the states reached
-        for j in range(nocc):
-            x = occ_w[j]
-            for e in range(eptr[o, occ_ids[j]], eptr[o, occ_ids[j] + 1]):
-                acc[ecol[e]] += evals[e] * x
-        for c in range(n):  # branch-free (a branch per state, taken at random, was most of the scan)
-            lst[m] = c
-            m += acc[c] != 0
-        work += n // 8
-    else:  # a small one: the states reached listed as they are met (marks), then sorted
-        for j in range(nocc):
-            x = occ_w[j]
-            for e in range(eptr[o, occ_ids[j]], eptr[o, occ_ids[j] + 1]):
-                c = ecol[e]
-                lst[m] = c  # appended once (branch-free)
-                m += 1 - mark[c]
-                mark[c] = 1
-                acc[c] += evals[e] * x
-        lst[:m].sort()
-        for j in range(m):
-            mark[lst[j]] = 0
-    st[WORK] += work + nocc + m
+    for j in range(nocc):
+        x = occ_w[j]
+        for e in range(eptr[o, occ_ids[j]], eptr[o, occ_ids[j] + 1]):
+            c = ecol[e]
+            acc[c] += evals[e] * x
+            bits[c >> 6] |= 1 << (c & 63)
+    m = _extract(bits, lst, 0)
+    st[WORK] += work + nocc + m + len(bits)
     z = 0.0
     for j in range(m):
         z += acc[lst[j]]
@@ -102,19 +127,19 @@ def emit_prune(
 @njit  # type: ignore[misc]
 def close(
     theta: float, tol: float, max_chain: int, sptr: Any, scol: Any, svals: Any, st: Any, b_ids: Any, b_w: Any,
-    occ_ids: Any, occ_w: Any, acc: Any, mark: Any, lay: Any, lmark: Any, cur_ids: Any, cur_w: Any, lst: Any,
+    occ_ids: Any, occ_w: Any, acc: Any, bits: Any, lay: Any, lbits: Any, cur_ids: Any, cur_w: Any, lst: Any,
     out: Any,
 ) -> None:  # fmt: skip
     """The occupancy ``Σ_k S^k b`` over the support (the exact recognizer's layers and stopping rule), in state
     order; with ``theta > 0`` the chain states of a layer lighter than it are dropped, their mass in
-    ``out[PENDING]``. A layer of many states is scattered into dense sums and found by one scan; a small one
-    is listed as it is met (marks)."""
-    n = len(acc)
+    ``out[PENDING]``."""
     nb = st[NB]
     total = 0.0
     for j in range(nb):
-        acc[b_ids[j]] += b_w[j]
-        cur_ids[j] = b_ids[j]
+        c = b_ids[j]
+        acc[c] += b_w[j]
+        bits[c >> 6] |= 1 << (c & 63)
+        cur_ids[j] = c
         cur_w[j] = b_w[j]
         total += b_w[j]
     ncur = nb
@@ -122,30 +147,16 @@ def close(
     pending = 0.0
     work = nb
     for _ in range(max_chain):
-        nl = 0
-        if ncur * 8 > n:
-            for j in range(ncur):
-                x = cur_w[j]
-                for e in range(sptr[cur_ids[j]], sptr[cur_ids[j] + 1]):
-                    lay[scol[e]] += svals[e] * x
-            for c in range(n):
-                lst[nl] = c
-                nl += lay[c] != 0
-            work += n // 8
-        else:
-            for j in range(ncur):
-                x = cur_w[j]
-                for e in range(sptr[cur_ids[j]], sptr[cur_ids[j] + 1]):
-                    c = scol[e]
-                    lst[nl] = c
-                    nl += 1 - lmark[c]
-                    lmark[c] = 1
-                    lay[c] += svals[e] * x
-            for j in range(nl):
-                lmark[lst[j]] = 0
-        for j in range(ncur):  # (counted apart: a counter in the loop above slowed it down 3x)
+        for j in range(ncur):  # (counted apart)
             work += sptr[cur_ids[j] + 1] - sptr[cur_ids[j]]
-        work += ncur
+        for j in range(ncur):
+            x = cur_w[j]
+            for e in range(sptr[cur_ids[j]], sptr[cur_ids[j] + 1]):
+                c = scol[e]
+                lay[c] += svals[e] * x
+                lbits[c >> 6] |= 1 << (c & 63)
+        nl = _extract(lbits, lst, 0)
+        work += ncur + nl + len(lbits)
         if nl == 0:
             break
         ncur = 0
@@ -163,18 +174,18 @@ def close(
         if mass <= 0:
             break
         for j in range(ncur):
-            acc[cur_ids[j]] += cur_w[j]
+            c = cur_ids[j]
+            acc[c] += cur_w[j]
+            bits[c >> 6] |= 1 << (c & 63)
         if mass <= bound:
             break
-    nocc = 0
-    for c in range(n):  # branch-free
-        v = acc[c]
-        occ_ids[nocc] = c
-        occ_w[nocc] = v
+    nocc = _extract(bits, occ_ids, 0)
+    for j in range(nocc):
+        c = occ_ids[j]
+        occ_w[j] = acc[c]
         acc[c] = 0.0
-        nocc += v != 0
     st[NOCC] = nocc
-    st[WORK] += work + nocc + n // 8
+    st[WORK] += work + nocc + len(bits)
     out[PENDING] = pending
 
 
