@@ -95,7 +95,7 @@ def register(subparsers: Any) -> None:
         "--particles", "-n", type=_particles, default=None, metavar="N", help="the particle filter with N particles"
     )
     which.add_argument("--exact", action="store_true", help="use the exact Bayesian recognizer")
-    p.add_argument("--budget-ms", type=_budget, metavar="B", help="per-observation time budget (adapts the particles)")
+    p.add_argument("--budget-ms", type=_budget, metavar="B", help="per-observation time budget in ms (auto: its choice of exact or pruned step, default 1; pf: adapts the particles)")
     p.add_argument("--seed", type=seed_number, default=None, metavar="S", help="random seed (particle filter)")
     p.add_argument(
         "--proposal",

@@ -99,6 +99,15 @@ def why_not() -> str:
     return str(_state.get("why", ""))
 
 
+def _pairs(cols: npt.NDArray[Any], vals: npt.NDArray[Any]) -> FloatArray:
+    """Entries as (column, value) pairs side by side in one float64 array (a column is exact in a float64): a
+    row's entries are then one run of memory, read with one cache miss where two arrays cost two."""
+    out = np.empty(2 * len(cols))
+    out[0::2] = cols
+    out[1::2] = vals
+    return out
+
+
 def _csr(rows: IntArray, n: int) -> IntArray:
     """Row pointers (``n + 1``) of entries sorted by row."""
     out: IntArray = np.searchsorted(rows, np.arange(n + 1)).astype(np.int64)
@@ -107,8 +116,9 @@ def _csr(rows: IntArray, n: int) -> IntArray:
 
 class PrunedTables:
     """The eager tables of a :class:`~parc.recognition.compiled.SparseModel`, one row of entries per state:
-    the emission of each symbol (``eptr[o, s]`` .. ``eptr[o, s + 1]`` into ``ecol``/``evals``), the silent
-    moves (``sptr``), and the prediction's entries per state (``pptr``: rows ``0..t-1`` the next symbols,
+    the emission of each symbol (``eptr[o, s]`` .. ``eptr[o, s + 1]``: entries of ``ed``, (column, value) pairs
+    side by side), the silent moves (``sptr``, ``sd``), and the prediction's entries per state (``pptr``, ``pd``:
+    rows ``0..t-1`` the next symbols,
     ``t..2t-1`` the true actions behind them, ``2t`` the end), with the per-state scratch of the step."""
 
     def __init__(self, sp: SparseModel, goal: IntArray, finished: npt.NDArray[np.bool_]) -> None:
@@ -123,26 +133,21 @@ class PrunedTables:
             vals.append(v)
             offset += len(r)
         self.eptr = np.ascontiguousarray(np.stack(ptrs) if ptrs else np.zeros((0, n + 1)), np.int64)
-        self.ecol = np.ascontiguousarray(np.concatenate(cols) if cols else np.zeros(0), np.int64)
-        self.evals = np.ascontiguousarray(np.concatenate(vals) if vals else np.zeros(0), np.float64)
+        self.ed = _pairs(np.concatenate(cols) if cols else np.zeros(0), np.concatenate(vals) if vals else np.zeros(0))
         empty = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0))
         sr, sc, sv = sp.groups.get(SILENT, empty)
         self.sptr = _csr(np.asarray(sr, np.int64), n)
-        self.scol = np.ascontiguousarray(sc, np.int64)
-        self.svals = np.ascontiguousarray(sv, np.float64)
+        self.sd = _pairs(sc, sv)
         ends = np.flatnonzero(sp.end)
         prow_state = np.concatenate([sp.by_sym[0], sp.by_act[0], ends]).astype(np.int64)
         prow = np.concatenate([sp.by_sym[1], t + sp.by_act[1], np.full(len(ends), 2 * t)]).astype(np.int64)
         pval = np.concatenate([sp.by_sym[2], sp.by_act[2], sp.end[ends]]).astype(np.float64)
         order = np.lexsort((prow, prow_state))
         self.pptr = _csr(prow_state[order], n)
-        self.prow = np.ascontiguousarray(prow[order])
-        self.pvals = np.ascontiguousarray(pval[order])
+        self.pd = _pairs(prow[order], pval[order])
         self.goal = np.ascontiguousarray(goal[:n], np.int64)
         self.finished = np.ascontiguousarray(finished[:n], np.bool_)
-        self.nbytes = sum(
-            a.nbytes for a in (self.eptr, self.ecol, self.evals, self.sptr, self.scol, self.svals, self.pptr)
-        ) + self.prow.nbytes + self.pvals.nbytes  # fmt: skip
+        self.nbytes = sum(a.nbytes for a in (self.eptr, self.ed, self.sptr, self.sd, self.pptr, self.pd))
 
     def scratch(self) -> dict[str, Any]:
         """A fresh belief and scratch (the step leaves the sums and bits zeroed)."""
@@ -275,7 +280,7 @@ class PrunedRecognizer:
     def _close(self) -> None:
         tb, s = self.tables, self._s
         self._k.close(
-            self.threshold, self.tol, self._cm.max_chain, tb.sptr, tb.scol, tb.svals, s["st"], s["b_ids"],
+            self.threshold, self.tol, self._cm.max_chain, tb.sptr, tb.sd, s["st"], s["b_ids"],
             s["b_w"], s["occ_ids"], s["occ_w"], s["acc"], s["bits"], s["lay"], s["lbits"], s["cur_ids"],
             s["cur_w"], s["lst"], s["out"],
         )  # fmt: skip
@@ -290,7 +295,7 @@ class PrunedRecognizer:
             return self._belief
         tb, s = self.tables, self._s
         bad = self._k.emit_prune(
-            o, self.threshold, tb.eptr, tb.ecol, tb.evals, s["st"], s["b_ids"], s["b_w"], s["occ_ids"],
+            o, self.threshold, tb.eptr, tb.ed, s["st"], s["b_ids"], s["b_w"], s["occ_ids"],
             s["occ_w"], s["acc"], s["bits"], s["lst"], s["out"],
         )  # fmt: skip
         out = s["out"]
@@ -318,7 +323,7 @@ class PrunedRecognizer:
     def _make(self, time_ns: int | None, flags: frozenset[str]) -> GoalBelief:
         cm, tb, s = self._cm, self.tables, self._s
         self._k.summarise(
-            tb.pptr, tb.prow, tb.pvals, tb.goal, tb.finished, tb.t, self.top_k, self.explain_k, s["st"],
+            tb.pptr, tb.pd, tb.goal, tb.finished, tb.t, self.top_k, self.explain_k, s["st"],
             s["b_ids"], s["b_w"], s["occ_ids"], s["occ_w"], s["out"], self._g, self._pred, self._ai, self._av,
             self._si, self._sv, self._top, self._lanes,
         )  # fmt: skip

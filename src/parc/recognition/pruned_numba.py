@@ -66,7 +66,7 @@ def extract(bits: Any, out: Any) -> int:
 
 @njit  # type: ignore[misc]
 def emit_prune(
-    o: int, theta: float, eptr: Any, ecol: Any, evals: Any, st: Any, b_ids: Any, b_w: Any, occ_ids: Any,
+    o: int, theta: float, eptr: Any, ed: Any, st: Any, b_ids: Any, b_w: Any, occ_ids: Any,
     occ_w: Any, acc: Any, bits: Any, lst: Any, out: Any,
 ) -> int:  # fmt: skip
     """The emission of ``o`` from the occupancy, normalised, the states below ``theta`` dropped (the heaviest
@@ -79,8 +79,8 @@ def emit_prune(
     for j in range(nocc):
         x = occ_w[j]
         for e in range(eptr[o, occ_ids[j]], eptr[o, occ_ids[j] + 1]):
-            c = ecol[e]
-            acc[c] += evals[e] * x
+            c = int(ed[2 * e])  # (column, value) pairs side by side: one cache line per row, not two
+            acc[c] += ed[2 * e + 1] * x
             bits[c >> 6] |= 1 << (c & 63)
     m = _extract(bits, lst, 0)
     st[WORK] += work + nocc + m + len(bits)
@@ -126,7 +126,7 @@ def emit_prune(
 
 @njit  # type: ignore[misc]
 def close(
-    theta: float, tol: float, max_chain: int, sptr: Any, scol: Any, svals: Any, st: Any, b_ids: Any, b_w: Any,
+    theta: float, tol: float, max_chain: int, sptr: Any, sd: Any, st: Any, b_ids: Any, b_w: Any,
     occ_ids: Any, occ_w: Any, acc: Any, bits: Any, lay: Any, lbits: Any, cur_ids: Any, cur_w: Any, lst: Any,
     out: Any,
 ) -> None:  # fmt: skip
@@ -152,8 +152,8 @@ def close(
         for j in range(ncur):
             x = cur_w[j]
             for e in range(sptr[cur_ids[j]], sptr[cur_ids[j] + 1]):
-                c = scol[e]
-                lay[c] += svals[e] * x
+                c = int(sd[2 * e])
+                lay[c] += sd[2 * e + 1] * x
                 lbits[c >> 6] |= 1 << (c & 63)
         nl = _extract(lbits, lst, 0)
         work += ncur + nl + len(lbits)
@@ -216,7 +216,7 @@ def _top(mass: Any, lo: int, t: int, total: float, k: int, idx: Any, val: Any) -
 
 @njit  # type: ignore[misc]
 def summarise(
-    pptr: Any, prow: Any, pvals: Any, goal: Any, finished: Any, t: int, k: int, ek: int, st: Any, b_ids: Any,
+    pptr: Any, pd: Any, goal: Any, finished: Any, t: int, k: int, ek: int, st: Any, b_ids: Any,
     b_w: Any, occ_ids: Any, occ_w: Any, out: Any, g_out: Any, pred: Any, act_idx: Any, act_val: Any,
     sym_idx: Any, sym_val: Any, top_j: Any, lanes: Any,
 ) -> None:  # fmt: skip
@@ -251,7 +251,7 @@ def summarise(
         x = occ_w[j]
         base = (j & 3) * r_n
         for e in range(pptr[occ_ids[j]], pptr[occ_ids[j] + 1]):
-            lanes[base + prow[e]] += pvals[e] * x
+            lanes[base + int(pd[2 * e])] += pd[2 * e + 1] * x
     for r in range(r_n):
         pred[r] = (lanes[r] + lanes[r_n + r]) + (lanes[2 * r_n + r] + lanes[3 * r_n + r])
     st[WORK] += work
