@@ -4,12 +4,12 @@ parc.recognition.warmup`` (``scripts/setup`` runs it after installing).
 With the ``fast`` extra, the particle filter's kernels and the exact recognizer's block step are compiled on their
 first use and cached on disk (numba's ``cache=True``, beside the modules); a cold cache costs the first run that
 uses them about 10 s (exact) to 45 s (particle filter) of CPU on a small machine. This runs a few observations
-of a small noisy library through both (the exact recognizer past :data:`~parc.recognition.exact_kernel.LONG_STREAM`
+of a small noisy library through them (the pruned exact step too; the exact recognizer past :data:`~parc.recognition.exact_kernel.LONG_STREAM`
 observations, where it switches to its compiled step), and says how long each took.
 
 >>> from parc.recognition.warmup import warm_up
 >>> sorted(warm_up(n_particles=50))  # doctest: +SKIP
-['exact', 'pf']
+['exact', 'pf', 'pruned']
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import sys
 import time
 
 from parc.plan.io import loads_library
-from parc.recognition import exact_kernel, kernels
+from parc.recognition import exact_kernel, kernels, pruned
 from parc.recognition.exact import ExactRecognizer
 from parc.recognition.factory import create_recognizer
 
@@ -53,6 +53,10 @@ def warm_up(*, n_particles: int = 100) -> dict[str, float]:
         stream = [symbols[i % len(symbols)] for i in range(exact_kernel.LONG_STREAM + 8)]
         ExactRecognizer(library).observe_many(stream)
         took["exact"] = time.process_time() - t0
+    if pruned.available():  # the pruned exact step (auto's on 10^4-10^5-state libraries)
+        t0 = time.process_time()
+        pruned.PrunedRecognizer(library, threshold=1e-3).observe_many(symbols)
+        took["pruned"] = time.process_time() - t0
     return took
 
 
