@@ -166,3 +166,10 @@ def test_the_bitset_lists_states_in_order() -> None:
             out = np.zeros(n, np.int64)
             m = k.extract(bits, out)
             assert m == len(ids) and np.array_equal(out[:m], ids) and not bits.any(), (n, density)
+
+
+def test_without_the_compiled_step_it_refuses_naming_the_extra(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("PARC_KERNELS", "numpy")
+    assert not pruned.available() and not pruned.installed() and "PARC_KERNELS" in pruned.why_not()
+    with pytest.raises(ImportError, match="fast"):
+        PrunedRecognizer(kitchen(NOISY))
