@@ -15,6 +15,7 @@ from parc.plan.noise import NoiseModel
 from parc.recognition import ExactRecognizer, recognize
 from parc.recognition.auto import AutoRecognizer
 from parc.recognition.bounded import BoundedRecognizer
+from parc.recognition.compiled import CompiledModel
 from parc.recognition.factory import create_recognizer
 from parc.synth.generator import generate_library, generate_preset
 from parc.synth.scenarios import sample_scenarios
@@ -85,9 +86,10 @@ def test_the_error_bound_never_under_reports(name: str, lib: PlanLibrary, option
 def test_emission_bound_dominates_every_state() -> None:
     for _, lib in LIBRARIES:
         rec = BoundedRecognizer(lib)
-        cm = rec._cm
+        cm = CompiledModel(rec.execution)
         cm.compile_all()
-        m = cm.emission_bound()
+        m = rec._cm.emission_bound()  # the bounded recognizer's (its step tables')
+        assert np.allclose(m, cm.emission_bound(), rtol=0, atol=1e-15)
         ids = np.arange(cm.n_states, dtype=np.int64)
         fs, _ = cm.folded(ids)  # P(next observed symbol | state), missing chains folded in
         assert (fs[:, 1:] <= m[None, :] + 1e-12).all()
@@ -194,7 +196,7 @@ def test_large_alphabets_take_the_searchsorted_path() -> None:
         n_actions=40, n_goals=3, depth=3, and_branching=3, order_probability=0.5, seed=0, noise=PAPER
     )
     eager, lazy = ExactRecognizer(lib), BoundedRecognizer(lib)
-    assert lazy._cm.sym_off is None and lazy._cm.pred_rows is None
+    assert CompiledModel(lazy.execution).sym_off is None  # the event tables take their searchsorted path
     for s in sample_scenarios(lib, 4, seed=1):
         for e, z in zip(recognize(eager, s.observed), recognize(lazy, s.observed), strict=True):
             assert np.allclose(e.probabilities, z.probabilities, rtol=0, atol=1e-12)
@@ -223,3 +225,38 @@ def test_bounded_bit_identical_past_the_cache_bound(options: dict[str, float]) -
     assert small._cm.stats["generation"] > 5  # the bound was passed, many times
     assert big._cm.stats["generation"] == 0
     assert a == b == c
+
+
+@pytest.mark.parametrize("sequential", [False, True])
+def test_step_tables_emit_the_event_tables_floats(sequential: bool) -> None:
+    """The bounded recognizer's compact step tables give, for every symbol and every reachable state, the
+    emission and the silent moves of the event tables (CompiledModel) event for event: same targets, same
+    floats, same order (so the same sums)."""
+    from parc.plan.execution import ExecutionModel
+    from parc.recognition.step_tables import StepTables
+
+    for _, lib in LIBRARIES:
+        em = ExecutionModel(lib, sequential_goals=sequential)
+        cm, st = CompiledModel(em), StepTables(em)
+        cm.compile_all()
+        ids = np.arange(cm.n_states, dtype=np.int64)
+        sid = np.array([st.intern(cm.states[k]) for k in ids.tolist()], dtype=np.int64)
+        back = {int(s): int(k) for k, s in zip(ids.tolist(), sid.tolist(), strict=True)}
+        w = np.random.default_rng(0).random(len(ids))
+        for o in range(cm.n_terminals):
+            st_ = cm.start[ids]
+            lo, hi = st_ + cm.sym_off[ids, o + 2], st_ + cm.sym_off[ids, o + 3]
+            want_t, want_v = [], []
+            for j, (a, b) in enumerate(zip(lo.tolist(), hi.tolist(), strict=True)):
+                want_t += cm.nxt[a:b].tolist()
+                want_v += (w[j] * cm.prob[a:b]).tolist()
+            got_t, got_v = st.emit(sid, w, o)
+            assert [back[int(x)] for x in got_t] == want_t and got_v.tolist() == want_v
+        pos, idx = cm.gather(ids, silent=True)
+        got_t, got_v = st.silent(sid, w)
+        assert [back[int(x)] for x in got_t] == cm.nxt[idx].tolist()
+        assert got_v.tolist() == (w[pos] * cm.prob[idx]).tolist()
+        by_sym, by_act, end = st.predict(sid, w)
+        e_sym, e_act, e_end = cm.predict(ids, w)
+        assert np.allclose(by_sym, e_sym, rtol=1e-12) and np.allclose(by_act, e_act, rtol=1e-12)
+        assert abs(end - e_end) <= 1e-12 * max(1.0, abs(e_end))

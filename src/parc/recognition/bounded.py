@@ -3,9 +3,10 @@
 :class:`~parc.recognition.exact.ExactRecognizer` explores and compiles every reachable execution state
 before the first observation (16 s and 1 GB at 234k states, minutes at 10^6), then moves dense vectors
 over all of them. :class:`BoundedRecognizer` runs the same Bayes step over the states the stream
-reaches only: the belief is a sparse set of (state, mass), each state's event table is compiled the
-first time it carries mass (:class:`~parc.recognition.compiled.CompiledModel`, cached by state), so the
-cost of a step follows the posterior's support, not the library's size.
+reaches only: the belief is a sparse set of (state, mass), each state's next steps are compiled the
+first time it carries mass (:class:`~parc.recognition.step_tables.StepTables`: one row per next true action,
+the noise expanded when a row is read, with the event tables' own floats), so the cost of a step follows the
+posterior's support, not the library's size.
 
 Per observation ``o`` (as the exact recognizer)::
 
@@ -27,7 +28,7 @@ Bounded (``threshold > 0``, and/or ``max_support``)
     also on P(goal)'s): with ``μ̃`` the unnormalised mass kept and ``δ ≥ 0`` the exact mass it lacks
     (every dropped state's mass, carried forward by the model), ``TV ≤ |δ| / (|μ̃| + |δ|)``. ``|δ|`` is
     bounded by the *ghost* ``G``: each step multiplies it by ``M[o]`` = the largest probability any
-    state can give to ``o`` (:meth:`CompiledModel.emission_bound`, from the noise model alone) and adds
+    state can give to ``o`` (:meth:`StepTables.emission_bound`, from the noise model alone) and adds
     the mass dropped at that step, so ``G ≥ |δ|`` always and ``error_bound = G / (|μ̃| + G)`` never
     under-reports (tested against the exact recognizer on small libraries). It is pessimistic: the
     dropped states would have to explain every later observation as well as the best state could.
@@ -38,12 +39,12 @@ Bounded (``threshold > 0``, and/or ``max_support``)
     without a budget the recognizer is deterministic.
 
 Memory: ``max_cached_states`` bounds the compiled tables; past it they are rebuilt keeping the states
-still in use (:meth:`CompiledModel.compact`), between observations.
+still in use and the most recently used ones (:meth:`StepTables.compact`), between observations.
 
 Same input, same output, whatever the tables held before: a rebuild renumbers the states, and a sum
 taken in id order would then run in another order (other last bits, and a state on the threshold's edge
 kept in one run, dropped in the other). The belief is therefore kept in *canonical* order (by a key of
-each state that does not depend on its id, :meth:`CompiledModel.canonical_order`), every layer of the
+each state that does not depend on its id, :meth:`StepTables.aggregate_canonical`), every layer of the
 closure and every emission result is put back in that order, and every sum runs over it: two runs give
 bit-identical posteriors whatever the cache bound, the rebuilds or the scenarios run before (tested).
 """
@@ -61,13 +62,13 @@ from parc.plan.library import PlanLibrary
 from parc.recognition.belief import GoalBelief
 from parc.recognition.compiled import (
     FLAG_UNEXPLAINED,
-    CompiledModel,
     FloatArray,
     IntArray,
     make_belief,
     resolve_execution,
     unknown_symbol_belief,
 )
+from parc.recognition.step_tables import StepTables
 
 __all__ = ["BoundedRecognizer"]
 
@@ -120,7 +121,7 @@ class BoundedRecognizer:
         self.top_k = top_k
         self.explain_k = explain_k
         self.tol = tol
-        self._cm = CompiledModel(self.execution, max_states=max_cached_states)
+        self._cm = StepTables(self.execution, max_states=max_cached_states)
         self._bound = self._cm.emission_bound()
         self._unknown: set[str] = set()
         self.reset()
@@ -172,9 +173,8 @@ class BoundedRecognizer:
                 self._belief, symbol, self._unknown, self.library.name, self._n, time_ns
             )
             return self._belief
-        nxt, w = cm.emit_sparse(*self._occ, o)
-        canon = cm.canonical_order(nxt)  # canonical order: the sums below do not depend on the state ids
-        nxt, w = nxt[canon], w[canon]
+        # canonical order: the sums below do not depend on the state ids
+        nxt, w = cm.aggregate_canonical(*cm.emit(*self._occ, o))
         z = float(w.sum())
         if not z > 0 or not math.isfinite(z):
             if self._ghost > 0 or self._ghost_pending > 0:
@@ -206,7 +206,7 @@ class BoundedRecognizer:
     def _close(self) -> None:
         """The occupancy of the belief (missing chains folded in); with a threshold, the chain states
         lighter than it are dropped too, their mass added to the ghost (it can emit at most ``max M``)."""
-        occ_i, occ_w, v = self._cm.closure_exact(self._ids, self._w, self.tol, self.threshold, canonical=True)
+        occ_i, occ_w, v = self._cm.closure(self._ids, self._w, self.tol, self.threshold)
         self._occ: tuple[IntArray, FloatArray] = (occ_i, occ_w)
         self._ghost_pending = v
 

@@ -37,7 +37,7 @@ import dataclasses
 import sys
 import warnings
 from collections.abc import Iterable
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -1306,8 +1306,21 @@ def top_pairs(
     return tuple((names[i], m[i] / total) for i in order if m[i] > 0)
 
 
+class BeliefTables(Protocol):
+    """What :func:`make_belief` reads of a recognizer's tables (:class:`CompiledModel`, or the bounded
+    recognizer's :class:`~parc.recognition.step_tables.StepTables`)."""
+
+    em: ExecutionModel
+    library: PlanLibrary
+    n_goals: int
+    goal: IntArray
+    finished: npt.NDArray[np.bool_]
+
+    def explain(self, sid: int) -> tuple[str, tuple[str, ...]]: ...
+
+
 def make_belief(
-    cm: CompiledModel,
+    cm: BeliefTables,
     ids: IntArray,
     w: FloatArray,
     prediction: tuple[FloatArray, FloatArray, float],

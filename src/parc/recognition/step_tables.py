@@ -1,0 +1,420 @@
+"""Compact lazily compiled tables for the bounded recognizer: one row per next *true action*, not per event.
+
+:class:`~parc.recognition.compiled.CompiledModel` stores, for every compiled state, one row per next event
+(the noise expanded: a step to a true action ``a`` gives the correct emission, one mislabeling per confusable
+symbol, one extraneous emission per symbol and a silent move: ``2T + 1`` rows of seven 8-byte fields each).
+The particle filters draw from those rows and the eager exact recognizer builds its matrices from them. The
+bounded recognizer (:mod:`parc.recognition.bounded`) only ever asks three questions of a state — its
+emission of the observed symbol ``o``, its silent moves, its next-symbol prediction — and each is a function of
+the state's next *steps* ``(a, next state, probability)`` and of the noise model alone. So these tables keep
+one row per step (true action ``a``: int32, next state id: int32, the next state with ``a`` pending after an
+extraneous emission: int32, probability: float64 — 20 bytes, against ``(2T + 1) · 56`` bytes per step in the
+event tables) and expand the noise when a step is read, with the very products
+:meth:`CompiledModel._templates` gives each event (``(p·r1)·r2 + (p·r3)·r4``): an emission of ``o`` from a state
+is, event for event and in the same order (by true action, then step, the next state before the held one),
+the one :meth:`CompiledModel.emit_sparse` reads, so the bounded recognizer's beliefs are the same floats.
+
+The end of a plan is one pseudo-step: without sequential goals an *after-end* action (index ``T + 1``,
+probability 1, to the state itself) whose rates are the after-end law; with sequential goals one *hand-over*
+step (index ``T``, silent with probability 1) per goal of positive prior.
+
+States are interned (the execution model's nested tuples, once each) and the tables grow as states are
+compiled; :meth:`compact` rebuilds them keeping the states in use and the most recently used ones when more than
+``max_states`` are interned (between observations). Canonical keys (``hash`` of the state, the same in every
+process) give the recognizer an order of states that does not depend on their ids.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from parc.plan.execution import DONE, ExecState, ExecutionModel
+from parc.recognition.gc_pause import gc_paused
+
+__all__ = ["StepTables"]
+
+IntArray = npt.NDArray[np.int64]
+FloatArray = npt.NDArray[np.float64]
+
+COMPACT_KEEP = 0.5  # past max_states, the tables keep the most recently used states up to this share of it
+
+
+def _grown(a: npt.NDArray[np.generic], need: int, fill: int | float = 0) -> npt.NDArray[np.generic]:
+    if need <= len(a):
+        return a
+    new = np.full(max(need, 2 * len(a), 64), fill, dtype=a.dtype)
+    new[: len(a)] = a
+    return new
+
+
+class StepTables:
+    """An :class:`ExecutionModel`'s next steps as compact tables, compiled lazily (see the module docstring)."""
+
+    def __init__(self, execution: ExecutionModel, *, max_states: int = 200_000) -> None:
+        self.em = execution
+        self.library = execution.library
+        self.n_terminals = t = execution.n_terminals
+        self.n_goals = len(self.library.goals)
+        self.max_states = max_states
+        self.max_chain = execution.max_missing_chain
+        lib = self.library
+        index = {s: i for i, s in enumerate(lib.terminals)}
+        self.symbol_index: dict[str, int] = index
+        nm = lib.noise
+        extr = tuple((index[b], p) for b, p in nm.extraneous_for(lib.terminals).items())
+        self._initial = list(execution.initial_states())
+        # per action (T: the hand-over of sequential goals, T + 1: the after-end pseudo-step) and symbol, the
+        # rates of the event to the next state: (p·r1)·r2 + (p·r3)·r4 (CompiledModel._templates' products)
+        r = np.zeros((4, t + 2, t))
+        self._x = np.zeros(t + 2)  # extraneous rate of the step (the held event: (p·x)·q[o])
+        self._q = np.zeros(t)  # the extraneous law
+        for b, q in extr:
+            self._q[b] = q
+        self._miss = np.zeros(t + 2)  # the silent move: p·miss
+        self._held_flag = np.zeros(t + 2, dtype=bool)
+        self._next_flag = np.zeros(t + 2, dtype=bool)
+        for a, term in enumerate(lib.terminals):
+            s = nm.spec(term)
+            conf = tuple((index[b], p) for b, p in nm.confusion_for(term, lib.terminals).items())
+            qa = dict(conf).get(a, 0.0) if s.mislabeled > 0 else 0.0
+            r[:, a, a] = (s.correct, 1.0, s.mislabeled, qa)
+            if s.mislabeled > 0:
+                for b, q in conf:
+                    if b != a:
+                        r[:, a, b] = (s.mislabeled, q, 0.0, 0.0)
+            if s.extraneous > 0:
+                self._x[a] = s.extraneous
+            self._miss[a] = s.missing
+            self._next_flag[a] = s.correct > 0 or (s.mislabeled > 0 and any(q > 0 for _, q in conf))
+            self._held_flag[a] = s.extraneous > 0 and any(q > 0 for _, q in extr)
+        self._miss[t] = 1.0  # hand-over (sequential goals): silent, probability p
+        ae = execution.after_end
+        for b, q in extr:
+            r[:, t + 1, b] = (ae * q, 1.0, 0.0, 0.0)  # after the end: (1·(ae·q))·1 = ae·q, to the state itself
+        self._r = r
+        # the prediction: loud mass of each symbol per unit of step probability, and of "the stream ends"
+        self._emit_row = r[0] * r[1] + r[2] * r[3] + self._x[:, None] * self._q[None, :]
+        self._end = np.zeros(t + 2)
+        self._end[t + 1] = 1.0 - ae
+        self._describe: dict[int, tuple[str, tuple[str, ...]]] = {}
+        self._tick = 0
+        self.generation = -1
+        self._init_tables()
+
+    # -- tables ---------------------------------------------------------------------------------
+    def _init_tables(self) -> None:
+        self._index: dict[ExecState, int] = {}
+        self.states: list[ExecState] = []
+        self.goal = np.zeros(64, dtype=np.int64)
+        self.finished = np.zeros(64, dtype=bool)
+        self.start = np.zeros(64, dtype=np.int64)
+        self.n_steps = np.full(64, -1, dtype=np.int32)  # -1: not compiled yet
+        self.ckey = np.zeros(64, dtype=np.int64)
+        self._ck_ok = np.zeros(64, dtype=bool)
+        self.last_used = np.zeros(64, dtype=np.int64)
+        self.act = np.zeros(256, dtype=np.int32)
+        self.nxt = np.zeros(256, dtype=np.int32)
+        self.held = np.zeros(256, dtype=np.int32)
+        self.prob = np.zeros(256, dtype=np.float64)
+        self.n_compiled = 0
+        self.n_rows = 0
+        self._describe.clear()
+        self.generation += 1
+
+    @property
+    def n_states(self) -> int:
+        return len(self.states)
+
+    def intern(self, state: ExecState) -> int:
+        sid = self._index.get(state)
+        if sid is None:
+            sid = len(self.states)
+            self._index[state] = sid
+            self.states.append(state)
+            if sid >= len(self.goal):
+                n = 2 * len(self.goal)
+                self.goal = _grown(self.goal, n)  # type: ignore[assignment]
+                self.finished = _grown(self.finished, n)  # type: ignore[assignment]
+                self.start = _grown(self.start, n)  # type: ignore[assignment]
+                self.n_steps = _grown(self.n_steps, n, -1)  # type: ignore[assignment]
+                self.ckey = _grown(self.ckey, n)  # type: ignore[assignment]
+                self._ck_ok = _grown(self._ck_ok, n)  # type: ignore[assignment]
+                self.last_used = _grown(self.last_used, n)  # type: ignore[assignment]
+            self.last_used[sid] = self._tick
+            self.goal[sid] = state[0]
+            self.finished[sid] = state[1] == DONE and state[2] < 0
+        return sid
+
+    def initial(self) -> tuple[IntArray, FloatArray]:
+        """Ids and priors of the initial states (one per goal with a positive prior)."""
+        ids = np.array([self.intern(s) for _, s in self._initial], dtype=np.int64)
+        return ids, np.array([p for p, _ in self._initial], dtype=np.float64)
+
+    def symbol_id(self, symbol: str) -> int | None:
+        return self.symbol_index.get(symbol)
+
+    def state_of(self, sid: int) -> ExecState:
+        return self.states[sid]
+
+    def tick(self) -> None:
+        self._tick += 1
+
+    def over_capacity(self) -> bool:
+        return len(self.states) > self.max_states
+
+    # -- compilation ----------------------------------------------------------------------------
+    def ensure(self, ids: IntArray) -> None:
+        """Compile the states among ``ids`` not compiled yet, and mark them used now."""
+        if len(ids) == 0:
+            return
+        self.last_used[ids] = self._tick
+        todo = ids[self.n_steps[ids] < 0]
+        if len(todo):
+            with gc_paused():  # many tuples, no cycle (see parc.recognition.gc_pause)
+                self._compile(np.unique(todo).tolist())
+
+    def _compile(self, sids: list[int]) -> None:
+        """Append the steps of the states ``sids``: by true action (stable: the steps' own order within one),
+        as :meth:`CompiledModel._compile_many` orders each state's events."""
+        t = self.n_terminals
+        intern, next_steps, states = self.intern, self.em.next_steps, self.states
+        next_flag, held_flag = self._next_flag.tolist(), self._held_flag.tolist()
+        handover = self.em.sequential_goals
+        own: list[int] = []
+        acts: list[int] = []
+        nxts: list[int] = []
+        helds: list[int] = []
+        probs: list[float] = []
+        for loc, sid in enumerate(sids):
+            goal, node, pending = states[sid]
+            if pending >= 0:
+                steps: list[tuple[int, float, ExecState]] = [(pending, 1.0, (goal, node, -1))]
+            elif node == DONE:
+                if handover:
+                    for p, s0 in self._initial:
+                        if p > 0:
+                            own.append(loc)
+                            acts.append(t)
+                            nxts.append(intern(s0))
+                            helds.append(-1)
+                            probs.append(p)
+                else:
+                    own.append(loc)
+                    acts.append(t + 1)
+                    nxts.append(sid)
+                    helds.append(-1)
+                    probs.append(1.0)
+                continue
+            else:
+                steps = sorted(
+                    ((s.action, s.probability, (goal, s.node, -1)) for s in next_steps(states[sid])),
+                    key=lambda e: e[0],
+                )
+            for a, p, nx in steps:
+                if not p > 0:
+                    continue
+                n_id = intern(nx) if next_flag[a] else -1
+                h_id = intern((nx[0], nx[1], a)) if held_flag[a] else -1
+                if n_id < 0 and self._miss[a] > 0:
+                    n_id = intern(nx)
+                own.append(loc)
+                acts.append(a)
+                nxts.append(n_id)
+                helds.append(h_id)
+                probs.append(p)
+        k, m, r0 = len(sids), len(own), self.n_rows
+        need = r0 + m
+        if need > len(self.act):
+            self.act = _grown(self.act, need)  # type: ignore[assignment]
+            self.nxt = _grown(self.nxt, need)  # type: ignore[assignment]
+            self.held = _grown(self.held, need)  # type: ignore[assignment]
+            self.prob = _grown(self.prob, need)  # type: ignore[assignment]
+        self.act[r0:need] = acts
+        self.nxt[r0:need] = nxts
+        self.held[r0:need] = helds
+        self.prob[r0:need] = probs
+        lens = np.bincount(np.array(own, dtype=np.int64), minlength=k)
+        sa = np.array(sids, dtype=np.int64)
+        self.start[sa] = r0 + np.cumsum(lens) - lens
+        self.n_steps[sa] = lens
+        self.n_rows = need
+        self.n_compiled += k
+
+    def _gather(self, ids: IntArray) -> tuple[IntArray, IntArray]:
+        """(position in ``ids``, row) of every step of the compiled states ``ids``."""
+        lens = self.n_steps[ids].astype(np.int64)
+        pos = np.repeat(np.arange(len(ids), dtype=np.int64), lens)
+        first = np.cumsum(lens) - lens
+        rows = self.start[ids][pos] + (np.arange(int(lens.sum()), dtype=np.int64) - first[pos])
+        return pos, rows
+
+    # -- the recognizer's primitives --------------------------------------------------------------
+    def emit(self, ids: IntArray, w: FloatArray, o: int) -> tuple[IntArray, FloatArray]:
+        """The (unnormalised, not aggregated) mass after emitting ``o`` from the occupancy ``(ids, w)``:
+        ``(next state ids, masses)``, event by event in :meth:`CompiledModel.emit_sparse`'s order."""
+        self.ensure(ids)
+        pos, rows = self._gather(ids)
+        a = self.act[rows]
+        p = self.prob[rows]
+        r = self._r[:, :, o]
+        vn = (p * r[0][a]) * r[1][a] + (p * r[2][a]) * r[3][a]
+        vh = (p * self._x[a]) * self._q[o]
+        wp = w[pos]
+        val = np.stack((wp * vn, wp * vh), axis=1).ravel()
+        tgt = np.stack((self.nxt[rows], self.held[rows]), axis=1).ravel()
+        keep = np.stack((vn > 0, vh > 0), axis=1).ravel()
+        return tgt[keep].astype(np.int64), val[keep]
+
+    def silent(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray]:
+        """The mass moved by one silent move (a missed action or a hand-over), not aggregated."""
+        self.ensure(ids)
+        pos, rows = self._gather(ids)
+        v = self.prob[rows] * self._miss[self.act[rows]]
+        keep = v > 0
+        return self.nxt[rows[keep]].astype(np.int64), w[pos[keep]] * v[keep]
+
+    def predict(self, ids: IntArray, w: FloatArray) -> tuple[FloatArray, FloatArray, float]:
+        """From an occupancy closed under silent moves: mass per next observed symbol, per true action behind
+        it, and the mass of "the stream ends"."""
+        self.ensure(ids)
+        t = self.n_terminals
+        pos, rows = self._gather(ids)
+        m = np.bincount(self.act[rows], weights=w[pos] * self.prob[rows], minlength=t + 2)
+        by_sym = m @ self._emit_row
+        by_act = m[:t] * self._emit_row[:t].sum(axis=1)
+        return np.asarray(by_sym, dtype=np.float64), np.asarray(by_act, dtype=np.float64), float(m @ self._end)
+
+    def emission_bound(self) -> FloatArray:
+        """``M[o]`` ≥ ``P(the next observed symbol is o | x)`` for every state (see
+        :meth:`CompiledModel.emission_bound`: the same bound, from the same rates)."""
+        t = self.n_terminals
+        out = np.zeros(t)
+        for a in range(t):
+            if self._miss[a] >= 1.0:
+                continue
+            np.maximum(out, self._emit_row[a] / (1.0 - self._miss[a]), out=out)
+        res: FloatArray = np.minimum(np.maximum(out, self._emit_row[t + 1]), 1.0)
+        return res
+
+    # -- canonical order --------------------------------------------------------------------------
+    def canonical_keys(self, ids: IntArray) -> IntArray:
+        """The canonical key of each state of ``ids``: ``hash`` of the state (independent of the ids)."""
+        todo = ids[~self._ck_ok[ids]]
+        if len(todo):
+            for k in np.unique(todo).tolist():
+                self.ckey[k] = hash(self.states[k])
+            self._ck_ok[todo] = True
+        out: IntArray = self.ckey[ids]
+        return out
+
+    def aggregate_canonical(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray]:
+        """Sum the masses of equal ids (in the order given), the result in canonical order (by key, then id)."""
+        if len(ids) == 0:
+            return ids, w
+        u, inv = np.unique(ids, return_inverse=True)
+        s = np.bincount(inv, weights=w)
+        pos = s > 0
+        u, s = u[pos], s[pos]
+        order = np.lexsort((u, self.canonical_keys(u)))
+        return u[order].astype(np.int64), np.asarray(s[order], dtype=np.float64)
+
+    # -- memory -----------------------------------------------------------------------------------
+    def compact(self, ids: IntArray) -> IntArray:
+        """When more than ``max_states`` states are interned: rebuild the tables with the states ``ids`` and
+        the most recently used compiled ones (their steps copied, their next states interned) up to
+        :data:`COMPACT_KEEP` of ``max_states``; returns ``ids`` renumbered."""
+        if not self.over_capacity():
+            return ids
+        n_old = self.n_states
+        compiled = np.flatnonzero(self.n_steps[:n_old] >= 0)
+        recent = compiled[np.argsort(-self.last_used[compiled], kind="stable")]
+        cost = np.cumsum(1 + 2 * self.n_steps[recent].astype(np.int64))  # the state and its targets, at most
+        room = int(COMPACT_KEEP * self.max_states) - len(ids)
+        recent = recent[: int(np.searchsorted(cost, max(room, 0), side="right"))]
+        keep = np.unique(np.concatenate((ids, recent)))
+        old_states = self.states
+        o_start, o_len, o_lu = self.start, self.n_steps, self.last_used
+        o_act, o_nxt, o_held, o_prob = self.act, self.nxt, self.held, self.prob
+        tick = self._tick
+        self._init_tables()
+        with gc_paused():
+            new_of = np.full(n_old, -1, dtype=np.int64)
+            for k in keep.tolist():
+                new_of[k] = self.intern(old_states[k])
+            done = keep[o_len[keep] >= 0]
+            lens = o_len[done].astype(np.int64)
+            pos = np.repeat(np.arange(len(done), dtype=np.int64), lens)
+            first = np.cumsum(lens) - lens
+            rows = o_start[done][pos] + (np.arange(int(lens.sum()), dtype=np.int64) - first[pos])
+            tg = np.concatenate((o_nxt[rows], o_held[rows]))
+            for j in np.unique(tg[tg >= 0]).tolist():
+                if new_of[j] < 0:
+                    new_of[j] = self.intern(old_states[j])
+        m = len(rows)
+        self.act = o_act[rows].copy()
+        self.prob = o_prob[rows].copy()
+        self.nxt = np.where(o_nxt[rows] >= 0, new_of[o_nxt[rows]], -1).astype(np.int32)
+        self.held = np.where(o_held[rows] >= 0, new_of[o_held[rows]], -1).astype(np.int32)
+        nd = new_of[done]
+        self.start[nd] = first
+        self.n_steps[nd] = lens
+        self.n_rows, self.n_compiled = m, len(done)
+        self.last_used[new_of[keep]] = o_lu[keep]
+        self._tick = tick
+        out: IntArray = new_of[ids]
+        return out
+
+    @property
+    def stats(self) -> dict[str, int]:
+        """Sizes of the tables: interned and compiled states, step rows, rebuilds so far (``generation``)."""
+        return {
+            "n_states": self.n_states,
+            "n_compiled": self.n_compiled,
+            "n_entries": self.n_rows,
+            "generation": self.generation,
+        }
+
+    def explain(self, sid: int) -> tuple[str, tuple[str, ...]]:
+        hit = self._describe.get(sid)
+        if hit is None:
+            st = self.states[sid]
+            try:
+                hit = (self.em.describe(st), tuple(self.em.performed(st)))
+            except RecursionError:  # a recursive plan nested deeper than Python's stack
+                hit = (f"{self.library.goals[st[0]]}[… plan tree too deep to describe]", ())
+            self._describe[sid] = hit
+        return hit
+
+    def closure(
+        self, ids: IntArray, w: FloatArray, tol: float, floor: float = 0.0
+    ) -> tuple[IntArray, FloatArray, float]:
+        """:meth:`CompiledModel.closure_exact` (canonical) over these tables: layers of silent moves added
+        until a layer's mass is at most ``tol`` times the start mass (or ``max_chain`` layers), each layer and
+        the result in canonical order; with ``floor > 0`` a layer's states (after the first) lighter than
+        ``floor`` are dropped with every chain through them, the third value being the mass dropped."""
+        total = float(w.sum())
+        dropped = 0.0
+        parts_i, parts_w = [ids], [w]
+        cur_i, cur_w = ids, w
+        for _ in range(self.max_chain):
+            nx, nw = self.silent(cur_i, cur_w)
+            if len(nx) == 0:
+                break
+            cur_i, cur_w = self.aggregate_canonical(nx, nw)
+            if floor > 0:
+                light = cur_w < floor
+                if light.any():
+                    dropped += float(cur_w[light].sum())
+                    cur_i, cur_w = cur_i[~light], cur_w[~light]
+            s = float(cur_w.sum())
+            if s <= 0:
+                break
+            parts_i.append(cur_i)
+            parts_w.append(cur_w)
+            if s <= tol * total:
+                break
+        if len(parts_i) == 1:
+            return ids, w, dropped
+        occ_i, occ_w = self.aggregate_canonical(np.concatenate(parts_i), np.concatenate(parts_w))
+        return occ_i, occ_w, dropped
