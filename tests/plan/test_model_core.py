@@ -145,3 +145,40 @@ def test_uniform_mode_weights_paths_by_decision_model() -> None:
     authors = ExecutionModel(lib)
     probs = {lib.terminals[s.action]: s.probability for s in authors.next_steps(authors.initial_state(0))}
     assert probs == pytest.approx({"a": 0.5, "b": 0.25, "c": 0.25})
+
+
+def test_next_paths_are_next_steps_without_the_state_memo() -> None:
+    """next_paths (the bounded recognizer's tables) gives next_steps' actions, floats, nodes and truncation
+    flags, on an ordinary, a right-recursive and a left-recursive (truncated) library, without memoising states."""
+    from parc.synth.generator import generate_library
+
+    libs = [
+        generate_library(n_actions=5, n_goals=3, depth=3, and_branching=3, order_probability=0.4, seed=0),
+        PlanLibrary(
+            ("stir", "pour"),
+            ("Tea", "Stir"),
+            ("Tea",),
+            (
+                Rule("Tea", ("pour", "Stir"), ((0, 1),)),
+                Rule("Stir", ("stir", "Stir"), ((0, 1),)),
+                Rule("Stir", ("stir",)),
+            ),
+        ),
+        PlanLibrary(("a", "b"), ("G",), ("G",), (Rule("G", ("G", "a"), ((0, 1),)), Rule("G", ("b",)))),
+    ]
+    for lib in libs:
+        ref, em = ExecutionModel(lib, max_recursion=3), ExecutionModel(lib, max_recursion=3)
+        todo = [s for _, s in ref.initial_states()]
+        seen = set(todo)
+        while todo and len(seen) < 300:
+            st = todo.pop()
+            want = [(s.action, s.probability, s.node) for s in ref.next_steps(st)]
+            assert em.next_paths(st) == want
+            assert em.is_truncated(st) == ref.is_truncated(st)
+            for _, _, nn in want:
+                nx = (st[0], nn, -1)
+                if nx not in seen:
+                    seen.add(nx)
+                    todo.append(nx)
+        assert not em._steps_cache and em.n_truncated == ref.n_truncated
+    assert em.n_truncated > 0  # the left recursion was cut: the flags were compared where they matter

@@ -320,6 +320,25 @@ class ExecutionModel:
         self._steps_cache[key] = steps
         return steps
 
+    def next_paths(self, state: ExecState) -> list[tuple[int, float, Node]]:
+        """:meth:`next_steps` as ``(action, probability, new root node)``, the same floats in the same order,
+        without memoising the whole state's result (the sub-trees' expansions below the root are memoised as
+        always): for a caller that compiles each state once and keeps the result itself (the bounded
+        recognizer's tables), the memo of whole states would only hold a second copy of every state's steps."""
+        node = state[1]
+        if node == DONE:
+            return []
+        goal = self.library.goals[state[0]]
+        cuts = self._cuts + self._truncations
+        if isinstance(node, tuple) and goal not in self._term_index:
+            paths = self._expand_started(node, 0)  # what _expand(goal, node) computes for a started root
+        else:
+            paths = self._expand(goal, node)
+        if self._cuts + self._truncations != cuts:
+            self._truncated.add((state[0], node, -1))
+        total = sum(w for w, _, _ in paths)
+        return [(a, w / total, nn) for w, a, nn in paths] if total > 0 else []
+
     def is_truncated(self, state: ExecState) -> bool:
         """Whether the next steps of ``state`` were cut by ``max_recursion`` / ``max_depth`` (recursive
         libraries only; see the module docstring). Known once :meth:`next_steps` has run on it."""

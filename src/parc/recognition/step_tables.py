@@ -40,6 +40,10 @@ FloatArray = npt.NDArray[np.float64]
 COMPACT_KEEP = 0.5  # past max_states, the tables keep the most recently used states up to this share of it
 
 
+def _first(e: tuple[int, float, ExecState]) -> int:
+    return e[0]
+
+
 def _grown(a: npt.NDArray[np.generic], need: int, fill: int | float = 0) -> npt.NDArray[np.generic]:
     if need <= len(a):
         return a
@@ -178,7 +182,7 @@ class StepTables:
         """Append the steps of the states ``sids``: by true action (stable: the steps' own order within one),
         as :meth:`CompiledModel._compile_many` orders each state's events."""
         t = self.n_terminals
-        intern, next_steps, states = self.intern, self.em.next_steps, self.states
+        intern, next_paths, states = self.intern, self.em.next_paths, self.states
         next_flag, held_flag = self._next_flag.tolist(), self._held_flag.tolist()
         handover = self.em.sequential_goals
         own: list[int] = []
@@ -207,10 +211,8 @@ class StepTables:
                     probs.append(1.0)
                 continue
             else:
-                steps = sorted(
-                    ((s.action, s.probability, (goal, s.node, -1)) for s in next_steps(states[sid])),
-                    key=lambda e: e[0],
-                )
+                steps = [(a, p, (goal, nn, -1)) for a, p, nn in next_paths(states[sid])]
+                steps.sort(key=_first)
             for a, p, nx in steps:
                 if not p > 0:
                     continue
