@@ -260,3 +260,28 @@ def test_step_tables_emit_the_event_tables_floats(sequential: bool) -> None:
         e_sym, e_act, e_end = cm.predict(ids, w)
         assert np.allclose(by_sym, e_sym, rtol=1e-12) and np.allclose(by_act, e_act, rtol=1e-12)
         assert abs(end - e_end) <= 1e-12 * max(1.0, abs(e_end))
+
+
+def test_compiled_loops_give_the_numpy_floats(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The bounded recognizer's compiled loops (numba, where it imports) and its numpy path: equal floats at
+    every observation (posteriors, discarded mass, error bound, predictions), past the cache bound too."""
+    from parc.recognition.step_tables import step_kernels
+
+    if step_kernels() is None:
+        pytest.skip("numba is not installed (the `fast` extra): only the numpy path exists here")
+    lib = generate_preset("paper-exp2", seed=0, order_probability=0.8).with_noise(PAPER)
+    scen = sample_scenarios(lib, 4, seed=5)
+
+    def run() -> list[tuple[object, ...]]:
+        rec = BoundedRecognizer(lib, threshold=1e-4, max_cached_states=80)
+        out = []
+        for s in scen:
+            rec.reset()
+            for b in recognize(rec, s.observed):
+                out.append((b.probabilities, b.info["discarded_total"], b.info["error_bound"], b.next_symbols))
+        return out
+
+    fast = run()
+    monkeypatch.setenv("PARC_KERNELS", "numpy")
+    assert step_kernels() is None
+    assert run() == fast

@@ -43,10 +43,12 @@ still in use and the most recently used ones (:meth:`StepTables.compact`), betwe
 
 Same input, same output, whatever the tables held before: a rebuild renumbers the states, and a sum
 taken in id order would then run in another order (other last bits, and a state on the threshold's edge
-kept in one run, dropped in the other). The belief is therefore kept in *canonical* order (by a key of
-each state that does not depend on its id, :meth:`StepTables.aggregate_canonical`), every layer of the
-closure and every emission result is put back in that order, and every sum runs over it: two runs give
-bit-identical posteriors whatever the cache bound, the rebuilds or the scenarios run before (tested).
+kept in one run, dropped in the other). The belief is therefore kept in an order that is a function of the
+stream alone: the initial states by goal, then every result in the order its states are first met when the
+rows of the states before it are read in order (each state's rows in an order of its own;
+:meth:`StepTables.aggregate`), and every sum runs over it: two runs give bit-identical posteriors whatever
+the cache bound, the rebuilds or the scenarios run before (tested). (Until issue 21's fourth round this order
+was a sort by a hash of each state, re-sorted at every layer: the same guarantee, at the cost of the sorts.)
 """
 
 from __future__ import annotations
@@ -134,7 +136,7 @@ class BoundedRecognizer:
     def reset(self) -> None:
         cm = self._cm
         ids, p = cm.initial()
-        self._ids, self._w = cm.aggregate_canonical(ids, np.asarray(p, dtype=np.float64) / float(np.sum(p)))
+        self._ids, self._w = cm.aggregate(ids, np.asarray(p, dtype=np.float64) / float(np.sum(p)))
         self._ghost = 0.0  # upper bound on the exact mass missing, relative to the mass kept
         self._dropped = 0.0
         self._kept_share = 1.0  # product over the steps of (1 - share of the mass dropped)
@@ -173,8 +175,8 @@ class BoundedRecognizer:
                 self._belief, symbol, self._unknown, self.library.name, self._n, time_ns
             )
             return self._belief
-        # canonical order: the sums below do not depend on the state ids
-        nxt, w = cm.aggregate_canonical(*cm.emit(*self._occ, o))
+        # (in the order of first appearance: the sums below do not depend on the state ids)
+        nxt, w = cm.emit_aggregated(*self._occ, o)
         z = float(w.sum())
         if not z > 0 or not math.isfinite(z):
             if self._ghost > 0 or self._ghost_pending > 0:

@@ -20,24 +20,69 @@ step (index ``T``, silent with probability 1) per goal of positive prior.
 
 States are interned (the execution model's nested tuples, once each) and the tables grow as states are
 compiled; :meth:`compact` rebuilds them keeping the states in use and the most recently used ones when more than
-``max_states`` are interned (between observations). Canonical keys (``hash`` of the state, the same in every
-process) give the recognizer an order of states that does not depend on their ids.
+``max_states`` are interned (between observations). Every result comes out in the order its states were
+first met while reading the rows in order (:meth:`aggregate`): fed a belief in such an order, the step
+gives one again, so no sum depends on the ids a state was given (the tables' history), without sorting.
+
+The loops over the rows are compiled (:mod:`parc.recognition.step_kernels`, numba) where numba imports;
+the numpy path gives the same floats.
 """
 
 from __future__ import annotations
 
+import os
+import warnings
+from typing import Any
+
 import numpy as np
 import numpy.typing as npt
 
+from parc.errors import RecognitionWarning
 from parc.plan.execution import DONE, ExecState, ExecutionModel
 from parc.recognition.gc_pause import gc_paused
 
-__all__ = ["StepTables"]
+__all__ = ["StepTables", "step_kernels"]
 
 IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
 
 COMPACT_KEEP = 0.5  # past max_states, the tables keep the most recently used states up to this share of it
+
+
+_loaded: dict[str, Any] = {}
+
+
+def step_kernels() -> Any:
+    """The compiled loops (:mod:`parc.recognition.step_kernels`), or None: without numba, with
+    ``PARC_KERNELS=numpy`` (the particle filters' switch, :mod:`parc.recognition.kernels`), or when they fail
+    to compile here (with a :class:`~parc.errors.RecognitionWarning`; the numpy path, the same floats, runs)."""
+    if os.environ.get("PARC_KERNELS", "").strip().lower() in ("numpy", "python", "off", "0"):
+        return None
+    if "k" not in _loaded:
+        k: Any = None
+        try:
+            from parc.recognition import step_kernels as mod
+
+            got = mod.aggregate(
+                np.array([2, 0, 2], dtype=np.int64),
+                np.array([0.5, 0.25, 0.125]),
+                np.zeros(3),
+                np.zeros(3, dtype=np.int8),
+            )
+            if got[0].tolist() != [2, 0] or got[1].tolist() != [0.625, 0.25]:
+                raise RuntimeError(f"self-check: {got}")
+            k = mod
+        except ImportError:
+            pass
+        except Exception as exc:  # a numba that cannot compile them here: say so, keep the numpy path
+            warnings.warn(
+                f"the compiled loops of the bounded recognizer failed ({type(exc).__name__}: {exc}); using the "
+                "numpy path (same results, slower; set PARC_KERNELS=numpy to silence this)",
+                RecognitionWarning,
+                stacklevel=2,
+            )
+        _loaded["k"] = k
+    return _loaded["k"]
 
 
 def _first(e: tuple[int, float, ExecState]) -> int:
@@ -55,8 +100,9 @@ def _grown(a: npt.NDArray[np.generic], need: int, fill: int | float = 0) -> npt.
 class StepTables:
     """An :class:`ExecutionModel`'s next steps as compact tables, compiled lazily (see the module docstring)."""
 
-    def __init__(self, execution: ExecutionModel, *, max_states: int = 200_000) -> None:
+    def __init__(self, execution: ExecutionModel, *, max_states: int = 200_000, kernels: bool = True) -> None:
         self.em = execution
+        self._k = step_kernels() if kernels else None
         self.library = execution.library
         self.n_terminals = t = execution.n_terminals
         self.n_goals = len(self.library.goals)
@@ -114,8 +160,6 @@ class StepTables:
         self.finished = np.zeros(64, dtype=bool)
         self.start = np.zeros(64, dtype=np.int64)
         self.n_steps = np.full(64, -1, dtype=np.int32)  # -1: not compiled yet
-        self.ckey = np.zeros(64, dtype=np.int64)
-        self._ck_ok = np.zeros(64, dtype=bool)
         self.last_used = np.zeros(64, dtype=np.int64)
         self.act = np.zeros(256, dtype=np.int32)
         self.nxt = np.zeros(256, dtype=np.int32)
@@ -123,6 +167,8 @@ class StepTables:
         self.prob = np.zeros(256, dtype=np.float64)
         self.n_compiled = 0
         self.n_rows = 0
+        self._acc = np.zeros(0)  # the compiled loops' scratch: a sum and a mark per state id, left zeroed
+        self._mark = np.zeros(0, dtype=np.int8)
         self._describe.clear()
         self.generation += 1
 
@@ -142,8 +188,6 @@ class StepTables:
                 self.finished = _grown(self.finished, n)  # type: ignore[assignment]
                 self.start = _grown(self.start, n)  # type: ignore[assignment]
                 self.n_steps = _grown(self.n_steps, n, -1)  # type: ignore[assignment]
-                self.ckey = _grown(self.ckey, n)  # type: ignore[assignment]
-                self._ck_ok = _grown(self._ck_ok, n)  # type: ignore[assignment]
                 self.last_used = _grown(self.last_used, n)  # type: ignore[assignment]
             self.last_used[sid] = self._tick
             self.goal[sid] = state[0]
@@ -281,8 +325,11 @@ class StepTables:
         it, and the mass of "the stream ends"."""
         self.ensure(ids)
         t = self.n_terminals
-        pos, rows = self._gather(ids)
-        m = np.bincount(self.act[rows], weights=w[pos] * self.prob[rows], minlength=t + 2)
+        if self._k is not None:
+            m = self._k.mass_by_action(ids, w, self.start, self.n_steps, self.act, self.prob, t + 2)
+        else:
+            pos, rows = self._gather(ids)
+            m = np.bincount(self.act[rows], weights=w[pos] * self.prob[rows], minlength=t + 2)
         by_sym = m @ self._emit_row
         by_act = m[:t] * self._emit_row[:t].sum(axis=1)
         return np.asarray(by_sym, dtype=np.float64), np.asarray(by_act, dtype=np.float64), float(m @ self._end)
@@ -299,27 +346,59 @@ class StepTables:
         res: FloatArray = np.minimum(np.maximum(out, self._emit_row[t + 1]), 1.0)
         return res
 
-    # -- canonical order --------------------------------------------------------------------------
+    # -- order ----------------------------------------------------------------------------------
     def canonical_keys(self, ids: IntArray) -> IntArray:
-        """The canonical key of each state of ``ids``: ``hash`` of the state (independent of the ids)."""
-        todo = ids[~self._ck_ok[ids]]
-        if len(todo):
-            for k in np.unique(todo).tolist():
-                self.ckey[k] = hash(self.states[k])
-            self._ck_ok[todo] = True
-        out: IntArray = self.ckey[ids]
+        """A key of each state of ``ids`` that does not depend on the ids: ``hash`` of the state (the same in
+        every process; for orders shown to users, not in the step)."""
+        return np.array([hash(self.states[k]) for k in ids.tolist()], dtype=np.int64)
+
+    def _scratch(self) -> tuple[FloatArray, npt.NDArray[np.int8]]:
+        n = len(self.goal)
+        if len(self._acc) < n:
+            self._acc, self._mark = np.zeros(n), np.zeros(n, dtype=np.int8)
+        return self._acc, self._mark
+
+    def emit_aggregated(self, ids: IntArray, w: FloatArray, o: int) -> tuple[IntArray, FloatArray]:
+        """:meth:`emit`, aggregated (:meth:`aggregate`)."""
+        if self._k is None:
+            return self.aggregate(*self.emit(ids, w, o))
+        self.ensure(ids)
+        r = self._r[:, :, o]
+        acc, mark = self._scratch()
+        out: tuple[IntArray, FloatArray] = self._k.emit(
+            ids, w, self.start, self.n_steps, self.act, self.nxt, self.held, self.prob,
+            r[0], r[1], r[2], r[3], self._x, float(self._q[o]), acc, mark,
+        )  # fmt: skip
         return out
 
-    def aggregate_canonical(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray]:
-        """Sum the masses of equal ids (in the order given), the result in canonical order (by key, then id)."""
+    def silent_aggregated(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray]:
+        """:meth:`silent`, aggregated (:meth:`aggregate`)."""
+        if self._k is None:
+            return self.aggregate(*self.silent(ids, w))
+        self.ensure(ids)
+        acc, mark = self._scratch()
+        out: tuple[IntArray, FloatArray] = self._k.silent(
+            ids, w, self.start, self.n_steps, self.act, self.nxt, self.prob, self._miss, acc, mark
+        )
+        return out
+
+    def aggregate(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray]:
+        """Sum the masses of equal ids (each sum in the order given, from 0); the states of positive sum in
+        the order of their first appearance in ``ids``. That order is a function of the order given, never
+        of the ids themselves: a belief kept in it, moved through rows read in a fixed order (each state's
+        own), stays in an order that does not depend on how the states were numbered (the tables' history)."""
         if len(ids) == 0:
             return ids, w
-        u, inv = np.unique(ids, return_inverse=True)
+        if self._k is not None:
+            acc, mark = self._scratch()
+            out: tuple[IntArray, FloatArray] = self._k.aggregate(ids, w, acc, mark)
+            return out
+        u, first, inv = np.unique(ids, return_index=True, return_inverse=True)
         s = np.bincount(inv, weights=w)
+        order = np.argsort(first)
+        u, s = u[order], s[order]
         pos = s > 0
-        u, s = u[pos], s[pos]
-        order = np.lexsort((u, self.canonical_keys(u)))
-        return u[order].astype(np.int64), np.asarray(s[order], dtype=np.float64)
+        return u[pos].astype(np.int64), np.asarray(s[pos], dtype=np.float64)
 
     # -- memory -----------------------------------------------------------------------------------
     def compact(self, ids: IntArray) -> IntArray:
@@ -391,19 +470,18 @@ class StepTables:
     def closure(
         self, ids: IntArray, w: FloatArray, tol: float, floor: float = 0.0
     ) -> tuple[IntArray, FloatArray, float]:
-        """:meth:`CompiledModel.closure_exact` (canonical) over these tables: layers of silent moves added
-        until a layer's mass is at most ``tol`` times the start mass (or ``max_chain`` layers), each layer and
-        the result in canonical order; with ``floor > 0`` a layer's states (after the first) lighter than
+        """:meth:`CompiledModel.closure_exact` over these tables: layers of silent moves added until a
+        layer's mass is at most ``tol`` times the start mass (or ``max_chain`` layers), each layer and the
+        result aggregated by :meth:`aggregate` (so in an order that does not depend on the ids); with ``floor > 0`` a layer's states (after the first) lighter than
         ``floor`` are dropped with every chain through them, the third value being the mass dropped."""
         total = float(w.sum())
         dropped = 0.0
         parts_i, parts_w = [ids], [w]
         cur_i, cur_w = ids, w
         for _ in range(self.max_chain):
-            nx, nw = self.silent(cur_i, cur_w)
-            if len(nx) == 0:
+            cur_i, cur_w = self.silent_aggregated(cur_i, cur_w)
+            if len(cur_i) == 0:
                 break
-            cur_i, cur_w = self.aggregate_canonical(nx, nw)
             if floor > 0:
                 light = cur_w < floor
                 if light.any():
@@ -418,5 +496,5 @@ class StepTables:
                 break
         if len(parts_i) == 1:
             return ids, w, dropped
-        occ_i, occ_w = self.aggregate_canonical(np.concatenate(parts_i), np.concatenate(parts_w))
+        occ_i, occ_w = self.aggregate(np.concatenate(parts_i), np.concatenate(parts_w))
         return occ_i, occ_w, dropped
