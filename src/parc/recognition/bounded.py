@@ -38,7 +38,7 @@ Bounded (``threshold > 0``, and/or ``max_support``)
     halves it again (never below the ``threshold`` given). Timing makes such runs non-reproducible;
     without a budget the recognizer is deterministic.
 
-Memory: ``max_cached_states`` bounds the interned states of the tables (default 1,000,000: ~320 bytes a
+Memory: ``max_cached_states`` bounds the interned states of the tables (default 800,000: ~380 bytes a
 state with its rows); past it they are rebuilt keeping the states
 still in use and the most recently used ones (:meth:`StepTables.compact`), between observations.
 
@@ -75,9 +75,9 @@ from parc.recognition.step_tables import StepTables
 
 __all__ = ["BoundedRecognizer"]
 
-#: the bound on the interned states of the step tables: ~320 bytes each (the state's plan tree, its index entry,
-#: its rows), so ~320 MB at the bound (docs/benchmarks.md, "Recognition at scale", round 4)
-DEFAULT_CACHED_STATES = 1_000_000
+#: the bound on the interned states of the step tables: ~380 bytes each (the state's plan tree, its index entry,
+#: its rows), so ~300 MB at the bound, ~480 MB with numba and the library (docs/benchmarks.md, "Recognition at scale", round 4)
+DEFAULT_CACHED_STATES = 800_000
 #: the threshold a time budget starts from when the recognizer was built exact (threshold 0)
 BUDGET_START_THRESHOLD = 1e-8
 #: the largest threshold a time budget may choose
