@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from parc.recognition import exact_kernel, kernels
+from parc.recognition.step_tables import step_kernels
 from parc.recognition.warmup import main, warm_up
 
 
@@ -15,6 +16,8 @@ def test_warm_up_runs_every_compiled_path_there_is(capsys: pytest.CaptureFixture
         want.add("pf")
         if exact_kernel.enabled():
             want.add("exact")
+        if step_kernels() is not None:
+            want.add("bounded")
     assert set(took) == want and all(s >= 0 for s in took.values())
     assert main() == 0
     out = capsys.readouterr().out

@@ -5,11 +5,12 @@ With the ``fast`` extra, the particle filter's kernels and the exact recognizer'
 first use and cached on disk (numba's ``cache=True``, beside the modules); a cold cache costs the first run that
 uses them about 10 s (exact) to 45 s (particle filter) of CPU on a small machine. This runs a few observations
 of a small noisy library through both (the exact recognizer past :data:`~parc.recognition.exact_kernel.LONG_STREAM`
-observations, where it switches to its compiled step), and says how long each took.
+observations, where it switches to its compiled step) and through the bounded recognizer (its compiled loops,
+since issue 21's fourth round: ~4 s cold), and says how long each took.
 
 >>> from parc.recognition.warmup import warm_up
 >>> sorted(warm_up(n_particles=50))  # doctest: +SKIP
-['exact', 'pf']
+['bounded', 'exact', 'pf']
 """
 
 from __future__ import annotations
@@ -19,8 +20,10 @@ import time
 
 from parc.plan.io import loads_library
 from parc.recognition import exact_kernel, kernels
+from parc.recognition.bounded import BoundedRecognizer
 from parc.recognition.exact import ExactRecognizer
 from parc.recognition.factory import create_recognizer
+from parc.recognition.step_tables import step_kernels
 
 __all__ = ["main", "warm_up"]
 
@@ -53,6 +56,12 @@ def warm_up(*, n_particles: int = 100) -> dict[str, float]:
         stream = [symbols[i % len(symbols)] for i in range(exact_kernel.LONG_STREAM + 8)]
         ExactRecognizer(library).observe_many(stream)
         took["exact"] = time.process_time() - t0
+    if step_kernels() is not None:  # the bounded recognizer's loops (what `auto` runs above its bound): ~4 s cold
+        t0 = time.process_time()
+        bounded = BoundedRecognizer(library, threshold=1e-3)
+        for s in symbols:
+            bounded.observe(s)
+        took["bounded"] = time.process_time() - t0
     return took
 
 
