@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from parc.recognition import exact_kernel, kernels, pruned
+from parc.recognition.step_tables import step_kernels
 from parc.recognition.warmup import main, warm_up
 
 
@@ -17,6 +18,8 @@ def test_warm_up_runs_every_compiled_path_there_is(capsys: pytest.CaptureFixture
             want.add("exact")
         if pruned.available():
             want.add("pruned")
+        if step_kernels() is not None:
+            want.add("bounded")
     assert set(took) == want and all(s >= 0 for s in took.values())
     assert main() == 0
     out = capsys.readouterr().out
