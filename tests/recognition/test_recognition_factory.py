@@ -72,7 +72,7 @@ def test_auto_picks_exact_on_small_and_the_filter_on_large_state_spaces() -> Non
     small = create_recognizer(lib, "auto:max_states=10", seed=0)
     assert isinstance(small, AutoRecognizer) and small.choice == "bounded"
     b = recognize(small, trace)[-1]
-    assert b.info["auto"] == "bounded" and "more than 10" in small.reason and "threshold 1e-06" in small.reason
+    assert b.info["auto"] == "bounded" and "more than 10" in small.reason and "threshold 5e-08" in small.reason  # (its tables hold every state: AUTO_THRESHOLD_FITS)
     assert b.info["auto_bound"] == b.info["error_bound"] and 0.0 <= b.info["auto_bound"] <= 1.0
     assert tv(b.probabilities, got[-1].probabilities) <= b.info["auto_bound"] + 1e-12
 

@@ -7,7 +7,8 @@ Choice, made once per library before the first observation
     (:mod:`~parc.recognition.state_bound`) is not enumerated: the same choice, deterministic, in milliseconds. At most that many, and no recursion: the
     :class:`~parc.recognition.exact.ExactRecognizer`. A larger finite state space: the bounded
     recognizer (:class:`~parc.recognition.bounded.BoundedRecognizer`, issue 21) with ``threshold``
-    (default :data:`AUTO_THRESHOLD`) and ``max_support``; its cost follows the posterior's support, not
+    (default :data:`AUTO_THRESHOLD_FITS` where the grammar's lower bound shows that every state a stream meets fits
+    in its tables, else :data:`AUTO_THRESHOLD`) and ``max_support``; its cost follows the posterior's support, not
     the library, and every belief carries its error bound. A recursion reachable from a goal (unbounded
     state space): the default :class:`~parc.recognition.particle.ParticleFilterRecognizer` (adapted
     proposal, optimal resampling) with ``n_particles``.
@@ -55,18 +56,18 @@ __all__ = ["AUTO_MAX_STATES", "AutoRecognizer"]
 #: noise, has 50,716 states).
 AUTO_MAX_STATES = 60_000
 #: The bounded recognizer's threshold above that bound (normalised mass below which a state is dropped),
-#: measured with ``benchmarks/bench_scale.py`` (docs/benchmarks.md, "Recognition at scale (issue 21)").
+#: measured with ``benchmarks/bench_scale.py`` (docs/benchmarks.md, "Recognition at scale (issue 21)"), where the
+#: grammar's lower bound on the states (:func:`~parc.recognition.state_bound.state_lower_bound`) is over
+#: :data:`AUTO_FITS_BELOW`: the states a stream meets at a smaller threshold outgrow the tables (1e-7 at
+#: 1,224,050 states: discarded .058 but more than 10^6 states held, and rebuilt).
 AUTO_THRESHOLD = 1e-6
-#: The bounded recognizer's table bound (``max_cached_states``) that ``auto`` gives it: the larger one where the
-#: grammar's lower bound on the states (:func:`~parc.recognition.state_bound.state_lower_bound`) is at most
-#: :data:`AUTO_CACHE_FITS_BELOW`, the bounded recognizer's default otherwise. Measured (docs/benchmarks.md,
-#: "Recognition at scale", round 3): on the 234,384-state library (lower bound 123,295) the tables overflowed
-#: 200,000 states and were rebuilt (LRU) step after step: 343 → 33 ms CPU per observation and 753 → 492 MB peak
-#: with 300,000 (nothing rebuilt); on the 1.2M-state library (lower bound 507,121) they overflow any bound that
-#: fits in memory, and a larger one only makes each rebuild dearer (400,000: 343 → 572 ms, 996 → 1,373 MB).
-#: The results are the same whatever the bound (the bounded recognizer works in canonical order, tested).
-AUTO_CACHE_LARGE = 300_000
-AUTO_CACHE_FITS_BELOW = 150_000
+#: The threshold where that lower bound is at most :data:`AUTO_FITS_BELOW` (every state the stream meets fits in
+#: the tables, so a smaller threshold costs only its step): at 234,384 states (lower bound 123,295) 1e-6 lost the
+#: exact recognizer's final top-1 in one scenario of ten and reported up to .112 discarded; 5e-8 has exact's top-1,
+#: TV .002 and reports at most .0115, at 27.9 against 12.3 ms CPU (round 4, docs/benchmarks.md).
+AUTO_THRESHOLD_FITS = 5e-8
+#: The grammar's lower bound up to which the bounded recognizer's tables hold every state a stream meets.
+AUTO_FITS_BELOW = 150_000
 #: The per-observation time budget ``auto`` chooses against when none is given (``budget_ms``), in ms of CPU.
 AUTO_BUDGET_MS = 1.0
 #: Largest reachable state space ``auto`` compiles eagerly where the pruned step can run (numba): up to it the
@@ -109,7 +110,7 @@ class AutoRecognizer:
         top_k: int = 3,
         explain_k: int = 3,
         sequential_goals: bool = False,
-        threshold: float = AUTO_THRESHOLD,
+        threshold: float | None = None,
         max_support: int | None = None,
         **pf_options: Any,
     ) -> None:
@@ -147,6 +148,8 @@ class AutoRecognizer:
                 self._initial_reason = f"particle filter (N = {n_particles}): {_short(str(err))}"
             else:
                 self.initial_choice = "bounded"
+                if threshold is None:
+                    threshold = _bounded_threshold(err.lower_bound)
                 support = "" if max_support is None else f", at most {max_support} states"
                 self._initial_reason = (
                     f"bounded exact recognizer (threshold {threshold:g}{support}"
@@ -162,7 +165,7 @@ class AutoRecognizer:
                     top_k=top_k,
                     explain_k=explain_k,
                     sequential_goals=sequential_goals,
-                    max_cached_states=pf_options.get("max_cached_states", _bounded_cache(err.lower_bound)),
+                    **({"max_cached_states": pf_options["max_cached_states"]} if "max_cached_states" in pf_options else {}),
                 )
         else:
             self.initial_choice = "exact"
@@ -326,9 +329,9 @@ def _proof(err: StateSpaceTooLarge, max_states: int) -> str:
     return f"; at least {lower} counted from the grammar" if lower is not None and lower > max_states else ""
 
 
-def _bounded_cache(lower: int | None) -> int:
-    """``max_cached_states`` for the bounded recognizer of ``auto`` (see :data:`AUTO_CACHE_LARGE`), from the
-    grammar's lower bound on the states that :func:`~parc.recognition.exact.count_states` computed."""
-    if lower is not None and lower <= AUTO_CACHE_FITS_BELOW:
-        return AUTO_CACHE_LARGE
-    return 200_000
+def _bounded_threshold(lower: int | None) -> float:
+    """The bounded recognizer's threshold for ``auto`` (:data:`AUTO_THRESHOLD_FITS` or :data:`AUTO_THRESHOLD`), from
+    the grammar's lower bound on the states that :func:`~parc.recognition.exact.count_states` computed."""
+    if lower is not None and lower <= AUTO_FITS_BELOW:
+        return AUTO_THRESHOLD_FITS
+    return AUTO_THRESHOLD
