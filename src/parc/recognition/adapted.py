@@ -42,6 +42,7 @@ import numpy as np
 from parc.plan.execution import ExecState
 from parc.recognition.belief import GoalBelief
 from parc.recognition.compiled import FLAG_UNEXPLAINED, FloatArray, IntArray
+from parc.recognition.emission_memo import EmissionRows
 from parc.recognition.filtering import ParticleFilterBase
 from parc.recognition.kernels import enabled as kernels_enabled
 from parc.recognition.kernels import kernels
@@ -72,6 +73,7 @@ class AdaptedFilter(ParticleFilterBase):
         max_enumerated: int | None = None,
         tol: float = 1e-10,
         fast: bool | None = None,
+        rows: bool = True,
         **kwargs: Any,
     ) -> None:
         super().__init__(*args, **kwargs)
@@ -86,6 +88,10 @@ class AdaptedFilter(ParticleFilterBase):
         self.tol = tol
         # the compiled kernels (numba, the `fast` extra) where they import; the numpy path otherwise
         self._fast = kernels_enabled() if fast is None else bool(fast) and kernels_enabled()
+        # the step through the rows memoised per (state, symbol); rows=False: the chains walked every step
+        self._rows: EmissionRows | None = (
+            EmissionRows(self.model, tol, self._limit(), fast=self._fast) if rows else None
+        )
         self._ids: IntArray = np.zeros(0, dtype=np.int64)
         self._w: FloatArray = np.zeros(0)
         self._occ: tuple[IntArray, FloatArray] = (self._ids, self._w)
@@ -123,6 +129,15 @@ class AdaptedFilter(ParticleFilterBase):
     def _set_population(self, ids: IntArray, w: FloatArray) -> None:
         self._ids, self._w = ids, w
         cm = self.model
+        if self._rows is not None:  # closed per step, through the rows; predicted from the folded laws
+            (cm.ensure_kernel if self._fast else cm.ensure)(ids)
+            self._occ, self._res = (ids[:0], w[:0]), (ids, w)
+            return
+        self._close()
+
+    def _close(self) -> None:
+        """The population closed under the silent moves, walked (the residual: past ``max_enumerated``)."""
+        cm, ids, w = self.model, self._ids, self._w
         close = cm.closure_bounded_kernel if self._fast else cm.closure_bounded
         occ_i, occ_w, res_i, res_w = close(ids, w, self.tol, self._limit())
         self._occ, self._res = (occ_i, occ_w), (res_i, res_w)
@@ -159,11 +174,20 @@ class AdaptedFilter(ParticleFilterBase):
 
     def _step(self, o: int, time_ns: int | None) -> GoalBelief:
         cm, n, fast = self.model, self._n_target, self._fast
-        # exact: every enumerated missing chain, then the emission of o
-        emit = cm.emit_sparse_kernel if fast else cm.emit_sparse
-        nxt, w = emit(*self._occ, o)  # only the events that emit o
+        # exact: every missing chain (through the memoised rows, or walked), then the emission of o
+        stepped = None if self._rows is None else self._rows.step(self._ids, self._w, o)
+        if stepped is None and self._rows is not None:  # some state's closure too large for a row: walk
+            self._close()
+        if stepped is not None:
+            nxt, w = stepped
+            res_i, res_w = self._ids[:0], self._w[:0]
+            n_anc = len(self._ids)
+        else:
+            emit = cm.emit_sparse_kernel if fast else cm.emit_sparse
+            nxt, w = emit(*self._occ, o)  # only the events that emit o
+            res_i, res_w = self._res
+            n_anc = len(self._occ[0])
         exact_part = float(w.sum())
-        res_i, res_w = self._res
         sampled = 0
         if len(res_i):  # the mass still silent past the enumeration bound: Monte Carlo
             canon = cm.canonical_order_kernel(res_i) if fast else cm.canonical_order(res_i)
@@ -199,7 +223,7 @@ class AdaptedFilter(ParticleFilterBase):
         self._set_population(pop, pw)
         info = {
             "survivors": n,
-            "n_ancestors": len(self._occ[0]),
+            "n_ancestors": n_anc,
             "n_successors": n_succ,
             "n_sampled": sampled,
             "exact_step": sampled == 0 and n_succ <= n and self.resampling == "optimal",

@@ -31,6 +31,7 @@ from parc.recognition.kernels_numba import (  # noqa: F401  (re-exported: kernel
     predict,
     sort_by_goal,
 )
+from parc.recognition.kernels_rows import build_rows, emit_rows, rows_missing, rows_oversize  # noqa: F401
 from parc.recognition.numpy_sums import pairwise_sum
 
 
@@ -326,3 +327,4 @@ def prediction(
             by_act[j] = by_act[j] + sa[j]
         p_end = p_end + s[0]
     return by_sym, by_act, p_end
+
