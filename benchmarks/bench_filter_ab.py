@@ -13,6 +13,15 @@ of medians to the first tree, and the largest difference of any goal posterior a
 tree's (0 or rounding: the same seeded results; larger: the draws changed) with the share of scenarios
 whose final top-1 goal is the same.
 
+With ``--exact`` (for a change of floats or draws: the accuracy, paired on the same scenarios), the exact
+recognizer runs once on the same scenarios (with the first tree) and every tree gets the total variation of
+its goal posterior to exact (mean over every step of every scenario, and the share of steps over .05), its
+final top-1 against the true goal beside exact's, and the paired difference of the per-scenario mean TV
+from the first tree (mean ± standard error over the scenarios).
+
+    python benchmarks/bench_filter_ab.py --library exp2 --spec pf:1000 --trials 300 --rounds 1 --exact \
+        --tree old=/tmp/parc-old/src --tree new=src
+
 Libraries: a name or file (``parc.corpus.load_library``), or the generated curve of
 ``benchmarks/bench_scale.py`` (``o0.8``, ``o0.5``, ``paper27`` = ``paper-exp2 --seed 0`` with 27,064 states,
 ``or4``, ``and4``; the paper's noise).
@@ -82,6 +91,7 @@ def child(library: str, spec: str, trials: int, out: Path) -> None:
         "wall_mean_ms": 1000 * wall / max(1, len(cpu)),
         "n_obs": len(cpu),
         "posteriors": post,
+        "truth": [list(lib.goals).index(s.goal) for s in scen],
     }
     out.write_text(json.dumps(res))
 
@@ -97,6 +107,7 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=40)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--tree", action="append", default=[], help="LABEL=PATH[:VAR=VALUE...] (repeatable)")
+    ap.add_argument("--exact", action="store_true", help="also the accuracy against the exact recognizer")
     ap.add_argument("--child", nargs=4, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
@@ -124,6 +135,13 @@ def main() -> None:
                     f"wall mean {res['wall_mean_ms']:.3f} ({res['n_obs']} obs; load {os.getloadavg()[0]:.1f})",
                     flush=True,
                 )
+        exact = None
+        if args.exact:
+            _, path, env = parsed[0]
+            out = Path(tmp) / "exact.json"
+            cmd = [sys.executable, __file__, "--child", args.library, "exact", str(args.trials), str(out)]
+            subprocess.run(cmd, env={**os.environ, "PYTHONPATH": path, **env}, check=True)
+            exact = json.loads(out.read_text())
     base_label = parsed[0][0]
     base_med = statistics.median(x["cpu_median_ms"] for x in results[base_label])
     base_post = results[base_label][0]["posteriors"]
@@ -153,6 +171,36 @@ def main() -> None:
         n = sum(1 for x in base_post if x)
         print(
             f"| {label} | {' / '.join(f'{m:.2f}' for m in meds)} | {med:.2f} | {base_med / med:.2f} | {diff:.2g} | {same}/{n} |"
+        )
+
+    if exact is not None:
+        _accuracy(exact, {label: results[label][0] for label, _, _ in parsed}, base_label)
+
+
+def _tv(p: list[float], q: list[float]) -> float:
+    return 0.5 * sum(abs(a - b) for a, b in zip(p, q, strict=True))
+
+
+def _accuracy(exact: dict[str, Any], runs: dict[str, dict[str, Any]], base_label: str) -> None:
+    """The accuracy table of ``--exact``: TV to exact, final top-1, paired against the first tree."""
+    ex, truth = exact["posteriors"], exact["truth"]
+    scored = [i for i, x in enumerate(ex) if x]
+    ex_top = statistics.fmean(_top(ex[i][-1]) == truth[i] for i in scored)
+    per: dict[str, list[float]] = {}
+    print(f"\naccuracy against exact, {len(scored)} scenarios (exact's final top-1 {ex_top:.3f})")
+    print("| tree | mean TV to exact | steps with TV > .05 | final top-1 | paired Δ mean TV vs " + base_label + " |")
+    print("| --- | --- | --- | --- | --- |")
+    for label, res in runs.items():
+        post = res["posteriors"]
+        tvs = [[_tv(p, q) for p, q in zip(post[i], ex[i], strict=True)] for i in scored]
+        per[label] = [statistics.fmean(t) for t in tvs]
+        flat = [x for t in tvs for x in t]
+        top = statistics.fmean(_top(post[i][-1]) == truth[i] for i in scored)
+        d = [a - b for a, b in zip(per[label], per[base_label], strict=True)]
+        se = statistics.stdev(d) / len(d) ** 0.5 if len(d) > 1 else 0.0
+        print(
+            f"| {label} | {statistics.fmean(flat):.4f} | {sum(x > 0.05 for x in flat) / len(flat):.3f} | "
+            f"{top:.3f} | {statistics.fmean(d):+.4f} ± {se:.4f} |"
         )
 
 

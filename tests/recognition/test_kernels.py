@@ -38,7 +38,8 @@ def _pair(lib: PlanLibrary, **kw: object) -> tuple[AdaptedFilter, AdaptedFilter]
     "kw",
     [
         {"n_particles": 40},  # resampling draws at every step
-        {"n_particles": 40, "max_enumerated": 60},  # the closure is cut: the Monte Carlo residual too
+        {"n_particles": 40, "max_enumerated": 60},  # rows of closures up to 60 states
+        {"n_particles": 40, "max_enumerated": 60, "rows": False},  # walked, cut: the Monte Carlo residual too
         {"n_particles": 5000},  # every step exact
         {"n_particles": 40, "max_cached_states": 150},  # tables rebuilt between observations
     ],

@@ -48,10 +48,13 @@ from parc.recognition.kernels import enabled as kernels_enabled
 from parc.recognition.kernels import kernels
 from parc.recognition.resampling import Resampler, multinomial, resampler, systematic
 
-__all__ = ["DEFAULT_RESAMPLING", "AdaptedFilter"]
+__all__ = ["DEFAULT_RESAMPLING", "DEFAULT_ROW_TOL", "AdaptedFilter"]
 
 # "optimal" measured closer to exact at equal N and within the time targets (docs/recognition.md, "Resampling")
 DEFAULT_RESAMPLING = "optimal"
+# the entries of a memoised emission row below this share of its mass are left out while the step resamples
+# (docs/benchmarks.md, issue 21 round 4: 1e-6 measured as accurate as the whole rows against exact)
+DEFAULT_ROW_TOL = 1e-6
 
 
 class AdaptedFilter(ParticleFilterBase):
@@ -61,7 +64,10 @@ class AdaptedFilter(ParticleFilterBase):
     ``"systematic"`` becomes ``"multinomial"`` with ``stratified=False``), ``max_enumerated`` (the bound
     on the states an exact closure may visit per step), ``tol`` (relative silent mass left out),
     ``fast`` (None: the compiled kernels of :mod:`parc.recognition.kernels` when numba imports; False: the
-    numpy path; both give the same beliefs to rounding).
+    numpy path; both give the same beliefs to rounding), ``rows`` (default True: the step through the rows
+    memoised per state and symbol, :mod:`parc.recognition.emission_memo`; False: the chains walked at every
+    step), ``row_tol`` (a row's entries below this share of its mass are left out of a step that resamples;
+    0: never).
     """
 
     proposal = "adapted"
@@ -74,6 +80,7 @@ class AdaptedFilter(ParticleFilterBase):
         tol: float = 1e-10,
         fast: bool | None = None,
         rows: bool = True,
+        row_tol: float = DEFAULT_ROW_TOL,
         **kwargs: Any,
     ) -> None:
         super().__init__(*args, **kwargs)
@@ -85,12 +92,15 @@ class AdaptedFilter(ParticleFilterBase):
             msg = f"max_enumerated: expected a positive number of states, found {max_enumerated}"
             raise ValueError(msg)
         self.max_enumerated = max_enumerated
+        if not 0 <= row_tol < 1:
+            msg = f"row_tol: expected a share in [0, 1), found {row_tol}"
+            raise ValueError(msg)
         self.tol = tol
         # the compiled kernels (numba, the `fast` extra) where they import; the numpy path otherwise
         self._fast = kernels_enabled() if fast is None else bool(fast) and kernels_enabled()
         # the step through the rows memoised per (state, symbol); rows=False: the chains walked every step
         self._rows: EmissionRows | None = (
-            EmissionRows(self.model, tol, self._limit(), fast=self._fast) if rows else None
+            EmissionRows(self.model, tol, self._limit(), fast=self._fast, prune=row_tol) if rows else None
         )
         self._ids: IntArray = np.zeros(0, dtype=np.int64)
         self._w: FloatArray = np.zeros(0)
@@ -176,6 +186,8 @@ class AdaptedFilter(ParticleFilterBase):
         cm, n, fast = self.model, self._n_target, self._fast
         # exact: every missing chain (through the memoised rows, or walked), then the emission of o
         stepped = None if self._rows is None else self._rows.step(self._ids, self._w, o)
+        if stepped is not None and self._rows is not None and self._rows.prune > 0 and len(stepped[0]) <= n:
+            stepped = self._rows.step(self._ids, self._w, o, full=True)  # nothing to resample: the whole rows
         if stepped is None and self._rows is not None:  # some state's closure too large for a row: walk
             self._close()
         if stepped is not None:

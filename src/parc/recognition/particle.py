@@ -36,7 +36,7 @@ from typing import Any, Unpack
 
 from parc.plan.execution import ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
-from parc.recognition.adapted import DEFAULT_RESAMPLING, AdaptedFilter
+from parc.recognition.adapted import DEFAULT_RESAMPLING, DEFAULT_ROW_TOL, AdaptedFilter
 from parc.recognition.belief import GoalBelief
 from parc.recognition.bootstrap import BootstrapFilter
 from parc.recognition.filtering import FilterOptions, ParticleFilterBase
@@ -68,7 +68,7 @@ class ParticleFilterRecognizer:
         endless streams); ``stratified`` (default True): stratified / systematic draws (False: the
         plain independent draws, and multinomial resampling); ``proposal``: ``"adapted"`` (default) or
         ``"bootstrap"`` (the paper's); ``resampling``: ``"optimal"`` (default), ``"systematic"`` or
-        ``"multinomial"`` (adapted proposal only); ``max_enumerated``, ``tol``: see
+        ``"multinomial"`` (adapted proposal only); ``max_enumerated``, ``row_tol``: see
         :class:`~parc.recognition.adapted.AdaptedFilter`.
     """
 
@@ -79,6 +79,7 @@ class ParticleFilterRecognizer:
         proposal: str = DEFAULT_PROPOSAL,
         resampling: str = DEFAULT_RESAMPLING,
         max_enumerated: int | None = None,
+        row_tol: float | None = None,
         **options: Unpack[FilterOptions],
     ) -> None:
         cls = PROPOSALS.get(proposal)
@@ -90,7 +91,13 @@ class ParticleFilterRecognizer:
             raise ValueError(msg)
         self.filter: ParticleFilterBase
         if cls is AdaptedFilter:
-            self.filter = AdaptedFilter(library, resampling=resampling, max_enumerated=max_enumerated, **options)
+            self.filter = AdaptedFilter(
+                library,
+                resampling=resampling,
+                max_enumerated=max_enumerated,
+                row_tol=DEFAULT_ROW_TOL if row_tol is None else row_tol,
+                **options,
+            )
         else:
             self.filter = BootstrapFilter(library, **options)
         self.library = library

@@ -1,0 +1,123 @@
+"""The adapted filter's step through the emission rows memoised per (state, symbol) (issue 21, round 4):
+the kernel and numpy paths build the same rows and steps bit for bit, a seeded filter gives the same
+posteriors past the memo's bound and past the tables' bound, oversized closures walk the chains, and the
+rows' step is the walked step to rounding where nothing is left out."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import NOISY, kitchen
+from parc.plan.library import PlanLibrary
+from parc.plan.noise import NoiseModel
+from parc.recognition.adapted import AdaptedFilter
+from parc.recognition.emission_memo import EmissionRows
+from parc.synth.scenarios import sample_scenarios
+
+numba = pytest.importorskip("numba", reason="the compiled kernels need numba (pip install 'parc-robotics[fast]')")
+
+
+def _generated() -> PlanLibrary:
+    from parc.synth.generator import generate_library
+
+    noise = NoiseModel(mislabeled=0.3, missing=0.1, extraneous=0.1)
+    return generate_library(
+        noise=noise, n_actions=6, n_goals=4, depth=3, and_branching=4, order_probability=0.5, seed=2
+    )
+
+
+def _run(f: AdaptedFilter, lib: PlanLibrary, n: int = 8) -> list[tuple[float, ...]]:
+    out = []
+    for s in sample_scenarios(lib, n, seed=4):
+        f.reset()
+        out += [f.observe(sym).probabilities for sym in s.observed]
+    return out
+
+
+@pytest.mark.parametrize("row_tol", [0.0, 1e-3])
+def test_kernel_and_numpy_rows_are_the_same_bits(row_tol: float) -> None:
+    """Every row built by ``build_rows`` equals the numpy path's, and so does a step from one state (the same
+    sums in the same order), with and without entries left out; the filters agree to rounding (the rest of
+    the step rounds a few totals differently, as before)."""
+    lib = _generated()
+    fast = AdaptedFilter(lib, seed=3, fast=True, n_particles=40, row_tol=row_tol)
+    slow = AdaptedFilter(lib, seed=3, fast=False, n_particles=40, row_tol=row_tol)
+    assert fast._fast and not slow._fast
+    pf, ps = _run(fast, lib), _run(slow, lib)
+    assert all(a == pytest.approx(b, abs=1e-12) for a, b in zip(pf, ps, strict=True))
+    rf, rs = fast._rows, slow._rows
+    assert rf is not None and rs is not None and rf.n_built > 50
+    checked = 0
+    for o, ptr in rs._ptr.items():
+        for x in np.flatnonzero(ptr >= 0)[:40].tolist():
+            ids, w = np.array([x], dtype=np.int64), np.array([1.0])
+            a, b = rf.step(ids, w, o, full=True), rs.step(ids, w, o, full=True)
+            assert a is not None and b is not None
+            assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+            checked += 1
+    assert checked > 50
+
+
+def test_rows_step_is_the_walked_step_where_nothing_is_left_out() -> None:
+    """With every step exact (N above the library's states, whole rows), the rows' filter is the walking
+    filter to rounding: the same posteriors and evidence."""
+    lib = kitchen(NOISY)
+    rows = AdaptedFilter(lib, seed=0, n_particles=5000, row_tol=0.0)
+    walk = AdaptedFilter(lib, seed=0, n_particles=5000, rows=False)
+    for s in sample_scenarios(lib, 6, seed=1):
+        rows.reset()
+        walk.reset()
+        for sym in s.observed:
+            a, b = rows.observe(sym), walk.observe(sym)
+            assert a.probabilities == pytest.approx(b.probabilities, abs=1e-9)
+            assert a.info["log_evidence"] == pytest.approx(b.info["log_evidence"], abs=1e-8)
+            assert a.info["exact_step"] and a.info["n_sampled"] == 0
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_same_posteriors_past_the_memo_bound_and_the_table_bound(fast: bool) -> None:
+    """A memo dropped at nearly every step (``max_entries`` tiny) gives the same floats as an unbounded memo,
+    and the same on a second pass after ``reset()``; with tables rebuilt between observations, two filters of
+    the same seed give the same floats."""
+    lib = _generated()
+    base = AdaptedFilter(lib, seed=5, fast=fast, n_particles=30)
+    small = AdaptedFilter(lib, seed=5, fast=fast, n_particles=30)
+    assert small._rows is not None
+    small._rows.max_entries = 50
+    ref = _run(base, lib)
+    assert _run(small, lib) == ref
+    assert small._rows.n_dropped > 5
+    assert _run(small, lib) == ref  # a second pass, after reset()
+    # tables rebuilt between observations (the rows dropped with them): the same floats from the same seed
+    # (as for the walked step, a second pass over rebuilt tables may sum in another order: not compared)
+    tables = [AdaptedFilter(lib, seed=5, fast=fast, n_particles=30, max_cached_states=60) for _ in range(2)]
+    runs = [_run(t, lib) for t in tables]
+    assert tables[0]._rows is not None and tables[0]._rows.n_dropped > 5
+    assert runs[0] == runs[1]
+
+
+def test_a_closure_too_large_for_a_row_walks_the_chains() -> None:
+    """``max_enumerated`` below a state's closure: no row for it; those steps walk the chains (with the
+    Monte Carlo residual), and the posteriors stay those of the numpy path."""
+    lib = _generated()
+    fast = AdaptedFilter(lib, seed=3, fast=True, n_particles=40, max_enumerated=4)
+    slow = AdaptedFilter(lib, seed=3, fast=False, n_particles=40, max_enumerated=4)
+    walked = 0
+    for s in sample_scenarios(lib, 6, seed=4):
+        fast.reset()
+        slow.reset()
+        for sym in s.observed:
+            a, b = fast.observe(sym), slow.observe(sym)
+            walked += a.info["n_sampled"] > 0
+            assert a.probabilities == pytest.approx(b.probabilities, abs=1e-12)
+    assert walked > 0
+
+
+def test_memo_validates_its_bound() -> None:
+    lib = kitchen(NOISY)
+    with pytest.raises(ValueError, match="row_tol"):
+        AdaptedFilter(lib, row_tol=1.5)
+    f = AdaptedFilter(lib, seed=0)
+    assert isinstance(f._rows, EmissionRows) and f._rows.prune > 0
+    assert AdaptedFilter(lib, rows=False)._rows is None
