@@ -188,20 +188,31 @@ def _accuracy(exact: dict[str, Any], runs: dict[str, dict[str, Any]], base_label
     ex_top = statistics.fmean(_top(ex[i][-1]) == truth[i] for i in scored)
     per: dict[str, list[float]] = {}
     print(f"\naccuracy against exact, {len(scored)} scenarios (exact's final top-1 {ex_top:.3f})")
-    print("| tree | mean TV to exact | steps with TV > .05 | final top-1 | paired Δ mean TV vs " + base_label + " |")
-    print("| --- | --- | --- | --- | --- |")
+    print(
+        "| tree | mean TV to exact | steps with TV > .05 | final top-1 | final top-1 = exact's | paired Δ mean TV vs "
+        + base_label
+        + " | paired Δ final top-1 |"
+    )
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    hit: dict[str, list[float]] = {}
     for label, res in runs.items():
         post = res["posteriors"]
         tvs = [[_tv(p, q) for p, q in zip(post[i], ex[i], strict=True)] for i in scored]
         per[label] = [statistics.fmean(t) for t in tvs]
         flat = [x for t in tvs for x in t]
-        top = statistics.fmean(_top(post[i][-1]) == truth[i] for i in scored)
+        hit[label] = [float(_top(post[i][-1]) == truth[i]) for i in scored]
+        agree = statistics.fmean(_top(post[i][-1]) == _top(ex[i][-1]) for i in scored)
         d = [a - b for a, b in zip(per[label], per[base_label], strict=True)]
-        se = statistics.stdev(d) / len(d) ** 0.5 if len(d) > 1 else 0.0
+        h = [a - b for a, b in zip(hit[label], hit[base_label], strict=True)]
         print(
             f"| {label} | {statistics.fmean(flat):.4f} | {sum(x > 0.05 for x in flat) / len(flat):.3f} | "
-            f"{top:.3f} | {statistics.fmean(d):+.4f} ± {se:.4f} |"
+            f"{statistics.fmean(hit[label]):.3f} | {agree:.3f} | {statistics.fmean(d):+.4f} ± {_se(d):.4f} | "
+            f"{statistics.fmean(h):+.3f} ± {_se(h):.3f} |"
         )
+
+
+def _se(d: list[float]) -> float:
+    return statistics.stdev(d) / len(d) ** 0.5 if len(d) > 1 else 0.0
 
 
 if __name__ == "__main__":

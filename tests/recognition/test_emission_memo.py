@@ -52,7 +52,7 @@ def test_kernel_and_numpy_rows_are_the_same_bits(row_tol: float) -> None:
     for o, ptr in rs._ptr.items():
         for x in np.flatnonzero(ptr >= 0)[:40].tolist():
             ids, w = np.array([x], dtype=np.int64), np.array([1.0])
-            a, b = rf.step(ids, w, o, full=True), rs.step(ids, w, o, full=True)
+            a, b = rf.step(ids, w, o), rs.step(ids, w, o)
             assert a is not None and b is not None
             assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
             checked += 1

@@ -185,10 +185,11 @@ class AdaptedFilter(ParticleFilterBase):
     def _step(self, o: int, time_ns: int | None) -> GoalBelief:
         cm, n, fast = self.model, self._n_target, self._fast
         # exact: every missing chain (through the memoised rows, or walked), then the emission of o
-        stepped = None if self._rows is None else self._rows.step(self._ids, self._w, o)
-        if stepped is not None and self._rows is not None and self._rows.prune > 0 and len(stepped[0]) <= n:
-            stepped = self._rows.step(self._ids, self._w, o, full=True)  # nothing to resample: the whole rows
-        if stepped is None and self._rows is not None:  # some state's closure too large for a row: walk
+        rows = self._rows
+        stepped = None if rows is None else rows.step(self._ids, self._w, o)
+        if stepped is not None and rows is not None and rows.prune > 0 and len(stepped[0]) <= n:
+            stepped = None  # nothing to resample: the step walks the chains, leaving nothing out (exact)
+        if stepped is None and rows is not None:  # (or some state's closure was too large for a row)
             self._close()
         if stepped is not None:
             nxt, w = stepped

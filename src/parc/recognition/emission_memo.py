@@ -56,7 +56,6 @@ class EmissionRows:
         self._gen = self.cm.generation
         self._ptr: dict[int, I32] = {}  # symbol -> per state: first entry of its row in the pool, or -1
         self._len: dict[int, I32] = {}  # symbol -> per state: its row's length (OVERSIZE: none)
-        self._keep: dict[int, I32] = {}  # symbol -> per state: the entries of its row kept by ``prune``
         self._pool_i: IntArray = np.zeros(1024, dtype=np.int64)
         self._pool_w: FloatArray = np.zeros(1024)
         self._n_pool = 0
@@ -66,42 +65,39 @@ class EmissionRows:
         """Entries held by the memo's rows."""
         return self._n_pool
 
-    def _tables(self, o: int, full: bool = True) -> tuple[I32, I32]:
-        """The row offsets and lengths for ``o`` (``full``: whole rows; else the entries kept by ``prune``)."""
+    def _tables(self, o: int) -> tuple[I32, I32]:
+        """The row offsets and lengths for ``o``, as long as the state tables' capacity."""
         cap = len(self.cm.goal)  # every state id is below the tables' capacity
-        ptr = self._ptr.get(o)
-        if ptr is None or len(ptr) < cap:
+        ptr, ln = self._ptr.get(o), self._len.get(o)
+        if ptr is None or ln is None or len(ptr) < cap:
             n_old = 0 if ptr is None else len(ptr)
-            p2, l2, k2 = np.full(cap, -1, dtype=np.int32), np.zeros(cap, dtype=np.int32), np.zeros(cap, dtype=np.int32)
-            if ptr is not None:
-                p2[:n_old], l2[:n_old], k2[:n_old] = ptr, self._len[o], self._keep[o]
-            self._ptr[o], self._len[o], self._keep[o] = p2, l2, k2
-            ptr = p2
-        return ptr, (self._len[o] if full or self.prune <= 0 else self._keep[o])
+            p2, l2 = np.full(cap, -1, dtype=np.int32), np.zeros(cap, dtype=np.int32)
+            if ptr is not None and ln is not None:
+                p2[:n_old], l2[:n_old] = ptr, ln
+            self._ptr[o], self._len[o] = p2, l2
+            ptr, ln = p2, l2
+        return ptr, ln
 
-    def step(
-        self, ids: IntArray, w: FloatArray, o: int, *, full: bool = False
-    ) -> tuple[IntArray, FloatArray] | None:
+    def step(self, ids: IntArray, w: FloatArray, o: int) -> tuple[IntArray, FloatArray] | None:
         """``Σ_x w_x · row(x, o)`` over the distinct states ``ids`` (sorted), summed per next state (sorted by
-        id, positive weights only); None when some state of ``ids`` has no row (closure over ``limit``).
-        With ``prune`` > 0 only the entries each row keeps, unless ``full``."""
+        id, positive weights only); None when some state of ``ids`` has no row (closure over ``limit``)."""
         if self.cm.generation != self._gen:
             self.n_dropped += 1
             self._clear()
-        ptr, ln = self._tables(o, full)
+        ptr, ln = self._tables(o)
         if self.fast:
             from parc.recognition.kernels import kernels
 
             k = kernels()
             if k.rows_missing(ids, ptr):
-                ptr, ln = self._fill(ids, o, full)
+                ptr, ln = self._fill(ids, o)
             if k.rows_oversize(ids, ln):
                 return None
             acc, mark = self.cm._scratch()
             out: tuple[IntArray, FloatArray] = k.emit_rows(ids, w, ptr, ln, self._pool_i, self._pool_w, acc, mark)
             return out
         if (ptr[ids] == -1).any():
-            ptr, ln = self._fill(ids, o, full)
+            ptr, ln = self._fill(ids, o)
         lens = ln[ids].astype(np.int64)
         if (lens == OVERSIZE).any():
             return None
@@ -112,7 +108,7 @@ class EmissionRows:
         return self.cm.aggregate(self._pool_i[idx], w[pos] * self._pool_w[idx])
 
     # -- building rows --------------------------------------------------------------------------
-    def _fill(self, ids: IntArray, o: int, full: bool) -> tuple[I32, I32]:
+    def _fill(self, ids: IntArray, o: int) -> tuple[I32, I32]:
         """Build the rows of ``ids`` missing for ``o`` (the memo dropped first when over ``max_entries``:
         it then holds at most one step's rows past the bound)."""
         if self._n_pool > self.max_entries:
@@ -120,7 +116,7 @@ class EmissionRows:
             self._clear()
         ptr, _ = self._tables(o)
         self._build(ids[ptr[ids] == -1], o)
-        return self._tables(o, full)
+        return self._tables(o)
 
     def _build(self, todo: IntArray, o: int) -> None:
         """Compute and store the rows of the states ``todo`` (distinct, none memoised) for the symbol ``o``."""
@@ -147,8 +143,8 @@ class EmissionRows:
                 rest = rest[done:]
         else:
             for x in todo.tolist():
-                n, n_keep, ri, rw = self._row_numpy(x, o)
-                lens_all.append(np.array([[n, n_keep]], dtype=np.int64))
+                n, ri, rw = self._row_numpy(x, o)
+                lens_all.append(np.array([n], dtype=np.int64))
                 ri_all.append(ri)
                 rw_all.append(rw)
         lens = np.concatenate(lens_all)
@@ -166,13 +162,12 @@ class EmissionRows:
         self._pool_i[self._n_pool : need] = ri
         self._pool_w[self._n_pool : need] = rw
         ptr, ln = self._tables(o)
-        sizes = np.maximum(lens[:, 0], 0)
+        sizes = np.maximum(lens, 0)
         ptr[todo] = self._n_pool + np.cumsum(sizes) - sizes
-        ln[todo] = lens[:, 0]
-        self._keep[o][todo] = lens[:, 1]
+        ln[todo] = lens
         self._n_pool = need
 
-    def _row_numpy(self, x: int, o: int) -> tuple[int, int, IntArray, FloatArray]:
+    def _row_numpy(self, x: int, o: int) -> tuple[int, IntArray, FloatArray]:
         """``build_rows`` for one state in numpy: the same layers, stopping rule and sums in the same order."""
         cm = self.cm
         cur_i, cur_w = np.array([x], dtype=np.int64), np.ones(1)
@@ -185,16 +180,14 @@ class EmissionRows:
                 break
             cur_i, cur_w = cm.aggregate(cm.nxt[idx], cur_w[pos] * cm.prob[idx])
             if n_occ + len(cur_i) > self.limit:
-                return OVERSIZE, OVERSIZE, np.zeros(0, dtype=np.int64), np.zeros(0)
+                return OVERSIZE, np.zeros(0, dtype=np.int64), np.zeros(0)
             occ_i.append(cur_i)
             occ_w.append(cur_w)
             n_occ += len(cur_i)
             if float(cur_w.sum()) <= self.tol:
                 break
         ri, rw = cm.emit_sparse(np.concatenate(occ_i), np.concatenate(occ_w), o)
-        n_keep = len(ri)
-        if self.prune > 0 and len(rw):  # the entries kept first, then the others (each in id order)
+        if self.prune > 0 and len(rw):  # the entries below prune times the row's mass left out
             keep = rw >= self.prune * float(rw.sum())
-            n_keep = int(keep.sum())
-            ri, rw = np.concatenate((ri[keep], ri[~keep])), np.concatenate((rw[keep], rw[~keep]))
-        return len(ri), n_keep, ri, rw
+            ri, rw = ri[keep], rw[keep]
+        return len(ri), ri, rw

@@ -34,14 +34,14 @@ def build_rows(
     layers, or more than ``limit`` states), then the events emitting ``o`` of every layer entry in order,
     summed per next state: the row ``P(silent chain, then emit o to x' | x)``, sorted by ``x'``.
 
-    With ``prune`` > 0, the entries of a row at least ``prune`` times its mass (numpy's pairwise sum) come
-    first, the others after them (each part in id order): ``lens[i] = (row length, entries kept)``.
+    With ``prune`` > 0, only the entries of a row at least ``prune`` times its mass (numpy's pairwise sum)
+    are kept (in id order).
 
     Returns ``(done, lens, row ids, row w, need)``: rows for ``xs[:done]`` (``lens[i] = -2``: the closure of
     ``xs[i]`` has more than ``limit`` states, no row); ``done < len(xs)``: the walk from ``xs[done]`` met the
     states ``need``, not compiled yet (compile them, call again from there)."""
     n = len(xs)
-    lens = np.empty((n, 2), dtype=np.int64)
+    lens = np.empty(n, dtype=np.int64)
     cap = 64 * n + 64
     out_i = np.empty(cap, dtype=np.int64)
     out_w = np.empty(cap)
@@ -104,8 +104,7 @@ def build_rows(
             if 0.0 + pairwise_sum(lw, 0, len(lw)) <= tol:
                 break
         if big:
-            lens[a, 0] = -2
-            lens[a, 1] = -2
+            lens[a] = -2
             continue
         n_ev = 0
         nn = 0
@@ -146,24 +145,15 @@ def build_rows(
                     cnt += 1
                 acc[j] += ws * prob[ev]
         ri, rw = _flush(touched, cnt, acc, mark)
-        n_keep = len(ri)
         if prune > 0 and len(rw):
             floor = prune * (0.0 + pairwise_sum(rw, 0, len(rw)))
-            ti = np.empty(len(ri), dtype=np.int64)
-            tw = np.empty(len(rw))
             m = 0
             for q in range(len(rw)):
                 if rw[q] >= floor:
-                    ti[m] = ri[q]
-                    tw[m] = rw[q]
+                    ri[m] = ri[q]
+                    rw[m] = rw[q]
                     m += 1
-            n_keep = m
-            for q in range(len(rw)):
-                if rw[q] < floor:
-                    ti[m] = ri[q]
-                    tw[m] = rw[q]
-                    m += 1
-            ri, rw = ti, tw
+            ri, rw = ri[:m], rw[:m]
         if n_out + len(ri) > cap:
             cap = 2 * (n_out + len(ri))
             bi = np.empty(cap, dtype=np.int64)
@@ -174,8 +164,7 @@ def build_rows(
         out_i[n_out : n_out + len(ri)] = ri
         out_w[n_out : n_out + len(ri)] = rw
         n_out += len(ri)
-        lens[a, 0] = len(ri)
-        lens[a, 1] = n_keep
+        lens[a] = len(ri)
     return n, lens, out_i[:n_out], out_w[:n_out], np.zeros(0, dtype=np.int64)
 
 
