@@ -25,6 +25,12 @@ So a step whose closure fits in ``max_enumerated`` and whose successors number a
 sampled every chain of missing actions: that sampling error, injected at every step, is what made the
 filter drift from the exact posterior on long noisy traces (issue 11).
 
+Since issue 21's fourth round steps 1 and 2 run through rows memoised per (state, symbol)
+(:mod:`parc.recognition.emission_memo`): each state's closure is enumerated once, on its own, to ``tol``
+(``max_enumerated`` then bounds one state's closure; past it the step walks the chains as above), entries
+below ``row_tol`` of a row's mass are left out of a step that resamples, and a step that would keep every
+successor walks the chains (exact). The prediction is read from the population's folded laws.
+
 Weights are renormalised at every step (they cannot underflow over a long stream); the evidence
 ``log P(o_1..o_t)`` accumulates in log space (``info["log_evidence"]``, an estimate, exact when every
 step was). No particle can miss the observation, so ``rebuilt`` never occurs; an observation impossible

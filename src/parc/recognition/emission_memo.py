@@ -5,16 +5,18 @@ is what it emits: ``row(x, o)[x'] = P(a chain of silent moves from x, then an em
 adapted filter's step from a population ``(ids, w)`` is ``Σ_x w_x · row(x, o)``: the rows are computed once
 (the first time a state of the population meets a symbol), kept, and each step gathers the rows of the
 population's distinct states instead of walking the chains of every state again (the walk is the same
-sparse product, taken over and over: 60 % of the step on the paper's library before this).
+sparse product, taken over and over: with the emission and the Monte Carlo residual, 45 % of the step on exp2
+before this).
 
 A row is exact to ``tol``: the walk from ``x`` stops once a layer's mass is at most ``tol`` (or after
-``max_chain`` layers). A state whose closure holds more than ``limit`` states (exploding chain spaces:
+``max_chain`` layers); with ``prune`` > 0 only its entries of at least ``prune`` times its mass are kept (the
+adapted filter's ``row_tol``: it walks the chains instead when a step would keep every successor). A state whose closure holds more than ``limit`` states (exploding chain spaces:
 unordered recursion) gets no row; a step from a population holding one returns None and the filter walks
 the chains as before (:meth:`CompiledModel.closure_bounded`, with its Monte Carlo residual).
 
 The rows hold state ids: they are dropped when the compiled tables are rebuilt (``CompiledModel.generation``)
 and when they exceed ``max_entries`` (computed again on demand, with the same floats: the ids have not
-changed). The kernel path (:mod:`parc.recognition.kernels_step`: ``build_rows``, ``emit_rows``) and the
+changed). The kernel path (:mod:`parc.recognition.kernels_rows`: ``build_rows``, ``emit_rows``) and the
 numpy path sum the same products in the same order: the same rows and steps, bit for bit.
 """
 

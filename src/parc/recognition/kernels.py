@@ -150,6 +150,18 @@ def _selfcheck_fused(k: Any, start: Any, length: Any, sym: Any, nxt: Any, prob: 
     )
     n_new = k.touch(ids, np.zeros(3, dtype=np.int64), 1, length) + k.n_unfolded(ids, np.ones(2, dtype=np.bool_))
     by_sym, _, p_end = k.prediction(ids, w, np.ones((3, 5)), ids[:1], w[:1], np.ones((3, 3)), np.ones((3, 2)), 2)
+    n_silent = np.array([1, 0, 0], dtype=np.int64)
+    done, lens, ri, rw, need = k.build_rows(
+        np.array([0], dtype=np.int64), 0, 1e-12, 10, 100, 0.0, start, length, n_silent, sym, nxt, prob, acc, mark
+    )
+    ptr, ln = np.array([0, -1, -1], dtype=np.int32), np.array([1, 0, 0], dtype=np.int32)
+    ri2, rw2 = k.emit_rows(np.array([0], dtype=np.int64), np.array([0.5]), ptr, ln, ri, rw, acc, mark)
+    if (done, lens.tolist(), ri.tolist(), rw.tolist(), len(need)) != (1, [1], [2], [1.0], 0) or (
+        ri2.tolist(),
+        rw2.tolist(),
+    ) != ([2], [0.5]):
+        msg = "the emission-row kernels gave wrong answers on the self-check"
+        raise RuntimeError(msg)
     if (
         (tot, g.tolist(), f, top.tolist()) != (1.0, [0.25, 0.75], 0.25, [1, 0])
         or not ok
