@@ -61,6 +61,11 @@ DEFAULT_RESAMPLING = "optimal"
 # the entries of a memoised emission row below this share of its mass are left out while the step resamples
 # (docs/benchmarks.md, issue 21 round 4: 1e-6 measured as accurate as the whole rows against exact)
 DEFAULT_ROW_TOL = 1e-6
+# a step through the rows with more than WIDE_STEP successors per particle (a wide posterior over a large
+# library: resampling them costs more than the walk's cut closure and residual) makes the next WALK_STEPS
+# steps walk the chains (measured on or4, 234k states: 41k successors a step against the walk's 12k)
+WIDE_STEP = 24
+WALK_STEPS = 16
 
 
 class AdaptedFilter(ParticleFilterBase):
@@ -110,6 +115,7 @@ class AdaptedFilter(ParticleFilterBase):
         )
         self._ids: IntArray = np.zeros(0, dtype=np.int64)
         self._w: FloatArray = np.zeros(0)
+        self._walk_left = 0  # steps left that walk the chains after a wide step (WIDE_STEP)
         self._occ: tuple[IntArray, FloatArray] = (self._ids, self._w)
         self._res: tuple[IntArray, FloatArray] = (self._ids, self._w)
         self.reset()
@@ -181,6 +187,7 @@ class AdaptedFilter(ParticleFilterBase):
         return cm.resample_optimal_kernel(ids, w, n, self._rng)
 
     def _start(self) -> GoalBelief:
+        self._walk_left = 0  # (reset with the stream: the same seed takes the same steps)
         ids, p = self.model.initial()
         ids, w = self.model.aggregate(ids, np.asarray(p, dtype=np.float64) / float(np.sum(p)))
         if len(ids) > self._n_target:  # more goals than particles; otherwise the prior is kept exactly
@@ -191,11 +198,14 @@ class AdaptedFilter(ParticleFilterBase):
     def _step(self, o: int, time_ns: int | None) -> GoalBelief:
         cm, n, fast = self.model, self._n_target, self._fast
         # exact: every missing chain (through the memoised rows, or walked), then the emission of o
-        rows = self._rows
+        rows = self._rows if self._walk_left == 0 else None
+        self._walk_left = max(0, self._walk_left - 1)
         stepped = None if rows is None else rows.step(self._ids, self._w, o)
         if stepped is not None and rows is not None and rows.prune > 0 and len(stepped[0]) <= n:
             stepped = None  # nothing to resample: the step walks the chains, leaving nothing out (exact)
-        if stepped is None and rows is not None:  # (or some state's closure was too large for a row)
+        elif stepped is not None and len(stepped[0]) > WIDE_STEP * n:
+            self._walk_left = WALK_STEPS  # a wide step: the next ones walk the chains (cut, with the residual)
+        if stepped is None and self._rows is not None:  # (or some state's closure was too large for a row)
             self._close()
         if stepped is not None:
             nxt, w = stepped
