@@ -25,6 +25,12 @@ So a step whose closure fits in ``max_enumerated`` and whose successors number a
 sampled every chain of missing actions: that sampling error, injected at every step, is what made the
 filter drift from the exact posterior on long noisy traces (issue 11).
 
+Since issue 21's fourth round steps 1 and 2 run through rows memoised per (state, symbol)
+(:mod:`parc.recognition.emission_memo`): each state's closure is enumerated once, on its own, to ``tol``
+(``max_enumerated`` then bounds one state's closure; past it the step walks the chains as above), entries
+below ``row_tol`` of a row's mass are left out of a step that resamples, and a step that would keep every
+successor walks the chains (exact). The prediction is read from the population's folded laws.
+
 Weights are renormalised at every step (they cannot underflow over a long stream); the evidence
 ``log P(o_1..o_t)`` accumulates in log space (``info["log_evidence"]``, an estimate, exact when every
 step was). No particle can miss the observation, so ``rebuilt`` never occurs; an observation impossible
@@ -42,15 +48,24 @@ import numpy as np
 from parc.plan.execution import ExecState
 from parc.recognition.belief import GoalBelief
 from parc.recognition.compiled import FLAG_UNEXPLAINED, FloatArray, IntArray
+from parc.recognition.emission_memo import EmissionRows
 from parc.recognition.filtering import ParticleFilterBase
 from parc.recognition.kernels import enabled as kernels_enabled
 from parc.recognition.kernels import kernels
 from parc.recognition.resampling import Resampler, multinomial, resampler, systematic
 
-__all__ = ["DEFAULT_RESAMPLING", "AdaptedFilter"]
+__all__ = ["DEFAULT_RESAMPLING", "DEFAULT_ROW_TOL", "AdaptedFilter"]
 
 # "optimal" measured closer to exact at equal N and within the time targets (docs/recognition.md, "Resampling")
 DEFAULT_RESAMPLING = "optimal"
+# the entries of a memoised emission row below this share of its mass are left out while the step resamples
+# (docs/benchmarks.md, issue 21 round 4: 1e-6 measured as accurate as the whole rows against exact)
+DEFAULT_ROW_TOL = 1e-6
+# a step through the rows with more than WIDE_STEP successors per particle (a wide posterior over a large
+# library: resampling them costs more than the walk's cut closure and residual) makes the next WALK_STEPS
+# steps walk the chains (measured on or4, 234k states: 41k successors a step against the walk's 12k)
+WIDE_STEP = 24
+WALK_STEPS = 16
 
 
 class AdaptedFilter(ParticleFilterBase):
@@ -60,7 +75,10 @@ class AdaptedFilter(ParticleFilterBase):
     ``"systematic"`` becomes ``"multinomial"`` with ``stratified=False``), ``max_enumerated`` (the bound
     on the states an exact closure may visit per step), ``tol`` (relative silent mass left out),
     ``fast`` (None: the compiled kernels of :mod:`parc.recognition.kernels` when numba imports; False: the
-    numpy path; both give the same beliefs to rounding).
+    numpy path; both give the same beliefs to rounding), ``rows`` (default True: the step through the rows
+    memoised per state and symbol, :mod:`parc.recognition.emission_memo`; False: the chains walked at every
+    step), ``row_tol`` (a row's entries below this share of its mass are left out of a step that resamples;
+    0: never).
     """
 
     proposal = "adapted"
@@ -72,6 +90,8 @@ class AdaptedFilter(ParticleFilterBase):
         max_enumerated: int | None = None,
         tol: float = 1e-10,
         fast: bool | None = None,
+        rows: bool = True,
+        row_tol: float = DEFAULT_ROW_TOL,
         **kwargs: Any,
     ) -> None:
         super().__init__(*args, **kwargs)
@@ -83,11 +103,19 @@ class AdaptedFilter(ParticleFilterBase):
             msg = f"max_enumerated: expected a positive number of states, found {max_enumerated}"
             raise ValueError(msg)
         self.max_enumerated = max_enumerated
+        if not 0 <= row_tol < 1:
+            msg = f"row_tol: expected a share in [0, 1), found {row_tol}"
+            raise ValueError(msg)
         self.tol = tol
         # the compiled kernels (numba, the `fast` extra) where they import; the numpy path otherwise
         self._fast = kernels_enabled() if fast is None else bool(fast) and kernels_enabled()
+        # the step through the rows memoised per (state, symbol); rows=False: the chains walked every step
+        self._rows: EmissionRows | None = (
+            EmissionRows(self.model, tol, self._limit(), fast=self._fast, prune=row_tol) if rows else None
+        )
         self._ids: IntArray = np.zeros(0, dtype=np.int64)
         self._w: FloatArray = np.zeros(0)
+        self._walk_left = 0  # steps left that walk the chains after a wide step (WIDE_STEP)
         self._occ: tuple[IntArray, FloatArray] = (self._ids, self._w)
         self._res: tuple[IntArray, FloatArray] = (self._ids, self._w)
         self.reset()
@@ -123,6 +151,15 @@ class AdaptedFilter(ParticleFilterBase):
     def _set_population(self, ids: IntArray, w: FloatArray) -> None:
         self._ids, self._w = ids, w
         cm = self.model
+        if self._rows is not None:  # closed per step, through the rows; predicted from the folded laws
+            (cm.ensure_kernel if self._fast else cm.ensure)(ids)
+            self._occ, self._res = (ids[:0], w[:0]), (ids, w)
+            return
+        self._close()
+
+    def _close(self) -> None:
+        """The population closed under the silent moves, walked (the residual: past ``max_enumerated``)."""
+        cm, ids, w = self.model, self._ids, self._w
         close = cm.closure_bounded_kernel if self._fast else cm.closure_bounded
         occ_i, occ_w, res_i, res_w = close(ids, w, self.tol, self._limit())
         self._occ, self._res = (occ_i, occ_w), (res_i, res_w)
@@ -150,6 +187,7 @@ class AdaptedFilter(ParticleFilterBase):
         return cm.resample_optimal_kernel(ids, w, n, self._rng)
 
     def _start(self) -> GoalBelief:
+        self._walk_left = 0  # (reset with the stream: the same seed takes the same steps)
         ids, p = self.model.initial()
         ids, w = self.model.aggregate(ids, np.asarray(p, dtype=np.float64) / float(np.sum(p)))
         if len(ids) > self._n_target:  # more goals than particles; otherwise the prior is kept exactly
@@ -159,11 +197,26 @@ class AdaptedFilter(ParticleFilterBase):
 
     def _step(self, o: int, time_ns: int | None) -> GoalBelief:
         cm, n, fast = self.model, self._n_target, self._fast
-        # exact: every enumerated missing chain, then the emission of o
-        emit = cm.emit_sparse_kernel if fast else cm.emit_sparse
-        nxt, w = emit(*self._occ, o)  # only the events that emit o
+        # exact: every missing chain (through the memoised rows, or walked), then the emission of o
+        rows = self._rows if self._walk_left == 0 else None
+        self._walk_left = max(0, self._walk_left - 1)
+        stepped = None if rows is None else rows.step(self._ids, self._w, o)
+        if stepped is not None and rows is not None and rows.prune > 0 and len(stepped[0]) <= n:
+            stepped = None  # nothing to resample: the step walks the chains, leaving nothing out (exact)
+        elif stepped is not None and len(stepped[0]) > WIDE_STEP * n:
+            self._walk_left = WALK_STEPS  # a wide step: the next ones walk the chains (cut, with the residual)
+        if stepped is None and self._rows is not None:  # (or some state's closure was too large for a row)
+            self._close()
+        if stepped is not None:
+            nxt, w = stepped
+            res_i, res_w = self._ids[:0], self._w[:0]
+            n_anc = len(self._ids)
+        else:
+            emit = cm.emit_sparse_kernel if fast else cm.emit_sparse
+            nxt, w = emit(*self._occ, o)  # only the events that emit o
+            res_i, res_w = self._res
+            n_anc = len(self._occ[0])
         exact_part = float(w.sum())
-        res_i, res_w = self._res
         sampled = 0
         if len(res_i):  # the mass still silent past the enumeration bound: Monte Carlo
             canon = cm.canonical_order_kernel(res_i) if fast else cm.canonical_order(res_i)
@@ -199,7 +252,7 @@ class AdaptedFilter(ParticleFilterBase):
         self._set_population(pop, pw)
         info = {
             "survivors": n,
-            "n_ancestors": len(self._occ[0]),
+            "n_ancestors": n_anc,
             "n_successors": n_succ,
             "n_sampled": sampled,
             "exact_step": sampled == 0 and n_succ <= n and self.resampling == "optimal",
