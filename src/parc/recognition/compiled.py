@@ -47,6 +47,7 @@ from parc.plan.execution import DONE, ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
 from parc.recognition.belief import FLAG_FINISHED, FLAG_TRUNCATED, FLAG_UNKNOWN_SYMBOL, GoalBelief, PlanHypothesis
 from parc.recognition.gc_pause import gc_paused
+from parc.recognition.state_index import StateIndex, grow
 
 __all__ = [
     "END",
@@ -73,15 +74,7 @@ FloatArray = npt.NDArray[np.float64]
 _add_reduce = np.add.reduce  # what ndarray.sum computes on a 1-D array, without the Python wrapper
 
 
-def _grow(a: npt.NDArray[np.generic], need: int) -> npt.NDArray[np.generic]:
-    if need <= len(a):
-        return a
-    new = np.zeros(max(need, 2 * len(a), 64), dtype=a.dtype)
-    new[: len(a)] = a
-    return new
-
-
-class CompiledModel:
+class CompiledModel(StateIndex):
     """An :class:`ExecutionModel` as lazily compiled event tables (see the module docstring).
 
     ``max_states`` bounds the number of interned states: :meth:`over_capacity` tells the owner when to
@@ -174,53 +167,24 @@ class CompiledModel:
         self._fold_act: FloatArray = np.zeros((0, t))
         self._fold_ok: npt.NDArray[np.bool_] = np.zeros(0, dtype=bool)
 
-    @property
-    def n_states(self) -> int:
-        return len(self.states)
-
-    def intern(self, state: ExecState) -> int:
-        sid = self._index.get(state)
-        if sid is None:
-            sid = len(self.states)
-            self._index[state] = sid
-            self.states.append(state)
-            if sid >= len(self.goal):
-                n = 2 * len(self.goal)
-                self.goal = _grow(self.goal, n)  # type: ignore[assignment]
-                self.finished = _grow(self.finished, n)  # type: ignore[assignment]
-                self.start = _grow(self.start, n)  # type: ignore[assignment]
-                self.rank = _grow(self.rank, n)  # type: ignore[assignment]
-                self.truncated = _grow(self.truncated, n)  # type: ignore[assignment]
-                self.n_silent = _grow(self.n_silent, n)  # type: ignore[assignment]
-                self.ckey = _grow(self.ckey, n)  # type: ignore[assignment]
-                self._ck_ok = _grow(self._ck_ok, n)  # type: ignore[assignment]
-                self.last_used = _grow(self.last_used, n)  # type: ignore[assignment]
-                if self.pred_rows is not None:
-                    self.pred_rows = np.vstack(
-                        (self.pred_rows, np.zeros((n - len(self.pred_rows), self.pred_rows.shape[1])))
-                    )
-                if self.sym_off is not None:
-                    extra = np.zeros((n - len(self.sym_off), self.sym_off.shape[1]), dtype=np.int32)
-                    self.sym_off = np.vstack((self.sym_off, extra))
-                old = len(self.length)
-                self.length = _grow(self.length, n)  # type: ignore[assignment]
-                self.length[old:] = -1
-            self.last_used[sid] = self._tick
-            self.goal[sid] = state[0]
-            self.finished[sid] = state[1] == DONE and state[2] < 0
-        return sid
-
-    def initial(self) -> tuple[IntArray, FloatArray]:
-        """Ids and priors of the initial states (one per goal with a positive prior)."""
-        ids = np.array([self.intern(s) for _, s in self._initial], dtype=np.int64)
-        return ids, np.array([p for p, _ in self._initial], dtype=np.float64)
-
-    def over_capacity(self) -> bool:
-        return len(self.states) > self.max_states
-
-    def tick(self) -> None:
-        """Advance the clock of :attr:`last_used` (the recognizers call it once per observation)."""
-        self._tick += 1
+    def _grow_states(self, n: int) -> None:
+        self.goal = grow(self.goal, n)  # type: ignore[assignment]
+        self.finished = grow(self.finished, n)  # type: ignore[assignment]
+        self.start = grow(self.start, n)  # type: ignore[assignment]
+        self.rank = grow(self.rank, n)  # type: ignore[assignment]
+        self.truncated = grow(self.truncated, n)  # type: ignore[assignment]
+        self.n_silent = grow(self.n_silent, n)  # type: ignore[assignment]
+        self.ckey = grow(self.ckey, n)  # type: ignore[assignment]
+        self._ck_ok = grow(self._ck_ok, n)  # type: ignore[assignment]
+        self.last_used = grow(self.last_used, n)  # type: ignore[assignment]
+        if self.pred_rows is not None:
+            self.pred_rows = np.vstack(
+                (self.pred_rows, np.zeros((n - len(self.pred_rows), self.pred_rows.shape[1])))
+            )
+        if self.sym_off is not None:
+            extra = np.zeros((n - len(self.sym_off), self.sym_off.shape[1]), dtype=np.int32)
+            self.sym_off = np.vstack((self.sym_off, extra))
+        self.length = grow(self.length, n, -1)  # type: ignore[assignment]
 
     def canonical_keys(self, ids: IntArray) -> IntArray:
         """The canonical key of each state of ``ids`` (independent of the ids, see :attr:`ckey`)."""
@@ -485,13 +449,13 @@ class CompiledModel:
         need = n0 + m
         if need > len(self.sym):
             n = max(need, 2 * len(self.sym))
-            self.sym = _grow(self.sym, n)  # type: ignore[assignment]
-            self.act = _grow(self.act, n)  # type: ignore[assignment]
-            self.nxt = _grow(self.nxt, n)  # type: ignore[assignment]
-            self.prob = _grow(self.prob, n)  # type: ignore[assignment]
-            self.key = _grow(self.key, n)  # type: ignore[assignment]
-            self.owner = _grow(self.owner, n)  # type: ignore[assignment]
-            self.skey = _grow(self.skey, n)  # type: ignore[assignment]
+            self.sym = grow(self.sym, n)  # type: ignore[assignment]
+            self.act = grow(self.act, n)  # type: ignore[assignment]
+            self.nxt = grow(self.nxt, n)  # type: ignore[assignment]
+            self.prob = grow(self.prob, n)  # type: ignore[assignment]
+            self.key = grow(self.key, n)  # type: ignore[assignment]
+            self.owner = grow(self.owner, n)  # type: ignore[assignment]
+            self.skey = grow(self.skey, n)  # type: ignore[assignment]
         lens = np.bincount(own, minlength=k).astype(np.int64)
         first = np.cumsum(lens) - lens
         rank = self.n_compiled + np.arange(k, dtype=np.int64)
@@ -698,13 +662,6 @@ class CompiledModel:
         return np.asarray(by_sym[1:], dtype=np.float64), np.asarray(by_act[1:], dtype=np.float64), float(by_sym[0])
 
     # -- primitives for the recognizers (they never read the tables themselves) -----------------
-    def symbol_id(self, symbol: str) -> int | None:
-        """The terminal index of an observed symbol, or None if it is not a terminal of the library."""
-        return self.symbol_index.get(symbol)
-
-    def state_of(self, sid: int) -> ExecState:
-        return self.states[sid]
-
     def goals_of(self, ids: IntArray) -> IntArray:
         """Goal index of each state id."""
         out: IntArray = self.goal[ids]

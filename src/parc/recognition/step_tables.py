@@ -40,6 +40,7 @@ import numpy.typing as npt
 from parc.errors import RecognitionWarning
 from parc.plan.execution import DONE, ExecState, ExecutionModel
 from parc.recognition.gc_pause import gc_paused
+from parc.recognition.state_index import StateIndex, grow
 
 __all__ = ["StepTables", "step_kernels"]
 
@@ -89,15 +90,7 @@ def _first(e: tuple[int, float, ExecState]) -> int:
     return e[0]
 
 
-def _grown(a: npt.NDArray[np.generic], need: int, fill: int | float = 0) -> npt.NDArray[np.generic]:
-    if need <= len(a):
-        return a
-    new = np.full(max(need, 2 * len(a), 64), fill, dtype=a.dtype)
-    new[: len(a)] = a
-    return new
-
-
-class StepTables:
+class StepTables(StateIndex):
     """An :class:`ExecutionModel`'s next steps as compact tables, compiled lazily (see the module docstring)."""
 
     def __init__(self, execution: ExecutionModel, *, max_states: int = 200_000, kernels: bool = True) -> None:
@@ -172,44 +165,12 @@ class StepTables:
         self._describe.clear()
         self.generation += 1
 
-    @property
-    def n_states(self) -> int:
-        return len(self.states)
-
-    def intern(self, state: ExecState) -> int:
-        sid = self._index.get(state)
-        if sid is None:
-            sid = len(self.states)
-            self._index[state] = sid
-            self.states.append(state)
-            if sid >= len(self.goal):
-                n = 2 * len(self.goal)
-                self.goal = _grown(self.goal, n)  # type: ignore[assignment]
-                self.finished = _grown(self.finished, n)  # type: ignore[assignment]
-                self.start = _grown(self.start, n)  # type: ignore[assignment]
-                self.n_steps = _grown(self.n_steps, n, -1)  # type: ignore[assignment]
-                self.last_used = _grown(self.last_used, n)  # type: ignore[assignment]
-            self.last_used[sid] = self._tick
-            self.goal[sid] = state[0]
-            self.finished[sid] = state[1] == DONE and state[2] < 0
-        return sid
-
-    def initial(self) -> tuple[IntArray, FloatArray]:
-        """Ids and priors of the initial states (one per goal with a positive prior)."""
-        ids = np.array([self.intern(s) for _, s in self._initial], dtype=np.int64)
-        return ids, np.array([p for p, _ in self._initial], dtype=np.float64)
-
-    def symbol_id(self, symbol: str) -> int | None:
-        return self.symbol_index.get(symbol)
-
-    def state_of(self, sid: int) -> ExecState:
-        return self.states[sid]
-
-    def tick(self) -> None:
-        self._tick += 1
-
-    def over_capacity(self) -> bool:
-        return len(self.states) > self.max_states
+    def _grow_states(self, n: int) -> None:
+        self.goal = grow(self.goal, n)  # type: ignore[assignment]
+        self.finished = grow(self.finished, n)  # type: ignore[assignment]
+        self.start = grow(self.start, n)  # type: ignore[assignment]
+        self.n_steps = grow(self.n_steps, n, -1)  # type: ignore[assignment]
+        self.last_used = grow(self.last_used, n)  # type: ignore[assignment]
 
     # -- compilation ----------------------------------------------------------------------------
     def ensure(self, ids: IntArray) -> None:
@@ -272,10 +233,10 @@ class StepTables:
         k, m, r0 = len(sids), len(own), self.n_rows
         need = r0 + m
         if need > len(self.act):
-            self.act = _grown(self.act, need)  # type: ignore[assignment]
-            self.nxt = _grown(self.nxt, need)  # type: ignore[assignment]
-            self.held = _grown(self.held, need)  # type: ignore[assignment]
-            self.prob = _grown(self.prob, need)  # type: ignore[assignment]
+            self.act = grow(self.act, need)  # type: ignore[assignment]
+            self.nxt = grow(self.nxt, need)  # type: ignore[assignment]
+            self.held = grow(self.held, need)  # type: ignore[assignment]
+            self.prob = grow(self.prob, need)  # type: ignore[assignment]
         self.act[r0:need] = acts
         self.nxt[r0:need] = nxts
         self.held[r0:need] = helds
