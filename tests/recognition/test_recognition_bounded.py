@@ -7,11 +7,11 @@ import itertools
 
 import numpy as np
 import pytest
+from approx_cases import IDS, LIBRARIES, PAPER, assert_bound_never_under_reports, assert_same_as_exact, state_tv
 
 from conftest import NOISY, kitchen, tv
 from parc.errors import ConfigError
 from parc.plan.library import PlanLibrary
-from parc.plan.noise import NoiseModel
 from parc.recognition import ExactRecognizer, recognize
 from parc.recognition.auto import AutoRecognizer
 from parc.recognition.bounded import BoundedRecognizer
@@ -20,67 +20,24 @@ from parc.recognition.factory import create_recognizer
 from parc.synth.generator import generate_library, generate_preset
 from parc.synth.scenarios import sample_scenarios
 
-PAPER = NoiseModel(mislabeled=0.3, missing=0.05, extraneous=0.05)
-HIGH = NoiseModel(mislabeled=0.2, missing=0.2, extraneous=0.2)
 
-
-def _libraries() -> list[tuple[str, PlanLibrary]]:
-    out = [("kitchen", kitchen(NOISY))]
-    for seed, noise in ((0, PAPER), (1, HIGH), (2, PAPER)):
-        lib = generate_library(
-            n_actions=5, n_goals=3, depth=3, and_branching=3, order_probability=0.4, seed=seed, noise=noise
-        )
-        out.append((f"gen{seed}", lib))
-    return out
-
-
-LIBRARIES = _libraries()
-
-
-def _state_tv(a: list[tuple[object, float]], b: list[tuple[object, float]]) -> float:
-    pa, pb = dict(a), dict(b)
-    return 0.5 * sum(abs(pa.get(k, 0.0) - pb.get(k, 0.0)) for k in set(pa) | set(pb))
-
-
-@pytest.mark.parametrize(("name", "lib"), LIBRARIES, ids=[n for n, _ in LIBRARIES])
+@pytest.mark.parametrize(("name", "lib"), LIBRARIES, ids=IDS)
 def test_lazy_exact_equals_eager_exact(name: str, lib: PlanLibrary) -> None:
     eager, lazy = ExactRecognizer(lib), BoundedRecognizer(lib)
     assert lazy.exact
     for s in sample_scenarios(lib, 6, seed=5):
         for e, z in zip(recognize(eager, s.observed), recognize(lazy, s.observed), strict=True):
-            assert np.allclose(e.probabilities, z.probabilities, rtol=0, atol=1e-12)
-            assert e.info["log_evidence"] == pytest.approx(z.info["log_evidence"], abs=1e-9)
-            assert [a for a, _ in e.next_actions] == [a for a, _ in z.next_actions]
-            assert np.allclose([p for _, p in e.next_actions], [p for _, p in z.next_actions], atol=1e-12)
-            assert z.info["error_bound"] == 0.0 and z.info["discarded_mass"] == 0.0 == z.info["discarded_total"]
-            assert z.info["recognizer"] == "exact" and z.flags == e.flags
-        assert _state_tv(eager.state_distribution(), lazy.state_distribution()) < 1e-12
+            assert_same_as_exact(e, z)
+            assert z.info["recognizer"] == "exact"
+        assert state_tv(eager.state_distribution(), lazy.state_distribution()) < 1e-12
 
 
-@pytest.mark.parametrize(("name", "lib"), LIBRARIES, ids=[n for n, _ in LIBRARIES])
+@pytest.mark.parametrize(("name", "lib"), LIBRARIES, ids=IDS)
 @pytest.mark.parametrize("options", [{"threshold": 1e-3}, {"threshold": 1e-2}, {"max_support": 5}, {"threshold": 0.05}])
 def test_the_error_bound_never_under_reports(name: str, lib: PlanLibrary, options: dict[str, float]) -> None:
-    """error_bound >= TV(bounded, exact), over execution states (hence over goals), at every step."""
-    eager = ExactRecognizer(lib)
+    """error_bound >= TV(bounded, exact) at every step; ``discarded_total`` never decreases along a stream."""
     bounded = BoundedRecognizer(lib, **options)  # type: ignore[arg-type]
-    dropped_somewhere = False
-    for s in sample_scenarios(lib, 8, seed=11):
-        eager.reset()
-        bounded.reset()
-        total = 0.0
-        for sym in s.observed:
-            e, b = eager.observe(sym), bounded.observe(sym)
-            bound = b.info["error_bound"]
-            # the estimate: the share dropped so far, never decreasing along a stream
-            assert (
-                total <= b.info["discarded_total"] < 1 and b.info["discarded_mass"] <= b.info["discarded_total"] + 1e-12
-            )
-            total = b.info["discarded_total"]
-            assert tv(e.probabilities, b.probabilities) <= bound + 1e-9
-            assert _state_tv(eager.state_distribution(), bounded.state_distribution()) <= bound + 1e-9
-            assert 0.0 <= bound <= 1.0 and b.info["recognizer"] == "bounded"
-            dropped_somewhere |= b.info["discarded_mass"] > 0
-    assert dropped_somewhere  # the bound was exercised, not only 0 >= 0
+    assert_bound_never_under_reports(lib, bounded, {"recognizer": "bounded"})
 
 
 def test_emission_bound_dominates_every_state() -> None:

@@ -6,84 +6,41 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from approx_cases import IDS, LIBRARIES, assert_bound_never_under_reports, assert_same_as_exact, state_tv
 
 from conftest import NOISY, kitchen, tv
 from parc.corpus import load_library
 from parc.plan.library import PlanLibrary
-from parc.plan.noise import NoiseModel
 from parc.recognition import ExactRecognizer, auto, pruned, recognize
 from parc.recognition.auto import AutoRecognizer
 from parc.recognition.factory import create_recognizer
 from parc.recognition.pruned import PrunedRecognizer, probe_work
-from parc.synth.generator import generate_library
 from parc.synth.scenarios import sample_scenarios
 
 needs_kernel = pytest.mark.skipif(not pruned.available(), reason=f"pruned step off: {pruned.why_not()}")
 pytestmark = needs_kernel
 
-PAPER = NoiseModel(mislabeled=0.3, missing=0.05, extraneous=0.05)
-HIGH = NoiseModel(mislabeled=0.2, missing=0.2, extraneous=0.2)
 
-
-def _libraries() -> list[tuple[str, PlanLibrary]]:
-    out = [("kitchen", kitchen(NOISY))]
-    for seed, noise in ((0, PAPER), (1, HIGH), (2, PAPER)):
-        lib = generate_library(
-            n_actions=5, n_goals=3, depth=3, and_branching=3, order_probability=0.4, seed=seed, noise=noise
-        )
-        out.append((f"gen{seed}", lib))
-    return out
-
-
-LIBRARIES = _libraries()
-
-
-def _state_tv(a: list[tuple[object, float]], b: list[tuple[object, float]]) -> float:
-    pa, pb = dict(a), dict(b)
-    return 0.5 * sum(abs(pa.get(k, 0.0) - pb.get(k, 0.0)) for k in set(pa) | set(pb))
-
-
-@pytest.mark.parametrize(("name", "lib"), LIBRARIES, ids=[n for n, _ in LIBRARIES])
+@pytest.mark.parametrize(("name", "lib"), LIBRARIES, ids=IDS)
 def test_threshold_zero_is_the_exact_recognizer(name: str, lib: PlanLibrary) -> None:
     exact = ExactRecognizer(lib)
     rec = PrunedRecognizer(lib, base=ExactRecognizer(lib), threshold=0.0)
     for s in sample_scenarios(lib, 6, seed=5):
         for e, z in zip(recognize(exact, s.observed), recognize(rec, s.observed), strict=True):
-            assert np.allclose(e.probabilities, z.probabilities, rtol=0, atol=1e-12)
-            assert e.info["log_evidence"] == pytest.approx(z.info["log_evidence"], abs=1e-9)
-            assert [a for a, _ in e.next_actions] == [a for a, _ in z.next_actions]
-            assert np.allclose([p for _, p in e.next_actions], [p for _, p in z.next_actions], atol=1e-12)
+            assert_same_as_exact(e, z)
             assert [a for a, _ in e.next_symbols] == [a for a, _ in z.next_symbols]
             # the heaviest states' masses (which of two tied states is listed may differ)
             assert np.allclose([h.probability for h in e.explanations], [h.probability for h in z.explanations], atol=1e-12)
-            assert z.info["error_bound"] == 0.0 and z.info["discarded_mass"] == 0.0 == z.info["discarded_total"]
-            assert z.flags == e.flags and z.info["p_end"] == pytest.approx(e.info["p_end"], abs=1e-12)
-        assert _state_tv(exact.state_distribution(), rec.state_distribution()) < 1e-12
+            assert z.info["p_end"] == pytest.approx(e.info["p_end"], abs=1e-12)
+        assert state_tv(exact.state_distribution(), rec.state_distribution()) < 1e-12
 
 
-@pytest.mark.parametrize(("name", "lib"), LIBRARIES, ids=[n for n, _ in LIBRARIES])
+@pytest.mark.parametrize(("name", "lib"), LIBRARIES, ids=IDS)
 @pytest.mark.parametrize("threshold", [1e-3, 1e-2, 0.05])
 def test_the_error_bound_never_under_reports(name: str, lib: PlanLibrary, threshold: float) -> None:
-    """error_bound >= TV(pruned, exact), over execution states (hence over goals), at every step; the
-    estimate ``discarded_total`` never decreases along a stream."""
-    exact = ExactRecognizer(lib)
+    """error_bound >= TV(pruned, exact) at every step; ``discarded_total`` never decreases along a stream."""
     rec = PrunedRecognizer(lib, threshold=threshold)
-    dropped_somewhere = False
-    for s in sample_scenarios(lib, 8, seed=11):
-        exact.reset()
-        rec.reset()
-        total = 0.0
-        for sym in s.observed:
-            e, b = exact.observe(sym), rec.observe(sym)
-            bound = b.info["error_bound"]
-            assert total <= b.info["discarded_total"] < 1
-            assert b.info["discarded_mass"] <= b.info["discarded_total"] + 1e-12
-            total = b.info["discarded_total"]
-            assert tv(e.probabilities, b.probabilities) <= bound + 1e-9
-            assert _state_tv(exact.state_distribution(), rec.state_distribution()) <= bound + 1e-9
-            assert 0.0 <= bound <= 1.0 and b.info["recognizer"] == "pruned" and b.info["threshold"] == threshold
-            dropped_somewhere |= b.info["discarded_mass"] > 0
-    assert dropped_somewhere  # the bound was exercised, not only 0 >= 0
+    assert_bound_never_under_reports(lib, rec, {"recognizer": "pruned", "threshold": threshold})
 
 
 def test_same_stream_same_bits_and_odd_symbols() -> None:
