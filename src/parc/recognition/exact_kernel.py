@@ -27,7 +27,7 @@ import numpy as np
 import numpy.typing as npt
 
 from parc.recognition.compiled import SILENT
-from parc.recognition.kernels import ENV
+from parc.recognition.kernels import ENV, switched_off
 
 __all__ = ["LARGE_LIBRARY", "LONG_STREAM", "ExactTables", "enabled", "kernel", "wanted", "why_not"]
 
@@ -49,7 +49,7 @@ def wanted(n_seen: int, n_states: int = 0) -> bool:
     ``PARC_KERNELS=numpy``; otherwise on a large library (:data:`LARGE_LIBRARY`), once the stream is long
     (:data:`LONG_STREAM`) or once the step is loaded in this process anyway."""
     mode = os.environ.get(ENV, "").strip().lower()
-    if mode in ("numpy", "python", "off", "0"):
+    if switched_off():
         return False
     if mode == "numba" or n_seen >= LONG_STREAM or n_states >= LARGE_LIBRARY or "k" in _state:
         return kernel() is not None
@@ -59,15 +59,15 @@ def wanted(n_seen: int, n_states: int = 0) -> bool:
 def enabled() -> bool:
     """Whether the compiled exact step is in use: numba imports, its sums are numpy's here, and
     ``PARC_KERNELS`` is not ``numpy``."""
-    if os.environ.get(ENV, "").strip().lower() in ("numpy", "python", "off", "0"):
+    if switched_off():
         return False
     return kernel() is not None
 
 
 def why_not() -> str:
     """Why the compiled step is not in use ('' when it is)."""
-    if os.environ.get(ENV, "").strip().lower() in ("numpy", "python", "off", "0"):
-        return f"{ENV}={os.environ[ENV]}"
+    if off := switched_off():
+        return off
     kernel()
     return str(_state.get("why", ""))
 

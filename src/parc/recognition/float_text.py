@@ -10,12 +10,11 @@ millions of doubles: tests/test_event_lines.py).
 
 from __future__ import annotations
 
-import os
 from typing import Any
 
 import numpy as np
 
-from parc.recognition.kernels import ENV
+from parc.recognition.kernels import switched_off
 
 __all__ = ["compiled", "reprs"]
 
@@ -71,7 +70,7 @@ def _compiled_text(k: Any, x: Any) -> list[str]:
 
 def compiled() -> bool:
     """Whether :func:`reprs` runs compiled (numba installed, its text checked, ``PARC_KERNELS`` not ``numpy``)."""
-    if os.environ.get(ENV, "").strip().lower() in ("numpy", "python", "off", "0"):
+    if switched_off():
         return False
     return _load() is not None
 

@@ -46,9 +46,16 @@ ENV = "PARC_KERNELS"  # "numpy": never use the compiled kernels; "numba" (or uns
 _state: dict[str, Any] = {}
 
 
+def switched_off() -> str:
+    """``'PARC_KERNELS=<value>'`` where that switch turns every compiled kernel off (``numpy``, ``python``,
+    ``off`` or ``0``), else '': the one reading of the switch, for every compiled part of recognition."""
+    value = os.environ.get(ENV, "")
+    return f"{ENV}={value}" if value.strip().lower() in ("numpy", "python", "off", "0") else ""
+
+
 def enabled() -> bool:
     """Whether the compiled kernels are in use: numba imports and ``PARC_KERNELS`` is not ``numpy``."""
-    if os.environ.get(ENV, "").strip().lower() in ("numpy", "python", "off", "0"):
+    if switched_off():
         return False
     return kernels() is not None
 

@@ -27,7 +27,6 @@ for each threshold): ``auto`` turns it into an estimated cost against its time b
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -45,7 +44,7 @@ from parc.recognition.compiled import (
     resolve_execution,
     unknown_symbol_belief,
 )
-from parc.recognition.kernels import ENV
+from parc.recognition.kernels import switched_off
 
 if TYPE_CHECKING:
     from parc.recognition.exact import ExactRecognizer
@@ -61,7 +60,7 @@ _state: dict[str, Any] = {}
 def kernel() -> Any:
     """The compiled step's module (:mod:`parc.recognition.pruned_numba`), or None (no numba, or
     ``PARC_KERNELS=numpy``: :func:`why_not` says which)."""
-    if os.environ.get(ENV, "").strip().lower() in ("numpy", "python", "off", "0"):
+    if switched_off():
         return None
     if "k" not in _state:
         try:
@@ -77,7 +76,7 @@ def kernel() -> Any:
 def installed() -> bool:
     """Whether the pruned step would run here, without importing numba (its module is found, and
     ``PARC_KERNELS`` is not ``numpy``): what ``auto`` asks before it counts states."""
-    if os.environ.get(ENV, "").strip().lower() in ("numpy", "python", "off", "0"):
+    if switched_off():
         return False
     if "k" in _state:
         return _state["k"] is not None
@@ -93,8 +92,8 @@ def available() -> bool:
 
 def why_not() -> str:
     """Why the pruned step cannot run ('' when it can)."""
-    if os.environ.get(ENV, "").strip().lower() in ("numpy", "python", "off", "0"):
-        return f"{ENV}={os.environ[ENV]}"
+    if off := switched_off():
+        return off
     kernel()
     return str(_state.get("why", ""))
 

@@ -30,7 +30,6 @@ the numpy path gives the same floats.
 
 from __future__ import annotations
 
-import os
 import warnings
 from typing import Any
 
@@ -40,6 +39,7 @@ import numpy.typing as npt
 from parc.errors import RecognitionWarning
 from parc.plan.execution import DONE, ExecState, ExecutionModel
 from parc.recognition.gc_pause import gc_paused
+from parc.recognition.kernels import switched_off
 from parc.recognition.state_index import StateIndex, grow
 
 __all__ = ["StepTables", "step_kernels"]
@@ -57,7 +57,7 @@ def step_kernels() -> Any:
     """The compiled loops (:mod:`parc.recognition.step_kernels`), or None: without numba, with
     ``PARC_KERNELS=numpy`` (the particle filters' switch, :mod:`parc.recognition.kernels`), or when they fail
     to compile here (with a :class:`~parc.errors.RecognitionWarning`; the numpy path, the same floats, runs)."""
-    if os.environ.get("PARC_KERNELS", "").strip().lower() in ("numpy", "python", "off", "0"):
+    if switched_off():
         return None
     if "k" not in _loaded:
         k: Any = None
