@@ -748,32 +748,15 @@ class CompiledModel(StateIndex):
         (0 without ``floor``). With ``canonical``, every layer and the result are in canonical order
         (:meth:`aggregate_canonical`; ``ids`` should be too): the sums do not depend on the state ids."""
         agg = self.aggregate_canonical if canonical else self.aggregate
-        total = float(w.sum())
-        dropped = 0.0
-        parts_i, parts_w = [ids], [w]
-        cur_i, cur_w = ids, w
-        for _ in range(self.max_chain):
+
+        def silent(cur_i: IntArray, cur_w: FloatArray) -> tuple[IntArray, FloatArray]:
             self.ensure(cur_i)
             pos, idx = self.gather(cur_i, silent=True)
             if len(idx) == 0:
-                break
-            cur_i, cur_w = agg(self.nxt[idx], cur_w[pos] * self.prob[idx])
-            if floor > 0:
-                light = cur_w < floor
-                if light.any():
-                    dropped += float(cur_w[light].sum())
-                    cur_i, cur_w = cur_i[~light], cur_w[~light]
-            s = float(cur_w.sum())
-            if s <= 0:
-                break
-            parts_i.append(cur_i)
-            parts_w.append(cur_w)
-            if s <= tol * total:
-                break
-        if len(parts_i) == 1:
-            return ids, w, dropped
-        occ_i, occ_w = agg(np.concatenate(parts_i), np.concatenate(parts_w))
-        return occ_i, occ_w, dropped
+                return cur_i[:0], cur_w[:0]
+            return agg(self.nxt[idx], cur_w[pos] * self.prob[idx])
+
+        return self._silent_layers(ids, w, tol, floor, silent, agg)
 
     def emission_bound(self) -> FloatArray:
         """``M[o]`` ≥ ``P(the next observed symbol is o | x)`` for *every* state ``x`` (reachable or not),

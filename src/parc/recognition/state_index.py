@@ -8,6 +8,8 @@ per-state arrays by doubling; each grows its own further arrays in :meth:`StateI
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import numpy.typing as npt
 
@@ -15,6 +17,8 @@ from parc.plan.execution import DONE, ExecState
 
 IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
+#: one step of a walk over states: masses (ids, w) → the masses they move to (aggregated), or empty arrays
+Step = Callable[[IntArray, FloatArray], tuple[IntArray, FloatArray]]
 
 
 def grow(a: npt.NDArray[np.generic], need: int, fill: int | float = 0) -> npt.NDArray[np.generic]:
@@ -37,6 +41,7 @@ class StateIndex:
     _tick: int
     _initial: list[tuple[float, ExecState]]
     max_states: int
+    max_chain: int
     symbol_index: dict[str, int]
 
     def _grow_states(self, n: int) -> None:
@@ -78,3 +83,36 @@ class StateIndex:
 
     def state_of(self, sid: int) -> ExecState:
         return self.states[sid]
+
+    def _silent_layers(
+        self, ids: IntArray, w: FloatArray, tol: float, floor: float, silent: Step, aggregate: Step
+    ) -> tuple[IntArray, FloatArray, float]:
+        """The closure both tables give (:meth:`CompiledModel.closure_exact`, :meth:`StepTables.closure`):
+        layers of silent moves (``silent``: one layer, aggregated) added until a layer's mass is at most ``tol``
+        times the start mass (or ``max_chain`` layers); with ``floor > 0`` a layer's states (after the first)
+        lighter than ``floor`` are dropped with every chain through them. The layers and the start are summed
+        by ``aggregate``; the third value is the mass dropped."""
+        total = float(w.sum())
+        dropped = 0.0
+        parts_i, parts_w = [ids], [w]
+        cur_i, cur_w = ids, w
+        for _ in range(self.max_chain):
+            cur_i, cur_w = silent(cur_i, cur_w)
+            if len(cur_i) == 0:
+                break
+            if floor > 0:
+                light = cur_w < floor
+                if light.any():
+                    dropped += float(cur_w[light].sum())
+                    cur_i, cur_w = cur_i[~light], cur_w[~light]
+            s = float(cur_w.sum())
+            if s <= 0:
+                break
+            parts_i.append(cur_i)
+            parts_w.append(cur_w)
+            if s <= tol * total:
+                break
+        if len(parts_i) == 1:
+            return ids, w, dropped
+        occ_i, occ_w = aggregate(np.concatenate(parts_i), np.concatenate(parts_w))
+        return occ_i, occ_w, dropped

@@ -435,27 +435,4 @@ class StepTables(StateIndex):
         layer's mass is at most ``tol`` times the start mass (or ``max_chain`` layers), each layer and the
         result aggregated by :meth:`aggregate` (so in an order that does not depend on the ids); with ``floor > 0`` a layer's states (after the first) lighter than
         ``floor`` are dropped with every chain through them, the third value being the mass dropped."""
-        total = float(w.sum())
-        dropped = 0.0
-        parts_i, parts_w = [ids], [w]
-        cur_i, cur_w = ids, w
-        for _ in range(self.max_chain):
-            cur_i, cur_w = self.silent_aggregated(cur_i, cur_w)
-            if len(cur_i) == 0:
-                break
-            if floor > 0:
-                light = cur_w < floor
-                if light.any():
-                    dropped += float(cur_w[light].sum())
-                    cur_i, cur_w = cur_i[~light], cur_w[~light]
-            s = float(cur_w.sum())
-            if s <= 0:
-                break
-            parts_i.append(cur_i)
-            parts_w.append(cur_w)
-            if s <= tol * total:
-                break
-        if len(parts_i) == 1:
-            return ids, w, dropped
-        occ_i, occ_w = self.aggregate(np.concatenate(parts_i), np.concatenate(parts_w))
-        return occ_i, occ_w, dropped
+        return self._silent_layers(ids, w, tol, floor, self.silent_aggregated, self.aggregate)
