@@ -40,6 +40,17 @@ def _flush(touched: Any, c: int, acc: Any, mark: Any) -> tuple[Any, Any]:
 
 
 @njit  # type: ignore[misc]
+def _add(t: int, v: float, acc: Any, mark: Any, touched: Any, c: int) -> int:
+    """``acc[t] += v``, ``t`` listed in ``touched`` the first time it is met; the new count of touched states."""
+    if mark[t] == 0:
+        mark[t] = 1
+        touched[c] = t
+        c += 1
+    acc[t] += v
+    return c
+
+
+@njit  # type: ignore[misc]
 def aggregate(tgt: Any, val: Any, acc: Any, mark: Any) -> tuple[Any, Any]:
     """Sums of ``val`` per state of ``tgt`` (in the order given), the states of positive sum in the order of
     their first appearance."""
@@ -47,12 +58,7 @@ def aggregate(tgt: Any, val: Any, acc: Any, mark: Any) -> tuple[Any, Any]:
     touched = np.empty(m, dtype=np.int64)
     c = 0
     for i in range(m):
-        t = tgt[i]
-        if mark[t] == 0:
-            mark[t] = 1
-            touched[c] = t
-            c += 1
-        acc[t] += val[i]
+        c = _add(tgt[i], val[i], acc, mark, touched, c)
     return _flush(touched, c, acc, mark)
 
 
@@ -77,19 +83,9 @@ def emit(
             vn = (p * r0[a]) * r1[a] + (p * r2[a]) * r3[a]
             vh = (p * x[a]) * qo
             if vn > 0:
-                t = nxt[row]
-                if mark[t] == 0:
-                    mark[t] = 1
-                    touched[c] = t
-                    c += 1
-                acc[t] += wi * vn
+                c = _add(nxt[row], wi * vn, acc, mark, touched, c)
             if vh > 0:
-                t = held[row]
-                if mark[t] == 0:
-                    mark[t] = 1
-                    touched[c] = t
-                    c += 1
-                acc[t] += wi * vh
+                c = _add(held[row], wi * vh, acc, mark, touched, c)
     return _flush(touched, c, acc, mark)
 
 
@@ -109,12 +105,7 @@ def silent(
         for row in range(s, s + n_steps[ids[i]]):
             v = prob[row] * miss[act[row]]
             if v > 0:
-                t = nxt[row]
-                if mark[t] == 0:
-                    mark[t] = 1
-                    touched[c] = t
-                    c += 1
-                acc[t] += wi * v
+                c = _add(nxt[row], wi * v, acc, mark, touched, c)
     return _flush(touched, c, acc, mark)
 
 
