@@ -79,6 +79,28 @@ def _flush(touched: Any, cnt: int, acc: Any, mark: Any) -> tuple[Any, Any]:
 
 
 @njit  # type: ignore[misc]
+def _silent_layer(
+    ids: Any, w: Any, n_ev: int, start: Any, n_silent: Any, nxt: Any, prob: Any, acc: Any, mark: Any
+) -> tuple[Any, Any]:  # fmt: skip
+    """The states one silent move from the masses ``(ids, w)`` (``n_ev`` silent events in all: the first
+    ``n_silent`` of each state's segment), each sum ``Σ w · p`` in event order, summed by :func:`_flush`."""
+    touched = np.empty(n_ev, dtype=np.int64)
+    cnt = 0
+    for k in range(len(ids)):
+        s = ids[k]
+        ws = w[k]
+        b = start[s]
+        for e in range(b, b + n_silent[s]):
+            j = nxt[e]
+            if mark[j] == 0:
+                mark[j] = 1
+                touched[cnt] = j
+                cnt += 1
+            acc[j] += ws * prob[e]
+    return _flush(touched, cnt, acc, mark)
+
+
+@njit  # type: ignore[misc]
 def closure(
     ids: Any,
     w: Any,
@@ -121,20 +143,7 @@ def closure(
             n_ev += n_silent[s]
         if n_ev == 0:
             break
-        touched = np.empty(n_ev, dtype=np.int64)
-        cnt = 0
-        for k in range(len(cur_i)):
-            s = cur_i[k]
-            ws = cur_w[k]
-            b = start[s]
-            for e in range(b, b + n_silent[s]):
-                j = nxt[e]
-                if mark[j] == 0:
-                    mark[j] = 1
-                    touched[cnt] = j
-                    cnt += 1
-                acc[j] += ws * prob[e]
-        cur_i, cur_w = _flush(touched, cnt, acc, mark)
+        cur_i, cur_w = _silent_layer(cur_i, cur_w, n_ev, start, n_silent, nxt, prob, acc, mark)
         layer = 0.0
         for x in cur_w:
             layer += x

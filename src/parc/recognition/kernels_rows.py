@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from parc.recognition.kernels_numba import _flush, njit
+from parc.recognition.kernels_numba import _flush, _silent_layer, njit
 from parc.recognition.numpy_sums import pairwise_sum
 
 
@@ -73,20 +73,9 @@ def build_rows(
                 n_ev += n_silent[s]
             if n_ev == 0:
                 break
-            touched = np.empty(n_ev, dtype=np.int64)
-            cnt = 0
-            for k in range(cur_lo, cur_hi):
-                s = occ_i[k]
-                ws = occ_w[k]
-                b = start[s]
-                for e in range(b, b + n_silent[s]):
-                    j = nxt[e]
-                    if mark[j] == 0:
-                        mark[j] = 1
-                        touched[cnt] = j
-                        cnt += 1
-                    acc[j] += ws * prob[e]
-            li, lw = _flush(touched, cnt, acc, mark)
+            li, lw = _silent_layer(
+                occ_i[cur_lo:cur_hi], occ_w[cur_lo:cur_hi], n_ev, start, n_silent, nxt, prob, acc, mark
+            )
             if n_occ + len(li) > limit:
                 big = True
                 break
