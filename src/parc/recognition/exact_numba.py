@@ -84,12 +84,13 @@ def einsum_rows(d: Any, x: Any) -> Any:
 
 
 @njit  # type: ignore[misc]
-def _top(mass: Any, lo: int, t: int, total: float, k: int, idx: Any, val: Any, s: int) -> None:
+def top_k(mass: Any, lo: int, t: int, total: float, k: int, idx: Any, val: Any) -> None:
     """``top_pairs``: the ``k`` largest of ``mass[lo:lo + t]`` (ties to the lower index: the stable argsort of
-    the negated masses), positive ones only, divided by ``total``; -1 where there are fewer."""
+    the negated masses), positive ones only, divided by ``total``, into ``idx`` and ``val``; -1 where there are
+    fewer (shared with the pruned step, :mod:`parc.recognition.pruned_numba`)."""
     for r in range(k):
-        idx[s, r] = -1
-        val[s, r] = 0.0
+        idx[r] = -1
+        val[r] = 0.0
     if total <= 0:
         return
     for r in range(k):
@@ -97,7 +98,7 @@ def _top(mass: Any, lo: int, t: int, total: float, k: int, idx: Any, val: Any, s
         for i in range(t):
             taken = False
             for q in range(r):
-                if idx[s, q] == i:
+                if idx[q] == i:
                     taken = True
             if taken:
                 continue
@@ -105,8 +106,8 @@ def _top(mass: Any, lo: int, t: int, total: float, k: int, idx: Any, val: Any, s
                 best = i
         if best < 0 or not mass[lo + best] > 0:
             return
-        idx[s, r] = best
-        val[s, r] = mass[lo + best] / total
+        idx[r] = best
+        val[r] = mass[lo + best] / total
 
 
 @njit  # type: ignore[misc]
@@ -262,8 +263,8 @@ def run_block(
         pred_total = sym_total + pred[2 * t]
         pend_out[s] = pred[2 * t] / pred_total if pred_total > 0 else 0.0
         act_total = _sum(pred[t:], t)
-        _top(pred, t, t, act_total, k, act_idx, act_val, s)
-        _top(pred, 0, t, sym_total, k, sym_idx, sym_val, s)
+        top_k(pred, t, t, act_total, k, act_idx[s], act_val[s])
+        top_k(pred, 0, t, sym_total, k, sym_idx[s], sym_val[s])
 
 
 @njit  # type: ignore[misc]

@@ -16,6 +16,8 @@ from typing import Any
 import numba  # type: ignore[import-untyped,import-not-found,unused-ignore]
 import numpy as np
 
+from parc.recognition.exact_numba import top_k
+
 njit = numba.njit(cache=True, nogil=True)
 
 # slots of the integer state vector ``st`` and of the float outputs ``out``
@@ -190,31 +192,6 @@ def close(
 
 
 @njit  # type: ignore[misc]
-def _top(mass: Any, lo: int, t: int, total: float, k: int, idx: Any, val: Any) -> None:
-    """The ``k`` largest positive of ``mass[lo:lo + t]`` (ties to the lower index), divided by ``total``; -1 past them."""
-    for r in range(k):
-        idx[r] = -1
-        val[r] = 0.0
-    if total <= 0:
-        return
-    for r in range(k):
-        best = -1
-        for i in range(t):
-            taken = False
-            for q in range(r):
-                if idx[q] == i:
-                    taken = True
-            if taken:
-                continue
-            if best < 0 or mass[lo + i] > mass[lo + best]:
-                best = i
-        if best < 0 or not mass[lo + best] > 0:
-            return
-        idx[r] = best
-        val[r] = mass[lo + best] / total
-
-
-@njit  # type: ignore[misc]
 def summarise(
     pptr: Any, pd: Any, goal: Any, finished: Any, t: int, k: int, ek: int, st: Any, b_ids: Any,
     b_w: Any, occ_ids: Any, occ_w: Any, out: Any, g_out: Any, pred: Any, act_idx: Any, act_val: Any,
@@ -263,8 +240,8 @@ def summarise(
         act_total += pred[r]
     pred_total = sym_total + pred[2 * t]
     out[PEND] = pred[2 * t] / pred_total if pred_total > 0 else 0.0
-    _top(pred, t, t, act_total, k, act_idx, act_val)
-    _top(pred, 0, t, sym_total, k, sym_idx, sym_val)
+    top_k(pred, t, t, act_total, k, act_idx, act_val)
+    top_k(pred, 0, t, sym_total, k, sym_idx, sym_val)
     for r in range(ek):
         top_j[r] = -1
     if ek <= 0:
