@@ -56,11 +56,13 @@ class StateSpaceTooLarge(RecognitionError):
     """The exact recognizer's state space exceeds its configured bound.
 
     ``lower_bound``: the lower bound on the reachable states that was computed from the grammar before refusing
-    (:func:`parc.recognition.state_bound.state_lower_bound`), or None where none was (recursion, or no bound)."""
+    (:func:`parc.recognition.state_bound.state_lower_bound`), or None where none was (recursion, or no bound);
+    ``recursive``: the state space is unbounded (a recursion reachable from a goal), not merely over the bound."""
 
-    def __init__(self, *args: object, lower_bound: int | None = None) -> None:
+    def __init__(self, *args: object, lower_bound: int | None = None, recursive: bool = False) -> None:
         super().__init__(*args)
         self.lower_bound = lower_bound
+        self.recursive = recursive
 
 
 class PerceptionError(ParcError, ValueError):

@@ -13,12 +13,13 @@ import pytest
 from conftest import NOISY, kitchen, tv
 from parc.cli import main
 from parc.config import loads_config
-from parc.errors import ConfigError, PlanLibraryError
+from parc.errors import ConfigError, PlanLibraryError, StateSpaceTooLarge
 from parc.plan.execution import ExecutionModel
 from parc.plan.library import PlanLibrary, Rule
 from parc.plan.noise import NoiseModel
 from parc.recognition import FLAG_TRUNCATED, ExactRecognizer, ParticleFilterRecognizer, recognize
 from parc.recognition.auto import AutoRecognizer
+from parc.recognition.exact import count_states
 from parc.recognition.factory import create_recognizer, parse_spec
 from parc.synth.scenarios import sample_scenario, sample_scenarios
 
@@ -180,6 +181,11 @@ def test_recursive_libraries_run_everywhere_without_recursion_error(kind: str) -
     assert steps and sum(s.probability for s in steps) == pytest.approx(1.0)
     scen = sample_scenarios(lib, 30, seed=0)
     assert all(s.actions for s in scen)
+    with pytest.raises(StateSpaceTooLarge, match="recursion reachable") as err:  # auto reads the flag, not the text
+        count_states(em, 1000)
+    assert err.value.recursive and err.value.lower_bound is None
+    auto = create_recognizer(lib, "auto", seed=0, max_enumerated=300)
+    assert isinstance(auto, AutoRecognizer) and auto.choice == "particle"
     for spec in ("auto", "pf:100", "pf:100:bootstrap"):
         # max_enumerated: the unordered recursion's missing-action chains explode combinatorially
         rec = create_recognizer(lib, spec, seed=0, max_enumerated=300)

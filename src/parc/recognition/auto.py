@@ -143,7 +143,7 @@ class AutoRecognizer:
         try:
             n = count_states(self.execution, eager)
         except StateSpaceTooLarge as err:
-            if "recursion reachable" in str(err):
+            if err.recursive:
                 self.initial_choice = "particle"
                 self._initial_reason = f"particle filter (N = {n_particles}): {_short(str(err))}"
             else:

@@ -89,7 +89,7 @@ def count_states(execution: ExecutionModel, max_states: int) -> int:
             f"recursion reachable from a goal, so the execution states are unbounded (bound max_states={max_states}): "
             "use ParticleFilterRecognizer"
         )
-        raise StateSpaceTooLarge(msg)
+        raise StateSpaceTooLarge(msg, recursive=True)
     # a library far over the bound is refused from its grammar, without enumerating the bound's states first
     lower = state_lower_bound(execution)
     if lower is not None and lower > max_states:
