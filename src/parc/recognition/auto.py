@@ -313,8 +313,7 @@ class AutoRecognizer:
 
     def _tag(self, b: GoalBelief) -> GoalBelief:
         bound = {"exact": 0.0, "bounded": b.info.get("error_bound"), "pruned": b.info.get("error_bound")}.get(self._choice)
-        info = {**b.info, "auto": self._choice, "auto_reason": self._reason, "auto_bound": bound}
-        return dataclasses.replace(b, info=info)
+        return b.with_info({**b.info, "auto": self._choice, "auto_reason": self._reason, "auto_bound": bound})
 
 
 def _short(text: str) -> str:

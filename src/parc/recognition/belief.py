@@ -89,6 +89,14 @@ class GoalBelief:
             return "(no explanation recorded)"
         return "\n".join(f"{h.probability:6.3f}  {h.goal}: {h.tree}" for h in self.explanations)
 
+    def with_info(self, info: Mapping[str, Any]) -> GoalBelief:
+        """This belief with ``info`` in place of its own: ``dataclasses.replace(self, info=info)`` without the
+        constructor's per-field work (a quarter of its cost; the ``auto`` recognizer tags every belief so)."""
+        new = object.__new__(GoalBelief)
+        new.__dict__.update(self.__dict__)
+        new.__dict__["info"] = info
+        return new
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form (used by ``--json`` output and the event log)."""
         return {
