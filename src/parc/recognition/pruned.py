@@ -113,14 +113,55 @@ def _csr(rows: IntArray, n: int) -> IntArray:
     return out
 
 
+def _prediction_profiles(cm: CompiledModel, n: int, t: int) -> tuple[IntArray, IntArray, FloatArray, FloatArray]:
+    """The prediction's entries of every state (see :class:`PrunedTables`): (state, profile, mass) in the
+    order of (state, true action), and the profiles' rows ``pp`` (profiles x ``2 t + 1``: the next symbols,
+    the true actions behind them, the end)."""
+    ne = cm.n_entries
+    own, sym, act, prob = cm.owner[:ne], cm.sym[:ne], cm.act[:ne], cm.prob[:ne]
+    loud = sym != SILENT
+    own, sym, act, prob = own[loud], sym[loud], act[loud], prob[loud]
+    w = t + 1  # the profile's columns: the next symbols, the end (t)
+    col = np.where(sym >= 0, sym, t).astype(np.int64)
+    u, inv = np.unique(own * (t + 1) + (act + 1), return_inverse=True)
+    dense = np.bincount(inv.reshape(-1) * w + col, weights=prob, minlength=len(u) * w).reshape(-1, w)
+    mass = dense.sum(axis=1)
+    prof = dense / np.where(mass > 0, mass, 1.0)[:, None]
+    g_own, g_act = u // (t + 1), u % (t + 1) - 1
+    keys, first, kinv = np.unique(np.column_stack([g_act, np.round(prof, 13)]), axis=0, return_index=True,
+                                  return_inverse=True)  # fmt: skip
+    kinv = kinv.reshape(-1)
+    canon, p_act = prof[first], keys[:, 0].astype(np.int64)
+    off = np.flatnonzero(np.abs(prof - canon[kinv]).max(axis=1, initial=0.0) > 1e-15)
+    if len(off):  # not equal to rounding: a profile of their own
+        kinv[off] = len(canon) + np.arange(len(off))
+        canon, p_act = np.concatenate([canon, prof[off]]), np.concatenate([p_act, g_act[off]])
+    pp = np.zeros((len(canon), 2 * t + 1))
+    pp[:, :t] = canon[:, :t]
+    acts = np.flatnonzero(p_act >= 0)
+    pp[acts, t + p_act[acts]] = canon[acts, :t].sum(axis=1)
+    pp[:, 2 * t] = canon[:, t]
+    return g_own.astype(np.int64), kinv.astype(np.int64), mass, pp
+
+
 class PrunedTables:
     """The eager tables of a :class:`~parc.recognition.compiled.SparseModel`, one row of entries per state:
     the emission of each symbol (``eptr[o, s]`` .. ``eptr[o, s + 1]``: entries of ``ed``, (column, value) pairs
-    side by side), the silent moves (``sptr``, ``sd``), and the prediction's entries per state (``pptr``, ``pd``:
-    rows ``0..t-1`` the next symbols,
-    ``t..2t-1`` the true actions behind them, ``2t`` the end), with the per-state scratch of the step."""
+    side by side), and the closure's row (``cptr[s]`` .. ``cptr[s + 1]`` of ``cd``: the silent moves, (column,
+    value) pairs, then the prediction's entries, (``n + q``, mass) pairs for profile ``q``: columns past the
+    states, so that one loop sums both).
 
-    def __init__(self, sp: SparseModel, goal: IntArray, finished: npt.NDArray[np.bool_]) -> None:
+    The prediction's entries factor the noise out: a state's loud events (and its end) are summed by true
+    action, and each sum is its mass times a *profile*, the vector over the next symbols and the end
+    normalised. With the noise model a profile depends on the true action only (the correct, mislabeled and
+    extraneous shares of the symbols; the end of a plan: the after-end law), so a library has ``≤ t + 2`` of
+    them, and a state's ``2 t + 1`` prediction numbers (next symbols, true actions, end) become about one
+    entry per next action: ``pp[q]`` holds the ``2 t + 1`` numbers of a unit of profile ``q``. Profiles equal
+    to 1e-13 are merged (checked to 1e-15, else kept apart): the prediction is the exact tables' to rounding.
+    The closure reads the prediction's entries of the states it moves, from the same row, while they are in
+    the cache (the prediction is linear in the occupancy)."""
+
+    def __init__(self, cm: CompiledModel, sp: SparseModel) -> None:
         n, t = sp.n, sp.n_terminals
         self.n, self.t = n, t
         cols, vals, ptrs = [], [], []
@@ -135,18 +176,16 @@ class PrunedTables:
         self.ed = _pairs(np.concatenate(cols) if cols else np.zeros(0), np.concatenate(vals) if vals else np.zeros(0))
         empty = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0))
         sr, sc, sv = sp.groups.get(SILENT, empty)
-        self.sptr = _csr(np.asarray(sr, np.int64), n)
-        self.sd = _pairs(sc, sv)
-        ends = np.flatnonzero(sp.end)
-        prow_state = np.concatenate([sp.by_sym[0], sp.by_act[0], ends]).astype(np.int64)
-        prow = np.concatenate([sp.by_sym[1], t + sp.by_act[1], np.full(len(ends), 2 * t)]).astype(np.int64)
-        pval = np.concatenate([sp.by_sym[2], sp.by_act[2], sp.end[ends]]).astype(np.float64)
-        order = np.lexsort((prow, prow_state))
-        self.pptr = _csr(prow_state[order], n)
-        self.pd = _pairs(prow[order], pval[order])
-        self.goal = np.ascontiguousarray(goal[:n], np.int64)
-        self.finished = np.ascontiguousarray(finished[:n], np.bool_)
-        self.nbytes = sum(a.nbytes for a in (self.eptr, self.ed, self.sptr, self.sd, self.pptr, self.pd))
+        q_own, q_id, q_mass, self.pp = _prediction_profiles(cm, n, t)
+        own = np.concatenate([np.asarray(sr, np.int64), q_own])
+        part = np.concatenate([np.zeros(len(sr), np.int64), np.ones(len(q_own), np.int64)])
+        order = np.lexsort((part, own))  # stable: each part keeps its order
+        self.cptr = _csr(own[order], n)
+        ccols = np.concatenate([np.asarray(sc, np.int64), n + q_id])  # the prediction's entries past the states
+        self.cd = _pairs(ccols[order], np.concatenate([sv, q_mass])[order])
+        self.goal = np.ascontiguousarray(cm.goal[:n], np.int64)
+        self.finished = np.ascontiguousarray(cm.finished[:n], np.bool_)
+        self.nbytes = sum(a.nbytes for a in (self.eptr, self.ed, self.cptr, self.cd, self.pp))
 
     def scratch(self) -> dict[str, Any]:
         """A fresh belief and scratch (the step leaves the sums and bits zeroed)."""
@@ -154,9 +193,10 @@ class PrunedTables:
         return {
             "st": np.zeros(3, np.int64), "b_ids": np.zeros(n, np.int64), "b_w": np.zeros(n),
             "occ_ids": np.zeros(n, np.int64), "occ_w": np.zeros(n), "acc": np.zeros(n),
-            "bits": np.zeros((n + 63) // 64, np.int64), "lay": np.zeros(n), "lbits": np.zeros((n + 63) // 64, np.int64),
-            "cur_ids": np.zeros(n, np.int64), "cur_w": np.zeros(n), "lst": np.zeros(n, np.int64),
-            "out": np.zeros(6),
+            "bits": np.zeros((n + 63) // 64, np.int64), "lay": np.zeros(n + len(self.pp)),
+            "lbits": np.zeros((n + len(self.pp) + 63) // 64, np.int64),
+            "cur_ids": np.zeros(n, np.int64), "cur_w": np.zeros(n), "lst": np.zeros(n + len(self.pp), np.int64),
+            "out": np.zeros(6), "kacc": np.zeros(max(len(self.pp), 1)),
         }  # fmt: skip
 
 
@@ -209,7 +249,7 @@ class PrunedRecognizer:
         self.top_k = max(int(top_k), 0)
         self.explain_k = max(int(explain_k), 0)
         self.tol = tol
-        self.tables = tables if tables is not None else PrunedTables(base._sp, self._cm.goal, self._cm.finished)
+        self.tables = tables if tables is not None else PrunedTables(self._cm, base._sp)
         self._s = self.tables.scratch()
         self._bound = self._cm.emission_bound()
         cm = self._cm
@@ -279,9 +319,9 @@ class PrunedRecognizer:
     def _close(self) -> None:
         tb, s = self.tables, self._s
         self._k.close(
-            self.threshold, self.tol, self._cm.max_chain, tb.sptr, tb.sd, s["st"], s["b_ids"],
+            self.threshold, self.tol, self._cm.max_chain, tb.cptr, tb.cd, s["st"], s["b_ids"],
             s["b_w"], s["occ_ids"], s["occ_w"], s["acc"], s["bits"], s["lay"], s["lbits"], s["cur_ids"],
-            s["cur_w"], s["lst"], s["out"],
+            s["cur_w"], s["lst"], s["kacc"], s["out"],
         )  # fmt: skip
         self._pending = float(s["out"][2])
 
@@ -322,7 +362,7 @@ class PrunedRecognizer:
     def _make(self, time_ns: int | None, flags: frozenset[str]) -> GoalBelief:
         cm, tb, s = self._cm, self.tables, self._s
         self._k.summarise(
-            tb.pptr, tb.pd, tb.goal, tb.finished, tb.t, self.top_k, self.explain_k, s["st"],
+            tb.pp, s["kacc"], tb.goal, tb.finished, tb.t, self.top_k, self.explain_k, s["st"],
             s["b_ids"], s["b_w"], s["occ_ids"], s["occ_w"], s["out"], self._g, self._pred, self._ai, self._av,
             self._si, self._sv, self._top, self._lanes,
         )  # fmt: skip

@@ -128,13 +128,20 @@ def emit_prune(
 
 @njit  # type: ignore[misc]
 def close(
-    theta: float, tol: float, max_chain: int, sptr: Any, sd: Any, st: Any, b_ids: Any, b_w: Any,
-    occ_ids: Any, occ_w: Any, acc: Any, bits: Any, lay: Any, lbits: Any, cur_ids: Any, cur_w: Any, lst: Any,
-    out: Any,
+    theta: float, tol: float, max_chain: int, cptr: Any, cd: Any, st: Any, b_ids: Any,
+    b_w: Any, occ_ids: Any, occ_w: Any, acc: Any, bits: Any, lay: Any, lbits: Any, cur_ids: Any, cur_w: Any,
+    lst: Any, kacc: Any, out: Any,
 ) -> None:  # fmt: skip
     """The occupancy ``Σ_k S^k b`` over the support (the exact recognizer's layers and stopping rule), in state
     order; with ``theta > 0`` the chain states of a layer lighter than it are dropped, their mass in
-    ``out[PENDING]``."""
+    ``out[PENDING]``. The prediction is linear in the occupancy, so its sums by profile (``kacc``) are taken
+    layer by layer from the rows the closure reads anyway: a row's prediction entries are columns ``n + q``
+    past the states (``n = len(acc)``), summed into ``lay`` with the silent moves in one loop, and taken out
+    of each layer (they come last in state order)."""
+    n = len(acc)
+    n_q = len(kacc)
+    for q in range(n_q):
+        kacc[q] = 0.0
     nb = st[NB]
     total = 0.0
     for j in range(nb):
@@ -148,17 +155,28 @@ def close(
     bound = tol * total
     pending = 0.0
     work = nb
-    for _ in range(max_chain):
+    for it in range(max_chain + 1):
         for j in range(ncur):  # (counted apart)
-            work += sptr[cur_ids[j] + 1] - sptr[cur_ids[j]]
+            s = cur_ids[j]
+            work += cptr[s + 1] - cptr[s]
         for j in range(ncur):
             x = cur_w[j]
-            for e in range(sptr[cur_ids[j]], sptr[cur_ids[j] + 1]):
-                c = int(sd[2 * e])
-                lay[c] += sd[2 * e + 1] * x
+            s = cur_ids[j]
+            for e in range(cptr[s], cptr[s + 1]):
+                c = int(cd[2 * e])
+                lay[c] += cd[2 * e + 1] * x
                 lbits[c >> 6] |= 1 << (c & 63)
         nl = _extract(lbits, lst, 0)
         work += ncur + nl + len(lbits)
+        while nl > 0 and lst[nl - 1] >= n:  # the prediction's sums (last in state order)
+            nl -= 1
+            c = lst[nl]
+            kacc[c - n] += lay[c]
+            lay[c] = 0.0
+        if it == max_chain:  # the last layer's prediction only: its moves are not taken
+            for j in range(nl):
+                lay[lst[j]] = 0.0
+            break
         if nl == 0:
             break
         ncur = 0
@@ -179,7 +197,14 @@ def close(
             c = cur_ids[j]
             acc[c] += cur_w[j]
             bits[c >> 6] |= 1 << (c & 63)
-        if mass <= bound:
+        if mass <= bound:  # the last layer: its prediction, its moves not taken
+            for j in range(ncur):
+                x = cur_w[j]
+                s = cur_ids[j]
+                for e in range(cptr[s], cptr[s + 1]):
+                    c = int(cd[2 * e])
+                    if c >= n:
+                        kacc[c - n] += cd[2 * e + 1] * x
             break
     nocc = _extract(bits, occ_ids, 0)
     for j in range(nocc):
@@ -193,20 +218,21 @@ def close(
 
 @njit  # type: ignore[misc]
 def summarise(
-    pptr: Any, pd: Any, goal: Any, finished: Any, t: int, k: int, ek: int, st: Any, b_ids: Any,
+    pp: Any, kacc: Any, goal: Any, finished: Any, t: int, k: int, ek: int, st: Any, b_ids: Any,
     b_w: Any, occ_ids: Any, occ_w: Any, out: Any, g_out: Any, pred: Any, act_idx: Any, act_val: Any,
     sym_idx: Any, sym_val: Any, top_j: Any, lanes: Any,
 ) -> None:  # fmt: skip
-    """The belief's numbers: P(goal), P(finished), the prediction (next symbols, actions, the end) from the
-    occupancy, its top ``k`` actions and symbols, and the positions in ``b`` of the ``ek`` heaviest states
-    (heaviest first, ties to the lower state id: the exact recognizer's explanations). ``lanes``: scratch of
-    ``4 * max(goals, 2t + 1)``: four interleaved partial sums, so that adding to a few slots is not one chain."""
+    """The belief's numbers: P(goal), P(finished), the prediction (next symbols, actions, the end: the
+    occupancy's sums by profile ``kacc``, from :func:`close`, times the profiles' rows ``pp``), its top ``k``
+    actions and symbols, and the positions in ``b`` of the ``ek`` heaviest states (heaviest first, ties to the
+    lower state id: the exact recognizer's explanations). ``lanes``: scratch of ``4 * goals`` (or more): four
+    interleaved partial sums, so that adding to a few slots is not one chain."""
     nb = st[NB]
     total = 0.0
     fin = 0.0
     n_goals = len(g_out)
     r_n = 2 * t + 1
-    for q in range(4 * max(n_goals, r_n)):
+    for q in range(4 * n_goals):
         lanes[q] = 0.0
     for j in range(nb):
         w = b_w[j]
@@ -218,20 +244,14 @@ def summarise(
         g_out[q] = ((lanes[q] + lanes[n_goals + q]) + (lanes[2 * n_goals + q] + lanes[3 * n_goals + q])) / total
     out[TOTAL] = total
     out[FIN] = fin / total
-    for q in range(4 * r_n):
-        lanes[q] = 0.0
-    work = 0
-    nocc = st[NOCC]
-    for j in range(nocc):  # (counted apart: a counter in the loop below slows it down)
-        work += pptr[occ_ids[j] + 1] - pptr[occ_ids[j]]
-    for j in range(nocc):
-        x = occ_w[j]
-        base = (j & 3) * r_n
-        for e in range(pptr[occ_ids[j]], pptr[occ_ids[j] + 1]):
-            lanes[base + int(pd[2 * e])] += pd[2 * e + 1] * x
+    n_q = len(pp)
     for r in range(r_n):
-        pred[r] = (lanes[r] + lanes[r_n + r]) + (lanes[2 * r_n + r] + lanes[3 * r_n + r])
-    st[WORK] += work
+        pred[r] = 0.0
+    for q in range(n_q):
+        x = kacc[q]
+        if x != 0:
+            for r in range(r_n):
+                pred[r] += x * pp[q, r]
     sym_total = 0.0
     for r in range(t):
         sym_total += pred[r]
