@@ -78,12 +78,17 @@ def emit_prune(
     work = 0
     for j in range(nocc):  # (counted apart: a counter in the loop below slows it down)
         work += eptr[o, occ_ids[j] + 1] - eptr[o, occ_ids[j]]
-    for j in range(nocc):
+    one, six, low = np.uint64(1), np.uint64(6), np.uint64(63)
+    uo = np.uint64(o)
+    for j in range(np.uint64(nocc)):
         x = occ_w[j]
-        for e in range(eptr[o, occ_ids[j]], eptr[o, occ_ids[j] + 1]):
-            c = int(ed[2 * e])  # (column, value) pairs side by side: one cache line per row, not two
-            acc[c] += ed[2 * e + 1] * x
-            bits[c >> 6] |= 1 << (c & 63)
+        r = np.uint64(occ_ids[j])
+        for e in range(np.uint64(eptr[uo, r]), np.uint64(eptr[uo, r + one])):
+            # (column, value) pairs side by side: one cache line per row, not two; unsigned indices: no
+            # wraparound test per access
+            c = np.uint64(np.int64(ed[e + e]))
+            acc[c] += ed[e + e + one] * x
+            bits[c >> six] |= np.int64(1) << np.int64(c & low)
     m = _extract(bits, lst, 0)
     st[WORK] += work + nocc + m + len(bits)
     z = 0.0
@@ -140,6 +145,7 @@ def close(
     of each layer (they come last in state order)."""
     n = len(acc)
     n_q = len(kacc)
+    one, six, low = np.uint64(1), np.uint64(6), np.uint64(63)
     for q in range(n_q):
         kacc[q] = 0.0
     nb = st[NB]
@@ -159,13 +165,13 @@ def close(
         for j in range(ncur):  # (counted apart)
             s = cur_ids[j]
             work += cptr[s + 1] - cptr[s]
-        for j in range(ncur):
+        for j in range(np.uint64(ncur)):
             x = cur_w[j]
-            s = cur_ids[j]
-            for e in range(cptr[s], cptr[s + 1]):
-                c = int(cd[2 * e])
-                lay[c] += cd[2 * e + 1] * x
-                lbits[c >> 6] |= 1 << (c & 63)
+            r = np.uint64(cur_ids[j])
+            for e in range(np.uint64(cptr[r]), np.uint64(cptr[r + one])):  # (unsigned: see emit_prune)
+                c = np.uint64(np.int64(cd[e + e]))
+                lay[c] += cd[e + e + one] * x
+                lbits[c >> six] |= np.int64(1) << np.int64(c & low)
         nl = _extract(lbits, lst, 0)
         work += ncur + nl + len(lbits)
         while nl > 0 and lst[nl - 1] >= n:  # the prediction's sums (last in state order)
