@@ -47,7 +47,7 @@ def _extract(bits: Any, lst: Any, m: int) -> int:
             base = wi << 6
             while w != 0:
                 low = w & -w
-                lst[m] = base + _DEBRUIJN[((low * _K) >> 58) & 63]
+                lst[np.uint64(m)] = base + _DEBRUIJN[np.uint64(((low * _K) >> 58) & 63)]
                 m += 1
                 w ^= low
     return m
@@ -92,8 +92,8 @@ def emit_prune(
     m = _extract(bits, lst, 0)
     st[WORK] += work + nocc + m + len(bits)
     z = 0.0
-    for j in range(m):
-        z += acc[lst[j]]
+    for j in range(np.uint64(m)):
+        z += acc[np.uint64(lst[j])]
     out[Z] = z
     if not (z > 0 and np.isfinite(z)):
         for j in range(m):
@@ -104,10 +104,10 @@ def emit_prune(
     best = -1
     best_w = -1.0
     cut = theta * z
-    for j in range(m):
+    for j in range(np.uint64(m)):
         c = lst[j]
-        v = acc[c]
-        acc[c] = 0.0
+        v = acc[np.uint64(c)]
+        acc[np.uint64(c)] = 0.0
         if v > best_w:
             best, best_w = c, v
         keep = v >= cut  # branch-free: kept or dropped at random
@@ -150,11 +150,11 @@ def close(
         kacc[q] = 0.0
     nb = st[NB]
     total = 0.0
-    for j in range(nb):
-        c = b_ids[j]
-        acc[c] += b_w[j]
-        bits[c >> 6] |= 1 << (c & 63)
-        cur_ids[j] = c
+    for j in range(np.uint64(nb)):
+        u = np.uint64(b_ids[j])
+        acc[u] += b_w[j]
+        bits[u >> six] |= np.int64(1) << np.int64(u & low)
+        cur_ids[j] = u
         cur_w[j] = b_w[j]
         total += b_w[j]
     ncur = nb
@@ -169,9 +169,9 @@ def close(
             x = cur_w[j]
             r = np.uint64(cur_ids[j])
             for e in range(np.uint64(cptr[r]), np.uint64(cptr[r + one])):  # (unsigned: see emit_prune)
-                c = np.uint64(np.int64(cd[e + e]))
-                lay[c] += cd[e + e + one] * x
-                lbits[c >> six] |= np.int64(1) << np.int64(c & low)
+                u = np.uint64(np.int64(cd[e + e]))
+                lay[u] += cd[e + e + one] * x
+                lbits[u >> six] |= np.int64(1) << np.int64(u & low)
         nl = _extract(lbits, lst, 0)
         work += ncur + nl + len(lbits)
         while nl > 0 and lst[nl - 1] >= n:  # the prediction's sums (last in state order)
@@ -187,10 +187,10 @@ def close(
             break
         ncur = 0
         mass = 0.0
-        for j in range(nl):
+        for j in range(np.uint64(nl)):
             c = lst[j]
-            v = lay[c]
-            lay[c] = 0.0
+            v = lay[np.uint64(c)]
+            lay[np.uint64(c)] = 0.0
             keep = v >= theta  # (theta 0: every state kept)
             cur_ids[ncur] = c
             cur_w[ncur] = v
@@ -199,10 +199,10 @@ def close(
             pending += v * (1 - keep)
         if mass <= 0:
             break
-        for j in range(ncur):
-            c = cur_ids[j]
-            acc[c] += cur_w[j]
-            bits[c >> 6] |= 1 << (c & 63)
+        for j in range(np.uint64(ncur)):
+            u = np.uint64(cur_ids[j])
+            acc[u] += cur_w[j]
+            bits[u >> six] |= np.int64(1) << np.int64(u & low)
         if mass <= bound:  # the last layer: its prediction, its moves not taken
             for j in range(ncur):
                 x = cur_w[j]
@@ -213,10 +213,10 @@ def close(
                         kacc[c - n] += cd[2 * e + 1] * x
             break
     nocc = _extract(bits, occ_ids, 0)
-    for j in range(nocc):
-        c = occ_ids[j]
-        occ_w[j] = acc[c]
-        acc[c] = 0.0
+    for j in range(np.uint64(nocc)):
+        u = np.uint64(occ_ids[j])
+        occ_w[j] = acc[u]
+        acc[u] = 0.0
     st[NOCC] = nocc
     st[WORK] += work + nocc + len(bits)
     out[PENDING] = pending
@@ -240,12 +240,12 @@ def summarise(
     r_n = 2 * t + 1
     for q in range(4 * n_goals):
         lanes[q] = 0.0
-    for j in range(nb):
+    for j in range(np.uint64(nb)):  # (unsigned indices: see emit_prune)
         w = b_w[j]
         total += w
-        lanes[(j & 3) * n_goals + goal[b_ids[j]]] += w
-        if finished[b_ids[j]]:
-            fin += w
+        u = np.uint64(b_ids[j])
+        lanes[np.uint64((j & np.uint64(3)) * np.uint64(n_goals) + np.uint64(goal[u]))] += w
+        fin += w * finished[u]
     for q in range(n_goals):
         g_out[q] = ((lanes[q] + lanes[n_goals + q]) + (lanes[2 * n_goals + q] + lanes[3 * n_goals + q])) / total
     out[TOTAL] = total
