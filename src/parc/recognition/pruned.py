@@ -154,8 +154,8 @@ class PrunedTables:
     The prediction's entries factor the noise out: a state's loud events (and its end) are summed by true
     action, and each sum is its mass times a *profile*, the vector over the next symbols and the end
     normalised. With the noise model a profile depends on the true action only (the correct, mislabeled and
-    extraneous shares of the symbols; the end of a plan: the after-end law), so a library has ``≤ t + 2`` of
-    them, and a state's ``2 t + 1`` prediction numbers (next symbols, true actions, end) become about one
+    extraneous shares of the symbols; the end of a plan: the after-end law), so a library has about ``t + 1``
+    of them, and a state's ``2 t + 1`` prediction numbers (next symbols, true actions, end) become about one
     entry per next action: ``pp[q]`` holds the ``2 t + 1`` numbers of a unit of profile ``q``. Profiles equal
     to 1e-13 are merged (checked to 1e-15, else kept apart): the prediction is the exact tables' to rounding.
     The closure reads the prediction's entries of the states it moves, from the same row, while they are in

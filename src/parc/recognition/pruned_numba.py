@@ -4,7 +4,9 @@ One Bayes step of :class:`~parc.recognition.pruned.PrunedRecognizer` over the ea
 row-compressed form (one row of entries per state: :class:`~parc.recognition.pruned.PrunedTables`), so that
 its cost follows the belief's support, not the library: the emission of ``o`` from the states of the
 occupancy, the states below the threshold dropped, the silent closure from the states kept (its chain
-states below the threshold dropped too), the prediction from the occupancy's states. Per-state scratch
+states below the threshold dropped too, the prediction's sums by profile taken in the same loop over the
+rows), the belief's numbers. Row loops index with unsigned integers: numba tests every signed index for
+wraparound (22 instructions per entry in the emission's loop with signed indices, 11 without). Per-state scratch
 (a sum per state id, a bit per state in a bitset) is left zeroed after every call. Every sum runs in the order of the
 support, which is a function of the observations alone: the same stream gives the same bits.
 """
