@@ -262,6 +262,20 @@ class PrunedRecognizer:
         self._top = np.zeros(max(self.explain_k, 1), np.int64)
         self._lanes = np.zeros(4 * max(cm.n_goals, 2 * t + 1))
         self._unknown: set[str] = set()
+        tb, sc = self.tables, self._s
+        self._close_args = (
+            tb.cptr, tb.cd, sc["st"], sc["b_ids"], sc["b_w"], sc["occ_ids"], sc["occ_w"], sc["acc"], sc["bits"],
+            sc["lay"], sc["lbits"], sc["cur_ids"], sc["cur_w"], sc["lst"], sc["kacc"], sc["out"],
+        )  # fmt: skip
+        self._sum_args = (
+            tb.pp, sc["kacc"], tb.goal, tb.finished, tb.t, self.top_k, self.explain_k, sc["st"], sc["b_ids"],
+            sc["b_w"], sc["occ_ids"], sc["occ_w"], sc["out"], self._g, self._pred, self._ai, self._av, self._si,
+            self._sv, self._top, self._lanes,
+        )  # fmt: skip
+        self._emit_args = (
+            tb.eptr, tb.ed, sc["st"], sc["b_ids"], sc["b_w"], sc["occ_ids"], sc["occ_w"], sc["acc"], sc["bits"],
+            sc["lst"], sc["out"],
+        )  # fmt: skip
         self.reset()
 
     # -- state ----------------------------------------------------------------------------------
@@ -317,13 +331,8 @@ class PrunedRecognizer:
 
     # -- the step -------------------------------------------------------------------------------
     def _close(self) -> None:
-        tb, s = self.tables, self._s
-        self._k.close(
-            self.threshold, self.tol, self._cm.max_chain, tb.cptr, tb.cd, s["st"], s["b_ids"],
-            s["b_w"], s["occ_ids"], s["occ_w"], s["acc"], s["bits"], s["lay"], s["lbits"], s["cur_ids"],
-            s["cur_w"], s["lst"], s["kacc"], s["out"],
-        )  # fmt: skip
-        self._pending = float(s["out"][2])
+        self._k.close(self.threshold, self.tol, self._cm.max_chain, *self._close_args)
+        self._pending = float(self._s["out"][2])
 
     def observe(self, symbol: str, *, time_ns: int | None = None) -> GoalBelief:
         cm = self._cm
@@ -332,22 +341,19 @@ class PrunedRecognizer:
         if o is None:
             self._belief = unknown_symbol_belief(self._belief, symbol, self._unknown, self.library.name, self._n, time_ns)
             return self._belief
-        tb, s = self.tables, self._s
-        bad = self._k.emit_prune(
-            o, self.threshold, tb.eptr, tb.ed, s["st"], s["b_ids"], s["b_w"], s["occ_ids"],
-            s["occ_w"], s["acc"], s["bits"], s["lst"], s["out"],
-        )  # fmt: skip
-        out = s["out"]
+        pending = self._pending  # the previous closure's
+        bad = self._k.emit_prune(o, self.threshold, *self._emit_args)
+        out = self._s["out"]
         if bad:
-            if self._ghost > 0 or self._pending > 0:
+            if self._ghost > 0 or pending > 0:
                 self._ghost = math.inf  # the mass dropped may have explained it: no bound any more
             self._belief = self._make(time_ns, frozenset({FLAG_UNEXPLAINED}))
             return self._belief
         z, d = float(out[0]), float(out[1])
         self.log_evidence += math.log(z)
         self._dropped = d
-        self._kept_share *= (1.0 - d) * (1.0 - min(self._pending, 1.0))
-        lost = (self._ghost + self._pending) * float(self._bound[o])
+        self._kept_share *= (1.0 - d) * (1.0 - min(pending, 1.0))
+        lost = (self._ghost + pending) * float(self._bound[o])
         self._ghost = (lost / z + d) / (1.0 - d)
         if d > 0:
             self.log_evidence += math.log1p(-d)
@@ -360,12 +366,12 @@ class PrunedRecognizer:
         return [self.observe(sym, time_ns=time_ns) for sym in symbols]
 
     def _make(self, time_ns: int | None, flags: frozenset[str]) -> GoalBelief:
-        cm, tb, s = self._cm, self.tables, self._s
-        self._k.summarise(
-            tb.pp, s["kacc"], tb.goal, tb.finished, tb.t, self.top_k, self.explain_k, s["st"],
-            s["b_ids"], s["b_w"], s["occ_ids"], s["occ_w"], s["out"], self._g, self._pred, self._ai, self._av,
-            self._si, self._sv, self._top, self._lanes,
-        )  # fmt: skip
+        self._k.summarise(*self._sum_args)
+        return self._finish(time_ns, flags)
+
+    def _finish(self, time_ns: int | None, flags: frozenset[str]) -> GoalBelief:
+        """The belief from the numbers :func:`~parc.recognition.pruned_numba.summarise` left."""
+        cm, s = self._cm, self._s
         out = s["out"]
         fin, total = float(out[3]), float(out[5])
         if fin > 0.5:

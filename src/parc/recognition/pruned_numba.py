@@ -291,3 +291,4 @@ def summarise(
             top_j[q] = p
             q -= 1
         top_j[q] = j
+
