@@ -119,7 +119,7 @@ def _prediction_profiles(cm: CompiledModel, n: int, t: int) -> tuple[IntArray, I
     the true actions behind them, the end)."""
     ne = cm.n_entries
     own, sym, act, prob = cm.owner[:ne], cm.sym[:ne], cm.act[:ne], cm.prob[:ne]
-    loud = sym != SILENT
+    loud = (sym != SILENT) & (own < n)  # (states compiled after the tables, if any, are not in them)
     own, sym, act, prob = own[loud], sym[loud], act[loud], prob[loud]
     w = t + 1  # the profile's columns: the next symbols, the end (t)
     col = np.where(sym >= 0, sym, t).astype(np.int64)
