@@ -4,7 +4,9 @@ One Bayes step of :class:`~parc.recognition.pruned.PrunedRecognizer` over the ea
 row-compressed form (one row of entries per state: :class:`~parc.recognition.pruned.PrunedTables`), so that
 its cost follows the belief's support, not the library: the emission of ``o`` from the states of the
 occupancy, the states below the threshold dropped, the silent closure from the states kept (its chain
-states below the threshold dropped too), the prediction from the occupancy's states. Per-state scratch
+states below the threshold dropped too, the prediction's sums by profile taken in the same loop over the
+rows), the belief's numbers. Row loops index with unsigned integers: numba tests every signed index for
+wraparound (22 instructions per entry in the emission's loop with signed indices, 11 without). Per-state scratch
 (a sum per state id, a bit per state in a bitset) is left zeroed after every call. Every sum runs in the order of the
 support, which is a function of the observations alone: the same stream gives the same bits.
 """
@@ -47,7 +49,7 @@ def _extract(bits: Any, lst: Any, m: int) -> int:
             base = wi << 6
             while w != 0:
                 low = w & -w
-                lst[m] = base + _DEBRUIJN[((low * _K) >> 58) & 63]
+                lst[np.uint64(m)] = base + _DEBRUIJN[np.uint64(((low * _K) >> 58) & 63)]
                 m += 1
                 w ^= low
     return m
@@ -78,17 +80,22 @@ def emit_prune(
     work = 0
     for j in range(nocc):  # (counted apart: a counter in the loop below slows it down)
         work += eptr[o, occ_ids[j] + 1] - eptr[o, occ_ids[j]]
-    for j in range(nocc):
+    one, six, low = np.uint64(1), np.uint64(6), np.uint64(63)
+    uo = np.uint64(o)
+    for j in range(np.uint64(nocc)):
         x = occ_w[j]
-        for e in range(eptr[o, occ_ids[j]], eptr[o, occ_ids[j] + 1]):
-            c = int(ed[2 * e])  # (column, value) pairs side by side: one cache line per row, not two
-            acc[c] += ed[2 * e + 1] * x
-            bits[c >> 6] |= 1 << (c & 63)
+        r = np.uint64(occ_ids[j])
+        for e in range(np.uint64(eptr[uo, r]), np.uint64(eptr[uo, r + one])):
+            # (column, value) pairs side by side: one cache line per row, not two; unsigned indices: no
+            # wraparound test per access
+            c = np.uint64(np.int64(ed[e + e]))
+            acc[c] += ed[e + e + one] * x
+            bits[c >> six] |= np.int64(1) << np.int64(c & low)
     m = _extract(bits, lst, 0)
     st[WORK] += work + nocc + m + len(bits)
     z = 0.0
-    for j in range(m):
-        z += acc[lst[j]]
+    for j in range(np.uint64(m)):
+        z += acc[np.uint64(lst[j])]
     out[Z] = z
     if not (z > 0 and np.isfinite(z)):
         for j in range(m):
@@ -99,10 +106,10 @@ def emit_prune(
     best = -1
     best_w = -1.0
     cut = theta * z
-    for j in range(m):
+    for j in range(np.uint64(m)):
         c = lst[j]
-        v = acc[c]
-        acc[c] = 0.0
+        v = acc[np.uint64(c)]
+        acc[np.uint64(c)] = 0.0
         if v > best_w:
             best, best_w = c, v
         keep = v >= cut  # branch-free: kept or dropped at random
@@ -128,45 +135,64 @@ def emit_prune(
 
 @njit  # type: ignore[misc]
 def close(
-    theta: float, tol: float, max_chain: int, sptr: Any, sd: Any, st: Any, b_ids: Any, b_w: Any,
-    occ_ids: Any, occ_w: Any, acc: Any, bits: Any, lay: Any, lbits: Any, cur_ids: Any, cur_w: Any, lst: Any,
-    out: Any,
+    theta: float, tol: float, max_chain: int, cptr: Any, cd: Any, st: Any, b_ids: Any,
+    b_w: Any, occ_ids: Any, occ_w: Any, acc: Any, bits: Any, lay: Any, lbits: Any, cur_ids: Any, cur_w: Any,
+    lst: Any, kacc: Any, out: Any,
 ) -> None:  # fmt: skip
     """The occupancy ``Σ_k S^k b`` over the support (the exact recognizer's layers and stopping rule), in state
     order; with ``theta > 0`` the chain states of a layer lighter than it are dropped, their mass in
-    ``out[PENDING]``."""
+    ``out[PENDING]``. The prediction is linear in the occupancy, so its sums by profile (``kacc``) are taken
+    layer by layer from the rows the closure reads anyway: a row's prediction entries are columns ``n + q``
+    past the states (``n = len(acc)``), summed into ``lay`` with the silent moves in one loop, and taken out
+    of each layer (they come last in state order)."""
+    n = len(acc)
+    n_q = len(kacc)
+    one, six, low = np.uint64(1), np.uint64(6), np.uint64(63)
+    for q in range(n_q):
+        kacc[q] = 0.0
     nb = st[NB]
     total = 0.0
-    for j in range(nb):
-        c = b_ids[j]
-        acc[c] += b_w[j]
-        bits[c >> 6] |= 1 << (c & 63)
-        cur_ids[j] = c
+    for j in range(np.uint64(nb)):
+        u = np.uint64(b_ids[j])
+        acc[u] += b_w[j]
+        bits[u >> six] |= np.int64(1) << np.int64(u & low)
+        cur_ids[j] = u
         cur_w[j] = b_w[j]
         total += b_w[j]
     ncur = nb
     bound = tol * total
     pending = 0.0
     work = nb
-    for _ in range(max_chain):
+    for it in range(max_chain + 1):
         for j in range(ncur):  # (counted apart)
-            work += sptr[cur_ids[j] + 1] - sptr[cur_ids[j]]
-        for j in range(ncur):
+            s = cur_ids[j]
+            work += cptr[s + 1] - cptr[s]
+        for j in range(np.uint64(ncur)):
             x = cur_w[j]
-            for e in range(sptr[cur_ids[j]], sptr[cur_ids[j] + 1]):
-                c = int(sd[2 * e])
-                lay[c] += sd[2 * e + 1] * x
-                lbits[c >> 6] |= 1 << (c & 63)
+            r = np.uint64(cur_ids[j])
+            for e in range(np.uint64(cptr[r]), np.uint64(cptr[r + one])):  # (unsigned: see emit_prune)
+                u = np.uint64(np.int64(cd[e + e]))
+                lay[u] += cd[e + e + one] * x
+                lbits[u >> six] |= np.int64(1) << np.int64(u & low)
         nl = _extract(lbits, lst, 0)
         work += ncur + nl + len(lbits)
+        while nl > 0 and lst[nl - 1] >= n:  # the prediction's sums (last in state order)
+            nl -= 1
+            c = lst[nl]
+            kacc[c - n] += lay[c]
+            lay[c] = 0.0
+        if it == max_chain:  # the last layer's prediction only: its moves are not taken
+            for j in range(nl):
+                lay[lst[j]] = 0.0
+            break
         if nl == 0:
             break
         ncur = 0
         mass = 0.0
-        for j in range(nl):
+        for j in range(np.uint64(nl)):
             c = lst[j]
-            v = lay[c]
-            lay[c] = 0.0
+            v = lay[np.uint64(c)]
+            lay[np.uint64(c)] = 0.0
             keep = v >= theta  # (theta 0: every state kept)
             cur_ids[ncur] = c
             cur_w[ncur] = v
@@ -175,17 +201,24 @@ def close(
             pending += v * (1 - keep)
         if mass <= 0:
             break
-        for j in range(ncur):
-            c = cur_ids[j]
-            acc[c] += cur_w[j]
-            bits[c >> 6] |= 1 << (c & 63)
-        if mass <= bound:
+        for j in range(np.uint64(ncur)):
+            u = np.uint64(cur_ids[j])
+            acc[u] += cur_w[j]
+            bits[u >> six] |= np.int64(1) << np.int64(u & low)
+        if mass <= bound:  # the last layer: its prediction, its moves not taken
+            for j in range(ncur):
+                x = cur_w[j]
+                s = cur_ids[j]
+                for e in range(cptr[s], cptr[s + 1]):
+                    c = int(cd[2 * e])
+                    if c >= n:
+                        kacc[c - n] += cd[2 * e + 1] * x
             break
     nocc = _extract(bits, occ_ids, 0)
-    for j in range(nocc):
-        c = occ_ids[j]
-        occ_w[j] = acc[c]
-        acc[c] = 0.0
+    for j in range(np.uint64(nocc)):
+        u = np.uint64(occ_ids[j])
+        occ_w[j] = acc[u]
+        acc[u] = 0.0
     st[NOCC] = nocc
     st[WORK] += work + nocc + len(bits)
     out[PENDING] = pending
@@ -193,45 +226,40 @@ def close(
 
 @njit  # type: ignore[misc]
 def summarise(
-    pptr: Any, pd: Any, goal: Any, finished: Any, t: int, k: int, ek: int, st: Any, b_ids: Any,
+    pp: Any, kacc: Any, goal: Any, finished: Any, t: int, k: int, ek: int, st: Any, b_ids: Any,
     b_w: Any, occ_ids: Any, occ_w: Any, out: Any, g_out: Any, pred: Any, act_idx: Any, act_val: Any,
     sym_idx: Any, sym_val: Any, top_j: Any, lanes: Any,
 ) -> None:  # fmt: skip
-    """The belief's numbers: P(goal), P(finished), the prediction (next symbols, actions, the end) from the
-    occupancy, its top ``k`` actions and symbols, and the positions in ``b`` of the ``ek`` heaviest states
-    (heaviest first, ties to the lower state id: the exact recognizer's explanations). ``lanes``: scratch of
-    ``4 * max(goals, 2t + 1)``: four interleaved partial sums, so that adding to a few slots is not one chain."""
+    """The belief's numbers: P(goal), P(finished), the prediction (next symbols, actions, the end: the
+    occupancy's sums by profile ``kacc``, from :func:`close`, times the profiles' rows ``pp``), its top ``k``
+    actions and symbols, and the positions in ``b`` of the ``ek`` heaviest states (heaviest first, ties to the
+    lower state id: the exact recognizer's explanations). ``lanes``: scratch of ``4 * goals`` (or more): four
+    interleaved partial sums, so that adding to a few slots is not one chain."""
     nb = st[NB]
     total = 0.0
     fin = 0.0
     n_goals = len(g_out)
     r_n = 2 * t + 1
-    for q in range(4 * max(n_goals, r_n)):
+    for q in range(4 * n_goals):
         lanes[q] = 0.0
-    for j in range(nb):
+    for j in range(np.uint64(nb)):  # (unsigned indices: see emit_prune)
         w = b_w[j]
         total += w
-        lanes[(j & 3) * n_goals + goal[b_ids[j]]] += w
-        if finished[b_ids[j]]:
-            fin += w
+        u = np.uint64(b_ids[j])
+        lanes[np.uint64((j & np.uint64(3)) * np.uint64(n_goals) + np.uint64(goal[u]))] += w
+        fin += w * finished[u]
     for q in range(n_goals):
         g_out[q] = ((lanes[q] + lanes[n_goals + q]) + (lanes[2 * n_goals + q] + lanes[3 * n_goals + q])) / total
     out[TOTAL] = total
     out[FIN] = fin / total
-    for q in range(4 * r_n):
-        lanes[q] = 0.0
-    work = 0
-    nocc = st[NOCC]
-    for j in range(nocc):  # (counted apart: a counter in the loop below slows it down)
-        work += pptr[occ_ids[j] + 1] - pptr[occ_ids[j]]
-    for j in range(nocc):
-        x = occ_w[j]
-        base = (j & 3) * r_n
-        for e in range(pptr[occ_ids[j]], pptr[occ_ids[j] + 1]):
-            lanes[base + int(pd[2 * e])] += pd[2 * e + 1] * x
+    n_q = len(pp)
     for r in range(r_n):
-        pred[r] = (lanes[r] + lanes[r_n + r]) + (lanes[2 * r_n + r] + lanes[3 * r_n + r])
-    st[WORK] += work
+        pred[r] = 0.0
+    for q in range(n_q):
+        x = kacc[q]
+        if x != 0:
+            for r in range(r_n):
+                pred[r] += x * pp[q, r]
     sym_total = 0.0
     for r in range(t):
         sym_total += pred[r]
@@ -263,3 +291,4 @@ def summarise(
             top_j[q] = p
             q -= 1
         top_j[q] = j
+
