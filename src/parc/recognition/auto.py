@@ -68,8 +68,11 @@ AUTO_THRESHOLD = 1e-6
 AUTO_THRESHOLD_FITS = 5e-8
 #: The grammar's lower bound up to which the bounded recognizer's tables hold every state a stream meets.
 AUTO_FITS_BELOW = 150_000
-#: The per-observation time budget ``auto`` chooses against when none is given (``budget_ms``), in ms of CPU.
-AUTO_BUDGET_MS = 1.0
+#: The per-observation time budget ``auto`` chooses against when none is given (``budget_ms``), in ms of CPU: below
+#: the 1 ms of issue 21 by the margin a loaded machine needs (the estimate is within 5 % of the measured step at
+#: 75,095 states, 15–35 % over at 27,064; at 1 ms the 27,064-state library took 3e-7 and ran at 0.99–1.2 ms under
+#: load 3–5, at 0.8 ms it takes 1e-6: 0.56–0.86 ms, TV to exact .003; docs/benchmarks.md, "Round 5").
+AUTO_BUDGET_MS = 0.8
 #: Largest reachable state space ``auto`` compiles eagerly where the pruned step can run (numba): up to it the
 #: exact recognizer's tables are built (4–13 s and ≈ 500 MB at 75,095 states) and the step is exact or pruned
 #: (:mod:`~parc.recognition.pruned`); above it (or without numba, above ``max_states``) the lazy bounded one.
