@@ -75,6 +75,7 @@ def test_a_large_library_loads_the_compiled_step_at_once(monkeypatch: pytest.Mon
     """Past :data:`~parc.recognition.exact_kernel.LARGE_LIBRARY` states the compiled step runs from the first
     observation (its load is small beside the build); below it a short stream stays on numpy."""
     monkeypatch.delenv("PARC_KERNELS", raising=False)
+    exact_kernel.wait_loaded()  # (a background load of an earlier test is over before the state is replaced)
     monkeypatch.setattr(exact_kernel, "_state", {})
     assert not exact_kernel.wanted(0, exact_kernel.LARGE_LIBRARY - 1) and "k" not in exact_kernel._state
     assert exact_kernel.wanted(0, exact_kernel.LARGE_LIBRARY)
@@ -190,6 +191,7 @@ def test_bad_input_inside_a_block_still_answers_the_lines_before_it(
 @needs_kernel
 def test_a_long_stream_turns_to_the_compiled_step_midway_with_the_same_numbers(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.delenv("PARC_KERNELS", raising=False)
+    exact_kernel.wait_loaded()  # (a background load of an earlier test is over before the state is replaced)
     monkeypatch.setattr(exact_kernel, "_state", {})  # as in a fresh process: not loaded yet
     monkeypatch.setattr(exact_kernel, "LONG_STREAM", 12)
     assert not exact_kernel.wanted(11) and "k" not in exact_kernel._state  # a short stream does not load numba

@@ -222,6 +222,7 @@ class ExactRecognizer:
         self._unknown: set[str] = set()
         self._tables: ExactTables | None = None
         self._seen = 0  # observations filtered since construction (resets included): when the compiled step pays
+        self._obs1 = np.zeros(1, dtype=np.int64)  # one observation's symbol id, for the compiled step
         self.reset()
 
     def reset(self) -> None:
@@ -421,10 +422,56 @@ class ExactRecognizer:
         self._belief = belief
         return out
 
-    def observe(self, symbol: str, *, time_ns: int | None = None) -> GoalBelief:
-        if self._kernel_tables() is not None:
-            return self.observe_many((symbol,), time_ns=time_ns)[0]
-        return self._observe_numpy(symbol, time_ns)
+    def observe(
+        self, symbol: str, *, time_ns: int | None = None, extra_info: Mapping[str, Any] | None = None
+    ) -> GoalBelief:
+        """One Bayes step; ``extra_info``: entries appended to the belief's ``info`` (as :meth:`observe_many`)."""
+        tables = self._kernel_tables()
+        if tables is None:
+            belief = self._observe_numpy(symbol, time_ns)
+            if extra_info:
+                belief = dataclasses.replace(belief, info={**belief.info, **extra_info})
+                self._belief = belief
+            return belief
+        self._seen += 1
+        obs = self._obs1
+        obs[0] = self._cm.symbol_index.get(symbol, -1)
+        tables.run(exact_numba_module(), obs, self._b, self._occ, self.tol, self._cm.max_chain)
+        if int(tables.status[0]) == 2:
+            return self._beliefs((symbol,), tables, 1, extra_info, time_ns)[0]
+        return self._belief_one(tables, extra_info, time_ns)
+
+    def _belief_one(self, tables: ExactTables, extra_info: Mapping[str, Any] | None, time_ns: int | None) -> GoalBelief:
+        """:meth:`_beliefs` of a block of one terminal (the live path: one observation a call), the same belief
+        built with fewer steps."""
+        lib = self.library
+        if int(tables.status[0]) == 0:
+            self.log_evidence += math.log(float(tables.z[0]))
+            flags: frozenset[str] = frozenset()
+        else:
+            flags = _UNEXPLAINED
+        f = float(tables.fin[0])
+        if f > 0.5:
+            flags = flags | _FINISHED
+        if self._cm.em.n_truncated > 0:
+            flags = flags | _TRUNCATED
+        acts: tuple[tuple[str, float], ...] = ()
+        syms: tuple[tuple[str, float], ...] = ()
+        if tables.k > 0:
+            terms = lib.terminals
+            ia, isy = tables.act_idx[0].tolist(), tables.sym_idx[0].tolist()
+            av, sv = tables.act_val[0].tolist(), tables.sym_val[0].tolist()
+            acts = tuple(zip(map(terms.__getitem__, ia), av, strict=True)) if ia[-1] >= 0 else _pairs(terms, ia, av)
+            syms = tuple(zip(map(terms.__getitem__, isy), sv, strict=True)) if isy[-1] >= 0 else _pairs(terms, isy, sv)
+        self._n += 1
+        info = {"recognizer": "exact", "n_states": int(tables.nsup[0]), "log_evidence": self.log_evidence,
+                "p_finished": f, "p_end": float(tables.pend[0])}  # fmt: skip
+        if extra_info:
+            info.update(extra_info)
+        expl = self._explanations(tables, 0) if tables.ek > 0 else ()
+        belief = GoalBelief(lib.goals, tuple(tables.g[0].tolist()), acts, self._n, syms, time_ns, flags, expl, info)
+        self._belief = belief
+        return belief
 
     def _observe_numpy(self, symbol: str, time_ns: int | None) -> GoalBelief:
         self._seen += 1

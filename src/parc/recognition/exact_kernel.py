@@ -20,7 +20,9 @@ numpy's numbers. Without numba, or with ``PARC_KERNELS=numpy`` (the switch of
 
 from __future__ import annotations
 
+import atexit
 import os
+import threading
 from typing import Any
 
 import numpy as np
@@ -29,36 +31,52 @@ import numpy.typing as npt
 from parc.recognition.compiled import SILENT
 from parc.recognition.kernels import ENV, switched_off
 
-__all__ = ["LARGE_LIBRARY", "LONG_STREAM", "ExactTables", "enabled", "kernel", "wanted", "why_not"]
+__all__ = [
+    "EARLY_STREAM", "LARGE_LIBRARY", "LONG_STREAM", "ExactTables", "enabled", "kernel", "load_in_background",
+    "loading", "wait_loaded", "wanted", "why_not",
+]  # fmt: skip
 
-#: Observations a recognizer filters with numpy before it turns to the compiled step (unless ``PARC_KERNELS=numba``):
-#: loading numba and the step costs about 1.5 s of CPU (and compiling it, once per installation, about 10 s),
-#: more than a short stream's whole recognition; past this many observations the stream is long.
+#: Observations after which a recognizer starts loading the compiled step in a background thread
+#: (:func:`load_in_background`) and keeps filtering with numpy until it is ready; the switch is invisible (the
+#: two paths give the same bits). Loading costs about 1.2 s of CPU (numba's import ~0.35 s and its first use
+#: ~0.75 s; the self-check ~0.03 s), on the other core, so a short run (``parc recognize`` of a 20-observation
+#: trace, ``parc demo``: under this many observations) never pays it, and a longer one does not stall on it.
+EARLY_STREAM = 64
+#: Observations from which a recognizer waits for the compiled step (it has been loading in the background
+#: since :data:`EARLY_STREAM`, so this is a safety net: the wait is over long before).
 LONG_STREAM = 4096
 #: Reachable states from which the compiled step is loaded at once, whatever the stream's length: building the
 #: eager tables of such a library takes seconds (1–5 s at 27,064 states, 4–13 s at 75,095), so the load is small
 #: beside it, and the step saves 1–2 ms per observation there (2.1 against 3.8 ms at 27,064 states).
 LARGE_LIBRARY = 20_000
 
-_state: dict[str, Any] = {}
+_state: dict[str, Any] = {}  # "k": the module or None (loaded, or failed: "why"); "thread": the background loader
+_lock = threading.Lock()  # held while the step loads (one load per process, whichever thread asks first)
+_start = threading.Lock()  # held while the background loader is started
+_stop = threading.Event()  # set at interpreter exit: a background load in progress stops at its next phase
 
 
 def wanted(n_seen: int, n_states: int = 0) -> bool:
     """Whether a recognizer that has filtered ``n_seen`` observations over ``n_states`` reachable states should
-    use the compiled step now: always with ``PARC_KERNELS=numba`` (where it runs), never with
-    ``PARC_KERNELS=numpy``; otherwise on a large library (:data:`LARGE_LIBRARY`), once the stream is long
-    (:data:`LONG_STREAM`) or once the step is loaded in this process anyway."""
-    mode = os.environ.get(ENV, "").strip().lower()
+    use the compiled step now: always with ``PARC_KERNELS=numba`` (loaded now if need be), never with
+    ``PARC_KERNELS=numpy``; otherwise once it is loaded in this process, and loaded now on a large library
+    (:data:`LARGE_LIBRARY`) or a long stream (:data:`LONG_STREAM`); past :data:`EARLY_STREAM` observations the
+    load starts in the background (:func:`load_in_background`) and this says False until it is ready."""
     if switched_off():
         return False
-    if mode == "numba" or n_seen >= LONG_STREAM or n_states >= LARGE_LIBRARY or "k" in _state:
+    if "k" in _state:
+        return _state["k"] is not None
+    mode = os.environ.get(ENV, "").strip().lower()
+    if mode == "numba" or n_seen >= LONG_STREAM or n_states >= LARGE_LIBRARY:
         return kernel() is not None
+    if n_seen >= EARLY_STREAM:
+        load_in_background()
     return False
 
 
 def enabled() -> bool:
     """Whether the compiled exact step is in use: numba imports, its sums are numpy's here, and
-    ``PARC_KERNELS`` is not ``numpy``."""
+    ``PARC_KERNELS`` is not ``numpy`` (loads it now, waiting for a background load in progress)."""
     if switched_off():
         return False
     return kernel() is not None
@@ -74,24 +92,118 @@ def why_not() -> str:
 
 def kernel() -> Any:
     """The module of the compiled step (:mod:`parc.recognition.exact_numba`), or None: without numba, or when
-    its sums do not reproduce numpy's on this machine (:func:`why_not` says which)."""
+    its sums do not reproduce numpy's on this machine (:func:`why_not` says which). Loaded once per process:
+    a caller in another thread while it loads waits for it (:func:`load_in_background`)."""
     if "k" not in _state:
-        k: Any = None
-        try:
-            from parc.recognition import exact_numba as k
-        except ImportError as exc:
-            _state["why"] = f"numba is not installed ({exc}; the 'fast' extra)"
-            k = None
-        else:
+        with _lock:
+            if "k" not in _state:
+                _load(None)
+    return _state.get("k")
+
+
+def load_in_background() -> bool:
+    """Start loading the compiled step in a daemon thread (once; a no-op where it is loaded, loading, or
+    switched off by ``PARC_KERNELS=numpy``), so that a long-lived user (a live camera, a ROS node, a
+    benchmark) gets it without a stall; recognizers turn to it at their next observation once it is ready.
+    At interpreter exit a load in progress stops after its current phase (at most ~0.8 s) rather than run
+    on while the interpreter is torn down. True where a loader was started by this call."""
+    if "k" in _state or "thread" in _state or switched_off():
+        return False
+    with _start:
+        if "k" in _state or "thread" in _state:
+            return False
+        th = threading.Thread(target=_background, name="parc-exact-kernel", daemon=True)
+        _state["thread"] = th
+        atexit.register(_at_exit)
+        th.start()
+    return True
+
+
+def loading() -> bool:
+    """Whether a background load (:func:`load_in_background`) is in progress."""
+    th = _state.get("thread")
+    return th is not None and th.is_alive()
+
+
+def wait_loaded(timeout: float | None = None) -> bool:
+    """Wait (at most ``timeout`` seconds) for a background load in progress; whether the compiled step is
+    ready now (False without numba, or where none was loaded: a benchmark calls it between its warm-up pass
+    and its timed one, so that the load's CPU does not fall into the timed observations)."""
+    th = _state.get("thread")
+    if th is not None:
+        th.join(timeout)
+    return _state.get("k") is not None
+
+
+def _background() -> None:
+    with _lock:
+        if "k" not in _state:
             try:
-                bad = _mismatch(k)
-            except Exception as exc:  # a numba that cannot compile it here: the numpy path
-                bad = f"{type(exc).__name__}: {exc}"
-            if bad:
-                _state["why"] = f"the compiled sums differ from numpy's here ({bad})"
-                k = None
-        _state["k"] = k
-    return _state["k"]
+                _load(_stop)
+            except BaseException as exc:  # (never a traceback from a thread) the numpy path, saying why
+                _state["why"] = f"the background load failed ({type(exc).__name__}: {exc})"
+                _state["k"] = None
+
+
+def _at_exit() -> None:
+    """At interpreter exit: stop a background load at its next phase and wait for it (no thread left inside
+    numba's compiler while the interpreter and LLVM are torn down)."""
+    _stop.set()
+    th = _state.get("thread")
+    if th is not None and th is not threading.current_thread():
+        th.join()
+
+
+def _after_fork() -> None:
+    """In a child forked while the step was loading: the locks are fresh, and the half-imported numba is never
+    touched (the numpy path, saying why)."""
+    global _lock, _start, _stop
+    _lock, _start, _stop = threading.Lock(), threading.Lock(), threading.Event()
+    if _state.pop("thread", None) is not None and "k" not in _state:
+        _state["why"] = "the process was forked while the compiled step was loading"
+        _state["k"] = None
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_after_fork)
+
+
+def _load(stop: threading.Event | None) -> None:
+    """Import, self-check and warm the step (sets ``_state``); with ``stop`` set between phases, give up
+    leaving it unloaded (interpreter exit)."""
+    k: Any = None
+    try:
+        from parc.recognition import exact_numba as k
+    except ImportError as exc:
+        _state["why"] = f"numba is not installed ({exc}; the 'fast' extra)"
+        _state["k"] = None
+        return
+    if stop is not None and stop.is_set():
+        return
+    try:
+        bad = _mismatch(k)
+        if not bad and not (stop is not None and stop.is_set()):
+            _warm(k)
+    except Exception as exc:  # a numba that cannot compile it here: the numpy path
+        bad = f"{type(exc).__name__}: {exc}"
+    if stop is not None and stop.is_set():
+        return
+    if bad:
+        _state["why"] = f"the compiled sums differ from numpy's here ({bad})"
+        k = None
+    _state["k"] = k
+
+
+def _warm(k: Any) -> None:
+    """One call of ``run_block`` on an empty block with the argument types of :meth:`ExactTables.run`, so that
+    its machine code is loaded (from numba's cache) here, not at a recognizer's first compiled step."""
+    i8, f8 = np.int64, np.float64
+    v, vi, m, mi = np.zeros(1), np.zeros(1, i8), np.zeros((1, 1)), np.zeros((1, 1), i8)
+    k.run_block(
+        np.zeros(0, i8), v, v, np.zeros(2, i8), vi, vi, v, np.zeros(2, i8), vi, v, 1e-10, 64, vi, np.zeros(1, np.bool_),
+        m, np.zeros(3, i8), vi, v, False, 1, 1, v, vi, m, v, vi, v, mi, m, mi, m, np.zeros((5, 1), f8),
+        0, mi, m, vi, v,
+    )  # fmt: skip
 
 
 def _mismatch(k: Any) -> str:
@@ -105,7 +217,7 @@ def _mismatch(k: Any) -> str:
         for rows in (1, 5, 21):
             d = rng.random((rows, n)) * (rng.random((rows, n)) < 0.4)
             x = rng.random(n) * rng.choice(np.array([1e-300, 1e-9, 1.0, 1e9]), size=n)
-            if not np.array_equal(np.einsum("ij,j->i", d, x), k.einsum_rows(d, x)):
+            if not np.array_equal(np.einsum("ij,j->i", d, x), k.dense_rows(d, x)):
                 return f"einsum of a {rows} x {n} matrix"
     return ""
 
@@ -159,7 +271,7 @@ class ExactTables:
         self.finished = np.ascontiguousarray(finished[: sp.n], np.bool_)
         self.n, self.t, self.n_goals, self.k = sp.n, t, n_goals, max(int(top_k), 0)
         self.ek = max(int(explain_k), 0)
-        self.work = np.zeros((4, max(self.n, 1)))
+        self.work = np.zeros((5, max(self.n, 1)))
         self._size = 0
         self._grow(64)
 

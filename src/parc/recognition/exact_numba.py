@@ -145,6 +145,67 @@ def _heaviest(b: Any, ek: int, top_ids: Any, top_w: Any, s: int) -> int:
 
 
 @njit  # type: ignore[misc]
+def _rows_dot4(d: Any, r: int, x: Any, n: int, out: Any) -> None:
+    """:func:`_row_dot` of rows ``r`` to ``r + 3`` at once: the same additions in the same order for each row,
+    the four rows' chains interleaved (one chain of additions alone waits on its adder's latency)."""
+    a0 = a1 = b0 = b1 = c0 = c1 = e0 = e1 = 0.0
+    j = 0
+    c = n
+    while c >= 8:
+        for q in (6, 4, 2):
+            a0 = d[r, j + q] * x[j + q] + a0
+            a1 = d[r, j + q + 1] * x[j + q + 1] + a1
+            b0 = d[r + 1, j + q] * x[j + q] + b0
+            b1 = d[r + 1, j + q + 1] * x[j + q + 1] + b1
+            c0 = d[r + 2, j + q] * x[j + q] + c0
+            c1 = d[r + 2, j + q + 1] * x[j + q + 1] + c1
+            e0 = d[r + 3, j + q] * x[j + q] + e0
+            e1 = d[r + 3, j + q + 1] * x[j + q + 1] + e1
+        a0 = d[r, j] * x[j] + a0
+        a1 = d[r, j + 1] * x[j + 1] + a1
+        b0 = d[r + 1, j] * x[j] + b0
+        b1 = d[r + 1, j + 1] * x[j + 1] + b1
+        c0 = d[r + 2, j] * x[j] + c0
+        c1 = d[r + 2, j + 1] * x[j + 1] + c1
+        e0 = d[r + 3, j] * x[j] + e0
+        e1 = d[r + 3, j + 1] * x[j + 1] + e1
+        j += 8
+        c -= 8
+    while c > 0:
+        a0 = d[r, j] * x[j] + a0
+        b0 = d[r + 1, j] * x[j] + b0
+        c0 = d[r + 2, j] * x[j] + c0
+        e0 = d[r + 3, j] * x[j] + e0
+        if c >= 2:
+            a1 = d[r, j + 1] * x[j + 1] + a1
+            b1 = d[r + 1, j + 1] * x[j + 1] + b1
+            c1 = d[r + 2, j + 1] * x[j + 1] + c1
+            e1 = d[r + 3, j + 1] * x[j + 1] + e1
+        j += 2
+        c -= 2
+    out[r] = 0.0 + (a0 + a1)
+    out[r + 1] = 0.0 + (b0 + b1)
+    out[r + 2] = 0.0 + (c0 + c1)
+    out[r + 3] = 0.0 + (e0 + e1)
+
+
+@njit  # type: ignore[misc]
+def dense_rows(d: Any, x: Any) -> Any:
+    """Every row of ``numpy.einsum("ij,j->i", d, x)`` as :func:`run_block` computes them (four at a time with
+    :func:`_rows_dot4`, the rest with :func:`_row_dot`; the loader's check and the tests')."""
+    rows, n = d.shape
+    out = np.empty(rows)
+    r = 0
+    while r + 4 <= rows:
+        _rows_dot4(d, r, x, n, out)
+        r += 4
+    while r < rows:
+        out[r] = _row_dot(d, r, x, n)
+        r += 1
+    return out
+
+
+@njit  # type: ignore[misc]
 def run_block(
     obs: Any,
     b: Any,
@@ -188,16 +249,19 @@ def run_block(
     ``b`` and its silent closure ``occ`` in place, and the numbers of every posterior into the ``*_out``
     rows (see :meth:`parc.recognition.exact.ExactRecognizer.observe_many`). ``status``: 0 a Bayes step, 1
     unexplained (the emission's mass is 0 or not finite: the belief is kept), 2 unknown symbol (skipped).
-    ``work``: a (4, n) scratch array. With ``ek > 0``, the explanations' states too (:func:`_heaviest`):
-    ``top_ids``/``top_w`` the ``ek`` heaviest, ``top_n`` how many states weigh at least the last of them,
-    ``tot_out`` the belief's total (``make_belief``'s divisor)."""
+
+    ``work``: a (5, n) scratch array. With ``ek > 0``, the explanations' states too (:func:`_heaviest`): ``top_ids``/``top_w``
+    the ``ek`` heaviest, ``top_n`` how many states weigh at least the last of them, ``tot_out`` the belief's total (``make_belief``'s divisor)."""
     n = len(b)
     n_goals = g_out.shape[1]
     w = work[0]
-    cur = work[1]
-    nxt = work[2]
+    sa = work[1]
+    sb = work[2]
     cw = work[3]
+    fw = work[4]
     pred = np.empty(2 * t + 1)
+    gacc = np.empty(n_goals)
+    has_silent = len(scol) > 0
     for s in range(len(obs)):
         o = obs[s]
         if o < 0:
@@ -214,12 +278,14 @@ def run_block(
         else:
             status[s] = 0
             for i in range(n):
-                b[i] = w[i] / z
-                occ[i] = b[i]
-            if len(srow) > 0:
+                x = w[i] / z
+                b[i] = x
+                occ[i] = x
+            if has_silent:
                 bound = tol * _sum(b, n)
-                for i in range(n):
-                    cur[i] = b[i]
+                cur = b  # the first layer moves the belief, the next ones the scratch rows (zeroed before use)
+                nxt = sa
+                first = True
                 for _ in range(max_chain):
                     for i in range(n):
                         nxt[i] = 0.0
@@ -232,33 +298,45 @@ def run_block(
                         occ[i] += nxt[i]
                     if mass <= bound:
                         break
-                    cur, nxt = nxt, cur
+                    if first:
+                        cur = nxt
+                        nxt = sb
+                        first = False
+                    else:
+                        cur, nxt = nxt, cur
         # the posterior's numbers (make_belief's): support, goal masses, finished mass, prediction
+        for q in range(n_goals):
+            gacc[q] = 0.0
         m = 0
+        f = 0
         for i in range(n):
-            if b[i] != 0:
-                cw[m] = b[i]
+            x = b[i]
+            if x != 0:
+                cw[m] = x
                 m += 1
+                gacc[goal[i]] += x
+                if finished[i]:
+                    fw[f] = x
+                    f += 1
         total = _sum(cw, m)
         nsup_out[s] = m
         tot_out[s] = total
         if ek > 0:
             top_n[s] = _heaviest(b, ek, top_ids, top_w, s)
         for q in range(n_goals):
-            g_out[s, q] = 0.0
-        for i in range(n):
-            if b[i] != 0:
-                g_out[s, goal[i]] += b[i]
-        for q in range(n_goals):
-            g_out[s, q] = g_out[s, q] / total
-        f = 0
-        for i in range(n):
-            if b[i] != 0 and finished[i]:
-                nxt[f] = b[i]
-                f += 1
-        fin_out[s] = _sum(nxt, f) / total
-        for r in range(2 * t + 1):
-            pred[r] = _row_dot_sparse(pstart, pc, pv, r, occ) if sparse else _row_dot(dense, r, occ, n)
+            g_out[s, q] = gacc[q] / total
+        fin_out[s] = _sum(fw, f) / total
+        if sparse:
+            for r in range(2 * t + 1):
+                pred[r] = _row_dot_sparse(pstart, pc, pv, r, occ)
+        else:
+            r = 0
+            while r + 4 <= 2 * t + 1:
+                _rows_dot4(dense, r, occ, n, pred)
+                r += 4
+            while r < 2 * t + 1:
+                pred[r] = _row_dot(dense, r, occ, n)
+                r += 1
         sym_total = _sum(pred, t)
         pred_total = sym_total + pred[2 * t]
         pend_out[s] = pred[2 * t] / pred_total if pred_total > 0 else 0.0
