@@ -4,8 +4,8 @@ parc.recognition.warmup`` (``scripts/setup`` runs it after installing).
 With the ``fast`` extra, the particle filter's kernels and the exact recognizer's block step are compiled on their
 first use and cached on disk (numba's ``cache=True``, beside the modules); a cold cache costs the first run that
 uses them about 10 s (exact) to 45 s (particle filter) of CPU on a small machine. This runs a few observations
-of a small noisy library through them (the exact recognizer past :data:`~parc.recognition.exact_kernel.LONG_STREAM`
-observations, where it switches to its compiled step; the pruned exact step; the bounded recognizer's compiled
+of a small noisy library through them (the exact recognizer's compiled step, loaded as a long stream loads it; the
+pruned exact step; the bounded recognizer's compiled
 loops, ~4 s cold), and says how long each took.
 
 >>> from parc.recognition.warmup import warm_up
@@ -51,10 +51,9 @@ def warm_up(*, n_particles: int = 100) -> dict[str, float]:
     for s in symbols:
         pf.observe(s)
     took["pf"] = time.process_time() - t0
-    if exact_kernel.enabled():
-        t0 = time.process_time()
-        stream = [symbols[i % len(symbols)] for i in range(exact_kernel.LONG_STREAM + 8)]
-        ExactRecognizer(library).observe_many(stream)
+    t0 = time.process_time()
+    if exact_kernel.enabled():  # loads, self-checks and compiles the step for its argument types (exact_kernel._warm)
+        ExactRecognizer(library).observe_many(symbols)  # (loaded in this process: compiled from the first observation)
         took["exact"] = time.process_time() - t0
     if pruned.available():  # the pruned exact step (auto's on 10^4-10^5-state libraries)
         t0 = time.process_time()
