@@ -147,41 +147,42 @@ def _heaviest(b: Any, ek: int, top_ids: Any, top_w: Any, s: int) -> int:
 @njit  # type: ignore[misc]
 def _rows_dot4(d: Any, r: int, x: Any, n: int, out: Any) -> None:
     """:func:`_row_dot` of rows ``r`` to ``r + 3`` at once: the same additions in the same order for each row,
-    the four rows' chains interleaved (one chain of additions alone waits on its adder's latency)."""
+    the four rows' chains interleaved (one chain of additions alone waits on its adder's latency); unsigned
+    column offsets (no negative-index wraparound)."""
     a0 = a1 = b0 = b1 = c0 = c1 = e0 = e1 = 0.0
-    j = 0
+    da, db, dc, de = d[r], d[r + 1], d[r + 2], d[r + 3]
+    j = np.uint64(0)
+    u1, u8 = np.uint64(1), np.uint64(8)
     c = n
     while c >= 8:
-        for q in (6, 4, 2):
-            a0 = d[r, j + q] * x[j + q] + a0
-            a1 = d[r, j + q + 1] * x[j + q + 1] + a1
-            b0 = d[r + 1, j + q] * x[j + q] + b0
-            b1 = d[r + 1, j + q + 1] * x[j + q + 1] + b1
-            c0 = d[r + 2, j + q] * x[j + q] + c0
-            c1 = d[r + 2, j + q + 1] * x[j + q + 1] + c1
-            e0 = d[r + 3, j + q] * x[j + q] + e0
-            e1 = d[r + 3, j + q + 1] * x[j + q + 1] + e1
-        a0 = d[r, j] * x[j] + a0
-        a1 = d[r, j + 1] * x[j + 1] + a1
-        b0 = d[r + 1, j] * x[j] + b0
-        b1 = d[r + 1, j + 1] * x[j + 1] + b1
-        c0 = d[r + 2, j] * x[j] + c0
-        c1 = d[r + 2, j + 1] * x[j + 1] + c1
-        e0 = d[r + 3, j] * x[j] + e0
-        e1 = d[r + 3, j + 1] * x[j + 1] + e1
-        j += 8
+        for q in (6, 4, 2, 0):
+            p0 = j + np.uint64(q)
+            p1 = p0 + u1
+            x0 = x[p0]
+            x1 = x[p1]
+            a0 = da[p0] * x0 + a0
+            a1 = da[p1] * x1 + a1
+            b0 = db[p0] * x0 + b0
+            b1 = db[p1] * x1 + b1
+            c0 = dc[p0] * x0 + c0
+            c1 = dc[p1] * x1 + c1
+            e0 = de[p0] * x0 + e0
+            e1 = de[p1] * x1 + e1
+        j += u8
         c -= 8
     while c > 0:
-        a0 = d[r, j] * x[j] + a0
-        b0 = d[r + 1, j] * x[j] + b0
-        c0 = d[r + 2, j] * x[j] + c0
-        e0 = d[r + 3, j] * x[j] + e0
+        x0 = x[j]
+        a0 = da[j] * x0 + a0
+        b0 = db[j] * x0 + b0
+        c0 = dc[j] * x0 + c0
+        e0 = de[j] * x0 + e0
         if c >= 2:
-            a1 = d[r, j + 1] * x[j + 1] + a1
-            b1 = d[r + 1, j + 1] * x[j + 1] + b1
-            c1 = d[r + 2, j + 1] * x[j + 1] + c1
-            e1 = d[r + 3, j + 1] * x[j + 1] + e1
-        j += 2
+            x1 = x[j + u1]
+            a1 = da[j + u1] * x1 + a1
+            b1 = db[j + u1] * x1 + b1
+            c1 = dc[j + u1] * x1 + c1
+            e1 = de[j + u1] * x1 + e1
+        j += np.uint64(2)
         c -= 2
     out[r] = 0.0 + (a0 + a1)
     out[r + 1] = 0.0 + (b0 + b1)
@@ -269,7 +270,7 @@ def run_block(
             continue
         for i in range(n):
             w[i] = 0.0
-        for e in range(estart[o], estart[o + 1]):
+        for e in range(np.uint64(estart[o]), np.uint64(estart[o + 1])):
             w[ecol[e]] += evals[e] * occ[erow[e]]
         z = _sum(w, n)
         z_out[s] = z

@@ -15,33 +15,41 @@ __all__ = ["block_sum", "pairwise_sum"]
 njit = numba.njit(cache=True, nogil=True)
 
 
+# unsigned offsets: numba adds no negative-index wraparound to an unsigned index, which lets the 8 accumulators run
+# ~2x faster (the same additions in the same order: the same bits)
+_U = tuple(np.uint64(k) for k in range(9))
+
+
 @njit  # type: ignore[misc]
 def block_sum(a: Any, lo: int, n: int) -> float:
     """One leaf of numpy's pairwise sum (``n <= 128``): 8 accumulators, then the rest in order."""
+    u1, u2, u3, u4, u5, u6, u7, u8 = _U[1], _U[2], _U[3], _U[4], _U[5], _U[6], _U[7], _U[8]
+    base = np.uint64(lo)
     if n < 8:
         r = 0.0
-        for i in range(lo, lo + n):
-            r += a[i]
+        for q in range(n):
+            r += a[base + np.uint64(q)]
         return r
-    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
-    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
-    i = 8
-    m = n - (n % 8)
+    r0, r1, r2, r3 = a[base], a[base + u1], a[base + u2], a[base + u3]
+    r4, r5, r6, r7 = a[base + u4], a[base + u5], a[base + u6], a[base + u7]
+    i = u8
+    m = np.uint64(n - (n % 8))
     while i < m:
-        j = lo + i
+        j = base + i
         r0 += a[j]
-        r1 += a[j + 1]
-        r2 += a[j + 2]
-        r3 += a[j + 3]
-        r4 += a[j + 4]
-        r5 += a[j + 5]
-        r6 += a[j + 6]
-        r7 += a[j + 7]
-        i += 8
+        r1 += a[j + u1]
+        r2 += a[j + u2]
+        r3 += a[j + u3]
+        r4 += a[j + u4]
+        r5 += a[j + u5]
+        r6 += a[j + u6]
+        r7 += a[j + u7]
+        i += u8
     r = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    while i < n:
-        r += a[lo + i]
-        i += 1
+    end = np.uint64(n)
+    while i < end:
+        r += a[base + i]
+        i += u1
     return float(r)
 
 
