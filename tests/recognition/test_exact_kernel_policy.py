@@ -12,6 +12,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from parc.corpus import load_library
@@ -160,3 +161,25 @@ def test_a_child_forked_while_the_step_loads_does_not_deadlock() -> None:
     )
     done = _python(code)
     assert done.returncode == 0 and done.stdout.strip() == "0", (done.stdout, done.stderr)
+
+
+class _Recorder:
+    """Stands for the kernel module: records the numba types of ``run_block``'s arguments."""
+
+    types: list[Any] | None = None
+
+    def run_block(self, *args: Any) -> None:
+        import numba
+
+        self.types = [numba.typeof(a) for a in args]
+
+
+@needs_kernel
+def test_the_loaders_warm_call_has_the_argument_types_of_the_real_step() -> None:
+    """So that the machine code the loader loads is the one a recognizer's first compiled step runs."""
+    warm, real = _Recorder(), _Recorder()
+    exact_kernel._warm(warm)
+    rec = ExactRecognizer(load_library("teadomain"))
+    tables = exact_kernel.ExactTables(rec._sp, rec._cm.goal, rec._cm.finished, rec._cm.n_goals, 3, 3)
+    tables.run(real, np.zeros(2, dtype=np.int64), rec._b, rec._occ, rec.tol, rec._cm.max_chain)
+    assert warm.types is not None and warm.types == real.types

@@ -197,11 +197,11 @@ def _load(stop: threading.Event | None) -> None:
 def _warm(k: Any) -> None:
     """One call of ``run_block`` on an empty block with the argument types of :meth:`ExactTables.run`, so that
     its machine code is loaded (from numba's cache) here, not at a recognizer's first compiled step."""
-    i8, f8 = np.int64, np.float64
-    v, vi, m, mi = np.zeros(1), np.zeros(1, i8), np.zeros((1, 1)), np.zeros((1, 1), i8)
+    i8, u8 = np.int64, np.uint64
+    v, vi, vu, m, mi = np.zeros(1), np.zeros(1, i8), np.zeros(1, u8), np.zeros((1, 1)), np.zeros((1, 1), i8)
     k.run_block(
-        np.zeros(0, i8), v, v, np.zeros(2, i8), vi, vi, v, np.zeros(2, i8), vi, v, 1e-10, 64, vi, np.zeros(1, np.bool_),
-        m, np.zeros(3, i8), vi, v, False, 1, 1, v, vi, m, v, vi, v, mi, m, mi, m, np.zeros((5, 1), f8),
+        np.zeros(0, i8), v, v, np.zeros(2, i8), vu, vu, v, vu, vu, v, 1e-10, 64, vu, np.zeros(1, np.bool_),
+        m, np.zeros(3, i8), vi, v, False, 1, 1, v, vi, m, v, vi, v, mi, m, mi, m, np.zeros((5, 1)),
         0, mi, m, vi, v,
     )  # fmt: skip
 
