@@ -199,8 +199,10 @@ def test_a_long_stream_turns_to_the_compiled_step_midway_with_the_same_numbers(m
     stream = _stream("kitchen-coco", n=8)
     assert len(stream) > 24
     rec = ExactRecognizer(lib, explain_k=0)
-    got = _run(rec, stream, 1)
-    assert rec._tables is not None  # the compiled step ran after the 12th observation
+    got = _run(rec, stream[:13], 1)  # the 13th starts the load in the background (numpy meanwhile)
+    assert "thread" in exact_kernel._state and exact_kernel.wait_loaded(30)
+    got += _run(rec, stream[13:], 1)
+    assert rec._tables is not None  # the compiled step ran once loaded
     monkeypatch.setenv("PARC_KERNELS", "numpy")
     assert got == _run(ExactRecognizer(lib, explain_k=0), stream, 1)
 

@@ -45,6 +45,7 @@ def fresh(monkeypatch: pytest.MonkeyPatch) -> dict[str, Any]:
     state: dict[str, Any] = {}
     monkeypatch.setattr(exact_kernel, "_state", state)
     monkeypatch.setattr(exact_kernel, "EARLY_STREAM", 8)
+    monkeypatch.setattr(exact_kernel, "EARLY_SECONDS", 0.0)
     return state
 
 
@@ -118,6 +119,27 @@ def test_a_failed_background_load_stays_on_numpy_and_says_why(
     assert "thread" in fresh and fresh["k"] is None and rec._tables is None
     assert expected in exact_kernel.why_not() and not exact_kernel.enabled()
     assert got == ref
+
+
+def test_a_stream_short_in_time_or_in_observations_never_starts_the_load(
+    fresh: dict[str, Any], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A file of thousands of observations read in a fraction of a second, or a minute of some twenty
+    observations (``parc demo``): numba is never loaded; past ``LONG_STREAM`` observations it is, in the
+    background."""
+    monkeypatch.setattr(exact_kernel, "EARLY_SECONDS", 3600.0)
+    monkeypatch.setattr(exact_kernel, "LONG_STREAM", 60)
+    assert not exact_kernel.wanted(59, 100, 10.0) and not exact_kernel.wanted(7, 100, 7200.0)
+    assert "thread" not in fresh and "k" not in fresh
+    rec = ExactRecognizer(load_library("teadomain"))
+    stream = _stream("teadomain", 12)
+    assert len(stream) > 61
+    rec.observe_many(stream[:59])
+    assert "thread" not in fresh and rec._tables is None
+    rec.observe_many(stream[59:61])  # (a block is filtered by the path chosen at its start)
+    rec.observe(stream[61])  # past 60 observations: a long stream
+    assert "thread" in fresh
+    exact_kernel.wait_loaded(30)
 
 
 def test_parc_kernels_still_forces_either_path(fresh: dict[str, Any], monkeypatch: pytest.MonkeyPatch) -> None:

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -223,6 +224,7 @@ class ExactRecognizer:
         self._tables: ExactTables | None = None
         self._seen = 0  # observations filtered since construction (resets included): when the compiled step pays
         self._obs1 = np.zeros(1, dtype=np.int64)  # one observation's symbol id, for the compiled step
+        self._t0: float | None = None  # when the first observation came (monotonic): how long-lived the stream is
         self.reset()
 
     def reset(self) -> None:
@@ -271,7 +273,10 @@ class ExactRecognizer:
         state spaces), and on a short stream over a small library (:func:`parc.recognition.exact_kernel.wanted`:
         loading the compiled step would cost more than it saves). With explanations the kernel also finds the
         heaviest states (:meth:`_explanations`: make_belief's, bit for bit)."""
-        if getattr(self._sp, "_dense", None) is None or not exact_kernel.wanted(self._seen, self.n_reachable):
+        if self._t0 is None:
+            self._t0 = time.monotonic()
+        age = time.monotonic() - self._t0
+        if getattr(self._sp, "_dense", None) is None or not exact_kernel.wanted(self._seen, self.n_reachable, age):
             return None
         if self._tables is None:
             cm = self._cm

@@ -32,18 +32,19 @@ from parc.recognition.compiled import SILENT
 from parc.recognition.kernels import ENV, switched_off
 
 __all__ = [
-    "EARLY_STREAM", "LARGE_LIBRARY", "LONG_STREAM", "ExactTables", "enabled", "kernel", "load_in_background",
+    "EARLY_SECONDS", "EARLY_STREAM", "LARGE_LIBRARY", "LONG_STREAM", "ExactTables", "enabled", "kernel", "load_in_background",
     "loading", "wait_loaded", "wanted", "why_not",
 ]  # fmt: skip
 
-#: Observations after which a recognizer starts loading the compiled step in a background thread
-#: (:func:`load_in_background`) and keeps filtering with numpy until it is ready; the switch is invisible (the
-#: two paths give the same bits). Loading costs about 1.2 s of CPU (numba's import ~0.35 s and its first use
-#: ~0.75 s; the self-check ~0.03 s), on the other core, so a short run (``parc recognize`` of a 20-observation
-#: trace, ``parc demo``: under this many observations) never pays it, and a longer one does not stall on it.
+#: Observations, and seconds since its first one, after which a recognizer's stream counts as long-lived: it starts
+#: loading the compiled step in a background thread (:func:`load_in_background`) and keeps filtering with numpy
+#: until the step is ready; the switch is invisible (the two paths give the same bits). Loading costs about 1.2 s
+#: of CPU (numba's import ~0.35 s, its first use ~0.75 s, the self-check ~0.03 s), on the other core, so a short
+#: run never pays it: ``parc recognize`` of a 20-observation trace (under the count), a file of thousands read
+#: in a fraction of a second, ``parc demo`` (a minute, but some twenty observations).
 EARLY_STREAM = 64
-#: Observations from which a recognizer waits for the compiled step (it has been loading in the background
-#: since :data:`EARLY_STREAM`, so this is a safety net: the wait is over long before).
+EARLY_SECONDS = 1.0
+#: Observations after which the background load starts whatever the time (a stream this long is long-lived).
 LONG_STREAM = 4096
 #: Reachable states from which the compiled step is loaded at once, whatever the stream's length: building the
 #: eager tables of such a library takes seconds (1–5 s at 27,064 states, 4–13 s at 75,095), so the load is small
@@ -56,20 +57,20 @@ _start = threading.Lock()  # held while the background loader is started
 _stop = threading.Event()  # set at interpreter exit: a background load in progress stops at its next phase
 
 
-def wanted(n_seen: int, n_states: int = 0) -> bool:
-    """Whether a recognizer that has filtered ``n_seen`` observations over ``n_states`` reachable states should
-    use the compiled step now: always with ``PARC_KERNELS=numba`` (loaded now if need be), never with
-    ``PARC_KERNELS=numpy``; otherwise once it is loaded in this process, and loaded now on a large library
-    (:data:`LARGE_LIBRARY`) or a long stream (:data:`LONG_STREAM`); past :data:`EARLY_STREAM` observations the
-    load starts in the background (:func:`load_in_background`) and this says False until it is ready."""
+def wanted(n_seen: int, n_states: int = 0, age_s: float = 0.0) -> bool:
+    """Whether a recognizer that has filtered ``n_seen`` observations over ``n_states`` reachable states, the first
+    ``age_s`` seconds ago, should use the compiled step now: always with ``PARC_KERNELS=numba`` (loaded now if need
+    be), never with ``PARC_KERNELS=numpy``; otherwise once it is loaded in this process, loaded now on a large
+    library (:data:`LARGE_LIBRARY`); on a long-lived stream (:data:`EARLY_STREAM` observations over
+    :data:`EARLY_SECONDS`, or :data:`LONG_STREAM` observations) the load starts in the background
+    (:func:`load_in_background`) and this says False until it is ready: numpy meanwhile, no stall."""
     if switched_off():
         return False
     if "k" in _state:
         return _state["k"] is not None
-    mode = os.environ.get(ENV, "").strip().lower()
-    if mode == "numba" or n_seen >= LONG_STREAM or n_states >= LARGE_LIBRARY:
+    if n_states >= LARGE_LIBRARY or os.environ.get(ENV, "").strip().lower() == "numba":
         return kernel() is not None
-    if n_seen >= EARLY_STREAM:
+    if n_seen >= LONG_STREAM or (n_seen >= EARLY_STREAM and age_s >= EARLY_SECONDS):
         load_in_background()
     return False
 
