@@ -63,6 +63,9 @@ _TRUNCATED = frozenset({FLAG_TRUNCATED})
 
 
 def _pairs(terms: tuple[str, ...], idx: list[int], val: list[float]) -> tuple[tuple[str, float], ...]:
+    """The kernel's top (index, value) row as (name, value) pairs (-1: fewer than k positive masses)."""
+    if idx[-1] >= 0:
+        return tuple(zip(map(terms.__getitem__, idx), val, strict=True))
     return tuple([(terms[i], v) for i, v in zip(idx, val, strict=True) if i >= 0])
 
 
@@ -388,7 +391,6 @@ class ExactRecognizer:
         out = []
         belief = self._belief
         none: frozenset[str] = frozenset()
-        name = terms.__getitem__
         n0 = self._n
         log_ev = self.log_evidence
         log = math.log
@@ -414,9 +416,7 @@ class ExactRecognizer:
             acts: tuple[tuple[str, float], ...] = ()
             syms: tuple[tuple[str, float], ...] = ()
             if k > 0:  # (the kernel's -1: fewer than k positive masses)
-                ia, isy = ai[j], si[j]
-                acts = tuple(zip(map(name, ia), av[j], strict=True)) if ia[-1] >= 0 else _pairs(terms, ia, av[j])
-                syms = tuple(zip(map(name, isy), sv[j], strict=True)) if isy[-1] >= 0 else _pairs(terms, isy, sv[j])
+                acts, syms = _pairs(terms, ai[j], av[j]), _pairs(terms, si[j], sv[j])
             info = {"recognizer": "exact", "n_states": nsup[j], "log_evidence": log_ev,
                     "p_finished": f, "p_end": pend[j], **extra}  # fmt: skip
             expl = self._explanations(tables, j) if tables.ek > 0 else ()
@@ -464,10 +464,8 @@ class ExactRecognizer:
         syms: tuple[tuple[str, float], ...] = ()
         if tables.k > 0:
             terms = lib.terminals
-            ia, isy = tables.act_idx[0].tolist(), tables.sym_idx[0].tolist()
-            av, sv = tables.act_val[0].tolist(), tables.sym_val[0].tolist()
-            acts = tuple(zip(map(terms.__getitem__, ia), av, strict=True)) if ia[-1] >= 0 else _pairs(terms, ia, av)
-            syms = tuple(zip(map(terms.__getitem__, isy), sv, strict=True)) if isy[-1] >= 0 else _pairs(terms, isy, sv)
+            acts = _pairs(terms, tables.act_idx[0].tolist(), tables.act_val[0].tolist())
+            syms = _pairs(terms, tables.sym_idx[0].tolist(), tables.sym_val[0].tolist())
         self._n += 1
         info = {"recognizer": "exact", "n_states": int(tables.nsup[0]), "log_evidence": self.log_evidence,
                 "p_finished": f, "p_end": float(tables.pend[0])}  # fmt: skip

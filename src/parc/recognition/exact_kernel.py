@@ -16,6 +16,11 @@ numpy on this machine, on vectors of many lengths, before it hands the kernel ou
 differ (another SIMD baseline, a later version) gets the numpy path, which is then the one that gives
 numpy's numbers. Without numba, or with ``PARC_KERNELS=numpy`` (the switch of
 :mod:`parc.recognition.kernels`), the numpy path runs.
+
+When (:func:`wanted`): a long-lived stream (:data:`EARLY_STREAM` observations over :data:`EARLY_SECONDS`, or
+:data:`LONG_STREAM`) loads the step in a background thread (:func:`load_in_background`) and filters with numpy
+until it is ready; a large library (:data:`LARGE_LIBRARY`) or ``PARC_KERNELS=numba`` loads it at once; a short
+run never loads numba (docs/recognition.md, "The exact recognizer's compiled step").
 """
 
 from __future__ import annotations
