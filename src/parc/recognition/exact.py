@@ -228,6 +228,7 @@ class ExactRecognizer:
         self._seen = 0  # observations filtered since construction (resets included): when the compiled step pays
         self._obs1 = np.zeros(1, dtype=np.int64)  # one observation's symbol id, for the compiled step
         self._t0: float | None = None  # when the first observation came (monotonic): how long-lived the stream is
+        self._described: dict[int, tuple[str, str, tuple[str, ...]]] = {}
         self.reset()
 
     def reset(self) -> None:
@@ -302,10 +303,13 @@ class ExactRecognizer:
         else:
             row_i, row_w = tables.top_ids[j].tolist(), tables.top_w[j].tolist()
             pairs = [(i, v) for i, v in zip(row_i, row_w, strict=True) if i >= 0]
+        described = self._described  # per state: its goal's name, tree and actions done (cm.explain's, memoised)
         hyps = []
         for sid, v in pairs:
-            tree, done = cm.explain(sid)
-            hyps.append(PlanHypothesis(lib.goals[int(cm.goal[sid])], v / total, tree, done))
+            d = described.get(sid)
+            if d is None:
+                d = described[sid] = (lib.goals[int(cm.goal[sid])], *cm.explain(sid))
+            hyps.append(PlanHypothesis(d[0], v / total, d[1], d[2]))
         return tuple(hyps)
 
     def observe_many(
@@ -447,8 +451,7 @@ class ExactRecognizer:
         return self._belief_one(tables, extra_info, time_ns)
 
     def _belief_one(self, tables: ExactTables, extra_info: Mapping[str, Any] | None, time_ns: int | None) -> GoalBelief:
-        """:meth:`_beliefs` of a block of one terminal (the live path: one observation a call), the same belief
-        built with fewer steps."""
+        """:meth:`_beliefs` of a block of one terminal (the live path), the same belief in fewer steps."""
         lib = self.library
         if int(tables.status[0]) == 0:
             self.log_evidence += math.log(float(tables.z[0]))
@@ -469,8 +472,7 @@ class ExactRecognizer:
         self._n += 1
         info = {"recognizer": "exact", "n_states": int(tables.nsup[0]), "log_evidence": self.log_evidence,
                 "p_finished": f, "p_end": float(tables.pend[0])}  # fmt: skip
-        if extra_info:
-            info.update(extra_info)
+        info.update(extra_info or ())
         expl = self._explanations(tables, 0) if tables.ek > 0 else ()
         belief = GoalBelief(lib.goals, tuple(tables.g[0].tolist()), acts, self._n, syms, time_ns, flags, expl, info)
         self._belief = belief
@@ -482,9 +484,7 @@ class ExactRecognizer:
         self._n += 1
         o = cm.symbol_id(symbol)
         if o is None:
-            self._belief = unknown_symbol_belief(
-                self._belief, symbol, self._unknown, self.library.name, self._n, time_ns
-            )
+            self._belief = unknown_symbol_belief(self._belief, symbol, self._unknown, self.library.name, self._n, time_ns)
             return self._belief
         w = self._sp.emit(self._occ, o)
         z = float(_add_reduce(w))
