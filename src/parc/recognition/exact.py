@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -62,6 +63,9 @@ _TRUNCATED = frozenset({FLAG_TRUNCATED})
 
 
 def _pairs(terms: tuple[str, ...], idx: list[int], val: list[float]) -> tuple[tuple[str, float], ...]:
+    """The kernel's top (index, value) row as (name, value) pairs (-1: fewer than k positive masses)."""
+    if idx[-1] >= 0:
+        return tuple(zip(map(terms.__getitem__, idx), val, strict=True))
     return tuple([(terms[i], v) for i, v in zip(idx, val, strict=True) if i >= 0])
 
 
@@ -222,6 +226,9 @@ class ExactRecognizer:
         self._unknown: set[str] = set()
         self._tables: ExactTables | None = None
         self._seen = 0  # observations filtered since construction (resets included): when the compiled step pays
+        self._obs1 = np.zeros(1, dtype=np.int64)  # one observation's symbol id, for the compiled step
+        self._t0: float | None = None  # when the first observation came (monotonic): how long-lived the stream is
+        self._described: dict[int, tuple[str, str, tuple[str, ...]]] = {}
         self.reset()
 
     def reset(self) -> None:
@@ -270,7 +277,10 @@ class ExactRecognizer:
         state spaces), and on a short stream over a small library (:func:`parc.recognition.exact_kernel.wanted`:
         loading the compiled step would cost more than it saves). With explanations the kernel also finds the
         heaviest states (:meth:`_explanations`: make_belief's, bit for bit)."""
-        if getattr(self._sp, "_dense", None) is None or not exact_kernel.wanted(self._seen, self.n_reachable):
+        if self._t0 is None:
+            self._t0 = time.monotonic()
+        age = time.monotonic() - self._t0
+        if getattr(self._sp, "_dense", None) is None or not exact_kernel.wanted(self._seen, self.n_reachable, age):
             return None
         if self._tables is None:
             cm = self._cm
@@ -293,10 +303,13 @@ class ExactRecognizer:
         else:
             row_i, row_w = tables.top_ids[j].tolist(), tables.top_w[j].tolist()
             pairs = [(i, v) for i, v in zip(row_i, row_w, strict=True) if i >= 0]
+        described = self._described  # per state: its goal's name, tree and actions done (cm.explain's, memoised)
         hyps = []
         for sid, v in pairs:
-            tree, done = cm.explain(sid)
-            hyps.append(PlanHypothesis(lib.goals[int(cm.goal[sid])], v / total, tree, done))
+            d = described.get(sid)
+            if d is None:
+                d = described[sid] = (lib.goals[int(cm.goal[sid])], *cm.explain(sid))
+            hyps.append(PlanHypothesis(d[0], v / total, d[1], d[2]))
         return tuple(hyps)
 
     def observe_many(
@@ -382,7 +395,6 @@ class ExactRecognizer:
         out = []
         belief = self._belief
         none: frozenset[str] = frozenset()
-        name = terms.__getitem__
         n0 = self._n
         log_ev = self.log_evidence
         log = math.log
@@ -408,9 +420,7 @@ class ExactRecognizer:
             acts: tuple[tuple[str, float], ...] = ()
             syms: tuple[tuple[str, float], ...] = ()
             if k > 0:  # (the kernel's -1: fewer than k positive masses)
-                ia, isy = ai[j], si[j]
-                acts = tuple(zip(map(name, ia), av[j], strict=True)) if ia[-1] >= 0 else _pairs(terms, ia, av[j])
-                syms = tuple(zip(map(name, isy), sv[j], strict=True)) if isy[-1] >= 0 else _pairs(terms, isy, sv[j])
+                acts, syms = _pairs(terms, ai[j], av[j]), _pairs(terms, si[j], sv[j])
             info = {"recognizer": "exact", "n_states": nsup[j], "log_evidence": log_ev,
                     "p_finished": f, "p_end": pend[j], **extra}  # fmt: skip
             expl = self._explanations(tables, j) if tables.ek > 0 else ()
@@ -421,10 +431,52 @@ class ExactRecognizer:
         self._belief = belief
         return out
 
-    def observe(self, symbol: str, *, time_ns: int | None = None) -> GoalBelief:
-        if self._kernel_tables() is not None:
-            return self.observe_many((symbol,), time_ns=time_ns)[0]
-        return self._observe_numpy(symbol, time_ns)
+    def observe(
+        self, symbol: str, *, time_ns: int | None = None, extra_info: Mapping[str, Any] | None = None
+    ) -> GoalBelief:
+        """One Bayes step; ``extra_info``: entries appended to the belief's ``info`` (as :meth:`observe_many`)."""
+        tables = self._kernel_tables()
+        if tables is None:
+            belief = self._observe_numpy(symbol, time_ns)
+            if extra_info:
+                belief = dataclasses.replace(belief, info={**belief.info, **extra_info})
+                self._belief = belief
+            return belief
+        self._seen += 1
+        obs = self._obs1
+        obs[0] = self._cm.symbol_index.get(symbol, -1)
+        tables.run(exact_numba_module(), obs, self._b, self._occ, self.tol, self._cm.max_chain)
+        if int(tables.status[0]) == 2:
+            return self._beliefs((symbol,), tables, 1, extra_info, time_ns)[0]
+        return self._belief_one(tables, extra_info, time_ns)
+
+    def _belief_one(self, tables: ExactTables, extra_info: Mapping[str, Any] | None, time_ns: int | None) -> GoalBelief:
+        """:meth:`_beliefs` of a block of one terminal (the live path), the same belief in fewer steps."""
+        lib = self.library
+        if int(tables.status[0]) == 0:
+            self.log_evidence += math.log(float(tables.z[0]))
+            flags: frozenset[str] = frozenset()
+        else:
+            flags = _UNEXPLAINED
+        f = float(tables.fin[0])
+        if f > 0.5:
+            flags = flags | _FINISHED
+        if self._cm.em.n_truncated > 0:
+            flags = flags | _TRUNCATED
+        acts: tuple[tuple[str, float], ...] = ()
+        syms: tuple[tuple[str, float], ...] = ()
+        if tables.k > 0:
+            terms = lib.terminals
+            acts = _pairs(terms, tables.act_idx[0].tolist(), tables.act_val[0].tolist())
+            syms = _pairs(terms, tables.sym_idx[0].tolist(), tables.sym_val[0].tolist())
+        self._n += 1
+        info = {"recognizer": "exact", "n_states": int(tables.nsup[0]), "log_evidence": self.log_evidence,
+                "p_finished": f, "p_end": float(tables.pend[0])}  # fmt: skip
+        info.update(extra_info or ())
+        expl = self._explanations(tables, 0) if tables.ek > 0 else ()
+        belief = GoalBelief(lib.goals, tuple(tables.g[0].tolist()), acts, self._n, syms, time_ns, flags, expl, info)
+        self._belief = belief
+        return belief
 
     def _observe_numpy(self, symbol: str, time_ns: int | None) -> GoalBelief:
         self._seen += 1
@@ -432,9 +484,7 @@ class ExactRecognizer:
         self._n += 1
         o = cm.symbol_id(symbol)
         if o is None:
-            self._belief = unknown_symbol_belief(
-                self._belief, symbol, self._unknown, self.library.name, self._n, time_ns
-            )
+            self._belief = unknown_symbol_belief(self._belief, symbol, self._unknown, self.library.name, self._n, time_ns)
             return self._belief
         w = self._sp.emit(self._occ, o)
         z = float(_add_reduce(w))
