@@ -7,7 +7,14 @@ of the emission and of the silent moves one by one in row order (the products ``
 ``w·v``), their sums per state in that order starting from 0 (as :func:`numpy.bincount`), the states of
 positive mass in the order they were first met (tests/recognition/test_recognition_bounded.py checks both
 paths equal bit for bit). What they save is the numpy path's sort (``unique``) and its fixed costs per call:
-one pass over the rows read, a sum and a mark per state id as scratch.
+one pass over the rows read, a sum per state id as scratch (0: not met yet; only positive masses are added, an
+event whose mass underflows to 0 is skipped, as the numpy path drops it).
+
+The tables' layout (:class:`~parc.recognition.step_tables.StepTables`): ``span[s] = (first row, number of rows)``
+of state ``s``; a row is three float64 words, ``rows[r, 0]`` its probability and, read as int32
+(``rows_i``, the same memory), ``rows_i[r, 2]`` its action, ``rows_i[r, 3]`` its next state, ``rows_i[r, 4]``
+the held state — side by side, so that a state's rows are one or two cache lines: the step is bound by memory
+latency (the states a step reads are scattered over tables larger than the cache).
 """
 
 from __future__ import annotations
@@ -18,104 +25,95 @@ import numba  # type: ignore[import-untyped,import-not-found,unused-ignore]
 import numpy as np
 
 njit = numba.njit(cache=True, nogil=True)
+#: inlined into its callers at numba's level: a call of a compiled function that takes arrays costs their reference
+#: counts (atomic operations) at every call — inside the loops over rows that was ~80 % of the emission's time
+njit_inline = numba.njit(cache=True, nogil=True, inline="always")
 
 
 @njit  # type: ignore[misc]
-def _flush(touched: Any, c: int, acc: Any, mark: Any) -> tuple[Any, Any]:
-    """The touched states of positive sum, in the order they were first met, with their sums; the scratch
-    reset to 0."""
+def _flush(touched: Any, c: int, acc: Any) -> tuple[Any, Any]:
+    """The touched states, in the order they were first met, with their sums; the scratch reset to 0."""
     ids = np.empty(c, dtype=np.int64)
     w = np.empty(c, dtype=np.float64)
-    n = 0
     for j in range(c):
         t = touched[j]
-        v = acc[t]
+        ids[j] = t
+        w[j] = acc[t]
         acc[t] = 0.0
-        mark[t] = 0
-        if v > 0:
-            ids[n] = t
-            w[n] = v
-            n += 1
-    return ids[:n], w[:n]
+    return ids, w
 
 
-@njit  # type: ignore[misc]
-def _add(t: int, v: float, acc: Any, mark: Any, touched: Any, c: int) -> int:
-    """``acc[t] += v``, ``t`` listed in ``touched`` the first time it is met; the new count of touched states."""
-    if mark[t] == 0:
-        mark[t] = 1
-        touched[c] = t
-        c += 1
+@njit_inline  # type: ignore[misc]
+def _add(t: int, v: float, acc: Any, touched: Any, c: int) -> int:
+    """``acc[t] += v`` (``v >= 0``; ``t`` < 0 only where ``v`` is 0: a row without that target), ``t`` listed in
+    ``touched`` the first time a positive ``v`` meets it; the new count of touched states. Without branches: a
+    branch on the masses mispredicts and stalls the scattered loads behind it (the emission was 3.3× slower with
+    ``if v > 0``); adding 0 changes no sum, and ``touched[c]`` is written always, kept only when ``c`` moves on."""
+    t = max(t, 0)
+    touched[c] = t
+    c += (acc[t] == 0.0) & (v > 0.0)
     acc[t] += v
-    return c
+    return c  # type: ignore[no-any-return]
 
 
 @njit  # type: ignore[misc]
-def aggregate(tgt: Any, val: Any, acc: Any, mark: Any) -> tuple[Any, Any]:
+def aggregate(tgt: Any, val: Any, acc: Any) -> tuple[Any, Any]:
     """Sums of ``val`` per state of ``tgt`` (in the order given), the states of positive sum in the order of
     their first appearance."""
     m = len(tgt)
     touched = np.empty(m, dtype=np.int64)
     c = 0
     for i in range(m):
-        c = _add(tgt[i], val[i], acc, mark, touched, c)
-    return _flush(touched, c, acc, mark)
+        c = _add(tgt[i], val[i], acc, touched, c)
+    return _flush(touched, c, acc)
 
 
 @njit  # type: ignore[misc]
 def emit(
-    ids: Any, w: Any, start: Any, n_steps: Any, act: Any, nxt: Any, held: Any, prob: Any,
-    r0: Any, r1: Any, r2: Any, r3: Any, x: Any, qo: float, acc: Any, mark: Any,
+    ids: Any, w: Any, span: Any, rows: Any, rows_i: Any,
+    r0: Any, r1: Any, r2: Any, r3: Any, x: Any, qo: float, acc: Any,
 ) -> tuple[Any, Any]:  # fmt: skip
     """:meth:`StepTables.emit` of the symbol whose rates per action are ``r0..r3`` (and ``qo``), aggregated
     (:meth:`StepTables.aggregate`)."""
     total = 0
     for i in range(len(ids)):
-        total += 2 * n_steps[ids[i]]
+        total += 2 * span[ids[i], 1]
     touched = np.empty(total, dtype=np.int64)
     c = 0
     for i in range(len(ids)):
-        s = start[ids[i]]
+        s = span[ids[i], 0]
         wi = w[i]
-        for row in range(s, s + n_steps[ids[i]]):
-            a = act[row]
-            p = prob[row]
-            vn = (p * r0[a]) * r1[a] + (p * r2[a]) * r3[a]
-            vh = (p * x[a]) * qo
-            if vn > 0:
-                c = _add(nxt[row], wi * vn, acc, mark, touched, c)
-            if vh > 0:
-                c = _add(held[row], wi * vh, acc, mark, touched, c)
-    return _flush(touched, c, acc, mark)
+        for row in range(s, s + span[ids[i], 1]):
+            a = rows_i[row, 2]
+            p = rows[row, 0]
+            c = _add(rows_i[row, 3], wi * ((p * r0[a]) * r1[a] + (p * r2[a]) * r3[a]), acc, touched, c)
+            c = _add(rows_i[row, 4], wi * ((p * x[a]) * qo), acc, touched, c)
+    return _flush(touched, c, acc)
 
 
 @njit  # type: ignore[misc]
-def silent(
-    ids: Any, w: Any, start: Any, n_steps: Any, act: Any, nxt: Any, prob: Any, miss: Any, acc: Any, mark: Any
-) -> tuple[Any, Any]:  # fmt: skip
+def silent(ids: Any, w: Any, span: Any, rows: Any, rows_i: Any, miss: Any, acc: Any) -> tuple[Any, Any]:
     """:meth:`StepTables.silent`, aggregated (:meth:`StepTables.aggregate`)."""
     total = 0
     for i in range(len(ids)):
-        total += n_steps[ids[i]]
+        total += span[ids[i], 1]
     touched = np.empty(total, dtype=np.int64)
     c = 0
     for i in range(len(ids)):
-        s = start[ids[i]]
+        s = span[ids[i], 0]
         wi = w[i]
-        for row in range(s, s + n_steps[ids[i]]):
-            v = prob[row] * miss[act[row]]
-            if v > 0:
-                c = _add(nxt[row], wi * v, acc, mark, touched, c)
-    return _flush(touched, c, acc, mark)
+        for row in range(s, s + span[ids[i], 1]):
+            c = _add(rows_i[row, 3], wi * (rows[row, 0] * miss[rows_i[row, 2]]), acc, touched, c)
+    return _flush(touched, c, acc)
 
 
 @njit  # type: ignore[misc]
-def mass_by_action(ids: Any, w: Any, start: Any, n_steps: Any, act: Any, prob: Any, n_act: int) -> Any:
+def mass_by_action(ids: Any, w: Any, span: Any, rows: Any, rows_i: Any, n_act: int) -> Any:
     """``Σ w · p`` per action index of the steps of ``ids`` (in row order, as :func:`numpy.bincount`)."""
     out = np.zeros(n_act)
     for i in range(len(ids)):
-        s = start[ids[i]]
+        s = span[ids[i], 0]
         wi = w[i]
-        for row in range(s, s + n_steps[ids[i]]):
-            out[act[row]] += wi * prob[row]
+        for row in range(s, s + span[ids[i], 1]):
+            out[rows_i[row, 2]] += wi * rows[row, 0]
     return out

@@ -48,6 +48,14 @@ IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
 
 COMPACT_KEEP = 0.5  # past max_states, the tables keep the most recently used states up to this share of it
+ROW_WORDS = 3  # a row: 3 float64 words = the probability, then (action, next state), (held state, unused) as int32
+ACT, NXT, HELD = 2, 3, 4  # the int32 columns of a row (StepTables.rows_i)
+
+
+def _new_span(n: int) -> IntArray:
+    span = np.zeros((n, 2), dtype=np.int64)
+    span[:, 1] = -1
+    return span
 
 
 _loaded: dict[str, Any] = {}
@@ -68,7 +76,6 @@ def step_kernels() -> Any:
                 np.array([2, 0, 2], dtype=np.int64),
                 np.array([0.5, 0.25, 0.125]),
                 np.zeros(3),
-                np.zeros(3, dtype=np.int8),
             )
             if got[0].tolist() != [2, 0] or got[1].tolist() != [0.625, 0.25]:
                 raise RuntimeError(f"self-check: {got}")
@@ -151,26 +158,58 @@ class StepTables(StateIndex):
         self.states: list[ExecState] = []
         self.goal = np.zeros(64, dtype=np.int64)
         self.finished = np.zeros(64, dtype=bool)
-        self.start = np.zeros(64, dtype=np.int64)
-        self.n_steps = np.full(64, -1, dtype=np.int32)  # -1: not compiled yet
+        # per state id: (first row, number of rows; -1: not compiled yet), side by side (one cache line)
+        self.span = _new_span(64)
         self.last_used = np.zeros(64, dtype=np.int64)
-        self.act = np.zeros(256, dtype=np.int32)
-        self.nxt = np.zeros(256, dtype=np.int32)
-        self.held = np.zeros(256, dtype=np.int32)
-        self.prob = np.zeros(256, dtype=np.float64)
+        # per row, 24 bytes side by side (one state's rows are one or two cache lines, read together):
+        # the probability (float64), then the action, the next state, the held state (int32: ``rows_i``)
+        self.rows = np.zeros((256, ROW_WORDS), dtype=np.float64)
         self.n_compiled = 0
         self.n_rows = 0
-        self._acc = np.zeros(0)  # the compiled loops' scratch: a sum and a mark per state id, left zeroed
-        self._mark = np.zeros(0, dtype=np.int8)
+        self._acc = np.zeros(0)  # the compiled loops' scratch: a sum per state id (0: not met yet), left zeroed
         self._describe.clear()
         self.generation += 1
 
     def _grow_states(self, n: int) -> None:
         self.goal = grow(self.goal, n)  # type: ignore[assignment]
         self.finished = grow(self.finished, n)  # type: ignore[assignment]
-        self.start = grow(self.start, n)  # type: ignore[assignment]
-        self.n_steps = grow(self.n_steps, n, -1)  # type: ignore[assignment]
+        if n > len(self.span):
+            span = _new_span(max(n, 2 * len(self.span)))
+            span[: len(self.span)] = self.span
+            self.span = span
         self.last_used = grow(self.last_used, n)  # type: ignore[assignment]
+
+    # the columns of the tables, as views (the arrays are replaced when they grow: never keep a view)
+    @property
+    def start(self) -> IntArray:
+        """First row of each state id."""
+        return self.span[:, 0]
+
+    @property
+    def n_steps(self) -> IntArray:
+        """Number of rows of each state id (-1: not compiled yet)."""
+        return self.span[:, 1]
+
+    @property
+    def rows_i(self) -> npt.NDArray[np.int32]:
+        """The rows as int32 words: columns :data:`ACT`, :data:`NXT`, :data:`HELD` (0–1: the probability)."""
+        return self.rows.view(np.int32)
+
+    @property
+    def prob(self) -> FloatArray:
+        return self.rows[:, 0]
+
+    @property
+    def act(self) -> npt.NDArray[np.int32]:
+        return self.rows_i[:, ACT]
+
+    @property
+    def nxt(self) -> npt.NDArray[np.int32]:
+        return self.rows_i[:, NXT]
+
+    @property
+    def held(self) -> npt.NDArray[np.int32]:
+        return self.rows_i[:, HELD]
 
     # -- compilation ----------------------------------------------------------------------------
     def ensure(self, ids: IntArray) -> None:
@@ -232,19 +271,19 @@ class StepTables(StateIndex):
                 probs.append(p)
         k, m, r0 = len(sids), len(own), self.n_rows
         need = r0 + m
-        if need > len(self.act):
-            self.act = grow(self.act, need)  # type: ignore[assignment]
-            self.nxt = grow(self.nxt, need)  # type: ignore[assignment]
-            self.held = grow(self.held, need)  # type: ignore[assignment]
-            self.prob = grow(self.prob, need)  # type: ignore[assignment]
-        self.act[r0:need] = acts
-        self.nxt[r0:need] = nxts
-        self.held[r0:need] = helds
+        if need > len(self.rows):
+            rows = np.zeros((max(need, 2 * len(self.rows)), ROW_WORDS), dtype=np.float64)
+            rows[:r0] = self.rows[:r0]
+            self.rows = rows
         self.prob[r0:need] = probs
+        ri = self.rows_i
+        ri[r0:need, ACT] = acts
+        ri[r0:need, NXT] = nxts
+        ri[r0:need, HELD] = helds
         lens = np.bincount(np.array(own, dtype=np.int64), minlength=k)
         sa = np.array(sids, dtype=np.int64)
-        self.start[sa] = r0 + np.cumsum(lens) - lens
-        self.n_steps[sa] = lens
+        self.span[sa, 0] = r0 + np.cumsum(lens) - lens
+        self.span[sa, 1] = lens
         self.n_rows = need
         self.n_compiled += k
 
@@ -270,16 +309,16 @@ class StepTables(StateIndex):
         wp = w[pos]
         val = np.stack((wp * vn, wp * vh), axis=1).ravel()
         tgt = np.stack((self.nxt[rows], self.held[rows]), axis=1).ravel()
-        keep = np.stack((vn > 0, vh > 0), axis=1).ravel()
+        keep = val > 0  # (an event whose mass underflows to 0 moves nothing: the compiled loops skip it too)
         return tgt[keep].astype(np.int64), val[keep]
 
     def silent(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray]:
         """The mass moved by one silent move (a missed action or a hand-over), not aggregated."""
         self.ensure(ids)
         pos, rows = self._gather(ids)
-        v = self.prob[rows] * self._miss[self.act[rows]]
+        v = w[pos] * (self.prob[rows] * self._miss[self.act[rows]])
         keep = v > 0
-        return self.nxt[rows[keep]].astype(np.int64), w[pos[keep]] * v[keep]
+        return self.nxt[rows[keep]].astype(np.int64), v[keep]
 
     def predict(self, ids: IntArray, w: FloatArray) -> tuple[FloatArray, FloatArray, float]:
         """From an occupancy closed under silent moves: mass per next observed symbol, per true action behind
@@ -287,7 +326,7 @@ class StepTables(StateIndex):
         self.ensure(ids)
         t = self.n_terminals
         if self._k is not None:
-            m = self._k.mass_by_action(ids, w, self.start, self.n_steps, self.act, self.prob, t + 2)
+            m = self._k.mass_by_action(ids, w, self.span, self.rows, self.rows_i, t + 2)
         else:
             pos, rows = self._gather(ids)
             m = np.bincount(self.act[rows], weights=w[pos] * self.prob[rows], minlength=t + 2)
@@ -313,11 +352,11 @@ class StepTables(StateIndex):
         every process; for orders shown to users, not in the step)."""
         return np.array([hash(self.states[k]) for k in ids.tolist()], dtype=np.int64)
 
-    def _scratch(self) -> tuple[FloatArray, npt.NDArray[np.int8]]:
+    def _scratch(self) -> FloatArray:
         n = len(self.goal)
         if len(self._acc) < n:
-            self._acc, self._mark = np.zeros(n), np.zeros(n, dtype=np.int8)
-        return self._acc, self._mark
+            self._acc = np.zeros(n)
+        return self._acc
 
     def emit_aggregated(self, ids: IntArray, w: FloatArray, o: int) -> tuple[IntArray, FloatArray]:
         """:meth:`emit`, aggregated (:meth:`aggregate`)."""
@@ -325,10 +364,9 @@ class StepTables(StateIndex):
             return self.aggregate(*self.emit(ids, w, o))
         self.ensure(ids)
         r = self._r[:, :, o]
-        acc, mark = self._scratch()
         out: tuple[IntArray, FloatArray] = self._k.emit(
-            ids, w, self.start, self.n_steps, self.act, self.nxt, self.held, self.prob,
-            r[0], r[1], r[2], r[3], self._x, float(self._q[o]), acc, mark,
+            ids, w, self.span, self.rows, self.rows_i,
+            r[0], r[1], r[2], r[3], self._x, float(self._q[o]), self._scratch(),
         )  # fmt: skip
         return out
 
@@ -337,9 +375,8 @@ class StepTables(StateIndex):
         if self._k is None:
             return self.aggregate(*self.silent(ids, w))
         self.ensure(ids)
-        acc, mark = self._scratch()
         out: tuple[IntArray, FloatArray] = self._k.silent(
-            ids, w, self.start, self.n_steps, self.act, self.nxt, self.prob, self._miss, acc, mark
+            ids, w, self.span, self.rows, self.rows_i, self._miss, self._scratch()
         )
         return out
 
@@ -351,9 +388,11 @@ class StepTables(StateIndex):
         if len(ids) == 0:
             return ids, w
         if self._k is not None:
-            acc, mark = self._scratch()
-            out: tuple[IntArray, FloatArray] = self._k.aggregate(ids, w, acc, mark)
+            out: tuple[IntArray, FloatArray] = self._k.aggregate(ids, w, self._scratch())
             return out
+        pos = w > 0  # (a zero mass is no appearance: as the compiled loops, whose scratch 0 means "not met")
+        if not pos.all():
+            ids, w = ids[pos], w[pos]
         u, first, inv = np.unique(ids, return_index=True, return_inverse=True)
         s = np.bincount(inv, weights=w)
         order = np.argsort(first)
@@ -377,7 +416,7 @@ class StepTables(StateIndex):
         keep = np.unique(np.concatenate((ids, recent)))
         old_states = self.states
         o_start, o_len, o_lu = self.start, self.n_steps, self.last_used
-        o_act, o_nxt, o_held, o_prob = self.act, self.nxt, self.held, self.prob
+        o_rows, o_nxt, o_held = self.rows, self.nxt, self.held
         tick = self._tick
         self._init_tables()
         with gc_paused():
@@ -394,13 +433,13 @@ class StepTables(StateIndex):
                 if new_of[j] < 0:
                     new_of[j] = self.intern(old_states[j])
         m = len(rows)
-        self.act = o_act[rows].copy()
-        self.prob = o_prob[rows].copy()
-        self.nxt = np.where(o_nxt[rows] >= 0, new_of[o_nxt[rows]], -1).astype(np.int32)
-        self.held = np.where(o_held[rows] >= 0, new_of[o_held[rows]], -1).astype(np.int32)
+        self.rows = o_rows[rows]  # a copy (fancy indexing), then the targets renumbered
+        ri = self.rows_i
+        ri[:, NXT] = np.where(o_nxt[rows] >= 0, new_of[o_nxt[rows]], -1)
+        ri[:, HELD] = np.where(o_held[rows] >= 0, new_of[o_held[rows]], -1)
         nd = new_of[done]
-        self.start[nd] = first
-        self.n_steps[nd] = lens
+        self.span[nd, 0] = first
+        self.span[nd, 1] = lens
         self.n_rows, self.n_compiled = m, len(done)
         self.last_used[new_of[keep]] = o_lu[keep]
         self._tick = tick
