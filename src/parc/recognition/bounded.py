@@ -38,8 +38,9 @@ Bounded (``threshold > 0``, and/or ``max_support``)
     halves it again (never below the ``threshold`` given). Timing makes such runs non-reproducible;
     without a budget the recognizer is deterministic.
 
-Memory: ``max_cached_states`` bounds the interned states of the tables (default 800,000: ~380 bytes a
-state with its rows); past it they are rebuilt keeping the states
+Memory: ``max_cached_states`` bounds the interned states of the tables (default 1,250,000: ~240 bytes a
+state with its rows, three in four of them *held* states numbered without a Python object,
+:class:`~parc.recognition.state_index.HeldIndex`); past it they are rebuilt keeping the states
 still in use and the most recently used ones (:meth:`StepTables.compact`), between observations.
 
 Same input, same output, whatever the tables held before: a rebuild renumbers the states, and a sum
@@ -75,9 +76,11 @@ from parc.recognition.step_tables import StepTables
 
 __all__ = ["BoundedRecognizer"]
 
-#: the bound on the interned states of the step tables: ~380 bytes each (the state's plan tree, its index entry,
-#: its rows), so ~300 MB at the bound, ~480 MB with numba and the library (docs/benchmarks.md, "Recognition at scale", round 4)
-DEFAULT_CACHED_STATES = 800_000
+#: the bound on the interned states of the step tables: ~240 bytes each on average (a plain state's plan tree and
+#: index entry, ~600 bytes; a held state's table slot and per-state arrays, ~100; the rows of the compiled ones), so
+#: ~300 MB at the bound, ~460 MB with numba and the library; every state of the 1,224,050 of and4 fits
+#: (docs/benchmarks.md, "Recognition at scale", round 5 (helper h27c); 800,000 in round 4, ~380 bytes a state)
+DEFAULT_CACHED_STATES = 1_250_000
 #: the threshold a time budget starts from when the recognizer was built exact (threshold 0)
 BUDGET_START_THRESHOLD = 1e-8
 #: the largest threshold a time budget may choose

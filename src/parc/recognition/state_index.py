@@ -3,12 +3,15 @@
 :class:`~parc.recognition.compiled.CompiledModel` (the event tables) and
 :class:`~parc.recognition.step_tables.StepTables` (the bounded recognizer's compact tables) both number the
 execution states they meet, keep a goal, a "finished" flag and a last-use tick per state id, and grow their
-per-state arrays by doubling; each grows its own further arrays in :meth:`StateIndex._grow_states`.
+per-state arrays by doubling; each grows its own further arrays in :meth:`StateIndex._grow_states`. The step
+tables number their *held* states (an action pending after an extraneous observation: three in four of the
+states they intern at 10^6 states) by an integer key instead (:class:`HeldIndex`, :class:`HeldStates`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -116,3 +119,97 @@ class StateIndex:
             return ids, w, dropped
         occ_i, occ_w = aggregate(np.concatenate(parts_i), np.concatenate(parts_w))
         return occ_i, occ_w, dropped
+
+
+class HeldIndex:
+    """Ids of the *held* states by an integer key, without a Python object per state.
+
+    A held state ``(goal, node, a)`` (action ``a`` performed, its observation pending after an extraneous one) is
+    fixed by the id ``n`` of ``(goal, node, -1)`` and ``a``: key ``n · m + a``. Three in four of the states the
+    bounded recognizer's tables intern at 10^6 states are held ones (one per step of every compiled state), so
+    they are numbered here — an open-addressing table of int64 pairs (``kernels``: the compiled lookup of
+    :mod:`parc.recognition.step_kernels`; without it a dict) — instead of as nested tuples in the tables' dict:
+    no tuple, no hash of a plan tree, ~32–64 bytes a state instead of ~180.
+    """
+
+    def __init__(self, kernels: object | None) -> None:
+        self._k = kernels
+        self.clear()
+
+    def clear(self) -> None:
+        self._tab_k = np.full(1024, -1, dtype=np.int64)
+        self._tab_v = np.zeros(1024, dtype=np.int64)
+        self._d: dict[int, int] = {}
+        self.n = 0
+
+    def ids(self, keys: IntArray, next_id: int) -> tuple[IntArray, IntArray]:
+        """The id of each key (a new key gets ``next_id``, then on, in the order keys are first met) and the
+        positions in ``keys`` of the keys that were new."""
+        k = self._k
+        if k is None:
+            d = self._d
+            out = np.empty(len(keys), dtype=np.int64)
+            new: list[int] = []
+            for i, key in enumerate(keys.tolist()):
+                v = d.get(key)
+                if v is None:
+                    v = d[key] = next_id + len(new)
+                    new.append(i)
+                out[i] = v
+            self.n += len(new)
+            return out, np.array(new, dtype=np.int64)
+        need = 2 * (self.n + len(keys))
+        if need > len(self._tab_k):
+            size = len(self._tab_k)
+            while size < need:
+                size *= 2
+            tab_k, tab_v = np.full(size, -1, dtype=np.int64), np.zeros(size, dtype=np.int64)
+            k.held_rehash(self._tab_k, self._tab_v, tab_k, tab_v)  # type: ignore[attr-defined]
+            self._tab_k, self._tab_v = tab_k, tab_v
+        ids, new_pos = k.held_lookup(keys, self._tab_k, self._tab_v, next_id)  # type: ignore[attr-defined]
+        self.n += len(new_pos)
+        return ids, new_pos
+
+
+class HeldStates(StateIndex):
+    """A :class:`StateIndex` whose held states are numbered by :class:`HeldIndex`: ``states[sid]`` is None for
+    them, ``held_of[sid]`` their key (-1 for a plain state), :meth:`state_of` builds their tuple. The tables set
+    up ``_m`` (the keys' multiplier), ``_held`` and ``held_of`` (grown with the other per-state arrays)."""
+
+    states: list[Any]  # type: ignore[assignment]
+    held_of: IntArray
+    _m: int
+    _held: HeldIndex
+
+    def intern(self, state: ExecState) -> int:
+        if state[2] < 0:
+            return super().intern(state)
+        n = super().intern((state[0], state[1], -1))
+        return int(self._held_ids(np.array([n], dtype=np.int64), np.array([state[2]], dtype=np.int64))[0])
+
+    def _held_ids(self, base: IntArray, acts: IntArray) -> IntArray:
+        """The ids of the held states ``(state base, action pending)``, interned where new."""
+        keys = base * self._m + acts
+        n0 = len(self.states)
+        ids, new = self._held.ids(keys, n0)
+        if len(new):
+            n1 = n0 + len(new)
+            self.states.extend([None] * len(new))
+            if n1 > len(self.goal):
+                self._grow_states(n1)
+            self.goal[n0:n1] = self.goal[base[new]]
+            self.finished[n0:n1] = False
+            self.last_used[n0:n1] = self._tick
+            self.held_of[n0:n1] = keys[new]
+        return ids
+
+    def state_of(self, sid: int) -> ExecState:
+        st = self.states[sid]
+        if st is None:
+            key = int(self.held_of[sid])
+            base = self.states[key // self._m]
+            assert base is not None
+            return (base[0], base[1], key % self._m)
+        out: ExecState = st
+        return out
+

@@ -117,3 +117,51 @@ def mass_by_action(ids: Any, w: Any, span: Any, rows: Any, rows_i: Any, n_act: i
         for row in range(s, s + span[ids[i], 1]):
             out[rows_i[row, 2]] += wi * rows[row, 0]
     return out
+
+
+#: odd: ``k * HASH_MUL`` is a bijection of the low bits, so the dense keys of held states spread without collisions
+HASH_MUL = -7046029254386353131  # 0x9E3779B97F4A7C15 as int64
+
+
+@njit  # type: ignore[misc]
+def held_lookup(keys: Any, tab_k: Any, tab_v: Any, next_id: int) -> tuple[Any, Any]:
+    """The id of each key in the open-addressing table ``(tab_k, tab_v)`` (-1: empty slot; at most half full
+    after the call: the caller sizes it), a key not there inserted with the next free id (``next_id``, then on,
+    in the order the keys are first met); returns the ids and the positions in ``keys`` of the new ones."""
+    mask = len(tab_k) - 1
+    n = len(keys)
+    ids = np.empty(n, dtype=np.int64)
+    new = np.empty(n, dtype=np.int64)
+    c = 0
+    for i in range(n):
+        k = keys[i]
+        j = (k * HASH_MUL) & mask
+        while True:
+            t = tab_k[j]
+            if t == k:
+                ids[i] = tab_v[j]
+                break
+            if t == -1:
+                tab_k[j] = k
+                tab_v[j] = next_id + c
+                ids[i] = next_id + c
+                new[c] = i
+                c += 1
+                break
+            j = (j + 1) & mask
+    return ids, new[:c]
+
+
+@njit  # type: ignore[misc]
+def held_rehash(old_k: Any, old_v: Any, tab_k: Any, tab_v: Any) -> None:
+    """Insert every key of the old table into the new (empty, larger) one."""
+    mask = len(tab_k) - 1
+    for i in range(len(old_k)):
+        k = old_k[i]
+        if k == -1:
+            continue
+        j = (k * HASH_MUL) & mask
+        while tab_k[j] != -1:
+            j = (j + 1) & mask
+        tab_k[j] = k
+        tab_v[j] = old_v[i]

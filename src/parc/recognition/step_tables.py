@@ -7,22 +7,19 @@ The particle filters draw from those rows and the eager exact recognizer builds 
 bounded recognizer (:mod:`parc.recognition.bounded`) only ever asks three questions of a state — its
 emission of the observed symbol ``o``, its silent moves, its next-symbol prediction — and each is a function of
 the state's next *steps* ``(a, next state, probability)`` and of the noise model alone. So these tables keep
-one row per step (true action ``a``: int32, next state id: int32, the next state with ``a`` pending after an
-extraneous emission: int32, probability: float64 — 20 bytes, against ``(2T + 1) · 56`` bytes per step in the
-event tables) and expand the noise when a step is read, with the very products
-:meth:`CompiledModel._templates` gives each event (``(p·r1)·r2 + (p·r3)·r4``): an emission of ``o`` from a state
-is, event for event and in the same order (by true action, then step, the next state before the held one),
-the one :meth:`CompiledModel.emit_sparse` reads, so the bounded recognizer's beliefs are the same floats.
+one row per step (probability, true action, next state id, id of the next state with ``a`` pending after an
+extraneous emission: 24 bytes side by side, against ``(2T + 1) · 56`` bytes per step in the event tables) and
+expand the noise when a step is read, with the event tables' own products
+(:class:`~parc.recognition.step_rates.StepRates`, which also describes the end of a plan's pseudo-steps): an
+emission of ``o`` from a state is, event for event and in the same order (by true action, then step, the next
+state before the held one), the one :meth:`CompiledModel.emit_sparse` reads: the same floats.
 
-The end of a plan is one pseudo-step: without sequential goals an *after-end* action (index ``T + 1``,
-probability 1, to the state itself) whose rates are the after-end law; with sequential goals one *hand-over*
-step (index ``T``, silent with probability 1) per goal of positive prior.
-
-States are interned (the execution model's nested tuples, once each) and the tables grow as states are
-compiled; :meth:`compact` rebuilds them keeping the states in use and the most recently used ones when more than
-``max_states`` are interned (between observations). Every result comes out in the order its states were
-first met while reading the rows in order (:meth:`aggregate`): fed a belief in such an order, the step
-gives one again, so no sum depends on the ids a state was given (the tables' history), without sorting.
+States are interned (a plain one as the execution model's nested tuple, once; a held one by an integer key,
+:class:`~parc.recognition.state_index.HeldIndex`) and the tables grow as states are compiled; :meth:`compact`
+rebuilds them keeping the states in use and the most recently used ones when more than ``max_states`` are
+interned (between observations). Every result comes out in the order its states were first met while reading
+the rows in order (:meth:`aggregate`): fed a belief in such an order, the step gives one again, so no sum
+depends on the ids a state was given (the tables' history), without sorting.
 
 The loops over the rows are compiled (:mod:`parc.recognition.step_kernels`, numba) where numba imports;
 the numpy path gives the same floats.
@@ -40,7 +37,8 @@ from parc.errors import RecognitionWarning
 from parc.plan.execution import DONE, ExecState, ExecutionModel
 from parc.recognition.gc_pause import gc_paused
 from parc.recognition.kernels import switched_off
-from parc.recognition.state_index import StateIndex, grow
+from parc.recognition.state_index import HeldIndex, HeldStates, grow
+from parc.recognition.step_rates import StepRates
 
 __all__ = ["StepTables", "step_kernels"]
 
@@ -93,11 +91,11 @@ def step_kernels() -> Any:
     return _loaded["k"]
 
 
-def _first(e: tuple[int, float, ExecState]) -> int:
+def _first(e: tuple[int, float, object]) -> int:
     return e[0]
 
 
-class StepTables(StateIndex):
+class StepTables(HeldStates):
     """An :class:`ExecutionModel`'s next steps as compact tables, compiled lazily (see the module docstring)."""
 
     def __init__(self, execution: ExecutionModel, *, max_states: int = 200_000, kernels: bool = True) -> None:
@@ -108,46 +106,16 @@ class StepTables(StateIndex):
         self.n_goals = len(self.library.goals)
         self.max_states = max_states
         self.max_chain = execution.max_missing_chain
-        lib = self.library
-        index = {s: i for i, s in enumerate(lib.terminals)}
+        index = {s: i for i, s in enumerate(self.library.terminals)}
         self.symbol_index: dict[str, int] = index
-        nm = lib.noise
-        extr = tuple((index[b], p) for b, p in nm.extraneous_for(lib.terminals).items())
         self._initial = list(execution.initial_states())
-        # per action (T: the hand-over of sequential goals, T + 1: the after-end pseudo-step) and symbol, the
-        # rates of the event to the next state: (p·r1)·r2 + (p·r3)·r4 (CompiledModel._templates' products)
-        r = np.zeros((4, t + 2, t))
-        self._x = np.zeros(t + 2)  # extraneous rate of the step (the held event: (p·x)·q[o])
-        self._q = np.zeros(t)  # the extraneous law
-        for b, q in extr:
-            self._q[b] = q
-        self._miss = np.zeros(t + 2)  # the silent move: p·miss
-        self._held_flag = np.zeros(t + 2, dtype=bool)
-        self._next_flag = np.zeros(t + 2, dtype=bool)
-        for a, term in enumerate(lib.terminals):
-            s = nm.spec(term)
-            conf = tuple((index[b], p) for b, p in nm.confusion_for(term, lib.terminals).items())
-            qa = dict(conf).get(a, 0.0) if s.mislabeled > 0 else 0.0
-            r[:, a, a] = (s.correct, 1.0, s.mislabeled, qa)
-            if s.mislabeled > 0:
-                for b, q in conf:
-                    if b != a:
-                        r[:, a, b] = (s.mislabeled, q, 0.0, 0.0)
-            if s.extraneous > 0:
-                self._x[a] = s.extraneous
-            self._miss[a] = s.missing
-            self._next_flag[a] = s.correct > 0 or (s.mislabeled > 0 and any(q > 0 for _, q in conf))
-            self._held_flag[a] = s.extraneous > 0 and any(q > 0 for _, q in extr)
-        self._miss[t] = 1.0  # hand-over (sequential goals): silent, probability p
-        ae = execution.after_end
-        for b, q in extr:
-            r[:, t + 1, b] = (ae * q, 1.0, 0.0, 0.0)  # after the end: (1·(ae·q))·1 = ae·q, to the state itself
-        self._r = r
-        # the prediction: loud mass of each symbol per unit of step probability, and of "the stream ends"
-        self._emit_row = r[0] * r[1] + r[2] * r[3] + self._x[:, None] * self._q[None, :]
-        self._end = np.zeros(t + 2)
-        self._end[t + 1] = 1.0 - ae
+        self.rates = rates = StepRates.of(execution, index)
+        self._r, self._x, self._q, self._miss = rates.r, rates.x, rates.q, rates.miss
+        self._held_flag, self._next_flag = rates.held_flag, rates.next_flag
+        self._emit_row, self._end = rates.emit_row, rates.end
         self._describe: dict[int, tuple[str, tuple[str, ...]]] = {}
+        self._m = t + 2  # held states' keys: id of the state without the action pending · m + the action
+        self._held = HeldIndex(self._k)
         self._tick = 0
         self.generation = -1
         self._init_tables()
@@ -155,7 +123,9 @@ class StepTables(StateIndex):
     # -- tables ---------------------------------------------------------------------------------
     def _init_tables(self) -> None:
         self._index: dict[ExecState, int] = {}
-        self.states: list[ExecState] = []
+        self.states: list[Any] = []  # ExecState, or None for a held state (its key in held_of; state_of builds it)
+        self._held.clear()
+        self.held_of = np.full(64, -1, dtype=np.int64)  # per state id: its HeldIndex key, -1 if not held
         self.goal = np.zeros(64, dtype=np.int64)
         self.finished = np.zeros(64, dtype=bool)
         # per state id: (first row, number of rows; -1: not compiled yet), side by side (one cache line)
@@ -178,6 +148,7 @@ class StepTables(StateIndex):
             span[: len(self.span)] = self.span
             self.span = span
         self.last_used = grow(self.last_used, n)  # type: ignore[assignment]
+        self.held_of = grow(self.held_of, n, -1)  # type: ignore[assignment]
 
     # the columns of the tables, as views (the arrays are replaced when they grow: never keep a view)
     @property
@@ -226,19 +197,32 @@ class StepTables(StateIndex):
         """Append the steps of the states ``sids``: by true action (stable: the steps' own order within one),
         as :meth:`CompiledModel._compile_many` orders each state's events."""
         t = self.n_terminals
-        intern, next_paths, states = self.intern, self.em.next_paths, self.states
+        intern, next_paths, states = super().intern, self.em.next_paths, self.states
         next_flag, held_flag = self._next_flag.tolist(), self._held_flag.tolist()
+        miss = (self._miss > 0).tolist()
         handover = self.em.sequential_goals
+        m_ = self._m
         own: list[int] = []
         acts: list[int] = []
         nxts: list[int] = []
         helds: list[int] = []
         probs: list[float] = []
+        h_row: list[int] = []  # rows whose held state is to be found (HeldIndex, in one call), its base, its action
+        h_base: list[int] = []
+        h_act: list[int] = []
         for loc, sid in enumerate(sids):
-            goal, node, pending = states[sid]
-            if pending >= 0:
-                steps: list[tuple[int, float, ExecState]] = [(pending, 1.0, (goal, node, -1))]
-            elif node == DONE:
+            st = states[sid]
+            if st is None:  # a held state: one step, its pending action, to its base; held again by it
+                key = int(self.held_of[sid])
+                a = key % m_
+                own.append(loc)
+                acts.append(a)
+                nxts.append(key // m_ if next_flag[a] or miss[a] else -1)
+                helds.append(sid if held_flag[a] else -1)
+                probs.append(1.0)
+                continue
+            goal, node, _ = st  # (pending is -1: the held states are the None entries)
+            if node == DONE:
                 if handover:
                     for p, s0 in self._initial:
                         if p > 0:
@@ -254,20 +238,24 @@ class StepTables(StateIndex):
                     helds.append(-1)
                     probs.append(1.0)
                 continue
-            else:
-                steps = [(a, p, (goal, nn, -1)) for a, p, nn in next_paths(states[sid])]
-                steps.sort(key=_first)
-            for a, p, nx in steps:
+            steps = next_paths(st)
+            steps.sort(key=_first)
+            for a, p, nn in steps:
                 if not p > 0:
                     continue
-                n_id = intern(nx) if next_flag[a] else -1
-                h_id = intern((nx[0], nx[1], a)) if held_flag[a] else -1
-                if n_id < 0 and self._miss[a] > 0:
-                    n_id = intern(nx)
+                if held_flag[a]:
+                    n_id = intern((goal, nn, -1))
+                    h_row.append(len(own))
+                    h_base.append(n_id)
+                    h_act.append(a)
+                    if not (next_flag[a] or miss[a]):
+                        n_id = -1
+                else:
+                    n_id = intern((goal, nn, -1)) if next_flag[a] or miss[a] else -1
                 own.append(loc)
                 acts.append(a)
                 nxts.append(n_id)
-                helds.append(h_id)
+                helds.append(-1)
                 probs.append(p)
         k, m, r0 = len(sids), len(own), self.n_rows
         need = r0 + m
@@ -280,6 +268,9 @@ class StepTables(StateIndex):
         ri[r0:need, ACT] = acts
         ri[r0:need, NXT] = nxts
         ri[r0:need, HELD] = helds
+        if h_row:
+            hr = np.array(h_row, dtype=np.int64)
+            ri[r0 + hr, HELD] = self._held_ids(np.array(h_base, dtype=np.int64), np.array(h_act, dtype=np.int64))
         lens = np.bincount(np.array(own, dtype=np.int64), minlength=k)
         sa = np.array(sids, dtype=np.int64)
         self.span[sa, 0] = r0 + np.cumsum(lens) - lens
@@ -335,22 +326,14 @@ class StepTables(StateIndex):
         return np.asarray(by_sym, dtype=np.float64), np.asarray(by_act, dtype=np.float64), float(m @ self._end)
 
     def emission_bound(self) -> FloatArray:
-        """``M[o]`` ≥ ``P(the next observed symbol is o | x)`` for every state (see
-        :meth:`CompiledModel.emission_bound`: the same bound, from the same rates)."""
-        t = self.n_terminals
-        out = np.zeros(t)
-        for a in range(t):
-            if self._miss[a] >= 1.0:
-                continue
-            np.maximum(out, self._emit_row[a] / (1.0 - self._miss[a]), out=out)
-        res: FloatArray = np.minimum(np.maximum(out, self._emit_row[t + 1]), 1.0)
-        return res
+        """``M[o]`` ≥ ``P(the next observed symbol is o | x)`` for every state (:meth:`StepRates.emission_bound`)."""
+        return self.rates.emission_bound()
 
     # -- order ----------------------------------------------------------------------------------
     def canonical_keys(self, ids: IntArray) -> IntArray:
         """A key of each state of ``ids`` that does not depend on the ids: ``hash`` of the state (the same in
         every process; for orders shown to users, not in the step)."""
-        return np.array([hash(self.states[k]) for k in ids.tolist()], dtype=np.int64)
+        return np.array([hash(self.state_of(k)) for k in ids.tolist()], dtype=np.int64)
 
     def _scratch(self) -> FloatArray:
         n = len(self.goal)
@@ -414,24 +397,38 @@ class StepTables(StateIndex):
         room = int(COMPACT_KEEP * self.max_states) - len(ids)
         recent = recent[: int(np.searchsorted(cost, max(room, 0), side="right"))]
         keep = np.unique(np.concatenate((ids, recent)))
-        old_states = self.states
+        old_states, o_held_of, m_ = self.states, self.held_of, self._m
         o_start, o_len, o_lu = self.start, self.n_steps, self.last_used
         o_rows, o_nxt, o_held = self.rows, self.nxt, self.held
         tick = self._tick
         self._init_tables()
+        intern = super().intern
+        new_of = np.full(n_old, -1, dtype=np.int64)
+
+        def place(js: IntArray) -> None:
+            """New ids for the old states ``js`` not placed yet: the plain ones interned, the held ones in one
+            call (after their bases)."""
+            js = js[new_of[js] < 0]
+            held = o_held_of[js] >= 0
+            for k in js[~held].tolist():
+                new_of[k] = intern(old_states[k])
+            hj = js[held]
+            if len(hj):
+                keys = o_held_of[hj]
+                base = keys // m_
+                for b in np.unique(base[new_of[base] < 0]).tolist():
+                    new_of[b] = intern(old_states[b])
+                new_of[hj] = self._held_ids(new_of[base], keys % m_)
+
         with gc_paused():
-            new_of = np.full(n_old, -1, dtype=np.int64)
-            for k in keep.tolist():
-                new_of[k] = self.intern(old_states[k])
+            place(keep)
             done = keep[o_len[keep] >= 0]
             lens = o_len[done].astype(np.int64)
             pos = np.repeat(np.arange(len(done), dtype=np.int64), lens)
             first = np.cumsum(lens) - lens
             rows = o_start[done][pos] + (np.arange(int(lens.sum()), dtype=np.int64) - first[pos])
             tg = np.concatenate((o_nxt[rows], o_held[rows]))
-            for j in np.unique(tg[tg >= 0]).tolist():
-                if new_of[j] < 0:
-                    new_of[j] = self.intern(old_states[j])
+            place(np.unique(tg[tg >= 0]))
         m = len(rows)
         self.rows = o_rows[rows]  # a copy (fancy indexing), then the targets renumbered
         ri = self.rows_i
@@ -459,7 +456,7 @@ class StepTables(StateIndex):
     def explain(self, sid: int) -> tuple[str, tuple[str, ...]]:
         hit = self._describe.get(sid)
         if hit is None:
-            st = self.states[sid]
+            st = self.state_of(sid)
             try:
                 hit = (self.em.describe(st), tuple(self.em.performed(st)))
             except RecursionError:  # a recursive plan nested deeper than Python's stack
