@@ -221,6 +221,12 @@ class BoundedRecognizer:
 
     def _prune(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray, float]:
         """Drop the states below the threshold (and beyond ``max_support``); returns the mass dropped."""
+        if self.max_support is None and self.threshold > 0:
+            ki, kw, dw = self._cm.split(ids, w, self.threshold)
+            if len(dw) == 0:
+                return ids, w, 0.0
+            if len(ki):  # (else: keep the heaviest, below)
+                return ki, kw, min(float(dw.sum()), 1.0 - 1e-300)
         keep = w >= self.threshold if self.threshold > 0 else None
         if self.max_support is not None and len(w) > self.max_support:
             k = self.max_support

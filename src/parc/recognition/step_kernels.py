@@ -165,3 +165,36 @@ def held_rehash(old_k: Any, old_v: Any, tab_k: Any, tab_v: Any) -> None:
             j = (j + 1) & mask
         tab_k[j] = k
         tab_v[j] = old_v[i]
+
+
+@njit  # type: ignore[misc]
+def touch(ids: Any, last_used: Any, span: Any, tick: int) -> int:
+    """Mark the states ``ids`` used at ``tick``; the number of them not compiled yet."""
+    n = 0
+    for i in range(len(ids)):
+        s = ids[i]
+        last_used[s] = tick
+        n += span[s, 1] < 0
+    return n
+
+
+@njit  # type: ignore[misc]
+def split(ids: Any, w: Any, threshold: float) -> tuple[Any, Any, Any]:
+    """The states of mass at least ``threshold`` with their masses, and the masses of the others, each in the
+    order given (what ``ids[keep]``, ``w[keep]``, ``w[~keep]`` give with ``keep = w >= threshold``)."""
+    n = len(w)
+    ki = np.empty(n, dtype=np.int64)
+    kw = np.empty(n, dtype=np.float64)
+    dw = np.empty(n, dtype=np.float64)
+    a = 0
+    b = 0
+    for j in range(n):
+        v = w[j]
+        if v >= threshold:
+            ki[a] = ids[j]
+            kw[a] = v
+            a += 1
+        else:
+            dw[b] = v
+            b += 1
+    return ki[:a], kw[:a], dw[:b]

@@ -187,7 +187,11 @@ class StepTables(HeldStates):
         """Compile the states among ``ids`` not compiled yet, and mark them used now."""
         if len(ids) == 0:
             return
-        self.last_used[ids] = self._tick
+        if self._k is not None:
+            if self._k.touch(ids, self.last_used, self.span, self._tick) == 0:
+                return
+        else:
+            self.last_used[ids] = self._tick
         todo = ids[self.n_steps[ids] < 0]
         if len(todo):
             with gc_paused():  # many tuples, no cycle (see parc.recognition.gc_pause)
@@ -362,6 +366,14 @@ class StepTables(HeldStates):
             ids, w, self.span, self.rows, self.rows_i, self._miss, self._scratch()
         )
         return out
+
+    def split(self, ids: IntArray, w: FloatArray, threshold: float) -> tuple[IntArray, FloatArray, FloatArray]:
+        """``(ids[keep], w[keep], w[~keep])`` with ``keep = w >= threshold``, in one compiled pass where numba is."""
+        if self._k is not None:
+            out: tuple[IntArray, FloatArray, FloatArray] = self._k.split(ids, w, threshold)
+            return out
+        keep = w >= threshold
+        return ids[keep], w[keep], w[~keep]
 
     def aggregate(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray]:
         """Sum the masses of equal ids (each sum in the order given, from 0); the states of positive sum in
