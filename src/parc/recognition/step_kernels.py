@@ -168,12 +168,13 @@ def held_rehash(old_k: Any, old_v: Any, tab_k: Any, tab_v: Any) -> None:
 
 
 @njit  # type: ignore[misc]
-def touch(ids: Any, last_used: Any, span: Any, tick: int) -> int:
-    """Mark the states ``ids`` used at ``tick``; the number of them not compiled yet."""
+def touch(ids: Any, last_used: Any, span: Any, tick: int, mark: bool) -> int:
+    """The number of the states ``ids`` not compiled yet; with ``mark``, mark them used at ``tick``."""
     n = 0
     for i in range(len(ids)):
         s = ids[i]
-        last_used[s] = tick
+        if mark:
+            last_used[s] = tick
         n += span[s, 1] < 0
     return n
 

@@ -183,14 +183,15 @@ class StepTables(HeldStates):
         return self.rows_i[:, HELD]
 
     # -- compilation ----------------------------------------------------------------------------
-    def ensure(self, ids: IntArray) -> None:
-        """Compile the states among ``ids`` not compiled yet, and mark them used now."""
+    def ensure(self, ids: IntArray, mark: bool = True) -> None:
+        """Compile the states among ``ids`` not compiled yet; with ``mark``, mark them used now (the emission
+        does, over the occupancy, once a step: the silent layers' and the prediction's states are in it)."""
         if len(ids) == 0:
             return
         if self._k is not None:
-            if self._k.touch(ids, self.last_used, self.span, self._tick) == 0:
+            if self._k.touch(ids, self.last_used, self.span, self._tick, mark) == 0:
                 return
-        else:
+        elif mark:
             self.last_used[ids] = self._tick
         todo = ids[self.n_steps[ids] < 0]
         if len(todo):
@@ -309,7 +310,7 @@ class StepTables(HeldStates):
 
     def silent(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray]:
         """The mass moved by one silent move (a missed action or a hand-over), not aggregated."""
-        self.ensure(ids)
+        self.ensure(ids, mark=False)
         pos, rows = self._gather(ids)
         v = w[pos] * (self.prob[rows] * self._miss[self.act[rows]])
         keep = v > 0
@@ -318,7 +319,7 @@ class StepTables(HeldStates):
     def predict(self, ids: IntArray, w: FloatArray) -> tuple[FloatArray, FloatArray, float]:
         """From an occupancy closed under silent moves: mass per next observed symbol, per true action behind
         it, and the mass of "the stream ends"."""
-        self.ensure(ids)
+        self.ensure(ids, mark=False)
         t = self.n_terminals
         if self._k is not None:
             m = self._k.mass_by_action(ids, w, self.span, self.rows, self.rows_i, t + 2)
@@ -361,7 +362,7 @@ class StepTables(HeldStates):
         """:meth:`silent`, aggregated (:meth:`aggregate`)."""
         if self._k is None:
             return self.aggregate(*self.silent(ids, w))
-        self.ensure(ids)
+        self.ensure(ids, mark=False)
         out: tuple[IntArray, FloatArray] = self._k.silent(
             ids, w, self.span, self.rows, self.rows_i, self._miss, self._scratch()
         )
