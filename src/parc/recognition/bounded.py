@@ -253,8 +253,7 @@ class BoundedRecognizer:
         hundredth of the threshold (the rest carries too little mass to change a top-k list)."""
         occ_i, occ_w = self._occ
         if self.threshold > 0:
-            heavy = occ_w >= self.threshold * 0.01
-            occ_i, occ_w = occ_i[heavy], occ_w[heavy]
+            occ_i, occ_w, _ = self._cm.split(occ_i, occ_w, self.threshold * 0.01)
         return self._cm.predict(occ_i, occ_w)
 
     def _make(self, time_ns: int | None, flags: frozenset[str]) -> GoalBelief:
