@@ -27,6 +27,7 @@ the numpy path gives the same floats.
 
 from __future__ import annotations
 
+import operator
 import warnings
 from typing import Any
 
@@ -37,7 +38,7 @@ from parc.errors import RecognitionWarning
 from parc.plan.execution import DONE, ExecState, ExecutionModel
 from parc.recognition.gc_pause import gc_paused
 from parc.recognition.kernels import switched_off
-from parc.recognition.state_index import HeldIndex, HeldStates, grow
+from parc.recognition.state_index import HeldIndex, HeldStates, StateIndex, grow
 from parc.recognition.step_rates import StepRates
 
 __all__ = ["StepTables", "step_kernels"]
@@ -90,9 +91,7 @@ def step_kernels() -> Any:
         _loaded["k"] = k
     return _loaded["k"]
 
-
-def _first(e: tuple[int, float, object]) -> int:
-    return e[0]
+_first = operator.itemgetter(0)  # a step's action: the sort key of a state's steps (stable)
 
 
 class StepTables(HeldStates):
@@ -202,7 +201,13 @@ class StepTables(HeldStates):
         """Append the steps of the states ``sids``: by true action (stable: the steps' own order within one),
         as :meth:`CompiledModel._compile_many` orders each state's events."""
         t = self.n_terminals
-        intern, next_paths, states = super().intern, self.em.next_paths, self.states
+        # a plain state's id: the dict's, else StateIndex.intern (not HeldStates.intern: no held state here)
+        get, new_id, next_paths, states = self._index.get, StateIndex.intern, self.em.next_paths, self.states
+
+        def intern(st: ExecState) -> int:
+            sid = get(st)
+            return new_id(self, st) if sid is None else sid
+
         next_flag, held_flag = self._next_flag.tolist(), self._held_flag.tolist()
         miss = (self._miss > 0).tolist()
         handover = self.em.sequential_goals
@@ -248,15 +253,19 @@ class StepTables(HeldStates):
             for a, p, nn in steps:
                 if not p > 0:
                     continue
-                if held_flag[a]:
-                    n_id = intern((goal, nn, -1))
-                    h_row.append(len(own))
-                    h_base.append(n_id)
-                    h_act.append(a)
-                    if not (next_flag[a] or miss[a]):
-                        n_id = -1
+                if held_flag[a] or next_flag[a] or miss[a]:
+                    nx = (goal, nn, -1)
+                    n_id = get(nx)
+                    if n_id is None:
+                        n_id = new_id(self, nx)
+                    if held_flag[a]:
+                        h_row.append(len(own))
+                        h_base.append(n_id)
+                        h_act.append(a)
+                        if not (next_flag[a] or miss[a]):
+                            n_id = -1
                 else:
-                    n_id = intern((goal, nn, -1)) if next_flag[a] or miss[a] else -1
+                    n_id = -1
                 own.append(loc)
                 acts.append(a)
                 nxts.append(n_id)
