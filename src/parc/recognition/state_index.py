@@ -22,6 +22,8 @@ IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
 #: one step of a walk over states: masses (ids, w) → the masses they move to (aggregated), or empty arrays
 Step = Callable[[IntArray, FloatArray], tuple[IntArray, FloatArray]]
+#: masses (ids, w) and a floor → the states at or above it with their masses, and the masses below it
+Split = Callable[[IntArray, FloatArray, float], tuple[IntArray, FloatArray, FloatArray]]
 
 
 def grow(a: npt.NDArray[np.generic], need: int, fill: int | float = 0) -> npt.NDArray[np.generic]:
@@ -88,13 +90,21 @@ class StateIndex:
         return self.states[sid]
 
     def _silent_layers(
-        self, ids: IntArray, w: FloatArray, tol: float, floor: float, silent: Step, aggregate: Step
+        self,
+        ids: IntArray,
+        w: FloatArray,
+        tol: float,
+        floor: float,
+        silent: Step,
+        aggregate: Step,
+        split: Split | None = None,
     ) -> tuple[IntArray, FloatArray, float]:
         """The closure both tables give (:meth:`CompiledModel.closure_exact`, :meth:`StepTables.closure`):
         layers of silent moves (``silent``: one layer, aggregated) added until a layer's mass is at most ``tol``
         times the start mass (or ``max_chain`` layers); with ``floor > 0`` a layer's states (after the first)
         lighter than ``floor`` are dropped with every chain through them. The layers and the start are summed
-        by ``aggregate``; the third value is the mass dropped."""
+        by ``aggregate``; the third value is the mass dropped. ``split(ids, w, floor)``, where given, is
+        ``(ids[keep], w[keep], w[~keep])`` with ``keep = w >= floor`` in one pass (the same arrays)."""
         total = float(w.sum())
         dropped = 0.0
         parts_i, parts_w = [ids], [w]
@@ -103,7 +113,12 @@ class StateIndex:
             cur_i, cur_w = silent(cur_i, cur_w)
             if len(cur_i) == 0:
                 break
-            if floor > 0:
+            if floor > 0 and split is not None:
+                ki, kw, dw = split(cur_i, cur_w, floor)
+                if len(dw):
+                    dropped += float(dw.sum())
+                    cur_i, cur_w = ki, kw
+            elif floor > 0:
                 light = cur_w < floor
                 if light.any():
                     dropped += float(cur_w[light].sum())

@@ -493,4 +493,4 @@ class StepTables(HeldStates):
         layer's mass is at most ``tol`` times the start mass (or ``max_chain`` layers), each layer and the
         result aggregated by :meth:`aggregate` (so in an order that does not depend on the ids); with ``floor > 0`` a layer's states (after the first) lighter than
         ``floor`` are dropped with every chain through them, the third value being the mass dropped."""
-        return self._silent_layers(ids, w, tol, floor, self.silent_aggregated, self.aggregate)
+        return self._silent_layers(ids, w, tol, floor, self.silent_aggregated, self.aggregate, self.split)
