@@ -199,6 +199,7 @@ def test_step_tables_emit_the_event_tables_floats(sequential: bool) -> None:
         ids = np.arange(cm.n_states, dtype=np.int64)
         sid = np.array([st.intern(cm.states[k]) for k in ids.tolist()], dtype=np.int64)
         back = {int(s): int(k) for k, s in zip(ids.tolist(), sid.tolist(), strict=True)}
+        assert all(st.state_of(s) == cm.states[k] for s, k in back.items())  # held states by key, too
         w = np.random.default_rng(0).random(len(ids))
         for o in range(cm.n_terminals):
             st_ = cm.start[ids]
@@ -217,6 +218,27 @@ def test_step_tables_emit_the_event_tables_floats(sequential: bool) -> None:
         e_sym, e_act, e_end = cm.predict(ids, w)
         assert np.allclose(by_sym, e_sym, rtol=1e-12) and np.allclose(by_act, e_act, rtol=1e-12)
         assert abs(end - e_end) <= 1e-12 * max(1.0, abs(e_end))
+
+
+def test_held_index_compiled_and_dict_give_the_same_ids() -> None:
+    """The held states' table (numba, grown past its first size) and its dict fallback: the same id for every
+    key, new keys numbered in the order they are first met, duplicates within one call included."""
+    from parc.recognition.state_index import HeldIndex
+    from parc.recognition.step_tables import step_kernels
+
+    k = step_kernels()
+    if k is None:
+        pytest.skip("numba not installed: only the dict path runs")
+    rng = np.random.default_rng(7)
+    fast, slow = HeldIndex(k), HeldIndex(None)
+    n = 100
+    for _ in range(6):
+        keys = rng.integers(0, 40_000, size=3_000).astype(np.int64) * 37 + rng.integers(0, 37, size=3_000)
+        (a, new_a), (b, new_b) = fast.ids(keys, n), slow.ids(keys, n)
+        assert a.tolist() == b.tolist() and new_a.tolist() == new_b.tolist()
+        assert sorted(set(a[new_a].tolist())) == list(range(n, n + len(new_a)))
+        n += len(new_a)
+    assert fast.n == slow.n == n - 100 and len(fast._tab_k) > 1024
 
 
 def test_compiled_loops_give_the_numpy_floats(monkeypatch: pytest.MonkeyPatch) -> None:
