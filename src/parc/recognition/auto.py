@@ -270,17 +270,21 @@ class AutoRecognizer:
             self._belief = self._tag(self._pf.observe(symbol, time_ns=time_ns))
             return self._belief
         assert self._exact is not None
+        tags = {"auto": "exact", "auto_reason": self._reason, "auto_bound": 0.0}
+        if self.budget_ms is None:  # the tags added by the step itself: no copy of the belief
+            self._belief = self._exact.observe(symbol, time_ns=time_ns, extra_info=tags)
+            return self._belief
         t0 = time.perf_counter()
-        b = self._exact.observe(symbol, time_ns=time_ns)
+        b = self._exact.observe(symbol, time_ns=time_ns, extra_info=tags)
         ms = (time.perf_counter() - t0) * 1000.0
-        if self.budget_ms is not None and ms > self.budget_ms:
+        if ms > self.budget_ms:
             self._slow += 1
             if self._slow >= self.patience:
                 self._switch(b, ms)
                 return self._belief
         else:
             self._slow = 0
-        self._belief = self._tag(b)
+        self._belief = b
         return self._belief
 
     def observe_many(self, symbols: list[str] | tuple[str, ...]) -> list[GoalBelief]:

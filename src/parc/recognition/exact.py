@@ -31,7 +31,6 @@ State-space bound
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from collections.abc import Mapping, Sequence
@@ -331,7 +330,7 @@ class ExactRecognizer:
         if tables is None:
             out = [self._observe_numpy(s, time_ns) for s in symbols]
             if extra_info:
-                out = [dataclasses.replace(b, info={**b.info, **extra_info}) for b in out]
+                out = [b.with_info({**b.info, **extra_info}) for b in out]
                 self._belief = out[-1] if out else self._belief
             return out
         if self.explain_k > 0:  # one observation a call: a tie at the edge of the explanations reads the belief
@@ -404,7 +403,7 @@ class ExactRecognizer:
                 self.log_evidence = log_ev
                 belief = unknown_symbol_belief(belief, symbols[j], self._unknown, lib.name, n0 + j + 1, time_ns)
                 if extra:
-                    belief = dataclasses.replace(belief, info={**belief.info, **extra})
+                    belief = belief.with_info({**belief.info, **extra})
                 out.append(belief)
                 continue
             if st == 0:
@@ -439,7 +438,7 @@ class ExactRecognizer:
         if tables is None:
             belief = self._observe_numpy(symbol, time_ns)
             if extra_info:
-                belief = dataclasses.replace(belief, info={**belief.info, **extra_info})
+                belief = belief.with_info({**belief.info, **extra_info})
                 self._belief = belief
             return belief
         self._seen += 1
