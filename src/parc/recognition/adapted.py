@@ -54,17 +54,21 @@ from parc.recognition.kernels import enabled as kernels_enabled
 from parc.recognition.kernels import kernels
 from parc.recognition.resampling import Resampler, multinomial, resampler, systematic
 
-__all__ = ["DEFAULT_RESAMPLING", "DEFAULT_ROW_TOL", "AdaptedFilter"]
+__all__ = ["DEFAULT_RESAMPLING", "DEFAULT_ROW_TOL", "DEFAULT_THIN", "AdaptedFilter"]
 
 # "optimal" measured closer to exact at equal N and within the time targets (docs/recognition.md, "Resampling")
 DEFAULT_RESAMPLING = "optimal"
 # the entries of a memoised emission row below this share of its mass are left out while the step resamples
 # (docs/benchmarks.md, issue 21 round 4: 1e-6 measured as accurate as the whole rows against exact)
 DEFAULT_ROW_TOL = 1e-6
-# a step through the rows with more than WIDE_STEP successors per particle (a wide posterior over a large
+# a step through the rows with more than N distinct successors keeps the entries below 1 / (DEFAULT_THIN N)
+# of its mass at random (unbiased, each goal's mass exact; docs/recognition.md, "Thinned steps"): at most
+# about DEFAULT_THIN N entries of them reach the resampling (measured on exp2 and or4, issue 21 round 5)
+DEFAULT_THIN = 8.0
+# (thin=0) a step through the rows with more than WIDE_STEP successors per particle (a wide posterior over a large
 # library: resampling them costs more than the walk's cut closure and residual) makes the next WALK_STEPS
 # steps walk the chains (measured on or4, 234k states: 41k successors a step against the walk's 12k)
-WIDE_STEP = 24
+WIDE_STEP = 24  # (with thin=0: a thinned step is never that wide)
 WALK_STEPS = 16
 
 
@@ -92,6 +96,7 @@ class AdaptedFilter(ParticleFilterBase):
         fast: bool | None = None,
         rows: bool = True,
         row_tol: float = DEFAULT_ROW_TOL,
+        thin: float = DEFAULT_THIN,
         **kwargs: Any,
     ) -> None:
         super().__init__(*args, **kwargs)
@@ -107,6 +112,11 @@ class AdaptedFilter(ParticleFilterBase):
             msg = f"row_tol: expected a share in [0, 1), found {row_tol}"
             raise ValueError(msg)
         self.tol = tol
+        if not (thin == 0 or thin >= 1) or not math.isfinite(thin):
+            msg = f"thin: expected 0 (off) or a number of entries per particle of at least 1, found {thin}"
+            raise ValueError(msg)
+        self.thin = float(thin)
+        self._thin_walk = False
         # the compiled kernels (numba, the `fast` extra) where they import; the numpy path otherwise
         self._fast = kernels_enabled() if fast is None else bool(fast) and kernels_enabled()
         # the step through the rows memoised per (state, symbol); rows=False: the chains walked every step
@@ -200,6 +210,11 @@ class AdaptedFilter(ParticleFilterBase):
         # exact: every missing chain (through the memoised rows, or walked), then the emission of o
         rows = self._rows if self._walk_left == 0 else None
         self._walk_left = max(0, self._walk_left - 1)
+        if rows is not None and self.thin > 0 and rows.prune > 0:
+            thinned = self._step_thinned(rows, o, time_ns)
+            if thinned is not None:
+                return thinned
+            rows = None if self._thin_walk else rows
         stepped = None if rows is None else rows.step(self._ids, self._w, o)
         if stepped is not None and rows is not None and rows.prune > 0 and len(stepped[0]) <= n:
             stepped = None  # nothing to resample: the step walks the chains, leaving nothing out (exact)
@@ -258,6 +273,45 @@ class AdaptedFilter(ParticleFilterBase):
             "exact_step": sampled == 0 and n_succ <= n and self.resampling == "optimal",
         }
         return self._make(nxt, w, time_ns, frozenset(), info, sums)
+
+    def _step_thinned(self, rows: EmissionRows, o: int, time_ns: int | None) -> GoalBelief | None:
+        """The step through the rows with the light entries thinned (``thin``; docs/recognition.md, "Thinned
+        steps"): None where it does not apply (a state without a row, or at most N distinct successors:
+        the step is then taken exactly, as before; ``_thin_walk`` says whether by walking the chains)."""
+        cm, n = self.model, self._n_target
+        seed = int(self._rng.integers(0, 2**63 - 1))  # one draw per step through the rows, thinned or not
+        out = rows.step_thinned(self._ids, self._w, o, n, 1.0 / (self.thin * n), seed)
+        self._thin_walk = out is None
+        if out is None or out is False:
+            return None
+        assert not isinstance(out, bool)
+        total, g, fin, nxt, w = out
+        if not total > 0 or not math.isfinite(total):
+            info0 = {"survivors": 0, "n_ancestors": 0}
+            return self._make(self._ids, self._w, time_ns, frozenset({FLAG_UNEXPLAINED}), info0)
+        self.log_evidence += math.log(total)
+        n_anc, n_succ = len(self._ids), len(nxt)
+        if self._fast:
+            t, _, _, top = cm.belief_sums_kernel(nxt, w, self.explain_k)
+            sums = (t, g, fin, top)
+        else:
+            sums = (float(w.sum()), g, fin, self._top(nxt, w))
+        pop, pw = self._resampled(nxt, w)
+        if cm.over_capacity():
+            both = cm.compact(np.concatenate((nxt, pop)))
+            nxt, pop = both[:n_succ], both[n_succ:]
+        self._set_population(pop, pw)
+        info = {"survivors": n, "n_ancestors": n_anc, "n_successors": n_succ, "n_sampled": 0, "exact_step": False}
+        return self._make(nxt, w, time_ns, frozenset(), info, sums)
+
+    def _top(self, ids: IntArray, w: FloatArray) -> IntArray:
+        """The positions of the ``explain_k`` heaviest entries, by weight (descending) then id."""
+        k = min(self.explain_k, len(ids))
+        if k <= 0:
+            return np.zeros(0, dtype=np.int64)
+        top = np.argpartition(-w, k - 1)[:k] if len(ids) > k else np.arange(len(ids))
+        out: IntArray = top[np.lexsort((ids[top], -w[top]))]
+        return out
 
     def _prediction(self) -> tuple[FloatArray, FloatArray, float]:
         cm = self.model

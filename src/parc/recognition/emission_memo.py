@@ -30,6 +30,7 @@ from parc.recognition.compiled import CompiledModel, FloatArray, IntArray
 __all__ = ["DEFAULT_MAX_ENTRIES", "EmissionRows"]
 
 I32 = npt.NDArray[np.int32]
+U64 = npt.NDArray[np.uint64]
 
 DEFAULT_MAX_ENTRIES = 8_000_000  # ~128 MB of (id, weight) entries; past it the rows are dropped and rebuilt
 OVERSIZE = -2  # a row's length: the state's closure holds more than ``limit`` states (no row)
@@ -60,6 +61,8 @@ class EmissionRows:
         self._len: dict[int, I32] = {}  # symbol -> per state: its row's length (OVERSIZE: none)
         self._pool_i: IntArray = np.zeros(1024, dtype=np.int64)
         self._pool_w: FloatArray = np.zeros(1024)
+        # per entry: (the low 32 bits of the next state's canonical key) << 32 | goal << 1 | finished
+        self._pool_m: U64 = np.zeros(1024, dtype=np.uint64)
         self._n_pool = 0
 
     @property
@@ -109,6 +112,90 @@ class EmissionRows:
         idx = ptr[ids].astype(np.int64)[pos] + (np.arange(total, dtype=np.int64) - first[pos])
         return self.cm.aggregate(self._pool_i[idx], w[pos] * self._pool_w[idx])
 
+    def step_thinned(
+        self, ids: IntArray, w: FloatArray, o: int, n: int, share: float, seed: int
+    ) -> tuple[float, FloatArray, float, IntArray, FloatArray] | bool | None:
+        """The step of :meth:`step` with its light entries thinned, for a filter of ``n`` particles (see the
+        module docstring, "Thinned steps"): ``(total, P(goal), P(finished), ids, w)`` with ``w`` normalised,
+        the goals' and the finished masses exact; None when some state of ``ids`` has no row; False when
+        the step has at most ``n`` distinct successors (nothing thinned: the caller takes the exact step).
+        ``seed`` (an int below 2**63) fixes the thinning's uniforms with the states' canonical keys."""
+        if self.cm.generation != self._gen:
+            self.n_dropped += 1
+            self._clear()
+        ptr, ln = self._tables(o)
+        cm = self.cm
+        keys = cm.canonical_keys(ids).view(np.uint64)
+        useed = np.uint64(seed)
+        if self.fast:
+            from parc.recognition.kernels import kernels
+
+            k = kernels()
+            if k.rows_missing(ids, ptr):
+                ptr, ln = self._fill(ids, o)
+            if k.rows_oversize(ids, ln):
+                return None
+            acc, mark = cm._scratch()
+            status, total, g, fin, out_i, out_w = k.emit_rows_thin(
+                ids, w, keys, n, share, useed, cm.n_goals, cm.goal, ptr, ln, self._pool_i, self._pool_w, self._pool_m,
+                acc, mark,
+            )  # fmt: skip
+            return (float(total), g, float(fin), out_i, out_w) if status else False
+        if (ptr[ids] == -1).any():
+            ptr, ln = self._fill(ids, o)
+        lens = ln[ids].astype(np.int64)
+        if (lens == OVERSIZE).any():
+            return None
+        return self._thinned_numpy(ids, w, keys, ptr, lens, n, share, useed)
+
+    def _thinned_numpy(
+        self, ids: IntArray, w: FloatArray, keys: U64, ptr: I32, lens: IntArray, n: int, share: float, seed: np.uint64
+    ) -> tuple[float, FloatArray, float, IntArray, FloatArray] | bool:
+        """``emit_rows_thin`` in numpy: the same threshold, points, sums in the same order."""
+        cm = self.cm
+        starts = ptr[ids].astype(np.int64)
+        tau = share * _seq_sum(w * self._pool_w[starts - 1])
+        total_n = int(lens.sum())
+        pos = np.repeat(np.arange(len(ids), dtype=np.int64), lens)
+        first = np.cumsum(lens) - lens
+        idx = starts[pos] + (np.arange(total_n, dtype=np.int64) - first[pos])
+        nx, code = self._pool_i[idx], self._pool_m[idx]
+        v = w[pos] * self._pool_w[idx]
+        g = ((code & np.uint64(0xFFFFFFFF)) >> np.uint64(1)).astype(np.int64)
+        total = _seq_sum(v)
+        fm = _seq_sum(v[(code & np.uint64(1)).astype(bool)])
+        gm = _seq_sums_by(g, v, cm.n_goals)
+        if len(np.unique(nx)) <= n:
+            return False
+        light = v < tau
+        u = (mix64(seed ^ keys) >> np.uint64(11)).astype(np.float64) * (1.0 / 9007199254740992.0)
+        keep = ~light
+        for a in np.unique(pos[light]).tolist():  # each row's light entries, systematically
+            at = first[a] + np.flatnonzero(light[first[a] : first[a] + lens[a]])
+            run = np.cumsum(v[at])
+            pts = np.cumsum(np.concatenate(([u[a] * tau], np.full(int(run[-1] / tau) + 2, tau))))
+            below = np.searchsorted(pts, run, side="left")  # points strictly below each running sum
+            keep[at[np.diff(below, prepend=0) > 0]] = True
+        vk = np.where(light, tau, v)[keep]
+        nk, gk = nx[keep], g[keep]
+        tg = _seq_sums_by(gk, vk, cm.n_goals)
+        extra_i, extra_w = [], []
+        for gg in range(cm.n_goals):
+            if gm[gg] > 0 and tg[gg] == 0:
+                cand = np.flatnonzero(light & (g == gg))
+                if len(cand):  # the heaviest (first of the heaviest, in order) of its thinned entries
+                    extra_i.append(int(nx[cand[int(np.argmax(v[cand]))]]))
+                    extra_w.append(gm[gg])
+                    tg[gg] = gm[gg]
+        out_i, out_w = cm.aggregate(
+            np.concatenate((nk, np.array(extra_i, dtype=np.int64))), np.concatenate((vk, np.array(extra_w)))
+        )
+        fac = np.zeros(cm.n_goals)
+        ok = tg > 0
+        fac[ok] = gm[ok] / tg[ok]
+        out_w = out_w * fac[cm.goal[out_i]] / total
+        return total, gm / total, fm / total, out_i, out_w
+
     # -- building rows --------------------------------------------------------------------------
     def _fill(self, ids: IntArray, o: int) -> tuple[I32, I32]:
         """Build the rows of ``ids`` missing for ``o`` (the memo dropped first when over ``max_entries``:
@@ -155,19 +242,42 @@ class EmissionRows:
         self.n_built += len(todo)
 
     def _store(self, todo: IntArray, o: int, lens: IntArray, ri: IntArray, rw: FloatArray) -> None:
-        need = self._n_pool + len(ri)
+        """Append the rows (``lens`` entries each, OVERSIZE: none) to the pool, each after a header entry
+        holding its mass (``pool_w[ptr - 1]``: the thinned step's threshold reads it)."""
+        sizes = np.maximum(lens, 0)
+        need = self._n_pool + len(ri) + len(todo)
         if need > len(self._pool_i):
             m = max(need, 2 * len(self._pool_i))
             pi, pw = np.zeros(m, dtype=np.int64), np.zeros(m)
+            pm = np.zeros(m, dtype=np.uint64)
             pi[: self._n_pool], pw[: self._n_pool] = self._pool_i[: self._n_pool], self._pool_w[: self._n_pool]
-            self._pool_i, self._pool_w = pi, pw
-        self._pool_i[self._n_pool : need] = ri
-        self._pool_w[self._n_pool : need] = rw
+            pm[: self._n_pool] = self._pool_m[: self._n_pool]
+            self._pool_i, self._pool_w, self._pool_m = pi, pw, pm
+        first_in = np.cumsum(sizes) - sizes  # each row's first entry in ri
+        starts = self._n_pool + np.cumsum(sizes + 1) - sizes  # each row's first entry in the pool
+        at = np.repeat(starts - first_in, sizes) + np.arange(len(ri), dtype=np.int64)
+        mass = np.zeros(len(todo))
+        full = sizes > 0
+        if full.any():  # each row's own sum (not of the batch it was built in: the same bits when rebuilt)
+            mass[full] = np.add.reduceat(rw, first_in[full])
+        self._pool_i[starts - 1], self._pool_w[starts - 1], self._pool_m[starts - 1] = -1, mass, 0
+        codes = self._codes(ri)
+        order = np.lexsort((ri, codes >> np.uint64(32), np.repeat(np.arange(len(todo)), sizes)))
+        self._pool_i[at] = ri[order]  # each row in canonical order (the thinning walks it so)
+        self._pool_w[at] = rw[order]
+        self._pool_m[at] = codes[order]
         ptr, ln = self._tables(o)
-        sizes = np.maximum(lens, 0)
-        ptr[todo] = self._n_pool + np.cumsum(sizes) - sizes
+        ptr[todo] = starts
         ln[todo] = lens
         self._n_pool = need
+
+    def _codes(self, ri: IntArray) -> U64:
+        """The entries' ``pool_m`` codes: the low 32 bits of the canonical key, the goal, finished."""
+        cm = self.cm
+        key = cm.canonical_keys(ri).view(np.uint64) & np.uint64(0xFFFFFFFF)
+        gf = (cm.goal[ri].astype(np.uint64) << np.uint64(1)) | cm.finished[ri].astype(np.uint64)
+        out: U64 = (key << np.uint64(32)) | gf
+        return out
 
     def _row_numpy(self, x: int, o: int) -> tuple[int, IntArray, FloatArray]:
         """``build_rows`` for one state in numpy: the same layers, stopping rule and sums in the same order."""
@@ -193,3 +303,25 @@ class EmissionRows:
             keep = rw >= self.prune * float(rw.sum())
             ri, rw = ri[keep], rw[keep]
         return len(ri), ri, rw
+
+
+def mix64(z: U64) -> U64:
+    """The splitmix64 finaliser, elementwise over uint64 (wrapping): the thinning's hash (``_mix64``)."""
+    with np.errstate(over="ignore"):
+        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    out: U64 = z ^ (z >> np.uint64(31))
+    return out
+
+
+def _seq_sum(a: FloatArray) -> float:
+    """The sequential sum of ``a`` in order (the kernels' ``+=``): the last of its cumulative sums."""
+    return float(np.cumsum(a)[-1]) if len(a) else 0.0
+
+
+def _seq_sums_by(labels: IntArray, a: FloatArray, n: int) -> FloatArray:
+    """Per label in ``range(n)``: the sequential sum of ``a``'s entries of that label, in order."""
+    out = np.zeros(n)
+    for lab in np.unique(labels).tolist():
+        out[lab] = _seq_sum(a[labels == lab])
+    return out

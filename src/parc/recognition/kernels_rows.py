@@ -222,3 +222,123 @@ def emit_rows(ids: Any, w: Any, ptr: Any, ln: Any, pool_i: Any, pool_w: Any, acc
                 cnt += 1
             acc[j] += ws * pool_w[e]
     return _flush(touched, cnt, acc, mark)
+
+
+# -- the thinned step (issue 21, round 5): the light entries of the rows kept at random, unbiased ---------------
+@njit  # type: ignore[misc]
+def _mix64(z: Any) -> Any:
+    """The splitmix64 finaliser of a uint64 (the thinning's hash; :func:`parc.recognition.emission_memo.mix64`)."""
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
+@njit  # type: ignore[misc]
+def emit_rows_thin(
+    ids: Any,
+    w: Any,
+    keys: Any,
+    n: int,
+    share: float,
+    seed: Any,
+    n_goals: int,
+    goal: Any,
+    ptr: Any,
+    ln: Any,
+    pool_i: Any,
+    pool_w: Any,
+    pool_m: Any,
+    acc: Any,
+    mark: Any,
+) -> tuple[int, float, Any, float, Any, Any]:
+    """``Σ_x w_x · row(x)`` with the light entries thinned (``EmissionRows.step_thinned``; the numpy path
+    computes the same), in one pass over the rows: the entries ``v = w_x · row(x)[x']`` below
+    ``tau = share · Σ_x w_x · mass(row(x))`` (the rows' masses: their headers, ``pool_w[ptr - 1]``) are kept
+    by systematic sampling along each row (its entries in canonical order), points ``tau`` apart from
+    ``u_x · tau`` (``u_x``: a hash of the step's ``seed`` and ``x``'s canonical key ``keys``), each at
+    weight ``tau`` (kept with probability ``v / tau``: unbiased); the total, per-goal and finished masses of
+    every entry are summed in order; the kept ones summed per next state (sorted by id), each goal's
+    weights scaled to its exact mass (a goal whose entries were all thinned away keeps its heaviest
+    entry), normalised by the total.
+
+    Returns ``(status, total, P(goal), P(finished), ids, w)``; status 0: at most ``n`` distinct successors
+    (nothing else returned: the caller takes the exact step)."""
+    m = len(ids)
+    est = 0.0
+    n_ev = 0
+    for k in range(m):
+        s = ids[k]
+        n_ev += ln[s]
+        est += w[k] * pool_w[ptr[s] - 1]
+    tau = share * est
+    gm = np.zeros(n_goals)
+    tg = np.zeros(n_goals)
+    best_v = np.zeros(n_goals)
+    best_j = np.full(n_goals, -1, dtype=np.int64)
+    total = 0.0
+    fm = 0.0
+    seen = np.empty(n + 1, dtype=np.int64)  # the first n + 1 distinct successors (then: more than n)
+    kept = np.empty(n_ev, dtype=np.int64)
+    n_seen = 0
+    n_kept = 0
+    scale = 1.0 / 9007199254740992.0
+    for k in range(m):
+        s = ids[k]
+        ws = w[k]
+        b = ptr[s]
+        pt = np.float64(_mix64(seed ^ keys[k]) >> np.uint64(11)) * scale * tau
+        run = 0.0
+        for e in range(b, b + ln[s]):
+            v = ws * pool_w[e]
+            c = pool_m[e]
+            g = np.int64((c & np.uint64(0xFFFFFFFF)) >> np.uint64(1))
+            j = pool_i[e]
+            total += v
+            gm[g] += v
+            if c & np.uint64(1):
+                fm += v
+            if n_seen <= n and mark[j] == 0:
+                mark[j] = 1
+                seen[n_seen] = j
+                n_seen += 1
+            if v < tau:
+                if v > best_v[g]:
+                    best_v[g] = v
+                    best_j[g] = j
+                run += v
+                if run <= pt:
+                    continue
+                pt += tau
+                v = tau
+            tg[g] += v
+            if acc[j] == 0.0:
+                kept[n_kept] = j
+                n_kept += 1
+            acc[j] += v
+    for q in range(n_seen):
+        mark[seen[q]] = 0
+    if n_seen <= n:
+        for q in range(n_kept):
+            acc[kept[q]] = 0.0
+        return 0, total, gm, fm, seen[:0], np.zeros(0)
+    for h in range(n_goals):
+        if gm[h] > 0 and tg[h] == 0 and best_j[h] >= 0:
+            j = best_j[h]
+            tg[h] = gm[h]
+            if acc[j] == 0.0:
+                kept[n_kept] = j
+                n_kept += 1
+            acc[j] += gm[h]
+    for q in range(n_kept):
+        mark[kept[q]] = 1
+    out_i, out_w = _flush(kept, n_kept, acc, mark)
+    fac = np.zeros(n_goals)
+    for h in range(n_goals):
+        if tg[h] > 0:
+            fac[h] = gm[h] / tg[h]
+    for i in range(len(out_i)):
+        out_w[i] = out_w[i] * fac[goal[out_i[i]]] / total
+    p_goal = np.empty(n_goals)
+    for h in range(n_goals):
+        p_goal[h] = gm[h] / total
+    return 1, total, p_goal, fm / total, out_i, out_w

@@ -36,7 +36,7 @@ from typing import Any, Unpack
 
 from parc.plan.execution import ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
-from parc.recognition.adapted import DEFAULT_RESAMPLING, DEFAULT_ROW_TOL, AdaptedFilter
+from parc.recognition.adapted import DEFAULT_RESAMPLING, DEFAULT_ROW_TOL, DEFAULT_THIN, AdaptedFilter
 from parc.recognition.belief import GoalBelief
 from parc.recognition.bootstrap import BootstrapFilter
 from parc.recognition.filtering import FilterOptions, ParticleFilterBase
@@ -68,7 +68,7 @@ class ParticleFilterRecognizer:
         endless streams); ``stratified`` (default True): stratified / systematic draws (False: the
         plain independent draws, and multinomial resampling); ``proposal``: ``"adapted"`` (default) or
         ``"bootstrap"`` (the paper's); ``resampling``: ``"optimal"`` (default), ``"systematic"`` or
-        ``"multinomial"`` (adapted proposal only); ``max_enumerated``, ``row_tol``: see
+        ``"multinomial"`` (adapted proposal only); ``max_enumerated``, ``row_tol``, ``thin``: see
         :class:`~parc.recognition.adapted.AdaptedFilter`.
     """
 
@@ -80,6 +80,7 @@ class ParticleFilterRecognizer:
         resampling: str = DEFAULT_RESAMPLING,
         max_enumerated: int | None = None,
         row_tol: float | None = None,
+        thin: float | None = None,
         **options: Unpack[FilterOptions],
     ) -> None:
         cls = PROPOSALS.get(proposal)
@@ -96,6 +97,7 @@ class ParticleFilterRecognizer:
                 resampling=resampling,
                 max_enumerated=max_enumerated,
                 row_tol=DEFAULT_ROW_TOL if row_tol is None else row_tol,
+                thin=DEFAULT_THIN if thin is None else thin,
                 **options,
             )
         else:
