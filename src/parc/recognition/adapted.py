@@ -61,14 +61,14 @@ DEFAULT_RESAMPLING = "optimal"
 # the entries of a memoised emission row below this share of its mass are left out while the step resamples
 # (docs/benchmarks.md, issue 21 round 4: 1e-6 measured as accurate as the whole rows against exact)
 DEFAULT_ROW_TOL = 1e-6
-# a step through the rows with more than N distinct successors keeps the entries below 1 / (DEFAULT_THIN N)
-# of its mass at random (unbiased, each goal's mass exact; docs/recognition.md, "Thinned steps"): at most
-# about DEFAULT_THIN N entries of them reach the resampling (measured on exp2 and or4, issue 21 round 5)
+# a step through the rows with more than WIDE_STEP successors per particle (a wide posterior over a large
+# library: resampling them all costs more than the walk's cut closure and residual) makes the next
+# WALK_STEPS steps go through the rows *thinned* (thin > 0: the entries below 1 / (thin N) of a step's mass
+# kept at random, unbiased, by systematic sampling along each row; the goals' masses exact;
+# docs/recognition.md, "Thinned steps"), or walk the chains (thin=0, as in issue 21's round 4)
+# (measured on or4, 234k states: 41k successors a step against the walk's 12k and the thinned rows' 2.7k)
 DEFAULT_THIN = 8.0
-# (thin=0) a step through the rows with more than WIDE_STEP successors per particle (a wide posterior over a large
-# library: resampling them costs more than the walk's cut closure and residual) makes the next WALK_STEPS
-# steps walk the chains (measured on or4, 234k states: 41k successors a step against the walk's 12k)
-WIDE_STEP = 24  # (with thin=0: a thinned step is never that wide)
+WIDE_STEP = 24
 WALK_STEPS = 16
 
 
@@ -209,17 +209,19 @@ class AdaptedFilter(ParticleFilterBase):
         cm, n, fast = self.model, self._n_target, self._fast
         # exact: every missing chain (through the memoised rows, or walked), then the emission of o
         rows = self._rows if self._walk_left == 0 else None
+        after_wide = self._walk_left > 0
         self._walk_left = max(0, self._walk_left - 1)
-        if rows is not None and self.thin > 0 and rows.prune > 0:
-            thinned = self._step_thinned(rows, o, time_ns)
+        if after_wide and self._rows is not None and self.thin > 0:
+            # after a wide step: the rows, thinned, instead of the walk (taken as before where it does not apply)
+            thinned = self._step_thinned(self._rows, o, time_ns)
             if thinned is not None:
                 return thinned
-            rows = None if self._thin_walk else rows
+            rows = None if self._thin_walk else self._rows
         stepped = None if rows is None else rows.step(self._ids, self._w, o)
         if stepped is not None and rows is not None and rows.prune > 0 and len(stepped[0]) <= n:
             stepped = None  # nothing to resample: the step walks the chains, leaving nothing out (exact)
         elif stepped is not None and len(stepped[0]) > WIDE_STEP * n:
-            self._walk_left = WALK_STEPS  # a wide step: the next ones walk the chains (cut, with the residual)
+            self._walk_left = WALK_STEPS  # a wide step: the next ones thinned (or walking the chains, thin=0)
         if stepped is None and self._rows is not None:  # (or some state's closure was too large for a row)
             self._close()
         if stepped is not None:
@@ -279,8 +281,7 @@ class AdaptedFilter(ParticleFilterBase):
         steps"): None where it does not apply (a state without a row, or at most N distinct successors:
         the step is then taken exactly, as before; ``_thin_walk`` says whether by walking the chains)."""
         cm, n = self.model, self._n_target
-        seed = int(self._rng.integers(0, 2**63 - 1))  # one draw per step through the rows, thinned or not
-        out = rows.step_thinned(self._ids, self._w, o, n, 1.0 / (self.thin * n), seed)
+        out = rows.step_thinned(self._ids, self._w, o, n, 1.0 / (self.thin * n), self._rng)
         self._thin_walk = out is None
         if out is None or out is False:
             return None

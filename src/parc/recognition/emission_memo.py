@@ -33,6 +33,8 @@ I32 = npt.NDArray[np.int32]
 U64 = npt.NDArray[np.uint64]
 
 DEFAULT_MAX_ENTRIES = 8_000_000  # ~128 MB of (id, weight) entries; past it the rows are dropped and rebuilt
+HEADER = 2  # entries before each row in the pool: its finished mass, its mass (and its goal)
+MIXED = 0xFFFFFFFF  # a row's goal code: its entries are of more than one goal (goal hand-over)
 OVERSIZE = -2  # a row's length: the state's closure holds more than ``limit`` states (no row)
 
 
@@ -113,20 +115,18 @@ class EmissionRows:
         return self.cm.aggregate(self._pool_i[idx], w[pos] * self._pool_w[idx])
 
     def step_thinned(
-        self, ids: IntArray, w: FloatArray, o: int, n: int, share: float, seed: int
+        self, ids: IntArray, w: FloatArray, o: int, n: int, share: float, rng: np.random.Generator
     ) -> tuple[float, FloatArray, float, IntArray, FloatArray] | bool | None:
         """The step of :meth:`step` with its light entries thinned, for a filter of ``n`` particles (see the
         module docstring, "Thinned steps"): ``(total, P(goal), P(finished), ids, w)`` with ``w`` normalised,
         the goals' and the finished masses exact; None when some state of ``ids`` has no row; False when
         the step has at most ``n`` distinct successors (nothing thinned: the caller takes the exact step).
-        ``seed`` (an int below 2**63) fixes the thinning's uniforms with the states' canonical keys."""
+        Draws one integer from ``rng`` (the seed of the uniforms, with the states' canonical keys)."""
         if self.cm.generation != self._gen:
             self.n_dropped += 1
             self._clear()
         ptr, ln = self._tables(o)
         cm = self.cm
-        keys = cm.canonical_keys(ids).view(np.uint64)
-        useed = np.uint64(seed)
         if self.fast:
             from parc.recognition.kernels import kernels
 
@@ -135,6 +135,8 @@ class EmissionRows:
                 ptr, ln = self._fill(ids, o)
             if k.rows_oversize(ids, ln):
                 return None
+            keys = cm.canonical_keys(ids).view(np.uint64)
+            useed = np.uint64(rng.integers(0, 2**63 - 1))
             acc, mark = cm._scratch()
             status, total, g, fin, out_i, out_w = k.emit_rows_thin(
                 ids, w, keys, n, share, useed, cm.n_goals, cm.goal, ptr, ln, self._pool_i, self._pool_w, self._pool_m,
@@ -146,7 +148,8 @@ class EmissionRows:
         lens = ln[ids].astype(np.int64)
         if (lens == OVERSIZE).any():
             return None
-        return self._thinned_numpy(ids, w, keys, ptr, lens, n, share, useed)
+        keys = cm.canonical_keys(ids).view(np.uint64)
+        return self._thinned_numpy(ids, w, keys, ptr, lens, n, share, np.uint64(rng.integers(0, 2**63 - 1)))
 
     def _thinned_numpy(
         self, ids: IntArray, w: FloatArray, keys: U64, ptr: I32, lens: IntArray, n: int, share: float, seed: np.uint64
@@ -154,17 +157,25 @@ class EmissionRows:
         """``emit_rows_thin`` in numpy: the same threshold, points, sums in the same order."""
         cm = self.cm
         starts = ptr[ids].astype(np.int64)
-        tau = share * _seq_sum(w * self._pool_w[starts - 1])
+        rmass = w * self._pool_w[starts - 1]
+        total = _seq_sum(rmass)
+        fm = _seq_sum(w * self._pool_w[starts - 2])
+        rgoal = self._pool_m[starts - 1]
+        tau = share * total
         total_n = int(lens.sum())
         pos = np.repeat(np.arange(len(ids), dtype=np.int64), lens)
         first = np.cumsum(lens) - lens
         idx = starts[pos] + (np.arange(total_n, dtype=np.int64) - first[pos])
-        nx, code = self._pool_i[idx], self._pool_m[idx]
+        nx = self._pool_i[idx]
         v = w[pos] * self._pool_w[idx]
-        g = ((code & np.uint64(0xFFFFFFFF)) >> np.uint64(1)).astype(np.int64)
-        total = _seq_sum(v)
-        fm = _seq_sum(v[(code & np.uint64(1)).astype(bool)])
-        gm = _seq_sums_by(g, v, cm.n_goals)
+        g = cm.goal[nx].astype(np.int64)
+        # the goals' masses: one term per row of one goal, one per entry of the others, in order
+        mixed = rgoal == np.uint64(MIXED)
+        t_key = np.concatenate((np.flatnonzero(~mixed).astype(np.float64), pos[mixed[pos]] + 0.5))
+        t_g = np.concatenate((rgoal[~mixed].astype(np.int64), g[mixed[pos]]))
+        t_v = np.concatenate((rmass[~mixed], v[mixed[pos]]))
+        o_t = np.argsort(t_key, kind="stable")
+        gm = _seq_sums_by(t_g[o_t], t_v[o_t], cm.n_goals)
         if len(np.unique(nx)) <= n:
             return False
         light = v < tau
@@ -182,7 +193,7 @@ class EmissionRows:
         extra_i, extra_w = [], []
         for gg in range(cm.n_goals):
             if gm[gg] > 0 and tg[gg] == 0:
-                cand = np.flatnonzero(light & (g == gg))
+                cand = np.flatnonzero(g == gg)
                 if len(cand):  # the heaviest (first of the heaviest, in order) of its thinned entries
                     extra_i.append(int(nx[cand[int(np.argmax(v[cand]))]]))
                     extra_w.append(gm[gg])
@@ -242,10 +253,11 @@ class EmissionRows:
         self.n_built += len(todo)
 
     def _store(self, todo: IntArray, o: int, lens: IntArray, ri: IntArray, rw: FloatArray) -> None:
-        """Append the rows (``lens`` entries each, OVERSIZE: none) to the pool, each after a header entry
-        holding its mass (``pool_w[ptr - 1]``: the thinned step's threshold reads it)."""
+        """Append the rows (``lens`` entries each, OVERSIZE: none) to the pool, each in canonical order
+        after two header entries (read by the thinned step): ``pool_w[ptr - 1]`` its mass,
+        ``pool_w[ptr - 2]`` its finished mass, ``pool_m[ptr - 1]`` the goal of all its entries (MIXED: not one)."""
         sizes = np.maximum(lens, 0)
-        need = self._n_pool + len(ri) + len(todo)
+        need = self._n_pool + len(ri) + HEADER * len(todo)
         if need > len(self._pool_i):
             m = max(need, 2 * len(self._pool_i))
             pi, pw = np.zeros(m, dtype=np.int64), np.zeros(m)
@@ -254,13 +266,21 @@ class EmissionRows:
             pm[: self._n_pool] = self._pool_m[: self._n_pool]
             self._pool_i, self._pool_w, self._pool_m = pi, pw, pm
         first_in = np.cumsum(sizes) - sizes  # each row's first entry in ri
-        starts = self._n_pool + np.cumsum(sizes + 1) - sizes  # each row's first entry in the pool
+        starts = self._n_pool + np.cumsum(sizes + HEADER) - sizes  # each row's first entry in the pool
         at = np.repeat(starts - first_in, sizes) + np.arange(len(ri), dtype=np.int64)
-        mass = np.zeros(len(todo))
+        cm = self.cm
+        mass, fin = np.zeros(len(todo)), np.zeros(len(todo))
+        gcode = np.zeros(len(todo), dtype=np.uint64)
         full = sizes > 0
-        if full.any():  # each row's own sum (not of the batch it was built in: the same bits when rebuilt)
-            mass[full] = np.add.reduceat(rw, first_in[full])
-        self._pool_i[starts - 1], self._pool_w[starts - 1], self._pool_m[starts - 1] = -1, mass, 0
+        if full.any():  # each row's own sums (not of the batch it was built in: the same bits when rebuilt)
+            f_at = first_in[full]
+            gr = cm.goal[ri]
+            mass[full] = np.add.reduceat(rw, f_at)
+            fin[full] = np.add.reduceat(np.where(cm.finished[ri], rw, 0.0), f_at)
+            lo, hi = np.minimum.reduceat(gr, f_at), np.maximum.reduceat(gr, f_at)
+            gcode[full] = np.where(lo == hi, lo, MIXED).astype(np.uint64)
+        self._pool_i[starts - 1], self._pool_w[starts - 1], self._pool_m[starts - 1] = -1, mass, gcode
+        self._pool_i[starts - 2], self._pool_w[starts - 2], self._pool_m[starts - 2] = -1, fin, 0
         codes = self._codes(ri)
         order = np.lexsort((ri, codes >> np.uint64(32), np.repeat(np.arange(len(todo)), sizes)))
         self._pool_i[at] = ri[order]  # each row in canonical order (the thinning walks it so)

@@ -177,6 +177,15 @@ def rows_oversize(ids: Any, ln: Any) -> int:
 
 
 @njit  # type: ignore[misc]
+def rows_entries(ids: Any, ln: Any) -> int:
+    """The entries of the rows of ``ids`` in all (every row memoised, none oversized)."""
+    n = 0
+    for s in ids:
+        n += ln[s]
+    return n
+
+
+@njit  # type: ignore[misc]
 def emit_rows(ids: Any, w: Any, ptr: Any, ln: Any, pool_i: Any, pool_w: Any, acc: Any, mark: Any) -> tuple[Any, Any]:
     """``Σ_x w_x · row(x)`` over the memoised rows of the states ``ids`` (in order, each row in order),
     summed per next state, sorted by id: the adapted filter's step without walking the chains. Where the
@@ -252,33 +261,32 @@ def emit_rows_thin(
     mark: Any,
 ) -> tuple[int, float, Any, float, Any, Any]:
     """``Σ_x w_x · row(x)`` with the light entries thinned (``EmissionRows.step_thinned``; the numpy path
-    computes the same), in one pass over the rows: the entries ``v = w_x · row(x)[x']`` below
-    ``tau = share · Σ_x w_x · mass(row(x))`` (the rows' masses: their headers, ``pool_w[ptr - 1]``) are kept
-    by systematic sampling along each row (its entries in canonical order), points ``tau`` apart from
-    ``u_x · tau`` (``u_x``: a hash of the step's ``seed`` and ``x``'s canonical key ``keys``), each at
-    weight ``tau`` (kept with probability ``v / tau``: unbiased); the total, per-goal and finished masses of
-    every entry are summed in order; the kept ones summed per next state (sorted by id), each goal's
-    weights scaled to its exact mass (a goal whose entries were all thinned away keeps its heaviest
-    entry), normalised by the total.
+    computes the same), in one pass over the rows. The total, per-goal and finished masses are read from
+    the rows' headers (``pool_w[ptr - 1]`` the mass, ``pool_w[ptr - 2]`` the finished mass, ``pool_m[ptr - 1]``
+    the goal, or MIXED: per entry), summed in order. The entries ``v = w_x · row(x)[x']`` below
+    ``tau = share · total`` are kept by systematic sampling along each row (its entries in canonical order),
+    points ``tau`` apart from ``u_x · tau`` (``u_x``: a hash of the step's ``seed`` and ``x``'s canonical key
+    ``keys``), each at weight ``tau`` (kept with probability ``v / tau``: unbiased); the kept ones are summed
+    per next state (sorted by id), each goal's weights scaled to its exact mass (a goal whose entries were all
+    thinned away keeps its heaviest entry, the first on ties), normalised by the total.
 
     Returns ``(status, total, P(goal), P(finished), ids, w)``; status 0: at most ``n`` distinct successors
     (nothing else returned: the caller takes the exact step)."""
     m = len(ids)
-    est = 0.0
+    mixed = np.uint64(0xFFFFFFFF)
+    total = 0.0
+    fm = 0.0
     n_ev = 0
     for k in range(m):
         s = ids[k]
         n_ev += ln[s]
-        est += w[k] * pool_w[ptr[s] - 1]
-    tau = share * est
+        total += w[k] * pool_w[ptr[s] - 1]
+        fm += w[k] * pool_w[ptr[s] - 2]
+    tau = share * total
     gm = np.zeros(n_goals)
     tg = np.zeros(n_goals)
-    best_v = np.zeros(n_goals)
-    best_j = np.full(n_goals, -1, dtype=np.int64)
-    total = 0.0
-    fm = 0.0
     seen = np.empty(n + 1, dtype=np.int64)  # the first n + 1 distinct successors (then: more than n)
-    kept = np.empty(n_ev, dtype=np.int64)
+    kept = np.empty(n_ev + n_goals, dtype=np.int64)
     n_seen = 0
     n_kept = 0
     scale = 1.0 / 9007199254740992.0
@@ -286,31 +294,27 @@ def emit_rows_thin(
         s = ids[k]
         ws = w[k]
         b = ptr[s]
+        rg = pool_m[b - 1]
+        if rg != mixed:
+            gm[np.int64(rg)] += ws * pool_w[b - 1]
         pt = np.float64(_mix64(seed ^ keys[k]) >> np.uint64(11)) * scale * tau
         run = 0.0
         for e in range(b, b + ln[s]):
             v = ws * pool_w[e]
-            c = pool_m[e]
-            g = np.int64((c & np.uint64(0xFFFFFFFF)) >> np.uint64(1))
             j = pool_i[e]
-            total += v
-            gm[g] += v
-            if c & np.uint64(1):
-                fm += v
+            if rg == mixed:
+                gm[goal[j]] += v
             if n_seen <= n and mark[j] == 0:
                 mark[j] = 1
                 seen[n_seen] = j
                 n_seen += 1
             if v < tau:
-                if v > best_v[g]:
-                    best_v[g] = v
-                    best_j[g] = j
                 run += v
                 if run <= pt:
                     continue
                 pt += tau
                 v = tau
-            tg[g] += v
+            tg[goal[j]] += v
             if acc[j] == 0.0:
                 kept[n_kept] = j
                 n_kept += 1
@@ -322,13 +326,22 @@ def emit_rows_thin(
             acc[kept[q]] = 0.0
         return 0, total, gm, fm, seen[:0], np.zeros(0)
     for h in range(n_goals):
-        if gm[h] > 0 and tg[h] == 0 and best_j[h] >= 0:
-            j = best_j[h]
-            tg[h] = gm[h]
-            if acc[j] == 0.0:
-                kept[n_kept] = j
-                n_kept += 1
-            acc[j] += gm[h]
+        if gm[h] > 0 and tg[h] == 0:  # every entry of goal h thinned away: its heaviest (first) one kept
+            best_v = 0.0
+            best_j = -1
+            for k in range(m):
+                s = ids[k]
+                for e in range(ptr[s], ptr[s] + ln[s]):
+                    v = w[k] * pool_w[e]
+                    if goal[pool_i[e]] == h and v > best_v:
+                        best_v = v
+                        best_j = pool_i[e]
+            if best_j >= 0:
+                tg[h] = gm[h]
+                if acc[best_j] == 0.0:
+                    kept[n_kept] = best_j
+                    n_kept += 1
+                acc[best_j] += gm[h]
     for q in range(n_kept):
         mark[kept[q]] = 1
     out_i, out_w = _flush(kept, n_kept, acc, mark)

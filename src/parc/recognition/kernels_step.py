@@ -31,7 +31,14 @@ from parc.recognition.kernels_numba import (  # noqa: F401  (re-exported: kernel
     predict,
     sort_by_goal,
 )
-from parc.recognition.kernels_rows import build_rows, emit_rows, emit_rows_thin, rows_missing, rows_oversize  # noqa: F401
+from parc.recognition.kernels_rows import (  # noqa: F401
+    build_rows,
+    emit_rows,
+    emit_rows_thin,
+    rows_entries,
+    rows_missing,
+    rows_oversize,
+)
 from parc.recognition.numpy_sums import pairwise_sum
 
 
