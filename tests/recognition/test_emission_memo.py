@@ -121,3 +121,91 @@ def test_memo_validates_its_bound() -> None:
     f = AdaptedFilter(lib, seed=0)
     assert isinstance(f._rows, EmissionRows) and f._rows.prune > 0
     assert AdaptedFilter(lib, rows=False)._rows is None
+
+
+# -- thinned steps (issue 21, round 5) --------------------------------------------------------------------------
+def _population(lib: PlanLibrary, fast: bool) -> tuple[AdaptedFilter, int]:
+    """A filter (40 particles) a few observations into a scenario, and the next observed symbol's id."""
+    f = AdaptedFilter(lib, seed=3, fast=fast, n_particles=40)
+    s = sample_scenarios(lib, 1, seed=4)[0]
+    for sym in s.observed[:3]:
+        f.observe(sym)
+    o = f.model.symbol_id(s.observed[3])
+    assert o is not None
+    return f, o
+
+
+def test_thinned_step_kernel_and_numpy_agree_and_keep_the_goals_exact() -> None:
+    """The kernel and numpy paths thin the same entries (the same states, weights to rounding); P(goal) and
+    P(finished) are those of the whole step; every goal's thinned weights sum to its mass; the entries at
+    or above the threshold keep their weight (up to their goal's scale)."""
+    lib = _generated()
+    fa, o = _population(lib, True)
+    sl, o2 = _population(lib, False)
+    assert o == o2 and np.array_equal(fa._ids, sl._ids)
+    assert fa._rows is not None and sl._rows is not None
+    n = 5  # few particles: the step has more distinct successors than that
+    a = fa._rows.step_thinned(fa._ids, fa._w, o, n, 1.0 / (8 * n), np.random.default_rng(1))
+    b = sl._rows.step_thinned(sl._ids, sl._w, o, n, 1.0 / (8 * n), np.random.default_rng(1))
+    assert isinstance(a, tuple) and isinstance(b, tuple)
+    assert a[0] == pytest.approx(b[0], rel=1e-12) and np.allclose(a[1], b[1], rtol=1e-12, atol=0)
+    assert np.array_equal(a[3], b[3]) and np.allclose(a[4], b[4], rtol=1e-12, atol=0)
+    whole = fa._rows.step(fa._ids, fa._w, o)
+    assert whole is not None and len(whole[0]) > len(a[3])
+    cm = fa.model
+    total = float(whole[1].sum())
+    g_whole = np.bincount(cm.goal[whole[0]], weights=whole[1], minlength=cm.n_goals) / total
+    assert a[0] == pytest.approx(total, rel=1e-12) and np.allclose(a[1], g_whole, rtol=1e-10, atol=1e-15)
+    assert a[2] == pytest.approx(float(whole[1][cm.finished[whole[0]]].sum()) / total, rel=1e-10, abs=1e-15)
+    g_thin = np.bincount(cm.goal[a[3]], weights=a[4], minlength=cm.n_goals)
+    assert np.allclose(g_thin, a[1], rtol=1e-10, atol=1e-15)
+    assert fa._rows.step_thinned(fa._ids, fa._w, o, 10_000, 1e-6, np.random.default_rng(1)) is False
+
+
+def test_thinned_step_is_unbiased() -> None:
+    """Averaged over seeds, the thinned weights are the whole step's (each light entry kept with probability
+    weight / threshold at the threshold's weight; the goals' scales, a ratio, move them little where the
+    threshold is small against the goals' masses, as in use: ``1 / (8 N)``)."""
+    lib = _generated()
+    f, o = _population(lib, True)
+    assert f._rows is not None
+    whole = f._rows.step(f._ids, f._w, o)
+    assert whole is not None
+    ref = whole[1] / whole[1].sum()
+    n, rng, mean = 5, np.random.default_rng(7), np.zeros(len(ref))
+    reps = 3000
+    for _ in range(reps):
+        out = f._rows.step_thinned(f._ids, f._w, o, n, 1.0 / (8 * 40), rng)
+        assert isinstance(out, tuple)
+        mean[np.searchsorted(whole[0], out[3])] += out[4]
+    mean /= reps
+    thin = f._rows.step_thinned(f._ids, f._w, o, n, 1.0 / (8 * 40), rng)
+    assert isinstance(thin, tuple) and len(thin[3]) < 0.8 * len(whole[0])  # some entries were thinned away
+    assert 0.5 * np.abs(mean - ref).sum() < 0.004  # (0.0009 measured)
+    assert np.abs(mean - ref).max() < 0.001
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_filter_thinned_after_wide_steps(fast: bool, monkeypatch: pytest.MonkeyPatch) -> None:
+    """With every step wide (``WIDE_STEP`` lowered), the steps after one go through the thinned rows: the
+    kernel and numpy filters agree, the same seed gives the same floats on a second pass, past the memo's
+    bound and with tables rebuilt between observations; ``thin=0`` walks the chains instead."""
+    import parc.recognition.adapted as adapted
+
+    monkeypatch.setattr(adapted, "WIDE_STEP", 1)
+    lib = _generated()
+    f = AdaptedFilter(lib, seed=5, fast=fast, n_particles=30)
+    ref = _run(f, lib)
+    assert _run(f, lib) == ref
+    other = AdaptedFilter(lib, seed=5, fast=not fast, n_particles=30)
+    assert all(a == pytest.approx(b, abs=1e-12) for a, b in zip(_run(other, lib), ref, strict=True))
+    small = AdaptedFilter(lib, seed=5, fast=fast, n_particles=30)
+    assert small._rows is not None
+    small._rows.max_entries = 50
+    assert _run(small, lib) == ref and small._rows.n_dropped > 5
+    tables = [AdaptedFilter(lib, seed=5, fast=fast, n_particles=30, max_cached_states=60) for _ in range(2)]
+    assert _run(tables[0], lib) == _run(tables[1], lib)
+    walk = AdaptedFilter(lib, seed=5, fast=fast, n_particles=30, thin=0)
+    assert _run(walk, lib) != ref  # (the walk with its residual: other draws)
+    with pytest.raises(ValueError, match="thin"):
+        AdaptedFilter(lib, thin=0.5)

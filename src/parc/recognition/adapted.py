@@ -29,7 +29,10 @@ Since issue 21's fourth round steps 1 and 2 run through rows memoised per (state
 (:mod:`parc.recognition.emission_memo`): each state's closure is enumerated once, on its own, to ``tol``
 (``max_enumerated`` then bounds one state's closure; past it the step walks the chains as above), entries
 below ``row_tol`` of a row's mass are left out of a step that resamples, and a step that would keep every
-successor walks the chains (exact). The prediction is read from the population's folded laws.
+successor walks the chains (exact). The prediction is read from the population's folded laws. Since its
+fifth round, the steps after a wide one (more than ``WIDE_STEP`` successors a particle) go through the rows
+*thinned* (``thin``: the entries below ``1 / (thin N)`` of the step's mass kept at random, unbiased, the goals'
+masses exact; :meth:`EmissionRows.step_thinned`) instead of walking the chains with the residual.
 
 Weights are renormalised at every step (they cannot underflow over a long stream); the evidence
 ``log P(o_1..o_t)`` accumulates in log space (``info["log_evidence"]``, an estimate, exact when every
@@ -82,7 +85,8 @@ class AdaptedFilter(ParticleFilterBase):
     numpy path; both give the same beliefs to rounding), ``rows`` (default True: the step through the rows
     memoised per state and symbol, :mod:`parc.recognition.emission_memo`; False: the chains walked at every
     step), ``row_tol`` (a row's entries below this share of its mass are left out of a step that resamples;
-    0: never).
+    0: never), ``thin`` (default 8: after a wide step, the rows' entries below ``1 / (thin N)`` of the
+    step's mass are thinned, unbiased; 0: those steps walk the chains, as before).
     """
 
     proposal = "adapted"
