@@ -42,7 +42,7 @@ U64 = npt.NDArray[np.uint64]
 
 DEFAULT_MAX_ENTRIES = 8_000_000  # ~128 MB of (id, weight) entries; past it the rows are dropped and rebuilt
 HEADER = 2  # entries before each row in the pool: its finished mass, its mass (and its goal)
-MIXED = 0xFFFFFFFF  # a row's goal code: its entries are of more than one goal (goal hand-over)
+MIXED = -2  # a row's goal code: its entries are of more than one goal (goal hand-over)
 OVERSIZE = -2  # a row's length: the state's closure holds more than ``limit`` states (no row)
 
 
@@ -71,8 +71,8 @@ class EmissionRows:
         self._len: dict[int, I32] = {}  # symbol -> per state: its row's length (OVERSIZE: none)
         self._pool_i: IntArray = np.zeros(1024, dtype=np.int64)
         self._pool_w: FloatArray = np.zeros(1024)
-        # per entry: (the low 32 bits of the next state's canonical key) << 32 | goal << 1 | finished
-        self._pool_m: U64 = np.zeros(1024, dtype=np.uint64)
+        # per entry: the running sum of its row's weights up to it (rows heaviest first; the thinned step's)
+        self._pool_c: FloatArray = np.zeros(1024)
         self._n_pool = 0
 
     @property
@@ -147,7 +147,7 @@ class EmissionRows:
             useed = np.uint64(rng.integers(0, 2**63 - 1))
             acc, mark = cm._scratch()
             status, total, g, fin, out_i, out_w = k.emit_rows_thin(
-                ids, w, keys, n, share, useed, cm.n_goals, cm.goal, ptr, ln, self._pool_i, self._pool_w, self._pool_m,
+                ids, w, keys, n, share, useed, cm.n_goals, cm.goal, ptr, ln, self._pool_i, self._pool_w, self._pool_c,
                 acc, mark,
             )  # fmt: skip
             return (float(total), g, float(fin), out_i, out_w) if status else False
@@ -164,40 +164,52 @@ class EmissionRows:
     ) -> tuple[float, FloatArray, float, IntArray, FloatArray] | bool:
         """``emit_rows_thin`` in numpy: the same threshold, points, sums in the same order."""
         cm = self.cm
+        pi, pw, pc = self._pool_i, self._pool_w, self._pool_c
         starts = ptr[ids].astype(np.int64)
-        rmass = w * self._pool_w[starts - 1]
+        rmass = w * pw[starts - 1]
         total = _seq_sum(rmass)
-        fm = _seq_sum(w * self._pool_w[starts - 2])
-        rgoal = self._pool_m[starts - 1]
+        fm = _seq_sum(w * pw[starts - 2])
+        rgoal = pi[starts - 1]
         tau = share * total
         total_n = int(lens.sum())
         pos = np.repeat(np.arange(len(ids), dtype=np.int64), lens)
         first = np.cumsum(lens) - lens
         idx = starts[pos] + (np.arange(total_n, dtype=np.int64) - first[pos])
-        nx = self._pool_i[idx]
-        v = w[pos] * self._pool_w[idx]
+        nx = pi[idx]
+        v = w[pos] * pw[idx]
         g = cm.goal[nx].astype(np.int64)
         # the goals' masses: one term per row of one goal, one per entry of the others, in order
-        mixed = rgoal == np.uint64(MIXED)
+        mixed = rgoal == MIXED
         t_key = np.concatenate((np.flatnonzero(~mixed).astype(np.float64), pos[mixed[pos]] + 0.5))
-        t_g = np.concatenate((rgoal[~mixed].astype(np.int64), g[mixed[pos]]))
+        t_g = np.concatenate((rgoal[~mixed], g[mixed[pos]]))
         t_v = np.concatenate((rmass[~mixed], v[mixed[pos]]))
         o_t = np.argsort(t_key, kind="stable")
         gm = _seq_sums_by(t_g[o_t], t_v[o_t], cm.n_goals)
         if len(np.unique(nx)) <= n:
             return False
-        light = v < tau
         u = (mix64(seed ^ keys) >> np.uint64(11)).astype(np.float64) * (1.0 / 9007199254740992.0)
-        keep = ~light
-        for a in np.unique(pos[light]).tolist():  # each row's light entries, systematically
-            at = first[a] + np.flatnonzero(light[first[a] : first[a] + lens[a]])
-            run = np.cumsum(v[at])
-            pts = np.cumsum(np.concatenate(([u[a] * tau], np.full(int(run[-1] / tau) + 2, tau))))
-            below = np.searchsorted(pts, run, side="left")  # points strictly below each running sum
-            keep[at[np.diff(below, prepend=0) > 0]] = True
-        vk = np.where(light, tau, v)[keep]
-        nk, gk = nx[keep], g[keep]
-        tg = _seq_sums_by(gk, vk, cm.n_goals)
+        keep_i: list[int] = []
+        keep_v: list[float] = []
+        for a in range(len(ids)):  # each row: its heavy prefix, then points tau apart along its light rest
+            b, m = int(starts[a]), int(lens[a])
+            ws = float(w[a])
+            h = b
+            while h < b + m and ws * pw[h] >= tau:
+                keep_i.append(int(pi[h]))
+                keep_v.append(ws * pw[h])
+                h += 1
+            if h == b + m:
+                continue
+            base = pc[h - 1] if h > b else 0.0
+            last = ws * (pc[b + m - 1] - base)
+            pt = u[a] * tau
+            while pt < last:
+                i = h + int(np.searchsorted(ws * (pc[h : b + m] - base), pt, side="right"))
+                keep_i.append(int(pi[i]))
+                keep_v.append(tau)
+                pt += tau
+        nk, vk = np.array(keep_i, dtype=np.int64), np.array(keep_v)
+        tg = _seq_sums_by(cm.goal[nk].astype(np.int64), vk, cm.n_goals)
         extra_i, extra_w = [], []
         for gg in range(cm.n_goals):
             if gm[gg] > 0 and tg[gg] == 0:
@@ -261,51 +273,44 @@ class EmissionRows:
         self.n_built += len(todo)
 
     def _store(self, todo: IntArray, o: int, lens: IntArray, ri: IntArray, rw: FloatArray) -> None:
-        """Append the rows (``lens`` entries each, OVERSIZE: none) to the pool, each in canonical order
-        after two header entries (read by the thinned step): ``pool_w[ptr - 1]`` its mass,
-        ``pool_w[ptr - 2]`` its finished mass, ``pool_m[ptr - 1]`` the goal of all its entries (MIXED: not one)."""
+        """Append the rows (``lens`` entries each, OVERSIZE: none) to the pool, each heaviest entry first (ties:
+        by canonical key, then id) with the running sums of its weights (``pool_c``), after two header entries
+        read by the thinned step: ``pool_w[ptr - 1]`` its mass (its last running sum), ``pool_w[ptr - 2]`` its
+        finished mass, ``pool_i[ptr - 1]`` the goal of all its entries (MIXED: not one). The order of a row does
+        not change :meth:`step`'s sums (each successor appears once in a row)."""
         sizes = np.maximum(lens, 0)
         need = self._n_pool + len(ri) + HEADER * len(todo)
         if need > len(self._pool_i):
             m = max(need, 2 * len(self._pool_i))
-            pi, pw = np.zeros(m, dtype=np.int64), np.zeros(m)
-            pm = np.zeros(m, dtype=np.uint64)
+            pi, pw, pc = np.zeros(m, dtype=np.int64), np.zeros(m), np.zeros(m)
             pi[: self._n_pool], pw[: self._n_pool] = self._pool_i[: self._n_pool], self._pool_w[: self._n_pool]
-            pm[: self._n_pool] = self._pool_m[: self._n_pool]
-            self._pool_i, self._pool_w, self._pool_m = pi, pw, pm
+            pc[: self._n_pool] = self._pool_c[: self._n_pool]
+            self._pool_i, self._pool_w, self._pool_c = pi, pw, pc
         first_in = np.cumsum(sizes) - sizes  # each row's first entry in ri
         starts = self._n_pool + np.cumsum(sizes + HEADER) - sizes  # each row's first entry in the pool
         at = np.repeat(starts - first_in, sizes) + np.arange(len(ri), dtype=np.int64)
         cm = self.cm
+        key = cm.canonical_keys(ri) & 0xFFFFFFFF
+        order = np.lexsort((ri, key, -rw, np.repeat(np.arange(len(todo)), sizes)))
+        ri, rw = ri[order], rw[order]
+        run = _row_sums(rw, first_in, sizes)  # each row's own running sums: the same bits when rebuilt
         mass, fin = np.zeros(len(todo)), np.zeros(len(todo))
-        gcode = np.zeros(len(todo), dtype=np.uint64)
+        gcode = np.zeros(len(todo), dtype=np.int64)
         full = sizes > 0
-        if full.any():  # each row's own sums (not of the batch it was built in: the same bits when rebuilt)
+        if full.any():
             f_at = first_in[full]
             gr = cm.goal[ri]
-            mass[full] = np.add.reduceat(rw, f_at)
+            mass[full] = run[f_at + sizes[full] - 1]
             fin[full] = np.add.reduceat(np.where(cm.finished[ri], rw, 0.0), f_at)
             lo, hi = np.minimum.reduceat(gr, f_at), np.maximum.reduceat(gr, f_at)
-            gcode[full] = np.where(lo == hi, lo, MIXED).astype(np.uint64)
-        self._pool_i[starts - 1], self._pool_w[starts - 1], self._pool_m[starts - 1] = -1, mass, gcode
-        self._pool_i[starts - 2], self._pool_w[starts - 2], self._pool_m[starts - 2] = -1, fin, 0
-        codes = self._codes(ri)
-        order = np.lexsort((ri, codes >> np.uint64(32), np.repeat(np.arange(len(todo)), sizes)))
-        self._pool_i[at] = ri[order]  # each row in canonical order (the thinning walks it so)
-        self._pool_w[at] = rw[order]
-        self._pool_m[at] = codes[order]
+            gcode[full] = np.where(lo == hi, lo, MIXED)
+        self._pool_i[starts - 1], self._pool_w[starts - 1], self._pool_c[starts - 1] = gcode, mass, 0.0
+        self._pool_i[starts - 2], self._pool_w[starts - 2], self._pool_c[starts - 2] = -1, fin, 0.0
+        self._pool_i[at], self._pool_w[at], self._pool_c[at] = ri, rw, run
         ptr, ln = self._tables(o)
         ptr[todo] = starts
         ln[todo] = lens
         self._n_pool = need
-
-    def _codes(self, ri: IntArray) -> U64:
-        """The entries' ``pool_m`` codes: the low 32 bits of the canonical key, the goal, finished."""
-        cm = self.cm
-        key = cm.canonical_keys(ri).view(np.uint64) & np.uint64(0xFFFFFFFF)
-        gf = (cm.goal[ri].astype(np.uint64) << np.uint64(1)) | cm.finished[ri].astype(np.uint64)
-        out: U64 = (key << np.uint64(32)) | gf
-        return out
 
     def _row_numpy(self, x: int, o: int) -> tuple[int, IntArray, FloatArray]:
         """``build_rows`` for one state in numpy: the same layers, stopping rule and sums in the same order."""
@@ -352,4 +357,13 @@ def _seq_sums_by(labels: IntArray, a: FloatArray, n: int) -> FloatArray:
     out = np.zeros(n)
     for lab in np.unique(labels).tolist():
         out[lab] = _seq_sum(a[labels == lab])
+    return out
+
+
+def _row_sums(rw: FloatArray, first: IntArray, sizes: IntArray) -> FloatArray:
+    """The running sums of ``rw`` within each row (``sizes`` entries from ``first``), in order."""
+    out = np.empty(len(rw))
+    for f, m in zip(first.tolist(), sizes.tolist(), strict=True):
+        if m:
+            out[f : f + m] = np.cumsum(rw[f : f + m])
     return out

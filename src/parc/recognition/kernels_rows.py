@@ -256,24 +256,25 @@ def emit_rows_thin(
     ln: Any,
     pool_i: Any,
     pool_w: Any,
-    pool_m: Any,
+    pool_c: Any,
     acc: Any,
     mark: Any,
 ) -> tuple[int, float, Any, float, Any, Any]:
     """``Σ_x w_x · row(x)`` with the light entries thinned (``EmissionRows.step_thinned``; the numpy path
-    computes the same), in one pass over the rows. The total, per-goal and finished masses are read from
-    the rows' headers (``pool_w[ptr - 1]`` the mass, ``pool_w[ptr - 2]`` the finished mass, ``pool_m[ptr - 1]``
-    the goal, or MIXED: per entry), summed in order. The entries ``v = w_x · row(x)[x']`` below
-    ``tau = share · total`` are kept by systematic sampling along each row (its entries in canonical order),
-    points ``tau`` apart from ``u_x · tau`` (``u_x``: a hash of the step's ``seed`` and ``x``'s canonical key
-    ``keys``), each at weight ``tau`` (kept with probability ``v / tau``: unbiased); the kept ones are summed
-    per next state (sorted by id), each goal's weights scaled to its exact mass (a goal whose entries were all
-    thinned away keeps its heaviest entry, the first on ties), normalised by the total.
+    computes the same). The total, per-goal and finished masses are read from the rows' headers
+    (``pool_w[ptr - 1]`` the mass, ``pool_w[ptr - 2]`` the finished mass, ``pool_i[ptr - 1]`` the goal, or
+    MIXED: per entry), summed in order. Each row is stored heaviest entry first: its entries
+    ``v = w_x · row(x)[x']`` of at least ``tau = share · total`` (a prefix) are kept as they are; along the
+    rest, points ``tau`` apart from ``u_x · tau`` (``u_x``: a hash of the step's ``seed`` and ``x``'s canonical
+    key ``keys``) each keep the entry whose running sum (``pool_c``) first passes it, at weight ``tau`` (so
+    each light entry with probability ``v / tau``: unbiased), found by binary search: the cost follows the
+    entries kept, not the row's length. The kept ones are summed per next state (sorted by id), each goal's
+    weights scaled to its exact mass (a goal whose entries were all thinned away keeps its heaviest entry,
+    the first on ties), normalised by the total.
 
     Returns ``(status, total, P(goal), P(finished), ids, w)``; status 0: at most ``n`` distinct successors
     (nothing else returned: the caller takes the exact step)."""
     m = len(ids)
-    mixed = np.uint64(0xFFFFFFFF)
     total = 0.0
     fm = 0.0
     n_ev = 0
@@ -286,7 +287,8 @@ def emit_rows_thin(
     gm = np.zeros(n_goals)
     tg = np.zeros(n_goals)
     seen = np.empty(n + 1, dtype=np.int64)  # the first n + 1 distinct successors (then: more than n)
-    kept = np.empty(n_ev + n_goals, dtype=np.int64)
+    cap = 4 * m + 64
+    kept = np.empty(cap, dtype=np.int64)
     n_seen = 0
     n_kept = 0
     scale = 1.0 / 9007199254740992.0
@@ -294,64 +296,101 @@ def emit_rows_thin(
         s = ids[k]
         ws = w[k]
         b = ptr[s]
-        rg = pool_m[b - 1]
-        if rg != mixed:
-            gm[np.int64(rg)] += ws * pool_w[b - 1]
-        pt = np.float64(_mix64(seed ^ keys[k]) >> np.uint64(11)) * scale * tau
-        run = 0.0
-        for e in range(b, b + ln[s]):
-            v = ws * pool_w[e]
-            j = pool_i[e]
-            if rg == mixed:
-                gm[goal[j]] += v
-            if n_seen <= n and mark[j] == 0:
-                mark[j] = 1
-                seen[n_seen] = j
-                n_seen += 1
+        end = b + ln[s]
+        rg = pool_i[b - 1]
+        if rg >= 0:
+            gm[rg] += ws * pool_w[b - 1]
+        else:  # (a row of several goals: per entry)
+            for e in range(b, end):
+                gm[goal[pool_i[e]]] += ws * pool_w[e]
+        if n_seen <= n:  # the distinct successors, until there are more than n
+            for e in range(b, end):
+                j = pool_i[e]
+                if mark[j] == 0 and n_seen <= n:
+                    mark[j] = 1
+                    seen[n_seen] = j
+                    n_seen += 1
+        h = b
+        while h < end:
+            v = ws * pool_w[h]
             if v < tau:
-                run += v
-                if run <= pt:
-                    continue
-                pt += tau
-                v = tau
+                break
+            h += 1
+            j = pool_i[h - 1]
             tg[goal[j]] += v
+            if n_kept == cap:
+                cap *= 2
+                bigger = np.empty(cap, dtype=np.int64)
+                bigger[:n_kept] = kept[:n_kept]
+                kept = bigger
             if acc[j] == 0.0:
                 kept[n_kept] = j
                 n_kept += 1
             acc[j] += v
+        if h == end:
+            continue
+        base = pool_c[h - 1] if h > b else 0.0
+        last = ws * (pool_c[end - 1] - base)
+        pt = np.float64(_mix64(seed ^ keys[k]) >> np.uint64(11)) * scale * tau
+        lo = h
+        while pt < last:
+            hi = end - 1  # the first entry from lo whose running sum passes pt (there is one: the last)
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if ws * (pool_c[mid] - base) > pt:
+                    hi = mid
+                else:
+                    lo = mid + 1
+            j = pool_i[lo]
+            tg[goal[j]] += tau
+            if n_kept == cap:
+                cap *= 2
+                bigger = np.empty(cap, dtype=np.int64)
+                bigger[:n_kept] = kept[:n_kept]
+                kept = bigger
+            if acc[j] == 0.0:
+                kept[n_kept] = j
+                n_kept += 1
+            acc[j] += tau
+            lo += 1
+            pt += tau
     for q in range(n_seen):
         mark[seen[q]] = 0
     if n_seen <= n:
         for q in range(n_kept):
             acc[kept[q]] = 0.0
         return 0, total, gm, fm, seen[:0], np.zeros(0)
-    for h in range(n_goals):
-        if gm[h] > 0 and tg[h] == 0:  # every entry of goal h thinned away: its heaviest (first) one kept
+    if n_kept + n_goals > cap:
+        bigger = np.empty(n_kept + n_goals, dtype=np.int64)
+        bigger[:n_kept] = kept[:n_kept]
+        kept = bigger
+    for g in range(n_goals):
+        if gm[g] > 0 and tg[g] == 0:  # every entry of goal g thinned away: its heaviest (first) one kept
             best_v = 0.0
             best_j = -1
             for k in range(m):
                 s = ids[k]
                 for e in range(ptr[s], ptr[s] + ln[s]):
                     v = w[k] * pool_w[e]
-                    if goal[pool_i[e]] == h and v > best_v:
+                    if goal[pool_i[e]] == g and v > best_v:
                         best_v = v
                         best_j = pool_i[e]
             if best_j >= 0:
-                tg[h] = gm[h]
+                tg[g] = gm[g]
                 if acc[best_j] == 0.0:
                     kept[n_kept] = best_j
                     n_kept += 1
-                acc[best_j] += gm[h]
+                acc[best_j] += gm[g]
     for q in range(n_kept):
         mark[kept[q]] = 1
     out_i, out_w = _flush(kept, n_kept, acc, mark)
     fac = np.zeros(n_goals)
-    for h in range(n_goals):
-        if tg[h] > 0:
-            fac[h] = gm[h] / tg[h]
+    for g in range(n_goals):
+        if tg[g] > 0:
+            fac[g] = gm[g] / tg[g]
     for i in range(len(out_i)):
         out_w[i] = out_w[i] * fac[goal[out_i[i]]] / total
     p_goal = np.empty(n_goals)
-    for h in range(n_goals):
-        p_goal[h] = gm[h] / total
+    for g in range(n_goals):
+        p_goal[g] = gm[g] / total
     return 1, total, p_goal, fm / total, out_i, out_w
