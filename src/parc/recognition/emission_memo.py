@@ -293,7 +293,12 @@ class EmissionRows:
         key = cm.canonical_keys(ri) & 0xFFFFFFFF
         order = np.lexsort((ri, key, -rw, np.repeat(np.arange(len(todo)), sizes)))
         ri, rw = ri[order], rw[order]
-        run = _row_sums(rw, first_in, sizes)  # each row's own running sums: the same bits when rebuilt
+        if self.fast:  # each row's own running sums (the same bits when rebuilt, and in both paths)
+            from parc.recognition.kernels import kernels
+
+            run: FloatArray = kernels().row_sums(rw, first_in, sizes)
+        else:
+            run = _row_sums(rw, first_in, sizes)
         mass, fin = np.zeros(len(todo)), np.zeros(len(todo))
         gcode = np.zeros(len(todo), dtype=np.int64)
         full = sizes > 0

@@ -394,3 +394,17 @@ def emit_rows_thin(
     for g in range(n_goals):
         p_goal[g] = gm[g] / total
     return 1, total, p_goal, fm / total, out_i, out_w
+
+
+@njit  # type: ignore[misc]
+def row_sums(rw: Any, first: Any, sizes: Any) -> Any:
+    """The running sums of ``rw`` within each row (``sizes`` entries from ``first``), in order
+    (``emission_memo._row_sums``: ``numpy.cumsum``'s sequential sums)."""
+    out = np.empty(len(rw))
+    for r in range(len(first)):
+        f = first[r]
+        run = 0.0
+        for i in range(f, f + sizes[r]):
+            run += rw[i]
+            out[i] = run
+    return out

@@ -35,6 +35,7 @@ from parc.recognition.kernels_rows import (  # noqa: F401
     build_rows,
     emit_rows,
     emit_rows_thin,
+    row_sums,
     rows_entries,
     rows_missing,
     rows_oversize,
