@@ -20,12 +20,13 @@ changed). The kernel path (:mod:`parc.recognition.kernels_rows`: ``build_rows``,
 numpy path sum the same products in the same order: the same rows and steps, bit for bit.
 
 Thinned steps (issue 21, round 5; :meth:`EmissionRows.step_thinned`, kernel ``emit_rows_thin``): each row is
-stored in canonical order (its entries' canonical keys) after a header of two entries (its mass, its finished
-mass, the goal of its entries or MIXED); a thinned step keeps every entry ``v = w_x · row(x, o)[x']`` of at
-least ``tau`` (a share of the step's mass) and the lighter ones by systematic sampling along each row from a
-point hashed from the step's seed and ``x``'s canonical key, at weight ``tau``: unbiased, with the goals' and
-the finished masses exact (read from the headers), each goal's kept weights scaled to its mass. The order of
-a row does not change :meth:`EmissionRows.step`'s sums (each successor appears once per row).
+stored heaviest entry first (ties by canonical key) with its running sums, after a header of two entries (its
+mass, its finished mass, the goal of its entries or MIXED); a thinned step keeps every entry
+``v = w_x · row(x, o)[x']`` of at least ``tau`` (a share of the step's mass: a prefix of the row) and the lighter
+ones by systematic sampling along the rest of the row from a point hashed from the step's seed and ``x``'s
+canonical key, at weight ``tau`` (a binary search per point): unbiased, with the goals' and the finished masses
+exact (read from the headers), each goal's kept weights scaled to its mass. The order of a row does not change
+:meth:`EmissionRows.step`'s sums (each successor appears once per row).
 """
 
 from __future__ import annotations
