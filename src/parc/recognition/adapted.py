@@ -29,7 +29,10 @@ Since issue 21's fourth round steps 1 and 2 run through rows memoised per (state
 (:mod:`parc.recognition.emission_memo`): each state's closure is enumerated once, on its own, to ``tol``
 (``max_enumerated`` then bounds one state's closure; past it the step walks the chains as above), entries
 below ``row_tol`` of a row's mass are left out of a step that resamples, and a step that would keep every
-successor walks the chains (exact). The prediction is read from the population's folded laws.
+successor walks the chains (exact). The prediction is read from the population's folded laws. Since its
+fifth round, the steps after a wide one (more than ``WIDE_STEP`` successors a particle) go through the rows
+*thinned* (``thin``: the entries below ``1 / (thin N)`` of the step's mass kept at random, unbiased, the goals'
+masses exact; :meth:`EmissionRows.step_thinned`) instead of walking the chains with the residual.
 
 Weights are renormalised at every step (they cannot underflow over a long stream); the evidence
 ``log P(o_1..o_t)`` accumulates in log space (``info["log_evidence"]``, an estimate, exact when every
@@ -54,7 +57,7 @@ from parc.recognition.kernels import enabled as kernels_enabled
 from parc.recognition.kernels import kernels
 from parc.recognition.resampling import Resampler, multinomial, resampler, systematic
 
-__all__ = ["DEFAULT_RESAMPLING", "DEFAULT_ROW_TOL", "AdaptedFilter"]
+__all__ = ["DEFAULT_RESAMPLING", "DEFAULT_ROW_TOL", "DEFAULT_THIN", "AdaptedFilter"]
 
 # "optimal" measured closer to exact at equal N and within the time targets (docs/recognition.md, "Resampling")
 DEFAULT_RESAMPLING = "optimal"
@@ -62,8 +65,12 @@ DEFAULT_RESAMPLING = "optimal"
 # (docs/benchmarks.md, issue 21 round 4: 1e-6 measured as accurate as the whole rows against exact)
 DEFAULT_ROW_TOL = 1e-6
 # a step through the rows with more than WIDE_STEP successors per particle (a wide posterior over a large
-# library: resampling them costs more than the walk's cut closure and residual) makes the next WALK_STEPS
-# steps walk the chains (measured on or4, 234k states: 41k successors a step against the walk's 12k)
+# library: resampling them all costs more than the walk's cut closure and residual) makes the next
+# WALK_STEPS steps go through the rows *thinned* (thin > 0: the entries below 1 / (thin N) of a step's mass
+# kept at random, unbiased, by systematic sampling along each row; the goals' masses exact;
+# docs/recognition.md, "Thinned steps"), or walk the chains (thin=0, as in issue 21's round 4)
+# (measured on or4, 234k states: 41k successors a step against the walk's 12k and the thinned rows' 2.7k)
+DEFAULT_THIN = 8.0
 WIDE_STEP = 24
 WALK_STEPS = 16
 
@@ -78,7 +85,8 @@ class AdaptedFilter(ParticleFilterBase):
     numpy path; both give the same beliefs to rounding), ``rows`` (default True: the step through the rows
     memoised per state and symbol, :mod:`parc.recognition.emission_memo`; False: the chains walked at every
     step), ``row_tol`` (a row's entries below this share of its mass are left out of a step that resamples;
-    0: never).
+    0: never), ``thin`` (default 8: after a wide step, the rows' entries below ``1 / (thin N)`` of the
+    step's mass are thinned, unbiased; 0: those steps walk the chains, as before).
     """
 
     proposal = "adapted"
@@ -92,6 +100,7 @@ class AdaptedFilter(ParticleFilterBase):
         fast: bool | None = None,
         rows: bool = True,
         row_tol: float = DEFAULT_ROW_TOL,
+        thin: float = DEFAULT_THIN,
         **kwargs: Any,
     ) -> None:
         super().__init__(*args, **kwargs)
@@ -107,6 +116,11 @@ class AdaptedFilter(ParticleFilterBase):
             msg = f"row_tol: expected a share in [0, 1), found {row_tol}"
             raise ValueError(msg)
         self.tol = tol
+        if not (thin == 0 or thin >= 1) or not math.isfinite(thin):
+            msg = f"thin: expected 0 (off) or a number of entries per particle of at least 1, found {thin}"
+            raise ValueError(msg)
+        self.thin = float(thin)
+        self._thin_walk = False
         # the compiled kernels (numba, the `fast` extra) where they import; the numpy path otherwise
         self._fast = kernels_enabled() if fast is None else bool(fast) and kernels_enabled()
         # the step through the rows memoised per (state, symbol); rows=False: the chains walked every step
@@ -199,12 +213,19 @@ class AdaptedFilter(ParticleFilterBase):
         cm, n, fast = self.model, self._n_target, self._fast
         # exact: every missing chain (through the memoised rows, or walked), then the emission of o
         rows = self._rows if self._walk_left == 0 else None
+        after_wide = self._walk_left > 0
         self._walk_left = max(0, self._walk_left - 1)
+        if after_wide and self._rows is not None and self.thin > 0:
+            # after a wide step: the rows, thinned, instead of the walk (taken as before where it does not apply)
+            thinned = self._step_thinned(self._rows, o, time_ns)
+            if thinned is not None:
+                return thinned
+            rows = None if self._thin_walk else self._rows
         stepped = None if rows is None else rows.step(self._ids, self._w, o)
         if stepped is not None and rows is not None and rows.prune > 0 and len(stepped[0]) <= n:
             stepped = None  # nothing to resample: the step walks the chains, leaving nothing out (exact)
         elif stepped is not None and len(stepped[0]) > WIDE_STEP * n:
-            self._walk_left = WALK_STEPS  # a wide step: the next ones walk the chains (cut, with the residual)
+            self._walk_left = WALK_STEPS  # a wide step: the next ones thinned (or walking the chains, thin=0)
         if stepped is None and self._rows is not None:  # (or some state's closure was too large for a row)
             self._close()
         if stepped is not None:
@@ -258,6 +279,44 @@ class AdaptedFilter(ParticleFilterBase):
             "exact_step": sampled == 0 and n_succ <= n and self.resampling == "optimal",
         }
         return self._make(nxt, w, time_ns, frozenset(), info, sums)
+
+    def _step_thinned(self, rows: EmissionRows, o: int, time_ns: int | None) -> GoalBelief | None:
+        """The step through the rows with the light entries thinned (``thin``; docs/recognition.md, "Thinned
+        steps"): None where it does not apply (a state without a row, or at most N distinct successors:
+        the step is then taken exactly, as before; ``_thin_walk`` says whether by walking the chains)."""
+        cm, n = self.model, self._n_target
+        out = rows.step_thinned(self._ids, self._w, o, n, 1.0 / (self.thin * n), self._rng)
+        self._thin_walk = out is None
+        if out is None or out is False:
+            return None
+        assert not isinstance(out, bool)
+        total, g, fin, nxt, w = out
+        if not total > 0 or not math.isfinite(total):
+            info0 = {"survivors": 0, "n_ancestors": 0}
+            return self._make(self._ids, self._w, time_ns, frozenset({FLAG_UNEXPLAINED}), info0)
+        self.log_evidence += math.log(total)
+        n_anc, n_succ = len(self._ids), len(nxt)
+        if self._fast:
+            t, _, _, top = cm.belief_sums_kernel(nxt, w, self.explain_k)
+            sums = (t, g, fin, top)
+        else:
+            sums = (float(w.sum()), g, fin, self._top(nxt, w))
+        pop, pw = self._resampled(nxt, w)
+        if cm.over_capacity():
+            both = cm.compact(np.concatenate((nxt, pop)))
+            nxt, pop = both[:n_succ], both[n_succ:]
+        self._set_population(pop, pw)
+        info = {"survivors": n, "n_ancestors": n_anc, "n_successors": n_succ, "n_sampled": 0, "exact_step": False}
+        return self._make(nxt, w, time_ns, frozenset(), info, sums)
+
+    def _top(self, ids: IntArray, w: FloatArray) -> IntArray:
+        """The positions of the ``explain_k`` heaviest entries, by weight (descending) then id."""
+        k = min(self.explain_k, len(ids))
+        if k <= 0:
+            return np.zeros(0, dtype=np.int64)
+        top = np.argpartition(-w, k - 1)[:k] if len(ids) > k else np.arange(len(ids))
+        out: IntArray = top[np.lexsort((ids[top], -w[top]))]
+        return out
 
     def _prediction(self) -> tuple[FloatArray, FloatArray, float]:
         cm = self.model

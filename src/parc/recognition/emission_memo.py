@@ -18,6 +18,15 @@ The rows hold state ids: they are dropped when the compiled tables are rebuilt (
 and when they exceed ``max_entries`` (computed again on demand, with the same floats: the ids have not
 changed). The kernel path (:mod:`parc.recognition.kernels_rows`: ``build_rows``, ``emit_rows``) and the
 numpy path sum the same products in the same order: the same rows and steps, bit for bit.
+
+Thinned steps (issue 21, round 5; :meth:`EmissionRows.step_thinned`, kernel ``emit_rows_thin``): each row is
+stored heaviest entry first (ties by canonical key) with its running sums, after a header of two entries (its
+mass, its finished mass, the goal of its entries or MIXED); a thinned step keeps every entry
+``v = w_x · row(x, o)[x']`` of at least ``tau`` (a share of the step's mass: a prefix of the row) and the lighter
+ones by systematic sampling along the rest of the row from a point hashed from the step's seed and ``x``'s
+canonical key, at weight ``tau`` (a binary search per point): unbiased, with the goals' and the finished masses
+exact (read from the headers), each goal's kept weights scaled to its mass. The order of a row does not change
+:meth:`EmissionRows.step`'s sums (each successor appears once per row).
 """
 
 from __future__ import annotations
@@ -30,8 +39,11 @@ from parc.recognition.compiled import CompiledModel, FloatArray, IntArray
 __all__ = ["DEFAULT_MAX_ENTRIES", "EmissionRows"]
 
 I32 = npt.NDArray[np.int32]
+U64 = npt.NDArray[np.uint64]
 
 DEFAULT_MAX_ENTRIES = 8_000_000  # ~128 MB of (id, weight) entries; past it the rows are dropped and rebuilt
+HEADER = 2  # entries before each row in the pool: its finished mass, its mass (and its goal)
+MIXED = -2  # a row's goal code: its entries are of more than one goal (goal hand-over)
 OVERSIZE = -2  # a row's length: the state's closure holds more than ``limit`` states (no row)
 
 
@@ -60,6 +72,8 @@ class EmissionRows:
         self._len: dict[int, I32] = {}  # symbol -> per state: its row's length (OVERSIZE: none)
         self._pool_i: IntArray = np.zeros(1024, dtype=np.int64)
         self._pool_w: FloatArray = np.zeros(1024)
+        # per entry: the running sum of its row's weights up to it (rows heaviest first; the thinned step's)
+        self._pool_c: FloatArray = np.zeros(1024)
         self._n_pool = 0
 
     @property
@@ -109,6 +123,111 @@ class EmissionRows:
         idx = ptr[ids].astype(np.int64)[pos] + (np.arange(total, dtype=np.int64) - first[pos])
         return self.cm.aggregate(self._pool_i[idx], w[pos] * self._pool_w[idx])
 
+    def step_thinned(
+        self, ids: IntArray, w: FloatArray, o: int, n: int, share: float, rng: np.random.Generator
+    ) -> tuple[float, FloatArray, float, IntArray, FloatArray] | bool | None:
+        """The step of :meth:`step` with its light entries thinned, for a filter of ``n`` particles (see the
+        module docstring, "Thinned steps"): ``(total, P(goal), P(finished), ids, w)`` with ``w`` normalised,
+        the goals' and the finished masses exact; None when some state of ``ids`` has no row; False when
+        the step has at most ``n`` distinct successors (nothing thinned: the caller takes the exact step).
+        Draws one integer from ``rng`` (the seed of the uniforms, with the states' canonical keys)."""
+        if self.cm.generation != self._gen:
+            self.n_dropped += 1
+            self._clear()
+        ptr, ln = self._tables(o)
+        cm = self.cm
+        if self.fast:
+            from parc.recognition.kernels import kernels
+
+            k = kernels()
+            if k.rows_missing(ids, ptr):
+                ptr, ln = self._fill(ids, o)
+            if k.rows_oversize(ids, ln):
+                return None
+            keys = cm.canonical_keys(ids).view(np.uint64)
+            useed = np.uint64(rng.integers(0, 2**63 - 1))
+            acc, mark = cm._scratch()
+            status, total, g, fin, out_i, out_w = k.emit_rows_thin(
+                ids, w, keys, n, share, useed, cm.n_goals, cm.goal, ptr, ln, self._pool_i, self._pool_w, self._pool_c,
+                acc, mark,
+            )  # fmt: skip
+            return (float(total), g, float(fin), out_i, out_w) if status else False
+        if (ptr[ids] == -1).any():
+            ptr, ln = self._fill(ids, o)
+        lens = ln[ids].astype(np.int64)
+        if (lens == OVERSIZE).any():
+            return None
+        keys = cm.canonical_keys(ids).view(np.uint64)
+        return self._thinned_numpy(ids, w, keys, ptr, lens, n, share, np.uint64(rng.integers(0, 2**63 - 1)))
+
+    def _thinned_numpy(
+        self, ids: IntArray, w: FloatArray, keys: U64, ptr: I32, lens: IntArray, n: int, share: float, seed: np.uint64
+    ) -> tuple[float, FloatArray, float, IntArray, FloatArray] | bool:
+        """``emit_rows_thin`` in numpy: the same threshold, points, sums in the same order."""
+        cm = self.cm
+        pi, pw, pc = self._pool_i, self._pool_w, self._pool_c
+        starts = ptr[ids].astype(np.int64)
+        rmass = w * pw[starts - 1]
+        total = _seq_sum(rmass)
+        fm = _seq_sum(w * pw[starts - 2])
+        rgoal = pi[starts - 1]
+        tau = share * total
+        total_n = int(lens.sum())
+        pos = np.repeat(np.arange(len(ids), dtype=np.int64), lens)
+        first = np.cumsum(lens) - lens
+        idx = starts[pos] + (np.arange(total_n, dtype=np.int64) - first[pos])
+        nx = pi[idx]
+        v = w[pos] * pw[idx]
+        g = cm.goal[nx].astype(np.int64)
+        # the goals' masses: one term per row of one goal, one per entry of the others, in order
+        mixed = rgoal == MIXED
+        t_key = np.concatenate((np.flatnonzero(~mixed).astype(np.float64), pos[mixed[pos]] + 0.5))
+        t_g = np.concatenate((rgoal[~mixed], g[mixed[pos]]))
+        t_v = np.concatenate((rmass[~mixed], v[mixed[pos]]))
+        o_t = np.argsort(t_key, kind="stable")
+        gm = _seq_sums_by(t_g[o_t], t_v[o_t], cm.n_goals)
+        if len(np.unique(nx)) <= n:
+            return False
+        u = (mix64(seed ^ keys) >> np.uint64(11)).astype(np.float64) * (1.0 / 9007199254740992.0)
+        keep_i: list[int] = []
+        keep_v: list[float] = []
+        for a in range(len(ids)):  # each row: its heavy prefix, then points tau apart along its light rest
+            b, m = int(starts[a]), int(lens[a])
+            ws = float(w[a])
+            h = b
+            while h < b + m and ws * pw[h] >= tau:
+                keep_i.append(int(pi[h]))
+                keep_v.append(ws * pw[h])
+                h += 1
+            if h == b + m:
+                continue
+            base = pc[h - 1] if h > b else 0.0
+            last = ws * (pc[b + m - 1] - base)
+            pt = u[a] * tau
+            while pt < last:
+                i = h + int(np.searchsorted(ws * (pc[h : b + m] - base), pt, side="right"))
+                keep_i.append(int(pi[i]))
+                keep_v.append(tau)
+                pt += tau
+        nk, vk = np.array(keep_i, dtype=np.int64), np.array(keep_v)
+        tg = _seq_sums_by(cm.goal[nk].astype(np.int64), vk, cm.n_goals)
+        extra_i, extra_w = [], []
+        for gg in range(cm.n_goals):
+            if gm[gg] > 0 and tg[gg] == 0:
+                cand = np.flatnonzero(g == gg)
+                if len(cand):  # the heaviest (first of the heaviest, in order) of its thinned entries
+                    extra_i.append(int(nx[cand[int(np.argmax(v[cand]))]]))
+                    extra_w.append(gm[gg])
+                    tg[gg] = gm[gg]
+        out_i, out_w = cm.aggregate(
+            np.concatenate((nk, np.array(extra_i, dtype=np.int64))), np.concatenate((vk, np.array(extra_w)))
+        )
+        fac = np.zeros(cm.n_goals)
+        ok = tg > 0
+        fac[ok] = gm[ok] / tg[ok]
+        out_w = out_w * fac[cm.goal[out_i]] / total
+        return total, gm / total, fm / total, out_i, out_w
+
     # -- building rows --------------------------------------------------------------------------
     def _fill(self, ids: IntArray, o: int) -> tuple[I32, I32]:
         """Build the rows of ``ids`` missing for ``o`` (the memo dropped first when over ``max_entries``:
@@ -155,17 +274,47 @@ class EmissionRows:
         self.n_built += len(todo)
 
     def _store(self, todo: IntArray, o: int, lens: IntArray, ri: IntArray, rw: FloatArray) -> None:
-        need = self._n_pool + len(ri)
+        """Append the rows (``lens`` entries each, OVERSIZE: none) to the pool, each heaviest entry first (ties:
+        by canonical key, then id) with the running sums of its weights (``pool_c``), after two header entries
+        read by the thinned step: ``pool_w[ptr - 1]`` its mass (its last running sum), ``pool_w[ptr - 2]`` its
+        finished mass, ``pool_i[ptr - 1]`` the goal of all its entries (MIXED: not one). The order of a row does
+        not change :meth:`step`'s sums (each successor appears once in a row)."""
+        sizes = np.maximum(lens, 0)
+        need = self._n_pool + len(ri) + HEADER * len(todo)
         if need > len(self._pool_i):
             m = max(need, 2 * len(self._pool_i))
-            pi, pw = np.zeros(m, dtype=np.int64), np.zeros(m)
+            pi, pw, pc = np.zeros(m, dtype=np.int64), np.zeros(m), np.zeros(m)
             pi[: self._n_pool], pw[: self._n_pool] = self._pool_i[: self._n_pool], self._pool_w[: self._n_pool]
-            self._pool_i, self._pool_w = pi, pw
-        self._pool_i[self._n_pool : need] = ri
-        self._pool_w[self._n_pool : need] = rw
+            pc[: self._n_pool] = self._pool_c[: self._n_pool]
+            self._pool_i, self._pool_w, self._pool_c = pi, pw, pc
+        first_in = np.cumsum(sizes) - sizes  # each row's first entry in ri
+        starts = self._n_pool + np.cumsum(sizes + HEADER) - sizes  # each row's first entry in the pool
+        at = np.repeat(starts - first_in, sizes) + np.arange(len(ri), dtype=np.int64)
+        cm = self.cm
+        key = cm.canonical_keys(ri) & 0xFFFFFFFF
+        order = np.lexsort((ri, key, -rw, np.repeat(np.arange(len(todo)), sizes)))
+        ri, rw = ri[order], rw[order]
+        if self.fast:  # each row's own running sums (the same bits when rebuilt, and in both paths)
+            from parc.recognition.kernels import kernels
+
+            run: FloatArray = kernels().row_sums(rw, first_in, sizes)
+        else:
+            run = _row_sums(rw, first_in, sizes)
+        mass, fin = np.zeros(len(todo)), np.zeros(len(todo))
+        gcode = np.zeros(len(todo), dtype=np.int64)
+        full = sizes > 0
+        if full.any():
+            f_at = first_in[full]
+            gr = cm.goal[ri]
+            mass[full] = run[f_at + sizes[full] - 1]
+            fin[full] = np.add.reduceat(np.where(cm.finished[ri], rw, 0.0), f_at)
+            lo, hi = np.minimum.reduceat(gr, f_at), np.maximum.reduceat(gr, f_at)
+            gcode[full] = np.where(lo == hi, lo, MIXED)
+        self._pool_i[starts - 1], self._pool_w[starts - 1], self._pool_c[starts - 1] = gcode, mass, 0.0
+        self._pool_i[starts - 2], self._pool_w[starts - 2], self._pool_c[starts - 2] = -1, fin, 0.0
+        self._pool_i[at], self._pool_w[at], self._pool_c[at] = ri, rw, run
         ptr, ln = self._tables(o)
-        sizes = np.maximum(lens, 0)
-        ptr[todo] = self._n_pool + np.cumsum(sizes) - sizes
+        ptr[todo] = starts
         ln[todo] = lens
         self._n_pool = need
 
@@ -193,3 +342,34 @@ class EmissionRows:
             keep = rw >= self.prune * float(rw.sum())
             ri, rw = ri[keep], rw[keep]
         return len(ri), ri, rw
+
+
+def mix64(z: U64) -> U64:
+    """The splitmix64 finaliser, elementwise over uint64 (wrapping): the thinning's hash (``_mix64``)."""
+    with np.errstate(over="ignore"):
+        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    out: U64 = z ^ (z >> np.uint64(31))
+    return out
+
+
+def _seq_sum(a: FloatArray) -> float:
+    """The sequential sum of ``a`` in order (the kernels' ``+=``): the last of its cumulative sums."""
+    return float(np.cumsum(a)[-1]) if len(a) else 0.0
+
+
+def _seq_sums_by(labels: IntArray, a: FloatArray, n: int) -> FloatArray:
+    """Per label in ``range(n)``: the sequential sum of ``a``'s entries of that label, in order."""
+    out = np.zeros(n)
+    for lab in np.unique(labels).tolist():
+        out[lab] = _seq_sum(a[labels == lab])
+    return out
+
+
+def _row_sums(rw: FloatArray, first: IntArray, sizes: IntArray) -> FloatArray:
+    """The running sums of ``rw`` within each row (``sizes`` entries from ``first``), in order."""
+    out = np.empty(len(rw))
+    for f, m in zip(first.tolist(), sizes.tolist(), strict=True):
+        if m:
+            out[f : f + m] = np.cumsum(rw[f : f + m])
+    return out

@@ -177,6 +177,15 @@ def rows_oversize(ids: Any, ln: Any) -> int:
 
 
 @njit  # type: ignore[misc]
+def rows_entries(ids: Any, ln: Any) -> int:
+    """The entries of the rows of ``ids`` in all (every row memoised, none oversized)."""
+    n = 0
+    for s in ids:
+        n += ln[s]
+    return n
+
+
+@njit  # type: ignore[misc]
 def emit_rows(ids: Any, w: Any, ptr: Any, ln: Any, pool_i: Any, pool_w: Any, acc: Any, mark: Any) -> tuple[Any, Any]:
     """``Σ_x w_x · row(x)`` over the memoised rows of the states ``ids`` (in order, each row in order),
     summed per next state, sorted by id: the adapted filter's step without walking the chains. Where the
@@ -222,3 +231,180 @@ def emit_rows(ids: Any, w: Any, ptr: Any, ln: Any, pool_i: Any, pool_w: Any, acc
                 cnt += 1
             acc[j] += ws * pool_w[e]
     return _flush(touched, cnt, acc, mark)
+
+
+# -- the thinned step (issue 21, round 5): the light entries of the rows kept at random, unbiased ---------------
+@njit  # type: ignore[misc]
+def _mix64(z: Any) -> Any:
+    """The splitmix64 finaliser of a uint64 (the thinning's hash; :func:`parc.recognition.emission_memo.mix64`)."""
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
+@njit  # type: ignore[misc]
+def emit_rows_thin(
+    ids: Any,
+    w: Any,
+    keys: Any,
+    n: int,
+    share: float,
+    seed: Any,
+    n_goals: int,
+    goal: Any,
+    ptr: Any,
+    ln: Any,
+    pool_i: Any,
+    pool_w: Any,
+    pool_c: Any,
+    acc: Any,
+    mark: Any,
+) -> tuple[int, float, Any, float, Any, Any]:
+    """``Σ_x w_x · row(x)`` with the light entries thinned (``EmissionRows.step_thinned``; the numpy path
+    computes the same). The total, per-goal and finished masses are read from the rows' headers
+    (``pool_w[ptr - 1]`` the mass, ``pool_w[ptr - 2]`` the finished mass, ``pool_i[ptr - 1]`` the goal, or
+    MIXED: per entry), summed in order. Each row is stored heaviest entry first: its entries
+    ``v = w_x · row(x)[x']`` of at least ``tau = share · total`` (a prefix) are kept as they are; along the
+    rest, points ``tau`` apart from ``u_x · tau`` (``u_x``: a hash of the step's ``seed`` and ``x``'s canonical
+    key ``keys``) each keep the entry whose running sum (``pool_c``) first passes it, at weight ``tau`` (so
+    each light entry with probability ``v / tau``: unbiased), found by binary search: the cost follows the
+    entries kept, not the row's length. The kept ones are summed per next state (sorted by id), each goal's
+    weights scaled to its exact mass (a goal whose entries were all thinned away keeps its heaviest entry,
+    the first on ties), normalised by the total.
+
+    Returns ``(status, total, P(goal), P(finished), ids, w)``; status 0: at most ``n`` distinct successors
+    (nothing else returned: the caller takes the exact step)."""
+    m = len(ids)
+    total = 0.0
+    fm = 0.0
+    n_ev = 0
+    for k in range(m):
+        s = ids[k]
+        n_ev += ln[s]
+        total += w[k] * pool_w[ptr[s] - 1]
+        fm += w[k] * pool_w[ptr[s] - 2]
+    tau = share * total
+    gm = np.zeros(n_goals)
+    tg = np.zeros(n_goals)
+    seen = np.empty(n + 1, dtype=np.int64)  # the first n + 1 distinct successors (then: more than n)
+    cap = 4 * m + 64
+    kept = np.empty(cap, dtype=np.int64)
+    n_seen = 0
+    n_kept = 0
+    scale = 1.0 / 9007199254740992.0
+    for k in range(m):
+        s = ids[k]
+        ws = w[k]
+        b = ptr[s]
+        end = b + ln[s]
+        rg = pool_i[b - 1]
+        if rg >= 0:
+            gm[rg] += ws * pool_w[b - 1]
+        else:  # (a row of several goals: per entry)
+            for e in range(b, end):
+                gm[goal[pool_i[e]]] += ws * pool_w[e]
+        if n_seen <= n:  # the distinct successors, until there are more than n
+            for e in range(b, end):
+                j = pool_i[e]
+                if mark[j] == 0 and n_seen <= n:
+                    mark[j] = 1
+                    seen[n_seen] = j
+                    n_seen += 1
+        h = b
+        while h < end:
+            v = ws * pool_w[h]
+            if v < tau:
+                break
+            h += 1
+            j = pool_i[h - 1]
+            tg[goal[j]] += v
+            if n_kept == cap:
+                cap *= 2
+                bigger = np.empty(cap, dtype=np.int64)
+                bigger[:n_kept] = kept[:n_kept]
+                kept = bigger
+            if acc[j] == 0.0:
+                kept[n_kept] = j
+                n_kept += 1
+            acc[j] += v
+        if h == end:
+            continue
+        base = pool_c[h - 1] if h > b else 0.0
+        last = ws * (pool_c[end - 1] - base)
+        pt = np.float64(_mix64(seed ^ keys[k]) >> np.uint64(11)) * scale * tau
+        lo = h
+        while pt < last:
+            hi = end - 1  # the first entry from lo whose running sum passes pt (there is one: the last)
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if ws * (pool_c[mid] - base) > pt:
+                    hi = mid
+                else:
+                    lo = mid + 1
+            j = pool_i[lo]
+            tg[goal[j]] += tau
+            if n_kept == cap:
+                cap *= 2
+                bigger = np.empty(cap, dtype=np.int64)
+                bigger[:n_kept] = kept[:n_kept]
+                kept = bigger
+            if acc[j] == 0.0:
+                kept[n_kept] = j
+                n_kept += 1
+            acc[j] += tau
+            lo += 1
+            pt += tau
+    for q in range(n_seen):
+        mark[seen[q]] = 0
+    if n_seen <= n:
+        for q in range(n_kept):
+            acc[kept[q]] = 0.0
+        return 0, total, gm, fm, seen[:0], np.zeros(0)
+    if n_kept + n_goals > cap:
+        bigger = np.empty(n_kept + n_goals, dtype=np.int64)
+        bigger[:n_kept] = kept[:n_kept]
+        kept = bigger
+    for g in range(n_goals):
+        if gm[g] > 0 and tg[g] == 0:  # every entry of goal g thinned away: its heaviest (first) one kept
+            best_v = 0.0
+            best_j = -1
+            for k in range(m):
+                s = ids[k]
+                for e in range(ptr[s], ptr[s] + ln[s]):
+                    v = w[k] * pool_w[e]
+                    if goal[pool_i[e]] == g and v > best_v:
+                        best_v = v
+                        best_j = pool_i[e]
+            if best_j >= 0:
+                tg[g] = gm[g]
+                if acc[best_j] == 0.0:
+                    kept[n_kept] = best_j
+                    n_kept += 1
+                acc[best_j] += gm[g]
+    for q in range(n_kept):
+        mark[kept[q]] = 1
+    out_i, out_w = _flush(kept, n_kept, acc, mark)
+    fac = np.zeros(n_goals)
+    for g in range(n_goals):
+        if tg[g] > 0:
+            fac[g] = gm[g] / tg[g]
+    for i in range(len(out_i)):
+        out_w[i] = out_w[i] * fac[goal[out_i[i]]] / total
+    p_goal = np.empty(n_goals)
+    for g in range(n_goals):
+        p_goal[g] = gm[g] / total
+    return 1, total, p_goal, fm / total, out_i, out_w
+
+
+@njit  # type: ignore[misc]
+def row_sums(rw: Any, first: Any, sizes: Any) -> Any:
+    """The running sums of ``rw`` within each row (``sizes`` entries from ``first``), in order
+    (``emission_memo._row_sums``: ``numpy.cumsum``'s sequential sums)."""
+    out = np.empty(len(rw))
+    for r in range(len(first)):
+        f = first[r]
+        run = 0.0
+        for i in range(f, f + sizes[r]):
+            run += rw[i]
+            out[i] = run
+    return out
