@@ -5,7 +5,7 @@ With the ``fast`` extra, the particle filter's kernels and the exact recognizer'
 first use and cached on disk (numba's ``cache=True``, beside the modules); a cold cache costs the first run that
 uses them about 10 s (exact) to 45 s (particle filter) of CPU on a small machine. This runs a few observations
 of a small noisy library through them (the exact recognizer's compiled step, loaded as a long stream loads it; the
-pruned exact step; the bounded recognizer's compiled
+pruned exact step; the filter's thinned step; the bounded recognizer's compiled
 loops, ~4 s cold), and says how long each took.
 
 >>> from parc.recognition.warmup import warm_up
@@ -18,8 +18,12 @@ from __future__ import annotations
 import sys
 import time
 
+import numpy as np
+
 from parc.plan.io import loads_library
+from parc.plan.library import PlanLibrary
 from parc.recognition import exact_kernel, kernels, pruned
+from parc.recognition.adapted import AdaptedFilter
 from parc.recognition.bounded import BoundedRecognizer
 from parc.recognition.exact import ExactRecognizer
 from parc.recognition.factory import create_recognizer
@@ -50,6 +54,7 @@ def warm_up(*, n_particles: int = 100) -> dict[str, float]:
     pf = create_recognizer(library, f"pf:{n_particles}", seed=0)
     for s in symbols:
         pf.observe(s)
+    _warm_thinned(library, symbols, n_particles)
     took["pf"] = time.process_time() - t0
     t0 = time.process_time()
     if exact_kernel.enabled():  # loads, self-checks and compiles the step for its argument types (exact_kernel._warm)
@@ -66,6 +71,17 @@ def warm_up(*, n_particles: int = 100) -> dict[str, float]:
             bounded.observe(s)
         took["bounded"] = time.process_time() - t0
     return took
+
+
+def _warm_thinned(library: PlanLibrary, symbols: list[str], n_particles: int) -> None:
+    """The adapted filter's thinned step through the rows (issue 21, round 5), which runs only after a wide step
+    (many successors a particle: large libraries, never this one): called once directly, with one particle."""
+    f = AdaptedFilter(library, seed=0, n_particles=n_particles)
+    for s in symbols[:2]:
+        f.observe(s)
+    o = f.model.symbol_id(symbols[2])
+    if f._rows is not None and o is not None:
+        f._rows.step_thinned(f._ids, f._w, o, 1, 1.0 / 8, np.random.default_rng(0))
 
 
 def main() -> int:
