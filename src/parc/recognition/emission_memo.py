@@ -94,9 +94,9 @@ class EmissionRows:
             ptr, ln = p2, l2
         return ptr, ln
 
-    def step(self, ids: IntArray, w: FloatArray, o: int) -> tuple[IntArray, FloatArray] | None:
-        """``Σ_x w_x · row(x, o)`` over the distinct states ``ids`` (sorted), summed per next state (sorted by
-        id, positive weights only); None when some state of ``ids`` has no row (closure over ``limit``)."""
+    def _rows_of(self, ids: IntArray, o: int) -> tuple[I32, I32] | None:
+        """The row tables of ``o`` (pointers, lengths) with a row for every state of ``ids``, built where missing
+        (the memo cleared first if the tables were renumbered); None when some row is over the size limit."""
         if self.cm.generation != self._gen:
             self.n_dropped += 1
             self._clear()
@@ -107,16 +107,26 @@ class EmissionRows:
             k = kernels()
             if k.rows_missing(ids, ptr):
                 ptr, ln = self._fill(ids, o)
-            if k.rows_oversize(ids, ln):
-                return None
-            acc, mark = self.cm._scratch()
-            out: tuple[IntArray, FloatArray] = k.emit_rows(ids, w, ptr, ln, self._pool_i, self._pool_w, acc, mark)
-            return out
+            return None if k.rows_oversize(ids, ln) else (ptr, ln)
         if (ptr[ids] == -1).any():
             ptr, ln = self._fill(ids, o)
-        lens = ln[ids].astype(np.int64)
-        if (lens == OVERSIZE).any():
+        return None if (ln[ids] == OVERSIZE).any() else (ptr, ln)
+
+    def step(self, ids: IntArray, w: FloatArray, o: int) -> tuple[IntArray, FloatArray] | None:
+        """``Σ_x w_x · row(x, o)`` over the distinct states ``ids`` (sorted), summed per next state (sorted by
+        id, positive weights only); None when some state of ``ids`` has no row (closure over ``limit``)."""
+        ready = self._rows_of(ids, o)
+        if ready is None:
             return None
+        ptr, ln = ready
+        if self.fast:
+            from parc.recognition.kernels import kernels
+
+            acc, mark = self.cm._scratch()
+            k = kernels()
+            out: tuple[IntArray, FloatArray] = k.emit_rows(ids, w, ptr, ln, self._pool_i, self._pool_w, acc, mark)
+            return out
+        lens = ln[ids].astype(np.int64)
         total = int(lens.sum())
         pos = np.repeat(np.arange(len(ids), dtype=np.int64), lens)
         first = np.cumsum(lens) - lens
@@ -131,19 +141,15 @@ class EmissionRows:
         the goals' and the finished masses exact; None when some state of ``ids`` has no row; False when
         the step has at most ``n`` distinct successors (nothing thinned: the caller takes the exact step).
         Draws one integer from ``rng`` (the seed of the uniforms, with the states' canonical keys)."""
-        if self.cm.generation != self._gen:
-            self.n_dropped += 1
-            self._clear()
-        ptr, ln = self._tables(o)
+        ready = self._rows_of(ids, o)
+        if ready is None:
+            return None
+        ptr, ln = ready
         cm = self.cm
         if self.fast:
             from parc.recognition.kernels import kernels
 
             k = kernels()
-            if k.rows_missing(ids, ptr):
-                ptr, ln = self._fill(ids, o)
-            if k.rows_oversize(ids, ln):
-                return None
             keys = cm.canonical_keys(ids).view(np.uint64)
             useed = np.uint64(rng.integers(0, 2**63 - 1))
             acc, mark = cm._scratch()
@@ -152,11 +158,7 @@ class EmissionRows:
                 acc, mark,
             )  # fmt: skip
             return (float(total), g, float(fin), out_i, out_w) if status else False
-        if (ptr[ids] == -1).any():
-            ptr, ln = self._fill(ids, o)
         lens = ln[ids].astype(np.int64)
-        if (lens == OVERSIZE).any():
-            return None
         keys = cm.canonical_keys(ids).view(np.uint64)
         return self._thinned_numpy(ids, w, keys, ptr, lens, n, share, np.uint64(rng.integers(0, 2**63 - 1)))
 
