@@ -72,6 +72,7 @@ from parc.recognition.compiled import (
     resolve_execution,
     unknown_symbol_belief,
 )
+from parc.recognition.drop_ledger import DropLedger
 from parc.recognition.step_tables import StepTables
 
 __all__ = ["BoundedRecognizer"]
@@ -132,6 +133,7 @@ class BoundedRecognizer:
         self.tol = tol
         self._cm = StepTables(self.execution, max_states=max_cached_states)
         self._bound = self._cm.emission_bound()
+        self._ledger = DropLedger()
         self._unknown: set[str] = set()
         self.reset()
 
@@ -144,9 +146,7 @@ class BoundedRecognizer:
         cm = self._cm
         ids, p = cm.initial()
         self._ids, self._w = cm.aggregate(ids, np.asarray(p, dtype=np.float64) / float(np.sum(p)))
-        self._ghost = 0.0  # upper bound on the exact mass missing, relative to the mass kept
-        self._dropped = 0.0
-        self._kept_share = 1.0  # product over the steps of (1 - share of the mass dropped)
+        self._ledger.reset()
         self._n = 0
         self.log_evidence = 0.0  # log of the evidence of the mass kept (exact when nothing was dropped)
         self._close()
@@ -159,8 +159,7 @@ class BoundedRecognizer:
     @property
     def error_bound(self) -> float:
         """Upper bound on the total-variation distance of the current belief to the exact one."""
-        g = self._ghost
-        return 1.0 if math.isinf(g) else g / (1.0 + g)
+        return self._ledger.error_bound
 
     @property
     def stats(self) -> dict[str, Any]:
@@ -186,19 +185,13 @@ class BoundedRecognizer:
         nxt, w = cm.emit_aggregated(*self._occ, o)
         z = float(w.sum())
         if not z > 0 or not math.isfinite(z):
-            if self._ghost > 0 or self._ghost_pending > 0:
-                self._ghost = math.inf  # the mass dropped may have explained it: no bound any more
+            self._ledger.unexplained(self._ghost_pending)
             self._belief = self._make(time_ns, frozenset({FLAG_UNEXPLAINED}))
             return self._belief
         self.log_evidence += math.log(z)
         w = w / z
         nxt, w, d = self._prune(nxt, w)
-        self._dropped = d
-        self._kept_share *= (1.0 - d) * (1.0 - min(self._ghost_pending, 1.0))
-        # the ghost: the exact mass missing (before this step's emission: the ghost itself and the chain
-        # states dropped from the occupancy), times at most M[o]; then this step's dropped successors
-        lost = (self._ghost + self._ghost_pending) * float(self._bound[o])
-        self._ghost = (lost / z + d) / (1.0 - d)
+        self._ledger.step(z, d, self._ghost_pending, float(self._bound[o]))
         if d > 0:
             self.log_evidence += math.log1p(-d)
             w = w / w.sum()
@@ -272,9 +265,7 @@ class BoundedRecognizer:
                 "n_enumerated": len(self._occ[0]),
                 "log_evidence": self.log_evidence,
                 "threshold": self.threshold,
-                "discarded_mass": self._dropped,
-                "discarded_total": 1.0 - self._kept_share,
-                "error_bound": self.error_bound,
+                **self._ledger.info(),
             },
             top_k=self.top_k,
             explain_k=self.explain_k,

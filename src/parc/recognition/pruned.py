@@ -44,6 +44,7 @@ from parc.recognition.compiled import (
     resolve_execution,
     unknown_symbol_belief,
 )
+from parc.recognition.drop_ledger import DropLedger
 from parc.recognition.kernels import switched_off
 
 if TYPE_CHECKING:
@@ -252,6 +253,7 @@ class PrunedRecognizer:
         self.tables = tables if tables is not None else PrunedTables(self._cm, base._sp)
         self._s = self.tables.scratch()
         self._bound = self._cm.emission_bound()
+        self._ledger = DropLedger()
         cm = self._cm
         t = cm.n_terminals
         self._g = np.zeros(cm.n_goals)
@@ -288,10 +290,8 @@ class PrunedRecognizer:
         s["b_ids"][: len(ids)] = ids
         s["b_w"][: len(ids)] = w
         s["st"][0] = len(ids)
-        self._ghost = 0.0
+        self._ledger.reset()
         self._pending = 0.0
-        self._dropped = 0.0
-        self._kept_share = 1.0
         self._n = 0
         self.log_evidence = 0.0
         self._close()
@@ -304,8 +304,7 @@ class PrunedRecognizer:
     @property
     def error_bound(self) -> float:
         """Upper bound on the total-variation distance of the current belief to the exact one."""
-        g = self._ghost
-        return 1.0 if math.isinf(g) else g / (1.0 + g)
+        return self._ledger.error_bound
 
     @property
     def n_support(self) -> int:
@@ -345,16 +344,12 @@ class PrunedRecognizer:
         bad = self._k.emit_prune(o, self.threshold, *self._emit_args)
         out = self._s["out"]
         if bad:
-            if self._ghost > 0 or pending > 0:
-                self._ghost = math.inf  # the mass dropped may have explained it: no bound any more
+            self._ledger.unexplained(pending)
             self._belief = self._make(time_ns, frozenset({FLAG_UNEXPLAINED}))
             return self._belief
         z, d = float(out[0]), float(out[1])
         self.log_evidence += math.log(z)
-        self._dropped = d
-        self._kept_share *= (1.0 - d) * (1.0 - min(pending, 1.0))
-        lost = (self._ghost + pending) * float(self._bound[o])
-        self._ghost = (lost / z + d) / (1.0 - d)
+        self._ledger.step(z, d, pending, float(self._bound[o]))
         if d > 0:
             self.log_evidence += math.log1p(-d)
         self._close()
@@ -399,9 +394,7 @@ class PrunedRecognizer:
             "n_enumerated": int(s["st"][1]),
             "log_evidence": self.log_evidence,
             "threshold": self.threshold,
-            "discarded_mass": self._dropped,
-            "discarded_total": 1.0 - self._kept_share,
-            "error_bound": self.error_bound,
+            **self._ledger.info(),
             "p_finished": fin,
             "p_end": float(out[4]),
         }
