@@ -912,18 +912,6 @@ class CompiledModel(StateIndex):
             cur = self.nxt[ev[going]]
         return out
 
-    # -- explanations ---------------------------------------------------------------------------
-    def explain(self, sid: int) -> tuple[str, tuple[str, ...]]:
-        hit = self._describe.get(sid)
-        if hit is None:
-            st = self.states[sid]
-            try:
-                hit = (self.em.describe(st), tuple(self.em.performed(st)))
-            except RecursionError:  # a recursive plan nested deeper than Python's stack
-                hit = (f"{self.library.goals[st[0]]}[… plan tree too deep to describe]", ())
-            self._describe[sid] = hit
-        return hit
-
     # -- the same primitives through the compiled kernels (parc.recognition.kernels) -------------
     # (additive: the numpy methods above stay the reference; tests/recognition/test_kernels.py checks both)
     def _scratch(self) -> tuple[FloatArray, npt.NDArray[np.int8]]:

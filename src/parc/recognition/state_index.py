@@ -16,7 +16,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from parc.plan.execution import DONE, ExecState
+from parc.plan.execution import DONE, ExecState, ExecutionModel
+from parc.plan.library import PlanLibrary
 
 IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
@@ -48,6 +49,9 @@ class StateIndex:
     max_states: int
     max_chain: int
     symbol_index: dict[str, int]
+    em: ExecutionModel
+    library: PlanLibrary
+    _describe: dict[int, tuple[str, tuple[str, ...]]]  # explanations by state id (cleared with the tables)
 
     def _grow_states(self, n: int) -> None:
         """Grow every per-state array to ``n`` entries (called when a new id reaches their length)."""
@@ -88,6 +92,18 @@ class StateIndex:
 
     def state_of(self, sid: int) -> ExecState:
         return self.states[sid]
+
+    def explain(self, sid: int) -> tuple[str, tuple[str, ...]]:
+        """The readable plan tree of state ``sid`` and the actions it has performed (memoised per state id)."""
+        hit = self._describe.get(sid)
+        if hit is None:
+            st = self.state_of(sid)
+            try:
+                hit = (self.em.describe(st), tuple(self.em.performed(st)))
+            except RecursionError:  # a recursive plan nested deeper than Python's stack
+                hit = (f"{self.library.goals[st[0]]}[… plan tree too deep to describe]", ())
+            self._describe[sid] = hit
+        return hit
 
     def _silent_layers(
         self,

@@ -475,17 +475,6 @@ class StepTables(HeldStates):
             "generation": self.generation,
         }
 
-    def explain(self, sid: int) -> tuple[str, tuple[str, ...]]:
-        hit = self._describe.get(sid)
-        if hit is None:
-            st = self.state_of(sid)
-            try:
-                hit = (self.em.describe(st), tuple(self.em.performed(st)))
-            except RecursionError:  # a recursive plan nested deeper than Python's stack
-                hit = (f"{self.library.goals[st[0]]}[… plan tree too deep to describe]", ())
-            self._describe[sid] = hit
-        return hit
-
     def closure(
         self, ids: IntArray, w: FloatArray, tol: float, floor: float = 0.0
     ) -> tuple[IntArray, FloatArray, float]:
