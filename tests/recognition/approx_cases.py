@@ -66,7 +66,10 @@ def assert_bound_never_under_reports(lib: PlanLibrary, rec: Any, info: dict[str,
             assert b.info["discarded_mass"] <= b.info["discarded_total"] + 1e-12
             total = b.info["discarded_total"]
             assert tv(e.probabilities, b.probabilities) <= bound + 1e-9
-            assert state_tv(exact.state_distribution(), rec.state_distribution()) <= bound + 1e-9
+            exact_states = exact.state_distribution()
+            if hasattr(rec, "by_block"):  # the pruned step's lumped tables: over their blocks
+                exact_states = rec.by_block(exact_states)
+            assert state_tv(exact_states, rec.state_distribution()) <= bound + 1e-9
             assert 0.0 <= bound <= 1.0 and all(b.info[k] == v for k, v in info.items())
             dropped_somewhere |= b.info["discarded_mass"] > 0
     assert dropped_somewhere

@@ -22,17 +22,27 @@ pytestmark = needs_kernel
 
 
 @pytest.mark.parametrize(("name", "lib"), LIBRARIES, ids=IDS)
-def test_threshold_zero_is_the_exact_recognizer(name: str, lib: PlanLibrary) -> None:
+@pytest.mark.parametrize("lump", [False, True])
+def test_threshold_zero_is_the_exact_recognizer(name: str, lib: PlanLibrary, lump: bool) -> None:
+    """Over states and over the lumped blocks alike: the exact goals, prediction and p_end; the explanations'
+    masses are exact's over states, the blocks' (the sums of their states' exact masses) when lumped."""
     exact = ExactRecognizer(lib)
-    rec = PrunedRecognizer(lib, base=ExactRecognizer(lib), threshold=0.0)
+    rec = PrunedRecognizer(lib, base=ExactRecognizer(lib), threshold=0.0, lump=lump)
     for s in sample_scenarios(lib, 6, seed=5):
-        for e, z in zip(recognize(exact, s.observed), recognize(rec, s.observed), strict=True):
+        exact.reset()
+        rec.reset()
+        for sym in s.observed:
+            e, z = exact.observe(sym), rec.observe(sym)
             assert_same_as_exact(e, z)
             assert [a for a, _ in e.next_symbols] == [a for a, _ in z.next_symbols]
-            # the heaviest states' masses (which of two tied states is listed may differ)
-            assert np.allclose([h.probability for h in e.explanations], [h.probability for h in z.explanations], atol=1e-12)
             assert z.info["p_end"] == pytest.approx(e.info["p_end"], abs=1e-12)
-        assert state_tv(exact.state_distribution(), rec.state_distribution()) < 1e-12
+            exact_states = rec.by_block(exact.state_distribution())
+            assert state_tv(exact_states, rec.state_distribution()) < 1e-12
+            # the heaviest states' (blocks') masses (which of two tied states is listed may differ)
+            heaviest = [p for _, p in exact_states[: len(z.explanations)]]
+            assert np.allclose(heaviest, [h.probability for h in z.explanations], atol=1e-12)
+            if not lump:
+                assert np.allclose([h.probability for h in e.explanations], heaviest, atol=1e-12)
 
 
 @pytest.mark.parametrize(("name", "lib"), LIBRARIES, ids=IDS)

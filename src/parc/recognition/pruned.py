@@ -46,6 +46,7 @@ from parc.recognition.compiled import (
 )
 from parc.recognition.drop_ledger import DropLedger
 from parc.recognition.kernels import switched_off
+from parc.recognition.lumping import forward_blocks
 
 if TYPE_CHECKING:
     from parc.recognition.exact import ExactRecognizer
@@ -114,6 +115,17 @@ def _csr(rows: IntArray, n: int) -> IntArray:
     return out
 
 
+def _lumped(
+    block: IntArray, is_rep: npt.NDArray[np.bool_], nb: int, rows: Any, cols: Any, vals: Any
+) -> tuple[IntArray, IntArray, FloatArray]:
+    """The entries of the blocks' first states, their columns the blocks: (block, block, mass), by (row, col)."""
+    r, c, v = np.asarray(rows, np.int64), np.asarray(cols, np.int64), np.asarray(vals, np.float64)
+    sel = is_rep[r]
+    u, inv = np.unique(block[r[sel]] * nb + block[c[sel]], return_inverse=True)
+    mass = np.asarray(np.bincount(inv.reshape(-1), weights=v[sel], minlength=len(u)), np.float64)
+    return np.asarray(u // nb, np.int64), np.asarray(u % nb, np.int64), mass
+
+
 def _prediction_profiles(cm: CompiledModel, n: int, t: int) -> tuple[IntArray, IntArray, FloatArray, FloatArray]:
     """The prediction's entries of every state (see :class:`PrunedTables`): (state, profile, mass) in the
     order of (state, true action), and the profiles' rows ``pp`` (profiles x ``2 t + 1``: the next symbols,
@@ -162,30 +174,47 @@ class PrunedTables:
     The closure reads the prediction's entries of the states it moves, from the same row, while they are in
     the cache (the prediction is linear in the occupancy)."""
 
-    def __init__(self, cm: CompiledModel, sp: SparseModel) -> None:
+    def __init__(self, cm: CompiledModel, sp: SparseModel, *, lump: bool = True) -> None:
         n, t = sp.n, sp.n_terminals
-        self.n, self.t = n, t
+        self.t = t
+        empty = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0))
+        groups = {o: sp.groups.get(o, empty) for o in (SILENT, *range(t))}
+        q_own, q_id, q_mass, self.pp = _prediction_profiles(cm, n, t)
+        goal, finished = cm.goal[:n], cm.finished[:n]
+        #: the block of each state (:mod:`~parc.recognition.lumping`), and each block's first state: the
+        #: tables' rows are the blocks' (the identity without ``lump``, or where no two states are equivalent)
+        self.block = forward_blocks(n, goal, finished, groups, (q_own, q_id, q_mass)) if lump else np.arange(n)
+        nb = int(self.block.max()) + 1 if n else 0
+        self.rep = np.full(nb, -1, np.int64)
+        self.rep[self.block[::-1]] = np.arange(n)[::-1]
+        if nb < n:
+            is_rep = np.zeros(n, np.bool_)
+            is_rep[self.rep] = True
+            groups = {o: _lumped(self.block, is_rep, nb, *g) for o, g in groups.items()}
+            sel = is_rep[q_own]
+            q_own, q_id, q_mass = self.block[q_own[sel]], q_id[sel], q_mass[sel]
+            goal, finished = goal[self.rep], finished[self.rep]
+        n = nb
+        self.n = n
         cols, vals, ptrs = [], [], []
         offset = 0
         for o in range(t):
-            r, c, v = sp.groups[o]  # sorted by (row, col): np.unique's order
+            r, c, v = groups[o]  # sorted by (row, col): np.unique's order
             ptrs.append(_csr(np.asarray(r, np.int64), n) + offset)
             cols.append(c)
             vals.append(v)
             offset += len(r)
         self.eptr = np.ascontiguousarray(np.stack(ptrs) if ptrs else np.zeros((0, n + 1)), np.int64)
         self.ed = _pairs(np.concatenate(cols) if cols else np.zeros(0), np.concatenate(vals) if vals else np.zeros(0))
-        empty = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0))
-        sr, sc, sv = sp.groups.get(SILENT, empty)
-        q_own, q_id, q_mass, self.pp = _prediction_profiles(cm, n, t)
+        sr, sc, sv = groups[SILENT]
         own = np.concatenate([np.asarray(sr, np.int64), q_own])
         part = np.concatenate([np.zeros(len(sr), np.int64), np.ones(len(q_own), np.int64)])
         order = np.lexsort((part, own))  # stable: each part keeps its order
         self.cptr = _csr(own[order], n)
         ccols = np.concatenate([np.asarray(sc, np.int64), n + q_id])  # the prediction's entries past the states
         self.cd = _pairs(ccols[order], np.concatenate([sv, q_mass])[order])
-        self.goal = np.ascontiguousarray(cm.goal[:n], np.int64)
-        self.finished = np.ascontiguousarray(cm.finished[:n], np.bool_)
+        self.goal = np.ascontiguousarray(goal, np.int64)
+        self.finished = np.ascontiguousarray(finished, np.bool_)
         self.nbytes = sum(a.nbytes for a in (self.eptr, self.ed, self.cptr, self.cd, self.pp))
 
     def scratch(self) -> dict[str, Any]:
@@ -226,6 +255,7 @@ class PrunedRecognizer:
         n_reachable: int | None = None,
         base: ExactRecognizer | None = None,
         tables: PrunedTables | None = None,
+        lump: bool = True,
     ) -> None:
         if not 0.0 <= threshold < 1.0:
             msg = f"threshold: expected a mass in [0, 1), found {threshold}"
@@ -250,7 +280,7 @@ class PrunedRecognizer:
         self.top_k = max(int(top_k), 0)
         self.explain_k = max(int(explain_k), 0)
         self.tol = tol
-        self.tables = tables if tables is not None else PrunedTables(self._cm, base._sp)
+        self.tables = tables if tables is not None else PrunedTables(self._cm, base._sp, lump=lump)
         self._s = self.tables.scratch()
         self._bound = self._cm.emission_bound()
         self._ledger = DropLedger()
@@ -285,6 +315,10 @@ class PrunedRecognizer:
         cm = self._cm
         ids, p = cm.initial()
         ids, w = cm.aggregate(ids, np.asarray(p, dtype=np.float64) / float(np.sum(p)))
+        if self.tables.n < len(self.tables.block):  # the blocks of the initial states
+            u, inv = np.unique(self.tables.block[ids], return_inverse=True)
+            w = np.asarray(np.bincount(inv.reshape(-1), weights=w, minlength=len(u)), np.float64)
+            ids = u.astype(np.int64)
         s = self._s
         s["st"][:] = 0
         s["b_ids"][: len(ids)] = ids
@@ -322,11 +356,24 @@ class PrunedRecognizer:
                 **self._cm.stats}  # fmt: skip
 
     def state_distribution(self) -> list[tuple[ExecState, float]]:
-        """The current belief over execution states, most probable first (ties: by state id)."""
+        """The current belief over execution states, most probable first (ties: by state id). With lumped
+        tables, over their blocks: each block's first state with the block's mass (:meth:`by_block` puts another
+        distribution in that form)."""
         nb = self.n_support
         ids, w = self._s["b_ids"][:nb], self._s["b_w"][:nb]
         order = np.lexsort((ids, -w))
-        return [(self._cm.state_of(int(ids[j])), float(w[j])) for j in order.tolist()]
+        rep = self.tables.rep
+        return [(self._cm.state_of(int(rep[ids[j]])), float(w[j])) for j in order.tolist()]
+
+    def by_block(self, dist: Sequence[tuple[ExecState, float]]) -> list[tuple[ExecState, float]]:
+        """A distribution over execution states (an exact recognizer's :meth:`state_distribution`) summed over
+        the tables' blocks, in the form of :meth:`state_distribution` (the identity without lumping)."""
+        cm, tb = self._cm, self.tables
+        blocks = np.array([tb.block[cm.intern(st)] for st, _ in dist], np.int64)
+        w = np.bincount(blocks, weights=[p for _, p in dist], minlength=tb.n)
+        ids = np.flatnonzero(w > 0)
+        order = np.lexsort((ids, -w[ids]))
+        return [(cm.state_of(int(tb.rep[ids[j]])), float(w[ids[j]])) for j in order.tolist()]
 
     # -- the step -------------------------------------------------------------------------------
     def _close(self) -> None:
@@ -338,7 +385,9 @@ class PrunedRecognizer:
         self._n += 1
         o = cm.symbol_id(symbol)
         if o is None:
-            self._belief = unknown_symbol_belief(self._belief, symbol, self._unknown, self.library.name, self._n, time_ns)
+            self._belief = unknown_symbol_belief(
+                self._belief, symbol, self._unknown, self.library.name, self._n, time_ns
+            )
             return self._belief
         pending = self._pending  # the previous closure's
         bad = self._k.emit_prune(o, self.threshold, *self._emit_args)
@@ -381,7 +430,7 @@ class PrunedRecognizer:
             hyps = []
             ids, w = s["b_ids"], s["b_w"]
             for j in self._top[: min(self.explain_k, nb)].tolist():
-                sid = int(ids[j])
+                sid = int(self.tables.rep[ids[j]])
                 tree, done = cm.explain(sid)
                 hyps.append(PlanHypothesis(lib.goals[int(cm.goal[sid])], float(w[j]) / total, tree, done))
             expl = tuple(hyps)
