@@ -11,15 +11,16 @@ done (``▸S4[✓a2 ·a2 ·a2]`` and ``▸S4[·a2 ✓a2 ·a2]``); the paper's ex
 27,064 reachable states in 7,230 blocks.
 
 :func:`forward_blocks` finds the coarsest such partition by refinement (the blocks split by their members'
-moves into the blocks, until no block splits; each round one hash per state and symbol, vectorised) and then
-**checks it without hashes**: every (block, symbol, target block, mass) of a member must be shared by every
-member of its block, the prediction's entries likewise; if the check fails (a hash collision) no state is
-lumped. Masses are compared rounded to 1e-13 (sums of the same products in another order).
+moves into the blocks, until no block splits; each round one 64-bit hash per state and symbol, vectorised) and
+then **checks it without hashes**: every member's goal, flag, prediction entries and moves by (symbol, target
+block, mass) must be its block's first member's; if the check fails (a hash collision) no state is lumped.
+Masses are compared rounded to 1e-13 (sums of the same products in another order).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -59,12 +60,17 @@ def _by_block(rows: IntArray, cols: IntArray, vals: FloatArray, blk: IntArray, n
     return np.asarray(u // nb, np.int64), np.asarray(u % nb, np.int64), mass
 
 
-def _shared(blk: IntArray, size: IntArray, rows: IntArray, cols: IntArray, mass: FloatArray, salt: int) -> bool:
-    """Whether every (block of the state, column, rounded mass) is held by every member of the block."""
-    m = np.round(mass * _SCALE).astype(np.int64)
-    table = np.column_stack([blk[rows], np.full(len(rows), salt), cols, m])
-    u, counts = np.unique(table, axis=0, return_counts=True)
-    return bool(np.all(counts == size[u[:, 0]]))
+def _shared(blk: IntArray, first: IntArray, n: int, rows: IntArray, cols: IntArray, mass: FloatArray) -> bool:
+    """Whether every state's entries (by row, then column, at most one per column) are its block's first
+    state's: the same columns with the same rounded masses, in the same number."""
+    count = np.bincount(rows, minlength=n)
+    start = np.cumsum(count) - count
+    ref = first[blk]  # the state each one is compared with
+    if not np.array_equal(count, count[ref]):
+        return False
+    at = np.arange(len(rows)) - start[rows] + start[ref[rows]]  # the same rank in the reference's row
+    m = np.round(mass * _SCALE)
+    return bool(np.array_equal(cols, cols[at]) and np.array_equal(m, m[at]))
 
 
 def forward_blocks(
@@ -73,39 +79,41 @@ def forward_blocks(
 ) -> IntArray:  # fmt: skip
     """The block of each of the ``n`` states (blocks numbered in the order of their first member), for the
     coarsest forward-equivalence (module docstring). ``moves[o]`` = (state, next state, mass) of each symbol
-    ``o`` (the silent moves under their own key), ``pred`` = (state, profile, mass): the prediction's entries.
-    The identity where the check fails."""
+    ``o`` (the silent moves under their own key), ``pred`` = (state, profile, mass): the prediction's entries,
+    at most one per (state, profile). The identity where the check fails."""
     if n == 0:
         return np.zeros(0, np.int64)
-    p_own, p_col, p_mass = pred
-    parts = [goal.astype(np.int64), finished.astype(np.int64), _row_hash(n, p_own, p_col, p_mass, 0).view(np.int64)]
-    blk = _renumber(np.unique(np.column_stack(parts), axis=0, return_inverse=True)[1].reshape(-1))
+    p_own, p_col, p_mass = (np.asarray(a) for a in pred)
+    order = np.lexsort((p_col, p_own))
+    p_own, p_col = p_own[order].astype(np.int64), p_col[order].astype(np.int64)
+    p_mass = np.asarray(p_mass[order], np.float64)
+    key = _mix(goal.astype(np.uint64) * _M1 + finished.astype(np.uint64))
+    blk = _renumber(key ^ _row_hash(n, p_own, p_col, p_mass, 0))
     nb = int(blk.max()) + 1
+    items = [(np.asarray(r, np.int64), np.asarray(c, np.int64), np.asarray(v, np.float64)) for _, (r, c, v) in sorted(moves.items())]
     for _ in range(max_rounds):
-        cols = [blk]
-        for salt, (_, (r, c, v)) in enumerate(sorted(moves.items()), start=1):
-            br, bc, bm = _by_block(np.asarray(r, np.int64), np.asarray(c, np.int64), np.asarray(v, np.float64), blk, nb)
-            cols.append(_row_hash(n, br, bc + salt * n, bm, salt).view(np.int64))
-        new = _renumber(np.unique(np.column_stack(cols), axis=0, return_inverse=True)[1].reshape(-1))
+        h = _mix(blk.astype(np.uint64) + _M2)
+        for salt, (r, c, v) in enumerate(items, start=1):
+            br, bc, bm = _by_block(r, c, v, blk, nb)
+            h = _mix(h ^ _row_hash(n, br, bc, bm, salt))
+        new = _renumber(h)
         n_new = int(new.max()) + 1
         blk = new
         if n_new == nb:
             break
         nb = n_new
-    size = np.bincount(blk, minlength=nb)
-    ok = _shared(blk, size, p_own, p_col, p_mass, 0)
     first = np.full(nb, -1, np.int64)
     first[blk[::-1]] = np.arange(n)[::-1]
-    ok = ok and bool(np.all(goal == goal[first[blk]])) and bool(np.all(finished == finished[first[blk]]))
-    for salt, (_, (r, c, v)) in enumerate(sorted(moves.items()), start=1):
+    ok = bool(np.all(goal == goal[first[blk]])) and bool(np.all(finished == finished[first[blk]]))
+    ok = ok and _shared(blk, first, n, p_own, p_col, p_mass)
+    for r, c, v in items:
         if not ok:
             break
-        br, bc, bm = _by_block(np.asarray(r, np.int64), np.asarray(c, np.int64), np.asarray(v, np.float64), blk, nb)
-        ok = _shared(blk, size, br, bc, bm, salt)
+        ok = _shared(blk, first, n, *_by_block(r, c, v, blk, nb))
     return blk if ok else np.arange(n, dtype=np.int64)
 
 
-def _renumber(labels: IntArray) -> IntArray:
+def _renumber(labels: npt.NDArray[Any]) -> IntArray:
     """Labels renumbered in the order of their first occurrence (a block's number follows its first member)."""
     _, first, inv = np.unique(labels, return_index=True, return_inverse=True)
     rank = np.empty(len(first), np.int64)
