@@ -198,7 +198,9 @@ class AutoRecognizer:
                                top_k=top_k, explain_k=explain_k)  # fmt: skip
         streams = probe_streams(rec, *AUTO_PROBE)
         ths = (0.0, *AUTO_PRUNE_THRESHOLDS)
-        est = {th: AUTO_STEP_FIXED_MS + AUTO_STEP_NS_PER_ENTRY * w * 1e-6 for th, w in zip(ths, probe_work(rec, streams, ths), strict=True)}
+        work = probe_work(rec, streams, ths)
+        work[0] *= len(rec.tables.block) / max(rec.tables.n, 1)  # the exact step runs over states, not blocks
+        est = {th: AUTO_STEP_FIXED_MS + AUTO_STEP_NS_PER_ENTRY * w * 1e-6 for th, w in zip(ths, work, strict=True)}
         self.estimates = {"exact": est[0.0], **{f"{th:g}": est[th] for th in AUTO_PRUNE_THRESHOLDS}}
         if est[0.0] <= budget:
             if n > max_states:
