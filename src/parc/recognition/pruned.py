@@ -11,6 +11,12 @@ support, not the library. The step is one compiled call (numba, the ``fast`` ext
 :mod:`parc.recognition.pruned_numba`); without numba the class refuses, naming the extra, and ``auto``
 keeps the exact recognizer.
 
+The rows are *blocks* of forward-equivalent states (:mod:`parc.recognition.lumping`: same goal, flag,
+prediction and moves into the blocks; the forward filter over the blocks is the exact one summed over each
+block), so the step runs over fewer, heavier rows: 27,064 states are 7,230 blocks on the paper's
+experiment-2 library. Goal posteriors, ``p_finished`` and the prediction are exact to rounding at threshold 0;
+an explanation is its block's (the first state's plan tree, the block's mass).
+
 What is dropped is reported as the bounded recognizer (:mod:`parc.recognition.bounded`) reports it, with the
 same ``info`` keys: ``discarded_mass`` (this step), ``discarded_total`` (``1 - Π (1 - dropped share)``, an
 estimate of the error), ``error_bound`` (a provable upper bound on the total-variation distance of the
@@ -238,7 +244,8 @@ class PrunedRecognizer:
         ``threshold``: normalised mass below which a state is dropped (0: nothing dropped); ``base``: an
         :class:`~parc.recognition.exact.ExactRecognizer` of the same execution whose compiled tables are
         reused (``auto`` passes its own), else one is built (``max_states``, ``n_reachable`` as its);
-        ``tol``, ``top_k``, ``explain_k``, ``sequential_goals``, ``execution``: as every recognizer's.
+        ``tol``, ``top_k``, ``explain_k``, ``sequential_goals``, ``execution``: as every recognizer's;
+        ``lump``: the tables' rows are blocks of forward-equivalent states (default), else one per state.
     """
 
     def __init__(
