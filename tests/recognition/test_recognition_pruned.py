@@ -78,6 +78,8 @@ def test_spec_and_options() -> None:
     lib = kitchen(NOISY)
     rec = create_recognizer(lib, "exact:pruned=true:threshold=1e-4")
     assert isinstance(rec, PrunedRecognizer) and rec.threshold == 1e-4
+    states = create_recognizer(lib, "exact:pruned=true:threshold=1e-4:lump=false")
+    assert isinstance(states, PrunedRecognizer) and states.tables.n == len(states.tables.block) == rec.n_reachable
     with pytest.raises(Exception, match="bogus"):
         create_recognizer(lib, "exact:pruned=true:bogus=1")
     with pytest.raises(ValueError, match="threshold"):

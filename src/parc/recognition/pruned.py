@@ -359,8 +359,8 @@ class PrunedRecognizer:
 
     @property
     def stats(self) -> dict[str, Any]:
-        return {"n_reachable": self.n_reachable, "n_support": self.n_support, "threshold": self.threshold,
-                **self._cm.stats}  # fmt: skip
+        return {"n_reachable": self.n_reachable, "n_rows": self.tables.n, "n_support": self.n_support,
+                "threshold": self.threshold, **self._cm.stats}  # fmt: skip
 
     def state_distribution(self) -> list[tuple[ExecState, float]]:
         """The current belief over execution states, most probable first (ties: by state id). With lumped
