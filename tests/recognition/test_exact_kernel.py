@@ -216,3 +216,46 @@ def test_the_sparse_prediction_adds_in_einsums_order() -> None:
             d = rng.random((11, n)) * (rng.random((11, n)) < density)
             x = rng.random(n) * rng.choice(np.array([1e-300, 1e-9, 1.0, 1e9]), size=n)
             assert np.array_equal(k.sparse_rows(*exact_kernel._lanes(d), x), np.einsum("ij,j->i", d, x)), (n, density)
+
+
+@needs_kernel
+def test_the_sparse_pairwise_sum_is_numpys_over_the_listed_leaves() -> None:
+    """A vector zero outside some states sums, over those states or over their leaves' first indices, to the bits
+    of numpy's sum of the whole vector (the closure's later layers: ``numpy_sums.sparse_pairwise_sum``)."""
+    from parc.recognition.numpy_sums import sparse_pairwise_sum
+
+    rng = np.random.default_rng(21)
+    for n in (1, 7, 8, 100, 128, 129, 257, 1000, 4099, 20_001):
+        starts = exact_kernel.leaf_starts(n)
+        assert starts[0] == 0 and np.all(np.diff(starts) > 0) and np.all(np.diff(np.append(starts, n)) <= 128)
+        for density in (0.0, 0.001, 0.05, 0.5, 1.0):
+            idx = np.flatnonzero(rng.random(n) < density).astype(np.int64)
+            x = np.zeros(n)
+            x[idx] = rng.random(len(idx)) * rng.choice(np.array([1e-300, 1e-9, 1.0, 1e9]), size=len(idx))
+            leaves = np.unique(starts[np.searchsorted(starts, idx, side="right") - 1]).astype(np.int64)
+            want = float(np.add.reduce(x))
+            assert sparse_pairwise_sum(x, n, idx, 0, len(idx)) == want, (n, density)
+            assert sparse_pairwise_sum(x, n, leaves, 0, len(leaves)) == want, (n, density)
+
+
+@needs_kernel
+@pytest.mark.parametrize("seq", [False, True])
+def test_the_layered_closure_gives_the_numpy_steps_beliefs_with_the_papers_noise(
+    seq: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """With the paper's noise (missing actions: chains of silent moves of up to 8 layers, each pushed from its
+    own states alone) the compiled step's beliefs and closure are numpy's, bit for bit."""
+    from parc.corpus.named import EXP2_NOISE
+
+    lib = load_library("kitchen-coco").with_noise(EXP2_NOISE)
+    stream = [s for sc in sample_scenarios(lib, 4, seed=5) for s in sc.observed]
+    monkeypatch.setenv("PARC_KERNELS", "numpy")
+    ref_rec = ExactRecognizer(lib, explain_k=3, sequential_goals=seq)
+    ref = _run(ref_rec, stream, 1)
+    monkeypatch.setenv("PARC_KERNELS", "numba")
+    rec = ExactRecognizer(lib, explain_k=3, sequential_goals=seq)
+    tables = rec._kernel_tables()
+    assert tables is not None and len(tables.lay_start) > (1 if seq else 3)  # layers listed (a goal hand-over repeats one)
+    assert _run(rec, stream, 1) == ref
+    assert np.array_equal(rec._b, ref_rec._b) and np.array_equal(rec._occ, ref_rec._occ)
+    assert not tables.work[1].any() and not tables.work[2].any()  # the scratch rows left zero

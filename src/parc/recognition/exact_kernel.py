@@ -206,7 +206,7 @@ def _warm(k: Any) -> None:
     i8, u8 = np.int64, np.uint64
     v, vi, vu, m, mi = np.zeros(1), np.zeros(1, i8), np.zeros(1, u8), np.zeros((1, 1)), np.zeros((1, 1), i8)
     k.run_block(
-        np.zeros(0, i8), v, v, np.zeros(2, i8), vu, vu, v, vu, vu, v, 1e-10, 64, vu, np.zeros(1, np.bool_),
+        np.zeros(0, i8), v, v, np.zeros(2, i8), vu, vu, v, vu, vu, v, np.zeros(2, i8), vi, np.zeros(2, i8), vu, vu, v, np.zeros(2, i8), vi, 1e-10, 64, vu, np.zeros(1, np.bool_),
         m, np.zeros(3, i8), vi, v, False, 1, 1, v, vi, m, v, vi, v, mi, m, mi, m, np.zeros((5, 1)),
         0, mi, m, vi, v,
     )  # fmt: skip
@@ -231,6 +231,9 @@ def _mismatch(k: Any) -> str:
 IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
 
+#: How many states, over all layers, :func:`silent_layers` lists at most, in multiples of the library's states.
+LAYER_BUDGET = 8
+
 
 def _lanes(dense: FloatArray) -> tuple[IntArray, IntArray, FloatArray]:
     """The nonzero entries of the prediction matrix, per row and per lane of einsum's loop (:func:`~parc.recognition.
@@ -251,6 +254,86 @@ def _lanes(dense: FloatArray) -> tuple[IntArray, IntArray, FloatArray]:
     return pstart, np.ascontiguousarray(c[perm], np.int64), np.ascontiguousarray(dense[r[perm], c[perm]], np.float64)
 
 
+def silent_layers(srow: npt.NDArray[np.uint64], scol: npt.NDArray[np.uint64], n: int) -> tuple[IntArray, IntArray]:
+    """The states each layer of the silent closure can reach, whatever the belief: ``L_1`` every target of a silent
+    move, ``L_(j+1)`` every target of a move from ``L_j``; listed (sorted) until a layer is empty or repeats the
+    one before (then every later layer is the last listed one). Returns the offsets of the layers and their states
+    (:func:`~parc.recognition.exact_numba._closure` pushes and sums layer ``j`` over ``L_j`` alone). Layers
+    stop being listed once they hold ``LAYER_BUDGET`` times the states in all (a cycle of silent moves over
+    much of the library): the last one is then every state, which is always right."""
+    rows, cols = srow.astype(np.int64), scol.astype(np.int64)
+    layers: list[IntArray] = []
+    if len(rows):
+        cur = np.unique(cols)
+        total = 0
+        mask = np.zeros(n, dtype=np.bool_)
+        while True:
+            layers.append(cur)
+            total += len(cur)
+            if len(cur) == 0:
+                break
+            if total > LAYER_BUDGET * max(n, 1):
+                layers.append(np.arange(n, dtype=np.int64))
+                break
+            mask[:] = False
+            mask[cur] = True
+            nxt = np.unique(cols[mask[rows]])
+            if np.array_equal(nxt, cur):
+                break
+            cur = nxt
+    return _concat(layers)
+
+
+def layer_entries(
+    srow: npt.NDArray[np.uint64], lay_start: IntArray, lay_idx: IntArray, n: int
+) -> tuple[IntArray, IntArray]:
+    """Per layer of :func:`silent_layers`, the silent matrix's entries whose row is one of its states, in the
+    matrix's order: the offsets of the layers and the entries' positions in the matrix."""
+    rows = srow.astype(np.int64)
+    mask = np.zeros(n, dtype=np.bool_)
+    out = []
+    for q in range(len(lay_start) - 1):
+        mask[:] = False
+        mask[lay_idx[lay_start[q] : lay_start[q + 1]]] = True
+        out.append(np.flatnonzero(mask[rows]))
+    return _concat(out)
+
+
+def leaf_starts(n: int) -> IntArray:
+    """The first index of each leaf of numpy's pairwise sum over ``n`` entries (:func:`parc.recognition.numpy_sums.
+    pairwise_sum`'s tree: leaves of at most 128, halves rounded down to multiples of 8), in order."""
+    out: list[int] = []
+    work = [(0, n)]
+    while work:
+        lo, m = work.pop()
+        if m <= 128:
+            out.append(lo)
+            continue
+        m2 = m // 2
+        m2 -= m2 % 8
+        work.append((lo + m2, m - m2))
+        work.append((lo, m2))
+    return np.asarray(out, dtype=np.int64)
+
+
+def layer_leaves(lay_start: IntArray, lay_idx: IntArray, n: int) -> tuple[IntArray, IntArray]:
+    """Per layer of :func:`silent_layers`, the first index of each leaf of the pairwise sum over ``n`` that holds
+    one of its states (:func:`parc.recognition.numpy_sums.sparse_pairwise_sum` sums those leaves alone)."""
+    starts = leaf_starts(n)
+    out = []
+    for q in range(len(lay_start) - 1):
+        idx = lay_idx[lay_start[q] : lay_start[q + 1]]
+        out.append(np.unique(starts[np.searchsorted(starts, idx, side="right") - 1]))
+    return _concat(out)
+
+
+def _concat(parts: list[IntArray]) -> tuple[IntArray, IntArray]:
+    start = np.zeros(len(parts) + 1, dtype=np.int64)
+    start[1:] = np.cumsum([len(x) for x in parts])
+    idx = np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, dtype=np.int64)
+    return start, np.ascontiguousarray(idx)
+
+
 class ExactTables:
     """The flat tables :func:`~parc.recognition.exact_numba.run_block` reads, built once from the
     :class:`~parc.recognition.compiled.SparseModel` (its emission matrices by symbol, its silent moves, its
@@ -269,6 +352,10 @@ class ExactTables:
         srow, scol, sval = sp.groups[SILENT] if SILENT in sp.groups else (np.zeros(0), np.zeros(0), np.zeros(0))
         self.srow, self.scol = np.ascontiguousarray(srow, np.uint64), np.ascontiguousarray(scol, np.uint64)
         self.svals = np.ascontiguousarray(sval, np.float64)
+        self.lay_start, self.lay_idx = silent_layers(self.srow, self.scol, sp.n)
+        self.lent_start, sel = layer_entries(self.srow, self.lay_start, self.lay_idx, sp.n)
+        self.lrow, self.lcol, self.lval = self.srow[sel], self.scol[sel], self.svals[sel]
+        self.leaf_start, self.leaf_idx = layer_leaves(self.lay_start, self.lay_idx, sp.n)
         self.dense = np.ascontiguousarray(sp._dense)
         self.pstart, self.pc, self.pv = _lanes(self.dense)
         # the nonzeros alone where they are few (large libraries); the whole rows, unrolled, where they are not
@@ -306,6 +393,7 @@ class ExactTables:
             self._grow(max(len(obs), 2 * self._size))
         k_mod.run_block(
             obs, b, occ, self.estart, self.erow, self.ecol, self.evals, self.srow, self.scol, self.svals,
+            self.lay_start, self.lay_idx, self.lent_start, self.lrow, self.lcol, self.lval, self.leaf_start, self.leaf_idx,
             float(tol), int(max_chain), self.goal, self.finished, self.dense, self.pstart, self.pc, self.pv, self.sparse, self.t, self.k,
             self.z, self.status, self.g, self.fin, self.nsup, self.pend,
             self.act_idx, self.act_val, self.sym_idx, self.sym_val, self.work,

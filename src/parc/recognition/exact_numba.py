@@ -15,7 +15,7 @@ from typing import Any
 import numba  # type: ignore[import-untyped,import-not-found,unused-ignore]
 import numpy as np
 
-from parc.recognition.numpy_sums import pairwise_sum
+from parc.recognition.numpy_sums import pairwise_sum, sparse_pairwise_sum
 
 njit = numba.njit(cache=True, nogil=True)
 
@@ -207,6 +207,48 @@ def dense_rows(d: Any, x: Any) -> Any:
 
 
 @njit  # type: ignore[misc]
+def _closure(
+    b: Any, occ: Any, sa: Any, sb: Any, srow: Any, scol: Any, svals: Any, lay_start: Any, lay_idx: Any, lent_start: Any,
+    lrow: Any, lcol: Any, lval: Any, leaf_start: Any, leaf_idx: Any, bound: float, max_chain: int, n: int,
+) -> None:  # fmt: skip
+    """``occ += Σ_k S^k b`` (``k >= 1``), the chain cut as the numpy path cuts it (:meth:`SparseModel.closure`):
+    the same products and sums, bit for bit, at the cost of each layer's support. Layer 1 moves the whole
+    belief (every silent entry, in order); layer ``j`` is non-zero only on ``L_j`` (``lay_idx[lay_start[j - 1]:
+    lay_start[j]]``, sorted: every state ``j`` silent moves can reach, :func:`~parc.recognition.exact_kernel.
+    silent_layers`; past the last listed layer, the last; ``leaf_idx[leaf_start[j - 1]:leaf_start[j]]``: the
+    leaves of the pairwise sum that hold them), so layer ``j + 1`` pushes only the entries of the rows of ``L_j``
+    (``lrow``/``lcol``/``lval[lent_start[j - 1]:lent_start[j]]``: the silent matrix's entries from those rows, in
+    its order, so every state receives its additions in the order the flat pass adds them; an absent row would
+    add exact zeros), and its mass, its addition to ``occ`` and its clearing run over ``L_j``. ``sa`` and ``sb`` are zero on entry and left zero."""
+    if max_chain <= 0:
+        return
+    n_lay = len(lay_start) - 1
+    nxt = sa
+    for e in range(len(srow)):
+        nxt[scol[e]] += svals[e] * b[srow[e]]
+    other = sb
+    q = 0
+    for j in range(1, max_chain + 1):
+        q = min(j, n_lay) - 1
+        p0, p1 = lay_start[q], lay_start[q + 1]
+        mass = 0.0 + sparse_pairwise_sum(nxt, n, leaf_idx, leaf_start[q], leaf_start[q + 1])
+        if mass <= 0:
+            break
+        for p in range(p0, p1):
+            i = lay_idx[p]
+            occ[i] += nxt[i]
+        if mass <= bound or j == max_chain:
+            break
+        for e in range(lent_start[q], lent_start[q + 1]):  # the next layer from this one's rows
+            other[lcol[e]] += lval[e] * nxt[lrow[e]]
+        for p in range(p0, p1):
+            nxt[lay_idx[p]] = 0.0
+        nxt, other = other, nxt
+    for p in range(lay_start[q], lay_start[q + 1]):
+        nxt[lay_idx[p]] = 0.0
+
+
+@njit  # type: ignore[misc]
 def run_block(
     obs: Any,
     b: Any,
@@ -218,6 +260,14 @@ def run_block(
     srow: Any,
     scol: Any,
     svals: Any,
+    lay_start: Any,
+    lay_idx: Any,
+    lent_start: Any,
+    lrow: Any,
+    lcol: Any,
+    lval: Any,
+    leaf_start: Any,
+    leaf_idx: Any,
     tol: float,
     max_chain: int,
     goal: Any,
@@ -284,27 +334,10 @@ def run_block(
                 occ[i] = x
             if has_silent:
                 bound = tol * _sum(b, n)
-                cur = b  # the first layer moves the belief, the next ones the scratch rows (zeroed before use)
-                nxt = sa
-                first = True
-                for _ in range(max_chain):
-                    for i in range(n):
-                        nxt[i] = 0.0
-                    for e in range(len(srow)):
-                        nxt[scol[e]] += svals[e] * cur[srow[e]]
-                    mass = _sum(nxt, n)
-                    if mass <= 0:
-                        break
-                    for i in range(n):
-                        occ[i] += nxt[i]
-                    if mass <= bound:
-                        break
-                    if first:
-                        cur = nxt
-                        nxt = sb
-                        first = False
-                    else:
-                        cur, nxt = nxt, cur
+                _closure(
+                    b, occ, sa, sb, srow, scol, svals, lay_start, lay_idx, lent_start, lrow, lcol, lval, leaf_start, leaf_idx,
+                    bound, max_chain, n,
+                )  # fmt: skip
         # the posterior's numbers (make_belief's): support, goal masses, finished mass, prediction
         for q in range(n_goals):
             gacc[q] = 0.0

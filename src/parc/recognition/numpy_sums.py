@@ -10,7 +10,7 @@ from typing import Any
 import numba  # type: ignore[import-untyped,import-not-found,unused-ignore]
 import numpy as np
 
-__all__ = ["block_sum", "pairwise_sum"]
+__all__ = ["block_sum", "pairwise_sum", "sparse_pairwise_sum"]
 
 njit = numba.njit(cache=True, nogil=True)
 
@@ -78,6 +78,48 @@ def pairwise_sum(a: Any, lo: int, n: int) -> float:
             n2 = a_n // 2
             n2 -= n2 % 8
             t_n[nt] = -1  # combine, after the right half, after the left half (on top)
+            t_lo[nt + 1], t_n[nt + 1] = a_lo + n2, a_n - n2
+            t_lo[nt + 2], t_n[nt + 2] = a_lo, n2
+            nt += 3
+    return float(vals[0])
+
+
+@njit  # type: ignore[misc]
+def sparse_pairwise_sum(a: Any, n: int, idx: Any, p0: int, p1: int) -> float:
+    """:func:`pairwise_sum` of ``a[0:n]`` bit for bit where ``a`` is zero outside the leaves (of that sum's tree
+    of halves: :func:`parc.recognition.exact_kernel.leaf_starts`) that hold one of the sorted indices ``idx[p0:p1]`` (every non-zero entry's
+    index, or the first index of each leaf holding one): the same tree, a subtree with no listed index
+    contributing an exact 0 (what the dense sum of its zeros gives: adding it changes no bit), the leaves with a
+    listed index summed as :func:`block_sum` sums them. The cost follows those leaves, not ``n``."""
+    if p0 >= p1:
+        return 0.0
+    if n <= 128:
+        return block_sum(a, 0, n)
+    t_lo = np.empty(256, dtype=np.int64)
+    t_n = np.empty(256, dtype=np.int64)
+    vals = np.empty(128)
+    nt, nv = 1, 0
+    t_lo[0], t_n[0] = 0, n
+    p = p0
+    while nt > 0:
+        nt -= 1
+        a_lo, a_n = t_lo[nt], t_n[nt]
+        if a_n < 0:
+            nv -= 1
+            vals[nv - 1] = vals[nv - 1] + vals[nv]
+        elif p >= p1 or idx[p] >= a_lo + a_n:
+            vals[nv] = 0.0  # no listed entry in this subtree: its dense sum is an exact 0
+            nv += 1
+        elif a_n <= 128:
+            vals[nv] = block_sum(a, a_lo, a_n)
+            nv += 1
+            hi = a_lo + a_n
+            while p < p1 and idx[p] < hi:
+                p += 1
+        else:
+            n2 = a_n // 2
+            n2 -= n2 % 8
+            t_n[nt] = -1
             t_lo[nt + 1], t_n[nt + 1] = a_lo + n2, a_n - n2
             t_lo[nt + 2], t_n[nt + 2] = a_lo, n2
             nt += 3
