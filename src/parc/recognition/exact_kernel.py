@@ -203,12 +203,10 @@ def _load(stop: threading.Event | None) -> None:
 def _warm(k: Any) -> None:
     """One call of ``run_block`` on an empty block with the argument types of :meth:`ExactTables.run`, so that
     its machine code is loaded (from numba's cache) here, not at a recognizer's first compiled step."""
-    i8, u8 = np.int64, np.uint64
-    v, vi, vu, m, mi = np.zeros(1), np.zeros(1, i8), np.zeros(1, u8), np.zeros((1, 1)), np.zeros((1, 1), i8)
+    i8 = np.int64
     k.run_block(
-        np.zeros(0, i8), v, v, np.zeros(2, i8), vu, vu, v, vu, vu, v, np.zeros(2, i8), vi, np.zeros(2, i8), vu, vu, v, np.zeros(2, i8), vi, 1e-10, 64, vu, np.zeros(1, np.bool_),
-        m, np.zeros(3, i8), vi, v, False, 1, 1, v, vi, m, v, vi, v, mi, m, mi, m, np.zeros((5, 1)),
-        0, mi, m, vi, v,
+        np.zeros(0, i8), np.zeros(1), np.zeros(1), np.zeros(1, np.uint32), np.zeros(1), np.zeros(1, i8),
+        np.zeros(_SPARSE + 5, i8), np.zeros((1, 1)), 1e-10, 64, np.zeros((1, 1)), np.zeros((1, 1), i8), np.zeros((5, 1)),
     )  # fmt: skip
 
 
@@ -254,7 +252,7 @@ def _lanes(dense: FloatArray) -> tuple[IntArray, IntArray, FloatArray]:
     return pstart, np.ascontiguousarray(c[perm], np.int64), np.ascontiguousarray(dense[r[perm], c[perm]], np.float64)
 
 
-def silent_layers(srow: npt.NDArray[np.uint64], scol: npt.NDArray[np.uint64], n: int) -> tuple[IntArray, IntArray]:
+def silent_layers(srow: npt.NDArray[np.uint32], scol: npt.NDArray[np.uint32], n: int) -> tuple[IntArray, IntArray]:
     """The states each layer of the silent closure can reach, whatever the belief: ``L_1`` every target of a silent
     move, ``L_(j+1)`` every target of a move from ``L_j``; listed (sorted) until a layer is empty or repeats the
     one before (then every later layer is the last listed one). Returns the offsets of the layers and their states
@@ -285,7 +283,7 @@ def silent_layers(srow: npt.NDArray[np.uint64], scol: npt.NDArray[np.uint64], n:
 
 
 def layer_entries(
-    srow: npt.NDArray[np.uint64], lay_start: IntArray, lay_idx: IntArray, n: int
+    srow: npt.NDArray[np.uint32], lay_start: IntArray, lay_idx: IntArray, n: int
 ) -> tuple[IntArray, IntArray]:
     """Per layer of :func:`silent_layers`, the silent matrix's entries whose row is one of its states, in the
     matrix's order: the offsets of the layers and the entries' positions in the matrix."""
@@ -336,55 +334,73 @@ def _concat(parts: list[IntArray]) -> tuple[IntArray, IntArray]:
 
 class ExactTables:
     """The flat tables :func:`~parc.recognition.exact_numba.run_block` reads, built once from the
-    :class:`~parc.recognition.compiled.SparseModel` (its emission matrices by symbol, its silent moves, its
-    dense prediction matrix) and the model's goal and finished flags per state, and the block's output
-    arrays (grown to the longest block met)."""
+    :class:`~parc.recognition.compiled.SparseModel` (its emission matrices by symbol, its silent moves and their
+    layers, its dense prediction matrix) and the model's goal and finished flags per state, and the block's output
+    arrays (grown to the longest block met). The kernel takes them packed in a few arrays (``utab``, ``vtab``,
+    ``jtab``, their bounds and the scalars in ``offs``; the outputs in the rows of ``fout`` and ``iout``: the
+    layout is :mod:`parc.recognition.exact_numba`'s); the attributes below are views of them."""
 
     def __init__(
         self, sp: Any, goal: IntArray, finished: npt.NDArray[np.bool_], n_goals: int, top_k: int, explain_k: int = 0
     ) -> None:
         t = sp.n_terminals
+        if sp.n >= 2**32:
+            msg = f"the compiled exact step indexes states with 32 bits: {sp.n} states"
+            raise ValueError(msg)
         parts = [sp.groups[o] for o in range(t)]
-        self.estart = np.zeros(t + 1, dtype=np.int64)
-        self.estart[1:] = np.cumsum([len(r) for r, _, _ in parts])
+        estart = np.zeros(t + 1, dtype=np.int64)
+        estart[1:] = np.cumsum([len(r) for r, _, _ in parts])
         cat = (lambda i, dt: np.concatenate([p[i] for p in parts]).astype(dt)) if t else (lambda i, dt: np.zeros(0, dt))
-        self.erow, self.ecol, self.evals = cat(0, np.uint64), cat(1, np.uint64), cat(2, np.float64)
+        u32 = np.uint32
         srow, scol, sval = sp.groups[SILENT] if SILENT in sp.groups else (np.zeros(0), np.zeros(0), np.zeros(0))
-        self.srow, self.scol = np.ascontiguousarray(srow, np.uint64), np.ascontiguousarray(scol, np.uint64)
-        self.svals = np.ascontiguousarray(sval, np.float64)
-        self.lay_start, self.lay_idx = silent_layers(self.srow, self.scol, sp.n)
-        self.lent_start, sel = layer_entries(self.srow, self.lay_start, self.lay_idx, sp.n)
-        self.lrow, self.lcol, self.lval = self.srow[sel], self.scol[sel], self.svals[sel]
-        self.leaf_start, self.leaf_idx = layer_leaves(self.lay_start, self.lay_idx, sp.n)
+        srow, scol = np.ascontiguousarray(srow, u32), np.ascontiguousarray(scol, u32)
+        svals = np.ascontiguousarray(sval, np.float64)
+        self.lay_start, self.lay_idx = silent_layers(srow, scol, sp.n)
+        lent_start, sel = layer_entries(srow, self.lay_start, self.lay_idx, sp.n)
+        leaf_start, leaf_idx = layer_leaves(self.lay_start, self.lay_idx, sp.n)
         self.dense = np.ascontiguousarray(sp._dense)
-        self.pstart, self.pc, self.pv = _lanes(self.dense)
-        # the nonzeros alone where they are few (large libraries); the whole rows, unrolled, where they are not
-        self.sparse = bool(len(self.pv) * 4 < self.dense.size)
-        self.goal = np.ascontiguousarray(goal[: sp.n], np.uint64)
-        self.finished = np.ascontiguousarray(finished[: sp.n], np.bool_)
+        pstart, pc, pv = _lanes(self.dense)
+        # (uint32 indices: half the bytes of the emission and silent tables, which a large library streams from
+        # memory every observation)
         self.n, self.t, self.n_goals, self.k = sp.n, t, n_goals, max(int(top_k), 0)
         self.ek = max(int(explain_k), 0)
+        useg = [cat(0, u32), cat(1, u32), srow, scol, srow[sel], scol[sel],
+                np.ascontiguousarray(goal[: sp.n], u32), np.ascontiguousarray(finished[: sp.n], u32)]  # fmt: skip
+        vseg = [cat(2, np.float64), svals, svals[sel], pv]
+        jseg = [estart, self.lay_start, self.lay_idx, lent_start, leaf_start, leaf_idx, pstart, pc]
+        self.utab, ub = _pack(useg, u32)
+        self.vtab, vb = _pack(vseg, np.float64)
+        self.jtab, jb = _pack(jseg, np.int64)
+        # the nonzeros alone where they are few (large libraries); the whole rows, unrolled, where they are not
+        sparse = bool(len(pv) * 4 < self.dense.size)
+        self.offs = np.array([*ub, *vb, *jb, int(sparse), t, self.k, self.ek, n_goals], dtype=np.int64)
         self.work = np.zeros((5, max(self.n, 1)))
         self._size = 0
         self._grow(64)
 
+    @property
+    def sparse(self) -> bool:
+        """Whether the prediction runs over the matrix's nonzeros alone (the same bits either way)."""
+        return bool(self.offs[_SPARSE])
+
+    @sparse.setter
+    def sparse(self, value: bool) -> None:
+        self.offs[_SPARSE] = int(value)
+
     def _grow(self, size: int) -> None:
-        k = max(self.k, 1)
-        self.z = np.zeros(size)
-        self.status = np.zeros(size, dtype=np.int64)
-        self.g = np.zeros((size, self.n_goals))
-        self.fin = np.zeros(size)
-        self.nsup = np.zeros(size, dtype=np.int64)
-        self.pend = np.zeros(size)
-        self.act_idx = np.zeros((size, k), dtype=np.int64)
-        self.act_val = np.zeros((size, k))
-        self.sym_idx = np.zeros((size, k), dtype=np.int64)
-        self.sym_val = np.zeros((size, k))
-        ek = max(self.ek, 1)
-        self.top_ids = np.zeros((size, ek), dtype=np.int64)
-        self.top_w = np.zeros((size, ek))
-        self.top_n = np.zeros(size, dtype=np.int64)
-        self.tot = np.zeros(size)
+        k, ek, g = max(self.k, 1), max(self.ek, 1), self.n_goals
+        self.fout = np.zeros((size, 4 + g + 2 * k + ek))
+        self.iout = np.zeros((size, 3 + 2 * k + ek), dtype=np.int64)
+        f, i = self.fout, self.iout
+        self.z, self.fin, self.pend, self.tot = f[:, 0], f[:, 1], f[:, 2], f[:, 3]
+        self.g = f[:, 4 : 4 + g]
+        self.act_val, self.sym_val, self.top_w = (
+            f[:, 4 + g : 4 + g + k],
+            f[:, 4 + g + k : 4 + g + 2 * k],
+            f[:, 4 + g + 2 * k :],
+        )
+        self.status, self.nsup, self.top_n = i[:, 0], i[:, 1], i[:, 2]
+        self.act_idx, self.sym_idx, self.top_ids = i[:, 3 : 3 + k], i[:, 3 + k : 3 + 2 * k], i[:, 3 + 2 * k :]
         self._size = size
 
     def run(self, k_mod: Any, obs: IntArray, b: FloatArray, occ: FloatArray, tol: float, max_chain: int) -> int:
@@ -392,11 +408,20 @@ class ExactTables:
         if len(obs) > self._size:
             self._grow(max(len(obs), 2 * self._size))
         k_mod.run_block(
-            obs, b, occ, self.estart, self.erow, self.ecol, self.evals, self.srow, self.scol, self.svals,
-            self.lay_start, self.lay_idx, self.lent_start, self.lrow, self.lcol, self.lval, self.leaf_start, self.leaf_idx,
-            float(tol), int(max_chain), self.goal, self.finished, self.dense, self.pstart, self.pc, self.pv, self.sparse, self.t, self.k,
-            self.z, self.status, self.g, self.fin, self.nsup, self.pend,
-            self.act_idx, self.act_val, self.sym_idx, self.sym_val, self.work,
-            self.ek, self.top_ids, self.top_w, self.top_n, self.tot,
+            obs, b, occ, self.utab, self.vtab, self.jtab, self.offs, self.dense, float(tol), int(max_chain),
+            self.fout, self.iout, self.work,
         )  # fmt: skip
         return len(obs)
+
+
+#: Where ``offs`` holds the flag of the sparse prediction (after the bounds of 8 + 4 + 8 segments).
+_SPARSE = 9 + 5 + 9
+
+
+def _pack(parts: list[Any], dtype: Any) -> tuple[Any, list[int]]:
+    """The arrays one after the other (one array of ``dtype``) and the bounds of each (``len(parts) + 1``)."""
+    bounds = [0]
+    for p in parts:
+        bounds.append(bounds[-1] + len(p))
+    out = np.concatenate([np.asarray(p, dtype=dtype) for p in parts]) if parts else np.zeros(0, dtype)
+    return np.ascontiguousarray(out, dtype=dtype), bounds

@@ -111,33 +111,33 @@ def top_k(mass: Any, lo: int, t: int, total: float, k: int, idx: Any, val: Any) 
 
 
 @njit  # type: ignore[misc]
-def _heaviest(b: Any, ek: int, top_ids: Any, top_w: Any, s: int) -> int:
-    """The ``ek`` heaviest positive entries of ``b`` into row ``s`` (heaviest first, ties to the lower index; -1
-    past them), and how many positive entries weigh at least the last one kept: more than ``ek`` means a tie at
-    the edge, where ``numpy.argpartition`` (``make_belief``'s choice) may keep another of the tied states."""
+def _heaviest(b: Any, ek: int, top_ids: Any, top_w: Any) -> int:
+    """The ``ek`` heaviest positive entries of ``b`` into ``top_ids``/``top_w`` (heaviest first, ties to the lower
+    index; -1 past them), and how many positive entries weigh at least the last one kept: more than ``ek`` means
+    a tie at the edge, where ``numpy.argpartition`` (``make_belief``'s choice) may keep another of the tied states."""
     filled = 0
     for r in range(ek):
-        top_ids[s, r] = -1
-        top_w[s, r] = 0.0
+        top_ids[r] = -1
+        top_w[r] = 0.0
     for i in range(len(b)):
         w = b[i]
         if not w > 0:
             continue
         if filled == ek:
-            if w <= top_w[s, ek - 1]:  # (a later index loses a tie)
+            if w <= top_w[ek - 1]:  # (a later index loses a tie)
                 continue
         else:
             filled += 1
         q = filled - 1
-        while q > 0 and top_w[s, q - 1] < w:
-            top_ids[s, q] = top_ids[s, q - 1]
-            top_w[s, q] = top_w[s, q - 1]
+        while q > 0 and top_w[q - 1] < w:
+            top_ids[q] = top_ids[q - 1]
+            top_w[q] = top_w[q - 1]
             q -= 1
-        top_ids[s, q] = i
-        top_w[s, q] = w
+        top_ids[q] = i
+        top_w[q] = w
     if filled < ek:
         return filled
-    last = top_w[s, ek - 1]
+    last = top_w[ek - 1]
     count = 0
     for i in range(len(b)):
         count += b[i] >= last
@@ -248,63 +248,50 @@ def _closure(
         nxt[lay_idx[p]] = 0.0
 
 
-@njit  # type: ignore[misc]
-def run_block(
-    obs: Any,
-    b: Any,
-    occ: Any,
-    estart: Any,
-    erow: Any,
-    ecol: Any,
-    evals: Any,
-    srow: Any,
-    scol: Any,
-    svals: Any,
-    lay_start: Any,
-    lay_idx: Any,
-    lent_start: Any,
-    lrow: Any,
-    lcol: Any,
-    lval: Any,
-    leaf_start: Any,
-    leaf_idx: Any,
-    tol: float,
-    max_chain: int,
-    goal: Any,
-    finished: Any,
-    dense: Any,
-    pstart: Any,
-    pc: Any,
-    pv: Any,
-    sparse: bool,
-    t: int,
-    k: int,
-    z_out: Any,
-    status: Any,
-    g_out: Any,
-    fin_out: Any,
-    nsup_out: Any,
-    pend_out: Any,
-    act_idx: Any,
-    act_val: Any,
-    sym_idx: Any,
-    sym_val: Any,
-    work: Any,
-    ek: int,
-    top_ids: Any,
-    top_w: Any,
-    top_n: Any,
-    tot_out: Any,
-) -> None:
-    """The exact filter over the observations ``obs`` (symbol ids; -1: not a terminal), updating the belief
-    ``b`` and its silent closure ``occ`` in place, and the numbers of every posterior into the ``*_out``
-    rows (see :meth:`parc.recognition.exact.ExactRecognizer.observe_many`). ``status``: 0 a Bayes step, 1
-    unexplained (the emission's mass is 0 or not finite: the belief is kept), 2 unknown symbol (skipped).
+# The layout of run_block's packed arguments (mirrored by parc.recognition.exact_kernel.ExactTables): ``offs`` holds
+# the bounds of the segments of ``utab`` (uint32: erow, ecol, srow, scol, lrow, lcol, goal, finished), of ``vtab``
+# (float64: evals, svals, lval, pv) and of ``jtab`` (int64: estart, lay_start, lay_idx, lent_start, leaf_start,
+# leaf_idx, pstart, pc), then the scalars sparse, t, k, ek, n_goals; a row of ``fout`` (float64) holds one
+# observation's z, finished mass, end mass, belief total, goal masses, then the k next actions' and symbols'
+# masses and the ek explanations' weights; a row of ``iout`` (int64) its status, support size, top_n, then the
+# next actions' and symbols' indices and the explanations' states.
+_U0 = 0
+_V0 = 9
+_J0 = 14
+_S0 = 23
 
-    ``work``: a (5, n) scratch array. With ``ek > 0``, the explanations' states too (:func:`_heaviest`): ``top_ids``/``top_w``
-    the ``ek`` heaviest, ``top_n`` how many states weigh at least the last of them, ``tot_out`` the belief's total (``make_belief``'s divisor)."""
+
+@njit  # type: ignore[misc]
+def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, offs: Any, dense: Any, tol: float, max_chain: int,
+              fout: Any, iout: Any, work: Any) -> None:  # fmt: skip
+    """The exact filter over the observations ``obs`` (symbol ids; -1: not a terminal), updating the belief
+    ``b`` and its silent closure ``occ`` in place, and the numbers of every posterior into the rows of ``fout``
+    and ``iout`` (see :meth:`parc.recognition.exact.ExactRecognizer.observe_many`). Status: 0 a Bayes step, 1
+    unexplained (the emission's mass is 0 or not finite: the belief is kept), 2 unknown symbol (skipped).
+    The tables come packed in a few arrays (the layout above), so that a call of one observation does not
+    pay the dispatch of some forty arguments.
+
+    ``work``: a (5, n) scratch array. With ``ek > 0``, the explanations' states too (:func:`_heaviest`): the
+    ``ek`` heaviest, how many states weigh at least the last of them (``top_n``), the belief's total
+    (``make_belief``'s divisor)."""
+    erow, ecol = utab[offs[_U0] : offs[_U0 + 1]], utab[offs[_U0 + 1] : offs[_U0 + 2]]
+    srow, scol = utab[offs[_U0 + 2] : offs[_U0 + 3]], utab[offs[_U0 + 3] : offs[_U0 + 4]]
+    lrow, lcol = utab[offs[_U0 + 4] : offs[_U0 + 5]], utab[offs[_U0 + 5] : offs[_U0 + 6]]
+    goal, finished = utab[offs[_U0 + 6] : offs[_U0 + 7]], utab[offs[_U0 + 7] : offs[_U0 + 8]]
+    evals, svals = vtab[offs[_V0] : offs[_V0 + 1]], vtab[offs[_V0 + 1] : offs[_V0 + 2]]
+    lval, pv = vtab[offs[_V0 + 2] : offs[_V0 + 3]], vtab[offs[_V0 + 3] : offs[_V0 + 4]]
+    estart, lay_start = jtab[offs[_J0] : offs[_J0 + 1]], jtab[offs[_J0 + 1] : offs[_J0 + 2]]
+    lay_idx, lent_start = jtab[offs[_J0 + 2] : offs[_J0 + 3]], jtab[offs[_J0 + 3] : offs[_J0 + 4]]
+    leaf_start, leaf_idx = jtab[offs[_J0 + 4] : offs[_J0 + 5]], jtab[offs[_J0 + 5] : offs[_J0 + 6]]
+    pstart, pc = jtab[offs[_J0 + 6] : offs[_J0 + 7]], jtab[offs[_J0 + 7] : offs[_J0 + 8]]
+    sparse = offs[_S0] != 0
+    t, k, ek, n_goals = offs[_S0 + 1], offs[_S0 + 2], offs[_S0 + 3], offs[_S0 + 4]
+    kk, ekk = max(k, 1), max(ek, 1)
+    f_act = 4 + n_goals
+    f_sym = f_act + kk
+    f_top = f_sym + kk
+    i_act, i_sym, i_top = 3, 3 + kk, 3 + 2 * kk
     n = len(b)
-    n_goals = g_out.shape[1]
     w = work[0]
     sa = work[1]
     sb = work[2]
@@ -314,20 +301,22 @@ def run_block(
     gacc = np.empty(n_goals)
     has_silent = len(scol) > 0
     for s in range(len(obs)):
+        fr = fout[s]
+        ir = iout[s]
         o = obs[s]
         if o < 0:
-            status[s] = 2
+            ir[0] = 2
             continue
         for i in range(n):
             w[i] = 0.0
         for e in range(np.uint64(estart[o]), np.uint64(estart[o + 1])):
             w[ecol[e]] += evals[e] * occ[erow[e]]
         z = _sum(w, n)
-        z_out[s] = z
+        fr[0] = z
         if not (z > 0 and np.isfinite(z)):
-            status[s] = 1
+            ir[0] = 1
         else:
-            status[s] = 0
+            ir[0] = 0
             for i in range(n):
                 x = w[i] / z
                 b[i] = x
@@ -353,13 +342,13 @@ def run_block(
                     fw[f] = x
                     f += 1
         total = _sum(cw, m)
-        nsup_out[s] = m
-        tot_out[s] = total
+        ir[1] = m
+        fr[3] = total
         if ek > 0:
-            top_n[s] = _heaviest(b, ek, top_ids, top_w, s)
+            ir[2] = _heaviest(b, ek, ir[i_top : i_top + ekk], fr[f_top : f_top + ekk])
         for q in range(n_goals):
-            g_out[s, q] = gacc[q] / total
-        fin_out[s] = _sum(fw, f) / total
+            fr[4 + q] = gacc[q] / total
+        fr[1] = _sum(fw, f) / total
         if sparse:
             for r in range(2 * t + 1):
                 pred[r] = _row_dot_sparse(pstart, pc, pv, r, occ)
@@ -373,10 +362,10 @@ def run_block(
                 r += 1
         sym_total = _sum(pred, t)
         pred_total = sym_total + pred[2 * t]
-        pend_out[s] = pred[2 * t] / pred_total if pred_total > 0 else 0.0
+        fr[2] = pred[2 * t] / pred_total if pred_total > 0 else 0.0
         act_total = _sum(pred[t:], t)
-        top_k(pred, t, t, act_total, k, act_idx[s], act_val[s])
-        top_k(pred, 0, t, sym_total, k, sym_idx[s], sym_val[s])
+        top_k(pred, t, t, act_total, k, ir[i_act : i_act + kk], fr[f_act : f_act + kk])
+        top_k(pred, 0, t, sym_total, k, ir[i_sym : i_sym + kk], fr[f_sym : f_sym + kk])
 
 
 @njit  # type: ignore[misc]
