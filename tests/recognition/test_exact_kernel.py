@@ -216,6 +216,9 @@ def test_the_sparse_prediction_adds_in_einsums_order() -> None:
             d = rng.random((11, n)) * (rng.random((11, n)) < density)
             x = rng.random(n) * rng.choice(np.array([1e-300, 1e-9, 1.0, 1e9]), size=n)
             assert np.array_equal(k.sparse_rows(*exact_kernel._lanes(d), x), np.einsum("ij,j->i", d, x)), (n, density)
+            vals, codes = np.unique(d, return_inverse=True)
+            coded = k.coded_rows(codes.reshape(d.shape).astype(np.uint16), vals, x)
+            assert np.array_equal(coded, np.einsum("ij,j->i", d, x)), (n, density)
 
 
 @needs_kernel
@@ -244,7 +247,8 @@ def test_the_layered_closure_gives_the_numpy_steps_beliefs_with_the_papers_noise
     seq: bool, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """With the paper's noise (missing actions: chains of silent moves of up to 8 layers, each pushed from its
-    own states alone) the compiled step's beliefs and closure are numpy's, bit for bit."""
+    own states alone) the compiled step's beliefs and closure are numpy's, bit for bit; with sequential goals the
+    prediction matrix is given as codes of its values (as on large libraries), without as floats."""
     from parc.corpus.named import EXP2_NOISE
 
     lib = load_library("kitchen-coco").with_noise(EXP2_NOISE)
@@ -253,8 +257,10 @@ def test_the_layered_closure_gives_the_numpy_steps_beliefs_with_the_papers_noise
     ref_rec = ExactRecognizer(lib, explain_k=3, sequential_goals=seq)
     ref = _run(ref_rec, stream, 1)
     monkeypatch.setenv("PARC_KERNELS", "numba")
+    monkeypatch.setattr(exact_kernel, "CODED_PREDICTION", 0 if seq else 10**12)
     rec = ExactRecognizer(lib, explain_k=3, sequential_goals=seq)
     tables = rec._kernel_tables()
+    assert tables is not None and (tables.dcode.shape == tables.dense.shape) == seq
     assert tables is not None and len(tables.lay_start) > (1 if seq else 3)  # layers listed (a goal hand-over repeats one)
     assert _run(rec, stream, 1) == ref
     assert np.array_equal(rec._b, ref_rec._b) and np.array_equal(rec._occ, ref_rec._occ)

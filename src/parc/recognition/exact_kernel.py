@@ -206,7 +206,7 @@ def _warm(k: Any) -> None:
     i8 = np.int64
     k.run_block(
         np.zeros(0, i8), np.zeros(1), np.zeros(1), np.zeros(1, np.uint32), np.zeros(1), np.zeros(1, i8),
-        np.zeros(_SPARSE + 5, i8), np.zeros((1, 1)), 1e-10, 64, np.zeros((1, 1)), np.zeros((1, 1), i8), np.zeros((5, 1)),
+        np.zeros(_SPARSE + 6, i8), np.zeros((1, 1)), _NO_CODES, 1e-10, 64, np.zeros((1, 1)), np.zeros((1, 1), i8), np.zeros((5, 1)),
     )  # fmt: skip
 
 
@@ -229,6 +229,11 @@ def _mismatch(k: Any) -> str:
 IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
 
+#: Entries of the prediction matrix from which it is given to the step as codes of its distinct values (uint16,
+#: where they are at most 65,536): 8 MB of floats and more (11 x 234,384 entries at 234k states), which no longer
+#: stay in the caches between observations. Measured (the prediction alone, CPU): 2.0 -> 1.5 ms at 234k states;
+#: 0.17 -> 0.23 ms at 27k (in the caches the codes' second load costs more than the bytes it saves).
+CODED_PREDICTION = 1_000_000
 #: How many states, over all layers, :func:`silent_layers` lists at most, in multiples of the library's states.
 LAYER_BUDGET = 8
 
@@ -366,14 +371,23 @@ class ExactTables:
         self.ek = max(int(explain_k), 0)
         useg = [cat(0, u32), cat(1, u32), srow, scol, srow[sel], scol[sel],
                 np.ascontiguousarray(goal[: sp.n], u32), np.ascontiguousarray(finished[: sp.n], u32)]  # fmt: skip
-        vseg = [cat(2, np.float64), svals, svals[sel], pv]
+        # a large prediction matrix as codes of its few distinct values (uint16: a quarter of the bytes it streams)
+        coded = self.dense.size >= CODED_PREDICTION
+        dval, dcode = np.unique(self.dense, return_inverse=True) if coded else (np.zeros(0), None)
+        coded = coded and len(dval) <= 2**16
+        self.dcode = (
+            np.ascontiguousarray(dcode.reshape(self.dense.shape), np.uint16) if coded and dcode is not None else _NO_CODES
+        )
+        if not coded:
+            dval = np.zeros(0)
+        vseg = [cat(2, np.float64), svals, svals[sel], pv, dval]
         jseg = [estart, self.lay_start, self.lay_idx, lent_start, leaf_start, leaf_idx, pstart, pc]
         self.utab, ub = _pack(useg, u32)
         self.vtab, vb = _pack(vseg, np.float64)
         self.jtab, jb = _pack(jseg, np.int64)
         # the nonzeros alone where they are few (large libraries); the whole rows, unrolled, where they are not
         sparse = bool(len(pv) * 4 < self.dense.size)
-        self.offs = np.array([*ub, *vb, *jb, int(sparse), t, self.k, self.ek, n_goals], dtype=np.int64)
+        self.offs = np.array([*ub, *vb, *jb, int(sparse), t, self.k, self.ek, n_goals, int(coded)], dtype=np.int64)
         self.work = np.zeros((5, max(self.n, 1)))
         self._size = 0
         self._grow(64)
@@ -408,14 +422,15 @@ class ExactTables:
         if len(obs) > self._size:
             self._grow(max(len(obs), 2 * self._size))
         k_mod.run_block(
-            obs, b, occ, self.utab, self.vtab, self.jtab, self.offs, self.dense, float(tol), int(max_chain),
+            obs, b, occ, self.utab, self.vtab, self.jtab, self.offs, self.dense, self.dcode, float(tol), int(max_chain),
             self.fout, self.iout, self.work,
         )  # fmt: skip
         return len(obs)
 
 
-#: Where ``offs`` holds the flag of the sparse prediction (after the bounds of 8 + 4 + 8 segments).
-_SPARSE = 9 + 5 + 9
+#: Where ``offs`` holds the flag of the sparse prediction (after the bounds of 8 + 5 + 8 segments).
+_SPARSE = 9 + 6 + 9
+_NO_CODES = np.zeros((1, 1), dtype=np.uint16)
 
 
 def _pack(parts: list[Any], dtype: Any) -> tuple[Any, list[int]]:

@@ -191,6 +191,95 @@ def _rows_dot4(d: Any, r: int, x: Any, n: int, out: Any) -> None:
 
 
 @njit  # type: ignore[misc]
+def _rows_dot4c(dc: Any, dv: Any, r: int, x: Any, n: int, out: Any) -> None:
+    """:func:`_rows_dot4` over the prediction matrix stored as codes (``dv[dc[i, j]]`` is its entry: the same
+    numbers, a quarter of the bytes, which a large library streams from memory every observation)."""
+    a0 = a1 = b0 = b1 = c0 = c1 = e0 = e1 = 0.0
+    da, db, dd, de = dc[r], dc[r + 1], dc[r + 2], dc[r + 3]
+    j = np.uint64(0)
+    u1, u8 = np.uint64(1), np.uint64(8)
+    c = n
+    while c >= 8:
+        for q in (6, 4, 2, 0):
+            p0 = j + np.uint64(q)
+            p1 = p0 + u1
+            x0 = x[p0]
+            x1 = x[p1]
+            a0 = dv[da[p0]] * x0 + a0
+            a1 = dv[da[p1]] * x1 + a1
+            b0 = dv[db[p0]] * x0 + b0
+            b1 = dv[db[p1]] * x1 + b1
+            c0 = dv[dd[p0]] * x0 + c0
+            c1 = dv[dd[p1]] * x1 + c1
+            e0 = dv[de[p0]] * x0 + e0
+            e1 = dv[de[p1]] * x1 + e1
+        j += u8
+        c -= 8
+    while c > 0:
+        x0 = x[j]
+        a0 = dv[da[j]] * x0 + a0
+        b0 = dv[db[j]] * x0 + b0
+        c0 = dv[dd[j]] * x0 + c0
+        e0 = dv[de[j]] * x0 + e0
+        if c >= 2:
+            x1 = x[j + u1]
+            a1 = dv[da[j + u1]] * x1 + a1
+            b1 = dv[db[j + u1]] * x1 + b1
+            c1 = dv[dd[j + u1]] * x1 + c1
+            e1 = dv[de[j + u1]] * x1 + e1
+        j += np.uint64(2)
+        c -= 2
+    out[r] = 0.0 + (a0 + a1)
+    out[r + 1] = 0.0 + (b0 + b1)
+    out[r + 2] = 0.0 + (c0 + c1)
+    out[r + 3] = 0.0 + (e0 + e1)
+
+
+@njit  # type: ignore[misc]
+def _row_dotc(dc: Any, dv: Any, i: int, x: Any, n: int) -> float:
+    """:func:`_row_dot` over the coded matrix (:func:`_rows_dot4c`)."""
+    a0 = 0.0
+    a1 = 0.0
+    row = dc[i]
+    j = 0
+    c = n
+    while c >= 8:
+        t0 = dv[row[j + 6]] * x[j + 6] + a0
+        t1 = dv[row[j + 7]] * x[j + 7] + a1
+        t0 = dv[row[j + 4]] * x[j + 4] + t0
+        t1 = dv[row[j + 5]] * x[j + 5] + t1
+        t0 = dv[row[j + 2]] * x[j + 2] + t0
+        t1 = dv[row[j + 3]] * x[j + 3] + t1
+        a0 = dv[row[j]] * x[j] + t0
+        a1 = dv[row[j + 1]] * x[j + 1] + t1
+        j += 8
+        c -= 8
+    while c > 0:
+        a0 = dv[row[j]] * x[j] + a0
+        if c >= 2:
+            a1 = dv[row[j + 1]] * x[j + 1] + a1
+        j += 2
+        c -= 2
+    return 0.0 + (a0 + a1)
+
+
+@njit  # type: ignore[misc]
+def coded_rows(dc: Any, dv: Any, x: Any) -> Any:
+    """Every row of ``numpy.einsum("ij,j->i", dv[dc], x)`` as :func:`run_block` computes them over a coded
+    prediction matrix (the loader's check and the tests')."""
+    rows, n = dc.shape
+    out = np.empty(rows)
+    r = 0
+    while r + 4 <= rows:
+        _rows_dot4c(dc, dv, r, x, n, out)
+        r += 4
+    while r < rows:
+        out[r] = _row_dotc(dc, dv, r, x, n)
+        r += 1
+    return out
+
+
+@njit  # type: ignore[misc]
 def dense_rows(d: Any, x: Any) -> Any:
     """Every row of ``numpy.einsum("ij,j->i", d, x)`` as :func:`run_block` computes them (four at a time with
     :func:`_rows_dot4`, the rest with :func:`_row_dot`; the loader's check and the tests')."""
@@ -250,20 +339,21 @@ def _closure(
 
 # The layout of run_block's packed arguments (mirrored by parc.recognition.exact_kernel.ExactTables): ``offs`` holds
 # the bounds of the segments of ``utab`` (uint32: erow, ecol, srow, scol, lrow, lcol, goal, finished), of ``vtab``
-# (float64: evals, svals, lval, pv) and of ``jtab`` (int64: estart, lay_start, lay_idx, lent_start, leaf_start,
-# leaf_idx, pstart, pc), then the scalars sparse, t, k, ek, n_goals; a row of ``fout`` (float64) holds one
+# (float64: evals, svals, lval, pv, dval) and of ``jtab`` (int64: estart, lay_start, lay_idx, lent_start, leaf_start,
+# leaf_idx, pstart, pc), then the scalars sparse, t, k, ek, n_goals, coded (the prediction matrix given as the
+# codes ``dcode`` of the values ``dval``, not as the floats ``dense``); a row of ``fout`` (float64) holds one
 # observation's z, finished mass, end mass, belief total, goal masses, then the k next actions' and symbols'
 # masses and the ek explanations' weights; a row of ``iout`` (int64) its status, support size, top_n, then the
 # next actions' and symbols' indices and the explanations' states.
 _U0 = 0
 _V0 = 9
-_J0 = 14
-_S0 = 23
+_J0 = 15
+_S0 = 24
 
 
 @njit  # type: ignore[misc]
-def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, offs: Any, dense: Any, tol: float, max_chain: int,
-              fout: Any, iout: Any, work: Any) -> None:  # fmt: skip
+def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, offs: Any, dense: Any, dcode: Any, tol: float,
+              max_chain: int, fout: Any, iout: Any, work: Any) -> None:  # fmt: skip
     """The exact filter over the observations ``obs`` (symbol ids; -1: not a terminal), updating the belief
     ``b`` and its silent closure ``occ`` in place, and the numbers of every posterior into the rows of ``fout``
     and ``iout`` (see :meth:`parc.recognition.exact.ExactRecognizer.observe_many`). Status: 0 a Bayes step, 1
@@ -280,12 +370,14 @@ def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, offs:
     goal, finished = utab[offs[_U0 + 6] : offs[_U0 + 7]], utab[offs[_U0 + 7] : offs[_U0 + 8]]
     evals, svals = vtab[offs[_V0] : offs[_V0 + 1]], vtab[offs[_V0 + 1] : offs[_V0 + 2]]
     lval, pv = vtab[offs[_V0 + 2] : offs[_V0 + 3]], vtab[offs[_V0 + 3] : offs[_V0 + 4]]
+    dval = vtab[offs[_V0 + 4] : offs[_V0 + 5]]
     estart, lay_start = jtab[offs[_J0] : offs[_J0 + 1]], jtab[offs[_J0 + 1] : offs[_J0 + 2]]
     lay_idx, lent_start = jtab[offs[_J0 + 2] : offs[_J0 + 3]], jtab[offs[_J0 + 3] : offs[_J0 + 4]]
     leaf_start, leaf_idx = jtab[offs[_J0 + 4] : offs[_J0 + 5]], jtab[offs[_J0 + 5] : offs[_J0 + 6]]
     pstart, pc = jtab[offs[_J0 + 6] : offs[_J0 + 7]], jtab[offs[_J0 + 7] : offs[_J0 + 8]]
     sparse = offs[_S0] != 0
     t, k, ek, n_goals = offs[_S0 + 1], offs[_S0 + 2], offs[_S0 + 3], offs[_S0 + 4]
+    coded = offs[_S0 + 5] != 0
     kk, ekk = max(k, 1), max(ek, 1)
     f_act = 4 + n_goals
     f_sym = f_act + kk
@@ -352,6 +444,14 @@ def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, offs:
         if sparse:
             for r in range(2 * t + 1):
                 pred[r] = _row_dot_sparse(pstart, pc, pv, r, occ)
+        elif coded:
+            r = 0
+            while r + 4 <= 2 * t + 1:
+                _rows_dot4c(dcode, dval, r, occ, n, pred)
+                r += 4
+            while r < 2 * t + 1:
+                pred[r] = _row_dotc(dcode, dval, r, occ, n)
+                r += 1
         else:
             r = 0
             while r + 4 <= 2 * t + 1:
