@@ -68,6 +68,37 @@ def _pairs(terms: tuple[str, ...], idx: list[int], val: list[float]) -> tuple[tu
     return tuple([(terms[i], v) for i, v in zip(idx, val, strict=True) if i >= 0])
 
 
+_NONE: frozenset[str] = frozenset()
+_new = object.__new__
+
+
+def _hypothesis(goal: str, probability: float, tree: str, performed: tuple[str, ...]) -> PlanHypothesis:
+    """``PlanHypothesis(goal, probability, tree, performed)`` without the frozen dataclass's per-field
+    ``object.__setattr__`` (the same object: equal, the same ``repr`` and hash; half the cost, per explanation
+    per observation)."""
+    h = _new(PlanHypothesis)
+    h.__dict__.update(goal=goal, probability=probability, tree=tree, performed=performed)
+    return h
+
+
+def _goal_belief(
+    goals: tuple[str, ...],
+    probabilities: tuple[float, ...],
+    next_actions: tuple[tuple[str, float], ...],
+    n_observations: int,
+    next_symbols: tuple[tuple[str, float], ...],
+    time_ns: int | None,
+    flags: frozenset[str],
+    explanations: tuple[PlanHypothesis, ...],
+    info: dict[str, Any],
+) -> GoalBelief:
+    """``GoalBelief(...)`` of these fields as :func:`_hypothesis` builds a hypothesis (the same object)."""
+    b = _new(GoalBelief)
+    b.__dict__.update(goals=goals, probabilities=probabilities, next_actions=next_actions, n_observations=n_observations,
+                      next_symbols=next_symbols, time_ns=time_ns, flags=flags, explanations=explanations, info=info)  # fmt: skip
+    return b
+
+
 def exact_numba_module() -> Any:
     """The compiled step's module (only called where :func:`parc.recognition.exact_kernel.enabled`)."""
     return exact_kernel.kernel()
@@ -276,6 +307,8 @@ class ExactRecognizer:
         state spaces), and on a short stream over a small library (:func:`parc.recognition.exact_kernel.wanted`:
         loading the compiled step would cost more than it saves). With explanations the kernel also finds the
         heaviest states (:meth:`_explanations`: make_belief's, bit for bit)."""
+        if self._tables is not None and exact_kernel.ready():  # (the live path: loaded, not switched off)
+            return self._tables
         if self._t0 is None:
             self._t0 = time.monotonic()
         age = time.monotonic() - self._t0
@@ -286,29 +319,34 @@ class ExactRecognizer:
             self._tables = ExactTables(self._sp, cm.goal, cm.finished, cm.n_goals, self.top_k, self.explain_k)
         return self._tables
 
-    def _explanations(self, tables: ExactTables, j: int) -> tuple[PlanHypothesis, ...]:
+    def _explanations(
+        self, tables: ExactTables, j: int, rows: tuple[list[float], list[int]] | None = None
+    ) -> tuple[PlanHypothesis, ...]:
         """Row ``j``'s explanations, as :func:`~parc.recognition.compiled.make_belief` gives them: the kernel's
         heaviest states, or, where states tie at the edge of the ``explain_k`` kept (``top_n``), numpy's choice
-        among them made as make_belief makes it, from the belief (so only for the last row of a block)."""
+        among them made as make_belief makes it, from the belief (so only for the last row of a block).
+        ``rows``: row ``j`` of the tables' ``fout`` and ``iout`` as lists, where the caller has them."""
         cm, lib = self._cm, self.library
-        total = float(tables.tot[j])
-        if int(tables.top_n[j]) > tables.ek:
+        ek = tables.ek
+        fr, ir = rows if rows is not None else (tables.fout[j].tolist(), tables.iout[j].tolist())
+        total = fr[3]
+        if ir[2] > ek:
             ids = np.flatnonzero(self._b)
             w = self._b[ids]
-            k = min(tables.ek, len(ids))
+            k = min(ek, len(ids))
             top = np.argpartition(-w, k - 1)[:k] if len(ids) > k else np.arange(len(ids))
             top = top[np.lexsort((ids[top], -w[top]))]
             pairs = [(int(ids[i]), float(w[i])) for i in top.tolist()]
         else:
-            row_i, row_w = tables.top_ids[j].tolist(), tables.top_w[j].tolist()
-            pairs = [(i, v) for i, v in zip(row_i, row_w, strict=True) if i >= 0]
+            f0, i0 = tables.f_top, tables.i_top
+            pairs = [(i, v) for i, v in zip(ir[i0 : i0 + ek], fr[f0 : f0 + ek], strict=True) if i >= 0]
         described = self._described  # per state: its goal's name, tree and actions done (cm.explain's, memoised)
         hyps = []
         for sid, v in pairs:
             d = described.get(sid)
             if d is None:
                 d = described[sid] = (lib.goals[int(cm.goal[sid])], *cm.explain(sid))
-            hyps.append(PlanHypothesis(d[0], v / total, d[1], d[2]))
+            hyps.append(_hypothesis(d[0], v / total, d[1], d[2]))
         return tuple(hyps)
 
     def observe_many(
@@ -450,30 +488,36 @@ class ExactRecognizer:
         return self._belief_one(tables, extra_info, time_ns)
 
     def _belief_one(self, tables: ExactTables, extra_info: Mapping[str, Any] | None, time_ns: int | None) -> GoalBelief:
-        """:meth:`_beliefs` of a block of one terminal (the live path), the same belief in fewer steps."""
+        """:meth:`_beliefs` of a block of one terminal (the live path), the same belief in fewer steps: the row's
+        numbers read as two lists, the belief and its explanations built without the dataclasses' checks."""
         lib = self.library
-        if int(tables.status[0]) == 0:
-            self.log_evidence += math.log(float(tables.z[0]))
-            flags: frozenset[str] = frozenset()
+        fr, ir = tables.fout[0].tolist(), tables.iout[0].tolist()
+        if ir[0] == 0:
+            self.log_evidence += math.log(fr[0])
+            flags: frozenset[str] = _NONE
         else:
             flags = _UNEXPLAINED
-        f = float(tables.fin[0])
+        f = fr[1]
         if f > 0.5:
             flags = flags | _FINISHED
         if self._cm.em.n_truncated > 0:
             flags = flags | _TRUNCATED
         acts: tuple[tuple[str, float], ...] = ()
         syms: tuple[tuple[str, float], ...] = ()
-        if tables.k > 0:
+        k = tables.k
+        if k > 0:
             terms = lib.terminals
-            acts = _pairs(terms, tables.act_idx[0].tolist(), tables.act_val[0].tolist())
-            syms = _pairs(terms, tables.sym_idx[0].tolist(), tables.sym_val[0].tolist())
+            fa, fs, ia, is_ = tables.f_act, tables.f_sym, tables.i_act, tables.i_sym
+            acts = _pairs(terms, ir[ia : ia + k], fr[fa : fa + k])
+            syms = _pairs(terms, ir[is_ : is_ + k], fr[fs : fs + k])
         self._n += 1
-        info = {"recognizer": "exact", "n_states": int(tables.nsup[0]), "log_evidence": self.log_evidence,
-                "p_finished": f, "p_end": float(tables.pend[0])}  # fmt: skip
-        info.update(extra_info or ())
-        expl = self._explanations(tables, 0) if tables.ek > 0 else ()
-        belief = GoalBelief(lib.goals, tuple(tables.g[0].tolist()), acts, self._n, syms, time_ns, flags, expl, info)
+        info = {"recognizer": "exact", "n_states": ir[1], "log_evidence": self.log_evidence,
+                "p_finished": f, "p_end": fr[2]}  # fmt: skip
+        if extra_info:
+            info.update(extra_info)
+        expl = self._explanations(tables, 0, (fr, ir)) if tables.ek > 0 else ()
+        g = tables.n_goals
+        belief = _goal_belief(lib.goals, tuple(fr[4 : 4 + g]), acts, self._n, syms, time_ns, flags, expl, info)
         self._belief = belief
         return belief
 

@@ -38,7 +38,7 @@ from parc.recognition.kernels import ENV, switched_off
 
 __all__ = [
     "EARLY_SECONDS", "EARLY_STREAM", "LARGE_LIBRARY", "LONG_STREAM", "ExactTables", "enabled", "kernel", "load_in_background",
-    "loading", "wait_loaded", "wanted", "why_not",
+    "loading", "ready", "wait_loaded", "wanted", "why_not",
 ]  # fmt: skip
 
 #: Observations, and seconds since its first one, after which a recognizer's stream counts as long-lived: it starts
@@ -78,6 +78,12 @@ def wanted(n_seen: int, n_states: int = 0, age_s: float = 0.0) -> bool:
     if n_seen >= LONG_STREAM or (n_seen >= EARLY_STREAM and age_s >= EARLY_SECONDS):
         load_in_background()
     return False
+
+
+def ready() -> bool:
+    """Whether the compiled step is loaded in this process and not switched off (``PARC_KERNELS=numpy``): a
+    recognizer whose tables are built uses them without asking :func:`wanted` again."""
+    return _state.get("k") is not None and not switched_off()
 
 
 def enabled() -> bool:
@@ -403,6 +409,9 @@ class ExactTables:
 
     def _grow(self, size: int) -> None:
         k, ek, g = max(self.k, 1), max(self.ek, 1), self.n_goals
+        # where a row of fout / iout holds the next actions, the next symbols and the explanations
+        self.f_act, self.f_sym, self.f_top = 4 + g, 4 + g + k, 4 + g + 2 * k
+        self.i_act, self.i_sym, self.i_top = 3, 3 + k, 3 + 2 * k
         self.fout = np.zeros((size, 4 + g + 2 * k + ek))
         self.iout = np.zeros((size, 3 + 2 * k + ek), dtype=np.int64)
         f, i = self.fout, self.iout
