@@ -195,3 +195,27 @@ class BeliefBlock(Sequence[GoalBelief]):
         info = {"recognizer": self.recognizer, "n_states": int(self.n_states[j]), "log_evidence": self.log_evidence[j],
                 "p_finished": f, "p_end": float(self.p_end[j]), **self.info_extra}  # fmt: skip
         return GoalBelief(self.goals, tuple(self.g[j].tolist()), acts, self.n0 + j + 1, syms, self.time_ns, flags, (), info)
+
+
+_new = object.__new__
+
+
+def fast_hypothesis(goal: str, probability: float, tree: str, performed: tuple[str, ...]) -> PlanHypothesis:
+    """``PlanHypothesis(goal, probability, tree, performed)`` without the frozen dataclass's per-field
+    ``object.__setattr__`` (the same object: equal, the same ``repr`` and hash; half the cost: the exact
+    recognizer's live path builds three per observation)."""
+    h = _new(PlanHypothesis)
+    h.__dict__.update(goal=goal, probability=probability, tree=tree, performed=performed)
+    return h
+
+
+def fast_belief(
+    goals: tuple[str, ...], probabilities: tuple[float, ...], next_actions: tuple[tuple[str, float], ...],
+    n_observations: int, next_symbols: tuple[tuple[str, float], ...], time_ns: int | None, flags: frozenset[str],
+    explanations: tuple[PlanHypothesis, ...], info: Mapping[str, Any],
+) -> GoalBelief:  # fmt: skip
+    """``GoalBelief(...)`` of these fields (all given), built as :func:`fast_hypothesis` builds a hypothesis."""
+    b = _new(GoalBelief)
+    b.__dict__.update(goals=goals, probabilities=probabilities, next_actions=next_actions, n_observations=n_observations,
+                      next_symbols=next_symbols, time_ns=time_ns, flags=flags, explanations=explanations, info=info)  # fmt: skip
+    return b

@@ -43,6 +43,8 @@ from parc.plan.execution import DONE, ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
 from parc.recognition import exact_kernel
 from parc.recognition.belief import FLAG_FINISHED, FLAG_TRUNCATED, BeliefBlock, GoalBelief, PlanHypothesis
+from parc.recognition.belief import fast_belief as _fast_belief
+from parc.recognition.belief import fast_hypothesis as _fast_hypothesis
 from parc.recognition.compiled import (
     FLAG_UNEXPLAINED,
     CompiledModel,
@@ -66,37 +68,6 @@ def _pairs(terms: tuple[str, ...], idx: list[int], val: list[float]) -> tuple[tu
     if idx[-1] >= 0:
         return tuple(zip(map(terms.__getitem__, idx), val, strict=True))
     return tuple([(terms[i], v) for i, v in zip(idx, val, strict=True) if i >= 0])
-
-
-_NONE: frozenset[str] = frozenset()
-_new = object.__new__
-
-
-def _hypothesis(goal: str, probability: float, tree: str, performed: tuple[str, ...]) -> PlanHypothesis:
-    """``PlanHypothesis(goal, probability, tree, performed)`` without the frozen dataclass's per-field
-    ``object.__setattr__`` (the same object: equal, the same ``repr`` and hash; half the cost, per explanation
-    per observation)."""
-    h = _new(PlanHypothesis)
-    h.__dict__.update(goal=goal, probability=probability, tree=tree, performed=performed)
-    return h
-
-
-def _goal_belief(
-    goals: tuple[str, ...],
-    probabilities: tuple[float, ...],
-    next_actions: tuple[tuple[str, float], ...],
-    n_observations: int,
-    next_symbols: tuple[tuple[str, float], ...],
-    time_ns: int | None,
-    flags: frozenset[str],
-    explanations: tuple[PlanHypothesis, ...],
-    info: dict[str, Any],
-) -> GoalBelief:
-    """``GoalBelief(...)`` of these fields as :func:`_hypothesis` builds a hypothesis (the same object)."""
-    b = _new(GoalBelief)
-    b.__dict__.update(goals=goals, probabilities=probabilities, next_actions=next_actions, n_observations=n_observations,
-                      next_symbols=next_symbols, time_ns=time_ns, flags=flags, explanations=explanations, info=info)  # fmt: skip
-    return b
 
 
 def exact_numba_module() -> Any:
@@ -319,13 +290,11 @@ class ExactRecognizer:
             self._tables = ExactTables(self._sp, cm.goal, cm.finished, cm.n_goals, self.top_k, self.explain_k)
         return self._tables
 
-    def _explanations(
-        self, tables: ExactTables, j: int, rows: tuple[list[float], list[int]] | None = None
-    ) -> tuple[PlanHypothesis, ...]:
+    def _explanations(self, tables: ExactTables, j: int, rows: tuple[list[float], list[int]] | None = None) -> tuple[PlanHypothesis, ...]:
         """Row ``j``'s explanations, as :func:`~parc.recognition.compiled.make_belief` gives them: the kernel's
         heaviest states, or, where states tie at the edge of the ``explain_k`` kept (``top_n``), numpy's choice
-        among them made as make_belief makes it, from the belief (so only for the last row of a block).
-        ``rows``: row ``j`` of the tables' ``fout`` and ``iout`` as lists, where the caller has them."""
+        among them made as make_belief makes it, from the belief (so only for the last row of a block); ``rows``:
+        row ``j`` of ``fout`` and ``iout`` as lists, where the caller has them."""
         cm, lib = self._cm, self.library
         ek = tables.ek
         fr, ir = rows if rows is not None else (tables.fout[j].tolist(), tables.iout[j].tolist())
@@ -346,21 +315,19 @@ class ExactRecognizer:
             d = described.get(sid)
             if d is None:
                 d = described[sid] = (lib.goals[int(cm.goal[sid])], *cm.explain(sid))
-            hyps.append(_hypothesis(d[0], v / total, d[1], d[2]))
+            hyps.append(_fast_hypothesis(d[0], v / total, d[1], d[2]))
         return tuple(hyps)
 
-    def observe_many(
-        self, symbols: Sequence[str], *, extra_info: Mapping[str, Any] | None = None, time_ns: int | None = None
-    ) -> list[GoalBelief]:
+    def observe_many(self, symbols: Sequence[str], *, extra_info: Mapping[str, Any] | None = None,
+                     time_ns: int | None = None) -> list[GoalBelief]:  # fmt: skip
         """:meth:`observe` of each symbol in turn, the beliefs in a list: the same beliefs (bit for bit), in one
         call of the compiled step where it runs. ``extra_info``: entries appended to every belief's ``info``
         (the ``auto`` recognizer's tags), as ``dataclasses.replace`` of each would; ``time_ns``: every belief's."""
         out = self.observe_block(symbols, extra_info=extra_info, time_ns=time_ns)
         return out if isinstance(out, list) else list(out)
 
-    def observe_block(
-        self, symbols: Sequence[str], *, extra_info: Mapping[str, Any] | None = None, time_ns: int | None = None
-    ) -> Sequence[GoalBelief]:
+    def observe_block(self, symbols: Sequence[str], *, extra_info: Mapping[str, Any] | None = None,
+                      time_ns: int | None = None) -> Sequence[GoalBelief]:  # fmt: skip
         """:meth:`observe_many`, the beliefs as a :class:`~parc.recognition.belief.BeliefBlock` where the compiled
         step ran and every symbol was a terminal (the columns of the step; each belief built when read, so a writer
         of lines builds none: :func:`parc.events.block_lines`), else a list."""
@@ -412,14 +379,8 @@ class ExactRecognizer:
             p_end=tables.pend[:m].copy(), log_evidence=evid,
         )  # fmt: skip
 
-    def _beliefs(
-        self,
-        symbols: Sequence[str],
-        tables: ExactTables,
-        m: int,
-        extra_info: Mapping[str, Any] | None,
-        time_ns: int | None,
-    ) -> list[GoalBelief]:
+    def _beliefs(self, symbols: Sequence[str], tables: ExactTables, m: int, extra_info: Mapping[str, Any] | None,
+                 time_ns: int | None) -> list[GoalBelief]:  # fmt: skip
         """The block's beliefs built one by one (a block with an unknown symbol: its belief is the one before)."""
         cm, lib = self._cm, self.library
         goals, terms, k = lib.goals, lib.terminals, tables.k
@@ -488,13 +449,13 @@ class ExactRecognizer:
         return self._belief_one(tables, extra_info, time_ns)
 
     def _belief_one(self, tables: ExactTables, extra_info: Mapping[str, Any] | None, time_ns: int | None) -> GoalBelief:
-        """:meth:`_beliefs` of a block of one terminal (the live path), the same belief in fewer steps: the row's
-        numbers read as two lists, the belief and its explanations built without the dataclasses' checks."""
+        """:meth:`_beliefs` of a block of one terminal (the live path), the same belief in fewer steps (the row read
+        as two lists, the belief and its explanations built as ``belief.fast_belief`` builds them)."""
         lib = self.library
         fr, ir = tables.fout[0].tolist(), tables.iout[0].tolist()
         if ir[0] == 0:
             self.log_evidence += math.log(fr[0])
-            flags: frozenset[str] = _NONE
+            flags: frozenset[str] = frozenset()
         else:
             flags = _UNEXPLAINED
         f = fr[1]
@@ -511,13 +472,11 @@ class ExactRecognizer:
             acts = _pairs(terms, ir[ia : ia + k], fr[fa : fa + k])
             syms = _pairs(terms, ir[is_ : is_ + k], fr[fs : fs + k])
         self._n += 1
-        info = {"recognizer": "exact", "n_states": ir[1], "log_evidence": self.log_evidence,
-                "p_finished": f, "p_end": fr[2]}  # fmt: skip
-        if extra_info:
-            info.update(extra_info)
+        info = {"recognizer": "exact", "n_states": ir[1], "log_evidence": self.log_evidence, "p_finished": f, "p_end": fr[2]}
+        info.update(extra_info or ())
         expl = self._explanations(tables, 0, (fr, ir)) if tables.ek > 0 else ()
         g = tables.n_goals
-        belief = _goal_belief(lib.goals, tuple(fr[4 : 4 + g]), acts, self._n, syms, time_ns, flags, expl, info)
+        belief = _fast_belief(lib.goals, tuple(fr[4 : 4 + g]), acts, self._n, syms, time_ns, flags, expl, info)
         self._belief = belief
         return belief
 
