@@ -265,3 +265,21 @@ def test_the_layered_closure_gives_the_numpy_steps_beliefs_with_the_papers_noise
     assert _run(rec, stream, 1) == ref
     assert np.array_equal(rec._b, ref_rec._b) and np.array_equal(rec._occ, ref_rec._occ)
     assert not tables.work[1].any() and not tables.work[2].any()  # the scratch rows left zero
+
+
+@needs_kernel
+def test_past_the_layer_budget_the_last_layer_is_every_state(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Where the listed layers would hold too many states (a long cycle of silent moves), the list stops with a
+    layer of every state: the step is then the flat one, with the same bits."""
+    from parc.corpus.named import EXP2_NOISE
+
+    lib = load_library("kitchen-coco").with_noise(EXP2_NOISE)
+    stream = [s for sc in sample_scenarios(lib, 3, seed=2) for s in sc.observed]
+    monkeypatch.setenv("PARC_KERNELS", "numpy")
+    ref = _run(ExactRecognizer(lib, explain_k=0), stream, 1)
+    monkeypatch.setenv("PARC_KERNELS", "numba")
+    monkeypatch.setattr(exact_kernel, "LAYER_BUDGET", 0)
+    rec = ExactRecognizer(lib, explain_k=0)
+    tables = rec._kernel_tables()
+    assert tables is not None and len(tables.lay_start) == 3 and tables.lay_start[2] - tables.lay_start[1] == tables.n
+    assert _run(rec, stream, 5) == ref
