@@ -43,6 +43,8 @@ from parc.plan.execution import DONE, ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
 from parc.recognition import exact_kernel
 from parc.recognition.belief import FLAG_FINISHED, FLAG_TRUNCATED, BeliefBlock, GoalBelief, PlanHypothesis
+from parc.recognition.belief import fast_belief as _fast_belief
+from parc.recognition.belief import fast_hypothesis as _fast_hypothesis
 from parc.recognition.compiled import (
     FLAG_UNEXPLAINED,
     CompiledModel,
@@ -276,6 +278,8 @@ class ExactRecognizer:
         state spaces), and on a short stream over a small library (:func:`parc.recognition.exact_kernel.wanted`:
         loading the compiled step would cost more than it saves). With explanations the kernel also finds the
         heaviest states (:meth:`_explanations`: make_belief's, bit for bit)."""
+        if self._tables is not None and exact_kernel.ready():  # (the live path: loaded, not switched off)
+            return self._tables
         if self._t0 is None:
             self._t0 = time.monotonic()
         age = time.monotonic() - self._t0
@@ -286,43 +290,44 @@ class ExactRecognizer:
             self._tables = ExactTables(self._sp, cm.goal, cm.finished, cm.n_goals, self.top_k, self.explain_k)
         return self._tables
 
-    def _explanations(self, tables: ExactTables, j: int) -> tuple[PlanHypothesis, ...]:
+    def _explanations(self, tables: ExactTables, j: int, rows: tuple[list[float], list[int]] | None = None) -> tuple[PlanHypothesis, ...]:
         """Row ``j``'s explanations, as :func:`~parc.recognition.compiled.make_belief` gives them: the kernel's
         heaviest states, or, where states tie at the edge of the ``explain_k`` kept (``top_n``), numpy's choice
-        among them made as make_belief makes it, from the belief (so only for the last row of a block)."""
+        among them made as make_belief makes it, from the belief (so only for the last row of a block); ``rows``:
+        row ``j`` of ``fout`` and ``iout`` as lists, where the caller has them."""
         cm, lib = self._cm, self.library
-        total = float(tables.tot[j])
-        if int(tables.top_n[j]) > tables.ek:
+        ek = tables.ek
+        fr, ir = rows if rows is not None else (tables.fout[j].tolist(), tables.iout[j].tolist())
+        total = fr[3]
+        if ir[2] > ek:
             ids = np.flatnonzero(self._b)
             w = self._b[ids]
-            k = min(tables.ek, len(ids))
+            k = min(ek, len(ids))
             top = np.argpartition(-w, k - 1)[:k] if len(ids) > k else np.arange(len(ids))
             top = top[np.lexsort((ids[top], -w[top]))]
             pairs = [(int(ids[i]), float(w[i])) for i in top.tolist()]
         else:
-            row_i, row_w = tables.top_ids[j].tolist(), tables.top_w[j].tolist()
-            pairs = [(i, v) for i, v in zip(row_i, row_w, strict=True) if i >= 0]
+            f0, i0 = tables.f_top, tables.i_top
+            pairs = [(i, v) for i, v in zip(ir[i0 : i0 + ek], fr[f0 : f0 + ek], strict=True) if i >= 0]
         described = self._described  # per state: its goal's name, tree and actions done (cm.explain's, memoised)
         hyps = []
         for sid, v in pairs:
             d = described.get(sid)
             if d is None:
                 d = described[sid] = (lib.goals[int(cm.goal[sid])], *cm.explain(sid))
-            hyps.append(PlanHypothesis(d[0], v / total, d[1], d[2]))
+            hyps.append(_fast_hypothesis(d[0], v / total, d[1], d[2]))
         return tuple(hyps)
 
-    def observe_many(
-        self, symbols: Sequence[str], *, extra_info: Mapping[str, Any] | None = None, time_ns: int | None = None
-    ) -> list[GoalBelief]:
+    def observe_many(self, symbols: Sequence[str], *, extra_info: Mapping[str, Any] | None = None,
+                     time_ns: int | None = None) -> list[GoalBelief]:  # fmt: skip
         """:meth:`observe` of each symbol in turn, the beliefs in a list: the same beliefs (bit for bit), in one
         call of the compiled step where it runs. ``extra_info``: entries appended to every belief's ``info``
         (the ``auto`` recognizer's tags), as ``dataclasses.replace`` of each would; ``time_ns``: every belief's."""
         out = self.observe_block(symbols, extra_info=extra_info, time_ns=time_ns)
         return out if isinstance(out, list) else list(out)
 
-    def observe_block(
-        self, symbols: Sequence[str], *, extra_info: Mapping[str, Any] | None = None, time_ns: int | None = None
-    ) -> Sequence[GoalBelief]:
+    def observe_block(self, symbols: Sequence[str], *, extra_info: Mapping[str, Any] | None = None,
+                      time_ns: int | None = None) -> Sequence[GoalBelief]:  # fmt: skip
         """:meth:`observe_many`, the beliefs as a :class:`~parc.recognition.belief.BeliefBlock` where the compiled
         step ran and every symbol was a terminal (the columns of the step; each belief built when read, so a writer
         of lines builds none: :func:`parc.events.block_lines`), else a list."""
@@ -374,14 +379,8 @@ class ExactRecognizer:
             p_end=tables.pend[:m].copy(), log_evidence=evid,
         )  # fmt: skip
 
-    def _beliefs(
-        self,
-        symbols: Sequence[str],
-        tables: ExactTables,
-        m: int,
-        extra_info: Mapping[str, Any] | None,
-        time_ns: int | None,
-    ) -> list[GoalBelief]:
+    def _beliefs(self, symbols: Sequence[str], tables: ExactTables, m: int, extra_info: Mapping[str, Any] | None,
+                 time_ns: int | None) -> list[GoalBelief]:  # fmt: skip
         """The block's beliefs built one by one (a block with an unknown symbol: its belief is the one before)."""
         cm, lib = self._cm, self.library
         goals, terms, k = lib.goals, lib.terminals, tables.k
@@ -450,30 +449,34 @@ class ExactRecognizer:
         return self._belief_one(tables, extra_info, time_ns)
 
     def _belief_one(self, tables: ExactTables, extra_info: Mapping[str, Any] | None, time_ns: int | None) -> GoalBelief:
-        """:meth:`_beliefs` of a block of one terminal (the live path), the same belief in fewer steps."""
+        """:meth:`_beliefs` of a block of one terminal (the live path), the same belief in fewer steps (the row read
+        as two lists, the belief and its explanations built as ``belief.fast_belief`` builds them)."""
         lib = self.library
-        if int(tables.status[0]) == 0:
-            self.log_evidence += math.log(float(tables.z[0]))
+        fr, ir = tables.fout[0].tolist(), tables.iout[0].tolist()
+        if ir[0] == 0:
+            self.log_evidence += math.log(fr[0])
             flags: frozenset[str] = frozenset()
         else:
             flags = _UNEXPLAINED
-        f = float(tables.fin[0])
+        f = fr[1]
         if f > 0.5:
             flags = flags | _FINISHED
         if self._cm.em.n_truncated > 0:
             flags = flags | _TRUNCATED
         acts: tuple[tuple[str, float], ...] = ()
         syms: tuple[tuple[str, float], ...] = ()
-        if tables.k > 0:
+        k = tables.k
+        if k > 0:
             terms = lib.terminals
-            acts = _pairs(terms, tables.act_idx[0].tolist(), tables.act_val[0].tolist())
-            syms = _pairs(terms, tables.sym_idx[0].tolist(), tables.sym_val[0].tolist())
+            fa, fs, ia, is_ = tables.f_act, tables.f_sym, tables.i_act, tables.i_sym
+            acts = _pairs(terms, ir[ia : ia + k], fr[fa : fa + k])
+            syms = _pairs(terms, ir[is_ : is_ + k], fr[fs : fs + k])
         self._n += 1
-        info = {"recognizer": "exact", "n_states": int(tables.nsup[0]), "log_evidence": self.log_evidence,
-                "p_finished": f, "p_end": float(tables.pend[0])}  # fmt: skip
+        info = {"recognizer": "exact", "n_states": ir[1], "log_evidence": self.log_evidence, "p_finished": f, "p_end": fr[2]}
         info.update(extra_info or ())
-        expl = self._explanations(tables, 0) if tables.ek > 0 else ()
-        belief = GoalBelief(lib.goals, tuple(tables.g[0].tolist()), acts, self._n, syms, time_ns, flags, expl, info)
+        expl = self._explanations(tables, 0, (fr, ir)) if tables.ek > 0 else ()
+        g = tables.n_goals
+        belief = _fast_belief(lib.goals, tuple(fr[4 : 4 + g]), acts, self._n, syms, time_ns, flags, expl, info)
         self._belief = belief
         return belief
 

@@ -15,7 +15,7 @@ from typing import Any
 import numba  # type: ignore[import-untyped,import-not-found,unused-ignore]
 import numpy as np
 
-from parc.recognition.numpy_sums import pairwise_sum
+from parc.recognition.numpy_sums import pairwise_sum, sparse_pairwise_sum
 
 njit = numba.njit(cache=True, nogil=True)
 
@@ -111,33 +111,33 @@ def top_k(mass: Any, lo: int, t: int, total: float, k: int, idx: Any, val: Any) 
 
 
 @njit  # type: ignore[misc]
-def _heaviest(b: Any, ek: int, top_ids: Any, top_w: Any, s: int) -> int:
-    """The ``ek`` heaviest positive entries of ``b`` into row ``s`` (heaviest first, ties to the lower index; -1
-    past them), and how many positive entries weigh at least the last one kept: more than ``ek`` means a tie at
-    the edge, where ``numpy.argpartition`` (``make_belief``'s choice) may keep another of the tied states."""
+def _heaviest(b: Any, ek: int, top_ids: Any, top_w: Any) -> int:
+    """The ``ek`` heaviest positive entries of ``b`` into ``top_ids``/``top_w`` (heaviest first, ties to the lower
+    index; -1 past them), and how many positive entries weigh at least the last one kept: more than ``ek`` means
+    a tie at the edge, where ``numpy.argpartition`` (``make_belief``'s choice) may keep another of the tied states."""
     filled = 0
     for r in range(ek):
-        top_ids[s, r] = -1
-        top_w[s, r] = 0.0
+        top_ids[r] = -1
+        top_w[r] = 0.0
     for i in range(len(b)):
         w = b[i]
         if not w > 0:
             continue
         if filled == ek:
-            if w <= top_w[s, ek - 1]:  # (a later index loses a tie)
+            if w <= top_w[ek - 1]:  # (a later index loses a tie)
                 continue
         else:
             filled += 1
         q = filled - 1
-        while q > 0 and top_w[s, q - 1] < w:
-            top_ids[s, q] = top_ids[s, q - 1]
-            top_w[s, q] = top_w[s, q - 1]
+        while q > 0 and top_w[q - 1] < w:
+            top_ids[q] = top_ids[q - 1]
+            top_w[q] = top_w[q - 1]
             q -= 1
-        top_ids[s, q] = i
-        top_w[s, q] = w
+        top_ids[q] = i
+        top_w[q] = w
     if filled < ek:
         return filled
-    last = top_w[s, ek - 1]
+    last = top_w[ek - 1]
     count = 0
     for i in range(len(b)):
         count += b[i] >= last
@@ -191,6 +191,95 @@ def _rows_dot4(d: Any, r: int, x: Any, n: int, out: Any) -> None:
 
 
 @njit  # type: ignore[misc]
+def _rows_dot4c(dc: Any, dv: Any, r: int, x: Any, n: int, out: Any) -> None:
+    """:func:`_rows_dot4` over the prediction matrix stored as codes (``dv[dc[i, j]]`` is its entry: the same
+    numbers, a quarter of the bytes, which a large library streams from memory every observation)."""
+    a0 = a1 = b0 = b1 = c0 = c1 = e0 = e1 = 0.0
+    da, db, dd, de = dc[r], dc[r + 1], dc[r + 2], dc[r + 3]
+    j = np.uint64(0)
+    u1, u8 = np.uint64(1), np.uint64(8)
+    c = n
+    while c >= 8:
+        for q in (6, 4, 2, 0):
+            p0 = j + np.uint64(q)
+            p1 = p0 + u1
+            x0 = x[p0]
+            x1 = x[p1]
+            a0 = dv[da[p0]] * x0 + a0
+            a1 = dv[da[p1]] * x1 + a1
+            b0 = dv[db[p0]] * x0 + b0
+            b1 = dv[db[p1]] * x1 + b1
+            c0 = dv[dd[p0]] * x0 + c0
+            c1 = dv[dd[p1]] * x1 + c1
+            e0 = dv[de[p0]] * x0 + e0
+            e1 = dv[de[p1]] * x1 + e1
+        j += u8
+        c -= 8
+    while c > 0:
+        x0 = x[j]
+        a0 = dv[da[j]] * x0 + a0
+        b0 = dv[db[j]] * x0 + b0
+        c0 = dv[dd[j]] * x0 + c0
+        e0 = dv[de[j]] * x0 + e0
+        if c >= 2:
+            x1 = x[j + u1]
+            a1 = dv[da[j + u1]] * x1 + a1
+            b1 = dv[db[j + u1]] * x1 + b1
+            c1 = dv[dd[j + u1]] * x1 + c1
+            e1 = dv[de[j + u1]] * x1 + e1
+        j += np.uint64(2)
+        c -= 2
+    out[r] = 0.0 + (a0 + a1)
+    out[r + 1] = 0.0 + (b0 + b1)
+    out[r + 2] = 0.0 + (c0 + c1)
+    out[r + 3] = 0.0 + (e0 + e1)
+
+
+@njit  # type: ignore[misc]
+def _row_dotc(dc: Any, dv: Any, i: int, x: Any, n: int) -> float:
+    """:func:`_row_dot` over the coded matrix (:func:`_rows_dot4c`)."""
+    a0 = 0.0
+    a1 = 0.0
+    row = dc[i]
+    j = 0
+    c = n
+    while c >= 8:
+        t0 = dv[row[j + 6]] * x[j + 6] + a0
+        t1 = dv[row[j + 7]] * x[j + 7] + a1
+        t0 = dv[row[j + 4]] * x[j + 4] + t0
+        t1 = dv[row[j + 5]] * x[j + 5] + t1
+        t0 = dv[row[j + 2]] * x[j + 2] + t0
+        t1 = dv[row[j + 3]] * x[j + 3] + t1
+        a0 = dv[row[j]] * x[j] + t0
+        a1 = dv[row[j + 1]] * x[j + 1] + t1
+        j += 8
+        c -= 8
+    while c > 0:
+        a0 = dv[row[j]] * x[j] + a0
+        if c >= 2:
+            a1 = dv[row[j + 1]] * x[j + 1] + a1
+        j += 2
+        c -= 2
+    return 0.0 + (a0 + a1)
+
+
+@njit  # type: ignore[misc]
+def coded_rows(dc: Any, dv: Any, x: Any) -> Any:
+    """Every row of ``numpy.einsum("ij,j->i", dv[dc], x)`` as :func:`run_block` computes them over a coded
+    prediction matrix (the loader's check and the tests')."""
+    rows, n = dc.shape
+    out = np.empty(rows)
+    r = 0
+    while r + 4 <= rows:
+        _rows_dot4c(dc, dv, r, x, n, out)
+        r += 4
+    while r < rows:
+        out[r] = _row_dotc(dc, dv, r, x, n)
+        r += 1
+    return out
+
+
+@njit  # type: ignore[misc]
 def dense_rows(d: Any, x: Any) -> Any:
     """Every row of ``numpy.einsum("ij,j->i", d, x)`` as :func:`run_block` computes them (four at a time with
     :func:`_rows_dot4`, the rest with :func:`_row_dot`; the loader's check and the tests')."""
@@ -207,54 +296,94 @@ def dense_rows(d: Any, x: Any) -> Any:
 
 
 @njit  # type: ignore[misc]
-def run_block(
-    obs: Any,
-    b: Any,
-    occ: Any,
-    estart: Any,
-    erow: Any,
-    ecol: Any,
-    evals: Any,
-    srow: Any,
-    scol: Any,
-    svals: Any,
-    tol: float,
-    max_chain: int,
-    goal: Any,
-    finished: Any,
-    dense: Any,
-    pstart: Any,
-    pc: Any,
-    pv: Any,
-    sparse: bool,
-    t: int,
-    k: int,
-    z_out: Any,
-    status: Any,
-    g_out: Any,
-    fin_out: Any,
-    nsup_out: Any,
-    pend_out: Any,
-    act_idx: Any,
-    act_val: Any,
-    sym_idx: Any,
-    sym_val: Any,
-    work: Any,
-    ek: int,
-    top_ids: Any,
-    top_w: Any,
-    top_n: Any,
-    tot_out: Any,
-) -> None:
-    """The exact filter over the observations ``obs`` (symbol ids; -1: not a terminal), updating the belief
-    ``b`` and its silent closure ``occ`` in place, and the numbers of every posterior into the ``*_out``
-    rows (see :meth:`parc.recognition.exact.ExactRecognizer.observe_many`). ``status``: 0 a Bayes step, 1
-    unexplained (the emission's mass is 0 or not finite: the belief is kept), 2 unknown symbol (skipped).
+def _closure(
+    b: Any, occ: Any, sa: Any, sb: Any, srow: Any, scol: Any, svals: Any, lay_start: Any, lay_idx: Any, lent_start: Any,
+    lrow: Any, lcol: Any, lval: Any, leaf_start: Any, leaf_idx: Any, bound: float, max_chain: int, n: int,
+) -> None:  # fmt: skip
+    """``occ += Σ_k S^k b`` (``k >= 1``), the chain cut as the numpy path cuts it (:meth:`SparseModel.closure`):
+    the same products and sums, bit for bit, at the cost of each layer's support. Layer 1 moves the whole
+    belief (every silent entry, in order); layer ``j`` is non-zero only on ``L_j`` (``lay_idx[lay_start[j - 1]:
+    lay_start[j]]``, sorted: every state ``j`` silent moves can reach, :func:`~parc.recognition.exact_kernel.
+    silent_layers`; past the last listed layer, the last; ``leaf_idx[leaf_start[j - 1]:leaf_start[j]]``: the
+    leaves of the pairwise sum that hold them), so layer ``j + 1`` pushes only the entries of the rows of ``L_j``
+    (``lrow``/``lcol``/``lval[lent_start[j - 1]:lent_start[j]]``: the silent matrix's entries from those rows, in
+    its order, so every state receives its additions in the order the flat pass adds them; an absent row would
+    add exact zeros), and its mass, its addition to ``occ`` and its clearing run over ``L_j``. ``sa`` and ``sb`` are zero on entry and left zero."""
+    if max_chain <= 0:
+        return
+    n_lay = len(lay_start) - 1
+    nxt = sa
+    for e in range(len(srow)):
+        nxt[scol[e]] += svals[e] * b[srow[e]]
+    other = sb
+    q = 0
+    for j in range(1, max_chain + 1):
+        q = min(j, n_lay) - 1
+        p0, p1 = lay_start[q], lay_start[q + 1]
+        mass = 0.0 + sparse_pairwise_sum(nxt, n, leaf_idx, leaf_start[q], leaf_start[q + 1])
+        if mass <= 0:
+            break
+        for p in range(p0, p1):
+            i = lay_idx[p]
+            occ[i] += nxt[i]
+        if mass <= bound or j == max_chain:
+            break
+        for e in range(lent_start[q], lent_start[q + 1]):  # the next layer from this one's rows
+            other[lcol[e]] += lval[e] * nxt[lrow[e]]
+        for p in range(p0, p1):
+            nxt[lay_idx[p]] = 0.0
+        nxt, other = other, nxt
+    for p in range(lay_start[q], lay_start[q + 1]):
+        nxt[lay_idx[p]] = 0.0
 
-    ``work``: a (5, n) scratch array. With ``ek > 0``, the explanations' states too (:func:`_heaviest`): ``top_ids``/``top_w``
-    the ``ek`` heaviest, ``top_n`` how many states weigh at least the last of them, ``tot_out`` the belief's total (``make_belief``'s divisor)."""
+
+# The layout of run_block's packed arguments (mirrored by parc.recognition.exact_kernel.ExactTables): ``offs`` holds
+# the bounds of the segments of ``utab`` (uint32: erow, ecol, srow, scol, lrow, lcol, goal, finished), of ``vtab``
+# (float64: evals, svals, lval, pv, dval) and of ``jtab`` (int64: estart, lay_start, lay_idx, lent_start, leaf_start,
+# leaf_idx, pstart, pc), then the scalars sparse, t, k, ek, n_goals, coded (the prediction matrix given as the
+# codes ``dcode`` of the values ``dval``, not as the floats ``dense``); a row of ``fout`` (float64) holds one
+# observation's z, finished mass, end mass, belief total, goal masses, then the k next actions' and symbols'
+# masses and the ek explanations' weights; a row of ``iout`` (int64) its status, support size, top_n, then the
+# next actions' and symbols' indices and the explanations' states.
+_U0 = 0
+_V0 = 9
+_J0 = 15
+_S0 = 24
+
+
+@njit  # type: ignore[misc]
+def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, offs: Any, dense: Any, dcode: Any, tol: float,
+              max_chain: int, fout: Any, iout: Any, work: Any) -> None:  # fmt: skip
+    """The exact filter over the observations ``obs`` (symbol ids; -1: not a terminal), updating the belief
+    ``b`` and its silent closure ``occ`` in place, and the numbers of every posterior into the rows of ``fout``
+    and ``iout`` (see :meth:`parc.recognition.exact.ExactRecognizer.observe_many`). Status: 0 a Bayes step, 1
+    unexplained (the emission's mass is 0 or not finite: the belief is kept), 2 unknown symbol (skipped).
+    The tables come packed in a few arrays (the layout above), so that a call of one observation does not
+    pay the dispatch of some forty arguments.
+
+    ``work``: a (5, n) scratch array. With ``ek > 0``, the explanations' states too (:func:`_heaviest`): the
+    ``ek`` heaviest, how many states weigh at least the last of them (``top_n``), the belief's total
+    (``make_belief``'s divisor)."""
+    erow, ecol = utab[offs[_U0] : offs[_U0 + 1]], utab[offs[_U0 + 1] : offs[_U0 + 2]]
+    srow, scol = utab[offs[_U0 + 2] : offs[_U0 + 3]], utab[offs[_U0 + 3] : offs[_U0 + 4]]
+    lrow, lcol = utab[offs[_U0 + 4] : offs[_U0 + 5]], utab[offs[_U0 + 5] : offs[_U0 + 6]]
+    goal, finished = utab[offs[_U0 + 6] : offs[_U0 + 7]], utab[offs[_U0 + 7] : offs[_U0 + 8]]
+    evals, svals = vtab[offs[_V0] : offs[_V0 + 1]], vtab[offs[_V0 + 1] : offs[_V0 + 2]]
+    lval, pv = vtab[offs[_V0 + 2] : offs[_V0 + 3]], vtab[offs[_V0 + 3] : offs[_V0 + 4]]
+    dval = vtab[offs[_V0 + 4] : offs[_V0 + 5]]
+    estart, lay_start = jtab[offs[_J0] : offs[_J0 + 1]], jtab[offs[_J0 + 1] : offs[_J0 + 2]]
+    lay_idx, lent_start = jtab[offs[_J0 + 2] : offs[_J0 + 3]], jtab[offs[_J0 + 3] : offs[_J0 + 4]]
+    leaf_start, leaf_idx = jtab[offs[_J0 + 4] : offs[_J0 + 5]], jtab[offs[_J0 + 5] : offs[_J0 + 6]]
+    pstart, pc = jtab[offs[_J0 + 6] : offs[_J0 + 7]], jtab[offs[_J0 + 7] : offs[_J0 + 8]]
+    sparse = offs[_S0] != 0
+    t, k, ek, n_goals = offs[_S0 + 1], offs[_S0 + 2], offs[_S0 + 3], offs[_S0 + 4]
+    coded = offs[_S0 + 5] != 0
+    kk, ekk = max(k, 1), max(ek, 1)
+    f_act = 4 + n_goals
+    f_sym = f_act + kk
+    f_top = f_sym + kk
+    i_act, i_sym, i_top = 3, 3 + kk, 3 + 2 * kk
     n = len(b)
-    n_goals = g_out.shape[1]
     w = work[0]
     sa = work[1]
     sb = work[2]
@@ -264,47 +393,32 @@ def run_block(
     gacc = np.empty(n_goals)
     has_silent = len(scol) > 0
     for s in range(len(obs)):
+        fr = fout[s]
+        ir = iout[s]
         o = obs[s]
         if o < 0:
-            status[s] = 2
+            ir[0] = 2
             continue
         for i in range(n):
             w[i] = 0.0
         for e in range(np.uint64(estart[o]), np.uint64(estart[o + 1])):
             w[ecol[e]] += evals[e] * occ[erow[e]]
         z = _sum(w, n)
-        z_out[s] = z
+        fr[0] = z
         if not (z > 0 and np.isfinite(z)):
-            status[s] = 1
+            ir[0] = 1
         else:
-            status[s] = 0
+            ir[0] = 0
             for i in range(n):
                 x = w[i] / z
                 b[i] = x
                 occ[i] = x
             if has_silent:
                 bound = tol * _sum(b, n)
-                cur = b  # the first layer moves the belief, the next ones the scratch rows (zeroed before use)
-                nxt = sa
-                first = True
-                for _ in range(max_chain):
-                    for i in range(n):
-                        nxt[i] = 0.0
-                    for e in range(len(srow)):
-                        nxt[scol[e]] += svals[e] * cur[srow[e]]
-                    mass = _sum(nxt, n)
-                    if mass <= 0:
-                        break
-                    for i in range(n):
-                        occ[i] += nxt[i]
-                    if mass <= bound:
-                        break
-                    if first:
-                        cur = nxt
-                        nxt = sb
-                        first = False
-                    else:
-                        cur, nxt = nxt, cur
+                _closure(
+                    b, occ, sa, sb, srow, scol, svals, lay_start, lay_idx, lent_start, lrow, lcol, lval, leaf_start, leaf_idx,
+                    bound, max_chain, n,
+                )  # fmt: skip
         # the posterior's numbers (make_belief's): support, goal masses, finished mass, prediction
         for q in range(n_goals):
             gacc[q] = 0.0
@@ -320,16 +434,24 @@ def run_block(
                     fw[f] = x
                     f += 1
         total = _sum(cw, m)
-        nsup_out[s] = m
-        tot_out[s] = total
+        ir[1] = m
+        fr[3] = total
         if ek > 0:
-            top_n[s] = _heaviest(b, ek, top_ids, top_w, s)
+            ir[2] = _heaviest(b, ek, ir[i_top : i_top + ekk], fr[f_top : f_top + ekk])
         for q in range(n_goals):
-            g_out[s, q] = gacc[q] / total
-        fin_out[s] = _sum(fw, f) / total
+            fr[4 + q] = gacc[q] / total
+        fr[1] = _sum(fw, f) / total
         if sparse:
             for r in range(2 * t + 1):
                 pred[r] = _row_dot_sparse(pstart, pc, pv, r, occ)
+        elif coded:
+            r = 0
+            while r + 4 <= 2 * t + 1:
+                _rows_dot4c(dcode, dval, r, occ, n, pred)
+                r += 4
+            while r < 2 * t + 1:
+                pred[r] = _row_dotc(dcode, dval, r, occ, n)
+                r += 1
         else:
             r = 0
             while r + 4 <= 2 * t + 1:
@@ -340,10 +462,10 @@ def run_block(
                 r += 1
         sym_total = _sum(pred, t)
         pred_total = sym_total + pred[2 * t]
-        pend_out[s] = pred[2 * t] / pred_total if pred_total > 0 else 0.0
+        fr[2] = pred[2 * t] / pred_total if pred_total > 0 else 0.0
         act_total = _sum(pred[t:], t)
-        top_k(pred, t, t, act_total, k, act_idx[s], act_val[s])
-        top_k(pred, 0, t, sym_total, k, sym_idx[s], sym_val[s])
+        top_k(pred, t, t, act_total, k, ir[i_act : i_act + kk], fr[f_act : f_act + kk])
+        top_k(pred, 0, t, sym_total, k, ir[i_sym : i_sym + kk], fr[f_sym : f_sym + kk])
 
 
 @njit  # type: ignore[misc]
