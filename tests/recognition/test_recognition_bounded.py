@@ -33,7 +33,9 @@ def test_lazy_exact_equals_eager_exact(name: str, lib: PlanLibrary) -> None:
 
 
 @pytest.mark.parametrize(("name", "lib"), LIBRARIES, ids=IDS)
-@pytest.mark.parametrize("options", [{"threshold": 1e-3}, {"threshold": 1e-2}, {"max_support": 5}, {"threshold": 0.05}])
+@pytest.mark.parametrize(
+    "options", [{"threshold": 1e-3}, {"threshold": 1e-2}, {"max_support": 5}, {"threshold": 0.05}, {"mass_cut": 0.02}]
+)
 def test_the_error_bound_never_under_reports(name: str, lib: PlanLibrary, options: dict[str, float]) -> None:
     """error_bound >= TV(bounded, exact) at every step; ``discarded_total`` never decreases along a stream."""
     bounded = BoundedRecognizer(lib, **options)  # type: ignore[arg-type]
@@ -252,15 +254,49 @@ def test_compiled_loops_give_the_numpy_floats(monkeypatch: pytest.MonkeyPatch) -
     scen = sample_scenarios(lib, 4, seed=5)
 
     def run() -> list[tuple[object, ...]]:
-        rec = BoundedRecognizer(lib, threshold=1e-4, max_cached_states=80)
         out = []
-        for s in scen:
-            rec.reset()
-            for b in recognize(rec, s.observed):
-                out.append((b.probabilities, b.info["discarded_total"], b.info["error_bound"], b.next_symbols))
+        for opts in ({"threshold": 1e-4}, {"mass_cut": 1e-3}):
+            rec = BoundedRecognizer(lib, max_cached_states=80, **opts)  # type: ignore[arg-type]
+            for s in scen:
+                rec.reset()
+                for b in recognize(rec, s.observed):
+                    out.append((b.probabilities, b.info["discarded_total"], b.info["error_bound"], b.next_symbols))
+                    out.append((b.info.get("cut"), b.explanations))
         return out
 
     fast = run()
     monkeypatch.setenv("PARC_KERNELS", "numpy")
     assert step_kernels() is None
     assert run() == fast
+
+
+def test_mass_floor_keeps_the_heaviest_states_holding_1_minus_eps() -> None:
+    """The relative cut's floor: the lightest masses under it hold at most eps, one bucket (an eighth of an octave)
+    more would hold more; the compiled loop and the numpy path give the same floor."""
+    from parc.recognition.mass_cut import mass_floor
+    from parc.recognition.step_tables import step_kernels
+
+    rng = np.random.default_rng(3)
+    k = step_kernels()
+    for n in (1, 7, 1000, 50_000):
+        w = rng.random(n) ** 12
+        w /= w.sum()
+        for eps in (1e-6, 1e-3, 0.05, 0.5):
+            f = mass_floor(w, eps)
+            assert float(w[w < f].sum()) <= eps * (1 + 1e-12)
+            assert f == 0.0 or float(w[w < f * 1.125].sum()) > eps * (1 - 1e-12) or f * 1.125 > w.max()
+            if k is not None:
+                assert mass_floor(w, eps, k) == f
+
+
+def test_mass_cut_drops_at_most_eps_a_step() -> None:
+    """``mass_cut``: each step drops at most that share of the successors' mass; the spec option reaches it."""
+    lib = generate_preset("paper-exp2", seed=0, order_probability=0.8).with_noise(PAPER)
+    rec = create_recognizer(lib, "exact:lazy=true:mass_cut=0.01")
+    assert isinstance(rec, BoundedRecognizer) and rec.mass_cut == 0.01 and not rec.exact
+    for s in sample_scenarios(lib, 3, seed=2):
+        rec.reset()
+        for b in recognize(rec, s.observed):
+            assert b.info["discarded_mass"] <= 0.01 + 1e-12 and b.info["cut"] >= 0
+    with pytest.raises(ValueError, match="mass_cut"):
+        BoundedRecognizer(lib, mass_cut=1.0)

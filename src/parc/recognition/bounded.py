@@ -106,6 +106,7 @@ class BoundedRecognizer:
         execution: ExecutionModel | None = None,
         threshold: float = 0.0,
         max_support: int | None = None,
+        mass_cut: float | None = None,
         budget_ms: float | None = None,
         max_cached_states: int = DEFAULT_CACHED_STATES,
         top_k: int = 3,
@@ -119,6 +120,9 @@ class BoundedRecognizer:
         if max_support is not None and max_support < 1:
             msg = f"max_support: expected a positive number of states, found {max_support}"
             raise ValueError(msg)
+        if mass_cut is not None and not 0.0 < mass_cut < 1.0:
+            msg = f"mass_cut: expected a share of the mass in (0, 1), found {mass_cut}"
+            raise ValueError(msg)
         if budget_ms is not None and not budget_ms > 0:
             msg = f"budget_ms: expected a positive time budget in milliseconds, found {budget_ms}"
             raise ValueError(msg)
@@ -127,6 +131,8 @@ class BoundedRecognizer:
         self.base_threshold = threshold
         self.threshold = threshold
         self.max_support = max_support
+        self.mass_cut = mass_cut
+        self.cut = threshold  # the floor of the last step's cut: the threshold, or the relative cut's floor above it
         self.budget_ms = budget_ms
         self.top_k = top_k
         self.explain_k = explain_k
@@ -140,13 +146,16 @@ class BoundedRecognizer:
     @property
     def exact(self) -> bool:
         """Whether the recognizer never drops mass (threshold 0, no support bound, no budget)."""
-        return self.base_threshold == 0 and self.max_support is None and self.budget_ms is None
+        return (
+            self.base_threshold == 0 and self.max_support is None and self.budget_ms is None and self.mass_cut is None
+        )
 
     def reset(self) -> None:
         cm = self._cm
         ids, p = cm.initial()
         self._ids, self._w = cm.aggregate(ids, np.asarray(p, dtype=np.float64) / float(np.sum(p)))
         self._ledger.reset()
+        self.cut = self.threshold
         self._n = 0
         self.log_evidence = 0.0  # log of the evidence of the mass kept (exact when nothing was dropped)
         self._close()
@@ -208,19 +217,22 @@ class BoundedRecognizer:
     def _close(self) -> None:
         """The occupancy of the belief (missing chains folded in); with a threshold, the chain states
         lighter than it are dropped too, their mass added to the ghost (it can emit at most ``max M``)."""
-        occ_i, occ_w, v = self._cm.closure(self._ids, self._w, self.tol, self.threshold)
+        occ_i, occ_w, v = self._cm.closure(self._ids, self._w, self.tol, self.cut)
         self._occ: tuple[IntArray, FloatArray] = (occ_i, occ_w)
         self._ghost_pending = v
 
     def _prune(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray, float]:
         """Drop the states below the threshold (and beyond ``max_support``); returns the mass dropped."""
-        if self.max_support is None and self.threshold > 0:
-            ki, kw, dw = self._cm.split(ids, w, self.threshold)
+        self.cut = self.threshold
+        if self.mass_cut is not None:
+            self.cut = max(self.cut, self._cm.mass_floor(w, self.mass_cut))
+        if self.max_support is None and self.cut > 0:
+            ki, kw, dw = self._cm.split(ids, w, self.cut)
             if len(dw) == 0:
                 return ids, w, 0.0
             if len(ki):  # (else: keep the heaviest, below)
                 return ki, kw, min(float(dw.sum()), 1.0 - 1e-300)
-        keep = w >= self.threshold if self.threshold > 0 else None
+        keep = w >= self.cut if self.cut > 0 else None
         if self.max_support is not None and len(w) > self.max_support:
             k = self.max_support
             top = np.zeros(len(w), dtype=bool)
@@ -245,8 +257,8 @@ class BoundedRecognizer:
         """Next symbols and actions from the occupancy; when bounded, from its states heavier than a
         hundredth of the threshold (the rest carries too little mass to change a top-k list)."""
         occ_i, occ_w = self._occ
-        if self.threshold > 0:
-            occ_i, occ_w, _ = self._cm.split(occ_i, occ_w, self.threshold * 0.01)
+        if self.cut > 0:
+            occ_i, occ_w, _ = self._cm.split(occ_i, occ_w, self.cut * 0.01)
         return self._cm.predict(occ_i, occ_w)
 
     def _make(self, time_ns: int | None, flags: frozenset[str]) -> GoalBelief:
@@ -256,6 +268,7 @@ class BoundedRecognizer:
             self._ids,
             self._w,
             self._prediction(),
+            sums=cm.belief_sums(self._ids, self._w),
             n_observations=self._n,
             time_ns=time_ns,
             flags=flags,
@@ -265,6 +278,7 @@ class BoundedRecognizer:
                 "n_enumerated": len(self._occ[0]),
                 "log_evidence": self.log_evidence,
                 "threshold": self.threshold,
+                **({"cut": self.cut} if self.mass_cut is not None else {}),
                 **self._ledger.info(),
             },
             top_k=self.top_k,

@@ -1259,13 +1259,14 @@ def make_belief(
     info: dict[str, Any],
     top_k: int,
     explain_k: int,
-    sums: tuple[float, FloatArray, float, IntArray] | None = None,
+    sums: tuple[float, FloatArray, float, IntArray | None] | None = None,
 ) -> GoalBelief:
     """A :class:`GoalBelief` from weighted states ``(ids, w)`` and a prediction from :meth:`CompiledModel.predict`.
 
     Called once per observation by every recognizer: plain reductions and list conversions rather than
     numpy scalars (the same floating-point operations, so the same bits). ``sums``: those reductions already
-    taken (:meth:`CompiledModel.belief_sums_kernel`: total, P(goal), P(finished), the heaviest entries)."""
+    taken (:meth:`CompiledModel.belief_sums_kernel`: total, P(goal), P(finished), the heaviest entries; None:
+    chosen here)."""
     top: IntArray | None = None
     if sums is None:
         total = float(_add_reduce(w))

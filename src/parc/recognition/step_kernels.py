@@ -19,10 +19,14 @@ latency (the states a step reads are scattered over tables larger than the cache
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numba  # type: ignore[import-untyped,import-not-found,unused-ignore]
 import numpy as np
+
+from parc.recognition.mass_cut import FLOOR_EMIN, FLOOR_SUB
+from parc.recognition.numpy_sums import pairwise_sum
 
 njit = numba.njit(cache=True, nogil=True)
 #: inlined into its callers at numba's level: a call of a compiled function that takes arrays costs their reference
@@ -199,3 +203,66 @@ def split(ids: Any, w: Any, threshold: float) -> tuple[Any, Any, Any]:
             dw[b] = v
             b += 1
     return ki[:a], kw[:a], dw[:b]
+
+
+@njit  # type: ignore[misc]
+def belief_sums(ids: Any, w: Any, goal: Any, finished: Any, n_goals: int) -> tuple[float, Any, float]:
+    """The sums :func:`parc.recognition.compiled.make_belief` takes of ``(ids, w)``, with its bits: the total
+    (numpy's pairwise sum), ``P(goal)`` (summed in array order, as :func:`numpy.bincount`, over the total) and
+    the finished mass (pairwise over the finished entries, over the total)."""
+    m = len(w)
+    total = 0.0 + pairwise_sum(w, 0, m)
+    g = np.zeros(n_goals)
+    fw = np.empty(m)
+    nf = 0
+    for i in range(m):
+        s = ids[i]
+        g[goal[s]] += w[i]
+        if finished[s]:
+            fw[nf] = w[i]
+            nf += 1
+    for j in range(n_goals):
+        g[j] = g[j] / total
+    return total, g, (0.0 + pairwise_sum(fw, 0, nf)) / total
+
+
+@njit  # type: ignore[misc]
+def floor_buckets(w: Any) -> Any:
+    """The bucket of each mass ``0 < w <= 1`` for :func:`mass_floor` (:mod:`parc.recognition.mass_cut`): its
+    exponent and the mantissa's top 3 bits, read from its IEEE bits (``bits >> 49``), less those of
+    ``2^FLOOR_EMIN``; 0 below."""
+    bits = w.view(np.int64)
+    base = (1022 + FLOOR_EMIN) * FLOOR_SUB
+    out = np.empty(len(w), dtype=np.int64)
+    for i in range(len(w)):
+        out[i] = max((bits[i] >> 49) - base, 0)
+    return out
+
+
+@njit  # type: ignore[misc]
+def mass_floor(w: Any, eps: float) -> float:
+    """The largest bucket edge ``f`` (:func:`floor_buckets`) with ``Σ_{w < f} w ≤ eps``: the masses summed per
+    bucket in array order, the buckets from the lightest up (what the numpy path computes with ``bincount`` and
+    ``cumsum``). 0 when even the lightest bucket holds more than ``eps``."""
+    b = floor_buckets(w)
+    nb = (1 - FLOOR_EMIN) * FLOOR_SUB + FLOOR_SUB
+    acc = np.zeros(nb)
+    for i in range(len(w)):
+        acc[b[i]] += w[i]
+    c = 0.0
+    j = 0
+    while j < nb:
+        c2 = c + acc[j]
+        if c2 > eps:
+            break
+        c = c2
+        j += 1
+    if j == 0:
+        return 0.0
+    return bucket_edge(j)
+
+
+@njit  # type: ignore[misc]
+def bucket_edge(j: int) -> float:
+    """The lower edge of bucket ``j`` of :func:`floor_buckets` (``j >= 1``)."""
+    return math.ldexp(0.5 + (j % FLOOR_SUB) / (2 * FLOOR_SUB), j // FLOOR_SUB + FLOOR_EMIN)

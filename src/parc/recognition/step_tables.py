@@ -38,6 +38,7 @@ from parc.errors import RecognitionWarning
 from parc.plan.execution import DONE, ExecState, ExecutionModel
 from parc.recognition.gc_pause import gc_paused
 from parc.recognition.kernels import switched_off
+from parc.recognition.mass_cut import mass_floor
 from parc.recognition.state_index import HeldIndex, HeldStates, StateIndex, grow
 from parc.recognition.step_rates import StepRates
 
@@ -384,6 +385,19 @@ class StepTables(HeldStates):
             return out
         keep = w >= threshold
         return ids[keep], w[keep], w[~keep]
+
+    def mass_floor(self, w: FloatArray, eps: float) -> float:
+        """:func:`parc.recognition.mass_cut.mass_floor` (compiled where numba is)."""
+        return mass_floor(w, eps, self._k)
+
+    def belief_sums(self, ids: IntArray, w: FloatArray) -> tuple[float, FloatArray, float, None] | None:
+        """:func:`~parc.recognition.compiled.make_belief`'s sums in one compiled loop (the same bits: total, P(goal),
+        P(finished); the heaviest entries left to it, whose choice among equal masses does not read the ids), or
+        None without numba (make_belief takes them)."""
+        if self._k is None or len(ids) == 0:
+            return None
+        total, g, fin = self._k.belief_sums(ids, w, self.goal, self.finished, self.n_goals)
+        return float(total), g, float(fin), None
 
     def aggregate(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray]:
         """Sum the masses of equal ids (each sum in the order given, from 0); the states of positive sum in
