@@ -191,15 +191,21 @@ class BoundedRecognizer:
             )
             return self._belief
         # (in the order of first appearance: the sums below do not depend on the state ids)
-        nxt, w = cm.emit_aggregated(*self._occ, o)
-        z = float(w.sum())
+        # the plain threshold is cut in the emission's own pass (the same floats as w / z, then split)
+        cut = self.threshold if self.max_support is None and self.mass_cut is None else 0.0
+        nxt, w, dw, z = cm.emit_split(*self._occ, o, cut)
         if not z > 0 or not math.isfinite(z):
             self._ledger.unexplained(self._ghost_pending)
             self._belief = self._make(time_ns, frozenset({FLAG_UNEXPLAINED}))
             return self._belief
         self.log_evidence += math.log(z)
-        w = w / z
-        nxt, w, d = self._prune(nxt, w)
+        if cut > 0 and len(nxt):
+            self.cut = cut
+            d = min(float(dw.sum()), 1.0 - 1e-300) if len(dw) else 0.0
+        else:  # (no plain threshold, or it dropped every state: the whole emission, then _prune)
+            if cut > 0:
+                nxt, w, dw, z = cm.emit_split(*self._occ, o, 0.0)
+            nxt, w, d = self._prune(nxt, w)
         self._ledger.step(z, d, self._ghost_pending, float(self._bound[o]))
         if d > 0:
             self.log_evidence += math.log1p(-d)
@@ -217,9 +223,14 @@ class BoundedRecognizer:
     def _close(self) -> None:
         """The occupancy of the belief (missing chains folded in); with a threshold, the chain states
         lighter than it are dropped too, their mass added to the ghost (it can emit at most ``max M``)."""
-        occ_i, occ_w, v = self._cm.closure(self._ids, self._w, self.tol, self.cut)
+        mass: list[FloatArray] = []
+        occ_i, occ_w, v = self._cm.closure(self._ids, self._w, self.tol, self.cut, mass)
         self._occ: tuple[IntArray, FloatArray] = (occ_i, occ_w)
         self._ghost_pending = v
+        m = mass[0]
+        for x in mass[1:]:
+            m = m + x
+        self._mass = m  # the occupancy's mass by action, summed layer by layer (for the prediction)
 
     def _prune(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray, float]:
         """Drop the states below the threshold (and beyond ``max_support``); returns the mass dropped."""
@@ -254,12 +265,11 @@ class BoundedRecognizer:
             self.threshold = self.base_threshold if t < max(self.base_threshold, BUDGET_START_THRESHOLD) else t
 
     def _prediction(self) -> tuple[FloatArray, FloatArray, float]:
-        """Next symbols and actions from the occupancy; when bounded, from its states heavier than a
-        hundredth of the threshold (the rest carries too little mass to change a top-k list)."""
-        occ_i, occ_w = self._occ
-        if self.cut > 0:
-            occ_i, occ_w, _ = self._cm.split(occ_i, occ_w, self.cut * 0.01)
-        return self._cm.predict(occ_i, occ_w)
+        """Next symbols and actions from the occupancy's mass by action, which the closure took layer by layer
+        while it read their rows (round 6; before, one more pass over the occupancy's rows, from its states
+        heavier than a hundredth of the cut: with a cut, every state of the occupancy is at least the cut, so
+        those are the same states, summed in another order)."""
+        return self._cm.predict_from(self._mass)
 
     def _make(self, time_ns: int | None, flags: frozenset[str]) -> GoalBelief:
         cm = self._cm

@@ -114,13 +114,15 @@ class StateIndex:
         silent: Step,
         aggregate: Step,
         split: Split | None = None,
+        tail: Callable[[IntArray, FloatArray], None] | None = None,
     ) -> tuple[IntArray, FloatArray, float]:
         """The closure both tables give (:meth:`CompiledModel.closure_exact`, :meth:`StepTables.closure`):
         layers of silent moves (``silent``: one layer, aggregated) added until a layer's mass is at most ``tol``
         times the start mass (or ``max_chain`` layers); with ``floor > 0`` a layer's states (after the first)
         lighter than ``floor`` are dropped with every chain through them. The layers and the start are summed
         by ``aggregate``; the third value is the mass dropped. ``split(ids, w, floor)``, where given, is
-        ``(ids[keep], w[keep], w[~keep])`` with ``keep = w >= floor`` in one pass (the same arrays)."""
+        ``(ids[keep], w[keep], w[~keep])`` with ``keep = w >= floor`` in one pass (the same arrays). ``tail``,
+        where given, is called on the last layer when it was not passed to ``silent`` (every other part was)."""
         total = float(w.sum())
         dropped = 0.0
         parts_i, parts_w = [ids], [w]
@@ -145,7 +147,12 @@ class StateIndex:
             parts_i.append(cur_i)
             parts_w.append(cur_w)
             if s <= tol * total:
+                if tail is not None:
+                    tail(cur_i, cur_w)
                 break
+        else:
+            if tail is not None:  # (max_chain layers: the last one not moved on)
+                tail(cur_i, cur_w)
         if len(parts_i) == 1:
             return ids, w, dropped
         occ_i, occ_w = aggregate(np.concatenate(parts_i), np.concatenate(parts_w))

@@ -73,29 +73,6 @@ def aggregate(tgt: Any, val: Any, acc: Any) -> tuple[Any, Any]:
 
 
 @njit  # type: ignore[misc]
-def emit(
-    ids: Any, w: Any, span: Any, rows: Any, rows_i: Any,
-    r0: Any, r1: Any, r2: Any, r3: Any, x: Any, qo: float, acc: Any,
-) -> tuple[Any, Any]:  # fmt: skip
-    """:meth:`StepTables.emit` of the symbol whose rates per action are ``r0..r3`` (and ``qo``), aggregated
-    (:meth:`StepTables.aggregate`)."""
-    total = 0
-    for i in range(len(ids)):
-        total += 2 * span[ids[i], 1]
-    touched = np.empty(total, dtype=np.int64)
-    c = 0
-    for i in range(len(ids)):
-        s = span[ids[i], 0]
-        wi = w[i]
-        for row in range(s, s + span[ids[i], 1]):
-            a = rows_i[row, 2]
-            p = rows[row, 0]
-            c = _add(rows_i[row, 3], wi * ((p * r0[a]) * r1[a] + (p * r2[a]) * r3[a]), acc, touched, c)
-            c = _add(rows_i[row, 4], wi * ((p * x[a]) * qo), acc, touched, c)
-    return _flush(touched, c, acc)
-
-
-@njit  # type: ignore[misc]
 def silent(ids: Any, w: Any, span: Any, rows: Any, rows_i: Any, miss: Any, acc: Any) -> tuple[Any, Any]:
     """:meth:`StepTables.silent`, aggregated (:meth:`StepTables.aggregate`)."""
     total = 0
@@ -109,6 +86,90 @@ def silent(ids: Any, w: Any, span: Any, rows: Any, rows_i: Any, miss: Any, acc: 
         for row in range(s, s + span[ids[i], 1]):
             c = _add(rows_i[row, 3], wi * (rows[row, 0] * miss[rows_i[row, 2]]), acc, touched, c)
     return _flush(touched, c, acc)
+
+
+@njit  # type: ignore[misc]
+def silent_mass(
+    ids: Any, w: Any, span: Any, rows: Any, rows_i: Any, miss: Any, acc: Any, n_act: int
+) -> tuple[Any, Any, Any, bool]:
+    """:func:`silent` and :func:`mass_by_action` of the same states in one pass over their rows; the fourth value
+    False (and nothing computed) when a state of ``ids`` is not compiled yet (the first pass, which sizes the
+    output, reads every state's row count anyway: :func:`touch` is not needed before)."""
+    total = 0
+    new = 0
+    for i in range(len(ids)):
+        k = span[ids[i], 1]
+        new += k < 0
+        total += k
+    if new > 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0), False
+    touched = np.empty(total, dtype=np.int64)
+    m = np.zeros(n_act)
+    c = 0
+    for i in range(len(ids)):
+        s = span[ids[i], 0]
+        wi = w[i]
+        for row in range(s, s + span[ids[i], 1]):
+            a = rows_i[row, 2]
+            p = rows[row, 0]
+            m[a] += wi * p
+            c = _add(rows_i[row, 3], wi * (p * miss[a]), acc, touched, c)
+    ids_out, w_out = _flush(touched, c, acc)
+    return ids_out, w_out, m, True
+
+
+@njit  # type: ignore[misc]
+def emit_split(
+    ids: Any, w: Any, span: Any, rows: Any, rows_i: Any,
+    r0: Any, r1: Any, r2: Any, r3: Any, x: Any, qo: float, acc: Any,
+    last_used: Any, tick: int, cut: float,
+) -> tuple[Any, Any, Any, float, bool]:  # fmt: skip
+    """:meth:`StepTables.emit` of the symbol whose rates per action are ``r0..r3`` (and ``qo``), aggregated
+    (:meth:`StepTables.aggregate`), then normalised and cut in the same pass as the scratch is read back: the states of
+    normalised mass at least ``cut`` with those masses, the normalised masses of the others, and the evidence
+    ``z`` (numpy's pairwise sum of the aggregated masses: what ``w.sum()``, ``w / z`` and :func:`split` give). The
+    first pass marks the states used at ``tick`` (:func:`touch`); the fifth value False (nothing computed past it)
+    when one of them is not compiled yet. ``z`` not positive: nothing cut (the caller stops there)."""
+    total = 0
+    new = 0
+    for i in range(len(ids)):
+        s = ids[i]
+        last_used[s] = tick
+        k = span[s, 1]
+        new += k < 0
+        total += 2 * k
+    e = np.zeros(0, dtype=np.int64)
+    if new > 0:
+        return e, np.zeros(0), np.zeros(0), 0.0, False
+    touched = np.empty(total, dtype=np.int64)
+    c = 0
+    for i in range(len(ids)):
+        s = span[ids[i], 0]
+        wi = w[i]
+        for row in range(s, s + span[ids[i], 1]):
+            a = rows_i[row, 2]
+            p = rows[row, 0]
+            c = _add(rows_i[row, 3], wi * ((p * r0[a]) * r1[a] + (p * r2[a]) * r3[a]), acc, touched, c)
+            c = _add(rows_i[row, 4], wi * ((p * x[a]) * qo), acc, touched, c)
+    out_i, out_w = _flush(touched, c, acc)
+    z = 0.0 + pairwise_sum(out_w, 0, c)
+    if not z > 0:
+        return e, np.zeros(0), np.zeros(0), z, True
+    ki = np.empty(c, dtype=np.int64)
+    kw = np.empty(c, dtype=np.float64)
+    dw = np.empty(c, dtype=np.float64)
+    a = 0
+    b = 0
+    for j in range(c):
+        v = out_w[j] / z
+        if v >= cut:
+            ki[a] = out_i[j]
+            kw[a] = v
+            a += 1
+        else:
+            dw[b] = v
+            b += 1
+    return ki[:a], kw[:a], dw[:b], z, True
 
 
 @njit  # type: ignore[misc]

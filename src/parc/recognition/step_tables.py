@@ -28,18 +28,16 @@ the numpy path gives the same floats.
 from __future__ import annotations
 
 import operator
-import warnings
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-from parc.errors import RecognitionWarning
 from parc.plan.execution import DONE, ExecState, ExecutionModel
 from parc.recognition.gc_pause import gc_paused
-from parc.recognition.kernels import switched_off
 from parc.recognition.mass_cut import mass_floor
 from parc.recognition.state_index import HeldIndex, HeldStates, StateIndex, grow
+from parc.recognition.step_loops import step_kernels
 from parc.recognition.step_rates import StepRates
 
 __all__ = ["StepTables", "step_kernels"]
@@ -58,39 +56,6 @@ def _new_span(n: int) -> IntArray:
     return span
 
 
-_loaded: dict[str, Any] = {}
-
-
-def step_kernels() -> Any:
-    """The compiled loops (:mod:`parc.recognition.step_kernels`), or None: without numba, with
-    ``PARC_KERNELS=numpy`` (the particle filters' switch, :mod:`parc.recognition.kernels`), or when they fail
-    to compile here (with a :class:`~parc.errors.RecognitionWarning`; the numpy path, the same floats, runs)."""
-    if switched_off():
-        return None
-    if "k" not in _loaded:
-        k: Any = None
-        try:
-            from parc.recognition import step_kernels as mod
-
-            got = mod.aggregate(
-                np.array([2, 0, 2], dtype=np.int64),
-                np.array([0.5, 0.25, 0.125]),
-                np.zeros(3),
-            )
-            if got[0].tolist() != [2, 0] or got[1].tolist() != [0.625, 0.25]:
-                raise RuntimeError(f"self-check: {got}")
-            k = mod
-        except ImportError:
-            pass
-        except Exception as exc:  # a numba that cannot compile them here: say so, keep the numpy path
-            warnings.warn(
-                f"the compiled loops of the bounded recognizer failed ({type(exc).__name__}: {exc}); using the "
-                "numpy path (same results, slower; set PARC_KERNELS=numpy to silence this)",
-                RecognitionWarning,
-                stacklevel=2,
-            )
-        _loaded["k"] = k
-    return _loaded["k"]
 
 _first = operator.itemgetter(0)  # a step's action: the sort key of a state's steps (stable)
 
@@ -290,8 +255,7 @@ class StepTables(HeldStates):
         sa = np.array(sids, dtype=np.int64)
         self.span[sa, 0] = r0 + np.cumsum(lens) - lens
         self.span[sa, 1] = lens
-        self.n_rows = need
-        self.n_compiled += k
+        self.n_rows, self.n_compiled = need, self.n_compiled + k
 
     def _gather(self, ids: IntArray) -> tuple[IntArray, IntArray]:
         """(position in ``ids``, row) of every step of the compiled states ``ids``."""
@@ -329,13 +293,21 @@ class StepTables(HeldStates):
     def predict(self, ids: IntArray, w: FloatArray) -> tuple[FloatArray, FloatArray, float]:
         """From an occupancy closed under silent moves: mass per next observed symbol, per true action behind
         it, and the mass of "the stream ends"."""
+        return self.predict_from(self.mass_by_action(ids, w))
+
+    def mass_by_action(self, ids: IntArray, w: FloatArray) -> FloatArray:
+        """``Σ w · p`` of the steps of ``ids`` per action (in row order, as :func:`numpy.bincount`)."""
         self.ensure(ids, mark=False)
-        t = self.n_terminals
+        n = self.n_terminals + 2
         if self._k is not None:
-            m = self._k.mass_by_action(ids, w, self.span, self.rows, self.rows_i, t + 2)
-        else:
-            pos, rows = self._gather(ids)
-            m = np.bincount(self.act[rows], weights=w[pos] * self.prob[rows], minlength=t + 2)
+            out: FloatArray = self._k.mass_by_action(ids, w, self.span, self.rows, self.rows_i, n)
+            return out
+        pos, rows = self._gather(ids)
+        return np.bincount(self.act[rows], weights=w[pos] * self.prob[rows], minlength=n).astype(np.float64)
+
+    def predict_from(self, m: FloatArray) -> tuple[FloatArray, FloatArray, float]:
+        """:meth:`predict` from the occupancy's mass by action (:meth:`mass_by_action`)."""
+        t = self.n_terminals
         by_sym = m @ self._emit_row
         by_act = m[:t] * self._emit_row[:t].sum(axis=1)
         return np.asarray(by_sym, dtype=np.float64), np.asarray(by_act, dtype=np.float64), float(m @ self._end)
@@ -351,22 +323,31 @@ class StepTables(HeldStates):
         return np.array([hash(self.state_of(k)) for k in ids.tolist()], dtype=np.int64)
 
     def _scratch(self) -> FloatArray:
-        n = len(self.goal)
-        if len(self._acc) < n:
-            self._acc = np.zeros(n)
+        if len(self._acc) < len(self.goal):
+            self._acc = np.zeros(len(self.goal))
         return self._acc
 
-    def emit_aggregated(self, ids: IntArray, w: FloatArray, o: int) -> tuple[IntArray, FloatArray]:
-        """:meth:`emit`, aggregated (:meth:`aggregate`)."""
+    def emit_split(
+        self, ids: IntArray, w: FloatArray, o: int, cut: float
+    ) -> tuple[IntArray, FloatArray, FloatArray, float]:
+        """:meth:`emit` of ``o``, aggregated (:meth:`aggregate`), normalised by its sum ``z`` and cut at ``cut`` (:meth:`split`) in the
+        compiled pass that reads its sums back (the same floats): ``(kept ids, kept masses, dropped masses, z)``;
+        :meth:`emit` and :meth:`aggregate`, then numpy, without numba."""
         if self._k is None:
-            return self.aggregate(*self.emit(ids, w, o))
-        self.ensure(ids)
+            nxt, v = self.aggregate(*self.emit(ids, w, o))
+            z = float(v.sum())
+            if not z > 0:
+                return nxt[:0], v[:0], v[:0], z
+            return (*self.split(nxt, v / z, cut), z)
         r = self._r[:, :, o]
-        out: tuple[IntArray, FloatArray] = self._k.emit(
-            ids, w, self.span, self.rows, self.rows_i,
-            r[0], r[1], r[2], r[3], self._x, float(self._q[o]), self._scratch(),
-        )  # fmt: skip
-        return out
+        while True:  # (a state not compiled yet: compiled, then the pass again)
+            ki, kw, dw, z, ok = self._k.emit_split(
+                ids, w, self.span, self.rows, self.rows_i,
+                r[0], r[1], r[2], r[3], self._x, float(self._q[o]), self._scratch(), self.last_used, self._tick, cut,
+            )  # fmt: skip
+            if ok:
+                return ki, kw, dw, float(z)
+            self.ensure(ids)
 
     def silent_aggregated(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray]:
         """:meth:`silent`, aggregated (:meth:`aggregate`)."""
@@ -482,18 +463,35 @@ class StepTables(HeldStates):
     @property
     def stats(self) -> dict[str, int]:
         """Sizes of the tables: interned and compiled states, step rows, rebuilds so far (``generation``)."""
-        return {
-            "n_states": self.n_states,
-            "n_compiled": self.n_compiled,
-            "n_entries": self.n_rows,
-            "generation": self.generation,
-        }
+        return {"n_states": self.n_states, "n_compiled": self.n_compiled, "n_entries": self.n_rows, "generation": self.generation}
 
     def closure(
-        self, ids: IntArray, w: FloatArray, tol: float, floor: float = 0.0
+        self, ids: IntArray, w: FloatArray, tol: float, floor: float = 0.0, mass: list[FloatArray] | None = None
     ) -> tuple[IntArray, FloatArray, float]:
         """:meth:`CompiledModel.closure_exact` over these tables: layers of silent moves added until a
         layer's mass is at most ``tol`` times the start mass (or ``max_chain`` layers), each layer and the
-        result aggregated by :meth:`aggregate` (so in an order that does not depend on the ids); with ``floor > 0`` a layer's states (after the first) lighter than
-        ``floor`` are dropped with every chain through them, the third value being the mass dropped."""
-        return self._silent_layers(ids, w, tol, floor, self.silent_aggregated, self.aggregate, self.split)
+        result aggregated by :meth:`aggregate` (so in an order that does not depend on the ids); with ``floor > 0``
+        a layer's states (after the first) lighter than ``floor`` are dropped with every chain through them, the
+        third value being the mass dropped. ``mass``, where given, receives the :meth:`mass_by_action` of every
+        layer (the first included; read with the layer's silent moves, in one pass): their sum is the
+        occupancy's, for :meth:`predict_from`."""
+        if mass is None:
+            return self._silent_layers(ids, w, tol, floor, self.silent_aggregated, self.aggregate, self.split)
+        n = self.n_terminals + 2
+
+        def silent(i: IntArray, v: FloatArray) -> tuple[IntArray, FloatArray]:
+            if self._k is None:
+                mass.append(self.mass_by_action(i, v))
+                return self.aggregate(*self.silent(i, v))
+            k = self._k
+            while True:  # (a state not compiled yet: compiled, then the pass again)
+                oi, ow, m, ok = k.silent_mass(i, v, self.span, self.rows, self.rows_i, self._miss, self._scratch(), n)
+                if ok:
+                    mass.append(m)
+                    return oi, ow
+                self.ensure(i, mark=False)
+
+        def tail(i: IntArray, v: FloatArray) -> None:
+            mass.append(self.mass_by_action(i, v))
+
+        return self._silent_layers(ids, w, tol, floor, silent, self.aggregate, self.split, tail)
