@@ -292,7 +292,7 @@ def test_mass_floor_keeps_the_heaviest_states_holding_1_minus_eps() -> None:
 def test_mass_cut_drops_at_most_eps_a_step() -> None:
     """``mass_cut``: each step drops at most that share of the successors' mass; the spec option reaches it."""
     lib = generate_preset("paper-exp2", seed=0, order_probability=0.8).with_noise(PAPER)
-    rec = create_recognizer(lib, "exact:lazy=true:mass_cut=0.01")
+    rec = create_recognizer(lib, "exact:mass_cut=0.01")
     assert isinstance(rec, BoundedRecognizer) and rec.mass_cut == 0.01 and not rec.exact
     for s in sample_scenarios(lib, 3, seed=2):
         rec.reset()

@@ -239,7 +239,7 @@ def _checked(sp: RecognizerSpec, merged: Mapping[str, Any]) -> tuple[str, dict[s
         given.pop("seed", None)
         if given.pop("pruned", False):
             kind = "pruned"  # the eager tables, the step pushed from the kept states: recognition/pruned.py
-        elif given.pop("lazy", False) or "threshold" in given or "max_support" in given:
+        elif given.pop("lazy", False) or any(k in given for k in ("threshold", "max_support", "mass_cut")):
             # lazy exact (threshold 0) or bounded: recognition/bounded.py (no max_states: nothing is counted)
             kind = "bounded"
             given.pop("max_states", None)
