@@ -33,6 +33,11 @@ Bounded (``threshold > 0``, and/or ``max_support``)
     under-reports (tested against the exact recognizer on small libraries). It is pessimistic: the
     dropped states would have to explain every later observation as well as the best state could.
 
+    ``mass_cut=ε`` (a relative cut, round 6) drops instead, after each step, the lightest states holding at most
+    ``ε`` of the mass (:mod:`parc.recognition.mass_cut`; with a ``threshold`` too, the larger floor of the two),
+    reported as ``info["cut"]``; the ledger is the same. Measured at 234k states it gives the absolute
+    threshold's time / accuracy trade-off, not a better one (docs/benchmarks.md).
+
     ``budget_ms`` lets the recognizer choose the threshold from a time budget: a step slower than the
     budget multiplies the threshold by 4 (from ``1e-8`` when it was 0), one faster than a quarter of it
     halves it again (never below the ``threshold`` given). Timing makes such runs non-reproducible;
@@ -93,7 +98,8 @@ class BoundedRecognizer:
 
     Parameters
         ``threshold``: normalised mass below which a state is dropped after a step (0: exact);
-        ``max_support``: keep at most that many states (the heaviest); ``budget_ms``: adapt the threshold
+        ``max_support``: keep at most that many states (the heaviest); ``mass_cut``: drop the lightest states
+        holding at most that share of the mass after each step (a relative cut); ``budget_ms``: adapt the threshold
         to a time budget per observation (see the module docstring); ``max_cached_states``: bound on the
         compiled tables; ``tol``: as :class:`~parc.recognition.exact.ExactRecognizer`'s. ``top_k``,
         ``explain_k``, ``sequential_goals``, ``execution``: as every recognizer's.
