@@ -29,6 +29,9 @@ from parc.recognition.mass_cut import FLOOR_EMIN, FLOOR_SUB
 from parc.recognition.numpy_sums import pairwise_sum
 
 njit = numba.njit(cache=True, nogil=True)
+#: the loads ahead of emit_split and silent_mass, in states: the span PF_SPAN states on, the first row PF_ROWS on
+PF_SPAN = 12
+PF_ROWS = 4
 #: inlined into its callers at numba's level: a call of a compiled function that takes arrays costs their reference
 #: counts (atomic operations) at every call — inside the loops over rows that was ~80 % of the emission's time
 njit_inline = numba.njit(cache=True, nogil=True, inline="always")
@@ -106,7 +109,11 @@ def silent_mass(
     touched = np.empty(total, dtype=np.int64)
     m = np.zeros(n_act)
     c = 0
-    for i in range(len(ids)):
+    n = len(ids)
+    pf = 0
+    for i in range(n):
+        pf += span[ids[min(i + PF_SPAN, n - 1)], 0]  # loads ahead, as in emit_split
+        pf += rows_i[span[ids[min(i + PF_ROWS, n - 1)], 0], 3]
         s = span[ids[i], 0]
         wi = w[i]
         for row in range(s, s + span[ids[i], 1]):
@@ -114,6 +121,7 @@ def silent_mass(
             p = rows[row, 0]
             m[a] += wi * p
             c = _add(rows_i[row, 3], wi * (p * miss[a]), acc, touched, c)
+    acc[-1] += 0.0 * pf
     ids_out, w_out = _flush(touched, c, acc)
     return ids_out, w_out, m, True
 
@@ -143,7 +151,13 @@ def emit_split(
         return e, np.zeros(0), np.zeros(0), 0.0, False
     touched = np.empty(total, dtype=np.int64)
     c = 0
-    for i in range(len(ids)):
+    n = len(ids)
+    pf = 0
+    for i in range(n):
+        # loads ahead (their values unused): the span of a state PF_SPAN on, the rows of one PF_ROWS on (its span
+        # loaded PF_SPAN - PF_ROWS states ago), so that their cache misses overlap this state's work
+        pf += span[ids[min(i + PF_SPAN, n - 1)], 0]
+        pf += rows_i[span[ids[min(i + PF_ROWS, n - 1)], 0], 3]
         s = span[ids[i], 0]
         wi = w[i]
         for row in range(s, s + span[ids[i], 1]):
@@ -151,6 +165,7 @@ def emit_split(
             p = rows[row, 0]
             c = _add(rows_i[row, 3], wi * ((p * r0[a]) * r1[a] + (p * r2[a]) * r3[a]), acc, touched, c)
             c = _add(rows_i[row, 4], wi * ((p * x[a]) * qo), acc, touched, c)
+    acc[-1] += 0.0 * pf  # (keeps the loads ahead; adding 0 changes no sum)
     out_i, out_w = _flush(touched, c, acc)
     z = 0.0 + pairwise_sum(out_w, 0, c)
     if not z > 0:
