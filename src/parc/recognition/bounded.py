@@ -33,6 +33,11 @@ Bounded (``threshold > 0``, and/or ``max_support``)
     under-reports (tested against the exact recognizer on small libraries). It is pessimistic: the
     dropped states would have to explain every later observation as well as the best state could.
 
+    ``mass_cut=ε`` (a relative cut, round 6) drops instead, after each step, the lightest states holding at most
+    ``ε`` of the mass (:mod:`parc.recognition.mass_cut`; with a ``threshold`` too, the larger floor of the two),
+    reported as ``info["cut"]``; the ledger is the same. Measured at 234k states it gives the absolute
+    threshold's time / accuracy trade-off, not a better one (docs/benchmarks.md).
+
     ``budget_ms`` lets the recognizer choose the threshold from a time budget: a step slower than the
     budget multiplies the threshold by 4 (from ``1e-8`` when it was 0), one faster than a quarter of it
     halves it again (never below the ``threshold`` given). Timing makes such runs non-reproducible;
@@ -93,7 +98,8 @@ class BoundedRecognizer:
 
     Parameters
         ``threshold``: normalised mass below which a state is dropped after a step (0: exact);
-        ``max_support``: keep at most that many states (the heaviest); ``budget_ms``: adapt the threshold
+        ``max_support``: keep at most that many states (the heaviest); ``mass_cut``: drop the lightest states
+        holding at most that share of the mass after each step (a relative cut); ``budget_ms``: adapt the threshold
         to a time budget per observation (see the module docstring); ``max_cached_states``: bound on the
         compiled tables; ``tol``: as :class:`~parc.recognition.exact.ExactRecognizer`'s. ``top_k``,
         ``explain_k``, ``sequential_goals``, ``execution``: as every recognizer's.
@@ -106,6 +112,7 @@ class BoundedRecognizer:
         execution: ExecutionModel | None = None,
         threshold: float = 0.0,
         max_support: int | None = None,
+        mass_cut: float | None = None,
         budget_ms: float | None = None,
         max_cached_states: int = DEFAULT_CACHED_STATES,
         top_k: int = 3,
@@ -119,6 +126,9 @@ class BoundedRecognizer:
         if max_support is not None and max_support < 1:
             msg = f"max_support: expected a positive number of states, found {max_support}"
             raise ValueError(msg)
+        if mass_cut is not None and not 0.0 < mass_cut < 1.0:
+            msg = f"mass_cut: expected a share of the mass in (0, 1), found {mass_cut}"
+            raise ValueError(msg)
         if budget_ms is not None and not budget_ms > 0:
             msg = f"budget_ms: expected a positive time budget in milliseconds, found {budget_ms}"
             raise ValueError(msg)
@@ -127,6 +137,8 @@ class BoundedRecognizer:
         self.base_threshold = threshold
         self.threshold = threshold
         self.max_support = max_support
+        self.mass_cut = mass_cut
+        self.cut = threshold  # the floor of the last step's cut: the threshold, or the relative cut's floor above it
         self.budget_ms = budget_ms
         self.top_k = top_k
         self.explain_k = explain_k
@@ -140,13 +152,16 @@ class BoundedRecognizer:
     @property
     def exact(self) -> bool:
         """Whether the recognizer never drops mass (threshold 0, no support bound, no budget)."""
-        return self.base_threshold == 0 and self.max_support is None and self.budget_ms is None
+        return (
+            self.base_threshold == 0 and self.max_support is None and self.budget_ms is None and self.mass_cut is None
+        )
 
     def reset(self) -> None:
         cm = self._cm
         ids, p = cm.initial()
         self._ids, self._w = cm.aggregate(ids, np.asarray(p, dtype=np.float64) / float(np.sum(p)))
         self._ledger.reset()
+        self.cut = self.threshold
         self._n = 0
         self.log_evidence = 0.0  # log of the evidence of the mass kept (exact when nothing was dropped)
         self._close()
@@ -182,15 +197,21 @@ class BoundedRecognizer:
             )
             return self._belief
         # (in the order of first appearance: the sums below do not depend on the state ids)
-        nxt, w = cm.emit_aggregated(*self._occ, o)
-        z = float(w.sum())
+        # the plain threshold is cut in the emission's own pass (the same floats as w / z, then split)
+        cut = self.threshold if self.max_support is None and self.mass_cut is None else 0.0
+        nxt, w, dw, z = cm.emit_split(*self._occ, o, cut)
         if not z > 0 or not math.isfinite(z):
             self._ledger.unexplained(self._ghost_pending)
             self._belief = self._make(time_ns, frozenset({FLAG_UNEXPLAINED}))
             return self._belief
         self.log_evidence += math.log(z)
-        w = w / z
-        nxt, w, d = self._prune(nxt, w)
+        if cut > 0 and len(nxt):
+            self.cut = cut
+            d = min(float(dw.sum()), 1.0 - 1e-300) if len(dw) else 0.0
+        else:  # (no plain threshold, or it dropped every state: the whole emission, then _prune)
+            if cut > 0:
+                nxt, w, dw, z = cm.emit_split(*self._occ, o, 0.0)
+            nxt, w, d = self._prune(nxt, w)
         self._ledger.step(z, d, self._ghost_pending, float(self._bound[o]))
         if d > 0:
             self.log_evidence += math.log1p(-d)
@@ -208,19 +229,27 @@ class BoundedRecognizer:
     def _close(self) -> None:
         """The occupancy of the belief (missing chains folded in); with a threshold, the chain states
         lighter than it are dropped too, their mass added to the ghost (it can emit at most ``max M``)."""
-        occ_i, occ_w, v = self._cm.closure(self._ids, self._w, self.tol, self.threshold)
+        mass: list[FloatArray] = []
+        occ_i, occ_w, v = self._cm.closure(self._ids, self._w, self.tol, self.cut, mass)
         self._occ: tuple[IntArray, FloatArray] = (occ_i, occ_w)
         self._ghost_pending = v
+        m = mass[0]
+        for x in mass[1:]:
+            m = m + x
+        self._mass = m  # the occupancy's mass by action, summed layer by layer (for the prediction)
 
     def _prune(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray, float]:
         """Drop the states below the threshold (and beyond ``max_support``); returns the mass dropped."""
-        if self.max_support is None and self.threshold > 0:
-            ki, kw, dw = self._cm.split(ids, w, self.threshold)
+        self.cut = self.threshold
+        if self.mass_cut is not None:
+            self.cut = max(self.cut, self._cm.mass_floor(w, self.mass_cut))
+        if self.max_support is None and self.cut > 0:
+            ki, kw, dw = self._cm.split(ids, w, self.cut)
             if len(dw) == 0:
                 return ids, w, 0.0
             if len(ki):  # (else: keep the heaviest, below)
                 return ki, kw, min(float(dw.sum()), 1.0 - 1e-300)
-        keep = w >= self.threshold if self.threshold > 0 else None
+        keep = w >= self.cut if self.cut > 0 else None
         if self.max_support is not None and len(w) > self.max_support:
             k = self.max_support
             top = np.zeros(len(w), dtype=bool)
@@ -242,12 +271,11 @@ class BoundedRecognizer:
             self.threshold = self.base_threshold if t < max(self.base_threshold, BUDGET_START_THRESHOLD) else t
 
     def _prediction(self) -> tuple[FloatArray, FloatArray, float]:
-        """Next symbols and actions from the occupancy; when bounded, from its states heavier than a
-        hundredth of the threshold (the rest carries too little mass to change a top-k list)."""
-        occ_i, occ_w = self._occ
-        if self.threshold > 0:
-            occ_i, occ_w, _ = self._cm.split(occ_i, occ_w, self.threshold * 0.01)
-        return self._cm.predict(occ_i, occ_w)
+        """Next symbols and actions from the occupancy's mass by action, which the closure took layer by layer
+        while it read their rows (round 6; before, one more pass over the occupancy's rows, from its states
+        heavier than a hundredth of the cut: with a cut, every state of the occupancy is at least the cut, so
+        those are the same states, summed in another order)."""
+        return self._cm.predict_from(self._mass)
 
     def _make(self, time_ns: int | None, flags: frozenset[str]) -> GoalBelief:
         cm = self._cm
@@ -256,6 +284,7 @@ class BoundedRecognizer:
             self._ids,
             self._w,
             self._prediction(),
+            sums=cm.belief_sums(self._ids, self._w),
             n_observations=self._n,
             time_ns=time_ns,
             flags=flags,
@@ -265,6 +294,7 @@ class BoundedRecognizer:
                 "n_enumerated": len(self._occ[0]),
                 "log_evidence": self.log_evidence,
                 "threshold": self.threshold,
+                **({"cut": self.cut} if self.mass_cut is not None else {}),
                 **self._ledger.info(),
             },
             top_k=self.top_k,

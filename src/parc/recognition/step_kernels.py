@@ -19,12 +19,19 @@ latency (the states a step reads are scattered over tables larger than the cache
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numba  # type: ignore[import-untyped,import-not-found,unused-ignore]
 import numpy as np
 
+from parc.recognition.mass_cut import FLOOR_EMIN, FLOOR_SUB
+from parc.recognition.numpy_sums import pairwise_sum
+
 njit = numba.njit(cache=True, nogil=True)
+#: the loads ahead of emit_split and silent_mass, in states: the span PF_SPAN states on, the first row PF_ROWS on
+PF_SPAN = 12
+PF_ROWS = 4
 #: inlined into its callers at numba's level: a call of a compiled function that takes arrays costs their reference
 #: counts (atomic operations) at every call — inside the loops over rows that was ~80 % of the emission's time
 njit_inline = numba.njit(cache=True, nogil=True, inline="always")
@@ -69,29 +76,6 @@ def aggregate(tgt: Any, val: Any, acc: Any) -> tuple[Any, Any]:
 
 
 @njit  # type: ignore[misc]
-def emit(
-    ids: Any, w: Any, span: Any, rows: Any, rows_i: Any,
-    r0: Any, r1: Any, r2: Any, r3: Any, x: Any, qo: float, acc: Any,
-) -> tuple[Any, Any]:  # fmt: skip
-    """:meth:`StepTables.emit` of the symbol whose rates per action are ``r0..r3`` (and ``qo``), aggregated
-    (:meth:`StepTables.aggregate`)."""
-    total = 0
-    for i in range(len(ids)):
-        total += 2 * span[ids[i], 1]
-    touched = np.empty(total, dtype=np.int64)
-    c = 0
-    for i in range(len(ids)):
-        s = span[ids[i], 0]
-        wi = w[i]
-        for row in range(s, s + span[ids[i], 1]):
-            a = rows_i[row, 2]
-            p = rows[row, 0]
-            c = _add(rows_i[row, 3], wi * ((p * r0[a]) * r1[a] + (p * r2[a]) * r3[a]), acc, touched, c)
-            c = _add(rows_i[row, 4], wi * ((p * x[a]) * qo), acc, touched, c)
-    return _flush(touched, c, acc)
-
-
-@njit  # type: ignore[misc]
 def silent(ids: Any, w: Any, span: Any, rows: Any, rows_i: Any, miss: Any, acc: Any) -> tuple[Any, Any]:
     """:meth:`StepTables.silent`, aggregated (:meth:`StepTables.aggregate`)."""
     total = 0
@@ -105,6 +89,102 @@ def silent(ids: Any, w: Any, span: Any, rows: Any, rows_i: Any, miss: Any, acc: 
         for row in range(s, s + span[ids[i], 1]):
             c = _add(rows_i[row, 3], wi * (rows[row, 0] * miss[rows_i[row, 2]]), acc, touched, c)
     return _flush(touched, c, acc)
+
+
+@njit  # type: ignore[misc]
+def silent_mass(
+    ids: Any, w: Any, span: Any, rows: Any, rows_i: Any, miss: Any, acc: Any, n_act: int
+) -> tuple[Any, Any, Any, bool]:
+    """:func:`silent` and :func:`mass_by_action` of the same states in one pass over their rows; the fourth value
+    False (and nothing computed) when a state of ``ids`` is not compiled yet (the first pass, which sizes the
+    output, reads every state's row count anyway: :func:`touch` is not needed before)."""
+    total = 0
+    new = 0
+    for i in range(len(ids)):
+        k = span[ids[i], 1]
+        new += k < 0
+        total += k
+    if new > 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0), False
+    touched = np.empty(total, dtype=np.int64)
+    m = np.zeros(n_act)
+    c = 0
+    n = len(ids)
+    pf = 0
+    for i in range(n):
+        pf += span[ids[min(i + PF_SPAN, n - 1)], 0]  # loads ahead, as in emit_split
+        pf += rows_i[span[ids[min(i + PF_ROWS, n - 1)], 0], 3]
+        s = span[ids[i], 0]
+        wi = w[i]
+        for row in range(s, s + span[ids[i], 1]):
+            a = rows_i[row, 2]
+            p = rows[row, 0]
+            m[a] += wi * p
+            c = _add(rows_i[row, 3], wi * (p * miss[a]), acc, touched, c)
+    acc[-1] += 0.0 * pf
+    ids_out, w_out = _flush(touched, c, acc)
+    return ids_out, w_out, m, True
+
+
+@njit  # type: ignore[misc]
+def emit_split(
+    ids: Any, w: Any, span: Any, rows: Any, rows_i: Any,
+    r0: Any, r1: Any, r2: Any, r3: Any, x: Any, qo: float, acc: Any,
+    last_used: Any, tick: int, cut: float,
+) -> tuple[Any, Any, Any, float, bool]:  # fmt: skip
+    """:meth:`StepTables.emit` of the symbol whose rates per action are ``r0..r3`` (and ``qo``), aggregated
+    (:meth:`StepTables.aggregate`), then normalised and cut in the same pass as the scratch is read back: the states of
+    normalised mass at least ``cut`` with those masses, the normalised masses of the others, and the evidence
+    ``z`` (numpy's pairwise sum of the aggregated masses: what ``w.sum()``, ``w / z`` and :func:`split` give). The
+    first pass marks the states used at ``tick`` (:func:`touch`); the fifth value False (nothing computed past it)
+    when one of them is not compiled yet. ``z`` not positive: nothing cut (the caller stops there)."""
+    total = 0
+    new = 0
+    for i in range(len(ids)):
+        s = ids[i]
+        last_used[s] = tick
+        k = span[s, 1]
+        new += k < 0
+        total += 2 * k
+    e = np.zeros(0, dtype=np.int64)
+    if new > 0:
+        return e, np.zeros(0), np.zeros(0), 0.0, False
+    touched = np.empty(total, dtype=np.int64)
+    c = 0
+    n = len(ids)
+    pf = 0
+    for i in range(n):
+        # loads ahead (their values unused): the span of a state PF_SPAN on, the rows of one PF_ROWS on (its span
+        # loaded PF_SPAN - PF_ROWS states ago), so that their cache misses overlap this state's work
+        pf += span[ids[min(i + PF_SPAN, n - 1)], 0]
+        pf += rows_i[span[ids[min(i + PF_ROWS, n - 1)], 0], 3]
+        s = span[ids[i], 0]
+        wi = w[i]
+        for row in range(s, s + span[ids[i], 1]):
+            a = rows_i[row, 2]
+            p = rows[row, 0]
+            c = _add(rows_i[row, 3], wi * ((p * r0[a]) * r1[a] + (p * r2[a]) * r3[a]), acc, touched, c)
+            c = _add(rows_i[row, 4], wi * ((p * x[a]) * qo), acc, touched, c)
+    acc[-1] += 0.0 * pf  # (keeps the loads ahead; adding 0 changes no sum)
+    out_i, out_w = _flush(touched, c, acc)
+    z = 0.0 + pairwise_sum(out_w, 0, c)
+    if not z > 0:
+        return e, np.zeros(0), np.zeros(0), z, True
+    ki = np.empty(c, dtype=np.int64)
+    kw = np.empty(c, dtype=np.float64)
+    dw = np.empty(c, dtype=np.float64)
+    a = 0
+    b = 0
+    for j in range(c):
+        v = out_w[j] / z
+        if v >= cut:
+            ki[a] = out_i[j]
+            kw[a] = v
+            a += 1
+        else:
+            dw[b] = v
+            b += 1
+    return ki[:a], kw[:a], dw[:b], z, True
 
 
 @njit  # type: ignore[misc]
@@ -199,3 +279,66 @@ def split(ids: Any, w: Any, threshold: float) -> tuple[Any, Any, Any]:
             dw[b] = v
             b += 1
     return ki[:a], kw[:a], dw[:b]
+
+
+@njit  # type: ignore[misc]
+def belief_sums(ids: Any, w: Any, goal: Any, finished: Any, n_goals: int) -> tuple[float, Any, float]:
+    """The sums :func:`parc.recognition.compiled.make_belief` takes of ``(ids, w)``, with its bits: the total
+    (numpy's pairwise sum), ``P(goal)`` (summed in array order, as :func:`numpy.bincount`, over the total) and
+    the finished mass (pairwise over the finished entries, over the total)."""
+    m = len(w)
+    total = 0.0 + pairwise_sum(w, 0, m)
+    g = np.zeros(n_goals)
+    fw = np.empty(m)
+    nf = 0
+    for i in range(m):
+        s = ids[i]
+        g[goal[s]] += w[i]
+        if finished[s]:
+            fw[nf] = w[i]
+            nf += 1
+    for j in range(n_goals):
+        g[j] = g[j] / total
+    return total, g, (0.0 + pairwise_sum(fw, 0, nf)) / total
+
+
+@njit  # type: ignore[misc]
+def floor_buckets(w: Any) -> Any:
+    """The bucket of each mass ``0 < w <= 1`` for :func:`mass_floor` (:mod:`parc.recognition.mass_cut`): its
+    exponent and the mantissa's top 3 bits, read from its IEEE bits (``bits >> 49``), less those of
+    ``2^FLOOR_EMIN``; 0 below."""
+    bits = w.view(np.int64)
+    base = (1022 + FLOOR_EMIN) * FLOOR_SUB
+    out = np.empty(len(w), dtype=np.int64)
+    for i in range(len(w)):
+        out[i] = max((bits[i] >> 49) - base, 0)
+    return out
+
+
+@njit  # type: ignore[misc]
+def mass_floor(w: Any, eps: float) -> float:
+    """The largest bucket edge ``f`` (:func:`floor_buckets`) with ``Σ_{w < f} w ≤ eps``: the masses summed per
+    bucket in array order, the buckets from the lightest up (what the numpy path computes with ``bincount`` and
+    ``cumsum``). 0 when even the lightest bucket holds more than ``eps``."""
+    b = floor_buckets(w)
+    nb = (1 - FLOOR_EMIN) * FLOOR_SUB + FLOOR_SUB
+    acc = np.zeros(nb)
+    for i in range(len(w)):
+        acc[b[i]] += w[i]
+    c = 0.0
+    j = 0
+    while j < nb:
+        c2 = c + acc[j]
+        if c2 > eps:
+            break
+        c = c2
+        j += 1
+    if j == 0:
+        return 0.0
+    return bucket_edge(j)
+
+
+@njit  # type: ignore[misc]
+def bucket_edge(j: int) -> float:
+    """The lower edge of bucket ``j`` of :func:`floor_buckets` (``j >= 1``)."""
+    return math.ldexp(0.5 + (j % FLOOR_SUB) / (2 * FLOOR_SUB), j // FLOOR_SUB + FLOOR_EMIN)
