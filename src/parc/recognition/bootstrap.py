@@ -36,6 +36,7 @@ from parc.plan.execution import ExecState
 from parc.recognition.belief import FLAG_REBUILT, GoalBelief
 from parc.recognition.compiled import FLAG_UNEXPLAINED, IntArray
 from parc.recognition.filtering import ParticleFilterBase
+from parc.recognition.kernels import bootstrap_enabled
 
 __all__ = ["BootstrapFilter"]
 
@@ -45,8 +46,11 @@ class BootstrapFilter(ParticleFilterBase):
 
     proposal = "bootstrap"
 
-    def __init__(self, *args: object, **kwargs: object) -> None:
+    def __init__(self, *args: object, fast: bool | None = None, **kwargs: object) -> None:
         super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        # the compiled kernels (numba, the `fast` extra; parc.recognition.kernels_bootstrap) where they import:
+        # the same draws and posteriors as the numpy path, bit for bit; False: the numpy path
+        self._fast = bootstrap_enabled() if fast is None else bool(fast) and bootstrap_enabled()
         self._pop: IntArray = np.zeros(0, dtype=np.int64)
         self._drawn: IntArray = np.zeros(0, dtype=np.int64)
         self.reset()
@@ -67,13 +71,16 @@ class BootstrapFilter(ParticleFilterBase):
         if rest > 0:
             base += self._rng.multinomial(rest, p / p.sum())
         self._pop = np.repeat(ids, base)
-        self._drawn = cm.advance(self._pop, self._rng, stratified=self.stratified)
+        self._drawn = self._advance(self._pop)
         return self._make(None, frozenset(), {"survivors": n})
 
     def _step(self, o: int, time_ns: int | None) -> GoalBelief:
         cm, rng, n = self.model, self._rng, self._n_target
-        sym, _, nxt = cm.event_fields(self._drawn)
-        surv = nxt[sym == o]
+        if self._fast:
+            surv = cm.survivors_bootstrap(self._drawn, o)
+        else:
+            sym, _, nxt = cm.event_fields(self._drawn)
+            surv = nxt[sym == o]
         m = len(surv)
         flags: frozenset[str] = frozenset()
         if m == 0:
@@ -85,15 +92,23 @@ class BootstrapFilter(ParticleFilterBase):
         else:
             pop = surv
         self._pop = cm.compact(pop)
-        self._drawn = cm.advance(self._pop, rng, stratified=self.stratified)
+        self._drawn = self._advance(self._pop)
         return self._make(time_ns, flags, {"survivors": m})
+
+    def _advance(self, pop: IntArray) -> IntArray:
+        """Every particle's next emission (:meth:`CompiledModel.advance`, compiled where it can be)."""
+        if self._fast:
+            return self.model.advance_bootstrap(pop, self._rng, stratified=self.stratified)
+        return self.model.advance(pop, self._rng, stratified=self.stratified)
 
     def _refill(self, surv: IntArray, m: int, n: int, rng: np.random.Generator) -> IntArray:
         """Keep the ``m`` survivors and add ``n - m`` copies of them, each survivor equally likely."""
         if not self.stratified:
             return np.concatenate((surv, surv[rng.integers(0, m, n - m)]))
         # systematic: the copies are evenly spaced over the survivors (sorted, so equal states group)
-        surv = surv[self.model.canonical_order(surv)]  # by canonical key: independent of the ids
+        # (by canonical key: independent of the ids)
+        cm = self.model
+        surv = cm.canonical_sorted_bootstrap(surv) if self._fast else surv[cm.canonical_order(surv)]
         picks = ((np.arange(n - m) + rng.random()) * (m / (n - m))).astype(np.int64)
         return np.concatenate((surv, surv[np.minimum(picks, m - 1)]))
 
@@ -112,17 +127,22 @@ class BootstrapFilter(ParticleFilterBase):
 
     def _make(self, time_ns: int | None, flags: frozenset[str], info: dict[str, int]) -> GoalBelief:
         cm = self.model
-        u, c = np.unique(self._pop, return_counts=True)
-        ids, w = u.astype(np.int64), c.astype(np.float64)
-        sym, act, _ = cm.event_fields(self._drawn)
-        t = cm.n_terminals
-        loud = sym >= -1  # an emission or "the stream ends"; -3: no emission drawn
-        by_sym = np.bincount(sym[loud] + 1, minlength=t + 1).astype(np.float64)
-        by_act = np.bincount(act[act >= 0], minlength=t).astype(np.float64)
+        if self._fast:
+            ids, w = cm.counts_bootstrap(self._pop)
+            prediction = cm.emission_counts_bootstrap(self._drawn)
+        else:
+            u, c = np.unique(self._pop, return_counts=True)
+            ids, w = u.astype(np.int64), c.astype(np.float64)
+            sym, act, _ = cm.event_fields(self._drawn)
+            t = cm.n_terminals
+            loud = sym >= -1  # an emission or "the stream ends"; -3: no emission drawn
+            by_sym = np.bincount(sym[loud] + 1, minlength=t + 1).astype(np.float64)
+            by_act = np.bincount(act[act >= 0], minlength=t).astype(np.float64)
+            prediction = (by_sym[1:], by_act, float(by_sym[0]))
         return self._belief_of(
             ids,
             w,
-            (by_sym[1:], by_act, float(by_sym[0])),
+            prediction,
             time_ns,
             flags,
             {"n_particles": len(self._pop), "n_distinct": len(ids), **info},

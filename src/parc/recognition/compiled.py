@@ -548,6 +548,9 @@ class CompiledModel(StateIndex):
             u = np.empty(n)
             u[order] = u_sorted
         k: IntArray = np.searchsorted(self.key[: self.n_entries], self.rank[ids] + u, side="right")
+        # (where rounding takes rank + u up to rank + 1, the key of the segment's last event: its last event,
+        # not the next state's first)
+        np.minimum(k, self.start[ids] + self.length[ids] - 1, out=k)
         return k
 
     def advance(self, ids: IntArray, rng: np.random.Generator, *, stratified: bool = False) -> IntArray:
@@ -1121,6 +1124,65 @@ class CompiledModel(StateIndex):
         acc, mark = self._scratch()
         out: tuple[IntArray, FloatArray] = kernels().aggregate(ids, w, acc, mark)
         return out
+
+    # -- the bootstrap filter's step through its compiled kernels (parc.recognition.kernels_bootstrap) --
+    # (additive: draw / advance / event_fields / canonical_order above stay the reference, with the same results)
+    def _count_scratch(self) -> tuple[IntArray, IntArray]:
+        """Two zeroed per-state integer scratch arrays for the bootstrap kernels, which leave them zeroed."""
+        n = len(self.goal)
+        s: tuple[IntArray, IntArray] | None = getattr(self, "_bscratch", None)
+        if s is None or len(s[0]) < n:
+            s = (np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64))
+            self._bscratch = s
+        return s
+
+    def advance_bootstrap(self, ids: IntArray, rng: np.random.Generator, *, stratified: bool = False) -> IntArray:
+        """:meth:`advance` with each round in one compiled call (the same uniforms, events and result)."""
+        from parc.recognition.kernels import bootstrap_kernels
+
+        k = bootstrap_kernels()
+        n = len(ids)
+        out = np.full(n, -1, dtype=np.int64)
+        cur, live, rounds = ids, np.arange(n, dtype=np.int64), 0
+        while True:
+            cnt, seen = self._count_scratch()
+            status, rounds, cur, live = k.advance(
+                rng, stratified, self.max_chain, rounds, cur, live, out, self.start, self.length, self.last_used,
+                self._tick, self.key, self.rank, self.sym, self.nxt, cnt, seen,
+            )  # fmt: skip
+            if status == 0:
+                return out
+            self.ensure(cur)  # states not compiled yet: compile them (the tables may grow), go on
+
+    def survivors_bootstrap(self, drawn: IntArray, o: int) -> IntArray:
+        """``nxt[drawn][sym[drawn] == o]`` of :meth:`event_fields`, in one compiled loop."""
+        from parc.recognition.kernels import bootstrap_kernels
+
+        out: IntArray = bootstrap_kernels().survivors(drawn, o, self.sym, self.nxt)
+        return out
+
+    def canonical_sorted_bootstrap(self, ids: IntArray) -> IntArray:
+        """``ids[canonical_order(ids)]`` (``ids`` not distinct): the distinct states counted in one compiled
+        loop, ordered by :meth:`canonical_order_kernel`, repeated."""
+        u, c = self.counts_bootstrap(ids)
+        order = self.canonical_order_kernel(u)
+        out: IntArray = np.repeat(u[order], c[order].astype(np.int64))
+        return out
+
+    def counts_bootstrap(self, ids: IntArray) -> tuple[IntArray, FloatArray]:
+        """``numpy.unique(ids, return_counts=True)`` (the counts as floats) in one compiled loop."""
+        from parc.recognition.kernels import bootstrap_kernels
+
+        cnt, _ = self._count_scratch()
+        out: tuple[IntArray, FloatArray] = bootstrap_kernels().distinct_counts(ids, cnt)
+        return out
+
+    def emission_counts_bootstrap(self, drawn: IntArray) -> tuple[FloatArray, FloatArray, float]:
+        """The drawn emissions (:meth:`advance`'s) per symbol, per true action, and "the stream ends"."""
+        from parc.recognition.kernels import bootstrap_kernels
+
+        by_sym, by_act, end = bootstrap_kernels().emission_counts(drawn, self.sym, self.act, self.n_terminals)
+        return by_sym, by_act, float(end)
 
 
 class SparseModel:

@@ -36,7 +36,7 @@ import numpy.typing as npt
 
 from parc.errors import RecognitionWarning
 
-__all__ = ["enabled", "kernels"]
+__all__ = ["bootstrap_enabled", "bootstrap_kernels", "enabled", "kernels"]
 
 IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
@@ -83,6 +83,66 @@ def kernels() -> Any:
                 k = None
         _state["k"] = k
     return _state["k"]
+
+
+def bootstrap_enabled() -> bool:
+    """Whether the bootstrap filter's compiled kernels are in use (:func:`bootstrap_kernels` is not None)."""
+    return bootstrap_kernels() is not None
+
+
+def bootstrap_kernels() -> Any:
+    """The module of the bootstrap filter's compiled kernels (:mod:`parc.recognition.kernels_bootstrap`), or
+    None where the adapted filter's are off (:func:`enabled`: no numba, ``PARC_KERNELS=numpy``, a failed
+    self-check) or these fail their own self-check (with a :class:`~parc.errors.RecognitionWarning`)."""
+    if "b" not in _state:
+        b: Any = None
+        if enabled():
+            try:
+                from parc.recognition import kernels_bootstrap
+
+                _selfcheck_bootstrap(kernels_bootstrap)
+                b = kernels_bootstrap
+            except Exception as exc:  # a numba that cannot compile them here: say so, keep the numpy path
+                warnings.warn(
+                    f"the compiled kernels of the bootstrap filter failed ({type(exc).__name__}: {exc}); "
+                    f"using the numpy path (same results, slower; set {ENV}=numpy to silence this)",
+                    RecognitionWarning,
+                    stacklevel=2,
+                )
+        _state["b"] = b
+    return _state["b"]
+
+
+def _selfcheck_bootstrap(b: Any) -> None:
+    """Each bootstrap kernel once on a tiny model whose answer is known (compiles them, or loads the cache)."""
+    # state 0: silent to 1 (p .5) or emit symbol 0 to 2 (p .5); state 1: emits 1 to 2; shifted cumulative keys
+    sym = np.array([-2, 0, 1], dtype=np.int64)
+    act = np.array([0, 0, 1], dtype=np.int64)
+    nxt = np.array([1, 2, 2], dtype=np.int64)
+    key = np.array([0.5, 1.0, 2.0])
+    rank = np.array([0.0, 1.0, 2.0])
+    cnt, seen = np.zeros(3, dtype=np.int64), np.zeros(3, dtype=np.int64)
+    out = np.full(3, -1, dtype=np.int64)
+    cur = np.array([0, 0, 1], dtype=np.int64)
+    start, length = np.array([0, 2, 3], dtype=np.int64), np.array([2, 1, 0], dtype=np.int64)
+    nc, nl = b.advance_round(
+        cur, np.arange(3), np.array([0.5, 0.5, 0.5]), True, start, length, key, rank, sym, nxt, out, cnt, seen
+    )
+    # (0 + .5) / 2 = .25 -> event 0 (silent), (1 + .5) / 2 = .75 -> event 1, 1 + .5 -> event 2
+    surv = b.survivors(np.array([1, 2, -1, 1], dtype=np.int64), 0, sym, nxt)
+    ids, w = b.distinct_counts(np.array([2, 0, 2], dtype=np.int64), cnt)
+    by_sym, by_act, end = b.emission_counts(np.array([1, 2, -1], dtype=np.int64), sym, act, 2)
+    if (
+        out.tolist() != [-1, 1, 2]
+        or (nc.tolist(), nl.tolist()) != ([1], [0])
+        or surv.tolist() != [2, 2]
+        or (ids.tolist(), w.tolist()) != ([0, 2], [1.0, 2.0])
+        or (by_sym.tolist(), by_act.tolist(), end) != ([1.0, 1.0], [1.0, 1.0], 0.0)
+        or cnt.any()
+        or seen.any()
+    ):
+        msg = "the bootstrap kernels gave wrong answers on the self-check"
+        raise RuntimeError(msg)
 
 
 def _build() -> Any:  # pragma: no cover - exercised through the filters when numba is installed

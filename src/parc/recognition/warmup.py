@@ -55,6 +55,9 @@ def warm_up(*, n_particles: int = 100) -> dict[str, float]:
     for s in symbols:
         pf.observe(s)
     _warm_thinned(library, symbols, n_particles)
+    bootstrap = create_recognizer(library, f"pf:{n_particles}:bootstrap", seed=0)  # its kernels (round 6)
+    for s in symbols:
+        bootstrap.observe(s)
     took["pf"] = time.process_time() - t0
     t0 = time.process_time()
     if exact_kernel.enabled():  # loads, self-checks and compiles the step for its argument types (exact_kernel._warm)
