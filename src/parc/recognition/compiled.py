@@ -1163,9 +1163,9 @@ class CompiledModel(StateIndex):
 
     def canonical_sorted_bootstrap(self, ids: IntArray) -> IntArray:
         """``ids[canonical_order(ids)]`` (``ids`` not distinct): the distinct states counted in one compiled
-        loop, ordered by :meth:`canonical_order_kernel`, repeated."""
+        loop, ordered by :meth:`canonical_order`, repeated."""
         u, c = self.counts_bootstrap(ids)
-        order = self.canonical_order_kernel(u)
+        order = self.canonical_order(u)
         out: IntArray = np.repeat(u[order], c[order].astype(np.int64))
         return out
 

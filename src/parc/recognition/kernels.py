@@ -92,14 +92,19 @@ def bootstrap_enabled() -> bool:
 
 def bootstrap_kernels() -> Any:
     """The module of the bootstrap filter's compiled kernels (:mod:`parc.recognition.kernels_bootstrap`), or
-    None where the adapted filter's are off (:func:`enabled`: no numba, ``PARC_KERNELS=numpy``, a failed
-    self-check) or these fail their own self-check (with a :class:`~parc.errors.RecognitionWarning`)."""
+    None without numba, with ``PARC_KERNELS=numpy``, or where they fail their self-check (with a
+    :class:`~parc.errors.RecognitionWarning`: the numpy path then runs). Loaded on their own: a bootstrap
+    filter does not load the adapted filter's kernels (about 2 s of a cold start)."""
+    if switched_off():
+        return None
     if "b" not in _state:
         b: Any = None
-        if enabled():
+        try:
+            from parc.recognition import kernels_bootstrap
+        except ImportError:
+            pass
+        else:
             try:
-                from parc.recognition import kernels_bootstrap
-
                 _selfcheck_bootstrap(kernels_bootstrap)
                 b = kernels_bootstrap
             except Exception as exc:  # a numba that cannot compile them here: say so, keep the numpy path
