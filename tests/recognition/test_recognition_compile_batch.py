@@ -72,7 +72,10 @@ def test_batched_compilation_is_the_one_state_law(name: str, em: ExecutionModel)
         sym = np.array([e[0] for e in law[sid]], dtype=np.int64)
         assert int(cm.n_silent[sid]) == int(np.count_nonzero(sym == SILENT))
         assert int(cm.rank[sid]) == sid and (cm.owner[seg] == sid).all()
-        assert (cm.skey[seg] == sid * (t + 3) + sym + 2).all()
+        if cm.sym_off is None:  # (the sorted keys of the events by symbol: only where no offsets are kept)
+            assert (cm.skey[seg] == sid * (t + 3) + sym + 2).all()
+        else:
+            assert len(cm.skey) == 0
         if len(p):
             c = np.cumsum(p)
             c /= c[-1]

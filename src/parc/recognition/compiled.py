@@ -150,12 +150,12 @@ class CompiledModel(StateIndex):
         self.owner = np.zeros(256, dtype=np.int64)
         # (compile rank of the owner, symbol) of each event, one sorted key: the segments are laid out in
         # compile order and sorted by symbol, so the events of a state for one symbol are one range
-        self.skey = np.zeros(256, dtype=np.int64)
+        # (only for large alphabets: small ones read those ranges from ``sym_off``, 8 bytes an event saved)
+        small = 2 * self.n_terminals + 1 <= PRED_ROWS_MAX
+        self.skey = np.zeros(0 if small else 256, dtype=np.int64)
         # per compiled state, its next-emission law without the silent moves: [end, symbols, actions]
         # (only for small alphabets: 2 T + 1 floats per state), so that a prediction is one product
-        self.pred_rows: FloatArray | None = (
-            np.zeros((64, 2 * self.n_terminals + 1)) if 2 * self.n_terminals + 1 <= PRED_ROWS_MAX else None
-        )
+        self.pred_rows: FloatArray | None = np.zeros((64, 2 * self.n_terminals + 1)) if small else None
         # and where each symbol's events start in its segment (offsets by symbol + 2, T + 3 of them)
         self.sym_off: npt.NDArray[np.int32] | None = (
             np.zeros((64, self.n_terminals + 3), dtype=np.int32) if self.pred_rows is not None else None
@@ -455,14 +455,16 @@ class CompiledModel(StateIndex):
             self.prob = grow(self.prob, n)  # type: ignore[assignment]
             self.key = grow(self.key, n)  # type: ignore[assignment]
             self.owner = grow(self.owner, n)  # type: ignore[assignment]
-            self.skey = grow(self.skey, n)  # type: ignore[assignment]
+            if self.sym_off is None:
+                self.skey = grow(self.skey, n)  # type: ignore[assignment]
         lens = np.bincount(own, minlength=k).astype(np.int64)
         first = np.cumsum(lens) - lens
         rank = self.n_compiled + np.arange(k, dtype=np.int64)
         sl = slice(n0, need)
         self.sym[sl], self.act[sl], self.nxt[sl], self.prob[sl] = sym, act, nxt, prob
         self.owner[sl] = sids[own]
-        self.skey[sl] = rank[own] * (t + 3) + sym + 2
+        if self.sym_off is None:
+            self.skey[sl] = rank[own] * (t + 3) + sym + 2
         if m:
             # each segment's cumulative law, normalised: a sequential cumsum per row of a padded matrix
             # (the floats of np.cumsum over the segment alone, unlike one cumsum over all segments)
