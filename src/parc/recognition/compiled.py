@@ -1145,16 +1145,22 @@ class CompiledModel(StateIndex):
         k = bootstrap_kernels()
         n = len(ids)
         out = np.full(n, -1, dtype=np.int64)
-        cur, live, rounds = ids, np.arange(n, dtype=np.int64), 0
-        while True:
-            cnt, seen = self._count_scratch()
-            status, rounds, cur, live = k.advance(
-                rng, stratified, self.max_chain, rounds, cur, live, out, self.start, self.length, self.last_used,
-                self._tick, self.key, self.rank, self.sym, self.nxt, cnt, seen,
-            )  # fmt: skip
-            if status == 0:
-                return out
-            self.ensure(cur)  # states not compiled yet: compile them (the tables may grow), go on
+        cur, live = ids, np.arange(n, dtype=np.int64)
+        for _ in range(self.max_chain):
+            u = rng.random(len(cur))
+            while True:
+                cnt, seen = self._count_scratch()
+                status, nc, nl = k.advance_round(
+                    cur, live, u, stratified, self.start, self.length, self.last_used, self._tick, self.key,
+                    self.rank, self.sym, self.nxt, out, cnt, seen,
+                )  # fmt: skip
+                if status == 0:
+                    break
+                self.ensure(cur)  # states not compiled yet: compile them (the tables may grow), the same round
+            cur, live = nc, nl
+            if len(cur) == 0:
+                break
+        return out
 
     def survivors_bootstrap(self, drawn: IntArray, o: int) -> IntArray:
         """``nxt[drawn][sym[drawn] == o]`` of :meth:`event_fields`, in one compiled loop."""

@@ -130,15 +130,18 @@ def _selfcheck_bootstrap(b: Any) -> None:
     out = np.full(3, -1, dtype=np.int64)
     cur = np.array([0, 0, 1], dtype=np.int64)
     start, length = np.array([0, 2, 3], dtype=np.int64), np.array([2, 1, 0], dtype=np.int64)
-    nc, nl = b.advance_round(
-        cur, np.arange(3), np.array([0.5, 0.5, 0.5]), True, start, length, key, rank, sym, nxt, out, cnt, seen
+    lu = np.zeros(3, dtype=np.int64)
+    st, nc, nl = b.advance_round(
+        cur, np.arange(3), np.array([0.5, 0.5, 0.5]), True, start, length, lu, 7, key, rank, sym, nxt, out, cnt, seen
     )
     # (0 + .5) / 2 = .25 -> event 0 (silent), (1 + .5) / 2 = .75 -> event 1, 1 + .5 -> event 2
     surv = b.survivors(np.array([1, 2, -1, 1], dtype=np.int64), 0, sym, nxt)
     ids, w = b.distinct_counts(np.array([2, 0, 2], dtype=np.int64), cnt)
     by_sym, by_act, end = b.emission_counts(np.array([1, 2, -1], dtype=np.int64), sym, act, 2)
     if (
-        out.tolist() != [-1, 1, 2]
+        st != 0
+        or lu.tolist() != [7, 7, 0]
+        or out.tolist() != [-1, 1, 2]
         or (nc.tolist(), nl.tolist()) != ([1], [0])
         or surv.tolist() != [2, 2]
         or (ids.tolist(), w.tolist()) != ([0, 2], [1.0, 2.0])

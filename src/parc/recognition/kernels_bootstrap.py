@@ -33,6 +33,8 @@ def advance_round(
     stratified: bool,
     start: Any,
     length: Any,
+    last_used: Any,
+    tick: int,
     key: Any,
     rank: Any,
     sym: Any,
@@ -40,12 +42,15 @@ def advance_round(
     out: Any,
     cnt: Any,
     seen: Any,
-) -> tuple[Any, Any]:
+) -> tuple[int, Any, Any]:
     """One round of :meth:`CompiledModel.advance`: one event per particle of the compiled states ``cur``
     (``live``: their positions in ``out``), drawn with the uniforms ``u`` (stratified per state as
     :meth:`CompiledModel.draw` does); emissions are written to ``out``, the silent moves' next states and
-    positions returned (the next round's ``cur`` and ``live``). ``cnt``, ``seen``: zeroed per-state scratch,
-    left zeroed.
+    positions returned (the next round's ``cur`` and ``live``) after a status 0. First ``last_used[cur] =
+    tick`` (what :meth:`CompiledModel.ensure` records); status 1, nothing drawn, where a state of ``cur`` is not
+    compiled yet (the caller compiles them and calls again with the same uniforms). ``cnt``, ``seen``: zeroed
+    per-state scratch, left zeroed. (The uniforms come from the caller: numba can draw from a
+    :class:`numpy.random.Generator` itself, the same stream, but unboxing one costs ~40 µs a call.)
 
     The event is numpy's ``searchsorted(key, rank[s] + u, side="right")`` over all the keys, searched in the
     state's own segment only (the keys before it are at most ``rank[s]``, those after it above
@@ -53,6 +58,13 @@ def advance_round(
     takes ``rank[s] + u`` up to ``rank[s] + 1`` (``u`` within one ulp of the state's rank below 1), the
     segment's last event instead of the next state's first."""
     n = len(cur)
+    todo = 0
+    for s in cur:
+        last_used[s] = tick
+        if length[s] < 0:
+            todo += 1
+    if todo:
+        return 1, cur[:0], live[:0]
     x = np.empty(n)
     if stratified and n > 1:
         for i in range(n):
@@ -98,7 +110,7 @@ def advance_round(
             k += 1
         else:
             out[live[i]] = e
-    return nc, nl
+    return 0, nc, nl
 
 
 @njit  # type: ignore[misc]
@@ -163,44 +175,3 @@ def emission_counts(drawn: Any, sym: Any, act: Any, t: int) -> tuple[Any, Any, f
             by_act[a] += 1.0
     return by_sym, by_act, end
 
-
-@njit  # type: ignore[misc]
-def advance(
-    rng: Any,
-    stratified: bool,
-    max_chain: int,
-    rounds: int,
-    cur: Any,
-    live: Any,
-    out: Any,
-    start: Any,
-    length: Any,
-    last_used: Any,
-    tick: int,
-    key: Any,
-    rank: Any,
-    sym: Any,
-    nxt: Any,
-    cnt: Any,
-    seen: Any,
-) -> tuple[int, int, Any, Any]:
-    """:meth:`CompiledModel.advance` from its round ``rounds`` (the particles ``live`` at the states ``cur``
-    still silent), every round in this call: ``last_used[cur] = tick`` as ``ensure`` records it, then the
-    round's uniforms from ``rng`` (a :class:`numpy.random.Generator`: numba draws them from its bit generator,
-    the same stream as ``rng.random(len(cur))``) and :func:`advance_round`. Returns ``(status, rounds, cur,
-    live)``: status 1 where a state of ``cur`` is not compiled yet (before that round's uniforms are drawn:
-    the caller compiles them and calls again), 0 when done."""
-    while rounds < max_chain:
-        todo = 0
-        for s in cur:
-            last_used[s] = tick
-            if length[s] < 0:
-                todo += 1
-        if todo:
-            return 1, rounds, cur, live
-        u = rng.random(len(cur))
-        cur, live = advance_round(cur, live, u, stratified, start, length, key, rank, sym, nxt, out, cnt, seen)
-        rounds += 1
-        if len(cur) == 0:
-            break
-    return 0, rounds, cur, live
