@@ -150,12 +150,12 @@ class CompiledModel(StateIndex):
         self.owner = np.zeros(256, dtype=np.int64)
         # (compile rank of the owner, symbol) of each event, one sorted key: the segments are laid out in
         # compile order and sorted by symbol, so the events of a state for one symbol are one range
-        self.skey = np.zeros(256, dtype=np.int64)
+        # (only for large alphabets: small ones read those ranges from ``sym_off``, 8 bytes an event saved)
+        small = 2 * self.n_terminals + 1 <= PRED_ROWS_MAX
+        self.skey = np.zeros(0 if small else 256, dtype=np.int64)
         # per compiled state, its next-emission law without the silent moves: [end, symbols, actions]
         # (only for small alphabets: 2 T + 1 floats per state), so that a prediction is one product
-        self.pred_rows: FloatArray | None = (
-            np.zeros((64, 2 * self.n_terminals + 1)) if 2 * self.n_terminals + 1 <= PRED_ROWS_MAX else None
-        )
+        self.pred_rows: FloatArray | None = np.zeros((64, 2 * self.n_terminals + 1)) if small else None
         # and where each symbol's events start in its segment (offsets by symbol + 2, T + 3 of them)
         self.sym_off: npt.NDArray[np.int32] | None = (
             np.zeros((64, self.n_terminals + 3), dtype=np.int32) if self.pred_rows is not None else None
@@ -455,14 +455,16 @@ class CompiledModel(StateIndex):
             self.prob = grow(self.prob, n)  # type: ignore[assignment]
             self.key = grow(self.key, n)  # type: ignore[assignment]
             self.owner = grow(self.owner, n)  # type: ignore[assignment]
-            self.skey = grow(self.skey, n)  # type: ignore[assignment]
+            if self.sym_off is None:
+                self.skey = grow(self.skey, n)  # type: ignore[assignment]
         lens = np.bincount(own, minlength=k).astype(np.int64)
         first = np.cumsum(lens) - lens
         rank = self.n_compiled + np.arange(k, dtype=np.int64)
         sl = slice(n0, need)
         self.sym[sl], self.act[sl], self.nxt[sl], self.prob[sl] = sym, act, nxt, prob
         self.owner[sl] = sids[own]
-        self.skey[sl] = rank[own] * (t + 3) + sym + 2
+        if self.sym_off is None:
+            self.skey[sl] = rank[own] * (t + 3) + sym + 2
         if m:
             # each segment's cumulative law, normalised: a sequential cumsum per row of a padded matrix
             # (the floats of np.cumsum over the segment alone, unlike one cumsum over all segments)
@@ -548,6 +550,9 @@ class CompiledModel(StateIndex):
             u = np.empty(n)
             u[order] = u_sorted
         k: IntArray = np.searchsorted(self.key[: self.n_entries], self.rank[ids] + u, side="right")
+        # (where rounding takes rank + u up to rank + 1, the key of the segment's last event: its last event,
+        # not the next state's first)
+        np.minimum(k, self.start[ids] + self.length[ids] - 1, out=k)
         return k
 
     def advance(self, ids: IntArray, rng: np.random.Generator, *, stratified: bool = False) -> IntArray:
@@ -1121,6 +1126,71 @@ class CompiledModel(StateIndex):
         acc, mark = self._scratch()
         out: tuple[IntArray, FloatArray] = kernels().aggregate(ids, w, acc, mark)
         return out
+
+    # -- the bootstrap filter's step through its compiled kernels (parc.recognition.kernels_bootstrap) --
+    # (additive: draw / advance / event_fields / canonical_order above stay the reference, with the same results)
+    def _count_scratch(self) -> tuple[IntArray, IntArray]:
+        """Two zeroed per-state integer scratch arrays for the bootstrap kernels, which leave them zeroed."""
+        n = len(self.goal)
+        s: tuple[IntArray, IntArray] | None = getattr(self, "_bscratch", None)
+        if s is None or len(s[0]) < n:
+            s = (np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64))
+            self._bscratch = s
+        return s
+
+    def advance_bootstrap(self, ids: IntArray, rng: np.random.Generator, *, stratified: bool = False) -> IntArray:
+        """:meth:`advance` with each round in one compiled call (the same uniforms, events and result)."""
+        from parc.recognition.kernels import bootstrap_kernels
+
+        k = bootstrap_kernels()
+        n = len(ids)
+        out = np.full(n, -1, dtype=np.int64)
+        cur, live = ids, np.arange(n, dtype=np.int64)
+        for _ in range(self.max_chain):
+            u = rng.random(len(cur))
+            while True:
+                cnt, seen = self._count_scratch()
+                status, nc, nl = k.advance_round(
+                    cur, live, u, stratified, self.start, self.length, self.last_used, self._tick, self.key,
+                    self.rank, self.sym, self.nxt, out, cnt, seen,
+                )  # fmt: skip
+                if status == 0:
+                    break
+                self.ensure(cur)  # states not compiled yet: compile them (the tables may grow), the same round
+            cur, live = nc, nl
+            if len(cur) == 0:
+                break
+        return out
+
+    def survivors_bootstrap(self, drawn: IntArray, o: int) -> IntArray:
+        """``nxt[drawn][sym[drawn] == o]`` of :meth:`event_fields`, in one compiled loop."""
+        from parc.recognition.kernels import bootstrap_kernels
+
+        out: IntArray = bootstrap_kernels().survivors(drawn, o, self.sym, self.nxt)
+        return out
+
+    def canonical_sorted_bootstrap(self, ids: IntArray) -> IntArray:
+        """``ids[canonical_order(ids)]`` (``ids`` not distinct): the distinct states counted in one compiled
+        loop, ordered by :meth:`canonical_order`, repeated."""
+        u, c = self.counts_bootstrap(ids)
+        order = self.canonical_order(u)
+        out: IntArray = np.repeat(u[order], c[order].astype(np.int64))
+        return out
+
+    def counts_bootstrap(self, ids: IntArray) -> tuple[IntArray, FloatArray]:
+        """``numpy.unique(ids, return_counts=True)`` (the counts as floats) in one compiled loop."""
+        from parc.recognition.kernels import bootstrap_kernels
+
+        cnt, _ = self._count_scratch()
+        out: tuple[IntArray, FloatArray] = bootstrap_kernels().distinct_counts(ids, cnt)
+        return out
+
+    def emission_counts_bootstrap(self, drawn: IntArray) -> tuple[FloatArray, FloatArray, float]:
+        """The drawn emissions (:meth:`advance`'s) per symbol, per true action, and "the stream ends"."""
+        from parc.recognition.kernels import bootstrap_kernels
+
+        by_sym, by_act, end = bootstrap_kernels().emission_counts(drawn, self.sym, self.act, self.n_terminals)
+        return by_sym, by_act, float(end)
 
 
 class SparseModel:
