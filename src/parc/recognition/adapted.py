@@ -132,6 +132,8 @@ class AdaptedFilter(ParticleFilterBase):
         self._walk_left = 0  # steps left that walk the chains after a wide step (WIDE_STEP)
         self._occ: tuple[IntArray, FloatArray] = (self._ids, self._w)
         self._res: tuple[IntArray, FloatArray] = (self._ids, self._w)
+        # the prediction of the population, where _set_population took it already (rows, compiled kernels)
+        self._pred: tuple[FloatArray, FloatArray, float] | None = None
         self.reset()
 
     # -- public ---------------------------------------------------------------------------------
@@ -164,10 +166,18 @@ class AdaptedFilter(ParticleFilterBase):
 
     def _set_population(self, ids: IntArray, w: FloatArray) -> None:
         self._ids, self._w = ids, w
+        self._pred = None
         cm = self.model
         if self._rows is not None:  # closed per step, through the rows; predicted from the folded laws
-            (cm.ensure_kernel if self._fast else cm.ensure)(ids)
             self._occ, self._res = (ids[:0], w[:0]), (ids, w)
+            if self._fast and cm.pred_rows is not None:  # touched and predicted in one compiled call
+                status, by_sym, by_act, p_end = kernels().touch_predict(
+                    ids, w, cm.last_used, cm._tick, cm.length, cm._fold_ok, cm._fold_sym, cm._fold_act, cm.n_terminals
+                )
+                if status == 0:
+                    self._pred = (by_sym, by_act, float(p_end))
+                    return
+            (cm.ensure_kernel if self._fast else cm.ensure)(ids)
             return
         self._close()
 
@@ -198,7 +208,16 @@ class AdaptedFilter(ParticleFilterBase):
         cm, n = self.model, self._n_target
         if len(ids) <= n:  # every successor kept: the step is exact
             return cm.aggregate_kernel(ids, w)
-        return cm.resample_optimal_kernel(ids, w, n, self._rng)
+        k = kernels()
+        ok, ids_s, w_s, g_s, mass, slots, draws = k.resample_ranked(
+            ids, w, cm._rank_g, cm._n_rank, cm._rank_slot, cm.goal, n, cm.n_goals
+        )
+        if not ok:  # some state without a canonical rank: sorted (CompiledModel.goal_order_kernel)
+            return cm.resample_optimal_kernel(ids, w, n, self._rng)
+        acc, mark = cm._scratch()
+        uniforms = self._rng.random(draws)  # one per goal that draws, as CompiledModel.resample_optimal_kernel
+        out: tuple[IntArray, FloatArray] = k.resample_finish(ids_s, w_s, g_s, mass, slots, uniforms, acc, mark)
+        return out
 
     def _start(self) -> GoalBelief:
         self._walk_left = 0  # (reset with the stream: the same seed takes the same steps)
@@ -296,8 +315,8 @@ class AdaptedFilter(ParticleFilterBase):
             return self._make(self._ids, self._w, time_ns, frozenset({FLAG_UNEXPLAINED}), info0)
         self.log_evidence += math.log(total)
         n_anc, n_succ = len(self._ids), len(nxt)
-        if self._fast:
-            t, _, _, top = cm.belief_sums_kernel(nxt, w, self.explain_k)
+        if self._fast:  # (the goals' and the finished masses are the kernel's)
+            t, top = kernels().total_top(nxt, w, max(self.explain_k, 0))
             sums = (t, g, fin, top)
         else:
             sums = (float(w.sum()), g, fin, self._top(nxt, w))
@@ -320,6 +339,8 @@ class AdaptedFilter(ParticleFilterBase):
 
     def _prediction(self) -> tuple[FloatArray, FloatArray, float]:
         cm = self.model
+        if self._pred is not None:
+            return self._pred
         if self._fast:
             return cm.prediction_kernel(*self._occ, *self._res)
         by_sym, by_act, p_end = cm.predict(*self._occ)

@@ -243,6 +243,28 @@ def _mix64(z: Any) -> Any:
 
 
 @njit  # type: ignore[misc]
+def _n_distinct(ids: Any, ptr: Any, ln: Any, pool_i: Any, mark: Any, stop: int) -> int:
+    """The number of distinct next states in the rows of ``ids``, counted up to ``stop`` (``mark``: all 0, left so)."""
+    seen = np.empty(stop, dtype=np.int64)
+    n_seen = 0
+    for k in range(len(ids)):
+        s = ids[k]
+        for e in range(ptr[s], ptr[s] + ln[s]):
+            j = pool_i[e]
+            if mark[j] == 0:
+                mark[j] = 1
+                seen[n_seen] = j
+                n_seen += 1
+                if n_seen == stop:
+                    break
+        if n_seen == stop:
+            break
+    for q in range(n_seen):
+        mark[seen[q]] = 0
+    return n_seen
+
+
+@njit  # type: ignore[misc]
 def emit_rows_thin(
     ids: Any,
     w: Any,
@@ -286,10 +308,8 @@ def emit_rows_thin(
     tau = share * total
     gm = np.zeros(n_goals)
     tg = np.zeros(n_goals)
-    seen = np.empty(n + 1, dtype=np.int64)  # the first n + 1 distinct successors (then: more than n)
     cap = 4 * m + 64
     kept = np.empty(cap, dtype=np.int64)
-    n_seen = 0
     n_kept = 0
     scale = 1.0 / 9007199254740992.0
     for k in range(m):
@@ -303,13 +323,6 @@ def emit_rows_thin(
         else:  # (a row of several goals: per entry)
             for e in range(b, end):
                 gm[goal[pool_i[e]]] += ws * pool_w[e]
-        if n_seen <= n:  # the distinct successors, until there are more than n
-            for e in range(b, end):
-                j = pool_i[e]
-                if mark[j] == 0 and n_seen <= n:
-                    mark[j] = 1
-                    seen[n_seen] = j
-                    n_seen += 1
         h = b
         while h < end:
             v = ws * pool_w[h]
@@ -354,12 +367,12 @@ def emit_rows_thin(
             acc[j] += tau
             lo += 1
             pt += tau
-    for q in range(n_seen):
-        mark[seen[q]] = 0
-    if n_seen <= n:
+    # more than n kept (distinct: each of positive weight): more than n distinct successors; otherwise they
+    # are counted over the rows (up to n + 1)
+    if (n_kept <= n or not tau > 0) and _n_distinct(ids, ptr, ln, pool_i, mark, n + 1) <= n:
         for q in range(n_kept):
             acc[kept[q]] = 0.0
-        return 0, total, gm, fm, seen[:0], np.zeros(0)
+        return 0, total, gm, fm, kept[:0], np.zeros(0)
     if n_kept + n_goals > cap:
         bigger = np.empty(n_kept + n_goals, dtype=np.int64)
         bigger[:n_kept] = kept[:n_kept]

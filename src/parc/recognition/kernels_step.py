@@ -79,6 +79,13 @@ def belief_sums(ids: Any, w: Any, goal: Any, finished: Any, n_goals: int, k: int
     for j in range(n_goals):
         g[j] = g[j] / total
     fin = pairwise_sum(fw, 0, nf) / total
+    return total, g, fin, _top_k(ids, w, k)
+
+
+@njit  # type: ignore[misc]
+def _top_k(ids: Any, w: Any, k: int) -> Any:
+    """The positions of the ``k`` heaviest entries of ``(ids, w)``, by weight (descending) then id."""
+    m = len(w)
     kk = min(k, m)
     top = np.empty(kk, dtype=np.int64)
     nt = 0
@@ -96,7 +103,14 @@ def belief_sums(ids: Any, w: Any, goal: Any, finished: Any, n_goals: int, k: int
             top[p] = i
             if nt < kk:
                 nt += 1
-    return total, g, fin, top
+    return top
+
+
+@njit  # type: ignore[misc]
+def total_top(ids: Any, w: Any, k: int) -> tuple[float, Any]:
+    """The total and the heaviest entries of :func:`belief_sums` alone (a thinned step has the goals' and the
+    finished masses already): no read of the per-state tables."""
+    return psum(w), _top_k(ids, w, k)
 
 
 @njit  # type: ignore[misc]
@@ -152,6 +166,41 @@ def resample_plan(ids: Any, w: Any, order: Any, goal: Any, n: int, n_goals: int)
         if slots[g] > 0 and mass[g] > 0 and count[g] > slots[g]:
             draws += 1
     return ids_s, w_s, g_s, mass, slots, draws
+
+
+@njit  # type: ignore[misc]
+def resample_ranked(
+    ids: Any, w: Any, rank: Any, n_rank: int, slot: Any, goal: Any, n: int, n_goals: int
+) -> tuple[bool, Any, Any, Any, Any, Any, int]:
+    """:func:`rank_order` by the goal-major ranks, then :func:`resample_plan`, in one call; ``(False, ...)`` (nothing
+    done, nothing changed) where some state has no rank."""
+    ok, order = rank_order(ids, rank, n_rank, slot)
+    if not ok:
+        e = np.zeros(0, dtype=np.int64)
+        return False, e, np.zeros(0), e, np.zeros(0), e, 0
+    ids_s, w_s, g_s, mass, slots, draws = resample_plan(ids, w, order, goal, n, n_goals)
+    return True, ids_s, w_s, g_s, mass, slots, draws
+
+
+@njit  # type: ignore[misc]
+def touch_predict(
+    ids: Any, w: Any, last_used: Any, tick: int, length: Any, fold_ok: Any, fold_sym: Any, fold_act: Any, t: int
+) -> tuple[int, Any, Any, float]:
+    """:func:`touch` of a new population, then, with every state compiled (status 0; 1: some not) and folded
+    (status 2: some not), the prediction of :func:`prediction` with no occupancy and the population as its
+    residual (the same products and additions: ``0.0 +`` the folded masses)."""
+    if touch(ids, last_used, tick, length):
+        return 1, np.zeros(0), np.zeros(0), 0.0
+    if n_unfolded(ids, fold_ok):
+        return 2, np.zeros(0), np.zeros(0), 0.0
+    s = predict(ids, w, fold_sym)
+    sa = predict(ids, w, fold_act)
+    by_sym = np.empty(t)
+    by_act = np.empty(t)
+    for j in range(t):
+        by_sym[j] = 0.0 + s[j + 1]
+        by_act[j] = 0.0 + sa[j]
+    return 0, by_sym, by_act, 0.0 + s[0]
 
 
 @njit  # type: ignore[misc]
