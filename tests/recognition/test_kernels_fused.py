@@ -133,3 +133,51 @@ def test_fast_filter_is_unchanged_past_the_cache_bound() -> None:
         runs.append(out)
     assert runs[0] == runs[1]
     assert all(a == pytest.approx(b, abs=1e-12) for a, b in zip(runs[0], runs[2], strict=True))
+
+
+def test_round6_one_call_kernels_are_the_separate_ones() -> None:
+    """Issue 21, round 6: touch_predict, resample_ranked, total_top, rows_status and known_keys give what the
+    calls they stand for give (the same bits, the same side effects)."""
+    f = _warm_filter()
+    cm = f.model
+    k = kmod.kernels()
+    rng = np.random.default_rng(5)
+    ids, w = f._ids, f._w
+    # the prediction of the population through the folded laws: as prediction_kernel with no occupancy
+    cm.ensure_kernel(ids)
+    cm._folded_ready(ids)
+    lu = cm.last_used.copy()
+    status, by_sym, by_act, p_end = k.touch_predict(
+        ids, w, lu, cm._tick + 1, cm.length, cm._fold_ok, cm._fold_sym, cm._fold_act, cm.n_terminals
+    )
+    ref = cm.prediction_kernel(ids[:0], w[:0], ids, w)
+    assert status == 0 and np.array_equal(by_sym, ref[0]) and np.array_equal(by_act, ref[1]) and p_end == ref[2]
+    assert (lu[ids] == cm._tick + 1).all()
+    # resample_ranked: rank_order then resample_plan
+    m = min(cm.n_states, 120)
+    sub = np.sort(rng.choice(cm.n_states, m, replace=False)).astype(np.int64)
+    ws = rng.random(m)
+    ws /= ws.sum()
+    cm.canonical_keys(sub)
+    ok, order = k.rank_order(sub, cm._rank_g, cm._n_rank, cm._rank_slot)
+    got = k.resample_ranked(sub, ws, cm._rank_g, cm._n_rank, cm._rank_slot, cm.goal, 10, cm.n_goals)
+    assert got[0] == ok
+    if ok:
+        plan = k.resample_plan(sub, ws, order, cm.goal, 10, cm.n_goals)
+        assert all(np.array_equal(a, b) for a, b in zip(got[1:6], plan[:5], strict=True)) and got[6] == plan[5]
+    # total_top: belief_sums' total and heaviest entries
+    t, top = k.total_top(sub, ws, 3)
+    bt, _, _, btop = cm.belief_sums_kernel(sub, ws, 3)
+    assert t == bt and top.tolist() == btop.tolist()
+    # rows_status: rows_missing, then rows_oversize
+    ptr = np.array([4, -1, 7, 9], dtype=np.int32)
+    ln = np.array([2, 0, -2, 1], dtype=np.int32)
+    for case in ([0, 3], [0, 2], [0, 1, 2], [5]):
+        c = np.array(case, dtype=np.int64)
+        want = 1 if k.rows_missing(c, ptr) else (2 if k.rows_oversize(c, ln) else 0)
+        assert k.rows_status(c, ptr, ln) == want
+    # known_keys: ckey[ids] where every key is known
+    known, keys = k.known_keys(sub, cm._ck_ok, cm.ckey)
+    assert known and np.array_equal(keys, cm.canonical_keys(sub))
+    fresh = np.array([len(cm._ck_ok) + 3], dtype=np.int64)
+    assert not k.known_keys(fresh, cm._ck_ok, cm.ckey)[0]

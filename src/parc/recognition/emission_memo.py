@@ -105,9 +105,11 @@ class EmissionRows:
             from parc.recognition.kernels import kernels
 
             k = kernels()
-            if k.rows_missing(ids, ptr):
+            status = k.rows_status(ids, ptr, ln)
+            if status == 1:  # some row missing: built, then checked for size
                 ptr, ln = self._fill(ids, o)
-            return None if k.rows_oversize(ids, ln) else (ptr, ln)
+                return None if k.rows_oversize(ids, ln) else (ptr, ln)
+            return None if status == 2 else (ptr, ln)
         if (ptr[ids] == -1).any():
             ptr, ln = self._fill(ids, o)
         return None if (ln[ids] == OVERSIZE).any() else (ptr, ln)
@@ -150,7 +152,8 @@ class EmissionRows:
             from parc.recognition.kernels import kernels
 
             k = kernels()
-            keys = cm.canonical_keys(ids).view(np.uint64)
+            known, keys = k.known_keys(ids, cm._ck_ok, cm.ckey)
+            keys = (keys if known else cm.canonical_keys(ids)).view(np.uint64)
             useed = np.uint64(rng.integers(0, 2**63 - 1))
             acc, mark = cm._scratch()
             status, total, g, fin, out_i, out_w = k.emit_rows_thin(

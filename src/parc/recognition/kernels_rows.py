@@ -177,6 +177,33 @@ def rows_oversize(ids: Any, ln: Any) -> int:
 
 
 @njit  # type: ignore[misc]
+def rows_status(ids: Any, ptr: Any, ln: Any) -> int:
+    """:func:`rows_missing` and :func:`rows_oversize` in one pass: 1 when some state of ``ids`` has no row yet,
+    else 2 when some row is over the size limit, else 0."""
+    npt_ = len(ptr)
+    over = False
+    for s in ids:
+        if s >= npt_ or ptr[s] == -1:
+            return 1
+        over |= ln[s] == -2
+    return 2 if over else 0
+
+
+@njit  # type: ignore[misc]
+def known_keys(ids: Any, ok: Any, ckey: Any) -> tuple[bool, Any]:
+    """``ckey[ids]`` where every state of ``ids`` has its canonical key already (``ok``), else ``(False, empty)``
+    (then :meth:`CompiledModel.canonical_keys` computes the missing ones)."""
+    out = np.empty(len(ids), dtype=np.int64)
+    n_ok = min(len(ok), len(ckey))
+    for i in range(len(ids)):
+        s = ids[i]
+        if s >= n_ok or not ok[s]:
+            return False, out[:0]
+        out[i] = ckey[s]
+    return True, out
+
+
+@njit  # type: ignore[misc]
 def rows_entries(ids: Any, ln: Any) -> int:
     """The entries of the rows of ``ids`` in all (every row memoised, none oversized)."""
     n = 0

@@ -35,10 +35,12 @@ from parc.recognition.kernels_rows import (  # noqa: F401
     build_rows,
     emit_rows,
     emit_rows_thin,
+    known_keys,
     row_sums,
     rows_entries,
     rows_missing,
     rows_oversize,
+    rows_status,
 )
 from parc.recognition.numpy_sums import pairwise_sum
 
