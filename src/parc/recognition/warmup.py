@@ -82,6 +82,8 @@ def _warm_thinned(library: PlanLibrary, symbols: list[str], n_particles: int) ->
     o = f.model.symbol_id(symbols[2])
     if f._rows is not None and o is not None:
         f._rows.step_thinned(f._ids, f._w, o, 1, 1.0 / 8, np.random.default_rng(0))
+        if f._fast:  # and the thinned step's reduction of its successors (round 6)
+            kernels.kernels().total_top(f._ids, f._w, 1)
 
 
 def main() -> int:
