@@ -64,15 +64,21 @@ AUTO_THRESHOLD = 1e-6
 #: The threshold where that lower bound is at most :data:`AUTO_FITS_BELOW` (every state the stream meets fits in
 #: the tables, so a smaller threshold costs only its step): at 234,384 states (lower bound 123,295) 1e-6 lost the
 #: exact recognizer's final top-1 in one scenario of ten and reported up to .112 discarded; 5e-8 has exact's top-1,
-#: TV .002 and reports at most .0115, at 27.9 against 12.3 ms CPU (round 4, docs/benchmarks.md).
-AUTO_THRESHOLD_FITS = 5e-8
+#: TV .002 and reports at most .0115, at 27.9 against 12.3 ms CPU (round 4, docs/benchmarks.md); 1e-7 (round 6)
+#: keeps exact's top-1 in 30 scenarios of 30 at TV .003 (reported discarded at most .022), 1.3–1.6× faster than
+#: 5e-8 (11.3 against 18.2 ms CPU at load ≈ 1; docs/benchmarks.md, "Round 6").
+AUTO_THRESHOLD_FITS = 1e-7
 #: The grammar's lower bound up to which the bounded recognizer's tables hold every state a stream meets.
 AUTO_FITS_BELOW = 150_000
 #: The per-observation time budget ``auto`` chooses against when none is given (``budget_ms``), in ms of CPU: below
 #: the 1 ms of issue 21 by the margin a loaded machine needs (the estimate is within 5 % of the measured step at
 #: 75,095 states, 15–35 % over at 27,064; at 1 ms the 27,064-state library took 3e-7 and ran at 0.99–1.2 ms under
-#: load 3–5, at 0.8 ms it takes 1e-6: 0.56–0.86 ms, TV to exact .003; docs/benchmarks.md, "Round 5").
-AUTO_BUDGET_MS = 0.8
+#: load 3–5, at 0.8 ms it takes 1e-6: 0.56–0.86 ms, TV to exact .003; docs/benchmarks.md, "Round 5"). Round 6: the
+#: pruned step over blocks of forward-equivalent states is ≈ 3× cheaper, and the budget is 0.35 ms, a fifth of the
+#: authors' C++ (issue 21: the default ≥ 5× faster than it): 27,064 states take 1e-6 (TV .001), 75,095 take 3e-6
+#: (TV .006), both ≈ 0.37 ms at load ≈ 1; at 0.8 ms they took 1e-8 / 3e-7 at 0.41–0.67 ms (docs/benchmarks.md,
+#: "Round 6, merged"). Libraries of at most :data:`AUTO_EXACT_STATES` states are not concerned (exact, always).
+AUTO_BUDGET_MS = 0.35
 #: Largest reachable state space ``auto`` compiles eagerly where the pruned step can run (numba): up to it the
 #: exact recognizer's tables are built (4–13 s and ≈ 500 MB at 75,095 states) and the step is exact or pruned
 #: (:mod:`~parc.recognition.pruned`); above it (or without numba, above ``max_states``) the lazy bounded one.
