@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import os
 import warnings
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -66,22 +67,7 @@ def kernels() -> Any:
     when they fail to compile or to pass a small self-check on this platform (with a
     :class:`~parc.errors.RecognitionWarning` naming the error: the numpy path then runs)."""
     if "k" not in _state:
-        try:
-            k = _build()
-        except ImportError:
-            k = None
-        else:
-            try:
-                _selfcheck(k)
-            except Exception as exc:  # a numba that cannot compile them here: say so, keep the numpy path
-                warnings.warn(
-                    f"the compiled kernels of the particle filter failed ({type(exc).__name__}: {exc}); "
-                    f"using the numpy path (same results, slower; set {ENV}=numpy to silence this)",
-                    RecognitionWarning,
-                    stacklevel=2,
-                )
-                k = None
-        _state["k"] = k
+        _state["k"] = _checked(_build, _selfcheck, "particle filter")
     return _state["k"]
 
 
@@ -98,24 +84,35 @@ def bootstrap_kernels() -> Any:
     if switched_off():
         return None
     if "b" not in _state:
-        b: Any = None
-        try:
-            from parc.recognition import kernels_bootstrap
-        except ImportError:
-            pass
-        else:
-            try:
-                _selfcheck_bootstrap(kernels_bootstrap)
-                b = kernels_bootstrap
-            except Exception as exc:  # a numba that cannot compile them here: say so, keep the numpy path
-                warnings.warn(
-                    f"the compiled kernels of the bootstrap filter failed ({type(exc).__name__}: {exc}); "
-                    f"using the numpy path (same results, slower; set {ENV}=numpy to silence this)",
-                    RecognitionWarning,
-                    stacklevel=2,
-                )
-        _state["b"] = b
+        _state["b"] = _checked(_import_bootstrap, _selfcheck_bootstrap, "bootstrap filter")
     return _state["b"]
+
+
+def _import_bootstrap() -> Any:
+    from parc.recognition import kernels_bootstrap
+
+    return kernels_bootstrap
+
+
+def _checked(load: Callable[[], Any], selfcheck: Callable[[Any], None], what: str) -> Any:
+    """The module ``load`` gives where it imports and passes ``selfcheck``; None without numba (ImportError) or
+    where it fails (a numba that cannot compile the kernels here: a :class:`~parc.errors.RecognitionWarning`
+    says so, and the numpy path runs)."""
+    try:
+        k = load()
+    except ImportError:
+        return None
+    try:
+        selfcheck(k)
+    except Exception as exc:
+        warnings.warn(
+            f"the compiled kernels of the {what} failed ({type(exc).__name__}: {exc}); "
+            f"using the numpy path (same results, slower; set {ENV}=numpy to silence this)",
+            RecognitionWarning,
+            stacklevel=3,
+        )
+        return None
+    return k
 
 
 def _selfcheck_bootstrap(b: Any) -> None:
