@@ -76,7 +76,7 @@ AUTO_FITS_BELOW = 150_000
 #: load 3–5, at 0.8 ms it takes 1e-6: 0.56–0.86 ms, TV to exact .003; docs/benchmarks.md, "Round 5"). Round 6: the
 #: pruned step over blocks of forward-equivalent states is ≈ 3× cheaper, and the budget is 0.35 ms, a fifth of the
 #: authors' C++ (issue 21: the default ≥ 5× faster than it): 27,064 states take 1e-6 (TV .001), 75,095 take 3e-6
-#: (TV .006), both ≈ 0.37 ms at load ≈ 1; at 0.8 ms they took 1e-8 / 3e-7 at 0.41–0.67 ms (docs/benchmarks.md,
+#: (TV .006), 0.32 / 0.61 ms CPU (median of 4 runs at load ≈ 1); at 0.8 ms they took 1e-8 / 3e-7 at 0.41–0.67 ms (docs/benchmarks.md,
 #: "Round 6, merged"). Libraries of at most :data:`AUTO_EXACT_STATES` states are not concerned (exact, always).
 AUTO_BUDGET_MS = 0.35
 #: Largest reachable state space ``auto`` compiles eagerly where the pruned step can run (numba): up to it the
