@@ -42,7 +42,7 @@ from parc.recognition.kernels_rows import (  # noqa: F401
     rows_oversize,
     rows_status,
 )
-from parc.recognition.numpy_sums import pairwise_sum
+from parc.recognition.numpy_sums import goal_sums, pairwise_sum
 
 
 @njit  # type: ignore[misc]
@@ -67,20 +67,7 @@ def belief_sums(ids: Any, w: Any, goal: Any, finished: Any, n_goals: int, k: int
     the total (pairwise), ``P(goal)`` (summed in array order, as ``numpy.bincount``, over the total), the
     finished mass (pairwise over the finished entries, over the total) and the positions of the ``k``
     heaviest entries, by weight (descending) then id."""
-    m = len(w)
-    total = psum(w)
-    g = np.zeros(n_goals)
-    fw = np.empty(m)
-    nf = 0
-    for i in range(m):
-        s = ids[i]
-        g[goal[s]] += w[i]
-        if finished[s]:
-            fw[nf] = w[i]
-            nf += 1
-    for j in range(n_goals):
-        g[j] = g[j] / total
-    fin = pairwise_sum(fw, 0, nf) / total
+    total, g, fin = goal_sums(ids, w, goal, finished, n_goals)
     return total, g, fin, _top_k(ids, w, k)
 
 

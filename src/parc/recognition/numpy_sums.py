@@ -10,7 +10,7 @@ from typing import Any
 import numba  # type: ignore[import-untyped,import-not-found,unused-ignore]
 import numpy as np
 
-__all__ = ["block_sum", "pairwise_sum", "sparse_pairwise_sum"]
+__all__ = ["block_sum", "goal_sums", "pairwise_sum", "sparse_pairwise_sum"]
 
 njit = numba.njit(cache=True, nogil=True)
 
@@ -124,3 +124,25 @@ def sparse_pairwise_sum(a: Any, n: int, idx: Any, p0: int, p1: int) -> float:
             t_lo[nt + 2], t_n[nt + 2] = a_lo, n2
             nt += 3
     return float(vals[0])
+
+
+@njit  # type: ignore[misc]
+def goal_sums(ids: Any, w: Any, goal: Any, finished: Any, n_goals: int) -> tuple[float, Any, float]:
+    """The sums :func:`parc.recognition.compiled.make_belief` takes of ``(ids, w)``, with its bits: the total
+    (numpy's pairwise sum), ``P(goal)`` (summed in array order, as :func:`numpy.bincount`, over the total) and
+    the finished mass (pairwise over the finished entries, over the total). The one copy for the bounded
+    recognizer's step and the particle filter's."""
+    m = len(w)
+    total = 0.0 + pairwise_sum(w, 0, m)
+    g = np.zeros(n_goals)
+    fw = np.empty(m)
+    nf = 0
+    for i in range(m):
+        s = ids[i]
+        g[goal[s]] += w[i]
+        if finished[s]:
+            fw[nf] = w[i]
+            nf += 1
+    for j in range(n_goals):
+        g[j] = g[j] / total
+    return total, g, (0.0 + pairwise_sum(fw, 0, nf)) / total

@@ -26,6 +26,7 @@ import numba  # type: ignore[import-untyped,import-not-found,unused-ignore]
 import numpy as np
 
 from parc.recognition.mass_cut import FLOOR_EMIN, FLOOR_SUB
+from parc.recognition.numpy_sums import goal_sums as belief_sums  # noqa: F401  (the bounded step's belief sums)
 from parc.recognition.numpy_sums import pairwise_sum
 
 njit = numba.njit(cache=True, nogil=True)
@@ -279,27 +280,6 @@ def split(ids: Any, w: Any, threshold: float) -> tuple[Any, Any, Any]:
             dw[b] = v
             b += 1
     return ki[:a], kw[:a], dw[:b]
-
-
-@njit  # type: ignore[misc]
-def belief_sums(ids: Any, w: Any, goal: Any, finished: Any, n_goals: int) -> tuple[float, Any, float]:
-    """The sums :func:`parc.recognition.compiled.make_belief` takes of ``(ids, w)``, with its bits: the total
-    (numpy's pairwise sum), ``P(goal)`` (summed in array order, as :func:`numpy.bincount`, over the total) and
-    the finished mass (pairwise over the finished entries, over the total)."""
-    m = len(w)
-    total = 0.0 + pairwise_sum(w, 0, m)
-    g = np.zeros(n_goals)
-    fw = np.empty(m)
-    nf = 0
-    for i in range(m):
-        s = ids[i]
-        g[goal[s]] += w[i]
-        if finished[s]:
-            fw[nf] = w[i]
-            nf += 1
-    for j in range(n_goals):
-        g[j] = g[j] / total
-    return total, g, (0.0 + pairwise_sum(fw, 0, nf)) / total
 
 
 @njit  # type: ignore[misc]
