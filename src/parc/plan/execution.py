@@ -47,6 +47,9 @@ Recursive libraries (bounds, never a RecursionError)
     context (the open recursive expansions are part of the memo key). The sampler stops with a clear
     error after ``max_steps`` steps (:func:`parc.synth.scenarios.sample_scenario`).
 
+Symmetry reduction (``symmetry=True``, off by default): one canonical state per class of states equal up to
+    interchangeable children, the same goal posteriors (:mod:`parc.plan.symmetry`).
+
 After the end of a plan
     Without ``sequential_goals`` a finished execution emits another observation only with probability
     ``after_end`` (default 0.01, drawn from the extraneous distribution): the recogniser keeps finished
@@ -61,6 +64,7 @@ from dataclasses import dataclass
 from typing import Literal, TypeAlias
 
 from parc.plan.library import PlanLibrary
+from parc.plan.symmetry import canonical_node, expand_canonical, twin_classes
 
 __all__ = [
     "DONE",
@@ -142,6 +146,7 @@ class ExecutionModel:
         cache_size: int = 200_000,
         max_recursion: int = 8,
         max_depth: int = 120,
+        symmetry: bool = False,
     ) -> None:
         if mode not in ("authors", "uniform"):
             msg = f"execution mode: expected 'authors' or 'uniform', found {mode!r}"
@@ -179,6 +184,10 @@ class ExecutionModel:
         self._children = [r.children for r in lib.rules]
         self._preds = [r.pred_masks for r in lib.rules]
         self._lhs = [r.lhs for r in lib.rules]
+        self.symmetry = symmetry
+        self._twins: list[tuple[tuple[int, ...], ...]] = (
+            [twin_classes(r.children, r.pred_masks) for r in lib.rules] if symmetry else [() for _ in lib.rules]
+        )
         assert lib.goal_priors is not None
         self.goal_priors = lib.goal_priors
         self._expand_cache: dict[
@@ -187,6 +196,26 @@ class ExecutionModel:
         self._steps_cache: dict[ExecState, tuple[Step, ...]] = {}
         self._outcome_cache: dict[ExecState, tuple[Outcome, ...]] = {}
         self._noise_rows = self._compile_noise()
+
+    def with_symmetry(self, symmetry: bool = True) -> ExecutionModel:
+        """This model (same library and settings) with symmetry reduction on or off; ``self`` if it has it."""
+        if symmetry == self.symmetry:
+            return self
+        keys = [
+            "mode",
+            "sequential_goals",
+            "after_end",
+            "max_missing_chain",
+            "cache_size",
+            "max_recursion",
+            "max_depth",
+        ]
+        return ExecutionModel(self.library, symmetry=symmetry, **{k: getattr(self, k) for k in keys})
+
+    def canonical_state(self, state: ExecState) -> ExecState:
+        """``state``'s class representative (:func:`~parc.plan.symmetry.canonical_node`): the state a model with
+        symmetry reaches for it (``state`` itself without symmetry reduction)."""
+        return (state[0], canonical_node(state[1], self._twins), state[2]) if self.symmetry else state
 
     # -- states ---------------------------------------------------------------------------------
     def initial_state(self, goal: int) -> ExecState:
@@ -292,6 +321,8 @@ class ExecutionModel:
         # differ in both. So nothing is merged (this was a dict of sums with one term each: the same floats)
         # and no nested tuple is hashed here.
         last = kids.count(DONE) == len(kids) - 1
+        if self._twins[r]:  # symmetry: each new node in its canonical form, the paths meeting there merged
+            return expand_canonical(r, kids, live, share, last, self._twins[r])
         res: list[tuple[float, int, Node]] = []
         for i, paths in live:
             head, tail = kids[:i], kids[i + 1 :]

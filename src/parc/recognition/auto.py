@@ -8,8 +8,10 @@ Choice, made once per library before the first observation
     :class:`~parc.recognition.exact.ExactRecognizer`. A larger finite state space: the bounded
     recognizer (:class:`~parc.recognition.bounded.BoundedRecognizer`, issue 21) with ``threshold``
     (default :data:`AUTO_THRESHOLD_FITS` where the grammar's lower bound shows that every state a stream meets fits
-    in its tables, else :data:`AUTO_THRESHOLD`) and ``max_support``; its cost follows the posterior's support, not
-    the library, and every belief carries its error bound. A recursion reachable from a goal (unbounded
+    in its tables, else :data:`AUTO_THRESHOLD`) and ``max_support``, run over one canonical state per class of
+    states equal up to interchangeable steps (``bounded_symmetry``, default true: the execution model's symmetry
+    reduction, :func:`~parc.plan.execution.twin_classes`; 2.6–3× fewer states at 234k and 1.2M); its cost follows
+    the posterior's support, not the library, and every belief carries its error bound. A recursion reachable from a goal (unbounded
     state space): the default :class:`~parc.recognition.particle.ParticleFilterRecognizer` (adapted
     proposal, optimal resampling) with ``n_particles``.
 
@@ -121,6 +123,7 @@ class AutoRecognizer:
         sequential_goals: bool = False,
         threshold: float | None = None,
         max_support: int | None = None,
+        bounded_symmetry: bool = True,
         **pf_options: Any,
     ) -> None:
         if max_states is None:  # the default: eager to AUTO_EAGER_MAX_STATES where the pruned step can run
@@ -160,6 +163,7 @@ class AutoRecognizer:
                 if threshold is None:
                     threshold = _bounded_threshold(err.lower_bound)
                 support = "" if max_support is None else f", at most {max_support} states"
+                support += ", symmetry reduced" if bounded_symmetry else ""
                 self._initial_reason = (
                     f"bounded exact recognizer (threshold {threshold:g}{support}"
                     f"{'' if budget_ms is None else f', budget {budget_ms:g} ms'}): more than {eager} "
@@ -174,6 +178,7 @@ class AutoRecognizer:
                     top_k=top_k,
                     explain_k=explain_k,
                     sequential_goals=sequential_goals,
+                    symmetry=bounded_symmetry,
                     **({"max_cached_states": pf_options["max_cached_states"]} if "max_cached_states" in pf_options else {}),
                 )
         else:

@@ -43,6 +43,22 @@ Bounded (``threshold > 0``, and/or ``max_support``)
     halves it again (never below the ``threshold`` given). Timing makes such runs non-reproducible;
     without a budget the recognizer is deterministic.
 
+Symmetry reduction (``symmetry=True``, ``exact:lazy=true:symmetry=true``; what ``auto`` runs)
+    Two children of a rule are *twins* when they have the same symbol and swapping them is an automorphism of
+    the rule's order (:func:`~parc.plan.execution.twin_classes`); a method with several identical steps in any
+    order then reaches one state per choice of which ones were done (``▸S4[✓a2 ·a2 ·a2]``,
+    ``▸S4[·a2 ✓a2 ·a2]``), and the next-step law, the noise and the goal do not tell them apart. With
+    ``symmetry`` the execution model (:meth:`~parc.plan.execution.ExecutionModel.with_symmetry`) writes every
+    new node with each twin class's children sorted, so the recognizer runs the same forward filter over one
+    canonical state per class (the chain is lumpable: every class member moves into each class with the same
+    mass): the goal posteriors, ``p_finished`` and the next actions are the unreduced filter's to rounding
+    (threshold 0; tested to 1e-12), from 2.6–3× fewer states on the generated libraries (234,384 → 89,026,
+    1,224,050 → 419,832); with a threshold, a canonical state carries its class's summed mass, so fewer states
+    are dropped for the same threshold. ``error_bound`` and ``discarded_total`` are the same quantities over the
+    classes (the ledger is unchanged; tested against the exact recognizer). Explanations and
+    :meth:`state_distribution` show one representative per class (its twins' children in sorted order) with the
+    class's mass.
+
 Memory: ``max_cached_states`` bounds the interned states of the tables (default 1,250,000: ~240 bytes a
 state with its rows, three in four of them *held* states numbered without a Python object,
 :class:`~parc.recognition.state_index.HeldIndex`); past it they are rebuilt keeping the states
@@ -98,7 +114,8 @@ class BoundedRecognizer:
 
     Parameters
         ``threshold``: normalised mass below which a state is dropped after a step (0: exact);
-        ``max_support``: keep at most that many states (the heaviest); ``mass_cut``: drop the lightest states
+        ``max_support``: keep at most that many states (the heaviest); ``symmetry``: run over one canonical
+        state per class of states equal up to interchangeable steps (see the module docstring); ``mass_cut``: drop the lightest states
         holding at most that share of the mass after each step (a relative cut); ``budget_ms``: adapt the threshold
         to a time budget per observation (see the module docstring); ``max_cached_states``: bound on the
         compiled tables; ``tol``: as :class:`~parc.recognition.exact.ExactRecognizer`'s. ``top_k``,
@@ -119,6 +136,7 @@ class BoundedRecognizer:
         explain_k: int = 3,
         sequential_goals: bool = False,
         tol: float = 1e-10,
+        symmetry: bool = False,
     ) -> None:
         if not 0.0 <= threshold < 1.0:
             msg = f"threshold: expected a mass in [0, 1), found {threshold}"
@@ -134,6 +152,9 @@ class BoundedRecognizer:
             raise ValueError(msg)
         self.library = library
         self.execution = resolve_execution(library, execution, sequential_goals, "BoundedRecognizer")
+        if symmetry:  # interchangeable steps reduced: one canonical state per symmetry class (module docstring)
+            self.execution = self.execution.with_symmetry()
+        self.symmetry = self.execution.symmetry
         self.base_threshold = threshold
         self.threshold = threshold
         self.max_support = max_support

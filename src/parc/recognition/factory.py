@@ -21,8 +21,11 @@ Specs (case-insensitive head)
 Options every built-in kind takes
     ``seed`` (ignored by ``exact``), ``after_end`` and ``mode`` (the execution model's; default: the
     library's own fields when it has them, else 0.01 and ``"authors"``), ``sequential_goals``,
-    ``top_k``, ``explain_k``, ``execution`` (a ready :class:`~parc.plan.execution.ExecutionModel`; then
-    ``after_end``/``mode`` must be left out). ``budget_ms`` applies to ``pf`` and ``auto``. Others per kind:
+    ``top_k``, ``explain_k``, ``symmetry`` (``true``: the execution model's symmetry reduction, one canonical
+    state per class of states equal up to interchangeable steps — the same goal posteriors from fewer states,
+    :func:`~parc.plan.execution.twin_classes`; default off; ``auto`` runs its bounded method with it anyway
+    unless ``bounded_symmetry=false``), ``execution`` (a ready :class:`~parc.plan.execution.ExecutionModel`;
+    then ``after_end``/``mode``/``symmetry`` must be left out). ``budget_ms`` applies to ``pf`` and ``auto``. Others per kind:
     the keywords of its class in :data:`RECOGNIZERS`. Options are checked once, against the class's
     signature, before anything is built: unknown options and bad values raise
     :class:`~parc.errors.ConfigError` naming the valid ones.
@@ -56,7 +59,7 @@ __all__ = ["DEFAULT_SPEC", "RECOGNIZERS", "RecognizerSpec", "build_recognizer", 
 DEFAULT_SPEC = RECOGNIZER
 #: options :func:`create_recognizer` itself reads (the execution model's, the concurrent recognizer's) and does
 #: not pass on; every other option is checked against the chosen factory's signature (:data:`RECOGNIZERS`)
-_OWN = ("after_end", "mode", "concurrent", "durations", "start_probability")
+_OWN = ("after_end", "mode", "symmetry", "concurrent", "durations", "start_probability")
 #: the built-in recognizer kinds, each a class called as ``cls(library, **options)`` (imported on first use)
 RECOGNIZERS: Registry[GoalRecognizer] = Registry("recognizer")
 RECOGNIZERS.register("exact", "parc.recognition.exact:ExactRecognizer")
@@ -282,8 +285,11 @@ def _execution(library: PlanLibrary, sp: RecognizerSpec, kw: Mapping[str, Any]) 
     from the library's fields (when it has them), else the defaults."""
     given = kw.get("execution")
     if given is not None:
-        if kw.get("after_end") is not None or kw.get("mode") is not None:
-            msg = f"recognizer {sp.text!r}: give after_end/mode either on the ExecutionModel or as options, not both"
+        if kw.get("after_end") is not None or kw.get("mode") is not None or kw.get("symmetry") is not None:
+            msg = (
+                f"recognizer {sp.text!r}: give after_end/mode/symmetry either on the ExecutionModel or as options, "
+                "not both"
+            )
             raise ConfigError(msg)
         if not isinstance(given, ExecutionModel):
             msg = f"recognizer {sp.text!r}: execution must be an ExecutionModel, found {type(given).__name__}"
@@ -300,6 +306,12 @@ def _execution(library: PlanLibrary, sp: RecognizerSpec, kw: Mapping[str, Any]) 
         settings["after_end"] = after_end
     if mode is not None:
         settings["mode"] = mode
+    symmetry = kw.get("symmetry")
+    if symmetry is not None:
+        if not isinstance(symmetry, bool):
+            msg = f"recognizer {sp.text!r}: symmetry: expected true or false, found {symmetry!r}"
+            raise ConfigError(msg)
+        settings["symmetry"] = symmetry
     try:
         return ExecutionModel(library, **settings)
     except (TypeError, ValueError) as err:

@@ -1,0 +1,126 @@
+"""Symmetry reduction of the execution states (interchangeable steps, issue 21 round 7): the same goal posteriors
+from one canonical state per class; the bounded recognizer's reported error stays honest."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+
+import numpy as np
+import pytest
+from approx_cases import PAPER, state_tv
+
+from conftest import tv
+from parc.errors import ConfigError
+from parc.plan.execution import ExecState, ExecutionModel
+from parc.plan.library import PlanLibrary, Rule
+from parc.plan.symmetry import twin_classes
+from parc.recognition import ExactRecognizer
+from parc.recognition.auto import AutoRecognizer
+from parc.recognition.bounded import BoundedRecognizer
+from parc.recognition.exact import count_states
+from parc.recognition.factory import create_recognizer
+from parc.synth.scenarios import sample_scenarios
+
+
+def twins_library() -> PlanLibrary:
+    """Twins at two levels, twins whose symmetry an order pair breaks, and an OR choice inside a twin."""
+    return PlanLibrary(
+        terminals=("a", "b", "c", "d"),
+        nonterminals=("G1", "G2", "G3", "S", "T"),
+        goals=("G1", "G2", "G3"),
+        rules=(
+            Rule("G1", ("S", "b", "S")),  # twin S, unordered
+            Rule("G2", ("a", "a", "c", "a"), ((0, 3),)),  # a0 before a3 breaks every pair: no twins
+            Rule("G3", ("T", "a", "T", "a", "d"), ((1, 4), (3, 4))),  # T ~ T; a1 ~ a3 (both before d)
+            Rule("S", ("a", "c"), ((0, 1),), probability=0.6),
+            Rule("S", ("c", "a", "a"), probability=0.4),  # a ~ a inside
+            Rule("T", ("b",)),
+        ),
+        goal_priors=(0.4, 0.35, 0.25),
+        noise=PAPER,
+        name="twins",
+    )
+
+
+def test_twin_classes_follow_the_order() -> None:
+    assert twin_classes(("a", "a", "a"), (0, 0, 0)) == ((0, 1, 2),)
+    assert twin_classes(("a", "a"), (0, 0b01)) == ()  # a0 before a1: not interchangeable
+    assert twin_classes(("a", "b", "a"), (0, 0b101, 0)) == ((0, 2),)  # both before b
+    assert twin_classes(("a", "b", "a"), (0, 0b001, 0)) == ()  # only a0 before b
+    assert twin_classes(("a", "a", "b"), (0b100, 0b100, 0)) == ((0, 1),)  # both after b
+    assert twin_classes(("a", "b"), (0, 0)) == ()
+
+
+@pytest.mark.parametrize("mode", ["authors", "uniform"])
+def test_canonical_states_are_fewer_and_give_exact_posteriors(mode: str) -> None:
+    lib = twins_library()
+    raw = ExecutionModel(lib, mode=mode)  # type: ignore[arg-type]
+    sym = raw.with_symmetry()
+    assert sym.symmetry and not raw.symmetry and sym.with_symmetry() is sym and sym.with_symmetry(False).mode == mode
+    assert count_states(sym, 10**6) < count_states(raw, 10**6)
+    exact = ExactRecognizer(lib, execution=raw)
+    rec = BoundedRecognizer(lib, execution=sym)
+    eager_sym = ExactRecognizer(lib, execution=sym)  # the eager exact recognizer over canonical states
+    for s in sample_scenarios(lib, 6, seed=3, execution=raw):
+        exact.reset(), rec.reset(), eager_sym.reset()
+        for o in s.observed:
+            e, b, q = exact.observe(o), rec.observe(o), eager_sym.observe(o)
+            assert np.allclose(e.probabilities, b.probabilities, rtol=0, atol=1e-12)
+            assert np.allclose(e.probabilities, q.probabilities, rtol=0, atol=1e-12)
+            assert e.info["log_evidence"] == pytest.approx(b.info["log_evidence"], abs=1e-9)
+            assert e.info["p_finished"] == pytest.approx(b.info["p_finished"], abs=1e-12)
+            na, nb = dict(e.next_actions), dict(b.next_actions)
+            assert set(na) == set(nb) and all(abs(na[k] - nb[k]) < 1e-12 for k in na)
+            assert b.info["error_bound"] == 0.0 == b.info["discarded_total"]
+            # the exact belief summed over each class is the reduced one
+            by_class: dict[ExecState, float] = defaultdict(float)
+            for st, w in exact.state_distribution():
+                by_class[sym.canonical_state(st)] += w
+            assert state_tv(list(by_class.items()), rec.state_distribution()) < 1e-12
+
+
+@pytest.mark.parametrize("threshold", [0.002, 0.02])
+def test_reported_error_never_under_reports_with_symmetry(threshold: float) -> None:
+    lib = twins_library()
+    exact = ExactRecognizer(lib)
+    rec = BoundedRecognizer(lib, threshold=threshold, symmetry=True)
+    sym = rec.execution
+    dropped = False
+    for s in sample_scenarios(lib, 8, seed=11):
+        exact.reset(), rec.reset()
+        for o in s.observed:
+            e, b = exact.observe(o), rec.observe(o)
+            bound = b.info["error_bound"]
+            assert tv(e.probabilities, b.probabilities) <= bound + 1e-9
+            by_class: dict[ExecState, float] = defaultdict(float)
+            for st, w in exact.state_distribution():
+                by_class[sym.canonical_state(st)] += w
+            assert state_tv(list(by_class.items()), rec.state_distribution()) <= bound + 1e-9
+            dropped |= b.info["discarded_mass"] > 0
+    assert dropped
+
+
+def test_explanations_are_a_class_representative() -> None:
+    lib = twins_library()
+    rec = BoundedRecognizer(lib, symmetry=True)
+    sym = rec.execution
+    rec.observe("a")
+    states = [st for st, _ in rec.state_distribution()]
+    assert all(sym.canonical_state(st) == st for st in states)
+    assert rec.belief.explanations  # described from a representative
+
+
+def test_factory_and_auto_options() -> None:
+    lib = twins_library()
+    rec = create_recognizer(lib, "exact:lazy=true:threshold=1e-3:symmetry=true")
+    assert isinstance(rec, BoundedRecognizer) and rec.execution.symmetry
+    assert not create_recognizer(lib, "exact:lazy=true").execution.symmetry  # type: ignore[attr-defined]
+    with pytest.raises(ConfigError, match="symmetry"):
+        create_recognizer(lib, "exact:lazy=true:symmetry=3")
+    with pytest.raises(ConfigError, match="symmetry"):
+        create_recognizer(lib, "exact:lazy=true:symmetry=true", execution=ExecutionModel(lib))
+    auto = AutoRecognizer(lib, max_states=5)  # forced onto the bounded method: with symmetry by default
+    assert auto.choice == "bounded" and auto.recognizer.execution.symmetry  # type: ignore[union-attr]
+    assert "symmetry" in auto.reason
+    off = AutoRecognizer(lib, max_states=5, bounded_symmetry=False)
+    assert not off.recognizer.execution.symmetry  # type: ignore[union-attr]
