@@ -118,7 +118,10 @@ def _component_sum(members: list[int], preds: tuple[int, ...], x: list[int], bud
 def tree_state_lower_bound(execution: ExecutionModel, *, max_downsets: int = MAX_DOWNSETS) -> int | None:
     """The number of reachable (goal, partial plan tree) pairs, or None where the count's conditions fail (see
     the module docstring): a lower bound on :func:`~parc.recognition.exact.count_states` (equal to it without
-    extraneous rates)."""
+    extraneous rates). None for a model with symmetry reduction (it reaches one state per class of the trees
+    counted here: :mod:`parc.plan.symmetry`)."""
+    if execution.symmetry:
+        return None
     lib = execution.library
     terminals = set(lib.terminals)
     rules_of = {nt: [r for r in lib.rules_for(nt) if float(r.probability or 0.0) > 0] for nt in lib.nonterminals}
@@ -168,7 +171,7 @@ def tree_state_lower_bound(execution: ExecutionModel, *, max_downsets: int = MAX
 def state_lower_bound(execution: ExecutionModel, *, max_downsets: int = MAX_DOWNSETS) -> int | None:
     """A lower bound on the reachable execution states (:func:`~parc.recognition.exact.count_states`), or None:
     the trees (:func:`tree_state_lower_bound`), plus one pending state per tree entered by an action when every
-    terminal has an extraneous rate."""
+    terminal has an extraneous rate (None with symmetry reduction, as there)."""
     trees = tree_state_lower_bound(execution, max_downsets=max_downsets)
     if trees is None:
         return None
