@@ -124,3 +124,15 @@ def test_factory_and_auto_options() -> None:
     assert "symmetry" in auto.reason
     off = AutoRecognizer(lib, max_states=5, bounded_symmetry=False)
     assert not off.recognizer.execution.symmetry  # type: ignore[union-attr]
+
+
+def test_auto_over_canonical_states_is_exact() -> None:
+    """``auto:symmetry=true``: auto counts and runs the canonical states (exact here), the posteriors exact's."""
+    lib = twins_library()
+    auto = create_recognizer(lib, "auto:symmetry=true")
+    exact = ExactRecognizer(lib)
+    assert auto.choice == "exact" and auto.recognizer.execution.symmetry  # type: ignore[attr-defined]
+    for s in sample_scenarios(lib, 3, seed=5):
+        auto.reset(), exact.reset()
+        for o in s.observed:
+            assert np.allclose(auto.observe(o).probabilities, exact.observe(o).probabilities, rtol=0, atol=1e-12)

@@ -72,6 +72,13 @@ AUTO_THRESHOLD = 1e-6
 AUTO_THRESHOLD_FITS = 1e-7
 #: The grammar's lower bound up to which the bounded recognizer's tables hold every state a stream meets.
 AUTO_FITS_BELOW = 150_000
+#: The bounded recognizer's threshold when it runs over canonical states (``bounded_symmetry``, the default since
+#: round 7), whatever the grammar's bound (every state of the 234k- and 1.2M-state libraries fits in the tables then:
+#: 89,026 and 419,832 canonical states). At 234,384 states (30 scenarios, docs/benchmarks.md "Round 7 (helper
+#: h29a)") 1e-6 over canonical states keeps exact's final top-1 at TV .0055 (without symmetry: .0149 and top-1
+#: lost) in 3.2 ms CPU (1e-7: TV .0009, 6.3 ms; 3e-7: .0023, 4.7 ms); at 1,224,050 states 4.5 ms, discarded
+#: ≤ .178 (1e-7: 10.3 ms, .037).
+AUTO_THRESHOLD_SYMMETRY = 1e-6
 #: The per-observation time budget ``auto`` chooses against when none is given (``budget_ms``), in ms of CPU: below
 #: the 1 ms of issue 21 by the margin a loaded machine needs (the estimate is within 5 % of the measured step at
 #: 75,095 states, 15–35 % over at 27,064; at 1 ms the 27,064-state library took 3e-7 and ran at 0.99–1.2 ms under
@@ -161,7 +168,7 @@ class AutoRecognizer:
             else:
                 self.initial_choice = "bounded"
                 if threshold is None:
-                    threshold = _bounded_threshold(err.lower_bound)
+                    threshold = AUTO_THRESHOLD_SYMMETRY if bounded_symmetry else _bounded_threshold(err.lower_bound)
                 support = "" if max_support is None else f", at most {max_support} states"
                 support += ", symmetry reduced" if bounded_symmetry else ""
                 self._initial_reason = (
