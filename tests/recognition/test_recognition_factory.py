@@ -18,7 +18,7 @@ from parc.plan.execution import ExecutionModel
 from parc.plan.library import PlanLibrary, Rule
 from parc.plan.noise import NoiseModel
 from parc.recognition import FLAG_TRUNCATED, ExactRecognizer, ParticleFilterRecognizer, recognize
-from parc.recognition.auto import AUTO_THRESHOLD_SYMMETRY, AutoRecognizer
+from parc.recognition.auto import AUTO_THRESHOLD_SYMMETRY_FITS, AutoRecognizer
 from parc.recognition.exact import count_states
 from parc.recognition.factory import create_recognizer, parse_spec
 from parc.synth.scenarios import sample_scenario, sample_scenarios
@@ -73,7 +73,7 @@ def test_auto_picks_exact_on_small_and_the_filter_on_large_state_spaces() -> Non
     small = create_recognizer(lib, "auto:max_states=10", seed=0)
     assert isinstance(small, AutoRecognizer) and small.choice == "bounded"
     b = recognize(small, trace)[-1]
-    assert b.info["auto"] == "bounded" and "more than 10" in small.reason and f"threshold {AUTO_THRESHOLD_SYMMETRY:g}" in small.reason  # (over canonical states)
+    assert b.info["auto"] == "bounded" and "more than 10" in small.reason and f"threshold {AUTO_THRESHOLD_SYMMETRY_FITS:g}" in small.reason  # (over canonical states)
     assert b.info["auto_bound"] == b.info["error_bound"] and 0.0 <= b.info["auto_bound"] <= 1.0
     assert tv(b.probabilities, got[-1].probabilities) <= b.info["auto_bound"] + 1e-12
 

@@ -51,13 +51,19 @@ def test_twin_classes_follow_the_order() -> None:
     assert twin_classes(("a", "b"), (0, 0)) == ()
 
 
-@pytest.mark.parametrize("mode", ["authors", "uniform"])
-def test_canonical_states_are_fewer_and_give_exact_posteriors(mode: str) -> None:
+@pytest.mark.parametrize(
+    ("mode", "level"), [("authors", True), ("uniform", True), ("authors", "residual"), ("uniform", "residual")]
+)
+def test_canonical_states_are_fewer_and_give_exact_posteriors(mode: str, level: bool | str) -> None:
     lib = twins_library()
     raw = ExecutionModel(lib, mode=mode)  # type: ignore[arg-type]
-    sym = raw.with_symmetry()
-    assert sym.symmetry and not raw.symmetry and sym.with_symmetry() is sym and sym.with_symmetry(False).mode == mode
+    sym = raw.with_symmetry(level)  # type: ignore[arg-type]
+    assert (
+        sym.symmetry and not raw.symmetry and sym.with_symmetry(level) is sym and sym.with_symmetry(False).mode == mode
+    )  # type: ignore[arg-type]
     assert count_states(sym, 10**6) < count_states(raw, 10**6)
+    if level == "residual":
+        assert count_states(sym, 10**6) < count_states(raw.with_symmetry(), 10**6)
     exact = ExactRecognizer(lib, execution=raw)
     rec = BoundedRecognizer(lib, execution=sym)
     eager_sym = ExactRecognizer(lib, execution=sym)  # the eager exact recognizer over canonical states
@@ -79,11 +85,11 @@ def test_canonical_states_are_fewer_and_give_exact_posteriors(mode: str) -> None
             assert state_tv(list(by_class.items()), rec.state_distribution()) < 1e-12
 
 
-@pytest.mark.parametrize("threshold", [0.002, 0.02])
-def test_reported_error_never_under_reports_with_symmetry(threshold: float) -> None:
+@pytest.mark.parametrize(("threshold", "level"), [(0.002, True), (0.02, True), (0.002, "residual"), (0.02, "residual")])
+def test_reported_error_never_under_reports_with_symmetry(threshold: float, level: bool | str) -> None:
     lib = twins_library()
     exact = ExactRecognizer(lib)
-    rec = BoundedRecognizer(lib, threshold=threshold, symmetry=True)
+    rec = BoundedRecognizer(lib, threshold=threshold, symmetry=level)  # type: ignore[arg-type]
     sym = rec.execution
     dropped = False
     for s in sample_scenarios(lib, 8, seed=11):
@@ -100,14 +106,22 @@ def test_reported_error_never_under_reports_with_symmetry(threshold: float) -> N
     assert dropped
 
 
-def test_explanations_are_a_class_representative() -> None:
+@pytest.mark.parametrize("level", [True, "residual"])
+def test_explanations_are_a_class_representative(level: bool | str) -> None:
     lib = twins_library()
-    rec = BoundedRecognizer(lib, symmetry=True)
+    rec = BoundedRecognizer(lib, symmetry=level)  # type: ignore[arg-type]
     sym = rec.execution
-    rec.observe("a")
+    for o in ("a", "c", "a"):
+        rec.observe(o)
     states = [st for st, _ in rec.state_distribution()]
     assert all(sym.canonical_state(st) == st for st in states)
-    assert rec.belief.explanations  # described from a representative
+    text = [h for h in rec.belief.explanations]
+    assert text  # described from a representative
+    described = [sym.describe(st) for st in states]
+    if level == "residual":  # a started node shows what is left of it only: no done child inside
+        assert not any("▸" in d and "✓" in d.split("▸", 1)[1] for d in described)
+    else:
+        assert any("✓" in d for d in described)
 
 
 def test_factory_and_auto_options() -> None:
@@ -115,13 +129,19 @@ def test_factory_and_auto_options() -> None:
     rec = create_recognizer(lib, "exact:lazy=true:threshold=1e-3:symmetry=true")
     assert isinstance(rec, BoundedRecognizer) and rec.execution.symmetry
     assert not create_recognizer(lib, "exact:lazy=true").execution.symmetry  # type: ignore[attr-defined]
+    res = create_recognizer(lib, "exact:lazy=true:symmetry=residual")
+    assert res.execution.symmetry == "residual"  # type: ignore[attr-defined]
     with pytest.raises(ConfigError, match="symmetry"):
         create_recognizer(lib, "exact:lazy=true:symmetry=3")
     with pytest.raises(ConfigError, match="symmetry"):
+        create_recognizer(lib, "exact:lazy=true:symmetry=blocks")
+    with pytest.raises(ConfigError, match="symmetry"):
         create_recognizer(lib, "exact:lazy=true:symmetry=true", execution=ExecutionModel(lib))
     auto = AutoRecognizer(lib, max_states=5)  # forced onto the bounded method: with symmetry by default
-    assert auto.choice == "bounded" and auto.recognizer.execution.symmetry  # type: ignore[union-attr]
+    assert auto.choice == "bounded" and auto.recognizer.execution.symmetry == "residual"  # type: ignore[union-attr]
     assert "symmetry" in auto.reason
+    twins = AutoRecognizer(lib, max_states=5, bounded_symmetry=True)
+    assert twins.recognizer.execution.symmetry == "twins"  # type: ignore[union-attr]
     off = AutoRecognizer(lib, max_states=5, bounded_symmetry=False)
     assert not off.recognizer.execution.symmetry  # type: ignore[union-attr]
 

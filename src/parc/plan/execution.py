@@ -47,8 +47,8 @@ Recursive libraries (bounds, never a RecursionError)
     context (the open recursive expansions are part of the memo key). The sampler stops with a clear
     error after ``max_steps`` steps (:func:`parc.synth.scenarios.sample_scenario`).
 
-Symmetry reduction (``symmetry=True``, off by default): one canonical state per class of states equal up to
-    interchangeable children, the same goal posteriors (:mod:`parc.plan.symmetry`).
+Symmetry reduction (``symmetry=True`` / ``"twins"``, ``"residual"``; off by default): one canonical state per
+    class of states equal up to interchangeable (and done) children, the same posteriors (:mod:`parc.plan.symmetry`).
 
 After the end of a plan
     Without ``sequential_goals`` a finished execution emits another observation only with probability
@@ -64,7 +64,7 @@ from dataclasses import dataclass
 from typing import Literal, TypeAlias
 
 from parc.plan.library import PlanLibrary
-from parc.plan.symmetry import canonical_node, expand_canonical, twin_classes
+from parc.plan.symmetry import Reduction
 
 __all__ = [
     "DONE",
@@ -74,6 +74,7 @@ __all__ = [
     "Node",
     "Outcome",
     "Step",
+    "Symmetry",
 ]
 
 NOT_STARTED = 0
@@ -81,7 +82,9 @@ DONE = 1
 Node: TypeAlias = int | tuple[int, tuple["Node", ...]]
 ExecState: TypeAlias = tuple[int, Node, int]
 Mode = Literal["authors", "uniform"]
+Symmetry = bool | Literal["twins", "residual"]
 NoiseKind = Literal["correct", "mislabeled", "extraneous", "after_end"]
+_SETTINGS = ("mode", "sequential_goals", "after_end", "max_missing_chain", "cache_size", "max_recursion", "max_depth")
 
 
 @dataclass(frozen=True, slots=True)
@@ -146,7 +149,7 @@ class ExecutionModel:
         cache_size: int = 200_000,
         max_recursion: int = 8,
         max_depth: int = 120,
-        symmetry: bool = False,
+        symmetry: Symmetry = False,
     ) -> None:
         if mode not in ("authors", "uniform"):
             msg = f"execution mode: expected 'authors' or 'uniform', found {mode!r}"
@@ -184,9 +187,12 @@ class ExecutionModel:
         self._children = [r.children for r in lib.rules]
         self._preds = [r.pred_masks for r in lib.rules]
         self._lhs = [r.lhs for r in lib.rules]
-        self.symmetry = symmetry
-        self._twins: list[tuple[tuple[int, ...], ...]] = (
-            [twin_classes(r.children, r.pred_masks) for r in lib.rules] if symmetry else [() for _ in lib.rules]
+        if symmetry not in (False, True, "twins", "residual"):
+            msg = f"symmetry: expected true, false, 'twins' or 'residual', found {symmetry!r}"
+            raise ValueError(msg)
+        self.symmetry: Literal[False, "twins", "residual"] = "twins" if symmetry is True else symmetry  # type: ignore[assignment]
+        self._reduction = (
+            Reduction(self._children, self._preds, self._lhs, residual=symmetry == "residual") if symmetry else None
         )
         assert lib.goal_priors is not None
         self.goal_priors = lib.goal_priors
@@ -197,25 +203,17 @@ class ExecutionModel:
         self._outcome_cache: dict[ExecState, tuple[Outcome, ...]] = {}
         self._noise_rows = self._compile_noise()
 
-    def with_symmetry(self, symmetry: bool = True) -> ExecutionModel:
+    def with_symmetry(self, symmetry: Symmetry = True) -> ExecutionModel:
         """This model (same library and settings) with symmetry reduction on or off; ``self`` if it has it."""
-        if symmetry == self.symmetry:
+        if ("twins" if symmetry is True else symmetry) == self.symmetry:
             return self
-        keys = [
-            "mode",
-            "sequential_goals",
-            "after_end",
-            "max_missing_chain",
-            "cache_size",
-            "max_recursion",
-            "max_depth",
-        ]
+        keys = _SETTINGS
         return ExecutionModel(self.library, symmetry=symmetry, **{k: getattr(self, k) for k in keys})
 
     def canonical_state(self, state: ExecState) -> ExecState:
-        """``state``'s class representative (:func:`~parc.plan.symmetry.canonical_node`): the state a model with
+        """``state``'s class representative (:meth:`~parc.plan.symmetry.Reduction.canonical`): the state a model with
         symmetry reaches for it (``state`` itself without symmetry reduction)."""
-        return (state[0], canonical_node(state[1], self._twins), state[2]) if self.symmetry else state
+        return state if self._reduction is None else (state[0], self._reduction.canonical(state[1]), state[2])
 
     # -- states ---------------------------------------------------------------------------------
     def initial_state(self, goal: int) -> ExecState:
@@ -321,8 +319,8 @@ class ExecutionModel:
         # differ in both. So nothing is merged (this was a dict of sums with one term each: the same floats)
         # and no nested tuple is hashed here.
         last = kids.count(DONE) == len(kids) - 1
-        if self._twins[r]:  # symmetry: each new node in its canonical form, the paths meeting there merged
-            return expand_canonical(r, kids, live, share, last, self._twins[r])
+        if self._reduction is not None and self._reduction.acts(r):  # each new node canonical, paths merged there
+            return self._reduction.expand(r, kids, live, share, last)
         res: list[tuple[float, int, Node]] = []
         for i, paths in live:
             head, tail = kids[:i], kids[i + 1 :]

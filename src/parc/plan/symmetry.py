@@ -18,6 +18,14 @@ states of the generated libraries of ``benchmarks/bench_scale.py``: 863 → 771,
 (explanations, :meth:`~parc.plan.execution.ExecutionModel.describe`) is then a representative of its class:
 the twins' children in sorted order. :meth:`~parc.plan.execution.ExecutionModel.canonical_node` maps any node
 to its class's representative.
+
+``symmetry="residual"`` goes further (:class:`Reduction`): a started node's done children are left out and its
+rule replaced by the *residual rule* of the children left (the order restricted to them), shared by every node
+with the same rest to do, whichever rule (of whichever symbol) and whichever done children it came from — the
+future of a node depends on nothing else (a child may act when all its predecessors are done; the node is done
+when its last child is). Generated libraries: 27,064 → 9,273, 75,095 → 22,817, 234,384 → 54,379, 1,224,050 →
+314,031 states. Its class representative shows what is left of the plan only: a started node's done children,
+hence :meth:`~parc.plan.execution.ExecutionModel.performed`'s actions inside started nodes, are not in it.
 """
 
 from __future__ import annotations
@@ -25,7 +33,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import TypeAlias
 
-__all__ = ["canonical_children", "canonical_node", "expand_canonical", "node_key", "twin_classes"]
+__all__ = ["Reduction", "canonical_children", "node_key", "twin_classes"]
 
 #: a plan-tree node (:data:`parc.plan.execution.Node`: the same type, written here too so that this module
 #: does not import the execution model)
@@ -75,33 +83,101 @@ def canonical_children(kids: tuple[Node, ...], twins: Twins) -> tuple[Node, ...]
     return tuple(out)
 
 
-def canonical_node(node: Node, twins_of_rule: Sequence[Twins]) -> Node:
-    """``node`` with every twin class's children sorted, at every level (``twins_of_rule[r]``: the classes of
-    rule ``r``): the representative of its class, the node a model with symmetry reaches for it."""
-    if not isinstance(node, tuple):
-        return node
-    r, kids = node
-    kids = tuple(canonical_node(k, twins_of_rule) for k in kids)
-    twins = twins_of_rule[r]
-    return (r, canonical_children(kids, twins) if twins else kids)
+def _labels(syms: Sequence[str], preds: Sequence[int], left: list[int]) -> dict[int, tuple[object, ...]]:
+    """A label per child of ``left`` that does not depend on the children's positions (their symbols, refined three
+    times by the labels of their predecessors and successors among ``left``), then the position: the order of a
+    residual rule's children, so that the same rest reached from other positions gives the same residual rule (where
+    two children keep equal labels without being twins, the positions decide: a rest may then have two forms, each
+    exact)."""
+    lab: dict[int, object] = {i: syms[i] for i in left}
+    for _ in range(3):
+        lab = {
+            i: (
+                lab[i],
+                tuple(sorted(repr(lab[b]) for b in left if preds[i] >> b & 1)),
+                tuple(sorted(repr(lab[k]) for k in left if preds[k] >> i & 1)),
+            )
+            for i in left
+        }
+    return {i: (repr(lab[i]), i) for i in left}
 
 
-def expand_canonical(
-    r: int,
-    kids: tuple[Node, ...],
-    live: Sequence[tuple[int, Sequence[tuple[float, int, Node]]]],
-    share: float,
-    last: bool,
-    twins: Twins,
-) -> tuple[tuple[float, int, Node], ...]:
-    """The paths of a started node ``(r, kids)`` of rule ``r`` (classes ``twins``) through its ``live`` candidates
-    (``(child, its paths)``; each path's weight times ``share``), every new node canonical and the paths that meet
-    there merged (weights summed in the order of the paths): :meth:`ExecutionModel._expand_started
-    <parc.plan.execution.ExecutionModel>` under symmetry. ``last``: the node is done when its moved child is."""
-    acc: dict[tuple[int, Node], float] = {}
-    for i, paths in live:
-        head, tail = kids[:i], kids[i + 1 :]
-        for w, a, child in paths:
-            nn: Node = 1 if last and child == 1 else (r, canonical_children((*head, child, *tail), twins))
-            acc[(a, nn)] = acc.get((a, nn), 0.0) + share * w
-    return tuple((w, a, nn) for (a, nn), w in acc.items())
+class Reduction:
+    """The symmetry reduction of one execution model: each new started node in canonical form.
+
+    ``"twins"``: each twin class's children sorted. ``"residual"`` (also): the node's done children left out, its
+    rule replaced by a *residual rule* — the children not done, with the order restricted to them — shared by every
+    node with the same rest to do (the done children and the order among them or towards them do not act on the
+    future: a child may act when all its predecessors are done, and the node is done when its last child is).
+    ``children``, ``preds``, ``lhs``: the model's per-rule lists, to which the residual rules are appended (their
+    ids follow the library's rules)."""
+
+    def __init__(
+        self, children: list[tuple[str, ...]], preds: list[tuple[int, ...]], lhs: list[str], *, residual: bool
+    ) -> None:
+        self.children, self.preds, self.lhs, self.residual = children, preds, lhs, residual
+        self.twins: list[Twins] = [twin_classes(c, p) for c, p in zip(children, preds, strict=True)]
+        self._rule_of: dict[tuple[tuple[str, ...], tuple[int, ...]], int] = {}
+        self._memo: dict[tuple[int, int], tuple[int, tuple[int, ...]]] = {}
+
+    def acts(self, r: int) -> bool:
+        """Whether the nodes of rule ``r`` are rewritten (else they are their own canonical form)."""
+        return self.residual or bool(self.twins[r])
+
+    def node(self, r: int, kids: tuple[Node, ...]) -> Node:
+        """The canonical form of the started node ``(r, kids)`` (some child not done; ``kids`` canonical)."""
+        if self.residual:
+            done = 0
+            for i, k in enumerate(kids):
+                if k == 1:
+                    done |= 1 << i
+            hit = self._memo.get((r, done))
+            if hit is None:
+                hit = self._memo[(r, done)] = self._residual_rule(r, done)
+            r, keep = hit
+            if keep:  # (empty: the rest in the node's own order)
+                kids = tuple([kids[i] for i in keep])
+        twins = self.twins[r]
+        return (r, canonical_children(kids, twins) if twins else kids)
+
+    def _residual_rule(self, r: int, done: int) -> tuple[int, tuple[int, ...]]:
+        syms, preds = self.children[r], self.preds[r]
+        left = [i for i in range(len(syms)) if not done >> i & 1]
+        keep = tuple(sorted(left, key=_labels(syms, preds, left).__getitem__))  # a canonical order of the rest
+        pos = {i: j for j, i in enumerate(keep)}
+        ch = tuple(syms[i] for i in keep)
+        pm = tuple(sum(1 << pos[b] for b in keep if preds[i] >> b & 1) for i in keep)
+        vr = self._rule_of.get((ch, pm))
+        if vr is None:
+            vr = self._rule_of[(ch, pm)] = len(self.children)
+            self.children.append(ch)
+            self.preds.append(pm)
+            self.lhs.append(self.lhs[r])
+            self.twins.append(twin_classes(ch, pm))
+        return vr, () if keep == tuple(range(len(syms))) else keep
+
+    def canonical(self, node: Node) -> Node:
+        """Any node of the unreduced model in canonical form, at every level: its class's representative."""
+        if not isinstance(node, tuple):
+            return node
+        r, kids = node
+        return self.node(r, tuple(self.canonical(k) for k in kids))
+
+    def expand(
+        self,
+        r: int,
+        kids: tuple[Node, ...],
+        live: Sequence[tuple[int, Sequence[tuple[float, int, Node]]]],
+        share: float,
+        last: bool,
+    ) -> tuple[tuple[float, int, Node], ...]:
+        """The paths of the started node ``(r, kids)`` through its ``live`` candidates (``(child, its paths)``, each
+        path's weight times ``share``), every new node canonical and the paths that meet there merged (weights
+        summed in the order of the paths). ``last``: the node is done when its moved child is."""
+        acc: dict[tuple[int, Node], float] = {}
+        for i, paths in live:
+            head, tail = kids[:i], kids[i + 1 :]
+            for w, a, child in paths:
+                nn: Node = 1 if last and child == 1 else self.node(r, (*head, child, *tail))
+                acc[(a, nn)] = acc.get((a, nn), 0.0) + share * w
+        return tuple((w, a, nn) for (a, nn), w in acc.items())

@@ -8,10 +8,11 @@ Choice, made once per library before the first observation
     :class:`~parc.recognition.exact.ExactRecognizer`. A larger finite state space: the bounded
     recognizer (:class:`~parc.recognition.bounded.BoundedRecognizer`, issue 21) with ``threshold``
     (default :data:`AUTO_THRESHOLD_FITS` where the grammar's lower bound shows that every state a stream meets fits
-    in its tables, else :data:`AUTO_THRESHOLD`) and ``max_support``, run over one canonical state per class of
-    states equal up to interchangeable steps (``bounded_symmetry``, default true: the execution model's symmetry
-    reduction, :func:`~parc.plan.execution.twin_classes`; 2.6–3× fewer states at 234k and 1.2M); its cost follows
-    the posterior's support, not the library, and every belief carries its error bound. A recursion reachable from a goal (unbounded
+    in its tables, else :data:`AUTO_THRESHOLD`; over canonical states :data:`AUTO_THRESHOLD_SYMMETRY_FITS` and
+    :data:`AUTO_THRESHOLD_SYMMETRY`) and ``max_support``, run over one canonical state per class of states equal up
+    to interchangeable and done children (``bounded_symmetry``, default ``"residual"``; ``"twins"``, ``False``: the
+    execution model's symmetry reduction, :mod:`parc.plan.symmetry`; 4.6× / 4.1× fewer states at 234k / 1.2M); its
+    cost follows the posterior's support, not the library, and every belief carries its error bound. A recursion reachable from a goal (unbounded
     state space): the default :class:`~parc.recognition.particle.ParticleFilterRecognizer` (adapted
     proposal, optimal resampling) with ``n_particles``.
 
@@ -39,7 +40,7 @@ import numpy as np
 
 from parc.defaults import PARTICLES
 from parc.errors import StateSpaceTooLarge
-from parc.plan.execution import ExecutionModel
+from parc.plan.execution import ExecutionModel, Symmetry
 from parc.plan.library import PlanLibrary
 from parc.recognition import pruned
 from parc.recognition.belief import GoalBelief
@@ -72,12 +73,13 @@ AUTO_THRESHOLD = 1e-6
 AUTO_THRESHOLD_FITS = 1e-7
 #: The grammar's lower bound up to which the bounded recognizer's tables hold every state a stream meets.
 AUTO_FITS_BELOW = 150_000
-#: The bounded recognizer's threshold when it runs over canonical states (``bounded_symmetry``, the default since
-#: round 7), whatever the grammar's bound (every state of the 234k- and 1.2M-state libraries fits in the tables then:
-#: 89,026 and 419,832 canonical states). At 234,384 states (30 scenarios, docs/benchmarks.md "Round 7 (helper
-#: h29a)") 1e-6 over canonical states keeps exact's final top-1 at TV .0055 (without symmetry: .0149 and top-1
-#: lost) in 3.2 ms CPU (1e-7: TV .0009, 6.3 ms; 3e-7: .0023, 4.7 ms); at 1,224,050 states 4.5 ms, discarded
-#: ≤ .178 (1e-7: 10.3 ms, .037).
+#: The bounded recognizer's thresholds when it runs over canonical states (``bounded_symmetry``, ``"residual"`` by
+#: default since round 7: interchangeable and done children reduced, :mod:`parc.plan.symmetry`), where the grammar's
+#: lower bound is at most :data:`AUTO_FITS_BELOW` and above it. At 234,384 states (50,816 canonical; 30 scenarios,
+#: docs/benchmarks.md "Round 7 (helper h29a)") 3e-7 has TV .0015 to exact, exact's final top-1 and reports at most
+#: .014 discarded in 2.4 ms CPU (1e-6: TV .0039, .040, 1.8 ms; 1e-7: .0005, 3.4 ms); at 1,224,050 states 1e-6 takes
+#: 3.8 ms and reports ≤ .148 (3e-7: 5.4 ms, .066), in 245 MB.
+AUTO_THRESHOLD_SYMMETRY_FITS = 3e-7
 AUTO_THRESHOLD_SYMMETRY = 1e-6
 #: The per-observation time budget ``auto`` chooses against when none is given (``budget_ms``), in ms of CPU: below
 #: the 1 ms of issue 21 by the margin a loaded machine needs (the estimate is within 5 % of the measured step at
@@ -130,7 +132,7 @@ class AutoRecognizer:
         sequential_goals: bool = False,
         threshold: float | None = None,
         max_support: int | None = None,
-        bounded_symmetry: bool = True,
+        bounded_symmetry: Symmetry = "residual",
         **pf_options: Any,
     ) -> None:
         if max_states is None:  # the default: eager to AUTO_EAGER_MAX_STATES where the pruned step can run
@@ -168,9 +170,10 @@ class AutoRecognizer:
             else:
                 self.initial_choice = "bounded"
                 if threshold is None:
-                    threshold = AUTO_THRESHOLD_SYMMETRY if bounded_symmetry else _bounded_threshold(err.lower_bound)
+                    threshold = _bounded_threshold(err.lower_bound, bool(bounded_symmetry))
                 support = "" if max_support is None else f", at most {max_support} states"
-                support += ", symmetry reduced" if bounded_symmetry else ""
+                level = "twins" if bounded_symmetry is True else bounded_symmetry
+                support += f", symmetry reduced: {level}" if level else ""
                 self._initial_reason = (
                     f"bounded exact recognizer (threshold {threshold:g}{support}"
                     f"{'' if budget_ms is None else f', budget {budget_ms:g} ms'}): more than {eager} "
@@ -355,9 +358,9 @@ def _proof(err: StateSpaceTooLarge, max_states: int) -> str:
     return f"; at least {lower} counted from the grammar" if lower is not None and lower > max_states else ""
 
 
-def _bounded_threshold(lower: int | None) -> float:
+def _bounded_threshold(lower: int | None, symmetry: bool = False) -> float:
     """The bounded recognizer's threshold for ``auto`` (:data:`AUTO_THRESHOLD_FITS` or :data:`AUTO_THRESHOLD`), from
     the grammar's lower bound on the states that :func:`~parc.recognition.exact.count_states` computed."""
     if lower is not None and lower <= AUTO_FITS_BELOW:
-        return AUTO_THRESHOLD_FITS
-    return AUTO_THRESHOLD
+        return AUTO_THRESHOLD_SYMMETRY_FITS if symmetry else AUTO_THRESHOLD_FITS
+    return AUTO_THRESHOLD_SYMMETRY if symmetry else AUTO_THRESHOLD

@@ -82,7 +82,7 @@ from typing import Any
 
 import numpy as np
 
-from parc.plan.execution import ExecState, ExecutionModel
+from parc.plan.execution import ExecState, ExecutionModel, Symmetry
 from parc.plan.library import PlanLibrary
 from parc.recognition.belief import GoalBelief
 from parc.recognition.compiled import (
@@ -136,7 +136,7 @@ class BoundedRecognizer:
         explain_k: int = 3,
         sequential_goals: bool = False,
         tol: float = 1e-10,
-        symmetry: bool = False,
+        symmetry: Symmetry = False,
     ) -> None:
         if not 0.0 <= threshold < 1.0:
             msg = f"threshold: expected a mass in [0, 1), found {threshold}"
@@ -153,7 +153,7 @@ class BoundedRecognizer:
         self.library = library
         self.execution = resolve_execution(library, execution, sequential_goals, "BoundedRecognizer")
         if symmetry:  # interchangeable steps reduced: one canonical state per symmetry class (module docstring)
-            self.execution = self.execution.with_symmetry()
+            self.execution = self.execution.with_symmetry(symmetry)
         self.symmetry = self.execution.symmetry
         self.base_threshold = threshold
         self.threshold = threshold

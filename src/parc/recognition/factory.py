@@ -21,9 +21,9 @@ Specs (case-insensitive head)
 Options every built-in kind takes
     ``seed`` (ignored by ``exact``), ``after_end`` and ``mode`` (the execution model's; default: the
     library's own fields when it has them, else 0.01 and ``"authors"``), ``sequential_goals``,
-    ``top_k``, ``explain_k``, ``symmetry`` (``true``: the execution model's symmetry reduction, one canonical
-    state per class of states equal up to interchangeable steps — the same goal posteriors from fewer states,
-    :func:`~parc.plan.execution.twin_classes`; default off; ``auto`` runs its bounded method with it anyway
+    ``top_k``, ``explain_k``, ``symmetry`` (``true`` / ``twins``, ``residual``: the execution model's symmetry
+    reduction, one canonical state per class of states equal up to interchangeable (and done) children — the
+    same goal posteriors from fewer states, :mod:`parc.plan.symmetry`; default off; ``auto`` runs its bounded method with it anyway
     unless ``bounded_symmetry=false``), ``execution`` (a ready :class:`~parc.plan.execution.ExecutionModel`;
     then ``after_end``/``mode``/``symmetry`` must be left out). ``budget_ms`` applies to ``pf`` and ``auto``. Others per kind:
     the keywords of its class in :data:`RECOGNIZERS`. Options are checked once, against the class's
@@ -308,8 +308,8 @@ def _execution(library: PlanLibrary, sp: RecognizerSpec, kw: Mapping[str, Any]) 
         settings["mode"] = mode
     symmetry = kw.get("symmetry")
     if symmetry is not None:
-        if not isinstance(symmetry, bool):
-            msg = f"recognizer {sp.text!r}: symmetry: expected true or false, found {symmetry!r}"
+        if not (isinstance(symmetry, bool) or symmetry in ("twins", "residual")):
+            msg = f"recognizer {sp.text!r}: symmetry: expected true, false, twins or residual, found {symmetry!r}"
             raise ConfigError(msg)
         settings["symmetry"] = symmetry
     try:
