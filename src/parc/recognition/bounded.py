@@ -43,7 +43,7 @@ Bounded (``threshold > 0``, and/or ``max_support``)
     halves it again (never below the ``threshold`` given). Timing makes such runs non-reproducible;
     without a budget the recognizer is deterministic.
 
-Symmetry reduction (``symmetry=True``, ``exact:lazy=true:symmetry=true``; what ``auto`` runs)
+Symmetry reduction (``symmetry=True`` / ``"twins"`` or ``"residual"``, ``exact:lazy=true:symmetry=…``; ``auto`` runs ``"residual"``)
     Two children of a rule are *twins* when they have the same symbol and swapping them is an automorphism of
     the rule's order (:func:`~parc.plan.execution.twin_classes`); a method with several identical steps in any
     order then reaches one state per choice of which ones were done (``▸S4[✓a2 ·a2 ·a2]``,
@@ -57,7 +57,9 @@ Symmetry reduction (``symmetry=True``, ``exact:lazy=true:symmetry=true``; what `
     are dropped for the same threshold. ``error_bound`` and ``discarded_total`` are the same quantities over the
     classes (the ledger is unchanged; tested against the exact recognizer). Explanations and
     :meth:`state_distribution` show one representative per class (its twins' children in sorted order) with the
-    class's mass.
+    class's mass. ``"residual"`` also leaves a started node's done children out (the rule replaced by the residual
+    rule of the children left, :class:`~parc.plan.symmetry.Reduction`): 234,384 → 50,816 and 1,224,050 → 298,414
+    states; its representative shows what is left of the plan only.
 
 Memory: ``max_cached_states`` bounds the interned states of the tables (default 1,250,000: ~240 bytes a
 state with its rows, three in four of them *held* states numbered without a Python object,
