@@ -140,9 +140,9 @@ def test_factory_and_auto_options() -> None:
     auto = AutoRecognizer(lib, max_states=5)  # forced onto the bounded method: with symmetry by default
     assert auto.choice == "bounded" and auto.recognizer.execution.symmetry == "residual"  # type: ignore[union-attr]
     assert "symmetry" in auto.reason
-    twins = AutoRecognizer(lib, max_states=5, bounded_symmetry=True)
+    twins = AutoRecognizer(lib, max_states=5, large_symmetry=True)
     assert twins.recognizer.execution.symmetry == "twins"  # type: ignore[union-attr]
-    off = AutoRecognizer(lib, max_states=5, bounded_symmetry=False)
+    off = AutoRecognizer(lib, max_states=5, large_symmetry=False)
     assert not off.recognizer.execution.symmetry  # type: ignore[union-attr]
 
 
@@ -156,3 +156,23 @@ def test_auto_over_canonical_states_is_exact() -> None:
         auto.reset(), exact.reset()
         for o in s.observed:
             assert np.allclose(auto.observe(o).probabilities, exact.observe(o).probabilities, rtol=0, atol=1e-12)
+
+
+def test_auto_over_its_bound_runs_the_eager_tables_over_canonical_states_where_they_fit() -> None:
+    """588 states over a bound of 300, 181 canonical ones (residual) under it: ``auto`` takes the exact recognizer's
+    tables over those (exact posteriors), says so, and without ``large_symmetry`` the bounded method as before."""
+    lib = twins_library()
+    auto = AutoRecognizer(lib, max_states=300)
+    assert auto.choice == "exact" and auto.recognizer.execution.symmetry == "residual"  # type: ignore[union-attr]
+    assert "symmetry reduced: residual" in auto.reason and "181 reachable states" in auto.reason
+    exact = ExactRecognizer(lib)
+    for s in sample_scenarios(lib, 3, seed=7):
+        auto.reset(), exact.reset()
+        for o in s.observed:
+            b = auto.observe(o)
+            assert b.info["auto_bound"] == 0.0
+            assert np.allclose(b.probabilities, exact.observe(o).probabilities, rtol=0, atol=1e-12)
+    twins = AutoRecognizer(lib, max_states=200, large_symmetry="twins")  # 227 canonical states: over, bounded
+    assert twins.choice == "bounded" and twins.recognizer.execution.symmetry == "twins"  # type: ignore[union-attr]
+    off = AutoRecognizer(lib, max_states=300, large_symmetry=False)
+    assert off.choice == "bounded" and not off.recognizer.execution.symmetry  # type: ignore[union-attr]

@@ -10,7 +10,7 @@ Choice, made once per library before the first observation
     (default :data:`AUTO_THRESHOLD_FITS` where the grammar's lower bound shows that every state a stream meets fits
     in its tables, else :data:`AUTO_THRESHOLD`; over canonical states :data:`AUTO_THRESHOLD_SYMMETRY_FITS` and
     :data:`AUTO_THRESHOLD_SYMMETRY`) and ``max_support``, run over one canonical state per class of states equal up
-    to interchangeable and done children (``bounded_symmetry``, default ``"residual"``; ``"twins"``, ``False``: the
+    to interchangeable and done children (``large_symmetry``, default ``"residual"``; ``"twins"``, ``False``: the
     execution model's symmetry reduction, :mod:`parc.plan.symmetry`; 4.6× / 4.1× fewer states at 234k / 1.2M); its
     cost follows the posterior's support, not the library, and every belief carries its error bound. A recursion reachable from a goal (unbounded
     state space): the default :class:`~parc.recognition.particle.ParticleFilterRecognizer` (adapted
@@ -73,7 +73,7 @@ AUTO_THRESHOLD = 1e-6
 AUTO_THRESHOLD_FITS = 1e-7
 #: The grammar's lower bound up to which the bounded recognizer's tables hold every state a stream meets.
 AUTO_FITS_BELOW = 150_000
-#: The bounded recognizer's thresholds when it runs over canonical states (``bounded_symmetry``, ``"residual"`` by
+#: The bounded recognizer's thresholds when it runs over canonical states (``large_symmetry``, ``"residual"`` by
 #: default since round 7: interchangeable and done children reduced, :mod:`parc.plan.symmetry`), where the grammar's
 #: lower bound is at most :data:`AUTO_FITS_BELOW` and above it. At 234,384 states (50,816 canonical; 30 scenarios,
 #: docs/benchmarks.md "Round 7 (helper h29a)") 3e-7 has TV .0015 to exact, exact's final top-1 and reports at most
@@ -132,7 +132,7 @@ class AutoRecognizer:
         sequential_goals: bool = False,
         threshold: float | None = None,
         max_support: int | None = None,
-        bounded_symmetry: Symmetry = "residual",
+        large_symmetry: Symmetry = "residual",
         **pf_options: Any,
     ) -> None:
         if max_states is None:  # the default: eager to AUTO_EAGER_MAX_STATES where the pruned step can run
@@ -164,15 +164,21 @@ class AutoRecognizer:
         try:
             n = count_states(self.execution, eager)
         except StateSpaceTooLarge as err:
-            if err.recursive:
+            reduced = None if err.recursive else self._count_reduced(eager, large_symmetry)
+            if reduced is not None:  # over the bound, but its canonical states fit: the eager tables over them
+                n = reduced
+                level = self.execution.symmetry
+                self._start_exact(n, max_states, top_k, explain_k, sequential_goals, budget_ms,
+                                  f", symmetry reduced: {level}, more than {eager} states unreduced")  # fmt: skip
+            elif err.recursive:
                 self.initial_choice = "particle"
                 self._initial_reason = f"particle filter (N = {n_particles}): {_short(str(err))}"
             else:
                 self.initial_choice = "bounded"
                 if threshold is None:
-                    threshold = _bounded_threshold(err.lower_bound, bool(bounded_symmetry))
+                    threshold = _bounded_threshold(err.lower_bound, bool(large_symmetry))
                 support = "" if max_support is None else f", at most {max_support} states"
-                level = "twins" if bounded_symmetry is True else bounded_symmetry
+                level = "twins" if large_symmetry is True else large_symmetry
                 support += f", symmetry reduced: {level}" if level else ""
                 self._initial_reason = (
                     f"bounded exact recognizer (threshold {threshold:g}{support}"
@@ -188,29 +194,49 @@ class AutoRecognizer:
                     top_k=top_k,
                     explain_k=explain_k,
                     sequential_goals=sequential_goals,
-                    symmetry=bounded_symmetry,
+                    symmetry=large_symmetry,
                     **({"max_cached_states": pf_options["max_cached_states"]} if "max_cached_states" in pf_options else {}),
                 )
         else:
-            self.initial_choice = "exact"
-            self._initial_reason = f"exact recognizer: {n} reachable states <= auto bound {max_states}"
-            self._exact = ExactRecognizer(
-                library,
-                execution=self.execution,
-                max_states=max(n, max_states),
-                top_k=top_k,
-                explain_k=explain_k,
-                sequential_goals=sequential_goals,
-                n_reachable=n,
-            )
-            budget = AUTO_BUDGET_MS if budget_ms is None else budget_ms
-            if n > AUTO_EXACT_STATES and pruned.available():
-                self._choose_step(n, budget, top_k, explain_k, max_states)
-            elif n > max_states:
-                self._initial_reason = f"exact recognizer: {n} reachable states (pruned step unavailable: {pruned.why_not()})"
+            self._start_exact(n, max_states, top_k, explain_k, sequential_goals, budget_ms, "")
         self.reset()
 
-    def _choose_step(self, n: int, budget: float, top_k: int, explain_k: int, max_states: int) -> None:
+    def _count_reduced(self, eager: int, symmetry: Symmetry) -> int | None:
+        """The canonical states of this library under ``symmetry`` where they fit ``eager`` (then the execution
+        model becomes the reduced one, for every recognizer ``auto`` may run), else None."""
+        if not symmetry or self.execution.symmetry:
+            return None
+        reduced = self.execution.with_symmetry(symmetry)
+        try:
+            n = count_states(reduced, eager)
+        except StateSpaceTooLarge:
+            return None
+        self.execution = reduced
+        self._pf_kw["execution"] = reduced
+        return n
+
+    def _start_exact(self, n: int, max_states: int, top_k: int, explain_k: int, sequential_goals: bool,
+                     budget_ms: float | None, note: str) -> None:  # fmt: skip
+        """The exact recognizer's tables over the ``n`` reachable states, and its step (exact or pruned)."""
+        self.initial_choice = "exact"
+        self._initial_reason = f"exact recognizer: {n} reachable states <= auto bound {max_states}{note}"
+        self._exact = ExactRecognizer(
+            self.library,
+            execution=self.execution,
+            max_states=max(n, max_states),
+            top_k=top_k,
+            explain_k=explain_k,
+            sequential_goals=sequential_goals,
+            n_reachable=n,
+        )
+        budget = AUTO_BUDGET_MS if budget_ms is None else budget_ms
+        if n > AUTO_EXACT_STATES and pruned.available():
+            self._choose_step(n, budget, top_k, explain_k, max_states, note)
+        elif n > max_states:
+            self._initial_reason = (f"exact recognizer: {n} reachable states{note} (pruned step unavailable: "
+                                    f"{pruned.why_not()})")  # fmt: skip
+
+    def _choose_step(self, n: int, budget: float, top_k: int, explain_k: int, max_states: int, note: str = "") -> None:
         """Exact or pruned, from the estimated cost of a step (:data:`AUTO_STEP_NS_PER_ENTRY`) on a few sampled
         streams: the exact step where it fits ``budget``, else the pruned one with the smallest threshold of
         :data:`AUTO_PRUNE_THRESHOLDS` that fits (the largest where none does)."""
@@ -225,7 +251,7 @@ class AutoRecognizer:
         self.estimates = {"exact": est[0.0], **{f"{th:g}": est[th] for th in AUTO_PRUNE_THRESHOLDS}}
         if est[0.0] <= budget:
             if n > max_states:
-                self._initial_reason = (f"exact recognizer: {n} reachable states, its step estimated at "
+                self._initial_reason = (f"exact recognizer: {n} reachable states{note}, its step estimated at "
                                         f"{est[0.0]:.2f} ms <= budget {budget:g} ms")  # fmt: skip
             return
         fits = [th for th in AUTO_PRUNE_THRESHOLDS if est[th] <= budget]
@@ -236,7 +262,7 @@ class AutoRecognizer:
         self.initial_choice = "pruned"
         self._initial_reason = (
             f"pruned exact step (threshold {th:g}, estimated {est[th]:.2f} ms "
-            f"{'<=' if fits else '>'} budget {budget:g} ms; the exact step {est[0.0]:.2f} ms): {n} reachable states"
+            f"{'<=' if fits else '>'} budget {budget:g} ms; the exact step {est[0.0]:.2f} ms): {n} reachable states{note}"
         )
 
     @property

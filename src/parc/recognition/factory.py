@@ -24,7 +24,7 @@ Options every built-in kind takes
     ``top_k``, ``explain_k``, ``symmetry`` (``true`` / ``twins``, ``residual``: the execution model's symmetry
     reduction, one canonical state per class of states equal up to interchangeable (and done) children — the
     same goal posteriors from fewer states, :mod:`parc.plan.symmetry`; default off; ``auto`` runs its bounded method with it anyway
-    unless ``bounded_symmetry=false``), ``execution`` (a ready :class:`~parc.plan.execution.ExecutionModel`;
+    unless ``large_symmetry=false``), ``execution`` (a ready :class:`~parc.plan.execution.ExecutionModel`;
     then ``after_end``/``mode``/``symmetry`` must be left out). ``budget_ms`` applies to ``pf`` and ``auto``. Others per kind:
     the keywords of its class in :data:`RECOGNIZERS`. Options are checked once, against the class's
     signature, before anything is built: unknown options and bad values raise
