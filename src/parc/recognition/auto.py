@@ -5,7 +5,9 @@ Choice, made once per library before the first observation
     ``max_states`` (default :data:`AUTO_MAX_STATES`, measured: ``benchmarks/bench_recognition.py
     --auto-bound``, ``docs/benchmarks.md``); a library whose grammar alone proves more
     (:mod:`~parc.recognition.state_bound`) is not enumerated: the same choice, deterministic, in milliseconds. At most that many, and no recursion: the
-    :class:`~parc.recognition.exact.ExactRecognizer`. A larger finite state space: the bounded
+    :class:`~parc.recognition.exact.ExactRecognizer`. A larger finite state space is counted again over canonical
+    states (``large_symmetry``, below); where they fit the bound, the exact recognizer over them (its exact or pruned
+    step chosen as below the bound; or4: 234,384 states, 50,816 canonical). Else the bounded
     recognizer (:class:`~parc.recognition.bounded.BoundedRecognizer`, issue 21) with ``threshold``
     (default :data:`AUTO_THRESHOLD_FITS` where the grammar's lower bound shows that every state a stream meets fits
     in its tables, else :data:`AUTO_THRESHOLD`; over canonical states :data:`AUTO_THRESHOLD_SYMMETRY_FITS` and
