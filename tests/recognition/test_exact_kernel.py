@@ -283,3 +283,34 @@ def test_past_the_layer_budget_the_last_layer_is_every_state(monkeypatch: pytest
     tables = rec._kernel_tables()
     assert tables is not None and len(tables.lay_start) == 3 and tables.lay_start[2] - tables.lay_start[1] == tables.n
     assert _run(rec, stream, 5) == ref
+
+
+@needs_kernel
+def test_posterior_pass_gives_the_separate_passes_numbers() -> None:
+    """The fused pass (``_posterior``: normalisation, support, goal sums, heaviest states with the tie count) gives
+    the numbers of the separate passes it replaced (``_heaviest``'s states and count, ``numpy.bincount``'s goal
+    sums), on vectors with many tied masses, zeros and goals in runs or scattered."""
+    k = exact_kernel.kernel()
+    rng = np.random.default_rng(7)
+    for trial in range(300):
+        n = int(rng.integers(1, 60))
+        w = rng.choice(np.array([0.0, 0.5, 1.0, 2.0, 3.0]), size=n) if trial % 2 else rng.random(n) * (rng.random(n) < 0.8)
+        z = float(w.sum()) or 1.0
+        n_goals = int(rng.integers(1, 5))
+        goal = np.sort(rng.integers(0, n_goals, n)) if trial % 3 else rng.integers(0, n_goals, n)
+        goal = goal.astype(np.uint32)
+        finished = (rng.random(n) < 0.3).astype(np.uint32)
+        for ek in (0, 1, 2, 3, 5):
+            b, occ = np.zeros(n), np.zeros(n)
+            gacc, cw, fw = np.zeros(n_goals), np.zeros(n), np.zeros(n)
+            ids, tw = np.zeros(max(ek, 1), np.int64), np.zeros(max(ek, 1))
+            m, f, top_n = k._posterior(w, z, True, b, occ, goal, finished, gacc, cw, fw, ek, ids, tw)
+            want = w / z
+            assert np.array_equal(b, want) and np.array_equal(occ, want)
+            assert m == np.count_nonzero(want) and np.array_equal(cw[:m], want[want != 0])
+            assert f == np.count_nonzero(want[finished > 0]) and np.array_equal(fw[:f], want[(want != 0) & (finished > 0)])
+            assert np.array_equal(gacc, np.bincount(goal, weights=want, minlength=n_goals))
+            if ek:
+                ids2, tw2 = np.zeros(ek, np.int64), np.zeros(ek)
+                assert top_n == k._heaviest(want, ek, ids2, tw2)
+                assert np.array_equal(ids[:ek], ids2) and np.array_equal(tw[:ek], tw2)

@@ -386,6 +386,13 @@ class ExactTables:
         )
         if not coded:
             dval = np.zeros(0)
+        # the matrix the kernel reads: with rows of zeros up to a multiple of four rows where it reads the floats
+        # (four rows at a time, :func:`~parc.recognition.exact_numba._rows_dot4`: each row's sum the same bits as
+        # alone; the padded rows' sums are not read)
+        self.dense_k = self.dense
+        if not coded and self.dense.shape[0] % 4:
+            self.dense_k = np.zeros((self.dense.shape[0] + 4 - self.dense.shape[0] % 4, self.dense.shape[1]))
+            self.dense_k[: self.dense.shape[0]] = self.dense
         vseg = [cat(2, np.float64), svals, svals[sel], pv, dval]
         jseg = [estart, self.lay_start, self.lay_idx, lent_start, leaf_start, leaf_idx, pstart, pc]
         self.utab, ub = _pack(useg, u32)
@@ -431,7 +438,7 @@ class ExactTables:
         if len(obs) > self._size:
             self._grow(max(len(obs), 2 * self._size))
         k_mod.run_block(
-            obs, b, occ, self.utab, self.vtab, self.jtab, self.offs, self.dense, self.dcode, float(tol), int(max_chain),
+            obs, b, occ, self.utab, self.vtab, self.jtab, self.offs, self.dense_k, self.dcode, float(tol), int(max_chain),
             self.fout, self.iout, self.work,
         )  # fmt: skip
         return len(obs)

@@ -145,6 +145,78 @@ def _heaviest(b: Any, ek: int, top_ids: Any, top_w: Any) -> int:
 
 
 @njit  # type: ignore[misc]
+def _posterior(
+    w: Any, z: float, fresh: bool, b: Any, occ: Any, goal: Any, finished: Any, gacc: Any, cw: Any, fw: Any, ek: int,
+    top_ids: Any, top_w: Any,
+) -> tuple[int, int, int]:  # fmt: skip
+    """With ``fresh``, the posterior ``b = w / z`` (and ``occ``, its closure's start) written; then, in the same pass
+    over ``b``: its non-zero masses into ``cw`` and those of finished states into ``fw`` (in state order: what
+    ``make_belief`` sums), the goal masses ``gacc`` (each goal's added in state order, as ``numpy.bincount``; the
+    current goal's sum kept in a register while consecutive states share it, the same additions) and, with
+    ``ek > 0``, :func:`_heaviest`'s states and count (the count of the states tied with the last one kept is
+    followed as the list changes: the same number as counting them afterwards). Returns the support, the finished
+    states' count and ``_heaviest``'s."""
+    for q in range(len(gacc)):
+        gacc[q] = 0.0
+    for r in range(ek):
+        top_ids[r] = -1
+        top_w[r] = 0.0
+    m = 0
+    f = 0
+    filled = 0
+    ties = 0
+    last = -np.inf  # top_w[ek - 1] once the list is full
+    cur = -1  # the goal whose sum is ``acc`` (not yet stored)
+    acc = 0.0
+    for i in range(np.uint64(len(b))):  # (unsigned indices: no wraparound test per access)
+        if fresh:
+            x = w[i] / z
+            b[i] = x
+            occ[i] = x
+        else:
+            x = b[i]
+        if x != 0:
+            cw[np.uint64(m)] = x
+            m += 1
+            g = int(goal[i])
+            if g != cur:
+                if cur >= 0:
+                    gacc[cur] = acc
+                cur = g
+                acc = gacc[g]
+            acc += x
+            if finished[i]:
+                fw[np.uint64(f)] = x
+                f += 1
+            if ek > 0 and x > 0 and not x < last:
+                if filled == ek:
+                    if x == last:  # a tie with the last kept: a later index loses it
+                        ties += 1
+                        continue
+                    evicted = last
+                else:
+                    filled += 1
+                    evicted = -1.0
+                q = filled - 1
+                while q > 0 and top_w[q - 1] < x:
+                    top_ids[q] = top_ids[q - 1]
+                    top_w[q] = top_w[q - 1]
+                    q -= 1
+                top_ids[q] = i
+                top_w[q] = x
+                if filled == ek:
+                    new_last = top_w[ek - 1]
+                    if new_last == evicted:
+                        ties += 1  # the evicted state ties with the new last one
+                    elif new_last != last:
+                        ties = 0  # (every tie counted so far weighed the old last, now lighter)
+                    last = new_last
+    if cur >= 0:
+        gacc[cur] = acc
+    return m, f, (filled if filled < ek else ek + ties)
+
+
+@njit  # type: ignore[misc]
 def _rows_dot4(d: Any, r: int, x: Any, n: int, out: Any) -> None:
     """:func:`_row_dot` of rows ``r`` to ``r + 3`` at once: the same additions in the same order for each row,
     the four rows' chains interleaved (one chain of additions alone waits on its adder's latency); unsigned
@@ -313,28 +385,28 @@ def _closure(
         return
     n_lay = len(lay_start) - 1
     nxt = sa
-    for e in range(len(srow)):
+    for e in range(np.uint64(len(srow))):  # (unsigned indices: no wraparound test per access)
         nxt[scol[e]] += svals[e] * b[srow[e]]
     other = sb
     q = 0
     for j in range(1, max_chain + 1):
         q = min(j, n_lay) - 1
-        p0, p1 = lay_start[q], lay_start[q + 1]
+        p0, p1 = np.uint64(lay_start[q]), np.uint64(lay_start[q + 1])
         mass = 0.0 + sparse_pairwise_sum(nxt, n, leaf_idx, leaf_start[q], leaf_start[q + 1])
         if mass <= 0:
             break
         for p in range(p0, p1):
-            i = lay_idx[p]
+            i = np.uint64(lay_idx[p])
             occ[i] += nxt[i]
         if mass <= bound or j == max_chain:
             break
-        for e in range(lent_start[q], lent_start[q + 1]):  # the next layer from this one's rows
+        for e in range(np.uint64(lent_start[q]), np.uint64(lent_start[q + 1])):  # the next layer from this one's rows
             other[lcol[e]] += lval[e] * nxt[lrow[e]]
         for p in range(p0, p1):
-            nxt[lay_idx[p]] = 0.0
+            nxt[np.uint64(lay_idx[p])] = 0.0
         nxt, other = other, nxt
-    for p in range(lay_start[q], lay_start[q + 1]):
-        nxt[lay_idx[p]] = 0.0
+    for p in range(np.uint64(lay_start[q]), np.uint64(lay_start[q + 1])):
+        nxt[np.uint64(lay_idx[p])] = 0.0
 
 
 # The layout of run_block's packed arguments (mirrored by parc.recognition.exact_kernel.ExactTables): ``offs`` holds
@@ -389,7 +461,8 @@ def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, offs:
     sb = work[2]
     cw = work[3]
     fw = work[4]
-    pred = np.empty(2 * t + 1)
+    n_rows = dense.shape[0] if not coded and not sparse else 0
+    pred = np.empty(max(2 * t + 1, n_rows))
     gacc = np.empty(n_goals)
     has_silent = len(scol) > 0
     for s in range(len(obs)):
@@ -399,45 +472,30 @@ def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, offs:
         if o < 0:
             ir[0] = 2
             continue
-        for i in range(n):
-            w[i] = 0.0
+        w[:] = 0.0
         for e in range(np.uint64(estart[o]), np.uint64(estart[o + 1])):
             w[ecol[e]] += evals[e] * occ[erow[e]]
         z = _sum(w, n)
         fr[0] = z
+        # the posterior's numbers (make_belief's) taken in the pass that writes it: support, goal masses, finished
+        # mass, the heaviest states
         if not (z > 0 and np.isfinite(z)):
             ir[0] = 1
+            m, f, top_n = _posterior(w, z, False, b, occ, goal, finished, gacc, cw, fw, ek, ir[i_top : i_top + ekk], fr[f_top : f_top + ekk])
         else:
             ir[0] = 0
-            for i in range(n):
-                x = w[i] / z
-                b[i] = x
-                occ[i] = x
+            m, f, top_n = _posterior(w, z, True, b, occ, goal, finished, gacc, cw, fw, ek, ir[i_top : i_top + ekk], fr[f_top : f_top + ekk])
             if has_silent:
                 bound = tol * _sum(b, n)
                 _closure(
                     b, occ, sa, sb, srow, scol, svals, lay_start, lay_idx, lent_start, lrow, lcol, lval, leaf_start, leaf_idx,
                     bound, max_chain, n,
                 )  # fmt: skip
-        # the posterior's numbers (make_belief's): support, goal masses, finished mass, prediction
-        for q in range(n_goals):
-            gacc[q] = 0.0
-        m = 0
-        f = 0
-        for i in range(n):
-            x = b[i]
-            if x != 0:
-                cw[m] = x
-                m += 1
-                gacc[goal[i]] += x
-                if finished[i]:
-                    fw[f] = x
-                    f += 1
         total = _sum(cw, m)
         ir[1] = m
         fr[3] = total
         if ek > 0:
-            ir[2] = _heaviest(b, ek, ir[i_top : i_top + ekk], fr[f_top : f_top + ekk])
+            ir[2] = top_n
         for q in range(n_goals):
             fr[4 + q] = gacc[q] / total
         fr[1] = _sum(fw, f) / total
@@ -452,9 +510,9 @@ def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, offs:
             while r < 2 * t + 1:
                 pred[r] = _row_dotc(dcode, dval, r, occ, n)
                 r += 1
-        else:
+        else:  # (rows of zeros pad the matrix to a multiple of four rows: every row four at a time)
             r = 0
-            while r + 4 <= 2 * t + 1:
+            while r + 4 <= n_rows:
                 _rows_dot4(dense, r, occ, n, pred)
                 r += 4
             while r < 2 * t + 1:
