@@ -205,7 +205,11 @@ def fast_hypothesis(goal: str, probability: float, tree: str, performed: tuple[s
     ``object.__setattr__`` (the same object: equal, the same ``repr`` and hash; half the cost: the exact
     recognizer's live path builds three per observation)."""
     h = _new(PlanHypothesis)
-    h.__dict__.update(goal=goal, probability=probability, tree=tree, performed=performed)
+    d = h.__dict__  # (item by item: a third less than ``update`` of keyword arguments, the same dict)
+    d["goal"] = goal
+    d["probability"] = probability
+    d["tree"] = tree
+    d["performed"] = performed
     return h
 
 
@@ -216,6 +220,14 @@ def fast_belief(
 ) -> GoalBelief:  # fmt: skip
     """``GoalBelief(...)`` of these fields (all given), built as :func:`fast_hypothesis` builds a hypothesis."""
     b = _new(GoalBelief)
-    b.__dict__.update(goals=goals, probabilities=probabilities, next_actions=next_actions, n_observations=n_observations,
-                      next_symbols=next_symbols, time_ns=time_ns, flags=flags, explanations=explanations, info=info)  # fmt: skip
+    d = b.__dict__
+    d["goals"] = goals
+    d["probabilities"] = probabilities
+    d["next_actions"] = next_actions
+    d["n_observations"] = n_observations
+    d["next_symbols"] = next_symbols
+    d["time_ns"] = time_ns
+    d["flags"] = flags
+    d["explanations"] = explanations
+    d["info"] = info
     return b

@@ -64,9 +64,12 @@ _TRUNCATED = frozenset({FLAG_TRUNCATED})
 
 
 def _pairs(terms: tuple[str, ...], idx: list[int], val: list[float]) -> tuple[tuple[str, float], ...]:
-    """The kernel's top (index, value) row as (name, value) pairs (-1: fewer than k positive masses)."""
-    if idx[-1] >= 0:
-        return tuple(zip(map(terms.__getitem__, idx), val, strict=True))
+    """The kernel's top (index, value) row as (name, value) pairs (-1: fewer than k positive masses). (Three pairs,
+    the default ``top_k``, unpacked: a fifth of the cost of ``zip``.)"""
+    if len(idx) == 3 and idx[2] >= 0:
+        i, j, k = idx
+        x, y, z = val
+        return ((terms[i], x), (terms[j], y), (terms[k], z))
     return tuple([(terms[i], v) for i, v in zip(idx, val, strict=True) if i >= 0])
 
 

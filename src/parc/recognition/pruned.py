@@ -41,7 +41,14 @@ import numpy.typing as npt
 
 from parc.plan.execution import ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
-from parc.recognition.belief import FLAG_FINISHED, FLAG_TRUNCATED, GoalBelief, PlanHypothesis
+from parc.recognition.belief import (
+    FLAG_FINISHED,
+    FLAG_TRUNCATED,
+    GoalBelief,
+    PlanHypothesis,
+    fast_belief,
+    fast_hypothesis,
+)
 from parc.recognition.compiled import (
     FLAG_UNEXPLAINED,
     SILENT,
@@ -61,6 +68,18 @@ __all__ = ["PrunedRecognizer", "PrunedTables", "available", "installed", "kernel
 
 IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
+
+_FINISHED = frozenset({FLAG_FINISHED})
+_TRUNCATED = frozenset({FLAG_TRUNCATED})
+
+
+def _named_pairs(terms: tuple[str, ...], idx: list[int], val: list[float]) -> tuple[tuple[str, float], ...]:
+    """The top (index, value) lists as (name, value) pairs, -1 past the positive ones (as ``exact``'s)."""
+    if len(idx) == 3 and idx[2] >= 0:
+        i, j, k = idx
+        x, y, z = val
+        return ((terms[i], x), (terms[j], y), (terms[k], z))
+    return tuple([(terms[i], v) for i, v in zip(idx, val, strict=True) if i >= 0])
 
 _state: dict[str, Any] = {}
 
@@ -301,6 +320,7 @@ class PrunedRecognizer:
         self._top = np.zeros(max(self.explain_k, 1), np.int64)
         self._lanes = np.zeros(4 * max(cm.n_goals, 2 * t + 1))
         self._unknown: set[str] = set()
+        self._described: dict[int, tuple[str, str, tuple[str, ...]]] = {}
         tb, sc = self.tables, self._s
         self._close_args = (
             tb.cptr, tb.cd, sc["st"], sc["b_ids"], sc["b_w"], sc["occ_ids"], sc["occ_w"], sc["acc"], sc["bits"],
@@ -421,40 +441,47 @@ class PrunedRecognizer:
         return self._finish(time_ns, flags)
 
     def _finish(self, time_ns: int | None, flags: frozenset[str]) -> GoalBelief:
-        """The belief from the numbers :func:`~parc.recognition.pruned_numba.summarise` left."""
+        """The belief from the numbers :func:`~parc.recognition.pruned_numba.summarise` left (built as
+        ``belief.fast_belief`` builds it; each block's explanation text memoised)."""
         cm, s = self._cm, self._s
-        out = s["out"]
-        fin, total = float(out[3]), float(out[5])
+        _, _, _, fin, p_end, total = s["out"].tolist()
         if fin > 0.5:
-            flags = flags | {FLAG_FINISHED}
+            flags = flags | _FINISHED
         if cm.em.n_truncated > 0:
-            flags = flags | {FLAG_TRUNCATED}
+            flags = flags | _TRUNCATED
         lib = self.library
         terms = lib.terminals
         expl: tuple[PlanHypothesis, ...] = ()
-        nb = self.n_support
+        st = s["st"].tolist()
+        nb = st[0]
         if self.explain_k > 0:
             hyps = []
-            ids, w = s["b_ids"], s["b_w"]
+            ids, w, rep = s["b_ids"], s["b_w"], self.tables.rep
+            described = self._described  # per state: its goal's name, tree and actions done (cm.explain's)
             for j in self._top[: min(self.explain_k, nb)].tolist():
-                sid = int(self.tables.rep[ids[j]])
-                tree, done = cm.explain(sid)
-                hyps.append(PlanHypothesis(lib.goals[int(cm.goal[sid])], float(w[j]) / total, tree, done))
+                sid = int(rep[ids[j]])
+                d = described.get(sid)
+                if d is None:
+                    d = described[sid] = (lib.goals[int(cm.goal[sid])], *cm.explain(sid))
+                hyps.append(fast_hypothesis(d[0], float(w[j]) / total, d[1], d[2]))
             expl = tuple(hyps)
+        acts: tuple[tuple[str, float], ...] = ()
+        syms: tuple[tuple[str, float], ...] = ()
         k = self.top_k
-        acts = tuple((terms[i], v) for i, v in zip(self._ai[:k].tolist(), self._av[:k].tolist(), strict=True) if i >= 0)
-        syms = tuple((terms[i], v) for i, v in zip(self._si[:k].tolist(), self._sv[:k].tolist(), strict=True) if i >= 0)
+        if k > 0:
+            acts = _named_pairs(terms, self._ai[:k].tolist(), self._av[:k].tolist())
+            syms = _named_pairs(terms, self._si[:k].tolist(), self._sv[:k].tolist())
         info = {
             "recognizer": "pruned",
             "n_states": nb,
-            "n_enumerated": int(s["st"][1]),
+            "n_enumerated": st[1],
             "log_evidence": self.log_evidence,
             "threshold": self.threshold,
             **self._ledger.info(),
             "p_finished": fin,
-            "p_end": float(out[4]),
+            "p_end": p_end,
         }
-        return GoalBelief(lib.goals, tuple(self._g.tolist()), acts, self._n, syms, time_ns, flags, expl, info)
+        return fast_belief(lib.goals, tuple(self._g.tolist()), acts, self._n, syms, time_ns, flags, expl, info)
 
 
 def probe_streams(rec: PrunedRecognizer, count: int, seed: int, length: int) -> list[list[str]]:
