@@ -15,7 +15,7 @@ from typing import Any
 import numba  # type: ignore[import-untyped,import-not-found,unused-ignore]
 import numpy as np
 
-from parc.recognition.numpy_sums import pairwise_sum, sparse_pairwise_sum
+from parc.recognition.numpy_sums import pairwise_sum, pairwise_sum_in, sparse_pairwise_sum_in
 
 njit = numba.njit(cache=True, nogil=True)
 
@@ -24,6 +24,18 @@ njit = numba.njit(cache=True, nogil=True)
 def _sum(a: Any, n: int) -> float:
     """``numpy.add.reduce(a[:n])`` (a float64 vector, contiguous): the identity plus the pairwise sum."""
     return 0.0 + pairwise_sum(a, 0, n)
+
+
+@njit  # type: ignore[misc]
+def _sum_in(a: Any, n: int, sc: Any) -> float:
+    """:func:`_sum` on the stacks of ``sc`` (:func:`_stacks`: no allocation per sum)."""
+    return 0.0 + pairwise_sum_in(a, 0, n, sc[0], sc[1], sc[2])
+
+
+@njit  # type: ignore[misc]
+def _stacks() -> Any:
+    """The pairwise sums' stacks (:func:`~parc.recognition.numpy_sums.pairwise_sum_in`), allocated once per call."""
+    return (np.empty(256, dtype=np.int64), np.empty(256, dtype=np.int64), np.empty(128))
 
 
 @njit  # type: ignore[misc]
@@ -370,7 +382,7 @@ def dense_rows(d: Any, x: Any) -> Any:
 @njit  # type: ignore[misc]
 def _closure(
     b: Any, occ: Any, sa: Any, sb: Any, srow: Any, scol: Any, svals: Any, lay_start: Any, lay_idx: Any, lent_start: Any,
-    lrow: Any, lcol: Any, lval: Any, leaf_start: Any, leaf_idx: Any, bound: float, max_chain: int, n: int,
+    lrow: Any, lcol: Any, lval: Any, leaf_start: Any, leaf_idx: Any, bound: float, max_chain: int, n: int, sc: Any,
 ) -> None:  # fmt: skip
     """``occ += Σ_k S^k b`` (``k >= 1``), the chain cut as the numpy path cuts it (:meth:`SparseModel.closure`):
     the same products and sums, bit for bit, at the cost of each layer's support. Layer 1 moves the whole
@@ -392,18 +404,20 @@ def _closure(
     for j in range(1, max_chain + 1):
         q = min(j, n_lay) - 1
         p0, p1 = np.uint64(lay_start[q]), np.uint64(lay_start[q + 1])
-        mass = 0.0 + sparse_pairwise_sum(nxt, n, leaf_idx, leaf_start[q], leaf_start[q + 1])
+        mass = 0.0 + sparse_pairwise_sum_in(nxt, n, leaf_idx, leaf_start[q], leaf_start[q + 1], sc[0], sc[1], sc[2])
         if mass <= 0:
             break
-        for p in range(p0, p1):
-            i = np.uint64(lay_idx[p])
-            occ[i] += nxt[i]
         if mass <= bound or j == max_chain:
+            for p in range(p0, p1):
+                i = np.uint64(lay_idx[p])
+                occ[i] += nxt[i]
             break
         for e in range(np.uint64(lent_start[q]), np.uint64(lent_start[q + 1])):  # the next layer from this one's rows
             other[lcol[e]] += lval[e] * nxt[lrow[e]]
-        for p in range(p0, p1):
-            nxt[np.uint64(lay_idx[p])] = 0.0
+        for p in range(p0, p1):  # (added to occ once the next layer is pushed: one pass, not two)
+            i = np.uint64(lay_idx[p])
+            occ[i] += nxt[i]
+            nxt[i] = 0.0
         nxt, other = other, nxt
     for p in range(np.uint64(lay_start[q]), np.uint64(lay_start[q + 1])):
         nxt[np.uint64(lay_idx[p])] = 0.0
@@ -464,6 +478,7 @@ def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, offs:
     n_rows = dense.shape[0] if not coded and not sparse else 0
     pred = np.empty(max(2 * t + 1, n_rows))
     gacc = np.empty(n_goals)
+    sc = _stacks()
     has_silent = len(scol) > 0
     for s in range(len(obs)):
         fr = fout[s]
@@ -475,7 +490,7 @@ def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, offs:
         w[:] = 0.0
         for e in range(np.uint64(estart[o]), np.uint64(estart[o + 1])):
             w[ecol[e]] += evals[e] * occ[erow[e]]
-        z = _sum(w, n)
+        z = _sum_in(w, n, sc)
         fr[0] = z
         # the posterior's numbers (make_belief's) taken in the pass that writes it: support, goal masses, finished
         # mass, the heaviest states
@@ -486,19 +501,19 @@ def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, offs:
             ir[0] = 0
             m, f, top_n = _posterior(w, z, True, b, occ, goal, finished, gacc, cw, fw, ek, ir[i_top : i_top + ekk], fr[f_top : f_top + ekk])
             if has_silent:
-                bound = tol * _sum(b, n)
+                bound = tol * _sum_in(b, n, sc)
                 _closure(
                     b, occ, sa, sb, srow, scol, svals, lay_start, lay_idx, lent_start, lrow, lcol, lval, leaf_start, leaf_idx,
-                    bound, max_chain, n,
+                    bound, max_chain, n, sc,
                 )  # fmt: skip
-        total = _sum(cw, m)
+        total = _sum_in(cw, m, sc)
         ir[1] = m
         fr[3] = total
         if ek > 0:
             ir[2] = top_n
         for q in range(n_goals):
             fr[4 + q] = gacc[q] / total
-        fr[1] = _sum(fw, f) / total
+        fr[1] = _sum_in(fw, f, sc) / total
         if sparse:
             for r in range(2 * t + 1):
                 pred[r] = _row_dot_sparse(pstart, pc, pv, r, occ)

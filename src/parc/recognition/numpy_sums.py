@@ -10,7 +10,7 @@ from typing import Any
 import numba  # type: ignore[import-untyped,import-not-found,unused-ignore]
 import numpy as np
 
-__all__ = ["block_sum", "goal_sums", "pairwise_sum", "sparse_pairwise_sum"]
+__all__ = ["block_sum", "goal_sums", "pairwise_sum", "pairwise_sum_in", "sparse_pairwise_sum", "sparse_pairwise_sum_in"]
 
 njit = numba.njit(cache=True, nogil=True)
 
@@ -60,10 +60,16 @@ def pairwise_sum(a: Any, lo: int, n: int) -> float:
     Its recursion unrolled on explicit stacks (numba's cache does not keep recursive functions)."""
     if n <= 128:
         return block_sum(a, lo, n)
-    t_lo = np.empty(256, dtype=np.int64)  # tasks: (lo, n) to sum, or n = -1: add the two last values
-    t_n = np.empty(256, dtype=np.int64)
-    vals = np.empty(128)
-    nt, nv = 1, 0
+    return pairwise_sum_in(a, lo, n, np.empty(256, dtype=np.int64), np.empty(256, dtype=np.int64), np.empty(128))
+
+
+@njit  # type: ignore[misc]
+def pairwise_sum_in(a: Any, lo: int, n: int, t_lo: Any, t_n: Any, vals: Any) -> float:
+    """:func:`pairwise_sum` with its stacks given (``t_lo``, ``t_n``: 256 int64, ``vals``: 128 float64), for a
+    kernel that sums many vectors per call (an allocation per sum cost ~0.1-0.2 us)."""
+    if n <= 128:
+        return block_sum(a, lo, n)
+    nt, nv = 1, 0  # tasks: (lo, n) to sum, or n = -1: add the two last values
     t_lo[0], t_n[0] = lo, n
     while nt > 0:
         nt -= 1
@@ -95,9 +101,16 @@ def sparse_pairwise_sum(a: Any, n: int, idx: Any, p0: int, p1: int) -> float:
         return 0.0
     if n <= 128:
         return block_sum(a, 0, n)
-    t_lo = np.empty(256, dtype=np.int64)
-    t_n = np.empty(256, dtype=np.int64)
-    vals = np.empty(128)
+    return sparse_pairwise_sum_in(a, n, idx, p0, p1, np.empty(256, dtype=np.int64), np.empty(256, dtype=np.int64), np.empty(128))
+
+
+@njit  # type: ignore[misc]
+def sparse_pairwise_sum_in(a: Any, n: int, idx: Any, p0: int, p1: int, t_lo: Any, t_n: Any, vals: Any) -> float:
+    """:func:`sparse_pairwise_sum` with its stacks given (as :func:`pairwise_sum_in`)."""
+    if p0 >= p1:
+        return 0.0
+    if n <= 128:
+        return block_sum(a, 0, n)
     nt, nv = 1, 0
     t_lo[0], t_n[0] = 0, n
     p = p0
