@@ -56,6 +56,12 @@ LONG_STREAM = 4096
 #: beside it, and the step saves 1–2 ms per observation there (2.1 against 3.8 ms at 27,064 states).
 LARGE_LIBRARY = 20_000
 
+_UNSET = object()
+_env_memo: list[Any] = [_UNSET, False]  # the switch's last stored value (os.environ._data's object), switched off?
+try:
+    _ENV_KEY: Any = os.environ.encodekey(ENV)  # type: ignore[attr-defined]
+except AttributeError:  # (an os.environ without its encoder: ready() reads the switch every time)
+    _ENV_KEY = ENV
 _state: dict[str, Any] = {}  # "k": the module or None (loaded, or failed: "why"); "thread": the background loader
 _lock = threading.Lock()  # held while the step loads (one load per process, whichever thread asks first)
 _start = threading.Lock()  # held while the background loader is started
@@ -82,8 +88,18 @@ def wanted(n_seen: int, n_states: int = 0, age_s: float = 0.0) -> bool:
 
 def ready() -> bool:
     """Whether the compiled step is loaded in this process and not switched off (``PARC_KERNELS=numpy``): a
-    recognizer whose tables are built uses them without asking :func:`wanted` again."""
-    return _state.get("k") is not None and not switched_off()
+    recognizer whose tables are built uses them without asking :func:`wanted` again. (Asked at every observation:
+    the switch is read again only when the variable's stored value is another object than last time.)"""
+    if _state.get("k") is None:
+        return False
+    data = getattr(os.environ, "_data", None)  # (os.environ's own store: what switched_off reads, decoded)
+    if data is None:
+        return not switched_off()
+    raw = data.get(_ENV_KEY)
+    memo = _env_memo
+    if raw is not memo[0] or memo[0] is _UNSET:
+        memo[0], memo[1] = raw, bool(switched_off())
+    return not memo[1]
 
 
 def enabled() -> bool:
@@ -432,6 +448,18 @@ class ExactTables:
         self.status, self.nsup, self.top_n = i[:, 0], i[:, 1], i[:, 2]
         self.act_idx, self.sym_idx, self.top_ids = i[:, 3 : 3 + k], i[:, 3 + k : 3 + 2 * k], i[:, 3 + 2 * k :]
         self._size = size
+
+    def args_one(self, obs: IntArray, b: FloatArray, occ: FloatArray, tol: float, max_chain: int) -> tuple[Any, ...]:
+        """``run_block``'s arguments for a block of at most 64 observations ``obs`` (what :meth:`run` passes, as a
+        tuple a caller keeps: one observation a call, the live path, then pays no attribute look-ups). ``args[1]``,
+        ``args[2]``, ``args[9]`` and ``args[11]`` are ``b``, ``occ``, ``tol`` and ``fout`` (a new one when a longer
+        block grew the outputs), which the caller checks."""
+        if len(obs) > self._size:
+            self._grow(max(len(obs), 2 * self._size))
+        return (
+            obs, b, occ, self.utab, self.vtab, self.jtab, self.offs, self.dense_k, self.dcode, float(tol), int(max_chain),
+            self.fout, self.iout, self.work,
+        )  # fmt: skip
 
     def run(self, k_mod: Any, obs: IntArray, b: FloatArray, occ: FloatArray, tol: float, max_chain: int) -> int:
         """Filter ``obs`` from ``(b, occ)`` in place; the outputs are the first ``len(obs)`` rows."""
