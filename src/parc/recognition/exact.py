@@ -312,7 +312,12 @@ class ExactRecognizer:
             pairs = [(int(ids[i]), float(w[i])) for i in top.tolist()]
         else:
             f0, i0 = tables.f_top, tables.i_top
-            pairs = [(i, v) for i, v in zip(ir[i0 : i0 + ek], fr[f0 : f0 + ek], strict=True) if i >= 0]
+            pairs = []
+            for q in range(ek):  # (-1 past the positive entries)
+                i = ir[i0 + q]
+                if i < 0:
+                    break
+                pairs.append((i, fr[f0 + q]))
         described = self._described  # per state: its goal's name, tree and actions done (cm.explain's, memoised)
         hyps = []
         for sid, v in pairs:
