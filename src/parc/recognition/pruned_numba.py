@@ -78,10 +78,11 @@ def emit_prune(
     when the emission's mass is 0 or not finite (then the belief is left as it was)."""
     nocc = st[NOCC]
     work = 0
-    for j in range(nocc):  # (counted apart: a counter in the loop below slows it down)
-        work += eptr[o, occ_ids[j] + 1] - eptr[o, occ_ids[j]]
     one, six, low = np.uint64(1), np.uint64(6), np.uint64(63)
     uo = np.uint64(o)
+    for j in range(np.uint64(nocc)):  # (counted apart: a counter in the loop below slows it down)
+        r = np.uint64(occ_ids[j])
+        work += eptr[uo, r + one] - eptr[uo, r]
     for j in range(np.uint64(nocc)):
         x = occ_w[j]
         r = np.uint64(occ_ids[j])
@@ -113,8 +114,8 @@ def emit_prune(
         if v > best_w:
             best, best_w = c, v
         keep = v >= cut  # branch-free: kept or dropped at random
-        b_ids[nb] = c
-        b_w[nb] = v / z
+        b_ids[np.uint64(nb)] = c
+        b_w[np.uint64(nb)] = v / z
         nb += keep
         dropped += (v / z) * (1 - keep)
     if nb == 0:
@@ -124,9 +125,9 @@ def emit_prune(
         dropped -= best_w / z
     if dropped > 0:
         kept = 0.0
-        for j in range(nb):
+        for j in range(np.uint64(nb)):
             kept += b_w[j]
-        for j in range(nb):
+        for j in range(np.uint64(nb)):
             b_w[j] = b_w[j] / kept
     out[DROPPED] = min(dropped, 1.0 - 1e-300) if dropped > 0 else 0.0
     st[NB] = nb
@@ -164,9 +165,9 @@ def close(
     pending = 0.0
     work = nb
     for it in range(max_chain + 1):
-        for j in range(ncur):  # (counted apart)
-            s = cur_ids[j]
-            work += cptr[s + 1] - cptr[s]
+        for j in range(np.uint64(ncur)):  # (counted apart)
+            s = np.uint64(cur_ids[j])
+            work += cptr[s + one] - cptr[s]
         for j in range(np.uint64(ncur)):
             x = cur_w[j]
             r = np.uint64(cur_ids[j])
@@ -194,8 +195,8 @@ def close(
             v = lay[np.uint64(c)]
             lay[np.uint64(c)] = 0.0
             keep = v >= theta  # (theta 0: every state kept)
-            cur_ids[ncur] = c
-            cur_w[ncur] = v
+            cur_ids[np.uint64(ncur)] = c
+            cur_w[np.uint64(ncur)] = v
             ncur += keep
             mass += v * keep
             pending += v * (1 - keep)
@@ -206,13 +207,13 @@ def close(
             acc[u] += cur_w[j]
             bits[u >> six] |= np.int64(1) << np.int64(u & low)
         if mass <= bound:  # the last layer: its prediction, its moves not taken
-            for j in range(ncur):
+            for j in range(np.uint64(ncur)):
                 x = cur_w[j]
-                s = cur_ids[j]
-                for e in range(cptr[s], cptr[s + 1]):
-                    c = int(cd[2 * e])
+                s = np.uint64(cur_ids[j])
+                for e in range(np.uint64(cptr[s]), np.uint64(cptr[s + one])):
+                    c = int(cd[e + e])
                     if c >= n:
-                        kacc[c - n] += cd[2 * e + 1] * x
+                        kacc[c - n] += cd[e + e + one] * x
             break
     nocc = _extract(bits, occ_ids, 0)
     for j in range(np.uint64(nocc)):
@@ -255,10 +256,10 @@ def summarise(
     n_q = len(pp)
     for r in range(r_n):
         pred[r] = 0.0
-    for q in range(n_q):
+    for q in range(np.uint64(n_q)):
         x = kacc[q]
         if x != 0:
-            for r in range(r_n):
+            for r in range(np.uint64(r_n)):
                 pred[r] += x * pp[q, r]
     sym_total = 0.0
     for r in range(t):
@@ -275,10 +276,10 @@ def summarise(
     if ek <= 0:
         return
     filled = 0
-    for j in range(nb):
+    for j in range(np.uint64(nb)):
         w = b_w[j]
         if filled == ek:
-            last = top_j[ek - 1]
+            last = np.uint64(top_j[ek - 1])
             if w < b_w[last] or (w == b_w[last] and b_ids[j] > b_ids[last]):
                 continue
         else:
