@@ -27,6 +27,9 @@ State-space bound
 {'X': 0.5, 'Y': 0.5}
 >>> rec.observe("c").top_goal
 'Y'
+
+Size: one recognizer with its two paths — numpy's step and the compiled one (live, block and column outputs) —
+which must give the same beliefs bit for bit and so share one class (about 510 lines).
 """
 
 from __future__ import annotations

@@ -6,6 +6,9 @@ sequential sums, ``numpy.add.reduce``'s pairwise sum (:func:`_sum`), and ``numpy
 two-lane sum of products (:func:`_row_dot`, numpy's baseline SIMD loop); the loader checks the last two
 against numpy on this machine before using them. Module-level functions, so that numba caches their
 machine code on disk (``cache=True``) between processes.
+
+Size: one compiled step and the helpers it inlines — the sums and dot products in numpy's order, the posterior's
+pass, the closure — kept in one module so that numba caches them together (about 550 lines).
 """
 
 from __future__ import annotations

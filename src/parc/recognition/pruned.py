@@ -28,6 +28,9 @@ state id; tested). Deterministic: the support's order is a function of the obser
 :func:`probe_work` measures, on a few seeded sampled scenarios, the entries a step visits (per observation,
 for each threshold): ``auto`` turns it into an estimated cost against its time budget
 (:mod:`parc.recognition.auto`), without timing anything, so its choice does not depend on the machine's load.
+
+Size: the recognizer and the row-compressed tables only it reads (:class:`PrunedTables`, built from the exact
+recognizer's), with the probes ``auto`` runs on it: one role, the pruned step (about 530 lines).
 """
 
 from __future__ import annotations
