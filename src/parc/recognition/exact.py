@@ -27,6 +27,9 @@ State-space bound
 {'X': 0.5, 'Y': 0.5}
 >>> rec.observe("c").top_goal
 'Y'
+
+Size: one recognizer with its two paths — numpy's step and the compiled one (live, block and column outputs) —
+which must give the same beliefs bit for bit and so share one class (about 510 lines).
 """
 
 from __future__ import annotations
@@ -64,9 +67,12 @@ _TRUNCATED = frozenset({FLAG_TRUNCATED})
 
 
 def _pairs(terms: tuple[str, ...], idx: list[int], val: list[float]) -> tuple[tuple[str, float], ...]:
-    """The kernel's top (index, value) row as (name, value) pairs (-1: fewer than k positive masses)."""
-    if idx[-1] >= 0:
-        return tuple(zip(map(terms.__getitem__, idx), val, strict=True))
+    """The kernel's top (index, value) row as (name, value) pairs (-1: fewer than k positive masses). (Three pairs,
+    the default ``top_k``, unpacked: a fifth of the cost of ``zip``.)"""
+    if len(idx) == 3 and idx[2] >= 0:
+        i, j, k = idx
+        x, y, z = val
+        return ((terms[i], x), (terms[j], y), (terms[k], z))
     return tuple([(terms[i], v) for i, v in zip(idx, val, strict=True) if i >= 0])
 
 
@@ -228,6 +234,7 @@ class ExactRecognizer:
         self._tables: ExactTables | None = None
         self._seen = 0  # observations filtered since construction (resets included): when the compiled step pays
         self._obs1 = np.zeros(1, dtype=np.int64)  # one observation's symbol id, for the compiled step
+        self._args: tuple[Any, ...] | None = None  # the compiled step's arguments for _obs1 (ExactTables.args_one)
         self._t0: float | None = None  # when the first observation came (monotonic): how long-lived the stream is
         self._described: dict[int, tuple[str, str, tuple[str, ...]]] = {}
         self.reset()
@@ -308,7 +315,12 @@ class ExactRecognizer:
             pairs = [(int(ids[i]), float(w[i])) for i in top.tolist()]
         else:
             f0, i0 = tables.f_top, tables.i_top
-            pairs = [(i, v) for i, v in zip(ir[i0 : i0 + ek], fr[f0 : f0 + ek], strict=True) if i >= 0]
+            pairs = []
+            for q in range(ek):  # (-1 past the positive entries)
+                i = ir[i0 + q]
+                if i < 0:
+                    break
+                pairs.append((i, fr[f0 + q]))
         described = self._described  # per state: its goal's name, tree and actions done (cm.explain's, memoised)
         hyps = []
         for sid, v in pairs:
@@ -443,8 +455,11 @@ class ExactRecognizer:
         self._seen += 1
         obs = self._obs1
         obs[0] = self._cm.symbol_index.get(symbol, -1)
-        tables.run(exact_numba_module(), obs, self._b, self._occ, self.tol, self._cm.max_chain)
-        if int(tables.status[0]) == 2:
+        args = self._args  # the compiled step's arguments for one observation, kept while they are the same
+        if args is None or args[1] is not self._b or args[2] is not self._occ or args[11] is not tables.fout or args[9] != self.tol:
+            args = self._args = tables.args_one(obs, self._b, self._occ, self.tol, self._cm.max_chain)
+        exact_numba_module().run_block(*args)
+        if tables.iout[0, 0] == 2:
             return self._beliefs((symbol,), tables, 1, extra_info, time_ns)[0]
         return self._belief_one(tables, extra_info, time_ns)
 
