@@ -165,6 +165,13 @@ def test_round6_one_call_kernels_are_the_separate_ones() -> None:
     if ok:
         plan = k.resample_plan(sub, ws, order, cm.goal, 10, cm.n_goals)
         assert all(np.array_equal(a, b) for a, b in zip(got[1:6], plan[:5], strict=True)) and got[6] == plan[5]
+        mass, _, _ = k.goal_shares(plan[1], plan[2], 10, cm.n_goals)
+        assert got[7] == k._threshold(plan[1], 0, m, 10) and np.array_equal(mass, plan[3])
+        u = rng.random(plan[5])
+        acc, mark = cm._scratch()
+        a_i, a_w = k.resample_finish(*plan[:5], u, acc, mark)
+        b_i, b_w = k.resample_finish_from(*plan[:5], u, got[7], acc, mark)
+        assert np.array_equal(a_i, b_i) and np.array_equal(a_w, b_w)
     # total_top: belief_sums' total and heaviest entries
     t, top = k.total_top(sub, ws, 3)
     bt, _, _, btop = cm.belief_sums_kernel(sub, ws, 3)

@@ -209,14 +209,16 @@ class AdaptedFilter(ParticleFilterBase):
         if len(ids) <= n:  # every successor kept: the step is exact
             return cm.aggregate_kernel(ids, w)
         k = kernels()
-        ok, ids_s, w_s, g_s, mass, slots, draws = k.resample_ranked(
+        ok, ids_s, w_s, g_s, mass, slots, draws, c_all = k.resample_ranked(
             ids, w, cm._rank_g, cm._n_rank, cm._rank_slot, cm.goal, n, cm.n_goals
         )
         if not ok:  # some state without a canonical rank: sorted (CompiledModel.goal_order_kernel)
             return cm.resample_optimal_kernel(ids, w, n, self._rng)
         acc, mark = cm._scratch()
         uniforms = self._rng.random(draws)  # one per goal that draws, as CompiledModel.resample_optimal_kernel
-        out: tuple[IntArray, FloatArray] = k.resample_finish(ids_s, w_s, g_s, mass, slots, uniforms, acc, mark)
+        out: tuple[IntArray, FloatArray] = k.resample_finish_from(
+            ids_s, w_s, g_s, mass, slots, uniforms, c_all, acc, mark
+        )
         return out
 
     def _start(self) -> GoalBelief:

@@ -12,6 +12,8 @@ import numba  # type: ignore[import-untyped,import-not-found,unused-ignore]
 import numpy as np
 
 njit = numba.njit(cache=True, nogil=True)
+# reassociated sums (vectorised): only where the bits do not matter (a search whose result is recomputed exactly)
+njit_reassoc = numba.njit(cache=True, nogil=True, fastmath={"reassoc"})
 
 
 @njit  # type: ignore[misc]
@@ -252,6 +254,63 @@ def _threshold(w: Any, lo: int, hi: int, n: int) -> float:
     return c
 
 
+@njit_reassoc  # type: ignore[misc]
+def _count_light(w: Any, lo: int, hi: int, c: float) -> tuple[int, float]:
+    """The number of entries of ``w[lo:hi]`` at least ``c`` and the mass of the others, summed in any order
+    (vectorised: not the sequential sum's bits, for the search of :func:`_threshold_fast` only)."""
+    k = 0
+    light = 0.0
+    for i in range(lo, hi):
+        x = w[i]
+        k += x >= c
+        light += x if x < c else 0.0
+    return k, light
+
+
+# the relative margin around the threshold within which no entry may lie for the fast search's heavy set to be
+# the iteration's (their floats differ by ~1e-12 relative; two self-consistent heavy sets differ only by entries
+# that close to c)
+THRESHOLD_MARGIN = 1e-9
+
+
+@njit  # type: ignore[misc]
+def _threshold_fast(w: Any, lo: int, hi: int, n: int, c0: float) -> float:
+    """:func:`_threshold`'s ``c``, bit for bit, with fewer sequential passes: the same fixed point
+    ``c = (light mass) / (n - heavy count)`` searched from ``c0`` (any positive start: one step lands at or
+    above the solution, the next ones decrease to it) with four interleaved sums, then the last step taken
+    as the iteration takes it (the light mass summed in order over the heavy set found: the same set gives
+    the same bits). Where an entry lies within ``THRESHOLD_MARGIN`` of ``c``, the heavy set reaches ``n``
+    (exact ties) or the search does not settle, :func:`_threshold` itself."""
+    c = c0 if c0 > 0 and c0 < np.inf else 1.0 / n
+    k_prev = -1
+    settled = False
+    for _ in range(64):
+        k, light = _count_light(w, lo, hi, c)
+        if k == k_prev:
+            settled = True
+            break
+        if k >= n or not light > 0:
+            return _threshold(w, lo, hi, n)
+        k_prev = k
+        c = light / (n - k)
+    if not settled:
+        return _threshold(w, lo, hi, n)
+    light = 0.0
+    for i in range(lo, hi):  # the iteration's last step over the heavy set {w >= c}
+        x = w[i]
+        light += 0.0 if x >= c else x
+    ce = light / (n - k_prev)
+    a = min(c, ce) * (1.0 - THRESHOLD_MARGIN)
+    b = max(c, ce) * (1.0 + THRESHOLD_MARGIN)
+    near = 0
+    for i in range(lo, hi):
+        x = w[i]
+        near += (x >= a) & (x <= b)
+    if near or not ce > 0:
+        return _threshold(w, lo, hi, n)
+    return ce
+
+
 @njit  # type: ignore[misc]
 def sort_by_goal(ids: Any, goals: Any, ckeys: Any, n_goals: int) -> Any:
     """The permutation sorting ``ids`` (ascending) by (goal, canonical key, id): ``numpy.lexsort``'s.
@@ -330,7 +389,15 @@ def allocate(mass: Any, count: Any, n: int) -> Any:
 def goal_shares(w: Any, goals: Any, n: int, n_goals: int) -> tuple[Any, Any, Any]:
     """Per goal (``goals`` sorted): mass, number of entries and expected number kept by the global
     scheme ``Σ min(1, w/c)``."""
-    c = _threshold(w, 0, len(w), n)
+    _, mass, count, expected = goal_shares_c(w, goals, n, n_goals)
+    return mass, count, expected
+
+
+@njit  # type: ignore[misc]
+def goal_shares_c(w: Any, goals: Any, n: int, n_goals: int) -> tuple[float, Any, Any, Any]:
+    """:func:`goal_shares` with the global threshold ``c`` first (the per-goal thresholds' start in
+    :func:`optimal_by_goal_from`)."""
+    c = _threshold_fast(w, 0, len(w), n, 1.0 / n)
     mass = np.zeros(n_goals)
     count = np.zeros(n_goals, dtype=np.int64)
     expected = np.zeros(n_goals)
@@ -339,7 +406,7 @@ def goal_shares(w: Any, goals: Any, n: int, n_goals: int) -> tuple[Any, Any, Any
         mass[g] += w[i]
         count[g] += 1
         expected[g] += min(1.0, w[i] / c)
-    return mass, count, expected
+    return c, mass, count, expected
 
 
 @njit  # type: ignore[misc]
@@ -347,6 +414,13 @@ def optimal_by_goal(w: Any, goals: Any, mass: Any, slots: Any, uniforms: Any) ->
     """:func:`parc.recognition.resampling.optimal` with strata ``goals`` (sorted), given the slots per
     goal and one uniform per goal that draws (in goal order; a goal draws when it has mass, slots and
     more entries than slots)."""
+    return optimal_by_goal_from(w, goals, mass, slots, uniforms, 0.0)
+
+
+@njit  # type: ignore[misc]
+def optimal_by_goal_from(w: Any, goals: Any, mass: Any, slots: Any, uniforms: Any, c_all: float) -> tuple[Any, Any]:
+    """:func:`optimal_by_goal`, each goal's threshold searched from ``c_all / mass`` (``c_all``: the global
+    threshold of :func:`goal_shares_c`, close to each goal's; 0: from ``1 / slots``), the same bits."""
     m = len(w)
     idx = np.empty(m, dtype=np.int64)
     out = np.empty(m, dtype=np.float64)
@@ -372,7 +446,7 @@ def optimal_by_goal(w: Any, goals: Any, mass: Any, slots: Any, uniforms: Any) ->
                     out[n_out] = sub[i] * mg
                     n_out += 1
             else:
-                c = _threshold(sub, lo, hi, ns)
+                c = _threshold_fast(sub, lo, hi, ns, c_all / mg if c_all > 0 else 1.0 / ns)
                 k = 0
                 for i in range(lo, hi):
                     if sub[i] >= c:

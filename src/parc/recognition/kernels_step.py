@@ -21,13 +21,16 @@ from parc.recognition.kernels_numba import (  # noqa: F401  (re-exported: kernel
     _radix_order,
     _sorted_ids,
     _threshold,
+    _threshold_fast,
     aggregate,
     allocate,
     closure,
     emit,
     goal_shares,
+    goal_shares_c,
     njit,
     optimal_by_goal,
+    optimal_by_goal_from,
     predict,
     sort_by_goal,
 )
@@ -116,15 +119,14 @@ def rank_order(ids: Any, rank: Any, n_rank: int, slot: Any) -> tuple[bool, Any]:
     if n_rank <= 8 * m + 2048:
         for i in range(m):
             slot[rank[ids[i]]] = i
-        out = np.empty(m, dtype=np.int64)
+        out = np.empty(m + 1, dtype=np.int64)
         c = 0
-        for r in range(n_rank):
+        for r in range(n_rank):  # branch-free (a taken branch a rank costs more than the scan)
             i = slot[r]
-            if i >= 0:
-                out[c] = i
-                c += 1
-                slot[r] = -1
-        return True, out
+            out[c] = i
+            c += i >= 0
+            slot[r] = -1
+        return True, out[:m]
     keys = np.empty(m, dtype=np.int64)
     for i in range(m):
         keys[i] = rank[ids[i]]
@@ -139,6 +141,13 @@ def resample_plan(ids: Any, w: Any, order: Any, goal: Any, n: int, n_goals: int)
     """The first half of the per-goal optimal resampling: the entries in ``order`` (goal, canonical key, id),
     each goal's mass and slots (:func:`goal_shares`, :func:`allocate`) and the number of goals that draw
     (one uniform each: with mass, slots and more entries than slots)."""
+    ids_s, w_s, g_s, mass, slots, draws, _ = _plan(ids, w, order, goal, n, n_goals)
+    return ids_s, w_s, g_s, mass, slots, draws
+
+
+@njit  # type: ignore[misc]
+def _plan(ids: Any, w: Any, order: Any, goal: Any, n: int, n_goals: int) -> tuple[Any, Any, Any, Any, Any, int, float]:
+    """:func:`resample_plan` and the global threshold (for :func:`resample_finish_from`)."""
     m = len(ids)
     ids_s = np.empty(m, dtype=np.int64)
     w_s = np.empty(m)
@@ -148,27 +157,28 @@ def resample_plan(ids: Any, w: Any, order: Any, goal: Any, n: int, n_goals: int)
         ids_s[i] = ids[j]
         w_s[i] = w[j]
         g_s[i] = goal[ids[j]]
-    mass, count, expected = goal_shares(w_s, g_s, n, n_goals)
+    c, mass, count, expected = goal_shares_c(w_s, g_s, n, n_goals)
     slots = allocate(expected, count, n)
     draws = 0
     for g in range(n_goals):
         if slots[g] > 0 and mass[g] > 0 and count[g] > slots[g]:
             draws += 1
-    return ids_s, w_s, g_s, mass, slots, draws
+    return ids_s, w_s, g_s, mass, slots, draws, c
 
 
 @njit  # type: ignore[misc]
 def resample_ranked(
     ids: Any, w: Any, rank: Any, n_rank: int, slot: Any, goal: Any, n: int, n_goals: int
-) -> tuple[bool, Any, Any, Any, Any, Any, int]:
-    """:func:`rank_order` by the goal-major ranks, then :func:`resample_plan`, in one call; ``(False, ...)`` (nothing
-    done, nothing changed) where some state has no rank."""
+) -> tuple[bool, Any, Any, Any, Any, Any, int, float]:
+    """:func:`rank_order` by the goal-major ranks, then :func:`resample_plan`, in one call, with the global
+    threshold last (for :func:`resample_finish_from`); ``(False, ...)`` (nothing done, nothing changed) where
+    some state has no rank."""
     ok, order = rank_order(ids, rank, n_rank, slot)
     if not ok:
         e = np.zeros(0, dtype=np.int64)
-        return False, e, np.zeros(0), e, np.zeros(0), e, 0
-    ids_s, w_s, g_s, mass, slots, draws = resample_plan(ids, w, order, goal, n, n_goals)
-    return True, ids_s, w_s, g_s, mass, slots, draws
+        return False, e, np.zeros(0), e, np.zeros(0), e, 0, 0.0
+    ids_s, w_s, g_s, mass, slots, draws, c = _plan(ids, w, order, goal, n, n_goals)
+    return True, ids_s, w_s, g_s, mass, slots, draws, c
 
 
 @njit  # type: ignore[misc]
@@ -198,6 +208,16 @@ def resample_finish(
 ) -> tuple[Any, Any]:
     """The second half: :func:`optimal_by_goal` with the goals' uniforms, the kept states aggregated by id."""
     idx, wts = optimal_by_goal(w_s, g_s, mass, slots, uniforms)
+    return aggregate(ids_s[idx], wts, acc, mark)
+
+
+@njit  # type: ignore[misc]
+def resample_finish_from(
+    ids_s: Any, w_s: Any, g_s: Any, mass: Any, slots: Any, uniforms: Any, c_all: float, acc: Any, mark: Any
+) -> tuple[Any, Any]:
+    """:func:`resample_finish` with each goal's threshold searched from the global one ``c_all``
+    (:func:`optimal_by_goal_from`): the same bits, fewer passes."""
+    idx, wts = optimal_by_goal_from(w_s, g_s, mass, slots, uniforms, c_all)
     return aggregate(ids_s[idx], wts, acc, mark)
 
 
