@@ -140,6 +140,32 @@ def test_optimal_resampling_of_exact_ties_keeps_the_tied_entries(w: list[float],
     assert sorted(kidx.tolist()) == sorted(idx.tolist()) and kwt == pytest.approx(wt)
 
 
+def test_fast_threshold_search_gives_the_iterations_bits() -> None:
+    """Issue 21, round 7: ``_threshold_fast`` (vectorised search from any start, then the iteration's last
+    step in order) returns the fixed-point iteration's ``c`` bit for bit: spread, tied, sparse and
+    near-uniform weights, starts below, at and above the solution."""
+    from parc.recognition import kernels_numba as kn
+
+    rng = np.random.default_rng(1)
+    for trial in range(800):
+        m = int(rng.integers(2, 2500))
+        n = int(rng.integers(1, m + 1))
+        kind = trial % 4
+        if kind == 0:
+            w = rng.random(m) ** 8
+        elif kind == 1:
+            w = np.round(rng.random(m), 2)  # exact ties
+        elif kind == 2:
+            w = np.where(rng.random(m) < 0.5, 0.0, rng.exponential(size=m))
+        else:
+            w = np.full(m, 1.0 / m)
+            w[: m // 3] *= 3
+        w = w / w.sum() if w.sum() > 0 else np.full(m, 1.0 / m)
+        ref = kn._threshold(w, 0, m, n)
+        for c0 in (1.0 / n, float(rng.random()) * 3 / n, 1e-12, 10.0):
+            assert kn._threshold_fast(w, 0, m, n, c0) == ref
+
+
 def test_kernels_that_fail_on_this_platform_fall_back_to_numpy_with_a_warning(monkeypatch: pytest.MonkeyPatch) -> None:
     import types
 
