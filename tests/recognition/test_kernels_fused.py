@@ -188,3 +188,22 @@ def test_round6_one_call_kernels_are_the_separate_ones() -> None:
     assert known and np.array_equal(keys, cm.canonical_keys(sub))
     fresh = np.array([len(cm._ck_ok) + 3], dtype=np.int64)
     assert not k.known_keys(fresh, cm._ck_ok, cm.ckey)[0]
+
+
+def test_sorted_distinct_is_aggregate_of_distinct_ids() -> None:
+    """Issue 21, round 7: the resampling's kept entries sorted by a radix sort (``_sorted_distinct``) give
+    :func:`aggregate`'s output bit for bit, and fall back to it where ids repeat."""
+    k = kmod.kernels()
+    rng = np.random.default_rng(3)
+    acc, mark = np.zeros(300_000), np.zeros(300_000, dtype=np.int8)
+    for m in (0, 1, 5, 700, 3000):
+        ids = rng.choice(300_000, m, replace=False).astype(np.int64)
+        w = rng.random(m) * (rng.random(m) < 0.9)
+        a_i, a_w = k.aggregate(ids, w, acc, mark)
+        b_i, b_w = k._sorted_distinct(ids, w, acc, mark)
+        assert np.array_equal(a_i, b_i) and np.array_equal(a_w, b_w)
+    ids = np.array([5, 9, 5, 2], dtype=np.int64)
+    w = np.array([0.1, 0.2, 0.3, 0.4])
+    a_i, a_w = k.aggregate(ids, w, acc, mark)
+    b_i, b_w = k._sorted_distinct(ids, w, acc, mark)
+    assert np.array_equal(a_i, b_i) and np.array_equal(a_w, b_w) and not acc.any() and not mark.any()

@@ -218,7 +218,38 @@ def resample_finish_from(
     """:func:`resample_finish` with each goal's threshold searched from the global one ``c_all``
     (:func:`optimal_by_goal_from`): the same bits, fewer passes."""
     idx, wts = optimal_by_goal_from(w_s, g_s, mass, slots, uniforms, c_all)
-    return aggregate(ids_s[idx], wts, acc, mark)
+    return _sorted_distinct(ids_s[idx], wts, acc, mark)
+
+
+@njit  # type: ignore[misc]
+def _sorted_distinct(ids: Any, w: Any, acc: Any, mark: Any) -> tuple[Any, Any]:
+    """:func:`aggregate` of distinct ``ids`` (the kept entries of a resampling: each successor once): sorted by
+    id, positive weights only (each sum is its one weight: ``0.0 + w``), by a radix sort of the few kept ones
+    instead of marks in the per-state scratch (random accesses into tables of the library's size); where two
+    ids are equal after all, :func:`aggregate` itself."""
+    m = len(ids)
+    hi = 0
+    for i in range(m):
+        hi = max(hi, ids[i])
+    bits = 1
+    while (hi >> bits) > 0:
+        bits += 1
+    order = _radix_order(ids, bits)
+    out_i = np.empty(m, dtype=np.int64)
+    out_w = np.empty(m)
+    n_out = 0
+    prev = -1
+    for q in range(m):
+        j = order[q]
+        s = ids[j]
+        if s == prev:
+            return aggregate(ids, w, acc, mark)
+        prev = s
+        v = 0.0 + w[j]
+        out_i[n_out] = s
+        out_w[n_out] = v
+        n_out += v > 0
+    return out_i[:n_out], out_w[:n_out]
 
 
 @njit  # type: ignore[misc]
