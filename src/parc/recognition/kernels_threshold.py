@@ -66,7 +66,7 @@ THRESHOLD_MARGIN = 1e-9
 def _threshold_fast(w: Any, lo: int, hi: int, n: int, c0: float) -> float:
     """:func:`_threshold`'s ``c``, bit for bit, with fewer sequential passes: the same fixed point
     ``c = (light mass) / (n - heavy count)`` searched from ``c0`` (any positive start: one step lands at or
-    above the solution, the next ones decrease to it) with four interleaved sums, then the last step taken
+    above the solution, the next ones decrease to it) with reassociated (vectorised) sums, then the last step taken
     as the iteration takes it (the light mass summed in order over the heavy set found: the same set gives
     the same bits). Where an entry lies within ``THRESHOLD_MARGIN`` of ``c``, the heavy set reaches ``n``
     (exact ties) or the search does not settle, :func:`_threshold` itself."""
