@@ -8,10 +8,12 @@ from __future__ import annotations
 
 from typing import Any
 
-import numba  # type: ignore[import-untyped,import-not-found,unused-ignore]
 import numpy as np
 
-njit = numba.njit(cache=True, nogil=True)
+# (re-exported: the optimal resampling's threshold lives in its own module, with the decorator)
+from parc.recognition.kernels_threshold import _threshold as _threshold
+from parc.recognition.kernels_threshold import _threshold_fast as _threshold_fast
+from parc.recognition.kernels_threshold import njit as njit
 
 
 @njit  # type: ignore[misc]
@@ -224,35 +226,6 @@ def emit(
 
 
 @njit  # type: ignore[misc]
-def _threshold(w: Any, lo: int, hi: int, n: int) -> float:
-    """The ``c`` of ``Σ min(1, w/c) = n`` over ``w[lo:hi]`` (more than ``n`` entries): the fixed-point
-    iteration of :func:`parc.recognition.resampling._threshold`, from ``1/n``; with ``n`` heavy
-    entries (exact ties), the smallest of them."""
-    c = 1.0 / n
-    k_prev = -1
-    for _ in range(n + 1):
-        k = 0
-        for i in range(lo, hi):  # the count first (no chain of sums: vectorised), the light mass if needed
-            k += w[i] >= c
-        if k == k_prev:
-            break
-        light = 0.0
-        for i in range(lo, hi):  # adding 0.0 for a heavy entry leaves the sum's bits as skipping it does
-            x = w[i]
-            light += 0.0 if x >= c else x
-        k_prev = k
-        if k >= n:  # n entries of weight >= c (exact ties): keep them, the smallest is the threshold
-            c0 = c
-            c = np.inf
-            for i in range(lo, hi):
-                if w[i] >= c0 and w[i] < c:
-                    c = w[i]
-            break
-        c = light / (n - k)
-    return c
-
-
-@njit  # type: ignore[misc]
 def sort_by_goal(ids: Any, goals: Any, ckeys: Any, n_goals: int) -> Any:
     """The permutation sorting ``ids`` (ascending) by (goal, canonical key, id): ``numpy.lexsort``'s.
 
@@ -330,7 +303,15 @@ def allocate(mass: Any, count: Any, n: int) -> Any:
 def goal_shares(w: Any, goals: Any, n: int, n_goals: int) -> tuple[Any, Any, Any]:
     """Per goal (``goals`` sorted): mass, number of entries and expected number kept by the global
     scheme ``Σ min(1, w/c)``."""
-    c = _threshold(w, 0, len(w), n)
+    _, mass, count, expected = goal_shares_c(w, goals, n, n_goals)
+    return mass, count, expected
+
+
+@njit  # type: ignore[misc]
+def goal_shares_c(w: Any, goals: Any, n: int, n_goals: int) -> tuple[float, Any, Any, Any]:
+    """:func:`goal_shares` with the global threshold ``c`` first (the per-goal thresholds' start in
+    :func:`optimal_by_goal_from`)."""
+    c = _threshold_fast(w, 0, len(w), n, 1.0 / n)
     mass = np.zeros(n_goals)
     count = np.zeros(n_goals, dtype=np.int64)
     expected = np.zeros(n_goals)
@@ -339,7 +320,7 @@ def goal_shares(w: Any, goals: Any, n: int, n_goals: int) -> tuple[Any, Any, Any
         mass[g] += w[i]
         count[g] += 1
         expected[g] += min(1.0, w[i] / c)
-    return mass, count, expected
+    return c, mass, count, expected
 
 
 @njit  # type: ignore[misc]
@@ -347,6 +328,13 @@ def optimal_by_goal(w: Any, goals: Any, mass: Any, slots: Any, uniforms: Any) ->
     """:func:`parc.recognition.resampling.optimal` with strata ``goals`` (sorted), given the slots per
     goal and one uniform per goal that draws (in goal order; a goal draws when it has mass, slots and
     more entries than slots)."""
+    return optimal_by_goal_from(w, goals, mass, slots, uniforms, 0.0)
+
+
+@njit  # type: ignore[misc]
+def optimal_by_goal_from(w: Any, goals: Any, mass: Any, slots: Any, uniforms: Any, c_all: float) -> tuple[Any, Any]:
+    """:func:`optimal_by_goal`, each goal's threshold searched from ``c_all / mass`` (``c_all``: the global
+    threshold of :func:`goal_shares_c`, close to each goal's; 0: from ``1 / slots``), the same bits."""
     m = len(w)
     idx = np.empty(m, dtype=np.int64)
     out = np.empty(m, dtype=np.float64)
@@ -372,7 +360,7 @@ def optimal_by_goal(w: Any, goals: Any, mass: Any, slots: Any, uniforms: Any) ->
                     out[n_out] = sub[i] * mg
                     n_out += 1
             else:
-                c = _threshold(sub, lo, hi, ns)
+                c = _threshold_fast(sub, lo, hi, ns, c_all / mg if c_all > 0 else 1.0 / ns)
                 k = 0
                 for i in range(lo, hi):
                     if sub[i] >= c:
