@@ -106,10 +106,14 @@ class EmissionRows:
 
             k = kernels()
             status = k.rows_status(ids, ptr, ln)
-            if status == 1:  # some row missing: built, then checked for size
+            if status == 1:  # some row missing: built (unless some known row is over the limit), then checked
+                if k.rows_oversize(ids, ln):
+                    return None
                 ptr, ln = self._fill(ids, o)
                 return None if k.rows_oversize(ids, ln) else (ptr, ln)
             return None if status == 2 else (ptr, ln)
+        if (ln[ids] == OVERSIZE).any():
+            return None
         if (ptr[ids] == -1).any():
             ptr, ln = self._fill(ids, o)
         return None if (ln[ids] == OVERSIZE).any() else (ptr, ln)
@@ -245,11 +249,16 @@ class EmissionRows:
         return self._tables(o)
 
     def _build(self, todo: IntArray, o: int) -> None:
-        """Compute and store the rows of the states ``todo`` (distinct, none memoised) for the symbol ``o``."""
+        """Compute and store the rows of the states ``todo`` (distinct, none memoised) for the symbol ``o``,
+        in order, up to the first whose closure is over ``limit`` (the step then walks the chains: the rows
+        after it are left to be built when a step needs them; issue 21, round 7: at 1.2M states nearly
+        every population holds such a state, and building the other rows, each closure up to ``limit``
+        states compiled, took 70 % of the time; which rows are built does not change any step)."""
         cm = self.cm
         lens_all: list[IntArray] = []
         ri_all: list[IntArray] = []
         rw_all: list[FloatArray] = []
+        n_done = 0
         if self.fast:
             from parc.recognition.kernels import kernels
 
@@ -264,6 +273,9 @@ class EmissionRows:
                 lens_all.append(lens)
                 ri_all.append(ri)
                 rw_all.append(rw)
+                n_done += done
+                if (lens == OVERSIZE).any():
+                    break  # a row over the limit: the step walks (see the docstring)
                 if done < len(rest):
                     cm.ensure(need)  # states the walk met, compiled now (the tables may grow)
                 rest = rest[done:]
@@ -273,10 +285,13 @@ class EmissionRows:
                 lens_all.append(np.array([n], dtype=np.int64))
                 ri_all.append(ri)
                 rw_all.append(rw)
+                n_done += 1
+                if n == OVERSIZE:
+                    break
         lens = np.concatenate(lens_all)
         ri, rw = np.concatenate(ri_all), np.concatenate(rw_all)
-        self._store(todo, o, lens, ri, rw)
-        self.n_built += len(todo)
+        self._store(todo[:n_done], o, lens, ri, rw)
+        self.n_built += n_done
 
     def _store(self, todo: IntArray, o: int, lens: IntArray, ri: IntArray, rw: FloatArray) -> None:
         """Append the rows (``lens`` entries each, OVERSIZE: none) to the pool, each heaviest entry first (ties:
