@@ -114,6 +114,51 @@ def test_a_closure_too_large_for_a_row_walks_the_chains() -> None:
     assert walked > 0
 
 
+@pytest.mark.parametrize("fast", [True, False])
+def test_rows_stop_at_the_first_closure_over_the_limit(fast: bool) -> None:
+    """(Issue 21, round 7.) Rows are built in order up to the first state whose closure is over the limit (the
+    step walks: the rows after it are not built), a state found over it with one symbol blocks the rows of
+    every symbol, and a row left out is built, the same, when a step needs it."""
+    lib = _generated()
+    LIM = 2  # noqa: N806  (closures of 1-6 states here: some over it, some not)
+    f = AdaptedFilter(lib, seed=3, fast=fast, n_particles=40, max_enumerated=LIM)
+    rows = f._rows
+    assert rows is not None and rows.limit == LIM
+    cm = f.model
+    s = sample_scenarios(lib, 1, seed=4)[0]
+    for sym in s.observed[:3]:
+        f.observe(sym)
+    o = cm.symbol_id(s.observed[3])
+    assert o is not None
+    ids = np.unique(f._ids)
+    # find two states: one whose closure is over the limit, one after it (in id order) with a row
+    sizes = []
+    for x in ids.tolist():
+        probe = EmissionRows(cm, rows.tol, LIM, fast=fast, prune=rows.prune)
+        one = np.array([x], dtype=np.int64)
+        probe.step(one, np.ones(1), o)
+        sizes.append(probe._len[o][x])
+    big = [x for x, n in zip(ids.tolist(), sizes, strict=True) if n == -2]
+    ok = [x for x, n in zip(ids.tolist(), sizes, strict=True) if n != -2]
+    assert big and ok
+    after = [x for x in ok if x > big[0]]
+    assert after
+    pair = np.array([big[0], after[0]], dtype=np.int64)
+    memo = EmissionRows(cm, rows.tol, LIM, fast=fast, prune=rows.prune)
+    assert memo.step(pair, np.array([0.5, 0.5]), o) is None  # walks
+    assert memo._len[o][big[0]] == -2 and memo._ptr[o][after[0]] == -1  # the row after it: not built
+    built = memo.n_built
+    others = [b for b in range(cm.n_terminals) if b != o]
+    assert memo.step(pair, np.array([0.5, 0.5]), others[0]) is None  # another symbol: known over the limit
+    assert memo.n_built == built  # nothing built for it
+    one = np.array([after[0]], dtype=np.int64)
+    assert memo.step(one, np.ones(1), o) is not None  # built when a step needs it
+    # the row built later is the row built on its own (a step does not depend on which rows were left out)
+    alone = EmissionRows(cm, rows.tol, LIM, fast=fast, prune=rows.prune)
+    a, b = memo.step(one, np.ones(1), o), alone.step(one, np.ones(1), o)
+    assert a is not None and b is not None and np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+
+
 def test_memo_validates_its_bound() -> None:
     lib = kitchen(NOISY)
     with pytest.raises(ValueError, match="row_tol"):

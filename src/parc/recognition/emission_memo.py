@@ -36,12 +36,17 @@ import numpy.typing as npt
 
 from parc.recognition.compiled import CompiledModel, FloatArray, IntArray
 
-__all__ = ["DEFAULT_MAX_ENTRIES", "EmissionRows"]
+__all__ = ["DEFAULT_MAX_ENTRIES", "DEFAULT_MAX_ROW_STATES", "EmissionRows"]
 
 I32 = npt.NDArray[np.int32]
 U64 = npt.NDArray[np.uint64]
 
 DEFAULT_MAX_ENTRIES = 8_000_000  # ~128 MB of (id, weight) entries; past it the rows are dropped and rebuilt
+# the most states one row's closure may hold (below the filter's own limit, max(4 N, 2000)): a population holding
+# a state with a wider closure walks the chains (issue 21, round 7: at 1.2M states rows of 2,500-4,000 states,
+# each compiled, cost more than the walk, bounded for the whole population; no closure of the curve's libraries
+# up to 234k states that has a row today is wider than 2,369 states, so their steps are unchanged)
+DEFAULT_MAX_ROW_STATES = 2_500
 HEADER = 2  # entries before each row in the pool: its finished mass, its mass (and its goal)
 MIXED = -2  # a row's goal code: its entries are of more than one goal (goal hand-over)
 OVERSIZE = -2  # a row's length: the state's closure holds more than ``limit`` states (no row)
@@ -59,11 +64,15 @@ class EmissionRows:
         fast: bool,
         prune: float = 0.0,
         max_entries: int = DEFAULT_MAX_ENTRIES,
+        max_row_states: int = DEFAULT_MAX_ROW_STATES,
     ) -> None:
+        limit = min(limit, max_row_states)  # (0 < max_row_states: the bound on one row's closure)
         self.cm, self.tol, self.limit, self.fast, self.max_entries = cm, tol, limit, fast, max_entries
         self.prune = prune
         self.n_built = 0  # rows computed so far (statistics)
         self.n_dropped = 0  # times the memo was dropped (rebuilt tables, or over max_entries)
+        # per state: its closure is over ``limit`` (for every symbol: the closure's walk does not read it)
+        self._big = np.zeros(0, dtype=bool)
         self._clear()
 
     def _clear(self) -> None:
@@ -99,7 +108,11 @@ class EmissionRows:
         (the memo cleared first if the tables were renumbered); None when some row is over the size limit."""
         if self.cm.generation != self._gen:
             self.n_dropped += 1
+            self._big = np.zeros(0, dtype=bool)
             self._clear()
+        big = self._big
+        if len(big) and big[ids[ids < len(big)]].any():
+            return None  # a state whose closure is over the limit (met with another symbol): the step walks
         ptr, ln = self._tables(o)
         if self.fast:
             from parc.recognition.kernels import kernels
@@ -337,6 +350,11 @@ class EmissionRows:
         ptr[todo] = starts
         ln[todo] = lens
         self._n_pool = need
+        over = todo[lens == OVERSIZE]
+        if len(over):
+            if len(self._big) < len(ptr):
+                self._big = np.concatenate((self._big, np.zeros(len(ptr) - len(self._big), dtype=bool)))
+            self._big[over] = True
 
     def _row_numpy(self, x: int, o: int) -> tuple[int, IntArray, FloatArray]:
         """``build_rows`` for one state in numpy: the same layers, stopping rule and sums in the same order."""

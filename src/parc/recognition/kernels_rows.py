@@ -37,9 +37,10 @@ def build_rows(
     With ``prune`` > 0, only the entries of a row at least ``prune`` times its mass (numpy's pairwise sum)
     are kept (in id order).
 
-    Returns ``(done, lens, row ids, row w, need)``: rows for ``xs[:done]`` (``lens[i] = -2``: the closure of
-    ``xs[i]`` has more than ``limit`` states, no row); ``done < len(xs)``: the walk from ``xs[done]`` met the
-    states ``need``, not compiled yet (compile them, call again from there)."""
+    Returns ``(done, lens, row ids, row w, need)``: rows for ``xs[:done]`` (``lens[done - 1] = -2``: the closure
+    of ``xs[done - 1]`` has more than ``limit`` states, no row, and the call stops there); ``done < len(xs)``
+    otherwise: the walk from ``xs[done]`` met the states ``need``, not compiled yet (compile them, call again
+    from there)."""
     n = len(xs)
     lens = np.empty(n, dtype=np.int64)
     cap = 64 * n + 64
@@ -92,9 +93,9 @@ def build_rows(
             n_occ += len(li)
             if 0.0 + pairwise_sum(lw, 0, len(lw)) <= tol:
                 break
-        if big:
+        if big:  # no row; the rows after it are not built (the step walks: EmissionRows._build)
             lens[a] = -2
-            continue
+            return a + 1, lens[: a + 1], out_i[:n_out], out_w[:n_out], np.zeros(0, dtype=np.int64)
         n_ev = 0
         nn = 0
         for k in range(n_occ):
