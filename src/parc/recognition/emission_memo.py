@@ -36,12 +36,17 @@ import numpy.typing as npt
 
 from parc.recognition.compiled import CompiledModel, FloatArray, IntArray
 
-__all__ = ["DEFAULT_MAX_ENTRIES", "EmissionRows"]
+__all__ = ["DEFAULT_MAX_ENTRIES", "DEFAULT_MAX_ROW_STATES", "EmissionRows"]
 
 I32 = npt.NDArray[np.int32]
 U64 = npt.NDArray[np.uint64]
 
 DEFAULT_MAX_ENTRIES = 8_000_000  # ~128 MB of (id, weight) entries; past it the rows are dropped and rebuilt
+# the most states one row's closure may hold (below the filter's own limit, max(4 N, 2000)): a population holding
+# a state with a wider closure walks the chains (issue 21, round 7: at 1.2M states rows of 2,500-4,000 states,
+# each compiled, cost more than the walk, bounded for the whole population; no closure of the curve's libraries
+# up to 234k states that has a row today is wider than 2,369 states, so their steps are unchanged)
+DEFAULT_MAX_ROW_STATES = 2_500
 HEADER = 2  # entries before each row in the pool: its finished mass, its mass (and its goal)
 MIXED = -2  # a row's goal code: its entries are of more than one goal (goal hand-over)
 OVERSIZE = -2  # a row's length: the state's closure holds more than ``limit`` states (no row)
@@ -59,11 +64,15 @@ class EmissionRows:
         fast: bool,
         prune: float = 0.0,
         max_entries: int = DEFAULT_MAX_ENTRIES,
+        max_row_states: int = DEFAULT_MAX_ROW_STATES,
     ) -> None:
+        limit = min(limit, max_row_states)  # (0 < max_row_states: the bound on one row's closure)
         self.cm, self.tol, self.limit, self.fast, self.max_entries = cm, tol, limit, fast, max_entries
         self.prune = prune
         self.n_built = 0  # rows computed so far (statistics)
         self.n_dropped = 0  # times the memo was dropped (rebuilt tables, or over max_entries)
+        # per state: its closure is over ``limit`` (for every symbol: the closure's walk does not read it)
+        self._big = np.zeros(0, dtype=bool)
         self._clear()
 
     def _clear(self) -> None:
@@ -99,17 +108,25 @@ class EmissionRows:
         (the memo cleared first if the tables were renumbered); None when some row is over the size limit."""
         if self.cm.generation != self._gen:
             self.n_dropped += 1
+            self._big = np.zeros(0, dtype=bool)
             self._clear()
+        big = self._big
+        if len(big) and big[ids[ids < len(big)]].any():
+            return None  # a state whose closure is over the limit (met with another symbol): the step walks
         ptr, ln = self._tables(o)
         if self.fast:
             from parc.recognition.kernels import kernels
 
             k = kernels()
             status = k.rows_status(ids, ptr, ln)
-            if status == 1:  # some row missing: built, then checked for size
+            if status == 1:  # some row missing: built (unless some known row is over the limit), then checked
+                if k.rows_oversize(ids, ln):
+                    return None
                 ptr, ln = self._fill(ids, o)
                 return None if k.rows_oversize(ids, ln) else (ptr, ln)
             return None if status == 2 else (ptr, ln)
+        if (ln[ids] == OVERSIZE).any():
+            return None
         if (ptr[ids] == -1).any():
             ptr, ln = self._fill(ids, o)
         return None if (ln[ids] == OVERSIZE).any() else (ptr, ln)
@@ -245,11 +262,16 @@ class EmissionRows:
         return self._tables(o)
 
     def _build(self, todo: IntArray, o: int) -> None:
-        """Compute and store the rows of the states ``todo`` (distinct, none memoised) for the symbol ``o``."""
+        """Compute and store the rows of the states ``todo`` (distinct, none memoised) for the symbol ``o``,
+        in order, up to the first whose closure is over ``limit`` (the step then walks the chains: the rows
+        after it are left to be built when a step needs them; issue 21, round 7: at 1.2M states nearly
+        every population holds such a state, and building the other rows, each closure up to ``limit``
+        states compiled, took 70 % of the time; which rows are built does not change any step)."""
         cm = self.cm
         lens_all: list[IntArray] = []
         ri_all: list[IntArray] = []
         rw_all: list[FloatArray] = []
+        n_done = 0
         if self.fast:
             from parc.recognition.kernels import kernels
 
@@ -264,6 +286,9 @@ class EmissionRows:
                 lens_all.append(lens)
                 ri_all.append(ri)
                 rw_all.append(rw)
+                n_done += done
+                if (lens == OVERSIZE).any():
+                    break  # a row over the limit: the step walks (see the docstring)
                 if done < len(rest):
                     cm.ensure(need)  # states the walk met, compiled now (the tables may grow)
                 rest = rest[done:]
@@ -273,10 +298,13 @@ class EmissionRows:
                 lens_all.append(np.array([n], dtype=np.int64))
                 ri_all.append(ri)
                 rw_all.append(rw)
+                n_done += 1
+                if n == OVERSIZE:
+                    break
         lens = np.concatenate(lens_all)
         ri, rw = np.concatenate(ri_all), np.concatenate(rw_all)
-        self._store(todo, o, lens, ri, rw)
-        self.n_built += len(todo)
+        self._store(todo[:n_done], o, lens, ri, rw)
+        self.n_built += n_done
 
     def _store(self, todo: IntArray, o: int, lens: IntArray, ri: IntArray, rw: FloatArray) -> None:
         """Append the rows (``lens`` entries each, OVERSIZE: none) to the pool, each heaviest entry first (ties:
@@ -322,6 +350,11 @@ class EmissionRows:
         ptr[todo] = starts
         ln[todo] = lens
         self._n_pool = need
+        over = todo[lens == OVERSIZE]
+        if len(over):
+            if len(self._big) < len(ptr):
+                self._big = np.concatenate((self._big, np.zeros(len(ptr) - len(self._big), dtype=bool)))
+            self._big[over] = True
 
     def _row_numpy(self, x: int, o: int) -> tuple[int, IntArray, FloatArray]:
         """``build_rows`` for one state in numpy: the same layers, stopping rule and sums in the same order."""
