@@ -307,6 +307,10 @@ def _execution(library: PlanLibrary, sp: RecognizerSpec, kw: Mapping[str, Any]) 
     if mode is not None:
         settings["mode"] = mode
     symmetry = kw.get("symmetry")
+    if symmetry is None and sp.kind == "pf":  # the filters' default (ParticleFilterRecognizer's own)
+        from parc.recognition.particle import filter_symmetry
+
+        symmetry = filter_symmetry(library)
     if symmetry is not None:
         if not (isinstance(symmetry, bool) or symmetry in ("twins", "residual")):
             msg = f"recognizer {sp.text!r}: symmetry: expected true, false, twins or residual, found {symmetry!r}"

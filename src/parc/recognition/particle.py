@@ -34,7 +34,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any, Unpack
 
-from parc.plan.execution import ExecState, ExecutionModel
+from parc.plan.execution import ExecState, ExecutionModel, Symmetry
 from parc.plan.library import PlanLibrary
 from parc.recognition.adapted import DEFAULT_RESAMPLING, DEFAULT_ROW_TOL, DEFAULT_THIN, AdaptedFilter
 from parc.recognition.belief import GoalBelief
@@ -43,7 +43,15 @@ from parc.recognition.filtering import FilterOptions, ParticleFilterBase
 from parc.recognition.resampling import RESAMPLINGS
 from parc.registry import Registry
 
-__all__ = ["DEFAULT_PROPOSAL", "DEFAULT_RESAMPLING", "PROPOSALS", "RESAMPLINGS", "ParticleFilterRecognizer"]
+__all__ = [
+    "DEFAULT_PROPOSAL",
+    "DEFAULT_RESAMPLING",
+    "DEFAULT_SYMMETRY",
+    "PROPOSALS",
+    "RESAMPLINGS",
+    "ParticleFilterRecognizer",
+    "filter_symmetry",
+]
 
 #: the particle-filter proposals by name (a :class:`parc.registry.Registry`)
 PROPOSALS: Registry[ParticleFilterBase] = Registry("proposal", error=ValueError)
@@ -51,6 +59,20 @@ PROPOSALS.register("adapted", AdaptedFilter)
 PROPOSALS.register("bootstrap", BootstrapFilter)
 # "adapted" measured better at equal N and within the time targets (docs/recognition.md, docs/benchmarks.md)
 DEFAULT_PROPOSAL = "adapted"
+#: The symmetry reduction the filters run with by default (:mod:`parc.plan.symmetry`): one particle state per class
+#: of states equal up to interchangeable and done children, the same posterior to rounding over fewer states, so a
+#: population of ``N`` covers more of it. Measured (docs/benchmarks.md, "Round 7, merged"): exp2 (27,064 states,
+#: 8,484 canonical) ``pf:1000`` TV to exact .0112 -> .0052 at 1.17 -> 0.85 ms CPU; or4 (234,384 -> 50,816) TV .0189
+#: -> .0123, 989 -> 357 MB. Off on a library with a recursion (untested there).
+DEFAULT_SYMMETRY: Symmetry = "residual"
+
+
+def filter_symmetry(library: PlanLibrary, symmetry: Symmetry | None = None) -> Symmetry:
+    """The symmetry reduction a filter runs with: ``symmetry`` if given, else :data:`DEFAULT_SYMMETRY` on a library
+    without recursion (none on one with)."""
+    if symmetry is not None:
+        return symmetry
+    return False if library.recursive_symbols else DEFAULT_SYMMETRY
 
 
 class ParticleFilterRecognizer:
@@ -62,7 +84,9 @@ class ParticleFilterRecognizer:
         the population; ``min_particles``: the floor of that adaptation; ``seed``: an int, a
         :class:`numpy.random.Generator` or None (with an int, :meth:`reset` restarts the same random
         stream, so ``recognize`` twice gives the same beliefs); ``execution``: the execution model
-        (default ``ExecutionModel(library, sequential_goals=sequential_goals)``); ``top_k``,
+        (default ``ExecutionModel(library, sequential_goals=sequential_goals, symmetry=filter_symmetry(library,
+        symmetry))``: over canonical states, :data:`DEFAULT_SYMMETRY`, unless ``symmetry`` says otherwise or the
+        library has a recursion); ``top_k``,
         ``explain_k``: next actions / plan trees listed in the belief; ``max_cached_states``: bound on
         the compiled state tables (default 400,000; rebuilt with the live states when exceeded, so memory stays flat on
         endless streams); ``stratified`` (default True): stratified / systematic draws (False: the
@@ -81,6 +105,7 @@ class ParticleFilterRecognizer:
         max_enumerated: int | None = None,
         row_tol: float | None = None,
         thin: float | None = None,
+        symmetry: Symmetry | None = None,
         **options: Unpack[FilterOptions],
     ) -> None:
         cls = PROPOSALS.get(proposal)
@@ -89,6 +114,14 @@ class ParticleFilterRecognizer:
             raise ValueError(msg)
         if resampling not in RESAMPLINGS:
             msg = f"resampling: expected one of {', '.join(map(repr, RESAMPLINGS))}, found {resampling!r}"
+            raise ValueError(msg)
+        if options.get("execution") is None:
+            sequential = bool(options.get("sequential_goals", False))
+            options["execution"] = ExecutionModel(
+                library, sequential_goals=sequential, symmetry=filter_symmetry(library, symmetry)
+            )
+        elif symmetry is not None:
+            msg = "symmetry: give it on the ExecutionModel or as an option, not both"
             raise ValueError(msg)
         self.filter: ParticleFilterBase
         if cls is AdaptedFilter:
