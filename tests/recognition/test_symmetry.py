@@ -176,3 +176,28 @@ def test_auto_over_its_bound_runs_the_eager_tables_over_canonical_states_where_t
     assert twins.choice == "bounded" and twins.recognizer.execution.symmetry == "twins"  # type: ignore[union-attr]
     off = AutoRecognizer(lib, max_states=300, large_symmetry=False)
     assert off.choice == "bounded" and not off.recognizer.execution.symmetry  # type: ignore[union-attr]
+
+
+def test_particle_filters_run_over_canonical_states_by_default() -> None:
+    """Both filters, from the class and from the factory alike: ``residual`` by default, ``symmetry=false`` for the
+    unreduced states, none on a recursive library; the adapted filter holding every canonical state is exact."""
+    from parc.recognition.particle import DEFAULT_SYMMETRY, ParticleFilterRecognizer
+
+    lib = twins_library()
+    assert DEFAULT_SYMMETRY == "residual"
+    for spec in ("pf:1000", "pf:1000:bootstrap"):
+        assert create_recognizer(lib, spec, seed=1).execution.symmetry == "residual"  # type: ignore[attr-defined]
+        assert not create_recognizer(lib, f"{spec}:symmetry=false", seed=1).execution.symmetry  # type: ignore[attr-defined]
+    assert ParticleFilterRecognizer(lib, seed=1).execution.symmetry == "residual"
+    assert ParticleFilterRecognizer(lib, seed=1, symmetry="twins").execution.symmetry == "twins"
+    with pytest.raises(ValueError, match="symmetry"):
+        ParticleFilterRecognizer(lib, seed=1, symmetry="twins", execution=ExecutionModel(lib))
+    rec = PlanLibrary(("a", "b"), ("G",), ("G",), (Rule("G", ("a", "G"), ((0, 1),), probability=0.9),
+                                                   Rule("G", ("b",), probability=0.1)))  # fmt: skip
+    assert not ParticleFilterRecognizer(rec, seed=1).execution.symmetry
+    assert not create_recognizer(rec, "pf:100", seed=1).execution.symmetry  # type: ignore[attr-defined]
+    pf, exact = ParticleFilterRecognizer(lib, n_particles=1000, seed=3), ExactRecognizer(lib)  # 181 states < N
+    for s in sample_scenarios(lib, 3, seed=11):
+        pf.reset(), exact.reset()
+        for o in s.observed:
+            assert np.allclose(pf.observe(o).probabilities, exact.observe(o).probabilities, rtol=0, atol=1e-9)
