@@ -63,7 +63,7 @@ DEFAULT_PROPOSAL = "adapted"
 #: of states equal up to interchangeable and done children, the same posterior to rounding over fewer states, so a
 #: population of ``N`` covers more of it. Measured (docs/benchmarks.md, "Round 7, merged"): exp2 (27,064 states,
 #: 8,484 canonical) ``pf:1000`` TV to exact .0112 -> .0052 at 1.17 -> 0.85 ms CPU; or4 (234,384 -> 50,816) TV .0189
-#: -> .0123, 989 -> 357 MB. Off on a library with a recursion (untested there).
+#: -> .0123, 967 -> 483 MB (10 scenarios, same run). Off on a library with a recursion (untested there).
 DEFAULT_SYMMETRY: Symmetry = "residual"
 
 
