@@ -187,7 +187,7 @@ class ExecutionModel:
         self._children = [r.children for r in lib.rules]
         self._preds = [r.pred_masks for r in lib.rules]
         self._lhs = [r.lhs for r in lib.rules]
-        if symmetry not in (False, True, "twins", "residual"):
+        if not (isinstance(symmetry, bool) or symmetry in ("twins", "residual")):
             msg = f"symmetry: expected true, false, 'twins' or 'residual', found {symmetry!r}"
             raise ValueError(msg)
         self.symmetry: Literal[False, "twins", "residual"] = "twins" if symmetry is True else symmetry  # type: ignore[assignment]
@@ -207,8 +207,7 @@ class ExecutionModel:
         """This model (same library and settings) with symmetry reduction on or off; ``self`` if it has it."""
         if ("twins" if symmetry is True else symmetry) == self.symmetry:
             return self
-        keys = _SETTINGS
-        return ExecutionModel(self.library, symmetry=symmetry, **{k: getattr(self, k) for k in keys})
+        return ExecutionModel(self.library, symmetry=symmetry, **{k: getattr(self, k) for k in _SETTINGS})
 
     def canonical_state(self, state: ExecState) -> ExecState:
         """``state``'s class representative (:meth:`~parc.plan.symmetry.Reduction.canonical`): the state a model with

@@ -1,7 +1,8 @@
 """Symmetry reduction of the execution states: interchangeable children ("twins") of a rule, canonical nodes.
 
 Used by :class:`~parc.plan.execution.ExecutionModel` with ``symmetry=True`` (off by default: the scenario
-sampler, the ``exact`` recognizer and the particle filters use none; the bounded recognizer under ``auto`` does).
+sampler and the ``exact`` recognizer use none; the particle filters run ``"residual"`` by default,
+:data:`parc.recognition.particle.DEFAULT_SYMMETRY`, and ``auto`` does above its eager bound).
 
 Two children of a rule are *twins* (:func:`twin_classes`) when they have the same symbol, the same
 predecessors and the same successors in the rule's order: swapping them is an automorphism of the rule,
@@ -16,15 +17,15 @@ recognizer run on it gives the same goal posteriors, ``p_finished`` and next act
 states of the generated libraries of ``benchmarks/bench_scale.py``: 863 → 771, 5,241 → 4,848, 27,064 →
 9,346, 75,095 → 40,695, 234,384 → 89,026, 1,224,050 → 419,832 (pending states included). A state's tree
 (explanations, :meth:`~parc.plan.execution.ExecutionModel.describe`) is then a representative of its class:
-the twins' children in sorted order. :meth:`~parc.plan.execution.ExecutionModel.canonical_node` maps any node
+the twins' children in sorted order. :meth:`~parc.plan.execution.ExecutionModel.canonical_state` maps any state
 to its class's representative.
 
 ``symmetry="residual"`` goes further (:class:`Reduction`): a started node's done children are left out and its
 rule replaced by the *residual rule* of the children left (the order restricted to them), shared by every node
 with the same rest to do, whichever rule (of whichever symbol) and whichever done children it came from — the
 future of a node depends on nothing else (a child may act when all its predecessors are done; the node is done
-when its last child is). Generated libraries: 27,064 → 9,273, 75,095 → 22,817, 234,384 → 54,379, 1,224,050 →
-314,031 states. Its class representative shows what is left of the plan only: a started node's done children,
+when its last child is). Generated libraries: 27,064 → 8,484, 75,095 → 22,715, 234,384 → 50,816, 1,224,050 →
+298,414 states (pending states included). Its class representative shows what is left of the plan only: a started node's done children,
 hence :meth:`~parc.plan.execution.ExecutionModel.performed`'s actions inside started nodes, are not in it.
 """
 

@@ -179,14 +179,6 @@ class AutoRecognizer:
                 self.initial_choice = "bounded"
                 if threshold is None:
                     threshold = _bounded_threshold(err.lower_bound, bool(large_symmetry))
-                support = "" if max_support is None else f", at most {max_support} states"
-                level = "twins" if large_symmetry is True else large_symmetry
-                support += f", symmetry reduced: {level}" if level else ""
-                self._initial_reason = (
-                    f"bounded exact recognizer (threshold {threshold:g}{support}"
-                    f"{'' if budget_ms is None else f', budget {budget_ms:g} ms'}): more than {eager} "
-                    f"reachable states (auto bound{_proof(err, eager)})"
-                )
                 self._bounded = BoundedRecognizer(
                     library,
                     execution=self.execution,
@@ -198,6 +190,14 @@ class AutoRecognizer:
                     sequential_goals=sequential_goals,
                     symmetry=large_symmetry,
                     **({"max_cached_states": pf_options["max_cached_states"]} if "max_cached_states" in pf_options else {}),
+                )
+                support = "" if max_support is None else f", at most {max_support} states"
+                level = self._bounded.symmetry  # the execution model's own name of the level
+                support += f", symmetry reduced: {level}" if level else ""
+                self._initial_reason = (
+                    f"bounded exact recognizer (threshold {threshold:g}{support}"
+                    f"{'' if budget_ms is None else f', budget {budget_ms:g} ms'}): more than {eager} "
+                    f"reachable states (auto bound{_proof(err, eager)})"
                 )
         else:
             self._start_exact(n, max_states, top_k, explain_k, sequential_goals, budget_ms, "")

@@ -45,7 +45,7 @@ Bounded (``threshold > 0``, and/or ``max_support``)
 
 Symmetry reduction (``symmetry=True`` / ``"twins"`` or ``"residual"``, ``exact:lazy=true:symmetry=…``; ``auto`` runs ``"residual"``)
     Two children of a rule are *twins* when they have the same symbol and swapping them is an automorphism of
-    the rule's order (:func:`~parc.plan.execution.twin_classes`); a method with several identical steps in any
+    the rule's order (:func:`~parc.plan.symmetry.twin_classes`); a method with several identical steps in any
     order then reaches one state per choice of which ones were done (``▸S4[✓a2 ·a2 ·a2]``,
     ``▸S4[·a2 ✓a2 ·a2]``), and the next-step law, the noise and the goal do not tell them apart. With
     ``symmetry`` the execution model (:meth:`~parc.plan.execution.ExecutionModel.with_symmetry`) writes every

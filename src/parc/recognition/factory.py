@@ -23,8 +23,8 @@ Options every built-in kind takes
     library's own fields when it has them, else 0.01 and ``"authors"``), ``sequential_goals``,
     ``top_k``, ``explain_k``, ``symmetry`` (``true`` / ``twins``, ``residual``: the execution model's symmetry
     reduction, one canonical state per class of states equal up to interchangeable (and done) children — the
-    same goal posteriors from fewer states, :mod:`parc.plan.symmetry`; default off; ``auto`` runs its bounded method with it anyway
-    unless ``large_symmetry=false``), ``execution`` (a ready :class:`~parc.plan.execution.ExecutionModel`;
+    same goal posteriors from fewer states, :mod:`parc.plan.symmetry`; default off, except for ``pf`` (``residual``,
+    :func:`~parc.recognition.particle.filter_symmetry`) and ``auto`` above its eager bound (``large_symmetry``)), ``execution`` (a ready :class:`~parc.plan.execution.ExecutionModel`;
     then ``after_end``/``mode``/``symmetry`` must be left out). ``budget_ms`` applies to ``pf`` and ``auto``. Others per kind:
     the keywords of its class in :data:`RECOGNIZERS`. Options are checked once, against the class's
     signature, before anything is built: unknown options and bad values raise
@@ -311,10 +311,7 @@ def _execution(library: PlanLibrary, sp: RecognizerSpec, kw: Mapping[str, Any]) 
         from parc.recognition.particle import filter_symmetry
 
         symmetry = filter_symmetry(library)
-    if symmetry is not None:
-        if not (isinstance(symmetry, bool) or symmetry in ("twins", "residual")):
-            msg = f"recognizer {sp.text!r}: symmetry: expected true, false, twins or residual, found {symmetry!r}"
-            raise ConfigError(msg)
+    if symmetry is not None:  # checked by the execution model (its ValueError named with the spec below)
         settings["symmetry"] = symmetry
     try:
         return ExecutionModel(library, **settings)
