@@ -24,7 +24,10 @@ largest), the largest reported error bound (``info["error_bound"]``, bounded rec
 
 Exact is capped (``--exact-timeout`` seconds for its subprocess, ``--exact-mem-mb`` address space);
 where it does not finish, TV is left out. ``--quick`` skips the eager exact recognizer on the
-1.2M-state library (215 s, 5.4 GB in PARC 0.2).
+1.2M-state library (215 s, 5.4 GB in PARC 0.2) and runs in its place ``exact-canonical``
+(``exact:symmetry=residual``: the eager exact step over the 298,414 canonical states, whose goal posteriors are
+exact's to rounding, tested to 1e-12; 40 s of set-up and 2 GB there) as the reference of TV and top-1; it can also
+be named in ``--recognizers``.
 """
 
 from __future__ import annotations
@@ -48,6 +51,7 @@ LIBRARIES: list[tuple[str, dict[str, Any]]] = [
     ("or4", {"or_branching": 4}),
     ("and4", {"and_branching": 4}),
 ]
+REFERENCE_CANONICAL = "exact-canonical"
 RECOGNIZERS = ["exact", "auto", "bounded", "pf:1000", "pf:1000:bootstrap", "pf:10000:bootstrap"]
 BREAKFAST = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "breakfast-train" / "breakfast.yaml"
 SHARED = Path("/work/shared/data/breakfast-train/breakfast.yaml")
@@ -86,6 +90,8 @@ def _library(label: str) -> Any:
 def _spec(name: str) -> str:
     if name == "exact":
         return "exact:max_states=5000000"
+    if name == REFERENCE_CANONICAL:  # exact over canonical states: exact's posteriors to rounding (tested to 1e-12)
+        return "exact:symmetry=residual:max_states=5000000"
     if name == "pruned":
         return "exact:pruned=true:threshold=1e-6:max_states=5000000"
     return "exact:lazy=true:threshold=1e-5" if name == "bounded" else name
@@ -207,11 +213,11 @@ def main() -> None:
         for rn in recs:
             if rn == "exact" and args.quick and lab == "and4":
                 rows.append({"library": lab, "recognizer": rn, "states": n_states, "skipped": "quick mode"})
-                continue
+                rn = REFERENCE_CANONICAL  # the reference for TV: the same posteriors to rounding, 40 s and 2 GB
             cmd = [sys.executable, __file__, "--one", lab, "--recognizer", rn, "--trials", str(trials)]
             cmd += ["--seed", str(args.seed)]
             tmo = args.timeout
-            if rn == "exact":
+            if rn in ("exact", REFERENCE_CANONICAL):
                 cmd += ["--mem-mb", str(args.exact_mem_mb)]
                 tmo = args.exact_timeout
             t0 = time.monotonic()
@@ -231,7 +237,7 @@ def main() -> None:
             r["states"] = n_states
             r["wall_s"] = time.monotonic() - t0
             post = r.pop("posteriors")
-            if rn == "exact":
+            if rn == "exact" or (rn == REFERENCE_CANONICAL and exact_post is None):
                 exact_post = post
             if exact_post is not None:
                 tvs = [_tv(p, q) for ps, qs in zip(post, exact_post, strict=True) for p, q in zip(ps, qs, strict=True)]
@@ -307,19 +313,19 @@ def table(rows: list[dict[str, Any]]) -> str:
             cpu = r.get("cpu_ms_obs")
             c = f"{r['ms_obs']:.2f} ms" + (f" (cpu {cpu:.2f})" if cpu == cpu and cpu is not None else "")
             c += f", {r['peak_mb']:.0f} MB, top-1 {r['top1']:.2f}"
-            if "tv_mean" in r and rn != "exact":
+            if "tv_mean" in r and rn not in ("exact", REFERENCE_CANONICAL):
                 c += f", TV {r['tv_mean']:.3f}"
             if r.get("max_bound") is not None:
                 c += f", bound ≤ {r['max_bound']:.3f}"
             if r.get("max_discarded") is not None:
                 c += f", discarded ≤ {r['max_discarded']:.3f}"
-            if r.get("top1_vs_exact") is not None and rn != "exact":
+            if r.get("top1_vs_exact") is not None and rn not in ("exact", REFERENCE_CANONICAL):
                 c += f" ({r['top1_vs_exact']:+.2f} vs exact)"
             if r["repro"] < 1:
                 c += f", repro {r['repro']:.2f}"
             if rn == "auto" and r.get("methods"):
                 c += f", ran {'/'.join(r['methods'])}"
-            if rn == "exact" or r["build_s"] > 1:
+            if rn in ("exact", REFERENCE_CANONICAL) or r["build_s"] > 1:
                 c += f", build {r['build_s']:.1f} s"
             cells.append(c)
         st = f"{states:,}" if isinstance(states, int) else "?"
