@@ -248,7 +248,8 @@ def test_the_layered_closure_gives_the_numpy_steps_beliefs_with_the_papers_noise
 ) -> None:
     """With the paper's noise (missing actions: chains of silent moves of up to 8 layers, each pushed from its
     own states alone) the compiled step's beliefs and closure are numpy's, bit for bit; with sequential goals the
-    prediction matrix is given as codes of its values (as on large libraries), without as floats."""
+    prediction matrix and the silent values are given as codes of their values (as on large libraries), without as
+    floats."""
     from parc.corpus.named import EXP2_NOISE
 
     lib = load_library("kitchen-coco").with_noise(EXP2_NOISE)
@@ -258,13 +259,15 @@ def test_the_layered_closure_gives_the_numpy_steps_beliefs_with_the_papers_noise
     ref = _run(ref_rec, stream, 1)
     monkeypatch.setenv("PARC_KERNELS", "numba")
     monkeypatch.setattr(exact_kernel, "CODED_PREDICTION", 0 if seq else 10**12)
+    monkeypatch.setattr(exact_kernel, "CODED_SILENT", 0 if seq else 10**12)
     rec = ExactRecognizer(lib, explain_k=3, sequential_goals=seq)
     tables = rec._kernel_tables()
     assert tables is not None and (tables.dcode.shape == tables.dense.shape) == seq
     assert tables is not None and len(tables.lay_start) > (1 if seq else 3)  # layers listed (a goal hand-over repeats one)
     assert _run(rec, stream, 1) == ref
     assert np.array_equal(rec._b, ref_rec._b) and np.array_equal(rec._occ, ref_rec._occ)
-    assert not tables.work[1].any() and not tables.work[2].any()  # the scratch rows left zero
+    assert not tables.work[:3].any()  # the emission's and the closure's scratch rows left zero
+    assert tables.silent_coded == seq  # the silent values as codes (as on large libraries), or as floats
 
 
 @needs_kernel
@@ -304,9 +307,11 @@ def test_posterior_pass_gives_the_separate_passes_numbers() -> None:
             b, occ = np.zeros(n), np.zeros(n)
             gacc, cw, fw = np.zeros(n_goals), np.zeros(n), np.zeros(n)
             ids, tw = np.zeros(max(ek, 1), np.int64), np.zeros(max(ek, 1))
-            m, f, top_n = k._posterior(w, z, True, b, occ, goal, finished, gacc, cw, fw, ek, ids, tw)
+            wk = w.copy()
+            m, f, top_n = k._posterior(wk, z, True, b, occ, goal, finished, gacc, cw, fw, ek, ids, tw)
             want = w / z
             assert np.array_equal(b, want) and np.array_equal(occ, want)
+            assert not wk.any()  # the emission's sums cleared as they are read (zero for the next observation)
             assert m == np.count_nonzero(want) and np.array_equal(cw[:m], want[want != 0])
             assert f == np.count_nonzero(want[finished > 0]) and np.array_equal(fw[:f], want[(want != 0) & (finished > 0)])
             assert np.array_equal(gacc, np.bincount(goal, weights=want, minlength=n_goals))

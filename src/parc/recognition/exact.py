@@ -55,7 +55,7 @@ from parc.recognition.compiled import (
     resolve_execution,
     unknown_symbol_belief,
 )
-from parc.recognition.exact_kernel import ExactTables
+from parc.recognition.exact_kernel import ExactTables, KernelCall
 from parc.recognition.gc_pause import gc_paused
 from parc.recognition.state_bound import state_lower_bound
 
@@ -234,7 +234,7 @@ class ExactRecognizer:
         self._tables: ExactTables | None = None
         self._seen = 0  # observations filtered since construction (resets included): when the compiled step pays
         self._obs1 = np.zeros(1, dtype=np.int64)  # one observation's symbol id, for the compiled step
-        self._args: tuple[Any, ...] | None = None  # the compiled step's arguments for _obs1 (ExactTables.args_one)
+        self._call: KernelCall | None = None  # the compiled step's arguments for _obs1 (ExactTables.call_one)
         self._t0: float | None = None  # when the first observation came (monotonic): how long-lived the stream is
         self._described: dict[int, tuple[str, str, tuple[str, ...]]] = {}
         self.reset()
@@ -455,10 +455,10 @@ class ExactRecognizer:
         self._seen += 1
         obs = self._obs1
         obs[0] = self._cm.symbol_index.get(symbol, -1)
-        args = self._args  # the compiled step's arguments for one observation, kept while they are the same
-        if args is None or args[1] is not self._b or args[2] is not self._occ or args[11] is not tables.fout or args[9] != self.tol:
-            args = self._args = tables.args_one(obs, self._b, self._occ, self.tol, self._cm.max_chain)
-        exact_numba_module().run_block(*args)
+        call = self._call  # the compiled step's arguments for one observation, kept while they are the same
+        if call is None or not call.fits(self._b, self._occ, self.tol, tables):
+            call = self._call = tables.call_one(obs, self._b, self._occ, self.tol, self._cm.max_chain)
+        exact_numba_module().run_block(*call.args)
         if tables.iout[0, 0] == 2:
             return self._beliefs((symbol,), tables, 1, extra_info, time_ns)[0]
         return self._belief_one(tables, extra_info, time_ns)

@@ -37,7 +37,8 @@ from parc.recognition.compiled import SILENT
 from parc.recognition.kernels import ENV, switched_off
 
 __all__ = [
-    "EARLY_SECONDS", "EARLY_STREAM", "LARGE_LIBRARY", "LONG_STREAM", "ExactTables", "enabled", "kernel", "load_in_background",
+    "EARLY_SECONDS", "EARLY_STREAM", "LARGE_LIBRARY", "LONG_STREAM", "ExactTables", "KernelCall", "enabled", "kernel",
+    "load_in_background",
     "loading", "ready", "wait_loaded", "wanted", "why_not",
 ]  # fmt: skip
 
@@ -227,8 +228,8 @@ def _warm(k: Any) -> None:
     its machine code is loaded (from numba's cache) here, not at a recognizer's first compiled step."""
     i8 = np.int64
     k.run_block(
-        np.zeros(0, i8), np.zeros(1), np.zeros(1), np.zeros(1, np.uint32), np.zeros(1), np.zeros(1, i8),
-        np.zeros(_SPARSE + 6, i8), np.zeros((1, 1)), _NO_CODES, 1e-10, 64, np.zeros((1, 1)), np.zeros((1, 1), i8), np.zeros((5, 1)),
+        np.zeros(0, i8), np.zeros(1), np.zeros(1), np.zeros(1, np.uint32), np.zeros(1), np.zeros(1, i8), np.zeros(1, np.uint8),
+        np.zeros(_OFFS, i8), np.zeros((1, 1)), _NO_CODES, 1e-10, 64, np.zeros((1, 1)), np.zeros((1, 1), i8), np.zeros((5, 1)),
     )  # fmt: skip
 
 
@@ -256,6 +257,11 @@ FloatArray = npt.NDArray[np.float64]
 #: stay in the caches between observations. Measured (the prediction alone, CPU): 2.0 -> 1.5 ms at 234k states;
 #: 0.17 -> 0.23 ms at 27k (in the caches the codes' second load costs more than the bytes it saves).
 CODED_PREDICTION = 1_000_000
+#: Entries of the silent matrix and its layers' copies from which their values are given to the step as codes of
+#: their distinct values (uint8, where they are at most 256): 1.6 M entries (26 MB of indices and floats) at 234k
+#: states, streamed from memory by the closure every observation, 9 bytes an entry instead of 16. Measured (the
+#: compiled step alone, interleaved, the same bits): 3-4 % faster at 234k states; no change at 27k (in the caches).
+CODED_SILENT = 1_000_000
 #: How many states, over all layers, :func:`silent_layers` lists at most, in multiples of the library's states.
 LAYER_BUDGET = 8
 
@@ -364,7 +370,7 @@ class ExactTables:
     :class:`~parc.recognition.compiled.SparseModel` (its emission matrices by symbol, its silent moves and their
     layers, its dense prediction matrix) and the model's goal and finished flags per state, and the block's output
     arrays (grown to the longest block met). The kernel takes them packed in a few arrays (``utab``, ``vtab``,
-    ``jtab``, their bounds and the scalars in ``offs``; the outputs in the rows of ``fout`` and ``iout``: the
+    ``jtab``, ``ctab``, their bounds and the scalars in ``offs``; the outputs in the rows of ``fout`` and ``iout``: the
     layout is :mod:`parc.recognition.exact_numba`'s); the attributes below are views of them."""
 
     def __init__(
@@ -409,14 +415,29 @@ class ExactTables:
         if not coded and self.dense.shape[0] % 4:
             self.dense_k = np.zeros((self.dense.shape[0] + 4 - self.dense.shape[0] % 4, self.dense.shape[1]))
             self.dense_k[: self.dense.shape[0]] = self.dense
-        vseg = [cat(2, np.float64), svals, svals[sel], pv, dval]
+        # the silent values of a large library as codes of their few distinct values (uint8: an eighth of the bytes
+        # its closure streams every observation; the floats are then not kept)
+        cval, scode = np.zeros(0), np.zeros(0, np.uint8)
+        if len(svals) + len(sel) >= CODED_SILENT:
+            uniq, inv = np.unique(svals, return_inverse=True)
+            if len(uniq) <= 256:
+                cval, scode = uniq, np.ascontiguousarray(inv.reshape(-1), np.uint8)
+        lv = svals[sel]
+        self.silent_coded = len(cval) > 0
+        cseg = [scode, scode[sel]] if self.silent_coded else [scode, scode]
+        if self.silent_coded:
+            svals, lv = np.zeros(0), np.zeros(0)
+        vseg = [cat(2, np.float64), svals, lv, pv, dval, cval]
         jseg = [estart, self.lay_start, self.lay_idx, lent_start, leaf_start, leaf_idx, pstart, pc]
         self.utab, ub = _pack(useg, u32)
         self.vtab, vb = _pack(vseg, np.float64)
         self.jtab, jb = _pack(jseg, np.int64)
+        self.ctab, cb = _pack(cseg, np.uint8)
+        if len(self.ctab) == 0:
+            self.ctab = np.zeros(1, np.uint8)  # (numba: the same array type either way)
         # the nonzeros alone where they are few (large libraries); the whole rows, unrolled, where they are not
         sparse = bool(len(pv) * 4 < self.dense.size)
-        self.offs = np.array([*ub, *vb, *jb, int(sparse), t, self.k, self.ek, n_goals, int(coded)], dtype=np.int64)
+        self.offs = np.array([*ub, *vb, *jb, int(sparse), t, self.k, self.ek, n_goals, int(coded), *cb], dtype=np.int64)
         self.work = np.zeros((5, max(self.n, 1)))
         self._size = 0
         self._grow(64)
@@ -449,31 +470,47 @@ class ExactTables:
         self.act_idx, self.sym_idx, self.top_ids = i[:, 3 : 3 + k], i[:, 3 + k : 3 + 2 * k], i[:, 3 + 2 * k :]
         self._size = size
 
-    def args_one(self, obs: IntArray, b: FloatArray, occ: FloatArray, tol: float, max_chain: int) -> tuple[Any, ...]:
-        """``run_block``'s arguments for a block of at most 64 observations ``obs`` (what :meth:`run` passes, as a
-        tuple a caller keeps: one observation a call, the live path, then pays no attribute look-ups). ``args[1]``,
-        ``args[2]``, ``args[9]`` and ``args[11]`` are ``b``, ``occ``, ``tol`` and ``fout`` (a new one when a longer
-        block grew the outputs), which the caller checks."""
+    def call_one(self, obs: IntArray, b: FloatArray, occ: FloatArray, tol: float, max_chain: int) -> KernelCall:
+        """``run_block``'s arguments for a block of at most 64 observations ``obs`` (what :meth:`run` passes), kept
+        by a caller that filters one observation a call (the live path then pays no attribute look-ups), with what it
+        must check before reusing them (:meth:`KernelCall.fits`)."""
         if len(obs) > self._size:
             self._grow(max(len(obs), 2 * self._size))
-        return (
-            obs, b, occ, self.utab, self.vtab, self.jtab, self.offs, self.dense_k, self.dcode, float(tol), int(max_chain),
-            self.fout, self.iout, self.work,
+        args = (
+            obs, b, occ, self.utab, self.vtab, self.jtab, self.ctab, self.offs, self.dense_k, self.dcode, float(tol),
+            int(max_chain), self.fout, self.iout, self.work,
         )  # fmt: skip
+        return KernelCall(args, b, occ, float(tol), self.fout)
 
     def run(self, k_mod: Any, obs: IntArray, b: FloatArray, occ: FloatArray, tol: float, max_chain: int) -> int:
         """Filter ``obs`` from ``(b, occ)`` in place; the outputs are the first ``len(obs)`` rows."""
         if len(obs) > self._size:
             self._grow(max(len(obs), 2 * self._size))
         k_mod.run_block(
-            obs, b, occ, self.utab, self.vtab, self.jtab, self.offs, self.dense_k, self.dcode, float(tol), int(max_chain),
-            self.fout, self.iout, self.work,
+            obs, b, occ, self.utab, self.vtab, self.jtab, self.ctab, self.offs, self.dense_k, self.dcode, float(tol),
+            int(max_chain), self.fout, self.iout, self.work,
         )  # fmt: skip
         return len(obs)
 
 
-#: Where ``offs`` holds the flag of the sparse prediction (after the bounds of 8 + 5 + 8 segments).
-_SPARSE = 9 + 6 + 9
+class KernelCall:
+    """One observation's ``run_block`` arguments (:meth:`ExactTables.call_one`) and the objects they were built
+    for: the belief, its closure, ``tol`` and the output rows (new ones when a longer block grew them)."""
+
+    __slots__ = ("args", "b", "fout", "occ", "tol")
+
+    def __init__(self, args: tuple[Any, ...], b: FloatArray, occ: FloatArray, tol: float, fout: FloatArray) -> None:
+        self.args, self.b, self.occ, self.tol, self.fout = args, b, occ, tol, fout
+
+    def fits(self, b: FloatArray, occ: FloatArray, tol: float, tables: ExactTables) -> bool:
+        """Whether these arguments still hold for ``(b, occ, tol)`` on ``tables``."""
+        return self.b is b and self.occ is occ and self.fout is tables.fout and self.tol == tol
+
+
+#: Where ``offs`` holds the flag of the sparse prediction (after the bounds of 8 + 6 + 8 segments), and its length
+#: (6 scalars, then the bounds of 2 segments of ``ctab``).
+_SPARSE = 9 + 7 + 9
+_OFFS = _SPARSE + 6 + 3
 _NO_CODES = np.zeros((1, 1), dtype=np.uint16)
 
 

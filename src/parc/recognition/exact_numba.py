@@ -164,7 +164,7 @@ def _posterior(
     w: Any, z: float, fresh: bool, b: Any, occ: Any, goal: Any, finished: Any, gacc: Any, cw: Any, fw: Any, ek: int,
     top_ids: Any, top_w: Any,
 ) -> tuple[int, int, int]:  # fmt: skip
-    """With ``fresh``, the posterior ``b = w / z`` (and ``occ``, its closure's start) written; then, in the same pass
+    """With ``fresh``, the posterior ``b = w / z`` (and ``occ``, its closure's start) written and ``w`` cleared; then, in the same pass
     over ``b``: its non-zero masses into ``cw`` and those of finished states into ``fw`` (in state order: what
     ``make_belief`` sums), the goal masses ``gacc`` (each goal's added in state order, as ``numpy.bincount``; the
     current goal's sum kept in a register while consecutive states share it, the same additions) and, with
@@ -186,6 +186,7 @@ def _posterior(
     for i in range(np.uint64(len(b))):  # (unsigned indices: no wraparound test per access)
         if fresh:
             x = w[i] / z
+            w[i] = 0.0  # (read once: cleared for the next observation's emission in this pass)
             b[i] = x
             occ[i] = x
         else:
@@ -386,6 +387,7 @@ def dense_rows(d: Any, x: Any) -> Any:
 def _closure(
     b: Any, occ: Any, sa: Any, sb: Any, srow: Any, scol: Any, svals: Any, lay_start: Any, lay_idx: Any, lent_start: Any,
     lrow: Any, lcol: Any, lval: Any, leaf_start: Any, leaf_idx: Any, bound: float, max_chain: int, n: int, sc: Any,
+    scode: Any, lcode: Any, cval: Any,
 ) -> None:  # fmt: skip
     """``occ += Σ_k S^k b`` (``k >= 1``), the chain cut as the numpy path cuts it (:meth:`SparseModel.closure`):
     the same products and sums, bit for bit, at the cost of each layer's support. Layer 1 moves the whole
@@ -395,13 +397,21 @@ def _closure(
     leaves of the pairwise sum that hold them), so layer ``j + 1`` pushes only the entries of the rows of ``L_j``
     (``lrow``/``lcol``/``lval[lent_start[j - 1]:lent_start[j]]``: the silent matrix's entries from those rows, in
     its order, so every state receives its additions in the order the flat pass adds them; an absent row would
-    add exact zeros), and its mass, its addition to ``occ`` and its clearing run over ``L_j``. ``sa`` and ``sb`` are zero on entry and left zero."""
+    add exact zeros), and its mass, its addition to ``occ`` and its clearing run over ``L_j``. ``sa`` and ``sb`` are zero on entry and left zero.
+    With ``scode`` non-empty the silent values come as codes (``cval[scode[e]]``, ``cval[lcode[e]]``: the same
+    numbers in a ninth of the bytes, which a large library streams from memory every observation), else as the
+    floats ``svals`` and ``lval``."""
     if max_chain <= 0:
         return
     n_lay = len(lay_start) - 1
     nxt = sa
-    for e in range(np.uint64(len(srow))):  # (unsigned indices: no wraparound test per access)
-        nxt[scol[e]] += svals[e] * b[srow[e]]
+    coded = len(scode) > 0
+    if coded:
+        for e in range(np.uint64(len(srow))):  # (unsigned indices: no wraparound test per access)
+            nxt[scol[e]] += cval[scode[e]] * b[srow[e]]
+    else:
+        for e in range(np.uint64(len(srow))):
+            nxt[scol[e]] += svals[e] * b[srow[e]]
     other = sb
     q = 0
     for j in range(1, max_chain + 1):
@@ -415,8 +425,12 @@ def _closure(
                 i = np.uint64(lay_idx[p])
                 occ[i] += nxt[i]
             break
-        for e in range(np.uint64(lent_start[q]), np.uint64(lent_start[q + 1])):  # the next layer from this one's rows
-            other[lcol[e]] += lval[e] * nxt[lrow[e]]
+        if coded:  # the next layer from this one's rows
+            for e in range(np.uint64(lent_start[q]), np.uint64(lent_start[q + 1])):
+                other[lcol[e]] += cval[lcode[e]] * nxt[lrow[e]]
+        else:
+            for e in range(np.uint64(lent_start[q]), np.uint64(lent_start[q + 1])):
+                other[lcol[e]] += lval[e] * nxt[lrow[e]]
         for p in range(p0, p1):  # (added to occ once the next layer is pushed: one pass, not two)
             i = np.uint64(lay_idx[p])
             occ[i] += nxt[i]
@@ -428,21 +442,24 @@ def _closure(
 
 # The layout of run_block's packed arguments (mirrored by parc.recognition.exact_kernel.ExactTables): ``offs`` holds
 # the bounds of the segments of ``utab`` (uint32: erow, ecol, srow, scol, lrow, lcol, goal, finished), of ``vtab``
-# (float64: evals, svals, lval, pv, dval) and of ``jtab`` (int64: estart, lay_start, lay_idx, lent_start, leaf_start,
-# leaf_idx, pstart, pc), then the scalars sparse, t, k, ek, n_goals, coded (the prediction matrix given as the
-# codes ``dcode`` of the values ``dval``, not as the floats ``dense``); a row of ``fout`` (float64) holds one
+# (float64: evals, svals, lval, pv, dval, cval) and of ``jtab`` (int64: estart, lay_start, lay_idx, lent_start,
+# leaf_start, leaf_idx, pstart, pc), then the scalars sparse, t, k, ek, n_goals, coded (the prediction matrix given
+# as the codes ``dcode`` of the values ``dval``, not as the floats ``dense``), then the bounds of the segments of
+# ``ctab`` (uint8: scode, lcode: the silent values as codes of ``cval``, or empty: the floats svals, lval); a row
+# of ``fout`` (float64) holds one
 # observation's z, finished mass, end mass, belief total, goal masses, then the k next actions' and symbols'
 # masses and the ek explanations' weights; a row of ``iout`` (int64) its status, support size, top_n, then the
 # next actions' and symbols' indices and the explanations' states.
 _U0 = 0
 _V0 = 9
-_J0 = 15
-_S0 = 24
+_J0 = 16
+_S0 = 25
+_C0 = 31
 
 
 @njit  # type: ignore[misc]
-def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, offs: Any, dense: Any, dcode: Any, tol: float,
-              max_chain: int, fout: Any, iout: Any, work: Any) -> None:  # fmt: skip
+def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, ctab: Any, offs: Any, dense: Any, dcode: Any,
+              tol: float, max_chain: int, fout: Any, iout: Any, work: Any) -> None:  # fmt: skip
     """The exact filter over the observations ``obs`` (symbol ids; -1: not a terminal), updating the belief
     ``b`` and its silent closure ``occ`` in place, and the numbers of every posterior into the rows of ``fout``
     and ``iout`` (see :meth:`parc.recognition.exact.ExactRecognizer.observe_many`). Status: 0 a Bayes step, 1
@@ -450,7 +467,8 @@ def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, offs:
     The tables come packed in a few arrays (the layout above), so that a call of one observation does not
     pay the dispatch of some forty arguments.
 
-    ``work``: a (5, n) scratch array. With ``ek > 0``, the explanations' states too (:func:`_heaviest`): the
+    ``work``: a (5, n) scratch array, zero on entry and left zero (its first row, the emission's sums, is cleared
+    by the pass that reads it: one pass over the states fewer). With ``ek > 0``, the explanations' states too (:func:`_heaviest`): the
     ``ek`` heaviest, how many states weigh at least the last of them (``top_n``), the belief's total
     (``make_belief``'s divisor)."""
     erow, ecol = utab[offs[_U0] : offs[_U0 + 1]], utab[offs[_U0 + 1] : offs[_U0 + 2]]
@@ -459,7 +477,8 @@ def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, offs:
     goal, finished = utab[offs[_U0 + 6] : offs[_U0 + 7]], utab[offs[_U0 + 7] : offs[_U0 + 8]]
     evals, svals = vtab[offs[_V0] : offs[_V0 + 1]], vtab[offs[_V0 + 1] : offs[_V0 + 2]]
     lval, pv = vtab[offs[_V0 + 2] : offs[_V0 + 3]], vtab[offs[_V0 + 3] : offs[_V0 + 4]]
-    dval = vtab[offs[_V0 + 4] : offs[_V0 + 5]]
+    dval, cval = vtab[offs[_V0 + 4] : offs[_V0 + 5]], vtab[offs[_V0 + 5] : offs[_V0 + 6]]
+    scode, lcode = ctab[offs[_C0] : offs[_C0 + 1]], ctab[offs[_C0 + 1] : offs[_C0 + 2]]
     estart, lay_start = jtab[offs[_J0] : offs[_J0 + 1]], jtab[offs[_J0 + 1] : offs[_J0 + 2]]
     lay_idx, lent_start = jtab[offs[_J0 + 2] : offs[_J0 + 3]], jtab[offs[_J0 + 3] : offs[_J0 + 4]]
     leaf_start, leaf_idx = jtab[offs[_J0 + 4] : offs[_J0 + 5]], jtab[offs[_J0 + 5] : offs[_J0 + 6]]
@@ -490,8 +509,7 @@ def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, offs:
         if o < 0:
             ir[0] = 2
             continue
-        w[:] = 0.0
-        for e in range(np.uint64(estart[o]), np.uint64(estart[o + 1])):
+        for e in range(np.uint64(estart[o]), np.uint64(estart[o + 1])):  # (w is zero here: see work)
             w[ecol[e]] += evals[e] * occ[erow[e]]
         z = _sum_in(w, n, sc)
         fr[0] = z
@@ -500,6 +518,7 @@ def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, offs:
         if not (z > 0 and np.isfinite(z)):
             ir[0] = 1
             m, f, top_n = _posterior(w, z, False, b, occ, goal, finished, gacc, cw, fw, ek, ir[i_top : i_top + ekk], fr[f_top : f_top + ekk])
+            w[:] = 0.0
         else:
             ir[0] = 0
             m, f, top_n = _posterior(w, z, True, b, occ, goal, finished, gacc, cw, fw, ek, ir[i_top : i_top + ekk], fr[f_top : f_top + ekk])
@@ -507,7 +526,7 @@ def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, offs:
                 bound = tol * _sum_in(b, n, sc)
                 _closure(
                     b, occ, sa, sb, srow, scol, svals, lay_start, lay_idx, lent_start, lrow, lcol, lval, leaf_start, leaf_idx,
-                    bound, max_chain, n, sc,
+                    bound, max_chain, n, sc, scode, lcode, cval,
                 )  # fmt: skip
         total = _sum_in(cw, m, sc)
         ir[1] = m
