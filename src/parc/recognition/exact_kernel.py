@@ -21,6 +21,9 @@ When (:func:`wanted`): a long-lived stream (:data:`EARLY_STREAM` observations ov
 :data:`LONG_STREAM`) loads the step in a background thread (:func:`load_in_background`) and filters with numpy
 until it is ready; a large library (:data:`LARGE_LIBRARY`) or ``PARC_KERNELS=numba`` loads it at once; a short
 run never loads numba (docs/recognition.md, "The exact recognizer's compiled step").
+
+Size: the step's loading policy and the tables it reads (layers, lanes, codes, their packing), one module because
+:class:`ExactTables` mirrors :func:`~parc.recognition.exact_numba.run_block`'s packed layout (about 520 lines).
 """
 
 from __future__ import annotations
