@@ -254,3 +254,53 @@ def test_filter_thinned_after_wide_steps(fast: bool, monkeypatch: pytest.MonkeyP
     assert _run(walk, lib) != ref  # (the walk with its residual: other draws)
     with pytest.raises(ValueError, match="thin"):
         AdaptedFilter(lib, thin=0.5)
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_byte_bounds_of_the_memo_and_the_tables(fast: bool) -> None:
+    """(Issue 21, round 8.) ``max_memo_mb``: a memo dropped at nearly every step gives the floats of an unbounded
+    one, also on a second pass; ``max_table_mb``: tables rebuilt between observations by their bytes give two
+    filters of the same seed the same floats; the filters' tables are compact (int16 symbols and actions, int32
+    next states) and their bytes are what the bound reads."""
+    lib = _generated()
+    ref = _run(AdaptedFilter(lib, seed=5, fast=fast, n_particles=30, max_memo_mb=None), lib)
+    small = AdaptedFilter(lib, seed=5, fast=fast, n_particles=30, max_memo_mb=0.002)
+    assert small._rows is not None and small._rows.max_bytes == int(0.002 * 2**20)
+    assert _run(small, lib) == ref
+    assert small._rows.n_dropped > 5
+    assert _run(small, lib) == ref  # a second pass, after reset()
+    cm = small.model
+    assert cm.sym.dtype == np.int16 and cm.act.dtype == np.int16 and cm.nxt.dtype == np.int32
+    assert small._rows._pool_i.dtype == np.int32
+    assert cm.n_bytes == sum(v.nbytes for v in vars(cm).values() if isinstance(v, np.ndarray))
+    tables = [AdaptedFilter(lib, seed=5, fast=fast, n_particles=30, max_table_mb=0.04) for _ in range(2)]
+    runs = [_run(t, lib) for t in tables]
+    assert tables[0].model.generation > 2 and runs[0] == runs[1]
+
+
+@pytest.mark.parametrize("option", ["max_table_mb", "max_memo_mb"])
+@pytest.mark.parametrize("bad", [0, -1.0, float("nan"), "12", True])
+def test_a_bad_byte_bound_is_refused_by_name(option: str, bad: object) -> None:
+    with pytest.raises(ValueError, match=f"{option}: expected a positive size in MB"):
+        AdaptedFilter(kitchen(NOISY), seed=0, **{option: bad})  # type: ignore[arg-type]
+
+
+def test_the_draw_keys_and_owners_are_computed_when_asked() -> None:
+    """The adapted filter's tables hold no draw keys (the bootstrap filter's draws read them) and no owner per
+    event; asked for, they are the ones compiling gives (each segment's normalised cumulative law plus its rank)."""
+    lib = _generated()
+    f = AdaptedFilter(lib, seed=1, n_particles=30)
+    _run(f, lib, 3)
+    cm = f.model
+    assert not cm._keys_on and len(cm._key) == 0
+    key, own = cm.key, cm.owner
+    assert cm._keys_on and len(own) == cm.n_entries
+    for sid in np.flatnonzero(cm.length[: cm.n_states] > 0)[:50].tolist():
+        seg = np.arange(int(cm.start[sid]), int(cm.start[sid] + cm.length[sid]))
+        c = np.cumsum(cm.prob[seg])
+        c = c / c[-1]
+        c[-1] = 1.0
+        assert (own[seg] == sid).all() and np.array_equal(key[seg], cm.rank[sid] + c)
+    n0 = cm.n_entries
+    _run(f, lib, 6)  # compiled further: the keys kept from their first use on
+    assert cm.n_entries > n0 and len(cm.key) >= cm.n_entries

@@ -51,8 +51,8 @@ import numpy as np
 from parc.plan.execution import ExecState
 from parc.recognition.belief import GoalBelief
 from parc.recognition.compiled import FLAG_UNEXPLAINED, FloatArray, IntArray
-from parc.recognition.emission_memo import EmissionRows
-from parc.recognition.filtering import ParticleFilterBase
+from parc.recognition.emission_memo import DEFAULT_MAX_MEMO_MB, EmissionRows
+from parc.recognition.filtering import ParticleFilterBase, check_mb
 from parc.recognition.kernels import enabled as kernels_enabled
 from parc.recognition.kernels import kernels
 from parc.recognition.resampling import Resampler, multinomial, resampler, systematic
@@ -86,7 +86,9 @@ class AdaptedFilter(ParticleFilterBase):
     memoised per state and symbol, :mod:`parc.recognition.emission_memo`; False: the chains walked at every
     step), ``row_tol`` (a row's entries below this share of its mass are left out of a step that resamples;
     0: never), ``thin`` (default 8: after a wide step, the rows' entries below ``1 / (thin N)`` of the
-    step's mass are thinned, unbiased; 0: those steps walk the chains, as before).
+    step's mass are thinned, unbiased; 0: those steps walk the chains, as before), ``max_memo_mb`` (the rows'
+    memo's bound in MB, default :data:`~parc.recognition.emission_memo.DEFAULT_MAX_MEMO_MB`: past it the rows are
+    dropped and built again on demand, with the same floats; None: unbounded).
     """
 
     proposal = "adapted"
@@ -101,9 +103,11 @@ class AdaptedFilter(ParticleFilterBase):
         rows: bool = True,
         row_tol: float = DEFAULT_ROW_TOL,
         thin: float = DEFAULT_THIN,
+        max_memo_mb: float | None = DEFAULT_MAX_MEMO_MB,
         **kwargs: Any,
     ) -> None:
         super().__init__(*args, **kwargs)
+        memo_mb = check_mb("max_memo_mb", max_memo_mb)
         if resampling == "systematic" and not self.stratified:
             resampling = "multinomial"
         self._resample: Resampler = resampler(resampling)
@@ -125,7 +129,7 @@ class AdaptedFilter(ParticleFilterBase):
         self._fast = kernels_enabled() if fast is None else bool(fast) and kernels_enabled()
         # the step through the rows memoised per (state, symbol); rows=False: the chains walked every step
         self._rows: EmissionRows | None = (
-            EmissionRows(self.model, tol, self._limit(), fast=self._fast, prune=row_tol) if rows else None
+            EmissionRows(self.model, tol, self._limit(), fast=self._fast, prune=row_tol, max_mb=memo_mb) if rows else None
         )
         self._ids: IntArray = np.zeros(0, dtype=np.int64)
         self._w: FloatArray = np.zeros(0)

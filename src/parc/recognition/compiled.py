@@ -46,8 +46,8 @@ from parc.errors import RecognitionWarning
 from parc.plan.execution import DONE, ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
 from parc.recognition.belief import FLAG_FINISHED, FLAG_TRUNCATED, FLAG_UNKNOWN_SYMBOL, GoalBelief, PlanHypothesis
-from parc.recognition.gc_pause import gc_paused
-from parc.recognition.state_index import StateIndex, grow
+from parc.recognition.gc_pause import gc_paused, release_free_memory
+from parc.recognition.state_index import StateIndex
 
 __all__ = [
     "END",
@@ -65,6 +65,9 @@ FOLD_TOL = 1e-9  # folded laws: silent (missing-chain) mass per state left out, 
 COMPACT_KEEP = 0.5  # past max_states, the tables keep the most recently used states up to this share of it
 PRED_ROWS_MAX = 64  # alphabets with 2 T + 1 <= this keep a prediction row per compiled state
 COMPILE_CHUNK = 4096  # states compiled at once (bounds the padded matrix of their cumulative laws)
+# the tables grow by this factor (not doubled: at 10^6 states a doubling leaves up to half of the tables unused and
+# holds three times the old size while it copies; issue 21, round 8)
+GROWTH = 1.5
 FOLD_MAX_FRONTIER_PER_STATE = 8  # folded laws: bound on the states a fold walk may hold per folded state
 
 IntArray = npt.NDArray[np.int64]
@@ -90,13 +93,29 @@ class CompiledModel(StateIndex):
     [('a', 1.0)]
     """
 
-    def __init__(self, execution: ExecutionModel, *, max_states: int = 200_000, max_chain: int | None = None) -> None:
+    def __init__(
+        self,
+        execution: ExecutionModel,
+        *,
+        max_states: int = 200_000,
+        max_chain: int | None = None,
+        compact: bool = False,
+        max_bytes: int | None = None,
+    ) -> None:
         self.em = execution
         self.library = execution.library
         self.n_terminals = execution.n_terminals
         self.n_goals = len(self.library.goals)
         self.max_states = max_states
         self.max_chain = execution.max_missing_chain if max_chain is None else max_chain
+        # compact: the events' symbols and actions as int16 (int32 for 32,000 terminals or more) and their next
+        # states as int32, 8 bytes an event instead of 24 (the filters' tables; issue 21, round 8)
+        compact = compact and max_states < 2**31 - 1
+        small_t = execution.n_terminals < 32_000
+        self._ev_dtype: type[np.integer[Any]] = (np.int16 if small_t else np.int32) if compact else np.int64
+        self._id_dtype: type[np.integer[Any]] = np.int32 if compact else np.int64
+        # the tables' bound in bytes (:attr:`n_bytes`; None: none): past it :meth:`over_capacity` as past max_states
+        self.max_bytes = max_bytes
         lib = self.library
         index = {t: i for i, t in enumerate(lib.terminals)}
         self.symbol_index: dict[str, int] = index
@@ -142,12 +161,14 @@ class CompiledModel(StateIndex):
         self._tick = getattr(self, "_tick", 0)
         self.n_compiled = 0
         self.n_entries = 0
-        self.sym = np.zeros(256, dtype=np.int64)
-        self.act = np.zeros(256, dtype=np.int64)
-        self.nxt = np.zeros(256, dtype=np.int64)
+        self.sym = np.zeros(256, dtype=self._ev_dtype)
+        self.act = np.zeros(256, dtype=self._ev_dtype)
+        self.nxt = np.zeros(256, dtype=self._id_dtype)
         self.prob = np.zeros(256, dtype=np.float64)
-        self.key = np.zeros(256, dtype=np.float64)
-        self.owner = np.zeros(256, dtype=np.int64)
+        # the events' cumulative laws (draws: the bootstrap filter's), filled from the first use of :attr:`key` on
+        # (the adapted filter never draws from them: 8 bytes an event saved; issue 21, round 8)
+        self._key = np.zeros(0, dtype=np.float64)
+        self._keys_on: bool = getattr(self, "_keys_on", False)  # (kept on through a rebuild)
         # (compile rank of the owner, symbol) of each event, one sorted key: the segments are laid out in
         # compile order and sorted by symbol, so the events of a state for one symbol are one range
         # (only for large alphabets: small ones read those ranges from ``sym_off``, 8 bytes an event saved)
@@ -168,23 +189,23 @@ class CompiledModel(StateIndex):
         self._fold_ok: npt.NDArray[np.bool_] = np.zeros(0, dtype=bool)
 
     def _grow_states(self, n: int) -> None:
-        self.goal = grow(self.goal, n)  # type: ignore[assignment]
-        self.finished = grow(self.finished, n)  # type: ignore[assignment]
-        self.start = grow(self.start, n)  # type: ignore[assignment]
-        self.rank = grow(self.rank, n)  # type: ignore[assignment]
-        self.truncated = grow(self.truncated, n)  # type: ignore[assignment]
-        self.n_silent = grow(self.n_silent, n)  # type: ignore[assignment]
-        self.ckey = grow(self.ckey, n)  # type: ignore[assignment]
-        self._ck_ok = grow(self._ck_ok, n)  # type: ignore[assignment]
-        self.last_used = grow(self.last_used, n)  # type: ignore[assignment]
+        # (``n``: the state index's doubling; the tables grow by GROWTH instead, at least to the next id)
+        n = max(len(self.states) + 1, int(GROWTH * len(self.goal)), 64)
+        self.goal = _resized(self.goal, n)
+        self.finished = _resized(self.finished, n)
+        self.start = _resized(self.start, n)
+        self.rank = _resized(self.rank, n)
+        self.truncated = _resized(self.truncated, n)
+        self.n_silent = _resized(self.n_silent, n)
+        self.ckey = _resized(self.ckey, n)
+        self._ck_ok = _resized(self._ck_ok, n)
+        self.last_used = _resized(self.last_used, n)
         if self.pred_rows is not None:
-            self.pred_rows = np.vstack(
-                (self.pred_rows, np.zeros((n - len(self.pred_rows), self.pred_rows.shape[1])))
-            )
+            self.pred_rows = _resized(self.pred_rows, n)
         if self.sym_off is not None:
-            extra = np.zeros((n - len(self.sym_off), self.sym_off.shape[1]), dtype=np.int32)
-            self.sym_off = np.vstack((self.sym_off, extra))
-        self.length = grow(self.length, n, -1)  # type: ignore[assignment]
+            self.sym_off = _resized(self.sym_off, n)
+        self.length = _resized(self.length, n, -1)
+        release_free_memory()  # (the old arrays' pages)
 
     def canonical_keys(self, ids: IntArray) -> IntArray:
         """The canonical key of each state of ``ids`` (independent of the ids, see :attr:`ckey`)."""
@@ -222,21 +243,30 @@ class CompiledModel(StateIndex):
         cum = np.cumsum(np.bincount(met, minlength=len(cand)))
         return int(np.searchsorted(cum, budget - n_fixed, side="right"))
 
+    def _state_budget(self) -> int:
+        """The states the tables may hold: ``max_states``, or fewer where ``max_bytes`` holds fewer at the bytes a
+        state takes now (the tables' bytes over their interned states)."""
+        if self.max_bytes is None or not self.n_states:
+            return self.max_states
+        return max(1, min(self.max_states, int(self.max_bytes * self.n_states / max(self.n_bytes, 1))))
+
     def rebuild(self, keep: Iterable[int], *, recent: float = 0.0) -> dict[int, int]:
         """Rebuild the tables with the states ``keep`` (old ids) and, with ``recent`` > 0, the most recently
-        used states up to that share of ``max_states`` (least recently used forgotten first); the compiled
+        used states up to that share of ``max_states`` (of fewer states where ``max_bytes`` holds fewer: see
+        :meth:`_state_budget`; least recently used forgotten first); the compiled
         tables of the states kept are *copied*, not compiled again. Returns old id → new id (of ``keep``
         and of the recent states)."""
         keep_l = list(dict.fromkeys(int(k) for k in keep))
         n_old = self.n_states
+        budget = self._state_budget()
         if recent > 0 and n_old:
-            room = int(recent * self.max_states) - len(keep_l)
+            room = int(recent * budget) - len(keep_l)
             if room > 0:
                 lu = self.last_used[:n_old]
                 cand = np.flatnonzero(self.length[:n_old] >= 0)  # compiled states: worth keeping
                 cand = cand[np.argsort(-lu[cand], kind="stable")][:room]
                 # their next states are interned too: the most recent ones whose tables fit the share
-                cand = cand[: self._fit_recent(np.array(keep_l, dtype=np.int64), cand, recent * self.max_states)]
+                cand = cand[: self._fit_recent(np.array(keep_l, dtype=np.int64), cand, recent * budget)]
                 have = set(keep_l)
                 keep_l += [k for k in np.sort(cand).tolist() if k not in have]
         old_states = self.states
@@ -393,8 +423,9 @@ class CompiledModel(StateIndex):
                 sp_ev += ev
                 trunc[loc] = self.em.is_truncated(st)
                 continue
-            else:
-                steps = [(s.probability, s.action, (goal, s.node, -1)) for s in self.em.next_steps(st)]
+            else:  # (next_paths: the same floats as next_steps, without a memo of whole states that would only
+                # hold a second copy of what the tables keep: ~30 MB at 10^6 states; issue 21, round 8)
+                steps = [(p, a, (goal, nn, -1)) for a, p, nn in self.em.next_paths(st)]
             trunc[loc] = self.em.is_truncated(st)
             for p, a, nxt in steps:
                 if not p > 0:
@@ -448,41 +479,25 @@ class CompiledModel(StateIndex):
         n0 = self.n_entries
         need = n0 + m
         if need > len(self.sym):
-            n = max(need, 2 * len(self.sym))
-            self.sym = grow(self.sym, n)  # type: ignore[assignment]
-            self.act = grow(self.act, n)  # type: ignore[assignment]
-            self.nxt = grow(self.nxt, n)  # type: ignore[assignment]
-            self.prob = grow(self.prob, n)  # type: ignore[assignment]
-            self.key = grow(self.key, n)  # type: ignore[assignment]
-            self.owner = grow(self.owner, n)  # type: ignore[assignment]
+            n = max(need, int(GROWTH * len(self.sym)))
+            self.sym = _resized(self.sym, n)
+            self.act = _resized(self.act, n)
+            self.nxt = _resized(self.nxt, n)
+            self.prob = _resized(self.prob, n)
             if self.sym_off is None:
-                self.skey = grow(self.skey, n)  # type: ignore[assignment]
+                self.skey = _resized(self.skey, n)
+            release_free_memory()  # (the old arrays' pages)
+        if self._keys_on and need > len(self._key):
+            self._key = _resized(self._key, max(need, int(GROWTH * len(self._key))))
         lens = np.bincount(own, minlength=k).astype(np.int64)
         first = np.cumsum(lens) - lens
         rank = self.n_compiled + np.arange(k, dtype=np.int64)
         sl = slice(n0, need)
         self.sym[sl], self.act[sl], self.nxt[sl], self.prob[sl] = sym, act, nxt, prob
-        self.owner[sl] = sids[own]
         if self.sym_off is None:
             self.skey[sl] = rank[own] * (t + 3) + sym + 2
-        if m:
-            # each segment's cumulative law, normalised: a sequential cumsum per row of a padded matrix
-            # (the floats of np.cumsum over the segment alone, unlike one cumsum over all segments)
-            # (rows taken a chunk at a time: the padded matrix stays small)
-            col = np.arange(m, dtype=np.int64) - first[own]
-            cc = np.empty(m)
-            for r0 in range(0, k, COMPILE_CHUNK):
-                r1 = min(k, r0 + COMPILE_CHUNK)
-                e0, e1 = int(first[r0]), int(first[r1 - 1] + lens[r1 - 1])
-                if e1 == e0:
-                    continue
-                o_, c_ = own[e0:e1] - r0, col[e0:e1]
-                mat = np.zeros((r1 - r0, int(lens[r0:r1].max())))
-                mat[o_, c_] = prob[e0:e1]
-                c = np.cumsum(mat, axis=1)
-                cc[e0:e1] = c[o_, c_] / c[o_, lens[r0:r1][o_] - 1]
-            cc[first[lens > 0] + lens[lens > 0] - 1] = 1.0
-            self.key[sl] = rank[own].astype(np.float64) + cc
+        if m and self._keys_on:
+            self._key[sl] = self._cum_keys(own, lens, first, rank, prob)
         self.start[sids] = n0 + first
         self.length[sids] = lens
         self.rank[sids] = rank.astype(np.float64)
@@ -500,6 +515,62 @@ class CompiledModel(StateIndex):
             self.sym_off[sids, 1:] = np.cumsum(cnt, axis=1)
         self.n_compiled += k
         self.n_entries = need
+
+    @staticmethod
+    def _cum_keys(own: IntArray, lens: IntArray, first: IntArray, rank: IntArray, prob: FloatArray) -> FloatArray:
+        """The draw keys of consecutive segments (``lens`` events each from ``first``, event ``j`` of segment
+        ``own[j]``, compile ranks ``rank``): each segment's cumulative law, normalised, shifted by its rank."""
+        m, k = len(own), len(lens)
+        # each segment's cumulative law, normalised: a sequential cumsum per row of a padded matrix
+        # (the floats of np.cumsum over the segment alone, unlike one cumsum over all segments)
+        # (rows taken a chunk at a time: the padded matrix stays small)
+        col = np.arange(m, dtype=np.int64) - first[own]
+        cc = np.empty(m)
+        for r0 in range(0, k, COMPILE_CHUNK):
+            r1 = min(k, r0 + COMPILE_CHUNK)
+            e0, e1 = int(first[r0]), int(first[r1 - 1] + lens[r1 - 1])
+            if e1 == e0:
+                continue
+            o_, c_ = own[e0:e1] - r0, col[e0:e1]
+            mat = np.zeros((r1 - r0, int(lens[r0:r1].max())))
+            mat[o_, c_] = prob[e0:e1]
+            c = np.cumsum(mat, axis=1)
+            cc[e0:e1] = c[o_, c_] / c[o_, lens[r0:r1][o_] - 1]
+        cc[first[lens > 0] + lens[lens > 0] - 1] = 1.0
+        out: FloatArray = rank[own].astype(np.float64) + cc
+        return out
+
+    def _compiled_in_order(self) -> IntArray:
+        """The compiled states in the order of their segments (compile order: the segments are contiguous)."""
+        done = np.flatnonzero(self.length[: self.n_states] >= 0).astype(np.int64)
+        out: IntArray = done[np.argsort(self.start[done], kind="stable")]
+        return out
+
+    @property
+    def key(self) -> FloatArray:
+        """Per event: its segment's cumulative law (normalised) plus the segment's compile rank, so that one
+        :func:`numpy.searchsorted` draws one event per particle (:meth:`draw`). Kept from its first use on (the
+        bootstrap filter's draws); the adapted filter never reads it (issue 21, round 8: 8 bytes an event)."""
+        if not self._keys_on:
+            sids = self._compiled_in_order()
+            lens = self.length[sids].astype(np.int64)
+            first = np.cumsum(lens) - lens
+            own = np.repeat(np.arange(len(sids), dtype=np.int64), lens)
+            n = self.n_entries
+            self._key = np.zeros(max(len(self.sym), 256))
+            if n:
+                rank = self.rank[sids].astype(np.int64)
+                self._key[:n] = self._cum_keys(own, lens, first, rank, self.prob[:n])
+            self._keys_on = True
+        return self._key
+
+    @property
+    def owner(self) -> IntArray:
+        """Per event (the first :attr:`n_entries`): the state whose segment holds it (computed when asked: the
+        exact recognizers' matrices read it once; issue 21, round 8: 8 bytes an event not kept)."""
+        sids = self._compiled_in_order()
+        out: IntArray = np.repeat(sids, self.length[sids].astype(np.int64))
+        return out
 
     def compile_all(self) -> None:
         """Compile every state reachable from the initial states (the caller bounds their number)."""
@@ -693,9 +764,22 @@ class CompiledModel(StateIndex):
             return ids
         u = np.unique(ids)
         remap = self.rebuild(u.tolist(), recent=COMPACT_KEEP)
+        release_free_memory()  # (the old tables' pages)
         new = np.array([remap[k] for k in u.tolist()], dtype=np.int64)
         out: IntArray = new[np.searchsorted(u, ids)]
         return out
+
+    @property
+    def n_bytes(self) -> int:
+        """Bytes held by the compiled tables: every numpy array of the tables (events, per-state arrays, folded
+        laws, ranks; their capacity, not only what is used), what :attr:`max_bytes` bounds."""
+        return sum(v.nbytes for v in vars(self).values() if isinstance(v, np.ndarray))
+
+    def over_capacity(self) -> bool:
+        """More interned states than ``max_states``, or (with ``max_bytes``) more bytes than that in the tables."""
+        if len(self.states) > self.max_states:
+            return True
+        return self.max_bytes is not None and self.n_bytes > self.max_bytes
 
     @property
     def stats(self) -> dict[str, int]:
@@ -708,6 +792,7 @@ class CompiledModel(StateIndex):
             "n_folded": int(self._fold_ok[: self.n_states].sum()),
             "memo_rows": len(self._fold_ok),
             "generation": self.generation,
+            "table_bytes": self.n_bytes,
         }
 
     def closure_bounded(
@@ -799,13 +884,12 @@ class CompiledModel(StateIndex):
         return self._fold_sym[ids], self._fold_act[ids]
 
     def _grow_fold(self) -> None:
-        t = self.n_terminals
         ns = self.n_states
         if len(self._fold_ok) < ns:
-            m = max(ns, 2 * len(self._fold_ok), 64)
-            self._fold_sym = np.vstack((self._fold_sym, np.zeros((m - len(self._fold_sym), t + 1))))
-            self._fold_act = np.vstack((self._fold_act, np.zeros((m - len(self._fold_act), t))))
-            self._fold_ok = np.concatenate((self._fold_ok, np.zeros(m - len(self._fold_ok), dtype=bool)))
+            m = max(ns, int(GROWTH * len(self._fold_ok)), 64)
+            self._fold_sym = _resized(self._fold_sym, m)
+            self._fold_act = _resized(self._fold_act, m)
+            self._fold_ok = _resized(self._fold_ok, m)
 
     def _fold(self, todo: IntArray) -> None:
         """Fill the memo of :meth:`folded` for the (unique, not yet folded) states ``todo``: one batched
@@ -1422,3 +1506,12 @@ def resolve_execution(
         )
         raise ValueError(msg)
     return execution
+
+
+def _resized(a: Any, n: int, fill: int | float = 0) -> Any:
+    """``a`` (1-D, or 2-D by rows) with exactly ``n`` entries (rows), the new ones ``fill`` (the tables' growth)."""
+    if n <= len(a):
+        return a
+    new = np.full((n, *a.shape[1:]), fill, dtype=a.dtype)
+    new[: len(a)] = a
+    return new

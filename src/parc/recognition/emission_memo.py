@@ -31,17 +31,27 @@ exact (read from the headers), each goal's kept weights scaled to its mass. The 
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 import numpy.typing as npt
 
 from parc.recognition.compiled import CompiledModel, FloatArray, IntArray
+from parc.recognition.gc_pause import release_free_memory
 
-__all__ = ["DEFAULT_MAX_ENTRIES", "DEFAULT_MAX_ROW_STATES", "EmissionRows"]
+__all__ = ["DEFAULT_MAX_ENTRIES", "DEFAULT_MAX_MEMO_MB", "DEFAULT_MAX_ROW_STATES", "EmissionRows"]
 
 I32 = npt.NDArray[np.int32]
 U64 = npt.NDArray[np.uint64]
 
-DEFAULT_MAX_ENTRIES = 8_000_000  # ~128 MB of (id, weight) entries; past it the rows are dropped and rebuilt
+DEFAULT_MAX_ENTRIES = 8_000_000  # entries of the rows; past it the rows are dropped and rebuilt
+#: the memo's bound in bytes (its pool of 20-byte entries and its per-state row tables): past it the rows are dropped
+#: and rebuilt on demand (the same floats: no step changes; issue 21, round 8: docs/recognition.md, "Memory"). The
+#: curve's libraries hold 70-85 MB after bench_scale's 10 scenarios (or4, and4), and a drop is costly there (rows
+#: rebuilt: 32 MB made or4's step 30x slower), so the bound is the scale of the former 8 million entries
+DEFAULT_MAX_MEMO_MB = 160.0
+ENTRY_BYTES = 20  # a pool entry: its state id (int32), its weight and its running sum (float64)
+GROWTH = 1.5  # the pool grows by this factor (not doubled: less unused room at 10^6 states)
 # the most states one row's closure may hold (below the filter's own limit, max(4 N, 2000)): a population holding
 # a state with a wider closure walks the chains (issue 21, round 7: at 1.2M states rows of 2,500-4,000 states,
 # each compiled, cost more than the walk, bounded for the whole population; no closure of the curve's libraries
@@ -65,9 +75,11 @@ class EmissionRows:
         prune: float = 0.0,
         max_entries: int = DEFAULT_MAX_ENTRIES,
         max_row_states: int = DEFAULT_MAX_ROW_STATES,
+        max_mb: float | None = DEFAULT_MAX_MEMO_MB,
     ) -> None:
         limit = min(limit, max_row_states)  # (0 < max_row_states: the bound on one row's closure)
         self.cm, self.tol, self.limit, self.fast, self.max_entries = cm, tol, limit, fast, max_entries
+        self.max_bytes = sys.maxsize if max_mb is None else int(max_mb * 2**20)  # (None: unbounded)
         self.prune = prune
         self.n_built = 0  # rows computed so far (statistics)
         self.n_dropped = 0  # times the memo was dropped (rebuilt tables, or over max_entries)
@@ -79,7 +91,7 @@ class EmissionRows:
         self._gen = self.cm.generation
         self._ptr: dict[int, I32] = {}  # symbol -> per state: first entry of its row in the pool, or -1
         self._len: dict[int, I32] = {}  # symbol -> per state: its row's length (OVERSIZE: none)
-        self._pool_i: IntArray = np.zeros(1024, dtype=np.int64)
+        self._pool_i: I32 = np.zeros(1024, dtype=np.int32)  # (state ids, or a header's goal code)
         self._pool_w: FloatArray = np.zeros(1024)
         # per entry: the running sum of its row's weights up to it (rows heaviest first; the thinned step's)
         self._pool_c: FloatArray = np.zeros(1024)
@@ -89,6 +101,12 @@ class EmissionRows:
     def n_entries(self) -> int:
         """Entries held by the memo's rows."""
         return self._n_pool
+
+    @property
+    def n_bytes(self) -> int:
+        """Bytes the memo holds: its pool's entries and its per-state row tables (what ``max_mb`` bounds)."""
+        tables = sum(a.nbytes for d in (self._ptr, self._len) for a in d.values())
+        return self._n_pool * ENTRY_BYTES + tables
 
     def _tables(self, o: int) -> tuple[I32, I32]:
         """The row offsets and lengths for ``o``, as long as the state tables' capacity."""
@@ -150,7 +168,7 @@ class EmissionRows:
         pos = np.repeat(np.arange(len(ids), dtype=np.int64), lens)
         first = np.cumsum(lens) - lens
         idx = ptr[ids].astype(np.int64)[pos] + (np.arange(total, dtype=np.int64) - first[pos])
-        return self.cm.aggregate(self._pool_i[idx], w[pos] * self._pool_w[idx])
+        return self.cm.aggregate(self._pool_i[idx].astype(np.int64), w[pos] * self._pool_w[idx])
 
     def step_thinned(
         self, ids: IntArray, w: FloatArray, o: int, n: int, share: float, rng: np.random.Generator
@@ -252,11 +270,12 @@ class EmissionRows:
 
     # -- building rows --------------------------------------------------------------------------
     def _fill(self, ids: IntArray, o: int) -> tuple[I32, I32]:
-        """Build the rows of ``ids`` missing for ``o`` (the memo dropped first when over ``max_entries``:
-        it then holds at most one step's rows past the bound)."""
-        if self._n_pool > self.max_entries:
+        """Build the rows of ``ids`` missing for ``o`` (the memo dropped first when over ``max_entries`` or
+        ``max_mb``: it then holds at most one step's rows past the bound)."""
+        if self._n_pool > self.max_entries or self.n_bytes > self.max_bytes:
             self.n_dropped += 1
             self._clear()
+            release_free_memory()  # (the dropped pool's pages)
         ptr, _ = self._tables(o)
         self._build(ids[ptr[ids] == -1], o)
         return self._tables(o)
@@ -315,11 +334,13 @@ class EmissionRows:
         sizes = np.maximum(lens, 0)
         need = self._n_pool + len(ri) + HEADER * len(todo)
         if need > len(self._pool_i):
-            m = max(need, 2 * len(self._pool_i))
-            pi, pw, pc = np.zeros(m, dtype=np.int64), np.zeros(m), np.zeros(m)
+            # (by GROWTH, but not past the bound's entries: the pool is dropped there, not grown again)
+            m = max(need, min(int(GROWTH * len(self._pool_i)), self.max_bytes // ENTRY_BYTES))
+            pi, pw, pc = np.zeros(m, dtype=np.int32), np.zeros(m), np.zeros(m)
             pi[: self._n_pool], pw[: self._n_pool] = self._pool_i[: self._n_pool], self._pool_w[: self._n_pool]
             pc[: self._n_pool] = self._pool_c[: self._n_pool]
             self._pool_i, self._pool_w, self._pool_c = pi, pw, pc
+            release_free_memory()  # (the old pool's pages)
         first_in = np.cumsum(sizes) - sizes  # each row's first entry in ri
         starts = self._n_pool + np.cumsum(sizes + HEADER) - sizes  # each row's first entry in the pool
         at = np.repeat(starts - first_in, sizes) + np.arange(len(ri), dtype=np.int64)

@@ -32,7 +32,23 @@ from parc.recognition.compiled import (
     unknown_symbol_belief,
 )
 
-__all__ = ["FilterOptions", "ParticleFilterBase"]
+__all__ = ["DEFAULT_MAX_TABLE_MB", "FilterOptions", "ParticleFilterBase", "check_mb"]
+
+#: the filters' compiled tables' bound in bytes (``max_table_mb``; with ``max_cached_states``): past it they are
+#: rebuilt between two observations, as past the state bound (issue 21, round 8: docs/recognition.md, "Memory").
+#: Above what the curve's libraries reach in bench_scale's runs (and4, 1.2M states: ~150 MB), so that their steps
+#: and posteriors do not change; a bound for endless or recursive streams.
+DEFAULT_MAX_TABLE_MB = 384.0
+
+
+def check_mb(name: str, value: float | None) -> float | None:
+    """``value`` as a size in MB (None: unbounded), or a ValueError naming ``name`` and what was expected."""
+    if value is None or (isinstance(value, float) and value == float("inf")):
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0 or value != value:
+        msg = f"{name}: expected a positive size in MB (a number), found {value!r}"
+        raise ValueError(msg)
+    return float(value)
 
 
 class FilterOptions(TypedDict, total=False):
@@ -48,6 +64,7 @@ class FilterOptions(TypedDict, total=False):
     sequential_goals: bool
     min_particles: int
     max_cached_states: int
+    max_table_mb: float | None
     stratified: bool
 
 
@@ -69,6 +86,7 @@ class ParticleFilterBase:
         sequential_goals: bool = False,
         min_particles: int = 50,
         max_cached_states: int = 400_000,
+        max_table_mb: float | None = DEFAULT_MAX_TABLE_MB,
         stratified: bool = True,
     ) -> None:
         if n_particles < 1:
@@ -86,7 +104,11 @@ class ParticleFilterBase:
         self.top_k = top_k
         self.explain_k = explain_k
         self.stratified = stratified
-        self.model = CompiledModel(execution, max_states=max_cached_states)
+        mb = check_mb("max_table_mb", max_table_mb)
+        self.max_table_mb = mb
+        self.model = CompiledModel(
+            execution, max_states=max_cached_states, compact=True, max_bytes=None if mb is None else int(mb * 2**20)
+        )
         self._seed = seed
         self._rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         self._unknown: set[str] = set()

@@ -6,15 +6,25 @@ and traverses every tracked object it holds, so it took ~40 % of the CPU time of
 57,000-state library (2.4 against 3.9 s, measured: docs/benchmarks.md, "Recognition at scale", round 3). Nothing
 those blocks free depends on it (reference counting frees it), so they run with the collector off; it is turned
 back on at once after (and a block nested in another leaves it as it found it). Results are unchanged.
+
+:func:`release_free_memory` hands the C heap's free pages back to the system after the tables drop or regrow a
+large array (glibc's ``malloc_trim``; a no-op elsewhere): numpy arrays below glibc's adaptive mmap threshold (up to
+32 MB) live on the heap, whose freed pages the process otherwise keeps (issue 21, round 8: ~120 MB of the adapted
+filter's 600 MB at 10^6 states were such pages).
 """
 
 from __future__ import annotations
 
+import ctypes
 import gc
+import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import Any
 
-__all__ = ["gc_paused"]
+__all__ = ["gc_paused", "release_free_memory"]
+
+_trim: list[Any] = []  # [malloc_trim or None], looked up once
 
 
 @contextmanager
@@ -28,3 +38,20 @@ def gc_paused() -> Iterator[None]:
         yield
     finally:
         gc.enable()
+
+
+def release_free_memory() -> None:
+    """Return the free pages of the C heap to the system (glibc's ``malloc_trim(0)``; nothing where it is missing).
+    Changes no value: only which freed pages the process keeps mapped."""
+    if not _trim:
+        fn = None
+        if sys.platform.startswith("linux"):
+            try:
+                fn = getattr(ctypes.CDLL(None), "malloc_trim", None)
+            except OSError:  # (no symbol table of the process: nothing to call)
+                fn = None
+            if fn is not None:
+                fn.argtypes, fn.restype = [ctypes.c_size_t], ctypes.c_int
+        _trim.append(fn)
+    if _trim[0] is not None:
+        _trim[0](0)

@@ -39,6 +39,7 @@ from parc.plan.library import PlanLibrary
 from parc.recognition.adapted import DEFAULT_RESAMPLING, DEFAULT_ROW_TOL, DEFAULT_THIN, AdaptedFilter
 from parc.recognition.belief import GoalBelief
 from parc.recognition.bootstrap import BootstrapFilter
+from parc.recognition.emission_memo import DEFAULT_MAX_MEMO_MB
 from parc.recognition.filtering import FilterOptions, ParticleFilterBase
 from parc.recognition.resampling import RESAMPLINGS
 from parc.registry import Registry
@@ -89,7 +90,10 @@ class ParticleFilterRecognizer:
         library has a recursion); ``top_k``,
         ``explain_k``: next actions / plan trees listed in the belief; ``max_cached_states``: bound on
         the compiled state tables (default 400,000; rebuilt with the live states when exceeded, so memory stays flat on
-        endless streams); ``stratified`` (default True): stratified / systematic draws (False: the
+        endless streams); ``max_table_mb``: the same tables' bound in MB (default
+        :data:`~parc.recognition.filtering.DEFAULT_MAX_TABLE_MB`; None: none); ``max_memo_mb``: the adapted filter's
+        memo of emission rows, in MB (default :data:`~parc.recognition.emission_memo.DEFAULT_MAX_MEMO_MB`: dropped and
+        built again past it, the same floats); ``stratified`` (default True): stratified / systematic draws (False: the
         plain independent draws, and multinomial resampling); ``proposal``: ``"adapted"`` (default) or
         ``"bootstrap"`` (the paper's); ``resampling``: ``"optimal"`` (default), ``"systematic"`` or
         ``"multinomial"`` (adapted proposal only); ``max_enumerated``, ``row_tol``, ``thin``: see
@@ -105,6 +109,7 @@ class ParticleFilterRecognizer:
         max_enumerated: int | None = None,
         row_tol: float | None = None,
         thin: float | None = None,
+        max_memo_mb: float | None = DEFAULT_MAX_MEMO_MB,
         symmetry: Symmetry | None = None,
         **options: Unpack[FilterOptions],
     ) -> None:
@@ -131,6 +136,7 @@ class ParticleFilterRecognizer:
                 max_enumerated=max_enumerated,
                 row_tol=DEFAULT_ROW_TOL if row_tol is None else row_tol,
                 thin=DEFAULT_THIN if thin is None else thin,
+                max_memo_mb=max_memo_mb,
                 **options,
             )
         else:
