@@ -114,6 +114,7 @@ class CompiledModel(StateIndex):
         small_t = execution.n_terminals < 32_000
         self._ev_dtype: type[np.integer[Any]] = (np.int16 if small_t else np.int32) if compact else np.int64
         self._id_dtype: type[np.integer[Any]] = np.int32 if compact else np.int64
+        self._in_place = compact  # (and grown in place: _resized)
         # the tables' bound in bytes (:attr:`n_bytes`; None: none): past it :meth:`over_capacity` as past max_states
         self.max_bytes = max_bytes
         lib = self.library
@@ -191,21 +192,23 @@ class CompiledModel(StateIndex):
     def _grow_states(self, n: int) -> None:
         # (``n``: the state index's doubling; the tables grow by GROWTH instead, at least to the next id)
         n = max(len(self.states) + 1, int(GROWTH * len(self.goal)), 64)
-        self.goal = _resized(self.goal, n)
-        self.finished = _resized(self.finished, n)
-        self.start = _resized(self.start, n)
-        self.rank = _resized(self.rank, n)
-        self.truncated = _resized(self.truncated, n)
-        self.n_silent = _resized(self.n_silent, n)
-        self.ckey = _resized(self.ckey, n)
-        self._ck_ok = _resized(self._ck_ok, n)
-        self.last_used = _resized(self.last_used, n)
+        ip = self._in_place
+        self.goal = _resized(self.goal, n, in_place=ip)
+        self.finished = _resized(self.finished, n, in_place=ip)
+        self.start = _resized(self.start, n, in_place=ip)
+        self.rank = _resized(self.rank, n, in_place=ip)
+        self.truncated = _resized(self.truncated, n, in_place=ip)
+        self.n_silent = _resized(self.n_silent, n, in_place=ip)
+        self.ckey = _resized(self.ckey, n, in_place=ip)
+        self._ck_ok = _resized(self._ck_ok, n, in_place=ip)
+        self.last_used = _resized(self.last_used, n, in_place=ip)
         if self.pred_rows is not None:
-            self.pred_rows = _resized(self.pred_rows, n)
+            self.pred_rows = _resized(self.pred_rows, n, in_place=ip)
         if self.sym_off is not None:
-            self.sym_off = _resized(self.sym_off, n)
-        self.length = _resized(self.length, n, -1)
-        release_free_memory()  # (the old arrays' pages)
+            self.sym_off = _resized(self.sym_off, n, in_place=ip)
+        self.length = _resized(self.length, n, -1, in_place=ip)
+        if not ip:
+            release_free_memory()  # (the old arrays' pages)
 
     def canonical_keys(self, ids: IntArray) -> IntArray:
         """The canonical key of each state of ``ids`` (independent of the ids, see :attr:`ckey`)."""
@@ -479,14 +482,15 @@ class CompiledModel(StateIndex):
         n0 = self.n_entries
         need = n0 + m
         if need > len(self.sym):
-            n = max(need, int(GROWTH * len(self.sym)))
-            self.sym = _resized(self.sym, n)
-            self.act = _resized(self.act, n)
-            self.nxt = _resized(self.nxt, n)
-            self.prob = _resized(self.prob, n)
+            n, ip = max(need, int(GROWTH * len(self.sym))), self._in_place
+            self.sym = _resized(self.sym, n, in_place=ip)
+            self.act = _resized(self.act, n, in_place=ip)
+            self.nxt = _resized(self.nxt, n, in_place=ip)
+            self.prob = _resized(self.prob, n, in_place=ip)
             if self.sym_off is None:
-                self.skey = _resized(self.skey, n)
-            release_free_memory()  # (the old arrays' pages)
+                self.skey = _resized(self.skey, n, in_place=ip)
+            if not ip:
+                release_free_memory()  # (the old arrays' pages)
         if self._keys_on and need > len(self._key):
             self._key = _resized(self._key, max(need, int(GROWTH * len(self._key))))
         lens = np.bincount(own, minlength=k).astype(np.int64)
@@ -886,10 +890,10 @@ class CompiledModel(StateIndex):
     def _grow_fold(self) -> None:
         ns = self.n_states
         if len(self._fold_ok) < ns:
-            m = max(ns, int(GROWTH * len(self._fold_ok)), 64)
-            self._fold_sym = _resized(self._fold_sym, m)
-            self._fold_act = _resized(self._fold_act, m)
-            self._fold_ok = _resized(self._fold_ok, m)
+            m, ip = max(ns, int(GROWTH * len(self._fold_ok)), 64), self._in_place
+            self._fold_sym = _resized(self._fold_sym, m, in_place=ip)
+            self._fold_act = _resized(self._fold_act, m, in_place=ip)
+            self._fold_ok = _resized(self._fold_ok, m, in_place=ip)
 
     def _fold(self, todo: IntArray) -> None:
         """Fill the memo of :meth:`folded` for the (unique, not yet folded) states ``todo``: one batched
@@ -1508,9 +1512,19 @@ def resolve_execution(
     return execution
 
 
-def _resized(a: Any, n: int, fill: int | float = 0) -> Any:
-    """``a`` (1-D, or 2-D by rows) with exactly ``n`` entries (rows), the new ones ``fill`` (the tables' growth)."""
+def _resized(a: Any, n: int, fill: int | float = 0, *, in_place: bool = False) -> Any:
+    """``a`` (1-D, or 2-D by rows) with exactly ``n`` entries (rows), the new ones ``fill`` (the tables' growth).
+    ``in_place``: ``a`` itself, reallocated (a large block is remapped, not copied beside the old one: the growth
+    holds one copy, not two), where no view of it may outlive the call (the filters' tables, read through their
+    attributes at every use)."""
     if n <= len(a):
+        return a
+    if in_place and a.flags.owndata and a.flags.c_contiguous:
+        m = len(a)
+        a.resize((n, *a.shape[1:]), refcheck=False)  # (the new entries zeroed)
+        if fill != 0:
+            a[m:] = fill
+        release_free_memory()  # (where the block was copied: the old one's pages)
         return a
     new = np.full((n, *a.shape[1:]), fill, dtype=a.dtype)
     new[: len(a)] = a

@@ -336,11 +336,11 @@ class EmissionRows:
         if need > len(self._pool_i):
             # (by GROWTH, but not past the bound's entries: the pool is dropped there, not grown again)
             m = max(need, min(int(GROWTH * len(self._pool_i)), self.max_bytes // ENTRY_BYTES))
-            pi, pw, pc = np.zeros(m, dtype=np.int32), np.zeros(m), np.zeros(m)
-            pi[: self._n_pool], pw[: self._n_pool] = self._pool_i[: self._n_pool], self._pool_w[: self._n_pool]
-            pc[: self._n_pool] = self._pool_c[: self._n_pool]
-            self._pool_i, self._pool_w, self._pool_c = pi, pw, pc
-            release_free_memory()  # (the old pool's pages)
+            # in place (realloc: a large block is remapped, not copied beside the old one), one array at a time; the
+            # pool's arrays are the memo's own (no view of them outlives a call: the kernels only borrow them)
+            for a in (self._pool_i, self._pool_w, self._pool_c):
+                a.resize(m, refcheck=False)  # (the new entries zeroed)
+                release_free_memory()  # (where the block was copied: the old one's pages)
         first_in = np.cumsum(sizes) - sizes  # each row's first entry in ri
         starts = self._n_pool + np.cumsum(sizes + HEADER) - sizes  # each row's first entry in the pool
         at = np.repeat(starts - first_in, sizes) + np.arange(len(ri), dtype=np.int64)
