@@ -34,7 +34,17 @@ def test_lazy_exact_equals_eager_exact(name: str, lib: PlanLibrary) -> None:
 
 @pytest.mark.parametrize(("name", "lib"), LIBRARIES, ids=IDS)
 @pytest.mark.parametrize(
-    "options", [{"threshold": 1e-3}, {"threshold": 1e-2}, {"max_support": 5}, {"threshold": 0.05}, {"mass_cut": 0.02}]
+    "options",
+    [
+        {"threshold": 1e-3},
+        {"threshold": 1e-2},
+        {"max_support": 5},
+        {"threshold": 0.05},
+        {"mass_cut": 0.02},
+        {"threshold": 1e-2, "goal_mass": True},
+        {"threshold": 0.05, "goal_mass": True},
+        {"max_support": 5, "goal_mass": True},
+    ],
 )
 def test_the_error_bound_never_under_reports(name: str, lib: PlanLibrary, options: dict[str, float]) -> None:
     """error_bound >= TV(bounded, exact) at every step; ``discarded_total`` never decreases along a stream."""
@@ -255,7 +265,7 @@ def test_compiled_loops_give_the_numpy_floats(monkeypatch: pytest.MonkeyPatch) -
 
     def run() -> list[tuple[object, ...]]:
         out = []
-        for opts in ({"threshold": 1e-4}, {"mass_cut": 1e-3}):
+        for opts in ({"threshold": 1e-4}, {"mass_cut": 1e-3}, {"threshold": 1e-4, "goal_mass": True}):
             rec = BoundedRecognizer(lib, max_cached_states=80, **opts)  # type: ignore[arg-type]
             for s in scen:
                 rec.reset()
@@ -300,3 +310,26 @@ def test_mass_cut_drops_at_most_eps_a_step() -> None:
             assert b.info["discarded_mass"] <= 0.01 + 1e-12 and b.info["cut"] >= 0
     with pytest.raises(ValueError, match="mass_cut"):
         BoundedRecognizer(lib, mass_cut=1.0)
+
+
+def test_goal_mass_gives_each_goals_dropped_mass_back_to_it() -> None:
+    """``goal_mass``: a cut leaves P(goal) where the same step without a cut puts it (a goal with a state kept), the
+    dropped mass is still reported, and the bound accounts for the mass given back (never under 0, at most 1)."""
+    lib = LIBRARIES[1][1]
+    checked = 0
+    for s in sample_scenarios(lib, 6, seed=3):
+        for th in (0.02, 0.1):
+            rec = BoundedRecognizer(lib, threshold=th, goal_mass=True)
+            full = BoundedRecognizer(lib)
+            full._cm = rec._cm  # (the same tables: the same state ids)
+            for o in s.observed:
+                # one step of the cut recognizer from its own occupancy, and the same step without a cut
+                full._occ = (rec._occ[0].copy(), rec._occ[1].copy())
+                e = full.observe(o)
+                b = rec.observe(o)
+                kept_goals = {int(rec._cm.goal[i]) for i in rec._ids.tolist()}
+                if b.info["discarded_mass"] > 0 and len(kept_goals) == len(lib.goals):
+                    assert np.allclose(b.probabilities, e.probabilities, rtol=0, atol=1e-12)
+                    checked += 1
+                assert 0.0 <= b.info["error_bound"] <= 1.0
+    assert checked > 5

@@ -85,11 +85,15 @@ def test_canonical_states_are_fewer_and_give_exact_posteriors(mode: str, level: 
             assert state_tv(list(by_class.items()), rec.state_distribution()) < 1e-12
 
 
-@pytest.mark.parametrize(("threshold", "level"), [(0.002, True), (0.02, True), (0.002, "residual"), (0.02, "residual")])
-def test_reported_error_never_under_reports_with_symmetry(threshold: float, level: bool | str) -> None:
+@pytest.mark.parametrize(
+    ("threshold", "level", "goal_mass"),
+    [(0.002, True, False), (0.02, True, False), (0.002, "residual", False), (0.02, "residual", False),
+     (0.02, "residual", True)],
+)  # fmt: skip
+def test_reported_error_never_under_reports_with_symmetry(threshold: float, level: bool | str, goal_mass: bool) -> None:
     lib = twins_library()
     exact = ExactRecognizer(lib)
-    rec = BoundedRecognizer(lib, threshold=threshold, symmetry=level)  # type: ignore[arg-type]
+    rec = BoundedRecognizer(lib, threshold=threshold, symmetry=level, goal_mass=goal_mass)  # type: ignore[arg-type]
     sym = rec.execution
     dropped = False
     for s in sample_scenarios(lib, 8, seed=11):

@@ -13,7 +13,9 @@ Choice, made once per library before the first observation
     in its tables, else :data:`AUTO_THRESHOLD`; over canonical states :data:`AUTO_THRESHOLD_SYMMETRY_FITS` and
     :data:`AUTO_THRESHOLD_SYMMETRY`) and ``max_support``, run over one canonical state per class of states equal up
     to interchangeable and done children (``large_symmetry``, default ``"residual"``; ``"twins"``, ``False``: the
-    execution model's symmetry reduction, :mod:`parc.plan.symmetry`; 4.6× / 4.1× fewer states at 234k / 1.2M); its
+    execution model's symmetry reduction, :mod:`parc.plan.symmetry`; 4.6× / 4.1× fewer states at 234k / 1.2M), each
+    goal's dropped mass given back to its kept states (``goal_mass``, default True since round 8: a cut does not move
+    the goal posterior; TV to exact .027 → .009 at 1.2M states, docs/benchmarks.md); its
     cost follows the posterior's support, not the library, and every belief carries its error bound. A recursion reachable from a goal (unbounded
     state space): the default :class:`~parc.recognition.particle.ParticleFilterRecognizer` (adapted
     proposal, optimal resampling) with ``n_particles``.
@@ -135,6 +137,7 @@ class AutoRecognizer:
         threshold: float | None = None,
         max_support: int | None = None,
         large_symmetry: Symmetry = "residual",
+        goal_mass: bool = True,
         **pf_options: Any,
     ) -> None:
         if max_states is None:  # the default: eager to AUTO_EAGER_MAX_STATES where the pruned step can run
@@ -189,11 +192,13 @@ class AutoRecognizer:
                     explain_k=explain_k,
                     sequential_goals=sequential_goals,
                     symmetry=large_symmetry,
+                    goal_mass=goal_mass,
                     **({"max_cached_states": pf_options["max_cached_states"]} if "max_cached_states" in pf_options else {}),
                 )
                 support = "" if max_support is None else f", at most {max_support} states"
                 level = self._bounded.symmetry  # the execution model's own name of the level
                 support += f", symmetry reduced: {level}" if level else ""
+                support += ", dropped mass given back per goal" if goal_mass else ""
                 self._initial_reason = (
                     f"bounded exact recognizer (threshold {threshold:g}{support}"
                     f"{'' if budget_ms is None else f', budget {budget_ms:g} ms'}): more than {eager} "

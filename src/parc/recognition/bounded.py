@@ -38,6 +38,15 @@ Bounded (``threshold > 0``, and/or ``max_support``)
     reported as ``info["cut"]``; the ledger is the same. Measured at 234k states it gives the absolute
     threshold's time / accuracy trade-off, not a better one (docs/benchmarks.md).
 
+    ``goal_mass=True`` (``auto``'s choice since round 8) gives each goal's dropped mass back to that goal's kept
+    states (their masses scaled by ``(kept + dropped) / kept`` per goal; a goal with no state kept loses its mass),
+    so that a cut does not move the goal posterior: only the dropped states' own futures are lost. At 1,224,050
+    states (threshold 1e-6 over canonical states, 10 scenarios) the mean TV of P(goal) to exact falls from .027 to
+    .009 for the same states held (docs/benchmarks.md, "Round 8 (helper h30a)"). ``discarded_mass`` and
+    ``discarded_total`` still report the mass dropped; ``error_bound`` adds a second ghost for the mass given back
+    (:class:`~parc.recognition.drop_ledger.DropLedger`: ``G / (1 + G) + G⁺``), so it still never under-reports
+    (tested against exact).
+
     ``budget_ms`` lets the recognizer choose the threshold from a time budget: a step slower than the
     budget multiplies the threshold by 4 (from ``1e-8`` when it was 0), one faster than a quarter of it
     halves it again (never below the ``threshold`` given). Timing makes such runs non-reproducible;
@@ -117,7 +126,8 @@ class BoundedRecognizer:
     Parameters
         ``threshold``: normalised mass below which a state is dropped after a step (0: exact);
         ``max_support``: keep at most that many states (the heaviest); ``symmetry``: run over one canonical
-        state per class of states equal up to interchangeable steps (see the module docstring); ``mass_cut``: drop the lightest states
+        state per class of states equal up to interchangeable steps (see the module docstring); ``goal_mass``: give
+        each goal's dropped mass back to its kept states (see the module docstring); ``mass_cut``: drop the lightest states
         holding at most that share of the mass after each step (a relative cut); ``budget_ms``: adapt the threshold
         to a time budget per observation (see the module docstring); ``max_cached_states``: bound on the
         compiled tables; ``tol``: as :class:`~parc.recognition.exact.ExactRecognizer`'s. ``top_k``,
@@ -139,6 +149,7 @@ class BoundedRecognizer:
         sequential_goals: bool = False,
         tol: float = 1e-10,
         symmetry: Symmetry = False,
+        goal_mass: bool = False,
     ) -> None:
         if not 0.0 <= threshold < 1.0:
             msg = f"threshold: expected a mass in [0, 1), found {threshold}"
@@ -163,6 +174,7 @@ class BoundedRecognizer:
         self.mass_cut = mass_cut
         self.cut = threshold  # the floor of the last step's cut: the threshold, or the relative cut's floor above it
         self.budget_ms = budget_ms
+        self.goal_mass = goal_mass
         self.top_k = top_k
         self.explain_k = explain_k
         self.tol = tol
@@ -222,7 +234,8 @@ class BoundedRecognizer:
         # (in the order of first appearance: the sums below do not depend on the state ids)
         # the plain threshold is cut in the emission's own pass (the same floats as w / z, then split)
         cut = self.threshold if self.max_support is None and self.mass_cut is None else 0.0
-        nxt, w, dw, z = cm.emit_split(*self._occ, o, cut)
+        gd = np.zeros(cm.n_goals) if self.goal_mass and cut > 0 else None  # the mass cut per goal (goal_mass)
+        nxt, w, dw, z = cm.emit_split(*self._occ, o, cut, gd)
         if not z > 0 or not math.isfinite(z):
             self._ledger.unexplained(self._ghost_pending)
             self._belief = self._make(time_ns, frozenset({FLAG_UNEXPLAINED}))
@@ -234,10 +247,13 @@ class BoundedRecognizer:
         else:  # (no plain threshold, or it dropped every state: the whole emission, then _prune)
             if cut > 0:
                 nxt, w, dw, z = cm.emit_split(*self._occ, o, 0.0)
-            nxt, w, d = self._prune(nxt, w)
-        self._ledger.step(z, d, self._ghost_pending, float(self._bound[o]))
+            nxt, w, d, gd = self._prune(nxt, w)
+        added = 0.0
+        if d > 0 and gd is not None:  # each goal's dropped mass given back to its kept states (goal_mass)
+            w, added = self._give_back(nxt, w, gd)
+        self._ledger.step(z, d, self._ghost_pending, float(self._bound[o]), added)
         if d > 0:
-            self.log_evidence += math.log1p(-d)
+            self.log_evidence += math.log1p(-(d - added))
             w = w / w.sum()
         if cm.over_capacity():
             nxt = cm.compact(nxt)
@@ -261,17 +277,27 @@ class BoundedRecognizer:
             m = m + x
         self._mass = m  # the occupancy's mass by action, summed layer by layer (for the prediction)
 
-    def _prune(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray, float]:
-        """Drop the states below the threshold (and beyond ``max_support``); returns the mass dropped."""
+    def _give_back(self, ids: IntArray, w: FloatArray, gd: FloatArray) -> tuple[FloatArray, float]:
+        """``goal_mass``: the kept masses ``w`` of each goal scaled so that the goal holds what it held before the
+        drop (``gd``: the mass dropped per goal; a goal with no state kept loses its mass), and the share given back."""
+        g = self._cm.goal[ids]
+        kept = np.bincount(g, weights=w, minlength=len(gd))
+        back = np.where(kept > 0, gd, 0.0)
+        scale = (kept + back) / np.where(kept > 0, kept, 1.0)
+        return w * scale[g], min(float(back.sum()), 1.0 - 1e-300)
+
+    def _prune(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray, float, FloatArray | None]:
+        """Drop the states below the threshold (and beyond ``max_support``); returns the mass dropped, and with
+        ``goal_mass`` that mass per goal (else None)."""
         self.cut = self.threshold
         if self.mass_cut is not None:
             self.cut = max(self.cut, self._cm.mass_floor(w, self.mass_cut))
-        if self.max_support is None and self.cut > 0:
+        if self.max_support is None and self.cut > 0 and not self.goal_mass:
             ki, kw, dw = self._cm.split(ids, w, self.cut)
             if len(dw) == 0:
-                return ids, w, 0.0
+                return ids, w, 0.0, None
             if len(ki):  # (else: keep the heaviest, below)
-                return ki, kw, min(float(dw.sum()), 1.0 - 1e-300)
+                return ki, kw, min(float(dw.sum()), 1.0 - 1e-300), None
         keep = w >= self.cut if self.cut > 0 else None
         if self.max_support is not None and len(w) > self.max_support:
             k = self.max_support
@@ -279,11 +305,14 @@ class BoundedRecognizer:
             top[np.argpartition(-w, k - 1)[:k]] = True
             keep = top if keep is None else keep & top
         if keep is None or keep.all():
-            return ids, w, 0.0
+            return ids, w, 0.0, None
         if not keep.any():  # never drop everything: keep the heaviest state
             keep[int(np.argmax(w))] = True
         d = float(w[~keep].sum())
-        return ids[keep], w[keep], min(d, 1.0 - 1e-300)
+        gd = None
+        if self.goal_mass:
+            gd = np.bincount(self._cm.goal[ids[~keep]], weights=w[~keep], minlength=self._cm.n_goals).astype(np.float64)
+        return ids[keep], w[keep], min(d, 1.0 - 1e-300), gd
 
     def _adapt(self, ms: float) -> None:
         assert self.budget_ms is not None

@@ -12,6 +12,11 @@ exact recognizer on small libraries) is computed in one place.
   one, ``G / (1 + G)``, where the *ghost* ``G`` (the exact mass missing, relative to the mass kept) is multiplied at
   each step by ``M[o]``, the largest probability any state gives to the symbol, and the step's dropped mass added;
   infinite (bound 1) once an observation that the kept states cannot explain arrives after something was dropped.
+  A recognizer that gives a dropped mass back to the kept states (the bounded recognizer's ``goal_mass``: each goal's
+  dropped mass to that goal's kept states) reports it as ``added`` at that step: the belief then also holds mass the
+  exact one lacks, bounded by a second ghost ``G⁺`` (the added share, carried forward the same way), and
+  ``error_bound = G / (1 + G) + G⁺`` (the exact mass is ``μ̃ + δ⁻ - δ⁺`` with ``|δ⁻| ≤ G``, ``|δ⁺| ≤ G⁺`` relative to
+  the kept mass ``μ̃``: the first term bounds the distance to ``μ̃ + δ⁻`` as above, the second ``|δ⁺| / |μ̃ + δ⁻|``).
 """
 
 from __future__ import annotations
@@ -24,13 +29,14 @@ __all__ = ["DropLedger"]
 class DropLedger:
     """The dropped mass of a stream and its error bound (see the module docstring)."""
 
-    __slots__ = ("dropped", "ghost", "kept_share")
+    __slots__ = ("dropped", "excess", "ghost", "kept_share")
 
     def __init__(self) -> None:
         self.reset()
 
     def reset(self) -> None:
         self.ghost = 0.0  # upper bound on the exact mass missing, relative to the mass kept
+        self.excess = 0.0  # upper bound on the mass held that the exact belief lacks (mass given back), relative
         self.dropped = 0.0  # the share dropped at the last step
         self.kept_share = 1.0  # product over the steps of (1 - share of the mass dropped)
 
@@ -40,21 +46,29 @@ class DropLedger:
         if self.ghost > 0 or pending > 0:
             self.ghost = math.inf
 
-    def step(self, z: float, d: float, pending: float, bound: float) -> None:
+    def step(self, z: float, d: float, pending: float, bound: float, added: float = 0.0) -> None:
         """One emission of evidence ``z`` (of the mass kept) that dropped the share ``d`` of its successors, after
-        a closure that dropped the chain mass ``pending``; ``bound``: ``M[o]`` of the symbol."""
+        a closure that dropped the chain mass ``pending``; ``bound``: ``M[o]`` of the symbol; ``added``: the share
+        given back to the kept states after the drop (at most ``d``; 0: none, the bound as before, bit for bit)."""
         self.dropped = d
         self.kept_share *= (1.0 - d) * (1.0 - min(pending, 1.0))
         # the ghost: the exact mass missing (before this step's emission: the ghost itself and the chain states
         # dropped from the occupancy), times at most M[o]; then this step's dropped successors
         lost = (self.ghost + pending) * bound
-        self.ghost = (lost / z + d) / (1.0 - d)
+        kept = 1.0 - d + added  # the mass held after the step, relative to the emission's (normalised) total
+        self.ghost = (lost / z + d) / kept
+        if added > 0 or self.excess > 0:  # the mass held in excess, carried forward the same way, and this step's
+            self.excess = (self.excess * bound / z + added) / kept
 
     @property
     def error_bound(self) -> float:
         """Upper bound on the total-variation distance of the current belief to the exact one."""
         g = self.ghost
-        return 1.0 if math.isinf(g) else g / (1.0 + g)
+        if math.isinf(g) or math.isinf(self.excess):
+            return 1.0
+        if self.excess > 0:
+            return min(1.0, g / (1.0 + g) + self.excess)
+        return g / (1.0 + g)
 
     def info(self) -> dict[str, float]:
         """The belief's ``info`` entries: ``discarded_mass``, ``discarded_total``, ``error_bound``."""

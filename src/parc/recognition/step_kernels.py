@@ -131,14 +131,16 @@ def silent_mass(
 def emit_split(
     ids: Any, w: Any, span: Any, rows: Any, rows_i: Any,
     r0: Any, r1: Any, r2: Any, r3: Any, x: Any, qo: float, acc: Any,
-    last_used: Any, tick: int, cut: float,
+    last_used: Any, tick: int, cut: float, goal: Any, gdrop: Any,
 ) -> tuple[Any, Any, Any, float, bool]:  # fmt: skip
     """:meth:`StepTables.emit` of the symbol whose rates per action are ``r0..r3`` (and ``qo``), aggregated
     (:meth:`StepTables.aggregate`), then normalised and cut in the same pass as the scratch is read back: the states of
     normalised mass at least ``cut`` with those masses, the normalised masses of the others, and the evidence
     ``z`` (numpy's pairwise sum of the aggregated masses: what ``w.sum()``, ``w / z`` and :func:`split` give). The
     first pass marks the states used at ``tick`` (:func:`touch`); the fifth value False (nothing computed past it)
-    when one of them is not compiled yet. ``z`` not positive: nothing cut (the caller stops there)."""
+    when one of them is not compiled yet. ``z`` not positive: nothing cut (the caller stops there). ``gdrop``
+    (zeros, one per goal) receives the normalised mass cut per goal (``goal``: the goal of each state id), summed
+    in the same order (what ``numpy.bincount`` of the cut states' goals gives); an empty ``gdrop``: not taken."""
     total = 0
     new = 0
     for i in range(len(ids)):
@@ -176,6 +178,7 @@ def emit_split(
     dw = np.empty(c, dtype=np.float64)
     a = 0
     b = 0
+    by_goal = len(gdrop) > 0
     for j in range(c):
         v = out_w[j] / z
         if v >= cut:
@@ -185,6 +188,8 @@ def emit_split(
         else:
             dw[b] = v
             b += 1
+            if by_goal:
+                gdrop[goal[out_i[j]]] += v
     return ki[:a], kw[:a], dw[:b], z, True
 
 

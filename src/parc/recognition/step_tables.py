@@ -57,6 +57,8 @@ def _new_span(n: int) -> IntArray:
 
 
 
+_NO_GOALS = np.zeros(0)  # emit_split's per-goal sums not taken
+
 _first = operator.itemgetter(0)  # a step's action: the sort key of a state's steps (stable)
 
 
@@ -328,22 +330,29 @@ class StepTables(HeldStates):
         return self._acc
 
     def emit_split(
-        self, ids: IntArray, w: FloatArray, o: int, cut: float
+        self, ids: IntArray, w: FloatArray, o: int, cut: float, goal_drop: FloatArray | None = None
     ) -> tuple[IntArray, FloatArray, FloatArray, float]:
         """:meth:`emit` of ``o``, aggregated (:meth:`aggregate`), normalised by its sum ``z`` and cut at ``cut`` (:meth:`split`) in the
         compiled pass that reads its sums back (the same floats): ``(kept ids, kept masses, dropped masses, z)``;
-        :meth:`emit` and :meth:`aggregate`, then numpy, without numba."""
+        :meth:`emit` and :meth:`aggregate`, then numpy, without numba. ``goal_drop`` (zeros, one per goal), where
+        given, receives the dropped masses summed per goal (in their order: the same floats both ways)."""
         if self._k is None:
             nxt, v = self.aggregate(*self.emit(ids, w, o))
             z = float(v.sum())
             if not z > 0:
                 return nxt[:0], v[:0], v[:0], z
-            return (*self.split(nxt, v / z, cut), z)
+            v = v / z
+            if goal_drop is not None:
+                light = v < cut
+                goal_drop += np.bincount(self.goal[nxt[light]], weights=v[light], minlength=len(goal_drop))
+            return (*self.split(nxt, v, cut), z)
         r = self._r[:, :, o]
+        gd = _NO_GOALS if goal_drop is None else goal_drop
         while True:  # (a state not compiled yet: compiled, then the pass again)
             ki, kw, dw, z, ok = self._k.emit_split(
                 ids, w, self.span, self.rows, self.rows_i,
                 r[0], r[1], r[2], r[3], self._x, float(self._q[o]), self._scratch(), self.last_used, self._tick, cut,
+                self.goal, gd,
             )  # fmt: skip
             if ok:
                 return ki, kw, dw, float(z)
