@@ -33,3 +33,23 @@ def test_unexplained_after_a_drop_voids_the_bound_until_reset() -> None:
     assert math.isinf(led.ghost) and led.error_bound == 1.0
     led.reset()
     assert led.info() == {"discarded_mass": 0.0, "discarded_total": 0.0, "error_bound": 0.0}
+
+
+def test_mass_given_back_is_a_second_ghost() -> None:
+    """``added``: the share given back to the kept states after a drop, carried forward like the ghost, added to
+    the bound; 0 gives the bound of a plain drop, bit for bit."""
+    plain, back = DropLedger(), DropLedger()
+    plain.step(z=0.5, d=0.1, pending=0.0, bound=0.8)
+    back.step(z=0.5, d=0.1, pending=0.0, bound=0.8, added=0.0)
+    assert plain.info() == back.info() and back.excess == 0.0
+    led = DropLedger()
+    led.step(z=0.5, d=0.1, pending=0.0, bound=0.8, added=0.08)
+    kept = 1 - 0.1 + 0.08
+    g, e = 0.1 / kept, 0.08 / kept
+    assert math.isclose(led.ghost, g) and math.isclose(led.excess, e)
+    assert math.isclose(led.error_bound, g / (1 + g) + e)
+    led.step(z=0.4, d=0.0, pending=0.0, bound=0.8)
+    assert math.isclose(led.excess, e * 0.8 / 0.4)
+    assert math.isclose(led.info()["discarded_total"], 0.1)  # the dropped share, given back or not
+    led.step(z=0.01, d=0.5, pending=0.0, bound=1.0, added=0.5)
+    assert led.error_bound == 1.0  # capped
