@@ -251,7 +251,7 @@ class BoundedRecognizer:
         added = 0.0
         if d > 0 and gd is not None:  # each goal's dropped mass given back to its kept states (goal_mass)
             w, added = self._give_back(nxt, w, gd)
-        self._ledger.step(z, d, self._ghost_pending, float(self._bound[o]), added)
+        self._ledger.step(z, d, self._ghost_pending, float(self._bound[o]), added, self._pending_back)
         if d > 0:
             self.log_evidence += math.log1p(-(d - added))
             w = w / w.sum()
@@ -267,9 +267,14 @@ class BoundedRecognizer:
     # -- internals ------------------------------------------------------------------------------
     def _close(self) -> None:
         """The occupancy of the belief (missing chains folded in); with a threshold, the chain states
-        lighter than it are dropped too, their mass added to the ghost (it can emit at most ``max M``)."""
+        lighter than it are dropped too, their mass added to the ghost (it can emit at most ``max M``); with
+        ``goal_mass``, given back to their goal's states of the occupancy (the ledger's second ghost)."""
         mass: list[FloatArray] = []
-        occ_i, occ_w, v = self._cm.closure(self._ids, self._w, self.tol, self.cut, mass)
+        gd = np.zeros(self._cm.n_goals) if self.goal_mass and self.cut > 0 else None
+        occ_i, occ_w, v = self._cm.closure(self._ids, self._w, self.tol, self.cut, mass, gd)
+        self._pending_back = 0.0  # (goal_mass) the chain mass dropped and given back to the goal's occupancy
+        if v > 0 and gd is not None:
+            occ_w, self._pending_back = self._give_back(occ_i, occ_w, gd)
         self._occ: tuple[IntArray, FloatArray] = (occ_i, occ_w)
         self._ghost_pending = v
         m = mass[0]

@@ -46,10 +46,13 @@ class DropLedger:
         if self.ghost > 0 or pending > 0:
             self.ghost = math.inf
 
-    def step(self, z: float, d: float, pending: float, bound: float, added: float = 0.0) -> None:
+    def step(
+        self, z: float, d: float, pending: float, bound: float, added: float = 0.0, pending_added: float = 0.0
+    ) -> None:
         """One emission of evidence ``z`` (of the mass kept) that dropped the share ``d`` of its successors, after
         a closure that dropped the chain mass ``pending``; ``bound``: ``M[o]`` of the symbol; ``added``: the share
-        given back to the kept states after the drop (at most ``d``; 0: none, the bound as before, bit for bit)."""
+        given back to the kept states after the drop (at most ``d``), ``pending_added``: the chain mass given back
+        to the occupancy (at most ``pending``); both 0: none, the bound as before, bit for bit."""
         self.dropped = d
         self.kept_share *= (1.0 - d) * (1.0 - min(pending, 1.0))
         # the ghost: the exact mass missing (before this step's emission: the ghost itself and the chain states
@@ -57,8 +60,8 @@ class DropLedger:
         lost = (self.ghost + pending) * bound
         kept = 1.0 - d + added  # the mass held after the step, relative to the emission's (normalised) total
         self.ghost = (lost / z + d) / kept
-        if added > 0 or self.excess > 0:  # the mass held in excess, carried forward the same way, and this step's
-            self.excess = (self.excess * bound / z + added) / kept
+        if added > 0 or pending_added > 0 or self.excess > 0:  # the mass held in excess, carried forward the same
+            self.excess = ((self.excess + pending_added) * bound / z + added) / kept  # way, and this step's
 
     @property
     def error_bound(self) -> float:

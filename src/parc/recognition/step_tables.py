@@ -36,7 +36,7 @@ import numpy.typing as npt
 from parc.plan.execution import DONE, ExecState, ExecutionModel
 from parc.recognition.gc_pause import gc_paused
 from parc.recognition.mass_cut import mass_floor
-from parc.recognition.state_index import HeldIndex, HeldStates, StateIndex, grow
+from parc.recognition.state_index import HeldIndex, HeldStates, Split, StateIndex, grow
 from parc.recognition.step_loops import step_kernels
 from parc.recognition.step_rates import StepRates
 
@@ -475,7 +475,13 @@ class StepTables(HeldStates):
         return {"n_states": self.n_states, "n_compiled": self.n_compiled, "n_entries": self.n_rows, "generation": self.generation}
 
     def closure(
-        self, ids: IntArray, w: FloatArray, tol: float, floor: float = 0.0, mass: list[FloatArray] | None = None
+        self,
+        ids: IntArray,
+        w: FloatArray,
+        tol: float,
+        floor: float = 0.0,
+        mass: list[FloatArray] | None = None,
+        goal_drop: FloatArray | None = None,
     ) -> tuple[IntArray, FloatArray, float]:
         """:meth:`CompiledModel.closure_exact` over these tables: layers of silent moves added until a
         layer's mass is at most ``tol`` times the start mass (or ``max_chain`` layers), each layer and the
@@ -483,9 +489,23 @@ class StepTables(HeldStates):
         a layer's states (after the first) lighter than ``floor`` are dropped with every chain through them, the
         third value being the mass dropped. ``mass``, where given, receives the :meth:`mass_by_action` of every
         layer (the first included; read with the layer's silent moves, in one pass): their sum is the
-        occupancy's, for :meth:`predict_from`."""
+        occupancy's, for :meth:`predict_from`. ``goal_drop`` (zeros, one per goal), where given, receives the mass
+        dropped per goal."""
+        split: Split = self.split
+        if goal_drop is not None:
+            gdrop: FloatArray = goal_drop
+
+            def split_by_goal(i: IntArray, v: FloatArray, f: float) -> tuple[IntArray, FloatArray, FloatArray]:
+                out = self.split(i, v, f)
+                if len(out[2]):
+                    light = v < f
+                    gdrop[:] += np.bincount(self.goal[i[light]], weights=v[light], minlength=len(gdrop))
+                return out
+
+            split = split_by_goal
+
         if mass is None:
-            return self._silent_layers(ids, w, tol, floor, self.silent_aggregated, self.aggregate, self.split)
+            return self._silent_layers(ids, w, tol, floor, self.silent_aggregated, self.aggregate, split)
         n = self.n_terminals + 2
 
         def silent(i: IntArray, v: FloatArray) -> tuple[IntArray, FloatArray]:
@@ -503,4 +523,4 @@ class StepTables(HeldStates):
         def tail(i: IntArray, v: FloatArray) -> None:
             mass.append(self.mass_by_action(i, v))
 
-        return self._silent_layers(ids, w, tol, floor, silent, self.aggregate, self.split, tail)
+        return self._silent_layers(ids, w, tol, floor, silent, self.aggregate, split, tail)
