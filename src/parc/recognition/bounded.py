@@ -234,7 +234,7 @@ class BoundedRecognizer:
         # (in the order of first appearance: the sums below do not depend on the state ids)
         # the plain threshold is cut in the emission's own pass (the same floats as w / z, then split)
         cut = self.threshold if self.max_support is None and self.mass_cut is None else 0.0
-        gd = np.zeros(cm.n_goals) if self.goal_mass and cut > 0 else None  # the mass cut per goal (goal_mass)
+        gd = np.zeros(cm.n_goals) if self.goal_mass and cut > 0 else None  # the emission's mass per goal (goal_mass)
         nxt, w, dw, z = cm.emit_split(*self._occ, o, cut, gd)
         if not z > 0 or not math.isfinite(z):
             self._ledger.unexplained(self._ghost_pending)
@@ -244,13 +244,17 @@ class BoundedRecognizer:
         if cut > 0 and len(nxt):
             self.cut = cut
             d = min(float(dw.sum()), 1.0 - 1e-300) if len(dw) else 0.0
+            if gd is not None:
+                gd = gd / z  # (normalised: what each goal held before the cut; _give_back takes the kept part off)
+            totals = True
         else:  # (no plain threshold, or it dropped every state: the whole emission, then _prune)
             if cut > 0:
                 nxt, w, dw, z = cm.emit_split(*self._occ, o, 0.0)
             nxt, w, d, gd = self._prune(nxt, w)
+            totals = False
         added = 0.0
         if d > 0 and gd is not None:  # each goal's dropped mass given back to its kept states (goal_mass)
-            w, added = self._give_back(nxt, w, gd)
+            w, added = self._give_back(nxt, w, gd, total=totals)
         self._ledger.step(z, d, self._ghost_pending, float(self._bound[o]), added, self._pending_back)
         if d > 0:
             self.log_evidence += math.log1p(-(d - added))
@@ -282,14 +286,16 @@ class BoundedRecognizer:
             m = m + x
         self._mass = m  # the occupancy's mass by action, summed layer by layer (for the prediction)
 
-    def _give_back(self, ids: IntArray, w: FloatArray, gd: FloatArray) -> tuple[FloatArray, float]:
+    def _give_back(self, ids: IntArray, w: FloatArray, gd: FloatArray, total: bool = False) -> tuple[FloatArray, float]:
         """``goal_mass``: the kept masses ``w`` of each goal scaled so that the goal holds what it held before the
-        drop (``gd``: the mass dropped per goal; a goal with no state kept loses its mass), and the share given back."""
-        g = self._cm.goal[ids]
-        kept = np.bincount(g, weights=w, minlength=len(gd))
+        drop (``gd``: the mass dropped per goal, or with ``total`` what each goal held before the drop; a goal with
+        no state kept loses its mass), and the share given back."""
+        kept = self._cm.goal_kept(ids, w)
+        if total:
+            gd = np.maximum(gd - kept, 0.0)
         back = np.where(kept > 0, gd, 0.0)
         scale = (kept + back) / np.where(kept > 0, kept, 1.0)
-        return w * scale[g], min(float(back.sum()), 1.0 - 1e-300)
+        return self._cm.goal_scaled(ids, w, scale), min(float(back.sum()), 1.0 - 1e-300)
 
     def _prune(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray, float, FloatArray | None]:
         """Drop the states below the threshold (and beyond ``max_support``); returns the mass dropped, and with

@@ -131,16 +131,18 @@ def silent_mass(
 def emit_split(
     ids: Any, w: Any, span: Any, rows: Any, rows_i: Any,
     r0: Any, r1: Any, r2: Any, r3: Any, x: Any, qo: float, acc: Any,
-    last_used: Any, tick: int, cut: float, goal: Any, gdrop: Any,
+    last_used: Any, tick: int, cut: float, goal: Any, gsum: Any,
 ) -> tuple[Any, Any, Any, float, bool]:  # fmt: skip
     """:meth:`StepTables.emit` of the symbol whose rates per action are ``r0..r3`` (and ``qo``), aggregated
     (:meth:`StepTables.aggregate`), then normalised and cut in the same pass as the scratch is read back: the states of
     normalised mass at least ``cut`` with those masses, the normalised masses of the others, and the evidence
     ``z`` (numpy's pairwise sum of the aggregated masses: what ``w.sum()``, ``w / z`` and :func:`split` give). The
     first pass marks the states used at ``tick`` (:func:`touch`); the fifth value False (nothing computed past it)
-    when one of them is not compiled yet. ``z`` not positive: nothing cut (the caller stops there). ``gdrop``
-    (zeros, one per goal) receives the normalised mass cut per goal (``goal``: the goal of each state id), summed
-    in the same order (what ``numpy.bincount`` of the cut states' goals gives); an empty ``gdrop``: not taken."""
+    when one of them is not compiled yet. ``z`` not positive: nothing cut (the caller stops there). ``gsum``
+    (zeros, one per goal) receives the emission's mass per goal of the source state (``goal``: the goal of each
+    state id; an emission never changes the goal): each source state's events summed in row order from 0, then
+    those sums per goal in the order of ``ids`` (what ``numpy.bincount`` gives, twice); an empty ``gsum``: not
+    taken (one read of ``goal`` per source state where it is, none per target)."""
     total = 0
     new = 0
     for i in range(len(ids)):
@@ -156,6 +158,7 @@ def emit_split(
     c = 0
     n = len(ids)
     pf = 0
+    by_goal = len(gsum) > 0
     for i in range(n):
         # loads ahead (their values unused): the span of a state PF_SPAN on, the rows of one PF_ROWS on (its span
         # loaded PF_SPAN - PF_ROWS states ago), so that their cache misses overlap this state's work
@@ -163,11 +166,18 @@ def emit_split(
         pf += rows_i[span[ids[min(i + PF_ROWS, n - 1)], 0], 3]
         s = span[ids[i], 0]
         wi = w[i]
+        si = 0.0
         for row in range(s, s + span[ids[i], 1]):
             a = rows_i[row, 2]
             p = rows[row, 0]
-            c = _add(rows_i[row, 3], wi * ((p * r0[a]) * r1[a] + (p * r2[a]) * r3[a]), acc, touched, c)
-            c = _add(rows_i[row, 4], wi * ((p * x[a]) * qo), acc, touched, c)
+            v1 = wi * ((p * r0[a]) * r1[a] + (p * r2[a]) * r3[a])
+            v2 = wi * ((p * x[a]) * qo)
+            c = _add(rows_i[row, 3], v1, acc, touched, c)
+            c = _add(rows_i[row, 4], v2, acc, touched, c)
+            si += v1
+            si += v2
+        if by_goal:
+            gsum[goal[ids[i]]] += si
     acc[-1] += 0.0 * pf  # (keeps the loads ahead; adding 0 changes no sum)
     out_i, out_w = _flush(touched, c, acc)
     z = 0.0 + pairwise_sum(out_w, 0, c)
@@ -178,7 +188,6 @@ def emit_split(
     dw = np.empty(c, dtype=np.float64)
     a = 0
     b = 0
-    by_goal = len(gdrop) > 0
     for j in range(c):
         v = out_w[j] / z
         if v >= cut:
@@ -188,8 +197,6 @@ def emit_split(
         else:
             dw[b] = v
             b += 1
-            if by_goal:
-                gdrop[goal[out_i[j]]] += v
     return ki[:a], kw[:a], dw[:b], z, True
 
 
@@ -327,3 +334,44 @@ def mass_floor(w: Any, eps: float) -> float:
 def bucket_edge(j: int) -> float:
     """The lower edge of bucket ``j`` of :func:`floor_buckets` (``j >= 1``)."""
     return math.ldexp(0.5 + (j % FLOOR_SUB) / (2 * FLOOR_SUB), j // FLOOR_SUB + FLOOR_EMIN)
+
+
+@njit  # type: ignore[misc]
+def goal_kept(ids: Any, w: Any, goal: Any, n_goals: int) -> Any:
+    """``Σ w`` per goal of the states ``ids`` (in the order given, from 0: what :func:`numpy.bincount` gives)."""
+    out = np.zeros(n_goals)
+    for j in range(len(ids)):
+        out[goal[ids[j]]] += w[j]
+    return out
+
+
+@njit  # type: ignore[misc]
+def goal_scaled(ids: Any, w: Any, goal: Any, scale: Any) -> Any:
+    """``w * scale[goal[ids]]``."""
+    out = np.empty(len(w))
+    for j in range(len(ids)):
+        out[j] = w[j] * scale[goal[ids[j]]]
+    return out
+
+
+@njit  # type: ignore[misc]
+def split_goals(ids: Any, w: Any, threshold: float, goal: Any, gsum: Any) -> tuple[Any, Any, Any]:
+    """:func:`split`, the masses below ``threshold`` also added to ``gsum`` per goal (in their order, from what
+    ``gsum`` held: ``gsum + numpy.bincount`` of them)."""
+    n = len(w)
+    ki = np.empty(n, dtype=np.int64)
+    kw = np.empty(n, dtype=np.float64)
+    dw = np.empty(n, dtype=np.float64)
+    a = 0
+    b = 0
+    for j in range(n):
+        v = w[j]
+        if v >= threshold:
+            ki[a] = ids[j]
+            kw[a] = v
+            a += 1
+        else:
+            dw[b] = v
+            b += 1
+            gsum[goal[ids[j]]] += v
+    return ki[:a], kw[:a], dw[:b]

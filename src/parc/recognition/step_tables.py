@@ -83,6 +83,8 @@ class StepTables(HeldStates):
         self._describe: dict[int, tuple[str, tuple[str, ...]]] = {}
         self._m = t + 2  # held states' keys: id of the state without the action pending · m + the action
         self._held = HeldIndex(self._k)
+        self._small_goals: npt.NDArray[np.integer[Any]] = np.zeros(0, dtype=np.int16)
+        self._small_goals_key = (-1, -1)
         self._tick = 0
         self.generation = -1
         self._init_tables()
@@ -268,9 +270,12 @@ class StepTables(HeldStates):
         return pos, rows
 
     # -- the recognizer's primitives --------------------------------------------------------------
-    def emit(self, ids: IntArray, w: FloatArray, o: int) -> tuple[IntArray, FloatArray]:
+    def emit(
+        self, ids: IntArray, w: FloatArray, o: int, by_source: FloatArray | None = None
+    ) -> tuple[IntArray, FloatArray]:
         """The (unnormalised, not aggregated) mass after emitting ``o`` from the occupancy ``(ids, w)``:
-        ``(next state ids, masses)``, event by event in :meth:`CompiledModel.emit_sparse`'s order."""
+        ``(next state ids, masses)``, event by event in :meth:`CompiledModel.emit_sparse`'s order; ``by_source``
+        (zeros, one per state of ``ids``), where given, receives each state's events summed in that order."""
         self.ensure(ids)
         pos, rows = self._gather(ids)
         a = self.act[rows]
@@ -281,6 +286,8 @@ class StepTables(HeldStates):
         wp = w[pos]
         val = np.stack((wp * vn, wp * vh), axis=1).ravel()
         tgt = np.stack((self.nxt[rows], self.held[rows]), axis=1).ravel()
+        if by_source is not None:
+            by_source += np.bincount(np.repeat(pos, 2), weights=val, minlength=len(ids))
         keep = val > 0  # (an event whose mass underflows to 0 moves nothing: the compiled loops skip it too)
         return tgt[keep].astype(np.int64), val[keep]
 
@@ -324,35 +331,62 @@ class StepTables(HeldStates):
         every process; for orders shown to users, not in the step)."""
         return np.array([hash(self.state_of(k)) for k in ids.tolist()], dtype=np.int64)
 
+    def small_goals(self) -> npt.NDArray[np.integer[Any]]:
+        """:attr:`goal` of every state id as a compact copy (int16 where the goals fit: a quarter of the cache lines
+        of the int64 column, so that a goal read per state of a step stays in cache), remade when states were added
+        (or the tables rebuilt)."""
+        key = (self.n_states, self.generation)
+        if self._small_goals_key != key:
+            dtype = np.int16 if self.n_goals < 2**15 else np.int64
+            self._small_goals = self.goal[: self.n_states].astype(dtype)
+            self._small_goals_key = key
+        return self._small_goals
+
+    def goal_kept(self, ids: IntArray, w: FloatArray) -> FloatArray:
+        """``Σ w`` per goal of the states ``ids`` (in the order given: the same floats compiled or with numpy)."""
+        g = self.small_goals()
+        if self._k is not None:
+            out: FloatArray = self._k.goal_kept(ids, w, g, self.n_goals)
+            return out
+        return np.bincount(g[ids], weights=w, minlength=self.n_goals).astype(np.float64)
+
+    def goal_scaled(self, ids: IntArray, w: FloatArray, scale: FloatArray) -> FloatArray:
+        """``w`` of the states ``ids`` times ``scale`` of their goal."""
+        if self._k is not None:
+            out: FloatArray = self._k.goal_scaled(ids, w, self.small_goals(), scale)
+            return out
+        res: FloatArray = w * scale[self.small_goals()[ids]]
+        return res
+
     def _scratch(self) -> FloatArray:
         if len(self._acc) < len(self.goal):
             self._acc = np.zeros(len(self.goal))
         return self._acc
 
     def emit_split(
-        self, ids: IntArray, w: FloatArray, o: int, cut: float, goal_drop: FloatArray | None = None
+        self, ids: IntArray, w: FloatArray, o: int, cut: float, goal_sum: FloatArray | None = None
     ) -> tuple[IntArray, FloatArray, FloatArray, float]:
         """:meth:`emit` of ``o``, aggregated (:meth:`aggregate`), normalised by its sum ``z`` and cut at ``cut`` (:meth:`split`) in the
         compiled pass that reads its sums back (the same floats): ``(kept ids, kept masses, dropped masses, z)``;
-        :meth:`emit` and :meth:`aggregate`, then numpy, without numba. ``goal_drop`` (zeros, one per goal), where
-        given, receives the dropped masses summed per goal (in their order: the same floats both ways)."""
+        :meth:`emit` and :meth:`aggregate`, then numpy, without numba. ``goal_sum`` (zeros, one per goal), where
+        given, receives the emission's (unnormalised) mass per goal (each source state's events summed in row order,
+        then per goal in the order of ``ids``: the same floats both ways; an emission keeps the goal)."""
         if self._k is None:
-            nxt, v = self.aggregate(*self.emit(ids, w, o))
+            src = None if goal_sum is None else np.zeros(len(ids))
+            nxt, v = self.aggregate(*self.emit(ids, w, o, src))
+            if src is not None and goal_sum is not None:
+                goal_sum += np.bincount(self.small_goals()[ids], weights=src, minlength=len(goal_sum))
             z = float(v.sum())
             if not z > 0:
                 return nxt[:0], v[:0], v[:0], z
-            v = v / z
-            if goal_drop is not None:
-                light = v < cut
-                goal_drop += np.bincount(self.goal[nxt[light]], weights=v[light], minlength=len(goal_drop))
-            return (*self.split(nxt, v, cut), z)
+            return (*self.split(nxt, v / z, cut), z)
         r = self._r[:, :, o]
-        gd = _NO_GOALS if goal_drop is None else goal_drop
+        gd = _NO_GOALS if goal_sum is None else goal_sum
         while True:  # (a state not compiled yet: compiled, then the pass again)
             ki, kw, dw, z, ok = self._k.emit_split(
                 ids, w, self.span, self.rows, self.rows_i,
                 r[0], r[1], r[2], r[3], self._x, float(self._q[o]), self._scratch(), self.last_used, self._tick, cut,
-                self.goal, gd,
+                self.small_goals(), gd,
             )  # fmt: skip
             if ok:
                 return ki, kw, dw, float(z)
@@ -496,10 +530,13 @@ class StepTables(HeldStates):
             gdrop: FloatArray = goal_drop
 
             def split_by_goal(i: IntArray, v: FloatArray, f: float) -> tuple[IntArray, FloatArray, FloatArray]:
+                if self._k is not None:
+                    got: tuple[IntArray, FloatArray, FloatArray] = self._k.split_goals(i, v, f, self.small_goals(), gdrop)
+                    return got
                 out = self.split(i, v, f)
                 if len(out[2]):
                     light = v < f
-                    gdrop[:] += np.bincount(self.goal[i[light]], weights=v[light], minlength=len(gdrop))
+                    gdrop[:] += np.bincount(self.small_goals()[i[light]], weights=v[light], minlength=len(gdrop))
                 return out
 
             split = split_by_goal
