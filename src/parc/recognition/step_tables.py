@@ -23,6 +23,10 @@ depends on the ids a state was given (the tables' history), without sorting.
 
 The loops over the rows are compiled (:mod:`parc.recognition.step_kernels`, numba) where numba imports;
 the numpy path gives the same floats.
+
+Size: one class, the tables with their compilation, rebuild and every primitive the bounded step reads them with
+(each a compiled call and its numpy twin, which must stay side by side to give the same floats); the loops
+themselves are in step_kernels.py, the states' numbering in state_index.py.
 """
 
 from __future__ import annotations
