@@ -290,12 +290,8 @@ class BoundedRecognizer:
         """``goal_mass``: the kept masses ``w`` of each goal scaled so that the goal holds what it held before the
         drop (``gd``: the mass dropped per goal, or with ``total`` what each goal held before the drop; a goal with
         no state kept loses its mass), and the share given back."""
-        kept = self._cm.goal_kept(ids, w)
-        if total:
-            gd = np.maximum(gd - kept, 0.0)
-        back = np.where(kept > 0, gd, 0.0)
-        scale = (kept + back) / np.where(kept > 0, kept, 1.0)
-        return self._cm.goal_scaled(ids, w, scale), min(float(back.sum()), 1.0 - 1e-300)
+        w, back = self._cm.give_back(ids, w, gd, total)
+        return w, min(float(back.sum()), 1.0 - 1e-300)
 
     def _prune(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray, float, FloatArray | None]:
         """Drop the states below the threshold (and beyond ``max_support``); returns the mass dropped, and with

@@ -375,3 +375,18 @@ def split_goals(ids: Any, w: Any, threshold: float, goal: Any, gsum: Any) -> tup
             b += 1
             gsum[goal[ids[j]]] += v
     return ki[:a], kw[:a], dw[:b]
+
+
+@njit  # type: ignore[misc]
+def goal_give_back(ids: Any, w: Any, goal: Any, gd: Any, total: bool) -> tuple[Any, Any]:
+    """:func:`goal_kept`, then ``w`` scaled per goal so that each goal holds its kept mass plus ``gd`` (with ``total``:
+    ``gd`` is what the goal held, the kept mass taken off, at least 0; a goal with nothing kept gets nothing): the
+    scaled masses and what each goal got back (the numpy path's elementwise operations, in one call)."""
+    kept = goal_kept(ids, w, goal, len(gd))
+    back = np.zeros(len(gd))
+    scale = np.empty(len(gd))
+    for k in range(len(gd)):
+        b = max(gd[k] - kept[k], 0.0) if total else gd[k]
+        back[k] = b if kept[k] > 0 else 0.0
+        scale[k] = (kept[k] + back[k]) / (kept[k] if kept[k] > 0 else 1.0)
+    return goal_scaled(ids, w, goal, scale), back

@@ -346,21 +346,23 @@ class StepTables(HeldStates):
             self._small_goals_key = key
         return self._small_goals
 
-    def goal_kept(self, ids: IntArray, w: FloatArray) -> FloatArray:
-        """``Σ w`` per goal of the states ``ids`` (in the order given: the same floats compiled or with numpy)."""
+    def give_back(self, ids: IntArray, w: FloatArray, gd: FloatArray, total: bool) -> tuple[FloatArray, FloatArray]:
+        """The masses ``w`` of the states ``ids`` scaled per goal so that each goal holds its kept mass plus ``gd``
+        (with ``total``: ``gd`` is what each goal held, its kept mass taken off, at least 0; a goal with nothing
+        kept gets nothing), and what each goal got back; one compiled call (:func:`step_kernels.goal_give_back`)
+        or numpy, the same floats (the kept sums in the order given)."""
         g = self.small_goals()
         if self._k is not None:
-            out: FloatArray = self._k.goal_kept(ids, w, g, self.n_goals)
+            out: tuple[FloatArray, FloatArray] = self._k.goal_give_back(ids, w, g, gd, total)
             return out
-        return np.bincount(g[ids], weights=w, minlength=self.n_goals).astype(np.float64)
-
-    def goal_scaled(self, ids: IntArray, w: FloatArray, scale: FloatArray) -> FloatArray:
-        """``w`` of the states ``ids`` times ``scale`` of their goal."""
-        if self._k is not None:
-            out: FloatArray = self._k.goal_scaled(ids, w, self.small_goals(), scale)
-            return out
-        res: FloatArray = w * scale[self.small_goals()[ids]]
-        return res
+        gi = g[ids]
+        kept = np.bincount(gi, weights=w, minlength=len(gd)).astype(np.float64)
+        if total:
+            gd = np.maximum(gd - kept, 0.0)
+        back = np.where(kept > 0, gd, 0.0)
+        scale = (kept + back) / np.where(kept > 0, kept, 1.0)
+        res: FloatArray = w * scale[gi]
+        return res, back
 
     def _scratch(self) -> FloatArray:
         if len(self._acc) < len(self.goal):
