@@ -41,8 +41,8 @@ Bounded (``threshold > 0``, and/or ``max_support``)
     ``goal_mass=True`` (``auto``'s choice since round 8) gives each goal's dropped mass back to that goal's kept
     states (their masses scaled by ``(kept + dropped) / kept`` per goal; a goal with no state kept loses its mass),
     so that a cut does not move the goal posterior: only the dropped states' own futures are lost. At 1,224,050
-    states (threshold 1e-6 over canonical states, 10 scenarios) the mean TV of P(goal) to exact falls from .027 to
-    .009 for the same states held (docs/benchmarks.md, "Round 8 (helper h30a)"). ``discarded_mass`` and
+    states (threshold 1e-6 over canonical states, 30 scenarios) the mean TV of P(goal) to exact falls from .029 to
+    .0078, for 4.5 % more states held (docs/benchmarks.md, "Round 8 (helper h30a)"). ``discarded_mass`` and
     ``discarded_total`` still report the mass dropped; ``error_bound`` adds a second ghost for the mass given back
     (:class:`~parc.recognition.drop_ledger.DropLedger`: ``G / (1 + G) + G⁺``), so it still never under-reports
     (tested against exact).
