@@ -84,7 +84,7 @@ AUTO_FITS_BELOW = 150_000
 #: .014 discarded in 2.4 ms CPU (1e-6: TV .0039, .040, 1.8 ms; 1e-7: .0005, 3.4 ms); at 1,224,050 states 1e-6 takes
 #: 3.8 ms and reports ≤ .148 (3e-7: 5.4 ms, .066), in 245 MB. Round 8 measured its TV to exact there (30 scenarios,
 #: docs/benchmarks.md "Round 8 (helper h30a)"): .029 with a plain cut, .0078 with ``goal_mass`` (auto's default: each
-#: goal's dropped mass given back to it), exact's final top-1, 1.05× the time; 2e-6 / 3e-6 with it: TV .011 / .014 in
+#: goal's dropped mass given back to it), exact's final top-1, 1.05–1.2× the time; 2e-6 / 3e-6 with it: TV .011 / .014 in
 #: 0.80× / 0.65× the plain cut's time, one scenario's top-1 of 30 off exact's.
 AUTO_THRESHOLD_SYMMETRY_FITS = 3e-7
 AUTO_THRESHOLD_SYMMETRY = 1e-6
