@@ -13,7 +13,9 @@ Choice, made once per library before the first observation
     in its tables, else :data:`AUTO_THRESHOLD`; over canonical states :data:`AUTO_THRESHOLD_SYMMETRY_FITS` and
     :data:`AUTO_THRESHOLD_SYMMETRY`) and ``max_support``, run over one canonical state per class of states equal up
     to interchangeable and done children (``large_symmetry``, default ``"residual"``; ``"twins"``, ``False``: the
-    execution model's symmetry reduction, :mod:`parc.plan.symmetry`; 4.6× / 4.1× fewer states at 234k / 1.2M); its
+    execution model's symmetry reduction, :mod:`parc.plan.symmetry`; 4.6× / 4.1× fewer states at 234k / 1.2M), each
+    goal's dropped mass given back to its kept states (``goal_mass``, default True since round 8: a cut does not move
+    the goal posterior; TV to exact .029 → .008 at 1.2M states, 30 scenarios, docs/benchmarks.md); its
     cost follows the posterior's support, not the library, and every belief carries its error bound. A recursion reachable from a goal (unbounded
     state space): the default :class:`~parc.recognition.particle.ParticleFilterRecognizer` (adapted
     proposal, optimal resampling) with ``n_particles``.
@@ -80,7 +82,10 @@ AUTO_FITS_BELOW = 150_000
 #: lower bound is at most :data:`AUTO_FITS_BELOW` and above it. At 234,384 states (50,816 canonical; 30 scenarios,
 #: docs/benchmarks.md "Round 7 (helper h29a)") 3e-7 has TV .0015 to exact, exact's final top-1 and reports at most
 #: .014 discarded in 2.4 ms CPU (1e-6: TV .0039, .040, 1.8 ms; 1e-7: .0005, 3.4 ms); at 1,224,050 states 1e-6 takes
-#: 3.8 ms and reports ≤ .148 (3e-7: 5.4 ms, .066), in 245 MB.
+#: 3.8 ms and reports ≤ .148 (3e-7: 5.4 ms, .066), in 245 MB. Round 8 measured its TV to exact there (30 scenarios,
+#: docs/benchmarks.md "Round 8 (helper h30a)"): .029 with a plain cut, .0078 with ``goal_mass`` (auto's default: each
+#: goal's dropped mass given back to it), exact's final top-1, 1.05–1.2× the time; 2e-6 / 3e-6 with it: TV .011 / .014 in
+#: 0.80× / 0.65× the plain cut's time, one scenario's top-1 of 30 off exact's.
 AUTO_THRESHOLD_SYMMETRY_FITS = 3e-7
 AUTO_THRESHOLD_SYMMETRY = 1e-6
 #: The per-observation time budget ``auto`` chooses against when none is given (``budget_ms``), in ms of CPU: below
@@ -135,6 +140,7 @@ class AutoRecognizer:
         threshold: float | None = None,
         max_support: int | None = None,
         large_symmetry: Symmetry = "residual",
+        goal_mass: bool = True,
         **pf_options: Any,
     ) -> None:
         if max_states is None:  # the default: eager to AUTO_EAGER_MAX_STATES where the pruned step can run
@@ -189,11 +195,13 @@ class AutoRecognizer:
                     explain_k=explain_k,
                     sequential_goals=sequential_goals,
                     symmetry=large_symmetry,
+                    goal_mass=goal_mass,
                     **({"max_cached_states": pf_options["max_cached_states"]} if "max_cached_states" in pf_options else {}),
                 )
                 support = "" if max_support is None else f", at most {max_support} states"
                 level = self._bounded.symmetry  # the execution model's own name of the level
                 support += f", symmetry reduced: {level}" if level else ""
+                support += ", dropped mass given back per goal" if goal_mass else ""
                 self._initial_reason = (
                     f"bounded exact recognizer (threshold {threshold:g}{support}"
                     f"{'' if budget_ms is None else f', budget {budget_ms:g} ms'}): more than {eager} "

@@ -23,6 +23,10 @@ depends on the ids a state was given (the tables' history), without sorting.
 
 The loops over the rows are compiled (:mod:`parc.recognition.step_kernels`, numba) where numba imports;
 the numpy path gives the same floats.
+
+Size: one class, the tables with their compilation, rebuild and every primitive the bounded step reads them with
+(each a compiled call and its numpy twin, which must stay side by side to give the same floats); the loops
+themselves are in step_kernels.py, the states' numbering in state_index.py.
 """
 
 from __future__ import annotations
@@ -36,7 +40,7 @@ import numpy.typing as npt
 from parc.plan.execution import DONE, ExecState, ExecutionModel
 from parc.recognition.gc_pause import gc_paused
 from parc.recognition.mass_cut import mass_floor
-from parc.recognition.state_index import HeldIndex, HeldStates, StateIndex, grow
+from parc.recognition.state_index import HeldIndex, HeldStates, Split, StateIndex, grow
 from parc.recognition.step_loops import step_kernels
 from parc.recognition.step_rates import StepRates
 
@@ -56,6 +60,8 @@ def _new_span(n: int) -> IntArray:
     return span
 
 
+
+_NO_GOALS = np.zeros(0)  # emit_split's per-goal sums not taken
 
 _first = operator.itemgetter(0)  # a step's action: the sort key of a state's steps (stable)
 
@@ -81,6 +87,8 @@ class StepTables(HeldStates):
         self._describe: dict[int, tuple[str, tuple[str, ...]]] = {}
         self._m = t + 2  # held states' keys: id of the state without the action pending · m + the action
         self._held = HeldIndex(self._k)
+        self._small_goals: npt.NDArray[np.integer[Any]] = np.zeros(0, dtype=np.int16)
+        self._small_goals_key = (-1, -1)
         self._tick = 0
         self.generation = -1
         self._init_tables()
@@ -266,9 +274,12 @@ class StepTables(HeldStates):
         return pos, rows
 
     # -- the recognizer's primitives --------------------------------------------------------------
-    def emit(self, ids: IntArray, w: FloatArray, o: int) -> tuple[IntArray, FloatArray]:
+    def emit(
+        self, ids: IntArray, w: FloatArray, o: int, by_source: FloatArray | None = None
+    ) -> tuple[IntArray, FloatArray]:
         """The (unnormalised, not aggregated) mass after emitting ``o`` from the occupancy ``(ids, w)``:
-        ``(next state ids, masses)``, event by event in :meth:`CompiledModel.emit_sparse`'s order."""
+        ``(next state ids, masses)``, event by event in :meth:`CompiledModel.emit_sparse`'s order; ``by_source``
+        (zeros, one per state of ``ids``), where given, receives each state's events summed in that order."""
         self.ensure(ids)
         pos, rows = self._gather(ids)
         a = self.act[rows]
@@ -279,6 +290,8 @@ class StepTables(HeldStates):
         wp = w[pos]
         val = np.stack((wp * vn, wp * vh), axis=1).ravel()
         tgt = np.stack((self.nxt[rows], self.held[rows]), axis=1).ravel()
+        if by_source is not None:
+            by_source += np.bincount(np.repeat(pos, 2), weights=val, minlength=len(ids))
         keep = val > 0  # (an event whose mass underflows to 0 moves nothing: the compiled loops skip it too)
         return tgt[keep].astype(np.int64), val[keep]
 
@@ -322,28 +335,64 @@ class StepTables(HeldStates):
         every process; for orders shown to users, not in the step)."""
         return np.array([hash(self.state_of(k)) for k in ids.tolist()], dtype=np.int64)
 
+    def small_goals(self) -> npt.NDArray[np.integer[Any]]:
+        """:attr:`goal` of every state id as a compact copy (int16 where the goals fit: a quarter of the cache lines
+        of the int64 column, so that a goal read per state of a step stays in cache), remade when states were added
+        (or the tables rebuilt)."""
+        key = (self.n_states, self.generation)
+        if self._small_goals_key != key:
+            dtype = np.int16 if self.n_goals < 2**15 else np.int64
+            self._small_goals = self.goal[: self.n_states].astype(dtype)
+            self._small_goals_key = key
+        return self._small_goals
+
+    def give_back(self, ids: IntArray, w: FloatArray, gd: FloatArray, total: bool) -> tuple[FloatArray, FloatArray]:
+        """The masses ``w`` of the states ``ids`` scaled per goal so that each goal holds its kept mass plus ``gd``
+        (with ``total``: ``gd`` is what each goal held, its kept mass taken off, at least 0; a goal with nothing
+        kept gets nothing), and what each goal got back; one compiled call (:func:`step_kernels.goal_give_back`)
+        or numpy, the same floats (the kept sums in the order given)."""
+        g = self.small_goals()
+        if self._k is not None:
+            out: tuple[FloatArray, FloatArray] = self._k.goal_give_back(ids, w, g, gd, total)
+            return out
+        gi = g[ids]
+        kept = np.bincount(gi, weights=w, minlength=len(gd)).astype(np.float64)
+        if total:
+            gd = np.maximum(gd - kept, 0.0)
+        back = np.where(kept > 0, gd, 0.0)
+        scale = (kept + back) / np.where(kept > 0, kept, 1.0)
+        res: FloatArray = w * scale[gi]
+        return res, back
+
     def _scratch(self) -> FloatArray:
         if len(self._acc) < len(self.goal):
             self._acc = np.zeros(len(self.goal))
         return self._acc
 
     def emit_split(
-        self, ids: IntArray, w: FloatArray, o: int, cut: float
+        self, ids: IntArray, w: FloatArray, o: int, cut: float, goal_sum: FloatArray | None = None
     ) -> tuple[IntArray, FloatArray, FloatArray, float]:
         """:meth:`emit` of ``o``, aggregated (:meth:`aggregate`), normalised by its sum ``z`` and cut at ``cut`` (:meth:`split`) in the
         compiled pass that reads its sums back (the same floats): ``(kept ids, kept masses, dropped masses, z)``;
-        :meth:`emit` and :meth:`aggregate`, then numpy, without numba."""
+        :meth:`emit` and :meth:`aggregate`, then numpy, without numba. ``goal_sum`` (zeros, one per goal), where
+        given, receives the emission's (unnormalised) mass per goal (each source state's events summed in row order,
+        then per goal in the order of ``ids``: the same floats both ways; an emission keeps the goal)."""
         if self._k is None:
-            nxt, v = self.aggregate(*self.emit(ids, w, o))
+            src = None if goal_sum is None else np.zeros(len(ids))
+            nxt, v = self.aggregate(*self.emit(ids, w, o, src))
+            if src is not None and goal_sum is not None:
+                goal_sum += np.bincount(self.small_goals()[ids], weights=src, minlength=len(goal_sum))
             z = float(v.sum())
             if not z > 0:
                 return nxt[:0], v[:0], v[:0], z
             return (*self.split(nxt, v / z, cut), z)
         r = self._r[:, :, o]
+        gd = _NO_GOALS if goal_sum is None else goal_sum
         while True:  # (a state not compiled yet: compiled, then the pass again)
             ki, kw, dw, z, ok = self._k.emit_split(
                 ids, w, self.span, self.rows, self.rows_i,
                 r[0], r[1], r[2], r[3], self._x, float(self._q[o]), self._scratch(), self.last_used, self._tick, cut,
+                self.small_goals(), gd,
             )  # fmt: skip
             if ok:
                 return ki, kw, dw, float(z)
@@ -466,7 +515,13 @@ class StepTables(HeldStates):
         return {"n_states": self.n_states, "n_compiled": self.n_compiled, "n_entries": self.n_rows, "generation": self.generation}
 
     def closure(
-        self, ids: IntArray, w: FloatArray, tol: float, floor: float = 0.0, mass: list[FloatArray] | None = None
+        self,
+        ids: IntArray,
+        w: FloatArray,
+        tol: float,
+        floor: float = 0.0,
+        mass: list[FloatArray] | None = None,
+        goal_drop: FloatArray | None = None,
     ) -> tuple[IntArray, FloatArray, float]:
         """:meth:`CompiledModel.closure_exact` over these tables: layers of silent moves added until a
         layer's mass is at most ``tol`` times the start mass (or ``max_chain`` layers), each layer and the
@@ -474,9 +529,26 @@ class StepTables(HeldStates):
         a layer's states (after the first) lighter than ``floor`` are dropped with every chain through them, the
         third value being the mass dropped. ``mass``, where given, receives the :meth:`mass_by_action` of every
         layer (the first included; read with the layer's silent moves, in one pass): their sum is the
-        occupancy's, for :meth:`predict_from`."""
+        occupancy's, for :meth:`predict_from`. ``goal_drop`` (zeros, one per goal), where given, receives the mass
+        dropped per goal."""
+        split: Split = self.split
+        if goal_drop is not None:
+            gdrop: FloatArray = goal_drop
+
+            def split_by_goal(i: IntArray, v: FloatArray, f: float) -> tuple[IntArray, FloatArray, FloatArray]:
+                if self._k is not None:
+                    got: tuple[IntArray, FloatArray, FloatArray] = self._k.split_goals(i, v, f, self.small_goals(), gdrop)
+                    return got
+                out = self.split(i, v, f)
+                if len(out[2]):
+                    light = v < f
+                    gdrop[:] += np.bincount(self.small_goals()[i[light]], weights=v[light], minlength=len(gdrop))
+                return out
+
+            split = split_by_goal
+
         if mass is None:
-            return self._silent_layers(ids, w, tol, floor, self.silent_aggregated, self.aggregate, self.split)
+            return self._silent_layers(ids, w, tol, floor, self.silent_aggregated, self.aggregate, split)
         n = self.n_terminals + 2
 
         def silent(i: IntArray, v: FloatArray) -> tuple[IntArray, FloatArray]:
@@ -494,4 +566,4 @@ class StepTables(HeldStates):
         def tail(i: IntArray, v: FloatArray) -> None:
             mass.append(self.mass_by_action(i, v))
 
-        return self._silent_layers(ids, w, tol, floor, silent, self.aggregate, self.split, tail)
+        return self._silent_layers(ids, w, tol, floor, silent, self.aggregate, split, tail)
