@@ -90,7 +90,7 @@ def test_emit_by_offsets_is_emit_by_search() -> None:
     for o in range(cm.n_terminals):
         acc, mark = cm._scratch()
         a = k.emit(occ_i, occ_w, o, cm.start, cm.length, cm.sym, cm.nxt, cm.prob, acc, mark)
-        b = k.emit_offsets(occ_i, occ_w, o, cm.start, cm.sym_off, cm.nxt, cm.prob, acc, mark)
+        b = k.emit_offsets(occ_i, cm.crank[occ_i], occ_w, o, cm.start, cm.sym_off, cm.nxt, cm.prob, acc, mark)
         assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
         c = cm.emit_sparse(occ_i, occ_w, o)
         assert np.array_equal(a[0], c[0]) and np.allclose(a[1], c[1], rtol=1e-14, atol=0)

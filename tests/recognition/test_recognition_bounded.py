@@ -205,7 +205,8 @@ def test_step_tables_emit_the_event_tables_floats(sequential: bool) -> None:
         w = np.random.default_rng(0).random(len(ids))
         for o in range(cm.n_terminals):
             st_ = cm.start[ids]
-            lo, hi = st_ + cm.sym_off[ids, o + 2], st_ + cm.sym_off[ids, o + 3]
+            rk = cm.crank[ids]
+            lo, hi = st_ + cm.sym_off[rk, o + 2], st_ + cm.sym_off[rk, o + 3]
             want_t, want_v = [], []
             for j, (a, b) in enumerate(zip(lo.tolist(), hi.tolist(), strict=True)):
                 want_t += cm.nxt[a:b].tolist()

@@ -91,8 +91,8 @@ def test_batched_compilation_is_the_one_state_law(name: str, em: ExecutionModel)
                     np.bincount(acts[la], weights=p[la], minlength=t),
                 )
             )
-            assert np.array_equal(cm.pred_rows[sid], want)
-            assert np.array_equal(cm.sym_off[sid, 1:], np.cumsum(np.bincount(sym + 2, minlength=t + 2)))
+            assert np.array_equal(cm.pred_rows[cm.crank[sid]], want)
+            assert np.array_equal(cm.sym_off[cm.crank[sid], 1:], np.cumsum(np.bincount(sym + 2, minlength=t + 2)))
         else:
             assert name == "wide"
 

@@ -141,6 +141,9 @@ class CompiledModel(StateIndex):
         self.finished = np.zeros(64, dtype=bool)
         self.start = np.zeros(64, dtype=np.int64)
         self.length = np.full(64, -1, dtype=np.int64)  # -1: not compiled yet
+        # each state's compile rank (-1: not compiled yet): the rows of ``pred_rows`` and ``sym_off``, which only
+        # the compiled states use, are indexed by it (a quarter of the interned states at 10^6: issue 21, round 8)
+        self.crank = np.full(64, -1, dtype=np.int64)
         self.n_silent = np.zeros(64, dtype=np.int64)  # silent events: the first ones of each segment
         self.truncated = np.zeros(64, dtype=bool)  # next steps cut by a recursion bound (ExecutionModel)
         self.rank = np.zeros(64, dtype=np.float64)
@@ -175,8 +178,8 @@ class CompiledModel(StateIndex):
         # (only for large alphabets: small ones read those ranges from ``sym_off``, 8 bytes an event saved)
         small = 2 * self.n_terminals + 1 <= PRED_ROWS_MAX
         self.skey = np.zeros(0 if small else 256, dtype=np.int64)
-        # per compiled state, its next-emission law without the silent moves: [end, symbols, actions]
-        # (only for small alphabets: 2 T + 1 floats per state), so that a prediction is one product
+        # per compiled state (row ``crank[id]``), its next-emission law without the silent moves: [end, symbols,
+        # actions] (only for small alphabets: 2 T + 1 floats per state), so that a prediction is one product
         self.pred_rows: FloatArray | None = np.zeros((64, 2 * self.n_terminals + 1)) if small else None
         # and where each symbol's events start in its segment (offsets by symbol + 2, T + 3 of them)
         self.sym_off: npt.NDArray[np.int32] | None = (
@@ -202,11 +205,8 @@ class CompiledModel(StateIndex):
         self.ckey = _resized(self.ckey, n, in_place=ip)
         self._ck_ok = _resized(self._ck_ok, n, in_place=ip)
         self.last_used = _resized(self.last_used, n, in_place=ip)
-        if self.pred_rows is not None:
-            self.pred_rows = _resized(self.pred_rows, n, in_place=ip)
-        if self.sym_off is not None:
-            self.sym_off = _resized(self.sym_off, n, in_place=ip)
         self.length = _resized(self.length, n, -1, in_place=ip)
+        self.crank = _resized(self.crank, n, -1, in_place=ip)
         if not ip:
             release_free_memory()  # (the old arrays' pages)
 
@@ -491,6 +491,11 @@ class CompiledModel(StateIndex):
                 self.skey = _resized(self.skey, n, in_place=ip)
             if not ip:
                 release_free_memory()  # (the old arrays' pages)
+        if self.pred_rows is not None and self.n_compiled + k > len(self.pred_rows):  # (rows by compile rank)
+            n, ip = max(self.n_compiled + k, int(GROWTH * len(self.pred_rows))), self._in_place
+            self.pred_rows = _resized(self.pred_rows, n, in_place=ip)
+            if self.sym_off is not None:
+                self.sym_off = _resized(self.sym_off, n, in_place=ip)
         if self._keys_on and need > len(self._key):
             self._key = _resized(self._key, max(need, int(GROWTH * len(self._key))))
         lens = np.bincount(own, minlength=k).astype(np.int64)
@@ -505,18 +510,19 @@ class CompiledModel(StateIndex):
         self.start[sids] = n0 + first
         self.length[sids] = lens
         self.rank[sids] = rank.astype(np.float64)
+        self.crank[sids] = rank
         silent = sym == SILENT
         self.n_silent[sids] = np.bincount(own[silent], minlength=k)
         if self.pred_rows is not None:
             loud = ~silent
             rows = np.bincount(own[loud] * (t + 1) + sym[loud] + 1, weights=prob[loud], minlength=k * (t + 1))
-            self.pred_rows[sids, : t + 1] = rows.reshape(k, t + 1)
+            self.pred_rows[rank, : t + 1] = rows.reshape(k, t + 1)
             la = loud & (act >= 0)
             rows = np.bincount(own[la] * t + act[la], weights=prob[la], minlength=k * t)
-            self.pred_rows[sids, t + 1 :] = rows.reshape(k, t)
+            self.pred_rows[rank, t + 1 :] = rows.reshape(k, t)
         if self.sym_off is not None:
             cnt = np.bincount(own * (t + 2) + sym + 2, minlength=k * (t + 2)).reshape(k, t + 2)
-            self.sym_off[sids, 1:] = np.cumsum(cnt, axis=1)
+            self.sym_off[rank, 1:] = np.cumsum(cnt, axis=1)
         self.n_compiled += k
         self.n_entries = need
 
@@ -700,9 +706,9 @@ class CompiledModel(StateIndex):
         state in the sorted event keys): the cost follows the events that match, not all events."""
         self.ensure(ids)
         if self.sym_off is not None:
-            st = self.start[ids]
-            lo = st + self.sym_off[ids, symbol + 2]
-            hi = st + self.sym_off[ids, symbol + 3]
+            st, rk = self.start[ids], self.crank[ids]
+            lo = st + self.sym_off[rk, symbol + 2]
+            hi = st + self.sym_off[rk, symbol + 3]
             return self._ranges(ids, w, lo, hi)
         n = self.n_entries
         base = self.rank[ids].astype(np.int64) * (self.n_terminals + 3) + (symbol + 2)
@@ -729,7 +735,7 @@ class CompiledModel(StateIndex):
         self.ensure(ids)
         if self.pred_rows is not None:
             t = self.n_terminals
-            r = w @ self.pred_rows[ids]
+            r = w @ self.pred_rows[self.crank[ids]]
             return np.asarray(r[1 : t + 1]), np.asarray(r[t + 1 :]), float(r[0])
         pos, idx = self.gather(ids) if gathered is None else gathered
         sym = self.sym[idx]
@@ -1048,7 +1054,7 @@ class CompiledModel(StateIndex):
         acc, mark = self._scratch()
         if self.sym_off is not None:
             out: tuple[IntArray, FloatArray] = kernels().emit_offsets(
-                ids, w, symbol, self.start, self.sym_off, self.nxt, self.prob, acc, mark
+                ids, self.crank[ids], w, symbol, self.start, self.sym_off, self.nxt, self.prob, acc, mark
             )
         else:
             out = kernels().emit(ids, w, symbol, self.start, self.length, self.sym, self.nxt, self.prob, acc, mark)
@@ -1062,7 +1068,7 @@ class CompiledModel(StateIndex):
 
         self.ensure_kernel(ids)
         t = self.n_terminals
-        r = kernels().predict(ids, w, self.pred_rows)
+        r = kernels().predict(self.crank[ids], w, self.pred_rows)
         return np.asarray(r[1 : t + 1]), np.asarray(r[t + 1 :]), float(r[0])
 
     def prediction_kernel(
@@ -1084,7 +1090,7 @@ class CompiledModel(StateIndex):
         if len(res_i) and k.n_unfolded(res_i, self._fold_ok):
             self._folded_ready(res_i)
         by_sym, by_act, p_end = k.prediction(
-            ids, w, self.pred_rows, res_i, res_w, self._fold_sym, self._fold_act, self.n_terminals
+            self.crank[ids], w, self.pred_rows, res_i, res_w, self._fold_sym, self._fold_act, self.n_terminals
         )
         return by_sym, by_act, float(p_end)
 

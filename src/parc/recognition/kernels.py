@@ -214,7 +214,8 @@ def _selfcheck_fused(k: Any, start: Any, length: Any, sym: Any, nxt: Any, prob: 
     plan = k.resample_plan(ids, w, order, goal, 2, 2)
     pi, pw = k.resample_finish(*plan[:5], np.full(plan[5], 0.5), acc, mark)
     sym_off = np.array([[0, 0, 1, 2, 2], [0, 0, 0, 1, 1], [0, 0, 0, 0, 0]], dtype=np.int32)  # T = 2
-    ei, ew = k.emit_offsets(np.array([0], dtype=np.int64), np.array([1.0]), 0, start, sym_off, nxt, prob, acc, mark)
+    zero = np.array([0], dtype=np.int64)  # (state 0, compile rank 0)
+    ei, ew = k.emit_offsets(zero, zero, np.array([1.0]), 0, start, sym_off, nxt, prob, acc, mark)
     fold = np.array([[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]])
     st, ev = k.move_step(
         np.array([0], dtype=np.int64), 0, np.array([0.75]), True, False, start, length, sym, nxt, prob, fold,

@@ -260,22 +260,23 @@ def predict2(ids: Any, w: Any, rows: Any, res_i: Any, res_w: Any, fold_sym: Any,
 
 @njit  # type: ignore[misc]
 def emit_offsets(
-    ids: Any, w: Any, o: int, start: Any, sym_off: Any, nxt: Any, prob: Any, acc: Any, mark: Any
+    ids: Any, rk: Any, w: Any, o: int, start: Any, sym_off: Any, nxt: Any, prob: Any, acc: Any, mark: Any
 ) -> tuple[Any, Any]:
-    """:func:`emit` with the per-state offsets of each symbol's events (``sym_off``, small alphabets) instead
-    of two binary searches per state: the same ranges, so the same sums."""
+    """:func:`emit` with the per-state offsets of each symbol's events (``sym_off``, small alphabets; row
+    ``rk[k]`` for state ``ids[k]``: its compile rank) instead of two binary searches per state: the same
+    ranges, so the same sums."""
     m = len(ids)
     n_ev = 0
     for k in range(m):
-        s = ids[k]
-        n_ev += sym_off[s, o + 3] - sym_off[s, o + 2]
+        r = rk[k]
+        n_ev += sym_off[r, o + 3] - sym_off[r, o + 2]
     touched = np.empty(n_ev, dtype=np.int64)
     cnt = 0
     for k in range(m):
-        s = ids[k]
+        r = rk[k]
         ws = w[k]
-        b = start[s]
-        for ev in range(b + sym_off[s, o + 2], b + sym_off[s, o + 3]):
+        b = start[ids[k]]
+        for ev in range(b + sym_off[r, o + 2], b + sym_off[r, o + 3]):
             j = nxt[ev]
             if mark[j] == 0:
                 mark[j] = 1
