@@ -148,7 +148,7 @@ def test_round6_one_call_kernels_are_the_separate_ones() -> None:
     cm._folded_ready(ids)
     lu = cm.last_used.copy()
     status, by_sym, by_act, p_end = k.touch_predict(
-        ids, w, lu, cm._tick + 1, cm.length, cm._fold_ok, cm._fold_sym, cm._fold_act, cm.n_terminals
+        ids, w, lu, cm._tick + 1, cm.length, cm.crank, cm._fold_ok, cm._fold_sym, cm._fold_act, cm.n_terminals
     )
     ref = cm.prediction_kernel(ids[:0], w[:0], ids, w)
     assert status == 0 and np.array_equal(by_sym, ref[0]) and np.array_equal(by_act, ref[1]) and p_end == ref[2]

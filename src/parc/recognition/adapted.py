@@ -176,7 +176,8 @@ class AdaptedFilter(ParticleFilterBase):
             self._occ, self._res = (ids[:0], w[:0]), (ids, w)
             if self._fast and cm.pred_rows is not None:  # touched and predicted in one compiled call
                 status, by_sym, by_act, p_end = kernels().touch_predict(
-                    ids, w, cm.last_used, cm._tick, cm.length, cm._fold_ok, cm._fold_sym, cm._fold_act, cm.n_terminals
+                    ids, w, cm.last_used, cm._tick, cm.length, cm.crank, cm._fold_ok, cm._fold_sym, cm._fold_act,
+                    cm.n_terminals,
                 )
                 if status == 0:
                     self._pred = (by_sym, by_act, float(p_end))

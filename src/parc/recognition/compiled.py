@@ -188,7 +188,8 @@ class CompiledModel(StateIndex):
         self._describe.clear()
         self.generation = getattr(self, "generation", -1) + 1
         t = self.n_terminals
-        self._fold_sym: FloatArray = np.zeros((0, t + 1))  # memo of the folded next-emission law per state
+        # memo of the folded next-emission law per compiled state (row ``crank[id]``, as ``pred_rows``)
+        self._fold_sym: FloatArray = np.zeros((0, t + 1))
         self._fold_act: FloatArray = np.zeros((0, t))
         self._fold_ok: npt.NDArray[np.bool_] = np.zeros(0, dtype=bool)
 
@@ -799,7 +800,7 @@ class CompiledModel(StateIndex):
             "n_states": self.n_states,
             "n_compiled": self.n_compiled,
             "n_entries": self.n_entries,
-            "n_folded": int(self._fold_ok[: self.n_states].sum()),
+            "n_folded": int(self._fold_ok.sum()),
             "memo_rows": len(self._fold_ok),
             "generation": self.generation,
             "table_bytes": self.n_bytes,
@@ -887,14 +888,19 @@ class CompiledModel(StateIndex):
         symbol ``s`` at column ``s + 1``) and of each true action behind it, missing chains folded in
         (to :data:`FOLD_TOL`, or until the walk holds more than :data:`FOLD_MAX_FRONTIER_PER_STATE` states per
         folded state, which only exploding chain spaces reach), memoised per state."""
-        self._grow_fold()
-        todo = np.unique(ids[~self._fold_ok[ids]]) if len(ids) else ids
-        if len(todo):
-            self._fold(todo.astype(np.int64))
-        return self._fold_sym[ids], self._fold_act[ids]
+        self._folded_ready(ids)
+        rk = self.crank[ids]
+        return self._fold_sym[rk], self._fold_act[rk]
+
+    def _fold_known(self, ids: IntArray) -> npt.NDArray[np.bool_]:
+        """Whether each state of ``ids`` has its folded law memoised (compiled, and folded)."""
+        rk = self.crank[ids]
+        ok = (rk >= 0) & (rk < len(self._fold_ok))
+        ok[ok] = self._fold_ok[rk[ok]]
+        return ok
 
     def _grow_fold(self) -> None:
-        ns = self.n_states
+        ns = self.n_compiled  # (rows by compile rank: only compiled states are folded)
         if len(self._fold_ok) < ns:
             m, ip = max(ns, int(GROWTH * len(self._fold_ok)), 64), self._in_place
             self._fold_sym = _resized(self._fold_sym, m, in_place=ip)
@@ -925,15 +931,16 @@ class CompiledModel(StateIndex):
             if not sil.any():
                 break
             nxt, o_, ww = self.nxt[idx[sil]], o_[sil], ww[sil]
-            self._grow_fold()  # the walk may have interned new states
-            known = self._fold_ok[nxt]
+            self._grow_fold()  # the walk may have compiled new states
+            known = self._fold_known(nxt)
             if known.any():  # a folded successor: take its folded law at once
                 nk = int(known.sum())
                 rows = np.repeat(o_[known] * (t + 1), t + 1) + np.tile(np.arange(t + 1), nk)
+                rk = self.crank[nxt[known]]
                 acc_sym += np.bincount(
-                    rows, weights=(ww[known][:, None] * self._fold_sym[nxt[known]]).ravel(), minlength=k * (t + 1)
+                    rows, weights=(ww[known][:, None] * self._fold_sym[rk]).ravel(), minlength=k * (t + 1)
                 )
-                fa = np.hstack((np.zeros((nk, 1)), self._fold_act[nxt[known]]))
+                fa = np.hstack((np.zeros((nk, 1)), self._fold_act[rk]))
                 acc_act += np.bincount(rows, weights=(ww[known][:, None] * fa).ravel(), minlength=k * (t + 1))
                 nxt, o_, ww = nxt[~known], o_[~known], ww[~known]
             if len(ww) == 0 or ww.sum() <= FOLD_TOL * k:
@@ -944,9 +951,11 @@ class CompiledModel(StateIndex):
                 break  # an exploding chain space (unordered recursion): the silent mass left is dropped
             w = np.bincount(inv, weights=ww).astype(np.float64)
             org, cur = uk // self.n_states, (uk % self.n_states).astype(np.int64)
-        self._fold_sym[todo] = acc_sym.reshape(k, t + 1)
-        self._fold_act[todo] = acc_act.reshape(k, t + 1)[:, 1:]
-        self._fold_ok[todo] = True
+        self._grow_fold()
+        rk = self.crank[todo]  # (compiled by the walk's first round)
+        self._fold_sym[rk] = acc_sym.reshape(k, t + 1)
+        self._fold_act[rk] = acc_act.reshape(k, t + 1)[:, 1:]
+        self._fold_ok[rk] = True
 
     def move_conditioned(
         self, anc: IntArray, o: int, rng: np.random.Generator, *, stratified: bool = True, silent_first: bool = False
@@ -1087,24 +1096,24 @@ class CompiledModel(StateIndex):
                 by_sym, by_act, p_end = by_sym + s[1:], by_act + sa, p_end + float(s[0])
             return by_sym, by_act, p_end
         self.ensure_kernel(ids)
-        if len(res_i) and k.n_unfolded(res_i, self._fold_ok):
+        if len(res_i) and k.n_unfolded(self.crank[res_i], self._fold_ok):
             self._folded_ready(res_i)
         by_sym, by_act, p_end = k.prediction(
-            self.crank[ids], w, self.pred_rows, res_i, res_w, self._fold_sym, self._fold_act, self.n_terminals
+            self.crank[ids], w, self.pred_rows, self.crank[res_i], res_w, self._fold_sym, self._fold_act, self.n_terminals
         )
         return by_sym, by_act, float(p_end)
 
     def _folded_ready(self, ids: IntArray) -> None:
         """Fill the folded-law memo for the states of ``ids`` not folded yet (as :meth:`folded` does)."""
-        self._grow_fold()
-        todo = np.unique(ids[~self._fold_ok[ids]]) if len(ids) else ids
+        todo = np.unique(ids[~self._fold_known(ids)]) if len(ids) else ids
         if len(todo):
             self._fold(todo.astype(np.int64))
+        self._grow_fold()
 
     def folded_symbol(self, ids: IntArray, symbol: int) -> FloatArray:
         """``folded(ids)[0][:, symbol + 1]`` without gathering the other columns."""
         self._folded_ready(ids)
-        out: FloatArray = self._fold_sym[ids, symbol + 1]
+        out: FloatArray = self._fold_sym[self.crank[ids], symbol + 1]
         return out
 
     def folded_mass_kernel(self, ids: IntArray, w: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -1113,7 +1122,8 @@ class CompiledModel(StateIndex):
 
         self._folded_ready(ids)
         k = kernels()
-        return k.predict(ids, w, self._fold_sym), k.predict(ids, w, self._fold_act)
+        rk = self.crank[ids]
+        return k.predict(rk, w, self._fold_sym), k.predict(rk, w, self._fold_act)
 
     def _rank_missed(self) -> None:
         """An order was sorted (some state not ranked): rebuild the ranks once enough keys are new (an eighth
@@ -1198,7 +1208,7 @@ class CompiledModel(StateIndex):
             while True:
                 status, ev = k.move_step(
                     cur, o, uni, stratified, silent_only, self.start, self.length, self.sym, self.nxt, self.prob,
-                    self._fold_sym, self._fold_ok,
+                    self._fold_sym, self._fold_ok, self.crank,
                 )
                 if status == 0:
                     break

@@ -219,7 +219,7 @@ def _selfcheck_fused(k: Any, start: Any, length: Any, sym: Any, nxt: Any, prob: 
     fold = np.array([[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]])
     st, ev = k.move_step(
         np.array([0], dtype=np.int64), 0, np.array([0.75]), True, False, start, length, sym, nxt, prob, fold,
-        np.ones(3, dtype=np.bool_),
+        np.ones(3, dtype=np.bool_), np.arange(3, dtype=np.int64),
     )
     n_new = k.touch(ids, np.zeros(3, dtype=np.int64), 1, length) + k.n_unfolded(ids, np.ones(2, dtype=np.bool_))
     by_sym, _, p_end = k.prediction(ids, w, np.ones((3, 5)), ids[:1], w[:1], np.ones((3, 3)), np.ones((3, 2)), 2)

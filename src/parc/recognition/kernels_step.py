@@ -183,17 +183,28 @@ def resample_ranked(
 
 @njit  # type: ignore[misc]
 def touch_predict(
-    ids: Any, w: Any, last_used: Any, tick: int, length: Any, fold_ok: Any, fold_sym: Any, fold_act: Any, t: int
+    ids: Any,
+    w: Any,
+    last_used: Any,
+    tick: int,
+    length: Any,
+    crank: Any,
+    fold_ok: Any,
+    fold_sym: Any,
+    fold_act: Any,
+    t: int,
 ) -> tuple[int, Any, Any, float]:
     """:func:`touch` of a new population, then, with every state compiled (status 0; 1: some not) and folded
     (status 2: some not), the prediction of :func:`prediction` with no occupancy and the population as its
-    residual (the same products and additions: ``0.0 +`` the folded masses)."""
+    residual (the same products and additions: ``0.0 +`` the folded masses; the folded laws' rows are the
+    states' compile ranks ``crank``)."""
     if touch(ids, last_used, tick, length):
         return 1, np.zeros(0), np.zeros(0), 0.0
-    if n_unfolded(ids, fold_ok):
+    rk = crank[ids]
+    if n_unfolded(rk, fold_ok):
         return 2, np.zeros(0), np.zeros(0), 0.0
-    s = predict(ids, w, fold_sym)
-    sa = predict(ids, w, fold_act)
+    s = predict(rk, w, fold_sym)
+    sa = predict(rk, w, fold_act)
     by_sym = np.empty(t)
     by_act = np.empty(t)
     for j in range(t):
@@ -300,6 +311,7 @@ def move_step(
     prob: Any,
     fold_sym: Any,
     fold_ok: Any,
+    crank: Any,
 ) -> tuple[int, Any]:
     """One round of :meth:`CompiledModel.move_conditioned` for the particles at the (compiled) states
     ``cur``, with its floats: per distinct state (ascending) the events that emit ``o`` or are silent
@@ -322,7 +334,8 @@ def move_step(
         for e in range(b, b + length[u_ids[a]]):
             if sym[e] == -2:
                 j = nxt[e]
-                if j >= nf or not fold_ok[j]:
+                r = crank[j]
+                if r < 0 or r >= nf or not fold_ok[r]:
                     need[n_need] = j
                     n_need += 1
     if n_need:
@@ -337,7 +350,7 @@ def move_step(
         for e in range(b, b + length[u_ids[a]]):
             s = sym[e]
             if s == -2:
-                wt = prob[e] * fold_sym[nxt[e], o + 1]
+                wt = prob[e] * fold_sym[crank[nxt[e]], o + 1]
             elif s == o and not silent_only:
                 wt = prob[e]
             else:
@@ -398,11 +411,12 @@ def touch(ids: Any, last_used: Any, tick: int, length: Any) -> int:
 
 @njit  # type: ignore[misc]
 def n_unfolded(ids: Any, fold_ok: Any) -> int:
-    """How many of ``ids`` have no folded law memoised yet (ids past the memo count as such)."""
+    """How many of ``ids`` (compile ranks, -1: not compiled) have no folded law memoised yet (ranks past the
+    memo count as such)."""
     n = 0
     nf = len(fold_ok)
     for s in ids:
-        n += s >= nf or not fold_ok[s]
+        n += s < 0 or s >= nf or not fold_ok[s]
     return n
 
 
