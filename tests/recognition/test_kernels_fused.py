@@ -90,7 +90,7 @@ def test_emit_by_offsets_is_emit_by_search() -> None:
     for o in range(cm.n_terminals):
         acc, mark = cm._scratch()
         a = k.emit(occ_i, occ_w, o, cm.start, cm.length, cm.sym, cm.nxt, cm.prob, acc, mark)
-        b = k.emit_offsets(occ_i, occ_w, o, cm.start, cm.sym_off, cm.nxt, cm.prob, acc, mark)
+        b = k.emit_offsets(occ_i, cm.crank[occ_i], occ_w, o, cm.start, cm.sym_off, cm.nxt, cm.prob, acc, mark)
         assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
         c = cm.emit_sparse(occ_i, occ_w, o)
         assert np.array_equal(a[0], c[0]) and np.allclose(a[1], c[1], rtol=1e-14, atol=0)
@@ -148,7 +148,7 @@ def test_round6_one_call_kernels_are_the_separate_ones() -> None:
     cm._folded_ready(ids)
     lu = cm.last_used.copy()
     status, by_sym, by_act, p_end = k.touch_predict(
-        ids, w, lu, cm._tick + 1, cm.length, cm._fold_ok, cm._fold_sym, cm._fold_act, cm.n_terminals
+        ids, w, lu, cm._tick + 1, cm.length, cm.crank, cm._fold_ok, cm._fold_sym, cm._fold_act, cm.n_terminals
     )
     ref = cm.prediction_kernel(ids[:0], w[:0], ids, w)
     assert status == 0 and np.array_equal(by_sym, ref[0]) and np.array_equal(by_act, ref[1]) and p_end == ref[2]

@@ -141,6 +141,9 @@ class CompiledModel(StateIndex):
         self.finished = np.zeros(64, dtype=bool)
         self.start = np.zeros(64, dtype=np.int64)
         self.length = np.full(64, -1, dtype=np.int64)  # -1: not compiled yet
+        # each state's compile rank (-1: not compiled yet): the rows of ``pred_rows`` and ``sym_off``, which only
+        # the compiled states use, are indexed by it (a quarter of the interned states at 10^6: issue 21, round 8)
+        self.crank = np.full(64, -1, dtype=np.int64)
         self.n_silent = np.zeros(64, dtype=np.int64)  # silent events: the first ones of each segment
         self.truncated = np.zeros(64, dtype=bool)  # next steps cut by a recursion bound (ExecutionModel)
         self.rank = np.zeros(64, dtype=np.float64)
@@ -175,8 +178,8 @@ class CompiledModel(StateIndex):
         # (only for large alphabets: small ones read those ranges from ``sym_off``, 8 bytes an event saved)
         small = 2 * self.n_terminals + 1 <= PRED_ROWS_MAX
         self.skey = np.zeros(0 if small else 256, dtype=np.int64)
-        # per compiled state, its next-emission law without the silent moves: [end, symbols, actions]
-        # (only for small alphabets: 2 T + 1 floats per state), so that a prediction is one product
+        # per compiled state (row ``crank[id]``), its next-emission law without the silent moves: [end, symbols,
+        # actions] (only for small alphabets: 2 T + 1 floats per state), so that a prediction is one product
         self.pred_rows: FloatArray | None = np.zeros((64, 2 * self.n_terminals + 1)) if small else None
         # and where each symbol's events start in its segment (offsets by symbol + 2, T + 3 of them)
         self.sym_off: npt.NDArray[np.int32] | None = (
@@ -185,7 +188,8 @@ class CompiledModel(StateIndex):
         self._describe.clear()
         self.generation = getattr(self, "generation", -1) + 1
         t = self.n_terminals
-        self._fold_sym: FloatArray = np.zeros((0, t + 1))  # memo of the folded next-emission law per state
+        # memo of the folded next-emission law per compiled state (row ``crank[id]``, as ``pred_rows``)
+        self._fold_sym: FloatArray = np.zeros((0, t + 1))
         self._fold_act: FloatArray = np.zeros((0, t))
         self._fold_ok: npt.NDArray[np.bool_] = np.zeros(0, dtype=bool)
 
@@ -202,11 +206,8 @@ class CompiledModel(StateIndex):
         self.ckey = _resized(self.ckey, n, in_place=ip)
         self._ck_ok = _resized(self._ck_ok, n, in_place=ip)
         self.last_used = _resized(self.last_used, n, in_place=ip)
-        if self.pred_rows is not None:
-            self.pred_rows = _resized(self.pred_rows, n, in_place=ip)
-        if self.sym_off is not None:
-            self.sym_off = _resized(self.sym_off, n, in_place=ip)
         self.length = _resized(self.length, n, -1, in_place=ip)
+        self.crank = _resized(self.crank, n, -1, in_place=ip)
         if not ip:
             release_free_memory()  # (the old arrays' pages)
 
@@ -491,6 +492,11 @@ class CompiledModel(StateIndex):
                 self.skey = _resized(self.skey, n, in_place=ip)
             if not ip:
                 release_free_memory()  # (the old arrays' pages)
+        if self.pred_rows is not None and self.n_compiled + k > len(self.pred_rows):  # (rows by compile rank)
+            n, ip = max(self.n_compiled + k, int(GROWTH * len(self.pred_rows))), self._in_place
+            self.pred_rows = _resized(self.pred_rows, n, in_place=ip)
+            if self.sym_off is not None:
+                self.sym_off = _resized(self.sym_off, n, in_place=ip)
         if self._keys_on and need > len(self._key):
             self._key = _resized(self._key, max(need, int(GROWTH * len(self._key))))
         lens = np.bincount(own, minlength=k).astype(np.int64)
@@ -505,18 +511,19 @@ class CompiledModel(StateIndex):
         self.start[sids] = n0 + first
         self.length[sids] = lens
         self.rank[sids] = rank.astype(np.float64)
+        self.crank[sids] = rank
         silent = sym == SILENT
         self.n_silent[sids] = np.bincount(own[silent], minlength=k)
         if self.pred_rows is not None:
             loud = ~silent
             rows = np.bincount(own[loud] * (t + 1) + sym[loud] + 1, weights=prob[loud], minlength=k * (t + 1))
-            self.pred_rows[sids, : t + 1] = rows.reshape(k, t + 1)
+            self.pred_rows[rank, : t + 1] = rows.reshape(k, t + 1)
             la = loud & (act >= 0)
             rows = np.bincount(own[la] * t + act[la], weights=prob[la], minlength=k * t)
-            self.pred_rows[sids, t + 1 :] = rows.reshape(k, t)
+            self.pred_rows[rank, t + 1 :] = rows.reshape(k, t)
         if self.sym_off is not None:
             cnt = np.bincount(own * (t + 2) + sym + 2, minlength=k * (t + 2)).reshape(k, t + 2)
-            self.sym_off[sids, 1:] = np.cumsum(cnt, axis=1)
+            self.sym_off[rank, 1:] = np.cumsum(cnt, axis=1)
         self.n_compiled += k
         self.n_entries = need
 
@@ -700,9 +707,9 @@ class CompiledModel(StateIndex):
         state in the sorted event keys): the cost follows the events that match, not all events."""
         self.ensure(ids)
         if self.sym_off is not None:
-            st = self.start[ids]
-            lo = st + self.sym_off[ids, symbol + 2]
-            hi = st + self.sym_off[ids, symbol + 3]
+            st, rk = self.start[ids], self.crank[ids]
+            lo = st + self.sym_off[rk, symbol + 2]
+            hi = st + self.sym_off[rk, symbol + 3]
             return self._ranges(ids, w, lo, hi)
         n = self.n_entries
         base = self.rank[ids].astype(np.int64) * (self.n_terminals + 3) + (symbol + 2)
@@ -729,7 +736,7 @@ class CompiledModel(StateIndex):
         self.ensure(ids)
         if self.pred_rows is not None:
             t = self.n_terminals
-            r = w @ self.pred_rows[ids]
+            r = w @ self.pred_rows[self.crank[ids]]
             return np.asarray(r[1 : t + 1]), np.asarray(r[t + 1 :]), float(r[0])
         pos, idx = self.gather(ids) if gathered is None else gathered
         sym = self.sym[idx]
@@ -793,7 +800,7 @@ class CompiledModel(StateIndex):
             "n_states": self.n_states,
             "n_compiled": self.n_compiled,
             "n_entries": self.n_entries,
-            "n_folded": int(self._fold_ok[: self.n_states].sum()),
+            "n_folded": int(self._fold_ok.sum()),
             "memo_rows": len(self._fold_ok),
             "generation": self.generation,
             "table_bytes": self.n_bytes,
@@ -881,14 +888,19 @@ class CompiledModel(StateIndex):
         symbol ``s`` at column ``s + 1``) and of each true action behind it, missing chains folded in
         (to :data:`FOLD_TOL`, or until the walk holds more than :data:`FOLD_MAX_FRONTIER_PER_STATE` states per
         folded state, which only exploding chain spaces reach), memoised per state."""
-        self._grow_fold()
-        todo = np.unique(ids[~self._fold_ok[ids]]) if len(ids) else ids
-        if len(todo):
-            self._fold(todo.astype(np.int64))
-        return self._fold_sym[ids], self._fold_act[ids]
+        self._folded_ready(ids)
+        rk = self.crank[ids]
+        return self._fold_sym[rk], self._fold_act[rk]
+
+    def _fold_known(self, ids: IntArray) -> npt.NDArray[np.bool_]:
+        """Whether each state of ``ids`` has its folded law memoised (compiled, and folded)."""
+        rk = self.crank[ids]
+        ok = (rk >= 0) & (rk < len(self._fold_ok))
+        ok[ok] = self._fold_ok[rk[ok]]
+        return ok
 
     def _grow_fold(self) -> None:
-        ns = self.n_states
+        ns = self.n_compiled  # (rows by compile rank: only compiled states are folded)
         if len(self._fold_ok) < ns:
             m, ip = max(ns, int(GROWTH * len(self._fold_ok)), 64), self._in_place
             self._fold_sym = _resized(self._fold_sym, m, in_place=ip)
@@ -919,15 +931,16 @@ class CompiledModel(StateIndex):
             if not sil.any():
                 break
             nxt, o_, ww = self.nxt[idx[sil]], o_[sil], ww[sil]
-            self._grow_fold()  # the walk may have interned new states
-            known = self._fold_ok[nxt]
+            self._grow_fold()  # the walk may have compiled new states
+            known = self._fold_known(nxt)
             if known.any():  # a folded successor: take its folded law at once
                 nk = int(known.sum())
                 rows = np.repeat(o_[known] * (t + 1), t + 1) + np.tile(np.arange(t + 1), nk)
+                rk = self.crank[nxt[known]]
                 acc_sym += np.bincount(
-                    rows, weights=(ww[known][:, None] * self._fold_sym[nxt[known]]).ravel(), minlength=k * (t + 1)
+                    rows, weights=(ww[known][:, None] * self._fold_sym[rk]).ravel(), minlength=k * (t + 1)
                 )
-                fa = np.hstack((np.zeros((nk, 1)), self._fold_act[nxt[known]]))
+                fa = np.hstack((np.zeros((nk, 1)), self._fold_act[rk]))
                 acc_act += np.bincount(rows, weights=(ww[known][:, None] * fa).ravel(), minlength=k * (t + 1))
                 nxt, o_, ww = nxt[~known], o_[~known], ww[~known]
             if len(ww) == 0 or ww.sum() <= FOLD_TOL * k:
@@ -938,9 +951,11 @@ class CompiledModel(StateIndex):
                 break  # an exploding chain space (unordered recursion): the silent mass left is dropped
             w = np.bincount(inv, weights=ww).astype(np.float64)
             org, cur = uk // self.n_states, (uk % self.n_states).astype(np.int64)
-        self._fold_sym[todo] = acc_sym.reshape(k, t + 1)
-        self._fold_act[todo] = acc_act.reshape(k, t + 1)[:, 1:]
-        self._fold_ok[todo] = True
+        self._grow_fold()
+        rk = self.crank[todo]  # (compiled by the walk's first round)
+        self._fold_sym[rk] = acc_sym.reshape(k, t + 1)
+        self._fold_act[rk] = acc_act.reshape(k, t + 1)[:, 1:]
+        self._fold_ok[rk] = True
 
     def move_conditioned(
         self, anc: IntArray, o: int, rng: np.random.Generator, *, stratified: bool = True, silent_first: bool = False
@@ -1048,7 +1063,7 @@ class CompiledModel(StateIndex):
         acc, mark = self._scratch()
         if self.sym_off is not None:
             out: tuple[IntArray, FloatArray] = kernels().emit_offsets(
-                ids, w, symbol, self.start, self.sym_off, self.nxt, self.prob, acc, mark
+                ids, self.crank[ids], w, symbol, self.start, self.sym_off, self.nxt, self.prob, acc, mark
             )
         else:
             out = kernels().emit(ids, w, symbol, self.start, self.length, self.sym, self.nxt, self.prob, acc, mark)
@@ -1062,7 +1077,7 @@ class CompiledModel(StateIndex):
 
         self.ensure_kernel(ids)
         t = self.n_terminals
-        r = kernels().predict(ids, w, self.pred_rows)
+        r = kernels().predict(self.crank[ids], w, self.pred_rows)
         return np.asarray(r[1 : t + 1]), np.asarray(r[t + 1 :]), float(r[0])
 
     def prediction_kernel(
@@ -1081,24 +1096,24 @@ class CompiledModel(StateIndex):
                 by_sym, by_act, p_end = by_sym + s[1:], by_act + sa, p_end + float(s[0])
             return by_sym, by_act, p_end
         self.ensure_kernel(ids)
-        if len(res_i) and k.n_unfolded(res_i, self._fold_ok):
+        if len(res_i) and k.n_unfolded(self.crank[res_i], self._fold_ok):
             self._folded_ready(res_i)
         by_sym, by_act, p_end = k.prediction(
-            ids, w, self.pred_rows, res_i, res_w, self._fold_sym, self._fold_act, self.n_terminals
+            self.crank[ids], w, self.pred_rows, self.crank[res_i], res_w, self._fold_sym, self._fold_act, self.n_terminals
         )
         return by_sym, by_act, float(p_end)
 
     def _folded_ready(self, ids: IntArray) -> None:
         """Fill the folded-law memo for the states of ``ids`` not folded yet (as :meth:`folded` does)."""
-        self._grow_fold()
-        todo = np.unique(ids[~self._fold_ok[ids]]) if len(ids) else ids
+        todo = np.unique(ids[~self._fold_known(ids)]) if len(ids) else ids
         if len(todo):
             self._fold(todo.astype(np.int64))
+        self._grow_fold()
 
     def folded_symbol(self, ids: IntArray, symbol: int) -> FloatArray:
         """``folded(ids)[0][:, symbol + 1]`` without gathering the other columns."""
         self._folded_ready(ids)
-        out: FloatArray = self._fold_sym[ids, symbol + 1]
+        out: FloatArray = self._fold_sym[self.crank[ids], symbol + 1]
         return out
 
     def folded_mass_kernel(self, ids: IntArray, w: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -1107,7 +1122,8 @@ class CompiledModel(StateIndex):
 
         self._folded_ready(ids)
         k = kernels()
-        return k.predict(ids, w, self._fold_sym), k.predict(ids, w, self._fold_act)
+        rk = self.crank[ids]
+        return k.predict(rk, w, self._fold_sym), k.predict(rk, w, self._fold_act)
 
     def _rank_missed(self) -> None:
         """An order was sorted (some state not ranked): rebuild the ranks once enough keys are new (an eighth
@@ -1192,7 +1208,7 @@ class CompiledModel(StateIndex):
             while True:
                 status, ev = k.move_step(
                     cur, o, uni, stratified, silent_only, self.start, self.length, self.sym, self.nxt, self.prob,
-                    self._fold_sym, self._fold_ok,
+                    self._fold_sym, self._fold_ok, self.crank,
                 )
                 if status == 0:
                     break
