@@ -276,22 +276,7 @@ def touch(ids: Any, last_used: Any, span: Any, tick: int, mark: bool) -> int:
 def split(ids: Any, w: Any, threshold: float) -> tuple[Any, Any, Any]:
     """The states of mass at least ``threshold`` with their masses, and the masses of the others, each in the
     order given (what ``ids[keep]``, ``w[keep]``, ``w[~keep]`` give with ``keep = w >= threshold``)."""
-    n = len(w)
-    ki = np.empty(n, dtype=np.int64)
-    kw = np.empty(n, dtype=np.float64)
-    dw = np.empty(n, dtype=np.float64)
-    a = 0
-    b = 0
-    for j in range(n):
-        v = w[j]
-        if v >= threshold:
-            ki[a] = ids[j]
-            kw[a] = v
-            a += 1
-        else:
-            dw[b] = v
-            b += 1
-    return ki[:a], kw[:a], dw[:b]
+    return split_goals(ids, w, threshold, np.zeros(0, dtype=np.int64), np.zeros(0))
 
 
 @njit  # type: ignore[misc]
@@ -357,7 +342,8 @@ def goal_scaled(ids: Any, w: Any, goal: Any, scale: Any) -> Any:
 @njit  # type: ignore[misc]
 def split_goals(ids: Any, w: Any, threshold: float, goal: Any, gsum: Any) -> tuple[Any, Any, Any]:
     """:func:`split`, the masses below ``threshold`` also added to ``gsum`` per goal (in their order, from what
-    ``gsum`` held: ``gsum + numpy.bincount`` of them)."""
+    ``gsum`` held: ``gsum + numpy.bincount`` of them; an empty ``gsum``: no sums)."""
+    sums = len(gsum) > 0
     n = len(w)
     ki = np.empty(n, dtype=np.int64)
     kw = np.empty(n, dtype=np.float64)
@@ -373,7 +359,8 @@ def split_goals(ids: Any, w: Any, threshold: float, goal: Any, gsum: Any) -> tup
         else:
             dw[b] = v
             b += 1
-            gsum[goal[ids[j]]] += v
+            if sums:
+                gsum[goal[ids[j]]] += v
     return ki[:a], kw[:a], dw[:b]
 
 
