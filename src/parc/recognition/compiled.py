@@ -47,7 +47,7 @@ from parc.plan.execution import DONE, ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
 from parc.recognition.belief import FLAG_FINISHED, FLAG_TRUNCATED, FLAG_UNKNOWN_SYMBOL, GoalBelief, PlanHypothesis
 from parc.recognition.gc_pause import gc_paused, release_free_memory
-from parc.recognition.state_index import StateIndex
+from parc.recognition.state_index import StateIndex, resized
 
 __all__ = [
     "END",
@@ -114,7 +114,7 @@ class CompiledModel(StateIndex):
         small_t = execution.n_terminals < 32_000
         self._ev_dtype: type[np.integer[Any]] = (np.int16 if small_t else np.int32) if compact else np.int64
         self._id_dtype: type[np.integer[Any]] = np.int32 if compact else np.int64
-        self._in_place = compact  # (and grown in place: _resized)
+        self._in_place = compact  # (and grown in place: state_index.resized)
         # the tables' bound in bytes (:attr:`n_bytes`; None: none): past it :meth:`over_capacity` as past max_states
         self.max_bytes = max_bytes
         lib = self.library
@@ -197,17 +197,17 @@ class CompiledModel(StateIndex):
         # (``n``: the state index's doubling; the tables grow by GROWTH instead, at least to the next id)
         n = max(len(self.states) + 1, int(GROWTH * len(self.goal)), 64)
         ip = self._in_place
-        self.goal = _resized(self.goal, n, in_place=ip)
-        self.finished = _resized(self.finished, n, in_place=ip)
-        self.start = _resized(self.start, n, in_place=ip)
-        self.rank = _resized(self.rank, n, in_place=ip)
-        self.truncated = _resized(self.truncated, n, in_place=ip)
-        self.n_silent = _resized(self.n_silent, n, in_place=ip)
-        self.ckey = _resized(self.ckey, n, in_place=ip)
-        self._ck_ok = _resized(self._ck_ok, n, in_place=ip)
-        self.last_used = _resized(self.last_used, n, in_place=ip)
-        self.length = _resized(self.length, n, -1, in_place=ip)
-        self.crank = _resized(self.crank, n, -1, in_place=ip)
+        self.goal = resized(self.goal, n, in_place=ip)
+        self.finished = resized(self.finished, n, in_place=ip)
+        self.start = resized(self.start, n, in_place=ip)
+        self.rank = resized(self.rank, n, in_place=ip)
+        self.truncated = resized(self.truncated, n, in_place=ip)
+        self.n_silent = resized(self.n_silent, n, in_place=ip)
+        self.ckey = resized(self.ckey, n, in_place=ip)
+        self._ck_ok = resized(self._ck_ok, n, in_place=ip)
+        self.last_used = resized(self.last_used, n, in_place=ip)
+        self.length = resized(self.length, n, -1, in_place=ip)
+        self.crank = resized(self.crank, n, -1, in_place=ip)
         if not ip:
             release_free_memory()  # (the old arrays' pages)
 
@@ -484,21 +484,21 @@ class CompiledModel(StateIndex):
         need = n0 + m
         if need > len(self.sym):
             n, ip = max(need, int(GROWTH * len(self.sym))), self._in_place
-            self.sym = _resized(self.sym, n, in_place=ip)
-            self.act = _resized(self.act, n, in_place=ip)
-            self.nxt = _resized(self.nxt, n, in_place=ip)
-            self.prob = _resized(self.prob, n, in_place=ip)
+            self.sym = resized(self.sym, n, in_place=ip)
+            self.act = resized(self.act, n, in_place=ip)
+            self.nxt = resized(self.nxt, n, in_place=ip)
+            self.prob = resized(self.prob, n, in_place=ip)
             if self.sym_off is None:
-                self.skey = _resized(self.skey, n, in_place=ip)
+                self.skey = resized(self.skey, n, in_place=ip)
             if not ip:
                 release_free_memory()  # (the old arrays' pages)
         if self.pred_rows is not None and self.n_compiled + k > len(self.pred_rows):  # (rows by compile rank)
             n, ip = max(self.n_compiled + k, int(GROWTH * len(self.pred_rows))), self._in_place
-            self.pred_rows = _resized(self.pred_rows, n, in_place=ip)
+            self.pred_rows = resized(self.pred_rows, n, in_place=ip)
             if self.sym_off is not None:
-                self.sym_off = _resized(self.sym_off, n, in_place=ip)
+                self.sym_off = resized(self.sym_off, n, in_place=ip)
         if self._keys_on and need > len(self._key):
-            self._key = _resized(self._key, max(need, int(GROWTH * len(self._key))))
+            self._key = resized(self._key, max(need, int(GROWTH * len(self._key))))
         lens = np.bincount(own, minlength=k).astype(np.int64)
         first = np.cumsum(lens) - lens
         rank = self.n_compiled + np.arange(k, dtype=np.int64)
@@ -903,9 +903,9 @@ class CompiledModel(StateIndex):
         ns = self.n_compiled  # (rows by compile rank: only compiled states are folded)
         if len(self._fold_ok) < ns:
             m, ip = max(ns, int(GROWTH * len(self._fold_ok)), 64), self._in_place
-            self._fold_sym = _resized(self._fold_sym, m, in_place=ip)
-            self._fold_act = _resized(self._fold_act, m, in_place=ip)
-            self._fold_ok = _resized(self._fold_ok, m, in_place=ip)
+            self._fold_sym = resized(self._fold_sym, m, in_place=ip)
+            self._fold_act = resized(self._fold_act, m, in_place=ip)
+            self._fold_ok = resized(self._fold_ok, m, in_place=ip)
 
     def _fold(self, todo: IntArray) -> None:
         """Fill the memo of :meth:`folded` for the (unique, not yet folded) states ``todo``: one batched
@@ -1527,21 +1527,3 @@ def resolve_execution(
         raise ValueError(msg)
     return execution
 
-
-def _resized(a: Any, n: int, fill: int | float = 0, *, in_place: bool = False) -> Any:
-    """``a`` (1-D, or 2-D by rows) with exactly ``n`` entries (rows), the new ones ``fill`` (the tables' growth).
-    ``in_place``: ``a`` itself, reallocated (a large block is remapped, not copied beside the old one: the growth
-    holds one copy, not two), where no view of it may outlive the call (the filters' tables, read through their
-    attributes at every use)."""
-    if n <= len(a):
-        return a
-    if in_place and a.flags.owndata and a.flags.c_contiguous:
-        m = len(a)
-        a.resize((n, *a.shape[1:]), refcheck=False)  # (the new entries zeroed)
-        if fill != 0:
-            a[m:] = fill
-        release_free_memory()  # (where the block was copied: the old one's pages)
-        return a
-    new = np.full((n, *a.shape[1:]), fill, dtype=a.dtype)
-    new[: len(a)] = a
-    return new

@@ -36,8 +36,9 @@ import sys
 import numpy as np
 import numpy.typing as npt
 
-from parc.recognition.compiled import CompiledModel, FloatArray, IntArray
+from parc.recognition.compiled import GROWTH, CompiledModel, FloatArray, IntArray
 from parc.recognition.gc_pause import release_free_memory
+from parc.recognition.state_index import resized
 
 __all__ = ["DEFAULT_MAX_ENTRIES", "DEFAULT_MAX_MEMO_MB", "DEFAULT_MAX_ROW_STATES", "EmissionRows"]
 
@@ -51,7 +52,6 @@ DEFAULT_MAX_ENTRIES = 8_000_000  # entries of the rows; past it the rows are dro
 #: rebuilt: 32 MB made or4's step 30x slower), so the bound is the scale of the former 8 million entries
 DEFAULT_MAX_MEMO_MB = 160.0
 ENTRY_BYTES = 20  # a pool entry: its state id (int32), its weight and its running sum (float64)
-GROWTH = 1.5  # the pool grows by this factor (not doubled: less unused room at 10^6 states)
 # the most states one row's closure may hold (below the filter's own limit, max(4 N, 2000)): a population holding
 # a state with a wider closure walks the chains (issue 21, round 7: at 1.2M states rows of 2,500-4,000 states,
 # each compiled, cost more than the walk, bounded for the whole population; no closure of the curve's libraries
@@ -338,9 +338,9 @@ class EmissionRows:
             m = max(need, min(int(GROWTH * len(self._pool_i)), self.max_bytes // ENTRY_BYTES))
             # in place (realloc: a large block is remapped, not copied beside the old one), one array at a time; the
             # pool's arrays are the memo's own (no view of them outlives a call: the kernels only borrow them)
-            for a in (self._pool_i, self._pool_w, self._pool_c):
-                a.resize(m, refcheck=False)  # (the new entries zeroed)
-                release_free_memory()  # (where the block was copied: the old one's pages)
+            self._pool_i = resized(self._pool_i, m, in_place=True)
+            self._pool_w = resized(self._pool_w, m, in_place=True)
+            self._pool_c = resized(self._pool_c, m, in_place=True)
         first_in = np.cumsum(sizes) - sizes  # each row's first entry in ri
         starts = self._n_pool + np.cumsum(sizes + HEADER) - sizes  # each row's first entry in the pool
         at = np.repeat(starts - first_in, sizes) + np.arange(len(ri), dtype=np.int64)

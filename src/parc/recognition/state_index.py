@@ -18,6 +18,7 @@ import numpy.typing as npt
 
 from parc.plan.execution import DONE, ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
+from parc.recognition.gc_pause import release_free_memory
 
 IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
@@ -31,7 +32,25 @@ def grow(a: npt.NDArray[np.generic], need: int, fill: int | float = 0) -> npt.ND
     """``a`` with room for ``need`` entries (at least doubled, at least 64), the new ones ``fill``."""
     if need <= len(a):
         return a
-    new = np.full(max(need, 2 * len(a), 64), fill, dtype=a.dtype)
+    out: npt.NDArray[np.generic] = resized(a, max(need, 2 * len(a), 64), fill)
+    return out
+
+
+def resized(a: Any, n: int, fill: int | float = 0, *, in_place: bool = False) -> Any:
+    """``a`` (1-D, or 2-D by rows) with exactly ``n`` entries (rows), the new ones ``fill`` (the tables' growth).
+    ``in_place``: ``a`` itself, reallocated (a large block is remapped, not copied beside the old one: the growth
+    holds one copy, not two), where no view of it may outlive the call (the filters' tables and memo, read through
+    their attributes at every use)."""
+    if n <= len(a):
+        return a
+    if in_place and a.flags.owndata and a.flags.c_contiguous:
+        m = len(a)
+        a.resize((n, *a.shape[1:]), refcheck=False)  # (the new entries zeroed)
+        if fill != 0:
+            a[m:] = fill
+        release_free_memory()  # (where the block was copied: the old one's pages)
+        return a
+    new = np.full((n, *a.shape[1:]), fill, dtype=a.dtype)
     new[: len(a)] = a
     return new
 
