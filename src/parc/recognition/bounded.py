@@ -299,12 +299,13 @@ class BoundedRecognizer:
         self.cut = self.threshold
         if self.mass_cut is not None:
             self.cut = max(self.cut, self._cm.mass_floor(w, self.mass_cut))
-        if self.max_support is None and self.cut > 0 and not self.goal_mass:
-            ki, kw, dw = self._cm.split(ids, w, self.cut)
+        if self.max_support is None and self.cut > 0:
+            gd = np.zeros(self._cm.n_goals) if self.goal_mass else None
+            ki, kw, dw = self._cm.split(ids, w, self.cut) if gd is None else self._cm.split_goals(ids, w, self.cut, gd)
             if len(dw) == 0:
                 return ids, w, 0.0, None
             if len(ki):  # (else: keep the heaviest, below)
-                return ki, kw, min(float(dw.sum()), 1.0 - 1e-300), None
+                return ki, kw, min(float(dw.sum()), 1.0 - 1e-300), gd
         keep = w >= self.cut if self.cut > 0 else None
         if self.max_support is not None and len(w) > self.max_support:
             k = self.max_support

@@ -487,12 +487,7 @@ class ExactTables:
 
     def run(self, k_mod: Any, obs: IntArray, b: FloatArray, occ: FloatArray, tol: float, max_chain: int) -> int:
         """Filter ``obs`` from ``(b, occ)`` in place; the outputs are the first ``len(obs)`` rows."""
-        if len(obs) > self._size:
-            self._grow(max(len(obs), 2 * self._size))
-        k_mod.run_block(
-            obs, b, occ, self.utab, self.vtab, self.jtab, self.ctab, self.offs, self.dense_k, self.dcode, float(tol),
-            int(max_chain), self.fout, self.iout, self.work,
-        )  # fmt: skip
+        k_mod.run_block(*self.call_one(obs, b, occ, tol, max_chain).args)
         return len(obs)
 
 

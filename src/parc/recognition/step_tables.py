@@ -31,6 +31,7 @@ themselves are in step_kernels.py, the states' numbering in state_index.py.
 
 from __future__ import annotations
 
+import functools
 import operator
 from typing import Any
 
@@ -62,6 +63,7 @@ def _new_span(n: int) -> IntArray:
 
 
 _NO_GOALS = np.zeros(0)  # emit_split's per-goal sums not taken
+_NO_GOAL_IDS = np.zeros(0, dtype=np.int16)  # (and the goal column it would read: not copied)
 
 _first = operator.itemgetter(0)  # a step's action: the sort key of a state's steps (stable)
 
@@ -387,12 +389,12 @@ class StepTables(HeldStates):
                 return nxt[:0], v[:0], v[:0], z
             return (*self.split(nxt, v / z, cut), z)
         r = self._r[:, :, o]
-        gd = _NO_GOALS if goal_sum is None else goal_sum
+        gd, g = (_NO_GOALS, _NO_GOAL_IDS) if goal_sum is None else (goal_sum, self.small_goals())
         while True:  # (a state not compiled yet: compiled, then the pass again)
             ki, kw, dw, z, ok = self._k.emit_split(
                 ids, w, self.span, self.rows, self.rows_i,
                 r[0], r[1], r[2], r[3], self._x, float(self._q[o]), self._scratch(), self.last_used, self._tick, cut,
-                self.small_goals(), gd,
+                g, gd,
             )  # fmt: skip
             if ok:
                 return ki, kw, dw, float(z)
@@ -415,6 +417,20 @@ class StepTables(HeldStates):
             return out
         keep = w >= threshold
         return ids[keep], w[keep], w[~keep]
+
+    def split_goals(
+        self, ids: IntArray, w: FloatArray, threshold: float, gsum: FloatArray
+    ) -> tuple[IntArray, FloatArray, FloatArray]:
+        """:meth:`split`, the masses below ``threshold`` also added to ``gsum`` per goal (in their order: ``gsum +
+        numpy.bincount`` of them, the same floats both ways)."""
+        if self._k is not None:
+            out: tuple[IntArray, FloatArray, FloatArray] = self._k.split_goals(ids, w, threshold, self.small_goals(), gsum)
+            return out
+        got = self.split(ids, w, threshold)
+        if len(got[2]):
+            light = w < threshold
+            gsum += np.bincount(self.small_goals()[ids[light]], weights=w[light], minlength=len(gsum))
+        return got
 
     def mass_floor(self, w: FloatArray, eps: float) -> float:
         """:func:`parc.recognition.mass_cut.mass_floor` (compiled where numba is)."""
@@ -533,19 +549,7 @@ class StepTables(HeldStates):
         dropped per goal."""
         split: Split = self.split
         if goal_drop is not None:
-            gdrop: FloatArray = goal_drop
-
-            def split_by_goal(i: IntArray, v: FloatArray, f: float) -> tuple[IntArray, FloatArray, FloatArray]:
-                if self._k is not None:
-                    got: tuple[IntArray, FloatArray, FloatArray] = self._k.split_goals(i, v, f, self.small_goals(), gdrop)
-                    return got
-                out = self.split(i, v, f)
-                if len(out[2]):
-                    light = v < f
-                    gdrop[:] += np.bincount(self.small_goals()[i[light]], weights=v[light], minlength=len(gdrop))
-                return out
-
-            split = split_by_goal
+            split = functools.partial(self.split_goals, gsum=goal_drop)
 
         if mass is None:
             return self._silent_layers(ids, w, tol, floor, self.silent_aggregated, self.aggregate, split)
