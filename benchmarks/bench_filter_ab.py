@@ -121,6 +121,9 @@ def main() -> None:
         path, *env = rest.split(":")
         parsed.append((label, str(Path(path).resolve()), dict(e.split("=", 1) for e in env)))
     results: dict[str, list[dict[str, Any]]] = {label: [] for label, _, _ in parsed}
+    from _machine import describe
+
+    print(f"# machine: {describe()}", flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(args.rounds):
             for label, path, env in parsed:

@@ -205,6 +205,9 @@ def main() -> None:
             print(f"{lab}: {where} not found in the shared data: skipped", file=sys.stderr)
             libs.remove(lab)
     recs = [x for x in args.recognizers.split(",") if x]
+    from _machine import describe
+
+    print(f"# machine: {describe()}")
     print(f"# load average at start: {os.getloadavg()}; {trials} scenarios per library", flush=True)
     rows: list[dict[str, Any]] = []
     for lab in libs:
