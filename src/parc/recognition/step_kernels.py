@@ -28,14 +28,18 @@ import numpy as np
 from parc.recognition.mass_cut import FLOOR_EMIN, FLOOR_SUB
 from parc.recognition.numpy_sums import goal_sums as belief_sums  # noqa: F401  (the bounded step's belief sums)
 from parc.recognition.numpy_sums import pairwise_sum
+from parc.recognition.prefetch import prefetch
 
 njit = numba.njit(cache=True, nogil=True)
-#: the loads ahead of emit_split and silent_mass, in states: the span PF_SPAN states on, the first row PF_ROWS on
-PF_SPAN = 12
-PF_ROWS = 4
+#: the prefetches ahead of emit_split and silent_mass, in states: the span PF_SPAN states on, the rows PF_ROWS on
+PF_SPAN = 16
+PF_ROWS = 6
 #: inlined into its callers at numba's level: a call of a compiled function that takes arrays costs their reference
 #: counts (atomic operations) at every call — inside the loops over rows that was ~80 % of the emission's time
 njit_inline = numba.njit(cache=True, nogil=True, inline="always")
+
+
+U = np.uint64  # an unsigned index: numba adds no negative-index wraparound to it (fewer instructions a row)
 
 
 @njit  # type: ignore[misc]
@@ -44,9 +48,9 @@ def _flush(touched: Any, c: int, acc: Any) -> tuple[Any, Any]:
     ids = np.empty(c, dtype=np.int64)
     w = np.empty(c, dtype=np.float64)
     for j in range(c):
-        t = touched[j]
-        ids[j] = t
-        w[j] = acc[t]
+        t = U(touched[U(j)])
+        ids[U(j)] = t
+        w[U(j)] = acc[t]
         acc[t] = 0.0
     return ids, w
 
@@ -56,12 +60,33 @@ def _add(t: int, v: float, acc: Any, touched: Any, c: int) -> int:
     """``acc[t] += v`` (``v >= 0``; ``t`` < 0 only where ``v`` is 0: a row without that target), ``t`` listed in
     ``touched`` the first time a positive ``v`` meets it; the new count of touched states. Without branches: a
     branch on the masses mispredicts and stalls the scattered loads behind it (the emission was 3.3× slower with
-    ``if v > 0``); adding 0 changes no sum, and ``touched[c]`` is written always, kept only when ``c`` moves on."""
-    t = max(t, 0)
-    touched[c] = t
-    c += (acc[t] == 0.0) & (v > 0.0)
-    acc[t] += v
+    ``if v > 0``); adding 0 changes no sum, and ``touched[c]`` is written always, kept only when ``c`` moves on
+    (``touched`` has room for every state id, and one more)."""
+    u = U(max(t, 0))
+    touched[U(c)] = u
+    c += (acc[u] == 0.0) & (v > 0.0)
+    acc[u] += v
     return c  # type: ignore[no-any-return]
+
+
+@njit_inline  # type: ignore[misc]
+def _ahead(ids: Any, i: int, n: int, sp: Any, rf: Any) -> None:
+    """Prefetch the span of the state :data:`PF_SPAN` places on in ``ids`` and the first and last rows of the one
+    :data:`PF_ROWS` places on (its span prefetched ``PF_SPAN - PF_ROWS`` states ago): their cache misses overlap
+    this state's work. ``sp``, ``rf``: the span and the rows as flat views."""
+    j = U(ids[U(min(i + PF_SPAN, n - 1))])
+    prefetch(sp, U(2) * j)
+    j = U(ids[U(min(i + PF_ROWS, n - 1))])
+    r = sp[U(2) * j]
+    prefetch(rf, U(3 * max(r, 0)))
+    prefetch(rf, U(3 * max(r + sp[U(2) * j + U(1)] - 1, 0)))
+
+
+@njit  # type: ignore[misc]
+def _unwind(touched: Any, c: int, acc: Any) -> None:
+    """The scratch reset to 0 where a pass stopped (a state not compiled yet)."""
+    for j in range(c):
+        acc[U(touched[U(j)])] = 0.0
 
 
 @njit  # type: ignore[misc]
@@ -69,7 +94,7 @@ def aggregate(tgt: Any, val: Any, acc: Any) -> tuple[Any, Any]:
     """Sums of ``val`` per state of ``tgt`` (in the order given), the states of positive sum in the order of
     their first appearance."""
     m = len(tgt)
-    touched = np.empty(m, dtype=np.int64)
+    touched = np.empty(m + 1, dtype=np.int64)
     c = 0
     for i in range(m):
         c = _add(tgt[i], val[i], acc, touched, c)
@@ -77,108 +102,89 @@ def aggregate(tgt: Any, val: Any, acc: Any) -> tuple[Any, Any]:
 
 
 @njit  # type: ignore[misc]
-def silent(ids: Any, w: Any, span: Any, rows: Any, rows_i: Any, miss: Any, acc: Any) -> tuple[Any, Any]:
-    """:meth:`StepTables.silent`, aggregated (:meth:`StepTables.aggregate`)."""
-    total = 0
-    for i in range(len(ids)):
-        total += span[ids[i], 1]
-    touched = np.empty(total, dtype=np.int64)
-    c = 0
-    for i in range(len(ids)):
-        s = span[ids[i], 0]
-        wi = w[i]
-        for row in range(s, s + span[ids[i], 1]):
-            c = _add(rows_i[row, 3], wi * (rows[row, 0] * miss[rows_i[row, 2]]), acc, touched, c)
-    return _flush(touched, c, acc)
+def silent(ids: Any, w: Any, span: Any, rows: Any, rows_i: Any, miss: Any, acc: Any, touched: Any) -> tuple[Any, Any]:
+    """:meth:`StepTables.silent`, aggregated (:meth:`StepTables.aggregate`); every state of ``ids`` compiled."""
+    i_out, w_out, _, _ = silent_mass(ids, w, span, rows, rows_i, miss, acc, touched, 1)
+    return i_out, w_out
 
 
 @njit  # type: ignore[misc]
 def silent_mass(
-    ids: Any, w: Any, span: Any, rows: Any, rows_i: Any, miss: Any, acc: Any, n_act: int
+    ids: Any, w: Any, span: Any, rows: Any, rows_i: Any, miss: Any, acc: Any, touched: Any, n_act: int
 ) -> tuple[Any, Any, Any, bool]:
-    """:func:`silent` and :func:`mass_by_action` of the same states in one pass over their rows; the fourth value
-    False (and nothing computed) when a state of ``ids`` is not compiled yet (the first pass, which sizes the
-    output, reads every state's row count anyway: :func:`touch` is not needed before)."""
-    total = 0
-    new = 0
-    for i in range(len(ids)):
-        k = span[ids[i], 1]
-        new += k < 0
-        total += k
-    if new > 0:
-        return np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0), False
-    touched = np.empty(total, dtype=np.int64)
+    """:func:`silent` and :func:`mass_by_action` of the same states in one pass over their rows (``n_act`` 1: the
+    mass not taken); the fourth value False (nothing computed, the scratch left zeroed) when a state of ``ids``
+    is not compiled yet. ``touched``: a scratch of an int per state id, and one more."""
     m = np.zeros(n_act)
+    by_act = n_act > 1
     c = 0
     n = len(ids)
-    pf = 0
+    sp, rf, ri = span.reshape(-1), rows.reshape(-1), rows_i.reshape(-1)
     for i in range(n):
-        pf += span[ids[min(i + PF_SPAN, n - 1)], 0]  # loads ahead, as in emit_split
-        pf += rows_i[span[ids[min(i + PF_ROWS, n - 1)], 0], 3]
-        s = span[ids[i], 0]
-        wi = w[i]
-        for row in range(s, s + span[ids[i], 1]):
-            a = rows_i[row, 2]
-            p = rows[row, 0]
-            m[a] += wi * p
-            c = _add(rows_i[row, 3], wi * (p * miss[a]), acc, touched, c)
-    acc[-1] += 0.0 * pf
+        _ahead(ids, i, n, sp, rf)
+        s_id = U(ids[U(i)])
+        s = sp[U(2) * s_id]
+        k = sp[U(2) * s_id + U(1)]
+        if k < 0:
+            _unwind(touched, c, acc)
+            return np.zeros(0, dtype=np.int64), np.zeros(0), m, False
+        wi = w[U(i)]
+        for row in range(s, s + k):
+            b = U(6 * row)
+            a = U(ri[b + U(2)])
+            p = rf[U(3 * row)]
+            if by_act:
+                m[a] += wi * p
+            c = _add(ri[b + U(3)], wi * (p * miss[a]), acc, touched, c)
     ids_out, w_out = _flush(touched, c, acc)
     return ids_out, w_out, m, True
 
 
 @njit  # type: ignore[misc]
 def emit_split(
-    ids: Any, w: Any, span: Any, rows: Any, rows_i: Any,
-    r0: Any, r1: Any, r2: Any, r3: Any, x: Any, qo: float, acc: Any,
+    ids: Any, w: Any, span: Any, rows: Any, rows_i: Any, rate: Any, qo: float, acc: Any, touched: Any,
     last_used: Any, tick: int, cut: float, goal: Any, gsum: Any,
 ) -> tuple[Any, Any, Any, float, bool]:  # fmt: skip
-    """:meth:`StepTables.emit` of the symbol whose rates per action are ``r0..r3`` (and ``qo``), aggregated
-    (:meth:`StepTables.aggregate`), then normalised and cut in the same pass as the scratch is read back: the states of
-    normalised mass at least ``cut`` with those masses, the normalised masses of the others, and the evidence
-    ``z`` (numpy's pairwise sum of the aggregated masses: what ``w.sum()``, ``w / z`` and :func:`split` give). The
-    first pass marks the states used at ``tick`` (:func:`touch`); the fifth value False (nothing computed past it)
-    when one of them is not compiled yet. ``z`` not positive: nothing cut (the caller stops there). ``gsum``
-    (zeros, one per goal) receives the emission's mass per goal of the source state (``goal``: the goal of each
-    state id; an emission never changes the goal): each source state's events summed in row order from 0, then
-    those sums per goal in the order of ``ids`` (what ``numpy.bincount`` gives, twice); an empty ``gsum``: not
-    taken (one read of ``goal`` per source state where it is, none per target)."""
-    total = 0
-    new = 0
-    for i in range(len(ids)):
-        s = ids[i]
-        last_used[s] = tick
-        k = span[s, 1]
-        new += k < 0
-        total += 2 * k
-    e = np.zeros(0, dtype=np.int64)
-    if new > 0:
-        return e, np.zeros(0), np.zeros(0), 0.0, False
-    touched = np.empty(total, dtype=np.int64)
+    """:meth:`StepTables.emit` of the symbol whose rates per action are ``rate`` (``r0..r3`` of
+    :class:`~parc.recognition.step_rates.StepRates` and ``x``, five floats an action side by side) and ``qo``,
+    aggregated (:meth:`StepTables.aggregate`), then normalised and cut in the same pass as the scratch is read
+    back: the states of normalised mass at least ``cut`` with those masses, the normalised masses of the others,
+    and the evidence ``z`` (numpy's pairwise sum of the aggregated masses: what ``w.sum()``, ``w / z`` and
+    :func:`split` give). The states read are marked used at ``tick``; the fifth value False (nothing computed,
+    the scratch left zeroed) when one of them is not compiled yet. ``z`` not positive: nothing cut (the caller
+    stops there). ``gsum`` (zeros, one per goal) receives the emission's mass per goal of the source state
+    (``goal``: the goal of each state id; an emission never changes the goal): each source state's events summed
+    in row order from 0, then those sums per goal in the order of ``ids`` (what ``numpy.bincount`` gives, twice);
+    an empty ``gsum``: not taken (one read of ``goal`` per source state where it is, none per target).
+    ``touched``: a scratch of an int per state id, and one more."""
     c = 0
     n = len(ids)
-    pf = 0
     by_goal = len(gsum) > 0
+    e = np.zeros(0, dtype=np.int64)
+    sp, rf, ri = span.reshape(-1), rows.reshape(-1), rows_i.reshape(-1)
     for i in range(n):
-        # loads ahead (their values unused): the span of a state PF_SPAN on, the rows of one PF_ROWS on (its span
-        # loaded PF_SPAN - PF_ROWS states ago), so that their cache misses overlap this state's work
-        pf += span[ids[min(i + PF_SPAN, n - 1)], 0]
-        pf += rows_i[span[ids[min(i + PF_ROWS, n - 1)], 0], 3]
-        s = span[ids[i], 0]
-        wi = w[i]
+        _ahead(ids, i, n, sp, rf)
+        s_id = U(ids[U(i)])
+        last_used[s_id] = tick
+        s = sp[U(2) * s_id]
+        k = sp[U(2) * s_id + U(1)]
+        if k < 0:
+            _unwind(touched, c, acc)
+            return e, np.zeros(0), np.zeros(0), 0.0, False
+        wi = w[U(i)]
         si = 0.0
-        for row in range(s, s + span[ids[i], 1]):
-            a = rows_i[row, 2]
-            p = rows[row, 0]
-            v1 = wi * ((p * r0[a]) * r1[a] + (p * r2[a]) * r3[a])
-            v2 = wi * ((p * x[a]) * qo)
-            c = _add(rows_i[row, 3], v1, acc, touched, c)
-            c = _add(rows_i[row, 4], v2, acc, touched, c)
+        for row in range(s, s + k):
+            b = U(6 * row)
+            a = U(5 * ri[b + U(2)])
+            p = rf[U(3 * row)]
+            v1 = wi * ((p * rate[a]) * rate[a + U(1)] + (p * rate[a + U(2)]) * rate[a + U(3)])
+            v2 = wi * ((p * rate[a + U(4)]) * qo)
+            c = _add(ri[b + U(3)], v1, acc, touched, c)
+            c = _add(ri[b + U(4)], v2, acc, touched, c)
             si += v1
             si += v2
         if by_goal:
-            gsum[goal[ids[i]]] += si
-    acc[-1] += 0.0 * pf  # (keeps the loads ahead; adding 0 changes no sum)
+            gsum[U(goal[s_id])] += si
     out_i, out_w = _flush(touched, c, acc)
     z = 0.0 + pairwise_sum(out_w, 0, c)
     if not z > 0:
@@ -201,14 +207,80 @@ def emit_split(
 
 
 @njit  # type: ignore[misc]
+def closure(
+    ids: Any, w: Any, span: Any, rows: Any, rows_i: Any, miss: Any, acc: Any, touched: Any, n_act: int,
+    tol: float, floor: float, max_chain: int, goal: Any, gdrop: Any,
+) -> tuple[Any, Any, float, Any, Any]:  # fmt: skip
+    """:meth:`StepTables.closure` with its mass by action, in one call: the layers of :func:`silent_mass`, each
+    cut at ``floor`` by :func:`split_goals` (``floor > 0``; the masses dropped added to ``gdrop`` per goal, where
+    not empty), until a layer's mass (numpy's pairwise sum) is at most ``tol`` times the start's or ``max_chain``
+    layers, then the start and the layers aggregated in that order (:func:`aggregate`): what
+    :meth:`StateIndex._silent_layers` computes with these loops, and the layers' masses by action summed in
+    order (``m0 + m1 + ...``, as the recognizer sums them). Returns ``(ids, w, dropped, mass, todo)``: the start
+    arrays themselves where no layer moved anything, ``todo`` empty; or, where a layer meets a state not compiled
+    yet, that layer's states as ``todo`` (nothing else computed, ``gdrop`` untouched: compile them, call again)."""
+    e = np.zeros(0, dtype=np.int64)
+    total = 0.0 + pairwise_sum(w, 0, len(w))
+    dropped = 0.0
+    gd = gdrop.copy()
+    parts_i = [ids]
+    parts_w = [w]
+    cur_i, cur_w = ids, w
+    mass = np.zeros(n_act)
+    first = True
+    tail = True
+    for _ in range(max_chain):
+        oi, ow, m, ok = silent_mass(cur_i, cur_w, span, rows, rows_i, miss, acc, touched, n_act)
+        if not ok:
+            return e, ow, 0.0, mass, cur_i.copy()
+        if first:
+            mass = m
+            first = False
+        else:
+            mass = mass + m
+        cur_i, cur_w = oi, ow
+        if len(cur_i) == 0:
+            tail = False
+            break
+        if floor > 0:
+            ki, kw, dw = split_goals(cur_i, cur_w, floor, goal, gd)
+            if len(dw):
+                dropped += 0.0 + pairwise_sum(dw, 0, len(dw))
+                cur_i, cur_w = ki, kw
+        sm = 0.0 + pairwise_sum(cur_w, 0, len(cur_w))
+        if sm <= 0:
+            tail = False
+            break
+        parts_i.append(cur_i)
+        parts_w.append(cur_w)
+        if sm <= tol * total:
+            break
+    if tail:  # (the last layer not moved on: its mass by action)
+        m = mass_by_action(cur_i, cur_w, span, rows, rows_i, n_act)
+        mass = m if first else mass + m
+    gdrop[:] = gd
+    if len(parts_i) == 1:
+        return ids, w, dropped, mass, e
+    c = 0
+    for j in range(len(parts_i)):
+        pi, pw = parts_i[j], parts_w[j]
+        for q in range(len(pi)):
+            c = _add(pi[q], pw[q], acc, touched, c)
+    occ_i, occ_w = _flush(touched, c, acc)
+    return occ_i, occ_w, dropped, mass, e
+
+
+@njit  # type: ignore[misc]
 def mass_by_action(ids: Any, w: Any, span: Any, rows: Any, rows_i: Any, n_act: int) -> Any:
     """``Σ w · p`` per action index of the steps of ``ids`` (in row order, as :func:`numpy.bincount`)."""
     out = np.zeros(n_act)
+    sp, rf, ri = span.reshape(-1), rows.reshape(-1), rows_i.reshape(-1)
     for i in range(len(ids)):
-        s = span[ids[i], 0]
-        wi = w[i]
-        for row in range(s, s + span[ids[i], 1]):
-            out[rows_i[row, 2]] += wi * rows[row, 0]
+        s_id = U(ids[U(i)])
+        s = sp[U(2) * s_id]
+        wi = w[U(i)]
+        for row in range(s, s + sp[U(2) * s_id + U(1)]):
+            out[U(ri[U(6 * row) + U(2)])] += wi * rf[U(3 * row)]
     return out
 
 

@@ -86,6 +86,11 @@ class StepTables(HeldStates):
         self._r, self._x, self._q, self._miss = rates.r, rates.x, rates.q, rates.miss
         self._held_flag, self._next_flag = rates.held_flag, rates.next_flag
         self._emit_row, self._end = rates.emit_row, rates.end
+        # per observed symbol o, the compiled emission's rates: r[0..3][a, o] and x[a], five floats an action side by side
+        rate = np.empty((t, t + 2, 5))
+        rate[:, :, :4] = self._r.transpose(2, 1, 0)
+        rate[:, :, 4] = self._x
+        self._rate = rate.reshape(t, -1)
         self._describe: dict[int, tuple[str, tuple[str, ...]]] = {}
         self._m = t + 2  # held states' keys: id of the state without the action pending · m + the action
         self._held = HeldIndex(self._k)
@@ -112,6 +117,7 @@ class StepTables(HeldStates):
         self.n_compiled = 0
         self.n_rows = 0
         self._acc = np.zeros(0)  # the compiled loops' scratch: a sum per state id (0: not met yet), left zeroed
+        self._touched = np.zeros(0, dtype=np.int32)  # and the states they met, in order (an id per state id, and one)
         self._describe.clear()
         self.generation += 1
 
@@ -369,6 +375,7 @@ class StepTables(HeldStates):
     def _scratch(self) -> FloatArray:
         if len(self._acc) < len(self.goal):
             self._acc = np.zeros(len(self.goal))
+            self._touched = np.zeros(len(self.goal) + 1, dtype=np.int32)
         return self._acc
 
     def emit_split(
@@ -388,13 +395,12 @@ class StepTables(HeldStates):
             if not z > 0:
                 return nxt[:0], v[:0], v[:0], z
             return (*self.split(nxt, v / z, cut), z)
-        r = self._r[:, :, o]
         gd, g = (_NO_GOALS, _NO_GOAL_IDS) if goal_sum is None else (goal_sum, self.small_goals())
         while True:  # (a state not compiled yet: compiled, then the pass again)
+            acc = self._scratch()
             ki, kw, dw, z, ok = self._k.emit_split(
-                ids, w, self.span, self.rows, self.rows_i,
-                r[0], r[1], r[2], r[3], self._x, float(self._q[o]), self._scratch(), self.last_used, self._tick, cut,
-                g, gd,
+                ids, w, self.span, self.rows, self.rows_i, self._rate[o], float(self._q[o]), acc, self._touched,
+                self.last_used, self._tick, cut, g, gd,
             )  # fmt: skip
             if ok:
                 return ki, kw, dw, float(z)
@@ -405,8 +411,9 @@ class StepTables(HeldStates):
         if self._k is None:
             return self.aggregate(*self.silent(ids, w))
         self.ensure(ids, mark=False)
+        acc = self._scratch()
         out: tuple[IntArray, FloatArray] = self._k.silent(
-            ids, w, self.span, self.rows, self.rows_i, self._miss, self._scratch()
+            ids, w, self.span, self.rows, self.rows_i, self._miss, acc, self._touched
         )
         return out
 
@@ -544,8 +551,10 @@ class StepTables(HeldStates):
         result aggregated by :meth:`aggregate` (so in an order that does not depend on the ids); with ``floor > 0``
         a layer's states (after the first) lighter than ``floor`` are dropped with every chain through them, the
         third value being the mass dropped. ``mass``, where given, receives the :meth:`mass_by_action` of every
-        layer (the first included; read with the layer's silent moves, in one pass): their sum is the
-        occupancy's, for :meth:`predict_from`. ``goal_drop`` (zeros, one per goal), where given, receives the mass
+        layer (the first included; read with the layer's silent moves, in one pass), or with numba their sum
+        already taken in order (``m0 + m1 + ...``: one vector, the same floats as summing the list): the
+        occupancy's, for :meth:`predict_from`; then the layers run in one compiled call
+        (:func:`step_kernels.closure`). ``goal_drop`` (zeros, one per goal), where given, receives the mass
         dropped per goal."""
         split: Split = self.split
         if goal_drop is not None:
@@ -553,21 +562,34 @@ class StepTables(HeldStates):
 
         if mass is None:
             return self._silent_layers(ids, w, tol, floor, self.silent_aggregated, self.aggregate, split)
-        n = self.n_terminals + 2
+        if self._k is not None:
+            return self._closure_compiled(ids, w, tol, floor, mass, goal_drop)
 
         def silent(i: IntArray, v: FloatArray) -> tuple[IntArray, FloatArray]:
-            if self._k is None:
-                mass.append(self.mass_by_action(i, v))
-                return self.aggregate(*self.silent(i, v))
-            k = self._k
-            while True:  # (a state not compiled yet: compiled, then the pass again)
-                oi, ow, m, ok = k.silent_mass(i, v, self.span, self.rows, self.rows_i, self._miss, self._scratch(), n)
-                if ok:
-                    mass.append(m)
-                    return oi, ow
-                self.ensure(i, mark=False)
+            mass.append(self.mass_by_action(i, v))
+            return self.aggregate(*self.silent(i, v))
 
         def tail(i: IntArray, v: FloatArray) -> None:
             mass.append(self.mass_by_action(i, v))
 
         return self._silent_layers(ids, w, tol, floor, silent, self.aggregate, split, tail)
+
+    def _closure_compiled(
+        self, ids: IntArray, w: FloatArray, tol: float, floor: float, mass: list[FloatArray], goal_drop: FloatArray | None
+    ) -> tuple[IntArray, FloatArray, float]:
+        """:meth:`closure` in one compiled call (:func:`step_kernels.closure`: the same layers, the same floats),
+        ``mass`` receiving the layers' masses by action already summed (one vector: what the recognizer's sum of
+        the list gives)."""
+        assert self._k is not None
+        n = self.n_terminals + 2
+        while True:  # (a layer with a state not compiled yet: compiled, then the call again)
+            g, gd = (_NO_GOAL_IDS, _NO_GOALS) if goal_drop is None else (self.small_goals(), goal_drop)
+            acc = self._scratch()
+            oi, ow, dropped, m, todo = self._k.closure(
+                ids, w, self.span, self.rows, self.rows_i, self._miss, acc, self._touched, n,
+                tol, floor, self.max_chain, g, gd,
+            )  # fmt: skip
+            if len(todo) == 0:
+                mass.append(m)
+                return oi, ow, float(dropped)
+            self.ensure(todo, mark=False)
