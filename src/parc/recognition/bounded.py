@@ -344,7 +344,7 @@ class BoundedRecognizer:
             self._ids,
             self._w,
             self._prediction(),
-            sums=cm.belief_sums(self._ids, self._w),
+            sums=cm.belief_sums(self._ids, self._w, self.explain_k),
             n_observations=self._n,
             time_ns=time_ns,
             flags=flags,

@@ -26,7 +26,7 @@ import numba  # type: ignore[import-untyped,import-not-found,unused-ignore]
 import numpy as np
 
 from parc.recognition.mass_cut import FLOOR_EMIN, FLOOR_SUB
-from parc.recognition.numpy_sums import goal_sums as belief_sums  # noqa: F401  (the bounded step's belief sums)
+from parc.recognition.numpy_sums import goal_sums
 from parc.recognition.numpy_sums import pairwise_sum
 from parc.recognition.prefetch import prefetch
 
@@ -185,7 +185,11 @@ def emit_split(
             si += v2
         if by_goal:
             gsum[U(goal[s_id])] += si
-    out_i, out_w = _flush(touched, c, acc)
+    out_w = np.empty(c, dtype=np.float64)  # (_flush without its copy of the ids: read from touched below)
+    for j in range(c):
+        t = U(touched[U(j)])
+        out_w[U(j)] = acc[t]
+        acc[t] = 0.0
     z = 0.0 + pairwise_sum(out_w, 0, c)
     if not z > 0:
         return e, np.zeros(0), np.zeros(0), z, True
@@ -195,13 +199,13 @@ def emit_split(
     a = 0
     b = 0
     for j in range(c):
-        v = out_w[j] / z
+        v = out_w[U(j)] / z
         if v >= cut:
-            ki[a] = out_i[j]
-            kw[a] = v
+            ki[U(a)] = touched[U(j)]
+            kw[U(a)] = v
             a += 1
         else:
-            dw[b] = v
+            dw[U(b)] = v
             b += 1
     return ki[:a], kw[:a], dw[:b], z, True
 
@@ -394,24 +398,6 @@ def bucket_edge(j: int) -> float:
 
 
 @njit  # type: ignore[misc]
-def goal_kept(ids: Any, w: Any, goal: Any, n_goals: int) -> Any:
-    """``Σ w`` per goal of the states ``ids`` (in the order given, from 0: what :func:`numpy.bincount` gives)."""
-    out = np.zeros(n_goals)
-    for j in range(len(ids)):
-        out[goal[ids[j]]] += w[j]
-    return out
-
-
-@njit  # type: ignore[misc]
-def goal_scaled(ids: Any, w: Any, goal: Any, scale: Any) -> Any:
-    """``w * scale[goal[ids]]``."""
-    out = np.empty(len(w))
-    for j in range(len(ids)):
-        out[j] = w[j] * scale[goal[ids[j]]]
-    return out
-
-
-@njit  # type: ignore[misc]
 def split_goals(ids: Any, w: Any, threshold: float, goal: Any, gsum: Any) -> tuple[Any, Any, Any]:
     """:func:`split`, the masses below ``threshold`` also added to ``gsum`` per goal (in their order, from what
     ``gsum`` held: ``gsum + numpy.bincount`` of them; an empty ``gsum``: no sums)."""
@@ -438,14 +424,67 @@ def split_goals(ids: Any, w: Any, threshold: float, goal: Any, gsum: Any) -> tup
 
 @njit  # type: ignore[misc]
 def goal_give_back(ids: Any, w: Any, goal: Any, gd: Any, total: bool) -> tuple[Any, Any]:
-    """:func:`goal_kept`, then ``w`` scaled per goal so that each goal holds its kept mass plus ``gd`` (with ``total``:
+    """``Σ w`` per goal of the states ``ids`` (in the order given, from 0: what :func:`numpy.bincount` gives), then
+    ``w`` scaled per goal so that each goal holds its kept mass plus ``gd`` (with ``total``:
     ``gd`` is what the goal held, the kept mass taken off, at least 0; a goal with nothing kept gets nothing): the
     scaled masses and what each goal got back (the numpy path's elementwise operations, in one call)."""
-    kept = goal_kept(ids, w, goal, len(gd))
+    n = len(ids)
+    gi = np.empty(n, dtype=np.int64)  # the goals read once (scattered), then again in order
+    kept = np.zeros(len(gd))
+    for j in range(n):
+        q = U(goal[U(ids[U(j)])])
+        gi[U(j)] = q
+        kept[q] += w[U(j)]
     back = np.zeros(len(gd))
     scale = np.empty(len(gd))
     for k in range(len(gd)):
         b = max(gd[k] - kept[k], 0.0) if total else gd[k]
         back[k] = b if kept[k] > 0 else 0.0
         scale[k] = (kept[k] + back[k]) / (kept[k] if kept[k] > 0 else 1.0)
-    return goal_scaled(ids, w, goal, scale), back
+    out = np.empty(n)
+    for j in range(n):
+        out[U(j)] = w[U(j)] * scale[U(gi[U(j)])]
+    return out, back
+
+
+@njit  # type: ignore[misc]
+def heaviest(ids: Any, w: Any, k: int) -> tuple[Any, bool]:
+    """The positions of the ``k`` heaviest entries of ``(ids, w)`` (``w >= 0``, more than ``k`` entries), by
+    weight (descending) then id — what :func:`parc.recognition.compiled.make_belief` takes with
+    ``numpy.argpartition`` and ``numpy.lexsort`` — and True; or False where that choice is not unique (the
+    ``k``-th heaviest mass equal to the next one: ``argpartition``'s choice among them is its own, left to it)."""
+    kk = k + 1
+    vals = np.full(kk, -1.0)  # the k + 1 heaviest masses so far, descending, and their positions
+    pos = np.full(kk, -1, dtype=np.int64)
+    for i in range(len(w)):
+        x = w[i]
+        if x > vals[kk - 1]:
+            p = kk - 1
+            while p > 0 and vals[p - 1] < x:
+                vals[p] = vals[p - 1]
+                pos[p] = pos[p - 1]
+                p -= 1
+            vals[p] = x
+            pos[p] = i
+    top = pos[:k].copy()
+    if pos[k] < 0 or not vals[k - 1] > vals[k]:
+        return top, False
+    for a in range(1, k):  # by weight then id (equal weights among the k: the smaller id first)
+        b = a
+        while b > 0 and (w[top[b - 1]] < w[top[b]] or (w[top[b - 1]] == w[top[b]] and ids[top[b - 1]] > ids[top[b]])):
+            top[b - 1], top[b] = top[b], top[b - 1]
+            b -= 1
+    return top, True
+
+
+@njit  # type: ignore[misc]
+def belief_sums(
+    ids: Any, w: Any, goal: Any, finished: Any, n_goals: int, k: int
+) -> tuple[float, Any, float, Any, bool]:
+    """:func:`parc.recognition.numpy_sums.goal_sums` (the belief's total, P(goal), P(finished)) and, with
+    ``k > 0`` and more than ``k`` entries, :func:`heaviest` (else: empty, False)."""
+    total, g, fin = goal_sums(ids, w, goal, finished, n_goals)
+    if k > 0 and len(w) > k:
+        top, ok = heaviest(ids, w, k)
+        return total, g, fin, top, ok
+    return total, g, fin, np.zeros(0, dtype=np.int64), False

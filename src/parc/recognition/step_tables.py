@@ -443,14 +443,17 @@ class StepTables(HeldStates):
         """:func:`parc.recognition.mass_cut.mass_floor` (compiled where numba is)."""
         return mass_floor(w, eps, self._k)
 
-    def belief_sums(self, ids: IntArray, w: FloatArray) -> tuple[float, FloatArray, float, None] | None:
+    def belief_sums(
+        self, ids: IntArray, w: FloatArray, k: int = 0
+    ) -> tuple[float, FloatArray, float, IntArray | None] | None:
         """:func:`~parc.recognition.compiled.make_belief`'s sums in one compiled loop (the same bits: total, P(goal),
-        P(finished); the heaviest entries left to it, whose choice among equal masses does not read the ids), or
-        None without numba (make_belief takes them)."""
+        P(finished), and with ``k`` the positions of the ``k`` heaviest entries where they are the only choice,
+        :func:`step_kernels.heaviest`; else None, left to make_belief, whose choice among equal masses does not
+        read the ids), or None without numba (make_belief takes them)."""
         if self._k is None or len(ids) == 0:
             return None
-        total, g, fin = self._k.belief_sums(ids, w, self.goal, self.finished, self.n_goals)
-        return float(total), g, float(fin), None
+        total, g, fin, top, ok = self._k.belief_sums(ids, w, self.small_goals(), self.finished, self.n_goals, k)
+        return float(total), g, float(fin), top if ok else None
 
     def aggregate(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray]:
         """Sum the masses of equal ids (each sum in the order given, from 0); the states of positive sum in
