@@ -12,7 +12,8 @@ Imported only by the compiled loops (numba, the optional ``fast`` extra).
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Callable
+from typing import Any, cast
 
 from llvmlite import ir  # type: ignore[import-untyped,import-not-found,unused-ignore]
 from llvmlite.binding import llvm_version_info  # type: ignore[import-untyped,import-not-found,unused-ignore]
@@ -27,7 +28,7 @@ _NAME = "llvm.prefetch.p0" if llvm_version_info[0] >= 17 else "llvm.prefetch.p0i
 
 
 @intrinsic  # type: ignore[misc]
-def prefetch(typingctx: Any, arr: Any, idx: Any) -> Any:
+def _prefetch(typingctx: Any, arr: Any, idx: Any) -> Any:
     """``prefetch(a, i)`` in a compiled function: the cache line of ``a[i]`` (a 1-D array, ``0 <= i < len(a)``;
     no wraparound, no bounds check: the callers clamp ``i``) loaded into every cache level, for reading; returns
     nothing."""
@@ -39,12 +40,12 @@ def prefetch(typingctx: Any, arr: Any, idx: Any) -> Any:
         aty, ity = signature.args
         ary = context.make_array(aty)(context, builder, args[0])
         i = context.cast(builder, args[1], ity, types.intp)
-        ptr = cgutils.get_item_pointer2(
+        ptr = cgutils.get_item_pointer2(  # type: ignore[no-untyped-call,unused-ignore]
             context,
             builder,
             data=ary.data,
-            shape=cgutils.unpack_tuple(builder, ary.shape),
-            strides=cgutils.unpack_tuple(builder, ary.strides),
+            shape=cgutils.unpack_tuple(builder, ary.shape),  # type: ignore[no-untyped-call,unused-ignore]
+            strides=cgutils.unpack_tuple(builder, ary.strides),  # type: ignore[no-untyped-call,unused-ignore]
             layout=aty.layout,
             inds=[i],
             wraparound=False,
@@ -52,8 +53,12 @@ def prefetch(typingctx: Any, arr: Any, idx: Any) -> Any:
         )
         i8p, i32 = ir.IntType(8).as_pointer(), ir.IntType(32)
         fnty = ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32])
-        fn = cgutils.get_or_insert_function(builder.module, fnty, _NAME)
+        fn = cgutils.get_or_insert_function(builder.module, fnty, _NAME)  # type: ignore[no-untyped-call,unused-ignore]
         builder.call(fn, [builder.bitcast(ptr, i8p), i32(0), i32(3), i32(1)])  # read, keep in every level, data
         return context.get_dummy_value()
 
     return sig, codegen
+
+
+#: :func:`_prefetch` as the compiled code calls it: ``prefetch(a, i)``
+prefetch = cast("Callable[[Any, Any], None]", _prefetch)

@@ -14,7 +14,16 @@ The tables' layout (:class:`~parc.recognition.step_tables.StepTables`): ``span[s
 of state ``s``; a row is three float64 words, ``rows[r, 0]`` its probability and, read as int32
 (``rows_i``, the same memory), ``rows_i[r, 2]`` its action, ``rows_i[r, 3]`` its next state, ``rows_i[r, 4]``
 the held state — side by side, so that a state's rows are one or two cache lines: the step is bound by memory
-latency (the states a step reads are scattered over tables larger than the cache).
+latency (the states a step reads are scattered over tables larger than the cache). So the loops over a belief
+prefetch the span and the rows of the states a few places on (:mod:`parc.recognition.prefetch`), read the tables
+through flat views with unsigned indices (no negative-index wraparound: about half the instructions a row) and
+the emission's rates of the observed symbol side by side per action; the scratch keeps, beside its sum per state
+id, the states it met (``touched``, an int per state id: no sizing pass, no allocation per call); and the closure
+runs all its layers and their aggregation in one call (:func:`closure`; round 9: 2x at 10^6 states, the same bits;
+tests/recognition/test_step_kernels.py checks the closure, the heaviest entries and the give-back against numpy).
+
+Size: one role, every loop of the bounded step over one layout (the flat views' index arithmetic, the scratch's
+protocol and the prefetch distances in one place), the held states' hash table and the goals' sums beside them.
 """
 
 from __future__ import annotations
@@ -26,8 +35,7 @@ import numba  # type: ignore[import-untyped,import-not-found,unused-ignore]
 import numpy as np
 
 from parc.recognition.mass_cut import FLOOR_EMIN, FLOOR_SUB
-from parc.recognition.numpy_sums import goal_sums
-from parc.recognition.numpy_sums import pairwise_sum
+from parc.recognition.numpy_sums import goal_sums, pairwise_sum
 from parc.recognition.prefetch import prefetch
 
 njit = numba.njit(cache=True, nogil=True)
@@ -80,6 +88,15 @@ def _ahead(ids: Any, i: int, n: int, sp: Any, rf: Any) -> None:
     r = sp[U(2) * j]
     prefetch(rf, U(3 * max(r, 0)))
     prefetch(rf, U(3 * max(r + sp[U(2) * j + U(1)] - 1, 0)))
+
+
+@njit  # type: ignore[misc]
+def _n_new(ids: Any, span: Any) -> int:
+    """The number of the states ``ids`` not compiled yet."""
+    n = 0
+    for i in range(len(ids)):
+        n += span[ids[i], 1] < 0
+    return n
 
 
 @njit  # type: ignore[misc]
@@ -196,18 +213,18 @@ def emit_split(
     ki = np.empty(c, dtype=np.int64)
     kw = np.empty(c, dtype=np.float64)
     dw = np.empty(c, dtype=np.float64)
-    a = 0
-    b = 0
+    nk = 0
+    nd = 0
     for j in range(c):
         v = out_w[U(j)] / z
         if v >= cut:
-            ki[U(a)] = touched[U(j)]
-            kw[U(a)] = v
-            a += 1
+            ki[U(nk)] = touched[U(j)]
+            kw[U(nk)] = v
+            nk += 1
         else:
-            dw[U(b)] = v
-            b += 1
-    return ki[:a], kw[:a], dw[:b], z, True
+            dw[U(nd)] = v
+            nd += 1
+    return ki[:nk], kw[:nk], dw[:nd], z, True
 
 
 @njit  # type: ignore[misc]
@@ -259,7 +276,9 @@ def closure(
         parts_w.append(cur_w)
         if sm <= tol * total:
             break
-    if tail:  # (the last layer not moved on: its mass by action)
+    if tail:  # (the last layer not moved on: its mass by action, from its rows: compiled first)
+        if _n_new(cur_i, span) > 0:
+            return e, cur_w, 0.0, mass, cur_i.copy()
         m = mass_by_action(cur_i, cur_w, span, rows, rows_i, n_act)
         mass = m if first else mass + m
     gdrop[:] = gd
@@ -399,8 +418,8 @@ def bucket_edge(j: int) -> float:
 
 @njit  # type: ignore[misc]
 def split_goals(ids: Any, w: Any, threshold: float, goal: Any, gsum: Any) -> tuple[Any, Any, Any]:
-    """:func:`split`, the masses below ``threshold`` also added to ``gsum`` per goal (in their order, from what
-    ``gsum`` held: ``gsum + numpy.bincount`` of them; an empty ``gsum``: no sums)."""
+    """:func:`split`, the masses below ``threshold`` also added to ``gsum`` per goal (one by one in their order, to
+    what ``gsum`` held: ``numpy.add.at``; an empty ``gsum``: no sums)."""
     sums = len(gsum) > 0
     n = len(w)
     ki = np.empty(n, dtype=np.int64)

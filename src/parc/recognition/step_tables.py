@@ -61,7 +61,6 @@ def _new_span(n: int) -> IntArray:
     return span
 
 
-
 _NO_GOALS = np.zeros(0)  # emit_split's per-goal sums not taken
 _NO_GOAL_IDS = np.zeros(0, dtype=np.int16)  # (and the goal column it would read: not copied)
 
@@ -428,15 +427,18 @@ class StepTables(HeldStates):
     def split_goals(
         self, ids: IntArray, w: FloatArray, threshold: float, gsum: FloatArray
     ) -> tuple[IntArray, FloatArray, FloatArray]:
-        """:meth:`split`, the masses below ``threshold`` also added to ``gsum`` per goal (in their order: ``gsum +
-        numpy.bincount`` of them, the same floats both ways)."""
+        """:meth:`split`, the masses below ``threshold`` also added to ``gsum`` per goal, one by one in their order
+        (``numpy.add.at``; the same floats both ways, also where ``gsum`` already holds masses: the closure's layers
+        add to it in turn — until round 9 the numpy path added each layer's ``numpy.bincount``, other last bits)."""
         if self._k is not None:
-            out: tuple[IntArray, FloatArray, FloatArray] = self._k.split_goals(ids, w, threshold, self.small_goals(), gsum)
+            out: tuple[IntArray, FloatArray, FloatArray] = self._k.split_goals(
+                ids, w, threshold, self.small_goals(), gsum
+            )
             return out
         got = self.split(ids, w, threshold)
         if len(got[2]):
             light = w < threshold
-            gsum += np.bincount(self.small_goals()[ids[light]], weights=w[light], minlength=len(gsum))
+            np.add.at(gsum, self.small_goals()[ids[light]], w[light])
         return got
 
     def mass_floor(self, w: FloatArray, eps: float) -> float:
@@ -538,7 +540,12 @@ class StepTables(HeldStates):
     @property
     def stats(self) -> dict[str, int]:
         """Sizes of the tables: interned and compiled states, step rows, rebuilds so far (``generation``)."""
-        return {"n_states": self.n_states, "n_compiled": self.n_compiled, "n_entries": self.n_rows, "generation": self.generation}
+        return {
+            "n_states": self.n_states,
+            "n_compiled": self.n_compiled,
+            "n_entries": self.n_rows,
+            "generation": self.generation,
+        }
 
     def closure(
         self,
@@ -578,7 +585,13 @@ class StepTables(HeldStates):
         return self._silent_layers(ids, w, tol, floor, silent, self.aggregate, split, tail)
 
     def _closure_compiled(
-        self, ids: IntArray, w: FloatArray, tol: float, floor: float, mass: list[FloatArray], goal_drop: FloatArray | None
+        self,
+        ids: IntArray,
+        w: FloatArray,
+        tol: float,
+        floor: float,
+        mass: list[FloatArray],
+        goal_drop: FloatArray | None,
     ) -> tuple[IntArray, FloatArray, float]:
         """:meth:`closure` in one compiled call (:func:`step_kernels.closure`: the same layers, the same floats),
         ``mass`` receiving the layers' masses by action already summed (one vector: what the recognizer's sum of
