@@ -19,7 +19,7 @@ prefetch the span and the rows of the states a few places on (:mod:`parc.recogni
 through flat views with unsigned indices (no negative-index wraparound: about half the instructions a row) and
 the emission's rates of the observed symbol side by side per action; the scratch keeps, beside its sum per state
 id, the states it met (``touched``, an int per state id: no sizing pass, no allocation per call); and the closure
-runs all its layers and their aggregation in one call (:func:`closure`; round 9: 2x at 10^6 states, the same bits;
+runs all its layers and their aggregation in one call (:func:`closure`; round 9: 1.7–1.9x at 10^6 states, the same bits;
 tests/recognition/test_step_kernels.py checks the closure, the heaviest entries and the give-back against numpy).
 
 Size: one role, every loop of the bounded step over one layout (the flat views' index arithmetic, the scratch's
