@@ -14,7 +14,16 @@ The tables' layout (:class:`~parc.recognition.step_tables.StepTables`): ``span[s
 of state ``s``; a row is three float64 words, ``rows[r, 0]`` its probability and, read as int32
 (``rows_i``, the same memory), ``rows_i[r, 2]`` its action, ``rows_i[r, 3]`` its next state, ``rows_i[r, 4]``
 the held state — side by side, so that a state's rows are one or two cache lines: the step is bound by memory
-latency (the states a step reads are scattered over tables larger than the cache).
+latency (the states a step reads are scattered over tables larger than the cache). So the loops over a belief
+prefetch the span and the rows of the states a few places on (:mod:`parc.recognition.prefetch`), read the tables
+through flat views with unsigned indices (no negative-index wraparound: about half the instructions a row) and
+the emission's rates of the observed symbol side by side per action; the scratch keeps, beside its sum per state
+id, the states it met (``touched``, an int per state id: no sizing pass, no allocation per call); and the closure
+runs all its layers and their aggregation in one call (:func:`closure`; round 9: 1.7–1.9x at 10^6 states, the same bits;
+tests/recognition/test_step_kernels.py checks the closure, the heaviest entries and the give-back against numpy).
+
+Size: one role, every loop of the bounded step over one layout (the flat views' index arithmetic, the scratch's
+protocol and the prefetch distances in one place), the held states' hash table and the goals' sums beside them.
 """
 
 from __future__ import annotations
@@ -26,16 +35,19 @@ import numba  # type: ignore[import-untyped,import-not-found,unused-ignore]
 import numpy as np
 
 from parc.recognition.mass_cut import FLOOR_EMIN, FLOOR_SUB
-from parc.recognition.numpy_sums import goal_sums as belief_sums  # noqa: F401  (the bounded step's belief sums)
-from parc.recognition.numpy_sums import pairwise_sum
+from parc.recognition.numpy_sums import goal_sums, pairwise_sum
+from parc.recognition.prefetch import prefetch
 
 njit = numba.njit(cache=True, nogil=True)
-#: the loads ahead of emit_split and silent_mass, in states: the span PF_SPAN states on, the first row PF_ROWS on
-PF_SPAN = 12
-PF_ROWS = 4
+#: the prefetches ahead of emit_split and silent_mass, in states: the span PF_SPAN states on, the rows PF_ROWS on
+PF_SPAN = 16
+PF_ROWS = 6
 #: inlined into its callers at numba's level: a call of a compiled function that takes arrays costs their reference
 #: counts (atomic operations) at every call — inside the loops over rows that was ~80 % of the emission's time
 njit_inline = numba.njit(cache=True, nogil=True, inline="always")
+
+
+U = np.uint64  # an unsigned index: numba adds no negative-index wraparound to it (fewer instructions a row)
 
 
 @njit  # type: ignore[misc]
@@ -44,9 +56,9 @@ def _flush(touched: Any, c: int, acc: Any) -> tuple[Any, Any]:
     ids = np.empty(c, dtype=np.int64)
     w = np.empty(c, dtype=np.float64)
     for j in range(c):
-        t = touched[j]
-        ids[j] = t
-        w[j] = acc[t]
+        t = U(touched[U(j)])
+        ids[U(j)] = t
+        w[U(j)] = acc[t]
         acc[t] = 0.0
     return ids, w
 
@@ -56,12 +68,42 @@ def _add(t: int, v: float, acc: Any, touched: Any, c: int) -> int:
     """``acc[t] += v`` (``v >= 0``; ``t`` < 0 only where ``v`` is 0: a row without that target), ``t`` listed in
     ``touched`` the first time a positive ``v`` meets it; the new count of touched states. Without branches: a
     branch on the masses mispredicts and stalls the scattered loads behind it (the emission was 3.3× slower with
-    ``if v > 0``); adding 0 changes no sum, and ``touched[c]`` is written always, kept only when ``c`` moves on."""
-    t = max(t, 0)
-    touched[c] = t
-    c += (acc[t] == 0.0) & (v > 0.0)
-    acc[t] += v
+    ``if v > 0``); adding 0 changes no sum, and ``touched[c]`` is written always, kept only when ``c`` moves on
+    (``touched`` has room for every state id, and one more)."""
+    u = U(max(t, 0))
+    touched[U(c)] = u
+    c += (acc[u] == 0.0) & (v > 0.0)
+    acc[u] += v
     return c  # type: ignore[no-any-return]
+
+
+@njit_inline  # type: ignore[misc]
+def _ahead(ids: Any, i: int, n: int, sp: Any, rf: Any) -> None:
+    """Prefetch the span of the state :data:`PF_SPAN` places on in ``ids`` and the first and last rows of the one
+    :data:`PF_ROWS` places on (its span prefetched ``PF_SPAN - PF_ROWS`` states ago): their cache misses overlap
+    this state's work. ``sp``, ``rf``: the span and the rows as flat views."""
+    j = U(ids[U(min(i + PF_SPAN, n - 1))])
+    prefetch(sp, U(2) * j)
+    j = U(ids[U(min(i + PF_ROWS, n - 1))])
+    r = sp[U(2) * j]
+    prefetch(rf, U(3 * max(r, 0)))
+    prefetch(rf, U(3 * max(r + sp[U(2) * j + U(1)] - 1, 0)))
+
+
+@njit  # type: ignore[misc]
+def _n_new(ids: Any, span: Any) -> int:
+    """The number of the states ``ids`` not compiled yet."""
+    n = 0
+    for i in range(len(ids)):
+        n += span[ids[i], 1] < 0
+    return n
+
+
+@njit  # type: ignore[misc]
+def _unwind(touched: Any, c: int, acc: Any) -> None:
+    """The scratch reset to 0 where a pass stopped (a state not compiled yet)."""
+    for j in range(c):
+        acc[U(touched[U(j)])] = 0.0
 
 
 @njit  # type: ignore[misc]
@@ -69,7 +111,7 @@ def aggregate(tgt: Any, val: Any, acc: Any) -> tuple[Any, Any]:
     """Sums of ``val`` per state of ``tgt`` (in the order given), the states of positive sum in the order of
     their first appearance."""
     m = len(tgt)
-    touched = np.empty(m, dtype=np.int64)
+    touched = np.empty(m + 1, dtype=np.int64)
     c = 0
     for i in range(m):
         c = _add(tgt[i], val[i], acc, touched, c)
@@ -77,138 +119,191 @@ def aggregate(tgt: Any, val: Any, acc: Any) -> tuple[Any, Any]:
 
 
 @njit  # type: ignore[misc]
-def silent(ids: Any, w: Any, span: Any, rows: Any, rows_i: Any, miss: Any, acc: Any) -> tuple[Any, Any]:
-    """:meth:`StepTables.silent`, aggregated (:meth:`StepTables.aggregate`)."""
-    total = 0
-    for i in range(len(ids)):
-        total += span[ids[i], 1]
-    touched = np.empty(total, dtype=np.int64)
-    c = 0
-    for i in range(len(ids)):
-        s = span[ids[i], 0]
-        wi = w[i]
-        for row in range(s, s + span[ids[i], 1]):
-            c = _add(rows_i[row, 3], wi * (rows[row, 0] * miss[rows_i[row, 2]]), acc, touched, c)
-    return _flush(touched, c, acc)
+def silent(ids: Any, w: Any, span: Any, rows: Any, rows_i: Any, miss: Any, acc: Any, touched: Any) -> tuple[Any, Any]:
+    """:meth:`StepTables.silent`, aggregated (:meth:`StepTables.aggregate`); every state of ``ids`` compiled."""
+    i_out, w_out, _, _ = silent_mass(ids, w, span, rows, rows_i, miss, acc, touched, 1)
+    return i_out, w_out
 
 
 @njit  # type: ignore[misc]
 def silent_mass(
-    ids: Any, w: Any, span: Any, rows: Any, rows_i: Any, miss: Any, acc: Any, n_act: int
+    ids: Any, w: Any, span: Any, rows: Any, rows_i: Any, miss: Any, acc: Any, touched: Any, n_act: int
 ) -> tuple[Any, Any, Any, bool]:
-    """:func:`silent` and :func:`mass_by_action` of the same states in one pass over their rows; the fourth value
-    False (and nothing computed) when a state of ``ids`` is not compiled yet (the first pass, which sizes the
-    output, reads every state's row count anyway: :func:`touch` is not needed before)."""
-    total = 0
-    new = 0
-    for i in range(len(ids)):
-        k = span[ids[i], 1]
-        new += k < 0
-        total += k
-    if new > 0:
-        return np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0), False
-    touched = np.empty(total, dtype=np.int64)
+    """:func:`silent` and :func:`mass_by_action` of the same states in one pass over their rows (``n_act`` 1: the
+    mass not taken); the fourth value False (nothing computed, the scratch left zeroed) when a state of ``ids``
+    is not compiled yet. ``touched``: a scratch of an int per state id, and one more."""
     m = np.zeros(n_act)
+    by_act = n_act > 1
     c = 0
     n = len(ids)
-    pf = 0
+    sp, rf, ri = span.reshape(-1), rows.reshape(-1), rows_i.reshape(-1)
     for i in range(n):
-        pf += span[ids[min(i + PF_SPAN, n - 1)], 0]  # loads ahead, as in emit_split
-        pf += rows_i[span[ids[min(i + PF_ROWS, n - 1)], 0], 3]
-        s = span[ids[i], 0]
-        wi = w[i]
-        for row in range(s, s + span[ids[i], 1]):
-            a = rows_i[row, 2]
-            p = rows[row, 0]
-            m[a] += wi * p
-            c = _add(rows_i[row, 3], wi * (p * miss[a]), acc, touched, c)
-    acc[-1] += 0.0 * pf
+        _ahead(ids, i, n, sp, rf)
+        s_id = U(ids[U(i)])
+        s = sp[U(2) * s_id]
+        k = sp[U(2) * s_id + U(1)]
+        if k < 0:
+            _unwind(touched, c, acc)
+            return np.zeros(0, dtype=np.int64), np.zeros(0), m, False
+        wi = w[U(i)]
+        for row in range(s, s + k):
+            b = U(6 * row)
+            a = U(ri[b + U(2)])
+            p = rf[U(3 * row)]
+            if by_act:
+                m[a] += wi * p
+            c = _add(ri[b + U(3)], wi * (p * miss[a]), acc, touched, c)
     ids_out, w_out = _flush(touched, c, acc)
     return ids_out, w_out, m, True
 
 
 @njit  # type: ignore[misc]
 def emit_split(
-    ids: Any, w: Any, span: Any, rows: Any, rows_i: Any,
-    r0: Any, r1: Any, r2: Any, r3: Any, x: Any, qo: float, acc: Any,
+    ids: Any, w: Any, span: Any, rows: Any, rows_i: Any, rate: Any, qo: float, acc: Any, touched: Any,
     last_used: Any, tick: int, cut: float, goal: Any, gsum: Any,
 ) -> tuple[Any, Any, Any, float, bool]:  # fmt: skip
-    """:meth:`StepTables.emit` of the symbol whose rates per action are ``r0..r3`` (and ``qo``), aggregated
-    (:meth:`StepTables.aggregate`), then normalised and cut in the same pass as the scratch is read back: the states of
-    normalised mass at least ``cut`` with those masses, the normalised masses of the others, and the evidence
-    ``z`` (numpy's pairwise sum of the aggregated masses: what ``w.sum()``, ``w / z`` and :func:`split` give). The
-    first pass marks the states used at ``tick`` (:func:`touch`); the fifth value False (nothing computed past it)
-    when one of them is not compiled yet. ``z`` not positive: nothing cut (the caller stops there). ``gsum``
-    (zeros, one per goal) receives the emission's mass per goal of the source state (``goal``: the goal of each
-    state id; an emission never changes the goal): each source state's events summed in row order from 0, then
-    those sums per goal in the order of ``ids`` (what ``numpy.bincount`` gives, twice); an empty ``gsum``: not
-    taken (one read of ``goal`` per source state where it is, none per target)."""
-    total = 0
-    new = 0
-    for i in range(len(ids)):
-        s = ids[i]
-        last_used[s] = tick
-        k = span[s, 1]
-        new += k < 0
-        total += 2 * k
-    e = np.zeros(0, dtype=np.int64)
-    if new > 0:
-        return e, np.zeros(0), np.zeros(0), 0.0, False
-    touched = np.empty(total, dtype=np.int64)
+    """:meth:`StepTables.emit` of the symbol whose rates per action are ``rate`` (``r0..r3`` of
+    :class:`~parc.recognition.step_rates.StepRates` and ``x``, five floats an action side by side) and ``qo``,
+    aggregated (:meth:`StepTables.aggregate`), then normalised and cut in the same pass as the scratch is read
+    back: the states of normalised mass at least ``cut`` with those masses, the normalised masses of the others,
+    and the evidence ``z`` (numpy's pairwise sum of the aggregated masses: what ``w.sum()``, ``w / z`` and
+    :func:`split` give). The states read are marked used at ``tick``; the fifth value False (nothing computed,
+    the scratch left zeroed) when one of them is not compiled yet. ``z`` not positive: nothing cut (the caller
+    stops there). ``gsum`` (zeros, one per goal) receives the emission's mass per goal of the source state
+    (``goal``: the goal of each state id; an emission never changes the goal): each source state's events summed
+    in row order from 0, then those sums per goal in the order of ``ids`` (what ``numpy.bincount`` gives, twice);
+    an empty ``gsum``: not taken (one read of ``goal`` per source state where it is, none per target).
+    ``touched``: a scratch of an int per state id, and one more."""
     c = 0
     n = len(ids)
-    pf = 0
     by_goal = len(gsum) > 0
+    e = np.zeros(0, dtype=np.int64)
+    sp, rf, ri = span.reshape(-1), rows.reshape(-1), rows_i.reshape(-1)
     for i in range(n):
-        # loads ahead (their values unused): the span of a state PF_SPAN on, the rows of one PF_ROWS on (its span
-        # loaded PF_SPAN - PF_ROWS states ago), so that their cache misses overlap this state's work
-        pf += span[ids[min(i + PF_SPAN, n - 1)], 0]
-        pf += rows_i[span[ids[min(i + PF_ROWS, n - 1)], 0], 3]
-        s = span[ids[i], 0]
-        wi = w[i]
+        _ahead(ids, i, n, sp, rf)
+        s_id = U(ids[U(i)])
+        last_used[s_id] = tick
+        s = sp[U(2) * s_id]
+        k = sp[U(2) * s_id + U(1)]
+        if k < 0:
+            _unwind(touched, c, acc)
+            return e, np.zeros(0), np.zeros(0), 0.0, False
+        wi = w[U(i)]
         si = 0.0
-        for row in range(s, s + span[ids[i], 1]):
-            a = rows_i[row, 2]
-            p = rows[row, 0]
-            v1 = wi * ((p * r0[a]) * r1[a] + (p * r2[a]) * r3[a])
-            v2 = wi * ((p * x[a]) * qo)
-            c = _add(rows_i[row, 3], v1, acc, touched, c)
-            c = _add(rows_i[row, 4], v2, acc, touched, c)
+        for row in range(s, s + k):
+            b = U(6 * row)
+            a = U(5 * ri[b + U(2)])
+            p = rf[U(3 * row)]
+            v1 = wi * ((p * rate[a]) * rate[a + U(1)] + (p * rate[a + U(2)]) * rate[a + U(3)])
+            v2 = wi * ((p * rate[a + U(4)]) * qo)
+            c = _add(ri[b + U(3)], v1, acc, touched, c)
+            c = _add(ri[b + U(4)], v2, acc, touched, c)
             si += v1
             si += v2
         if by_goal:
-            gsum[goal[ids[i]]] += si
-    acc[-1] += 0.0 * pf  # (keeps the loads ahead; adding 0 changes no sum)
-    out_i, out_w = _flush(touched, c, acc)
+            gsum[U(goal[s_id])] += si
+    out_w = np.empty(c, dtype=np.float64)  # (_flush without its copy of the ids: read from touched below)
+    for j in range(c):
+        t = U(touched[U(j)])
+        out_w[U(j)] = acc[t]
+        acc[t] = 0.0
     z = 0.0 + pairwise_sum(out_w, 0, c)
     if not z > 0:
         return e, np.zeros(0), np.zeros(0), z, True
     ki = np.empty(c, dtype=np.int64)
     kw = np.empty(c, dtype=np.float64)
     dw = np.empty(c, dtype=np.float64)
-    a = 0
-    b = 0
+    nk = 0
+    nd = 0
     for j in range(c):
-        v = out_w[j] / z
+        v = out_w[U(j)] / z
         if v >= cut:
-            ki[a] = out_i[j]
-            kw[a] = v
-            a += 1
+            ki[U(nk)] = touched[U(j)]
+            kw[U(nk)] = v
+            nk += 1
         else:
-            dw[b] = v
-            b += 1
-    return ki[:a], kw[:a], dw[:b], z, True
+            dw[U(nd)] = v
+            nd += 1
+    return ki[:nk], kw[:nk], dw[:nd], z, True
+
+
+@njit  # type: ignore[misc]
+def closure(
+    ids: Any, w: Any, span: Any, rows: Any, rows_i: Any, miss: Any, acc: Any, touched: Any, n_act: int,
+    tol: float, floor: float, max_chain: int, goal: Any, gdrop: Any,
+) -> tuple[Any, Any, float, Any, Any]:  # fmt: skip
+    """:meth:`StepTables.closure` with its mass by action, in one call: the layers of :func:`silent_mass`, each
+    cut at ``floor`` by :func:`split_goals` (``floor > 0``; the masses dropped added to ``gdrop`` per goal, where
+    not empty), until a layer's mass (numpy's pairwise sum) is at most ``tol`` times the start's or ``max_chain``
+    layers, then the start and the layers aggregated in that order (:func:`aggregate`): what
+    :meth:`StateIndex._silent_layers` computes with these loops, and the layers' masses by action summed in
+    order (``m0 + m1 + ...``, as the recognizer sums them). Returns ``(ids, w, dropped, mass, todo)``: the start
+    arrays themselves where no layer moved anything, ``todo`` empty; or, where a layer meets a state not compiled
+    yet, that layer's states as ``todo`` (nothing else computed, ``gdrop`` untouched: compile them, call again)."""
+    e = np.zeros(0, dtype=np.int64)
+    total = 0.0 + pairwise_sum(w, 0, len(w))
+    dropped = 0.0
+    gd = gdrop.copy()
+    parts_i = [ids]
+    parts_w = [w]
+    cur_i, cur_w = ids, w
+    mass = np.zeros(n_act)
+    first = True
+    tail = True
+    for _ in range(max_chain):
+        oi, ow, m, ok = silent_mass(cur_i, cur_w, span, rows, rows_i, miss, acc, touched, n_act)
+        if not ok:
+            return e, ow, 0.0, mass, cur_i.copy()
+        if first:
+            mass = m
+            first = False
+        else:
+            mass = mass + m
+        cur_i, cur_w = oi, ow
+        if len(cur_i) == 0:
+            tail = False
+            break
+        if floor > 0:
+            ki, kw, dw = split_goals(cur_i, cur_w, floor, goal, gd)
+            if len(dw):
+                dropped += 0.0 + pairwise_sum(dw, 0, len(dw))
+                cur_i, cur_w = ki, kw
+        sm = 0.0 + pairwise_sum(cur_w, 0, len(cur_w))
+        if sm <= 0:
+            tail = False
+            break
+        parts_i.append(cur_i)
+        parts_w.append(cur_w)
+        if sm <= tol * total:
+            break
+    if tail:  # (the last layer not moved on: its mass by action, from its rows: compiled first)
+        if _n_new(cur_i, span) > 0:
+            return e, cur_w, 0.0, mass, cur_i.copy()
+        m = mass_by_action(cur_i, cur_w, span, rows, rows_i, n_act)
+        mass = m if first else mass + m
+    gdrop[:] = gd
+    if len(parts_i) == 1:
+        return ids, w, dropped, mass, e
+    c = 0
+    for j in range(len(parts_i)):
+        pi, pw = parts_i[j], parts_w[j]
+        for q in range(len(pi)):
+            c = _add(pi[q], pw[q], acc, touched, c)
+    occ_i, occ_w = _flush(touched, c, acc)
+    return occ_i, occ_w, dropped, mass, e
 
 
 @njit  # type: ignore[misc]
 def mass_by_action(ids: Any, w: Any, span: Any, rows: Any, rows_i: Any, n_act: int) -> Any:
     """``Σ w · p`` per action index of the steps of ``ids`` (in row order, as :func:`numpy.bincount`)."""
     out = np.zeros(n_act)
+    sp, rf, ri = span.reshape(-1), rows.reshape(-1), rows_i.reshape(-1)
     for i in range(len(ids)):
-        s = span[ids[i], 0]
-        wi = w[i]
-        for row in range(s, s + span[ids[i], 1]):
-            out[rows_i[row, 2]] += wi * rows[row, 0]
+        s_id = U(ids[U(i)])
+        s = sp[U(2) * s_id]
+        wi = w[U(i)]
+        for row in range(s, s + sp[U(2) * s_id + U(1)]):
+            out[U(ri[U(6 * row) + U(2)])] += wi * rf[U(3 * row)]
     return out
 
 
@@ -322,27 +417,9 @@ def bucket_edge(j: int) -> float:
 
 
 @njit  # type: ignore[misc]
-def goal_kept(ids: Any, w: Any, goal: Any, n_goals: int) -> Any:
-    """``Σ w`` per goal of the states ``ids`` (in the order given, from 0: what :func:`numpy.bincount` gives)."""
-    out = np.zeros(n_goals)
-    for j in range(len(ids)):
-        out[goal[ids[j]]] += w[j]
-    return out
-
-
-@njit  # type: ignore[misc]
-def goal_scaled(ids: Any, w: Any, goal: Any, scale: Any) -> Any:
-    """``w * scale[goal[ids]]``."""
-    out = np.empty(len(w))
-    for j in range(len(ids)):
-        out[j] = w[j] * scale[goal[ids[j]]]
-    return out
-
-
-@njit  # type: ignore[misc]
 def split_goals(ids: Any, w: Any, threshold: float, goal: Any, gsum: Any) -> tuple[Any, Any, Any]:
-    """:func:`split`, the masses below ``threshold`` also added to ``gsum`` per goal (in their order, from what
-    ``gsum`` held: ``gsum + numpy.bincount`` of them; an empty ``gsum``: no sums)."""
+    """:func:`split`, the masses below ``threshold`` also added to ``gsum`` per goal (one by one in their order, to
+    what ``gsum`` held: ``numpy.add.at``; an empty ``gsum``: no sums)."""
     sums = len(gsum) > 0
     n = len(w)
     ki = np.empty(n, dtype=np.int64)
@@ -366,14 +443,67 @@ def split_goals(ids: Any, w: Any, threshold: float, goal: Any, gsum: Any) -> tup
 
 @njit  # type: ignore[misc]
 def goal_give_back(ids: Any, w: Any, goal: Any, gd: Any, total: bool) -> tuple[Any, Any]:
-    """:func:`goal_kept`, then ``w`` scaled per goal so that each goal holds its kept mass plus ``gd`` (with ``total``:
+    """``Σ w`` per goal of the states ``ids`` (in the order given, from 0: what :func:`numpy.bincount` gives), then
+    ``w`` scaled per goal so that each goal holds its kept mass plus ``gd`` (with ``total``:
     ``gd`` is what the goal held, the kept mass taken off, at least 0; a goal with nothing kept gets nothing): the
     scaled masses and what each goal got back (the numpy path's elementwise operations, in one call)."""
-    kept = goal_kept(ids, w, goal, len(gd))
+    n = len(ids)
+    gi = np.empty(n, dtype=np.int64)  # the goals read once (scattered), then again in order
+    kept = np.zeros(len(gd))
+    for j in range(n):
+        q = U(goal[U(ids[U(j)])])
+        gi[U(j)] = q
+        kept[q] += w[U(j)]
     back = np.zeros(len(gd))
     scale = np.empty(len(gd))
     for k in range(len(gd)):
         b = max(gd[k] - kept[k], 0.0) if total else gd[k]
         back[k] = b if kept[k] > 0 else 0.0
         scale[k] = (kept[k] + back[k]) / (kept[k] if kept[k] > 0 else 1.0)
-    return goal_scaled(ids, w, goal, scale), back
+    out = np.empty(n)
+    for j in range(n):
+        out[U(j)] = w[U(j)] * scale[U(gi[U(j)])]
+    return out, back
+
+
+@njit  # type: ignore[misc]
+def heaviest(ids: Any, w: Any, k: int) -> tuple[Any, bool]:
+    """The positions of the ``k`` heaviest entries of ``(ids, w)`` (``w >= 0``, more than ``k`` entries), by
+    weight (descending) then id — what :func:`parc.recognition.compiled.make_belief` takes with
+    ``numpy.argpartition`` and ``numpy.lexsort`` — and True; or False where that choice is not unique (the
+    ``k``-th heaviest mass equal to the next one: ``argpartition``'s choice among them is its own, left to it)."""
+    kk = k + 1
+    vals = np.full(kk, -1.0)  # the k + 1 heaviest masses so far, descending, and their positions
+    pos = np.full(kk, -1, dtype=np.int64)
+    for i in range(len(w)):
+        x = w[i]
+        if x > vals[kk - 1]:
+            p = kk - 1
+            while p > 0 and vals[p - 1] < x:
+                vals[p] = vals[p - 1]
+                pos[p] = pos[p - 1]
+                p -= 1
+            vals[p] = x
+            pos[p] = i
+    top = pos[:k].copy()
+    if pos[k] < 0 or not vals[k - 1] > vals[k]:
+        return top, False
+    for a in range(1, k):  # by weight then id (equal weights among the k: the smaller id first)
+        b = a
+        while b > 0 and (w[top[b - 1]] < w[top[b]] or (w[top[b - 1]] == w[top[b]] and ids[top[b - 1]] > ids[top[b]])):
+            top[b - 1], top[b] = top[b], top[b - 1]
+            b -= 1
+    return top, True
+
+
+@njit  # type: ignore[misc]
+def belief_sums(
+    ids: Any, w: Any, goal: Any, finished: Any, n_goals: int, k: int
+) -> tuple[float, Any, float, Any, bool]:
+    """:func:`parc.recognition.numpy_sums.goal_sums` (the belief's total, P(goal), P(finished)) and, with
+    ``k > 0`` and more than ``k`` entries, :func:`heaviest` (else: empty, False)."""
+    total, g, fin = goal_sums(ids, w, goal, finished, n_goals)
+    if k > 0 and len(w) > k:
+        top, ok = heaviest(ids, w, k)
+        return total, g, fin, top, ok
+    return total, g, fin, np.zeros(0, dtype=np.int64), False
