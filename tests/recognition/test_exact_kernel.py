@@ -259,15 +259,15 @@ def test_the_layered_closure_gives_the_numpy_steps_beliefs_with_the_papers_noise
     ref = _run(ref_rec, stream, 1)
     monkeypatch.setenv("PARC_KERNELS", "numba")
     monkeypatch.setattr(exact_kernel, "CODED_PREDICTION", 0 if seq else 10**12)
-    monkeypatch.setattr(exact_kernel, "CODED_SILENT", 0 if seq else 10**12)
+    monkeypatch.setattr(exact_kernel, "PACKED", 0 if seq else 10**12)
     rec = ExactRecognizer(lib, explain_k=3, sequential_goals=seq)
     tables = rec._kernel_tables()
-    assert tables is not None and (tables.dcode.shape == tables.dense.shape) == seq
+    assert tables is not None and (tables.dcode.shape[1:] == tables.dense.shape[1:]) == seq
     assert tables is not None and len(tables.lay_start) > (1 if seq else 3)  # layers listed (a goal hand-over repeats one)
     assert _run(rec, stream, 1) == ref
     assert np.array_equal(rec._b, ref_rec._b) and np.array_equal(rec._occ, ref_rec._occ)
     assert not tables.work[:3].any()  # the emission's and the closure's scratch rows left zero
-    assert tables.silent_coded == seq  # the silent values as codes (as on large libraries), or as floats
+    assert tables.packed == seq  # the emission and silent entries as packed words (as on large libraries), or as floats
 
 
 @needs_kernel

@@ -231,8 +231,8 @@ def _warm(k: Any) -> None:
     its machine code is loaded (from numba's cache) here, not at a recognizer's first compiled step."""
     i8 = np.int64
     k.run_block(
-        np.zeros(0, i8), np.zeros(1), np.zeros(1), np.zeros(1, np.uint32), np.zeros(1), np.zeros(1, i8), np.zeros(1, np.uint8),
-        np.zeros(_OFFS, i8), np.zeros((1, 1)), _NO_CODES, 1e-10, 64, np.zeros((1, 1)), np.zeros((1, 1), i8), np.zeros((5, 1)),
+        np.zeros(0, i8), np.zeros(1), np.zeros(1), np.zeros(1, np.uint32), np.zeros(1), np.zeros(1, i8), np.zeros(_OFFS, i8),
+        np.zeros((1, 1)), _NO_CODES, 1e-10, 64, np.zeros((1, 1)), np.zeros((1, 1), i8), np.zeros((5, 1)),
     )  # fmt: skip
 
 
@@ -260,13 +260,40 @@ FloatArray = npt.NDArray[np.float64]
 #: stay in the caches between observations. Measured (the prediction alone, CPU): 2.0 -> 1.5 ms at 234k states;
 #: 0.17 -> 0.23 ms at 27k (in the caches the codes' second load costs more than the bytes it saves).
 CODED_PREDICTION = 1_000_000
-#: Entries of the silent matrix and its layers' copies from which their values are given to the step as codes of
-#: their distinct values (uint8, where they are at most 256): 1.6 M entries (26 MB of indices and floats) at 234k
-#: states, streamed from memory by the closure every observation, 9 bytes an entry instead of 16. Measured (the
-#: compiled step alone, interleaved, the same bits): 3-4 % faster at 234k states; no change at 27k (in the caches).
-CODED_SILENT = 1_000_000
+#: Entries of the emission and silent matrices and the layers' copies from which they are given to the step as
+#: packed words (:func:`pack_words`: one uint32 an entry, its column, the code of its value and its row's increment,
+#: where they fit): 7.3 M entries at 234k states (75 MB of indices and floats, 16 bytes an entry, of which an
+#: observation streams some 37 MB from memory), 4 bytes an entry. Smaller libraries keep the floats (in the caches
+#: the words save nothing).
+PACKED = 1_000_000
 #: How many states, over all layers, :func:`silent_layers` lists at most, in multiples of the library's states.
 LAYER_BUDGET = 8
+#: A row of the prediction matrix with fewer non-zero entries than this share of the states is summed over its
+#: non-zero entries alone (:func:`~parc.recognition.exact_numba._row_dot_sparse`), the others four rows at a time
+#: over every state.
+SPARSE_ROW = 0.25
+
+
+def pack_words(rows: IntArray, cols: IntArray, codes: IntArray, cb: int, vb: int, zero: int) -> tuple[npt.NDArray[np.uint32], int]:
+    """Entries (sorted by row) as uint32 words: the column in the low ``cb`` bits, the code of the value in the next
+    ``vb``, the increment of the row over the entry before in the rest (0 for the first entry: its row is returned).
+    A jump of the row past the largest increment goes through filler entries of value code ``zero`` (the value 0.0:
+    a filler adds an exact 0 to a non-negative sum, which changes no bit), in the column of the entry they lead to."""
+    if len(rows) == 0:
+        return np.zeros(0, np.uint32), 0
+    r = np.asarray(rows, np.int64)
+    top = (1 << (32 - cb - vb)) - 1
+    inc = np.diff(r, prepend=r[0])
+    fill = np.maximum(inc - 1, 0) // top  # fillers before each entry
+    rep = fill + 1
+    pos = np.repeat(np.arange(len(r)), rep)
+    k = np.arange(len(pos)) - np.repeat(np.cumsum(rep) - rep, rep)  # the copy's rank among its entry's
+    real = k == fill[pos]
+    inc_w = np.where(real, inc[pos] - fill[pos] * top, top).astype(np.uint64)
+    code_w = np.where(real, np.asarray(codes, np.int64)[pos], zero).astype(np.uint64)
+    col_w = np.asarray(cols, np.int64)[pos].astype(np.uint64)
+    words = col_w | (code_w << np.uint64(cb)) | (inc_w << np.uint64(cb + vb))
+    return np.ascontiguousarray(words, np.uint32), int(r[0])
 
 
 def _lanes(dense: FloatArray) -> tuple[IntArray, IntArray, FloatArray]:
@@ -373,8 +400,11 @@ class ExactTables:
     :class:`~parc.recognition.compiled.SparseModel` (its emission matrices by symbol, its silent moves and their
     layers, its dense prediction matrix) and the model's goal and finished flags per state, and the block's output
     arrays (grown to the longest block met). The kernel takes them packed in a few arrays (``utab``, ``vtab``,
-    ``jtab``, ``ctab``, their bounds and the scalars in ``offs``; the outputs in the rows of ``fout`` and ``iout``: the
-    layout is :mod:`parc.recognition.exact_numba`'s); the attributes below are views of them."""
+    ``jtab``, their bounds and the scalars in ``offs``; the outputs in the rows of ``fout`` and ``iout``: the
+    layout is :mod:`parc.recognition.exact_numba`'s); the attributes below are views of them. On a large library
+    (:data:`PACKED`) the emission and silent entries go as packed words (:func:`pack_words`), else as uint32 rows
+    and columns and float values; the prediction's dense rows go four at a time (as codes of their values where the
+    matrix is large, :data:`CODED_PREDICTION`), its sparse rows (:data:`SPARSE_ROW`) over their non-zero entries."""
 
     def __init__(
         self, sp: Any, goal: IntArray, finished: npt.NDArray[np.bool_], n_goals: int, top_k: int, explain_k: int = 0
@@ -395,63 +425,110 @@ class ExactTables:
         lent_start, sel = layer_entries(srow, self.lay_start, self.lay_idx, sp.n)
         leaf_start, leaf_idx = layer_leaves(self.lay_start, self.lay_idx, sp.n)
         self.dense = np.ascontiguousarray(sp._dense)
-        pstart, pc, pv = _lanes(self.dense)
-        # (uint32 indices: half the bytes of the emission and silent tables, which a large library streams from
-        # memory every observation)
         self.n, self.t, self.n_goals, self.k = sp.n, t, n_goals, max(int(top_k), 0)
         self.ek = max(int(explain_k), 0)
-        useg = [cat(0, u32), cat(1, u32), srow, scol, srow[sel], scol[sel],
-                np.ascontiguousarray(goal[: sp.n], u32), np.ascontiguousarray(finished[: sp.n], u32)]  # fmt: skip
-        # a large prediction matrix as codes of its few distinct values (uint16: a quarter of the bytes it streams)
+        erow, ecol, evals = cat(0, u32), cat(1, u32), cat(2, np.float64)
+        words = self._packed(erow, ecol, evals, estart, srow, scol, svals, sel, lent_start)
+        self.packed = words is not None
+        if words is not None:  # (the words replace the rows, columns and values)
+            wseg, wval, wstart, wrow0 = words
+            erow = ecol = srow = scol = np.zeros(0, u32)
+            evals = svals = np.zeros(0)
+            sel = np.zeros(0, np.int64)
+        else:
+            wseg, wval, wstart, wrow0 = np.zeros(0, u32), np.zeros(0), np.zeros(1, np.int64), np.zeros(0, np.int64)
+        cb, vb = self._bits if words is not None else (0, 0)
+        # the prediction: its rows with few non-zero entries over those entries alone (listed per lane in einsum's
+        # order, :func:`_lanes`), the others four at a time (padded with the zero row past the last one)
+        rows = self.dense.shape[0]
+        nnz = np.count_nonzero(self.dense, axis=1)
+        sparse_row = nnz < SPARSE_ROW * self.dense.shape[1]
+        dense_rows = np.flatnonzero(~sparse_row)
+        pad = (-len(dense_rows)) % 4
+        prow = np.concatenate([dense_rows, np.full(pad, rows), np.flatnonzero(sparse_row)]).astype(np.int64)
+        self.n_dense = len(dense_rows) + pad
+        # (the lanes of every row where the matrix is small: the ``sparse`` switch can then send every row there)
+        self._all_lanes = self.dense.size < CODED_PREDICTION
+        lanes_of = self.dense if self._all_lanes else np.where(sparse_row[:, None], self.dense, 0.0)
+        pstart, pc, pv = _lanes(lanes_of)
         coded = self.dense.size >= CODED_PREDICTION
         dval, dcode = np.unique(self.dense, return_inverse=True) if coded else (np.zeros(0), None)
-        coded = coded and len(dval) <= 2**16
-        self.dcode = (
-            np.ascontiguousarray(dcode.reshape(self.dense.shape), np.uint16) if coded and dcode is not None else _NO_CODES
-        )
-        if not coded:
+        coded = coded and len(dval) <= 2**16 and bool((dval == 0).any())
+        self.dcode = _NO_CODES
+        self.dense_k = _NO_DENSE
+        if coded and dcode is not None:  # (with a row of the code of 0.0 past the last row)
+            self.dcode = np.full((rows + 1, self.dense.shape[1]), int(np.searchsorted(dval, 0.0)), np.uint16)
+            self.dcode[:rows] = dcode.reshape(self.dense.shape)
+        else:  # the floats with a row of zeros past the last row
             dval = np.zeros(0)
-        # the matrix the kernel reads: with rows of zeros up to a multiple of four rows where it reads the floats
-        # (four rows at a time, :func:`~parc.recognition.exact_numba._rows_dot4`: each row's sum the same bits as
-        # alone; the padded rows' sums are not read)
-        self.dense_k = self.dense
-        if not coded and self.dense.shape[0] % 4:
-            self.dense_k = np.zeros((self.dense.shape[0] + 4 - self.dense.shape[0] % 4, self.dense.shape[1]))
-            self.dense_k[: self.dense.shape[0]] = self.dense
-        # the silent values of a large library as codes of their few distinct values (uint8: an eighth of the bytes
-        # its closure streams every observation; the floats are then not kept)
-        cval, scode = np.zeros(0), np.zeros(0, np.uint8)
-        if len(svals) + len(sel) >= CODED_SILENT:
-            uniq, inv = np.unique(svals, return_inverse=True)
-            if len(uniq) <= 256:
-                cval, scode = uniq, np.ascontiguousarray(inv.reshape(-1), np.uint8)
-        lv = svals[sel]
-        self.silent_coded = len(cval) > 0
-        cseg = [scode, scode[sel]] if self.silent_coded else [scode, scode]
-        if self.silent_coded:
-            svals, lv = np.zeros(0), np.zeros(0)
-        vseg = [cat(2, np.float64), svals, lv, pv, dval, cval]
-        jseg = [estart, self.lay_start, self.lay_idx, lent_start, leaf_start, leaf_idx, pstart, pc]
+            self.dense_k = np.zeros((rows + 1, self.dense.shape[1]))
+            self.dense_k[:rows] = self.dense
+        useg = [erow, ecol, srow, scol, srow[sel], scol[sel], np.ascontiguousarray(goal[: sp.n], u32),
+                np.ascontiguousarray(finished[: sp.n], u32), wseg, self.lay_idx, pc, prow]  # fmt: skip
+        vseg = [evals, svals, svals[sel], pv, dval, wval]
+        jseg = [estart, self.lay_start, lent_start, leaf_start, leaf_idx, pstart, wstart, wrow0]
         self.utab, ub = _pack(useg, u32)
-        self.vtab, vb = _pack(vseg, np.float64)
+        self.vtab, vb_ = _pack(vseg, np.float64)
         self.jtab, jb = _pack(jseg, np.int64)
-        self.ctab, cb = _pack(cseg, np.uint8)
-        if len(self.ctab) == 0:
-            self.ctab = np.zeros(1, np.uint8)  # (numba: the same array type either way)
-        # the nonzeros alone where they are few (large libraries); the whole rows, unrolled, where they are not
-        sparse = bool(len(pv) * 4 < self.dense.size)
-        self.offs = np.array([*ub, *vb, *jb, int(sparse), t, self.k, self.ek, n_goals, int(coded), *cb], dtype=np.int64)
+        self.offs = np.array(
+            [*ub, *vb_, *jb, 0, t, self.k, self.ek, n_goals, int(coded), int(self.packed), cb, vb, self.n_dense],
+            dtype=np.int64,
+        )
         self.work = np.zeros((5, max(self.n, 1)))
         self._size = 0
         self._grow(64)
 
+    def _packed(
+        self, erow: Any, ecol: Any, evals: FloatArray, estart: IntArray, srow: Any, scol: Any, svals: FloatArray,
+        sel: IntArray, lent_start: IntArray,
+    ) -> tuple[Any, FloatArray, IntArray, IntArray] | None:  # fmt: skip
+        """The emission's entries by symbol, the silent matrix's and each layer's (:func:`layer_entries`) as
+        :func:`pack_words`' words, one array, with their values' table, the bounds of the segments and their first
+        rows; None (the floats) under :data:`PACKED` entries, or where the columns and codes leave no bit for the
+        increments."""
+        n_entries = len(evals) + len(svals) + len(sel)
+        if n_entries < PACKED:
+            return None
+        wval, inv = np.unique(np.concatenate([np.zeros(1), evals, svals]), return_inverse=True)
+        if (wval < 0).any() or not np.isfinite(wval).all():
+            return None
+        cb = max(int(self.n - 1).bit_length(), 1)
+        vb = max(int(len(wval) - 1).bit_length(), 1)
+        if cb + vb > 29:  # (at least 3 bits for the increments)
+            return None
+        self._bits = (cb, vb)
+        zero = int(inv[0])
+        ecode, scode = inv[1 : 1 + len(evals)], inv[1 + len(evals) :]
+        segs: list[tuple[Any, Any, Any]] = [
+            (erow[estart[o] : estart[o + 1]], ecol[estart[o] : estart[o + 1]], ecode[estart[o] : estart[o + 1]])
+            for o in range(len(estart) - 1)
+        ]
+        segs.append((srow, scol, scode))
+        for q in range(len(lent_start) - 1):
+            e = sel[lent_start[q] : lent_start[q + 1]]
+            segs.append((srow[e], scol[e], scode[e]))
+        out, row0 = [], []
+        for r, c, v in segs:
+            w, r0 = pack_words(r, c, v, cb, vb, zero)
+            out.append(w)
+            row0.append(r0)
+        wstart = np.zeros(len(out) + 1, np.int64)
+        wstart[1:] = np.cumsum([len(w) for w in out])
+        if wstart[-1] > 1.25 * n_entries:  # (too many fillers)
+            return None
+        return np.concatenate(out), wval, wstart, np.asarray(row0, np.int64)
+
     @property
     def sparse(self) -> bool:
-        """Whether the prediction runs over the matrix's nonzeros alone (the same bits either way)."""
+        """Whether the whole prediction runs over the matrix's nonzeros alone (the same bits either way; settable
+        where the matrix is small)."""
         return bool(self.offs[_SPARSE])
 
     @sparse.setter
     def sparse(self, value: bool) -> None:
+        if value and not self._all_lanes:
+            msg = "the lanes of the dense rows of a large prediction matrix are not kept"
+            raise ValueError(msg)
         self.offs[_SPARSE] = int(value)
 
     def _grow(self, size: int) -> None:
@@ -480,7 +557,7 @@ class ExactTables:
         if len(obs) > self._size:
             self._grow(max(len(obs), 2 * self._size))
         args = (
-            obs, b, occ, self.utab, self.vtab, self.jtab, self.ctab, self.offs, self.dense_k, self.dcode, float(tol),
+            obs, b, occ, self.utab, self.vtab, self.jtab, self.offs, self.dense_k, self.dcode, float(tol),
             int(max_chain), self.fout, self.iout, self.work,
         )  # fmt: skip
         return KernelCall(args, b, occ, float(tol), self.fout)
@@ -505,11 +582,12 @@ class KernelCall:
         return self.b is b and self.occ is occ and self.fout is tables.fout and self.tol == tol
 
 
-#: Where ``offs`` holds the flag of the sparse prediction (after the bounds of 8 + 6 + 8 segments), and its length
-#: (6 scalars, then the bounds of 2 segments of ``ctab``).
-_SPARSE = 9 + 7 + 9
-_OFFS = _SPARSE + 6 + 3
+#: Where ``offs`` holds the flag of the sparse prediction (after the bounds of 12 + 6 + 8 segments), and its length
+#: (10 scalars).
+_SPARSE = 13 + 7 + 9
+_OFFS = _SPARSE + 10
 _NO_CODES = np.zeros((1, 1), dtype=np.uint16)
+_NO_DENSE = np.zeros((1, 1))
 
 
 def _pack(parts: list[Any], dtype: Any) -> tuple[Any, list[int]]:

@@ -233,12 +233,12 @@ def _posterior(
 
 
 @njit  # type: ignore[misc]
-def _rows_dot4(d: Any, r: int, x: Any, n: int, out: Any) -> None:
-    """:func:`_row_dot` of rows ``r`` to ``r + 3`` at once: the same additions in the same order for each row,
+def _rows_dot4(d: Any, r0: int, r1: int, r2: int, r3: int, x: Any, n: int, out: Any) -> None:
+    """:func:`_row_dot` of rows ``r0`` to ``r3`` at once: the same additions in the same order for each row,
     the four rows' chains interleaved (one chain of additions alone waits on its adder's latency); unsigned
     column offsets (no negative-index wraparound)."""
     a0 = a1 = b0 = b1 = c0 = c1 = e0 = e1 = 0.0
-    da, db, dc, de = d[r], d[r + 1], d[r + 2], d[r + 3]
+    da, db, dc, de = d[r0], d[r1], d[r2], d[r3]
     j = np.uint64(0)
     u1, u8 = np.uint64(1), np.uint64(8)
     c = n
@@ -272,18 +272,18 @@ def _rows_dot4(d: Any, r: int, x: Any, n: int, out: Any) -> None:
             e1 = de[j + u1] * x1 + e1
         j += np.uint64(2)
         c -= 2
-    out[r] = 0.0 + (a0 + a1)
-    out[r + 1] = 0.0 + (b0 + b1)
-    out[r + 2] = 0.0 + (c0 + c1)
-    out[r + 3] = 0.0 + (e0 + e1)
+    out[r0] = 0.0 + (a0 + a1)
+    out[r1] = 0.0 + (b0 + b1)
+    out[r2] = 0.0 + (c0 + c1)
+    out[r3] = 0.0 + (e0 + e1)
 
 
 @njit  # type: ignore[misc]
-def _rows_dot4c(dc: Any, dv: Any, r: int, x: Any, n: int, out: Any) -> None:
+def _rows_dot4c(dc: Any, dv: Any, r0: int, r1: int, r2: int, r3: int, x: Any, n: int, out: Any) -> None:
     """:func:`_rows_dot4` over the prediction matrix stored as codes (``dv[dc[i, j]]`` is its entry: the same
     numbers, a quarter of the bytes, which a large library streams from memory every observation)."""
     a0 = a1 = b0 = b1 = c0 = c1 = e0 = e1 = 0.0
-    da, db, dd, de = dc[r], dc[r + 1], dc[r + 2], dc[r + 3]
+    da, db, dd, de = dc[r0], dc[r1], dc[r2], dc[r3]
     j = np.uint64(0)
     u1, u8 = np.uint64(1), np.uint64(8)
     c = n
@@ -317,10 +317,10 @@ def _rows_dot4c(dc: Any, dv: Any, r: int, x: Any, n: int, out: Any) -> None:
             e1 = dv[de[j + u1]] * x1 + e1
         j += np.uint64(2)
         c -= 2
-    out[r] = 0.0 + (a0 + a1)
-    out[r + 1] = 0.0 + (b0 + b1)
-    out[r + 2] = 0.0 + (c0 + c1)
-    out[r + 3] = 0.0 + (e0 + e1)
+    out[r0] = 0.0 + (a0 + a1)
+    out[r1] = 0.0 + (b0 + b1)
+    out[r2] = 0.0 + (c0 + c1)
+    out[r3] = 0.0 + (e0 + e1)
 
 
 @njit  # type: ignore[misc]
@@ -359,7 +359,7 @@ def coded_rows(dc: Any, dv: Any, x: Any) -> Any:
     out = np.empty(rows)
     r = 0
     while r + 4 <= rows:
-        _rows_dot4c(dc, dv, r, x, n, out)
+        _rows_dot4c(dc, dv, r, r + 1, r + 2, r + 3, x, n, out)
         r += 4
     while r < rows:
         out[r] = _row_dotc(dc, dv, r, x, n)
@@ -375,7 +375,7 @@ def dense_rows(d: Any, x: Any) -> Any:
     out = np.empty(rows)
     r = 0
     while r + 4 <= rows:
-        _rows_dot4(d, r, x, n, out)
+        _rows_dot4(d, r, r + 1, r + 2, r + 3, x, n, out)
         r += 4
     while r < rows:
         out[r] = _row_dot(d, r, x, n)
@@ -384,10 +384,24 @@ def dense_rows(d: Any, x: Any) -> Any:
 
 
 @njit  # type: ignore[misc]
+def _push(words: Any, lo: int, hi: int, row: int, src: Any, dst: Any, wval: Any, cb: Any, vmask: Any, ish: Any) -> None:
+    """``dst[col] += value * src[row]`` for the packed entries ``words[lo:hi]`` in their order
+    (:func:`~parc.recognition.exact_kernel.pack_words`: the column in the low ``cb`` bits, the value's code in
+    ``wval`` under ``vmask`` above them, the row's increment from ``row`` in the bits from ``ish``; a filler adds
+    an exact 0): one load an entry for its three fields."""
+    cmask = (np.uint64(1) << cb) - np.uint64(1)
+    r = np.uint64(row)
+    for e in range(np.uint64(lo), np.uint64(hi)):
+        p = np.uint64(words[e])
+        r += p >> ish
+        dst[p & cmask] += wval[(p >> cb) & vmask] * src[r]
+
+
+@njit  # type: ignore[misc]
 def _closure(
     b: Any, occ: Any, sa: Any, sb: Any, srow: Any, scol: Any, svals: Any, lay_start: Any, lay_idx: Any, lent_start: Any,
     lrow: Any, lcol: Any, lval: Any, leaf_start: Any, leaf_idx: Any, bound: float, max_chain: int, n: int, sc: Any,
-    scode: Any, lcode: Any, cval: Any,
+    words: Any, wstart: Any, wrow0: Any, w0: int, wval: Any, cb: Any, vmask: Any, ish: Any, packed: bool,
 ) -> None:  # fmt: skip
     """``occ += Σ_k S^k b`` (``k >= 1``), the chain cut as the numpy path cuts it (:meth:`SparseModel.closure`):
     the same products and sums, bit for bit, at the cost of each layer's support. Layer 1 moves the whole
@@ -397,20 +411,18 @@ def _closure(
     leaves of the pairwise sum that hold them), so layer ``j + 1`` pushes only the entries of the rows of ``L_j``
     (``lrow``/``lcol``/``lval[lent_start[j - 1]:lent_start[j]]``: the silent matrix's entries from those rows, in
     its order, so every state receives its additions in the order the flat pass adds them; an absent row would
-    add exact zeros), and its mass, its addition to ``occ`` and its clearing run over ``L_j``. ``sa`` and ``sb`` are zero on entry and left zero.
-    With ``scode`` non-empty the silent values come as codes (``cval[scode[e]]``, ``cval[lcode[e]]``: the same
-    numbers in a ninth of the bytes, which a large library streams from memory every observation), else as the
-    floats ``svals`` and ``lval``."""
+    add exact zeros), and its mass, its addition to ``occ`` and its clearing run over ``L_j``. ``sa`` and ``sb`` are
+    zero on entry and left zero. With ``packed`` the silent matrix and the layers' entries come as the packed words
+    of segments ``w0`` and ``w0 + 1 + q`` (:func:`_push`: the same products in the same order), else as rows,
+    columns and floats."""
     if max_chain <= 0:
         return
     n_lay = len(lay_start) - 1
     nxt = sa
-    coded = len(scode) > 0
-    if coded:
-        for e in range(np.uint64(len(srow))):  # (unsigned indices: no wraparound test per access)
-            nxt[scol[e]] += cval[scode[e]] * b[srow[e]]
+    if packed:
+        _push(words, wstart[w0], wstart[w0 + 1], wrow0[w0], b, nxt, wval, cb, vmask, ish)
     else:
-        for e in range(np.uint64(len(srow))):
+        for e in range(np.uint64(len(srow))):  # (unsigned indices: no wraparound test per access)
             nxt[scol[e]] += svals[e] * b[srow[e]]
     other = sb
     q = 0
@@ -425,9 +437,9 @@ def _closure(
                 i = np.uint64(lay_idx[p])
                 occ[i] += nxt[i]
             break
-        if coded:  # the next layer from this one's rows
-            for e in range(np.uint64(lent_start[q]), np.uint64(lent_start[q + 1])):
-                other[lcol[e]] += cval[lcode[e]] * nxt[lrow[e]]
+        if packed:  # the next layer from this one's rows
+            g = w0 + 1 + q
+            _push(words, wstart[g], wstart[g + 1], wrow0[g], nxt, other, wval, cb, vmask, ish)
         else:
             for e in range(np.uint64(lent_start[q]), np.uint64(lent_start[q + 1])):
                 other[lcol[e]] += lval[e] * nxt[lrow[e]]
@@ -441,24 +453,25 @@ def _closure(
 
 
 # The layout of run_block's packed arguments (mirrored by parc.recognition.exact_kernel.ExactTables): ``offs`` holds
-# the bounds of the segments of ``utab`` (uint32: erow, ecol, srow, scol, lrow, lcol, goal, finished), of ``vtab``
-# (float64: evals, svals, lval, pv, dval, cval) and of ``jtab`` (int64: estart, lay_start, lay_idx, lent_start,
-# leaf_start, leaf_idx, pstart, pc), then the scalars sparse, t, k, ek, n_goals, coded (the prediction matrix given
-# as the codes ``dcode`` of the values ``dval``, not as the floats ``dense``), then the bounds of the segments of
-# ``ctab`` (uint8: scode, lcode: the silent values as codes of ``cval``, or empty: the floats svals, lval); a row
-# of ``fout`` (float64) holds one
-# observation's z, finished mass, end mass, belief total, goal masses, then the k next actions' and symbols'
-# masses and the ek explanations' weights; a row of ``iout`` (int64) its status, support size, top_n, then the
-# next actions' and symbols' indices and the explanations' states.
+# the bounds of the segments of ``utab`` (uint32: erow, ecol, srow, scol, lrow, lcol, goal, finished, words, lay_idx,
+# pc, prow), of ``vtab`` (float64: evals, svals, lval, pv, dval, wval) and of ``jtab`` (int64: estart, lay_start,
+# lent_start, leaf_start, leaf_idx, pstart, wstart, wrow0), then the scalars sparse (every prediction row over its
+# nonzeros), t, k, ek, n_goals, coded (the prediction matrix given as the codes ``dcode`` of the values ``dval``, not
+# as the floats ``dense``), packed (the emission and silent entries as the words of segments ``wstart``: one per
+# symbol, the silent matrix, one per layer; their values ``wval``; empty erow ... lval), cb and vb (the words' column
+# and code bits), n_dense (the prediction rows ``prow[:n_dense]`` summed four at a time over every state, padded
+# with the zero row past the last; ``prow[n_dense:]`` over their nonzeros: ``pstart``, ``pc``, ``pv``); a row of
+# ``fout`` (float64) holds one observation's z, finished mass, end mass, belief total, goal masses, then the k next
+# actions' and symbols' masses and the ek explanations' weights; a row of ``iout`` (int64) its status, support
+# size, top_n, then the next actions' and symbols' indices and the explanations' states.
 _U0 = 0
-_V0 = 9
-_J0 = 16
-_S0 = 25
-_C0 = 31
+_V0 = 13
+_J0 = 20
+_S0 = 29
 
 
 @njit  # type: ignore[misc]
-def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, ctab: Any, offs: Any, dense: Any, dcode: Any,
+def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, offs: Any, dense: Any, dcode: Any,
               tol: float, max_chain: int, fout: Any, iout: Any, work: Any) -> None:  # fmt: skip
     """The exact filter over the observations ``obs`` (symbol ids; -1: not a terminal), updating the belief
     ``b`` and its silent closure ``occ`` in place, and the numbers of every posterior into the rows of ``fout``
@@ -475,17 +488,23 @@ def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, ctab:
     srow, scol = utab[offs[_U0 + 2] : offs[_U0 + 3]], utab[offs[_U0 + 3] : offs[_U0 + 4]]
     lrow, lcol = utab[offs[_U0 + 4] : offs[_U0 + 5]], utab[offs[_U0 + 5] : offs[_U0 + 6]]
     goal, finished = utab[offs[_U0 + 6] : offs[_U0 + 7]], utab[offs[_U0 + 7] : offs[_U0 + 8]]
+    words, lay_idx = utab[offs[_U0 + 8] : offs[_U0 + 9]], utab[offs[_U0 + 9] : offs[_U0 + 10]]
+    pc, prow = utab[offs[_U0 + 10] : offs[_U0 + 11]], utab[offs[_U0 + 11] : offs[_U0 + 12]]
     evals, svals = vtab[offs[_V0] : offs[_V0 + 1]], vtab[offs[_V0 + 1] : offs[_V0 + 2]]
     lval, pv = vtab[offs[_V0 + 2] : offs[_V0 + 3]], vtab[offs[_V0 + 3] : offs[_V0 + 4]]
-    dval, cval = vtab[offs[_V0 + 4] : offs[_V0 + 5]], vtab[offs[_V0 + 5] : offs[_V0 + 6]]
-    scode, lcode = ctab[offs[_C0] : offs[_C0 + 1]], ctab[offs[_C0 + 1] : offs[_C0 + 2]]
+    dval, wval = vtab[offs[_V0 + 4] : offs[_V0 + 5]], vtab[offs[_V0 + 5] : offs[_V0 + 6]]
     estart, lay_start = jtab[offs[_J0] : offs[_J0 + 1]], jtab[offs[_J0 + 1] : offs[_J0 + 2]]
-    lay_idx, lent_start = jtab[offs[_J0 + 2] : offs[_J0 + 3]], jtab[offs[_J0 + 3] : offs[_J0 + 4]]
-    leaf_start, leaf_idx = jtab[offs[_J0 + 4] : offs[_J0 + 5]], jtab[offs[_J0 + 5] : offs[_J0 + 6]]
-    pstart, pc = jtab[offs[_J0 + 6] : offs[_J0 + 7]], jtab[offs[_J0 + 7] : offs[_J0 + 8]]
+    lent_start, leaf_start = jtab[offs[_J0 + 2] : offs[_J0 + 3]], jtab[offs[_J0 + 3] : offs[_J0 + 4]]
+    leaf_idx, pstart = jtab[offs[_J0 + 4] : offs[_J0 + 5]], jtab[offs[_J0 + 5] : offs[_J0 + 6]]
+    wstart, wrow0 = jtab[offs[_J0 + 6] : offs[_J0 + 7]], jtab[offs[_J0 + 7] : offs[_J0 + 8]]
     sparse = offs[_S0] != 0
     t, k, ek, n_goals = offs[_S0 + 1], offs[_S0 + 2], offs[_S0 + 3], offs[_S0 + 4]
     coded = offs[_S0 + 5] != 0
+    packed = offs[_S0 + 6] != 0
+    cb, vb = np.uint64(offs[_S0 + 7]), np.uint64(offs[_S0 + 8])
+    vmask = (np.uint64(1) << vb) - np.uint64(1)
+    ish = cb + vb
+    n_dense = 0 if sparse else offs[_S0 + 9]
     kk, ekk = max(k, 1), max(ek, 1)
     f_act = 4 + n_goals
     f_sym = f_act + kk
@@ -497,11 +516,11 @@ def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, ctab:
     sb = work[2]
     cw = work[3]
     fw = work[4]
-    n_rows = dense.shape[0] if not coded and not sparse else 0
-    pred = np.empty(max(2 * t + 1, n_rows))
+    n_pred = 2 * t + 1
+    pred = np.empty(n_pred + 1)  # (the last: the zero row's, which pads the dense rows to a multiple of four)
     gacc = np.empty(n_goals)
     sc = _stacks()
-    has_silent = len(scol) > 0
+    has_silent = (wstart[t + 1] > wstart[t]) if packed else len(scol) > 0
     for s in range(len(obs)):
         fr = fout[s]
         ir = iout[s]
@@ -509,8 +528,11 @@ def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, ctab:
         if o < 0:
             ir[0] = 2
             continue
-        for e in range(np.uint64(estart[o]), np.uint64(estart[o + 1])):  # (w is zero here: see work)
-            w[ecol[e]] += evals[e] * occ[erow[e]]
+        if packed:  # (w is zero here: see work)
+            _push(words, wstart[o], wstart[o + 1], wrow0[o], occ, w, wval, cb, vmask, ish)
+        else:
+            for e in range(np.uint64(estart[o]), np.uint64(estart[o + 1])):
+                w[ecol[e]] += evals[e] * occ[erow[e]]
         z = _sum_in(w, n, sc)
         fr[0] = z
         # the posterior's numbers (make_belief's) taken in the pass that writes it: support, goal masses, finished
@@ -526,7 +548,7 @@ def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, ctab:
                 bound = tol * _sum_in(b, n, sc)
                 _closure(
                     b, occ, sa, sb, srow, scol, svals, lay_start, lay_idx, lent_start, lrow, lcol, lval, leaf_start, leaf_idx,
-                    bound, max_chain, n, sc, scode, lcode, cval,
+                    bound, max_chain, n, sc, words, wstart, wrow0, t, wval, cb, vmask, ish, packed,
                 )  # fmt: skip
         total = _sum_in(cw, m, sc)
         ir[1] = m
@@ -536,25 +558,22 @@ def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, ctab:
         for q in range(n_goals):
             fr[4 + q] = gacc[q] / total
         fr[1] = _sum_in(fw, f, sc) / total
+        # the prediction: the dense rows four at a time over every state, the sparse ones over their nonzeros
+        g = 0
+        while g < n_dense:
+            r0, r1, r2, r3 = prow[g], prow[g + 1], prow[g + 2], prow[g + 3]
+            if coded:
+                _rows_dot4c(dcode, dval, r0, r1, r2, r3, occ, n, pred)
+            else:
+                _rows_dot4(dense, r0, r1, r2, r3, occ, n, pred)
+            g += 4
         if sparse:
-            for r in range(2 * t + 1):
+            for r in range(n_pred):
                 pred[r] = _row_dot_sparse(pstart, pc, pv, r, occ)
-        elif coded:
-            r = 0
-            while r + 4 <= 2 * t + 1:
-                _rows_dot4c(dcode, dval, r, occ, n, pred)
-                r += 4
-            while r < 2 * t + 1:
-                pred[r] = _row_dotc(dcode, dval, r, occ, n)
-                r += 1
-        else:  # (rows of zeros pad the matrix to a multiple of four rows: every row four at a time)
-            r = 0
-            while r + 4 <= n_rows:
-                _rows_dot4(dense, r, occ, n, pred)
-                r += 4
-            while r < 2 * t + 1:
-                pred[r] = _row_dot(dense, r, occ, n)
-                r += 1
+        else:
+            for g in range(n_dense, len(prow)):
+                r = prow[g]
+                pred[r] = _row_dot_sparse(pstart, pc, pv, r, occ)
         sym_total = _sum(pred, t)
         pred_total = sym_total + pred[2 * t]
         fr[2] = pred[2 * t] / pred_total if pred_total > 0 else 0.0
