@@ -266,7 +266,7 @@ def test_the_layered_closure_gives_the_numpy_steps_beliefs_with_the_papers_noise
     assert tables is not None and len(tables.lay_start) > (1 if seq else 3)  # layers listed (a goal hand-over repeats one)
     assert _run(rec, stream, 1) == ref
     assert np.array_equal(rec._b, ref_rec._b) and np.array_equal(rec._occ, ref_rec._occ)
-    assert not tables.work[:3].any() and not tables.work[5].any()  # the emission's and the closure's scratch rows left zero
+    assert not tables.work[:3].any()  # the emission's and the closure's scratch rows left zero
     assert tables.packed == seq  # the emission and silent entries as packed words (as on large libraries), or as floats
 
 

@@ -232,7 +232,7 @@ def _warm(k: Any) -> None:
     i8 = np.int64
     k.run_block(
         np.zeros(0, i8), np.zeros(1), np.zeros(1), np.zeros(1, np.uint32), np.zeros(1), np.zeros(1, i8), np.zeros(_OFFS, i8),
-        np.zeros((1, 1)), _NO_CODES, 1e-10, 64, np.zeros((1, 1)), np.zeros((1, 1), i8), np.zeros((6, 1)),
+        np.zeros((1, 1)), _NO_CODES, 1e-10, 64, np.zeros((1, 1)), np.zeros((1, 1), i8), np.zeros((5, 1)),
     )  # fmt: skip
 
 
@@ -274,9 +274,7 @@ LAYER_BUDGET = 8
 SPARSE_ROW = 0.25
 
 
-def pack_words(
-    rows: IntArray, cols: IntArray, codes: IntArray, cb: int, vb: int, zero: int
-) -> tuple[npt.NDArray[np.uint32], int]:
+def pack_words(rows: IntArray, cols: IntArray, codes: IntArray, cb: int, vb: int, zero: int) -> tuple[npt.NDArray[np.uint32], int]:
     """Entries (sorted by row) as uint32 words: the column in the low ``cb`` bits, the code of the value in the next
     ``vb``, the increment of the row over the entry before in the rest (0 for the first entry: its row is returned).
     A jump of the row past the largest increment goes through filler entries of value code ``zero`` (the value 0.0:
@@ -390,19 +388,6 @@ def layer_leaves(lay_start: IntArray, lay_idx: IntArray, n: int) -> tuple[IntArr
     return _concat(out)
 
 
-def silent_targets(scol: npt.NDArray[np.uint32], lay_idx: IntArray, n: int) -> tuple[IntArray, npt.NDArray[np.uint32]]:
-    """The silent moves' targets (the first layer of :func:`silent_layers`) numbered in state order: each listed
-    layer state's number and the silent matrix's columns as numbers. Every later layer lies among the targets,
-    except a layer of every state (the layer budget ran out): then the numbers are the states themselves."""
-    targets = np.unique(scol.astype(np.int64))
-    num = np.full(max(n, 1), -1, dtype=np.int64)
-    num[targets] = np.arange(len(targets))
-    cidx = num[lay_idx]
-    if len(cidx) and cidx.min() < 0:
-        return np.asarray(lay_idx, np.int64), scol
-    return cidx, np.ascontiguousarray(num[scol.astype(np.int64)], np.uint32)
-
-
 def _concat(parts: list[IntArray]) -> tuple[IntArray, IntArray]:
     start = np.zeros(len(parts) + 1, dtype=np.int64)
     start[1:] = np.cumsum([len(x) for x in parts])
@@ -439,9 +424,6 @@ class ExactTables:
         self.lay_start, self.lay_idx = silent_layers(srow, scol, sp.n)
         lent_start, sel = layer_entries(srow, self.lay_start, self.lay_idx, sp.n)
         leaf_start, leaf_idx = layer_leaves(self.lay_start, self.lay_idx, sp.n)
-        # the silent moves' targets numbered in their own order (every layer lies among them, unless the layer budget
-        # ran out): the closure pushes each layer into a vector of those alone, which stays in the caches
-        self.lay_cidx, scol = silent_targets(scol, self.lay_idx, sp.n)
         self.dense = np.ascontiguousarray(sp._dense)
         self.n, self.t, self.n_goals, self.k = sp.n, t, n_goals, max(int(top_k), 0)
         self.ek = max(int(explain_k), 0)
@@ -482,7 +464,7 @@ class ExactTables:
             self.dense_k = np.zeros((rows + 1, self.dense.shape[1]))
             self.dense_k[:rows] = self.dense
         useg = [erow, ecol, srow, scol, srow[sel], scol[sel], np.ascontiguousarray(goal[: sp.n], u32),
-                np.ascontiguousarray(finished[: sp.n], u32), wseg, self.lay_idx, pc, prow, self.lay_cidx]  # fmt: skip
+                np.ascontiguousarray(finished[: sp.n], u32), wseg, self.lay_idx, pc, prow]  # fmt: skip
         vseg = [evals, svals, svals[sel], pv, dval, wval]
         jseg = [estart, self.lay_start, lent_start, leaf_start, leaf_idx, pstart, wstart, wrow0]
         self.utab, ub = _pack(useg, u32)
@@ -492,7 +474,7 @@ class ExactTables:
             [*ub, *vb_, *jb, 0, t, self.k, self.ek, n_goals, int(coded), int(self.packed), cb, vb, self.n_dense],
             dtype=np.int64,
         )
-        self.work = np.zeros((6, max(self.n, 1)))
+        self.work = np.zeros((5, max(self.n, 1)))
         self._size = 0
         self._grow(64)
 
@@ -600,9 +582,9 @@ class KernelCall:
         return self.b is b and self.occ is occ and self.fout is tables.fout and self.tol == tol
 
 
-#: Where ``offs`` holds the flag of the sparse prediction (after the bounds of 13 + 6 + 8 segments), and its length
+#: Where ``offs`` holds the flag of the sparse prediction (after the bounds of 12 + 6 + 8 segments), and its length
 #: (10 scalars).
-_SPARSE = 14 + 7 + 9
+_SPARSE = 13 + 7 + 9
 _OFFS = _SPARSE + 10
 _NO_CODES = np.zeros((1, 1), dtype=np.uint16)
 _NO_DENSE = np.zeros((1, 1))

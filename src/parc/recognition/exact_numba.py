@@ -398,21 +398,10 @@ def _push(words: Any, lo: int, hi: int, row: int, src: Any, dst: Any, wval: Any,
 
 
 @njit  # type: ignore[misc]
-def _expand(lay_idx: Any, lay_cidx: Any, p0: int, p1: int, comp: Any, dst: Any) -> None:
-    """``dst`` over the layer's states ``lay_idx[p0:p1]`` from ``comp`` at their numbers ``lay_cidx[p0:p1]``, which
-    are cleared (``dst`` is zero there before)."""
-    for p in range(np.uint64(p0), np.uint64(p1)):
-        c = np.uint64(lay_cidx[p])
-        dst[np.uint64(lay_idx[p])] = comp[c]
-        comp[c] = 0.0
-
-
-@njit  # type: ignore[misc]
 def _closure(
     b: Any, occ: Any, sa: Any, sb: Any, srow: Any, scol: Any, svals: Any, lay_start: Any, lay_idx: Any, lent_start: Any,
     lrow: Any, lcol: Any, lval: Any, leaf_start: Any, leaf_idx: Any, bound: float, max_chain: int, n: int, sc: Any,
-    words: Any, wstart: Any, wrow0: Any, w0: int, wval: Any, cb: Any, vmask: Any, ish: Any, packed: bool, lay_cidx: Any,
-    comp: Any,
+    words: Any, wstart: Any, wrow0: Any, w0: int, wval: Any, cb: Any, vmask: Any, ish: Any, packed: bool,
 ) -> None:  # fmt: skip
     """``occ += Σ_k S^k b`` (``k >= 1``), the chain cut as the numpy path cuts it (:meth:`SparseModel.closure`):
     the same products and sums, bit for bit, at the cost of each layer's support. Layer 1 moves the whole
@@ -425,20 +414,16 @@ def _closure(
     add exact zeros), and its mass, its addition to ``occ`` and its clearing run over ``L_j``. ``sa`` and ``sb`` are
     zero on entry and left zero. With ``packed`` the silent matrix and the layers' entries come as the packed words
     of segments ``w0`` and ``w0 + 1 + q`` (:func:`_push`: the same products in the same order), else as rows,
-    columns and floats. Every push goes into ``comp``, a vector of the silent moves' targets alone (the columns are
-    their numbers, ``lay_cidx`` those of the layers' states: :func:`~parc.recognition.exact_kernel.silent_targets`),
-    small enough to stay in the caches, then is copied onto the layer's states (:func:`_expand`; zero on entry and
-    left zero)."""
+    columns and floats."""
     if max_chain <= 0:
         return
     n_lay = len(lay_start) - 1
     nxt = sa
     if packed:
-        _push(words, wstart[w0], wstart[w0 + 1], wrow0[w0], b, comp, wval, cb, vmask, ish)
+        _push(words, wstart[w0], wstart[w0 + 1], wrow0[w0], b, nxt, wval, cb, vmask, ish)
     else:
         for e in range(np.uint64(len(srow))):  # (unsigned indices: no wraparound test per access)
-            comp[scol[e]] += svals[e] * b[srow[e]]
-    _expand(lay_idx, lay_cidx, lay_start[0], lay_start[1], comp, nxt)
+            nxt[scol[e]] += svals[e] * b[srow[e]]
     other = sb
     q = 0
     for j in range(1, max_chain + 1):
@@ -454,12 +439,10 @@ def _closure(
             break
         if packed:  # the next layer from this one's rows
             g = w0 + 1 + q
-            _push(words, wstart[g], wstart[g + 1], wrow0[g], nxt, comp, wval, cb, vmask, ish)
+            _push(words, wstart[g], wstart[g + 1], wrow0[g], nxt, other, wval, cb, vmask, ish)
         else:
             for e in range(np.uint64(lent_start[q]), np.uint64(lent_start[q + 1])):
-                comp[lcol[e]] += lval[e] * nxt[lrow[e]]
-        q1 = min(j + 1, n_lay) - 1
-        _expand(lay_idx, lay_cidx, lay_start[q1], lay_start[q1 + 1], comp, other)
+                other[lcol[e]] += lval[e] * nxt[lrow[e]]
         for p in range(p0, p1):  # (added to occ once the next layer is pushed: one pass, not two)
             i = np.uint64(lay_idx[p])
             occ[i] += nxt[i]
@@ -471,7 +454,7 @@ def _closure(
 
 # The layout of run_block's packed arguments (mirrored by parc.recognition.exact_kernel.ExactTables): ``offs`` holds
 # the bounds of the segments of ``utab`` (uint32: erow, ecol, srow, scol, lrow, lcol, goal, finished, words, lay_idx,
-# pc, prow, lay_cidx), of ``vtab`` (float64: evals, svals, lval, pv, dval, wval) and of ``jtab`` (int64: estart, lay_start,
+# pc, prow), of ``vtab`` (float64: evals, svals, lval, pv, dval, wval) and of ``jtab`` (int64: estart, lay_start,
 # lent_start, leaf_start, leaf_idx, pstart, wstart, wrow0), then the scalars sparse (every prediction row over its
 # nonzeros), t, k, ek, n_goals, coded (the prediction matrix given as the codes ``dcode`` of the values ``dval``, not
 # as the floats ``dense``), packed (the emission and silent entries as the words of segments ``wstart``: one per
@@ -482,9 +465,9 @@ def _closure(
 # actions' and symbols' masses and the ek explanations' weights; a row of ``iout`` (int64) its status, support
 # size, top_n, then the next actions' and symbols' indices and the explanations' states.
 _U0 = 0
-_V0 = 14
-_J0 = 21
-_S0 = 30
+_V0 = 13
+_J0 = 20
+_S0 = 29
 
 
 @njit  # type: ignore[misc]
@@ -497,7 +480,7 @@ def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, offs:
     The tables come packed in a few arrays (the layout above), so that a call of one observation does not
     pay the dispatch of some forty arguments.
 
-    ``work``: a (6, n) scratch array, zero on entry and left zero (its first row, the emission's sums, is cleared
+    ``work``: a (5, n) scratch array, zero on entry and left zero (its first row, the emission's sums, is cleared
     by the pass that reads it: one pass over the states fewer). With ``ek > 0``, the explanations' states too (:func:`_heaviest`): the
     ``ek`` heaviest, how many states weigh at least the last of them (``top_n``), the belief's total
     (``make_belief``'s divisor)."""
@@ -507,7 +490,6 @@ def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, offs:
     goal, finished = utab[offs[_U0 + 6] : offs[_U0 + 7]], utab[offs[_U0 + 7] : offs[_U0 + 8]]
     words, lay_idx = utab[offs[_U0 + 8] : offs[_U0 + 9]], utab[offs[_U0 + 9] : offs[_U0 + 10]]
     pc, prow = utab[offs[_U0 + 10] : offs[_U0 + 11]], utab[offs[_U0 + 11] : offs[_U0 + 12]]
-    lay_cidx = utab[offs[_U0 + 12] : offs[_U0 + 13]]
     evals, svals = vtab[offs[_V0] : offs[_V0 + 1]], vtab[offs[_V0 + 1] : offs[_V0 + 2]]
     lval, pv = vtab[offs[_V0 + 2] : offs[_V0 + 3]], vtab[offs[_V0 + 3] : offs[_V0 + 4]]
     dval, wval = vtab[offs[_V0 + 4] : offs[_V0 + 5]], vtab[offs[_V0 + 5] : offs[_V0 + 6]]
@@ -566,7 +548,7 @@ def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, offs:
                 bound = tol * _sum_in(b, n, sc)
                 _closure(
                     b, occ, sa, sb, srow, scol, svals, lay_start, lay_idx, lent_start, lrow, lcol, lval, leaf_start, leaf_idx,
-                    bound, max_chain, n, sc, words, wstart, wrow0, t, wval, cb, vmask, ish, packed, lay_cidx, work[5],
+                    bound, max_chain, n, sc, words, wstart, wrow0, t, wval, cb, vmask, ish, packed,
                 )  # fmt: skip
         total = _sum_in(cw, m, sc)
         ir[1] = m
