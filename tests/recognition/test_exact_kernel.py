@@ -268,6 +268,7 @@ def test_the_layered_closure_gives_the_numpy_steps_beliefs_with_the_papers_noise
     assert np.array_equal(rec._b, ref_rec._b) and np.array_equal(rec._occ, ref_rec._occ)
     assert not tables.work[:3].any()  # the emission's and the closure's scratch rows left zero
     assert tables.packed == seq  # the emission and silent entries as packed words (as on large libraries), or as floats
+    assert tables.n_dense % 4 == 0 and len(tables.utab) > 0  # the dense prediction rows four at a time
 
 
 @needs_kernel
@@ -319,3 +320,52 @@ def test_posterior_pass_gives_the_separate_passes_numbers() -> None:
                 ids2, tw2 = np.zeros(ek, np.int64), np.zeros(ek)
                 assert top_n == k._heaviest(want, ek, ids2, tw2)
                 assert np.array_equal(ids[:ek], ids2) and np.array_equal(tw[:ek], tw2)
+
+
+def _unpack(words: np.ndarray, row0: int, cb: int, vb: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    w = words.astype(np.int64)
+    cols, codes, inc = w & ((1 << cb) - 1), (w >> cb) & ((1 << vb) - 1), w >> (cb + vb)
+    return row0 + np.cumsum(inc), cols, codes
+
+
+def test_packed_words_hold_every_entry_and_fill_long_row_jumps() -> None:
+    """:func:`exact_kernel.pack_words`: each entry's row, column and value code come back from its word; a row jump
+    past the increment's bits goes through fillers of the zero code, in the column of the entry they lead to."""
+    rng = np.random.default_rng(3)
+    cb, vb, zero = 20, 9, 0  # (3 bits of increment: jumps of up to 7 rows)
+    rows = np.sort(rng.choice(np.array([0, 1, 2, 9, 40, 1000]), size=300).cumsum() // 3)
+    cols = rng.integers(0, 2**cb, size=len(rows))
+    codes = rng.integers(1, 2**vb, size=len(rows))
+    words, row0 = exact_kernel.pack_words(rows, cols, codes, cb, vb, zero)
+    assert words.dtype == np.uint32 and row0 == rows[0]
+    r, c, v = _unpack(words, row0, cb, vb)
+    real = v != zero
+    assert np.array_equal(r[real], rows) and np.array_equal(c[real], cols) and np.array_equal(v[real], codes)
+    gaps = np.diff(rows)
+    assert (~real).sum() == (np.maximum(gaps - 1, 0) // 7).sum() > 0
+    assert np.all(np.diff(r) >= 0) and r[-1] == rows[-1]
+    assert len(exact_kernel.pack_words(rows[:0], cols[:0], codes[:0], cb, vb, zero)[0]) == 0
+
+
+@needs_kernel
+def test_the_push_of_packed_words_adds_in_the_entries_order() -> None:
+    """``exact_numba._push`` over packed words (fillers included) gives the bits of the float loop over the
+    entries in their order (``numpy.add.at``: one addition per entry, in order)."""
+    k = exact_kernel.kernel()
+    rng = np.random.default_rng(8)
+    n = 3000
+    for density in (0.001, 0.05, 0.9):
+        rows = np.sort(np.flatnonzero(rng.random(n) < density).repeat(rng.integers(1, 4, size=1)[0]))
+        if not len(rows):
+            continue
+        cols = rng.integers(0, n, size=len(rows))
+        table = np.unique(np.concatenate([[0.0], rng.random(40) * rng.choice(np.array([1e-9, 1.0, 1e3]), size=40)]))
+        codes = rng.integers(1, len(table), size=len(rows))
+        src = rng.random(n) * (rng.random(n) < 0.7)
+        want = np.zeros(n)
+        np.add.at(want, cols, table[codes] * src[rows])
+        cb, vb = 12, 17  # (3 bits of increment: many fillers where the rows are sparse)
+        words, row0 = exact_kernel.pack_words(rows, cols, codes, cb, vb, 0)
+        got = np.zeros(n)
+        k._push(words, 0, len(words), row0, src, got, table, np.uint64(cb), np.uint64(2**vb - 1), np.uint64(cb + vb))
+        assert np.array_equal(got, want), density
