@@ -439,6 +439,35 @@ def _mass_into(a: Any, occ: Any, n: int, idx: Any, p0: int, p1: int, t_lo: Any, 
 
 
 @njit  # type: ignore[misc]
+def _clear_leaves(a: Any, n: int, idx: Any, p0: int, p1: int, t_lo: Any, t_n: Any) -> None:
+    """Zero the leaves ``idx[p0:p1]`` of :func:`_mass_into`'s tree in ``a`` (whole leaves: a vectorised loop)."""
+    if p0 >= p1:
+        return
+    if n <= 128:
+        a[:n] = 0.0
+        return
+    nt = 1
+    t_lo[0], t_n[0] = 0, n
+    p = p0
+    while nt > 0:
+        nt -= 1
+        a_lo, a_n = t_lo[nt], t_n[nt]
+        if p >= p1 or idx[p] >= a_lo + a_n:
+            continue
+        if a_n <= 128:
+            for i in range(np.uint64(a_lo), np.uint64(a_lo + a_n)):
+                a[i] = 0.0
+            while p < p1 and idx[p] < a_lo + a_n:
+                p += 1
+        else:
+            n2 = a_n // 2
+            n2 -= n2 % 8
+            t_lo[nt], t_n[nt] = a_lo + n2, a_n - n2  # (the right half after the left, on top)
+            t_lo[nt + 1], t_n[nt + 1] = a_lo, n2
+            nt += 2
+
+
+@njit  # type: ignore[misc]
 def _closure(
     b: Any, occ: Any, sa: Any, sb: Any, srow: Any, scol: Any, svals: Any, lay_start: Any, lay_idx: Any, lent_start: Any,
     lrow: Any, lcol: Any, lval: Any, leaf_start: Any, leaf_idx: Any, bound: float, max_chain: int, n: int, sc: Any,
@@ -452,8 +481,9 @@ def _closure(
     leaves of the pairwise sum that hold them), so layer ``j + 1`` pushes only the entries of the rows of ``L_j``
     (``lrow``/``lcol``/``lval[lent_start[j - 1]:lent_start[j]]``: the silent matrix's entries from those rows, in
     its order, so every state receives its additions in the order the flat pass adds them; an absent row would
-    add exact zeros), and its mass, its addition to ``occ`` and its clearing run over ``L_j``. ``sa`` and ``sb`` are
-    zero on entry and left zero. With ``packed`` the silent matrix and the layers' entries come as the packed words
+    add exact zeros), and its mass, its addition to ``occ`` (in the pass that sums it: :func:`_mass_into`) and its
+    clearing (:func:`_clear_leaves`) run over the leaves of the pairwise sum that hold ``L_j``'s states, whole
+    leaves at a time. ``sa`` and ``sb`` are zero on entry and left zero. With ``packed`` the silent matrix and the layers' entries come as the packed words
     of segments ``w0`` and ``w0 + 1 + q`` (:func:`_push`: the same products in the same order), else as rows,
     columns and floats."""
     if max_chain <= 0:
@@ -469,7 +499,6 @@ def _closure(
     q = 0
     for j in range(1, max_chain + 1):
         q = min(j, n_lay) - 1
-        p0, p1 = np.uint64(lay_start[q]), np.uint64(lay_start[q + 1])
         mass = 0.0 + _mass_into(nxt, occ, n, leaf_idx, leaf_start[q], leaf_start[q + 1], sc[0], sc[1], sc[2])
         if mass <= 0 or mass <= bound or j == max_chain:
             break
@@ -479,11 +508,9 @@ def _closure(
         else:
             for e in range(np.uint64(lent_start[q]), np.uint64(lent_start[q + 1])):
                 other[lcol[e]] += lval[e] * nxt[lrow[e]]
-        for p in range(p0, p1):  # (added to occ by _mass_into; cleared once the next layer is pushed)
-            nxt[np.uint64(lay_idx[p])] = 0.0
+        _clear_leaves(nxt, n, leaf_idx, leaf_start[q], leaf_start[q + 1], sc[0], sc[1])  # (added to occ by _mass_into)
         nxt, other = other, nxt
-    for p in range(np.uint64(lay_start[q]), np.uint64(lay_start[q + 1])):
-        nxt[np.uint64(lay_idx[p])] = 0.0
+    _clear_leaves(nxt, n, leaf_idx, leaf_start[q], leaf_start[q + 1], sc[0], sc[1])
 
 
 # The layout of run_block's packed arguments (mirrored by parc.recognition.exact_kernel.ExactTables): ``offs`` holds
