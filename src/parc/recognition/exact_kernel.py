@@ -284,6 +284,10 @@ def pack_words(rows: IntArray, cols: IntArray, codes: IntArray, cb: int, vb: int
     r = np.asarray(rows, np.int64)
     top = (1 << (32 - cb - vb)) - 1
     inc = np.diff(r, prepend=r[0])
+    if inc.max() <= top:  # no filler: the words at once, in 32 bits
+        u = np.uint32
+        words = np.asarray(cols, u) | (np.asarray(codes, u) << u(cb)) | (inc.astype(u) << u(cb + vb))
+        return np.ascontiguousarray(words, u), int(r[0])
     fill = np.maximum(inc - 1, 0) // top  # fillers before each entry
     rep = fill + 1
     pos = np.repeat(np.arange(len(r)), rep)
@@ -427,8 +431,7 @@ class ExactTables:
         self.dense = np.ascontiguousarray(sp._dense)
         self.n, self.t, self.n_goals, self.k = sp.n, t, n_goals, max(int(top_k), 0)
         self.ek = max(int(explain_k), 0)
-        erow, ecol, evals = cat(0, u32), cat(1, u32), cat(2, np.float64)
-        words = self._packed(erow, ecol, evals, estart, srow, scol, svals, sel, lent_start)
+        words = self._packed(parts, srow, scol, svals, sel, lent_start)
         self.packed = words is not None
         if words is not None:  # (the words replace the rows, columns and values)
             wseg, wval, wstart, wrow0 = words
@@ -436,6 +439,7 @@ class ExactTables:
             evals = svals = np.zeros(0)
             sel = np.zeros(0, np.int64)
         else:
+            erow, ecol, evals = cat(0, u32), cat(1, u32), cat(2, np.float64)
             wseg, wval, wstart, wrow0 = np.zeros(0, u32), np.zeros(0), np.zeros(1, np.int64), np.zeros(0, np.int64)
         cb, vb = self._bits if words is not None else (0, 0)
         # the prediction: its rows with few non-zero entries over those entries alone (listed per lane in einsum's
@@ -479,17 +483,16 @@ class ExactTables:
         self._grow(64)
 
     def _packed(
-        self, erow: Any, ecol: Any, evals: FloatArray, estart: IntArray, srow: Any, scol: Any, svals: FloatArray,
-        sel: IntArray, lent_start: IntArray,
-    ) -> tuple[Any, FloatArray, IntArray, IntArray] | None:  # fmt: skip
-        """The emission's entries by symbol, the silent matrix's and each layer's (:func:`layer_entries`) as
-        :func:`pack_words`' words, one array, with their values' table, the bounds of the segments and their first
-        rows; None (the floats) under :data:`PACKED` entries, or where the columns and codes leave no bit for the
-        increments."""
-        n_entries = len(evals) + len(svals) + len(sel)
+        self, parts: list[Any], srow: Any, scol: Any, svals: FloatArray, sel: IntArray, lent_start: IntArray
+    ) -> tuple[Any, FloatArray, IntArray, IntArray] | None:
+        """The emission's entries by symbol (``parts``: rows, columns, values), the silent matrix's and each layer's
+        (:func:`layer_entries`) as :func:`pack_words`' words, one array, with their values' table, the bounds of the
+        segments and their first rows; None (the floats) under :data:`PACKED` entries, or where the columns and
+        codes leave no bit for the increments. (Segment by segment: no copy of every entry at once.)"""
+        n_entries = sum(len(p[0]) for p in parts) + len(svals) + len(sel)
         if n_entries < PACKED:
             return None
-        wval, inv = np.unique(np.concatenate([np.zeros(1), evals, svals]), return_inverse=True)
+        wval = np.unique(np.concatenate([np.zeros(1), svals, *(np.unique(p[2]) for p in parts)]))
         if (wval < 0).any() or not np.isfinite(wval).all():
             return None
         cb = max(int(self.n - 1).bit_length(), 1)
@@ -497,19 +500,18 @@ class ExactTables:
         if cb + vb > 29:  # (at least 3 bits for the increments)
             return None
         self._bits = (cb, vb)
-        zero = int(inv[0])
-        ecode, scode = inv[1 : 1 + len(evals)], inv[1 + len(evals) :]
-        segs: list[tuple[Any, Any, Any]] = [
-            (erow[estart[o] : estart[o + 1]], ecol[estart[o] : estart[o + 1]], ecode[estart[o] : estart[o + 1]])
-            for o in range(len(estart) - 1)
-        ]
+        zero = int(np.searchsorted(wval, 0.0))
+        scode = np.searchsorted(wval, svals)
+        segs: list[tuple[Any, Any, Any]] = [(r, c, np.searchsorted(wval, v)) for r, c, v in parts]
         segs.append((srow, scol, scode))
         for q in range(len(lent_start) - 1):
             e = sel[lent_start[q] : lent_start[q + 1]]
             segs.append((srow[e], scol[e], scode[e]))
         out, row0 = [], []
-        for r, c, v in segs:
+        for k in range(len(segs)):
+            r, c, v = segs[k]
             w, r0 = pack_words(r, c, v, cb, vb, zero)
+            segs[k] = (None, None, None)  # (each segment's codes freed once packed)
             out.append(w)
             row0.append(r0)
         wstart = np.zeros(len(out) + 1, np.int64)
