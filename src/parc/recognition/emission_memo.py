@@ -20,11 +20,12 @@ changed). The kernel path (:mod:`parc.recognition.kernels_rows`: ``build_rows``,
 numpy path sum the same products in the same order: the same rows and steps, bit for bit.
 
 Thinned steps (issue 21, round 5; :meth:`EmissionRows.step_thinned`, kernel ``emit_rows_thin``): each row is
-stored heaviest entry first (ties by canonical key) with its running sums, after a header of two entries (its
-mass, its finished mass, the goal of its entries or MIXED); a thinned step keeps every entry
-``v = w_x · row(x, o)[x']`` of at least ``tau`` (a share of the step's mass: a prefix of the row) and the lighter
-ones by systematic sampling along the rest of the row from a point hashed from the step's seed and ``x``'s
-canonical key, at weight ``tau`` (a binary search per point): unbiased, with the goals' and the finished masses
+stored heaviest entry first (ties by canonical key), after a header of two entries (its mass, its finished mass,
+the goal of its entries or MIXED); a thinned step keeps every entry ``v = w_x · row(x, o)[x']`` of at least
+``tau`` (a share of the step's mass: a prefix of the row) and the lighter ones by systematic sampling along the
+rest of the row from a point hashed from the step's seed and ``x``'s canonical key, at weight ``tau`` (the row's
+running sums, summed again along it: since issue 21's ninth round they are not stored, 8 of an entry's 20 bytes;
+before, a binary search per point over stored ones, the same entries): unbiased, with the goals' and the finished masses
 exact (read from the headers), each goal's kept weights scaled to its mass. The order of a row does not change
 :meth:`EmissionRows.step`'s sums (each successor appears once per row).
 """
@@ -38,7 +39,7 @@ import numpy.typing as npt
 
 from parc.recognition.compiled import GROWTH, CompiledModel, FloatArray, IntArray
 from parc.recognition.gc_pause import release_free_memory
-from parc.recognition.state_index import resized
+from parc.recognition.state_index import RESERVE_MAX, reserved, resized
 
 __all__ = ["DEFAULT_MAX_ENTRIES", "DEFAULT_MAX_MEMO_MB", "DEFAULT_MAX_ROW_STATES", "EmissionRows"]
 
@@ -51,7 +52,10 @@ DEFAULT_MAX_ENTRIES = 8_000_000  # entries of the rows; past it the rows are dro
 #: curve's libraries hold 70-85 MB after bench_scale's 10 scenarios (or4, and4), and a drop is costly there (rows
 #: rebuilt: 32 MB made or4's step 30x slower), so the bound is the scale of the former 8 million entries
 DEFAULT_MAX_MEMO_MB = 160.0
-ENTRY_BYTES = 20  # a pool entry: its state id (int32), its weight and its running sum (float64)
+# a pool entry: its state id (int32) and its weight (float64); the running sums of a row's weights (the thinned
+# step's) are summed again as it scans (issue 21, round 9: 20 bytes an entry before)
+ENTRY_BYTES = 12
+RESERVE_SLACK = 1 << 16  # entries reserved past the bound's (the last step's rows before the memo is dropped)
 # the most states one row's closure may hold (below the filter's own limit, max(4 N, 2000)): a population holding
 # a state with a wider closure walks the chains (issue 21, round 7: at 1.2M states rows of 2,500-4,000 states,
 # each compiled, cost more than the walk, bounded for the whole population; no closure of the curve's libraries
@@ -93,9 +97,31 @@ class EmissionRows:
         self._len: dict[int, I32] = {}  # symbol -> per state: its row's length (OVERSIZE: none)
         self._pool_i: I32 = np.zeros(1024, dtype=np.int32)  # (state ids, or a header's goal code)
         self._pool_w: FloatArray = np.zeros(1024)
-        # per entry: the running sum of its row's weights up to it (rows heaviest first; the thinned step's)
-        self._pool_c: FloatArray = np.zeros(1024)
         self._n_pool = 0
+
+    def _grow_pool(self, need: int) -> None:
+        """Room in the pool for ``need`` entries. Where the bound's entries (``max_bytes``, ``max_entries``) are
+        known, the pool is reserved up to them once (:func:`~parc.recognition.state_index.reserved`: its pages
+        resident only as rows are written, nothing copied or zeroed as it fills; issue 21, round 9: growing by
+        1.5x zero-filled the new capacity, 33 MB resident and unused at 1.2M states); past them (one step's rows
+        past the bound: the memo is dropped at the next fill) or without a bound, by :data:`GROWTH` in place."""
+        cap = min(self.max_bytes // ENTRY_BYTES, self.max_entries) + RESERVE_SLACK
+        n = len(self._pool_i)
+        if need <= cap and n < cap and cap * ENTRY_BYTES <= RESERVE_MAX:
+            m, k = cap, self._n_pool
+            pools = []
+            for a in (self._pool_i, self._pool_w):
+                b = reserved(m, a.dtype)
+                b[:k] = a[:k]
+                pools.append(b)
+            self._pool_i, self._pool_w = pools
+            return
+        # (by GROWTH, but not past the bound's entries: the pool is dropped there, not grown again)
+        m = max(need, min(int(GROWTH * n), self.max_bytes // ENTRY_BYTES))
+        # in place (realloc: a large block is remapped, not copied beside the old one), one array at a time; the
+        # pool's arrays are the memo's own (no view of them outlives a call: the kernels only borrow them)
+        self._pool_i = resized(self._pool_i, m, in_place=True)
+        self._pool_w = resized(self._pool_w, m, in_place=True)
 
     @property
     def n_entries(self) -> int:
@@ -192,7 +218,7 @@ class EmissionRows:
             useed = np.uint64(rng.integers(0, 2**63 - 1))
             acc, mark = cm._scratch()
             status, total, g, fin, out_i, out_w = k.emit_rows_thin(
-                ids, w, keys, n, share, useed, cm.n_goals, cm.goal, ptr, ln, self._pool_i, self._pool_w, self._pool_c,
+                ids, w, keys, n, share, useed, cm.n_goals, cm.goal, ptr, ln, self._pool_i, self._pool_w,
                 acc, mark,
             )  # fmt: skip
             return (float(total), g, float(fin), out_i, out_w) if status else False
@@ -205,7 +231,7 @@ class EmissionRows:
     ) -> tuple[float, FloatArray, float, IntArray, FloatArray] | bool:
         """``emit_rows_thin`` in numpy: the same threshold, points, sums in the same order."""
         cm = self.cm
-        pi, pw, pc = self._pool_i, self._pool_w, self._pool_c
+        pi, pw = self._pool_i, self._pool_w
         starts = ptr[ids].astype(np.int64)
         rmass = w * pw[starts - 1]
         total = _seq_sum(rmass)
@@ -241,11 +267,12 @@ class EmissionRows:
                 h += 1
             if h == b + m:
                 continue
-            base = pc[h - 1] if h > b else 0.0
-            last = ws * (pc[b + m - 1] - base)
+            pc = np.cumsum(pw[b : b + m])  # the row's running sums (those of _row_sums)
+            base = pc[h - b - 1] if h > b else 0.0
+            last = ws * (pc[m - 1] - base)
             pt = u[a] * tau
             while pt < last:
-                i = h + int(np.searchsorted(ws * (pc[h : b + m] - base), pt, side="right"))
+                i = h + int(np.searchsorted(ws * (pc[h - b :] - base), pt, side="right"))
                 keep_i.append(int(pi[i]))
                 keep_v.append(tau)
                 pt += tau
@@ -327,20 +354,14 @@ class EmissionRows:
 
     def _store(self, todo: IntArray, o: int, lens: IntArray, ri: IntArray, rw: FloatArray) -> None:
         """Append the rows (``lens`` entries each, OVERSIZE: none) to the pool, each heaviest entry first (ties:
-        by canonical key, then id) with the running sums of its weights (``pool_c``), after two header entries
-        read by the thinned step: ``pool_w[ptr - 1]`` its mass (its last running sum), ``pool_w[ptr - 2]`` its
+        by canonical key, then id), after two header entries read by the thinned step: ``pool_w[ptr - 1]`` its
+        mass (the last of its running sums, :func:`_row_sums`, which the thinned step sums again), ``pool_w[ptr - 2]`` its
         finished mass, ``pool_i[ptr - 1]`` the goal of all its entries (MIXED: not one). The order of a row does
         not change :meth:`step`'s sums (each successor appears once in a row)."""
         sizes = np.maximum(lens, 0)
         need = self._n_pool + len(ri) + HEADER * len(todo)
         if need > len(self._pool_i):
-            # (by GROWTH, but not past the bound's entries: the pool is dropped there, not grown again)
-            m = max(need, min(int(GROWTH * len(self._pool_i)), self.max_bytes // ENTRY_BYTES))
-            # in place (realloc: a large block is remapped, not copied beside the old one), one array at a time; the
-            # pool's arrays are the memo's own (no view of them outlives a call: the kernels only borrow them)
-            self._pool_i = resized(self._pool_i, m, in_place=True)
-            self._pool_w = resized(self._pool_w, m, in_place=True)
-            self._pool_c = resized(self._pool_c, m, in_place=True)
+            self._grow_pool(need)
         first_in = np.cumsum(sizes) - sizes  # each row's first entry in ri
         starts = self._n_pool + np.cumsum(sizes + HEADER) - sizes  # each row's first entry in the pool
         at = np.repeat(starts - first_in, sizes) + np.arange(len(ri), dtype=np.int64)
@@ -364,9 +385,9 @@ class EmissionRows:
             fin[full] = np.add.reduceat(np.where(cm.finished[ri], rw, 0.0), f_at)
             lo, hi = np.minimum.reduceat(gr, f_at), np.maximum.reduceat(gr, f_at)
             gcode[full] = np.where(lo == hi, lo, MIXED)
-        self._pool_i[starts - 1], self._pool_w[starts - 1], self._pool_c[starts - 1] = gcode, mass, 0.0
-        self._pool_i[starts - 2], self._pool_w[starts - 2], self._pool_c[starts - 2] = -1, fin, 0.0
-        self._pool_i[at], self._pool_w[at], self._pool_c[at] = ri, rw, run
+        self._pool_i[starts - 1], self._pool_w[starts - 1] = gcode, mass
+        self._pool_i[starts - 2], self._pool_w[starts - 2] = -1, fin
+        self._pool_i[at], self._pool_w[at] = ri, rw
         ptr, ln = self._tables(o)
         ptr[todo] = starts
         ln[todo] = lens

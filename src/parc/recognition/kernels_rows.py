@@ -306,7 +306,6 @@ def emit_rows_thin(
     ln: Any,
     pool_i: Any,
     pool_w: Any,
-    pool_c: Any,
     acc: Any,
     mark: Any,
 ) -> tuple[int, float, Any, float, Any, Any]:
@@ -316,9 +315,10 @@ def emit_rows_thin(
     MIXED: per entry), summed in order. Each row is stored heaviest entry first: its entries
     ``v = w_x · row(x)[x']`` of at least ``tau = share · total`` (a prefix) are kept as they are; along the
     rest, points ``tau`` apart from ``u_x · tau`` (``u_x``: a hash of the step's ``seed`` and ``x``'s canonical
-    key ``keys``) each keep the entry whose running sum (``pool_c``) first passes it, at weight ``tau`` (so
-    each light entry with probability ``v / tau``: unbiased), found by binary search: the cost follows the
-    entries kept, not the row's length. The kept ones are summed per next state (sorted by id), each goal's
+    key ``keys``) each keep the entry whose running sum (the row's sequential sums from its first entry, as
+    ``row_sums``; the last one is the row's mass) first passes it, at weight ``tau`` (so each light entry with
+    probability ``v / tau``: unbiased), found by one scan along the row, summing as it goes (issue 21, round 9:
+    the running sums are no longer stored, 8 bytes an entry of the memo; the scan stops at the last point). The kept ones are summed per next state (sorted by id), each goal's
     weights scaled to its exact mass (a goal whose entries were all thinned away keeps its heaviest entry,
     the first on ties), normalised by the total.
 
@@ -352,10 +352,12 @@ def emit_rows_thin(
             for e in range(b, end):
                 gm[goal[pool_i[e]]] += ws * pool_w[e]
         h = b
+        run = 0.0  # the row's running sum through h - 1
         while h < end:
             v = ws * pool_w[h]
             if v < tau:
                 break
+            run += pool_w[h]
             h += 1
             j = pool_i[h - 1]
             tg[goal[j]] += v
@@ -370,18 +372,17 @@ def emit_rows_thin(
             acc[j] += v
         if h == end:
             continue
-        base = pool_c[h - 1] if h > b else 0.0
-        last = ws * (pool_c[end - 1] - base)
+        base = run
+        last = ws * (pool_w[b - 1] - base)  # (the header's mass: the row's last running sum)
         pt = np.float64(_mix64(seed ^ keys[k]) >> np.uint64(11)) * scale * tau
         lo = h
+        run += pool_w[h]  # the running sum through lo
         while pt < last:
-            hi = end - 1  # the first entry from lo whose running sum passes pt (there is one: the last)
-            while lo < hi:
-                mid = (lo + hi) // 2
-                if ws * (pool_c[mid] - base) > pt:
-                    hi = mid
-                else:
-                    lo = mid + 1
+            # the first entry from lo whose running sum passes pt, else the row's last (the running sums do not
+            # decrease: the first where a binary search over them would stop)
+            while lo < end - 1 and not ws * (run - base) > pt:
+                lo += 1
+                run += pool_w[lo]
             j = pool_i[lo]
             tg[goal[j]] += tau
             if n_kept == cap:
@@ -394,6 +395,8 @@ def emit_rows_thin(
                 n_kept += 1
             acc[j] += tau
             lo += 1
+            if lo < end:
+                run += pool_w[lo]
             pt += tau
     # more than n kept (distinct: each of positive weight): more than n distinct successors; otherwise they
     # are counted over the rows (up to n + 1)

@@ -10,6 +10,7 @@ states they intern at 10^6 states) by an integer key instead (:class:`HeldIndex`
 
 from __future__ import annotations
 
+import mmap
 from collections.abc import Callable
 from typing import Any
 
@@ -53,6 +54,29 @@ def resized(a: Any, n: int, fill: int | float = 0, *, in_place: bool = False) ->
     new = np.full((n, *a.shape[1:]), fill, dtype=a.dtype)
     new[: len(a)] = a
     return new
+
+
+#: the most bytes :func:`reserved` maps for one array (past it: a plain allocation, resident when zeroed)
+RESERVE_MAX = 2**31
+
+
+def reserved(n: int, dtype: Any) -> Any:
+    """``n`` zeros of ``dtype`` (1-D) in an anonymous private mapping of their own: a page becomes resident only
+    once written, so room reserved ahead (a memo's capacity up to its bound) costs no memory until it is used,
+    and growing within it copies and zeroes nothing (``numpy.ndarray.resize`` zero-fills what it adds, which
+    makes the whole new capacity resident at once: issue 21, round 9). The array does not own its data (the
+    mapping is unmapped with its last view); :func:`resized` copies it where it must grow past ``n``. Falls
+    back to :func:`numpy.zeros` where no such mapping can be made (or past :data:`RESERVE_MAX` bytes)."""
+    dt = np.dtype(dtype)
+    size = n * dt.itemsize
+    flags = getattr(mmap, "MAP_PRIVATE", 0) | getattr(mmap, "MAP_NORESERVE", 0)
+    if size <= 0 or size > RESERVE_MAX or not flags:
+        return np.zeros(n, dtype=dt)
+    try:
+        buf = mmap.mmap(-1, size, flags=flags)
+    except (OSError, ValueError, TypeError):
+        return np.zeros(n, dtype=dt)
+    return np.frombuffer(buf, dtype=dt, count=n)
 
 
 class StateIndex:
