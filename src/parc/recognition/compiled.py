@@ -1225,7 +1225,7 @@ class CompiledModel(StateIndex):
             if not going.any():
                 break
             live = live[going]
-            cur = nx[going]
+            cur = nx[going].astype(np.int64)  # (int64 ids, as on the first round: one specialization of move_step)
         return out
 
     def aggregate_kernel(self, ids: IntArray, w: FloatArray) -> tuple[IntArray, FloatArray]:

@@ -164,11 +164,14 @@ def _selfcheck(k: Any) -> None:
         msg = f"aggregate gave {u.tolist()}, {s.tolist()}"
         raise RuntimeError(msg)
     # one state (0) with a silent move to 1 (p .5) and an emission of symbol 0 to 2 (p .5); 1 emits 0 to 2
+    # (the events' symbols and next states in the filters' compact dtypes, CompiledModel(compact=True): the
+    # kernels are loaded in the specializations the filters call, not in a second one only this check uses,
+    # which held ~10 MB of compiled code; issue 21, round 9)
     start = np.array([0, 2, 3], dtype=np.int64)
     length = np.array([2, 1, 0], dtype=np.int64)
     n_silent = np.array([1, 0, 0], dtype=np.int64)
-    sym = np.array([-2, 0, 0], dtype=np.int64)
-    nxt = np.array([1, 2, 2], dtype=np.int64)
+    sym = np.array([-2, 0, 0], dtype=np.int16)
+    nxt = np.array([1, 2, 2], dtype=np.int32)
     prob = np.array([0.5, 0.5, 1.0])
     ids, w = np.array([0], dtype=np.int64), np.array([1.0])
     st, oi, ow, ri, _ = k.closure(ids, w, 1e-12, 100, 10, start, length, n_silent, nxt, prob, acc, mark)
@@ -228,7 +231,8 @@ def _selfcheck_fused(k: Any, start: Any, length: Any, sym: Any, nxt: Any, prob: 
         np.array([0], dtype=np.int64), 0, 1e-12, 10, 100, 0.0, start, length, n_silent, sym, nxt, prob, acc, mark
     )
     ptr, ln = np.array([0, -1, -1], dtype=np.int32), np.array([1, 0, 0], dtype=np.int32)
-    ri2, rw2 = k.emit_rows(np.array([0], dtype=np.int64), np.array([0.5]), ptr, ln, ri, rw, acc, mark)
+    pool_i = ri.astype(np.int32)  # (the memo's pool: int32 state ids)
+    ri2, rw2 = k.emit_rows(np.array([0], dtype=np.int64), np.array([0.5]), ptr, ln, pool_i, rw, acc, mark)
     if (done, lens.tolist(), ri.tolist(), rw.tolist(), len(need)) != (1, [1], [2], [1.0], 0) or (
         ri2.tolist(),
         rw2.tolist(),
