@@ -49,8 +49,12 @@ def test_kernel_and_numpy_rows_are_the_same_bits(row_tol: float) -> None:
     rf, rs = fast._rows, slow._rows
     assert rf is not None and rs is not None and rf.n_built > 50
     checked = 0
+    cm = slow.model
+    compiled = np.flatnonzero(cm.crank[: cm.n_states] >= 0)
+    state_of_rank = np.empty(cm.n_compiled, dtype=np.int64)
+    state_of_rank[cm.crank[compiled]] = compiled  # (the row tables are indexed by compile rank)
     for o, ptr in rs._ptr.items():
-        for x in np.flatnonzero(ptr >= 0)[:40].tolist():
+        for x in state_of_rank[np.flatnonzero(ptr[: cm.n_compiled] >= 0)[:40]].tolist():
             ids, w = np.array([x], dtype=np.int64), np.array([1.0])
             a, b = rf.step(ids, w, o), rs.step(ids, w, o)
             assert a is not None and b is not None
@@ -137,7 +141,7 @@ def test_rows_stop_at_the_first_closure_over_the_limit(fast: bool) -> None:
         probe = EmissionRows(cm, rows.tol, LIM, fast=fast, prune=rows.prune)
         one = np.array([x], dtype=np.int64)
         probe.step(one, np.ones(1), o)
-        sizes.append(probe._len[o][x])
+        sizes.append(probe._len[o][cm.crank[x]])  # (by compile rank)
     big = [x for x, n in zip(ids.tolist(), sizes, strict=True) if n == -2]
     ok = [x for x, n in zip(ids.tolist(), sizes, strict=True) if n != -2]
     assert big and ok
@@ -146,7 +150,8 @@ def test_rows_stop_at_the_first_closure_over_the_limit(fast: bool) -> None:
     pair = np.array([big[0], after[0]], dtype=np.int64)
     memo = EmissionRows(cm, rows.tol, LIM, fast=fast, prune=rows.prune)
     assert memo.step(pair, np.array([0.5, 0.5]), o) is None  # walks
-    assert memo._len[o][big[0]] == -2 and memo._ptr[o][after[0]] == -1  # the row after it: not built
+    rk = cm.crank[[big[0], after[0]]]
+    assert memo._len[o][rk[0]] == -2 and memo._ptr[o][rk[1]] == -1  # the row after it: not built
     built = memo.n_built
     others = [b for b in range(cm.n_terminals) if b != o]
     assert memo.step(pair, np.array([0.5, 0.5]), others[0]) is None  # another symbol: known over the limit

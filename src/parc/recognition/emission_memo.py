@@ -135,11 +135,14 @@ class EmissionRows:
         return self._n_pool * ENTRY_BYTES + tables
 
     def _tables(self, o: int) -> tuple[I32, I32]:
-        """The row offsets and lengths for ``o``, as long as the state tables' capacity."""
-        cap = len(self.cm.goal)  # every state id is below the tables' capacity
+        """The row offsets and lengths for ``o``, by compile rank (``CompiledModel.crank``: only compiled states have
+        rows; a quarter of the interned states at 10^6, whose id-indexed tables held 12 MB: issue 21, round 9), at
+        least as long as the compiled states (grown by :data:`GROWTH`)."""
+        need = self.cm.n_compiled
         ptr, ln = self._ptr.get(o), self._len.get(o)
-        if ptr is None or ln is None or len(ptr) < cap:
+        if ptr is None or ln is None or len(ptr) < need:
             n_old = 0 if ptr is None else len(ptr)
+            cap = max(need, int(GROWTH * n_old), 64)
             p2, l2 = np.full(cap, -1, dtype=np.int32), np.zeros(cap, dtype=np.int32)
             if ptr is not None and ln is not None:
                 p2[:n_old], l2[:n_old] = ptr, ln
@@ -147,9 +150,20 @@ class EmissionRows:
             ptr, ln = p2, l2
         return ptr, ln
 
-    def _rows_of(self, ids: IntArray, o: int) -> tuple[I32, I32] | None:
+    def _ranks(self, ids: IntArray) -> IntArray:
+        """The compile ranks of ``ids`` (the rows' index in :meth:`_tables`). The filter's populations are
+        compiled (``AdaptedFilter._set_population``); any state that is not is compiled here first."""
+        cm = self.cm
+        r: IntArray = cm.crank[ids]
+        if len(r) and int(r.min()) < 0:
+            cm.ensure(ids[r < 0])
+            r = cm.crank[ids]
+        return r
+
+    def _rows_of(self, ids: IntArray, o: int) -> tuple[I32, I32, IntArray] | None:
         """The row tables of ``o`` (pointers, lengths) with a row for every state of ``ids``, built where missing
-        (the memo cleared first if the tables were renumbered); None when some row is over the size limit."""
+        (the memo cleared first if the tables were renumbered), and the ranks of ``ids`` that index them; None
+        when some row is over the size limit."""
         if self.cm.generation != self._gen:
             self.n_dropped += 1
             self._big = np.zeros(0, dtype=bool)
@@ -157,23 +171,24 @@ class EmissionRows:
         big = self._big
         if len(big) and big[ids[ids < len(big)]].any():
             return None  # a state whose closure is over the limit (met with another symbol): the step walks
+        r = self._ranks(ids)
         ptr, ln = self._tables(o)
         if self.fast:
             from parc.recognition.kernels import kernels
 
             k = kernels()
-            status = k.rows_status(ids, ptr, ln)
+            status = k.rows_status(r, ptr, ln)
             if status == 1:  # some row missing: built (unless some known row is over the limit), then checked
-                if k.rows_oversize(ids, ln):
+                if k.rows_oversize(r, ln):
                     return None
-                ptr, ln = self._fill(ids, o)
-                return None if k.rows_oversize(ids, ln) else (ptr, ln)
-            return None if status == 2 else (ptr, ln)
-        if (ln[ids] == OVERSIZE).any():
+                ptr, ln = self._fill(ids, r, o)
+                return None if k.rows_oversize(r, ln) else (ptr, ln, r)
+            return None if status == 2 else (ptr, ln, r)
+        if (ln[r] == OVERSIZE).any():
             return None
-        if (ptr[ids] == -1).any():
-            ptr, ln = self._fill(ids, o)
-        return None if (ln[ids] == OVERSIZE).any() else (ptr, ln)
+        if (ptr[r] == -1).any():
+            ptr, ln = self._fill(ids, r, o)
+        return None if (ln[r] == OVERSIZE).any() else (ptr, ln, r)
 
     def step(self, ids: IntArray, w: FloatArray, o: int) -> tuple[IntArray, FloatArray] | None:
         """``Σ_x w_x · row(x, o)`` over the distinct states ``ids`` (sorted), summed per next state (sorted by
@@ -181,19 +196,19 @@ class EmissionRows:
         ready = self._rows_of(ids, o)
         if ready is None:
             return None
-        ptr, ln = ready
+        ptr, ln, r = ready
         if self.fast:
             from parc.recognition.kernels import kernels
 
             acc, mark = self.cm._scratch()
             k = kernels()
-            out: tuple[IntArray, FloatArray] = k.emit_rows(ids, w, ptr, ln, self._pool_i, self._pool_w, acc, mark)
+            out: tuple[IntArray, FloatArray] = k.emit_rows(r, w, ptr, ln, self._pool_i, self._pool_w, acc, mark)
             return out
-        lens = ln[ids].astype(np.int64)
+        lens = ln[r].astype(np.int64)
         total = int(lens.sum())
         pos = np.repeat(np.arange(len(ids), dtype=np.int64), lens)
         first = np.cumsum(lens) - lens
-        idx = ptr[ids].astype(np.int64)[pos] + (np.arange(total, dtype=np.int64) - first[pos])
+        idx = ptr[r].astype(np.int64)[pos] + (np.arange(total, dtype=np.int64) - first[pos])
         return self.cm.aggregate(self._pool_i[idx].astype(np.int64), w[pos] * self._pool_w[idx])
 
     def step_thinned(
@@ -207,7 +222,7 @@ class EmissionRows:
         ready = self._rows_of(ids, o)
         if ready is None:
             return None
-        ptr, ln = ready
+        ptr, ln, r = ready
         cm = self.cm
         if self.fast:
             from parc.recognition.kernels import kernels
@@ -218,21 +233,23 @@ class EmissionRows:
             useed = np.uint64(rng.integers(0, 2**63 - 1))
             acc, mark = cm._scratch()
             status, total, g, fin, out_i, out_w = k.emit_rows_thin(
-                ids, w, keys, n, share, useed, cm.n_goals, cm.goal, ptr, ln, self._pool_i, self._pool_w,
+                r, w, keys, n, share, useed, cm.n_goals, cm.goal, ptr, ln, self._pool_i, self._pool_w,
                 acc, mark,
             )  # fmt: skip
             return (float(total), g, float(fin), out_i, out_w) if status else False
-        lens = ln[ids].astype(np.int64)
+        lens = ln[r].astype(np.int64)
         keys = cm.canonical_keys(ids).view(np.uint64)
-        return self._thinned_numpy(ids, w, keys, ptr, lens, n, share, np.uint64(rng.integers(0, 2**63 - 1)))
+        starts = ptr[r].astype(np.int64)
+        return self._thinned_numpy(ids, w, keys, starts, lens, n, share, np.uint64(rng.integers(0, 2**63 - 1)))
 
     def _thinned_numpy(
-        self, ids: IntArray, w: FloatArray, keys: U64, ptr: I32, lens: IntArray, n: int, share: float, seed: np.uint64
+        self, ids: IntArray, w: FloatArray, keys: U64, starts: IntArray, lens: IntArray, n: int, share: float,
+        seed: np.uint64,
     ) -> tuple[float, FloatArray, float, IntArray, FloatArray] | bool:
-        """``emit_rows_thin`` in numpy: the same threshold, points, sums in the same order."""
+        """``emit_rows_thin`` in numpy: the same threshold, points, sums in the same order (``starts``, ``lens``:
+        the rows of ``ids`` in the pool)."""
         cm = self.cm
         pi, pw = self._pool_i, self._pool_w
-        starts = ptr[ids].astype(np.int64)
         rmass = w * pw[starts - 1]
         total = _seq_sum(rmass)
         fm = _seq_sum(w * pw[starts - 2])
@@ -296,7 +313,7 @@ class EmissionRows:
         return total, gm / total, fm / total, out_i, out_w
 
     # -- building rows --------------------------------------------------------------------------
-    def _fill(self, ids: IntArray, o: int) -> tuple[I32, I32]:
+    def _fill(self, ids: IntArray, r: IntArray, o: int) -> tuple[I32, I32]:
         """Build the rows of ``ids`` missing for ``o`` (the memo dropped first when over ``max_entries`` or
         ``max_mb``: it then holds at most one step's rows past the bound)."""
         if self._n_pool > self.max_entries or self.n_bytes > self.max_bytes:
@@ -304,7 +321,7 @@ class EmissionRows:
             self._clear()
             release_free_memory()  # (the dropped pool's pages)
         ptr, _ = self._tables(o)
-        self._build(ids[ptr[ids] == -1], o)
+        self._build(ids[ptr[r] == -1], o)
         return self._tables(o)
 
     def _build(self, todo: IntArray, o: int) -> None:
@@ -389,13 +406,15 @@ class EmissionRows:
         self._pool_i[starts - 2], self._pool_w[starts - 2] = -1, fin
         self._pool_i[at], self._pool_w[at] = ri, rw
         ptr, ln = self._tables(o)
-        ptr[todo] = starts
-        ln[todo] = lens
+        rk = cm.crank[todo]  # (compiled: build_rows stores no row for a state that is not)
+        ptr[rk] = starts
+        ln[rk] = lens
         self._n_pool = need
         over = todo[lens == OVERSIZE]
         if len(over):
-            if len(self._big) < len(ptr):
-                self._big = np.concatenate((self._big, np.zeros(len(ptr) - len(self._big), dtype=bool)))
+            cap = len(cm.goal)  # (by state id, as the filter reads it)
+            if len(self._big) < cap:
+                self._big = np.concatenate((self._big, np.zeros(cap - len(self._big), dtype=bool)))
             self._big[over] = True
 
     def _row_numpy(self, x: int, o: int) -> tuple[int, IntArray, FloatArray]:
