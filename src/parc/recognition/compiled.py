@@ -149,7 +149,6 @@ class CompiledModel(StateIndex):
         self.crank = np.full(64, -1, dtype=np.int64)
         self.n_silent = np.zeros(64, dtype=np.int64)  # silent events: the first ones of each segment
         self.truncated = np.zeros(64, dtype=bool)  # next steps cut by a recursion bound (ExecutionModel)
-        self.rank = np.zeros(64, dtype=np.float64)
         # a key of each state that does not depend on the order states were met (hash of the state:
         # ints and tuples of ints, the same in every process): the filters order states by it before
         # drawing, so a seeded run gives the same result whatever the tables held before (reset, rebuilds)
@@ -203,7 +202,6 @@ class CompiledModel(StateIndex):
         self.goal = resized(self.goal, n, in_place=ip)
         self.finished = resized(self.finished, n, in_place=ip)
         self.start = resized(self.start, n, in_place=ip)
-        self.rank = resized(self.rank, n, in_place=ip)
         self.truncated = resized(self.truncated, n, in_place=ip)
         self.n_silent = resized(self.n_silent, n, in_place=ip)
         self.ckey = resized(self.ckey, n, in_place=ip)
@@ -515,7 +513,6 @@ class CompiledModel(StateIndex):
             self._key[sl] = self._cum_keys(own, lens, first, rank, prob)
         self.start[sids] = n0 + first
         self.length[sids] = lens
-        self.rank[sids] = rank.astype(np.float64)
         self.crank[sids] = rank
         silent = sym == SILENT
         self.n_silent[sids] = np.bincount(own[silent], minlength=k)
@@ -575,10 +572,17 @@ class CompiledModel(StateIndex):
             n = self.n_entries
             self._key = np.zeros(max(len(self.sym), 256))
             if n:
-                rank = self.rank[sids].astype(np.int64)
+                rank = self.crank[sids]
                 self._key[:n] = self._cum_keys(own, lens, first, rank, self.prob[:n])
             self._keys_on = True
         return self._key
+
+    @property
+    def rank(self) -> FloatArray:
+        """Each state's compile rank as a float (the draws' shift of :attr:`key`; -1: not compiled), computed when
+        asked: the draws read :attr:`crank` itself (issue 21, round 9: 8 bytes a state not kept)."""
+        out: FloatArray = self.crank.astype(np.float64)
+        return out
 
     @property
     def owner(self) -> IntArray:
@@ -636,7 +640,7 @@ class CompiledModel(StateIndex):
             u_sorted = (j + u[order]) / cnt[grp]  # each particle its own uniform: independent of the ids
             u = np.empty(n)
             u[order] = u_sorted
-        k: IntArray = np.searchsorted(self.key[: self.n_entries], self.rank[ids] + u, side="right")
+        k: IntArray = np.searchsorted(self.key[: self.n_entries], self.crank[ids] + u, side="right")
         # (where rounding takes rank + u up to rank + 1, the key of the segment's last event: its last event,
         # not the next state's first)
         np.minimum(k, self.start[ids] + self.length[ids] - 1, out=k)
@@ -717,7 +721,7 @@ class CompiledModel(StateIndex):
             hi = st + self.sym_off[rk, symbol + 3]
             return self._ranges(ids, w, lo, hi)
         n = self.n_entries
-        base = self.rank[ids].astype(np.int64) * (self.n_terminals + 3) + (symbol + 2)
+        base = self.crank[ids] * (self.n_terminals + 3) + (symbol + 2)
         order = np.argsort(base)  # sorted queries: the binary searches walk the keys in order (cache)
         lo = np.empty(len(ids), dtype=np.int64)
         hi = np.empty(len(ids), dtype=np.int64)
@@ -1261,7 +1265,7 @@ class CompiledModel(StateIndex):
                 cnt, seen = self._count_scratch()
                 status, nc, nl = k.advance_round(
                     cur, live, u, stratified, self.start, self.length, self.last_used, self._tick, self.key,
-                    self.rank, self.sym, self.nxt, out, cnt, seen,
+                    self.crank, self.sym, self.nxt, out, cnt, seen,
                 )  # fmt: skip
                 if status == 0:
                     break

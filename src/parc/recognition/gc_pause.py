@@ -22,9 +22,12 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
-__all__ = ["gc_paused", "release_free_memory"]
+__all__ = ["gc_paused", "release_free_memory", "release_zero_pages"]
 
 _trim: list[Any] = []  # [malloc_trim or None], looked up once
+_madvise: list[Any] = []  # [madvise or None], looked up once
+MADV_DONTNEED = 4  # (Linux: a private anonymous page read after it is zero-filled again)
+PAGE = 4096
 
 
 @contextmanager
@@ -55,3 +58,31 @@ def release_free_memory() -> None:
         _trim.append(fn)
     if _trim[0] is not None:
         _trim[0](0)
+
+
+def release_zero_pages(a: Any, first: int) -> None:
+    """Hand back the whole pages of the 1-D or 2-D (by rows) array ``a`` from entry (row) ``first`` on, which hold
+    zeros: a page read afterwards is a fresh zero-filled one (Linux ``madvise(MADV_DONTNEED)`` on private
+    anonymous memory; nothing elsewhere). Changes no value: only which pages are resident, so that a capacity
+    grown ahead (``numpy.ndarray.resize`` zero-fills what it adds) costs memory only once it is written (issue 21,
+    round 9: a tenth to a third of the tables at 10^6 states). ``a`` must own its data."""
+    if not _madvise:
+        fn = None
+        if sys.platform.startswith("linux"):
+            try:
+                fn = getattr(ctypes.CDLL(None), "madvise", None)
+            except OSError:
+                fn = None
+            if fn is not None:
+                fn.argtypes, fn.restype = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int], ctypes.c_int
+        _madvise.append(fn)
+    fn = _madvise[0]
+    if fn is None or not len(a):
+        return
+    row = a.nbytes // len(a)
+    lo = a.ctypes.data + first * row
+    hi = a.ctypes.data + a.nbytes
+    lo = -(-lo // PAGE) * PAGE  # (whole pages only: the ones before hold other entries, or another block)
+    hi = hi // PAGE * PAGE
+    if hi - lo >= 16 * PAGE:
+        fn(lo, hi - lo, MADV_DONTNEED)

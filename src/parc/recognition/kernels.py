@@ -122,7 +122,7 @@ def _selfcheck_bootstrap(b: Any) -> None:
     act = np.array([0, 0, 1], dtype=np.int64)
     nxt = np.array([1, 2, 2], dtype=np.int64)
     key = np.array([0.5, 1.0, 2.0])
-    rank = np.array([0.0, 1.0, 2.0])
+    rank = np.array([0, 1, 2], dtype=np.int64)  # (the compile ranks, CompiledModel.crank)
     cnt, seen = np.zeros(3, dtype=np.int64), np.zeros(3, dtype=np.int64)
     out = np.full(3, -1, dtype=np.int64)
     cur = np.array([0, 0, 1], dtype=np.int64)

@@ -19,7 +19,7 @@ import numpy.typing as npt
 
 from parc.plan.execution import DONE, ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
-from parc.recognition.gc_pause import release_free_memory
+from parc.recognition.gc_pause import release_free_memory, release_zero_pages
 
 IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
@@ -41,7 +41,8 @@ def resized(a: Any, n: int, fill: int | float = 0, *, in_place: bool = False) ->
     """``a`` (1-D, or 2-D by rows) with exactly ``n`` entries (rows), the new ones ``fill`` (the tables' growth).
     ``in_place``: ``a`` itself, reallocated (a large block is remapped, not copied beside the old one: the growth
     holds one copy, not two), where no view of it may outlive the call (the filters' tables and memo, read through
-    their attributes at every use)."""
+    their attributes at every use); its new zero entries' whole pages are handed back (:func:`release_zero_pages`:
+    the capacity grown ahead is resident only once written)."""
     if n <= len(a):
         return a
     if in_place and a.flags.owndata and a.flags.c_contiguous:
@@ -49,6 +50,8 @@ def resized(a: Any, n: int, fill: int | float = 0, *, in_place: bool = False) ->
         a.resize((n, *a.shape[1:]), refcheck=False)  # (the new entries zeroed)
         if fill != 0:
             a[m:] = fill
+        else:  # (the zeroed capacity's pages handed back: resident only once written)
+            release_zero_pages(a, m)
         release_free_memory()  # (where the block was copied: the old one's pages)
         return a
     new = np.full((n, *a.shape[1:]), fill, dtype=a.dtype)
