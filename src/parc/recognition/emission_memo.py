@@ -33,6 +33,7 @@ exact (read from the headers), each goal's kept weights scaled to its mass. The 
 from __future__ import annotations
 
 import sys
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -243,13 +244,13 @@ class EmissionRows:
         return self._thinned_numpy(ids, w, keys, starts, lens, n, share, np.uint64(rng.integers(0, 2**63 - 1)))
 
     def _thinned_numpy(
-        self, ids: IntArray, w: FloatArray, keys: U64, starts: IntArray, lens: IntArray, n: int, share: float,
-        seed: np.uint64,
+        self, ids: IntArray, w: FloatArray, keys: U64, at: IntArray, lens: IntArray, n: int, share: float, seed: Any
     ) -> tuple[float, FloatArray, float, IntArray, FloatArray] | bool:
-        """``emit_rows_thin`` in numpy: the same threshold, points, sums in the same order (``starts``, ``lens``:
-        the rows of ``ids`` in the pool)."""
+        """``emit_rows_thin`` in numpy: the same threshold, points, sums in the same order (``at``, ``lens``: where
+        the rows of ``ids`` start in the pool and their lengths)."""
         cm = self.cm
         pi, pw = self._pool_i, self._pool_w
+        starts = at
         rmass = w * pw[starts - 1]
         total = _seq_sum(rmass)
         fm = _seq_sum(w * pw[starts - 2])
