@@ -6,6 +6,8 @@ execution states they meet, keep a goal, a "finished" flag and a last-use tick p
 per-state arrays by doubling; each grows its own further arrays in :meth:`StateIndex._grow_states`. The step
 tables number their *held* states (an action pending after an extraneous observation: three in four of the
 states they intern at 10^6 states) by an integer key instead (:class:`HeldIndex`, :class:`HeldStates`).
+:func:`resized` is the tables' growth (in place where asked, its zeroed capacity handed back until written) and
+:func:`reserved` the room a memo reserves up to its bound (resident only once written).
 """
 
 from __future__ import annotations
