@@ -172,19 +172,23 @@ class EmissionRows:
         big = self._big
         if len(big) and big[ids[ids < len(big)]].any():
             return None  # a state whose closure is over the limit (met with another symbol): the step walks
-        r = self._ranks(ids)
         ptr, ln = self._tables(o)
         if self.fast:
             from parc.recognition.kernels import kernels
 
             k = kernels()
+            r: IntArray = self.cm.crank[ids]
             status = k.rows_status(r, ptr, ln)
+            if status == 3:  # (a state not compiled: never in the filter, whose populations are compiled)
+                r = self._ranks(ids)
+                status = k.rows_status(r, ptr, ln)
             if status == 1:  # some row missing: built (unless some known row is over the limit), then checked
                 if k.rows_oversize(r, ln):
                     return None
                 ptr, ln = self._fill(ids, r, o)
                 return None if k.rows_oversize(r, ln) else (ptr, ln, r)
             return None if status == 2 else (ptr, ln, r)
+        r = self._ranks(ids)
         if (ln[r] == OVERSIZE).any():
             return None
         if (ptr[r] == -1).any():

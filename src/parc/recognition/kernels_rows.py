@@ -179,15 +179,20 @@ def rows_oversize(ids: Any, ln: Any) -> int:
 
 @njit  # type: ignore[misc]
 def rows_status(ids: Any, ptr: Any, ln: Any) -> int:
-    """:func:`rows_missing` and :func:`rows_oversize` in one pass: 1 when some state of ``ids`` has no row yet,
-    else 2 when some row is over the size limit, else 0."""
+    """:func:`rows_missing` and :func:`rows_oversize` in one pass: 3 when some entry of ``ids`` is negative (the
+    rank of a state not compiled: ``EmissionRows`` compiles it first), else 1 when some state of ``ids`` has no row
+    yet, else 2 when some row is over the size limit, else 0."""
     npt_ = len(ptr)
     over = False
+    missing = False
     for s in ids:
+        if s < 0:
+            return 3
         if s >= npt_ or ptr[s] == -1:
-            return 1
-        over |= ln[s] == -2
-    return 2 if over else 0
+            missing = True
+        else:
+            over |= ln[s] == -2
+    return 1 if missing else 2 if over else 0
 
 
 @njit  # type: ignore[misc]
