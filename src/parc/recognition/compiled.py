@@ -65,9 +65,6 @@ FOLD_TOL = 1e-9  # folded laws: silent (missing-chain) mass per state left out, 
 COMPACT_KEEP = 0.5  # past max_states, the tables keep the most recently used states up to this share of it
 PRED_ROWS_MAX = 64  # alphabets with 2 T + 1 <= this keep a prediction row per compiled state
 COMPILE_CHUNK = 4096  # states compiled at once (bounds the padded matrix of their cumulative laws)
-# an ensure() that compiled at least this many states hands the heap's free pages back (release_free_memory: ~1 ms
-# against ~100 µs a state compiled; issue 21, round 9: its temporaries, tens of MB, otherwise stay resident)
-TRIM_COMPILED = 256
 # the tables grow by this factor (not doubled: at 10^6 states a doubling leaves up to half of the tables unused and
 # holds three times the old size while it copies; issue 21, round 8)
 GROWTH = 1.5
@@ -349,8 +346,6 @@ class CompiledModel(StateIndex):
         with gc_paused():  # many tuples, no cycle (see parc.recognition.gc_pause)
             for i in range(0, len(todo_l), COMPILE_CHUNK):
                 self._compile_many(todo_l[i : i + COMPILE_CHUNK])
-        if len(todo_l) >= TRIM_COMPILED:
-            release_free_memory()  # (the compilation's temporaries, freed below live blocks of the heap)
 
     def _templates(self) -> tuple[IntArray, IntArray, IntArray, IntArray, FloatArray]:
         """Per true action ``a``, the events one step to ``a`` makes, in :meth:`_events`' order (flat, with
