@@ -20,11 +20,12 @@ changed). The kernel path (:mod:`parc.recognition.kernels_rows`: ``build_rows``,
 numpy path sum the same products in the same order: the same rows and steps, bit for bit.
 
 Thinned steps (issue 21, round 5; :meth:`EmissionRows.step_thinned`, kernel ``emit_rows_thin``): each row is
-stored heaviest entry first (ties by canonical key) with its running sums, after a header of two entries (its
-mass, its finished mass, the goal of its entries or MIXED); a thinned step keeps every entry
-``v = w_x · row(x, o)[x']`` of at least ``tau`` (a share of the step's mass: a prefix of the row) and the lighter
-ones by systematic sampling along the rest of the row from a point hashed from the step's seed and ``x``'s
-canonical key, at weight ``tau`` (a binary search per point): unbiased, with the goals' and the finished masses
+stored heaviest entry first (ties by canonical key), after a header of two entries (its mass, its finished mass,
+the goal of its entries or MIXED); a thinned step keeps every entry ``v = w_x · row(x, o)[x']`` of at least
+``tau`` (a share of the step's mass: a prefix of the row) and the lighter ones by systematic sampling along the
+rest of the row from a point hashed from the step's seed and ``x``'s canonical key, at weight ``tau`` (the row's
+running sums, summed again along it: since issue 21's ninth round they are not stored, 8 of an entry's 20 bytes;
+before, a binary search per point over stored ones, the same entries): unbiased, with the goals' and the finished masses
 exact (read from the headers), each goal's kept weights scaled to its mass. The order of a row does not change
 :meth:`EmissionRows.step`'s sums (each successor appears once per row).
 """
@@ -32,13 +33,14 @@ exact (read from the headers), each goal's kept weights scaled to its mass. The 
 from __future__ import annotations
 
 import sys
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from parc.recognition.compiled import GROWTH, CompiledModel, FloatArray, IntArray
 from parc.recognition.gc_pause import release_free_memory
-from parc.recognition.state_index import resized
+from parc.recognition.state_index import RESERVE_MAX, reserved, resized
 
 __all__ = ["DEFAULT_MAX_ENTRIES", "DEFAULT_MAX_MEMO_MB", "DEFAULT_MAX_ROW_STATES", "EmissionRows"]
 
@@ -51,7 +53,10 @@ DEFAULT_MAX_ENTRIES = 8_000_000  # entries of the rows; past it the rows are dro
 #: curve's libraries hold 70-85 MB after bench_scale's 10 scenarios (or4, and4), and a drop is costly there (rows
 #: rebuilt: 32 MB made or4's step 30x slower), so the bound is the scale of the former 8 million entries
 DEFAULT_MAX_MEMO_MB = 160.0
-ENTRY_BYTES = 20  # a pool entry: its state id (int32), its weight and its running sum (float64)
+# a pool entry: its state id (int32) and its weight (float64); the running sums of a row's weights (the thinned
+# step's) are summed again as it scans (issue 21, round 9: 20 bytes an entry before)
+ENTRY_BYTES = 12
+RESERVE_SLACK = 1 << 16  # entries reserved past the bound's (the last step's rows before the memo is dropped)
 # the most states one row's closure may hold (below the filter's own limit, max(4 N, 2000)): a population holding
 # a state with a wider closure walks the chains (issue 21, round 7: at 1.2M states rows of 2,500-4,000 states,
 # each compiled, cost more than the walk, bounded for the whole population; no closure of the curve's libraries
@@ -93,9 +98,31 @@ class EmissionRows:
         self._len: dict[int, I32] = {}  # symbol -> per state: its row's length (OVERSIZE: none)
         self._pool_i: I32 = np.zeros(1024, dtype=np.int32)  # (state ids, or a header's goal code)
         self._pool_w: FloatArray = np.zeros(1024)
-        # per entry: the running sum of its row's weights up to it (rows heaviest first; the thinned step's)
-        self._pool_c: FloatArray = np.zeros(1024)
         self._n_pool = 0
+
+    def _grow_pool(self, need: int) -> None:
+        """Room in the pool for ``need`` entries. Where the bound's entries (``max_bytes``, ``max_entries``) are
+        known, the pool is reserved up to them once (:func:`~parc.recognition.state_index.reserved`: its pages
+        resident only as rows are written, nothing copied or zeroed as it fills; issue 21, round 9: growing by
+        1.5x zero-filled the new capacity, 33 MB resident and unused at 1.2M states); past them (one step's rows
+        past the bound: the memo is dropped at the next fill) or without a bound, by :data:`GROWTH` in place."""
+        cap = min(self.max_bytes // ENTRY_BYTES, self.max_entries) + RESERVE_SLACK
+        n = len(self._pool_i)
+        if need <= cap and n < cap and cap * ENTRY_BYTES <= RESERVE_MAX:
+            m, k = cap, self._n_pool
+            pools = []
+            for a in (self._pool_i, self._pool_w):
+                b = reserved(m, a.dtype)
+                b[:k] = a[:k]
+                pools.append(b)
+            self._pool_i, self._pool_w = pools
+            return
+        # (by GROWTH, but not past the bound's entries: the pool is dropped there, not grown again)
+        m = max(need, min(int(GROWTH * n), self.max_bytes // ENTRY_BYTES))
+        # in place (realloc: a large block is remapped, not copied beside the old one), one array at a time; the
+        # pool's arrays are the memo's own (no view of them outlives a call: the kernels only borrow them)
+        self._pool_i = resized(self._pool_i, m, in_place=True)
+        self._pool_w = resized(self._pool_w, m, in_place=True)
 
     @property
     def n_entries(self) -> int:
@@ -109,11 +136,14 @@ class EmissionRows:
         return self._n_pool * ENTRY_BYTES + tables
 
     def _tables(self, o: int) -> tuple[I32, I32]:
-        """The row offsets and lengths for ``o``, as long as the state tables' capacity."""
-        cap = len(self.cm.goal)  # every state id is below the tables' capacity
+        """The row offsets and lengths for ``o``, by compile rank (``CompiledModel.crank``: only compiled states have
+        rows; a quarter of the interned states at 10^6, whose id-indexed tables held 12 MB: issue 21, round 9), at
+        least as long as the compiled states (grown by :data:`GROWTH`)."""
+        need = self.cm.n_compiled
         ptr, ln = self._ptr.get(o), self._len.get(o)
-        if ptr is None or ln is None or len(ptr) < cap:
+        if ptr is None or ln is None or len(ptr) < need:
             n_old = 0 if ptr is None else len(ptr)
+            cap = max(need, int(GROWTH * n_old), 64)
             p2, l2 = np.full(cap, -1, dtype=np.int32), np.zeros(cap, dtype=np.int32)
             if ptr is not None and ln is not None:
                 p2[:n_old], l2[:n_old] = ptr, ln
@@ -121,9 +151,20 @@ class EmissionRows:
             ptr, ln = p2, l2
         return ptr, ln
 
-    def _rows_of(self, ids: IntArray, o: int) -> tuple[I32, I32] | None:
+    def _ranks(self, ids: IntArray) -> IntArray:
+        """The compile ranks of ``ids`` (the rows' index in :meth:`_tables`). The filter's populations are
+        compiled (``AdaptedFilter._set_population``); any state that is not is compiled here first."""
+        cm = self.cm
+        r: IntArray = cm.crank[ids]
+        if len(r) and int(r.min()) < 0:
+            cm.ensure(ids[r < 0])
+            r = cm.crank[ids]
+        return r
+
+    def _rows_of(self, ids: IntArray, o: int) -> tuple[I32, I32, IntArray] | None:
         """The row tables of ``o`` (pointers, lengths) with a row for every state of ``ids``, built where missing
-        (the memo cleared first if the tables were renumbered); None when some row is over the size limit."""
+        (the memo cleared first if the tables were renumbered), and the ranks of ``ids`` that index them; None
+        when some row is over the size limit."""
         if self.cm.generation != self._gen:
             self.n_dropped += 1
             self._big = np.zeros(0, dtype=bool)
@@ -136,18 +177,23 @@ class EmissionRows:
             from parc.recognition.kernels import kernels
 
             k = kernels()
-            status = k.rows_status(ids, ptr, ln)
+            r: IntArray = self.cm.crank[ids]
+            status = k.rows_status(r, ptr, ln)
+            if status == 3:  # (a state not compiled: never in the filter, whose populations are compiled)
+                r = self._ranks(ids)
+                status = k.rows_status(r, ptr, ln)
             if status == 1:  # some row missing: built (unless some known row is over the limit), then checked
-                if k.rows_oversize(ids, ln):
+                if k.rows_oversize(r, ln):
                     return None
-                ptr, ln = self._fill(ids, o)
-                return None if k.rows_oversize(ids, ln) else (ptr, ln)
-            return None if status == 2 else (ptr, ln)
-        if (ln[ids] == OVERSIZE).any():
+                ptr, ln = self._fill(ids, r, o)
+                return None if k.rows_oversize(r, ln) else (ptr, ln, r)
+            return None if status == 2 else (ptr, ln, r)
+        r = self._ranks(ids)
+        if (ln[r] == OVERSIZE).any():
             return None
-        if (ptr[ids] == -1).any():
-            ptr, ln = self._fill(ids, o)
-        return None if (ln[ids] == OVERSIZE).any() else (ptr, ln)
+        if (ptr[r] == -1).any():
+            ptr, ln = self._fill(ids, r, o)
+        return None if (ln[r] == OVERSIZE).any() else (ptr, ln, r)
 
     def step(self, ids: IntArray, w: FloatArray, o: int) -> tuple[IntArray, FloatArray] | None:
         """``Σ_x w_x · row(x, o)`` over the distinct states ``ids`` (sorted), summed per next state (sorted by
@@ -155,19 +201,19 @@ class EmissionRows:
         ready = self._rows_of(ids, o)
         if ready is None:
             return None
-        ptr, ln = ready
+        ptr, ln, r = ready
         if self.fast:
             from parc.recognition.kernels import kernels
 
             acc, mark = self.cm._scratch()
             k = kernels()
-            out: tuple[IntArray, FloatArray] = k.emit_rows(ids, w, ptr, ln, self._pool_i, self._pool_w, acc, mark)
+            out: tuple[IntArray, FloatArray] = k.emit_rows(r, w, ptr, ln, self._pool_i, self._pool_w, acc, mark)
             return out
-        lens = ln[ids].astype(np.int64)
+        lens = ln[r].astype(np.int64)
         total = int(lens.sum())
         pos = np.repeat(np.arange(len(ids), dtype=np.int64), lens)
         first = np.cumsum(lens) - lens
-        idx = ptr[ids].astype(np.int64)[pos] + (np.arange(total, dtype=np.int64) - first[pos])
+        idx = ptr[r].astype(np.int64)[pos] + (np.arange(total, dtype=np.int64) - first[pos])
         return self.cm.aggregate(self._pool_i[idx].astype(np.int64), w[pos] * self._pool_w[idx])
 
     def step_thinned(
@@ -181,7 +227,7 @@ class EmissionRows:
         ready = self._rows_of(ids, o)
         if ready is None:
             return None
-        ptr, ln = ready
+        ptr, ln, r = ready
         cm = self.cm
         if self.fast:
             from parc.recognition.kernels import kernels
@@ -192,21 +238,23 @@ class EmissionRows:
             useed = np.uint64(rng.integers(0, 2**63 - 1))
             acc, mark = cm._scratch()
             status, total, g, fin, out_i, out_w = k.emit_rows_thin(
-                ids, w, keys, n, share, useed, cm.n_goals, cm.goal, ptr, ln, self._pool_i, self._pool_w, self._pool_c,
+                r, w, keys, n, share, useed, cm.n_goals, cm.goal, ptr, ln, self._pool_i, self._pool_w,
                 acc, mark,
             )  # fmt: skip
             return (float(total), g, float(fin), out_i, out_w) if status else False
-        lens = ln[ids].astype(np.int64)
+        lens = ln[r].astype(np.int64)
         keys = cm.canonical_keys(ids).view(np.uint64)
-        return self._thinned_numpy(ids, w, keys, ptr, lens, n, share, np.uint64(rng.integers(0, 2**63 - 1)))
+        starts = ptr[r].astype(np.int64)
+        return self._thinned_numpy(ids, w, keys, starts, lens, n, share, np.uint64(rng.integers(0, 2**63 - 1)))
 
     def _thinned_numpy(
-        self, ids: IntArray, w: FloatArray, keys: U64, ptr: I32, lens: IntArray, n: int, share: float, seed: np.uint64
+        self, ids: IntArray, w: FloatArray, keys: U64, at: IntArray, lens: IntArray, n: int, share: float, seed: Any
     ) -> tuple[float, FloatArray, float, IntArray, FloatArray] | bool:
-        """``emit_rows_thin`` in numpy: the same threshold, points, sums in the same order."""
+        """``emit_rows_thin`` in numpy: the same threshold, points, sums in the same order (``at``, ``lens``: where
+        the rows of ``ids`` start in the pool and their lengths)."""
         cm = self.cm
-        pi, pw, pc = self._pool_i, self._pool_w, self._pool_c
-        starts = ptr[ids].astype(np.int64)
+        pi, pw = self._pool_i, self._pool_w
+        starts = at
         rmass = w * pw[starts - 1]
         total = _seq_sum(rmass)
         fm = _seq_sum(w * pw[starts - 2])
@@ -241,11 +289,12 @@ class EmissionRows:
                 h += 1
             if h == b + m:
                 continue
-            base = pc[h - 1] if h > b else 0.0
-            last = ws * (pc[b + m - 1] - base)
+            pc = np.cumsum(pw[b : b + m])  # the row's running sums (those of _row_sums)
+            base = pc[h - b - 1] if h > b else 0.0
+            last = ws * (pc[m - 1] - base)
             pt = u[a] * tau
             while pt < last:
-                i = h + int(np.searchsorted(ws * (pc[h : b + m] - base), pt, side="right"))
+                i = h + int(np.searchsorted(ws * (pc[h - b :] - base), pt, side="right"))
                 keep_i.append(int(pi[i]))
                 keep_v.append(tau)
                 pt += tau
@@ -269,7 +318,7 @@ class EmissionRows:
         return total, gm / total, fm / total, out_i, out_w
 
     # -- building rows --------------------------------------------------------------------------
-    def _fill(self, ids: IntArray, o: int) -> tuple[I32, I32]:
+    def _fill(self, ids: IntArray, r: IntArray, o: int) -> tuple[I32, I32]:
         """Build the rows of ``ids`` missing for ``o`` (the memo dropped first when over ``max_entries`` or
         ``max_mb``: it then holds at most one step's rows past the bound)."""
         if self._n_pool > self.max_entries or self.n_bytes > self.max_bytes:
@@ -277,7 +326,7 @@ class EmissionRows:
             self._clear()
             release_free_memory()  # (the dropped pool's pages)
         ptr, _ = self._tables(o)
-        self._build(ids[ptr[ids] == -1], o)
+        self._build(ids[ptr[r] == -1], o)
         return self._tables(o)
 
     def _build(self, todo: IntArray, o: int) -> None:
@@ -327,20 +376,14 @@ class EmissionRows:
 
     def _store(self, todo: IntArray, o: int, lens: IntArray, ri: IntArray, rw: FloatArray) -> None:
         """Append the rows (``lens`` entries each, OVERSIZE: none) to the pool, each heaviest entry first (ties:
-        by canonical key, then id) with the running sums of its weights (``pool_c``), after two header entries
-        read by the thinned step: ``pool_w[ptr - 1]`` its mass (its last running sum), ``pool_w[ptr - 2]`` its
+        by canonical key, then id), after two header entries read by the thinned step: ``pool_w[ptr - 1]`` its
+        mass (the last of its running sums, :func:`_row_sums`, which the thinned step sums again), ``pool_w[ptr - 2]`` its
         finished mass, ``pool_i[ptr - 1]`` the goal of all its entries (MIXED: not one). The order of a row does
         not change :meth:`step`'s sums (each successor appears once in a row)."""
         sizes = np.maximum(lens, 0)
         need = self._n_pool + len(ri) + HEADER * len(todo)
         if need > len(self._pool_i):
-            # (by GROWTH, but not past the bound's entries: the pool is dropped there, not grown again)
-            m = max(need, min(int(GROWTH * len(self._pool_i)), self.max_bytes // ENTRY_BYTES))
-            # in place (realloc: a large block is remapped, not copied beside the old one), one array at a time; the
-            # pool's arrays are the memo's own (no view of them outlives a call: the kernels only borrow them)
-            self._pool_i = resized(self._pool_i, m, in_place=True)
-            self._pool_w = resized(self._pool_w, m, in_place=True)
-            self._pool_c = resized(self._pool_c, m, in_place=True)
+            self._grow_pool(need)
         first_in = np.cumsum(sizes) - sizes  # each row's first entry in ri
         starts = self._n_pool + np.cumsum(sizes + HEADER) - sizes  # each row's first entry in the pool
         at = np.repeat(starts - first_in, sizes) + np.arange(len(ri), dtype=np.int64)
@@ -364,17 +407,19 @@ class EmissionRows:
             fin[full] = np.add.reduceat(np.where(cm.finished[ri], rw, 0.0), f_at)
             lo, hi = np.minimum.reduceat(gr, f_at), np.maximum.reduceat(gr, f_at)
             gcode[full] = np.where(lo == hi, lo, MIXED)
-        self._pool_i[starts - 1], self._pool_w[starts - 1], self._pool_c[starts - 1] = gcode, mass, 0.0
-        self._pool_i[starts - 2], self._pool_w[starts - 2], self._pool_c[starts - 2] = -1, fin, 0.0
-        self._pool_i[at], self._pool_w[at], self._pool_c[at] = ri, rw, run
+        self._pool_i[starts - 1], self._pool_w[starts - 1] = gcode, mass
+        self._pool_i[starts - 2], self._pool_w[starts - 2] = -1, fin
+        self._pool_i[at], self._pool_w[at] = ri, rw
         ptr, ln = self._tables(o)
-        ptr[todo] = starts
-        ln[todo] = lens
+        rk = cm.crank[todo]  # (compiled: build_rows stores no row for a state that is not)
+        ptr[rk] = starts
+        ln[rk] = lens
         self._n_pool = need
         over = todo[lens == OVERSIZE]
         if len(over):
-            if len(self._big) < len(ptr):
-                self._big = np.concatenate((self._big, np.zeros(len(ptr) - len(self._big), dtype=bool)))
+            cap = len(cm.goal)  # (by state id, as the filter reads it)
+            if len(self._big) < cap:
+                self._big = np.concatenate((self._big, np.zeros(cap - len(self._big), dtype=bool)))
             self._big[over] = True
 
     def _row_numpy(self, x: int, o: int) -> tuple[int, IntArray, FloatArray]:

@@ -6,10 +6,13 @@ execution states they meet, keep a goal, a "finished" flag and a last-use tick p
 per-state arrays by doubling; each grows its own further arrays in :meth:`StateIndex._grow_states`. The step
 tables number their *held* states (an action pending after an extraneous observation: three in four of the
 states they intern at 10^6 states) by an integer key instead (:class:`HeldIndex`, :class:`HeldStates`).
+:func:`resized` is the tables' growth (in place where asked, its zeroed capacity handed back until written) and
+:func:`reserved` the room a memo reserves up to its bound (resident only once written).
 """
 
 from __future__ import annotations
 
+import mmap
 from collections.abc import Callable
 from typing import Any
 
@@ -18,7 +21,7 @@ import numpy.typing as npt
 
 from parc.plan.execution import DONE, ExecState, ExecutionModel
 from parc.plan.library import PlanLibrary
-from parc.recognition.gc_pause import release_free_memory
+from parc.recognition.gc_pause import release_free_memory, release_zero_pages
 
 IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
@@ -40,7 +43,8 @@ def resized(a: Any, n: int, fill: int | float = 0, *, in_place: bool = False) ->
     """``a`` (1-D, or 2-D by rows) with exactly ``n`` entries (rows), the new ones ``fill`` (the tables' growth).
     ``in_place``: ``a`` itself, reallocated (a large block is remapped, not copied beside the old one: the growth
     holds one copy, not two), where no view of it may outlive the call (the filters' tables and memo, read through
-    their attributes at every use)."""
+    their attributes at every use); its new zero entries' whole pages are handed back (:func:`release_zero_pages`:
+    the capacity grown ahead is resident only once written)."""
     if n <= len(a):
         return a
     if in_place and a.flags.owndata and a.flags.c_contiguous:
@@ -48,11 +52,36 @@ def resized(a: Any, n: int, fill: int | float = 0, *, in_place: bool = False) ->
         a.resize((n, *a.shape[1:]), refcheck=False)  # (the new entries zeroed)
         if fill != 0:
             a[m:] = fill
+        else:  # (the zeroed capacity's pages handed back: resident only once written)
+            release_zero_pages(a, m)
         release_free_memory()  # (where the block was copied: the old one's pages)
         return a
     new = np.full((n, *a.shape[1:]), fill, dtype=a.dtype)
     new[: len(a)] = a
     return new
+
+
+#: the most bytes :func:`reserved` maps for one array (past it: a plain allocation, resident when zeroed)
+RESERVE_MAX = 2**31
+
+
+def reserved(n: int, dtype: Any) -> Any:
+    """``n`` zeros of ``dtype`` (1-D) in an anonymous private mapping of their own: a page becomes resident only
+    once written, so room reserved ahead (a memo's capacity up to its bound) costs no memory until it is used,
+    and growing within it copies and zeroes nothing (``numpy.ndarray.resize`` zero-fills what it adds, which
+    makes the whole new capacity resident at once: issue 21, round 9). The array does not own its data (the
+    mapping is unmapped with its last view); :func:`resized` copies it where it must grow past ``n``. Falls
+    back to :func:`numpy.zeros` where no such mapping can be made (or past :data:`RESERVE_MAX` bytes)."""
+    dt = np.dtype(dtype)
+    size = n * dt.itemsize
+    flags = getattr(mmap, "MAP_PRIVATE", 0) | getattr(mmap, "MAP_NORESERVE", 0)
+    if size <= 0 or size > RESERVE_MAX or not flags:
+        return np.zeros(n, dtype=dt)
+    try:
+        buf = mmap.mmap(-1, size, flags=flags)
+    except (OSError, ValueError, TypeError):
+        return np.zeros(n, dtype=dt)
+    return np.frombuffer(buf, dtype=dt, count=n)
 
 
 class StateIndex:
