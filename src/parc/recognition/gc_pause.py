@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import ctypes
 import gc
+import mmap
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -27,7 +28,8 @@ __all__ = ["gc_paused", "release_free_memory", "release_zero_pages"]
 _trim: list[Any] = []  # [malloc_trim or None], looked up once
 _madvise: list[Any] = []  # [madvise or None], looked up once
 MADV_DONTNEED = 4  # (Linux: a private anonymous page read after it is zero-filled again)
-PAGE = 4096
+#: the system's page size (4 KiB on x86-64, 16 or 64 KiB on some ARM systems): madvise works on whole pages of it
+PAGE = mmap.PAGESIZE
 
 
 @contextmanager
