@@ -11,7 +11,9 @@ of the process per ``observe`` call (``time.process_time``, which the other jobs
 less than wall time) and the wall mean. Printed per tree: those figures per round, their medians, the ratio
 of medians to the first tree, and the largest difference of any goal posterior at any step from the first
 tree's (0 or rounding: the same seeded results; larger: the draws changed) with the share of scenarios
-whose final top-1 goal is the same.
+whose final top-1 goal is the same, and a sha256 of every belief of the timed pass (P(goal) as float64 bytes, every
+``info`` entry, the next symbols and actions, the explanations, the flags, P(finished)): the same hash as the first tree's
+means the same beliefs bit for bit.
 
 With ``--exact`` (for a change of floats or draws: the accuracy, paired on the same scenarios), the exact
 recognizer runs once on the same scenarios (with the first tree) and every tree gets the total variation of
@@ -30,9 +32,11 @@ Libraries: a name or file (``parc.corpus.load_library``), or the generated curve
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import statistics
+import struct
 import subprocess
 import sys
 import tempfile
@@ -74,6 +78,7 @@ def child(library: str, spec: str, trials: int, out: Path) -> None:
             rec.observe(sym)
     cpu: list[float] = []
     post: list[list[list[float]]] = []
+    digest = hashlib.sha256()
     w0 = time.perf_counter()
     for s in scen:
         rec.reset()
@@ -83,6 +88,7 @@ def child(library: str, spec: str, trials: int, out: Path) -> None:
             b = rec.observe(sym)
             cpu.append(time.process_time() - c)
             steps.append(list(b.probabilities))
+            _digest(digest, b)
         post.append(steps)
     wall = time.perf_counter() - w0
     res = {
@@ -91,9 +97,20 @@ def child(library: str, spec: str, trials: int, out: Path) -> None:
         "wall_mean_ms": 1000 * wall / max(1, len(cpu)),
         "n_obs": len(cpu),
         "posteriors": post,
+        "beliefs_sha256": digest.hexdigest(),
         "truth": [list(lib.goals).index(s.goal) for s in scen],
     }
     out.write_text(json.dumps(res))
+
+
+def _digest(h: Any, b: Any) -> None:
+    """Add everything a belief says to the hash ``h``: P(goal) as float64 bytes, then the text of every ``info``
+    entry, the next symbols and actions, the explanations and P(finished) (``repr``: the shortest text that reads
+    back as the same float), so that two trees' hashes are equal only if every belief is equal bit for bit."""
+    h.update(struct.pack(f"{len(b.probabilities)}d", *b.probabilities))
+    h.update(repr(sorted(b.info.items())).encode())
+    for name in ("next_symbols", "next_actions", "explanations", "flags", "p_finished"):
+        h.update(repr(getattr(b, name, None)).encode())
 
 
 def _top(p: list[float]) -> int:
@@ -154,9 +171,9 @@ def main() -> None:
     print(
         "| tree | CPU ms/obs per round | median | × vs "
         + base_label
-        + " | max abs diff of P(goal) | same final top-1 |"
+        + " | max abs diff of P(goal) | same final top-1 | every belief (sha256) |"
     )
-    print("| --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
     for label, _, _ in parsed:
         meds = [x["cpu_median_ms"] for x in results[label]]
         med = statistics.median(meds)
@@ -172,8 +189,13 @@ def main() -> None:
         )
         same = sum(_top(x[-1]) == _top(y[-1]) for x, y in zip(base_post, post, strict=True) if x)
         n = sum(1 for x in base_post if x)
+        hashes = {x["beliefs_sha256"] for x in results[label]}
+        digest = hashes.pop()[:16] if len(hashes) == 1 else "differs between rounds"
+        if label != base_label and digest == results[base_label][0]["beliefs_sha256"][:16]:
+            digest += f" (= {base_label})"
         print(
-            f"| {label} | {' / '.join(f'{m:.2f}' for m in meds)} | {med:.2f} | {base_med / med:.2f} | {diff:.2g} | {same}/{n} |"
+            f"| {label} | {' / '.join(f'{m:.2f}' for m in meds)} | {med:.2f} | {base_med / med:.2f} | {diff:.2g} | "
+            f"{same}/{n} | {digest} |"
         )
 
     if exact is not None:

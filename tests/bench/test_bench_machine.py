@@ -1,4 +1,4 @@
-"""The machine line every timing script prints (benchmarks/_machine.py): timings of different CPUs differ 2-4x."""
+"""Helpers of the timing scripts: the machine line every one prints (benchmarks/_machine.py), bench_filter_ab's belief hash."""
 
 from __future__ import annotations
 
@@ -24,3 +24,29 @@ def test_describe_reads_the_first_processor(tmp_path: Path) -> None:
 def test_describe_without_cpuinfo(tmp_path: Path) -> None:
     line = machine.describe(tmp_path / "missing")
     assert "CPUs" in line and "Python 3." in line and "cache" not in line
+
+
+def test_ab_digest_tells_the_last_bit() -> None:
+    """bench_filter_ab's hash of every belief: equal beliefs hash alike, one last bit or one info entry apart do not."""
+    import hashlib
+    import math
+
+    from parc.recognition.belief import GoalBelief
+
+    ab = load_benchmark("bench_filter_ab")
+
+    def digest(*beliefs: GoalBelief) -> str:
+        h = hashlib.sha256()
+        for b in beliefs:
+            ab._digest(h, b)
+        return h.hexdigest()
+
+    p = 0.3
+    b = GoalBelief(goals=("a", "b"), probabilities=(p, 1 - p), info={"threshold": 1e-6})
+    same = GoalBelief(goals=("a", "b"), probabilities=(p, 1 - p), info={"threshold": 1e-6})
+    bit = GoalBelief(goals=("a", "b"), probabilities=(math.nextafter(p, 1.0), 1 - p), info={"threshold": 1e-6})
+    info = GoalBelief(goals=("a", "b"), probabilities=(p, 1 - p), info={"threshold": 2e-6})
+    assert digest(b) == digest(same)
+    assert digest(b) != digest(bit)
+    assert digest(b) != digest(info)
+    assert digest(b, same) != digest(b)
