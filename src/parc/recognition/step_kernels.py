@@ -48,6 +48,7 @@ njit_inline = numba.njit(cache=True, nogil=True, inline="always")
 
 
 U = np.uint64  # an unsigned index: numba adds no negative-index wraparound to it (fewer instructions a row)
+SW = U(4)  # a state's span: 4 int32 words (first row, number of rows, tick last used, unused)
 
 
 @njit  # type: ignore[misc]
@@ -83,11 +84,11 @@ def _ahead(ids: Any, i: int, n: int, sp: Any, rf: Any) -> None:
     :data:`PF_ROWS` places on (its span prefetched ``PF_SPAN - PF_ROWS`` states ago): their cache misses overlap
     this state's work. ``sp``, ``rf``: the span and the rows as flat views."""
     j = U(ids[U(min(i + PF_SPAN, n - 1))])
-    prefetch(sp, U(2) * j)
+    prefetch(sp, SW * j)
     j = U(ids[U(min(i + PF_ROWS, n - 1))])
-    r = sp[U(2) * j]
+    r = sp[SW * j]
     prefetch(rf, U(3 * max(r, 0)))
-    prefetch(rf, U(3 * max(r + sp[U(2) * j + U(1)] - 1, 0)))
+    prefetch(rf, U(3 * max(r + sp[SW * j + U(1)] - 1, 0)))
 
 
 @njit  # type: ignore[misc]
@@ -140,8 +141,8 @@ def silent_mass(
     for i in range(n):
         _ahead(ids, i, n, sp, rf)
         s_id = U(ids[U(i)])
-        s = sp[U(2) * s_id]
-        k = sp[U(2) * s_id + U(1)]
+        s = sp[SW * s_id]
+        k = sp[SW * s_id + U(1)]
         if k < 0:
             _unwind(touched, c, acc)
             return np.zeros(0, dtype=np.int64), np.zeros(0), m, False
@@ -160,7 +161,7 @@ def silent_mass(
 @njit  # type: ignore[misc]
 def emit_split(
     ids: Any, w: Any, span: Any, rows: Any, rows_i: Any, rate: Any, qo: float, acc: Any, touched: Any,
-    last_used: Any, tick: int, cut: float, goal: Any, gsum: Any,
+    tick: int, cut: float, goal: Any, gsum: Any,
 ) -> tuple[Any, Any, Any, float, bool]:  # fmt: skip
     """:meth:`StepTables.emit` of the symbol whose rates per action are ``rate`` (``r0..r3`` of
     :class:`~parc.recognition.step_rates.StepRates` and ``x``, five floats an action side by side) and ``qo``,
@@ -182,9 +183,9 @@ def emit_split(
     for i in range(n):
         _ahead(ids, i, n, sp, rf)
         s_id = U(ids[U(i)])
-        last_used[s_id] = tick
-        s = sp[U(2) * s_id]
-        k = sp[U(2) * s_id + U(1)]
+        sp[SW * s_id + U(2)] = tick  # (last used: beside the span, in the line read next)
+        s = sp[SW * s_id]
+        k = sp[SW * s_id + U(1)]
         if k < 0:
             _unwind(touched, c, acc)
             return e, np.zeros(0), np.zeros(0), 0.0, False
@@ -300,9 +301,9 @@ def mass_by_action(ids: Any, w: Any, span: Any, rows: Any, rows_i: Any, n_act: i
     sp, rf, ri = span.reshape(-1), rows.reshape(-1), rows_i.reshape(-1)
     for i in range(len(ids)):
         s_id = U(ids[U(i)])
-        s = sp[U(2) * s_id]
+        s = sp[SW * s_id]
         wi = w[U(i)]
-        for row in range(s, s + sp[U(2) * s_id + U(1)]):
+        for row in range(s, s + sp[SW * s_id + U(1)]):
             out[U(ri[U(6 * row) + U(2)])] += wi * rf[U(3 * row)]
     return out
 

@@ -55,8 +55,14 @@ ROW_WORDS = 3  # a row: 3 float64 words = the probability, then (action, next st
 ACT, NXT, HELD = 2, 3, 4  # the int32 columns of a row (StepTables.rows_i)
 
 
-def _new_span(n: int) -> IntArray:
-    span = np.zeros((n, 2), dtype=np.int64)
+#: a state id's span, int32 words side by side (16 bytes, a quarter of a cache line): its first row, its number of
+#: rows (-1: not compiled yet), the tick it was last used (``last_used``: a view), one word unused
+SPAN_WORDS = 4
+LAST = 2
+
+
+def _new_span(n: int) -> npt.NDArray[np.int32]:
+    span = np.zeros((n, SPAN_WORDS), dtype=np.int32)
     span[:, 1] = -1
     return span
 
@@ -107,9 +113,10 @@ class StepTables(HeldStates):
         self.held_of = np.full(64, -1, dtype=np.int64)  # per state id: its HeldIndex key, -1 if not held
         self.goal = np.zeros(64, dtype=np.int64)
         self.finished = np.zeros(64, dtype=bool)
-        # per state id: (first row, number of rows; -1: not compiled yet), side by side (one cache line)
+        # per state id: (first row, number of rows; -1: not compiled yet, tick last used), int32 side by side (one
+        # cache line: the emission marks a state used where it reads its span; before round 9, an int64 array apart)
         self.span = _new_span(64)
-        self.last_used = np.zeros(64, dtype=np.int64)
+        self.last_used = self.span[:, LAST]
         # per row, 24 bytes side by side (one state's rows are one or two cache lines, read together):
         # the probability (float64), then the action, the next state, the held state (int32: ``rows_i``)
         self.rows = np.zeros((256, ROW_WORDS), dtype=np.float64)
@@ -127,7 +134,7 @@ class StepTables(HeldStates):
             span = _new_span(max(n, 2 * len(self.span)))
             span[: len(self.span)] = self.span
             self.span = span
-        self.last_used = grow(self.last_used, n)  # type: ignore[assignment]
+            self.last_used = span[:, LAST]
         self.held_of = grow(self.held_of, n, -1)  # type: ignore[assignment]
 
     # the columns of the tables, as views (the arrays are replaced when they grow: never keep a view)
@@ -399,7 +406,7 @@ class StepTables(HeldStates):
             acc = self._scratch()
             ki, kw, dw, z, ok = self._k.emit_split(
                 ids, w, self.span, self.rows, self.rows_i, self._rate[o], float(self._q[o]), acc, self._touched,
-                self.last_used, self._tick, cut, g, gd,
+                self._tick, cut, g, gd,
             )  # fmt: skip
             if ok:
                 return ki, kw, dw, float(z)
