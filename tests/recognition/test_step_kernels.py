@@ -132,3 +132,28 @@ def test_goal_give_back_gives_the_numpy_floats(total: bool) -> None:
             out, back = st.give_back(ids, w, gd, total)
             got.append((out.tobytes(), back.tobytes()))
         assert got[0] == got[1]
+
+
+def test_emission_marks_states_used_beside_their_span_as_numpy_does() -> None:
+    """The tick a state was last used lives in its span (StepTables.span[:, 2], ``last_used`` a view of it, kept a
+    view as the tables grow): the compiled emission marks its sources there, the numpy path through the view —
+    the same ticks state by state (what compact() keeps by), and the same emissions bit for bit."""
+    _, beliefs = _occupancies(2)
+    em = beliefs[0][0]
+    fast, slow = StepTables(em), StepTables(em, kernels=False)
+    grown = 0
+    for n, (_, belief) in enumerate(beliefs):
+        got = []
+        for st in (fast, slow):
+            size = len(st.span)
+            st.tick()
+            ids, w = _on(st, belief)
+            o = n % st.n_terminals
+            ki, kw, dw, z = st.emit_split(ids, w, o, 1e-3)
+            grown += len(st.span) > size
+            assert np.shares_memory(st.last_used, st.span) and st.span.dtype == np.int32
+            assert (st.last_used[ids] == st._tick).all()
+            ticks = {st.state_of(k): int(st.last_used[k]) for k in range(st.n_states)}
+            got.append(([st.state_of(int(k)) for k in ki.tolist()], kw.tobytes(), dw.tobytes(), z, ticks))
+        assert got[0] == got[1]
+    assert grown > 0  # (the span grew on the way: the view followed it)

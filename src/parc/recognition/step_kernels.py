@@ -10,8 +10,9 @@ paths equal bit for bit). What they save is the numpy path's sort (``unique``) a
 one pass over the rows read, a sum per state id as scratch (0: not met yet; only positive masses are added, an
 event whose mass underflows to 0 is skipped, as the numpy path drops it).
 
-The tables' layout (:class:`~parc.recognition.step_tables.StepTables`): ``span[s] = (first row, number of rows)``
-of state ``s``; a row is three float64 words, ``rows[r, 0]`` its probability and, read as int32
+The tables' layout (:class:`~parc.recognition.step_tables.StepTables`): ``span[s] = (first row, number of rows,
+tick last used, -)`` of state ``s``, four int32 words (the emission marks a source used in the line it reads its span
+from); a row is three float64 words, ``rows[r, 0]`` its probability and, read as int32
 (``rows_i``, the same memory), ``rows_i[r, 2]`` its action, ``rows_i[r, 3]`` its next state, ``rows_i[r, 4]``
 the held state — side by side, so that a state's rows are one or two cache lines: the step is bound by memory
 latency (the states a step reads are scattered over tables larger than the cache). So the loops over a belief

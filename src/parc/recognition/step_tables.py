@@ -116,7 +116,7 @@ class StepTables(HeldStates):
         # per state id: (first row, number of rows; -1: not compiled yet, tick last used), int32 side by side (one
         # cache line: the emission marks a state used where it reads its span; before round 9, an int64 array apart)
         self.span = _new_span(64)
-        self.last_used = self.span[:, LAST]
+        self.last_used = self.span[:, LAST]  # type: ignore[assignment]
         # per row, 24 bytes side by side (one state's rows are one or two cache lines, read together):
         # the probability (float64), then the action, the next state, the held state (int32: ``rows_i``)
         self.rows = np.zeros((256, ROW_WORDS), dtype=np.float64)
@@ -134,17 +134,17 @@ class StepTables(HeldStates):
             span = _new_span(max(n, 2 * len(self.span)))
             span[: len(self.span)] = self.span
             self.span = span
-            self.last_used = span[:, LAST]
+            self.last_used = span[:, LAST]  # type: ignore[assignment]
         self.held_of = grow(self.held_of, n, -1)  # type: ignore[assignment]
 
     # the columns of the tables, as views (the arrays are replaced when they grow: never keep a view)
     @property
-    def start(self) -> IntArray:
+    def start(self) -> npt.NDArray[np.int32]:
         """First row of each state id."""
         return self.span[:, 0]
 
     @property
-    def n_steps(self) -> IntArray:
+    def n_steps(self) -> npt.NDArray[np.int32]:
         """Number of rows of each state id (-1: not compiled yet)."""
         return self.span[:, 1]
 
@@ -284,7 +284,7 @@ class StepTables(HeldStates):
         lens = self.n_steps[ids].astype(np.int64)
         pos = np.repeat(np.arange(len(ids), dtype=np.int64), lens)
         first = np.cumsum(lens) - lens
-        rows = self.start[ids][pos] + (np.arange(int(lens.sum()), dtype=np.int64) - first[pos])
+        rows = self.start[ids][pos].astype(np.int64) + (np.arange(int(lens.sum()), dtype=np.int64) - first[pos])
         return pos, rows
 
     # -- the recognizer's primitives --------------------------------------------------------------
