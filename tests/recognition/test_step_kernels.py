@@ -157,3 +157,33 @@ def test_emission_marks_states_used_beside_their_span_as_numpy_does() -> None:
             got.append(([st.state_of(int(k)) for k in ki.tolist()], kw.tobytes(), dw.tobytes(), z, ticks))
         assert got[0] == got[1]
     assert grown > 0  # (the span grew on the way: the view followed it)
+
+
+def test_the_int32_clock_moves_back_instead_of_overflowing() -> None:
+    """Past TICK_LIMIT observations the tables' clock moves back by TICK_SHIFT, every state's tick with it (the recent
+    order kept, older states tied at 0), and the recognizer's beliefs are those of a clock that never neared it."""
+    from parc.recognition import step_tables as st_mod
+    from parc.recognition.bounded import BoundedRecognizer
+
+    lib = generate_preset("paper-exp2", seed=0, order_probability=0.8)
+    scen = sample_scenarios(lib, 3, seed=1)
+    runs = []
+    for start in (0, st_mod.TICK_LIMIT - 5):
+        rec = BoundedRecognizer(lib, threshold=1e-4, goal_mass=True)
+        rec._cm._tick = start
+        seen = []
+        for s in scen:
+            rec.reset()
+            for sym in s.observed:
+                b = rec.observe(sym)
+                seen.append((b.probabilities, b.next_symbols))
+                cm = rec._cm
+                assert 0 <= cm._tick < st_mod.TICK_LIMIT
+                assert int(cm.last_used[: cm.n_states].max()) <= cm._tick
+        runs.append(seen)
+    assert runs[0] == runs[1]
+    tables = rec._cm
+    assert tables._tick < st_mod.TICK_LIMIT - st_mod.TICK_SHIFT + 100  # (it moved back once)
+    lu = tables.last_used[: tables.n_states]
+    recent = lu > 0
+    assert recent.any() and (lu[recent] > tables._tick - 100).all()

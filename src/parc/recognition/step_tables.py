@@ -59,6 +59,10 @@ ACT, NXT, HELD = 2, 3, 4  # the int32 columns of a row (StepTables.rows_i)
 #: rows (-1: not compiled yet), the tick it was last used (``last_used``: a view), one word unused
 SPAN_WORDS = 4
 LAST = 2
+#: the int32 clock of ``last_used``: on reaching TICK_LIMIT it moves back by TICK_SHIFT, every state's tick with it
+#: (at least 0: the states not used in the last TICK_SHIFT observations tie as the least recent)
+TICK_LIMIT = 2**31 - 2
+TICK_SHIFT = 2**30
 
 
 def _new_span(n: int) -> npt.NDArray[np.int32]:
@@ -136,6 +140,17 @@ class StepTables(HeldStates):
             self.span = span
             self.last_used = span[:, LAST]  # type: ignore[assignment]
         self.held_of = grow(self.held_of, n, -1)  # type: ignore[assignment]
+
+    def tick(self) -> None:
+        """Advance the clock of :attr:`last_used` (once per observation); an int32 clock, so past :data:`TICK_LIMIT`
+        (2^31 observations: years of a 30 Hz stream) every tick moves back by :data:`TICK_SHIFT` — the order of the
+        recent states kept, the older ones tied at 0 — instead of overflowing. Only which states a rebuild keeps
+        depends on the ticks, never a belief (module docstring)."""
+        super().tick()
+        if self._tick >= TICK_LIMIT:
+            lu = self.last_used
+            np.maximum(lu - TICK_SHIFT, 0, out=lu)
+            self._tick -= TICK_SHIFT
 
     # the columns of the tables, as views (the arrays are replaced when they grow: never keep a view)
     @property
