@@ -76,6 +76,12 @@ def child(library: str, spec: str, trials: int, out: Path) -> None:
         rec.reset()
         for sym in s.observed:
             rec.observe(sym)
+    # a long-lived user (as bench_scale.py): the exact recognizer's compiled step loaded before the timed pass (else a
+    # small library's exact step runs its numpy twin, the same floats at several times the cost)
+    from parc.recognition import exact_kernel
+
+    exact_kernel.load_in_background()
+    exact_kernel.wait_loaded()
     cpu: list[float] = []
     post: list[list[list[float]]] = []
     digest = hashlib.sha256()
