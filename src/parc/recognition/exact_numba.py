@@ -18,7 +18,7 @@ from typing import Any
 import numba  # type: ignore[import-untyped,import-not-found,unused-ignore]
 import numpy as np
 
-from parc.recognition.numpy_sums import block_sum, pairwise_sum, pairwise_sum_in
+from parc.recognition.numpy_sums import pairwise_sum, pairwise_sum_in, sparse_pairwise_sum_in
 
 njit = numba.njit(cache=True, nogil=True)
 
@@ -402,40 +402,7 @@ def _mass_into(a: Any, occ: Any, n: int, idx: Any, p0: int, p1: int, t_lo: Any, 
     """:func:`~parc.recognition.numpy_sums.sparse_pairwise_sum_in` of the layer ``a`` (zero outside the leaves
     ``idx[p0:p1]``), which also adds each of those leaves to ``occ`` in the pass that sums it (``occ + 0.0`` where
     ``a`` is zero changes no bit; whole leaves, in order: a loop the compiler vectorises, not a gather per state)."""
-    if p0 >= p1:
-        return 0.0
-    if n <= 128:
-        for i in range(np.uint64(n)):
-            occ[i] += a[i]
-        return block_sum(a, 0, n)
-    nt, nv = 1, 0
-    t_lo[0], t_n[0] = 0, n
-    p = p0
-    while nt > 0:
-        nt -= 1
-        a_lo, a_n = t_lo[nt], t_n[nt]
-        if a_n < 0:
-            nv -= 1
-            vals[nv - 1] = vals[nv - 1] + vals[nv]
-        elif p >= p1 or idx[p] >= a_lo + a_n:
-            vals[nv] = 0.0  # no listed entry in this subtree: its dense sum is an exact 0
-            nv += 1
-        elif a_n <= 128:
-            vals[nv] = block_sum(a, a_lo, a_n)
-            nv += 1
-            lo, hi = np.uint64(a_lo), np.uint64(a_lo + a_n)
-            for i in range(lo, hi):
-                occ[i] += a[i]
-            while p < p1 and idx[p] < a_lo + a_n:
-                p += 1
-        else:
-            n2 = a_n // 2
-            n2 -= n2 % 8
-            t_n[nt] = -1
-            t_lo[nt + 1], t_n[nt + 1] = a_lo + n2, a_n - n2
-            t_lo[nt + 2], t_n[nt + 2] = a_lo, n2
-            nt += 3
-    return float(vals[0])
+    return sparse_pairwise_sum_in(a, n, idx, p0, p1, t_lo, t_n, vals, occ)  # type: ignore[no-any-return]
 
 
 @njit  # type: ignore[misc]

@@ -105,11 +105,20 @@ def sparse_pairwise_sum(a: Any, n: int, idx: Any, p0: int, p1: int) -> float:
 
 
 @njit  # type: ignore[misc]
-def sparse_pairwise_sum_in(a: Any, n: int, idx: Any, p0: int, p1: int, t_lo: Any, t_n: Any, vals: Any) -> float:
-    """:func:`sparse_pairwise_sum` with its stacks given (as :func:`pairwise_sum_in`)."""
+def sparse_pairwise_sum_in(
+    a: Any, n: int, idx: Any, p0: int, p1: int, t_lo: Any, t_n: Any, vals: Any, occ: Any = None
+) -> float:
+    """:func:`sparse_pairwise_sum` with its stacks given (as :func:`pairwise_sum_in`). ``occ``, where given (an
+    array of ``n``), also receives ``a``'s leaves that hold listed entries, added in the pass that sums them (whole
+    leaves, in order: a loop the compiler vectorises; ``occ + 0.0`` where ``a`` is zero changes no bit — the exact
+    closure's layers, :mod:`parc.recognition.exact_numba`); without it (``None``: the branch compiled away) the
+    plain sum."""
     if p0 >= p1:
         return 0.0
     if n <= 128:
+        if occ is not None:
+            for i in range(np.uint64(n)):
+                occ[i] += a[i]
         return block_sum(a, 0, n)
     nt, nv = 1, 0
     t_lo[0], t_n[0] = 0, n
@@ -127,6 +136,9 @@ def sparse_pairwise_sum_in(a: Any, n: int, idx: Any, p0: int, p1: int, t_lo: Any
             vals[nv] = block_sum(a, a_lo, a_n)
             nv += 1
             hi = a_lo + a_n
+            if occ is not None:
+                for i in range(np.uint64(a_lo), np.uint64(hi)):
+                    occ[i] += a[i]
             while p < p1 and idx[p] < hi:
                 p += 1
         else:
