@@ -15,6 +15,15 @@ whose final top-1 goal is the same, and a sha256 of every belief of the timed pa
 ``info`` entry, the next symbols and actions, the explanations, the flags, P(finished)): the same hash as the first tree's
 means the same beliefs bit for bit.
 
+With ``--interleave N`` (for a loaded machine, whose load swings 1.5–2× between rounds), each tree instead gets one
+long-lived worker process (built and warmed once), and the trees' timed passes alternate N times (A B, B A, A B, …),
+each pass's median CPU ms kept: printed per tree, the median and quartiles of its passes and of the paired ratio to
+the first tree (the pass of the same turn), which two trees under the same neighbours read alike. No posteriors are
+compared in that mode (run it without ``--interleave`` for them).
+
+    python benchmarks/bench_filter_ab.py --library and4 --spec auto --trials 10 --interleave 20 \
+        --tree old=/tmp/parc-main/src --tree new=src
+
 With ``--exact`` (for a change of floats or draws: the accuracy, paired on the same scenarios), the exact
 recognizer runs once on the same scenarios (with the first tree) and every tree gets the total variation of
 its goal posterior to exact (mean over every step of every scenario, and the share of steps over .05), its
@@ -109,6 +118,88 @@ def child(library: str, spec: str, trials: int, out: Path) -> None:
     out.write_text(json.dumps(res))
 
 
+def worker(library: str, spec: str, trials: int) -> None:
+    """``--interleave``'s worker (one long-lived process per tree): build, warm the tables with two passes (the
+    exact recognizer's compiled step loaded between them), print ``ready``, then for each line read from stdin run
+    one timed pass of the scenarios and print ``[median, mean]`` CPU ms per observation as JSON."""
+    from parc.recognition import exact_kernel
+    from parc.recognition.factory import create_recognizer
+    from parc.synth.scenarios import sample_scenarios
+
+    lib = _library(library)
+    scen = sample_scenarios(lib, trials, seed=0)
+    rec = create_recognizer(lib, spec, seed=0)
+
+    def one() -> list[float]:
+        cpu: list[float] = []
+        for s in scen:
+            rec.reset()
+            for sym in s.observed:
+                c = time.process_time()
+                rec.observe(sym)
+                cpu.append(time.process_time() - c)
+        return cpu
+
+    one()
+    exact_kernel.load_in_background()
+    exact_kernel.wait_loaded()
+    one()
+    print("ready", flush=True)
+    for _ in sys.stdin:
+        cpu = one()
+        print(json.dumps([1000 * statistics.median(cpu), 1000 * statistics.fmean(cpu)]), flush=True)
+
+
+def _quartiles(x: list[float]) -> str:
+    if len(x) < 2:
+        return f"{x[0]:.3f}" if x else "–"
+    q1, q2, q3 = statistics.quantiles(x, n=4)
+    return f"{q2:.3f} [{q1:.3f}, {q3:.3f}]"
+
+
+def interleave(args: argparse.Namespace, parsed: list[tuple[str, str, dict[str, str]]]) -> None:
+    """``--interleave N``: one worker per tree, the trees' timed passes alternated (A B, B A, A B, …) N times, so
+    that two trees run under nearly the same load; per tree the median [quartiles] of its passes' median CPU ms, and
+    the paired ratio (the first tree's pass over this tree's pass of the same turn) as median [quartiles]."""
+    procs: dict[str, subprocess.Popen[str]] = {}
+    for label, path, env in parsed:
+        cmd = [sys.executable, __file__, "--worker", args.library, args.spec, str(args.trials)]
+        procs[label] = subprocess.Popen(
+            cmd, env={**os.environ, "PYTHONPATH": path, **env}, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+        )
+    labels = [label for label, _, _ in parsed]
+    per: dict[str, list[float]] = {label: [] for label in labels}
+    try:
+        for label in labels:
+            p = procs[label]
+            assert p.stdout is not None
+            line = p.stdout.readline().strip()
+            if line != "ready":
+                sys.exit(f"bench_filter_ab: the worker of tree {label} did not start (read {line!r})")
+        for i in range(args.interleave):
+            for label in labels if i % 2 == 0 else labels[::-1]:
+                p = procs[label]
+                assert p.stdin is not None and p.stdout is not None
+                p.stdin.write("pass\n")
+                p.stdin.flush()
+                per[label].append(json.loads(p.stdout.readline())[0])
+    finally:
+        for p in procs.values():
+            if p.stdin is not None:
+                p.stdin.close()
+            p.wait()
+    base = labels[0]
+    print(
+        f"\n{args.spec} on {args.library}, {args.trials} scenarios, {args.interleave} interleaved passes per tree "
+        "(CPU ms/obs: each pass's median)"
+    )
+    print(f"| tree | passes: median [q1, q3] | paired ratio {base} / tree: median [q1, q3] |")
+    print("| --- | --- | --- |")
+    for label in labels:
+        ratios = [a / b for a, b in zip(per[base], per[label], strict=True) if b > 0]
+        print(f"| {label} | {_quartiles(per[label])} | {_quartiles(ratios)} |")
+
+
 def _digest(h: Any, b: Any) -> None:
     """Add everything a belief says to the hash ``h``: P(goal) as float64 bytes, then the text of every ``info``
     entry, the next symbols and actions, the explanations and P(finished) (``repr``: the shortest text that reads
@@ -131,8 +222,20 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--tree", action="append", default=[], help="LABEL=PATH[:VAR=VALUE...] (repeatable)")
     ap.add_argument("--exact", action="store_true", help="also the accuracy against the exact recognizer")
+    ap.add_argument(
+        "--interleave",
+        type=int,
+        default=0,
+        metavar="N",
+        help="instead of rounds: one long-lived worker per tree, N timed passes each, alternated (paired ratios)",
+    )
     ap.add_argument("--child", nargs=4, help=argparse.SUPPRESS)
+    ap.add_argument("--worker", nargs=3, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.worker:
+        lib_name, spec, n = args.worker
+        worker(lib_name, spec, int(n))
+        return
     if args.child:
         lib, spec, trials, out = args.child
         child(lib, spec, int(trials), Path(out))
@@ -147,6 +250,9 @@ def main() -> None:
     from _machine import describe
 
     print(f"# machine: {describe()}", flush=True)
+    if args.interleave > 0:
+        interleave(args, parsed)
+        return
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(args.rounds):
             for label, path, env in parsed:

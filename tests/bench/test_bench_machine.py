@@ -50,3 +50,11 @@ def test_ab_digest_tells_the_last_bit() -> None:
     assert digest(b) != digest(bit)
     assert digest(b) != digest(info)
     assert digest(b, same) != digest(b)
+
+
+def test_ab_quartiles_of_interleaved_passes() -> None:
+    """--interleave's summary: median [q1, q3] of the passes (or the one pass, or none)."""
+    ab = load_benchmark("bench_filter_ab")
+    assert ab._quartiles([1.0, 2.0, 3.0, 4.0, 5.0]) == "3.000 [1.500, 4.500]"
+    assert ab._quartiles([0.25]) == "0.250"
+    assert ab._quartiles([]) == "–"
