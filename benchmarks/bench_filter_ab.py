@@ -18,8 +18,11 @@ means the same beliefs bit for bit.
 With ``--interleave N`` (for a loaded machine, whose load swings 1.5–2× between rounds), each tree instead gets one
 long-lived worker process (built and warmed once), and the trees' timed passes alternate N times (A B, B A, A B, …),
 each pass's median CPU ms kept: printed per tree, the median and quartiles of its passes and of the paired ratio to
-the first tree (the pass of the same turn), which two trees under the same neighbours read alike. No posteriors are
-compared in that mode (run it without ``--interleave`` for them).
+the first tree (the pass of the same turn), which two trees under the same neighbours read alike. Between two passes
+of one tree the other trees' passes run and fill the shared cache with their tables, so every pass starts cold: a
+memory-bound step reads slower than alone in its process (and4 ``auto``: 2.8 against 1.5 ms a pass), and a change
+that saves memory traffic reads a larger ratio (1.9 against 1.4): use it to tell trees apart on a busy machine, the
+rounds for their cost. No posteriors are compared in that mode (run it without ``--interleave`` for them).
 
     python benchmarks/bench_filter_ab.py --library and4 --spec auto --trials 10 --interleave 20 \
         --tree old=/tmp/parc-main/src --tree new=src
