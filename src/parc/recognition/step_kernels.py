@@ -166,8 +166,8 @@ def emit_split(
 ) -> tuple[Any, Any, Any, float, bool]:  # fmt: skip
     """:meth:`StepTables.emit` of the symbol whose rates per action are ``rate`` (``r0..r3`` of
     :class:`~parc.recognition.step_rates.StepRates` and ``x``, five floats an action side by side) and ``qo``,
-    aggregated (:meth:`StepTables.aggregate`), then normalised and cut in the same pass as the scratch is read
-    back: the states of normalised mass at least ``cut`` with those masses, the normalised masses of the others,
+    aggregated (:meth:`StepTables.aggregate`), then normalised and cut (:func:`split`) in the call that reads the
+    scratch back: the states of normalised mass at least ``cut`` with those masses, the normalised masses of the others,
     and the evidence ``z`` (numpy's pairwise sum of the aggregated masses: what ``w.sum()``, ``w / z`` and
     :func:`split` give). The states read are marked used at ``tick``; the fifth value False (nothing computed,
     the scratch left zeroed) when one of them is not compiled yet. ``z`` not positive: nothing cut (the caller
@@ -212,21 +212,10 @@ def emit_split(
     z = 0.0 + pairwise_sum(out_w, 0, c)
     if not z > 0:
         return e, np.zeros(0), np.zeros(0), z, True
-    ki = np.empty(c, dtype=np.int64)
-    kw = np.empty(c, dtype=np.float64)
-    dw = np.empty(c, dtype=np.float64)
-    nk = 0
-    nd = 0
-    for j in range(c):
-        v = out_w[U(j)] / z
-        if v >= cut:
-            ki[U(nk)] = touched[U(j)]
-            kw[U(nk)] = v
-            nk += 1
-        else:
-            dw[U(nd)] = v
-            nd += 1
-    return ki[:nk], kw[:nk], dw[:nd], z, True
+    for j in range(c):  # (normalised in place, then cut by split: what w / z and split give)
+        out_w[U(j)] /= z
+    ki, kw, dw = split(touched[:c], out_w, cut)
+    return ki, kw, dw, z, True
 
 
 @njit  # type: ignore[misc]
