@@ -53,6 +53,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -77,37 +78,49 @@ def _library(name: str) -> Any:
     return load_library(name)
 
 
-def child(library: str, spec: str, trials: int, out: Path) -> None:
+def _warmed(library: str, spec: str, trials: int) -> tuple[Any, list[Any], Any]:
+    """The library, its ``trials`` sampled scenarios and the recognizer (seed 0), after one untimed pass over the
+    scenarios (the tables fill) and, as for a long-lived user (and bench_scale.py), the exact recognizer's compiled
+    step loaded (else a small library's exact step runs its numpy twin, the same floats at several times the cost)."""
+    from parc.recognition import exact_kernel
     from parc.recognition.factory import create_recognizer
     from parc.synth.scenarios import sample_scenarios
 
     lib = _library(library)
     scen = sample_scenarios(lib, trials, seed=0)
     rec = create_recognizer(lib, spec, seed=0)
-    for s in scen:  # warm-up pass: the tables fill
-        rec.reset()
-        for sym in s.observed:
-            rec.observe(sym)
-    # a long-lived user (as bench_scale.py): the exact recognizer's compiled step loaded before the timed pass (else a
-    # small library's exact step runs its numpy twin, the same floats at several times the cost)
-    from parc.recognition import exact_kernel
-
+    _timed_pass(rec, scen)
     exact_kernel.load_in_background()
     exact_kernel.wait_loaded()
+    return lib, scen, rec
+
+
+def _timed_pass(rec: Any, scen: list[Any], seen: Callable[[int, Any], None] | None = None) -> list[float]:
+    """One pass over the scenarios (``reset()`` before each): the CPU seconds of every ``observe`` call, and
+    ``seen(scenario index, belief)`` after each, outside the timing."""
     cpu: list[float] = []
-    post: list[list[list[float]]] = []
-    digest = hashlib.sha256()
-    w0 = time.perf_counter()
-    for s in scen:
+    for i, s in enumerate(scen):
         rec.reset()
-        steps = []
         for sym in s.observed:
             c = time.process_time()
             b = rec.observe(sym)
             cpu.append(time.process_time() - c)
-            steps.append(list(b.probabilities))
-            _digest(digest, b)
-        post.append(steps)
+            if seen is not None:
+                seen(i, b)
+    return cpu
+
+
+def child(library: str, spec: str, trials: int, out: Path) -> None:
+    lib, scen, rec = _warmed(library, spec, trials)
+    post: list[list[list[float]]] = [[] for _ in scen]
+    digest = hashlib.sha256()
+
+    def seen(i: int, b: Any) -> None:
+        post[i].append(list(b.probabilities))
+        _digest(digest, b)
+
+    w0 = time.perf_counter()
+    cpu = _timed_pass(rec, scen, seen)
     wall = time.perf_counter() - w0
     res = {
         "cpu_median_ms": 1000 * statistics.median(cpu),
@@ -125,31 +138,11 @@ def worker(library: str, spec: str, trials: int) -> None:
     """``--interleave``'s worker (one long-lived process per tree): build, warm the tables with two passes (the
     exact recognizer's compiled step loaded between them), print ``ready``, then for each line read from stdin run
     one timed pass of the scenarios and print ``[median, mean]`` CPU ms per observation as JSON."""
-    from parc.recognition import exact_kernel
-    from parc.recognition.factory import create_recognizer
-    from parc.synth.scenarios import sample_scenarios
-
-    lib = _library(library)
-    scen = sample_scenarios(lib, trials, seed=0)
-    rec = create_recognizer(lib, spec, seed=0)
-
-    def one() -> list[float]:
-        cpu: list[float] = []
-        for s in scen:
-            rec.reset()
-            for sym in s.observed:
-                c = time.process_time()
-                rec.observe(sym)
-                cpu.append(time.process_time() - c)
-        return cpu
-
-    one()
-    exact_kernel.load_in_background()
-    exact_kernel.wait_loaded()
-    one()
+    _, scen, rec = _warmed(library, spec, trials)
+    _timed_pass(rec, scen)
     print("ready", flush=True)
     for _ in sys.stdin:
-        cpu = one()
+        cpu = _timed_pass(rec, scen)
         print(json.dumps([1000 * statistics.median(cpu), 1000 * statistics.fmean(cpu)]), flush=True)
 
 
