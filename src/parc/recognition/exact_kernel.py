@@ -274,7 +274,9 @@ LAYER_BUDGET = 8
 SPARSE_ROW = 0.25
 
 
-def pack_words(rows: IntArray, cols: IntArray, codes: IntArray, cb: int, vb: int, zero: int) -> tuple[npt.NDArray[np.uint32], int]:
+def pack_words(
+    rows: IntArray, cols: IntArray, codes: IntArray, cb: int, vb: int, zero: int
+) -> tuple[npt.NDArray[np.uint32], int]:
     """Entries (sorted by row) as uint32 words: the column in the low ``cb`` bits, the code of the value in the next
     ``vb``, the increment of the row over the entry before in the rest (0 for the first entry: its row is returned).
     A jump of the row past the largest increment goes through filler entries of value code ``zero`` (the value 0.0:
@@ -425,9 +427,10 @@ class ExactTables:
         srow, scol, sval = sp.groups[SILENT] if SILENT in sp.groups else (np.zeros(0), np.zeros(0), np.zeros(0))
         srow, scol = np.ascontiguousarray(srow, u32), np.ascontiguousarray(scol, u32)
         svals = np.ascontiguousarray(sval, np.float64)
-        self.lay_start, self.lay_idx = silent_layers(srow, scol, sp.n)
-        lent_start, sel = layer_entries(srow, self.lay_start, self.lay_idx, sp.n)
-        leaf_start, leaf_idx = layer_leaves(self.lay_start, self.lay_idx, sp.n)
+        self.lay_start, lay_idx = silent_layers(srow, scol, sp.n)  # (the closure reads the layers' entries and leaves)
+        lent_start, sel = layer_entries(srow, self.lay_start, lay_idx, sp.n)
+        leaf_start, leaf_idx = layer_leaves(self.lay_start, lay_idx, sp.n)
+        del lay_idx
         self.dense = np.ascontiguousarray(sp._dense)
         self.n, self.t, self.n_goals, self.k = sp.n, t, n_goals, max(int(top_k), 0)
         self.ek = max(int(explain_k), 0)
@@ -468,7 +471,7 @@ class ExactTables:
             self.dense_k = np.zeros((rows + 1, self.dense.shape[1]))
             self.dense_k[:rows] = self.dense
         useg = [erow, ecol, srow, scol, srow[sel], scol[sel], np.ascontiguousarray(goal[: sp.n], u32),
-                np.ascontiguousarray(finished[: sp.n], u32), wseg, self.lay_idx, pc, prow]  # fmt: skip
+                np.ascontiguousarray(finished[: sp.n], u32), wseg, pc, prow]  # fmt: skip
         vseg = [evals, svals, svals[sel], pv, dval, wval]
         jseg = [estart, self.lay_start, lent_start, leaf_start, leaf_idx, pstart, wstart, wrow0]
         self.utab, ub = _pack(useg, u32)
@@ -584,9 +587,9 @@ class KernelCall:
         return self.b is b and self.occ is occ and self.fout is tables.fout and self.tol == tol
 
 
-#: Where ``offs`` holds the flag of the sparse prediction (after the bounds of 12 + 6 + 8 segments), and its length
+#: Where ``offs`` holds the flag of the sparse prediction (after the bounds of 11 + 6 + 8 segments), and its length
 #: (10 scalars).
-_SPARSE = 13 + 7 + 9
+_SPARSE = 12 + 7 + 9
 _OFFS = _SPARSE + 10
 _NO_CODES = np.zeros((1, 1), dtype=np.uint16)
 _NO_DENSE = np.zeros((1, 1))

@@ -436,16 +436,16 @@ def _clear_leaves(a: Any, n: int, idx: Any, p0: int, p1: int, t_lo: Any, t_n: An
 
 @njit  # type: ignore[misc]
 def _closure(
-    b: Any, occ: Any, sa: Any, sb: Any, srow: Any, scol: Any, svals: Any, lay_start: Any, lay_idx: Any, lent_start: Any,
+    b: Any, occ: Any, sa: Any, sb: Any, srow: Any, scol: Any, svals: Any, lay_start: Any, lent_start: Any,
     lrow: Any, lcol: Any, lval: Any, leaf_start: Any, leaf_idx: Any, bound: float, max_chain: int, n: int, sc: Any,
     words: Any, wstart: Any, wrow0: Any, w0: int, wval: Any, cb: Any, vmask: Any, ish: Any, packed: bool,
 ) -> None:  # fmt: skip
     """``occ += Σ_k S^k b`` (``k >= 1``), the chain cut as the numpy path cuts it (:meth:`SparseModel.closure`):
     the same products and sums, bit for bit, at the cost of each layer's support. Layer 1 moves the whole
-    belief (every silent entry, in order); layer ``j`` is non-zero only on ``L_j`` (``lay_idx[lay_start[j - 1]:
-    lay_start[j]]``, sorted: every state ``j`` silent moves can reach, :func:`~parc.recognition.exact_kernel.
-    silent_layers`; past the last listed layer, the last; ``leaf_idx[leaf_start[j - 1]:leaf_start[j]]``: the
-    leaves of the pairwise sum that hold them), so layer ``j + 1`` pushes only the entries of the rows of ``L_j``
+    belief (every silent entry, in order); layer ``j`` is non-zero only on ``L_j`` (every state ``j`` silent moves
+    can reach, :func:`~parc.recognition.exact_kernel.silent_layers`, whose lists only build the tables: the closure
+    reads their count, ``len(lay_start) - 1``; past the last listed layer, the last; ``leaf_idx[leaf_start[j - 1]:
+    leaf_start[j]]``: the leaves of the pairwise sum that hold them), so layer ``j + 1`` pushes only the entries of the rows of ``L_j``
     (``lrow``/``lcol``/``lval[lent_start[j - 1]:lent_start[j]]``: the silent matrix's entries from those rows, in
     its order, so every state receives its additions in the order the flat pass adds them; an absent row would
     add exact zeros), and its mass, its addition to ``occ`` (in the pass that sums it: :func:`_mass_into`) and its
@@ -481,8 +481,8 @@ def _closure(
 
 
 # The layout of run_block's packed arguments (mirrored by parc.recognition.exact_kernel.ExactTables): ``offs`` holds
-# the bounds of the segments of ``utab`` (uint32: erow, ecol, srow, scol, lrow, lcol, goal, finished, words, lay_idx,
-# pc, prow), of ``vtab`` (float64: evals, svals, lval, pv, dval, wval) and of ``jtab`` (int64: estart, lay_start,
+# the bounds of the segments of ``utab`` (uint32: erow, ecol, srow, scol, lrow, lcol, goal, finished, words, pc,
+# prow), of ``vtab`` (float64: evals, svals, lval, pv, dval, wval) and of ``jtab`` (int64: estart, lay_start,
 # lent_start, leaf_start, leaf_idx, pstart, wstart, wrow0), then the scalars sparse (every prediction row over its
 # nonzeros), t, k, ek, n_goals, coded (the prediction matrix given as the codes ``dcode`` of the values ``dval``, not
 # as the floats ``dense``), packed (the emission and silent entries as the words of segments ``wstart``: one per
@@ -493,9 +493,9 @@ def _closure(
 # actions' and symbols' masses and the ek explanations' weights; a row of ``iout`` (int64) its status, support
 # size, top_n, then the next actions' and symbols' indices and the explanations' states.
 _U0 = 0
-_V0 = 13
-_J0 = 20
-_S0 = 29
+_V0 = 12
+_J0 = 19
+_S0 = 28
 
 
 @njit  # type: ignore[misc]
@@ -516,8 +516,8 @@ def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, offs:
     srow, scol = utab[offs[_U0 + 2] : offs[_U0 + 3]], utab[offs[_U0 + 3] : offs[_U0 + 4]]
     lrow, lcol = utab[offs[_U0 + 4] : offs[_U0 + 5]], utab[offs[_U0 + 5] : offs[_U0 + 6]]
     goal, finished = utab[offs[_U0 + 6] : offs[_U0 + 7]], utab[offs[_U0 + 7] : offs[_U0 + 8]]
-    words, lay_idx = utab[offs[_U0 + 8] : offs[_U0 + 9]], utab[offs[_U0 + 9] : offs[_U0 + 10]]
-    pc, prow = utab[offs[_U0 + 10] : offs[_U0 + 11]], utab[offs[_U0 + 11] : offs[_U0 + 12]]
+    words = utab[offs[_U0 + 8] : offs[_U0 + 9]]
+    pc, prow = utab[offs[_U0 + 9] : offs[_U0 + 10]], utab[offs[_U0 + 10] : offs[_U0 + 11]]
     evals, svals = vtab[offs[_V0] : offs[_V0 + 1]], vtab[offs[_V0 + 1] : offs[_V0 + 2]]
     lval, pv = vtab[offs[_V0 + 2] : offs[_V0 + 3]], vtab[offs[_V0 + 3] : offs[_V0 + 4]]
     dval, wval = vtab[offs[_V0 + 4] : offs[_V0 + 5]], vtab[offs[_V0 + 5] : offs[_V0 + 6]]
@@ -567,15 +567,19 @@ def run_block(obs: Any, b: Any, occ: Any, utab: Any, vtab: Any, jtab: Any, offs:
         # mass, the heaviest states
         if not (z > 0 and np.isfinite(z)):
             ir[0] = 1
-            m, f, top_n = _posterior(w, z, False, b, occ, goal, finished, gacc, cw, fw, ek, ir[i_top : i_top + ekk], fr[f_top : f_top + ekk])
+            m, f, top_n = _posterior(
+                w, z, False, b, occ, goal, finished, gacc, cw, fw, ek, ir[i_top : i_top + ekk], fr[f_top : f_top + ekk]
+            )
             w[:] = 0.0
         else:
             ir[0] = 0
-            m, f, top_n = _posterior(w, z, True, b, occ, goal, finished, gacc, cw, fw, ek, ir[i_top : i_top + ekk], fr[f_top : f_top + ekk])
+            m, f, top_n = _posterior(
+                w, z, True, b, occ, goal, finished, gacc, cw, fw, ek, ir[i_top : i_top + ekk], fr[f_top : f_top + ekk]
+            )
             if has_silent:
                 bound = tol * _sum_in(b, n, sc)
                 _closure(
-                    b, occ, sa, sb, srow, scol, svals, lay_start, lay_idx, lent_start, lrow, lcol, lval, leaf_start, leaf_idx,
+                    b, occ, sa, sb, srow, scol, svals, lay_start, lent_start, lrow, lcol, lval, leaf_start, leaf_idx,
                     bound, max_chain, n, sc, words, wstart, wrow0, t, wval, cb, vmask, ish, packed,
                 )  # fmt: skip
         total = _sum_in(cw, m, sc)
