@@ -9,6 +9,7 @@ import numpy as np
 
 from parc.recognition.kernels_numba import _flush, _silent_layer, njit
 from parc.recognition.numpy_sums import pairwise_sum
+from parc.recognition.prefetch import prefetch
 
 
 # -- the emission rows through the closure, memoised per (state, symbol) (issue 21, round 4) ----------------
@@ -223,21 +224,28 @@ def emit_rows(ids: Any, w: Any, ptr: Any, ln: Any, pool_i: Any, pool_w: Any, acc
     """``Σ_x w_x · row(x)`` over the memoised rows of the states ``ids`` (in order, each row in order),
     summed per next state, sorted by id: the adapted filter's step without walking the chains. Where the
     entries are many against the tables (``acc``), summed without marks and read back by one scan of the
-    ids met (the same sums, order and output)."""
+    ids met (the same sums, order and output).
+
+    Issue 21, round 10: unsigned indices (numba adds no negative-index wraparound test to them: three per entry
+    before), the rows ``ROW_AHEAD`` places on requested early (:func:`~parc.recognition.prefetch.prefetch`), and the
+    span of the ids met found after the sums by the scratch's zeros at both ends instead of a running min and max
+    per entry: the same additions in the same order, the same output (an id outside that span got no entry or
+    sums to zero, which the scan leaves out either way)."""
+    m_ids = len(ids)
     n_ev = 0
-    for k in range(len(ids)):
-        n_ev += ln[ids[k]]
+    for k in range(np.uint64(m_ids)):
+        n_ev += ln[np.uint64(ids[k])]
     if len(acc) <= 4 * n_ev:
-        lo, hi = len(acc), -1
-        for k in range(len(ids)):
-            s = ids[k]
-            ws = w[k]
-            b = ptr[s]
-            for e in range(b, b + ln[s]):
-                j = pool_i[e]
-                lo = min(lo, j)
-                hi = max(hi, j)
-                acc[j] += ws * pool_w[e]
+        _rows_into(ids, w, ptr, ln, pool_i, pool_w, acc)
+        na = len(acc)
+        lo = 0
+        while lo < na and acc[lo] == 0.0:
+            acc[lo] = 0.0  # (a -0.0 reset as the scan below resets it)
+            lo += 1
+        hi = na - 1
+        while hi >= lo and acc[hi] == 0.0:
+            acc[hi] = 0.0
+            hi -= 1
         size = max(min(n_ev, hi - lo + 1), 0)
         out_i = np.empty(size, dtype=np.int64)
         out_w = np.empty(size)
@@ -252,18 +260,44 @@ def emit_rows(ids: Any, w: Any, ptr: Any, ln: Any, pool_i: Any, pool_w: Any, acc
         return out_i[:m], out_w[:m]
     touched = np.empty(n_ev, dtype=np.int64)
     cnt = 0
-    for k in range(len(ids)):
-        s = ids[k]
+    for k in range(np.uint64(m_ids)):
+        s = np.uint64(ids[k])
         ws = w[k]
-        b = ptr[s]
-        for e in range(b, b + ln[s]):
-            j = pool_i[e]
+        b = np.uint64(ptr[s])
+        for e in range(b, b + np.uint64(ln[s])):
+            j = np.uint64(pool_i[e])
             if mark[j] == 0:
                 mark[j] = 1
                 touched[cnt] = j
                 cnt += 1
             acc[j] += ws * pool_w[e]
     return _flush(touched, cnt, acc, mark)
+
+
+# how many rows ahead :func:`_rows_into` requests a row's first lines (measured on exp2's captured steps: 2-8 alike)
+ROW_AHEAD = 4
+
+
+@njit  # type: ignore[misc]
+def _rows_into(ids: Any, w: Any, ptr: Any, ln: Any, pool_i: Any, pool_w: Any, acc: Any) -> None:
+    """``acc[x'] += w_x · row(x)[x']`` over the rows of ``ids`` in order, each row in order (unsigned indices), the
+    first lines of the row ``ROW_AHEAD`` places on requested meanwhile."""
+    m_ids = np.uint64(len(ids))
+    ahead = np.uint64(ROW_AHEAD)
+    last_i = np.uint64(max(len(pool_i) - 1, 0))
+    last_w = np.uint64(max(len(pool_w) - 1, 0))
+    for k in range(m_ids):
+        if k + ahead < m_ids:
+            b2 = np.uint64(ptr[np.uint64(ids[k + ahead])])
+            prefetch(pool_i, min(b2, last_i))
+            prefetch(pool_w, min(b2, last_w))
+            prefetch(pool_w, min(b2 + np.uint64(8), last_w))
+            prefetch(pool_w, min(b2 + np.uint64(16), last_w))
+        s = np.uint64(ids[k])
+        ws = w[k]
+        b = np.uint64(ptr[s])
+        for e in range(b, b + np.uint64(ln[s])):
+            acc[np.uint64(pool_i[e])] += ws * pool_w[e]
 
 
 # -- the thinned step (issue 21, round 5): the light entries of the rows kept at random, unbiased ---------------
