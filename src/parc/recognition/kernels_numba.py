@@ -25,16 +25,17 @@ def _radix_order(keys: Any, bits: int) -> Any:
     tmp = np.empty(m, dtype=np.int64)
     cnt = np.empty(2049, dtype=np.int64)
     shift = 0
-    while shift < bits:
+    um, one = np.uint64(m), np.uint64(1)
+    while shift < bits:  # (unsigned indices: no wraparound test per access; the keys are non-negative)
         cnt[:] = 0
-        for i in range(m):
-            cnt[((keys[i] >> shift) & 2047) + 1] += 1
+        for i in range(um):
+            cnt[np.uint64((keys[i] >> shift) & 2047) + one] += 1
         for b in range(2048):
             cnt[b + 1] += cnt[b]
-        for i in range(m):
+        for i in range(um):
             j = order[i]
-            d = (keys[j] >> shift) & 2047
-            tmp[cnt[d]] = j
+            d = np.uint64((keys[np.uint64(j)] >> shift) & 2047)
+            tmp[np.uint64(cnt[d])] = j
             cnt[d] += 1
         order, tmp = tmp, order
         shift += 11
@@ -315,11 +316,12 @@ def goal_shares_c(w: Any, goals: Any, n: int, n_goals: int) -> tuple[float, Any,
     mass = np.zeros(n_goals)
     count = np.zeros(n_goals, dtype=np.int64)
     expected = np.zeros(n_goals)
-    for i in range(len(w)):
-        g = goals[i]
-        mass[g] += w[i]
+    for i in range(np.uint64(len(w))):  # (unsigned indices: no wraparound test per access)
+        g = np.uint64(goals[i])
+        x = w[i]
+        mass[g] += x
         count[g] += 1
-        expected[g] += min(1.0, w[i] / c)
+        expected[g] += min(1.0, x / c)
     return c, mass, count, expected
 
 
@@ -335,6 +337,8 @@ def optimal_by_goal(w: Any, goals: Any, mass: Any, slots: Any, uniforms: Any) ->
 def optimal_by_goal_from(w: Any, goals: Any, mass: Any, slots: Any, uniforms: Any, c_all: float) -> tuple[Any, Any]:
     """:func:`optimal_by_goal`, each goal's threshold searched from ``c_all / mass`` (``c_all``: the global
     threshold of :func:`goal_shares_c`, close to each goal's; 0: from ``1 / slots``), the same bits."""
+    # (unsigned indices where they are positions: numba adds no negative-index wraparound test to them; issue 21,
+    # round 10: the same operations in the same order)
     m = len(w)
     idx = np.empty(m, dtype=np.int64)
     out = np.empty(m, dtype=np.float64)
@@ -343,29 +347,30 @@ def optimal_by_goal_from(w: Any, goals: Any, mass: Any, slots: Any, uniforms: An
     lo = 0
     sub = np.empty(m, dtype=np.float64)
     while lo < m:
-        g = goals[lo]
+        g = goals[np.uint64(lo)]
         hi = lo
-        while hi < m and goals[hi] == g:
+        while hi < m and goals[np.uint64(hi)] == g:
             hi += 1
         ns = slots[g]
         mg = mass[g]
+        ulo, uhi = np.uint64(lo), np.uint64(hi)
         if ns > 0 and mg > 0:
             cnt = hi - lo
-            for i in range(lo, hi):
+            for i in range(ulo, uhi):
                 sub[i] = w[i] / mg
             first = n_out
             if cnt <= ns:  # every entry kept, unchanged (no renormalisation)
-                for i in range(lo, hi):
-                    idx[n_out] = i
-                    out[n_out] = sub[i] * mg
+                for i in range(ulo, uhi):
+                    idx[np.uint64(n_out)] = i
+                    out[np.uint64(n_out)] = sub[i] * mg
                     n_out += 1
             else:
                 c = _threshold_fast(sub, lo, hi, ns, c_all / mg if c_all > 0 else 1.0 / ns)
                 k = 0
-                for i in range(lo, hi):
+                for i in range(ulo, uhi):
                     if sub[i] >= c:
-                        idx[n_out] = i
-                        out[n_out] = sub[i]
+                        idx[np.uint64(n_out)] = i
+                        out[np.uint64(n_out)] = sub[i]
                         n_out += 1
                         k += 1
                 u = uniforms[u_at]
@@ -380,32 +385,33 @@ def optimal_by_goal_from(w: Any, goals: Any, mass: Any, slots: Any, uniforms: An
                     p = 0
                     pt = (p + u) * c
                     for i in range(lo, hi):
-                        if sub[i] >= c:
+                        x = sub[np.uint64(i)]
+                        if x >= c:
                             continue
                         last_light = i
-                        cs += sub[i]
+                        cs += x
                         while p < n_pts and cs > pt:
                             if i != last_pick:
-                                idx[n_out] = i
-                                out[n_out] = c
+                                idx[np.uint64(n_out)] = i
+                                out[np.uint64(n_out)] = c
                                 n_out += 1
                                 last_pick = i
                             p += 1
                             pt = (p + u) * c
                     if p < n_pts and last_light != last_pick:
-                        idx[n_out] = last_light
-                        out[n_out] = c
+                        idx[np.uint64(n_out)] = last_light
+                        out[np.uint64(n_out)] = c
                         n_out += 1
                 tot = 0.0
-                for i in range(first, n_out):
+                for i in range(np.uint64(first), np.uint64(n_out)):
                     tot += out[i]
-                for i in range(first, n_out):
+                for i in range(np.uint64(first), np.uint64(n_out)):
                     out[i] = out[i] / tot * mg
         lo = hi
     tot = 0.0
-    for i in range(n_out):
+    for i in range(np.uint64(n_out)):
         tot += out[i]
-    for i in range(n_out):
+    for i in range(np.uint64(n_out)):
         out[i] /= tot
     return idx[:n_out], out[:n_out]
 

@@ -112,24 +112,25 @@ def rank_order(ids: Any, rank: Any, n_rank: int, slot: Any) -> tuple[bool, Any]:
     entries, all -1, left so) when the ids are many against ``n_rank``; a radix sort of the ranks otherwise."""
     m = len(ids)
     nr = len(rank)
-    for i in range(m):
+    um = np.uint64(m)
+    for i in range(um):  # (unsigned indices: no wraparound test per access; ids are never negative)
         s = ids[i]
-        if s >= nr or rank[s] < 0:
+        if s >= nr or rank[np.uint64(s)] < 0:
             return False, np.zeros(0, dtype=np.int64)
     if n_rank <= 8 * m + 2048:
-        for i in range(m):
-            slot[rank[ids[i]]] = i
+        for i in range(um):
+            slot[np.uint64(rank[np.uint64(ids[i])])] = i
         out = np.empty(m + 1, dtype=np.int64)
         c = 0
-        for r in range(n_rank):  # branch-free (a taken branch a rank costs more than the scan)
+        for r in range(np.uint64(n_rank)):  # branch-free (a taken branch a rank costs more than the scan)
             i = slot[r]
-            out[c] = i
+            out[np.uint64(c)] = i
             c += i >= 0
             slot[r] = -1
         return True, out[:m]
     keys = np.empty(m, dtype=np.int64)
-    for i in range(m):
-        keys[i] = rank[ids[i]]
+    for i in range(um):
+        keys[i] = rank[np.uint64(ids[i])]
     bits = 1
     while (n_rank >> bits) > 0:
         bits += 1
@@ -152,11 +153,12 @@ def _plan(ids: Any, w: Any, order: Any, goal: Any, n: int, n_goals: int) -> tupl
     ids_s = np.empty(m, dtype=np.int64)
     w_s = np.empty(m)
     g_s = np.empty(m, dtype=np.int64)
-    for i in range(m):
-        j = order[i]
-        ids_s[i] = ids[j]
+    for i in range(np.uint64(m)):  # (unsigned indices: no wraparound test per access)
+        j = np.uint64(order[i])
+        s = ids[j]
+        ids_s[i] = s
         w_s[i] = w[j]
-        g_s[i] = goal[ids[j]]
+        g_s[i] = goal[np.uint64(s)]
     c, mass, count, expected = goal_shares_c(w_s, g_s, n, n_goals)
     slots = allocate(expected, count, n)
     draws = 0
@@ -198,19 +200,47 @@ def touch_predict(
     (status 2: some not), the prediction of :func:`prediction` with no occupancy and the population as its
     residual (the same products and additions: ``0.0 +`` the folded masses; the folded laws' rows are the
     states' compile ranks ``crank``)."""
-    if touch(ids, last_used, tick, length):
+    # (issue 21, round 10: :func:`touch`, :func:`n_unfolded` and :func:`predict` inline with unsigned indices, which
+    # numba gives no negative-index wraparound test: the same products and additions in the same order)
+    um = np.uint64(len(ids))
+    n_new = 0
+    for i in range(um):
+        x = np.uint64(ids[i])
+        last_used[x] = tick
+        n_new += length[x] < 0
+    if n_new:
         return 1, np.zeros(0), np.zeros(0), 0.0
-    rk = crank[ids]
-    if n_unfolded(rk, fold_ok):
+    rk = np.empty(len(ids), dtype=np.int64)
+    nf = len(fold_ok)
+    n_unf = 0
+    for i in range(um):
+        r = crank[np.uint64(ids[i])]
+        rk[i] = r
+        n_unf += r < 0 or r >= nf or not fold_ok[np.uint64(max(r, 0))]
+    if n_unf:
         return 2, np.zeros(0), np.zeros(0), 0.0
-    s = predict(rk, w, fold_sym)
-    sa = predict(rk, w, fold_act)
+    s = _predict_u(rk, w, fold_sym)
+    sa = _predict_u(rk, w, fold_act)
     by_sym = np.empty(t)
     by_act = np.empty(t)
     for j in range(t):
         by_sym[j] = 0.0 + s[j + 1]
         by_act[j] = 0.0 + sa[j]
     return 0, by_sym, by_act, 0.0 + s[0]
+
+
+@njit  # type: ignore[misc]
+def _predict_u(rk: Any, w: Any, rows: Any) -> Any:
+    """:func:`predict` of rows ``rk`` (every one a row of ``rows``) with unsigned indices: the same sums."""
+    nc = rows.shape[1]
+    out = np.zeros(nc)
+    unc = np.uint64(nc)
+    for i in range(np.uint64(len(rk))):
+        r = np.uint64(rk[i])
+        x = w[i]
+        for j in range(unc):
+            out[j] += x * rows[r, j]
+    return out
 
 
 @njit  # type: ignore[misc]

@@ -49,7 +49,7 @@ def _count_light(w: Any, lo: int, hi: int, c: float) -> tuple[int, float]:
     (vectorised: not the sequential sum's bits, for the search of :func:`_threshold_fast` only)."""
     k = 0
     light = 0.0
-    for i in range(lo, hi):
+    for i in range(np.uint64(lo), np.uint64(hi)):  # (unsigned indices: no wraparound test per access)
         x = w[i]
         k += x >= c
         light += x if x < c else 0.0
@@ -85,14 +85,14 @@ def _threshold_fast(w: Any, lo: int, hi: int, n: int, c0: float) -> float:
     if not settled:
         return _threshold(w, lo, hi, n)
     light = 0.0
-    for i in range(lo, hi):  # the iteration's last step over the heavy set {w >= c}
+    for i in range(np.uint64(lo), np.uint64(hi)):  # the iteration's last step over the heavy set {w >= c}
         x = w[i]
         light += 0.0 if x >= c else x
     ce = light / (n - k_prev)
     a = min(c, ce) * (1.0 - THRESHOLD_MARGIN)
     b = max(c, ce) * (1.0 + THRESHOLD_MARGIN)
     near = 0
-    for i in range(lo, hi):
+    for i in range(np.uint64(lo), np.uint64(hi)):
         x = w[i]
         near += (x >= a) & (x <= b)
     if near or not ce > 0:

@@ -162,11 +162,12 @@ def goal_sums(ids: Any, w: Any, goal: Any, finished: Any, n_goals: int) -> tuple
     g = np.zeros(n_goals)
     fw = np.empty(m)
     nf = 0
-    for i in range(m):
-        s = ids[i]
-        g[goal[s]] += w[i]
+    for i in range(np.uint64(m)):  # (unsigned indices: no wraparound test per access; ids are never negative)
+        s = np.uint64(ids[i])
+        x = w[i]
+        g[np.uint64(goal[s])] += x
         if finished[s]:
-            fw[nf] = w[i]
+            fw[np.uint64(nf)] = x
             nf += 1
     for j in range(n_goals):
         g[j] = g[j] / total
