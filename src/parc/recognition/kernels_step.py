@@ -80,10 +80,15 @@ def _top_k(ids: Any, w: Any, k: int) -> Any:
     m = len(w)
     kk = min(k, m)
     top = np.empty(kk, dtype=np.int64)
+    if kk <= 0:
+        return top
     nt = 0
+    wl, il = 0.0, 0  # the k-th best's weight and id, once there are k (issue 21, round 10: its test first)
     for i in range(m):  # insertion into the k best so far, by (-w, id)
         x = w[i]
         s = ids[i]
+        if nt == kk and not (wl < x or (wl == x and il > s)):
+            continue  # (the loop below would stop at once at p = k: nothing inserted)
         p = nt
         while p > 0 and (w[top[p - 1]] < x or (w[top[p - 1]] == x and ids[top[p - 1]] > s)):
             p -= 1
@@ -95,6 +100,8 @@ def _top_k(ids: Any, w: Any, k: int) -> Any:
             top[p] = i
             if nt < kk:
                 nt += 1
+            if nt == kk:
+                wl, il = w[top[kk - 1]], ids[top[kk - 1]]
     return top
 
 
