@@ -227,7 +227,7 @@ def emit_rows(ids: Any, w: Any, ptr: Any, ln: Any, pool_i: Any, pool_w: Any, acc
     ids met (the same sums, order and output).
 
     Issue 21, round 10: unsigned indices (numba adds no negative-index wraparound test to them: three per entry
-    before), the rows ``ROW_AHEAD`` places on requested early (:func:`~parc.recognition.prefetch.prefetch`), and the
+    before), every line of the row ``ROW_AHEAD`` places on requested early (:func:`~parc.recognition.prefetch.prefetch`), and the
     span of the ids met found after the sums by the scratch's zeros at both ends instead of a running min and max
     per entry: the same additions in the same order, the same output (an id outside that span got no entry or
     sums to zero, which the scan leaves out either way)."""
@@ -274,25 +274,28 @@ def emit_rows(ids: Any, w: Any, ptr: Any, ln: Any, pool_i: Any, pool_w: Any, acc
     return _flush(touched, cnt, acc, mark)
 
 
-# how many rows ahead :func:`_rows_into` requests a row's first lines (measured on exp2's captured steps: 2-8 alike)
-ROW_AHEAD = 4
+# how many rows ahead :func:`_rows_into` requests a row's lines (measured in the filter's warm pass on exp2 with the
+# paper's noise: every line of the row 8 or 16 rows on, 19-25 % off the kernel; its first lines alone 4 on, ~0-15 %)
+ROW_AHEAD = 8
 
 
 @njit  # type: ignore[misc]
 def _rows_into(ids: Any, w: Any, ptr: Any, ln: Any, pool_i: Any, pool_w: Any, acc: Any) -> None:
-    """``acc[x'] += w_x · row(x)[x']`` over the rows of ``ids`` in order, each row in order (unsigned indices), the
-    first lines of the row ``ROW_AHEAD`` places on requested meanwhile."""
+    """``acc[x'] += w_x · row(x)[x']`` over the rows of ``ids`` in order, each row in order (unsigned indices), every
+    cache line of the row ``ROW_AHEAD`` places on requested meanwhile (its ids and its weights)."""
     m_ids = np.uint64(len(ids))
     ahead = np.uint64(ROW_AHEAD)
     last_i = np.uint64(max(len(pool_i) - 1, 0))
     last_w = np.uint64(max(len(pool_w) - 1, 0))
     for k in range(m_ids):
         if k + ahead < m_ids:
-            b2 = np.uint64(ptr[np.uint64(ids[k + ahead])])
-            prefetch(pool_i, min(b2, last_i))
-            prefetch(pool_w, min(b2, last_w))
-            prefetch(pool_w, min(b2 + np.uint64(8), last_w))
-            prefetch(pool_w, min(b2 + np.uint64(16), last_w))
+            s2 = np.uint64(ids[k + ahead])
+            b2 = np.uint64(ptr[s2])
+            e2 = b2 + np.uint64(ln[s2])
+            for q in range(b2, e2, np.uint64(8)):  # (8 weights a 64-byte line)
+                prefetch(pool_w, min(q, last_w))
+            for q in range(b2, e2, np.uint64(16)):  # (16 ids a line)
+                prefetch(pool_i, min(q, last_i))
         s = np.uint64(ids[k])
         ws = w[k]
         b = np.uint64(ptr[s])

@@ -46,6 +46,10 @@ from parc.recognition.kernels_rows import (  # noqa: F401
     rows_status,
 )
 from parc.recognition.numpy_sums import goal_sums, pairwise_sum
+from parc.recognition.prefetch import prefetch
+
+# how many states ahead touch_predict requests the scattered per-state entries it reads (issue 21, round 10)
+AHEAD = 8
 
 
 @njit  # type: ignore[misc]
@@ -208,10 +212,14 @@ def touch_predict(
     residual (the same products and additions: ``0.0 +`` the folded masses; the folded laws' rows are the
     states' compile ranks ``crank``)."""
     # (issue 21, round 10: :func:`touch`, :func:`n_unfolded` and :func:`predict` inline with unsigned indices, which
-    # numba gives no negative-index wraparound test: the same products and additions in the same order)
+    # numba gives no negative-index wraparound test, and the scattered reads of the states AHEAD places on requested
+    # early: the same products and additions in the same order)
     um = np.uint64(len(ids))
+    ahead = np.uint64(AHEAD)
     n_new = 0
     for i in range(um):
+        if i + ahead < um:
+            prefetch(crank, np.uint64(ids[i + ahead]))
         x = np.uint64(ids[i])
         last_used[x] = tick
         n_new += length[x] < 0
@@ -221,6 +229,13 @@ def touch_predict(
     nf = len(fold_ok)
     n_unf = 0
     for i in range(um):
+        if i + ahead < um:
+            r2 = crank[np.uint64(ids[i + ahead])]
+            if r2 >= 0 and r2 < nf:  # (the folded laws' rows: as long as fold_ok)
+                u2 = np.uint64(r2)
+                prefetch(fold_ok, u2)
+                prefetch(fold_sym[u2], 0)
+                prefetch(fold_act[u2], 0)
         r = crank[np.uint64(ids[i])]
         rk[i] = r
         n_unf += r < 0 or r >= nf or not fold_ok[np.uint64(max(r, 0))]
