@@ -265,12 +265,12 @@ def emit_rows(ids: Any, w: Any, ptr: Any, ln: Any, pool_i: Any, pool_w: Any, acc
         ws = w[k]
         b = np.uint64(ptr[s])
         for e in range(b, b + np.uint64(ln[s])):
-            j = np.uint64(pool_i[e])
-            if mark[j] == 0:
-                mark[j] = 1
-                touched[cnt] = j
+            t = np.uint64(pool_i[e])
+            if mark[t] == 0:
+                mark[t] = 1
+                touched[cnt] = t
                 cnt += 1
-            acc[j] += ws * pool_w[e]
+            acc[t] += ws * pool_w[e]
     return _flush(touched, cnt, acc, mark)
 
 
