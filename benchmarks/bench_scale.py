@@ -27,7 +27,9 @@ where it does not finish, TV is left out. ``--quick`` skips the eager exact reco
 1.2M-state library (215 s, 5.4 GB in PARC 0.2) and runs in its place ``exact-canonical``
 (``exact:symmetry=residual``: the eager exact step over the 298,414 canonical states, whose goal posteriors are
 exact's to rounding, tested to 1e-12; 40 s of set-up and 2 GB there) as the reference of TV and top-1; it can also
-be named in ``--recognizers``.
+be named in ``--recognizers``. ``exact`` is the eager exact step over every state (``exact:max_states=5000000``);
+``exact-default`` is ``exact`` as a user calls it (its bound of 200,000 states; past it, over canonical states where
+those fit: 50,816 at 234,384 states; refused at 1.2M, whose 298,414 canonical states do not).
 """
 
 from __future__ import annotations
@@ -52,7 +54,8 @@ LIBRARIES: list[tuple[str, dict[str, Any]]] = [
     ("and4", {"and_branching": 4}),
 ]
 REFERENCE_CANONICAL = "exact-canonical"
-RECOGNIZERS = ["exact", "auto", "bounded", "pf:1000", "pf:1000:bootstrap", "pf:10000:bootstrap"]
+EXACT_DEFAULT = "exact-default"
+RECOGNIZERS = ["exact", EXACT_DEFAULT, "auto", "bounded", "pf:1000", "pf:1000:bootstrap", "pf:10000:bootstrap"]
 BREAKFAST = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "breakfast-train" / "breakfast.yaml"
 SHARED = Path("/work/shared/data/breakfast-train/breakfast.yaml")
 KSCGR_DIRS = (Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "kscgr", Path("/work/shared/data/kscgr"))
@@ -90,6 +93,8 @@ def _library(label: str) -> Any:
 def _spec(name: str) -> str:
     if name == "exact":
         return "exact:max_states=5000000"
+    if name == EXACT_DEFAULT:  # exact's own bound: over canonical states past it, where they fit
+        return "exact"
     if name == REFERENCE_CANONICAL:  # exact over canonical states: exact's posteriors to rounding (tested to 1e-12)
         return "exact:symmetry=residual:max_states=5000000"
     if name == "pruned":
@@ -220,7 +225,7 @@ def main() -> None:
             cmd = [sys.executable, __file__, "--one", lab, "--recognizer", rn, "--trials", str(trials)]
             cmd += ["--seed", str(args.seed)]
             tmo = args.timeout
-            if rn in ("exact", REFERENCE_CANONICAL):
+            if rn in ("exact", EXACT_DEFAULT, REFERENCE_CANONICAL):
                 cmd += ["--mem-mb", str(args.exact_mem_mb)]
                 tmo = args.exact_timeout
             t0 = time.monotonic()

@@ -3,7 +3,9 @@ from one canonical state per class; the bounded recognizer's reported error stay
 
 from __future__ import annotations
 
+import io
 from collections import defaultdict
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -180,6 +182,62 @@ def test_auto_over_its_bound_runs_the_eager_tables_over_canonical_states_where_t
     assert twins.choice == "bounded" and twins.recognizer.execution.symmetry == "twins"  # type: ignore[union-attr]
     off = AutoRecognizer(lib, max_states=300, large_symmetry=False)
     assert off.choice == "bounded" and not off.recognizer.execution.symmetry  # type: ignore[union-attr]
+
+
+def test_exact_over_its_bound_runs_over_canonical_states_where_they_fit() -> None:
+    """588 states over ``max_states=300``, 181 canonical ones under it: ``exact`` runs over those (the same posteriors
+    to rounding, its reason says so); within its bound it is unchanged; ``large_symmetry=False``, an explicit
+    ``symmetry`` option, or canonical states over the bound too: refused as before."""
+    from parc.errors import StateSpaceTooLarge
+    from parc.recognition.pruned import PrunedRecognizer, available
+
+    lib = twins_library()
+    full = ExactRecognizer(lib)
+    assert full.n_reachable == 588 and full.reason is None and not full.execution.symmetry
+    small = ExactRecognizer(lib, max_states=300)
+    assert small.n_reachable == 181 and small.execution.symmetry == "residual"
+    assert small.reason is not None and "181 canonical states" in small.reason and "more than 300" in small.reason
+    spec = create_recognizer(lib, "exact:max_states=300")
+    assert isinstance(spec, ExactRecognizer) and spec.n_reachable == 181
+    for s in sample_scenarios(lib, 4, seed=11):
+        full.reset(), small.reset(), spec.reset()
+        for o in s.observed:
+            want = full.observe(o)
+            got = small.observe(o)
+            assert np.allclose(got.probabilities, want.probabilities, rtol=0, atol=1e-12)
+            assert np.array_equal(spec.observe(o).probabilities, got.probabilities)
+            assert [a for a, _ in got.next_actions] == [a for a, _ in want.next_actions]
+    with pytest.raises(StateSpaceTooLarge, match="max_states=300"):
+        ExactRecognizer(lib, max_states=300, large_symmetry=False)
+    with pytest.raises(StateSpaceTooLarge, match="max_states=100"):
+        ExactRecognizer(lib, max_states=100)  # 181 canonical states: over the bound too
+    with pytest.raises(StateSpaceTooLarge):
+        create_recognizer(lib, "exact:max_states=300:symmetry=false")  # the unreduced states asked for
+    with pytest.raises(StateSpaceTooLarge):
+        create_recognizer(lib, "exact:max_states=300:large_symmetry=false")
+    assert create_recognizer(lib, "exact:max_states=300:symmetry=twins").n_reachable == 227  # type: ignore[attr-defined]
+    if available():
+        pr = PrunedRecognizer(lib, max_states=300, threshold=0.0)
+        assert pr.n_reachable == 181 and pr.execution.symmetry == "residual"
+
+
+def test_cli_says_when_exact_runs_over_canonical_states(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from parc.cli import main
+    from parc.plan.io import dump_library
+
+    lib_path = tmp_path / "twins.yaml"
+    lib_path.write_text(dump_library(twins_library()), encoding="utf-8")
+    monkeypatch.setattr("sys.stdin", io.StringIO("a\nc\n"))
+    rc = main(["recognize", str(lib_path), "-r", "exact:max_states=300"])
+    out, err = capsys.readouterr()
+    assert rc == 0 and len(out.splitlines()) == 2
+    assert err.count("parc recognize: exact recognizer over 181 canonical states (symmetry reduced: residual)") == 1
+    monkeypatch.setattr("sys.stdin", io.StringIO("a\n"))
+    rc = main(["recognize", str(lib_path), "-r", "exact:max_states=300:large_symmetry=false"])
+    out, err = capsys.readouterr()
+    assert rc != 0 and "max_states=300" in err and "Traceback" not in err
 
 
 def test_particle_filters_run_over_canonical_states_by_default() -> None:

@@ -193,9 +193,10 @@ def _build(args: argparse.Namespace) -> GoalRecognizer:
     )
     reason = getattr(rec, "reason", None)
     if reason:
-        print(
-            f"parc recognize: {'' if reason.startswith('concurrent') else 'auto recognizer: '}{reason}", file=sys.stderr
-        )
+        from parc.recognition.auto import AutoRecognizer
+
+        plain = reason.startswith("concurrent") or not isinstance(rec, AutoRecognizer)  # (exact's names itself)
+        print(f"parc recognize: {'' if plain else 'auto recognizer: '}{reason}", file=sys.stderr)
     return rec
 
 

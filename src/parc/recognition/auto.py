@@ -49,7 +49,7 @@ from parc.plan.library import PlanLibrary
 from parc.recognition import pruned
 from parc.recognition.belief import GoalBelief
 from parc.recognition.bounded import BoundedRecognizer
-from parc.recognition.exact import ExactRecognizer, count_states
+from parc.recognition.exact import ExactRecognizer, count_reduced, count_states
 from parc.recognition.particle import ParticleFilterRecognizer
 from parc.recognition.pruned import PrunedRecognizer, probe_streams, probe_work
 
@@ -214,13 +214,10 @@ class AutoRecognizer:
     def _count_reduced(self, eager: int, symmetry: Symmetry) -> int | None:
         """The canonical states of this library under ``symmetry`` where they fit ``eager`` (then the execution
         model becomes the reduced one, for every recognizer ``auto`` may run), else None."""
-        if not symmetry or self.execution.symmetry:
+        found = count_reduced(self.execution, eager, symmetry)
+        if found is None:
             return None
-        reduced = self.execution.with_symmetry(symmetry)
-        try:
-            n = count_states(reduced, eager)
-        except StateSpaceTooLarge:
-            return None
+        reduced, n = found
         self.execution = reduced
         self._pf_kw["execution"] = reduced
         return n

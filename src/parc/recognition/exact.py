@@ -19,6 +19,14 @@ State-space bound
     large ones in the time the exploration of ``max_states`` states takes (a few seconds per 100,000 states). After that, filtering can never meet a new state, so
     memory is bounded by the tables of at most ``max_states`` states, however long the stream.
 
+Over the bound, canonical states
+    Where a finite state space exceeds ``max_states`` and the execution model given does not reduce symmetry, the
+    states are counted again over canonical states (``large_symmetry``, default ``"residual"``: one state per class
+    of states equal up to interchangeable and done children, :mod:`parc.plan.symmetry`); where those fit, the
+    recognizer runs over them — the same goal posteriors and predictions to rounding (tested to 1e-12), from
+    fewer states (234,384 → 50,816 on the 234k-state library of docs/benchmarks.md) — and :attr:`ExactRecognizer.reason`
+    says so. Libraries within the bound are unchanged, bit for bit. ``large_symmetry=False`` refuses instead.
+
 >>> from parc.plan.library import PlanLibrary, Rule
 >>> lib = PlanLibrary(("a", "b", "c"), ("X", "Y"), ("X", "Y"),
 ...                   (Rule("X", ("a", "b"), ((0, 1),)), Rule("Y", ("a", "c"), ((0, 1),))))
@@ -42,7 +50,7 @@ from typing import Any
 import numpy as np
 
 from parc.errors import StateSpaceTooLarge
-from parc.plan.execution import DONE, ExecState, ExecutionModel
+from parc.plan.execution import DONE, ExecState, ExecutionModel, Symmetry
 from parc.plan.library import PlanLibrary
 from parc.recognition import exact_kernel
 from parc.recognition.belief import FLAG_FINISHED, FLAG_TRUNCATED, BeliefBlock, GoalBelief, PlanHypothesis
@@ -59,7 +67,7 @@ from parc.recognition.exact_kernel import ExactTables, KernelCall
 from parc.recognition.gc_pause import gc_paused
 from parc.recognition.state_bound import state_lower_bound
 
-__all__ = ["ExactRecognizer", "count_states"]
+__all__ = ["ExactRecognizer", "count_reduced", "count_states"]
 
 _UNEXPLAINED = frozenset({FLAG_UNEXPLAINED})
 _FINISHED = frozenset({FLAG_FINISHED})
@@ -116,6 +124,19 @@ def count_states(execution: ExecutionModel, max_states: int) -> int:
         except StateSpaceTooLarge as err:
             err.lower_bound = lower
             raise
+
+
+def count_reduced(execution: ExecutionModel, max_states: int, symmetry: Symmetry) -> tuple[ExecutionModel, int] | None:
+    """``execution`` over canonical states under ``symmetry`` and their count, where they fit ``max_states`` (the
+    exact recognizer's and ``auto``'s way past their bound); None where ``symmetry`` is off, ``execution`` already
+    reduces symmetry, or the canonical states do not fit either."""
+    if not symmetry or execution.symmetry:
+        return None
+    reduced = execution.with_symmetry(symmetry)
+    try:
+        return reduced, count_states(reduced, max_states)
+    except StateSpaceTooLarge:
+        return None
 
 
 def _enumerate(execution: ExecutionModel, max_states: int, name: str) -> int:
@@ -191,7 +212,8 @@ class ExactRecognizer:
         ``explain_k``: how many partial plan trees explain it; ``tol``: relative silent mass below which
         chains of missing actions are truncated (the folded model truncates at 64 actions); ``n_reachable``:
         the reachable state count of ``execution`` within ``max_states``, when the caller has just counted it
-        (:func:`count_states`), so that it is not counted twice.
+        (:func:`count_states`), so that it is not counted twice; ``large_symmetry``: the symmetry reduction tried
+        where the unreduced states exceed ``max_states`` (module doc, "Over the bound"; ``False``: refuse).
 
     Observations that are not terminals of the library are uninformative (belief carried over, flag
     ``unknown_symbol``, one :class:`~parc.recognition.compiled.RecognitionWarning` per symbol). An
@@ -210,23 +232,37 @@ class ExactRecognizer:
         sequential_goals: bool = False,
         tol: float = 1e-10,
         n_reachable: int | None = None,
+        large_symmetry: Symmetry = "residual",
     ) -> None:
         execution = resolve_execution(library, execution, sequential_goals, "ExactRecognizer")
         if max_states < 1:
             msg = f"max_states: expected a positive bound, found {max_states}"
             raise ValueError(msg)
         self.library = library
-        self.execution = execution
         self.top_k = top_k
         self.explain_k = explain_k
         self.tol = tol
         self.max_states = max_states
+        #: a sentence where the recognizer runs over canonical states (past ``max_states`` unreduced), else None
+        self.reason: str | None = None
         # a caller that has just counted the same execution's states within the same bound (AutoRecognizer)
         # passes the count: counting again would cost as much as the first count
         if n_reachable is not None and 0 < n_reachable <= max_states:
             self.n_reachable = n_reachable
         else:
-            self.n_reachable = count_states(execution, max_states)
+            try:
+                self.n_reachable = count_states(execution, max_states)
+            except StateSpaceTooLarge as err:
+                found = None if err.recursive else count_reduced(execution, max_states, large_symmetry)
+                if found is None:
+                    raise
+                execution, self.n_reachable = found
+                self.reason = (
+                    f"exact recognizer over {self.n_reachable} canonical states (symmetry reduced: "
+                    f"{execution.symmetry}): more than {max_states} reachable states unreduced; the same goal "
+                    "posteriors to rounding"
+                )
+        self.execution = execution
         self._cm = CompiledModel(execution, max_states=max_states + 1)
         self._cm.compile_all()
         self._sp = self._cm.matrices()

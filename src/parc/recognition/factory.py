@@ -224,12 +224,12 @@ def create_recognizer(
         return _call(sp, fn, library, kw)
     kind, given = _checked(sp, merged)  # options checked once, before any work
     kw = {**given, "execution": _execution(library, sp, merged)}
+    if kind in ("exact", "pruned") and merged.get("symmetry") is not None:
+        kw.setdefault("large_symmetry", False)  # the symmetry asked for, also past max_states
     rec = _call(sp, RECOGNIZERS.factory(kind), library, kw)
-    if sp.kind != "auto":
-        return rec
-    reason = getattr(rec, "reason", None)
+    reason = getattr(rec, "reason", None) if sp.kind in ("auto", "exact") else None
     if reason:
-        logging.getLogger("parc").info("auto recognizer: %s", reason)
+        logging.getLogger("parc").info("%s", reason if sp.kind == "exact" else f"auto recognizer: {reason}")
     return rec
 
 

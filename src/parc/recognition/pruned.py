@@ -42,7 +42,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from parc.plan.execution import ExecState, ExecutionModel
+from parc.plan.execution import ExecState, ExecutionModel, Symmetry
 from parc.plan.library import PlanLibrary
 from parc.recognition.belief import (
     FLAG_FINISHED,
@@ -265,7 +265,7 @@ class PrunedRecognizer:
     Parameters
         ``threshold``: normalised mass below which a state is dropped (0: nothing dropped); ``base``: an
         :class:`~parc.recognition.exact.ExactRecognizer` of the same execution whose compiled tables are
-        reused (``auto`` passes its own), else one is built (``max_states``, ``n_reachable`` as its);
+        reused (``auto`` passes its own), else one is built (``max_states``, ``n_reachable``, ``large_symmetry`` as its);
         ``tol``, ``top_k``, ``explain_k``, ``sequential_goals``, ``execution``: as every recognizer's;
         ``lump``: the tables' rows are blocks of forward-equivalent states (default), else one per state.
     """
@@ -285,6 +285,7 @@ class PrunedRecognizer:
         base: ExactRecognizer | None = None,
         tables: PrunedTables | None = None,
         lump: bool = True,
+        large_symmetry: Symmetry = "residual",
     ) -> None:
         if not 0.0 <= threshold < 1.0:
             msg = f"threshold: expected a mass in [0, 1), found {threshold}"
@@ -301,8 +302,9 @@ class PrunedRecognizer:
 
             base = ExactRecognizer(
                 library, execution=self.execution, max_states=max_states, top_k=top_k, explain_k=0, tol=tol,
-                n_reachable=n_reachable,
+                n_reachable=n_reachable, large_symmetry=large_symmetry,
             )  # fmt: skip
+        self.execution = base.execution  # (over canonical states where the unreduced ones exceed max_states)
         self.n_reachable = base.n_reachable
         self._cm: CompiledModel = base._cm
         self.threshold = float(threshold)
