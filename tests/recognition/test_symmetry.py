@@ -207,9 +207,10 @@ def test_exact_over_its_bound_runs_over_canonical_states_where_they_fit() -> Non
             assert np.allclose(got.probabilities, want.probabilities, rtol=0, atol=1e-12)
             assert np.array_equal(spec.observe(o).probabilities, got.probabilities)
             assert [a for a, _ in got.next_actions] == [a for a, _ in want.next_actions]
-    with pytest.raises(StateSpaceTooLarge, match="max_states=300"):
+    with pytest.raises(StateSpaceTooLarge, match="max_states=300") as refused:
         ExactRecognizer(lib, max_states=300, large_symmetry=False)
-    with pytest.raises(StateSpaceTooLarge, match="max_states=100"):
+    assert "canonical" not in str(refused.value)
+    with pytest.raises(StateSpaceTooLarge, match=r"max_states=100.*canonical states \(symmetry residual\) exceed"):
         ExactRecognizer(lib, max_states=100)  # 181 canonical states: over the bound too
     with pytest.raises(StateSpaceTooLarge):
         create_recognizer(lib, "exact:max_states=300:symmetry=false")  # the unreduced states asked for
