@@ -158,7 +158,7 @@ def register(subparsers: Any) -> None:
 
 def _build(args: argparse.Namespace) -> GoalRecognizer:
     from parc.corpus import load_library
-    from parc.recognition.factory import create_recognizer
+    from parc.recognition.factory import choice_message, create_recognizer
 
     lib = load_library(args.library)
     args.loaded_library = lib  # for the --json header
@@ -191,12 +191,9 @@ def _build(args: argparse.Namespace) -> GoalRecognizer:
         explain=args.explain,  # explanations are only printed with --explain: not computed without it
         **extra,
     )
-    reason = getattr(rec, "reason", None)
-    if reason:
-        from parc.recognition.auto import AutoRecognizer
-
-        plain = reason.startswith("concurrent") or not isinstance(rec, AutoRecognizer)  # (exact's names itself)
-        print(f"parc recognize: {'' if plain else 'auto recognizer: '}{reason}", file=sys.stderr)
+    message = choice_message(rec)
+    if message:
+        print(f"parc recognize: {message}", file=sys.stderr)
     return rec
 
 

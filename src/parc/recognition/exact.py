@@ -253,12 +253,12 @@ class ExactRecognizer:
             try:
                 self.n_reachable = count_states(execution, max_states)
             except StateSpaceTooLarge as err:
-                found = None if err.recursive else count_reduced(execution, max_states, large_symmetry)
-                if found is None and not err.recursive and large_symmetry and not execution.symmetry:
+                if err.recursive or not large_symmetry or execution.symmetry:
+                    raise
+                found = count_reduced(execution, max_states, large_symmetry)
+                if found is None:
                     msg = f"{err}; its canonical states (symmetry {large_symmetry}) exceed the bound too"
                     raise StateSpaceTooLarge(msg, lower_bound=err.lower_bound) from err
-                if found is None:
-                    raise
                 execution, self.n_reachable = found
                 self.reason = (
                     f"exact recognizer over {self.n_reachable} canonical states (symmetry reduced: "

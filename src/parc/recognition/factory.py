@@ -54,7 +54,15 @@ from parc.recognition.base import GoalRecognizer
 from parc.registry import Registry, check_options
 from parc.uri import parse_value
 
-__all__ = ["DEFAULT_SPEC", "RECOGNIZERS", "RecognizerSpec", "build_recognizer", "create_recognizer", "parse_spec"]
+__all__ = [
+    "DEFAULT_SPEC",
+    "RECOGNIZERS",
+    "RecognizerSpec",
+    "build_recognizer",
+    "choice_message",
+    "create_recognizer",
+    "parse_spec",
+]
 
 DEFAULT_SPEC = RECOGNIZER
 #: options :func:`create_recognizer` itself reads (the execution model's, the concurrent recognizer's) and does
@@ -227,10 +235,21 @@ def create_recognizer(
     if kind in ("exact", "pruned") and merged.get("symmetry") is not None:
         kw.setdefault("large_symmetry", False)  # the symmetry asked for, also past max_states
     rec = _call(sp, RECOGNIZERS.factory(kind), library, kw)
-    reason = getattr(rec, "reason", None) if sp.kind in ("auto", "exact") else None
-    if reason:
-        logging.getLogger("parc").info("%s", reason if sp.kind == "exact" else f"auto recognizer: {reason}")
+    message = choice_message(rec)
+    if message:
+        logging.getLogger("parc").info("%s", message)
     return rec
+
+
+def choice_message(rec: GoalRecognizer) -> str | None:
+    """The line that says how ``rec`` recognizes, where it says (``reason``: ``auto``'s choice, prefixed
+    ``auto recognizer:``; exact over canonical states, the concurrent recognizer's: as they are), else None."""
+    reason = getattr(rec, "reason", None)
+    if not reason:
+        return None
+    from parc.recognition.auto import AutoRecognizer
+
+    return f"auto recognizer: {reason}" if isinstance(rec, AutoRecognizer) else str(reason)
 
 
 def _checked(sp: RecognizerSpec, merged: Mapping[str, Any]) -> tuple[str, dict[str, Any]]:
