@@ -434,12 +434,15 @@ def aggregate(ids: Any, w: Any, acc: Any, mark: Any) -> tuple[Any, Any]:
 @njit  # type: ignore[misc]
 def predict(ids: Any, w: Any, rows: Any) -> Any:
     """``w @ rows[ids]`` (:meth:`CompiledModel.predict` with per-state rows), without the gather's copy
-    and without a (threaded) BLAS call, which stalls on a loaded machine."""
-    out = np.zeros(rows.shape[1])
-    for k in range(len(ids)):
-        r = rows[ids[k]]
+    and without a (threaded) BLAS call, which stalls on a loaded machine. Every id is a row of ``rows`` (never
+    negative: unsigned indices, which numba gives no wraparound test)."""
+    nc = rows.shape[1]
+    out = np.zeros(nc)
+    unc = np.uint64(nc)
+    for k in range(np.uint64(len(ids))):
+        r = np.uint64(ids[k])
         x = w[k]
-        for j in range(len(out)):
-            out[j] += x * r[j]
+        for j in range(unc):
+            out[j] += x * rows[r, j]
     return out
 

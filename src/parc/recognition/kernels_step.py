@@ -241,28 +241,14 @@ def touch_predict(
         n_unf += r < 0 or r >= nf or not fold_ok[np.uint64(max(r, 0))]
     if n_unf:
         return 2, np.zeros(0), np.zeros(0), 0.0
-    s = _predict_u(rk, w, fold_sym)
-    sa = _predict_u(rk, w, fold_act)
+    s = predict(rk, w, fold_sym)
+    sa = predict(rk, w, fold_act)
     by_sym = np.empty(t)
     by_act = np.empty(t)
     for j in range(t):
         by_sym[j] = 0.0 + s[j + 1]
         by_act[j] = 0.0 + sa[j]
     return 0, by_sym, by_act, 0.0 + s[0]
-
-
-@njit  # type: ignore[misc]
-def _predict_u(rk: Any, w: Any, rows: Any) -> Any:
-    """:func:`predict` of rows ``rk`` (every one a row of ``rows``) with unsigned indices: the same sums."""
-    nc = rows.shape[1]
-    out = np.zeros(nc)
-    unc = np.uint64(nc)
-    for i in range(np.uint64(len(rk))):
-        r = np.uint64(rk[i])
-        x = w[i]
-        for j in range(unc):
-            out[j] += x * rows[r, j]
-    return out
 
 
 @njit  # type: ignore[misc]
