@@ -99,14 +99,14 @@ def test_pipeline_and_parc_run_warn_when_below_the_camera_rate(
     cv2 = pytest.importorskip("cv2")
     from parc.cli import main
 
-    path = tmp_path / "fast.avi"  # declared 5000 fps: 0.2 ms a frame, which no pipeline keeps up with
+    path = tmp_path / "fast.avi"  # declared 10^6 fps: 1 µs a frame, which no pipeline keeps up with on any machine
     w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 500.0, (64, 48))
     assert w.isOpened()
     for i in range(20):
         w.write(np.full((48, 64, 3), 10 * i, np.uint8))
     w.release()
-    code = main(["run", "--source", f"{path}?fps=5000", "--library", "teadomain", "--detector", "marker", "--no-live"])
+    code = main(["run", "--source", f"{path}?fps=1000000", "--library", "teadomain", "--detector", "marker", "--no-live"])
     _, err = capsys.readouterr()
     assert code == 0
     line = next(x for x in err.splitlines() if "below the camera" in x)
-    assert line.startswith("parc: warning: the pipeline runs at") and "5000.0 fps" in line and "to cut it:" in line
+    assert line.startswith("parc: warning: the pipeline runs at") and "1000000.0 fps" in line and "to cut it:" in line
