@@ -3,8 +3,10 @@
     python benchmarks/bench_scale.py                          # the curve of docs/benchmarks.md (50 scenarios)
     python benchmarks/bench_scale.py --quick                  # 10 scenarios, no 1.2M-state library for exact
     python benchmarks/bench_scale.py --plot docs/img/scale.png --json parc-out/bench/scale.json
+    python benchmarks/bench_scale.py --quick --library-seed 1   # held-out libraries: the same shapes, seed 1
 
-Libraries: ``parc library generate --preset paper-exp2 --seed 0`` with ``--order-probability 0.8``
+Libraries: ``parc library generate --preset paper-exp2 --seed 0`` (``--library-seed N``: another seed, the
+same shapes — held-out libraries whose state counts differ) with ``--order-probability 0.8``
 (863 reachable states), ``0.5`` (5,241), nothing (27,064), ``--or 3`` (75,095: the curve's point near
 10^5), ``--or 4`` (234,384) and ``--and 4`` (1,224,050), all with the paper's noise (30 % mislabeled, 5 % missing, 5 % extraneous), plus the real
 Breakfast library of the shared data (``breakfast-train/breakfast.yaml``, its own fitted noise) where
@@ -18,7 +20,8 @@ then again (timed: ``observe`` calls, median wall ms per observation and median 
 which a loaded machine inflates less; final posteriors B). Reported: build
 time, ms/obs (median of the timed pass), peak RSS in MB, final top-1 against the true goal, total
 variation (TV) of the goal posterior to exact (mean over every observation of every scenario, and the
-largest), the largest reported error bound (``info["error_bound"]``, bounded recognizers), and
+largest; and at each scenario's last observation, ``final``), ``agree`` = the share of scenarios whose final most
+probable goal is exact's (the answer a user reads), the largest reported error bound (``info["error_bound"]``, bounded recognizers), and
 ``repro`` = the share of scenarios whose final posterior was identical in both passes (same seed,
 ``reset()`` between scenarios).
 
@@ -75,7 +78,7 @@ def _real_path(label: str) -> Path | None:
     return None
 
 
-def _library(label: str) -> Any:
+def _library(label: str, library_seed: int = 0) -> Any:
     from parc.plan.io import read_library
     from parc.plan.noise import NoiseModel
     from parc.synth.generator import generate_preset
@@ -85,7 +88,7 @@ def _library(label: str) -> Any:
         assert path is not None, label
         return read_library(path)
     kw = dict(LIBRARIES)[label]
-    return generate_preset("paper-exp2", seed=0, **kw).with_noise(
+    return generate_preset("paper-exp2", seed=library_seed, **kw).with_noise(
         NoiseModel(mislabeled=0.3, missing=0.05, extraneous=0.05)
     )
 
@@ -102,7 +105,7 @@ def _spec(name: str) -> str:
     return "exact:lazy=true:threshold=1e-5" if name == "bounded" else name
 
 
-def run_one(label: str, rec_name: str, trials: int, seed: int) -> dict[str, Any]:
+def run_one(label: str, rec_name: str, trials: int, seed: int, library_seed: int = 0) -> dict[str, Any]:
     """Child process: one recognizer on one library."""
     import numpy as np
 
@@ -110,7 +113,7 @@ def run_one(label: str, rec_name: str, trials: int, seed: int) -> dict[str, Any]
     from parc.recognition.factory import create_recognizer
     from parc.synth.scenarios import sample_scenarios
 
-    lib = _library(label)
+    lib = _library(label, library_seed)
     scen = sample_scenarios(lib, trials, seed=seed)
     t0 = time.perf_counter()
     rec = create_recognizer(lib, _spec(rec_name), seed=seed)
@@ -175,7 +178,7 @@ def _child(args: argparse.Namespace) -> None:
     if args.mem_mb:
         lim = args.mem_mb * 1024 * 1024
         resource.setrlimit(resource.RLIMIT_AS, (lim, lim))
-    out = run_one(args.one, args.recognizer, args.trials, args.seed)
+    out = run_one(args.one, args.recognizer, args.trials, args.seed, args.library_seed)
     print("RESULT " + json.dumps(out))
 
 
@@ -183,10 +186,36 @@ def _tv(p: list[float], q: list[float]) -> float:
     return 0.5 * sum(abs(x - y) for x, y in zip(p, q, strict=True))
 
 
+def _argmax(p: list[float]) -> int:
+    return max(range(len(p)), key=p.__getitem__)
+
+
+def against_exact(post: list[list[list[float]]], exact: list[list[list[float]]]) -> dict[str, float]:
+    """A recognizer's goal posteriors (per scenario, per observation) against exact's on the same scenarios:
+    the total variation over every observation (``tv_mean``, ``tv_max``), at each scenario's last observation
+    (``tv_final_mean``, ``tv_final_max``: the error a stream's answer ends with, larger than the mean where
+    errors accumulate), and ``agree``, the share of scenarios whose final most probable goal is exact's (the
+    answer a user reads; ``top1`` against the true goal can be equal while the answers differ)."""
+    tvs = [_tv(p, q) for ps, qs in zip(post, exact, strict=True) for p, q in zip(ps, qs, strict=True)]
+    ends = [(ps[-1], qs[-1]) for ps, qs in zip(post, exact, strict=True) if ps and qs]
+    fin = [_tv(p, q) for p, q in ends]
+    out = {"tv_mean": statistics.fmean(tvs), "tv_max": max(tvs)} if tvs else {}
+    if ends:
+        out["tv_final_mean"], out["tv_final_max"] = statistics.fmean(fin), max(fin)
+        out["agree"] = sum(_argmax(p) == _argmax(q) for p, q in ends) / len(ends)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--trials", type=int, default=50)
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=0, help="the scenarios' seed")
+    ap.add_argument(
+        "--library-seed",
+        type=int,
+        default=0,
+        help="the generated libraries' seed (0: the issue's curve; others: held-out libraries of the same shapes)",
+    )
     ap.add_argument("--quick", action="store_true", help="10 scenarios; eager exact skipped on the 1.2M library")
     ap.add_argument("--libraries", default=",".join([*(x for x, _ in LIBRARIES), *REAL]))
     ap.add_argument("--recognizers", default=",".join(RECOGNIZERS))
@@ -216,14 +245,14 @@ def main() -> None:
     print(f"# load average at start: {os.getloadavg()}; {trials} scenarios per library", flush=True)
     rows: list[dict[str, Any]] = []
     for lab in libs:
-        n_states = _count(lab)
+        n_states = _count(lab, args.library_seed)
         exact_post = None
         for rn in recs:
             if rn == "exact" and args.quick and lab == "and4":
                 rows.append({"library": lab, "recognizer": rn, "states": n_states, "skipped": "quick mode"})
                 rn = REFERENCE_CANONICAL  # the reference for TV: the same posteriors to rounding, 40 s and 2 GB
             cmd = [sys.executable, __file__, "--one", lab, "--recognizer", rn, "--trials", str(trials)]
-            cmd += ["--seed", str(args.seed)]
+            cmd += ["--seed", str(args.seed), "--library-seed", str(args.library_seed)]
             tmo = args.timeout
             if rn in ("exact", EXACT_DEFAULT, REFERENCE_CANONICAL):
                 cmd += ["--mem-mb", str(args.exact_mem_mb)]
@@ -248,10 +277,9 @@ def main() -> None:
             if rn == "exact" or (rn == REFERENCE_CANONICAL and exact_post is None):
                 exact_post = post
             if exact_post is not None:
-                tvs = [_tv(p, q) for ps, qs in zip(post, exact_post, strict=True) for p, q in zip(ps, qs, strict=True)]
-                r["tv_mean"], r["tv_max"] = statistics.fmean(tvs), max(tvs)
+                r.update(against_exact(post, exact_post))
                 e_fin = [qs[-1] for qs in exact_post]
-                r["top1_vs_exact"] = r["top1"] - _top1(e_fin, lab, trials, args.seed)
+                r["top1_vs_exact"] = r["top1"] - _top1(e_fin, lab, trials, args.seed, args.library_seed)
             rows.append(r)
             print(_fmt(r), flush=True)
     print(f"# load average at end: {os.getloadavg()}")
@@ -264,24 +292,24 @@ def main() -> None:
         plot(rows, args.plot)
 
 
-def _count(label: str) -> int | None:
+def _count(label: str, library_seed: int = 0) -> int | None:
     from parc.errors import StateSpaceTooLarge
     from parc.plan.execution import ExecutionModel
     from parc.recognition.exact import count_states
 
     known = {"o0.8": 863, "o0.5": 5241, "exp2": 27064, "or3": 75095, "or4": 234384, "and4": 1224050}
-    if label in known:  # counted once (count_states: 17 s at 234k, minutes at 1.2M)
+    if label in known and library_seed == 0:  # counted once (count_states: 17 s at 234k, minutes at 1.2M)
         return known[label]
     try:
-        return count_states(ExecutionModel(_library(label)), 2_000_000)
+        return count_states(ExecutionModel(_library(label, library_seed)), 2_000_000)
     except StateSpaceTooLarge:
         return None
 
 
-def _top1(final: list[list[float]], label: str, trials: int, seed: int) -> float:
+def _top1(final: list[list[float]], label: str, trials: int, seed: int, library_seed: int = 0) -> float:
     from parc.synth.scenarios import sample_scenarios
 
-    lib = _library(label)
+    lib = _library(label, library_seed)
     scen = sample_scenarios(lib, trials, seed=seed)
     goals = list(lib.goals)
     hits = [
@@ -292,6 +320,8 @@ def _top1(final: list[list[float]], label: str, trials: int, seed: int) -> float
 
 def _fmt(r: dict[str, Any]) -> str:
     tv = f"TV {r['tv_mean']:.4f} (max {r['tv_max']:.3f})" if "tv_mean" in r else "TV -"
+    if "agree" in r:
+        tv += f" final {r['tv_final_mean']:.4f} (max {r['tv_final_max']:.3f}) agree {r['agree']:.2f}"
     bd = f" bound<= {r['max_bound']:.4f}" if r.get("max_bound") is not None else ""
     if r.get("max_discarded") is not None:
         bd += f" discarded<= {r['max_discarded']:.4f}"
@@ -323,6 +353,8 @@ def table(rows: list[dict[str, Any]]) -> str:
             c += f", {r['peak_mb']:.0f} MB, top-1 {r['top1']:.2f}"
             if "tv_mean" in r and rn not in ("exact", REFERENCE_CANONICAL):
                 c += f", TV {r['tv_mean']:.3f}"
+                if "agree" in r:
+                    c += f" (final {r['tv_final_mean']:.3f}), agrees {r['agree']:.2f}"
             if r.get("max_bound") is not None:
                 c += f", bound ≤ {r['max_bound']:.3f}"
             if r.get("max_discarded") is not None:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 from conftest import load_benchmark
 
 machine = load_benchmark("_machine")
@@ -58,3 +60,16 @@ def test_ab_quartiles_of_interleaved_passes() -> None:
     assert ab._quartiles([1.0, 2.0, 3.0, 4.0, 5.0]) == "3.000 [1.500, 4.500]"
     assert ab._quartiles([0.25]) == "0.250"
     assert ab._quartiles([]) == "–"
+
+
+def test_scale_against_exact_reads_the_final_answer() -> None:
+    """bench_scale's comparison with exact: TV over every observation and at the last one, and the share of
+    scenarios whose final most probable goal is exact's (equal top-1 against the truth can hide two swapped answers)."""
+    scale = load_benchmark("bench_scale")
+    exact = [[[0.5, 0.5], [0.8, 0.2]], [[0.5, 0.5], [0.3, 0.7]]]
+    post = [[[0.5, 0.5], [0.7, 0.3]], [[0.5, 0.5], [0.6, 0.4]]]
+    r = scale.against_exact(post, exact)
+    assert r["tv_mean"] == pytest.approx((0 + 0.1 + 0 + 0.3) / 4) and r["tv_max"] == pytest.approx(0.3)
+    assert r["tv_final_mean"] == pytest.approx(0.2) and r["tv_final_max"] == pytest.approx(0.3)
+    assert r["agree"] == 0.5  # the second scenario's answer is goal 0, exact's goal 1
+    assert scale.against_exact(exact, exact)["agree"] == 1.0 and scale.against_exact(exact, exact)["tv_final_max"] == 0
