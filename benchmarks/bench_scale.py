@@ -225,11 +225,15 @@ def main() -> None:
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--plot", type=Path, default=None, help="write the log-log plot (PNG) here")
     ap.add_argument("--one", help=argparse.SUPPRESS)
+    ap.add_argument("--count", help=argparse.SUPPRESS)
     ap.add_argument("--recognizer", help=argparse.SUPPRESS)
     ap.add_argument("--mem-mb", type=int, default=0, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.one:
         _child(args)
+        return
+    if args.count:
+        print("STATES " + json.dumps(_count_here(args.count, args.library_seed)))
         return
     trials = 10 if args.quick and args.trials == 50 else args.trials
     libs = [x for x in args.libraries.split(",") if x]
@@ -293,13 +297,23 @@ def main() -> None:
 
 
 def _count(label: str, library_seed: int = 0) -> int | None:
+    """The library's reachable states, counted in a child process: counting 10^6 states takes the counting
+    process to ~800 MB, and a child started from it would report that as its own peak (``ru_maxrss`` survives
+    the fork and the exec)."""
+    known = {"o0.8": 863, "o0.5": 5241, "exp2": 27064, "or3": 75095, "or4": 234384, "and4": 1224050}
+    if label in known and library_seed == 0:  # counted once (count_states: 17 s at 234k, minutes at 1.2M)
+        return known[label]
+    cmd = [sys.executable, __file__, "--count", label, "--library-seed", str(library_seed)]
+    cp = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    line = [x for x in cp.stdout.splitlines() if x.startswith("STATES ")]
+    return json.loads(line[0][7:]) if line else None
+
+
+def _count_here(label: str, library_seed: int) -> int | None:
     from parc.errors import StateSpaceTooLarge
     from parc.plan.execution import ExecutionModel
     from parc.recognition.exact import count_states
 
-    known = {"o0.8": 863, "o0.5": 5241, "exp2": 27064, "or3": 75095, "or4": 234384, "and4": 1224050}
-    if label in known and library_seed == 0:  # counted once (count_states: 17 s at 234k, minutes at 1.2M)
-        return known[label]
     try:
         return count_states(ExecutionModel(_library(label, library_seed)), 2_000_000)
     except StateSpaceTooLarge:
