@@ -134,6 +134,10 @@ def test_every_kind_refuses_bad_options_with_a_located_message(tmp_path: Path) -
         (lambda: create_recognizer(lib, "exact", n_particles=5), "recognizer 'exact': bad option 'n_particles'"),
         (lambda: create_recognizer(lib, "pf:10:budget_ms=abc"), "recognizer 'pf:10:budget_ms=abc': option budget_ms="),
         (lambda: create_recognizer(lib, "auto", bogus=1), "recognizer 'auto': bad option 'bogus' (expected execution"),
+        (  # a switch takes true or false (a string was taken as true before)
+            lambda: create_recognizer(lib, "exact:threshold=1e-3:goal_mass=maybe"),
+            "option goal_mass='maybe': expected true or false",
+        ),
     ]
     for call, message in cases:
         with pytest.raises(ConfigError) as info:

@@ -118,6 +118,9 @@ def _expected_value(key: str, value: Any, words: frozenset[str], default: Any) -
         return ""
     if (isinstance(value, bool) and "bool" in words) or (isinstance(value, str) and "Path" in words):
         return ""
+    flag = ("bool" in words and words <= {"bool", "None", "Optional"}) or (not words and isinstance(default, bool))
+    if flag:  # a switch: true or false (a spec's "maybe" was taken as a true string before)
+        return "" if value is None and words & {"None", "Optional"} else "true or false"
     if words:
         numeric = bool(words & {"int", "float"})
         whole = "int" in words and "float" not in words

@@ -88,6 +88,15 @@ AUTO_FITS_BELOW = 150_000
 #: 0.80× / 0.65× the plain cut's time, one scenario's top-1 of 30 off exact's.
 AUTO_THRESHOLD_SYMMETRY_FITS = 3e-7
 AUTO_THRESHOLD_SYMMETRY = 1e-6
+#: Over canonical states past :data:`AUTO_FITS_BELOW` (the 10^6-state libraries), since round 12: the unbiased cut
+#: (``roulette``: the states below the threshold kept by a systematic sample at its mass, the closure's floor
+#: :data:`AUTO_CHAIN_FLOOR` × the threshold) at this threshold, in place of the plain cut at
+#: :data:`AUTO_THRESHOLD_SYMMETRY`. At 1,224,050 states, 100 scenarios (docs/benchmarks.md, "Round 12"): half the
+#: states held (5,730 against 11,539), 1.43× faster warm, mean TV of P(goal) to exact .0041 against .0072, .0116 against
+#: .0255 at the last observation (largest .041 against .146), the final answer exact's in 96 against 92 scenarios; the
+#: same on the held-out libraries of seeds 2 and 3 (1,733,940 and 812,251 states, 30 scenarios each).
+AUTO_ROULETTE_THRESHOLD = 2e-5
+AUTO_CHAIN_FLOOR = 0.1
 #: The per-observation time budget ``auto`` chooses against when none is given (``budget_ms``), in ms of CPU: below
 #: the 1 ms of issue 21 by the margin a loaded machine needs (the estimate is within 5 % of the measured step at
 #: 75,095 states, 15–35 % over at 27,064; at 1 ms the 27,064-state library took 3e-7 and ran at 0.99–1.2 ms under
@@ -141,6 +150,7 @@ class AutoRecognizer:
         max_support: int | None = None,
         large_symmetry: Symmetry = "residual",
         goal_mass: bool = True,
+        roulette: bool | None = None,
         **pf_options: Any,
     ) -> None:
         if max_states is None:  # the default: eager to AUTO_EAGER_MAX_STATES where the pruned step can run
@@ -183,8 +193,12 @@ class AutoRecognizer:
                 self._initial_reason = f"particle filter (N = {n_particles}): {_short(str(err))}"
             else:
                 self.initial_choice = "bounded"
+                if roulette is None:  # auto's choice: the unbiased cut where it was measured (10^6 states, canonical)
+                    roulette = threshold is None and _roulette(err.lower_bound, bool(large_symmetry))
                 if threshold is None:
-                    threshold = _bounded_threshold(err.lower_bound, bool(large_symmetry))
+                    plain = _bounded_threshold(err.lower_bound, bool(large_symmetry))
+                    threshold = AUTO_ROULETTE_THRESHOLD if roulette else plain
+                floor = AUTO_CHAIN_FLOOR if roulette else 1.0
                 self._bounded = BoundedRecognizer(
                     library,
                     execution=self.execution,
@@ -196,12 +210,18 @@ class AutoRecognizer:
                     sequential_goals=sequential_goals,
                     symmetry=large_symmetry,
                     goal_mass=goal_mass,
+                    roulette=roulette,
+                    chain_floor=floor,
                     **({"max_cached_states": pf_options["max_cached_states"]} if "max_cached_states" in pf_options else {}),
                 )
                 support = "" if max_support is None else f", at most {max_support} states"
                 level = self._bounded.symmetry  # the execution model's own name of the level
                 support += f", symmetry reduced: {level}" if level else ""
-                support += ", dropped mass given back per goal" if goal_mass else ""
+                if roulette:
+                    support += f", unbiased cut: the lighter states kept by a systematic sample, chain floor {threshold * floor:g}"
+                    support += ", chain mass dropped given back per goal" if goal_mass else ""
+                else:
+                    support += ", dropped mass given back per goal" if goal_mass else ""
                 self._initial_reason = (
                     f"bounded exact recognizer (threshold {threshold:g}{support}"
                     f"{'' if budget_ms is None else f', budget {budget_ms:g} ms'}): more than {eager} "
@@ -389,6 +409,13 @@ def _proof(err: StateSpaceTooLarge, max_states: int) -> str:
     """How the bound was found to be exceeded: the grammar's lower bound (no enumeration), or nothing."""
     lower = err.lower_bound
     return f"; at least {lower} counted from the grammar" if lower is not None and lower > max_states else ""
+
+
+def _roulette(lower: int | None, symmetry: bool) -> bool:
+    """Whether ``auto``'s bounded recognizer takes the unbiased cut (:data:`AUTO_ROULETTE_THRESHOLD`): over canonical
+    states where the grammar's lower bound is past :data:`AUTO_FITS_BELOW` (or unknown), where it was measured; the
+    other cases keep their plain thresholds (not measured with it)."""
+    return symmetry and not (lower is not None and lower <= AUTO_FITS_BELOW)
 
 
 def _bounded_threshold(lower: int | None, symmetry: bool = False) -> float:

@@ -47,6 +47,24 @@ Bounded (``threshold > 0``, and/or ``max_support``)
     (:class:`~parc.recognition.drop_ledger.DropLedger`: ``G / (1 + G) + G⁺``), so it still never under-reports
     (tested against exact).
 
+    ``roulette=True`` (``auto``'s choice at 10^6 states since round 12) makes the cut unbiased: after each emission
+    the states below ``threshold`` are not all dropped, a systematic sample of them is kept at mass ``threshold``
+    (walked in the belief's order, the running sum ``u + Σ w / threshold`` keeps the state at which it passes an
+    integer, ``u`` uniform in [0, 1) from a :class:`numpy.random.Generator` of fixed seed :data:`ROULETTE_SEED`,
+    seeded again by :meth:`reset`): each light state survives with probability ``w / threshold``, so its expected
+    mass is its mass and the belief's expectation is the exact step's (Fearnhead and Clifford's optimal resampling
+    with a fixed threshold; the "Russian roulette" of particle transport). A dropped state's future is then
+    carried by the light states that survive, where a plain cut loses it (``goal_mass`` only moves it to the goal's
+    other states); nothing is given back at the emission. The output is a function of the stream alone, as
+    exact's (no seed to give; the same beliefs after :meth:`reset`). ``chain_floor`` (a share of the threshold,
+    default 1) is the closure's floor: the chain states lighter than ``chain_floor × threshold`` are dropped
+    (with ``goal_mass``, given back). At 1,224,050 states, 100 scenarios (docs/benchmarks.md, "Round 12"):
+    ``threshold=2e-5, roulette, chain_floor=0.1`` holds half the states of the plain cut at 1e-6 (5,730 against
+    11,539 a step) with a lower error on every count: mean TV of P(goal) to exact .0041 against .0072, at the last
+    observation .0116 against .0255 (largest .041 against .146), the final answer exact's in 96 against 92 of 100.
+    ``discarded_mass`` reports the light states not kept; ``error_bound`` counts the survivors' added mass as mass
+    held in excess (the ledger's second ghost), so it still never under-reports (tested against exact).
+
     ``budget_ms`` lets the recognizer choose the threshold from a time budget: a step slower than the
     budget multiplies the threshold by 4 (from ``1e-8`` when it was 0), one faster than a quarter of it
     halves it again (never below the ``threshold`` given). Timing makes such runs non-reproducible;
@@ -118,6 +136,8 @@ DEFAULT_CACHED_STATES = 1_250_000
 BUDGET_START_THRESHOLD = 1e-8
 #: the largest threshold a time budget may choose
 BUDGET_MAX_THRESHOLD = 1e-2
+#: the seed of the generator that draws ``roulette``'s offsets (seeded again at every :meth:`BoundedRecognizer.reset`)
+ROULETTE_SEED = 20261225
 
 
 class BoundedRecognizer:
@@ -128,7 +148,10 @@ class BoundedRecognizer:
         ``max_support``: keep at most that many states (the heaviest); ``symmetry``: run over one canonical
         state per class of states equal up to interchangeable steps (see the module docstring); ``goal_mass``: give
         each goal's dropped mass back to its kept states (see the module docstring); ``mass_cut``: drop the lightest states
-        holding at most that share of the mass after each step (a relative cut); ``budget_ms``: adapt the threshold
+        holding at most that share of the mass after each step (a relative cut); ``roulette``: the states below
+        the threshold kept by a systematic sample at the threshold's mass instead of all dropped (an unbiased cut);
+        ``chain_floor``: the closure's floor as a share of the threshold (see the module docstring for both);
+        ``budget_ms``: adapt the threshold
         to a time budget per observation (see the module docstring); ``max_cached_states``: bound on the
         compiled tables; ``tol``: as :class:`~parc.recognition.exact.ExactRecognizer`'s. ``top_k``,
         ``explain_k``, ``sequential_goals``, ``execution``: as every recognizer's.
@@ -150,6 +173,8 @@ class BoundedRecognizer:
         tol: float = 1e-10,
         symmetry: Symmetry = False,
         goal_mass: bool = False,
+        roulette: bool = False,
+        chain_floor: float = 1.0,
     ) -> None:
         if not 0.0 <= threshold < 1.0:
             msg = f"threshold: expected a mass in [0, 1), found {threshold}"
@@ -159,6 +184,9 @@ class BoundedRecognizer:
             raise ValueError(msg)
         if mass_cut is not None and not 0.0 < mass_cut < 1.0:
             msg = f"mass_cut: expected a share of the mass in (0, 1), found {mass_cut}"
+            raise ValueError(msg)
+        if not 0.0 < chain_floor <= 1.0:
+            msg = f"chain_floor: expected a share of the threshold in (0, 1], found {chain_floor}"
             raise ValueError(msg)
         if budget_ms is not None and not budget_ms > 0:
             msg = f"budget_ms: expected a positive time budget in milliseconds, found {budget_ms}"
@@ -175,6 +203,9 @@ class BoundedRecognizer:
         self.cut = threshold  # the floor of the last step's cut: the threshold, or the relative cut's floor above it
         self.budget_ms = budget_ms
         self.goal_mass = goal_mass
+        self.roulette = roulette
+        self.chain_floor = chain_floor
+        self._rng = np.random.default_rng(ROULETTE_SEED)
         self.top_k = top_k
         self.explain_k = explain_k
         self.tol = tol
@@ -197,6 +228,7 @@ class BoundedRecognizer:
         self._ids, self._w = cm.aggregate(ids, np.asarray(p, dtype=np.float64) / float(np.sum(p)))
         self._ledger.reset()
         self.cut = self.threshold
+        self._rng = np.random.default_rng(ROULETTE_SEED)
         self._n = 0
         self.log_evidence = 0.0  # log of the evidence of the mass kept (exact when nothing was dropped)
         self._close()
@@ -234,8 +266,10 @@ class BoundedRecognizer:
         # (in the order of first appearance: the sums below do not depend on the state ids)
         # the plain threshold is cut in the emission's own pass (the same floats as w / z, then split)
         cut = self.threshold if self.max_support is None and self.mass_cut is None else 0.0
-        gd = np.zeros(cm.n_goals) if self.goal_mass and cut > 0 else None  # the emission's mass per goal (goal_mass)
-        nxt, w, dw, z = cm.emit_split(*self._occ, o, cut, gd)
+        u = float(self._rng.random()) if self.roulette and cut > 0 else None  # (roulette: the sample's offset)
+        # the emission's mass per goal (goal_mass; with roulette nothing is given back: the cut is unbiased)
+        gd = np.zeros(cm.n_goals) if self.goal_mass and cut > 0 and u is None else None
+        nxt, w, dw, z = cm.emit_split(*self._occ, o, cut, gd, u)
         if not z > 0 or not math.isfinite(z):
             self._ledger.unexplained(self._ghost_pending)
             self._belief = self._make(time_ns, frozenset({FLAG_UNEXPLAINED}))
@@ -253,10 +287,12 @@ class BoundedRecognizer:
             nxt, w, d, gd = self._prune(nxt, w)
             totals = False
         added = 0.0
+        if u is not None and totals:  # roulette: the survivors raised to the cut hold mass the exact belief lacks
+            added = max(float(w.sum()) - (1.0 - d), 0.0)
         if d > 0 and gd is not None:  # each goal's dropped mass given back to its kept states (goal_mass)
             w, added = self._give_back(nxt, w, gd, total=totals)
         self._ledger.step(z, d, self._ghost_pending, float(self._bound[o]), added, self._pending_back)
-        if d > 0:
+        if d > 0 or added > 0:
             self.log_evidence += math.log1p(-(d - added))
             w = w / w.sum()
         if cm.over_capacity():
@@ -275,7 +311,8 @@ class BoundedRecognizer:
         ``goal_mass``, given back to their goal's states of the occupancy (the ledger's second ghost)."""
         mass: list[FloatArray] = []
         gd = np.zeros(self._cm.n_goals) if self.goal_mass and self.cut > 0 else None
-        occ_i, occ_w, v = self._cm.closure(self._ids, self._w, self.tol, self.cut, mass, gd)
+        floor = self.cut * self.chain_floor if self.chain_floor != 1.0 else self.cut
+        occ_i, occ_w, v = self._cm.closure(self._ids, self._w, self.tol, floor, mass, gd)
         self._pending_back = 0.0  # (goal_mass) the chain mass dropped and given back to the goal's occupancy
         if v > 0 and gd is not None:
             occ_w, self._pending_back = self._give_back(occ_i, occ_w, gd)

@@ -162,7 +162,7 @@ def silent_mass(
 @njit  # type: ignore[misc]
 def emit_split(
     ids: Any, w: Any, span: Any, rows: Any, rows_i: Any, rate: Any, qo: float, acc: Any, touched: Any,
-    tick: int, cut: float, goal: Any, gsum: Any,
+    tick: int, cut: float, goal: Any, gsum: Any, u: float,
 ) -> tuple[Any, Any, Any, float, bool]:  # fmt: skip
     """:meth:`StepTables.emit` of the symbol whose rates per action are ``rate`` (``r0..r3`` of
     :class:`~parc.recognition.step_rates.StepRates` and ``x``, five floats an action side by side) and ``qo``,
@@ -175,6 +175,8 @@ def emit_split(
     (``goal``: the goal of each state id; an emission never changes the goal): each source state's events summed
     in row order from 0, then those sums per goal in the order of ``ids`` (what ``numpy.bincount`` gives, twice);
     an empty ``gsum``: not taken (one read of ``goal`` per source state where it is, none per target).
+    ``u`` in [0, 1): the cut is :func:`split_systematic`'s with that offset (the states below ``cut`` kept by a
+    systematic sample, at mass ``cut``); ``u < 0``: :func:`split`'s.
     ``touched``: a scratch of an int per state id, and one more."""
     c = 0
     n = len(ids)
@@ -214,7 +216,10 @@ def emit_split(
         return e, np.zeros(0), np.zeros(0), z, True
     for j in range(c):  # (normalised in place, then cut by split: what w / z and split give)
         out_w[U(j)] /= z
-    ki, kw, dw = split(touched[:c], out_w, cut)
+    if u >= 0:
+        ki, kw, dw = split_systematic(touched[:c], out_w, cut, u)
+    else:
+        ki, kw, dw = split(touched[:c], out_w, cut)
     return ki, kw, dw, z, True
 
 
@@ -363,6 +368,39 @@ def split(ids: Any, w: Any, threshold: float) -> tuple[Any, Any, Any]:
     """The states of mass at least ``threshold`` with their masses, and the masses of the others, each in the
     order given (what ``ids[keep]``, ``w[keep]``, ``w[~keep]`` give with ``keep = w >= threshold``)."""
     return split_goals(ids, w, threshold, np.zeros(0, dtype=np.int64), np.zeros(0))
+
+
+@njit  # type: ignore[misc]
+def split_systematic(ids: Any, w: Any, threshold: float, u: float) -> tuple[Any, Any, Any]:
+    """The states of mass at least ``threshold`` with their masses and, of the others, a systematic sample at
+    mass ``threshold``: walking them in the order given, the running sum ``u + Σ w / threshold`` (``u`` in [0, 1))
+    keeps the state at which it passes an integer, so each is kept with probability ``w / threshold`` over ``u``
+    (the cut is unbiased: a state's expected mass is its mass); the masses of the states not kept. Each in the
+    order given; the same floats as the numpy twin (:meth:`StepTables.split_systematic`: ``numpy.cumsum``)."""
+    n = len(w)
+    ki = np.empty(n, dtype=np.int64)
+    kw = np.empty(n, dtype=np.float64)
+    dw = np.empty(n, dtype=np.float64)
+    a = 0
+    b = 0
+    acc = u
+    for j in range(n):
+        v = w[j]
+        if v >= threshold:
+            ki[a] = ids[j]
+            kw[a] = v
+            a += 1
+            continue
+        before = math.floor(acc)
+        acc += v / threshold
+        if math.floor(acc) > before:
+            ki[a] = ids[j]
+            kw[a] = threshold
+            a += 1
+        else:
+            dw[b] = v
+            b += 1
+    return ki[:a], kw[:a], dw[:b]
 
 
 @njit  # type: ignore[misc]

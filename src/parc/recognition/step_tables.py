@@ -400,13 +400,22 @@ class StepTables(HeldStates):
         return self._acc
 
     def emit_split(
-        self, ids: IntArray, w: FloatArray, o: int, cut: float, goal_sum: FloatArray | None = None
+        self,
+        ids: IntArray,
+        w: FloatArray,
+        o: int,
+        cut: float,
+        goal_sum: FloatArray | None = None,
+        u: float | None = None,
     ) -> tuple[IntArray, FloatArray, FloatArray, float]:
         """:meth:`emit` of ``o``, aggregated (:meth:`aggregate`), normalised by its sum ``z`` and cut at ``cut`` (:meth:`split`) in the
         compiled pass that reads its sums back (the same floats): ``(kept ids, kept masses, dropped masses, z)``;
         :meth:`emit` and :meth:`aggregate`, then numpy, without numba. ``goal_sum`` (zeros, one per goal), where
         given, receives the emission's (unnormalised) mass per goal (each source state's events summed in row order,
-        then per goal in the order of ``ids``: the same floats both ways; an emission keeps the goal)."""
+        then per goal in the order of ``ids``: the same floats both ways; an emission keeps the goal). ``u`` (in
+        [0, 1)), where given: the cut is :meth:`split_systematic`'s with that offset (the states below ``cut`` kept
+        by a systematic sample, at mass ``cut``; "dropped masses": of the states not kept)."""
+        uu = -1.0 if u is None else float(u)
         if self._k is None:
             src = None if goal_sum is None else np.zeros(len(ids))
             nxt, v = self.aggregate(*self.emit(ids, w, o, src))
@@ -415,13 +424,15 @@ class StepTables(HeldStates):
             z = float(v.sum())
             if not z > 0:
                 return nxt[:0], v[:0], v[:0], z
+            if uu >= 0:
+                return (*self.split_systematic(nxt, v / z, cut, uu), z)
             return (*self.split(nxt, v / z, cut), z)
         gd, g = (_NO_GOALS, _NO_GOAL_IDS) if goal_sum is None else (goal_sum, self.small_goals())
         while True:  # (a state not compiled yet: compiled, then the pass again)
             acc = self._scratch()
             ki, kw, dw, z, ok = self._k.emit_split(
                 ids, w, self.span, self.rows, self.rows_i, self._rate[o], float(self._q[o]), acc, self._touched,
-                self._tick, cut, g, gd,
+                self._tick, cut, g, gd, uu,
             )  # fmt: skip
             if ok:
                 return ki, kw, dw, float(z)
@@ -445,6 +456,24 @@ class StepTables(HeldStates):
             return out
         keep = w >= threshold
         return ids[keep], w[keep], w[~keep]
+
+    def split_systematic(
+        self, ids: IntArray, w: FloatArray, threshold: float, u: float
+    ) -> tuple[IntArray, FloatArray, FloatArray]:
+        """The states of mass at least ``threshold`` with their masses and, of the others, a systematic sample at
+        mass ``threshold`` (offset ``u`` in [0, 1): each kept with probability ``w / threshold``, an unbiased cut),
+        then the masses of the states not kept, each in the order given; compiled where numba is
+        (:func:`~parc.recognition.step_kernels.split_systematic`, the same floats)."""
+        if self._k is not None:
+            out: tuple[IntArray, FloatArray, FloatArray] = self._k.split_systematic(ids, w, threshold, u)
+            return out
+        light = w < threshold
+        walk = np.cumsum(np.concatenate(([u], w[light] / threshold)))  # (sequential: the kernel's running sum)
+        steps = np.floor(walk)
+        won = np.zeros(len(w), dtype=bool)
+        won[np.flatnonzero(light)[steps[1:] > steps[:-1]]] = True
+        keep = ~light | won
+        return ids[keep], np.where(won, threshold, w)[keep], w[light & ~won]
 
     def split_goals(
         self, ids: IntArray, w: FloatArray, threshold: float, gsum: FloatArray
