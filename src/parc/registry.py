@@ -119,8 +119,10 @@ def _expected_value(key: str, value: Any, words: frozenset[str], default: Any) -
     if (isinstance(value, bool) and "bool" in words) or (isinstance(value, str) and "Path" in words):
         return ""
     flag = ("bool" in words and words <= {"bool", "None", "Optional"}) or (not words and isinstance(default, bool))
-    if flag:  # a switch: true or false (a spec's "maybe" was taken as a true string before)
-        return "" if value is None and words & {"None", "Optional"} else "true or false"
+    if flag:  # a switch: true or false, or 1 / 0 (a spec's "maybe" was taken as a true string before)
+        if (value is None and words & {"None", "Optional"}) or (isinstance(value, int) and value in (0, 1)):
+            return ""
+        return "true or false"
     if words:
         numeric = bool(words & {"int", "float"})
         whole = "int" in words and "float" not in words
