@@ -172,9 +172,12 @@ def test_large_alphabets_take_the_searchsorted_path() -> None:
             assert np.allclose([p for _, p in e.next_symbols], [p for _, p in z.next_symbols], atol=1e-12)
 
 
-@pytest.mark.parametrize("options", [{"threshold": 1e-3}, {"threshold": 0.0}, {"max_support": 20}])
+@pytest.mark.parametrize(
+    "options", [{"threshold": 1e-3}, {"threshold": 0.0}, {"max_support": 20}, {"threshold": 1e-3, "roulette": True}]
+)
 def test_bounded_bit_identical_past_the_cache_bound(options: dict[str, float]) -> None:
-    """The bounded recognizer draws nothing, so its beliefs must not depend on the tables' history at all:
+    """The bounded recognizer draws nothing (with ``roulette``: from its own generator, seeded again by reset(),
+    walking the belief in its stream-defined order), so its beliefs must not depend on the tables' history at all:
     a 60-state cache rebuilt many times, two passes with reset(), and an unbounded cache run in the reverse
     order give *equal* floats (not close ones) at every observation."""
     lib = generate_preset("paper-exp2", seed=0, order_probability=0.8).with_noise(PAPER)  # 863 states
@@ -266,7 +269,13 @@ def test_compiled_loops_give_the_numpy_floats(monkeypatch: pytest.MonkeyPatch) -
 
     def run() -> list[tuple[object, ...]]:
         out = []
-        for opts in ({"threshold": 1e-4}, {"mass_cut": 1e-3}, {"threshold": 1e-4, "goal_mass": True}):
+        for opts in (
+            {"threshold": 1e-4},
+            {"mass_cut": 1e-3},
+            {"threshold": 1e-4, "goal_mass": True},
+            {"threshold": 1e-3, "roulette": True},  # the unbiased cut (round 12)
+            {"threshold": 1e-3, "goal_mass": True, "roulette": True, "chain_floor": 0.1},
+        ):
             rec = BoundedRecognizer(lib, max_cached_states=80, **opts)  # type: ignore[arg-type]
             for s in scen:
                 rec.reset()

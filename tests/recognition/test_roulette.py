@@ -1,6 +1,7 @@
 """The bounded recognizer's unbiased cut (``roulette``, issue 21 round 12): the systematic sample keeps each light
 state with probability mass / threshold at the threshold's mass, the compiled loop and numpy agree bit for bit, the
-error bound never under-reports, the output is a function of the stream alone, and ``auto`` takes it where measured."""
+error bound never under-reports, it is closer to exact than the plain cut, and ``auto`` takes it where measured (the
+output as a function of the stream alone: test_recognition_bounded.py, past the cache bound)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,6 @@ from approx_cases import IDS, LIBRARIES, PAPER, assert_bound_never_under_reports
 from parc.errors import ConfigError
 from parc.plan.library import PlanLibrary
 from parc.recognition import auto as auto_mod
-from parc.recognition import recognize
 from parc.recognition.auto import AutoRecognizer
 from parc.recognition.bounded import BoundedRecognizer
 from parc.recognition.factory import create_recognizer
@@ -68,29 +68,6 @@ def test_systematic_cut_numpy_and_compiled_give_the_same_floats(monkeypatch: pyt
         assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
 
 
-def test_roulette_recognizer_compiled_and_numpy_agree(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The whole step with ``roulette``: equal floats with and without numba (posteriors, bounds, predictions)."""
-    if step_kernels() is None:
-        pytest.skip("numba is not installed (the `fast` extra): only the numpy path exists here")
-    lib = generate_preset("paper-exp2", seed=0, order_probability=0.8).with_noise(PAPER)
-    scen = sample_scenarios(lib, 4, seed=5)
-
-    def run() -> list[tuple[object, ...]]:
-        out = []
-        for opts in ({"threshold": 1e-3}, {"threshold": 1e-3, "goal_mass": True, "chain_floor": 0.1}):
-            rec = BoundedRecognizer(lib, max_cached_states=80, roulette=True, **opts)  # type: ignore[arg-type]
-            for s in scen:
-                rec.reset()
-                for b in recognize(rec, s.observed):
-                    out.append((b.probabilities, b.info["discarded_total"], b.info["error_bound"], b.next_symbols))
-        return out
-
-    fast = run()
-    monkeypatch.setenv("PARC_KERNELS", "numpy")
-    assert step_kernels() is None
-    assert run() == fast
-
-
 @pytest.mark.parametrize(("name", "lib"), LIBRARIES, ids=IDS)
 @pytest.mark.parametrize(
     "options",
@@ -104,27 +81,6 @@ def test_roulette_recognizer_compiled_and_numpy_agree(monkeypatch: pytest.Monkey
 def test_roulette_error_bound_never_under_reports(name: str, lib: PlanLibrary, options: dict[str, object]) -> None:
     """The survivors' added mass is held in excess (the ledger's second ghost): the bound still holds."""
     assert_bound_never_under_reports(lib, BoundedRecognizer(lib, **options), {"recognizer": "bounded"})  # type: ignore[arg-type]
-
-
-def test_roulette_is_a_function_of_the_stream() -> None:
-    """Two passes with reset(), a 60-state cache rebuilt many times and an unbounded one run in reverse order:
-    equal floats at every observation (the sample walks the belief in its stream-defined order)."""
-    lib = generate_preset("paper-exp2", seed=0, order_probability=0.8).with_noise(PAPER)  # 863 states
-    scen = sample_scenarios(lib, 6, seed=2)
-    small = BoundedRecognizer(lib, threshold=1e-3, roulette=True, max_cached_states=60)
-    big = BoundedRecognizer(lib, threshold=1e-3, roulette=True)
-
-    def run(rec: BoundedRecognizer, order: list[int]) -> dict[int, list[tuple[float, ...]]]:
-        out = {}
-        for i in order:
-            rec.reset()
-            out[i] = [b.probabilities for b in recognize(rec, scen[i].observed)]
-        return out
-
-    fwd = list(range(len(scen)))
-    a, b, c = run(small, fwd), run(small, fwd), run(big, fwd[::-1])
-    assert small._cm.stats["generation"] > 5
-    assert a == b == c
 
 
 def test_roulette_is_closer_to_exact_than_the_plain_cut_at_the_same_threshold() -> None:

@@ -377,30 +377,7 @@ def split_systematic(ids: Any, w: Any, threshold: float, u: float) -> tuple[Any,
     keeps the state at which it passes an integer, so each is kept with probability ``w / threshold`` over ``u``
     (the cut is unbiased: a state's expected mass is its mass); the masses of the states not kept. Each in the
     order given; the same floats as the numpy twin (:meth:`StepTables.split_systematic`: ``numpy.cumsum``)."""
-    n = len(w)
-    ki = np.empty(n, dtype=np.int64)
-    kw = np.empty(n, dtype=np.float64)
-    dw = np.empty(n, dtype=np.float64)
-    a = 0
-    b = 0
-    acc = u
-    for j in range(n):
-        v = w[j]
-        if v >= threshold:
-            ki[a] = ids[j]
-            kw[a] = v
-            a += 1
-            continue
-        before = math.floor(acc)
-        acc += v / threshold
-        if math.floor(acc) > before:
-            ki[a] = ids[j]
-            kw[a] = threshold
-            a += 1
-        else:
-            dw[b] = v
-            b += 1
-    return ki[:a], kw[:a], dw[:b]
+    return split_goals(ids, w, threshold, np.zeros(0, dtype=np.int64), np.zeros(0), u)
 
 
 @njit  # type: ignore[misc]
@@ -446,9 +423,10 @@ def bucket_edge(j: int) -> float:
 
 
 @njit  # type: ignore[misc]
-def split_goals(ids: Any, w: Any, threshold: float, goal: Any, gsum: Any) -> tuple[Any, Any, Any]:
+def split_goals(ids: Any, w: Any, threshold: float, goal: Any, gsum: Any, u: float = -1.0) -> tuple[Any, Any, Any]:
     """:func:`split`, the masses below ``threshold`` also added to ``gsum`` per goal (one by one in their order, to
-    what ``gsum`` held: ``numpy.add.at``; an empty ``gsum``: no sums)."""
+    what ``gsum`` held: ``numpy.add.at``; an empty ``gsum``: no sums); ``u`` in [0, 1): of the states below the
+    threshold, :func:`split_systematic`'s sample kept at mass ``threshold`` (the others' masses added to ``gsum``)."""
     sums = len(gsum) > 0
     n = len(w)
     ki = np.empty(n, dtype=np.int64)
@@ -456,17 +434,26 @@ def split_goals(ids: Any, w: Any, threshold: float, goal: Any, gsum: Any) -> tup
     dw = np.empty(n, dtype=np.float64)
     a = 0
     b = 0
+    acc = u
     for j in range(n):
         v = w[j]
         if v >= threshold:
             ki[a] = ids[j]
             kw[a] = v
             a += 1
-        else:
-            dw[b] = v
-            b += 1
-            if sums:
-                gsum[goal[ids[j]]] += v
+            continue
+        if u >= 0:  # (the systematic sample: kept where the running sum passes an integer)
+            before = math.floor(acc)
+            acc += v / threshold
+            if math.floor(acc) > before:
+                ki[a] = ids[j]
+                kw[a] = threshold
+                a += 1
+                continue
+        dw[b] = v
+        b += 1
+        if sums:
+            gsum[goal[ids[j]]] += v
     return ki[:a], kw[:a], dw[:b]
 
 
