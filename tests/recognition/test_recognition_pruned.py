@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from approx_cases import IDS, LIBRARIES, assert_bound_never_under_reports, assert_same_as_exact, state_tv
+from approx_cases import IDS, LIBRARIES, PAPER, assert_bound_never_under_reports, assert_same_as_exact, state_tv
 
 from conftest import NOISY, kitchen, tv
 from parc.corpus import load_library
@@ -15,6 +15,7 @@ from parc.recognition import ExactRecognizer, auto, pruned, recognize
 from parc.recognition.auto import AutoRecognizer
 from parc.recognition.factory import create_recognizer
 from parc.recognition.pruned import PrunedRecognizer, probe_work
+from parc.synth.generator import generate_preset
 from parc.synth.scenarios import sample_scenarios
 
 needs_kernel = pytest.mark.skipif(not pruned.available(), reason=f"pruned step off: {pruned.why_not()}")
@@ -47,10 +48,32 @@ def test_threshold_zero_is_the_exact_recognizer(name: str, lib: PlanLibrary, lum
 
 @pytest.mark.parametrize(("name", "lib"), LIBRARIES, ids=IDS)
 @pytest.mark.parametrize("threshold", [1e-3, 1e-2, 0.05])
-def test_the_error_bound_never_under_reports(name: str, lib: PlanLibrary, threshold: float) -> None:
-    """error_bound >= TV(pruned, exact) at every step; ``discarded_total`` never decreases along a stream."""
-    rec = PrunedRecognizer(lib, threshold=threshold)
+@pytest.mark.parametrize("roulette", [False, True])
+def test_the_error_bound_never_under_reports(name: str, lib: PlanLibrary, threshold: float, roulette: bool) -> None:
+    """error_bound >= TV(pruned, exact) at every step; ``discarded_total`` never decreases along a stream; with
+    the unbiased cut (round 12) too, its survivors' added mass held in excess."""
+    rec = PrunedRecognizer(lib, threshold=threshold, roulette=roulette, chain_floor=0.5 if roulette else 1.0)
     assert_bound_never_under_reports(lib, rec, {"recognizer": "pruned", "threshold": threshold})
+
+
+def test_the_unbiased_cut_of_the_pruned_step_is_a_function_of_the_stream_and_closer_to_exact() -> None:
+    """``roulette``: the same beliefs after reset() (the offsets' generator seeded again); at a coarse threshold on a
+    noisy library a lower mean TV of P(goal) to exact than the plain cut's; ``chain_floor`` checked."""
+    lib = generate_preset("paper-exp2", seed=0, order_probability=0.5).with_noise(PAPER)  # 5,241 states
+    exact = ExactRecognizer(lib)
+    plain = PrunedRecognizer(lib, threshold=3e-3)
+    roul = PrunedRecognizer(lib, threshold=3e-3, roulette=True)
+    err: dict[str, list[float]] = {"plain": [], "roulette": []}
+    scen = sample_scenarios(lib, 15, seed=4)
+    first = [b.probabilities for b in recognize(roul, scen[0].observed)]
+    for s in scen:
+        for e, p, r in zip(*(recognize(x, s.observed) for x in (exact, plain, roul)), strict=True):
+            err["plain"].append(tv(e.probabilities, p.probabilities))
+            err["roulette"].append(tv(e.probabilities, r.probabilities))
+    assert [b.probabilities for b in recognize(roul, scen[0].observed)] == first
+    assert np.mean(err["roulette"]) < np.mean(err["plain"])
+    with pytest.raises(ValueError, match="chain_floor"):
+        PrunedRecognizer(lib, threshold=1e-3, chain_floor=2.0)
 
 
 def test_same_stream_same_bits_and_odd_symbols() -> None:
@@ -103,7 +126,11 @@ def test_auto_chooses_by_the_estimated_step(monkeypatch: pytest.MonkeyPatch) -> 
     rec = AutoRecognizer(lib, budget_ms=budget)
     assert rec.choice == "pruned" and isinstance(rec.recognizer, PrunedRecognizer)
     fits = [t for t in th if rec.estimates[f"{t:g}"] <= budget]
-    assert fits and rec.recognizer.threshold == fits[0] and "pruned exact step" in rec.reason
+    assert fits and "pruned exact step" in rec.reason and rec.recognizer.roulette  # type: ignore[union-attr]
+    # (round 12: the unbiased cut at AUTO_PRUNE_ROULETTE_FACTOR times the plain cut's choice)
+    assert rec.recognizer.threshold == fits[0] * auto.AUTO_PRUNE_ROULETTE_FACTOR
+    plain = AutoRecognizer(lib, budget_ms=budget, roulette=False)
+    assert plain.recognizer.threshold == fits[0] and not plain.recognizer.roulette  # type: ignore[union-attr]
     ref = ExactRecognizer(lib)
     for s in sample_scenarios(lib, 3, seed=2):
         for e, z in zip(recognize(ref, s.observed), recognize(rec, s.observed), strict=True):
@@ -111,7 +138,8 @@ def test_auto_chooses_by_the_estimated_step(monkeypatch: pytest.MonkeyPatch) -> 
             assert tv(e.probabilities, z.probabilities) <= z.info["auto_bound"] + 1e-9
     # none fits: the largest threshold, said so
     tiny = AutoRecognizer(lib, budget_ms=1e-9)
-    assert tiny.choice == "pruned" and tiny.recognizer.threshold == th[-1] and "> budget" in tiny.reason
+    assert tiny.choice == "pruned" and "> budget" in tiny.reason
+    assert tiny.recognizer.threshold == th[-1] * auto.AUTO_PRUNE_ROULETTE_FACTOR
     monkeypatch.setenv("PARC_KERNELS", "numpy")  # without the compiled step: exact, as before
     assert AutoRecognizer(lib, budget_ms=1e-9).choice == "exact"
 

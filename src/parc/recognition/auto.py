@@ -97,6 +97,11 @@ AUTO_THRESHOLD_SYMMETRY = 1e-6
 #: same on the held-out libraries of seeds 2 and 3 (1,733,940 and 812,251 states, 30 scenarios each).
 AUTO_ROULETTE_THRESHOLD = 2e-5
 AUTO_CHAIN_FLOOR = 0.1
+#: The pruned step (10^4–10^5 states) runs the unbiased cut too since round 12, at this factor times the threshold the
+#: budget chose from the plain cut's estimates (1e-6 → 3.3e-6, 3e-6 → 1e-5), the closure's floor at the threshold:
+#: 1.2–1.3× the plain step's time for about half its mean TV and a third of its TV at the last observation, the final
+#: answer exact's in every scenario (30 scenarios on exp2, or3, or4, seeds 0 and 2; docs/benchmarks.md, "Round 12").
+AUTO_PRUNE_ROULETTE_FACTOR = 10 / 3
 #: The per-observation time budget ``auto`` chooses against when none is given (``budget_ms``), in ms of CPU: below
 #: the 1 ms of issue 21 by the margin a loaded machine needs (the estimate is within 5 % of the measured step at
 #: 75,095 states, 15–35 % over at 27,064; at 1 ms the 27,064-state library took 3e-7 and ran at 0.99–1.2 ms under
@@ -176,6 +181,7 @@ class AutoRecognizer:
         }
         self._exact: ExactRecognizer | None = None
         self._pf: ParticleFilterRecognizer | None = None
+        self._roulette = roulette  # (None: auto's choice, the unbiased cut where it was measured)
         self._bounded: BoundedRecognizer | None = None
         self._pruned: PrunedRecognizer | None = None
         self.estimates: dict[str, float] = {}  # estimated ms per observation: "exact", and per threshold tried
@@ -283,12 +289,15 @@ class AutoRecognizer:
             return
         fits = [th for th in AUTO_PRUNE_THRESHOLDS if est[th] <= budget]
         th = fits[0] if fits else AUTO_PRUNE_THRESHOLDS[-1]
-        rec.threshold = th
+        unbiased = self._roulette is not False  # (the unbiased cut at AUTO_PRUNE_ROULETTE_FACTOR × the plain choice)
+        rec.threshold = th * AUTO_PRUNE_ROULETTE_FACTOR if unbiased else th
+        rec.roulette = unbiased
         rec.reset()
         self._pruned = rec
         self.initial_choice = "pruned"
+        cut = f"unbiased cut at {rec.threshold:.2g} for " if unbiased else ""
         self._initial_reason = (
-            f"pruned exact step (threshold {th:g}, estimated {est[th]:.2f} ms "
+            f"pruned exact step ({cut}threshold {th:g}, estimated {est[th]:.2f} ms "
             f"{'<=' if fits else '>'} budget {budget:g} ms; the exact step {est[0.0]:.2f} ms): {n} reachable states{note}"
         )
 

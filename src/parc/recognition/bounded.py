@@ -50,7 +50,7 @@ Bounded (``threshold > 0``, and/or ``max_support``)
     ``roulette=True`` (``auto``'s choice at 10^6 states since round 12) makes the cut unbiased: after each emission
     the states below ``threshold`` are not all dropped, a systematic sample of them is kept at mass ``threshold``
     (walked in the belief's order, the running sum ``u + Σ w / threshold`` keeps the state at which it passes an
-    integer, ``u`` uniform in [0, 1) from a :class:`numpy.random.Generator` of fixed seed :data:`ROULETTE_SEED`,
+    integer, ``u`` uniform in [0, 1) from a :class:`numpy.random.Generator` of fixed seed :data:`~parc.recognition.drop_ledger.ROULETTE_SEED`,
     seeded again by :meth:`reset`): each light state survives with probability ``w / threshold``, so its expected
     mass is its mass and the belief's expectation is the exact step's (Fearnhead and Clifford's optimal resampling
     with a fixed threshold; the "Russian roulette" of particle transport). A dropped state's future is then
@@ -122,7 +122,7 @@ from parc.recognition.compiled import (
     resolve_execution,
     unknown_symbol_belief,
 )
-from parc.recognition.drop_ledger import DropLedger
+from parc.recognition.drop_ledger import ROULETTE_SEED, DropLedger
 from parc.recognition.step_tables import StepTables
 
 __all__ = ["BoundedRecognizer"]
@@ -136,8 +136,6 @@ DEFAULT_CACHED_STATES = 1_250_000
 BUDGET_START_THRESHOLD = 1e-8
 #: the largest threshold a time budget may choose
 BUDGET_MAX_THRESHOLD = 1e-2
-#: the seed of the generator that draws ``roulette``'s offsets (seeded again at every :meth:`BoundedRecognizer.reset`)
-ROULETTE_SEED = 20261225
 
 
 class BoundedRecognizer:

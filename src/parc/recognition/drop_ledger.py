@@ -23,7 +23,11 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["DropLedger"]
+__all__ = ["ROULETTE_SEED", "DropLedger"]
+
+#: the seed of the generator that draws the unbiased cut's offsets (``roulette`` of the bounded recognizer and of
+#: the pruned step; seeded again at every ``reset``, so the beliefs are a function of the stream alone)
+ROULETTE_SEED = 20261225
 
 
 class DropLedger:

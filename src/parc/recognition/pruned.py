@@ -60,7 +60,7 @@ from parc.recognition.compiled import (
     resolve_execution,
     unknown_symbol_belief,
 )
-from parc.recognition.drop_ledger import DropLedger
+from parc.recognition.drop_ledger import ROULETTE_SEED, DropLedger
 from parc.recognition.kernels import switched_off
 from parc.recognition.lumping import forward_blocks
 
@@ -254,7 +254,7 @@ class PrunedTables:
             "bits": np.zeros((n + 63) // 64, np.int64), "lay": np.zeros(n + len(self.pp)),
             "lbits": np.zeros((n + len(self.pp) + 63) // 64, np.int64),
             "cur_ids": np.zeros(n, np.int64), "cur_w": np.zeros(n), "lst": np.zeros(n + len(self.pp), np.int64),
-            "out": np.zeros(6), "kacc": np.zeros(max(len(self.pp), 1)),
+            "out": np.zeros(7), "kacc": np.zeros(max(len(self.pp), 1)),
         }  # fmt: skip
 
 
@@ -267,7 +267,10 @@ class PrunedRecognizer:
         :class:`~parc.recognition.exact.ExactRecognizer` of the same execution whose compiled tables are
         reused (``auto`` passes its own), else one is built (``max_states``, ``n_reachable``, ``large_symmetry`` as its);
         ``tol``, ``top_k``, ``explain_k``, ``sequential_goals``, ``execution``: as every recognizer's;
-        ``lump``: the tables' rows are blocks of forward-equivalent states (default), else one per state.
+        ``lump``: the tables' rows are blocks of forward-equivalent states (default), else one per state;
+        ``roulette``, ``chain_floor``: the unbiased cut and the closure's floor as a share of the threshold, as the
+        bounded recognizer's (:class:`~parc.recognition.bounded.BoundedRecognizer`; the offsets from a generator of
+        fixed seed, seeded again by :meth:`reset`).
     """
 
     def __init__(
@@ -286,9 +289,14 @@ class PrunedRecognizer:
         tables: PrunedTables | None = None,
         lump: bool = True,
         large_symmetry: Symmetry = "residual",
+        roulette: bool = False,
+        chain_floor: float = 1.0,
     ) -> None:
         if not 0.0 <= threshold < 1.0:
             msg = f"threshold: expected a mass in [0, 1), found {threshold}"
+            raise ValueError(msg)
+        if not 0.0 < chain_floor <= 1.0:
+            msg = f"chain_floor: expected a share of the threshold in (0, 1], found {chain_floor}"
             raise ValueError(msg)
         k = kernel()
         if k is None:
@@ -308,6 +316,9 @@ class PrunedRecognizer:
         self.n_reachable = base.n_reachable
         self._cm: CompiledModel = base._cm
         self.threshold = float(threshold)
+        self.roulette = roulette
+        self.chain_floor = chain_floor
+        self._rng = np.random.default_rng(ROULETTE_SEED)
         self.top_k = max(int(top_k), 0)
         self.explain_k = max(int(explain_k), 0)
         self.tol = tol
@@ -357,6 +368,7 @@ class PrunedRecognizer:
         s["b_w"][: len(ids)] = w
         s["st"][0] = len(ids)
         self._ledger.reset()
+        self._rng = np.random.default_rng(ROULETTE_SEED)
         self._pending = 0.0
         self._n = 0
         self.log_evidence = 0.0
@@ -409,7 +421,8 @@ class PrunedRecognizer:
 
     # -- the step -------------------------------------------------------------------------------
     def _close(self) -> None:
-        self._k.close(self.threshold, self.tol, self._cm.max_chain, *self._close_args)
+        floor = self.threshold * self.chain_floor if self.chain_floor != 1.0 else self.threshold
+        self._k.close(floor, self.tol, self._cm.max_chain, *self._close_args)
         self._pending = float(self._s["out"][2])
 
     def observe(self, symbol: str, *, time_ns: int | None = None) -> GoalBelief:
@@ -422,17 +435,18 @@ class PrunedRecognizer:
             )
             return self._belief
         pending = self._pending  # the previous closure's
-        bad = self._k.emit_prune(o, self.threshold, *self._emit_args)
+        u = float(self._rng.random()) if self.roulette and self.threshold > 0 else -1.0
+        bad = self._k.emit_prune(o, self.threshold, u, *self._emit_args)
         out = self._s["out"]
         if bad:
             self._ledger.unexplained(pending)
             self._belief = self._make(time_ns, frozenset({FLAG_UNEXPLAINED}))
             return self._belief
-        z, d = float(out[0]), float(out[1])
+        z, d, added = float(out[0]), float(out[1]), float(out[6])
         self.log_evidence += math.log(z)
-        self._ledger.step(z, d, pending, float(self._bound[o]))
-        if d > 0:
-            self.log_evidence += math.log1p(-d)
+        self._ledger.step(z, d, pending, float(self._bound[o]), added)
+        if d > 0 or added > 0:
+            self.log_evidence += math.log1p(-(d - added))
         self._close()
         self._belief = self._make(time_ns, frozenset())
         return self._belief
@@ -449,7 +463,7 @@ class PrunedRecognizer:
         """The belief from the numbers :func:`~parc.recognition.pruned_numba.summarise` left (built as
         ``belief.fast_belief`` builds it; each block's explanation text memoised)."""
         cm, s = self._cm, self._s
-        _, _, _, fin, p_end, total = s["out"].tolist()
+        _, _, _, fin, p_end, total = s["out"][:6].tolist()
         if fin > 0.5:
             flags = flags | _FINISHED
         if cm.em.n_truncated > 0:

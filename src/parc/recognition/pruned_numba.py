@@ -13,6 +13,7 @@ support, which is a function of the observations alone: the same stream gives th
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numba  # type: ignore[import-untyped,import-not-found,unused-ignore]
@@ -24,7 +25,7 @@ njit = numba.njit(cache=True, nogil=True)
 
 # slots of the integer state vector ``st`` and of the float outputs ``out``
 NB, NOCC, WORK = 0, 1, 2
-Z, DROPPED, PENDING, FIN, PEND, TOTAL = 0, 1, 2, 3, 4, 5
+Z, DROPPED, PENDING, FIN, PEND, TOTAL, ADDED = 0, 1, 2, 3, 4, 5, 6
 
 
 #: de Bruijn's table: the index of the lowest set bit ``low`` of a word is ``_DEBRUIJN[(low * _K) >> 58 & 63]``
@@ -70,12 +71,15 @@ def extract(bits: Any, out: Any) -> int:
 
 @njit  # type: ignore[misc]
 def emit_prune(
-    o: int, theta: float, eptr: Any, ed: Any, st: Any, b_ids: Any, b_w: Any, occ_ids: Any,
+    o: int, theta: float, u: float, eptr: Any, ed: Any, st: Any, b_ids: Any, b_w: Any, occ_ids: Any,
     occ_w: Any, acc: Any, bits: Any, lst: Any, out: Any,
 ) -> int:  # fmt: skip
     """The emission of ``o`` from the occupancy, normalised, the states below ``theta`` dropped (the heaviest
-    kept if none is above it), the rest renormalised into ``(b_ids, b_w)``, in state order. Returns 0, or 1
-    when the emission's mass is 0 or not finite (then the belief is left as it was)."""
+    kept if none is above it), the rest renormalised into ``(b_ids, b_w)``, in state order. ``u`` in [0, 1): the
+    unbiased cut instead (:func:`parc.recognition.step_kernels.split_systematic`: of the states below ``theta``,
+    those where the running sum ``u + Σ w / theta`` passes an integer are kept at mass ``theta``; the mass they add
+    in ``out[ADDED]``); ``u < 0``: the plain cut. Returns 0, or 1 when the emission's mass is 0 or not finite (then
+    the belief is left as it was)."""
     nocc = st[NOCC]
     work = 0
     one, six, low = np.uint64(1), np.uint64(6), np.uint64(63)
@@ -104,6 +108,9 @@ def emit_prune(
         return 1
     nb = 0
     dropped = 0.0
+    added = 0.0
+    walk = u
+    sample = u >= 0
     best = -1
     best_w = -1.0
     cut = theta * z
@@ -116,6 +123,13 @@ def emit_prune(
         keep = v >= cut  # branch-free: kept or dropped at random
         b_ids[np.uint64(nb)] = c
         b_w[np.uint64(nb)] = v / z
+        if sample and not keep:  # (the unbiased cut: kept at theta where the running sum passes an integer)
+            before = math.floor(walk)
+            walk += (v / z) / theta
+            if math.floor(walk) > before:
+                b_w[np.uint64(nb)] = theta
+                added += theta - v / z
+                keep = True
         nb += keep
         dropped += (v / z) * (1 - keep)
     if nb == 0:
@@ -123,13 +137,14 @@ def emit_prune(
         b_w[0] = best_w / z
         nb = 1
         dropped -= best_w / z
-    if dropped > 0:
+    if dropped > 0 or added > 0:
         kept = 0.0
         for j in range(np.uint64(nb)):
             kept += b_w[j]
         for j in range(np.uint64(nb)):
             b_w[j] = b_w[j] / kept
     out[DROPPED] = min(dropped, 1.0 - 1e-300) if dropped > 0 else 0.0
+    out[ADDED] = added
     st[NB] = nb
     return 0
 
