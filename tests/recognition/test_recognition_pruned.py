@@ -126,11 +126,12 @@ def test_auto_chooses_by_the_estimated_step(monkeypatch: pytest.MonkeyPatch) -> 
     rec = AutoRecognizer(lib, budget_ms=budget)
     assert rec.choice == "pruned" and isinstance(rec.recognizer, PrunedRecognizer)
     fits = [t for t in th if rec.estimates[f"{t:g}"] <= budget]
-    assert fits and "pruned exact step" in rec.reason and rec.recognizer.roulette  # type: ignore[union-attr]
-    # (round 12: the unbiased cut at AUTO_PRUNE_ROULETTE_FACTOR times the plain cut's choice)
-    assert rec.recognizer.threshold == fits[0] * auto.AUTO_PRUNE_ROULETTE_FACTOR
-    plain = AutoRecognizer(lib, budget_ms=budget, roulette=False)
-    assert plain.recognizer.threshold == fits[0] and not plain.recognizer.roulette  # type: ignore[union-attr]
+    assert fits and rec.recognizer.threshold == fits[0] and "pruned exact step" in rec.reason
+    assert not rec.recognizer.roulette  # type: ignore[union-attr]
+    # asked for (round 12): the unbiased cut at AUTO_PRUNE_ROULETTE_FACTOR times the plain cut's choice
+    unbiased = AutoRecognizer(lib, budget_ms=budget, roulette=True)
+    assert unbiased.recognizer.roulette and "unbiased cut at" in unbiased.reason  # type: ignore[union-attr]
+    assert unbiased.recognizer.threshold == fits[0] * auto.AUTO_PRUNE_ROULETTE_FACTOR
     ref = ExactRecognizer(lib)
     for s in sample_scenarios(lib, 3, seed=2):
         for e, z in zip(recognize(ref, s.observed), recognize(rec, s.observed), strict=True):
@@ -138,8 +139,7 @@ def test_auto_chooses_by_the_estimated_step(monkeypatch: pytest.MonkeyPatch) -> 
             assert tv(e.probabilities, z.probabilities) <= z.info["auto_bound"] + 1e-9
     # none fits: the largest threshold, said so
     tiny = AutoRecognizer(lib, budget_ms=1e-9)
-    assert tiny.choice == "pruned" and "> budget" in tiny.reason
-    assert tiny.recognizer.threshold == th[-1] * auto.AUTO_PRUNE_ROULETTE_FACTOR
+    assert tiny.choice == "pruned" and tiny.recognizer.threshold == th[-1] and "> budget" in tiny.reason
     monkeypatch.setenv("PARC_KERNELS", "numpy")  # without the compiled step: exact, as before
     assert AutoRecognizer(lib, budget_ms=1e-9).choice == "exact"
 

@@ -97,10 +97,12 @@ AUTO_THRESHOLD_SYMMETRY = 1e-6
 #: same on the held-out libraries of seeds 2 and 3 (1,733,940 and 812,251 states, 30 scenarios each).
 AUTO_ROULETTE_THRESHOLD = 2e-5
 AUTO_CHAIN_FLOOR = 0.1
-#: The pruned step (10^4–10^5 states) runs the unbiased cut too since round 12, at this factor times the threshold the
-#: budget chose from the plain cut's estimates (1e-6 → 3.3e-6, 3e-6 → 1e-5), the closure's floor at the threshold:
-#: 1.2–1.3× the plain step's time for about half its mean TV and a third of its TV at the last observation, the final
-#: answer exact's in every scenario (30 scenarios on exp2, or3, or4, seeds 0 and 2; docs/benchmarks.md, "Round 12").
+#: With ``auto:roulette=true`` the pruned step (10^4–10^5 states) runs the unbiased cut too, at this factor times the
+#: threshold the budget chose from the plain cut's estimates (1e-6 → 3.3e-6, 3e-6 → 1e-5), the closure's floor at the
+#: threshold: 1.27× the plain step's time (same-run, exp2 and or4) for about half its mean TV and a third of its TV at
+#: the last observation, the final answer exact's in every scenario (30 scenarios on exp2, or3, or4, seeds 0 and 2;
+#: docs/benchmarks.md, "Round 12"). Not the default: at 27,064 states that time would take the default under 5× the
+#: authors' C++ (Intel-equivalent), and the plain cut's error there is already small (mean TV ≤ .008).
 AUTO_PRUNE_ROULETTE_FACTOR = 10 / 3
 #: The per-observation time budget ``auto`` chooses against when none is given (``budget_ms``), in ms of CPU: below
 #: the 1 ms of issue 21 by the margin a loaded machine needs (the estimate is within 5 % of the measured step at
@@ -289,7 +291,7 @@ class AutoRecognizer:
             return
         fits = [th for th in AUTO_PRUNE_THRESHOLDS if est[th] <= budget]
         th = fits[0] if fits else AUTO_PRUNE_THRESHOLDS[-1]
-        unbiased = self._roulette is not False  # (the unbiased cut at AUTO_PRUNE_ROULETTE_FACTOR × the plain choice)
+        unbiased = self._roulette is True  # (asked for: the unbiased cut at AUTO_PRUNE_ROULETTE_FACTOR × the choice)
         rec.threshold = th * AUTO_PRUNE_ROULETTE_FACTOR if unbiased else th
         rec.roulette = unbiased
         rec.reset()
