@@ -109,12 +109,14 @@ def emit_prune(
     nb = 0
     dropped = 0.0
     added = 0.0
-    walk = u
-    sample = u >= 0
     best = -1
     best_w = -1.0
     cut = theta * z
-    for j in range(np.uint64(m)):
+    n_plain = m
+    if u >= 0:  # the unbiased cut: its own loop, the plain one below kept free of its branch
+        nb, dropped, added = _cut_sampled(lst, m, acc, z, theta, u, b_ids, b_w)
+        n_plain = 0
+    for j in range(np.uint64(n_plain)):
         c = lst[j]
         v = acc[np.uint64(c)]
         acc[np.uint64(c)] = 0.0
@@ -123,13 +125,6 @@ def emit_prune(
         keep = v >= cut  # branch-free: kept or dropped at random
         b_ids[np.uint64(nb)] = c
         b_w[np.uint64(nb)] = v / z
-        if sample and not keep:  # (the unbiased cut: kept at theta where the running sum passes an integer)
-            before = math.floor(walk)
-            walk += (v / z) / theta
-            if math.floor(walk) > before:
-                b_w[np.uint64(nb)] = theta
-                added += theta - v / z
-                keep = True
         nb += keep
         dropped += (v / z) * (1 - keep)
     if nb == 0:
@@ -147,6 +142,39 @@ def emit_prune(
     out[ADDED] = added
     st[NB] = nb
     return 0
+
+
+@njit  # type: ignore[misc]
+def _cut_sampled(
+    lst: Any, m: int, acc: Any, z: float, theta: float, u: float, b_ids: Any, b_w: Any
+) -> tuple[int, float, float]:
+    """:func:`emit_prune`'s unbiased cut: the states of ``lst[:m]`` (their sums in ``acc``, zeroed here) normalised
+    by ``z`` into ``(b_ids, b_w)``, those below ``theta`` kept at ``theta`` where the running sum ``u + Σ w / theta``
+    passes an integer (:func:`parc.recognition.step_kernels.split_systematic`), the others dropped; returns the
+    number kept, the mass dropped and the mass the survivors add (at least one state is kept: the light states'
+    walk passes ``1 / theta > 1`` integers where no state is heavy)."""
+    nb = 0
+    lost = 0.0
+    gain = 0.0
+    walk = u
+    for j in range(np.uint64(m)):
+        c = lst[j]
+        x = acc[np.uint64(c)] / z
+        acc[np.uint64(c)] = 0.0
+        b_ids[np.uint64(nb)] = c
+        if x >= theta:
+            b_w[np.uint64(nb)] = x
+            nb += 1
+            continue
+        before = math.floor(walk)
+        walk += x / theta
+        if math.floor(walk) > before:
+            b_w[np.uint64(nb)] = theta
+            gain += theta - x
+            nb += 1
+        else:
+            lost += x
+    return nb, lost, gain
 
 
 @njit  # type: ignore[misc]
