@@ -92,8 +92,8 @@ AUTO_THRESHOLD_SYMMETRY = 1e-6
 #: (``roulette``: the states below the threshold kept by a systematic sample at its mass, the closure's floor
 #: :data:`AUTO_CHAIN_FLOOR` × the threshold) at this threshold, in place of the plain cut at
 #: :data:`AUTO_THRESHOLD_SYMMETRY`. At 1,224,050 states, 100 scenarios (docs/benchmarks.md, "Round 12"): half the
-#: states held (5,730 against 11,539), 1.43× faster warm, mean TV of P(goal) to exact .0041 against .0072, .0116 against
-#: .0255 at the last observation (largest .041 against .146), the final answer exact's in 96 against 92 scenarios; the
+#: states held (5,730 against 11,539), 1.43× faster warm, mean TV of P(goal) to exact .0040 against .0072, .0107 against
+#: .0255 at the last observation (largest .049 against .146), the final answer exact's in 96 against 92 scenarios; the
 #: same on the held-out libraries of seeds 2 and 3 (1,733,940 and 812,251 states, 30 scenarios each).
 AUTO_ROULETTE_THRESHOLD = 2e-5
 AUTO_CHAIN_FLOOR = 0.1

@@ -60,8 +60,8 @@ Bounded (``threshold > 0``, and/or ``max_support``)
     default 1) is the closure's floor: the chain states lighter than ``chain_floor × threshold`` are dropped
     (with ``goal_mass``, given back). At 1,224,050 states, 100 scenarios (docs/benchmarks.md, "Round 12"):
     ``threshold=2e-5, roulette, chain_floor=0.1`` holds half the states of the plain cut at 1e-6 (5,730 against
-    11,539 a step) with a lower error on every count: mean TV of P(goal) to exact .0041 against .0072, at the last
-    observation .0116 against .0255 (largest .041 against .146), the final answer exact's in 96 against 92 of 100.
+    11,539 a step) with a lower error on every count: mean TV of P(goal) to exact .0040 against .0072, at the last
+    observation .0107 against .0255 (largest .049 against .146), the final answer exact's in 96 against 92 of 100.
     ``discarded_mass`` reports the light states not kept; ``error_bound`` counts the survivors' added mass as mass
     held in excess (the ledger's second ghost), so it still never under-reports (tested against exact).
 
