@@ -203,7 +203,6 @@ class BoundedRecognizer:
         self.goal_mass = goal_mass
         self.roulette = roulette
         self.chain_floor = chain_floor
-        self._rng = np.random.default_rng(ROULETTE_SEED)
         self.top_k = top_k
         self.explain_k = explain_k
         self.tol = tol
@@ -309,8 +308,7 @@ class BoundedRecognizer:
         ``goal_mass``, given back to their goal's states of the occupancy (the ledger's second ghost)."""
         mass: list[FloatArray] = []
         gd = np.zeros(self._cm.n_goals) if self.goal_mass and self.cut > 0 else None
-        floor = self.cut * self.chain_floor if self.chain_floor != 1.0 else self.cut
-        occ_i, occ_w, v = self._cm.closure(self._ids, self._w, self.tol, floor, mass, gd)
+        occ_i, occ_w, v = self._cm.closure(self._ids, self._w, self.tol, self.cut * self.chain_floor, mass, gd)
         self._pending_back = 0.0  # (goal_mass) the chain mass dropped and given back to the goal's occupancy
         if v > 0 and gd is not None:
             occ_w, self._pending_back = self._give_back(occ_i, occ_w, gd)

@@ -318,7 +318,6 @@ class PrunedRecognizer:
         self.threshold = float(threshold)
         self.roulette = roulette
         self.chain_floor = chain_floor
-        self._rng = np.random.default_rng(ROULETTE_SEED)
         self.top_k = max(int(top_k), 0)
         self.explain_k = max(int(explain_k), 0)
         self.tol = tol
@@ -421,8 +420,7 @@ class PrunedRecognizer:
 
     # -- the step -------------------------------------------------------------------------------
     def _close(self) -> None:
-        floor = self.threshold * self.chain_floor if self.chain_floor != 1.0 else self.threshold
-        self._k.close(floor, self.tol, self._cm.max_chain, *self._close_args)
+        self._k.close(self.threshold * self.chain_floor, self.tol, self._cm.max_chain, *self._close_args)
         self._pending = float(self._s["out"][2])
 
     def observe(self, symbol: str, *, time_ns: int | None = None) -> GoalBelief:

@@ -13,13 +13,13 @@ support, which is a function of the observations alone: the same stream gives th
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numba  # type: ignore[import-untyped,import-not-found,unused-ignore]
 import numpy as np
 
 from parc.recognition.exact_numba import top_k
+from parc.recognition.step_kernels import sample_walk
 
 njit = numba.njit(cache=True, nogil=True)
 
@@ -150,7 +150,7 @@ def _cut_sampled(
 ) -> tuple[int, float, float]:
     """:func:`emit_prune`'s unbiased cut: the states of ``lst[:m]`` (their sums in ``acc``, zeroed here) normalised
     by ``z`` into ``(b_ids, b_w)``, those below ``theta`` kept at ``theta`` where the running sum ``u + Σ w / theta``
-    passes an integer (:func:`parc.recognition.step_kernels.split_systematic`), the others dropped; returns the
+    passes an integer (:func:`parc.recognition.step_kernels.sample_walk`), the others dropped; returns the
     number kept, the mass dropped and the mass the survivors add (at least one state is kept: the light states'
     walk passes ``1 / theta > 1`` integers where no state is heavy)."""
     nb = 0
@@ -166,9 +166,8 @@ def _cut_sampled(
             b_w[np.uint64(nb)] = x
             nb += 1
             continue
-        before = math.floor(walk)
-        walk += x / theta
-        if math.floor(walk) > before:
+        walk, won = sample_walk(walk, x, theta)
+        if won:
             b_w[np.uint64(nb)] = theta
             gain += theta - x
             nb += 1

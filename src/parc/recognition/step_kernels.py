@@ -92,6 +92,15 @@ def _ahead(ids: Any, i: int, n: int, sp: Any, rf: Any) -> None:
     prefetch(rf, U(3 * max(r + sp[SW * j + U(1)] - 1, 0)))
 
 
+@njit_inline  # type: ignore[misc]
+def sample_walk(walk: float, x: float, threshold: float) -> tuple[float, bool]:
+    """One light state (mass ``x < threshold``) of the unbiased cut's systematic sample: the running sum moved on by
+    ``x / threshold``, and whether it passed an integer (the state is then kept, at mass ``threshold``). The one rule
+    of the sample, shared by :func:`split_goals` and the pruned step (:mod:`parc.recognition.pruned_numba`)."""
+    after = walk + x / threshold
+    return after, math.floor(after) > math.floor(walk)
+
+
 @njit  # type: ignore[misc]
 def _n_new(ids: Any, span: Any) -> int:
     """The number of the states ``ids`` not compiled yet."""
@@ -443,9 +452,8 @@ def split_goals(ids: Any, w: Any, threshold: float, goal: Any, gsum: Any, u: flo
             a += 1
             continue
         if u >= 0:  # (the systematic sample: kept where the running sum passes an integer)
-            before = math.floor(acc)
-            acc += v / threshold
-            if math.floor(acc) > before:
+            acc, won = sample_walk(acc, v, threshold)
+            if won:
                 ki[a] = ids[j]
                 kw[a] = threshold
                 a += 1
